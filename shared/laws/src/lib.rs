@@ -11,3 +11,4 @@
 pub mod control;
 pub mod geo;
 pub mod math;
+pub mod model;
