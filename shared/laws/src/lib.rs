@@ -11,4 +11,6 @@
 pub mod control;
 pub mod geo;
 pub mod math;
+pub mod mission;
 pub mod model;
+pub mod schedule;

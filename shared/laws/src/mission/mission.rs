@@ -1,0 +1,258 @@
+//! Mission items (the subset of MAVLink mission commands a multicopter mission needs:
+//! takeoff, waypoint, loiter-time, land) and their validation. Positions are either global
+//! (lat/lon in degrees, like `MAV_FRAME_GLOBAL_RELATIVE_ALT`) or local NED offsets from home;
+//! altitudes are metres above home.
+
+use core::fmt;
+
+/// Largest number of items a mission may hold.
+pub const MAX_MISSION_ITEMS: usize = 128;
+
+/// What a mission item asks the vehicle to do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ItemKind {
+    /// Climb vertically to the item altitude (MAV_CMD_NAV_TAKEOFF).
+    Takeoff,
+    /// Fly to a position, optionally holding there (MAV_CMD_NAV_WAYPOINT, param1 = hold).
+    Waypoint,
+    /// Fly to a position (or stay) and hold for a time (MAV_CMD_NAV_LOITER_TIME).
+    Loiter,
+    /// Descend and land (MAV_CMD_NAV_LAND); the mission ends landed and disarmed.
+    Land,
+}
+
+impl ItemKind {
+    /// Lower-case name, as in mission files.
+    pub const fn name(self) -> &'static str {
+        match self {
+            ItemKind::Takeoff => "takeoff",
+            ItemKind::Waypoint => "waypoint",
+            ItemKind::Loiter => "loiter",
+            ItemKind::Land => "land",
+        }
+    }
+}
+
+/// Horizontal position of an item.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Horizontal {
+    /// Latitude and longitude [deg].
+    Global {
+        /// Latitude [deg].
+        lat: f64,
+        /// Longitude [deg].
+        lon: f64,
+    },
+    /// North and east of home [m].
+    Local {
+        /// North [m].
+        north: f32,
+        /// East [m].
+        east: f32,
+    },
+    /// No position: takeoff where the vehicle is, loiter or land where the previous item ended.
+    Here,
+}
+
+/// One mission item. NaN in an optional field means "use the default".
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MissionItem {
+    /// What to do.
+    pub kind: ItemKind,
+    /// Where, horizontally.
+    pub horizontal: Horizontal,
+    /// Altitude above home [m]; NaN keeps the previous item's altitude (land: descend to ground).
+    pub altitude: f32,
+    /// Acceptance radius [m] (MAVLink param2); NaN = NAV_ACC_RAD.
+    pub acceptance_radius: f32,
+    /// Time to hold once reached [s] (MAVLink param1); 0 = none.
+    pub hold_time: f32,
+    /// Heading to hold [rad], 0 = north; NaN = face the waypoint (bearing, paper Eq. 7).
+    pub yaw: f32,
+    /// Horizontal cruise speed towards this item [m/s]; NaN = MPC_XY_CRUISE.
+    pub cruise_speed: f32,
+}
+
+impl MissionItem {
+    /// An item of `kind` at `horizontal`/`altitude` with every option at its default.
+    pub const fn new(kind: ItemKind, horizontal: Horizontal, altitude: f32) -> Self {
+        Self {
+            kind,
+            horizontal,
+            altitude,
+            acceptance_radius: f32::NAN,
+            hold_time: 0.0,
+            yaw: f32::NAN,
+            cruise_speed: f32::NAN,
+        }
+    }
+
+    /// `true` if the item names its own horizontal position.
+    pub fn has_position(&self) -> bool {
+        !matches!(self.horizontal, Horizontal::Here)
+    }
+}
+
+/// Why a mission is rejected: which item, which field, what is wrong.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MissionError {
+    /// Zero-based item index (`None` for the mission as a whole).
+    pub item: Option<usize>,
+    /// The offending field.
+    pub field: &'static str,
+    /// What is wrong with it.
+    pub problem: MissionProblem,
+}
+
+/// The kinds of mission defects.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MissionProblem {
+    /// The mission has no items.
+    Empty,
+    /// More than [`MAX_MISSION_ITEMS`] items.
+    TooManyItems(usize),
+    /// A value is NaN or infinite where a number is required.
+    NotFinite,
+    /// A value lies outside its allowed range.
+    OutOfRange {
+        /// The value.
+        value: f64,
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// A land item that is not the last item.
+    LandNotLast,
+    /// A takeoff item that is not the first item.
+    TakeoffNotFirst,
+    /// A waypoint without a position.
+    MissingPosition,
+    /// A takeoff without an altitude.
+    MissingAltitude,
+}
+
+impl fmt::Display for MissionError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.item {
+            Some(i) => write!(f, "item {} field `{}`: ", i + 1, self.field)?,
+            None => write!(f, "mission field `{}`: ", self.field)?,
+        }
+        match self.problem {
+            MissionProblem::Empty => write!(f, "the mission has no items"),
+            MissionProblem::TooManyItems(n) => {
+                write!(f, "{n} items, at most {MAX_MISSION_ITEMS} are supported")
+            }
+            MissionProblem::NotFinite => write!(f, "must be a finite number"),
+            MissionProblem::OutOfRange { value, min, max } => {
+                write!(f, "{value} is outside [{min}, {max}]")
+            }
+            MissionProblem::LandNotLast => write!(f, "a land item must be the last item"),
+            MissionProblem::TakeoffNotFirst => write!(f, "a takeoff item must be the first item"),
+            MissionProblem::MissingPosition => {
+                write!(f, "a waypoint needs a position (lat/lon or north/east)")
+            }
+            MissionProblem::MissingAltitude => write!(f, "a takeoff needs an altitude"),
+        }
+    }
+}
+
+impl std::error::Error for MissionError {}
+
+/// A validated, fixed-capacity list of mission items.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mission {
+    items: [MissionItem; MAX_MISSION_ITEMS],
+    count: usize,
+}
+
+const PLACEHOLDER: MissionItem = MissionItem::new(ItemKind::Waypoint, Horizontal::Here, f32::NAN);
+
+impl Mission {
+    /// Validates `items` (see [`MissionError`]) and builds the mission.
+    pub fn new(items: &[MissionItem]) -> Result<Self, MissionError> {
+        if items.is_empty() {
+            return Err(MissionError { item: None, field: "item", problem: MissionProblem::Empty });
+        }
+        if items.len() > MAX_MISSION_ITEMS {
+            return Err(MissionError {
+                item: None,
+                field: "item",
+                problem: MissionProblem::TooManyItems(items.len()),
+            });
+        }
+        for (i, item) in items.iter().enumerate() {
+            validate_item(i, item, items.len())?;
+        }
+        let mut all = [PLACEHOLDER; MAX_MISSION_ITEMS];
+        all[..items.len()].copy_from_slice(items);
+        Ok(Self { items: all, count: items.len() })
+    }
+
+    /// The items.
+    pub fn items(&self) -> &[MissionItem] {
+        &self.items[..self.count]
+    }
+
+    /// Number of items.
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    /// Always `false`: a valid mission has at least one item.
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+}
+
+fn range(item: usize, field: &'static str, value: f64, min: f64, max: f64) -> Result<(), MissionError> {
+    if !value.is_finite() {
+        return Err(MissionError { item: Some(item), field, problem: MissionProblem::NotFinite });
+    }
+    if value < min || value > max {
+        return Err(MissionError {
+            item: Some(item),
+            field,
+            problem: MissionProblem::OutOfRange { value, min, max },
+        });
+    }
+    Ok(())
+}
+
+fn optional(item: usize, field: &'static str, value: f32, min: f64, max: f64) -> Result<(), MissionError> {
+    if value.is_nan() { Ok(()) } else { range(item, field, f64::from(value), min, max) }
+}
+
+fn validate_item(i: usize, item: &MissionItem, count: usize) -> Result<(), MissionError> {
+    let err = |field, problem| Err(MissionError { item: Some(i), field, problem });
+    match item.horizontal {
+        Horizontal::Global { lat, lon } => {
+            range(i, "lat", lat, -90.0, 90.0)?;
+            range(i, "lon", lon, -180.0, 180.0)?;
+        }
+        Horizontal::Local { north, east } => {
+            range(i, "north", f64::from(north), -1.0e5, 1.0e5)?;
+            range(i, "east", f64::from(east), -1.0e5, 1.0e5)?;
+        }
+        Horizontal::Here => {
+            if item.kind == ItemKind::Waypoint {
+                return err("position", MissionProblem::MissingPosition);
+            }
+        }
+    }
+    if item.kind == ItemKind::Takeoff && item.altitude.is_nan() {
+        return err("altitude", MissionProblem::MissingAltitude);
+    }
+    optional(i, "altitude", item.altitude, -1000.0, 10_000.0)?;
+    optional(i, "acceptance_radius", item.acceptance_radius, 0.01, 1000.0)?;
+    range(i, "hold_time", f64::from(item.hold_time), 0.0, 86_400.0)?;
+    optional(i, "yaw", item.yaw, -4.0 * core::f64::consts::PI, 4.0 * core::f64::consts::PI)?;
+    optional(i, "cruise_speed", item.cruise_speed, 0.1, 30.0)?;
+    if item.kind == ItemKind::Land && i + 1 != count {
+        return err("type", MissionProblem::LandNotLast);
+    }
+    if item.kind == ItemKind::Takeoff && i != 0 {
+        return err("type", MissionProblem::TakeoffNotFirst);
+    }
+    Ok(())
+}
