@@ -3,5 +3,7 @@
 //! mapping (§5), plus the small filters and state machines the PX4 wrappers use.
 
 pub mod attitude_control;
+pub mod control_math;
 pub mod filters;
+pub mod position_control;
 pub mod rate_control;
