@@ -50,7 +50,10 @@ pub fn vector_to_fast(lat1_deg: f64, lon1_deg: f64, lat2_deg: f64, lon2_deg: f64
     let lat1 = lat1_deg.to_radians();
     let d_lat = lat2_deg.to_radians() - lat1;
     let d_lon = wrap_pi_f64((lon2_deg - lon1_deg).to_radians());
-    (RADIUS_OF_EARTH * d_lat, RADIUS_OF_EARTH * d_lon * lat1.cos())
+    (
+        RADIUS_OF_EARTH * d_lat,
+        RADIUS_OF_EARTH * d_lon * lat1.cos(),
+    )
 }
 
 /// Adds a north/east offset [m] to a position with the flat-earth approximation, wrapping the
@@ -123,14 +126,22 @@ pub fn distance_to_line(
     let bearing_diff = wrap_pi(bearing_track - bearing_end);
     let half_pi = core::f32::consts::FRAC_PI_2;
     if !(-half_pi..=half_pi).contains(&bearing_diff) {
-        return Some(CrosstrackError { past_end: true, distance: 0.0, bearing: 0.0 });
+        return Some(CrosstrackError {
+            past_end: true,
+            distance: 0.0,
+            bearing: 0.0,
+        });
     }
     let bearing = if bearing_diff.sin() >= 0.0 {
         wrap_pi(bearing_track - half_pi)
     } else {
         wrap_pi(bearing_track + half_pi)
     };
-    Some(CrosstrackError { past_end: false, distance: dist_to_end * bearing_diff.sin(), bearing })
+    Some(CrosstrackError {
+        past_end: false,
+        distance: dist_to_end * bearing_diff.sin(),
+        bearing,
+    })
 }
 
 /// 3-D distance between two global positions, `(total, horizontal, |vertical|)` [m]
@@ -198,11 +209,12 @@ impl MapProjection {
         let (sin_lat, cos_lat) = lat.sin_cos();
         let d_lon = lon_deg.to_radians() - self.ref_lon_rad;
         let cos_d_lon = d_lon.cos();
-        let arg = (self.ref_sin_lat * sin_lat + self.ref_cos_lat * cos_lat * cos_d_lon)
-            .clamp(-1.0, 1.0);
+        let arg =
+            (self.ref_sin_lat * sin_lat + self.ref_cos_lat * cos_lat * cos_d_lon).clamp(-1.0, 1.0);
         let c = arg.acos();
         let k = if c.abs() > 0.0 { c / c.sin() } else { 1.0 };
-        let x = k * (self.ref_cos_lat * sin_lat - self.ref_sin_lat * cos_lat * cos_d_lon)
+        let x = k
+            * (self.ref_cos_lat * sin_lat - self.ref_sin_lat * cos_lat * cos_d_lon)
             * RADIUS_OF_EARTH;
         let y = k * cos_lat * d_lon.sin() * RADIUS_OF_EARTH;
         (x, y)

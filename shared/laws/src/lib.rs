@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod control;
+pub mod estimation;
 pub mod geo;
 pub mod math;
 pub mod mission;

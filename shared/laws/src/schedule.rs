@@ -104,8 +104,12 @@ const fn input(topic: Topic, lag: u8) -> Input {
     Input { topic, lag }
 }
 const PLANT_INPUTS: &[Input] = &[input(Topic::ActuatorOutputs, 0)];
-const ESTIMATOR_INPUTS: &[Input] =
-    &[input(Topic::Imu, 0), input(Topic::Baro, 0), input(Topic::Mag, 0), input(Topic::Gps, 0)];
+const ESTIMATOR_INPUTS: &[Input] = &[
+    input(Topic::Imu, 0),
+    input(Topic::Baro, 0),
+    input(Topic::Mag, 0),
+    input(Topic::Gps, 0),
+];
 const COMMANDER_INPUTS: &[Input] = &[
     input(Topic::LocalPosition, 0),
     input(Topic::GlobalPosition, 0),
@@ -124,7 +128,10 @@ const ATTITUDE_INPUTS: &[Input] = &[
     input(Topic::AllocatorStatus, 1),
 ];
 const MIXER_INPUTS: &[Input] = &[input(Topic::TorqueThrustSetpoint, 0)];
-const ACTUATOR_INPUTS: &[Input] = &[input(Topic::MotorCommands, 0), input(Topic::VehicleStatus, 0)];
+const ACTUATOR_INPUTS: &[Input] = &[
+    input(Topic::MotorCommands, 0),
+    input(Topic::VehicleStatus, 0),
+];
 
 impl fmt::Display for Role {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -204,9 +211,10 @@ impl Topic {
     pub const fn producer(self) -> Role {
         match self {
             Topic::Imu | Topic::Baro | Topic::Mag | Topic::Gps | Topic::GroundTruth => Role::Plant,
-            Topic::AngularVelocity | Topic::Attitude | Topic::LocalPosition | Topic::GlobalPosition => {
-                Role::Estimator
-            }
+            Topic::AngularVelocity
+            | Topic::Attitude
+            | Topic::LocalPosition
+            | Topic::GlobalPosition => Role::Estimator,
             Topic::VehicleStatus | Topic::PositionSetpoint => Role::Commander,
             Topic::AttitudeSetpoint => Role::Position,
             Topic::TorqueThrustSetpoint => Role::Attitude,
@@ -320,10 +328,20 @@ impl fmt::Display for ScheduleError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             ScheduleError::OutOfRange { rate, hz } => {
-                write!(f, "{rate} = {hz} Hz must be at least 1 Hz and at most the physics rate")
+                write!(
+                    f,
+                    "{rate} = {hz} Hz must be at least 1 Hz and at most the physics rate"
+                )
             }
-            ScheduleError::NotADivisor { rate, hz, physics_hz } => {
-                write!(f, "{rate} = {hz} Hz must divide the physics rate {physics_hz} Hz")
+            ScheduleError::NotADivisor {
+                rate,
+                hz,
+                physics_hz,
+            } => {
+                write!(
+                    f,
+                    "{rate} = {hz} Hz must divide the physics rate {physics_hz} Hz"
+                )
             }
             ScheduleError::TriggerMismatch { role, trigger } => write!(
                 f,
@@ -349,14 +367,22 @@ impl Schedule {
     pub fn new(rates: Rates) -> Result<Self, ScheduleError> {
         let phys = rates.physics_hz;
         if phys == 0 || 1_000_000_000 % u64::from(phys) != 0 {
-            return Err(ScheduleError::NotADivisor { rate: "physics_hz", hz: phys, physics_hz: 1_000_000_000 });
+            return Err(ScheduleError::NotADivisor {
+                rate: "physics_hz",
+                hz: phys,
+                physics_hz: 1_000_000_000,
+            });
         }
         let period = |name: &'static str, hz: u32| -> Result<u64, ScheduleError> {
             if hz == 0 || hz > phys {
                 return Err(ScheduleError::OutOfRange { rate: name, hz });
             }
-            if phys % hz != 0 {
-                return Err(ScheduleError::NotADivisor { rate: name, hz, physics_hz: phys });
+            if !phys.is_multiple_of(hz) {
+                return Err(ScheduleError::NotADivisor {
+                    rate: name,
+                    hz,
+                    physics_hz: phys,
+                });
             }
             Ok(u64::from(phys / hz))
         };
@@ -400,14 +426,19 @@ impl Schedule {
             step_period_ns: 1_000_000_000 / u64::from(phys),
         };
         for r in Role::ALL {
-            if let Some(trigger) = r.trigger() {
-                if schedule.role_period(r) % schedule.topic_period(trigger) != 0 {
-                    return Err(ScheduleError::TriggerMismatch { role: r, trigger });
-                }
+            if let Some(trigger) = r.trigger()
+                && !schedule
+                    .role_period(r)
+                    .is_multiple_of(schedule.topic_period(trigger))
+            {
+                return Err(ScheduleError::TriggerMismatch { role: r, trigger });
             }
         }
         if att % rate != 0 {
-            return Err(ScheduleError::TriggerMismatch { role: Role::Attitude, trigger: Topic::Attitude });
+            return Err(ScheduleError::TriggerMismatch {
+                role: Role::Attitude,
+                trigger: Topic::Attitude,
+            });
         }
         Ok(schedule)
     }
@@ -444,12 +475,12 @@ impl Schedule {
 
     /// `true` if `role` runs at step `k`.
     pub fn runs(&self, role: Role, step: u64) -> bool {
-        step % self.role_period(role) == 0
+        step.is_multiple_of(self.role_period(role))
     }
 
     /// `true` if `topic` is published at step `k`.
     pub fn publishes(&self, topic: Topic, step: u64) -> bool {
-        step % self.topic_period(topic) == 0
+        step.is_multiple_of(self.topic_period(topic))
     }
 
     /// The step whose sample of `topic` a consumer with `lag` must use at step `k`: the last
@@ -513,7 +544,11 @@ mod tests {
                 let producer = input.topic.producer();
                 if input.lag == 0 && role != Role::Plant && producer != Role::Plant {
                     let pos = |r: Role| Role::CAUSAL_ORDER.iter().position(|x| *x == r);
-                    assert!(pos(producer) < pos(role), "{role} consumes {} from {producer}", input.topic);
+                    assert!(
+                        pos(producer) < pos(role),
+                        "{role} consumes {} from {producer}",
+                        input.topic
+                    );
                 }
             }
         }
@@ -530,13 +565,36 @@ mod tests {
 
     #[test]
     fn invalid_rates_name_the_rate() {
-        let err = Schedule::new(Rates { baro_hz: 0, ..Rates::default() }).unwrap_err();
-        assert_eq!(err.to_string(), "baro_hz = 0 Hz must be at least 1 Hz and at most the physics rate");
-        let err = Schedule::new(Rates { gps_hz: 7, ..Rates::default() }).unwrap_err();
-        assert_eq!(err.to_string(), "gps_hz = 7 Hz must divide the physics rate 800 Hz");
-        let err = Schedule::new(Rates { commander_hz: 160, local_position_hz: 100, ..Rates::default() }).unwrap_err();
+        let err = Schedule::new(Rates {
+            baro_hz: 0,
+            ..Rates::default()
+        })
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "baro_hz = 0 Hz must be at least 1 Hz and at most the physics rate"
+        );
+        let err = Schedule::new(Rates {
+            gps_hz: 7,
+            ..Rates::default()
+        })
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "gps_hz = 7 Hz must divide the physics rate 800 Hz"
+        );
+        let err = Schedule::new(Rates {
+            commander_hz: 160,
+            local_position_hz: 100,
+            ..Rates::default()
+        })
+        .unwrap_err();
         assert!(err.to_string().contains("commander"), "{err}");
-        let err = Schedule::new(Rates { physics_hz: 0, ..Rates::default() }).unwrap_err();
+        let err = Schedule::new(Rates {
+            physics_hz: 0,
+            ..Rates::default()
+        })
+        .unwrap_err();
         assert!(err.to_string().contains("physics_hz"));
     }
 

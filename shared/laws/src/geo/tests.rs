@@ -33,7 +33,7 @@ fn reproject_project() {
 #[test]
 fn project_reproject() {
     let proj = fixture();
-    let (lat, lon) = (47.356_616_973_876_953, 8.519_050_598_144_531_3);
+    let (lat, lon) = (47.356_616_973_876_95, 8.519_050_598_144_531);
     let (x, y) = proj.project(lat, lon);
     let (lat_new, lon_new) = proj.reproject(x, y);
     let (x_new, y_new) = proj.project(lat_new, lon_new);
@@ -79,7 +79,10 @@ fn bearing_follows_paper_eq7_in_every_quadrant() {
     use core::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI};
     let (lat, lon) = (47.0, 8.0);
     let d = 1e-4;
-    assert!((bearing_to(lat, lon, lat - d, lon) - (-PI)).abs() < 1e-5 || (bearing_to(lat, lon, lat - d, lon) - PI).abs() < 1e-5);
+    assert!(
+        (bearing_to(lat, lon, lat - d, lon) - (-PI)).abs() < 1e-5
+            || (bearing_to(lat, lon, lat - d, lon) - PI).abs() < 1e-5
+    );
     assert!((bearing_to(lat, lon, lat, lon - d) + FRAC_PI_2).abs() < 1e-5);
     // North-east on the sphere: east displacement shrinks by cos(lat).
     let d_lon = d / 47f64.to_radians().cos();
@@ -115,17 +118,21 @@ fn add_vector_to_global_position_wraps_antimeridian() {
 /// `GeoTest.distanceToLine`
 #[test]
 fn distance_to_line_reports_offset_and_past_end() {
-    let e = distance_to_line((0.1, 0.5), (0.0, 0.0), (0.0, 1.0)).unwrap_or_else(|| unreachable_case());
+    let e = distance_to_line((0.1, 0.5), (0.0, 0.0), (0.0, 1.0)).unwrap_or_else(unreachable_case);
     assert!(!e.past_end);
     assert!((f64::from(e.distance.abs()) - ONE_DEGREE_M / 10.0).abs() < 1.0);
-    let e = distance_to_line((0.0, 1.1), (0.0, 0.0), (0.0, 1.0)).unwrap_or_else(|| unreachable_case());
+    let e = distance_to_line((0.0, 1.1), (0.0, 0.0), (0.0, 1.0)).unwrap_or_else(unreachable_case);
     assert!(e.past_end);
     // At the end point the direction is undefined.
     assert!(distance_to_line((0.0, 1.0), (0.0, 0.0), (0.0, 1.0)).is_none());
 }
 
 fn unreachable_case() -> CrosstrackError {
-    CrosstrackError { past_end: false, distance: f32::NAN, bearing: f32::NAN }
+    CrosstrackError {
+        past_end: false,
+        distance: f32::NAN,
+        bearing: f32::NAN,
+    }
 }
 
 /// `GeoTest.distanceToPointGlobalWgs84`
@@ -148,7 +155,10 @@ fn mavlink_wpm_distance_to_point_local() {
 /// `GeoTest.waypoint_from_heading_and_zero_distance`
 #[test]
 fn waypoint_from_heading_and_zero_distance() {
-    assert_eq!(waypoint_from_heading_and_distance(-33.0, 18.0, 0.0, 0.0), (-33.0, 18.0));
+    assert_eq!(
+        waypoint_from_heading_and_distance(-33.0, 18.0, 0.0, 0.0),
+        (-33.0, 18.0)
+    );
 }
 
 /// `GeoTest.waypoint_from_heading_and_negative_distance` / `_positive_distance`
@@ -165,7 +175,10 @@ fn waypoint_from_heading_and_signed_distance() {
 /// `GeoTest.waypoint_from_line_and_{zero,positive,negative}_distance`
 #[test]
 fn waypoint_from_line_and_distance_cases() {
-    assert_eq!(waypoint_from_line_and_distance(-33.0, 18.0, -32.0, 18.0, 0.0), (-33.0, 18.0));
+    assert_eq!(
+        waypoint_from_line_and_distance(-33.0, 18.0, -32.0, 18.0, 0.0),
+        (-33.0, 18.0)
+    );
     let lat_offset = 0.01f64;
     let dist = (RADIUS_OF_EARTH as f32) * core::f32::consts::PI / 180.0 * lat_offset as f32;
     for (sign, expected) in [(1.0f32, -33.0 + lat_offset), (-1.0, -33.0 - lat_offset)] {

@@ -42,7 +42,9 @@ fn dcm_quaternion_round_trip_in_every_branch() {
 #[test]
 fn euler321_round_trip_and_singularity() {
     let e = Euler321::from_quat(&quat_from_euler321(0.4, -0.3, 2.5));
-    assert!((e.roll - 0.4).abs() < 1e-5 && (e.pitch + 0.3).abs() < 1e-5 && (e.yaw - 2.5).abs() < 1e-5);
+    assert!(
+        (e.roll - 0.4).abs() < 1e-5 && (e.pitch + 0.3).abs() < 1e-5 && (e.yaw - 2.5).abs() < 1e-5
+    );
     // At pitch = +90° roll is reported 0 and the yaw absorbs roll (PX4 Euler.hpp).
     let e = Euler321::from_quat(&quat_from_euler321(0.0, core::f32::consts::FRAC_PI_2, 0.7));
     assert_eq!(e.roll, 0.0);
@@ -70,7 +72,11 @@ fn shortest_arc_rotates_src_onto_dst() {
     let r = rotate_vector(&q, &src.normalize());
     assert!((r - dst.normalize()).norm() < 1e-6);
     // Parallel vectors give the identity.
-    assert_quat_near(&shortest_arc(&Vec3::z(), &(Vec3::z() * 3.0)), &Quat::identity(), 1e-7);
+    assert_quat_near(
+        &shortest_arc(&Vec3::z(), &(Vec3::z() * 3.0)),
+        &Quat::identity(),
+        1e-7,
+    );
 }
 
 #[test]
@@ -82,18 +88,30 @@ fn shortest_arc_antiparallel_uses_smallest_component_axis() {
     let q = shortest_arc(&Vec3::new(1.0, 2.0, 3.0), &Vec3::new(-1.0, -2.0, -3.0));
     // smallest component x → axis = src × x
     let expected = Vec3::new(1.0, 2.0, 3.0).cross(&Vec3::x()).normalize();
-    assert_quat_near(&q, &Quat::new(0.0, expected.x, expected.y, expected.z), 1e-6);
+    assert_quat_near(
+        &q,
+        &Quat::new(0.0, expected.x, expected.y, expected.z),
+        1e-6,
+    );
     let r = rotate_vector(&q, &Vec3::new(1.0, 2.0, 3.0));
     assert!((r + Vec3::new(1.0, 2.0, 3.0)).norm() < 1e-5);
     // Equal magnitudes: ties go to z.
     let q = shortest_arc(&Vec3::new(1.0, 1.0, 1.0), &Vec3::new(-1.0, -1.0, -1.0));
     let expected = Vec3::new(1.0, 1.0, 1.0).cross(&Vec3::z()).normalize();
-    assert_quat_near(&q, &Quat::new(0.0, expected.x, expected.y, expected.z), 1e-6);
+    assert_quat_near(
+        &q,
+        &Quat::new(0.0, expected.x, expected.y, expected.z),
+        1e-6,
+    );
 }
 
 #[test]
 fn euler213_round_trip_and_tilt_frame() {
-    let e = Euler213 { pitch: 0.3, roll: -0.2, yaw: 1.1 };
+    let e = Euler213 {
+        pitch: 0.3,
+        roll: -0.2,
+        yaw: 1.1,
+    };
     let back = Euler213::from_dcm(&e.to_dcm());
     assert!((back.pitch - 0.3).abs() < 1e-6);
     assert!((back.roll + 0.2).abs() < 1e-6);

@@ -74,7 +74,11 @@ impl LandDetector {
         Self {
             params,
             maybe_landed_since: None,
-            state: LandDetected { ground_contact: true, maybe_landed: true, landed: true },
+            state: LandDetected {
+                ground_contact: true,
+                maybe_landed: true,
+                landed: true,
+            },
         }
     }
 
@@ -88,7 +92,11 @@ impl LandDetector {
         let p = &self.params;
         if !input.armed {
             self.maybe_landed_since = Some(input.time_ns);
-            self.state = LandDetected { ground_contact: true, maybe_landed: true, landed: true };
+            self.state = LandDetected {
+                ground_contact: true,
+                maybe_landed: true,
+                landed: true,
+            };
             return self.state;
         }
         let span = (p.thrust_hover - p.thrust_min).max(0.0);
@@ -119,13 +127,22 @@ mod tests {
     use super::*;
 
     fn input(t_s: f64, vz: f32, thrust: f32) -> LandDetectorInput {
-        LandDetectorInput { time_ns: (t_s * 1e9) as u64, armed: true, vz, vxy: 0.0, thrust }
+        LandDetectorInput {
+            time_ns: (t_s * 1e9) as u64,
+            armed: true,
+            vz,
+            vxy: 0.0,
+            thrust,
+        }
     }
 
     #[test]
     fn disarmed_is_landed() {
         let mut d = LandDetector::new(LandDetectorParams::default());
-        let s = d.update(&LandDetectorInput { armed: false, ..input(0.0, 3.0, 0.9) });
+        let s = d.update(&LandDetectorInput {
+            armed: false,
+            ..input(0.0, 3.0, 0.9)
+        });
         assert!(s.landed && s.maybe_landed && s.ground_contact);
     }
 

@@ -172,7 +172,11 @@ impl Mission {
     /// Validates `items` (see [`MissionError`]) and builds the mission.
     pub fn new(items: &[MissionItem]) -> Result<Self, MissionError> {
         if items.is_empty() {
-            return Err(MissionError { item: None, field: "item", problem: MissionProblem::Empty });
+            return Err(MissionError {
+                item: None,
+                field: "item",
+                problem: MissionProblem::Empty,
+            });
         }
         if items.len() > MAX_MISSION_ITEMS {
             return Err(MissionError {
@@ -186,7 +190,10 @@ impl Mission {
         }
         let mut all = [PLACEHOLDER; MAX_MISSION_ITEMS];
         all[..items.len()].copy_from_slice(items);
-        Ok(Self { items: all, count: items.len() })
+        Ok(Self {
+            items: all,
+            count: items.len(),
+        })
     }
 
     /// The items.
@@ -205,9 +212,19 @@ impl Mission {
     }
 }
 
-fn range(item: usize, field: &'static str, value: f64, min: f64, max: f64) -> Result<(), MissionError> {
+fn range(
+    item: usize,
+    field: &'static str,
+    value: f64,
+    min: f64,
+    max: f64,
+) -> Result<(), MissionError> {
     if !value.is_finite() {
-        return Err(MissionError { item: Some(item), field, problem: MissionProblem::NotFinite });
+        return Err(MissionError {
+            item: Some(item),
+            field,
+            problem: MissionProblem::NotFinite,
+        });
     }
     if value < min || value > max {
         return Err(MissionError {
@@ -219,12 +236,28 @@ fn range(item: usize, field: &'static str, value: f64, min: f64, max: f64) -> Re
     Ok(())
 }
 
-fn optional(item: usize, field: &'static str, value: f32, min: f64, max: f64) -> Result<(), MissionError> {
-    if value.is_nan() { Ok(()) } else { range(item, field, f64::from(value), min, max) }
+fn optional(
+    item: usize,
+    field: &'static str,
+    value: f32,
+    min: f64,
+    max: f64,
+) -> Result<(), MissionError> {
+    if value.is_nan() {
+        Ok(())
+    } else {
+        range(item, field, f64::from(value), min, max)
+    }
 }
 
 fn validate_item(i: usize, item: &MissionItem, count: usize) -> Result<(), MissionError> {
-    let err = |field, problem| Err(MissionError { item: Some(i), field, problem });
+    let err = |field, problem| {
+        Err(MissionError {
+            item: Some(i),
+            field,
+            problem,
+        })
+    };
     match item.horizontal {
         Horizontal::Global { lat, lon } => {
             range(i, "lat", lat, -90.0, 90.0)?;
@@ -246,7 +279,13 @@ fn validate_item(i: usize, item: &MissionItem, count: usize) -> Result<(), Missi
     optional(i, "altitude", item.altitude, -1000.0, 10_000.0)?;
     optional(i, "acceptance_radius", item.acceptance_radius, 0.01, 1000.0)?;
     range(i, "hold_time", f64::from(item.hold_time), 0.0, 86_400.0)?;
-    optional(i, "yaw", item.yaw, -4.0 * core::f64::consts::PI, 4.0 * core::f64::consts::PI)?;
+    optional(
+        i,
+        "yaw",
+        item.yaw,
+        -4.0 * core::f64::consts::PI,
+        4.0 * core::f64::consts::PI,
+    )?;
     optional(i, "cruise_speed", item.cruise_speed, 0.1, 30.0)?;
     if item.kind == ItemKind::Land && i + 1 != count {
         return err("type", MissionProblem::LandNotLast);

@@ -8,6 +8,8 @@ pub mod navigator;
 pub mod setpoint;
 
 pub use land_detector::{LandDetected, LandDetector, LandDetectorInput, LandDetectorParams};
-pub use mission::{Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionError, MissionItem, MissionProblem};
+pub use mission::{
+    Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionError, MissionItem, MissionProblem,
+};
 pub use navigator::{MissionProgress, Navigator, NavigatorInput, NavigatorParams};
 pub use setpoint::{PositionSetpoint, PositionSetpointTriplet, SetpointKind};

@@ -22,7 +22,11 @@ pub struct NavigatorParams {
 
 impl Default for NavigatorParams {
     fn default() -> Self {
-        Self { acceptance_radius: 2.0, altitude_acceptance_radius: 0.8, yaw_error: 12f32.to_radians() }
+        Self {
+            acceptance_radius: 2.0,
+            altitude_acceptance_radius: 0.8,
+            yaw_error: 12f32.to_radians(),
+        }
     }
 }
 
@@ -124,7 +128,9 @@ impl Navigator {
     /// `true` if the item being flown (or the last one, when finished) is a land item.
     pub fn landing(&self) -> bool {
         let items = self.mission.items();
-        items.get(self.index.min(items.len().saturating_sub(1))).is_some_and(|i| i.kind == ItemKind::Land)
+        items
+            .get(self.index.min(items.len().saturating_sub(1)))
+            .is_some_and(|i| i.kind == ItemKind::Land)
     }
 
     /// Advances the mission with a new state estimate and returns the setpoint triplet.
@@ -177,7 +183,11 @@ impl Navigator {
     }
 
     /// After the last item: hold at the last target, or stay idle after a landing.
-    fn finished_triplet(&self, projection: &MapProjection, input: &NavigatorInput) -> PositionSetpointTriplet {
+    fn finished_triplet(
+        &self,
+        projection: &MapProjection,
+        input: &NavigatorInput,
+    ) -> PositionSetpointTriplet {
         let last = self.mission.len() - 1;
         let mut hold = self.target(last, projection, input);
         if self.mission.items()[last].kind == ItemKind::Land {
@@ -186,13 +196,22 @@ impl Navigator {
             hold.kind = SetpointKind::Loiter;
         }
         hold.yaw = self.yaw_sp;
-        PositionSetpointTriplet { previous: hold, current: hold, next: PositionSetpoint::INVALID }
+        PositionSetpointTriplet {
+            previous: hold,
+            current: hold,
+            next: PositionSetpoint::INVALID,
+        }
     }
 
     /// Legacy v1.7.3 `heading_sp_update` (MIS_YAWMODE 1): an item yaw wins; otherwise face the
     /// waypoint by bearing while outside the acceptance radius; hold the heading inside it and
     /// during takeoff and landing.
-    fn update_heading(&mut self, item: &MissionItem, target: &PositionSetpoint, input: &NavigatorInput) {
+    fn update_heading(
+        &mut self,
+        item: &MissionItem,
+        target: &PositionSetpoint,
+        input: &NavigatorInput,
+    ) {
         if item.kind == ItemKind::Takeoff || item.kind == ItemKind::Land {
             return;
         }
@@ -207,7 +226,12 @@ impl Navigator {
     }
 
     /// PX4 `MissionBlock::is_mission_item_reached` for the multicopter cases.
-    fn item_reached(&mut self, index: usize, target: &PositionSetpoint, input: &NavigatorInput) -> bool {
+    fn item_reached(
+        &mut self,
+        index: usize,
+        target: &PositionSetpoint,
+        input: &NavigatorInput,
+    ) -> bool {
         let item = self.mission.items()[index];
         let alt_error = (input.alt - target.alt).abs();
         let position_reached = match item.kind {
@@ -219,7 +243,8 @@ impl Navigator {
             }
         };
         if !position_reached {
-            return matches!(self.state, ItemState::Holding { .. }) && self.hold_elapsed(&item, input);
+            return matches!(self.state, ItemState::Holding { .. })
+                && self.hold_elapsed(&item, input);
         }
         if item.yaw.is_finite() && item.kind != ItemKind::Takeoff {
             let yaw_error = wrap_pi(item.yaw - input.heading).abs();
@@ -228,7 +253,9 @@ impl Navigator {
             }
         }
         if let ItemState::Approach = self.state {
-            self.state = ItemState::Holding { since_ns: input.time_ns };
+            self.state = ItemState::Holding {
+                since_ns: input.time_ns,
+            };
         }
         self.hold_elapsed(&item, input)
     }
@@ -244,13 +271,22 @@ impl Navigator {
     }
 
     /// Local and global target of item `index`.
-    fn target(&self, index: usize, projection: &MapProjection, input: &NavigatorInput) -> PositionSetpoint {
+    fn target(
+        &self,
+        index: usize,
+        projection: &MapProjection,
+        input: &NavigatorInput,
+    ) -> PositionSetpoint {
         let items = self.mission.items();
         let item = items[index];
         let (north, east) = self.horizontal_of(index, projection);
         let altitude = self.altitude_of(index);
         let (north, east) = (north as f32, east as f32);
-        let z = if item.kind == ItemKind::Land { 0.0 } else { -altitude };
+        let z = if item.kind == ItemKind::Land {
+            0.0
+        } else {
+            -altitude
+        };
         let (lat, lon) = projection.reproject(f64::from(north), f64::from(east));
         let kind = match item.kind {
             ItemKind::Takeoff => SetpointKind::Takeoff,

@@ -7,5 +7,7 @@ pub mod vehicle;
 
 pub use plant::{MotorInput, Plant, PlantTruth, RigidBodyState};
 pub use rng::Rng;
+pub use sensors::{
+    BaroSample, GpsSample, ImuSample, MagSample, SensorParams, SensorReadings, Sensors, SensorsDue,
+};
 pub use vehicle::{MAX_ROTORS, MotorModel, RotorModel, VehicleModel};
-pub use sensors::{BaroSample, GpsSample, ImuSample, MagSample, SensorParams, SensorReadings, Sensors, SensorsDue};

@@ -44,7 +44,10 @@ pub struct MotorInput {
 
 impl MotorInput {
     /// All motors stopped.
-    pub const STOPPED: Self = Self { armed: false, command: [0.0; MAX_ROTORS] };
+    pub const STOPPED: Self = Self {
+        armed: false,
+        command: [0.0; MAX_ROTORS],
+    };
 }
 
 /// Ground-truth quantities at one instant, including those an IMU measures.
@@ -84,7 +87,12 @@ impl Plant {
     /// A plant in `initial` state with motors stopped.
     pub fn new(model: VehicleModel, initial: RigidBodyState) -> Self {
         let on_ground = initial.position.z >= 0.0;
-        Self { model, state: initial, motor_state: [0.0; MAX_ROTORS], on_ground }
+        Self {
+            model,
+            state: initial,
+            motor_state: [0.0; MAX_ROTORS],
+            on_ground,
+        }
     }
 
     /// The airframe being simulated.
@@ -128,9 +136,18 @@ impl Plant {
         let w = |a: Vec3d, b: Vec3d, c: Vec3d, d: Vec3d| (a + 2.0 * b + 2.0 * c + d) * (dt / 6.0);
         let mut next = RigidBodyState {
             position: s0.position + w(k1.velocity, k2.velocity, k3.velocity, k4.velocity),
-            velocity: s0.velocity + w(k1.acceleration, k2.acceleration, k3.acceleration, k4.acceleration),
+            velocity: s0.velocity
+                + w(
+                    k1.acceleration,
+                    k2.acceleration,
+                    k3.acceleration,
+                    k4.acceleration,
+                ),
             attitude: s0.attitude
-                + (k1.attitude_rate + k2.attitude_rate * 2.0 + k3.attitude_rate * 2.0 + k4.attitude_rate)
+                + (k1.attitude_rate
+                    + k2.attitude_rate * 2.0
+                    + k3.attitude_rate * 2.0
+                    + k4.attitude_rate)
                     * (dt / 6.0),
             angular_velocity: s0.angular_velocity
                 + w(
@@ -158,11 +175,19 @@ impl Plant {
     fn update_motors(&mut self, input: &MotorInput, dt: f64) {
         for i in 0..self.model.rotor_count.min(MAX_ROTORS) {
             let u = input.command[i];
-            let u = if u.is_finite() { u.clamp(0.0, 1.0) } else { 0.0 };
+            let u = if u.is_finite() {
+                u.clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let x = &mut self.motor_state[i];
             match self.model.motor {
                 MotorModel::RotorSpeed(m) => {
-                    let target = if input.armed { (m.omega_idle + u * m.omega_range).min(m.omega_max) } else { 0.0 };
+                    let target = if input.armed {
+                        (m.omega_idle + u * m.omega_range).min(m.omega_max)
+                    } else {
+                        0.0
+                    };
                     let tau = if target > *x { m.tau_up } else { m.tau_down };
                     let a = (-dt / tau).exp();
                     *x = a * *x + (1.0 - a) * target;
@@ -192,14 +217,13 @@ impl Plant {
                     }
                     (t, m.k_m, x)
                 }
-                MotorModel::DirectThrust(m) => {
-                    (m.thrust_max * x, m.torque_max / m.thrust_max, 0.0)
-                }
+                MotorModel::DirectThrust(m) => (m.thrust_max * x, m.torque_max / m.thrust_max, 0.0),
             };
             let f = rotor.axis * thrust;
             force += f;
             // Reaction torque opposes the rotor's spin: −turning · k_m · thrust along the axis.
-            moment += rotor.position.cross(&f) - rotor.axis * (rotor.turning * torque_ratio * thrust);
+            moment +=
+                rotor.position.cross(&f) - rotor.axis * (rotor.turning * torque_ratio * thrust);
             if let MotorModel::RotorSpeed(m) = self.model.motor {
                 let v_perp = v_body - rotor.axis * v_body.dot(&rotor.axis);
                 force -= v_perp * (omega.abs() * m.rotor_drag);

@@ -106,7 +106,11 @@ impl SensorParams {
     /// Magnetic field vector from declination and inclination [rad] and strength [gauss].
     pub fn field_from(declination: f64, inclination: f64, strength: f64) -> Vec3d {
         let h = strength * inclination.cos();
-        Vec3d::new(h * declination.cos(), h * declination.sin(), strength * inclination.sin())
+        Vec3d::new(
+            h * declination.cos(),
+            h * declination.sin(),
+            strength * inclination.sin(),
+        )
     }
 }
 
@@ -170,17 +174,25 @@ impl Sensors {
         let s = &truth.state;
         let gyro = s.angular_velocity + self.gyro_bias + self.noise3(p.gyro_noise);
         let accel = truth.specific_force_body + self.accel_bias + self.noise3(p.accel_noise);
-        let imu = ImuSample { gyro: to_f32(&gyro), accel: to_f32(&accel) };
+        let imu = ImuSample {
+            gyro: to_f32(&gyro),
+            accel: to_f32(&accel),
+        };
 
         let baro = if due.baro {
             let alt = p.home_alt - s.position.z + self.baro_drift + self.rng.gaussian(p.baro_noise);
-            Some(BaroSample { altitude: alt as f32 })
+            Some(BaroSample {
+                altitude: alt as f32,
+            })
         } else {
             None
         };
         let mag = if due.mag {
-            let field = super::plant::rotate_inverse(&s.attitude, &p.mag_field_ned) + self.noise3(p.mag_noise);
-            Some(MagSample { field: to_f32(&field) })
+            let field = super::plant::rotate_inverse(&s.attitude, &p.mag_field_ned)
+                + self.noise3(p.mag_noise);
+            Some(MagSample {
+                field: to_f32(&field),
+            })
         } else {
             None
         };
@@ -210,7 +222,12 @@ impl Sensors {
         self.gyro_bias += gyro_step;
         self.accel_bias += accel_step;
         self.baro_drift += self.rng.gaussian(p.baro_drift_random_walk * walk);
-        SensorReadings { imu, baro, mag, gps }
+        SensorReadings {
+            imu,
+            baro,
+            mag,
+            gps,
+        }
     }
 
     fn noise3(&mut self, sigma: f64) -> Vec3d {
@@ -249,7 +266,11 @@ mod tests {
         }
     }
 
-    const ALL: SensorsDue = SensorsDue { baro: true, mag: true, gps: true };
+    const ALL: SensorsDue = SensorsDue {
+        baro: true,
+        mag: true,
+        gps: true,
+    };
 
     #[test]
     fn noiseless_sensors_read_the_truth() {
@@ -278,7 +299,14 @@ mod tests {
     fn only_due_sensors_are_sampled() {
         let plant = Plant::new(VehicleModel::x500(), RigidBodyState::on_ground(0.0));
         let mut sensors = Sensors::new(params(), 1);
-        let r = sensors.sample(&plant.truth(), SensorsDue { baro: true, ..Default::default() }, 0.00125);
+        let r = sensors.sample(
+            &plant.truth(),
+            SensorsDue {
+                baro: true,
+                ..Default::default()
+            },
+            0.00125,
+        );
         assert!(r.baro.is_some() && r.mag.is_none() && r.gps.is_none());
     }
 
@@ -292,7 +320,10 @@ mod tests {
         let n = 20_000;
         let mut sum2 = 0.0;
         for _ in 0..n {
-            let g = sensors.sample(&truth, SensorsDue::default(), 0.00125).imu.gyro;
+            let g = sensors
+                .sample(&truth, SensorsDue::default(), 0.00125)
+                .imu
+                .gyro;
             sum2 += f64::from(g.x) * f64::from(g.x);
         }
         let sigma = (sum2 / f64::from(n)).sqrt();
@@ -305,9 +336,15 @@ mod tests {
         let mut a = Sensors::new(params(), 9);
         let mut b = Sensors::new(params(), 9);
         for _ in 0..100 {
-            assert_eq!(a.sample(&plant.truth(), ALL, 0.00125), b.sample(&plant.truth(), ALL, 0.00125));
+            assert_eq!(
+                a.sample(&plant.truth(), ALL, 0.00125),
+                b.sample(&plant.truth(), ALL, 0.00125)
+            );
         }
         let mut c = Sensors::new(params(), 10);
-        assert_ne!(a.sample(&plant.truth(), ALL, 0.00125), c.sample(&plant.truth(), ALL, 0.00125));
+        assert_ne!(
+            a.sample(&plant.truth(), ALL, 0.00125),
+            c.sample(&plant.truth(), ALL, 0.00125)
+        );
     }
 }

@@ -22,7 +22,11 @@ pub struct RotorModel {
 impl RotorModel {
     /// An upward-pushing rotor at `(x, y, z)` FRD [m] with the given turning direction.
     pub const fn up(x: f64, y: f64, z: f64, turning: f64) -> Self {
-        Self { position: Vec3d::new(x, y, z), axis: Vec3d::new(0.0, 0.0, -1.0), turning }
+        Self {
+            position: Vec3d::new(x, y, z),
+            axis: Vec3d::new(0.0, 0.0, -1.0),
+            turning,
+        }
     }
 }
 
@@ -202,7 +206,9 @@ impl VehicleModel {
         let n = self.rotor_count as f64;
         let per_rotor = self.mass * crate::math::ONE_G_F64 / n;
         let u = match self.motor {
-            MotorModel::RotorSpeed(m) => ((per_rotor / m.k_f).sqrt() - m.omega_idle) / m.omega_range,
+            MotorModel::RotorSpeed(m) => {
+                ((per_rotor / m.k_f).sqrt() - m.omega_idle) / m.omega_range
+            }
             MotorModel::DirectThrust(m) => per_rotor / m.thrust_max,
         };
         (0.0..=1.0).contains(&u).then_some(u)

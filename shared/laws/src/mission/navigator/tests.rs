@@ -6,7 +6,8 @@ const REF_LON: f64 = 8.545_594;
 const REF_ALT: f32 = 488.0;
 
 fn input_at(t_s: f64, position: Vec3, heading: f32, landed: bool) -> NavigatorInput {
-    let (lat, lon) = MapProjection::new(REF_LAT, REF_LON).reproject(f64::from(position.x), f64::from(position.y));
+    let (lat, lon) = MapProjection::new(REF_LAT, REF_LON)
+        .reproject(f64::from(position.x), f64::from(position.y));
     NavigatorInput {
         time_ns: (t_s * 1e9) as u64,
         position,
@@ -31,7 +32,10 @@ fn mission(items: &[MissionItem]) -> Mission {
 
 #[test]
 fn takeoff_targets_start_position_at_item_altitude() {
-    let m = mission(&[MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 4.0), local(10.0, 0.0, 4.0)]);
+    let m = mission(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 4.0),
+        local(10.0, 0.0, 4.0),
+    ]);
     let mut nav = Navigator::new(NavigatorParams::default(), m);
     let t = nav.update(&input_at(0.0, Vec3::new(1.0, 2.0, 0.0), 0.3, true));
     assert_eq!(t.current.kind, SetpointKind::Takeoff);
@@ -45,7 +49,10 @@ fn takeoff_targets_start_position_at_item_altitude() {
 
 #[test]
 fn takeoff_is_reached_within_the_altitude_acceptance() {
-    let m = mission(&[MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 4.0), local(10.0, 0.0, 4.0)]);
+    let m = mission(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 4.0),
+        local(10.0, 0.0, 4.0),
+    ]);
     let mut nav = Navigator::new(NavigatorParams::default(), m);
     nav.update(&input_at(0.0, Vec3::zeros(), 0.0, true));
     nav.update(&input_at(1.0, Vec3::new(0.0, 0.0, -3.0), 0.0, false));
@@ -61,7 +68,11 @@ fn heading_points_at_the_waypoint_by_bearing_outside_the_radius_and_holds_inside
     let m = mission(&[local(10.0, 10.0, 5.0), local(0.0, 0.0, 5.0)]);
     let mut nav = Navigator::new(NavigatorParams::default(), m);
     let t = nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -5.0), 0.0, false));
-    assert!((t.current.yaw - core::f32::consts::FRAC_PI_4).abs() < 1e-3, "{}", t.current.yaw);
+    assert!(
+        (t.current.yaw - core::f32::consts::FRAC_PI_4).abs() < 1e-3,
+        "{}",
+        t.current.yaw
+    );
     // Inside the 2 m radius but 1 m too high: not reached, heading held though the bearing changed.
     let t = nav.update(&input_at(1.0, Vec3::new(9.0, 10.5, -6.0), 0.0, false));
     assert_eq!(nav.progress().reached, 0);
@@ -91,7 +102,11 @@ fn item_acceptance_radius_overrides_nav_acc_rad() {
     let m = mission(&[wp]);
     let mut nav = Navigator::new(NavigatorParams::default(), m);
     nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -5.0), 0.0, false));
-    assert_eq!(nav.progress().reached, 0, "1.4 m away is outside a 0.2 m radius");
+    assert_eq!(
+        nav.progress().reached,
+        0,
+        "1.4 m away is outside a 0.2 m radius"
+    );
     nav.update(&input_at(1.0, Vec3::new(0.9, 0.95, -5.0), 0.0, false));
     assert_eq!(nav.progress().reached, 1);
     assert!(nav.progress().finished);
@@ -112,7 +127,10 @@ fn item_yaw_must_be_reached_within_mis_yaw_err() {
 
 #[test]
 fn land_completes_when_landed_and_finished_mission_holds() {
-    let m = mission(&[local(5.0, 0.0, 3.0), MissionItem::new(ItemKind::Land, Horizontal::Here, f32::NAN)]);
+    let m = mission(&[
+        local(5.0, 0.0, 3.0),
+        MissionItem::new(ItemKind::Land, Horizontal::Here, f32::NAN),
+    ]);
     let mut nav = Navigator::new(NavigatorParams::default(), m);
     nav.update(&input_at(0.0, Vec3::new(5.0, 0.0, -3.0), 0.0, false));
     let t = nav.update(&input_at(0.1, Vec3::new(5.0, 0.0, -3.0), 0.0, false));
@@ -127,7 +145,11 @@ fn land_completes_when_landed_and_finished_mission_holds() {
 #[test]
 fn global_items_are_projected_into_the_local_frame() {
     let (lat, lon) = MapProjection::new(REF_LAT, REF_LON).reproject(30.0, -40.0);
-    let m = mission(&[MissionItem::new(ItemKind::Waypoint, Horizontal::Global { lat, lon }, 10.0)]);
+    let m = mission(&[MissionItem::new(
+        ItemKind::Waypoint,
+        Horizontal::Global { lat, lon },
+        10.0,
+    )]);
     let mut nav = Navigator::new(NavigatorParams::default(), m);
     let t = nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -10.0), 0.0, false));
     assert!((t.current.position - Vec3::new(30.0, -40.0, -10.0)).norm() < 1e-3);
@@ -148,19 +170,43 @@ fn finished_mission_without_land_loiters_at_the_last_target() {
 
 #[test]
 fn invalid_missions_name_the_item_and_field() {
-    let bad_lat = MissionItem::new(ItemKind::Waypoint, Horizontal::Global { lat: 95.0, lon: 8.0 }, 5.0);
+    let bad_lat = MissionItem::new(
+        ItemKind::Waypoint,
+        Horizontal::Global {
+            lat: 95.0,
+            lon: 8.0,
+        },
+        5.0,
+    );
     let err: MissionError = Mission::new(&[local(0.0, 0.0, 2.0), bad_lat]).unwrap_err();
     assert_eq!(err.item, Some(1));
-    assert_eq!(err.to_string(), "item 2 field `lat`: 95 is outside [-90, 90]");
+    assert_eq!(
+        err.to_string(),
+        "item 2 field `lat`: 95 is outside [-90, 90]"
+    );
     let land_first = MissionItem::new(ItemKind::Land, Horizontal::Here, f32::NAN);
     let err = Mission::new(&[land_first, local(0.0, 0.0, 2.0)]).unwrap_err();
     assert_eq!(err.problem, MissionProblem::LandNotLast);
     let no_pos = MissionItem::new(ItemKind::Waypoint, Horizontal::Here, 2.0);
-    assert_eq!(Mission::new(&[no_pos]).unwrap_err().problem, MissionProblem::MissingPosition);
+    assert_eq!(
+        Mission::new(&[no_pos]).unwrap_err().problem,
+        MissionProblem::MissingPosition
+    );
     let mut nan_speed = local(0.0, 0.0, 2.0);
     nan_speed.cruise_speed = f32::INFINITY;
-    assert_eq!(Mission::new(&[nan_speed]).unwrap_err().field, "cruise_speed");
-    assert_eq!(Mission::new(&[]).unwrap_err().problem, MissionProblem::Empty);
+    assert_eq!(
+        Mission::new(&[nan_speed]).unwrap_err().field,
+        "cruise_speed"
+    );
+    assert_eq!(
+        Mission::new(&[]).unwrap_err().problem,
+        MissionProblem::Empty
+    );
     let takeoff_late = MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 2.0);
-    assert_eq!(Mission::new(&[local(0.0, 0.0, 1.0), takeoff_late]).unwrap_err().problem, MissionProblem::TakeoffNotFirst);
+    assert_eq!(
+        Mission::new(&[local(0.0, 0.0, 1.0), takeoff_late])
+            .unwrap_err()
+            .problem,
+        MissionProblem::TakeoffNotFirst
+    );
 }

@@ -3,7 +3,10 @@ use super::*;
 const DT: f64 = 1.0 / 800.0;
 
 fn command(u: f64) -> MotorInput {
-    let mut c = MotorInput { armed: true, command: [0.0; MAX_ROTORS] };
+    let mut c = MotorInput {
+        armed: true,
+        command: [0.0; MAX_ROTORS],
+    };
     c.command[..4].fill(u);
     c
 }
@@ -28,7 +31,11 @@ fn resting_on_the_ground_reads_minus_one_g_and_stays_put() {
 
 #[test]
 fn hover_command_holds_altitude() {
-    for model in [VehicleModel::x500(), VehicleModel::iris(), VehicleModel::sih_quadx()] {
+    for model in [
+        VehicleModel::x500(),
+        VehicleModel::iris(),
+        VehicleModel::sih_quadx(),
+    ] {
         let u = model.hover_command().unwrap();
         let mut plant = airborne(model, 10.0);
         plant.set_motor_steady_state(&command(u));
@@ -147,7 +154,10 @@ fn rk4_matches_the_analytic_torque_free_spin_about_a_principal_axis() {
     }
     let q = plant.state().attitude;
     let yaw = 2.0 * q.k.atan2(q.w);
-    assert!((crate::math::wrap_pi_f64(yaw) - crate::math::wrap_pi_f64(2.0)).abs() < 1e-9, "{yaw}");
+    assert!(
+        (crate::math::wrap_pi_f64(yaw) - crate::math::wrap_pi_f64(2.0)).abs() < 1e-9,
+        "{yaw}"
+    );
     // Free fall for one second: z = −1000 + g/2.
     assert!((plant.state().position.z - (-1000.0 + 0.5 * ONE_G_F64)).abs() < 1e-9);
 }

@@ -1,0 +1,421 @@
+//! The estimator stage: from IMU, barometer, magnetometer and GPS samples to the estimates
+//! the controllers consume — filtered angular velocity and its derivative every IMU sample
+//! (PX4 `VehicleAngularVelocity`), attitude (`vehicle_attitude`), local and global position
+//! (`vehicle_local_position`, `vehicle_global_position`). Bad samples (NaN, ∞, gated
+//! outliers) are rejected and counted, never fused.
+
+use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
+use super::position_kf::{Fusion, PositionFilter, PositionFilterParams};
+use crate::control::filters::{AlphaFilter, LowPassFilter2p};
+use crate::geo::MapProjection;
+use crate::math::{Euler321, ONE_G, Quat, Vec3, all_finite, rotate_vector};
+use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
+
+/// Time constant of the GPS-derived acceleration used to compensate the accelerometer [s].
+const GPS_ACCEL_TIME_CONSTANT: f32 = 0.5;
+
+/// Estimator tuning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorParams {
+    /// IMU sample rate [Hz].
+    pub imu_rate_hz: f32,
+    /// Gyro low-pass cutoff [Hz] (IMU_GYRO_CUTOFF).
+    pub gyro_cutoff_hz: f32,
+    /// Angular-acceleration (D-term) low-pass cutoff [Hz] (IMU_DGYRO_CUTOFF).
+    pub dgyro_cutoff_hz: f32,
+    /// Attitude filter tuning.
+    pub attitude: AttitudeEstimatorParams,
+    /// Position filter tuning.
+    pub position: PositionFilterParams,
+}
+
+impl Default for EstimatorParams {
+    fn default() -> Self {
+        Self {
+            imu_rate_hz: 800.0,
+            gyro_cutoff_hz: 40.0,
+            dgyro_cutoff_hz: 20.0,
+            attitude: AttitudeEstimatorParams::default(),
+            position: PositionFilterParams::default(),
+        }
+    }
+}
+
+/// Filtered body rates (PX4 `vehicle_angular_velocity`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AngularVelocity {
+    /// Bias-corrected, low-passed body rates, FRD [rad/s].
+    pub xyz: Vec3,
+    /// Low-passed angular acceleration, FRD [rad/s²] (for the rate D term).
+    pub xyz_derivative: Vec3,
+}
+
+/// Attitude estimate (PX4 `vehicle_attitude`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeEstimate {
+    /// Body FRD → NED.
+    pub q: Quat,
+}
+
+impl Default for AttitudeEstimate {
+    fn default() -> Self {
+        Self {
+            q: Quat::identity(),
+        }
+    }
+}
+
+/// Local position estimate (PX4 `vehicle_local_position`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalPosition {
+    /// Position, NED from the origin [m].
+    pub position: Vec3,
+    /// Velocity, NED [m/s].
+    pub velocity: Vec3,
+    /// Acceleration, NED [m/s²].
+    pub acceleration: Vec3,
+    /// Heading [rad].
+    pub heading: f32,
+    /// Horizontal position valid.
+    pub xy_valid: bool,
+    /// Vertical position valid.
+    pub z_valid: bool,
+    /// Horizontal velocity valid.
+    pub v_xy_valid: bool,
+    /// Vertical velocity valid.
+    pub v_z_valid: bool,
+    /// Origin latitude [deg].
+    pub ref_lat: f64,
+    /// Origin longitude [deg].
+    pub ref_lon: f64,
+    /// Origin altitude above mean sea level [m].
+    pub ref_alt: f32,
+}
+
+impl Default for LocalPosition {
+    fn default() -> Self {
+        Self {
+            position: Vec3::repeat(f32::NAN),
+            velocity: Vec3::repeat(f32::NAN),
+            acceleration: Vec3::repeat(f32::NAN),
+            heading: f32::NAN,
+            xy_valid: false,
+            z_valid: false,
+            v_xy_valid: false,
+            v_z_valid: false,
+            ref_lat: f64::NAN,
+            ref_lon: f64::NAN,
+            ref_alt: f32::NAN,
+        }
+    }
+}
+
+/// Global position estimate (PX4 `vehicle_global_position`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalPosition {
+    /// Latitude [deg].
+    pub lat: f64,
+    /// Longitude [deg].
+    pub lon: f64,
+    /// Altitude above mean sea level [m].
+    pub alt: f32,
+    /// The estimate is usable.
+    pub valid: bool,
+}
+
+impl Default for GlobalPosition {
+    fn default() -> Self {
+        Self {
+            lat: f64::NAN,
+            lon: f64::NAN,
+            alt: f32::NAN,
+            valid: false,
+        }
+    }
+}
+
+/// Counters of rejected input (telemetry).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct EstimatorCounters {
+    /// IMU samples with NaN or ∞ (skipped).
+    pub imu_rejected: u32,
+    /// Magnetometer samples with NaN or ∞.
+    pub mag_rejected: u32,
+    /// GPS position axes rejected as non-finite.
+    pub gps_pos_non_finite: u32,
+    /// GPS position axes rejected by the innovation gate.
+    pub gps_pos_outliers: u32,
+    /// GPS velocity axes rejected as non-finite.
+    pub gps_vel_non_finite: u32,
+    /// GPS velocity axes rejected by the innovation gate.
+    pub gps_vel_outliers: u32,
+    /// Barometer samples rejected as non-finite.
+    pub baro_non_finite: u32,
+    /// Barometer samples rejected by the innovation gate.
+    pub baro_outliers: u32,
+}
+
+/// The sensor samples of one IMU step; `None` where the sensor produced nothing new.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimatorInput {
+    /// IMU sample.
+    pub imu: ImuSample,
+    /// New barometer sample.
+    pub baro: Option<BaroSample>,
+    /// New magnetometer sample.
+    pub mag: Option<MagSample>,
+    /// New GPS fix.
+    pub gps: Option<GpsSample>,
+}
+
+/// What the estimator produced at one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimatorOutput {
+    /// Every IMU step.
+    pub angular_velocity: AngularVelocity,
+    /// Current attitude.
+    pub attitude: AttitudeEstimate,
+    /// Current local position.
+    pub local_position: LocalPosition,
+    /// Current global position.
+    pub global_position: GlobalPosition,
+}
+
+/// Attitude filter + position filter + gyro filtering.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    params: EstimatorParams,
+    attitude: AttitudeEstimator,
+    position: Option<(PositionFilter, MapProjection, f32)>,
+    baro_offset: Option<f32>,
+    gyro_lpf: LowPassFilter2p<Vec3>,
+    dgyro_lpf: LowPassFilter2p<Vec3>,
+    last_gyro: Option<Vec3>,
+    last_accel: Vec3,
+    last_mag: Option<Vec3>,
+    gps_accel: AlphaFilter<Vec3>,
+    last_gps_vel: Option<(Vec3, f32)>,
+    accel_ned: Vec3,
+    counters: EstimatorCounters,
+    output: EstimatorOutput,
+}
+
+impl Estimator {
+    /// An uninitialised estimator.
+    pub fn new(params: EstimatorParams) -> Self {
+        Self {
+            params,
+            attitude: AttitudeEstimator::new(params.attitude),
+            position: None,
+            baro_offset: None,
+            gyro_lpf: LowPassFilter2p::new(params.imu_rate_hz, params.gyro_cutoff_hz),
+            dgyro_lpf: LowPassFilter2p::new(params.imu_rate_hz, params.dgyro_cutoff_hz),
+            last_gyro: None,
+            last_accel: Vec3::new(0.0, 0.0, -ONE_G),
+            last_mag: None,
+            // GPS velocity differences are noisy (σ_v·√2 / 0.1 s at 10 Hz); smooth them over
+            // half a second before they correct the accelerometer.
+            gps_accel: AlphaFilter::new(),
+            last_gps_vel: None,
+            accel_ned: Vec3::zeros(),
+            counters: EstimatorCounters::default(),
+            output: EstimatorOutput::default(),
+        }
+    }
+
+    /// Rejection counters.
+    pub fn counters(&self) -> EstimatorCounters {
+        self.counters
+    }
+
+    /// One IMU step of `dt` [s].
+    pub fn update(&mut self, input: &EstimatorInput, dt: f32) -> EstimatorOutput {
+        let imu_ok = all_finite(&input.imu.gyro) && all_finite(&input.imu.accel);
+        if !imu_ok {
+            self.counters.imu_rejected += 1;
+        }
+        if let Some(mag) = input.mag {
+            if all_finite(&mag.field) && mag.field.norm() > 0.0 {
+                self.last_mag = Some(mag.field);
+            } else {
+                self.counters.mag_rejected += 1;
+            }
+        }
+        // As attitude_estimator_q: every update corrects with the latest magnetometer sample.
+        let mag_now = self.last_mag;
+        if !self.attitude.initialized()
+            && let (true, Some(mag)) = (imu_ok, self.last_mag)
+        {
+            self.attitude.initialize(&input.imu.accel, &mag);
+        }
+        if let Some(gps) = input.gps {
+            self.gps_acceleration(&gps);
+        }
+        if imu_ok && self.attitude.initialized() {
+            self.last_accel = input.imu.accel;
+            let gps_accel = self.gps_accel.state();
+            self.attitude.update(
+                &input.imu.gyro,
+                &input.imu.accel,
+                mag_now.as_ref(),
+                &gps_accel,
+                dt,
+            );
+            self.filter_rates(&input.imu.gyro, dt);
+        }
+        let q = self.attitude.attitude();
+        self.accel_ned = rotate_vector(&q, &self.last_accel) + Vec3::new(0.0, 0.0, ONE_G);
+        self.update_position(input, dt);
+        self.output.attitude = AttitudeEstimate { q };
+        self.output
+    }
+
+    fn filter_rates(&mut self, gyro: &Vec3, dt: f32) {
+        let raw = gyro + self.attitude.gyro_bias_correction();
+        let rates = self.gyro_lpf.apply(raw);
+        let accel_raw = match self.last_gyro {
+            Some(prev) if dt > 0.0 => (raw - prev) / dt,
+            _ => Vec3::zeros(),
+        };
+        self.last_gyro = Some(raw);
+        let derivative = self.dgyro_lpf.apply(accel_raw);
+        self.output.angular_velocity = AngularVelocity {
+            xyz: rates,
+            xyz_derivative: derivative,
+        };
+    }
+
+    /// Vehicle acceleration from successive GPS velocities (attitude_estimator_q ATT_ACC_COMP).
+    fn gps_acceleration(&mut self, gps: &GpsSample) {
+        if !all_finite(&gps.vel_ned) {
+            return;
+        }
+        if let Some((prev, age)) = self.last_gps_vel
+            && age > 0.0
+        {
+            let a = (gps.vel_ned - prev) / age;
+            if all_finite(&a) {
+                self.gps_accel.set_parameters(age, GPS_ACCEL_TIME_CONSTANT);
+                self.gps_accel.update(a);
+            }
+        }
+        self.last_gps_vel = Some((gps.vel_ned, 0.0));
+    }
+
+    fn update_position(&mut self, input: &EstimatorInput, dt: f32) {
+        if let Some((_, age)) = self.last_gps_vel.as_mut() {
+            *age += dt;
+        }
+        if self.position.is_none()
+            && let Some(gps) = input.gps
+        {
+            self.initialize_position(&gps);
+        }
+        let Some((filter, projection, ref_alt)) = self.position.as_mut() else {
+            return;
+        };
+        let a = self.accel_ned;
+        filter.predict(
+            [f64::from(a.x), f64::from(a.y), f64::from(a.z)],
+            f64::from(dt),
+        );
+        if let Some(gps) = input.gps {
+            let (north, east) = projection.project(gps.lat, gps.lon);
+            let down = f64::from(*ref_alt - gps.alt);
+            let pos = filter.fuse_gps_position(
+                [north, east, down],
+                f64::from(gps.eph),
+                f64::from(gps.epv),
+            );
+            count(
+                &pos,
+                &mut self.counters.gps_pos_non_finite,
+                &mut self.counters.gps_pos_outliers,
+            );
+            let v = gps.vel_ned;
+            let vel = filter.fuse_gps_velocity(
+                [f64::from(v.x), f64::from(v.y), f64::from(v.z)],
+                f64::from(gps.s_variance),
+            );
+            count(
+                &vel,
+                &mut self.counters.gps_vel_non_finite,
+                &mut self.counters.gps_vel_outliers,
+            );
+        }
+        if let Some(baro) = input.baro {
+            if self.baro_offset.is_none() && baro.altitude.is_finite() {
+                // Height of the origin as the barometer sees it.
+                let p = filter.position();
+                self.baro_offset = Some(baro.altitude + p[2] as f32);
+            }
+            if let Some(offset) = self.baro_offset {
+                let down = f64::from(offset - baro.altitude);
+                let r = filter.fuse_baro(down);
+                count(
+                    &[r],
+                    &mut self.counters.baro_non_finite,
+                    &mut self.counters.baro_outliers,
+                );
+            }
+        }
+        let p = filter.position();
+        let v = filter.velocity();
+        let bias = filter.accel_bias_down() as f32;
+        let q = self.attitude.attitude();
+        let position = Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32);
+        let (lat, lon) = projection.reproject(p[0], p[1]);
+        self.output.local_position = LocalPosition {
+            position,
+            velocity: Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32),
+            acceleration: a - Vec3::new(0.0, 0.0, bias),
+            heading: Euler321::from_quat(&q).yaw,
+            xy_valid: true,
+            z_valid: true,
+            v_xy_valid: true,
+            v_z_valid: true,
+            ref_lat: projection.ref_lat(),
+            ref_lon: projection.ref_lon(),
+            ref_alt: *ref_alt,
+        };
+        self.output.global_position = GlobalPosition {
+            lat,
+            lon,
+            alt: *ref_alt - position.z,
+            valid: true,
+        };
+    }
+
+    fn initialize_position(&mut self, gps: &GpsSample) {
+        let finite = gps.lat.is_finite()
+            && gps.lon.is_finite()
+            && gps.alt.is_finite()
+            && all_finite(&gps.vel_ned);
+        if !gps.fix_3d || !finite {
+            return;
+        }
+        let projection = MapProjection::new(gps.lat, gps.lon);
+        let v = gps.vel_ned;
+        let filter = PositionFilter::new(
+            self.params.position,
+            [0.0, 0.0, 0.0],
+            [f64::from(v.x), f64::from(v.y), f64::from(v.z)],
+            f64::from(gps.eph.max(self.params.position.gps_pos_noise)),
+            f64::from(gps.s_variance.max(self.params.position.gps_vel_noise)),
+        );
+        self.position = Some((filter, projection, gps.alt));
+    }
+}
+
+fn count(results: &[Fusion], non_finite: &mut u32, outliers: &mut u32) {
+    for r in results {
+        match r {
+            Fusion::Accepted => {}
+            Fusion::RejectedNonFinite => *non_finite += 1,
+            Fusion::RejectedOutlier => *outliers += 1,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,272 @@
+use super::*;
+use crate::math::{quat_from_euler321, rotate_vector_inverse};
+use crate::model::{Plant, RigidBodyState, SensorParams, Sensors, SensorsDue, VehicleModel};
+
+const DT: f32 = 1.0 / 800.0;
+
+fn sensor_params() -> SensorParams {
+    SensorParams {
+        gyro_noise: 0.005,
+        gyro_bias_random_walk: 1e-4,
+        accel_noise: 0.03,
+        accel_bias_random_walk: 1e-3,
+        baro_noise: 0.1,
+        baro_drift_random_walk: 0.01,
+        mag_noise: 0.005,
+        gps_horizontal_noise: 0.3,
+        gps_vertical_noise: 0.5,
+        gps_velocity_noise: 0.05,
+        mag_field_ned: SensorParams::field_from(0.05, 1.1, 0.5),
+        home_lat: 47.397_742,
+        home_lon: 8.545_594,
+        home_alt: 488.0,
+    }
+}
+
+fn estimator_params() -> EstimatorParams {
+    let mut p = EstimatorParams::default();
+    p.attitude.mag_declination = 0.05;
+    p
+}
+
+fn due(k: u64) -> SensorsDue {
+    SensorsDue {
+        baro: k.is_multiple_of(16),
+        mag: k.is_multiple_of(8),
+        gps: k.is_multiple_of(80),
+    }
+}
+
+/// Runs the estimator on a plant at rest for `steps`, returning the last output.
+fn run_static(
+    state: RigidBodyState,
+    sensors: SensorParams,
+    steps: u64,
+    est: &mut Estimator,
+) -> EstimatorOutput {
+    let plant = Plant::new(VehicleModel::x500(), state);
+    let mut s = Sensors::new(sensors, 5);
+    let mut out = EstimatorOutput::default();
+    for k in 0..steps {
+        let r = s.sample(&plant.truth(), due(k), f64::from(DT));
+        out = est.update(
+            &EstimatorInput {
+                imu: r.imu,
+                baro: r.baro,
+                mag: r.mag,
+                gps: r.gps,
+            },
+            DT,
+        );
+    }
+    out
+}
+
+#[test]
+fn noiseless_sensors_give_the_true_attitude_and_position_at_once() {
+    let state = RigidBodyState::on_ground(1.0);
+    let mut est = Estimator::new(estimator_params());
+    let out = run_static(state, sensor_params().noiseless(), 100, &mut est);
+    let e = Euler321::from_quat(&out.attitude.q);
+    assert!((e.yaw - 1.0).abs() < 1e-3, "{e:?}");
+    assert!(e.roll.abs() < 1e-4 && e.pitch.abs() < 1e-4);
+    assert!(out.local_position.position.norm() < 1e-3);
+    assert!(out.local_position.xy_valid);
+    assert!(out.angular_velocity.xyz.norm() < 1e-5);
+}
+
+#[test]
+fn attitude_converges_from_a_wrong_initial_guess() {
+    let state = RigidBodyState::on_ground(-2.0);
+    let mut est = Estimator::new(estimator_params());
+    run_static(state, sensor_params().noiseless(), 1, &mut est);
+    // Disturb the filter: initialise it with a field that points it 23° off in yaw.
+    est.attitude = AttitudeEstimator::new(estimator_params().attitude);
+    est.attitude
+        .initialize(&Vec3::new(0.0, 0.0, -ONE_G), &Vec3::new(0.2, 0.1, 0.4));
+    let plant = Plant::new(VehicleModel::x500(), state);
+    let mut s = Sensors::new(sensor_params().noiseless(), 5);
+    let mut out = EstimatorOutput::default();
+    for k in 0..800 * 150 {
+        let r = s.sample(&plant.truth(), due(k), f64::from(DT));
+        out = est.update(
+            &EstimatorInput {
+                imu: r.imu,
+                baro: r.baro,
+                mag: r.mag,
+                gps: r.gps,
+            },
+            DT,
+        );
+    }
+    let e = Euler321::from_quat(&out.attitude.q);
+    assert!((e.yaw + 2.0).abs() < 0.02, "{e:?}");
+    assert!(e.roll.abs() < 0.01 && e.pitch.abs() < 0.01, "{e:?}");
+}
+
+#[test]
+fn noisy_sensors_stay_close_to_the_truth() {
+    let mut state = RigidBodyState::on_ground(0.5);
+    state.attitude = crate::math::Quatd::new(0.99, 0.05, -0.03, 0.1).normalize();
+    let truth_q = state.attitude;
+    let mut est = Estimator::new(estimator_params());
+    let out = run_static(state, sensor_params(), 800 * 30, &mut est);
+    let q = out.attitude.q;
+    let true_q = Quat::new(
+        truth_q.w as f32,
+        truth_q.i as f32,
+        truth_q.j as f32,
+        truth_q.k as f32,
+    );
+    let err = (crate::math::quat_inverse(&true_q) * q).imag().norm() * 2.0;
+    assert!(
+        err < 3f32.to_radians(),
+        "attitude error {} deg",
+        err.to_degrees()
+    );
+    // The local origin is the first (noisy) GPS fix: express the truth (home) in that frame.
+    let lp = out.local_position;
+    let (n, e) = MapProjection::new(lp.ref_lat, lp.ref_lon)
+        .project(sensor_params().home_lat, sensor_params().home_lon);
+    let truth = Vec3::new(
+        n as f32,
+        e as f32,
+        lp.ref_alt - sensor_params().home_alt as f32,
+    );
+    assert!(
+        (lp.position - truth).norm() < 0.5,
+        "{:?} vs {truth:?}",
+        lp.position
+    );
+    assert!(out.local_position.velocity.norm() < 0.3);
+    assert_eq!(est.counters().imu_rejected, 0);
+}
+
+#[test]
+fn gyro_bias_is_estimated() {
+    let state = RigidBodyState::on_ground(0.0);
+    let plant = Plant::new(VehicleModel::x500(), state);
+    let mut s = Sensors::new(sensor_params().noiseless(), 5);
+    let mut est = Estimator::new(estimator_params());
+    let bias = Vec3::new(0.02, -0.015, 0.01);
+    let mut out = EstimatorOutput::default();
+    for k in 0..800 * 120 {
+        let mut r = s.sample(&plant.truth(), due(k), f64::from(DT));
+        r.imu.gyro += bias;
+        out = est.update(
+            &EstimatorInput {
+                imu: r.imu,
+                baro: r.baro,
+                mag: r.mag,
+                gps: r.gps,
+            },
+            DT,
+        );
+    }
+    assert!(
+        out.angular_velocity.xyz.norm() < 2e-3,
+        "{:?}",
+        out.angular_velocity.xyz
+    );
+    let e = Euler321::from_quat(&out.attitude.q);
+    assert!(
+        e.roll.abs() < 0.02 && e.pitch.abs() < 0.02 && e.yaw.abs() < 0.05,
+        "{e:?}"
+    );
+}
+
+#[test]
+fn gps_outliers_and_non_finite_samples_are_rejected_and_counted() {
+    let state = RigidBodyState::on_ground(0.0);
+    let mut est = Estimator::new(estimator_params());
+    let out = run_static(state, sensor_params().noiseless(), 800, &mut est);
+    let before = out.local_position.position;
+    let plant = Plant::new(VehicleModel::x500(), state);
+    let mut s = Sensors::new(sensor_params().noiseless(), 5);
+    let r = s.sample(
+        &plant.truth(),
+        SensorsDue {
+            baro: true,
+            mag: true,
+            gps: true,
+        },
+        f64::from(DT),
+    );
+    // A 100 m jump north.
+    let mut jump = r.gps.unwrap();
+    jump.lat += 100.0 / 111_000.0;
+    let out = est.update(
+        &EstimatorInput {
+            imu: r.imu,
+            baro: None,
+            mag: None,
+            gps: Some(jump),
+        },
+        DT,
+    );
+    assert_eq!(est.counters().gps_pos_outliers, 1);
+    assert!((out.local_position.position - before).norm() < 0.01);
+    // NaN GPS, NaN baro, ∞ mag, NaN IMU.
+    let mut nan_gps = r.gps.unwrap();
+    nan_gps.lat = f64::NAN;
+    nan_gps.vel_ned.x = f32::NAN;
+    let bad = EstimatorInput {
+        imu: ImuSample {
+            gyro: Vec3::new(f32::NAN, 0.0, 0.0),
+            accel: r.imu.accel,
+        },
+        baro: Some(BaroSample { altitude: f32::NAN }),
+        mag: Some(MagSample {
+            field: Vec3::new(f32::INFINITY, 0.0, 0.0),
+        }),
+        gps: Some(nan_gps),
+    };
+    let out = est.update(&bad, DT);
+    let c = est.counters();
+    assert_eq!(c.imu_rejected, 1);
+    assert_eq!(c.mag_rejected, 1);
+    assert_eq!(c.baro_non_finite, 1);
+    assert!(
+        c.gps_pos_non_finite >= 2 && c.gps_vel_non_finite >= 1,
+        "{c:?}"
+    );
+    assert!(out.attitude.q.coords.iter().all(|v| v.is_finite()));
+    assert!(all_finite(&out.local_position.position) && all_finite(&out.angular_velocity.xyz));
+}
+
+#[test]
+fn tracks_a_constant_climb() {
+    // Vehicle climbing at 2 m/s with level attitude (kinematic truth, accelerometer reads 1 g).
+    let mut est = Estimator::new(estimator_params());
+    let mut s = Sensors::new(sensor_params(), 11);
+    let mut out = EstimatorOutput::default();
+    for k in 0..800 * 10 {
+        let mut state = RigidBodyState::on_ground(0.0);
+        let t = f64::from(k as u32) * f64::from(DT);
+        state.position.z = -2.0 * t - 1.0;
+        state.velocity.z = -2.0;
+        let mut plant_truth =
+            Plant::new(VehicleModel::x500(), RigidBodyState::on_ground(0.0)).truth();
+        plant_truth.state = state;
+        plant_truth.on_ground = false;
+        let r = s.sample(&plant_truth, due(k), f64::from(DT));
+        out = est.update(
+            &EstimatorInput {
+                imu: r.imu,
+                baro: r.baro,
+                mag: r.mag,
+                gps: r.gps,
+            },
+            DT,
+        );
+    }
+    let true_z = -2.0 * (800.0 * 10.0 - 1.0) * DT - 1.0;
+    // The origin is the first (noisy, σ = 0.5 m) fix at z = −1.
+    assert!(
+        (out.local_position.position.z - (true_z + 1.0)).abs() < 1.5,
+        "{}",
+        out.local_position.position.z
+    );
+    assert!((out.local_position.velocity.z + 2.0).abs() < 0.2);
+    let _ = rotate_vector_inverse(&quat_from_euler321(0.0, 0.0, 0.0), &Vec3::zeros());
+}

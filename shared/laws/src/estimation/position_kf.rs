@@ -1,0 +1,274 @@
+//! Position and velocity from GPS and barometer with accelerometer propagation: a linear
+//! Kalman filter, decoupled per NED axis — north and east with state [p, v], down with
+//! [p, v, b] where b is the vertical accelerometer bias. Every measurement passes an
+//! innovation gate (innovation² > gate² · S rejects it) and non-finite measurements are
+//! rejected before they reach the state; both are counted. In the spirit of EKF2's gating
+//! (EKF2_*_GATE), not its full 24-state filter.
+
+/// Tuning of the position filter (EKF2 parameter names and defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionFilterParams {
+    /// Accelerometer noise [m/s²] (EKF2_ACC_NOISE), used as the density of a white
+    /// acceleration process [m/s²/√Hz].
+    pub accel_noise: f32,
+    /// Accelerometer bias random walk [m/s³] (EKF2_ACC_B_NOISE).
+    pub accel_bias_noise: f32,
+    /// GPS position noise floor [m] (EKF2_GPS_P_NOISE).
+    pub gps_pos_noise: f32,
+    /// GPS velocity noise floor [m/s] (EKF2_GPS_V_NOISE).
+    pub gps_vel_noise: f32,
+    /// Barometer height noise [m] (EKF2_BARO_NOISE).
+    pub baro_noise: f32,
+    /// GPS position innovation gate [σ] (EKF2_GPS_P_GATE).
+    pub gps_pos_gate: f32,
+    /// GPS velocity innovation gate [σ] (EKF2_GPS_V_GATE).
+    pub gps_vel_gate: f32,
+    /// Barometer innovation gate [σ] (EKF2_BARO_GATE).
+    pub baro_gate: f32,
+}
+
+impl Default for PositionFilterParams {
+    fn default() -> Self {
+        Self {
+            accel_noise: 0.35,
+            accel_bias_noise: 0.003,
+            gps_pos_noise: 0.5,
+            gps_vel_noise: 0.3,
+            baro_noise: 3.5,
+            gps_pos_gate: 5.0,
+            gps_vel_gate: 5.0,
+            baro_gate: 5.0,
+        }
+    }
+}
+
+/// Outcome of one measurement update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fusion {
+    /// Fused into the state.
+    Accepted,
+    /// Innovation outside the gate.
+    RejectedOutlier,
+    /// NaN or infinite measurement.
+    RejectedNonFinite,
+}
+
+/// Two-state [p, v] axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Axis2 {
+    x: [f64; 2],
+    p: [[f64; 2]; 2],
+}
+
+impl Axis2 {
+    fn new(pos: f64, vel: f64, pos_var: f64, vel_var: f64) -> Self {
+        Self {
+            x: [pos, vel],
+            p: [[pos_var, 0.0], [0.0, vel_var]],
+        }
+    }
+
+    fn predict(&mut self, accel: f64, dt: f64, q_accel: f64) {
+        let [p0, v0] = self.x;
+        self.x = [p0 + v0 * dt + 0.5 * accel * dt * dt, v0 + accel * dt];
+        let p = self.p;
+        // F = [[1, dt], [0, 1]]; P = F P Fᵀ + Q with the continuous white-acceleration model
+        // Q = q [[dt³/3, dt²/2], [dt²/2, dt]] (q = σa² as a density, so that unmodelled
+        // accelerometer errors — tilt error, bias — are covered).
+        let a = p[0][0] + dt * (p[1][0] + p[0][1]) + dt * dt * p[1][1];
+        let b = p[0][1] + dt * p[1][1];
+        let d = p[1][1];
+        let (dt2, dt3) = (dt * dt, dt * dt * dt);
+        self.p = [
+            [a + q_accel * dt3 / 3.0, b + q_accel * dt2 / 2.0],
+            [b + q_accel * dt2 / 2.0, d + q_accel * dt],
+        ];
+    }
+
+    fn update(&mut self, index: usize, z: f64, r: f64, gate: f64) -> Fusion {
+        if !z.is_finite() {
+            return Fusion::RejectedNonFinite;
+        }
+        let innov = z - self.x[index];
+        let s = self.p[index][index] + r;
+        if innov * innov > gate * gate * s {
+            return Fusion::RejectedOutlier;
+        }
+        let k = [self.p[0][index] / s, self.p[1][index] / s];
+        self.x[0] += k[0] * innov;
+        self.x[1] += k[1] * innov;
+        let row = self.p[index];
+        for (i, ki) in k.iter().enumerate() {
+            for (j, rj) in row.iter().enumerate() {
+                self.p[i][j] -= ki * rj;
+            }
+        }
+        Fusion::Accepted
+    }
+}
+
+/// Three-state [p, v, b] vertical axis; the accelerometer input is corrected by −b.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Axis3 {
+    x: [f64; 3],
+    p: [[f64; 3]; 3],
+}
+
+impl Axis3 {
+    fn new(pos: f64, vel: f64, pos_var: f64, vel_var: f64, bias_var: f64) -> Self {
+        Self {
+            x: [pos, vel, 0.0],
+            p: [
+                [pos_var, 0.0, 0.0],
+                [0.0, vel_var, 0.0],
+                [0.0, 0.0, bias_var],
+            ],
+        }
+    }
+
+    fn predict(&mut self, accel: f64, dt: f64, q_accel: f64, q_bias: f64) {
+        let [p0, v0, b] = self.x;
+        let a = accel - b;
+        self.x = [p0 + v0 * dt + 0.5 * a * dt * dt, v0 + a * dt, b];
+        // F = [[1, dt, −dt²/2], [0, 1, −dt], [0, 0, 1]].
+        let f = [[1.0, dt, -0.5 * dt * dt], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]];
+        let p = &self.p;
+        let fp: [[f64; 3]; 3] = core::array::from_fn(|i| {
+            core::array::from_fn(|j| (0..3).map(|k| f[i][k] * p[k][j]).sum())
+        });
+        let mut next: [[f64; 3]; 3] = core::array::from_fn(|i| {
+            core::array::from_fn(|j| (0..3).map(|k| fp[i][k] * f[j][k]).sum())
+        });
+        let (dt2, dt3) = (dt * dt, dt * dt * dt);
+        next[0][0] += q_accel * dt3 / 3.0;
+        next[0][1] += q_accel * dt2 / 2.0;
+        next[1][0] += q_accel * dt2 / 2.0;
+        next[1][1] += q_accel * dt;
+        next[2][2] += q_bias * dt;
+        self.p = next;
+    }
+
+    fn update(&mut self, index: usize, z: f64, r: f64, gate: f64) -> Fusion {
+        if !z.is_finite() {
+            return Fusion::RejectedNonFinite;
+        }
+        let innov = z - self.x[index];
+        let s = self.p[index][index] + r;
+        if innov * innov > gate * gate * s {
+            return Fusion::RejectedOutlier;
+        }
+        let k = [
+            self.p[0][index] / s,
+            self.p[1][index] / s,
+            self.p[2][index] / s,
+        ];
+        for (i, ki) in k.iter().enumerate() {
+            self.x[i] += ki * innov;
+        }
+        let row = self.p[index];
+        for (i, ki) in k.iter().enumerate() {
+            for (j, rj) in row.iter().enumerate() {
+                self.p[i][j] -= ki * rj;
+            }
+        }
+        Fusion::Accepted
+    }
+}
+
+/// The position/velocity filter in the local NED frame.
+#[derive(Debug, Clone)]
+pub struct PositionFilter {
+    params: PositionFilterParams,
+    north: Axis2,
+    east: Axis2,
+    down: Axis3,
+}
+
+impl PositionFilter {
+    /// A filter initialised at `position`/`velocity` (NED) with the given 1σ uncertainties.
+    pub fn new(
+        params: PositionFilterParams,
+        position: [f64; 3],
+        velocity: [f64; 3],
+        pos_sigma: f64,
+        vel_sigma: f64,
+    ) -> Self {
+        let pv = pos_sigma * pos_sigma;
+        let vv = vel_sigma * vel_sigma;
+        Self {
+            params,
+            north: Axis2::new(position[0], velocity[0], pv, vv),
+            east: Axis2::new(position[1], velocity[1], pv, vv),
+            down: Axis3::new(position[2], velocity[2], pv, vv, 0.1 * 0.1),
+        }
+    }
+
+    /// Propagates with the NED acceleration `accel` [m/s²] over `dt` [s]. Non-finite input
+    /// skips the prediction (returns `false`).
+    pub fn predict(&mut self, accel: [f64; 3], dt: f64) -> bool {
+        if !accel.iter().all(|a| a.is_finite()) || dt.is_nan() || dt <= 0.0 {
+            return false;
+        }
+        let q = f64::from(self.params.accel_noise).powi(2);
+        let qb = f64::from(self.params.accel_bias_noise).powi(2);
+        self.north.predict(accel[0], dt, q);
+        self.east.predict(accel[1], dt, q);
+        self.down.predict(accel[2], dt, q, qb);
+        true
+    }
+
+    /// Fuses a GPS position [m, NED] with accuracy `eph`/`epv` [m]; one outcome per axis.
+    pub fn fuse_gps_position(&mut self, pos: [f64; 3], eph: f64, epv: f64) -> [Fusion; 3] {
+        let floor = f64::from(self.params.gps_pos_noise);
+        let gate = f64::from(self.params.gps_pos_gate);
+        let rh = eph.max(floor).powi(2);
+        let rv = epv.max(floor).powi(2);
+        [
+            self.north.update(0, pos[0], rh, gate),
+            self.east.update(0, pos[1], rh, gate),
+            self.down.update(0, pos[2], rv, gate),
+        ]
+    }
+
+    /// Fuses a GPS velocity [m/s, NED] with speed accuracy `s_acc` [m/s].
+    pub fn fuse_gps_velocity(&mut self, vel: [f64; 3], s_acc: f64) -> [Fusion; 3] {
+        let r = s_acc.max(f64::from(self.params.gps_vel_noise)).powi(2);
+        let gate = f64::from(self.params.gps_vel_gate);
+        [
+            self.north.update(1, vel[0], r, gate),
+            self.east.update(1, vel[1], r, gate),
+            self.down.update(1, vel[2], r, gate),
+        ]
+    }
+
+    /// Fuses a barometric height as NED down position [m].
+    pub fn fuse_baro(&mut self, down: f64) -> Fusion {
+        let r = f64::from(self.params.baro_noise).powi(2);
+        self.down
+            .update(0, down, r, f64::from(self.params.baro_gate))
+    }
+
+    /// Position estimate, NED [m].
+    pub fn position(&self) -> [f64; 3] {
+        [self.north.x[0], self.east.x[0], self.down.x[0]]
+    }
+
+    /// Velocity estimate, NED [m/s].
+    pub fn velocity(&self) -> [f64; 3] {
+        [self.north.x[1], self.east.x[1], self.down.x[1]]
+    }
+
+    /// Vertical accelerometer bias estimate [m/s²].
+    pub fn accel_bias_down(&self) -> f64 {
+        self.down.x[2]
+    }
+
+    /// Position standard deviations, NED [m].
+    pub fn position_sigma(&self) -> [f64; 3] {
+        [
+            self.north.p[0][0].sqrt(),
+            self.east.p[0][0].sqrt(),
+            self.down.p[0][0].sqrt(),
+        ]
+    }
+}
