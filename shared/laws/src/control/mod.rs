@@ -1,3 +1,6 @@
 //! The seed paper's control cascade with PX4 semantics: position control (§1 of
 //! px4-reference.md), attitude control (§3), rate control (§4), control allocation and output
 //! mapping (§5), plus the small filters and state machines the PX4 wrappers use.
+
+pub mod allocation;
+pub mod output_mapping;
