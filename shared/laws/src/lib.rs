@@ -15,3 +15,5 @@ pub mod math;
 pub mod mission;
 pub mod model;
 pub mod schedule;
+pub mod sim;
+pub mod stages;

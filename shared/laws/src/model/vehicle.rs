@@ -4,8 +4,8 @@
 
 use crate::math::Vec3d;
 
-/// Largest number of rotors a model may have (PX4 `NUM_ACTUATORS`).
-pub const MAX_ROTORS: usize = 16;
+/// Largest number of rotors a model may have (PX4 `NUM_ACTUATORS`, shared with allocation).
+pub use crate::control::allocation::MAX_ROTORS;
 
 /// One rotor of the simulated vehicle.
 #[derive(Debug, Clone, Copy, PartialEq)]

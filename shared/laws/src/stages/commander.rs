@@ -1,0 +1,275 @@
+//! The commander stage (PX4 `commander` + `navigator` + `land_detector`): arming and flight
+//! mode as a transition table with a pure [`next_mode`], the land detector, and the mission
+//! navigator that produces the position setpoint triplet.
+//!
+//! SAFETY-CRITICAL: this stage decides `armed`; the actuator stage enforces it.
+
+use super::types::{FlightMode, OperatorCommand, Sample, VehicleStatus};
+use crate::control::control_math::AttitudeSetpoint;
+use crate::estimation::{GlobalPosition, LocalPosition};
+use crate::math::Vec3;
+use crate::mission::{
+    LandDetector, LandDetectorInput, LandDetectorParams, Mission, Navigator, NavigatorInput,
+    NavigatorParams, PositionSetpoint, PositionSetpointTriplet, SetpointKind,
+};
+
+/// Commander configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommanderParams {
+    /// Navigator tuning.
+    pub navigator: NavigatorParams,
+    /// Land detector tuning.
+    pub land_detector: LandDetectorParams,
+    /// Disarm after this long landed [s] (COM_DISARM_LAND); negative disables.
+    pub disarm_land_delay: f32,
+    /// Disarm when armed but not taken off for this long [s] (COM_DISARM_PRFLT); negative disables.
+    pub disarm_preflight_delay: f32,
+}
+
+impl Default for CommanderParams {
+    fn default() -> Self {
+        Self {
+            navigator: NavigatorParams::default(),
+            land_detector: LandDetectorParams::default(),
+            disarm_land_delay: 2.0,
+            disarm_preflight_delay: 10.0,
+        }
+    }
+}
+
+/// The conditions the mode transitions depend on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ModeConditions {
+    /// The operator asks to arm.
+    pub arm_request: bool,
+    /// The operator asks to disarm.
+    pub disarm_request: bool,
+    /// The operator asks to start the mission.
+    pub mission_start_request: bool,
+    /// The operator asks to land.
+    pub land_request: bool,
+    /// Local position and velocity estimates are valid.
+    pub estimate_valid: bool,
+    /// Every mission item is done.
+    pub mission_finished: bool,
+    /// The mission's last item is a landing.
+    pub mission_ends_with_land: bool,
+    /// The land detector reports landed.
+    pub landed: bool,
+    /// Landed for at least COM_DISARM_LAND.
+    pub landed_for_disarm_delay: bool,
+    /// Armed on the ground without taking off for at least COM_DISARM_PRFLT.
+    pub preflight_timeout: bool,
+}
+
+/// The flight-mode transition table. Rows are checked top to bottom; the first that matches
+/// gives the next mode (the table is data; [`next_mode`] only walks it).
+const TRANSITIONS: &[(FlightMode, fn(&ModeConditions) -> bool, FlightMode)] = &[
+    // SAFETY-CRITICAL: disarm on request only when landed.
+    (FlightMode::Ready, |c| c.disarm_request, FlightMode::Standby),
+    (FlightMode::Mission, |c| c.disarm_request && c.landed, FlightMode::Standby),
+    (FlightMode::Hold, |c| c.disarm_request && c.landed, FlightMode::Standby),
+    (FlightMode::Land, |c| c.disarm_request && c.landed, FlightMode::Standby),
+    (FlightMode::Standby, |c| c.arm_request && c.estimate_valid, FlightMode::Ready),
+    (FlightMode::Ready, |c| c.preflight_timeout, FlightMode::Standby),
+    (FlightMode::Ready, |c| c.mission_start_request && c.estimate_valid, FlightMode::Mission),
+    // Failsafe: no position estimate in flight → land in place.
+    (FlightMode::Mission, |c| !c.estimate_valid, FlightMode::Land),
+    (FlightMode::Hold, |c| !c.estimate_valid, FlightMode::Land),
+    (FlightMode::Mission, |c| c.land_request, FlightMode::Land),
+    (FlightMode::Hold, |c| c.land_request, FlightMode::Land),
+    (
+        FlightMode::Mission,
+        |c| c.mission_finished && c.mission_ends_with_land && c.landed_for_disarm_delay,
+        FlightMode::Standby,
+    ),
+    (FlightMode::Mission, |c| c.mission_finished && !c.mission_ends_with_land, FlightMode::Hold),
+    (FlightMode::Land, |c| c.landed_for_disarm_delay, FlightMode::Standby),
+];
+
+/// The mode after `mode` under `conditions` (pure; one row of [`TRANSITIONS`] at most).
+pub fn next_mode(mode: FlightMode, conditions: &ModeConditions) -> FlightMode {
+    TRANSITIONS
+        .iter()
+        .find(|(from, guard, _)| *from == mode && guard(conditions))
+        .map_or(mode, |(_, _, to)| *to)
+}
+
+/// Commander inputs of one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommanderInputs {
+    /// Local position estimate of this step.
+    pub local_position: Sample<LocalPosition>,
+    /// Global position estimate of this step.
+    pub global_position: Option<Sample<GlobalPosition>>,
+    /// Latest attitude setpoint (for the thrust the land detector needs).
+    pub attitude_setpoint: Option<Sample<AttitudeSetpoint>>,
+    /// Latest operator command.
+    pub command: Option<OperatorCommand>,
+}
+
+/// What the commander publishes.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CommanderOutputs {
+    /// Vehicle status.
+    pub status: VehicleStatus,
+    /// Setpoint triplet for the position loop.
+    pub setpoint: PositionSetpointTriplet,
+}
+
+/// Commander state.
+#[derive(Debug, Clone)]
+pub struct CommanderStage {
+    params: CommanderParams,
+    navigator: Navigator,
+    land_detector: LandDetector,
+    mode: FlightMode,
+    failsafe: bool,
+    last_command_sequence: Option<u32>,
+    landed_since_ns: Option<u64>,
+    ready_since_ns: Option<u64>,
+    land_point: Vec3,
+    hold_yaw: f32,
+}
+
+impl CommanderStage {
+    /// A disarmed commander with `mission` loaded.
+    pub fn new(params: CommanderParams, mission: Mission) -> Self {
+        Self {
+            params,
+            navigator: Navigator::new(params.navigator, mission),
+            land_detector: LandDetector::new(params.land_detector),
+            mode: FlightMode::Standby,
+            failsafe: false,
+            last_command_sequence: None,
+            landed_since_ns: None,
+            ready_since_ns: None,
+            land_point: Vec3::zeros(),
+            hold_yaw: f32::NAN,
+        }
+    }
+
+    /// Current mode.
+    pub fn mode(&self) -> FlightMode {
+        self.mode
+    }
+
+    /// One commander step.
+    pub fn step(&mut self, inputs: &CommanderInputs) -> CommanderOutputs {
+        let lp = inputs.local_position.value;
+        let t = inputs.local_position.timestamp_ns;
+        let armed = self.mode != FlightMode::Standby;
+        let thrust = inputs.attitude_setpoint.map_or(0.0, |s| -s.value.thrust_body.z);
+        let land = self.land_detector.update(&LandDetectorInput {
+            time_ns: t,
+            armed,
+            vz: lp.velocity.z,
+            vxy: lp.velocity.xy().norm(),
+            thrust,
+        });
+        if land.landed {
+            self.landed_since_ns.get_or_insert(t);
+        } else {
+            self.landed_since_ns = None;
+        }
+        let held = |since: Option<u64>, delay: f32| {
+            delay >= 0.0 && since.is_some_and(|s| t.saturating_sub(s) as f64 * 1e-9 >= f64::from(delay))
+        };
+        let command = inputs.command.filter(|c| Some(c.sequence) != self.last_command_sequence);
+        if let Some(c) = command {
+            self.last_command_sequence = Some(c.sequence);
+        }
+        let c = command.unwrap_or_default();
+        let estimate_valid = lp.xy_valid && lp.z_valid && lp.v_xy_valid && lp.v_z_valid;
+        let progress = self.navigator.progress();
+        let conditions = ModeConditions {
+            arm_request: c.arm,
+            disarm_request: c.disarm,
+            mission_start_request: c.start_mission,
+            land_request: c.land,
+            estimate_valid,
+            mission_finished: progress.finished,
+            mission_ends_with_land: self.mission_ends_with_land(),
+            landed: land.landed,
+            landed_for_disarm_delay: held(self.landed_since_ns, self.params.disarm_land_delay),
+            preflight_timeout: held(self.ready_since_ns, self.params.disarm_preflight_delay),
+        };
+        let mut next = next_mode(self.mode, &conditions);
+        // Arm and start in one command: both transitions in the same step.
+        if next == FlightMode::Ready && self.mode == FlightMode::Standby {
+            next = next_mode(next, &conditions);
+        }
+        if next != self.mode {
+            self.enter(next, &lp, !estimate_valid);
+        }
+        self.ready_since_ns = match self.mode {
+            FlightMode::Ready => Some(self.ready_since_ns.unwrap_or(t)),
+            _ => None,
+        };
+
+        let setpoint = match self.mode {
+            FlightMode::Standby | FlightMode::Ready => PositionSetpointTriplet::default(),
+            FlightMode::Mission | FlightMode::Hold => match inputs.global_position {
+                Some(g) if estimate_valid => self.navigator.update(&NavigatorInput {
+                    time_ns: t,
+                    position: lp.position,
+                    lat: g.value.lat,
+                    lon: g.value.lon,
+                    alt: g.value.alt,
+                    heading: lp.heading,
+                    ref_lat: lp.ref_lat,
+                    ref_lon: lp.ref_lon,
+                    ref_alt: lp.ref_alt,
+                    landed: land.landed,
+                }),
+                _ => self.land_triplet(),
+            },
+            FlightMode::Land => self.land_triplet(),
+        };
+        let progress = self.navigator.progress();
+        let completed = progress.finished && (!self.mission_ends_with_land() || self.mode == FlightMode::Standby);
+        CommanderOutputs {
+            status: VehicleStatus {
+                armed: self.mode != FlightMode::Standby,
+                mode: self.mode,
+                failsafe: self.failsafe,
+                land,
+                mission: progress,
+                mission_completed: completed && self.navigator.started(),
+            },
+            setpoint,
+        }
+    }
+
+    fn mission_ends_with_land(&self) -> bool {
+        self.navigator
+            .mission()
+            .items()
+            .last()
+            .is_some_and(|i| i.kind == crate::mission::ItemKind::Land)
+    }
+
+    fn enter(&mut self, mode: FlightMode, lp: &LocalPosition, estimate_lost: bool) {
+        if mode == FlightMode::Land {
+            self.failsafe = estimate_lost;
+            self.land_point = lp.position;
+            self.hold_yaw = lp.heading;
+        }
+        self.mode = mode;
+    }
+
+    fn land_triplet(&self) -> PositionSetpointTriplet {
+        let current = PositionSetpoint {
+            valid: true,
+            kind: SetpointKind::Land,
+            position: Vec3::new(self.land_point.x, self.land_point.y, 0.0),
+            yaw: self.hold_yaw,
+            acceptance_radius: self.params.navigator.acceptance_radius,
+            ..PositionSetpoint::INVALID
+        };
+        PositionSetpointTriplet { previous: PositionSetpoint::INVALID, current, next: PositionSetpoint::INVALID }
+    }
+}
+
+#[cfg(test)]
+mod tests;

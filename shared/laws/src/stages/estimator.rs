@@ -1,0 +1,161 @@
+//! The estimator stage: runs the estimator on every IMU sample and publishes angular velocity
+//! every step, attitude and positions at their scheduled rates. Optionally — an explicit,
+//! labelled debug mode — it republishes the simulator's ground truth instead.
+
+use super::types::{GroundTruth, Sample};
+use crate::estimation::{
+    AngularVelocity, AttitudeEstimate, Estimator, EstimatorCounters, EstimatorInput, EstimatorParams,
+    GlobalPosition, LocalPosition,
+};
+use crate::geo::MapProjection;
+use crate::math::{Euler321, Quat, Vec3};
+use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
+use crate::schedule::{Schedule, Topic};
+
+/// Where the estimates come from.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum EstimateSource {
+    /// Sensor fusion (the normal case).
+    #[default]
+    Sensors,
+    /// DEBUG ONLY: copy the simulator's ground truth (origin at home). Never for flight.
+    DebugGroundTruth {
+        /// Home latitude [deg].
+        home_lat: f64,
+        /// Home longitude [deg].
+        home_lon: f64,
+        /// Home altitude [m AMSL].
+        home_alt: f32,
+    },
+}
+
+/// Estimator stage configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimatorStageParams {
+    /// Filter tuning.
+    pub estimator: EstimatorParams,
+    /// Estimates from sensors or (debug) ground truth.
+    pub source: EstimateSource,
+}
+
+/// The sensor samples of one step (baro, mag, GPS only when published at this step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorInputs {
+    /// IMU sample of this step.
+    pub imu: Sample<ImuSample>,
+    /// Barometer sample, if one is new.
+    pub baro: Option<Sample<BaroSample>>,
+    /// Magnetometer sample, if one is new.
+    pub mag: Option<Sample<MagSample>>,
+    /// GPS fix, if one is new.
+    pub gps: Option<Sample<GpsSample>>,
+    /// Ground truth (used only in [`EstimateSource::DebugGroundTruth`]).
+    pub truth: Option<Sample<GroundTruth>>,
+}
+
+/// What the estimator publishes at one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimatorOutputs {
+    /// Every step.
+    pub angular_velocity: AngularVelocity,
+    /// When the attitude topic is due.
+    pub attitude: Option<AttitudeEstimate>,
+    /// When the local position topic is due.
+    pub local_position: Option<LocalPosition>,
+    /// When the global position topic is due.
+    pub global_position: Option<GlobalPosition>,
+}
+
+/// Estimator stage state.
+#[derive(Debug, Clone)]
+pub struct EstimatorStage {
+    schedule: Schedule,
+    params: EstimatorStageParams,
+    estimator: Estimator,
+    last_imu_time_ns: Option<u64>,
+    /// Step of the last fused baro, mag and GPS sample.
+    last_fused: [Option<u64>; 3],
+}
+
+fn newer<T: Copy>(sample: Option<Sample<T>>, last: &mut Option<u64>) -> Option<T> {
+    let s = sample?;
+    if last.is_some_and(|l| s.step <= l) {
+        return None;
+    }
+    *last = Some(s.step);
+    Some(s.value)
+}
+
+impl EstimatorStage {
+    /// A stage following `schedule`.
+    pub fn new(schedule: Schedule, params: EstimatorStageParams) -> Self {
+        Self {
+            schedule,
+            params,
+            estimator: Estimator::new(params.estimator),
+            last_imu_time_ns: None,
+            last_fused: [None; 3],
+        }
+    }
+
+    /// Rejected-input counters.
+    pub fn counters(&self) -> EstimatorCounters {
+        self.estimator.counters()
+    }
+
+    /// One IMU step.
+    pub fn step(&mut self, step: u64, inputs: &EstimatorInputs) -> EstimatorOutputs {
+        let nominal = self.schedule.step_period_ns();
+        let t = inputs.imu.timestamp_ns;
+        let dt_ns = self.last_imu_time_ns.map_or(nominal, |last| t.saturating_sub(last));
+        self.last_imu_time_ns = Some(t);
+        // PX4 bounds the IMU interval; a gap longer than 20 periods is not integrated as one.
+        let dt = (dt_ns.clamp(nominal / 4, nominal * 20)) as f32 * 1e-9;
+        // A sample is fused once: only those newer than the last fused one are passed on.
+        let input = EstimatorInput {
+            imu: inputs.imu.value,
+            baro: newer(inputs.baro, &mut self.last_fused[0]),
+            mag: newer(inputs.mag, &mut self.last_fused[1]),
+            gps: newer(inputs.gps, &mut self.last_fused[2]),
+        };
+        let out = match (self.params.source, inputs.truth) {
+            (EstimateSource::DebugGroundTruth { home_lat, home_lon, home_alt }, Some(truth)) => {
+                ground_truth_estimate(&truth.value, home_lat, home_lon, home_alt)
+            }
+            _ => self.estimator.update(&input, dt),
+        };
+        let s = &self.schedule;
+        EstimatorOutputs {
+            angular_velocity: out.angular_velocity,
+            attitude: s.publishes(Topic::Attitude, step).then_some(out.attitude),
+            local_position: s.publishes(Topic::LocalPosition, step).then_some(out.local_position),
+            global_position: s.publishes(Topic::GlobalPosition, step).then_some(out.global_position),
+        }
+    }
+}
+
+fn ground_truth_estimate(t: &GroundTruth, home_lat: f64, home_lon: f64, home_alt: f32) -> crate::estimation::EstimatorOutput {
+    let f = |v: &crate::math::Vec3d| Vec3::new(v.x as f32, v.y as f32, v.z as f32);
+    let q = Quat::new(t.attitude.w as f32, t.attitude.i as f32, t.attitude.j as f32, t.attitude.k as f32);
+    let position = f(&t.position);
+    let projection = MapProjection::new(home_lat, home_lon);
+    let (lat, lon) = projection.reproject(t.position.x, t.position.y);
+    crate::estimation::EstimatorOutput {
+        angular_velocity: AngularVelocity { xyz: f(&t.angular_velocity), xyz_derivative: Vec3::zeros() },
+        attitude: AttitudeEstimate { q },
+        local_position: LocalPosition {
+            position,
+            velocity: f(&t.velocity),
+            acceleration: f(&t.acceleration),
+            heading: Euler321::from_quat(&q).yaw,
+            xy_valid: true,
+            z_valid: true,
+            v_xy_valid: true,
+            v_z_valid: true,
+            ref_lat: home_lat,
+            ref_lon: home_lon,
+            ref_alt: home_alt,
+        },
+        global_position: GlobalPosition { lat, lon, alt: home_alt - position.z, valid: true },
+    }
+}

@@ -1,0 +1,109 @@
+//! The plant stage: the simulator half of the loop. At each physics step it samples the
+//! sensors that are due (from the schedule), and it advances the rigid body by one step with
+//! the latest actuator outputs, decoding pulse widths as an ESC would.
+
+use super::types::{ActuatorOutputs, GroundTruth};
+use crate::control::output_mapping::{OutputMappingParams, pwm_to_command};
+use crate::model::{MAX_ROTORS, MotorInput, Plant, RigidBodyState, SensorParams, SensorReadings, Sensors, SensorsDue, VehicleModel};
+use crate::schedule::{Schedule, Topic};
+
+/// Plant stage configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantStageParams {
+    /// Airframe.
+    pub vehicle: VehicleModel,
+    /// Sensor models.
+    pub sensors: SensorParams,
+    /// Seed of the one random generator.
+    pub seed: u64,
+    /// Initial heading [rad].
+    pub initial_yaw: f64,
+    /// The ESCs' pulse-width calibration (what PWM_MAIN_MIN/MAX map to 0 and 1).
+    pub esc: OutputMappingParams,
+}
+
+/// What the plant publishes at one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantOutputs {
+    /// Sensor readings (baro, mag and GPS only when due).
+    pub sensors: SensorReadings,
+    /// Ground truth.
+    pub truth: GroundTruth,
+}
+
+/// The simulator: vehicle dynamics plus sensors.
+#[derive(Debug, Clone)]
+pub struct PlantStage {
+    schedule: Schedule,
+    params: PlantStageParams,
+    plant: Plant,
+    sensors: Sensors,
+    applied: MotorInput,
+}
+
+impl PlantStage {
+    /// A vehicle at rest on the ground at home.
+    pub fn new(schedule: Schedule, params: PlantStageParams) -> Self {
+        Self {
+            schedule,
+            params,
+            plant: Plant::new(params.vehicle, RigidBodyState::on_ground(params.initial_yaw)),
+            sensors: Sensors::new(params.sensors, params.seed),
+            applied: MotorInput::STOPPED,
+        }
+    }
+
+    /// The underlying rigid-body model.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// Samples ground truth and the sensors due at `step`. Call once per step, before
+    /// [`advance`](Self::advance); the sensor noise generator moves on with every call.
+    pub fn sample(&mut self, step: u64) -> PlantOutputs {
+        let truth = self.plant.truth();
+        let due = SensorsDue {
+            baro: self.schedule.publishes(Topic::Baro, step),
+            mag: self.schedule.publishes(Topic::Mag, step),
+            gps: self.schedule.publishes(Topic::Gps, step),
+        };
+        let dt = self.schedule.step_period_ns() as f64 * 1e-9;
+        let sensors = self.sensors.sample(&truth, due, dt);
+        let count = self.params.vehicle.rotor_count.min(MAX_ROTORS);
+        let mut motor_command = [0.0f32; MAX_ROTORS];
+        for (dst, src) in motor_command.iter_mut().zip(self.applied.command.iter()).take(count) {
+            *dst = if self.applied.armed { *src as f32 } else { 0.0 };
+        }
+        PlantOutputs {
+            sensors,
+            truth: GroundTruth {
+                position: truth.state.position,
+                velocity: truth.state.velocity,
+                attitude: truth.state.attitude,
+                angular_velocity: truth.state.angular_velocity,
+                acceleration: truth.acceleration,
+                on_ground: truth.on_ground,
+                motor_command,
+                motor_count: count as u8,
+            },
+        }
+    }
+
+    /// Advances one physics step with `outputs` (the ESC inputs; `None` = nothing received
+    /// yet, motors stopped).
+    pub fn advance(&mut self, outputs: Option<&ActuatorOutputs>) {
+        self.applied = match outputs {
+            Some(o) if o.armed => {
+                let mut command = [0.0; MAX_ROTORS];
+                let n = usize::from(o.count).min(MAX_ROTORS);
+                for (c, pwm) in command.iter_mut().zip(o.pwm_us.iter()).take(n) {
+                    *c = f64::from(pwm_to_command(*pwm, &self.params.esc));
+                }
+                MotorInput { armed: true, command }
+            }
+            _ => MotorInput::STOPPED,
+        };
+        let dt = self.schedule.step_period_ns() as f64 * 1e-9;
+        self.plant.step(&self.applied, dt);
+    }
+}

@@ -1,0 +1,374 @@
+//! The position stage (PX4 `MulticopterPositionControl::Run` + the mission flight task, minus
+//! I/O): dt from sample times, the velocity-derivative filter, the hover thrust estimate, the
+//! takeoff state machine and ramps, the tilt-limit slew, the mission-mode setpoint with the
+//! seed paper's velocity limits (steps I–III: cruise speed, then PX4 v1.6.5's linear ramp to
+//! 0.01 m/s within MPC_TARGET_THRE of a final or loiter waypoint, px4-reference.md §2.4),
+//! the heading slew, then [`PositionControl`] with PX4's last-valid → failsafe ladder.
+
+use super::types::{Sample, VehicleStatus};
+use crate::control::control_math::AttitudeSetpoint;
+use crate::control::filters::AlphaFilter;
+use crate::control::hover_thrust_estimator::{HoverThrustEstimator, HoverThrustEstimatorParams};
+use crate::control::position_control::{
+    LocalPositionSetpoint, PositionControl, PositionControlError, PositionControlInput, PositionControlLimits,
+    PositionControlParams, PositionControlStates, TrajectorySetpoint,
+};
+use crate::control::takeoff::{Takeoff, TakeoffParams, TakeoffState};
+use crate::estimation::LocalPosition;
+use crate::math::{Vec3, all_finite, wrap_pi};
+use crate::mission::{PositionSetpointTriplet, SetpointKind};
+
+/// Position stage configuration (SI; PX4 names in the config).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionStageParams {
+    /// The law's gains and options.
+    pub control: PositionControlParams,
+    /// Takeoff state machine.
+    pub takeoff: TakeoffParams,
+    /// Hover thrust estimator; `None` keeps MPC_THR_HOVER.
+    pub hover_thrust_estimator: Option<HoverThrustEstimatorParams>,
+    /// Tilt limit in flight [rad] (MPC_TILTMAX_AIR).
+    pub tilt_max_air: f32,
+    /// Tilt limit before takeoff [rad] (MPC_TILTMAX_LND).
+    pub tilt_max_land: f32,
+    /// Minimum collective thrust in flight (MPC_THR_MIN).
+    pub thr_min: f32,
+    /// Maximum thrust (MPC_THR_MAX).
+    pub thr_max: f32,
+    /// Horizontal speed limit [m/s] (MPC_XY_VEL_MAX).
+    pub vel_xy_max: f32,
+    /// Upward speed limit [m/s] (MPC_Z_VEL_MAX_UP).
+    pub vel_up_max: f32,
+    /// Downward speed limit [m/s] (MPC_Z_VEL_MAX_DN).
+    pub vel_down_max: f32,
+    /// Mission cruise speed [m/s] (MPC_XY_CRUISE).
+    pub cruise_speed: f32,
+    /// Climb speed in missions [m/s] (MPC_Z_V_AUTO_UP).
+    pub auto_up_speed: f32,
+    /// Descent speed in missions [m/s] (MPC_Z_V_AUTO_DN).
+    pub auto_down_speed: f32,
+    /// Takeoff climb speed [m/s] (MPC_TKO_SPEED).
+    pub takeoff_speed: f32,
+    /// Final landing speed [m/s] (MPC_LAND_SPEED).
+    pub land_speed: f32,
+    /// Below this height descend slower [m] (MPC_LAND_ALT1).
+    pub land_alt1: f32,
+    /// Below this height descend at the landing speed [m] (MPC_LAND_ALT2).
+    pub land_alt2: f32,
+    /// Radius of the v1.6.5 slow-down towards the final waypoint [m] (MPC_TARGET_THRE).
+    pub target_threshold: f32,
+    /// Heading slew rate in missions [rad/s] (MPC_YAWRAUTO_MAX).
+    pub yaw_rate_auto_max: f32,
+    /// Velocity-derivative low-pass cutoff [Hz] (MPC_VELD_LP).
+    pub vel_deriv_cutoff_hz: f32,
+}
+
+/// Inputs of one position step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionInputs {
+    /// Local position of this step (the trigger).
+    pub local_position: Sample<LocalPosition>,
+    /// Latest setpoint triplet.
+    pub setpoint: Option<Sample<PositionSetpointTriplet>>,
+    /// Latest vehicle status.
+    pub status: Option<Sample<VehicleStatus>>,
+}
+
+/// What the position stage publishes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionOutputs {
+    /// Attitude setpoint for the attitude loop.
+    pub attitude_setpoint: AttitudeSetpoint,
+    /// The executed setpoint (telemetry).
+    pub local_setpoint: LocalPositionSetpoint,
+    /// Takeoff state (telemetry).
+    pub takeoff_state: TakeoffState,
+    /// Hover thrust in use.
+    pub hover_thrust: f32,
+    /// The law rejected its input and a fallback setpoint was used.
+    pub failsafe: bool,
+}
+
+/// How long a last valid setpoint may stand in for an invalid one [ns] (PX4: 200 ms).
+const LAST_VALID_TIMEOUT_NS: u64 = 200_000_000;
+/// Tilt-limit slew rate [rad/s] (PX4 `MulticopterPositionControl`).
+const TILT_SLEW_RATE: f32 = 0.2;
+
+/// Position stage state.
+#[derive(Debug, Clone)]
+pub struct PositionStage {
+    params: PositionStageParams,
+    control: PositionControl,
+    takeoff: Takeoff,
+    hte: Option<HoverThrustEstimator>,
+    vel_deriv: AlphaFilter<Vec3>,
+    last: Option<(u64, Vec3)>,
+    tilt_limit: f32,
+    yaw_sp: f32,
+    hold_position: Option<Vec3>,
+    last_valid: Option<(u64, TrajectorySetpoint)>,
+    last_thrust: Vec3,
+}
+
+impl PositionStage {
+    /// A stage on the ground, disarmed.
+    pub fn new(params: PositionStageParams) -> Self {
+        Self {
+            params,
+            control: PositionControl::new(&params.control),
+            takeoff: Takeoff::new(params.takeoff),
+            hte: params
+                .hover_thrust_estimator
+                .map(|p| HoverThrustEstimator::new(p, params.control.hover_thrust)),
+            vel_deriv: {
+                let mut f = AlphaFilter::new();
+                f.set_time_constant_from_cutoff(params.vel_deriv_cutoff_hz);
+                f
+            },
+            last: None,
+            tilt_limit: params.tilt_max_land,
+            yaw_sp: f32::NAN,
+            hold_position: None,
+            last_valid: None,
+            last_thrust: Vec3::zeros(),
+        }
+    }
+
+    /// One position step.
+    pub fn step(&mut self, inputs: &PositionInputs) -> PositionOutputs {
+        let p = self.params;
+        let lp = inputs.local_position.value;
+        let t = inputs.local_position.timestamp_ns;
+        // dt from sample times, clamped to [2, 40] ms (MulticopterPositionControl).
+        let dt = self.last.map_or(0.01, |(t0, _)| (t.saturating_sub(t0) as f32 * 1e-9).clamp(0.002, 0.04));
+        let vel_dot = self.velocity_derivative(&lp.velocity, dt);
+        self.last = Some((t, lp.velocity));
+        let status = inputs.status.map(|s| s.value).unwrap_or_default();
+        let triplet = inputs.setpoint.map(|s| s.value).unwrap_or_default();
+
+        let want_takeoff = want_takeoff(&triplet, &lp);
+        self.takeoff.update_state(status.armed, status.land.landed, want_takeoff, t);
+        let flying = self.takeoff.state() >= TakeoffState::Flight;
+        let not_taken_off = self.takeoff.state() < TakeoffState::Rampup;
+
+        self.update_hover_thrust(flying && !status.land.landed, &lp, dt);
+
+        let (mut setpoint, mut limits) = self.mission_setpoint(&triplet, &lp, dt);
+        limits.vel_up = self.takeoff.update_ramp(dt, limits.vel_up).min(p.vel_up_max);
+        let tilt_target = if flying { p.tilt_max_air } else { p.tilt_max_land };
+        let step = TILT_SLEW_RATE * dt;
+        self.tilt_limit = tilt_target.clamp(self.tilt_limit - step, self.tilt_limit + step);
+        limits.tilt = self.tilt_limit;
+        limits.thr_min = if flying { p.thr_min } else { 0.0 };
+
+        if not_taken_off || (flying && status.land.ground_contact) {
+            // High downward acceleration: minimum thrust, and no integrator wind-up.
+            setpoint = TrajectorySetpoint::idle();
+            self.control.reset_integral();
+        }
+        let states = PositionControlStates { position: lp.position, velocity: lp.velocity, acceleration: vel_dot, yaw: lp.heading };
+        let mut failsafe = false;
+        let out = match self.control.update(&PositionControlInput { setpoint, states, limits }, dt) {
+            Ok(out) => {
+                self.last_valid = Some((t, setpoint));
+                out
+            }
+            Err(_) => {
+                failsafe = true;
+                self.fallback(t, &states, limits, &lp, dt)
+            }
+        };
+        self.last_thrust = out.local_position_setpoint.thrust;
+        PositionOutputs {
+            attitude_setpoint: out.attitude_setpoint,
+            local_setpoint: out.local_position_setpoint,
+            takeoff_state: self.takeoff.state(),
+            hover_thrust: self.control.hover_thrust(),
+            failsafe,
+        }
+    }
+
+    /// PX4's ladder: retry with the last valid setpoint if younger than 200 ms, else a
+    /// failsafe setpoint — stop horizontally and descend at the landing speed when the
+    /// velocity is known, otherwise a gentle downward acceleration.
+    fn fallback(
+        &mut self,
+        t: u64,
+        states: &PositionControlStates,
+        limits: PositionControlLimits,
+        lp: &LocalPosition,
+        dt: f32,
+    ) -> crate::control::position_control::PositionControlOutput {
+        let retry = self.last_valid.filter(|(t0, _)| t.saturating_sub(*t0) < LAST_VALID_TIMEOUT_NS);
+        if let Some((_, sp)) = retry
+            && let Ok(out) = self.control.update(&PositionControlInput { setpoint: sp, states: *states, limits }, dt)
+        {
+            return out;
+        }
+        let p = self.params;
+        let failsafe_limits = PositionControlLimits {
+            vel_horizontal: p.vel_xy_max,
+            vel_up: p.vel_up_max,
+            vel_down: p.vel_down_max,
+            ..limits
+        };
+        let sp = if lp.v_xy_valid && lp.v_z_valid && all_finite(&lp.velocity) {
+            TrajectorySetpoint::velocity(Vec3::new(0.0, 0.0, p.land_speed), f32::NAN)
+        } else {
+            TrajectorySetpoint::acceleration(Vec3::new(0.0, 0.0, 0.3), f32::NAN)
+        };
+        let mut states = *states;
+        if !all_finite(&states.acceleration) {
+            states.acceleration = Vec3::zeros();
+        }
+        match self.control.update(&PositionControlInput { setpoint: sp, states, limits: failsafe_limits }, dt) {
+            Ok(out) => out,
+            Err(PositionControlError::InvalidInput | PositionControlError::InvalidDt | PositionControlError::NonFiniteOutput) => {
+                // Nothing is computable: level attitude at hover-ish thrust is the least bad.
+                let thrust = Vec3::new(0.0, 0.0, -self.control.hover_thrust() * 0.9);
+                crate::control::position_control::PositionControlOutput {
+                    local_position_setpoint: self.control.local_position_setpoint(),
+                    attitude_setpoint: AttitudeSetpoint {
+                        q_d: crate::math::quat_from_euler321(0.0, 0.0, if lp.heading.is_finite() { lp.heading } else { 0.0 }),
+                        thrust_body: thrust,
+                        yaw_sp_move_rate: 0.0,
+                    },
+                }
+            }
+        }
+    }
+
+    fn velocity_derivative(&mut self, vel: &Vec3, dt: f32) -> Vec3 {
+        match self.last {
+            Some((_, v0)) if all_finite(vel) && all_finite(&v0) => self.vel_deriv.update_with_dt((vel - v0) / dt, dt),
+            _ => {
+                self.vel_deriv.reset(Vec3::zeros());
+                Vec3::zeros()
+            }
+        }
+    }
+
+    fn update_hover_thrust(&mut self, in_flight: bool, lp: &LocalPosition, dt: f32) {
+        let Some(hte) = self.hte.as_mut() else { return };
+        if !in_flight {
+            hte.reset(self.params.control.hover_thrust);
+            self.control.update_hover_thrust(self.params.control.hover_thrust);
+            return;
+        }
+        let thrust = -self.last_thrust.z;
+        hte.update(thrust, lp.acceleration.z, lp.velocity.z, lp.velocity.xy().norm(), dt);
+        if hte.valid() {
+            self.control.update_hover_thrust(hte.hover_thrust());
+        }
+    }
+
+    /// The mission flight task: trajectory setpoint and speed limits for the current item.
+    fn mission_setpoint(
+        &mut self,
+        triplet: &PositionSetpointTriplet,
+        lp: &LocalPosition,
+        dt: f32,
+    ) -> (TrajectorySetpoint, PositionControlLimits) {
+        let p = self.params;
+        let mut limits = PositionControlLimits {
+            vel_horizontal: p.vel_xy_max,
+            vel_up: p.auto_up_speed,
+            vel_down: p.auto_down_speed.min(p.vel_down_max),
+            thr_min: p.thr_min,
+            thr_max: p.thr_max,
+            tilt: p.tilt_max_air,
+        };
+        let current = triplet.current;
+        if !current.valid || current.kind == SetpointKind::Idle {
+            let hold = *self.hold_position.get_or_insert(lp.position);
+            self.yaw_sp = f32::NAN;
+            return (TrajectorySetpoint::position(hold, f32::NAN), limits);
+        }
+        self.hold_position = None;
+        let yaw = self.heading_setpoint(current.yaw, lp.heading, dt);
+        let cruise = if current.cruise_speed.is_finite() && current.cruise_speed > 0.1 {
+            current.cruise_speed
+        } else {
+            p.cruise_speed
+        };
+        let target = current.position;
+        let d_xy = (target.xy() - lp.position.xy()).norm();
+        let setpoint = match current.kind {
+            SetpointKind::Takeoff => {
+                limits.vel_up = p.takeoff_speed;
+                limits.vel_horizontal = cruise.min(p.vel_xy_max);
+                TrajectorySetpoint::position(target, yaw.0)
+            }
+            SetpointKind::Land => {
+                let height = -lp.position.z;
+                let speed = land_speed(height, p.land_speed, p.auto_down_speed, p.land_alt1, p.land_alt2);
+                limits.vel_down = speed.max(p.land_speed).min(p.vel_down_max);
+                let position = Vec3::new(target.x, target.y, f32::NAN);
+                TrajectorySetpoint::position_velocity(position, Vec3::new(f32::NAN, f32::NAN, speed), yaw.0)
+            }
+            SetpointKind::Position | SetpointKind::Loiter | SetpointKind::Idle => {
+                // Paper steps I–III (PX4 v1.6.5 limit_vel_xy_gradually): cruise speed far away;
+                // near a waypoint where the vehicle stops, a ramp from cruise at the threshold
+                // to 0.01 m/s at the target.
+                let stopping = !triplet.next.valid || current.kind == SetpointKind::Loiter;
+                let v_lim = if stopping && d_xy <= p.target_threshold {
+                    (cruise - 0.01) / p.target_threshold * d_xy + 0.01
+                } else {
+                    cruise
+                };
+                limits.vel_horizontal = v_lim.min(p.vel_xy_max);
+                TrajectorySetpoint::position(target, yaw.0)
+            }
+        };
+        (TrajectorySetpoint { yawspeed: yaw.1, ..setpoint }, limits)
+    }
+
+    /// Slews the heading setpoint towards `target` at MPC_YAWRAUTO_MAX; returns (yaw, rate).
+    fn heading_setpoint(&mut self, target: f32, heading: f32, dt: f32) -> (f32, f32) {
+        if !self.yaw_sp.is_finite() {
+            self.yaw_sp = heading;
+        }
+        if !target.is_finite() || !self.yaw_sp.is_finite() {
+            return (self.yaw_sp, 0.0);
+        }
+        let max_step = self.params.yaw_rate_auto_max * dt;
+        let error = wrap_pi(target - self.yaw_sp);
+        let step = error.clamp(-max_step, max_step);
+        self.yaw_sp = wrap_pi(self.yaw_sp + step);
+        (self.yaw_sp, if dt > 0.0 { step / dt } else { 0.0 })
+    }
+}
+
+/// Takeoff is wanted when the setpoint is more than 0.2 m above the vehicle (PX4
+/// `FlightTaskAuto` `_checkTakeoff`).
+fn want_takeoff(triplet: &PositionSetpointTriplet, lp: &LocalPosition) -> bool {
+    let c = triplet.current;
+    c.valid
+        && matches!(c.kind, SetpointKind::Takeoff | SetpointKind::Position | SetpointKind::Loiter)
+        && c.position.z + 0.2 < lp.position.z
+}
+
+/// Descent speed by height above ground (FlightTaskAutoLand): MPC_Z_V_AUTO_DN above
+/// MPC_LAND_ALT1, MPC_LAND_SPEED below MPC_LAND_ALT2, linear in between.
+fn land_speed(height: f32, land: f32, auto_down: f32, alt1: f32, alt2: f32) -> f32 {
+    if !height.is_finite() || height <= alt2 {
+        land
+    } else if height >= alt1 || alt1 <= alt2 {
+        auto_down.max(land)
+    } else {
+        land + (auto_down - land) * (height - alt2) / (alt1 - alt2)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn land_speed_follows_land_alt1_and_alt2() {
+        assert_eq!(land_speed(20.0, 0.7, 1.5, 10.0, 5.0), 1.5);
+        assert_eq!(land_speed(3.0, 0.7, 1.5, 10.0, 5.0), 0.7);
+        assert!((land_speed(7.5, 0.7, 1.5, 10.0, 5.0) - 1.1).abs() < 1e-6);
+        assert_eq!(land_speed(f32::NAN, 0.7, 1.5, 10.0, 5.0), 0.7);
+    }
+}
