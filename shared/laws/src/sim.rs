@@ -20,7 +20,8 @@ use crate::stages::mixer::MixerStage;
 use crate::stages::plant::{PlantStage, PlantStageParams};
 use crate::stages::position::{PositionInputs, PositionStage, PositionStageParams};
 use crate::stages::types::{
-    ActuatorOutputs, GroundTruth, MotorCommands, OperatorCommand, Sample, TorqueThrustSetpoint, VehicleStatus,
+    ActuatorOutputs, GroundTruth, MotorCommands, OperatorCommand, Sample, TorqueThrustSetpoint,
+    VehicleStatus,
 };
 
 /// Everything the whole stack is configured with.
@@ -49,8 +50,13 @@ pub struct StackParams {
 }
 
 /// The command the launcher sends before the first step: arm and start the mission.
-pub const ARM_AND_START: OperatorCommand =
-    OperatorCommand { sequence: 1, arm: true, start_mission: true, land: false, disarm: false };
+pub const ARM_AND_START: OperatorCommand = OperatorCommand {
+    sequence: 1,
+    arm: true,
+    start_mission: true,
+    land: false,
+    disarm: false,
+};
 
 /// The latest sample of every topic (what each subscriber would hold).
 #[derive(Debug, Clone, Default)]
@@ -113,7 +119,10 @@ impl ReferenceSim {
         let schedule = params.schedule;
         let mixer = MixerStage::new(&params.geometry, &params.allocator)?;
         let channels = mixer.motor_count();
-        let store = TopicStore { command: Some(ARM_AND_START), ..TopicStore::default() };
+        let store = TopicStore {
+            command: Some(ARM_AND_START),
+            ..TopicStore::default()
+        };
         Ok(Self {
             schedule,
             plant: PlantStage::new(schedule, params.plant),
@@ -125,7 +134,10 @@ impl ReferenceSim {
             actuator: ActuatorStage::new(params.actuator, channels),
             store,
             step: 0,
-            uses_ground_truth: !matches!(params.estimator.source, crate::stages::estimator::EstimateSource::Sensors),
+            uses_ground_truth: !matches!(
+                params.estimator.source,
+                crate::stages::estimator::EstimateSource::Sensors
+            ),
         })
     }
 
@@ -169,7 +181,11 @@ impl ReferenceSim {
                     baro: st.baro,
                     mag: st.mag,
                     gps: st.gps,
-                    truth: if self.uses_ground_truth { st.truth } else { None },
+                    truth: if self.uses_ground_truth {
+                        st.truth
+                    } else {
+                        None
+                    },
                 },
             );
             st.angular_velocity = Some(Sample::new(k, t, out.angular_velocity));
@@ -200,8 +216,16 @@ impl ReferenceSim {
         if s.runs(Role::Position, k)
             && let Some(local_position) = st.local_position
         {
-            let out = self.position.step(&PositionInputs { local_position, setpoint: st.setpoint, status: st.status });
-            st.attitude_setpoint = Some(Sample::new(k, local_position.timestamp_ns, out.attitude_setpoint));
+            let out = self.position.step(&PositionInputs {
+                local_position,
+                setpoint: st.setpoint,
+                status: st.status,
+            });
+            st.attitude_setpoint = Some(Sample::new(
+                k,
+                local_position.timestamp_ns,
+                out.attitude_setpoint,
+            ));
         }
 
         if s.runs(Role::Attitude, k)
@@ -226,7 +250,11 @@ impl ReferenceSim {
         }
 
         if s.runs(Role::Actuator, k) {
-            let out = self.actuator.step(&ActuatorInputs { now_ns: t, motors: st.motors, status: st.status });
+            let out = self.actuator.step(&ActuatorInputs {
+                now_ns: t,
+                motors: st.motors,
+                status: st.status,
+            });
             let origin = st.motors.map_or(t, |m| m.timestamp_ns);
             st.outputs = Some(Sample::new(k, origin, out));
         }
@@ -268,3 +296,46 @@ pub fn mission_final_target(mission: &Mission, home_lat: f64, home_lon: f64) -> 
 
 #[cfg(test)]
 mod tests;
+
+/// Flight statistics gathered from the ground truth of every step (what `rtflight sim` and
+/// `rtflight fly` both report).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightRecorder {
+    /// Largest tilt of the body z axis from the vertical seen [rad].
+    pub max_tilt: f64,
+    /// Highest altitude above home [m].
+    pub max_altitude: f64,
+    /// The last ground truth observed.
+    pub last: Option<GroundTruth>,
+    /// Steps observed.
+    pub steps: u64,
+}
+
+impl Default for FlightRecorder {
+    fn default() -> Self {
+        Self {
+            max_tilt: 0.0,
+            max_altitude: 0.0,
+            last: None,
+            steps: 0,
+        }
+    }
+}
+
+impl FlightRecorder {
+    /// Takes one step's truth into account.
+    pub fn observe(&mut self, truth: &GroundTruth) {
+        let q = truth.attitude;
+        // cos(tilt) = R22 = w² − x² − y² + z².
+        let r22 = q.w * q.w - q.i * q.i - q.j * q.j + q.k * q.k;
+        self.max_tilt = self.max_tilt.max(r22.clamp(-1.0, 1.0).acos());
+        self.max_altitude = self.max_altitude.max(-truth.position.z);
+        self.last = Some(*truth);
+        self.steps += 1;
+    }
+
+    /// Distance from the last position to `target` (home-relative NED) [m].
+    pub fn final_error(&self, target: &Vec3d) -> f64 {
+        self.last.map_or(f64::NAN, |t| (t.position - target).norm())
+    }
+}

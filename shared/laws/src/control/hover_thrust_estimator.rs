@@ -51,7 +51,12 @@ pub struct HoverThrustEstimator {
 impl HoverThrustEstimator {
     /// Starts at `initial` (MPC_THR_HOVER).
     pub fn new(params: HoverThrustEstimatorParams, initial: f32) -> Self {
-        let mut s = Self { params, hover_thrust: initial, variance: 0.0, rejected: 0 };
+        let mut s = Self {
+            params,
+            hover_thrust: initial,
+            variance: 0.0,
+            rejected: 0,
+        };
         s.reset(initial);
         s
     }
@@ -114,7 +119,11 @@ mod tests {
         for _ in 0..1000 {
             hte.update(0.73, 0.0, 0.0, 0.0, 0.01);
         }
-        assert!((hte.hover_thrust() - 0.73).abs() < 0.005, "{}", hte.hover_thrust());
+        assert!(
+            (hte.hover_thrust() - 0.73).abs() < 0.005,
+            "{}",
+            hte.hover_thrust()
+        );
         assert!(hte.valid());
     }
 
@@ -126,7 +135,11 @@ mod tests {
             hte.update(0.6, 1.0, 0.0, 0.0, 0.01);
         }
         let expected = 0.6 * ONE_G / (ONE_G - 1.0);
-        assert!((hte.hover_thrust() - expected).abs() < 0.01, "{}", hte.hover_thrust());
+        assert!(
+            (hte.hover_thrust() - expected).abs() < 0.01,
+            "{}",
+            hte.hover_thrust()
+        );
     }
 
     #[test]

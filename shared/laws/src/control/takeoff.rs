@@ -36,7 +36,11 @@ pub struct TakeoffParams {
 
 impl Default for TakeoffParams {
     fn default() -> Self {
-        Self { spoolup_time: 1.0, ramp_time: 3.0, z_vel_p_acc: 4.0 }
+        Self {
+            spoolup_time: 1.0,
+            ramp_time: 3.0,
+            z_vel_p_acc: 4.0,
+        }
     }
 }
 
@@ -52,7 +56,12 @@ pub struct Takeoff {
 impl Takeoff {
     /// Disarmed.
     pub fn new(params: TakeoffParams) -> Self {
-        Self { params, state: TakeoffState::Disarmed, armed_since_ns: None, ramp_progress: 0.0 }
+        Self {
+            params,
+            state: TakeoffState::Disarmed,
+            armed_since_ns: None,
+            ramp_progress: 0.0,
+        }
     }
 
     /// Current state.
@@ -141,7 +150,10 @@ mod tests {
             v = t.update_ramp(0.01, 1.5);
         }
         // Halfway through the 3 s ramp.
-        assert!((v - (-2.451_662_5 + 0.5 * (1.5 + 2.451_662_5))).abs() < 1e-3, "{v}");
+        assert!(
+            (v - (-2.451_662_5 + 0.5 * (1.5 + 2.451_662_5))).abs() < 1e-3,
+            "{v}"
+        );
         for _ in 0..151 {
             v = t.update_ramp(0.01, 1.5);
             t.update_state(true, false, true, 2 * S);
@@ -152,7 +164,10 @@ mod tests {
 
     #[test]
     fn landing_returns_to_ready_and_disarming_to_disarmed() {
-        let mut t = Takeoff::new(TakeoffParams { ramp_time: 0.0, ..TakeoffParams::default() });
+        let mut t = Takeoff::new(TakeoffParams {
+            ramp_time: 0.0,
+            ..TakeoffParams::default()
+        });
         t.update_state(true, true, false, 0);
         t.update_state(true, true, true, S);
         t.update_ramp(0.01, 1.0);

@@ -49,8 +49,6 @@ pub struct NavigatorInput {
     pub ref_lat: f64,
     /// Local frame origin longitude [deg].
     pub ref_lon: f64,
-    /// Local frame origin altitude [m AMSL] (home: mission altitudes are relative to it).
-    pub ref_alt: f32,
     /// The land detector reports landed.
     pub landed: bool,
 }
@@ -83,8 +81,11 @@ pub struct Navigator {
     state: ItemState,
     reached: usize,
     started: bool,
-    /// Where the mission started (takeoff point), local NED.
+    /// Home: where the mission started (the takeoff point), local NED. Local items are
+    /// offsets from it and altitudes are above it (as PX4's home position, set at arming).
     start: Vec3,
+    /// Home altitude above mean sea level [m].
+    home_alt: f32,
     yaw_sp: f32,
     last_triplet: PositionSetpointTriplet,
 }
@@ -100,6 +101,7 @@ impl Navigator {
             reached: 0,
             started: false,
             start: Vec3::zeros(),
+            home_alt: 0.0,
             yaw_sp: f32::NAN,
             last_triplet: PositionSetpointTriplet::default(),
         }
@@ -138,13 +140,14 @@ impl Navigator {
         if !self.started {
             self.started = true;
             self.start = input.position;
+            self.home_alt = input.alt;
             self.yaw_sp = input.heading;
         }
         let projection = MapProjection::new(input.ref_lat, input.ref_lon);
         let count = self.mission.len();
         // Advance through every item reached now (an item may complete on arrival).
         while self.index < count {
-            let target = self.target(self.index, &projection, input);
+            let target = self.target(self.index, &projection);
             if !self.item_reached(self.index, &target, input) {
                 break;
             }
@@ -153,43 +156,39 @@ impl Navigator {
             self.state = ItemState::Approach;
         }
         let triplet = if self.index < count {
-            let current = self.target(self.index, &projection, input);
+            let current = self.target(self.index, &projection);
             let item = self.mission.items()[self.index];
             self.update_heading(&item, &current, input);
             let mut current = current;
             current.yaw = self.yaw_sp;
             PositionSetpointTriplet {
-                previous: self.previous(&projection, input),
+                previous: self.previous(&projection),
                 current,
                 next: if self.index + 1 < count {
-                    self.target(self.index + 1, &projection, input)
+                    self.target(self.index + 1, &projection)
                 } else {
                     PositionSetpoint::INVALID
                 },
             }
         } else {
-            self.finished_triplet(&projection, input)
+            self.finished_triplet(&projection)
         };
         self.last_triplet = triplet;
         triplet
     }
 
-    fn previous(&self, projection: &MapProjection, input: &NavigatorInput) -> PositionSetpoint {
+    fn previous(&self, projection: &MapProjection) -> PositionSetpoint {
         if self.index == 0 {
             PositionSetpoint::INVALID
         } else {
-            self.target(self.index - 1, projection, input)
+            self.target(self.index - 1, projection)
         }
     }
 
     /// After the last item: hold at the last target, or stay idle after a landing.
-    fn finished_triplet(
-        &self,
-        projection: &MapProjection,
-        input: &NavigatorInput,
-    ) -> PositionSetpointTriplet {
+    fn finished_triplet(&self, projection: &MapProjection) -> PositionSetpointTriplet {
         let last = self.mission.len() - 1;
-        let mut hold = self.target(last, projection, input);
+        let mut hold = self.target(last, projection);
         if self.mission.items()[last].kind == ItemKind::Land {
             hold.kind = SetpointKind::Land;
         } else {
@@ -271,21 +270,16 @@ impl Navigator {
     }
 
     /// Local and global target of item `index`.
-    fn target(
-        &self,
-        index: usize,
-        projection: &MapProjection,
-        input: &NavigatorInput,
-    ) -> PositionSetpoint {
+    fn target(&self, index: usize, projection: &MapProjection) -> PositionSetpoint {
         let items = self.mission.items();
         let item = items[index];
         let (north, east) = self.horizontal_of(index, projection);
         let altitude = self.altitude_of(index);
         let (north, east) = (north as f32, east as f32);
         let z = if item.kind == ItemKind::Land {
-            0.0
+            self.start.z
         } else {
-            -altitude
+            self.start.z - altitude
         };
         let (lat, lon) = projection.reproject(f64::from(north), f64::from(east));
         let kind = match item.kind {
@@ -307,7 +301,7 @@ impl Navigator {
             position: Vec3::new(north, east, z),
             lat,
             lon,
-            alt: input.ref_alt - z,
+            alt: self.home_alt + (self.start.z - z),
             yaw: item.yaw,
             acceptance_radius,
             cruise_speed: item.cruise_speed,
@@ -320,7 +314,12 @@ impl Navigator {
         for i in (0..=index).rev() {
             match items[i].horizontal {
                 Horizontal::Global { lat, lon } => return projection.project(lat, lon),
-                Horizontal::Local { north, east } => return (f64::from(north), f64::from(east)),
+                Horizontal::Local { north, east } => {
+                    return (
+                        f64::from(self.start.x + north),
+                        f64::from(self.start.y + east),
+                    );
+                }
                 Horizontal::Here => {}
             }
         }
@@ -334,7 +333,7 @@ impl Navigator {
                 return items[i].altitude;
             }
         }
-        -self.start.z
+        0.0
     }
 }
 

@@ -1,1 +1,62 @@
+use super::*;
+use crate::math::Quatd;
 
+fn truth_at(position: Vec3d, attitude: Quatd) -> GroundTruth {
+    GroundTruth {
+        position,
+        velocity: Vec3d::zeros(),
+        attitude,
+        angular_velocity: Vec3d::zeros(),
+        acceleration: Vec3d::zeros(),
+        on_ground: false,
+        motor_command: [0.0; crate::model::MAX_ROTORS],
+        motor_count: 4,
+    }
+}
+
+#[test]
+fn recorder_tracks_max_tilt_altitude_and_final_error() {
+    let mut r = FlightRecorder::default();
+    let tilt30 = Quatd::new(
+        (15f64).to_radians().cos(),
+        (15f64).to_radians().sin(),
+        0.0,
+        0.0,
+    );
+    r.observe(&truth_at(Vec3d::new(0.0, 0.0, -5.0), tilt30));
+    r.observe(&truth_at(Vec3d::new(1.0, 1.0, -4.0), Quatd::identity()));
+    assert!((r.max_tilt.to_degrees() - 30.0).abs() < 1e-9);
+    assert_eq!(r.max_altitude, 5.0);
+    assert!((r.final_error(&Vec3d::new(1.0, 1.0, -5.0)) - 1.0).abs() < 1e-12);
+    assert_eq!(r.steps, 2);
+}
+
+#[test]
+fn final_target_of_a_landing_mission_is_on_the_ground_below_the_last_position() {
+    use crate::mission::MissionItem;
+    let m = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 5.0),
+        MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Local {
+                north: 10.0,
+                east: -3.0,
+            },
+            5.0,
+        ),
+        MissionItem::new(ItemKind::Land, Horizontal::Here, f32::NAN),
+    ])
+    .unwrap();
+    let t = mission_final_target(&m, 47.0, 8.0);
+    assert!((t - Vec3d::new(10.0, -3.0, 0.0)).norm() < 1e-6);
+    let m = Mission::new(&[MissionItem::new(
+        ItemKind::Waypoint,
+        Horizontal::Local {
+            north: 1.0,
+            east: 1.0,
+        },
+        5.0,
+    )])
+    .unwrap();
+    assert!((mission_final_target(&m, 47.0, 8.0) - Vec3d::new(1.0, 1.0, -5.0)).norm() < 1e-6);
+}

@@ -40,7 +40,10 @@ pub struct ActuatorStage {
 impl ActuatorStage {
     /// A stage driving `channels` outputs.
     pub fn new(params: ActuatorStageParams, channels: usize) -> Self {
-        Self { params, channels: channels.min(MAX_ROTORS) as u8 }
+        Self {
+            params,
+            channels: channels.min(MAX_ROTORS) as u8,
+        }
     }
 
     /// One output update.
@@ -49,9 +52,9 @@ impl ActuatorStage {
         // SAFETY-CRITICAL: outputs are armed only if the commander says so…
         let armed = inputs.status.is_some_and(|s| s.value.armed);
         // …and only while motor commands are fresh.
-        let fresh = inputs
-            .motors
-            .filter(|m| inputs.now_ns.saturating_sub(m.timestamp_ns) <= self.params.command_timeout_ns);
+        let fresh = inputs.motors.filter(|m| {
+            inputs.now_ns.saturating_sub(m.timestamp_ns) <= self.params.command_timeout_ns
+        });
         let mut out = ActuatorOutputs {
             armed: false,
             failsafe: armed && fresh.is_none(),
@@ -79,33 +82,59 @@ mod tests {
 
     fn stage() -> ActuatorStage {
         ActuatorStage::new(
-            ActuatorStageParams { mapping: OutputMappingParams::default(), command_timeout_ns: 100_000_000 },
+            ActuatorStageParams {
+                mapping: OutputMappingParams::default(),
+                command_timeout_ns: 100_000_000,
+            },
             4,
         )
     }
 
     fn motors(t: u64, u: f32) -> Option<Sample<MotorCommands>> {
-        let mut m = MotorCommands { count: 4, ..MotorCommands::default() };
+        let mut m = MotorCommands {
+            count: 4,
+            ..MotorCommands::default()
+        };
         m.control[..4].fill(u);
         Some(Sample::new(0, t, m))
     }
 
     fn status(armed: bool) -> Option<Sample<VehicleStatus>> {
-        Some(Sample::new(0, 0, VehicleStatus { armed, mode: FlightMode::Mission, ..VehicleStatus::default() }))
+        Some(Sample::new(
+            0,
+            0,
+            VehicleStatus {
+                armed,
+                mode: FlightMode::Mission,
+                ..VehicleStatus::default()
+            },
+        ))
     }
 
     #[test]
     fn disarmed_outputs_the_disarmed_value_whatever_the_command() {
-        let out = stage().step(&ActuatorInputs { now_ns: 0, motors: motors(0, 0.8), status: status(false) });
+        let out = stage().step(&ActuatorInputs {
+            now_ns: 0,
+            motors: motors(0, 0.8),
+            status: status(false),
+        });
         assert!(!out.armed && !out.failsafe);
         assert_eq!(&out.pwm_us[..4], &[1000; 4]);
-        let out = stage().step(&ActuatorInputs { now_ns: 0, motors: motors(0, 0.8), status: None });
+        let out = stage().step(&ActuatorInputs {
+            now_ns: 0,
+            motors: motors(0, 0.8),
+            status: None,
+        });
         assert!(!out.armed);
     }
 
     #[test]
     fn armed_maps_commands_to_pulse_widths() {
-        let out = stage().step(&ActuatorInputs { now_ns: 0, motors: motors(0, 0.5), status: status(true) });
+        let out = stage().step(&ActuatorInputs {
+            now_ns: 0,
+            motors: motors(0, 0.5),
+            status: status(true),
+        });
         assert!(out.armed);
         assert_eq!(&out.pwm_us[..4], &[1500; 4]);
         assert_eq!(out.pwm_us[4], 0);
@@ -114,18 +143,34 @@ mod tests {
     #[test]
     fn stale_commands_are_held_for_the_timeout_then_disarmed() {
         let mut s = stage();
-        let held = s.step(&ActuatorInputs { now_ns: 100_000_000, motors: motors(0, 0.5), status: status(true) });
+        let held = s.step(&ActuatorInputs {
+            now_ns: 100_000_000,
+            motors: motors(0, 0.5),
+            status: status(true),
+        });
         assert!(held.armed && !held.failsafe);
-        let stale = s.step(&ActuatorInputs { now_ns: 100_000_001, motors: motors(0, 0.5), status: status(true) });
+        let stale = s.step(&ActuatorInputs {
+            now_ns: 100_000_001,
+            motors: motors(0, 0.5),
+            status: status(true),
+        });
         assert!(!stale.armed && stale.failsafe);
         assert_eq!(&stale.pwm_us[..4], &[1000; 4]);
-        let none = s.step(&ActuatorInputs { now_ns: 0, motors: None, status: status(true) });
+        let none = s.step(&ActuatorInputs {
+            now_ns: 0,
+            motors: None,
+            status: status(true),
+        });
         assert!(!none.armed && none.failsafe);
     }
 
     #[test]
     fn nan_commands_output_the_disarmed_value() {
-        let out = stage().step(&ActuatorInputs { now_ns: 0, motors: motors(0, f32::NAN), status: status(true) });
+        let out = stage().step(&ActuatorInputs {
+            now_ns: 0,
+            motors: motors(0, f32::NAN),
+            status: status(true),
+        });
         assert_eq!(&out.pwm_us[..4], &[1000; 4]);
     }
 }

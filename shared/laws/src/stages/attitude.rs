@@ -78,16 +78,24 @@ impl AttitudeStage {
         {
             self.last_attitude_step = Some(att.step);
             let sp = inputs.attitude_setpoint.map_or(
-                AttitudeSetpoint { q_d: att.value.q, thrust_body: Vec3::zeros(), yaw_sp_move_rate: 0.0 },
+                AttitudeSetpoint {
+                    q_d: att.value.q,
+                    thrust_body: Vec3::zeros(),
+                    yaw_sp_move_rate: 0.0,
+                },
                 |s| s.value,
             );
-            self.rates_sp = self.attitude.update(&att.value.q, &sp.q_d, sp.yaw_sp_move_rate);
+            self.rates_sp = self
+                .attitude
+                .update(&att.value.q, &sp.q_d, sp.yaw_sp_move_rate);
             self.thrust_sp = sp.thrust_body;
         }
         let av = inputs.angular_velocity;
         let t = av.timestamp_ns;
         // dt from sample times, clamped to [0.125, 20] ms (MulticopterRateControl).
-        let dt = self.last_rate_time_ns.map_or(0.00125, |t0| (t.saturating_sub(t0) as f32 * 1e-9).clamp(0.000_125, 0.02));
+        let dt = self.last_rate_time_ns.map_or(0.00125, |t0| {
+            (t.saturating_sub(t0) as f32 * 1e-9).clamp(0.000_125, 0.02)
+        });
         self.last_rate_time_ns = Some(t);
         let status = inputs.status.map(|s| s.value).unwrap_or_default();
         if !status.armed {
@@ -95,8 +103,17 @@ impl AttitudeStage {
         }
         let rate = av.value.xyz;
         // A NaN rate setpoint component means "no error on this axis".
-        let rate_sp = Vec3::from_fn(|i, _| if self.rates_sp[i].is_finite() { self.rates_sp[i] } else { rate[i] });
-        let flags = inputs.allocator_status.map(|s| s.value.saturation_flags()).unwrap_or_default();
+        let rate_sp = Vec3::from_fn(|i, _| {
+            if self.rates_sp[i].is_finite() {
+                self.rates_sp[i]
+            } else {
+                rate[i]
+            }
+        });
+        let flags = inputs
+            .allocator_status
+            .map(|s| s.value.saturation_flags())
+            .unwrap_or_default();
         let mut torque = self.rate.update(
             &RateControlInput {
                 rate,
@@ -117,5 +134,9 @@ impl AttitudeStage {
 
 /// A level attitude setpoint at `yaw` with zero thrust (used before any setpoint arrives).
 pub fn level_setpoint(yaw: f32) -> AttitudeSetpoint {
-    AttitudeSetpoint { q_d: quat_from_euler321(0.0, 0.0, yaw), thrust_body: Vec3::zeros(), yaw_sp_move_rate: 0.0 }
+    AttitudeSetpoint {
+        q_d: quat_from_euler321(0.0, 0.0, yaw),
+        thrust_body: Vec3::zeros(),
+        yaw_sp_move_rate: 0.0,
+    }
 }

@@ -24,6 +24,10 @@ pub struct CommanderParams {
     pub disarm_land_delay: f32,
     /// Disarm when armed but not taken off for this long [s] (COM_DISARM_PRFLT); negative disables.
     pub disarm_preflight_delay: f32,
+    /// Arming is refused until the position estimate has been valid this long [s], so that
+    /// home (set at arming) is an averaged estimate rather than the first GPS fix (PX4's
+    /// EKF2 GPS checks play this role).
+    pub preflight_settle_time: f32,
 }
 
 impl Default for CommanderParams {
@@ -33,6 +37,7 @@ impl Default for CommanderParams {
             land_detector: LandDetectorParams::default(),
             disarm_land_delay: 2.0,
             disarm_preflight_delay: 10.0,
+            preflight_settle_time: 5.0,
         }
     }
 }
@@ -50,6 +55,8 @@ pub struct ModeConditions {
     pub land_request: bool,
     /// Local position and velocity estimates are valid.
     pub estimate_valid: bool,
+    /// Preflight checks pass: the estimate has been valid for the settle time.
+    pub preflight_ok: bool,
     /// Every mission item is done.
     pub mission_finished: bool,
     /// The mission's last item is a landing.
@@ -64,15 +71,42 @@ pub struct ModeConditions {
 
 /// The flight-mode transition table. Rows are checked top to bottom; the first that matches
 /// gives the next mode (the table is data; [`next_mode`] only walks it).
-const TRANSITIONS: &[(FlightMode, fn(&ModeConditions) -> bool, FlightMode)] = &[
+/// One row of the table: from-mode, guard, to-mode.
+type Transition = (FlightMode, fn(&ModeConditions) -> bool, FlightMode);
+
+const TRANSITIONS: &[Transition] = &[
     // SAFETY-CRITICAL: disarm on request only when landed.
     (FlightMode::Ready, |c| c.disarm_request, FlightMode::Standby),
-    (FlightMode::Mission, |c| c.disarm_request && c.landed, FlightMode::Standby),
-    (FlightMode::Hold, |c| c.disarm_request && c.landed, FlightMode::Standby),
-    (FlightMode::Land, |c| c.disarm_request && c.landed, FlightMode::Standby),
-    (FlightMode::Standby, |c| c.arm_request && c.estimate_valid, FlightMode::Ready),
-    (FlightMode::Ready, |c| c.preflight_timeout, FlightMode::Standby),
-    (FlightMode::Ready, |c| c.mission_start_request && c.estimate_valid, FlightMode::Mission),
+    (
+        FlightMode::Mission,
+        |c| c.disarm_request && c.landed,
+        FlightMode::Standby,
+    ),
+    (
+        FlightMode::Hold,
+        |c| c.disarm_request && c.landed,
+        FlightMode::Standby,
+    ),
+    (
+        FlightMode::Land,
+        |c| c.disarm_request && c.landed,
+        FlightMode::Standby,
+    ),
+    (
+        FlightMode::Standby,
+        |c| c.arm_request && c.preflight_ok,
+        FlightMode::Ready,
+    ),
+    (
+        FlightMode::Ready,
+        |c| c.preflight_timeout,
+        FlightMode::Standby,
+    ),
+    (
+        FlightMode::Ready,
+        |c| c.mission_start_request && c.estimate_valid,
+        FlightMode::Mission,
+    ),
     // Failsafe: no position estimate in flight → land in place.
     (FlightMode::Mission, |c| !c.estimate_valid, FlightMode::Land),
     (FlightMode::Hold, |c| !c.estimate_valid, FlightMode::Land),
@@ -83,8 +117,16 @@ const TRANSITIONS: &[(FlightMode, fn(&ModeConditions) -> bool, FlightMode)] = &[
         |c| c.mission_finished && c.mission_ends_with_land && c.landed_for_disarm_delay,
         FlightMode::Standby,
     ),
-    (FlightMode::Mission, |c| c.mission_finished && !c.mission_ends_with_land, FlightMode::Hold),
-    (FlightMode::Land, |c| c.landed_for_disarm_delay, FlightMode::Standby),
+    (
+        FlightMode::Mission,
+        |c| c.mission_finished && !c.mission_ends_with_land,
+        FlightMode::Hold,
+    ),
+    (
+        FlightMode::Land,
+        |c| c.landed_for_disarm_delay,
+        FlightMode::Standby,
+    ),
 ];
 
 /// The mode after `mode` under `conditions` (pure; one row of [`TRANSITIONS`] at most).
@@ -126,6 +168,9 @@ pub struct CommanderStage {
     mode: FlightMode,
     failsafe: bool,
     last_command_sequence: Option<u32>,
+    /// Requests waiting until they can be served (arm waits for the preflight checks).
+    pending: OperatorCommand,
+    estimate_valid_since_ns: Option<u64>,
     landed_since_ns: Option<u64>,
     ready_since_ns: Option<u64>,
     land_point: Vec3,
@@ -142,6 +187,8 @@ impl CommanderStage {
             mode: FlightMode::Standby,
             failsafe: false,
             last_command_sequence: None,
+            pending: OperatorCommand::default(),
+            estimate_valid_since_ns: None,
             landed_since_ns: None,
             ready_since_ns: None,
             land_point: Vec3::zeros(),
@@ -159,7 +206,9 @@ impl CommanderStage {
         let lp = inputs.local_position.value;
         let t = inputs.local_position.timestamp_ns;
         let armed = self.mode != FlightMode::Standby;
-        let thrust = inputs.attitude_setpoint.map_or(0.0, |s| -s.value.thrust_body.z);
+        let thrust = inputs
+            .attitude_setpoint
+            .map_or(0.0, |s| -s.value.thrust_body.z);
         let land = self.land_detector.update(&LandDetectorInput {
             time_ns: t,
             armed,
@@ -173,14 +222,23 @@ impl CommanderStage {
             self.landed_since_ns = None;
         }
         let held = |since: Option<u64>, delay: f32| {
-            delay >= 0.0 && since.is_some_and(|s| t.saturating_sub(s) as f64 * 1e-9 >= f64::from(delay))
+            delay >= 0.0
+                && since.is_some_and(|s| t.saturating_sub(s) as f64 * 1e-9 >= f64::from(delay))
         };
-        let command = inputs.command.filter(|c| Some(c.sequence) != self.last_command_sequence);
-        if let Some(c) = command {
+        if let Some(c) = inputs.command.filter(|c| {
+            self.last_command_sequence
+                .is_none_or(|last| c.sequence > last)
+        }) {
             self.last_command_sequence = Some(c.sequence);
+            self.pending = c;
         }
-        let c = command.unwrap_or_default();
+        let c = self.pending;
         let estimate_valid = lp.xy_valid && lp.z_valid && lp.v_xy_valid && lp.v_z_valid;
+        self.estimate_valid_since_ns = if estimate_valid {
+            Some(self.estimate_valid_since_ns.unwrap_or(t))
+        } else {
+            None
+        };
         let progress = self.navigator.progress();
         let conditions = ModeConditions {
             arm_request: c.arm,
@@ -188,6 +246,10 @@ impl CommanderStage {
             mission_start_request: c.start_mission,
             land_request: c.land,
             estimate_valid,
+            preflight_ok: held(
+                self.estimate_valid_since_ns,
+                self.params.preflight_settle_time.max(0.0),
+            ),
             mission_finished: progress.finished,
             mission_ends_with_land: self.mission_ends_with_land(),
             landed: land.landed,
@@ -201,6 +263,26 @@ impl CommanderStage {
         }
         if next != self.mode {
             self.enter(next, &lp, !estimate_valid);
+        }
+        // A request is served once its transition happened; disarm and land are one-shot.
+        match self.mode {
+            FlightMode::Standby => {
+                self.pending.disarm = false;
+                self.pending.land = false;
+            }
+            FlightMode::Ready => {
+                self.pending.arm = false;
+                self.pending.land = false;
+            }
+            FlightMode::Mission => {
+                self.pending.arm = false;
+                self.pending.start_mission = false;
+            }
+            FlightMode::Hold | FlightMode::Land => {
+                self.pending.arm = false;
+                self.pending.start_mission = false;
+                self.pending.land = false;
+            }
         }
         self.ready_since_ns = match self.mode {
             FlightMode::Ready => Some(self.ready_since_ns.unwrap_or(t)),
@@ -219,7 +301,6 @@ impl CommanderStage {
                     heading: lp.heading,
                     ref_lat: lp.ref_lat,
                     ref_lon: lp.ref_lon,
-                    ref_alt: lp.ref_alt,
                     landed: land.landed,
                 }),
                 _ => self.land_triplet(),
@@ -227,7 +308,8 @@ impl CommanderStage {
             FlightMode::Land => self.land_triplet(),
         };
         let progress = self.navigator.progress();
-        let completed = progress.finished && (!self.mission_ends_with_land() || self.mode == FlightMode::Standby);
+        let completed = progress.finished
+            && (!self.mission_ends_with_land() || self.mode == FlightMode::Standby);
         CommanderOutputs {
             status: VehicleStatus {
                 armed: self.mode != FlightMode::Standby,
@@ -267,7 +349,11 @@ impl CommanderStage {
             acceptance_radius: self.params.navigator.acceptance_radius,
             ..PositionSetpoint::INVALID
         };
-        PositionSetpointTriplet { previous: PositionSetpoint::INVALID, current, next: PositionSetpoint::INVALID }
+        PositionSetpointTriplet {
+            previous: PositionSetpoint::INVALID,
+            current,
+            next: PositionSetpoint::INVALID,
+        }
     }
 }
 

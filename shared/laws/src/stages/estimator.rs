@@ -4,8 +4,8 @@
 
 use super::types::{GroundTruth, Sample};
 use crate::estimation::{
-    AngularVelocity, AttitudeEstimate, Estimator, EstimatorCounters, EstimatorInput, EstimatorParams,
-    GlobalPosition, LocalPosition,
+    AngularVelocity, AttitudeEstimate, Estimator, EstimatorCounters, EstimatorInput,
+    EstimatorParams, GlobalPosition, LocalPosition,
 };
 use crate::geo::MapProjection;
 use crate::math::{Euler321, Quat, Vec3};
@@ -107,7 +107,9 @@ impl EstimatorStage {
     pub fn step(&mut self, step: u64, inputs: &EstimatorInputs) -> EstimatorOutputs {
         let nominal = self.schedule.step_period_ns();
         let t = inputs.imu.timestamp_ns;
-        let dt_ns = self.last_imu_time_ns.map_or(nominal, |last| t.saturating_sub(last));
+        let dt_ns = self
+            .last_imu_time_ns
+            .map_or(nominal, |last| t.saturating_sub(last));
         self.last_imu_time_ns = Some(t);
         // PX4 bounds the IMU interval; a gap longer than 20 periods is not integrated as one.
         let dt = (dt_ns.clamp(nominal / 4, nominal * 20)) as f32 * 1e-9;
@@ -119,29 +121,51 @@ impl EstimatorStage {
             gps: newer(inputs.gps, &mut self.last_fused[2]),
         };
         let out = match (self.params.source, inputs.truth) {
-            (EstimateSource::DebugGroundTruth { home_lat, home_lon, home_alt }, Some(truth)) => {
-                ground_truth_estimate(&truth.value, home_lat, home_lon, home_alt)
-            }
+            (
+                EstimateSource::DebugGroundTruth {
+                    home_lat,
+                    home_lon,
+                    home_alt,
+                },
+                Some(truth),
+            ) => ground_truth_estimate(&truth.value, home_lat, home_lon, home_alt),
             _ => self.estimator.update(&input, dt),
         };
         let s = &self.schedule;
         EstimatorOutputs {
             angular_velocity: out.angular_velocity,
             attitude: s.publishes(Topic::Attitude, step).then_some(out.attitude),
-            local_position: s.publishes(Topic::LocalPosition, step).then_some(out.local_position),
-            global_position: s.publishes(Topic::GlobalPosition, step).then_some(out.global_position),
+            local_position: s
+                .publishes(Topic::LocalPosition, step)
+                .then_some(out.local_position),
+            global_position: s
+                .publishes(Topic::GlobalPosition, step)
+                .then_some(out.global_position),
         }
     }
 }
 
-fn ground_truth_estimate(t: &GroundTruth, home_lat: f64, home_lon: f64, home_alt: f32) -> crate::estimation::EstimatorOutput {
+fn ground_truth_estimate(
+    t: &GroundTruth,
+    home_lat: f64,
+    home_lon: f64,
+    home_alt: f32,
+) -> crate::estimation::EstimatorOutput {
     let f = |v: &crate::math::Vec3d| Vec3::new(v.x as f32, v.y as f32, v.z as f32);
-    let q = Quat::new(t.attitude.w as f32, t.attitude.i as f32, t.attitude.j as f32, t.attitude.k as f32);
+    let q = Quat::new(
+        t.attitude.w as f32,
+        t.attitude.i as f32,
+        t.attitude.j as f32,
+        t.attitude.k as f32,
+    );
     let position = f(&t.position);
     let projection = MapProjection::new(home_lat, home_lon);
     let (lat, lon) = projection.reproject(t.position.x, t.position.y);
     crate::estimation::EstimatorOutput {
-        angular_velocity: AngularVelocity { xyz: f(&t.angular_velocity), xyz_derivative: Vec3::zeros() },
+        angular_velocity: AngularVelocity {
+            xyz: f(&t.angular_velocity),
+            xyz_derivative: Vec3::zeros(),
+        },
         attitude: AttitudeEstimate { q },
         local_position: LocalPosition {
             position,
@@ -156,6 +180,11 @@ fn ground_truth_estimate(t: &GroundTruth, home_lat: f64, home_lon: f64, home_alt
             ref_lon: home_lon,
             ref_alt: home_alt,
         },
-        global_position: GlobalPosition { lat, lon, alt: home_alt - position.z, valid: true },
+        global_position: GlobalPosition {
+            lat,
+            lon,
+            alt: home_alt - position.z,
+            valid: true,
+        },
     }
 }

@@ -3,7 +3,9 @@
 //! anti-windup.
 
 use super::types::{MotorCommands, TorqueThrustSetpoint};
-use crate::control::allocation::{AllocatorParams, AllocatorStatus, ControlAllocator, ControlSetpoint, Geometry, GeometryError};
+use crate::control::allocation::{
+    AllocatorParams, AllocatorStatus, ControlAllocator, ControlSetpoint, Geometry, GeometryError,
+};
 
 /// What the mixer publishes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,7 +25,9 @@ pub struct MixerStage {
 impl MixerStage {
     /// Builds the allocator for `geometry`; fails for a geometry that cannot control every axis.
     pub fn new(geometry: &Geometry, params: &AllocatorParams) -> Result<Self, GeometryError> {
-        Ok(Self { allocator: ControlAllocator::new(geometry, params)? })
+        Ok(Self {
+            allocator: ControlAllocator::new(geometry, params)?,
+        })
     }
 
     /// Number of motors.
@@ -33,9 +37,15 @@ impl MixerStage {
 
     /// One allocation.
     pub fn step(&mut self, setpoint: &TorqueThrustSetpoint) -> MixerOutputs {
-        let out = self.allocator.allocate(&ControlSetpoint { torque: setpoint.torque, thrust: setpoint.thrust });
+        let out = self.allocator.allocate(&ControlSetpoint {
+            torque: setpoint.torque,
+            thrust: setpoint.thrust,
+        });
         MixerOutputs {
-            motors: MotorCommands { control: out.motors, count: out.motor_count as u8 },
+            motors: MotorCommands {
+                control: out.motors,
+                count: out.motor_count as u8,
+            },
             status: out.status,
         }
     }

@@ -14,6 +14,6 @@ pub mod position;
 pub mod types;
 
 pub use types::{
-    ActuatorOutputs, FlightMode, GroundTruth, MotorCommands, OperatorCommand, Sample, TorqueThrustSetpoint,
-    VehicleStatus,
+    ActuatorOutputs, FlightMode, GroundTruth, MotorCommands, OperatorCommand, Sample,
+    TorqueThrustSetpoint, VehicleStatus,
 };

@@ -4,7 +4,10 @@
 
 use super::types::{ActuatorOutputs, GroundTruth};
 use crate::control::output_mapping::{OutputMappingParams, pwm_to_command};
-use crate::model::{MAX_ROTORS, MotorInput, Plant, RigidBodyState, SensorParams, SensorReadings, Sensors, SensorsDue, VehicleModel};
+use crate::model::{
+    MAX_ROTORS, MotorInput, Plant, RigidBodyState, SensorParams, SensorReadings, Sensors,
+    SensorsDue, VehicleModel,
+};
 use crate::schedule::{Schedule, Topic};
 
 /// Plant stage configuration.
@@ -47,7 +50,10 @@ impl PlantStage {
         Self {
             schedule,
             params,
-            plant: Plant::new(params.vehicle, RigidBodyState::on_ground(params.initial_yaw)),
+            plant: Plant::new(
+                params.vehicle,
+                RigidBodyState::on_ground(params.initial_yaw),
+            ),
             sensors: Sensors::new(params.sensors, params.seed),
             applied: MotorInput::STOPPED,
         }
@@ -71,7 +77,11 @@ impl PlantStage {
         let sensors = self.sensors.sample(&truth, due, dt);
         let count = self.params.vehicle.rotor_count.min(MAX_ROTORS);
         let mut motor_command = [0.0f32; MAX_ROTORS];
-        for (dst, src) in motor_command.iter_mut().zip(self.applied.command.iter()).take(count) {
+        for (dst, src) in motor_command
+            .iter_mut()
+            .zip(self.applied.command.iter())
+            .take(count)
+        {
             *dst = if self.applied.armed { *src as f32 } else { 0.0 };
         }
         PlantOutputs {
@@ -99,7 +109,10 @@ impl PlantStage {
                 for (c, pwm) in command.iter_mut().zip(o.pwm_us.iter()).take(n) {
                     *c = f64::from(pwm_to_command(*pwm, &self.params.esc));
                 }
-                MotorInput { armed: true, command }
+                MotorInput {
+                    armed: true,
+                    command,
+                }
             }
             _ => MotorInput::STOPPED,
         };

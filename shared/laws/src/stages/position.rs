@@ -10,8 +10,8 @@ use crate::control::control_math::AttitudeSetpoint;
 use crate::control::filters::AlphaFilter;
 use crate::control::hover_thrust_estimator::{HoverThrustEstimator, HoverThrustEstimatorParams};
 use crate::control::position_control::{
-    LocalPositionSetpoint, PositionControl, PositionControlError, PositionControlInput, PositionControlLimits,
-    PositionControlParams, PositionControlStates, TrajectorySetpoint,
+    LocalPositionSetpoint, PositionControl, PositionControlError, PositionControlInput,
+    PositionControlLimits, PositionControlParams, PositionControlStates, TrajectorySetpoint,
 };
 use crate::control::takeoff::{Takeoff, TakeoffParams, TakeoffState};
 use crate::estimation::LocalPosition;
@@ -140,22 +140,32 @@ impl PositionStage {
         let lp = inputs.local_position.value;
         let t = inputs.local_position.timestamp_ns;
         // dt from sample times, clamped to [2, 40] ms (MulticopterPositionControl).
-        let dt = self.last.map_or(0.01, |(t0, _)| (t.saturating_sub(t0) as f32 * 1e-9).clamp(0.002, 0.04));
+        let dt = self.last.map_or(0.01, |(t0, _)| {
+            (t.saturating_sub(t0) as f32 * 1e-9).clamp(0.002, 0.04)
+        });
         let vel_dot = self.velocity_derivative(&lp.velocity, dt);
         self.last = Some((t, lp.velocity));
         let status = inputs.status.map(|s| s.value).unwrap_or_default();
         let triplet = inputs.setpoint.map(|s| s.value).unwrap_or_default();
 
         let want_takeoff = want_takeoff(&triplet, &lp);
-        self.takeoff.update_state(status.armed, status.land.landed, want_takeoff, t);
+        self.takeoff
+            .update_state(status.armed, status.land.landed, want_takeoff, t);
         let flying = self.takeoff.state() >= TakeoffState::Flight;
         let not_taken_off = self.takeoff.state() < TakeoffState::Rampup;
 
         self.update_hover_thrust(flying && !status.land.landed, &lp, dt);
 
         let (mut setpoint, mut limits) = self.mission_setpoint(&triplet, &lp, dt);
-        limits.vel_up = self.takeoff.update_ramp(dt, limits.vel_up).min(p.vel_up_max);
-        let tilt_target = if flying { p.tilt_max_air } else { p.tilt_max_land };
+        limits.vel_up = self
+            .takeoff
+            .update_ramp(dt, limits.vel_up)
+            .min(p.vel_up_max);
+        let tilt_target = if flying {
+            p.tilt_max_air
+        } else {
+            p.tilt_max_land
+        };
         let step = TILT_SLEW_RATE * dt;
         self.tilt_limit = tilt_target.clamp(self.tilt_limit - step, self.tilt_limit + step);
         limits.tilt = self.tilt_limit;
@@ -166,9 +176,21 @@ impl PositionStage {
             setpoint = TrajectorySetpoint::idle();
             self.control.reset_integral();
         }
-        let states = PositionControlStates { position: lp.position, velocity: lp.velocity, acceleration: vel_dot, yaw: lp.heading };
+        let states = PositionControlStates {
+            position: lp.position,
+            velocity: lp.velocity,
+            acceleration: vel_dot,
+            yaw: lp.heading,
+        };
         let mut failsafe = false;
-        let out = match self.control.update(&PositionControlInput { setpoint, states, limits }, dt) {
+        let out = match self.control.update(
+            &PositionControlInput {
+                setpoint,
+                states,
+                limits,
+            },
+            dt,
+        ) {
             Ok(out) => {
                 self.last_valid = Some((t, setpoint));
                 out
@@ -199,9 +221,18 @@ impl PositionStage {
         lp: &LocalPosition,
         dt: f32,
     ) -> crate::control::position_control::PositionControlOutput {
-        let retry = self.last_valid.filter(|(t0, _)| t.saturating_sub(*t0) < LAST_VALID_TIMEOUT_NS);
+        let retry = self
+            .last_valid
+            .filter(|(t0, _)| t.saturating_sub(*t0) < LAST_VALID_TIMEOUT_NS);
         if let Some((_, sp)) = retry
-            && let Ok(out) = self.control.update(&PositionControlInput { setpoint: sp, states: *states, limits }, dt)
+            && let Ok(out) = self.control.update(
+                &PositionControlInput {
+                    setpoint: sp,
+                    states: *states,
+                    limits,
+                },
+                dt,
+            )
         {
             return out;
         }
@@ -221,15 +252,34 @@ impl PositionStage {
         if !all_finite(&states.acceleration) {
             states.acceleration = Vec3::zeros();
         }
-        match self.control.update(&PositionControlInput { setpoint: sp, states, limits: failsafe_limits }, dt) {
+        match self.control.update(
+            &PositionControlInput {
+                setpoint: sp,
+                states,
+                limits: failsafe_limits,
+            },
+            dt,
+        ) {
             Ok(out) => out,
-            Err(PositionControlError::InvalidInput | PositionControlError::InvalidDt | PositionControlError::NonFiniteOutput) => {
+            Err(
+                PositionControlError::InvalidInput
+                | PositionControlError::InvalidDt
+                | PositionControlError::NonFiniteOutput,
+            ) => {
                 // Nothing is computable: level attitude at hover-ish thrust is the least bad.
                 let thrust = Vec3::new(0.0, 0.0, -self.control.hover_thrust() * 0.9);
                 crate::control::position_control::PositionControlOutput {
                     local_position_setpoint: self.control.local_position_setpoint(),
                     attitude_setpoint: AttitudeSetpoint {
-                        q_d: crate::math::quat_from_euler321(0.0, 0.0, if lp.heading.is_finite() { lp.heading } else { 0.0 }),
+                        q_d: crate::math::quat_from_euler321(
+                            0.0,
+                            0.0,
+                            if lp.heading.is_finite() {
+                                lp.heading
+                            } else {
+                                0.0
+                            },
+                        ),
                         thrust_body: thrust,
                         yaw_sp_move_rate: 0.0,
                     },
@@ -240,7 +290,9 @@ impl PositionStage {
 
     fn velocity_derivative(&mut self, vel: &Vec3, dt: f32) -> Vec3 {
         match self.last {
-            Some((_, v0)) if all_finite(vel) && all_finite(&v0) => self.vel_deriv.update_with_dt((vel - v0) / dt, dt),
+            Some((_, v0)) if all_finite(vel) && all_finite(&v0) => {
+                self.vel_deriv.update_with_dt((vel - v0) / dt, dt)
+            }
             _ => {
                 self.vel_deriv.reset(Vec3::zeros());
                 Vec3::zeros()
@@ -252,11 +304,18 @@ impl PositionStage {
         let Some(hte) = self.hte.as_mut() else { return };
         if !in_flight {
             hte.reset(self.params.control.hover_thrust);
-            self.control.update_hover_thrust(self.params.control.hover_thrust);
+            self.control
+                .update_hover_thrust(self.params.control.hover_thrust);
             return;
         }
         let thrust = -self.last_thrust.z;
-        hte.update(thrust, lp.acceleration.z, lp.velocity.z, lp.velocity.xy().norm(), dt);
+        hte.update(
+            thrust,
+            lp.acceleration.z,
+            lp.velocity.z,
+            lp.velocity.xy().norm(),
+            dt,
+        );
         if hte.valid() {
             self.control.update_hover_thrust(hte.hover_thrust());
         }
@@ -301,10 +360,20 @@ impl PositionStage {
             }
             SetpointKind::Land => {
                 let height = -lp.position.z;
-                let speed = land_speed(height, p.land_speed, p.auto_down_speed, p.land_alt1, p.land_alt2);
+                let speed = land_speed(
+                    height,
+                    p.land_speed,
+                    p.auto_down_speed,
+                    p.land_alt1,
+                    p.land_alt2,
+                );
                 limits.vel_down = speed.max(p.land_speed).min(p.vel_down_max);
                 let position = Vec3::new(target.x, target.y, f32::NAN);
-                TrajectorySetpoint::position_velocity(position, Vec3::new(f32::NAN, f32::NAN, speed), yaw.0)
+                TrajectorySetpoint::position_velocity(
+                    position,
+                    Vec3::new(f32::NAN, f32::NAN, speed),
+                    yaw.0,
+                )
             }
             SetpointKind::Position | SetpointKind::Loiter | SetpointKind::Idle => {
                 // Paper steps I–III (PX4 v1.6.5 limit_vel_xy_gradually): cruise speed far away;
@@ -320,7 +389,13 @@ impl PositionStage {
                 TrajectorySetpoint::position(target, yaw.0)
             }
         };
-        (TrajectorySetpoint { yawspeed: yaw.1, ..setpoint }, limits)
+        (
+            TrajectorySetpoint {
+                yawspeed: yaw.1,
+                ..setpoint
+            },
+            limits,
+        )
     }
 
     /// Slews the heading setpoint towards `target` at MPC_YAWRAUTO_MAX; returns (yaw, rate).
@@ -344,7 +419,10 @@ impl PositionStage {
 fn want_takeoff(triplet: &PositionSetpointTriplet, lp: &LocalPosition) -> bool {
     let c = triplet.current;
     c.valid
-        && matches!(c.kind, SetpointKind::Takeoff | SetpointKind::Position | SetpointKind::Loiter)
+        && matches!(
+            c.kind,
+            SetpointKind::Takeoff | SetpointKind::Position | SetpointKind::Loiter
+        )
         && c.position.z + 0.2 < lp.position.z
 }
 

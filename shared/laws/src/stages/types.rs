@@ -20,7 +20,11 @@ pub struct Sample<T> {
 impl<T> Sample<T> {
     /// Wraps `value` computed for `step` at sensor time `timestamp_ns`.
     pub const fn new(step: u64, timestamp_ns: u64, value: T) -> Self {
-        Self { step, timestamp_ns, value }
+        Self {
+            step,
+            timestamp_ns,
+            value,
+        }
     }
 }
 
@@ -103,7 +107,10 @@ pub struct MotorCommands {
 
 impl Default for MotorCommands {
     fn default() -> Self {
-        Self { control: [0.0; MAX_ROTORS], count: 0 }
+        Self {
+            control: [0.0; MAX_ROTORS],
+            count: 0,
+        }
     }
 }
 
@@ -122,14 +129,19 @@ pub struct ActuatorOutputs {
 
 impl Default for ActuatorOutputs {
     fn default() -> Self {
-        Self { armed: false, failsafe: false, pwm_us: [0; MAX_ROTORS], count: 0 }
+        Self {
+            armed: false,
+            failsafe: false,
+            pwm_us: [0; MAX_ROTORS],
+            count: 0,
+        }
     }
 }
 
 /// A command from the operator (launcher or ground station).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct OperatorCommand {
-    /// Increments with every new command; a repeated sequence number is ignored.
+    /// Increments with every new command; one not above the last applied is ignored.
     pub sequence: u32,
     /// Arm the motors.
     pub arm: bool,

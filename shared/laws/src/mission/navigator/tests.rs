@@ -17,7 +17,6 @@ fn input_at(t_s: f64, position: Vec3, heading: f32, landed: bool) -> NavigatorIn
         heading,
         ref_lat: REF_LAT,
         ref_lon: REF_LON,
-        ref_alt: REF_ALT,
         landed,
     }
 }
@@ -28,6 +27,13 @@ fn local(north: f32, east: f32, alt: f32) -> MissionItem {
 
 fn mission(items: &[MissionItem]) -> Mission {
     Mission::new(items).unwrap()
+}
+
+/// A navigator whose mission started on the ground at the origin (home), heading `heading`.
+fn started(items: &[MissionItem], heading: f32) -> Navigator {
+    let mut nav = Navigator::new(NavigatorParams::default(), mission(items));
+    nav.update(&input_at(0.0, Vec3::zeros(), heading, true));
+    nav
 }
 
 #[test]
@@ -65,8 +71,7 @@ fn takeoff_is_reached_within_the_altitude_acceptance() {
 
 #[test]
 fn heading_points_at_the_waypoint_by_bearing_outside_the_radius_and_holds_inside() {
-    let m = mission(&[local(10.0, 10.0, 5.0), local(0.0, 0.0, 5.0)]);
-    let mut nav = Navigator::new(NavigatorParams::default(), m);
+    let mut nav = started(&[local(10.0, 10.0, 5.0), local(0.0, 0.0, 5.0)], 0.0);
     let t = nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -5.0), 0.0, false));
     assert!(
         (t.current.yaw - core::f32::consts::FRAC_PI_4).abs() < 1e-3,
@@ -83,8 +88,7 @@ fn heading_points_at_the_waypoint_by_bearing_outside_the_radius_and_holds_inside
 fn waypoint_is_reached_by_radius_and_altitude_then_hold_time() {
     let mut wp = local(10.0, 0.0, 5.0);
     wp.hold_time = 2.0;
-    let m = mission(&[wp, local(20.0, 0.0, 5.0)]);
-    let mut nav = Navigator::new(NavigatorParams::default(), m);
+    let mut nav = started(&[wp, local(20.0, 0.0, 5.0)], 0.0);
     let t = nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -5.0), 0.0, false));
     assert_eq!(t.current.kind, SetpointKind::Loiter);
     nav.update(&input_at(1.0, Vec3::new(8.5, 0.0, -5.5), 0.0, false));
@@ -99,8 +103,7 @@ fn waypoint_is_reached_by_radius_and_altitude_then_hold_time() {
 fn item_acceptance_radius_overrides_nav_acc_rad() {
     let mut wp = local(1.0, 1.0, 5.0);
     wp.acceptance_radius = 0.2;
-    let m = mission(&[wp]);
-    let mut nav = Navigator::new(NavigatorParams::default(), m);
+    let mut nav = started(&[wp], 0.0);
     nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -5.0), 0.0, false));
     assert_eq!(
         nav.progress().reached,
@@ -116,8 +119,7 @@ fn item_acceptance_radius_overrides_nav_acc_rad() {
 fn item_yaw_must_be_reached_within_mis_yaw_err() {
     let mut wp = local(0.0, 0.0, 5.0);
     wp.yaw = 1.0;
-    let m = mission(&[wp, local(5.0, 0.0, 5.0)]);
-    let mut nav = Navigator::new(NavigatorParams::default(), m);
+    let mut nav = started(&[wp, local(5.0, 0.0, 5.0)], 0.0);
     let t = nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -5.0), 0.5, false));
     assert_eq!(t.current.yaw, 1.0);
     assert_eq!(nav.progress().reached, 0);
@@ -127,11 +129,13 @@ fn item_yaw_must_be_reached_within_mis_yaw_err() {
 
 #[test]
 fn land_completes_when_landed_and_finished_mission_holds() {
-    let m = mission(&[
-        local(5.0, 0.0, 3.0),
-        MissionItem::new(ItemKind::Land, Horizontal::Here, f32::NAN),
-    ]);
-    let mut nav = Navigator::new(NavigatorParams::default(), m);
+    let mut nav = started(
+        &[
+            local(5.0, 0.0, 3.0),
+            MissionItem::new(ItemKind::Land, Horizontal::Here, f32::NAN),
+        ],
+        0.0,
+    );
     nav.update(&input_at(0.0, Vec3::new(5.0, 0.0, -3.0), 0.0, false));
     let t = nav.update(&input_at(0.1, Vec3::new(5.0, 0.0, -3.0), 0.0, false));
     assert_eq!(t.current.kind, SetpointKind::Land);
@@ -145,12 +149,14 @@ fn land_completes_when_landed_and_finished_mission_holds() {
 #[test]
 fn global_items_are_projected_into_the_local_frame() {
     let (lat, lon) = MapProjection::new(REF_LAT, REF_LON).reproject(30.0, -40.0);
-    let m = mission(&[MissionItem::new(
-        ItemKind::Waypoint,
-        Horizontal::Global { lat, lon },
-        10.0,
-    )]);
-    let mut nav = Navigator::new(NavigatorParams::default(), m);
+    let mut nav = started(
+        &[MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Global { lat, lon },
+            10.0,
+        )],
+        0.0,
+    );
     let t = nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -10.0), 0.0, false));
     assert!((t.current.position - Vec3::new(30.0, -40.0, -10.0)).norm() < 1e-3);
     // Bearing to (30 N, −40 E): atan2(−40, 30).
@@ -159,8 +165,7 @@ fn global_items_are_projected_into_the_local_frame() {
 
 #[test]
 fn finished_mission_without_land_loiters_at_the_last_target() {
-    let m = mission(&[local(0.0, 0.0, 5.0)]);
-    let mut nav = Navigator::new(NavigatorParams::default(), m);
+    let mut nav = started(&[local(0.0, 0.0, 5.0)], 0.0);
     let t = nav.update(&input_at(0.0, Vec3::new(0.0, 0.0, -5.0), 0.2, false));
     assert!(nav.progress().finished);
     assert_eq!(t.current.kind, SetpointKind::Loiter);
@@ -209,4 +214,16 @@ fn invalid_missions_name_the_item_and_field() {
             .problem,
         MissionProblem::TakeoffNotFirst
     );
+}
+
+#[test]
+fn local_items_and_altitudes_are_relative_to_home_where_the_mission_started() {
+    let mut nav = Navigator::new(
+        NavigatorParams::default(),
+        mission(&[local(10.0, 0.0, 5.0)]),
+    );
+    // The estimator's origin is not home: the mission starts at (2, 3, −1) in its frame.
+    let t = nav.update(&input_at(0.0, Vec3::new(2.0, 3.0, -1.0), 0.0, true));
+    assert_eq!(t.current.position, Vec3::new(12.0, 3.0, -6.0));
+    assert!((t.current.alt - (REF_ALT + 6.0)).abs() < 1e-3);
 }

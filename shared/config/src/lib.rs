@@ -1,0 +1,474 @@
+//! rtflight's configuration: one TOML file with a table per stage, keys named after PX4
+//! parameters (so tuning carries over), PX4 defaults, PX4 ranges, and errors that name the
+//! file, the key and the reason. [`Config::stack_params`] is the one place where parameters
+//! become law parameters (degrees → radians and the like), PX4's `parameters_update()`.
+
+pub mod error;
+pub mod mission_file;
+pub mod mixer;
+pub mod params;
+pub mod runtime;
+pub mod sections;
+
+pub use error::ConfigError;
+pub use mission_file::{MissionFile, default_mission, load_mission, parse_mission};
+pub use runtime::{Placement, RuntimeSection};
+pub use sections::*;
+
+use mixer::MixerSection;
+use rtflight_laws::control::allocation::{AllocatorParams, Geometry};
+use rtflight_laws::control::attitude_control::AttitudeControlParams;
+use rtflight_laws::control::control_math::AttitudeSetpointConversion;
+use rtflight_laws::control::hover_thrust_estimator::HoverThrustEstimatorParams;
+use rtflight_laws::control::output_mapping::OutputMappingParams;
+use rtflight_laws::control::position_control::PositionControlParams;
+use rtflight_laws::control::rate_control::RateControlParams;
+use rtflight_laws::control::takeoff::TakeoffParams;
+use rtflight_laws::estimation::{AttitudeEstimatorParams, EstimatorParams, PositionFilterParams};
+use rtflight_laws::math::{Vec3, Vec3d};
+use rtflight_laws::mission::{LandDetectorParams, Mission, NavigatorParams};
+use rtflight_laws::model::{RotorModel, SensorParams, VehicleModel};
+use rtflight_laws::schedule::{Rates, Role, Schedule};
+use rtflight_laws::sim::StackParams;
+use rtflight_laws::stages::actuator::ActuatorStageParams;
+use rtflight_laws::stages::attitude::AttitudeStageParams;
+use rtflight_laws::stages::commander::CommanderParams;
+use rtflight_laws::stages::estimator::{EstimateSource, EstimatorStageParams};
+use rtflight_laws::stages::plant::PlantStageParams;
+use rtflight_laws::stages::position::PositionStageParams;
+
+/// The default configuration (gz x500, PX4 defaults), embedded so `rtflight fly` works
+/// from any directory.
+pub const DEFAULT_CONFIG: &str = include_str!("../../../config/default.toml");
+/// Name used in errors for the embedded default configuration.
+pub const DEFAULT_CONFIG_NAME: &str = "<embedded config/default.toml>";
+
+/// A validated configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// Where it was read from.
+    pub file: String,
+    /// `[vehicle]`.
+    pub vehicle: VehicleSection,
+    /// `[schedule]`.
+    pub schedule: ScheduleSection,
+    /// `[plant]`.
+    pub plant: PlantSection,
+    /// `[estimator]`.
+    pub estimator: EstimatorSection,
+    /// `[commander]`.
+    pub commander: CommanderSection,
+    /// `[position]`.
+    pub position: PositionSection,
+    /// `[attitude]`.
+    pub attitude: AttitudeSection,
+    /// `[rate]`.
+    pub rate: RateSection,
+    /// `[mixer]`.
+    pub mixer: MixerSection,
+    /// `[actuator]`.
+    pub actuator: ActuatorSection,
+    /// `[runtime]`.
+    pub runtime: RuntimeSection,
+    /// `[runtime.<role>]`, indexed by `Role as usize`.
+    pub placements: [Placement; 7],
+}
+
+const SECTIONS: [&str; 11] = [
+    "vehicle",
+    "schedule",
+    "plant",
+    "estimator",
+    "commander",
+    "position",
+    "attitude",
+    "rate",
+    "mixer",
+    "actuator",
+    "runtime",
+];
+
+impl Config {
+    /// Reads and validates a configuration file.
+    pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::new(&file, "", format!("cannot read: {e}")))?;
+        Self::parse(&text, &file)
+    }
+
+    /// The embedded default configuration.
+    pub fn embedded_default() -> Result<Self, ConfigError> {
+        Self::parse(DEFAULT_CONFIG, DEFAULT_CONFIG_NAME)
+    }
+
+    /// Parses and validates `text`; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<Self, ConfigError> {
+        let root: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            ConfigError::new(file, "", format!("is not valid TOML: {e}"))
+        })?;
+        for key in root.keys() {
+            if !SECTIONS.contains(&key.as_str()) {
+                return Err(ConfigError::new(
+                    file,
+                    format!("[{key}]"),
+                    format!(
+                        "is not a known section (expected one of {})",
+                        SECTIONS.join(", ")
+                    ),
+                ));
+            }
+        }
+        let t = |name: &str| params::sub_table(&root, name, file);
+        let runtime_table = t("runtime")?;
+        let runtime_globals: Option<toml::Table> = runtime_table.map(|rt| {
+            rt.iter()
+                .filter(|(k, _)| Role::from_name(k).is_none())
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect()
+        });
+        let config = Self {
+            file: file.to_owned(),
+            vehicle: VehicleSection::read(t("vehicle")?, file)?,
+            schedule: ScheduleSection::read(t("schedule")?, file)?,
+            plant: PlantSection::read(t("plant")?, file)?,
+            estimator: EstimatorSection::read(t("estimator")?, file)?,
+            commander: CommanderSection::read(t("commander")?, file)?,
+            position: PositionSection::read(t("position")?, file)?,
+            attitude: AttitudeSection::read(t("attitude")?, file)?,
+            rate: RateSection::read(t("rate")?, file)?,
+            mixer: MixerSection::read(t("mixer")?, file)?,
+            actuator: ActuatorSection::read(t("actuator")?, file)?,
+            runtime: RuntimeSection::read(runtime_globals.as_ref(), file)?,
+            placements: runtime::read_placements(runtime_table, file)?,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+
+    fn err(&self, location: &str, reason: impl Into<String>) -> ConfigError {
+        ConfigError::new(&self.file, location, reason)
+    }
+
+    /// Checks that need more than one key.
+    fn validate(&self) -> Result<(), ConfigError> {
+        let name = &self.vehicle.name;
+        if name.is_empty()
+            || name.len() > 32
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_' || c == '-')
+        {
+            return Err(self.err(
+                "[vehicle] name",
+                format!("= {name:?} must be 1–32 characters of a–z, 0–9, '_' or '-' (it names shared-memory services)"),
+            ));
+        }
+        self.vehicle_model()?;
+        self.attitude_setpoint_conversion()?;
+        self.schedule()?;
+        let a = &self.actuator;
+        if a.PWM_MAIN_MIN >= a.PWM_MAIN_MAX {
+            return Err(self.err(
+                "[actuator] PWM_MAIN_MIN",
+                format!(
+                    "= {} must be below PWM_MAIN_MAX = {}",
+                    a.PWM_MAIN_MIN, a.PWM_MAIN_MAX
+                ),
+            ));
+        }
+        if self.plant.esc_pwm_min >= self.plant.esc_pwm_max {
+            return Err(self.err("[plant] esc_pwm_min", "must be below esc_pwm_max"));
+        }
+        let p = &self.position;
+        if p.MPC_THR_MIN >= p.MPC_THR_MAX {
+            return Err(self.err(
+                "[position] MPC_THR_MIN",
+                format!(
+                    "= {} must be below MPC_THR_MAX = {}",
+                    p.MPC_THR_MIN, p.MPC_THR_MAX
+                ),
+            ));
+        }
+        if p.MPC_LAND_ALT2 > p.MPC_LAND_ALT1 {
+            return Err(self.err("[position] MPC_LAND_ALT2", "must not exceed MPC_LAND_ALT1"));
+        }
+        if p.MPC_XY_CRUISE > p.MPC_XY_VEL_MAX {
+            return Err(self.err(
+                "[position] MPC_XY_CRUISE",
+                format!(
+                    "= {} must not exceed MPC_XY_VEL_MAX = {}",
+                    p.MPC_XY_CRUISE, p.MPC_XY_VEL_MAX
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The step schedule.
+    pub fn schedule(&self) -> Result<Schedule, ConfigError> {
+        let s = &self.schedule;
+        if 1_000_000 % s.EKF2_PREDICT_US != 0 {
+            return Err(self.err(
+                "[schedule] EKF2_PREDICT_US",
+                format!(
+                    "= {} must divide one second (e.g. 10000 for 100 Hz)",
+                    s.EKF2_PREDICT_US
+                ),
+            ));
+        }
+        Schedule::new(Rates {
+            physics_hz: s.physics_hz,
+            baro_hz: s.baro_hz,
+            mag_hz: s.mag_hz,
+            gps_hz: s.gps_hz,
+            angular_velocity_hz: s.IMU_GYRO_RATEMAX,
+            attitude_hz: s.IMU_INTEG_RATE,
+            local_position_hz: 1_000_000 / s.EKF2_PREDICT_US,
+            commander_hz: s.commander_hz,
+            actuator_hz: s.actuator_hz,
+        })
+        .map_err(|e| self.err("[schedule]", e.to_string()))
+    }
+
+    /// The attitude setpoint conversion from `[position] attitude_setpoint`.
+    pub fn attitude_setpoint_conversion(&self) -> Result<AttitudeSetpointConversion, ConfigError> {
+        match self.position.attitude_setpoint.as_str() {
+            "geometric" => Ok(AttitudeSetpointConversion::Geometric),
+            "linearized" => Ok(AttitudeSetpointConversion::Linearized),
+            other => Err(self.err(
+                "[position] attitude_setpoint",
+                format!("= {other:?} is not \"geometric\" or \"linearized\""),
+            )),
+        }
+    }
+
+    /// The simulated airframe.
+    pub fn vehicle_model(&self) -> Result<VehicleModel, ConfigError> {
+        let mut model = match self.plant.model.as_str() {
+            "x500" => VehicleModel::x500(),
+            "iris" => VehicleModel::iris(),
+            "sih_quadx" => VehicleModel::sih_quadx(),
+            other => {
+                return Err(self.err(
+                    "[plant] model",
+                    format!("= {other:?} is not one of \"x500\", \"iris\", \"sih_quadx\""),
+                ));
+            }
+        };
+        if self.plant.rotors_from_mixer {
+            let rotors = &self.mixer.rotors;
+            model.rotor_count = rotors.len();
+            for (dst, r) in model.rotors.iter_mut().zip(rotors) {
+                let f = |v: &Vec3| Vec3d::new(f64::from(v.x), f64::from(v.y), f64::from(v.z));
+                *dst = RotorModel {
+                    position: f(&r.position),
+                    axis: f(&r.axis),
+                    turning: if r.moment_ratio >= 0.0 { 1.0 } else { -1.0 },
+                };
+            }
+        }
+        if model.hover_command().is_none() {
+            return Err(self.err(
+                "[plant] model",
+                "the motors of this airframe cannot lift it",
+            ));
+        }
+        Ok(model)
+    }
+
+    /// The allocation geometry.
+    pub fn geometry(&self) -> Result<Geometry, ConfigError> {
+        Geometry::from_rotors(&self.mixer.rotors).map_err(|e| self.err("[mixer]", e.to_string()))
+    }
+
+    /// Placement of `role`.
+    pub fn placement(&self, role: Role) -> Placement {
+        self.placements[role as usize]
+    }
+
+    /// Law and stage parameters for the whole stack, flying `mission`.
+    pub fn stack_params(&self, mission: &Mission) -> Result<StackParams, ConfigError> {
+        let schedule = self.schedule()?;
+        let pl = &self.plant;
+        let sensors = SensorParams {
+            gyro_noise: pl.gyro_noise,
+            gyro_bias_random_walk: pl.gyro_bias_random_walk,
+            accel_noise: pl.accel_noise,
+            accel_bias_random_walk: pl.accel_bias_random_walk,
+            baro_noise: pl.baro_noise,
+            baro_drift_random_walk: pl.baro_drift_random_walk,
+            mag_noise: pl.mag_noise,
+            gps_horizontal_noise: pl.gps_horizontal_noise,
+            gps_vertical_noise: pl.gps_vertical_noise,
+            gps_velocity_noise: pl.gps_velocity_noise,
+            mag_field_ned: SensorParams::field_from(
+                pl.mag_declination_deg.to_radians(),
+                pl.mag_inclination_deg.to_radians(),
+                pl.mag_strength,
+            ),
+            home_lat: pl.home_lat,
+            home_lon: pl.home_lon,
+            home_alt: pl.home_alt,
+        };
+        let sensors = if pl.noise {
+            sensors
+        } else {
+            sensors.noiseless()
+        };
+        let plant = PlantStageParams {
+            vehicle: self.vehicle_model()?,
+            sensors,
+            seed: pl.seed,
+            initial_yaw: pl.initial_yaw_deg.to_radians(),
+            esc: OutputMappingParams {
+                thr_mdl_fac: 0.0,
+                pwm_min: pl.esc_pwm_min as u16,
+                pwm_max: pl.esc_pwm_max as u16,
+                pwm_disarmed: pl.esc_pwm_min as u16,
+            },
+        };
+        let e = &self.estimator;
+        let estimator = EstimatorStageParams {
+            estimator: EstimatorParams {
+                imu_rate_hz: schedule.rates().physics_hz as f32,
+                gyro_cutoff_hz: e.IMU_GYRO_CUTOFF,
+                dgyro_cutoff_hz: e.IMU_DGYRO_CUTOFF,
+                attitude: AttitudeEstimatorParams {
+                    w_accel: e.ATT_W_ACC,
+                    w_mag: e.ATT_W_MAG,
+                    w_gyro_bias: e.ATT_W_GYRO_BIAS,
+                    bias_max: e.ATT_BIAS_MAX,
+                    mag_declination: e.ATT_MAG_DECL.to_radians(),
+                },
+                position: PositionFilterParams {
+                    accel_noise: e.EKF2_ACC_NOISE,
+                    accel_bias_noise: e.EKF2_ACC_B_NOISE,
+                    gps_pos_noise: e.EKF2_GPS_P_NOISE,
+                    gps_vel_noise: e.EKF2_GPS_V_NOISE,
+                    baro_noise: e.EKF2_BARO_NOISE,
+                    gps_pos_gate: e.EKF2_GPS_P_GATE,
+                    gps_vel_gate: e.EKF2_GPS_V_GATE,
+                    baro_gate: e.EKF2_BARO_GATE,
+                },
+            },
+            source: if e.debug_ground_truth {
+                EstimateSource::DebugGroundTruth {
+                    home_lat: pl.home_lat,
+                    home_lon: pl.home_lon,
+                    home_alt: pl.home_alt as f32,
+                }
+            } else {
+                EstimateSource::Sensors
+            },
+        };
+        let p = &self.position;
+        let c = &self.commander;
+        let commander = CommanderParams {
+            navigator: NavigatorParams {
+                acceptance_radius: c.NAV_ACC_RAD,
+                altitude_acceptance_radius: c.NAV_MC_ALT_RAD,
+                yaw_error: c.MIS_YAW_ERR.to_radians(),
+            },
+            land_detector: LandDetectorParams {
+                max_vertical_speed: c.LNDMC_Z_VEL_MAX,
+                max_horizontal_speed: c.LNDMC_XY_VEL_MAX,
+                trigger_time: c.LNDMC_TRIG_TIME,
+                thrust_min: p.MPC_THR_MIN,
+                thrust_hover: p.MPC_THR_HOVER,
+                low_thrust_threshold: c.LNDMC_LOW_T_THR,
+            },
+            disarm_land_delay: c.COM_DISARM_LAND,
+            disarm_preflight_delay: c.COM_DISARM_PRFLT,
+            preflight_settle_time: c.preflight_settle_time,
+        };
+        let position = PositionStageParams {
+            control: PositionControlParams {
+                gain_pos_p: Vec3::new(p.MPC_XY_P, p.MPC_XY_P, p.MPC_Z_P),
+                gain_vel_p: Vec3::new(p.MPC_XY_VEL_P_ACC, p.MPC_XY_VEL_P_ACC, p.MPC_Z_VEL_P_ACC),
+                gain_vel_i: Vec3::new(p.MPC_XY_VEL_I_ACC, p.MPC_XY_VEL_I_ACC, p.MPC_Z_VEL_I_ACC),
+                gain_vel_d: Vec3::new(p.MPC_XY_VEL_D_ACC, p.MPC_XY_VEL_D_ACC, p.MPC_Z_VEL_D_ACC),
+                lim_thr_xy_margin: p.MPC_THR_XY_MARG,
+                decouple_horizontal_and_vertical_acceleration: p.MPC_ACC_DECOUPLE,
+                hover_thrust: p.MPC_THR_HOVER,
+                attitude_setpoint_conversion: self.attitude_setpoint_conversion()?,
+            },
+            takeoff: TakeoffParams {
+                spoolup_time: p.COM_SPOOLUP_TIME,
+                ramp_time: p.MPC_TKO_RAMP_T,
+                z_vel_p_acc: p.MPC_Z_VEL_P_ACC,
+            },
+            hover_thrust_estimator: p.MPC_USE_HTE.then_some(HoverThrustEstimatorParams {
+                hover_thrust_noise: p.HTE_HT_NOISE,
+                accel_gate: p.HTE_ACC_GATE,
+                initial_error: p.HTE_HT_ERR_INIT,
+                max_vertical_speed: p.HTE_VZ_THR,
+                max_horizontal_speed: p.HTE_VXY_THR,
+                ..HoverThrustEstimatorParams::default()
+            }),
+            tilt_max_air: p.MPC_TILTMAX_AIR.min(89.0).to_radians(),
+            tilt_max_land: p.MPC_TILTMAX_LND.to_radians(),
+            thr_min: p.MPC_THR_MIN,
+            thr_max: p.MPC_THR_MAX,
+            vel_xy_max: p.MPC_XY_VEL_MAX,
+            vel_up_max: p.MPC_Z_VEL_MAX_UP,
+            vel_down_max: p.MPC_Z_VEL_MAX_DN,
+            cruise_speed: p.MPC_XY_CRUISE,
+            auto_up_speed: p.MPC_Z_V_AUTO_UP,
+            auto_down_speed: p.MPC_Z_V_AUTO_DN,
+            takeoff_speed: p.MPC_TKO_SPEED,
+            land_speed: p.MPC_LAND_SPEED,
+            land_alt1: p.MPC_LAND_ALT1,
+            land_alt2: p.MPC_LAND_ALT2,
+            target_threshold: p.MPC_TARGET_THRE,
+            yaw_rate_auto_max: p.MPC_YAWRAUTO_MAX.to_radians(),
+            vel_deriv_cutoff_hz: p.MPC_VELD_LP,
+        };
+        let a = &self.attitude;
+        let r = &self.rate;
+        let attitude = AttitudeStageParams {
+            attitude: AttitudeControlParams {
+                proportional_gain: Vec3::new(a.MC_ROLL_P, a.MC_PITCH_P, a.MC_YAW_P),
+                yaw_weight: a.MC_YAW_WEIGHT,
+                rate_limit: Vec3::new(a.MC_ROLLRATE_MAX, a.MC_PITCHRATE_MAX, a.MC_YAWRATE_MAX)
+                    .map(f32::to_radians),
+            },
+            rate: RateControlParams {
+                gain_p: Vec3::new(r.MC_ROLLRATE_P, r.MC_PITCHRATE_P, r.MC_YAWRATE_P),
+                gain_i: Vec3::new(r.MC_ROLLRATE_I, r.MC_PITCHRATE_I, r.MC_YAWRATE_I),
+                gain_d: Vec3::new(r.MC_ROLLRATE_D, r.MC_PITCHRATE_D, r.MC_YAWRATE_D),
+                gain_ff: Vec3::new(r.MC_ROLLRATE_FF, r.MC_PITCHRATE_FF, r.MC_YAWRATE_FF),
+                gain_k: Vec3::new(r.MC_ROLLRATE_K, r.MC_PITCHRATE_K, r.MC_YAWRATE_K),
+                integrator_limit: Vec3::new(r.MC_RR_INT_LIM, r.MC_PR_INT_LIM, r.MC_YR_INT_LIM),
+            },
+            yaw_torque_cutoff_hz: r.MC_YAW_TQ_CUTOFF,
+        };
+        let act = &self.actuator;
+        Ok(StackParams {
+            schedule,
+            plant,
+            estimator,
+            commander,
+            mission: *mission,
+            position,
+            attitude,
+            geometry: self.geometry()?,
+            allocator: AllocatorParams {
+                airmode: self.mixer.airmode,
+                normalize_rpy: true,
+            },
+            actuator: ActuatorStageParams {
+                mapping: OutputMappingParams {
+                    thr_mdl_fac: act.THR_MDL_FAC,
+                    pwm_min: act.PWM_MAIN_MIN as u16,
+                    pwm_max: act.PWM_MAIN_MAX as u16,
+                    pwm_disarmed: act.PWM_MAIN_DIS as u16,
+                },
+                command_timeout_ns: u64::from(act.command_timeout_ms) * 1_000_000,
+            },
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;

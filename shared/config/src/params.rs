@@ -1,0 +1,302 @@
+//! Declaring parameters once, with PX4's metadata (default, range, unit, meaning), the way
+//! PX4's `*_params.c` files do; reading a TOML table against the declaration rejects unknown
+//! keys, wrong types and out-of-range values with an error that names the key.
+
+use crate::error::ConfigError;
+
+/// Metadata of one parameter (for `check-config` and documentation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamInfo {
+    /// Name, as in the TOML file (PX4's where PX4 has one).
+    pub name: &'static str,
+    /// Unit.
+    pub unit: &'static str,
+    /// Lower bound.
+    pub min: f64,
+    /// Upper bound.
+    pub max: f64,
+    /// Meaning.
+    pub doc: &'static str,
+}
+
+/// Where a value is being read, for error messages.
+#[derive(Debug, Clone, Copy)]
+pub struct Ctx<'a> {
+    /// File name.
+    pub file: &'a str,
+    /// Section name.
+    pub section: &'a str,
+}
+
+impl Ctx<'_> {
+    /// An error at `[section] key`.
+    pub fn error(&self, key: &str, reason: impl Into<String>) -> ConfigError {
+        ConfigError::new(self.file, format!("[{}] {}", self.section, key), reason)
+    }
+}
+
+/// A type a parameter can have.
+pub trait ParamValue: Sized {
+    /// Parses `value` for `key`, checking `[min, max]` where it applies.
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Self, ConfigError>;
+}
+
+fn number(value: &toml::Value, ctx: &Ctx<'_>, key: &str) -> Result<f64, ConfigError> {
+    match value {
+        toml::Value::Float(f) => Ok(*f),
+        toml::Value::Integer(i) => Ok(*i as f64),
+        other => Err(ctx.error(key, format!("must be a number, not {}", other.type_str()))),
+    }
+}
+
+fn in_range(x: f64, ctx: &Ctx<'_>, key: &str, min: f64, max: f64) -> Result<f64, ConfigError> {
+    if !x.is_finite() {
+        return Err(ctx.error(key, format!("= {x} must be a finite number")));
+    }
+    if x < min || x > max {
+        return Err(ctx.error(key, format!("= {x} is outside [{min}, {max}]")));
+    }
+    Ok(x)
+}
+
+impl ParamValue for f32 {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Self, ConfigError> {
+        Ok(in_range(number(value, ctx, key)?, ctx, key, min, max)? as f32)
+    }
+}
+
+impl ParamValue for f64 {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Self, ConfigError> {
+        in_range(number(value, ctx, key)?, ctx, key, min, max)
+    }
+}
+
+fn integer(
+    value: &toml::Value,
+    ctx: &Ctx<'_>,
+    key: &str,
+    min: f64,
+    max: f64,
+) -> Result<i64, ConfigError> {
+    match value {
+        toml::Value::Integer(i) => {
+            in_range(*i as f64, ctx, key, min, max)?;
+            Ok(*i)
+        }
+        other => Err(ctx.error(key, format!("must be an integer, not {}", other.type_str()))),
+    }
+}
+
+impl ParamValue for u32 {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Self, ConfigError> {
+        let i = integer(value, ctx, key, min.max(0.0), max.min(f64::from(u32::MAX)))?;
+        u32::try_from(i).map_err(|_| ctx.error(key, format!("= {i} does not fit")))
+    }
+}
+
+impl ParamValue for i32 {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Self, ConfigError> {
+        let i = integer(value, ctx, key, min, max)?;
+        i32::try_from(i).map_err(|_| ctx.error(key, format!("= {i} does not fit")))
+    }
+}
+
+impl ParamValue for u64 {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Self, ConfigError> {
+        let i = integer(value, ctx, key, min.max(0.0), max)?;
+        u64::try_from(i).map_err(|_| ctx.error(key, format!("= {i} does not fit")))
+    }
+}
+
+impl ParamValue for bool {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        _: f64,
+        _: f64,
+    ) -> Result<Self, ConfigError> {
+        match value {
+            toml::Value::Boolean(b) => Ok(*b),
+            // PX4 stores booleans as 0/1 integers; accept those too.
+            toml::Value::Integer(0) => Ok(false),
+            toml::Value::Integer(1) => Ok(true),
+            other => Err(ctx.error(
+                key,
+                format!("must be true or false (or 0/1), not {}", value_text(other)),
+            )),
+        }
+    }
+}
+
+impl ParamValue for String {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        _: f64,
+        _: f64,
+    ) -> Result<Self, ConfigError> {
+        match value {
+            toml::Value::String(s) => Ok(s.clone()),
+            other => Err(ctx.error(key, format!("must be a string, not {}", other.type_str()))),
+        }
+    }
+}
+
+fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => format!("{s:?}"),
+        other => other.to_string(),
+    }
+}
+
+/// Reads the sub-table `name` of `root`, if present; it must be a table.
+pub fn sub_table<'a>(
+    root: &'a toml::Table,
+    name: &str,
+    file: &str,
+) -> Result<Option<&'a toml::Table>, ConfigError> {
+    match root.get(name) {
+        None => Ok(None),
+        Some(toml::Value::Table(t)) => Ok(Some(t)),
+        Some(other) => Err(ConfigError::new(
+            file,
+            format!("[{name}]"),
+            format!("must be a table, not {}", other.type_str()),
+        )),
+    }
+}
+
+/// Declares a parameter section: a struct with PX4-named fields, its defaults, ranges and
+/// docs, and `read` that parses a TOML table strictly.
+#[macro_export]
+macro_rules! param_section {
+    (
+        $(#[$meta:meta])*
+        pub struct $name:ident in $section:literal {
+            $(
+                $(#[doc = $doc:literal])*
+                $key:ident : $ty:ty = $default:expr, [$min:expr, $max:expr], $unit:literal;
+            )*
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, PartialEq)]
+        #[allow(non_snake_case)] // the keys are PX4 parameter names
+        pub struct $name {
+            $(
+                $(#[doc = $doc])*
+                pub $key: $ty,
+            )*
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self { $($key: $default,)* }
+            }
+        }
+
+        impl $name {
+            /// The TOML section this struct is read from.
+            pub const SECTION: &'static str = $section;
+            /// Metadata of every key.
+            pub const PARAMS: &'static [$crate::params::ParamInfo] = &[
+                $($crate::params::ParamInfo {
+                    name: stringify!($key),
+                    unit: $unit,
+                    min: $min as f64,
+                    max: $max as f64,
+                    doc: concat!($($doc),*),
+                },)*
+            ];
+
+            /// Reads the section (absent keys keep their defaults); unknown keys, wrong types and
+            /// out-of-range values are errors naming the key.
+            pub fn read(table: Option<&toml::Table>, file: &str) -> Result<Self, $crate::error::ConfigError> {
+                let ctx = $crate::params::Ctx { file, section: $section };
+                let mut s = Self::default();
+                let Some(table) = table else { return Ok(s) };
+                for (key, value) in table {
+                    match key.as_str() {
+                        $(stringify!($key) => {
+                            s.$key = <$ty as $crate::params::ParamValue>::parse(value, &ctx, key, $min as f64, $max as f64)?;
+                        })*
+                        _ => {
+                            return Err(ctx.error(key, $crate::params::unknown_key_reason(key, Self::PARAMS)));
+                        }
+                    }
+                }
+                Ok(s)
+            }
+        }
+    };
+}
+
+/// "unknown key", with the closest known key suggested when one is close.
+pub fn unknown_key_reason(key: &str, known: &[ParamInfo]) -> String {
+    let best = known
+        .iter()
+        .map(|p| {
+            (
+                edit_distance(&key.to_ascii_uppercase(), &p.name.to_ascii_uppercase()),
+                p.name,
+            )
+        })
+        .min_by_key(|(d, _)| *d);
+    match best {
+        Some((d, name)) if d <= 3 => format!("is not a known key (did you mean {name}?)"),
+        _ => "is not a known key".to_owned(),
+    }
+}
+
+fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().collect();
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.iter().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            let cost = usize::from(ca != cb);
+            cur[j + 1] = (prev[j] + cost).min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}

@@ -1,0 +1,317 @@
+//! Every configuration section, declared once with PX4's parameter names, defaults and
+//! ranges (PX4 `*_params.c` / `module.yaml`, px4-reference.md §6). Settings PX4 does not have
+//! use lower-case names.
+
+use crate::param_section;
+
+param_section! {
+    /// `[vehicle]`: identity.
+    pub struct VehicleSection in "vehicle" {
+        /// Vehicle name; namespaces the topics (`rtflight/<name>/...`), so two stacks with
+        /// different names run side by side.
+        name: String = "x500".to_owned(), [0, 0], "";
+    }
+}
+
+param_section! {
+    /// `[schedule]`: loop rates (px4-reference.md §7).
+    pub struct ScheduleSection in "schedule" {
+        /// Physics step and IMU sample rate.
+        physics_hz: u32 = 800, [1, 10000], "Hz";
+        /// Angular velocity, rate controller and allocator rate (PX4 IMU_GYRO_RATEMAX, 800 on MC).
+        IMU_GYRO_RATEMAX: u32 = 800, [1, 10000], "Hz";
+        /// Attitude estimate and attitude controller rate (PX4 IMU_INTEG_RATE).
+        IMU_INTEG_RATE: u32 = 200, [1, 1000], "Hz";
+        /// Estimator position update period; position control runs at its rate (PX4 EKF2_PREDICT_US).
+        EKF2_PREDICT_US: u32 = 10000, [1000, 100000], "us";
+        /// Commander / navigator rate.
+        commander_hz: u32 = 20, [1, 1000], "Hz";
+        /// Actuator output rate (PWM frame rate).
+        actuator_hz: u32 = 400, [1, 10000], "Hz";
+        /// Barometer sample rate.
+        baro_hz: u32 = 50, [1, 1000], "Hz";
+        /// Magnetometer sample rate.
+        mag_hz: u32 = 100, [1, 1000], "Hz";
+        /// GPS fix rate.
+        gps_hz: u32 = 10, [1, 100], "Hz";
+    }
+}
+
+param_section! {
+    /// `[plant]`: the simulator.
+    pub struct PlantSection in "plant" {
+        /// Airframe preset: "x500" (gz), "iris" (Gazebo classic) or "sih_quadx" (PX4 SIH).
+        model: String = "x500".to_owned(), [0, 0], "";
+        /// Use the [mixer] CA_ROTOR* geometry for the simulated rotors (with the preset's motors),
+        /// e.g. to fly a hexacopter layout.
+        rotors_from_mixer: bool = false, [0, 1], "";
+        /// Seed of the simulator's one random generator.
+        seed: u64 = 1, [0, 9.0e18], "";
+        /// Initial heading.
+        initial_yaw_deg: f64 = 0.0, [-360, 360], "deg";
+        /// Home latitude (PX4 SITL default: Zurich).
+        home_lat: f64 = 47.397742, [-90, 90], "deg";
+        /// Home longitude.
+        home_lon: f64 = 8.545594, [-180, 180], "deg";
+        /// Home altitude above mean sea level.
+        home_alt: f64 = 488.0, [-500, 9000], "m";
+        /// Sensor noise and drift on (false = ideal sensors).
+        noise: bool = true, [0, 1], "";
+        /// Gyro white noise per sample (1σ).
+        gyro_noise: f64 = 0.003, [0, 1], "rad/s";
+        /// Gyro bias random walk.
+        gyro_bias_random_walk: f64 = 0.0001, [0, 0.1], "rad/s/sqrt(s)";
+        /// Accelerometer white noise per sample (1σ).
+        accel_noise: f64 = 0.03, [0, 10], "m/s^2";
+        /// Accelerometer bias random walk.
+        accel_bias_random_walk: f64 = 0.001, [0, 1], "m/s^2/sqrt(s)";
+        /// Barometer white noise (1σ).
+        baro_noise: f64 = 0.1, [0, 10], "m";
+        /// Barometer drift random walk.
+        baro_drift_random_walk: f64 = 0.005, [0, 1], "m/sqrt(s)";
+        /// Magnetometer white noise (1σ).
+        mag_noise: f64 = 0.003, [0, 1], "gauss";
+        /// GPS horizontal position noise (1σ).
+        gps_horizontal_noise: f64 = 0.3, [0, 50], "m";
+        /// GPS vertical position noise (1σ).
+        gps_vertical_noise: f64 = 0.4, [0, 50], "m";
+        /// GPS velocity noise (1σ).
+        gps_velocity_noise: f64 = 0.05, [0, 5], "m/s";
+        /// Magnetic declination at home (positive east).
+        mag_declination_deg: f64 = 3.0, [-180, 180], "deg";
+        /// Magnetic inclination at home (positive down).
+        mag_inclination_deg: f64 = 63.0, [-90, 90], "deg";
+        /// Magnetic field strength at home.
+        mag_strength: f64 = 0.48, [0.01, 1.0], "gauss";
+        /// ESC calibration: pulse width read as zero command.
+        esc_pwm_min: u32 = 1000, [500, 2500], "us";
+        /// ESC calibration: pulse width read as full command.
+        esc_pwm_max: u32 = 2000, [500, 2500], "us";
+    }
+}
+
+param_section! {
+    /// `[estimator]`: sensor fusion (PX4 sensors, attitude_estimator_q and EKF2 parameters).
+    pub struct EstimatorSection in "estimator" {
+        /// Gyro low-pass cutoff.
+        IMU_GYRO_CUTOFF: f32 = 40.0, [0, 1000], "Hz";
+        /// Angular acceleration (D-term) low-pass cutoff.
+        IMU_DGYRO_CUTOFF: f32 = 20.0, [0, 1000], "Hz";
+        /// Accelerometer correction weight.
+        ATT_W_ACC: f32 = 0.2, [0, 1], "1/s";
+        /// Magnetometer correction weight.
+        ATT_W_MAG: f32 = 0.1, [0, 1], "1/s";
+        /// Gyro bias estimation weight.
+        ATT_W_GYRO_BIAS: f32 = 0.1, [0, 1], "1/s";
+        /// Gyro bias limit.
+        ATT_BIAS_MAX: f32 = 0.05, [0, 2], "rad/s";
+        /// Magnetic declination used by the estimator.
+        ATT_MAG_DECL: f32 = 3.0, [-180, 180], "deg";
+        /// Accelerometer noise density for the position filter.
+        EKF2_ACC_NOISE: f32 = 0.35, [0.01, 10], "m/s^2";
+        /// Accelerometer bias random walk.
+        EKF2_ACC_B_NOISE: f32 = 0.003, [0, 1], "m/s^3";
+        /// GPS position noise floor.
+        EKF2_GPS_P_NOISE: f32 = 0.5, [0.01, 10], "m";
+        /// GPS velocity noise floor.
+        EKF2_GPS_V_NOISE: f32 = 0.3, [0.01, 5], "m/s";
+        /// Barometer noise.
+        EKF2_BARO_NOISE: f32 = 3.5, [0.01, 15], "m";
+        /// GPS position innovation gate.
+        EKF2_GPS_P_GATE: f32 = 5.0, [1, 10], "SD";
+        /// GPS velocity innovation gate.
+        EKF2_GPS_V_GATE: f32 = 5.0, [1, 10], "SD";
+        /// Barometer innovation gate.
+        EKF2_BARO_GATE: f32 = 5.0, [1, 10], "SD";
+        /// DEBUG ONLY: publish the simulator's ground truth instead of estimates.
+        debug_ground_truth: bool = false, [0, 1], "";
+    }
+}
+
+param_section! {
+    /// `[commander]`: arming, navigator and land detector.
+    pub struct CommanderSection in "commander" {
+        /// Horizontal acceptance radius (2 m for multicopters, rc.mc_defaults).
+        NAV_ACC_RAD: f32 = 2.0, [0.05, 200], "m";
+        /// Altitude acceptance radius for multicopters.
+        NAV_MC_ALT_RAD: f32 = 0.8, [0.05, 200], "m";
+        /// Heading acceptance.
+        MIS_YAW_ERR: f32 = 12.0, [0, 90], "deg";
+        /// Disarm after landing.
+        COM_DISARM_LAND: f32 = 2.0, [-1, 20], "s";
+        /// Disarm when armed without takeoff.
+        COM_DISARM_PRFLT: f32 = 10.0, [-1, 20], "s";
+        /// Arming waits until the position estimate has been valid this long, so that home is
+        /// an averaged estimate, not the first GPS fix.
+        preflight_settle_time: f32 = 5.0, [0, 120], "s";
+        /// Land detector: maximum vertical speed.
+        LNDMC_Z_VEL_MAX: f32 = 0.5, [0.1, 10], "m/s";
+        /// Land detector: maximum horizontal speed.
+        LNDMC_XY_VEL_MAX: f32 = 1.5, [0.1, 10], "m/s";
+        /// Land detector: trigger time.
+        LNDMC_TRIG_TIME: f32 = 1.0, [0.1, 10], "s";
+        /// Land detector: low thrust threshold (fraction of hover − min).
+        LNDMC_LOW_T_THR: f32 = 0.3, [0.1, 0.9], "";
+    }
+}
+
+param_section! {
+    /// `[position]`: mc_pos_control, takeoff and mission flight task.
+    pub struct PositionSection in "position" {
+        /// Horizontal position P gain.
+        MPC_XY_P: f32 = 0.95, [0, 2], "1/s";
+        /// Vertical position P gain.
+        MPC_Z_P: f32 = 1.0, [0, 2], "1/s";
+        /// Horizontal velocity P gain.
+        MPC_XY_VEL_P_ACC: f32 = 1.8, [1.2, 5], "1/s";
+        /// Horizontal velocity I gain.
+        MPC_XY_VEL_I_ACC: f32 = 0.4, [0, 60], "1/s^2";
+        /// Horizontal velocity D gain.
+        MPC_XY_VEL_D_ACC: f32 = 0.2, [0.1, 2], "";
+        /// Vertical velocity P gain.
+        MPC_Z_VEL_P_ACC: f32 = 4.0, [2, 15], "1/s";
+        /// Vertical velocity I gain.
+        MPC_Z_VEL_I_ACC: f32 = 2.0, [0.2, 3], "1/s^2";
+        /// Vertical velocity D gain.
+        MPC_Z_VEL_D_ACC: f32 = 0.0, [0, 2], "";
+        /// Maximum horizontal speed.
+        MPC_XY_VEL_MAX: f32 = 12.0, [0, 20], "m/s";
+        /// Maximum climb speed.
+        MPC_Z_VEL_MAX_UP: f32 = 3.0, [0.5, 8], "m/s";
+        /// Maximum descent speed.
+        MPC_Z_VEL_MAX_DN: f32 = 1.5, [0.5, 4], "m/s";
+        /// Maximum tilt in flight (forced ≤ 89°).
+        MPC_TILTMAX_AIR: f32 = 45.0, [20, 89], "deg";
+        /// Maximum tilt before takeoff and while landing.
+        MPC_TILTMAX_LND: f32 = 12.0, [10, 89], "deg";
+        /// Minimum collective thrust in flight.
+        MPC_THR_MIN: f32 = 0.12, [0.05, 1], "";
+        /// Maximum thrust.
+        MPC_THR_MAX: f32 = 1.0, [0, 1], "";
+        /// Hover thrust (PX4 default 0.5; the x500 airframe sets 0.60).
+        MPC_THR_HOVER: f32 = 0.5, [0.1, 0.8], "";
+        /// Horizontal thrust margin under vertical saturation.
+        MPC_THR_XY_MARG: f32 = 0.3, [0, 0.5], "";
+        /// Decouple horizontal and vertical acceleration (tilt from (−a_x, −a_y, g)).
+        MPC_ACC_DECOUPLE: bool = true, [0, 1], "";
+        /// Mission cruise speed.
+        MPC_XY_CRUISE: f32 = 5.0, [3, 20], "m/s";
+        /// Mission climb speed.
+        MPC_Z_V_AUTO_UP: f32 = 3.0, [0.5, 8], "m/s";
+        /// Mission descent speed.
+        MPC_Z_V_AUTO_DN: f32 = 1.5, [0.5, 4], "m/s";
+        /// Takeoff climb speed.
+        MPC_TKO_SPEED: f32 = 1.5, [1, 5], "m/s";
+        /// Takeoff velocity ramp time.
+        MPC_TKO_RAMP_T: f32 = 3.0, [0, 5], "s";
+        /// Landing speed.
+        MPC_LAND_SPEED: f32 = 0.7, [0.6, 4], "m/s";
+        /// Slow-down height 1 for landing.
+        MPC_LAND_ALT1: f32 = 10.0, [0, 122], "m";
+        /// Slow-down height 2 for landing.
+        MPC_LAND_ALT2: f32 = 5.0, [0, 122], "m";
+        /// Slow-down radius around the final waypoint (PX4 v1.6.5; the seed paper's steps II–III).
+        MPC_TARGET_THRE: f32 = 15.0, [1, 50], "m";
+        /// Heading slew rate in missions.
+        MPC_YAWRAUTO_MAX: f32 = 60.0, [0, 360], "deg/s";
+        /// Velocity derivative low-pass cutoff.
+        MPC_VELD_LP: f32 = 5.0, [0, 10], "Hz";
+        /// Motor spool-up time after arming.
+        COM_SPOOLUP_TIME: f32 = 1.0, [0, 30], "s";
+        /// Use the hover thrust estimate.
+        MPC_USE_HTE: bool = true, [0, 1], "";
+        /// Hover thrust process noise.
+        HTE_HT_NOISE: f32 = 0.0036, [0.0001, 1], "";
+        /// Hover thrust estimator innovation gate.
+        HTE_ACC_GATE: f32 = 3.0, [1, 10], "SD";
+        /// Initial hover thrust uncertainty.
+        HTE_HT_ERR_INIT: f32 = 0.1, [0, 1], "";
+        /// No hover thrust update above this horizontal speed.
+        HTE_VXY_THR: f32 = 10.0, [0, 20], "m/s";
+        /// No hover thrust update above this vertical speed.
+        HTE_VZ_THR: f32 = 2.0, [0, 10], "m/s";
+        /// Thrust vector → attitude setpoint: "geometric" (PX4) or "linearized" (the seed paper's Eq. 14 baseline).
+        attitude_setpoint: String = "geometric".to_owned(), [0, 0], "";
+    }
+}
+
+param_section! {
+    /// `[attitude]`: mc_att_control.
+    pub struct AttitudeSection in "attitude" {
+        /// Roll P gain.
+        MC_ROLL_P: f32 = 4.0, [0, 12], "1/s";
+        /// Pitch P gain.
+        MC_PITCH_P: f32 = 4.0, [0, 12], "1/s";
+        /// Yaw P gain.
+        MC_YAW_P: f32 = 2.8, [0, 5], "1/s";
+        /// Yaw weight of the tilt-prioritised attitude error.
+        MC_YAW_WEIGHT: f32 = 0.4, [0, 1], "";
+        /// Maximum roll rate.
+        MC_ROLLRATE_MAX: f32 = 220.0, [0, 1800], "deg/s";
+        /// Maximum pitch rate.
+        MC_PITCHRATE_MAX: f32 = 220.0, [0, 1800], "deg/s";
+        /// Maximum yaw rate.
+        MC_YAWRATE_MAX: f32 = 200.0, [0, 1800], "deg/s";
+    }
+}
+
+param_section! {
+    /// `[rate]`: mc_rate_control.
+    pub struct RateSection in "rate" {
+        /// Roll rate P gain.
+        MC_ROLLRATE_P: f32 = 0.15, [0.01, 0.5], "";
+        /// Roll rate I gain.
+        MC_ROLLRATE_I: f32 = 0.2, [0, 10], "";
+        /// Roll rate D gain.
+        MC_ROLLRATE_D: f32 = 0.003, [0, 0.01], "";
+        /// Roll rate feed-forward.
+        MC_ROLLRATE_FF: f32 = 0.0, [0, 1], "";
+        /// Roll rate controller gain.
+        MC_ROLLRATE_K: f32 = 1.0, [0.01, 5], "";
+        /// Roll rate integrator limit.
+        MC_RR_INT_LIM: f32 = 0.3, [0, 1], "";
+        /// Pitch rate P gain.
+        MC_PITCHRATE_P: f32 = 0.15, [0.01, 0.6], "";
+        /// Pitch rate I gain.
+        MC_PITCHRATE_I: f32 = 0.2, [0, 10], "";
+        /// Pitch rate D gain.
+        MC_PITCHRATE_D: f32 = 0.003, [0, 0.01], "";
+        /// Pitch rate feed-forward.
+        MC_PITCHRATE_FF: f32 = 0.0, [0, 1], "";
+        /// Pitch rate controller gain.
+        MC_PITCHRATE_K: f32 = 1.0, [0.01, 5], "";
+        /// Pitch rate integrator limit.
+        MC_PR_INT_LIM: f32 = 0.3, [0, 1], "";
+        /// Yaw rate P gain.
+        MC_YAWRATE_P: f32 = 0.2, [0, 0.6], "";
+        /// Yaw rate I gain.
+        MC_YAWRATE_I: f32 = 0.1, [0, 10], "";
+        /// Yaw rate D gain.
+        MC_YAWRATE_D: f32 = 0.0, [0, 0.01], "";
+        /// Yaw rate feed-forward.
+        MC_YAWRATE_FF: f32 = 0.0, [0, 1], "";
+        /// Yaw rate controller gain.
+        MC_YAWRATE_K: f32 = 1.0, [0, 5], "";
+        /// Yaw rate integrator limit.
+        MC_YR_INT_LIM: f32 = 0.3, [0, 1], "";
+        /// Yaw torque low-pass cutoff.
+        MC_YAW_TQ_CUTOFF: f32 = 2.0, [0, 10], "Hz";
+    }
+}
+
+param_section! {
+    /// `[actuator]`: output mapping and the stale-command failsafe.
+    pub struct ActuatorSection in "actuator" {
+        /// Thrust curve factor (0: linear).
+        THR_MDL_FAC: f32 = 0.0, [0, 1], "";
+        /// Minimum pulse width.
+        PWM_MAIN_MIN: u32 = 1000, [800, 1400], "us";
+        /// Maximum pulse width.
+        PWM_MAIN_MAX: u32 = 2000, [1600, 2200], "us";
+        /// Disarmed pulse width.
+        PWM_MAIN_DIS: u32 = 1000, [0, 2200], "us";
+        /// Hold the last motor command at most this long without a new one, then output
+        /// the disarmed value (failsafe).
+        command_timeout_ms: u32 = 100, [1, 10000], "ms";
+    }
+}

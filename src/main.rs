@@ -1,0 +1,59 @@
+//! `rtflight`: the command line of the stack.
+//!
+//! - `rtflight sim` — the in-process reference simulation (every stage in one process).
+//! - `rtflight check-config FILE` — validate a configuration file.
+
+mod sim;
+mod trajectory;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "rtflight",
+    version,
+    about = "Real-time multi-process multicopter flight-control stack"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fly a mission with every stage in this one process (the bit-exact reference).
+    Sim(sim::SimArgs),
+    /// Validate a configuration file: unknown keys, wrong types and out-of-range values.
+    CheckConfig {
+        /// The configuration file.
+        file: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sim(args) => sim::run(&args),
+        Command::CheckConfig { file } => check_config(&file),
+    };
+    match result {
+        Ok(code) => code,
+        Err(message) => {
+            eprintln!("rtflight: {message}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn check_config(file: &std::path::Path) -> Result<ExitCode, String> {
+    let config = rtflight_config::Config::load(file).map_err(|e| e.to_string())?;
+    println!(
+        "{}: ok (vehicle {:?}, {} rotors)",
+        file.display(),
+        config.vehicle.name,
+        config.mixer.rotors.len()
+    );
+    Ok(ExitCode::SUCCESS)
+}
