@@ -10,7 +10,8 @@ pub const HEADER: &str = "time_s,x_m,y_m,z_m,vx_mps,vy_mps,vz_mps,qw,qx,qy,qz,p_
 
 /// Appends the CSV row of step `step` (period `step_ns`) to `out`.
 pub fn write_row(out: &mut String, step: u64, step_ns: u64, t: &GroundTruth) {
-    let time = (step * step_ns) as f64 * 1e-9;
+    // Division is correctly rounded: whole seconds print as whole numbers.
+    let time = (step * step_ns) as f64 / 1e9;
     let _ = write!(
         out,
         "{time},{},{},{},{},{},{},{},{},{},{},{},{},{}",

@@ -1,1 +1,282 @@
+use super::*;
 
+fn parse(text: &str) -> Result<Config, ConfigError> {
+    Config::parse(text, "test.toml")
+}
+
+#[test]
+fn embedded_default_is_valid_and_carries_the_x500_values() {
+    let c = Config::embedded_default().unwrap();
+    assert_eq!(c.vehicle.name, "x500");
+    assert_eq!(c.position.MPC_THR_HOVER, 0.60);
+    assert_eq!(c.mixer.rotors.len(), 4);
+    assert_eq!(c.schedule().unwrap().rates().local_position_hz, 100);
+    let m = default_mission().unwrap();
+    c.stack_params(&m.mission).unwrap();
+}
+
+#[test]
+fn an_empty_file_gives_px4_defaults() {
+    let c = parse("").unwrap();
+    assert_eq!(c.position.MPC_XY_P, 0.95);
+    assert_eq!(c.position.MPC_THR_HOVER, 0.5);
+    assert_eq!(c.attitude.MC_ROLL_P, 4.0);
+    assert_eq!(c.rate.MC_YAWRATE_I, 0.1);
+    assert_eq!(c.commander.NAV_ACC_RAD, 2.0);
+}
+
+#[test]
+fn unknown_key_is_an_error_naming_file_section_and_key_with_a_suggestion() {
+    let e = parse("[position]\nMPC_XY_PP = 1.0\n").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "test.toml: [position] MPC_XY_PP is not a known key (did you mean MPC_XY_P?)"
+    );
+}
+
+#[test]
+fn unknown_section_is_an_error() {
+    let e = parse("[positon]\nMPC_XY_P = 1.0\n").unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("test.toml: [positon] is not a known section"),
+        "{e}"
+    );
+}
+
+#[test]
+fn out_of_range_and_wrong_type_name_the_key_and_reason() {
+    let e = parse("[position]\nMPC_XY_P = 3.5\n").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "test.toml: [position] MPC_XY_P = 3.5 is outside [0, 2]"
+    );
+    let e = parse("[position]\nMPC_XY_P = \"fast\"\n").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "test.toml: [position] MPC_XY_P must be a number, not string"
+    );
+    let e = parse("[schedule]\nphysics_hz = 800.5\n").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "test.toml: [schedule] physics_hz must be an integer, not float"
+    );
+    let e = parse("[plant]\nnoise = \"yes\"\n").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("[plant] noise must be true or false"),
+        "{e}"
+    );
+    let e = parse("[attitude]\nMC_ROLL_P = nan\n").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("MC_ROLL_P = NaN must be a finite number"),
+        "{e}"
+    );
+}
+
+#[test]
+fn cross_field_checks_name_the_key() {
+    let e = parse("[position]\nMPC_THR_MIN = 0.9\nMPC_THR_MAX = 0.5\n").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("[position] MPC_THR_MIN = 0.9 must be below MPC_THR_MAX = 0.5"),
+        "{e}"
+    );
+    let e = parse("[vehicle]\nname = \"My Drone\"\n").unwrap_err();
+    assert!(e.to_string().contains("[vehicle] name"), "{e}");
+    let e = parse("[schedule]\ngps_hz = 7\n").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("[schedule] gps_hz = 7 Hz must divide the physics rate 800 Hz"),
+        "{e}"
+    );
+    let e = parse("[position]\nattitude_setpoint = \"magic\"\n").unwrap_err();
+    assert!(
+        e.to_string().contains("[position] attitude_setpoint"),
+        "{e}"
+    );
+    let e = parse("[plant]\nmodel = \"f450\"\n").unwrap_err();
+    assert!(e.to_string().contains("[plant] model"), "{e}");
+}
+
+#[test]
+fn rotor_geometry_errors_name_the_rotor_key() {
+    let e = parse("[mixer]\nCA_ROTOR_COUNT = 2\nCA_ROTOR2_PX = 1.0\n").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "test.toml: [mixer] CA_ROTOR2_PX refers to rotor 2, but CA_ROTOR_COUNT = 2"
+    );
+    let e = parse("[mixer]\nCA_ROTOR0_QX = 1.0\n").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("[mixer] CA_ROTOR0_QX is not a known key"),
+        "{e}"
+    );
+    let e = parse("[mixer]\nCA_ROTOR_COUNT = 0\n").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("[mixer] CA_ROTOR_COUNT = 0 is outside [1, 16]"),
+        "{e}"
+    );
+    // Four rotors all at the centre: no roll, pitch or yaw authority.
+    let e = parse("[mixer]\nCA_ROTOR_COUNT = 4\n").unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("test.toml: [mixer] effectiveness matrix is singular"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_hexacopter_layout_from_config_builds() {
+    let mut text = String::from("[mixer]\nCA_ROTOR_COUNT = 6\n");
+    for i in 0..6 {
+        let a = (30.0 + 60.0 * f64::from(i)).to_radians();
+        let km = if i % 2 == 0 { 0.05 } else { -0.05 };
+        text += &format!(
+            "CA_ROTOR{i}_PX = {}\nCA_ROTOR{i}_PY = {}\nCA_ROTOR{i}_KM = {km}\n",
+            0.25 * a.cos(),
+            0.25 * a.sin()
+        );
+    }
+    text += "[plant]\nrotors_from_mixer = true\n";
+    let c = parse(&text).unwrap();
+    assert_eq!(c.vehicle_model().unwrap().rotor_count, 6);
+    assert_eq!(c.geometry().unwrap().rotors().len(), 6);
+}
+
+#[test]
+fn runtime_placement_is_read_and_validated() {
+    let c =
+        parse("[runtime.attitude]\ncore = 1\npriority = 90\n[runtime.plant]\ncore = -1\n").unwrap();
+    assert_eq!(
+        c.placement(Role::Attitude),
+        Placement {
+            core: Some(1),
+            priority: 90,
+            busy_poll: false
+        }
+    );
+    assert_eq!(c.placement(Role::Plant).core, None);
+    let e = parse("[runtime.attitude]\npriority = 120\n").unwrap_err();
+    assert!(e.to_string().contains("[runtime.attitude] priority"), "{e}");
+    let e = parse("[runtime]\nmlock = true\n").unwrap_err();
+    assert!(
+        e.to_string().contains("[runtime] mlock is not a known key"),
+        "{e}"
+    );
+}
+
+#[test]
+fn toml_syntax_errors_name_the_file() {
+    let e = parse("[position\nMPC_XY_P = 1").unwrap_err();
+    assert!(
+        e.to_string().starts_with("test.toml: is not valid TOML"),
+        "{e}"
+    );
+}
+
+#[test]
+fn degrees_are_converted_once_at_the_boundary() {
+    let c =
+        parse("[position]\nMPC_TILTMAX_AIR = 30.0\n[attitude]\nMC_YAWRATE_MAX = 90.0\n").unwrap();
+    let m = default_mission().unwrap();
+    let p = c.stack_params(&m.mission).unwrap();
+    assert!((p.position.tilt_max_air - 30f32.to_radians()).abs() < 1e-7);
+    assert!((p.attitude.attitude.rate_limit.z - 90f32.to_radians()).abs() < 1e-7);
+}
+
+mod missions {
+    use super::*;
+
+    fn mission(text: &str) -> Result<MissionFile, ConfigError> {
+        parse_mission(text, "m.toml")
+    }
+
+    #[test]
+    fn the_shipped_missions_parse() {
+        for file in ["paper.toml", "survey.toml"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../config/missions")
+                .join(file);
+            let m = load_mission(&path).unwrap();
+            assert!(m.mission.len() >= 4, "{file}");
+        }
+        assert_eq!(default_mission().unwrap().name, "survey");
+    }
+
+    #[test]
+    fn items_parse_into_mission_items() {
+        let m = mission(
+            "[[item]]\ntype = \"takeoff\"\naltitude = 5\n\
+             [[item]]\ntype = \"waypoint\"\nlat = 47.1\nlon = 8.2\naltitude = 6\nyaw_deg = 90\nhold_time = 2\n\
+             [[item]]\ntype = \"loiter\"\ntime = 3\n[[item]]\ntype = \"land\"\n",
+        )
+        .unwrap();
+        let items = m.mission.items();
+        assert_eq!(items[0].kind, ItemKind::Takeoff);
+        assert_eq!(
+            items[1].horizontal,
+            rtflight_laws::mission::Horizontal::Global {
+                lat: 47.1,
+                lon: 8.2
+            }
+        );
+        assert!((items[1].yaw - core::f32::consts::FRAC_PI_2).abs() < 1e-6);
+        assert_eq!(items[1].hold_time, 2.0);
+        assert_eq!(items[2].hold_time, 3.0);
+        assert_eq!(items[3].kind, ItemKind::Land);
+    }
+
+    use rtflight_laws::mission::ItemKind;
+
+    #[test]
+    fn errors_name_the_item_and_field() {
+        let e = mission("[[item]]\ntype = \"waypoint\"\nlat = 95.0\nlon = 8.0\naltitude = 5\n")
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 1 field `lat`: 95 is outside [-90, 90]"
+        );
+        let e =
+            mission("[[item]]\ntype = \"takeoff\"\naltitude = 5\n[[item]]\ntype = \"waypont\"\n")
+                .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 2 field `type` = \"waypont\" is not one of takeoff, waypoint, loiter, land"
+        );
+        let e = mission("[[item]]\ntype = \"waypoint\"\nlat = 47.0\naltitude = 5\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 1 field `lon` is missing (lat needs lon)"
+        );
+        let e = mission("[[item]]\ntype = \"waypoint\"\nnorth = 1\neast = 1\naltitud = 5\n")
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("m.toml: item 1 field `altitud` is not a known field"),
+            "{e}"
+        );
+        let e = mission("[[item]]\ntype = \"loiter\"\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 1 field `time` is missing (a loiter item needs a time)"
+        );
+        let e = mission(
+            "[[item]]\ntype = \"land\"\n[[item]]\ntype = \"waypoint\"\nnorth = 1\neast = 1\n",
+        )
+        .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 1 field `type`: a land item must be the last item"
+        );
+        let e = mission("name = \"x\"\n").unwrap_err();
+        assert_eq!(e.to_string(), "m.toml: has no [[item]] entries");
+        let e = mission("[[item]]\ntype = \"waypoint\"\nnorth = \"one\"\neast = 1\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 1 field `north` must be a number, not string"
+        );
+    }
+}

@@ -1,0 +1,124 @@
+//! `rtflight sim` and `rtflight check-config` as a user runs them.
+
+mod common;
+
+use std::process::Command;
+
+fn rtflight() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rtflight"))
+}
+
+#[test]
+fn sim_json_reports_every_field_and_exits_zero_on_completion() {
+    let out = rtflight()
+        .args(["sim", "--json", "--mission"])
+        .arg(common::repo("config/missions/paper.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "waypoints_total",
+        "waypoints_reached",
+        "completed",
+        "landed",
+        "final_position_error_m",
+        "max_tilt_deg",
+        "sim_time_s",
+        "wall_time_s",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key} in {v}");
+    }
+    assert_eq!(v["completed"], true);
+    assert_eq!(v["waypoints_total"], 4);
+    assert!(v["final_position_error_m"].as_f64().unwrap() < 0.5);
+}
+
+#[test]
+fn sim_trajectory_is_byte_identical_across_runs_and_round_trips() {
+    let dir = common::temp_dir("traj");
+    let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));
+    for path in [&a, &b] {
+        let status = rtflight()
+            .args(["sim", "--duration", "12", "--mission"])
+            .arg(common::repo("config/missions/paper.toml"))
+            .arg("--trajectory")
+            .arg(path)
+            .output()
+            .unwrap()
+            .status;
+        // Twelve seconds do not complete the mission: exit status 1, file still written.
+        assert_eq!(status.code(), Some(1));
+    }
+    let (ta, tb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert!(ta.len() > 100_000);
+    assert_eq!(ta, tb, "trajectories differ");
+    let text = String::from_utf8(ta).unwrap();
+    let mut lines = text.lines();
+    assert!(lines.next().unwrap().starts_with("time_s,x_m,y_m,z_m"));
+    assert_eq!(text.lines().count(), 1 + 12 * 800);
+    // Every float parses back to the value that printed it.
+    for line in lines.take(2000) {
+        for field in line.split(',') {
+            let x: f64 = field.parse().unwrap();
+            assert_eq!(x.to_string(), field);
+        }
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn bad_config_and_mission_print_the_error_and_exit_2() {
+    let dir = common::temp_dir("bad");
+    let config = dir.join("bad.toml");
+    std::fs::write(&config, "[position]\nMPC_XY_P = 3.5\n").unwrap();
+    let out = rtflight()
+        .arg("sim")
+        .arg("--config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.toml: [position] MPC_XY_P = 3.5 is outside [0, 2]"),
+        "{err}"
+    );
+    let out = rtflight()
+        .arg("check-config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = rtflight()
+        .arg("check-config")
+        .arg(common::repo("config/default.toml"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let mission = dir.join("m.toml");
+    std::fs::write(
+        &mission,
+        "[[item]]\ntype = \"waypoint\"\nlat = 95.0\nlon = 8.0\naltitude = 5\n",
+    )
+    .unwrap();
+    let out = rtflight()
+        .arg("sim")
+        .arg("--mission")
+        .arg(&mission)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("item 1 field `lat`"));
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn embedded_config_matches_the_shipped_file() {
+    let shipped = std::fs::read_to_string(common::repo("config/default.toml")).unwrap();
+    assert_eq!(shipped, rtflight_config::DEFAULT_CONFIG);
+}
