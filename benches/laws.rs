@@ -98,9 +98,9 @@ fn laws(c: &mut Criterion) {
         b.iter(|| {
             k += 1;
             let due = SensorsDue {
-                baro: k % 16 == 0,
-                mag: k % 8 == 0,
-                gps: k % 80 == 0,
+                baro: k.is_multiple_of(16),
+                mag: k.is_multiple_of(8),
+                gps: k.is_multiple_of(80),
             };
             let r = sensors.sample(&truth, due, 1.0 / 800.0);
             black_box(estimator.update(
