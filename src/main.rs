@@ -1,10 +1,11 @@
 //! `rtflight`: the command line of the stack.
 //!
+//! - `rtflight fly` — fly a mission with the multi-process stack (one process per stage).
 //! - `rtflight sim` — the in-process reference simulation (every stage in one process).
 //! - `rtflight check-config FILE` — validate a configuration file.
 
+mod fly;
 mod sim;
-mod trajectory;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -23,6 +24,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Fly a mission with the full multi-process stack (default: embedded config, survey mission).
+    Fly(fly::FlyArgs),
     /// Fly a mission with every stage in this one process (the bit-exact reference).
     Sim(sim::SimArgs),
     /// Validate a configuration file: unknown keys, wrong types and out-of-range values.
@@ -35,6 +38,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Fly(args) => fly::run(&args),
         Command::Sim(args) => sim::run(&args),
         Command::CheckConfig { file } => check_config(&file),
     };

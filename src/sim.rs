@@ -1,11 +1,10 @@
 //! `rtflight sim`: the in-process reference run.
 
-use crate::trajectory;
 use clap::{Args, ValueEnum};
 use rtflight_config::{Config, MissionFile};
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;
 use rtflight_laws::sim::{FlightRecorder, ReferenceSim, mission_final_target};
-use std::io::Write;
+use rtflight_runtime::trajectory::TrajectoryWriter;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -74,39 +73,28 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
     }
     let mut sim =
         ReferenceSim::new(&params).map_err(|e| format!("{}: [mixer] {e}", config.file))?;
+    let step_ns = params.schedule.step_period_ns();
     let mut csv = match &args.trajectory {
-        Some(path) => {
-            let file = std::fs::File::create(path)
-                .map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
-            let mut w = std::io::BufWriter::new(file);
-            writeln!(w, "{}", trajectory::HEADER).map_err(|e| e.to_string())?;
-            Some((w, path.clone()))
-        }
+        Some(path) => Some(TrajectoryWriter::create_with_period(path, true, step_ns)?),
         None => None,
     };
-    let step_ns = params.schedule.step_period_ns();
     let max_steps = (args.duration * 1e9 / step_ns as f64).ceil() as u64;
     let mut recorder = FlightRecorder::default();
-    let mut row = String::with_capacity(512);
     let start = Instant::now();
     while sim.next_step() < max_steps {
         let step = sim.next_step();
         let truth = sim.step();
         recorder.observe(&truth);
-        if let Some((w, path)) = csv.as_mut() {
-            row.clear();
-            trajectory::write_row(&mut row, step, step_ns, &truth);
-            w.write_all(row.as_bytes())
-                .map_err(|e| format!("{}: write failed: {e}", path.display()))?;
+        if let Some(w) = csv.as_mut() {
+            w.push(step, &truth);
         }
         if sim.status().is_some_and(|s| s.mission_completed) {
             break;
         }
     }
     let wall = start.elapsed().as_secs_f64();
-    if let Some((mut w, path)) = csv {
-        w.flush()
-            .map_err(|e| format!("{}: write failed: {e}", path.display()))?;
+    if let Some(w) = csv {
+        w.finish()?;
     }
     let status = sim.status().unwrap_or_default();
     let target = mission_final_target(

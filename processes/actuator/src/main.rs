@@ -1,0 +1,33 @@
+//! rtflight-actuator: the output stage. Enforces disarmed outputs (SAFETY-CRITICAL), maps
+//! motor commands to pulse widths and fails safe on stale commands. The backend is the
+//! simulator's `actuator_outputs` topic; a hardware backend (MAVLink) plugs in where the
+//! outputs are published.
+
+use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::actuator::{ActuatorInputs, ActuatorStage};
+use rtflight_msg as msg;
+use rtflight_runtime::{Input, RunOptions};
+use std::process::ExitCode;
+use std::time::Duration;
+
+fn main() -> ExitCode {
+    rtflight_runtime::main_with(Role::Actuator, |p| {
+        let motors: Input<msg::MotorCommands> = p.input()?;
+        let status: Input<msg::VehicleStatus> = p.input()?;
+        let outputs = p.output::<msg::ActuatorOutputs>()?;
+        let channels = p.params.geometry.rotors().len();
+        let mut stage = ActuatorStage::new(p.params.actuator, channels);
+        // Real time: wake at least every 10 ms so stale commands fail safe without a trigger.
+        let options = RunOptions {
+            idle_after: Some(Duration::from_millis(10)),
+        };
+        p.run(&[&motors, &status], options, |s| {
+            let out = stage.step(&ActuatorInputs {
+                now_ns: s.now_ns,
+                motors: motors.sample(),
+                status: status.sample(),
+            });
+            s.publish(&outputs, &out);
+        })
+    })
+}

@@ -1,0 +1,551 @@
+//! The launcher (`rtflight fly`): validates the configuration, spawns one process per role,
+//! waits until each reports ready (no fixed sleeps), arms, starts the plant, shows progress,
+//! and at the end — or on Ctrl-C/SIGTERM, or when a child dies — stops every child, reaps it,
+//! cleans up iceoryx2 resources and reports. Children are supervised as a table, so restart
+//! policies (fault-injection issue) slot in where a death is detected.
+
+pub mod children;
+
+use children::{ChildProcess, Exit};
+use iceoryx2::node::NodeView;
+use iceoryx2::prelude::*;
+use rtflight_laws::schedule::Role;
+use rtflight_laws::sim::{ARM_AND_START, mission_final_target};
+use rtflight_msg as msg;
+use rtflight_msg::{ProcessState, ProcessStatus, Wire};
+use rtflight_runtime::clock::monotonic_ns;
+use rtflight_runtime::{Input, InputPort, signals};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Options of `rtflight fly`.
+#[derive(Debug, Clone, Default)]
+pub struct FlyOptions {
+    /// Configuration file (embedded default when `None`).
+    pub config: Option<PathBuf>,
+    /// Mission file (embedded default when `None`).
+    pub mission: Option<PathBuf>,
+    /// Real-time mode instead of lockstep.
+    pub realtime: bool,
+    /// Stop after this much simulated time [s].
+    pub duration: Option<f64>,
+    /// Write the plant's ground-truth trajectory here.
+    pub trajectory: Option<PathBuf>,
+    /// Attitude setpoint conversion override ("geometric" / "linearized").
+    pub attitude_setpoint: Option<String>,
+    /// No progress output.
+    pub quiet: bool,
+}
+
+/// Per-process figures.
+#[derive(Debug, Clone)]
+pub struct ProcessReport {
+    /// Role.
+    pub role: Role,
+    /// Pid.
+    pub pid: i32,
+    /// How it ended.
+    pub exit: Option<Exit>,
+}
+
+/// The result of a flight.
+#[derive(Debug, Clone)]
+pub struct FlyReport {
+    /// Mission name.
+    pub mission: String,
+    /// Items.
+    pub waypoints_total: u32,
+    /// Items reached.
+    pub waypoints_reached: u32,
+    /// Mission completed.
+    pub completed: bool,
+    /// On the ground and disarmed at the end.
+    pub landed: bool,
+    /// Final distance from the mission's final target [m].
+    pub final_position_error_m: f64,
+    /// Largest tilt [deg].
+    pub max_tilt_deg: f64,
+    /// Simulated time [s].
+    pub sim_time_s: f64,
+    /// Wall time from "go" to the end [s].
+    pub wall_time_s: f64,
+    /// Lockstep or real time.
+    pub realtime: bool,
+    /// Per process.
+    pub processes: Vec<ProcessReport>,
+    /// Why the flight ended early, if it did.
+    pub failure: Option<String>,
+    /// Signal that interrupted the launcher (SIGINT/SIGTERM), if any.
+    pub interrupted: Option<i32>,
+}
+
+impl FlyReport {
+    /// Exit status: 0 only if the mission completed; 130/143 when interrupted.
+    pub fn exit_code(&self) -> u8 {
+        match self.interrupted {
+            Some(s) => (128 + s) as u8,
+            None if self.failure.is_some() => 1,
+            None if self.completed => 0,
+            None => 1,
+        }
+    }
+
+    /// The JSON object (the fields of `rtflight sim` plus per-process figures).
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        m.insert("mission".into(), self.mission.clone().into());
+        m.insert(
+            "mode".into(),
+            if self.realtime {
+                "realtime"
+            } else {
+                "lockstep"
+            }
+            .into(),
+        );
+        m.insert("waypoints_total".into(), self.waypoints_total.into());
+        m.insert("waypoints_reached".into(), self.waypoints_reached.into());
+        m.insert("completed".into(), self.completed.into());
+        m.insert("landed".into(), self.landed.into());
+        m.insert(
+            "final_position_error_m".into(),
+            self.final_position_error_m.into(),
+        );
+        m.insert("max_tilt_deg".into(), self.max_tilt_deg.into());
+        m.insert("sim_time_s".into(), self.sim_time_s.into());
+        m.insert("wall_time_s".into(), self.wall_time_s.into());
+        m.insert(
+            "real_time_factor".into(),
+            (self.sim_time_s / self.wall_time_s.max(1e-9)).into(),
+        );
+        let mut procs = serde_json::Map::new();
+        for p in &self.processes {
+            let mut e = serde_json::Map::new();
+            e.insert("pid".into(), p.pid.into());
+            if let Some(x) = &p.exit {
+                e.insert("cpu_time_s".into(), x.cpu_time_s.into());
+                e.insert(
+                    "cpu_s_per_sim_s".into(),
+                    (x.cpu_time_s / self.sim_time_s.max(1e-9)).into(),
+                );
+                e.insert("max_rss_kib".into(), x.max_rss_kib.into());
+                e.insert("exit".into(), x.describe().into());
+            }
+            procs.insert(p.role.name().into(), e.into());
+        }
+        m.insert("processes".into(), procs.into());
+        m.insert(
+            "failure".into(),
+            self.failure
+                .clone()
+                .map_or(serde_json::Value::Null, Into::into),
+        );
+        serde_json::Value::Object(m)
+    }
+
+    /// The human summary.
+    pub fn print_summary(&self) {
+        let verdict = if self.completed {
+            "completed"
+        } else {
+            "NOT completed"
+        };
+        println!(
+            "mission {}: {} of {} items reached, {verdict}{}; final position error {:.3} m, max tilt {:.1}°",
+            self.mission,
+            self.waypoints_reached,
+            self.waypoints_total,
+            if self.landed { ", landed" } else { "" },
+            self.final_position_error_m,
+            self.max_tilt_deg
+        );
+        println!(
+            "{:.1} s simulated in {:.2} s wall ({}: {:.1}× real time)",
+            self.sim_time_s,
+            self.wall_time_s,
+            if self.realtime {
+                "real time"
+            } else {
+                "lockstep"
+            },
+            self.sim_time_s / self.wall_time_s.max(1e-9)
+        );
+        println!(
+            "{:<10} {:>8} {:>10} {:>14} {:>12}  exit",
+            "process", "pid", "cpu [s]", "cpu/sim [%]", "peak RSS"
+        );
+        for p in &self.processes {
+            if let Some(x) = &p.exit {
+                println!(
+                    "{:<10} {:>8} {:>10.3} {:>14.2} {:>9} KiB  {}",
+                    p.role.name(),
+                    p.pid,
+                    x.cpu_time_s,
+                    100.0 * x.cpu_time_s / self.sim_time_s.max(1e-9),
+                    x.max_rss_kib,
+                    x.describe()
+                );
+            }
+        }
+        if let Some(f) = &self.failure {
+            println!("failure: {f}");
+        }
+    }
+}
+
+/// Why a flight could not start.
+#[derive(Debug)]
+pub struct LaunchError(pub String);
+
+impl std::fmt::Display for LaunchError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for LaunchError {}
+
+/// Startup must finish within this long (processes report ready).
+const READY_TIMEOUT: Duration = Duration::from_secs(30);
+/// Grace between SIGTERM and SIGKILL when stopping a child.
+const STOP_GRACE: Duration = Duration::from_secs(3);
+
+struct Monitor {
+    statuses: Vec<(Role, Input<ProcessStatus>)>,
+    vehicle: Input<msg::VehicleStatus>,
+}
+
+impl Monitor {
+    fn drain(&self) {
+        self.vehicle.drain();
+        for (_, s) in &self.statuses {
+            s.drain();
+        }
+    }
+    fn status(&self, role: Role) -> Option<ProcessStatus> {
+        self.statuses
+            .iter()
+            .find(|(r, _)| *r == role)
+            .and_then(|(_, s)| s.latest().map(|r| r.value))
+    }
+}
+
+/// Flies a mission with the full multi-process stack.
+pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
+    signals::install();
+    iceoryx2::prelude::set_log_level(LogLevel::Error);
+    // 1. Validate everything before starting anything.
+    let (config, mission) =
+        rtflight_runtime::load(options.config.as_deref(), options.mission.as_deref())
+            .map_err(|e| LaunchError(e.to_string()))?;
+    let params = config
+        .stack_params(&mission.mission)
+        .map_err(|e| LaunchError(e.to_string()))?;
+    let dir = children::binary_dir();
+    let binaries: Vec<(Role, PathBuf)> = Role::ALL
+        .iter()
+        .map(|r| children::binary(&dir, *r).map(|p| (*r, p)))
+        .collect::<Result<_, _>>()
+        .map_err(LaunchError)?;
+    let vehicle = config.vehicle.name.clone();
+    let node =
+        msg::create_node(&vehicle, "rtflight-launcher").map_err(|e| LaunchError(e.to_string()))?;
+    node.try_cleanup_dead_nodes();
+    if let Some(pid) = running_stack(&node) {
+        return Err(LaunchError(format!(
+            "a stack for vehicle {vehicle:?} is already running (pid {pid}); give this one another [vehicle] name"
+        )));
+    }
+    let ipc = |e: msg::IpcError| LaunchError(e.to_string());
+    let monitor = Monitor {
+        statuses: Role::ALL
+            .iter()
+            .map(|r| {
+                Ok((
+                    *r,
+                    subscribe::<ProcessStatus>(&node, &vehicle, &msg::status_suffix(*r))?,
+                ))
+            })
+            .collect::<Result<_, msg::IpcError>>()
+            .map_err(ipc)?,
+        vehicle: subscribe(&node, &vehicle, msg::VehicleStatus::NAME).map_err(ipc)?,
+    };
+    let command =
+        msg::publisher::<msg::OperatorCommand>(&node, &vehicle, msg::OperatorCommand::NAME)
+            .map_err(ipc)?;
+    let go = msg::publisher::<msg::Go>(&node, &vehicle, msg::Go::NAME).map_err(ipc)?;
+
+    // 2. Spawn.
+    let mut args = Vec::new();
+    if let Some(c) = &options.config {
+        args.extend(["--config".to_owned(), c.display().to_string()]);
+    }
+    if let Some(m) = &options.mission {
+        args.extend(["--mission".to_owned(), m.display().to_string()]);
+    }
+    if options.realtime {
+        args.push("--realtime".to_owned());
+    }
+    if let Some(a) = &options.attitude_setpoint {
+        args.extend(["--attitude-setpoint".to_owned(), a.clone()]);
+    }
+    let mut children: Vec<ChildProcess> = Vec::new();
+    for (role, path) in &binaries {
+        let mut a = args.clone();
+        if *role == Role::Plant
+            && let Some(t) = &options.trajectory
+        {
+            a.extend(["--trajectory".to_owned(), t.display().to_string()]);
+        }
+        match ChildProcess::spawn(*role, path, &a) {
+            Ok(c) => children.push(c),
+            Err(e) => {
+                stop_all(&mut children);
+                return Err(LaunchError(e));
+            }
+        }
+    }
+    let mut report = FlyReport {
+        mission: mission.name.clone(),
+        waypoints_total: mission.mission.len() as u32,
+        waypoints_reached: 0,
+        completed: false,
+        landed: false,
+        final_position_error_m: f64::NAN,
+        max_tilt_deg: 0.0,
+        sim_time_s: 0.0,
+        wall_time_s: 0.0,
+        realtime: options.realtime,
+        processes: Vec::new(),
+        failure: None,
+        interrupted: None,
+    };
+
+    // 3. Wait until every process is ready.
+    let started = Instant::now();
+    loop {
+        monitor.drain();
+        if let Some(f) = check_children(&mut children) {
+            report.failure = Some(f);
+            break;
+        }
+        if signals::stop_requested() {
+            report.interrupted = Some(signals::stop_signal());
+            break;
+        }
+        let not_ready: Vec<&str> = Role::ALL
+            .iter()
+            .filter(|r| monitor.status(**r).is_none())
+            .map(|r| r.name())
+            .collect();
+        if not_ready.is_empty() {
+            break;
+        }
+        if started.elapsed() > READY_TIMEOUT {
+            report.failure = Some(format!(
+                "not ready after {} s: {}",
+                READY_TIMEOUT.as_secs(),
+                not_ready.join(", ")
+            ));
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+
+    // 4. Arm and start, then supervise.
+    if report.failure.is_none() && report.interrupted.is_none() {
+        let header = || msg::Header {
+            publish_wall_ns: monotonic_ns(),
+            publisher_pid: std::process::id(),
+            ..msg::Header::default()
+        };
+        // The command first: the commander reads it at step 0, which starts only on "go".
+        let _ = msg::send(&command, header(), &ARM_AND_START);
+        let max_steps = options.duration.map_or(0, |d| {
+            (d * f64::from(params.schedule.rates().physics_hz)).ceil() as u64
+        });
+        let _ = msg::send(&go, header(), &max_steps);
+        let go_time = Instant::now();
+        let mut display = Display::new(options.quiet, mission.mission.len());
+        loop {
+            monitor.drain();
+            if let Some(f) = check_children(&mut children) {
+                report.failure = Some(f);
+                break;
+            }
+            if signals::stop_requested() {
+                report.interrupted = Some(signals::stop_signal());
+                break;
+            }
+            let plant = monitor.status(Role::Plant);
+            let status = monitor.vehicle.latest().map(|s| s.value);
+            let sim_s = plant.map_or(0.0, |p| p.sim_time_ns as f64 * 1e-9);
+            display.update(
+                status.map_or(0, |s| s.mission.current),
+                sim_s,
+                go_time.elapsed().as_secs_f64(),
+            );
+            if plant.is_some_and(|p| p.process_state() == ProcessState::Finished) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        display.finish();
+        report.wall_time_s = go_time.elapsed().as_secs_f64();
+    }
+
+    // 5. Final figures, then stop everything.
+    monitor.drain();
+    if let Some(p) = monitor.status(Role::Plant) {
+        report.sim_time_s = p.sim_time_ns as f64 * 1e-9;
+        report.max_tilt_deg = p.max_tilt_rad.to_degrees();
+        let target = mission_final_target(
+            &mission.mission,
+            config.plant.home_lat,
+            config.plant.home_lon,
+        );
+        let pos = rtflight_laws::math::Vec3d::new(p.position[0], p.position[1], p.position[2]);
+        report.final_position_error_m = (pos - target).norm();
+        report.landed = p.on_ground && !monitor.vehicle.latest().is_some_and(|s| s.value.armed);
+    }
+    if let Some(s) = monitor.vehicle.latest() {
+        report.waypoints_reached = u32::from(s.value.mission.reached);
+        report.completed = s.value.mission_completed;
+    }
+    stop_all(&mut children);
+    report.processes = children
+        .iter()
+        .map(|c| ProcessReport {
+            role: c.role,
+            pid: c.pid,
+            exit: c.exit,
+        })
+        .collect();
+    if report.failure.is_none()
+        && let Some(bad) = children.iter().find(|c| c.exit.is_some_and(|e| !e.clean()))
+    {
+        report.failure = Some(format!(
+            "rtflight-{} (pid {}) {} while stopping",
+            bad.role,
+            bad.pid,
+            bad.exit.map_or(String::new(), |e| e.describe())
+        ));
+    }
+    drop(monitor);
+    drop(command);
+    drop(go);
+    node.try_cleanup_dead_nodes();
+    drop(node);
+    Ok(report)
+}
+
+fn subscribe<T: msg::Wire>(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<Input<T>, msg::IpcError> {
+    rtflight_runtime::process::subscribe_standalone(node, vehicle, suffix)
+}
+
+/// The pid of a live process of this vehicle's stack, if any.
+fn running_stack(node: &Node<ipc::Service>) -> Option<u32> {
+    let mut found = None;
+    let own = std::process::id();
+    let _ = Node::<ipc::Service>::list(node.config(), |state| {
+        if let NodeState::Alive(view) = &state
+            && let Some(details) = view.details().as_ref()
+        {
+            let pid = details.process_id().value() as u32;
+            if pid != own && details.name().as_str().starts_with("rtflight-") {
+                found = Some(pid);
+                return CallbackProgression::Stop;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    found
+}
+
+/// Reaps ended children; the first unexpected death is the failure.
+fn check_children(children: &mut [ChildProcess]) -> Option<String> {
+    let mut failure = None;
+    for c in children.iter_mut() {
+        if let Some(exit) = c.poll()
+            && failure.is_none()
+        {
+            failure = Some(format!(
+                "rtflight-{} (pid {}) {}",
+                c.role,
+                c.pid,
+                exit.describe()
+            ));
+        }
+    }
+    if let Some(f) = &failure {
+        eprintln!("rtflight: {f}; stopping the stack");
+    }
+    failure
+}
+
+/// Stops the plant first (no more steps), then everything else, and reaps all.
+fn stop_all(children: &mut [ChildProcess]) {
+    for c in children.iter().filter(|c| c.role == Role::Plant) {
+        c.signal(libc::SIGTERM);
+    }
+    for c in children.iter() {
+        c.signal(libc::SIGTERM);
+    }
+    for c in children.iter_mut() {
+        c.stop(STOP_GRACE);
+    }
+}
+
+/// Progress on the terminal (a bar) or as plain lines (once a second) on stderr.
+struct Display {
+    bar: Option<indicatif::ProgressBar>,
+    quiet: bool,
+    total: usize,
+    last_line: Instant,
+}
+
+impl Display {
+    fn new(quiet: bool, total: usize) -> Self {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            if let Ok(style) =
+                indicatif::ProgressStyle::with_template("{bar:30} waypoint {pos}/{len} {msg}")
+            {
+                bar.set_style(style);
+            }
+            bar
+        });
+        Self {
+            bar,
+            quiet,
+            total,
+            last_line: Instant::now(),
+        }
+    }
+
+    fn update(&mut self, item: u16, sim_s: f64, wall_s: f64) {
+        let rtf = sim_s / wall_s.max(1e-9);
+        if let Some(bar) = &self.bar {
+            bar.set_position(u64::from(item));
+            bar.set_message(format!("sim {sim_s:.1} s, {rtf:.1}× real time"));
+        } else if !self.quiet && self.last_line.elapsed() >= Duration::from_secs(1) {
+            self.last_line = Instant::now();
+            eprintln!(
+                "waypoint {} of {}, sim {sim_s:.1} s, {rtf:.1}× real time",
+                (usize::from(item) + 1).min(self.total),
+                self.total
+            );
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}

@@ -1,0 +1,24 @@
+//! rtflight-mixer: control allocation (PX4 control_allocator) of every torque/thrust setpoint
+//! to motor commands, with the allocator status fed back to the rate law.
+
+use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::mixer::MixerStage;
+use rtflight_msg as msg;
+use rtflight_runtime::{Input, RunOptions, StartError};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    rtflight_runtime::main_with(Role::Mixer, |p| {
+        let setpoint: Input<msg::TorqueThrustSetpoint> = p.input()?;
+        let motors = p.output::<msg::MotorCommands>()?;
+        let status = p.output::<msg::AllocatorStatus>()?;
+        let mut stage = MixerStage::new(&p.params.geometry, &p.params.allocator)
+            .map_err(|e| StartError::Other(format!("{}: [mixer] {e}", p.config.file)))?;
+        p.run(&[&setpoint], RunOptions::default(), |s| {
+            let Some(sp) = setpoint.sample() else { return };
+            let out = stage.step(&sp.value);
+            s.publish(&motors, &out.motors);
+            s.publish(&status, &out.status);
+        })
+    })
+}

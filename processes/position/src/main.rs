@@ -1,0 +1,33 @@
+//! rtflight-position: the position controller (PX4 mc_pos_control) with the mission flight
+//! task; turns the setpoint triplet and the local position into an attitude setpoint.
+
+use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::position::{PositionInputs, PositionStage};
+use rtflight_msg as msg;
+use rtflight_runtime::{Input, RunOptions};
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    rtflight_runtime::main_with(Role::Position, |p| {
+        let local_position: Input<msg::LocalPosition> = p.input()?;
+        let setpoint: Input<msg::PositionSetpoint> = p.input()?;
+        let status: Input<msg::VehicleStatus> = p.input()?;
+        let attitude_setpoint = p.output::<msg::AttitudeSetpoint>()?;
+        let mut stage = PositionStage::new(p.params.position);
+        p.run(
+            &[&local_position, &setpoint, &status],
+            RunOptions::default(),
+            |s| {
+                let Some(local_position) = local_position.sample() else {
+                    return;
+                };
+                let out = stage.step(&PositionInputs {
+                    local_position,
+                    setpoint: setpoint.sample(),
+                    status: status.sample(),
+                });
+                s.publish(&attitude_setpoint, &out.attitude_setpoint);
+            },
+        )
+    })
+}

@@ -1,0 +1,524 @@
+//! The payloads, one per topic, and their lossless conversions (field-by-field copies of the
+//! same `f32`/`f64` values, so the bits survive the trip).
+
+use super::{Header, Wire};
+use iceoryx2::prelude::ZeroCopySend;
+use rtflight_laws::control::allocation::{
+    ActuatorSaturation, AllocatorStatus as LawAllocatorStatus, MAX_ROTORS,
+};
+use rtflight_laws::control::control_math::AttitudeSetpoint as LawAttitudeSetpoint;
+use rtflight_laws::estimation::{
+    AngularVelocity as LawAngularVelocity, AttitudeEstimate, GlobalPosition as LawGlobal,
+    LocalPosition as LawLocal,
+};
+use rtflight_laws::math::{Quat, Quatd, Vec3, Vec3d};
+use rtflight_laws::mission::{
+    LandDetected, MissionProgress, PositionSetpoint as LawPositionSetpoint,
+    PositionSetpointTriplet, SetpointKind,
+};
+use rtflight_laws::model::{BaroSample, GpsSample, ImuSample, MagSample};
+use rtflight_laws::schedule::Topic;
+use rtflight_laws::stages::types::{
+    ActuatorOutputs as LawActuatorOutputs, FlightMode, GroundTruth as LawGroundTruth,
+    MotorCommands as LawMotorCommands, OperatorCommand as LawOperatorCommand,
+    TorqueThrustSetpoint as LawTorqueThrust, VehicleStatus as LawVehicleStatus,
+};
+
+fn v3(v: &Vec3) -> [f32; 3] {
+    [v.x, v.y, v.z]
+}
+fn to_v3(a: &[f32; 3]) -> Vec3 {
+    Vec3::new(a[0], a[1], a[2])
+}
+fn v3d(v: &Vec3d) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+fn to_v3d(a: &[f64; 3]) -> Vec3d {
+    Vec3d::new(a[0], a[1], a[2])
+}
+fn q4(q: &Quat) -> [f32; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+fn to_q4(a: &[f32; 4]) -> Quat {
+    Quat::new(a[0], a[1], a[2], a[3])
+}
+
+/// Declares a payload struct (header first) and its `Wire` impl.
+macro_rules! wire {
+    (
+        $(#[$meta:meta])*
+        $name:ident ($type_name:literal, $topic:expr, $service:literal) carries $value:ty {
+            $($(#[$fmeta:meta])* $field:ident : $ty:ty),* $(,)?
+        }
+        encode($v:ident) { $($efield:ident : $eexpr:expr),* $(,)? }
+        decode($s:ident) $decode:block
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+        #[repr(C)]
+        #[type_name($type_name)]
+        pub struct $name {
+            /// Common header.
+            pub header: Header,
+            $($(#[$fmeta])* pub $field: $ty,)*
+        }
+
+        impl Wire for $name {
+            type Value = $value;
+            const TOPIC: Option<Topic> = $topic;
+            const NAME: &'static str = $service;
+            fn header(&self) -> &Header {
+                &self.header
+            }
+            fn encode(header: Header, $v: &$value) -> Self {
+                Self { header, $($efield: $eexpr,)* }
+            }
+            fn decode(&self) -> $value {
+                let $s = self;
+                $decode
+            }
+        }
+    };
+}
+
+wire! {
+    /// Gyro and accelerometer sample, body FRD.
+    Imu("rtflight.v1.Imu", Some(Topic::Imu), "imu") carries ImuSample {
+        /// Angular rate [rad/s].
+        gyro: [f32; 3],
+        /// Specific force [m/s²].
+        accel: [f32; 3],
+    }
+    encode(v) { gyro: v3(&v.gyro), accel: v3(&v.accel) }
+    decode(s) { ImuSample { gyro: to_v3(&s.gyro), accel: to_v3(&s.accel) } }
+}
+
+wire! {
+    /// Barometer sample.
+    Baro("rtflight.v1.Baro", Some(Topic::Baro), "baro") carries BaroSample {
+        /// Pressure altitude AMSL [m].
+        altitude: f32,
+    }
+    encode(v) { altitude: v.altitude }
+    decode(s) { BaroSample { altitude: s.altitude } }
+}
+
+wire! {
+    /// Magnetometer sample, body FRD.
+    Mag("rtflight.v1.Mag", Some(Topic::Mag), "mag") carries MagSample {
+        /// Field [gauss].
+        field: [f32; 3],
+    }
+    encode(v) { field: v3(&v.field) }
+    decode(s) { MagSample { field: to_v3(&s.field) } }
+}
+
+wire! {
+    /// GPS fix.
+    Gps("rtflight.v1.Gps", Some(Topic::Gps), "gps") carries GpsSample {
+        /// Latitude [deg].
+        lat: f64,
+        /// Longitude [deg].
+        lon: f64,
+        /// Altitude AMSL [m].
+        alt: f32,
+        /// Velocity NED [m/s].
+        vel_ned: [f32; 3],
+        /// Horizontal accuracy [m].
+        eph: f32,
+        /// Vertical accuracy [m].
+        epv: f32,
+        /// Speed accuracy [m/s].
+        s_variance: f32,
+        /// 3-D fix.
+        fix_3d: bool,
+    }
+    encode(v) { lat: v.lat, lon: v.lon, alt: v.alt, vel_ned: v3(&v.vel_ned), eph: v.eph, epv: v.epv, s_variance: v.s_variance, fix_3d: v.fix_3d }
+    decode(s) {
+        GpsSample { lat: s.lat, lon: s.lon, alt: s.alt, vel_ned: to_v3(&s.vel_ned), eph: s.eph, epv: s.epv, s_variance: s.s_variance, fix_3d: s.fix_3d }
+    }
+}
+
+wire! {
+    /// Simulator ground truth.
+    GroundTruth("rtflight.v1.GroundTruth", Some(Topic::GroundTruth), "ground_truth") carries LawGroundTruth {
+        /// Position NED [m].
+        position: [f64; 3],
+        /// Velocity NED [m/s].
+        velocity: [f64; 3],
+        /// Attitude (w, x, y, z).
+        attitude: [f64; 4],
+        /// Body rates [rad/s].
+        angular_velocity: [f64; 3],
+        /// Acceleration NED [m/s²].
+        acceleration: [f64; 3],
+        /// Motor commands applied.
+        motor_command: [f32; MAX_ROTORS],
+        /// Resting on the ground.
+        on_ground: bool,
+        /// Number of motors.
+        motor_count: u8,
+    }
+    encode(v) {
+        position: v3d(&v.position),
+        velocity: v3d(&v.velocity),
+        attitude: [v.attitude.w, v.attitude.i, v.attitude.j, v.attitude.k],
+        angular_velocity: v3d(&v.angular_velocity),
+        acceleration: v3d(&v.acceleration),
+        motor_command: v.motor_command,
+        on_ground: v.on_ground,
+        motor_count: v.motor_count,
+    }
+    decode(s) {
+        LawGroundTruth {
+            position: to_v3d(&s.position),
+            velocity: to_v3d(&s.velocity),
+            attitude: Quatd::new(s.attitude[0], s.attitude[1], s.attitude[2], s.attitude[3]),
+            angular_velocity: to_v3d(&s.angular_velocity),
+            acceleration: to_v3d(&s.acceleration),
+            on_ground: s.on_ground,
+            motor_command: s.motor_command,
+            motor_count: s.motor_count,
+        }
+    }
+}
+
+wire! {
+    /// Filtered body rates (PX4 `vehicle_angular_velocity`).
+    AngularVelocity("rtflight.v1.AngularVelocity", Some(Topic::AngularVelocity), "angular_velocity") carries LawAngularVelocity {
+        /// Body rates FRD [rad/s].
+        xyz: [f32; 3],
+        /// Angular acceleration FRD [rad/s²].
+        xyz_derivative: [f32; 3],
+    }
+    encode(v) { xyz: v3(&v.xyz), xyz_derivative: v3(&v.xyz_derivative) }
+    decode(s) { LawAngularVelocity { xyz: to_v3(&s.xyz), xyz_derivative: to_v3(&s.xyz_derivative) } }
+}
+
+wire! {
+    /// Attitude estimate (PX4 `vehicle_attitude`).
+    Attitude("rtflight.v1.Attitude", Some(Topic::Attitude), "attitude") carries AttitudeEstimate {
+        /// Body → NED quaternion (w, x, y, z).
+        q: [f32; 4],
+    }
+    encode(v) { q: q4(&v.q) }
+    decode(s) { AttitudeEstimate { q: to_q4(&s.q) } }
+}
+
+wire! {
+    /// Local position estimate (PX4 `vehicle_local_position`).
+    LocalPosition("rtflight.v1.LocalPosition", Some(Topic::LocalPosition), "local_position") carries LawLocal {
+        /// Origin latitude [deg].
+        ref_lat: f64,
+        /// Origin longitude [deg].
+        ref_lon: f64,
+        /// Position NED [m].
+        position: [f32; 3],
+        /// Velocity NED [m/s].
+        velocity: [f32; 3],
+        /// Acceleration NED [m/s²].
+        acceleration: [f32; 3],
+        /// Heading [rad].
+        heading: f32,
+        /// Origin altitude AMSL [m].
+        ref_alt: f32,
+        /// Validity flags: xy, z, v_xy, v_z.
+        valid: [bool; 4],
+    }
+    encode(v) {
+        ref_lat: v.ref_lat,
+        ref_lon: v.ref_lon,
+        position: v3(&v.position),
+        velocity: v3(&v.velocity),
+        acceleration: v3(&v.acceleration),
+        heading: v.heading,
+        ref_alt: v.ref_alt,
+        valid: [v.xy_valid, v.z_valid, v.v_xy_valid, v.v_z_valid],
+    }
+    decode(s) {
+        LawLocal {
+            position: to_v3(&s.position),
+            velocity: to_v3(&s.velocity),
+            acceleration: to_v3(&s.acceleration),
+            heading: s.heading,
+            xy_valid: s.valid[0],
+            z_valid: s.valid[1],
+            v_xy_valid: s.valid[2],
+            v_z_valid: s.valid[3],
+            ref_lat: s.ref_lat,
+            ref_lon: s.ref_lon,
+            ref_alt: s.ref_alt,
+        }
+    }
+}
+
+wire! {
+    /// Global position estimate (PX4 `vehicle_global_position`).
+    GlobalPosition("rtflight.v1.GlobalPosition", Some(Topic::GlobalPosition), "global_position") carries LawGlobal {
+        /// Latitude [deg].
+        lat: f64,
+        /// Longitude [deg].
+        lon: f64,
+        /// Altitude AMSL [m].
+        alt: f32,
+        /// Usable.
+        valid: bool,
+    }
+    encode(v) { lat: v.lat, lon: v.lon, alt: v.alt, valid: v.valid }
+    decode(s) { LawGlobal { lat: s.lat, lon: s.lon, alt: s.alt, valid: s.valid } }
+}
+
+wire! {
+    /// Arming, mode, land detection, mission progress.
+    VehicleStatus("rtflight.v1.VehicleStatus", Some(Topic::VehicleStatus), "vehicle_status") carries LawVehicleStatus {
+        /// Mission item being flown.
+        mission_current: u16,
+        /// Mission items.
+        mission_count: u16,
+        /// Mission items reached.
+        mission_reached: u16,
+        /// `FlightMode as u8`.
+        mode: u8,
+        /// Armed. SAFETY-CRITICAL.
+        armed: bool,
+        /// A failsafe forced the mode.
+        failsafe: bool,
+        /// Land detector: ground contact, maybe landed, landed.
+        land: [bool; 3],
+        /// Every item done.
+        mission_finished: bool,
+        /// Mission completed.
+        mission_completed: bool,
+    }
+    encode(v) {
+        mission_current: v.mission.current,
+        mission_count: v.mission.count,
+        mission_reached: v.mission.reached,
+        mode: v.mode as u8,
+        armed: v.armed,
+        failsafe: v.failsafe,
+        land: [v.land.ground_contact, v.land.maybe_landed, v.land.landed],
+        mission_finished: v.mission.finished,
+        mission_completed: v.mission_completed,
+    }
+    decode(s) {
+        LawVehicleStatus {
+            armed: s.armed,
+            mode: FlightMode::from_u8(s.mode),
+            failsafe: s.failsafe,
+            land: LandDetected { ground_contact: s.land[0], maybe_landed: s.land[1], landed: s.land[2] },
+            mission: MissionProgress {
+                current: s.mission_current,
+                count: s.mission_count,
+                reached: s.mission_reached,
+                finished: s.mission_finished,
+            },
+            mission_completed: s.mission_completed,
+        }
+    }
+}
+
+/// One position setpoint of the triplet, on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.PositionSetpointEntry")]
+pub struct PositionSetpointEntry {
+    /// Latitude [deg].
+    pub lat: f64,
+    /// Longitude [deg].
+    pub lon: f64,
+    /// Local NED [m].
+    pub position: [f32; 3],
+    /// Altitude AMSL [m].
+    pub alt: f32,
+    /// Heading [rad].
+    pub yaw: f32,
+    /// Acceptance radius [m].
+    pub acceptance_radius: f32,
+    /// Cruise speed [m/s].
+    pub cruise_speed: f32,
+    /// In use.
+    pub valid: bool,
+    /// `SetpointKind as u8`.
+    pub kind: u8,
+}
+
+fn entry(p: &LawPositionSetpoint) -> PositionSetpointEntry {
+    PositionSetpointEntry {
+        lat: p.lat,
+        lon: p.lon,
+        position: v3(&p.position),
+        alt: p.alt,
+        yaw: p.yaw,
+        acceptance_radius: p.acceptance_radius,
+        cruise_speed: p.cruise_speed,
+        valid: p.valid,
+        kind: p.kind as u8,
+    }
+}
+
+fn from_entry(e: &PositionSetpointEntry) -> LawPositionSetpoint {
+    LawPositionSetpoint {
+        valid: e.valid,
+        kind: SetpointKind::from_u8(e.kind),
+        position: to_v3(&e.position),
+        lat: e.lat,
+        lon: e.lon,
+        alt: e.alt,
+        yaw: e.yaw,
+        acceptance_radius: e.acceptance_radius,
+        cruise_speed: e.cruise_speed,
+    }
+}
+
+wire! {
+    /// Mission setpoint triplet.
+    PositionSetpoint("rtflight.v1.PositionSetpointTriplet", Some(Topic::PositionSetpoint), "position_setpoint") carries PositionSetpointTriplet {
+        /// Previous, current, next.
+        entries: [PositionSetpointEntry; 3],
+    }
+    encode(v) { entries: [entry(&v.previous), entry(&v.current), entry(&v.next)] }
+    decode(s) {
+        PositionSetpointTriplet {
+            previous: from_entry(&s.entries[0]),
+            current: from_entry(&s.entries[1]),
+            next: from_entry(&s.entries[2]),
+        }
+    }
+}
+
+wire! {
+    /// Attitude setpoint (PX4 `vehicle_attitude_setpoint`).
+    AttitudeSetpoint("rtflight.v1.AttitudeSetpoint", Some(Topic::AttitudeSetpoint), "attitude_setpoint") carries LawAttitudeSetpoint {
+        /// Desired attitude (w, x, y, z).
+        q_d: [f32; 4],
+        /// Thrust, body FRD.
+        thrust_body: [f32; 3],
+        /// Yaw rate feed-forward [rad/s].
+        yaw_sp_move_rate: f32,
+    }
+    encode(v) { q_d: q4(&v.q_d), thrust_body: v3(&v.thrust_body), yaw_sp_move_rate: v.yaw_sp_move_rate }
+    decode(s) {
+        LawAttitudeSetpoint { q_d: to_q4(&s.q_d), thrust_body: to_v3(&s.thrust_body), yaw_sp_move_rate: s.yaw_sp_move_rate }
+    }
+}
+
+wire! {
+    /// Torque and thrust setpoints.
+    TorqueThrustSetpoint("rtflight.v1.TorqueThrustSetpoint", Some(Topic::TorqueThrustSetpoint), "torque_thrust_setpoint") carries LawTorqueThrust {
+        /// Normalised torque FRD.
+        torque: [f32; 3],
+        /// Normalised thrust FRD.
+        thrust: [f32; 3],
+    }
+    encode(v) { torque: v3(&v.torque), thrust: v3(&v.thrust) }
+    decode(s) { LawTorqueThrust { torque: to_v3(&s.torque), thrust: to_v3(&s.thrust) } }
+}
+
+fn saturation_code(s: ActuatorSaturation) -> u8 {
+    match s {
+        ActuatorSaturation::Ok => 0,
+        ActuatorSaturation::Upper => 1,
+        ActuatorSaturation::Lower => 2,
+    }
+}
+
+fn saturation_from(code: u8) -> ActuatorSaturation {
+    match code {
+        1 => ActuatorSaturation::Upper,
+        2 => ActuatorSaturation::Lower,
+        _ => ActuatorSaturation::Ok,
+    }
+}
+
+wire! {
+    /// Allocator status (PX4 `control_allocator_status`).
+    AllocatorStatus("rtflight.v1.AllocatorStatus", Some(Topic::AllocatorStatus), "allocator_status") carries LawAllocatorStatus {
+        /// Allocated torque.
+        allocated_torque: [f32; 3],
+        /// Allocated thrust.
+        allocated_thrust: [f32; 3],
+        /// Unallocated torque.
+        unallocated_torque: [f32; 3],
+        /// Unallocated thrust.
+        unallocated_thrust: [f32; 3],
+        /// Per actuator: 0 ok, 1 upper, 2 lower.
+        actuator_saturation: [u8; MAX_ROTORS],
+        /// Torque achieved.
+        torque_setpoint_achieved: bool,
+        /// Thrust achieved.
+        thrust_setpoint_achieved: bool,
+        /// A non-finite input was replaced by 0.
+        control_sanitized: bool,
+    }
+    encode(v) {
+        allocated_torque: v3(&v.allocated_torque),
+        allocated_thrust: v3(&v.allocated_thrust),
+        unallocated_torque: v3(&v.unallocated_torque),
+        unallocated_thrust: v3(&v.unallocated_thrust),
+        actuator_saturation: v.actuator_saturation.map(saturation_code),
+        torque_setpoint_achieved: v.torque_setpoint_achieved,
+        thrust_setpoint_achieved: v.thrust_setpoint_achieved,
+        control_sanitized: v.control_sanitized,
+    }
+    decode(s) {
+        LawAllocatorStatus {
+            allocated_torque: to_v3(&s.allocated_torque),
+            allocated_thrust: to_v3(&s.allocated_thrust),
+            unallocated_torque: to_v3(&s.unallocated_torque),
+            unallocated_thrust: to_v3(&s.unallocated_thrust),
+            torque_setpoint_achieved: s.torque_setpoint_achieved,
+            thrust_setpoint_achieved: s.thrust_setpoint_achieved,
+            actuator_saturation: s.actuator_saturation.map(saturation_from),
+            control_sanitized: s.control_sanitized,
+        }
+    }
+}
+
+wire! {
+    /// Normalised motor commands (PX4 `actuator_motors`).
+    MotorCommands("rtflight.v1.MotorCommands", Some(Topic::MotorCommands), "motor_commands") carries LawMotorCommands {
+        /// Per motor ∈ [0, 1].
+        control: [f32; MAX_ROTORS],
+        /// Number of motors.
+        count: u8,
+    }
+    encode(v) { control: v.control, count: v.count }
+    decode(s) { LawMotorCommands { control: s.control, count: s.count } }
+}
+
+wire! {
+    /// ESC outputs (PX4 `actuator_outputs`).
+    ActuatorOutputs("rtflight.v1.ActuatorOutputs", Some(Topic::ActuatorOutputs), "actuator_outputs") carries LawActuatorOutputs {
+        /// Pulse widths [µs].
+        pwm_us: [u16; MAX_ROTORS],
+        /// Armed.
+        armed: bool,
+        /// Disarmed values because an input went stale.
+        failsafe: bool,
+        /// Channels.
+        count: u8,
+    }
+    encode(v) { pwm_us: v.pwm_us, armed: v.armed, failsafe: v.failsafe, count: v.count }
+    decode(s) { LawActuatorOutputs { armed: s.armed, failsafe: s.failsafe, pwm_us: s.pwm_us, count: s.count } }
+}
+
+wire! {
+    /// A command from the operator.
+    OperatorCommand("rtflight.v1.OperatorCommand", None, "operator_command") carries LawOperatorCommand {
+        /// Sequence number.
+        sequence: u32,
+        /// Arm.
+        arm: bool,
+        /// Start the mission.
+        start_mission: bool,
+        /// Land.
+        land: bool,
+        /// Disarm.
+        disarm: bool,
+    }
+    encode(v) { sequence: v.sequence, arm: v.arm, start_mission: v.start_mission, land: v.land, disarm: v.disarm }
+    decode(s) {
+        LawOperatorCommand { sequence: s.sequence, arm: s.arm, start_mission: s.start_mission, land: s.land, disarm: s.disarm }
+    }
+}

@@ -1,0 +1,92 @@
+//! rtflight's wire types (architecture.md §3): every topic payload is a fixed-size
+//! `#[repr(C)]` struct usable by iceoryx2 zero-copy — no heap, no pointers — that starts with
+//! the common [`Header`] and carries an explicit, versioned type name, so processes built
+//! separately agree on it. Each payload converts losslessly to and from the law type it
+//! carries ([`Wire`]): the multi-process stack computes on exactly the bits the in-process
+//! reference does.
+//!
+//! Service names are versioned and namespaced per vehicle: `rtflight/<vehicle>/v1/<topic>`.
+
+#![warn(missing_docs)]
+
+mod convert;
+mod services;
+mod status;
+
+pub use convert::*;
+pub use services::*;
+pub use status::*;
+
+use iceoryx2::prelude::ZeroCopySend;
+use rtflight_laws::schedule::{Role, Topic};
+
+/// Version of every payload layout; part of each service and type name.
+pub const WIRE_VERSION: u32 = 1;
+
+/// Common header of every sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.Header")]
+pub struct Header {
+    /// Per-publisher sequence number, from 0.
+    pub sequence: u64,
+    /// Physics step of the originating IMU sample.
+    pub step: u64,
+    /// Time of the originating sensor sample in the stack's clock [ns] (simulated time in
+    /// lockstep, CLOCK_MONOTONIC in real-time mode), carried down the chain.
+    pub origin_timestamp_ns: u64,
+    /// CLOCK_MONOTONIC when the originating IMU sample was published [ns], carried down the
+    /// chain so end-to-end latency is measurable at any hop.
+    pub origin_wall_ns: u64,
+    /// CLOCK_MONOTONIC when this sample was published [ns].
+    pub publish_wall_ns: u64,
+    /// Process id of the publisher.
+    pub publisher_pid: u32,
+    /// Role of the publisher (`Role as u8`).
+    pub publisher_role: u8,
+    /// Reserved, zero.
+    pub reserved: [u8; 3],
+}
+
+/// A payload type: its topic, and its lossless conversion to and from the law value.
+pub trait Wire: Copy + core::fmt::Debug + ZeroCopySend + 'static {
+    /// The law-level value carried.
+    type Value: Copy;
+    /// The topic (`None` for infrastructure services: progress, status, commands).
+    const TOPIC: Option<Topic>;
+    /// Service name suffix after `rtflight/<vehicle>/v1/`.
+    const NAME: &'static str;
+    /// The header.
+    fn header(&self) -> &Header;
+    /// Builds a payload.
+    fn encode(header: Header, value: &Self::Value) -> Self;
+    /// Extracts the value.
+    fn decode(&self) -> Self::Value;
+}
+
+/// Lockstep progress: the publisher finished its work for `header.step`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.Progress")]
+pub struct Progress {
+    /// Header; `step` is the completed step.
+    pub header: Header,
+}
+
+impl Wire for Progress {
+    type Value = ();
+    const TOPIC: Option<Topic> = None;
+    const NAME: &'static str = "progress";
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn encode(header: Header, _: &()) -> Self {
+        Self { header }
+    }
+    fn decode(&self) {}
+}
+
+/// The role a wire role byte names.
+pub fn role_from_u8(v: u8) -> Option<Role> {
+    Role::ALL.into_iter().find(|r| *r as u8 == v)
+}

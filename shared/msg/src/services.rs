@@ -1,0 +1,203 @@
+//! Service names and the one place every service is built, so that every process opens it
+//! with identical settings: latest-value semantics (subscriber buffer 1, safe overflow — a
+//! slow or dead subscriber never blocks a publisher), history 1 so late joiners and restarted
+//! processes read the last value.
+
+use super::{Header, WIRE_VERSION, Wire};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use rtflight_laws::schedule::Role;
+use std::fmt;
+
+/// Publisher port of a payload.
+pub type Pub<T> = Publisher<ipc::Service, T, ()>;
+/// Subscriber port of a payload.
+pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
+
+/// An IPC set-up failure, with the service it concerns.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IpcError {
+    /// The service name.
+    pub service: String,
+    /// What failed.
+    pub reason: String,
+}
+
+impl fmt::Display for IpcError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "iceoryx2 service {:?}: {}", self.service, self.reason)
+    }
+}
+
+impl std::error::Error for IpcError {}
+
+fn ipc_err(service: &str, what: &str, e: impl fmt::Debug) -> IpcError {
+    IpcError {
+        service: service.to_owned(),
+        reason: format!("{what}: {e:?}"),
+    }
+}
+
+/// The name of service `suffix` of `vehicle`: `rtflight/<vehicle>/v1/<suffix>`.
+pub fn service_name(vehicle: &str, suffix: &str) -> String {
+    format!("rtflight/{vehicle}/v{WIRE_VERSION}/{suffix}")
+}
+
+/// Service suffix of the per-role progress topic.
+pub fn progress_suffix(role: Role) -> String {
+    format!("progress/{}", role.name())
+}
+
+/// Service suffix of the per-role status topic.
+pub fn status_suffix(role: Role) -> String {
+    format!("status/{}", role.name())
+}
+
+/// Service suffix of the wake-up event of `role`: publishers of the topics `role` consumes
+/// notify it after sending (PX4's uORB callbacks, in iceoryx2 terms).
+pub fn wake_suffix(role: Role) -> String {
+    format!("wake/{}", role.name())
+}
+
+/// Most subscribers of one topic (consumers, launcher, `rtflight top` instances).
+pub const MAX_SUBSCRIBERS: usize = 16;
+/// Most publishers of one topic (one, plus a restarted replacement not yet cleaned up).
+pub const MAX_PUBLISHERS: usize = 2;
+
+/// Opens (or creates) the publish-subscribe service `suffix` of `vehicle` for payload `T`.
+pub fn open_pubsub<T: Wire>(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+    IpcError,
+> {
+    let name = service_name(vehicle, suffix);
+    let service_name =
+        ServiceName::new(&name).map_err(|e| ipc_err(&name, "invalid service name", e))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<T>()
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_SUBSCRIBERS)
+        .max_nodes(MAX_SUBSCRIBERS + 8)
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| ipc_err(&name, "open or create publish-subscribe service", e))
+}
+
+/// A publisher of `T` on `suffix`.
+pub fn publisher<T: Wire>(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<Pub<T>, IpcError> {
+    let service = open_pubsub::<T>(node, vehicle, suffix)?;
+    service
+        .publisher_builder()
+        .create()
+        .map_err(|e| ipc_err(&service_name(vehicle, suffix), "create publisher", e))
+}
+
+/// A subscriber of `T` on `suffix`.
+pub fn subscriber<T: Wire>(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<Sub<T>, IpcError> {
+    let service = open_pubsub::<T>(node, vehicle, suffix)?;
+    service
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .map_err(|e| ipc_err(&service_name(vehicle, suffix), "create subscriber", e))
+}
+
+fn open_event(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+    let name = service_name(vehicle, suffix);
+    let service_name =
+        ServiceName::new(&name).map_err(|e| ipc_err(&name, "invalid service name", e))?;
+    node.service_builder(&service_name)
+        .event()
+        .max_notifiers(16)
+        .max_listeners(4)
+        .max_nodes(32)
+        .open_or_create()
+        .map_err(|e| ipc_err(&name, "open or create event service", e))
+}
+
+/// The wake-up listener of `role`.
+pub fn wake_listener(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    role: Role,
+) -> Result<Listener<ipc::Service>, IpcError> {
+    let suffix = wake_suffix(role);
+    open_event(node, vehicle, &suffix)?
+        .listener_builder()
+        .create()
+        .map_err(|e| ipc_err(&service_name(vehicle, &suffix), "create listener", e))
+}
+
+/// A notifier that wakes `role`.
+pub fn wake_notifier(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    role: Role,
+) -> Result<Notifier<ipc::Service>, IpcError> {
+    let suffix = wake_suffix(role);
+    open_event(node, vehicle, &suffix)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| ipc_err(&service_name(vehicle, &suffix), "create notifier", e))
+}
+
+/// Sends `value` (zero-copy: loaned, written in place, sent); returns the subscribers reached.
+pub fn send<T: Wire>(
+    publisher: &Pub<T>,
+    header: Header,
+    value: &T::Value,
+) -> Result<usize, iceoryx2::port::SendError> {
+    let sample = publisher
+        .loan_uninit()
+        .map_err(iceoryx2::port::SendError::LoanError)?;
+    let sample = sample.write_payload(T::encode(header, value));
+    sample.send()
+}
+
+/// File-name prefix of every shared-memory resource of `vehicle`'s stack: each vehicle is its
+/// own iceoryx2 domain, and its files are recognisable in `/dev/shm` and the iceoryx2 root.
+pub fn shm_prefix(vehicle: &str) -> String {
+    format!("iox2_rtf_{vehicle}_")
+}
+
+/// The iceoryx2 configuration of `vehicle`'s stack (the default with the vehicle's prefix).
+pub fn iceoryx_config(vehicle: &str) -> Result<iceoryx2::config::Config, IpcError> {
+    let prefix = shm_prefix(vehicle);
+    let mut config = iceoryx2::config::Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes())
+        .map_err(|e| ipc_err(&prefix, "invalid shared-memory prefix", e))?;
+    Ok(config)
+}
+
+/// A node of `vehicle`'s stack named `name`. Signals are left to the caller (the processes
+/// handle SIGTERM/SIGINT themselves, so a stop request is never swallowed).
+pub fn create_node(vehicle: &str, name: &str) -> Result<Node<ipc::Service>, IpcError> {
+    let config = iceoryx_config(vehicle)?;
+    let node_name = NodeName::new(name).map_err(|e| ipc_err(name, "invalid node name", e))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| ipc_err(name, "create node", e))
+}

@@ -1,0 +1,17 @@
+//! The harness every rtflight process runs in (architecture.md §4–§6): start-up (command line,
+//! configuration, real-time set-up, iceoryx2 node, signals), typed ports, the data-triggered
+//! stage loop with lockstep and deadlines, the plant's source loop, and the trajectory writer.
+//! Process shells in `processes/` are a few lines around one stage of `rtflight_laws::stages`.
+
+pub mod clock;
+pub mod harness;
+pub mod plant_loop;
+pub mod process;
+pub mod realtime;
+pub mod signals;
+pub mod trajectory;
+
+pub use harness::{RunOptions, StepContext};
+pub use process::{
+    Input, InputPort, Mode, Origin, Output, Process, ProcessArgs, StartError, load, main_with,
+};

@@ -1,0 +1,252 @@
+//! The plant's loop — the source of the stack. Lockstep: publish the sensors of step k, wait
+//! until every role the schedule runs at k has reported progress for k (PX4's
+//! `lockstep_wait_for_components`), then advance with the latest actuator outputs. Real time:
+//! step on absolute deadlines (`clock_nanosleep` TIMER_ABSTIME) with whatever actuator output
+//! has arrived, as hardware would.
+
+use crate::clock::{max_rss_kib, monotonic_ns, process_cpu_time_ns, sleep_until_ns};
+use crate::process::{Input, InputPort, Mode, Origin, Output, Process, StartError};
+use crate::signals;
+use crate::trajectory::TrajectoryWriter;
+use iceoryx2::prelude::*;
+use rtflight_laws::schedule::Role;
+use rtflight_laws::sim::FlightRecorder;
+use rtflight_laws::stages::plant::{PlantOutputs, PlantStage};
+use rtflight_msg as msg;
+use rtflight_msg::{ProcessState, ProcessStatus};
+use std::time::Duration;
+
+const POLL: Duration = Duration::from_millis(50);
+const STATUS_PERIOD_NS: u64 = 100_000_000;
+
+struct Ports {
+    imu: Output<msg::Imu>,
+    baro: Output<msg::Baro>,
+    mag: Output<msg::Mag>,
+    gps: Output<msg::Gps>,
+    truth: Output<msg::GroundTruth>,
+    status: Output<ProcessStatus>,
+}
+
+impl Ports {
+    fn publish(&self, origin: Origin, out: &PlantOutputs) {
+        self.truth.send(origin, &out.truth);
+        if let Some(b) = &out.sensors.baro {
+            self.baro.send(origin, b);
+        }
+        if let Some(m) = &out.sensors.mag {
+            self.mag.send(origin, m);
+        }
+        if let Some(g) = &out.sensors.gps {
+            self.gps.send(origin, g);
+        }
+        // The IMU last: its wake-up tells the estimator the whole step is there.
+        self.imu.send(origin, &out.sensors.imu);
+        self.imu.notify();
+    }
+}
+
+/// Runs the plant until the mission completes (or the step limit), then reports and waits for
+/// the stop signal.
+pub fn run_plant(process: Process) -> Result<(), StartError> {
+    let p = &process;
+    let mut stage = PlantStage::new(p.schedule, p.params.plant);
+    let ports = Ports {
+        imu: p.output()?,
+        baro: p.output()?,
+        mag: p.output()?,
+        gps: p.output()?,
+        truth: p.output()?,
+        status: p.output_on(&msg::status_suffix(Role::Plant))?,
+    };
+    let actuator: Input<msg::ActuatorOutputs> = p.input()?;
+    let vehicle_status: Input<msg::VehicleStatus> = p.input()?;
+    let go: Input<msg::Go> = p.input()?;
+    let progress: Vec<(Role, Input<msg::Progress>)> = Role::CAUSAL_ORDER
+        .iter()
+        .map(|r| Ok((*r, p.input_on::<msg::Progress>(&msg::progress_suffix(*r))?)))
+        .collect::<Result<_, msg::IpcError>>()?;
+    let peers: Vec<Input<ProcessStatus>> = Role::CAUSAL_ORDER
+        .iter()
+        .map(|r| p.input_on::<ProcessStatus>(&msg::status_suffix(*r)))
+        .collect::<Result<_, _>>()?;
+    let listener = msg::wake_listener(p.node(), p.vehicle(), Role::Plant)?;
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| StartError::Other(format!("create WaitSet: {e:?}")))?;
+    let _guard = waitset
+        .attach_notification(&listener)
+        .map_err(|e| StartError::Other(format!("attach: {e:?}")))?;
+    let wait = || {
+        let _ = waitset.wait_and_process_once_with_timeout(
+            |_| {
+                let _ = listener.try_wait(|_| {});
+                CallbackProgression::Continue
+            },
+            POLL,
+        );
+    };
+    let mut writer = match &p.args.trajectory {
+        Some(path) => Some(
+            TrajectoryWriter::create_with_period(
+                path,
+                p.mode == Mode::Lockstep,
+                p.schedule.step_period_ns(),
+            )
+            .map_err(StartError::Other)?,
+        ),
+        None => None,
+    };
+
+    let mut status = ProcessStatus::new(ProcessState::Ready);
+    status.rt_applied = p.rt.bits();
+    status.lockstep = p.mode == Mode::Lockstep;
+    let mut recorder = FlightRecorder::default();
+    let publish_status = |status: &mut ProcessStatus, recorder: &FlightRecorder, step: u64| {
+        status.cpu_time_ns = process_cpu_time_ns();
+        status.max_rss_kib = max_rss_kib();
+        status.sim_time_ns = p.schedule.time_ns(step);
+        status.max_tilt_rad = recorder.max_tilt;
+        status.max_altitude_m = recorder.max_altitude;
+        if let Some(t) = recorder.last {
+            status.position = [t.position.x, t.position.y, t.position.z];
+            status.on_ground = t.on_ground;
+        }
+        ports.status.send(
+            Origin {
+                step,
+                ..Origin::default()
+            },
+            status,
+        );
+    };
+    publish_status(&mut status, &recorder, 0);
+
+    // Start: on the launcher's go, or (by hand) once every other role is ready.
+    let max_steps = loop {
+        if signals::stop_requested() {
+            return Ok(());
+        }
+        go.drain();
+        if let Some(g) = go.latest() {
+            break if g.value == 0 { u64::MAX } else { g.value };
+        }
+        if p.args.autostart {
+            peers.iter().for_each(|s| {
+                s.drain();
+            });
+            if peers.iter().all(|s| s.latest().is_some()) {
+                let limit = p.args.duration.map_or(u64::MAX, |d| {
+                    (d * f64::from(p.schedule.rates().physics_hz)) as u64
+                });
+                break limit;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    status.state = ProcessState::Running as u8;
+
+    let period = p.schedule.step_period_ns();
+    let lockstep_timeout_ns = u64::from(p.config.runtime.lockstep_timeout_ms) * 1_000_000;
+    let mut last_status_ns = monotonic_ns();
+    let t0 = monotonic_ns();
+    let mut k = 0u64;
+    loop {
+        // Sample and publish step k.
+        let out = stage.sample(k);
+        let wall = monotonic_ns();
+        let stamp = if p.mode == Mode::Lockstep {
+            p.schedule.time_ns(k)
+        } else {
+            wall
+        };
+        ports.publish(
+            Origin {
+                step: k,
+                timestamp_ns: stamp,
+                wall_ns: wall,
+            },
+            &out,
+        );
+        recorder.observe(&out.truth);
+        if let Some(w) = writer.as_mut() {
+            w.push(k, &out.truth);
+        }
+        status.steps_run += 1;
+
+        match p.mode {
+            Mode::Lockstep => {
+                // Barrier: every role due at k has finished k.
+                let mut waited_since = None;
+                loop {
+                    if signals::stop_requested() {
+                        break;
+                    }
+                    let done = progress.iter().all(|(role, input)| {
+                        input.drain();
+                        !p.schedule.runs(*role, k) || input.latest_step().is_some_and(|s| s >= k)
+                    });
+                    if done {
+                        break;
+                    }
+                    let now = monotonic_ns();
+                    let since = *waited_since.get_or_insert(now);
+                    if now - since > lockstep_timeout_ns && status.lockstep_stalls < u64::MAX {
+                        let missing: Vec<&str> = progress
+                            .iter()
+                            .filter(|(r, i)| {
+                                p.schedule.runs(*r, k) && i.latest_step().is_none_or(|s| s < k)
+                            })
+                            .map(|(r, _)| r.name())
+                            .collect();
+                        eprintln!(
+                            "rtflight-plant: lockstep: step {k} still waits for {}",
+                            missing.join(", ")
+                        );
+                        status.lockstep_stalls += 1;
+                        waited_since = Some(now);
+                    }
+                    wait();
+                }
+            }
+            Mode::Realtime => {
+                let deadline = t0 + (k + 1) * period;
+                while !sleep_until_ns(deadline) && !signals::stop_requested() {}
+                if monotonic_ns() > deadline + period {
+                    status.missed_deadlines += 1;
+                }
+            }
+        }
+        if signals::stop_requested() {
+            break;
+        }
+        actuator.drain();
+        vehicle_status.drain();
+        let now = monotonic_ns();
+        if now - last_status_ns >= STATUS_PERIOD_NS {
+            last_status_ns = now;
+            publish_status(&mut status, &recorder, k);
+        }
+        let completed = vehicle_status
+            .latest()
+            .is_some_and(|s| s.value.mission_completed);
+        if completed || k + 1 >= max_steps {
+            status.state = ProcessState::Finished as u8;
+            break;
+        }
+        stage.advance(actuator.latest().map(|a| a.value).as_ref());
+        k += 1;
+    }
+    if let Some(w) = writer.take() {
+        w.finish().map_err(StartError::Other)?;
+    }
+    publish_status(&mut status, &recorder, k);
+    // Stay up (publishing the final status) until told to stop.
+    while !signals::stop_requested() {
+        std::thread::sleep(POLL);
+    }
+    status.state = ProcessState::Stopping as u8;
+    publish_status(&mut status, &recorder, k);
+    Ok(())
+}

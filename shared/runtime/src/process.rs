@@ -1,0 +1,445 @@
+//! Start-up common to every process: command line, configuration and mission, real-time
+//! set-up, iceoryx2 node, signal handlers — and the typed ports the shells declare.
+
+use crate::realtime::{self, RtReport};
+use crate::signals;
+use clap::Parser;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use rtflight_config::{Config, MissionFile};
+use rtflight_laws::schedule::{Role, Schedule};
+use rtflight_laws::sim::StackParams;
+use rtflight_msg::{Header, IpcError, Pub, Sub, Wire};
+use std::cell::{Cell, RefCell};
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::rc::Rc;
+
+/// The command line every process accepts.
+#[derive(Parser, Debug, Clone, Default)]
+#[command(about = "One process of the rtflight stack (normally started by `rtflight fly`)")]
+pub struct ProcessArgs {
+    /// Configuration file (default: the embedded x500 configuration).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Mission file (default: the embedded survey mission).
+    #[arg(long)]
+    pub mission: Option<PathBuf>,
+    /// Real-time mode (plant on absolute 800 Hz deadlines) instead of lockstep.
+    #[arg(long)]
+    pub realtime: bool,
+    /// Thrust → attitude conversion override: geometric or linearized.
+    #[arg(long)]
+    pub attitude_setpoint: Option<String>,
+    /// Plant: write the ground truth of every step to this CSV file.
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
+    /// Plant: start without a launcher, as soon as every other role reports ready.
+    #[arg(long)]
+    pub autostart: bool,
+    /// Plant with --autostart: stop after this much simulated time [s].
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+/// Why a process could not start.
+#[derive(Debug)]
+pub enum StartError {
+    /// Configuration or mission rejected.
+    Config(rtflight_config::ConfigError),
+    /// iceoryx2 set-up failed.
+    Ipc(IpcError),
+    /// Anything else (I/O, invalid argument).
+    Other(String),
+}
+
+impl fmt::Display for StartError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StartError::Config(e) => write!(f, "{e}"),
+            StartError::Ipc(e) => write!(f, "{e}"),
+            StartError::Other(e) => f.write_str(e),
+        }
+    }
+}
+
+impl From<rtflight_config::ConfigError> for StartError {
+    fn from(e: rtflight_config::ConfigError) -> Self {
+        Self::Config(e)
+    }
+}
+
+impl From<IpcError> for StartError {
+    fn from(e: IpcError) -> Self {
+        Self::Ipc(e)
+    }
+}
+
+/// Lockstep (deterministic, as fast as possible) or real-time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The plant advances only when every process finished the step.
+    Lockstep,
+    /// The plant steps on absolute deadlines.
+    Realtime,
+}
+
+/// A started process.
+pub struct Process {
+    /// The role.
+    pub role: Role,
+    /// Command line.
+    pub args: ProcessArgs,
+    /// Configuration.
+    pub config: Config,
+    /// Mission.
+    pub mission: MissionFile,
+    /// Stage parameters.
+    pub params: StackParams,
+    /// The shared schedule.
+    pub schedule: Schedule,
+    /// Lockstep or real-time.
+    pub mode: Mode,
+    /// Real-time set-up achieved.
+    pub rt: RtReport,
+    pub(crate) name: String,
+    pub(crate) node: Node<ipc::Service>,
+    pub(crate) notifiers: RefCell<BTreeMap<Role, Rc<Notifier<ipc::Service>>>>,
+    pub(crate) pid: u32,
+}
+
+/// Loads configuration and mission as every command does (embedded defaults when absent).
+pub fn load(
+    config: Option<&std::path::Path>,
+    mission: Option<&std::path::Path>,
+) -> Result<(Config, MissionFile), rtflight_config::ConfigError> {
+    let config = match config {
+        Some(p) => Config::load(p)?,
+        None => Config::embedded_default()?,
+    };
+    let mission = match mission {
+        Some(p) => rtflight_config::load_mission(p)?,
+        None => rtflight_config::default_mission()?,
+    };
+    Ok((config, mission))
+}
+
+impl Process {
+    /// Parses the command line, loads everything, applies the real-time set-up, creates the
+    /// node and installs the signal handlers.
+    pub fn start(role: Role) -> Result<Self, StartError> {
+        let args = ProcessArgs::parse();
+        Self::start_with(role, args)
+    }
+
+    /// As [`start`](Self::start) with explicit arguments.
+    pub fn start_with(role: Role, args: ProcessArgs) -> Result<Self, StartError> {
+        signals::install();
+        iceoryx2::prelude::set_log_level(LogLevel::Error);
+        let name = format!("rtflight-{}", role.name());
+        let (config, mission) = load(args.config.as_deref(), args.mission.as_deref())?;
+        let mut params = config.stack_params(&mission.mission)?;
+        if let Some(c) = &args.attitude_setpoint {
+            params.position.control.attitude_setpoint_conversion = match c.as_str() {
+                "geometric" => {
+                    rtflight_laws::control::control_math::AttitudeSetpointConversion::Geometric
+                }
+                "linearized" => {
+                    rtflight_laws::control::control_math::AttitudeSetpointConversion::Linearized
+                }
+                other => {
+                    return Err(StartError::Other(format!(
+                        "--attitude-setpoint {other:?}: expected geometric or linearized"
+                    )));
+                }
+            };
+        }
+        let schedule = params.schedule;
+        let rt = realtime::apply(&name, &config.placement(role), config.runtime.mlockall);
+        let node = rtflight_msg::create_node(&config.vehicle.name, &name)?;
+        // Remove what crashed processes of this vehicle left behind.
+        node.try_cleanup_dead_nodes();
+        Ok(Self {
+            role,
+            mode: if args.realtime {
+                Mode::Realtime
+            } else {
+                Mode::Lockstep
+            },
+            args,
+            config,
+            mission,
+            params,
+            schedule,
+            rt,
+            name,
+            node,
+            notifiers: RefCell::new(BTreeMap::new()),
+            pid: std::process::id(),
+        })
+    }
+
+    /// The process name (`rtflight-<role>`).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The vehicle name (topic namespace).
+    pub fn vehicle(&self) -> &str {
+        &self.config.vehicle.name
+    }
+
+    /// The iceoryx2 node.
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    /// A subscription to payload `T` on its own service.
+    pub fn input<T: Wire>(&self) -> Result<Input<T>, IpcError> {
+        self.input_on(T::NAME)
+    }
+
+    /// A subscription to payload `T` on service `suffix`.
+    pub fn input_on<T: Wire>(&self, suffix: &str) -> Result<Input<T>, IpcError> {
+        subscribe_standalone(&self.node, self.vehicle(), suffix)
+    }
+
+    /// A publisher of payload `T` on its own service; its topic's consumers are woken after
+    /// each send.
+    pub fn output<T: Wire>(&self) -> Result<Output<T>, IpcError> {
+        self.output_on(T::NAME)
+    }
+
+    /// A publisher of payload `T` on service `suffix`.
+    pub fn output_on<T: Wire>(&self, suffix: &str) -> Result<Output<T>, IpcError> {
+        let publisher = rtflight_msg::publisher::<T>(&self.node, self.vehicle(), suffix)?;
+        let mut wake = Vec::new();
+        if let Some(topic) = T::TOPIC {
+            for role in Role::ALL {
+                if topic.is_consumed_by(role) && role != self.role {
+                    wake.push(self.notifier(role)?);
+                }
+            }
+        }
+        Ok(Output {
+            publisher,
+            sequence: Cell::new(0),
+            wake,
+            role: self.role,
+            pid: self.pid,
+        })
+    }
+
+    /// The (shared) notifier that wakes `role`.
+    pub fn notifier(&self, role: Role) -> Result<Rc<Notifier<ipc::Service>>, IpcError> {
+        if let Some(n) = self.notifiers.borrow().get(&role) {
+            return Ok(n.clone());
+        }
+        let n = Rc::new(rtflight_msg::wake_notifier(
+            &self.node,
+            self.vehicle(),
+            role,
+        )?);
+        self.notifiers.borrow_mut().insert(role, n.clone());
+        Ok(n)
+    }
+}
+
+/// A subscription outside a stage process (launcher, `rtflight top`).
+pub fn subscribe_standalone<T: Wire>(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<Input<T>, IpcError> {
+    let sub = rtflight_msg::subscriber::<T>(node, vehicle, suffix)?;
+    let input = Input {
+        sub,
+        latest: Cell::new(None),
+        stale: Cell::new(false),
+        received: Cell::new(0),
+        stale_events: Cell::new(0),
+    };
+    // Establish the connection now (a subscriber that never received is skipped).
+    input.drain();
+    Ok(input)
+}
+
+/// The latest sample of a subscription with the wall time it was taken from the queue.
+#[derive(Debug, Clone, Copy)]
+pub struct Received<V> {
+    /// Header as published.
+    pub header: Header,
+    /// Decoded value.
+    pub value: V,
+    /// CLOCK_MONOTONIC when received [ns].
+    pub received_wall_ns: u64,
+}
+
+/// A typed subscription holding the latest value (latest-value semantics).
+pub struct Input<T: Wire> {
+    sub: Sub<T>,
+    latest: Cell<Option<Received<T::Value>>>,
+    stale: Cell<bool>,
+    received: Cell<u64>,
+    stale_events: Cell<u64>,
+}
+
+/// What the harness needs of any input, whatever its type.
+pub trait InputPort {
+    /// Takes every pending sample; `true` if a new one arrived.
+    fn drain(&self) -> bool;
+    /// Step of the latest sample.
+    fn latest_step(&self) -> Option<u64>;
+    /// Header of the latest sample.
+    fn latest_header(&self) -> Option<Header>;
+    /// CLOCK_MONOTONIC when the latest sample was received [ns].
+    fn latest_received_wall_ns(&self) -> Option<u64>;
+    /// Marks the input stale (its samples are withheld) or fresh; returns `true` on a change
+    /// to stale.
+    fn set_stale(&self, stale: bool) -> bool;
+    /// The topic, if scheduled.
+    fn topic(&self) -> Option<rtflight_laws::schedule::Topic>;
+    /// Number of stale episodes.
+    fn stale_events(&self) -> u64;
+}
+
+impl<T: Wire> Input<T> {
+    /// The latest sample as the stage sees it: `None` before the first sample, and `None`
+    /// while the input is stale (real-time mode: older than its deadline) — the stage's
+    /// documented failsafe takes over.
+    pub fn sample(&self) -> Option<rtflight_laws::stages::Sample<T::Value>> {
+        if self.stale.get() {
+            return None;
+        }
+        self.latest.get().map(|r| {
+            rtflight_laws::stages::Sample::new(r.header.step, r.header.origin_timestamp_ns, r.value)
+        })
+    }
+
+    /// The latest sample whatever its age.
+    pub fn latest(&self) -> Option<Received<T::Value>> {
+        self.latest.get()
+    }
+
+    /// Samples received so far.
+    pub fn received(&self) -> u64 {
+        self.received.get()
+    }
+}
+
+impl<T: Wire> InputPort for Input<T> {
+    fn drain(&self) -> bool {
+        let mut got = false;
+        while let Ok(Some(sample)) = self.sub.receive() {
+            let payload: &T = &sample;
+            self.latest.set(Some(Received {
+                header: *payload.header(),
+                value: payload.decode(),
+                received_wall_ns: crate::clock::monotonic_ns(),
+            }));
+            self.received.set(self.received.get() + 1);
+            got = true;
+        }
+        if got {
+            self.stale.set(false);
+        }
+        got
+    }
+    fn latest_step(&self) -> Option<u64> {
+        self.latest.get().map(|r| r.header.step)
+    }
+    fn latest_header(&self) -> Option<Header> {
+        self.latest.get().map(|r| r.header)
+    }
+    fn latest_received_wall_ns(&self) -> Option<u64> {
+        self.latest.get().map(|r| r.received_wall_ns)
+    }
+    fn set_stale(&self, stale: bool) -> bool {
+        let changed = stale && !self.stale.get();
+        self.stale.set(stale);
+        if changed {
+            self.stale_events.set(self.stale_events.get() + 1);
+        }
+        changed
+    }
+    fn topic(&self) -> Option<rtflight_laws::schedule::Topic> {
+        T::TOPIC
+    }
+    fn stale_events(&self) -> u64 {
+        self.stale_events.get()
+    }
+}
+
+/// A typed publisher that stamps the header and wakes the topic's consumers.
+pub struct Output<T: Wire> {
+    publisher: Pub<T>,
+    sequence: Cell<u64>,
+    wake: Vec<Rc<Notifier<ipc::Service>>>,
+    role: Role,
+    pid: u32,
+}
+
+/// Where a sample comes from, for its header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Origin {
+    /// Physics step.
+    pub step: u64,
+    /// Originating sensor time in the stack's clock [ns].
+    pub timestamp_ns: u64,
+    /// CLOCK_MONOTONIC when the originating IMU sample was published [ns].
+    pub wall_ns: u64,
+}
+
+impl<T: Wire> Output<T> {
+    /// Publishes `value` for `origin` (no wake-up; see [`notify`](Self::notify)). A failed send
+    /// (no memory to loan) is counted by the caller from the returned `false`.
+    pub fn send(&self, origin: Origin, value: &T::Value) -> bool {
+        let seq = self.sequence.get();
+        self.sequence.set(seq + 1);
+        let header = Header {
+            sequence: seq,
+            step: origin.step,
+            origin_timestamp_ns: origin.timestamp_ns,
+            origin_wall_ns: origin.wall_ns,
+            publish_wall_ns: crate::clock::monotonic_ns(),
+            publisher_pid: self.pid,
+            publisher_role: self.role as u8,
+            reserved: [0; 3],
+        };
+        rtflight_msg::send(&self.publisher, header, value).is_ok()
+    }
+
+    /// Wakes every consumer of this topic.
+    pub fn notify(&self) {
+        for n in &self.wake {
+            // A consumer that is gone is not an error of ours.
+            let _ = n.notify();
+        }
+    }
+
+    /// The notifiers this output wakes.
+    pub fn wake_targets(&self) -> &[Rc<Notifier<ipc::Service>>] {
+        &self.wake
+    }
+
+    /// Samples sent.
+    pub fn sent(&self) -> u64 {
+        self.sequence.get()
+    }
+}
+
+/// Runs `body` as the process `role`: errors in start-up or in the loop end the process with
+/// one message and exit status 2.
+pub fn main_with(role: Role, body: impl FnOnce(Process) -> Result<(), StartError>) -> ExitCode {
+    let name = format!("rtflight-{}", role.name());
+    let result = Process::start(role).and_then(body);
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
