@@ -2,8 +2,10 @@
 //!
 //! - `rtflight fly` — fly a mission with the multi-process stack (one process per stage).
 //! - `rtflight sim` — the in-process reference simulation (every stage in one process).
+//! - `rtflight bench stack` — multi-process lockstep vs in-process reference.
 //! - `rtflight check-config FILE` — validate a configuration file.
 
+mod bench;
 mod fly;
 mod sim;
 
@@ -28,6 +30,9 @@ enum Command {
     Fly(fly::FlyArgs),
     /// Fly a mission with every stage in this one process (the bit-exact reference).
     Sim(sim::SimArgs),
+    /// Benchmarks of the whole stack.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
     /// Validate a configuration file: unknown keys, wrong types and out-of-range values.
     CheckConfig {
         /// The configuration file.
@@ -40,6 +45,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Fly(args) => fly::run(&args),
         Command::Sim(args) => sim::run(&args),
+        Command::Bench(command) => bench::run(&command),
         Command::CheckConfig { file } => check_config(&file),
     };
     match result {

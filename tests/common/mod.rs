@@ -89,3 +89,249 @@ pub fn temp_dir(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&dir).expect("temp dir");
     dir
 }
+
+/// A config file that is the default one with a unique vehicle name (and optional extra
+/// `(key, value)` replacements of whole lines `key = ...`), so tests run in parallel.
+pub fn unique_config(tag: &str, replace: &[(&str, &str)]) -> (String, std::path::PathBuf) {
+    let vehicle = format!(
+        "t{}{}",
+        tag.chars()
+            .filter(char::is_ascii_alphanumeric)
+            .collect::<String>(),
+        std::process::id()
+    );
+    let mut text = String::new();
+    for line in rtflight_config::DEFAULT_CONFIG.lines() {
+        let key = line.split('=').next().unwrap_or("").trim();
+        let replaced = if key == "name" {
+            Some(format!("name = \"{vehicle}\""))
+        } else {
+            replace
+                .iter()
+                .find(|(k, _)| *k == key)
+                .map(|(k, v)| format!("{k} = {v}"))
+        };
+        text.push_str(replaced.as_deref().unwrap_or(line));
+        text.push('\n');
+    }
+    let dir = temp_dir(tag);
+    let path = dir.join("config.toml");
+    std::fs::write(&path, text).expect("write config");
+    (vehicle, path)
+}
+
+/// Files of `vehicle`'s stack in /dev/shm other than iceoryx2's one persistent management file.
+pub fn leftover_shm(vehicle: &str) -> Vec<String> {
+    let prefix = rtflight_msg::shm_prefix(vehicle);
+    std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n.starts_with(&prefix) && !n.ends_with("global_mgmt"))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Pids of live processes whose command line contains `needle`.
+pub fn processes_with(needle: &str) -> Vec<(i32, String)> {
+    let mut found = Vec::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return found;
+    };
+    for entry in dir.flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<i32>() else {
+            continue;
+        };
+        let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+        // Zombies have an empty command line; they are not running.
+        if cmdline.contains(needle) {
+            found.push((pid, cmdline));
+        }
+    }
+    found
+}
+
+/// The stack's processes must be built: `cargo build --release --workspace`.
+pub fn require_stack_binaries() {
+    let dir = std::path::Path::new(env!("CARGO_BIN_EXE_rtflight"))
+        .parent()
+        .expect("bin dir")
+        .to_path_buf();
+    for role in rtflight_laws::schedule::Role::ALL {
+        let path = dir.join(format!("rtflight-{}", role.name()));
+        assert!(
+            path.exists(),
+            "{} is missing: build the stack first with `cargo build --release --workspace` (README's test command does)",
+            path.display()
+        );
+    }
+}
+
+/// A running `rtflight fly` with a watchdog; on drop it kills whatever is left of the stack
+/// (so a failing test leaves nothing behind) and removes the vehicle's files.
+pub struct Stack {
+    pub child: Option<std::process::Child>,
+    pub vehicle: String,
+    pub config: std::path::PathBuf,
+    stdout: Option<std::thread::JoinHandle<String>>,
+    stderr: Option<std::thread::JoinHandle<String>>,
+}
+
+/// What a finished `rtflight fly` printed.
+pub struct Finished {
+    pub code: Option<i32>,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+impl Stack {
+    /// Starts `rtflight fly --config <config> <args…>`.
+    pub fn fly(vehicle: &str, config: &std::path::Path, args: &[&str]) -> Self {
+        require_stack_binaries();
+        use std::io::Read;
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+            .arg("fly")
+            .arg("--config")
+            .arg(config)
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn rtflight fly");
+        let mut out = child.stdout.take().expect("stdout");
+        let mut err = child.stderr.take().expect("stderr");
+        let stdout = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = out.read_to_string(&mut s);
+            s
+        });
+        let stderr = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = err.read_to_string(&mut s);
+            s
+        });
+        Self {
+            child: Some(child),
+            vehicle: vehicle.to_owned(),
+            config: config.to_path_buf(),
+            stdout: Some(stdout),
+            stderr: Some(stderr),
+        }
+    }
+
+    /// The launcher's pid.
+    pub fn pid(&self) -> i32 {
+        self.child.as_ref().map_or(0, |c| c.id() as i32)
+    }
+
+    /// Processes of this stack (the launcher's children carry the config path).
+    pub fn children(&self) -> Vec<(i32, String)> {
+        let needle = self.config.display().to_string();
+        processes_with(&needle)
+            .into_iter()
+            .filter(|(pid, cmd)| *pid != self.pid() && cmd.contains("rtflight-"))
+            .collect()
+    }
+
+    /// Waits (at most `timeout`) for the launcher to exit.
+    pub fn wait(&mut self, timeout: std::time::Duration) -> Finished {
+        let deadline = std::time::Instant::now() + timeout;
+        let mut child = self.child.take().expect("running");
+        let status = loop {
+            if let Some(s) = child.try_wait().expect("try_wait") {
+                break Some(s);
+            }
+            if std::time::Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        let stdout = self
+            .stdout
+            .take()
+            .map(|h| h.join().unwrap_or_default())
+            .unwrap_or_default();
+        let stderr = self
+            .stderr
+            .take()
+            .map(|h| h.join().unwrap_or_default())
+            .unwrap_or_default();
+        let Some(status) = status else {
+            panic!(
+                "rtflight fly did not finish within {timeout:?}\nstdout:\n{stdout}\nstderr:\n{stderr}"
+            );
+        };
+        Finished {
+            code: status.code().or_else(|| {
+                std::os::unix::process::ExitStatusExt::signal(&status).map(|s| 128 + s)
+            }),
+            stdout,
+            stderr,
+        }
+    }
+
+    /// Waits until the launcher's stderr-visible progress says the flight is under way, by
+    /// polling the plant's presence (its process exists) and a short delay.
+    pub fn wait_until_flying(&self, timeout: std::time::Duration) {
+        let deadline = std::time::Instant::now() + timeout;
+        while std::time::Instant::now() < deadline {
+            if self.children().len() == 7 {
+                std::thread::sleep(std::time::Duration::from_millis(1500));
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        panic!("the stack did not start within {timeout:?}");
+    }
+}
+
+impl Drop for Stack {
+    fn drop(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        for (pid, _) in self.children() {
+            // SAFETY: kill(2) on a process of this test's own stack.
+            unsafe { libc::kill(pid, libc::SIGKILL) };
+        }
+        // Reaping by the (dead) launcher is gone; give the kernel a moment, then let
+        // iceoryx2's dead-node cleanup remove what the killed processes held.
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        if let Ok(node) = rtflight_msg::create_node(&self.vehicle, "rtflight-test-cleanup") {
+            node.try_cleanup_dead_nodes();
+        }
+        let prefix = rtflight_msg::shm_prefix(&self.vehicle);
+        if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+            for e in dir.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix)
+                    && e.file_name().to_string_lossy().ends_with("global_mgmt")
+                {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+        if let Some(dir) = self.config.parent() {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+/// Removes iceoryx2's persistent management file of a test's (unique, finished) vehicle.
+pub fn remove_management_file(vehicle: &str) {
+    let prefix = rtflight_msg::shm_prefix(vehicle);
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) && name.ends_with("global_mgmt") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}

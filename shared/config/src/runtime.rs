@@ -1,7 +1,7 @@
 //! `[runtime]` and `[runtime.<role>]`: placement, priorities and input deadlines of the
 //! processes (not PX4 parameters). Defaults mirror PX4's work-queue order — rate, mixer and
-//! actuator highest, then attitude, estimator, position, commander — and keep the causal chain
-//! on one core, because a cross-core wake-up costs ~40 µs on virtual machines
+//! actuator highest, then attitude, estimator, position, commander — and keep the causal loop
+//! (plant included) on one core, because a cross-core wake-up costs ~40 µs on virtual machines
 //! (iceoryx2-reference.md §2.4).
 
 use crate::error::ConfigError;
@@ -32,12 +32,12 @@ pub struct Placement {
     pub busy_poll: bool,
 }
 
-/// The default placement of `role` (PX4 work-queue order; causal chain on core 0).
+/// The default placement of `role` (PX4 work-queue order; the causal loop on core 0).
 pub fn default_placement(role: Role) -> Placement {
     let (core, priority) = match role {
-        Role::Plant => (1, 40),
+        Role::Plant => (0, 40),
         Role::Estimator => (0, 70),
-        Role::Commander => (1, 50),
+        Role::Commander => (0, 50),
         Role::Position => (0, 60),
         Role::Attitude => (0, 80),
         Role::Mixer => (0, 80),

@@ -1,0 +1,133 @@
+//! `rtflight bench stack`: the multi-process lockstep stack beside the in-process reference, in
+//! the same run on the same machine: real-time factors, their ratio, and the CPU time each
+//! process used per simulated second.
+
+use clap::{Args, Subcommand};
+use rtflight_launcher::{FlyOptions, fly};
+use rtflight_laws::sim::ReferenceSim;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// `rtflight bench` subcommands.
+#[derive(Subcommand, Debug, Clone)]
+pub enum BenchCommand {
+    /// Lockstep multi-process stack vs the in-process reference.
+    Stack(StackArgs),
+}
+
+/// Options of `rtflight bench stack`.
+#[derive(Args, Debug, Clone)]
+pub struct StackArgs {
+    /// Configuration file (default: embedded).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Mission file (default: the embedded survey mission).
+    #[arg(long)]
+    pub mission: Option<PathBuf>,
+    /// Runs of each (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Runs a benchmark.
+pub fn run(command: &BenchCommand) -> Result<ExitCode, String> {
+    match command {
+        BenchCommand::Stack(args) => stack(args),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+}
+
+fn stack(args: &StackArgs) -> Result<ExitCode, String> {
+    let (config, mission) = crate::sim::load(args.config.as_deref(), args.mission.as_deref())?;
+    let params = config
+        .stack_params(&mission.mission)
+        .map_err(|e| e.to_string())?;
+    let runs = args.runs.max(1);
+    let mut in_process = Vec::new();
+    let mut sim_time = 0.0;
+    for _ in 0..runs {
+        let mut sim = ReferenceSim::new(&params).map_err(|e| e.to_string())?;
+        let start = Instant::now();
+        let mut steps = 0u64;
+        while !sim.status().is_some_and(|s| s.mission_completed) && steps < 800 * 600 {
+            sim.step();
+            steps += 1;
+        }
+        sim_time = steps as f64 * params.schedule.step_period_ns() as f64 * 1e-9;
+        in_process.push(sim_time / start.elapsed().as_secs_f64());
+    }
+    let mut multi = Vec::new();
+    let mut per_process: Vec<(String, Vec<f64>)> = Vec::new();
+    for _ in 0..runs {
+        let report = fly(&FlyOptions {
+            config: args.config.clone(),
+            mission: args.mission.clone(),
+            quiet: true,
+            ..FlyOptions::default()
+        })
+        .map_err(|e| e.to_string())?;
+        if !report.completed {
+            return Err(format!(
+                "the multi-process run did not complete: {:?}",
+                report.failure
+            ));
+        }
+        multi.push(report.sim_time_s / report.wall_time_s);
+        for p in &report.processes {
+            let cpu = p
+                .exit
+                .map_or(f64::NAN, |e| e.cpu_time_s / report.sim_time_s);
+            match per_process.iter_mut().find(|(r, _)| r == p.role.name()) {
+                Some((_, v)) => v.push(cpu),
+                None => per_process.push((p.role.name().to_owned(), vec![cpu])),
+            }
+        }
+    }
+    let (rtf_in, rtf_multi) = (median(in_process.clone()), median(multi.clone()));
+    let cpu: Vec<(String, f64)> = per_process
+        .into_iter()
+        .map(|(r, v)| (r, median(v)))
+        .collect();
+    let total_cpu: f64 = cpu.iter().map(|(_, c)| c).sum();
+    if args.json {
+        let mut m = serde_json::Map::new();
+        m.insert("mission".into(), mission.name.clone().into());
+        m.insert("sim_time_s".into(), sim_time.into());
+        m.insert("runs".into(), runs.into());
+        m.insert("in_process_real_time_factor".into(), rtf_in.into());
+        m.insert("multi_process_real_time_factor".into(), rtf_multi.into());
+        m.insert(
+            "ratio_in_process_to_multi_process".into(),
+            (rtf_in / rtf_multi).into(),
+        );
+        let per: serde_json::Map<String, serde_json::Value> =
+            cpu.iter().map(|(r, c)| (r.clone(), (*c).into())).collect();
+        m.insert("cpu_s_per_sim_s".into(), per.into());
+        m.insert("total_cpu_s_per_sim_s".into(), total_cpu.into());
+        println!("{}", serde_json::Value::Object(m));
+    } else {
+        println!(
+            "mission {} ({sim_time:.1} s simulated), median of {runs} runs each:",
+            mission.name
+        );
+        println!("  in-process reference      {rtf_in:>9.1}× real time");
+        println!(
+            "  multi-process lockstep    {rtf_multi:>9.1}× real time   (in-process / multi-process = {:.1})",
+            rtf_in / rtf_multi
+        );
+        println!("  CPU time per simulated second, multi-process lockstep:");
+        for (r, c) in &cpu {
+            println!("    {r:<10} {:>8.1} ms/s", c * 1e3);
+        }
+        println!("    {:<10} {:>8.1} ms/s", "total", total_cpu * 1e3);
+    }
+    Ok(ExitCode::SUCCESS)
+}

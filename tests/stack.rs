@@ -1,0 +1,358 @@
+//! The multi-process stack, launched as a user launches it (`rtflight fly`), with the real
+//! processes. Each test flies its own vehicle name, so tests run in parallel, and every test
+//! checks that no process and no shared memory of its stack is left behind.
+
+// Test helpers in this file fail the test by panicking, with the reason.
+#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use std::time::Duration;
+
+fn assert_nothing_left(stack: &Stack) {
+    // Give the kernel a moment to finish tearing down exited processes.
+    for _ in 0..50 {
+        if stack.children().is_empty() && leftover_shm(&stack.vehicle).is_empty() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        stack.children().is_empty(),
+        "processes left: {:?}",
+        stack.children()
+    );
+    assert!(
+        leftover_shm(&stack.vehicle).is_empty(),
+        "shared memory left: {:?}",
+        leftover_shm(&stack.vehicle)
+    );
+}
+
+fn json(out: &Finished) -> serde_json::Value {
+    serde_json::from_str(out.stdout.trim())
+        .unwrap_or_else(|e| panic!("not JSON ({e}):\n{}\n{}", out.stdout, out.stderr))
+}
+
+#[test]
+fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
+    for mission in ["paper", "survey"] {
+        let (vehicle, config) = unique_config(&format!("lockstep{mission}"), &[]);
+        let path = repo(&format!("config/missions/{mission}.toml"));
+        let mut stack = Stack::fly(
+            &vehicle,
+            &config,
+            &["--json", "--mission", path.to_str().unwrap()],
+        );
+        let out = stack.wait(Duration::from_secs(180));
+        assert_eq!(
+            out.code,
+            Some(0),
+            "{mission}: stdout {}\nstderr {}",
+            out.stdout,
+            out.stderr
+        );
+        let v = json(&out);
+        assert_eq!(v["completed"], true, "{v}");
+        assert_eq!(v["mode"], "lockstep");
+        assert_eq!(v["waypoints_reached"], v["waypoints_total"]);
+        for role in [
+            "plant",
+            "estimator",
+            "commander",
+            "position",
+            "attitude",
+            "mixer",
+            "actuator",
+        ] {
+            assert!(
+                v["processes"][role]["cpu_time_s"].as_f64().is_some(),
+                "{role} missing in {v}"
+            );
+            assert!(v["processes"][role]["max_rss_kib"].as_u64().unwrap() > 0);
+        }
+        if mission == "survey" {
+            assert_eq!(v["landed"], true, "{v}");
+            assert!(v["final_position_error_m"].as_f64().unwrap() < 1.0, "{v}");
+        } else {
+            assert!(v["final_position_error_m"].as_f64().unwrap() < 0.5, "{v}");
+        }
+        assert_nothing_left(&stack);
+    }
+}
+
+#[test]
+fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
+    let (vehicle, config) = unique_config("bitexact", &[]);
+    let dir = config.parent().unwrap().to_path_buf();
+    let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
+    let mission = repo("config/missions/paper.toml");
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--mission",
+            mission.to_str().unwrap(),
+            "--trajectory",
+            fly_csv.to_str().unwrap(),
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(180));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args([
+            "sim",
+            "--config",
+            config.to_str().unwrap(),
+            "--mission",
+            mission.to_str().unwrap(),
+            "--trajectory",
+            sim_csv.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let (a, b) = (
+        std::fs::read_to_string(&fly_csv).unwrap(),
+        std::fs::read_to_string(&sim_csv).unwrap(),
+    );
+    assert!(a.lines().count() > 20_000, "short trajectory");
+    if let Some((i, (x, y))) = a
+        .lines()
+        .zip(b.lines())
+        .enumerate()
+        .find(|(_, (x, y))| x != y)
+    {
+        panic!("trajectories differ first at line {i}:\nfly: {x}\nsim: {y}");
+    }
+    assert_eq!(a.len(), b.len(), "same prefix, different length");
+    assert_eq!(a, b);
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
+    let (vehicle, config) = unique_config("realtime", &[]);
+    let dir = config.parent().unwrap().to_path_buf();
+    let mission = dir.join("hover.toml");
+    std::fs::write(&mission, "name = \"hover\"\n[[item]]\ntype = \"takeoff\"\naltitude = 3\n[[item]]\ntype = \"loiter\"\ntime = 14\n").unwrap();
+    let csv = dir.join("hover.csv");
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--realtime",
+            "--json",
+            "--mission",
+            mission.to_str().unwrap(),
+            "--trajectory",
+            csv.to_str().unwrap(),
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_eq!(v["mode"], "realtime");
+    let rows: Vec<Vec<f64>> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    let end = rows.last().unwrap()[0];
+    let last10: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] >= end - 10.0).collect();
+    assert!(
+        last10.len() > 7000,
+        "real-time mode dropped rows: {}",
+        last10.len()
+    );
+    let worst = last10
+        .iter()
+        .map(|r| (r[1].powi(2) + r[2].powi(2) + (r[3] + 3.0).powi(2)).sqrt())
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.3,
+        "hover error reached {worst} m in the last 10 s"
+    );
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn two_vehicles_fly_side_by_side_without_seeing_each_other() {
+    let (a_vehicle, a_config) = unique_config("pairone", &[]);
+    let (b_vehicle, b_config) = unique_config("pairtwo", &[("seed", "7")]);
+    let mission = repo("config/missions/paper.toml");
+    let m = mission.to_str().unwrap();
+    let a_csv = a_config.parent().unwrap().join("a.csv");
+    let b_csv = b_config.parent().unwrap().join("b.csv");
+    let mut a = Stack::fly(
+        &a_vehicle,
+        &a_config,
+        &[
+            "--json",
+            "--mission",
+            m,
+            "--trajectory",
+            a_csv.to_str().unwrap(),
+        ],
+    );
+    let mut b = Stack::fly(
+        &b_vehicle,
+        &b_config,
+        &[
+            "--json",
+            "--mission",
+            m,
+            "--trajectory",
+            b_csv.to_str().unwrap(),
+        ],
+    );
+    let (oa, ob) = (
+        a.wait(Duration::from_secs(240)),
+        b.wait(Duration::from_secs(240)),
+    );
+    assert_eq!(oa.code, Some(0), "{}\n{}", oa.stdout, oa.stderr);
+    assert_eq!(ob.code, Some(0), "{}\n{}", ob.stdout, ob.stderr);
+    // Each stack computed exactly its own reference: nothing crossed over.
+    for (config, csv) in [(&a_config, &a_csv), (&b_config, &b_csv)] {
+        let reference = csv.with_extension("sim.csv");
+        let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+            .args([
+                "sim",
+                "--config",
+                config.to_str().unwrap(),
+                "--mission",
+                m,
+                "--trajectory",
+                reference.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert!(sim.status.success());
+        assert_eq!(
+            std::fs::read(csv).unwrap(),
+            std::fs::read(&reference).unwrap(),
+            "{} differs from its reference",
+            csv.display()
+        );
+    }
+    assert_ne!(
+        std::fs::read(&a_csv).unwrap(),
+        std::fs::read(&b_csv).unwrap(),
+        "different seeds flew identically"
+    );
+    assert_nothing_left(&a);
+    assert_nothing_left(&b);
+}
+
+#[test]
+fn ctrl_c_mid_flight_stops_every_process_and_leaves_no_shared_memory() {
+    let (vehicle, config) = unique_config("ctrlc", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    stack.wait_until_flying(Duration::from_secs(30));
+    assert_eq!(stack.children().len(), 7, "{:?}", stack.children());
+    // SAFETY: kill(2) on the launcher this test started.
+    unsafe { libc::kill(stack.pid(), libc::SIGINT) };
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(130), "{}\n{}", out.stdout, out.stderr);
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn a_child_killed_with_sigkill_is_reported_by_name_and_the_stack_stops_cleanly() {
+    let (vehicle, config) = unique_config("sigkill", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    stack.wait_until_flying(Duration::from_secs(30));
+    let children = stack.children();
+    let (pid, _) = children
+        .iter()
+        .find(|(_, cmd)| cmd.contains("rtflight-attitude"))
+        .cloned()
+        .expect("attitude process");
+    // SAFETY: kill(2) on a process of this test's stack.
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let out = stack.wait(Duration::from_secs(30));
+    assert_ne!(out.code, Some(0));
+    let expected = format!("rtflight-attitude (pid {pid}) was killed by signal 9 (SIGKILL)");
+    assert!(
+        out.stderr.contains(&expected) || out.stdout.contains(&expected),
+        "{}\n{}",
+        out.stdout,
+        out.stderr
+    );
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn a_bad_config_starts_nothing_and_prints_the_error() {
+    let (vehicle, config) = unique_config("badconfig", &[("MPC_XY_P", "3.5")]);
+    let mut stack = Stack::fly(&vehicle, &config, &[]);
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(2));
+    assert!(
+        out.stderr
+            .contains("[position] MPC_XY_P = 3.5 is outside [0, 2]"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        out.stderr.contains(&config.display().to_string()),
+        "error does not name the file: {}",
+        out.stderr
+    );
+    assert!(stack.children().is_empty());
+    assert!(leftover_shm(&vehicle).is_empty());
+}
+
+#[test]
+fn a_missing_or_non_executable_process_binary_gives_a_clear_error() {
+    let (vehicle, config) = unique_config("nobinary", &[]);
+    let bin_dir = config.parent().unwrap().join("bin");
+    std::fs::create_dir_all(&bin_dir).unwrap();
+    let real = std::path::Path::new(env!("CARGO_BIN_EXE_rtflight"))
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    for role in [
+        "plant",
+        "estimator",
+        "commander",
+        "position",
+        "mixer",
+        "actuator",
+    ] {
+        std::os::unix::fs::symlink(
+            real.join(format!("rtflight-{role}")),
+            bin_dir.join(format!("rtflight-{role}")),
+        )
+        .unwrap();
+    }
+    let run = || {
+        std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+            .args(["fly", "--config", config.to_str().unwrap()])
+            .env("RTFLIGHT_BIN_DIR", &bin_dir)
+            .output()
+            .unwrap()
+    };
+    let out = run();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot start the attitude process") && err.contains("does not exist"),
+        "{err}"
+    );
+    std::fs::write(bin_dir.join("rtflight-attitude"), "not a program").unwrap();
+    let out = run();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("is not an executable file"), "{err}");
+    assert!(processes_with(&config.display().to_string()).is_empty());
+    assert!(leftover_shm(&vehicle).is_empty());
+    remove_management_file(&vehicle);
+    std::fs::remove_dir_all(config.parent().unwrap()).ok();
+}
