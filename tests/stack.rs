@@ -356,3 +356,65 @@ fn a_missing_or_non_executable_process_binary_gives_a_clear_error() {
     remove_management_file(&vehicle);
     std::fs::remove_dir_all(config.parent().unwrap()).ok();
 }
+
+#[test]
+fn stale_motor_commands_make_the_actuator_output_disarmed_values_until_they_resume() {
+    use rtflight_msg as msg;
+    use rtflight_runtime::InputPort;
+    let (vehicle, config) = unique_config("stale", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    stack.wait_until_flying(Duration::from_secs(30));
+    let node = msg::create_node(&vehicle, "rtflight-test-observer").unwrap();
+    let outputs: rtflight_runtime::Input<msg::ActuatorOutputs> =
+        rtflight_runtime::process::subscribe_standalone(
+            &node,
+            &vehicle,
+            <msg::ActuatorOutputs as msg::Wire>::NAME,
+        )
+        .unwrap();
+    let latest = |want: &dyn Fn(&rtflight_laws::stages::ActuatorOutputs) -> bool| {
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while std::time::Instant::now() < deadline {
+            outputs.drain();
+            if outputs.latest().is_some_and(|o| want(&o.value)) {
+                return true;
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        false
+    };
+    // Wait for armed outputs (after the preflight settle time).
+    assert!(latest(&|o| o.armed), "never armed");
+    let mixer = stack
+        .children()
+        .into_iter()
+        .find(|(_, c)| c.contains("rtflight-mixer"))
+        .unwrap()
+        .0;
+    // SAFETY: kill(2) on a process of this test's stack.
+    unsafe { libc::kill(mixer, libc::SIGSTOP) };
+    let stopped = std::time::Instant::now();
+    assert!(
+        latest(&|o| o.failsafe && !o.armed && o.pwm_us[..4] == [1000; 4]),
+        "no failsafe on stale commands"
+    );
+    let detected = stopped.elapsed();
+    // SAFETY: as above.
+    unsafe { libc::kill(mixer, libc::SIGCONT) };
+    assert!(
+        latest(&|o| o.armed && !o.failsafe),
+        "did not resume after the commands came back"
+    );
+    println!("stale motor commands detected after {detected:?} (timeout 100 ms)");
+    assert!(
+        detected >= Duration::from_millis(90),
+        "failsafe before the hold time: {detected:?}"
+    );
+    drop(outputs);
+    drop(node);
+    // SAFETY: as above.
+    unsafe { libc::kill(stack.pid(), libc::SIGTERM) };
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(143), "{}\n{}", out.stdout, out.stderr);
+    assert_nothing_left(&stack);
+}

@@ -17,15 +17,17 @@ fn main() -> ExitCode {
         let outputs = p.output::<msg::ActuatorOutputs>()?;
         let channels = p.params.geometry.rotors().len();
         let mut stage = ActuatorStage::new(p.params.actuator, channels);
-        // Real time: wake at least every 10 ms so stale commands fail safe without a trigger.
+        // The stage ages the motor commands itself (hold for command_timeout_ms, then disarmed
+        // outputs), so it reads them whatever their age. In real time it wakes at least every
+        // 10 ms, so stale commands fail safe without a trigger.
         let options = RunOptions {
             idle_after: Some(Duration::from_millis(10)),
         };
         p.run(&[&motors, &status], options, |s| {
             let out = stage.step(&ActuatorInputs {
                 now_ns: s.now_ns,
-                motors: motors.sample(),
-                status: status.sample(),
+                motors: motors.last_sample(),
+                status: status.last_sample(),
             });
             s.publish(&outputs, &out);
         })

@@ -31,7 +31,7 @@ fn main() -> ExitCode {
                 angular_velocity,
                 attitude: attitude.sample(),
                 attitude_setpoint: attitude_setpoint.sample(),
-                status: status.sample(),
+                status: status.last_sample(),
                 allocator_status: allocator_status.sample(),
             });
             s.publish(&torque_thrust, &out);

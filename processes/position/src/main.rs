@@ -24,7 +24,7 @@ fn main() -> ExitCode {
                 let out = stage.step(&PositionInputs {
                     local_position,
                     setpoint: setpoint.sample(),
-                    status: status.sample(),
+                    status: status.last_sample(),
                 });
                 s.publish(&attitude_setpoint, &out.attitude_setpoint);
             },

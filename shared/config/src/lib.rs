@@ -442,6 +442,7 @@ impl Config {
                 integrator_limit: Vec3::new(r.MC_RR_INT_LIM, r.MC_PR_INT_LIM, r.MC_YR_INT_LIM),
             },
             yaw_torque_cutoff_hz: r.MC_YAW_TQ_CUTOFF,
+            failsafe_thrust: 0.9 * p.MPC_THR_HOVER,
         };
         let act = &self.actuator;
         Ok(StackParams {

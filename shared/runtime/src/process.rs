@@ -318,6 +318,15 @@ impl<T: Wire> Input<T> {
         })
     }
 
+    /// The latest sample as the stage sees it, whatever its age: for inputs whose last value
+    /// stays in force when the producer goes quiet (the vehicle status: a silent commander must
+    /// not disarm a flying vehicle; its restart rejoins from the topic's last value).
+    pub fn last_sample(&self) -> Option<rtflight_laws::stages::Sample<T::Value>> {
+        self.latest.get().map(|r| {
+            rtflight_laws::stages::Sample::new(r.header.step, r.header.origin_timestamp_ns, r.value)
+        })
+    }
+
     /// The latest sample whatever its age.
     pub fn latest(&self) -> Option<Received<T::Value>> {
         self.latest.get()

@@ -2,6 +2,10 @@
 //! law on every attitude estimate (200 Hz), the rate law on every angular-velocity sample
 //! (800 Hz) with the allocator's saturation feedback, the landed freeze, the integrator reset
 //! when disarmed, the 2 Hz yaw-torque low-pass and the NaN sanitising of the wrapper.
+//!
+//! Failsafes (inputs withheld by the harness when stale): no attitude setpoint after one was
+//! received → level at the current heading with `failsafe_thrust` (slow descent); no attitude
+//! estimate → the last rate setpoint is kept; no allocator status → no saturation freeze.
 
 use super::types::{Sample, TorqueThrustSetpoint, VehicleStatus};
 use crate::control::allocation::AllocatorStatus;
@@ -10,7 +14,7 @@ use crate::control::control_math::AttitudeSetpoint;
 use crate::control::filters::AlphaFilter;
 use crate::control::rate_control::{RateControl, RateControlInput, RateControlParams};
 use crate::estimation::{AngularVelocity, AttitudeEstimate};
-use crate::math::{Vec3, quat_from_euler321};
+use crate::math::{Euler321, Vec3, quat_from_euler321};
 
 /// Attitude stage configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,6 +25,9 @@ pub struct AttitudeStageParams {
     pub rate: RateControlParams,
     /// Yaw torque low-pass cutoff [Hz] (MC_YAW_TQ_CUTOFF).
     pub yaw_torque_cutoff_hz: f32,
+    /// Collective thrust of the failsafe used when the attitude setpoint stops arriving in
+    /// flight (a slow, level descent: 0.9 × MPC_THR_HOVER by default).
+    pub failsafe_thrust: f32,
 }
 
 /// Inputs of one attitude-process step.
@@ -48,6 +55,9 @@ pub struct AttitudeStage {
     thrust_sp: Vec3,
     last_attitude_step: Option<u64>,
     last_rate_time_ns: Option<u64>,
+    had_setpoint: bool,
+    failsafe_thrust: f32,
+    failsafe_steps: u64,
 }
 
 impl AttitudeStage {
@@ -63,7 +73,15 @@ impl AttitudeStage {
             thrust_sp: Vec3::zeros(),
             last_attitude_step: None,
             last_rate_time_ns: None,
+            had_setpoint: false,
+            failsafe_thrust: params.failsafe_thrust,
+            failsafe_steps: 0,
         }
+    }
+
+    /// Attitude-law steps run on the failsafe setpoint (telemetry).
+    pub fn failsafe_steps(&self) -> u64 {
+        self.failsafe_steps
     }
 
     /// Current body-rate setpoint [rad/s] (telemetry).
@@ -77,14 +95,29 @@ impl AttitudeStage {
             && self.last_attitude_step.is_none_or(|s| att.step > s)
         {
             self.last_attitude_step = Some(att.step);
-            let sp = inputs.attitude_setpoint.map_or(
-                AttitudeSetpoint {
+            let sp = match inputs.attitude_setpoint {
+                Some(s) => {
+                    self.had_setpoint = true;
+                    s.value
+                }
+                // Failsafe: the position loop went silent in flight — level at the current
+                // heading with slightly less than hover thrust, a slow descent.
+                None if self.had_setpoint => {
+                    self.failsafe_steps += 1;
+                    let yaw = Euler321::from_quat(&att.value.q).yaw;
+                    AttitudeSetpoint {
+                        q_d: quat_from_euler321(0.0, 0.0, yaw),
+                        thrust_body: Vec3::new(0.0, 0.0, -self.failsafe_thrust),
+                        yaw_sp_move_rate: 0.0,
+                    }
+                }
+                // No setpoint yet (on the ground): hold the attitude, no thrust.
+                None => AttitudeSetpoint {
                     q_d: att.value.q,
                     thrust_body: Vec3::zeros(),
                     yaw_sp_move_rate: 0.0,
                 },
-                |s| s.value,
-            );
+            };
             self.rates_sp = self
                 .attitude
                 .update(&att.value.q, &sp.q_d, sp.yaw_sp_move_rate);
@@ -132,11 +165,76 @@ impl AttitudeStage {
     }
 }
 
-/// A level attitude setpoint at `yaw` with zero thrust (used before any setpoint arrives).
-pub fn level_setpoint(yaw: f32) -> AttitudeSetpoint {
-    AttitudeSetpoint {
-        q_d: quat_from_euler321(0.0, 0.0, yaw),
-        thrust_body: Vec3::zeros(),
-        yaw_sp_move_rate: 0.0,
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::attitude_control::AttitudeControlParams;
+    use crate::control::rate_control::RateControlParams;
+    use crate::stages::types::VehicleStatus;
+
+    fn stage() -> AttitudeStage {
+        AttitudeStage::new(AttitudeStageParams {
+            attitude: AttitudeControlParams {
+                proportional_gain: Vec3::new(4.0, 4.0, 2.8),
+                yaw_weight: 0.4,
+                rate_limit: Vec3::new(3.8, 3.8, 3.5),
+            },
+            rate: RateControlParams {
+                gain_p: Vec3::new(0.15, 0.15, 0.2),
+                gain_i: Vec3::new(0.2, 0.2, 0.1),
+                gain_d: Vec3::new(0.003, 0.003, 0.0),
+                gain_ff: Vec3::zeros(),
+                gain_k: Vec3::repeat(1.0),
+                integrator_limit: Vec3::repeat(0.3),
+            },
+            yaw_torque_cutoff_hz: 2.0,
+            failsafe_thrust: 0.54,
+        })
+    }
+
+    fn inputs(step: u64, setpoint: Option<AttitudeSetpoint>) -> AttitudeInputs {
+        let t = step * 1_250_000;
+        let status = VehicleStatus {
+            armed: true,
+            ..VehicleStatus::default()
+        };
+        AttitudeInputs {
+            angular_velocity: Sample::new(step, t, AngularVelocity::default()),
+            attitude: Some(Sample::new(
+                step,
+                t,
+                AttitudeEstimate {
+                    q: quat_from_euler321(0.2, 0.0, 1.0),
+                },
+            )),
+            attitude_setpoint: setpoint.map(|sp| Sample::new(step, t, sp)),
+            status: Some(Sample::new(step, t, status)),
+            allocator_status: None,
+        }
+    }
+
+    #[test]
+    fn before_any_setpoint_there_is_no_thrust() {
+        let mut s = stage();
+        let out = s.step(&inputs(0, None));
+        assert_eq!(out.thrust, Vec3::zeros());
+        assert_eq!(s.failsafe_steps(), 0);
+    }
+
+    #[test]
+    fn a_setpoint_that_stops_arriving_gives_a_level_slow_descent() {
+        let mut s = stage();
+        let sp = AttitudeSetpoint {
+            q_d: quat_from_euler321(0.3, 0.1, 1.0),
+            thrust_body: Vec3::new(0.0, 0.0, -0.7),
+            yaw_sp_move_rate: 0.0,
+        };
+        let out = s.step(&inputs(0, Some(sp)));
+        assert_eq!(out.thrust, Vec3::new(0.0, 0.0, -0.7));
+        let out = s.step(&inputs(4, None));
+        assert_eq!(out.thrust, Vec3::new(0.0, 0.0, -0.54));
+        assert_eq!(s.failsafe_steps(), 1);
+        // Level: the rate setpoint rolls the vehicle (roll 0.2) back towards zero roll.
+        assert!(s.rates_setpoint().x < 0.0, "{:?}", s.rates_setpoint());
     }
 }
