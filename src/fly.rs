@@ -29,6 +29,9 @@ pub struct FlyArgs {
     /// Thrust-vector → attitude conversion: geometric (PX4) or linearized (paper Eq. 14).
     #[arg(long)]
     pub attitude_setpoint: Option<String>,
+    /// Write the latency report here: summary.json, <process>.hlog interval logs, SVG plots.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
 }
 
 /// Runs `rtflight fly`.
@@ -41,6 +44,7 @@ pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
         trajectory: args.trajectory.clone(),
         attitude_setpoint: args.attitude_setpoint.clone(),
         quiet: false,
+        report: args.report.clone(),
     };
     let report = fly(&options).map_err(|e| e.to_string())?;
     if args.json {

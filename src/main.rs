@@ -2,12 +2,15 @@
 //!
 //! - `rtflight fly` — fly a mission with the multi-process stack (one process per stage).
 //! - `rtflight sim` — the in-process reference simulation (every stage in one process).
+//! - `rtflight top` — live view of a running stack.
 //! - `rtflight bench stack` — multi-process lockstep vs in-process reference.
+//! - `rtflight bench latency` — loop jitter and latency beside cyclictest and raw iceoryx2.
 //! - `rtflight check-config FILE` — validate a configuration file.
 
 mod bench;
 mod fly;
 mod sim;
+mod top;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -30,6 +33,8 @@ enum Command {
     Fly(fly::FlyArgs),
     /// Fly a mission with every stage in this one process (the bit-exact reference).
     Sim(sim::SimArgs),
+    /// Live view of a running stack: rate, jitter, compute, CPU, deadlines per process.
+    Top(top::TopArgs),
     /// Benchmarks of the whole stack.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -46,6 +51,7 @@ fn main() -> ExitCode {
         Command::Fly(args) => fly::run(&args),
         Command::Sim(args) => sim::run(&args),
         Command::Bench(command) => bench::run(&command),
+        Command::Top(args) => top::run(&args),
         Command::CheckConfig { file } => check_config(&file),
     };
     match result {

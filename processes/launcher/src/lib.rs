@@ -5,6 +5,7 @@
 //! policies (fault-injection issue) slot in where a death is detected.
 
 pub mod children;
+pub mod report;
 
 use children::{ChildProcess, Exit};
 use iceoryx2::node::NodeView;
@@ -36,6 +37,8 @@ pub struct FlyOptions {
     pub attitude_setpoint: Option<String>,
     /// No progress output.
     pub quiet: bool,
+    /// Write the latency report (JSON summary, `.hlog` interval logs, SVG plots) here.
+    pub report: Option<PathBuf>,
 }
 
 /// Per-process figures.
@@ -78,6 +81,10 @@ pub struct FlyReport {
     pub failure: Option<String>,
     /// Signal that interrupted the launcher (SIGINT/SIGTERM), if any.
     pub interrupted: Option<i32>,
+    /// Latency figures of every process (JSON).
+    pub latency: serde_json::Value,
+    /// The cyclictest-style latency table.
+    pub latency_table: String,
 }
 
 impl FlyReport {
@@ -188,6 +195,7 @@ impl FlyReport {
                 );
             }
         }
+        print!("{}", self.latency_table);
         if let Some(f) = &self.failure {
             println!("failure: {f}");
         }
@@ -214,6 +222,9 @@ const STOP_GRACE: Duration = Duration::from_secs(3);
 struct Monitor {
     statuses: Vec<(Role, Input<ProcessStatus>)>,
     vehicle: Input<msg::VehicleStatus>,
+    telemetry: Vec<msg::BytesSub>,
+    collector: std::cell::RefCell<report::Collector>,
+    start: Instant,
 }
 
 impl Monitor {
@@ -221,6 +232,12 @@ impl Monitor {
         self.vehicle.drain();
         for (_, s) in &self.statuses {
             s.drain();
+        }
+        let elapsed = self.start.elapsed();
+        for sub in &self.telemetry {
+            while let Ok(Some(sample)) = sub.receive() {
+                self.collector.borrow_mut().add(&sample, elapsed);
+            }
         }
     }
     fn status(&self, role: Role) -> Option<ProcessStatus> {
@@ -270,6 +287,15 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             .collect::<Result<_, msg::IpcError>>()
             .map_err(ipc)?,
         vehicle: subscribe(&node, &vehicle, msg::VehicleStatus::NAME).map_err(ipc)?,
+        telemetry: Role::ALL
+            .iter()
+            .map(|r| msg::telemetry_subscriber(&node, &vehicle, *r))
+            .collect::<Result<_, _>>()
+            .map_err(ipc)?,
+        collector: std::cell::RefCell::new(
+            report::Collector::new(options.report.as_deref()).map_err(LaunchError)?,
+        ),
+        start: Instant::now(),
     };
     let command =
         msg::publisher::<msg::OperatorCommand>(&node, &vehicle, msg::OperatorCommand::NAME)
@@ -301,7 +327,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         match ChildProcess::spawn(*role, path, &a) {
             Ok(c) => children.push(c),
             Err(e) => {
-                stop_all(&mut children);
+                stop_all(&mut children, &monitor);
                 return Err(LaunchError(e));
             }
         }
@@ -320,6 +346,8 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         processes: Vec::new(),
         failure: None,
         interrupted: None,
+        latency: serde_json::Value::Null,
+        latency_table: String::new(),
     };
 
     // 3. Wait until every process is ready.
@@ -413,7 +441,8 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         report.waypoints_reached = u32::from(s.value.mission.reached);
         report.completed = s.value.mission_completed;
     }
-    stop_all(&mut children);
+    stop_all(&mut children, &monitor);
+    monitor.drain();
     report.processes = children
         .iter()
         .map(|c| ProcessReport {
@@ -431,6 +460,17 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             bad.pid,
             bad.exit.map_or(String::new(), |e| e.describe())
         ));
+    }
+    {
+        let collector = monitor.collector.borrow();
+        report.latency = report::to_json(&collector);
+        report.latency_table = report::table(&collector);
+        if let Some(dir) = &options.report {
+            report::write_files(dir, &collector, &report.to_json()).map_err(LaunchError)?;
+        }
+        for e in collector.errors() {
+            eprintln!("rtflight: telemetry: {e}");
+        }
     }
     drop(monitor);
     drop(command);
@@ -488,16 +528,25 @@ fn check_children(children: &mut [ChildProcess]) -> Option<String> {
     failure
 }
 
-/// Stops the plant first (no more steps), then everything else, and reaps all.
-fn stop_all(children: &mut [ChildProcess]) {
+/// Stops the plant first (no more steps), then everything else, and reaps all; meanwhile
+/// keeps collecting the final telemetry each process publishes as it stops.
+fn stop_all(children: &mut [ChildProcess], monitor: &Monitor) {
     for c in children.iter().filter(|c| c.role == Role::Plant) {
         c.signal(libc::SIGTERM);
     }
     for c in children.iter() {
         c.signal(libc::SIGTERM);
     }
+    let deadline = Instant::now() + STOP_GRACE;
+    while Instant::now() < deadline && children.iter().any(|c| c.exit.is_none()) {
+        monitor.drain();
+        for c in children.iter_mut() {
+            c.poll();
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
     for c in children.iter_mut() {
-        c.stop(STOP_GRACE);
+        c.stop(Duration::ZERO);
     }
 }
 

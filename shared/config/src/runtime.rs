@@ -35,7 +35,7 @@ pub struct Placement {
 /// The default placement of `role` (PX4 work-queue order; the causal loop on core 0).
 pub fn default_placement(role: Role) -> Placement {
     let (core, priority) = match role {
-        Role::Plant => (0, 40),
+        Role::Plant => (0, 90),
         Role::Estimator => (0, 70),
         Role::Commander => (0, 50),
         Role::Position => (0, 60),

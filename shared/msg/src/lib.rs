@@ -40,6 +40,10 @@ pub struct Header {
     pub origin_wall_ns: u64,
     /// CLOCK_MONOTONIC when this sample was published [ns].
     pub publish_wall_ns: u64,
+    /// Publish times along the IMU → actuator chain, as offsets from `origin_wall_ns` [ns]:
+    /// estimator, attitude, mixer, actuator (0 = not yet on the path). Each stage copies its
+    /// trigger's and adds its own, so the actuator sees the per-hop breakdown of every sample.
+    pub chain_ns: [u32; 4],
     /// Process id of the publisher.
     pub publisher_pid: u32,
     /// Role of the publisher (`Role as u8`).

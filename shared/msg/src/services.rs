@@ -201,3 +201,78 @@ pub fn create_node(vehicle: &str, name: &str) -> Result<Node<ipc::Service>, IpcE
         .create::<ipc::Service>()
         .map_err(|e| ipc_err(name, "create node", e))
 }
+
+/// Largest telemetry snapshot (serialised histograms of one process) [bytes].
+pub const MAX_TELEMETRY_BYTES: usize = 256 * 1024;
+/// Most subscribers of a telemetry service (launcher and a few `rtflight top`s): each one
+/// costs the publisher a slot of [`MAX_TELEMETRY_BYTES`] of locked shared memory.
+pub const MAX_TELEMETRY_SUBSCRIBERS: usize = 4;
+
+/// Publisher of a byte slice (telemetry snapshots).
+pub type BytesPub = Publisher<ipc::Service, [u8], ()>;
+/// Subscriber of a byte slice.
+pub type BytesSub = Subscriber<ipc::Service, [u8], ()>;
+
+fn open_bytes(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    IpcError,
+> {
+    let name = service_name(vehicle, suffix);
+    let service_name =
+        ServiceName::new(&name).map_err(|e| ipc_err(&name, "invalid service name", e))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<[u8]>()
+        .max_publishers(MAX_PUBLISHERS)
+        .max_subscribers(MAX_TELEMETRY_SUBSCRIBERS)
+        .max_nodes(MAX_TELEMETRY_SUBSCRIBERS + 4)
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| ipc_err(&name, "open or create publish-subscribe service", e))
+}
+
+/// Service suffix of the per-role telemetry (histogram snapshots).
+pub fn telemetry_suffix(role: Role) -> String {
+    format!("telemetry/{}", role.name())
+}
+
+/// The telemetry publisher of `role`.
+pub fn telemetry_publisher(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    role: Role,
+) -> Result<BytesPub, IpcError> {
+    let suffix = telemetry_suffix(role);
+    open_bytes(node, vehicle, &suffix)?
+        .publisher_builder()
+        .initial_max_slice_len(MAX_TELEMETRY_BYTES)
+        .create()
+        .map_err(|e| ipc_err(&service_name(vehicle, &suffix), "create publisher", e))
+}
+
+/// A telemetry subscriber of `role`.
+pub fn telemetry_subscriber(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    role: Role,
+) -> Result<BytesSub, IpcError> {
+    let suffix = telemetry_suffix(role);
+    open_bytes(node, vehicle, &suffix)?
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .map_err(|e| ipc_err(&service_name(vehicle, &suffix), "create subscriber", e))
+}
+
+/// Sends `bytes` (at most [`MAX_TELEMETRY_BYTES`]).
+pub fn send_bytes(publisher: &BytesPub, bytes: &[u8]) -> Result<usize, iceoryx2::port::SendError> {
+    let sample = publisher
+        .loan_slice_uninit(bytes.len())
+        .map_err(iceoryx2::port::SendError::LoanError)?;
+    sample.write_from_slice(bytes).send()
+}

@@ -3,22 +3,25 @@
 //! run (the trigger input's step, decimated by sample time), and in lockstep wait until every
 //! scheduled input of that step has arrived; then run the stage, publish, wake the consumers
 //! and report lockstep progress. In real-time mode an input older than its deadline is
-//! withheld from the stage (its failsafe takes over) and counted.
+//! withheld from the stage (its failsafe takes over) and counted. Every loop is measured
+//! ([`crate::telemetry`]): hop latency and age of each input, compute time, period jitter,
+//! and at the actuator the end-to-end chain.
 
 use crate::clock::{max_rss_kib, monotonic_ns, process_cpu_time_ns};
 use crate::process::{InputPort, Mode, Origin, Output, Process, StartError};
 use crate::signals;
+use crate::telemetry::{LoopMetrics, TelemetryOutput};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use rtflight_laws::schedule::Role;
-use rtflight_msg::{ProcessState, ProcessStatus, Progress, Wire};
+use rtflight_msg::{Header, ProcessState, ProcessStatus, Progress, Wire};
 use std::rc::Rc;
 use std::time::Duration;
 
 /// Longest a wait blocks before the loop checks for a stop request [ns].
 const POLL_NS: u64 = 50_000_000;
 /// Status publication period (wall) [ns].
-const STATUS_PERIOD_NS: u64 = 100_000_000;
+pub const STATUS_PERIOD_NS: u64 = 100_000_000;
 
 /// What the stage sees of the step it runs.
 pub struct StepContext<'a> {
@@ -33,13 +36,15 @@ pub struct StepContext<'a> {
     pub idle: bool,
     wake: &'a mut Vec<Rc<Notifier<ipc::Service>>>,
     failed_sends: &'a mut u64,
+    last_sent: &'a mut Option<Header>,
 }
 
 impl StepContext<'_> {
     /// Publishes `value` on `output`; its consumers are woken after the step.
     pub fn publish<T: Wire>(&mut self, output: &Output<T>, value: &T::Value) {
-        if !output.send(self.origin, value) {
-            *self.failed_sends += 1;
+        match output.send(self.origin, value) {
+            Some(h) => *self.last_sent = Some(h),
+            None => *self.failed_sends += 1,
         }
         for n in output.wake_targets() {
             if !self.wake.iter().any(|w| Rc::ptr_eq(w, n)) {
@@ -55,6 +60,21 @@ pub struct RunOptions {
     /// Real-time mode: call the stage with `idle = true` when no trigger arrived for this long
     /// (the actuator uses it to fail safe on stale motor commands).
     pub idle_after: Option<Duration>,
+}
+
+/// Marks every input whose latest sample is older than its limit as stale (its samples are
+/// then withheld from the stage) and returns how many became stale now.
+pub fn mark_stale(inputs: &[&dyn InputPort], limits_ns: &[u64], now_ns: u64) -> u64 {
+    let mut newly = 0;
+    for (input, limit) in inputs.iter().zip(limits_ns) {
+        let stale = input
+            .latest_received_wall_ns()
+            .is_some_and(|t| now_ns.saturating_sub(t) > *limit);
+        if input.set_stale(stale) {
+            newly += 1;
+        }
+    }
+    newly
 }
 
 impl Process {
@@ -89,9 +109,12 @@ impl Process {
         let progress = self.output_on::<Progress>(&rtflight_msg::progress_suffix(role))?;
         let plant_wake = self.notifier(Role::Plant)?;
         let status_out = self.output_on::<ProcessStatus>(&rtflight_msg::status_suffix(role))?;
+        let mut telemetry = TelemetryOutput::new(&self)?;
 
         let lockstep = self.mode == Mode::Lockstep;
         let period_ns = self.schedule.role_period(role) * self.schedule.step_period_ns();
+        let names: Vec<&str> = inputs.iter().map(|i| i.name()).collect();
+        let mut metrics = LoopMetrics::new(period_ns, &names, role == Role::Actuator, !lockstep);
         let stale_limits: Vec<u64> = inputs
             .iter()
             .map(|i| {
@@ -107,16 +130,20 @@ impl Process {
         let mut status = ProcessStatus::new(ProcessState::Ready);
         status.rt_applied = self.rt.bits();
         status.lockstep = lockstep;
-        let publish_status = |status: &mut ProcessStatus, last_step: u64| {
+        let publish_status = |status: &mut ProcessStatus, metrics: &LoopMetrics, last_step: u64| {
             status.cpu_time_ns = process_cpu_time_ns();
             status.max_rss_kib = max_rss_kib();
-            let origin = Origin {
-                step: last_step,
-                ..Origin::default()
-            };
-            status_out.send(origin, status);
+            status.overruns = metrics.overruns;
+            status.stale_inputs = metrics.stale_inputs;
+            status_out.send(
+                Origin {
+                    step: last_step,
+                    ..Origin::default()
+                },
+                status,
+            );
         };
-        publish_status(&mut status, 0);
+        publish_status(&mut status, &metrics, 0);
         let mut last_status_ns = monotonic_ns();
         let mut last_run: Option<u64> = None;
         let mut last_run_wall = monotonic_ns();
@@ -124,6 +151,7 @@ impl Process {
         let mut stall_reported = false;
         let mut wake: Vec<Rc<Notifier<ipc::Service>>> = Vec::with_capacity(8);
         let mut failed_sends = 0u64;
+        let mut last_sent: Option<Header> = None;
         status.state = ProcessState::Running as u8;
 
         while !signals::stop_requested() {
@@ -143,19 +171,14 @@ impl Process {
                     Duration::from_nanos(timeout),
                 );
             }
-            for input in inputs {
-                input.drain();
+            for (index, input) in inputs.iter().enumerate() {
+                if let Some((header, received)) = input.drain() {
+                    metrics.record_hop(index, header.publish_wall_ns, received);
+                }
             }
             let now_wall = monotonic_ns();
             if !lockstep {
-                for (input, limit) in inputs.iter().zip(&stale_limits) {
-                    let stale = input
-                        .latest_received_wall_ns()
-                        .is_some_and(|t| now_wall.saturating_sub(t) > *limit);
-                    if input.set_stale(stale) {
-                        status.stale_inputs += 1;
-                    }
-                }
+                metrics.stale_inputs += mark_stale(inputs, &stale_limits, now_wall);
             }
 
             let trigger = inputs[trigger_index];
@@ -170,6 +193,7 @@ impl Process {
                         step: k,
                         timestamp_ns: header.origin_timestamp_ns,
                         wall_ns: header.origin_wall_ns,
+                        chain_ns: header.chain_ns,
                     };
                     let now_ns = if lockstep {
                         header.origin_timestamp_ns
@@ -177,6 +201,11 @@ impl Process {
                         now_wall
                     };
                     let start = monotonic_ns();
+                    for (index, input) in inputs.iter().enumerate() {
+                        if let Some(h) = input.latest_header() {
+                            metrics.record_age(index, h.publish_wall_ns, start);
+                        }
+                    }
                     {
                         let mut ctx = StepContext {
                             step: k,
@@ -185,12 +214,15 @@ impl Process {
                             idle: false,
                             wake: &mut wake,
                             failed_sends: &mut failed_sends,
+                            last_sent: &mut last_sent,
                         };
                         step(&mut ctx);
                     }
-                    let compute = monotonic_ns().saturating_sub(start);
-                    if compute > period_ns {
-                        status.overruns += 1;
+                    metrics.record_step(start, monotonic_ns());
+                    if role == Role::Actuator
+                        && let Some(h) = last_sent.take()
+                    {
+                        metrics.record_chain(&h.chain_ns);
                     }
                     for n in wake.drain(..) {
                         let _ = n.notify();
@@ -232,8 +264,10 @@ impl Process {
                     idle: true,
                     wake: &mut wake,
                     failed_sends: &mut failed_sends,
+                    last_sent: &mut last_sent,
                 };
                 step(&mut ctx);
+                last_sent = None;
                 for n in wake.drain(..) {
                     let _ = n.notify();
                 }
@@ -241,11 +275,13 @@ impl Process {
             }
             if now_wall.saturating_sub(last_status_ns) >= STATUS_PERIOD_NS {
                 last_status_ns = now_wall;
-                publish_status(&mut status, last_run.unwrap_or(0));
+                publish_status(&mut status, &metrics, last_run.unwrap_or(0));
+                telemetry.maybe_publish(&metrics, now_wall);
             }
         }
         status.state = ProcessState::Stopping as u8;
-        publish_status(&mut status, last_run.unwrap_or(0));
+        publish_status(&mut status, &metrics, last_run.unwrap_or(0));
+        telemetry.publish(&metrics);
         Ok(())
     }
 

@@ -9,6 +9,7 @@ pub mod plant_loop;
 pub mod process;
 pub mod realtime;
 pub mod signals;
+pub mod telemetry;
 pub mod trajectory;
 
 pub use harness::{RunOptions, StepContext};

@@ -7,6 +7,7 @@
 use crate::clock::{max_rss_kib, monotonic_ns, process_cpu_time_ns, sleep_until_ns};
 use crate::process::{Input, InputPort, Mode, Origin, Output, Process, StartError};
 use crate::signals;
+use crate::telemetry::{LoopMetrics, TelemetryOutput};
 use crate::trajectory::TrajectoryWriter;
 use iceoryx2::prelude::*;
 use rtflight_laws::schedule::Role;
@@ -99,6 +100,14 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
         None => None,
     };
 
+    let realtime = p.mode == Mode::Realtime;
+    let mut metrics = LoopMetrics::new(
+        p.schedule.step_period_ns(),
+        &["actuator_outputs"],
+        false,
+        realtime,
+    );
+    let mut telemetry = TelemetryOutput::new(p)?;
     let mut status = ProcessStatus::new(ProcessState::Ready);
     status.rt_applied = p.rt.bits();
     status.lockstep = p.mode == Mode::Lockstep;
@@ -152,8 +161,10 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     let mut last_status_ns = monotonic_ns();
     let t0 = monotonic_ns();
     let mut k = 0u64;
+    let mut compute_before_wait = 0u64;
     loop {
         // Sample and publish step k.
+        let step_start = monotonic_ns();
         let out = stage.sample(k);
         let wall = monotonic_ns();
         let stamp = if p.mode == Mode::Lockstep {
@@ -166,9 +177,11 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
                 step: k,
                 timestamp_ns: stamp,
                 wall_ns: wall,
+                chain_ns: [0; 4],
             },
             &out,
         );
+        compute_before_wait += monotonic_ns().saturating_sub(step_start);
         recorder.observe(&out.truth);
         if let Some(w) = writer.as_mut() {
             w.push(k, &out.truth);
@@ -213,20 +226,39 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
             Mode::Realtime => {
                 let deadline = t0 + (k + 1) * period;
                 while !sleep_until_ns(deadline) && !signals::stop_requested() {}
-                if monotonic_ns() > deadline + period {
-                    status.missed_deadlines += 1;
+                let woke = monotonic_ns();
+                metrics.record_wake(deadline, woke);
+                // Woken a whole period (or more) late: time went on without us, as it does for
+                // hardware. Integrate the physics of the missed periods (their sensor samples
+                // are lost, as an IMU's would be) and resume on the current deadline, instead
+                // of a burst of catch-up steps (cyclictest also skips missed cycles).
+                let missed = woke.saturating_sub(deadline) / period;
+                for _ in 0..missed {
+                    actuator.drain();
+                    stage.advance(actuator.latest().map(|a| a.value).as_ref());
+                    k += 1;
+                    let lost = stage.sample(k);
+                    recorder.observe(&lost.truth);
+                    if let Some(w) = writer.as_mut() {
+                        w.push(k, &lost.truth);
+                    }
                 }
+                status.missed_deadlines = metrics.missed_deadlines;
             }
         }
         if signals::stop_requested() {
             break;
         }
-        actuator.drain();
+        let woke = monotonic_ns();
+        if let Some((header, received)) = actuator.drain() {
+            metrics.record_hop(0, header.publish_wall_ns, received);
+        }
         vehicle_status.drain();
-        let now = monotonic_ns();
-        if now - last_status_ns >= STATUS_PERIOD_NS {
-            last_status_ns = now;
+        if woke - last_status_ns >= STATUS_PERIOD_NS {
+            last_status_ns = woke;
+            status.overruns = metrics.overruns;
             publish_status(&mut status, &recorder, k);
+            telemetry.maybe_publish(&metrics, woke);
         }
         let completed = vehicle_status
             .latest()
@@ -235,13 +267,21 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
             status.state = ProcessState::Finished as u8;
             break;
         }
+        if let Some(h) = actuator.latest_header() {
+            metrics.record_age(0, h.publish_wall_ns, woke);
+        }
         stage.advance(actuator.latest().map(|a| a.value).as_ref());
+        let compute = compute_before_wait + monotonic_ns().saturating_sub(woke);
+        metrics.record_compute(0, compute);
+        compute_before_wait = 0;
         k += 1;
     }
     if let Some(w) = writer.take() {
         w.finish().map_err(StartError::Other)?;
     }
+    status.overruns = metrics.overruns;
     publish_status(&mut status, &recorder, k);
+    telemetry.publish(&metrics);
     // Stay up (publishing the final status) until told to stop.
     while !signals::stop_requested() {
         std::thread::sleep(POLL);

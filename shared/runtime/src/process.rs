@@ -288,8 +288,8 @@ pub struct Input<T: Wire> {
 
 /// What the harness needs of any input, whatever its type.
 pub trait InputPort {
-    /// Takes every pending sample; `true` if a new one arrived.
-    fn drain(&self) -> bool;
+    /// Takes every pending sample; the header and receive time of the newest one, if any.
+    fn drain(&self) -> Option<(Header, u64)>;
     /// Step of the latest sample.
     fn latest_step(&self) -> Option<u64>;
     /// Header of the latest sample.
@@ -301,6 +301,8 @@ pub trait InputPort {
     fn set_stale(&self, stale: bool) -> bool;
     /// The topic, if scheduled.
     fn topic(&self) -> Option<rtflight_laws::schedule::Topic>;
+    /// Short name for telemetry (the service suffix).
+    fn name(&self) -> &'static str;
     /// Number of stale episodes.
     fn stale_events(&self) -> u64;
 }
@@ -339,22 +341,24 @@ impl<T: Wire> Input<T> {
 }
 
 impl<T: Wire> InputPort for Input<T> {
-    fn drain(&self) -> bool {
-        let mut got = false;
+    fn drain(&self) -> Option<(Header, u64)> {
+        let mut newest = None;
         while let Ok(Some(sample)) = self.sub.receive() {
             let payload: &T = &sample;
+            let received_wall_ns = crate::clock::monotonic_ns();
+            let header = *payload.header();
             self.latest.set(Some(Received {
-                header: *payload.header(),
+                header,
                 value: payload.decode(),
-                received_wall_ns: crate::clock::monotonic_ns(),
+                received_wall_ns,
             }));
             self.received.set(self.received.get() + 1);
-            got = true;
+            newest = Some((header, received_wall_ns));
         }
-        if got {
+        if newest.is_some() {
             self.stale.set(false);
         }
-        got
+        newest
     }
     fn latest_step(&self) -> Option<u64> {
         self.latest.get().map(|r| r.header.step)
@@ -375,6 +379,9 @@ impl<T: Wire> InputPort for Input<T> {
     }
     fn topic(&self) -> Option<rtflight_laws::schedule::Topic> {
         T::TOPIC
+    }
+    fn name(&self) -> &'static str {
+        T::NAME
     }
     fn stale_events(&self) -> u64 {
         self.stale_events.get()
@@ -399,25 +406,39 @@ pub struct Origin {
     pub timestamp_ns: u64,
     /// CLOCK_MONOTONIC when the originating IMU sample was published [ns].
     pub wall_ns: u64,
+    /// Chain offsets so far (see [`Header::chain_ns`]).
+    pub chain_ns: [u32; 4],
 }
 
 impl<T: Wire> Output<T> {
-    /// Publishes `value` for `origin` (no wake-up; see [`notify`](Self::notify)). A failed send
-    /// (no memory to loan) is counted by the caller from the returned `false`.
-    pub fn send(&self, origin: Origin, value: &T::Value) -> bool {
+    /// Publishes `value` for `origin` (no wake-up; see [`notify`](Self::notify)); returns the
+    /// header sent, or `None` when the send failed (no memory to loan).
+    pub fn send(&self, origin: Origin, value: &T::Value) -> Option<Header> {
         let seq = self.sequence.get();
         self.sequence.set(seq + 1);
+        let publish_wall_ns = crate::clock::monotonic_ns();
+        let mut chain_ns = origin.chain_ns;
+        if let Some(i) = crate::telemetry::chain_index(self.role)
+            && origin.wall_ns > 0
+        {
+            chain_ns[i] = publish_wall_ns
+                .saturating_sub(origin.wall_ns)
+                .clamp(1, u64::from(u32::MAX)) as u32;
+        }
         let header = Header {
             sequence: seq,
             step: origin.step,
             origin_timestamp_ns: origin.timestamp_ns,
             origin_wall_ns: origin.wall_ns,
-            publish_wall_ns: crate::clock::monotonic_ns(),
+            publish_wall_ns,
+            chain_ns,
             publisher_pid: self.pid,
             publisher_role: self.role as u8,
             reserved: [0; 3],
         };
-        rtflight_msg::send(&self.publisher, header, value).is_ok()
+        rtflight_msg::send(&self.publisher, header, value)
+            .ok()
+            .map(|_| header)
     }
 
     /// Wakes every consumer of this topic.

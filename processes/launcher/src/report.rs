@@ -1,0 +1,462 @@
+//! Latency reports: the cyclictest-style table, the JSON summary, HdrHistogram interval logs
+//! (`.hlog`, one per process, one tagged histogram per metric and interval, readable by
+//! HdrHistogram's standard log readers) and SVG plots of the latency percentile distributions
+//! and of the jitter over time.
+
+use hdrhistogram::Histogram;
+use hdrhistogram::serialization::V2Serializer;
+use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
+use rtflight_laws::schedule::Role;
+use rtflight_runtime::telemetry::{Telemetry, decode};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Percentile summary of one histogram [µs].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Percentiles {
+    /// Samples.
+    pub count: u64,
+    /// Minimum.
+    pub min: f64,
+    /// Median.
+    pub p50: f64,
+    /// 90th percentile.
+    pub p90: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
+    /// Maximum.
+    pub max: f64,
+    /// Mean.
+    pub mean: f64,
+}
+
+impl Percentiles {
+    /// Of `h` (values in ns).
+    pub fn of(h: &Histogram<u64>) -> Self {
+        let us = |v: u64| v as f64 / 1e3;
+        if h.is_empty() {
+            return Self {
+                count: 0,
+                min: 0.0,
+                p50: 0.0,
+                p90: 0.0,
+                p99: 0.0,
+                p999: 0.0,
+                max: 0.0,
+                mean: 0.0,
+            };
+        }
+        Self {
+            count: h.len(),
+            min: us(h.min()),
+            p50: us(h.value_at_quantile(0.5)),
+            p90: us(h.value_at_quantile(0.9)),
+            p99: us(h.value_at_quantile(0.99)),
+            p999: us(h.value_at_quantile(0.999)),
+            max: us(h.max()),
+            mean: h.mean() / 1e3,
+        }
+    }
+
+    /// As a JSON object.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "count": self.count, "min_us": self.min, "p50_us": self.p50, "p90_us": self.p90,
+            "p99_us": self.p99, "p99_9_us": self.p999, "max_us": self.max, "mean_us": self.mean,
+        })
+    }
+}
+
+/// Collects snapshots while the stack runs: keeps the latest per process and, with a report
+/// directory, appends each interval (snapshot − previous snapshot) to the process's `.hlog`.
+pub struct Collector {
+    dir: Option<PathBuf>,
+    latest: Vec<Option<Telemetry>>,
+    last_time: Vec<Duration>,
+    /// Per process: (interval end [s], p99 late jitter [µs]) for the jitter-over-time plot.
+    pub jitter_series: Vec<Vec<(f64, f64)>>,
+    serializer: V2Serializer,
+    errors: Vec<String>,
+}
+
+impl Collector {
+    /// A collector writing into `dir` (created) when given.
+    pub fn new(dir: Option<&Path>) -> Result<Self, String> {
+        if let Some(d) = dir {
+            std::fs::create_dir_all(d)
+                .map_err(|e| format!("{}: cannot create: {e}", d.display()))?;
+            for role in Role::ALL {
+                let path = d.join(format!("{}.hlog", role.name()));
+                let mut f = std::fs::File::create(&path)
+                    .map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+                writeln!(f, "#[rtflight {} histograms, values in ns, tags = metric names]", role.name())
+                    .and_then(|_| writeln!(f, "\"StartTimestamp\",\"Interval_Length\",\"Interval_Max\",\"Interval_Compressed_Histogram\""))
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+            }
+        }
+        Ok(Self {
+            dir: dir.map(Path::to_path_buf),
+            latest: Role::ALL.iter().map(|_| None).collect(),
+            last_time: Role::ALL.iter().map(|_| Duration::ZERO).collect(),
+            jitter_series: Role::ALL.iter().map(|_| Vec::new()).collect(),
+            serializer: V2Serializer::new(),
+            errors: Vec::new(),
+        })
+    }
+
+    /// Takes a snapshot `bytes` received at `elapsed` since the start.
+    pub fn add(&mut self, bytes: &[u8], elapsed: Duration) {
+        let snapshot = match decode(bytes) {
+            Ok(t) => t,
+            Err(e) => {
+                self.errors.push(e);
+                return;
+            }
+        };
+        let i = snapshot.role as usize;
+        let start = self.last_time[i];
+        let interval: Vec<(String, Histogram<u64>)> = snapshot
+            .histograms
+            .iter()
+            .map(|(name, h)| {
+                let mut d = h.clone();
+                if let Some(prev) = self.latest[i].as_ref().and_then(|p| p.get(name)) {
+                    let _ = d.subtract(prev);
+                }
+                (name.clone(), d)
+            })
+            .collect();
+        if let Some((_, late)) = interval.iter().find(|(n, _)| n == "jitter.late")
+            && !late.is_empty()
+        {
+            self.jitter_series[i].push((
+                elapsed.as_secs_f64(),
+                late.value_at_quantile(0.99) as f64 / 1e3,
+            ));
+        }
+        if let Some(dir) = &self.dir {
+            let path = dir.join(format!("{}.hlog", snapshot.role.name()));
+            if let Err(e) = append_intervals(
+                &path,
+                &interval,
+                start,
+                elapsed.saturating_sub(start),
+                &mut self.serializer,
+            ) {
+                self.errors.push(e);
+            }
+        }
+        self.last_time[i] = elapsed;
+        self.latest[i] = Some(snapshot);
+    }
+
+    /// The latest snapshot of every process that sent one.
+    pub fn latest(&self) -> impl Iterator<Item = &Telemetry> {
+        self.latest.iter().flatten()
+    }
+
+    /// The latest snapshot of `role`.
+    pub fn of(&self, role: Role) -> Option<&Telemetry> {
+        self.latest[role as usize].as_ref()
+    }
+
+    /// Problems met (decode or write errors).
+    pub fn errors(&self) -> &[String] {
+        &self.errors
+    }
+}
+
+fn append_intervals(
+    path: &Path,
+    interval: &[(String, Histogram<u64>)],
+    start: Duration,
+    duration: Duration,
+    serializer: &mut V2Serializer,
+) -> Result<(), String> {
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut w = IntervalLogWriterBuilder::new()
+        .begin_log_with(&mut f, serializer)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    for (name, h) in interval {
+        let tag = Tag::new(name);
+        w.write_histogram(h, start, duration, tag)
+            .map_err(|e| format!("{}: {e:?}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// The rows of the table: (process, metric, percentiles, overruns).
+pub fn rows(collector: &Collector) -> Vec<(Role, String, Percentiles, u64)> {
+    let mut rows = Vec::new();
+    for t in collector.latest() {
+        for (name, h) in &t.histograms {
+            if h.is_empty() || name.starts_with("e2e.") {
+                continue;
+            }
+            rows.push((
+                t.role,
+                name.clone(),
+                Percentiles::of(h),
+                if name == "compute" { t.overruns } else { 0 },
+            ));
+        }
+    }
+    rows
+}
+
+/// The cyclictest-style table, then the end-to-end chain with its breakdown.
+pub fn table(collector: &Collector) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:<10} {:<26} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
+        "process",
+        "loop/metric [µs]",
+        "count",
+        "min",
+        "p50",
+        "p90",
+        "p99",
+        "p99.9",
+        "max",
+        "overruns"
+    );
+    for (role, name, p, overruns) in rows(collector) {
+        let _ = writeln!(
+            out,
+            "{:<10} {:<26} {:>9} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
+            role.name(),
+            name,
+            p.count,
+            p.min,
+            p.p50,
+            p.p90,
+            p.p99,
+            p.p999,
+            p.max,
+            if name == "compute" {
+                overruns.to_string()
+            } else {
+                String::new()
+            }
+        );
+    }
+    if let Some(t) = collector.of(Role::Actuator) {
+        let _ = writeln!(
+            out,
+            "end to end, IMU sample → actuator output, and its breakdown [µs]:"
+        );
+        for name in rtflight_runtime::telemetry::CHAIN_METRICS {
+            if let Some(h) = t.get(name) {
+                let p = Percentiles::of(h);
+                let _ = writeln!(
+                    out,
+                    "  {:<34} {:>9} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1}",
+                    name, p.count, p.min, p.p50, p.p90, p.p99, p.p999, p.max
+                );
+            }
+        }
+    }
+    for t in collector.latest() {
+        if t.missed_deadlines + t.stale_inputs + t.overruns > 0 {
+            let _ = writeln!(
+                out,
+                "{}: {} overruns, {} missed deadlines, {} stale inputs",
+                t.role.name(),
+                t.overruns,
+                t.missed_deadlines,
+                t.stale_inputs
+            );
+        }
+    }
+    out
+}
+
+/// The latency part of the JSON summary.
+pub fn to_json(collector: &Collector) -> serde_json::Value {
+    let mut processes = serde_json::Map::new();
+    for t in collector.latest() {
+        let metrics: serde_json::Map<String, serde_json::Value> = t
+            .histograms
+            .iter()
+            .filter(|(_, h)| !h.is_empty())
+            .map(|(n, h)| (n.clone(), Percentiles::of(h).to_json()))
+            .collect();
+        processes.insert(
+            t.role.name().to_owned(),
+            serde_json::json!({
+                "steps": t.steps, "overruns": t.overruns, "missed_deadlines": t.missed_deadlines,
+                "stale_inputs": t.stale_inputs, "metrics": metrics,
+            }),
+        );
+    }
+    let chain: serde_json::Map<String, serde_json::Value> = collector
+        .of(Role::Actuator)
+        .map(|t| {
+            rtflight_runtime::telemetry::CHAIN_METRICS
+                .iter()
+                .filter_map(|n| {
+                    t.get(n)
+                        .map(|h| ((*n).to_owned(), Percentiles::of(h).to_json()))
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    serde_json::json!({ "processes": processes, "end_to_end": chain })
+}
+
+/// Writes `summary.json`, `latency_percentiles.svg` and `jitter_over_time.svg` into `dir`.
+pub fn write_files(
+    dir: &Path,
+    collector: &Collector,
+    flight: &serde_json::Value,
+) -> Result<(), String> {
+    let summary = serde_json::json!({ "flight": flight, "latency": to_json(collector) });
+    let path = dir.join("summary.json");
+    std::fs::write(&path, format!("{summary:#}\n"))
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    plot_percentiles(&dir.join("latency_percentiles.svg"), collector)?;
+    plot_jitter(&dir.join("jitter_over_time.svg"), collector)?;
+    Ok(())
+}
+
+const COLORS: [plotters::style::RGBColor; 8] = [
+    plotters::style::RGBColor(31, 119, 180),
+    plotters::style::RGBColor(255, 127, 14),
+    plotters::style::RGBColor(44, 160, 44),
+    plotters::style::RGBColor(214, 39, 40),
+    plotters::style::RGBColor(148, 103, 189),
+    plotters::style::RGBColor(140, 86, 75),
+    plotters::style::RGBColor(227, 119, 194),
+    plotters::style::RGBColor(127, 127, 127),
+];
+
+fn plot_percentiles(path: &Path, collector: &Collector) -> Result<(), String> {
+    use plotters::prelude::*;
+    let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    let mut add = |label: String, h: &Histogram<u64>| {
+        if h.is_empty() {
+            return;
+        }
+        // x = 1/(1−q): 10 = p90, 100 = p99, 1000 = p99.9.
+        let points: Vec<(f64, f64)> = (0..=40)
+            .map(|i| {
+                let x = 10f64.powf(f64::from(i) / 10.0);
+                let q = 1.0 - 1.0 / x;
+                (x, (h.value_at_quantile(q) as f64 / 1e3).max(0.1))
+            })
+            .collect();
+        series.push((label, points));
+    };
+    if let Some(t) = collector.of(Role::Actuator) {
+        for n in rtflight_runtime::telemetry::CHAIN_METRICS {
+            if let Some(h) = t.get(n) {
+                add(n.to_owned(), h);
+            }
+        }
+    }
+    if let Some(h) = collector.of(Role::Plant).and_then(|t| t.get("jitter.late")) {
+        add("plant timer lateness".to_owned(), h);
+    }
+    if let Some(h) = collector.of(Role::Attitude).and_then(|t| t.get("compute")) {
+        add("attitude compute".to_owned(), h);
+    }
+    let y_max = series
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|(_, y)| *y))
+        .fold(1.0, f64::max)
+        * 2.0;
+    let root = SVGBackend::new(path, (1000, 640)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Latency by percentile (x: 1/(1-q); 10 = p90, 100 = p99, 1000 = p99.9)",
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d((1f64..10_000f64).log_scale(), (0.1f64..y_max).log_scale())
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("1 / (1 - percentile)")
+        .y_desc("latency [µs]")
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, (label, points)) in series.into_iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        chart
+            .draw_series(LineSeries::new(points, color.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
+
+fn plot_jitter(path: &Path, collector: &Collector) -> Result<(), String> {
+    use plotters::prelude::*;
+    let series: Vec<(Role, &Vec<(f64, f64)>)> = Role::ALL
+        .iter()
+        .map(|r| (*r, &collector.jitter_series[*r as usize]))
+        .filter(|(_, s)| !s.is_empty())
+        .collect();
+    let x_max = series
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|(x, _)| *x))
+        .fold(1.0, f64::max);
+    let y_max = series
+        .iter()
+        .flat_map(|(_, s)| s.iter().map(|(_, y)| *y))
+        .fold(1.0, f64::max)
+        * 1.2;
+    let root = SVGBackend::new(path, (1000, 640)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Loop period jitter over time: p99 lateness per 1 s interval",
+            ("sans-serif", 18),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0f64..x_max, 0f64..y_max)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("time [s]")
+        .y_desc("p99 late jitter [µs]")
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (i, (role, s)) in series.into_iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        chart
+            .draw_series(LineSeries::new(s.iter().copied(), color.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(role.name())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}

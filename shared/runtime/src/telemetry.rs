@@ -1,0 +1,376 @@
+//! Latency and jitter measurement in every loop (architecture.md §8): preallocated
+//! HdrHistograms (1 ns resolution, 3 significant digits, nothing allocated when recording) of
+//! loop period jitter (late and early separately, so both are visible), compute time per step,
+//! hop latency of each input (receive − publish), age of each input when used, and — at the
+//! actuator — the end-to-end latency from the IMU sample to the actuator output with its
+//! per-hop breakdown; plus counters of overruns, missed deadlines and stale inputs.
+//!
+//! Every recording function takes its timestamps as arguments, so the arithmetic is tested
+//! with synthetic times (a fake clock) and the loops pass CLOCK_MONOTONIC.
+
+use hdrhistogram::Histogram;
+use hdrhistogram::serialization::{Deserializer, Serializer, V2Serializer};
+use rtflight_laws::schedule::Role;
+
+/// Highest value a histogram holds [ns] (60 s); larger values saturate.
+pub const HIGHEST_NS: u64 = 60_000_000_000;
+/// Significant digits.
+pub const SIGNIFICANT_DIGITS: u8 = 3;
+
+/// A fresh histogram with the project's bounds.
+pub fn new_histogram() -> Histogram<u64> {
+    // The bounds are constants that hdrhistogram accepts (1 ≤ low, high ≥ 2·low, sigfig ≤ 5).
+    match Histogram::new_with_bounds(1, HIGHEST_NS, SIGNIFICANT_DIGITS) {
+        Ok(h) => h,
+        Err(_) => Histogram::new(SIGNIFICANT_DIGITS).unwrap_or_else(|_| unreachable_histogram()),
+    }
+}
+
+#[allow(clippy::panic)] // reason: only reachable if hdrhistogram rejects constant, valid bounds
+fn unreachable_histogram() -> Histogram<u64> {
+    panic!("hdrhistogram rejected constant bounds")
+}
+
+/// Index of a role in the header's `chain_ns` (`None` for roles off the IMU → actuator chain).
+pub fn chain_index(role: Role) -> Option<usize> {
+    match role {
+        Role::Estimator => Some(0),
+        Role::Attitude => Some(1),
+        Role::Mixer => Some(2),
+        Role::Actuator => Some(3),
+        _ => None,
+    }
+}
+
+/// Names of the end-to-end metrics, in chain order.
+pub const CHAIN_METRICS: [&str; 5] = [
+    "e2e.imu_to_actuator",
+    "e2e.imu_to_estimator",
+    "e2e.estimator_to_attitude",
+    "e2e.attitude_to_mixer",
+    "e2e.mixer_to_actuator",
+];
+
+/// The histograms and counters of one process.
+pub struct LoopMetrics {
+    /// Loop period longer than nominal, by how much [ns].
+    pub jitter_late: Histogram<u64>,
+    /// Loop period shorter than nominal, by how much [ns].
+    pub jitter_early: Histogram<u64>,
+    /// Compute time of each step [ns].
+    pub compute: Histogram<u64>,
+    /// Per input: hop latency (receive − publish) [ns].
+    pub hops: Vec<(String, Histogram<u64>)>,
+    /// Per input: age when used (step start − publish) [ns].
+    pub ages: Vec<(String, Histogram<u64>)>,
+    /// End to end (actuator only): total and per hop, in [`CHAIN_METRICS`] order [ns].
+    pub chain: Vec<Histogram<u64>>,
+    /// Steps whose compute exceeded the nominal period.
+    pub overruns: u64,
+    /// Timer deadlines missed by more than a period (plant).
+    pub missed_deadlines: u64,
+    /// Inputs that went stale.
+    pub stale_inputs: u64,
+    /// Steps measured.
+    pub steps: u64,
+    nominal_period_ns: u64,
+    record_jitter: bool,
+    last_start_ns: Option<u64>,
+}
+
+impl LoopMetrics {
+    /// Metrics for a loop of `nominal_period_ns` reading `inputs` (names); the chain metrics
+    /// exist when `with_chain`. `record_jitter` is off in lockstep, where the wall-clock period
+    /// means nothing. Everything is allocated here.
+    pub fn new(
+        nominal_period_ns: u64,
+        inputs: &[&str],
+        with_chain: bool,
+        record_jitter: bool,
+    ) -> Self {
+        Self {
+            jitter_late: new_histogram(),
+            jitter_early: new_histogram(),
+            compute: new_histogram(),
+            hops: inputs
+                .iter()
+                .map(|n| (format!("hop.{n}"), new_histogram()))
+                .collect(),
+            ages: inputs
+                .iter()
+                .map(|n| (format!("age.{n}"), new_histogram()))
+                .collect(),
+            chain: if with_chain {
+                CHAIN_METRICS.iter().map(|_| new_histogram()).collect()
+            } else {
+                Vec::new()
+            },
+            overruns: 0,
+            missed_deadlines: 0,
+            stale_inputs: 0,
+            steps: 0,
+            nominal_period_ns,
+            record_jitter,
+            last_start_ns: None,
+        }
+    }
+
+    /// A step that started at `start_ns` and ended at `end_ns`: period jitter against the
+    /// previous start, compute time, overrun. Returns `true` for an overrun.
+    pub fn record_step(&mut self, start_ns: u64, end_ns: u64) -> bool {
+        if self.record_jitter
+            && let Some(last) = self.last_start_ns
+        {
+            self.record_period(start_ns.saturating_sub(last));
+        }
+        self.last_start_ns = Some(start_ns);
+        self.record_compute(start_ns, end_ns)
+    }
+
+    /// Compute time of a step from `start_ns` to `end_ns` (no period jitter: timer loops
+    /// record theirs with [`record_wake`](Self::record_wake)); `true` for an overrun.
+    pub fn record_compute(&mut self, start_ns: u64, end_ns: u64) -> bool {
+        self.steps += 1;
+        let compute = end_ns.saturating_sub(start_ns);
+        self.compute.saturating_record(compute);
+        let overrun = compute > self.nominal_period_ns;
+        if overrun {
+            self.overruns += 1;
+        }
+        overrun
+    }
+
+    /// A timer loop woke at `woke_ns` for `deadline_ns` (the plant): the lateness is its jitter
+    /// (cyclictest's latency); each whole period of lateness is a missed deadline (the loop
+    /// skips those cycles).
+    pub fn record_wake(&mut self, deadline_ns: u64, woke_ns: u64) {
+        if woke_ns >= deadline_ns {
+            let late = woke_ns - deadline_ns;
+            self.jitter_late.saturating_record(late);
+            self.missed_deadlines += late / self.nominal_period_ns.max(1);
+        } else {
+            self.jitter_early.saturating_record(deadline_ns - woke_ns);
+        }
+    }
+
+    fn record_period(&mut self, period_ns: u64) {
+        if period_ns >= self.nominal_period_ns {
+            self.jitter_late
+                .saturating_record(period_ns - self.nominal_period_ns);
+        } else {
+            self.jitter_early
+                .saturating_record(self.nominal_period_ns - period_ns);
+        }
+    }
+
+    /// Input `index` delivered a sample published at `publish_ns`, received at `receive_ns`.
+    pub fn record_hop(&mut self, index: usize, publish_ns: u64, receive_ns: u64) {
+        if let Some((_, h)) = self.hops.get_mut(index) {
+            h.saturating_record(receive_ns.saturating_sub(publish_ns));
+        }
+    }
+
+    /// Input `index`'s latest sample (published at `publish_ns`) is used at `now_ns`.
+    pub fn record_age(&mut self, index: usize, publish_ns: u64, now_ns: u64) {
+        if let Some((_, h)) = self.ages.get_mut(index) {
+            h.saturating_record(now_ns.saturating_sub(publish_ns));
+        }
+    }
+
+    /// The chain of an actuator output: publish offsets from the IMU sample [ns] of the
+    /// estimator, attitude, mixer and actuator (header `chain_ns`).
+    pub fn record_chain(&mut self, chain_ns: &[u32; 4]) {
+        if self.chain.len() != CHAIN_METRICS.len() || chain_ns.contains(&0) {
+            return;
+        }
+        let c = chain_ns.map(u64::from);
+        let values = [
+            c[3],
+            c[0],
+            c[1].saturating_sub(c[0]),
+            c[2].saturating_sub(c[1]),
+            c[3].saturating_sub(c[2]),
+        ];
+        for (h, v) in self.chain.iter_mut().zip(values) {
+            h.saturating_record(v);
+        }
+    }
+
+    /// Every histogram with its name.
+    pub fn named(&self) -> Vec<(&str, &Histogram<u64>)> {
+        let mut v: Vec<(&str, &Histogram<u64>)> = vec![
+            ("jitter.late", &self.jitter_late),
+            ("jitter.early", &self.jitter_early),
+            ("compute", &self.compute),
+        ];
+        v.extend(self.hops.iter().map(|(n, h)| (n.as_str(), h)));
+        v.extend(self.ages.iter().map(|(n, h)| (n.as_str(), h)));
+        v.extend(CHAIN_METRICS.iter().copied().zip(self.chain.iter()));
+        v
+    }
+
+    /// Serialises role, counters and every histogram (HdrHistogram V2 encoding) into `out`
+    /// (cleared first; its capacity is reused).
+    pub fn encode(
+        &self,
+        role: Role,
+        serializer: &mut V2Serializer,
+        out: &mut Vec<u8>,
+    ) -> Result<(), String> {
+        out.clear();
+        out.extend_from_slice(MAGIC);
+        out.push(role as u8);
+        for c in [
+            self.overruns,
+            self.missed_deadlines,
+            self.stale_inputs,
+            self.steps,
+        ] {
+            out.extend_from_slice(&c.to_le_bytes());
+        }
+        let named = self.named();
+        out.extend_from_slice(&(named.len() as u32).to_le_bytes());
+        for (name, h) in named {
+            out.extend_from_slice(&(name.len() as u16).to_le_bytes());
+            out.extend_from_slice(name.as_bytes());
+            let len_at = out.len();
+            out.extend_from_slice(&0u32.to_le_bytes());
+            let n = serializer
+                .serialize(h, out)
+                .map_err(|e| format!("serialise {name}: {e:?}"))?;
+            out[len_at..len_at + 4].copy_from_slice(&(n as u32).to_le_bytes());
+        }
+        Ok(())
+    }
+}
+
+const MAGIC: &[u8; 4] = b"RTFT";
+
+/// A decoded telemetry snapshot of one process.
+#[derive(Debug, Clone)]
+pub struct Telemetry {
+    /// The process's role.
+    pub role: Role,
+    /// Overruns.
+    pub overruns: u64,
+    /// Missed deadlines.
+    pub missed_deadlines: u64,
+    /// Stale inputs.
+    pub stale_inputs: u64,
+    /// Steps measured.
+    pub steps: u64,
+    /// Named histograms.
+    pub histograms: Vec<(String, Histogram<u64>)>,
+}
+
+impl Telemetry {
+    /// The histogram called `name`.
+    pub fn get(&self, name: &str) -> Option<&Histogram<u64>> {
+        self.histograms
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, h)| h)
+    }
+}
+
+/// Decodes what [`LoopMetrics::encode`] wrote.
+pub fn decode(bytes: &[u8]) -> Result<Telemetry, String> {
+    let mut at = 0usize;
+    let mut take = |n: usize| -> Result<&[u8], String> {
+        let s = bytes
+            .get(at..at + n)
+            .ok_or_else(|| format!("telemetry truncated at byte {at}"))?;
+        at += n;
+        Ok(s)
+    };
+    if take(4)? != MAGIC {
+        return Err("not a telemetry snapshot".to_owned());
+    }
+    let role_byte = take(1)?[0];
+    let role =
+        rtflight_msg::role_from_u8(role_byte).ok_or_else(|| format!("unknown role {role_byte}"))?;
+    let mut u64s = [0u64; 4];
+    for v in &mut u64s {
+        *v = u64::from_le_bytes(take(8)?.try_into().map_err(|_| "bad counter".to_owned())?);
+    }
+    let count = u32::from_le_bytes(take(4)?.try_into().map_err(|_| "bad count".to_owned())?);
+    let mut histograms = Vec::with_capacity(count as usize);
+    let mut deserializer = Deserializer::new();
+    for _ in 0..count {
+        let name_len = u16::from_le_bytes(
+            take(2)?
+                .try_into()
+                .map_err(|_| "bad name length".to_owned())?,
+        ) as usize;
+        let name =
+            String::from_utf8(take(name_len)?.to_vec()).map_err(|_| "bad name".to_owned())?;
+        let len =
+            u32::from_le_bytes(take(4)?.try_into().map_err(|_| "bad length".to_owned())?) as usize;
+        let mut slice = take(len)?;
+        let h: Histogram<u64> = deserializer
+            .deserialize(&mut slice)
+            .map_err(|e| format!("{name}: {e:?}"))?;
+        histograms.push((name, h));
+    }
+    Ok(Telemetry {
+        role,
+        overruns: u64s[0],
+        missed_deadlines: u64s[1],
+        stale_inputs: u64s[2],
+        steps: u64s[3],
+        histograms,
+    })
+}
+
+#[cfg(test)]
+mod tests;
+
+/// Period of telemetry snapshots (wall) [ns].
+pub const TELEMETRY_PERIOD_NS: u64 = 1_000_000_000;
+
+/// Publishes a process's telemetry snapshot once a second (off the step path, between steps)
+/// and at shutdown; buffer and serializer are reused, so a snapshot does not allocate once
+/// the buffer has grown to its size.
+pub struct TelemetryOutput {
+    publisher: rtflight_msg::BytesPub,
+    role: Role,
+    buffer: Vec<u8>,
+    serializer: V2Serializer,
+    last_ns: u64,
+}
+
+impl TelemetryOutput {
+    /// The telemetry publisher of `process`.
+    pub fn new(process: &crate::process::Process) -> Result<Self, rtflight_msg::IpcError> {
+        Ok(Self {
+            publisher: rtflight_msg::telemetry_publisher(
+                process.node(),
+                process.vehicle(),
+                process.role,
+            )?,
+            role: process.role,
+            buffer: Vec::with_capacity(256 * 1024),
+            serializer: V2Serializer::new(),
+            last_ns: 0,
+        })
+    }
+
+    /// Publishes if a period has passed since the last snapshot.
+    pub fn maybe_publish(&mut self, metrics: &LoopMetrics, now_ns: u64) {
+        if now_ns.saturating_sub(self.last_ns) >= TELEMETRY_PERIOD_NS {
+            self.last_ns = now_ns;
+            self.publish(metrics);
+        }
+    }
+
+    /// Publishes now.
+    pub fn publish(&mut self, metrics: &LoopMetrics) {
+        if metrics
+            .encode(self.role, &mut self.serializer, &mut self.buffer)
+            .is_ok()
+            && self.buffer.len() <= rtflight_msg::MAX_TELEMETRY_BYTES
+        {
+            let _ = rtflight_msg::send_bytes(&self.publisher, &self.buffer);
+        }
+    }
+}

@@ -1,0 +1,116 @@
+use super::*;
+
+const MS: u64 = 1_000_000;
+const US: u64 = 1_000;
+
+#[test]
+fn synthetic_periods_give_signed_jitter() {
+    let mut m = LoopMetrics::new(MS, &[], false, true);
+    // Starts at 0, 1.0 ms, 2.3 ms (0.3 late), 2.9 ms (0.4 early), 3.9 ms.
+    for (start, end) in [
+        (0, 100 * US),
+        (MS, MS + 100 * US),
+        (2300 * US, 2400 * US),
+        (2900 * US, 3000 * US),
+        (3900 * US, 4000 * US),
+    ] {
+        m.record_step(start, end);
+    }
+    assert_eq!(m.jitter_late.len(), 3); // 0, 0.3 ms, 0
+    assert_eq!(m.jitter_early.len(), 1);
+    assert!(m.jitter_late.equivalent(m.jitter_late.max(), 300 * US));
+    assert!(m.jitter_early.equivalent(m.jitter_early.max(), 400 * US));
+    assert_eq!(m.compute.len(), 5);
+    assert!(
+        m.compute
+            .equivalent(m.compute.value_at_quantile(0.5), 100 * US)
+    );
+    assert_eq!(m.overruns, 0);
+}
+
+#[test]
+fn a_deliberately_slow_step_counts_as_an_overrun() {
+    let mut m = LoopMetrics::new(MS, &[], false, true);
+    assert!(!m.record_step(0, 900 * US));
+    assert!(m.record_step(MS, MS + 1500 * US));
+    assert_eq!(m.overruns, 1);
+}
+
+#[test]
+fn lockstep_records_no_period_jitter() {
+    let mut m = LoopMetrics::new(MS, &[], false, false);
+    m.record_step(0, 10);
+    m.record_step(50 * MS, 50 * MS + 10);
+    assert_eq!(m.jitter_late.len() + m.jitter_early.len(), 0);
+    assert_eq!(m.compute.len(), 2);
+}
+
+#[test]
+fn timer_wake_lateness_and_missed_deadlines() {
+    let mut m = LoopMetrics::new(1250 * US, &[], false, true);
+    m.record_wake(10 * MS, 10 * MS + 60 * US);
+    // 3 ms late at a 1.25 ms period: two whole periods missed.
+    m.record_wake(20 * MS, 20 * MS + 3 * MS);
+    m.record_wake(30 * MS, 30 * MS - 5 * US);
+    assert_eq!(m.jitter_late.len(), 2);
+    assert!(m.jitter_late.equivalent(m.jitter_late.min(), 60 * US));
+    assert_eq!(m.jitter_early.len(), 1);
+    assert_eq!(m.missed_deadlines, 2);
+}
+
+#[test]
+fn hop_age_and_chain_arithmetic() {
+    let mut m = LoopMetrics::new(MS, &["imu", "baro"], true, true);
+    m.record_hop(0, 1_000_000, 1_004_000);
+    m.record_hop(1, 1_000_000, 1_000_500);
+    m.record_hop(7, 0, 1); // unknown input: ignored
+    m.record_age(0, 1_000_000, 1_010_000);
+    assert!(m.hops[0].1.equivalent(m.hops[0].1.max(), 4 * US));
+    assert!(m.hops[1].1.equivalent(m.hops[1].1.max(), 500));
+    assert!(m.ages[0].1.equivalent(m.ages[0].1.max(), 10 * US));
+    // estimator +10 µs, attitude +25 µs, mixer +31 µs, actuator +40 µs after the IMU sample.
+    m.record_chain(&[10_000, 25_000, 31_000, 40_000]);
+    let expect = [40_000, 10_000, 15_000, 6_000, 9_000];
+    for (h, e) in m.chain.iter().zip(expect) {
+        assert!(h.equivalent(h.max(), e), "{} vs {e}", h.max());
+    }
+    // A chain with a missing stage (0) is not recorded.
+    m.record_chain(&[10_000, 0, 31_000, 40_000]);
+    assert_eq!(m.chain[0].len(), 1);
+}
+
+#[test]
+fn encode_decode_round_trip_keeps_every_count() {
+    let mut m = LoopMetrics::new(MS, &["imu"], true, true);
+    for i in 0..1000u64 {
+        m.record_step(i * MS + i % 7 * US, i * MS + 50 * US + i);
+        m.record_hop(0, i * MS, i * MS + 3 * US + i);
+    }
+    m.record_chain(&[1_000, 2_000, 3_000, 4_000]);
+    m.stale_inputs = 3;
+    let mut out = Vec::new();
+    m.encode(Role::Attitude, &mut V2Serializer::new(), &mut out)
+        .unwrap();
+    let t = decode(&out).unwrap();
+    assert_eq!(t.role, Role::Attitude);
+    assert_eq!(t.stale_inputs, 3);
+    assert_eq!(t.steps, 1000);
+    for (name, h) in m.named() {
+        let d = t.get(name).unwrap();
+        assert_eq!(d, h, "{name}");
+    }
+    assert!(decode(&out[..out.len() - 3]).is_err());
+    assert!(decode(b"nope").is_err());
+}
+
+#[test]
+fn recording_does_not_allocate_after_construction() {
+    // The histograms are fixed-size: recording is an index computation and an add.
+    let mut m = LoopMetrics::new(MS, &["imu"], true, true);
+    let cap_before = m.compute.distinct_values();
+    for v in [1, 10, 1_000, 1_000_000, 59_000_000_000, u64::MAX] {
+        m.compute.saturating_record(v);
+    }
+    assert_eq!(m.compute.distinct_values(), cap_before);
+    assert_eq!(m.compute.max(), m.compute.highest_equivalent(HIGHEST_NS));
+}
