@@ -14,6 +14,8 @@ use std::time::Instant;
 pub enum BenchCommand {
     /// Lockstep multi-process stack vs the in-process reference.
     Stack(StackArgs),
+    /// Loop jitter and latency of the real-time stack beside cyclictest and raw iceoryx2.
+    Latency(crate::latency::LatencyArgs),
 }
 
 /// Options of `rtflight bench stack`.
@@ -37,6 +39,7 @@ pub struct StackArgs {
 pub fn run(command: &BenchCommand) -> Result<ExitCode, String> {
     match command {
         BenchCommand::Stack(args) => stack(args),
+        BenchCommand::Latency(args) => crate::latency::run(args),
     }
 }
 

@@ -8,7 +8,9 @@
 //! - `rtflight check-config FILE` — validate a configuration file.
 
 mod bench;
+mod bench_nodes;
 mod fly;
+mod latency;
 mod sim;
 mod top;
 
@@ -38,6 +40,9 @@ enum Command {
     /// Benchmarks of the whole stack.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// A helper process of `rtflight bench latency` (ring node or UDP echo).
+    #[command(name = "__bench-node", hide = true)]
+    BenchNode(bench_nodes::NodeArgs),
     /// Validate a configuration file: unknown keys, wrong types and out-of-range values.
     CheckConfig {
         /// The configuration file.
@@ -52,6 +57,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim::run(&args),
         Command::Bench(command) => bench::run(&command),
         Command::Top(args) => top::run(&args),
+        Command::BenchNode(args) => bench_nodes::node_main(&args),
         Command::CheckConfig { file } => check_config(&file),
     };
     match result {

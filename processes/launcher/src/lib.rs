@@ -148,6 +148,7 @@ impl FlyReport {
                 .clone()
                 .map_or(serde_json::Value::Null, Into::into),
         );
+        m.insert("latency".into(), self.latency.clone());
         serde_json::Value::Object(m)
     }
 
@@ -415,6 +416,25 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                 go_time.elapsed().as_secs_f64(),
             );
             if plant.is_some_and(|p| p.process_state() == ProcessState::Finished) {
+                // Every loop has stopped stepping: wait for one more snapshot from each
+                // process (they come once a second), so the histograms are complete.
+                let finished_at = monitor.start.elapsed();
+                let until = Instant::now() + Duration::from_millis(2500);
+                while Instant::now() < until {
+                    monitor.drain();
+                    let collector = monitor.collector.borrow();
+                    if Role::ALL
+                        .iter()
+                        .all(|r| collector.received_at(*r).is_some_and(|t| t > finished_at))
+                    {
+                        break;
+                    }
+                    drop(collector);
+                    if check_children(&mut children).is_some() {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(10));
+                }
                 break;
             }
             std::thread::sleep(Duration::from_millis(20));

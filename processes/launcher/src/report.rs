@@ -158,6 +158,13 @@ impl Collector {
         self.latest.iter().flatten()
     }
 
+    /// When the latest snapshot of `role` arrived (elapsed since the start), if any did.
+    pub fn received_at(&self, role: Role) -> Option<Duration> {
+        self.latest[role as usize]
+            .as_ref()
+            .map(|_| self.last_time[role as usize])
+    }
+
     /// The latest snapshot of `role`.
     pub fn of(&self, role: Role) -> Option<&Telemetry> {
         self.latest[role as usize].as_ref()

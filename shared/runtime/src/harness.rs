@@ -282,6 +282,9 @@ impl Process {
         status.state = ProcessState::Stopping as u8;
         publish_status(&mut status, &metrics, last_run.unwrap_or(0));
         telemetry.publish(&metrics);
+        // Give the launcher a moment to take the final samples before the node (and its
+        // shared memory) goes away.
+        std::thread::sleep(crate::plant_loop::FINAL_LINGER);
         Ok(())
     }
 

@@ -132,10 +132,17 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     };
     publish_status(&mut status, &recorder, 0);
 
-    // Start: on the launcher's go, or (by hand) once every other role is ready.
+    // Start: on the launcher's go, or (by hand) once every other role is ready. The status
+    // goes out every 100 ms meanwhile, so late subscribers (rtflight top) see the plant.
+    let mut last_ready_ns = monotonic_ns();
     let max_steps = loop {
         if signals::stop_requested() {
             return Ok(());
+        }
+        let now = monotonic_ns();
+        if now - last_ready_ns >= STATUS_PERIOD_NS {
+            last_ready_ns = now;
+            publish_status(&mut status, &recorder, 0);
         }
         go.drain();
         if let Some(g) = go.latest() {
@@ -288,5 +295,12 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     }
     status.state = ProcessState::Stopping as u8;
     publish_status(&mut status, &recorder, k);
+    telemetry.publish(&metrics);
+    // Give the launcher a moment to take the final samples before the node (and its
+    // shared memory) goes away.
+    std::thread::sleep(FINAL_LINGER);
     Ok(())
 }
+
+/// How long a stopping process keeps its services up after its final status and telemetry.
+pub const FINAL_LINGER: Duration = Duration::from_millis(100);

@@ -1,0 +1,416 @@
+//! Raw baselines for `rtflight bench latency`: token rings of separate processes over plain
+//! iceoryx2 (publish + event notify + WaitSet wake-up, the stack's mechanism without the
+//! stack), and a UDP loopback ping-pong. Helper processes are this binary's hidden
+//! `__bench-node` subcommand.
+
+use clap::{Args, ValueEnum};
+use hdrhistogram::Histogram;
+use iceoryx2::prelude::*;
+use rtflight_msg as msg;
+use rtflight_msg::{Header, Progress};
+use rtflight_runtime::clock::monotonic_ns;
+use rtflight_runtime::telemetry::new_histogram;
+use rtflight_runtime::{InputPort, signals};
+use std::io::{BufRead, BufReader};
+use std::net::UdpSocket;
+use std::process::{Child, Command, ExitCode, Stdio};
+use std::time::{Duration, Instant};
+
+/// Placement and length of a baseline run.
+#[derive(Debug, Clone, Copy)]
+pub struct RingConfig {
+    /// Processes in the ring (2 = ping-pong).
+    pub nodes: usize,
+    /// Core for every process.
+    pub core: Option<usize>,
+    /// SCHED_FIFO priority for every process (0 = SCHED_OTHER).
+    pub priority: u8,
+    /// How long to measure.
+    pub duration: Duration,
+}
+
+/// Round-trip measurements.
+pub struct RingResult {
+    /// Lap time [ns].
+    pub lap: Histogram<u64>,
+    /// Lap / hops [ns].
+    pub one_way: Histogram<u64>,
+}
+
+/// Which baseline a helper runs.
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NodeKind {
+    /// A forwarding node of an iceoryx2 ring.
+    Iceoryx,
+    /// A UDP echo server.
+    Udp,
+}
+
+/// Options of the hidden `__bench-node` subcommand.
+#[derive(Args, Debug, Clone)]
+pub struct NodeArgs {
+    /// Baseline.
+    #[arg(value_enum)]
+    pub kind: NodeKind,
+    /// Namespace of the ring's services.
+    #[arg(long, default_value = "bench")]
+    pub vehicle: String,
+    /// Position in the ring (1…nodes−1).
+    #[arg(long, default_value_t = 1)]
+    pub index: usize,
+    /// Processes in the ring.
+    #[arg(long, default_value_t = 2)]
+    pub nodes: usize,
+    /// Core (−1: none).
+    #[arg(long, default_value_t = -1, allow_hyphen_values = true)]
+    pub core: i64,
+    /// SCHED_FIFO priority.
+    #[arg(long, default_value_t = 0)]
+    pub priority: u8,
+}
+
+fn placement(core: Option<usize>, priority: u8) -> rtflight_config::Placement {
+    rtflight_config::Placement {
+        core,
+        priority,
+        busy_poll: false,
+    }
+}
+
+struct RingPorts {
+    input: rtflight_runtime::Input<Progress>,
+    output: msg::Pub<Progress>,
+    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    next: iceoryx2::port::notifier::Notifier<ipc::Service>,
+}
+
+fn ring_ports(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    index: usize,
+    nodes: usize,
+) -> Result<RingPorts, String> {
+    let e = |e: msg::IpcError| e.to_string();
+    let next = (index + 1) % nodes;
+    let role = |i: usize| format!("ring/{i}");
+    let wake = |i: usize| format!("ringwake/{i}");
+    let input =
+        rtflight_runtime::process::subscribe_standalone::<Progress>(node, vehicle, &role(index))
+            .map_err(e)?;
+    let output = msg::publisher::<Progress>(node, vehicle, &role(next)).map_err(e)?;
+    let listener = event_listener(node, vehicle, &wake(index))?;
+    let next = event_notifier(node, vehicle, &wake(next))?;
+    Ok(RingPorts {
+        input,
+        output,
+        listener,
+        next,
+    })
+}
+
+fn event_service(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, String> {
+    let name = msg::service_name(vehicle, suffix);
+    let service = ServiceName::new(&name).map_err(|e| format!("{name}: {e:?}"))?;
+    node.service_builder(&service)
+        .event()
+        .open_or_create()
+        .map_err(|e| format!("{name}: {e:?}"))
+}
+
+fn event_listener(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<iceoryx2::port::listener::Listener<ipc::Service>, String> {
+    event_service(node, vehicle, suffix)?
+        .listener_builder()
+        .create()
+        .map_err(|e| format!("{suffix}: {e:?}"))
+}
+
+fn event_notifier(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+) -> Result<iceoryx2::port::notifier::Notifier<ipc::Service>, String> {
+    event_service(node, vehicle, suffix)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| format!("{suffix}: {e:?}"))
+}
+
+fn spawn_helper(args: &[String]) -> Result<Child, String> {
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    Command::new(exe)
+        .arg("__bench-node")
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .map_err(|e| format!("cannot start a benchmark helper: {e}"))
+}
+
+fn stop(children: &mut [Child]) {
+    for c in children.iter() {
+        // SAFETY: kill(2) on our own helper.
+        unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
+    }
+    for c in children.iter_mut() {
+        let _ = c.wait();
+    }
+}
+
+/// Waits for each helper to print "ready".
+fn wait_ready(children: &mut [Child]) -> Result<Vec<String>, String> {
+    let mut lines = Vec::new();
+    for c in children.iter_mut() {
+        let out = c.stdout.take().ok_or("helper without stdout")?;
+        let mut line = String::new();
+        BufReader::new(out)
+            .read_line(&mut line)
+            .map_err(|e| e.to_string())?;
+        if !line.starts_with("ready") {
+            return Err(format!("benchmark helper failed to start: {line:?}"));
+        }
+        lines.push(line.trim().to_owned());
+    }
+    Ok(lines)
+}
+
+/// A token ring of `config.nodes` processes over iceoryx2; this process is node 0.
+pub fn iceoryx_ring(config: &RingConfig) -> Result<RingResult, String> {
+    let vehicle = format!("bench{}", std::process::id());
+    let mut children = Vec::new();
+    let core = config.core.map_or(-1, |c| c as i64);
+    for index in 1..config.nodes {
+        children.push(spawn_helper(&[
+            "iceoryx".into(),
+            "--vehicle".into(),
+            vehicle.clone(),
+            "--index".into(),
+            index.to_string(),
+            "--nodes".into(),
+            config.nodes.to_string(),
+            "--core".into(),
+            core.to_string(),
+            "--priority".into(),
+            config.priority.to_string(),
+        ])?);
+    }
+    let result = (|| {
+        wait_ready(&mut children)?;
+        let handle = std::thread::spawn({
+            let config = *config;
+            let vehicle = vehicle.clone();
+            move || run_injector(&vehicle, &config)
+        });
+        handle
+            .join()
+            .map_err(|_| "the injector panicked".to_owned())?
+    })();
+    stop(&mut children);
+    if let Ok(node) = msg::create_node(&vehicle, "rtflight-bench-cleanup") {
+        node.try_cleanup_dead_nodes();
+    }
+    remove_domain_file(&vehicle);
+    result
+}
+
+/// Removes iceoryx2's one persistent file of this benchmark's private (per-pid) domain, once
+/// every node of it is gone, so repeated benchmarks leave nothing in /dev/shm.
+fn remove_domain_file(vehicle: &str) {
+    let prefix = msg::shm_prefix(vehicle);
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) && name.ends_with("global_mgmt") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String> {
+    rtflight_runtime::realtime::apply(
+        "rtflight bench latency",
+        &placement(config.core, config.priority),
+        false,
+    );
+    let node = msg::create_node(vehicle, "rtflight-bench-ring0").map_err(|e| e.to_string())?;
+    let ports = ring_ports(&node, vehicle, 0, config.nodes)?;
+    let waitset = WaitSetBuilder::new()
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .map_err(|e| format!("{e:?}"))?;
+    let _guard = waitset
+        .attach_notification(&ports.listener)
+        .map_err(|e| format!("{e:?}"))?;
+    let mut lap = new_histogram();
+    let mut one_way = new_histogram();
+    let end = Instant::now() + config.duration;
+    let mut sequence = 0u64;
+    let warmup = 100;
+    while Instant::now() < end || sequence < warmup + 10 {
+        sequence += 1;
+        let start = monotonic_ns();
+        let header = Header {
+            sequence,
+            origin_wall_ns: start,
+            publish_wall_ns: start,
+            ..Header::default()
+        };
+        msg::send(&ports.output, header, &()).map_err(|e| format!("{e:?}"))?;
+        let _ = ports.next.notify();
+        // Wait for the token to come round.
+        let back = loop {
+            let _ = waitset.wait_and_process_once_with_timeout(
+                |_| {
+                    let _ = ports.listener.try_wait(|_| {});
+                    CallbackProgression::Continue
+                },
+                Duration::from_secs(1),
+            );
+            if let Some((h, received)) = ports.input.drain()
+                && h.sequence == sequence
+            {
+                break received;
+            }
+            if Instant::now() > end + Duration::from_secs(5) {
+                return Err("the iceoryx2 ring lost its token".to_owned());
+            }
+        };
+        if sequence > warmup {
+            let t = back.saturating_sub(start).max(1);
+            lap.saturating_record(t);
+            one_way.saturating_record((t / config.nodes as u64).max(1));
+        }
+    }
+    Ok(RingResult { lap, one_way })
+}
+
+/// UDP loopback ping-pong with an echo helper process.
+pub fn udp_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
+    let core = config.core.map_or(-1, |c| c as i64);
+    let mut children = vec![spawn_helper(&[
+        "udp".into(),
+        "--core".into(),
+        core.to_string(),
+        "--priority".into(),
+        config.priority.to_string(),
+    ])?];
+    let result = (|| {
+        let lines = wait_ready(&mut children)?;
+        let port: u16 = lines[0]
+            .split_whitespace()
+            .nth(1)
+            .and_then(|p| p.parse().ok())
+            .ok_or("helper gave no port")?;
+        let config = *config;
+        std::thread::spawn(move || -> Result<RingResult, String> {
+            rtflight_runtime::realtime::apply(
+                "rtflight bench latency",
+                &placement(config.core, config.priority),
+                false,
+            );
+            let socket = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
+            socket
+                .connect(("127.0.0.1", port))
+                .map_err(|e| e.to_string())?;
+            socket
+                .set_read_timeout(Some(Duration::from_secs(2)))
+                .map_err(|e| e.to_string())?;
+            let mut lap = new_histogram();
+            let mut one_way = new_histogram();
+            let buf = [0u8; 64];
+            let mut back = [0u8; 64];
+            let end = Instant::now() + config.duration;
+            let mut n = 0u64;
+            while Instant::now() < end || n < 110 {
+                n += 1;
+                let start = monotonic_ns();
+                socket.send(&buf).map_err(|e| e.to_string())?;
+                socket
+                    .recv(&mut back)
+                    .map_err(|e| format!("UDP echo: {e}"))?;
+                if n > 100 {
+                    let t = monotonic_ns().saturating_sub(start).max(1);
+                    lap.saturating_record(t);
+                    one_way.saturating_record((t / 2).max(1));
+                }
+            }
+            Ok(RingResult { lap, one_way })
+        })
+        .join()
+        .map_err(|_| "the UDP client panicked".to_owned())?
+    })();
+    stop(&mut children);
+    result
+}
+
+/// The hidden helper: forwards ring tokens, or echoes UDP datagrams, until SIGTERM.
+pub fn node_main(args: &NodeArgs) -> Result<ExitCode, String> {
+    signals::install();
+    iceoryx2::prelude::set_log_level(LogLevel::Error);
+    let core = usize::try_from(args.core).ok();
+    rtflight_runtime::realtime::apply(
+        "rtflight bench node",
+        &placement(core, args.priority),
+        false,
+    );
+    match args.kind {
+        NodeKind::Iceoryx => {
+            let node =
+                msg::create_node(&args.vehicle, &format!("rtflight-bench-ring{}", args.index))
+                    .map_err(|e| e.to_string())?;
+            let ports = ring_ports(&node, &args.vehicle, args.index, args.nodes)?;
+            let waitset = WaitSetBuilder::new()
+                .signal_handling_mode(SignalHandlingMode::Disabled)
+                .create::<ipc::Service>()
+                .map_err(|e| format!("{e:?}"))?;
+            let _guard = waitset
+                .attach_notification(&ports.listener)
+                .map_err(|e| format!("{e:?}"))?;
+            println!("ready");
+            while !signals::stop_requested() {
+                let _ = waitset.wait_and_process_once_with_timeout(
+                    |_| {
+                        let _ = ports.listener.try_wait(|_| {});
+                        CallbackProgression::Continue
+                    },
+                    Duration::from_millis(100),
+                );
+                if let Some((h, _)) = ports.input.drain() {
+                    let _ = msg::send(
+                        &ports.output,
+                        Header {
+                            publish_wall_ns: monotonic_ns(),
+                            ..h
+                        },
+                        &(),
+                    );
+                    let _ = ports.next.notify();
+                }
+            }
+        }
+        NodeKind::Udp => {
+            let socket = UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
+            socket
+                .set_read_timeout(Some(Duration::from_millis(100)))
+                .map_err(|e| e.to_string())?;
+            let port = socket.local_addr().map_err(|e| e.to_string())?.port();
+            println!("ready {port}");
+            let mut buf = [0u8; 2048];
+            while !signals::stop_requested() {
+                if let Ok((n, from)) = socket.recv_from(&mut buf) {
+                    let _ = socket.send_to(&buf[..n], from);
+                }
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,266 @@
+//! Latency and jitter measurement (issue 4): stale inputs are counted, the report files are
+//! valid, the latency benchmark prints every field, `rtflight top` shows a running stack.
+
+// Test helpers in this file fail the test by panicking, with the reason.
+#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use rtflight_runtime::InputPort;
+use std::time::Duration;
+
+#[test]
+fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
+    let vehicle = format!("tstale{}", std::process::id());
+    let node = rtflight_msg::create_node(&vehicle, "rtflight-test-stale").unwrap();
+    let publisher = rtflight_msg::publisher::<rtflight_msg::Imu>(&node, &vehicle, "imu").unwrap();
+    let input: rtflight_runtime::Input<rtflight_msg::Imu> =
+        rtflight_runtime::process::subscribe_standalone(&node, &vehicle, "imu").unwrap();
+    let header = rtflight_msg::Header {
+        step: 7,
+        ..rtflight_msg::Header::default()
+    };
+    rtflight_msg::send(
+        &publisher,
+        header,
+        &rtflight_laws::model::ImuSample::default(),
+    )
+    .unwrap();
+    let (_, received) = input.drain().expect("sample");
+    let inputs: [&dyn InputPort; 1] = [&input];
+    let limit = [12_500_000u64];
+    // A fake clock: just within the deadline, then past it, then still past it.
+    assert_eq!(
+        rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 12_500_000),
+        0
+    );
+    assert!(input.sample().is_some());
+    assert_eq!(
+        rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 12_500_001),
+        1
+    );
+    assert!(input.sample().is_none(), "a stale sample reached the stage");
+    assert!(input.last_sample().is_some_and(|s| s.step == 7));
+    assert_eq!(
+        rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 50_000_000),
+        0,
+        "counted twice"
+    );
+    assert_eq!(input.stale_events(), 1);
+    // A new sample makes it fresh again.
+    rtflight_msg::send(
+        &publisher,
+        rtflight_msg::Header { step: 8, ..header },
+        &rtflight_laws::model::ImuSample::default(),
+    )
+    .unwrap();
+    let (_, again) = input.drain().expect("sample");
+    assert_eq!(
+        rtflight_runtime::harness::mark_stale(&inputs, &limit, again + 1),
+        0
+    );
+    assert_eq!(input.sample().map(|s| s.step), Some(8));
+    drop(input);
+    drop(publisher);
+    drop(node);
+    remove_management_file(&vehicle);
+}
+
+#[test]
+fn the_report_files_are_valid_and_the_interval_logs_add_up_to_the_summary() {
+    use hdrhistogram::serialization::Deserializer;
+    use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+    let (vehicle, config) = unique_config("report", &[]);
+    let dir = config.parent().unwrap().join("report");
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--realtime",
+            "--duration",
+            "3",
+            "--json",
+            "--report",
+            dir.to_str().unwrap(),
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(90));
+    // Three seconds do not complete the mission: exit status 1, report written anyway.
+    assert_eq!(out.code, Some(1), "{}\n{}", out.stdout, out.stderr);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let latency = &summary["latency"];
+    for role in [
+        "plant",
+        "estimator",
+        "commander",
+        "position",
+        "attitude",
+        "mixer",
+        "actuator",
+    ] {
+        assert!(
+            latency["processes"][role]["metrics"]["compute"]["count"]
+                .as_u64()
+                .unwrap()
+                > 0,
+            "{role}"
+        );
+        let log = std::fs::read(dir.join(format!("{role}.hlog"))).unwrap();
+        let mut totals: std::collections::BTreeMap<String, u64> = Default::default();
+        let mut deserializer = Deserializer::new();
+        for entry in IntervalLogIterator::new(&log) {
+            if let Ok(LogEntry::Interval(h)) = entry {
+                let bytes = base64_decode(h.encoded_histogram());
+                let decoded: hdrhistogram::Histogram<u64> =
+                    deserializer.deserialize(&mut bytes.as_slice()).unwrap();
+                *totals
+                    .entry(h.tag().map(|t| t.as_str().to_owned()).unwrap_or_default())
+                    .or_default() += decoded.len();
+            }
+        }
+        let metrics = latency["processes"][role]["metrics"].as_object().unwrap();
+        assert!(!metrics.is_empty());
+        for (name, p) in metrics {
+            assert_eq!(
+                totals.get(name).copied().unwrap_or(0),
+                p["count"].as_u64().unwrap(),
+                "{role} {name}: intervals do not add up"
+            );
+        }
+    }
+    let e2e = &latency["end_to_end"]["e2e.imu_to_actuator"];
+    // 3 s at 400 Hz is 1200 outputs; a loaded machine skips steps, so only ask for some.
+    assert!(e2e["count"].as_u64().unwrap() > 100, "{e2e}");
+    assert!(e2e["p50_us"].as_f64().unwrap() > 0.0);
+    for plot in ["latency_percentiles.svg", "jitter_over_time.svg"] {
+        let svg = std::fs::read_to_string(dir.join(plot)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<polyline"),
+            "{plot} has no lines"
+        );
+    }
+    let flight: serde_json::Value = serde_json::from_str(out.stdout.trim()).unwrap();
+    assert_eq!(flight["mode"], "realtime");
+    assert!(flight["latency"]["end_to_end"].is_object());
+    drop(stack);
+}
+
+/// Standard base64 (the `.hlog` histogram encoding).
+fn base64_decode(s: &str) -> Vec<u8> {
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        _ => 63,
+    };
+    let bytes: Vec<u8> = s
+        .bytes()
+        .filter(|c| *c != b'=' && !c.is_ascii_whitespace())
+        .collect();
+    let mut out = Vec::with_capacity(bytes.len() * 3 / 4);
+    for chunk in bytes.chunks(4) {
+        let v: Vec<u32> = chunk.iter().map(|c| u32::from(value(*c))).collect();
+        let n = v.iter().fold(0u32, |acc, x| (acc << 6) | x) << (6 * (4 - v.len()));
+        let b = n.to_be_bytes();
+        out.extend_from_slice(&b[1..v.len()]);
+    }
+    out
+}
+
+#[test]
+fn bench_latency_runs_end_to_end_and_prints_every_field() {
+    require_stack_binaries();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args(["bench", "latency", "--duration", "2", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let r = &v["idle"];
+    for (section, key) in [
+        ("cyclictest", "latency"),
+        ("iceoryx2_ping_pong", "one_way"),
+        ("iceoryx2_ring", "lap"),
+        ("udp_loopback", "one_way"),
+        ("stack", "plant_timer_jitter"),
+        ("stack", "end_to_end"),
+    ] {
+        assert!(
+            r[section][key].is_object(),
+            "missing {section}.{key} in {v}"
+        );
+    }
+    for p in ["p50_us", "p90_us", "p99_us", "p99_9_us", "max_us"] {
+        assert!(r["cyclictest"]["latency"][p].as_f64().is_some(), "{p}");
+        assert!(r["iceoryx2_ring"]["lap"][p].as_f64().is_some(), "{p}");
+    }
+    assert_eq!(r["iceoryx2_ring"]["hops"], 4);
+    for ratio in [
+        "stack_plant_jitter_p99_over_cyclictest_p99",
+        "stack_e2e_p99_over_iceoryx2_ring_p99",
+        "framework_overhead_per_hop_p50_us",
+    ] {
+        assert!(
+            r["ratios"][ratio].as_f64().is_some_and(f64::is_finite),
+            "{ratio}: {}",
+            r["ratios"]
+        );
+    }
+    assert!(r["cyclictest"]["tool"].as_str().is_some());
+}
+
+#[test]
+fn top_against_a_running_stack_prints_every_process() {
+    let (vehicle, config) = unique_config("top", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--duration", "15"]);
+    stack.wait_until_flying(Duration::from_secs(30));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args([
+            "top",
+            "--config",
+            config.to_str().unwrap(),
+            "--iterations",
+            "2",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let last = text.rsplit("rtflight top").next().unwrap();
+    for (pid, cmd) in stack.children() {
+        let role = cmd
+            .split("rtflight-")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .unwrap();
+        let line = last
+            .lines()
+            .find(|l| l.starts_with(role))
+            .unwrap_or_else(|| panic!("{role} missing:\n{text}"));
+        assert!(
+            line.contains(&pid.to_string()),
+            "{role} line lacks pid {pid}: {line}"
+        );
+        assert!(line.contains("running"), "{line}");
+    }
+    assert_eq!(
+        last.lines().filter(|l| l.contains("running")).count(),
+        7,
+        "{text}"
+    );
+    // SAFETY: kill(2) on the launcher this test started.
+    unsafe { libc::kill(stack.pid(), libc::SIGTERM) };
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(143));
+}
