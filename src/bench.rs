@@ -77,17 +77,17 @@ fn stack(args: &StackArgs) -> Result<ExitCode, String> {
             ..FlyOptions::default()
         })
         .map_err(|e| e.to_string())?;
-        if !report.completed {
+        if !report.summary.completed {
             return Err(format!(
                 "the multi-process run did not complete: {:?}",
                 report.failure
             ));
         }
-        multi.push(report.sim_time_s / report.wall_time_s);
+        multi.push(report.summary.sim_time_s / report.summary.wall_time_s);
         for p in &report.processes {
             let cpu = p
                 .exit
-                .map_or(f64::NAN, |e| e.cpu_time_s / report.sim_time_s);
+                .map_or(f64::NAN, |e| e.cpu_time_s / report.summary.sim_time_s);
             match per_process.iter_mut().find(|(r, _)| r == p.role.name()) {
                 Some((_, v)) => v.push(cpu),
                 None => per_process.push((p.role.name().to_owned(), vec![cpu])),

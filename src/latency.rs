@@ -124,7 +124,7 @@ fn round(
         "iceoryx2_ring": { "hops": CHAIN_HOPS, "lap": p_json(&lap.lap), "per_hop_p50_us": lap_p.p50 / CHAIN_HOPS as f64 },
         "udp_loopback": { "one_way": p_json(&udp.one_way), "round_trips": udp.one_way.len() },
         "stack": {
-            "completed_flight": stack.completed, "sim_time_s": stack.sim_time_s,
+            "completed_flight": stack.summary.completed, "sim_time_s": stack.summary.sim_time_s,
             "plant_timer_jitter": plant_jitter, "attitude_period_jitter": metric("attitude", "jitter.late"),
             "attitude_compute": metric("attitude", "compute"), "hop_estimator_to_attitude": stack_hop,
             "end_to_end": latency["end_to_end"].clone(),

@@ -2,6 +2,7 @@
 
 use clap::{Args, ValueEnum};
 use rtflight_config::{Config, MissionFile};
+use rtflight_launcher::FlightSummary;
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;
 use rtflight_laws::sim::{FlightRecorder, ReferenceSim, mission_final_target};
 use rtflight_runtime::trajectory::TrajectoryWriter;
@@ -46,17 +47,7 @@ pub fn load(
     config: Option<&Path>,
     mission: Option<&Path>,
 ) -> Result<(Config, MissionFile), String> {
-    let config = match config {
-        Some(p) => Config::load(p),
-        None => Config::embedded_default(),
-    }
-    .map_err(|e| e.to_string())?;
-    let mission = match mission {
-        Some(p) => rtflight_config::load_mission(p),
-        None => rtflight_config::default_mission(),
-    }
-    .map_err(|e| e.to_string())?;
-    Ok((config, mission))
+    rtflight_runtime::load(config, mission).map_err(|e| e.to_string())
 }
 
 /// Runs the reference simulation.
@@ -102,7 +93,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
         config.plant.home_lat,
         config.plant.home_lon,
     );
-    let summary = Summary {
+    let summary = FlightSummary {
         mission: mission.name.clone(),
         waypoints_total: u32::from(status.mission.count),
         waypoints_reached: u32::from(status.mission.reached),
@@ -113,80 +104,20 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
         sim_time_s: recorder.steps as f64 * step_ns as f64 * 1e-9,
         wall_time_s: wall,
     };
-    summary.print(args.json);
+    if args.json {
+        println!("{}", serde_json::Value::Object(summary.json_map()));
+    } else {
+        println!(
+            "{} ({:.1} s simulated in {:.2} s, {:.0}× real time)",
+            summary.text(),
+            summary.sim_time_s,
+            summary.wall_time_s,
+            summary.real_time_factor()
+        );
+    }
     Ok(if summary.completed {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
-}
-
-/// What a run reports.
-#[derive(Debug, Clone)]
-pub struct Summary {
-    /// Mission name.
-    pub mission: String,
-    /// Mission items.
-    pub waypoints_total: u32,
-    /// Items completed.
-    pub waypoints_reached: u32,
-    /// Mission complete (landed and disarmed if it ends with a landing).
-    pub completed: bool,
-    /// On the ground and disarmed at the end.
-    pub landed: bool,
-    /// Distance from the final position to the mission's final target [m].
-    pub final_position_error_m: f64,
-    /// Largest tilt [deg].
-    pub max_tilt_deg: f64,
-    /// Simulated time [s].
-    pub sim_time_s: f64,
-    /// Wall time [s].
-    pub wall_time_s: f64,
-}
-
-impl Summary {
-    /// The JSON object (the fields both `sim` and `fly` print).
-    pub fn to_json(&self) -> serde_json::Map<String, serde_json::Value> {
-        let mut m = serde_json::Map::new();
-        m.insert("mission".into(), self.mission.clone().into());
-        m.insert("waypoints_total".into(), self.waypoints_total.into());
-        m.insert("waypoints_reached".into(), self.waypoints_reached.into());
-        m.insert("completed".into(), self.completed.into());
-        m.insert("landed".into(), self.landed.into());
-        m.insert(
-            "final_position_error_m".into(),
-            self.final_position_error_m.into(),
-        );
-        m.insert("max_tilt_deg".into(), self.max_tilt_deg.into());
-        m.insert("sim_time_s".into(), self.sim_time_s.into());
-        m.insert("wall_time_s".into(), self.wall_time_s.into());
-        m.insert(
-            "real_time_factor".into(),
-            (self.sim_time_s / self.wall_time_s.max(1e-9)).into(),
-        );
-        m
-    }
-
-    fn print(&self, json: bool) {
-        if json {
-            println!("{}", serde_json::Value::Object(self.to_json()));
-        } else {
-            println!(
-                "mission {}: {} of {} items reached, {}; final position error {:.3} m, max tilt {:.1}°, {:.1} s simulated in {:.2} s ({:.0}× real time)",
-                self.mission,
-                self.waypoints_reached,
-                self.waypoints_total,
-                if self.completed {
-                    "completed"
-                } else {
-                    "NOT completed"
-                },
-                self.final_position_error_m,
-                self.max_tilt_deg,
-                self.sim_time_s,
-                self.wall_time_s,
-                self.sim_time_s / self.wall_time_s.max(1e-9)
-            );
-        }
-    }
 }

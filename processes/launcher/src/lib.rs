@@ -6,6 +6,9 @@
 
 pub mod children;
 pub mod report;
+pub mod summary;
+
+pub use summary::FlightSummary;
 
 use children::{ChildProcess, Exit};
 use iceoryx2::node::NodeView;
@@ -55,24 +58,8 @@ pub struct ProcessReport {
 /// The result of a flight.
 #[derive(Debug, Clone)]
 pub struct FlyReport {
-    /// Mission name.
-    pub mission: String,
-    /// Items.
-    pub waypoints_total: u32,
-    /// Items reached.
-    pub waypoints_reached: u32,
-    /// Mission completed.
-    pub completed: bool,
-    /// On the ground and disarmed at the end.
-    pub landed: bool,
-    /// Final distance from the mission's final target [m].
-    pub final_position_error_m: f64,
-    /// Largest tilt [deg].
-    pub max_tilt_deg: f64,
-    /// Simulated time [s].
-    pub sim_time_s: f64,
-    /// Wall time from "go" to the end [s].
-    pub wall_time_s: f64,
+    /// The mission's outcome (the fields `rtflight sim` prints).
+    pub summary: FlightSummary,
     /// Lockstep or real time.
     pub realtime: bool,
     /// Per process.
@@ -93,15 +80,14 @@ impl FlyReport {
         match self.interrupted {
             Some(s) => (128 + s) as u8,
             None if self.failure.is_some() => 1,
-            None if self.completed => 0,
+            None if self.summary.completed => 0,
             None => 1,
         }
     }
 
     /// The JSON object (the fields of `rtflight sim` plus per-process figures).
     pub fn to_json(&self) -> serde_json::Value {
-        let mut m = serde_json::Map::new();
-        m.insert("mission".into(), self.mission.clone().into());
+        let mut m = self.summary.json_map();
         m.insert(
             "mode".into(),
             if self.realtime {
@@ -111,21 +97,6 @@ impl FlyReport {
             }
             .into(),
         );
-        m.insert("waypoints_total".into(), self.waypoints_total.into());
-        m.insert("waypoints_reached".into(), self.waypoints_reached.into());
-        m.insert("completed".into(), self.completed.into());
-        m.insert("landed".into(), self.landed.into());
-        m.insert(
-            "final_position_error_m".into(),
-            self.final_position_error_m.into(),
-        );
-        m.insert("max_tilt_deg".into(), self.max_tilt_deg.into());
-        m.insert("sim_time_s".into(), self.sim_time_s.into());
-        m.insert("wall_time_s".into(), self.wall_time_s.into());
-        m.insert(
-            "real_time_factor".into(),
-            (self.sim_time_s / self.wall_time_s.max(1e-9)).into(),
-        );
         let mut procs = serde_json::Map::new();
         for p in &self.processes {
             let mut e = serde_json::Map::new();
@@ -134,7 +105,7 @@ impl FlyReport {
                 e.insert("cpu_time_s".into(), x.cpu_time_s.into());
                 e.insert(
                     "cpu_s_per_sim_s".into(),
-                    (x.cpu_time_s / self.sim_time_s.max(1e-9)).into(),
+                    (x.cpu_time_s / self.summary.sim_time_s.max(1e-9)).into(),
                 );
                 e.insert("max_rss_kib".into(), x.max_rss_kib.into());
                 e.insert("exit".into(), x.describe().into());
@@ -154,30 +125,18 @@ impl FlyReport {
 
     /// The human summary.
     pub fn print_summary(&self) {
-        let verdict = if self.completed {
-            "completed"
-        } else {
-            "NOT completed"
-        };
-        println!(
-            "mission {}: {} of {} items reached, {verdict}{}; final position error {:.3} m, max tilt {:.1}°",
-            self.mission,
-            self.waypoints_reached,
-            self.waypoints_total,
-            if self.landed { ", landed" } else { "" },
-            self.final_position_error_m,
-            self.max_tilt_deg
-        );
+        let sum = &self.summary;
+        println!("{}", sum.text());
         println!(
             "{:.1} s simulated in {:.2} s wall ({}: {:.1}× real time)",
-            self.sim_time_s,
-            self.wall_time_s,
+            sum.sim_time_s,
+            sum.wall_time_s,
             if self.realtime {
                 "real time"
             } else {
                 "lockstep"
             },
-            self.sim_time_s / self.wall_time_s.max(1e-9)
+            sum.real_time_factor()
         );
         println!(
             "{:<10} {:>8} {:>10} {:>14} {:>12}  exit",
@@ -190,7 +149,7 @@ impl FlyReport {
                     p.role.name(),
                     p.pid,
                     x.cpu_time_s,
-                    100.0 * x.cpu_time_s / self.sim_time_s.max(1e-9),
+                    100.0 * x.cpu_time_s / self.summary.sim_time_s.max(1e-9),
                     x.max_rss_kib,
                     x.describe()
                 );
@@ -334,15 +293,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         }
     }
     let mut report = FlyReport {
-        mission: mission.name.clone(),
-        waypoints_total: mission.mission.len() as u32,
-        waypoints_reached: 0,
-        completed: false,
-        landed: false,
-        final_position_error_m: f64::NAN,
-        max_tilt_deg: 0.0,
-        sim_time_s: 0.0,
-        wall_time_s: 0.0,
+        summary: FlightSummary::new(&mission.name, mission.mission.len() as u32),
         realtime: options.realtime,
         processes: Vec::new(),
         failure: None,
@@ -440,26 +391,27 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             std::thread::sleep(Duration::from_millis(20));
         }
         display.finish();
-        report.wall_time_s = go_time.elapsed().as_secs_f64();
+        report.summary.wall_time_s = go_time.elapsed().as_secs_f64();
     }
 
     // 5. Final figures, then stop everything.
     monitor.drain();
     if let Some(p) = monitor.status(Role::Plant) {
-        report.sim_time_s = p.sim_time_ns as f64 * 1e-9;
-        report.max_tilt_deg = p.max_tilt_rad.to_degrees();
+        report.summary.sim_time_s = p.sim_time_ns as f64 * 1e-9;
+        report.summary.max_tilt_deg = p.max_tilt_rad.to_degrees();
         let target = mission_final_target(
             &mission.mission,
             config.plant.home_lat,
             config.plant.home_lon,
         );
         let pos = rtflight_laws::math::Vec3d::new(p.position[0], p.position[1], p.position[2]);
-        report.final_position_error_m = (pos - target).norm();
-        report.landed = p.on_ground && !monitor.vehicle.latest().is_some_and(|s| s.value.armed);
+        report.summary.final_position_error_m = (pos - target).norm();
+        report.summary.landed =
+            p.on_ground && !monitor.vehicle.latest().is_some_and(|s| s.value.armed);
     }
     if let Some(s) = monitor.vehicle.latest() {
-        report.waypoints_reached = u32::from(s.value.mission.reached);
-        report.completed = s.value.mission_completed;
+        report.summary.waypoints_reached = u32::from(s.value.mission.reached);
+        report.summary.completed = s.value.mission_completed;
     }
     stop_all(&mut children, &monitor);
     monitor.drain();

@@ -157,7 +157,15 @@ impl Process {
             };
         }
         let schedule = params.schedule;
-        let rt = realtime::apply(&name, &config.placement(role), config.runtime.mlockall);
+        // Lockstep is a simulation run as fast as the machine allows: at SCHED_FIFO its
+        // always-runnable chain would starve everything else on the core (another stack
+        // included), so by default priorities apply in real-time mode only; placement applies
+        // in both.
+        let mut placement = config.placement(role);
+        if !args.realtime && !config.runtime.lockstep_fifo {
+            placement.priority = 0;
+        }
+        let rt = realtime::apply(&name, &placement, config.runtime.mlockall);
         let node = rtflight_msg::create_node(&config.vehicle.name, &name)?;
         // Remove what crashed processes of this vehicle left behind.
         node.try_cleanup_dead_nodes();

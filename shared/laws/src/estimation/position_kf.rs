@@ -53,6 +53,37 @@ pub enum Fusion {
     RejectedNonFinite,
 }
 
+/// One scalar measurement of state component `index` with variance `r`, gated at `gate` σ
+/// (innovation² > gate² · S rejects it), fused into state `x` with covariance `p`.
+fn fuse<const N: usize>(
+    x: &mut [f64; N],
+    p: &mut [[f64; N]; N],
+    index: usize,
+    z: f64,
+    r: f64,
+    gate: f64,
+) -> Fusion {
+    if !z.is_finite() {
+        return Fusion::RejectedNonFinite;
+    }
+    let innov = z - x[index];
+    let s = p[index][index] + r;
+    if innov * innov > gate * gate * s {
+        return Fusion::RejectedOutlier;
+    }
+    let k: [f64; N] = core::array::from_fn(|i| p[i][index] / s);
+    for (xi, ki) in x.iter_mut().zip(&k) {
+        *xi += ki * innov;
+    }
+    let row = p[index];
+    for (pi, ki) in p.iter_mut().zip(&k) {
+        for (pij, rj) in pi.iter_mut().zip(&row) {
+            *pij -= ki * rj;
+        }
+    }
+    Fusion::Accepted
+}
+
 /// Two-state [p, v] axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Axis2 {
@@ -86,24 +117,7 @@ impl Axis2 {
     }
 
     fn update(&mut self, index: usize, z: f64, r: f64, gate: f64) -> Fusion {
-        if !z.is_finite() {
-            return Fusion::RejectedNonFinite;
-        }
-        let innov = z - self.x[index];
-        let s = self.p[index][index] + r;
-        if innov * innov > gate * gate * s {
-            return Fusion::RejectedOutlier;
-        }
-        let k = [self.p[0][index] / s, self.p[1][index] / s];
-        self.x[0] += k[0] * innov;
-        self.x[1] += k[1] * innov;
-        let row = self.p[index];
-        for (i, ki) in k.iter().enumerate() {
-            for (j, rj) in row.iter().enumerate() {
-                self.p[i][j] -= ki * rj;
-            }
-        }
-        Fusion::Accepted
+        fuse(&mut self.x, &mut self.p, index, z, r, gate)
     }
 }
 
@@ -149,29 +163,7 @@ impl Axis3 {
     }
 
     fn update(&mut self, index: usize, z: f64, r: f64, gate: f64) -> Fusion {
-        if !z.is_finite() {
-            return Fusion::RejectedNonFinite;
-        }
-        let innov = z - self.x[index];
-        let s = self.p[index][index] + r;
-        if innov * innov > gate * gate * s {
-            return Fusion::RejectedOutlier;
-        }
-        let k = [
-            self.p[0][index] / s,
-            self.p[1][index] / s,
-            self.p[2][index] / s,
-        ];
-        for (i, ki) in k.iter().enumerate() {
-            self.x[i] += ki * innov;
-        }
-        let row = self.p[index];
-        for (i, ki) in k.iter().enumerate() {
-            for (j, rj) in row.iter().enumerate() {
-                self.p[i][j] -= ki * rj;
-            }
-        }
-        Fusion::Accepted
+        fuse(&mut self.x, &mut self.p, index, z, r, gate)
     }
 }
 
