@@ -10,6 +10,16 @@ mod common;
 use common::*;
 use std::time::Duration;
 
+/// Tests whose assertions depend on the machine not being saturated (control quality in real
+/// time) take this lock, as do the CPU-heavy lockstep flights, so they never overlap.
+static HEAVY: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn heavy() -> std::sync::MutexGuard<'static, ()> {
+    HEAVY
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 fn assert_nothing_left(stack: &Stack) {
     // Give the kernel a moment to finish tearing down exited processes.
     for _ in 0..50 {
@@ -37,6 +47,7 @@ fn json(out: &Finished) -> serde_json::Value {
 
 #[test]
 fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
+    let _heavy = heavy();
     for mission in ["paper", "survey"] {
         let (vehicle, config) = unique_config(&format!("lockstep{mission}"), &[]);
         let path = repo(&format!("config/missions/{mission}.toml"));
@@ -84,6 +95,7 @@ fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
 
 #[test]
 fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
+    let _heavy = heavy();
     let (vehicle, config) = unique_config("bitexact", &[]);
     let dir = config.parent().unwrap().to_path_buf();
     let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
@@ -137,6 +149,7 @@ fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
 
 #[test]
 fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
+    let _heavy = heavy();
     let (vehicle, config) = unique_config("realtime", &[]);
     let dir = config.parent().unwrap().to_path_buf();
     let mission = dir.join("hover.toml");
@@ -184,6 +197,7 @@ fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
 
 #[test]
 fn two_vehicles_fly_side_by_side_without_seeing_each_other() {
+    let _heavy = heavy();
     let (a_vehicle, a_config) = unique_config("pairone", &[]);
     let (b_vehicle, b_config) = unique_config("pairtwo", &[("seed", "7")]);
     let mission = repo("config/missions/paper.toml");

@@ -347,6 +347,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         });
         let _ = msg::send(&go, header(), &max_steps);
         let go_time = Instant::now();
+        let mut flight_wall: Option<Duration> = None;
         let mut display = Display::new(options.quiet, mission.mission.len());
         loop {
             monitor.drain();
@@ -367,6 +368,8 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                 go_time.elapsed().as_secs_f64(),
             );
             if plant.is_some_and(|p| p.process_state() == ProcessState::Finished) {
+                // The flight ends here (the wait below is bookkeeping, not flying).
+                flight_wall = Some(go_time.elapsed());
                 // Every loop has stopped stepping: wait for one more snapshot from each
                 // process (they come once a second), so the histograms are complete.
                 let finished_at = monitor.start.elapsed();
@@ -391,7 +394,9 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             std::thread::sleep(Duration::from_millis(20));
         }
         display.finish();
-        report.summary.wall_time_s = go_time.elapsed().as_secs_f64();
+        report.summary.wall_time_s = flight_wall
+            .unwrap_or_else(|| go_time.elapsed())
+            .as_secs_f64();
     }
 
     // 5. Final figures, then stop everything.

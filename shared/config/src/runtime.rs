@@ -18,9 +18,7 @@ param_section! {
         lockstep_timeout_ms: u32 = 2000, [10, 600000], "ms";
         /// Real-time mode: an input older than this many of its periods is stale.
         stale_periods: u32 = 10, [2, 10000], "";
-        /// Use the SCHED_FIFO priorities in lockstep too: about twice as fast on one core, but
-        /// the run then starves everything else on that core.
-        lockstep_fifo: bool = false, [0, 1], "";
+
     }
 }
 

@@ -224,11 +224,16 @@ impl Process {
                     {
                         metrics.record_chain(&h.chain_ns);
                     }
+                    // Lockstep: progress goes out before the consumers are woken, so when the
+                    // last role of the step runs, every role before it has reported; only that
+                    // last role wakes the plant (one wake-up per step instead of one per role).
+                    if lockstep {
+                        progress.send(origin, &());
+                    }
                     for n in wake.drain(..) {
                         let _ = n.notify();
                     }
-                    if lockstep {
-                        progress.send(origin, &());
+                    if lockstep && self.last_role_of_step(k) {
                         let _ = plant_wake.notify();
                     }
                     last_run = Some(k);
@@ -286,6 +291,17 @@ impl Process {
         // shared memory) goes away.
         std::thread::sleep(crate::plant_loop::FINAL_LINGER);
         Ok(())
+    }
+
+    /// `true` if this role is the last, in causal order, that the schedule runs at step `k`.
+    /// Every other role running at `k` feeds it (directly or through others), so its progress
+    /// implies theirs.
+    fn last_role_of_step(&self, k: u64) -> bool {
+        Role::CAUSAL_ORDER
+            .iter()
+            .rev()
+            .find(|r| self.schedule.runs(**r, k))
+            == Some(&self.role)
     }
 
     /// Lockstep readiness: every scheduled input carries (at least) the sample the schedule

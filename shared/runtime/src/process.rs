@@ -159,10 +159,10 @@ impl Process {
         let schedule = params.schedule;
         // Lockstep is a simulation run as fast as the machine allows: at SCHED_FIFO its
         // always-runnable chain would starve everything else on the core (another stack
-        // included), so by default priorities apply in real-time mode only; placement applies
-        // in both.
+        // included) for no gain (measured: 21.9x real time at FIFO, 21.2x at SCHED_OTHER), so
+        // priorities apply in real-time mode only; placement applies in both.
         let mut placement = config.placement(role);
-        if !args.realtime && !config.runtime.lockstep_fifo {
+        if !args.realtime {
             placement.priority = 0;
         }
         let rt = realtime::apply(&name, &placement, config.runtime.mlockall);
