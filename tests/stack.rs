@@ -150,7 +150,9 @@ fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
 #[test]
 fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
     let _heavy = heavy();
-    let (vehicle, config) = unique_config("realtime", &[]);
+    // Ideal sensors: this measures the control loop under real-time scheduling, not the
+    // estimator (whose noise performance the reference-simulation tests cover).
+    let (vehicle, config) = unique_config("realtime", &[("noise", "false")]);
     let dir = config.parent().unwrap().to_path_buf();
     let mission = dir.join("hover.toml");
     std::fs::write(&mission, "name = \"hover\"\n[[item]]\ntype = \"takeoff\"\naltitude = 3\n[[item]]\ntype = \"loiter\"\ntime = 14\n").unwrap();
@@ -188,6 +190,7 @@ fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
         .iter()
         .map(|r| (r[1].powi(2) + r[2].powi(2) + (r[3] + 3.0).powi(2)).sqrt())
         .fold(0.0, f64::max);
+    println!("real-time hover: worst distance from the setpoint over the last 10 s: {worst:.3} m");
     assert!(
         worst < 0.3,
         "hover error reached {worst} m in the last 10 s"
