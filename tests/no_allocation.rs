@@ -73,3 +73,39 @@ fn the_counter_sees_allocations() {
     });
     assert!(n >= 1);
 }
+
+#[test]
+fn recording_latency_and_encoding_snapshots_allocate_nothing_after_warm_up() {
+    use rtflight_laws::schedule::Role;
+    use rtflight_runtime::telemetry::LoopMetrics;
+    let mut metrics = LoopMetrics::new(1_250_000, &["imu", "baro"], true, true);
+    let mut serializer = hdrhistogram::serialization::V2Serializer::new();
+    let mut buffer = Vec::with_capacity(1 << 18);
+    let mut fill = |m: &mut LoopMetrics, base: u64| {
+        for i in 0..10_000u64 {
+            let t = base + i * 1_250_000;
+            m.record_step(t, t + 20_000 + i % 97);
+            m.record_hop(0, t, t + 5_000 + i % 13);
+            m.record_age(1, t, t + 40_000);
+            m.record_wake(t, t + 30_000);
+            m.record_chain(&[10_000, 20_000, 30_000, 40_000 + (i % 7) as u32]);
+        }
+    };
+    fill(&mut metrics, 0);
+    metrics
+        .encode(Role::Actuator, &mut serializer, &mut buffer)
+        .unwrap();
+    // Time goes on where the warm-up stopped.
+    let recording = allocations_during(|| fill(&mut metrics, 10_000 * 1_250_000));
+    let encoding = allocations_during(|| {
+        metrics
+            .encode(Role::Actuator, &mut serializer, &mut buffer)
+            .unwrap()
+    });
+    assert_eq!(
+        (recording, encoding),
+        (0, 0),
+        "allocations while (recording, encoding); snapshot {} bytes",
+        buffer.len()
+    );
+}

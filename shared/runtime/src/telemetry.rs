@@ -196,6 +196,24 @@ impl LoopMetrics {
         }
     }
 
+    /// Calls `f` with every histogram and its name, in a fixed order, without allocating.
+    pub fn visit(&self, f: &mut dyn FnMut(&str, &Histogram<u64>)) {
+        f("jitter.late", &self.jitter_late);
+        f("jitter.early", &self.jitter_early);
+        f("compute", &self.compute);
+        for (n, h) in self.hops.iter().chain(self.ages.iter()) {
+            f(n, h);
+        }
+        for (n, h) in CHAIN_METRICS.iter().zip(self.chain.iter()) {
+            f(n, h);
+        }
+    }
+
+    /// Number of histograms [`visit`](Self::visit) visits.
+    pub fn histogram_count(&self) -> usize {
+        3 + self.hops.len() + self.ages.len() + self.chain.len()
+    }
+
     /// Every histogram with its name.
     pub fn named(&self) -> Vec<(&str, &Histogram<u64>)> {
         let mut v: Vec<(&str, &Histogram<u64>)> = vec![
