@@ -79,9 +79,18 @@ fn recording_latency_and_encoding_snapshots_allocate_nothing_after_warm_up() {
     use rtflight_laws::schedule::Role;
     use rtflight_runtime::telemetry::LoopMetrics;
     let mut metrics = LoopMetrics::new(1_250_000, &["imu", "baro"], true, true);
+    // As TelemetryOutput does at start-up: grow the serializer's scratch buffer to its widest.
     let mut serializer = hdrhistogram::serialization::V2Serializer::new();
+    let mut widest = rtflight_runtime::telemetry::new_histogram();
+    widest.saturating_record(rtflight_runtime::telemetry::HIGHEST_NS);
+    hdrhistogram::serialization::Serializer::serialize(
+        &mut serializer,
+        &widest,
+        &mut std::io::sink(),
+    )
+    .unwrap();
     let mut buffer = Vec::with_capacity(1 << 18);
-    let mut fill = |m: &mut LoopMetrics, base: u64| {
+    let fill = |m: &mut LoopMetrics, base: u64| {
         for i in 0..10_000u64 {
             let t = base + i * 1_250_000;
             m.record_step(t, t + 20_000 + i % 97);

@@ -246,19 +246,23 @@ impl LoopMetrics {
         ] {
             out.extend_from_slice(&c.to_le_bytes());
         }
-        let named = self.named();
-        out.extend_from_slice(&(named.len() as u32).to_le_bytes());
-        for (name, h) in named {
+        out.extend_from_slice(&(self.histogram_count() as u32).to_le_bytes());
+        let mut failed = false;
+        self.visit(&mut |name, h| {
             out.extend_from_slice(&(name.len() as u16).to_le_bytes());
             out.extend_from_slice(name.as_bytes());
             let len_at = out.len();
             out.extend_from_slice(&0u32.to_le_bytes());
-            let n = serializer
-                .serialize(h, out)
-                .map_err(|e| format!("serialise {name}: {e:?}"))?;
-            out[len_at..len_at + 4].copy_from_slice(&(n as u32).to_le_bytes());
+            match serializer.serialize(h, out) {
+                Ok(n) => out[len_at..len_at + 4].copy_from_slice(&(n as u32).to_le_bytes()),
+                Err(_) => failed = true,
+            }
+        });
+        if failed {
+            Err("a histogram could not be serialised".to_owned())
+        } else {
+            Ok(())
         }
-        Ok(())
     }
 }
 
