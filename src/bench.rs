@@ -13,14 +13,14 @@ use std::time::Instant;
 #[derive(Subcommand, Debug, Clone)]
 pub enum BenchCommand {
     /// Lockstep multi-process stack vs the in-process reference.
-    Stack(StackArgs),
+    Stack(BenchStackArgs),
     /// Loop jitter and latency of the real-time stack beside cyclictest and raw iceoryx2.
     Latency(crate::latency::LatencyArgs),
 }
 
 /// Options of `rtflight bench stack`.
 #[derive(Args, Debug, Clone)]
-pub struct StackArgs {
+pub struct BenchStackArgs {
     /// Configuration file (default: embedded).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -48,7 +48,7 @@ fn median(mut v: Vec<f64>) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
-fn stack(args: &StackArgs) -> Result<ExitCode, String> {
+fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
     let (config, mission) = crate::sim::load(args.config.as_deref(), args.mission.as_deref())?;
     let params = config
         .stack_params(&mission.mission)

@@ -14,5 +14,6 @@ pub mod trajectory;
 
 pub use harness::{RunOptions, StepContext};
 pub use process::{
-    Input, InputPort, Mode, Origin, Output, Process, ProcessArgs, StartError, load, main_with,
+    Input, InputPort, Mode, Origin, Output, Process, ProcessArgs, StackArgs, StartError, load,
+    main_with,
 };

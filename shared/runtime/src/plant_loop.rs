@@ -88,7 +88,7 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
             POLL,
         );
     };
-    let mut writer = match &p.args.trajectory {
+    let mut writer = match &p.args.stack.trajectory {
         Some(path) => Some(
             TrajectoryWriter::create_with_period(
                 path,

@@ -17,25 +17,33 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::rc::Rc;
 
-/// The command line every process accepts.
-#[derive(Parser, Debug, Clone, Default)]
-#[command(about = "One process of the rtflight stack (normally started by `rtflight fly`)")]
-pub struct ProcessArgs {
+/// The options the launcher and every process share: what to fly and how.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct StackArgs {
     /// Configuration file (default: the embedded x500 configuration).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Mission file (default: the embedded survey mission).
     #[arg(long)]
     pub mission: Option<PathBuf>,
-    /// Real-time mode (plant on absolute 800 Hz deadlines) instead of lockstep.
+    /// Real-time mode: the plant steps on absolute 800 Hz deadlines (default: lockstep).
     #[arg(long)]
     pub realtime: bool,
-    /// Thrust → attitude conversion override: geometric or linearized.
+    /// Thrust-vector → attitude conversion: geometric (PX4) or linearized (paper Eq. 14).
     #[arg(long)]
     pub attitude_setpoint: Option<String>,
-    /// Plant: write the ground truth of every step to this CSV file.
+    /// Write the ground truth of every physics step to this CSV file (the plant writes it).
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
+}
+
+/// The command line every process accepts.
+#[derive(Parser, Debug, Clone, Default)]
+#[command(about = "One process of the rtflight stack (normally started by `rtflight fly`)")]
+pub struct ProcessArgs {
+    /// What to fly and how.
+    #[command(flatten)]
+    pub stack: StackArgs,
     /// Plant: start without a launcher, as soon as every other role reports ready.
     #[arg(long)]
     pub autostart: bool,
@@ -139,9 +147,9 @@ impl Process {
         signals::install();
         iceoryx2::prelude::set_log_level(LogLevel::Error);
         let name = format!("rtflight-{}", role.name());
-        let (config, mission) = load(args.config.as_deref(), args.mission.as_deref())?;
+        let (config, mission) = load(args.stack.config.as_deref(), args.stack.mission.as_deref())?;
         let mut params = config.stack_params(&mission.mission)?;
-        if let Some(c) = &args.attitude_setpoint {
+        if let Some(c) = &args.stack.attitude_setpoint {
             params.position.control.attitude_setpoint_conversion = match c.as_str() {
                 "geometric" => {
                     rtflight_laws::control::control_math::AttitudeSetpointConversion::Geometric
@@ -162,7 +170,7 @@ impl Process {
         // included) for no gain (measured: 21.9x real time at FIFO, 21.2x at SCHED_OTHER), so
         // priorities apply in real-time mode only; placement applies in both.
         let mut placement = config.placement(role);
-        if !args.realtime {
+        if !args.stack.realtime {
             placement.priority = 0;
         }
         let rt = realtime::apply(&name, &placement, config.runtime.mlockall);
@@ -171,7 +179,7 @@ impl Process {
         node.try_cleanup_dead_nodes();
         Ok(Self {
             role,
-            mode: if args.realtime {
+            mode: if args.stack.realtime {
                 Mode::Realtime
             } else {
                 Mode::Lockstep
