@@ -17,6 +17,22 @@ fn cpu_ticks(pid: u32) -> u64 {
     fields[11].parse::<u64>().unwrap() + fields[12].parse::<u64>().unwrap()
 }
 
+/// Kills whatever is left of the children if the test fails half-way.
+struct Children(Vec<(String, std::process::Child)>, String);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        if let Ok(node) = rtflight_msg::create_node(&self.1, "rtflight-test-cleanup") {
+            node.try_cleanup_dead_nodes();
+        }
+        remove_management_file(&self.1);
+    }
+}
+
 #[test]
 fn idle_processes_block_instead_of_spinning_and_stop_cleanly_on_sigterm() {
     require_stack_binaries();
@@ -25,7 +41,8 @@ fn idle_processes_block_instead_of_spinning_and_stop_cleanly_on_sigterm() {
         .parent()
         .unwrap()
         .to_path_buf();
-    let mut children: Vec<(String, std::process::Child)> = Vec::new();
+    let mut guard = Children(Vec::new(), vehicle.clone());
+    let children = &mut guard.0;
     for role in [
         "plant",
         "estimator",
@@ -60,11 +77,11 @@ fn idle_processes_block_instead_of_spinning_and_stop_cleanly_on_sigterm() {
             100.0 * share
         );
     }
-    for (_, c) in &children {
+    for (_, c) in children.iter() {
         // SAFETY: kill(2) on our own children.
         unsafe { libc::kill(c.id() as i32, libc::SIGTERM) };
     }
-    for (role, mut c) in children {
+    for (role, mut c) in children.drain(..) {
         let status = c.wait().unwrap();
         assert_eq!(
             status.code(),
