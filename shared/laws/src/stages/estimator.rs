@@ -75,6 +75,8 @@ pub struct EstimatorStage {
     last_imu_time_ns: Option<u64>,
     /// Step of the last fused baro, mag and GPS sample.
     last_fused: [Option<u64>; 3],
+    /// Step of the last published attitude, local and global position.
+    last_published: [Option<u64>; 3],
 }
 
 fn newer<T: Copy>(sample: Option<Sample<T>>, last: &mut Option<u64>) -> Option<T> {
@@ -95,6 +97,7 @@ impl EstimatorStage {
             estimator: Estimator::new(params.estimator),
             last_imu_time_ns: None,
             last_fused: [None; 3],
+            last_published: [None; 3],
         }
     }
 
@@ -131,16 +134,22 @@ impl EstimatorStage {
             ) => ground_truth_estimate(&truth.value, home_lat, home_lon, home_alt),
             _ => self.estimator.update(&input, dt),
         };
-        let s = &self.schedule;
+        // Decimate by sample time: publish when the step crosses into a new period of the
+        // topic. With every step seen (lockstep, the reference) that is exactly the schedule's
+        // multiples; when real time skips a step, the topic still goes out once per period.
+        let mut due = |topic: Topic, slot: usize| {
+            let p = self.schedule.topic_period(topic);
+            let due = self.last_published[slot].is_none_or(|last| step / p > last / p);
+            if due {
+                self.last_published[slot] = Some(step);
+            }
+            due
+        };
         EstimatorOutputs {
             angular_velocity: out.angular_velocity,
-            attitude: s.publishes(Topic::Attitude, step).then_some(out.attitude),
-            local_position: s
-                .publishes(Topic::LocalPosition, step)
-                .then_some(out.local_position),
-            global_position: s
-                .publishes(Topic::GlobalPosition, step)
-                .then_some(out.global_position),
+            attitude: due(Topic::Attitude, 0).then_some(out.attitude),
+            local_position: due(Topic::LocalPosition, 1).then_some(out.local_position),
+            global_position: due(Topic::GlobalPosition, 2).then_some(out.global_position),
         }
     }
 }
@@ -186,5 +195,44 @@ fn ground_truth_estimate(
             alt: home_alt - position.z,
             valid: true,
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schedule::Rates;
+
+    fn imu(step: u64) -> EstimatorInputs {
+        let accel = Vec3::new(0.0, 0.0, -crate::math::ONE_G);
+        EstimatorInputs {
+            imu: Sample::new(
+                step,
+                step * 1_250_000,
+                ImuSample {
+                    gyro: Vec3::zeros(),
+                    accel,
+                },
+            ),
+            baro: None,
+            mag: None,
+            gps: None,
+            truth: None,
+        }
+    }
+
+    #[test]
+    fn topics_go_out_once_per_period_even_when_a_step_is_skipped() {
+        let schedule = Schedule::new(Rates::default()).unwrap();
+        let mut stage = EstimatorStage::new(schedule, EstimatorStageParams::default());
+        let mut local = Vec::new();
+        // Every step up to 15, then 16 is lost (real time woke late), then 17…24.
+        for k in (0..16).chain(17..25) {
+            if stage.step(k, &imu(k)).local_position.is_some() {
+                local.push(k);
+            }
+        }
+        // Period 8: the exact multiples when seen, the first step after a lost one otherwise.
+        assert_eq!(local, vec![0, 8, 17, 24]);
     }
 }
