@@ -105,44 +105,19 @@ fn integer(
     }
 }
 
-impl ParamValue for u32 {
-    fn parse(
-        value: &toml::Value,
-        ctx: &Ctx<'_>,
-        key: &str,
-        min: f64,
-        max: f64,
-    ) -> Result<Self, ConfigError> {
-        let i = integer(value, ctx, key, min.max(0.0), max.min(f64::from(u32::MAX)))?;
-        u32::try_from(i).map_err(|_| ctx.error(key, format!("= {i} does not fit")))
-    }
+/// Integer parameters: a TOML integer within `[min, max]` and the type's own range.
+macro_rules! integer_param {
+    ($($t:ty),*) => {$(
+        impl ParamValue for $t {
+            fn parse(value: &toml::Value, ctx: &Ctx<'_>, key: &str, min: f64, max: f64) -> Result<Self, ConfigError> {
+                let i = integer(value, ctx, key, min.max(<$t>::MIN as f64), max.min(<$t>::MAX as f64))?;
+                <$t>::try_from(i).map_err(|_| ctx.error(key, format!("= {i} does not fit")))
+            }
+        }
+    )*};
 }
 
-impl ParamValue for i32 {
-    fn parse(
-        value: &toml::Value,
-        ctx: &Ctx<'_>,
-        key: &str,
-        min: f64,
-        max: f64,
-    ) -> Result<Self, ConfigError> {
-        let i = integer(value, ctx, key, min, max)?;
-        i32::try_from(i).map_err(|_| ctx.error(key, format!("= {i} does not fit")))
-    }
-}
-
-impl ParamValue for u64 {
-    fn parse(
-        value: &toml::Value,
-        ctx: &Ctx<'_>,
-        key: &str,
-        min: f64,
-        max: f64,
-    ) -> Result<Self, ConfigError> {
-        let i = integer(value, ctx, key, min.max(0.0), max)?;
-        u64::try_from(i).map_err(|_| ctx.error(key, format!("= {i} does not fit")))
-    }
-}
+integer_param!(u32, i32, u64);
 
 impl ParamValue for bool {
     fn parse(
