@@ -399,20 +399,7 @@ fn plot_percentiles(path: &Path, collector: &Collector) -> Result<(), String> {
         .y_desc("latency [µs]")
         .draw()
         .map_err(|e| err(&e))?;
-    for (i, (label, points)) in series.into_iter().enumerate() {
-        let color = COLORS[i % COLORS.len()];
-        chart
-            .draw_series(LineSeries::new(points, color.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(|e| err(&e))?;
+    draw_lines(&mut chart, series).map_err(|e| format!("{}: {e}", path.display()))?;
     root.present().map_err(|e| err(&e))
 }
 
@@ -451,12 +438,35 @@ fn plot_jitter(path: &Path, collector: &Collector) -> Result<(), String> {
         .y_desc("p99 late jitter [µs]")
         .draw()
         .map_err(|e| err(&e))?;
-    for (i, (role, s)) in series.into_iter().enumerate() {
+    let named: Vec<(String, Vec<(f64, f64)>)> = series
+        .into_iter()
+        .map(|(r, s)| (r.name().to_owned(), s.clone()))
+        .collect();
+    draw_lines(&mut chart, named).map_err(|e| format!("{}: {e}", path.display()))?;
+    root.present().map_err(|e| err(&e))
+}
+
+/// Draws `series` as coloured lines with a legend (the part both plots share).
+fn draw_lines<'a, 'b, X, Y>(
+    chart: &mut plotters::chart::ChartContext<
+        'a,
+        plotters::backend::SVGBackend<'b>,
+        plotters::coord::cartesian::Cartesian2d<X, Y>,
+    >,
+    series: Vec<(String, Vec<(f64, f64)>)>,
+) -> Result<(), String>
+where
+    X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    'b: 'a,
+{
+    use plotters::prelude::*;
+    for (i, (label, points)) in series.into_iter().enumerate() {
         let color = COLORS[i % COLORS.len()];
         chart
-            .draw_series(LineSeries::new(s.iter().copied(), color.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(role.name())
+            .draw_series(LineSeries::new(points, color.stroke_width(2)))
+            .map_err(|e| format!("{e:?}"))?
+            .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
     }
     chart
@@ -464,6 +474,5 @@ fn plot_jitter(path: &Path, collector: &Collector) -> Result<(), String> {
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
-        .map_err(|e| err(&e))?;
-    root.present().map_err(|e| err(&e))
+        .map_err(|e| format!("{e:?}"))
 }
