@@ -1,6 +1,7 @@
 //! `rtflight fly`: the multi-process stack.
 
 use clap::Args;
+use rtflight_config::RestartPolicy;
 use rtflight_launcher::{FlyOptions, fly};
 use rtflight_runtime::StackArgs;
 use std::path::PathBuf;
@@ -21,6 +22,19 @@ pub struct FlyArgs {
     /// Write the latency report here: summary.json, <process>.hlog interval logs, SVG plots.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Restart policy for every role but the plant, overriding `[runtime.<role>] restart`:
+    /// `never` stops the whole stack at the first death (and exits non-zero), `on-failure`
+    /// restarts a role that crashed or hung.
+    #[arg(long, value_parser = parse_restart)]
+    pub restart: Option<RestartPolicy>,
+}
+
+/// `never` or `on-failure`.
+pub fn parse_restart(s: &str) -> Result<RestartPolicy, String> {
+    match RestartPolicy::from_name(s) {
+        Some(p @ (RestartPolicy::Never | RestartPolicy::OnFailure)) => Ok(p),
+        _ => Err(format!("{s:?} is not never or on-failure")),
+    }
 }
 
 /// Runs `rtflight fly`.
@@ -34,6 +48,8 @@ pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
         attitude_setpoint: args.stack.attitude_setpoint.clone(),
         quiet: false,
         report: args.report.clone(),
+        restart: args.restart,
+        chaos: None,
     };
     let report = fly(&options).map_err(|e| e.to_string())?;
     if args.json {

@@ -2,6 +2,7 @@
 //!
 //! - `rtflight fly` — fly a mission with the multi-process stack (one process per stage).
 //! - `rtflight sim` — the in-process reference simulation (every stage in one process).
+//! - `rtflight chaos` — fault injection: kill, hang or crash processes mid-flight, measure recovery.
 //! - `rtflight top` — live view of a running stack.
 //! - `rtflight bench stack` — multi-process lockstep vs in-process reference.
 //! - `rtflight bench latency` — loop jitter and latency beside cyclictest and raw iceoryx2.
@@ -9,6 +10,7 @@
 
 mod bench;
 mod bench_nodes;
+mod chaos;
 mod fly;
 mod latency;
 mod sim;
@@ -35,6 +37,8 @@ enum Command {
     Fly(fly::FlyArgs),
     /// Fly a mission with every stage in this one process (the bit-exact reference).
     Sim(sim::SimArgs),
+    /// Kill, hang or crash control processes mid-flight; measure detection, failsafe and recovery.
+    Chaos(chaos::ChaosArgs),
     /// Live view of a running stack: rate, jitter, compute, CPU, deadlines per process.
     Top(top::TopArgs),
     /// Benchmarks of the whole stack.
@@ -55,6 +59,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Fly(args) => fly::run(&args),
         Command::Sim(args) => sim::run(&args),
+        Command::Chaos(args) => chaos::run(&args),
         Command::Bench(command) => bench::run(&command),
         Command::Top(args) => top::run(&args),
         Command::BenchNode(args) => bench_nodes::node_main(&args),

@@ -86,8 +86,9 @@ fn the_report_files_are_valid_and_the_interval_logs_add_up_to_the_summary() {
         ],
     );
     let out = stack.wait(Duration::from_secs(90));
-    // Three seconds do not complete the mission: exit status 1, report written anyway.
-    assert_eq!(out.code, Some(1), "{}\n{}", out.stdout, out.stderr);
+    // Three seconds do not complete the mission, but the run ended as asked (--duration):
+    // exit status 0, and the report is written.
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     let latency = &summary["latency"];

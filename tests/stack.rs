@@ -281,9 +281,10 @@ fn ctrl_c_mid_flight_stops_every_process_and_leaves_no_shared_memory() {
 }
 
 #[test]
-fn a_child_killed_with_sigkill_is_reported_by_name_and_the_stack_stops_cleanly() {
+fn with_restart_never_a_child_killed_with_sigkill_is_reported_by_name_and_the_stack_stops_cleanly()
+ {
     let (vehicle, config) = unique_config("sigkill", &[]);
-    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--restart", "never"]);
     stack.wait_until_flying(Duration::from_secs(30));
     let children = stack.children();
     let (pid, _) = children
@@ -378,7 +379,9 @@ fn a_missing_or_non_executable_process_binary_gives_a_clear_error() {
 fn stale_motor_commands_make_the_actuator_output_disarmed_values_until_they_resume() {
     use rtflight_msg as msg;
     use rtflight_runtime::InputPort;
-    let (vehicle, config) = unique_config("stale", &[]);
+    // The stopped mixer must stay stopped (not be found hung and restarted) for the hold to
+    // expire: a long hang timeout.
+    let (vehicle, config) = unique_config("stale", &[("hang_timeout_ms", "60000")]);
     let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
     stack.wait_until_flying(Duration::from_secs(30));
     let node = msg::create_node(&vehicle, "rtflight-test-observer").unwrap();

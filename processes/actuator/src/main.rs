@@ -17,19 +17,31 @@ fn main() -> ExitCode {
         let outputs = p.output::<msg::ActuatorOutputs>()?;
         let channels = p.params.geometry.rotors().len();
         let mut stage = ActuatorStage::new(p.params.actuator, channels);
+        // Until the commander's status reaches a restarted process, the safety registers:
+        // a restart never disarms a flying vehicle.
+        let registers = p.registers_status();
         // The stage ages the motor commands itself (hold for command_timeout_ms, then disarmed
         // outputs), so it reads them whatever their age. In real time it wakes at least every
-        // 10 ms, so stale commands fail safe without a trigger.
+        // 10 ms, so stale commands fail safe without a trigger (in lockstep the step clocks it
+        // while the motor commands' producer is down).
         let options = RunOptions {
             idle_after: Some(Duration::from_millis(10)),
         };
         p.run(&[&motors, &status], options, |s| {
+            // SAFETY-CRITICAL: when the supervisor has given up on the commander nobody can
+            // land and disarm the vehicle; the outputs go to their disarmed values.
+            let status = if s.supervision.disarm {
+                None
+            } else {
+                status.last_sample().or(registers)
+            };
             let out = stage.step(&ActuatorInputs {
                 now_ns: s.now_ns,
                 motors: motors.last_sample(),
-                status: status.last_sample(),
+                status,
             });
             s.publish(&outputs, &out);
+            s.failsafe(msg::FailsafeKind::OutputsDisarmed, out.failsafe);
         })
     })
 }

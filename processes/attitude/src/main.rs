@@ -1,5 +1,6 @@
 //! rtflight-attitude: the attitude law on every attitude estimate and the rate law on every
 //! angular-velocity sample (PX4 mc_att_control + mc_rate_control); publishes torque and thrust.
+//! A restart resumes the rate integrators and filters from the last checkpoint.
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::attitude::{AttitudeInputs, AttitudeStage};
@@ -16,6 +17,9 @@ fn main() -> ExitCode {
         let allocator_status: Input<msg::AllocatorStatus> = p.input()?;
         let torque_thrust = p.output::<msg::TorqueThrustSetpoint>()?;
         let mut stage = AttitudeStage::new(p.params.attitude);
+        p.restore(&mut stage);
+        // Until the commander's status reaches a restarted process, the safety registers.
+        let registers = p.registers_status();
         let inputs: [&dyn rtflight_runtime::InputPort; 5] = [
             &angular_velocity,
             &attitude,
@@ -31,10 +35,12 @@ fn main() -> ExitCode {
                 angular_velocity,
                 attitude: attitude.sample(),
                 attitude_setpoint: attitude_setpoint.sample(),
-                status: status.last_sample(),
+                status: status.last_sample().or(registers),
                 allocator_status: allocator_status.sample(),
             });
             s.publish(&torque_thrust, &out);
+            s.failsafe(msg::FailsafeKind::LevelDescent, stage.on_failsafe());
+            s.checkpoint(&stage);
         })
     })
 }

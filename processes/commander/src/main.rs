@@ -1,10 +1,13 @@
 //! rtflight-commander: arming, flight mode, land detection and mission progress; publishes
-//! the vehicle status and the position setpoint triplet at the navigator rate.
+//! the vehicle status and the position setpoint triplet at the navigator rate. A restart
+//! resumes from the last checkpoint (warm) or from the safety registers (cold): it never
+//! disarms a flying vehicle. When the stack is no longer whole (supervisor dead, or a role
+//! given up) it lands.
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::commander::{CommanderInputs, CommanderStage};
 use rtflight_msg as msg;
-use rtflight_runtime::{Input, RunOptions};
+use rtflight_runtime::{Input, Restored, RunOptions};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -16,6 +19,11 @@ fn main() -> ExitCode {
         let status = p.output::<msg::VehicleStatus>()?;
         let setpoint = p.output::<msg::PositionSetpoint>()?;
         let mut stage = CommanderStage::new(p.params.commander, p.params.mission);
+        if let Restored::Cold { .. } = p.restore(&mut stage)
+            && let Some(r) = p.safety_registers()
+        {
+            stage.resume_cold(r.mode, r.failsafe, r.mission_current, r.mission_reached);
+        }
         p.run(
             &[
                 &local_position,
@@ -33,9 +41,12 @@ fn main() -> ExitCode {
                     global_position: global_position.sample(),
                     attitude_setpoint: attitude_setpoint.sample(),
                     command: command.latest().map(|c| c.value),
+                    supervision_lost: s.supervision.supervisor_lost || s.supervision.role_given_up,
                 });
                 s.publish(&status, &out.status);
                 s.publish(&setpoint, &out.setpoint);
+                s.failsafe(msg::FailsafeKind::FailsafeMode, out.status.failsafe);
+                s.checkpoint(&stage);
             },
         )
     })

@@ -1,5 +1,6 @@
 //! rtflight-estimator: sensor fusion on every IMU sample; publishes angular velocity every
-//! step and attitude, local and global position at their scheduled rates.
+//! step and attitude, local and global position at their scheduled rates. A restart resumes
+//! its state and covariance from the last checkpoint.
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::estimator::{EstimateSource, EstimatorInputs, EstimatorStage};
@@ -22,6 +23,7 @@ fn main() -> ExitCode {
         let local_position = p.output::<msg::LocalPosition>()?;
         let global_position = p.output::<msg::GlobalPosition>()?;
         let mut stage = EstimatorStage::new(p.schedule, p.params.estimator);
+        p.restore(&mut stage);
         let mut inputs: Vec<&dyn InputPort> = vec![&imu, &baro, &mag, &gps];
         if let Some(t) = &truth {
             inputs.push(t);
@@ -49,6 +51,7 @@ fn main() -> ExitCode {
             if let Some(g) = &out.global_position {
                 s.publish(&global_position, g);
             }
+            s.checkpoint(&stage);
         })
     })
 }

@@ -1,7 +1,10 @@
-//! The children: spawn one process per role, reap them with `wait4` (exit status and resource
-//! usage), stop them with SIGTERM then SIGKILL.
+//! The children: spawn one process per role (in its own process group, with a parent-death
+//! signal so no child outlives the launcher unnoticed, and for a restart the restore envelope
+//! on its standard input), watch each through a pidfd (readable the moment it ends), reap
+//! them with `wait4` (exit status and resource usage), stop them with SIGTERM then SIGKILL.
 
 use rtflight_laws::schedule::Role;
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::os::unix::fs::PermissionsExt;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -64,7 +67,21 @@ pub struct ChildProcess {
     pub pid: i32,
     /// How it ended, once reaped.
     pub exit: Option<Exit>,
+    /// CLOCK_MONOTONIC when it was spawned [ns].
+    pub spawned_ns: u64,
     child: std::process::Child,
+    pidfd: Option<OwnedFd>,
+}
+
+/// How a child is started.
+#[derive(Debug, Clone, Default)]
+pub struct SpawnOptions {
+    /// The launcher's pid, passed on so the child can tell it is supervised.
+    pub supervisor_pid: u32,
+    /// The signal the kernel sends the child when the launcher dies (0: none).
+    pub parent_death_signal: i32,
+    /// A restart: the restore envelope to write to its standard input.
+    pub restore: Option<Vec<u8>>,
 }
 
 /// Where the role binaries are: `$RTFLIGHT_BIN_DIR`, else beside the running executable.
@@ -99,21 +116,66 @@ pub fn binary(dir: &Path, role: Role) -> Result<PathBuf, String> {
 impl ChildProcess {
     /// Starts `path` with `args` in its own process group (so a terminal's Ctrl-C reaches only
     /// the launcher, which stops the children in order).
-    pub fn spawn(role: Role, path: &Path, args: &[String]) -> Result<Self, String> {
-        let child = Command::new(path)
+    pub fn spawn(
+        role: Role,
+        path: &Path,
+        args: &[String],
+        options: &SpawnOptions,
+    ) -> Result<Self, String> {
+        let mut command = Command::new(path);
+        command
             .args(args)
-            .stdin(Stdio::null())
+            .stdin(if options.restore.is_some() {
+                Stdio::piped()
+            } else {
+                Stdio::null()
+            })
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
             .process_group(0)
+            .env(
+                rtflight_runtime::signals::SUPERVISOR_PID_ENV,
+                options.supervisor_pid.to_string(),
+            );
+        if options.restore.is_some() {
+            command.env(rtflight_runtime::process::RESTORE_ENV, "1");
+        } else {
+            command.env_remove(rtflight_runtime::process::RESTORE_ENV);
+        }
+        if options.parent_death_signal != 0 {
+            command.env(
+                rtflight_runtime::signals::PARENT_DEATH_SIGNAL_ENV,
+                options.parent_death_signal.to_string(),
+            );
+        }
+        let spawned_ns = rtflight_runtime::clock::monotonic_ns();
+        let mut child = command
             .spawn()
             .map_err(|e| format!("cannot start {}: {e}", path.display()))?;
+        if let (Some(bytes), Some(mut stdin)) = (&options.restore, child.stdin.take()) {
+            use std::io::Write;
+            // The envelope is far below the pipe's capacity: this never blocks on the child.
+            if let Err(e) = stdin.write_all(bytes) {
+                eprintln!("rtflight: cannot hand rtflight-{role} its restore envelope: {e}");
+            }
+        }
+        let pid = child.id() as i32;
         Ok(Self {
             role,
-            pid: child.id() as i32,
+            pid,
             exit: None,
+            spawned_ns,
             child,
+            pidfd: pidfd_open(pid),
         })
+    }
+
+    /// The pidfd (readable once the child has ended), if the kernel has them.
+    pub fn pidfd(&self) -> Option<i32> {
+        if self.exit.is_some() {
+            return None;
+        }
+        self.pidfd.as_ref().map(AsRawFd::as_raw_fd)
     }
 
     /// Reaps the child if it has ended; returns its exit the first time.
@@ -157,6 +219,47 @@ impl ChildProcess {
         self.exit = Some(exit);
         let _ = self.child.try_wait();
         exit
+    }
+}
+
+fn pidfd_open(pid: i32) -> Option<OwnedFd> {
+    // SAFETY: plain syscall; the result is a new file descriptor we own, or −1.
+    let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid, 0) };
+    // SAFETY: `fd` was just returned by the kernel and is owned by nobody else.
+    (fd >= 0).then(|| unsafe { OwnedFd::from_raw_fd(fd as i32) })
+}
+
+/// Waits until one of `fds` is readable (a child ended) or `timeout` passes; returns the
+/// indices of the readable ones.
+pub fn wait_any(fds: &[i32], timeout: Duration, ready: &mut Vec<usize>) {
+    ready.clear();
+    let mut pollfds: Vec<libc::pollfd> = fds
+        .iter()
+        .map(|fd| libc::pollfd {
+            fd: *fd,
+            events: libc::POLLIN,
+            revents: 0,
+        })
+        .collect();
+    let ts = libc::timespec {
+        tv_sec: timeout.as_secs() as libc::time_t,
+        tv_nsec: timeout.subsec_nanos() as libc::c_long,
+    };
+    // SAFETY: `pollfds` is a valid array of `len` pollfds; the timespec is valid; no sigmask.
+    let rc = unsafe {
+        libc::ppoll(
+            pollfds.as_mut_ptr(),
+            pollfds.len() as libc::nfds_t,
+            &ts,
+            core::ptr::null(),
+        )
+    };
+    if rc > 0 {
+        for (i, p) in pollfds.iter().enumerate() {
+            if p.revents != 0 {
+                ready.push(i);
+            }
+        }
     }
 }
 

@@ -1,27 +1,32 @@
 //! The launcher (`rtflight fly`): validates the configuration, spawns one process per role,
 //! waits until each reports ready (no fixed sleeps), arms, starts the plant, shows progress,
-//! and at the end — or on Ctrl-C/SIGTERM, or when a child dies — stops every child, reaps it,
-//! cleans up iceoryx2 resources and reports. Children are supervised as a table, so restart
-//! policies (fault-injection issue) slot in where a death is detected.
+//! supervises (restarts a role that dies or hangs, per its policy; gives up past its limit and
+//! lets the vehicle failsafe bring it down), and at the end — or on Ctrl-C/SIGTERM — stops
+//! every child, reaps it, cleans up iceoryx2 resources and reports.
 
+pub mod chaos;
 pub mod children;
 pub mod report;
 pub mod summary;
+pub mod supervisor;
 
 pub use summary::FlightSummary;
+pub use supervisor::{EventRecord, FaultRecord};
 
-use children::{ChildProcess, Exit};
+use children::Exit;
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
+use rtflight_config::RestartPolicy;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::{ARM_AND_START, mission_final_target};
 use rtflight_msg as msg;
-use rtflight_msg::{ProcessState, ProcessStatus, Wire};
+use rtflight_msg::{ProcessState, Wire};
 use rtflight_runtime::clock::monotonic_ns;
 use rtflight_runtime::{Input, InputPort, signals};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use supervisor::{Supervisor, SupervisorOptions, Verdict};
 
 /// Options of `rtflight fly`.
 #[derive(Debug, Clone, Default)]
@@ -42,6 +47,20 @@ pub struct FlyOptions {
     pub quiet: bool,
     /// Write the latency report (JSON summary, `.hlog` interval logs, SVG plots) here.
     pub report: Option<PathBuf>,
+    /// Restart policy for every role but the plant (`None`: each role's configured one).
+    pub restart: Option<RestartPolicy>,
+    /// Faults to inject (`rtflight chaos`).
+    pub chaos: Option<Injection>,
+}
+
+/// The faults a chaos run injects.
+#[derive(Debug, Clone)]
+pub enum Injection {
+    /// Lockstep: the plant holds at each planned step while the supervisor injects the fault.
+    Lockstep(Box<msg::GoCommand>),
+    /// Real time: (wall time after the start, role, signal), in order; a fault waits until
+    /// its role is up.
+    Realtime(Vec<(Duration, Role, msg::FaultSignal)>),
 }
 
 /// Per-process figures.
@@ -62,8 +81,22 @@ pub struct FlyReport {
     pub summary: FlightSummary,
     /// Lockstep or real time.
     pub realtime: bool,
-    /// Per process.
+    /// Per process (its last instance).
     pub processes: Vec<ProcessReport>,
+    /// The pid of every instance of every role (restarts included).
+    pub instance_pids: Vec<i32>,
+    /// Restarts per role.
+    pub restarts: Vec<(Role, u32)>,
+    /// Every recovery the supervisor measured.
+    pub faults: Vec<FaultRecord>,
+    /// Every failsafe transition seen.
+    pub events: Vec<EventRecord>,
+    /// Failsafe transitions per role and kind (engaged).
+    pub failsafe_counts: serde_json::Value,
+    /// The role the supervisor gave up on, and why.
+    pub given_up: Option<(Role, String)>,
+    /// The run reached `--duration`.
+    pub duration_reached: bool,
     /// Why the flight ended early, if it did.
     pub failure: Option<String>,
     /// Signal that interrupted the launcher (SIGINT/SIGTERM), if any.
@@ -75,14 +108,25 @@ pub struct FlyReport {
 }
 
 impl FlyReport {
-    /// Exit status: 0 only if the mission completed; 130/143 when interrupted.
+    /// Exit status: 0 when the run ended as asked (mission completed, or `--duration`
+    /// reached) with no failure — recovered faults included; 130/143 when interrupted.
     pub fn exit_code(&self) -> u8 {
         match self.interrupted {
             Some(s) => (128 + s) as u8,
             None if self.failure.is_some() => 1,
-            None if self.summary.completed => 0,
+            None if self.summary.completed || self.duration_reached => 0,
             None => 1,
         }
+    }
+
+    /// `restarts` as a JSON object, one count per role.
+    pub fn restarts_json(&self) -> serde_json::Value {
+        let m: serde_json::Map<String, serde_json::Value> = self
+            .restarts
+            .iter()
+            .map(|(r, n)| (r.name().to_owned(), (*n).into()))
+            .collect();
+        serde_json::Value::Object(m)
     }
 
     /// The JSON object (the fields of `rtflight sim` plus per-process figures).
@@ -113,6 +157,24 @@ impl FlyReport {
             procs.insert(p.role.name().into(), e.into());
         }
         m.insert("processes".into(), procs.into());
+        m.insert("restarts".into(), self.restarts_json());
+        m.insert(
+            "recoveries".into(),
+            self.faults
+                .iter()
+                .map(|f| f.to_json(!self.realtime))
+                .collect::<Vec<_>>()
+                .into(),
+        );
+        m.insert("failsafe_events".into(), self.failsafe_counts.clone());
+        m.insert(
+            "given_up".into(),
+            self.given_up.as_ref().map_or(
+                serde_json::Value::Null,
+                |(r, why)| serde_json::json!({ "role": r.name(), "reason": why }),
+            ),
+        );
+        m.insert("duration_reached".into(), self.duration_reached.into());
         m.insert(
             "failure".into(),
             self.failure
@@ -139,21 +201,39 @@ impl FlyReport {
             sum.real_time_factor()
         );
         println!(
-            "{:<10} {:>8} {:>10} {:>14} {:>12}  exit",
-            "process", "pid", "cpu [s]", "cpu/sim [%]", "peak RSS"
+            "{:<10} {:>8} {:>10} {:>14} {:>12} {:>9}  exit",
+            "process", "pid", "cpu [s]", "cpu/sim [%]", "peak RSS", "restarts"
         );
         for p in &self.processes {
+            let restarts = self
+                .restarts
+                .iter()
+                .find(|(r, _)| *r == p.role)
+                .map_or(0, |(_, n)| *n);
             if let Some(x) = &p.exit {
                 println!(
-                    "{:<10} {:>8} {:>10.3} {:>14.2} {:>9} KiB  {}",
+                    "{:<10} {:>8} {:>10.3} {:>14.2} {:>9} KiB {:>9}  {}",
                     p.role.name(),
                     p.pid,
                     x.cpu_time_s,
                     100.0 * x.cpu_time_s / self.summary.sim_time_s.max(1e-9),
                     x.max_rss_kib,
+                    restarts,
                     x.describe()
                 );
             }
+        }
+        for f in &self.faults {
+            println!(
+                "recovered {} ({}) at {:.2} s: noticed after {} µs, first output after {} ms",
+                f.role,
+                f.signal,
+                f.sim_time_s,
+                f.detected_after_us()
+                    .map_or("-".to_owned(), |v| format!("{v:.0}")),
+                f.first_output_after_ms()
+                    .map_or("-".to_owned(), |v| format!("{v:.1}")),
+            );
         }
         print!("{}", self.latency_table);
         if let Some(f) = &self.failure {
@@ -178,9 +258,13 @@ impl std::error::Error for LaunchError {}
 const READY_TIMEOUT: Duration = Duration::from_secs(30);
 /// Grace between SIGTERM and SIGKILL when stopping a child.
 const STOP_GRACE: Duration = Duration::from_secs(3);
+/// The supervision loop wakes at least this often (a death wakes it at once).
+const SUPERVISION_TICK: Duration = Duration::from_millis(2);
+/// After giving up on a role, how long (wall) the vehicle failsafe may take to bring the
+/// vehicle down and disarmed before the run is stopped anyway.
+const GIVE_UP_LANDING_TIMEOUT: Duration = Duration::from_secs(120);
 
 struct Monitor {
-    statuses: Vec<(Role, Input<ProcessStatus>)>,
     vehicle: Input<msg::VehicleStatus>,
     telemetry: Vec<msg::BytesSub>,
     collector: std::cell::RefCell<report::Collector>,
@@ -190,21 +274,12 @@ struct Monitor {
 impl Monitor {
     fn drain(&self) {
         self.vehicle.drain();
-        for (_, s) in &self.statuses {
-            s.drain();
-        }
         let elapsed = self.start.elapsed();
         for sub in &self.telemetry {
             while let Ok(Some(sample)) = sub.receive() {
                 self.collector.borrow_mut().add(&sample, elapsed);
             }
         }
-    }
-    fn status(&self, role: Role) -> Option<ProcessStatus> {
-        self.statuses
-            .iter()
-            .find(|(r, _)| *r == role)
-            .and_then(|(_, s)| s.latest().map(|r| r.value))
     }
 }
 
@@ -219,6 +294,11 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     let params = config
         .stack_params(&mission.mission)
         .map_err(|e| LaunchError(e.to_string()))?;
+    if options.realtime && matches!(options.chaos, Some(Injection::Lockstep(_))) {
+        return Err(LaunchError(
+            "a lockstep fault plan cannot be flown in real time".to_owned(),
+        ));
+    }
     let dir = children::binary_dir();
     let binaries: Vec<(Role, PathBuf)> = Role::ALL
         .iter()
@@ -228,6 +308,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     let vehicle = config.vehicle.name.clone();
     let node =
         msg::create_node(&vehicle, "rtflight-launcher").map_err(|e| LaunchError(e.to_string()))?;
+    // Whatever a crashed earlier stack of this vehicle left behind goes now.
     node.try_cleanup_dead_nodes();
     if let Some(pid) = running_stack(&node) {
         return Err(LaunchError(format!(
@@ -236,16 +317,6 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     }
     let ipc = |e: msg::IpcError| LaunchError(e.to_string());
     let monitor = Monitor {
-        statuses: Role::ALL
-            .iter()
-            .map(|r| {
-                Ok((
-                    *r,
-                    subscribe::<ProcessStatus>(&node, &vehicle, &msg::status_suffix(*r))?,
-                ))
-            })
-            .collect::<Result<_, msg::IpcError>>()
-            .map_err(ipc)?,
         vehicle: subscribe(&node, &vehicle, msg::VehicleStatus::NAME).map_err(ipc)?,
         telemetry: Role::ALL
             .iter()
@@ -261,6 +332,17 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         msg::publisher::<msg::OperatorCommand>(&node, &vehicle, msg::OperatorCommand::NAME)
             .map_err(ipc)?;
     let go = msg::publisher::<msg::Go>(&node, &vehicle, msg::Go::NAME).map_err(ipc)?;
+    let step_ns = params.schedule.step_period_ns();
+    let mut supervisor = Supervisor::new(
+        &node,
+        &vehicle,
+        SupervisorOptions {
+            lockstep: !options.realtime,
+            restart: options.restart,
+            step_ns,
+        },
+    )
+    .map_err(ipc)?;
 
     // 2. Spawn.
     let mut args = Vec::new();
@@ -276,7 +358,6 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     if let Some(a) = &options.attitude_setpoint {
         args.extend(["--attitude-setpoint".to_owned(), a.clone()]);
     }
-    let mut children: Vec<ChildProcess> = Vec::new();
     for (role, path) in &binaries {
         let mut a = args.clone();
         if *role == Role::Plant
@@ -284,18 +365,30 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         {
             a.extend(["--trajectory".to_owned(), t.display().to_string()]);
         }
-        match ChildProcess::spawn(*role, path, &a) {
-            Ok(c) => children.push(c),
-            Err(e) => {
-                stop_all(&mut children, &monitor);
-                return Err(LaunchError(e));
-            }
+        let period_ns = params.schedule.role_period(*role) * step_ns;
+        let policy = config.supervision(*role);
+        if let Err(e) = supervisor.spawn(
+            *role,
+            path.clone(),
+            a,
+            policy,
+            policy.hang_timeout_ns(period_ns),
+        ) {
+            supervisor.stop_all(STOP_GRACE, || monitor.drain());
+            return Err(LaunchError(e));
         }
     }
     let mut report = FlyReport {
         summary: FlightSummary::new(&mission.name, mission.mission.len() as u32),
         realtime: options.realtime,
         processes: Vec::new(),
+        instance_pids: Vec::new(),
+        restarts: Vec::new(),
+        faults: Vec::new(),
+        events: Vec::new(),
+        failsafe_counts: serde_json::Value::Null,
+        given_up: None,
+        duration_reached: false,
         failure: None,
         interrupted: None,
         latency: serde_json::Value::Null,
@@ -305,35 +398,33 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     // 3. Wait until every process is ready.
     let started = Instant::now();
     loop {
+        supervisor.poll(SUPERVISION_TICK);
         monitor.drain();
-        if let Some(f) = check_children(&mut children) {
-            report.failure = Some(f);
+        if let Some(Verdict::GaveUp { reason, .. }) = &supervisor.verdict {
+            report.failure = Some(format!("{reason} before the flight started"));
             break;
         }
         if signals::stop_requested() {
             report.interrupted = Some(signals::stop_signal());
             break;
         }
-        let not_ready: Vec<&str> = Role::ALL
-            .iter()
-            .filter(|r| monitor.status(**r).is_none())
-            .map(|r| r.name())
-            .collect();
-        if not_ready.is_empty() {
+        if supervisor.all_ready() {
             break;
         }
         if started.elapsed() > READY_TIMEOUT {
             report.failure = Some(format!(
                 "not ready after {} s: {}",
                 READY_TIMEOUT.as_secs(),
-                not_ready.join(", ")
+                supervisor.not_ready().join(", ")
             ));
             break;
         }
-        std::thread::sleep(Duration::from_millis(5));
     }
 
     // 4. Arm and start, then supervise.
+    let max_steps = options.duration.map_or(0, |d| {
+        (d * f64::from(params.schedule.rates().physics_hz)).ceil() as u64
+    });
     if report.failure.is_none() && report.interrupted.is_none() {
         let header = || msg::Header {
             publish_wall_ns: monotonic_ns(),
@@ -342,24 +433,65 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         };
         // The command first: the commander reads it at step 0, which starts only on "go".
         let _ = msg::send(&command, header(), &ARM_AND_START);
-        let max_steps = options.duration.map_or(0, |d| {
-            (d * f64::from(params.schedule.rates().physics_hz)).ceil() as u64
-        });
-        let _ = msg::send(&go, header(), &max_steps);
+        let mut go_command = match &options.chaos {
+            Some(Injection::Lockstep(plan)) => **plan,
+            _ => msg::GoCommand::new(0),
+        };
+        go_command.max_steps = max_steps;
+        let _ = msg::send(&go, header(), &go_command);
+        let mut realtime_faults: std::collections::VecDeque<(Duration, Role, msg::FaultSignal)> =
+            match &options.chaos {
+                Some(Injection::Realtime(kills)) => kills.iter().copied().collect(),
+                _ => Default::default(),
+            };
         let go_time = Instant::now();
         let mut flight_wall: Option<Duration> = None;
         let mut display = Display::new(options.quiet, mission.mission.len());
+        let mut landing_deadline: Option<Instant> = None;
         loop {
+            supervisor.poll(SUPERVISION_TICK);
             monitor.drain();
-            if let Some(f) = check_children(&mut children) {
-                report.failure = Some(f);
-                break;
-            }
             if signals::stop_requested() {
                 report.interrupted = Some(signals::stop_signal());
                 break;
             }
-            let plant = monitor.status(Role::Plant);
+            if let Some((at, role, signal)) = realtime_faults.front().copied()
+                && go_time.elapsed() >= at
+                && supervisor
+                    .slot(role)
+                    .is_some_and(|s| s.state == msg::Supervised::Up)
+                && supervisor
+                    .slots
+                    .iter()
+                    .all(|s| s.state == msg::Supervised::Up)
+            {
+                realtime_faults.pop_front();
+                supervisor.inject(role, signal, None);
+            }
+            let plant = supervisor.status(Role::Plant);
+            if let Some(Verdict::GaveUp {
+                role,
+                reason,
+                stop_now,
+            }) = supervisor.verdict.clone()
+            {
+                if report.given_up.is_none() {
+                    report.given_up = Some((role, reason.clone()));
+                    report.failure = Some(format!("gave up on rtflight-{role}: {reason}"));
+                }
+                if stop_now || role == Role::Plant {
+                    break;
+                }
+                // The vehicle failsafe runs (the commander lands; without it the actuator
+                // disarms): the run ends once the vehicle is down and disarmed.
+                let deadline = *landing_deadline
+                    .get_or_insert_with(|| Instant::now() + GIVE_UP_LANDING_TIMEOUT);
+                let disarmed =
+                    supervisor.vehicle_status().is_none_or(|v| !v.armed) || role == Role::Commander;
+                if (disarmed && plant.is_some_and(|p| p.on_ground)) || Instant::now() > deadline {
+                    break;
+                }
+            }
             let status = monitor.vehicle.latest().map(|s| s.value);
             let sim_s = plant.map_or(0.0, |p| p.sim_time_ns as f64 * 1e-9);
             display.update(
@@ -371,27 +503,25 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                 // The flight ends here (the wait below is bookkeeping, not flying).
                 flight_wall = Some(go_time.elapsed());
                 // Every loop has stopped stepping: wait for one more snapshot from each
-                // process (they come once a second), so the histograms are complete.
+                // live process (they come once a second), so the histograms are complete.
                 let finished_at = monitor.start.elapsed();
                 let until = Instant::now() + Duration::from_millis(2500);
                 while Instant::now() < until {
+                    supervisor.poll(Duration::from_millis(10));
                     monitor.drain();
                     let collector = monitor.collector.borrow();
-                    if Role::ALL
-                        .iter()
-                        .all(|r| collector.received_at(*r).is_some_and(|t| t > finished_at))
-                    {
+                    let complete = supervisor.slots.iter().all(|s| {
+                        s.state != msg::Supervised::Up
+                            || collector
+                                .received_at(s.role)
+                                .is_some_and(|t| t > finished_at)
+                    });
+                    if complete {
                         break;
                     }
-                    drop(collector);
-                    if check_children(&mut children).is_some() {
-                        break;
-                    }
-                    std::thread::sleep(Duration::from_millis(10));
                 }
                 break;
             }
-            std::thread::sleep(Duration::from_millis(20));
         }
         display.finish();
         report.summary.wall_time_s = flight_wall
@@ -401,7 +531,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
 
     // 5. Final figures, then stop everything.
     monitor.drain();
-    if let Some(p) = monitor.status(Role::Plant) {
+    if let Some(p) = supervisor.status(Role::Plant) {
         report.summary.sim_time_s = p.sim_time_ns as f64 * 1e-9;
         report.summary.max_tilt_deg = p.max_tilt_rad.to_degrees();
         let target = mission_final_target(
@@ -413,29 +543,45 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         report.summary.final_position_error_m = (pos - target).norm();
         report.summary.landed =
             p.on_ground && !monitor.vehicle.latest().is_some_and(|s| s.value.armed);
+        report.duration_reached = max_steps > 0
+            && p.process_state() == ProcessState::Finished
+            && p.header.step + 1 >= max_steps;
     }
     if let Some(s) = monitor.vehicle.latest() {
         report.summary.waypoints_reached = u32::from(s.value.mission.reached);
         report.summary.completed = s.value.mission_completed;
     }
-    stop_all(&mut children, &monitor);
+    supervisor.stop_all(STOP_GRACE, || monitor.drain());
     monitor.drain();
-    report.processes = children
+    report.processes = supervisor
+        .slots
         .iter()
-        .map(|c| ProcessReport {
-            role: c.role,
-            pid: c.pid,
-            exit: c.exit,
+        .map(|s| ProcessReport {
+            role: s.role,
+            pid: s.child.pid,
+            exit: s.child.exit,
         })
         .collect();
+    report.instance_pids = supervisor
+        .instances()
+        .iter()
+        .map(|(_, pid, _)| *pid)
+        .collect();
+    report.restarts = supervisor.restarts();
+    report.faults = supervisor.faults.clone();
+    report.events = supervisor.events_seen.clone();
+    report.failsafe_counts = supervisor.failsafe_counts();
     if report.failure.is_none()
-        && let Some(bad) = children.iter().find(|c| c.exit.is_some_and(|e| !e.clean()))
+        && let Some(bad) = supervisor
+            .slots
+            .iter()
+            .find(|s| s.child.exit.is_some_and(|e| !e.clean()))
     {
         report.failure = Some(format!(
             "rtflight-{} (pid {}) {} while stopping",
             bad.role,
-            bad.pid,
-            bad.exit.map_or(String::new(), |e| e.describe())
+            bad.child.pid,
+            bad.child.exit.map_or(String::new(), |e| e.describe())
         ));
     }
     {
@@ -452,6 +598,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     drop(monitor);
     drop(command);
     drop(go);
+    drop(supervisor);
     node.try_cleanup_dead_nodes();
     drop(node);
     Ok(report)
@@ -482,49 +629,6 @@ fn running_stack(node: &Node<ipc::Service>) -> Option<u32> {
         CallbackProgression::Continue
     });
     found
-}
-
-/// Reaps ended children; the first unexpected death is the failure.
-fn check_children(children: &mut [ChildProcess]) -> Option<String> {
-    let mut failure = None;
-    for c in children.iter_mut() {
-        if let Some(exit) = c.poll()
-            && failure.is_none()
-        {
-            failure = Some(format!(
-                "rtflight-{} (pid {}) {}",
-                c.role,
-                c.pid,
-                exit.describe()
-            ));
-        }
-    }
-    if let Some(f) = &failure {
-        eprintln!("rtflight: {f}; stopping the stack");
-    }
-    failure
-}
-
-/// Stops the plant first (no more steps), then everything else, and reaps all; meanwhile
-/// keeps collecting the final telemetry each process publishes as it stops.
-fn stop_all(children: &mut [ChildProcess], monitor: &Monitor) {
-    for c in children.iter().filter(|c| c.role == Role::Plant) {
-        c.signal(libc::SIGTERM);
-    }
-    for c in children.iter() {
-        c.signal(libc::SIGTERM);
-    }
-    let deadline = Instant::now() + STOP_GRACE;
-    while Instant::now() < deadline && children.iter().any(|c| c.exit.is_none()) {
-        monitor.drain();
-        for c in children.iter_mut() {
-            c.poll();
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    for c in children.iter_mut() {
-        c.stop(Duration::ZERO);
-    }
 }
 
 /// Progress on the terminal (a bar) or as plain lines (once a second) on stderr.

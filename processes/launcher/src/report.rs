@@ -447,7 +447,7 @@ fn plot_jitter(path: &Path, collector: &Collector) -> Result<(), String> {
 }
 
 /// Draws `series` as coloured lines with a legend (the part both plots share).
-fn draw_lines<'a, 'b, X, Y>(
+pub(crate) fn draw_lines<'a, 'b, X, Y>(
     chart: &mut plotters::chart::ChartContext<
         'a,
         plotters::backend::SVGBackend<'b>,

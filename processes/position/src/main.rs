@@ -1,10 +1,12 @@
 //! rtflight-position: the position controller (PX4 mc_pos_control) with the mission flight
-//! task; turns the setpoint triplet and the local position into an attitude setpoint.
+//! task; turns the setpoint triplet and the local position into an attitude setpoint. A
+//! restart resumes its integrators, hover thrust and takeoff state from the last checkpoint
+//! (warm), or knows, cold, that an armed and airborne vehicle is flying.
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::position::{PositionInputs, PositionStage};
 use rtflight_msg as msg;
-use rtflight_runtime::{Input, RunOptions};
+use rtflight_runtime::{Input, Restored, RunOptions};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -14,6 +16,11 @@ fn main() -> ExitCode {
         let status: Input<msg::VehicleStatus> = p.input()?;
         let attitude_setpoint = p.output::<msg::AttitudeSetpoint>()?;
         let mut stage = PositionStage::new(p.params.position);
+        if let Restored::Cold { .. } = p.restore(&mut stage) {
+            stage.resume_cold();
+        }
+        // Until the commander's status reaches a restarted process, the safety registers.
+        let registers = p.registers_status();
         p.run(
             &[&local_position, &setpoint, &status],
             RunOptions::default(),
@@ -24,9 +31,11 @@ fn main() -> ExitCode {
                 let out = stage.step(&PositionInputs {
                     local_position,
                     setpoint: setpoint.sample(),
-                    status: status.last_sample(),
+                    status: status.last_sample().or(registers),
                 });
                 s.publish(&attitude_setpoint, &out.attitude_setpoint);
+                s.failsafe(msg::FailsafeKind::PositionFallback, out.failsafe);
+                s.checkpoint(&stage);
             },
         )
     })

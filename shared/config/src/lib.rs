@@ -12,7 +12,7 @@ pub mod sections;
 
 pub use error::ConfigError;
 pub use mission_file::{MissionFile, default_mission, load_mission, parse_mission};
-pub use runtime::{Placement, RuntimeSection};
+pub use runtime::{Placement, RestartPolicy, RuntimeSection, Supervision};
 pub use sections::*;
 
 use mixer::MixerSection;
@@ -70,8 +70,10 @@ pub struct Config {
     pub actuator: ActuatorSection,
     /// `[runtime]`.
     pub runtime: RuntimeSection,
-    /// `[runtime.<role>]`, indexed by `Role as usize`.
+    /// `[runtime.<role>]` placement, indexed by `Role as usize`.
     pub placements: [Placement; 7],
+    /// `[runtime.<role>]` supervision, indexed by `Role as usize`.
+    pub supervision: [Supervision; 7],
 }
 
 const SECTIONS: [&str; 11] = [
@@ -127,6 +129,7 @@ impl Config {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect()
         });
+        let (placements, supervision) = runtime::read_roles(runtime_table, file)?;
         let config = Self {
             file: file.to_owned(),
             vehicle: VehicleSection::read(t("vehicle")?, file)?,
@@ -140,7 +143,8 @@ impl Config {
             mixer: MixerSection::read(t("mixer")?, file)?,
             actuator: ActuatorSection::read(t("actuator")?, file)?,
             runtime: RuntimeSection::read(runtime_globals.as_ref(), file)?,
-            placements: runtime::read_placements(runtime_table, file)?,
+            placements,
+            supervision,
         };
         config.validate()?;
         Ok(config)
@@ -174,6 +178,15 @@ impl Config {
                 format!(
                     "= {} must be below PWM_MAIN_MAX = {}",
                     a.PWM_MAIN_MIN, a.PWM_MAIN_MAX
+                ),
+            ));
+        }
+        if !["stop", "hold"].contains(&self.plant.esc_on_timeout.as_str()) {
+            return Err(self.err(
+                "[plant] esc_on_timeout",
+                format!(
+                    "= {:?} is not \"stop\" or \"hold\"",
+                    self.plant.esc_on_timeout
                 ),
             ));
         }
@@ -287,6 +300,11 @@ impl Config {
         self.placements[role as usize]
     }
 
+    /// Supervision of `role`.
+    pub fn supervision(&self, role: Role) -> Supervision {
+        self.supervision[role as usize]
+    }
+
     /// Law and stage parameters for the whole stack, flying `mission`.
     pub fn stack_params(&self, mission: &Mission) -> Result<StackParams, ConfigError> {
         let schedule = self.schedule()?;
@@ -326,6 +344,20 @@ impl Config {
                 pwm_min: pl.esc_pwm_min as u16,
                 pwm_max: pl.esc_pwm_max as u16,
                 pwm_disarmed: pl.esc_pwm_min as u16,
+            },
+            esc_timeout: rtflight_laws::stages::plant::EscTimeout {
+                steps: (u64::from(pl.esc_timeout_ms) * u64::from(schedule.rates().physics_hz))
+                    .div_ceil(1000),
+                hold: match pl.esc_on_timeout.as_str() {
+                    "stop" => false,
+                    "hold" => true,
+                    other => {
+                        return Err(self.err(
+                            "[plant] esc_on_timeout",
+                            format!("= {other:?} is not \"stop\" or \"hold\""),
+                        ));
+                    }
+                },
             },
         };
         let e = &self.estimator;

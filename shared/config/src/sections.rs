@@ -87,6 +87,11 @@ param_section! {
         esc_pwm_min: u32 = 1000, [500, 2500], "us";
         /// ESC calibration: pulse width read as full command.
         esc_pwm_max: u32 = 2000, [500, 2500], "us";
+        /// ESC signal timeout: no new pulse for this long and the ESC reacts (0: never).
+        esc_timeout_ms: u32 = 100, [0, 10000], "ms";
+        /// What the ESCs do after the signal timeout: "stop" the motor (real ESCs) or
+        /// "hold" the last pulse width.
+        esc_on_timeout: String = "stop".to_owned(), [0, 0], "";
     }
 }
 

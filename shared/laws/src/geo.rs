@@ -4,6 +4,7 @@
 //! (PX4 uses double there); local coordinates are metres, x north and y east.
 
 use crate::math::{wrap_pi, wrap_pi_f64};
+use serde::{Deserialize, Serialize};
 
 /// Earth radius [m], PX4 `CONSTANTS_RADIUS_OF_EARTH`.
 pub const RADIUS_OF_EARTH: f64 = 6_371_000.0;
@@ -171,7 +172,7 @@ pub fn distance_local(now: [f32; 3], next: [f32; 3]) -> (f32, f32, f32) {
 
 /// PX4's `MapProjection`: an azimuthal equidistant projection about a reference point,
 /// mapping latitude/longitude to local north/east metres and back.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MapProjection {
     ref_lat_rad: f64,
     ref_lon_rad: f64,

@@ -10,10 +10,12 @@
 
 pub mod control;
 pub mod estimation;
+pub mod faults;
 pub mod geo;
 pub mod math;
 pub mod mission;
 pub mod model;
 pub mod schedule;
+mod serde_array;
 pub mod sim;
 pub mod stages;

@@ -13,6 +13,8 @@
 
 use core::fmt;
 
+use serde::{Deserialize, Serialize};
+
 /// One process of the stack.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[repr(u8)]
@@ -258,7 +260,7 @@ impl fmt::Display for Topic {
 }
 
 /// Loop rates [Hz] (defaults from px4-reference.md §7 and architecture.md §2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rates {
     /// Physics step and IMU rate (IMU_GYRO_RATEMAX on MC: 800).
     pub physics_hz: u32,
@@ -354,12 +356,30 @@ impl fmt::Display for ScheduleError {
 impl std::error::Error for ScheduleError {}
 
 /// Periods in physics steps, validated.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+///
+/// Serialised as its [`Rates`]; deserialisation rebuilds (and so re-validates) the periods
+/// with [`Schedule::new`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(into = "Rates", try_from = "Rates")]
 pub struct Schedule {
     rates: Rates,
     topic_period: [u64; Topic::ALL.len()],
     role_period: [u64; Role::ALL.len()],
     step_period_ns: u64,
+}
+
+impl From<Schedule> for Rates {
+    fn from(schedule: Schedule) -> Self {
+        schedule.rates
+    }
+}
+
+impl TryFrom<Rates> for Schedule {
+    type Error = ScheduleError;
+
+    fn try_from(rates: Rates) -> Result<Self, ScheduleError> {
+        Self::new(rates)
+    }
 }
 
 impl Schedule {

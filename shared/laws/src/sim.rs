@@ -23,6 +23,7 @@ use crate::stages::types::{
     ActuatorOutputs, GroundTruth, MotorCommands, OperatorCommand, Sample, TorqueThrustSetpoint,
     VehicleStatus,
 };
+use serde::{Deserialize, Serialize};
 
 /// Everything the whole stack is configured with.
 #[derive(Debug, Clone)]
@@ -59,7 +60,7 @@ pub const ARM_AND_START: OperatorCommand = OperatorCommand {
 };
 
 /// The latest sample of every topic (what each subscriber would hold).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct TopicStore {
     /// IMU.
     pub imu: Option<Sample<ImuSample>>,
@@ -97,8 +98,29 @@ pub struct TopicStore {
     pub command: Option<OperatorCommand>,
 }
 
-/// The in-process stack.
-#[derive(Debug, Clone)]
+/// Every stage of a [`ReferenceSim`], mutably: to checkpoint one stage, or to restore one
+/// from a checkpoint and continue the reference from there.
+#[derive(Debug)]
+pub struct ReferenceStages<'a> {
+    /// Simulator.
+    pub plant: &'a mut PlantStage,
+    /// Estimator.
+    pub estimator: &'a mut EstimatorStage,
+    /// Commander.
+    pub commander: &'a mut CommanderStage,
+    /// Position loop.
+    pub position: &'a mut PositionStage,
+    /// Attitude and rate loops.
+    pub attitude: &'a mut AttitudeStage,
+    /// Allocator.
+    pub mixer: &'a mut MixerStage,
+    /// Output stage.
+    pub actuator: &'a mut ActuatorStage,
+}
+
+/// The in-process stack. It serialises (serde) to its complete state: stages, latest samples
+/// and step, so a deserialised copy continues bit for bit like the original.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ReferenceSim {
     schedule: Schedule,
     plant: PlantStage,
@@ -149,6 +171,19 @@ impl ReferenceSim {
     /// Latest samples.
     pub fn store(&self) -> &TopicStore {
         &self.store
+    }
+
+    /// Every stage, mutably (checkpoints: [`ReferenceStages`]).
+    pub fn stages_mut(&mut self) -> ReferenceStages<'_> {
+        ReferenceStages {
+            plant: &mut self.plant,
+            estimator: &mut self.estimator,
+            commander: &mut self.commander,
+            position: &mut self.position,
+            attitude: &mut self.attitude,
+            mixer: &mut self.mixer,
+            actuator: &mut self.actuator,
+        }
     }
 
     /// Runs one physics step; returns the ground truth sampled at its start.
@@ -208,6 +243,7 @@ impl ReferenceSim {
                 global_position: st.global_position,
                 attitude_setpoint: st.attitude_setpoint,
                 command: st.command,
+                supervision_lost: false,
             });
             st.status = Some(Sample::new(k, local_position.timestamp_ns, out.status));
             st.setpoint = Some(Sample::new(k, local_position.timestamp_ns, out.setpoint));
@@ -259,7 +295,10 @@ impl ReferenceSim {
             st.outputs = Some(Sample::new(k, origin, out));
         }
 
-        self.plant.advance(st.outputs.as_ref().map(|o| &o.value));
+        self.plant.advance(
+            st.outputs.as_ref().map(|o| &o.value),
+            st.outputs.map_or(0, |o| k.saturating_sub(o.step)),
+        );
         self.step += 1;
         plant.truth
     }

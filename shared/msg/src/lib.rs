@@ -10,12 +10,16 @@
 #![warn(missing_docs)]
 
 mod convert;
+mod restore;
 mod services;
 mod status;
+mod supervision;
 
 pub use convert::*;
+pub use restore::*;
 pub use services::*;
 pub use status::*;
+pub use supervision::*;
 
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::schedule::{Role, Topic};
@@ -60,6 +64,8 @@ pub trait Wire: Copy + core::fmt::Debug + ZeroCopySend + 'static {
     const TOPIC: Option<Topic>;
     /// Service name suffix after `rtflight/<vehicle>/v1/`.
     const NAME: &'static str;
+    /// How its services are built (every process opens them alike).
+    const SHAPE: Shape = Shape::LATEST_VALUE;
     /// The header.
     fn header(&self) -> &Header;
     /// Builds a payload.

@@ -67,6 +67,40 @@ pub const MAX_SUBSCRIBERS: usize = 16;
 /// Most publishers of one topic (one, plus a restarted replacement not yet cleaned up).
 pub const MAX_PUBLISHERS: usize = 2;
 
+/// How a publish-subscribe service is built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shape {
+    /// Most subscribers.
+    pub max_subscribers: usize,
+    /// Receive queue per subscriber.
+    pub buffer: usize,
+    /// Samples a late joiner receives.
+    pub history: usize,
+}
+
+impl Shape {
+    /// Latest-value topics: a buffer of 1 (the newest sample wins), history 1.
+    pub const LATEST_VALUE: Shape = Shape {
+        max_subscribers: MAX_SUBSCRIBERS,
+        buffer: 1,
+        history: 1,
+    };
+    /// Event streams (failsafe transitions): a queue, so no transition is lost between two
+    /// reads of the supervisor; no history.
+    pub const QUEUE: Shape = Shape {
+        max_subscribers: 4,
+        buffer: 64,
+        history: 0,
+    };
+    /// Large latest-value messages read by the supervisor and one peer (checkpoints, the
+    /// fault plan): few subscribers, since each costs the publisher a slot of locked memory.
+    pub const FEW_READERS: Shape = Shape {
+        max_subscribers: 4,
+        buffer: 1,
+        history: 1,
+    };
+}
+
 /// Opens (or creates) the publish-subscribe service `suffix` of `vehicle` for payload `T`.
 pub fn open_pubsub<T: Wire>(
     node: &Node<ipc::Service>,
@@ -82,10 +116,10 @@ pub fn open_pubsub<T: Wire>(
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         .max_publishers(MAX_PUBLISHERS)
-        .max_subscribers(MAX_SUBSCRIBERS)
-        .max_nodes(MAX_SUBSCRIBERS + 8)
-        .history_size(1)
-        .subscriber_max_buffer_size(1)
+        .max_subscribers(T::SHAPE.max_subscribers)
+        .max_nodes(T::SHAPE.max_subscribers + 8)
+        .history_size(T::SHAPE.history)
+        .subscriber_max_buffer_size(T::SHAPE.buffer)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| ipc_err(&name, "open or create publish-subscribe service", e))
@@ -113,7 +147,7 @@ pub fn subscriber<T: Wire>(
     let service = open_pubsub::<T>(node, vehicle, suffix)?;
     service
         .subscriber_builder()
-        .buffer_size(1)
+        .buffer_size(T::SHAPE.buffer)
         .create()
         .map_err(|e| ipc_err(&service_name(vehicle, suffix), "create subscriber", e))
 }
@@ -180,12 +214,24 @@ pub fn shm_prefix(vehicle: &str) -> String {
     format!("iox2_rtf_{vehicle}_")
 }
 
-/// The iceoryx2 configuration of `vehicle`'s stack (the default with the vehicle's prefix).
+/// Where iceoryx2 keeps its metadata (service and node descriptions) when `/dev/shm` is there:
+/// on tmpfs. iceoryx2's default, the system temp directory, is a disk here, and it fsyncs
+/// every file it writes there — about 40 fsyncs per process start, some 40 ms of a restart
+/// (measured with strace on this VM).
+pub const ICEORYX_ROOT: &str = "/dev/shm/rtflight-iceoryx2/";
+
+/// The iceoryx2 configuration of `vehicle`'s stack (the default with the vehicle's prefix
+/// and its metadata on tmpfs).
 pub fn iceoryx_config(vehicle: &str) -> Result<iceoryx2::config::Config, IpcError> {
     let prefix = shm_prefix(vehicle);
     let mut config = iceoryx2::config::Config::default();
     config.global.prefix = FileName::new(prefix.as_bytes())
         .map_err(|e| ipc_err(&prefix, "invalid shared-memory prefix", e))?;
+    if std::path::Path::new("/dev/shm").is_dir() {
+        let root = Path::new(ICEORYX_ROOT.as_bytes())
+            .map_err(|e| ipc_err(ICEORYX_ROOT, "invalid iceoryx2 root path", e))?;
+        config.global.set_root_path(&root);
+    }
     Ok(config)
 }
 

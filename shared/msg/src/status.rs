@@ -34,6 +34,52 @@ impl ProcessState {
     }
 }
 
+/// Number of [`StartupPhase`]s.
+pub const STARTUP_PHASES: usize = 6;
+
+/// The phases of a process start (faults.md §3), each stamped with CLOCK_MONOTONIC so the
+/// supervisor can tell where a restart spends its time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum StartupPhase {
+    /// `main` entered (the end of fork/exec and the dynamic loader).
+    Main = 0,
+    /// Configuration and mission parsed.
+    Config = 1,
+    /// Pinning, priority and mlockall applied.
+    Realtime = 2,
+    /// iceoryx2 node created (dead nodes cleaned up).
+    Node = 3,
+    /// Checkpoint restored (or the cold start decided).
+    Restored = 4,
+    /// Every port open: ready for the first trigger.
+    Ready = 5,
+}
+
+impl StartupPhase {
+    /// Every phase, in order.
+    pub const ALL: [StartupPhase; STARTUP_PHASES] = [
+        Self::Main,
+        Self::Config,
+        Self::Realtime,
+        Self::Node,
+        Self::Restored,
+        Self::Ready,
+    ];
+
+    /// Short name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Main => "exec",
+            Self::Config => "config",
+            Self::Realtime => "realtime",
+            Self::Node => "node",
+            Self::Restored => "restore",
+            Self::Ready => "ready",
+        }
+    }
+}
+
 /// Status of one process (telemetry; published at ~10 Hz wall time and on state changes).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -55,6 +101,8 @@ pub struct ProcessStatus {
     pub overruns: u64,
     /// Deadlines missed by the plant's timer loop (real-time mode).
     pub missed_deadlines: u64,
+    /// Failsafe transitions (engaged or recovered) published so far.
+    pub failsafe_events: u64,
     /// Simulated time reached (plant) [ns].
     pub sim_time_ns: u64,
     /// Largest tilt seen (plant) [rad].
@@ -63,6 +111,8 @@ pub struct ProcessStatus {
     pub max_altitude_m: f64,
     /// Last true position, NED from home (plant) [m].
     pub position: [f64; 3],
+    /// When each start-up phase ended, CLOCK_MONOTONIC [ns] (0: not reached).
+    pub phases_ns: [u64; STARTUP_PHASES],
     /// `ProcessState as u8`.
     pub state: u8,
     /// Real-time set-up achieved: bit 0 pinned, bit 1 SCHED_FIFO, bit 2 mlockall.
@@ -85,10 +135,12 @@ impl ProcessStatus {
             lockstep_stalls: 0,
             overruns: 0,
             missed_deadlines: 0,
+            failsafe_events: 0,
             sim_time_ns: 0,
             max_tilt_rad: 0.0,
             max_altitude_m: 0.0,
             position: [0.0; 3],
+            phases_ns: [0; STARTUP_PHASES],
             state: state as u8,
             rt_applied: 0,
             lockstep: true,
@@ -114,35 +166,5 @@ impl Wire for ProcessStatus {
     }
     fn decode(&self) -> Self {
         *self
-    }
-}
-
-/// The launcher's "go" to the plant (lockstep: start stepping; the operator command is
-/// already published by then, so the commander sees it at step 0).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
-#[repr(C)]
-#[type_name("rtflight.v1.Go")]
-pub struct Go {
-    /// Header.
-    pub header: Header,
-    /// Stop after this many steps (0 = until the mission completes).
-    pub max_steps: u64,
-}
-
-impl Wire for Go {
-    type Value = u64;
-    const TOPIC: Option<Topic> = None;
-    const NAME: &'static str = "go";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn encode(header: Header, value: &u64) -> Self {
-        Self {
-            header,
-            max_steps: *value,
-        }
-    }
-    fn decode(&self) -> u64 {
-        self.max_steps
     }
 }

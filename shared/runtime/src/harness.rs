@@ -1,20 +1,24 @@
 //! The loop every stage process runs — PX4's module `Run()` written once (style.md §5): block
 //! on one iceoryx2 WaitSet woken by upstream publishers, drain the inputs, decide the step to
-//! run (the trigger input's step, decimated by sample time), and in lockstep wait until every
+//! run (the trigger input's step, decimated by the schedule), and in lockstep wait until every
 //! scheduled input of that step has arrived; then run the stage, publish, wake the consumers
 //! and report lockstep progress. In real-time mode an input older than its deadline is
-//! withheld from the stage (its failsafe takes over) and counted. Every loop is measured
+//! withheld from the stage (its failsafe takes over) and counted; in lockstep, while a role is
+//! down, the same happens by simulated time (faults.md §5). Every loop is measured
 //! ([`crate::telemetry`]): hop latency and age of each input, compute time, period jitter,
-//! and at the actuator the end-to-end chain.
+//! and at the actuator the end-to-end chain. Every loop beats a heartbeat for its supervisor
+//! and reports failsafe transitions ([`crate::supervision`]).
 
 use crate::clock::{max_rss_kib, monotonic_ns, process_cpu_time_ns};
 use crate::process::{InputPort, Mode, Origin, Output, Process, StartError};
 use crate::signals;
+use crate::supervision::{CheckpointWriter, SupervisionPorts, SupervisionView, is_stateful};
 use crate::telemetry::{LoopMetrics, TelemetryOutput};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
+use rtflight_laws::faults::StackHealth;
 use rtflight_laws::schedule::Role;
-use rtflight_msg::{Header, ProcessState, ProcessStatus, Progress, Wire};
+use rtflight_msg::{FailsafeKind, Header, ProcessState, ProcessStatus, Progress, Wire};
 use std::rc::Rc;
 use std::time::Duration;
 
@@ -22,6 +26,8 @@ use std::time::Duration;
 const POLL_NS: u64 = 50_000_000;
 /// Status publication period (wall) [ns].
 pub const STATUS_PERIOD_NS: u64 = 100_000_000;
+/// Stage failsafe kinds a step may report.
+const STAGE_FAILSAFES: usize = 5;
 
 /// What the stage sees of the step it runs.
 pub struct StepContext<'a> {
@@ -31,12 +37,18 @@ pub struct StepContext<'a> {
     pub origin: Origin,
     /// The stage's clock now [ns]: the step's time in lockstep, CLOCK_MONOTONIC in real time.
     pub now_ns: u64,
-    /// `true` when called because the trigger went quiet (real-time mode only), not because a
-    /// new trigger sample arrived.
+    /// `true` when called because the trigger went quiet (real time: no trigger for a while;
+    /// lockstep: clocked by the step while the trigger's producer is down), not because a new
+    /// trigger sample arrived.
     pub idle: bool,
+    /// What the stage may know of supervision.
+    pub supervision: SupervisionView,
     wake: &'a mut Vec<Rc<Notifier<ipc::Service>>>,
     failed_sends: &'a mut u64,
     last_sent: &'a mut Option<Header>,
+    checkpoint: Option<&'a mut CheckpointWriter>,
+    process: &'a Process,
+    failsafes: &'a mut [Option<bool>; STAGE_FAILSAFES],
 }
 
 impl StepContext<'_> {
@@ -52,21 +64,43 @@ impl StepContext<'_> {
             }
         }
     }
+
+    /// Publishes `stage`'s state as a checkpoint if one is due (stateful stages call it after
+    /// every step, after their outputs).
+    pub fn checkpoint<S: serde::Serialize>(&mut self, stage: &S) {
+        if let Some(writer) = self.checkpoint.as_deref_mut() {
+            let hash = writer.hash_for::<S>(self.process);
+            writer.maybe_write(stage, hash, self.origin, monotonic_ns());
+        }
+    }
+
+    /// Reports whether the stage's `kind` failsafe is active after this step; the harness
+    /// publishes each transition as an event.
+    pub fn failsafe(&mut self, kind: FailsafeKind, active: bool) {
+        if let Some(slot) = self.failsafes.get_mut(kind as usize) {
+            *slot = Some(active);
+        }
+    }
 }
 
 /// Options of the stage loop.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RunOptions {
     /// Real-time mode: call the stage with `idle = true` when no trigger arrived for this long
-    /// (the actuator uses it to fail safe on stale motor commands).
+    /// (the actuator uses it to fail safe on stale motor commands). The role's own timer
+    /// ([`Role::has_own_timer`]); in lockstep the step clocks it while its trigger is down.
     pub idle_after: Option<Duration>,
 }
 
-/// Marks every input whose latest sample is older than its limit as stale (its samples are
-/// then withheld from the stage) and returns how many became stale now.
+/// Marks every scheduled input whose latest sample is older than its limit as stale (its
+/// samples are then withheld from the stage) and returns how many became stale now. One-shot
+/// inputs without a schedule (operator commands) never go stale.
 pub fn mark_stale(inputs: &[&dyn InputPort], limits_ns: &[u64], now_ns: u64) -> u64 {
     let mut newly = 0;
     for (input, limit) in inputs.iter().zip(limits_ns) {
+        if input.topic().is_none() {
+            continue;
+        }
         let stale = input
             .latest_received_wall_ns()
             .is_some_and(|t| now_ns.saturating_sub(t) > *limit);
@@ -77,9 +111,81 @@ pub fn mark_stale(inputs: &[&dyn InputPort], limits_ns: &[u64], now_ns: u64) -> 
     newly
 }
 
+/// Lockstep: marks every scheduled input whose latest sample is more than `stale_periods`
+/// of its periods older than `step` as stale (only while its producer is down can that
+/// happen); returns how many became stale now.
+fn mark_stale_by_step(
+    process: &Process,
+    inputs: &[&dyn InputPort],
+    step: u64,
+    stale_periods: u32,
+) -> u64 {
+    let mut newly = 0;
+    for input in inputs {
+        let Some(topic) = input.topic() else {
+            continue;
+        };
+        let stale = input
+            .latest_step()
+            .is_some_and(|s| process.schedule.stale_at(topic, s, step, stale_periods));
+        if input.set_stale(stale) {
+            newly += 1;
+        }
+    }
+    newly
+}
+
+/// The step a lockstep loop may run next, and whether it is clocked by the step (idle).
+fn lockstep_candidate(
+    process: &Process,
+    trigger: &dyn InputPort,
+    health: &StackHealth,
+    health_step: Option<u64>,
+    last_run: Option<u64>,
+) -> Option<(u64, bool, Origin)> {
+    let role = process.role;
+    let schedule = &process.schedule;
+    if let (Some(k), Some(header)) = (trigger.latest_step(), trigger.latest_header())
+        && last_run.is_none_or(|last| k > last)
+        && schedule.runs_with(role, k, health)
+    {
+        return Some((
+            k,
+            false,
+            Origin {
+                step: k,
+                timestamp_ns: header.origin_timestamp_ns,
+                wall_ns: header.origin_wall_ns,
+                chain_ns: header.chain_ns,
+            },
+        ));
+    }
+    // A role with a timer of its own, whose trigger's producer is down: the plant's stack
+    // health, published every step while a role is down, is its clock.
+    let trigger_topic = role.trigger()?;
+    let k = health_step?;
+    (role.has_own_timer()
+        && health.any_down()
+        && last_run.is_none_or(|last| k > last)
+        && schedule.runs_with(role, k, health)
+        && !schedule.published_with(trigger_topic, k, health))
+    .then(|| {
+        (
+            k,
+            true,
+            Origin {
+                step: k,
+                timestamp_ns: schedule.time_ns(k),
+                ..Origin::default()
+            },
+        )
+    })
+}
+
 impl Process {
-    /// Runs the stage loop until SIGTERM/SIGINT. `inputs` are every subscription the stage
-    /// reads (the trigger among them); `step` runs the stage.
+    /// Runs the stage loop until SIGTERM/SIGINT (or its supervisor's death ends the flight).
+    /// `inputs` are every subscription the stage reads (the trigger among them); `step` runs
+    /// the stage.
     pub fn run(
         self,
         inputs: &[&dyn InputPort],
@@ -113,28 +219,38 @@ impl Process {
 
         let lockstep = self.mode == Mode::Lockstep;
         let period_ns = self.schedule.role_period(role) * self.schedule.step_period_ns();
+        let mut supervision = SupervisionPorts::new(&self, period_ns)?;
+        let mut checkpoint = if is_stateful(role) {
+            Some(CheckpointWriter::new(&self)?)
+        } else {
+            None
+        };
         let names: Vec<&str> = inputs.iter().map(|i| i.name()).collect();
         let mut metrics = LoopMetrics::new(period_ns, &names, role == Role::Actuator, !lockstep);
+        let stale_periods = self.config.runtime.stale_periods;
         let stale_limits: Vec<u64> = inputs
             .iter()
             .map(|i| {
                 let topic_period = i.topic().map_or(1, |t| self.schedule.topic_period(t));
-                u64::from(self.config.runtime.stale_periods)
-                    * topic_period
-                    * self.schedule.step_period_ns()
+                u64::from(stale_periods) * topic_period * self.schedule.step_period_ns()
             })
             .collect();
+        let mut reported_stale = vec![false; inputs.len()];
+        let mut failsafes = [None; STAGE_FAILSAFES];
         let lockstep_timeout_ns = u64::from(self.config.runtime.lockstep_timeout_ms) * 1_000_000;
         let busy_poll = self.config.placement(role).busy_poll;
 
         let mut status = ProcessStatus::new(ProcessState::Ready);
         status.rt_applied = self.rt.bits();
         status.lockstep = lockstep;
+        self.mark_phase(rtflight_msg::StartupPhase::Ready);
+        let phases = self.phases.get();
         let publish_status = |status: &mut ProcessStatus, metrics: &LoopMetrics, last_step: u64| {
             status.cpu_time_ns = process_cpu_time_ns();
             status.max_rss_kib = max_rss_kib();
             status.overruns = metrics.overruns;
             status.stale_inputs = metrics.stale_inputs;
+            status.phases_ns = phases;
             status_out.send(
                 Origin {
                     step: last_step,
@@ -153,6 +269,7 @@ impl Process {
         let mut failed_sends = 0u64;
         let mut last_sent: Option<Header> = None;
         status.state = ProcessState::Running as u8;
+        let wait_ns = POLL_NS.min(supervision.tick_ns());
 
         while !signals::stop_requested() {
             if busy_poll {
@@ -161,7 +278,7 @@ impl Process {
                 let timeout = options
                     .idle_after
                     .filter(|_| !lockstep)
-                    .map_or(POLL_NS, |d| (d.as_nanos() as u64).min(POLL_NS));
+                    .map_or(wait_ns, |d| (d.as_nanos() as u64).min(wait_ns));
                 let _ = waitset.wait_and_process_once_with_timeout(
                     |_| {
                         // Consume the event, or the WaitSet wakes again at once (iceoryx2 #1680).
@@ -176,30 +293,51 @@ impl Process {
                     metrics.record_hop(index, header.publish_wall_ns, received);
                 }
             }
+            supervision.drain(&self);
             let now_wall = monotonic_ns();
+            if supervision.flight_over() {
+                break;
+            }
             if !lockstep {
                 metrics.stale_inputs += mark_stale(inputs, &stale_limits, now_wall);
             }
+            let health = supervision.health();
 
             let trigger = inputs[trigger_index];
             let mut ran = false;
-            if let (Some(k), Some(header)) = (trigger.latest_step(), trigger.latest_header()) {
-                let p = self.schedule.role_period(role);
-                let due = last_run.is_none_or(|last| k / p > last / p);
-                if due && (!lockstep || self.inputs_ready(inputs, k)) {
+            let candidate = if lockstep {
+                lockstep_candidate(&self, trigger, &health, supervision.health_step(), last_run)
+            } else {
+                match (trigger.latest_step(), trigger.latest_header()) {
+                    (Some(k), Some(header)) => {
+                        let p = self.schedule.role_period(role);
+                        last_run.is_none_or(|last| k / p > last / p).then_some((
+                            k,
+                            false,
+                            Origin {
+                                step: k,
+                                timestamp_ns: header.origin_timestamp_ns,
+                                wall_ns: header.origin_wall_ns,
+                                chain_ns: header.chain_ns,
+                            },
+                        ))
+                    }
+                    _ => None,
+                }
+            };
+            if let Some((k, idle, origin)) = candidate {
+                if !lockstep || self.inputs_ready(inputs, k, &health) {
                     waiting_since = None;
                     stall_reported = false;
-                    let origin = Origin {
-                        step: k,
-                        timestamp_ns: header.origin_timestamp_ns,
-                        wall_ns: header.origin_wall_ns,
-                        chain_ns: header.chain_ns,
-                    };
                     let now_ns = if lockstep {
-                        header.origin_timestamp_ns
+                        origin.timestamp_ns
                     } else {
                         now_wall
                     };
+                    if lockstep {
+                        metrics.stale_inputs += mark_stale_by_step(&self, inputs, k, stale_periods);
+                    }
+                    supervision.input_transitions(inputs, &mut reported_stale, k, now_ns);
                     let start = monotonic_ns();
                     for (index, input) in inputs.iter().enumerate() {
                         if let Some(h) = input.latest_header() {
@@ -211,18 +349,29 @@ impl Process {
                             step: k,
                             origin,
                             now_ns,
-                            idle: false,
+                            idle,
+                            supervision: supervision.view(),
                             wake: &mut wake,
                             failed_sends: &mut failed_sends,
                             last_sent: &mut last_sent,
+                            checkpoint: checkpoint.as_mut(),
+                            process: &self,
+                            failsafes: &mut failsafes,
                         };
                         step(&mut ctx);
                     }
                     metrics.record_step(start, monotonic_ns());
+                    if let Some(h) = last_sent {
+                        supervision.output_published(h.publish_wall_ns);
+                    }
                     if role == Role::Actuator
                         && let Some(h) = last_sent.take()
                     {
-                        metrics.record_chain(&h.chain_ns);
+                        if !idle {
+                            metrics.record_chain(&h.chain_ns);
+                        }
+                    } else {
+                        last_sent = None;
                     }
                     // Lockstep: progress goes out before the consumers are woken, so when the
                     // last role of the step runs, every role before it has reported; only that
@@ -233,14 +382,21 @@ impl Process {
                     for n in wake.drain(..) {
                         let _ = n.notify();
                     }
-                    if lockstep && self.last_role_of_step(k) {
+                    if lockstep && (health.any_down() || self.last_role_of_step(k, &health)) {
                         let _ = plant_wake.notify();
+                    }
+                    for (kind, slot) in failsafes.iter_mut().enumerate() {
+                        if let Some(active) = slot.take()
+                            && let Some(kind) = FailsafeKind::from_u8(kind as u8)
+                        {
+                            supervision.stage_failsafe(kind, active, k, now_ns);
+                        }
                     }
                     last_run = Some(k);
                     last_run_wall = monotonic_ns();
                     status.steps_run += 1;
                     ran = true;
-                } else if due && lockstep {
+                } else {
                     let since = *waiting_since.get_or_insert(now_wall);
                     if now_wall.saturating_sub(since) > lockstep_timeout_ns && !stall_reported {
                         stall_reported = true;
@@ -259,6 +415,7 @@ impl Process {
                 && now_wall.saturating_sub(last_run_wall) >= idle.as_nanos() as u64
             {
                 let k = last_run.unwrap_or(0);
+                supervision.input_transitions(inputs, &mut reported_stale, k, now_wall);
                 let mut ctx = StepContext {
                     step: k,
                     origin: Origin {
@@ -267,24 +424,40 @@ impl Process {
                     },
                     now_ns: now_wall,
                     idle: true,
+                    supervision: supervision.view(),
                     wake: &mut wake,
                     failed_sends: &mut failed_sends,
                     last_sent: &mut last_sent,
+                    checkpoint: checkpoint.as_mut(),
+                    process: &self,
+                    failsafes: &mut failsafes,
                 };
                 step(&mut ctx);
-                last_sent = None;
+                if let Some(h) = last_sent.take() {
+                    supervision.output_published(h.publish_wall_ns);
+                }
                 for n in wake.drain(..) {
                     let _ = n.notify();
                 }
+                for (kind, slot) in failsafes.iter_mut().enumerate() {
+                    if let Some(active) = slot.take()
+                        && let Some(kind) = FailsafeKind::from_u8(kind as u8)
+                    {
+                        supervision.stage_failsafe(kind, active, k, now_wall);
+                    }
+                }
                 last_run_wall = now_wall;
             }
+            supervision.heartbeat(now_wall, last_run.unwrap_or(0), status.steps_run);
             if now_wall.saturating_sub(last_status_ns) >= STATUS_PERIOD_NS {
                 last_status_ns = now_wall;
+                status.failsafe_events = supervision.failsafe_events;
                 publish_status(&mut status, &metrics, last_run.unwrap_or(0));
                 telemetry.maybe_publish(&metrics, now_wall);
             }
         }
         status.state = ProcessState::Stopping as u8;
+        status.failsafe_events = supervision.failsafe_events;
         publish_status(&mut status, &metrics, last_run.unwrap_or(0));
         telemetry.publish(&metrics);
         // Give the launcher a moment to take the final samples before the node (and its
@@ -293,20 +466,21 @@ impl Process {
         Ok(())
     }
 
-    /// `true` if this role is the last, in causal order, that the schedule runs at step `k`.
-    /// Every other role running at `k` feeds it (directly or through others), so its progress
-    /// implies theirs.
-    fn last_role_of_step(&self, k: u64) -> bool {
+    /// `true` if this role is the last, in causal order, that runs at step `k` under
+    /// `health`. Every other role running at `k` feeds it (directly or through others), so its
+    /// progress implies theirs.
+    fn last_role_of_step(&self, k: u64, health: &StackHealth) -> bool {
         Role::CAUSAL_ORDER
             .iter()
             .rev()
-            .find(|r| self.schedule.runs(**r, k))
+            .find(|r| self.schedule.runs_with(**r, k, health))
             == Some(&self.role)
     }
 
     /// Lockstep readiness: every scheduled input carries (at least) the sample the schedule
-    /// assigns to step `k`.
-    fn inputs_ready(&self, inputs: &[&dyn InputPort], k: u64) -> bool {
+    /// assigns to step `k`, unless its producer did not publish it (down, or silenced by a down
+    /// trigger chain).
+    fn inputs_ready(&self, inputs: &[&dyn InputPort], k: u64, health: &StackHealth) -> bool {
         let role_inputs = self.role.inputs();
         inputs.iter().all(|input| {
             let Some(topic) = input.topic() else {
@@ -318,7 +492,7 @@ impl Process {
                 None if topic == rtflight_laws::schedule::Topic::GroundTruth => 0,
                 None => return true,
             };
-            match self.schedule.required_step(topic, k, lag) {
+            match self.schedule.required_step_with(topic, k, lag, health) {
                 None => true,
                 Some(required) => input.latest_step().is_some_and(|s| s >= required),
             }

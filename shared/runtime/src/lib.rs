@@ -5,15 +5,17 @@
 
 pub mod clock;
 pub mod harness;
+pub mod lockstep_faults;
 pub mod plant_loop;
 pub mod process;
 pub mod realtime;
 pub mod signals;
+pub mod supervision;
 pub mod telemetry;
 pub mod trajectory;
 
 pub use harness::{RunOptions, StepContext};
 pub use process::{
-    Input, InputPort, Mode, Origin, Output, Process, ProcessArgs, StackArgs, StartError, load,
-    main_with,
+    Input, InputPort, Mode, Origin, Output, Process, ProcessArgs, Restored, StackArgs, StartError,
+    load, main_with,
 };

@@ -5,8 +5,10 @@
 //! has arrived, as hardware would.
 
 use crate::clock::{max_rss_kib, monotonic_ns, process_cpu_time_ns, sleep_until_ns};
+use crate::lockstep_faults::LockstepFaults;
 use crate::process::{Input, InputPort, Mode, Origin, Output, Process, StartError};
 use crate::signals;
+use crate::supervision::SupervisionPorts;
 use crate::telemetry::{LoopMetrics, TelemetryOutput};
 use crate::trajectory::TrajectoryWriter;
 use iceoryx2::prelude::*;
@@ -79,13 +81,21 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     let _guard = waitset
         .attach_notification(&listener)
         .map_err(|e| StartError::Other(format!("attach: {e:?}")))?;
+    // Wakes at least once per heartbeat interval (the plant's liveness), 10 ms by default.
+    let wait_timeout = POLL.min(Duration::from_nanos(
+        (p.config
+            .supervision(Role::Plant)
+            .hang_timeout_ns(p.schedule.step_period_ns())
+            / 5)
+        .max(1_000_000),
+    ));
     let wait = || {
         let _ = waitset.wait_and_process_once_with_timeout(
             |_| {
                 let _ = listener.try_wait(|_| {});
                 CallbackProgression::Continue
             },
-            POLL,
+            wait_timeout,
         );
     };
     let mut writer = match &p.args.stack.trajectory {
@@ -101,6 +111,7 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     };
 
     let realtime = p.mode == Mode::Realtime;
+    let mut supervision = SupervisionPorts::new(p, p.schedule.step_period_ns())?;
     let mut metrics = LoopMetrics::new(
         p.schedule.step_period_ns(),
         &["actuator_outputs"],
@@ -112,6 +123,12 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     status.rt_applied = p.rt.bits();
     status.lockstep = p.mode == Mode::Lockstep;
     let mut recorder = FlightRecorder::default();
+    // Every port is opened before the plant says it is ready.
+    let mut faults = if realtime {
+        None
+    } else {
+        Some(LockstepFaults::new(p)?)
+    };
     let publish_status = |status: &mut ProcessStatus, recorder: &FlightRecorder, step: u64| {
         status.cpu_time_ns = process_cpu_time_ns();
         status.max_rss_kib = max_rss_kib();
@@ -135,18 +152,27 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     // Start: on the launcher's go, or (by hand) once every other role is ready. The status
     // goes out every 100 ms meanwhile, so late subscribers (rtflight top) see the plant.
     let mut last_ready_ns = monotonic_ns();
-    let max_steps = loop {
-        if signals::stop_requested() {
+    p.mark_phase(msg::StartupPhase::Ready);
+    status.phases_ns = p.phases.get();
+    let (max_steps, plan) = loop {
+        supervision.drain(p);
+        if signals::stop_requested() || supervision.flight_over() {
             return Ok(());
         }
         let now = monotonic_ns();
+        supervision.heartbeat(now, 0, 0);
         if now - last_ready_ns >= STATUS_PERIOD_NS {
             last_ready_ns = now;
             publish_status(&mut status, &recorder, 0);
         }
         go.drain();
         if let Some(g) = go.latest() {
-            break if g.value == 0 { u64::MAX } else { g.value };
+            let max = if g.value.max_steps == 0 {
+                u64::MAX
+            } else {
+                g.value.max_steps
+            };
+            break (max, g.value);
         }
         if p.args.autostart {
             peers.iter().for_each(|s| {
@@ -156,12 +182,21 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
                 let limit = p.args.duration.map_or(u64::MAX, |d| {
                     (d * f64::from(p.schedule.rates().physics_hz)) as u64
                 });
-                break limit;
+                break (limit, msg::GoCommand::new(0));
             }
         }
         std::thread::sleep(Duration::from_millis(5));
     };
     status.state = ProcessState::Running as u8;
+    if realtime && plan.fault_count > 0 {
+        return Err(StartError::Other(
+            "a fault plan is for lockstep runs; real-time faults are injected by the supervisor"
+                .to_owned(),
+        ));
+    }
+    if let Some(f) = faults.as_mut() {
+        f.set_plan(plan);
+    }
 
     let period = p.schedule.step_period_ns();
     let lockstep_timeout_ns = u64::from(p.config.runtime.lockstep_timeout_ms) * 1_000_000;
@@ -170,6 +205,13 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     let mut k = 0u64;
     let mut compute_before_wait = 0u64;
     loop {
+        supervision.heartbeat(monotonic_ns(), k, status.steps_run);
+        if let Some(f) = faults.as_mut() {
+            supervision.drain(p);
+            if !f.before_step(p, k, &mut supervision) {
+                break;
+            }
+        }
         // Sample and publish step k.
         let step_start = monotonic_ns();
         let out = stage.sample(k);
@@ -191,7 +233,9 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
         compute_before_wait += monotonic_ns().saturating_sub(step_start);
         recorder.observe(&out.truth);
         if let Some(w) = writer.as_mut() {
-            w.push(k, &out.truth);
+            w.push_waiting(k, &out.truth, || {
+                supervision.heartbeat(monotonic_ns(), k, status.steps_run);
+            });
         }
         status.steps_run += 1;
 
@@ -203,20 +247,30 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
                     if signals::stop_requested() {
                         break;
                     }
+                    let health = faults.as_ref().map(|f| *f.health()).unwrap_or_default();
                     let done = progress.iter().all(|(role, input)| {
                         input.drain();
-                        !p.schedule.runs(*role, k) || input.latest_step().is_some_and(|s| s >= k)
+                        !p.schedule.runs_with(*role, k, &health)
+                            || input.latest_step().is_some_and(|s| s >= k)
                     });
                     if done {
                         break;
                     }
                     let now = monotonic_ns();
+                    supervision.drain(p);
+                    supervision.heartbeat(now, k, status.steps_run);
+                    if let Some(f) = faults.as_mut()
+                        && f.during_barrier(k)
+                    {
+                        continue;
+                    }
                     let since = *waited_since.get_or_insert(now);
                     if now - since > lockstep_timeout_ns && status.lockstep_stalls < u64::MAX {
                         let missing: Vec<&str> = progress
                             .iter()
                             .filter(|(r, i)| {
-                                p.schedule.runs(*r, k) && i.latest_step().is_none_or(|s| s < k)
+                                p.schedule.runs_with(*r, k, &health)
+                                    && i.latest_step().is_none_or(|s| s < k)
                             })
                             .map(|(r, _)| r.name())
                             .collect();
@@ -231,6 +285,12 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
                 }
             }
             Mode::Realtime => {
+                supervision.drain(p);
+                supervision.heartbeat(monotonic_ns(), k, status.steps_run);
+                if supervision.flight_over() {
+                    status.state = ProcessState::Finished as u8;
+                    break;
+                }
                 let deadline = t0 + (k + 1) * period;
                 while !sleep_until_ns(deadline) && !signals::stop_requested() {}
                 let woke = monotonic_ns();
@@ -242,7 +302,8 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
                 let missed = woke.saturating_sub(deadline) / period;
                 for _ in 0..missed {
                     actuator.drain();
-                    stage.advance(actuator.latest().map(|a| a.value).as_ref());
+                    let age = actuator.latest_step().map_or(0, |s| k.saturating_sub(s));
+                    stage.advance(actuator.latest().map(|a| a.value).as_ref(), age);
                     k += 1;
                     let lost = stage.sample(k);
                     recorder.observe(&lost.truth);
@@ -277,7 +338,8 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
         if let Some(h) = actuator.latest_header() {
             metrics.record_age(0, h.publish_wall_ns, woke);
         }
-        stage.advance(actuator.latest().map(|a| a.value).as_ref());
+        let age = actuator.latest_step().map_or(0, |s| k.saturating_sub(s));
+        stage.advance(actuator.latest().map(|a| a.value).as_ref(), age);
         let compute = compute_before_wait + monotonic_ns().saturating_sub(woke);
         metrics.record_compute(0, compute);
         compute_before_wait = 0;
@@ -289,9 +351,15 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     status.overruns = metrics.overruns;
     publish_status(&mut status, &recorder, k);
     telemetry.publish(&metrics);
-    // Stay up (publishing the final status) until told to stop.
+    // Stay up (publishing the final status) until told to stop, or until the flight is over
+    // without a supervisor to say so.
     while !signals::stop_requested() {
-        std::thread::sleep(POLL);
+        supervision.drain(p);
+        supervision.heartbeat(monotonic_ns(), k, status.steps_run);
+        if signals::orphaned() {
+            break;
+        }
+        std::thread::sleep(POLL.min(Duration::from_nanos(supervision.tick_ns())));
     }
     status.state = ProcessState::Stopping as u8;
     publish_status(&mut status, &recorder, k);

@@ -5,11 +5,12 @@ use crate::realtime::{self, RtReport};
 use crate::signals;
 use clap::Parser;
 use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use rtflight_config::{Config, MissionFile};
 use rtflight_laws::schedule::{Role, Schedule};
 use rtflight_laws::sim::StackParams;
-use rtflight_msg::{Header, IpcError, Pub, Sub, Wire};
+use rtflight_msg::{Header, IpcError, Pub, RestoreEnvelope, SafetyRegisters, Sub, Wire};
 use std::cell::{Cell, RefCell};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -116,6 +117,47 @@ pub struct Process {
     pub(crate) node: Node<ipc::Service>,
     pub(crate) notifiers: RefCell<BTreeMap<Role, Rc<Notifier<ipc::Service>>>>,
     pub(crate) pid: u32,
+    /// Every publisher, to connect new subscribers (a restarted peer) and hand them the
+    /// history when the supervisor says a peer is ready.
+    pub(crate) publishers: RefCell<Vec<Rc<dyn UpdateConnections>>>,
+    /// What the supervisor handed this restarted process.
+    pub(crate) restore: Option<RestoreEnvelope>,
+    /// Start-up phase times (CLOCK_MONOTONIC): see [`rtflight_msg::StartupPhase`].
+    pub(crate) phases: Cell<[u64; rtflight_msg::STARTUP_PHASES]>,
+    /// Hash of everything a checkpoint depends on but the stage layout.
+    pub(crate) params_hash: u64,
+}
+
+/// How a stage started.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Restored {
+    /// First start of the flight.
+    Fresh,
+    /// Restarted with the state of the checkpoint taken after `step`.
+    Warm {
+        /// The checkpoint's step.
+        step: u64,
+    },
+    /// Restarted from scratch (no usable checkpoint); the safety registers, if any, still
+    /// apply.
+    Cold {
+        /// Why not warm.
+        reason: String,
+    },
+}
+
+/// Environment variable that tells a process it is a restart with a restore envelope on its
+/// standard input.
+pub const RESTORE_ENV: &str = "RTFLIGHT_RESTORE";
+
+/// FNV-1a, 64 bit: a stable hash (the same in every process and build of one source).
+pub fn fnv1a(bytes: &[u8], seed: u64) -> u64 {
+    let mut h = seed ^ 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
 }
 
 /// Loads configuration and mission as every command does (embedded defaults when absent).
@@ -144,7 +186,10 @@ impl Process {
 
     /// As [`start`](Self::start) with explicit arguments.
     pub fn start_with(role: Role, args: ProcessArgs) -> Result<Self, StartError> {
+        let mut phases = [0u64; rtflight_msg::STARTUP_PHASES];
+        phases[rtflight_msg::StartupPhase::Main as usize] = crate::clock::monotonic_ns();
         signals::install();
+        signals::check_parent();
         iceoryx2::prelude::set_log_level(LogLevel::Error);
         let name = format!("rtflight-{}", role.name());
         let (config, mission) = load(args.stack.config.as_deref(), args.stack.mission.as_deref())?;
@@ -165,6 +210,17 @@ impl Process {
             };
         }
         let schedule = params.schedule;
+        phases[rtflight_msg::StartupPhase::Config as usize] = crate::clock::monotonic_ns();
+        let params_hash = fnv1a(
+            format!(
+                "{params:?}|{:?}|v{}",
+                mission.mission,
+                rtflight_msg::WIRE_VERSION
+            )
+            .as_bytes(),
+            0,
+        );
+        let restore = read_restore(role)?;
         // Lockstep is a simulation run as fast as the machine allows: at SCHED_FIFO its
         // always-runnable chain would starve everything else on the core (another stack
         // included) for no gain (measured: 21.9x real time at FIFO, 21.2x at SCHED_OTHER), so
@@ -174,9 +230,11 @@ impl Process {
             placement.priority = 0;
         }
         let rt = realtime::apply(&name, &placement, config.runtime.mlockall);
+        phases[rtflight_msg::StartupPhase::Realtime as usize] = crate::clock::monotonic_ns();
         let node = rtflight_msg::create_node(&config.vehicle.name, &name)?;
         // Remove what crashed processes of this vehicle left behind.
         node.try_cleanup_dead_nodes();
+        phases[rtflight_msg::StartupPhase::Node as usize] = crate::clock::monotonic_ns();
         Ok(Self {
             role,
             mode: if args.stack.realtime {
@@ -194,7 +252,118 @@ impl Process {
             node,
             notifiers: RefCell::new(BTreeMap::new()),
             pid: std::process::id(),
+            publishers: RefCell::new(Vec::new()),
+            restore,
+            phases: Cell::new(phases),
+            params_hash,
         })
+    }
+
+    /// Restores `stage` from the checkpoint the supervisor handed this restarted process
+    /// (a warm restart), if there is one of this role, parameters and stage layout; says
+    /// once on stderr how it started.
+    pub fn restore<S: serde::de::DeserializeOwned>(&self, stage: &mut S) -> Restored {
+        let restored = match &self.restore {
+            None => Restored::Fresh,
+            Some(envelope) => match &envelope.checkpoint {
+                None => Restored::Cold {
+                    reason: "no checkpoint (warm_restart = false, or none was taken)".to_owned(),
+                },
+                Some(c) if c.params_hash != self.checkpoint_hash::<S>() => Restored::Cold {
+                    reason: format!(
+                        "the checkpoint of step {} was taken with another configuration, mission or build (hash {:016x}, expected {:016x})",
+                        c.header.step,
+                        c.params_hash,
+                        self.checkpoint_hash::<S>()
+                    ),
+                },
+                Some(c) => match postcard::from_bytes::<S>(c.bytes()) {
+                    Ok(state) => {
+                        *stage = state;
+                        Restored::Warm {
+                            step: c.header.step,
+                        }
+                    }
+                    Err(e) => Restored::Cold {
+                        reason: format!(
+                            "the checkpoint of step {} does not decode: {e}",
+                            c.header.step
+                        ),
+                    },
+                },
+            },
+        };
+        match &restored {
+            Restored::Fresh => {}
+            Restored::Warm { step } => eprintln!(
+                "{}: warm restart from the checkpoint of step {step}",
+                self.name
+            ),
+            Restored::Cold { reason } => eprintln!("{}: cold restart: {reason}", self.name),
+        }
+        self.mark_phase(rtflight_msg::StartupPhase::Restored);
+        restored
+    }
+
+    /// The vehicle's safety registers the supervisor handed this restarted process.
+    pub fn safety_registers(&self) -> Option<SafetyRegisters> {
+        self.restore.as_ref().and_then(|e| e.registers)
+    }
+
+    /// The vehicle status the safety registers describe, for a restarted stage to use until
+    /// the commander's next status arrives (a restart never disarms a flying vehicle).
+    pub fn registers_status(
+        &self,
+    ) -> Option<rtflight_laws::stages::Sample<rtflight_laws::stages::VehicleStatus>> {
+        use rtflight_laws::stages::FlightMode;
+        let r = self.safety_registers()?;
+        let flying = r.armed
+            && matches!(
+                r.mode,
+                FlightMode::Mission | FlightMode::Hold | FlightMode::Land
+            );
+        Some(rtflight_laws::stages::Sample::new(
+            0,
+            0,
+            rtflight_laws::stages::VehicleStatus {
+                armed: r.armed,
+                mode: r.mode,
+                failsafe: r.failsafe,
+                land: rtflight_laws::mission::LandDetected {
+                    landed: !flying,
+                    maybe_landed: false,
+                    ground_contact: false,
+                },
+                mission: rtflight_laws::mission::MissionProgress {
+                    current: r.mission_current,
+                    reached: r.mission_reached,
+                    ..Default::default()
+                },
+                mission_completed: false,
+            },
+        ))
+    }
+
+    /// `true` if this process is a restart (not the first start of the flight).
+    pub fn is_restart(&self) -> bool {
+        self.restore.is_some()
+    }
+
+    /// The hash a checkpoint of stage type `S` of this process carries.
+    pub fn checkpoint_hash<S>(&self) -> u64 {
+        let layout = format!(
+            "{}|{}|{}",
+            self.role.name(),
+            core::any::type_name::<S>(),
+            core::mem::size_of::<S>()
+        );
+        fnv1a(layout.as_bytes(), self.params_hash)
+    }
+
+    pub(crate) fn mark_phase(&self, phase: rtflight_msg::StartupPhase) {
+        let mut p = self.phases.get();
+        p[phase as usize] = crate::clock::monotonic_ns();
+        self.phases.set(p);
     }
 
     /// The process name (`rtflight-<role>`).
@@ -230,7 +399,14 @@ impl Process {
 
     /// A publisher of payload `T` on service `suffix`.
     pub fn output_on<T: Wire>(&self, suffix: &str) -> Result<Output<T>, IpcError> {
-        let publisher = rtflight_msg::publisher::<T>(&self.node, self.vehicle(), suffix)?;
+        let publisher = Rc::new(rtflight_msg::publisher::<T>(
+            &self.node,
+            self.vehicle(),
+            suffix,
+        )?);
+        self.publishers
+            .borrow_mut()
+            .push(publisher.clone() as Rc<dyn UpdateConnections>);
         let mut wake = Vec::new();
         if let Some(topic) = T::TOPIC {
             for role in Role::ALL {
@@ -321,6 +497,8 @@ pub trait InputPort {
     fn name(&self) -> &'static str;
     /// Number of stale episodes.
     fn stale_events(&self) -> u64;
+    /// `true` while the input is stale (its samples withheld).
+    fn is_stale(&self) -> bool;
 }
 
 impl<T: Wire> Input<T> {
@@ -402,11 +580,14 @@ impl<T: Wire> InputPort for Input<T> {
     fn stale_events(&self) -> u64 {
         self.stale_events.get()
     }
+    fn is_stale(&self) -> bool {
+        self.stale.get()
+    }
 }
 
 /// A typed publisher that stamps the header and wakes the topic's consumers.
 pub struct Output<T: Wire> {
-    publisher: Pub<T>,
+    publisher: Rc<Pub<T>>,
     sequence: Cell<u64>,
     wake: Vec<Rc<Notifier<ipc::Service>>>,
     role: Role,
@@ -474,6 +655,28 @@ impl<T: Wire> Output<T> {
     pub fn sent(&self) -> u64 {
         self.sequence.get()
     }
+}
+
+/// Reads the restore envelope from standard input when the supervisor says there is one.
+fn read_restore(role: Role) -> Result<Option<RestoreEnvelope>, StartError> {
+    if std::env::var_os(RESTORE_ENV).is_none() {
+        return Ok(None);
+    }
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::io::stdin()
+        .take(1 << 20)
+        .read_to_end(&mut bytes)
+        .map_err(|e| StartError::Other(format!("cannot read the restore envelope: {e}")))?;
+    let envelope = RestoreEnvelope::decode(&bytes)
+        .map_err(|e| StartError::Other(format!("bad restore envelope: {e}")))?;
+    if envelope.role != role {
+        return Err(StartError::Other(format!(
+            "the restore envelope is for the {} role",
+            envelope.role
+        )));
+    }
+    Ok(Some(envelope))
 }
 
 /// Runs `body` as the process `role`: errors in start-up or in the loop end the process with

@@ -1,19 +1,37 @@
 //! SIGTERM and SIGINT set a flag the loops poll; iceoryx2's own handler is disabled so a
-//! stop request is never swallowed (iceoryx2-reference.md §1.1).
+//! stop request is never swallowed (iceoryx2-reference.md §1.1). A supervised process also
+//! learns of its supervisor's death: the launcher sets it a parent-death signal (SIGTERM in
+//! lockstep, which simply stops it; SIGUSR1 in real time, which marks it orphaned so the
+//! flight can end safely, faults.md §2).
 
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 static STOP: AtomicBool = AtomicBool::new(false);
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
+static ORPHANED: AtomicBool = AtomicBool::new(false);
+
+/// The signal the launcher asks the kernel to send a real-time child when the launcher dies.
+pub const ORPHAN_SIGNAL: i32 = libc::SIGUSR1;
+
+/// Environment variable through which the launcher tells a child its pid.
+pub const SUPERVISOR_PID_ENV: &str = "RTFLIGHT_SUPERVISOR_PID";
+
+/// Environment variable naming the signal a supervised child asks the kernel for when its
+/// supervisor dies (set by the child itself, so the launcher can spawn without a fork hook).
+pub const PARENT_DEATH_SIGNAL_ENV: &str = "RTFLIGHT_PARENT_DEATH_SIGNAL";
 
 extern "C" fn on_signal(signal: libc::c_int) {
+    if signal == ORPHAN_SIGNAL {
+        ORPHANED.store(true, Ordering::SeqCst);
+        return;
+    }
     SIGNAL.store(signal, Ordering::SeqCst);
     STOP.store(true, Ordering::SeqCst);
 }
 
 /// Installs the handlers (idempotent).
 pub fn install() {
-    for signal in [libc::SIGTERM, libc::SIGINT] {
+    for signal in [libc::SIGTERM, libc::SIGINT, ORPHAN_SIGNAL] {
         // SAFETY: `sa` is fully initialised; the handler only stores to atomics, which is
         // async-signal-safe. No SA_RESTART: blocking calls return EINTR so loops notice.
         unsafe {
@@ -34,4 +52,42 @@ pub fn stop_requested() -> bool {
 /// The signal that requested the stop (0 if none).
 pub fn stop_signal() -> i32 {
     SIGNAL.load(Ordering::SeqCst)
+}
+
+/// The supervisor's pid if a launcher started this process.
+pub fn supervisor_pid() -> Option<u32> {
+    std::env::var(SUPERVISOR_PID_ENV).ok()?.parse().ok()
+}
+
+/// `true` once the supervisor that started this process has died (its parent-death signal
+/// arrived, or its parent is not the supervisor any more). Always `false` for a process
+/// started by hand.
+pub fn orphaned() -> bool {
+    ORPHANED.load(Ordering::Relaxed)
+}
+
+/// For a supervised process, once at start-up: arms the parent-death signal, switches core
+/// files off (an injected SIGSEGV must leave nothing behind), and checks that the supervisor
+/// is still the parent (it may have died before the signal was armed).
+pub fn check_parent() {
+    if let Some(pid) = supervisor_pid() {
+        if let Some(signal) = std::env::var(PARENT_DEATH_SIGNAL_ENV)
+            .ok()
+            .and_then(|s| s.parse::<libc::c_int>().ok())
+        {
+            // SAFETY: plain prctl with a signal number.
+            unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, signal as libc::c_ulong) };
+        }
+        let none = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        // SAFETY: valid pointer to a valid rlimit.
+        unsafe { libc::setrlimit(libc::RLIMIT_CORE, &none) };
+        // SAFETY: getppid has no preconditions.
+        let parent = unsafe { libc::getppid() } as u32;
+        if parent != pid {
+            ORPHANED.store(true, Ordering::SeqCst);
+        }
+    }
 }

@@ -75,11 +75,29 @@ impl TrajectoryWriter {
 
     /// Queues the row of `step`.
     pub fn push(&mut self, step: u64, truth: &GroundTruth) {
+        self.push_waiting(step, truth, || {});
+    }
+
+    /// Queues the row of `step`; when the queue is full in blocking mode, calls
+    /// `while_waiting` (the plant's heartbeat: waiting for the disk is not a hang) between
+    /// short sleeps until there is room.
+    pub fn push_waiting(&mut self, step: u64, truth: &GroundTruth, mut while_waiting: impl FnMut()) {
         let Some(sender) = &self.sender else { return };
-        if self.blocking {
-            let _ = sender.send((step, *truth));
-        } else if let Err(TrySendError::Full(_)) = sender.try_send((step, *truth)) {
-            self.dropped += 1;
+        let mut row = (step, *truth);
+        loop {
+            match sender.try_send(row) {
+                Ok(()) => return,
+                Err(TrySendError::Full(r)) if self.blocking => {
+                    row = r;
+                    while_waiting();
+                    std::thread::sleep(std::time::Duration::from_micros(200));
+                }
+                Err(TrySendError::Full(_)) => {
+                    self.dropped += 1;
+                    return;
+                }
+                Err(TrySendError::Disconnected(_)) => return,
+            }
         }
     }
 

@@ -21,6 +21,7 @@
 use crate::math::{
     Quat, Vec3, canonical, constrain, dcm_z, quat_inverse, quat_normalized, shortest_arc,
 };
+use serde::{Deserialize, Serialize};
 
 /// Attitude-controller tuning, SI units (PX4 `MC_*` parameters, already converted).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,7 +35,7 @@ pub struct AttitudeControlParams {
 }
 
 /// PX4 `AttitudeControl`: stateless apart from its (pre-processed) tuning.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AttitudeControl {
     /// Gains with the yaw gain divided by the yaw weight (PX4 `setProportionalGain`) [1/s].
     proportional_gain: Vec3,

@@ -17,13 +17,14 @@
 use crate::math::{
     FLT_EPSILON, ONE_G, Quat, Vec2, Vec3, constrain, px4_min, quat_from_dcm, quat_from_euler321,
 };
+use serde::{Deserialize, Serialize};
 
 #[cfg(test)]
 mod tests;
 
 /// Attitude setpoint handed to the attitude controller (PX4 `vehicle_attitude_setpoint`, minus
 /// the logging-only and fixed-wing fields).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AttitudeSetpoint {
     /// Desired attitude, body (FRD) → world (NED).
     pub q_d: Quat,
@@ -34,7 +35,7 @@ pub struct AttitudeSetpoint {
 }
 
 /// How a thrust vector and a yaw become an attitude setpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum AttitudeSetpointConversion {
     /// PX4's geometric construction (`thrustToAttitude`): body z along −thrust, collective `|thr|`.
     #[default]

@@ -22,6 +22,7 @@
 use core::ops::{Add, Div, Mul, Sub};
 
 use crate::math::{FLT_EPSILON, Vec3, all_finite, px4_max};
+use serde::{Deserialize, Serialize};
 
 /// A value a filter can process: closed under `+`, `−`, scaling and division by `f32`.
 pub trait FilterSample:
@@ -58,7 +59,7 @@ impl FilterSample for Vec3 {
 /// First-order IIR low-pass ("leaky integrator"): `y ← y + α·(x − y)`, PX4 `AlphaFilter<T>`.
 ///
 /// A default-constructed filter has α = 0 (it holds its state) and time constant 0.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AlphaFilter<T: FilterSample> {
     time_constant: f32,
     alpha: f32,
@@ -184,7 +185,7 @@ impl<T: FilterSample> AlphaFilter<T> {
 ///
 /// A default-constructed or disabled filter is the identity (b0 = 1, everything else 0) and
 /// reports sample and cutoff frequency 0.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LowPassFilter2p<T: FilterSample> {
     delay_element_1: T,
     delay_element_2: T,

@@ -5,9 +5,10 @@
 //! [`PositionControl::update_hover_thrust`](crate::control::position_control::PositionControl::update_hover_thrust).
 
 use crate::math::ONE_G;
+use serde::{Deserialize, Serialize};
 
 /// Hover thrust estimator tuning (HTE_* parameters).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HoverThrustEstimatorParams {
     /// Process noise of the hover thrust [1/s^½] (HTE_HT_NOISE).
     pub hover_thrust_noise: f32,
@@ -40,7 +41,7 @@ impl Default for HoverThrustEstimatorParams {
 }
 
 /// One-state hover thrust filter.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct HoverThrustEstimator {
     params: HoverThrustEstimatorParams,
     hover_thrust: f32,

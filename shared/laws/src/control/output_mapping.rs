@@ -13,9 +13,10 @@
 //! reversal and ESC calibration belong to the actuator shell and are not modelled.
 
 use crate::math::FLT_EPSILON;
+use serde::{Deserialize, Serialize};
 
 /// Output parameters in PX4 units (pulse widths in µs).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OutputMappingParams {
     /// `THR_MDL_FAC`: thrust-curve factor f ∈ [0, 1], 0 = linear [-].
     pub thr_mdl_fac: f32,

@@ -26,6 +26,7 @@ use crate::control::control_math::{
     set_zero_if_nan_vec3, thrust_to_attitude_setpoint,
 };
 use crate::math::{ONE_G, Vec2, Vec3, all_finite, constrain, px4_max, px4_min};
+use serde::{Deserialize, Serialize};
 
 #[cfg(test)]
 mod tests;
@@ -38,7 +39,7 @@ const HOVER_THRUST_MAX: f32 = 0.9;
 const THR_MIN_FLOOR: f32 = 0.001;
 
 /// Tuning, SI, changes rarely (PX4 `MPC_*` parameters, converted by the config crate).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionControlParams {
     /// Position P gain K_p per axis [1/s] (`MPC_XY_P`, `MPC_XY_P`, `MPC_Z_P`).
     pub gain_pos_p: Vec3,
@@ -77,7 +78,7 @@ pub struct PositionControlLimits {
 
 /// Trajectory setpoint (PX4 `trajectory_setpoint`); non-finite components are uncommitted.
 /// The x and y components of each vector must be committed together.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrajectorySetpoint {
     /// Position setpoint p_sp, NED [m].
     pub position: Vec3,
@@ -208,7 +209,7 @@ pub enum PositionControlError {
 }
 
 /// PX4 `PositionControl`: all state of the law; see the module docs.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PositionControl {
     params: PositionControlParams,
     hover_thrust: f32,

@@ -18,6 +18,7 @@
 //! non-finite torques as 0).
 
 use crate::math::{Vec3, constrain, px4_max, px4_min};
+use serde::{Deserialize, Serialize};
 
 /// Rate-controller tuning, PX4 parameter values (gains are dimensionless in PX4's normalised
 /// torque units).
@@ -55,7 +56,7 @@ pub struct RateControlInput {
 }
 
 /// PX4 `RateControl`: effective parallel-form gains and the integrator state.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RateControl {
     /// Effective proportional gain K∘P.
     gain_p: Vec3,

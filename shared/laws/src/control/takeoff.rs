@@ -5,9 +5,10 @@
 //! the velocity controller demands zero thrust, to the desired climb speed over MPC_TKO_RAMP_T.
 
 use crate::math::ONE_G;
+use serde::{Deserialize, Serialize};
 
 /// PX4 `TakeoffState`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, Serialize, Deserialize)]
 #[repr(u8)]
 pub enum TakeoffState {
     /// Motors off.
@@ -24,7 +25,7 @@ pub enum TakeoffState {
 }
 
 /// Takeoff tuning.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TakeoffParams {
     /// Motor spool-up time after arming [s] (COM_SPOOLUP_TIME).
     pub spoolup_time: f32,
@@ -45,7 +46,7 @@ impl Default for TakeoffParams {
 }
 
 /// Takeoff state machine.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Takeoff {
     params: TakeoffParams,
     state: TakeoffState,
@@ -97,6 +98,14 @@ impl Takeoff {
         if !armed {
             self.state = TakeoffState::Disarmed;
         }
+    }
+
+    /// The controller (re)started while the vehicle is armed and airborne: it is flying, not
+    /// waiting to spool up (a cold restart must not cut the thrust of a flying vehicle).
+    pub fn assume_flight(&mut self, now_ns: u64) {
+        self.state = TakeoffState::Flight;
+        self.armed_since_ns = Some(now_ns);
+        self.ramp_progress = 1.0;
     }
 
     /// Upward velocity limit [m/s] for this step: the ramp value while ramping, the initial

@@ -7,9 +7,10 @@ use crate::math::{
     FLT_EPSILON, Mat3, ONE_G, Quat, Vec3, quat_from_dcm, quat_from_euler321, quat_normalized,
     rotate_vector, rotate_vector_inverse, wrap_pi,
 };
+use serde::{Deserialize, Serialize};
 
 /// Tuning of the attitude filter (ATT_* parameters of `attitude_estimator_q`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AttitudeEstimatorParams {
     /// Accelerometer correction weight [1/s] (ATT_W_ACC).
     pub w_accel: f32,
@@ -36,7 +37,7 @@ impl Default for AttitudeEstimatorParams {
 }
 
 /// Complementary attitude filter state.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AttitudeEstimator {
     params: AttitudeEstimatorParams,
     q: Quat,

@@ -10,12 +10,13 @@ use crate::control::filters::{AlphaFilter, LowPassFilter2p};
 use crate::geo::MapProjection;
 use crate::math::{Euler321, ONE_G, Quat, Vec3, all_finite, rotate_vector};
 use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
+use serde::{Deserialize, Serialize};
 
 /// Time constant of the GPS-derived acceleration used to compensate the accelerometer [s].
 const GPS_ACCEL_TIME_CONSTANT: f32 = 0.5;
 
 /// Estimator tuning.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EstimatorParams {
     /// IMU sample rate [Hz].
     pub imu_rate_hz: f32,
@@ -42,7 +43,7 @@ impl Default for EstimatorParams {
 }
 
 /// Filtered body rates (PX4 `vehicle_angular_velocity`).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct AngularVelocity {
     /// Bias-corrected, low-passed body rates, FRD [rad/s].
     pub xyz: Vec3,
@@ -51,7 +52,7 @@ pub struct AngularVelocity {
 }
 
 /// Attitude estimate (PX4 `vehicle_attitude`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AttitudeEstimate {
     /// Body FRD → NED.
     pub q: Quat,
@@ -66,7 +67,7 @@ impl Default for AttitudeEstimate {
 }
 
 /// Local position estimate (PX4 `vehicle_local_position`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LocalPosition {
     /// Position, NED from the origin [m].
     pub position: Vec3,
@@ -111,7 +112,7 @@ impl Default for LocalPosition {
 }
 
 /// Global position estimate (PX4 `vehicle_global_position`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GlobalPosition {
     /// Latitude [deg].
     pub lat: f64,
@@ -135,7 +136,7 @@ impl Default for GlobalPosition {
 }
 
 /// Counters of rejected input (telemetry).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct EstimatorCounters {
     /// IMU samples with NaN or ∞ (skipped).
     pub imu_rejected: u32,
@@ -169,7 +170,7 @@ pub struct EstimatorInput {
 }
 
 /// What the estimator produced at one step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EstimatorOutput {
     /// Every IMU step.
     pub angular_velocity: AngularVelocity,
@@ -182,7 +183,7 @@ pub struct EstimatorOutput {
 }
 
 /// Attitude filter + position filter + gyro filtering.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Estimator {
     params: EstimatorParams,
     attitude: AttitudeEstimator,

@@ -5,8 +5,10 @@
 //! rejected before they reach the state; both are counted. In the spirit of EKF2's gating
 //! (EKF2_*_GATE), not its full 24-state filter.
 
+use serde::{Deserialize, Serialize};
+
 /// Tuning of the position filter (EKF2 parameter names and defaults).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionFilterParams {
     /// Accelerometer noise [m/s²] (EKF2_ACC_NOISE), used as the density of a white
     /// acceleration process [m/s²/√Hz].
@@ -85,7 +87,7 @@ fn fuse<const N: usize>(
 }
 
 /// Two-state [p, v] axis.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Axis2 {
     x: [f64; 2],
     p: [[f64; 2]; 2],
@@ -122,7 +124,7 @@ impl Axis2 {
 }
 
 /// Three-state [p, v, b] vertical axis; the accelerometer input is corrected by −b.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Axis3 {
     x: [f64; 3],
     p: [[f64; 3]; 3],
@@ -168,7 +170,7 @@ impl Axis3 {
 }
 
 /// The position/velocity filter in the local NED frame.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PositionFilter {
     params: PositionFilterParams,
     north: Axis2,

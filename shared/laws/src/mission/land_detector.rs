@@ -3,8 +3,10 @@
 //! thrust; maybe-landed = ground contact with thrust near its minimum; landed = maybe-landed
 //! held for the trigger time. Disarmed vehicles are landed by definition.
 
+use serde::{Deserialize, Serialize};
+
 /// Land detector tuning (LNDMC_* parameters).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LandDetectorParams {
     /// Maximum vertical speed on the ground [m/s] (LNDMC_Z_VEL_MAX).
     pub max_vertical_speed: f32,
@@ -50,7 +52,7 @@ pub struct LandDetectorInput {
 }
 
 /// Land detector outputs (PX4 `vehicle_land_detected`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct LandDetected {
     /// Touching the ground with low thrust.
     pub ground_contact: bool,
@@ -61,7 +63,7 @@ pub struct LandDetected {
 }
 
 /// Land detector with its hysteresis state.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LandDetector {
     params: LandDetectorParams,
     maybe_landed_since: Option<u64>,

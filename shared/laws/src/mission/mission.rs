@@ -5,11 +5,13 @@
 
 use core::fmt;
 
+use serde::{Deserialize, Deserializer, Serialize};
+
 /// Largest number of items a mission may hold.
 pub const MAX_MISSION_ITEMS: usize = 128;
 
 /// What a mission item asks the vehicle to do.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ItemKind {
     /// Climb vertically to the item altitude (MAV_CMD_NAV_TAKEOFF).
     Takeoff,
@@ -34,7 +36,7 @@ impl ItemKind {
 }
 
 /// Horizontal position of an item.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Horizontal {
     /// Latitude and longitude [deg].
     Global {
@@ -55,7 +57,7 @@ pub enum Horizontal {
 }
 
 /// One mission item. NaN in an optional field means "use the default".
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MissionItem {
     /// What to do.
     pub kind: ItemKind,
@@ -160,10 +162,44 @@ impl fmt::Display for MissionError {
 impl std::error::Error for MissionError {}
 
 /// A validated, fixed-capacity list of mission items.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Serialised as all [`MAX_MISSION_ITEMS`] slots and the count; deserialisation validates
+/// the count and the items as [`Mission::new`] does.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Mission {
+    #[serde(with = "crate::serde_array")]
     items: [MissionItem; MAX_MISSION_ITEMS],
     count: usize,
+}
+
+impl<'de> Deserialize<'de> for Mission {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        /// [`Mission`] as serialised, not yet validated.
+        #[derive(Deserialize)]
+        #[serde(rename = "Mission")]
+        struct Unvalidated {
+            #[serde(with = "crate::serde_array")]
+            items: [MissionItem; MAX_MISSION_ITEMS],
+            count: usize,
+        }
+        let Unvalidated { items, count } = Unvalidated::deserialize(deserializer)?;
+        let problem = match count {
+            0 => Some(MissionProblem::Empty),
+            n if n > MAX_MISSION_ITEMS => Some(MissionProblem::TooManyItems(n)),
+            _ => None,
+        };
+        if let Some(problem) = problem {
+            return Err(serde::de::Error::custom(MissionError {
+                item: None,
+                field: "item",
+                problem,
+            }));
+        }
+        for (i, item) in items[..count].iter().enumerate() {
+            validate_item(i, item, count).map_err(serde::de::Error::custom)?;
+        }
+        Ok(Self { items, count })
+    }
 }
 
 const PLACEHOLDER: MissionItem = MissionItem::new(ItemKind::Waypoint, Horizontal::Here, f32::NAN);

@@ -8,9 +8,10 @@ use super::mission::{Horizontal, ItemKind, Mission, MissionItem};
 use super::setpoint::{PositionSetpoint, PositionSetpointTriplet, SetpointKind};
 use crate::geo::{MapProjection, bearing_to, distance_to};
 use crate::math::{Vec3, wrap_pi};
+use serde::{Deserialize, Serialize};
 
 /// Navigator tuning (PX4 names in the config).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NavigatorParams {
     /// Default horizontal acceptance radius [m] (NAV_ACC_RAD, 2 m for multicopters).
     pub acceptance_radius: f32,
@@ -54,7 +55,7 @@ pub struct NavigatorInput {
 }
 
 /// Progress through the mission.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct MissionProgress {
     /// Index of the item being flown (== count when finished).
     pub current: u16,
@@ -66,14 +67,14 @@ pub struct MissionProgress {
     pub finished: bool,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 enum ItemState {
     Approach,
     Holding { since_ns: u64 },
 }
 
 /// Mission executor.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Navigator {
     params: NavigatorParams,
     mission: Mission,
@@ -120,6 +121,18 @@ impl Navigator {
             reached: self.reached as u16,
             finished: self.index >= self.mission.len(),
         }
+    }
+
+    /// A cold restart in flight: continue the mission at item `current` with `reached` items
+    /// done, with home at the local origin (the restarted commander kept only the safety
+    /// registers, not the navigator's state).
+    pub fn resume_at(&mut self, current: u16, reached: u16) {
+        let count = self.mission.len();
+        self.index = usize::from(current).min(count);
+        self.reached = usize::from(reached).min(count);
+        self.state = ItemState::Approach;
+        self.started = true;
+        self.start = Vec3::zeros();
     }
 
     /// `true` once the mission has been started.

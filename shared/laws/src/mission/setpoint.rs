@@ -2,9 +2,10 @@
 //! `position_setpoint_triplet`: previous, current and next mission positions).
 
 use crate::math::Vec3;
+use serde::{Deserialize, Serialize};
 
 /// What the current setpoint asks for (PX4 `position_setpoint.type`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[repr(u8)]
 pub enum SetpointKind {
     /// No mission setpoint: stay on the ground (or hold, if airborne).
@@ -34,7 +35,7 @@ impl SetpointKind {
 }
 
 /// One mission position in both local and global coordinates.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionSetpoint {
     /// The setpoint is in use.
     pub valid: bool,
@@ -78,7 +79,7 @@ impl Default for PositionSetpoint {
 }
 
 /// Previous, current and next mission setpoints.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct PositionSetpointTriplet {
     /// The setpoint just completed.
     pub previous: PositionSetpoint,

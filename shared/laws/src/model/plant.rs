@@ -6,9 +6,10 @@
 
 use super::vehicle::{MAX_ROTORS, MotorModel, VehicleModel};
 use crate::math::{ONE_G_F64, Quatd, Vec3d};
+use serde::{Deserialize, Serialize};
 
 /// Kinematic state of the rigid body.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RigidBodyState {
     /// Position of the centre of gravity, NED [m]; z = 0 is the ground.
     pub position: Vec3d,
@@ -34,7 +35,7 @@ impl RigidBodyState {
 }
 
 /// The motor command the plant receives from the actuator outputs.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MotorInput {
     /// ESCs armed; disarmed motors stop.
     pub armed: bool,
@@ -67,7 +68,7 @@ pub struct PlantTruth {
 }
 
 /// The simulated vehicle.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Plant {
     model: VehicleModel,
     state: RigidBodyState,

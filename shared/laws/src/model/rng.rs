@@ -2,8 +2,10 @@
 //! Box–Muller normal deviates. Written out here (rather than taken from a crate) so that a
 //! seed gives the same trajectory on every platform and every crate version.
 
+use serde::{Deserialize, Serialize};
+
 /// Deterministic pseudo-random generator (xoshiro256**, Blackman & Vigna 2018).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Rng {
     s: [u64; 4],
     spare_normal: Option<f64>,

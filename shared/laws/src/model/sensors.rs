@@ -7,9 +7,10 @@ use super::plant::PlantTruth;
 use super::rng::Rng;
 use crate::geo::MapProjection;
 use crate::math::{Vec3, Vec3d};
+use serde::{Deserialize, Serialize};
 
 /// One IMU sample, body FRD.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ImuSample {
     /// Angular rate [rad/s].
     pub gyro: Vec3,
@@ -18,21 +19,21 @@ pub struct ImuSample {
 }
 
 /// One barometer sample.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct BaroSample {
     /// Pressure altitude above mean sea level [m].
     pub altitude: f32,
 }
 
 /// One magnetometer sample.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct MagSample {
     /// Magnetic field, body FRD [gauss].
     pub field: Vec3,
 }
 
 /// One GPS fix.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct GpsSample {
     /// Latitude [deg].
     pub lat: f64,
@@ -53,7 +54,7 @@ pub struct GpsSample {
 }
 
 /// Noise and environment parameters of the simulated sensors.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SensorParams {
     /// Gyro white noise per sample (1σ) [rad/s].
     pub gyro_noise: f64,
@@ -139,7 +140,7 @@ pub struct SensorReadings {
 }
 
 /// The sensor models with their slowly varying state (biases, drift).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Sensors {
     params: SensorParams,
     projection: MapProjection,

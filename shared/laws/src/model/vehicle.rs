@@ -3,12 +3,13 @@
 //! descriptions the plant integrates (seed paper Eq. 1–2: thrust k_f ω², reaction moment k_m ω²).
 
 use crate::math::Vec3d;
+use serde::{Deserialize, Serialize};
 
 /// Largest number of rotors a model may have (PX4 `NUM_ACTUATORS`, shared with allocation).
 pub use crate::control::allocation::MAX_ROTORS;
 
 /// One rotor of the simulated vehicle.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RotorModel {
     /// Rotor hub position relative to the centre of gravity, body FRD [m].
     pub position: Vec3d,
@@ -31,7 +32,7 @@ impl RotorModel {
 }
 
 /// How a normalised motor command becomes thrust and reaction torque.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum MotorModel {
     /// gz-sim `MulticopterMotorModel` / classic motor plugin: the armed command u ∈ [0, 1]
     /// asks for rotor speed ω_cmd = ω_idle + u·ω_range [rad/s], reached through a first-order lag
@@ -42,7 +43,7 @@ pub enum MotorModel {
 }
 
 /// Parameters of [`MotorModel::RotorSpeed`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RotorSpeedMotor {
     /// Thrust coefficient k_f [N/(rad/s)²] (gz `motorConstant`).
     pub k_f: f64,
@@ -67,7 +68,7 @@ pub struct RotorSpeedMotor {
 }
 
 /// Parameters of [`MotorModel::DirectThrust`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct DirectThrustMotor {
     /// Thrust at u = 1 [N] (SIH_T_MAX).
     pub thrust_max: f64,
@@ -78,7 +79,7 @@ pub struct DirectThrustMotor {
 }
 
 /// Everything the plant needs to know about the airframe.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct VehicleModel {
     /// Total mass [kg].
     pub mass: f64,

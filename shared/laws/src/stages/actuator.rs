@@ -8,9 +8,10 @@
 use super::types::{ActuatorOutputs, MotorCommands, Sample, VehicleStatus};
 use crate::control::output_mapping::{OutputMappingParams, motor_to_pwm};
 use crate::model::MAX_ROTORS;
+use serde::{Deserialize, Serialize};
 
 /// Actuator stage configuration.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ActuatorStageParams {
     /// Thrust curve and PWM range (THR_MDL_FAC, PWM_MAIN_MIN/MAX/DIS).
     pub mapping: OutputMappingParams,
@@ -31,7 +32,7 @@ pub struct ActuatorInputs {
 }
 
 /// Actuator stage.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ActuatorStage {
     params: ActuatorStageParams,
     channels: u8,

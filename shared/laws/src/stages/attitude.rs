@@ -15,6 +15,7 @@ use crate::control::filters::AlphaFilter;
 use crate::control::rate_control::{RateControl, RateControlInput, RateControlParams};
 use crate::estimation::{AngularVelocity, AttitudeEstimate};
 use crate::math::{Euler321, Vec3, quat_from_euler321};
+use serde::{Deserialize, Serialize};
 
 /// Attitude stage configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,7 +47,7 @@ pub struct AttitudeInputs {
 }
 
 /// Attitude stage state.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AttitudeStage {
     attitude: AttitudeControl,
     rate: RateControl,
@@ -58,6 +59,7 @@ pub struct AttitudeStage {
     had_setpoint: bool,
     failsafe_thrust: f32,
     failsafe_steps: u64,
+    on_failsafe: bool,
 }
 
 impl AttitudeStage {
@@ -76,7 +78,13 @@ impl AttitudeStage {
             had_setpoint: false,
             failsafe_thrust: params.failsafe_thrust,
             failsafe_steps: 0,
+            on_failsafe: false,
         }
+    }
+
+    /// `true` while the attitude law flies the failsafe setpoint (level, slow descent).
+    pub fn on_failsafe(&self) -> bool {
+        self.on_failsafe
     }
 
     /// Attitude-law steps run on the failsafe setpoint (telemetry).
@@ -95,6 +103,7 @@ impl AttitudeStage {
             && self.last_attitude_step.is_none_or(|s| att.step > s)
         {
             self.last_attitude_step = Some(att.step);
+            self.on_failsafe = inputs.attitude_setpoint.is_none() && self.had_setpoint;
             let sp = match inputs.attitude_setpoint {
                 Some(s) => {
                     self.had_setpoint = true;

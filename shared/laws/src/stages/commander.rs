@@ -12,9 +12,10 @@ use crate::mission::{
     LandDetector, LandDetectorInput, LandDetectorParams, Mission, Navigator, NavigatorInput,
     NavigatorParams, PositionSetpoint, PositionSetpointTriplet, SetpointKind,
 };
+use serde::{Deserialize, Serialize};
 
 /// Commander configuration.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CommanderParams {
     /// Navigator tuning.
     pub navigator: NavigatorParams,
@@ -67,6 +68,9 @@ pub struct ModeConditions {
     pub landed_for_disarm_delay: bool,
     /// Armed on the ground without taking off for at least COM_DISARM_PRFLT.
     pub preflight_timeout: bool,
+    /// The stack is no longer whole: the supervisor died, or gave up on a role. The flight
+    /// must end (faults.md §2).
+    pub supervision_lost: bool,
 }
 
 /// The flight-mode transition table. Rows are checked top to bottom; the first that matches
@@ -94,9 +98,21 @@ const TRANSITIONS: &[Transition] = &[
     ),
     (
         FlightMode::Standby,
-        |c| c.arm_request && c.preflight_ok,
+        |c| c.arm_request && c.preflight_ok && !c.supervision_lost,
         FlightMode::Ready,
     ),
+    // Failsafe: the stack is no longer whole → disarm on the ground, land in flight.
+    (
+        FlightMode::Ready,
+        |c| c.supervision_lost,
+        FlightMode::Standby,
+    ),
+    (
+        FlightMode::Mission,
+        |c| c.supervision_lost,
+        FlightMode::Land,
+    ),
+    (FlightMode::Hold, |c| c.supervision_lost, FlightMode::Land),
     (
         FlightMode::Ready,
         |c| c.preflight_timeout,
@@ -148,6 +164,8 @@ pub struct CommanderInputs {
     pub attitude_setpoint: Option<Sample<AttitudeSetpoint>>,
     /// Latest operator command.
     pub command: Option<OperatorCommand>,
+    /// The supervisor died or gave up on a role (see [`ModeConditions::supervision_lost`]).
+    pub supervision_lost: bool,
 }
 
 /// What the commander publishes.
@@ -160,7 +178,7 @@ pub struct CommanderOutputs {
 }
 
 /// Commander state.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CommanderStage {
     params: CommanderParams,
     navigator: Navigator,
@@ -175,6 +193,8 @@ pub struct CommanderStage {
     ready_since_ns: Option<u64>,
     land_point: Vec3,
     hold_yaw: f32,
+    /// A cold restart in land mode: take the land point from the next estimate.
+    land_point_pending: bool,
 }
 
 impl CommanderStage {
@@ -193,7 +213,22 @@ impl CommanderStage {
             ready_since_ns: None,
             land_point: Vec3::zeros(),
             hold_yaw: f32::NAN,
+            land_point_pending: false,
         }
+    }
+
+    /// A cold restart: only the safety registers survived (armed follows the mode; the
+    /// mission item and the count of items done). The navigator resumes at that item, the
+    /// land detector and timers start afresh; a landing lands where the vehicle is.
+    pub fn resume_cold(&mut self, mode: FlightMode, failsafe: bool, current: u16, reached: u16) {
+        self.mode = mode;
+        self.failsafe = failsafe;
+        if matches!(mode, FlightMode::Mission | FlightMode::Hold) {
+            self.navigator.resume_at(current, reached);
+        }
+        self.land_point_pending = mode == FlightMode::Land;
+        // The launcher's arm-and-start was served before the restart.
+        self.pending = OperatorCommand::default();
     }
 
     /// Current mode.
@@ -205,6 +240,11 @@ impl CommanderStage {
     pub fn step(&mut self, inputs: &CommanderInputs) -> CommanderOutputs {
         let lp = inputs.local_position.value;
         let t = inputs.local_position.timestamp_ns;
+        if self.land_point_pending {
+            self.land_point_pending = false;
+            self.land_point = lp.position;
+            self.hold_yaw = lp.heading;
+        }
         let armed = self.mode != FlightMode::Standby;
         let thrust = inputs
             .attitude_setpoint
@@ -255,6 +295,7 @@ impl CommanderStage {
             landed: land.landed,
             landed_for_disarm_delay: held(self.landed_since_ns, self.params.disarm_land_delay),
             preflight_timeout: held(self.ready_since_ns, self.params.disarm_preflight_delay),
+            supervision_lost: inputs.supervision_lost,
         };
         let mut next = next_mode(self.mode, &conditions);
         // Arm and start in one command: both transitions in the same step.
@@ -262,7 +303,7 @@ impl CommanderStage {
             next = next_mode(next, &conditions);
         }
         if next != self.mode {
-            self.enter(next, &lp, !estimate_valid);
+            self.enter(next, &lp, !estimate_valid || inputs.supervision_lost);
         }
         // A request is served once its transition happened; disarm and land are one-shot.
         match self.mode {
@@ -331,9 +372,9 @@ impl CommanderStage {
             .is_some_and(|i| i.kind == crate::mission::ItemKind::Land)
     }
 
-    fn enter(&mut self, mode: FlightMode, lp: &LocalPosition, estimate_lost: bool) {
+    fn enter(&mut self, mode: FlightMode, lp: &LocalPosition, failsafe: bool) {
         if mode == FlightMode::Land {
-            self.failsafe = estimate_lost;
+            self.failsafe = failsafe;
             self.land_point = lp.position;
             self.hold_yaw = lp.heading;
         }

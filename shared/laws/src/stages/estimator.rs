@@ -11,9 +11,10 @@ use crate::geo::MapProjection;
 use crate::math::{Euler321, Quat, Vec3};
 use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use crate::schedule::{Schedule, Topic};
+use serde::{Deserialize, Serialize};
 
 /// Where the estimates come from.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub enum EstimateSource {
     /// Sensor fusion (the normal case).
     #[default]
@@ -30,7 +31,7 @@ pub enum EstimateSource {
 }
 
 /// Estimator stage configuration.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EstimatorStageParams {
     /// Filter tuning.
     pub estimator: EstimatorParams,
@@ -67,7 +68,7 @@ pub struct EstimatorOutputs {
 }
 
 /// Estimator stage state.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EstimatorStage {
     schedule: Schedule,
     params: EstimatorStageParams,

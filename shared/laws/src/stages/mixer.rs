@@ -6,6 +6,7 @@ use super::types::{MotorCommands, TorqueThrustSetpoint};
 use crate::control::allocation::{
     AllocatorParams, AllocatorStatus, ControlAllocator, ControlSetpoint, Geometry, GeometryError,
 };
+use serde::{Deserialize, Serialize};
 
 /// What the mixer publishes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -17,7 +18,7 @@ pub struct MixerOutputs {
 }
 
 /// Mixer stage state (the allocator itself is stateless).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct MixerStage {
     allocator: ControlAllocator,
 }

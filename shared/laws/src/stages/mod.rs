@@ -13,6 +13,9 @@ pub mod plant;
 pub mod position;
 pub mod types;
 
+#[cfg(test)]
+mod checkpoint_tests;
+
 pub use types::{
     ActuatorOutputs, FlightMode, GroundTruth, MotorCommands, OperatorCommand, Sample,
     TorqueThrustSetpoint, VehicleStatus,

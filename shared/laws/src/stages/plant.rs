@@ -9,9 +9,10 @@ use crate::model::{
     SensorsDue, VehicleModel,
 };
 use crate::schedule::{Schedule, Topic};
+use serde::{Deserialize, Serialize};
 
 /// Plant stage configuration.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PlantStageParams {
     /// Airframe.
     pub vehicle: VehicleModel,
@@ -23,6 +24,18 @@ pub struct PlantStageParams {
     pub initial_yaw: f64,
     /// The ESCs' pulse-width calibration (what PWM_MAIN_MIN/MAX map to 0 and 1).
     pub esc: OutputMappingParams,
+    /// What the ESCs do when the pulse train stops.
+    pub esc_timeout: EscTimeout,
+}
+
+/// The ESCs' reaction to a lost signal (no new actuator output for a while): real ESCs stop
+/// their motor after a signal timeout; some hold the last pulse width.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct EscTimeout {
+    /// Signal timeout [physics steps]; 0 never times out.
+    pub steps: u64,
+    /// Hold the last pulse width after the timeout instead of stopping.
+    pub hold: bool,
 }
 
 /// What the plant publishes at one step.
@@ -35,7 +48,7 @@ pub struct PlantOutputs {
 }
 
 /// The simulator: vehicle dynamics plus sensors.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PlantStage {
     schedule: Schedule,
     params: PlantStageParams,
@@ -57,6 +70,12 @@ impl PlantStage {
             sensors: Sensors::new(params.sensors, params.seed),
             applied: MotorInput::STOPPED,
         }
+    }
+
+    /// `true` if outputs received `age_steps` ago are past the ESCs' signal timeout.
+    pub fn signal_lost(&self, age_steps: u64) -> bool {
+        let t = self.params.esc_timeout;
+        t.steps > 0 && age_steps > t.steps
     }
 
     /// The underlying rigid-body model.
@@ -100,10 +119,13 @@ impl PlantStage {
     }
 
     /// Advances one physics step with `outputs` (the ESC inputs; `None` = nothing received
-    /// yet, motors stopped).
-    pub fn advance(&mut self, outputs: Option<&ActuatorOutputs>) {
+    /// yet, motors stopped), received `age_steps` physics steps ago: past the ESCs' signal
+    /// timeout the motors stop (or hold the last pulse width, for ESCs configured so).
+    pub fn advance(&mut self, outputs: Option<&ActuatorOutputs>, age_steps: u64) {
+        let timeout = self.params.esc_timeout;
+        let signal_lost = timeout.steps > 0 && age_steps > timeout.steps && !timeout.hold;
         self.applied = match outputs {
-            Some(o) if o.armed => {
+            Some(o) if o.armed && !signal_lost => {
                 let mut command = [0.0; MAX_ROTORS];
                 let n = usize::from(o.count).min(MAX_ROTORS);
                 for (c, pwm) in command.iter_mut().zip(o.pwm_us.iter()).take(n) {

@@ -17,9 +17,10 @@ use crate::control::takeoff::{Takeoff, TakeoffParams, TakeoffState};
 use crate::estimation::LocalPosition;
 use crate::math::{Vec3, all_finite, wrap_pi};
 use crate::mission::{PositionSetpointTriplet, SetpointKind};
+use serde::{Deserialize, Serialize};
 
 /// Position stage configuration (SI; PX4 names in the config).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionStageParams {
     /// The law's gains and options.
     pub control: PositionControlParams,
@@ -95,7 +96,7 @@ const LAST_VALID_TIMEOUT_NS: u64 = 200_000_000;
 const TILT_SLEW_RATE: f32 = 0.2;
 
 /// Position stage state.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct PositionStage {
     params: PositionStageParams,
     control: PositionControl,
@@ -108,6 +109,8 @@ pub struct PositionStage {
     hold_position: Option<Vec3>,
     last_valid: Option<(u64, TrajectorySetpoint)>,
     last_thrust: Vec3,
+    /// A cold restart: on the first step, an armed and airborne vehicle is in flight.
+    resume_in_flight: bool,
 }
 
 impl PositionStage {
@@ -131,7 +134,14 @@ impl PositionStage {
             hold_position: None,
             last_valid: None,
             last_thrust: Vec3::zeros(),
+            resume_in_flight: false,
         }
+    }
+
+    /// A cold restart (no checkpoint): if the first step finds the vehicle armed and
+    /// airborne, it is flying — not spooling up for a takeoff, which would cut its thrust.
+    pub fn resume_cold(&mut self) {
+        self.resume_in_flight = true;
     }
 
     /// One position step.
@@ -148,6 +158,14 @@ impl PositionStage {
         let status = inputs.status.map(|s| s.value).unwrap_or_default();
         let triplet = inputs.setpoint.map(|s| s.value).unwrap_or_default();
 
+        if core::mem::take(&mut self.resume_in_flight)
+            && status.armed
+            && !status.land.landed
+            && !status.land.maybe_landed
+        {
+            self.takeoff.assume_flight(t);
+            self.tilt_limit = p.tilt_max_air;
+        }
         let want_takeoff = want_takeoff(&triplet, &lp);
         self.takeoff
             .update_state(status.armed, status.land.landed, want_takeoff, t);

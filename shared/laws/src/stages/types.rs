@@ -5,9 +5,10 @@
 use crate::math::{Quatd, Vec3, Vec3d};
 use crate::mission::{LandDetected, MissionProgress};
 use crate::model::MAX_ROTORS;
+use serde::{Deserialize, Serialize};
 
 /// A value with the physics step and the originating sensor time it was computed from.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Sample<T> {
     /// Physics step of the originating IMU sample.
     pub step: u64,
@@ -29,7 +30,7 @@ impl<T> Sample<T> {
 }
 
 /// The commander's flight mode (a small, table-driven state machine).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[repr(u8)]
 pub enum FlightMode {
     /// Disarmed.
@@ -71,7 +72,7 @@ impl FlightMode {
 
 /// Arming, mode, land detection and mission progress (PX4 `vehicle_status`,
 /// `vehicle_land_detected`, `mission_result`).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct VehicleStatus {
     /// Motors may spin. SAFETY-CRITICAL: the actuator outputs disarmed values when false.
     pub armed: bool,
@@ -88,7 +89,7 @@ pub struct VehicleStatus {
 }
 
 /// Torque and thrust setpoints (PX4 `vehicle_torque_setpoint` + `vehicle_thrust_setpoint`).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct TorqueThrustSetpoint {
     /// Normalised body torque, FRD.
     pub torque: Vec3,
@@ -97,7 +98,7 @@ pub struct TorqueThrustSetpoint {
 }
 
 /// Normalised motor commands ∈ [0, 1] (PX4 `actuator_motors`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct MotorCommands {
     /// Per motor; slots ≥ `count` are 0.
     pub control: [f32; MAX_ROTORS],
@@ -115,7 +116,7 @@ impl Default for MotorCommands {
 }
 
 /// Values sent to the ESCs (PX4 `actuator_outputs`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ActuatorOutputs {
     /// ESCs armed.
     pub armed: bool,
@@ -139,7 +140,7 @@ impl Default for ActuatorOutputs {
 }
 
 /// A command from the operator (launcher or ground station).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct OperatorCommand {
     /// Increments with every new command; one not above the last applied is ignored.
     pub sequence: u32,
@@ -154,7 +155,7 @@ pub struct OperatorCommand {
 }
 
 /// Simulator ground truth of one physics step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct GroundTruth {
     /// Position, NED from home [m].
     pub position: Vec3d,

@@ -34,6 +34,7 @@ pub use sequential_desaturation::{ActuatorLimits, MINIMUM_YAW_MARGIN};
 
 use crate::math::{FLT_EPSILON, Vec3};
 use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
 
 /// Number of control axes `[τx, τy, τz, Fx, Fy, Fz]` (PX4 `NUM_AXES`).
 pub const NUM_AXES: usize = 6;
@@ -97,7 +98,7 @@ impl ControlAxis {
 }
 
 /// `MC_AIRMODE`: which axes may raise collective thrust to stay controllable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum Airmode {
     /// 0: thrust is only ever reduced; roll/pitch, then yaw, give way instead (PX4 default).
     #[default]
@@ -154,7 +155,7 @@ impl ControlSetpoint {
 }
 
 /// Per-actuator saturation (`control_allocator_status.actuator_saturation`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum ActuatorSaturation {
     /// Strictly inside its limits (also every unused slot).
     #[default]
@@ -167,7 +168,7 @@ pub enum ActuatorSaturation {
 
 /// What PX4 publishes as `control_allocator_status` (computed every step; PX4 rate-limits the
 /// publication to 200 Hz, which is the shell's business).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct AllocatorStatus {
     /// Torque the clipped motors produce, `(E·u)∘scale`, normalized FRD.
     pub allocated_torque: Vec3,
@@ -230,7 +231,7 @@ pub struct AllocationOutput {
 
 /// PX4's multirotor allocator: effectiveness → normalized pseudo-inverse → sequential
 /// desaturation → clip to [0, 1] → status. Built once; [`Self::allocate`] is `&self`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ControlAllocator {
     effectiveness: Effectiveness,
     pseudo_inverse: PseudoInverse,

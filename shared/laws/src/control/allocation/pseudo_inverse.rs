@@ -18,6 +18,7 @@
 use super::{ActuatorVector, ControlAxis, ControlVector, Effectiveness, MAX_ROTORS, MixMatrix};
 use crate::math::FLT_EPSILON;
 use nalgebra::{Matrix6, SMatrix, SymmetricEigen};
+use serde::{Deserialize, Serialize};
 
 /// Entries of M below this magnitude are zeroed, and roll/pitch entries above it are counted.
 pub const SMALL_ENTRY: f32 = 1e-3;
@@ -142,7 +143,7 @@ pub fn normalize(mix: &mut MixMatrix, scale: &ControlVector, num_actuators: usiz
 }
 
 /// The normalized mixing matrix and its control scales.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PseudoInverse {
     mix: MixMatrix,
     scale: ControlVector,

@@ -24,6 +24,7 @@
 //! NaN: comparisons with NaN are false, so a NaN command passes through unchanged, as in PX4.
 
 use super::{ActuatorVector, Airmode, ControlVector, MAX_ROTORS, MixMatrix};
+use serde::{Deserialize, Serialize};
 
 /// `MINIMUM_YAW_MARGIN`: headroom above the maximum granted to yaw (fraction of the range).
 pub const MINIMUM_YAW_MARGIN: f32 = 0.15;
@@ -38,7 +39,7 @@ const THRUST_Y: usize = 4;
 const THRUST_Z: usize = 5;
 
 /// Actuator range and count (`_actuator_min`, `_actuator_max`, `_num_actuators`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ActuatorLimits {
     /// Lower limit per slot [normalized].
     pub min: ActuatorVector,

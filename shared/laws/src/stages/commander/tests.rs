@@ -187,6 +187,7 @@ fn inputs(t_s: f64, valid: bool, command: Option<OperatorCommand>) -> CommanderI
         )),
         attitude_setpoint: None,
         command,
+        supervision_lost: false,
     }
 }
 
@@ -248,4 +249,73 @@ fn invalid_estimate_prevents_arming() {
         let out = cmd.step(&inputs(f64::from(i) * 0.05, false, Some(ARM_START)));
         assert!(!out.status.armed);
     }
+}
+
+#[test]
+fn a_lost_supervision_lands_a_flying_vehicle() {
+    let lost = ModeConditions {
+        supervision_lost: true,
+        ..c()
+    };
+    assert_eq!(next_mode(FlightMode::Mission, &lost), FlightMode::Land);
+    assert_eq!(next_mode(FlightMode::Hold, &lost), FlightMode::Land);
+    assert_eq!(next_mode(FlightMode::Land, &lost), FlightMode::Land);
+}
+
+#[test]
+fn a_lost_supervision_disarms_on_the_ground_and_refuses_to_arm() {
+    let lost = ModeConditions {
+        supervision_lost: true,
+        arm_request: true,
+        ..c()
+    };
+    assert_eq!(next_mode(FlightMode::Ready, &lost), FlightMode::Standby);
+    assert_eq!(next_mode(FlightMode::Standby, &lost), FlightMode::Standby);
+}
+
+#[test]
+fn the_stage_lands_with_the_failsafe_flag_when_supervision_is_lost_in_flight() {
+    let mut cmd = commander();
+    cmd.step(&inputs(0.0, true, None));
+    cmd.step(&inputs(6.0, true, Some(ARM_START)));
+    assert_eq!(cmd.mode(), FlightMode::Mission);
+    let out = cmd.step(&CommanderInputs {
+        supervision_lost: true,
+        ..inputs(6.1, true, Some(ARM_START))
+    });
+    assert_eq!(out.status.mode, FlightMode::Land);
+    assert!(out.status.failsafe && out.status.armed);
+    assert_eq!(out.setpoint.current.kind, SetpointKind::Land);
+}
+
+#[test]
+fn a_cold_restart_keeps_the_vehicle_armed_in_its_mode_at_its_mission_item() {
+    let mission = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 5.0),
+        MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Local {
+                north: 10.0,
+                east: 0.0,
+            },
+            5.0,
+        ),
+    ])
+    .unwrap();
+    let mut cmd = CommanderStage::new(CommanderParams::default(), mission);
+    cmd.resume_cold(FlightMode::Mission, false, 1, 1);
+    let out = cmd.step(&inputs(100.0, true, Some(ARM_START)));
+    assert!(out.status.armed, "a restart never disarms a flying vehicle");
+    assert_eq!(out.status.mode, FlightMode::Mission);
+    assert_eq!(out.status.mission.current, 1);
+    assert_eq!(out.setpoint.current.kind, SetpointKind::Position);
+    // In land mode it lands where the vehicle is, not at the origin.
+    let mut cmd = commander();
+    cmd.resume_cold(FlightMode::Land, true, 0, 0);
+    let mut lp_inputs = inputs(100.0, true, None);
+    lp_inputs.local_position.value.position = Vec3::new(3.0, 4.0, -6.0);
+    let out = cmd.step(&lp_inputs);
+    assert!(out.status.armed && out.status.failsafe);
+    assert_eq!(out.setpoint.current.position.x, 3.0);
+    assert_eq!(out.setpoint.current.position.y, 4.0);
 }

@@ -1,0 +1,716 @@
+//! `rtflight chaos`: fault injection with measured recovery (faults.md §5–§6). In lockstep the
+//! faults fall on exact simulation steps planned from a seed, so the same configuration,
+//! mission and seed give a byte-identical trajectory, faults included; the fault-free run to
+//! compare against is the in-process reference. In real time the faults fall at random wall
+//! times and the deviation is measured from the mission's path. Each fault is measured phase
+//! by phase; the run reports per-role percentiles, crashes and leaks.
+
+use crate::report::draw_lines;
+use crate::supervisor::FaultRecord;
+use crate::{FlyOptions, FlyReport, Injection, LaunchError, fly};
+use rtflight_laws::geo::MapProjection;
+use rtflight_laws::math::Vec3d;
+use rtflight_laws::mission::{Horizontal, ItemKind, Mission};
+use rtflight_laws::model::Rng;
+use rtflight_laws::schedule::Role;
+use rtflight_laws::sim::{ReferenceSim, mission_final_target};
+use rtflight_msg as msg;
+use rtflight_msg::{FaultSignal, GoCommand, PlannedFault};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Options of `rtflight chaos`.
+#[derive(Debug, Clone)]
+pub struct ChaosOptions {
+    /// What to fly (config, mission, real time, trajectory, report, progress).
+    pub fly: FlyOptions,
+    /// Faults to inject.
+    pub kills: usize,
+    /// Seed of the fault plan.
+    pub seed: u64,
+    /// Roles to fault (round robin in a seeded order).
+    pub roles: Vec<Role>,
+    /// How each fault is injected.
+    pub signal: FaultSignal,
+    /// Lockstep: simulated time a faulted role stays down before its respawn [ms].
+    pub downtime_ms: f64,
+}
+
+/// A fault-free reference flight, step by step.
+struct Reference {
+    positions: Vec<Vec3d>,
+    takeoff_s: f64,
+    end_s: f64,
+}
+
+/// One row of a trajectory file.
+#[derive(Debug, Clone, Copy)]
+struct Row {
+    time_s: f64,
+    position: Vec3d,
+    vz: f64,
+    tilt_deg: f64,
+}
+
+/// Simulated time between one fault's rejoin and the next fault: the longest topic period of a
+/// control role (the vehicle status, 50 ms) several times over, so at most one fault is ever
+/// within the look-back of a lockstep readiness decision, and each recovery is measured alone.
+const MIN_SETTLE_S: f64 = 0.2;
+/// A recovery is measured from the fault to this long after the role's rejoin [s].
+const RECOVERY_WINDOW_S: f64 = 2.0;
+/// Tilt beyond which the vehicle counts as crashed [deg].
+const CRASH_TILT_DEG: f64 = 60.0;
+
+/// The outcome of a chaos run.
+#[derive(Debug, Clone)]
+pub struct ChaosReport {
+    /// The flight.
+    pub flight: FlyReport,
+    /// Lockstep or real time.
+    pub lockstep: bool,
+    /// The faults planned (lockstep: step; real time: seconds after the start).
+    pub planned: usize,
+    /// Crashes found in the trajectory (what and when).
+    pub crashes: Vec<String>,
+    /// Processes and shared-memory files of the vehicle left after the run.
+    pub leaks: Vec<String>,
+    /// Deviation over time (s, m) for the plot.
+    pub deviation: Vec<(f64, f64)>,
+}
+
+impl ChaosReport {
+    /// Exit status: 0 only when the mission completed with no crash and no leak.
+    pub fn exit_code(&self) -> u8 {
+        if let Some(s) = self.flight.interrupted {
+            return (128 + s) as u8;
+        }
+        u8::from(
+            !(self.flight.summary.completed && self.crashes.is_empty() && self.leaks.is_empty()),
+        )
+    }
+
+    /// The injected faults.
+    pub fn faults(&self) -> impl Iterator<Item = &FaultRecord> {
+        self.flight.faults.iter()
+    }
+
+    /// The JSON object.
+    pub fn to_json(&self) -> serde_json::Value {
+        let faults: Vec<serde_json::Value> =
+            self.faults().map(|f| f.to_json(self.lockstep)).collect();
+        let mut summary = serde_json::Map::new();
+        for role in Role::ALL {
+            let of_role: Vec<&FaultRecord> = self.faults().filter(|f| f.role == role).collect();
+            if of_role.is_empty() {
+                continue;
+            }
+            let stat = |values: Vec<f64>| percentiles(&values);
+            summary.insert(
+                role.name().to_owned(),
+                serde_json::json!({
+                    "count": of_role.len(),
+                    "detected_after_us": stat(of_role.iter().filter_map(|f| f.detected_after_us()).collect()),
+                    "failsafe_after_us": stat(of_role.iter().filter_map(|f| f.failsafe_after_us(self.lockstep)).collect()),
+                    "first_output_after_ms": stat(of_role.iter().filter_map(|f| f.first_output_after_ms()).collect()),
+                    "max_deviation_m": stat(of_role.iter().filter_map(|f| f.max_deviation_m).collect()),
+                    "max_tilt_deg": stat(of_role.iter().filter_map(|f| f.max_tilt_deg).collect()),
+                }),
+            );
+        }
+        let mut phases = serde_json::Map::new();
+        for f in self.faults() {
+            for (name, ms) in f.phases_ms() {
+                let entry = phases
+                    .entry(name.to_owned())
+                    .or_insert_with(|| serde_json::Value::Array(Vec::new()));
+                if let serde_json::Value::Array(a) = entry {
+                    a.push(ms.into());
+                }
+            }
+        }
+        let phases: serde_json::Map<String, serde_json::Value> = phases
+            .into_iter()
+            .map(|(k, v)| {
+                let values: Vec<f64> = v
+                    .as_array()
+                    .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
+                    .unwrap_or_default();
+                (k, percentiles(&values))
+            })
+            .collect();
+        serde_json::json!({
+            "mode": if self.lockstep { "lockstep" } else { "realtime" },
+            "completed": self.flight.summary.completed,
+            "crashes": self.crashes.len(),
+            "crash_details": self.crashes,
+            "leaks": self.leaks.len(),
+            "leak_details": self.leaks,
+            "planned_faults": self.planned,
+            "restarts": self.flight.restarts_json(),
+            "failsafe_events": self.flight.failsafe_counts,
+            "faults": faults,
+            "summary": summary,
+            "restart_phases_ms": phases,
+            "failure": self.flight.failure,
+            "flight": self.flight.summary.json_map(),
+        })
+    }
+
+    /// The human report.
+    pub fn print(&self) {
+        println!("{}", self.flight.summary.text());
+        println!(
+            "{} faults injected ({} planned), {} restarts, {} crashes, {} leaks",
+            self.faults().filter(|f| f.injected).count(),
+            self.planned,
+            self.flight.restarts.iter().map(|(_, n)| n).sum::<u32>(),
+            self.crashes.len(),
+            self.leaks.len()
+        );
+        println!(
+            "{:<10} {:>5} {:>22} {:>22} {:>22} {:>20} {:>16}",
+            "role",
+            "n",
+            "detected [µs] p50/p99",
+            if self.lockstep {
+                "failsafe [sim µs]"
+            } else {
+                "failsafe [µs]"
+            },
+            "first output [ms]",
+            "deviation [m] max",
+            "tilt [°] max"
+        );
+        for role in Role::ALL {
+            let of_role: Vec<&FaultRecord> = self.faults().filter(|f| f.role == role).collect();
+            if of_role.is_empty() {
+                continue;
+            }
+            let pair = |v: Vec<f64>| {
+                let p = percentile_values(&v);
+                p.map_or("-".to_owned(), |(p50, p99, _)| format!("{p50:.0}/{p99:.0}"))
+            };
+            let pair_ms = |v: Vec<f64>| {
+                let p = percentile_values(&v);
+                p.map_or("-".to_owned(), |(p50, p99, _)| format!("{p50:.1}/{p99:.1}"))
+            };
+            let max = |v: Vec<f64>| {
+                percentile_values(&v).map_or("-".to_owned(), |(_, _, m)| format!("{m:.3}"))
+            };
+            println!(
+                "{:<10} {:>5} {:>22} {:>22} {:>22} {:>20} {:>16}",
+                role.name(),
+                of_role.len(),
+                pair(
+                    of_role
+                        .iter()
+                        .filter_map(|f| f.detected_after_us())
+                        .collect()
+                ),
+                pair(
+                    of_role
+                        .iter()
+                        .filter_map(|f| f.failsafe_after_us(self.lockstep))
+                        .collect()
+                ),
+                pair_ms(
+                    of_role
+                        .iter()
+                        .filter_map(|f| f.first_output_after_ms())
+                        .collect()
+                ),
+                max(of_role.iter().filter_map(|f| f.max_deviation_m).collect()),
+                max(of_role.iter().filter_map(|f| f.max_tilt_deg).collect()),
+            );
+        }
+        for c in &self.crashes {
+            println!("crash: {c}");
+        }
+        for l in &self.leaks {
+            println!("leak: {l}");
+        }
+        if let Some(f) = &self.flight.failure {
+            println!("failure: {f}");
+        }
+    }
+}
+
+/// (p50, p99, max) of `values`, if any.
+fn percentile_values(values: &[f64]) -> Option<(f64, f64, f64)> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)];
+    Some((at(0.5), at(0.99), v[v.len() - 1]))
+}
+
+fn percentiles(values: &[f64]) -> serde_json::Value {
+    match percentile_values(values) {
+        None => serde_json::Value::Null,
+        Some((p50, p99, max)) => serde_json::json!({ "p50": p50, "p99": p99, "max": max }),
+    }
+}
+
+/// Runs the fault-free in-process reference of `options`' configuration and mission.
+fn reference(
+    options: &FlyOptions,
+) -> Result<
+    (
+        Reference,
+        rtflight_laws::sim::StackParams,
+        Mission,
+        (f64, f64),
+    ),
+    LaunchError,
+> {
+    let (config, mission) =
+        rtflight_runtime::load(options.config.as_deref(), options.mission.as_deref())
+            .map_err(|e| LaunchError(e.to_string()))?;
+    let params = config
+        .stack_params(&mission.mission)
+        .map_err(|e| LaunchError(e.to_string()))?;
+    let mut sim = ReferenceSim::new(&params).map_err(|e| LaunchError(e.to_string()))?;
+    let hz = f64::from(params.schedule.rates().physics_hz);
+    let max_steps = options.duration.map_or(3600.0 * hz, |d| d * hz).ceil() as u64;
+    let mut positions = Vec::new();
+    let mut takeoff_s = None;
+    while (positions.len() as u64) < max_steps {
+        let t = sim.step();
+        if takeoff_s.is_none() && -t.position.z > 2.0 {
+            takeoff_s = Some(positions.len() as f64 / hz);
+        }
+        positions.push(t.position);
+        if sim.status().is_some_and(|s| s.mission_completed) {
+            break;
+        }
+    }
+    let end_s = positions.len() as f64 / hz;
+    Ok((
+        Reference {
+            positions,
+            takeoff_s: takeoff_s.unwrap_or(end_s),
+            end_s,
+        },
+        params,
+        mission.mission,
+        (config.plant.home_lat, config.plant.home_lon),
+    ))
+}
+
+/// The fault times of a plan: `kills` times in [`start`, `end`] [s], one in each of `kills`
+/// equal slots, each followed by `needs` seconds of its own; an error when they do not fit.
+fn fault_times(
+    kills: usize,
+    start: f64,
+    end: f64,
+    needs: f64,
+    rng: &mut Rng,
+) -> Result<Vec<f64>, String> {
+    if kills == 0 {
+        return Ok(Vec::new());
+    }
+    let slot = (end - start) / kills as f64;
+    if slot < needs {
+        return Err(format!(
+            "{kills} faults do not fit the {:.1} s of flight between take-off and landing (each needs {:.0} ms of downtime and settling); fly a longer mission (config/missions/long.toml) or fewer kills",
+            end - start,
+            needs * 1e3
+        ));
+    }
+    Ok((0..kills)
+        .map(|i| start + i as f64 * slot + rng.uniform() * (slot - needs))
+        .collect())
+}
+
+/// The roles of `kills` faults: round robin through `roles` in a seeded order.
+fn fault_roles(kills: usize, roles: &[Role], rng: &mut Rng) -> Vec<Role> {
+    let mut order = roles.to_vec();
+    for i in (1..order.len()).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        order.swap(i, j);
+    }
+    (0..kills).map(|i| order[i % order.len()]).collect()
+}
+
+/// Reads a trajectory file (`rtflight fly --trajectory`).
+fn read_trajectory(path: &Path) -> Result<Vec<Row>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut rows = Vec::new();
+    for (n, line) in text.lines().enumerate().skip(1) {
+        let v: Vec<f64> = line
+            .split(',')
+            .take(11)
+            .map(|x| x.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("{} line {}: {e}", path.display(), n + 1))?;
+        if v.len() < 11 {
+            return Err(format!(
+                "{} line {}: too few columns",
+                path.display(),
+                n + 1
+            ));
+        }
+        let (w, x, y, z) = (v[7], v[8], v[9], v[10]);
+        let r22 = w * w - x * x - y * y + z * z;
+        rows.push(Row {
+            time_s: v[0],
+            position: Vec3d::new(v[1], v[2], v[3]),
+            vz: v[6],
+            tilt_deg: r22.clamp(-1.0, 1.0).acos().to_degrees(),
+        });
+    }
+    Ok(rows)
+}
+
+/// The mission as a path of points in home-relative NED [m].
+fn mission_path(mission: &Mission, home: (f64, f64)) -> Vec<Vec3d> {
+    let projection = MapProjection::new(home.0, home.1);
+    let mut points = vec![Vec3d::zeros()];
+    let (mut n, mut e, mut alt) = (0.0f64, 0.0f64, 0.0f64);
+    for item in mission.items() {
+        match item.horizontal {
+            Horizontal::Global { lat, lon } => (n, e) = projection.project(lat, lon),
+            Horizontal::Local { north, east } => (n, e) = (f64::from(north), f64::from(east)),
+            Horizontal::Here => {}
+        }
+        if item.altitude.is_finite() {
+            alt = f64::from(item.altitude);
+        }
+        let down = if item.kind == ItemKind::Land {
+            0.0
+        } else {
+            -alt
+        };
+        points.push(Vec3d::new(n, e, down));
+    }
+    points
+}
+
+/// Distance of `p` from the polyline `path` [m].
+fn distance_to_path(path: &[Vec3d], p: &Vec3d) -> f64 {
+    path.windows(2)
+        .map(|w| {
+            let (a, b) = (w[0], w[1]);
+            let ab = b - a;
+            let len2 = ab.norm_squared();
+            let t = if len2 > 0.0 {
+                ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p - (a + ab * t)).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Crashes in `rows`: a tilt past 60°, or a touchdown away from the landing point or too fast.
+fn crashes(rows: &[Row], land_target: &Vec3d, acceptance_m: f64, land_speed: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    if let Some(r) = rows.iter().find(|r| r.tilt_deg > CRASH_TILT_DEG) {
+        out.push(format!(
+            "tilted {:.0}° at {:.2} s (more than {CRASH_TILT_DEG}°)",
+            r.tilt_deg, r.time_s
+        ));
+    }
+    let mut airborne = false;
+    for r in rows {
+        let height = -r.position.z;
+        if height > 0.5 {
+            airborne = true;
+        } else if airborne && height < 0.05 {
+            airborne = false;
+            let horizontal = (r.position.xy() - land_target.xy()).norm();
+            if horizontal > acceptance_m + 1.0 || r.vz > 2.5 * land_speed.max(0.5) {
+                out.push(format!(
+                    "touched the ground at {:.2} s, {horizontal:.1} m from the landing point at {:.1} m/s",
+                    r.time_s, r.vz
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Processes and shared-memory files of `vehicle` left after the run.
+fn leaks(vehicle: &str, instances: &[i32]) -> Vec<String> {
+    let mut out = Vec::new();
+    for pid in instances {
+        // SAFETY: signal 0 only checks that the process exists.
+        if unsafe { libc::kill(*pid, 0) } == 0 {
+            out.push(format!("process {pid} is still running"));
+        }
+    }
+    let prefix = msg::shm_prefix(vehicle);
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) && !name.ends_with("global_mgmt") {
+                out.push(format!("/dev/shm/{name}"));
+            }
+        }
+    }
+    out
+}
+
+/// Runs `rtflight chaos`.
+pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
+    let lockstep = !options.fly.realtime;
+    if options.roles.is_empty() {
+        return Err(LaunchError("--roles names no role".to_owned()));
+    }
+    if options.roles.contains(&Role::Plant) {
+        return Err(LaunchError(
+            "the plant is the simulated world: it is never faulted (--roles takes the control roles)"
+                .to_owned(),
+        ));
+    }
+    if options.kills > msg::MAX_PLANNED_FAULTS {
+        return Err(LaunchError(format!(
+            "at most {} faults per run",
+            msg::MAX_PLANNED_FAULTS
+        )));
+    }
+    if !(options.downtime_ms.is_finite() && options.downtime_ms >= 0.0) {
+        return Err(LaunchError(format!(
+            "--downtime-ms {} must be a duration of 0 ms or more",
+            options.downtime_ms
+        )));
+    }
+    let (reference, params, mission, home) = reference(&options.fly)?;
+    let step_s = params.schedule.step_period_ns() as f64 * 1e-9;
+    let mut rng = Rng::new(options.seed ^ 0x6368_616f_735f_7631);
+    // Faults fall between take-off (plus a few seconds) and the approach to the landing.
+    let start = reference.takeoff_s + 3.0;
+    let end = (reference.end_s - 8.0).max(start);
+    let downtime_s = options.downtime_ms * 1e-3;
+    let times = fault_times(
+        options.kills,
+        start,
+        end,
+        downtime_s + MIN_SETTLE_S,
+        &mut rng,
+    )
+    .map_err(LaunchError)?;
+    let roles = fault_roles(options.kills, &options.roles, &mut rng);
+    let mut fly_options = options.fly.clone();
+    let own_trajectory = fly_options.trajectory.is_none();
+    let trajectory = fly_options.trajectory.clone().unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("rtflight-chaos-{}.csv", std::process::id()))
+    });
+    fly_options.trajectory = Some(trajectory.clone());
+    fly_options.chaos = Some(if lockstep {
+        let mut plan = GoCommand::new(0);
+        plan.downtime_steps = (downtime_s / step_s).round() as u64;
+        plan.fault_count = times.len();
+        for (i, (t, role)) in times.iter().zip(&roles).enumerate() {
+            plan.faults[i] = PlannedFault {
+                step: (t / step_s).round() as u64,
+                role: *role as u8,
+                signal: options.signal as u8,
+                reserved: [0; 6],
+            };
+        }
+        Injection::Lockstep(Box::new(plan))
+    } else {
+        Injection::Realtime(
+            times
+                .iter()
+                .zip(&roles)
+                .map(|(t, r)| (Duration::from_secs_f64(*t), *r, options.signal))
+                .collect(),
+        )
+    });
+    let flight = fly(&fly_options)?;
+    let rows = read_trajectory(&trajectory).map_err(LaunchError);
+    if own_trajectory {
+        let _ = std::fs::remove_file(&trajectory);
+    }
+    let rows = rows?;
+    let path = mission_path(&mission, home);
+    let deviation_at = |i: usize, r: &Row| -> f64 {
+        if lockstep {
+            reference
+                .positions
+                .get(i)
+                .map_or(f64::NAN, |p| (r.position - p).norm())
+        } else {
+            distance_to_path(&path, &r.position)
+        }
+    };
+    let deviation: Vec<(f64, f64)> = rows
+        .iter()
+        .enumerate()
+        .step_by(8)
+        .map(|(i, r)| (r.time_s, deviation_at(i, r)))
+        .filter(|(_, d)| d.is_finite())
+        .collect();
+    let mut flight = flight;
+    let fault_times: Vec<f64> = flight.faults.iter().map(|f| f.sim_time_s).collect();
+    for (n, f) in flight.faults.iter_mut().enumerate() {
+        let from = f.sim_time_s;
+        let rejoin = f
+            .first_output_ns
+            .map_or(0.0, |t| t.saturating_sub(f.signal_ns) as f64 * 1e-9);
+        let mut to = from + if lockstep { downtime_s } else { rejoin } + RECOVERY_WINDOW_S;
+        if let Some(next) = fault_times.get(n + 1) {
+            to = to.min(*next);
+        }
+        let window = rows
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.time_s >= from && r.time_s <= to);
+        let (mut dev, mut tilt) = (0.0f64, 0.0f64);
+        for (i, r) in window {
+            let d = deviation_at(i, r);
+            if d.is_finite() {
+                dev = dev.max(d);
+            }
+            tilt = tilt.max(r.tilt_deg);
+        }
+        f.max_deviation_m = Some(dev);
+        f.max_tilt_deg = Some(tilt);
+    }
+    let land_target = mission_final_target(&mission, home.0, home.1);
+    let crashes = crashes(
+        &rows,
+        &land_target,
+        f64::from(params.commander.navigator.acceptance_radius),
+        f64::from(params.position.land_speed),
+    );
+    let (config, _) = rtflight_runtime::load(options.fly.config.as_deref(), None)
+        .map_err(|e| LaunchError(e.to_string()))?;
+    let pids: Vec<i32> = flight.instance_pids.clone();
+    let leaks = leaks(&config.vehicle.name, &pids);
+    let report = ChaosReport {
+        flight,
+        lockstep,
+        planned: times.len(),
+        crashes,
+        leaks,
+        deviation,
+    };
+    if let Some(dir) = &options.fly.report {
+        write_report(dir, &report).map_err(LaunchError)?;
+    }
+    Ok(report)
+}
+
+/// `chaos.json` and `deviation.svg` (deviation over time, faults marked) in `dir`.
+pub fn write_report(dir: &Path, report: &ChaosReport) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let json = dir.join("chaos.json");
+    std::fs::write(&json, format!("{:#}\n", report.to_json()))
+        .map_err(|e| format!("{}: {e}", json.display()))?;
+    plot_deviation(&dir.join("deviation.svg"), report)
+}
+
+fn plot_deviation(path: &PathBuf, report: &ChaosReport) -> Result<(), String> {
+    use plotters::prelude::*;
+    let x_max = report.deviation.last().map_or(1.0, |(t, _)| *t).max(1.0);
+    let y_max = report.deviation.iter().map(|(_, d)| *d).fold(0.1, f64::max) * 1.2;
+    let root = SVGBackend::new(path, (1100, 600)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let caption = if report.lockstep {
+        "Position deviation from the fault-free run (lockstep), faults marked"
+    } else {
+        "Position deviation from the mission path (real time), faults marked"
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0f64..x_max, 0f64..y_max)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc("simulated time [s]")
+        .y_desc("deviation [m]")
+        .draw()
+        .map_err(|e| err(&e))?;
+    for f in report.faults() {
+        let x = f.sim_time_s;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(x, 0.0), (x, y_max)],
+                RED.mix(0.35),
+            )))
+            .map_err(|e| err(&e))?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                f.role.name().to_owned(),
+                (x, y_max * 0.97),
+                ("sans-serif", 11).into_font().color(&RED),
+            )))
+            .map_err(|e| err(&e))?;
+    }
+    draw_lines(
+        &mut chart,
+        vec![("deviation".to_owned(), report.deviation.clone())],
+    )
+    .map_err(|e| format!("{}: {e}", path.display()))?;
+    root.present().map_err(|e| err(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn fault_times_keep_their_spacing_and_refuse_what_does_not_fit() {
+        let mut rng = Rng::new(7);
+        let t = fault_times(10, 10.0, 20.0, 0.5, &mut rng).unwrap();
+        assert_eq!(t.len(), 10);
+        for w in t.windows(2) {
+            assert!(w[1] - w[0] >= 0.5, "{w:?}");
+        }
+        assert!(t.iter().all(|x| (10.0..=20.0).contains(x)));
+        let e = fault_times(30, 10.0, 20.0, 0.5, &mut Rng::new(7)).unwrap_err();
+        assert!(e.contains("30 faults do not fit"), "{e}");
+    }
+
+    #[test]
+    fn fault_roles_cover_every_role_once_per_round() {
+        let roles = [Role::Estimator, Role::Attitude, Role::Mixer];
+        let r = fault_roles(6, &roles, &mut Rng::new(1));
+        for role in roles {
+            assert_eq!(r.iter().filter(|x| **x == role).count(), 2);
+        }
+        assert_eq!(r[..3], r[3..]);
+    }
+
+    #[test]
+    fn distance_to_a_path_is_the_nearest_segment() {
+        let path = [
+            Vec3d::zeros(),
+            Vec3d::new(0.0, 0.0, -10.0),
+            Vec3d::new(10.0, 0.0, -10.0),
+        ];
+        assert!((distance_to_path(&path, &Vec3d::new(5.0, 2.0, -10.0)) - 2.0).abs() < 1e-12);
+        assert!((distance_to_path(&path, &Vec3d::new(-1.0, 0.0, -5.0)) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_touchdown_away_from_the_landing_point_is_a_crash() {
+        let row = |t: f64, x: f64, z: f64, vz: f64| Row {
+            time_s: t,
+            position: Vec3d::new(x, 0.0, z),
+            vz,
+            tilt_deg: 0.0,
+        };
+        let target = Vec3d::zeros();
+        let landing = [row(0.0, 0.0, -5.0, 0.7), row(1.0, 0.0, -0.01, 0.5)];
+        assert!(crashes(&landing, &target, 2.0, 0.7).is_empty());
+        let away = [row(0.0, 20.0, -5.0, 0.7), row(1.0, 20.0, -0.01, 0.5)];
+        assert_eq!(crashes(&away, &target, 2.0, 0.7).len(), 1);
+        let hard = [row(0.0, 0.0, -5.0, 6.0), row(1.0, 0.0, -0.01, 6.0)];
+        assert_eq!(crashes(&hard, &target, 2.0, 0.7).len(), 1);
+        let mut tilted = landing;
+        tilted[0].tilt_deg = 75.0;
+        assert_eq!(crashes(&tilted, &target, 2.0, 0.7).len(), 1);
+    }
+}

@@ -1,0 +1,989 @@
+//! The supervisor (faults.md): one slot per role. It notices a death the moment it happens
+//! (each child's pidfd is in the poll set), reaps it, cleans up the dead node's iceoryx2
+//! resources and restarts the role per its policy — same arguments, core and priority, with
+//! the last checkpoint of its stage for a warm start. It finds hangs from each process's own
+//! heartbeat, gives up on a role past its restart limit (the commander then takes the vehicle
+//! failsafe), injects the faults of a chaos run, and measures every phase of every recovery.
+
+use crate::children::{ChildProcess, Exit, SpawnOptions, wait_any};
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::prelude::*;
+use rtflight_config::{RestartPolicy, Supervision};
+use rtflight_laws::schedule::Role;
+use rtflight_msg as msg;
+use rtflight_msg::{
+    Checkpoint, FailsafeKind, FaultSignal, Heartbeat, IpcError, ProcessStatus, RestoreEnvelope,
+    SafetyRegisters, Supervised, SupervisorState, Wire,
+};
+use rtflight_runtime::clock::monotonic_ns;
+use rtflight_runtime::supervision::is_stateful;
+use rtflight_runtime::{Input, InputPort};
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// How long a restarted process may take to report ready before the restart counts as
+/// failed (it is killed and the policy decides again) [ns].
+const RESTART_READY_TIMEOUT_NS: u64 = 10_000_000_000;
+/// Supervisor state is republished at least this often [ns].
+const STATE_PERIOD_NS: u64 = 100_000_000;
+
+/// One recovery, measured (faults.md §6). Times are CLOCK_MONOTONIC [ns].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultRecord {
+    /// The role.
+    pub role: Role,
+    /// "kill", "stop", "segv" (injected), or how an unplanned end looked ("crash", "hang").
+    pub signal: String,
+    /// Injected by a chaos run (exempt from the restart limit).
+    pub injected: bool,
+    /// The lockstep step of the fault, if planned.
+    pub step: Option<u64>,
+    /// Simulated time of the fault [s].
+    pub sim_time_s: f64,
+    /// When the signal was sent (injected) or the death was noticed (unplanned).
+    pub signal_ns: u64,
+    /// When the supervisor noticed (pidfd readable, or the hang deadline passed).
+    pub detected_ns: Option<u64>,
+    /// When the process was reaped and its node's resources cleaned up.
+    pub cleaned_ns: Option<u64>,
+    /// When the replacement was spawned.
+    pub spawned_ns: Option<u64>,
+    /// The replacement's start-up phases (see [`msg::StartupPhase`]).
+    pub phases_ns: [u64; msg::STARTUP_PHASES],
+    /// When the supervisor saw the replacement ready.
+    pub ready_ns: Option<u64>,
+    /// When the replacement published its first output.
+    pub first_output_ns: Option<u64>,
+    /// When the first consumer failsafe engaged after the fault (wall).
+    pub failsafe_ns: Option<u64>,
+    /// The same in simulated time from the fault [ns] (the event's stack clock).
+    pub failsafe_sim_ns: Option<u64>,
+    /// The first failsafe: which role, what.
+    pub failsafe_what: Option<String>,
+    /// The replacement got a checkpoint (warm restart).
+    pub warm: bool,
+    /// How the process ended.
+    pub exit: String,
+    /// Largest position deviation during the recovery [m] (filled in by `rtflight chaos`).
+    pub max_deviation_m: Option<f64>,
+    /// Largest tilt during the recovery [deg] (filled in by `rtflight chaos`).
+    pub max_tilt_deg: Option<f64>,
+}
+
+impl FaultRecord {
+    fn new(role: Role, signal: &str, injected: bool, signal_ns: u64) -> Self {
+        Self {
+            role,
+            signal: signal.to_owned(),
+            injected,
+            step: None,
+            sim_time_s: 0.0,
+            signal_ns,
+            detected_ns: None,
+            cleaned_ns: None,
+            spawned_ns: None,
+            phases_ns: [0; msg::STARTUP_PHASES],
+            ready_ns: None,
+            first_output_ns: None,
+            failsafe_ns: None,
+            failsafe_sim_ns: None,
+            failsafe_what: None,
+            warm: false,
+            exit: String::new(),
+            max_deviation_m: None,
+            max_tilt_deg: None,
+        }
+    }
+
+    /// Signal → noticed [µs].
+    pub fn detected_after_us(&self) -> Option<f64> {
+        self.detected_ns
+            .map(|t| t.saturating_sub(self.signal_ns) as f64 / 1e3)
+    }
+
+    /// Signal → first consumer failsafe [µs]: wall time in real time, simulated time in
+    /// lockstep (`lockstep` says which).
+    pub fn failsafe_after_us(&self, lockstep: bool) -> Option<f64> {
+        if lockstep {
+            self.failsafe_sim_ns.map(|t| t as f64 / 1e3)
+        } else {
+            self.failsafe_ns
+                .map(|t| t.saturating_sub(self.signal_ns) as f64 / 1e3)
+        }
+    }
+
+    /// Signal → the replacement's first output [ms].
+    pub fn first_output_after_ms(&self) -> Option<f64> {
+        self.first_output_ns
+            .map(|t| t.saturating_sub(self.signal_ns) as f64 / 1e6)
+    }
+
+    /// The restart's phases as (name, duration [ms]) from the signal on.
+    pub fn phases_ms(&self) -> Vec<(&'static str, f64)> {
+        let mut out = Vec::new();
+        let mut prev = self.signal_ns;
+        let mut push = |name: &'static str, t: Option<u64>| {
+            if let Some(t) = t.filter(|t| *t > 0) {
+                out.push((name, t.saturating_sub(prev) as f64 / 1e6));
+                prev = t.max(prev);
+            }
+        };
+        push("detect", self.detected_ns);
+        push("reap+cleanup", self.cleaned_ns);
+        push("spawn", self.spawned_ns);
+        for phase in msg::StartupPhase::ALL {
+            push(phase.name(), Some(self.phases_ns[phase as usize]));
+        }
+        push("seen ready", self.ready_ns);
+        push("first output", self.first_output_ns);
+        out
+    }
+
+    /// The JSON object of the chaos report.
+    pub fn to_json(&self, lockstep: bool) -> serde_json::Value {
+        let phases: serde_json::Map<String, serde_json::Value> = self
+            .phases_ms()
+            .into_iter()
+            .map(|(n, ms)| (n.to_owned(), ms.into()))
+            .collect();
+        serde_json::json!({
+            "role": self.role.name(),
+            "signal": self.signal,
+            "injected": self.injected,
+            "step": self.step,
+            "sim_time_s": self.sim_time_s,
+            "detected_after_us": self.detected_after_us(),
+            "failsafe_after_us": self.failsafe_after_us(lockstep),
+            "failsafe_clock": if lockstep { "simulated" } else { "wall" },
+            "failsafe": self.failsafe_what,
+            "first_output_after_ms": self.first_output_after_ms(),
+            "max_deviation_m": self.max_deviation_m,
+            "max_tilt_deg": self.max_tilt_deg,
+            "warm": self.warm,
+            "exit": self.exit,
+            "phases_ms": phases,
+        })
+    }
+}
+
+/// A failsafe transition seen by the supervisor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventRecord {
+    /// Who.
+    pub role: Role,
+    /// What.
+    pub kind: FailsafeKind,
+    /// The input, for stale inputs.
+    pub topic: Option<rtflight_laws::schedule::Topic>,
+    /// Engaged or recovered.
+    pub engaged: bool,
+    /// The stack clock at the transition [ns].
+    pub time_ns: u64,
+    /// Wall time [ns].
+    pub wall_ns: u64,
+}
+
+impl EventRecord {
+    /// "attitude: input stale (attitude_setpoint)".
+    pub fn describe(&self) -> String {
+        match self.topic {
+            Some(t) => format!("{}: {} ({t})", self.role, self.kind.name()),
+            None => format!("{}: {}", self.role, self.kind.name()),
+        }
+    }
+}
+
+/// A silent process (no heartbeat for its hang timeout) is hung if it is stopped, or if over
+/// a further half timeout it either sleeps (blocked: its loop would wake and beat) or runs on
+/// the CPU most of the time (an endless loop). A process that is runnable but barely gets
+/// the CPU is starved, not hung — an overloaded machine must not cost it a restart. Returns
+/// why it is hung, or `None` (not, or not yet decided).
+fn hang_verdict(slot: &mut Slot, now: u64) -> Option<&'static str> {
+    let (state, on_cpu_ns) = proc_sched(slot.child.pid)?;
+    if matches!(state, 'T' | 't') {
+        return Some("is stopped");
+    }
+    let Some((since, cpu0)) = slot.silent_since else {
+        slot.silent_since = Some((now, on_cpu_ns));
+        return None;
+    };
+    let elapsed = now.saturating_sub(since);
+    if elapsed < slot.hang_timeout_ns / 2 {
+        return None;
+    }
+    let cpu = on_cpu_ns.saturating_sub(cpu0);
+    if matches!(state, 'S' | 'D') {
+        return Some("is blocked");
+    }
+    if cpu * 2 >= elapsed {
+        return Some("loops without stepping");
+    }
+    // Starved: look again over the next half timeout.
+    slot.silent_since = Some((now, on_cpu_ns));
+    None
+}
+
+/// The scheduler state letter and on-CPU time [ns] of `pid`, from `/proc`.
+fn proc_sched(pid: i32) -> Option<(char, u64)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let state = stat.rsplit_once(')')?.1.trim_start().chars().next()?;
+    let schedstat = std::fs::read_to_string(format!("/proc/{pid}/schedstat")).ok()?;
+    let on_cpu = schedstat.split_whitespace().next()?.parse().ok()?;
+    Some((state, on_cpu))
+}
+
+/// One role under supervision.
+pub struct Slot {
+    /// The role.
+    pub role: Role,
+    path: PathBuf,
+    args: Vec<String>,
+    /// Its policy.
+    pub policy: Supervision,
+    hang_timeout_ns: u64,
+    /// The current (or last) instance.
+    pub child: ChildProcess,
+    /// Instances that ended, in order.
+    pub ended: Vec<ChildProcess>,
+    /// What the supervisor makes of it.
+    pub state: Supervised,
+    /// Restarts so far.
+    pub restarts: u32,
+    recent: VecDeque<u64>,
+    respawn_at: Option<u64>,
+    await_respawn_request: bool,
+    respawn_requested: bool,
+    ready_generation: u64,
+    last_beat_ns: Option<u64>,
+    hung: bool,
+    /// Since when (wall) and with how much CPU time the process has been silent.
+    silent_since: Option<(u64, u64)>,
+    fault: Option<usize>,
+    checkpoint: Option<Box<Checkpoint>>,
+}
+
+/// Why the run must end because of supervision.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verdict {
+    /// A role is gone for good; `stop_now` when the policy says so (restart = never): stop
+    /// everything at once, as without supervision.
+    GaveUp {
+        /// The role.
+        role: Role,
+        /// Why.
+        reason: String,
+        /// Stop at once instead of letting the vehicle failsafe run.
+        stop_now: bool,
+    },
+}
+
+/// What the supervisor needs to know of the run.
+#[derive(Debug, Clone)]
+pub struct SupervisorOptions {
+    /// Lockstep (planned faults are respawned when the plant asks).
+    pub lockstep: bool,
+    /// Restart policy override for every role but the plant.
+    pub restart: Option<RestartPolicy>,
+    /// Physics step [ns], for simulated times.
+    pub step_ns: u64,
+}
+
+/// The supervisor.
+pub struct Supervisor {
+    /// Slots, in spawn order.
+    pub slots: Vec<Slot>,
+    node: Node<ipc::Service>,
+    options: SupervisorOptions,
+    generation: u64,
+    disarm: bool,
+    state_out: msg::Pub<SupervisorState>,
+    last_state_ns: u64,
+    state_dirty: bool,
+    heartbeats: Vec<Input<Heartbeat>>,
+    statuses: Vec<Input<ProcessStatus>>,
+    checkpoints: Vec<Option<Input<Checkpoint>>>,
+    events: Vec<msg::Sub<msg::FailsafeEvent>>,
+    health: Input<msg::StackHealthMsg>,
+    vehicle: Input<msg::VehicleStatus>,
+    wakes: Vec<Notifier<ipc::Service>>,
+    executed_kills: Vec<(u64, Role)>,
+    /// Every recovery, in order.
+    pub faults: Vec<FaultRecord>,
+    /// Every failsafe transition seen.
+    pub events_seen: Vec<EventRecord>,
+    /// Why the run must end, once decided.
+    pub verdict: Option<Verdict>,
+    last_poll_ns: u64,
+    ready_buf: Vec<usize>,
+}
+
+impl Supervisor {
+    /// Opens the supervisor's ports on `node` for `vehicle`.
+    pub fn new(
+        node: &Node<ipc::Service>,
+        vehicle: &str,
+        options: SupervisorOptions,
+    ) -> Result<Self, IpcError> {
+        fn sub<T: Wire>(
+            node: &Node<ipc::Service>,
+            vehicle: &str,
+            suffix: &str,
+        ) -> Result<Input<T>, IpcError> {
+            rtflight_runtime::process::subscribe_standalone(node, vehicle, suffix)
+        }
+        let mut heartbeats = Vec::new();
+        let mut statuses = Vec::new();
+        let mut checkpoints = Vec::new();
+        let mut events = Vec::new();
+        let mut wakes = Vec::new();
+        for role in Role::ALL {
+            heartbeats.push(sub(node, vehicle, &msg::heartbeat_suffix(role))?);
+            statuses.push(sub(node, vehicle, &msg::status_suffix(role))?);
+            checkpoints.push(if is_stateful(role) {
+                Some(sub(node, vehicle, &msg::checkpoint_suffix(role))?)
+            } else {
+                None
+            });
+            let events_sub =
+                msg::subscriber::<msg::FailsafeEvent>(node, vehicle, &msg::events_suffix(role))?;
+            let _ = events_sub.receive();
+            events.push(events_sub);
+            wakes.push(msg::wake_notifier(node, vehicle, role)?);
+        }
+        Ok(Self {
+            slots: Vec::new(),
+            node: msg::create_node(vehicle, "rtflight-supervisor")?,
+            options,
+            generation: 1,
+            disarm: false,
+            state_out: msg::publisher(node, vehicle, SupervisorState::NAME)?,
+            last_state_ns: 0,
+            state_dirty: true,
+            heartbeats,
+            statuses,
+            checkpoints,
+            events,
+            health: sub(node, vehicle, msg::StackHealthMsg::NAME)?,
+            vehicle: sub(node, vehicle, msg::VehicleStatus::NAME)?,
+            wakes,
+            executed_kills: Vec::new(),
+            faults: Vec::new(),
+            events_seen: Vec::new(),
+            verdict: None,
+            last_poll_ns: monotonic_ns(),
+            ready_buf: Vec::new(),
+        })
+    }
+
+    fn spawn_options(&self, restore: Option<Vec<u8>>) -> SpawnOptions {
+        SpawnOptions {
+            supervisor_pid: std::process::id(),
+            parent_death_signal: if self.options.lockstep {
+                libc::SIGTERM
+            } else {
+                rtflight_runtime::signals::ORPHAN_SIGNAL
+            },
+            restore,
+        }
+    }
+
+    /// Starts `role` for the first time.
+    pub fn spawn(
+        &mut self,
+        role: Role,
+        path: PathBuf,
+        args: Vec<String>,
+        mut policy: Supervision,
+        hang_timeout_ns: u64,
+    ) -> Result<(), String> {
+        if role != Role::Plant
+            && let Some(r) = self.options.restart
+        {
+            policy.restart = r;
+        }
+        let child = ChildProcess::spawn(role, &path, &args, &self.spawn_options(None))?;
+        self.slots.push(Slot {
+            role,
+            path,
+            args,
+            policy,
+            hang_timeout_ns,
+            child,
+            ended: Vec::new(),
+            state: Supervised::Starting,
+            restarts: 0,
+            recent: VecDeque::new(),
+            respawn_at: None,
+            await_respawn_request: false,
+            respawn_requested: false,
+            ready_generation: 0,
+            last_beat_ns: None,
+            hung: false,
+            silent_since: None,
+            fault: None,
+            checkpoint: None,
+        });
+        self.state_dirty = true;
+        Ok(())
+    }
+
+    /// The slot of `role`.
+    pub fn slot(&self, role: Role) -> Option<&Slot> {
+        self.slots.iter().find(|s| s.role == role)
+    }
+
+    /// `true` once every role has reported ready at least once.
+    pub fn all_ready(&self) -> bool {
+        self.slots.iter().all(|s| s.state != Supervised::Starting)
+    }
+
+    /// Roles not ready yet.
+    pub fn not_ready(&self) -> Vec<&'static str> {
+        self.slots
+            .iter()
+            .filter(|s| s.state == Supervised::Starting)
+            .map(|s| s.role.name())
+            .collect()
+    }
+
+    /// Restarts per role.
+    pub fn restarts(&self) -> Vec<(Role, u32)> {
+        self.slots.iter().map(|s| (s.role, s.restarts)).collect()
+    }
+
+    /// The latest vehicle status the supervisor saw.
+    pub fn vehicle_status(&self) -> Option<rtflight_laws::stages::VehicleStatus> {
+        self.vehicle.latest().map(|v| v.value)
+    }
+
+    /// The latest status of `role`'s current instance.
+    pub fn status(&self, role: Role) -> Option<ProcessStatus> {
+        self.statuses[role as usize].latest().map(|s| s.value)
+    }
+
+    /// Simulated time now, from the plant's status [s].
+    pub fn sim_time_s(&self) -> f64 {
+        self.statuses[Role::Plant as usize]
+            .latest()
+            .map_or(0.0, |s| {
+                let late = if self.options.lockstep {
+                    0
+                } else {
+                    monotonic_ns().saturating_sub(s.header.publish_wall_ns)
+                };
+                (s.value.sim_time_ns + late) as f64 * 1e-9
+            })
+    }
+
+    /// Waits up to `timeout` for a child to end, then does every supervision duty once.
+    pub fn poll(&mut self, timeout: Duration) {
+        let fds: Vec<(usize, i32)> = self
+            .slots
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.child.pidfd().map(|fd| (i, fd)))
+            .collect();
+        let raw: Vec<i32> = fds.iter().map(|(_, fd)| *fd).collect();
+        let mut ready = std::mem::take(&mut self.ready_buf);
+        wait_any(&raw, timeout, &mut ready);
+        let now = monotonic_ns();
+        for i in &ready {
+            self.on_exit(fds[*i].0, now);
+        }
+        self.ready_buf = ready;
+        // A child without a pidfd (old kernel) is still reaped here.
+        for i in 0..self.slots.len() {
+            if self.slots[i].child.exit.is_none() && self.slots[i].child.pidfd().is_none() {
+                self.on_exit(i, now);
+            }
+        }
+        self.drain_checkpoints();
+        self.drain_statuses(now);
+        self.drain_heartbeats(now);
+        self.drain_events();
+        self.plant_requests();
+        self.respawn_due(now);
+        self.publish_state(now);
+        self.last_poll_ns = now;
+    }
+
+    fn drain_checkpoints(&mut self) {
+        for slot in &mut self.slots {
+            if let Some(input) = &self.checkpoints[slot.role as usize]
+                && input.drain().is_some()
+                && let Some(c) = input.latest()
+                && c.header.publisher_pid == slot.child.pid as u32
+            {
+                slot.checkpoint = Some(Box::new(c.value));
+            }
+        }
+    }
+
+    fn drain_statuses(&mut self, now: u64) {
+        self.vehicle.drain();
+        for i in 0..self.slots.len() {
+            let role = self.slots[i].role;
+            let input = &self.statuses[role as usize];
+            input.drain();
+            let Some(status) = input.latest() else {
+                continue;
+            };
+            let slot = &mut self.slots[i];
+            if slot.state != Supervised::Starting
+                || slot.child.exit.is_some()
+                || status.header.publisher_pid != slot.child.pid as u32
+            {
+                continue;
+            }
+            slot.state = Supervised::Up;
+            self.generation += 1;
+            slot.ready_generation = self.generation;
+            // The first heartbeat follows the ready status at once; one hang timeout of grace.
+            slot.last_beat_ns = Some(now + slot.hang_timeout_ns);
+            if let Some(f) = slot.fault.and_then(|f| self.faults.get_mut(f)) {
+                f.ready_ns = Some(now);
+                f.phases_ns = status.value.phases_ns;
+            }
+            self.state_dirty = true;
+            // Every live process connects the newcomer's subscriptions now (its heartbeat
+            // then carries the new generation).
+            self.publish_state(now);
+            for w in &self.wakes {
+                let _ = w.notify();
+            }
+        }
+    }
+
+    fn drain_heartbeats(&mut self, now: u64) {
+        // If the supervisor itself did not run for a hang timeout, nobody's silence can be
+        // judged this time (a stalled VM stalls everyone).
+        let own_gap = now.saturating_sub(self.last_poll_ns);
+        let sim_now = self.sim_time_s();
+        for i in 0..self.slots.len() {
+            let role = self.slots[i].role;
+            let beat = &self.heartbeats[role as usize];
+            beat.drain();
+            let slot = &mut self.slots[i];
+            if let Some(b) = beat.latest()
+                && b.header.publisher_pid == slot.child.pid as u32
+            {
+                slot.last_beat_ns =
+                    Some(b.header.publish_wall_ns.max(slot.last_beat_ns.unwrap_or(0)));
+                if b.value.first_output_wall_ns > 0
+                    && let Some(f) = slot.fault.and_then(|f| self.faults.get_mut(f))
+                    && f.first_output_ns.is_none()
+                    && f.spawned_ns.is_some()
+                {
+                    f.first_output_ns = Some(b.value.first_output_wall_ns);
+                }
+            }
+            if own_gap > slot.hang_timeout_ns {
+                slot.last_beat_ns = slot
+                    .last_beat_ns
+                    .map(|t| t.max(now - slot.hang_timeout_ns / 2));
+                continue;
+            }
+            let silent = slot
+                .last_beat_ns
+                .is_some_and(|t| now.saturating_sub(t) > slot.hang_timeout_ns);
+            if !silent {
+                slot.silent_since = None;
+            }
+            let verdict = if matches!(slot.state, Supervised::Up | Supervised::Faulted)
+                && slot.child.exit.is_none()
+                && silent
+                && !slot.hung
+            {
+                hang_verdict(slot, now)
+            } else {
+                None
+            };
+            if let Some(why) = verdict {
+                slot.hung = true;
+                eprintln!(
+                    "rtflight: rtflight-{} (pid {}) sent no heartbeat for {} ms and {why}: hung; killing it",
+                    role,
+                    slot.child.pid,
+                    now.saturating_sub(slot.last_beat_ns.unwrap_or(now)) / 1_000_000
+                );
+                match slot.fault.and_then(|f| self.faults.get_mut(f)) {
+                    Some(f) if f.detected_ns.is_none() => f.detected_ns = Some(now),
+                    _ => {
+                        let mut f = FaultRecord::new(role, "hang", false, now);
+                        f.detected_ns = Some(now);
+                        f.sim_time_s = sim_now;
+                        self.faults.push(f);
+                        slot.fault = Some(self.faults.len() - 1);
+                    }
+                }
+                slot.child.signal(libc::SIGKILL);
+            }
+            // A restart that never gets ready is a failed restart.
+            if slot.state == Supervised::Starting
+                && slot.restarts > 0
+                && slot.child.exit.is_none()
+                && now.saturating_sub(slot.child.spawned_ns) > RESTART_READY_TIMEOUT_NS
+                && !slot.hung
+            {
+                slot.hung = true;
+                eprintln!(
+                    "rtflight: rtflight-{role} (pid {}) not ready {} s after its restart; killing it",
+                    slot.child.pid,
+                    RESTART_READY_TIMEOUT_NS / 1_000_000_000
+                );
+                slot.child.signal(libc::SIGKILL);
+            }
+        }
+    }
+
+    fn drain_events(&mut self) {
+        for (index, sub) in self.events.iter().enumerate() {
+            let Some(role) = msg::role_from_u8(index as u8) else {
+                continue;
+            };
+            while let Ok(Some(sample)) = sub.receive() {
+                let e: &msg::FailsafeEvent = &sample;
+                let Some(kind) = FailsafeKind::from_u8(e.kind) else {
+                    continue;
+                };
+                let record = EventRecord {
+                    role,
+                    kind,
+                    topic: rtflight_laws::schedule::Topic::ALL
+                        .into_iter()
+                        .find(|t| *t as u8 == e.topic),
+                    engaged: e.engaged,
+                    time_ns: e.time_ns,
+                    wall_ns: e.header.publish_wall_ns,
+                };
+                // The first consumer failsafe after the latest fault is that fault's (the
+                // faulted role's own transitions are not a consumer's).
+                if record.engaged
+                    && let Some(f) = self.faults.last_mut()
+                    && f.failsafe_ns.is_none()
+                    && f.role != role
+                {
+                    let fault_time_ns = (f.sim_time_s * 1e9).round() as u64;
+                    let after = if self.options.lockstep {
+                        record.time_ns >= fault_time_ns
+                    } else {
+                        record.wall_ns >= f.signal_ns
+                    };
+                    if after {
+                        f.failsafe_ns = Some(record.wall_ns);
+                        f.failsafe_sim_ns = Some(record.time_ns.saturating_sub(fault_time_ns));
+                        f.failsafe_what = Some(record.describe());
+                    }
+                }
+                self.events_seen.push(record);
+            }
+        }
+    }
+
+    /// Lockstep: the plant's kill and respawn requests.
+    fn plant_requests(&mut self) {
+        if !self.options.lockstep || self.health.drain().is_none() {
+            return;
+        }
+        let Some(h) = self.health.latest() else {
+            return;
+        };
+        let step = h.header.step;
+        for role in Role::CAUSAL_ORDER {
+            if let Some(signal) = h.value.kill_requests[role as usize]
+                && !self.executed_kills.contains(&(step, role))
+            {
+                self.executed_kills.push((step, role));
+                self.inject(role, signal, Some(step));
+            }
+            if h.value.respawn_requests[role as usize]
+                && let Some(slot) = self.slots.iter_mut().find(|s| s.role == role)
+                && slot.await_respawn_request
+            {
+                slot.await_respawn_request = false;
+                slot.respawn_requested = true;
+                if slot.state == Supervised::Down {
+                    slot.respawn_at = Some(0);
+                }
+            }
+        }
+    }
+
+    /// Injects a fault into `role` now (`step`: the lockstep step it is planned at).
+    pub fn inject(&mut self, role: Role, signal: FaultSignal, step: Option<u64>) {
+        self.drain_checkpoints();
+        let sim_time_s = match step {
+            Some(k) => k as f64 * self.options.step_ns as f64 * 1e-9,
+            None => self.sim_time_s(),
+        };
+        let Some(i) = self.slots.iter().position(|s| s.role == role) else {
+            return;
+        };
+        let slot = &mut self.slots[i];
+        if slot.child.exit.is_some() || slot.state != Supervised::Up {
+            return;
+        }
+        let mut f = FaultRecord::new(role, signal.name(), true, monotonic_ns());
+        f.step = step;
+        f.sim_time_s = sim_time_s;
+        self.faults.push(f);
+        slot.fault = Some(self.faults.len() - 1);
+        slot.await_respawn_request = self.options.lockstep;
+        slot.respawn_requested = false;
+        slot.state = Supervised::Faulted;
+        slot.child.signal(signal.number());
+        self.state_dirty = true;
+        self.publish_state(monotonic_ns());
+    }
+
+    fn on_exit(&mut self, i: usize, now: u64) {
+        let Some(exit) = self.slots[i].child.poll() else {
+            return;
+        };
+        let role = self.slots[i].role;
+        let pid = self.slots[i].child.pid;
+        let slot = &mut self.slots[i];
+        let hung = std::mem::take(&mut slot.hung);
+        let failed = hung || !exit.clean();
+        let how = if hung {
+            format!("was hung and killed ({})", exit.describe())
+        } else {
+            exit.describe()
+        };
+        // The dead node's shared memory and port slots must go. A replacement started at once
+        // removes them itself as it creates its node (and a publisher slot is free for it
+        // meanwhile); otherwise the supervisor removes them now.
+        let waits_for_the_plant = slot.await_respawn_request && !slot.respawn_requested;
+        let restart_at_once = match slot.policy.restart {
+            RestartPolicy::Never => false,
+            RestartPolicy::OnFailure => failed,
+            RestartPolicy::Always => true,
+        } && slot.policy.restart_backoff_ms == 0
+            && !waits_for_the_plant;
+        if !restart_at_once {
+            self.node.try_cleanup_dead_nodes();
+        }
+        let cleaned = monotonic_ns();
+        let slot = &mut self.slots[i];
+        let fault_index = match slot.fault {
+            Some(f) if self.faults.get(f).is_some_and(|r| r.cleaned_ns.is_none()) => f,
+            _ => {
+                let mut f = FaultRecord::new(role, if hung { "hang" } else { "crash" }, false, now);
+                f.sim_time_s = self.statuses[Role::Plant as usize]
+                    .latest()
+                    .map_or(0.0, |s| s.value.sim_time_ns as f64 * 1e-9);
+                self.faults.push(f);
+                self.faults.len() - 1
+            }
+        };
+        slot.fault = Some(fault_index);
+        let injected = self.faults[fault_index].injected;
+        {
+            let f = &mut self.faults[fault_index];
+            f.detected_ns.get_or_insert(now);
+            f.cleaned_ns = Some(cleaned);
+            f.exit = how.clone();
+        }
+        let prev = std::mem::replace(&mut slot.state, Supervised::Down);
+        self.state_dirty = true;
+        if prev != Supervised::Faulted && !injected {
+            eprintln!("rtflight: rtflight-{role} (pid {pid}) {how}");
+        }
+        let restart = match slot.policy.restart {
+            RestartPolicy::Never => false,
+            RestartPolicy::OnFailure => failed,
+            RestartPolicy::Always => true,
+        };
+        if role == Role::Plant || !restart {
+            slot.state = Supervised::GivenUp;
+            let stop_now = role == Role::Plant || slot.policy.restart == RestartPolicy::Never;
+            self.give_up(i, format!("rtflight-{role} (pid {pid}) {how}"), stop_now);
+            return;
+        }
+        let window = u64::from(slot.policy.restart_window_ms) * 1_000_000;
+        while slot
+            .recent
+            .front()
+            .is_some_and(|t| now.saturating_sub(*t) > window)
+        {
+            slot.recent.pop_front();
+        }
+        if !injected && slot.recent.len() as u32 >= slot.policy.max_restarts {
+            slot.state = Supervised::GivenUp;
+            let reason = format!(
+                "rtflight-{role} (pid {pid}) {how}, its restart limit ({} in {} s) is used up",
+                slot.policy.max_restarts,
+                f64::from(slot.policy.restart_window_ms) / 1000.0
+            );
+            self.give_up(i, reason, false);
+            return;
+        }
+        let slot = &mut self.slots[i];
+        if !injected {
+            slot.recent.push_back(now);
+        }
+        if slot.await_respawn_request && !slot.respawn_requested {
+            // A planned lockstep fault: the plant asks for the respawn after the downtime.
+            return;
+        }
+        let n = slot.recent.len().max(1) as u32;
+        let backoff = u64::from(slot.policy.restart_backoff_ms)
+            .saturating_mul(1u64 << (n - 1).min(16))
+            .min(60_000)
+            * 1_000_000;
+        slot.respawn_at = Some(now + backoff);
+    }
+
+    fn give_up(&mut self, i: usize, reason: String, stop_now: bool) {
+        let role = self.slots[i].role;
+        eprintln!("rtflight: giving up on rtflight-{role}: {reason}");
+        if role == Role::Commander {
+            // SAFETY-CRITICAL: nobody can land and disarm the vehicle any more.
+            self.disarm = true;
+        }
+        self.state_dirty = true;
+        if self.verdict.is_none() {
+            self.verdict = Some(Verdict::GaveUp {
+                role,
+                reason,
+                stop_now,
+            });
+        }
+    }
+
+    fn respawn_due(&mut self, now: u64) {
+        for i in 0..self.slots.len() {
+            let due = self.slots[i].state == Supervised::Down
+                && self.slots[i].respawn_at.is_some_and(|t| t <= now);
+            if due {
+                self.respawn(i);
+            }
+        }
+    }
+
+    fn respawn(&mut self, i: usize) {
+        let registers = self.vehicle.latest().map(|v| SafetyRegisters {
+            armed: v.value.armed,
+            mode: v.value.mode,
+            failsafe: v.value.failsafe,
+            mission_current: v.value.mission.current,
+            mission_reached: v.value.mission.reached,
+        });
+        let slot = &self.slots[i];
+        let checkpoint = if slot.policy.warm_restart {
+            slot.checkpoint.clone()
+        } else {
+            None
+        };
+        let warm = checkpoint.is_some();
+        let envelope = RestoreEnvelope {
+            role: slot.role,
+            checkpoint,
+            registers,
+        };
+        let options = self.spawn_options(Some(envelope.encode()));
+        let slot = &mut self.slots[i];
+        slot.respawn_at = None;
+        slot.respawn_requested = false;
+        match ChildProcess::spawn(slot.role, &slot.path, &slot.args, &options) {
+            Ok(child) => {
+                let old = std::mem::replace(&mut slot.child, child);
+                slot.ended.push(old);
+                slot.restarts += 1;
+                slot.state = Supervised::Starting;
+                slot.last_beat_ns = None;
+                if let Some(f) = slot.fault.and_then(|f| self.faults.get_mut(f)) {
+                    f.spawned_ns = Some(slot.child.spawned_ns);
+                    f.warm = warm;
+                }
+            }
+            Err(e) => {
+                slot.state = Supervised::GivenUp;
+                self.give_up(i, format!("cannot restart it: {e}"), false);
+            }
+        }
+        self.state_dirty = true;
+    }
+
+    fn publish_state(&mut self, now: u64) {
+        if !self.state_dirty && now.saturating_sub(self.last_state_ns) < STATE_PERIOD_NS {
+            return;
+        }
+        if self.state_dirty {
+            self.generation += 1;
+        }
+        self.state_dirty = false;
+        self.last_state_ns = now;
+        let mut state = SupervisorState {
+            generation: self.generation,
+            disarm: self.disarm,
+            ..SupervisorState::default()
+        };
+        for slot in &self.slots {
+            state.roles[slot.role as usize] = msg::RoleSupervision {
+                ready_generation: slot.ready_generation,
+                pid: if slot.child.exit.is_none() {
+                    slot.child.pid as u32
+                } else {
+                    0
+                },
+                restarts: slot.restarts,
+                state: slot.state as u8,
+                reserved: [0; 7],
+            };
+        }
+        let header = msg::Header {
+            publish_wall_ns: now,
+            publisher_pid: std::process::id(),
+            ..msg::Header::default()
+        };
+        let _ = msg::send(&self.state_out, header, &state);
+    }
+
+    /// Stops every child: the plant first (no more steps), then the rest; reaps them all.
+    pub fn stop_all(&mut self, grace: Duration, mut meanwhile: impl FnMut()) {
+        for s in self.slots.iter().filter(|s| s.role == Role::Plant) {
+            s.child.signal(libc::SIGTERM);
+        }
+        for s in &self.slots {
+            s.child.signal(libc::SIGTERM);
+            // A stopped child must be continued to act on SIGTERM.
+            s.child.signal(libc::SIGCONT);
+        }
+        let deadline = monotonic_ns() + grace.as_nanos() as u64;
+        while monotonic_ns() < deadline && self.slots.iter().any(|s| s.child.exit.is_none()) {
+            meanwhile();
+            for s in &mut self.slots {
+                s.child.poll();
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        for s in &mut self.slots {
+            s.child.stop(Duration::ZERO);
+        }
+        self.node.try_cleanup_dead_nodes();
+    }
+
+    /// Every instance of every role, in order, with how it ended.
+    pub fn instances(&self) -> Vec<(Role, i32, Option<Exit>)> {
+        let mut out = Vec::new();
+        for s in &self.slots {
+            for c in s.ended.iter().chain(std::iter::once(&s.child)) {
+                out.push((s.role, c.pid, c.exit));
+            }
+        }
+        out
+    }
+
+    /// Failsafe transitions per (role, kind), engaged ones only.
+    pub fn failsafe_counts(&self) -> serde_json::Value {
+        let mut m = serde_json::Map::new();
+        for e in self.events_seen.iter().filter(|e| e.engaged) {
+            let key = e.describe();
+            let n = m.get(&key).and_then(serde_json::Value::as_u64).unwrap_or(0);
+            m.insert(key, (n + 1).into());
+        }
+        serde_json::Value::Object(m)
+    }
+}

@@ -1,0 +1,206 @@
+//! What the supervisor hands a restarted process on its standard input: the last checkpoint
+//! of its stage (a warm restart) and the vehicle's safety registers (armed, mode, mission
+//! item), which even a cold restart keeps, so a restart never disarms a flying vehicle
+//! (faults.md §2; ArduPilot keeps the same in backup registers). Read once at start-up.
+
+use super::{Checkpoint, MAX_CHECKPOINT_BYTES};
+use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::FlightMode;
+
+const MAGIC: &[u8; 8] = b"RTFLRST1";
+
+/// The vehicle's state that survives any restart.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SafetyRegisters {
+    /// Armed.
+    pub armed: bool,
+    /// Flight mode.
+    pub mode: FlightMode,
+    /// A failsafe forced the mode.
+    pub failsafe: bool,
+    /// Mission item being flown.
+    pub mission_current: u16,
+    /// Mission items completed.
+    pub mission_reached: u16,
+}
+
+/// The restore envelope.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RestoreEnvelope {
+    /// The role it is for.
+    pub role: Role,
+    /// The checkpoint (warm restart), if any.
+    pub checkpoint: Option<Box<Checkpoint>>,
+    /// The safety registers, if the supervisor saw a vehicle status.
+    pub registers: Option<SafetyRegisters>,
+}
+
+impl RestoreEnvelope {
+    /// The bytes written to the child.
+    pub fn encode(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(64 + MAX_CHECKPOINT_BYTES);
+        out.extend_from_slice(MAGIC);
+        out.push(self.role as u8);
+        out.push(u8::from(self.checkpoint.is_some()) | (u8::from(self.registers.is_some()) << 1));
+        if let Some(c) = &self.checkpoint {
+            out.extend_from_slice(&c.params_hash.to_le_bytes());
+            out.extend_from_slice(&c.header.step.to_le_bytes());
+            out.extend_from_slice(&c.header.origin_timestamp_ns.to_le_bytes());
+            out.extend_from_slice(&c.len.to_le_bytes());
+            out.extend_from_slice(c.bytes());
+        }
+        if let Some(r) = &self.registers {
+            out.push(u8::from(r.armed));
+            out.push(r.mode as u8);
+            out.push(u8::from(r.failsafe));
+            out.extend_from_slice(&r.mission_current.to_le_bytes());
+            out.extend_from_slice(&r.mission_reached.to_le_bytes());
+        }
+        out
+    }
+
+    /// Parses what [`encode`](Self::encode) wrote.
+    pub fn decode(bytes: &[u8]) -> Result<Self, String> {
+        let mut r = Reader { bytes, at: 0 };
+        if r.take(8)? != MAGIC {
+            return Err("not a restore envelope (bad magic)".to_owned());
+        }
+        let role = r.u8()?;
+        let role = super::role_from_u8(role).ok_or_else(|| format!("unknown role {role}"))?;
+        let flags = r.u8()?;
+        let checkpoint = if flags & 1 != 0 {
+            let params_hash = r.u64()?;
+            let step = r.u64()?;
+            let time_ns = r.u64()?;
+            let len = r.u32()?;
+            if len as usize > MAX_CHECKPOINT_BYTES {
+                return Err(format!("checkpoint of {len} bytes is too large"));
+            }
+            let data = r.take(len as usize)?;
+            let mut c = Box::new(Checkpoint {
+                header: super::Header {
+                    step,
+                    origin_timestamp_ns: time_ns,
+                    ..super::Header::default()
+                },
+                params_hash,
+                role: role as u8,
+                reserved: [0; 3],
+                len,
+                state: [0; MAX_CHECKPOINT_BYTES],
+            });
+            c.state[..data.len()].copy_from_slice(data);
+            Some(c)
+        } else {
+            None
+        };
+        let registers = if flags & 2 != 0 {
+            Some(SafetyRegisters {
+                armed: r.u8()? != 0,
+                mode: FlightMode::from_u8(r.u8()?),
+                failsafe: r.u8()? != 0,
+                mission_current: r.u16()?,
+                mission_reached: r.u16()?,
+            })
+        } else {
+            None
+        };
+        if r.at != bytes.len() {
+            return Err(format!(
+                "{} trailing bytes after the envelope",
+                bytes.len() - r.at
+            ));
+        }
+        Ok(Self {
+            role,
+            checkpoint,
+            registers,
+        })
+    }
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        let end = self.at.checked_add(n).filter(|e| *e <= self.bytes.len());
+        let Some(end) = end else {
+            return Err(format!(
+                "truncated: {} bytes, needed {} at offset {}",
+                self.bytes.len(),
+                n,
+                self.at
+            ));
+        };
+        let s = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+    fn u8(&mut self) -> Result<u8, String> {
+        Ok(self.take(1)?[0])
+    }
+    fn u16(&mut self) -> Result<u16, String> {
+        let b = self.take(2)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
+    }
+    fn u32(&mut self) -> Result<u32, String> {
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        let b = self.take(8)?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(b);
+        Ok(u64::from_le_bytes(a))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn an_envelope_round_trips_and_a_damaged_one_is_refused_with_a_reason() {
+        let mut c = Box::new(Checkpoint {
+            header: super::super::Header {
+                step: 1234,
+                origin_timestamp_ns: 99,
+                ..super::super::Header::default()
+            },
+            params_hash: 0xfeed,
+            role: Role::Position as u8,
+            reserved: [0; 3],
+            len: 3,
+            state: [0; MAX_CHECKPOINT_BYTES],
+        });
+        c.state[..3].copy_from_slice(&[7, 8, 9]);
+        let e = RestoreEnvelope {
+            role: Role::Position,
+            checkpoint: Some(c),
+            registers: Some(SafetyRegisters {
+                armed: true,
+                mode: FlightMode::Mission,
+                failsafe: false,
+                mission_current: 3,
+                mission_reached: 2,
+            }),
+        };
+        let bytes = e.encode();
+        assert_eq!(RestoreEnvelope::decode(&bytes).unwrap(), e);
+        let err = RestoreEnvelope::decode(&bytes[..bytes.len() - 1]).unwrap_err();
+        assert!(err.contains("truncated"), "{err}");
+        let mut bad = bytes.clone();
+        bad[0] = b'X';
+        assert!(RestoreEnvelope::decode(&bad).unwrap_err().contains("magic"));
+        let empty = RestoreEnvelope {
+            role: Role::Attitude,
+            checkpoint: None,
+            registers: None,
+        };
+        assert_eq!(RestoreEnvelope::decode(&empty.encode()).unwrap(), empty);
+    }
+}

@@ -1,0 +1,323 @@
+//! What every loop does for its supervisor (faults.md): a liveness heartbeat from the loop
+//! itself, the supervisor's state (a peer restarted: connect its new subscribers and hand
+//! them the history; a role given up; the disarm order), the plant's lockstep stack health,
+//! failsafe transition events, stage checkpoints, and the end of a flight whose supervisor
+//! died (lockstep: stop at once; real time: land, and stop once disarmed).
+
+use crate::process::{Input, InputPort, Mode, Origin, Output, Process};
+use crate::signals;
+use rtflight_laws::faults::StackHealth;
+use rtflight_laws::schedule::Role;
+use rtflight_msg as msg;
+use rtflight_msg::{Checkpoint, FailsafeEvent, FailsafeKind, Heartbeat, IpcError};
+
+/// Most stage failsafe kinds one process tracks.
+const KINDS: usize = 8;
+
+/// What a stage may know of supervision.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SupervisionView {
+    /// The supervisor died (real time: the flight must end safely).
+    pub supervisor_lost: bool,
+    /// The supervisor gave up on some role.
+    pub role_given_up: bool,
+    /// SAFETY-CRITICAL: output disarmed values (nobody is left to land and disarm).
+    pub disarm: bool,
+}
+
+/// The supervision ports of one process.
+pub struct SupervisionPorts {
+    role: Role,
+    lockstep: bool,
+    supervised: bool,
+    supervisor: Input<msg::SupervisorState>,
+    health: Option<Input<msg::StackHealthMsg>>,
+    vehicle_status: Option<Input<msg::VehicleStatus>>,
+    heartbeat: Output<Heartbeat>,
+    events: Output<FailsafeEvent>,
+    tick_ns: u64,
+    last_heartbeat_ns: u64,
+    connections_generation: u64,
+    publishers_generation_pending: bool,
+    first_output_wall_ns: u64,
+    failsafe_active: [bool; KINDS],
+    /// Failsafe transitions published.
+    pub failsafe_events: u64,
+}
+
+impl SupervisionPorts {
+    /// Opens the ports; `period_ns` is the role's period (its hang timeout and so the
+    /// heartbeat interval derive from it).
+    pub fn new(p: &Process, period_ns: u64) -> Result<Self, IpcError> {
+        let role = p.role;
+        let lockstep = p.mode == Mode::Lockstep;
+        let supervised = signals::supervisor_pid().is_some();
+        let hang_ns = p.config.supervision(role).hang_timeout_ns(period_ns);
+        Ok(Self {
+            role,
+            lockstep,
+            supervised,
+            supervisor: p.input()?,
+            health: if lockstep { Some(p.input()?) } else { None },
+            vehicle_status: if supervised && !lockstep {
+                Some(p.input()?)
+            } else {
+                None
+            },
+            heartbeat: p.output_on(&msg::heartbeat_suffix(role))?,
+            events: p.output_on(&msg::events_suffix(role))?,
+            // Five heartbeats per hang timeout, so one late wake-up is not a hang.
+            tick_ns: (hang_ns / 5).max(1_000_000),
+            last_heartbeat_ns: 0,
+            connections_generation: 0,
+            publishers_generation_pending: false,
+            first_output_wall_ns: 0,
+            failsafe_active: [false; KINDS],
+            failsafe_events: 0,
+        })
+    }
+
+    /// Longest the loop may block without a heartbeat [ns].
+    pub fn tick_ns(&self) -> u64 {
+        self.tick_ns
+    }
+
+    /// Takes the latest supervisor state, stack health and vehicle status. When the
+    /// supervisor reports a new generation (a peer restarted and is ready), every publisher
+    /// of `p` connects to the new subscribers, delivering them its last sample (iceoryx2
+    /// hands history to a late subscriber only from the publisher's side), and the next
+    /// heartbeat says so.
+    pub fn drain(&mut self, p: &Process) {
+        self.supervisor.drain();
+        if let Some(h) = &self.health {
+            h.drain();
+        }
+        if let Some(v) = &self.vehicle_status {
+            v.drain();
+        }
+        if let Some(s) = self.supervisor.latest()
+            && s.value.generation > self.connections_generation
+        {
+            for publisher in p.publishers.borrow().iter() {
+                let _ = publisher.update_connections();
+            }
+            self.connections_generation = s.value.generation;
+            self.publishers_generation_pending = true;
+        }
+    }
+
+    /// The lockstep stack health (every role up when the plant published none).
+    pub fn health(&self) -> StackHealth {
+        self.health
+            .as_ref()
+            .and_then(|h| h.latest())
+            .map_or_else(StackHealth::all_up, |h| h.value.health)
+    }
+
+    /// The step the latest stack health holds for (lockstep), if any was published.
+    pub fn health_step(&self) -> Option<u64> {
+        self.health.as_ref().and_then(|h| h.latest_step())
+    }
+
+    /// The supervisor's latest state.
+    pub fn supervisor_state(&self) -> Option<msg::SupervisorState> {
+        self.supervisor.latest().map(|s| s.value)
+    }
+
+    /// What the stage may know.
+    pub fn view(&self) -> SupervisionView {
+        let state = self.supervisor_state();
+        SupervisionView {
+            supervisor_lost: signals::orphaned(),
+            role_given_up: state.is_some_and(|s| s.any_given_up()),
+            disarm: state.is_some_and(|s| s.disarm),
+        }
+    }
+
+    /// `true` when the process should end its loop: its supervisor died and either this is
+    /// lockstep (a simulation nobody watches) or the vehicle is disarmed (the flight is over;
+    /// the commander lands it first).
+    pub fn flight_over(&self) -> bool {
+        if !self.supervised || !signals::orphaned() {
+            return false;
+        }
+        if self.lockstep {
+            return true;
+        }
+        !self
+            .vehicle_status
+            .as_ref()
+            .and_then(|v| v.latest())
+            .is_some_and(|s| s.value.armed)
+    }
+
+    /// Publishes the heartbeat if it is due (or the connections generation changed).
+    pub fn heartbeat(&mut self, now_ns: u64, last_step: u64, steps_run: u64) {
+        if now_ns.saturating_sub(self.last_heartbeat_ns) < self.tick_ns
+            && !self.publishers_generation_pending
+        {
+            return;
+        }
+        self.last_heartbeat_ns = now_ns;
+        self.publishers_generation_pending = false;
+        let beat = Heartbeat {
+            header: msg::Header::default(),
+            steps_run,
+            first_output_wall_ns: self.first_output_wall_ns,
+            connections_generation: self.connections_generation,
+        };
+        self.heartbeat.send(
+            Origin {
+                step: last_step,
+                ..Origin::default()
+            },
+            &beat,
+        );
+    }
+
+    /// Notes that the process published an output at `wall_ns`.
+    pub fn output_published(&mut self, wall_ns: u64) {
+        if self.first_output_wall_ns == 0 {
+            self.first_output_wall_ns = wall_ns;
+        }
+    }
+
+    /// Publishes a failsafe transition.
+    fn event(&mut self, kind: FailsafeKind, topic: u8, engaged: bool, step: u64, time_ns: u64) {
+        self.failsafe_events += 1;
+        let event = FailsafeEvent {
+            header: msg::Header::default(),
+            time_ns,
+            kind: kind as u8,
+            topic,
+            engaged,
+            reserved: [0; 5],
+        };
+        self.events.send(
+            Origin {
+                step,
+                timestamp_ns: time_ns,
+                ..Origin::default()
+            },
+            &event,
+        );
+    }
+
+    /// Publishes a transition of a stage failsafe (`kind` other than `InputStale`).
+    pub fn stage_failsafe(&mut self, kind: FailsafeKind, active: bool, step: u64, time_ns: u64) {
+        let i = (kind as usize).min(KINDS - 1);
+        if self.failsafe_active[i] != active {
+            self.failsafe_active[i] = active;
+            self.event(kind, u8::MAX, active, step, time_ns);
+        }
+    }
+
+    /// Publishes the stale/fresh transitions of `inputs` since the last call (`reported`
+    /// holds what was said of each).
+    pub fn input_transitions(
+        &mut self,
+        inputs: &[&dyn InputPort],
+        reported: &mut [bool],
+        step: u64,
+        time_ns: u64,
+    ) {
+        for (input, said) in inputs.iter().zip(reported.iter_mut()) {
+            let stale = input.is_stale();
+            if stale != *said {
+                *said = stale;
+                let topic = input.topic().map_or(u8::MAX, |t| t as u8);
+                self.event(FailsafeKind::InputStale, topic, stale, step, time_ns);
+            }
+        }
+    }
+
+    /// The role.
+    pub fn role(&self) -> Role {
+        self.role
+    }
+}
+
+/// Publishes a stage's state as a checkpoint at `checkpoint_hz` (faults.md §4). In lockstep
+/// checkpoints are taken at the first step the stage runs in each checkpoint period, so a
+/// restore is a function of the fault's step and the run stays deterministic.
+pub struct CheckpointWriter {
+    output: Output<Checkpoint>,
+    buffer: Box<Checkpoint>,
+    period_steps: u64,
+    period_ns: u64,
+    lockstep: bool,
+    last: Option<(u64, u64)>,
+    hash: Option<u64>,
+    /// Checkpoints that did not fit or encode.
+    pub failures: u64,
+}
+
+impl CheckpointWriter {
+    /// The writer of `p`'s role.
+    pub fn new(p: &Process) -> Result<Self, IpcError> {
+        let hz = u64::from(p.config.runtime.checkpoint_hz.max(1));
+        let physics_hz = u64::from(p.schedule.rates().physics_hz);
+        Ok(Self {
+            output: p.output_on(&msg::checkpoint_suffix(p.role))?,
+            buffer: Box::new(Checkpoint {
+                header: msg::Header::default(),
+                params_hash: 0,
+                role: p.role as u8,
+                reserved: [0; 3],
+                len: 0,
+                state: [0; msg::MAX_CHECKPOINT_BYTES],
+            }),
+            period_steps: (physics_hz / hz).max(1),
+            period_ns: 1_000_000_000 / hz,
+            lockstep: p.mode == Mode::Lockstep,
+            last: None,
+            hash: None,
+            failures: 0,
+        })
+    }
+
+    /// The checkpoint hash of stage type `S` (computed once: it formats a string).
+    pub fn hash_for<S>(&mut self, p: &Process) -> u64 {
+        *self.hash.get_or_insert_with(|| p.checkpoint_hash::<S>())
+    }
+
+    /// Publishes `stage`'s state after `step` (taken at `now_ns` of the stage's clock, wall
+    /// time `wall_ns`) if a checkpoint is due.
+    pub fn maybe_write<S: serde::Serialize>(
+        &mut self,
+        stage: &S,
+        hash: u64,
+        origin: Origin,
+        wall_ns: u64,
+    ) {
+        let due = match self.last {
+            None => true,
+            Some((step, _)) if self.lockstep => {
+                origin.step / self.period_steps > step / self.period_steps
+            }
+            Some((_, wall)) => wall_ns.saturating_sub(wall) >= self.period_ns,
+        };
+        if !due {
+            return;
+        }
+        self.last = Some((origin.step, wall_ns));
+        match postcard::to_slice(stage, &mut self.buffer.state) {
+            Ok(used) => {
+                self.buffer.len = used.len() as u32;
+                self.buffer.params_hash = hash;
+                if self.output.send(origin, &self.buffer).is_none() {
+                    self.failures += 1;
+                }
+            }
+            Err(_) => self.failures += 1,
+        }
+    }
+}
+
+/// `true` if `role` keeps state worth a checkpoint.
+pub fn is_stateful(role: Role) -> bool {
+    matches!(
+        role,
+        Role::Estimator | Role::Commander | Role::Position | Role::Attitude
+    )
+}

@@ -1,0 +1,89 @@
+//! `rtflight chaos`: kill, hang or crash control processes mid-flight and measure how the
+//! stack notices, fails safe and recovers (the fault plan and its measurement are
+//! `rtflight_launcher::chaos`).
+
+use clap::Args;
+use rtflight_launcher::FlyOptions;
+use rtflight_launcher::chaos::{ChaosOptions, chaos};
+use rtflight_laws::schedule::Role;
+use rtflight_msg::FaultSignal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Options of `rtflight chaos`.
+#[derive(Args, Debug, Clone)]
+pub struct ChaosArgs {
+    /// Configuration file (default: the embedded x500 configuration).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Mission file (default: the embedded survey mission).
+    #[arg(long)]
+    pub mission: Option<PathBuf>,
+    /// Real time: faults at random wall times of a real-time flight (default: lockstep, at
+    /// exact simulation steps).
+    #[arg(long)]
+    pub realtime: bool,
+    /// Faults to inject.
+    #[arg(long, default_value_t = 6)]
+    pub kills: usize,
+    /// Seed of the fault plan (times and roles).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Roles to fault, comma-separated (default: every control role).
+    #[arg(long, value_delimiter = ',', value_parser = parse_role)]
+    pub roles: Option<Vec<Role>>,
+    /// How: kill (SIGKILL), stop (SIGSTOP: a hang) or segv (SIGSEGV).
+    #[arg(long, default_value = "kill", value_parser = parse_signal)]
+    pub signal: FaultSignal,
+    /// Lockstep: simulated time a faulted role stays down before it is respawned [ms].
+    #[arg(long, default_value_t = 20.0)]
+    pub downtime_ms: f64,
+    /// Write the ground truth of every physics step to this CSV file.
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+    /// Write chaos.json and deviation.svg (deviation over time, faults marked) here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+fn parse_role(s: &str) -> Result<Role, String> {
+    Role::from_name(s.trim()).ok_or_else(|| {
+        format!("{s:?} is not a role (estimator, commander, position, attitude, mixer, actuator)")
+    })
+}
+
+fn parse_signal(s: &str) -> Result<FaultSignal, String> {
+    FaultSignal::from_name(s).ok_or_else(|| format!("{s:?} is not kill, stop or segv"))
+}
+
+/// Runs `rtflight chaos`.
+pub fn run(args: &ChaosArgs) -> Result<ExitCode, String> {
+    let options = ChaosOptions {
+        fly: FlyOptions {
+            config: args.config.clone(),
+            mission: args.mission.clone(),
+            realtime: args.realtime,
+            trajectory: args.trajectory.clone(),
+            report: args.report.clone(),
+            ..FlyOptions::default()
+        },
+        kills: args.kills,
+        seed: args.seed,
+        roles: args
+            .roles
+            .clone()
+            .unwrap_or_else(|| Role::CAUSAL_ORDER.to_vec()),
+        signal: args.signal,
+        downtime_ms: args.downtime_ms,
+    };
+    let report = chaos(&options).map_err(|e| e.to_string())?;
+    if args.json {
+        println!("{}", report.to_json());
+    } else {
+        report.print();
+    }
+    Ok(ExitCode::from(report.exit_code()))
+}
