@@ -25,6 +25,9 @@ use std::time::Duration;
 /// How long a restarted process may take to report ready before the restart counts as
 /// failed (it is killed and the policy decides again) [ns].
 const RESTART_READY_TIMEOUT_NS: u64 = 10_000_000_000;
+/// A consumer failsafe this long after a fault (simulated time in lockstep, wall in real time)
+/// is not counted as that fault's [ns].
+const FAILSAFE_WINDOW_NS: u64 = 2_000_000_000;
 /// Supervisor state is republished at least this often [ns].
 const STATE_PERIOD_NS: u64 = 100_000_000;
 
@@ -45,7 +48,10 @@ pub struct FaultRecord {
     pub signal_ns: u64,
     /// When the supervisor noticed (pidfd readable, or the hang deadline passed).
     pub detected_ns: Option<u64>,
-    /// When the process was reaped and its node's resources cleaned up.
+    /// When the process was reaped.
+    pub reaped_ns: Option<u64>,
+    /// When its node's resources were cleaned up (after the replacement's spawn when that
+    /// starts at once: the cleanup then overlaps the replacement's start).
     pub cleaned_ns: Option<u64>,
     /// When the replacement was spawned.
     pub spawned_ns: Option<u64>,
@@ -81,6 +87,7 @@ impl FaultRecord {
             sim_time_s: 0.0,
             signal_ns,
             detected_ns: None,
+            reaped_ns: None,
             cleaned_ns: None,
             spawned_ns: None,
             phases_ns: [0; msg::STARTUP_PHASES],
@@ -130,7 +137,7 @@ impl FaultRecord {
             }
         };
         push("detect", self.detected_ns);
-        push("reap+cleanup", self.cleaned_ns);
+        push("reap", self.reaped_ns);
         push("spawn", self.spawned_ns);
         for phase in msg::StartupPhase::ALL {
             push(phase.name(), Some(self.phases_ns[phase as usize]));
@@ -163,6 +170,10 @@ impl FaultRecord {
             "warm": self.warm,
             "exit": self.exit,
             "phases_ms": phases,
+            "cleanup_ms": match (self.reaped_ns, self.cleaned_ns) {
+                (Some(r), Some(c)) => Some(c.saturating_sub(r) as f64 / 1e6),
+                _ => None,
+            },
         })
     }
 }
@@ -252,6 +263,7 @@ pub struct Slot {
     pub restarts: u32,
     recent: VecDeque<u64>,
     respawn_at: Option<u64>,
+    cleanup_after_respawn: bool,
     await_respawn_request: bool,
     respawn_requested: bool,
     ready_generation: u64,
@@ -415,6 +427,7 @@ impl Supervisor {
             restarts: 0,
             recent: VecDeque::new(),
             respawn_at: None,
+            cleanup_after_respawn: false,
             await_respawn_request: false,
             respawn_requested: false,
             ready_generation: 0,
@@ -665,10 +678,12 @@ impl Supervisor {
                     && f.role != role
                 {
                     let fault_time_ns = (f.sim_time_s * 1e9).round() as u64;
+                    // Within the recovery: a failsafe seconds later belongs to something else.
+                    let within = |t: u64, from: u64| t >= from && t - from <= FAILSAFE_WINDOW_NS;
                     let after = if self.options.lockstep {
-                        record.time_ns >= fault_time_ns
+                        within(record.time_ns, fault_time_ns)
                     } else {
-                        record.wall_ns >= f.signal_ns
+                        within(record.wall_ns, f.signal_ns)
                     };
                     if after {
                         f.failsafe_ns = Some(record.wall_ns);
@@ -751,9 +766,9 @@ impl Supervisor {
         } else {
             exit.describe()
         };
-        // The dead node's shared memory and port slots must go. A replacement started at once
-        // removes them itself as it creates its node (and a publisher slot is free for it
-        // meanwhile); otherwise the supervisor removes them now.
+        // The dead node's shared memory and port slots must go. When a replacement starts at
+        // once they go right after its spawn, while it starts on the other core (a publisher
+        // slot is free for it meanwhile); otherwise now.
         let waits_for_the_plant = slot.await_respawn_request && !slot.respawn_requested;
         let restart_at_once = match slot.policy.restart {
             RestartPolicy::Never => false,
@@ -766,8 +781,9 @@ impl Supervisor {
         }
         let cleaned = monotonic_ns();
         let slot = &mut self.slots[i];
+        slot.cleanup_after_respawn = restart_at_once;
         let fault_index = match slot.fault {
-            Some(f) if self.faults.get(f).is_some_and(|r| r.cleaned_ns.is_none()) => f,
+            Some(f) if self.faults.get(f).is_some_and(|r| r.reaped_ns.is_none()) => f,
             _ => {
                 let mut f = FaultRecord::new(role, if hung { "hang" } else { "crash" }, false, now);
                 f.sim_time_s = self.statuses[Role::Plant as usize]
@@ -782,7 +798,10 @@ impl Supervisor {
         {
             let f = &mut self.faults[fault_index];
             f.detected_ns.get_or_insert(now);
-            f.cleaned_ns = Some(cleaned);
+            f.reaped_ns = Some(now);
+            if !restart_at_once {
+                f.cleaned_ns = Some(cleaned);
+            }
             f.exit = how.clone();
         }
         let prev = std::mem::replace(&mut slot.state, Supervised::Down);
@@ -837,6 +856,9 @@ impl Supervisor {
 
     fn give_up(&mut self, i: usize, reason: String, stop_now: bool) {
         let role = self.slots[i].role;
+        if std::mem::take(&mut self.slots[i].cleanup_after_respawn) {
+            self.node.try_cleanup_dead_nodes();
+        }
         eprintln!("rtflight: giving up on rtflight-{role}: {reason}");
         if role == Role::Commander {
             // SAFETY-CRITICAL: nobody can land and disarm the vehicle any more.
@@ -858,6 +880,12 @@ impl Supervisor {
                 && self.slots[i].respawn_at.is_some_and(|t| t <= now);
             if due {
                 self.respawn(i);
+                if std::mem::take(&mut self.slots[i].cleanup_after_respawn) {
+                    self.node.try_cleanup_dead_nodes();
+                    if let Some(f) = self.slots[i].fault.and_then(|f| self.faults.get_mut(f)) {
+                        f.cleaned_ns = Some(monotonic_ns());
+                    }
+                }
             }
         }
     }

@@ -232,6 +232,13 @@ pub fn iceoryx_config(vehicle: &str) -> Result<iceoryx2::config::Config, IpcErro
             .map_err(|e| ipc_err(ICEORYX_ROOT, "invalid iceoryx2 root path", e))?;
         config.global.set_root_path(&root);
     }
+    // Dead nodes are cleaned up explicitly (`try_cleanup_dead_nodes`): by the supervisor on
+    // every death and at start, and by a process started by hand. Left to iceoryx2, every node
+    // creation and every service open of a restarted process would sweep the dead node of
+    // its predecessor again — 20–45 ms of a restart on this VM. A node that ends cleanly
+    // still sweeps on its way out, so an orphaned stack leaves nothing behind.
+    config.global.node.cleanup_dead_nodes_on_creation = false;
+    config.global.service.cleanup_dead_nodes_on_open = false;
     Ok(config)
 }
 

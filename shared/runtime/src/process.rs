@@ -232,8 +232,11 @@ impl Process {
         let rt = realtime::apply(&name, &placement, config.runtime.mlockall);
         phases[rtflight_msg::StartupPhase::Realtime as usize] = crate::clock::monotonic_ns();
         let node = rtflight_msg::create_node(&config.vehicle.name, &name)?;
-        // Remove what crashed processes of this vehicle left behind.
-        node.try_cleanup_dead_nodes();
+        // Remove what crashed processes of this vehicle left behind (under a supervisor, the
+        // supervisor does, concurrently with this start).
+        if signals::supervisor_pid().is_none() {
+            node.try_cleanup_dead_nodes();
+        }
         phases[rtflight_msg::StartupPhase::Node as usize] = crate::clock::monotonic_ns();
         Ok(Self {
             role,
