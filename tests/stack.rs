@@ -282,7 +282,7 @@ fn ctrl_c_mid_flight_stops_every_process_and_leaves_no_shared_memory() {
 
 #[test]
 fn with_restart_never_a_child_killed_with_sigkill_is_reported_by_name_and_the_stack_stops_cleanly()
- {
+{
     let (vehicle, config) = unique_config("sigkill", &[]);
     let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--restart", "never"]);
     stack.wait_until_flying(Duration::from_secs(30));

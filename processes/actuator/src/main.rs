@@ -17,6 +17,8 @@ fn main() -> ExitCode {
         let outputs = p.output::<msg::ActuatorOutputs>()?;
         let channels = p.params.geometry.rotors().len();
         let mut stage = ActuatorStage::new(p.params.actuator, channels);
+        // Stateless: a restart (or a spare's activation) only waits here.
+        p.restore(&mut stage)?;
         // Until the commander's status reaches a restarted process, the safety registers:
         // a restart never disarms a flying vehicle.
         let registers = p.registers_status();

@@ -17,7 +17,7 @@ fn main() -> ExitCode {
         let allocator_status: Input<msg::AllocatorStatus> = p.input()?;
         let torque_thrust = p.output::<msg::TorqueThrustSetpoint>()?;
         let mut stage = AttitudeStage::new(p.params.attitude);
-        p.restore(&mut stage);
+        p.restore(&mut stage)?;
         // Until the commander's status reaches a restarted process, the safety registers.
         let registers = p.registers_status();
         let inputs: [&dyn rtflight_runtime::InputPort; 5] = [

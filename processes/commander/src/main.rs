@@ -19,7 +19,7 @@ fn main() -> ExitCode {
         let status = p.output::<msg::VehicleStatus>()?;
         let setpoint = p.output::<msg::PositionSetpoint>()?;
         let mut stage = CommanderStage::new(p.params.commander, p.params.mission);
-        if let Restored::Cold { .. } = p.restore(&mut stage)
+        if let Restored::Cold { .. } = p.restore(&mut stage)?
             && let Some(r) = p.safety_registers()
         {
             stage.resume_cold(r.mode, r.failsafe, r.mission_current, r.mission_reached);

@@ -23,7 +23,7 @@ fn main() -> ExitCode {
         let local_position = p.output::<msg::LocalPosition>()?;
         let global_position = p.output::<msg::GlobalPosition>()?;
         let mut stage = EstimatorStage::new(p.schedule, p.params.estimator);
-        p.restore(&mut stage);
+        p.restore(&mut stage)?;
         let mut inputs: Vec<&dyn InputPort> = vec![&imu, &baro, &mag, &gps];
         if let Some(t) = &truth {
             inputs.push(t);

@@ -71,6 +71,8 @@ pub struct ChildProcess {
     pub spawned_ns: u64,
     child: std::process::Child,
     pidfd: Option<OwnedFd>,
+    /// A spare's standard input: the restore envelope written here activates it.
+    stdin: Option<std::process::ChildStdin>,
 }
 
 /// How a child is started.
@@ -82,6 +84,8 @@ pub struct SpawnOptions {
     pub parent_death_signal: i32,
     /// A restart: the restore envelope to write to its standard input.
     pub restore: Option<Vec<u8>>,
+    /// A spare: it starts, then waits for its envelope on its standard input.
+    pub spare: bool,
 }
 
 /// Where the role binaries are: `$RTFLIGHT_BIN_DIR`, else beside the running executable.
@@ -125,7 +129,7 @@ impl ChildProcess {
         let mut command = Command::new(path);
         command
             .args(args)
-            .stdin(if options.restore.is_some() {
+            .stdin(if options.restore.is_some() || options.spare {
                 Stdio::piped()
             } else {
                 Stdio::null()
@@ -137,10 +141,13 @@ impl ChildProcess {
                 rtflight_runtime::signals::SUPERVISOR_PID_ENV,
                 options.supervisor_pid.to_string(),
             );
+        command.env_remove(rtflight_runtime::process::RESTORE_ENV);
+        command.env_remove(rtflight_runtime::process::SPARE_ENV);
         if options.restore.is_some() {
             command.env(rtflight_runtime::process::RESTORE_ENV, "1");
-        } else {
-            command.env_remove(rtflight_runtime::process::RESTORE_ENV);
+        }
+        if options.spare {
+            command.env(rtflight_runtime::process::SPARE_ENV, "1");
         }
         if options.parent_death_signal != 0 {
             command.env(
@@ -152,13 +159,20 @@ impl ChildProcess {
         let mut child = command
             .spawn()
             .map_err(|e| format!("cannot start {}: {e}", path.display()))?;
-        if let (Some(bytes), Some(mut stdin)) = (&options.restore, child.stdin.take()) {
+        if let Some(bytes) = &options.restore
+            && let Some(mut stdin) = child.stdin.take()
+        {
             use std::io::Write;
             // The envelope is far below the pipe's capacity: this never blocks on the child.
             if let Err(e) = stdin.write_all(bytes) {
                 eprintln!("rtflight: cannot hand rtflight-{role} its restore envelope: {e}");
             }
         }
+        let stdin = if options.spare {
+            child.stdin.take()
+        } else {
+            None
+        };
         let pid = child.id() as i32;
         Ok(Self {
             role,
@@ -167,7 +181,25 @@ impl ChildProcess {
             spawned_ns,
             child,
             pidfd: pidfd_open(pid),
+            stdin,
         })
+    }
+
+    /// Activates a spare: writes the restore envelope and closes its standard input.
+    pub fn activate(&mut self, envelope: &[u8]) -> Result<(), String> {
+        use std::io::Write;
+        let mut stdin = self
+            .stdin
+            .take()
+            .ok_or_else(|| "not a spare (no standard input to write)".to_owned())?;
+        stdin
+            .write_all(envelope)
+            .map_err(|e| format!("cannot activate the spare (pid {}): {e}", self.pid))
+    }
+
+    /// Lets a spare go: closes its standard input, which ends it.
+    pub fn release(&mut self) {
+        self.stdin.take();
     }
 
     /// The pidfd (readable once the child has ended), if the kernel has them.

@@ -28,6 +28,8 @@ const RESTART_READY_TIMEOUT_NS: u64 = 10_000_000_000;
 /// A consumer failsafe this long after a fault (simulated time in lockstep, wall in real time)
 /// is not counted as that fault's [ns].
 const FAILSAFE_WINDOW_NS: u64 = 2_000_000_000;
+/// A role whose spares die this many times before they are needed gets no more spares.
+const MAX_SPARE_FAILURES: u32 = 3;
 /// Supervisor state is republished at least this often [ns].
 const STATE_PERIOD_NS: u64 = 100_000_000;
 
@@ -244,6 +246,87 @@ fn proc_sched(pid: i32) -> Option<(char, u64)> {
     Some((state, on_cpu))
 }
 
+/// Removes dead nodes' iceoryx2 resources on a thread of its own (with its own node), so the
+/// supervision loop stays responsive: a sweep takes tens of milliseconds on this VM. Each
+/// request is answered with the time the sweep that covered it ended.
+struct Cleaner {
+    requests: Option<std::sync::mpsc::Sender<usize>>,
+    done: std::sync::mpsc::Receiver<(usize, u64)>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Cleaner {
+    fn new(vehicle: &str) -> Result<Self, IpcError> {
+        let (requests, incoming) = std::sync::mpsc::channel::<usize>();
+        let (report, done) = std::sync::mpsc::channel();
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let vehicle = vehicle.to_owned();
+        let thread = std::thread::Builder::new()
+            .name("cleanup".into())
+            .spawn(move || {
+                let node = match msg::create_node(&vehicle, "rtflight-cleanup") {
+                    Ok(node) => {
+                        let _ = ready_tx.send(Ok(()));
+                        node
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                while let Ok(first) = incoming.recv() {
+                    // One sweep serves every request queued meanwhile.
+                    let mut covered = vec![first];
+                    covered.extend(incoming.try_iter());
+                    node.try_cleanup_dead_nodes();
+                    let at = monotonic_ns();
+                    for c in covered {
+                        let _ = report.send((c, at));
+                    }
+                }
+            })
+            .map_err(|e| IpcError {
+                service: "rtflight-cleanup".to_owned(),
+                reason: format!("cannot start the cleanup thread: {e}"),
+            })?;
+        ready_rx.recv().map_err(|_| IpcError {
+            service: "rtflight-cleanup".to_owned(),
+            reason: "the cleanup thread ended".to_owned(),
+        })??;
+        Ok(Self {
+            requests: Some(requests),
+            done,
+            thread: Some(thread),
+        })
+    }
+
+    /// Asks for a sweep on behalf of fault `tag` (`usize::MAX`: none).
+    fn request(&self, tag: usize) {
+        if let Some(r) = &self.requests {
+            let _ = r.send(tag);
+        }
+    }
+
+    /// Sweeps done since the last call: (tag, when).
+    fn finished(&self) -> Vec<(usize, u64)> {
+        self.done.try_iter().collect()
+    }
+
+    /// Waits for every request to be served, then stops the thread.
+    fn finish(&mut self) {
+        self.requests.take();
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Cleaner {
+    fn drop(&mut self) {
+        self.finish();
+    }
+}
+
 /// One role under supervision.
 pub struct Slot {
     /// The role.
@@ -257,6 +340,9 @@ pub struct Slot {
     pub child: ChildProcess,
     /// Instances that ended, in order.
     pub ended: Vec<ChildProcess>,
+    /// The spare standing by (real time), its ports open, waiting to be activated.
+    pub spare: Option<ChildProcess>,
+    spare_failures: u32,
     /// What the supervisor makes of it.
     pub state: Supervised,
     /// Restarts so far.
@@ -306,6 +392,7 @@ pub struct Supervisor {
     /// Slots, in spawn order.
     pub slots: Vec<Slot>,
     node: Node<ipc::Service>,
+    cleaner: Cleaner,
     options: SupervisorOptions,
     generation: u64,
     disarm: bool,
@@ -366,6 +453,7 @@ impl Supervisor {
         Ok(Self {
             slots: Vec::new(),
             node: msg::create_node(vehicle, "rtflight-supervisor")?,
+            cleaner: Cleaner::new(vehicle)?,
             options,
             generation: 1,
             disarm: false,
@@ -397,6 +485,7 @@ impl Supervisor {
                 rtflight_runtime::signals::ORPHAN_SIGNAL
             },
             restore,
+            spare: false,
         }
     }
 
@@ -423,6 +512,8 @@ impl Supervisor {
             hang_timeout_ns,
             child,
             ended: Vec::new(),
+            spare: None,
+            spare_failures: 0,
             state: Supervised::Starting,
             restarts: 0,
             recent: VecDeque::new(),
@@ -491,18 +582,24 @@ impl Supervisor {
 
     /// Waits up to `timeout` for a child to end, then does every supervision duty once.
     pub fn poll(&mut self, timeout: Duration) {
-        let fds: Vec<(usize, i32)> = self
-            .slots
-            .iter()
-            .enumerate()
-            .filter_map(|(i, s)| s.child.pidfd().map(|fd| (i, fd)))
-            .collect();
-        let raw: Vec<i32> = fds.iter().map(|(_, fd)| *fd).collect();
+        let mut fds: Vec<(usize, bool, i32)> = Vec::with_capacity(2 * self.slots.len());
+        for (i, s) in self.slots.iter().enumerate() {
+            if let Some(fd) = s.child.pidfd() {
+                fds.push((i, false, fd));
+            }
+            if let Some(fd) = s.spare.as_ref().and_then(ChildProcess::pidfd) {
+                fds.push((i, true, fd));
+            }
+        }
+        let raw: Vec<i32> = fds.iter().map(|(_, _, fd)| *fd).collect();
         let mut ready = std::mem::take(&mut self.ready_buf);
         wait_any(&raw, timeout, &mut ready);
         let now = monotonic_ns();
-        for i in &ready {
-            self.on_exit(fds[*i].0, now);
+        for r in &ready {
+            match fds[*r] {
+                (i, false, _) => self.on_exit(i, now),
+                (i, true, _) => self.on_spare_exit(i),
+            }
         }
         self.ready_buf = ready;
         // A child without a pidfd (old kernel) is still reaped here.
@@ -511,14 +608,72 @@ impl Supervisor {
                 self.on_exit(i, now);
             }
         }
+        for (tag, at) in self.cleaner.finished() {
+            if let Some(f) = self.faults.get_mut(tag) {
+                f.cleaned_ns = Some(at);
+            }
+        }
         self.drain_checkpoints();
         self.drain_statuses(now);
+        self.keep_spares();
         self.drain_heartbeats(now);
         self.drain_events();
         self.plant_requests();
         self.respawn_due(now);
         self.publish_state(now);
         self.last_poll_ns = now;
+    }
+
+    /// Real time: every restartable role that is up keeps a spare started.
+    fn keep_spares(&mut self) {
+        if self.options.lockstep {
+            return;
+        }
+        let options = SpawnOptions {
+            spare: true,
+            ..self.spawn_options(None)
+        };
+        for slot in &mut self.slots {
+            if slot.role == Role::Plant
+                || !slot.policy.spare
+                || slot.policy.restart == RestartPolicy::Never
+                || slot.state != Supervised::Up
+                || slot.spare.is_some()
+                || slot.spare_failures >= MAX_SPARE_FAILURES
+            {
+                continue;
+            }
+            match ChildProcess::spawn(slot.role, &slot.path, &slot.args, &options) {
+                Ok(spare) => slot.spare = Some(spare),
+                Err(e) => {
+                    slot.spare_failures = MAX_SPARE_FAILURES;
+                    eprintln!("rtflight: no spare for rtflight-{}: {e}", slot.role);
+                }
+            }
+        }
+    }
+
+    fn on_spare_exit(&mut self, i: usize) {
+        let slot = &mut self.slots[i];
+        let Some(mut spare) = slot.spare.take() else {
+            return;
+        };
+        if let Some(exit) = spare.poll() {
+            slot.spare_failures += 1;
+            eprintln!(
+                "rtflight: the spare of rtflight-{} (pid {}) {} before it was needed{}",
+                slot.role,
+                spare.pid,
+                exit.describe(),
+                if slot.spare_failures >= MAX_SPARE_FAILURES {
+                    "; no more spares for it"
+                } else {
+                    ""
+                }
+            );
+        }
+        slot.ended.push(spare);
+        self.cleaner.request(usize::MAX);
     }
 
     fn drain_checkpoints(&mut self) {
@@ -776,10 +931,6 @@ impl Supervisor {
             RestartPolicy::Always => true,
         } && slot.policy.restart_backoff_ms == 0
             && !waits_for_the_plant;
-        if !restart_at_once {
-            self.node.try_cleanup_dead_nodes();
-        }
-        let cleaned = monotonic_ns();
         let slot = &mut self.slots[i];
         slot.cleanup_after_respawn = restart_at_once;
         let fault_index = match slot.fault {
@@ -799,10 +950,10 @@ impl Supervisor {
             let f = &mut self.faults[fault_index];
             f.detected_ns.get_or_insert(now);
             f.reaped_ns = Some(now);
-            if !restart_at_once {
-                f.cleaned_ns = Some(cleaned);
-            }
-            f.exit = how.clone();
+        }
+        self.faults[fault_index].exit = how.clone();
+        if !restart_at_once {
+            self.cleaner.request(fault_index);
         }
         let prev = std::mem::replace(&mut slot.state, Supervised::Down);
         self.state_dirty = true;
@@ -857,7 +1008,8 @@ impl Supervisor {
     fn give_up(&mut self, i: usize, reason: String, stop_now: bool) {
         let role = self.slots[i].role;
         if std::mem::take(&mut self.slots[i].cleanup_after_respawn) {
-            self.node.try_cleanup_dead_nodes();
+            self.cleaner
+                .request(self.slots[i].fault.unwrap_or(usize::MAX));
         }
         eprintln!("rtflight: giving up on rtflight-{role}: {reason}");
         if role == Role::Commander {
@@ -881,10 +1033,8 @@ impl Supervisor {
             if due {
                 self.respawn(i);
                 if std::mem::take(&mut self.slots[i].cleanup_after_respawn) {
-                    self.node.try_cleanup_dead_nodes();
-                    if let Some(f) = self.slots[i].fault.and_then(|f| self.faults.get_mut(f)) {
-                        f.cleaned_ns = Some(monotonic_ns());
-                    }
+                    self.cleaner
+                        .request(self.slots[i].fault.unwrap_or(usize::MAX));
                 }
             }
         }
@@ -910,11 +1060,28 @@ impl Supervisor {
             checkpoint,
             registers,
         };
-        let options = self.spawn_options(Some(envelope.encode()));
+        let bytes = envelope.encode();
+        let options = self.spawn_options(Some(bytes.clone()));
         let slot = &mut self.slots[i];
         slot.respawn_at = None;
         slot.respawn_requested = false;
-        match ChildProcess::spawn(slot.role, &slot.path, &slot.args, &options) {
+        // A spare standing by takes over: it only has to restore and connect.
+        let activated = match slot.spare.take() {
+            Some(mut spare) => match spare.activate(&bytes) {
+                Ok(()) => {
+                    spare.spawned_ns = monotonic_ns();
+                    Ok(spare)
+                }
+                Err(e) => {
+                    eprintln!("rtflight: {e}; starting rtflight-{} afresh", slot.role);
+                    spare.signal(libc::SIGKILL);
+                    slot.ended.push(spare);
+                    ChildProcess::spawn(slot.role, &slot.path, &slot.args, &options)
+                }
+            },
+            None => ChildProcess::spawn(slot.role, &slot.path, &slot.args, &options),
+        };
+        match activated {
             Ok(child) => {
                 let old = std::mem::replace(&mut slot.child, child);
                 slot.ended.push(old);
@@ -974,22 +1141,36 @@ impl Supervisor {
         for s in self.slots.iter().filter(|s| s.role == Role::Plant) {
             s.child.signal(libc::SIGTERM);
         }
-        for s in &self.slots {
+        for s in &mut self.slots {
             s.child.signal(libc::SIGTERM);
             // A stopped child must be continued to act on SIGTERM.
             s.child.signal(libc::SIGCONT);
+            if let Some(spare) = s.spare.as_mut() {
+                spare.release();
+                spare.signal(libc::SIGTERM);
+            }
         }
         let deadline = monotonic_ns() + grace.as_nanos() as u64;
-        while monotonic_ns() < deadline && self.slots.iter().any(|s| s.child.exit.is_none()) {
+        let running =
+            |s: &Slot| s.child.exit.is_none() || s.spare.as_ref().is_some_and(|c| c.exit.is_none());
+        while monotonic_ns() < deadline && self.slots.iter().any(running) {
             meanwhile();
             for s in &mut self.slots {
                 s.child.poll();
+                if let Some(spare) = s.spare.as_mut() {
+                    spare.poll();
+                }
             }
             std::thread::sleep(Duration::from_millis(2));
         }
         for s in &mut self.slots {
             s.child.stop(Duration::ZERO);
+            if let Some(mut spare) = s.spare.take() {
+                spare.stop(Duration::ZERO);
+                s.ended.push(spare);
+            }
         }
+        self.cleaner.finish();
         self.node.try_cleanup_dead_nodes();
     }
 
@@ -997,7 +1178,12 @@ impl Supervisor {
     pub fn instances(&self) -> Vec<(Role, i32, Option<Exit>)> {
         let mut out = Vec::new();
         for s in &self.slots {
-            for c in s.ended.iter().chain(std::iter::once(&s.child)) {
+            for c in s
+                .ended
+                .iter()
+                .chain(std::iter::once(&s.child))
+                .chain(s.spare.iter())
+            {
                 out.push((s.role, c.pid, c.exit));
             }
         }

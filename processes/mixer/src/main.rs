@@ -14,6 +14,8 @@ fn main() -> ExitCode {
         let status = p.output::<msg::AllocatorStatus>()?;
         let mut stage = MixerStage::new(&p.params.geometry, &p.params.allocator)
             .map_err(|e| StartError::Other(format!("{}: [mixer] {e}", p.config.file)))?;
+        // Stateless: a restart (or a spare's activation) only waits here.
+        p.restore(&mut stage)?;
         p.run(&[&setpoint], RunOptions::default(), |s| {
             let Some(sp) = setpoint.sample() else { return };
             let out = stage.step(&sp.value);

@@ -16,7 +16,7 @@ fn main() -> ExitCode {
         let status: Input<msg::VehicleStatus> = p.input()?;
         let attitude_setpoint = p.output::<msg::AttitudeSetpoint>()?;
         let mut stage = PositionStage::new(p.params.position);
-        if let Restored::Cold { .. } = p.restore(&mut stage) {
+        if let Restored::Cold { .. } = p.restore(&mut stage)? {
             stage.resume_cold();
         }
         // Until the commander's status reaches a restarted process, the safety registers.

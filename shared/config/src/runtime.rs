@@ -72,6 +72,9 @@ pub struct Supervision {
     pub hang_timeout_ms: u32,
     /// Hand the restarted process the last checkpoint of its stage (false: a cold start).
     pub warm_restart: bool,
+    /// Real time: keep a spare process of the role started, its ports open, waiting to be
+    /// activated, so a restart skips exec and port set-up.
+    pub spare: bool,
 }
 
 /// The floor of the default hang timeout [ms]: a virtual machine's scheduler alone stalls a
@@ -93,6 +96,7 @@ pub fn default_supervision(role: Role) -> Supervision {
         restart_window_ms: 10_000,
         hang_timeout_ms: 0,
         warm_restart: true,
+        spare: role != Role::Plant,
     }
 }
 
@@ -141,7 +145,7 @@ pub type RoleSettings = ([Placement; 7], [Supervision; 7]);
 
 /// Reads `[runtime.<role>]` tables: placement (`core` = −1 for none, `priority`,
 /// `busy_poll`) and supervision (`restart`, `restart_backoff_ms`, `max_restarts`,
-/// `restart_window_s`, `hang_timeout_ms`, `warm_restart`).
+/// `restart_window_s`, `hang_timeout_ms`, `warm_restart`, `spare`).
 pub fn read_roles(runtime: Option<&toml::Table>, file: &str) -> Result<RoleSettings, ConfigError> {
     let mut out = Role::ALL.map(default_placement);
     let mut supervision = Role::ALL.map(default_supervision);
@@ -240,10 +244,22 @@ pub fn read_roles(runtime: Option<&toml::Table>, file: &str) -> Result<RoleSetti
                 ("warm_restart", other) => {
                     return Err(err(k, format!("= {other} must be true or false")));
                 }
+                ("spare", toml::Value::Boolean(b)) => {
+                    if role == Role::Plant && *b {
+                        return Err(err(
+                            k,
+                            "= true: the plant is never restarted, so it has no spare".to_owned(),
+                        ));
+                    }
+                    sv.spare = *b;
+                }
+                ("spare", other) => {
+                    return Err(err(k, format!("= {other} must be true or false")));
+                }
                 _ => {
                     return Err(err(
                         k,
-                        "is not a known key (expected core, priority, busy_poll, restart, restart_backoff_ms, max_restarts, restart_window_s, hang_timeout_ms, warm_restart)".to_owned(),
+                        "is not a known key (expected core, priority, busy_poll, restart, restart_backoff_ms, max_restarts, restart_window_s, hang_timeout_ms, warm_restart, spare)".to_owned(),
                     ));
                 }
             }

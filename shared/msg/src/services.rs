@@ -62,10 +62,11 @@ pub fn wake_suffix(role: Role) -> String {
     format!("wake/{}", role.name())
 }
 
-/// Most subscribers of one topic (consumers, launcher, `rtflight top` instances).
-pub const MAX_SUBSCRIBERS: usize = 16;
-/// Most publishers of one topic (one, plus a restarted replacement not yet cleaned up).
-pub const MAX_PUBLISHERS: usize = 2;
+/// Most subscribers of one topic (consumers and their spares, the supervisor, `rtflight top`
+/// instances).
+pub const MAX_SUBSCRIBERS: usize = 32;
+/// Most publishers of one topic: the live one, its spare, and a dead one not yet cleaned up.
+pub const MAX_PUBLISHERS: usize = 3;
 
 /// How a publish-subscribe service is built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -117,7 +118,7 @@ pub fn open_pubsub<T: Wire>(
         .publish_subscribe::<T>()
         .max_publishers(MAX_PUBLISHERS)
         .max_subscribers(T::SHAPE.max_subscribers)
-        .max_nodes(T::SHAPE.max_subscribers + 8)
+        .max_nodes(T::SHAPE.max_subscribers + 16)
         .history_size(T::SHAPE.history)
         .subscriber_max_buffer_size(T::SHAPE.buffer)
         .enable_safe_overflow(true)
@@ -162,9 +163,9 @@ fn open_event(
         ServiceName::new(&name).map_err(|e| ipc_err(&name, "invalid service name", e))?;
     node.service_builder(&service_name)
         .event()
-        .max_notifiers(16)
+        .max_notifiers(32)
         .max_listeners(4)
-        .max_nodes(32)
+        .max_nodes(64)
         .open_or_create()
         .map_err(|e| ipc_err(&name, "open or create event service", e))
 }
@@ -281,7 +282,7 @@ fn open_bytes(
         .publish_subscribe::<[u8]>()
         .max_publishers(MAX_PUBLISHERS)
         .max_subscribers(MAX_TELEMETRY_SUBSCRIBERS)
-        .max_nodes(MAX_TELEMETRY_SUBSCRIBERS + 4)
+        .max_nodes(MAX_TELEMETRY_SUBSCRIBERS + 8)
         .history_size(1)
         .subscriber_max_buffer_size(1)
         .enable_safe_overflow(true)

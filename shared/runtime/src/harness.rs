@@ -182,6 +182,36 @@ fn lockstep_candidate(
     })
 }
 
+/// The ports the harness opens for every stage process besides the stage's own (a spare
+/// opens them before it waits for its activation; its wake-up listener only afterwards, so
+/// a waiting spare costs the stack's notifications nothing).
+pub(crate) struct HarnessPorts {
+    progress: Output<Progress>,
+    plant_wake: Rc<Notifier<ipc::Service>>,
+    status_out: Output<ProcessStatus>,
+    telemetry: TelemetryOutput,
+    supervision: SupervisionPorts,
+    checkpoint: Option<CheckpointWriter>,
+}
+
+impl HarnessPorts {
+    pub(crate) fn new(p: &Process) -> Result<Self, StartError> {
+        let period_ns = p.schedule.role_period(p.role) * p.schedule.step_period_ns();
+        Ok(Self {
+            progress: p.output_on::<Progress>(&rtflight_msg::progress_suffix(p.role))?,
+            plant_wake: p.notifier(Role::Plant)?,
+            status_out: p.output_on::<ProcessStatus>(&rtflight_msg::status_suffix(p.role))?,
+            telemetry: TelemetryOutput::new(p)?,
+            supervision: SupervisionPorts::new(p, period_ns)?,
+            checkpoint: if is_stateful(p.role) {
+                Some(CheckpointWriter::new(p)?)
+            } else {
+                None
+            },
+        })
+    }
+}
+
 impl Process {
     /// Runs the stage loop until SIGTERM/SIGINT (or its supervisor's death ends the flight).
     /// `inputs` are every subscription the stage reads (the trigger among them); `step` runs
@@ -204,6 +234,19 @@ impl Process {
                     "{role}: the trigger input {trigger_topic} is not among the inputs"
                 ))
             })?;
+        self.activate()?;
+        let prepared = self.harness.borrow_mut().take();
+        let HarnessPorts {
+            progress,
+            plant_wake,
+            status_out,
+            mut telemetry,
+            mut supervision,
+            mut checkpoint,
+        } = match prepared {
+            Some(ports) => ports,
+            None => HarnessPorts::new(&self)?,
+        };
         let listener = rtflight_msg::wake_listener(&self.node, self.vehicle(), role)?;
         let waitset = WaitSetBuilder::new()
             .signal_handling_mode(SignalHandlingMode::Disabled)
@@ -212,19 +255,9 @@ impl Process {
         let _guard = waitset
             .attach_notification(&listener)
             .map_err(|e| StartError::Other(format!("attach listener to WaitSet: {e:?}")))?;
-        let progress = self.output_on::<Progress>(&rtflight_msg::progress_suffix(role))?;
-        let plant_wake = self.notifier(Role::Plant)?;
-        let status_out = self.output_on::<ProcessStatus>(&rtflight_msg::status_suffix(role))?;
-        let mut telemetry = TelemetryOutput::new(&self)?;
 
         let lockstep = self.mode == Mode::Lockstep;
         let period_ns = self.schedule.role_period(role) * self.schedule.step_period_ns();
-        let mut supervision = SupervisionPorts::new(&self, period_ns)?;
-        let mut checkpoint = if is_stateful(role) {
-            Some(CheckpointWriter::new(&self)?)
-        } else {
-            None
-        };
         let names: Vec<&str> = inputs.iter().map(|i| i.name()).collect();
         let mut metrics = LoopMetrics::new(period_ns, &names, role == Role::Actuator, !lockstep);
         let stale_periods = self.config.runtime.stale_periods;
@@ -240,10 +273,10 @@ impl Process {
         let lockstep_timeout_ns = u64::from(self.config.runtime.lockstep_timeout_ms) * 1_000_000;
         let busy_poll = self.config.placement(role).busy_poll;
 
+        self.become_ready();
         let mut status = ProcessStatus::new(ProcessState::Ready);
-        status.rt_applied = self.rt.bits();
+        status.rt_applied = self.rt().bits();
         status.lockstep = lockstep;
-        self.mark_phase(rtflight_msg::StartupPhase::Ready);
         let phases = self.phases.get();
         let publish_status = |status: &mut ProcessStatus, metrics: &LoopMetrics, last_step: u64| {
             status.cpu_time_ns = process_cpu_time_ns();

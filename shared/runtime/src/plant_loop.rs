@@ -120,7 +120,8 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     );
     let mut telemetry = TelemetryOutput::new(p)?;
     let mut status = ProcessStatus::new(ProcessState::Ready);
-    status.rt_applied = p.rt.bits();
+    p.become_ready();
+    status.rt_applied = p.rt().bits();
     status.lockstep = p.mode == Mode::Lockstep;
     let mut recorder = FlightRecorder::default();
     // Every port is opened before the plant says it is ready.
@@ -152,7 +153,6 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     // Start: on the launcher's go, or (by hand) once every other role is ready. The status
     // goes out every 100 ms meanwhile, so late subscribers (rtflight top) see the plant.
     let mut last_ready_ns = monotonic_ns();
-    p.mark_phase(msg::StartupPhase::Ready);
     status.phases_ns = p.phases.get();
     let (max_steps, plan) = loop {
         supervision.drain(p);

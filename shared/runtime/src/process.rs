@@ -62,6 +62,8 @@ pub enum StartError {
     Ipc(IpcError),
     /// Anything else (I/O, invalid argument).
     Other(String),
+    /// A spare the supervisor let go without activating it (not an error).
+    Released,
 }
 
 impl fmt::Display for StartError {
@@ -70,6 +72,7 @@ impl fmt::Display for StartError {
             StartError::Config(e) => write!(f, "{e}"),
             StartError::Ipc(e) => write!(f, "{e}"),
             StartError::Other(e) => f.write_str(e),
+            StartError::Released => f.write_str("released by the supervisor"),
         }
     }
 }
@@ -111,8 +114,13 @@ pub struct Process {
     pub schedule: Schedule,
     /// Lockstep or real-time.
     pub mode: Mode,
-    /// Real-time set-up achieved.
-    pub rt: RtReport,
+    /// Real-time set-up achieved (pinning and priority come at the end of start-up).
+    pub(crate) rt: Cell<RtReport>,
+    /// Core and priority this process takes once ready.
+    pub(crate) placement: rtflight_config::Placement,
+    /// A spare: started ahead of need, it opens its ports and waits for the supervisor to
+    /// hand it a restore envelope (its activation).
+    pub(crate) spare: bool,
     pub(crate) name: String,
     pub(crate) node: Node<ipc::Service>,
     pub(crate) notifiers: RefCell<BTreeMap<Role, Rc<Notifier<ipc::Service>>>>,
@@ -121,7 +129,9 @@ pub struct Process {
     /// history when the supervisor says a peer is ready.
     pub(crate) publishers: RefCell<Vec<Rc<dyn UpdateConnections>>>,
     /// What the supervisor handed this restarted process.
-    pub(crate) restore: Option<RestoreEnvelope>,
+    pub(crate) restore: RefCell<Option<RestoreEnvelope>>,
+    /// The harness's ports, opened ahead (by a spare before it waits for its activation).
+    pub(crate) harness: RefCell<Option<crate::harness::HarnessPorts>>,
     /// Start-up phase times (CLOCK_MONOTONIC): see [`rtflight_msg::StartupPhase`].
     pub(crate) phases: Cell<[u64; rtflight_msg::STARTUP_PHASES]>,
     /// Hash of everything a checkpoint depends on but the stage layout.
@@ -149,6 +159,10 @@ pub enum Restored {
 /// Environment variable that tells a process it is a restart with a restore envelope on its
 /// standard input.
 pub const RESTORE_ENV: &str = "RTFLIGHT_RESTORE";
+
+/// Environment variable that makes a process a spare: it starts, opens its ports, then
+/// waits on its standard input for the restore envelope that activates it.
+pub const SPARE_ENV: &str = "RTFLIGHT_SPARE";
 
 /// FNV-1a, 64 bit: a stable hash (the same in every process and build of one source).
 pub fn fnv1a(bytes: &[u8], seed: u64) -> u64 {
@@ -220,7 +234,8 @@ impl Process {
             .as_bytes(),
             0,
         );
-        let restore = read_restore(role)?;
+        let spare = std::env::var_os(SPARE_ENV).is_some();
+        let restore = if spare { None } else { read_restore(role)? };
         // Lockstep is a simulation run as fast as the machine allows: at SCHED_FIFO its
         // always-runnable chain would starve everything else on the core (another stack
         // included) for no gain (measured: 21.9x real time at FIFO, 21.2x at SCHED_OTHER), so
@@ -229,7 +244,13 @@ impl Process {
         if !args.stack.realtime {
             placement.priority = 0;
         }
-        let rt = realtime::apply(&name, &placement, config.runtime.mlockall);
+        // Memory is locked now; the core and the priority are taken at the end of start-up
+        // ([`Process::become_ready`]), so a restart does not take the CPU from the live stages
+        // while it opens its ports.
+        let rt = RtReport {
+            mlocked: realtime::lock_memory(&name, config.runtime.mlockall),
+            ..RtReport::default()
+        };
         phases[rtflight_msg::StartupPhase::Realtime as usize] = crate::clock::monotonic_ns();
         let node = rtflight_msg::create_node(&config.vehicle.name, &name)?;
         // Remove what crashed processes of this vehicle left behind (under a supervisor, the
@@ -250,13 +271,16 @@ impl Process {
             mission,
             params,
             schedule,
-            rt,
+            rt: Cell::new(rt),
+            placement,
+            spare,
             name,
             node,
             notifiers: RefCell::new(BTreeMap::new()),
             pid: std::process::id(),
             publishers: RefCell::new(Vec::new()),
-            restore,
+            restore: RefCell::new(restore),
+            harness: RefCell::new(None),
             phases: Cell::new(phases),
             params_hash,
         })
@@ -265,8 +289,16 @@ impl Process {
     /// Restores `stage` from the checkpoint the supervisor handed this restarted process
     /// (a warm restart), if there is one of this role, parameters and stage layout; says
     /// once on stderr how it started.
-    pub fn restore<S: serde::de::DeserializeOwned>(&self, stage: &mut S) -> Restored {
-        let restored = match &self.restore {
+    ///
+    /// A spare waits here for its activation (the supervisor writes the envelope when the
+    /// role it stands in for dies); every other port of the process is open by then.
+    pub fn restore<S: serde::de::DeserializeOwned>(
+        &self,
+        stage: &mut S,
+    ) -> Result<Restored, StartError> {
+        self.activate()?;
+        let envelope = self.restore.borrow();
+        let restored = match &*envelope {
             None => Restored::Fresh,
             Some(envelope) => match &envelope.checkpoint {
                 None => Restored::Cold {
@@ -302,15 +334,54 @@ impl Process {
                 "{}: warm restart from the checkpoint of step {step}",
                 self.name
             ),
-            Restored::Cold { reason } => eprintln!("{}: cold restart: {reason}", self.name),
+            Restored::Cold { reason } if crate::supervision::is_stateful(self.role) => {
+                eprintln!("{}: cold restart: {reason}", self.name)
+            }
+            Restored::Cold { .. } => {}
         }
         self.mark_phase(rtflight_msg::StartupPhase::Restored);
-        restored
+        Ok(restored)
+    }
+
+    /// A spare: opens the harness's ports, then waits for the envelope that activates it.
+    /// A no-op for any other process, and after the activation.
+    pub(crate) fn activate(&self) -> Result<(), StartError> {
+        if !self.spare || self.restore.borrow().is_some() {
+            return Ok(());
+        }
+        if self.harness.borrow().is_none() {
+            let ports = crate::harness::HarnessPorts::new(self)?;
+            *self.harness.borrow_mut() = Some(ports);
+        }
+        match read_envelope(self.role)? {
+            Some(envelope) => {
+                *self.restore.borrow_mut() = Some(envelope);
+                Ok(())
+            }
+            // The supervisor closed the pipe without activating: it no longer needs a spare.
+            None => Err(StartError::Released),
+        }
+    }
+
+    /// The end of start-up: takes the configured core and SCHED_FIFO priority.
+    pub(crate) fn become_ready(&self) {
+        let mut rt = self.rt.get();
+        if let Some(core) = self.placement.core {
+            rt.pinned = realtime::pin(&self.name, core);
+        }
+        rt.fifo = realtime::apply_priority(&self.name, self.placement.priority);
+        self.rt.set(rt);
+        self.mark_phase(rtflight_msg::StartupPhase::Ready);
+    }
+
+    /// Real-time set-up achieved.
+    pub fn rt(&self) -> RtReport {
+        self.rt.get()
     }
 
     /// The vehicle's safety registers the supervisor handed this restarted process.
     pub fn safety_registers(&self) -> Option<SafetyRegisters> {
-        self.restore.as_ref().and_then(|e| e.registers)
+        self.restore.borrow().as_ref().and_then(|e| e.registers)
     }
 
     /// The vehicle status the safety registers describe, for a restarted stage to use until
@@ -349,7 +420,7 @@ impl Process {
 
     /// `true` if this process is a restart (not the first start of the flight).
     pub fn is_restart(&self) -> bool {
-        self.restore.is_some()
+        self.restore.borrow().is_some()
     }
 
     /// The hash a checkpoint of stage type `S` of this process carries.
@@ -665,12 +736,42 @@ fn read_restore(role: Role) -> Result<Option<RestoreEnvelope>, StartError> {
     if std::env::var_os(RESTORE_ENV).is_none() {
         return Ok(None);
     }
+    read_envelope(role)?
+        .map(Some)
+        .ok_or_else(|| StartError::Other("the restore envelope is empty".to_owned()))
+}
+
+/// Reads standard input to its end and decodes the envelope (`None`: nothing was written).
+/// A signal (stop request, or the supervisor's death) ends the wait.
+fn read_envelope(role: Role) -> Result<Option<RestoreEnvelope>, StartError> {
     use std::io::Read;
     let mut bytes = Vec::new();
-    std::io::stdin()
-        .take(1 << 20)
-        .read_to_end(&mut bytes)
-        .map_err(|e| StartError::Other(format!("cannot read the restore envelope: {e}")))?;
+    let mut stdin = std::io::stdin().lock();
+    let mut chunk = [0u8; 4096];
+    loop {
+        match stdin.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) if bytes.len() + n <= 1 << 20 => bytes.extend_from_slice(&chunk[..n]),
+            Ok(_) => {
+                return Err(StartError::Other(
+                    "the restore envelope is too large".to_owned(),
+                ));
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {
+                if signals::stop_requested() || signals::orphaned() {
+                    return Err(StartError::Released);
+                }
+            }
+            Err(e) => {
+                return Err(StartError::Other(format!(
+                    "cannot read the restore envelope: {e}"
+                )));
+            }
+        }
+    }
+    if bytes.is_empty() {
+        return Ok(None);
+    }
     let envelope = RestoreEnvelope::decode(&bytes)
         .map_err(|e| StartError::Other(format!("bad restore envelope: {e}")))?;
     if envelope.role != role {
@@ -688,7 +789,7 @@ pub fn main_with(role: Role, body: impl FnOnce(Process) -> Result<(), StartError
     let name = format!("rtflight-{}", role.name());
     let result = Process::start(role).and_then(body);
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) | Err(StartError::Released) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{name}: {e}");
             ExitCode::from(2)

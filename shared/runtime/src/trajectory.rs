@@ -81,7 +81,12 @@ impl TrajectoryWriter {
     /// Queues the row of `step`; when the queue is full in blocking mode, calls
     /// `while_waiting` (the plant's heartbeat: waiting for the disk is not a hang) between
     /// short sleeps until there is room.
-    pub fn push_waiting(&mut self, step: u64, truth: &GroundTruth, mut while_waiting: impl FnMut()) {
+    pub fn push_waiting(
+        &mut self,
+        step: u64,
+        truth: &GroundTruth,
+        mut while_waiting: impl FnMut(),
+    ) {
         let Some(sender) = &self.sender else { return };
         let mut row = (step, *truth);
         loop {
