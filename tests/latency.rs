@@ -239,7 +239,7 @@ fn top_against_a_running_stack_prints_every_process() {
     );
     let text = String::from_utf8_lossy(&out.stdout);
     let last = text.rsplit("rtflight top").next().unwrap();
-    for (pid, cmd) in stack.children() {
+    for (pid, cmd) in stack.primaries() {
         let role = cmd
             .split("rtflight-")
             .nth(1)

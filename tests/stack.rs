@@ -272,7 +272,7 @@ fn ctrl_c_mid_flight_stops_every_process_and_leaves_no_shared_memory() {
     let (vehicle, config) = unique_config("ctrlc", &[]);
     let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
     stack.wait_until_flying(Duration::from_secs(30));
-    assert_eq!(stack.children().len(), 7, "{:?}", stack.children());
+    assert_eq!(stack.primaries().len(), 7, "{:?}", stack.children());
     // SAFETY: kill(2) on the launcher this test started.
     unsafe { libc::kill(stack.pid(), libc::SIGINT) };
     let out = stack.wait(Duration::from_secs(30));
@@ -405,12 +405,7 @@ fn stale_motor_commands_make_the_actuator_output_disarmed_values_until_they_resu
     };
     // Wait for armed outputs (after the preflight settle time).
     assert!(latest(&|o| o.armed), "never armed");
-    let mixer = stack
-        .children()
-        .into_iter()
-        .find(|(_, c)| c.contains("rtflight-mixer"))
-        .unwrap()
-        .0;
+    let mixer = stack.primary("mixer").unwrap();
     // SAFETY: kill(2) on a process of this test's stack.
     unsafe { libc::kill(mixer, libc::SIGSTOP) };
     let stopped = std::time::Instant::now();

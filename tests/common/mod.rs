@@ -155,6 +155,14 @@ pub fn processes_with(needle: &str) -> Vec<(i32, String)> {
     found
 }
 
+/// `true` if `pid` is a spare standing by (its environment says so).
+pub fn is_spare(pid: i32) -> bool {
+    let needle = format!("{}=1", rtflight_runtime::process::SPARE_ENV);
+    std::fs::read(format!("/proc/{pid}/environ"))
+        .map(|env| env.split(|b| *b == 0).any(|kv| kv == needle.as_bytes()))
+        .unwrap_or(false)
+}
+
 /// The stack's processes must be built: `cargo build --release --workspace`.
 pub fn require_stack_binaries() {
     let dir = std::path::Path::new(env!("CARGO_BIN_EXE_rtflight"))
@@ -191,10 +199,20 @@ pub struct Finished {
 impl Stack {
     /// Starts `rtflight fly --config <config> <args…>`.
     pub fn fly(vehicle: &str, config: &std::path::Path, args: &[&str]) -> Self {
+        Self::run("fly", vehicle, config, args)
+    }
+
+    /// Starts `rtflight chaos --config <config> <args…>`.
+    pub fn chaos(vehicle: &str, config: &std::path::Path, args: &[&str]) -> Self {
+        Self::run("chaos", vehicle, config, args)
+    }
+
+    /// Starts `rtflight <command> --config <config> <args…>`.
+    pub fn run(command: &str, vehicle: &str, config: &std::path::Path, args: &[&str]) -> Self {
         require_stack_binaries();
         use std::io::Read;
         let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-            .arg("fly")
+            .arg(command)
             .arg("--config")
             .arg(config)
             .args(args)
@@ -228,12 +246,21 @@ impl Stack {
         self.child.as_ref().map_or(0, |c| c.id() as i32)
     }
 
-    /// Processes of this stack (the launcher's children carry the config path).
+    /// Processes of this stack, spares included (the launcher's children carry the config
+    /// path).
     pub fn children(&self) -> Vec<(i32, String)> {
         let needle = self.config.display().to_string();
         processes_with(&needle)
             .into_iter()
             .filter(|(pid, cmd)| *pid != self.pid() && cmd.contains("rtflight-"))
+            .collect()
+    }
+
+    /// The processes of this stack that were not started as spares.
+    pub fn primaries(&self) -> Vec<(i32, String)> {
+        self.children()
+            .into_iter()
+            .filter(|(pid, _)| !is_spare(*pid))
             .collect()
     }
 
@@ -281,13 +308,65 @@ impl Stack {
     pub fn wait_until_flying(&self, timeout: std::time::Duration) {
         let deadline = std::time::Instant::now() + timeout;
         while std::time::Instant::now() < deadline {
-            if self.children().len() == 7 {
+            if self.primaries().len() == 7 {
                 std::thread::sleep(std::time::Duration::from_millis(1500));
                 return;
             }
             std::thread::sleep(std::time::Duration::from_millis(20));
         }
         panic!("the stack did not start within {timeout:?}");
+    }
+}
+
+impl Stack {
+    /// Waits until the simulated vehicle is 2 m above the ground (its ground truth says so).
+    pub fn wait_until_airborne(&self, timeout: std::time::Duration) {
+        use rtflight_runtime::InputPort;
+        self.wait_until_flying(timeout);
+        let node = rtflight_msg::create_node(&self.vehicle, "rtflight-test-watch").expect("node");
+        let truth: rtflight_runtime::Input<rtflight_msg::GroundTruth> =
+            rtflight_runtime::process::subscribe_standalone(
+                &node,
+                &self.vehicle,
+                <rtflight_msg::GroundTruth as rtflight_msg::Wire>::NAME,
+            )
+            .expect("ground truth");
+        let deadline = std::time::Instant::now() + timeout;
+        while std::time::Instant::now() < deadline {
+            truth.drain();
+            if truth.latest().is_some_and(|t| -t.value.position.z > 2.0) {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        panic!("the vehicle was not airborne within {timeout:?}");
+    }
+
+    /// The pid of the process running `role` now, as the supervisor says (a spare that took
+    /// over is the primary; a spare standing by is not).
+    pub fn primary(&self, role: &str) -> Option<i32> {
+        use rtflight_runtime::InputPort;
+        let role = rtflight_laws::schedule::Role::from_name(role)?;
+        let node = rtflight_msg::create_node(&self.vehicle, "rtflight-test-watch").ok()?;
+        let state: rtflight_runtime::Input<rtflight_msg::SupervisorState> =
+            rtflight_runtime::process::subscribe_standalone(
+                &node,
+                &self.vehicle,
+                <rtflight_msg::SupervisorState as rtflight_msg::Wire>::NAME,
+            )
+            .ok()?;
+        // History reaches a new subscriber with the supervisor's next publication (≤ 100 ms).
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(2);
+        while std::time::Instant::now() < deadline {
+            state.drain();
+            if let Some(s) = state.latest() {
+                let r = s.value.role(role);
+                return (r.pid != 0 && r.supervised() == rtflight_msg::Supervised::Up)
+                    .then_some(r.pid as i32);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        None
     }
 }
 

@@ -280,3 +280,82 @@ mod missions {
         );
     }
 }
+
+#[test]
+fn runtime_supervision_is_read_with_defaults_per_role() {
+    use crate::runtime::{MIN_HANG_TIMEOUT_MS, RestartPolicy};
+    let c = parse(
+        "[runtime.position]\nrestart = \"always\"\nmax_restarts = 3\nrestart_window_s = 2.5\nrestart_backoff_ms = 20\nhang_timeout_ms = 120\nwarm_restart = false\nspare = false\n",
+    )
+    .unwrap();
+    let p = c.supervision(Role::Position);
+    assert_eq!(p.restart, RestartPolicy::Always);
+    assert_eq!(p.max_restarts, 3);
+    assert_eq!(p.restart_window_ms, 2500);
+    assert_eq!(p.restart_backoff_ms, 20);
+    assert_eq!(p.hang_timeout_ms, 120);
+    assert!(!p.warm_restart && !p.spare);
+    assert_eq!(p.hang_timeout_ns(1_250_000), 120_000_000);
+    // Defaults: on-failure with a spare for the control roles, never for the plant.
+    let a = c.supervision(Role::Attitude);
+    assert_eq!(a.restart, RestartPolicy::OnFailure);
+    assert!(a.warm_restart && a.spare);
+    assert_eq!(c.supervision(Role::Plant).restart, RestartPolicy::Never);
+    assert!(!c.supervision(Role::Plant).spare);
+    // The automatic hang timeout: five periods, at least the floor.
+    assert_eq!(
+        a.hang_timeout_ns(1_250_000),
+        u64::from(MIN_HANG_TIMEOUT_MS) * 1_000_000
+    );
+    assert_eq!(a.hang_timeout_ns(50_000_000), 250_000_000);
+}
+
+#[test]
+fn bad_supervision_settings_name_the_key_and_reason() {
+    for (text, expected) in [
+        (
+            "[runtime.position]\nrestart = \"sometimes\"\n",
+            "[runtime.position] restart = \"sometimes\" is not \"never\", \"on-failure\" or \"always\"",
+        ),
+        (
+            "[runtime.plant]\nrestart = \"on-failure\"\n",
+            "the plant is the simulated world and is never restarted",
+        ),
+        ("[runtime.plant]\nspare = true\n", "[runtime.plant] spare"),
+        (
+            "[runtime.mixer]\nrestart_window_s = 0\n",
+            "[runtime.mixer] restart_window_s = 0 must be from 0.1 to 3600 s",
+        ),
+        (
+            "[runtime.mixer]\nhang_timeout_ms = -5\n",
+            "[runtime.mixer] hang_timeout_ms = -5 must be an integer from 0 to 600000",
+        ),
+        (
+            "[runtime.mixer]\nwarm_restart = 1\n",
+            "[runtime.mixer] warm_restart = 1 must be true or false",
+        ),
+        (
+            "[runtime.mixer]\nrestarts = 1\n",
+            "[runtime.mixer] restarts is not a known key",
+        ),
+        (
+            "[plant]\nesc_on_timeout = \"brake\"\n",
+            "[plant] esc_on_timeout = \"brake\" is not \"stop\" or \"hold\"",
+        ),
+    ] {
+        let e = parse(text).unwrap_err().to_string();
+        assert!(e.contains(expected), "{text}: {e}");
+    }
+}
+
+#[test]
+fn the_esc_signal_timeout_becomes_physics_steps() {
+    let c = parse("[plant]\nesc_timeout_ms = 50\nesc_on_timeout = \"hold\"\n").unwrap();
+    let mission = crate::default_mission().unwrap().mission;
+    let p = c.stack_params(&mission).unwrap();
+    assert_eq!(p.plant.esc_timeout.steps, 40);
+    assert!(p.plant.esc_timeout.hold);
+    let d = parse("").unwrap().stack_params(&mission).unwrap();
+    assert_eq!(d.plant.esc_timeout.steps, 80, "100 ms at 800 Hz by default");
+    assert!(!d.plant.esc_timeout.hold, "real ESCs stop by default");
+}

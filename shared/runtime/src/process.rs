@@ -297,37 +297,11 @@ impl Process {
         stage: &mut S,
     ) -> Result<Restored, StartError> {
         self.activate()?;
-        let envelope = self.restore.borrow();
-        let restored = match &*envelope {
-            None => Restored::Fresh,
-            Some(envelope) => match &envelope.checkpoint {
-                None => Restored::Cold {
-                    reason: "no checkpoint (warm_restart = false, or none was taken)".to_owned(),
-                },
-                Some(c) if c.params_hash != self.checkpoint_hash::<S>() => Restored::Cold {
-                    reason: format!(
-                        "the checkpoint of step {} was taken with another configuration, mission or build (hash {:016x}, expected {:016x})",
-                        c.header.step,
-                        c.params_hash,
-                        self.checkpoint_hash::<S>()
-                    ),
-                },
-                Some(c) => match postcard::from_bytes::<S>(c.bytes()) {
-                    Ok(state) => {
-                        *stage = state;
-                        Restored::Warm {
-                            step: c.header.step,
-                        }
-                    }
-                    Err(e) => Restored::Cold {
-                        reason: format!(
-                            "the checkpoint of step {} does not decode: {e}",
-                            c.header.step
-                        ),
-                    },
-                },
-            },
-        };
+        let restored = decide_restore(
+            self.restore.borrow().as_ref(),
+            self.checkpoint_hash::<S>(),
+            stage,
+        );
         match &restored {
             Restored::Fresh => {}
             Restored::Warm { step } => eprintln!(
@@ -731,6 +705,44 @@ impl<T: Wire> Output<T> {
     }
 }
 
+/// What a (re)started stage does with what the supervisor handed it: restores `stage` from
+/// a checkpoint of the expected hash (configuration, mission, wire version and stage layout),
+/// and refuses any other — a cold start that says why.
+pub fn decide_restore<S: serde::de::DeserializeOwned>(
+    envelope: Option<&RestoreEnvelope>,
+    expected_hash: u64,
+    stage: &mut S,
+) -> Restored {
+    match envelope {
+        None => Restored::Fresh,
+        Some(envelope) => match &envelope.checkpoint {
+            None => Restored::Cold {
+                reason: "no checkpoint (warm_restart = false, or none was taken)".to_owned(),
+            },
+            Some(c) if c.params_hash != expected_hash => Restored::Cold {
+                reason: format!(
+                    "the checkpoint of step {} was taken with another configuration, mission or build (hash {:016x}, expected {:016x})",
+                    c.header.step, c.params_hash, expected_hash
+                ),
+            },
+            Some(c) => match postcard::from_bytes::<S>(c.bytes()) {
+                Ok(state) => {
+                    *stage = state;
+                    Restored::Warm {
+                        step: c.header.step,
+                    }
+                }
+                Err(e) => Restored::Cold {
+                    reason: format!(
+                        "the checkpoint of step {} does not decode: {e}",
+                        c.header.step
+                    ),
+                },
+            },
+        },
+    }
+}
+
 /// Reads the restore envelope from standard input when the supervisor says there is one.
 fn read_restore(role: Role) -> Result<Option<RestoreEnvelope>, StartError> {
     if std::env::var_os(RESTORE_ENV).is_none() {
@@ -794,5 +806,77 @@ pub fn main_with(role: Role, body: impl FnOnce(Process) -> Result<(), StartError
             eprintln!("{name}: {e}");
             ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::panic)]
+    use super::*;
+    use rtflight_msg::{Checkpoint, MAX_CHECKPOINT_BYTES};
+
+    fn envelope(hash: u64, state: &[u8]) -> RestoreEnvelope {
+        let mut c = Box::new(Checkpoint {
+            header: Header {
+                step: 400,
+                ..Header::default()
+            },
+            params_hash: hash,
+            role: Role::Attitude as u8,
+            reserved: [0; 3],
+            len: state.len() as u32,
+            state: [0; MAX_CHECKPOINT_BYTES],
+        });
+        c.state[..state.len()].copy_from_slice(state);
+        RestoreEnvelope {
+            role: Role::Attitude,
+            checkpoint: Some(c),
+            registers: None,
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_of_the_expected_hash_restores_the_stage() {
+        let mut buffer = [0u8; 64];
+        let bytes = postcard::to_slice(&(7u32, -1.5f32), &mut buffer)
+            .unwrap()
+            .to_vec();
+        let mut stage = (0u32, 0f32);
+        let r = decide_restore(Some(&envelope(42, &bytes)), 42, &mut stage);
+        assert_eq!(r, Restored::Warm { step: 400 });
+        assert_eq!(stage, (7, -1.5));
+    }
+
+    #[test]
+    fn a_checkpoint_of_another_configuration_or_build_is_refused_and_nothing_changes() {
+        let mut buffer = [0u8; 64];
+        let bytes = postcard::to_slice(&(7u32, -1.5f32), &mut buffer)
+            .unwrap()
+            .to_vec();
+        let mut stage = (1u32, 2f32);
+        let r = decide_restore(Some(&envelope(41, &bytes)), 42, &mut stage);
+        let Restored::Cold { reason } = r else {
+            panic!("{r:?}")
+        };
+        assert!(
+            reason.contains("another configuration, mission or build"),
+            "{reason}"
+        );
+        assert_eq!(stage, (1, 2.0), "a refused checkpoint changed the stage");
+        // Bytes that do not decode: refused too.
+        let r = decide_restore(Some(&envelope(42, &[0xff])), 42, &mut stage);
+        assert!(
+            matches!(r, Restored::Cold { ref reason } if reason.contains("does not decode")),
+            "{r:?}"
+        );
+        assert_eq!(stage, (1, 2.0));
+        // No checkpoint: cold; no envelope at all: a first start.
+        let mut empty = envelope(42, &[]);
+        empty.checkpoint = None;
+        assert!(matches!(
+            decide_restore(Some(&empty), 42, &mut stage),
+            Restored::Cold { .. }
+        ));
+        assert_eq!(decide_restore(None, 42, &mut stage), Restored::Fresh);
     }
 }

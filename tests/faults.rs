@@ -1,0 +1,500 @@
+//! Fault injection and supervision (faults.md), launching the real binaries: every control
+//! role killed mid-mission recovers and the run repeats byte for byte; a stopped role is
+//! found hung and restarted; a role past its restart limit is given up and the vehicle lands;
+//! the launcher's death lands the vehicle (real time) or ends the stack (lockstep); a crashed
+//! stack leaves nothing the next flight cannot clean; a restart keeps its core and priority;
+//! warm restarts beat cold ones. Every test leaves no process and no shared memory behind.
+
+// Test helpers: a failed expect is a failed test, with the reason in the message.
+#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
+
+mod common;
+
+use common::{Finished, Stack, leftover_shm, unique_config};
+use std::time::Duration;
+
+/// One stack at a time: these tests measure recoveries, and on two cores parallel stacks
+/// would mostly measure each other.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn json(out: &Finished) -> serde_json::Value {
+    serde_json::from_str(out.stdout.trim())
+        .unwrap_or_else(|e| panic!("not JSON ({e}):\n{}\n{}", out.stdout, out.stderr))
+}
+
+fn assert_nothing_left(stack: &Stack) {
+    for _ in 0..250 {
+        if stack.children().is_empty() && leftover_shm(&stack.vehicle).is_empty() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        stack.children().is_empty(),
+        "processes left: {:?}",
+        stack.children()
+    );
+    assert!(
+        leftover_shm(&stack.vehicle).is_empty(),
+        "shared memory left: {:?}",
+        leftover_shm(&stack.vehicle)
+    );
+}
+
+fn paper() -> String {
+    common::repo("config/missions/paper.toml")
+        .display()
+        .to_string()
+}
+
+fn chaos(tag: &str, replace: &[(&str, &str)], args: &[&str]) -> (Finished, serde_json::Value) {
+    let (vehicle, config) = unique_config(tag, replace);
+    let mut stack = Stack::chaos(&vehicle, &config, args);
+    let out = stack.wait(Duration::from_secs(300));
+    let v = json(&out);
+    assert_nothing_left(&stack);
+    (out, v)
+}
+
+fn roles_of(v: &serde_json::Value) -> Vec<String> {
+    v["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["role"].as_str().unwrap().to_owned())
+        .collect()
+}
+
+#[test]
+fn each_control_role_killed_once_in_lockstep_recovers_and_the_run_repeats_byte_for_byte() {
+    let _one = one_at_a_time();
+    let dir = common::temp_dir("chaos-repeat");
+    let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));
+    let mut runs = Vec::new();
+    for path in [&a, &b] {
+        let (out, v) = chaos(
+            "chaosrepeat",
+            &[],
+            &[
+                "--mission",
+                &paper(),
+                "--kills",
+                "6",
+                "--seed",
+                "7",
+                "--json",
+                "--trajectory",
+                path.to_str().unwrap(),
+            ],
+        );
+        assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+        runs.push(v);
+    }
+    let v = &runs[0];
+    assert_eq!(v["completed"], true, "{v:#}");
+    assert_eq!(v["crashes"], 0, "{v:#}");
+    assert_eq!(v["leaks"], 0, "{v:#}");
+    let mut roles = roles_of(v);
+    roles.sort();
+    assert_eq!(
+        roles,
+        [
+            "actuator",
+            "attitude",
+            "commander",
+            "estimator",
+            "mixer",
+            "position"
+        ]
+    );
+    for role in &roles {
+        assert_eq!(v["restarts"][role], 1, "{role}: {v:#}");
+    }
+    for f in v["faults"].as_array().unwrap() {
+        let deviation = f["max_deviation_m"].as_f64().unwrap();
+        assert!(
+            deviation <= 0.5,
+            "{}: deviation {deviation} m during the recovery",
+            f["role"]
+        );
+        assert!(f["detected_after_us"].as_f64().unwrap() > 0.0, "{f}");
+        assert!(f["first_output_after_ms"].as_f64().is_some(), "{f}");
+        assert!(f["step"].as_u64().is_some(), "{f}");
+    }
+    // Same configuration, mission and seed: the same faults at the same steps, the same bytes.
+    assert_eq!(roles_of(&runs[0]), roles_of(&runs[1]));
+    let (ta, tb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert!(ta.len() > 100_000);
+    assert!(ta == tb, "two chaos runs with the same seed differ");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_chaos_run_without_faults_is_byte_identical_to_the_in_process_reference() {
+    let _one = one_at_a_time();
+    let dir = common::temp_dir("chaos-none");
+    let (a, b) = (dir.join("chaos.csv"), dir.join("sim.csv"));
+    let (out, v) = chaos(
+        "chaosnone",
+        &[],
+        &[
+            "--mission",
+            &paper(),
+            "--kills",
+            "0",
+            "--json",
+            "--trajectory",
+            a.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_eq!(v["faults"].as_array().unwrap().len(), 0);
+    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args(["sim", "--mission", &paper(), "--trajectory"])
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(sim.status.success());
+    assert!(std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_stopped_role_is_found_hung_killed_and_restarted() {
+    let _one = one_at_a_time();
+    let (out, v) = chaos(
+        "chaosstop",
+        &[],
+        &[
+            "--mission",
+            &paper(),
+            "--kills",
+            "1",
+            "--roles",
+            "attitude",
+            "--signal",
+            "stop",
+            "--json",
+        ],
+    );
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let f = &v["faults"][0];
+    assert_eq!(f["signal"], "stop");
+    assert!(
+        f["exit"].as_str().unwrap().contains("hung"),
+        "{f}\n{}",
+        out.stderr
+    );
+    assert!(out.stderr.contains("is stopped: hung"), "{}", out.stderr);
+    // Found by the liveness deadline (50 ms after its last heartbeat, which came at most a
+    // tick of 10 ms before the signal), not by a death (a few ms).
+    assert!(f["detected_after_us"].as_f64().unwrap() >= 35_000.0, "{f}");
+    assert_eq!(v["restarts"]["attitude"], 1);
+    assert_eq!(v["completed"], true);
+}
+
+#[test]
+fn in_real_time_a_stopped_process_is_restarted_from_a_spare_and_the_flight_goes_on() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("rtstop", &[]);
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--realtime", "--duration", "14", "--json"],
+    );
+    stack.wait_until_airborne(Duration::from_secs(60));
+    let pid = stack.primary("position").expect("position process");
+    // SAFETY: kill(2) on a process of this test's stack.
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    let out = stack.wait(Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_eq!(v["restarts"]["position"], 1, "{}", out.stderr);
+    let r = &v["recoveries"][0];
+    assert_eq!(r["role"], "position");
+    assert_eq!(r["signal"], "hang");
+    assert!(r["first_output_after_ms"].as_f64().is_some(), "{r}");
+    assert!(
+        out.stderr
+            .contains(&format!("(pid {pid}) sent no heartbeat")),
+        "{}",
+        out.stderr
+    );
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn past_its_restart_limit_a_role_is_given_up_the_vehicle_lands_and_the_run_names_it() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("giveup", &[("max_restarts", "0")]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--json"]);
+    stack.wait_until_airborne(Duration::from_secs(60));
+    let pid = stack.primary("position").expect("position process");
+    // SAFETY: kill(2) on a process of this test's stack.
+    unsafe { libc::kill(pid, libc::SIGKILL) };
+    let out = stack.wait(Duration::from_secs(120));
+    assert_eq!(out.code, Some(1), "{}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_eq!(v["given_up"]["role"], "position", "{v:#}");
+    assert!(
+        v["failure"]
+            .as_str()
+            .unwrap()
+            .contains("gave up on rtflight-position"),
+        "{v:#}"
+    );
+    assert!(out.stderr.contains("giving up on rtflight-position"));
+    // The vehicle failsafe: the commander lands; the attitude loop descends level.
+    assert_eq!(v["failsafe_events"]["commander: failsafe mode"], 1, "{v:#}");
+    assert_eq!(v["failsafe_events"]["attitude: level descent"], 1, "{v:#}");
+    assert_eq!(v["landed"], true, "{v:#}");
+    assert_eq!(v["completed"], false);
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn after_kill_9_of_the_whole_stack_the_next_flight_cleans_up_and_completes() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("crashall", &[]);
+    let mut crashed = Stack::fly(&vehicle, &config, &["--mission", &paper()]);
+    crashed.wait_until_flying(Duration::from_secs(30));
+    let launcher = crashed.pid();
+    // SAFETY: kill(2) on the launcher this test started, then on its children.
+    unsafe { libc::kill(launcher, libc::SIGKILL) };
+    for (pid, _) in crashed.children() {
+        // SAFETY: as above.
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+    }
+    let _ = crashed.wait(Duration::from_secs(10));
+    for _ in 0..250 {
+        if crashed.children().is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        !leftover_shm(&vehicle).is_empty(),
+        "a killed stack left nothing: the test cannot tell"
+    );
+    // No manual clean-up: the next flight removes what the dead nodes left and flies.
+    let mut next = Stack::fly(&vehicle, &config, &["--mission", &paper(), "--json"]);
+    let out = next.wait(Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_eq!(json(&out)["completed"], true);
+    assert_nothing_left(&next);
+}
+
+#[test]
+fn a_live_stack_of_the_same_vehicle_still_refuses_a_second_one() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("twice", &[]);
+    let mut first = Stack::fly(&vehicle, &config, &["--realtime", "--duration", "8"]);
+    first.wait_until_flying(Duration::from_secs(30));
+    let mut second = Stack::fly(&vehicle, &config, &["--realtime"]);
+    let out = second.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}\n{}", out.stdout, out.stderr);
+    assert!(out.stderr.contains("is already running"), "{}", out.stderr);
+    let out = first.wait(Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_nothing_left(&first);
+    drop(second);
+}
+
+/// (allowed cores, scheduling policy, real-time priority) of `pid`, from `/proc`.
+fn placement(pid: i32) -> (String, u64, u64) {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let cores = status
+        .lines()
+        .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
+        .unwrap()
+        .trim()
+        .to_owned();
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    let fields: Vec<&str> = stat
+        .rsplit_once(')')
+        .unwrap()
+        .1
+        .split_whitespace()
+        .collect();
+    // After the command: state is field 3, rt_priority 40 and policy 41 (proc(5)).
+    let rt_priority = fields[40 - 3].parse().unwrap();
+    let policy = fields[41 - 3].parse().unwrap();
+    (cores, policy, rt_priority)
+}
+
+#[test]
+fn a_restarted_process_keeps_its_core_and_priority() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("placement", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--duration", "12"]);
+    stack.wait_until_flying(Duration::from_secs(30));
+    let before = stack.primary("attitude").expect("attitude process");
+    let placed = placement(before);
+    // SAFETY: kill(2) on a process of this test's stack.
+    unsafe { libc::kill(before, libc::SIGKILL) };
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    let after = loop {
+        match stack.primary("attitude") {
+            Some(pid) if pid != before && placement(pid) == placed => break pid,
+            _ if std::time::Instant::now() > deadline => {
+                panic!(
+                    "no restarted attitude process with {placed:?}: {:?}",
+                    stack.primary("attitude").map(|p| (p, placement(p)))
+                )
+            }
+            _ => std::thread::sleep(Duration::from_millis(20)),
+        }
+    };
+    assert_ne!(after, before);
+    // SCHED_FIFO (policy 1) at the configured priority 80, on core 0.
+    assert_eq!(placed, ("0".to_owned(), 1, 80));
+    let out = stack.wait(Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn warm_restarts_deviate_less_than_cold_ones() {
+    let _one = one_at_a_time();
+    let args = [
+        "--mission",
+        &paper(),
+        "--kills",
+        "4",
+        "--roles",
+        "position,attitude",
+        "--seed",
+        "3",
+        "--json",
+    ];
+    let worst = |v: &serde_json::Value| {
+        v["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f["max_deviation_m"].as_f64().unwrap())
+            .fold(0.0, f64::max)
+    };
+    let (warm_out, warm) = chaos("warm", &[], &args);
+    let (cold_out, cold) = chaos("cold", &[("warm_restart", "false")], &args);
+    assert_eq!(warm_out.code, Some(0), "{}", warm_out.stderr);
+    assert!(
+        warm["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|f| f["warm"] == true),
+        "{warm:#}"
+    );
+    assert!(
+        cold["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|f| f["warm"] == false),
+        "{cold:#}"
+    );
+    assert!(
+        cold_out.stderr.contains("cold restart"),
+        "{}",
+        cold_out.stderr
+    );
+    println!(
+        "largest deviation during a recovery: warm {:.3} m, cold {:.3} m",
+        worst(&warm),
+        worst(&cold)
+    );
+    assert!(
+        worst(&warm) < worst(&cold),
+        "warm {} m is not below cold {} m",
+        worst(&warm),
+        worst(&cold)
+    );
+}
+
+#[test]
+fn when_the_launcher_dies_in_real_time_the_vehicle_lands_and_the_stack_shuts_itself_down() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("orphanrt", &[]);
+    let dir = config.parent().unwrap().to_path_buf();
+    let csv = dir.join("orphan.csv");
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--realtime", "--trajectory", csv.to_str().unwrap()],
+    );
+    stack.wait_until_airborne(Duration::from_secs(60));
+    // SAFETY: kill(2) on the launcher this test started.
+    unsafe { libc::kill(stack.pid(), libc::SIGKILL) };
+    let _ = stack.wait(Duration::from_secs(10));
+    let deadline = std::time::Instant::now() + Duration::from_secs(90);
+    while !stack.children().is_empty() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the orphaned stack is still running: {:?}",
+            stack.children()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    let highest = rows.iter().map(|r| -r[3]).fold(0.0, f64::max);
+    let last = rows.last().unwrap();
+    assert!(highest > 1.5, "it never flew: {highest} m");
+    assert!(-last[3] < 0.1, "ended {} m above the ground", -last[3]);
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn when_the_launcher_dies_in_lockstep_every_process_exits_at_once() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("orphanls", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &[]);
+    stack.wait_until_flying(Duration::from_secs(30));
+    // SAFETY: kill(2) on the launcher this test started.
+    unsafe { libc::kill(stack.pid(), libc::SIGKILL) };
+    let _ = stack.wait(Duration::from_secs(10));
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    while !stack.children().is_empty() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "processes outlived their flight: {:?}",
+            stack.children()
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn chaos_refuses_what_it_cannot_do_with_a_reason() {
+    let mut vehicle = String::new();
+    for (args, expected) in [
+        (vec!["--roles", "plant"], "the plant is the simulated world"),
+        (vec!["--roles", "pilot"], "is not a role"),
+        (vec!["--signal", "hup"], "is not kill, stop or segv"),
+        (
+            vec!["--mission", &paper(), "--kills", "500"],
+            "faults do not fit",
+        ),
+    ] {
+        let (v, config) = unique_config("chaosbad", &[]);
+        vehicle = v;
+        let mut stack = Stack::chaos(&vehicle, &config, &args);
+        let out = stack.wait(Duration::from_secs(60));
+        assert_eq!(out.code, Some(2), "{args:?}: {}", out.stderr);
+        assert!(out.stderr.contains(expected), "{args:?}: {}", out.stderr);
+        assert!(stack.children().is_empty());
+    }
+    assert!(leftover_shm(&vehicle).is_empty());
+}
