@@ -113,6 +113,7 @@ impl ChaosReport {
                     "failsafe_after_us": stat(of_role.iter().filter_map(|f| f.failsafe_after_us(self.lockstep)).collect()),
                     "first_output_after_ms": stat(of_role.iter().filter_map(|f| f.first_output_after_ms()).collect()),
                     "max_deviation_m": stat(of_role.iter().filter_map(|f| f.max_deviation_m).collect()),
+                    "deviation_added_m": stat(of_role.iter().filter_map(|f| f.deviation_added_m).collect()),
                     "max_tilt_deg": stat(of_role.iter().filter_map(|f| f.max_tilt_deg).collect()),
                 }),
             );
@@ -178,7 +179,7 @@ impl ChaosReport {
                 "failsafe [µs]"
             },
             "first output [ms]",
-            "deviation [m] max",
+            "deviation [m] max/+",
             "tilt [°] max"
         );
         for role in Role::ALL {
@@ -197,6 +198,11 @@ impl ChaosReport {
             let max = |v: Vec<f64>| {
                 percentile_values(&v).map_or("-".to_owned(), |(_, _, m)| format!("{m:.3}"))
             };
+            let deviation = format!(
+                "{}/{}",
+                max(of_role.iter().filter_map(|f| f.max_deviation_m).collect()),
+                max(of_role.iter().filter_map(|f| f.deviation_added_m).collect())
+            );
             println!(
                 "{:<10} {:>5} {:>22} {:>22} {:>22} {:>20} {:>16}",
                 role.name(),
@@ -219,7 +225,7 @@ impl ChaosReport {
                         .filter_map(|f| f.first_output_after_ms())
                         .collect()
                 ),
-                max(of_role.iter().filter_map(|f| f.max_deviation_m).collect()),
+                deviation,
                 max(of_role.iter().filter_map(|f| f.max_tilt_deg).collect()),
             );
         }
@@ -561,15 +567,17 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
             .iter()
             .enumerate()
             .filter(|(_, r)| r.time_s >= from && r.time_s <= to);
-        let (mut dev, mut tilt) = (0.0f64, 0.0f64);
+        let (mut dev, mut tilt, mut at_fault) = (0.0f64, 0.0f64, None);
         for (i, r) in window {
             let d = deviation_at(i, r);
             if d.is_finite() {
                 dev = dev.max(d);
+                at_fault.get_or_insert(d);
             }
             tilt = tilt.max(r.tilt_deg);
         }
         f.max_deviation_m = Some(dev);
+        f.deviation_added_m = Some((dev - at_fault.unwrap_or(0.0)).max(0.0));
         f.max_tilt_deg = Some(tilt);
     }
     let land_target = mission_final_target(&mission, home.0, home.1);

@@ -75,6 +75,9 @@ pub struct FaultRecord {
     pub exit: String,
     /// Largest position deviation during the recovery [m] (filled in by `rtflight chaos`).
     pub max_deviation_m: Option<f64>,
+    /// How much of it the recovery added: the largest deviation minus the deviation at the
+    /// fault [m] (after many faults the run lags the fault-free one; this is the fault's own).
+    pub deviation_added_m: Option<f64>,
     /// Largest tilt during the recovery [deg] (filled in by `rtflight chaos`).
     pub max_tilt_deg: Option<f64>,
 }
@@ -101,6 +104,7 @@ impl FaultRecord {
             warm: false,
             exit: String::new(),
             max_deviation_m: None,
+            deviation_added_m: None,
             max_tilt_deg: None,
         }
     }
@@ -168,6 +172,7 @@ impl FaultRecord {
             "failsafe": self.failsafe_what,
             "first_output_after_ms": self.first_output_after_ms(),
             "max_deviation_m": self.max_deviation_m,
+            "deviation_added_m": self.deviation_added_m,
             "max_tilt_deg": self.max_tilt_deg,
             "warm": self.warm,
             "exit": self.exit,
