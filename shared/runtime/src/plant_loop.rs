@@ -366,7 +366,7 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
     telemetry.publish(&metrics);
     // Give the launcher a moment to take the final samples before the node (and its
     // shared memory) goes away.
-    std::thread::sleep(FINAL_LINGER);
+    signals::linger_for_supervisor(FINAL_LINGER);
     Ok(())
 }
 

@@ -91,3 +91,21 @@ pub fn check_parent() {
         }
     }
 }
+
+/// `false` once the supervisor that started this process is gone (its parent changed);
+/// `true` for a process started by hand.
+pub fn supervisor_alive() -> bool {
+    match supervisor_pid() {
+        // SAFETY: getppid has no preconditions.
+        Some(pid) => (unsafe { libc::getppid() }) as u32 == pid,
+        None => true,
+    }
+}
+
+/// Waits `linger` for a supervisor to take a stopping process's final samples — unless there
+/// is no supervisor left to take them.
+pub fn linger_for_supervisor(linger: std::time::Duration) {
+    if supervisor_alive() && !orphaned() {
+        std::thread::sleep(linger);
+    }
+}
