@@ -7,22 +7,17 @@ use rtflight_launcher::FlyOptions;
 use rtflight_launcher::chaos::{ChaosOptions, chaos};
 use rtflight_laws::schedule::Role;
 use rtflight_msg::FaultSignal;
+use rtflight_runtime::StackArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Options of `rtflight chaos`.
 #[derive(Args, Debug, Clone)]
 pub struct ChaosArgs {
-    /// Configuration file (default: the embedded x500 configuration).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Mission file (default: the embedded survey mission).
-    #[arg(long)]
-    pub mission: Option<PathBuf>,
-    /// Real time: faults at random wall times of a real-time flight (default: lockstep, at
-    /// exact simulation steps).
-    #[arg(long)]
-    pub realtime: bool,
+    /// What to fly and how (as `rtflight fly`). Lockstep: faults at exact simulation steps;
+    /// `--realtime`: at random wall times of a real-time flight.
+    #[command(flatten)]
+    pub stack: StackArgs,
     /// Faults to inject.
     #[arg(long, default_value_t = 6)]
     pub kills: usize,
@@ -38,9 +33,6 @@ pub struct ChaosArgs {
     /// Lockstep: simulated time a faulted role stays down before it is respawned [ms].
     #[arg(long, default_value_t = 20.0)]
     pub downtime_ms: f64,
-    /// Write the ground truth of every physics step to this CSV file.
-    #[arg(long)]
-    pub trajectory: Option<PathBuf>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -63,10 +55,11 @@ fn parse_signal(s: &str) -> Result<FaultSignal, String> {
 pub fn run(args: &ChaosArgs) -> Result<ExitCode, String> {
     let options = ChaosOptions {
         fly: FlyOptions {
-            config: args.config.clone(),
-            mission: args.mission.clone(),
-            realtime: args.realtime,
-            trajectory: args.trajectory.clone(),
+            config: args.stack.config.clone(),
+            mission: args.stack.mission.clone(),
+            realtime: args.stack.realtime,
+            trajectory: args.stack.trajectory.clone(),
+            attitude_setpoint: args.stack.attitude_setpoint.clone(),
             report: args.report.clone(),
             ..FlyOptions::default()
         },

@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::{Finished, Stack, leftover_shm, unique_config};
+use common::{Finished, Stack, assert_nothing_left, json, leftover_shm, unique_config};
 use std::time::Duration;
 
 /// One stack at a time: these tests measure recoveries, and on two cores parallel stacks
@@ -21,30 +21,6 @@ fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
-fn json(out: &Finished) -> serde_json::Value {
-    serde_json::from_str(out.stdout.trim())
-        .unwrap_or_else(|e| panic!("not JSON ({e}):\n{}\n{}", out.stdout, out.stderr))
-}
-
-fn assert_nothing_left(stack: &Stack) {
-    for _ in 0..250 {
-        if stack.children().is_empty() && leftover_shm(&stack.vehicle).is_empty() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert!(
-        stack.children().is_empty(),
-        "processes left: {:?}",
-        stack.children()
-    );
-    assert!(
-        leftover_shm(&stack.vehicle).is_empty(),
-        "shared memory left: {:?}",
-        leftover_shm(&stack.vehicle)
-    );
 }
 
 fn paper() -> String {

@@ -20,31 +20,6 @@ fn heavy() -> std::sync::MutexGuard<'static, ()> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-fn assert_nothing_left(stack: &Stack) {
-    // Give the kernel a moment to finish tearing down exited processes.
-    for _ in 0..50 {
-        if stack.children().is_empty() && leftover_shm(&stack.vehicle).is_empty() {
-            return;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert!(
-        stack.children().is_empty(),
-        "processes left: {:?}",
-        stack.children()
-    );
-    assert!(
-        leftover_shm(&stack.vehicle).is_empty(),
-        "shared memory left: {:?}",
-        leftover_shm(&stack.vehicle)
-    );
-}
-
-fn json(out: &Finished) -> serde_json::Value {
-    serde_json::from_str(out.stdout.trim())
-        .unwrap_or_else(|e| panic!("not JSON ({e}):\n{}\n{}", out.stdout, out.stderr))
-}
-
 #[test]
 fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
     let _heavy = heavy();

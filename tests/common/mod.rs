@@ -414,3 +414,30 @@ pub fn remove_management_file(vehicle: &str) {
         }
     }
 }
+
+/// Waits (up to 5 s, for the kernel to finish tearing exited processes down) until `stack`
+/// has no process and no shared-memory file left, and fails the test naming what is left.
+pub fn assert_nothing_left(stack: &Stack) {
+    for _ in 0..250 {
+        if stack.children().is_empty() && leftover_shm(&stack.vehicle).is_empty() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(
+        stack.children().is_empty(),
+        "processes left: {:?}",
+        stack.children()
+    );
+    assert!(
+        leftover_shm(&stack.vehicle).is_empty(),
+        "shared memory left: {:?}",
+        leftover_shm(&stack.vehicle)
+    );
+}
+
+/// The JSON object a `--json` run printed.
+pub fn json(out: &Finished) -> serde_json::Value {
+    serde_json::from_str(out.stdout.trim())
+        .unwrap_or_else(|e| panic!("not JSON ({e}):\n{}\n{}", out.stdout, out.stderr))
+}

@@ -274,9 +274,27 @@ fn reference(
     let (config, mission) =
         rtflight_runtime::load(options.config.as_deref(), options.mission.as_deref())
             .map_err(|e| LaunchError(e.to_string()))?;
-    let params = config
+    let mut params = config
         .stack_params(&mission.mission)
         .map_err(|e| LaunchError(e.to_string()))?;
+    // The fault-free run flies what the stack flies.
+    use rtflight_laws::control::control_math::AttitudeSetpointConversion;
+    match options.attitude_setpoint.as_deref() {
+        None => {}
+        Some("geometric") => {
+            params.position.control.attitude_setpoint_conversion =
+                AttitudeSetpointConversion::Geometric
+        }
+        Some("linearized") => {
+            params.position.control.attitude_setpoint_conversion =
+                AttitudeSetpointConversion::Linearized
+        }
+        Some(other) => {
+            return Err(LaunchError(format!(
+                "--attitude-setpoint {other:?}: expected geometric or linearized"
+            )));
+        }
+    }
     let mut sim = ReferenceSim::new(&params).map_err(|e| LaunchError(e.to_string()))?;
     let hz = f64::from(params.schedule.rates().physics_hz);
     let max_steps = options.duration.map_or(3600.0 * hz, |d| d * hz).ceil() as u64;

@@ -74,6 +74,29 @@ pub trait Wire: Copy + core::fmt::Debug + ZeroCopySend + 'static {
     fn decode(&self) -> Self::Value;
 }
 
+/// Implements [`Wire`] for an infrastructure payload that is its own value (status,
+/// supervision, checkpoints): no topic, service `$service`, built with `$shape`.
+macro_rules! self_valued_wire {
+    ($name:ident, $service:literal, $shape:expr) => {
+        impl $crate::Wire for $name {
+            type Value = $name;
+            const TOPIC: Option<rtflight_laws::schedule::Topic> = None;
+            const NAME: &'static str = $service;
+            const SHAPE: $crate::Shape = $shape;
+            fn header(&self) -> &$crate::Header {
+                &self.header
+            }
+            fn encode(header: $crate::Header, value: &Self) -> Self {
+                Self { header, ..*value }
+            }
+            fn decode(&self) -> Self {
+                *self
+            }
+        }
+    };
+}
+pub(crate) use self_valued_wire;
+
 /// Lockstep progress: the publisher finished its work for `header.step`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
 #[repr(C)]

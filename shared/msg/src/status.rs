@@ -1,9 +1,8 @@
 //! Process status: each process publishes its own on `status/<role>` (history 1), the
 //! launcher and `rtflight top` read them.
 
-use super::{Header, Wire};
+use super::{Header, self_valued_wire};
 use iceoryx2::prelude::ZeroCopySend;
-use rtflight_laws::schedule::Topic;
 
 /// Lifecycle of a process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -154,17 +153,4 @@ impl ProcessStatus {
     }
 }
 
-impl Wire for ProcessStatus {
-    type Value = ProcessStatus;
-    const TOPIC: Option<Topic> = None;
-    const NAME: &'static str = "status";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn encode(header: Header, value: &Self) -> Self {
-        Self { header, ..*value }
-    }
-    fn decode(&self) -> Self {
-        *self
-    }
-}
+self_valued_wire!(ProcessStatus, "status", crate::Shape::LATEST_VALUE);

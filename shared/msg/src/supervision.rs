@@ -3,7 +3,7 @@
 //! down at which step, and its kill/respawn requests in deterministic fault injection),
 //! failsafe transition events, and stage checkpoints for warm restarts.
 
-use super::{Header, Shape, Wire};
+use super::{Header, Shape, Wire, self_valued_wire};
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::faults::{RoleHealth, StackHealth as LawStackHealth};
 use rtflight_laws::schedule::{Role, Topic};
@@ -25,20 +25,7 @@ pub struct Heartbeat {
     pub connections_generation: u64,
 }
 
-impl Wire for Heartbeat {
-    type Value = Heartbeat;
-    const TOPIC: Option<Topic> = None;
-    const NAME: &'static str = "heartbeat";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn encode(header: Header, value: &Self) -> Self {
-        Self { header, ..*value }
-    }
-    fn decode(&self) -> Self {
-        *self
-    }
-}
+self_valued_wire!(Heartbeat, "heartbeat", Shape::LATEST_VALUE);
 
 /// Service suffix of the per-role heartbeat.
 pub fn heartbeat_suffix(role: Role) -> String {
@@ -142,20 +129,7 @@ impl SupervisorState {
     }
 }
 
-impl Wire for SupervisorState {
-    type Value = SupervisorState;
-    const TOPIC: Option<Topic> = None;
-    const NAME: &'static str = "supervisor";
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn encode(header: Header, value: &Self) -> Self {
-        Self { header, ..*value }
-    }
-    fn decode(&self) -> Self {
-        *self
-    }
-}
+self_valued_wire!(SupervisorState, "supervisor", Shape::LATEST_VALUE);
 
 /// A fault injected at a step: what the plant asks the supervisor to do before it publishes
 /// the step (lockstep fault injection, faults.md §5).
@@ -451,21 +425,7 @@ pub struct FailsafeEvent {
     pub reserved: [u8; 5],
 }
 
-impl Wire for FailsafeEvent {
-    type Value = FailsafeEvent;
-    const TOPIC: Option<Topic> = None;
-    const NAME: &'static str = "events";
-    const SHAPE: Shape = Shape::QUEUE;
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn encode(header: Header, value: &Self) -> Self {
-        Self { header, ..*value }
-    }
-    fn decode(&self) -> Self {
-        *self
-    }
-}
+self_valued_wire!(FailsafeEvent, "events", Shape::QUEUE);
 
 /// Service suffix of the per-role failsafe events.
 pub fn events_suffix(role: Role) -> String {
@@ -496,21 +456,7 @@ pub struct Checkpoint {
     pub state: [u8; MAX_CHECKPOINT_BYTES],
 }
 
-impl Wire for Checkpoint {
-    type Value = Checkpoint;
-    const TOPIC: Option<Topic> = None;
-    const NAME: &'static str = "checkpoint";
-    const SHAPE: Shape = Shape::FEW_READERS;
-    fn header(&self) -> &Header {
-        &self.header
-    }
-    fn encode(header: Header, value: &Self) -> Self {
-        Self { header, ..*value }
-    }
-    fn decode(&self) -> Self {
-        *self
-    }
-}
+self_valued_wire!(Checkpoint, "checkpoint", Shape::FEW_READERS);
 
 impl Checkpoint {
     /// The encoded state.

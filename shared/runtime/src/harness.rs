@@ -149,16 +149,7 @@ fn lockstep_candidate(
         && last_run.is_none_or(|last| k > last)
         && schedule.runs_with(role, k, health)
     {
-        return Some((
-            k,
-            false,
-            Origin {
-                step: k,
-                timestamp_ns: header.origin_timestamp_ns,
-                wall_ns: header.origin_wall_ns,
-                chain_ns: header.chain_ns,
-            },
-        ));
+        return Some((k, false, Origin::from_header(k, &header)));
     }
     // A role with a timer of its own, whose trigger's producer is down: the plant's stack
     // health, published every step while a role is down, is its clock.
@@ -347,12 +338,7 @@ impl Process {
                         last_run.is_none_or(|last| k / p > last / p).then_some((
                             k,
                             false,
-                            Origin {
-                                step: k,
-                                timestamp_ns: header.origin_timestamp_ns,
-                                wall_ns: header.origin_wall_ns,
-                                chain_ns: header.chain_ns,
-                            },
+                            Origin::from_header(k, &header),
                         ))
                     }
                     _ => None,

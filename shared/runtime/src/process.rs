@@ -655,6 +655,18 @@ pub struct Origin {
     pub chain_ns: [u32; 4],
 }
 
+impl Origin {
+    /// The origin a stage's outputs carry when it runs step `step` on the sample `header`.
+    pub fn from_header(step: u64, header: &Header) -> Self {
+        Self {
+            step,
+            timestamp_ns: header.origin_timestamp_ns,
+            wall_ns: header.origin_wall_ns,
+            chain_ns: header.chain_ns,
+        }
+    }
+}
+
 impl<T: Wire> Output<T> {
     /// Publishes `value` for `origin` (no wake-up; see [`notify`](Self::notify)); returns the
     /// header sent, or `None` when the send failed (no memory to loan).
