@@ -519,6 +519,8 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
     .map_err(LaunchError)?;
     let roles = fault_roles(options.kills, &options.roles, &mut rng);
     let mut fly_options = options.fly.clone();
+    // A chaos run that goes wrong must still end: a minute past the fault-free run.
+    fly_options.duration.get_or_insert(reference.end_s + 60.0);
     let own_trajectory = fly_options.trajectory.is_none();
     let trajectory = fly_options.trajectory.clone().unwrap_or_else(|| {
         std::env::temp_dir().join(format!("rtflight-chaos-{}.csv", std::process::id()))
@@ -546,7 +548,11 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
                 .collect(),
         )
     });
-    let flight = fly(&fly_options)?;
+    let flight = fly(&fly_options);
+    if flight.is_err() && own_trajectory {
+        let _ = std::fs::remove_file(&trajectory);
+    }
+    let flight = flight?;
     let rows = read_trajectory(&trajectory).map_err(LaunchError);
     if own_trajectory {
         let _ = std::fs::remove_file(&trajectory);

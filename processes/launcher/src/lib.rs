@@ -448,6 +448,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         let mut flight_wall: Option<Duration> = None;
         let mut display = Display::new(options.quiet, mission.mission.len());
         let mut landing_deadline: Option<Instant> = None;
+        let mut was_armed = false;
         loop {
             supervisor.poll(SUPERVISION_TICK);
             monitor.drain();
@@ -469,6 +470,26 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                 supervisor.inject(role, signal, None);
             }
             let plant = supervisor.status(Role::Plant);
+            // A failsafe that landed and disarmed the vehicle ends the flight: nothing else
+            // will happen (nobody arms it again), and the mission did not complete.
+            if let Some(v) = supervisor.vehicle_status() {
+                if v.armed {
+                    was_armed = true;
+                } else if was_armed
+                    && !v.mission_completed
+                    && v.failsafe
+                    && plant.is_some_and(|p| p.on_ground)
+                {
+                    report.failure.get_or_insert_with(|| {
+                        format!(
+                            "a failsafe landed and disarmed the vehicle at mission item {} of {}",
+                            v.mission.current + 1,
+                            v.mission.count
+                        )
+                    });
+                    break;
+                }
+            }
             if let Some(Verdict::GaveUp {
                 role,
                 reason,

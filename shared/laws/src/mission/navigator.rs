@@ -89,6 +89,8 @@ pub struct Navigator {
     home_alt: f32,
     yaw_sp: f32,
     last_triplet: PositionSetpointTriplet,
+    /// A cold restart: take home's altitude from the next estimate (home is the local origin).
+    rehome: bool,
 }
 
 impl Navigator {
@@ -105,6 +107,7 @@ impl Navigator {
             home_alt: 0.0,
             yaw_sp: f32::NAN,
             last_triplet: PositionSetpointTriplet::default(),
+            rehome: false,
         }
     }
 
@@ -133,6 +136,7 @@ impl Navigator {
         self.state = ItemState::Approach;
         self.started = true;
         self.start = Vec3::zeros();
+        self.rehome = true;
     }
 
     /// `true` once the mission has been started.
@@ -154,6 +158,12 @@ impl Navigator {
             self.started = true;
             self.start = input.position;
             self.home_alt = input.alt;
+            self.yaw_sp = input.heading;
+        }
+        if core::mem::take(&mut self.rehome) {
+            // Home is the local origin: its altitude is the estimate's plus its height (NED z
+            // points down).
+            self.home_alt = input.alt + input.position.z;
             self.yaw_sp = input.heading;
         }
         let projection = MapProjection::new(input.ref_lat, input.ref_lon);

@@ -319,3 +319,35 @@ fn a_cold_restart_keeps_the_vehicle_armed_in_its_mode_at_its_mission_item() {
     assert_eq!(out.setpoint.current.position.x, 3.0);
     assert_eq!(out.setpoint.current.position.y, 4.0);
 }
+
+#[test]
+fn a_cold_restart_takes_home_altitude_from_the_estimate_so_global_items_are_reached() {
+    // Home (the local origin) at 400 m AMSL; the vehicle at 10 m above it, over a lat/lon
+    // waypoint at 10 m: a cold-restarted commander must find it reached.
+    let mission = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 10.0),
+        MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Global {
+                lat: 47.0,
+                lon: 8.0,
+            },
+            10.0,
+        ),
+        MissionItem::new(ItemKind::Land, Horizontal::Here, f32::NAN),
+    ])
+    .unwrap();
+    let mut cmd = CommanderStage::new(CommanderParams::default(), mission);
+    cmd.resume_cold(FlightMode::Mission, false, 1, 1);
+    let mut i = inputs(100.0, true, None);
+    i.local_position.value.position = Vec3::new(0.0, 0.0, -10.0);
+    if let Some(g) = i.global_position.as_mut() {
+        g.value.alt = 410.0;
+    }
+    let out = cmd.step(&i);
+    assert_eq!(
+        out.status.mission.current, 2,
+        "the waypoint under the vehicle was not reached"
+    );
+    assert_eq!(out.setpoint.current.kind, SetpointKind::Land);
+}
