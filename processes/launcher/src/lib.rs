@@ -235,6 +235,12 @@ impl FlyReport {
                     .map_or("-".to_owned(), |v| format!("{v:.1}")),
             );
         }
+        if let Some(counts) = self.failsafe_counts.as_object()
+            && !counts.is_empty()
+        {
+            let list: Vec<String> = counts.iter().map(|(k, n)| format!("{k} ×{n}")).collect();
+            println!("failsafes engaged: {}", list.join(", "));
+        }
         print!("{}", self.latency_table);
         if let Some(f) = &self.failure {
             println!("failure: {f}");
