@@ -1,0 +1,428 @@
+//! A MAVLink link that keeps itself up: a thread of its own opens the connection, reopens it
+//! with a backoff when it breaks (the `mavlink` crate has none), sends our HEARTBEAT at 1 Hz,
+//! judges the peer alive from its HEARTBEATs, and hands received messages over through a
+//! bounded inbox. It never blocks on a dead serial port: it polls with `try_recv` (a 1 ms
+//! port timeout on serial, non-blocking on sockets) and reopens a stream that fell silent
+//! (mavlink-reference.md §1.6). Sending goes straight to the connection from the caller's
+//! thread (UDP, TCP and serial writers are separate from the reader), and fails — counted —
+//! while the link is down.
+
+use crate::endpoint::Endpoint;
+use crate::messages;
+use mavlink::dialects::common::{MavAutopilot, MavMessage, MavState, MavType};
+use mavlink::error::MessageReadError;
+use mavlink::{Connectable, MavConnection, MavHeader, TcpConfig};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+type Connection = mavlink::Connection<MavMessage>;
+
+/// How a link identifies itself and watches its peer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkOptions {
+    /// Our system id (the vehicle's).
+    pub system_id: u8,
+    /// Our component id.
+    pub component_id: u8,
+    /// What our HEARTBEAT says we are.
+    pub mav_type: MavType,
+    /// The autopilot our HEARTBEAT names.
+    pub autopilot: MavAutopilot,
+    /// Our HEARTBEAT period (PX4 and ArduPilot: 1 Hz).
+    pub heartbeat_period: Duration,
+    /// No HEARTBEAT from the peer for this long: the peer is gone (a silent stream is
+    /// reopened).
+    pub peer_timeout: Duration,
+    /// Messages the inbox holds before newer ones are dropped (counted).
+    pub inbox: usize,
+    /// First delay before reopening a broken link; it doubles up to `max_backoff`.
+    pub backoff: Duration,
+    /// Longest delay between two attempts to open.
+    pub max_backoff: Duration,
+}
+
+impl LinkOptions {
+    /// A link of system `system_id`, component `component_id`, with the usual timing.
+    pub fn new(system_id: u8, component_id: u8) -> Self {
+        Self {
+            system_id,
+            component_id,
+            mav_type: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_GENERIC,
+            heartbeat_period: Duration::from_secs(1),
+            peer_timeout: Duration::from_secs(3),
+            inbox: 256,
+            backoff: Duration::from_millis(100),
+            max_backoff: Duration::from_secs(2),
+        }
+    }
+}
+
+/// What a link has done.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkStats {
+    /// Messages sent.
+    pub sent: u64,
+    /// Messages that could not be sent (link down, no peer yet on `udpin`, write error).
+    pub send_failures: u64,
+    /// Messages received.
+    pub received: u64,
+    /// Frames that arrived but did not decode (unknown enum value, bad payload).
+    pub parse_errors: u64,
+    /// Received messages dropped because the inbox was full.
+    pub inbox_dropped: u64,
+    /// Times the link was opened.
+    pub opens: u64,
+    /// Failed attempts to open.
+    pub open_failures: u64,
+    /// HEARTBEATs we sent.
+    pub heartbeats_sent: u64,
+}
+
+#[derive(Default)]
+struct Counters {
+    sent: AtomicU64,
+    send_failures: AtomicU64,
+    received: AtomicU64,
+    parse_errors: AtomicU64,
+    inbox_dropped: AtomicU64,
+    opens: AtomicU64,
+    open_failures: AtomicU64,
+    heartbeats_sent: AtomicU64,
+}
+
+struct Shared {
+    connection: Mutex<Option<Arc<Connection>>>,
+    stop: AtomicBool,
+    broken: AtomicBool,
+    counters: Counters,
+    /// When the peer's last HEARTBEAT arrived, as nanoseconds since `epoch` + 1 (0: never).
+    peer_heartbeat_ns: AtomicU64,
+    epoch: Instant,
+    armed: AtomicBool,
+    custom_mode: AtomicU32,
+    last_error: Mutex<Option<String>>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A poisoned lock only means another thread panicked while holding it; the data (an
+    // optional connection or error text) is still consistent.
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// A MAVLink link kept up by its own thread.
+pub struct Link {
+    endpoint: Endpoint,
+    options: LinkOptions,
+    shared: Arc<Shared>,
+    inbox: Receiver<(MavHeader, MavMessage)>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Link {
+    /// Starts keeping a link to `endpoint` up (it opens in the background; a peer that is
+    /// not there yet is waited for, with the backoff).
+    pub fn open(endpoint: Endpoint, options: LinkOptions) -> Result<Self, String> {
+        let shared = Arc::new(Shared {
+            connection: Mutex::new(None),
+            stop: AtomicBool::new(false),
+            broken: AtomicBool::new(false),
+            counters: Counters::default(),
+            peer_heartbeat_ns: AtomicU64::new(0),
+            epoch: Instant::now(),
+            armed: AtomicBool::new(false),
+            custom_mode: AtomicU32::new(0),
+            last_error: Mutex::new(None),
+        });
+        let (to_inbox, inbox) = sync_channel(options.inbox.max(1));
+        let thread = {
+            let shared = shared.clone();
+            let target = endpoint.clone();
+            std::thread::Builder::new()
+                .name("mavlink-link".into())
+                .spawn(move || keep_up(&target, &options, &shared, &to_inbox))
+                .map_err(|e| format!("{endpoint}: cannot start the link thread: {e}"))?
+        };
+        Ok(Self {
+            endpoint,
+            options,
+            shared,
+            inbox,
+            thread: Some(thread),
+        })
+    }
+
+    /// Where it goes.
+    pub fn endpoint(&self) -> &Endpoint {
+        &self.endpoint
+    }
+
+    /// `true` while the connection is open.
+    pub fn is_open(&self) -> bool {
+        lock(&self.shared.connection).is_some()
+    }
+
+    /// `true` if the peer's last HEARTBEAT is younger than the peer timeout.
+    pub fn peer_alive(&self) -> bool {
+        let at = self.shared.peer_heartbeat_ns.load(Ordering::Acquire);
+        at != 0 && {
+            let now = self.shared.epoch.elapsed().as_nanos() as u64 + 1;
+            now.saturating_sub(at) <= self.options.peer_timeout.as_nanos() as u64
+        }
+    }
+
+    /// Sends `message` now, from the caller's thread; `false` (counted) if it could not be
+    /// sent.
+    pub fn send(&self, message: &MavMessage) -> bool {
+        let connection = lock(&self.shared.connection).clone();
+        let ok = connection.is_some_and(|c| send_on(&c, &self.options, message, &self.shared));
+        if ok {
+            self.shared.counters.sent.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.shared
+                .counters
+                .send_failures
+                .fetch_add(1, Ordering::Relaxed);
+        }
+        ok
+    }
+
+    /// What our HEARTBEAT says: armed, and the custom mode.
+    pub fn set_heartbeat(&self, armed: bool, custom_mode: u32) {
+        self.shared.armed.store(armed, Ordering::Relaxed);
+        self.shared
+            .custom_mode
+            .store(custom_mode, Ordering::Relaxed);
+    }
+
+    /// The next received message, if any (never blocks).
+    pub fn try_recv(&self) -> Option<(MavHeader, MavMessage)> {
+        self.inbox.try_recv().ok()
+    }
+
+    /// The next received message, waiting at most `timeout`.
+    pub fn recv_timeout(&self, timeout: Duration) -> Option<(MavHeader, MavMessage)> {
+        self.inbox.recv_timeout(timeout).ok()
+    }
+
+    /// The counters.
+    pub fn stats(&self) -> LinkStats {
+        let c = &self.shared.counters;
+        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        LinkStats {
+            sent: get(&c.sent),
+            send_failures: get(&c.send_failures),
+            received: get(&c.received),
+            parse_errors: get(&c.parse_errors),
+            inbox_dropped: get(&c.inbox_dropped),
+            opens: get(&c.opens),
+            open_failures: get(&c.open_failures),
+            heartbeats_sent: get(&c.heartbeats_sent),
+        }
+    }
+
+    /// The last reason the link could not be opened or broke, if any.
+    pub fn last_error(&self) -> Option<String> {
+        lock(&self.shared.last_error).clone()
+    }
+}
+
+impl Drop for Link {
+    fn drop(&mut self) {
+        self.shared.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn send_on(
+    connection: &Connection,
+    options: &LinkOptions,
+    message: &MavMessage,
+    shared: &Shared,
+) -> bool {
+    let header = MavHeader {
+        system_id: u32::from(options.system_id),
+        component_id: options.component_id,
+        sequence: 0,
+    };
+    match connection.send(&header, message) {
+        // `udpin` before any peer spoke: nothing went out.
+        Ok(0) => false,
+        Ok(_) => true,
+        Err(e) => {
+            *lock(&shared.last_error) = Some(format!("send failed: {e}"));
+            shared.broken.store(true, Ordering::Release);
+            false
+        }
+    }
+}
+
+/// Sleeps `d`, waking early on a stop request; `false` if stopped.
+fn nap(shared: &Shared, d: Duration) -> bool {
+    let until = Instant::now() + d;
+    while Instant::now() < until {
+        if shared.stop.load(Ordering::Acquire) {
+            return false;
+        }
+        std::thread::sleep((until - Instant::now()).min(Duration::from_millis(20)));
+    }
+    !shared.stop.load(Ordering::Acquire)
+}
+
+/// Opens `endpoint` (a `tcpin` endpoint waits for its one client on `listener`, checking for
+/// a stop request).
+fn connect(
+    endpoint: &Endpoint,
+    listener: &mut Option<std::net::TcpListener>,
+    shared: &Shared,
+) -> std::io::Result<Option<Connection>> {
+    let connection = match endpoint {
+        Endpoint::TcpIn(addr) => {
+            if listener.is_none() {
+                let l = std::net::TcpListener::bind(addr)?;
+                l.set_nonblocking(true)?;
+                *listener = Some(l);
+            }
+            let Some(l) = listener.as_ref() else {
+                return Ok(None);
+            };
+            let stream = loop {
+                match l.accept() {
+                    Ok((stream, _)) => break stream,
+                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                        if !nap(shared, Duration::from_millis(10)) {
+                            return Ok(None);
+                        }
+                    }
+                    Err(e) => return Err(e),
+                }
+            };
+            stream.set_nonblocking(false)?;
+            stream.set_nodelay(true)?;
+            TcpConfig::from_stream(stream)?.connect::<MavMessage>()?
+        }
+        other => mavlink::connect::<MavMessage>(&other.to_string())?,
+    };
+    Ok(Some(connection))
+}
+
+/// The link thread: open, serve until broken or silent, back off, open again.
+fn keep_up(
+    endpoint: &Endpoint,
+    options: &LinkOptions,
+    shared: &Shared,
+    inbox: &SyncSender<(MavHeader, MavMessage)>,
+) {
+    let mut backoff = options.backoff;
+    let mut listener = None;
+    let poll = Duration::from_millis(1);
+    while !shared.stop.load(Ordering::Acquire) {
+        let connection = match connect(endpoint, &mut listener, shared) {
+            Ok(Some(c)) => Arc::new(c),
+            Ok(None) => return,
+            Err(e) => {
+                shared
+                    .counters
+                    .open_failures
+                    .fetch_add(1, Ordering::Relaxed);
+                *lock(&shared.last_error) = Some(format!("{endpoint}: cannot open: {e}"));
+                if !nap(shared, backoff) {
+                    return;
+                }
+                backoff = (backoff * 2).min(options.max_backoff);
+                continue;
+            }
+        };
+        backoff = options.backoff;
+        shared.counters.opens.fetch_add(1, Ordering::Relaxed);
+        shared.broken.store(false, Ordering::Release);
+        *lock(&shared.connection) = Some(connection.clone());
+        let opened = Instant::now();
+        let mut last_frame = Instant::now();
+        let mut last_heartbeat: Option<Instant> = None;
+        loop {
+            if shared.stop.load(Ordering::Acquire) || shared.broken.load(Ordering::Acquire) {
+                break;
+            }
+            if last_heartbeat.is_none_or(|t| t.elapsed() >= options.heartbeat_period) {
+                last_heartbeat = Some(Instant::now());
+                let hb = messages::heartbeat(
+                    options.mav_type,
+                    options.autopilot,
+                    shared.armed.load(Ordering::Relaxed),
+                    shared.custom_mode.load(Ordering::Relaxed),
+                    MavState::MAV_STATE_ACTIVE,
+                );
+                if send_on(&connection, options, &hb, shared) {
+                    shared
+                        .counters
+                        .heartbeats_sent
+                        .fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            match connection.try_recv() {
+                Ok((header, message)) => {
+                    last_frame = Instant::now();
+                    shared.counters.received.fetch_add(1, Ordering::Relaxed);
+                    let own = header.system_id == u32::from(options.system_id)
+                        && header.component_id == options.component_id;
+                    if matches!(message, MavMessage::HEARTBEAT(_)) && !own {
+                        shared.peer_heartbeat_ns.store(
+                            shared.epoch.elapsed().as_nanos() as u64 + 1,
+                            Ordering::Release,
+                        );
+                    }
+                    if let Err(TrySendError::Full(_)) = inbox.try_send((header, message)) {
+                        shared
+                            .counters
+                            .inbox_dropped
+                            .fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                Err(MessageReadError::Parse(_)) => {
+                    shared.counters.parse_errors.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(MessageReadError::Io(e))
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    std::thread::sleep(poll);
+                }
+                // An empty datagram reads as the end of the stream; a socket has no end.
+                Err(MessageReadError::Io(e))
+                    if !endpoint.is_stream() && e.kind() == std::io::ErrorKind::UnexpectedEof =>
+                {
+                    shared.counters.parse_errors.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(MessageReadError::Io(e)) => {
+                    *lock(&shared.last_error) = Some(format!("{endpoint}: {e}"));
+                    break;
+                }
+            }
+            // A stream whose peer fell silent is reopened (a dead serial peer or a half-open
+            // TCP connection never reports an error of its own).
+            if endpoint.is_stream()
+                && last_frame.elapsed() > options.peer_timeout
+                && opened.elapsed() > options.peer_timeout
+            {
+                *lock(&shared.last_error) = Some(format!(
+                    "{endpoint}: nothing received for {} ms",
+                    options.peer_timeout.as_millis()
+                ));
+                break;
+            }
+        }
+        *lock(&shared.connection) = None;
+        drop(connection);
+        if !nap(shared, backoff) {
+            return;
+        }
+    }
+}

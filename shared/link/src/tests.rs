@@ -1,0 +1,266 @@
+//! Links on loopback, one end against the other: delivery both ways, peer liveness from
+//! heartbeats, reconnection after the peer goes away, failures counted while it is gone, and
+//! garbage on the wire survived.
+
+#![allow(clippy::unwrap_used, clippy::panic)]
+
+use super::*;
+use mavlink::dialects::common::MavMessage;
+use std::time::{Duration, Instant};
+
+fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn fast(system_id: u8) -> LinkOptions {
+    LinkOptions {
+        heartbeat_period: Duration::from_millis(50),
+        peer_timeout: Duration::from_millis(400),
+        backoff: Duration::from_millis(20),
+        max_backoff: Duration::from_millis(100),
+        ..LinkOptions::new(system_id, 1)
+    }
+}
+
+fn until(timeout: Duration, mut done: impl FnMut() -> bool) -> bool {
+    let deadline = Instant::now() + timeout;
+    while Instant::now() < deadline {
+        if done() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    false
+}
+
+/// The next message of `link` that `want` accepts (skipping heartbeats and the like).
+fn next(
+    link: &Link,
+    want: impl Fn(&MavMessage) -> bool,
+) -> Option<(mavlink::MavHeader, MavMessage)> {
+    let deadline = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < deadline {
+        if let Some((h, m)) = link.recv_timeout(Duration::from_millis(50))
+            && want(&m)
+        {
+            return Some((h, m));
+        }
+    }
+    None
+}
+
+#[test]
+fn udp_links_carry_messages_both_ways_and_see_each_others_heartbeats() {
+    let port = free_port();
+    let vehicle = Link::open(
+        Endpoint::parse(&format!("udpin:127.0.0.1:{port}")).unwrap(),
+        fast(1),
+    )
+    .unwrap();
+    let peer = Link::open(
+        Endpoint::parse(&format!("udpout:127.0.0.1:{port}")).unwrap(),
+        fast(2),
+    )
+    .unwrap();
+    assert!(until(Duration::from_secs(3), || vehicle.peer_alive()
+        && peer.peer_alive()));
+    assert!(peer.send(&messages::hil_actuator_controls(42, &[0.5; 4], true, true)));
+    let (header, m) = next(&vehicle, |m| {
+        matches!(m, MavMessage::HIL_ACTUATOR_CONTROLS(_))
+    })
+    .unwrap();
+    assert_eq!((header.system_id, header.component_id), (2, 1));
+    let MavMessage::HIL_ACTUATOR_CONTROLS(d) = m else {
+        panic!()
+    };
+    assert_eq!(d.time_usec, 42);
+    assert_eq!(&d.controls[..4], &[0.5; 4]);
+    // udpin answers whoever spoke last.
+    assert!(vehicle.send(&messages::rc_channels_override(2, 1, &[1500])));
+    assert!(next(&peer, |m| matches!(m, MavMessage::RC_CHANNELS_OVERRIDE(_))).is_some());
+    assert!(vehicle.stats().heartbeats_sent > 0 && peer.stats().received > 0);
+}
+
+#[test]
+fn our_heartbeat_says_armed_only_when_told() {
+    let port = free_port();
+    let vehicle = Link::open(
+        Endpoint::parse(&format!("udpout:127.0.0.1:{port}")).unwrap(),
+        fast(1),
+    )
+    .unwrap();
+    let gcs = Link::open(
+        Endpoint::parse(&format!("udpin:127.0.0.1:{port}")).unwrap(),
+        fast(255),
+    )
+    .unwrap();
+    let heartbeat = |armed: bool| {
+        next(&gcs, |m| {
+            matches!(m, MavMessage::HEARTBEAT(_)) && messages::says_armed(m) == armed
+        })
+        .is_some()
+    };
+    assert!(heartbeat(false), "a disarmed heartbeat");
+    vehicle.set_heartbeat(true, 0);
+    assert!(
+        heartbeat(true),
+        "an armed heartbeat after set_heartbeat(true)"
+    );
+}
+
+#[test]
+fn a_tcp_link_reopens_when_its_peer_goes_away_and_comes_back() {
+    let port = free_tcp_port();
+    let address = format!("127.0.0.1:{port}");
+    let client = Link::open(
+        Endpoint::parse(&format!("tcpout:{address}")).unwrap(),
+        fast(1),
+    )
+    .unwrap();
+    // Nobody listens yet: the client backs off and counts.
+    assert!(until(Duration::from_secs(3), || client
+        .stats()
+        .open_failures
+        >= 2));
+    assert!(!client.send(&messages::hil_actuator_controls(1, &[0.1], true, false)));
+    assert!(client.stats().send_failures >= 1);
+    assert!(client.last_error().unwrap().contains(&address));
+    for round in 0..2 {
+        let server = Link::open(
+            Endpoint::parse(&format!("tcpin:{address}")).unwrap(),
+            fast(9),
+        )
+        .unwrap();
+        assert!(
+            until(Duration::from_secs(5), || client.peer_alive()
+                && server.peer_alive()),
+            "round {round}: {:?} / {:?}",
+            client.last_error(),
+            server.last_error()
+        );
+        assert!(client.send(&messages::hil_actuator_controls(round, &[0.3], true, true)));
+        let (_, m) = next(&server, |m| {
+            matches!(m, MavMessage::HIL_ACTUATOR_CONTROLS(_))
+        })
+        .unwrap();
+        let MavMessage::HIL_ACTUATOR_CONTROLS(d) = m else {
+            panic!()
+        };
+        assert_eq!(d.time_usec, round);
+        drop(server);
+    }
+    assert!(client.stats().opens >= 2, "{:?}", client.stats());
+}
+
+#[test]
+fn garbage_truncated_and_corrupted_frames_do_not_stop_a_link() {
+    let port = free_port();
+    let vehicle = Link::open(
+        Endpoint::parse(&format!("udpin:127.0.0.1:{port}")).unwrap(),
+        fast(1),
+    )
+    .unwrap();
+    assert!(until(Duration::from_secs(3), || vehicle.is_open()));
+    let raw = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let target = format!("127.0.0.1:{port}");
+    // A valid frame, encoded by the crate, then damaged copies of it and plain garbage.
+    let mut frame = Vec::new();
+    mavlink::write_v2_msg(
+        &mut frame,
+        mavlink::MavHeader {
+            system_id: 7,
+            component_id: 1,
+            sequence: 0,
+        },
+        &messages::hil_actuator_controls(99, &[0.5], true, false),
+    )
+    .unwrap();
+    let mut corrupted = frame.clone();
+    let last = corrupted.len() - 1;
+    corrupted[last] ^= 0xff;
+    let mut seed = 12345u32;
+    let garbage: Vec<u8> = (0..4096)
+        .map(|_| {
+            seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            (seed >> 16) as u8
+        })
+        .collect();
+    for datagram in [
+        &garbage[..],
+        &frame[..frame.len() / 2],
+        &corrupted[..],
+        &[0xfd][..],
+        &[][..],
+    ] {
+        raw.send_to(datagram, &target).unwrap();
+    }
+    // The decoder resynchronises on the next start byte; a frame may go with the garbage it
+    // was read after, so the peer repeats it, as a real stream would carry the next one.
+    for _ in 0..3 {
+        raw.send_to(&frame, &target).unwrap();
+    }
+    let (header, _) = next(
+        &vehicle,
+        |m| matches!(m, MavMessage::HIL_ACTUATOR_CONTROLS(d) if d.time_usec == 99),
+    )
+    .expect("the valid frame after the garbage");
+    assert_eq!(header.system_id, 7);
+    assert_eq!(vehicle.stats().opens, 1, "the garbage broke the link");
+}
+
+#[test]
+fn random_byte_streams_never_panic_the_decoder() {
+    // Every receive path reads through the crate's frame decoder: feed it random streams,
+    // with and without valid frames spliced in, and require it to end each one cleanly.
+    let mut frame = Vec::new();
+    mavlink::write_v2_msg(
+        &mut frame,
+        mavlink::MavHeader {
+            system_id: 3,
+            component_id: 1,
+            sequence: 0,
+        },
+        &messages::rc_channels_override(1, 1, &[1500; 8]),
+    )
+    .unwrap();
+    let mut seed = 0x9e37_79b9u32;
+    let mut next_byte = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 17;
+        seed ^= seed << 5;
+        (seed & 0xff) as u8
+    };
+    let mut decoded = 0;
+    for round in 0..2000 {
+        let len = usize::from(next_byte()) * 4;
+        let mut bytes: Vec<u8> = (0..len).map(|_| next_byte()).collect();
+        if round % 3 == 0 {
+            let at = bytes.len() / 2;
+            bytes.splice(at..at, frame.iter().copied());
+        }
+        let mut reader = mavlink::MavlinkReader::new(&bytes[..]);
+        loop {
+            match reader.read_any_message::<MavMessage>() {
+                Ok(_) => decoded += 1,
+                Err(mavlink::error::MessageReadError::Io(_)) => break,
+                Err(mavlink::error::MessageReadError::Parse(_)) => {}
+            }
+        }
+    }
+    assert!(
+        decoded >= 600,
+        "the spliced frames were not found: {decoded}"
+    );
+}
