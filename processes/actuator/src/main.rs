@@ -1,12 +1,15 @@
 //! rtflight-actuator: the output stage. Enforces disarmed outputs (SAFETY-CRITICAL), maps
-//! motor commands to pulse widths and fails safe on stale commands. The backend is the
-//! simulator's `actuator_outputs` topic; a hardware backend (MAVLink) plugs in where the
-//! outputs are published.
+//! motor commands to pulse widths and fails safe on stale commands. The outputs go to the
+//! built-in plant (`actuator_outputs`) or over MAVLink (`[actuator] backend = "mavlink"`,
+//! HIL_ACTUATOR_CONTROLS; with `mirror`, to both).
+
+mod backend;
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::actuator::{ActuatorInputs, ActuatorStage};
 use rtflight_msg as msg;
-use rtflight_runtime::{Input, RunOptions};
+use rtflight_runtime::clock::monotonic_ns;
+use rtflight_runtime::{Input, InputPort, Mode, RunOptions, StartError};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -17,6 +20,18 @@ fn main() -> ExitCode {
         let outputs = p.output::<msg::ActuatorOutputs>()?;
         let channels = p.params.geometry.rotors().len();
         let mut stage = ActuatorStage::new(p.params.actuator, channels);
+        let link = match p.config.output_link()? {
+            Some(settings) => Some(
+                backend::MavlinkOutputs::open(
+                    &settings,
+                    p.params.actuator.mapping,
+                    p.mode == Mode::Lockstep,
+                )
+                .map_err(StartError::Other)?,
+            ),
+            None => None,
+        };
+        let to_plant = link.as_ref().is_none_or(|l| l.mirror);
         // Stateless: a restart (or a spare's activation) only waits here.
         p.restore(&mut stage)?;
         // Until the commander's status reaches a restarted process, the safety registers:
@@ -28,8 +43,9 @@ fn main() -> ExitCode {
         // while the motor commands' producer is down).
         let options = RunOptions {
             idle_after: Some(Duration::from_millis(10)),
+            histograms: &[backend::COMMAND_TO_WIRE],
         };
-        p.run(&[&motors, &status], options, |s| {
+        let result = p.run(&[&motors, &status], options, |s| {
             // SAFETY-CRITICAL: when the supervisor has given up on the commander nobody can
             // land and disarm the vehicle; the outputs go to their disarmed values.
             let status = if s.supervision.disarm {
@@ -42,8 +58,30 @@ fn main() -> ExitCode {
                 motors: motors.last_sample(),
                 status,
             });
-            s.publish(&outputs, &out);
+            if let Some(l) = &link
+                && l.send(&out, s.origin.timestamp_ns)
+                && !s.idle
+                && let Some(h) = motors.latest_header()
+            {
+                // From the motor_commands sample's publication to the completed write.
+                s.record(0, monotonic_ns().saturating_sub(h.publish_wall_ns));
+            }
+            if to_plant {
+                s.publish(&outputs, &out);
+            }
             s.failsafe(msg::FailsafeKind::OutputsDisarmed, out.failsafe);
-        })
+        });
+        if let Some(l) = &link {
+            let st = l.stats();
+            eprintln!(
+                "rtflight-actuator: MAVLink outputs on {}: {} frames sent, {} not sent, {} heartbeats, {} opens",
+                l.describe(),
+                st.sent,
+                st.send_failures,
+                st.heartbeats_sent,
+                st.opens
+            );
+        }
+        result
     })
 }

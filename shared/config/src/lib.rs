@@ -43,6 +43,21 @@ pub const DEFAULT_CONFIG: &str = include_str!("../../../config/default.toml");
 /// Name used in errors for the embedded default configuration.
 pub const DEFAULT_CONFIG_NAME: &str = "<embedded config/default.toml>";
 
+/// The MAVLink output backend's settings, validated.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OutputLink {
+    /// Where the link goes.
+    pub endpoint: rtflight_link::Endpoint,
+    /// The vehicle's system id.
+    pub system_id: u8,
+    /// The actuator's component id.
+    pub component_id: u8,
+    /// The output channel (0-based) of each motor.
+    pub channels: Vec<usize>,
+    /// Also feed the built-in plant.
+    pub mirror: bool,
+}
+
 /// A validated configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
@@ -68,6 +83,8 @@ pub struct Config {
     pub mixer: MixerSection,
     /// `[actuator]`.
     pub actuator: ActuatorSection,
+    /// `[actuator.mavlink]`.
+    pub actuator_mavlink: ActuatorMavlinkSection,
     /// `[runtime]`.
     pub runtime: RuntimeSection,
     /// `[runtime.<role>]` placement, indexed by `Role as usize`.
@@ -130,6 +147,25 @@ impl Config {
                 .collect()
         });
         let (placements, supervision) = runtime::read_roles(runtime_table, file)?;
+        // `[actuator.mavlink]` is a table inside `[actuator]`.
+        let actuator_table = t("actuator")?;
+        let actuator_mavlink = match actuator_table.and_then(|a| a.get("mavlink")) {
+            None => None,
+            Some(toml::Value::Table(m)) => Some(m.clone()),
+            Some(other) => {
+                return Err(ConfigError::new(
+                    file,
+                    "[actuator.mavlink]",
+                    format!("must be a table, not {}", other.type_str()),
+                ));
+            }
+        };
+        let actuator_own: Option<toml::Table> = actuator_table.map(|a| {
+            a.iter()
+                .filter(|(k, _)| k.as_str() != "mavlink")
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect()
+        });
         let config = Self {
             file: file.to_owned(),
             vehicle: VehicleSection::read(t("vehicle")?, file)?,
@@ -141,7 +177,8 @@ impl Config {
             attitude: AttitudeSection::read(t("attitude")?, file)?,
             rate: RateSection::read(t("rate")?, file)?,
             mixer: MixerSection::read(t("mixer")?, file)?,
-            actuator: ActuatorSection::read(t("actuator")?, file)?,
+            actuator: ActuatorSection::read(actuator_own.as_ref(), file)?,
+            actuator_mavlink: ActuatorMavlinkSection::read(actuator_mavlink.as_ref(), file)?,
             runtime: RuntimeSection::read(runtime_globals.as_ref(), file)?,
             placements,
             supervision,
@@ -181,6 +218,7 @@ impl Config {
                 ),
             ));
         }
+        self.output_link()?;
         if !["stop", "hold"].contains(&self.plant.esc_on_timeout.as_str()) {
             return Err(self.err(
                 "[plant] esc_on_timeout",
@@ -298,6 +336,75 @@ impl Config {
     /// Placement of `role`.
     pub fn placement(&self, role: Role) -> Placement {
         self.placements[role as usize]
+    }
+
+    /// The MAVLink output link, when `[actuator] backend = "mavlink"`: the endpoint and the
+    /// output channel (0-based) of each motor.
+    pub fn output_link(&self) -> Result<Option<OutputLink>, ConfigError> {
+        match self.actuator.backend.as_str() {
+            "sim" => return Ok(None),
+            "mavlink" => {}
+            other => {
+                return Err(self.err(
+                    "[actuator] backend",
+                    format!("= {other:?} is not \"sim\" or \"mavlink\""),
+                ));
+            }
+        }
+        let m = &self.actuator_mavlink;
+        if m.protocol != "hil" {
+            return Err(self.err(
+                "[actuator.mavlink] protocol",
+                format!("= {:?} is not \"hil\"", m.protocol),
+            ));
+        }
+        let endpoint = rtflight_link::Endpoint::parse(&m.url)
+            .map_err(|e| self.err("[actuator.mavlink] url", e))?;
+        let motors = self.mixer.rotors.len();
+        let channels: Vec<usize> = if m.channels.trim().is_empty() {
+            (0..motors).collect()
+        } else {
+            m.channels
+                .split(',')
+                .map(|c| match c.trim().parse::<usize>() {
+                    Ok(n) if (1..=rtflight_link::messages::HIL_CHANNELS).contains(&n) => Ok(n - 1),
+                    _ => Err(self.err(
+                        "[actuator.mavlink] channels",
+                        format!(
+                            "= {:?}: {c:?} is not a channel from 1 to {}",
+                            m.channels,
+                            rtflight_link::messages::HIL_CHANNELS
+                        ),
+                    )),
+                })
+                .collect::<Result<_, _>>()?
+        };
+        if channels.len() != motors {
+            return Err(self.err(
+                "[actuator.mavlink] channels",
+                format!(
+                    "= {:?} names {} channels for {motors} motors",
+                    m.channels,
+                    channels.len()
+                ),
+            ));
+        }
+        let mut seen = channels.clone();
+        seen.sort_unstable();
+        seen.dedup();
+        if seen.len() != channels.len() {
+            return Err(self.err(
+                "[actuator.mavlink] channels",
+                format!("= {:?} names a channel twice", m.channels),
+            ));
+        }
+        Ok(Some(OutputLink {
+            endpoint,
+            system_id: m.system_id as u8,
+            component_id: m.component_id as u8,
+            channels,
+            mirror: m.mirror,
+        }))
     }
 
     /// Supervision of `role`.

@@ -318,5 +318,28 @@ param_section! {
         /// Hold the last motor command at most this long without a new one, then output
         /// the disarmed value (failsafe).
         command_timeout_ms: u32 = 100, [1, 10000], "ms";
+        /// Where the outputs go: "sim" (the built-in plant) or "mavlink" (`[actuator.mavlink]`).
+        backend: String = "sim".to_owned(), [0, 0], "";
+    }
+}
+
+param_section! {
+    /// `[actuator.mavlink]`: the MAVLink output backend (`[actuator] backend = "mavlink"`).
+    pub struct ActuatorMavlinkSection in "actuator.mavlink" {
+        /// "hil": HIL_ACTUATOR_CONTROLS with PX4's conventions, for simulators and HIL rigs.
+        protocol: String = "hil".to_owned(), [0, 0], "";
+        /// The link: serial:PATH:BAUD, udpout:IP:PORT, udpin:IP:PORT, tcpout:IP:PORT or
+        /// tcpin:IP:PORT.
+        url: String = "udpout:127.0.0.1:14560".to_owned(), [0, 0], "";
+        /// The vehicle's MAVLink system id (our HEARTBEAT's).
+        system_id: u32 = 1, [1, 255], "";
+        /// The actuator's component id (MAV_COMP_ID_SERVO1: another than the autopilot's 1).
+        component_id: u32 = 140, [1, 255], "";
+        /// Also publish the outputs to the built-in plant, so the simulated vehicle flies
+        /// while the wire carries the same commands (a props-off bench).
+        mirror: bool = false, [0, 1], "";
+        /// The output channel (1-based) of each motor, comma-separated ("1,2,3,4"; empty: in
+        /// order).
+        channels: String = String::new(), [0, 0], "";
     }
 }

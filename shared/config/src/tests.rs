@@ -359,3 +359,55 @@ fn the_esc_signal_timeout_becomes_physics_steps() {
     assert_eq!(d.plant.esc_timeout.steps, 80, "100 ms at 800 Hz by default");
     assert!(!d.plant.esc_timeout.hold, "real ESCs stop by default");
 }
+
+#[test]
+fn the_mavlink_output_backend_is_read_and_validated() {
+    assert_eq!(parse("").unwrap().output_link().unwrap(), None, "sim");
+    let c = parse(
+        "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nurl = \"serial:/dev/ttyUSB0:921600\"\nchannels = \"3,4,1,2\"\nmirror = true\n",
+    )
+    .unwrap();
+    let link = c.output_link().unwrap().unwrap();
+    assert_eq!(link.endpoint.to_string(), "serial:/dev/ttyUSB0:921600");
+    assert_eq!(link.channels, vec![2, 3, 0, 1], "0-based");
+    assert!(link.mirror);
+    assert_eq!((link.system_id, link.component_id), (1, 140));
+    for (text, why) in [
+        ("[actuator]\nbackend = \"pwm\"\n", "[actuator] backend"),
+        (
+            "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nprotocol = \"dshot\"\n",
+            "[actuator.mavlink] protocol",
+        ),
+        (
+            "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nurl = \"udp:1.2.3.4:5\"\n",
+            "unknown scheme \"udp\"",
+        ),
+        (
+            "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nchannels = \"1,2,3\"\n",
+            "names 3 channels for 4 motors",
+        ),
+        (
+            "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nchannels = \"1,2,3,3\"\n",
+            "names a channel twice",
+        ),
+        (
+            "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nchannels = \"1,2,3,17\"\n",
+            "\"17\" is not a channel from 1 to 16",
+        ),
+        (
+            "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nsystem_id = 0\n",
+            "[actuator.mavlink] system_id",
+        ),
+        (
+            "[actuator.mavlink]\nbaud = 9600\n",
+            "baud is not a known key",
+        ),
+        (
+            "[actuator]\nmavlink = 3\n",
+            "[actuator.mavlink] must be a table",
+        ),
+    ] {
+        let e = parse(text).unwrap_err().to_string();
+        assert!(e.contains(why), "{text}: {e}");
+    }
+}

@@ -49,6 +49,7 @@ pub struct StepContext<'a> {
     checkpoint: Option<&'a mut CheckpointWriter>,
     process: &'a Process,
     failsafes: &'a mut [Option<bool>; STAGE_FAILSAFES],
+    extra: &'a mut LoopMetrics,
 }
 
 impl StepContext<'_> {
@@ -74,6 +75,12 @@ impl StepContext<'_> {
         }
     }
 
+    /// Records `value_ns` in the stage's own histogram `index` (of
+    /// [`RunOptions::histograms`]).
+    pub fn record(&mut self, index: usize, value_ns: u64) {
+        self.extra.record_extra(index, value_ns);
+    }
+
     /// Reports whether the stage's `kind` failsafe is active after this step; the harness
     /// publishes each transition as an event.
     pub fn failsafe(&mut self, kind: FailsafeKind, active: bool) {
@@ -90,6 +97,8 @@ pub struct RunOptions {
     /// (the actuator uses it to fail safe on stale motor commands). The role's own timer
     /// ([`Role::has_own_timer`]); in lockstep the step clocks it while its trigger is down.
     pub idle_after: Option<Duration>,
+    /// The stage's own histograms (telemetry names), recorded with [`StepContext::record`].
+    pub histograms: &'static [&'static str],
 }
 
 /// Marks every scheduled input whose latest sample is older than its limit as stale (its
@@ -250,7 +259,8 @@ impl Process {
         let lockstep = self.mode == Mode::Lockstep;
         let period_ns = self.schedule.role_period(role) * self.schedule.step_period_ns();
         let names: Vec<&str> = inputs.iter().map(|i| i.name()).collect();
-        let mut metrics = LoopMetrics::new(period_ns, &names, role == Role::Actuator, !lockstep);
+        let mut metrics = LoopMetrics::new(period_ns, &names, role == Role::Actuator, !lockstep)
+            .with_extra(options.histograms);
         let stale_periods = self.config.runtime.stale_periods;
         let stale_limits: Vec<u64> = inputs
             .iter()
@@ -376,6 +386,7 @@ impl Process {
                             checkpoint: checkpoint.as_mut(),
                             process: &self,
                             failsafes: &mut failsafes,
+                            extra: &mut metrics,
                         };
                         step(&mut ctx);
                     }
@@ -450,6 +461,7 @@ impl Process {
                     checkpoint: checkpoint.as_mut(),
                     process: &self,
                     failsafes: &mut failsafes,
+                    extra: &mut metrics,
                 };
                 step(&mut ctx);
                 if let Some(h) = last_sent.take() {

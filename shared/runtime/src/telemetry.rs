@@ -65,6 +65,9 @@ pub struct LoopMetrics {
     pub ages: Vec<(String, Histogram<u64>)>,
     /// End to end (actuator only): total and per hop, in [`CHAIN_METRICS`] order [ns].
     pub chain: Vec<Histogram<u64>>,
+    /// A stage's own latencies ([`RunOptions::histograms`](crate::RunOptions)), e.g. the
+    /// actuator's command → wire [ns].
+    pub extra: Vec<(String, Histogram<u64>)>,
     /// Steps whose compute exceeded the nominal period.
     pub overruns: u64,
     /// Timer deadlines missed by more than a period (plant).
@@ -105,6 +108,7 @@ impl LoopMetrics {
             } else {
                 Vec::new()
             },
+            extra: Vec::new(),
             overruns: 0,
             missed_deadlines: 0,
             stale_inputs: 0,
@@ -112,6 +116,23 @@ impl LoopMetrics {
             nominal_period_ns,
             record_jitter,
             last_start_ns: None,
+        }
+    }
+
+    /// Adds the stage's own histograms, named `names` (recorded with
+    /// [`record_extra`](Self::record_extra) by index).
+    pub fn with_extra(mut self, names: &[&str]) -> Self {
+        self.extra = names
+            .iter()
+            .map(|n| ((*n).to_owned(), new_histogram()))
+            .collect();
+        self
+    }
+
+    /// Records `value` in the stage's own histogram `index`.
+    pub fn record_extra(&mut self, index: usize, value: u64) {
+        if let Some((_, h)) = self.extra.get_mut(index) {
+            h.saturating_record(value);
         }
     }
 
@@ -207,11 +228,14 @@ impl LoopMetrics {
         for (n, h) in CHAIN_METRICS.iter().zip(self.chain.iter()) {
             f(n, h);
         }
+        for (n, h) in &self.extra {
+            f(n, h);
+        }
     }
 
     /// Number of histograms [`visit`](Self::visit) visits.
     pub fn histogram_count(&self) -> usize {
-        3 + self.hops.len() + self.ages.len() + self.chain.len()
+        3 + self.hops.len() + self.ages.len() + self.chain.len() + self.extra.len()
     }
 
     /// Every histogram with its name.
@@ -224,6 +248,7 @@ impl LoopMetrics {
         v.extend(self.hops.iter().map(|(n, h)| (n.as_str(), h)));
         v.extend(self.ages.iter().map(|(n, h)| (n.as_str(), h)));
         v.extend(CHAIN_METRICS.iter().copied().zip(self.chain.iter()));
+        v.extend(self.extra.iter().map(|(n, h)| (n.as_str(), h)));
         v
     }
 

@@ -1,0 +1,71 @@
+//! Where the actuator's outputs go (one process, chosen in config; nothing above the actuator
+//! knows which): the built-in plant over iceoryx2, or a MAVLink link carrying
+//! HIL_ACTUATOR_CONTROLS with PX4 SITL's conventions (and, with `mirror`, the plant too).
+
+use rtflight_config::OutputLink;
+use rtflight_laws::control::output_mapping::OutputMappingParams;
+use rtflight_laws::stages::ActuatorOutputs;
+use rtflight_link::{Link, LinkOptions, LinkStats, messages};
+
+/// The actuator's histogram of the time from a motor_commands sample's publication to the
+/// completed write of its frame [ns].
+pub const COMMAND_TO_WIRE: &str = "wire.command_to_write";
+
+/// The MAVLink output backend.
+pub struct MavlinkOutputs {
+    link: Link,
+    channels: Vec<usize>,
+    mapping: OutputMappingParams,
+    lockstep: bool,
+    /// Also publish to the built-in plant.
+    pub mirror: bool,
+}
+
+impl MavlinkOutputs {
+    /// Opens the link of `settings` (it connects in the background).
+    pub fn open(
+        settings: &OutputLink,
+        mapping: OutputMappingParams,
+        lockstep: bool,
+    ) -> Result<Self, String> {
+        let mut options = LinkOptions::new(settings.system_id, settings.component_id);
+        options.mav_type = rtflight_link::mavlink::dialects::common::MavType::MAV_TYPE_SERVO;
+        Ok(Self {
+            link: Link::open(settings.endpoint.clone(), options)?,
+            channels: settings.channels.clone(),
+            mapping,
+            lockstep,
+            mirror: settings.mirror,
+        })
+    }
+
+    /// Sends `out` (computed from the sample of `time_ns`) as HIL_ACTUATOR_CONTROLS: each
+    /// motor's pulse width back to [0, 1] on its channel; all zero, ARMED clear, unless the
+    /// outputs are armed (SAFETY-CRITICAL: the disarm decision was taken by the stage).
+    pub fn send(&self, out: &ActuatorOutputs, time_ns: u64) -> bool {
+        let mut controls = [0.0f32; messages::HIL_CHANNELS];
+        let span = f32::from(self.mapping.pwm_max.saturating_sub(self.mapping.pwm_min)).max(1.0);
+        for (motor, channel) in self.channels.iter().enumerate() {
+            if let (Some(pwm), Some(c)) = (out.pwm_us.get(motor), controls.get_mut(*channel)) {
+                *c = f32::from(pwm.saturating_sub(self.mapping.pwm_min)) / span;
+            }
+        }
+        self.link.set_heartbeat(out.armed, 0);
+        self.link.send(&messages::hil_actuator_controls(
+            time_ns / 1000,
+            &controls,
+            out.armed,
+            self.lockstep,
+        ))
+    }
+
+    /// The link's counters.
+    pub fn stats(&self) -> LinkStats {
+        self.link.stats()
+    }
+
+    /// Where the link goes.
+    pub fn describe(&self) -> String {
+        self.link.endpoint().to_string()
+    }
+}

@@ -1,0 +1,170 @@
+//! The MAVLink hardware path, with the real processes: the actuator's MAVLink backend on the
+//! wire, read here with the `mavlink` crate's own decoder (tests/peers/ has the pymavlink
+//! peers). Each test flies its own vehicle on its own ports.
+
+#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use rtflight_link::MavMessage;
+use rtflight_link::mavlink::dialects::common::{HilActuatorControlsFlags, MavModeFlag, MavType};
+use std::net::UdpSocket;
+use std::time::Duration;
+
+static HEAVY: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn heavy() -> std::sync::MutexGuard<'static, ()> {
+    HEAVY
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Every MAVLink 2 message of one datagram.
+fn decode(datagram: &[u8]) -> Vec<(rtflight_link::mavlink::MavHeader, MavMessage)> {
+    let mut reader = rtflight_link::mavlink::MavlinkReader::new(datagram);
+    let mut out = Vec::new();
+    while let Ok(m) = reader.read_any_message::<MavMessage>() {
+        out.push(m);
+    }
+    out
+}
+
+/// Collects what arrives on `socket` until `stop` is set.
+fn collect(
+    socket: UdpSocket,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> std::thread::JoinHandle<Vec<(rtflight_link::mavlink::MavHeader, MavMessage)>> {
+    socket
+        .set_read_timeout(Some(Duration::from_millis(50)))
+        .unwrap();
+    std::thread::spawn(move || {
+        let mut got = Vec::new();
+        let mut buf = [0u8; 2048];
+        while !stop.load(std::sync::atomic::Ordering::Acquire) {
+            if let Ok(n) = socket.recv(&mut buf) {
+                got.extend(decode(&buf[..n]));
+            }
+        }
+        got
+    })
+}
+
+#[test]
+fn hil_outputs_go_on_the_wire_with_px4_conventions_while_the_mirrored_plant_flies_the_same_trajectory()
+ {
+    let _heavy = heavy();
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = socket.local_addr().unwrap().port();
+    let url = format!("\"udpout:127.0.0.1:{port}\"");
+    let (vehicle, config) = unique_config(
+        "hilmirror",
+        &[
+            ("backend", "\"mavlink\""),
+            ("url", &url),
+            ("mirror", "true"),
+        ],
+    );
+    let dir = config.parent().unwrap().to_path_buf();
+    let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
+    let mission = repo("config/missions/paper.toml");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let collector = collect(socket, stop.clone());
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--json",
+            "--mission",
+            mission.to_str().unwrap(),
+            "--trajectory",
+            fly_csv.to_str().unwrap(),
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(180));
+    stop.store(true, std::sync::atomic::Ordering::Release);
+    let got = collector.join().unwrap();
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_eq!(v["completed"], true, "{v}");
+
+    // HIL_ACTUATOR_CONTROLS, one per actuator step (400 Hz of simulated time).
+    let hil: Vec<_> = got
+        .iter()
+        .filter_map(|(h, m)| match m {
+            MavMessage::HIL_ACTUATOR_CONTROLS(d) => Some((h, d)),
+            _ => None,
+        })
+        .collect();
+    let sim_s = v["sim_time_s"].as_f64().unwrap();
+    let expected = sim_s * 400.0;
+    assert!(
+        (hil.len() as f64 - expected).abs() < expected * 0.01 + 5.0,
+        "{} frames for {sim_s} s at 400 Hz",
+        hil.len()
+    );
+    let mut armed = 0;
+    let mut last_time = None;
+    for (header, d) in &hil {
+        assert_eq!((header.system_id, header.component_id), (1, 140));
+        assert_eq!(
+            d.flags,
+            HilActuatorControlsFlags::HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP,
+            "lockstep"
+        );
+        assert!(
+            last_time.is_none_or(|t| d.time_usec > t),
+            "time goes forward: {d:?}"
+        );
+        last_time = Some(d.time_usec);
+        assert!(
+            d.mode
+                .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        );
+        if d.mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED) {
+            armed += 1;
+            assert!(
+                d.controls[..4].iter().all(|c| (0.0..=1.0).contains(c)),
+                "{d:?}"
+            );
+            assert_eq!(&d.controls[4..], &[0.0; 12], "only the four motors");
+        } else {
+            assert_eq!(d.controls, [0.0; 16], "disarmed is all zero: {d:?}");
+        }
+    }
+    assert!(armed > hil.len() / 2, "{armed} of {} armed", hil.len());
+    let (_, first) = hil.first().unwrap();
+    assert!(
+        !first.mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        "the flight starts disarmed"
+    );
+    // Its HEARTBEAT says what it is.
+    assert!(got.iter().any(|(h, m)| matches!(m,
+        MavMessage::HEARTBEAT(hb) if hb.mavtype == MavType::MAV_TYPE_SERVO && h.component_id == 140)));
+    // The actuator measured command → wire.
+    assert!(
+        out.stderr.contains("MAVLink outputs on udpout:"),
+        "{}",
+        out.stderr
+    );
+
+    // Nothing above the actuator knows: the mirrored plant flew what `rtflight sim` flies.
+    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args([
+            "sim",
+            "--config",
+            config.to_str().unwrap(),
+            "--mission",
+            mission.to_str().unwrap(),
+            "--trajectory",
+            sim_csv.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(sim.status.success());
+    assert!(
+        std::fs::read(&fly_csv).unwrap() == std::fs::read(&sim_csv).unwrap(),
+        "the trajectories differ"
+    );
+    assert_nothing_left(&stack);
+}
