@@ -2,7 +2,7 @@
 
 use clap::Args;
 use rtflight_config::RestartPolicy;
-use rtflight_launcher::{FlyOptions, fly};
+use rtflight_launcher::{FlyOptions, Simulator, fly};
 use rtflight_runtime::StackArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -27,6 +27,21 @@ pub struct FlyArgs {
     /// restarts a role that crashed or hung.
     #[arg(long, value_parser = parse_restart)]
     pub restart: Option<RestartPolicy>,
+    /// The world: `plant` (the built-in plant over iceoryx2) or `mavlink` (the built-in plant
+    /// serving PX4's simulator MAVLink API at `[simulator.mavlink] serve`, the bridge in the
+    /// plant's place; the whole loop closed over that one TCP connection). Default: `[stack]
+    /// profile`.
+    #[arg(long, value_parser = parse_simulator)]
+    pub simulator: Option<Simulator>,
+}
+
+/// `plant` or `mavlink`.
+pub fn parse_simulator(s: &str) -> Result<Simulator, String> {
+    match s {
+        "plant" => Ok(Simulator::Plant),
+        "mavlink" => Ok(Simulator::Mavlink),
+        _ => Err(format!("{s:?} is not plant or mavlink")),
+    }
 }
 
 /// `never` or `on-failure`.
@@ -50,6 +65,7 @@ pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
         report: args.report.clone(),
         restart: args.restart,
         chaos: None,
+        simulator: args.simulator,
     };
     let report = fly(&options).map_err(|e| e.to_string())?;
     if args.json {

@@ -168,3 +168,116 @@ fn hil_outputs_go_on_the_wire_with_px4_conventions_while_the_mirrored_plant_flie
     );
     assert_nothing_left(&stack);
 }
+
+/// A config whose simulator link is on a port of its own.
+fn simulator_config(tag: &str, extra: &[(&str, &str)]) -> (String, std::path::PathBuf) {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let (connect, serve) = (
+        format!("\"tcpout:127.0.0.1:{port}\""),
+        format!("\"tcpin:127.0.0.1:{port}\""),
+    );
+    let mut replace = vec![("connect", connect.as_str()), ("serve", serve.as_str())];
+    replace.extend_from_slice(extra);
+    unique_config(tag, &replace)
+}
+
+#[test]
+fn the_whole_loop_closed_over_the_simulator_protocol_flies_paper_and_survey_the_same_every_run() {
+    let _heavy = heavy();
+    assert!(
+        std::path::Path::new(env!("CARGO_BIN_EXE_rtflight"))
+            .with_file_name("rtflight-bridge")
+            .exists(),
+        "build every binary first (cargo build --release --workspace)"
+    );
+    let mut paper_runs = Vec::new();
+    for (mission, runs) in [("paper", 2), ("survey", 1)] {
+        for run in 0..runs {
+            let (vehicle, config) = simulator_config(&format!("mavsim{mission}{run}"), &[]);
+            let csv = config.parent().unwrap().join("fly.csv");
+            let path = repo(&format!("config/missions/{mission}.toml"));
+            let mut stack = Stack::fly(
+                &vehicle,
+                &config,
+                &[
+                    "--json",
+                    "--simulator",
+                    "mavlink",
+                    "--mission",
+                    path.to_str().unwrap(),
+                    "--trajectory",
+                    csv.to_str().unwrap(),
+                ],
+            );
+            let out = stack.wait(Duration::from_secs(240));
+            assert_eq!(
+                out.code,
+                Some(0),
+                "{mission}: {}\n{}",
+                out.stdout,
+                out.stderr
+            );
+            let v = json(&out);
+            assert_eq!(v["completed"], true, "{mission}: {v}");
+            assert_eq!(v["waypoints_reached"], v["waypoints_total"]);
+            // One HIL_ACTUATOR_CONTROLS per HIL_SENSOR: the simulator saw one answer per step.
+            assert!(
+                out.stderr.contains("rtflight-bridge:") && out.stderr.contains("0 undecodable"),
+                "{}",
+                out.stderr
+            );
+            if mission == "survey" {
+                assert_eq!(v["landed"], true, "{v}");
+                assert!(v["final_position_error_m"].as_f64().unwrap() < 1.0, "{v}");
+            } else {
+                assert!(v["final_position_error_m"].as_f64().unwrap() < 0.5, "{v}");
+                paper_runs.push(std::fs::read_to_string(&csv).unwrap());
+            }
+            assert_nothing_left(&stack);
+            assert!(
+                processes_with(config.to_str().unwrap()).is_empty(),
+                "the simulator outlived the flight"
+            );
+        }
+    }
+    assert!(paper_runs[0].lines().count() > 20_000, "short trajectory");
+    assert!(paper_runs[0] == paper_runs[1], "two lockstep runs differ");
+    // Against iceoryx2 only, the wire rounds GPS to its units (1e-7°, mm, cm/s): the same
+    // flight within centimetres.
+    let sim_csv = std::env::temp_dir().join(format!("rtflight-mavsim-{}.csv", std::process::id()));
+    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args(["sim", "--mission"])
+        .arg(repo("config/missions/paper.toml"))
+        .arg("--trajectory")
+        .arg(&sim_csv)
+        .output()
+        .unwrap();
+    assert!(sim.status.success());
+    let reference = std::fs::read_to_string(&sim_csv).unwrap();
+    let _ = std::fs::remove_file(&sim_csv);
+    let position = |row: &str| -> Vec<f64> {
+        row.split(',')
+            .skip(1)
+            .take(3)
+            .map(|x| x.parse().unwrap())
+            .collect()
+    };
+    let (a, b) = (
+        position(paper_runs[0].lines().last().unwrap()),
+        position(reference.lines().last().unwrap()),
+    );
+    let gap = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(
+        gap < 0.05,
+        "final positions {a:?} and {b:?} are {gap} m apart"
+    );
+}

@@ -5,7 +5,7 @@
 use rtflight_config::OutputLink;
 use rtflight_laws::control::output_mapping::OutputMappingParams;
 use rtflight_laws::stages::ActuatorOutputs;
-use rtflight_link::{Link, LinkOptions, LinkStats, messages};
+use rtflight_link::{Link, LinkOptions, LinkStats, hil};
 
 /// The actuator's histogram of the time from a motor_commands sample's publication to the
 /// completed write of its frame [ns].
@@ -43,18 +43,12 @@ impl MavlinkOutputs {
     /// motor's pulse width back to [0, 1] on its channel; all zero, ARMED clear, unless the
     /// outputs are armed (SAFETY-CRITICAL: the disarm decision was taken by the stage).
     pub fn send(&self, out: &ActuatorOutputs, time_ns: u64) -> bool {
-        let mut controls = [0.0f32; messages::HIL_CHANNELS];
-        let span = f32::from(self.mapping.pwm_max.saturating_sub(self.mapping.pwm_min)).max(1.0);
-        for (motor, channel) in self.channels.iter().enumerate() {
-            if let (Some(pwm), Some(c)) = (out.pwm_us.get(motor), controls.get_mut(*channel)) {
-                *c = f32::from(pwm.saturating_sub(self.mapping.pwm_min)) / span;
-            }
-        }
         self.link.set_heartbeat(out.armed, 0);
-        self.link.send(&messages::hil_actuator_controls(
+        self.link.send(&hil::actuator_controls(
             time_ns / 1000,
-            &controls,
-            out.armed,
+            out,
+            &self.mapping,
+            &self.channels,
             self.lockstep,
         ))
     }

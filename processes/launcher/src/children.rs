@@ -101,7 +101,12 @@ pub fn binary_dir() -> PathBuf {
 
 /// The path of `role`'s binary, checked to exist and be executable.
 pub fn binary(dir: &Path, role: Role) -> Result<PathBuf, String> {
-    let path = dir.join(format!("rtflight-{}", role.name()));
+    binary_named(dir, &format!("rtflight-{}", role.name()), role)
+}
+
+/// The path of binary `name`, which runs `role`, checked to exist and be executable.
+pub fn binary_named(dir: &Path, name: &str, role: Role) -> Result<PathBuf, String> {
+    let path = dir.join(name);
     let meta = std::fs::metadata(&path).map_err(|_| {
         format!(
             "cannot start the {role} process: {} does not exist (build every binary with `cargo build --release --workspace`, or set RTFLIGHT_BIN_DIR)",
@@ -251,6 +256,38 @@ impl ChildProcess {
         self.exit = Some(exit);
         let _ = self.child.try_wait();
         exit
+    }
+}
+
+/// The simulator a `--simulator mavlink` flight runs in: the built-in plant serving PX4's
+/// simulator API. It is the world, not a part of the stack: not supervised, never restarted,
+/// stopped after the stack, and gone with the launcher (SIGTERM on the launcher's death).
+pub struct World(ChildProcess);
+
+impl World {
+    /// Starts `path` with `args`.
+    pub fn spawn(path: &Path, args: &[String]) -> Result<Self, String> {
+        ChildProcess::spawn(
+            Role::Plant,
+            path,
+            args,
+            &SpawnOptions {
+                supervisor_pid: std::process::id(),
+                parent_death_signal: libc::SIGTERM,
+                ..SpawnOptions::default()
+            },
+        )
+        .map(Self)
+    }
+
+    /// How it ended, if it has.
+    pub fn poll(&mut self) -> Option<Exit> {
+        self.0.poll()
+    }
+
+    /// Stops it (SIGTERM, then SIGKILL after `grace`) and reaps it.
+    pub fn stop(&mut self, grace: Duration) -> Exit {
+        self.0.stop(grace)
     }
 }
 

@@ -16,7 +16,7 @@ pub use supervisor::{EventRecord, FaultRecord};
 use children::Exit;
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
-use rtflight_config::RestartPolicy;
+use rtflight_config::{Profile, RestartPolicy};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::{ARM_AND_START, mission_final_target};
 use rtflight_msg as msg;
@@ -51,6 +51,18 @@ pub struct FlyOptions {
     pub restart: Option<RestartPolicy>,
     /// Faults to inject (`rtflight chaos`).
     pub chaos: Option<Injection>,
+    /// The world the stack flies in (`None`: `[stack] profile` decides).
+    pub simulator: Option<Simulator>,
+}
+
+/// The world of `rtflight fly --simulator`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Simulator {
+    /// The built-in plant over iceoryx2 (profile `sim`).
+    Plant,
+    /// The built-in plant serving PX4's simulator MAVLink API, the bridge in the plant's
+    /// place: the whole loop closed over one TCP connection (profile `mavlink-sim`).
+    Mavlink,
 }
 
 /// The faults a chaos run injects.
@@ -305,12 +317,30 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             "a lockstep fault plan cannot be flown in real time".to_owned(),
         ));
     }
+    let profile = match options.simulator {
+        Some(Simulator::Plant) => Profile::Sim,
+        Some(Simulator::Mavlink) => Profile::MavlinkSim,
+        None => config.profile().map_err(|e| LaunchError(e.to_string()))?,
+    };
+    let serve_world = options.simulator == Some(Simulator::Mavlink);
     let dir = children::binary_dir();
     let binaries: Vec<(Role, PathBuf)> = Role::ALL
         .iter()
-        .map(|r| children::binary(&dir, *r).map(|p| (*r, p)))
+        .map(|r| {
+            let name = if *r == Role::Plant {
+                profile.source_binary().to_owned()
+            } else {
+                format!("rtflight-{}", r.name())
+            };
+            children::binary_named(&dir, &name, *r).map(|p| (*r, p))
+        })
         .collect::<Result<_, _>>()
         .map_err(LaunchError)?;
+    let world_binary = if serve_world {
+        Some(children::binary(&dir, Role::Plant).map_err(LaunchError)?)
+    } else {
+        None
+    };
     let vehicle = config.vehicle.name.clone();
     let node =
         msg::create_node(&vehicle, "rtflight-launcher").map_err(|e| LaunchError(e.to_string()))?;
@@ -364,9 +394,22 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     if let Some(a) = &options.attitude_setpoint {
         args.extend(["--attitude-setpoint".to_owned(), a.clone()]);
     }
+    // The world first: the bridge connects to it as it starts.
+    let mut world = match &world_binary {
+        Some(path) => {
+            let mut a = args.clone();
+            a.extend(["--serve-mavlink".to_owned(), "config".to_owned()]);
+            if let Some(t) = &options.trajectory {
+                a.extend(["--trajectory".to_owned(), t.display().to_string()]);
+            }
+            Some(children::World::spawn(path, &a).map_err(LaunchError)?)
+        }
+        None => None,
+    };
     for (role, path) in &binaries {
         let mut a = args.clone();
         if *role == Role::Plant
+            && world.is_none()
             && let Some(t) = &options.trajectory
         {
             a.extend(["--trajectory".to_owned(), t.display().to_string()]);
@@ -381,6 +424,9 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             policy.hang_timeout_ns(period_ns),
         ) {
             supervisor.stop_all(STOP_GRACE, || monitor.drain());
+            if let Some(w) = world.as_mut() {
+                w.stop(STOP_GRACE);
+            }
             return Err(LaunchError(e));
         }
     }
@@ -481,11 +527,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             if let Some(v) = supervisor.vehicle_status() {
                 if v.armed {
                     was_armed = true;
-                } else if was_armed
-                    && !v.mission_completed
-                    && v.failsafe
-                    && plant.is_some_and(|p| p.on_ground)
-                {
+                } else if was_armed && !v.mission_completed && v.failsafe && v.land.landed {
                     report.failure.get_or_insert_with(|| {
                         format!(
                             "a failsafe landed and disarmed the vehicle at mission item {} of {}",
@@ -515,7 +557,14 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                     .get_or_insert_with(|| Instant::now() + GIVE_UP_LANDING_TIMEOUT);
                 let disarmed =
                     supervisor.vehicle_status().is_none_or(|v| !v.armed) || role == Role::Commander;
-                if (disarmed && plant.is_some_and(|p| p.on_ground)) || Instant::now() > deadline {
+                // Down as the commander's land detector says; without a commander, as the
+                // source's ground truth says.
+                let down = if role == Role::Commander {
+                    plant.is_some_and(|p| p.on_ground)
+                } else {
+                    supervisor.vehicle_status().is_some_and(|v| v.land.landed)
+                };
+                if (disarmed && down) || Instant::now() > deadline {
                     break;
                 }
             }
@@ -568,8 +617,11 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         );
         let pos = rtflight_laws::math::Vec3d::new(p.position[0], p.position[1], p.position[2]);
         report.summary.final_position_error_m = (pos - target).norm();
-        report.summary.landed =
-            p.on_ground && !monitor.vehicle.latest().is_some_and(|s| s.value.armed);
+        // Landed and disarmed, as the commander says.
+        report.summary.landed = monitor
+            .vehicle
+            .latest()
+            .is_some_and(|s| s.value.land.landed && !s.value.armed);
         report.duration_reached = max_steps > 0
             && p.process_state() == ProcessState::Finished
             && p.header.step + 1 >= max_steps;
@@ -579,6 +631,15 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         report.summary.completed = s.value.mission_completed;
     }
     supervisor.stop_all(STOP_GRACE, || monitor.drain());
+    if let Some(w) = world.as_mut() {
+        let exit = w.stop(STOP_GRACE);
+        if !exit.clean() && report.failure.is_none() {
+            report.failure = Some(format!(
+                "the simulator (rtflight-plant --serve-mavlink) {}",
+                exit.describe()
+            ));
+        }
+    }
     monitor.drain();
     report.processes = supervisor
         .slots

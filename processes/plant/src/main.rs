@@ -1,9 +1,53 @@
 //! rtflight-plant: the simulator — rigid body, motors and sensors — stepping in lockstep with
-//! the stack or on real-time deadlines (the loop is `rtflight_runtime::plant_loop`).
+//! the stack or on real-time deadlines (the loop is `rtflight_runtime::source_loop`). With
+//! `--serve-mavlink ADDRESS` it is a stand-alone simulator instead, serving PX4's simulator
+//! MAVLink API to the simulator bridge (or to PX4 SITL): see `serve.rs`.
+
+mod serve;
 
 use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::ActuatorOutputs;
+use rtflight_laws::stages::plant::PlantStage;
+use rtflight_runtime::source_loop::{Source, SourceStep, run_source};
 use std::process::ExitCode;
 
+/// The built-in plant as the stack's source.
+struct Plant(PlantStage);
+
+impl Source for Plant {
+    fn external_clock(&self) -> bool {
+        false
+    }
+
+    fn sample(
+        &mut self,
+        k: u64,
+        _: &mut dyn FnMut() -> bool,
+    ) -> Result<Option<SourceStep>, String> {
+        let out = self.0.sample(k);
+        Ok(Some(SourceStep {
+            sensors: out.sensors,
+            truth: Some(out.truth),
+        }))
+    }
+
+    fn advance(
+        &mut self,
+        _: u64,
+        actuator: Option<&ActuatorOutputs>,
+        age: u64,
+    ) -> Result<(), String> {
+        self.0.advance(actuator, age);
+        Ok(())
+    }
+}
+
 fn main() -> ExitCode {
-    rtflight_runtime::main_with(Role::Plant, rtflight_runtime::plant_loop::run_plant)
+    if let Some(code) = serve::main_if_serving() {
+        return code;
+    }
+    rtflight_runtime::main_with(Role::Plant, |p| {
+        let mut plant = Plant(PlantStage::new(p.schedule, p.params.plant));
+        run_source(p, &mut plant)
+    })
 }

@@ -43,6 +43,46 @@ pub const DEFAULT_CONFIG: &str = include_str!("../../../config/default.toml");
 /// Name used in errors for the embedded default configuration.
 pub const DEFAULT_CONFIG_NAME: &str = "<embedded config/default.toml>";
 
+/// Which processes form a stack.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Profile {
+    /// The built-in plant over iceoryx2.
+    Sim,
+    /// The simulator bridge in the plant's place, on PX4's simulator MAVLink API.
+    MavlinkSim,
+    /// A companion computer: the bridge feeds the sensors, the actuator drives a MAVLink
+    /// output board; no built-in plant.
+    Companion,
+}
+
+impl Profile {
+    /// The name in config.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Sim => "sim",
+            Self::MavlinkSim => "mavlink-sim",
+            Self::Companion => "companion",
+        }
+    }
+
+    /// The binary that takes the source's (the plant role's) place.
+    pub fn source_binary(self) -> &'static str {
+        match self {
+            Self::Sim => "rtflight-plant",
+            Self::MavlinkSim | Self::Companion => "rtflight-bridge",
+        }
+    }
+}
+
+/// One end of the simulator link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimulatorEnd {
+    /// The bridge (the stack's side).
+    Bridge,
+    /// The simulator serving the API.
+    Server,
+}
+
 /// The MAVLink output backend's settings, validated.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct OutputLink {
@@ -85,6 +125,10 @@ pub struct Config {
     pub actuator: ActuatorSection,
     /// `[actuator.mavlink]`.
     pub actuator_mavlink: ActuatorMavlinkSection,
+    /// `[stack]`: which processes form the stack.
+    pub stack: StackSection,
+    /// `[simulator.mavlink]`: PX4's simulator MAVLink API.
+    pub simulator_mavlink: SimulatorMavlinkSection,
     /// `[runtime]`.
     pub runtime: RuntimeSection,
     /// `[runtime.<role>]` placement, indexed by `Role as usize`.
@@ -93,8 +137,10 @@ pub struct Config {
     pub supervision: [Supervision; 7],
 }
 
-const SECTIONS: [&str; 11] = [
+const SECTIONS: [&str; 13] = [
     "vehicle",
+    "stack",
+    "simulator",
     "schedule",
     "plant",
     "estimator",
@@ -166,8 +212,31 @@ impl Config {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect()
         });
+        let simulator_table = t("simulator")?;
+        let mut simulator_mavlink = None;
+        for (key, value) in simulator_table.into_iter().flatten() {
+            match (key.as_str(), value) {
+                ("mavlink", toml::Value::Table(m)) => simulator_mavlink = Some(m.clone()),
+                ("mavlink", other) => {
+                    return Err(ConfigError::new(
+                        file,
+                        "[simulator.mavlink]",
+                        format!("must be a table, not {}", other.type_str()),
+                    ));
+                }
+                (other, _) => {
+                    return Err(ConfigError::new(
+                        file,
+                        format!("[simulator] {other}"),
+                        "is not a known key (the section holds [simulator.mavlink])",
+                    ));
+                }
+            }
+        }
         let config = Self {
             file: file.to_owned(),
+            stack: StackSection::read(t("stack")?, file)?,
+            simulator_mavlink: SimulatorMavlinkSection::read(simulator_mavlink.as_ref(), file)?,
             vehicle: VehicleSection::read(t("vehicle")?, file)?,
             schedule: ScheduleSection::read(t("schedule")?, file)?,
             plant: PlantSection::read(t("plant")?, file)?,
@@ -219,6 +288,9 @@ impl Config {
             ));
         }
         self.output_link()?;
+        self.profile()?;
+        self.simulator_link(SimulatorEnd::Bridge)?;
+        self.simulator_link(SimulatorEnd::Server)?;
         if !["stop", "hold"].contains(&self.plant.esc_on_timeout.as_str()) {
             return Err(self.err(
                 "[plant] esc_on_timeout",
@@ -336,6 +408,54 @@ impl Config {
     /// Placement of `role`.
     pub fn placement(&self, role: Role) -> Placement {
         self.placements[role as usize]
+    }
+
+    /// The stack's profile (`[stack] profile`).
+    pub fn profile(&self) -> Result<Profile, ConfigError> {
+        let profile = match self.stack.profile.as_str() {
+            "sim" => Profile::Sim,
+            "mavlink-sim" => Profile::MavlinkSim,
+            "companion" => Profile::Companion,
+            other => {
+                return Err(self.err(
+                    "[stack] profile",
+                    format!("= {other:?} is not \"sim\", \"mavlink-sim\" or \"companion\""),
+                ));
+            }
+        };
+        if profile == Profile::Companion && self.actuator.backend != "mavlink" {
+            return Err(self.err(
+                "[stack] profile",
+                "= \"companion\" has no built-in plant to feed: it needs [actuator] backend = \"mavlink\"",
+            ));
+        }
+        Ok(profile)
+    }
+
+    /// The address of one end of the simulator link (`[simulator.mavlink] connect` for the
+    /// bridge, `serve` for the built-in plant serving the API); both are TCP.
+    pub fn simulator_link(
+        &self,
+        end: SimulatorEnd,
+    ) -> Result<rtflight_link::Endpoint, ConfigError> {
+        let (key, value) = match end {
+            SimulatorEnd::Bridge => ("connect", &self.simulator_mavlink.connect),
+            SimulatorEnd::Server => ("serve", &self.simulator_mavlink.serve),
+        };
+        let what = format!("[simulator.mavlink] {key}");
+        let endpoint = rtflight_link::Endpoint::parse(value).map_err(|e| self.err(&what, e))?;
+        if !matches!(
+            endpoint,
+            rtflight_link::Endpoint::TcpIn(_) | rtflight_link::Endpoint::TcpOut(_)
+        ) {
+            return Err(self.err(
+                &what,
+                format!(
+                    "= {value:?}: PX4's simulator protocol is one TCP connection (tcpout:HOST:PORT or tcpin:HOST:PORT)"
+                ),
+            ));
+        }
+        Ok(endpoint)
     }
 
     /// The MAVLink output link, when `[actuator] backend = "mavlink"`: the endpoint and the

@@ -343,3 +343,26 @@ param_section! {
         channels: String = String::new(), [0, 0], "";
     }
 }
+
+param_section! {
+    /// `[stack]`: which processes form the stack.
+    pub struct StackSection in "stack" {
+        /// "sim": the built-in plant; "mavlink-sim": the simulator bridge in its place, on
+        /// PX4's simulator MAVLink API; "companion": the bridge and a MAVLink output board.
+        profile: String = "sim".to_owned(), [0, 0], "";
+    }
+}
+
+param_section! {
+    /// `[simulator.mavlink]`: PX4's simulator MAVLink API (one TCP connection).
+    pub struct SimulatorMavlinkSection in "simulator.mavlink" {
+        /// Where the bridge finds the simulator (PX4 SITL's default: the simulator listens on
+        /// TCP 4560).
+        connect: String = "tcpout:127.0.0.1:4560".to_owned(), [0, 0], "";
+        /// Where the built-in plant serves the API (`rtflight-plant --serve-mavlink`).
+        serve: String = "tcpin:127.0.0.1:4560".to_owned(), [0, 0], "";
+        /// How long the bridge tries to reach the simulator, and the simulator waits for the
+        /// bridge.
+        connect_timeout_s: u32 = 30, [1, 3600], "s";
+    }
+}

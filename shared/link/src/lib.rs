@@ -5,13 +5,16 @@
 //! bridge and the ground-station endpoint share it.
 
 mod endpoint;
+pub mod hil;
 mod link;
 pub mod messages;
+pub mod sim;
 
 pub use endpoint::{BAUD_RATES, Endpoint};
 pub use link::{Link, LinkOptions, LinkStats};
 pub use mavlink;
 pub use mavlink::dialects::common::MavMessage;
+pub use sim::{Received, SimConnection};
 
 #[cfg(test)]
 mod tests;

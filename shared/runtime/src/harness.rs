@@ -493,7 +493,7 @@ impl Process {
         telemetry.publish(&metrics);
         // Give the launcher a moment to take the final samples before the node (and its
         // shared memory) goes away.
-        signals::linger_for_supervisor(crate::plant_loop::FINAL_LINGER);
+        signals::linger_for_supervisor(crate::source_loop::FINAL_LINGER);
         Ok(())
     }
 

@@ -1,8 +1,15 @@
-//! The plant's loop — the source of the stack. Lockstep: publish the sensors of step k, wait
-//! until every role the schedule runs at k has reported progress for k (PX4's
+//! The source harness: the loop of whatever feeds the stack its sensors — the built-in plant,
+//! or the simulator bridge that takes the plant's place. Lockstep: publish the sensors of
+//! step k, wait until every role the schedule runs at k has reported progress for k (PX4's
 //! `lockstep_wait_for_components`), then advance with the latest actuator outputs. Real time:
-//! step on absolute deadlines (`clock_nanosleep` TIMER_ABSTIME) with whatever actuator output
-//! has arrived, as hardware would.
+//! a source with its own clock (the plant) steps on absolute deadlines (`clock_nanosleep`
+//! TIMER_ABSTIME) with whatever actuator output has arrived, as hardware would; a source on
+//! an outside clock (a simulator) steps when the outside world does, and hands on the
+//! actuator's answer to each step as soon as it is there (at most a period later).
+//!
+//! A source implements [`Source`]; ports, readiness, the start, the barrier, status,
+//! telemetry, supervision and shutdown are all here, as the stage harness has them for a
+//! stage.
 
 use crate::clock::{max_rss_kib, monotonic_ns, process_cpu_time_ns, sleep_until_ns};
 use crate::lockstep_faults::LockstepFaults;
@@ -12,9 +19,10 @@ use crate::supervision::SupervisionPorts;
 use crate::telemetry::{LoopMetrics, TelemetryOutput};
 use crate::trajectory::TrajectoryWriter;
 use iceoryx2::prelude::*;
+use rtflight_laws::model::SensorReadings;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::FlightRecorder;
-use rtflight_laws::stages::plant::{PlantOutputs, PlantStage};
+use rtflight_laws::stages::{ActuatorOutputs, GroundTruth};
 use rtflight_msg as msg;
 use rtflight_msg::{ProcessState, ProcessStatus};
 use std::time::Duration;
@@ -31,9 +39,48 @@ struct Ports {
     status: Output<ProcessStatus>,
 }
 
+/// One step of a source.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SourceStep {
+    /// The sensor readings of the step.
+    pub sensors: SensorReadings,
+    /// Ground truth, when the source knows it.
+    pub truth: Option<GroundTruth>,
+}
+
+/// What feeds the stack: it samples a step, and advances past it with the actuator's
+/// outputs. Errors end the run with the message.
+pub trait Source {
+    /// `true` when the source steps on an outside clock (a simulator's): the harness never
+    /// sleeps to a deadline, [`sample`](Self::sample) waits for the outside world instead.
+    fn external_clock(&self) -> bool;
+
+    /// The readings of step `k`; `None` when the source has ended (its simulator went away).
+    /// A source that waits calls `alive` at least every 50 ms and gives up waiting when it
+    /// returns `false` (a stop was requested).
+    fn sample(
+        &mut self,
+        k: u64,
+        alive: &mut dyn FnMut() -> bool,
+    ) -> Result<Option<SourceStep>, String>;
+
+    /// Advances past step `k` with the latest actuator outputs, `age_steps` old.
+    fn advance(
+        &mut self,
+        k: u64,
+        actuator: Option<&ActuatorOutputs>,
+        age_steps: u64,
+    ) -> Result<(), String>;
+
+    /// Called once the run is over (to report).
+    fn finish(&mut self) {}
+}
+
 impl Ports {
-    fn publish(&self, origin: Origin, out: &PlantOutputs) {
-        self.truth.send(origin, &out.truth);
+    fn publish(&self, origin: Origin, out: &SourceStep) {
+        if let Some(t) = &out.truth {
+            self.truth.send(origin, t);
+        }
         if let Some(b) = &out.sensors.baro {
             self.baro.send(origin, b);
         }
@@ -49,11 +96,10 @@ impl Ports {
     }
 }
 
-/// Runs the plant until the mission completes (or the step limit), then reports and waits for
-/// the stop signal.
-pub fn run_plant(process: Process) -> Result<(), StartError> {
+/// Runs `source` until the mission completes (or the step limit, or the source ends), then
+/// reports and waits for the stop signal.
+pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), StartError> {
     let p = &process;
-    let mut stage = PlantStage::new(p.schedule, p.params.plant);
     let ports = Ports {
         imu: p.output()?,
         baro: p.output()?,
@@ -214,7 +260,20 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
         }
         // Sample and publish step k.
         let step_start = monotonic_ns();
-        let out = stage.sample(k);
+        let steps_run = status.steps_run;
+        let sampled = source
+            .sample(k, &mut || {
+                supervision.heartbeat(monotonic_ns(), k, steps_run);
+                !signals::stop_requested()
+            })
+            .map_err(StartError::Other)?;
+        let Some(out) = sampled else {
+            if !signals::stop_requested() {
+                eprintln!("{}: the source ended at step {k}", p.name());
+            }
+            status.state = ProcessState::Finished as u8;
+            break;
+        };
         let wall = monotonic_ns();
         let stamp = if p.mode == Mode::Lockstep {
             p.schedule.time_ns(k)
@@ -230,12 +289,17 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
             },
             &out,
         );
-        compute_before_wait += monotonic_ns().saturating_sub(step_start);
-        recorder.observe(&out.truth);
-        if let Some(w) = writer.as_mut() {
-            w.push_waiting(k, &out.truth, || {
-                supervision.heartbeat(monotonic_ns(), k, status.steps_run);
-            });
+        // An outside clock: the time spent waiting for the simulator is not compute.
+        if !source.external_clock() {
+            compute_before_wait += monotonic_ns().saturating_sub(step_start);
+        }
+        if let Some(truth) = &out.truth {
+            recorder.observe(truth);
+            if let Some(w) = writer.as_mut() {
+                w.push_waiting(k, truth, || {
+                    supervision.heartbeat(monotonic_ns(), k, status.steps_run);
+                });
+            }
         }
         status.steps_run += 1;
 
@@ -291,27 +355,48 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
                     status.state = ProcessState::Finished as u8;
                     break;
                 }
-                let deadline = t0 + (k + 1) * period;
-                while !sleep_until_ns(deadline) && !signals::stop_requested() {}
-                let woke = monotonic_ns();
-                metrics.record_wake(deadline, woke);
-                // Woken a whole period (or more) late: time went on without us, as it does for
-                // hardware. Integrate the physics of the missed periods (their sensor samples
-                // are lost, as an IMU's would be) and resume on the current deadline, instead
-                // of a burst of catch-up steps (cyclictest also skips missed cycles).
-                let missed = woke.saturating_sub(deadline) / period;
-                for _ in 0..missed {
-                    actuator.drain();
-                    let age = actuator.latest_step().map_or(0, |s| k.saturating_sub(s));
-                    stage.advance(actuator.latest().map(|a| a.value).as_ref(), age);
-                    k += 1;
-                    let lost = stage.sample(k);
-                    recorder.observe(&lost.truth);
-                    if let Some(w) = writer.as_mut() {
-                        w.push(k, &lost.truth);
+                if source.external_clock() {
+                    // The simulator paces the run: hand on the actuator's answer to step k as
+                    // soon as it is there (at most a period later), then wait for its next
+                    // step in `sample`.
+                    let until = monotonic_ns() + period;
+                    while actuator.latest_step().is_none_or(|s| s < k)
+                        && monotonic_ns() < until
+                        && !signals::stop_requested()
+                    {
+                        wait();
+                        actuator.drain();
                     }
+                    status.missed_deadlines = metrics.missed_deadlines;
+                } else {
+                    let deadline = t0 + (k + 1) * period;
+                    while !sleep_until_ns(deadline) && !signals::stop_requested() {}
+                    let woke = monotonic_ns();
+                    metrics.record_wake(deadline, woke);
+                    // Woken a whole period (or more) late: time went on without us, as it does for
+                    // hardware. Integrate the physics of the missed periods (their sensor samples
+                    // are lost, as an IMU's would be) and resume on the current deadline, instead
+                    // of a burst of catch-up steps (cyclictest also skips missed cycles).
+                    let missed = woke.saturating_sub(deadline) / period;
+                    for _ in 0..missed {
+                        actuator.drain();
+                        let age = actuator.latest_step().map_or(0, |s| k.saturating_sub(s));
+                        source
+                            .advance(k, actuator.latest().map(|a| a.value).as_ref(), age)
+                            .map_err(StartError::Other)?;
+                        k += 1;
+                        let lost = source
+                            .sample(k, &mut || !signals::stop_requested())
+                            .map_err(StartError::Other)?;
+                        if let Some(truth) = lost.and_then(|l| l.truth) {
+                            recorder.observe(&truth);
+                            if let Some(w) = writer.as_mut() {
+                                w.push(k, &truth);
+                            }
+                        }
+                    }
+                    status.missed_deadlines = metrics.missed_deadlines;
                 }
-                status.missed_deadlines = metrics.missed_deadlines;
             }
         }
         if signals::stop_requested() {
@@ -339,12 +424,15 @@ pub fn run_plant(process: Process) -> Result<(), StartError> {
             metrics.record_age(0, h.publish_wall_ns, woke);
         }
         let age = actuator.latest_step().map_or(0, |s| k.saturating_sub(s));
-        stage.advance(actuator.latest().map(|a| a.value).as_ref(), age);
+        source
+            .advance(k, actuator.latest().map(|a| a.value).as_ref(), age)
+            .map_err(StartError::Other)?;
         let compute = compute_before_wait + monotonic_ns().saturating_sub(woke);
         metrics.record_compute(0, compute);
         compute_before_wait = 0;
         k += 1;
     }
+    source.finish();
     if let Some(w) = writer.take() {
         w.finish().map_err(StartError::Other)?;
     }

@@ -1,0 +1,191 @@
+//! rtflight-bridge: the stack's source when the world is a MAVLink simulator (or a HIL rig).
+//! It takes the plant's place — the same topics, the same lockstep barrier — and speaks PX4's
+//! simulator MAVLink API over one TCP connection, as PX4 SITL does: HIL_SENSOR (honouring
+//! `fields_updated`), HIL_GPS and HIL_STATE_QUATERNION in, published as the imu, baro, mag,
+//! gps and ground-truth samples; HIL_ACTUATOR_CONTROLS out, built from the actuator's
+//! outputs — in lockstep exactly one per HIL_SENSOR, after every role due at that step ran.
+//! The loop is `rtflight_runtime::source_loop`, as the plant's is.
+
+use rtflight_config::SimulatorEnd;
+use rtflight_laws::control::output_mapping::OutputMappingParams;
+use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::ActuatorOutputs;
+use rtflight_link::mavlink::dialects::common::{MavAutopilot, MavState, MavType};
+use rtflight_link::messages;
+use rtflight_link::{Received, SimConnection, hil};
+use rtflight_runtime::source_loop::{Source, SourceStep, run_source};
+use rtflight_runtime::{Mode, StartError};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// How long one read waits before the harness's liveness check.
+const READ_SLICE: Duration = Duration::from_millis(20);
+
+struct Bridge {
+    link: Option<SimConnection>,
+    assembler: hil::SensorAssembler,
+    mapping: OutputMappingParams,
+    channels: Vec<usize>,
+    lockstep: bool,
+    step_us: u64,
+    /// The simulator's time of the step being run [µs].
+    time_usec: u64,
+    last_time_usec: Option<u64>,
+    uneven_steps: u64,
+    heartbeat_at: Instant,
+    replies: u64,
+}
+
+impl Bridge {
+    fn heartbeat(&mut self, armed: bool) -> Result<(), String> {
+        if let Some(link) = self.link.as_mut() {
+            link.queue(&messages::heartbeat(
+                MavType::MAV_TYPE_QUADROTOR,
+                MavAutopilot::MAV_AUTOPILOT_GENERIC,
+                armed,
+                0,
+                MavState::MAV_STATE_ACTIVE,
+            ))?;
+        }
+        self.heartbeat_at = Instant::now();
+        Ok(())
+    }
+}
+
+impl Source for Bridge {
+    fn external_clock(&self) -> bool {
+        true
+    }
+
+    fn sample(
+        &mut self,
+        _k: u64,
+        alive: &mut dyn FnMut() -> bool,
+    ) -> Result<Option<SourceStep>, String> {
+        loop {
+            let Some(link) = self.link.as_mut() else {
+                return Ok(None);
+            };
+            match link.recv(READ_SLICE) {
+                Received::Message(_, m) => {
+                    if let Some(step) = self.assembler.accept(&m) {
+                        if let Some(last) = self.last_time_usec {
+                            if step.time_usec <= last {
+                                // Repeated or out of order: not a new step.
+                                continue;
+                            }
+                            if step.time_usec - last != self.step_us {
+                                self.uneven_steps += 1;
+                                if self.uneven_steps == 1 {
+                                    eprintln!(
+                                        "rtflight-bridge: the simulator stepped {} µs, the stack's physics period is {} µs: set [schedule] physics_hz to the simulator's HIL_SENSOR rate",
+                                        step.time_usec - last,
+                                        self.step_us
+                                    );
+                                }
+                            }
+                        }
+                        self.last_time_usec = Some(step.time_usec);
+                        self.time_usec = step.time_usec;
+                        return Ok(Some(SourceStep {
+                            sensors: step.sensors,
+                            truth: step.truth,
+                        }));
+                    }
+                }
+                Received::Timeout => {
+                    if !alive() {
+                        return Ok(None);
+                    }
+                }
+                Received::Closed(e) => {
+                    eprintln!("rtflight-bridge: the simulator closed the connection: {e}");
+                    self.link = None;
+                    return Ok(None);
+                }
+            }
+        }
+    }
+
+    fn advance(
+        &mut self,
+        _k: u64,
+        actuator: Option<&ActuatorOutputs>,
+        _age_steps: u64,
+    ) -> Result<(), String> {
+        // No actuator output yet: the disarmed frame (all zero, ARMED clear).
+        let disarmed = ActuatorOutputs::default();
+        let out = actuator.unwrap_or(&disarmed);
+        if self.heartbeat_at.elapsed() >= Duration::from_secs(1) {
+            self.heartbeat(out.armed)?;
+        }
+        let frame = hil::actuator_controls(
+            self.time_usec,
+            out,
+            &self.mapping,
+            &self.channels,
+            self.lockstep,
+        );
+        if let Some(link) = self.link.as_mut() {
+            link.queue(&frame)?;
+            if let Err(e) = link.flush() {
+                eprintln!("rtflight-bridge: {e}");
+                self.link = None;
+            }
+            self.replies += 1;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) {
+        if let Some(link) = self.link.take() {
+            eprintln!(
+                "rtflight-bridge: {} HIL_ACTUATOR_CONTROLS sent to {}, {} messages received, {} undecodable{}",
+                self.replies,
+                link.peer(),
+                link.received,
+                link.parse_errors,
+                if self.uneven_steps > 0 {
+                    format!(", {} uneven steps", self.uneven_steps)
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    rtflight_runtime::main_with(Role::Plant, |p| {
+        let endpoint = p.config.simulator_link(SimulatorEnd::Bridge)?;
+        let timeout = Duration::from_secs(u64::from(p.config.simulator_mavlink.connect_timeout_s));
+        let link = SimConnection::open(&endpoint, 1, 1, timeout, || {
+            !rtflight_runtime::signals::stop_requested()
+        })
+        .map_err(StartError::Other)?;
+        let home = hil::Home::new(
+            p.config.plant.home_lat,
+            p.config.plant.home_lon,
+            p.config.plant.home_alt,
+        );
+        let mut bridge = Bridge {
+            link: Some(link),
+            assembler: hil::SensorAssembler::new(home),
+            mapping: p.params.actuator.mapping,
+            channels: (0..p.params.geometry.rotors().len()).collect(),
+            lockstep: p.mode == Mode::Lockstep,
+            step_us: p.schedule.step_period_ns() / 1000,
+            time_usec: 0,
+            last_time_usec: None,
+            uneven_steps: 0,
+            heartbeat_at: Instant::now(),
+            replies: 0,
+        };
+        // The simulator starts stepping once we have spoken.
+        bridge.heartbeat(false).map_err(StartError::Other)?;
+        if let Some(l) = bridge.link.as_mut() {
+            l.flush().map_err(StartError::Other)?;
+        }
+        run_source(p, &mut bridge)
+    })
+}
