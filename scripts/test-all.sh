@@ -1,23 +1,45 @@
 #!/usr/bin/env bash
 # Runs every test of rtflight from a fresh clone: installs what the tests need (Debian
-# packages for the latency benchmark's baselines), builds every process binary, then runs the
-# whole test suite. Used by README's test command and by .ci/run.
+# packages: socat for the serial-link tests, rt-tests and stress-ng for the latency
+# benchmark's baselines; pymavlink from PyPI into the git-ignored .venv for the wire tests'
+# far end), builds every process binary, then runs the whole test suite. Used by README's
+# test command and by .ci/run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-need=()
-command -v cyclictest >/dev/null 2>&1 || need+=(rt-tests)
-command -v stress-ng >/dev/null 2>&1 || need+=(stress-ng)
-if [ ${#need[@]} -gt 0 ]; then
-    if command -v apt-get >/dev/null 2>&1; then
-        SUDO=""
-        [ "$(id -u)" -eq 0 ] || SUDO="sudo"
-        $SUDO apt-get update -qq || true
-        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need[@]}" \
-            || echo "test-all: could not install ${need[*]}; the latency benchmark labels its built-in baseline instead"
-    else
-        echo "test-all: no apt-get; the latency benchmark labels its built-in baseline instead of cyclictest"
-    fi
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+apt_install() {
+    command -v apt-get >/dev/null 2>&1 || return 1
+    $SUDO apt-get update -qq || true
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "$@"
+}
+
+# Required: the wire tests run against these peers, and fail without them.
+required=()
+command -v socat >/dev/null 2>&1 || required+=(socat)
+python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || required+=(python3-venv)
+if [ ${#required[@]} -gt 0 ]; then
+    apt_install "${required[@]}" || {
+        echo "test-all: cannot install ${required[*]} (needed by the MAVLink wire tests)" >&2
+        exit 1
+    }
+fi
+if ! .venv/bin/python -c 'import pymavlink, serial' >/dev/null 2>&1; then
+    python3 -m venv .venv
+    .venv/bin/pip install -q --disable-pip-version-check 'pymavlink==2.4.50' 'pyserial==3.5' || {
+        echo "test-all: cannot install pymavlink and pyserial from PyPI into .venv (needed by the MAVLink wire tests)" >&2
+        exit 1
+    }
+fi
+
+# Optional: without them the latency benchmark labels its built-in baseline instead.
+optional=()
+command -v cyclictest >/dev/null 2>&1 || optional+=(rt-tests)
+command -v stress-ng >/dev/null 2>&1 || optional+=(stress-ng)
+if [ ${#optional[@]} -gt 0 ]; then
+    apt_install "${optional[@]}" \
+        || echo "test-all: could not install ${optional[*]}; the latency benchmark labels its built-in baseline instead"
 fi
 
 # The stack's process binaries must exist before the integration tests launch them.

@@ -281,3 +281,257 @@ fn the_whole_loop_closed_over_the_simulator_protocol_flies_paper_and_survey_the_
         "final positions {a:?} and {b:?} are {gap} m apart"
     );
 }
+
+/// The test command's virtualenv Python, with pymavlink (scripts/test-all.sh installs it).
+fn python() -> std::path::PathBuf {
+    let py = repo(".venv/bin/python");
+    let ok = std::process::Command::new(&py)
+        .args(["-c", "import pymavlink, serial"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        ok,
+        "{} with pymavlink is missing: run the README's test command (./scripts/test-all.sh), which installs it",
+        py.display()
+    );
+    py
+}
+
+/// A pymavlink peer from tests/peers/, its JSON verdict read when it ends.
+struct Peer {
+    child: std::process::Child,
+}
+
+impl Peer {
+    fn start(script: &str, args: &[&str]) -> Self {
+        let child = std::process::Command::new(python())
+            .arg(repo(&format!("tests/peers/{script}")))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut peer = Self { child };
+        // Ready when it says it listens.
+        use std::io::{BufRead, BufReader};
+        let stderr = peer.child.stderr.take().unwrap();
+        let mut line = String::new();
+        BufReader::new(stderr).read_line(&mut line).unwrap();
+        assert!(line.contains("listening"), "{script}: {line}");
+        peer
+    }
+
+    fn verdict(mut self, timeout: Duration) -> serde_json::Value {
+        let deadline = std::time::Instant::now() + timeout;
+        while self.child.try_wait().unwrap().is_none() {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the peer did not finish"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let mut out = String::new();
+        use std::io::Read;
+        self.child
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_str(out.trim())
+            .unwrap_or_else(|e| panic!("peer printed no verdict ({e}): {out}"));
+        assert_eq!(v["ok"], true, "{v}");
+        v
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn a_pymavlink_simulator_gets_exactly_one_answer_per_hil_sensor_from_the_bridge() {
+    let _heavy = heavy();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let connect = format!("\"tcpout:127.0.0.1:{port}\"");
+    let (vehicle, config) = unique_config(
+        "pysim",
+        &[("profile", "\"mavlink-sim\""), ("connect", &connect)],
+    );
+    let peer = Peer::start("sim_peer.py", &[&port.to_string(), "1000000"]);
+    // Armed after the preflight settle (~5 s), then the takeoff: 12 s see it climb.
+    let mut stack = Stack::fly(&vehicle, &config, &["--json", "--duration", "12"]);
+    let out = stack.wait(Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_eq!(json(&out)["duration_reached"], true);
+    let v = peer.verdict(Duration::from_secs(30));
+    assert_eq!(v["ended_by_stack"], true, "{v}");
+    // 12 s at 800 Hz: every HIL_SENSOR answered but the one the stack stopped at.
+    assert_eq!(v["sent"], 9600, "{v}");
+    assert_eq!(v["answers"], 9599, "{v}");
+    assert!(v["armed_frames"].as_u64().unwrap() > 1000, "{v}");
+    assert!(
+        v["max_altitude_m"].as_f64().unwrap() > 0.5,
+        "the loop did not close: {v}"
+    );
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn the_bridge_ends_the_flight_when_the_simulator_goes_away() {
+    let _heavy = heavy();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let connect = format!("\"tcpout:127.0.0.1:{port}\"");
+    let (vehicle, config) = unique_config(
+        "pysimgone",
+        &[("profile", "\"mavlink-sim\""), ("connect", &connect)],
+    );
+    let peer = Peer::start(
+        "sim_peer.py",
+        &[&port.to_string(), "1000000", "--close-after", "2000"],
+    );
+    let mut stack = Stack::fly(&vehicle, &config, &["--json"]);
+    let out = stack.wait(Duration::from_secs(120));
+    let v = peer.verdict(Duration::from_secs(30));
+    assert_eq!(v["closed_at"], 2000);
+    assert_eq!(out.code, Some(1), "{}\n{}", out.stdout, out.stderr);
+    let j = json(&out);
+    assert!(
+        j["failure"]
+            .as_str()
+            .is_some_and(|f| f.contains("(rtflight-bridge) ended at step 2000")),
+        "{j}"
+    );
+    assert!(
+        out.stderr
+            .contains("rtflight-bridge: the simulator closed the connection"),
+        "{}",
+        out.stderr
+    );
+    assert_nothing_left(&stack);
+}
+
+/// A `socat` pty pair (the test command installs socat): (our end, the peer's end).
+struct PtyPair {
+    child: std::process::Child,
+    ours: std::path::PathBuf,
+    theirs: std::path::PathBuf,
+}
+
+impl PtyPair {
+    fn new(dir: &std::path::Path) -> Self {
+        let (ours, theirs) = (dir.join("ttyB"), dir.join("ttyA"));
+        let child = std::process::Command::new("socat")
+            .arg(format!("pty,raw,echo=0,link={}", theirs.display()))
+            .arg(format!("pty,raw,echo=0,link={}", ours.display()))
+            .spawn()
+            .expect("socat is missing: run the README's test command, which installs it");
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        while !(ours.exists() && theirs.exists()) {
+            assert!(std::time::Instant::now() < deadline, "socat made no ptys");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        Self {
+            child,
+            ours,
+            theirs,
+        }
+    }
+}
+
+impl Drop for PtyPair {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[test]
+fn pymavlink_reads_px4_conventions_off_the_actuator_over_udp_and_a_serial_pty() {
+    let _heavy = heavy();
+    // UDP, lockstep, the paper mission mirrored to the plant.
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let url = format!("\"udpout:127.0.0.1:{port}\"");
+    let (vehicle, config) = unique_config(
+        "pyhiludp",
+        &[
+            ("backend", "\"mavlink\""),
+            ("url", &url),
+            ("mirror", "true"),
+        ],
+    );
+    let peer = Peer::start(
+        "hil_listener.py",
+        &[&format!("udpin:127.0.0.1:{port}"), "--lockstep"],
+    );
+    let mission = repo("config/missions/paper.toml");
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--json", "--mission", mission.to_str().unwrap()],
+    );
+    let out = stack.wait(Duration::from_secs(180));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let sim_s = json(&out)["sim_time_s"].as_f64().unwrap();
+    let v = peer.verdict(Duration::from_secs(30));
+    let frames = v["frames"].as_f64().unwrap();
+    assert!(
+        (frames - sim_s * 400.0).abs() < sim_s * 4.0 + 5.0,
+        "{frames} frames for {sim_s} s: {v}"
+    );
+    assert!(v["armed_frames"].as_f64().unwrap() > frames * 0.5, "{v}");
+    assert_eq!(v["heartbeat"]["system"], 1, "{v}");
+    assert_eq!(v["heartbeat"]["component"], 140, "{v}");
+    assert_eq!(v["heartbeat"]["type"], 33, "MAV_TYPE_SERVO: {v}");
+    assert_nothing_left(&stack);
+
+    // Serial through a socat pty pair at 921600 baud, real time, a short hover. The ptys
+    // live in the test's own directory (removed with the stack).
+    let pty = PtyPair::new(&temp_dir("pyhilserial"));
+    let url = format!("\"serial:{}:921600\"", pty.ours.display());
+    let (vehicle, config) = unique_config(
+        "pyhilserial",
+        &[
+            ("backend", "\"mavlink\""),
+            ("url", &url),
+            ("mirror", "true"),
+        ],
+    );
+    let peer = Peer::start(
+        "hil_listener.py",
+        &[
+            &format!("serial:{}:921600", pty.theirs.display()),
+            "--realtime",
+        ],
+    );
+    // Armed after the preflight settle (~5 s).
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--json", "--realtime", "--duration", "8"],
+    );
+    let out = stack.wait(Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let v = peer.verdict(Duration::from_secs(30));
+    // 8 s at up to 400 Hz (the rate itself is a benchmark's figure, not this test's).
+    let frames = v["frames"].as_f64().unwrap();
+    assert!(frames > 1500.0, "{v}");
+    assert!(v["armed_frames"].as_f64().unwrap() > 0.0, "{v}");
+    assert_eq!(v["heartbeat"]["component"], 140, "{v}");
+    assert_nothing_left(&stack);
+}

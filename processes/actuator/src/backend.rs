@@ -39,7 +39,8 @@ impl MavlinkOutputs {
         })
     }
 
-    /// Sends `out` (computed from the sample of `time_ns`) as HIL_ACTUATOR_CONTROLS: each
+    /// Sends `out`, computed at the stage's `time_ns` (the step's sensor time in lockstep,
+    /// CLOCK_MONOTONIC in real time), as HIL_ACTUATOR_CONTROLS: each
     /// motor's pulse width back to [0, 1] on its channel; all zero, ARMED clear, unless the
     /// outputs are armed (SAFETY-CRITICAL: the disarm decision was taken by the stage).
     pub fn send(&self, out: &ActuatorOutputs, time_ns: u64) -> bool {

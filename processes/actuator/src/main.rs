@@ -59,7 +59,7 @@ fn main() -> ExitCode {
                 status,
             });
             if let Some(l) = &link
-                && l.send(&out, s.origin.timestamp_ns)
+                && l.send(&out, s.now_ns)
                 && !s.idle
                 && let Some(h) = motors.latest_header()
             {

@@ -630,6 +630,20 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         report.summary.waypoints_reached = u32::from(s.value.mission.reached);
         report.summary.completed = s.value.mission_completed;
     }
+    // The source stopped on its own (its simulator went away) before the mission ended.
+    if let Some(p) = supervisor.status(Role::Plant)
+        && p.process_state() == ProcessState::Finished
+        && !report.summary.completed
+        && !report.duration_reached
+        && report.failure.is_none()
+        && report.interrupted.is_none()
+    {
+        report.failure = Some(format!(
+            "the source ({}) ended at step {} before the mission completed",
+            profile.source_binary(),
+            p.header.step
+        ));
+    }
     supervisor.stop_all(STOP_GRACE, || monitor.drain());
     if let Some(w) = world.as_mut() {
         let exit = w.stop(STOP_GRACE);
