@@ -535,3 +535,256 @@ fn pymavlink_reads_px4_conventions_off_the_actuator_over_udp_and_a_serial_pty() 
     assert_eq!(v["heartbeat"]["component"], 140, "{v}");
     assert_nothing_left(&stack);
 }
+
+/// HIL_ACTUATOR_CONTROLS as they arrive: (arrival, armed, controls).
+type Frames = std::sync::Arc<std::sync::Mutex<Vec<(std::time::Instant, bool, [f32; 16])>>>;
+
+fn hil_frames(message: &MavMessage) -> Option<(bool, [f32; 16])> {
+    match message {
+        MavMessage::HIL_ACTUATOR_CONTROLS(d) => Some((
+            d.mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+            d.controls,
+        )),
+        _ => None,
+    }
+}
+
+#[test]
+fn stale_motor_commands_put_disarmed_frames_on_the_wire_within_the_hold_plus_one_frame() {
+    let _heavy = heavy();
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = socket.local_addr().unwrap().port();
+    let url = format!("\"udpout:127.0.0.1:{port}\"");
+    // The stopped mixer must stay stopped (not be found hung and restarted).
+    let (vehicle, config) = unique_config(
+        "hilstale",
+        &[
+            ("backend", "\"mavlink\""),
+            ("url", &url),
+            ("mirror", "true"),
+            ("hang_timeout_ms", "60000"),
+        ],
+    );
+    let frames: Frames = Default::default();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let reader = {
+        let (frames, stop) = (frames.clone(), stop.clone());
+        socket
+            .set_read_timeout(Some(Duration::from_millis(20)))
+            .unwrap();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 2048];
+            while !stop.load(std::sync::atomic::Ordering::Acquire) {
+                if let Ok(n) = socket.recv(&mut buf) {
+                    let now = std::time::Instant::now();
+                    for (_, m) in decode(&buf[..n]) {
+                        if let Some((armed, c)) = hil_frames(&m) {
+                            frames.lock().unwrap().push((now, armed, c));
+                        }
+                    }
+                }
+            }
+        })
+    };
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    let wait_for = |from: usize, want: &dyn Fn(bool, &[f32; 16]) -> bool| {
+        let deadline = std::time::Instant::now() + Duration::from_secs(30);
+        loop {
+            if let Some(i) = frames.lock().unwrap()[from.min(usize::MAX)..]
+                .iter()
+                .position(|(_, a, c)| want(*a, c))
+            {
+                return from + i;
+            }
+            assert!(std::time::Instant::now() < deadline, "no such frame");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    };
+    let first_armed = wait_for(0, &|armed, c| armed && c[0] > 0.0);
+    std::thread::sleep(Duration::from_millis(500));
+    let mixer = stack.primary("mixer").unwrap();
+    let before = frames.lock().unwrap().len();
+    // SAFETY: kill(2) on a process of this test's stack.
+    unsafe { libc::kill(mixer, libc::SIGSTOP) };
+    let stopped = std::time::Instant::now();
+    let disarmed = wait_for(before, &|armed, c| !armed && *c == [0.0; 16]);
+    let at = frames.lock().unwrap()[disarmed].0;
+    let after = at.duration_since(stopped);
+    // SAFETY: as above.
+    unsafe { libc::kill(mixer, libc::SIGCONT) };
+    let resumed = wait_for(disarmed, &|armed, _| armed);
+    println!(
+        "first armed frame #{first_armed}; disarmed frame on the wire {after:?} after the mixer stopped (hold 100 ms, frame 2.5 ms); armed again at #{resumed}"
+    );
+    // The last command was published at most a frame before the stop; the hold is 100 ms,
+    // and the actuator wakes at least every 10 ms without commands.
+    assert!(
+        after >= Duration::from_millis(85),
+        "before the hold: {after:?}"
+    );
+    assert!(
+        after <= Duration::from_millis(100 + 10 + 3 + 20),
+        "later than hold + one idle tick + one frame (+20 ms scheduling): {after:?}"
+    );
+    // Frames never stopped while the commands were stale (every idle tick sends one).
+    let gaps: Vec<Duration> = frames.lock().unwrap()[before..resumed]
+        .windows(2)
+        .map(|w| w[1].0.duration_since(w[0].0))
+        .collect();
+    let longest = gaps.iter().max().copied().unwrap_or_default();
+    assert!(
+        longest < Duration::from_millis(60),
+        "a {longest:?} hole on the wire"
+    );
+    // SAFETY: as above.
+    unsafe { libc::kill(stack.pid(), libc::SIGTERM) };
+    let out = stack.wait(Duration::from_secs(30));
+    stop.store(true, std::sync::atomic::Ordering::Release);
+    reader.join().unwrap();
+    assert_eq!(out.code, Some(143), "{}\n{}", out.stdout, out.stderr);
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn the_actuator_reconnects_when_its_tcp_peer_goes_away_and_counts_what_it_could_not_send() {
+    let _heavy = heavy();
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = listener.local_addr().unwrap().port();
+    let url = format!("\"tcpout:127.0.0.1:{port}\"");
+    let (vehicle, config) = unique_config(
+        "hilreconnect",
+        &[
+            ("backend", "\"mavlink\""),
+            ("url", &url),
+            ("mirror", "true"),
+        ],
+    );
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    // Everything that arrives within the window, decoded afterwards.
+    let count_frames = |stream: &mut std::net::TcpStream, for_how_long: Duration| {
+        use std::io::Read;
+        stream
+            .set_read_timeout(Some(Duration::from_millis(50)))
+            .unwrap();
+        let until = std::time::Instant::now() + for_how_long;
+        let mut bytes = Vec::new();
+        let mut buf = [0u8; 4096];
+        while std::time::Instant::now() < until {
+            match stream.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => bytes.extend_from_slice(&buf[..n]),
+                Err(_) => {}
+            }
+        }
+        decode(&bytes)
+            .iter()
+            .filter(|(_, m)| hil_frames(m).is_some())
+            .count()
+    };
+    let (mut first, _) = listener.accept().unwrap();
+    let before = count_frames(&mut first, Duration::from_secs(1));
+    assert!(before > 50, "{before} frames in a second");
+    // The peer goes away (its port closed: connections are refused) for a second, then
+    // comes back on the same port.
+    drop(first);
+    drop(listener);
+    std::thread::sleep(Duration::from_secs(1));
+    let listener = std::net::TcpListener::bind(("127.0.0.1", port)).unwrap();
+    let (mut second, _) = listener.accept().unwrap();
+    let after = count_frames(&mut second, Duration::from_secs(1));
+    if after <= 50 {
+        // SAFETY: kill(2) on the launcher of this test's stack.
+        unsafe { libc::kill(stack.pid(), libc::SIGTERM) };
+        let out = stack.wait(Duration::from_secs(30));
+        panic!(
+            "{after} frames in a second after the reconnect:\n{}",
+            out.stderr
+        );
+    }
+    // SAFETY: kill(2) on the launcher of this test's stack.
+    unsafe { libc::kill(stack.pid(), libc::SIGTERM) };
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(143), "{}\n{}", out.stdout, out.stderr);
+    let line = out
+        .stderr
+        .lines()
+        .find(|l| l.contains("MAVLink outputs on tcpout:"))
+        .unwrap_or_else(|| panic!("{}", out.stderr));
+    let number = |label: &str| -> u64 {
+        let before = line.split(label).next().unwrap();
+        before
+            .split_whitespace()
+            .last()
+            .unwrap()
+            .parse()
+            .unwrap_or_else(|_| panic!("{label} in {line}"))
+    };
+    assert!(number(" opens") >= 2, "{line}");
+    assert!(
+        number(" not sent") > 0,
+        "frames while the peer was away: {line}"
+    );
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn a_killed_actuator_is_replaced_and_its_frames_resume_on_the_wire() {
+    let _heavy = heavy();
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = socket.local_addr().unwrap().port();
+    let url = format!("\"udpout:127.0.0.1:{port}\"");
+    let (vehicle, config) = unique_config(
+        "hilkill",
+        &[
+            ("backend", "\"mavlink\""),
+            ("url", &url),
+            ("mirror", "true"),
+        ],
+    );
+    socket
+        .set_read_timeout(Some(Duration::from_millis(20)))
+        .unwrap();
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    stack.wait_until_airborne(Duration::from_secs(60));
+    let mut buf = [0u8; 2048];
+    let mut next_frame = |timeout: Duration| {
+        let deadline = std::time::Instant::now() + timeout;
+        while std::time::Instant::now() < deadline {
+            if let Ok(n) = socket.recv(&mut buf)
+                && let Some((h, armed)) = decode(&buf[..n])
+                    .iter()
+                    .find_map(|(h, m)| hil_frames(m).map(|(armed, _)| (h.sequence, armed)))
+            {
+                return Some((std::time::Instant::now(), h, armed));
+            }
+        }
+        None
+    };
+    // What queued up while the vehicle took off, up to an armed frame.
+    let start = std::time::Instant::now();
+    while !next_frame(Duration::from_secs(1)).is_some_and(|(_, _, armed)| armed) {
+        assert!(start.elapsed() < Duration::from_secs(10), "no armed frame");
+    }
+    let actuator = stack.primary("actuator").unwrap();
+    // SAFETY: kill(2) on a process of this test's stack.
+    unsafe { libc::kill(actuator, libc::SIGKILL) };
+    let killed = std::time::Instant::now();
+    // Frames already queued in the socket are the dead process's; the replacement's come
+    // once its link is open: armed again (the plant is still flying).
+    let mut resumed = None;
+    while killed.elapsed() < Duration::from_secs(10) {
+        if let Some((at, _, true)) = next_frame(Duration::from_millis(100))
+            && stack.primary("actuator").is_some_and(|pid| pid != actuator)
+        {
+            resumed = Some(at.duration_since(killed));
+            break;
+        }
+    }
+    let resumed = resumed.expect("no armed frame from the replacement actuator");
+    println!("armed HIL frames resumed {resumed:?} after the actuator was killed");
+    // SAFETY: kill(2) on the launcher of this test's stack.
+    unsafe { libc::kill(stack.pid(), libc::SIGTERM) };
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(143), "{}\n{}", out.stdout, out.stderr);
+    assert_nothing_left(&stack);
+}

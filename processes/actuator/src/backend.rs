@@ -59,6 +59,11 @@ impl MavlinkOutputs {
         self.link.stats()
     }
 
+    /// Why the link last broke or could not open, if it did.
+    pub fn last_error(&self) -> Option<String> {
+        self.link.last_error()
+    }
+
     /// Where the link goes.
     pub fn describe(&self) -> String {
         self.link.endpoint().to_string()

@@ -20,7 +20,12 @@ fn main() -> ExitCode {
         let outputs = p.output::<msg::ActuatorOutputs>()?;
         let channels = p.params.geometry.rotors().len();
         let mut stage = ActuatorStage::new(p.params.actuator, channels);
-        let link = match p.config.output_link()? {
+        let settings = p.config.output_link()?;
+        // Stateless: a restart (or a spare's activation) only waits here.
+        p.restore(&mut stage)?;
+        // The link opens only now: a spare standing by must not hold the serial port or the
+        // peer's one TCP connection (the peer would talk to a process that sends nothing).
+        let link = match settings {
             Some(settings) => Some(
                 backend::MavlinkOutputs::open(
                     &settings,
@@ -32,8 +37,6 @@ fn main() -> ExitCode {
             None => None,
         };
         let to_plant = link.as_ref().is_none_or(|l| l.mirror);
-        // Stateless: a restart (or a spare's activation) only waits here.
-        p.restore(&mut stage)?;
         // Until the commander's status reaches a restarted process, the safety registers:
         // a restart never disarms a flying vehicle.
         let registers = p.registers_status();
@@ -74,12 +77,14 @@ fn main() -> ExitCode {
         if let Some(l) = &link {
             let st = l.stats();
             eprintln!(
-                "rtflight-actuator: MAVLink outputs on {}: {} frames sent, {} not sent, {} heartbeats, {} opens",
+                "rtflight-actuator: MAVLink outputs on {}: {} frames sent, {} not sent, {} heartbeats, {} opens{}",
                 l.describe(),
                 st.sent,
                 st.send_failures,
                 st.heartbeats_sent,
-                st.opens
+                st.opens,
+                l.last_error()
+                    .map_or(String::new(), |e| format!("; last link error: {e}"))
             );
         }
         result

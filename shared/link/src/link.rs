@@ -95,9 +95,12 @@ struct Counters {
 }
 
 struct Shared {
-    connection: Mutex<Option<Arc<Connection>>>,
+    /// The open connection and its generation (one per open).
+    connection: Mutex<Option<(u64, Arc<Connection>)>>,
     stop: AtomicBool,
-    broken: AtomicBool,
+    /// The generation of the connection a send found broken (0: none). A failed write on
+    /// an older connection, racing a reopen, must not break the new one.
+    broken: AtomicU64,
     counters: Counters,
     /// When the peer's last HEARTBEAT arrived, as nanoseconds since `epoch` + 1 (0: never).
     peer_heartbeat_ns: AtomicU64,
@@ -129,7 +132,7 @@ impl Link {
         let shared = Arc::new(Shared {
             connection: Mutex::new(None),
             stop: AtomicBool::new(false),
-            broken: AtomicBool::new(false),
+            broken: AtomicU64::new(0),
             counters: Counters::default(),
             peer_heartbeat_ns: AtomicU64::new(0),
             epoch: Instant::now(),
@@ -178,7 +181,9 @@ impl Link {
     /// sent.
     pub fn send(&self, message: &MavMessage) -> bool {
         let connection = lock(&self.shared.connection).clone();
-        let ok = connection.is_some_and(|c| send_on(&c, &self.options, message, &self.shared));
+        let ok = connection.is_some_and(|(generation, c)| {
+            send_on(&c, generation, &self.options, message, &self.shared)
+        });
         if ok {
             self.shared.counters.sent.fetch_add(1, Ordering::Relaxed);
         } else {
@@ -241,6 +246,7 @@ impl Drop for Link {
 
 fn send_on(
     connection: &Connection,
+    generation: u64,
     options: &LinkOptions,
     message: &MavMessage,
     shared: &Shared,
@@ -256,7 +262,7 @@ fn send_on(
         Ok(_) => true,
         Err(e) => {
             *lock(&shared.last_error) = Some(format!("send failed: {e}"));
-            shared.broken.store(true, Ordering::Release);
+            shared.broken.store(generation, Ordering::Release);
             false
         }
     }
@@ -320,6 +326,7 @@ fn keep_up(
 ) {
     let mut backoff = options.backoff;
     let mut listener = None;
+    let mut generation = 0u64;
     let poll = Duration::from_millis(1);
     while !shared.stop.load(Ordering::Acquire) {
         let connection = match connect(endpoint, &mut listener, shared) {
@@ -340,13 +347,17 @@ fn keep_up(
         };
         backoff = options.backoff;
         shared.counters.opens.fetch_add(1, Ordering::Relaxed);
-        shared.broken.store(false, Ordering::Release);
-        *lock(&shared.connection) = Some(connection.clone());
-        let opened = Instant::now();
+        generation += 1;
+        *lock(&shared.connection) = Some((generation, connection.clone()));
         let mut last_frame = Instant::now();
+        // Only a peer that has spoken on this connection can fall silent: an output-only
+        // peer (a HIL listener, a logger) never does, and is not reconnected every timeout.
+        let mut peer_spoke = false;
         let mut last_heartbeat: Option<Instant> = None;
         loop {
-            if shared.stop.load(Ordering::Acquire) || shared.broken.load(Ordering::Acquire) {
+            if shared.stop.load(Ordering::Acquire)
+                || shared.broken.load(Ordering::Acquire) == generation
+            {
                 break;
             }
             if last_heartbeat.is_none_or(|t| t.elapsed() >= options.heartbeat_period) {
@@ -358,7 +369,7 @@ fn keep_up(
                     shared.custom_mode.load(Ordering::Relaxed),
                     MavState::MAV_STATE_ACTIVE,
                 );
-                if send_on(&connection, options, &hb, shared) {
+                if send_on(&connection, generation, options, &hb, shared) {
                     shared
                         .counters
                         .heartbeats_sent
@@ -368,6 +379,7 @@ fn keep_up(
             match connection.try_recv() {
                 Ok((header, message)) => {
                     last_frame = Instant::now();
+                    peer_spoke = true;
                     shared.counters.received.fetch_add(1, Ordering::Relaxed);
                     let own = header.system_id == u32::from(options.system_id)
                         && header.component_id == options.component_id;
@@ -408,10 +420,7 @@ fn keep_up(
             }
             // A stream whose peer fell silent is reopened (a dead serial peer or a half-open
             // TCP connection never reports an error of its own).
-            if endpoint.is_stream()
-                && last_frame.elapsed() > options.peer_timeout
-                && opened.elapsed() > options.peer_timeout
-            {
+            if endpoint.is_stream() && peer_spoke && last_frame.elapsed() > options.peer_timeout {
                 *lock(&shared.last_error) = Some(format!(
                     "{endpoint}: nothing received for {} ms",
                     options.peer_timeout.as_millis()
