@@ -590,7 +590,7 @@ fn stale_motor_commands_put_disarmed_frames_on_the_wire_within_the_hold_plus_one
     let wait_for = |from: usize, want: &dyn Fn(bool, &[f32; 16]) -> bool| {
         let deadline = std::time::Instant::now() + Duration::from_secs(30);
         loop {
-            if let Some(i) = frames.lock().unwrap()[from.min(usize::MAX)..]
+            if let Some(i) = frames.lock().unwrap()[from..]
                 .iter()
                 .position(|(_, a, c)| want(*a, c))
             {
