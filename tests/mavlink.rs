@@ -788,3 +788,114 @@ fn a_killed_actuator_is_replaced_and_its_frames_resume_on_the_wire() {
     assert_eq!(out.code, Some(143), "{}\n{}", out.stdout, out.stderr);
     assert_nothing_left(&stack);
 }
+
+/// An rc-override stack config talking to a board peer on `port`.
+fn board_config(tag: &str, port: u16) -> (String, std::path::PathBuf) {
+    let url = format!("\"udpout:127.0.0.1:{port}\"");
+    unique_config(
+        tag,
+        &[
+            ("backend", "\"mavlink\""),
+            ("protocol", "\"rc-override\""),
+            ("url", &url),
+            ("mirror", "true"),
+        ],
+    )
+}
+
+#[test]
+fn an_ardupilot_like_board_is_checked_then_driven_by_rc_override_and_read_back() {
+    let _heavy = heavy();
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let (vehicle, config) = board_config("rcsafe", port);
+    let peer = Peer::start("ardupilot_board.py", &[&format!("udpin:127.0.0.1:{port}")]);
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--json", "--realtime", "--duration", "9"],
+    );
+    let out = stack.wait(Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert!(
+        out.stderr
+            .contains("the board's parameters make its outputs safe"),
+        "{}",
+        out.stderr
+    );
+    let v = peer.verdict(Duration::from_secs(30));
+    // Every parameter the check needs was asked for by name.
+    for name in [
+        "SERVO1_FUNCTION",
+        "SERVO2_FUNCTION",
+        "SERVO3_FUNCTION",
+        "SERVO4_FUNCTION",
+        "RC_OVERRIDE_TIME",
+        "SYSID_MYGCS",
+    ] {
+        assert!(
+            v["requested"].as_array().unwrap().iter().any(|r| r == name),
+            "{name} never requested: {v}"
+        );
+    }
+    assert_eq!(v["overrides_ignored"], 0, "{v}");
+    assert!(v["overrides"].as_u64().unwrap() > 100, "{v}");
+    // At most 50 Hz (a disarm may add one).
+    assert!(v["override_max_per_second"].as_u64().unwrap() <= 52, "{v}");
+    // Armed pulse widths went out, and the last ones are the disarmed values.
+    assert!(v["max_motor_pwm"].as_u64().unwrap() > 1100, "{v}");
+    assert_eq!(
+        v["final_outputs"],
+        serde_json::json!([1000, 1000, 1000, 1000])
+    );
+    // The actuator measured the readback round trip from SERVO_OUTPUT_RAW.
+    let rtt = &json(&out)["latency"]["processes"]["actuator"]["metrics"]["wire.readback_rtt"];
+    assert!(rtt["count"].as_u64().is_some_and(|n| n > 10), "{rtt}");
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn unsafe_board_parameters_refuse_the_outputs_and_name_each_bad_value() {
+    let _heavy = heavy();
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let (vehicle, config) = board_config("rcunsafe", port);
+    let peer = Peer::start(
+        "ardupilot_board.py",
+        &[
+            &format!("udpin:127.0.0.1:{port}"),
+            "--param",
+            "SERVO3_FUNCTION=33",
+            "--param",
+            "RC_OVERRIDE_TIME=3",
+            "--param",
+            "SYSID_MYGCS=255",
+        ],
+    );
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--json", "--realtime", "--duration", "8"],
+    );
+    let out = stack.wait(Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    for why in [
+        "refusing to drive the board's outputs",
+        "SERVO3_FUNCTION = 33: not RCIN3 passthrough",
+        "RC_OVERRIDE_TIME = 3 s",
+        "SYSID_MYGCS = 255: not our system id 1",
+    ] {
+        assert!(out.stderr.contains(why), "{why:?} missing:\n{}", out.stderr);
+    }
+    let v = peer.verdict(Duration::from_secs(30));
+    // Not one override went to the board, armed or not.
+    assert_eq!(v["overrides"], 0, "{v}");
+    assert_eq!(v["overrides_ignored"], 0, "{v}");
+    assert_nothing_left(&stack);
+}

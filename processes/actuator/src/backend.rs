@@ -1,15 +1,58 @@
 //! Where the actuator's outputs go (one process, chosen in config; nothing above the actuator
-//! knows which): the built-in plant over iceoryx2, or a MAVLink link carrying
-//! HIL_ACTUATOR_CONTROLS with PX4 SITL's conventions (and, with `mirror`, the plant too).
+//! knows which): the built-in plant over iceoryx2, or a MAVLink link (and, with `mirror`, the
+//! plant too) carrying either
+//! - `hil`: HIL_ACTUATOR_CONTROLS with PX4 SITL's conventions (simulators, HIL rigs), one per
+//!   actuator step; or
+//! - `rc-override` (experimental): RC_CHANNELS_OVERRIDE in µs to an ArduPilot board whose motor
+//!   outputs are RCIN passthrough, at most at `rc_override_hz` (a disarm goes out at once),
+//!   and only once the board's parameters passed [`BoardCheck`]; SERVO_OUTPUT_RAW is read back.
+//!
+//! The disarm decision was taken by the stage (SAFETY-CRITICAL): a disarmed `out` is sent as
+//! the disarmed values whatever the protocol.
 
-use rtflight_config::OutputLink;
+use rtflight_config::{OutputLink, OutputProtocol};
 use rtflight_laws::control::output_mapping::OutputMappingParams;
 use rtflight_laws::stages::ActuatorOutputs;
-use rtflight_link::{Link, LinkOptions, LinkStats, hil};
+use rtflight_link::board::{BoardCheck, Verdict, servo_raw};
+use rtflight_link::mavlink::dialects::common::MavType;
+use rtflight_link::{Link, LinkOptions, LinkStats, MavMessage, hil, messages};
 
 /// The actuator's histogram of the time from a motor_commands sample's publication to the
 /// completed write of its frame [ns].
 pub const COMMAND_TO_WIRE: &str = "wire.command_to_write";
+/// The actuator's histogram of the time from an override's write to the board's
+/// SERVO_OUTPUT_RAW reporting those pulse widths [ns] (rc-override only; the board reports at
+/// 50 Hz, so up to 20 ms of it is the report's period).
+pub const READBACK_RTT: &str = "wire.readback_rtt";
+
+/// Overrides remembered for the readback match.
+const SENT_RING: usize = 16;
+
+struct RcOverride {
+    target_system: u8,
+    target_component: u8,
+    period_ns: u64,
+    check: BoardCheck,
+    last_sent: Option<(u64, bool)>,
+    /// (write time [ns], pulse widths on the motor channels).
+    sent: [(u64, [u16; 8]); SENT_RING],
+    sent_next: usize,
+    reported: bool,
+}
+
+enum Protocol {
+    Hil,
+    RcOverride(Box<RcOverride>),
+}
+
+/// What one call to [`MavlinkOutputs::send`] did.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Sent {
+    /// A frame was written.
+    pub wrote: bool,
+    /// A SERVO_OUTPUT_RAW matched an earlier override: its round trip [ns].
+    pub readback_rtt_ns: Option<u64>,
+}
 
 /// The MAVLink output backend.
 pub struct MavlinkOutputs {
@@ -17,6 +60,7 @@ pub struct MavlinkOutputs {
     channels: Vec<usize>,
     mapping: OutputMappingParams,
     lockstep: bool,
+    protocol: Protocol,
     /// Also publish to the built-in plant.
     pub mirror: bool,
 }
@@ -29,29 +73,85 @@ impl MavlinkOutputs {
         lockstep: bool,
     ) -> Result<Self, String> {
         let mut options = LinkOptions::new(settings.system_id, settings.component_id);
-        options.mav_type = rtflight_link::mavlink::dialects::common::MavType::MAV_TYPE_SERVO;
+        options.mav_type = MavType::MAV_TYPE_SERVO;
+        let protocol = match settings.protocol {
+            OutputProtocol::Hil => Protocol::Hil,
+            OutputProtocol::RcOverride {
+                target_system,
+                target_component,
+                rate_hz,
+                max_override_time_s,
+            } => {
+                if settings.channels.iter().any(|c| *c >= 8) {
+                    return Err(
+                        "rc-override drives RC channels 1-8 only: map the motors there".to_owned(),
+                    );
+                }
+                // We are the board's ground station.
+                options.mav_type = MavType::MAV_TYPE_GCS;
+                Protocol::RcOverride(Box::new(RcOverride {
+                    target_system,
+                    target_component,
+                    period_ns: 1_000_000_000 / u64::from(rate_hz.max(1)),
+                    check: BoardCheck::new(
+                        &settings.channels,
+                        settings.system_id,
+                        max_override_time_s,
+                    ),
+                    last_sent: None,
+                    sent: [(0, [0; 8]); SENT_RING],
+                    sent_next: 0,
+                    reported: false,
+                }))
+            }
+        };
         Ok(Self {
             link: Link::open(settings.endpoint.clone(), options)?,
             channels: settings.channels.clone(),
             mapping,
             lockstep,
+            protocol,
             mirror: settings.mirror,
         })
     }
 
     /// Sends `out`, computed at the stage's `time_ns` (the step's sensor time in lockstep,
-    /// CLOCK_MONOTONIC in real time), as HIL_ACTUATOR_CONTROLS: each
-    /// motor's pulse width back to [0, 1] on its channel; all zero, ARMED clear, unless the
-    /// outputs are armed (SAFETY-CRITICAL: the disarm decision was taken by the stage).
-    pub fn send(&self, out: &ActuatorOutputs, time_ns: u64) -> bool {
+    /// CLOCK_MONOTONIC in real time); `wall_ns` is CLOCK_MONOTONIC now.
+    pub fn send(&mut self, out: &ActuatorOutputs, time_ns: u64, wall_ns: u64) -> Sent {
         self.link.set_heartbeat(out.armed, 0);
-        self.link.send(&hil::actuator_controls(
-            time_ns / 1000,
-            out,
-            &self.mapping,
-            &self.channels,
-            self.lockstep,
-        ))
+        match &mut self.protocol {
+            Protocol::Hil => Sent {
+                wrote: self.link.send(&hil::actuator_controls(
+                    time_ns / 1000,
+                    out,
+                    &self.mapping,
+                    &self.channels,
+                    self.lockstep,
+                )),
+                readback_rtt_ns: None,
+            },
+            Protocol::RcOverride(rc) => {
+                rc_override(&self.link, rc, out, &self.mapping, &self.channels, wall_ns)
+            }
+        }
+    }
+
+    /// Best effort at shutdown: the disarmed values once more (not for a lockstep simulator,
+    /// which takes exactly one frame per step).
+    pub fn send_disarmed(&mut self, wall_ns: u64) {
+        if self.lockstep && matches!(self.protocol, Protocol::Hil) {
+            return;
+        }
+        let disarmed = ActuatorOutputs {
+            armed: false,
+            failsafe: false,
+            pwm_us: [self.mapping.pwm_disarmed; rtflight_laws::model::MAX_ROTORS],
+            count: self.channels.len() as u8,
+        };
+        if let Protocol::RcOverride(rc) = &mut self.protocol {
+            rc.last_sent = None;
+        }
+        self.send(&disarmed, wall_ns, wall_ns);
     }
 
     /// The link's counters.
@@ -68,4 +168,106 @@ impl MavlinkOutputs {
     pub fn describe(&self) -> String {
         self.link.endpoint().to_string()
     }
+}
+
+/// One actuator step of the rc-override protocol: read what the board said (parameters,
+/// outputs), then send an override when one is due.
+fn rc_override(
+    link: &Link,
+    rc: &mut RcOverride,
+    out: &ActuatorOutputs,
+    mapping: &OutputMappingParams,
+    channels: &[usize],
+    wall_ns: u64,
+) -> Sent {
+    let mut sent = Sent::default();
+    while let Some((header, message)) = link.try_recv() {
+        if u32::from(rc.target_system) != header.system_id {
+            continue;
+        }
+        match &message {
+            MavMessage::SERVO_OUTPUT_RAW(s) => {
+                let reported: [u16; 8] =
+                    core::array::from_fn(|i| channels.get(i).map_or(0, |c| servo_raw(s, *c)));
+                // The oldest override these outputs show.
+                if let Some(i) = (0..SENT_RING)
+                    .map(|k| (rc.sent_next + k) % SENT_RING)
+                    .find(|i| rc.sent[*i].0 != 0 && rc.sent[*i].1 == reported)
+                {
+                    sent.readback_rtt_ns = Some(wall_ns.saturating_sub(rc.sent[i].0));
+                    rc.sent.iter_mut().for_each(|e| e.0 = 0);
+                }
+            }
+            other => rc.check.accept(other),
+        }
+    }
+    rc.check.tick();
+    for request in rc.check.requests(rc.target_system, rc.target_component) {
+        link.send(&request);
+    }
+    match rc.check.verdict() {
+        Verdict::Safe => {}
+        Verdict::Pending => return sent,
+        Verdict::Refused(why) => {
+            if !rc.reported {
+                rc.reported = true;
+                eprintln!(
+                    "rtflight-actuator: refusing to drive the board's outputs over RC_CHANNELS_OVERRIDE:\n  {}",
+                    why.join("\n  ")
+                );
+            }
+            return sent;
+        }
+    }
+    if !rc.reported {
+        rc.reported = true;
+        eprintln!(
+            "rtflight-actuator: the board's parameters make its outputs safe to drive (RCIN passthrough, short override time, our GCS id)"
+        );
+    }
+    // SAFETY-CRITICAL: armed only as the stage decided; otherwise the disarmed value.
+    let mut pwm = [0u16; 8];
+    for (motor, channel) in channels.iter().enumerate() {
+        if let Some(p) = pwm.get_mut(*channel) {
+            *p = if out.armed {
+                out.pwm_us
+                    .get(motor)
+                    .copied()
+                    .unwrap_or(mapping.pwm_disarmed)
+            } else {
+                mapping.pwm_disarmed
+            };
+        }
+    }
+    let due = rc
+        .last_sent
+        .is_none_or(|(t, armed)| armed != out.armed || wall_ns.saturating_sub(t) >= rc.period_ns);
+    if !due {
+        return sent;
+    }
+    // Only the motor channels; every other channel is left to the radio.
+    let mut values = [u16::MAX; 8];
+    for c in channels {
+        if let (Some(v), Some(p)) = (values.get_mut(*c), pwm.get(*c)) {
+            *v = *p;
+        }
+    }
+    sent.wrote = link.send(&messages::rc_channels_override(
+        rc.target_system,
+        rc.target_component,
+        &values,
+    ));
+    if sent.wrote {
+        rc.last_sent = Some((wall_ns, out.armed));
+        let motor_pwm: [u16; 8] = core::array::from_fn(|i| {
+            channels
+                .get(i)
+                .and_then(|c| pwm.get(*c))
+                .copied()
+                .unwrap_or(0)
+        });
+        rc.sent[rc.sent_next] = (wall_ns, motor_pwm);
+        rc.sent_next = (rc.sent_next + 1) % SENT_RING;
+    }
+    sent
 }

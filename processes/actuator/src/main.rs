@@ -25,7 +25,7 @@ fn main() -> ExitCode {
         p.restore(&mut stage)?;
         // The link opens only now: a spare standing by must not hold the serial port or the
         // peer's one TCP connection (the peer would talk to a process that sends nothing).
-        let link = match settings {
+        let mut link = match settings {
             Some(settings) => Some(
                 backend::MavlinkOutputs::open(
                     &settings,
@@ -46,7 +46,7 @@ fn main() -> ExitCode {
         // while the motor commands' producer is down).
         let options = RunOptions {
             idle_after: Some(Duration::from_millis(10)),
-            histograms: &[backend::COMMAND_TO_WIRE],
+            histograms: &[backend::COMMAND_TO_WIRE, backend::READBACK_RTT],
         };
         let result = p.run(&[&motors, &status], options, |s| {
             // SAFETY-CRITICAL: when the supervisor has given up on the commander nobody can
@@ -61,20 +61,26 @@ fn main() -> ExitCode {
                 motors: motors.last_sample(),
                 status,
             });
-            if let Some(l) = &link
-                && l.send(&out, s.now_ns)
-                && !s.idle
-                && let Some(h) = motors.latest_header()
-            {
-                // From the motor_commands sample's publication to the completed write.
-                s.record(0, monotonic_ns().saturating_sub(h.publish_wall_ns));
+            if let Some(l) = link.as_mut() {
+                let sent = l.send(&out, s.now_ns, monotonic_ns());
+                if sent.wrote
+                    && !s.idle
+                    && let Some(h) = motors.latest_header()
+                {
+                    // From the motor_commands sample's publication to the completed write.
+                    s.record(0, monotonic_ns().saturating_sub(h.publish_wall_ns));
+                }
+                if let Some(rtt) = sent.readback_rtt_ns {
+                    s.record(1, rtt);
+                }
             }
             if to_plant {
                 s.publish(&outputs, &out);
             }
             s.failsafe(msg::FailsafeKind::OutputsDisarmed, out.failsafe);
         });
-        if let Some(l) = &link {
+        if let Some(l) = link.as_mut() {
+            l.send_disarmed(monotonic_ns());
             let st = l.stats();
             eprintln!(
                 "rtflight-actuator: MAVLink outputs on {}: {} frames sent, {} not sent, {} heartbeats, {} opens{}",

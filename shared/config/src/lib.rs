@@ -83,9 +83,29 @@ pub enum SimulatorEnd {
     Server,
 }
 
+/// What the MAVLink output backend speaks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OutputProtocol {
+    /// HIL_ACTUATOR_CONTROLS (simulators, HIL rigs).
+    Hil,
+    /// RC_CHANNELS_OVERRIDE to an ArduPilot board with RCIN passthrough outputs.
+    RcOverride {
+        /// The board's system id.
+        target_system: u8,
+        /// The board's component id.
+        target_component: u8,
+        /// Override rate [Hz].
+        rate_hz: u32,
+        /// Longest safe RC_OVERRIDE_TIME [s].
+        max_override_time_s: f64,
+    },
+}
+
 /// The MAVLink output backend's settings, validated.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct OutputLink {
+    /// What it speaks.
+    pub protocol: OutputProtocol,
     /// Where the link goes.
     pub endpoint: rtflight_link::Endpoint,
     /// The vehicle's system id.
@@ -472,12 +492,21 @@ impl Config {
             }
         }
         let m = &self.actuator_mavlink;
-        if m.protocol != "hil" {
-            return Err(self.err(
-                "[actuator.mavlink] protocol",
-                format!("= {:?} is not \"hil\"", m.protocol),
-            ));
-        }
+        let protocol = match m.protocol.as_str() {
+            "hil" => OutputProtocol::Hil,
+            "rc-override" => OutputProtocol::RcOverride {
+                target_system: m.target_system as u8,
+                target_component: m.target_component as u8,
+                rate_hz: m.rc_override_hz,
+                max_override_time_s: m.max_override_time_s,
+            },
+            other => {
+                return Err(self.err(
+                    "[actuator.mavlink] protocol",
+                    format!("= {other:?} is not \"hil\" or \"rc-override\""),
+                ));
+            }
+        };
         let endpoint = rtflight_link::Endpoint::parse(&m.url)
             .map_err(|e| self.err("[actuator.mavlink] url", e))?;
         let motors = self.mixer.rotors.len();
@@ -519,6 +548,7 @@ impl Config {
             ));
         }
         Ok(Some(OutputLink {
+            protocol,
             endpoint,
             system_id: m.system_id as u8,
             component_id: m.component_id as u8,

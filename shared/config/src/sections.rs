@@ -326,7 +326,9 @@ param_section! {
 param_section! {
     /// `[actuator.mavlink]`: the MAVLink output backend (`[actuator] backend = "mavlink"`).
     pub struct ActuatorMavlinkSection in "actuator.mavlink" {
-        /// "hil": HIL_ACTUATOR_CONTROLS with PX4's conventions, for simulators and HIL rigs.
+        /// "hil": HIL_ACTUATOR_CONTROLS with PX4's conventions, for simulators and HIL rigs;
+        /// "rc-override" (experimental): RC_CHANNELS_OVERRIDE to an ArduPilot board whose
+        /// motor outputs are RCIN passthrough (README "MAVLink outputs").
         protocol: String = "hil".to_owned(), [0, 0], "";
         /// The link: serial:PATH:BAUD, udpout:IP:PORT, udpin:IP:PORT, tcpout:IP:PORT or
         /// tcpin:IP:PORT.
@@ -341,6 +343,14 @@ param_section! {
         /// The output channel (1-based) of each motor, comma-separated ("1,2,3,4"; empty: in
         /// order).
         channels: String = String::new(), [0, 0], "";
+        /// rc-override: the board's system and component ids.
+        target_system: u32 = 1, [1, 255], "";
+        target_component: u32 = 1, [0, 255], "";
+        /// rc-override: RC_CHANNELS_OVERRIDE rate (ArduPilot reads RC at 50 Hz).
+        rc_override_hz: u32 = 50, [1, 100], "Hz";
+        /// rc-override: the longest RC_OVERRIDE_TIME the board may have for the outputs to
+        /// count as safe (mavlink-reference.md §2.5: 0.2–0.5 s).
+        max_override_time_s: f64 = 0.5, [0.05, 3.0], "s";
     }
 }
 

@@ -372,11 +372,25 @@ fn the_mavlink_output_backend_is_read_and_validated() {
     assert_eq!(link.channels, vec![2, 3, 0, 1], "0-based");
     assert!(link.mirror);
     assert_eq!((link.system_id, link.component_id), (1, 140));
+    assert_eq!(link.protocol, OutputProtocol::Hil);
+    let c = parse(
+        "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nprotocol = \"rc-override\"\nsystem_id = 255\ntarget_system = 7\n",
+    )
+    .unwrap();
+    assert_eq!(
+        c.output_link().unwrap().unwrap().protocol,
+        OutputProtocol::RcOverride {
+            target_system: 7,
+            target_component: 1,
+            rate_hz: 50,
+            max_override_time_s: 0.5
+        }
+    );
     for (text, why) in [
         ("[actuator]\nbackend = \"pwm\"\n", "[actuator] backend"),
         (
             "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nprotocol = \"dshot\"\n",
-            "[actuator.mavlink] protocol",
+            "= \"dshot\" is not \"hil\" or \"rc-override\"",
         ),
         (
             "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nurl = \"udp:1.2.3.4:5\"\n",

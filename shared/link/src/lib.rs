@@ -4,6 +4,7 @@
 //! sends, built field by field ([`messages`]). The actuator's MAVLink backend, the simulator
 //! bridge and the ground-station endpoint share it.
 
+pub mod board;
 mod endpoint;
 pub mod hil;
 mod link;
