@@ -899,3 +899,74 @@ fn unsafe_board_parameters_refuse_the_outputs_and_name_each_bad_value() {
     assert_eq!(v["overrides_ignored"], 0, "{v}");
     assert_nothing_left(&stack);
 }
+
+#[test]
+fn the_shipped_companion_config_is_valid_and_says_what_its_comments_say() {
+    let c = rtflight_config::Config::load(&repo("config/companion.toml")).unwrap();
+    assert_eq!(c.profile().unwrap(), rtflight_config::Profile::Companion);
+    let link = c.output_link().unwrap().unwrap();
+    assert_eq!(link.endpoint.to_string(), "serial:/dev/serial0:921600");
+    assert_eq!(link.system_id, 255, "ArduPilot's default SYSID_MYGCS");
+    assert!(matches!(
+        link.protocol,
+        rtflight_config::OutputProtocol::RcOverride { .. }
+    ));
+    assert!(!link.mirror, "no plant on a companion computer");
+    // A companion profile without MAVLink outputs has nothing to drive.
+    let e = rtflight_config::Config::parse("[stack]\nprofile = \"companion\"\n", "c.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("[stack] profile") && e.contains("backend = \"mavlink\""),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_companion_stack_reads_sensors_from_a_simulator_and_drives_a_board() {
+    let _heavy = heavy();
+    let sim_port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let board_port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let (connect, url) = (
+        format!("\"tcpout:127.0.0.1:{sim_port}\""),
+        format!("\"udpout:127.0.0.1:{board_port}\""),
+    );
+    // The simulator also gets the outputs (mirror), so its vertical model flies.
+    let (vehicle, config) = unique_config(
+        "companion",
+        &[
+            ("profile", "\"companion\""),
+            ("connect", &connect),
+            ("backend", "\"mavlink\""),
+            ("protocol", "\"rc-override\""),
+            ("url", &url),
+            ("mirror", "true"),
+        ],
+    );
+    let board = Peer::start(
+        "ardupilot_board.py",
+        &[&format!("udpin:127.0.0.1:{board_port}")],
+    );
+    let simulator = Peer::start("sim_peer.py", &[&sim_port.to_string(), "1000000"]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--json", "--duration", "12"]);
+    let out = stack.wait(Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let s = simulator.verdict(Duration::from_secs(30));
+    assert_eq!(s["answers"], 9599, "{s}");
+    assert!(s["max_altitude_m"].as_f64().unwrap() > 0.5, "{s}");
+    let b = board.verdict(Duration::from_secs(30));
+    assert!(b["max_motor_pwm"].as_u64().unwrap() > 1100, "{b}");
+    assert_eq!(
+        b["final_outputs"],
+        serde_json::json!([1000, 1000, 1000, 1000])
+    );
+    assert_nothing_left(&stack);
+}

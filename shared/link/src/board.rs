@@ -337,6 +337,20 @@ mod tests {
                 "SYSID_MYGCS (or MAV_GCS_SYSID): the board did not answer",
             ]
         );
+        // Random names and values never panic the check.
+        let mut seed = 0x2545_f491u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed
+        };
+        let mut random = BoardCheck::new(&[0, 1, 2, 3], 1, 0.5);
+        for _ in 0..5000 {
+            let names = ["SERVO1_FUNCTION", "RC_OVERRIDE_TIME", "SYSID_MYGCS", "X"];
+            let name = names[(next() % 4) as usize];
+            random.accept(&value(name, f32::from_bits(next())));
+        }
         // Foreign and garbage values change nothing.
         let mut c = BoardCheck::new(&[0], 1, 0.5);
         c.accept(&value("SERVO1_FUNCTION", f32::NAN));

@@ -213,7 +213,10 @@ impl SensorAssembler {
     pub fn accept(&mut self, message: &MavMessage) -> Option<SimulatorStep> {
         match message {
             MavMessage::HIL_GPS(g) => {
-                self.gps = Some(gps_from(g));
+                // A fix off the globe is not a fix.
+                if g.lat.unsigned_abs() <= 900_000_000 && g.lon.unsigned_abs() <= 1_800_000_000 {
+                    self.gps = Some(gps_from(g));
+                }
                 None
             }
             MavMessage::HIL_STATE_QUATERNION(s) => {

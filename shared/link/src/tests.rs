@@ -264,3 +264,165 @@ fn random_byte_streams_never_panic_the_decoder() {
         "the spliced frames were not found: {decoded}"
     );
 }
+
+/// A xorshift byte source (deterministic).
+fn noise(seed: u32) -> impl FnMut() -> u8 {
+    let mut s = seed;
+    move || {
+        s ^= s << 13;
+        s ^= s >> 17;
+        s ^= s << 5;
+        (s & 0xff) as u8
+    }
+}
+
+#[test]
+fn the_simulator_connection_survives_garbage_truncated_and_corrupted_frames() {
+    use crate::sim::{Received, SimConnection};
+    use std::io::Write;
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = listener.local_addr().unwrap();
+    let writer = std::thread::spawn(move || {
+        let (mut peer, _) = listener.accept().unwrap();
+        let mut frame = Vec::new();
+        mavlink::write_v2_msg(
+            &mut frame,
+            mavlink::MavHeader {
+                system_id: 1,
+                component_id: 51,
+                sequence: 0,
+            },
+            &messages::hil_actuator_controls(7, &[0.5; 4], true, true),
+        )
+        .unwrap();
+        let mut next = noise(0x1234_5678);
+        let mut sent_whole = 0;
+        for round in 0..300 {
+            let garbage: Vec<u8> = (0..usize::from(next()) * 2).map(|_| next()).collect();
+            peer.write_all(&garbage).unwrap();
+            match round % 3 {
+                0 => {
+                    peer.write_all(&frame).unwrap();
+                    sent_whole += 1;
+                }
+                1 => peer.write_all(&frame[..frame.len() / 2]).unwrap(),
+                _ => {
+                    let mut bad = frame.clone();
+                    let last = bad.len() - 1;
+                    bad[last] ^= 0x5a;
+                    peer.write_all(&bad).unwrap();
+                }
+            }
+        }
+        // A last whole frame after a stretch of zeros, then the end.
+        peer.write_all(&[0u8; 300]).unwrap();
+        peer.write_all(&frame).unwrap();
+        sent_whole + 1
+    });
+    let endpoint = Endpoint::TcpOut(address);
+    let mut connection =
+        SimConnection::open(&endpoint, 1, 1, Duration::from_secs(5), || true).unwrap();
+    let mut got = 0;
+    loop {
+        match connection.recv(Duration::from_secs(2)) {
+            Received::Message(_, MavMessage::HIL_ACTUATOR_CONTROLS(c)) => {
+                assert_eq!(c.time_usec, 7);
+                got += 1;
+            }
+            Received::Message(..) => {}
+            Received::Timeout => panic!("the stream stalled after {got} frames"),
+            Received::Closed(_) => break,
+        }
+    }
+    let sent = writer.join().unwrap();
+    // Garbage may swallow a frame that follows it (a false start of frame eats its bytes),
+    // but most whole frames come through and nothing panics.
+    // (Frames that fail their CRC are dropped by the crate's reader without a word.)
+    assert!(
+        got >= sent / 2 && got <= sent,
+        "{got} of {sent} whole frames"
+    );
+}
+
+#[test]
+fn random_simulator_messages_never_panic_the_assembler_or_yield_non_finite_samples() {
+    use crate::hil::{Home, SensorAssembler};
+    use mavlink::dialects::common::{
+        HIL_GPS_DATA, HIL_SENSOR_DATA, HIL_STATE_QUATERNION_DATA, HilSensorUpdatedFlags,
+    };
+    let mut next = noise(0xdead_beef);
+    let mut f = || {
+        let bits = u32::from_le_bytes([next(), next(), next(), next()]);
+        f32::from_bits(bits)
+    };
+    let mut a = SensorAssembler::new(Home::new(47.4, 8.5, 488.0));
+    let mut steps = 0;
+    for i in 0..20_000u64 {
+        let message = match i % 3 {
+            0 => MavMessage::HIL_GPS(HIL_GPS_DATA {
+                time_usec: i,
+                lat: f().to_bits() as i32,
+                lon: f().to_bits() as i32,
+                alt: f().to_bits() as i32,
+                eph: f().to_bits() as u16,
+                epv: f().to_bits() as u16,
+                vel: 0,
+                vn: f().to_bits() as i16,
+                ve: f().to_bits() as i16,
+                vd: f().to_bits() as i16,
+                cog: 0,
+                fix_type: f().to_bits() as u8,
+                satellites_visible: 0,
+                id: 0,
+                yaw: 0,
+            }),
+            1 => MavMessage::HIL_STATE_QUATERNION(HIL_STATE_QUATERNION_DATA {
+                time_usec: i,
+                attitude_quaternion: [f(), f(), f(), f()],
+                rollspeed: f(),
+                pitchspeed: f(),
+                yawspeed: f(),
+                lat: f().to_bits() as i32,
+                lon: f().to_bits() as i32,
+                alt: f().to_bits() as i32,
+                ..HIL_STATE_QUATERNION_DATA::default()
+            }),
+            _ => MavMessage::HIL_SENSOR(HIL_SENSOR_DATA {
+                time_usec: i,
+                xacc: f(),
+                yacc: f(),
+                zacc: f(),
+                xgyro: f(),
+                ygyro: f(),
+                zgyro: f(),
+                xmag: f(),
+                ymag: f(),
+                zmag: f(),
+                abs_pressure: f(),
+                diff_pressure: f(),
+                pressure_alt: f(),
+                temperature: f(),
+                fields_updated: HilSensorUpdatedFlags::from_bits_truncate(f().to_bits()),
+                id: 0,
+            }),
+        };
+        if let Some(step) = a.accept(&message) {
+            steps += 1;
+            let s = step.sensors;
+            assert!(
+                s.imu
+                    .accel
+                    .iter()
+                    .chain(s.imu.gyro.iter())
+                    .all(|v| v.is_finite())
+            );
+            assert!(s.baro.is_none_or(|b| b.altitude.is_finite()));
+            assert!(s.mag.is_none_or(|m| m.field.iter().all(|v| v.is_finite())));
+            assert!(
+                s.gps
+                    .is_none_or(|g| g.lat.abs() <= 90.0 && g.lon.abs() <= 180.0)
+            );
+        }
+    }
+    assert!(steps > 100, "{steps} steps");
+}
