@@ -16,6 +16,9 @@ pub enum BenchCommand {
     Stack(BenchStackArgs),
     /// Loop jitter and latency of the real-time stack beside cyclictest and raw iceoryx2.
     Latency(crate::latency::LatencyArgs),
+    /// The MAVLink hardware path: command → wire over UDP and a pty, HIL frame rate, lockstep
+    /// over the simulator protocol, the actuator's CPU.
+    Mavlink(crate::bench_mavlink::BenchMavlinkArgs),
 }
 
 /// Options of `rtflight bench stack`.
@@ -40,6 +43,7 @@ pub fn run(command: &BenchCommand) -> Result<ExitCode, String> {
     match command {
         BenchCommand::Stack(args) => stack(args),
         BenchCommand::Latency(args) => crate::latency::run(args),
+        BenchCommand::Mavlink(args) => crate::bench_mavlink::run(args),
     }
 }
 

@@ -9,6 +9,7 @@
 //! - `rtflight check-config FILE` — validate a configuration file.
 
 mod bench;
+mod bench_mavlink;
 mod bench_nodes;
 mod chaos;
 mod fly;

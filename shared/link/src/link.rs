@@ -1,8 +1,9 @@
 //! A MAVLink link that keeps itself up: a thread of its own opens the connection, reopens it
 //! with a backoff when it breaks (the `mavlink` crate has none), sends our HEARTBEAT at 1 Hz,
 //! judges the peer alive from its HEARTBEATs, and hands received messages over through a
-//! bounded inbox. It never blocks on a dead serial port: it polls with `try_recv` (a 1 ms
-//! port timeout on serial, non-blocking on sockets) and reopens a stream that fell silent
+//! bounded inbox. It never blocks on a dead serial port: it polls with `try_recv` (every 1 ms
+//! while the peer talks, every 10 ms once it is quiet; a 1 ms port timeout on serial,
+//! non-blocking on sockets) and reopens a stream whose peer spoke and then fell silent
 //! (mavlink-reference.md §1.6). Sending goes straight to the connection from the caller's
 //! thread (UDP, TCP and serial writers are separate from the reader), and fails — counted —
 //! while the link is down.
@@ -327,7 +328,14 @@ fn keep_up(
     let mut backoff = options.backoff;
     let mut listener = None;
     let mut generation = 0u64;
-    let poll = Duration::from_millis(1);
+    // Nothing to read: 1 ms while the peer is talking (a board's 50 Hz reports), 10 ms once
+    // it has been quiet for 100 ms (a peer that only sends its 1 Hz heartbeat, or nothing):
+    // a tenth of the wake-ups for an output-only link.
+    let (poll_busy, poll_quiet, quiet_after) = (
+        Duration::from_millis(1),
+        Duration::from_millis(10),
+        Duration::from_millis(100),
+    );
     while !shared.stop.load(Ordering::Acquire) {
         let connection = match connect(endpoint, &mut listener, shared) {
             Ok(Some(c)) => Arc::new(c),
@@ -405,7 +413,11 @@ fn keep_up(
                         std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
                     ) =>
                 {
-                    std::thread::sleep(poll);
+                    std::thread::sleep(if last_frame.elapsed() < quiet_after {
+                        poll_busy
+                    } else {
+                        poll_quiet
+                    });
                 }
                 // An empty datagram reads as the end of the stream; a socket has no end.
                 Err(MessageReadError::Io(e))

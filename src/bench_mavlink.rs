@@ -1,0 +1,300 @@
+//! `rtflight bench mavlink`: what the MAVLink hardware path costs, each figure beside its
+//! baseline from the same run on the same machine:
+//! - command → wire (the actuator's `wire.command_to_write` histogram) over UDP and over a
+//!   `socat` pty at 921600 baud, in real time;
+//! - HIL_ACTUATOR_CONTROLS received per wall second against the 400 Hz the actuator runs at;
+//! - the lockstep real-time factor with the loop closed over PX4's simulator protocol
+//!   (`--simulator mavlink`) against iceoryx2 only;
+//! - the actuator's CPU per simulated second in MAVLink mode against the plain plant backend.
+
+use clap::Args;
+use rtflight_launcher::{FlyOptions, FlyReport, Simulator, fly};
+use rtflight_link::MavMessage;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Options of `rtflight bench mavlink`.
+#[derive(Args, Debug, Clone)]
+pub struct BenchMavlinkArgs {
+    /// Simulated (and wall) seconds of each real-time run.
+    #[arg(long, default_value_t = 15.0)]
+    pub duration: f64,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The embedded default with `key = value` lines replaced, written to `dir/name.toml`.
+fn config(dir: &Path, name: &str, replace: &[(&str, String)]) -> Result<PathBuf, String> {
+    let mut text = String::new();
+    for line in rtflight_config::DEFAULT_CONFIG.lines() {
+        let key = line.split('=').next().unwrap_or("").trim();
+        let replaced = if key == "name" {
+            Some(format!("name = \"bench{name}{}\"", std::process::id()))
+        } else {
+            replace
+                .iter()
+                .find(|(k, _)| *k == key)
+                .map(|(k, v)| format!("{k} = {v}"))
+        };
+        text.push_str(replaced.as_deref().unwrap_or(line));
+        text.push('\n');
+    }
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path)
+}
+
+/// A UDP socket read as a byte stream (one datagram per read).
+struct UdpRead(std::net::UdpSocket);
+
+impl Read for UdpRead {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.0.recv(buf)
+    }
+}
+
+/// Counts HIL_ACTUATOR_CONTROLS per wall second from `source` until stopped.
+fn count_frames(
+    source: impl Read + Send + 'static,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<Vec<u64>> {
+    std::thread::spawn(move || {
+        let start = Instant::now();
+        let mut per_second: Vec<u64> = Vec::new();
+        let mut reader = rtflight_link::mavlink::MavlinkReader::new(source);
+        while !stop.load(Ordering::Acquire) {
+            if let Ok((_, MavMessage::HIL_ACTUATOR_CONTROLS(_))) =
+                reader.read_any_message::<MavMessage>()
+            {
+                let sec = start.elapsed().as_secs() as usize;
+                if per_second.len() <= sec {
+                    per_second.resize(sec + 1, 0);
+                }
+                per_second[sec] += 1;
+            }
+        }
+        per_second
+    })
+}
+
+fn realtime(config: &Path, duration: f64) -> Result<FlyReport, String> {
+    let report = fly(&FlyOptions {
+        config: Some(config.to_path_buf()),
+        realtime: true,
+        duration: Some(duration),
+        quiet: true,
+        ..FlyOptions::default()
+    })
+    .map_err(|e| e.to_string())?;
+    if let Some(f) = &report.failure {
+        return Err(format!("{}: {f}", config.display()));
+    }
+    Ok(report)
+}
+
+fn actuator_cpu(report: &FlyReport) -> f64 {
+    report
+        .processes
+        .iter()
+        .find(|p| p.role.name() == "actuator")
+        .and_then(|p| p.exit)
+        .map_or(f64::NAN, |e| e.cpu_time_s / report.summary.sim_time_s)
+}
+
+fn command_to_wire(report: &FlyReport) -> serde_json::Value {
+    report.latency["processes"]["actuator"]["metrics"]["wire.command_to_write"].clone()
+}
+
+/// Frames per full wall second of the flight: from the first second at full rate (before the
+/// launcher's go, and after the flight while the stack stops, the actuator only ticks at
+/// 100 Hz) for the flight's whole seconds but the last.
+fn steady(per_second: &[u64], flight_s: f64) -> (u64, u64) {
+    let first = per_second
+        .iter()
+        .position(|n| *n >= 390)
+        .unwrap_or(per_second.len());
+    let last = (first + flight_s as usize)
+        .saturating_sub(1)
+        .min(per_second.len());
+    let body = per_second.get(first..last).unwrap_or(&[]);
+    (
+        body.iter().copied().min().unwrap_or(0),
+        body.iter().copied().max().unwrap_or(0),
+    )
+}
+
+/// Runs `rtflight bench mavlink`.
+pub fn run(args: &BenchMavlinkArgs) -> Result<ExitCode, String> {
+    let dir = std::env::temp_dir().join(format!("rtflight-bench-mavlink-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let result = measure(args, &dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    let v = result?;
+    if args.json {
+        println!("{v}");
+    } else {
+        let us = |x: &serde_json::Value, k: &str| x[k].as_f64().unwrap_or(f64::NAN);
+        println!(
+            "MAVLink hardware path ({} s real-time runs):",
+            args.duration
+        );
+        for link in ["udp", "pty"] {
+            let l = &v[link];
+            if let Some(why) = l["skipped"].as_str() {
+                println!("  {link}: skipped ({why})");
+                continue;
+            }
+            let c = &l["command_to_wire"];
+            println!(
+                "  {link:<4} command → wire p50 {:>7.1} µs  p99 {:>7.1} µs  max {:>8.1} µs   HIL frames/s received {}..{} of 400",
+                us(c, "p50_us"),
+                us(c, "p99_us"),
+                us(c, "max_us"),
+                l["frames_per_s_min"],
+                l["frames_per_s_max"]
+            );
+        }
+        println!(
+            "  lockstep paper mission: iceoryx2 only {:.1}× real time, over the simulator protocol {:.1}× (ratio {:.2})",
+            us(&v["lockstep"], "iceoryx2_rtf"),
+            us(&v["lockstep"], "mavlink_rtf"),
+            us(&v["lockstep"], "ratio")
+        );
+        println!(
+            "  actuator CPU: {:.2} ms per simulated s with MAVLink outputs, {:.2} ms with the plant only (ratio {:.2})",
+            us(&v["actuator_cpu"], "mavlink_ms_per_s"),
+            us(&v["actuator_cpu"], "sim_ms_per_s"),
+            us(&v["actuator_cpu"], "ratio")
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn measure(args: &BenchMavlinkArgs, dir: &Path) -> Result<serde_json::Value, String> {
+    let d = args.duration.max(6.0);
+    // Baseline: the plant backend.
+    let base = realtime(&config(dir, "sim", &[])?, d)?;
+    // UDP.
+    let socket = std::net::UdpSocket::bind("127.0.0.1:0").map_err(|e| e.to_string())?;
+    let port = socket.local_addr().map_err(|e| e.to_string())?.port();
+    socket
+        .set_read_timeout(Some(Duration::from_millis(20)))
+        .map_err(|e| e.to_string())?;
+    let hil = |url: String| {
+        vec![
+            ("backend", "\"mavlink\"".to_owned()),
+            ("url", format!("\"{url}\"")),
+            ("mirror", "true".to_owned()),
+        ]
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    let counter = count_frames(UdpRead(socket), stop.clone());
+    let udp = realtime(
+        &config(dir, "udp", &hil(format!("udpout:127.0.0.1:{port}")))?,
+        d,
+    );
+    stop.store(true, Ordering::Release);
+    let per_second = counter.join().map_err(|_| "counter thread panicked")?;
+    let udp = udp?;
+    let (min, max) = steady(&per_second, d);
+    let udp_json = serde_json::json!({
+        "command_to_wire": command_to_wire(&udp),
+        "frames_per_s_min": min, "frames_per_s_max": max, "frames_per_s": per_second,
+    });
+    // A socat pty pair.
+    let (ours, theirs) = (dir.join("ttyB"), dir.join("ttyA"));
+    let pty_json = match std::process::Command::new("socat")
+        .arg(format!("pty,raw,echo=0,link={}", theirs.display()))
+        .arg(format!("pty,raw,echo=0,link={}", ours.display()))
+        .spawn()
+    {
+        Err(e) => serde_json::json!({ "skipped": format!("socat: {e}") }),
+        Ok(mut socat) => {
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while !(ours.exists() && theirs.exists()) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let measured = (|| {
+                let tty = std::fs::File::open(&theirs).map_err(|e| e.to_string())?;
+                let stop = Arc::new(AtomicBool::new(false));
+                let stopper = stop.clone();
+                let counter = count_frames(tty, stop);
+                let pty = realtime(
+                    &config(
+                        dir,
+                        "pty",
+                        &hil(format!("serial:{}:921600", ours.display())),
+                    )?,
+                    d,
+                );
+                stopper.store(true, Ordering::Release);
+                // The reader blocks on the pty: closing socat ends it.
+                let _ = socat.kill();
+                let per_second = counter.join().map_err(|_| "counter thread panicked")?;
+                let pty = pty?;
+                let (min, max) = steady(&per_second, d);
+                Ok::<_, String>(serde_json::json!({
+                    "command_to_wire": command_to_wire(&pty),
+                    "frames_per_s_min": min, "frames_per_s_max": max, "frames_per_s": per_second,
+                }))
+            })();
+            let _ = socat.kill();
+            let _ = socat.wait();
+            measured?
+        }
+    };
+    // Lockstep, the paper mission: iceoryx2 only, then over the simulator protocol.
+    let mission = dir.join("paper.toml");
+    std::fs::write(&mission, include_str!("../config/missions/paper.toml"))
+        .map_err(|e| e.to_string())?;
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map_err(|e| e.to_string())?
+        .port();
+    let lockstep = |name: &str, simulator: Simulator| -> Result<f64, String> {
+        let path = config(
+            dir,
+            name,
+            &[
+                ("connect", format!("\"tcpout:127.0.0.1:{port}\"")),
+                ("serve", format!("\"tcpin:127.0.0.1:{port}\"")),
+            ],
+        )?;
+        let r = fly(&FlyOptions {
+            config: Some(path),
+            mission: Some(mission.clone()),
+            quiet: true,
+            simulator: Some(simulator),
+            ..FlyOptions::default()
+        })
+        .map_err(|e| e.to_string())?;
+        if !r.summary.completed {
+            return Err(format!(
+                "{name}: the paper mission did not complete: {:?}",
+                r.failure
+            ));
+        }
+        Ok(r.summary.sim_time_s / r.summary.wall_time_s)
+    };
+    let iceoryx2_rtf = lockstep("lockice", Simulator::Plant)?;
+    let mavlink_rtf = lockstep("lockmav", Simulator::Mavlink)?;
+    let (cpu_mav, cpu_sim) = (actuator_cpu(&udp), actuator_cpu(&base));
+    Ok(serde_json::json!({
+        "duration_s": d,
+        "udp": udp_json,
+        "pty": pty_json,
+        "lockstep": {
+            "iceoryx2_rtf": iceoryx2_rtf, "mavlink_rtf": mavlink_rtf,
+            "ratio": mavlink_rtf / iceoryx2_rtf,
+        },
+        "actuator_cpu": {
+            "mavlink_ms_per_s": cpu_mav * 1e3, "sim_ms_per_s": cpu_sim * 1e3,
+            "ratio": cpu_mav / cpu_sim,
+        },
+    }))
+}
