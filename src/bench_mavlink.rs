@@ -28,13 +28,34 @@ pub struct BenchMavlinkArgs {
     pub json: bool,
 }
 
+/// The vehicle name of run `name` (fixed, so a rerun reuses its iceoryx2 files).
+fn vehicle(name: &str) -> String {
+    format!("benchmavlink{name}")
+}
+
+/// Removes iceoryx2's persistent management files of the benchmark's vehicles.
+fn remove_management_files() {
+    let prefixes: Vec<String> = ["sim", "udp", "pty", "lockice", "lockmav"]
+        .iter()
+        .map(|n| rtflight_msg::shm_prefix(&vehicle(n)))
+        .collect();
+    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
+        for e in dir.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.ends_with("global_mgmt") && prefixes.iter().any(|p| name.starts_with(p)) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
 /// The embedded default with `key = value` lines replaced, written to `dir/name.toml`.
 fn config(dir: &Path, name: &str, replace: &[(&str, String)]) -> Result<PathBuf, String> {
     let mut text = String::new();
     for line in rtflight_config::DEFAULT_CONFIG.lines() {
         let key = line.split('=').next().unwrap_or("").trim();
         let replaced = if key == "name" {
-            Some(format!("name = \"bench{name}{}\"", std::process::id()))
+            Some(format!("name = \"{}\"", vehicle(name)))
         } else {
             replace
                 .iter()
@@ -134,6 +155,7 @@ pub fn run(args: &BenchMavlinkArgs) -> Result<ExitCode, String> {
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let result = measure(args, &dir);
     let _ = std::fs::remove_dir_all(&dir);
+    remove_management_files();
     let v = result?;
     if args.json {
         println!("{v}");

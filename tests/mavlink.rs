@@ -970,3 +970,38 @@ fn a_companion_stack_reads_sensors_from_a_simulator_and_drives_a_board() {
     );
     assert_nothing_left(&stack);
 }
+
+#[test]
+fn in_real_time_the_bridge_follows_the_simulators_clock() {
+    let _heavy = heavy();
+    let (vehicle, config) = simulator_config("mavsimrt", &[]);
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--json",
+            "--simulator",
+            "mavlink",
+            "--realtime",
+            "--duration",
+            "8",
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(90));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_eq!(v["duration_reached"], true, "{v}");
+    // The step numbers follow the simulator's time: 8 s of it, in about 8 s of wall time.
+    let (sim, wall) = (
+        v["sim_time_s"].as_f64().unwrap(),
+        v["wall_time_s"].as_f64().unwrap(),
+    );
+    assert!((sim - 8.0).abs() < 0.01, "{v}");
+    assert!(wall > 7.0, "faster than the simulator's clock: {wall} s");
+    assert!(
+        out.stderr.contains("rtflight-bridge:") && out.stderr.contains("0 undecodable"),
+        "{}",
+        out.stderr
+    );
+    assert_nothing_left(&stack);
+}

@@ -34,6 +34,8 @@ struct Bridge {
     uneven_steps: u64,
     heartbeat_at: Instant,
     replies: u64,
+    /// Real time: steps read past because a newer one was already there.
+    skipped: u64,
 }
 
 impl Bridge {
@@ -49,6 +51,30 @@ impl Bridge {
         }
         self.heartbeat_at = Instant::now();
         Ok(())
+    }
+}
+
+impl Bridge {
+    /// `step`, or a newer one already waiting in the socket (real time).
+    fn newest(&mut self, mut step: hil::SimulatorStep) -> hil::SimulatorStep {
+        while let Some(link) = self.link.as_mut() {
+            match link.try_recv() {
+                Received::Message(_, m) => {
+                    if let Some(newer) = self.assembler.accept(&m)
+                        && newer.time_usec > step.time_usec
+                    {
+                        // The skipped step's GPS fix, if any, is not lost: keep it.
+                        let gps = newer.sensors.gps.or(step.sensors.gps);
+                        step = newer;
+                        step.sensors.gps = gps;
+                        self.skipped += 1;
+                    }
+                }
+                Received::Timeout => break,
+                Received::Closed(_) => break,
+            }
+        }
+        step
     }
 }
 
@@ -85,11 +111,20 @@ impl Source for Bridge {
                                 }
                             }
                         }
+                        // Real time: a step that waited in the socket is history (as a sensor's
+                        // unread sample is); take the newest one there.
+                        let skipped_before = self.skipped;
+                        let step = if self.lockstep {
+                            step
+                        } else {
+                            self.newest(step)
+                        };
                         self.last_time_usec = Some(step.time_usec);
                         self.time_usec = step.time_usec;
                         return Ok(Some(SourceStep {
                             sensors: step.sensors,
                             truth: step.truth,
+                            skipped_steps: self.skipped - skipped_before,
                         }));
                     }
                 }
@@ -145,10 +180,10 @@ impl Source for Bridge {
                 link.peer(),
                 link.received,
                 link.parse_errors,
-                if self.uneven_steps > 0 {
-                    format!(", {} uneven steps", self.uneven_steps)
-                } else {
-                    String::new()
+                match (self.uneven_steps, self.skipped) {
+                    (0, 0) => String::new(),
+                    (u, 0) => format!(", {u} uneven steps"),
+                    (u, s) => format!(", {u} uneven steps, {s} stale steps read past"),
                 }
             );
         }
@@ -180,6 +215,7 @@ fn main() -> ExitCode {
             uneven_steps: 0,
             heartbeat_at: Instant::now(),
             replies: 0,
+            skipped: 0,
         };
         // The simulator starts stepping once we have spoken.
         bridge.heartbeat(false).map_err(StartError::Other)?;

@@ -28,6 +28,7 @@ impl Source for Plant {
         Ok(Some(SourceStep {
             sensors: out.sensors,
             truth: Some(out.truth),
+            skipped_steps: 0,
         }))
     }
 

@@ -130,19 +130,28 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
         let answered =
             |latest: &Option<(u64, ActuatorOutputs)>| latest.is_some_and(|(t, _)| t >= time_usec);
         let deadline = t0 + (k + 1) * period_ns;
+        if !lockstep {
+            // Real time: step on the deadline (clock_nanosleep, not a socket timeout, which
+            // the kernel rounds up to its tick), then take whatever controls arrived.
+            while !sleep_until_ns(deadline) && !signals::stop_requested() {}
+        }
         loop {
-            let wait = if lockstep {
-                Duration::from_millis(50)
+            let got = if lockstep {
+                link.recv(Duration::from_millis(50))
             } else {
-                Duration::from_nanos(deadline.saturating_sub(monotonic_ns()).max(1_000))
+                link.try_recv()
             };
-            match link.recv(wait) {
+            match got {
                 Received::Message(_, MavMessage::HIL_ACTUATOR_CONTROLS(c)) => {
                     let o = hil::outputs_from_controls(&c.controls, c.mode, &mapping, &channels);
                     latest = Some((c.time_usec, o));
                 }
                 Received::Message(..) => {}
-                Received::Timeout => {}
+                Received::Timeout => {
+                    if !lockstep {
+                        break;
+                    }
+                }
                 Received::Closed(e) => {
                     ended = Some(e);
                     break;
@@ -154,12 +163,6 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
             if lockstep && answered(&latest) {
                 break;
             }
-            if !lockstep && monotonic_ns() >= deadline {
-                break;
-            }
-        }
-        if !lockstep {
-            while !sleep_until_ns(deadline) && !signals::stop_requested() {}
         }
         let age = latest.map_or(0, |(t, _)| (time_usec.saturating_sub(t) * 1000) / period_ns);
         stage.advance(latest.as_ref().map(|(_, o)| o), age);

@@ -146,8 +146,21 @@ impl SimConnection {
         self.flush()
     }
 
-    /// Reads the next message, waiting at most `timeout`. Undecodable frames are counted and
-    /// skipped.
+    /// The next message if one is already there, without waiting (a socket timeout is
+    /// rounded up to the kernel's tick, 4 ms at HZ=250: far too coarse for a step's poll).
+    pub fn try_recv(&mut self) -> Received {
+        if let Err(e) = self.reader.get_ref().set_nonblocking(true) {
+            return Received::Closed(e.to_string());
+        }
+        let got = self.recv(Duration::from_secs(1));
+        if let Err(e) = self.reader.get_ref().set_nonblocking(false) {
+            return Received::Closed(e.to_string());
+        }
+        got
+    }
+
+    /// Reads the next message, waiting at most `timeout` (rounded up to the kernel's tick).
+    /// Undecodable frames are counted and skipped.
     pub fn recv(&mut self, timeout: Duration) -> Received {
         // One system call less per read when the timeout is the one already set.
         let timeout = timeout.max(Duration::from_micros(1));

@@ -46,6 +46,9 @@ pub struct SourceStep {
     pub sensors: SensorReadings,
     /// Ground truth, when the source knows it.
     pub truth: Option<GroundTruth>,
+    /// Steps of the source's clock that passed unread before this one (real time, an outside
+    /// clock): the step number moves on by as many, as the plant's does for missed deadlines.
+    pub skipped_steps: u64,
 }
 
 /// What feeds the stack: it samples a step, and advances past it with the actuator's
@@ -274,6 +277,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
             status.state = ProcessState::Finished as u8;
             break;
         };
+        k += out.skipped_steps;
         let wall = monotonic_ns();
         let stamp = if p.mode == Mode::Lockstep {
             p.schedule.time_ns(k)
@@ -357,10 +361,11 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
                 }
                 if source.external_clock() {
                     // The simulator paces the run: hand on the actuator's answer to step k as
-                    // soon as it is there (at most a period later), then wait for its next
-                    // step in `sample`.
+                    // soon as it is there (at most a period later; at once on a step the
+                    // actuator does not run at), then wait for its next step in `sample`.
                     let until = monotonic_ns() + period;
-                    while actuator.latest_step().is_none_or(|s| s < k)
+                    while p.schedule.runs(Role::Actuator, k)
+                        && actuator.latest_step().is_none_or(|s| s < k)
                         && monotonic_ns() < until
                         && !signals::stop_requested()
                     {
