@@ -852,8 +852,16 @@ fn an_ardupilot_like_board_is_checked_then_driven_by_rc_override_and_read_back()
         serde_json::json!([1000, 1000, 1000, 1000])
     );
     // The actuator measured the readback round trip from SERVO_OUTPUT_RAW.
-    let rtt = &json(&out)["latency"]["processes"]["actuator"]["metrics"]["wire.readback_rtt"];
+    let metrics = &json(&out)["latency"]["processes"]["actuator"]["metrics"];
+    let rtt = &metrics["wire.readback_rtt"];
     assert!(rtt["count"].as_u64().is_some_and(|n| n > 10), "{rtt}");
+    // Frames per wall second (recorded ×1000, so the µs columns read as frames): ~50 Hz of
+    // overrides (plus a few parameter requests), none failed.
+    let sent = &metrics["wire.frames_sent_per_s"];
+    assert!(sent["count"].as_u64().is_some_and(|n| n >= 5), "{sent}");
+    assert!(sent["max_us"].as_f64().is_some_and(|f| f <= 60.0), "{sent}");
+    let failed = &metrics["wire.frames_failed_per_s"];
+    assert_eq!(failed["max_us"].as_f64(), Some(0.0), "{failed}");
     assert_nothing_left(&stack);
 }
 

@@ -25,6 +25,13 @@ pub const COMMAND_TO_WIRE: &str = "wire.command_to_write";
 /// 50 Hz, so up to 20 ms of it is the report's period).
 pub const READBACK_RTT: &str = "wire.readback_rtt";
 
+/// The actuator's histograms of frames sent, and frames that could not be sent (link down,
+/// write failed), per wall second. Recorded ×1000, so the report's "µs" columns read as
+/// frames per second.
+pub const FRAMES_SENT_PER_S: &str = "wire.frames_sent_per_s";
+/// See [`FRAMES_SENT_PER_S`].
+pub const FRAMES_FAILED_PER_S: &str = "wire.frames_failed_per_s";
+
 /// Overrides remembered for the readback match.
 const SENT_RING: usize = 16;
 

@@ -46,8 +46,15 @@ fn main() -> ExitCode {
         // while the motor commands' producer is down).
         let options = RunOptions {
             idle_after: Some(Duration::from_millis(10)),
-            histograms: &[backend::COMMAND_TO_WIRE, backend::READBACK_RTT],
+            histograms: &[
+                backend::COMMAND_TO_WIRE,
+                backend::READBACK_RTT,
+                backend::FRAMES_SENT_PER_S,
+                backend::FRAMES_FAILED_PER_S,
+            ],
         };
+        // Frames per wall second, sent and failed: (second started, counters then).
+        let mut second: Option<(u64, u64, u64)> = None;
         let result = p.run(&[&motors, &status], options, |s| {
             // SAFETY-CRITICAL: when the supervisor has given up on the commander nobody can
             // land and disarm the vehicle; the outputs go to their disarmed values.
@@ -72,6 +79,17 @@ fn main() -> ExitCode {
                 }
                 if let Some(rtt) = sent.readback_rtt_ns {
                     s.record(1, rtt);
+                }
+                let (now, st) = (monotonic_ns(), l.stats());
+                match second {
+                    Some((since, sent, failed)) if now - since >= 1_000_000_000 => {
+                        // ×1000: the report shows values in µs, so its columns read as frames.
+                        s.record(2, (st.sent - sent) * 1000);
+                        s.record(3, (st.send_failures - failed) * 1000);
+                        second = Some((now, st.sent, st.send_failures));
+                    }
+                    Some(_) => {}
+                    None => second = Some((now, st.sent, st.send_failures)),
                 }
             }
             if to_plant {
