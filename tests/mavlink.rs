@@ -12,14 +12,6 @@ use rtflight_link::mavlink::dialects::common::{HilActuatorControlsFlags, MavMode
 use std::net::UdpSocket;
 use std::time::Duration;
 
-static HEAVY: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn heavy() -> std::sync::MutexGuard<'static, ()> {
-    HEAVY
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
 /// Every MAVLink 2 message of one datagram.
 fn decode(datagram: &[u8]) -> Vec<(rtflight_link::mavlink::MavHeader, MavMessage)> {
     let mut reader = rtflight_link::mavlink::MavlinkReader::new(datagram);
@@ -171,11 +163,7 @@ fn hil_outputs_go_on_the_wire_with_px4_conventions_while_the_mirrored_plant_flie
 
 /// A config whose simulator link is on a port of its own.
 fn simulator_config(tag: &str, extra: &[(&str, &str)]) -> (String, std::path::PathBuf) {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_tcp_port();
     let (connect, serve) = (
         format!("\"tcpout:127.0.0.1:{port}\""),
         format!("\"tcpin:127.0.0.1:{port}\""),
@@ -355,11 +343,7 @@ impl Drop for Peer {
 #[test]
 fn a_pymavlink_simulator_gets_exactly_one_answer_per_hil_sensor_from_the_bridge() {
     let _heavy = heavy();
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_tcp_port();
     let connect = format!("\"tcpout:127.0.0.1:{port}\"");
     let (vehicle, config) = unique_config(
         "pysim",
@@ -387,11 +371,7 @@ fn a_pymavlink_simulator_gets_exactly_one_answer_per_hil_sensor_from_the_bridge(
 #[test]
 fn the_bridge_ends_the_flight_when_the_simulator_goes_away() {
     let _heavy = heavy();
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_tcp_port();
     let connect = format!("\"tcpout:127.0.0.1:{port}\"");
     let (vehicle, config) = unique_config(
         "pysimgone",
@@ -461,11 +441,7 @@ impl Drop for PtyPair {
 fn pymavlink_reads_px4_conventions_off_the_actuator_over_udp_and_a_serial_pty() {
     let _heavy = heavy();
     // UDP, lockstep, the paper mission mirrored to the plant.
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_udp_port();
     let url = format!("\"udpout:127.0.0.1:{port}\"");
     let (vehicle, config) = unique_config(
         "pyhiludp",
@@ -806,11 +782,7 @@ fn board_config(tag: &str, port: u16) -> (String, std::path::PathBuf) {
 #[test]
 fn an_ardupilot_like_board_is_checked_then_driven_by_rc_override_and_read_back() {
     let _heavy = heavy();
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_udp_port();
     let (vehicle, config) = board_config("rcsafe", port);
     let peer = Peer::start("ardupilot_board.py", &[&format!("udpin:127.0.0.1:{port}")]);
     let mut stack = Stack::fly(
@@ -868,11 +840,7 @@ fn an_ardupilot_like_board_is_checked_then_driven_by_rc_override_and_read_back()
 #[test]
 fn unsafe_board_parameters_refuse_the_outputs_and_name_each_bad_value() {
     let _heavy = heavy();
-    let port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let port = free_udp_port();
     let (vehicle, config) = board_config("rcunsafe", port);
     let peer = Peer::start(
         "ardupilot_board.py",
@@ -933,16 +901,8 @@ fn the_shipped_companion_config_is_valid_and_says_what_its_comments_say() {
 #[test]
 fn a_companion_stack_reads_sensors_from_a_simulator_and_drives_a_board() {
     let _heavy = heavy();
-    let sim_port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
-    let board_port = std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port();
+    let sim_port = free_tcp_port();
+    let board_port = free_udp_port();
     let (connect, url) = (
         format!("\"tcpout:127.0.0.1:{sim_port}\""),
         format!("\"udpout:127.0.0.1:{board_port}\""),

@@ -10,16 +10,6 @@ mod common;
 use common::*;
 use std::time::Duration;
 
-/// Tests whose assertions depend on the machine not being saturated (control quality in real
-/// time) take this lock, as do the CPU-heavy lockstep flights, so they never overlap.
-static HEAVY: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn heavy() -> std::sync::MutexGuard<'static, ()> {
-    HEAVY
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
 #[test]
 fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
     let _heavy = heavy();
