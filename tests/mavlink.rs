@@ -141,19 +141,7 @@ fn hil_outputs_go_on_the_wire_with_px4_conventions_while_the_mirrored_plant_flie
     );
 
     // Nothing above the actuator knows: the mirrored plant flew what `rtflight sim` flies.
-    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args([
-            "sim",
-            "--config",
-            config.to_str().unwrap(),
-            "--mission",
-            mission.to_str().unwrap(),
-            "--trajectory",
-            sim_csv.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(sim.status.success());
+    sim_trajectory(Some(&config), &mission, &sim_csv);
     assert!(
         std::fs::read(&fly_csv).unwrap() == std::fs::read(&sim_csv).unwrap(),
         "the trajectories differ"
@@ -237,14 +225,7 @@ fn the_whole_loop_closed_over_the_simulator_protocol_flies_paper_and_survey_the_
     // Against iceoryx2 only, the wire rounds GPS to its units (1e-7°, mm, cm/s): the same
     // flight within centimetres.
     let sim_csv = std::env::temp_dir().join(format!("rtflight-mavsim-{}.csv", std::process::id()));
-    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args(["sim", "--mission"])
-        .arg(repo("config/missions/paper.toml"))
-        .arg("--trajectory")
-        .arg(&sim_csv)
-        .output()
-        .unwrap();
-    assert!(sim.status.success());
+    sim_trajectory(None, &repo("config/missions/paper.toml"), &sim_csv);
     let reference = std::fs::read_to_string(&sim_csv).unwrap();
     let _ = std::fs::remove_file(&sim_csv);
     let position = |row: &str| -> Vec<f64> {

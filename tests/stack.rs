@@ -77,23 +77,7 @@ fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
     );
     let out = stack.wait(Duration::from_secs(180));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
-    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args([
-            "sim",
-            "--config",
-            config.to_str().unwrap(),
-            "--mission",
-            mission.to_str().unwrap(),
-            "--trajectory",
-            sim_csv.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        sim.status.success(),
-        "{}",
-        String::from_utf8_lossy(&sim.stderr)
-    );
+    sim_trajectory(Some(&config), &mission, &sim_csv);
     let (a, b) = (
         std::fs::read_to_string(&fly_csv).unwrap(),
         std::fs::read_to_string(&sim_csv).unwrap(),

@@ -469,3 +469,29 @@ pub fn free_tcp_port() -> u16 {
         .expect("a free TCP port")
         .port()
 }
+
+/// Runs `rtflight sim` on `config` (the embedded default if `None`) and `mission`, writing its
+/// trajectory to `csv`; fails the test if it fails.
+pub fn sim_trajectory(
+    config: Option<&std::path::Path>,
+    mission: &std::path::Path,
+    csv: &std::path::Path,
+) {
+    let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"));
+    command.arg("sim");
+    if let Some(c) = config {
+        command.arg("--config").arg(c);
+    }
+    let sim = command
+        .arg("--mission")
+        .arg(mission)
+        .arg("--trajectory")
+        .arg(csv)
+        .output()
+        .expect("run rtflight sim");
+    assert!(
+        sim.status.success(),
+        "rtflight sim failed: {}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+}
