@@ -26,7 +26,7 @@ use rtflight_laws::control::rate_control::RateControlParams;
 use rtflight_laws::control::takeoff::TakeoffParams;
 use rtflight_laws::estimation::{AttitudeEstimatorParams, EstimatorParams, PositionFilterParams};
 use rtflight_laws::math::{Vec3, Vec3d};
-use rtflight_laws::mission::{LandDetectorParams, Mission, NavigatorParams};
+use rtflight_laws::mission::{LandDetectorParams, Mission, NavigatorParams, ReturnParams};
 use rtflight_laws::model::{RotorModel, SensorParams, VehicleModel};
 use rtflight_laws::schedule::{Rates, Role, Schedule};
 use rtflight_laws::sim::StackParams;
@@ -667,9 +667,16 @@ impl Config {
                 thrust_hover: p.MPC_THR_HOVER,
                 low_thrust_threshold: c.LNDMC_LOW_T_THR,
             },
+            rtl: ReturnParams {
+                return_altitude: c.RTL_RETURN_ALT,
+                descend_altitude: c.RTL_DESCEND_ALT,
+                acceptance_radius: c.NAV_ACC_RAD,
+                altitude_acceptance_radius: c.NAV_MC_ALT_RAD,
+            },
             disarm_land_delay: c.COM_DISARM_LAND,
             disarm_preflight_delay: c.COM_DISARM_PRFLT,
             preflight_settle_time: c.preflight_settle_time,
+            takeoff_altitude: c.MIS_TAKEOFF_ALT,
         };
         let position = PositionStageParams {
             control: PositionControlParams {

@@ -157,6 +157,12 @@ param_section! {
         LNDMC_TRIG_TIME: f32 = 1.0, [0.1, 10], "s";
         /// Land detector: low thrust threshold (fraction of hover − min).
         LNDMC_LOW_T_THR: f32 = 0.3, [0.1, 0.9], "";
+        /// Takeoff altitude above home of a takeoff command that names none.
+        MIS_TAKEOFF_ALT: f32 = 2.5, [0.5, 1000], "m";
+        /// Return to launch: altitude above home to return at.
+        RTL_RETURN_ALT: f32 = 60.0, [0, 1000], "m";
+        /// Return to launch: altitude above home to descend to before landing.
+        RTL_DESCEND_ALT: f32 = 30.0, [0, 500], "m";
     }
 }
 

@@ -55,8 +55,7 @@ pub const ARM_AND_START: OperatorCommand = OperatorCommand {
     sequence: 1,
     arm: true,
     start_mission: true,
-    land: false,
-    disarm: false,
+    ..OperatorCommand::NONE
 };
 
 /// The latest sample of every topic (what each subscriber would hold).

@@ -19,9 +19,10 @@ use rtflight_laws::mission::{
 use rtflight_laws::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use rtflight_laws::schedule::Topic;
 use rtflight_laws::stages::types::{
-    ActuatorOutputs as LawActuatorOutputs, FlightMode, GroundTruth as LawGroundTruth,
-    MotorCommands as LawMotorCommands, OperatorCommand as LawOperatorCommand,
-    TorqueThrustSetpoint as LawTorqueThrust, VehicleStatus as LawVehicleStatus,
+    ActuatorOutputs as LawActuatorOutputs, CommandOutcome, CommandResult, FlightMode,
+    GroundTruth as LawGroundTruth, HomePosition, MotorCommands as LawMotorCommands,
+    OperatorCommand as LawOperatorCommand, TorqueThrustSetpoint as LawTorqueThrust,
+    VehicleStatus as LawVehicleStatus,
 };
 
 fn v3(v: &Vec3) -> [f32; 3] {
@@ -289,6 +290,22 @@ wire! {
         mission_finished: bool,
         /// Mission completed.
         mission_completed: bool,
+        /// Home set.
+        home_valid: bool,
+        /// `CommandResult as u8` of the last command.
+        command_result: u8,
+        /// Sequence number of the last command.
+        command_sequence: u32,
+        /// Identity of the mission flown.
+        mission_id: u32,
+        /// Home altitude AMSL [m].
+        home_alt: f32,
+        /// Home, local NED [m].
+        home_position: [f32; 3],
+        /// Home latitude [deg].
+        home_lat: f64,
+        /// Home longitude [deg].
+        home_lon: f64,
     }
     encode(v) {
         mission_current: v.mission.current,
@@ -300,6 +317,14 @@ wire! {
         land: [v.land.ground_contact, v.land.maybe_landed, v.land.landed],
         mission_finished: v.mission.finished,
         mission_completed: v.mission_completed,
+        home_valid: v.home.valid,
+        command_result: v.command.result as u8,
+        command_sequence: v.command.sequence,
+        mission_id: v.mission_id,
+        home_alt: v.home.alt,
+        home_position: v3(&v.home.position),
+        home_lat: v.home.lat,
+        home_lon: v.home.lon,
     }
     decode(s) {
         LawVehicleStatus {
@@ -314,6 +339,18 @@ wire! {
                 finished: s.mission_finished,
             },
             mission_completed: s.mission_completed,
+            mission_id: s.mission_id,
+            home: HomePosition {
+                valid: s.home_valid,
+                position: to_v3(&s.home_position),
+                lat: s.home_lat,
+                lon: s.home_lon,
+                alt: s.home_alt,
+            },
+            command: CommandOutcome {
+                sequence: s.command_sequence,
+                result: CommandResult::from_u8(s.command_result),
+            },
         }
     }
 }
@@ -516,9 +553,31 @@ wire! {
         land: bool,
         /// Disarm.
         disarm: bool,
+        /// Served now or refused (a ground station's).
+        immediate: bool,
+        /// Forced arm or disarm.
+        force: bool,
+        /// Take off.
+        takeoff: bool,
+        /// Return to launch.
+        return_to_launch: bool,
+        /// Hold.
+        hold: bool,
+        /// Takeoff altitude above home [m]; NaN = MIS_TAKEOFF_ALT.
+        takeoff_altitude: f32,
+        /// Mission item to make current; −1: none.
+        set_current: i32,
     }
-    encode(v) { sequence: v.sequence, arm: v.arm, start_mission: v.start_mission, land: v.land, disarm: v.disarm }
+    encode(v) {
+        sequence: v.sequence, arm: v.arm, start_mission: v.start_mission, land: v.land, disarm: v.disarm,
+        immediate: v.immediate, force: v.force, takeoff: v.takeoff, return_to_launch: v.return_to_launch,
+        hold: v.hold, takeoff_altitude: v.takeoff_altitude, set_current: v.set_current,
+    }
     decode(s) {
-        LawOperatorCommand { sequence: s.sequence, arm: s.arm, start_mission: s.start_mission, land: s.land, disarm: s.disarm }
+        LawOperatorCommand {
+            sequence: s.sequence, arm: s.arm, start_mission: s.start_mission, land: s.land, disarm: s.disarm,
+            immediate: s.immediate, force: s.force, takeoff: s.takeoff, return_to_launch: s.return_to_launch,
+            hold: s.hold, takeoff_altitude: s.takeoff_altitude, set_current: s.set_current,
+        }
     }
 }

@@ -368,7 +368,11 @@ impl Process {
         let flying = r.armed
             && matches!(
                 r.mode,
-                FlightMode::Mission | FlightMode::Hold | FlightMode::Land
+                FlightMode::Mission
+                    | FlightMode::Hold
+                    | FlightMode::Land
+                    | FlightMode::Takeoff
+                    | FlightMode::Return
             );
         Some(rtflight_laws::stages::Sample::new(
             0,
@@ -388,6 +392,7 @@ impl Process {
                     ..Default::default()
                 },
                 mission_completed: false,
+                ..Default::default()
             },
         ))
     }

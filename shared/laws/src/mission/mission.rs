@@ -21,6 +21,9 @@ pub enum ItemKind {
     Loiter,
     /// Descend and land (MAV_CMD_NAV_LAND); the mission ends landed and disarmed.
     Land,
+    /// Return to launch (MAV_CMD_NAV_RETURN_TO_LAUNCH): the mission ends in the return mode,
+    /// landed at home and disarmed.
+    ReturnToLaunch,
 }
 
 impl ItemKind {
@@ -31,6 +34,7 @@ impl ItemKind {
             ItemKind::Waypoint => "waypoint",
             ItemKind::Loiter => "loiter",
             ItemKind::Land => "land",
+            ItemKind::ReturnToLaunch => "return",
         }
     }
 }
@@ -124,7 +128,7 @@ pub enum MissionProblem {
         /// Upper bound.
         max: f64,
     },
-    /// A land item that is not the last item.
+    /// A land or return-to-launch item that is not the last item.
     LandNotLast,
     /// A takeoff item that is not the first item.
     TakeoffNotFirst,
@@ -149,7 +153,9 @@ impl fmt::Display for MissionError {
             MissionProblem::OutOfRange { value, min, max } => {
                 write!(f, "{value} is outside [{min}, {max}]")
             }
-            MissionProblem::LandNotLast => write!(f, "a land item must be the last item"),
+            MissionProblem::LandNotLast => {
+                write!(f, "a land or return item must be the last item")
+            }
             MissionProblem::TakeoffNotFirst => write!(f, "a takeoff item must be the first item"),
             MissionProblem::MissingPosition => {
                 write!(f, "a waypoint needs a position (lat/lon or north/east)")
@@ -323,7 +329,7 @@ fn validate_item(i: usize, item: &MissionItem, count: usize) -> Result<(), Missi
         4.0 * core::f64::consts::PI,
     )?;
     optional(i, "cruise_speed", item.cruise_speed, 0.1, 30.0)?;
-    if item.kind == ItemKind::Land && i + 1 != count {
+    if matches!(item.kind, ItemKind::Land | ItemKind::ReturnToLaunch) && i + 1 != count {
         return err("type", MissionProblem::LandNotLast);
     }
     if item.kind == ItemKind::Takeoff && i != 0 {

@@ -5,6 +5,7 @@ pub mod land_detector;
 #[allow(clippy::module_inception)] // `mission::mission` mirrors PX4's navigator/mission.cpp
 pub mod mission;
 pub mod navigator;
+pub mod rtl;
 pub mod setpoint;
 
 pub use land_detector::{LandDetected, LandDetector, LandDetectorInput, LandDetectorParams};
@@ -12,4 +13,5 @@ pub use mission::{
     Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionError, MissionItem, MissionProblem,
 };
 pub use navigator::{MissionProgress, Navigator, NavigatorInput, NavigatorParams};
+pub use rtl::{ReturnInput, ReturnParams, ReturnPhase, ReturnToLaunch};
 pub use setpoint::{PositionSetpoint, PositionSetpointTriplet, SetpointKind};

@@ -139,6 +139,38 @@ impl Navigator {
         self.rehome = true;
     }
 
+    /// Starts the mission now, with home at local `position` and `home_alt` AMSL, facing
+    /// `heading` (a mission uploaded or restarted after arming keeps the vehicle's home).
+    /// A leading takeoff item is skipped when `airborne`, as PX4 does.
+    pub fn start_at_home(&mut self, position: Vec3, home_alt: f32, heading: f32, airborne: bool) {
+        self.started = true;
+        self.start = position;
+        self.home_alt = home_alt;
+        self.yaw_sp = heading;
+        self.rehome = false;
+        self.state = ItemState::Approach;
+        let skip = airborne
+            && self
+                .mission
+                .items()
+                .first()
+                .is_some_and(|i| i.kind == ItemKind::Takeoff);
+        self.index = usize::from(skip);
+        self.reached = self.index;
+    }
+
+    /// Makes item `index` the current one (MAV_CMD_DO_SET_MISSION_CURRENT): it and every
+    /// later item are flown again; `false` (nothing changes) if there is no such item.
+    pub fn set_current(&mut self, index: usize) -> bool {
+        if index >= self.mission.len() {
+            return false;
+        }
+        self.index = index;
+        self.reached = self.reached.min(index);
+        self.state = ItemState::Approach;
+        true
+    }
+
     /// `true` once the mission has been started.
     pub fn started(&self) -> bool {
         self.started
@@ -259,6 +291,8 @@ impl Navigator {
         let position_reached = match item.kind {
             ItemKind::Takeoff => alt_error <= self.params.altitude_acceptance_radius,
             ItemKind::Land => return input.landed,
+            // The commander takes over in its return mode (PX4 switches to RTL).
+            ItemKind::ReturnToLaunch => return true,
             ItemKind::Waypoint | ItemKind::Loiter => {
                 let d = distance_to(input.lat, input.lon, target.lat, target.lon) as f32;
                 d <= target.acceptance_radius && alt_error <= self.params.altitude_acceptance_radius
@@ -299,7 +333,7 @@ impl Navigator {
         let (north, east) = self.horizontal_of(index, projection);
         let altitude = self.altitude_of(index);
         let (north, east) = (north as f32, east as f32);
-        let z = if item.kind == ItemKind::Land {
+        let z = if matches!(item.kind, ItemKind::Land | ItemKind::ReturnToLaunch) {
             self.start.z
         } else {
             self.start.z - altitude
@@ -307,7 +341,7 @@ impl Navigator {
         let (lat, lon) = projection.reproject(f64::from(north), f64::from(east));
         let kind = match item.kind {
             ItemKind::Takeoff => SetpointKind::Takeoff,
-            ItemKind::Land => SetpointKind::Land,
+            ItemKind::Land | ItemKind::ReturnToLaunch => SetpointKind::Land,
             ItemKind::Loiter => SetpointKind::Loiter,
             ItemKind::Waypoint if item.hold_time > 0.0 => SetpointKind::Loiter,
             ItemKind::Waypoint => SetpointKind::Position,

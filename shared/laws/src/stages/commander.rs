@@ -4,13 +4,16 @@
 //!
 //! SAFETY-CRITICAL: this stage decides `armed`; the actuator stage enforces it.
 
-use super::types::{FlightMode, OperatorCommand, Sample, VehicleStatus};
+use super::types::{
+    CommandOutcome, CommandResult, FlightMode, HomePosition, OperatorCommand, Sample, VehicleStatus,
+};
 use crate::control::control_math::AttitudeSetpoint;
 use crate::estimation::{GlobalPosition, LocalPosition};
 use crate::math::Vec3;
 use crate::mission::{
-    LandDetector, LandDetectorInput, LandDetectorParams, Mission, Navigator, NavigatorInput,
-    NavigatorParams, PositionSetpoint, PositionSetpointTriplet, SetpointKind,
+    ItemKind, LandDetector, LandDetectorInput, LandDetectorParams, Navigator, NavigatorInput,
+    NavigatorParams, PositionSetpoint, PositionSetpointTriplet, ReturnInput, ReturnParams,
+    ReturnToLaunch, SetpointKind,
 };
 use serde::{Deserialize, Serialize};
 
@@ -21,6 +24,8 @@ pub struct CommanderParams {
     pub navigator: NavigatorParams,
     /// Land detector tuning.
     pub land_detector: LandDetectorParams,
+    /// Return-to-launch tuning.
+    pub rtl: ReturnParams,
     /// Disarm after this long landed [s] (COM_DISARM_LAND); negative disables.
     pub disarm_land_delay: f32,
     /// Disarm when armed but not taken off for this long [s] (COM_DISARM_PRFLT); negative disables.
@@ -29,6 +34,9 @@ pub struct CommanderParams {
     /// home (set at arming) is an averaged estimate rather than the first GPS fix (PX4's
     /// EKF2 GPS checks play this role).
     pub preflight_settle_time: f32,
+    /// Takeoff altitude above home of the takeoff command when it names none [m]
+    /// (MIS_TAKEOFF_ALT).
+    pub takeoff_altitude: f32,
 }
 
 impl Default for CommanderParams {
@@ -36,9 +44,11 @@ impl Default for CommanderParams {
         Self {
             navigator: NavigatorParams::default(),
             land_detector: LandDetectorParams::default(),
+            rtl: ReturnParams::default(),
             disarm_land_delay: 2.0,
             disarm_preflight_delay: 10.0,
             preflight_settle_time: 5.0,
+            takeoff_altitude: 2.5,
         }
     }
 }
@@ -48,12 +58,22 @@ impl Default for CommanderParams {
 pub struct ModeConditions {
     /// The operator asks to arm.
     pub arm_request: bool,
+    /// The arm request skips the preflight checks (forced).
+    pub force_arm: bool,
     /// The operator asks to disarm.
     pub disarm_request: bool,
+    /// The operator forces a disarm, in flight too (an emergency stop).
+    pub force_disarm_request: bool,
     /// The operator asks to start the mission.
     pub mission_start_request: bool,
     /// The operator asks to land.
     pub land_request: bool,
+    /// The operator asks to take off.
+    pub takeoff_request: bool,
+    /// The operator asks to return to launch.
+    pub rtl_request: bool,
+    /// The operator asks to hold the current position.
+    pub hold_request: bool,
     /// Local position and velocity estimates are valid.
     pub estimate_valid: bool,
     /// Preflight checks pass: the estimate has been valid for the settle time.
@@ -62,6 +82,10 @@ pub struct ModeConditions {
     pub mission_finished: bool,
     /// The mission's last item is a landing.
     pub mission_ends_with_land: bool,
+    /// The mission's last item is a return to launch.
+    pub mission_ends_with_rtl: bool,
+    /// The takeoff altitude is reached.
+    pub takeoff_reached: bool,
     /// The land detector reports landed.
     pub landed: bool,
     /// Landed for at least COM_DISARM_LAND.
@@ -73,77 +97,85 @@ pub struct ModeConditions {
     pub supervision_lost: bool,
 }
 
-/// The flight-mode transition table. Rows are checked top to bottom; the first that matches
-/// gives the next mode (the table is data; [`next_mode`] only walks it).
 /// One row of the table: from-mode, guard, to-mode.
 type Transition = (FlightMode, fn(&ModeConditions) -> bool, FlightMode);
 
-const TRANSITIONS: &[Transition] = &[
-    // SAFETY-CRITICAL: disarm on request only when landed.
-    (FlightMode::Ready, |c| c.disarm_request, FlightMode::Standby),
-    (
-        FlightMode::Mission,
-        |c| c.disarm_request && c.landed,
-        FlightMode::Standby,
-    ),
-    (
-        FlightMode::Hold,
-        |c| c.disarm_request && c.landed,
-        FlightMode::Standby,
-    ),
-    (
-        FlightMode::Land,
-        |c| c.disarm_request && c.landed,
-        FlightMode::Standby,
-    ),
-    (
-        FlightMode::Standby,
-        |c| c.arm_request && c.preflight_ok && !c.supervision_lost,
-        FlightMode::Ready,
-    ),
-    // Failsafe: the stack is no longer whole → disarm on the ground, land in flight.
-    (
-        FlightMode::Ready,
-        |c| c.supervision_lost,
-        FlightMode::Standby,
-    ),
-    (
-        FlightMode::Mission,
-        |c| c.supervision_lost,
-        FlightMode::Land,
-    ),
-    (FlightMode::Hold, |c| c.supervision_lost, FlightMode::Land),
-    (
-        FlightMode::Ready,
-        |c| c.preflight_timeout,
-        FlightMode::Standby,
-    ),
-    (
-        FlightMode::Ready,
-        |c| c.mission_start_request && c.estimate_valid,
-        FlightMode::Mission,
-    ),
-    // Failsafe: no position estimate in flight → land in place.
-    (FlightMode::Mission, |c| !c.estimate_valid, FlightMode::Land),
-    (FlightMode::Hold, |c| !c.estimate_valid, FlightMode::Land),
-    (FlightMode::Mission, |c| c.land_request, FlightMode::Land),
-    (FlightMode::Hold, |c| c.land_request, FlightMode::Land),
-    (
-        FlightMode::Mission,
-        |c| c.mission_finished && c.mission_ends_with_land && c.landed_for_disarm_delay,
-        FlightMode::Standby,
-    ),
-    (
-        FlightMode::Mission,
-        |c| c.mission_finished && !c.mission_ends_with_land,
-        FlightMode::Hold,
-    ),
-    (
-        FlightMode::Land,
-        |c| c.landed_for_disarm_delay,
-        FlightMode::Standby,
-    ),
-];
+/// The flight-mode transition table. Rows are checked top to bottom; the first that matches
+/// gives the next mode (the table is data; [`next_mode`] only walks it).
+const TRANSITIONS: &[Transition] = {
+    use FlightMode::{Hold, Land, Mission, Ready, Return, Standby, Takeoff};
+    &[
+        // SAFETY-CRITICAL: disarm on request only when landed, or when forced (emergency stop).
+        (Ready, |c| c.disarm_request, Standby),
+        (Mission, |c| c.disarm_request && c.landed, Standby),
+        (Hold, |c| c.disarm_request && c.landed, Standby),
+        (Land, |c| c.disarm_request && c.landed, Standby),
+        (Takeoff, |c| c.disarm_request && c.landed, Standby),
+        (Return, |c| c.disarm_request && c.landed, Standby),
+        (Mission, |c| c.force_disarm_request, Standby),
+        (Hold, |c| c.force_disarm_request, Standby),
+        (Land, |c| c.force_disarm_request, Standby),
+        (Takeoff, |c| c.force_disarm_request, Standby),
+        (Return, |c| c.force_disarm_request, Standby),
+        (
+            Standby,
+            |c| c.arm_request && (c.preflight_ok || c.force_arm) && !c.supervision_lost,
+            Ready,
+        ),
+        // Failsafe: the stack is no longer whole → disarm on the ground, land in flight.
+        (Ready, |c| c.supervision_lost, Standby),
+        (Mission, |c| c.supervision_lost, Land),
+        (Hold, |c| c.supervision_lost, Land),
+        (Takeoff, |c| c.supervision_lost, Land),
+        (Return, |c| c.supervision_lost, Land),
+        (Ready, |c| c.preflight_timeout, Standby),
+        (
+            Ready,
+            |c| c.mission_start_request && c.estimate_valid,
+            Mission,
+        ),
+        (Ready, |c| c.takeoff_request && c.estimate_valid, Takeoff),
+        // Failsafe: no position estimate in flight → land in place.
+        (Mission, |c| !c.estimate_valid, Land),
+        (Hold, |c| !c.estimate_valid, Land),
+        (Takeoff, |c| !c.estimate_valid, Land),
+        (Return, |c| !c.estimate_valid, Land),
+        (Mission, |c| c.land_request, Land),
+        (Hold, |c| c.land_request, Land),
+        (Takeoff, |c| c.land_request, Land),
+        (Return, |c| c.land_request, Land),
+        (Mission, |c| c.rtl_request, Return),
+        (Hold, |c| c.rtl_request, Return),
+        (Takeoff, |c| c.rtl_request, Return),
+        (Land, |c| c.rtl_request, Return),
+        (Mission, |c| c.hold_request, Hold),
+        (Takeoff, |c| c.hold_request, Hold),
+        (Return, |c| c.hold_request, Hold),
+        (Land, |c| c.hold_request, Hold),
+        (Hold, |c| c.mission_start_request, Mission),
+        (Takeoff, |c| c.mission_start_request, Mission),
+        (Return, |c| c.mission_start_request, Mission),
+        (Land, |c| c.mission_start_request, Mission),
+        (
+            Mission,
+            |c| c.mission_finished && c.mission_ends_with_land && c.landed_for_disarm_delay,
+            Standby,
+        ),
+        (
+            Mission,
+            |c| c.mission_finished && c.mission_ends_with_rtl,
+            Return,
+        ),
+        (
+            Mission,
+            |c| c.mission_finished && !c.mission_ends_with_land,
+            Hold,
+        ),
+        (Takeoff, |c| c.takeoff_reached, Hold),
+        (Land, |c| c.landed_for_disarm_delay, Standby),
+        (Return, |c| c.landed_for_disarm_delay, Standby),
+    ]
+};
 
 /// The mode after `mode` under `conditions` (pure; one row of [`TRANSITIONS`] at most).
 pub fn next_mode(mode: FlightMode, conditions: &ModeConditions) -> FlightMode {
@@ -151,6 +183,29 @@ pub fn next_mode(mode: FlightMode, conditions: &ModeConditions) -> FlightMode {
         .iter()
         .find(|(from, guard, _)| *from == mode && guard(conditions))
         .map_or(mode, |(_, _, to)| *to)
+}
+
+/// PX4's arming checks that the commander can judge (`PreFlightCheck`): why arming is
+/// refused, or `None` when it may arm. A forced arm skips the estimate checks, never the
+/// supervision check.
+pub fn arm_refusal(
+    conditions: &ModeConditions,
+    global_valid: bool,
+    force: bool,
+) -> Option<CommandResult> {
+    if conditions.supervision_lost {
+        Some(CommandResult::SupervisionLost)
+    } else if force {
+        None
+    } else if !conditions.estimate_valid {
+        Some(CommandResult::NoPosition)
+    } else if !global_valid {
+        Some(CommandResult::NoGlobalPosition)
+    } else if !conditions.preflight_ok {
+        Some(CommandResult::NotSettled)
+    } else {
+        None
+    }
 }
 
 /// Commander inputs of one step.
@@ -188,6 +243,8 @@ pub struct CommanderStage {
     last_command_sequence: Option<u32>,
     /// Requests waiting until they can be served (arm waits for the preflight checks).
     pending: OperatorCommand,
+    /// The outcome of the last command.
+    outcome: CommandOutcome,
     estimate_valid_since_ns: Option<u64>,
     landed_since_ns: Option<u64>,
     ready_since_ns: Option<u64>,
@@ -195,11 +252,25 @@ pub struct CommanderStage {
     hold_yaw: f32,
     /// A cold restart in land mode: take the land point from the next estimate.
     land_point_pending: bool,
+    /// Where the vehicle armed.
+    home: HomePosition,
+    /// Identity of the mission loaded.
+    mission_id: u32,
+    /// Hold at `hold_point` (an operator hold), rather than at the mission's last item.
+    hold_here: bool,
+    hold_point: Vec3,
+    /// The takeoff mode's target, local NED.
+    takeoff_target: Vec3,
+    /// The return in progress.
+    rtl: Option<ReturnToLaunch>,
+    /// The last estimate, for a mission loaded between steps.
+    last_position: Vec3,
+    last_heading: f32,
 }
 
 impl CommanderStage {
     /// A disarmed commander with `mission` loaded.
-    pub fn new(params: CommanderParams, mission: Mission) -> Self {
+    pub fn new(params: CommanderParams, mission: crate::mission::Mission) -> Self {
         Self {
             params,
             navigator: Navigator::new(params.navigator, mission),
@@ -208,25 +279,40 @@ impl CommanderStage {
             failsafe: false,
             last_command_sequence: None,
             pending: OperatorCommand::default(),
+            outcome: CommandOutcome::default(),
             estimate_valid_since_ns: None,
             landed_since_ns: None,
             ready_since_ns: None,
             land_point: Vec3::zeros(),
             hold_yaw: f32::NAN,
             land_point_pending: false,
+            home: HomePosition::default(),
+            mission_id: 0,
+            hold_here: false,
+            hold_point: Vec3::zeros(),
+            takeoff_target: Vec3::zeros(),
+            rtl: None,
+            last_position: Vec3::zeros(),
+            last_heading: 0.0,
         }
     }
 
     /// A cold restart: only the safety registers survived (armed follows the mode; the
     /// mission item and the count of items done). The navigator resumes at that item, the
-    /// land detector and timers start afresh; a landing lands where the vehicle is.
+    /// land detector and timers start afresh; a landing lands where the vehicle is. Home is
+    /// the local origin.
     pub fn resume_cold(&mut self, mode: FlightMode, failsafe: bool, current: u16, reached: u16) {
         self.mode = mode;
         self.failsafe = failsafe;
         if matches!(mode, FlightMode::Mission | FlightMode::Hold) {
             self.navigator.resume_at(current, reached);
         }
-        self.land_point_pending = mode == FlightMode::Land;
+        self.land_point_pending = matches!(mode, FlightMode::Land | FlightMode::Takeoff);
+        if mode == FlightMode::Takeoff {
+            // The target is lost with the state: hold where the vehicle is.
+            self.mode = FlightMode::Hold;
+            self.hold_here = true;
+        }
         // The launcher's arm-and-start was served before the restart.
         self.pending = OperatorCommand::default();
     }
@@ -236,6 +322,47 @@ impl CommanderStage {
         self.mode
     }
 
+    /// Identity of the mission loaded.
+    pub fn mission_id(&self) -> u32 {
+        self.mission_id
+    }
+
+    /// Replaces the mission with `mission` (identity `id`) between two steps, atomically: a
+    /// vehicle flying the mission flies the new one from its first item (a leading takeoff
+    /// skipped in the air), with the same home; one holding keeps holding where it is; on
+    /// the ground the new mission waits for the start.
+    pub fn load_mission(&mut self, mission: crate::mission::Mission, id: u32) {
+        self.navigator = Navigator::new(self.params.navigator, mission);
+        self.mission_id = id;
+        match self.mode {
+            FlightMode::Mission => {
+                let home = self.home_or_origin();
+                self.navigator
+                    .start_at_home(home.position, home.alt, self.last_heading, true);
+            }
+            FlightMode::Hold if !self.hold_here => {
+                self.hold_here = true;
+                self.hold_point = self.last_position;
+                self.hold_yaw = self.last_heading;
+            }
+            _ => {}
+        }
+    }
+
+    fn home_or_origin(&self) -> HomePosition {
+        if self.home.valid {
+            self.home
+        } else {
+            HomePosition {
+                valid: false,
+                position: Vec3::zeros(),
+                lat: f64::NAN,
+                lon: f64::NAN,
+                alt: 0.0,
+            }
+        }
+    }
+
     /// One commander step.
     pub fn step(&mut self, inputs: &CommanderInputs) -> CommanderOutputs {
         let lp = inputs.local_position.value;
@@ -243,6 +370,7 @@ impl CommanderStage {
         if self.land_point_pending {
             self.land_point_pending = false;
             self.land_point = lp.position;
+            self.hold_point = lp.position;
             self.hold_yaw = lp.heading;
         }
         let armed = self.mode != FlightMode::Standby;
@@ -265,22 +393,34 @@ impl CommanderStage {
             delay >= 0.0
                 && since.is_some_and(|s| t.saturating_sub(s) as f64 * 1e-9 >= f64::from(delay))
         };
+        // A new command: the launcher's waits until it can be served; a ground station's is
+        // served in this step or refused.
+        let mut request = None;
         if let Some(c) = inputs.command.filter(|c| {
             self.last_command_sequence
                 .is_none_or(|last| c.sequence > last)
         }) {
             self.last_command_sequence = Some(c.sequence);
-            self.pending = c;
+            if c.immediate {
+                request = Some(c);
+                self.outcome = CommandOutcome {
+                    sequence: c.sequence,
+                    result: CommandResult::Pending,
+                };
+            } else {
+                self.pending = c;
+            }
         }
-        let c = self.pending;
         let estimate_valid = lp.xy_valid && lp.z_valid && lp.v_xy_valid && lp.v_z_valid;
+        let global_valid = inputs.global_position.is_some_and(|g| g.value.valid);
         self.estimate_valid_since_ns = if estimate_valid {
             Some(self.estimate_valid_since_ns.unwrap_or(t))
         } else {
             None
         };
+        let c = self.pending;
         let progress = self.navigator.progress();
-        let conditions = ModeConditions {
+        let mut conditions = ModeConditions {
             arm_request: c.arm,
             disarm_request: c.disarm,
             mission_start_request: c.start_mission,
@@ -291,19 +431,54 @@ impl CommanderStage {
                 self.params.preflight_settle_time.max(0.0),
             ),
             mission_finished: progress.finished,
-            mission_ends_with_land: self.mission_ends_with_land(),
+            mission_ends_with_land: self.mission_ends_with(ItemKind::Land),
+            mission_ends_with_rtl: self.mission_ends_with(ItemKind::ReturnToLaunch),
+            takeoff_reached: self.mode == FlightMode::Takeoff
+                && (lp.position.z - self.takeoff_target.z).abs()
+                    <= self.params.navigator.altitude_acceptance_radius,
             landed: land.landed,
             landed_for_disarm_delay: held(self.landed_since_ns, self.params.disarm_land_delay),
             preflight_timeout: held(self.ready_since_ns, self.params.disarm_preflight_delay),
             supervision_lost: inputs.supervision_lost,
+            ..ModeConditions::default()
         };
+        let mut refusal = None;
+        if let Some(r) = request {
+            refusal = self.judge(&r, &conditions, global_valid);
+            if refusal.is_none() {
+                conditions.arm_request |= r.arm;
+                conditions.force_arm = r.arm && r.force;
+                conditions.disarm_request |= r.disarm;
+                conditions.force_disarm_request = r.disarm && r.force;
+                conditions.mission_start_request |= r.start_mission;
+                conditions.land_request |= r.land;
+                conditions.takeoff_request = r.takeoff;
+                conditions.rtl_request = r.return_to_launch;
+                conditions.hold_request = r.hold;
+            }
+        }
         let mut next = next_mode(self.mode, &conditions);
         // Arm and start in one command: both transitions in the same step.
         if next == FlightMode::Ready && self.mode == FlightMode::Standby {
+            self.set_home(&lp, inputs.global_position.map(|g| g.value));
             next = next_mode(next, &conditions);
         }
         if next != self.mode {
-            self.enter(next, &lp, !estimate_valid || inputs.supervision_lost);
+            let failsafe = !estimate_valid || inputs.supervision_lost;
+            self.enter(next, &lp, failsafe, request, land.landed);
+        }
+        if let Some(r) = request {
+            if refusal.is_none()
+                && r.set_current >= 0
+                && !self.navigator.set_current(r.set_current as usize)
+            {
+                refusal = Some(CommandResult::NoSuchItem);
+            }
+            let result = refusal.unwrap_or_else(|| self.served(&r));
+            self.outcome = CommandOutcome {
+                sequence: r.sequence,
+                result,
+            };
         }
         // A request is served once its transition happened; disarm and land are one-shot.
         match self.mode {
@@ -319,7 +494,7 @@ impl CommanderStage {
                 self.pending.arm = false;
                 self.pending.start_mission = false;
             }
-            FlightMode::Hold | FlightMode::Land => {
+            FlightMode::Hold | FlightMode::Land | FlightMode::Takeoff | FlightMode::Return => {
                 self.pending.arm = false;
                 self.pending.start_mission = false;
                 self.pending.land = false;
@@ -329,9 +504,12 @@ impl CommanderStage {
             FlightMode::Ready => Some(self.ready_since_ns.unwrap_or(t)),
             _ => None,
         };
+        self.last_position = lp.position;
+        self.last_heading = lp.heading;
 
         let setpoint = match self.mode {
             FlightMode::Standby | FlightMode::Ready => PositionSetpointTriplet::default(),
+            FlightMode::Hold if self.hold_here => self.hold_triplet(&lp, SetpointKind::Loiter),
             FlightMode::Mission | FlightMode::Hold => match inputs.global_position {
                 Some(g) if estimate_valid => self.navigator.update(&NavigatorInput {
                     time_ns: t,
@@ -346,11 +524,31 @@ impl CommanderStage {
                 }),
                 _ => self.land_triplet(),
             },
+            FlightMode::Takeoff => self.hold_triplet(&lp, SetpointKind::Takeoff),
+            FlightMode::Return => {
+                let home = self.home_or_origin();
+                let input = ReturnInput {
+                    position: lp.position,
+                    heading: lp.heading,
+                    ref_lat: lp.ref_lat,
+                    ref_lon: lp.ref_lon,
+                    home_alt: if home.valid { home.alt } else { lp.ref_alt },
+                };
+                let params = self.params.rtl;
+                let position = lp.position;
+                let heading = lp.heading;
+                self.rtl
+                    .get_or_insert_with(|| {
+                        ReturnToLaunch::start(&params, home.position, position, heading)
+                    })
+                    .update(&params, &input)
+            }
             FlightMode::Land => self.land_triplet(),
         };
         let progress = self.navigator.progress();
-        let completed = progress.finished
-            && (!self.mission_ends_with_land() || self.mode == FlightMode::Standby);
+        let ends_landed = self.mission_ends_with(ItemKind::Land)
+            || self.mission_ends_with(ItemKind::ReturnToLaunch);
+        let completed = progress.finished && (!ends_landed || self.mode == FlightMode::Standby);
         CommanderOutputs {
             status: VehicleStatus {
                 armed: self.mode != FlightMode::Standby,
@@ -359,26 +557,167 @@ impl CommanderStage {
                 land,
                 mission: progress,
                 mission_completed: completed && self.navigator.started(),
+                mission_id: self.mission_id,
+                home: self.home,
+                command: self.outcome,
             },
             setpoint,
         }
     }
 
-    fn mission_ends_with_land(&self) -> bool {
+    /// Why a ground-station request cannot be served from the current mode, if it cannot.
+    fn judge(
+        &self,
+        r: &OperatorCommand,
+        c: &ModeConditions,
+        global_valid: bool,
+    ) -> Option<CommandResult> {
+        let on_ground = matches!(self.mode, FlightMode::Standby | FlightMode::Ready);
+        if r.arm && self.mode == FlightMode::Standby {
+            if let Some(why) = arm_refusal(c, global_valid, r.force) {
+                return Some(why);
+            }
+        }
+        if r.disarm && !on_ground && !c.landed && !r.force {
+            return Some(CommandResult::NotLanded);
+        }
+        let armed_after = self.mode != FlightMode::Standby || r.arm;
+        if (r.takeoff || r.start_mission) && !armed_after {
+            return Some(CommandResult::NotArmed);
+        }
+        if r.takeoff && !on_ground {
+            return Some(CommandResult::WrongMode);
+        }
+        if (r.land || r.return_to_launch || r.hold) && on_ground {
+            return Some(CommandResult::OnGround);
+        }
+        if (r.takeoff || r.start_mission || r.return_to_launch || r.hold) && !c.estimate_valid {
+            return Some(CommandResult::NoPosition);
+        }
+        None
+    }
+
+    /// The result of a request that was not refused: accepted if the mode it asked for was
+    /// entered.
+    fn served(&self, r: &OperatorCommand) -> CommandResult {
+        let mode_ok = |asked: bool, mode: FlightMode| !asked || self.mode == mode;
+        let ok = mode_ok(r.disarm, FlightMode::Standby)
+            && (!r.arm || self.mode != FlightMode::Standby)
+            && mode_ok(r.takeoff, FlightMode::Takeoff)
+            && mode_ok(r.start_mission, FlightMode::Mission)
+            && mode_ok(r.land, FlightMode::Land)
+            && mode_ok(r.return_to_launch, FlightMode::Return)
+            && mode_ok(r.hold, FlightMode::Hold);
+        if ok {
+            CommandResult::Accepted
+        } else {
+            CommandResult::WrongMode
+        }
+    }
+
+    fn set_home(&mut self, lp: &LocalPosition, global: Option<GlobalPosition>) {
+        let (lat, lon, alt) = match global.filter(|g| g.valid) {
+            Some(g) => (g.lat, g.lon, g.alt),
+            None => {
+                let (lat, lon) = crate::geo::MapProjection::new(lp.ref_lat, lp.ref_lon)
+                    .reproject(f64::from(lp.position.x), f64::from(lp.position.y));
+                (lat, lon, lp.ref_alt - lp.position.z)
+            }
+        };
+        self.home = HomePosition {
+            valid: true,
+            position: lp.position,
+            lat,
+            lon,
+            alt,
+        };
+    }
+
+    fn mission_ends_with(&self, kind: ItemKind) -> bool {
         self.navigator
             .mission()
             .items()
             .last()
-            .is_some_and(|i| i.kind == crate::mission::ItemKind::Land)
+            .is_some_and(|i| i.kind == kind)
     }
 
-    fn enter(&mut self, mode: FlightMode, lp: &LocalPosition, failsafe: bool) {
-        if mode == FlightMode::Land {
-            self.failsafe = failsafe;
-            self.land_point = lp.position;
-            self.hold_yaw = lp.heading;
+    fn enter(
+        &mut self,
+        mode: FlightMode,
+        lp: &LocalPosition,
+        failsafe: bool,
+        request: Option<OperatorCommand>,
+        landed: bool,
+    ) {
+        match mode {
+            FlightMode::Land => {
+                self.failsafe = failsafe;
+                self.land_point = lp.position;
+                self.hold_yaw = lp.heading;
+            }
+            FlightMode::Hold => {
+                // An operator hold (or the end of a takeoff) holds here; the end of the
+                // mission holds at its last item (the navigator's).
+                self.hold_here =
+                    self.mode != FlightMode::Mission || request.is_some_and(|r| r.hold);
+                self.hold_point = if self.mode == FlightMode::Takeoff {
+                    self.takeoff_target
+                } else {
+                    lp.position
+                };
+                self.hold_yaw = lp.heading;
+            }
+            FlightMode::Takeoff => {
+                let altitude = request
+                    .map(|r| r.takeoff_altitude)
+                    .filter(|a| a.is_finite() && *a > 0.0)
+                    .unwrap_or(self.params.takeoff_altitude);
+                let home = self.home_or_origin();
+                self.takeoff_target =
+                    Vec3::new(lp.position.x, lp.position.y, home.position.z - altitude);
+                self.hold_point = self.takeoff_target;
+                self.hold_yaw = lp.heading;
+            }
+            FlightMode::Return => self.rtl = None,
+            FlightMode::Mission if self.mode != FlightMode::Ready && !self.navigator.started() => {
+                // A mission started in the air (or loaded since the last start) keeps home.
+                let home = self.home_or_origin();
+                self.navigator
+                    .start_at_home(home.position, home.alt, lp.heading, !landed);
+            }
+            _ => {}
         }
         self.mode = mode;
+    }
+
+    /// Hold (or climb to) `hold_point` facing `hold_yaw`.
+    fn hold_triplet(&self, lp: &LocalPosition, kind: SetpointKind) -> PositionSetpointTriplet {
+        let home = self.home_or_origin();
+        let alt =
+            if home.valid { home.alt } else { lp.ref_alt } + (home.position.z - self.hold_point.z);
+        let params = ReturnParams {
+            acceptance_radius: self.params.navigator.acceptance_radius,
+            ..self.params.rtl
+        };
+        let input = ReturnInput {
+            position: lp.position,
+            heading: lp.heading,
+            ref_lat: lp.ref_lat,
+            ref_lon: lp.ref_lon,
+            home_alt: alt,
+        };
+        PositionSetpointTriplet {
+            previous: PositionSetpoint::INVALID,
+            current: crate::mission::rtl::setpoint(
+                kind,
+                self.hold_point,
+                alt,
+                self.hold_yaw,
+                &params,
+                &input,
+            ),
+            next: PositionSetpoint::INVALID,
+        }
     }
 
     fn land_triplet(&self) -> PositionSetpointTriplet {

@@ -44,6 +44,11 @@ pub enum FlightMode {
     Hold = 3,
     /// Landing where the vehicle is (commanded or failsafe).
     Land = 4,
+    /// Climbing over home to the takeoff altitude (MAV_CMD_NAV_TAKEOFF), then holding.
+    Takeoff = 5,
+    /// Returning to launch: climb to RTL_RETURN_ALT, fly home, descend and land
+    /// (MAV_CMD_NAV_RETURN_TO_LAUNCH).
+    Return = 6,
 }
 
 impl FlightMode {
@@ -54,6 +59,8 @@ impl FlightMode {
             2 => Self::Mission,
             3 => Self::Hold,
             4 => Self::Land,
+            5 => Self::Takeoff,
+            6 => Self::Return,
             _ => Self::Standby,
         }
     }
@@ -66,6 +73,8 @@ impl FlightMode {
             Self::Mission => "mission",
             Self::Hold => "hold",
             Self::Land => "land",
+            Self::Takeoff => "takeoff",
+            Self::Return => "return",
         }
     }
 }
@@ -86,6 +95,105 @@ pub struct VehicleStatus {
     pub mission: MissionProgress,
     /// Mission done: every item reached, and landed and disarmed if it ended with a landing.
     pub mission_completed: bool,
+    /// Identity of the mission being flown (0: the one loaded at start-up; a ground-station
+    /// upload carries its own).
+    pub mission_id: u32,
+    /// Home: where the vehicle armed.
+    pub home: HomePosition,
+    /// The outcome of the last operator command.
+    pub command: CommandOutcome,
+}
+
+/// Home (PX4 `home_position`), set when the vehicle arms.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct HomePosition {
+    /// Home has been set.
+    pub valid: bool,
+    /// Local NED [m].
+    pub position: Vec3,
+    /// Latitude [deg].
+    pub lat: f64,
+    /// Longitude [deg].
+    pub lon: f64,
+    /// Altitude above mean sea level [m].
+    pub alt: f32,
+}
+
+/// What the commander made of an operator command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum CommandResult {
+    /// Not decided yet (a launcher arm waits for the preflight checks).
+    #[default]
+    Pending = 0,
+    /// Done.
+    Accepted = 1,
+    /// The estimate has not been valid for the settle time yet (try again shortly).
+    NotSettled = 2,
+    /// No valid position estimate.
+    NoPosition = 3,
+    /// No valid global position (GPS fix).
+    NoGlobalPosition = 4,
+    /// The stack is not whole (supervision lost): arming is refused.
+    SupervisionLost = 5,
+    /// Refused in flight (disarm without force).
+    NotLanded = 6,
+    /// Needs an armed vehicle.
+    NotArmed = 7,
+    /// Needs a flying vehicle.
+    OnGround = 8,
+    /// No such mission item.
+    NoSuchItem = 9,
+    /// Not possible in the current mode.
+    WrongMode = 10,
+}
+
+impl CommandResult {
+    /// The result for a wire value; unknown values map to `Pending`.
+    pub fn from_u8(v: u8) -> Self {
+        [
+            Self::Pending,
+            Self::Accepted,
+            Self::NotSettled,
+            Self::NoPosition,
+            Self::NoGlobalPosition,
+            Self::SupervisionLost,
+            Self::NotLanded,
+            Self::NotArmed,
+            Self::OnGround,
+            Self::NoSuchItem,
+            Self::WrongMode,
+        ]
+        .get(usize::from(v))
+        .copied()
+        .unwrap_or(Self::Pending)
+    }
+
+    /// Why a command was refused, for the operator.
+    pub const fn reason(self) -> &'static str {
+        match self {
+            Self::Pending => "pending",
+            Self::Accepted => "accepted",
+            Self::NotSettled => "the position estimate has not settled yet",
+            Self::NoPosition => "no valid position estimate",
+            Self::NoGlobalPosition => "no GPS fix",
+            Self::SupervisionLost => "the stack is not whole (a process was given up)",
+            Self::NotLanded => "the vehicle is not landed",
+            Self::NotArmed => "the vehicle is not armed",
+            Self::OnGround => "the vehicle is on the ground",
+            Self::NoSuchItem => "no such mission item",
+            Self::WrongMode => "not possible in the current mode",
+        }
+    }
+}
+
+/// The outcome of operator command `sequence`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct CommandOutcome {
+    /// The command's sequence number (0: none yet).
+    pub sequence: u32,
+    /// What became of it.
+    pub result: CommandResult,
 }
 
 /// Torque and thrust setpoints (PX4 `vehicle_torque_setpoint` + `vehicle_thrust_setpoint`).
@@ -140,7 +248,7 @@ impl Default for ActuatorOutputs {
 }
 
 /// A command from the operator (launcher or ground station).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct OperatorCommand {
     /// Increments with every new command; one not above the last applied is ignored.
     pub sequence: u32,
@@ -150,8 +258,49 @@ pub struct OperatorCommand {
     pub start_mission: bool,
     /// Land where the vehicle is.
     pub land: bool,
-    /// Disarm (honoured only when landed).
+    /// Disarm (honoured only when landed, unless forced).
     pub disarm: bool,
+    /// Ground-station semantics: the command is served in the step it arrives or refused
+    /// with a reason ([`CommandOutcome`]); never left waiting (the launcher's arm waits for
+    /// the preflight checks instead).
+    pub immediate: bool,
+    /// Arm without the preflight checks, or disarm in flight (MAV_CMD_COMPONENT_ARM_DISARM
+    /// param2 = 21196).
+    pub force: bool,
+    /// Take off over the current position and hold.
+    pub takeoff: bool,
+    /// Takeoff altitude above home [m]; NaN = MIS_TAKEOFF_ALT.
+    pub takeoff_altitude: f32,
+    /// Return to launch.
+    pub return_to_launch: bool,
+    /// Hold the current position (PX4 AUTO.LOITER).
+    pub hold: bool,
+    /// Make this mission item the current one (MAV_CMD_DO_SET_MISSION_CURRENT); −1: no change.
+    pub set_current: i32,
+}
+
+impl Default for OperatorCommand {
+    fn default() -> Self {
+        Self::NONE
+    }
+}
+
+impl OperatorCommand {
+    /// A command that asks for nothing.
+    pub const NONE: OperatorCommand = OperatorCommand {
+        sequence: 0,
+        arm: false,
+        start_mission: false,
+        land: false,
+        disarm: false,
+        immediate: false,
+        force: false,
+        takeoff: false,
+        takeoff_altitude: f32::NAN,
+        return_to_launch: false,
+        hold: false,
+        set_current: -1,
+    };
 }
 
 /// Simulator ground truth of one physics step.

@@ -2,7 +2,7 @@
 
 use super::*;
 use crate::estimation::{GlobalPosition, LocalPosition};
-use crate::mission::{Horizontal, ItemKind, MissionItem};
+use crate::mission::{Horizontal, ItemKind, Mission, MissionItem};
 
 fn c() -> ModeConditions {
     ModeConditions {
@@ -201,8 +201,7 @@ const ARM_START: OperatorCommand = OperatorCommand {
     sequence: 1,
     arm: true,
     start_mission: true,
-    land: false,
-    disarm: false,
+    ..OperatorCommand::NONE
 };
 
 #[test]
@@ -350,4 +349,313 @@ fn a_cold_restart_takes_home_altitude_from_the_estimate_so_global_items_are_reac
         "the waypoint under the vehicle was not reached"
     );
     assert_eq!(out.setpoint.current.kind, SetpointKind::Land);
+}
+
+// --- Ground-station commands: served in the step they arrive, or refused with a reason. ---
+
+fn gcs(sequence: u32, f: impl FnOnce(&mut OperatorCommand)) -> OperatorCommand {
+    let mut c = OperatorCommand {
+        sequence,
+        immediate: true,
+        ..OperatorCommand::NONE
+    };
+    f(&mut c);
+    c
+}
+
+fn at(t_s: f64, position: Vec3, command: Option<OperatorCommand>) -> CommanderInputs {
+    let mut i = inputs(t_s, true, command);
+    i.local_position.value.position = position;
+    if let Some(g) = i.global_position.as_mut() {
+        g.value.alt = 400.0 - position.z;
+    }
+    i
+}
+
+#[test]
+fn a_ground_station_arm_is_refused_with_the_reason_until_the_checks_pass() {
+    let mut cmd = commander();
+    let out = cmd.step(&inputs(0.0, false, Some(gcs(1, |c| c.arm = true))));
+    assert!(!out.status.armed);
+    assert_eq!(out.status.command.sequence, 1);
+    assert_eq!(out.status.command.result, CommandResult::NoPosition);
+    let out = cmd.step(&inputs(0.1, true, Some(gcs(2, |c| c.arm = true))));
+    assert_eq!(out.status.command.result, CommandResult::NotSettled);
+    // Refused, not left pending: the vehicle does not arm by itself once settled.
+    let out = cmd.step(&inputs(6.0, true, None));
+    assert!(!out.status.armed, "a refused arm was kept pending");
+    let mut no_gps = inputs(6.1, true, Some(gcs(3, |c| c.arm = true)));
+    if let Some(g) = no_gps.global_position.as_mut() {
+        g.value.valid = false;
+    }
+    let out = cmd.step(&no_gps);
+    assert_eq!(out.status.command.result, CommandResult::NoGlobalPosition);
+    let out = cmd.step(&inputs(6.2, true, Some(gcs(4, |c| c.arm = true))));
+    assert!(out.status.armed);
+    assert_eq!(out.status.mode, FlightMode::Ready);
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+    assert!(out.status.home.valid, "home is set at arming");
+}
+
+#[test]
+fn a_forced_arm_skips_the_estimate_checks_but_not_the_supervision_check() {
+    let mut cmd = commander();
+    let out = cmd.step(&inputs(
+        0.0,
+        true,
+        Some(gcs(1, |c| {
+            c.arm = true;
+            c.force = true;
+        })),
+    ));
+    assert!(out.status.armed, "forced arm refused");
+    let mut cmd = commander();
+    let out = cmd.step(&CommanderInputs {
+        supervision_lost: true,
+        ..inputs(
+            6.0,
+            true,
+            Some(gcs(1, |c| {
+                c.arm = true;
+                c.force = true;
+            })),
+        )
+    });
+    assert!(!out.status.armed);
+    assert_eq!(out.status.command.result, CommandResult::SupervisionLost);
+}
+
+fn armed_commander() -> CommanderStage {
+    let mut cmd = commander();
+    cmd.step(&inputs(0.0, true, None));
+    cmd.step(&inputs(6.0, true, Some(gcs(1, |c| c.arm = true))));
+    assert_eq!(cmd.mode(), FlightMode::Ready);
+    cmd
+}
+
+#[test]
+fn takeoff_climbs_to_the_commanded_altitude_over_home_then_holds() {
+    let mut cmd = armed_commander();
+    let out = cmd.step(&inputs(
+        6.1,
+        true,
+        Some(gcs(2, |c| {
+            c.takeoff = true;
+            c.takeoff_altitude = 7.0;
+        })),
+    ));
+    assert_eq!(out.status.mode, FlightMode::Takeoff);
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+    assert_eq!(out.setpoint.current.kind, SetpointKind::Takeoff);
+    assert_eq!(out.setpoint.current.position.z, -7.0);
+    let out = cmd.step(&at(8.0, Vec3::new(0.0, 0.0, -6.9), None));
+    assert_eq!(out.status.mode, FlightMode::Hold);
+    assert_eq!(out.setpoint.current.kind, SetpointKind::Loiter);
+    assert_eq!(
+        out.setpoint.current.position.z, -7.0,
+        "holds the takeoff target"
+    );
+}
+
+#[test]
+fn a_takeoff_without_an_altitude_uses_mis_takeoff_alt_and_needs_an_armed_vehicle() {
+    let mut cmd = commander();
+    let out = cmd.step(&inputs(6.0, true, Some(gcs(1, |c| c.takeoff = true))));
+    assert_eq!(out.status.command.result, CommandResult::NotArmed);
+    let mut cmd = armed_commander();
+    let out = cmd.step(&inputs(6.1, true, Some(gcs(2, |c| c.takeoff = true))));
+    assert_eq!(out.setpoint.current.position.z, -2.5);
+}
+
+#[test]
+fn land_return_and_hold_are_refused_on_the_ground() {
+    let mut cmd = armed_commander();
+    for (seq, f) in [
+        (
+            2,
+            (|c: &mut OperatorCommand| c.land = true) as fn(&mut OperatorCommand),
+        ),
+        (3, |c| c.return_to_launch = true),
+        (4, |c| c.hold = true),
+    ] {
+        let out = cmd.step(&inputs(6.1, true, Some(gcs(seq, f))));
+        assert_eq!(out.status.command.result, CommandResult::OnGround);
+        assert_eq!(out.status.mode, FlightMode::Ready);
+    }
+}
+
+#[test]
+fn return_to_launch_climbs_over_the_vehicle_then_flies_home() {
+    let mut cmd = armed_commander();
+    cmd.step(&inputs(6.1, true, Some(gcs(2, |c| c.start_mission = true))));
+    assert_eq!(cmd.mode(), FlightMode::Mission);
+    let away = Vec3::new(40.0, 0.0, -5.0);
+    let out = cmd.step(&at(20.0, away, Some(gcs(3, |c| c.return_to_launch = true))));
+    assert_eq!(out.status.mode, FlightMode::Return);
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+    // Climb over the current position to RTL_RETURN_ALT first.
+    assert_eq!(out.setpoint.current.position, Vec3::new(40.0, 0.0, -60.0));
+    let out = cmd.step(&at(20.05, Vec3::new(40.0, 0.0, -60.0), None));
+    assert_eq!(out.status.mode, FlightMode::Return);
+    assert_eq!(out.setpoint.current.position, Vec3::new(0.0, 0.0, -60.0));
+}
+
+#[test]
+fn hold_in_a_mission_holds_where_the_vehicle_is_and_mission_start_resumes() {
+    let mission = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 5.0),
+        MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Local {
+                north: 50.0,
+                east: 0.0,
+            },
+            5.0,
+        ),
+    ])
+    .unwrap();
+    let mut cmd = CommanderStage::new(CommanderParams::default(), mission);
+    cmd.step(&inputs(0.0, true, None));
+    cmd.step(&inputs(6.0, true, Some(ARM_START)));
+    let out = cmd.step(&at(7.0, Vec3::new(0.0, 0.0, -5.0), None));
+    assert_eq!(out.status.mission.current, 1);
+    let here = Vec3::new(20.0, 0.0, -5.0);
+    let out = cmd.step(&at(10.0, here, Some(gcs(2, |c| c.hold = true))));
+    assert_eq!(out.status.mode, FlightMode::Hold);
+    assert_eq!(out.setpoint.current.position, here);
+    assert_eq!(out.setpoint.current.kind, SetpointKind::Loiter);
+    let out = cmd.step(&at(12.0, here, Some(gcs(3, |c| c.start_mission = true))));
+    assert_eq!(out.status.mode, FlightMode::Mission);
+    assert_eq!(out.status.mission.current, 1, "resumes at the item it left");
+    assert_eq!(out.setpoint.current.position.x, 50.0);
+}
+
+#[test]
+fn a_mission_ending_with_return_to_launch_returns_then_completes_disarmed() {
+    let mission = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 5.0),
+        MissionItem::new(ItemKind::ReturnToLaunch, Horizontal::Here, f32::NAN),
+    ])
+    .unwrap();
+    let mut cmd = CommanderStage::new(CommanderParams::default(), mission);
+    cmd.step(&inputs(0.0, true, None));
+    cmd.step(&inputs(6.0, true, Some(ARM_START)));
+    let out = cmd.step(&at(8.0, Vec3::new(0.0, 0.0, -5.0), None));
+    assert!(out.status.mission.finished);
+    let out = cmd.step(&at(8.05, Vec3::new(0.0, 0.0, -5.0), None));
+    assert_eq!(out.status.mode, FlightMode::Return);
+    assert!(!out.status.mission_completed, "completed before landing");
+    // Over home: lands at once.
+    assert_eq!(out.setpoint.current.kind, SetpointKind::Land);
+}
+
+#[test]
+fn a_forced_disarm_stops_the_motors_in_flight_and_an_unforced_one_is_refused() {
+    let mut cmd = armed_commander();
+    cmd.step(&inputs(6.1, true, Some(gcs(2, |c| c.start_mission = true))));
+    let flying = Vec3::new(0.0, 0.0, -5.0);
+    let mut i = at(7.0, flying, Some(gcs(3, |c| c.disarm = true)));
+    i.local_position.value.velocity = Vec3::new(0.0, 0.0, -2.0);
+    let out = cmd.step(&i);
+    assert!(out.status.armed);
+    assert_eq!(out.status.command.result, CommandResult::NotLanded);
+    let mut i = at(
+        7.1,
+        flying,
+        Some(gcs(4, |c| {
+            c.disarm = true;
+            c.force = true;
+        })),
+    );
+    i.local_position.value.velocity = Vec3::new(0.0, 0.0, -2.0);
+    let out = cmd.step(&i);
+    assert!(!out.status.armed);
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+}
+
+#[test]
+fn set_current_refuses_an_item_that_does_not_exist() {
+    let mut cmd = armed_commander();
+    let out = cmd.step(&inputs(6.1, true, Some(gcs(2, |c| c.set_current = 5))));
+    assert_eq!(out.status.command.result, CommandResult::NoSuchItem);
+    let out = cmd.step(&inputs(6.2, true, Some(gcs(3, |c| c.set_current = 0))));
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+}
+
+#[test]
+fn a_mission_loaded_in_flight_is_flown_from_its_first_item_with_the_same_home() {
+    let mut cmd = armed_commander();
+    cmd.step(&inputs(6.1, true, Some(gcs(2, |c| c.start_mission = true))));
+    cmd.step(&at(7.0, Vec3::new(0.0, 0.0, -5.0), None));
+    let new = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 5.0),
+        MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Local {
+                north: 0.0,
+                east: 30.0,
+            },
+            8.0,
+        ),
+    ])
+    .unwrap();
+    cmd.load_mission(new, 7);
+    let out = cmd.step(&at(7.1, Vec3::new(0.0, 0.0, -5.0), None));
+    assert_eq!(out.status.mission_id, 7);
+    assert_eq!(out.status.mode, FlightMode::Mission);
+    assert_eq!(
+        out.status.mission.current, 1,
+        "the takeoff is skipped in the air"
+    );
+    // Altitudes stay above home (the ground), not above where the upload found the vehicle.
+    assert_eq!(out.setpoint.current.position, Vec3::new(0.0, 30.0, -8.0));
+}
+
+#[test]
+fn new_rows_of_the_table() {
+    let m = |from, f: fn(&mut ModeConditions)| {
+        let mut x = c();
+        f(&mut x);
+        next_mode(from, &x)
+    };
+    use FlightMode::*;
+    assert_eq!(m(Ready, |x| x.takeoff_request = true), Takeoff);
+    assert_eq!(m(Takeoff, |x| x.takeoff_reached = true), Hold);
+    assert_eq!(m(Takeoff, |x| x.supervision_lost = true), Land);
+    assert_eq!(m(Return, |x| x.supervision_lost = true), Land);
+    assert_eq!(m(Takeoff, |x| x.estimate_valid = false), Land);
+    assert_eq!(m(Return, |x| x.estimate_valid = false), Land);
+    for from in [Mission, Hold, Takeoff, Land] {
+        assert_eq!(m(from, |x| x.rtl_request = true), Return);
+    }
+    for from in [Mission, Takeoff, Return, Land] {
+        assert_eq!(m(from, |x| x.hold_request = true), Hold);
+    }
+    for from in [Hold, Takeoff, Return, Land] {
+        assert_eq!(m(from, |x| x.mission_start_request = true), Mission);
+    }
+    for from in [Mission, Hold, Land, Takeoff, Return] {
+        assert_eq!(m(from, |x| x.force_disarm_request = true), Standby);
+        assert_eq!(
+            m(from, |x| x.disarm_request = true),
+            from,
+            "disarmed in flight"
+        );
+    }
+    assert_eq!(
+        m(Mission, |x| {
+            x.mission_finished = true;
+            x.mission_ends_with_rtl = true;
+        }),
+        Return
+    );
+    assert_eq!(m(Return, |x| x.landed_for_disarm_delay = true), Standby);
+    assert_eq!(
+        m(Standby, |x| {
+            x.arm_request = true;
+            x.preflight_ok = false;
+            x.force_arm = true;
+        }),
+        Ready
+    );
 }
