@@ -2,7 +2,7 @@
 
 use clap::Args;
 use rtflight_config::RestartPolicy;
-use rtflight_launcher::{FlyOptions, Simulator, fly};
+use rtflight_launcher::{FlyOptions, Operator, Simulator, fly};
 use rtflight_runtime::StackArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -33,6 +33,21 @@ pub struct FlyArgs {
     /// profile`.
     #[arg(long, value_parser = parse_simulator)]
     pub simulator: Option<Simulator>,
+    /// Who flies the vehicle: `launcher` (arm and start the mission now) or `gcs` (start with
+    /// no command and wait for a ground station on the `[gcs]` links to upload, arm and
+    /// start; the flight ends once the vehicle has landed and disarmed). `gcs` needs
+    /// `--realtime`.
+    #[arg(long, value_parser = parse_operator, default_value = "launcher")]
+    pub operator: Operator,
+}
+
+/// `launcher` or `gcs`.
+pub fn parse_operator(s: &str) -> Result<Operator, String> {
+    match s {
+        "launcher" => Ok(Operator::Launcher),
+        "gcs" => Ok(Operator::Gcs),
+        _ => Err(format!("{s:?} is not launcher or gcs")),
+    }
 }
 
 /// `plant` or `mavlink`.
@@ -66,6 +81,8 @@ pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
         restart: args.restart,
         chaos: None,
         simulator: args.simulator,
+        operator: args.operator,
+        allow_gcs: true,
     };
     let report = fly(&options).map_err(|e| e.to_string())?;
     if args.json {

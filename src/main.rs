@@ -7,6 +7,7 @@
 //! - `rtflight bench stack` — multi-process lockstep vs in-process reference.
 //! - `rtflight bench latency` — loop jitter and latency beside cyclictest and raw iceoryx2.
 //! - `rtflight check-config FILE` — validate a configuration file.
+//! - `rtflight params export|import` — the PX4 parameters as QGroundControl `.params` files.
 
 mod bench;
 mod bench_mavlink;
@@ -14,6 +15,7 @@ mod bench_nodes;
 mod chaos;
 mod fly;
 mod latency;
+mod params_cmd;
 mod sim;
 mod top;
 
@@ -48,6 +50,10 @@ enum Command {
     /// A helper process of `rtflight bench latency` (ring node or UDP echo).
     #[command(name = "__bench-node", hide = true)]
     BenchNode(bench_nodes::NodeArgs),
+    /// Export the configuration's PX4 parameters to, or import them from, a QGroundControl
+    /// .params file.
+    #[command(subcommand)]
+    Params(params_cmd::ParamsCommand),
     /// Validate a configuration file: unknown keys, wrong types and out-of-range values.
     CheckConfig {
         /// The configuration file.
@@ -64,6 +70,7 @@ fn main() -> ExitCode {
         Command::Bench(command) => bench::run(&command),
         Command::Top(args) => top::run(&args),
         Command::BenchNode(args) => bench_nodes::node_main(&args),
+        Command::Params(command) => params_cmd::run(&command),
         Command::CheckConfig { file } => check_config(&file),
     };
     match result {

@@ -1,6 +1,7 @@
 //! rtflight-attitude: the attitude law on every attitude estimate and the rate law on every
 //! angular-velocity sample (PX4 mc_att_control + mc_rate_control); publishes torque and thrust.
-//! A restart resumes the rate integrators and filters from the last checkpoint.
+//! A restart resumes the rate integrators and filters from the last checkpoint. A ground
+//! station's gain change (`tuning`) applies between two steps.
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::attitude::{AttitudeInputs, AttitudeStage};
@@ -15,19 +16,31 @@ fn main() -> ExitCode {
         let attitude_setpoint: Input<msg::AttitudeSetpoint> = p.input()?;
         let status: Input<msg::VehicleStatus> = p.input()?;
         let allocator_status: Input<msg::AllocatorStatus> = p.input()?;
+        let tuning: Input<msg::TuningMsg> = p.input()?;
         let torque_thrust = p.output::<msg::TorqueThrustSetpoint>()?;
         let mut stage = AttitudeStage::new(p.params.attitude);
         p.restore(&mut stage)?;
         // Until the commander's status reaches a restarted process, the safety registers.
         let registers = p.registers_status();
-        let inputs: [&dyn rtflight_runtime::InputPort; 5] = [
+        let mut applied_tuning = 0;
+        let inputs: [&dyn rtflight_runtime::InputPort; 6] = [
             &angular_velocity,
             &attitude,
             &attitude_setpoint,
             &status,
             &allocator_status,
+            &tuning,
         ];
         p.run(&inputs, RunOptions::default(), |s| {
+            if let Some(t) = tuning
+                .latest()
+                .filter(|t| t.value.revision != applied_tuning)
+                .and_then(|t| t.value.tuning())
+            {
+                stage.retune(&t);
+                applied_tuning = t.revision;
+                s.applied_tuning(t.revision);
+            }
             let Some(angular_velocity) = angular_velocity.sample() else {
                 return;
             };

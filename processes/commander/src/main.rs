@@ -2,7 +2,8 @@
 //! the vehicle status and the position setpoint triplet at the navigator rate. A restart
 //! resumes from the last checkpoint (warm) or from the safety registers (cold): it never
 //! disarms a flying vehicle. When the stack is no longer whole (supervisor dead, or a role
-//! given up) it lands.
+//! given up) it lands. A mission uploaded by a ground station (`mission`) replaces the one
+//! flown between two steps, atomically.
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::commander::{CommanderInputs, CommanderStage};
@@ -16,6 +17,7 @@ fn main() -> ExitCode {
         let global_position: Input<msg::GlobalPosition> = p.input()?;
         let attitude_setpoint: Input<msg::AttitudeSetpoint> = p.input()?;
         let command: Input<msg::OperatorCommand> = p.input()?;
+        let plan: Input<msg::MissionPlan> = p.input()?;
         let status = p.output::<msg::VehicleStatus>()?;
         let setpoint = p.output::<msg::PositionSetpoint>()?;
         let mut stage = CommanderStage::new(p.params.commander, p.params.mission);
@@ -30,9 +32,21 @@ fn main() -> ExitCode {
                 &global_position,
                 &attitude_setpoint,
                 &command,
+                &plan,
             ],
             RunOptions::default(),
             |s| {
+                if let Some(plan) = plan.latest().filter(|p| p.value.id > stage.mission_id()) {
+                    match plan.value.mission() {
+                        _ if plan.value.is_cleared() => stage.clear_mission(plan.value.id),
+                        Ok(mission) => stage.load_mission(mission, plan.value.id),
+                        // Validated by the endpoint already; never fly a broken one.
+                        Err(e) => {
+                            eprintln!("rtflight-commander: mission {} refused: {e}", plan.value.id);
+                            stage.refuse_mission(plan.value.id);
+                        }
+                    }
+                }
                 let Some(local_position) = local_position.sample() else {
                     return;
                 };

@@ -291,6 +291,104 @@ impl World {
     }
 }
 
+/// A process beside the control loop (the ground-station endpoint `rtflight-gcs`): its
+/// death never stops the flight; it is reaped and started again after a backoff that
+/// doubles from 200 ms to 5 s, and its iceoryx2 node is swept before the restart (its
+/// publishers would otherwise use up the topics' publisher slots).
+pub struct Auxiliary {
+    path: PathBuf,
+    args: Vec<String>,
+    child: Option<ChildProcess>,
+    restart_at: Option<std::time::Instant>,
+    backoff: Duration,
+    /// Times it was started again.
+    pub restarts: u32,
+    /// Pids of every instance, in order.
+    pub pids: Vec<i32>,
+}
+
+impl Auxiliary {
+    /// Starts `path` with `args`.
+    pub fn spawn(path: &Path, args: &[String]) -> Result<Self, String> {
+        let mut a = Self {
+            path: path.to_path_buf(),
+            args: args.to_vec(),
+            child: None,
+            restart_at: None,
+            backoff: Duration::from_millis(200),
+            restarts: 0,
+            pids: Vec::new(),
+        };
+        a.start()?;
+        Ok(a)
+    }
+
+    fn start(&mut self) -> Result<(), String> {
+        let child = ChildProcess::spawn(
+            Role::Commander,
+            &self.path,
+            &self.args,
+            &SpawnOptions {
+                supervisor_pid: std::process::id(),
+                parent_death_signal: libc::SIGTERM,
+                ..SpawnOptions::default()
+            },
+        )?;
+        self.pids.push(child.pid);
+        self.child = Some(child);
+        Ok(())
+    }
+
+    /// The live instance's pid.
+    pub fn pid(&self) -> Option<i32> {
+        self.child
+            .as_ref()
+            .filter(|c| c.exit.is_none())
+            .map(|c| c.pid)
+    }
+
+    /// Reaps a dead instance and starts the next when its backoff is over; `sweep` removes
+    /// the dead node's resources. Returns a line for the log when something happened.
+    pub fn poll(&mut self, sweep: impl FnOnce()) -> Option<String> {
+        if let Some(child) = self.child.as_mut()
+            && let Some(exit) = child.poll()
+        {
+            let line = format!(
+                "{} (pid {}) {}; restarting in {} ms",
+                self.path
+                    .file_name()
+                    .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+                child.pid,
+                exit.describe(),
+                self.backoff.as_millis()
+            );
+            self.child = None;
+            sweep();
+            self.restart_at = Some(std::time::Instant::now() + self.backoff);
+            self.backoff = (self.backoff * 2).min(Duration::from_secs(5));
+            return Some(line);
+        }
+        if self
+            .restart_at
+            .is_some_and(|t| std::time::Instant::now() >= t)
+        {
+            self.restart_at = None;
+            self.restarts += 1;
+            if let Err(e) = self.start() {
+                self.restart_at = Some(std::time::Instant::now() + self.backoff);
+                return Some(e);
+            }
+        }
+        None
+    }
+
+    /// Stops it (SIGTERM, then SIGKILL after `grace`) and reaps it.
+    pub fn stop(&mut self, grace: Duration) -> Option<Exit> {
+        self.restart_at = None;
+        self.child.as_mut().map(|c| c.stop(grace))
+    }
+}
+
 fn pidfd_open(pid: i32) -> Option<OwnedFd> {
     // SAFETY: plain syscall; the result is a new file descriptor we own, or −1.
     let fd = unsafe { libc::syscall(libc::SYS_pidfd_open, pid, 0) };

@@ -53,6 +53,23 @@ pub struct FlyOptions {
     pub chaos: Option<Injection>,
     /// The world the stack flies in (`None`: `[stack] profile` decides).
     pub simulator: Option<Simulator>,
+    /// Who flies the vehicle: the launcher arms and starts the mission, or a ground station
+    /// does, through `rtflight-gcs` (real time only).
+    pub operator: Operator,
+    /// Run the ground-station endpoint in a real-time flight when `[gcs] enabled` says so
+    /// (benchmarks turn it off so that it does not load the machine they measure).
+    pub allow_gcs: bool,
+}
+
+/// Who flies the vehicle (`rtflight fly --operator`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Operator {
+    /// The launcher arms and starts the mission, and the flight ends when it completes.
+    #[default]
+    Launcher,
+    /// A ground station uploads, arms and starts; the flight ends once the vehicle has
+    /// landed and disarmed.
+    Gcs,
 }
 
 /// The world of `rtflight fly --simulator`.
@@ -117,6 +134,12 @@ pub struct FlyReport {
     pub latency: serde_json::Value,
     /// The cyclictest-style latency table.
     pub latency_table: String,
+    /// Restarts of the ground-station endpoint (`None`: it did not run).
+    pub gcs_restarts: Option<u32>,
+    /// Its instances' pids.
+    pub gcs_pids: Vec<i32>,
+    /// A ground station's flight ended landed and disarmed.
+    pub operator_landed: bool,
 }
 
 impl FlyReport {
@@ -126,7 +149,7 @@ impl FlyReport {
         match self.interrupted {
             Some(s) => (128 + s) as u8,
             None if self.failure.is_some() => 1,
-            None if self.summary.completed || self.duration_reached => 0,
+            None if self.summary.completed || self.duration_reached || self.operator_landed => 0,
             None => 1,
         }
     }
@@ -170,6 +193,12 @@ impl FlyReport {
         }
         m.insert("processes".into(), procs.into());
         m.insert("restarts".into(), self.restarts_json());
+        if let Some(r) = self.gcs_restarts {
+            m.insert(
+                "gcs".into(),
+                serde_json::json!({ "restarts": r, "pids": self.gcs_pids }),
+            );
+        }
         m.insert(
             "recoveries".into(),
             self.faults
@@ -312,6 +341,13 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     let params = config
         .stack_params(&mission.mission)
         .map_err(|e| LaunchError(e.to_string()))?;
+    if options.operator == Operator::Gcs && !options.realtime {
+        return Err(LaunchError(
+            "a ground station flies the vehicle in real time: add --realtime".to_owned(),
+        ));
+    }
+    let run_gcs = options.realtime
+        && (options.operator == Operator::Gcs || (options.allow_gcs && config.gcs.enabled));
     if options.realtime && matches!(options.chaos, Some(Injection::Lockstep(_))) {
         return Err(LaunchError(
             "a lockstep fault plan cannot be flown in real time".to_owned(),
@@ -336,6 +372,11 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         })
         .collect::<Result<_, _>>()
         .map_err(LaunchError)?;
+    let gcs_binary = if run_gcs {
+        Some(children::binary_named(&dir, "rtflight-gcs", Role::Commander).map_err(LaunchError)?)
+    } else {
+        None
+    };
     let world_binary = if serve_world {
         Some(children::binary(&dir, Role::Plant).map_err(LaunchError)?)
     } else {
@@ -430,6 +471,29 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             return Err(LaunchError(e));
         }
     }
+    // The ground-station endpoint, beside the loop: its death never stops the flight.
+    let mut gcs = match &gcs_binary {
+        Some(path) => {
+            let mut a = Vec::new();
+            if let Some(c) = &options.config {
+                a.extend(["--config".to_owned(), c.display().to_string()]);
+            }
+            if let Some(m) = &options.mission {
+                a.extend(["--mission".to_owned(), m.display().to_string()]);
+            }
+            match children::Auxiliary::spawn(path, &a) {
+                Ok(g) => Some(g),
+                Err(e) => {
+                    supervisor.stop_all(STOP_GRACE, || monitor.drain());
+                    if let Some(w) = world.as_mut() {
+                        w.stop(STOP_GRACE);
+                    }
+                    return Err(LaunchError(e));
+                }
+            }
+        }
+        None => None,
+    };
     let mut report = FlyReport {
         summary: FlightSummary::new(&mission.name, mission.mission.len() as u32),
         realtime: options.realtime,
@@ -445,6 +509,9 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         interrupted: None,
         latency: serde_json::Value::Null,
         latency_table: String::new(),
+        gcs_restarts: None,
+        gcs_pids: Vec::new(),
+        operator_landed: false,
     };
 
     // 3. Wait until every process is ready.
@@ -484,7 +551,10 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             ..msg::Header::default()
         };
         // The command first: the commander reads it at step 0, which starts only on "go".
-        let _ = msg::send(&command, header(), &ARM_AND_START);
+        // A ground station arms and starts the vehicle itself.
+        if options.operator == Operator::Launcher {
+            let _ = msg::send(&command, header(), &ARM_AND_START);
+        }
         let mut go_command = match &options.chaos {
             Some(Injection::Lockstep(plan)) => **plan,
             _ => msg::GoCommand::new(0),
@@ -504,6 +574,13 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         loop {
             supervisor.poll(SUPERVISION_TICK);
             monitor.drain();
+            if let Some(g) = gcs.as_mut()
+                && let Some(line) = g.poll(|| {
+                    node.try_cleanup_dead_nodes();
+                })
+            {
+                eprintln!("rtflight: {line}");
+            }
             if signals::stop_requested() {
                 report.interrupted = Some(signals::stop_signal());
                 break;
@@ -535,6 +612,11 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                             v.mission.count
                         )
                     });
+                    break;
+                } else if options.operator == Operator::Gcs && was_armed && v.land.landed {
+                    // The ground station's flight is over: landed and disarmed.
+                    flight_wall = Some(go_time.elapsed());
+                    report.operator_landed = true;
                     break;
                 }
             }
@@ -643,6 +725,11 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             profile.source_binary(),
             p.header.step
         ));
+    }
+    if let Some(g) = gcs.as_mut() {
+        g.stop(STOP_GRACE);
+        report.gcs_restarts = Some(g.restarts);
+        report.gcs_pids = g.pids.clone();
     }
     supervisor.stop_all(STOP_GRACE, || monitor.drain());
     if let Some(w) = world.as_mut() {

@@ -1,7 +1,8 @@
 //! rtflight-position: the position controller (PX4 mc_pos_control) with the mission flight
 //! task; turns the setpoint triplet and the local position into an attitude setpoint. A
 //! restart resumes its integrators, hover thrust and takeoff state from the last checkpoint
-//! (warm), or knows, cold, that an armed and airborne vehicle is flying.
+//! (warm), or knows, cold, that an armed and airborne vehicle is flying. A ground station's
+//! gain change (`tuning`) applies between two steps.
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::position::{PositionInputs, PositionStage};
@@ -14,6 +15,7 @@ fn main() -> ExitCode {
         let local_position: Input<msg::LocalPosition> = p.input()?;
         let setpoint: Input<msg::PositionSetpoint> = p.input()?;
         let status: Input<msg::VehicleStatus> = p.input()?;
+        let tuning: Input<msg::TuningMsg> = p.input()?;
         let attitude_setpoint = p.output::<msg::AttitudeSetpoint>()?;
         let mut stage = PositionStage::new(p.params.position);
         if let Restored::Cold { .. } = p.restore(&mut stage)? {
@@ -21,10 +23,20 @@ fn main() -> ExitCode {
         }
         // Until the commander's status reaches a restarted process, the safety registers.
         let registers = p.registers_status();
+        let mut applied_tuning = 0;
         p.run(
-            &[&local_position, &setpoint, &status],
+            &[&local_position, &setpoint, &status, &tuning],
             RunOptions::default(),
             |s| {
+                if let Some(t) = tuning
+                    .latest()
+                    .filter(|t| t.value.revision != applied_tuning)
+                    .and_then(|t| t.value.tuning())
+                {
+                    stage.retune(&t);
+                    applied_tuning = t.revision;
+                    s.applied_tuning(t.revision);
+                }
                 let Some(local_position) = local_position.sample() else {
                     return;
                 };

@@ -5,7 +5,8 @@ use std::fmt;
 /// Why a configuration or mission file was rejected.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ConfigError {
-    /// The file (or `<embedded default>`).
+    /// The file (or `<embedded default>`; empty when no file is involved, e.g. a parameter
+    /// set by name).
     pub file: String,
     /// Where in the file: `[section] KEY`, `item 3 field `lat``, or empty for the whole file.
     pub location: String,
@@ -26,10 +27,13 @@ impl ConfigError {
 
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if !self.file.is_empty() {
+            write!(f, "{}: ", self.file)?;
+        }
         if self.location.is_empty() {
-            write!(f, "{}: {}", self.file, self.reason)
+            write!(f, "{}", self.reason)
         } else {
-            write!(f, "{}: {} {}", self.file, self.location, self.reason)
+            write!(f, "{} {}", self.location, self.reason)
         }
     }
 }

@@ -7,11 +7,16 @@ pub mod error;
 pub mod mission_file;
 pub mod mixer;
 pub mod params;
+pub mod plan;
+pub mod qgc_params;
 pub mod runtime;
 pub mod sections;
 
 pub use error::ConfigError;
 pub use mission_file::{MissionFile, default_mission, load_mission, parse_mission};
+pub use params::ParamNumber;
+pub use plan::{PlanFile, parse_plan, parse_plan_mission};
+pub use qgc_params::{import_params, read_params, write_params};
 pub use runtime::{Placement, RestartPolicy, RuntimeSection, Supervision};
 pub use sections::*;
 
@@ -118,6 +123,61 @@ pub struct OutputLink {
     pub mirror: bool,
 }
 
+/// One PX4-named parameter of a configuration (what a ground station lists and sets).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Px4Param {
+    /// The PX4 name (upper case, at most 16 characters).
+    pub name: &'static str,
+    /// The TOML section it lives in (`"position"`, `"actuator.mavlink"`, …).
+    pub section: &'static str,
+    /// Its value.
+    pub value: ParamNumber,
+}
+
+/// `true` for a PX4 parameter name (no lower-case letter); rtflight's own settings are
+/// lower case.
+fn is_px4_name(name: &str) -> bool {
+    !name.chars().any(|c| c.is_ascii_lowercase())
+}
+
+/// `MC_AIRMODE`'s value of an airmode.
+fn mc_airmode(airmode: rtflight_laws::control::allocation::Airmode) -> i32 {
+    use rtflight_laws::control::allocation::Airmode;
+    match airmode {
+        Airmode::Disabled => 0,
+        Airmode::RollPitch => 1,
+        Airmode::RollPitchYaw => 2,
+    }
+}
+
+/// Calls `$body` with `$s` bound to every `param_section!` section of `$config` and
+/// `$section` to its TOML section name (the mixer, declared by hand, is not among them).
+macro_rules! each_section {
+    ($config:expr, |$s:ident, $section:ident| $body:expr) => {
+        each_section!(@ $config, $s, $section, $body;
+            vehicle: VehicleSection,
+            stack: StackSection,
+            simulator_mavlink: SimulatorMavlinkSection,
+            schedule: ScheduleSection,
+            plant: PlantSection,
+            estimator: EstimatorSection,
+            commander: CommanderSection,
+            position: PositionSection,
+            attitude: AttitudeSection,
+            rate: RateSection,
+            actuator: ActuatorSection,
+            actuator_mavlink: ActuatorMavlinkSection,
+            runtime: RuntimeSection)
+    };
+    (@ $config:expr, $s:ident, $section:ident, $body:expr; $($field:ident: $ty:ty),*) => {$(
+        {
+            let $s = &$config.$field;
+            let $section: &'static str = <$ty>::SECTION;
+            $body
+        }
+    )*};
+}
+
 /// A validated configuration.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
@@ -149,6 +209,8 @@ pub struct Config {
     pub stack: StackSection,
     /// `[simulator.mavlink]`: PX4's simulator MAVLink API.
     pub simulator_mavlink: SimulatorMavlinkSection,
+    /// `[gcs]`: the ground-station endpoint.
+    pub gcs: GcsSection,
     /// `[runtime]`.
     pub runtime: RuntimeSection,
     /// `[runtime.<role>]` placement, indexed by `Role as usize`.
@@ -157,8 +219,9 @@ pub struct Config {
     pub supervision: [Supervision; 7],
 }
 
-const SECTIONS: [&str; 13] = [
+const SECTIONS: [&str; 14] = [
     "vehicle",
+    "gcs",
     "stack",
     "simulator",
     "schedule",
@@ -172,6 +235,43 @@ const SECTIONS: [&str; 13] = [
     "actuator",
     "runtime",
 ];
+
+/// The ground-station endpoint's validated settings ([`Config::gcs_links`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GcsLinks {
+    /// Our system id.
+    pub system_id: u8,
+    /// The links.
+    pub links: Vec<rtflight_link::Endpoint>,
+    /// System ids allowed to change the vehicle (empty: everyone).
+    pub accept_system_ids: Vec<u8>,
+    /// MAVLink 2 signing key.
+    pub signing_key: Option<[u8; 32]>,
+}
+
+/// Reads a signing key file: 32 raw bytes, or 64 hex digits (surrounding whitespace ignored).
+pub fn read_signing_key(path: &str) -> Result<[u8; 32], String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
+    if bytes.len() == 32 {
+        let mut key = [0u8; 32];
+        key.copy_from_slice(&bytes);
+        return Ok(key);
+    }
+    let text = String::from_utf8_lossy(&bytes);
+    let hex = text.trim();
+    if hex.len() != 64 || !hex.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(format!(
+            "holds {} bytes: a key is 32 raw bytes or 64 hex digits",
+            bytes.len()
+        ));
+    }
+    let mut key = [0u8; 32];
+    for (i, k) in key.iter_mut().enumerate() {
+        *k = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16)
+            .map_err(|_| "is not hexadecimal".to_owned())?;
+    }
+    Ok(key)
+}
 
 impl Config {
     /// Reads and validates a configuration file.
@@ -257,6 +357,7 @@ impl Config {
             file: file.to_owned(),
             stack: StackSection::read(t("stack")?, file)?,
             simulator_mavlink: SimulatorMavlinkSection::read(simulator_mavlink.as_ref(), file)?,
+            gcs: GcsSection::read(t("gcs")?, file)?,
             vehicle: VehicleSection::read(t("vehicle")?, file)?,
             schedule: ScheduleSection::read(t("schedule")?, file)?,
             plant: PlantSection::read(t("plant")?, file)?,
@@ -308,6 +409,7 @@ impl Config {
             ));
         }
         self.output_link()?;
+        self.gcs_links()?;
         self.profile()?;
         self.simulator_link(SimulatorEnd::Bridge)?;
         self.simulator_link(SimulatorEnd::Server)?;
@@ -478,6 +580,62 @@ impl Config {
         Ok(endpoint)
     }
 
+    /// The ground-station endpoint's settings, validated: links, accepted system ids, and
+    /// the signing key (read from its file).
+    pub fn gcs_links(&self) -> Result<GcsLinks, ConfigError> {
+        let g = &self.gcs;
+        let mut links = Vec::new();
+        for (key, value) in [
+            ("link_0", &g.link_0),
+            ("link_1", &g.link_1),
+            ("link_2", &g.link_2),
+            ("link_3", &g.link_3),
+        ] {
+            if value.trim().is_empty() {
+                continue;
+            }
+            let endpoint = rtflight_link::Endpoint::parse(value.trim())
+                .map_err(|e| self.err(&format!("[gcs] {key}"), e))?;
+            links.push(endpoint);
+        }
+        let mut accept = Vec::new();
+        for id in g
+            .accept_system_ids
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+        {
+            match id.parse::<u8>() {
+                Ok(n) if n > 0 => accept.push(n),
+                _ => {
+                    return Err(self.err(
+                        "[gcs] accept_system_ids",
+                        format!(
+                            "= {:?}: {id:?} is not a system id in 1..=255",
+                            g.accept_system_ids
+                        ),
+                    ));
+                }
+            }
+        }
+        let signing_key = if g.signing_key_file.trim().is_empty() {
+            None
+        } else {
+            Some(read_signing_key(g.signing_key_file.trim()).map_err(|e| {
+                self.err(
+                    "[gcs] signing_key_file",
+                    format!("= {:?}: {e}", g.signing_key_file),
+                )
+            })?)
+        };
+        Ok(GcsLinks {
+            system_id: g.MAV_SYS_ID as u8,
+            links,
+            accept_system_ids: accept,
+            signing_key,
+        })
+    }
+
     /// The MAVLink output link, when `[actuator] backend = "mavlink"`: the endpoint and the
     /// output channel (0-based) of each motor.
     pub fn output_link(&self) -> Result<Option<OutputLink>, ConfigError> {
@@ -555,6 +713,115 @@ impl Config {
             channels,
             mirror: m.mirror,
         }))
+    }
+
+    /// Every PX4-named parameter (a name without lower-case letters) of every section,
+    /// as numbers, sorted by name: what a ground station's parameter list shows.
+    pub fn px4_params(&self) -> Vec<Px4Param> {
+        let mut out = Vec::new();
+        each_section!(self, |s, section| {
+            out.extend(
+                s.param_numbers()
+                    .into_iter()
+                    .filter(|(name, _)| is_px4_name(name))
+                    .map(|(name, value)| Px4Param {
+                        name,
+                        section,
+                        value,
+                    }),
+            );
+        });
+        out.push(Px4Param {
+            name: "MC_AIRMODE",
+            section: "mixer",
+            value: ParamNumber::Int(mc_airmode(self.mixer.airmode)),
+        });
+        out.sort_by(|a, b| a.name.cmp(b.name));
+        out
+    }
+
+    /// Sets the PX4-named parameter `name` (see [`px4_params`](Self::px4_params)) to `value`,
+    /// checked as a configuration file is: the section's range and type (an integer
+    /// parameter takes only integral values, a boolean 0 or 1), then the whole configuration
+    /// as [`Config::load`] validates it. On any error nothing changes.
+    pub fn set_px4_param(&mut self, name: &str, value: f64) -> Result<(), ConfigError> {
+        let unknown = || ConfigError::new("", "", format!("unknown parameter {name}"));
+        if !is_px4_name(name) {
+            return Err(unknown());
+        }
+        let old = self.clone();
+        let set = self.set_section_number(name, value).and_then(|known| {
+            if known {
+                self.validate()
+            } else {
+                Err(unknown())
+            }
+        });
+        set.map_err(|mut e| {
+            *self = old;
+            if e.file.is_empty() {
+                e.file = self.file.clone();
+            }
+            e
+        })
+    }
+
+    /// Sets `name` in whichever section has it; `Ok(false)` if none has.
+    fn set_section_number(&mut self, name: &str, value: f64) -> Result<bool, ConfigError> {
+        if name == "MC_AIRMODE" {
+            let at = "[mixer] MC_AIRMODE";
+            if value.fract() != 0.0 {
+                return Err(ConfigError::new("", at, "must be an integer, not float"));
+            }
+            if !(0.0..=2.0).contains(&value) {
+                return Err(ConfigError::new(
+                    "",
+                    at,
+                    format!("= {value} is outside [0, 2]"),
+                ));
+            }
+            self.mixer.airmode =
+                rtflight_laws::control::allocation::Airmode::from_mc_airmode(value as i32);
+            return Ok(true);
+        }
+        macro_rules! try_sections {
+            ($($field:ident),*) => {$(
+                if self.$field.set_param_number(name, value)? {
+                    return Ok(true);
+                }
+            )*};
+        }
+        try_sections!(
+            vehicle,
+            stack,
+            simulator_mavlink,
+            schedule,
+            plant,
+            estimator,
+            commander,
+            position,
+            attitude,
+            rate,
+            actuator,
+            actuator_mavlink,
+            runtime
+        );
+        Ok(false)
+    }
+
+    /// The value of `[section] key` as TOML text (for writing a configuration file); `None`
+    /// for an unknown section or key. The mixer section has only `MC_AIRMODE` here.
+    pub fn param_text(&self, section: &str, key: &str) -> Option<String> {
+        if section == "mixer" {
+            return (key == "MC_AIRMODE").then(|| mc_airmode(self.mixer.airmode).to_string());
+        }
+        let mut found = None;
+        each_section!(self, |s, name| {
+            if found.is_none() && name == section {
+                found = s.param_text(key);
+            }
+        });
+        found
     }
 
     /// Supervision of `role`.

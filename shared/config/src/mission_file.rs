@@ -1,4 +1,5 @@
-//! Mission files: a TOML list of `[[item]]` tables a person can write by hand.
+//! Mission files: a TOML list of `[[item]]` tables a person can write by hand (or a
+//! QGroundControl `.plan`, [`crate::plan`]).
 //!
 //! ```toml
 //! name = "survey"
@@ -23,7 +24,7 @@
 //! Every error names the item (1-based) and the field.
 
 use crate::error::ConfigError;
-use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem};
+use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem, RawItem};
 
 /// The mission flown when none is given: take-off, four lat/lon waypoints, landing.
 pub const DEFAULT_MISSION: &str = include_str!("../../../config/missions/survey.toml");
@@ -37,13 +38,26 @@ pub struct MissionFile {
     pub name: String,
     /// The validated mission.
     pub mission: Mission,
+    /// The MAVLink items the mission was read from, exactly (a QGroundControl `.plan`), so a
+    /// ground station downloads what was planned; `None` for a TOML mission.
+    pub raw: Option<Vec<RawItem>>,
 }
 
-/// Reads and validates a mission file.
+/// Reads and validates a mission file: a QGroundControl plan if the name ends in `.plan`
+/// ([`crate::plan`]; the name is the file stem), else a TOML mission.
 pub fn load_mission(path: &std::path::Path) -> Result<MissionFile, ConfigError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path)
         .map_err(|e| ConfigError::new(&file, "", format!("cannot read: {e}")))?;
+    if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("plan"))
+    {
+        let name = path
+            .file_stem()
+            .map_or_else(|| file.clone(), |s| s.to_string_lossy().into_owned());
+        return crate::plan::parse_plan_mission(&text, &file, &name);
+    }
     parse_mission(&text, &file)
 }
 
@@ -97,7 +111,11 @@ pub fn parse_mission(text: &str, file: &str) -> Result<MissionFile, ConfigError>
         parsed.push(parse_item(t, i, file)?);
     }
     let mission = Mission::new(&parsed).map_err(|e| ConfigError::new(file, "", e.to_string()))?;
-    Ok(MissionFile { name, mission })
+    Ok(MissionFile {
+        name,
+        mission,
+        raw: None,
+    })
 }
 
 fn parse_item(t: &toml::Table, i: usize, file: &str) -> Result<MissionItem, ConfigError> {

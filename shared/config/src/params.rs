@@ -35,6 +35,44 @@ impl Ctx<'_> {
     }
 }
 
+/// A parameter's value as a number, as parameter protocols and QGroundControl `.params` files
+/// carry it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ParamNumber {
+    /// An `f32` or `f64` parameter (MAV_PARAM_TYPE_REAL32).
+    Real(f32),
+    /// A `u32`, `i32` or `bool` (0/1) parameter (MAV_PARAM_TYPE_INT32).
+    Int(i32),
+}
+
+impl ParamNumber {
+    /// The value as `f64` (exact for both kinds).
+    pub fn as_f64(self) -> f64 {
+        match self {
+            Self::Real(x) => f64::from(x),
+            Self::Int(i) => f64::from(i),
+        }
+    }
+
+    /// MAV_PARAM_TYPE: 9 (REAL32) or 6 (INT32).
+    pub fn mav_param_type(self) -> u8 {
+        match self {
+            Self::Real(_) => 9,
+            Self::Int(_) => 6,
+        }
+    }
+}
+
+impl std::fmt::Display for ParamNumber {
+    /// The shortest text that reads back as the same value.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Real(x) => write!(f, "{x}"),
+            Self::Int(i) => write!(f, "{i}"),
+        }
+    }
+}
+
 /// A type a parameter can have.
 pub trait ParamValue: Sized {
     /// Parses `value` for `key`, checking `[min, max]` where it applies.
@@ -45,6 +83,42 @@ pub trait ParamValue: Sized {
         min: f64,
         max: f64,
     ) -> Result<Self, ConfigError>;
+
+    /// The value as a number; `None` for the types that are not number parameters (`u64`,
+    /// `String`) and for a `u32` beyond `i32`.
+    fn to_number(&self) -> Option<ParamNumber> {
+        None
+    }
+
+    /// The TOML value [`parse`](Self::parse) reads for the number `x` (an integer where `x` is
+    /// integral, so that integer types accept it and reject anything else with their own
+    /// message); `None` for types that cannot be set from a number.
+    fn number_value(x: f64) -> Option<toml::Value> {
+        let _ = x;
+        None
+    }
+
+    /// The value as TOML text (floats with the fewest digits that read back the same).
+    fn toml_text(&self) -> String;
+}
+
+/// A float as TOML text: the shortest digits that read back the same, always with a point or
+/// an exponent so TOML reads a float.
+fn float_text(text: String) -> String {
+    if text.contains(['.', 'e', 'E', 'i', 'N']) {
+        text
+    } else {
+        format!("{text}.0")
+    }
+}
+
+/// `x` as a TOML integer if it is integral (and fits), else as a float.
+fn integral_value(x: f64) -> toml::Value {
+    if x.fract() == 0.0 && x.abs() < 9.0e15 {
+        toml::Value::Integer(x as i64)
+    } else {
+        toml::Value::Float(x)
+    }
 }
 
 fn number(value: &toml::Value, ctx: &Ctx<'_>, key: &str) -> Result<f64, ConfigError> {
@@ -75,6 +149,18 @@ impl ParamValue for f32 {
     ) -> Result<Self, ConfigError> {
         Ok(in_range(number(value, ctx, key)?, ctx, key, min, max)? as f32)
     }
+
+    fn to_number(&self) -> Option<ParamNumber> {
+        Some(ParamNumber::Real(*self))
+    }
+
+    fn number_value(x: f64) -> Option<toml::Value> {
+        Some(toml::Value::Float(x))
+    }
+
+    fn toml_text(&self) -> String {
+        float_text(self.to_string())
+    }
 }
 
 impl ParamValue for f64 {
@@ -86,6 +172,18 @@ impl ParamValue for f64 {
         max: f64,
     ) -> Result<Self, ConfigError> {
         in_range(number(value, ctx, key)?, ctx, key, min, max)
+    }
+
+    fn to_number(&self) -> Option<ParamNumber> {
+        Some(ParamNumber::Real(*self as f32))
+    }
+
+    fn number_value(x: f64) -> Option<toml::Value> {
+        Some(toml::Value::Float(x))
+    }
+
+    fn toml_text(&self) -> String {
+        float_text(self.to_string())
     }
 }
 
@@ -105,19 +203,36 @@ fn integer(
     }
 }
 
-/// Integer parameters: a TOML integer within `[min, max]` and the type's own range.
+/// Integer parameters: a TOML integer within `[min, max]` and the type's own range; `u32` and
+/// `i32` are number parameters, `u64` (seeds) is not.
 macro_rules! integer_param {
-    ($($t:ty),*) => {$(
+    ($($t:ty => $number:literal),*) => {$(
         impl ParamValue for $t {
             fn parse(value: &toml::Value, ctx: &Ctx<'_>, key: &str, min: f64, max: f64) -> Result<Self, ConfigError> {
                 let i = integer(value, ctx, key, min.max(<$t>::MIN as f64), max.min(<$t>::MAX as f64))?;
                 <$t>::try_from(i).map_err(|_| ctx.error(key, format!("= {i} does not fit")))
             }
+
+            fn to_number(&self) -> Option<ParamNumber> {
+                if $number {
+                    i32::try_from(*self).ok().map(ParamNumber::Int)
+                } else {
+                    None
+                }
+            }
+
+            fn number_value(x: f64) -> Option<toml::Value> {
+                $number.then(|| integral_value(x))
+            }
+
+            fn toml_text(&self) -> String {
+                self.to_string()
+            }
         }
     )*};
 }
 
-integer_param!(u32, i32, u64);
+integer_param!(u32 => true, i32 => true, u64 => false);
 
 impl ParamValue for bool {
     fn parse(
@@ -138,6 +253,18 @@ impl ParamValue for bool {
             )),
         }
     }
+
+    fn to_number(&self) -> Option<ParamNumber> {
+        Some(ParamNumber::Int(i32::from(*self)))
+    }
+
+    fn number_value(x: f64) -> Option<toml::Value> {
+        Some(integral_value(x))
+    }
+
+    fn toml_text(&self) -> String {
+        self.to_string()
+    }
 }
 
 impl ParamValue for String {
@@ -152,6 +279,10 @@ impl ParamValue for String {
             toml::Value::String(s) => Ok(s.clone()),
             other => Err(ctx.error(key, format!("must be a string, not {}", other.type_str()))),
         }
+    }
+
+    fn toml_text(&self) -> String {
+        toml::Value::String(self.clone()).to_string()
     }
 }
 
@@ -180,7 +311,8 @@ pub fn sub_table<'a>(
 }
 
 /// Declares a parameter section: a struct with PX4-named fields, its defaults, ranges and
-/// docs, and `read` that parses a TOML table strictly.
+/// docs, `read` that parses a TOML table strictly, and the number view of its parameters
+/// (`param_numbers`, `set_param_number`) and their TOML text (`param_text`).
 #[macro_export]
 macro_rules! param_section {
     (
@@ -239,6 +371,41 @@ macro_rules! param_section {
                     }
                 }
                 Ok(s)
+            }
+
+            /// Every number parameter (`f32`/`f64` as reals; `u32`, `i32` and `bool` as
+            /// integers; not `u64` or `String`), in declaration order.
+            pub fn param_numbers(&self) -> Vec<(&'static str, $crate::params::ParamNumber)> {
+                let mut out = Vec::new();
+                $(if let Some(n) = <$ty as $crate::params::ParamValue>::to_number(&self.$key) {
+                    out.push((stringify!($key), n));
+                })*
+                out
+            }
+
+            /// Sets `key` from a number, range- and type-checked exactly as [`read`](Self::read)
+            /// checks the file (an integer parameter takes only an integral value, a boolean 0
+            /// or 1); `Ok(false)` if the section has no such key. The error names no file.
+            pub fn set_param_number(&mut self, key: &str, value: f64) -> Result<bool, $crate::error::ConfigError> {
+                let ctx = $crate::params::Ctx { file: "", section: $section };
+                match key {
+                    $(stringify!($key) => {
+                        let Some(v) = <$ty as $crate::params::ParamValue>::number_value(value) else {
+                            return Err(ctx.error(key, "is not a number parameter"));
+                        };
+                        self.$key = <$ty as $crate::params::ParamValue>::parse(&v, &ctx, key, $min as f64, $max as f64)?;
+                        Ok(true)
+                    })*
+                    _ => Ok(false),
+                }
+            }
+
+            /// The value of `key` as TOML text; `None` if the section has no such key.
+            pub fn param_text(&self, key: &str) -> Option<String> {
+                match key {
+                    $(stringify!($key) => Some(<$ty as $crate::params::ParamValue>::toml_text(&self.$key)),)*
+                    _ => None,
+                }
             }
         }
     };

@@ -382,3 +382,27 @@ param_section! {
         connect_timeout_s: u32 = 30, [1, 3600], "s";
     }
 }
+
+param_section! {
+    /// `[gcs]`: the ground-station endpoint `rtflight-gcs` (PX4's `mavlink` module).
+    pub struct GcsSection in "gcs" {
+        /// Run the endpoint with real-time flights (`fly --operator gcs` always runs it).
+        enabled: bool = true, [0, 1], "";
+        /// Our system id (PX4 MAV_SYS_ID); the endpoint is component 1, the autopilot.
+        MAV_SYS_ID: u32 = 1, [1, 254], "";
+        /// The ground-station link: QGroundControl listens on UDP 14550 (PX4 SITL's default).
+        link_0: String = "udpout:127.0.0.1:14550".to_owned(), [0, 0], "";
+        /// The API link: MAVSDK listens on UDP 14540 (PX4 SITL's onboard link).
+        link_1: String = "udpout:127.0.0.1:14540".to_owned(), [0, 0], "";
+        /// A further link (UDP, TCP or serial, as the actuator's); empty: none.
+        link_2: String = String::new(), [0, 0], "";
+        /// A further link; empty: none.
+        link_3: String = String::new(), [0, 0], "";
+        /// System ids whose arming, mode, mission and parameter changes are accepted,
+        /// comma-separated (QGroundControl 255, MAVSDK 245). Telemetry and reads are open to all.
+        accept_system_ids: String = "245,255".to_owned(), [0, 0], "";
+        /// MAVLink 2 signing key: a file holding 32 bytes, raw or as 64 hex digits; empty:
+        /// signing off. When on, unsigned frames are dropped.
+        signing_key_file: String = String::new(), [0, 0], "";
+    }
+}

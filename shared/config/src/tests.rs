@@ -269,7 +269,7 @@ mod missions {
         .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "m.toml: item 1 field `type`: a land item must be the last item"
+            "m.toml: item 1 field `type`: a land or return item must be the last item"
         );
         let e = mission("name = \"x\"\n").unwrap_err();
         assert_eq!(e.to_string(), "m.toml: has no [[item]] entries");
@@ -423,5 +423,177 @@ fn the_mavlink_output_backend_is_read_and_validated() {
     ] {
         let e = parse(text).unwrap_err().to_string();
         assert!(e.contains(why), "{text}: {e}");
+    }
+}
+
+mod px4_params {
+    use super::*;
+
+    #[test]
+    fn names_are_px4_unique_short_and_sorted() {
+        let c = Config::embedded_default().unwrap();
+        let params = c.px4_params();
+        assert!(params.len() > 90, "{}", params.len());
+        for p in &params {
+            assert!(
+                p.name.len() <= 16,
+                "{} is longer than PARAM_VALUE's 16",
+                p.name
+            );
+            assert!(
+                !p.name.chars().any(|ch| ch.is_ascii_lowercase()),
+                "{}",
+                p.name
+            );
+        }
+        for pair in params.windows(2) {
+            assert!(
+                pair[0].name < pair[1].name,
+                "{} / {}",
+                pair[0].name,
+                pair[1].name
+            );
+        }
+        let find = |name: &str| params.iter().find(|p| p.name == name).copied().unwrap();
+        assert_eq!(
+            find("MPC_THR_HOVER"),
+            Px4Param {
+                name: "MPC_THR_HOVER",
+                section: "position",
+                value: ParamNumber::Real(0.60)
+            }
+        );
+        assert_eq!(find("MPC_USE_HTE").value, ParamNumber::Int(1));
+        assert_eq!(find("EKF2_PREDICT_US").value, ParamNumber::Int(10_000));
+        assert_eq!(find("MC_AIRMODE").section, "mixer");
+        assert!(
+            params
+                .iter()
+                .all(|p| p.name != "physics_hz" && p.name != "seed")
+        );
+    }
+
+    #[test]
+    fn sections_list_their_number_parameters_in_order() {
+        let p = PlantSection::default();
+        let names: Vec<&str> = p.param_numbers().iter().map(|(n, _)| *n).collect();
+        // model (String) and seed (u64) are not numbers.
+        assert_eq!(
+            &names[..4],
+            [
+                "rotors_from_mixer",
+                "initial_yaw_deg",
+                "home_lat",
+                "home_lon"
+            ]
+        );
+        assert!(!names.contains(&"model") && !names.contains(&"seed"));
+        assert_eq!(
+            p.param_numbers()[2].1,
+            ParamNumber::Real(47.397742_f64 as f32)
+        );
+    }
+
+    #[test]
+    fn set_param_number_checks_like_the_file() {
+        let mut p = PositionSection::default();
+        assert!(p.set_param_number("MPC_XY_P", 1.5).unwrap());
+        assert_eq!(p.MPC_XY_P, 1.5);
+        assert!(!p.set_param_number("NOPE", 1.0).unwrap());
+        let e = p.set_param_number("MPC_XY_P", 3.5).unwrap_err();
+        assert_eq!(e.to_string(), "[position] MPC_XY_P = 3.5 is outside [0, 2]");
+        assert_eq!(p.MPC_XY_P, 1.5);
+        assert!(p.set_param_number("MPC_USE_HTE", 0.0).unwrap());
+        assert!(!p.MPC_USE_HTE);
+        let e = p.set_param_number("MPC_USE_HTE", 2.0).unwrap_err();
+        assert!(
+            e.reason.starts_with("must be true or false (or 0/1)"),
+            "{e}"
+        );
+        let e = p.set_param_number("attitude_setpoint", 1.0).unwrap_err();
+        assert_eq!(e.reason, "is not a number parameter");
+        let mut s = ScheduleSection::default();
+        let e = s.set_param_number("EKF2_PREDICT_US", 5000.5).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "[schedule] EKF2_PREDICT_US must be an integer, not float"
+        );
+        let e = s.set_param_number("EKF2_PREDICT_US", 500.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "[schedule] EKF2_PREDICT_US = 500 is outside [1000, 100000]"
+        );
+        assert!(s.set_param_number("EKF2_PREDICT_US", 5000.0).unwrap());
+        assert_eq!(s.EKF2_PREDICT_US, 5000);
+        let mut f = EstimatorSection::default();
+        let e = f.set_param_number("ATT_W_ACC", f64::NAN).unwrap_err();
+        assert!(e.reason.contains("must be a finite number"), "{e}");
+        assert_eq!(
+            PositionSection::default().param_text("MPC_XY_P").unwrap(),
+            "0.95"
+        );
+        assert_eq!(
+            PositionSection::default()
+                .param_text("MPC_USE_HTE")
+                .unwrap(),
+            "true"
+        );
+        assert_eq!(
+            PositionSection::default()
+                .param_text("attitude_setpoint")
+                .unwrap(),
+            "\"geometric\""
+        );
+    }
+
+    #[test]
+    fn set_px4_param_validates_the_whole_config_and_changes_nothing_on_error() {
+        let mut c = Config::embedded_default().unwrap();
+        let before = c.clone();
+        let e = c.set_px4_param("MPC_NOPE", 1.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!("{DEFAULT_CONFIG_NAME}: unknown parameter MPC_NOPE")
+        );
+        let e = c.set_px4_param("home_lat", 1.0).unwrap_err();
+        assert_eq!(e.reason, "unknown parameter home_lat", "only PX4 names");
+        let e = c.set_px4_param("MPC_XY_P", 3.0).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!("{DEFAULT_CONFIG_NAME}: [position] MPC_XY_P = 3 is outside [0, 2]")
+        );
+        assert_eq!(c, before);
+        // In range for its section, but not below MPC_THR_MAX: the cross-field check refuses it.
+        let e = c.set_px4_param("MPC_THR_MIN", 1.0).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("[position] MPC_THR_MIN = 1 must be below MPC_THR_MAX"),
+            "{e}"
+        );
+        assert_eq!(c, before, "nothing changed after an error");
+        // EKF2_PREDICT_US must divide a second.
+        assert!(c.set_px4_param("EKF2_PREDICT_US", 3000.0).is_err());
+        assert_eq!(c, before);
+        let e = c.set_px4_param("MC_AIRMODE", 3.0).unwrap_err();
+        assert_eq!(e.location, "[mixer] MC_AIRMODE");
+        assert_eq!(c, before);
+        c.set_px4_param("MPC_XY_P", 1.25).unwrap();
+        c.set_px4_param("EKF2_PREDICT_US", 5000.0).unwrap();
+        c.set_px4_param("MC_AIRMODE", 2.0).unwrap();
+        assert_eq!(c.position.MPC_XY_P, 1.25);
+        assert_eq!(c.schedule().unwrap().rates().local_position_hz, 200);
+        assert_eq!(
+            c.mixer.airmode,
+            rtflight_laws::control::allocation::Airmode::RollPitchYaw
+        );
+        let p = c.px4_params();
+        assert_eq!(
+            p.iter().find(|p| p.name == "MPC_XY_P").unwrap().value,
+            ParamNumber::Real(1.25)
+        );
+        assert_eq!(c.param_text("position", "MPC_XY_P").unwrap(), "1.25");
+        assert_eq!(c.param_text("mixer", "MC_AIRMODE").unwrap(), "2");
+        assert_eq!(c.param_text("actuator.mavlink", "system_id").unwrap(), "1");
+        assert_eq!(c.param_text("nope", "MPC_XY_P"), None);
     }
 }

@@ -6,13 +6,14 @@
 
 pub mod board;
 mod endpoint;
+pub mod gcs;
 pub mod hil;
 mod link;
 pub mod messages;
 pub mod sim;
 
 pub use endpoint::{BAUD_RATES, Endpoint};
-pub use link::{Link, LinkOptions, LinkStats};
+pub use link::{Link, LinkOptions, LinkStats, Signing};
 pub use mavlink;
 pub use mavlink::dialects::common::MavMessage;
 pub use sim::{Received, SimConnection};

@@ -21,6 +21,9 @@ use std::time::{Duration, Instant};
 
 type Connection = mavlink::Connection<MavMessage>;
 
+/// The incompatibility flag of a signed MAVLink 2 frame.
+const SIGNED_FRAME: u8 = 0x01;
+
 /// How a link identifies itself and watches its peer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkOptions {
@@ -43,6 +46,20 @@ pub struct LinkOptions {
     pub backoff: Duration,
     /// Longest delay between two attempts to open.
     pub max_backoff: Duration,
+    /// Send our HEARTBEAT from the link thread (off when the owner sends its own).
+    pub heartbeats: bool,
+    /// MAVLink 2 signing: outgoing frames are signed, and unsigned incoming frames are
+    /// dropped and counted (mavlink devguide `guide/message_signing.md`).
+    pub signing: Option<Signing>,
+}
+
+/// A signing key and this link's id.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Signing {
+    /// The 32-byte secret key.
+    pub key: [u8; 32],
+    /// The link id stamped on our signatures.
+    pub link_id: u8,
 }
 
 impl LinkOptions {
@@ -58,6 +75,8 @@ impl LinkOptions {
             inbox: 256,
             backoff: Duration::from_millis(100),
             max_backoff: Duration::from_secs(2),
+            heartbeats: true,
+            signing: None,
         }
     }
 }
@@ -81,6 +100,8 @@ pub struct LinkStats {
     pub open_failures: u64,
     /// HEARTBEATs we sent.
     pub heartbeats_sent: u64,
+    /// Unsigned frames dropped on a signed link.
+    pub unsigned_dropped: u64,
 }
 
 #[derive(Default)]
@@ -93,6 +114,7 @@ struct Counters {
     opens: AtomicU64,
     open_failures: AtomicU64,
     heartbeats_sent: AtomicU64,
+    unsigned_dropped: AtomicU64,
 }
 
 struct Shared {
@@ -227,6 +249,7 @@ impl Link {
             opens: get(&c.opens),
             open_failures: get(&c.open_failures),
             heartbeats_sent: get(&c.heartbeats_sent),
+            unsigned_dropped: get(&c.unsigned_dropped),
         }
     }
 
@@ -261,12 +284,97 @@ fn send_on(
         // `udpin` before any peer spoke: nothing went out.
         Ok(0) => false,
         Ok(_) => true,
+        // A connected datagram socket hears "port unreachable" while nobody listens there
+        // (no ground station yet): not sent, and nothing is broken.
+        Err(mavlink::error::MessageWriteError::Io(e))
+            if e.kind() == std::io::ErrorKind::ConnectionRefused =>
+        {
+            false
+        }
         Err(e) => {
             *lock(&shared.last_error) = Some(format!("send failed: {e}"));
             shared.broken.store(generation, Ordering::Release);
             false
         }
     }
+}
+
+/// The reader of a signed connection: blocking raw reads; unsigned frames are dropped and
+/// counted, the rest parsed into the inbox. It ends when the connection fails (a datagram
+/// socket never does: the thread then lives as long as the process).
+fn spawn_signed_reader(
+    connection: &Arc<Connection>,
+    generation: u64,
+    shared: &Arc<Shared>,
+    inbox: &SyncSender<(MavHeader, MavMessage)>,
+    stream: bool,
+) {
+    use mavlink::{MAVLinkMessageRaw, Message};
+    let (connection, shared, inbox) = (connection.clone(), shared.clone(), inbox.clone());
+    let _ = std::thread::Builder::new()
+        .name("mavlink-signed".into())
+        .spawn(move || {
+            while !shared.stop.load(Ordering::Acquire) {
+                let raw = match connection.recv_raw() {
+                    Ok(MAVLinkMessageRaw::V2(raw)) => raw,
+                    Ok(MAVLinkMessageRaw::V1(_)) => {
+                        shared
+                            .counters
+                            .unsigned_dropped
+                            .fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
+                    Err(MessageReadError::Parse(_)) => {
+                        shared.counters.parse_errors.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
+                    Err(e) => {
+                        if stream {
+                            *lock(&shared.last_error) = Some(format!("read failed: {e}"));
+                            shared.broken.store(generation, Ordering::Release);
+                            return;
+                        }
+                        continue;
+                    }
+                };
+                if raw.incompatibility_flags() & SIGNED_FRAME == 0 {
+                    shared
+                        .counters
+                        .unsigned_dropped
+                        .fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
+                let message = match MavMessage::parse(
+                    mavlink::MavlinkVersion::V2,
+                    raw.message_id(),
+                    raw.payload(),
+                ) {
+                    Ok(m) => m,
+                    Err(_) => {
+                        shared.counters.parse_errors.fetch_add(1, Ordering::Relaxed);
+                        continue;
+                    }
+                };
+                let header = MavHeader {
+                    system_id: raw.system_id(),
+                    component_id: raw.component_id(),
+                    sequence: raw.sequence(),
+                };
+                shared.counters.received.fetch_add(1, Ordering::Relaxed);
+                if matches!(message, MavMessage::HEARTBEAT(_)) {
+                    shared.peer_heartbeat_ns.store(
+                        shared.epoch.elapsed().as_nanos() as u64 + 1,
+                        Ordering::Release,
+                    );
+                }
+                if let Err(TrySendError::Full(_)) = inbox.try_send((header, message)) {
+                    shared
+                        .counters
+                        .inbox_dropped
+                        .fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        });
 }
 
 /// Sleeps `d`, waking early on a stop request; `false` if stopped.
@@ -287,6 +395,7 @@ fn connect(
     endpoint: &Endpoint,
     listener: &mut Option<std::net::TcpListener>,
     shared: &Shared,
+    signing: Option<Signing>,
 ) -> std::io::Result<Option<Connection>> {
     let connection = match endpoint {
         Endpoint::TcpIn(addr) => {
@@ -313,8 +422,35 @@ fn connect(
             stream.set_nodelay(true)?;
             TcpConfig::from_stream(stream)?.connect::<MavMessage>()?
         }
+        // Our own socket, so that a link to this machine binds to the loopback interface only
+        // (nothing listens beyond localhost unless configured), connected so that only the
+        // peer we send to can talk to us.
+        Endpoint::UdpOut(addr) => {
+            let local: std::net::SocketAddr = if addr.ip().is_loopback() {
+                (std::net::Ipv4Addr::LOCALHOST, 0).into()
+            } else if addr.is_ipv6() {
+                (std::net::Ipv6Addr::UNSPECIFIED, 0).into()
+            } else {
+                (std::net::Ipv4Addr::UNSPECIFIED, 0).into()
+            };
+            let socket = std::net::UdpSocket::bind(local)?;
+            socket.connect(addr)?;
+            mavlink::UdpConfig::from_socket(socket, mavlink::UdpMode::Udpout)?
+                .connect::<MavMessage>()?
+        }
         other => mavlink::connect::<MavMessage>(&other.to_string())?,
     };
+    let mut connection = connection;
+    if let Some(signing) = signing {
+        // Unsigned frames are let through here and dropped (counted) by the reader; frames
+        // with a bad signature never get past the crate.
+        connection.setup_signing(Some(mavlink::SigningConfig::new(
+            signing.key,
+            signing.link_id,
+            true,
+            true,
+        )));
+    }
     Ok(Some(connection))
 }
 
@@ -322,7 +458,7 @@ fn connect(
 fn keep_up(
     endpoint: &Endpoint,
     options: &LinkOptions,
-    shared: &Shared,
+    shared: &Arc<Shared>,
     inbox: &SyncSender<(MavHeader, MavMessage)>,
 ) {
     let mut backoff = options.backoff;
@@ -337,7 +473,7 @@ fn keep_up(
         Duration::from_millis(100),
     );
     while !shared.stop.load(Ordering::Acquire) {
-        let connection = match connect(endpoint, &mut listener, shared) {
+        let connection = match connect(endpoint, &mut listener, shared, options.signing) {
             Ok(Some(c)) => Arc::new(c),
             Ok(None) => return,
             Err(e) => {
@@ -362,13 +498,20 @@ fn keep_up(
         // peer (a HIL listener, a logger) never does, and is not reconnected every timeout.
         let mut peer_spoke = false;
         let mut last_heartbeat: Option<Instant> = None;
+        if options.signing.is_some() {
+            // A signed link needs the raw frame (whether it was signed), which the crate only
+            // reads blocking: a reader thread of this connection feeds the inbox.
+            spawn_signed_reader(&connection, generation, shared, inbox, endpoint.is_stream());
+        }
         loop {
             if shared.stop.load(Ordering::Acquire)
                 || shared.broken.load(Ordering::Acquire) == generation
             {
                 break;
             }
-            if last_heartbeat.is_none_or(|t| t.elapsed() >= options.heartbeat_period) {
+            if options.heartbeats
+                && last_heartbeat.is_none_or(|t| t.elapsed() >= options.heartbeat_period)
+            {
                 last_heartbeat = Some(Instant::now());
                 let hb = messages::heartbeat(
                     options.mav_type,
@@ -383,6 +526,15 @@ fn keep_up(
                         .heartbeats_sent
                         .fetch_add(1, Ordering::Relaxed);
                 }
+            }
+            if options.signing.is_some() {
+                if !nap(shared, Duration::from_millis(10)) {
+                    break;
+                }
+                if shared.broken.load(Ordering::Acquire) == generation {
+                    break;
+                }
+                continue;
             }
             match connection.try_recv() {
                 Ok((header, message)) => {
@@ -419,9 +571,15 @@ fn keep_up(
                         poll_quiet
                     });
                 }
-                // An empty datagram reads as the end of the stream; a socket has no end.
+                // An empty datagram reads as the end of the stream, and a connected datagram
+                // socket hears "port unreachable" while nobody listens: a socket has no end.
                 Err(MessageReadError::Io(e))
-                    if !endpoint.is_stream() && e.kind() == std::io::ErrorKind::UnexpectedEof =>
+                    if !endpoint.is_stream()
+                        && matches!(
+                            e.kind(),
+                            std::io::ErrorKind::UnexpectedEof
+                                | std::io::ErrorKind::ConnectionRefused
+                        ) =>
                 {
                     shared.counters.parse_errors.fetch_add(1, Ordering::Relaxed);
                 }

@@ -10,12 +10,14 @@
 #![warn(missing_docs)]
 
 mod convert;
+mod gcs;
 mod restore;
 mod services;
 mod status;
 mod supervision;
 
 pub use convert::*;
+pub use gcs::*;
 pub use restore::*;
 pub use services::*;
 pub use status::*;

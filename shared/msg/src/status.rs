@@ -112,6 +112,8 @@ pub struct ProcessStatus {
     pub position: [f64; 3],
     /// When each start-up phase ended, CLOCK_MONOTONIC [ns] (0: not reached).
     pub phases_ns: [u64; STARTUP_PHASES],
+    /// Revision of the ground station's gain changes the stage applied (0: none).
+    pub tuning_revision: u32,
     /// `ProcessState as u8`.
     pub state: u8,
     /// Real-time set-up achieved: bit 0 pinned, bit 1 SCHED_FIFO, bit 2 mlockall.
@@ -140,6 +142,7 @@ impl ProcessStatus {
             max_altitude_m: 0.0,
             position: [0.0; 3],
             phases_ns: [0; STARTUP_PHASES],
+            tuning_revision: 0,
             state: state as u8,
             rt_applied: 0,
             lockstep: true,

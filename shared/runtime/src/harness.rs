@@ -81,6 +81,11 @@ impl StepContext<'_> {
         self.extra.record_extra(index, value_ns);
     }
 
+    /// Reports that the stage applied the ground station's gain change `revision`.
+    pub fn applied_tuning(&mut self, revision: u32) {
+        self.extra.tuning_revision = revision;
+    }
+
     /// Reports whether the stage's `kind` failsafe is active after this step; the harness
     /// publishes each transition as an event.
     pub fn failsafe(&mut self, kind: FailsafeKind, active: bool) {
@@ -480,8 +485,10 @@ impl Process {
                 last_run_wall = now_wall;
             }
             supervision.heartbeat(now_wall, last_run.unwrap_or(0), status.steps_run);
-            if now_wall.saturating_sub(last_status_ns) >= STATUS_PERIOD_NS {
+            let tuned = metrics.tuning_revision != status.tuning_revision;
+            if tuned || now_wall.saturating_sub(last_status_ns) >= STATUS_PERIOD_NS {
                 last_status_ns = now_wall;
+                status.tuning_revision = metrics.tuning_revision;
                 status.failsafe_events = supervision.failsafe_events;
                 publish_status(&mut status, &metrics, last_run.unwrap_or(0));
                 telemetry.maybe_publish(&metrics, now_wall);

@@ -76,6 +76,9 @@ pub struct LoopMetrics {
     pub stale_inputs: u64,
     /// Steps measured.
     pub steps: u64,
+    /// Revision of the ground station's gain changes the stage applied (reported at once in
+    /// the process status, which confirms the change to the ground station).
+    pub tuning_revision: u32,
     nominal_period_ns: u64,
     record_jitter: bool,
     last_start_ns: Option<u64>,
@@ -113,6 +116,7 @@ impl LoopMetrics {
             missed_deadlines: 0,
             stale_inputs: 0,
             steps: 0,
+            tuning_revision: 0,
             nominal_period_ns,
             record_jitter,
             last_start_ns: None,

@@ -24,7 +24,7 @@ use crate::math::{
 use serde::{Deserialize, Serialize};
 
 /// Attitude-controller tuning, SI units (PX4 `MC_*` parameters, already converted).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AttitudeControlParams {
     /// Proportional gains (`MC_ROLL_P`, `MC_PITCH_P`, `MC_YAW_P`) [1/s].
     pub proportional_gain: Vec3,

@@ -255,6 +255,20 @@ impl PositionControl {
         self.hover_thrust = clamp_hover_thrust(params.hover_thrust);
     }
 
+    /// Replaces only the P/PID gains (a ground station's in-flight change): the integrators,
+    /// setpoints and the hover thrust estimate stay.
+    pub fn set_gains(&mut self, pos_p: Vec3, vel_p: Vec3, vel_i: Vec3, vel_d: Vec3) {
+        self.params.gain_pos_p = pos_p;
+        self.params.gain_vel_p = vel_p;
+        self.params.gain_vel_i = vel_i;
+        self.params.gain_vel_d = vel_d;
+    }
+
+    /// The tuning in use.
+    pub fn params(&self) -> &PositionControlParams {
+        &self.params
+    }
+
     /// PX4 `updateHoverThrust` (§1.7): sets the hover thrust [-] (clamped to [0.05, 0.9]) and
     /// bumps `I_z` so the next thrust is unchanged. From T = a_z·h/g − h, keeping T for h → h'
     /// needs a_z' = (a_z − g)·h/h' + g, so I_z += a_z' − a_z. Skipped while a_z is not finite;

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 /// Rate-controller tuning, PX4 parameter values (gains are dimensionless in PX4's normalised
 /// torque units).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RateControlParams {
     /// `MC_ROLLRATE_P`, `MC_PITCHRATE_P`, `MC_YAWRATE_P` (ideal form, multiplied by `gain_k`).
     pub gain_p: Vec3,

@@ -144,7 +144,13 @@ impl fmt::Display for MissionError {
             Some(i) => write!(f, "item {} field `{}`: ", i + 1, self.field)?,
             None => write!(f, "mission field `{}`: ", self.field)?,
         }
-        match self.problem {
+        write!(f, "{}", self.problem)
+    }
+}
+
+impl fmt::Display for MissionProblem {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
             MissionProblem::Empty => write!(f, "the mission has no items"),
             MissionProblem::TooManyItems(n) => {
                 write!(f, "{n} items, at most {MAX_MISSION_ITEMS} are supported")

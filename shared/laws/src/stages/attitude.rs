@@ -63,6 +63,13 @@ pub struct AttitudeStage {
 }
 
 impl AttitudeStage {
+    /// Applies a ground station's gain change between two steps (PX4 `parameter_update`):
+    /// the laws' tuning; the rate integrator stays.
+    pub fn retune(&mut self, tuning: &crate::stages::types::Tuning) {
+        self.attitude.set_params(&tuning.attitude);
+        self.rate.set_params(&tuning.rate);
+    }
+
     /// A stage with zero setpoints.
     pub fn new(params: AttitudeStageParams) -> Self {
         let mut yaw_torque = AlphaFilter::new();

@@ -256,6 +256,10 @@ pub struct CommanderStage {
     home: HomePosition,
     /// Identity of the mission loaded.
     mission_id: u32,
+    /// Identity of the newest mission refused.
+    refused_mission_id: u32,
+    /// The mission was cleared.
+    cleared: bool,
     /// Hold at `hold_point` (an operator hold), rather than at the mission's last item.
     hold_here: bool,
     hold_point: Vec3,
@@ -288,6 +292,8 @@ impl CommanderStage {
             land_point_pending: false,
             home: HomePosition::default(),
             mission_id: 0,
+            refused_mission_id: 0,
+            cleared: false,
             hold_here: false,
             hold_point: Vec3::zeros(),
             takeoff_target: Vec3::zeros(),
@@ -322,9 +328,9 @@ impl CommanderStage {
         self.mode
     }
 
-    /// Identity of the mission loaded.
+    /// Identity of the newest mission seen (loaded or refused).
     pub fn mission_id(&self) -> u32 {
-        self.mission_id
+        self.mission_id.max(self.refused_mission_id)
     }
 
     /// Replaces the mission with `mission` (identity `id`) between two steps, atomically: a
@@ -334,6 +340,7 @@ impl CommanderStage {
     pub fn load_mission(&mut self, mission: crate::mission::Mission, id: u32) {
         self.navigator = Navigator::new(self.params.navigator, mission);
         self.mission_id = id;
+        self.cleared = false;
         match self.mode {
             FlightMode::Mission => {
                 let home = self.home_or_origin();
@@ -347,6 +354,25 @@ impl CommanderStage {
             }
             _ => {}
         }
+    }
+
+    /// Clears the mission (identity `id`): nothing to start until a new one is loaded; a
+    /// vehicle flying it holds where it is.
+    pub fn clear_mission(&mut self, id: u32) {
+        self.cleared = true;
+        self.mission_id = id;
+        if self.mode == FlightMode::Mission {
+            self.mode = FlightMode::Hold;
+            self.hold_here = true;
+            self.hold_point = self.last_position;
+            self.hold_yaw = self.last_heading;
+        }
+    }
+
+    /// Records mission `id` as seen without loading it (it failed validation): the mission
+    /// flown stays.
+    pub fn refuse_mission(&mut self, id: u32) {
+        self.refused_mission_id = self.refused_mission_id.max(id);
     }
 
     fn home_or_origin(&self) -> HomePosition {
@@ -545,7 +571,10 @@ impl CommanderStage {
             }
             FlightMode::Land => self.land_triplet(),
         };
-        let progress = self.navigator.progress();
+        let mut progress = self.navigator.progress();
+        if self.cleared {
+            progress = crate::mission::MissionProgress::default();
+        }
         let ends_landed = self.mission_ends_with(ItemKind::Land)
             || self.mission_ends_with(ItemKind::ReturnToLaunch);
         let completed = progress.finished && (!ends_landed || self.mode == FlightMode::Standby);
@@ -584,6 +613,9 @@ impl CommanderStage {
         let armed_after = self.mode != FlightMode::Standby || r.arm;
         if (r.takeoff || r.start_mission) && !armed_after {
             return Some(CommandResult::NotArmed);
+        }
+        if (r.start_mission || r.set_current >= 0) && self.cleared {
+            return Some(CommandResult::NoSuchItem);
         }
         if r.takeoff && !on_ground {
             return Some(CommandResult::WrongMode);

@@ -17,6 +17,6 @@ pub mod types;
 mod checkpoint_tests;
 
 pub use types::{
-    ActuatorOutputs, FlightMode, GroundTruth, MotorCommands, OperatorCommand, Sample,
-    TorqueThrustSetpoint, VehicleStatus,
+    ActuatorOutputs, CommandOutcome, CommandResult, FlightMode, GroundTruth, HomePosition,
+    MotorCommands, OperatorCommand, Sample, TorqueThrustSetpoint, Tuning, VehicleStatus,
 };

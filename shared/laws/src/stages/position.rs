@@ -114,6 +114,26 @@ pub struct PositionStage {
 }
 
 impl PositionStage {
+    /// Applies a ground station's gain change between two steps (PX4 `parameter_update`):
+    /// the gains only; integrators, setpoints and the hover thrust estimate stay.
+    pub fn retune(&mut self, tuning: &crate::stages::types::Tuning) {
+        self.params.control.gain_pos_p = tuning.position_p;
+        self.params.control.gain_vel_p = tuning.velocity_p;
+        self.params.control.gain_vel_i = tuning.velocity_i;
+        self.params.control.gain_vel_d = tuning.velocity_d;
+        self.control.set_gains(
+            tuning.position_p,
+            tuning.velocity_p,
+            tuning.velocity_i,
+            tuning.velocity_d,
+        );
+    }
+
+    /// The position law's tuning in use.
+    pub fn control_params(&self) -> &crate::control::position_control::PositionControlParams {
+        self.control.params()
+    }
+
     /// A stage on the ground, disarmed.
     pub fn new(params: PositionStageParams) -> Self {
         Self {

@@ -323,3 +323,25 @@ pub struct GroundTruth {
     /// Number of motors.
     pub motor_count: u8,
 }
+
+/// Gains a ground station may change in flight (PX4 applies a parameter change to the
+/// running module through `parameter_update`): the position loop's P/PID gains and the
+/// attitude and rate laws' tuning. `revision` increments with every change; each stage
+/// reports the revision it applied.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Tuning {
+    /// Increments with every change (0: the configuration's own gains).
+    pub revision: u32,
+    /// Position P gain per axis (MPC_XY_P ×2, MPC_Z_P).
+    pub position_p: Vec3,
+    /// Velocity P gain per axis (MPC_XY_VEL_P_ACC ×2, MPC_Z_VEL_P_ACC).
+    pub velocity_p: Vec3,
+    /// Velocity I gain per axis (MPC_XY_VEL_I_ACC ×2, MPC_Z_VEL_I_ACC).
+    pub velocity_i: Vec3,
+    /// Velocity D gain per axis (MPC_XY_VEL_D_ACC ×2, MPC_Z_VEL_D_ACC).
+    pub velocity_d: Vec3,
+    /// Attitude law tuning (MC_ROLL_P, MC_PITCH_P, MC_YAW_P, MC_YAW_WEIGHT, rate limits).
+    pub attitude: crate::control::attitude_control::AttitudeControlParams,
+    /// Rate law tuning (MC_*RATE_P/I/D/FF/K, integrator limits).
+    pub rate: crate::control::rate_control::RateControlParams,
+}

@@ -1,0 +1,928 @@
+//! The endpoint's protocol core, without I/O: a received message (or the passing of time)
+//! and the stack's state in, [`Effects`] out — replies per link, broadcasts, and what to
+//! hand the stack (an operator command, a mission, a tuning). The shell in `main.rs` does
+//! the sending; unit tests and the receive-path property test drive this directly.
+
+// Deployed ground stations still send the legacy messages (MISSION_REQUEST,
+// MISSION_SET_CURRENT) and expect PROTOCOL_VERSION: they are answered.
+#![allow(deprecated)]
+
+use crate::params::{self, Params, SetOutcome};
+use mavlink::MavHeader;
+use mavlink::dialects::common::{
+    AUTOPILOT_VERSION_DATA, COMMAND_ACK_DATA, MISSION_ITEM_REACHED_DATA, MavCmd, MavMessage,
+    MavMissionResult, MavProtocolCapability, MavResult, MavSeverity, PROTOCOL_VERSION_DATA,
+    STATUSTEXT_DATA,
+};
+use rtflight_laws::mission::mavlink_items::{RawItem, mission_from_raw};
+use rtflight_laws::mission::{MAX_MISSION_ITEMS, Mission};
+use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::{CommandResult, FlightMode, OperatorCommand, Tuning, VehicleStatus};
+use rtflight_link::gcs::commands::{self, CommandKey, CommandParams, Dedup, Request, Seen};
+use rtflight_link::gcs::mission::{MissionProtocol, MissionStore, Peer, Upload};
+use rtflight_link::gcs::telemetry::{self, Streams, VehicleView};
+use std::collections::VecDeque;
+
+/// Our component id: the autopilot (QGroundControl only makes a vehicle of component 1).
+pub const COMPONENT_ID: u8 = 1;
+/// A command the commander has not answered after this long fails [ns].
+pub const COMMAND_TIMEOUT_NS: u64 = 3_000_000_000;
+/// A live parameter change not confirmed by the stages after this long is reported [ns].
+pub const PARAM_TIMEOUT_NS: u64 = 2_000_000_000;
+
+/// Where a message goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum To {
+    /// The link it came from.
+    Link(usize),
+    /// Every link.
+    All,
+}
+
+/// What the shell must do after a call.
+#[derive(Debug, Default)]
+pub struct Effects {
+    /// Messages to send.
+    pub send: Vec<(To, MavMessage)>,
+    /// An operator command to publish.
+    pub command: Option<OperatorCommand>,
+    /// A mission to publish (validated), with the items as uploaded and its id.
+    pub mission: Option<(u32, Mission, Vec<RawItem>)>,
+    /// A cleared mission to publish, with its id.
+    pub cleared: Option<u32>,
+    /// A tuning to publish.
+    pub tuning: Option<Tuning>,
+}
+
+/// The mission a download returns.
+#[derive(Debug, Clone, Default)]
+pub struct Store {
+    /// Items as uploaded (or derived from the start-up mission).
+    pub items: Vec<RawItem>,
+    /// Opaque id.
+    pub id: u32,
+    /// Current item.
+    pub current: u16,
+}
+
+impl MissionStore for Store {
+    fn items(&self) -> &[RawItem] {
+        &self.items
+    }
+    fn id(&self) -> u32 {
+        self.id
+    }
+    fn current(&self) -> u16 {
+        self.current
+    }
+}
+
+/// A command queued for the commander.
+#[derive(Debug, Clone, Copy)]
+struct Queued {
+    link: usize,
+    peer: Peer,
+    command: MavCmd,
+    key: CommandKey,
+    operator: OperatorCommand,
+    /// Answer with COMMAND_ACK (not for the legacy MISSION_SET_CURRENT message).
+    acked: bool,
+}
+
+/// The command the commander is working on.
+#[derive(Debug, Clone, Copy)]
+struct InFlight {
+    queued: Queued,
+    sequence: u32,
+    sent_ns: u64,
+}
+
+/// A live parameter change waiting for the stages.
+#[derive(Debug, Clone)]
+struct PendingParam {
+    index: usize,
+    revision: u32,
+    since_ns: u64,
+}
+
+/// Counters for the report.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Counters {
+    /// Commands received.
+    pub commands: u64,
+    /// Retries recognised (not executed again).
+    pub retries: u64,
+    /// Commands refused because of the sender's system id.
+    pub refused_senders: u64,
+    /// Messages for another system, ignored.
+    pub not_for_us: u64,
+}
+
+/// The protocol core.
+pub struct Core {
+    system_id: u8,
+    accept: Vec<u8>,
+    streams: Vec<Streams>,
+    missions: Vec<MissionProtocol>,
+    /// The mission a download returns.
+    pub store: Store,
+    dedup: Dedup<MavResult>,
+    queue: VecDeque<Queued>,
+    in_flight: Option<InFlight>,
+    /// Sequence numbers of operator commands go above this.
+    pub last_sequence: u32,
+    params: Params,
+    pending_param: Option<PendingParam>,
+    revision: u32,
+    last_status: Option<VehicleStatus>,
+    restarts: [u32; 7],
+    given_up: [bool; 7],
+    statustext_id: u16,
+    /// Counters.
+    pub counters: Counters,
+}
+
+fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        severity,
+        text: mavlink::types::CharArray::from(truncate(text, 50)),
+        id: 0,
+        chunk_seq: 0,
+    })
+}
+
+fn truncate(s: &str, n: usize) -> &str {
+    if s.len() <= n {
+        return s;
+    }
+    let mut end = n;
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    &s[..end]
+}
+
+fn ack(command: MavCmd, result: MavResult, peer: Peer) -> MavMessage {
+    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        command,
+        result,
+        progress: 0,
+        result_param2: 0,
+        target_system: peer.system,
+        target_component: peer.component,
+    })
+}
+
+fn result_of(r: CommandResult) -> MavResult {
+    match r {
+        CommandResult::Accepted => MavResult::MAV_RESULT_ACCEPTED,
+        CommandResult::NotSettled => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        CommandResult::Pending => MavResult::MAV_RESULT_IN_PROGRESS,
+        _ => MavResult::MAV_RESULT_DENIED,
+    }
+}
+
+/// AUTOPILOT_VERSION: MAVLink 2, MISSION_INT, COMMAND_INT, bytewise parameter encoding.
+pub fn autopilot_version(system_id: u8) -> MavMessage {
+    let version = env!("CARGO_PKG_VERSION");
+    let mut parts = version.split('.').map(|p| p.parse::<u32>().unwrap_or(0));
+    let (major, minor, patch) = (
+        parts.next().unwrap_or(0),
+        parts.next().unwrap_or(0),
+        parts.next().unwrap_or(0),
+    );
+    MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+        capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
+        uid: 0x7274_666c_0000_0000 | u64::from(system_id),
+        // major.minor.patch, release type FF (PX4's encoding).
+        flight_sw_version: (major << 24) | (minor << 16) | (patch << 8) | 0xFF,
+        middleware_sw_version: 0,
+        os_sw_version: 0,
+        board_version: 0,
+        vendor_id: 0,
+        product_id: 0,
+        flight_custom_version: [0; 8],
+        middleware_custom_version: [0; 8],
+        os_custom_version: [0; 8],
+        uid2: [0; 18],
+    })
+}
+
+fn protocol_version() -> MavMessage {
+    MavMessage::PROTOCOL_VERSION(PROTOCOL_VERSION_DATA {
+        version: 200,
+        min_version: 200,
+        max_version: 200,
+        spec_version_hash: [0; 8],
+        library_version_hash: [0; 8],
+    })
+}
+
+/// The target system and component a message names, if it names them.
+fn target_of(message: &MavMessage) -> Option<(u8, u8)> {
+    Some(match message {
+        MavMessage::COMMAND_LONG(m) => (m.target_system, m.target_component),
+        MavMessage::COMMAND_INT(m) => (m.target_system, m.target_component),
+        MavMessage::PARAM_SET(m) => (m.target_system, m.target_component),
+        MavMessage::PARAM_REQUEST_READ(m) => (m.target_system, m.target_component),
+        MavMessage::PARAM_REQUEST_LIST(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_COUNT(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_ITEM_INT(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_REQUEST_LIST(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_REQUEST_INT(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_REQUEST(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_ACK(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_CLEAR_ALL(m) => (m.target_system, m.target_component),
+        MavMessage::MISSION_SET_CURRENT(m) => (m.target_system, m.target_component),
+        _ => return None,
+    })
+}
+
+impl Core {
+    /// A core for system `system_id` with `links` links; commands that change the vehicle
+    /// are accepted from `accept` only (empty: from anyone).
+    pub fn new(system_id: u8, links: usize, accept: Vec<u8>, params: Params, store: Store) -> Self {
+        Self {
+            system_id,
+            accept,
+            streams: (0..links).map(|_| Streams::new()).collect(),
+            missions: (0..links).map(|_| MissionProtocol::new()).collect(),
+            store,
+            dedup: Dedup::new(),
+            queue: VecDeque::new(),
+            in_flight: None,
+            last_sequence: 0,
+            params,
+            pending_param: None,
+            revision: 0,
+            last_status: None,
+            restarts: [0; 7],
+            given_up: [false; 7],
+            statustext_id: 0,
+            counters: Counters::default(),
+        }
+    }
+
+    /// Takes over a tuning already flying (a restarted endpoint), so that reads show it and
+    /// new changes build on it.
+    pub fn adopt_tuning(&mut self, tuning: &Tuning) {
+        self.params.adopt(tuning);
+        self.revision = self.revision.max(tuning.revision);
+    }
+
+    fn allowed(&self, system: u8) -> bool {
+        self.accept.is_empty() || self.accept.contains(&system)
+    }
+
+    /// Handles one message received on `link`.
+    pub fn handle(
+        &mut self,
+        now_ns: u64,
+        link: usize,
+        header: &MavHeader,
+        message: &MavMessage,
+        view: &VehicleView,
+        fx: &mut Effects,
+    ) {
+        let from = Peer {
+            system: header.system_id as u8,
+            component: header.component_id,
+        };
+        if let Some((system, component)) = target_of(message)
+            && (system != 0 && system != self.system_id
+                || component != 0 && component != COMPONENT_ID)
+        {
+            self.counters.not_for_us += 1;
+            return;
+        }
+        match message {
+            MavMessage::COMMAND_LONG(c) => {
+                let p = CommandParams {
+                    command: c.command,
+                    p: [c.param1, c.param2, c.param3, c.param4],
+                    x: f64::from(c.param5),
+                    y: f64::from(c.param6),
+                    z: c.param7,
+                    frame: None,
+                };
+                self.command(now_ns, link, from, &p, c.confirmation, view, fx);
+            }
+            MavMessage::COMMAND_INT(c) => {
+                let p = CommandParams {
+                    command: c.command,
+                    p: [c.param1, c.param2, c.param3, c.param4],
+                    x: f64::from(c.x) * 1e-7,
+                    y: f64::from(c.y) * 1e-7,
+                    z: c.z,
+                    frame: Some(c.frame),
+                };
+                self.command(now_ns, link, from, &p, 0, view, fx);
+            }
+            MavMessage::PARAM_REQUEST_LIST(_) => {
+                for i in 0..self.params.count() {
+                    if let Some(m) = self.params.value_message(i) {
+                        fx.send.push((To::Link(link), m));
+                    }
+                }
+            }
+            MavMessage::PARAM_REQUEST_READ(r) => {
+                let index = if r.param_index >= 0 {
+                    Some(r.param_index as usize)
+                } else {
+                    self.params.index_of(&params::name_of(&r.param_id[..]))
+                };
+                if let Some(m) = index.and_then(|i| self.params.value_message(i)) {
+                    fx.send.push((To::Link(link), m));
+                }
+            }
+            MavMessage::PARAM_SET(s) => self.param_set(now_ns, link, from, s, fx),
+            MavMessage::MISSION_COUNT(_)
+            | MavMessage::MISSION_CLEAR_ALL(_)
+            | MavMessage::MISSION_ITEM_INT(_)
+                if !self.allowed(from.system) =>
+            {
+                self.counters.refused_senders += 1;
+                fx.send.push((
+                    To::Link(link),
+                    rtflight_link::gcs::mission::ack(
+                        from,
+                        MavMissionResult::MAV_MISSION_DENIED,
+                        mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION,
+                        0,
+                    ),
+                ));
+                fx.send.push((
+                    To::Link(link),
+                    statustext(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!(
+                            "Mission upload refused: system {} not accepted",
+                            from.system
+                        ),
+                    ),
+                ));
+            }
+            MavMessage::MISSION_COUNT(_)
+            | MavMessage::MISSION_ITEM_INT(_)
+            | MavMessage::MISSION_REQUEST_LIST(_)
+            | MavMessage::MISSION_REQUEST_INT(_)
+            | MavMessage::MISSION_REQUEST(_)
+            | MavMessage::MISSION_ACK(_)
+            | MavMessage::MISSION_CLEAR_ALL(_) => {
+                let Some(protocol) = self.missions.get_mut(link) else {
+                    return;
+                };
+                let mut out = Vec::new();
+                let upload = protocol.on_message(now_ns, from, message, &self.store, &mut out);
+                fx.send.extend(out.into_iter().map(|m| (To::Link(link), m)));
+                if let Some(upload) = upload {
+                    self.finish_upload(link, upload, view, fx);
+                }
+            }
+            MavMessage::MISSION_SET_CURRENT(s) if self.allowed(from.system) => {
+                let operator = OperatorCommand {
+                    immediate: true,
+                    set_current: i32::from(s.seq),
+                    ..OperatorCommand::NONE
+                };
+                self.enqueue(
+                    link,
+                    from,
+                    MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
+                    CommandKey::new(
+                        (from.system, from.component),
+                        &CommandParams {
+                            command: MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
+                            p: [f32::from(s.seq), 0.0, 0.0, 0.0],
+                            x: 0.0,
+                            y: 0.0,
+                            z: 0.0,
+                            frame: None,
+                        },
+                    ),
+                    operator,
+                    // The legacy message has no ACK: MISSION_CURRENT tells.
+                    false,
+                );
+            }
+            _ => {}
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn command(
+        &mut self,
+        now_ns: u64,
+        link: usize,
+        from: Peer,
+        p: &CommandParams,
+        confirmation: u8,
+        view: &VehicleView,
+        fx: &mut Effects,
+    ) {
+        self.counters.commands += 1;
+        let key = CommandKey::new((from.system, from.component), p);
+        match self.dedup.check(key, confirmation, now_ns) {
+            Seen::New => {}
+            Seen::InProgress => {
+                self.counters.retries += 1;
+                return;
+            }
+            Seen::Answered(result) => {
+                self.counters.retries += 1;
+                fx.send.push((To::Link(link), ack(p.command, result, from)));
+                return;
+            }
+        }
+        let home_alt = view
+            .status
+            .filter(|s| s.home.valid)
+            .map(|s| s.home.alt)
+            .or_else(|| view.local.map(|l| l.ref_alt).filter(|a| a.is_finite()));
+        let request = commands::decode(p, home_alt);
+        if commands::commands_the_vehicle(&request) && !self.allowed(from.system) {
+            self.counters.refused_senders += 1;
+            self.answer(link, from, p.command, key, MavResult::MAV_RESULT_DENIED, fx);
+            fx.send.push((
+                To::Link(link),
+                statustext(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!(
+                        "Command refused: system {} is not an accepted GCS",
+                        from.system
+                    ),
+                ),
+            ));
+            return;
+        }
+        match request {
+            Request::Operator(operator) => {
+                self.enqueue(link, from, p.command, key, operator, true);
+                self.pump(now_ns, view, fx);
+            }
+            Request::SendMessage(id) => {
+                let message = match id {
+                    telemetry::id::AUTOPILOT_VERSION => Some(autopilot_version(self.system_id)),
+                    telemetry::id::PROTOCOL_VERSION => Some(protocol_version()),
+                    other => telemetry::build(other, view, 0, 0),
+                };
+                match message {
+                    Some(m) => {
+                        self.answer(
+                            link,
+                            from,
+                            p.command,
+                            key,
+                            MavResult::MAV_RESULT_ACCEPTED,
+                            fx,
+                        );
+                        fx.send.push((To::Link(link), m));
+                    }
+                    None => {
+                        self.answer(
+                            link,
+                            from,
+                            p.command,
+                            key,
+                            MavResult::MAV_RESULT_UNSUPPORTED,
+                            fx,
+                        );
+                    }
+                }
+            }
+            Request::SetInterval(id, us) => {
+                let ok = self
+                    .streams
+                    .get_mut(link)
+                    .is_some_and(|s| s.set_interval(id, us));
+                let result = if ok {
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    MavResult::MAV_RESULT_UNSUPPORTED
+                };
+                self.answer(link, from, p.command, key, result, fx);
+            }
+            Request::UnknownMode => {
+                self.answer(link, from, p.command, key, MavResult::MAV_RESULT_DENIED, fx);
+                fx.send.push((
+                    To::Link(link),
+                    statustext(MavSeverity::MAV_SEVERITY_WARNING, "Mode not available"),
+                ));
+            }
+            Request::Unsupported => {
+                self.answer(
+                    link,
+                    from,
+                    p.command,
+                    key,
+                    MavResult::MAV_RESULT_UNSUPPORTED,
+                    fx,
+                );
+            }
+        }
+    }
+
+    fn answer(
+        &mut self,
+        link: usize,
+        peer: Peer,
+        command: MavCmd,
+        key: CommandKey,
+        result: MavResult,
+        fx: &mut Effects,
+    ) {
+        self.dedup.answered(key, result);
+        fx.send.push((To::Link(link), ack(command, result, peer)));
+    }
+
+    fn enqueue(
+        &mut self,
+        link: usize,
+        peer: Peer,
+        command: MavCmd,
+        key: CommandKey,
+        operator: OperatorCommand,
+        acked: bool,
+    ) {
+        if self.queue.len() >= 16 {
+            return;
+        }
+        self.queue.push_back(Queued {
+            link,
+            peer,
+            command,
+            key,
+            operator,
+            acked,
+        });
+    }
+
+    /// Publishes the next queued command once the previous one is answered (the command
+    /// topic holds one value: two commands in one commander step would lose one).
+    fn pump(&mut self, now_ns: u64, view: &VehicleView, fx: &mut Effects) {
+        if let (Some(f), Some(s)) = (self.in_flight, view.status)
+            && s.command.sequence == f.sequence
+            && s.command.result != CommandResult::Pending
+        {
+            let result = result_of(s.command.result);
+            if f.queued.acked {
+                self.answer(
+                    f.queued.link,
+                    f.queued.peer,
+                    f.queued.command,
+                    f.queued.key,
+                    result,
+                    fx,
+                );
+            }
+            if s.command.result != CommandResult::Accepted {
+                let what = match f.queued.command {
+                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM if f.queued.operator.arm => "Arming",
+                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => "Disarming",
+                    MavCmd::MAV_CMD_NAV_TAKEOFF => "Takeoff",
+                    MavCmd::MAV_CMD_NAV_LAND => "Landing",
+                    MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => "Return",
+                    MavCmd::MAV_CMD_DO_SET_MODE => "Mode change",
+                    _ => "Command",
+                };
+                fx.send.push((
+                    To::All,
+                    statustext(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!("{what} refused: {}", s.command.result.reason()),
+                    ),
+                ));
+            }
+            self.in_flight = None;
+        }
+        if let Some(f) = self.in_flight
+            && now_ns.saturating_sub(f.sent_ns) > COMMAND_TIMEOUT_NS
+            && f.queued.acked
+        {
+            self.answer(
+                f.queued.link,
+                f.queued.peer,
+                f.queued.command,
+                f.queued.key,
+                MavResult::MAV_RESULT_FAILED,
+                fx,
+            );
+            fx.send.push((
+                To::All,
+                statustext(
+                    MavSeverity::MAV_SEVERITY_ERROR,
+                    "Command failed: the commander did not answer",
+                ),
+            ));
+            self.in_flight = None;
+        }
+        if self.in_flight.is_none()
+            && let Some(q) = self.queue.pop_front()
+        {
+            let seen = view.status.map_or(0, |s| s.command.sequence);
+            let sequence = self.last_sequence.max(seen) + 1;
+            self.last_sequence = sequence;
+            let mut operator = q.operator;
+            operator.sequence = sequence;
+            fx.command = Some(operator);
+            self.in_flight = Some(InFlight {
+                queued: q,
+                sequence,
+                sent_ns: now_ns,
+            });
+        }
+    }
+
+    fn finish_upload(&mut self, link: usize, upload: Upload, view: &VehicleView, fx: &mut Effects) {
+        let flying_mission = view
+            .status
+            .is_some_and(|s| s.armed && s.mode == FlightMode::Mission);
+        let mut out = Vec::new();
+        match upload {
+            Upload::Clear => {
+                if flying_mission {
+                    fx.send.push((
+                        To::Link(link),
+                        statustext(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            "Mission not cleared: it is being flown (hold or land first)",
+                        ),
+                    ));
+                    if let Some(p) = self.missions.get_mut(link) {
+                        p.finish_upload(
+                            MavMissionResult::MAV_MISSION_DENIED,
+                            self.store.id,
+                            &mut out,
+                        );
+                    }
+                } else {
+                    let id = self.store.id + 1;
+                    self.store = Store {
+                        items: Vec::new(),
+                        id,
+                        current: 0,
+                    };
+                    fx.cleared = Some(id);
+                    if let Some(p) = self.missions.get_mut(link) {
+                        p.finish_upload(MavMissionResult::MAV_MISSION_ACCEPTED, id, &mut out);
+                    }
+                }
+            }
+            Upload::Replace(items) => {
+                let home_alt = view
+                    .status
+                    .filter(|s| s.home.valid)
+                    .map(|s| s.home.alt)
+                    .or_else(|| view.local.map(|l| l.ref_alt).filter(|a| a.is_finite()));
+                let result = match mission_from_raw(&items, home_alt) {
+                    Ok(mission) => {
+                        let id = self.store.id + 1;
+                        fx.mission = Some((id, mission, items.clone()));
+                        self.store = Store {
+                            items,
+                            id,
+                            current: 0,
+                        };
+                        Ok(id)
+                    }
+                    Err(e) => {
+                        fx.send.push((
+                            To::Link(link),
+                            statustext(
+                                MavSeverity::MAV_SEVERITY_WARNING,
+                                &format!("Mission refused: {e}"),
+                            ),
+                        ));
+                        Err(e.mav_mission_result())
+                    }
+                };
+                if let Some(p) = self.missions.get_mut(link) {
+                    match result {
+                        Ok(id) => {
+                            p.finish_upload(MavMissionResult::MAV_MISSION_ACCEPTED, id, &mut out)
+                        }
+                        Err(code) => {
+                            let code = num_traits::FromPrimitive::from_u8(code)
+                                .unwrap_or(MavMissionResult::MAV_MISSION_ERROR);
+                            p.finish_upload(code, self.store.id, &mut out);
+                        }
+                    }
+                }
+            }
+        }
+        fx.send.extend(out.into_iter().map(|m| (To::Link(link), m)));
+    }
+
+    fn param_set(
+        &mut self,
+        now_ns: u64,
+        link: usize,
+        from: Peer,
+        s: &mavlink::dialects::common::PARAM_SET_DATA,
+        fx: &mut Effects,
+    ) {
+        let name = params::name_of(&s.param_id[..]);
+        let index = self.params.index_of(&name);
+        let echo = |p: &Params, fx: &mut Effects| {
+            if let Some(m) = index.and_then(|i| p.value_message(i)) {
+                fx.send.push((To::Link(link), m));
+            }
+        };
+        if !self.allowed(from.system) {
+            self.counters.refused_senders += 1;
+            fx.send.push((
+                To::Link(link),
+                statustext(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!(
+                        "{name} not set: system {} is not an accepted GCS",
+                        from.system
+                    ),
+                ),
+            ));
+            echo(&self.params, fx);
+            return;
+        }
+        let Some(value) = params::decode(s.param_value, s.param_type) else {
+            fx.send.push((
+                To::Link(link),
+                statustext(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("{name}: unknown type"),
+                ),
+            ));
+            echo(&self.params, fx);
+            return;
+        };
+        if self.pending_param.is_some() {
+            fx.send.push((
+                To::Link(link),
+                statustext(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("{name} not set: busy with another change"),
+                ),
+            ));
+            echo(&self.params, fx);
+            return;
+        }
+        match self.params.set(&name, value, self.revision + 1) {
+            SetOutcome::Live(tuning) => {
+                self.revision = tuning.revision;
+                fx.tuning = Some(tuning);
+                if let Some(i) = index {
+                    self.pending_param = Some(PendingParam {
+                        index: i,
+                        revision: tuning.revision,
+                        since_ns: now_ns,
+                    });
+                }
+            }
+            SetOutcome::Unchanged => echo(&self.params, fx),
+            SetOutcome::Refused(why) => {
+                fx.send.push((
+                    To::Link(link),
+                    statustext(MavSeverity::MAV_SEVERITY_WARNING, &why),
+                ));
+                echo(&self.params, fx);
+            }
+        }
+    }
+
+    /// The passing of time: telemetry due on each link, mission retries, command outcomes,
+    /// parameter confirmations and events (STATUSTEXT, MISSION_ITEM_REACHED).
+    #[allow(clippy::too_many_arguments)]
+    pub fn tick(
+        &mut self,
+        now_ns: u64,
+        time_boot_ms: u32,
+        view: &VehicleView,
+        applied: (u32, u32),
+        supervision: Option<([u32; 7], [bool; 7])>,
+        drop_rate: u16,
+        fx: &mut Effects,
+    ) {
+        self.pump(now_ns, view, fx);
+        let mut due = Vec::new();
+        for (link, streams) in self.streams.iter_mut().enumerate() {
+            due.clear();
+            streams.due(now_ns, &mut due);
+            for id in &due {
+                if let Some(m) = telemetry::build(*id, view, time_boot_ms, drop_rate) {
+                    fx.send.push((To::Link(link), m));
+                }
+            }
+        }
+        for (link, p) in self.missions.iter_mut().enumerate() {
+            let mut out = Vec::new();
+            p.tick(now_ns, &mut out);
+            fx.send.extend(out.into_iter().map(|m| (To::Link(link), m)));
+        }
+        if let Some(pending) = &self.pending_param {
+            let confirmed = applied.0 >= pending.revision && applied.1 >= pending.revision;
+            if confirmed || now_ns.saturating_sub(pending.since_ns) > PARAM_TIMEOUT_NS {
+                if !confirmed {
+                    fx.send.push((
+                        To::All,
+                        statustext(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            "Parameter change not confirmed by the stages yet",
+                        ),
+                    ));
+                }
+                if let Some(m) = self.params.value_message(pending.index) {
+                    fx.send.push((To::All, m));
+                }
+                self.pending_param = None;
+            }
+        }
+        self.events(view, supervision, fx);
+    }
+
+    fn events(
+        &mut self,
+        view: &VehicleView,
+        supervision: Option<([u32; 7], [bool; 7])>,
+        fx: &mut Effects,
+    ) {
+        if let Some(s) = view.status {
+            if let Some(last) = self.last_status {
+                if s.mission.reached > last.mission.reached && s.mission_id == last.mission_id {
+                    for seq in last.mission.reached..s.mission.reached {
+                        fx.send.push((
+                            To::All,
+                            MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }),
+                        ));
+                    }
+                }
+                if s.mission.current != last.mission.current
+                    && let Some(m) = telemetry::build(telemetry::id::MISSION_CURRENT, view, 0, 0)
+                {
+                    fx.send.push((To::All, m));
+                }
+                if s.home.valid
+                    && !last.home.valid
+                    && let Some(m) = telemetry::build(telemetry::id::HOME_POSITION, view, 0, 0)
+                {
+                    fx.send.push((To::All, m));
+                }
+                if s.mode != last.mode && s.failsafe && !last.failsafe {
+                    fx.send.push((
+                        To::All,
+                        statustext(
+                            MavSeverity::MAV_SEVERITY_CRITICAL,
+                            &format!(
+                                "Failsafe: {} (position estimate lost or stack not whole)",
+                                s.mode.name()
+                            ),
+                        ),
+                    ));
+                }
+                if s.armed != last.armed {
+                    let text = if s.armed { "Armed" } else { "Disarmed" };
+                    fx.send
+                        .push((To::All, statustext(MavSeverity::MAV_SEVERITY_INFO, text)));
+                }
+            }
+            self.store.current = s.mission.current;
+            self.last_status = Some(s);
+        }
+        if let Some((restarts, given_up)) = supervision {
+            for role in Role::ALL {
+                let i = role as usize;
+                if restarts[i] > self.restarts[i] {
+                    fx.send.push((
+                        To::All,
+                        statustext(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("rtflight-{} restarted ({})", role.name(), restarts[i]),
+                        ),
+                    ));
+                }
+                if given_up[i] && !self.given_up[i] {
+                    fx.send.push((
+                        To::All,
+                        statustext(
+                            MavSeverity::MAV_SEVERITY_CRITICAL,
+                            &format!("rtflight-{} given up: the vehicle lands", role.name()),
+                        ),
+                    ));
+                }
+            }
+            self.restarts = restarts;
+            self.given_up = given_up;
+        }
+        let _ = self.statustext_id;
+    }
+}
+
+/// The items a download returns for a mission that came from a file (no items uploaded).
+pub fn items_of(mission: &Mission, home_lat: f64, home_lon: f64) -> Vec<RawItem> {
+    let mut out = [RawItem::default(); MAX_MISSION_ITEMS];
+    let n = rtflight_laws::mission::mavlink_items::raw_from_mission(
+        mission, home_lat, home_lon, &mut out,
+    );
+    out[..n].to_vec()
+}

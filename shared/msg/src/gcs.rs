@@ -1,0 +1,415 @@
+//! What the ground-station endpoint (`rtflight-gcs`) hands the stack: a mission uploaded by
+//! the operator (`mission`, history 1, so a restarted commander or endpoint finds it), and
+//! in-flight gain changes (`tuning`, history 1). Both are their own values, fixed size.
+
+use super::{Header, Shape, self_valued_wire};
+use iceoryx2::prelude::ZeroCopySend;
+use rtflight_laws::control::attitude_control::AttitudeControlParams;
+use rtflight_laws::control::rate_control::RateControlParams;
+use rtflight_laws::math::Vec3;
+use rtflight_laws::mission::mavlink_items::RawItem;
+use rtflight_laws::mission::{
+    Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionError, MissionItem,
+};
+use rtflight_laws::stages::Tuning;
+
+/// Few readers, each costing the publisher a slot: commander and its spare, the endpoint and
+/// a restarted one, the launcher.
+const PLAN_READERS: Shape = Shape {
+    max_subscribers: 8,
+    buffer: 1,
+    history: 1,
+};
+
+/// One mission item on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct WireMissionItem {
+    /// Latitude [deg] (global items).
+    pub lat: f64,
+    /// Longitude [deg] (global items).
+    pub lon: f64,
+    /// North of home [m] (local items).
+    pub north: f32,
+    /// East of home [m] (local items).
+    pub east: f32,
+    /// Altitude above home [m]; NaN = previous.
+    pub altitude: f32,
+    /// Acceptance radius [m]; NaN = NAV_ACC_RAD.
+    pub acceptance_radius: f32,
+    /// Hold time [s].
+    pub hold_time: f32,
+    /// Heading [rad]; NaN = face the waypoint.
+    pub yaw: f32,
+    /// Cruise speed [m/s]; NaN = MPC_XY_CRUISE.
+    pub cruise_speed: f32,
+    /// `ItemKind`: 0 takeoff, 1 waypoint, 2 loiter, 3 land, 4 return.
+    pub kind: u8,
+    /// 0 here, 1 global, 2 local.
+    pub horizontal: u8,
+    /// Reserved, zero.
+    pub reserved: [u8; 2],
+}
+
+/// One item as the operator uploaded it (MISSION_ITEM_INT's fields), echoed on download.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct WireRawItem {
+    /// MAV_CMD.
+    pub command: u16,
+    /// MAV_FRAME.
+    pub frame: u8,
+    /// Autocontinue.
+    pub autocontinue: u8,
+    /// Params 1–4.
+    pub params: [f32; 4],
+    /// Latitude [degE7] (or x).
+    pub x: i32,
+    /// Longitude [degE7] (or y).
+    pub y: i32,
+    /// Altitude [m].
+    pub z: f32,
+}
+
+impl From<&RawItem> for WireRawItem {
+    fn from(r: &RawItem) -> Self {
+        Self {
+            command: r.command,
+            frame: r.frame,
+            autocontinue: r.autocontinue,
+            params: [r.param1, r.param2, r.param3, r.param4],
+            x: r.x,
+            y: r.y,
+            z: r.z,
+        }
+    }
+}
+
+impl From<&WireRawItem> for RawItem {
+    fn from(w: &WireRawItem) -> Self {
+        Self {
+            command: w.command,
+            frame: w.frame,
+            autocontinue: w.autocontinue,
+            param1: w.params[0],
+            param2: w.params[1],
+            param3: w.params[2],
+            param4: w.params[3],
+            x: w.x,
+            y: w.y,
+            z: w.z,
+        }
+    }
+}
+
+/// A mission uploaded by the operator: the validated mission the commander flies, and the
+/// items exactly as uploaded (what a download returns).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.MissionPlan")]
+pub struct MissionPlan {
+    /// Header.
+    pub header: Header,
+    /// Identity of the mission (MAVLink's `opaque_id`): increments with every upload.
+    pub id: u32,
+    /// Items of the mission in use.
+    pub count: u16,
+    /// Uploaded items in use.
+    pub raw_count: u16,
+    /// The mission.
+    pub items: [WireMissionItem; MAX_MISSION_ITEMS],
+    /// The uploaded items.
+    pub raw: [WireRawItem; MAX_MISSION_ITEMS],
+}
+
+self_valued_wire!(MissionPlan, "mission", PLAN_READERS);
+
+impl MissionPlan {
+    /// The plan of mission `mission`, uploaded as `raw`, with identity `id`.
+    pub fn new(id: u32, mission: &Mission, raw: &[RawItem]) -> Self {
+        let mut plan = Self {
+            header: Header::default(),
+            id,
+            count: mission.len() as u16,
+            raw_count: raw.len().min(MAX_MISSION_ITEMS) as u16,
+            items: [WireMissionItem::default(); MAX_MISSION_ITEMS],
+            raw: [WireRawItem::default(); MAX_MISSION_ITEMS],
+        };
+        for (w, item) in plan.items.iter_mut().zip(mission.items()) {
+            *w = wire_item(item);
+        }
+        for (w, r) in plan.raw.iter_mut().zip(raw) {
+            *w = WireRawItem::from(r);
+        }
+        plan
+    }
+
+    /// A cleared mission (no items) with identity `id`.
+    pub fn cleared(id: u32) -> Self {
+        Self {
+            header: Header::default(),
+            id,
+            count: 0,
+            raw_count: 0,
+            items: [WireMissionItem::default(); MAX_MISSION_ITEMS],
+            raw: [WireRawItem::default(); MAX_MISSION_ITEMS],
+        }
+    }
+
+    /// `true` if the plan clears the mission.
+    pub fn is_cleared(&self) -> bool {
+        self.count == 0
+    }
+
+    /// The mission, validated again (a plan from a stranger on the bus is not trusted).
+    pub fn mission(&self) -> Result<Mission, MissionError> {
+        let n = usize::from(self.count).min(MAX_MISSION_ITEMS);
+        let mut items =
+            [MissionItem::new(ItemKind::Waypoint, Horizontal::Here, f32::NAN); MAX_MISSION_ITEMS];
+        for (out, w) in items.iter_mut().zip(&self.items[..n]) {
+            *out = law_item(w);
+        }
+        Mission::new(&items[..n])
+    }
+
+    /// The items as uploaded.
+    pub fn raw_items(&self) -> impl Iterator<Item = RawItem> + '_ {
+        self.raw[..usize::from(self.raw_count).min(MAX_MISSION_ITEMS)]
+            .iter()
+            .map(RawItem::from)
+    }
+}
+
+fn wire_item(item: &MissionItem) -> WireMissionItem {
+    let (horizontal, lat, lon, north, east) = match item.horizontal {
+        Horizontal::Here => (0, 0.0, 0.0, 0.0, 0.0),
+        Horizontal::Global { lat, lon } => (1, lat, lon, 0.0, 0.0),
+        Horizontal::Local { north, east } => (2, 0.0, 0.0, north, east),
+    };
+    WireMissionItem {
+        lat,
+        lon,
+        north,
+        east,
+        altitude: item.altitude,
+        acceptance_radius: item.acceptance_radius,
+        hold_time: item.hold_time,
+        yaw: item.yaw,
+        cruise_speed: item.cruise_speed,
+        kind: match item.kind {
+            ItemKind::Takeoff => 0,
+            ItemKind::Waypoint => 1,
+            ItemKind::Loiter => 2,
+            ItemKind::Land => 3,
+            ItemKind::ReturnToLaunch => 4,
+        },
+        horizontal,
+        reserved: [0; 2],
+    }
+}
+
+fn law_item(w: &WireMissionItem) -> MissionItem {
+    let kind = match w.kind {
+        0 => ItemKind::Takeoff,
+        2 => ItemKind::Loiter,
+        3 => ItemKind::Land,
+        4 => ItemKind::ReturnToLaunch,
+        _ => ItemKind::Waypoint,
+    };
+    let horizontal = match w.horizontal {
+        1 => Horizontal::Global {
+            lat: w.lat,
+            lon: w.lon,
+        },
+        2 => Horizontal::Local {
+            north: w.north,
+            east: w.east,
+        },
+        _ => Horizontal::Here,
+    };
+    MissionItem {
+        kind,
+        horizontal,
+        altitude: w.altitude,
+        acceptance_radius: w.acceptance_radius,
+        hold_time: w.hold_time,
+        yaw: w.yaw,
+        cruise_speed: w.cruise_speed,
+    }
+}
+
+/// In-flight gain changes ([`Tuning`]).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.Tuning")]
+pub struct TuningMsg {
+    /// Header.
+    pub header: Header,
+    /// Increments with every change.
+    pub revision: u32,
+    /// MC_YAW_WEIGHT.
+    pub yaw_weight: f32,
+    /// Position P, velocity P, I, D gains per axis.
+    pub position: [[f32; 3]; 4],
+    /// Attitude P gains, rate limits.
+    pub attitude: [[f32; 3]; 2],
+    /// Rate P, I, D, FF, K, integrator limit.
+    pub rate: [[f32; 3]; 6],
+}
+
+self_valued_wire!(TuningMsg, "tuning", Shape::LATEST_VALUE);
+
+fn a3(v: &Vec3) -> [f32; 3] {
+    [v.x, v.y, v.z]
+}
+fn v3(a: &[f32; 3]) -> Vec3 {
+    Vec3::new(a[0], a[1], a[2])
+}
+
+impl TuningMsg {
+    /// The message carrying `t`.
+    pub fn new(t: &Tuning) -> Self {
+        Self {
+            header: Header::default(),
+            revision: t.revision,
+            yaw_weight: t.attitude.yaw_weight,
+            position: [
+                a3(&t.position_p),
+                a3(&t.velocity_p),
+                a3(&t.velocity_i),
+                a3(&t.velocity_d),
+            ],
+            attitude: [
+                a3(&t.attitude.proportional_gain),
+                a3(&t.attitude.rate_limit),
+            ],
+            rate: [
+                a3(&t.rate.gain_p),
+                a3(&t.rate.gain_i),
+                a3(&t.rate.gain_d),
+                a3(&t.rate.gain_ff),
+                a3(&t.rate.gain_k),
+                a3(&t.rate.integrator_limit),
+            ],
+        }
+    }
+
+    /// The tuning, if every gain is finite (a broken sample must not reach a law).
+    pub fn tuning(&self) -> Option<Tuning> {
+        let finite = self.yaw_weight.is_finite()
+            && self
+                .position
+                .iter()
+                .chain(&self.attitude)
+                .chain(&self.rate)
+                .flatten()
+                .all(|x| x.is_finite());
+        finite.then(|| Tuning {
+            revision: self.revision,
+            position_p: v3(&self.position[0]),
+            velocity_p: v3(&self.position[1]),
+            velocity_i: v3(&self.position[2]),
+            velocity_d: v3(&self.position[3]),
+            attitude: AttitudeControlParams {
+                proportional_gain: v3(&self.attitude[0]),
+                yaw_weight: self.yaw_weight,
+                rate_limit: v3(&self.attitude[1]),
+            },
+            rate: RateControlParams {
+                gain_p: v3(&self.rate[0]),
+                gain_i: v3(&self.rate[1]),
+                gain_d: v3(&self.rate[2]),
+                gain_ff: v3(&self.rate[3]),
+                gain_k: v3(&self.rate[4]),
+                integrator_limit: v3(&self.rate[5]),
+            },
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plan_carries_the_mission_and_the_uploaded_items_losslessly() {
+        let mission = Mission::new(&[
+            MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 10.0),
+            MissionItem {
+                yaw: 0.5,
+                hold_time: 2.0,
+                ..MissionItem::new(
+                    ItemKind::Waypoint,
+                    Horizontal::Global {
+                        lat: 47.39,
+                        lon: 8.54,
+                    },
+                    12.0,
+                )
+            },
+            MissionItem::new(
+                ItemKind::Loiter,
+                Horizontal::Local {
+                    north: 3.0,
+                    east: -4.0,
+                },
+                f32::NAN,
+            ),
+            MissionItem::new(ItemKind::ReturnToLaunch, Horizontal::Here, f32::NAN),
+        ])
+        .unwrap();
+        let raw = [RawItem {
+            command: 22,
+            frame: 6,
+            z: 10.0,
+            ..RawItem::default()
+        }];
+        let plan = MissionPlan::new(9, &mission, &raw);
+        let back = plan.mission().unwrap();
+        assert_eq!(back.len(), mission.len());
+        for (a, b) in back.items().iter().zip(mission.items()) {
+            assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        }
+        assert_eq!(plan.raw_items().collect::<Vec<_>>(), raw);
+        assert_eq!(plan.id, 9);
+    }
+
+    #[test]
+    fn a_corrupt_plan_is_refused() {
+        let mission =
+            Mission::new(&[MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 10.0)]).unwrap();
+        let mut plan = MissionPlan::new(1, &mission, &[]);
+        plan.items[0].altitude = f32::NAN;
+        assert!(plan.mission().is_err());
+        plan.count = 0;
+        assert!(plan.mission().is_err());
+    }
+
+    #[test]
+    fn a_tuning_with_a_non_finite_gain_is_refused() {
+        let t = Tuning {
+            revision: 3,
+            position_p: Vec3::new(0.95, 0.95, 1.0),
+            velocity_p: Vec3::repeat(1.8),
+            velocity_i: Vec3::repeat(0.4),
+            velocity_d: Vec3::repeat(0.2),
+            attitude: AttitudeControlParams {
+                proportional_gain: Vec3::repeat(6.5),
+                yaw_weight: 0.4,
+                rate_limit: Vec3::repeat(3.8),
+            },
+            rate: RateControlParams {
+                gain_p: Vec3::repeat(0.15),
+                gain_i: Vec3::repeat(0.2),
+                gain_d: Vec3::repeat(0.003),
+                gain_ff: Vec3::zeros(),
+                gain_k: Vec3::repeat(1.0),
+                integrator_limit: Vec3::repeat(0.3),
+            },
+        };
+        let mut m = TuningMsg::new(&t);
+        assert_eq!(m.tuning(), Some(t));
+        m.rate[2][1] = f32::INFINITY;
+        assert_eq!(m.tuning(), None);
+    }
+}
