@@ -64,8 +64,9 @@ fn base(config: Option<&PathBuf>) -> Result<(String, String), String> {
 fn export(args: &ExportArgs) -> Result<ExitCode, String> {
     let (text, name) = base(args.config.as_ref())?;
     let config = Config::parse(&text, &name).map_err(|e| e.to_string())?;
-    // The vehicle's system id (as its MAVLink links use it), the autopilot's component id.
-    let system_id = config.actuator_mavlink.system_id as u8;
+    // The vehicle's system id (MAV_SYS_ID), the autopilot's component id, as rtflight-gcs
+    // presents the vehicle to QGroundControl.
+    let system_id = config.gcs.MAV_SYS_ID as u8;
     let params = rtflight_config::write_params(&config.px4_params(), system_id, 1);
     match &args.output {
         Some(path) => {

@@ -571,6 +571,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         let mut display = Display::new(options.quiet, mission.mission.len());
         let mut landing_deadline: Option<Instant> = None;
         let mut was_armed = false;
+        let mut was_airborne = false;
         loop {
             supervisor.poll(SUPERVISION_TICK);
             monitor.drain();
@@ -604,6 +605,12 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             if let Some(v) = supervisor.vehicle_status() {
                 if v.armed {
                     was_armed = true;
+                    // Took off: the commander left the armed-on-the-ground mode.
+                    was_airborne |= !matches!(
+                        v.mode,
+                        rtflight_laws::stages::FlightMode::Standby
+                            | rtflight_laws::stages::FlightMode::Ready
+                    );
                 } else if was_armed && !v.mission_completed && v.failsafe && v.land.landed {
                     report.failure.get_or_insert_with(|| {
                         format!(
@@ -613,8 +620,9 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                         )
                     });
                     break;
-                } else if options.operator == Operator::Gcs && was_armed && v.land.landed {
-                    // The ground station's flight is over: landed and disarmed.
+                } else if options.operator == Operator::Gcs && was_airborne && v.land.landed {
+                    // The ground station's flight is over: it flew, landed and disarmed (an
+                    // arming on the ground and a disarm are not a flight).
                     flight_wall = Some(go_time.elapsed());
                     report.operator_landed = true;
                     break;

@@ -466,6 +466,7 @@ mod px4_params {
         assert_eq!(find("MPC_USE_HTE").value, ParamNumber::Int(1));
         assert_eq!(find("EKF2_PREDICT_US").value, ParamNumber::Int(10_000));
         assert_eq!(find("MC_AIRMODE").section, "mixer");
+        assert_eq!(find("MAV_SYS_ID").section, "gcs");
         assert!(
             params
                 .iter()
@@ -595,5 +596,20 @@ mod px4_params {
         assert_eq!(c.param_text("mixer", "MC_AIRMODE").unwrap(), "2");
         assert_eq!(c.param_text("actuator.mavlink", "system_id").unwrap(), "1");
         assert_eq!(c.param_text("nope", "MPC_XY_P"), None);
+    }
+}
+
+#[test]
+fn every_section_of_the_file_is_in_the_parameter_view() {
+    let c = Config::embedded_default().unwrap();
+    let mut names = vec!["mixer"];
+    each_section!(c, |_s, name| names.push(name));
+    for section in SECTIONS {
+        assert!(
+            names
+                .iter()
+                .any(|n| *n == section || n.starts_with(&format!("{section}."))),
+            "[{section}] is missing from each_section!"
+        );
     }
 }

@@ -1,0 +1,473 @@
+"""A ground station written with pymavlink, for rtflight-gcs's tests.
+
+Each sub-command talks to the vehicle on udpin:127.0.0.1:PORT (the endpoint sends there),
+checks what the MAVLink protocols require, and prints ONE JSON line with what it saw; the
+exit status is 0 only if every check passed (failures are listed under "errors").
+
+  params PORT           list, set a live gain, refuse a boot-time one and a stranger's set
+  duplicate PORT        a retried arm (confirmation 1) is answered, not executed again
+  signing PORT KEYHEX   unsigned frames are ignored, signed ones answered
+  numbers PORT          command -> ACK latency, telemetry rates, 100-item upload time
+  mission PORT [--kill-gcs-at SEQ --gcs-pid-file F]
+                        refused uploads leave the old mission; download equals upload; the
+                        vehicle flies the mission; random frames on the link; the endpoint
+                        killed mid-mission comes back
+"""
+
+import json
+import os
+import random
+import struct
+import sys
+import time
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+
+mav = mavutil.mavlink
+HOME = (47.397742, 8.545594)
+GCS_SYSID = 255
+errors = []
+out = {}
+
+
+def check(ok, what):
+    if not ok:
+        errors.append(what)
+    return ok
+
+
+def connect(port, sysid=GCS_SYSID, signing_key=None):
+    m = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{port}", source_system=sysid, source_component=190, dialect="common"
+    )
+    if signing_key is not None:
+        m.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
+    hb = wait(m, "HEARTBEAT", 20, lambda h: h.get_srcComponent() == 1)
+    if not check(hb is not None, "no HEARTBEAT from component 1"):
+        finish()
+    m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+    out["heartbeat"] = {
+        "system": hb.get_srcSystem(),
+        "component": hb.get_srcComponent(),
+        "type": hb.type,
+        "autopilot": hb.autopilot,
+        "custom_mode": hb.custom_mode,
+    }
+    check(hb.type == mav.MAV_TYPE_QUADROTOR, "HEARTBEAT type is not QUADROTOR")
+    return m
+
+
+def wait(m, types, timeout, cond=lambda _: True):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        msg = m.recv_match(type=types, blocking=True, timeout=max(0.01, deadline - time.time()))
+        if msg is not None and cond(msg):
+            return msg
+    return None
+
+
+def finish():
+    out["errors"] = errors
+    print(json.dumps(out))
+    sys.exit(1 if errors else 0)
+
+
+def command(m, cmd, params, confirmation=0, timeout=3):
+    p = list(params) + [0.0] * (7 - len(params))
+    m.mav.command_long_send(1, 1, cmd, confirmation, *p)
+    return wait(m, "COMMAND_ACK", timeout, lambda a: a.command == cmd)
+
+
+def arm(m, force=False, timeout=30):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        a = command(m, mav.MAV_CMD_COMPONENT_ARM_DISARM, [1, 21196 if force else 0])
+        if a is not None and a.result == mav.MAV_RESULT_ACCEPTED:
+            return True
+        time.sleep(0.5)
+    return False
+
+
+def armed(m, timeout=3):
+    hb = wait(m, "HEARTBEAT", timeout, lambda h: h.get_srcComponent() == 1)
+    return hb is not None and bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+def item(seq, cmd, lat=0.0, lon=0.0, alt=0.0, p1=0.0, p2=0.0, p4=float("nan"), frame=None):
+    if frame is None:
+        frame = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    return (frame, cmd, p1, p2, 0.0, p4, int(round(lat * 1e7)), int(round(lon * 1e7)), float(alt))
+
+
+def upload(m, items, timeout=5):
+    """Uploads `items`; returns the MISSION_ACK type (None on timeout)."""
+    m.mav.mission_count_send(1, 1, len(items), mav.MAV_MISSION_TYPE_MISSION)
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        r = m.recv_match(
+            type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1
+        )
+        if r is None:
+            continue
+        if r.get_type() == "MISSION_ACK":
+            return r.type
+        f, c, p1, p2, p3, p4, x, y, z = items[r.seq]
+        m.mav.mission_item_int_send(
+            1, 1, r.seq, f, c, 0, 1, p1, p2, p3, p4, x, y, z, mav.MAV_MISSION_TYPE_MISSION
+        )
+    return None
+
+
+def download(m, timeout=5):
+    m.mav.mission_request_list_send(1, 1, mav.MAV_MISSION_TYPE_MISSION)
+    c = wait(m, "MISSION_COUNT", timeout)
+    if c is None:
+        return None
+    items = []
+    for seq in range(c.count):
+        m.mav.mission_request_int_send(1, 1, seq, mav.MAV_MISSION_TYPE_MISSION)
+        it = wait(m, "MISSION_ITEM_INT", 2, lambda i, s=seq: i.seq == s)
+        if it is None:
+            return None
+        items.append((it.frame, it.command, it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z))
+    m.mav.mission_ack_send(1, 1, mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_MISSION)
+    return items
+
+
+def same_items(a, b):
+    def norm(t):
+        return tuple("nan" if isinstance(v, float) and v != v else v for v in t)
+
+    return a is not None and b is not None and [norm(x) for x in a] == [norm(x) for x in b]
+
+
+def param_value(m, name, timeout=3):
+    return wait(m, "PARAM_VALUE", timeout, lambda p: p.param_id == name)
+
+
+def cmd_params(port):
+    m = connect(port)
+    t0 = time.time()
+    m.mav.param_request_list_send(1, 1)
+    seen = {}
+    count = None
+    while time.time() - t0 < 10:
+        p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+        if p is None:
+            continue
+        seen[p.param_index] = p
+        count = p.param_count
+        if len(seen) >= count:
+            break
+    out["param_count"] = count
+    out["param_list_s"] = time.time() - t0
+    check(count is not None and len(seen) == count, f"listed {len(seen)} of {count} parameters")
+    names = {p.param_id for p in seen.values()}
+    check("MPC_XY_P" in names and "MC_ROLLRATE_P" in names, "PX4-named gains not listed")
+    # Read by name.
+    m.mav.param_request_read_send(1, 1, b"MPC_XY_P", -1)
+    before = param_value(m, "MPC_XY_P")
+    check(before is not None, "no PARAM_VALUE for a read by name")
+    old = before.param_value if before else 0.95
+    new = round(old + 0.15, 3)
+    t0 = time.time()
+    m.mav.param_set_send(1, 1, b"MPC_XY_P", new, mav.MAV_PARAM_TYPE_REAL32)
+    echo = param_value(m, "MPC_XY_P", 5)
+    out["param_set_echo_s"] = time.time() - t0
+    check(echo is not None and abs(echo.param_value - new) < 1e-6, f"live set not echoed: {echo}")
+    m.mav.param_request_read_send(1, 1, b"MPC_XY_P", -1)
+    again = param_value(m, "MPC_XY_P")
+    check(again is not None and abs(again.param_value - new) < 1e-6, "read-back differs")
+    out["MPC_XY_P"] = [old, new]
+    # A parameter that cannot change in flight: refused with a STATUSTEXT, unchanged.
+    m.mav.param_request_read_send(1, 1, b"MPC_XY_VEL_MAX", -1)
+    vmax = param_value(m, "MPC_XY_VEL_MAX")
+    m.mav.param_set_send(1, 1, b"MPC_XY_VEL_MAX", 3.0, mav.MAV_PARAM_TYPE_REAL32)
+    text = wait(m, "STATUSTEXT", 3, lambda t: "MPC_XY_VEL_MAX" in t.text)
+    echo = param_value(m, "MPC_XY_VEL_MAX")
+    check(text is not None, "no STATUSTEXT for a refused set")
+    check(
+        echo is not None and vmax is not None and echo.param_value == vmax.param_value,
+        "refused parameter changed",
+    )
+    out["refused_text"] = text.text if text else None
+    # A stranger (system 42) may read but not set.
+    m.mav.srcSystem = 42
+    m.mav.param_set_send(1, 1, b"MPC_XY_P", 2.0, mav.MAV_PARAM_TYPE_REAL32)
+    text = wait(m, "STATUSTEXT", 3, lambda t: "not an accepted GCS" in t.text)
+    check(text is not None, "a stranger's set was not refused with a STATUSTEXT")
+    m.mav.srcSystem = GCS_SYSID
+    m.mav.param_request_read_send(1, 1, b"MPC_XY_P", -1)
+    again = param_value(m, "MPC_XY_P")
+    check(again is not None and abs(again.param_value - new) < 1e-6, "a stranger changed MPC_XY_P")
+    finish()
+
+
+def cmd_duplicate(port):
+    m = connect(port)
+    check(arm(m), "could not arm")
+    out["armed_after_arm"] = armed(m)
+    a = command(m, mav.MAV_CMD_COMPONENT_ARM_DISARM, [0])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"disarm not accepted: {a}")
+    time.sleep(0.3)
+    check(not armed(m), "still armed after disarm")
+    # A late retry of the arm that was already answered: the answer again, no second arming.
+    a = command(m, mav.MAV_CMD_COMPONENT_ARM_DISARM, [1, 0], confirmation=1)
+    out["retry_ack"] = a.result if a else None
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, "retry not answered with its result")
+    time.sleep(1.0)
+    out["armed_after_retry"] = armed(m)
+    check(not out["armed_after_retry"], "the retried arm was executed again")
+    # An unknown command: exactly one ACK, UNSUPPORTED.
+    m.mav.command_long_send(1, 1, mav.MAV_CMD_DO_SET_SERVO, 0, 1, 1500, 0, 0, 0, 0, 0)
+    acks = []
+    t_end = time.time() + 1.5
+    while time.time() < t_end:
+        x = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+        if x is not None and x.command == mav.MAV_CMD_DO_SET_SERVO:
+            acks.append(x.result)
+    out["unsupported_acks"] = acks
+    check(acks == [mav.MAV_RESULT_UNSUPPORTED], f"unknown command acks: {acks}")
+    finish()
+
+
+def cmd_signing(port, key_hex):
+    key = bytes.fromhex(key_hex)
+    # Unsigned: the vehicle sends signed frames; pymavlink without signing still decodes
+    # them, but our requests must be ignored.
+    m = connect(port)
+    m.mav.param_request_read_send(1, 1, b"MPC_XY_P", -1)
+    unsigned_answer = param_value(m, "MPC_XY_P", 2)
+    out["unsigned_answered"] = unsigned_answer is not None
+    check(unsigned_answer is None, "an unsigned request was answered")
+    m.close()
+    s = connect(port, signing_key=key)
+    s.mav.param_request_read_send(1, 1, b"MPC_XY_P", -1)
+    signed_answer = param_value(s, "MPC_XY_P", 3)
+    out["signed_answered"] = signed_answer is not None
+    check(signed_answer is not None, "a signed request was not answered")
+    a = command(s, mav.MAV_CMD_REQUEST_MESSAGE, [148])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, "signed command not accepted")
+    finish()
+
+
+def percentile(xs, q):
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(q * len(xs)))] if xs else None
+
+
+def cmd_numbers(port):
+    m = connect(port)
+    # Telemetry rates over 5 s.
+    counts = {}
+    t0 = time.time()
+    while time.time() - t0 < 5:
+        msg = m.recv_match(blocking=True, timeout=0.5)
+        if msg is not None and msg.get_srcComponent() == 1:
+            counts[msg.get_type()] = counts.get(msg.get_type(), 0) + 1
+    out["rates_hz"] = {k: round(v / 5.0, 2) for k, v in sorted(counts.items())}
+    for needed in [
+        "HEARTBEAT", "SYS_STATUS", "ATTITUDE_QUATERNION", "GLOBAL_POSITION_INT",
+        "LOCAL_POSITION_NED", "GPS_RAW_INT", "EXTENDED_SYS_STATE", "VFR_HUD", "MISSION_CURRENT",
+    ]:
+        check(needed in counts, f"{needed} not streamed")
+    # SET_MESSAGE_INTERVAL: ATTITUDE_QUATERNION at 50 Hz.
+    a = command(m, mav.MAV_CMD_SET_MESSAGE_INTERVAL, [31, 20000])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, "SET_MESSAGE_INTERVAL refused")
+    n = 0
+    t0 = time.time()
+    while time.time() - t0 < 3:
+        x = m.recv_match(type="ATTITUDE_QUATERNION", blocking=True, timeout=0.5)
+        n += x is not None
+    out["attitude_quaternion_after_interval_hz"] = round(n / 3.0, 1)
+    check(n / 3.0 > 35, f"ATTITUDE_QUATERNION at {n / 3.0} Hz after asking for 50")
+    # Command -> ACK latency: REQUEST_MESSAGE (answered by the endpoint) and an arm refusal or
+    # acceptance (answered by the commander), 50 each.
+    lat = []
+    for _ in range(50):
+        t = time.time()
+        a = command(m, mav.MAV_CMD_REQUEST_MESSAGE, [148])
+        if a is not None:
+            lat.append((time.time() - t) * 1e3)
+    out["request_message_ack_ms"] = {"p50": percentile(lat, 0.5), "p99": percentile(lat, 0.99), "n": len(lat)}
+    lat = []
+    for _ in range(20):
+        t = time.time()
+        a = command(m, mav.MAV_CMD_NAV_LAND, [])
+        if a is not None:
+            lat.append((time.time() - t) * 1e3)
+    out["commander_ack_ms"] = {"p50": percentile(lat, 0.5), "p99": percentile(lat, 0.99), "n": len(lat)}
+    # 100-item upload.
+    items = [item(0, mav.MAV_CMD_NAV_TAKEOFF, alt=5)]
+    for i in range(1, 99):
+        items.append(item(i, mav.MAV_CMD_NAV_WAYPOINT, HOME[0] + 0.00001 * i, HOME[1], 5))
+    items.append(item(99, mav.MAV_CMD_NAV_LAND))
+    t = time.time()
+    r = upload(m, items, timeout=30)
+    out["upload_100_s"] = time.time() - t
+    check(r == mav.MAV_MISSION_ACCEPTED, f"100-item upload: {r}")
+    t = time.time()
+    back = download(m, timeout=10)
+    out["download_100_s"] = time.time() - t
+    check(same_items(back, items), "100-item download differs")
+    # Parameter list.
+    t = time.time()
+    m.mav.param_request_list_send(1, 1)
+    got = set()
+    count = None
+    while time.time() - t < 10:
+        p = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+        if p is None:
+            continue
+        got.add(p.param_index)
+        count = p.param_count
+        if len(got) >= count:
+            break
+    out["param_list_s"] = time.time() - t
+    out["param_count"] = count
+    finish()
+
+
+def blast(m, n=2000, seed=7):
+    """Random traffic on the link: datagrams of random bytes, and MAVLink 2 frames of random
+    known message ids with random payloads and valid CRCs (so they reach the decoder and,
+    when they decode, the endpoint's handlers)."""
+    rnd = random.Random(seed)
+    classes = list(mavutil.mavlink.mavlink_map.values())
+    for i in range(n):
+        if i % 3 == 0:
+            m.write(bytes(rnd.getrandbits(8) for _ in range(rnd.randint(1, 280))))
+        else:
+            cls = rnd.choice(classes)
+            payload = bytes(rnd.getrandbits(8) for _ in range(rnd.randint(1, 255)))
+            seq = rnd.randint(0, 255)
+            hdr = struct.pack(
+                "<BBBBBBBHB", 0xFD, len(payload), 0, 0, seq, GCS_SYSID, 190,
+                cls.id & 0xFFFF, cls.id >> 16,
+            )
+            crc = mavutil.mavlink.x25crc(hdr[1:] + payload)
+            crc.accumulate(bytes([cls.crc_extra]))
+            m.write(hdr + payload + struct.pack("<H", crc.crc))
+        if i % 50 == 0:
+            time.sleep(0.01)
+    return n
+
+
+def cmd_mission(port, kill_at=None, pid_file=None):
+    m = connect(port)
+    good = [
+        item(0, mav.MAV_CMD_NAV_TAKEOFF, alt=5),
+        item(1, mav.MAV_CMD_NAV_WAYPOINT, HOME[0] + 0.00018, HOME[1], 5, p2=1.0),
+        item(2, mav.MAV_CMD_NAV_WAYPOINT, HOME[0] + 0.00018, HOME[1] + 0.00026, 5, p2=1.0),
+        item(3, mav.MAV_CMD_NAV_LAND),
+    ]
+    r = upload(m, good)
+    check(r == mav.MAV_MISSION_ACCEPTED, f"good upload: {r}")
+    # Unsupported item (DO_CHANGE_SPEED at index 1): refused with UNSUPPORTED.
+    bad = [good[0], (mav.MAV_FRAME_MISSION, mav.MAV_CMD_DO_CHANGE_SPEED, 1, 5, -1, 0, 0, 0, 0.0), good[3]]
+    r = upload(m, bad)
+    out["unsupported_upload"] = r
+    check(r == mav.MAV_MISSION_UNSUPPORTED, f"unsupported item: {r}")
+    text = wait(m, "STATUSTEXT", 2, lambda t: "Mission refused" in t.text)
+    check(text is not None and "2" in text.text, f"refusal text names no item: {text and text.text}")
+    # Malformed: a land that is not last, and a latitude out of range.
+    r = upload(m, [good[0], good[3], good[1]])
+    out["land_not_last_upload"] = r
+    check(r not in (None, mav.MAV_MISSION_ACCEPTED), "land-not-last accepted")
+    r = upload(m, [good[0], item(1, mav.MAV_CMD_NAV_WAYPOINT, 123.0, HOME[1], 5), good[3]])
+    out["bad_latitude_upload"] = r
+    check(r == mav.MAV_MISSION_INVALID_PARAM5_X, f"bad latitude: {r}")
+    back = download(m)
+    check(same_items(back, good), f"download differs from the good upload: {back}")
+    check(arm(m), "could not arm")
+    a = command(m, mav.MAV_CMD_MISSION_START, [0, 0])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"mission start: {a}")
+    reached = []
+    max_alt = 0.0
+    min_dist = [1e9] * len(good)
+    killed = False
+    blasted = False
+    t0 = time.time()
+    last_hb = time.time()
+    gcs_gap = 0.0
+    landed = False
+    while time.time() - t0 < 150:
+        msg = m.recv_match(blocking=True, timeout=0.5)
+        if msg is None:
+            gcs_gap = max(gcs_gap, time.time() - last_hb)
+            continue
+        if msg.get_srcComponent() != 1:
+            continue
+        t = msg.get_type()
+        if t == "HEARTBEAT":
+            gcs_gap = max(gcs_gap, time.time() - last_hb)
+            last_hb = time.time()
+            if reached and len(reached) >= len(good) and not (msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED):
+                landed = True
+                break
+        elif t == "MISSION_ITEM_REACHED":
+            if msg.seq not in reached:
+                reached.append(msg.seq)
+            if not blasted and msg.seq >= 1:
+                blasted = True
+                out["random_frames_sent"] = blast(m)
+                m.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            if kill_at is not None and not killed and msg.seq >= kill_at and pid_file:
+                with open(pid_file) as f:
+                    pid = int(f.read().strip())
+                os.kill(pid, 9)
+                killed = True
+                out["killed_gcs_pid"] = pid
+                last_hb = time.time()
+        elif t == "GLOBAL_POSITION_INT":
+            max_alt = max(max_alt, msg.relative_alt / 1000.0)
+            lat, lon = msg.lat * 1e-7, msg.lon * 1e-7
+            for i, it in enumerate(good):
+                if it[1] == mav.MAV_CMD_NAV_WAYPOINT:
+                    dn = (lat - it[6] * 1e-7) * 111_320.0
+                    de = (lon - it[7] * 1e-7) * 111_320.0 * 0.6769
+                    min_dist[i] = min(min_dist[i], (dn * dn + de * de) ** 0.5)
+    out["reached"] = reached
+    out["max_rel_alt_m"] = max_alt
+    out["waypoint_min_dist_m"] = [round(d, 2) for i, d in enumerate(min_dist) if good[i][1] == mav.MAV_CMD_NAV_WAYPOINT]
+    out["longest_heartbeat_gap_s"] = round(gcs_gap, 2)
+    out["landed_disarmed"] = landed
+    check(sorted(reached) == list(range(len(good))), f"items reached: {reached}")
+    check(all(d < 2.5 for d in out["waypoint_min_dist_m"]), "a waypoint was not flown to")
+    check(4.0 < max_alt < 7.0, f"max altitude {max_alt}")
+    check(landed, "did not land and disarm")
+    if kill_at is not None:
+        check(killed, "the endpoint was not killed")
+    finish()
+
+
+def main():
+    if len(sys.argv) < 3:
+        print(__doc__)
+        sys.exit(2)
+    what, port = sys.argv[1], int(sys.argv[2])
+    if what == "params":
+        cmd_params(port)
+    elif what == "duplicate":
+        cmd_duplicate(port)
+    elif what == "signing":
+        cmd_signing(port, sys.argv[3])
+    elif what == "numbers":
+        cmd_numbers(port)
+    elif what == "mission":
+        kill_at = None
+        pid_file = None
+        args = sys.argv[3:]
+        if "--kill-gcs-at" in args:
+            kill_at = int(args[args.index("--kill-gcs-at") + 1])
+        if "--gcs-pid-file" in args:
+            pid_file = args[args.index("--gcs-pid-file") + 1]
+        cmd_mission(port, kill_at, pid_file)
+    else:
+        print(__doc__)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
