@@ -370,7 +370,7 @@ def cmd_mission(port, kill_at=None, pid_file=None):
     out["unsupported_upload"] = r
     check(r == mav.MAV_MISSION_UNSUPPORTED, f"unsupported item: {r}")
     text = wait(m, "STATUSTEXT", 2, lambda t: "Mission refused" in t.text)
-    check(text is not None and "2" in text.text, f"refusal text names no item: {text and text.text}")
+    check(text is not None and "item 1" in text.text, f"refusal text names no item: {text and text.text}")
     # Malformed: a land that is not last, and a latitude out of range.
     r = upload(m, [good[0], good[3], good[1]])
     out["land_not_last_upload"] = r

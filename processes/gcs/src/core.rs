@@ -142,24 +142,34 @@ pub struct Core {
     pub counters: Counters,
 }
 
-fn statustext(severity: MavSeverity, text: &str) -> MavMessage {
-    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
-        severity,
-        text: mavlink::types::CharArray::from(truncate(text, 50)),
-        id: 0,
-        chunk_seq: 0,
-    })
+/// STATUSTEXT `text`, in 50-byte chunks sharing an id when longer (MAVLink 2's `id` and
+/// `chunk_seq`); `id` is 0 for a single chunk.
+fn statustexts(severity: MavSeverity, text: &str, id: u16) -> Vec<MavMessage> {
+    let bytes = text.as_bytes();
+    if bytes.len() <= 50 {
+        return vec![chunk(severity, bytes, 0, 0)];
+    }
+    bytes
+        .chunks(50)
+        .enumerate()
+        .map(|(i, c)| chunk(severity, c, id.max(1), i as u8))
+        .chain(
+            // A text of a whole number of chunks ends with an empty one.
+            bytes.len().is_multiple_of(50)
+                .then(|| chunk(severity, &[], id.max(1), (bytes.len() / 50) as u8)),
+        )
+        .collect()
 }
 
-fn truncate(s: &str, n: usize) -> &str {
-    if s.len() <= n {
-        return s;
-    }
-    let mut end = n;
-    while !s.is_char_boundary(end) {
-        end -= 1;
-    }
-    &s[..end]
+fn chunk(severity: MavSeverity, bytes: &[u8], id: u16, chunk_seq: u8) -> MavMessage {
+    let mut text = [0u8; 50];
+    text[..bytes.len()].copy_from_slice(bytes);
+    MavMessage::STATUSTEXT(STATUSTEXT_DATA {
+        severity,
+        text: mavlink::types::CharArray::new(text),
+        id,
+        chunk_seq,
+    })
 }
 
 fn ack(command: MavCmd, result: MavResult, peer: Peer) -> MavMessage {
@@ -273,6 +283,14 @@ impl Core {
         self.revision = self.revision.max(tuning.revision);
     }
 
+    /// Queues STATUSTEXT `text` (chunked when long) to `to`.
+    fn say(&mut self, fx: &mut Effects, to: To, (severity, text): (MavSeverity, &str)) {
+        self.statustext_id = self.statustext_id.wrapping_add(1).max(1);
+        for m in statustexts(severity, text, self.statustext_id) {
+            fx.send.push((to, m));
+        }
+    }
+
     fn allowed(&self, system: u8) -> bool {
         self.accept.is_empty() || self.accept.contains(&system)
     }
@@ -354,16 +372,17 @@ impl Core {
                         0,
                     ),
                 ));
-                fx.send.push((
+                self.say(
+                    fx,
                     To::Link(link),
-                    statustext(
+                    (
                         MavSeverity::MAV_SEVERITY_WARNING,
                         &format!(
                             "Mission upload refused: system {} not accepted",
                             from.system
                         ),
                     ),
-                ));
+                );
             }
             MavMessage::MISSION_COUNT(_)
             | MavMessage::MISSION_ITEM_INT(_)
@@ -446,16 +465,17 @@ impl Core {
         if commands::commands_the_vehicle(&request) && !self.allowed(from.system) {
             self.counters.refused_senders += 1;
             self.answer(link, from, p.command, key, MavResult::MAV_RESULT_DENIED, fx);
-            fx.send.push((
+            self.say(
+                fx,
                 To::Link(link),
-                statustext(
+                (
                     MavSeverity::MAV_SEVERITY_WARNING,
                     &format!(
                         "Command refused: system {} is not an accepted GCS",
                         from.system
                     ),
                 ),
-            ));
+            );
             return;
         }
         match request {
@@ -482,14 +502,15 @@ impl Core {
                         fx.send.push((To::Link(link), m));
                     }
                     None => {
-                        self.answer(
-                            link,
-                            from,
-                            p.command,
-                            key,
-                            MavResult::MAV_RESULT_UNSUPPORTED,
-                            fx,
-                        );
+                        // A message we send, with no data yet (home before a position fix):
+                        // try again later; any other: not ours.
+                        let known = telemetry::DEFAULT_STREAMS.iter().any(|(m, _)| *m == id);
+                        let result = if known {
+                            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+                        } else {
+                            MavResult::MAV_RESULT_UNSUPPORTED
+                        };
+                        self.answer(link, from, p.command, key, result, fx);
                     }
                 }
             }
@@ -507,10 +528,11 @@ impl Core {
             }
             Request::UnknownMode => {
                 self.answer(link, from, p.command, key, MavResult::MAV_RESULT_DENIED, fx);
-                fx.send.push((
+                self.say(
+                    fx,
                     To::Link(link),
-                    statustext(MavSeverity::MAV_SEVERITY_WARNING, "Mode not available"),
-                ));
+                    (MavSeverity::MAV_SEVERITY_WARNING, "Mode not available"),
+                );
             }
             Request::Unsupported => {
                 self.answer(
@@ -588,13 +610,14 @@ impl Core {
                     MavCmd::MAV_CMD_DO_SET_MODE => "Mode change",
                     _ => "Command",
                 };
-                fx.send.push((
+                self.say(
+                    fx,
                     To::All,
-                    statustext(
+                    (
                         MavSeverity::MAV_SEVERITY_WARNING,
                         &format!("{what} refused: {}", s.command.result.reason()),
                     ),
-                ));
+                );
             }
             self.in_flight = None;
         }
@@ -610,13 +633,14 @@ impl Core {
                 MavResult::MAV_RESULT_FAILED,
                 fx,
             );
-            fx.send.push((
+            self.say(
+                fx,
                 To::All,
-                statustext(
+                (
                     MavSeverity::MAV_SEVERITY_ERROR,
                     "Command failed: the commander did not answer",
                 ),
-            ));
+            );
             self.in_flight = None;
         }
         if self.in_flight.is_none()
@@ -637,6 +661,7 @@ impl Core {
     }
 
     fn finish_upload(&mut self, link: usize, upload: Upload, view: &VehicleView, fx: &mut Effects) {
+        let mut refusal = None;
         let flying_mission = view
             .status
             .is_some_and(|s| s.armed && s.mode == FlightMode::Mission);
@@ -644,13 +669,14 @@ impl Core {
         match upload {
             Upload::Clear => {
                 if flying_mission {
-                    fx.send.push((
+                    self.say(
+                        fx,
                         To::Link(link),
-                        statustext(
+                        (
                             MavSeverity::MAV_SEVERITY_WARNING,
                             "Mission not cleared: it is being flown (hold or land first)",
                         ),
-                    ));
+                    );
                     if let Some(p) = self.missions.get_mut(link) {
                         p.finish_upload(
                             MavMissionResult::MAV_MISSION_DENIED,
@@ -689,13 +715,8 @@ impl Core {
                         Ok(id)
                     }
                     Err(e) => {
-                        fx.send.push((
-                            To::Link(link),
-                            statustext(
-                                MavSeverity::MAV_SEVERITY_WARNING,
-                                &format!("Mission refused: {e}"),
-                            ),
-                        ));
+                        // Said after the ACK: a GCS waiting for the ACK drops what comes first.
+                        refusal = Some(format!("Mission refused: {e}"));
                         Err(e.mav_mission_result())
                     }
                 };
@@ -714,6 +735,13 @@ impl Core {
             }
         }
         fx.send.extend(out.into_iter().map(|m| (To::Link(link), m)));
+        if let Some(text) = refusal {
+            self.say(
+                fx,
+                To::Link(link),
+                (MavSeverity::MAV_SEVERITY_WARNING, &text),
+            );
+        }
     }
 
     fn param_set(
@@ -733,38 +761,41 @@ impl Core {
         };
         if !self.allowed(from.system) {
             self.counters.refused_senders += 1;
-            fx.send.push((
+            self.say(
+                fx,
                 To::Link(link),
-                statustext(
+                (
                     MavSeverity::MAV_SEVERITY_WARNING,
                     &format!(
                         "{name} not set: system {} is not an accepted GCS",
                         from.system
                     ),
                 ),
-            ));
+            );
             echo(&self.params, fx);
             return;
         }
         let Some(value) = params::decode(s.param_value, s.param_type) else {
-            fx.send.push((
+            self.say(
+                fx,
                 To::Link(link),
-                statustext(
+                (
                     MavSeverity::MAV_SEVERITY_WARNING,
                     &format!("{name}: unknown type"),
                 ),
-            ));
+            );
             echo(&self.params, fx);
             return;
         };
         if self.pending_param.is_some() {
-            fx.send.push((
+            self.say(
+                fx,
                 To::Link(link),
-                statustext(
+                (
                     MavSeverity::MAV_SEVERITY_WARNING,
                     &format!("{name} not set: busy with another change"),
                 ),
-            ));
+            );
             echo(&self.params, fx);
             return;
         }
@@ -782,10 +813,11 @@ impl Core {
             }
             SetOutcome::Unchanged => echo(&self.params, fx),
             SetOutcome::Refused(why) => {
-                fx.send.push((
+                self.say(
+                    fx,
                     To::Link(link),
-                    statustext(MavSeverity::MAV_SEVERITY_WARNING, &why),
-                ));
+                    (MavSeverity::MAV_SEVERITY_WARNING, &why),
+                );
                 echo(&self.params, fx);
             }
         }
@@ -820,17 +852,18 @@ impl Core {
             p.tick(now_ns, &mut out);
             fx.send.extend(out.into_iter().map(|m| (To::Link(link), m)));
         }
-        if let Some(pending) = &self.pending_param {
+        if let Some(pending) = self.pending_param.clone() {
             let confirmed = applied.0 >= pending.revision && applied.1 >= pending.revision;
             if confirmed || now_ns.saturating_sub(pending.since_ns) > PARAM_TIMEOUT_NS {
                 if !confirmed {
-                    fx.send.push((
+                    self.say(
+                        fx,
                         To::All,
-                        statustext(
+                        (
                             MavSeverity::MAV_SEVERITY_WARNING,
                             "Parameter change not confirmed by the stages yet",
                         ),
-                    ));
+                    );
                 }
                 if let Some(m) = self.params.value_message(pending.index) {
                     fx.send.push((To::All, m));
@@ -869,21 +902,23 @@ impl Core {
                     fx.send.push((To::All, m));
                 }
                 if s.mode != last.mode && s.failsafe && !last.failsafe {
-                    fx.send.push((
+                    self.say(
+                        fx,
                         To::All,
-                        statustext(
+                        (
                             MavSeverity::MAV_SEVERITY_CRITICAL,
                             &format!(
                                 "Failsafe: {} (position estimate lost or stack not whole)",
                                 s.mode.name()
                             ),
                         ),
-                    ));
+                    );
                 }
                 if s.armed != last.armed {
                     let text = if s.armed { "Armed" } else { "Disarmed" };
-                    fx.send
-                        .push((To::All, statustext(MavSeverity::MAV_SEVERITY_INFO, text)));
+                    self.say(fx, To::All, (MavSeverity::MAV_SEVERITY_INFO, text));
+                    // The armed state changes on the wire now, not at the next 1 Hz beat.
+                    fx.send.push((To::All, telemetry::heartbeat(view)));
                 }
             }
             self.store.current = s.mission.current;
@@ -893,28 +928,29 @@ impl Core {
             for role in Role::ALL {
                 let i = role as usize;
                 if restarts[i] > self.restarts[i] {
-                    fx.send.push((
+                    self.say(
+                        fx,
                         To::All,
-                        statustext(
+                        (
                             MavSeverity::MAV_SEVERITY_WARNING,
                             &format!("rtflight-{} restarted ({})", role.name(), restarts[i]),
                         ),
-                    ));
+                    );
                 }
                 if given_up[i] && !self.given_up[i] {
-                    fx.send.push((
+                    self.say(
+                        fx,
                         To::All,
-                        statustext(
+                        (
                             MavSeverity::MAV_SEVERITY_CRITICAL,
                             &format!("rtflight-{} given up: the vehicle lands", role.name()),
                         ),
-                    ));
+                    );
                 }
             }
             self.restarts = restarts;
             self.given_up = given_up;
         }
-        let _ = self.statustext_id;
     }
 }
 
@@ -925,4 +961,321 @@ pub fn items_of(mission: &Mission, home_lat: f64, home_lon: f64) -> Vec<RawItem>
         mission, home_lat, home_lon, &mut out,
     );
     out[..n].to_vec()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::{COMMAND_LONG_DATA, MISSION_COUNT_DATA, MavMissionType};
+    use mavlink::{MavlinkVersion, Message};
+    use rtflight_laws::stages::{CommandOutcome, HomePosition};
+
+    fn core() -> Core {
+        let config = rtflight_config::Config::embedded_default().unwrap();
+        Core::new(1, 2, vec![245, 255], Params::new(config), Store::default())
+    }
+
+    fn header(system: u8) -> MavHeader {
+        MavHeader {
+            system_id: u32::from(system),
+            component_id: 190,
+            sequence: 0,
+        }
+    }
+
+    fn long(command: MavCmd, p1: f32, confirmation: u8, target: u8) -> MavMessage {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p1,
+            param2: 0.0,
+            param3: 0.0,
+            param4: 0.0,
+            param5: 0.0,
+            param6: 0.0,
+            param7: 0.0,
+            command,
+            target_system: target,
+            target_component: 1,
+            confirmation,
+        })
+    }
+
+    fn acks(fx: &Effects) -> Vec<(MavCmd, MavResult, u8, u8)> {
+        fx.send
+            .iter()
+            .filter_map(|(_, m)| match m {
+                MavMessage::COMMAND_ACK(a) => {
+                    Some((a.command, a.result, a.target_system, a.target_component))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn status_with(outcome: CommandOutcome) -> VehicleView {
+        VehicleView {
+            status: Some(VehicleStatus {
+                command: outcome,
+                home: HomePosition {
+                    valid: true,
+                    alt: 488.0,
+                    ..HomePosition::default()
+                },
+                ..VehicleStatus::default()
+            }),
+            ..VehicleView::default()
+        }
+    }
+
+    #[test]
+    fn an_arm_goes_to_the_commander_and_its_outcome_is_the_one_ack() {
+        let mut c = core();
+        c.last_sequence = 41;
+        let mut fx = Effects::default();
+        let view = VehicleView::default();
+        let arm = long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0, 1);
+        c.handle(0, 0, &header(245), &arm, &view, &mut fx);
+        let sent = fx.command.take().expect("no operator command");
+        assert!(sent.arm && sent.immediate);
+        assert_eq!(
+            sent.sequence, 42,
+            "sequence continues above the last one seen"
+        );
+        assert!(acks(&fx).is_empty(), "acked before the commander answered");
+        // A retry while in progress says nothing and is not sent again.
+        fx.send.clear();
+        c.handle(
+            1,
+            0,
+            &header(245),
+            &long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 1, 1),
+            &view,
+            &mut fx,
+        );
+        assert!(fx.command.is_none() && acks(&fx).is_empty());
+        let done = status_with(CommandOutcome {
+            sequence: 42,
+            result: CommandResult::NotSettled,
+        });
+        c.tick(2, 0, &done, (0, 0), None, 0, &mut fx);
+        assert_eq!(
+            acks(&fx),
+            vec![(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+                245,
+                190
+            )]
+        );
+        let texts: Vec<String> = fx
+            .send
+            .iter()
+            .filter_map(|(_, m)| match m {
+                MavMessage::STATUSTEXT(t) => t.text.to_str().ok().map(str::to_owned),
+                _ => None,
+            })
+            .collect();
+        assert!(
+            texts.iter().any(|t| t.starts_with("Arming refused")),
+            "{texts:?}"
+        );
+        // A late retry gets the same answer again, and nothing is executed.
+        fx = Effects::default();
+        c.handle(
+            3,
+            0,
+            &header(245),
+            &long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 2, 1),
+            &done,
+            &mut fx,
+        );
+        assert!(fx.command.is_none());
+        assert_eq!(acks(&fx).len(), 1);
+    }
+
+    #[test]
+    fn a_stranger_cannot_arm_and_a_command_for_another_system_is_ignored() {
+        let mut c = core();
+        let mut fx = Effects::default();
+        let view = VehicleView::default();
+        c.handle(
+            0,
+            0,
+            &header(42),
+            &long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0, 1),
+            &view,
+            &mut fx,
+        );
+        assert!(fx.command.is_none());
+        assert_eq!(acks(&fx)[0].1, MavResult::MAV_RESULT_DENIED);
+        let mut fx = Effects::default();
+        c.handle(
+            0,
+            0,
+            &header(245),
+            &long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0, 7),
+            &view,
+            &mut fx,
+        );
+        assert!(fx.command.is_none() && fx.send.is_empty());
+        assert_eq!(c.counters.not_for_us, 1);
+        // Reads are open to anyone.
+        let mut fx = Effects::default();
+        c.handle(
+            0,
+            1,
+            &header(42),
+            &long(MavCmd::MAV_CMD_REQUEST_MESSAGE, 148.0, 0, 1),
+            &view,
+            &mut fx,
+        );
+        assert!(
+            fx.send
+                .iter()
+                .any(|(to, m)| *to == To::Link(1) && matches!(m, MavMessage::AUTOPILOT_VERSION(_)))
+        );
+    }
+
+    #[test]
+    fn a_refused_upload_is_acked_with_the_reason_first_and_publishes_nothing() {
+        let mut c = core();
+        let view = status_with(CommandOutcome::default());
+        let mut fx = Effects::default();
+        let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: 1,
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        });
+        c.handle(0, 0, &header(245), &count, &view, &mut fx);
+        let bad = RawItem {
+            command: 178,
+            frame: 2,
+            ..RawItem::default()
+        };
+        let peer = Peer {
+            system: 245,
+            component: 190,
+        };
+        let vehicle = Peer {
+            system: 1,
+            component: 1,
+        };
+        let item = rtflight_link::gcs::mission::item_message(vehicle, 0, &bad, false);
+        let _ = peer;
+        fx.send.clear();
+        c.handle(1, 0, &header(245), &item, &view, &mut fx);
+        assert!(fx.mission.is_none());
+        let first = fx.send.first().map(|(_, m)| m.clone());
+        let Some(MavMessage::MISSION_ACK(a)) = first else {
+            panic!("the ACK is not first: {:?}", fx.send)
+        };
+        assert_eq!(a.mavtype, MavMissionResult::MAV_MISSION_UNSUPPORTED);
+        assert!(matches!(
+            fx.send.get(1),
+            Some((_, MavMessage::STATUSTEXT(_)))
+        ));
+    }
+
+    #[test]
+    fn a_long_statustext_is_chunked_and_a_short_one_is_not() {
+        let one = statustexts(MavSeverity::MAV_SEVERITY_INFO, "short", 9);
+        assert_eq!(one.len(), 1);
+        let text = "x".repeat(120);
+        let many = statustexts(MavSeverity::MAV_SEVERITY_INFO, &text, 9);
+        assert_eq!(many.len(), 3);
+        for (i, m) in many.iter().enumerate() {
+            let MavMessage::STATUSTEXT(t) = m else {
+                panic!()
+            };
+            assert_eq!((t.id, t.chunk_seq), (9, i as u8));
+        }
+        assert_eq!(
+            statustexts(MavSeverity::MAV_SEVERITY_INFO, &"y".repeat(100), 3).len(),
+            3
+        );
+    }
+
+    /// xorshift64*: deterministic random bytes without a dependency.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        }
+    }
+
+    #[test]
+    fn random_frames_on_the_receive_path_never_panic_and_the_core_still_answers() {
+        // Every message id the dialect knows, decoded from random payloads (what a hostile or
+        // broken link can make the crate hand us), from random senders, on random links.
+        let ids: Vec<u32> = (0..20_000u32)
+            .filter(|id| MavMessage::parse(MavlinkVersion::V2, *id, &[0u8; 255]).is_ok())
+            .collect();
+        assert!(ids.len() > 100, "only {} message ids", ids.len());
+        let mut rng = Rng(0x5eed);
+        let mut c = core();
+        let mut fx = Effects::default();
+        let mut decoded = 0;
+        for step in 0..200_000u64 {
+            let id = ids[(rng.next() % ids.len() as u64) as usize];
+            let len = (rng.next() % 256) as usize;
+            let payload: Vec<u8> = (0..len).map(|_| rng.next() as u8).collect();
+            let Ok(message) = MavMessage::parse(MavlinkVersion::V2, id, &payload) else {
+                continue;
+            };
+            decoded += 1;
+            let sender = if rng.next().is_multiple_of(2) {
+                245
+            } else {
+                (rng.next() % 256) as u8
+            };
+            let view = if rng.next().is_multiple_of(3) {
+                status_with(CommandOutcome {
+                    sequence: (rng.next() % 64) as u32,
+                    result: CommandResult::from_u8((rng.next() % 12) as u8),
+                })
+            } else {
+                VehicleView::default()
+            };
+            c.handle(
+                step * 1_000_000,
+                (rng.next() % 3) as usize,
+                &header(sender),
+                &message,
+                &view,
+                &mut fx,
+            );
+            if step.is_multiple_of(16) {
+                c.tick(
+                    step * 1_000_000,
+                    step as u32,
+                    &view,
+                    (0, 0),
+                    None,
+                    0,
+                    &mut fx,
+                );
+            }
+            fx = Effects::default();
+        }
+        assert!(decoded > 100_000, "only {decoded} frames decoded");
+        // Still answering.
+        let mut fx = Effects::default();
+        c.handle(
+            0,
+            0,
+            &header(255),
+            &long(MavCmd::MAV_CMD_REQUEST_MESSAGE, 148.0, 0, 1),
+            &VehicleView::default(),
+            &mut fx,
+        );
+        assert!(
+            fx.send
+                .iter()
+                .any(|(_, m)| matches!(m, MavMessage::AUTOPILOT_VERSION(_)))
+        );
+    }
 }

@@ -102,9 +102,10 @@ impl Bus {
         self.statuses[1].drain();
     }
 
-    fn view(&self, mission_id: u32, supervisor_degraded: bool) -> VehicleView {
+    fn view(&self, store: &Store, supervisor_degraded: bool) -> VehicleView {
+        let status = self.status.latest().map(|s| s.value);
         VehicleView {
-            status: self.status.latest().map(|s| s.value),
+            status,
             local: self.local.latest().map(|s| s.value),
             global: self.global.latest().map(|s| s.value),
             attitude: self.attitude.latest().map(|s| s.value.q),
@@ -115,7 +116,10 @@ impl Bus {
                 .latest()
                 .map(|s| -s.value.thrust_body.z),
             stack_degraded: supervisor_degraded,
-            mission_id,
+            mission_id: store.id,
+            current_command: status
+                .and_then(|s| store.items.get(usize::from(s.mission.current)))
+                .map(|i| i.command),
         }
     }
 }
@@ -221,7 +225,7 @@ fn run() -> Result<(), String> {
         bus.drain();
         let supervisor = bus.supervisor.latest().map(|s| s.value);
         let degraded = supervisor.is_some_and(|s| s.any_given_up());
-        let view = bus.view(core.store.id, degraded);
+        let view = bus.view(&core.store, degraded);
         let now_ns = start.elapsed().as_nanos() as u64;
         for (i, link) in links.iter().enumerate() {
             // Bounded per tick: a flood on one link cannot starve the others.

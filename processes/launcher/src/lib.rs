@@ -305,6 +305,9 @@ impl std::error::Error for LaunchError {}
 const READY_TIMEOUT: Duration = Duration::from_secs(30);
 /// Grace between SIGTERM and SIGKILL when stopping a child.
 const STOP_GRACE: Duration = Duration::from_secs(3);
+/// How long the ground-station endpoint outlives the flight, so that the ground station
+/// sees its end (two heartbeats).
+const GCS_LINGER: Duration = Duration::from_secs(2);
 /// The supervision loop wakes at least this often (a death wakes it at once).
 const SUPERVISION_TICK: Duration = Duration::from_millis(2);
 /// After giving up on a role, how long (wall) the vehicle failsafe may take to bring the
@@ -695,6 +698,21 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             .as_secs_f64();
     }
 
+    // A ground station sees the end of the flight (the disarmed heartbeat, the mission
+    // complete) before its endpoint stops.
+    if let Some(g) = gcs.as_mut()
+        && report.interrupted.is_none()
+    {
+        let until = Instant::now() + GCS_LINGER;
+        while Instant::now() < until {
+            supervisor.poll(SUPERVISION_TICK);
+            monitor.drain();
+            let _ = g.poll(|| {
+                node.try_cleanup_dead_nodes();
+            });
+        }
+    }
+
     // 5. Final figures, then stop everything.
     monitor.drain();
     if let Some(p) = supervisor.status(Role::Plant) {
@@ -719,6 +737,13 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     if let Some(s) = monitor.vehicle.latest() {
         report.summary.waypoints_reached = u32::from(s.value.mission.reached);
         report.summary.completed = s.value.mission_completed;
+        // A mission the ground station uploaded replaced the start-up one.
+        if s.value.mission_id > 0 {
+            report.summary.mission =
+                format!("uploaded by the ground station (id {})", s.value.mission_id);
+            report.summary.waypoints_total = u32::from(s.value.mission.count);
+            report.summary.final_position_error_m = f64::NAN;
+        }
     }
     // The source stopped on its own (its simulator went away) before the mission ended.
     if let Some(p) = supervisor.status(Role::Plant)

@@ -309,8 +309,15 @@ impl ReferenceSim {
 }
 
 /// Where the mission ends, in home-relative NED [m]: the last item's target (a landing ends
-/// on the ground below the last position).
+/// on the ground below the last position, a return to launch at home).
 pub fn mission_final_target(mission: &Mission, home_lat: f64, home_lon: f64) -> Vec3d {
+    if mission
+        .items()
+        .last()
+        .is_some_and(|i| i.kind == ItemKind::ReturnToLaunch)
+    {
+        return Vec3d::zeros();
+    }
     let projection = MapProjection::new(home_lat, home_lon);
     let items = mission.items();
     let mut north_east = (0.0, 0.0);

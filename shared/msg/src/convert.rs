@@ -292,6 +292,8 @@ wire! {
         mission_completed: bool,
         /// Home set.
         home_valid: bool,
+        /// Pre-arm checks pass.
+        armable: bool,
         /// `CommandResult as u8` of the last command.
         command_result: u8,
         /// Sequence number of the last command.
@@ -318,6 +320,7 @@ wire! {
         mission_finished: v.mission.finished,
         mission_completed: v.mission_completed,
         home_valid: v.home.valid,
+        armable: v.armable,
         command_result: v.command.result as u8,
         command_sequence: v.command.sequence,
         mission_id: v.mission_id,
@@ -351,6 +354,7 @@ wire! {
                 sequence: s.command_sequence,
                 result: CommandResult::from_u8(s.command_result),
             },
+            armable: s.armable,
         }
     }
 }

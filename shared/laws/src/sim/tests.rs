@@ -60,3 +60,21 @@ fn final_target_of_a_landing_mission_is_on_the_ground_below_the_last_position() 
     .unwrap();
     assert!((mission_final_target(&m, 47.0, 8.0) - Vec3d::new(1.0, 1.0, -5.0)).norm() < 1e-6);
 }
+
+#[test]
+fn a_mission_ending_with_a_return_ends_at_home() {
+    let m = Mission::new(&[
+        crate::mission::MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 5.0),
+        crate::mission::MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Local {
+                north: 30.0,
+                east: 0.0,
+            },
+            5.0,
+        ),
+        crate::mission::MissionItem::new(ItemKind::ReturnToLaunch, Horizontal::Here, f32::NAN),
+    ])
+    .unwrap();
+    assert_eq!(mission_final_target(&m, 47.0, 8.0), Vec3d::zeros());
+}

@@ -483,6 +483,13 @@ impl CommanderStage {
                 conditions.hold_request = r.hold;
             }
         }
+        // PX4 `Commander::updateHomePositionYaw`/`set_home_position`: home follows a valid
+        // estimate on the ground until arming fixes it.
+        if self.mode == FlightMode::Standby && estimate_valid && global_valid {
+            self.set_home(&lp, inputs.global_position.map(|g| g.value));
+        }
+        let armable = self.mode == FlightMode::Standby
+            && arm_refusal(&conditions, global_valid, false).is_none();
         let mut next = next_mode(self.mode, &conditions);
         // Arm and start in one command: both transitions in the same step.
         if next == FlightMode::Ready && self.mode == FlightMode::Standby {
@@ -589,6 +596,7 @@ impl CommanderStage {
                 mission_id: self.mission_id,
                 home: self.home,
                 command: self.outcome,
+                armable,
             },
             setpoint,
         }
@@ -602,10 +610,11 @@ impl CommanderStage {
         global_valid: bool,
     ) -> Option<CommandResult> {
         let on_ground = matches!(self.mode, FlightMode::Standby | FlightMode::Ready);
-        if r.arm && self.mode == FlightMode::Standby {
-            if let Some(why) = arm_refusal(c, global_valid, r.force) {
-                return Some(why);
-            }
+        if r.arm
+            && self.mode == FlightMode::Standby
+            && let Some(why) = arm_refusal(c, global_valid, r.force)
+        {
+            return Some(why);
         }
         if r.disarm && !on_ground && !c.landed && !r.force {
             return Some(CommandResult::NotLanded);

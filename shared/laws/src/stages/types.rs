@@ -102,9 +102,12 @@ pub struct VehicleStatus {
     pub home: HomePosition,
     /// The outcome of the last operator command.
     pub command: CommandOutcome,
+    /// A ground station's arm request would be accepted now (PX4's pre-arm checks pass).
+    pub armable: bool,
 }
 
-/// Home (PX4 `home_position`), set when the vehicle arms.
+/// Home (PX4 `home_position`): follows the position estimate while the vehicle is disarmed
+/// and the estimate is valid, and stays where the vehicle armed.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct HomePosition {
     /// Home has been set.

@@ -150,6 +150,8 @@ pub struct VehicleView {
     pub stack_degraded: bool,
     /// Mission identity (opaque id) of the mission the GCS downloads.
     pub mission_id: u32,
+    /// MAV_CMD of the mission item being flown.
+    pub current_command: Option<u16>,
 }
 
 /// What the HEARTBEAT's system status says: standby on the ground, active armed, critical in
@@ -243,9 +245,14 @@ pub fn build(
                 | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
                 | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
                 | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+            let sensors = sensors | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
             let mut health = sensors;
             if !view.gps.is_some_and(|g| g.fix_3d) {
                 health &= !MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS;
+            }
+            // The pre-arm bit is what MAVSDK's `is_armable` reads.
+            if !view.status.is_some_and(|s| s.armable || s.armed) {
+                health &= !MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
             }
             if view.stack_degraded {
                 health = MavSysStatusSensor::empty();
@@ -366,10 +373,21 @@ pub fn build(
         }
         id::EXTENDED_SYS_STATE => {
             let s = view.status?;
+            // Armed on the ground is on the ground (the land detector needs a moment after
+            // arming); the item being flown tells a mission's takeoff and landing.
             let landed_state = match s.mode {
-                _ if !s.armed || s.land.landed => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+                FlightMode::Standby | FlightMode::Ready => {
+                    MavLandedState::MAV_LANDED_STATE_ON_GROUND
+                }
+                _ if s.land.landed => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
                 FlightMode::Takeoff => MavLandedState::MAV_LANDED_STATE_TAKEOFF,
                 FlightMode::Land => MavLandedState::MAV_LANDED_STATE_LANDING,
+                FlightMode::Mission if view.current_command == Some(22) => {
+                    MavLandedState::MAV_LANDED_STATE_TAKEOFF
+                }
+                FlightMode::Mission if view.current_command == Some(21) => {
+                    MavLandedState::MAV_LANDED_STATE_LANDING
+                }
                 _ => MavLandedState::MAV_LANDED_STATE_IN_AIR,
             };
             Some(MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
@@ -555,6 +573,37 @@ mod tests {
                 .count();
         }
         assert_eq!(n, 100, "100 Hz over one second");
+    }
+
+    #[test]
+    fn armed_on_the_ground_is_on_the_ground_and_a_mission_takeoff_is_a_takeoff() {
+        let state = |v: &VehicleView| match build(id::EXTENDED_SYS_STATE, v, 0, 0) {
+            Some(MavMessage::EXTENDED_SYS_STATE(e)) => e.landed_state,
+            other => panic!("{other:?}"),
+        };
+        let v = view(true, FlightMode::Ready);
+        assert_eq!(state(&v), MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+        let mut v = view(true, FlightMode::Mission);
+        v.current_command = Some(22);
+        assert_eq!(state(&v), MavLandedState::MAV_LANDED_STATE_TAKEOFF);
+        v.current_command = Some(16);
+        assert_eq!(state(&v), MavLandedState::MAV_LANDED_STATE_IN_AIR);
+        v.current_command = Some(21);
+        assert_eq!(state(&v), MavLandedState::MAV_LANDED_STATE_LANDING);
+    }
+
+    #[test]
+    fn sys_status_reports_the_pre_arm_checks_as_health() {
+        let health = |v: &VehicleView| match build(id::SYS_STATUS, v, 0, 0) {
+            Some(MavMessage::SYS_STATUS(s)) => s.onboard_control_sensors_health,
+            other => panic!("{other:?}"),
+        };
+        let mut v = view(false, FlightMode::Standby);
+        assert!(!health(&v).contains(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK));
+        if let Some(s) = v.status.as_mut() {
+            s.armable = true;
+        }
+        assert!(health(&v).contains(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK));
     }
 
     #[test]

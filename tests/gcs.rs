@@ -1,0 +1,337 @@
+//! The ground-station endpoint `rtflight-gcs`, with the real processes and real clients no
+//! one here wrote: MAVSDK (its C++ core, from PyPI's `mavsdk` wheel) and pymavlink, both
+//! installed into the test command's virtualenv. Each test flies its own vehicle on its own
+//! UDP ports; the peers' verdicts are JSON lines (tests/peers/).
+
+#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use common::*;
+use std::time::Duration;
+
+/// The virtualenv's Python with pymavlink and mavsdk (the README's test command installs
+/// them; without them these tests fail, they never skip).
+fn python() -> std::path::PathBuf {
+    let py = repo(".venv/bin/python");
+    let ok = std::process::Command::new(&py)
+        .args(["-c", "import pymavlink, mavsdk"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        ok,
+        "{} with pymavlink and mavsdk is missing: run the README's test command (./scripts/test-all.sh), which installs them",
+        py.display()
+    );
+    py
+}
+
+/// Runs `script args…` to its end (at most `timeout`) and returns its JSON verdict and
+/// whether it passed.
+fn peer(script: &str, args: &[&str], timeout: Duration) -> (serde_json::Value, bool, String) {
+    let mut child = std::process::Command::new(python())
+        .arg(repo(&format!("tests/peers/{script}")))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + timeout;
+    while child.try_wait().unwrap().is_none() {
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{script} {args:?} did not finish within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    let line = stdout.lines().last().unwrap_or("").to_owned();
+    let v: serde_json::Value = serde_json::from_str(&line)
+        .unwrap_or_else(|e| panic!("{script}: not JSON ({e}):\n{stdout}\n{stderr}"));
+    (v, out.status.success(), stderr)
+}
+
+/// A config for a vehicle flown by a ground station on `port` (and nothing else), plus
+/// `extra` lines in `[gcs]`.
+fn gcs_config(tag: &str, port: u16, extra: &[(&str, &str)]) -> (String, std::path::PathBuf) {
+    let link = format!("\"udpout:127.0.0.1:{port}\"");
+    let mut replace = vec![("link_0", link.as_str()), ("link_1", "\"\"")];
+    replace.extend_from_slice(extra);
+    unique_config(tag, &replace)
+}
+
+fn finish(mut stack: Stack, timeout: Duration) -> Finished {
+    let out = stack.wait(timeout);
+    assert_nothing_left(&stack);
+    remove_management_file(&stack.vehicle);
+    out
+}
+
+#[test]
+fn operator_gcs_needs_real_time() {
+    let (vehicle, config) = unique_config("gcsnort", &[]);
+    let stack = Stack::fly(&vehicle, &config, &["--operator", "gcs"]);
+    let out = finish(stack, Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(out.stderr.contains("--realtime"), "{}", out.stderr);
+}
+
+#[test]
+fn a_ground_station_lists_sets_a_live_gain_and_gets_one_answer_per_command() {
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config("gcsparams", port, &[]);
+    let stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--realtime",
+            "--operator",
+            "gcs",
+            "--duration",
+            "45",
+            "--json",
+        ],
+    );
+    let p = port.to_string();
+    let (params, ok, err) = peer("gcs_peer.py", &["params", &p], Duration::from_secs(60));
+    assert!(ok, "params: {params}\n{err}");
+    assert!(params["param_count"].as_u64().unwrap() > 50, "{params}");
+    let (dup, ok, err) = peer("gcs_peer.py", &["duplicate", &p], Duration::from_secs(60));
+    assert!(ok, "duplicate: {dup}\n{err}");
+    let (numbers, ok, err) = peer("gcs_peer.py", &["numbers", &p], Duration::from_secs(90));
+    assert!(ok, "numbers: {numbers}\n{err}");
+    eprintln!("gcs numbers: {numbers}");
+    let out = finish(stack, Duration::from_secs(90));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let j = json(&out);
+    assert_eq!(j["gcs"]["restarts"], 0, "{j}");
+    // The endpoint saw the retry and did not execute it (its own count).
+    assert!(out.stderr.contains("retries"), "{}", out.stderr);
+}
+
+#[test]
+fn on_a_signed_link_unsigned_frames_are_dropped_and_counted() {
+    let port = free_udp_port();
+    let dir = temp_dir("gcssign");
+    let key = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff";
+    let key_file = dir.join("key");
+    std::fs::write(&key_file, key).unwrap();
+    let key_value = format!("{:?}", key_file.display().to_string());
+    let (vehicle, config) = gcs_config("gcssign", port, &[("signing_key_file", &key_value)]);
+    let stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--realtime", "--operator", "gcs", "--duration", "20"],
+    );
+    let p = port.to_string();
+    let (v, ok, err) = peer(
+        "gcs_peer.py",
+        &["signing", &p, key],
+        Duration::from_secs(60),
+    );
+    assert!(ok, "signing: {v}\n{err}");
+    let out = finish(stack, Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let dropped: u64 = out
+        .stderr
+        .lines()
+        .find_map(|l| {
+            l.strip_suffix(" unsigned frames dropped")
+                .and_then(|l| l.rsplit(' ').next())
+                .and_then(|n| n.parse().ok())
+        })
+        .unwrap_or_else(|| panic!("no unsigned-frame count:\n{}", out.stderr));
+    assert!(dropped >= 1, "{}", out.stderr);
+}
+
+#[test]
+fn a_bad_signing_key_file_is_refused_at_start() {
+    let dir = temp_dir("gcsbadkey");
+    let key_file = dir.join("key");
+    std::fs::write(&key_file, "not a key").unwrap();
+    let key_value = format!("{:?}", key_file.display().to_string());
+    let (vehicle, config) = gcs_config(
+        "gcsbadkey",
+        free_udp_port(),
+        &[("signing_key_file", &key_value)],
+    );
+    let stack = Stack::fly(&vehicle, &config, &["--realtime", "--operator", "gcs"]);
+    let out = finish(stack, Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("[gcs] signing_key_file") && out.stderr.contains("64 hex digits"),
+        "{}",
+        out.stderr
+    );
+}
+
+/// pymavlink uploads a good mission, has broken ones refused (the good one stays), downloads
+/// it back, arms and starts; random frames hit the link mid-flight, and the endpoint is
+/// killed at the second waypoint: the flight goes on, the endpoint comes back, the mission
+/// lands.
+#[test]
+fn a_ground_station_flies_its_mission_through_random_frames_and_a_killed_endpoint() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config("gcsmission", port, &[]);
+    let stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--realtime",
+            "--operator",
+            "gcs",
+            "--duration",
+            "200",
+            "--json",
+        ],
+    );
+    // The endpoint's pid, for the peer to kill.
+    let pid_file = temp_dir("gcsmission").join("gcs.pid");
+    let needle = config.display().to_string();
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    let pid = loop {
+        if let Some((pid, _)) = processes_with(&needle)
+            .into_iter()
+            .find(|(_, cmd)| cmd.contains("rtflight-gcs"))
+        {
+            break pid;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "rtflight-gcs did not start"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::fs::write(&pid_file, pid.to_string()).unwrap();
+    let p = port.to_string();
+    let (v, ok, err) = peer(
+        "gcs_peer.py",
+        &[
+            "mission",
+            &p,
+            "--kill-gcs-at",
+            "2",
+            "--gcs-pid-file",
+            &pid_file.display().to_string(),
+        ],
+        Duration::from_secs(200),
+    );
+    assert!(ok, "mission: {v}\n{err}");
+    let out = finish(stack, Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let j = json(&out);
+    assert_eq!(j["completed"], true, "{j}");
+    assert_eq!(j["gcs"]["restarts"], 1, "{j}");
+    assert!(j["failure"].is_null(), "{j}");
+}
+
+/// MAVSDK, a strict client: it waits for a position, uploads a four-waypoint mission, arms
+/// and starts it, follows the telemetry to the landing, and the mission it downloads equals
+/// the one it uploaded.
+#[test]
+fn mavsdk_flies_a_four_waypoint_mission_to_the_landing() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config("gcsmavsdk", port, &[]);
+    let stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--realtime",
+            "--operator",
+            "gcs",
+            "--duration",
+            "240",
+            "--json",
+        ],
+    );
+    let (v, ok, err) = peer(
+        "mavsdk_mission.py",
+        &[&port.to_string()],
+        Duration::from_secs(240),
+    );
+    assert!(ok, "mavsdk: {v}\n{err}");
+    assert_eq!(v["download_equal"], true, "{v}");
+    assert_eq!(v["mission_finished"], true, "{v}");
+    assert_eq!(v["landed_disarmed"], true, "{v}");
+    for d in v["waypoint_min_dist_m"].as_array().unwrap() {
+        assert!(
+            d.as_f64().unwrap() < 2.0,
+            "a waypoint was not flown to: {v}"
+        );
+    }
+    let out = finish(stack, Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert_eq!(json(&out)["completed"], true);
+}
+
+/// A QGroundControl `.plan` file: rtflight's importer gives the items MAVSDK's
+/// `import_qgroundcontrol_mission` gives for the same file.
+#[test]
+fn a_qgc_plan_imports_as_mavsdk_imports_it() {
+    let plan = repo("config/missions/qgc-survey.plan");
+    let ours = rtflight_config::load_mission(&plan).unwrap();
+    let raw = ours.raw.expect("a plan keeps its items");
+    let (v, ok, err) = peer(
+        "mavsdk_mission.py",
+        &["--plan", &plan.display().to_string()],
+        Duration::from_secs(60),
+    );
+    assert!(ok, "mavsdk import: {v}\n{err}");
+    let theirs = v["mission_items"]
+        .as_array()
+        .unwrap_or_else(|| panic!("no items: {v}"));
+    assert_eq!(theirs.len(), raw.len(), "{v}");
+    let num = |x: &serde_json::Value| x.as_f64().unwrap_or(f64::NAN);
+    let same = |a: f32, b: &serde_json::Value| {
+        (a.is_nan() && num(b).is_nan()) || (f64::from(a) - num(b)).abs() < 1e-6
+    };
+    for (i, (r, t)) in raw.iter().zip(theirs).enumerate() {
+        assert_eq!(
+            u64::from(r.command),
+            t["command"].as_u64().unwrap(),
+            "item {i}: {t}"
+        );
+        assert_eq!(
+            u64::from(r.frame),
+            t["frame"].as_u64().unwrap(),
+            "item {i}: {t}"
+        );
+        assert_eq!(i64::from(r.x), t["x"].as_i64().unwrap(), "item {i}: {t}");
+        assert_eq!(i64::from(r.y), t["y"].as_i64().unwrap(), "item {i}: {t}");
+        assert!(same(r.z, &t["z"]), "item {i}: {t}");
+        for (k, p) in [r.param1, r.param2, r.param3, r.param4].iter().enumerate() {
+            assert!(
+                same(*p, &t[format!("param{}", k + 1)]),
+                "item {i} param{}: {t}",
+                k + 1
+            );
+        }
+    }
+}
+
+/// `rtflight fly --mission x.plan` flies the plan's mission (lockstep), to its return home.
+#[test]
+fn a_qgc_plan_is_flown_by_the_stack_to_its_return_home() {
+    let _heavy = heavy();
+    let (vehicle, config) = unique_config(
+        "gcsplan",
+        &[("RTL_RETURN_ALT", "15.0"), ("RTL_DESCEND_ALT", "10.0")],
+    );
+    let plan = repo("config/missions/qgc-survey.plan");
+    let stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--mission", &plan.display().to_string(), "--json"],
+    );
+    let out = finish(stack, Duration::from_secs(300));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let j = json(&out);
+    assert_eq!(j["completed"], true, "{j}");
+    assert_eq!(j["landed"], true, "{j}");
+    assert_eq!(j["mission"], "qgc-survey", "{j}");
+}
