@@ -91,8 +91,15 @@ pub fn temp_dir(name: &str) -> std::path::PathBuf {
 }
 
 /// A config file that is the default one with a unique vehicle name (and optional extra
-/// `(key, value)` replacements of whole lines `key = ...`), so tests run in parallel.
+/// `(key, value)` replacements of whole lines `key = ...`), so tests run in parallel. The
+/// ground-station endpoint is off (`[gcs] enabled = false`) unless a replacement turns it on:
+/// the tests of the control loop measure the loop alone, and `tests/gcs.rs` runs it.
 pub fn unique_config(tag: &str, replace: &[(&str, &str)]) -> (String, std::path::PathBuf) {
+    let mut replace = replace.to_vec();
+    if !replace.iter().any(|(k, _)| *k == "enabled") {
+        replace.push(("enabled", "false"));
+    }
+    let replace = replace.as_slice();
     let vehicle = format!(
         "t{}{}",
         tag.chars()
@@ -256,11 +263,12 @@ impl Stack {
             .collect()
     }
 
-    /// The processes of this stack that were not started as spares.
+    /// The role processes of this stack that were not started as spares (the ground-station
+    /// endpoint, beside the loop, is not one).
     pub fn primaries(&self) -> Vec<(i32, String)> {
         self.children()
             .into_iter()
-            .filter(|(pid, _)| !is_spare(*pid))
+            .filter(|(pid, cmd)| !is_spare(*pid) && !cmd.contains("rtflight-gcs"))
             .collect()
     }
 

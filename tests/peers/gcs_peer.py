@@ -100,15 +100,28 @@ def item(seq, cmd, lat=0.0, lon=0.0, alt=0.0, p1=0.0, p2=0.0, p4=float("nan"), f
     return (frame, cmd, p1, p2, 0.0, p4, int(round(lat * 1e7)), int(round(lon * 1e7)), float(alt))
 
 
+REACHED = []
+TEXTS = []
+
+
+def note(msg):
+    """Keeps the events an exchange would otherwise swallow."""
+    if msg.get_type() == "MISSION_ITEM_REACHED" and msg.seq not in REACHED:
+        REACHED.append(msg.seq)
+    elif msg.get_type() == "STATUSTEXT":
+        TEXTS.append(msg.text)
+
+
 def upload(m, items, timeout=5):
     """Uploads `items`; returns the MISSION_ACK type (None on timeout)."""
     m.mav.mission_count_send(1, 1, len(items), mav.MAV_MISSION_TYPE_MISSION)
     deadline = time.time() + timeout
     while time.time() < deadline:
-        r = m.recv_match(
-            type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=1
-        )
+        r = m.recv_match(blocking=True, timeout=1)
         if r is None:
+            continue
+        note(r)
+        if r.get_type() not in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"):
             continue
         if r.get_type() == "MISSION_ACK":
             return r.type
@@ -354,6 +367,30 @@ def blast(m, n=2000, seed=7):
     return n
 
 
+def refused_uploads(m, good):
+    """Broken uploads, each refused with its result, the flying mission unchanged."""
+    # Unsupported item (DO_CHANGE_SPEED at index 1): refused with UNSUPPORTED, item named.
+    bad = [good[0], (mav.MAV_FRAME_MISSION, mav.MAV_CMD_DO_CHANGE_SPEED, 1, 5, -1, 0, 0, 0, 0.0), good[3]]
+    del TEXTS[:]
+    r = upload(m, bad)
+    out["unsupported_upload"] = r
+    check(r == mav.MAV_MISSION_UNSUPPORTED, f"unsupported item: {r}")
+    text = wait(m, "STATUSTEXT", 2, lambda t: "Mission refused" in t.text)
+    texts = TEXTS + ([text.text] if text else [])
+    refusal = next((t for t in texts if "Mission refused" in t), None)
+    out["refusal_text"] = refusal
+    check(refusal is not None and "item 1" in refusal, f"refusal text names no item: {texts}")
+    # Malformed: a land that is not last, and a latitude out of range.
+    r = upload(m, [good[0], good[3], good[1]])
+    out["land_not_last_upload"] = r
+    check(r not in (None, mav.MAV_MISSION_ACCEPTED), "land-not-last accepted")
+    r = upload(m, [good[0], item(1, mav.MAV_CMD_NAV_WAYPOINT, 123.0, HOME[1], 5), good[3]])
+    out["bad_latitude_upload"] = r
+    check(r == mav.MAV_MISSION_INVALID_PARAM5_X, f"bad latitude: {r}")
+    back = download(m)
+    check(same_items(back, good), f"the mission changed after refused uploads: {back}")
+
+
 def cmd_mission(port, kill_at=None, pid_file=None):
     m = connect(port)
     good = [
@@ -364,29 +401,15 @@ def cmd_mission(port, kill_at=None, pid_file=None):
     ]
     r = upload(m, good)
     check(r == mav.MAV_MISSION_ACCEPTED, f"good upload: {r}")
-    # Unsupported item (DO_CHANGE_SPEED at index 1): refused with UNSUPPORTED.
-    bad = [good[0], (mav.MAV_FRAME_MISSION, mav.MAV_CMD_DO_CHANGE_SPEED, 1, 5, -1, 0, 0, 0, 0.0), good[3]]
-    r = upload(m, bad)
-    out["unsupported_upload"] = r
-    check(r == mav.MAV_MISSION_UNSUPPORTED, f"unsupported item: {r}")
-    text = wait(m, "STATUSTEXT", 2, lambda t: "Mission refused" in t.text)
-    check(text is not None and "item 1" in text.text, f"refusal text names no item: {text and text.text}")
-    # Malformed: a land that is not last, and a latitude out of range.
-    r = upload(m, [good[0], good[3], good[1]])
-    out["land_not_last_upload"] = r
-    check(r not in (None, mav.MAV_MISSION_ACCEPTED), "land-not-last accepted")
-    r = upload(m, [good[0], item(1, mav.MAV_CMD_NAV_WAYPOINT, 123.0, HOME[1], 5), good[3]])
-    out["bad_latitude_upload"] = r
-    check(r == mav.MAV_MISSION_INVALID_PARAM5_X, f"bad latitude: {r}")
     back = download(m)
-    check(same_items(back, good), f"download differs from the good upload: {back}")
+    check(same_items(back, good), f"download differs from the upload: {back}")
     check(arm(m), "could not arm")
     a = command(m, mav.MAV_CMD_MISSION_START, [0, 0])
     check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"mission start: {a}")
-    reached = []
     max_alt = 0.0
     min_dist = [1e9] * len(good)
     killed = False
+    refused = False
     blasted = False
     t0 = time.time()
     last_hb = time.time()
@@ -394,21 +417,21 @@ def cmd_mission(port, kill_at=None, pid_file=None):
     landed = False
     while time.time() - t0 < 150:
         msg = m.recv_match(blocking=True, timeout=0.5)
-        if msg is None:
-            gcs_gap = max(gcs_gap, time.time() - last_hb)
+        if msg is None or msg.get_srcComponent() != 1:
             continue
-        if msg.get_srcComponent() != 1:
-            continue
+        note(msg)
         t = msg.get_type()
         if t == "HEARTBEAT":
             gcs_gap = max(gcs_gap, time.time() - last_hb)
             last_hb = time.time()
-            if reached and len(reached) >= len(good) and not (msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED):
+            if len(REACHED) >= len(good) and not (msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED):
                 landed = True
                 break
         elif t == "MISSION_ITEM_REACHED":
-            if msg.seq not in reached:
-                reached.append(msg.seq)
+            # In flight, after the takeoff: broken uploads are refused and the mission flies on.
+            if not refused and msg.seq >= 0:
+                refused = True
+                refused_uploads(m, good)
             if not blasted and msg.seq >= 1:
                 blasted = True
                 out["random_frames_sent"] = blast(m)
@@ -428,12 +451,13 @@ def cmd_mission(port, kill_at=None, pid_file=None):
                     dn = (lat - it[6] * 1e-7) * 111_320.0
                     de = (lon - it[7] * 1e-7) * 111_320.0 * 0.6769
                     min_dist[i] = min(min_dist[i], (dn * dn + de * de) ** 0.5)
-    out["reached"] = reached
+    out["reached"] = REACHED
     out["max_rel_alt_m"] = max_alt
     out["waypoint_min_dist_m"] = [round(d, 2) for i, d in enumerate(min_dist) if good[i][1] == mav.MAV_CMD_NAV_WAYPOINT]
     out["longest_heartbeat_gap_s"] = round(gcs_gap, 2)
     out["landed_disarmed"] = landed
-    check(sorted(reached) == list(range(len(good))), f"items reached: {reached}")
+    check(refused, "no upload was tried in flight")
+    check(sorted(REACHED) == list(range(len(good))), f"items reached: {REACHED}")
     check(all(d < 2.5 for d in out["waypoint_min_dist_m"]), "a waypoint was not flown to")
     check(4.0 < max_alt < 7.0, f"max altitude {max_alt}")
     check(landed, "did not land and disarm")

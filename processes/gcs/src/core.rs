@@ -155,7 +155,9 @@ fn statustexts(severity: MavSeverity, text: &str, id: u16) -> Vec<MavMessage> {
         .map(|(i, c)| chunk(severity, c, id.max(1), i as u8))
         .chain(
             // A text of a whole number of chunks ends with an empty one.
-            bytes.len().is_multiple_of(50)
+            bytes
+                .len()
+                .is_multiple_of(50)
                 .then(|| chunk(severity, &[], id.max(1), (bytes.len() / 50) as u8)),
         )
         .collect()

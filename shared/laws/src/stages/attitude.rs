@@ -253,4 +253,48 @@ mod tests {
         // Level: the rate setpoint rolls the vehicle (roll 0.2) back towards zero roll.
         assert!(s.rates_setpoint().x < 0.0, "{:?}", s.rates_setpoint());
     }
+
+    #[test]
+    fn a_retune_changes_the_gains_between_steps_and_keeps_the_integrator() {
+        let sp = AttitudeSetpoint {
+            q_d: quat_from_euler321(0.3, 0.1, 1.0),
+            thrust_body: Vec3::new(0.0, 0.0, -0.7),
+            yaw_sp_move_rate: 0.0,
+        };
+        let (mut a, mut b) = (stage(), stage());
+        for k in 0..40 {
+            a.step(&inputs(k, Some(sp)));
+            b.step(&inputs(k, Some(sp)));
+        }
+        let same = crate::stages::types::Tuning {
+            revision: 1,
+            position_p: Vec3::zeros(),
+            velocity_p: Vec3::zeros(),
+            velocity_i: Vec3::zeros(),
+            velocity_d: Vec3::zeros(),
+            attitude: AttitudeControlParams {
+                proportional_gain: Vec3::new(4.0, 4.0, 2.8),
+                yaw_weight: 0.4,
+                rate_limit: Vec3::new(3.8, 3.8, 3.5),
+            },
+            rate: RateControlParams {
+                gain_p: Vec3::new(0.15, 0.15, 0.2),
+                gain_i: Vec3::new(0.2, 0.2, 0.1),
+                gain_d: Vec3::new(0.003, 0.003, 0.0),
+                gain_ff: Vec3::zeros(),
+                gain_k: Vec3::repeat(1.0),
+                integrator_limit: Vec3::repeat(0.3),
+            },
+        };
+        // The same gains again: nothing is reset (the integrator carries on).
+        b.retune(&same);
+        assert_eq!(a.step(&inputs(40, Some(sp))), b.step(&inputs(40, Some(sp))));
+        // Twice the roll-rate P gain: a different torque from the next step on.
+        let mut hot = same;
+        hot.rate.gain_p.x *= 2.0;
+        b.retune(&hot);
+        let (ta, tb) = (a.step(&inputs(41, Some(sp))), b.step(&inputs(41, Some(sp))));
+        assert_ne!(ta.torque.x, tb.torque.x);
+        assert_eq!(ta.thrust, tb.thrust);
+    }
 }

@@ -659,3 +659,56 @@ fn new_rows_of_the_table() {
         Ready
     );
 }
+
+#[test]
+fn home_follows_the_estimate_on_the_ground_and_armable_says_when_arming_would_pass() {
+    let mut cmd = commander();
+    let out = cmd.step(&at(0.0, Vec3::new(1.0, 0.0, 0.0), None));
+    assert!(
+        out.status.home.valid,
+        "home before arming (PX4 sets it on a valid estimate)"
+    );
+    assert!(!out.status.armable, "armable before the settle time");
+    let out = cmd.step(&at(6.0, Vec3::new(2.0, 0.0, 0.0), None));
+    assert!(out.status.armable);
+    assert_eq!(out.status.home.position.x, 2.0, "home follows the estimate");
+    cmd.step(&at(
+        6.1,
+        Vec3::new(3.0, 0.0, 0.0),
+        Some(gcs(1, |c| c.arm = true)),
+    ));
+    let out = cmd.step(&at(6.2, Vec3::new(9.0, 0.0, 0.0), None));
+    assert_eq!(
+        out.status.home.position.x, 3.0,
+        "home stays where the vehicle armed"
+    );
+    assert!(!out.status.armable, "armed: nothing to arm");
+}
+
+#[test]
+fn a_cleared_mission_cannot_be_started_and_a_new_one_can() {
+    let mut cmd = armed_commander();
+    cmd.clear_mission(3);
+    let out = cmd.step(&inputs(6.1, true, Some(gcs(2, |c| c.start_mission = true))));
+    assert_eq!(out.status.command.result, CommandResult::NoSuchItem);
+    assert_eq!(out.status.mission.count, 0);
+    assert_eq!(out.status.mission_id, 3);
+    cmd.load_mission(
+        Mission::new(&[MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 4.0)]).unwrap(),
+        4,
+    );
+    let out = cmd.step(&inputs(6.2, true, Some(gcs(3, |c| c.start_mission = true))));
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+    assert_eq!(out.status.mode, FlightMode::Mission);
+    assert_eq!(out.status.mission.count, 1);
+}
+
+#[test]
+fn a_mission_refused_by_validation_leaves_the_old_one_and_is_not_offered_again() {
+    let mut cmd = commander();
+    cmd.refuse_mission(5);
+    assert_eq!(cmd.mission_id(), 5);
+    let out = cmd.step(&inputs(0.0, true, None));
+    assert_eq!(out.status.mission.count, 1, "the loaded mission stays");
+    assert_eq!(out.status.mission_id, 0);
+}
