@@ -10,26 +10,10 @@ mod common;
 use common::*;
 use std::time::Duration;
 
-/// The virtualenv's Python with pymavlink and mavsdk (the README's test command installs
-/// them; without them these tests fail, they never skip).
-fn python() -> std::path::PathBuf {
-    let py = repo(".venv/bin/python");
-    let ok = std::process::Command::new(&py)
-        .args(["-c", "import pymavlink, mavsdk"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    assert!(
-        ok,
-        "{} with pymavlink and mavsdk is missing: run the README's test command (./scripts/test-all.sh), which installs them",
-        py.display()
-    );
-    py
-}
-
 /// Runs `script args…` to its end (at most `timeout`) and returns its JSON verdict and
 /// whether it passed.
 fn peer(script: &str, args: &[&str], timeout: Duration) -> (serde_json::Value, bool, String) {
-    let mut child = std::process::Command::new(python())
+    let mut child = std::process::Command::new(venv_python("pymavlink, mavsdk"))
         .arg(repo(&format!("tests/peers/{script}")))
         .args(args)
         .stdout(std::process::Stdio::piped())
@@ -334,4 +318,23 @@ fn a_qgc_plan_is_flown_by_the_stack_to_its_return_home() {
     assert_eq!(j["completed"], true, "{j}");
     assert_eq!(j["landed"], true, "{j}");
     assert_eq!(j["mission"], "qgc-survey", "{j}");
+}
+
+/// The same ground station over a serial link (a socat pty pair at 115200 baud), through
+/// the transport code the actuator's backend uses.
+#[test]
+fn a_ground_station_on_a_serial_link_reads_and_sets_parameters() {
+    let pty = PtyPair::new(&temp_dir("gcsserial"));
+    let link = format!("\"serial:{}:115200\"", pty.ours.display());
+    let (vehicle, config) = unique_config("gcsserial", &[("link_0", &link), ("link_1", "\"\"")]);
+    let stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--realtime", "--operator", "gcs", "--duration", "25"],
+    );
+    let port = format!("serial:{}:115200", pty.theirs.display());
+    let (v, ok, err) = peer("gcs_peer.py", &["params", &port], Duration::from_secs(60));
+    assert!(ok, "params over serial: {v}\n{err}");
+    let out = finish(stack, Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
 }

@@ -251,21 +251,6 @@ fn the_whole_loop_closed_over_the_simulator_protocol_flies_paper_and_survey_the_
     );
 }
 
-/// The test command's virtualenv Python, with pymavlink (scripts/test-all.sh installs it).
-fn python() -> std::path::PathBuf {
-    let py = repo(".venv/bin/python");
-    let ok = std::process::Command::new(&py)
-        .args(["-c", "import pymavlink, serial"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    assert!(
-        ok,
-        "{} with pymavlink is missing: run the README's test command (./scripts/test-all.sh), which installs it",
-        py.display()
-    );
-    py
-}
-
 /// A pymavlink peer from tests/peers/, its JSON verdict read when it ends.
 struct Peer {
     child: std::process::Child,
@@ -273,7 +258,7 @@ struct Peer {
 
 impl Peer {
     fn start(script: &str, args: &[&str]) -> Self {
-        let child = std::process::Command::new(python())
+        let child = std::process::Command::new(venv_python("pymavlink, serial"))
             .arg(repo(&format!("tests/peers/{script}")))
             .args(args)
             .stdout(std::process::Stdio::piped())
@@ -381,41 +366,6 @@ fn the_bridge_ends_the_flight_when_the_simulator_goes_away() {
         out.stderr
     );
     assert_nothing_left(&stack);
-}
-
-/// A `socat` pty pair (the test command installs socat): (our end, the peer's end).
-struct PtyPair {
-    child: std::process::Child,
-    ours: std::path::PathBuf,
-    theirs: std::path::PathBuf,
-}
-
-impl PtyPair {
-    fn new(dir: &std::path::Path) -> Self {
-        let (ours, theirs) = (dir.join("ttyB"), dir.join("ttyA"));
-        let child = std::process::Command::new("socat")
-            .arg(format!("pty,raw,echo=0,link={}", theirs.display()))
-            .arg(format!("pty,raw,echo=0,link={}", ours.display()))
-            .spawn()
-            .expect("socat is missing: run the README's test command, which installs it");
-        let deadline = std::time::Instant::now() + Duration::from_secs(5);
-        while !(ours.exists() && theirs.exists()) {
-            assert!(std::time::Instant::now() < deadline, "socat made no ptys");
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        Self {
-            child,
-            ours,
-            theirs,
-        }
-    }
-}
-
-impl Drop for PtyPair {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 #[test]

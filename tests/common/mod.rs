@@ -503,3 +503,58 @@ pub fn sim_trajectory(
         String::from_utf8_lossy(&sim.stderr)
     );
 }
+
+/// The test command's virtualenv Python, with the Python `modules` (comma-separated) it must
+/// import (scripts/test-all.sh installs pymavlink, pyserial and mavsdk there; without them
+/// the tests fail, they never skip).
+pub fn venv_python(modules: &str) -> std::path::PathBuf {
+    let py = repo(".venv/bin/python");
+    let ok = std::process::Command::new(&py)
+        .args(["-c", &format!("import {modules}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        ok,
+        "{} with {modules} is missing: run the README's test command (./scripts/test-all.sh), which installs them",
+        py.display()
+    );
+    py
+}
+
+/// A `socat` pty pair (the test command installs socat): (our end, the peer's end).
+pub struct PtyPair {
+    child: std::process::Child,
+    /// The stack's end.
+    pub ours: std::path::PathBuf,
+    /// The peer's end.
+    pub theirs: std::path::PathBuf,
+}
+
+impl PtyPair {
+    /// A pair with its links in `dir`.
+    pub fn new(dir: &std::path::Path) -> Self {
+        let (ours, theirs) = (dir.join("ttyB"), dir.join("ttyA"));
+        let child = std::process::Command::new("socat")
+            .arg(format!("pty,raw,echo=0,link={}", theirs.display()))
+            .arg(format!("pty,raw,echo=0,link={}", ours.display()))
+            .spawn()
+            .expect("socat is missing: run the README's test command, which installs it");
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        while !(ours.exists() && theirs.exists()) {
+            assert!(std::time::Instant::now() < deadline, "socat made no ptys");
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        Self {
+            child,
+            ours,
+            theirs,
+        }
+    }
+}
+
+impl Drop for PtyPair {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

@@ -5,6 +5,7 @@ checks what the MAVLink protocols require, and prints ONE JSON line with what it
 exit status is 0 only if every check passed (failures are listed under "errors").
 
   params PORT           list, set a live gain, refuse a boot-time one and a stranger's set
+                        (PORT may be serial:PATH:BAUD instead of a UDP port)
   duplicate PORT        a retried arm (confirmation 1) is answered, not executed again
   signing PORT KEYHEX   unsigned frames are ignored, signed ones answered
   numbers PORT          command -> ACK latency, telemetry rates, 100-item upload time
@@ -38,9 +39,16 @@ def check(ok, what):
 
 
 def connect(port, sysid=GCS_SYSID, signing_key=None):
-    m = mavutil.mavlink_connection(
-        f"udpin:127.0.0.1:{port}", source_system=sysid, source_component=190, dialect="common"
-    )
+    """The vehicle on udpin:127.0.0.1:PORT, or on serial:PATH:BAUD."""
+    if isinstance(port, str) and port.startswith("serial:"):
+        path, baud = port[len("serial:"):].rsplit(":", 1)
+        m = mavutil.mavlink_connection(
+            path, baud=int(baud), source_system=sysid, source_component=190, dialect="common"
+        )
+    else:
+        m = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{port}", source_system=sysid, source_component=190, dialect="common"
+        )
     if signing_key is not None:
         m.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
     hb = wait(m, "HEARTBEAT", 20, lambda h: h.get_srcComponent() == 1)
@@ -470,7 +478,9 @@ def main():
     if len(sys.argv) < 3:
         print(__doc__)
         sys.exit(2)
-    what, port = sys.argv[1], int(sys.argv[2])
+    what, port = sys.argv[1], sys.argv[2]
+    if not port.startswith("serial:"):
+        port = int(port)
     if what == "params":
         cmd_params(port)
     elif what == "duplicate":

@@ -32,13 +32,8 @@ fn main() -> ExitCode {
             &tuning,
         ];
         p.run(&inputs, RunOptions::default(), |s| {
-            if let Some(t) = tuning
-                .latest()
-                .filter(|t| t.value.revision != applied_tuning)
-                .and_then(|t| t.value.tuning())
-            {
+            if let Some(t) = rtflight_runtime::process::new_tuning(&tuning, &mut applied_tuning) {
                 stage.retune(&t);
-                applied_tuning = t.revision;
                 s.applied_tuning(t.revision);
             }
             let Some(angular_velocity) = angular_velocity.sample() else {

@@ -761,46 +761,30 @@ impl Core {
                 fx.send.push((To::Link(link), m));
             }
         };
-        if !self.allowed(from.system) {
+        let value = params::decode(s.param_value, s.param_type);
+        let refusal = if !self.allowed(from.system) {
             self.counters.refused_senders += 1;
+            Some(format!(
+                "{name} not set: system {} is not an accepted GCS",
+                from.system
+            ))
+        } else if self.pending_param.is_some() {
+            Some(format!("{name} not set: busy with another change"))
+        } else if value.is_none() {
+            Some(format!("{name}: unknown type"))
+        } else {
+            None
+        };
+        let (Some(value), None) = (value, &refusal) else {
+            let why = refusal.unwrap_or_default();
             self.say(
                 fx,
                 To::Link(link),
-                (
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!(
-                        "{name} not set: system {} is not an accepted GCS",
-                        from.system
-                    ),
-                ),
-            );
-            echo(&self.params, fx);
-            return;
-        }
-        let Some(value) = params::decode(s.param_value, s.param_type) else {
-            self.say(
-                fx,
-                To::Link(link),
-                (
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("{name}: unknown type"),
-                ),
+                (MavSeverity::MAV_SEVERITY_WARNING, &why),
             );
             echo(&self.params, fx);
             return;
         };
-        if self.pending_param.is_some() {
-            self.say(
-                fx,
-                To::Link(link),
-                (
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    &format!("{name} not set: busy with another change"),
-                ),
-            );
-            echo(&self.params, fx);
-            return;
-        }
         match self.params.set(&name, value, self.revision + 1) {
             SetOutcome::Live(tuning) => {
                 self.revision = tuning.revision;

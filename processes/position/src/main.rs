@@ -28,13 +28,9 @@ fn main() -> ExitCode {
             &[&local_position, &setpoint, &status, &tuning],
             RunOptions::default(),
             |s| {
-                if let Some(t) = tuning
-                    .latest()
-                    .filter(|t| t.value.revision != applied_tuning)
-                    .and_then(|t| t.value.tuning())
+                if let Some(t) = rtflight_runtime::process::new_tuning(&tuning, &mut applied_tuning)
                 {
                     stage.retune(&t);
-                    applied_tuning = t.revision;
                     s.applied_tuning(t.revision);
                 }
                 let Some(local_position) = local_position.sample() else {

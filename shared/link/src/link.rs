@@ -299,6 +299,32 @@ fn send_on(
     }
 }
 
+/// A received message: counted, the peer's HEARTBEAT (not our own echoed back) marks it
+/// alive, and it goes to the inbox (dropped, counted, when the inbox is full).
+fn deliver(
+    shared: &Shared,
+    options: &LinkOptions,
+    inbox: &SyncSender<(MavHeader, MavMessage)>,
+    header: MavHeader,
+    message: MavMessage,
+) {
+    shared.counters.received.fetch_add(1, Ordering::Relaxed);
+    let own = header.system_id == u32::from(options.system_id)
+        && header.component_id == options.component_id;
+    if matches!(message, MavMessage::HEARTBEAT(_)) && !own {
+        shared.peer_heartbeat_ns.store(
+            shared.epoch.elapsed().as_nanos() as u64 + 1,
+            Ordering::Release,
+        );
+    }
+    if let Err(TrySendError::Full(_)) = inbox.try_send((header, message)) {
+        shared
+            .counters
+            .inbox_dropped
+            .fetch_add(1, Ordering::Relaxed);
+    }
+}
+
 /// The reader of a signed connection: blocking raw reads; unsigned frames are dropped and
 /// counted, the rest parsed into the inbox. It ends when the connection fails (a datagram
 /// socket never does: the thread then lives as long as the process).
@@ -306,11 +332,13 @@ fn spawn_signed_reader(
     connection: &Arc<Connection>,
     generation: u64,
     shared: &Arc<Shared>,
+    options: &LinkOptions,
     inbox: &SyncSender<(MavHeader, MavMessage)>,
     stream: bool,
 ) {
     use mavlink::{MAVLinkMessageRaw, Message};
-    let (connection, shared, inbox) = (connection.clone(), shared.clone(), inbox.clone());
+    let (connection, shared, inbox, options) =
+        (connection.clone(), shared.clone(), inbox.clone(), *options);
     let _ = std::thread::Builder::new()
         .name("mavlink-signed".into())
         .spawn(move || {
@@ -360,19 +388,7 @@ fn spawn_signed_reader(
                     component_id: raw.component_id(),
                     sequence: raw.sequence(),
                 };
-                shared.counters.received.fetch_add(1, Ordering::Relaxed);
-                if matches!(message, MavMessage::HEARTBEAT(_)) {
-                    shared.peer_heartbeat_ns.store(
-                        shared.epoch.elapsed().as_nanos() as u64 + 1,
-                        Ordering::Release,
-                    );
-                }
-                if let Err(TrySendError::Full(_)) = inbox.try_send((header, message)) {
-                    shared
-                        .counters
-                        .inbox_dropped
-                        .fetch_add(1, Ordering::Relaxed);
-                }
+                deliver(&shared, &options, &inbox, header, message);
             }
         });
 }
@@ -501,7 +517,14 @@ fn keep_up(
         if options.signing.is_some() {
             // A signed link needs the raw frame (whether it was signed), which the crate only
             // reads blocking: a reader thread of this connection feeds the inbox.
-            spawn_signed_reader(&connection, generation, shared, inbox, endpoint.is_stream());
+            spawn_signed_reader(
+                &connection,
+                generation,
+                shared,
+                options,
+                inbox,
+                endpoint.is_stream(),
+            );
         }
         loop {
             if shared.stop.load(Ordering::Acquire)
@@ -540,21 +563,7 @@ fn keep_up(
                 Ok((header, message)) => {
                     last_frame = Instant::now();
                     peer_spoke = true;
-                    shared.counters.received.fetch_add(1, Ordering::Relaxed);
-                    let own = header.system_id == u32::from(options.system_id)
-                        && header.component_id == options.component_id;
-                    if matches!(message, MavMessage::HEARTBEAT(_)) && !own {
-                        shared.peer_heartbeat_ns.store(
-                            shared.epoch.elapsed().as_nanos() as u64 + 1,
-                            Ordering::Release,
-                        );
-                    }
-                    if let Err(TrySendError::Full(_)) = inbox.try_send((header, message)) {
-                        shared
-                            .counters
-                            .inbox_dropped
-                            .fetch_add(1, Ordering::Relaxed);
-                    }
+                    deliver(shared, options, inbox, header, message);
                 }
                 Err(MessageReadError::Parse(_)) => {
                     shared.counters.parse_errors.fetch_add(1, Ordering::Relaxed);

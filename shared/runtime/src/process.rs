@@ -492,6 +492,21 @@ impl Process {
     }
 }
 
+/// The ground station's newest gain change on `input` when it is not the one `applied` yet
+/// (and every gain in it is finite); `applied` becomes its revision.
+pub fn new_tuning(
+    input: &Input<rtflight_msg::TuningMsg>,
+    applied: &mut u32,
+) -> Option<rtflight_laws::stages::Tuning> {
+    let t = input
+        .latest()
+        .filter(|t| t.value.revision != *applied)?
+        .value
+        .tuning()?;
+    *applied = t.revision;
+    Some(t)
+}
+
 /// A subscription outside a stage process (launcher, `rtflight top`).
 pub fn subscribe_standalone<T: Wire>(
     node: &Node<ipc::Service>,
