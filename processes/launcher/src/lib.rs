@@ -665,6 +665,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             let sim_s = plant.map_or(0.0, |p| p.sim_time_ns as f64 * 1e-9);
             display.update(
                 status.map_or(0, |s| s.mission.current),
+                status.map_or(0, |s| s.mission.count),
                 sim_s,
                 go_time.elapsed().as_secs_f64(),
             );
@@ -880,7 +881,15 @@ impl Display {
         }
     }
 
-    fn update(&mut self, item: u16, sim_s: f64, wall_s: f64) {
+    /// Shows mission item `item` of `total` (a mission a ground station uploaded has its
+    /// own count).
+    fn update(&mut self, item: u16, total: u16, sim_s: f64, wall_s: f64) {
+        if total > 0 && usize::from(total) != self.total {
+            self.total = usize::from(total);
+            if let Some(bar) = &self.bar {
+                bar.set_length(u64::from(total));
+            }
+        }
         let rtf = sim_s / wall_s.max(1e-9);
         if let Some(bar) = &self.bar {
             bar.set_position(u64::from(item));

@@ -402,3 +402,32 @@ fn a_cold_restarted_position_stage_keeps_a_flying_vehicle_in_the_air() {
         "a fresh stage did not drop the vehicle: the test cannot tell"
     );
 }
+
+#[test]
+fn a_position_retune_replaces_the_gains_only() {
+    use crate::stages::position::PositionStage;
+    let params = survey_params();
+    let mut stage = PositionStage::new(params.position);
+    let before = *stage.control_params();
+    let tuning = crate::stages::types::Tuning {
+        revision: 1,
+        position_p: before.gain_pos_p * 1.5,
+        velocity_p: before.gain_vel_p * 0.5,
+        velocity_i: before.gain_vel_i * 2.0,
+        velocity_d: before.gain_vel_d,
+        attitude: params.attitude.attitude,
+        rate: params.attitude.rate,
+    };
+    stage.retune(&tuning);
+    let after = *stage.control_params();
+    assert_eq!(after.gain_pos_p, tuning.position_p);
+    assert_eq!(after.gain_vel_p, tuning.velocity_p);
+    assert_eq!(after.gain_vel_i, tuning.velocity_i);
+    // Everything else (hover thrust, margins, conversion) stays as it was.
+    assert_eq!(after.hover_thrust, before.hover_thrust);
+    assert_eq!(after.lim_thr_xy_margin, before.lim_thr_xy_margin);
+    assert_eq!(
+        after.attitude_setpoint_conversion,
+        before.attitude_setpoint_conversion
+    );
+}
