@@ -174,10 +174,14 @@ fn base64_decode(s: &str) -> Vec<u8> {
 #[test]
 fn bench_latency_runs_end_to_end_and_prints_every_field() {
     require_stack_binaries();
+    // Its own vehicle, so that no iceoryx2 file of the default one is left behind.
+    let (vehicle, config) = unique_config("benchlat", &[]);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args(["bench", "latency", "--duration", "2", "--json"])
+        .args(["bench", "latency", "--duration", "2", "--json", "--config"])
+        .arg(&config)
         .output()
         .unwrap();
+    remove_management_file(&vehicle);
     assert!(
         out.status.success(),
         "{}",
