@@ -188,8 +188,8 @@ mod tests {
     use crate::control::rate_control::RateControlParams;
     use crate::stages::types::VehicleStatus;
 
-    fn stage() -> AttitudeStage {
-        AttitudeStage::new(AttitudeStageParams {
+    fn params() -> AttitudeStageParams {
+        AttitudeStageParams {
             attitude: AttitudeControlParams {
                 proportional_gain: Vec3::new(4.0, 4.0, 2.8),
                 yaw_weight: 0.4,
@@ -205,7 +205,11 @@ mod tests {
             },
             yaw_torque_cutoff_hz: 2.0,
             failsafe_thrust: 0.54,
-        })
+        }
+    }
+
+    fn stage() -> AttitudeStage {
+        AttitudeStage::new(params())
     }
 
     fn inputs(step: u64, setpoint: Option<AttitudeSetpoint>) -> AttitudeInputs {
@@ -272,19 +276,8 @@ mod tests {
             velocity_p: Vec3::zeros(),
             velocity_i: Vec3::zeros(),
             velocity_d: Vec3::zeros(),
-            attitude: AttitudeControlParams {
-                proportional_gain: Vec3::new(4.0, 4.0, 2.8),
-                yaw_weight: 0.4,
-                rate_limit: Vec3::new(3.8, 3.8, 3.5),
-            },
-            rate: RateControlParams {
-                gain_p: Vec3::new(0.15, 0.15, 0.2),
-                gain_i: Vec3::new(0.2, 0.2, 0.1),
-                gain_d: Vec3::new(0.003, 0.003, 0.0),
-                gain_ff: Vec3::zeros(),
-                gain_k: Vec3::repeat(1.0),
-                integrator_limit: Vec3::repeat(0.3),
-            },
+            attitude: params().attitude,
+            rate: params().rate,
         };
         // The same gains again: nothing is reset (the integrator carries on).
         b.retune(&same);

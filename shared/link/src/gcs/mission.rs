@@ -163,6 +163,15 @@ impl MissionProtocol {
         }
     }
 
+    /// `true` while an upload is in progress (being received or validated): a download or a
+    /// clear must wait.
+    fn uploading(&self) -> bool {
+        matches!(
+            self.state,
+            State::Receiving { .. } | State::Validating { .. }
+        )
+    }
+
     /// `true` while an upload or download is in progress.
     pub fn busy(&self) -> bool {
         self.state != State::Idle
@@ -274,10 +283,7 @@ impl MissionProtocol {
                     }));
                     return None;
                 }
-                if matches!(
-                    self.state,
-                    State::Receiving { .. } | State::Validating { .. }
-                ) {
+                if self.uploading() {
                     out.push(ack(
                         from,
                         MavMissionResult::MAV_MISSION_DENIED,
@@ -354,10 +360,7 @@ impl MissionProtocol {
                     ));
                     return None;
                 }
-                if matches!(
-                    self.state,
-                    State::Receiving { .. } | State::Validating { .. }
-                ) {
+                if self.uploading() {
                     out.push(ack(
                         from,
                         MavMissionResult::MAV_MISSION_DENIED,
