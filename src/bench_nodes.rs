@@ -1,6 +1,7 @@
 //! Raw baselines for `rtflight bench latency`: token rings of separate processes over plain
 //! iceoryx2 (publish + event notify + WaitSet wake-up, the stack's mechanism without the
-//! stack), and a UDP loopback ping-pong. Helper processes are this binary's hidden
+//! stack; the wait is the stack's own `wait_for_wake`, so both pay for its guard against
+//! iceoryx2 0.10's lost wake-ups), and a UDP loopback ping-pong. Helper processes are this binary's hidden
 //! `__bench-node` subcommand.
 
 use clap::{Args, ValueEnum};
@@ -268,13 +269,7 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String
         let _ = ports.next.notify();
         // Wait for the token to come round.
         let back = loop {
-            let _ = waitset.wait_and_process_once_with_timeout(
-                |_| {
-                    let _ = ports.listener.try_wait(|_| {});
-                    CallbackProgression::Continue
-                },
-                Duration::from_secs(1),
-            );
+            msg::wait_for_wake(&waitset, &ports.listener, Duration::from_secs(1));
             if let Some((h, received)) = ports.input.drain()
                 && h.sequence == sequence
             {
@@ -377,13 +372,7 @@ pub fn node_main(args: &NodeArgs) -> Result<ExitCode, String> {
                 .map_err(|e| format!("{e:?}"))?;
             println!("ready");
             while !signals::stop_requested() {
-                let _ = waitset.wait_and_process_once_with_timeout(
-                    |_| {
-                        let _ = ports.listener.try_wait(|_| {});
-                        CallbackProgression::Continue
-                    },
-                    Duration::from_millis(100),
-                );
+                msg::wait_for_wake(&waitset, &ports.listener, Duration::from_millis(100));
                 if let Some((h, _)) = ports.input.drain() {
                     let _ = msg::send(
                         &ports.output,

@@ -183,6 +183,40 @@ pub fn wake_listener(
         .map_err(|e| ipc_err(&service_name(vehicle, &suffix), "create listener", e))
 }
 
+/// Waits until `listener` (attached to `waitset`) is notified or `timeout` passes; returns
+/// whether it was notified, its notifications consumed. Every wait on a wake-up listener goes
+/// through here.
+///
+/// A plain WaitSet wait can lose wake-ups for good in iceoryx2 0.10 (iceoryx2-cal
+/// `event/common.rs`, seen here as lockstep running at 100 steps/s on a loaded machine). A
+/// notifier sends its datagram only if the listener's shared notification state is not
+/// NOTIFIED. A listener that drains after a stray datagram reads two (`try_wait` receives
+/// one, then empties the buffer once more); when a notifier completed its notification in
+/// between, its datagram is read while its NOTIFIED stays: the socket is empty, every later
+/// notifier skips its datagram, and the WaitSet's epoll never fires again. A `try_wait` before
+/// blocking resets that state (and reports what it hid); it costs two non-blocking
+/// `recvfrom`s.
+pub fn wait_for_wake(
+    waitset: &WaitSet<ipc::Service>,
+    listener: &Listener<ipc::Service>,
+    timeout: std::time::Duration,
+) -> bool {
+    if listener.try_wait(|_| {}).unwrap_or(0) > 0 {
+        return true;
+    }
+    let mut woke = false;
+    let _ = waitset.wait_and_process_once_with_timeout(
+        |_| {
+            // Consume the event, or the WaitSet wakes again at once (iceoryx2 #1680).
+            let _ = listener.try_wait(|_| {});
+            woke = true;
+            CallbackProgression::Continue
+        },
+        timeout,
+    );
+    woke
+}
+
 /// A notifier that wakes `role`.
 pub fn wake_notifier(
     node: &Node<ipc::Service>,

@@ -318,14 +318,7 @@ impl Process {
                     .idle_after
                     .filter(|_| !lockstep)
                     .map_or(wait_ns, |d| (d.as_nanos() as u64).min(wait_ns));
-                let _ = waitset.wait_and_process_once_with_timeout(
-                    |_| {
-                        // Consume the event, or the WaitSet wakes again at once (iceoryx2 #1680).
-                        let _ = listener.try_wait(|_| {});
-                        CallbackProgression::Continue
-                    },
-                    Duration::from_nanos(timeout),
-                );
+                rtflight_msg::wait_for_wake(&waitset, &listener, Duration::from_nanos(timeout));
             }
             for (index, input) in inputs.iter().enumerate() {
                 if let Some((header, received)) = input.drain() {

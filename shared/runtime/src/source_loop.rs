@@ -139,13 +139,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         .max(1_000_000),
     ));
     let wait = || {
-        let _ = waitset.wait_and_process_once_with_timeout(
-            |_| {
-                let _ = listener.try_wait(|_| {});
-                CallbackProgression::Continue
-            },
-            wait_timeout,
-        );
+        msg::wait_for_wake(&waitset, &listener, wait_timeout);
     };
     let mut writer = match &p.args.stack.trajectory {
         Some(path) => Some(
