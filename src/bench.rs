@@ -1,13 +1,18 @@
-//! `rtflight bench stack`: the multi-process lockstep stack beside the in-process reference, in
-//! the same run on the same machine: real-time factors, their ratio, and the CPU time each
-//! process used per simulated second.
+//! `rtflight bench stack`: the multi-process lockstep stack beside the in-process reference and
+//! a raw iceoryx2 ring, in the same run on the same machine: real-time factors, their ratio,
+//! the CPU time each process used per simulated second, and the stack's CPU per step against
+//! the lap of a ring with as many hops as a lockstep step takes.
 
 use clap::{Args, Subcommand};
 use rtflight_launcher::{FlyOptions, fly};
 use rtflight_laws::sim::ReferenceSim;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::{Duration, Instant};
+
+/// Hops of one lockstep step at its busiest (the actuator's steps): plant → estimator →
+/// attitude → mixer → actuator → plant.
+pub const LOCKSTEP_HOPS: usize = crate::latency::CHAIN_HOPS + 1;
 
 /// `rtflight bench` subcommands.
 #[derive(Subcommand, Debug, Clone)]
@@ -104,6 +109,18 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         .map(|(r, v)| (r, median(v)))
         .collect();
     let total_cpu: f64 = cpu.iter().map(|(_, c)| c).sum();
+    // The raw ring, placed as the stack's chain is.
+    let chain = config.placement(rtflight_laws::schedule::Role::Attitude);
+    let ring = crate::bench_nodes::iceoryx_ring(&crate::bench_nodes::RingConfig {
+        nodes: LOCKSTEP_HOPS,
+        core: chain.core,
+        priority: chain.priority,
+        duration: Duration::from_secs(3),
+    })?;
+    let lap_p50_us = rtflight_launcher::report::Percentiles::of(&ring.lap).p50;
+    let steps_per_sim_s = f64::from(params.schedule.rates().physics_hz);
+    let cpu_per_step_us = total_cpu / steps_per_sim_s * 1e6;
+    let step_over_lap = cpu_per_step_us / lap_p50_us;
     if args.json {
         let mut m = serde_json::Map::new();
         m.insert("mission".into(), mission.name.clone().into());
@@ -119,6 +136,10 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
             cpu.iter().map(|(r, c)| (r.clone(), (*c).into())).collect();
         m.insert("cpu_s_per_sim_s".into(), per.into());
         m.insert("total_cpu_s_per_sim_s".into(), total_cpu.into());
+        m.insert("lockstep_cpu_per_step_us".into(), cpu_per_step_us.into());
+        m.insert("ring_hops".into(), LOCKSTEP_HOPS.into());
+        m.insert("ring_lap_p50_us".into(), lap_p50_us.into());
+        m.insert("lockstep_step_over_ring_lap".into(), step_over_lap.into());
         println!("{}", serde_json::Value::Object(m));
     } else {
         println!(
@@ -135,6 +156,9 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
             println!("    {r:<10} {:>8.1} ms/s", c * 1e3);
         }
         println!("    {:<10} {:>8.1} ms/s", "total", total_cpu * 1e3);
+        println!(
+            "  CPU per lockstep step {cpu_per_step_us:.1} µs; raw iceoryx2 {LOCKSTEP_HOPS}-hop ring lap p50 {lap_p50_us:.1} µs (step / lap = {step_over_lap:.2})"
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,8 +1,9 @@
 //! Raw baselines for `rtflight bench latency`: token rings of separate processes over plain
 //! iceoryx2 (publish + event notify + WaitSet wake-up, the stack's mechanism without the
 //! stack; the wait is the stack's own `wait_for_wake`, so both pay for its guard against
-//! iceoryx2 0.10's lost wake-ups), and a UDP loopback ping-pong. Helper processes are this binary's hidden
-//! `__bench-node` subcommand.
+//! iceoryx2 0.10's lost wake-ups), a UDP loopback ping-pong, and the physical floor of a
+//! wake-up: two processes ping-ponging on a futex in shared memory. Helper processes are this
+//! binary's hidden `__bench-node` subcommand.
 
 use clap::{Args, ValueEnum};
 use hdrhistogram::Histogram;
@@ -45,6 +46,8 @@ pub enum NodeKind {
     Iceoryx,
     /// A UDP echo server.
     Udp,
+    /// The far end of a futex ping-pong.
+    Futex,
 }
 
 /// Options of the hidden `__bench-node` subcommand.
@@ -68,6 +71,9 @@ pub struct NodeArgs {
     /// SCHED_FIFO priority.
     #[arg(long, default_value_t = 0)]
     pub priority: u8,
+    /// The futex ping-pong's shared file.
+    #[arg(long)]
+    pub path: Option<std::path::PathBuf>,
 }
 
 fn placement(core: Option<usize>, priority: u8) -> rtflight_config::Placement {
@@ -347,7 +353,167 @@ pub fn udp_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
     result
 }
 
-/// The hidden helper: forwards ring tokens, or echoes UDP datagrams, until SIGTERM.
+/// One 32-bit word of a shared file mapped into this process: the futex both ends of the
+/// ping-pong wait on. Odd values are pings, the even value after each is its pong.
+struct SharedWord {
+    ptr: *mut libc::c_void,
+}
+
+// SAFETY: the mapping is only ever accessed through the AtomicU32 at its start.
+unsafe impl Send for SharedWord {}
+// SAFETY: as above; atomics may be shared between threads.
+unsafe impl Sync for SharedWord {}
+
+impl SharedWord {
+    const LEN: usize = 4096;
+
+    fn map(path: &std::path::Path, create: bool) -> Result<Self, String> {
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(create)
+            .truncate(create)
+            .open(path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        if create {
+            file.set_len(Self::LEN as u64)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+        use std::os::fd::AsRawFd;
+        // SAFETY: a fresh shared mapping of a file at least LEN bytes long; the file may be
+        // closed afterwards, the mapping stays until munmap in Drop.
+        let ptr = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                Self::LEN,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_SHARED,
+                file.as_raw_fd(),
+                0,
+            )
+        };
+        if ptr == libc::MAP_FAILED {
+            return Err(format!(
+                "mmap {}: {}",
+                path.display(),
+                std::io::Error::last_os_error()
+            ));
+        }
+        Ok(Self { ptr })
+    }
+
+    fn word(&self) -> &std::sync::atomic::AtomicU32 {
+        // SAFETY: the mapping is page-aligned, LEN bytes, and lives as long as self.
+        unsafe { &*self.ptr.cast::<std::sync::atomic::AtomicU32>() }
+    }
+
+    /// Blocks while the word still holds `seen` (at most `timeout`).
+    fn wait_while(&self, seen: u32, timeout: Duration) {
+        let ts = libc::timespec {
+            tv_sec: timeout.as_secs() as libc::time_t,
+            tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
+        };
+        // SAFETY: FUTEX_WAIT on a word of a shared mapping (no PRIVATE flag: the waker is
+        // another process).
+        unsafe {
+            libc::syscall(
+                libc::SYS_futex,
+                self.word().as_ptr(),
+                libc::FUTEX_WAIT,
+                seen,
+                &ts as *const libc::timespec,
+            );
+        }
+    }
+
+    fn set_and_wake(&self, value: u32) {
+        self.word()
+            .store(value, std::sync::atomic::Ordering::Release);
+        // SAFETY: FUTEX_WAKE of one waiter on the shared word.
+        unsafe {
+            libc::syscall(libc::SYS_futex, self.word().as_ptr(), libc::FUTEX_WAKE, 1);
+        }
+    }
+}
+
+impl Drop for SharedWord {
+    fn drop(&mut self) {
+        // SAFETY: unmaps the mapping made in `map`, not used afterwards.
+        unsafe {
+            libc::munmap(self.ptr, Self::LEN);
+        }
+    }
+}
+
+/// The floor of a wake-up between processes: a futex ping-pong in shared memory with a helper
+/// process (the same wait and wake the kernel does for any blocking IPC, without the IPC).
+pub fn futex_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
+    let path = std::path::PathBuf::from(format!(
+        "/dev/shm/rtflight-bench-futex-{}",
+        std::process::id()
+    ));
+    let shared = SharedWord::map(&path, true)?;
+    let core = config.core.map_or(-1, |c| c as i64);
+    let mut children = vec![spawn_helper(&[
+        "futex".into(),
+        "--core".into(),
+        core.to_string(),
+        "--priority".into(),
+        config.priority.to_string(),
+        "--path".into(),
+        path.display().to_string(),
+    ])?];
+    let result = (|| {
+        wait_ready(&mut children)?;
+        let config = *config;
+        std::thread::scope(|scope| {
+            scope
+                .spawn(|| -> Result<RingResult, String> {
+                    rtflight_runtime::realtime::apply(
+                        "rtflight bench latency",
+                        &placement(config.core, config.priority),
+                        false,
+                    );
+                    let mut lap = new_histogram();
+                    let mut one_way = new_histogram();
+                    let end = Instant::now() + config.duration;
+                    let mut n = 0u32;
+                    while Instant::now() < end || n < 110 {
+                        n += 1;
+                        let ping = 2 * n - 1;
+                        let start = monotonic_ns();
+                        shared.set_and_wake(ping);
+                        let deadline = Instant::now() + Duration::from_secs(2);
+                        loop {
+                            let now = shared.word().load(std::sync::atomic::Ordering::Acquire);
+                            if now == ping + 1 {
+                                break;
+                            }
+                            if Instant::now() > deadline {
+                                return Err("the futex helper stopped answering".to_owned());
+                            }
+                            shared.wait_while(now, Duration::from_millis(100));
+                        }
+                        if n > 100 {
+                            let t = monotonic_ns().saturating_sub(start).max(1);
+                            lap.saturating_record(t);
+                            one_way.saturating_record((t / 2).max(1));
+                        }
+                    }
+                    Ok(RingResult { lap, one_way })
+                })
+                .join()
+                .map_err(|_| "the futex client panicked".to_owned())?
+        })
+    })();
+    stop(&mut children);
+    drop(shared);
+    let _ = std::fs::remove_file(&path);
+    result
+}
+
+/// The hidden helper: forwards ring tokens, echoes UDP datagrams or answers futex pings,
+/// until SIGTERM.
 pub fn node_main(args: &NodeArgs) -> Result<ExitCode, String> {
     signals::install();
     iceoryx2::prelude::set_log_level(LogLevel::Error);
@@ -397,6 +563,19 @@ pub fn node_main(args: &NodeArgs) -> Result<ExitCode, String> {
             while !signals::stop_requested() {
                 if let Ok((n, from)) = socket.recv_from(&mut buf) {
                     let _ = socket.send_to(&buf[..n], from);
+                }
+            }
+        }
+        NodeKind::Futex => {
+            let path = args.path.as_deref().ok_or("futex: --path is required")?;
+            let shared = SharedWord::map(path, false)?;
+            println!("ready");
+            while !signals::stop_requested() {
+                let now = shared.word().load(std::sync::atomic::Ordering::Acquire);
+                if now % 2 == 1 {
+                    shared.set_and_wake(now + 1);
+                } else {
+                    shared.wait_while(now, Duration::from_millis(100));
                 }
             }
         }

@@ -2,7 +2,7 @@
 //! at the stack's fastest loop (1250 µs, the plant's priority, its core) — or a built-in
 //! equivalent when cyclictest is absent, labelled so; (2) raw iceoryx2 baselines with the
 //! stack's placement: a one-hop event ping-pong and a ring with as many hops as the stack's
-//! IMU → actuator chain, plus a UDP loopback hop; (3) the stack itself in real-time mode;
+//! IMU → actuator chain, plus a UDP loopback hop and the floor (a futex ping-pong); (3) the stack itself in real-time mode;
 //! (4) with `--load`, all of it again under stress-ng CPU and memory load. Prints each figure
 //! and the ratios that matter.
 
@@ -94,6 +94,8 @@ fn round(
     let lap = bench_nodes::iceoryx_ring(&ring(CHAIN_HOPS))?;
     progress.phase(&format!("{label}UDP loopback"));
     let udp = bench_nodes::udp_ping_pong(&ring(2))?;
+    progress.phase(&format!("{label}futex floor"));
+    let futex = bench_nodes::futex_ping_pong(&ring(2))?;
     progress.phase(&format!("{label}the stack, real time"));
     let stack = fly(&FlyOptions {
         config: args.config.clone(),
@@ -112,17 +114,21 @@ fn round(
     let ping_one_way = Percentiles::of(&ping.one_way);
     let cyclic_p = Percentiles::of(&cyclic);
     let lap_p = Percentiles::of(&lap.lap);
+    let floor_p50 = Percentiles::of(&futex.one_way).p50;
     let ratios = serde_json::json!({
         "stack_plant_jitter_p99_over_cyclictest_p99": num(&plant_jitter, "p99_us") / cyclic_p.p99,
         "stack_e2e_p99_over_iceoryx2_ring_p99": num(&e2e, "p99_us") / lap_p.p99,
         "framework_overhead_per_hop_p50_us": num(&stack_hop, "p50_us") - ping_one_way.p50,
         "udp_over_iceoryx2_one_way_p50": Percentiles::of(&udp.one_way).p50 / ping_one_way.p50,
+        "iceoryx2_hop_over_futex_floor_p50": ping_one_way.p50 / floor_p50,
+        "stack_hop_over_futex_floor_p50": num(&stack_hop, "p50_us") / floor_p50,
     });
     Ok(serde_json::json!({
         "cyclictest": { "tool": tool, "interval_us": interval_us, "priority": plant.priority, "latency": p_json(&cyclic) },
         "iceoryx2_ping_pong": { "one_way": p_json(&ping.one_way), "round_trips": ping.one_way.len() },
         "iceoryx2_ring": { "hops": CHAIN_HOPS, "lap": p_json(&lap.lap), "per_hop_p50_us": lap_p.p50 / CHAIN_HOPS as f64 },
         "udp_loopback": { "one_way": p_json(&udp.one_way), "round_trips": udp.one_way.len() },
+        "futex_floor": { "one_way": p_json(&futex.one_way), "round_trips": futex.one_way.len() },
         "stack": {
             "completed_flight": stack.summary.completed, "sim_time_s": stack.summary.sim_time_s,
             "plant_timer_jitter": plant_jitter, "attitude_period_jitter": metric("attitude", "jitter.late"),
@@ -137,7 +143,7 @@ fn round(
 /// Runs the benchmark.
 pub fn run(args: &LatencyArgs) -> Result<ExitCode, String> {
     let (config, _) = crate::sim::load(args.config.as_deref(), None)?;
-    let phases = if args.load { 10 } else { 5 };
+    let phases = if args.load { 12 } else { 6 };
     let progress = Progress::new(phases, args.json);
     let idle = round(args, &config, &progress, "")?;
     let loaded = if args.load {
@@ -216,6 +222,10 @@ fn print_round(title: &str, r: &serde_json::Value) {
     );
     row("UDP loopback hop, one way", &r["udp_loopback"]["one_way"]);
     row(
+        "futex wake-up, one way (the floor)",
+        &r["futex_floor"]["one_way"],
+    );
+    row(
         "stack: plant timer lateness (800 Hz)",
         &r["stack"]["plant_timer_jitter"],
     );
@@ -244,6 +254,15 @@ fn print_round(title: &str, r: &serde_json::Value) {
             .as_f64()
             .unwrap_or(f64::NAN),
         q["udp_over_iceoryx2_one_way_p50"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    );
+    println!(
+        "over the futex floor (p50): iceoryx2 event hop {:.2}×, stack hop estimator → attitude {:.2}×",
+        q["iceoryx2_hop_over_futex_floor_p50"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        q["stack_hop_over_futex_floor_p50"]
             .as_f64()
             .unwrap_or(f64::NAN)
     );

@@ -105,7 +105,7 @@ pub fn run(args: &TopArgs) -> Result<ExitCode, String> {
             while let Ok(Some(sample)) = row.telemetry.receive() {
                 snapshot = decode(&sample).ok();
             }
-            let Some(received) = row.status.latest() else {
+            let Some(received) = row.status.latest_received() else {
                 println!("{:<10} {:>8}", role.name(), "—");
                 continue;
             };

@@ -35,13 +35,16 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
         rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 12_500_000),
         0
     );
-    assert!(input.sample().is_some());
+    assert!(input.fresh_sample().is_some());
     assert_eq!(
         rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 12_500_001),
         1
     );
-    assert!(input.sample().is_none(), "a stale sample reached the stage");
-    assert!(input.last_sample().is_some_and(|s| s.step == 7));
+    assert!(
+        input.fresh_sample().is_none(),
+        "a stale sample reached the stage"
+    );
+    assert!(input.sample_any_age().is_some_and(|s| s.step == 7));
     assert_eq!(
         rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 50_000_000),
         0,
@@ -60,7 +63,7 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
         rtflight_runtime::harness::mark_stale(&inputs, &limit, again + 1),
         0
     );
-    assert_eq!(input.sample().map(|s| s.step), Some(8));
+    assert_eq!(input.fresh_sample().map(|s| s.step), Some(8));
     drop(input);
     drop(publisher);
     drop(node);
@@ -194,6 +197,7 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
         ("iceoryx2_ping_pong", "one_way"),
         ("iceoryx2_ring", "lap"),
         ("udp_loopback", "one_way"),
+        ("futex_floor", "one_way"),
         ("stack", "plant_timer_jitter"),
         ("stack", "end_to_end"),
     ] {
@@ -211,6 +215,8 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
         "stack_plant_jitter_p99_over_cyclictest_p99",
         "stack_e2e_p99_over_iceoryx2_ring_p99",
         "framework_overhead_per_hop_p50_us",
+        "iceoryx2_hop_over_futex_floor_p50",
+        "stack_hop_over_futex_floor_p50",
     ] {
         assert!(
             r["ratios"][ratio].as_f64().is_some_and(f64::is_finite),
@@ -219,6 +225,17 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
         );
     }
     assert!(r["cyclictest"]["tool"].as_str().is_some());
+    // The floor is a real measurement: thousands of round trips, none of them free.
+    assert!(r["futex_floor"]["round_trips"].as_u64().unwrap() > 100);
+    assert!(r["futex_floor"]["one_way"]["min_us"].as_f64().unwrap() > 0.0);
+    // Its shared file is gone (no other test runs the benchmark).
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("rtflight-bench-futex-"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
 }
 
 #[test]
@@ -268,4 +285,40 @@ fn top_against_a_running_stack_prints_every_process() {
     unsafe { libc::kill(stack.pid(), libc::SIGTERM) };
     let out = stack.wait(Duration::from_secs(30));
     assert_eq!(out.code, Some(143));
+}
+
+/// `bench stack` puts the lockstep stack's CPU per step beside the lap of a raw iceoryx2 ring
+/// with as many hops as a step takes, and says which hop count it used.
+#[test]
+fn bench_stack_reports_the_lockstep_step_against_a_raw_ring() {
+    require_stack_binaries();
+    let (vehicle, config) = unique_config("benchstack", &[]);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args(["bench", "stack", "--runs", "1", "--json", "--config"])
+        .arg(&config)
+        .output()
+        .unwrap();
+    remove_management_file(&vehicle);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["ring_hops"], 5, "{v}");
+    for key in [
+        "lockstep_step_over_ring_lap",
+        "lockstep_cpu_per_step_us",
+        "ring_lap_p50_us",
+        "ratio_in_process_to_multi_process",
+    ] {
+        assert!(
+            v[key].as_f64().is_some_and(|x| x.is_finite() && x > 0.0),
+            "{key}: {v}"
+        );
+    }
+    // The ratio is what the two figures say.
+    let ratio =
+        v["lockstep_cpu_per_step_us"].as_f64().unwrap() / v["ring_lap_p50_us"].as_f64().unwrap();
+    assert!((ratio - v["lockstep_step_over_ring_lap"].as_f64().unwrap()).abs() < 1e-9);
 }

@@ -345,7 +345,7 @@ fn stale_motor_commands_make_the_actuator_output_disarmed_values_until_they_resu
         let deadline = std::time::Instant::now() + Duration::from_secs(10);
         while std::time::Instant::now() < deadline {
             outputs.drain();
-            if outputs.latest().is_some_and(|o| want(&o.value)) {
+            if outputs.latest_received().is_some_and(|o| want(&o.value)) {
                 return true;
             }
             std::thread::sleep(Duration::from_millis(2));

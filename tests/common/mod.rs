@@ -342,7 +342,10 @@ impl Stack {
         let deadline = std::time::Instant::now() + timeout;
         while std::time::Instant::now() < deadline {
             truth.drain();
-            if truth.latest().is_some_and(|t| -t.value.position.z > 2.0) {
+            if truth
+                .latest_received()
+                .is_some_and(|t| -t.value.position.z > 2.0)
+            {
                 return;
             }
             std::thread::sleep(std::time::Duration::from_millis(10));
@@ -367,7 +370,7 @@ impl Stack {
         let deadline = std::time::Instant::now() + std::time::Duration::from_secs(2);
         while std::time::Instant::now() < deadline {
             state.drain();
-            if let Some(s) = state.latest() {
+            if let Some(s) = state.latest_received() {
                 let r = s.value.role(role);
                 return (r.pid != 0 && r.supervised() == rtflight_msg::Supervised::Up)
                     .then_some(r.pid as i32);

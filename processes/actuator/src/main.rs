@@ -9,14 +9,14 @@ use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::actuator::{ActuatorInputs, ActuatorStage};
 use rtflight_msg as msg;
 use rtflight_runtime::clock::monotonic_ns;
-use rtflight_runtime::{Input, InputPort, Mode, RunOptions, StartError};
+use rtflight_runtime::{InputPort, Mode, RunOptions, StartError};
 use std::process::ExitCode;
 use std::time::Duration;
 
 fn main() -> ExitCode {
     rtflight_runtime::main_with(Role::Actuator, |p| {
-        let motors: Input<msg::MotorCommands> = p.input()?;
-        let status: Input<msg::VehicleStatus> = p.input()?;
+        let motors = p.input::<msg::MotorCommands>()?;
+        let status = p.input::<msg::VehicleStatus>()?;
         let outputs = p.output::<msg::ActuatorOutputs>()?;
         let channels = p.params.geometry.rotors().len();
         let mut stage = ActuatorStage::new(p.params.actuator, channels);
@@ -55,17 +55,17 @@ fn main() -> ExitCode {
         };
         // Frames per wall second, sent and failed: (second started, counters then).
         let mut second: Option<(u64, u64, u64)> = None;
-        let result = p.run(&[&motors, &status], options, |s| {
+        let result = p.run(options, |s| {
             // SAFETY-CRITICAL: when the supervisor has given up on the commander nobody can
             // land and disarm the vehicle; the outputs go to their disarmed values.
             let status = if s.supervision.disarm {
                 None
             } else {
-                status.last_sample().or(registers)
+                status.sample_any_age().or(registers)
             };
             let out = stage.step(&ActuatorInputs {
                 now_ns: s.now_ns,
-                motors: motors.last_sample(),
+                motors: motors.sample_any_age(),
                 status,
             });
             if let Some(l) = link.as_mut() {

@@ -8,16 +8,16 @@
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::commander::{CommanderInputs, CommanderStage};
 use rtflight_msg as msg;
-use rtflight_runtime::{Input, Restored, RunOptions};
+use rtflight_runtime::{Restored, RunOptions};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     rtflight_runtime::main_with(Role::Commander, |p| {
-        let local_position: Input<msg::LocalPosition> = p.input()?;
-        let global_position: Input<msg::GlobalPosition> = p.input()?;
-        let attitude_setpoint: Input<msg::AttitudeSetpoint> = p.input()?;
-        let command: Input<msg::OperatorCommand> = p.input()?;
-        let plan: Input<msg::MissionPlan> = p.input()?;
+        let local_position = p.input::<msg::LocalPosition>()?;
+        let global_position = p.input::<msg::GlobalPosition>()?;
+        let attitude_setpoint = p.input::<msg::AttitudeSetpoint>()?;
+        let command = p.input::<msg::OperatorCommand>()?;
+        let plan = p.input::<msg::MissionPlan>()?;
         let status = p.output::<msg::VehicleStatus>()?;
         let setpoint = p.output::<msg::PositionSetpoint>()?;
         let mut stage = CommanderStage::new(p.params.commander, p.params.mission);
@@ -26,42 +26,35 @@ fn main() -> ExitCode {
         {
             stage.resume_cold(r.mode, r.failsafe, r.mission_current, r.mission_reached);
         }
-        p.run(
-            &[
-                &local_position,
-                &global_position,
-                &attitude_setpoint,
-                &command,
-                &plan,
-            ],
-            RunOptions::default(),
-            |s| {
-                if let Some(plan) = plan.latest().filter(|p| p.value.id > stage.mission_id()) {
-                    match plan.value.mission() {
-                        _ if plan.value.is_cleared() => stage.clear_mission(plan.value.id),
-                        Ok(mission) => stage.load_mission(mission, plan.value.id),
-                        // Validated by the endpoint already; never fly a broken one.
-                        Err(e) => {
-                            eprintln!("rtflight-commander: mission {} refused: {e}", plan.value.id);
-                            stage.refuse_mission(plan.value.id);
-                        }
+        p.run(RunOptions::default(), |s| {
+            if let Some(plan) = plan
+                .latest_received()
+                .filter(|p| p.value.id > stage.mission_id())
+            {
+                match plan.value.mission() {
+                    _ if plan.value.is_cleared() => stage.clear_mission(plan.value.id),
+                    Ok(mission) => stage.load_mission(mission, plan.value.id),
+                    // Validated by the endpoint already; never fly a broken one.
+                    Err(e) => {
+                        eprintln!("rtflight-commander: mission {} refused: {e}", plan.value.id);
+                        stage.refuse_mission(plan.value.id);
                     }
                 }
-                let Some(local_position) = local_position.sample() else {
-                    return;
-                };
-                let out = stage.step(&CommanderInputs {
-                    local_position,
-                    global_position: global_position.sample(),
-                    attitude_setpoint: attitude_setpoint.sample(),
-                    command: command.latest().map(|c| c.value),
-                    supervision_lost: s.supervision.supervisor_lost || s.supervision.role_given_up,
-                });
-                s.publish(&status, &out.status);
-                s.publish(&setpoint, &out.setpoint);
-                s.failsafe(msg::FailsafeKind::FailsafeMode, out.status.failsafe);
-                s.checkpoint(&stage);
-            },
-        )
+            }
+            let Some(local_position) = local_position.fresh_sample() else {
+                return;
+            };
+            let out = stage.step(&CommanderInputs {
+                local_position,
+                global_position: global_position.fresh_sample(),
+                attitude_setpoint: attitude_setpoint.fresh_sample(),
+                command: command.latest_received().map(|c| c.value),
+                supervision_lost: s.supervision.supervisor_lost || s.supervision.role_given_up,
+            });
+            s.publish(&status, &out.status);
+            s.publish(&setpoint, &out.setpoint);
+            s.failsafe(msg::FailsafeKind::FailsafeMode, out.status.failsafe);
+            s.checkpoint(&stage);
+        })
     })
 }

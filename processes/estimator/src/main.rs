@@ -5,39 +5,40 @@
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::estimator::{EstimateSource, EstimatorInputs, EstimatorStage};
 use rtflight_msg as msg;
-use rtflight_runtime::{Input, InputPort, RunOptions};
+use rtflight_runtime::{Input, RunOptions};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     rtflight_runtime::main_with(Role::Estimator, |p| {
-        let imu: Input<msg::Imu> = p.input()?;
-        let baro: Input<msg::Baro> = p.input()?;
-        let mag: Input<msg::Mag> = p.input()?;
-        let gps: Input<msg::Gps> = p.input()?;
+        let imu = p.input::<msg::Imu>()?;
+        let baro = p.input::<msg::Baro>()?;
+        let mag = p.input::<msg::Mag>()?;
+        let gps = p.input::<msg::Gps>()?;
         // DEBUG ONLY ([estimator] debug_ground_truth): the simulator's truth as the estimate.
         let debug_truth = !matches!(p.params.estimator.source, EstimateSource::Sensors);
-        let truth: Option<Input<msg::GroundTruth>> =
-            if debug_truth { Some(p.input()?) } else { None };
+        let truth = if debug_truth {
+            Some(p.input::<msg::GroundTruth>()?)
+        } else {
+            None
+        };
         let angular_velocity = p.output::<msg::AngularVelocity>()?;
         let attitude = p.output::<msg::Attitude>()?;
         let local_position = p.output::<msg::LocalPosition>()?;
         let global_position = p.output::<msg::GlobalPosition>()?;
         let mut stage = EstimatorStage::new(p.schedule, p.params.estimator);
         p.restore(&mut stage)?;
-        let mut inputs: Vec<&dyn InputPort> = vec![&imu, &baro, &mag, &gps];
-        if let Some(t) = &truth {
-            inputs.push(t);
-        }
-        p.run(&inputs, RunOptions::default(), |s| {
-            let Some(imu) = imu.sample() else { return };
-            let truth = truth.as_ref().and_then(Input::sample);
+        p.run(RunOptions::default(), |s| {
+            let Some(imu) = imu.fresh_sample() else {
+                return;
+            };
+            let truth = truth.as_deref().and_then(Input::fresh_sample);
             let out = stage.step(
                 s.step,
                 &EstimatorInputs {
                     imu,
-                    baro: baro.sample(),
-                    mag: mag.sample(),
-                    gps: gps.sample(),
+                    baro: baro.fresh_sample(),
+                    mag: mag.fresh_sample(),
+                    gps: gps.fresh_sample(),
                     truth,
                 },
             );

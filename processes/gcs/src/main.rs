@@ -103,17 +103,17 @@ impl Bus {
     }
 
     fn view(&self, store: &Store, supervisor_degraded: bool) -> VehicleView {
-        let status = self.status.latest().map(|s| s.value);
+        let status = self.status.latest_received().map(|s| s.value);
         VehicleView {
             status,
-            local: self.local.latest().map(|s| s.value),
-            global: self.global.latest().map(|s| s.value),
-            attitude: self.attitude.latest().map(|s| s.value.q),
-            rates: self.rates.latest().map(|s| s.value.xyz),
-            gps: self.gps.latest().map(|s| s.value),
+            local: self.local.latest_received().map(|s| s.value),
+            global: self.global.latest_received().map(|s| s.value),
+            attitude: self.attitude.latest_received().map(|s| s.value.q),
+            rates: self.rates.latest_received().map(|s| s.value.xyz),
+            gps: self.gps.latest_received().map(|s| s.value),
             thrust: self
                 .attitude_setpoint
-                .latest()
+                .latest_received()
                 .map(|s| -s.value.thrust_body.z),
             stack_degraded: supervisor_degraded,
             mission_id: store.id,
@@ -161,7 +161,7 @@ fn run() -> Result<(), String> {
     }
 
     // The mission a download returns: the last one uploaded, or the start-up one.
-    let store = match bus.plan_in.latest() {
+    let store = match bus.plan_in.latest_received() {
         Some(p) => Store {
             items: p.value.raw_items().collect(),
             id: p.value.id,
@@ -188,10 +188,17 @@ fn run() -> Result<(), String> {
         params,
         store,
     );
-    if let Some(t) = bus.tuning_in.latest().and_then(|t| t.value.tuning()) {
+    if let Some(t) = bus
+        .tuning_in
+        .latest_received()
+        .and_then(|t| t.value.tuning())
+    {
         core.adopt_tuning(&t);
     }
-    core.last_sequence = bus.commands_in.latest().map_or(0, |c| c.value.sequence);
+    core.last_sequence = bus
+        .commands_in
+        .latest_received()
+        .map_or(0, |c| c.value.sequence);
 
     let links: Vec<Link> = gcs
         .links
@@ -223,7 +230,7 @@ fn run() -> Result<(), String> {
     while !signals::stop_requested() && !signals::orphaned() {
         let tick_start = Instant::now();
         bus.drain();
-        let supervisor = bus.supervisor.latest().map(|s| s.value);
+        let supervisor = bus.supervisor.latest_received().map(|s| s.value);
         let degraded = supervisor.is_some_and(|s| s.any_given_up());
         let view = bus.view(&core.store, degraded);
         let now_ns = start.elapsed().as_nanos() as u64;
@@ -236,10 +243,10 @@ fn run() -> Result<(), String> {
         }
         let applied = (
             bus.statuses[0]
-                .latest()
+                .latest_received()
                 .map_or(0, |s| s.value.tuning_revision),
             bus.statuses[1]
-                .latest()
+                .latest_received()
                 .map_or(0, |s| s.value.tuning_revision),
         );
         let supervision = supervisor.map(|s| {

@@ -661,7 +661,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                     break;
                 }
             }
-            let status = monitor.vehicle.latest().map(|s| s.value);
+            let status = monitor.vehicle.latest_received().map(|s| s.value);
             let sim_s = plant.map_or(0.0, |p| p.sim_time_ns as f64 * 1e-9);
             display.update(
                 status.map_or(0, |s| s.mission.current),
@@ -729,13 +729,13 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         // Landed and disarmed, as the commander says.
         report.summary.landed = monitor
             .vehicle
-            .latest()
+            .latest_received()
             .is_some_and(|s| s.value.land.landed && !s.value.armed);
         report.duration_reached = max_steps > 0
             && p.process_state() == ProcessState::Finished
             && p.header.step + 1 >= max_steps;
     }
-    if let Some(s) = monitor.vehicle.latest() {
+    if let Some(s) = monitor.vehicle.latest_received() {
         report.summary.waypoints_reached = u32::from(s.value.mission.reached);
         report.summary.completed = s.value.mission_completed;
         // A mission the ground station uploaded replaced the start-up one.

@@ -272,15 +272,21 @@ pub fn table(collector: &Collector) -> String {
         }
     }
     for t in collector.latest() {
-        if t.missed_deadlines + t.stale_inputs + t.overruns > 0 {
-            let _ = writeln!(
-                out,
+        if t.missed_deadlines + t.stale_inputs + t.overruns + t.failed_sends + t.dropped_rows > 0 {
+            let mut line = format!(
                 "{}: {} overruns, {} missed deadlines, {} stale inputs",
                 t.role.name(),
                 t.overruns,
                 t.missed_deadlines,
                 t.stale_inputs
             );
+            if t.failed_sends > 0 {
+                line.push_str(&format!(", {} samples not published", t.failed_sends));
+            }
+            if t.dropped_rows > 0 {
+                line.push_str(&format!(", {} trajectory rows dropped", t.dropped_rows));
+            }
+            let _ = writeln!(out, "{line}");
         }
     }
     out
@@ -300,7 +306,8 @@ pub fn to_json(collector: &Collector) -> serde_json::Value {
             t.role.name().to_owned(),
             serde_json::json!({
                 "steps": t.steps, "overruns": t.overruns, "missed_deadlines": t.missed_deadlines,
-                "stale_inputs": t.stale_inputs, "metrics": metrics,
+                "stale_inputs": t.stale_inputs, "failed_sends": t.failed_sends,
+                "dropped_trajectory_rows": t.dropped_rows, "metrics": metrics,
             }),
         );
     }

@@ -563,18 +563,20 @@ impl Supervisor {
 
     /// The latest vehicle status the supervisor saw.
     pub fn vehicle_status(&self) -> Option<rtflight_laws::stages::VehicleStatus> {
-        self.vehicle.latest().map(|v| v.value)
+        self.vehicle.latest_received().map(|v| v.value)
     }
 
     /// The latest status of `role`'s current instance.
     pub fn status(&self, role: Role) -> Option<ProcessStatus> {
-        self.statuses[role as usize].latest().map(|s| s.value)
+        self.statuses[role as usize]
+            .latest_received()
+            .map(|s| s.value)
     }
 
     /// Simulated time now, from the plant's status [s].
     pub fn sim_time_s(&self) -> f64 {
         self.statuses[Role::Plant as usize]
-            .latest()
+            .latest_received()
             .map_or(0.0, |s| {
                 let late = if self.options.lockstep {
                     0
@@ -685,7 +687,7 @@ impl Supervisor {
         for slot in &mut self.slots {
             if let Some(input) = &self.checkpoints[slot.role as usize]
                 && input.drain().is_some()
-                && let Some(c) = input.latest()
+                && let Some(c) = input.latest_received()
                 && c.header.publisher_pid == slot.child.pid as u32
             {
                 slot.checkpoint = Some(Box::new(c.value));
@@ -699,7 +701,7 @@ impl Supervisor {
             let role = self.slots[i].role;
             let input = &self.statuses[role as usize];
             input.drain();
-            let Some(status) = input.latest() else {
+            let Some(status) = input.latest_received() else {
                 continue;
             };
             let slot = &mut self.slots[i];
@@ -738,7 +740,7 @@ impl Supervisor {
             let beat = &self.heartbeats[role as usize];
             beat.drain();
             let slot = &mut self.slots[i];
-            if let Some(b) = beat.latest()
+            if let Some(b) = beat.latest_received()
                 && b.header.publisher_pid == slot.child.pid as u32
             {
                 slot.last_beat_ns =
@@ -861,7 +863,7 @@ impl Supervisor {
         if !self.options.lockstep || self.health.drain().is_none() {
             return;
         }
-        let Some(h) = self.health.latest() else {
+        let Some(h) = self.health.latest_received() else {
             return;
         };
         let step = h.header.step;
@@ -943,7 +945,7 @@ impl Supervisor {
             _ => {
                 let mut f = FaultRecord::new(role, if hung { "hang" } else { "crash" }, false, now);
                 f.sim_time_s = self.statuses[Role::Plant as usize]
-                    .latest()
+                    .latest_received()
                     .map_or(0.0, |s| s.value.sim_time_ns as f64 * 1e-9);
                 self.faults.push(f);
                 self.faults.len() - 1
@@ -1046,7 +1048,7 @@ impl Supervisor {
     }
 
     fn respawn(&mut self, i: usize) {
-        let registers = self.vehicle.latest().map(|v| SafetyRegisters {
+        let registers = self.vehicle.latest_received().map(|v| SafetyRegisters {
             armed: v.value.armed,
             mode: v.value.mode,
             failsafe: v.value.failsafe,

@@ -4,20 +4,22 @@
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::mixer::MixerStage;
 use rtflight_msg as msg;
-use rtflight_runtime::{Input, RunOptions, StartError};
+use rtflight_runtime::{RunOptions, StartError};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     rtflight_runtime::main_with(Role::Mixer, |p| {
-        let setpoint: Input<msg::TorqueThrustSetpoint> = p.input()?;
+        let setpoint = p.input::<msg::TorqueThrustSetpoint>()?;
         let motors = p.output::<msg::MotorCommands>()?;
         let status = p.output::<msg::AllocatorStatus>()?;
         let mut stage = MixerStage::new(&p.params.geometry, &p.params.allocator)
             .map_err(|e| StartError::Other(format!("{}: [mixer] {e}", p.config.file)))?;
         // Stateless: a restart (or a spare's activation) only waits here.
         p.restore(&mut stage)?;
-        p.run(&[&setpoint], RunOptions::default(), |s| {
-            let Some(sp) = setpoint.sample() else { return };
+        p.run(RunOptions::default(), |s| {
+            let Some(sp) = setpoint.fresh_sample() else {
+                return;
+            };
             let out = stage.step(&sp.value);
             s.publish(&motors, &out.motors);
             s.publish(&status, &out.status);

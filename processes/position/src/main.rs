@@ -7,15 +7,15 @@
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::position::{PositionInputs, PositionStage};
 use rtflight_msg as msg;
-use rtflight_runtime::{Input, Restored, RunOptions};
+use rtflight_runtime::{Restored, RunOptions};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
     rtflight_runtime::main_with(Role::Position, |p| {
-        let local_position: Input<msg::LocalPosition> = p.input()?;
-        let setpoint: Input<msg::PositionSetpoint> = p.input()?;
-        let status: Input<msg::VehicleStatus> = p.input()?;
-        let tuning: Input<msg::TuningMsg> = p.input()?;
+        let local_position = p.input::<msg::LocalPosition>()?;
+        let setpoint = p.input::<msg::PositionSetpoint>()?;
+        let status = p.input::<msg::VehicleStatus>()?;
+        let tuning = p.input::<msg::TuningMsg>()?;
         let attitude_setpoint = p.output::<msg::AttitudeSetpoint>()?;
         let mut stage = PositionStage::new(p.params.position);
         if let Restored::Cold { .. } = p.restore(&mut stage)? {
@@ -24,27 +24,22 @@ fn main() -> ExitCode {
         // Until the commander's status reaches a restarted process, the safety registers.
         let registers = p.registers_status();
         let mut applied_tuning = 0;
-        p.run(
-            &[&local_position, &setpoint, &status, &tuning],
-            RunOptions::default(),
-            |s| {
-                if let Some(t) = rtflight_runtime::process::new_tuning(&tuning, &mut applied_tuning)
-                {
-                    stage.retune(&t);
-                    s.applied_tuning(t.revision);
-                }
-                let Some(local_position) = local_position.sample() else {
-                    return;
-                };
-                let out = stage.step(&PositionInputs {
-                    local_position,
-                    setpoint: setpoint.sample(),
-                    status: status.last_sample().or(registers),
-                });
-                s.publish(&attitude_setpoint, &out.attitude_setpoint);
-                s.failsafe(msg::FailsafeKind::PositionFallback, out.failsafe);
-                s.checkpoint(&stage);
-            },
-        )
+        p.run(RunOptions::default(), |s| {
+            if let Some(t) = rtflight_runtime::process::new_tuning(&tuning, &mut applied_tuning) {
+                stage.retune(&t);
+                s.applied_tuning(t.revision);
+            }
+            let Some(local_position) = local_position.fresh_sample() else {
+                return;
+            };
+            let out = stage.step(&PositionInputs {
+                local_position,
+                setpoint: setpoint.fresh_sample(),
+                status: status.sample_any_age().or(registers),
+            });
+            s.publish(&attitude_setpoint, &out.attitude_setpoint);
+            s.failsafe(msg::FailsafeKind::PositionFallback, out.failsafe);
+            s.checkpoint(&stage);
+        })
     })
 }

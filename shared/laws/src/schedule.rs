@@ -88,6 +88,18 @@ impl Role {
         }
     }
 
+    /// Position of this role in the IMU → actuator chain (the slot of its hop in a header's
+    /// `chain_ns`); `None` for roles off the chain. Exhaustive, so a new role has to say.
+    pub const fn chain_index(self) -> Option<usize> {
+        match self {
+            Role::Estimator => Some(0),
+            Role::Attitude => Some(1),
+            Role::Mixer => Some(2),
+            Role::Actuator => Some(3),
+            Role::Plant | Role::Commander | Role::Position => None,
+        }
+    }
+
     /// The scheduled inputs of this role with their lags.
     pub const fn inputs(self) -> &'static [Input] {
         match self {
@@ -538,6 +550,30 @@ mod tests {
         assert_eq!(s.topic_period(Topic::Gps), 80);
         assert_eq!(s.role_period(Role::Commander), 40);
         assert_eq!(s.role_period(Role::Actuator), 2);
+    }
+
+    /// The chain slots follow the causal order, one per role on the IMU → actuator chain, and
+    /// each role on it consumes what the previous one publishes.
+    #[test]
+    fn the_chain_is_the_imu_to_actuator_path_in_causal_order() {
+        let chain: Vec<(usize, Role)> = Role::CAUSAL_ORDER
+            .iter()
+            .filter_map(|r| r.chain_index().map(|i| (i, *r)))
+            .collect();
+        assert_eq!(
+            chain,
+            vec![
+                (0, Role::Estimator),
+                (1, Role::Attitude),
+                (2, Role::Mixer),
+                (3, Role::Actuator)
+            ]
+        );
+        assert_eq!(Role::Plant.chain_index(), None);
+        for pair in chain.windows(2) {
+            let trigger = pair[1].1.trigger().unwrap();
+            assert_eq!(trigger.producer(), pair[0].1, "{trigger:?}");
+        }
     }
 
     #[test]

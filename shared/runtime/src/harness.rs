@@ -43,8 +43,8 @@ pub struct StepContext<'a> {
     pub idle: bool,
     /// What the stage may know of supervision.
     pub supervision: SupervisionView,
-    wake: &'a mut Vec<Rc<Notifier<ipc::Service>>>,
-    failed_sends: &'a mut u64,
+    /// Consumers to wake after the step; `None` wakes them as each output is published.
+    wake: Option<&'a mut Vec<Rc<Notifier<ipc::Service>>>>,
     last_sent: &'a mut Option<Header>,
     checkpoint: Option<&'a mut CheckpointWriter>,
     process: &'a Process,
@@ -53,15 +53,22 @@ pub struct StepContext<'a> {
 }
 
 impl StepContext<'_> {
-    /// Publishes `value` on `output`; its consumers are woken after the step.
+    /// Publishes `value` on `output` and wakes its consumers: at once in real time, so the
+    /// next stage starts while this one finishes its step; in lockstep after the step, once
+    /// its progress is out (the plant's barrier relies on that order).
     pub fn publish<T: Wire>(&mut self, output: &Output<T>, value: &T::Value) {
         match output.send(self.origin, value) {
             Some(h) => *self.last_sent = Some(h),
-            None => *self.failed_sends += 1,
+            None => self.extra.failed_sends += 1,
         }
-        for n in output.wake_targets() {
-            if !self.wake.iter().any(|w| Rc::ptr_eq(w, n)) {
-                self.wake.push(n.clone());
+        match self.wake.as_deref_mut() {
+            None => output.notify(),
+            Some(wake) => {
+                for n in output.wake_targets() {
+                    if !wake.iter().any(|w| Rc::ptr_eq(w, n)) {
+                        wake.push(n.clone());
+                    }
+                }
             }
         }
     }
@@ -149,6 +156,18 @@ fn mark_stale_by_step(
     newly
 }
 
+/// The first input the schedule gives `role` that is not among the `declared` topics: a
+/// stage that forgot one would read `None` from it for ever.
+fn undeclared_input(
+    role: Role,
+    declared: &[Option<rtflight_laws::schedule::Topic>],
+) -> Option<rtflight_laws::schedule::Topic> {
+    role.inputs()
+        .iter()
+        .map(|s| s.topic)
+        .find(|t| !declared.contains(&Some(*t)))
+}
+
 /// The step a lockstep loop may run next, and whether it is clocked by the step (idle).
 fn lockstep_candidate(
     process: &Process,
@@ -206,7 +225,7 @@ impl HarnessPorts {
             progress: p.output_on::<Progress>(&rtflight_msg::progress_suffix(p.role))?,
             plant_wake: p.notifier(Role::Plant)?,
             status_out: p.output_on::<ProcessStatus>(&rtflight_msg::status_suffix(p.role))?,
-            telemetry: TelemetryOutput::new(p)?,
+            telemetry: TelemetryOutput::new(p.node(), p.vehicle(), p.role)?,
             supervision: SupervisionPorts::new(p, period_ns)?,
             checkpoint: if is_stateful(p.role) {
                 Some(CheckpointWriter::new(p)?)
@@ -218,16 +237,24 @@ impl HarnessPorts {
 }
 
 impl Process {
-    /// Runs the stage loop until SIGTERM/SIGINT (or its supervisor's death ends the flight).
-    /// `inputs` are every subscription the stage reads (the trigger among them); `step` runs
-    /// the stage.
+    /// Runs the stage loop until SIGTERM/SIGINT (or its supervisor's death ends the flight)
+    /// over the inputs the stage declared ([`Process::input`]; every input the schedule
+    /// gives the role among them); `step` runs the stage.
     pub fn run(
         self,
-        inputs: &[&dyn InputPort],
         options: RunOptions,
         mut step: impl FnMut(&mut StepContext),
     ) -> Result<(), StartError> {
         let role = self.role;
+        let declared = self.stage_inputs.borrow().clone();
+        let inputs: Vec<&dyn InputPort> = declared.iter().map(|i| i.as_ref()).collect();
+        let inputs = inputs.as_slice();
+        let declared_topics: Vec<_> = inputs.iter().map(|i| i.topic()).collect();
+        if let Some(missing) = undeclared_input(role, &declared_topics) {
+            return Err(StartError::Other(format!(
+                "{role}: its scheduled input {missing} is not declared (Process::input)"
+            )));
+        }
         let trigger_topic = role
             .trigger()
             .ok_or_else(|| StartError::Other(format!("{role} has no trigger topic")))?;
@@ -305,7 +332,6 @@ impl Process {
         let mut waiting_since: Option<u64> = None;
         let mut stall_reported = false;
         let mut wake: Vec<Rc<Notifier<ipc::Service>>> = Vec::with_capacity(8);
-        let mut failed_sends = 0u64;
         let mut last_sent: Option<Header> = None;
         status.state = ProcessState::Running as u8;
         let wait_ns = POLL_NS.min(supervision.tick_ns());
@@ -378,8 +404,7 @@ impl Process {
                             now_ns,
                             idle,
                             supervision: supervision.view(),
-                            wake: &mut wake,
-                            failed_sends: &mut failed_sends,
+                            wake: lockstep.then_some(&mut wake),
                             last_sent: &mut last_sent,
                             checkpoint: checkpoint.as_mut(),
                             process: &self,
@@ -453,8 +478,7 @@ impl Process {
                     now_ns: now_wall,
                     idle: true,
                     supervision: supervision.view(),
-                    wake: &mut wake,
-                    failed_sends: &mut failed_sends,
+                    wake: None,
                     last_sent: &mut last_sent,
                     checkpoint: checkpoint.as_mut(),
                     process: &self,
@@ -464,9 +488,6 @@ impl Process {
                 step(&mut ctx);
                 if let Some(h) = last_sent.take() {
                     supervision.output_published(h.publish_wall_ns);
-                }
-                for n in wake.drain(..) {
-                    let _ = n.notify();
                 }
                 for (kind, slot) in failsafes.iter_mut().enumerate() {
                     if let Some(active) = slot.take()
@@ -528,5 +549,29 @@ impl Process {
                 Some(required) => input.latest_step().is_some_and(|s| s >= required),
             }
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::undeclared_input;
+    use rtflight_laws::schedule::{Role, Topic};
+
+    #[test]
+    fn a_stage_must_declare_every_input_the_schedule_gives_it() {
+        let all =
+            |r: Role| -> Vec<Option<Topic>> { r.inputs().iter().map(|i| Some(i.topic)).collect() };
+        for role in Role::ALL {
+            assert_eq!(undeclared_input(role, &all(role)), None, "{role}");
+        }
+        // The actuator without its vehicle status: named.
+        assert_eq!(
+            undeclared_input(Role::Actuator, &[Some(Topic::MotorCommands)]),
+            Some(Topic::VehicleStatus)
+        );
+        // Extra inputs without a schedule (operator commands, tuning) are fine.
+        let mut extra = all(Role::Attitude);
+        extra.push(None);
+        assert_eq!(undeclared_input(Role::Attitude, &extra), None);
     }
 }

@@ -49,10 +49,10 @@ impl LockstepFaults {
             rejoin_at: [None; 7],
             published: None,
             output: p.output()?,
-            supervisor: p.input()?,
+            supervisor: p.subscribe()?,
             heartbeats: Role::CAUSAL_ORDER
                 .iter()
-                .map(|r| Ok((*r, p.input_on(&msg::heartbeat_suffix(*r))?)))
+                .map(|r| Ok((*r, p.subscribe_on(&msg::heartbeat_suffix(*r))?)))
                 .collect::<Result<_, IpcError>>()?,
             wakes: Role::CAUSAL_ORDER
                 .iter()
@@ -74,7 +74,7 @@ impl LockstepFaults {
 
     fn supervised(&self, role: Role) -> Option<Supervised> {
         self.supervisor
-            .latest()
+            .latest_received()
             .map(|s| s.value.role(role).supervised())
     }
 
@@ -187,7 +187,7 @@ impl LockstepFaults {
             // its last sample) before the restarted role sees its first step.
             let generation = self
                 .supervisor
-                .latest()
+                .latest_received()
                 .map_or(0, |s| s.value.role(role).ready_generation);
             self.wake_all();
             if !self.wait_until(p, sup, step, |s| s.connected(role, generation)) {
@@ -213,7 +213,7 @@ impl LockstepFaults {
             *role == rejoining
                 || !self.value.health.up(*role)
                 || beat
-                    .latest()
+                    .latest_received()
                     .is_some_and(|b| b.value.connections_generation >= generation)
         })
     }

@@ -136,6 +136,9 @@ pub struct Process {
     pub(crate) phases: Cell<[u64; rtflight_msg::STARTUP_PHASES]>,
     /// Hash of everything a checkpoint depends on but the stage layout.
     pub(crate) params_hash: u64,
+    /// The stage's inputs, as the shell declared them with [`Process::input`]: the harness
+    /// drains exactly these.
+    pub(crate) stage_inputs: RefCell<Vec<Rc<dyn InputPort>>>,
 }
 
 /// How a stage started.
@@ -283,6 +286,7 @@ impl Process {
             harness: RefCell::new(None),
             phases: Cell::new(phases),
             params_hash,
+            stage_inputs: RefCell::new(Vec::new()),
         })
     }
 
@@ -434,13 +438,24 @@ impl Process {
         &self.node
     }
 
-    /// A subscription to payload `T` on its own service.
-    pub fn input<T: Wire>(&self) -> Result<Input<T>, IpcError> {
-        self.input_on(T::NAME)
+    /// An input of the stage: a subscription to payload `T` that the harness drains before
+    /// every step (each input is declared once, here).
+    pub fn input<T: Wire + 'static>(&self) -> Result<Rc<Input<T>>, IpcError> {
+        let input = Rc::new(self.subscribe::<T>()?);
+        self.stage_inputs
+            .borrow_mut()
+            .push(input.clone() as Rc<dyn InputPort>);
+        Ok(input)
     }
 
-    /// A subscription to payload `T` on service `suffix`.
-    pub fn input_on<T: Wire>(&self, suffix: &str) -> Result<Input<T>, IpcError> {
+    /// A subscription to payload `T` that is not an input of the stage (the runtime's own
+    /// supervision and lockstep ports): whoever holds it drains it.
+    pub(crate) fn subscribe<T: Wire>(&self) -> Result<Input<T>, IpcError> {
+        self.subscribe_on(T::NAME)
+    }
+
+    /// Like [`subscribe`](Self::subscribe), on service `suffix`.
+    pub(crate) fn subscribe_on<T: Wire>(&self, suffix: &str) -> Result<Input<T>, IpcError> {
         subscribe_standalone(&self.node, self.vehicle(), suffix)
     }
 
@@ -499,7 +514,7 @@ pub fn new_tuning(
     applied: &mut u32,
 ) -> Option<rtflight_laws::stages::Tuning> {
     let t = input
-        .latest()
+        .latest_received()
         .filter(|t| t.value.revision != *applied)?
         .value
         .tuning()?;
@@ -570,34 +585,33 @@ pub trait InputPort {
 }
 
 impl<T: Wire> Input<T> {
-    /// The latest sample as the stage sees it: `None` before the first sample, and `None`
-    /// while the input is stale (real-time mode: older than its deadline) — the stage's
-    /// documented failsafe takes over.
-    pub fn sample(&self) -> Option<rtflight_laws::stages::Sample<T::Value>> {
+    /// The latest sample if it is fresh: `None` before the first sample, and `None` while
+    /// the input is stale (real-time mode: older than its deadline), so that the stage's
+    /// documented failsafe takes over. What a law reads.
+    pub fn fresh_sample(&self) -> Option<rtflight_laws::stages::Sample<T::Value>> {
         if self.stale.get() {
             return None;
         }
+        self.sample_any_age()
+    }
+
+    /// The latest sample whatever its age: for inputs whose last value stays in force when
+    /// the producer goes quiet (the vehicle status: a silent commander must not disarm a
+    /// flying vehicle; its restart rejoins from the topic's last value).
+    pub fn sample_any_age(&self) -> Option<rtflight_laws::stages::Sample<T::Value>> {
         self.latest.get().map(|r| {
             rtflight_laws::stages::Sample::new(r.header.step, r.header.origin_timestamp_ns, r.value)
         })
     }
 
-    /// The latest sample as the stage sees it, whatever its age: for inputs whose last value
-    /// stays in force when the producer goes quiet (the vehicle status: a silent commander must
-    /// not disarm a flying vehicle; its restart rejoins from the topic's last value).
-    pub fn last_sample(&self) -> Option<rtflight_laws::stages::Sample<T::Value>> {
-        self.latest.get().map(|r| {
-            rtflight_laws::stages::Sample::new(r.header.step, r.header.origin_timestamp_ns, r.value)
-        })
-    }
-
-    /// The latest sample whatever its age.
-    pub fn latest(&self) -> Option<Received<T::Value>> {
+    /// The latest sample as it was received, whatever its age: its header (step, sequence,
+    /// publisher) and the wall time it was taken from the queue, for the runtime and tools.
+    pub fn latest_received(&self) -> Option<Received<T::Value>> {
         self.latest.get()
     }
 
     /// Samples received so far.
-    pub fn received(&self) -> u64 {
+    pub fn samples_received(&self) -> u64 {
         self.received.get()
     }
 }
@@ -695,7 +709,7 @@ impl<T: Wire> Output<T> {
         self.sequence.set(seq + 1);
         let publish_wall_ns = crate::clock::monotonic_ns();
         let mut chain_ns = origin.chain_ns;
-        if let Some(i) = crate::telemetry::chain_index(self.role)
+        if let Some(i) = self.role.chain_index()
             && origin.wall_ns > 0
         {
             chain_ns[i] = publish_wall_ns

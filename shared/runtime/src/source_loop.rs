@@ -24,7 +24,7 @@ use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::FlightRecorder;
 use rtflight_laws::stages::{ActuatorOutputs, GroundTruth};
 use rtflight_msg as msg;
-use rtflight_msg::{ProcessState, ProcessStatus};
+use rtflight_msg::{Header, ProcessState, ProcessStatus};
 use std::time::Duration;
 
 const POLL: Duration = Duration::from_millis(50);
@@ -80,22 +80,26 @@ pub trait Source {
 }
 
 impl Ports {
-    fn publish(&self, origin: Origin, out: &SourceStep) {
+    /// Publishes the step's samples; returns how many could not be sent.
+    fn publish(&self, origin: Origin, out: &SourceStep) -> u64 {
+        let mut failed = 0;
+        let mut count = |sent: Option<Header>| failed += u64::from(sent.is_none());
         if let Some(t) = &out.truth {
-            self.truth.send(origin, t);
+            count(self.truth.send(origin, t));
         }
         if let Some(b) = &out.sensors.baro {
-            self.baro.send(origin, b);
+            count(self.baro.send(origin, b));
         }
         if let Some(m) = &out.sensors.mag {
-            self.mag.send(origin, m);
+            count(self.mag.send(origin, m));
         }
         if let Some(g) = &out.sensors.gps {
-            self.gps.send(origin, g);
+            count(self.gps.send(origin, g));
         }
         // The IMU last: its wake-up tells the estimator the whole step is there.
-        self.imu.send(origin, &out.sensors.imu);
+        count(self.imu.send(origin, &out.sensors.imu));
         self.imu.notify();
+        failed
     }
 }
 
@@ -111,16 +115,21 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         truth: p.output()?,
         status: p.output_on(&msg::status_suffix(Role::Plant))?,
     };
-    let actuator: Input<msg::ActuatorOutputs> = p.input()?;
-    let vehicle_status: Input<msg::VehicleStatus> = p.input()?;
-    let go: Input<msg::Go> = p.input()?;
+    let actuator: Input<msg::ActuatorOutputs> = p.subscribe()?;
+    let vehicle_status: Input<msg::VehicleStatus> = p.subscribe()?;
+    let go: Input<msg::Go> = p.subscribe()?;
     let progress: Vec<(Role, Input<msg::Progress>)> = Role::CAUSAL_ORDER
         .iter()
-        .map(|r| Ok((*r, p.input_on::<msg::Progress>(&msg::progress_suffix(*r))?)))
+        .map(|r| {
+            Ok((
+                *r,
+                p.subscribe_on::<msg::Progress>(&msg::progress_suffix(*r))?,
+            ))
+        })
         .collect::<Result<_, msg::IpcError>>()?;
     let peers: Vec<Input<ProcessStatus>> = Role::CAUSAL_ORDER
         .iter()
-        .map(|r| p.input_on::<ProcessStatus>(&msg::status_suffix(*r)))
+        .map(|r| p.subscribe_on::<ProcessStatus>(&msg::status_suffix(*r)))
         .collect::<Result<_, _>>()?;
     let listener = msg::wake_listener(p.node(), p.vehicle(), Role::Plant)?;
     let waitset = WaitSetBuilder::new()
@@ -161,7 +170,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         false,
         realtime,
     );
-    let mut telemetry = TelemetryOutput::new(p)?;
+    let mut telemetry = TelemetryOutput::new(p.node(), p.vehicle(), p.role)?;
     let mut status = ProcessStatus::new(ProcessState::Ready);
     p.become_ready();
     status.rt_applied = p.rt().bits();
@@ -209,7 +218,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
             publish_status(&mut status, &recorder, 0);
         }
         go.drain();
-        if let Some(g) = go.latest() {
+        if let Some(g) = go.latest_received() {
             let max = if g.value.max_steps == 0 {
                 u64::MAX
             } else {
@@ -221,7 +230,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
             peers.iter().for_each(|s| {
                 s.drain();
             });
-            if peers.iter().all(|s| s.latest().is_some()) {
+            if peers.iter().all(|s| s.latest_received().is_some()) {
                 let limit = p.args.duration.map_or(u64::MAX, |d| {
                     (d * f64::from(p.schedule.rates().physics_hz)) as u64
                 });
@@ -278,7 +287,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         } else {
             wall
         };
-        ports.publish(
+        metrics.failed_sends += ports.publish(
             Origin {
                 step: k,
                 timestamp_ns: stamp,
@@ -381,7 +390,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
                         actuator.drain();
                         let age = actuator.latest_step().map_or(0, |s| k.saturating_sub(s));
                         source
-                            .advance(k, actuator.latest().map(|a| a.value).as_ref(), age)
+                            .advance(k, actuator.latest_received().map(|a| a.value).as_ref(), age)
                             .map_err(StartError::Other)?;
                         k += 1;
                         let lost = source
@@ -410,10 +419,13 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
             last_status_ns = woke;
             status.overruns = metrics.overruns;
             publish_status(&mut status, &recorder, k);
+            if let Some(w) = &writer {
+                metrics.dropped_rows = w.dropped();
+            }
             telemetry.maybe_publish(&metrics, woke);
         }
         let completed = vehicle_status
-            .latest()
+            .latest_received()
             .is_some_and(|s| s.value.mission_completed);
         if completed || k + 1 >= max_steps {
             status.state = ProcessState::Finished as u8;
@@ -424,7 +436,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         }
         let age = actuator.latest_step().map_or(0, |s| k.saturating_sub(s));
         source
-            .advance(k, actuator.latest().map(|a| a.value).as_ref(), age)
+            .advance(k, actuator.latest_received().map(|a| a.value).as_ref(), age)
             .map_err(StartError::Other)?;
         let compute = compute_before_wait + monotonic_ns().saturating_sub(woke);
         metrics.record_compute(0, compute);
@@ -433,6 +445,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
     }
     source.finish();
     if let Some(w) = writer.take() {
+        metrics.dropped_rows = w.dropped();
         w.finish().map_err(StartError::Other)?;
     }
     status.overruns = metrics.overruns;

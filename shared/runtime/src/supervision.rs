@@ -57,10 +57,10 @@ impl SupervisionPorts {
             role,
             lockstep,
             supervised,
-            supervisor: p.input()?,
-            health: if lockstep { Some(p.input()?) } else { None },
+            supervisor: p.subscribe()?,
+            health: if lockstep { Some(p.subscribe()?) } else { None },
             vehicle_status: if supervised && !lockstep {
-                Some(p.input()?)
+                Some(p.subscribe()?)
             } else {
                 None
             },
@@ -95,7 +95,7 @@ impl SupervisionPorts {
         if let Some(v) = &self.vehicle_status {
             v.drain();
         }
-        if let Some(s) = self.supervisor.latest()
+        if let Some(s) = self.supervisor.latest_received()
             && s.value.generation > self.connections_generation
         {
             for publisher in p.publishers.borrow().iter() {
@@ -110,7 +110,7 @@ impl SupervisionPorts {
     pub fn health(&self) -> StackHealth {
         self.health
             .as_ref()
-            .and_then(|h| h.latest())
+            .and_then(|h| h.latest_received())
             .map_or_else(StackHealth::all_up, |h| h.value.health)
     }
 
@@ -121,7 +121,7 @@ impl SupervisionPorts {
 
     /// The supervisor's latest state.
     pub fn supervisor_state(&self) -> Option<msg::SupervisorState> {
-        self.supervisor.latest().map(|s| s.value)
+        self.supervisor.latest_received().map(|s| s.value)
     }
 
     /// What the stage may know.
@@ -147,7 +147,7 @@ impl SupervisionPorts {
         !self
             .vehicle_status
             .as_ref()
-            .and_then(|v| v.latest())
+            .and_then(|v| v.latest_received())
             .is_some_and(|s| s.value.armed)
     }
 

@@ -31,17 +31,6 @@ fn unreachable_histogram() -> Histogram<u64> {
     panic!("hdrhistogram rejected constant bounds")
 }
 
-/// Index of a role in the header's `chain_ns` (`None` for roles off the IMU → actuator chain).
-pub fn chain_index(role: Role) -> Option<usize> {
-    match role {
-        Role::Estimator => Some(0),
-        Role::Attitude => Some(1),
-        Role::Mixer => Some(2),
-        Role::Actuator => Some(3),
-        _ => None,
-    }
-}
-
 /// Names of the end-to-end metrics, in chain order.
 pub const CHAIN_METRICS: [&str; 5] = [
     "e2e.imu_to_actuator",
@@ -74,6 +63,10 @@ pub struct LoopMetrics {
     pub missed_deadlines: u64,
     /// Inputs that went stale.
     pub stale_inputs: u64,
+    /// Samples the stage could not publish (no shared memory to loan).
+    pub failed_sends: u64,
+    /// Trajectory rows dropped because the writer fell behind (plant, real time).
+    pub dropped_rows: u64,
     /// Steps measured.
     pub steps: u64,
     /// Revision of the ground station's gain changes the stage applied (reported at once in
@@ -115,6 +108,8 @@ impl LoopMetrics {
             overruns: 0,
             missed_deadlines: 0,
             stale_inputs: 0,
+            failed_sends: 0,
+            dropped_rows: 0,
             steps: 0,
             tuning_revision: 0,
             nominal_period_ns,
@@ -272,6 +267,8 @@ impl LoopMetrics {
             self.missed_deadlines,
             self.stale_inputs,
             self.steps,
+            self.failed_sends,
+            self.dropped_rows,
         ] {
             out.extend_from_slice(&c.to_le_bytes());
         }
@@ -308,6 +305,10 @@ pub struct Telemetry {
     pub missed_deadlines: u64,
     /// Stale inputs.
     pub stale_inputs: u64,
+    /// Samples that could not be published.
+    pub failed_sends: u64,
+    /// Trajectory rows dropped.
+    pub dropped_rows: u64,
     /// Steps measured.
     pub steps: u64,
     /// Named histograms.
@@ -340,7 +341,7 @@ pub fn decode(bytes: &[u8]) -> Result<Telemetry, String> {
     let role_byte = take(1)?[0];
     let role =
         rtflight_msg::role_from_u8(role_byte).ok_or_else(|| format!("unknown role {role_byte}"))?;
-    let mut u64s = [0u64; 4];
+    let mut u64s = [0u64; 6];
     for v in &mut u64s {
         *v = u64::from_le_bytes(take(8)?.try_into().map_err(|_| "bad counter".to_owned())?);
     }
@@ -369,6 +370,8 @@ pub fn decode(bytes: &[u8]) -> Result<Telemetry, String> {
         missed_deadlines: u64s[1],
         stale_inputs: u64s[2],
         steps: u64s[3],
+        failed_sends: u64s[4],
+        dropped_rows: u64s[5],
         histograms,
     })
 }
@@ -391,15 +394,15 @@ pub struct TelemetryOutput {
 }
 
 impl TelemetryOutput {
-    /// The telemetry publisher of `process`.
-    pub fn new(process: &crate::process::Process) -> Result<Self, rtflight_msg::IpcError> {
+    /// The telemetry publisher of `role` of `vehicle`.
+    pub fn new(
+        node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+        vehicle: &str,
+        role: Role,
+    ) -> Result<Self, rtflight_msg::IpcError> {
         Ok(Self {
-            publisher: rtflight_msg::telemetry_publisher(
-                process.node(),
-                process.vehicle(),
-                process.role,
-            )?,
-            role: process.role,
+            publisher: rtflight_msg::telemetry_publisher(node, vehicle, role)?,
+            role,
             buffer: Vec::with_capacity(256 * 1024),
             serializer: V2Serializer::new(),
             last_ns: 0,

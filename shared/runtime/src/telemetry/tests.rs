@@ -88,12 +88,16 @@ fn encode_decode_round_trip_keeps_every_count() {
     }
     m.record_chain(&[1_000, 2_000, 3_000, 4_000]);
     m.stale_inputs = 3;
+    m.failed_sends = 5;
+    m.dropped_rows = 7;
     let mut out = Vec::new();
     m.encode(Role::Attitude, &mut V2Serializer::new(), &mut out)
         .unwrap();
     let t = decode(&out).unwrap();
     assert_eq!(t.role, Role::Attitude);
     assert_eq!(t.stale_inputs, 3);
+    assert_eq!(t.failed_sends, 5);
+    assert_eq!(t.dropped_rows, 7);
     assert_eq!(t.steps, 1000);
     for (name, h) in m.named() {
         let d = t.get(name).unwrap();
