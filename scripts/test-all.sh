@@ -3,8 +3,8 @@
 # packages: socat for the serial-link tests, rt-tests and stress-ng for the latency
 # benchmark's baselines; pymavlink, pyserial and MAVSDK (the `mavsdk` wheel, which bundles
 # MAVSDK's C++ core) from PyPI into the git-ignored .venv for the wire and ground-station
-# tests' far end), builds every process binary, then runs the whole test suite. Used by README's
-# test command and by .ci/run.
+# tests' far end), checks formatting and clippy's lints, builds every process binary, then
+# runs the whole test suite. Used by README's test command and by .ci/run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -43,6 +43,10 @@ if [ ${#optional[@]} -gt 0 ]; then
     apt_install "${optional[@]}" \
         || echo "test-all: could not install ${optional[*]}; the latency benchmark labels its built-in baseline instead"
 fi
+
+# The declared lints are enforced: formatting, and clippy with warnings as errors.
+cargo fmt --all --check
+cargo clippy --release --workspace --all-targets -- -D warnings
 
 # The stack's process binaries must exist before the integration tests launch them.
 cargo build --release --workspace --bins
