@@ -6,6 +6,7 @@
 use clap::{Args, Subcommand};
 use rtflight_launcher::{FlyOptions, fly};
 use rtflight_laws::sim::ReferenceSim;
+use rtflight_runtime::StackArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -80,8 +81,11 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
     let mut per_process: Vec<(String, Vec<f64>)> = Vec::new();
     for _ in 0..runs {
         let report = fly(&FlyOptions {
-            config: args.config.clone(),
-            mission: args.mission.clone(),
+            stack: StackArgs {
+                config: args.config.clone(),
+                mission: args.mission.clone(),
+                ..StackArgs::default()
+            },
             quiet: true,
             ..FlyOptions::default()
         })

@@ -10,6 +10,7 @@
 use clap::Args;
 use rtflight_launcher::{FlyOptions, FlyReport, Simulator, fly};
 use rtflight_link::MavMessage;
+use rtflight_runtime::StackArgs;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -105,8 +106,11 @@ fn count_frames(
 
 fn realtime(config: &Path, duration: f64) -> Result<FlyReport, String> {
     let report = fly(&FlyOptions {
-        config: Some(config.to_path_buf()),
-        realtime: true,
+        stack: StackArgs {
+            config: Some(config.to_path_buf()),
+            realtime: true,
+            ..StackArgs::default()
+        },
         duration: Some(duration),
         quiet: true,
         ..FlyOptions::default()
@@ -288,8 +292,11 @@ fn measure(args: &BenchMavlinkArgs, dir: &Path) -> Result<serde_json::Value, Str
             ],
         )?;
         let r = fly(&FlyOptions {
-            config: Some(path),
-            mission: Some(mission.clone()),
+            stack: StackArgs {
+                config: Some(path),
+                mission: Some(mission.clone()),
+                ..StackArgs::default()
+            },
             quiet: true,
             simulator: Some(simulator),
             ..FlyOptions::default()

@@ -55,11 +55,7 @@ fn parse_signal(s: &str) -> Result<FaultSignal, String> {
 pub fn run(args: &ChaosArgs) -> Result<ExitCode, String> {
     let options = ChaosOptions {
         fly: FlyOptions {
-            config: args.stack.config.clone(),
-            mission: args.stack.mission.clone(),
-            realtime: args.stack.realtime,
-            trajectory: args.stack.trajectory.clone(),
-            attitude_setpoint: args.stack.attitude_setpoint.clone(),
+            stack: args.stack.clone(),
             report: args.report.clone(),
             ..FlyOptions::default()
         },

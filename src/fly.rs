@@ -70,12 +70,8 @@ pub fn parse_restart(s: &str) -> Result<RestartPolicy, String> {
 /// Runs `rtflight fly`.
 pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
     let options = FlyOptions {
-        config: args.stack.config.clone(),
-        mission: args.stack.mission.clone(),
-        realtime: args.stack.realtime,
+        stack: args.stack.clone(),
         duration: args.duration,
-        trajectory: args.stack.trajectory.clone(),
-        attitude_setpoint: args.stack.attitude_setpoint.clone(),
         quiet: false,
         report: args.report.clone(),
         restart: args.restart,

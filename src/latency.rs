@@ -11,6 +11,7 @@ use clap::Args;
 use hdrhistogram::Histogram;
 use rtflight_launcher::report::Percentiles;
 use rtflight_launcher::{FlyOptions, fly};
+use rtflight_runtime::StackArgs;
 use rtflight_runtime::telemetry::new_histogram;
 use std::path::PathBuf;
 use std::process::{Command, ExitCode, Stdio};
@@ -98,8 +99,11 @@ fn round(
     let futex = bench_nodes::futex_ping_pong(&ring(2))?;
     progress.phase(&format!("{label}the stack, real time"));
     let stack = fly(&FlyOptions {
-        config: args.config.clone(),
-        realtime: true,
+        stack: StackArgs {
+            config: args.config.clone(),
+            realtime: true,
+            ..StackArgs::default()
+        },
         duration: Some(args.duration),
         quiet: true,
         ..FlyOptions::default()

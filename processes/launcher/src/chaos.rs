@@ -271,15 +271,17 @@ fn reference(
     ),
     LaunchError,
 > {
-    let (config, mission) =
-        rtflight_runtime::load(options.config.as_deref(), options.mission.as_deref())
-            .map_err(|e| LaunchError(e.to_string()))?;
+    let (config, mission) = rtflight_runtime::load(
+        options.stack.config.as_deref(),
+        options.stack.mission.as_deref(),
+    )
+    .map_err(|e| LaunchError(e.to_string()))?;
     let mut params = config
         .stack_params(&mission.mission)
         .map_err(|e| LaunchError(e.to_string()))?;
     // The fault-free run flies what the stack flies.
     use rtflight_laws::control::control_math::AttitudeSetpointConversion;
-    match options.attitude_setpoint.as_deref() {
+    match options.stack.attitude_setpoint.as_deref() {
         None => {}
         Some("geometric") => {
             params.position.control.attitude_setpoint_conversion =
@@ -480,7 +482,7 @@ fn leaks(vehicle: &str, instances: &[i32]) -> Vec<String> {
 
 /// Runs `rtflight chaos`.
 pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
-    let lockstep = !options.fly.realtime;
+    let lockstep = !options.fly.stack.realtime;
     if options.roles.is_empty() {
         return Err(LaunchError("--roles names no role".to_owned()));
     }
@@ -521,11 +523,11 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
     let mut fly_options = options.fly.clone();
     // A chaos run that goes wrong must still end: a minute past the fault-free run.
     fly_options.duration.get_or_insert(reference.end_s + 60.0);
-    let own_trajectory = fly_options.trajectory.is_none();
-    let trajectory = fly_options.trajectory.clone().unwrap_or_else(|| {
+    let own_trajectory = fly_options.stack.trajectory.is_none();
+    let trajectory = fly_options.stack.trajectory.clone().unwrap_or_else(|| {
         std::env::temp_dir().join(format!("rtflight-chaos-{}.csv", std::process::id()))
     });
-    fly_options.trajectory = Some(trajectory.clone());
+    fly_options.stack.trajectory = Some(trajectory.clone());
     fly_options.chaos = Some(if lockstep {
         let mut plan = GoCommand::new(0);
         plan.downtime_steps = (downtime_s / step_s).round() as u64;
@@ -611,7 +613,7 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
         f64::from(params.commander.navigator.acceptance_radius),
         f64::from(params.position.land_speed),
     );
-    let (config, _) = rtflight_runtime::load(options.fly.config.as_deref(), None)
+    let (config, _) = rtflight_runtime::load(options.fly.stack.config.as_deref(), None)
         .map_err(|e| LaunchError(e.to_string()))?;
     let pids: Vec<i32> = flight.instance_pids.clone();
     let leaks = leaks(&config.vehicle.name, &pids);

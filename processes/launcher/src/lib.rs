@@ -22,7 +22,7 @@ use rtflight_laws::sim::{ARM_AND_START, mission_final_target};
 use rtflight_msg as msg;
 use rtflight_msg::{ProcessState, Wire};
 use rtflight_runtime::clock::monotonic_ns;
-use rtflight_runtime::{Input, InputPort, signals};
+use rtflight_runtime::{Input, InputPort, StackArgs, signals};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -31,18 +31,10 @@ use supervisor::{Supervisor, SupervisorOptions, Verdict};
 /// Options of `rtflight fly`.
 #[derive(Debug, Clone, Default)]
 pub struct FlyOptions {
-    /// Configuration file (embedded default when `None`).
-    pub config: Option<PathBuf>,
-    /// Mission file (embedded default when `None`).
-    pub mission: Option<PathBuf>,
-    /// Real-time mode instead of lockstep.
-    pub realtime: bool,
+    /// What to fly and how, passed on to every process (the trajectory to the plant only).
+    pub stack: StackArgs,
     /// Stop after this much simulated time [s].
     pub duration: Option<f64>,
-    /// Write the plant's ground-truth trajectory here.
-    pub trajectory: Option<PathBuf>,
-    /// Attitude setpoint conversion override ("geometric" / "linearized").
-    pub attitude_setpoint: Option<String>,
     /// No progress output.
     pub quiet: bool,
     /// Write the latency report (JSON summary, `.hlog` interval logs, SVG plots) here.
@@ -338,20 +330,22 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     signals::install();
     iceoryx2::prelude::set_log_level(LogLevel::Error);
     // 1. Validate everything before starting anything.
-    let (config, mission) =
-        rtflight_runtime::load(options.config.as_deref(), options.mission.as_deref())
-            .map_err(|e| LaunchError(e.to_string()))?;
+    let (config, mission) = rtflight_runtime::load(
+        options.stack.config.as_deref(),
+        options.stack.mission.as_deref(),
+    )
+    .map_err(|e| LaunchError(e.to_string()))?;
     let params = config
         .stack_params(&mission.mission)
         .map_err(|e| LaunchError(e.to_string()))?;
-    if options.operator == Operator::Gcs && !options.realtime {
+    if options.operator == Operator::Gcs && !options.stack.realtime {
         return Err(LaunchError(
             "a ground station flies the vehicle in real time: add --realtime".to_owned(),
         ));
     }
-    let run_gcs = options.realtime
+    let run_gcs = options.stack.realtime
         && (options.operator == Operator::Gcs || (options.allow_gcs && config.gcs.enabled));
-    if options.realtime && matches!(options.chaos, Some(Injection::Lockstep(_))) {
+    if options.stack.realtime && matches!(options.chaos, Some(Injection::Lockstep(_))) {
         return Err(LaunchError(
             "a lockstep fault plan cannot be flown in real time".to_owned(),
         ));
@@ -417,7 +411,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         &node,
         &vehicle,
         SupervisorOptions {
-            lockstep: !options.realtime,
+            lockstep: !options.stack.realtime,
             restart: options.restart,
             step_ns,
         },
@@ -425,25 +419,18 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     .map_err(ipc)?;
 
     // 2. Spawn.
-    let mut args = Vec::new();
-    if let Some(c) = &options.config {
-        args.extend(["--config".to_owned(), c.display().to_string()]);
+    // The trajectory is the plant's (or the world's) alone.
+    let args = StackArgs {
+        trajectory: None,
+        ..options.stack.clone()
     }
-    if let Some(m) = &options.mission {
-        args.extend(["--mission".to_owned(), m.display().to_string()]);
-    }
-    if options.realtime {
-        args.push("--realtime".to_owned());
-    }
-    if let Some(a) = &options.attitude_setpoint {
-        args.extend(["--attitude-setpoint".to_owned(), a.clone()]);
-    }
+    .to_args();
     // The world first: the bridge connects to it as it starts.
     let mut world = match &world_binary {
         Some(path) => {
             let mut a = args.clone();
             a.extend(["--serve-mavlink".to_owned(), "config".to_owned()]);
-            if let Some(t) = &options.trajectory {
+            if let Some(t) = &options.stack.trajectory {
                 a.extend(["--trajectory".to_owned(), t.display().to_string()]);
             }
             Some(children::World::spawn(path, &a).map_err(LaunchError)?)
@@ -454,7 +441,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         let mut a = args.clone();
         if *role == Role::Plant
             && world.is_none()
-            && let Some(t) = &options.trajectory
+            && let Some(t) = &options.stack.trajectory
         {
             a.extend(["--trajectory".to_owned(), t.display().to_string()]);
         }
@@ -477,13 +464,12 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     // The ground-station endpoint, beside the loop: its death never stops the flight.
     let mut gcs = match &gcs_binary {
         Some(path) => {
-            let mut a = Vec::new();
-            if let Some(c) = &options.config {
-                a.extend(["--config".to_owned(), c.display().to_string()]);
+            let a = StackArgs {
+                config: options.stack.config.clone(),
+                mission: options.stack.mission.clone(),
+                ..StackArgs::default()
             }
-            if let Some(m) = &options.mission {
-                a.extend(["--mission".to_owned(), m.display().to_string()]);
-            }
+            .to_args();
             match children::Auxiliary::spawn(path, &a) {
                 Ok(g) => Some(g),
                 Err(e) => {
@@ -499,7 +485,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     };
     let mut report = FlyReport {
         summary: FlightSummary::new(&mission.name, mission.mission.len() as u32),
-        realtime: options.realtime,
+        realtime: options.stack.realtime,
         processes: Vec::new(),
         instance_pids: Vec::new(),
         restarts: Vec::new(),

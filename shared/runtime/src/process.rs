@@ -18,8 +18,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::rc::Rc;
 
-/// The options the launcher and every process share: what to fly and how.
-#[derive(clap::Args, Debug, Clone, Default)]
+/// The options the launcher and every process share: what to fly and how. Defined once: the
+/// launcher takes them from its own command line and passes them on with
+/// [`to_args`](Self::to_args).
+#[derive(clap::Args, Debug, Clone, Default, PartialEq)]
 pub struct StackArgs {
     /// Configuration file (default: the embedded x500 configuration).
     #[arg(long)]
@@ -36,6 +38,29 @@ pub struct StackArgs {
     /// Write the ground truth of every physics step to this CSV file (the plant writes it).
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
+}
+
+impl StackArgs {
+    /// The command-line flags that give a process these options.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut args = Vec::new();
+        if let Some(c) = &self.config {
+            args.extend(["--config".to_owned(), c.display().to_string()]);
+        }
+        if let Some(m) = &self.mission {
+            args.extend(["--mission".to_owned(), m.display().to_string()]);
+        }
+        if self.realtime {
+            args.push("--realtime".to_owned());
+        }
+        if let Some(a) = &self.attitude_setpoint {
+            args.extend(["--attitude-setpoint".to_owned(), a.clone()]);
+        }
+        if let Some(t) = &self.trajectory {
+            args.extend(["--trajectory".to_owned(), t.display().to_string()]);
+        }
+        args
+    }
 }
 
 /// The command line every process accepts.
@@ -878,6 +903,31 @@ mod tests {
             role: Role::Attitude,
             checkpoint: Some(c),
             registers: None,
+        }
+    }
+
+    /// What the launcher passes on is what a process parses back: one definition of the
+    /// stack's options, whatever is set.
+    #[test]
+    fn stack_args_survive_the_command_line() {
+        let full = StackArgs {
+            config: Some(PathBuf::from("/tmp/a config.toml")),
+            mission: Some(PathBuf::from("m.plan")),
+            realtime: true,
+            attitude_setpoint: Some("linearized".to_owned()),
+            trajectory: Some(PathBuf::from("t.csv")),
+        };
+        for stack in [
+            full.clone(),
+            StackArgs::default(),
+            StackArgs {
+                realtime: false,
+                ..full
+            },
+        ] {
+            let argv = std::iter::once("rtflight-x".to_owned()).chain(stack.to_args());
+            let parsed = ProcessArgs::try_parse_from(argv).unwrap();
+            assert_eq!(parsed.stack, stack);
         }
     }
 
