@@ -124,6 +124,7 @@ fn event_service(
     let service = ServiceName::new(&name).map_err(|e| format!("{name}: {e:?}"))?;
     node.service_builder(&service)
         .event()
+        .event_id_max_value(msg::WAKE_EVENT_ID_MAX)
         .open_or_create()
         .map_err(|e| format!("{name}: {e:?}"))
 }

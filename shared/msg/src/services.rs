@@ -153,6 +153,11 @@ pub fn subscriber<T: Wire>(
         .map_err(|e| ipc_err(&service_name(vehicle, suffix), "create subscriber", e))
 }
 
+/// The largest event id of a wake-up service: 0, a wake-up carries no id. Every drain of a
+/// listener swaps each id's counter in shared memory; with iceoryx2's default of 255 that
+/// was 256 atomic swaps per wake-up, the largest user-space cost of a lockstep step (perf).
+pub const WAKE_EVENT_ID_MAX: usize = 0;
+
 fn open_event(
     node: &Node<ipc::Service>,
     vehicle: &str,
@@ -163,6 +168,7 @@ fn open_event(
         ServiceName::new(&name).map_err(|e| ipc_err(&name, "invalid service name", e))?;
     node.service_builder(&service_name)
         .event()
+        .event_id_max_value(WAKE_EVENT_ID_MAX)
         .max_notifiers(32)
         .max_listeners(4)
         .max_nodes(64)
