@@ -1,7 +1,7 @@
 //! Raw baselines for `rtflight bench latency`: token rings of separate processes over plain
-//! iceoryx2 (publish + event notify + WaitSet wake-up, the stack's mechanism without the
-//! stack; the wait is the stack's own `wait_for_wake`, so both pay for its guard against
-//! iceoryx2 0.10's lost wake-ups), a UDP loopback ping-pong, and the physical floor of a
+//! iceoryx2 (publish + event notify + wake-up, the stack's mechanism without the stack: the
+//! same service settings and the same `Wake`, so both pay for its guard against iceoryx2
+//! 0.10's lost wake-ups), a UDP loopback ping-pong, and the physical floor of a
 //! wake-up: two processes ping-ponging on a futex in shared memory. Helper processes are this
 //! binary's hidden `__bench-node` subcommand.
 
@@ -87,7 +87,7 @@ fn placement(core: Option<usize>, priority: u8) -> rtflight_config::Placement {
 struct RingPorts {
     input: rtflight_runtime::Input<Progress>,
     output: msg::Pub<Progress>,
-    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    wake: msg::Wake,
     next: iceoryx2::port::notifier::Notifier<ipc::Service>,
 }
 
@@ -105,12 +105,12 @@ fn ring_ports(
         rtflight_runtime::process::subscribe_standalone::<Progress>(node, vehicle, &role(index))
             .map_err(e)?;
     let output = msg::publisher::<Progress>(node, vehicle, &role(next)).map_err(e)?;
-    let listener = event_listener(node, vehicle, &wake(index))?;
+    let listener = msg::Wake::new(event_listener(node, vehicle, &wake(index))?).map_err(e)?;
     let next = event_notifier(node, vehicle, &wake(next))?;
     Ok(RingPorts {
         input,
         output,
-        listener,
+        wake: listener,
         next,
     })
 }
@@ -251,13 +251,6 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String
     );
     let node = msg::create_node(vehicle, "rtflight-bench-ring0").map_err(|e| e.to_string())?;
     let ports = ring_ports(&node, vehicle, 0, config.nodes)?;
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| format!("{e:?}"))?;
-    let _guard = waitset
-        .attach_notification(&ports.listener)
-        .map_err(|e| format!("{e:?}"))?;
     let mut lap = new_histogram();
     let mut one_way = new_histogram();
     let end = Instant::now() + config.duration;
@@ -276,7 +269,7 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String
         let _ = ports.next.notify();
         // Wait for the token to come round.
         let back = loop {
-            msg::wait_for_wake(&waitset, &ports.listener, Duration::from_secs(1));
+            ports.wake.wait(Duration::from_secs(1));
             if let Some((h, received)) = ports.input.drain()
                 && h.sequence == sequence
             {
@@ -530,16 +523,9 @@ pub fn node_main(args: &NodeArgs) -> Result<ExitCode, String> {
                 msg::create_node(&args.vehicle, &format!("rtflight-bench-ring{}", args.index))
                     .map_err(|e| e.to_string())?;
             let ports = ring_ports(&node, &args.vehicle, args.index, args.nodes)?;
-            let waitset = WaitSetBuilder::new()
-                .signal_handling_mode(SignalHandlingMode::Disabled)
-                .create::<ipc::Service>()
-                .map_err(|e| format!("{e:?}"))?;
-            let _guard = waitset
-                .attach_notification(&ports.listener)
-                .map_err(|e| format!("{e:?}"))?;
             println!("ready");
             while !signals::stop_requested() {
-                msg::wait_for_wake(&waitset, &ports.listener, Duration::from_millis(100));
+                ports.wake.wait(Duration::from_millis(100));
                 if let Some((h, _)) = ports.input.drain() {
                     let _ = msg::send(
                         &ports.output,

@@ -189,38 +189,87 @@ pub fn wake_listener(
         .map_err(|e| ipc_err(&service_name(vehicle, &suffix), "create listener", e))
 }
 
-/// Waits until `listener` (attached to `waitset`) is notified or `timeout` passes; returns
-/// whether it was notified, its notifications consumed. Every wait on a wake-up listener goes
-/// through here.
+/// A wake-up listener and the epoll instance it is waited on with: every wait on a wake-up
+/// goes through [`Wake::wait`].
 ///
-/// A plain WaitSet wait can lose wake-ups for good in iceoryx2 0.10 (iceoryx2-cal
-/// `event/common.rs`, seen here as lockstep running at 100 steps/s on a loaded machine). A
-/// notifier sends its datagram only if the listener's shared notification state is not
-/// NOTIFIED. A listener that drains after a stray datagram reads two (`try_wait` receives
-/// one, then empties the buffer once more); when a notifier completed its notification in
-/// between, its datagram is read while its NOTIFIED stays: the socket is empty, every later
-/// notifier skips its datagram, and the WaitSet's epoll never fires again. A `try_wait` before
-/// blocking resets that state (and reports what it hid); it costs two non-blocking
-/// `recvfrom`s.
-pub fn wait_for_wake(
-    waitset: &WaitSet<ipc::Service>,
-    listener: &Listener<ipc::Service>,
-    timeout: std::time::Duration,
-) -> bool {
-    if listener.try_wait(|_| {}).unwrap_or(0) > 0 {
-        return true;
+/// Not iceoryx2's WaitSet, for two reasons (both measured here):
+/// - A plain WaitSet wait can lose wake-ups for good in iceoryx2 0.10 (iceoryx2-cal
+///   `event/common.rs`; seen as lockstep running at 100 steps/s on a loaded machine). A
+///   notifier sends its datagram only if the listener's shared notification state is not
+///   NOTIFIED. A listener that drains after a stray datagram reads two (`try_wait` receives
+///   one, then empties the buffer once more). When a notifier completed its notification in
+///   between, its datagram is read while its NOTIFIED stays: the socket is empty, every later
+///   notifier skips its datagram, and epoll never fires again. A `try_wait` before blocking
+///   resets that state and reports what it hid.
+/// - Each WaitSet wait allocates twice and checks its descriptor with an extra `fcntl`; this
+///   is the same `epoll_wait` on the listener's descriptor without either.
+pub struct Wake {
+    listener: Listener<ipc::Service>,
+    epoll: std::os::fd::OwnedFd,
+}
+
+impl Wake {
+    /// Waits on `listener`.
+    pub fn new(listener: Listener<ipc::Service>) -> Result<Self, IpcError> {
+        use std::os::fd::FromRawFd;
+        let err = |what: &str| IpcError {
+            service: String::new(),
+            reason: format!("{what}: {}", std::io::Error::last_os_error()),
+        };
+        // SAFETY: epoll_create1 returns a new descriptor (or -1), owned from here on.
+        let raw = unsafe { libc::epoll_create1(libc::EPOLL_CLOEXEC) };
+        if raw < 0 {
+            return Err(err("epoll_create1"));
+        }
+        // SAFETY: `raw` is a fresh descriptor nobody else owns.
+        let epoll = unsafe { std::os::fd::OwnedFd::from_raw_fd(raw) };
+        let mut event = libc::epoll_event {
+            events: libc::EPOLLIN as u32,
+            u64: 0,
+        };
+        // SAFETY: both descriptors are open (the listener's lives as long as `self`).
+        let added = unsafe {
+            let fd = listener.file_descriptor().native_handle();
+            libc::epoll_ctl(raw, libc::EPOLL_CTL_ADD, fd, &mut event)
+        };
+        if added < 0 {
+            return Err(err("epoll_ctl"));
+        }
+        Ok(Self { listener, epoll })
     }
-    let mut woke = false;
-    let _ = waitset.wait_and_process_once_with_timeout(
-        |_| {
-            // Consume the event, or the WaitSet wakes again at once (iceoryx2 #1680).
-            let _ = listener.try_wait(|_| {});
-            woke = true;
-            CallbackProgression::Continue
-        },
-        timeout,
-    );
-    woke
+
+    /// The listener.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Waits until the listener is notified or `timeout` passes (or a signal arrives); returns
+    /// whether it was notified, its notifications consumed.
+    pub fn wait(&self, timeout: std::time::Duration) -> bool {
+        use std::os::fd::AsRawFd;
+        if self.listener.try_wait(|_| {}).unwrap_or(0) > 0 {
+            return true;
+        }
+        let ms = timeout.as_nanos().div_ceil(1_000_000).min(i32::MAX as u128) as i32;
+        let mut event = libc::epoll_event { events: 0, u64: 0 };
+        // SAFETY: one event into a local; the epoll descriptor is open.
+        let ready = unsafe { libc::epoll_wait(self.epoll.as_raw_fd(), &mut event, 1, ms) };
+        if ready > 0 {
+            let _ = self.listener.try_wait(|_| {});
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// The wake-up of `role`, to wait on.
+pub fn wake(node: &Node<ipc::Service>, vehicle: &str, role: Role) -> Result<Wake, IpcError> {
+    let listener = wake_listener(node, vehicle, role)?;
+    Wake::new(listener).map_err(|e| IpcError {
+        service: service_name(vehicle, &wake_suffix(role)),
+        reason: e.reason,
+    })
 }
 
 /// A notifier that wakes `role`.

@@ -1,5 +1,5 @@
-//! A wake-up listener never sleeps through a notification, even in the state iceoryx2 0.10's
-//! race leaves behind (notification state NOTIFIED, the socket's datagram already read).
+//! A wake-up never sleeps through a notification, even in the state iceoryx2 0.10's race
+//! leaves behind (notification state NOTIFIED, the socket's datagram already read).
 // Test helpers: a failed expect is a failed test, with the reason in the message.
 #![allow(clippy::expect_used)]
 
@@ -7,12 +7,11 @@ use iceoryx2::prelude::*;
 use rtflight_laws::schedule::Role;
 use std::time::{Duration, Instant};
 
-/// A listener, its WaitSet and a notifier on a wake-up service of a vehicle of this test.
-struct Wake {
+/// A wake-up and a notifier on the plant's wake-up service of a vehicle of this test.
+struct Fixture {
     _node: Node<ipc::Service>,
-    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    wake: rtflight_msg::Wake,
     notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
-    waitset: WaitSet<ipc::Service>,
     // Last: dropped after the node.
     _files: Files,
 }
@@ -35,21 +34,20 @@ impl Drop for Files {
     }
 }
 
-impl Wake {
+fn vehicle(tag: &str) -> String {
+    format!("twake{tag}{}", std::process::id())
+}
+
+impl Fixture {
     fn new(tag: &str) -> Self {
-        let vehicle = format!("twake{tag}{}", std::process::id());
+        let vehicle = vehicle(tag);
         let node = rtflight_msg::create_node(&vehicle, "wake-test").expect("node");
-        let listener = rtflight_msg::wake_listener(&node, &vehicle, Role::Plant).expect("listener");
+        let wake = rtflight_msg::wake(&node, &vehicle, Role::Plant).expect("wake");
         let notifier = rtflight_msg::wake_notifier(&node, &vehicle, Role::Plant).expect("notifier");
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .expect("waitset");
         Self {
             _node: node,
-            listener,
+            wake,
             notifier,
-            waitset,
             _files: Files(vehicle),
         }
     }
@@ -62,84 +60,77 @@ impl Wake {
         // SAFETY: the descriptor stays open (the listener lives on); a non-blocking read
         // into a local buffer.
         let n = unsafe {
-            let fd = self.listener.file_descriptor().native_handle();
+            let fd = self.wake.listener().file_descriptor().native_handle();
             libc::recv(fd, byte.as_mut_ptr().cast(), byte.len(), libc::MSG_DONTWAIT)
         };
         assert_eq!(n, 1, "the notification's datagram");
     }
+
+    /// Waits; returns whether it woke, and how long it took.
+    fn wait(&self, timeout: Duration) -> (bool, Duration) {
+        let start = Instant::now();
+        let woke = self.wake.wait(timeout);
+        (woke, start.elapsed())
+    }
 }
 
 #[test]
-fn a_plain_waitset_wait_sleeps_through_it_and_wait_for_wake_does_not() {
-    let w = Wake::new("stuck");
-    let _guard = w.waitset.attach_notification(&w.listener).expect("attach");
-    w.lose_a_datagram();
+fn a_plain_waitset_sleeps_through_the_lost_wake_up_and_wake_does_not() {
+    let f = Fixture::new("stuck");
+    f.lose_a_datagram();
     // The next producer's wake-up: no datagram is sent, since the state says NOTIFIED.
-    w.notifier.notify().expect("notify");
-    let mut fired = false;
-    let _ = w.waitset.wait_and_process_once_with_timeout(
-        |_| {
-            fired = true;
-            CallbackProgression::Continue
-        },
-        Duration::from_millis(50),
-    );
-    assert!(
-        !fired,
-        "iceoryx2 now wakes here: its lost wake-up is fixed, and wait_for_wake's guard can go"
-    );
+    f.notifier.notify().expect("notify");
+    {
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .expect("waitset");
+        let _guard = waitset
+            .attach_notification(f.wake.listener())
+            .expect("attach");
+        let mut fired = false;
+        let _ = waitset.wait_and_process_once_with_timeout(
+            |_| {
+                fired = true;
+                CallbackProgression::Continue
+            },
+            Duration::from_millis(50),
+        );
+        assert!(
+            !fired,
+            "iceoryx2 now wakes here: its lost wake-up is fixed, and Wake's guard can go"
+        );
+    }
     // The guard finds the pending notification without blocking.
-    let start = Instant::now();
-    assert!(rtflight_msg::wait_for_wake(
-        &w.waitset,
-        &w.listener,
-        Duration::from_secs(5)
-    ));
-    assert!(
-        start.elapsed() < Duration::from_secs(1),
-        "{:?}",
-        start.elapsed()
-    );
-    // And the listener is healthy again: a new notification wakes the WaitSet itself.
-    w.notifier.notify().expect("notify");
-    let start = Instant::now();
-    assert!(rtflight_msg::wait_for_wake(
-        &w.waitset,
-        &w.listener,
-        Duration::from_secs(5)
-    ));
-    assert!(
-        start.elapsed() < Duration::from_secs(1),
-        "{:?}",
-        start.elapsed()
-    );
+    let (woke, took) = f.wait(Duration::from_secs(5));
+    assert!(woke && took < Duration::from_secs(1), "{woke} {took:?}");
+    // And the listener is healthy again: a new notification wakes the epoll wait itself.
+    f.notifier.notify().expect("notify");
+    let (woke, took) = f.wait(Duration::from_secs(5));
+    assert!(woke && took < Duration::from_secs(1), "{woke} {took:?}");
     // Nothing pending: a wait runs out its timeout.
-    assert!(!rtflight_msg::wait_for_wake(
-        &w.waitset,
-        &w.listener,
-        Duration::from_millis(20)
-    ));
+    let (woke, took) = f.wait(Duration::from_millis(20));
+    assert!(
+        !woke && took >= Duration::from_millis(20),
+        "{woke} {took:?}"
+    );
 }
 
 #[test]
-fn wait_for_wake_wakes_on_a_notification_from_another_thread() {
-    let w = Wake::new("thread");
-    let _guard = w.waitset.attach_notification(&w.listener).expect("attach");
-    let vehicle = format!("twakethread{}", std::process::id());
+fn wake_wakes_on_a_notification_from_another_thread_and_not_before() {
+    let f = Fixture::new("thread");
+    let name = vehicle("thread");
     let notifier = std::thread::spawn(move || {
-        let node = rtflight_msg::create_node(&vehicle, "wake-test-notifier").expect("node");
-        let n = rtflight_msg::wake_notifier(&node, &vehicle, Role::Plant).expect("notifier");
+        let node = rtflight_msg::create_node(&name, "wake-test-notifier").expect("node");
+        let n = rtflight_msg::wake_notifier(&node, &name, Role::Plant).expect("notifier");
         std::thread::sleep(Duration::from_millis(50));
         n.notify().expect("notify");
     });
-    let start = Instant::now();
-    let woke = rtflight_msg::wait_for_wake(&w.waitset, &w.listener, Duration::from_secs(5));
+    let (woke, took) = f.wait(Duration::from_secs(5));
     notifier.join().expect("notifier thread");
-    drop(_guard);
-    assert!(woke);
+    assert!(woke, "{took:?}");
     assert!(
-        start.elapsed() < Duration::from_secs(4),
-        "{:?}",
-        start.elapsed()
+        took >= Duration::from_millis(40) && took < Duration::from_secs(4),
+        "{took:?}"
     );
 }

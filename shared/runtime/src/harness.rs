@@ -1,5 +1,5 @@
 //! The loop every stage process runs — PX4's module `Run()` written once (style.md §5): block
-//! on one iceoryx2 WaitSet woken by upstream publishers, drain the inputs, decide the step to
+//! on its iceoryx2 wake-up listener, notified by upstream publishers, drain the inputs, decide the step to
 //! run (the trigger input's step, decimated by the schedule), and in lockstep wait until every
 //! scheduled input of that step has arrived; then run the stage, publish, wake the consumers
 //! and report lockstep progress. In real-time mode an input older than its deadline is
@@ -279,14 +279,7 @@ impl Process {
             Some(ports) => ports,
             None => HarnessPorts::new(&self)?,
         };
-        let listener = rtflight_msg::wake_listener(&self.node, self.vehicle(), role)?;
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .map_err(|e| StartError::Other(format!("create WaitSet: {e:?}")))?;
-        let _guard = waitset
-            .attach_notification(&listener)
-            .map_err(|e| StartError::Other(format!("attach listener to WaitSet: {e:?}")))?;
+        let wake_up = rtflight_msg::wake(&self.node, self.vehicle(), role)?;
 
         let lockstep = self.mode == Mode::Lockstep;
         let period_ns = self.schedule.role_period(role) * self.schedule.step_period_ns();
@@ -338,13 +331,13 @@ impl Process {
 
         while !signals::stop_requested() {
             if busy_poll {
-                let _ = listener.try_wait(|_| {});
+                let _ = wake_up.listener().try_wait(|_| {});
             } else {
                 let timeout = options
                     .idle_after
                     .filter(|_| !lockstep)
                     .map_or(wait_ns, |d| (d.as_nanos() as u64).min(wait_ns));
-                rtflight_msg::wait_for_wake(&waitset, &listener, Duration::from_nanos(timeout));
+                wake_up.wait(Duration::from_nanos(timeout));
             }
             for (index, input) in inputs.iter().enumerate() {
                 if let Some((header, received)) = input.drain() {

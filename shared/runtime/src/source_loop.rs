@@ -18,7 +18,6 @@ use crate::signals;
 use crate::supervision::SupervisionPorts;
 use crate::telemetry::{LoopMetrics, TelemetryOutput};
 use crate::trajectory::TrajectoryWriter;
-use iceoryx2::prelude::*;
 use rtflight_laws::model::SensorReadings;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::FlightRecorder;
@@ -131,14 +130,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         .iter()
         .map(|r| p.subscribe_on::<ProcessStatus>(&msg::status_suffix(*r)))
         .collect::<Result<_, _>>()?;
-    let listener = msg::wake_listener(p.node(), p.vehicle(), Role::Plant)?;
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
-        .map_err(|e| StartError::Other(format!("create WaitSet: {e:?}")))?;
-    let _guard = waitset
-        .attach_notification(&listener)
-        .map_err(|e| StartError::Other(format!("attach: {e:?}")))?;
+    let wake_up = msg::wake(p.node(), p.vehicle(), Role::Plant)?;
     // Wakes at least once per heartbeat interval (the plant's liveness), 10 ms by default.
     let wait_timeout = POLL.min(Duration::from_nanos(
         (p.config
@@ -148,7 +140,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         .max(1_000_000),
     ));
     let wait = || {
-        msg::wait_for_wake(&waitset, &listener, wait_timeout);
+        wake_up.wait(wait_timeout);
     };
     let mut writer = match &p.args.stack.trajectory {
         Some(path) => Some(
