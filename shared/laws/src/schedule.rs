@@ -263,6 +263,14 @@ impl Topic {
     pub fn is_consumed_by(self, role: Role) -> bool {
         role.inputs().iter().any(|i| i.topic == self)
     }
+
+    /// Whether a sample of this topic wakes `role`: an input the role may wait for within
+    /// its step (lag 0), its trigger among them. A fed-back input (lag ≥ 1) was published a
+    /// step before the role reads it, so its publication wakes no one (the allocator status
+    /// woke the attitude process on every step for nothing).
+    pub fn wakes(self, role: Role) -> bool {
+        role.inputs().iter().any(|i| i.topic == self && i.lag == 0)
+    }
 }
 
 impl fmt::Display for Topic {
@@ -574,6 +582,23 @@ mod tests {
             let trigger = pair[1].1.trigger().unwrap();
             assert_eq!(trigger.producer(), pair[0].1, "{trigger:?}");
         }
+    }
+
+    #[test]
+    fn only_same_step_inputs_wake_their_consumer() {
+        for role in Role::ALL {
+            if let Some(trigger) = role.trigger() {
+                assert!(trigger.wakes(role), "{role} by {trigger}");
+            }
+        }
+        assert!(!Topic::AllocatorStatus.wakes(Role::Attitude));
+        assert!(Topic::AllocatorStatus.is_consumed_by(Role::Attitude));
+        assert!(!Topic::AttitudeSetpoint.wakes(Role::Commander));
+        assert!(Topic::AttitudeSetpoint.wakes(Role::Attitude));
+        for role in [Role::Position, Role::Attitude, Role::Actuator] {
+            assert!(Topic::VehicleStatus.wakes(role), "{role}");
+        }
+        assert!(!Topic::Imu.wakes(Role::Attitude));
     }
 
     #[test]

@@ -484,8 +484,8 @@ impl Process {
         subscribe_standalone(&self.node, self.vehicle(), suffix)
     }
 
-    /// A publisher of payload `T` on its own service; its topic's consumers are woken after
-    /// each send.
+    /// A publisher of payload `T` on its own service; the consumers its topic wakes
+    /// ([`Topic::wakes`](rtflight_laws::schedule::Topic::wakes)) are woken after each send.
     pub fn output<T: Wire>(&self) -> Result<Output<T>, IpcError> {
         self.output_on(T::NAME)
     }
@@ -503,7 +503,7 @@ impl Process {
         let mut wake = Vec::new();
         if let Some(topic) = T::TOPIC {
             for role in Role::ALL {
-                if topic.is_consumed_by(role) && role != self.role {
+                if topic.wakes(role) && role != self.role {
                     wake.push(self.notifier(role)?);
                 }
             }
