@@ -498,8 +498,9 @@ impl Process {
                 status.tuning_revision = metrics.tuning_revision;
                 status.failsafe_events = supervision.failsafe_events;
                 publish_status(&mut status, &metrics, last_run.unwrap_or(0));
-                telemetry.maybe_publish(&metrics, now_wall);
             }
+            // After the step and its notifications: a bounded piece of a snapshot.
+            telemetry.advance(&metrics, now_wall);
         }
         status.state = ProcessState::Stopping as u8;
         status.failsafe_events = supervision.failsafe_events;

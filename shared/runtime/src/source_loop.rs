@@ -414,7 +414,6 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
             if let Some(w) = &writer {
                 metrics.dropped_rows = w.dropped();
             }
-            telemetry.maybe_publish(&metrics, woke);
         }
         let completed = vehicle_status
             .latest_received()
@@ -433,6 +432,8 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         let compute = compute_before_wait + monotonic_ns().saturating_sub(woke);
         metrics.record_compute(0, compute);
         compute_before_wait = 0;
+        // After the step: a bounded piece of a telemetry snapshot.
+        telemetry.advance(&metrics, woke);
         k += 1;
     }
     source.finish();

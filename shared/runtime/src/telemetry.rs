@@ -216,23 +216,7 @@ impl LoopMetrics {
         }
     }
 
-    /// Calls `f` with every histogram and its name, in a fixed order, without allocating.
-    pub fn visit(&self, f: &mut dyn FnMut(&str, &Histogram<u64>)) {
-        f("jitter.late", &self.jitter_late);
-        f("jitter.early", &self.jitter_early);
-        f("compute", &self.compute);
-        for (n, h) in self.hops.iter().chain(self.ages.iter()) {
-            f(n, h);
-        }
-        for (n, h) in CHAIN_METRICS.iter().zip(self.chain.iter()) {
-            f(n, h);
-        }
-        for (n, h) in &self.extra {
-            f(n, h);
-        }
-    }
-
-    /// Number of histograms [`visit`](Self::visit) visits.
+    /// Number of histograms in a snapshot.
     pub fn histogram_count(&self) -> usize {
         3 + self.hops.len() + self.ages.len() + self.chain.len() + self.extra.len()
     }
@@ -251,14 +235,33 @@ impl LoopMetrics {
         v
     }
 
-    /// Serialises role, counters and every histogram (HdrHistogram V2 encoding) into `out`
-    /// (cleared first; its capacity is reused).
-    pub fn encode(
-        &self,
-        role: Role,
-        serializer: &mut V2Serializer,
-        out: &mut Vec<u8>,
-    ) -> Result<(), String> {
+    /// The histogram at `index` of a snapshot (the order of [`named`](Self::named)), with its
+    /// name; allocation-free.
+    pub fn histogram_at(&self, index: usize) -> Option<(&str, &Histogram<u64>)> {
+        let fixed = [
+            ("jitter.late", &self.jitter_late),
+            ("jitter.early", &self.jitter_early),
+            ("compute", &self.compute),
+        ];
+        if let Some(f) = fixed.get(index) {
+            return Some(*f);
+        }
+        let mut i = index - fixed.len();
+        for list in [&self.hops, &self.ages] {
+            if let Some((n, h)) = list.get(i) {
+                return Some((n.as_str(), h));
+            }
+            i -= list.len();
+        }
+        if let Some(h) = self.chain.get(i) {
+            return Some((CHAIN_METRICS[i], h));
+        }
+        i -= self.chain.len();
+        self.extra.get(i).map(|(n, h)| (n.as_str(), h))
+    }
+
+    /// Writes a snapshot's head into `out` (cleared first): role, counters, histogram count.
+    pub fn encode_head(&self, role: Role, out: &mut Vec<u8>) {
         out.clear();
         out.extend_from_slice(MAGIC);
         out.push(role as u8);
@@ -273,22 +276,42 @@ impl LoopMetrics {
             out.extend_from_slice(&c.to_le_bytes());
         }
         out.extend_from_slice(&(self.histogram_count() as u32).to_le_bytes());
-        let mut failed = false;
-        self.visit(&mut |name, h| {
-            out.extend_from_slice(&(name.len() as u16).to_le_bytes());
-            out.extend_from_slice(name.as_bytes());
-            let len_at = out.len();
-            out.extend_from_slice(&0u32.to_le_bytes());
-            match serializer.serialize(h, out) {
-                Ok(n) => out[len_at..len_at + 4].copy_from_slice(&(n as u32).to_le_bytes()),
-                Err(_) => failed = true,
-            }
-        });
-        if failed {
-            Err("a histogram could not be serialised".to_owned())
-        } else {
-            Ok(())
+    }
+
+    /// Appends histogram `index` (HdrHistogram V2 encoding, with its name) to `out`.
+    pub fn encode_histogram(
+        &self,
+        index: usize,
+        serializer: &mut V2Serializer,
+        out: &mut Vec<u8>,
+    ) -> Result<(), String> {
+        let (name, h) = self
+            .histogram_at(index)
+            .ok_or_else(|| format!("no histogram {index}"))?;
+        out.extend_from_slice(&(name.len() as u16).to_le_bytes());
+        out.extend_from_slice(name.as_bytes());
+        let len_at = out.len();
+        out.extend_from_slice(&0u32.to_le_bytes());
+        let n = serializer
+            .serialize(h, out)
+            .map_err(|e| format!("{name}: {e:?}"))?;
+        out[len_at..len_at + 4].copy_from_slice(&(n as u32).to_le_bytes());
+        Ok(())
+    }
+
+    /// Serialises role, counters and every histogram into `out` (cleared first; its capacity
+    /// is reused).
+    pub fn encode(
+        &self,
+        role: Role,
+        serializer: &mut V2Serializer,
+        out: &mut Vec<u8>,
+    ) -> Result<(), String> {
+        self.encode_head(role, out);
+        for index in 0..self.histogram_count() {
+            self.encode_histogram(index, serializer, out)?;
         }
+        Ok(())
     }
 }
 
@@ -382,15 +405,76 @@ mod tests;
 /// Period of telemetry snapshots (wall) [ns].
 pub const TELEMETRY_PERIOD_NS: u64 = 1_000_000_000;
 
-/// Publishes a process's telemetry snapshot once a second (off the step path, between steps)
-/// and at shutdown; buffer and serializer are reused, so a snapshot does not allocate once
-/// the buffer has grown to its size.
-pub struct TelemetryOutput {
-    publisher: rtflight_msg::BytesPub,
+/// Encodes a telemetry snapshot once a period, one histogram per call: a whole one takes
+/// ~64 µs for an actuator (`benches/telemetry.rs`), which would delay a step once a second.
+/// Buffer and serializer are reused, so it does not allocate once the buffer has grown.
+pub struct SnapshotEncoder {
     role: Role,
     buffer: Vec<u8>,
     serializer: V2Serializer,
     last_ns: u64,
+    /// The next histogram of the snapshot being encoded, if one is.
+    next: Option<usize>,
+}
+
+impl SnapshotEncoder {
+    /// An encoder for `role`'s snapshots; the first is due at once.
+    pub fn new(role: Role) -> Self {
+        Self {
+            role,
+            buffer: Vec::with_capacity(256 * 1024),
+            serializer: V2Serializer::new(),
+            last_ns: 0,
+            next: None,
+        }
+    }
+
+    /// Call between steps: once a period has passed it starts a snapshot, then encodes one
+    /// histogram per call; returns the snapshot with its last histogram.
+    pub fn advance(&mut self, metrics: &LoopMetrics, now_ns: u64) -> Option<&[u8]> {
+        let index = match self.next {
+            Some(i) => i,
+            None if now_ns.saturating_sub(self.last_ns) >= TELEMETRY_PERIOD_NS => {
+                self.last_ns = now_ns;
+                metrics.encode_head(self.role, &mut self.buffer);
+                0
+            }
+            None => return None,
+        };
+        let count = metrics.histogram_count();
+        if index < count
+            && metrics
+                .encode_histogram(index, &mut self.serializer, &mut self.buffer)
+                .is_err()
+        {
+            // Dropped: a snapshot without one of its histograms would hide it.
+            self.next = None;
+            return None;
+        }
+        if index + 1 >= count {
+            self.next = None;
+            Some(&self.buffer)
+        } else {
+            self.next = Some(index + 1);
+            None
+        }
+    }
+
+    /// A whole snapshot now (at shutdown), abandoning one in progress.
+    pub fn encode_now(&mut self, metrics: &LoopMetrics) -> Option<&[u8]> {
+        self.next = None;
+        metrics
+            .encode(self.role, &mut self.serializer, &mut self.buffer)
+            .ok()
+            .map(|()| self.buffer.as_slice())
+    }
+}
+
+/// Publishes a process's telemetry snapshot once a second, between steps and a bounded piece
+/// at a time ([`SnapshotEncoder`]), and whole at shutdown.
+pub struct TelemetryOutput {
+    publisher: rtflight_msg::BytesPub,
+    encoder: SnapshotEncoder,
 }
 
 impl TelemetryOutput {
@@ -402,29 +486,27 @@ impl TelemetryOutput {
     ) -> Result<Self, rtflight_msg::IpcError> {
         Ok(Self {
             publisher: rtflight_msg::telemetry_publisher(node, vehicle, role)?,
-            role,
-            buffer: Vec::with_capacity(256 * 1024),
-            serializer: V2Serializer::new(),
-            last_ns: 0,
+            encoder: SnapshotEncoder::new(role),
         })
     }
 
-    /// Publishes if a period has passed since the last snapshot.
-    pub fn maybe_publish(&mut self, metrics: &LoopMetrics, now_ns: u64) {
-        if now_ns.saturating_sub(self.last_ns) >= TELEMETRY_PERIOD_NS {
-            self.last_ns = now_ns;
-            self.publish(metrics);
+    /// Call between steps (see [`SnapshotEncoder::advance`]); sends a completed snapshot.
+    pub fn advance(&mut self, metrics: &LoopMetrics, now_ns: u64) {
+        if let Some(bytes) = self.encoder.advance(metrics, now_ns) {
+            send(&self.publisher, bytes);
         }
     }
 
-    /// Publishes now.
+    /// Publishes a whole snapshot now.
     pub fn publish(&mut self, metrics: &LoopMetrics) {
-        if metrics
-            .encode(self.role, &mut self.serializer, &mut self.buffer)
-            .is_ok()
-            && self.buffer.len() <= rtflight_msg::MAX_TELEMETRY_BYTES
-        {
-            let _ = rtflight_msg::send_bytes(&self.publisher, &self.buffer);
+        if let Some(bytes) = self.encoder.encode_now(metrics) {
+            send(&self.publisher, bytes);
         }
+    }
+}
+
+fn send(publisher: &rtflight_msg::BytesPub, bytes: &[u8]) {
+    if bytes.len() <= rtflight_msg::MAX_TELEMETRY_BYTES {
+        let _ = rtflight_msg::send_bytes(publisher, bytes);
     }
 }

@@ -118,3 +118,52 @@ fn recording_does_not_allocate_after_construction() {
     assert_eq!(m.compute.distinct_values(), cap_before);
     assert_eq!(m.compute.max(), m.compute.highest_equivalent(HIGHEST_NS));
 }
+
+/// A snapshot encoded a histogram per call is the snapshot encoded at once, it starts once
+/// a period and not before, and no call encodes more than one histogram.
+#[test]
+fn a_snapshot_encoded_piece_by_piece_is_the_whole_snapshot() {
+    let mut m = LoopMetrics::new(MS, &["imu", "baro"], true, true).with_extra(&["extra.one"]);
+    for i in 0..500u64 {
+        m.record_step(i * MS, i * MS + 40 * US + i);
+        m.record_hop(1, i * MS, i * MS + 9 * US);
+        m.record_age(0, i * MS, i * MS + 2 * US);
+        m.record_chain(&[1_000, 2_000, 3_000, 4_000]);
+    }
+    m.stale_inputs = 2;
+    let mut whole = Vec::new();
+    m.encode(Role::Actuator, &mut V2Serializer::new(), &mut whole)
+        .unwrap();
+    let named: Vec<&str> = m.named().into_iter().map(|(n, _)| n).collect();
+    let at: Vec<&str> = (0..m.histogram_count())
+        .map(|i| m.histogram_at(i).unwrap().0)
+        .collect();
+    assert_eq!(at, named);
+    assert!(m.histogram_at(m.histogram_count()).is_none());
+
+    let mut encoder = SnapshotEncoder::new(Role::Actuator);
+    let start = TELEMETRY_PERIOD_NS;
+    let mut calls = 0;
+    let pieces = loop {
+        calls += 1;
+        if let Some(bytes) = encoder.advance(&m, start + calls) {
+            break bytes.to_vec();
+        }
+        assert!(calls < 1000);
+    };
+    assert_eq!(calls as usize, m.histogram_count());
+    assert_eq!(pieces, whole);
+    // The next one is due a period after the first started.
+    assert!(
+        encoder
+            .advance(&m, start + TELEMETRY_PERIOD_NS - 1)
+            .is_none()
+    );
+    assert!(
+        encoder
+            .advance(&m, start + 2 * TELEMETRY_PERIOD_NS)
+            .is_none()
+    );
+    // At shutdown, whole at once.
+    assert_eq!(encoder.encode_now(&m).unwrap(), whole.as_slice());
+}
