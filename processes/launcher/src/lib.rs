@@ -325,11 +325,19 @@ impl Monitor {
     }
 }
 
-/// Flies a mission with the full multi-process stack.
-pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
-    signals::install();
-    iceoryx2::prelude::set_log_level(LogLevel::Error);
-    // 1. Validate everything before starting anything.
+/// What a flight needs, checked before anything starts.
+struct Plan {
+    config: rtflight_config::Config,
+    mission: rtflight_config::MissionFile,
+    params: rtflight_laws::sim::StackParams,
+    profile: Profile,
+    binaries: Vec<(Role, PathBuf)>,
+    gcs_binary: Option<PathBuf>,
+    world_binary: Option<PathBuf>,
+}
+
+/// Phase 1 of [`fly`]: configuration, mission, the options' consistency, and every binary.
+fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
     let (config, mission) = rtflight_runtime::load(
         options.stack.config.as_deref(),
         options.stack.mission.as_deref(),
@@ -379,6 +387,325 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     } else {
         None
     };
+    Ok(Plan {
+        config,
+        mission,
+        params,
+        profile,
+        binaries,
+        gcs_binary,
+        world_binary,
+    })
+}
+
+/// Phase 5 of [`fly`]: the flight's outcome from the plant's and the commander's last status.
+fn final_figures(
+    supervisor: &Supervisor,
+    monitor: &Monitor,
+    config: &rtflight_config::Config,
+    mission: &rtflight_config::MissionFile,
+    profile: Profile,
+    max_steps: u64,
+    report: &mut FlyReport,
+) {
+    monitor.drain();
+    if let Some(p) = supervisor.status(Role::Plant) {
+        report.summary.sim_time_s = p.sim_time_ns as f64 * 1e-9;
+        report.summary.max_tilt_deg = p.max_tilt_rad.to_degrees();
+        let target = mission_final_target(
+            &mission.mission,
+            config.plant.home_lat,
+            config.plant.home_lon,
+        );
+        let pos = rtflight_laws::math::Vec3d::new(p.position[0], p.position[1], p.position[2]);
+        report.summary.final_position_error_m = (pos - target).norm();
+        // Landed and disarmed, as the commander says.
+        report.summary.landed = monitor
+            .vehicle
+            .latest_received()
+            .is_some_and(|s| s.value.land.landed && !s.value.armed);
+        report.duration_reached = max_steps > 0
+            && p.process_state() == ProcessState::Finished
+            && p.header.step + 1 >= max_steps;
+    }
+    if let Some(s) = monitor.vehicle.latest_received() {
+        report.summary.waypoints_reached = u32::from(s.value.mission.reached);
+        report.summary.completed = s.value.mission_completed;
+        // A mission the ground station uploaded replaced the start-up one.
+        if s.value.mission_id > 0 {
+            report.summary.mission =
+                format!("uploaded by the ground station (id {})", s.value.mission_id);
+            report.summary.waypoints_total = u32::from(s.value.mission.count);
+            report.summary.final_position_error_m = f64::NAN;
+        }
+    }
+    // The source stopped on its own (its simulator went away) before the mission ended.
+    if let Some(p) = supervisor.status(Role::Plant)
+        && p.process_state() == ProcessState::Finished
+        && !report.summary.completed
+        && !report.duration_reached
+        && report.failure.is_none()
+        && report.interrupted.is_none()
+    {
+        report.failure = Some(format!(
+            "the source ({}) ended at step {} before the mission completed",
+            profile.source_binary(),
+            p.header.step
+        ));
+    }
+}
+
+/// Phase 6 of [`fly`], once everything stopped: how each process ended, restarts, faults,
+/// events; a process that did not stop cleanly is the run's failure.
+fn collect_exits(supervisor: &Supervisor, report: &mut FlyReport) {
+    report.processes = supervisor
+        .slots
+        .iter()
+        .map(|s| ProcessReport {
+            role: s.role,
+            pid: s.child.pid,
+            exit: s.child.exit,
+        })
+        .collect();
+    report.instance_pids = supervisor
+        .instances()
+        .iter()
+        .map(|(_, pid, _)| *pid)
+        .collect();
+    report.restarts = supervisor.restarts();
+    report.faults = supervisor.faults.clone();
+    report.events = supervisor.events_seen.clone();
+    report.failsafe_counts = supervisor.failsafe_counts();
+    if report.failure.is_none()
+        && let Some(bad) = supervisor
+            .slots
+            .iter()
+            .find(|s| s.child.exit.is_some_and(|e| !e.clean()))
+    {
+        report.failure = Some(format!(
+            "rtflight-{} (pid {}) {} while stopping",
+            bad.role,
+            bad.child.pid,
+            bad.child.exit.map_or(String::new(), |e| e.describe())
+        ));
+    }
+}
+
+/// Phase 3 of [`fly`]: waits until every process is ready, the supervisor gives up, a stop is
+/// requested or [`READY_TIMEOUT`] passes (the last three are the report's failure).
+fn wait_ready(supervisor: &mut Supervisor, monitor: &Monitor, report: &mut FlyReport) {
+    let started = Instant::now();
+    loop {
+        supervisor.poll(SUPERVISION_TICK);
+        monitor.drain();
+        if let Some(Verdict::GaveUp { reason, .. }) = &supervisor.verdict {
+            report.failure = Some(format!("{reason} before the flight started"));
+            break;
+        }
+        if signals::stop_requested() {
+            report.interrupted = Some(signals::stop_signal());
+            break;
+        }
+        if supervisor.all_ready() {
+            break;
+        }
+        if started.elapsed() > READY_TIMEOUT {
+            report.failure = Some(format!(
+                "not ready after {} s: {}",
+                READY_TIMEOUT.as_secs(),
+                supervisor.not_ready().join(", ")
+            ));
+            break;
+        }
+    }
+}
+
+/// The launcher's own ports a flight is driven through.
+struct FlightPorts<'a> {
+    node: &'a Node<ipc::Service>,
+    command: &'a msg::Pub<msg::OperatorCommand>,
+    go: &'a msg::Pub<msg::Go>,
+}
+
+/// Phase 4 of [`fly`]: arms and starts the mission (unless a ground station does), sends the
+/// go, then supervises the flight (faults to inject, failsafe endings, a given-up role, the
+/// ground station's landing, progress) until it ends; records its wall time.
+#[allow(clippy::too_many_arguments)] // reason: the flight's live parts, each used here
+fn arm_start_and_supervise(
+    options: &FlyOptions,
+    supervisor: &mut Supervisor,
+    monitor: &Monitor,
+    gcs: &mut Option<children::Auxiliary>,
+    ports: &FlightPorts,
+    max_steps: u64,
+    waypoints: usize,
+    report: &mut FlyReport,
+) {
+    let header = || msg::Header {
+        publish_wall_ns: monotonic_ns(),
+        publisher_pid: std::process::id(),
+        ..msg::Header::default()
+    };
+    // The command first: the commander reads it at step 0, which starts only on "go".
+    // A ground station arms and starts the vehicle itself.
+    if options.operator == Operator::Launcher {
+        let _ = msg::send(ports.command, header(), &ARM_AND_START);
+    }
+    let mut go_command = match &options.chaos {
+        Some(Injection::Lockstep(plan)) => **plan,
+        _ => msg::GoCommand::new(0),
+    };
+    go_command.max_steps = max_steps;
+    let _ = msg::send(ports.go, header(), &go_command);
+    let mut realtime_faults: std::collections::VecDeque<(Duration, Role, msg::FaultSignal)> =
+        match &options.chaos {
+            Some(Injection::Realtime(kills)) => kills.iter().copied().collect(),
+            _ => Default::default(),
+        };
+    let go_time = Instant::now();
+    let mut flight_wall: Option<Duration> = None;
+    let mut display = Display::new(options.quiet, waypoints);
+    let mut landing_deadline: Option<Instant> = None;
+    let mut was_armed = false;
+    let mut was_airborne = false;
+    loop {
+        supervisor.poll(SUPERVISION_TICK);
+        monitor.drain();
+        if let Some(g) = gcs.as_mut()
+            && let Some(line) = g.poll(|| {
+                ports.node.try_cleanup_dead_nodes();
+            })
+        {
+            eprintln!("rtflight: {line}");
+        }
+        if signals::stop_requested() {
+            report.interrupted = Some(signals::stop_signal());
+            break;
+        }
+        if let Some((at, role, signal)) = realtime_faults.front().copied()
+            && go_time.elapsed() >= at
+            && supervisor
+                .slot(role)
+                .is_some_and(|s| s.state == msg::Supervised::Up)
+            && supervisor
+                .slots
+                .iter()
+                .all(|s| s.state == msg::Supervised::Up)
+        {
+            realtime_faults.pop_front();
+            supervisor.inject(role, signal, None);
+        }
+        let plant = supervisor.status(Role::Plant);
+        // A failsafe that landed and disarmed the vehicle ends the flight: nothing else
+        // will happen (nobody arms it again), and the mission did not complete.
+        if let Some(v) = supervisor.vehicle_status() {
+            if v.armed {
+                was_armed = true;
+                // Took off: the commander left the armed-on-the-ground mode.
+                was_airborne |= !matches!(
+                    v.mode,
+                    rtflight_laws::stages::FlightMode::Standby
+                        | rtflight_laws::stages::FlightMode::Ready
+                );
+            } else if was_armed && !v.mission_completed && v.failsafe && v.land.landed {
+                report.failure.get_or_insert_with(|| {
+                    format!(
+                        "a failsafe landed and disarmed the vehicle at mission item {} of {}",
+                        v.mission.current + 1,
+                        v.mission.count
+                    )
+                });
+                break;
+            } else if options.operator == Operator::Gcs && was_airborne && v.land.landed {
+                // The ground station's flight is over: it flew, landed and disarmed (an
+                // arming on the ground and a disarm are not a flight).
+                flight_wall = Some(go_time.elapsed());
+                report.operator_landed = true;
+                break;
+            }
+        }
+        if let Some(Verdict::GaveUp {
+            role,
+            reason,
+            stop_now,
+        }) = supervisor.verdict.clone()
+        {
+            if report.given_up.is_none() {
+                report.given_up = Some((role, reason.clone()));
+                report.failure = Some(format!("gave up on rtflight-{role}: {reason}"));
+            }
+            if stop_now || role == Role::Plant {
+                break;
+            }
+            // The vehicle failsafe runs (the commander lands; without it the actuator
+            // disarms): the run ends once the vehicle is down and disarmed.
+            let deadline =
+                *landing_deadline.get_or_insert_with(|| Instant::now() + GIVE_UP_LANDING_TIMEOUT);
+            let disarmed =
+                supervisor.vehicle_status().is_none_or(|v| !v.armed) || role == Role::Commander;
+            // Down as the commander's land detector says; without a commander, as the
+            // source's ground truth says.
+            let down = if role == Role::Commander {
+                plant.is_some_and(|p| p.on_ground)
+            } else {
+                supervisor.vehicle_status().is_some_and(|v| v.land.landed)
+            };
+            if (disarmed && down) || Instant::now() > deadline {
+                break;
+            }
+        }
+        let status = monitor.vehicle.latest_received().map(|s| s.value);
+        let sim_s = plant.map_or(0.0, |p| p.sim_time_ns as f64 * 1e-9);
+        display.update(
+            status.map_or(0, |s| s.mission.current),
+            status.map_or(0, |s| s.mission.count),
+            sim_s,
+            go_time.elapsed().as_secs_f64(),
+        );
+        if plant.is_some_and(|p| p.process_state() == ProcessState::Finished) {
+            // The flight ends here (the wait below is bookkeeping, not flying).
+            flight_wall = Some(go_time.elapsed());
+            // Every loop has stopped stepping: wait for one more snapshot from each
+            // live process (they come once a second), so the histograms are complete.
+            let finished_at = monitor.start.elapsed();
+            let until = Instant::now() + Duration::from_millis(2500);
+            while Instant::now() < until {
+                supervisor.poll(Duration::from_millis(10));
+                monitor.drain();
+                let collector = monitor.collector.borrow();
+                let complete = supervisor.slots.iter().all(|s| {
+                    s.state != msg::Supervised::Up
+                        || collector
+                            .received_at(s.role)
+                            .is_some_and(|t| t > finished_at)
+                });
+                if complete {
+                    break;
+                }
+            }
+            break;
+        }
+    }
+    display.finish();
+    report.summary.wall_time_s = flight_wall
+        .unwrap_or_else(|| go_time.elapsed())
+        .as_secs_f64();
+}
+
+/// Flies a mission with the full multi-process stack.
+pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
+    signals::install();
+    iceoryx2::prelude::set_log_level(LogLevel::Error);
+    // 1. Validate everything before starting anything.
+    let Plan {
+        config,
+        mission,
+        params,
+        profile,
+        binaries,
+        gcs_binary,
+        world_binary,
+    } = validate(options)?;
     let vehicle = config.vehicle.name.clone();
     let node =
         msg::create_node(&vehicle, "rtflight-launcher").map_err(|e| LaunchError(e.to_string()))?;
@@ -504,185 +831,28 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     };
 
     // 3. Wait until every process is ready.
-    let started = Instant::now();
-    loop {
-        supervisor.poll(SUPERVISION_TICK);
-        monitor.drain();
-        if let Some(Verdict::GaveUp { reason, .. }) = &supervisor.verdict {
-            report.failure = Some(format!("{reason} before the flight started"));
-            break;
-        }
-        if signals::stop_requested() {
-            report.interrupted = Some(signals::stop_signal());
-            break;
-        }
-        if supervisor.all_ready() {
-            break;
-        }
-        if started.elapsed() > READY_TIMEOUT {
-            report.failure = Some(format!(
-                "not ready after {} s: {}",
-                READY_TIMEOUT.as_secs(),
-                supervisor.not_ready().join(", ")
-            ));
-            break;
-        }
-    }
+    wait_ready(&mut supervisor, &monitor, &mut report);
 
     // 4. Arm and start, then supervise.
     let max_steps = options.duration.map_or(0, |d| {
         (d * f64::from(params.schedule.rates().physics_hz)).ceil() as u64
     });
     if report.failure.is_none() && report.interrupted.is_none() {
-        let header = || msg::Header {
-            publish_wall_ns: monotonic_ns(),
-            publisher_pid: std::process::id(),
-            ..msg::Header::default()
+        let ports = FlightPorts {
+            node: &node,
+            command: &command,
+            go: &go,
         };
-        // The command first: the commander reads it at step 0, which starts only on "go".
-        // A ground station arms and starts the vehicle itself.
-        if options.operator == Operator::Launcher {
-            let _ = msg::send(&command, header(), &ARM_AND_START);
-        }
-        let mut go_command = match &options.chaos {
-            Some(Injection::Lockstep(plan)) => **plan,
-            _ => msg::GoCommand::new(0),
-        };
-        go_command.max_steps = max_steps;
-        let _ = msg::send(&go, header(), &go_command);
-        let mut realtime_faults: std::collections::VecDeque<(Duration, Role, msg::FaultSignal)> =
-            match &options.chaos {
-                Some(Injection::Realtime(kills)) => kills.iter().copied().collect(),
-                _ => Default::default(),
-            };
-        let go_time = Instant::now();
-        let mut flight_wall: Option<Duration> = None;
-        let mut display = Display::new(options.quiet, mission.mission.len());
-        let mut landing_deadline: Option<Instant> = None;
-        let mut was_armed = false;
-        let mut was_airborne = false;
-        loop {
-            supervisor.poll(SUPERVISION_TICK);
-            monitor.drain();
-            if let Some(g) = gcs.as_mut()
-                && let Some(line) = g.poll(|| {
-                    node.try_cleanup_dead_nodes();
-                })
-            {
-                eprintln!("rtflight: {line}");
-            }
-            if signals::stop_requested() {
-                report.interrupted = Some(signals::stop_signal());
-                break;
-            }
-            if let Some((at, role, signal)) = realtime_faults.front().copied()
-                && go_time.elapsed() >= at
-                && supervisor
-                    .slot(role)
-                    .is_some_and(|s| s.state == msg::Supervised::Up)
-                && supervisor
-                    .slots
-                    .iter()
-                    .all(|s| s.state == msg::Supervised::Up)
-            {
-                realtime_faults.pop_front();
-                supervisor.inject(role, signal, None);
-            }
-            let plant = supervisor.status(Role::Plant);
-            // A failsafe that landed and disarmed the vehicle ends the flight: nothing else
-            // will happen (nobody arms it again), and the mission did not complete.
-            if let Some(v) = supervisor.vehicle_status() {
-                if v.armed {
-                    was_armed = true;
-                    // Took off: the commander left the armed-on-the-ground mode.
-                    was_airborne |= !matches!(
-                        v.mode,
-                        rtflight_laws::stages::FlightMode::Standby
-                            | rtflight_laws::stages::FlightMode::Ready
-                    );
-                } else if was_armed && !v.mission_completed && v.failsafe && v.land.landed {
-                    report.failure.get_or_insert_with(|| {
-                        format!(
-                            "a failsafe landed and disarmed the vehicle at mission item {} of {}",
-                            v.mission.current + 1,
-                            v.mission.count
-                        )
-                    });
-                    break;
-                } else if options.operator == Operator::Gcs && was_airborne && v.land.landed {
-                    // The ground station's flight is over: it flew, landed and disarmed (an
-                    // arming on the ground and a disarm are not a flight).
-                    flight_wall = Some(go_time.elapsed());
-                    report.operator_landed = true;
-                    break;
-                }
-            }
-            if let Some(Verdict::GaveUp {
-                role,
-                reason,
-                stop_now,
-            }) = supervisor.verdict.clone()
-            {
-                if report.given_up.is_none() {
-                    report.given_up = Some((role, reason.clone()));
-                    report.failure = Some(format!("gave up on rtflight-{role}: {reason}"));
-                }
-                if stop_now || role == Role::Plant {
-                    break;
-                }
-                // The vehicle failsafe runs (the commander lands; without it the actuator
-                // disarms): the run ends once the vehicle is down and disarmed.
-                let deadline = *landing_deadline
-                    .get_or_insert_with(|| Instant::now() + GIVE_UP_LANDING_TIMEOUT);
-                let disarmed =
-                    supervisor.vehicle_status().is_none_or(|v| !v.armed) || role == Role::Commander;
-                // Down as the commander's land detector says; without a commander, as the
-                // source's ground truth says.
-                let down = if role == Role::Commander {
-                    plant.is_some_and(|p| p.on_ground)
-                } else {
-                    supervisor.vehicle_status().is_some_and(|v| v.land.landed)
-                };
-                if (disarmed && down) || Instant::now() > deadline {
-                    break;
-                }
-            }
-            let status = monitor.vehicle.latest_received().map(|s| s.value);
-            let sim_s = plant.map_or(0.0, |p| p.sim_time_ns as f64 * 1e-9);
-            display.update(
-                status.map_or(0, |s| s.mission.current),
-                status.map_or(0, |s| s.mission.count),
-                sim_s,
-                go_time.elapsed().as_secs_f64(),
-            );
-            if plant.is_some_and(|p| p.process_state() == ProcessState::Finished) {
-                // The flight ends here (the wait below is bookkeeping, not flying).
-                flight_wall = Some(go_time.elapsed());
-                // Every loop has stopped stepping: wait for one more snapshot from each
-                // live process (they come once a second), so the histograms are complete.
-                let finished_at = monitor.start.elapsed();
-                let until = Instant::now() + Duration::from_millis(2500);
-                while Instant::now() < until {
-                    supervisor.poll(Duration::from_millis(10));
-                    monitor.drain();
-                    let collector = monitor.collector.borrow();
-                    let complete = supervisor.slots.iter().all(|s| {
-                        s.state != msg::Supervised::Up
-                            || collector
-                                .received_at(s.role)
-                                .is_some_and(|t| t > finished_at)
-                    });
-                    if complete {
-                        break;
-                    }
-                }
-                break;
-            }
-        }
-        display.finish();
-        report.summary.wall_time_s = flight_wall
-            .unwrap_or_else(|| go_time.elapsed())
-            .as_secs_f64();
+        arm_start_and_supervise(
+            options,
+            &mut supervisor,
+            &monitor,
+            &mut gcs,
+            &ports,
+            max_steps,
+            mission.mission.len(),
+            &mut report,
+        );
     }
 
     // A ground station sees the end of the flight (the disarmed heartbeat, the mission
@@ -701,51 +871,15 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     }
 
     // 5. Final figures, then stop everything.
-    monitor.drain();
-    if let Some(p) = supervisor.status(Role::Plant) {
-        report.summary.sim_time_s = p.sim_time_ns as f64 * 1e-9;
-        report.summary.max_tilt_deg = p.max_tilt_rad.to_degrees();
-        let target = mission_final_target(
-            &mission.mission,
-            config.plant.home_lat,
-            config.plant.home_lon,
-        );
-        let pos = rtflight_laws::math::Vec3d::new(p.position[0], p.position[1], p.position[2]);
-        report.summary.final_position_error_m = (pos - target).norm();
-        // Landed and disarmed, as the commander says.
-        report.summary.landed = monitor
-            .vehicle
-            .latest_received()
-            .is_some_and(|s| s.value.land.landed && !s.value.armed);
-        report.duration_reached = max_steps > 0
-            && p.process_state() == ProcessState::Finished
-            && p.header.step + 1 >= max_steps;
-    }
-    if let Some(s) = monitor.vehicle.latest_received() {
-        report.summary.waypoints_reached = u32::from(s.value.mission.reached);
-        report.summary.completed = s.value.mission_completed;
-        // A mission the ground station uploaded replaced the start-up one.
-        if s.value.mission_id > 0 {
-            report.summary.mission =
-                format!("uploaded by the ground station (id {})", s.value.mission_id);
-            report.summary.waypoints_total = u32::from(s.value.mission.count);
-            report.summary.final_position_error_m = f64::NAN;
-        }
-    }
-    // The source stopped on its own (its simulator went away) before the mission ended.
-    if let Some(p) = supervisor.status(Role::Plant)
-        && p.process_state() == ProcessState::Finished
-        && !report.summary.completed
-        && !report.duration_reached
-        && report.failure.is_none()
-        && report.interrupted.is_none()
-    {
-        report.failure = Some(format!(
-            "the source ({}) ended at step {} before the mission completed",
-            profile.source_binary(),
-            p.header.step
-        ));
-    }
+    final_figures(
+        &supervisor,
+        &monitor,
+        &config,
+        &mission,
+        profile,
+        max_steps,
+        &mut report,
+    );
     if let Some(g) = gcs.as_mut() {
         g.stop(STOP_GRACE);
         report.gcs_restarts = Some(g.restarts);
@@ -762,37 +896,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         }
     }
     monitor.drain();
-    report.processes = supervisor
-        .slots
-        .iter()
-        .map(|s| ProcessReport {
-            role: s.role,
-            pid: s.child.pid,
-            exit: s.child.exit,
-        })
-        .collect();
-    report.instance_pids = supervisor
-        .instances()
-        .iter()
-        .map(|(_, pid, _)| *pid)
-        .collect();
-    report.restarts = supervisor.restarts();
-    report.faults = supervisor.faults.clone();
-    report.events = supervisor.events_seen.clone();
-    report.failsafe_counts = supervisor.failsafe_counts();
-    if report.failure.is_none()
-        && let Some(bad) = supervisor
-            .slots
-            .iter()
-            .find(|s| s.child.exit.is_some_and(|e| !e.clean()))
-    {
-        report.failure = Some(format!(
-            "rtflight-{} (pid {}) {} while stopping",
-            bad.role,
-            bad.child.pid,
-            bad.child.exit.map_or(String::new(), |e| e.describe())
-        ));
-    }
+    collect_exits(&supervisor, &mut report);
     {
         let collector = monitor.collector.borrow();
         report.latency = report::to_json(&collector);
