@@ -692,6 +692,88 @@ fn arm_start_and_supervise(
         .as_secs_f64();
 }
 
+/// Phase 2 of [`fly`]: the world first (the bridge connects to it as it starts), every role
+/// under the supervisor, then the ground-station endpoint beside the loop. When one cannot
+/// start, everything started is stopped.
+#[allow(clippy::too_many_arguments)] // reason: the plan's parts, each used here
+fn spawn_stack(
+    options: &FlyOptions,
+    config: &rtflight_config::Config,
+    params: &rtflight_laws::sim::StackParams,
+    binaries: &[(Role, PathBuf)],
+    gcs_binary: Option<&PathBuf>,
+    world_binary: Option<&PathBuf>,
+    supervisor: &mut Supervisor,
+    monitor: &Monitor,
+) -> Result<(Option<children::World>, Option<children::Auxiliary>), LaunchError> {
+    let step_ns = params.schedule.step_period_ns();
+    // The trajectory is the plant's (or the world's) alone.
+    let args = StackArgs {
+        trajectory: None,
+        ..options.stack.clone()
+    }
+    .to_args();
+    // The world first: the bridge connects to it as it starts.
+    let mut world = match world_binary {
+        Some(path) => {
+            let mut a = args.clone();
+            a.extend(["--serve-mavlink".to_owned(), "config".to_owned()]);
+            if let Some(t) = &options.stack.trajectory {
+                a.extend(["--trajectory".to_owned(), t.display().to_string()]);
+            }
+            Some(children::World::spawn(path, &a).map_err(LaunchError)?)
+        }
+        None => None,
+    };
+    for (role, path) in binaries {
+        let mut a = args.clone();
+        if *role == Role::Plant
+            && world.is_none()
+            && let Some(t) = &options.stack.trajectory
+        {
+            a.extend(["--trajectory".to_owned(), t.display().to_string()]);
+        }
+        let period_ns = params.schedule.role_period(*role) * step_ns;
+        let policy = config.supervision(*role);
+        if let Err(e) = supervisor.spawn(
+            *role,
+            path.clone(),
+            a,
+            policy,
+            policy.hang_timeout_ns(period_ns),
+        ) {
+            supervisor.stop_all(STOP_GRACE, || monitor.drain());
+            if let Some(w) = world.as_mut() {
+                w.stop(STOP_GRACE);
+            }
+            return Err(LaunchError(e));
+        }
+    }
+    // The ground-station endpoint, beside the loop: its death never stops the flight.
+    let gcs = match gcs_binary {
+        Some(path) => {
+            let a = StackArgs {
+                config: options.stack.config.clone(),
+                mission: options.stack.mission.clone(),
+                ..StackArgs::default()
+            }
+            .to_args();
+            match children::Auxiliary::spawn(path, &a) {
+                Ok(g) => Some(g),
+                Err(e) => {
+                    supervisor.stop_all(STOP_GRACE, || monitor.drain());
+                    if let Some(w) = world.as_mut() {
+                        w.stop(STOP_GRACE);
+                    }
+                    return Err(LaunchError(e));
+                }
+            }
+        }
+        None => None,
+    };
+    Ok((world, gcs))
+}
+
 /// Flies a mission with the full multi-process stack.
 pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     signals::install();
@@ -746,70 +828,16 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
     .map_err(ipc)?;
 
     // 2. Spawn.
-    // The trajectory is the plant's (or the world's) alone.
-    let args = StackArgs {
-        trajectory: None,
-        ..options.stack.clone()
-    }
-    .to_args();
-    // The world first: the bridge connects to it as it starts.
-    let mut world = match &world_binary {
-        Some(path) => {
-            let mut a = args.clone();
-            a.extend(["--serve-mavlink".to_owned(), "config".to_owned()]);
-            if let Some(t) = &options.stack.trajectory {
-                a.extend(["--trajectory".to_owned(), t.display().to_string()]);
-            }
-            Some(children::World::spawn(path, &a).map_err(LaunchError)?)
-        }
-        None => None,
-    };
-    for (role, path) in &binaries {
-        let mut a = args.clone();
-        if *role == Role::Plant
-            && world.is_none()
-            && let Some(t) = &options.stack.trajectory
-        {
-            a.extend(["--trajectory".to_owned(), t.display().to_string()]);
-        }
-        let period_ns = params.schedule.role_period(*role) * step_ns;
-        let policy = config.supervision(*role);
-        if let Err(e) = supervisor.spawn(
-            *role,
-            path.clone(),
-            a,
-            policy,
-            policy.hang_timeout_ns(period_ns),
-        ) {
-            supervisor.stop_all(STOP_GRACE, || monitor.drain());
-            if let Some(w) = world.as_mut() {
-                w.stop(STOP_GRACE);
-            }
-            return Err(LaunchError(e));
-        }
-    }
-    // The ground-station endpoint, beside the loop: its death never stops the flight.
-    let mut gcs = match &gcs_binary {
-        Some(path) => {
-            let a = StackArgs {
-                config: options.stack.config.clone(),
-                mission: options.stack.mission.clone(),
-                ..StackArgs::default()
-            }
-            .to_args();
-            match children::Auxiliary::spawn(path, &a) {
-                Ok(g) => Some(g),
-                Err(e) => {
-                    supervisor.stop_all(STOP_GRACE, || monitor.drain());
-                    if let Some(w) = world.as_mut() {
-                        w.stop(STOP_GRACE);
-                    }
-                    return Err(LaunchError(e));
-                }
-            }
-        }
-        None => None,
-    };
+    let (mut world, mut gcs) = spawn_stack(
+        options,
+        &config,
+        &params,
+        &binaries,
+        gcs_binary.as_ref(),
+        world_binary.as_ref(),
+        &mut supervisor,
+        &monitor,
+    )?;
     let mut report = FlyReport {
         summary: FlightSummary::new(&mission.name, mission.mission.len() as u32),
         realtime: options.stack.realtime,
