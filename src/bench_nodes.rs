@@ -288,6 +288,14 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String
     Ok(RingResult { lap, one_way })
 }
 
+/// Records a ping-pong round trip that started at `start` (CLOCK_MONOTONIC): the lap, and
+/// half of it as the one-way hop.
+fn record_round_trip(lap: &mut Histogram<u64>, one_way: &mut Histogram<u64>, start: u64) {
+    let t = monotonic_ns().saturating_sub(start).max(1);
+    lap.saturating_record(t);
+    one_way.saturating_record((t / 2).max(1));
+}
+
 /// UDP loopback ping-pong with an echo helper process.
 pub fn udp_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
     let core = config.core.map_or(-1, |c| c as i64);
@@ -333,9 +341,7 @@ pub fn udp_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
                     .recv(&mut back)
                     .map_err(|e| format!("UDP echo: {e}"))?;
                 if n > 100 {
-                    let t = monotonic_ns().saturating_sub(start).max(1);
-                    lap.saturating_record(t);
-                    one_way.saturating_record((t / 2).max(1));
+                    record_round_trip(&mut lap, &mut one_way, start);
                 }
             }
             Ok(RingResult { lap, one_way })
@@ -489,9 +495,7 @@ pub fn futex_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
                             shared.wait_while(now, Duration::from_millis(100));
                         }
                         if n > 100 {
-                            let t = monotonic_ns().saturating_sub(start).max(1);
-                            lap.saturating_record(t);
-                            one_way.saturating_record((t / 2).max(1));
+                            record_round_trip(&mut lap, &mut one_way, start);
                         }
                     }
                     Ok(RingResult { lap, one_way })

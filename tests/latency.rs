@@ -174,13 +174,15 @@ fn base64_decode(s: &str) -> Vec<u8> {
     out
 }
 
-#[test]
-fn bench_latency_runs_end_to_end_and_prints_every_field() {
+/// Runs `rtflight bench <args> --json` on a vehicle of its own (so that no iceoryx2 file of
+/// the default one is left behind) and returns its JSON; fails the test if it fails.
+fn bench_json(tag: &str, args: &[&str]) -> serde_json::Value {
     require_stack_binaries();
-    // Its own vehicle, so that no iceoryx2 file of the default one is left behind.
-    let (vehicle, config) = unique_config("benchlat", &[]);
+    let (vehicle, config) = unique_config(tag, &[]);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args(["bench", "latency", "--duration", "2", "--json", "--config"])
+        .arg("bench")
+        .args(args)
+        .args(["--json", "--config"])
         .arg(&config)
         .output()
         .unwrap();
@@ -190,7 +192,12 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn bench_latency_runs_end_to_end_and_prints_every_field() {
+    let v = bench_json("benchlat", &["latency", "--duration", "2"]);
     let r = &v["idle"];
     for (section, key) in [
         ("cyclictest", "latency"),
@@ -291,20 +298,7 @@ fn top_against_a_running_stack_prints_every_process() {
 /// with as many hops as a step takes, and says which hop count it used.
 #[test]
 fn bench_stack_reports_the_lockstep_step_against_a_raw_ring() {
-    require_stack_binaries();
-    let (vehicle, config) = unique_config("benchstack", &[]);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args(["bench", "stack", "--runs", "1", "--json", "--config"])
-        .arg(&config)
-        .output()
-        .unwrap();
-    remove_management_file(&vehicle);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = bench_json("benchstack", &["stack", "--runs", "1"]);
     assert_eq!(v["ring_hops"], 5, "{v}");
     for key in [
         "lockstep_step_over_ring_lap",
