@@ -6,6 +6,7 @@
 mod backend;
 
 use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::actuator::{ActuatorInputs, ActuatorStage};
 use rtflight_msg as msg;
 use rtflight_runtime::clock::monotonic_ns;

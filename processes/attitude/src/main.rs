@@ -4,6 +4,7 @@
 //! station's gain change (`tuning`) applies between two steps.
 
 use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::attitude::{AttitudeInputs, AttitudeStage};
 use rtflight_msg as msg;
 use rtflight_runtime::RunOptions;

@@ -6,6 +6,7 @@
 //! flown between two steps, atomically.
 
 use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::commander::{CommanderInputs, CommanderStage};
 use rtflight_msg as msg;
 use rtflight_runtime::{Restored, RunOptions};

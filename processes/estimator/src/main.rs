@@ -3,6 +3,7 @@
 //! its state and covariance from the last checkpoint.
 
 use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::estimator::{EstimateSource, EstimatorInputs, EstimatorStage};
 use rtflight_msg as msg;
 use rtflight_runtime::{Input, RunOptions};
@@ -32,16 +33,14 @@ fn main() -> ExitCode {
                 return;
             };
             let truth = truth.as_deref().and_then(Input::fresh_sample);
-            let out = stage.step(
-                s.step,
-                &EstimatorInputs {
-                    imu,
-                    baro: baro.fresh_sample(),
-                    mag: mag.fresh_sample(),
-                    gps: gps.fresh_sample(),
-                    truth,
-                },
-            );
+            let out = stage.step(&EstimatorInputs {
+                step: s.step,
+                imu,
+                baro: baro.fresh_sample(),
+                mag: mag.fresh_sample(),
+                gps: gps.fresh_sample(),
+                truth,
+            });
             s.publish(&angular_velocity, &out.angular_velocity);
             if let Some(a) = &out.attitude {
                 s.publish(&attitude, a);

@@ -2,7 +2,8 @@
 //! to motor commands, with the allocator status fed back to the rate law.
 
 use rtflight_laws::schedule::Role;
-use rtflight_laws::stages::mixer::MixerStage;
+use rtflight_laws::stages::Stage;
+use rtflight_laws::stages::mixer::{MixerInputs, MixerStage};
 use rtflight_msg as msg;
 use rtflight_runtime::{RunOptions, StartError};
 use std::process::ExitCode;
@@ -20,7 +21,7 @@ fn main() -> ExitCode {
             let Some(sp) = setpoint.fresh_sample() else {
                 return;
             };
-            let out = stage.step(&sp.value);
+            let out = stage.step(&MixerInputs { setpoint: sp.value });
             s.publish(&motors, &out.motors);
             s.publish(&status, &out.status);
         })

@@ -5,6 +5,7 @@
 //! gain change (`tuning`) applies between two steps.
 
 use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::position::{PositionInputs, PositionStage};
 use rtflight_msg as msg;
 use rtflight_runtime::{Restored, RunOptions};

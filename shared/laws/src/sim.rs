@@ -12,11 +12,12 @@ use crate::math::Vec3d;
 use crate::mission::{Horizontal, ItemKind, Mission, PositionSetpointTriplet};
 use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use crate::schedule::{Role, Schedule};
+use crate::stages::Stage;
 use crate::stages::actuator::{ActuatorInputs, ActuatorStage, ActuatorStageParams};
 use crate::stages::attitude::{AttitudeInputs, AttitudeStage, AttitudeStageParams};
 use crate::stages::commander::{CommanderInputs, CommanderParams, CommanderStage};
 use crate::stages::estimator::{EstimatorInputs, EstimatorStage, EstimatorStageParams};
-use crate::stages::mixer::MixerStage;
+use crate::stages::mixer::{MixerInputs, MixerStage};
 use crate::stages::plant::{PlantStage, PlantStageParams};
 use crate::stages::position::{PositionInputs, PositionStage, PositionStageParams};
 use crate::stages::types::{
@@ -208,20 +209,18 @@ impl ReferenceSim {
 
         // Estimator (every IMU sample).
         if let Some(imu) = st.imu {
-            let out = self.estimator.step(
-                k,
-                &EstimatorInputs {
-                    imu,
-                    baro: st.baro,
-                    mag: st.mag,
-                    gps: st.gps,
-                    truth: if self.uses_ground_truth {
-                        st.truth
-                    } else {
-                        None
-                    },
+            let out = self.estimator.step(&EstimatorInputs {
+                step: k,
+                imu,
+                baro: st.baro,
+                mag: st.mag,
+                gps: st.gps,
+                truth: if self.uses_ground_truth {
+                    st.truth
+                } else {
+                    None
                 },
-            );
+            });
             st.angular_velocity = Some(Sample::new(k, t, out.angular_velocity));
             if let Some(a) = out.attitude {
                 st.attitude = Some(Sample::new(k, t, a));
@@ -279,7 +278,7 @@ impl ReferenceSim {
         if s.runs(Role::Mixer, k)
             && let Some(sp) = st.torque_thrust
         {
-            let out = self.mixer.step(&sp.value);
+            let out = self.mixer.step(&MixerInputs { setpoint: sp.value });
             st.motors = Some(Sample::new(k, sp.timestamp_ns, out.motors));
             st.allocator_status = Some(Sample::new(k, sp.timestamp_ns, out.status));
         }

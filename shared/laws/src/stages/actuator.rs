@@ -7,6 +7,7 @@
 //!
 //! SAFETY-CRITICAL: the commander decides `armed`; this stage enforces it.
 
+use super::Stage;
 use super::types::{ActuatorOutputs, MotorCommands, Sample, VehicleStatus};
 use crate::control::output_mapping::{OutputMappingParams, motor_to_pwm};
 use crate::model::MAX_ROTORS;
@@ -79,9 +80,14 @@ impl ActuatorStage {
         }
         self.accepted
     }
+}
+
+impl Stage for ActuatorStage {
+    type Inputs = ActuatorInputs;
+    type Outputs = ActuatorOutputs;
 
     /// One output update.
-    pub fn step(&mut self, inputs: &ActuatorInputs) -> ActuatorOutputs {
+    fn step(&mut self, inputs: &ActuatorInputs) -> ActuatorOutputs {
         let mapping = self.params.mapping;
         // SAFETY-CRITICAL: outputs are armed only if the commander says so…
         let armed = inputs.status.is_some_and(|s| s.value.armed);

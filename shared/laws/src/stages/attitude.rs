@@ -7,6 +7,7 @@
 //! received → level at the current heading with `failsafe_thrust` (slow descent); no attitude
 //! estimate → the last rate setpoint is kept; no allocator status → no saturation freeze.
 
+use super::Stage;
 use super::types::{Sample, TorqueThrustSetpoint, VehicleStatus};
 use crate::control::allocation::AllocatorStatus;
 use crate::control::attitude_control::{AttitudeControl, AttitudeControlParams};
@@ -103,9 +104,14 @@ impl AttitudeStage {
     pub fn rates_setpoint(&self) -> Vec3 {
         self.rates_sp
     }
+}
+
+impl Stage for AttitudeStage {
+    type Inputs = AttitudeInputs;
+    type Outputs = TorqueThrustSetpoint;
 
     /// One step: the attitude law if a new attitude estimate arrived, then the rate law.
-    pub fn step(&mut self, inputs: &AttitudeInputs) -> TorqueThrustSetpoint {
+    fn step(&mut self, inputs: &AttitudeInputs) -> TorqueThrustSetpoint {
         if let Some(att) = inputs.attitude
             && self.last_attitude_step.is_none_or(|s| att.step > s)
         {

@@ -4,6 +4,7 @@
 //!
 //! SAFETY-CRITICAL: this stage decides `armed`; the actuator stage enforces it.
 
+use super::Stage;
 use super::types::{
     CommandOutcome, CommandResult, FlightMode, HomePosition, OperatorCommand, Sample, VehicleStatus,
 };
@@ -389,8 +390,188 @@ impl CommanderStage {
         }
     }
 
+    /// Why a ground-station request cannot be served from the current mode, if it cannot.
+    fn judge(
+        &self,
+        r: &OperatorCommand,
+        c: &ModeConditions,
+        global_valid: bool,
+    ) -> Option<CommandResult> {
+        let on_ground = matches!(self.mode, FlightMode::Standby | FlightMode::Ready);
+        if r.arm
+            && self.mode == FlightMode::Standby
+            && let Some(why) = arm_refusal(c, global_valid, r.force)
+        {
+            return Some(why);
+        }
+        if r.disarm && !on_ground && !c.landed && !r.force {
+            return Some(CommandResult::NotLanded);
+        }
+        let armed_after = self.mode != FlightMode::Standby || r.arm;
+        if (r.takeoff || r.start_mission) && !armed_after {
+            return Some(CommandResult::NotArmed);
+        }
+        if (r.start_mission || r.set_current >= 0) && self.cleared {
+            return Some(CommandResult::NoSuchItem);
+        }
+        if r.takeoff && !on_ground {
+            return Some(CommandResult::WrongMode);
+        }
+        if (r.land || r.return_to_launch || r.hold) && on_ground {
+            return Some(CommandResult::OnGround);
+        }
+        if (r.takeoff || r.start_mission || r.return_to_launch || r.hold) && !c.estimate_valid {
+            return Some(CommandResult::NoPosition);
+        }
+        None
+    }
+
+    /// The result of a request that was not refused: accepted if the mode it asked for was
+    /// entered.
+    fn served(&self, r: &OperatorCommand) -> CommandResult {
+        let mode_ok = |asked: bool, mode: FlightMode| !asked || self.mode == mode;
+        let ok = mode_ok(r.disarm, FlightMode::Standby)
+            && (!r.arm || self.mode != FlightMode::Standby)
+            && mode_ok(r.takeoff, FlightMode::Takeoff)
+            && mode_ok(r.start_mission, FlightMode::Mission)
+            && mode_ok(r.land, FlightMode::Land)
+            && mode_ok(r.return_to_launch, FlightMode::Return)
+            && mode_ok(r.hold, FlightMode::Hold);
+        if ok {
+            CommandResult::Accepted
+        } else {
+            CommandResult::WrongMode
+        }
+    }
+
+    fn set_home(&mut self, lp: &LocalPosition, global: Option<GlobalPosition>) {
+        let (lat, lon, alt) = match global.filter(|g| g.valid) {
+            Some(g) => (g.lat, g.lon, g.alt),
+            None => {
+                let (lat, lon) = crate::geo::MapProjection::new(lp.ref_lat, lp.ref_lon)
+                    .reproject(f64::from(lp.position.x), f64::from(lp.position.y));
+                (lat, lon, lp.ref_alt - lp.position.z)
+            }
+        };
+        self.home = HomePosition {
+            valid: true,
+            position: lp.position,
+            lat,
+            lon,
+            alt,
+        };
+    }
+
+    fn mission_ends_with(&self, kind: ItemKind) -> bool {
+        self.navigator
+            .mission()
+            .items()
+            .last()
+            .is_some_and(|i| i.kind == kind)
+    }
+
+    fn enter(
+        &mut self,
+        mode: FlightMode,
+        lp: &LocalPosition,
+        failsafe: bool,
+        request: Option<OperatorCommand>,
+        landed: bool,
+    ) {
+        match mode {
+            FlightMode::Land => {
+                self.failsafe = failsafe;
+                self.land_point = lp.position;
+                self.hold_yaw = lp.heading;
+            }
+            FlightMode::Hold => {
+                // An operator hold (or the end of a takeoff) holds here; the end of the
+                // mission holds at its last item (the navigator's).
+                self.hold_here =
+                    self.mode != FlightMode::Mission || request.is_some_and(|r| r.hold);
+                self.hold_point = if self.mode == FlightMode::Takeoff {
+                    self.takeoff_target
+                } else {
+                    lp.position
+                };
+                self.hold_yaw = lp.heading;
+            }
+            FlightMode::Takeoff => {
+                let altitude = request
+                    .map(|r| r.takeoff_altitude)
+                    .filter(|a| a.is_finite() && *a > 0.0)
+                    .unwrap_or(self.params.takeoff_altitude);
+                let home = self.home_or_origin();
+                self.takeoff_target =
+                    Vec3::new(lp.position.x, lp.position.y, home.position.z - altitude);
+                self.hold_point = self.takeoff_target;
+                self.hold_yaw = lp.heading;
+            }
+            FlightMode::Return => self.rtl = None,
+            FlightMode::Mission if self.mode != FlightMode::Ready && !self.navigator.started() => {
+                // A mission started in the air (or loaded since the last start) keeps home.
+                let home = self.home_or_origin();
+                self.navigator
+                    .start_at_home(home.position, home.alt, lp.heading, !landed);
+            }
+            _ => {}
+        }
+        self.mode = mode;
+    }
+
+    /// Hold (or climb to) `hold_point` facing `hold_yaw`.
+    fn hold_triplet(&self, lp: &LocalPosition, kind: SetpointKind) -> PositionSetpointTriplet {
+        let home = self.home_or_origin();
+        let alt =
+            if home.valid { home.alt } else { lp.ref_alt } + (home.position.z - self.hold_point.z);
+        let params = ReturnParams {
+            acceptance_radius: self.params.navigator.acceptance_radius,
+            ..self.params.rtl
+        };
+        let input = ReturnInput {
+            position: lp.position,
+            heading: lp.heading,
+            ref_lat: lp.ref_lat,
+            ref_lon: lp.ref_lon,
+            home_alt: alt,
+        };
+        PositionSetpointTriplet {
+            previous: PositionSetpoint::INVALID,
+            current: crate::mission::rtl::setpoint(
+                kind,
+                self.hold_point,
+                alt,
+                self.hold_yaw,
+                &params,
+                &input,
+            ),
+            next: PositionSetpoint::INVALID,
+        }
+    }
+
+    fn land_triplet(&self) -> PositionSetpointTriplet {
+        let current = PositionSetpoint {
+            valid: true,
+            kind: SetpointKind::Land,
+            position: Vec3::new(self.land_point.x, self.land_point.y, 0.0),
+            yaw: self.hold_yaw,
+            acceptance_radius: self.params.navigator.acceptance_radius,
+            ..PositionSetpoint::INVALID
+        };
+        PositionSetpointTriplet {
+            previous: PositionSetpoint::INVALID,
+            current,
+            next: PositionSetpoint::INVALID,
+        }
+    }
+}
+
+impl Stage for CommanderStage {
+    type Inputs = CommanderInputs;
+    type Outputs = CommanderOutputs;
+
     /// One commander step.
-    pub fn step(&mut self, inputs: &CommanderInputs) -> CommanderOutputs {
+    fn step(&mut self, inputs: &CommanderInputs) -> CommanderOutputs {
         let lp = inputs.local_position.value;
         let t = inputs.local_position.timestamp_ns;
         if self.land_point_pending {
@@ -599,181 +780,6 @@ impl CommanderStage {
                 armable,
             },
             setpoint,
-        }
-    }
-
-    /// Why a ground-station request cannot be served from the current mode, if it cannot.
-    fn judge(
-        &self,
-        r: &OperatorCommand,
-        c: &ModeConditions,
-        global_valid: bool,
-    ) -> Option<CommandResult> {
-        let on_ground = matches!(self.mode, FlightMode::Standby | FlightMode::Ready);
-        if r.arm
-            && self.mode == FlightMode::Standby
-            && let Some(why) = arm_refusal(c, global_valid, r.force)
-        {
-            return Some(why);
-        }
-        if r.disarm && !on_ground && !c.landed && !r.force {
-            return Some(CommandResult::NotLanded);
-        }
-        let armed_after = self.mode != FlightMode::Standby || r.arm;
-        if (r.takeoff || r.start_mission) && !armed_after {
-            return Some(CommandResult::NotArmed);
-        }
-        if (r.start_mission || r.set_current >= 0) && self.cleared {
-            return Some(CommandResult::NoSuchItem);
-        }
-        if r.takeoff && !on_ground {
-            return Some(CommandResult::WrongMode);
-        }
-        if (r.land || r.return_to_launch || r.hold) && on_ground {
-            return Some(CommandResult::OnGround);
-        }
-        if (r.takeoff || r.start_mission || r.return_to_launch || r.hold) && !c.estimate_valid {
-            return Some(CommandResult::NoPosition);
-        }
-        None
-    }
-
-    /// The result of a request that was not refused: accepted if the mode it asked for was
-    /// entered.
-    fn served(&self, r: &OperatorCommand) -> CommandResult {
-        let mode_ok = |asked: bool, mode: FlightMode| !asked || self.mode == mode;
-        let ok = mode_ok(r.disarm, FlightMode::Standby)
-            && (!r.arm || self.mode != FlightMode::Standby)
-            && mode_ok(r.takeoff, FlightMode::Takeoff)
-            && mode_ok(r.start_mission, FlightMode::Mission)
-            && mode_ok(r.land, FlightMode::Land)
-            && mode_ok(r.return_to_launch, FlightMode::Return)
-            && mode_ok(r.hold, FlightMode::Hold);
-        if ok {
-            CommandResult::Accepted
-        } else {
-            CommandResult::WrongMode
-        }
-    }
-
-    fn set_home(&mut self, lp: &LocalPosition, global: Option<GlobalPosition>) {
-        let (lat, lon, alt) = match global.filter(|g| g.valid) {
-            Some(g) => (g.lat, g.lon, g.alt),
-            None => {
-                let (lat, lon) = crate::geo::MapProjection::new(lp.ref_lat, lp.ref_lon)
-                    .reproject(f64::from(lp.position.x), f64::from(lp.position.y));
-                (lat, lon, lp.ref_alt - lp.position.z)
-            }
-        };
-        self.home = HomePosition {
-            valid: true,
-            position: lp.position,
-            lat,
-            lon,
-            alt,
-        };
-    }
-
-    fn mission_ends_with(&self, kind: ItemKind) -> bool {
-        self.navigator
-            .mission()
-            .items()
-            .last()
-            .is_some_and(|i| i.kind == kind)
-    }
-
-    fn enter(
-        &mut self,
-        mode: FlightMode,
-        lp: &LocalPosition,
-        failsafe: bool,
-        request: Option<OperatorCommand>,
-        landed: bool,
-    ) {
-        match mode {
-            FlightMode::Land => {
-                self.failsafe = failsafe;
-                self.land_point = lp.position;
-                self.hold_yaw = lp.heading;
-            }
-            FlightMode::Hold => {
-                // An operator hold (or the end of a takeoff) holds here; the end of the
-                // mission holds at its last item (the navigator's).
-                self.hold_here =
-                    self.mode != FlightMode::Mission || request.is_some_and(|r| r.hold);
-                self.hold_point = if self.mode == FlightMode::Takeoff {
-                    self.takeoff_target
-                } else {
-                    lp.position
-                };
-                self.hold_yaw = lp.heading;
-            }
-            FlightMode::Takeoff => {
-                let altitude = request
-                    .map(|r| r.takeoff_altitude)
-                    .filter(|a| a.is_finite() && *a > 0.0)
-                    .unwrap_or(self.params.takeoff_altitude);
-                let home = self.home_or_origin();
-                self.takeoff_target =
-                    Vec3::new(lp.position.x, lp.position.y, home.position.z - altitude);
-                self.hold_point = self.takeoff_target;
-                self.hold_yaw = lp.heading;
-            }
-            FlightMode::Return => self.rtl = None,
-            FlightMode::Mission if self.mode != FlightMode::Ready && !self.navigator.started() => {
-                // A mission started in the air (or loaded since the last start) keeps home.
-                let home = self.home_or_origin();
-                self.navigator
-                    .start_at_home(home.position, home.alt, lp.heading, !landed);
-            }
-            _ => {}
-        }
-        self.mode = mode;
-    }
-
-    /// Hold (or climb to) `hold_point` facing `hold_yaw`.
-    fn hold_triplet(&self, lp: &LocalPosition, kind: SetpointKind) -> PositionSetpointTriplet {
-        let home = self.home_or_origin();
-        let alt =
-            if home.valid { home.alt } else { lp.ref_alt } + (home.position.z - self.hold_point.z);
-        let params = ReturnParams {
-            acceptance_radius: self.params.navigator.acceptance_radius,
-            ..self.params.rtl
-        };
-        let input = ReturnInput {
-            position: lp.position,
-            heading: lp.heading,
-            ref_lat: lp.ref_lat,
-            ref_lon: lp.ref_lon,
-            home_alt: alt,
-        };
-        PositionSetpointTriplet {
-            previous: PositionSetpoint::INVALID,
-            current: crate::mission::rtl::setpoint(
-                kind,
-                self.hold_point,
-                alt,
-                self.hold_yaw,
-                &params,
-                &input,
-            ),
-            next: PositionSetpoint::INVALID,
-        }
-    }
-
-    fn land_triplet(&self) -> PositionSetpointTriplet {
-        let current = PositionSetpoint {
-            valid: true,
-            kind: SetpointKind::Land,
-            position: Vec3::new(self.land_point.x, self.land_point.y, 0.0),
-            yaw: self.hold_yaw,
-            acceptance_radius: self.params.navigator.acceptance_radius,
-            ..PositionSetpoint::INVALID
-        };
-        PositionSetpointTriplet {
-            previous: PositionSetpoint::INVALID,
-            current,
-            next: PositionSetpoint::INVALID,
         }
     }
 }

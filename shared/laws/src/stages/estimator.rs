@@ -2,6 +2,7 @@
 //! every step, attitude and positions at their scheduled rates. Optionally — an explicit,
 //! labelled debug mode — it republishes the simulator's ground truth instead.
 
+use super::Stage;
 use super::types::{GroundTruth, Sample};
 use crate::estimation::{
     AngularVelocity, AttitudeEstimate, Estimator, EstimatorCounters, EstimatorInput,
@@ -42,6 +43,8 @@ pub struct EstimatorStageParams {
 /// The sensor samples of one step (baro, mag, GPS only when published at this step).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimatorInputs {
+    /// The physics step.
+    pub step: u64,
     /// IMU sample of this step.
     pub imu: Sample<ImuSample>,
     /// Barometer sample, if one is new.
@@ -106,53 +109,6 @@ impl EstimatorStage {
     pub fn counters(&self) -> EstimatorCounters {
         self.estimator.counters()
     }
-
-    /// One IMU step.
-    pub fn step(&mut self, step: u64, inputs: &EstimatorInputs) -> EstimatorOutputs {
-        let nominal = self.schedule.step_period_ns();
-        let t = inputs.imu.timestamp_ns;
-        let dt_ns = self
-            .last_imu_time_ns
-            .map_or(nominal, |last| t.saturating_sub(last));
-        self.last_imu_time_ns = Some(t);
-        // PX4 bounds the IMU interval; a gap longer than 20 periods is not integrated as one.
-        let dt = (dt_ns.clamp(nominal / 4, nominal * 20)) as f32 * 1e-9;
-        // A sample is fused once: only those newer than the last fused one are passed on.
-        let input = EstimatorInput {
-            imu: inputs.imu.value,
-            baro: newer(inputs.baro, &mut self.last_fused[0]),
-            mag: newer(inputs.mag, &mut self.last_fused[1]),
-            gps: newer(inputs.gps, &mut self.last_fused[2]),
-        };
-        let out = match (self.params.source, inputs.truth) {
-            (
-                EstimateSource::DebugGroundTruth {
-                    home_lat,
-                    home_lon,
-                    home_alt,
-                },
-                Some(truth),
-            ) => ground_truth_estimate(&truth.value, home_lat, home_lon, home_alt),
-            _ => self.estimator.update(&input, dt),
-        };
-        // Decimate by sample time: publish when the step crosses into a new period of the
-        // topic. With every step seen (lockstep, the reference) that is exactly the schedule's
-        // multiples; when real time skips a step, the topic still goes out once per period.
-        let mut due = |topic: Topic, slot: usize| {
-            let p = self.schedule.topic_period(topic);
-            let due = self.last_published[slot].is_none_or(|last| step / p > last / p);
-            if due {
-                self.last_published[slot] = Some(step);
-            }
-            due
-        };
-        EstimatorOutputs {
-            angular_velocity: out.angular_velocity,
-            attitude: due(Topic::Attitude, 0).then_some(out.attitude),
-            local_position: due(Topic::LocalPosition, 1).then_some(out.local_position),
-            global_position: due(Topic::GlobalPosition, 2).then_some(out.global_position),
-        }
-    }
 }
 
 fn ground_truth_estimate(
@@ -199,6 +155,59 @@ fn ground_truth_estimate(
     }
 }
 
+impl Stage for EstimatorStage {
+    type Inputs = EstimatorInputs;
+    type Outputs = EstimatorOutputs;
+
+    /// One IMU step.
+    fn step(&mut self, inputs: &EstimatorInputs) -> EstimatorOutputs {
+        let step = inputs.step;
+        let nominal = self.schedule.step_period_ns();
+        let t = inputs.imu.timestamp_ns;
+        let dt_ns = self
+            .last_imu_time_ns
+            .map_or(nominal, |last| t.saturating_sub(last));
+        self.last_imu_time_ns = Some(t);
+        // PX4 bounds the IMU interval; a gap longer than 20 periods is not integrated as one.
+        let dt = (dt_ns.clamp(nominal / 4, nominal * 20)) as f32 * 1e-9;
+        // A sample is fused once: only those newer than the last fused one are passed on.
+        let input = EstimatorInput {
+            imu: inputs.imu.value,
+            baro: newer(inputs.baro, &mut self.last_fused[0]),
+            mag: newer(inputs.mag, &mut self.last_fused[1]),
+            gps: newer(inputs.gps, &mut self.last_fused[2]),
+        };
+        let out = match (self.params.source, inputs.truth) {
+            (
+                EstimateSource::DebugGroundTruth {
+                    home_lat,
+                    home_lon,
+                    home_alt,
+                },
+                Some(truth),
+            ) => ground_truth_estimate(&truth.value, home_lat, home_lon, home_alt),
+            _ => self.estimator.update(&input, dt),
+        };
+        // Decimate by sample time: publish when the step crosses into a new period of the
+        // topic. With every step seen (lockstep, the reference) that is exactly the schedule's
+        // multiples; when real time skips a step, the topic still goes out once per period.
+        let mut due = |topic: Topic, slot: usize| {
+            let p = self.schedule.topic_period(topic);
+            let due = self.last_published[slot].is_none_or(|last| step / p > last / p);
+            if due {
+                self.last_published[slot] = Some(step);
+            }
+            due
+        };
+        EstimatorOutputs {
+            angular_velocity: out.angular_velocity,
+            attitude: due(Topic::Attitude, 0).then_some(out.attitude),
+            local_position: due(Topic::LocalPosition, 1).then_some(out.local_position),
+            global_position: due(Topic::GlobalPosition, 2).then_some(out.global_position),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,6 +216,7 @@ mod tests {
     fn imu(step: u64) -> EstimatorInputs {
         let accel = Vec3::new(0.0, 0.0, -crate::math::ONE_G);
         EstimatorInputs {
+            step,
             imu: Sample::new(
                 step,
                 step * 1_250_000,
@@ -229,7 +239,7 @@ mod tests {
         let mut local = Vec::new();
         // Every step up to 15, then 16 is lost (real time woke late), then 17…24.
         for k in (0..16).chain(17..25) {
-            if stage.step(k, &imu(k)).local_position.is_some() {
+            if stage.step(&imu(k)).local_position.is_some() {
                 local.push(k);
             }
         }

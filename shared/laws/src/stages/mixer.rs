@@ -2,11 +2,19 @@
 //! setpoint to motor commands and reports the allocator status the rate law needs for its
 //! anti-windup.
 
+use super::Stage;
 use super::types::{MotorCommands, TorqueThrustSetpoint};
 use crate::control::allocation::{
     AllocatorParams, AllocatorStatus, ControlAllocator, ControlSetpoint, Geometry, GeometryError,
 };
 use serde::{Deserialize, Serialize};
+
+/// What the mixer reads at one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MixerInputs {
+    /// The rate law's torque and thrust.
+    pub setpoint: TorqueThrustSetpoint,
+}
 
 /// What the mixer publishes.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,12 +43,17 @@ impl MixerStage {
     pub fn motor_count(&self) -> usize {
         self.allocator.motor_count()
     }
+}
+
+impl Stage for MixerStage {
+    type Inputs = MixerInputs;
+    type Outputs = MixerOutputs;
 
     /// One allocation.
-    pub fn step(&mut self, setpoint: &TorqueThrustSetpoint) -> MixerOutputs {
+    fn step(&mut self, inputs: &MixerInputs) -> MixerOutputs {
         let out = self.allocator.allocate(&ControlSetpoint {
-            torque: setpoint.torque,
-            thrust: setpoint.thrust,
+            torque: inputs.setpoint.torque,
+            thrust: inputs.setpoint.thrust,
         });
         MixerOutputs {
             motors: MotorCommands {

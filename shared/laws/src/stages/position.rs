@@ -5,6 +5,7 @@
 //! 0.01 m/s within MPC_TARGET_THRE of a final or loiter waypoint, px4-reference.md §2.4),
 //! the heading slew, then [`PositionControl`] with PX4's last-valid → failsafe ladder.
 
+use super::Stage;
 use super::types::{Sample, VehicleStatus};
 use crate::control::control_math::AttitudeSetpoint;
 use crate::control::filters::AlphaFilter;
@@ -162,90 +163,6 @@ impl PositionStage {
     /// airborne, it is flying — not spooling up for a takeoff, which would cut its thrust.
     pub fn resume_cold(&mut self) {
         self.resume_in_flight = true;
-    }
-
-    /// One position step.
-    pub fn step(&mut self, inputs: &PositionInputs) -> PositionOutputs {
-        let p = self.params;
-        let lp = inputs.local_position.value;
-        let t = inputs.local_position.timestamp_ns;
-        // dt from sample times, clamped to [2, 40] ms (MulticopterPositionControl).
-        let dt = self.last.map_or(0.01, |(t0, _)| {
-            (t.saturating_sub(t0) as f32 * 1e-9).clamp(0.002, 0.04)
-        });
-        let vel_dot = self.velocity_derivative(&lp.velocity, dt);
-        self.last = Some((t, lp.velocity));
-        let status = inputs.status.map(|s| s.value).unwrap_or_default();
-        let triplet = inputs.setpoint.map(|s| s.value).unwrap_or_default();
-
-        if core::mem::take(&mut self.resume_in_flight)
-            && status.armed
-            && !status.land.landed
-            && !status.land.maybe_landed
-        {
-            self.takeoff.assume_flight(t);
-            self.tilt_limit = p.tilt_max_air;
-        }
-        let want_takeoff = want_takeoff(&triplet, &lp);
-        self.takeoff
-            .update_state(status.armed, status.land.landed, want_takeoff, t);
-        let flying = self.takeoff.state() >= TakeoffState::Flight;
-        let not_taken_off = self.takeoff.state() < TakeoffState::Rampup;
-
-        self.update_hover_thrust(flying && !status.land.landed, &lp, dt);
-
-        let (mut setpoint, mut limits) = self.mission_setpoint(&triplet, &lp, dt);
-        limits.vel_up = self
-            .takeoff
-            .update_ramp(dt, limits.vel_up)
-            .min(p.vel_up_max);
-        let tilt_target = if flying {
-            p.tilt_max_air
-        } else {
-            p.tilt_max_land
-        };
-        let step = TILT_SLEW_RATE * dt;
-        self.tilt_limit = tilt_target.clamp(self.tilt_limit - step, self.tilt_limit + step);
-        limits.tilt = self.tilt_limit;
-        limits.thr_min = if flying { p.thr_min } else { 0.0 };
-
-        if not_taken_off || (flying && status.land.ground_contact) {
-            // High downward acceleration: minimum thrust, and no integrator wind-up.
-            setpoint = TrajectorySetpoint::idle();
-            self.control.reset_integral();
-        }
-        let states = PositionControlStates {
-            position: lp.position,
-            velocity: lp.velocity,
-            acceleration: vel_dot,
-            yaw: lp.heading,
-        };
-        let mut failsafe = false;
-        let out = match self.control.update(
-            &PositionControlInput {
-                setpoint,
-                states,
-                limits,
-            },
-            dt,
-        ) {
-            Ok(out) => {
-                self.last_valid = Some((t, setpoint));
-                out
-            }
-            Err(_) => {
-                failsafe = true;
-                self.fallback(t, &states, limits, &lp, dt)
-            }
-        };
-        self.last_thrust = out.local_position_setpoint.thrust;
-        PositionOutputs {
-            attitude_setpoint: out.attitude_setpoint,
-            local_setpoint: out.local_position_setpoint,
-            takeoff_state: self.takeoff.state(),
-            hover_thrust: self.control.hover_thrust(),
-            failsafe,
-        }
     }
 
     /// PX4's ladder: retry with the last valid setpoint if younger than 200 ms, else a
@@ -473,6 +390,95 @@ fn land_speed(height: f32, land: f32, auto_down: f32, alt1: f32, alt2: f32) -> f
         auto_down.max(land)
     } else {
         land + (auto_down - land) * (height - alt2) / (alt1 - alt2)
+    }
+}
+
+impl Stage for PositionStage {
+    type Inputs = PositionInputs;
+    type Outputs = PositionOutputs;
+
+    /// One position step.
+    fn step(&mut self, inputs: &PositionInputs) -> PositionOutputs {
+        let p = self.params;
+        let lp = inputs.local_position.value;
+        let t = inputs.local_position.timestamp_ns;
+        // dt from sample times, clamped to [2, 40] ms (MulticopterPositionControl).
+        let dt = self.last.map_or(0.01, |(t0, _)| {
+            (t.saturating_sub(t0) as f32 * 1e-9).clamp(0.002, 0.04)
+        });
+        let vel_dot = self.velocity_derivative(&lp.velocity, dt);
+        self.last = Some((t, lp.velocity));
+        let status = inputs.status.map(|s| s.value).unwrap_or_default();
+        let triplet = inputs.setpoint.map(|s| s.value).unwrap_or_default();
+
+        if core::mem::take(&mut self.resume_in_flight)
+            && status.armed
+            && !status.land.landed
+            && !status.land.maybe_landed
+        {
+            self.takeoff.assume_flight(t);
+            self.tilt_limit = p.tilt_max_air;
+        }
+        let want_takeoff = want_takeoff(&triplet, &lp);
+        self.takeoff
+            .update_state(status.armed, status.land.landed, want_takeoff, t);
+        let flying = self.takeoff.state() >= TakeoffState::Flight;
+        let not_taken_off = self.takeoff.state() < TakeoffState::Rampup;
+
+        self.update_hover_thrust(flying && !status.land.landed, &lp, dt);
+
+        let (mut setpoint, mut limits) = self.mission_setpoint(&triplet, &lp, dt);
+        limits.vel_up = self
+            .takeoff
+            .update_ramp(dt, limits.vel_up)
+            .min(p.vel_up_max);
+        let tilt_target = if flying {
+            p.tilt_max_air
+        } else {
+            p.tilt_max_land
+        };
+        let step = TILT_SLEW_RATE * dt;
+        self.tilt_limit = tilt_target.clamp(self.tilt_limit - step, self.tilt_limit + step);
+        limits.tilt = self.tilt_limit;
+        limits.thr_min = if flying { p.thr_min } else { 0.0 };
+
+        if not_taken_off || (flying && status.land.ground_contact) {
+            // High downward acceleration: minimum thrust, and no integrator wind-up.
+            setpoint = TrajectorySetpoint::idle();
+            self.control.reset_integral();
+        }
+        let states = PositionControlStates {
+            position: lp.position,
+            velocity: lp.velocity,
+            acceleration: vel_dot,
+            yaw: lp.heading,
+        };
+        let mut failsafe = false;
+        let out = match self.control.update(
+            &PositionControlInput {
+                setpoint,
+                states,
+                limits,
+            },
+            dt,
+        ) {
+            Ok(out) => {
+                self.last_valid = Some((t, setpoint));
+                out
+            }
+            Err(_) => {
+                failsafe = true;
+                self.fallback(t, &states, limits, &lp, dt)
+            }
+        };
+        self.last_thrust = out.local_position_setpoint.thrust;
+        PositionOutputs {
+            attitude_setpoint: out.attitude_setpoint,
+            local_setpoint: out.local_position_setpoint,
+            takeoff_state: self.takeoff.state(),
+            hover_thrust: self.control.hover_thrust(),
+            failsafe,
+        }
     }
 }
 
