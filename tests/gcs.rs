@@ -38,6 +38,14 @@ fn peer(script: &str, args: &[&str], timeout: Duration) -> (serde_json::Value, b
     (v, out.status.success(), stderr)
 }
 
+/// `rtflight fly --realtime --operator gcs` plus `extra`: a stack that waits for a ground
+/// station.
+fn gcs_flight(vehicle: &str, config: &std::path::Path, extra: &[&str]) -> Stack {
+    let mut args = vec!["--realtime", "--operator", "gcs"];
+    args.extend_from_slice(extra);
+    Stack::fly(vehicle, config, &args)
+}
+
 /// A config for a vehicle flown by a ground station on `port` (and nothing else), plus
 /// `extra` lines in `[gcs]`.
 fn gcs_config(tag: &str, port: u16, extra: &[(&str, &str)]) -> (String, std::path::PathBuf) {
@@ -67,18 +75,7 @@ fn operator_gcs_needs_real_time() {
 fn a_ground_station_lists_sets_a_live_gain_and_gets_one_answer_per_command() {
     let port = free_udp_port();
     let (vehicle, config) = gcs_config("gcsparams", port, &[]);
-    let stack = Stack::fly(
-        &vehicle,
-        &config,
-        &[
-            "--realtime",
-            "--operator",
-            "gcs",
-            "--duration",
-            "45",
-            "--json",
-        ],
-    );
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "45", "--json"]);
     let p = port.to_string();
     let (params, ok, err) = peer("gcs_peer.py", &["params", &p], Duration::from_secs(60));
     assert!(ok, "params: {params}\n{err}");
@@ -105,11 +102,7 @@ fn on_a_signed_link_unsigned_frames_are_dropped_and_counted() {
     std::fs::write(&key_file, key).unwrap();
     let key_value = format!("{:?}", key_file.display().to_string());
     let (vehicle, config) = gcs_config("gcssign", port, &[("signing_key_file", &key_value)]);
-    let stack = Stack::fly(
-        &vehicle,
-        &config,
-        &["--realtime", "--operator", "gcs", "--duration", "20"],
-    );
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "20"]);
     let p = port.to_string();
     let (v, ok, err) = peer(
         "gcs_peer.py",
@@ -142,7 +135,7 @@ fn a_bad_signing_key_file_is_refused_at_start() {
         free_udp_port(),
         &[("signing_key_file", &key_value)],
     );
-    let stack = Stack::fly(&vehicle, &config, &["--realtime", "--operator", "gcs"]);
+    let stack = gcs_flight(&vehicle, &config, &[]);
     let out = finish(stack, Duration::from_secs(30));
     assert_eq!(out.code, Some(2), "{}", out.stderr);
     assert!(
@@ -161,18 +154,7 @@ fn a_ground_station_flies_its_mission_through_random_frames_and_a_killed_endpoin
     let _heavy = heavy();
     let port = free_udp_port();
     let (vehicle, config) = gcs_config("gcsmission", port, &[]);
-    let stack = Stack::fly(
-        &vehicle,
-        &config,
-        &[
-            "--realtime",
-            "--operator",
-            "gcs",
-            "--duration",
-            "200",
-            "--json",
-        ],
-    );
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "200", "--json"]);
     // The endpoint's pid, for the peer to kill.
     let pid_file = temp_dir("gcsmission").join("gcs.pid");
     let needle = config.display().to_string();
@@ -221,18 +203,7 @@ fn mavsdk_flies_a_four_waypoint_mission_to_the_landing() {
     let _heavy = heavy();
     let port = free_udp_port();
     let (vehicle, config) = gcs_config("gcsmavsdk", port, &[]);
-    let stack = Stack::fly(
-        &vehicle,
-        &config,
-        &[
-            "--realtime",
-            "--operator",
-            "gcs",
-            "--duration",
-            "240",
-            "--json",
-        ],
-    );
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "240", "--json"]);
     let (v, ok, err) = peer(
         "mavsdk_mission.py",
         &[&port.to_string()],
@@ -327,11 +298,7 @@ fn a_ground_station_on_a_serial_link_reads_and_sets_parameters() {
     let pty = PtyPair::new(&temp_dir("gcsserial"));
     let link = format!("\"serial:{}:115200\"", pty.ours.display());
     let (vehicle, config) = unique_config("gcsserial", &[("link_0", &link), ("link_1", "\"\"")]);
-    let stack = Stack::fly(
-        &vehicle,
-        &config,
-        &["--realtime", "--operator", "gcs", "--duration", "25"],
-    );
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "25"]);
     let port = format!("serial:{}:115200", pty.theirs.display());
     let (v, ok, err) = peer("gcs_peer.py", &["params", &port], Duration::from_secs(60));
     assert!(ok, "params over serial: {v}\n{err}");
