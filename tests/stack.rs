@@ -122,6 +122,16 @@ fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     let v = json(&out);
     assert_eq!(v["mode"], "realtime");
+    // Causality in real time: the attitude loop runs on the attitude estimate of its own
+    // step, so at the 200 Hz steps it is tens of µs old. Woken on the step's first output
+    // (the angular velocity), before the estimator had published the rest, the freshest it
+    // ever saw was the previous 200 Hz step's (≥ 0.6 ms old; 2.9 ms at p50 instead of 1.9).
+    let age = &v["latency"]["processes"]["attitude"]["metrics"]["age.attitude"];
+    let freshest_us = age["min_us"].as_f64().expect("age.attitude in the report");
+    assert!(
+        freshest_us < 300.0,
+        "the attitude loop never saw the attitude estimate of its own step: {age}"
+    );
     let rows: Vec<Vec<f64>> = std::fs::read_to_string(&csv)
         .unwrap()
         .lines()

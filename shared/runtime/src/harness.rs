@@ -1,8 +1,11 @@
 //! The loop every stage process runs — PX4's module `Run()` written once (style.md §5): block
-//! on its iceoryx2 wake-up listener, notified by upstream publishers, drain the inputs, decide the step to
-//! run (the trigger input's step, decimated by the schedule), and in lockstep wait until every
-//! scheduled input of that step has arrived; then run the stage, publish, wake the consumers
-//! and report lockstep progress. In real-time mode an input older than its deadline is
+//! on its iceoryx2 wake-up listener, notified by upstream publishers, drain the inputs (the
+//! trigger first), decide the step to run (the trigger input's step, decimated by the
+//! schedule), and in lockstep wait until every scheduled input of that step has arrived; then
+//! run the stage, wake the consumers of what it published, and only then do the loop's own
+//! work — lockstep progress (before the wake-ups there, for the plant's barrier),
+//! measurement, supervision, status and telemetry — so none of it sits on the chain's path.
+//! In real-time mode an input older than its deadline is
 //! withheld from the stage (its failsafe takes over) and counted; in lockstep, while a role is
 //! down, the same happens by simulated time (faults.md §5). Every loop is measured
 //! ([`crate::telemetry`]): hop latency and age of each input, compute time, period jitter,
@@ -43,8 +46,8 @@ pub struct StepContext<'a> {
     pub idle: bool,
     /// What the stage may know of supervision.
     pub supervision: SupervisionView,
-    /// Consumers to wake after the step; `None` wakes them as each output is published.
-    wake: Option<&'a mut Vec<Rc<Notifier<ipc::Service>>>>,
+    /// Consumers to wake once the step has published everything.
+    wake: &'a mut Vec<Rc<Notifier<ipc::Service>>>,
     last_sent: &'a mut Option<Header>,
     checkpoint: Option<&'a mut CheckpointWriter>,
     process: &'a Process,
@@ -53,22 +56,19 @@ pub struct StepContext<'a> {
 }
 
 impl StepContext<'_> {
-    /// Publishes `value` on `output` and wakes its consumers: at once in real time, so the
-    /// next stage starts while this one finishes its step; in lockstep after the step, once
-    /// its progress is out (the plant's barrier relies on that order).
+    /// Publishes `value` on `output`; its consumers are woken when the step returns, before
+    /// any of the loop's own work (real time: so a consumer never runs on a step's first
+    /// output without the rest — the attitude loop woken by the angular velocity must see the
+    /// attitude of the same step), in lockstep once the step's progress is out (the plant's
+    /// barrier relies on that order).
     pub fn publish<T: Wire>(&mut self, output: &Output<T>, value: &T::Value) {
         match output.send(self.origin, value) {
             Some(h) => *self.last_sent = Some(h),
             None => self.extra.failed_sends += 1,
         }
-        match self.wake.as_deref_mut() {
-            None => output.notify(),
-            Some(wake) => {
-                for n in output.wake_targets() {
-                    if !wake.iter().any(|w| Rc::ptr_eq(w, n)) {
-                        wake.push(n.clone());
-                    }
-                }
+        for n in output.wake_targets() {
+            if !self.wake.iter().any(|w| Rc::ptr_eq(w, n)) {
+                self.wake.push(n.clone());
             }
         }
     }
@@ -295,6 +295,9 @@ impl Process {
             })
             .collect();
         let mut reported_stale = vec![false; inputs.len()];
+        // (publish, receive) wall times of the samples drained this wake-up, recorded once the
+        // step's consumers are woken.
+        let mut drained: Vec<Option<(u64, u64)>> = vec![None; inputs.len()];
         let mut failsafes = [None; STAGE_FAILSAFES];
         let lockstep_timeout_ns = u64::from(self.config.runtime.lockstep_timeout_ms) * 1_000_000;
         let busy_poll = self.config.placement(role).busy_poll;
@@ -339,16 +342,26 @@ impl Process {
                     .map_or(wait_ns, |d| (d.as_nanos() as u64).min(wait_ns));
                 wake_up.wait(Duration::from_nanos(timeout));
             }
+            // The trigger first (the hop it ends is the chain's), then the rest.
+            drained[trigger_index] = inputs[trigger_index]
+                .drain()
+                .map(|(h, received)| (h.publish_wall_ns, received));
             for (index, input) in inputs.iter().enumerate() {
-                if let Some((header, received)) = input.drain() {
-                    metrics.record_hop(index, header.publish_wall_ns, received);
+                if index != trigger_index {
+                    drained[index] = input
+                        .drain()
+                        .map(|(h, received)| (h.publish_wall_ns, received));
                 }
             }
-            supervision.drain(&self);
-            let now_wall = monotonic_ns();
-            if supervision.flight_over() {
-                break;
+            // Lockstep decides the step from the stack health; real time reads supervision
+            // after the step, off the chain's path (one wake-up later is soon enough there).
+            if lockstep {
+                supervision.drain(&self);
+                if supervision.flight_over() {
+                    break;
+                }
             }
+            let now_wall = monotonic_ns();
             if !lockstep {
                 metrics.stale_inputs += mark_stale(inputs, &stale_limits, now_wall);
             }
@@ -385,11 +398,6 @@ impl Process {
                     }
                     supervision.input_transitions(inputs, &mut reported_stale, k, now_ns);
                     let start = monotonic_ns();
-                    for (index, input) in inputs.iter().enumerate() {
-                        if let Some(h) = input.latest_header() {
-                            metrics.record_age(index, h.publish_wall_ns, start);
-                        }
-                    }
                     {
                         let mut ctx = StepContext {
                             step: k,
@@ -397,7 +405,7 @@ impl Process {
                             now_ns,
                             idle,
                             supervision: supervision.view(),
-                            wake: lockstep.then_some(&mut wake),
+                            wake: &mut wake,
                             last_sent: &mut last_sent,
                             checkpoint: checkpoint.as_mut(),
                             process: &self,
@@ -406,19 +414,7 @@ impl Process {
                         };
                         step(&mut ctx);
                     }
-                    metrics.record_step(start, monotonic_ns());
-                    if let Some(h) = last_sent {
-                        supervision.output_published(h.publish_wall_ns);
-                    }
-                    if role == Role::Actuator
-                        && let Some(h) = last_sent.take()
-                    {
-                        if !idle {
-                            metrics.record_chain(&h.chain_ns);
-                        }
-                    } else {
-                        last_sent = None;
-                    }
+                    let end = monotonic_ns();
                     // Lockstep: progress goes out before the consumers are woken, so when the
                     // last role of the step runs, every role before it has reported; only that
                     // last role wakes the plant (one wake-up per step instead of one per role).
@@ -430,6 +426,25 @@ impl Process {
                     }
                     if lockstep && (health.any_down() || self.last_role_of_step(k, &health)) {
                         let _ = plant_wake.notify();
+                    }
+                    // Measurement after the wake-ups: it is not on the chain's path.
+                    metrics.record_step(start, end);
+                    for (index, input) in inputs.iter().enumerate() {
+                        if let Some(h) = input.latest_header() {
+                            metrics.record_age(index, h.publish_wall_ns, start);
+                        }
+                    }
+                    if let Some(h) = last_sent {
+                        supervision.output_published(h.publish_wall_ns);
+                    }
+                    if role == Role::Actuator
+                        && let Some(h) = last_sent.take()
+                    {
+                        if !idle {
+                            metrics.record_chain(&h.chain_ns);
+                        }
+                    } else {
+                        last_sent = None;
                     }
                     for (kind, slot) in failsafes.iter_mut().enumerate() {
                         if let Some(active) = slot.take()
@@ -471,7 +486,7 @@ impl Process {
                     now_ns: now_wall,
                     idle: true,
                     supervision: supervision.view(),
-                    wake: None,
+                    wake: &mut wake,
                     last_sent: &mut last_sent,
                     checkpoint: checkpoint.as_mut(),
                     process: &self,
@@ -479,6 +494,9 @@ impl Process {
                     extra: &mut metrics,
                 };
                 step(&mut ctx);
+                for n in wake.drain(..) {
+                    let _ = n.notify();
+                }
                 if let Some(h) = last_sent.take() {
                     supervision.output_published(h.publish_wall_ns);
                 }
@@ -490,6 +508,17 @@ impl Process {
                     }
                 }
                 last_run_wall = now_wall;
+            }
+            for (index, d) in drained.iter_mut().enumerate() {
+                if let Some((published, received)) = d.take() {
+                    metrics.record_hop(index, published, received);
+                }
+            }
+            if !lockstep {
+                supervision.drain(&self);
+                if supervision.flight_over() {
+                    break;
+                }
             }
             supervision.heartbeat(now_wall, last_run.unwrap_or(0), status.steps_run);
             let tuned = metrics.tuning_revision != status.tuning_revision;
