@@ -3,7 +3,7 @@
 # packages: socat for the serial-link tests, rt-tests and stress-ng for the latency
 # benchmark's baselines; pymavlink, pyserial and MAVSDK (the `mavsdk` wheel, which bundles
 # MAVSDK's C++ core) from PyPI into the git-ignored .venv for the wire and ground-station
-# tests' far end), checks formatting and clippy's lints, builds every process binary, then
+# tests' far end, and pyulog, the flight-log tests' reader), checks formatting and clippy's lints, builds every process binary, then
 # runs the whole test suite. Used by README's test command and by .ci/run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -26,11 +26,11 @@ if [ ${#required[@]} -gt 0 ]; then
         exit 1
     }
 fi
-if ! .venv/bin/python -c 'import pymavlink, serial, mavsdk; assert mavsdk.__version__ == "4.1.0"' >/dev/null 2>&1; then
+if ! .venv/bin/python -c 'import pymavlink, serial, mavsdk, pyulog; assert mavsdk.__version__ == "4.1.0"' >/dev/null 2>&1; then
     [ -x .venv/bin/pip ] || python3 -m venv .venv
     .venv/bin/pip install -q --disable-pip-version-check \
-        'pymavlink==2.4.50' 'pyserial==3.5' 'mavsdk==4.1.0' || {
-        echo "test-all: cannot install pymavlink, pyserial and mavsdk from PyPI into .venv (needed by the MAVLink wire and ground-station tests)" >&2
+        'pymavlink==2.4.50' 'pyserial==3.5' 'mavsdk==4.1.0' 'pyulog==1.3.0' || {
+        echo "test-all: cannot install pymavlink, pyserial, mavsdk and pyulog from PyPI into .venv (needed by the MAVLink wire, ground-station and flight-log tests)" >&2
         exit 1
     }
 fi

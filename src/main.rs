@@ -15,6 +15,7 @@ mod bench_nodes;
 mod chaos;
 mod fly;
 mod latency;
+mod log_cmd;
 mod params_cmd;
 mod sim;
 mod top;
@@ -54,6 +55,9 @@ enum Command {
     /// .params file.
     #[command(subcommand)]
     Params(params_cmd::ParamsCommand),
+    /// Read a flight log (ULog) back.
+    #[command(subcommand)]
+    Log(log_cmd::LogCommand),
     /// Validate a configuration file: unknown keys, wrong types and out-of-range values.
     CheckConfig {
         /// The configuration file.
@@ -71,6 +75,7 @@ fn main() -> ExitCode {
         Command::Top(args) => top::run(&args),
         Command::BenchNode(args) => bench_nodes::node_main(&args),
         Command::Params(command) => params_cmd::run(&command),
+        Command::Log(command) => log_cmd::run(&command),
         Command::CheckConfig { file } => check_config(&file),
     };
     match result {

@@ -31,6 +31,9 @@ pub struct SimArgs {
     /// Write the ground truth of every physics step to this CSV file.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
+    /// Write a flight log (ULog, PX4's topic names) of every topic to this file.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
 }
 
 /// `--attitude-setpoint` values.
@@ -69,6 +72,10 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
         Some(path) => Some(TrajectoryWriter::create_with_period(path, true, step_ns)?),
         None => None,
     };
+    let mut log = match &args.log {
+        Some(path) => Some(crate::log_cmd::SimLog::create(path, &config)?),
+        None => None,
+    };
     let max_steps = (args.duration * 1e9 / step_ns as f64).ceil() as u64;
     let mut recorder = FlightRecorder::default();
     let start = Instant::now();
@@ -79,6 +86,9 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
         if let Some(w) = csv.as_mut() {
             w.push(step, &truth);
         }
+        if let Some(l) = log.as_mut() {
+            l.step(step, sim.store())?;
+        }
         if sim.status().is_some_and(|s| s.mission_completed) {
             break;
         }
@@ -86,6 +96,12 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
     let wall = start.elapsed().as_secs_f64();
     if let Some(w) = csv {
         w.finish()?;
+    }
+    if let Some(l) = log {
+        let path = l.finish()?;
+        if !args.json {
+            println!("log: {}", path.display());
+        }
     }
     let status = sim.status().unwrap_or_default();
     let target = mission_final_target(

@@ -1,0 +1,98 @@
+//! A whole flight log as rtflight writes it: the header and definitions section (flag bits,
+//! information, the PX4-named parameters in force, every topic's format and subscription),
+//! then data and logged strings. The same for `rtflight sim` and the logger process.
+
+use crate::topics::{self, Topic};
+use crate::writer::{Level, Payload, TooLong, Writer};
+
+/// A parameter value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Param {
+    /// `float`.
+    F32(f32),
+    /// `int32_t`.
+    I32(i32),
+}
+
+/// What the definitions section carries besides the formats.
+#[derive(Debug, Clone, Default)]
+pub struct Definitions<'a> {
+    /// Log start [µs] (the header's timestamp).
+    pub start_us: u64,
+    /// Information strings (`sys_name`, `ver_sw`, …).
+    pub info: Vec<(&'a str, String)>,
+    /// Parameters by PX4 name.
+    pub params: Vec<(&'a str, Param)>,
+}
+
+/// Appends the header and the definitions section, and subscribes every topic.
+pub fn write_definitions(out: &mut Vec<u8>, d: &Definitions) -> Result<(), TooLong> {
+    let mut w = Writer::new(out);
+    w.header(d.start_us);
+    w.flag_bits()?;
+    for (key, value) in &d.info {
+        w.info_str(key, value)?;
+    }
+    for (name, value) in &d.params {
+        match value {
+            Param::F32(v) => w.param_f32(name, *v)?,
+            Param::I32(v) => w.param_i32(name, *v)?,
+        }
+    }
+    topics::write_formats(&mut w)?;
+    topics::write_subscriptions(&mut w)
+}
+
+/// Appends a data message of `topic` from `payload`.
+pub fn write_data(out: &mut Vec<u8>, topic: Topic, payload: &Payload) -> Result<(), TooLong> {
+    Writer::new(out).data(topic.msg_id(), payload.bytes())
+}
+
+/// Appends a logged string.
+pub fn write_text(
+    out: &mut Vec<u8>,
+    level: Level,
+    timestamp_us: u64,
+    text: &str,
+) -> Result<(), TooLong> {
+    Writer::new(out).logging(level, timestamp_us, text)
+}
+
+/// Turns the vehicle status stream into logged strings: mode changes, arming, failsafes and
+/// the mission's end (what Flight Review lists under "Logged Messages").
+#[derive(Debug, Clone, Default)]
+pub struct StatusEvents {
+    last: Option<rtflight_laws::stages::VehicleStatus>,
+}
+
+impl StatusEvents {
+    /// Appends the strings `status` (at `timestamp_us`) gives rise to.
+    pub fn observe(
+        &mut self,
+        out: &mut Vec<u8>,
+        timestamp_us: u64,
+        status: &rtflight_laws::stages::VehicleStatus,
+    ) -> Result<(), TooLong> {
+        let last = self.last.replace(*status);
+        let was =
+            |f: fn(&rtflight_laws::stages::VehicleStatus) -> bool| last.as_ref().is_some_and(f);
+        if last.is_none_or(|l| l.armed != status.armed) {
+            let text = if status.armed { "Armed" } else { "Disarmed" };
+            write_text(out, Level::Info, timestamp_us, text)?;
+        }
+        if last.is_none_or(|l| l.mode != status.mode) {
+            let text = format!("Flight mode: {}", status.mode.name());
+            write_text(out, Level::Info, timestamp_us, &text)?;
+        }
+        if status.failsafe && !was(|l| l.failsafe) {
+            write_text(out, Level::Warning, timestamp_us, "Failsafe activated")?;
+        }
+        if !status.failsafe && was(|l| l.failsafe) {
+            write_text(out, Level::Info, timestamp_us, "Failsafe cleared")?;
+        }
+        if status.mission_completed && !was(|l| l.mission_completed) {
+            write_text(out, Level::Info, timestamp_us, "Mission finished")?;
+        }
+        Ok(())
+    }
+}

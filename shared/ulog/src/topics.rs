@@ -1,0 +1,600 @@
+//! rtflight's logged topics under PX4's topic and field names (PX4 `msg/*.msg`), so PX4
+//! users' PlotJuggler layouts and Flight Review read them: one [`Topic`] per logged uORB
+//! topic, its ULog format, and the encoder of its sample. `timestamp` and
+//! `timestamp_sample` are the sample's sensor time [µs] (the step time in lockstep), so a
+//! lockstep log and a `sim` log of the same flight are the same bytes.
+
+use crate::writer::Payload;
+use crate::{Field, Type, format_size};
+use rtflight_laws::control::allocation::{ActuatorSaturation, AllocatorStatus};
+use rtflight_laws::control::control_math::AttitudeSetpoint;
+use rtflight_laws::estimation::estimator::{
+    AngularVelocity, AttitudeEstimate, GlobalPosition, LocalPosition,
+};
+use rtflight_laws::mission::setpoint::{PositionSetpoint, PositionSetpointTriplet};
+use rtflight_laws::model::sensors::{BaroSample, GpsSample, ImuSample, MagSample};
+use rtflight_laws::sim::TopicStore;
+use rtflight_laws::stages::{
+    ActuatorOutputs, FlightMode, GroundTruth, MotorCommands, Sample, TorqueThrustSetpoint,
+    VehicleStatus,
+};
+
+const fn s(ty: Type, name: &'static str) -> Field {
+    Field::scalar(ty, name)
+}
+const fn a(ty: Type, len: usize, name: &'static str) -> Field {
+    Field::array(ty, len, name)
+}
+use Type::{Bool, F32, F64, I8, U8, U16, U32, U64};
+
+/// PX4's `position_setpoint`, nested three times in `position_setpoint_triplet`.
+pub const POSITION_SETPOINT: &[Field] = &[
+    s(U64, "timestamp"),
+    s(F64, "lat"),
+    s(F64, "lon"),
+    s(F32, "alt"),
+    s(F32, "x"),
+    s(F32, "y"),
+    s(F32, "z"),
+    s(F32, "yaw"),
+    s(F32, "acceptance_radius"),
+    s(F32, "cruising_speed"),
+    s(Bool, "valid"),
+    s(U8, "type"),
+];
+const SETPOINT: Field = Field::nested("position_setpoint", format_size(POSITION_SETPOINT), "");
+
+const LOCAL_POSITION: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    s(F32, "x"),
+    s(F32, "y"),
+    s(F32, "z"),
+    s(F32, "vx"),
+    s(F32, "vy"),
+    s(F32, "vz"),
+    s(F32, "ax"),
+    s(F32, "ay"),
+    s(F32, "az"),
+    s(F32, "heading"),
+    s(Bool, "xy_valid"),
+    s(Bool, "z_valid"),
+    s(Bool, "v_xy_valid"),
+    s(Bool, "v_z_valid"),
+];
+const ATTITUDE: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    a(F32, 4, "q"),
+];
+const ANGULAR_VELOCITY: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    a(F32, 3, "xyz"),
+    a(F32, 3, "xyz_derivative"),
+];
+const XYZ: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    a(F32, 3, "xyz"),
+];
+
+const SENSOR_COMBINED_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    a(F32, 3, "gyro_rad"),
+    a(F32, 3, "accelerometer_m_s2"),
+];
+const VEHICLE_AIR_DATA_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    s(F32, "baro_alt_meter"),
+];
+const VEHICLE_MAGNETOMETER_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    a(F32, 3, "magnetometer_ga"),
+];
+const SENSOR_GPS_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    s(F64, "latitude_deg"),
+    s(F64, "longitude_deg"),
+    s(F64, "altitude_msl_m"),
+    s(F32, "vel_n_m_s"),
+    s(F32, "vel_e_m_s"),
+    s(F32, "vel_d_m_s"),
+    s(F32, "eph"),
+    s(F32, "epv"),
+    s(F32, "s_variance_m_s"),
+    s(U8, "fix_type"),
+];
+const VEHICLE_GLOBAL_POSITION_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    s(F64, "lat"),
+    s(F64, "lon"),
+    s(F32, "alt"),
+    s(Bool, "lat_lon_valid"),
+    s(Bool, "alt_valid"),
+];
+const VEHICLE_STATUS_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U8, "arming_state"),
+    s(U8, "nav_state"),
+    s(Bool, "failsafe"),
+    s(Bool, "pre_flight_checks_pass"),
+    s(U16, "mission_current"),
+    s(U16, "mission_count"),
+    s(Bool, "mission_finished"),
+];
+const VEHICLE_LAND_DETECTED_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(Bool, "ground_contact"),
+    s(Bool, "maybe_landed"),
+    s(Bool, "landed"),
+];
+const POSITION_SETPOINT_TRIPLET_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    Field {
+        name: "previous",
+        ..SETPOINT
+    },
+    Field {
+        name: "current",
+        ..SETPOINT
+    },
+    Field {
+        name: "next",
+        ..SETPOINT
+    },
+];
+const VEHICLE_ATTITUDE_SETPOINT_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(F32, "yaw_sp_move_rate"),
+    a(F32, 4, "q_d"),
+    a(F32, 3, "thrust_body"),
+];
+const CONTROL_ALLOCATOR_STATUS_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    a(F32, 3, "unallocated_torque"),
+    a(F32, 3, "unallocated_thrust"),
+    s(Bool, "torque_setpoint_achieved"),
+    s(Bool, "thrust_setpoint_achieved"),
+    a(I8, 16, "actuator_saturation"),
+];
+const ACTUATOR_MOTORS_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    s(U16, "reversible_flags"),
+    a(F32, 12, "control"),
+];
+const ACTUATOR_OUTPUTS_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U32, "noutputs"),
+    a(F32, 16, "output"),
+];
+
+/// A logged topic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topic {
+    /// IMU (`sensor_combined`).
+    SensorCombined,
+    /// Barometer (`vehicle_air_data`).
+    VehicleAirData,
+    /// Magnetometer (`vehicle_magnetometer`).
+    VehicleMagnetometer,
+    /// GPS (`sensor_gps`).
+    SensorGps,
+    /// Estimated body rates (`vehicle_angular_velocity`).
+    VehicleAngularVelocity,
+    /// Estimated attitude (`vehicle_attitude`).
+    VehicleAttitude,
+    /// Estimated local position (`vehicle_local_position`).
+    VehicleLocalPosition,
+    /// Estimated global position (`vehicle_global_position`).
+    VehicleGlobalPosition,
+    /// Arming and mode (`vehicle_status`).
+    VehicleStatus,
+    /// Land detector (`vehicle_land_detected`).
+    VehicleLandDetected,
+    /// Navigator's setpoints (`position_setpoint_triplet`).
+    PositionSetpointTriplet,
+    /// Position loop output (`vehicle_attitude_setpoint`).
+    VehicleAttitudeSetpoint,
+    /// Rate loop output, torque (`vehicle_torque_setpoint`).
+    VehicleTorqueSetpoint,
+    /// Rate loop output, thrust (`vehicle_thrust_setpoint`).
+    VehicleThrustSetpoint,
+    /// Allocator feedback (`control_allocator_status`).
+    ControlAllocatorStatus,
+    /// Normalised motor commands (`actuator_motors`).
+    ActuatorMotors,
+    /// PWM outputs [µs] (`actuator_outputs`).
+    ActuatorOutputs,
+    /// Simulator ground truth, position (`vehicle_local_position_groundtruth`).
+    LocalPositionGroundtruth,
+    /// Simulator ground truth, attitude (`vehicle_attitude_groundtruth`).
+    AttitudeGroundtruth,
+    /// Simulator ground truth, body rates (`vehicle_angular_velocity_groundtruth`).
+    AngularVelocityGroundtruth,
+}
+
+impl Topic {
+    /// Every topic, in the order their subscriptions are written (message id = index).
+    pub const ALL: [Topic; 20] = [
+        Topic::SensorCombined,
+        Topic::VehicleAirData,
+        Topic::VehicleMagnetometer,
+        Topic::SensorGps,
+        Topic::VehicleAngularVelocity,
+        Topic::VehicleAttitude,
+        Topic::VehicleLocalPosition,
+        Topic::VehicleGlobalPosition,
+        Topic::VehicleStatus,
+        Topic::VehicleLandDetected,
+        Topic::PositionSetpointTriplet,
+        Topic::VehicleAttitudeSetpoint,
+        Topic::VehicleTorqueSetpoint,
+        Topic::VehicleThrustSetpoint,
+        Topic::ControlAllocatorStatus,
+        Topic::ActuatorMotors,
+        Topic::ActuatorOutputs,
+        Topic::LocalPositionGroundtruth,
+        Topic::AttitudeGroundtruth,
+        Topic::AngularVelocityGroundtruth,
+    ];
+
+    /// The ULog message id of this topic (its index in [`ALL`](Self::ALL)).
+    pub fn msg_id(self) -> u16 {
+        Self::ALL.iter().position(|t| *t == self).unwrap_or(0) as u16
+    }
+
+    /// PX4's topic name.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Topic::SensorCombined => "sensor_combined",
+            Topic::VehicleAirData => "vehicle_air_data",
+            Topic::VehicleMagnetometer => "vehicle_magnetometer",
+            Topic::SensorGps => "sensor_gps",
+            Topic::VehicleAngularVelocity => "vehicle_angular_velocity",
+            Topic::VehicleAttitude => "vehicle_attitude",
+            Topic::VehicleLocalPosition => "vehicle_local_position",
+            Topic::VehicleGlobalPosition => "vehicle_global_position",
+            Topic::VehicleStatus => "vehicle_status",
+            Topic::VehicleLandDetected => "vehicle_land_detected",
+            Topic::PositionSetpointTriplet => "position_setpoint_triplet",
+            Topic::VehicleAttitudeSetpoint => "vehicle_attitude_setpoint",
+            Topic::VehicleTorqueSetpoint => "vehicle_torque_setpoint",
+            Topic::VehicleThrustSetpoint => "vehicle_thrust_setpoint",
+            Topic::ControlAllocatorStatus => "control_allocator_status",
+            Topic::ActuatorMotors => "actuator_motors",
+            Topic::ActuatorOutputs => "actuator_outputs",
+            Topic::LocalPositionGroundtruth => "vehicle_local_position_groundtruth",
+            Topic::AttitudeGroundtruth => "vehicle_attitude_groundtruth",
+            Topic::AngularVelocityGroundtruth => "vehicle_angular_velocity_groundtruth",
+        }
+    }
+
+    /// The fields, in layout order (PX4's names; a subset of PX4's fields where rtflight has
+    /// no value for the rest).
+    pub const fn fields(self) -> &'static [Field] {
+        match self {
+            Topic::SensorCombined => SENSOR_COMBINED_FIELDS,
+            Topic::VehicleAirData => VEHICLE_AIR_DATA_FIELDS,
+            Topic::VehicleMagnetometer => VEHICLE_MAGNETOMETER_FIELDS,
+            Topic::SensorGps => SENSOR_GPS_FIELDS,
+            Topic::VehicleAngularVelocity | Topic::AngularVelocityGroundtruth => ANGULAR_VELOCITY,
+            Topic::VehicleAttitude | Topic::AttitudeGroundtruth => ATTITUDE,
+            Topic::VehicleLocalPosition | Topic::LocalPositionGroundtruth => LOCAL_POSITION,
+            Topic::VehicleGlobalPosition => VEHICLE_GLOBAL_POSITION_FIELDS,
+            Topic::VehicleStatus => VEHICLE_STATUS_FIELDS,
+            Topic::VehicleLandDetected => VEHICLE_LAND_DETECTED_FIELDS,
+            Topic::PositionSetpointTriplet => POSITION_SETPOINT_TRIPLET_FIELDS,
+            Topic::VehicleAttitudeSetpoint => VEHICLE_ATTITUDE_SETPOINT_FIELDS,
+            Topic::VehicleTorqueSetpoint | Topic::VehicleThrustSetpoint => XYZ,
+            Topic::ControlAllocatorStatus => CONTROL_ALLOCATOR_STATUS_FIELDS,
+            Topic::ActuatorMotors => ACTUATOR_MOTORS_FIELDS,
+            Topic::ActuatorOutputs => ACTUATOR_OUTPUTS_FIELDS,
+        }
+    }
+}
+
+fn us(ns: u64) -> u64 {
+    ns / 1000
+}
+
+fn stamps<T>(p: &mut Payload, s: &Sample<T>) {
+    p.u64(us(s.timestamp_ns)).u64(us(s.timestamp_ns));
+}
+
+/// PX4's `nav_state` for a flight mode (`vehicle_status.msg` NAVIGATION_STATE_*).
+pub const fn nav_state(mode: FlightMode) -> u8 {
+    match mode {
+        FlightMode::Mission => 3,
+        FlightMode::Standby | FlightMode::Ready | FlightMode::Hold => 4,
+        FlightMode::Return => 5,
+        FlightMode::Takeoff => 17,
+        FlightMode::Land => 18,
+    }
+}
+
+/// `sensor_combined`.
+pub fn sensor_combined(p: &mut Payload, s: &Sample<ImuSample>) {
+    p.u64(us(s.timestamp_ns))
+        .f32s(s.value.gyro.as_slice())
+        .f32s(s.value.accel.as_slice());
+}
+
+/// `vehicle_air_data`.
+pub fn vehicle_air_data(p: &mut Payload, s: &Sample<BaroSample>) {
+    stamps(p, s);
+    p.f32(s.value.altitude);
+}
+
+/// `vehicle_magnetometer`.
+pub fn vehicle_magnetometer(p: &mut Payload, s: &Sample<MagSample>) {
+    stamps(p, s);
+    p.f32s(s.value.field.as_slice());
+}
+
+/// `sensor_gps`.
+pub fn sensor_gps(p: &mut Payload, s: &Sample<GpsSample>) {
+    let g = &s.value;
+    stamps(p, s);
+    p.f64(g.lat)
+        .f64(g.lon)
+        .f64(f64::from(g.alt))
+        .f32s(g.vel_ned.as_slice())
+        .f32(g.eph)
+        .f32(g.epv)
+        .f32(g.s_variance)
+        .u8(if g.fix_3d { 3 } else { 0 });
+}
+
+/// `vehicle_angular_velocity`.
+pub fn vehicle_angular_velocity(p: &mut Payload, s: &Sample<AngularVelocity>) {
+    stamps(p, s);
+    p.f32s(s.value.xyz.as_slice())
+        .f32s(s.value.xyz_derivative.as_slice());
+}
+
+/// `vehicle_attitude` (q = w, x, y, z as PX4 stores it).
+pub fn vehicle_attitude(p: &mut Payload, s: &Sample<AttitudeEstimate>) {
+    let q = &s.value.q;
+    stamps(p, s);
+    p.f32s(&[q.w, q.i, q.j, q.k]);
+}
+
+/// `vehicle_local_position`.
+pub fn vehicle_local_position(p: &mut Payload, s: &Sample<LocalPosition>) {
+    let l = &s.value;
+    stamps(p, s);
+    p.f32s(l.position.as_slice())
+        .f32s(l.velocity.as_slice())
+        .f32s(l.acceleration.as_slice())
+        .f32(l.heading)
+        .bool(l.xy_valid)
+        .bool(l.z_valid)
+        .bool(l.v_xy_valid)
+        .bool(l.v_z_valid);
+}
+
+/// `vehicle_global_position`.
+pub fn vehicle_global_position(p: &mut Payload, s: &Sample<GlobalPosition>) {
+    let g = &s.value;
+    stamps(p, s);
+    p.f64(g.lat)
+        .f64(g.lon)
+        .f32(g.alt)
+        .bool(g.valid)
+        .bool(g.valid);
+}
+
+/// `vehicle_status`.
+pub fn vehicle_status(p: &mut Payload, s: &Sample<VehicleStatus>) {
+    let v = &s.value;
+    p.u64(us(s.timestamp_ns))
+        .u8(if v.armed { 2 } else { 1 })
+        .u8(nav_state(v.mode))
+        .bool(v.failsafe)
+        .bool(v.armable)
+        .u16(v.mission.current)
+        .u16(v.mission.count)
+        .bool(v.mission_completed);
+}
+
+/// `vehicle_land_detected`.
+pub fn vehicle_land_detected(p: &mut Payload, s: &Sample<VehicleStatus>) {
+    let l = &s.value.land;
+    p.u64(us(s.timestamp_ns))
+        .bool(l.ground_contact)
+        .bool(l.maybe_landed)
+        .bool(l.landed);
+}
+
+fn position_setpoint(p: &mut Payload, timestamp_us: u64, sp: &PositionSetpoint) {
+    p.u64(timestamp_us)
+        .f64(sp.lat)
+        .f64(sp.lon)
+        .f32(sp.alt)
+        .f32s(sp.position.as_slice())
+        .f32(sp.yaw)
+        .f32(sp.acceptance_radius)
+        .f32(sp.cruise_speed)
+        .bool(sp.valid)
+        .u8(sp.kind as u8);
+}
+
+/// `position_setpoint_triplet`.
+pub fn position_setpoint_triplet(p: &mut Payload, s: &Sample<PositionSetpointTriplet>) {
+    let t = us(s.timestamp_ns);
+    p.u64(t);
+    position_setpoint(p, t, &s.value.previous);
+    position_setpoint(p, t, &s.value.current);
+    position_setpoint(p, t, &s.value.next);
+}
+
+/// `vehicle_attitude_setpoint`.
+pub fn vehicle_attitude_setpoint(p: &mut Payload, s: &Sample<AttitudeSetpoint>) {
+    let a = &s.value;
+    p.u64(us(s.timestamp_ns))
+        .f32(a.yaw_sp_move_rate)
+        .f32s(&[a.q_d.w, a.q_d.i, a.q_d.j, a.q_d.k])
+        .f32s(a.thrust_body.as_slice());
+}
+
+/// `vehicle_torque_setpoint`.
+pub fn vehicle_torque_setpoint(p: &mut Payload, s: &Sample<TorqueThrustSetpoint>) {
+    stamps(p, s);
+    p.f32s(s.value.torque.as_slice());
+}
+
+/// `vehicle_thrust_setpoint`.
+pub fn vehicle_thrust_setpoint(p: &mut Payload, s: &Sample<TorqueThrustSetpoint>) {
+    stamps(p, s);
+    p.f32s(s.value.thrust.as_slice());
+}
+
+/// `control_allocator_status` (saturation: +1 upper, −1 lower, as PX4's).
+pub fn control_allocator_status(p: &mut Payload, s: &Sample<AllocatorStatus>) {
+    let a = &s.value;
+    p.u64(us(s.timestamp_ns))
+        .f32s(a.unallocated_torque.as_slice())
+        .f32s(a.unallocated_thrust.as_slice())
+        .bool(a.torque_setpoint_achieved)
+        .bool(a.thrust_setpoint_achieved);
+    for i in 0..16 {
+        let v: i8 = match a.actuator_saturation.get(i) {
+            Some(ActuatorSaturation::Upper) => 1,
+            Some(ActuatorSaturation::Lower) => -1,
+            _ => 0,
+        };
+        p.u8(v as u8);
+    }
+}
+
+/// `actuator_motors` (unused entries NaN, as PX4's).
+pub fn actuator_motors(p: &mut Payload, s: &Sample<MotorCommands>) {
+    stamps(p, s);
+    p.u16(0);
+    for i in 0..12 {
+        let v = match s.value.control.get(i) {
+            Some(v) if i < usize::from(s.value.count) => *v,
+            _ => f32::NAN,
+        };
+        p.f32(v);
+    }
+}
+
+/// `actuator_outputs` [µs].
+pub fn actuator_outputs(p: &mut Payload, s: &Sample<ActuatorOutputs>) {
+    p.u64(us(s.timestamp_ns)).u32(u32::from(s.value.count));
+    for i in 0..16 {
+        p.f32(s.value.pwm_us.get(i).map_or(0.0, |v| f32::from(*v)));
+    }
+}
+
+/// `vehicle_local_position_groundtruth`.
+pub fn local_position_groundtruth(p: &mut Payload, s: &Sample<GroundTruth>) {
+    let t = &s.value;
+    stamps(p, s);
+    let f = |v: f64| v as f32;
+    p.f32s(&[f(t.position.x), f(t.position.y), f(t.position.z)])
+        .f32s(&[f(t.velocity.x), f(t.velocity.y), f(t.velocity.z)])
+        .f32s(&[
+            f(t.acceleration.x),
+            f(t.acceleration.y),
+            f(t.acceleration.z),
+        ]);
+    let q = &t.attitude;
+    let heading = (2.0 * (q.w * q.k + q.i * q.j)).atan2(1.0 - 2.0 * (q.j * q.j + q.k * q.k));
+    p.f32(heading as f32)
+        .bool(true)
+        .bool(true)
+        .bool(true)
+        .bool(true);
+}
+
+/// `vehicle_attitude_groundtruth`.
+pub fn attitude_groundtruth(p: &mut Payload, s: &Sample<GroundTruth>) {
+    let q = &s.value.attitude;
+    stamps(p, s);
+    p.f32s(&[q.w as f32, q.i as f32, q.j as f32, q.k as f32]);
+}
+
+/// `vehicle_angular_velocity_groundtruth`.
+pub fn angular_velocity_groundtruth(p: &mut Payload, s: &Sample<GroundTruth>) {
+    let w = &s.value.angular_velocity;
+    stamps(p, s);
+    p.f32s(&[w.x as f32, w.y as f32, w.z as f32])
+        .f32s(&[0.0; 3]);
+}
+
+/// Encodes `topic`'s sample from `store` if it was published at `step`; `false` (nothing
+/// encoded) otherwise. What `rtflight sim` logs after each step of the reference.
+pub fn encode_from_store(topic: Topic, store: &TopicStore, step: u64, p: &mut Payload) -> bool {
+    fn at<T>(s: &Option<Sample<T>>, step: u64) -> Option<&Sample<T>> {
+        s.as_ref().filter(|s| s.step == step)
+    }
+    p.clear();
+    let written = match topic {
+        Topic::SensorCombined => at(&store.imu, step).map(|s| sensor_combined(p, s)),
+        Topic::VehicleAirData => at(&store.baro, step).map(|s| vehicle_air_data(p, s)),
+        Topic::VehicleMagnetometer => at(&store.mag, step).map(|s| vehicle_magnetometer(p, s)),
+        Topic::SensorGps => at(&store.gps, step).map(|s| sensor_gps(p, s)),
+        Topic::VehicleAngularVelocity => {
+            at(&store.angular_velocity, step).map(|s| vehicle_angular_velocity(p, s))
+        }
+        Topic::VehicleAttitude => at(&store.attitude, step).map(|s| vehicle_attitude(p, s)),
+        Topic::VehicleLocalPosition => {
+            at(&store.local_position, step).map(|s| vehicle_local_position(p, s))
+        }
+        Topic::VehicleGlobalPosition => {
+            at(&store.global_position, step).map(|s| vehicle_global_position(p, s))
+        }
+        Topic::VehicleStatus => at(&store.status, step).map(|s| vehicle_status(p, s)),
+        Topic::VehicleLandDetected => at(&store.status, step).map(|s| vehicle_land_detected(p, s)),
+        Topic::PositionSetpointTriplet => {
+            at(&store.setpoint, step).map(|s| position_setpoint_triplet(p, s))
+        }
+        Topic::VehicleAttitudeSetpoint => {
+            at(&store.attitude_setpoint, step).map(|s| vehicle_attitude_setpoint(p, s))
+        }
+        Topic::VehicleTorqueSetpoint => {
+            at(&store.torque_thrust, step).map(|s| vehicle_torque_setpoint(p, s))
+        }
+        Topic::VehicleThrustSetpoint => {
+            at(&store.torque_thrust, step).map(|s| vehicle_thrust_setpoint(p, s))
+        }
+        Topic::ControlAllocatorStatus => {
+            at(&store.allocator_status, step).map(|s| control_allocator_status(p, s))
+        }
+        Topic::ActuatorMotors => at(&store.motors, step).map(|s| actuator_motors(p, s)),
+        Topic::ActuatorOutputs => at(&store.outputs, step).map(|s| actuator_outputs(p, s)),
+        Topic::LocalPositionGroundtruth => {
+            at(&store.truth, step).map(|s| local_position_groundtruth(p, s))
+        }
+        Topic::AttitudeGroundtruth => at(&store.truth, step).map(|s| attitude_groundtruth(p, s)),
+        Topic::AngularVelocityGroundtruth => {
+            at(&store.truth, step).map(|s| angular_velocity_groundtruth(p, s))
+        }
+    };
+    written.is_some()
+}
+
+/// Writes the definitions of every topic: the nested format, then one format per topic.
+pub fn write_formats(w: &mut crate::Writer) -> Result<(), crate::writer::TooLong> {
+    w.format("position_setpoint", POSITION_SETPOINT)?;
+    for t in Topic::ALL {
+        w.format(t.name(), t.fields())?;
+    }
+    Ok(())
+}
+
+/// Subscribes every topic (message id = its index).
+pub fn write_subscriptions(w: &mut crate::Writer) -> Result<(), crate::writer::TooLong> {
+    for t in Topic::ALL {
+        w.add_logged(0, t.msg_id(), t.name())?;
+    }
+    Ok(())
+}

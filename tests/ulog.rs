@@ -1,0 +1,279 @@
+//! Flight logs read by a reader no one here wrote: `pyulog` (PyPI, in the test venv) opens
+//! the ULog `rtflight sim --log` writes, its `ulog_info`, `ulog_params` and `ulog2csv`
+//! tools list and convert it, and the values read back are the trajectory file's. Bad logs
+//! give `rtflight log` a clear error.
+
+#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn rtflight() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rtflight"))
+}
+
+fn venv_tool(name: &str) -> PathBuf {
+    let py = common::venv_python("pyulog");
+    py.with_file_name(name)
+}
+
+/// A `sim` flight of the paper mission with its log and trajectory.
+fn sim_log(dir: &Path) -> (PathBuf, PathBuf) {
+    let (log, csv) = (dir.join("sim.ulg"), dir.join("sim.csv"));
+    let out = rtflight()
+        .args(["sim", "--mission"])
+        .arg(common::repo("config/missions/paper.toml"))
+        .arg("--log")
+        .arg(&log)
+        .arg("--trajectory")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains(&format!("log: {}", log.display())),
+        "{stdout}"
+    );
+    (log, csv)
+}
+
+const PX4_TOPICS: &[&str] = &[
+    "sensor_combined",
+    "vehicle_attitude",
+    "vehicle_local_position",
+    "vehicle_attitude_setpoint",
+    "vehicle_angular_velocity",
+    "actuator_motors",
+    "actuator_outputs",
+    "vehicle_status",
+    "position_setpoint_triplet",
+    "vehicle_local_position_groundtruth",
+];
+
+#[test]
+fn pyulog_reads_a_sim_log_and_its_values_are_the_trajectory() {
+    let dir = common::temp_dir("ulog-sim");
+    let (log, csv) = sim_log(&dir);
+
+    // The library: every topic, the parameters, the logged messages.
+    let script = r#"
+import json, sys
+from pyulog import ULog
+u = ULog(sys.argv[1])
+gt = u.get_dataset('vehicle_local_position_groundtruth')
+print(json.dumps({
+    'topics': {d.name: len(d.data['timestamp']) for d in u.data_list},
+    'params': u.initial_parameters,
+    'messages': [m.message for m in u.logged_messages],
+    'dropouts': len(u.dropouts),
+    'gt_t': [int(t) for t in gt.data['timestamp'][::800]],
+    # The stored f32 values as their bits: exact, whatever the JSON float printing.
+    'gt_z': [int(b) for b in gt.data['z'][::800].view('uint32')],
+    'gt_x': [int(b) for b in gt.data['x'][::800].view('uint32')],
+}))
+"#;
+    let out = Command::new(common::venv_python("pyulog"))
+        .args(["-c", script])
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "pyulog: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for t in PX4_TOPICS {
+        let n = v["topics"][t].as_u64().unwrap_or(0);
+        assert!(n > 0, "pyulog found no {t}: {}", v["topics"]);
+    }
+    assert_eq!(v["dropouts"], 0);
+    assert!(
+        v["params"]["MPC_XY_VEL_MAX"].as_f64().is_some(),
+        "{}",
+        v["params"]
+    );
+    assert!(
+        v["params"]["MAV_SYS_ID"].as_i64().is_some(),
+        "{}",
+        v["params"]
+    );
+    let messages: Vec<&str> = v["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|m| m.as_str())
+        .collect();
+    assert!(messages.contains(&"Armed"), "{messages:?}");
+    assert!(messages.contains(&"Flight mode: mission"), "{messages:?}");
+    assert!(messages.contains(&"Mission finished"), "{messages:?}");
+
+    // Values read back equal the trajectory file's (the log stores f32).
+    let rows: Vec<Vec<f64>> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    let times = v["gt_t"].as_array().unwrap();
+    assert!(times.len() > 10);
+    for (i, t) in times.iter().enumerate() {
+        let t_us = t.as_u64().unwrap();
+        let row = rows
+            .iter()
+            .find(|r| (r[0] * 1e6).round() as u64 == t_us)
+            .unwrap_or_else(|| panic!("no trajectory row at {t_us} µs"));
+        let bits = |key: &str| v[key][i].as_u64().unwrap() as u32;
+        assert_eq!(bits("gt_x"), (row[1] as f32).to_bits(), "x at {t_us} µs");
+        assert_eq!(bits("gt_z"), (row[3] as f32).to_bits(), "z at {t_us} µs");
+    }
+
+    // The command-line tools.
+    let info = Command::new(venv_tool("ulog_info"))
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(
+        info.status.success(),
+        "{}",
+        String::from_utf8_lossy(&info.stderr)
+    );
+    let info = String::from_utf8_lossy(&info.stdout);
+    for t in PX4_TOPICS {
+        assert!(info.contains(t), "ulog_info does not list {t}:\n{info}");
+    }
+    let params = Command::new(venv_tool("ulog_params"))
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(
+        params.status.success(),
+        "{}",
+        String::from_utf8_lossy(&params.stderr)
+    );
+    let params = String::from_utf8_lossy(&params.stdout);
+    assert!(
+        params.lines().any(|l| l.starts_with("MPC_XY_VEL_MAX")),
+        "ulog_params:\n{params}"
+    );
+    let csv_dir = dir.join("csv");
+    std::fs::create_dir_all(&csv_dir).unwrap();
+    let conv = Command::new(venv_tool("ulog2csv"))
+        .arg(&log)
+        .arg("-o")
+        .arg(&csv_dir)
+        .output()
+        .unwrap();
+    assert!(
+        conv.status.success(),
+        "{}",
+        String::from_utf8_lossy(&conv.stderr)
+    );
+    let files: Vec<String> = std::fs::read_dir(&csv_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    for t in rtflight_topic_names() {
+        assert!(
+            files.iter().any(|f| f.ends_with(&format!("_{t}_0.csv"))),
+            "ulog2csv wrote no {t}: {files:?}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn rtflight_topic_names() -> Vec<&'static str> {
+    rtflight_ulog::topics::Topic::ALL
+        .iter()
+        .map(|t| t.name())
+        .collect()
+}
+
+#[test]
+fn log_info_lists_topics_and_rates_and_bad_logs_are_clear_errors() {
+    let dir = common::temp_dir("ulog-info");
+    let (log, _) = sim_log(&dir);
+    let out = rtflight().args(["log", "info"]).arg(&log).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.starts_with("rtflight log: "), "{text}");
+    let imu = text
+        .lines()
+        .find(|l| l.starts_with("sensor_combined "))
+        .unwrap_or_else(|| panic!("{text}"));
+    let rate: f64 = imu.split_whitespace().last().unwrap().parse().unwrap();
+    assert!((rate - 800.0).abs() < 1.0, "IMU at {rate} Hz: {imu}");
+    assert!(text.contains("dropouts: 0"), "{text}");
+    assert!(text.contains("INFO Armed"), "{text}");
+
+    let bytes = std::fs::read(&log).unwrap();
+    let cases: [(&str, Vec<u8>, &str); 3] = [
+        (
+            "garbage.ulg",
+            b"not a log at all".to_vec(),
+            "not a ULog file",
+        ),
+        ("header.ulg", bytes[..10].to_vec(), "inside its file header"),
+        (
+            "definitions.ulg",
+            bytes[..200].to_vec(),
+            "inside its definitions section",
+        ),
+    ];
+    for (name, content, expected) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, &content).unwrap();
+        let out = rtflight()
+            .args(["log", "info"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {stderr}");
+        assert!(stderr.contains(expected), "{name}: {stderr}");
+        assert!(
+            stderr.contains(name),
+            "{name}: the error names the file: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            content,
+            "the file is untouched"
+        );
+    }
+    // Cut inside the data (a killed writer): read up to the cut, and said so.
+    let path = dir.join("cut.ulg");
+    std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
+    let out = rtflight()
+        .args(["log", "info"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("cut short"));
+    // A missing file.
+    let out = rtflight()
+        .args(["log", "info"])
+        .arg(dir.join("missing.ulg"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
