@@ -41,7 +41,8 @@ fn main() -> ExitCode {
                 gps: gps.fresh_sample(),
                 truth,
             });
-            s.publish(&angular_velocity, &out.angular_velocity);
+            // The attitude loop's trigger goes last: its consumers are woken when the step's
+            // outputs are complete, and the hop it measures starts at the last of them.
             if let Some(a) = &out.attitude {
                 s.publish(&attitude, a);
             }
@@ -51,6 +52,7 @@ fn main() -> ExitCode {
             if let Some(g) = &out.global_position {
                 s.publish(&global_position, g);
             }
+            s.publish(&angular_velocity, &out.angular_velocity);
             s.checkpoint(&stage);
         })
     })

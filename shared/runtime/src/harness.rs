@@ -48,11 +48,15 @@ pub struct StepContext<'a> {
     pub supervision: SupervisionView,
     /// Consumers to wake once the step has published everything.
     wake: &'a mut Vec<Rc<Notifier<ipc::Service>>>,
+    lockstep: bool,
     last_sent: &'a mut Option<Header>,
     checkpoint: Option<&'a mut CheckpointWriter>,
     process: &'a Process,
     failsafes: &'a mut [Option<bool>; STAGE_FAILSAFES],
     extra: &'a mut LoopMetrics,
+    /// Real time: when the step's outputs were complete, if its consumers were woken inside
+    /// the step (they then preempt it, and their run time is not its compute).
+    outputs_done_ns: &'a mut Option<u64>,
 }
 
 impl StepContext<'_> {
@@ -74,8 +78,15 @@ impl StepContext<'_> {
     }
 
     /// Publishes `stage`'s state as a checkpoint if one is due (stateful stages call it after
-    /// every step, after their outputs).
+    /// every step, after their outputs). In real time the step's outputs are complete here, so
+    /// their consumers are woken first: a checkpoint's serialisation never delays the chain.
     pub fn checkpoint<S: serde::Serialize>(&mut self, stage: &S) {
+        if !self.lockstep {
+            *self.outputs_done_ns = Some(monotonic_ns());
+            for n in self.wake.drain(..) {
+                let _ = n.notify();
+            }
+        }
         if let Some(writer) = self.checkpoint.as_deref_mut() {
             let hash = writer.hash_for::<S>(self.process);
             writer.maybe_write(stage, hash, self.origin, monotonic_ns());
@@ -329,6 +340,7 @@ impl Process {
         let mut stall_reported = false;
         let mut wake: Vec<Rc<Notifier<ipc::Service>>> = Vec::with_capacity(8);
         let mut last_sent: Option<Header> = None;
+        let mut outputs_done_ns: Option<u64> = None;
         status.state = ProcessState::Running as u8;
         let wait_ns = POLL_NS.min(supervision.tick_ns());
 
@@ -406,15 +418,19 @@ impl Process {
                             idle,
                             supervision: supervision.view(),
                             wake: &mut wake,
+                            lockstep,
                             last_sent: &mut last_sent,
                             checkpoint: checkpoint.as_mut(),
                             process: &self,
                             failsafes: &mut failsafes,
                             extra: &mut metrics,
+                            outputs_done_ns: &mut outputs_done_ns,
                         };
                         step(&mut ctx);
                     }
-                    let end = monotonic_ns();
+                    // Compute ends when the outputs are complete, not after the consumers
+                    // that preempted a checkpoint.
+                    let end = outputs_done_ns.take().unwrap_or_else(monotonic_ns);
                     // Lockstep: progress goes out before the consumers are woken, so when the
                     // last role of the step runs, every role before it has reported; only that
                     // last role wakes the plant (one wake-up per step instead of one per role).
@@ -487,13 +503,17 @@ impl Process {
                     idle: true,
                     supervision: supervision.view(),
                     wake: &mut wake,
+                    lockstep,
                     last_sent: &mut last_sent,
                     checkpoint: checkpoint.as_mut(),
                     process: &self,
                     failsafes: &mut failsafes,
                     extra: &mut metrics,
+                    outputs_done_ns: &mut outputs_done_ns,
                 };
                 step(&mut ctx);
+                // An idle step's compute is not measured.
+                outputs_done_ns = None;
                 for n in wake.drain(..) {
                     let _ = n.notify();
                 }
