@@ -418,12 +418,7 @@ fn when_the_launcher_dies_in_real_time_the_vehicle_lands_and_the_stack_shuts_its
         );
         std::thread::sleep(Duration::from_millis(100));
     }
-    let text = std::fs::read_to_string(&csv).unwrap();
-    let rows: Vec<Vec<f64>> = text
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
-        .collect();
+    let rows = common::trajectory_rows(&csv);
     let highest = rows.iter().map(|r| -r[3]).fold(0.0, f64::max);
     let last = rows.last().unwrap();
     assert!(highest > 1.5, "it never flew: {highest} m");

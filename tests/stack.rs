@@ -132,12 +132,7 @@ fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
         freshest_us < 300.0,
         "the attitude loop never saw the attitude estimate of its own step: {age}"
     );
-    let rows: Vec<Vec<f64>> = std::fs::read_to_string(&csv)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
-        .collect();
+    let rows = trajectory_rows(&csv);
     let end = rows.last().unwrap()[0];
     let last10: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] >= end - 10.0).collect();
     assert!(

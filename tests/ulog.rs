@@ -14,6 +14,17 @@ fn rtflight() -> Command {
     Command::new(env!("CARGO_BIN_EXE_rtflight"))
 }
 
+/// Runs `cmd`, asserts it succeeded, and returns its standard output.
+fn stdout_of(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{cmd:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
 fn venv_tool(name: &str) -> PathBuf {
     let py = common::venv_python("pyulog");
     py.with_file_name(name)
@@ -22,21 +33,15 @@ fn venv_tool(name: &str) -> PathBuf {
 /// A `sim` flight of the paper mission with its log and trajectory.
 fn sim_log(dir: &Path) -> (PathBuf, PathBuf) {
     let (log, csv) = (dir.join("sim.ulg"), dir.join("sim.csv"));
-    let out = rtflight()
-        .args(["sim", "--mission"])
-        .arg(common::repo("config/missions/paper.toml"))
-        .arg("--log")
-        .arg(&log)
-        .arg("--trajectory")
-        .arg(&csv)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let stdout = stdout_of(
+        rtflight()
+            .args(["sim", "--mission"])
+            .arg(common::repo("config/missions/paper.toml"))
+            .arg("--log")
+            .arg(&log)
+            .arg("--trajectory")
+            .arg(&csv),
     );
-    let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         stdout.contains(&format!("log: {}", log.display())),
         "{stdout}"
@@ -79,17 +84,12 @@ print(json.dumps({
     'gt_x': [int(b) for b in gt.data['x'][::800].view('uint32')],
 }))
 "#;
-    let out = Command::new(common::venv_python("pyulog"))
-        .args(["-c", script])
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "pyulog: {}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = stdout_of(
+        Command::new(common::venv_python("pyulog"))
+            .args(["-c", script])
+            .arg(&log),
     );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     for t in PX4_TOPICS {
         let n = v["topics"][t].as_u64().unwrap_or(0);
         assert!(n > 0, "pyulog found no {t}: {}", v["topics"]);
@@ -116,12 +116,7 @@ print(json.dumps({
     assert!(messages.contains(&"Mission finished"), "{messages:?}");
 
     // Values read back equal the trajectory file's (the log stores f32).
-    let rows: Vec<Vec<f64>> = std::fs::read_to_string(&csv)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
-        .collect();
+    let rows = common::trajectory_rows(&csv);
     let times = v["gt_t"].as_array().unwrap();
     assert!(times.len() > 10);
     for (i, t) in times.iter().enumerate() {
@@ -136,45 +131,22 @@ print(json.dumps({
     }
 
     // The command-line tools.
-    let info = Command::new(venv_tool("ulog_info"))
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(
-        info.status.success(),
-        "{}",
-        String::from_utf8_lossy(&info.stderr)
-    );
-    let info = String::from_utf8_lossy(&info.stdout);
+    let info = stdout_of(Command::new(venv_tool("ulog_info")).arg(&log));
     for t in PX4_TOPICS {
         assert!(info.contains(t), "ulog_info does not list {t}:\n{info}");
     }
-    let params = Command::new(venv_tool("ulog_params"))
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(
-        params.status.success(),
-        "{}",
-        String::from_utf8_lossy(&params.stderr)
-    );
-    let params = String::from_utf8_lossy(&params.stdout);
+    let params = stdout_of(Command::new(venv_tool("ulog_params")).arg(&log));
     assert!(
         params.lines().any(|l| l.starts_with("MPC_XY_VEL_MAX")),
         "ulog_params:\n{params}"
     );
     let csv_dir = dir.join("csv");
     std::fs::create_dir_all(&csv_dir).unwrap();
-    let conv = Command::new(venv_tool("ulog2csv"))
-        .arg(&log)
-        .arg("-o")
-        .arg(&csv_dir)
-        .output()
-        .unwrap();
-    assert!(
-        conv.status.success(),
-        "{}",
-        String::from_utf8_lossy(&conv.stderr)
+    stdout_of(
+        Command::new(venv_tool("ulog2csv"))
+            .arg(&log)
+            .arg("-o")
+            .arg(&csv_dir),
     );
     let files: Vec<String> = std::fs::read_dir(&csv_dir)
         .unwrap()
@@ -200,13 +172,7 @@ fn rtflight_topic_names() -> Vec<&'static str> {
 fn log_info_lists_topics_and_rates_and_bad_logs_are_clear_errors() {
     let dir = common::temp_dir("ulog-info");
     let (log, _) = sim_log(&dir);
-    let out = rtflight().args(["log", "info"]).arg(&log).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = stdout_of(rtflight().args(["log", "info"]).arg(&log));
     assert!(text.starts_with("rtflight log: "), "{text}");
     let imu = text
         .lines()
@@ -256,17 +222,8 @@ fn log_info_lists_topics_and_rates_and_bad_logs_are_clear_errors() {
     // Cut inside the data (a killed writer): read up to the cut, and said so.
     let path = dir.join("cut.ulg");
     std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
-    let out = rtflight()
-        .args(["log", "info"])
-        .arg(&path)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(String::from_utf8_lossy(&out.stdout).contains("cut short"));
+    let text = stdout_of(rtflight().args(["log", "info"]).arg(&path));
+    assert!(text.contains("cut short"), "{text}");
     // A missing file.
     let out = rtflight()
         .args(["log", "info"])

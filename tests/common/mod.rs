@@ -507,6 +507,16 @@ pub fn sim_trajectory(
     );
 }
 
+/// The rows of a trajectory CSV (`--trajectory`), header skipped, every field as `f64`.
+pub fn trajectory_rows(path: &std::path::Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(path)
+        .expect("read the trajectory")
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|f| f.parse().expect("a number")).collect())
+        .collect()
+}
+
 /// The test command's virtualenv Python, with the Python `modules` (comma-separated) it must
 /// import (scripts/test-all.sh installs pymavlink, pyserial and mavsdk there; without them
 /// the tests fail, they never skip).
