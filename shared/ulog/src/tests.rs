@@ -39,6 +39,13 @@ fn reference_log(steps: u64) -> (Vec<u8>, ReferenceSim) {
 }
 
 #[test]
+fn message_ids_are_the_topics_places_in_all() {
+    for (i, t) in Topic::ALL.iter().enumerate() {
+        assert_eq!(usize::from(t.msg_id()), i, "{}", t.name());
+    }
+}
+
+#[test]
 fn every_topic_encodes_exactly_its_format_size() {
     let config = rtflight_config::Config::embedded_default().unwrap();
     let mission = rtflight_config::default_mission().unwrap();

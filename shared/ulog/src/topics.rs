@@ -244,9 +244,10 @@ impl Topic {
         Topic::AngularVelocityGroundtruth,
     ];
 
-    /// The ULog message id of this topic (its index in [`ALL`](Self::ALL)).
-    pub fn msg_id(self) -> u16 {
-        Self::ALL.iter().position(|t| *t == self).unwrap_or(0) as u16
+    /// The ULog message id of this topic (its index in [`ALL`](Self::ALL), which lists the
+    /// variants in declaration order).
+    pub const fn msg_id(self) -> u16 {
+        self as u16
     }
 
     /// PX4's topic name.
