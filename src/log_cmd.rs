@@ -1,5 +1,6 @@
 //! Flight logs (ULog): the writer `rtflight sim --log` uses, and `rtflight log`, which reads
-//! a log back (`info`: topics, rates, duration, dropouts, messages).
+//! a log back (`info`: topics, rates, duration, dropouts, messages; `plot`: the SVG plots a
+//! tuner looks at first).
 
 use clap::Subcommand;
 use rtflight_config::{Config, ParamNumber};
@@ -111,6 +112,15 @@ pub enum LogCommand {
         /// The ULog file.
         file: PathBuf,
     },
+    /// SVG plots: position and attitude against their setpoints, body rates, motor outputs,
+    /// and loop timing (the interval between samples of the 800 Hz topics).
+    Plot {
+        /// The ULog file.
+        file: PathBuf,
+        /// Directory for the SVG files (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 /// Reads and parses `path`.
@@ -127,7 +137,161 @@ pub fn run(command: &LogCommand) -> Result<ExitCode, String> {
             print!("{}", info_text(&log));
             Ok(ExitCode::SUCCESS)
         }
+        LogCommand::Plot { file, out } => {
+            let log = read(file)?;
+            std::fs::create_dir_all(out)
+                .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+            for path in plot(&log, out)? {
+                println!("{}", path.display());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
     }
+}
+
+/// Most points per line in a plot (longer series are decimated evenly).
+const MAX_POINTS: usize = 4000;
+
+/// `(time [s], value)` of `field` of `topic`, decimated to [`MAX_POINTS`], `value` mapped
+/// by `f`.
+fn series(
+    log: &Ulog,
+    topic: &str,
+    field: &str,
+    f: impl Fn(f64) -> f64,
+) -> Result<Vec<(f64, f64)>, String> {
+    let sub = log
+        .topic(topic)
+        .ok_or_else(|| format!("the log has no {topic}"))?;
+    let values = sub
+        .values(field)
+        .ok_or_else(|| format!("{topic} has no field {field}"))?;
+    let step = values.len().div_ceil(MAX_POINTS).max(1);
+    Ok(sub
+        .timestamps()
+        .iter()
+        .zip(values)
+        .step_by(step)
+        .map(|(t, v)| (*t as f64 * 1e-6, f(v)))
+        .collect())
+}
+
+/// Roll, pitch, yaw [deg] of every sample of the quaternion field `q` (w, x, y, z) of `topic`.
+fn euler_series(log: &Ulog, topic: &str, q: &str) -> Result<[Vec<(f64, f64)>; 3], String> {
+    let c: Vec<Vec<(f64, f64)>> = (0..4)
+        .map(|i| series(log, topic, &format!("{q}[{i}]"), |v| v))
+        .collect::<Result<_, _>>()?;
+    let mut out = [Vec::new(), Vec::new(), Vec::new()];
+    for (((&(t, w), &(_, x)), &(_, y)), &(_, z)) in c[0].iter().zip(&c[1]).zip(&c[2]).zip(&c[3]) {
+        let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+        let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        for (k, a) in [roll, pitch, yaw].into_iter().enumerate() {
+            out[k].push((t, a.to_degrees()));
+        }
+    }
+    Ok(out)
+}
+
+/// Intervals between consecutive samples of `topic` [µs] against time [s].
+fn intervals(log: &Ulog, topic: &str) -> Result<Vec<(f64, f64)>, String> {
+    let t = log
+        .topic(topic)
+        .ok_or_else(|| format!("the log has no {topic}"))?
+        .timestamps();
+    let step = t.len().div_ceil(MAX_POINTS).max(1);
+    Ok(t.windows(2)
+        .step_by(step)
+        .map(|w| (w[1] as f64 * 1e-6, w[1].saturating_sub(w[0]) as f64))
+        .collect())
+}
+
+/// Writes the plots of `log` into `dir`; returns their paths.
+pub fn plot(log: &Ulog, dir: &Path) -> Result<Vec<PathBuf>, String> {
+    use rtflight_launcher::report::line_chart;
+    let id = |v: f64| v;
+    let mut written = Vec::new();
+    let mut chart = |name: &str, caption: &str, y: &str, lines: Vec<(String, Vec<(f64, f64)>)>| {
+        let path = dir.join(name);
+        line_chart(&path, caption, "time [s]", y, lines)?;
+        written.push(path);
+        Ok::<(), String>(())
+    };
+    let mut position = Vec::new();
+    for axis in ["x", "y", "z"] {
+        position.push((
+            axis.to_string(),
+            series(log, "vehicle_local_position", axis, id)?,
+        ));
+        position.push((
+            format!("{axis} setpoint"),
+            series(
+                log,
+                "position_setpoint_triplet",
+                &format!("current.{axis}"),
+                id,
+            )?,
+        ));
+    }
+    chart(
+        "position.svg",
+        "Local position (NED) against the navigator's setpoint",
+        "[m]",
+        position,
+    )?;
+    let estimate = euler_series(log, "vehicle_attitude", "q")?;
+    let setpoint = euler_series(log, "vehicle_attitude_setpoint", "q_d")?;
+    let mut attitude = Vec::new();
+    for (k, (e, s)) in estimate.into_iter().zip(setpoint).enumerate() {
+        let name = ["roll", "pitch", "yaw"][k];
+        attitude.push((name.to_owned(), e));
+        attitude.push((format!("{name} setpoint"), s));
+    }
+    chart(
+        "attitude.svg",
+        "Attitude against its setpoint",
+        "[deg]",
+        attitude,
+    )?;
+    let rates = ["x", "y", "z"]
+        .iter()
+        .enumerate()
+        .map(|(i, axis)| {
+            series(
+                log,
+                "vehicle_angular_velocity",
+                &format!("xyz[{i}]"),
+                f64::to_degrees,
+            )
+            .map(|s| (format!("{axis} rate"), s))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    chart("rates.svg", "Body rates (estimated)", "[deg/s]", rates)?;
+    let mut motors = Vec::new();
+    for i in 0..12 {
+        let s = series(log, "actuator_motors", &format!("control[{i}]"), id)?;
+        if s.iter().any(|(_, v)| v.is_finite()) {
+            motors.push((format!("motor {i}"), s));
+        }
+    }
+    chart("motors.svg", "Motor commands (normalised)", "[-]", motors)?;
+    let timing = vec![
+        (
+            "sensor_combined".to_owned(),
+            intervals(log, "sensor_combined")?,
+        ),
+        (
+            "vehicle_angular_velocity".to_owned(),
+            intervals(log, "vehicle_angular_velocity")?,
+        ),
+    ];
+    chart(
+        "timing.svg",
+        "Loop timing: interval between samples",
+        "[µs]",
+        timing,
+    )?;
+    Ok(written)
 }
 
 /// The `info` report.

@@ -169,7 +169,7 @@ fn rtflight_topic_names() -> Vec<&'static str> {
 }
 
 #[test]
-fn log_info_lists_topics_and_rates_and_bad_logs_are_clear_errors() {
+fn log_info_and_plot_read_a_log_and_bad_logs_are_clear_errors() {
     let dir = common::temp_dir("ulog-info");
     let (log, _) = sim_log(&dir);
     let text = stdout_of(rtflight().args(["log", "info"]).arg(&log));
@@ -182,6 +182,41 @@ fn log_info_lists_topics_and_rates_and_bad_logs_are_clear_errors() {
     assert!((rate - 800.0).abs() < 1.0, "IMU at {rate} Hz: {imu}");
     assert!(text.contains("dropouts: 0"), "{text}");
     assert!(text.contains("INFO Armed"), "{text}");
+
+    // The plots a tuner looks at first, each with its lines named.
+    let plots = dir.join("plots");
+    let listed = stdout_of(
+        rtflight()
+            .args(["log", "plot"])
+            .arg(&log)
+            .arg("--out")
+            .arg(&plots),
+    );
+    for (file, labels) in [
+        ("position.svg", &["x setpoint", "z setpoint"][..]),
+        ("attitude.svg", &["roll setpoint", "yaw"][..]),
+        ("rates.svg", &["x rate", "z rate"][..]),
+        ("motors.svg", &["motor 0", "motor 3"][..]),
+        (
+            "timing.svg",
+            &["sensor_combined", "vehicle_angular_velocity"][..],
+        ),
+    ] {
+        let path = plots.join(file);
+        assert!(listed.contains(&path.display().to_string()), "{listed}");
+        let svg = std::fs::read_to_string(&path).unwrap();
+        assert!(svg.starts_with("<svg"), "{file}");
+        for label in labels {
+            assert!(svg.contains(label), "{file} has no line {label:?}");
+        }
+        // A line of thousands of points, not an empty frame.
+        assert!(svg.len() > 50_000, "{file}: {} bytes", svg.len());
+    }
+    assert!(
+        !std::fs::read_to_string(plots.join("motors.svg"))
+            .unwrap()
+            .contains("motor 4")
+    );
 
     let bytes = std::fs::read(&log).unwrap();
     let cases: [(&str, Vec<u8>, &str); 3] = [
@@ -218,6 +253,18 @@ fn log_info_lists_topics_and_rates_and_bad_logs_are_clear_errors() {
             content,
             "the file is untouched"
         );
+        // Plotting it fails the same way and writes nothing.
+        let out_dir = dir.join(format!("plots-{name}"));
+        let out = rtflight()
+            .args(["log", "plot"])
+            .arg(&path)
+            .arg("--out")
+            .arg(&out_dir)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&out.stderr).contains(expected));
+        assert!(!out_dir.exists(), "{name}: nothing written");
     }
     // Cut inside the data (a killed writer): read up to the cut, and said so.
     let path = dir.join("cut.ulg");

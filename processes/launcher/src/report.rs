@@ -483,3 +483,59 @@ where
         .draw()
         .map_err(|e| format!("{e:?}"))
 }
+
+/// A line chart of `series` (label, points) written to `path` as SVG, with axes fitted to
+/// the data: what `rtflight log plot` draws.
+pub fn line_chart(
+    path: &Path,
+    caption: &str,
+    x_desc: &str,
+    y_desc: &str,
+    series: Vec<(String, Vec<(f64, f64)>)>,
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    let finite = |v: f64| v.is_finite();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in series.iter().flat_map(|(_, p)| p.iter()) {
+        if finite(*x) && finite(*y) {
+            x0 = x0.min(*x);
+            x1 = x1.max(*x);
+            y0 = y0.min(*y);
+            y1 = y1.max(*y);
+        }
+    }
+    if x0 > x1 {
+        return Err(format!("{}: nothing to plot", path.display()));
+    }
+    let pad = ((y1 - y0) * 0.05).max(1e-3);
+    let (x1, y0, y1) = (x1.max(x0 + 1e-3), y0 - pad, y1 + pad);
+    let root = SVGBackend::new(path, (1100, 600)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| err(&e))?;
+    let series = series
+        .into_iter()
+        .map(|(l, p)| {
+            (
+                l,
+                p.into_iter()
+                    .filter(|(x, y)| finite(*x) && finite(*y))
+                    .collect(),
+            )
+        })
+        .collect();
+    draw_lines(&mut chart, series).map_err(|e| format!("{}: {e}", path.display()))?;
+    root.present().map_err(|e| err(&e))
+}
