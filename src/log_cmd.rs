@@ -112,6 +112,25 @@ pub enum LogCommand {
         /// The ULog file.
         file: PathBuf,
     },
+    /// Feed a logged flight's inputs through a law again, with the log's parameters
+    /// overridden by `--param`, and write its new outputs beside the logged ones (CSV).
+    Replay {
+        /// The ULog file.
+        file: PathBuf,
+        /// The law: `attitude` (PX4's attitude and rate controllers).
+        #[arg(long, value_enum)]
+        law: ReplayLaw,
+        /// A parameter change, `NAME=VALUE` (PX4 name); repeatable.
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// The configuration the law is built from before the log's parameters are applied
+        /// (default: the embedded one).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Where the CSV goes.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// SVG plots: position and attitude against their setpoints, body rates, motor outputs,
     /// and loop timing (the interval between samples of the 800 Hz topics).
     Plot {
@@ -121,6 +140,46 @@ pub enum LogCommand {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+/// Laws `rtflight log replay` can feed.
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReplayLaw {
+    /// PX4's attitude and rate controllers (the attitude process).
+    Attitude,
+}
+
+/// The configuration a replay builds its law from: `base`, then every parameter the log
+/// recorded, then the user's changes.
+fn replay_config(base: Option<&Path>, log: &Ulog, changes: &[String]) -> Result<Config, String> {
+    let mut config = match base {
+        Some(p) => Config::load(p),
+        None => Config::embedded_default(),
+    }
+    .map_err(|e| e.to_string())?;
+    for (name, value) in &log.params {
+        let v = match value {
+            rtflight_ulog::reader::Value::Float(v) => *v,
+            rtflight_ulog::reader::Value::Int(v) => *v as f64,
+            _ => continue,
+        };
+        config
+            .set_px4_param(name, v)
+            .map_err(|e| format!("the log's parameter {name} = {v}: {e}"))?;
+    }
+    for change in changes {
+        let (name, value) = change
+            .split_once('=')
+            .ok_or_else(|| format!("--param {change:?}: expected NAME=VALUE"))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| format!("--param {change:?}: {value:?} is not a number"))?;
+        config
+            .set_px4_param(name.trim(), v)
+            .map_err(|e| format!("--param {change:?}: {e}"))?;
+    }
+    Ok(config)
 }
 
 /// Reads and parses `path`.
@@ -135,6 +194,26 @@ pub fn run(command: &LogCommand) -> Result<ExitCode, String> {
         LogCommand::Info { file } => {
             let log = read(file)?;
             print!("{}", info_text(&log));
+            Ok(ExitCode::SUCCESS)
+        }
+        LogCommand::Replay {
+            file,
+            law: ReplayLaw::Attitude,
+            params,
+            config,
+            out,
+        } => {
+            let log = read(file)?;
+            let config = replay_config(config.as_deref(), &log, params)?;
+            let s = crate::replay::replay_attitude(&log, &config, out)?;
+            println!(
+                "replayed {} attitude steps: {} differ from the log; max |Δ torque| {:e}, max |Δ thrust| {:e}; {}",
+                s.steps,
+                s.steps_differing,
+                s.max_torque_diff,
+                s.max_thrust_diff,
+                out.display()
+            );
             Ok(ExitCode::SUCCESS)
         }
         LogCommand::Plot { file, out } => {

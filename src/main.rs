@@ -17,6 +17,7 @@ mod fly;
 mod latency;
 mod log_cmd;
 mod params_cmd;
+mod replay;
 mod sim;
 mod top;
 

@@ -281,3 +281,90 @@ fn log_info_and_plot_read_a_log_and_bad_logs_are_clear_errors() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+fn replay(log: &Path, args: &[&str], out: &Path) -> String {
+    stdout_of(
+        rtflight()
+            .args(["log", "replay"])
+            .arg(log)
+            .args(["--law", "attitude", "--out"])
+            .arg(out)
+            .args(args),
+    )
+}
+
+#[test]
+fn replaying_the_attitude_law_reproduces_the_log_bit_for_bit_and_a_changed_gain_moves_it() {
+    // The flight ran with a roll-rate gain other than the default: replay must take the
+    // log's parameters, not the embedded configuration's.
+    let (_, config) = common::unique_config("ulog-replay", &[("MC_ROLLRATE_P", "0.17")]);
+    let dir = config.parent().unwrap().to_path_buf();
+    let log = dir.join("flight.ulg");
+    stdout_of(
+        rtflight()
+            .args(["sim", "--config"])
+            .arg(&config)
+            .arg("--mission")
+            .arg(common::repo("config/missions/paper.toml"))
+            .arg("--log")
+            .arg(&log),
+    );
+    let same = dir.join("same.csv");
+    let text = replay(&log, &[], &same);
+    assert!(text.contains(" 0 differ from the log"), "{text}");
+    let rows = common::trajectory_rows(&same);
+    assert!(rows.len() > 20_000, "{} steps", rows.len());
+    for r in &rows {
+        // Logged and replayed columns side by side: bit-equal.
+        for c in 0..3 {
+            assert_eq!(
+                r[1 + c].to_bits(),
+                r[4 + c].to_bits(),
+                "torque at {} s",
+                r[0]
+            );
+            assert_eq!(
+                r[7 + c].to_bits(),
+                r[10 + c].to_bits(),
+                "thrust at {} s",
+                r[0]
+            );
+        }
+    }
+
+    let changed = dir.join("changed.csv");
+    let text = replay(&log, &["--param", "MC_ROLLRATE_P=0.3"], &changed);
+    assert!(!text.contains(" 0 differ"), "{text}");
+    let rows = common::trajectory_rows(&changed);
+    let roll_moved = rows.iter().any(|r| (r[1] - r[4]).abs() > 1e-3);
+    assert!(
+        roll_moved,
+        "a doubled roll-rate gain left the roll torque alone"
+    );
+    // The pitch axis has its own gain, and the replayed inputs are the log's: unchanged.
+    assert!(
+        rows.iter().all(|r| r[2].to_bits() == r[5].to_bits()),
+        "pitch torque moved"
+    );
+
+    // Bad parameters are refused with the reason, and nothing is written.
+    for (arg, expected) in [
+        ("NOPE=1", "unknown parameter NOPE"),
+        ("MC_ROLLRATE_P", "expected NAME=VALUE"),
+        ("MC_ROLLRATE_P=fast", "is not a number"),
+    ] {
+        let out_path = dir.join("bad.csv");
+        let out = rtflight()
+            .args(["log", "replay"])
+            .arg(&log)
+            .args(["--law", "attitude", "--param", arg, "--out"])
+            .arg(&out_path)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(expected), "{arg}: {stderr}");
+        assert!(!out_path.exists(), "{arg}: nothing written");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

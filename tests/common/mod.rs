@@ -507,7 +507,8 @@ pub fn sim_trajectory(
     );
 }
 
-/// The rows of a trajectory CSV (`--trajectory`), header skipped, every field as `f64`.
+/// The rows of a numeric CSV (a `--trajectory` file, a `log replay` output), header skipped,
+/// every field as `f64`.
 pub fn trajectory_rows(path: &std::path::Path) -> Vec<Vec<f64>> {
     std::fs::read_to_string(path)
         .expect("read the trajectory")
