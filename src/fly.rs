@@ -39,6 +39,13 @@ pub struct FlyArgs {
     /// `--realtime`.
     #[arg(long, value_parser = parse_operator, default_value = "launcher")]
     pub operator: Operator,
+    /// Write the flight log (ULog) to this file. Default: `<[logger] dir>/<date>_<time>_<mission>.ulg`
+    /// when `[logger] log_flights` is on.
+    #[arg(long, conflicts_with = "no_log")]
+    pub log: Option<PathBuf>,
+    /// Write no flight log.
+    #[arg(long)]
+    pub no_log: bool,
 }
 
 /// `launcher` or `gcs`.
@@ -69,6 +76,21 @@ pub fn parse_restart(s: &str) -> Result<RestartPolicy, String> {
 
 /// Runs `rtflight fly`.
 pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
+    let log = match (&args.log, args.no_log) {
+        (Some(path), _) => Some(path.clone()),
+        (None, true) => None,
+        (None, false) => {
+            let (config, mission) =
+                rtflight_runtime::load(args.stack.config.as_deref(), args.stack.mission.as_deref())
+                    .map_err(|e| e.to_string())?;
+            config.logger.log_flights.then(|| {
+                rtflight_launcher::flight_log::default_path(
+                    std::path::Path::new(&config.logger.dir),
+                    &mission.name,
+                )
+            })
+        }
+    };
     let options = FlyOptions {
         stack: args.stack.clone(),
         duration: args.duration,
@@ -79,6 +101,7 @@ pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
         simulator: args.simulator,
         operator: args.operator,
         allow_gcs: true,
+        log,
     };
     let report = fly(&options).map_err(|e| e.to_string())?;
     if args.json {

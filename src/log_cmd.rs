@@ -3,12 +3,10 @@
 //! tuner looks at first).
 
 use clap::Subcommand;
-use rtflight_config::{Config, ParamNumber};
+use rtflight_config::Config;
 use rtflight_laws::sim::TopicStore;
 use rtflight_ulog::Ulog;
-use rtflight_ulog::flight_log::{self, Definitions, Param, StatusEvents};
-use rtflight_ulog::topics::{self, Topic};
-use rtflight_ulog::writer::Payload;
+use rtflight_ulog::flight_log::{self, StepLogger};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -16,38 +14,13 @@ use std::process::ExitCode;
 /// Bytes buffered before a write to the file.
 const FLUSH_BYTES: usize = 256 * 1024;
 
-/// The definitions every rtflight log starts with: identity and the PX4-named parameters of
-/// `config`.
-pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
-    Definitions {
-        start_us,
-        info: vec![
-            ("sys_name", "rtflight".to_owned()),
-            ("ver_sw", env!("CARGO_PKG_VERSION").to_owned()),
-            ("ver_hw", "SITL".to_owned()),
-        ],
-        params: config
-            .px4_params()
-            .into_iter()
-            .map(|p| {
-                let v = match p.value {
-                    ParamNumber::Real(x) => Param::F32(x),
-                    ParamNumber::Int(i) => Param::I32(i),
-                };
-                (p.name, v)
-            })
-            .collect(),
-    }
-}
-
 /// Writes the in-process reference's topics after each step: the same topics, formats and
 /// timestamps as the logger process, so a `sim` log and a lockstep `fly` log compare.
 pub struct SimLog {
     path: PathBuf,
     file: std::fs::File,
     buffer: Vec<u8>,
-    payload: Payload,
-    events: StatusEvents,
+    logger: StepLogger,
 }
 
 impl SimLog {
@@ -56,30 +29,21 @@ impl SimLog {
         let file = std::fs::File::create(path)
             .map_err(|e| format!("cannot create the log {}: {e}", path.display()))?;
         let mut buffer = Vec::with_capacity(FLUSH_BYTES * 2);
-        flight_log::write_definitions(&mut buffer, &definitions(config, 0))
+        flight_log::write_definitions(&mut buffer, &rtflight_logger::definitions(config, 0))
             .map_err(|e| e.to_string())?;
         Ok(Self {
             path: path.to_owned(),
             file,
             buffer,
-            payload: Payload::with_capacity(256),
-            events: StatusEvents::default(),
+            logger: StepLogger::new(config.log_intervals_us),
         })
     }
 
     /// Logs every topic `store` holds from `step`.
     pub fn step(&mut self, step: u64, store: &TopicStore) -> Result<(), String> {
-        for topic in Topic::ALL {
-            if topics::encode_from_store(topic, store, step, &mut self.payload) {
-                flight_log::write_data(&mut self.buffer, topic, &self.payload)
-                    .map_err(|e| e.to_string())?;
-            }
-        }
-        if let Some(s) = store.status.as_ref().filter(|s| s.step == step) {
-            self.events
-                .observe(&mut self.buffer, s.timestamp_ns / 1000, &s.value)
-                .map_err(|e| e.to_string())?;
-        }
+        self.logger
+            .step(&mut self.buffer, step, store)
+            .map_err(|e| e.to_string())?;
         if self.buffer.len() >= FLUSH_BYTES {
             self.flush()?;
         }
@@ -402,8 +366,15 @@ pub fn info_text(log: &Ulog) -> String {
     );
     let _ = writeln!(out, "{:<40} {:>9} {:>10}", "topic", "samples", "rate [Hz]");
     for s in &log.subscriptions {
-        let rate = if duration > 0.0 {
-            s.len() as f64 / duration
+        // Over the topic's own span: a topic that starts late or stops early (the actuator's
+        // idle outputs after a real-time flight) still shows its rate.
+        let t = s.timestamps();
+        let span = match (t.first(), t.last()) {
+            (Some(a), Some(b)) if b > a => (b - a) as f64 * 1e-6,
+            _ => 0.0,
+        };
+        let rate = if span > 0.0 {
+            (s.len() - 1) as f64 / span
         } else {
             0.0
         };

@@ -368,3 +368,286 @@ fn replaying_the_attitude_law_reproduces_the_log_bit_for_bit_and_a_changed_gain_
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// pyulog's view of `log`: samples per topic, logged messages, dropouts, and whether its
+/// `ulog2csv` converts every topic.
+fn pyulog_summary(log: &Path, dir: &Path) -> serde_json::Value {
+    let script = r#"
+import json, sys
+from pyulog import ULog
+u = ULog(sys.argv[1])
+print(json.dumps({
+    'topics': {d.name: len(d.data['timestamp']) for d in u.data_list},
+    'messages': [m.message for m in u.logged_messages],
+    'dropouts': len(u.dropouts),
+    'params': len(u.initial_parameters),
+}))
+"#;
+    let out = stdout_of(
+        Command::new(common::venv_python("pyulog"))
+            .args(["-c", script])
+            .arg(log),
+    );
+    let csv_dir = dir.join("csv");
+    std::fs::create_dir_all(&csv_dir).unwrap();
+    stdout_of(
+        Command::new(venv_tool("ulog2csv"))
+            .arg("-o")
+            .arg(&csv_dir)
+            .arg(log),
+    );
+    let csvs = std::fs::read_dir(&csv_dir).unwrap().count();
+    let mut v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    v["csv_files"] = csvs.into();
+    v
+}
+
+fn fly_json(stdout: &str) -> serde_json::Value {
+    let line = stdout
+        .lines()
+        .rfind(|l| l.starts_with('{'))
+        .unwrap_or_else(|| panic!("no JSON in {stdout}"));
+    serde_json::from_str(line).unwrap()
+}
+
+#[test]
+fn a_lockstep_fly_log_is_the_sim_log_byte_for_byte() {
+    let dir = common::temp_dir("ulog-fly");
+    let (vehicle, config) = common::unique_config("ulogfly", &[]);
+    let mission = common::repo("config/missions/paper.toml");
+    let fly_log = dir.join("fly.ulg");
+    let mut stack = common::Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--mission",
+            mission.to_str().unwrap(),
+            "--log",
+            fly_log.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    let sim_log = dir.join("sim.ulg");
+    stdout_of(
+        rtflight()
+            .arg("sim")
+            .arg("--config")
+            .arg(&config)
+            .arg("--mission")
+            .arg(&mission)
+            .arg("--log")
+            .arg(&sim_log),
+    );
+    let (a, b) = (
+        std::fs::read(&fly_log).unwrap(),
+        std::fs::read(&sim_log).unwrap(),
+    );
+    let first_difference = a.iter().zip(&b).position(|(x, y)| x != y);
+    assert!(
+        a.len() == b.len() && first_difference.is_none(),
+        "fly log {} bytes, sim log {} bytes, first difference at {first_difference:?}",
+        a.len(),
+        b.len()
+    );
+    // The launcher's account of it.
+    let v = fly_json(&done.stdout);
+    let log = &v["log"];
+    assert_eq!(log["path"], fly_log.display().to_string(), "{log}");
+    assert_eq!(log["file_bytes"], a.len() as u64, "{log}");
+    assert_eq!(log["complete"], true, "{log}");
+    assert_eq!(log["dropped_bytes"], 0, "{log}");
+    assert_eq!(log["samples_lost"], 0, "{log}");
+    assert!(log["cpu_time_s"].as_f64().unwrap() > 0.0, "{log}");
+    // And pyulog's.
+    let p = pyulog_summary(&fly_log, &dir);
+    for t in PX4_TOPICS {
+        assert!(p["topics"][t].as_u64().unwrap_or(0) > 0, "no {t}: {p}");
+    }
+    assert_eq!(p["csv_files"], rtflight_topic_names().len(), "{p}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_realtime_fly_log_opens_in_pyulog_with_every_topic_at_its_rate() {
+    let dir = common::temp_dir("ulog-rt");
+    let (vehicle, config) = common::unique_config("ulogrt", &[]);
+    let log = dir.join("rt.ulg");
+    let mut stack = common::Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--realtime",
+            "--duration",
+            "7",
+            "--log",
+            log.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    let done = stack.wait(std::time::Duration::from_secs(120));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    let v = fly_json(&done.stdout);
+    assert_eq!(v["log"]["path"], log.display().to_string(), "{}", v["log"]);
+    let p = pyulog_summary(&log, &dir);
+    assert_eq!(p["csv_files"], rtflight_topic_names().len(), "{p}");
+    // The loop's 800 Hz topics over 7 s (the vehicle arms after 5): every sample but those
+    // the logger reports lost, and those of periods the real-time plant woke too late for
+    // (it skips them, as an IMU would).
+    let lost = v["log"]["samples_lost"].as_u64().unwrap();
+    let imu = p["topics"]["sensor_combined"].as_u64().unwrap();
+    assert!(
+        imu + lost >= 5500 && imu <= 5602,
+        "{imu} IMU samples, {lost} lost: {p}"
+    );
+    let truth = p["topics"]["vehicle_local_position_groundtruth"]
+        .as_u64()
+        .unwrap();
+    assert_eq!(imu, truth, "the plant publishes both at every step: {p}");
+    let messages: Vec<&str> = p["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|m| m.as_str())
+        .collect();
+    assert!(messages.contains(&"Armed"), "{messages:?}");
+    assert!(messages.contains(&"Flight mode: mission"), "{messages:?}");
+    let info = stdout_of(rtflight().args(["log", "info"]).arg(&log));
+    let rate: f64 = info
+        .lines()
+        .find(|l| l.starts_with("actuator_motors "))
+        .and_then(|l| l.split_whitespace().last())
+        .and_then(|r| r.parse().ok())
+        .unwrap_or_else(|| panic!("{info}"));
+    assert!((rate - 800.0).abs() < 40.0, "motors at {rate} Hz: {info}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn killing_the_logger_mid_flight_costs_the_log_and_nothing_else() {
+    let dir = common::temp_dir("ulog-kill");
+    let (vehicle, config) = common::unique_config("ulogkill", &[]);
+    let log = dir.join("killed.ulg");
+    let trajectory = dir.join("fly.csv");
+    let mut stack = common::Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--log",
+            log.to_str().unwrap(),
+            "--trajectory",
+            trajectory.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    // Kill it once it has written some of the flight.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while std::fs::metadata(&log).map_or(0, |m| m.len()) < 2_000_000 {
+        assert!(std::time::Instant::now() < deadline, "the log did not grow");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let logger = stack
+        .children()
+        .into_iter()
+        .find(|(_, cmd)| cmd.contains("rtflight-logger"))
+        .map(|(pid, _)| pid)
+        .expect("the logger runs");
+    // SAFETY: kill(2) on this test's own logger process.
+    assert_eq!(unsafe { libc::kill(logger, libc::SIGKILL) }, 0);
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    assert!(
+        done.stderr.contains("rtflight-logger") && done.stderr.contains("its log ends there"),
+        "{}",
+        done.stderr
+    );
+    let v = fly_json(&done.stdout);
+    assert_eq!(v["completed"], true, "{v}");
+    assert_eq!(v["log"]["died_in_flight"], true, "{}", v["log"]);
+    assert_eq!(v["log"]["complete"], false, "{}", v["log"]);
+    assert_eq!(v["restarts"]["plant"], 0, "{}", v["restarts"]);
+    // Nothing else changed: the flight is the one `sim` flies, step for step.
+    let sim = dir.join("sim.csv");
+    stdout_of(
+        rtflight()
+            .arg("sim")
+            .arg("--config")
+            .arg(&config)
+            .arg("--trajectory")
+            .arg(&sim),
+    );
+    assert!(
+        std::fs::read(&trajectory).unwrap() == std::fs::read(&sim).unwrap(),
+        "the flight without its logger differs from sim"
+    );
+    // The log up to the kill opens in pyulog and in `rtflight log info`.
+    let p = pyulog_summary(&log, &dir);
+    let imu = p["topics"]["sensor_combined"].as_u64().unwrap();
+    assert!(imu > 1000 && imu < 48_000, "{imu} IMU samples: {p}");
+    let info = stdout_of(rtflight().args(["log", "info"]).arg(&log));
+    assert!(info.contains("sensor_combined"), "{info}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn fly_names_its_log_in_the_configured_directory_and_no_log_writes_none() {
+    let dir = common::temp_dir("ulog-default");
+    let logs = dir.join("logs");
+    let dir_value = format!("{:?}", logs.display().to_string());
+    let (vehicle, config) = common::unique_config(
+        "ulogdefault",
+        &[("log_flights", "true"), ("dir", &dir_value)],
+    );
+    let mission = common::repo("config/missions/paper.toml");
+    let mission = mission.to_str().unwrap();
+    let mut stack = common::Stack::fly(&vehicle, &config, &["--mission", mission]);
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    let written: Vec<PathBuf> = std::fs::read_dir(&logs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(written.len(), 1, "{written:?}");
+    let name = written[0]
+        .file_name()
+        .unwrap()
+        .to_string_lossy()
+        .into_owned();
+    assert!(name.ends_with("_paper.ulg"), "{name}");
+    assert!(
+        done.stdout
+            .contains(&format!("log: {}", written[0].display())),
+        "{}",
+        done.stdout
+    );
+    std::fs::remove_file(&written[0]).unwrap();
+    let mut stack = common::Stack::fly(&vehicle, &config, &["--mission", mission, "--no-log"]);
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    assert_eq!(std::fs::read_dir(&logs).unwrap().count(), 0);
+    assert!(!done.stdout.contains("log: "), "{}", done.stdout);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_log_fly_cannot_write_is_refused_before_anything_starts() {
+    let (vehicle, config) = common::unique_config("ulogbad", &[]);
+    let mut stack = common::Stack::fly(
+        &vehicle,
+        &config,
+        &["--log", "/proc/rtflight-no-such-dir/x.ulg"],
+    );
+    let done = stack.wait(std::time::Duration::from_secs(60));
+    assert_eq!(done.code, Some(2), "{}\n{}", done.stdout, done.stderr);
+    assert!(
+        done.stderr.contains("/proc/rtflight-no-such-dir") && done.stderr.contains("for the log"),
+        "{}",
+        done.stderr
+    );
+    assert!(
+        common::processes_with(&config.display().to_string())
+            .iter()
+            .all(|(_, cmd)| !cmd.contains("rtflight-"))
+    );
+}

@@ -92,12 +92,17 @@ pub fn temp_dir(name: &str) -> std::path::PathBuf {
 
 /// A config file that is the default one with a unique vehicle name (and optional extra
 /// `(key, value)` replacements of whole lines `key = ...`), so tests run in parallel. The
-/// ground-station endpoint is off (`[gcs] enabled = false`) unless a replacement turns it on:
-/// the tests of the control loop measure the loop alone, and `tests/gcs.rs` runs it.
+/// ground-station endpoint is off (`[gcs] enabled = false`) unless a replacement turns it on,
+/// and so is the flight log by default (`[logger] log_flights = false`; `--log FILE` still
+/// writes one): the tests of the control loop measure the loop alone, and `tests/gcs.rs` and
+/// `tests/ulog.rs` run the others.
 pub fn unique_config(tag: &str, replace: &[(&str, &str)]) -> (String, std::path::PathBuf) {
     let mut replace = replace.to_vec();
     if !replace.iter().any(|(k, _)| *k == "enabled") {
         replace.push(("enabled", "false"));
+    }
+    if !replace.iter().any(|(k, _)| *k == "log_flights") {
+        replace.push(("log_flights", "false"));
     }
     let replace = replace.as_slice();
     let vehicle = format!(
@@ -264,11 +269,13 @@ impl Stack {
     }
 
     /// The role processes of this stack that were not started as spares (the ground-station
-    /// endpoint, beside the loop, is not one).
+    /// endpoint and the flight logger, beside the loop, are not ones).
     pub fn primaries(&self) -> Vec<(i32, String)> {
         self.children()
             .into_iter()
-            .filter(|(pid, cmd)| !is_spare(*pid) && !cmd.contains("rtflight-gcs"))
+            .filter(|(pid, cmd)| {
+                !is_spare(*pid) && !cmd.contains("rtflight-gcs") && !cmd.contains("rtflight-logger")
+            })
             .collect()
     }
 

@@ -298,7 +298,10 @@ impl World {
 pub struct Auxiliary {
     path: PathBuf,
     args: Vec<String>,
+    restart: bool,
     child: Option<ChildProcess>,
+    /// How the last instance ended.
+    pub last_exit: Option<Exit>,
     restart_at: Option<std::time::Instant>,
     backoff: Duration,
     /// Times it was started again.
@@ -308,11 +311,23 @@ pub struct Auxiliary {
 }
 
 impl Auxiliary {
-    /// Starts `path` with `args`.
+    /// Starts `path` with `args`; it is started again whenever it dies.
     pub fn spawn(path: &Path, args: &[String]) -> Result<Self, String> {
+        Self::start_new(path, args, true)
+    }
+
+    /// Starts `path` with `args` once: a death is reaped and not followed by a restart (the
+    /// flight logger: a new instance could not continue the file the dead one was writing).
+    pub fn spawn_once(path: &Path, args: &[String]) -> Result<Self, String> {
+        Self::start_new(path, args, false)
+    }
+
+    fn start_new(path: &Path, args: &[String], restart: bool) -> Result<Self, String> {
         let mut a = Self {
             path: path.to_path_buf(),
             args: args.to_vec(),
+            restart,
+            last_exit: None,
             child: None,
             restart_at: None,
             backoff: Duration::from_millis(200),
@@ -353,17 +368,22 @@ impl Auxiliary {
         if let Some(child) = self.child.as_mut()
             && let Some(exit) = child.poll()
         {
+            let name = self
+                .path
+                .file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            let pid = child.pid;
+            self.child = None;
+            self.last_exit = Some(exit);
+            sweep();
+            if !self.restart {
+                return Some(format!("{name} (pid {pid}) {}", exit.describe()));
+            }
             let line = format!(
-                "{} (pid {}) {}; restarting in {} ms",
-                self.path
-                    .file_name()
-                    .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
-                child.pid,
+                "{name} (pid {pid}) {}; restarting in {} ms",
                 exit.describe(),
                 self.backoff.as_millis()
             );
-            self.child = None;
-            sweep();
             self.restart_at = Some(std::time::Instant::now() + self.backoff);
             self.backoff = (self.backoff * 2).min(Duration::from_secs(5));
             return Some(line);
@@ -385,7 +405,11 @@ impl Auxiliary {
     /// Stops it (SIGTERM, then SIGKILL after `grace`) and reaps it.
     pub fn stop(&mut self, grace: Duration) -> Option<Exit> {
         self.restart_at = None;
-        self.child.as_mut().map(|c| c.stop(grace))
+        let exit = self.child.as_mut().map(|c| c.stop(grace));
+        if exit.is_some() {
+            self.last_exit = exit;
+        }
+        exit
     }
 }
 

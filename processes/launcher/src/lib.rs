@@ -6,6 +6,7 @@
 
 pub mod chaos;
 pub mod children;
+pub mod flight_log;
 pub mod report;
 pub mod summary;
 pub mod supervisor;
@@ -51,6 +52,8 @@ pub struct FlyOptions {
     /// Run the ground-station endpoint in a real-time flight when `[gcs] enabled` says so
     /// (benchmarks turn it off so that it does not load the machine they measure).
     pub allow_gcs: bool,
+    /// Write the flight log (ULog, `rtflight-logger`) to this file; `None`: no log.
+    pub log: Option<PathBuf>,
 }
 
 /// Who flies the vehicle (`rtflight fly --operator`).
@@ -132,6 +135,8 @@ pub struct FlyReport {
     pub gcs_pids: Vec<i32>,
     /// A ground station's flight ended landed and disarmed.
     pub operator_landed: bool,
+    /// The flight log, if one was written.
+    pub log: Option<flight_log::LogReport>,
 }
 
 impl FlyReport {
@@ -215,6 +220,12 @@ impl FlyReport {
                 .map_or(serde_json::Value::Null, Into::into),
         );
         m.insert("latency".into(), self.latency.clone());
+        m.insert(
+            "log".into(),
+            self.log
+                .as_ref()
+                .map_or(serde_json::Value::Null, flight_log::LogReport::to_json),
+        );
         serde_json::Value::Object(m)
     }
 
@@ -275,6 +286,9 @@ impl FlyReport {
             println!("failsafes engaged: {}", list.join(", "));
         }
         print!("{}", self.latency_table);
+        if let Some(l) = &self.log {
+            println!("{}", l.line());
+        }
         if let Some(f) = &self.failure {
             println!("failure: {f}");
         }
@@ -334,6 +348,7 @@ struct Plan {
     binaries: Vec<(Role, PathBuf)>,
     gcs_binary: Option<PathBuf>,
     world_binary: Option<PathBuf>,
+    logger_binary: Option<PathBuf>,
 }
 
 /// Phase 1 of [`fly`]: configuration, mission, the options' consistency, and every binary.
@@ -387,6 +402,31 @@ fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
     } else {
         None
     };
+    let logger_binary = match &options.log {
+        Some(path) => {
+            // The file must be writable before anything starts (the logger truncates it).
+            if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+                std::fs::create_dir_all(parent).map_err(|e| {
+                    LaunchError(format!(
+                        "cannot create {} for the log: {e}",
+                        parent.display()
+                    ))
+                })?;
+            }
+            std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(path)
+                .map_err(|e| {
+                    LaunchError(format!("cannot write the log {}: {e}", path.display()))
+                })?;
+            Some(
+                children::binary_named(&dir, "rtflight-logger", Role::Commander)
+                    .map_err(LaunchError)?,
+            )
+        }
+        None => None,
+    };
     Ok(Plan {
         config,
         mission,
@@ -395,6 +435,7 @@ fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
         binaries,
         gcs_binary,
         world_binary,
+        logger_binary,
     })
 }
 
@@ -493,11 +534,23 @@ fn collect_exits(supervisor: &Supervisor, report: &mut FlyReport) {
 
 /// Phase 3 of [`fly`]: waits until every process is ready, the supervisor gives up, a stop is
 /// requested or [`READY_TIMEOUT`] passes (the last three are the report's failure).
-fn wait_ready(supervisor: &mut Supervisor, monitor: &Monitor, report: &mut FlyReport) {
+fn wait_ready(
+    supervisor: &mut Supervisor,
+    monitor: &Monitor,
+    logger: Option<&flight_log::FlightLogger>,
+    report: &mut FlyReport,
+) {
     let started = Instant::now();
     loop {
         supervisor.poll(SUPERVISION_TICK);
         monitor.drain();
+        if let Some(exit) = logger.and_then(flight_log::FlightLogger::ended) {
+            report.failure = Some(format!(
+                "rtflight-logger {} before the flight started",
+                exit.describe()
+            ));
+            break;
+        }
         if let Some(Verdict::GaveUp { reason, .. }) = &supervisor.verdict {
             report.failure = Some(format!("{reason} before the flight started"));
             break;
@@ -506,14 +559,19 @@ fn wait_ready(supervisor: &mut Supervisor, monitor: &Monitor, report: &mut FlyRe
             report.interrupted = Some(signals::stop_signal());
             break;
         }
-        if supervisor.all_ready() {
+        if supervisor.all_ready() && logger.is_none_or(flight_log::FlightLogger::ready) {
             break;
         }
         if started.elapsed() > READY_TIMEOUT {
             report.failure = Some(format!(
                 "not ready after {} s: {}",
                 READY_TIMEOUT.as_secs(),
-                supervisor.not_ready().join(", ")
+                supervisor
+                    .not_ready()
+                    .into_iter()
+                    .chain(logger.filter(|l| !l.ready()).map(|_| "logger"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ));
             break;
         }
@@ -536,6 +594,7 @@ fn arm_start_and_supervise(
     supervisor: &mut Supervisor,
     monitor: &Monitor,
     gcs: &mut Option<children::Auxiliary>,
+    logger: &mut Option<flight_log::FlightLogger>,
     ports: &FlightPorts,
     max_steps: u64,
     waypoints: usize,
@@ -575,6 +634,11 @@ fn arm_start_and_supervise(
             && let Some(line) = g.poll(|| {
                 ports.node.try_cleanup_dead_nodes();
             })
+        {
+            eprintln!("rtflight: {line}");
+        }
+        if let Some(l) = logger.as_mut()
+            && let Some(line) = l.poll(supervisor, ports.node)
         {
             eprintln!("rtflight: {line}");
         }
@@ -787,6 +851,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         binaries,
         gcs_binary,
         world_binary,
+        logger_binary,
     } = validate(options)?;
     let vehicle = config.vehicle.name.clone();
     let node =
@@ -838,6 +903,28 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         &mut supervisor,
         &monitor,
     )?;
+    // The flight logger, beside the loop: its death costs the log and nothing else.
+    let mut logger = match (&logger_binary, &options.log) {
+        (Some(binary), Some(path)) => {
+            match flight_log::FlightLogger::spawn(binary, &options.stack, path, &node, &vehicle) {
+                Ok(l) => Some(l),
+                Err(e) => {
+                    if let Some(g) = gcs.as_mut() {
+                        g.stop(STOP_GRACE);
+                    }
+                    supervisor.stop_all(STOP_GRACE, || monitor.drain());
+                    if let Some(w) = world.as_mut() {
+                        w.stop(STOP_GRACE);
+                    }
+                    return Err(LaunchError(e));
+                }
+            }
+        }
+        _ => None,
+    };
+    if let Some(l) = logger.as_ref() {
+        supervisor.set_logger(l.pid());
+    }
     let mut report = FlyReport {
         summary: FlightSummary::new(&mission.name, mission.mission.len() as u32),
         realtime: options.stack.realtime,
@@ -856,10 +943,11 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         gcs_restarts: None,
         gcs_pids: Vec::new(),
         operator_landed: false,
+        log: None,
     };
 
     // 3. Wait until every process is ready.
-    wait_ready(&mut supervisor, &monitor, &mut report);
+    wait_ready(&mut supervisor, &monitor, logger.as_ref(), &mut report);
 
     // 4. Arm and start, then supervise.
     let max_steps = options.duration.map_or(0, |d| {
@@ -876,6 +964,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             &mut supervisor,
             &monitor,
             &mut gcs,
+            &mut logger,
             &ports,
             max_steps,
             mission.mission.len(),
@@ -908,6 +997,8 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         max_steps,
         &mut report,
     );
+    // The logger first: it reads the last samples while their publishers are up.
+    report.log = logger.map(|l| l.stop(&mut supervisor));
     if let Some(g) = gcs.as_mut() {
         g.stop(STOP_GRACE);
         report.gcs_restarts = Some(g.restarts);

@@ -401,6 +401,7 @@ pub struct Supervisor {
     options: SupervisorOptions,
     generation: u64,
     disarm: bool,
+    logger_pid: u32,
     state_out: msg::Pub<SupervisorState>,
     last_state_ns: u64,
     state_dirty: bool,
@@ -462,6 +463,7 @@ impl Supervisor {
             options,
             generation: 1,
             disarm: false,
+            logger_pid: 0,
             state_out: msg::publisher(node, vehicle, SupervisorState::NAME)?,
             last_state_ns: 0,
             state_dirty: true,
@@ -1120,6 +1122,7 @@ impl Supervisor {
         let mut state = SupervisorState {
             generation: self.generation,
             disarm: self.disarm,
+            logger_pid: self.logger_pid,
             ..SupervisorState::default()
         };
         for slot in &self.slots {
@@ -1141,6 +1144,16 @@ impl Supervisor {
             ..msg::Header::default()
         };
         let _ = msg::send(&self.state_out, header, &state);
+    }
+
+    /// The flight logger's pid while it runs (`None`: none, or it died): the lockstep plant
+    /// waits for a live logger only.
+    pub fn set_logger(&mut self, pid: Option<i32>) {
+        let pid = pid.map_or(0, |p| p as u32);
+        if pid != self.logger_pid {
+            self.logger_pid = pid;
+            self.state_dirty = true;
+        }
     }
 
     /// Stops every child: the plant first (no more steps), then the rest; reaps them all.

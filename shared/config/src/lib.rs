@@ -159,6 +159,7 @@ macro_rules! each_section {
             stack: StackSection,
             simulator_mavlink: SimulatorMavlinkSection,
             gcs: GcsSection,
+            logger: LoggerSection,
             schedule: ScheduleSection,
             plant: PlantSection,
             estimator: EstimatorSection,
@@ -177,6 +178,69 @@ macro_rules! each_section {
             $body
         }
     )*};
+}
+
+/// `[logger]`: its own keys, and the per-topic intervals of `[logger.interval_ms]` (PX4
+/// topic names; an unknown name, a negative or non-integral interval is an error).
+type LoggerTables = (
+    Option<toml::Table>,
+    [u64; rtflight_ulog::topics::Topic::ALL.len()],
+);
+
+fn read_logger(table: Option<&toml::Table>, file: &str) -> Result<LoggerTables, ConfigError> {
+    use rtflight_ulog::topics::Topic;
+    let mut intervals = [0u64; Topic::ALL.len()];
+    let Some(table) = table else {
+        return Ok((None, intervals));
+    };
+    match table.get("interval_ms") {
+        None => {}
+        Some(toml::Value::Table(t)) => {
+            for (name, value) in t {
+                let at = format!("[logger.interval_ms] {name}");
+                let topic = Topic::ALL
+                    .into_iter()
+                    .find(|topic| topic.name() == name)
+                    .ok_or_else(|| {
+                        let names: Vec<&str> = Topic::ALL.iter().map(|t| t.name()).collect();
+                        ConfigError::new(
+                            file,
+                            &at,
+                            format!(
+                                "is not a logged topic (expected one of {})",
+                                names.join(", ")
+                            ),
+                        )
+                    })?;
+                let ms = value
+                    .as_integer()
+                    .filter(|ms| (0..=3_600_000).contains(ms))
+                    .ok_or_else(|| {
+                        ConfigError::new(
+                            file,
+                            &at,
+                            format!(
+                                "= {value} must be a whole number of milliseconds in [0, 3600000]"
+                            ),
+                        )
+                    })?;
+                intervals[topic as usize] = ms as u64 * 1000;
+            }
+        }
+        Some(other) => {
+            return Err(ConfigError::new(
+                file,
+                "[logger.interval_ms]",
+                format!("must be a table, not {}", other.type_str()),
+            ));
+        }
+    }
+    let own = table
+        .iter()
+        .filter(|(k, _)| k.as_str() != "interval_ms")
+        .map(|(k, v)| (k.clone(), v.clone()))
+        .collect();
+    Ok((Some(own), intervals))
 }
 
 /// A validated configuration.
@@ -212,6 +276,11 @@ pub struct Config {
     pub simulator_mavlink: SimulatorMavlinkSection,
     /// `[gcs]`: the ground-station endpoint.
     pub gcs: GcsSection,
+    /// `[logger]`: the flight logger.
+    pub logger: LoggerSection,
+    /// `[logger.interval_ms]`: the least interval between two logged samples of a topic [µs],
+    /// indexed by `rtflight_ulog::topics::Topic as usize` (0: every sample).
+    pub log_intervals_us: [u64; rtflight_ulog::topics::Topic::ALL.len()],
     /// `[runtime]`.
     pub runtime: RuntimeSection,
     /// `[runtime.<role>]` placement, indexed by `Role as usize`.
@@ -220,9 +289,10 @@ pub struct Config {
     pub supervision: [Supervision; 7],
 }
 
-const SECTIONS: [&str; 14] = [
+const SECTIONS: [&str; 15] = [
     "vehicle",
     "gcs",
+    "logger",
     "stack",
     "simulator",
     "schedule",
@@ -333,6 +403,7 @@ impl Config {
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect()
         });
+        let (logger_own, log_intervals_us) = read_logger(t("logger")?, file)?;
         let simulator_table = t("simulator")?;
         let mut simulator_mavlink = None;
         for (key, value) in simulator_table.into_iter().flatten() {
@@ -359,6 +430,8 @@ impl Config {
             stack: StackSection::read(t("stack")?, file)?,
             simulator_mavlink: SimulatorMavlinkSection::read(simulator_mavlink.as_ref(), file)?,
             gcs: GcsSection::read(t("gcs")?, file)?,
+            logger: LoggerSection::read(logger_own.as_ref(), file)?,
+            log_intervals_us,
             vehicle: VehicleSection::read(t("vehicle")?, file)?,
             schedule: ScheduleSection::read(t("schedule")?, file)?,
             plant: PlantSection::read(t("plant")?, file)?,
@@ -797,6 +870,7 @@ impl Config {
             stack,
             simulator_mavlink,
             gcs,
+            logger,
             schedule,
             plant,
             estimator,

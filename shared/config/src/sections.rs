@@ -384,6 +384,22 @@ param_section! {
 }
 
 param_section! {
+    /// `[logger]`: the flight logger `rtflight-logger` (PX4's `logger` module). Per-topic
+    /// decimation is the table `[logger.interval_ms]`: PX4 topic name = least interval [ms]
+    /// between two logged samples (PX4 `logger_topics.txt`); a topic not listed is logged at
+    /// its full rate.
+    pub struct LoggerSection in "logger" {
+        /// `rtflight fly` writes a flight log (`fly --log FILE` or `--no-log` decide per flight).
+        log_flights: bool = true, [0, 1], "";
+        /// Where `fly` puts the logs it names itself (relative to the working directory).
+        dir: String = "logs".to_owned(), [0, 0], "";
+        /// The logger's write buffer [KiB] between receiving and the disk: in real time, data
+        /// that finds it full is dropped and counted (a ULog dropout), never waited for.
+        buffer_kib: u32 = 8192, [64, 1048576], "";
+    }
+}
+
+param_section! {
     /// `[gcs]`: the ground-station endpoint `rtflight-gcs` (PX4's `mavlink` module).
     pub struct GcsSection in "gcs" {
         /// Run the endpoint with real-time flights (`fly --operator gcs` always runs it).

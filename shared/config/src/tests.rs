@@ -613,3 +613,44 @@ fn every_section_of_the_file_is_in_the_parameter_view() {
         );
     }
 }
+
+#[test]
+fn logger_intervals_are_read_per_px4_topic() {
+    use rtflight_ulog::topics::Topic;
+    let c = parse("[logger]\nbuffer_kib = 1024\n[logger.interval_ms]\nvehicle_attitude = 20\n")
+        .unwrap();
+    assert_eq!(c.logger.buffer_kib, 1024);
+    assert!(c.logger.log_flights);
+    assert_eq!(c.log_intervals_us[Topic::VehicleAttitude as usize], 20_000);
+    assert_eq!(
+        c.log_intervals_us.iter().filter(|i| **i != 0).count(),
+        1,
+        "every other topic is logged at its full rate"
+    );
+    assert_eq!(
+        Config::embedded_default().unwrap().log_intervals_us,
+        [0; Topic::ALL.len()]
+    );
+}
+
+#[test]
+fn bad_logger_settings_name_the_key_and_reason() {
+    let err = |text: &str| parse(text).unwrap_err().to_string();
+    let e = err("[logger.interval_ms]\nvehicle_atitude = 20\n");
+    assert!(e.contains("[logger.interval_ms] vehicle_atitude"), "{e}");
+    assert!(e.contains("is not a logged topic"), "{e}");
+    assert!(e.contains("vehicle_attitude"), "{e}");
+    let e = err("[logger.interval_ms]\nvehicle_attitude = -1\n");
+    assert!(e.contains("whole number of milliseconds"), "{e}");
+    let e = err("[logger.interval_ms]\nvehicle_attitude = 2.5\n");
+    assert!(e.contains("whole number of milliseconds"), "{e}");
+    let e = err("[logger]\ninterval_ms = 3\n");
+    assert!(
+        e.contains("[logger.interval_ms]") && e.contains("must be a table"),
+        "{e}"
+    );
+    let e = err("[logger]\nbuffer_kib = 1\n");
+    assert!(e.contains("buffer_kib"), "{e}");
+    let e = err("[logger]\nlog_flight = true\n");
+    assert!(e.contains("log_flight"), "{e}");
+}

@@ -68,6 +68,11 @@ macro_rules! wire {
             type Value = $value;
             const TOPIC: Option<Topic> = $topic;
             const NAME: &'static str = $service;
+            const SHAPE: crate::Shape = if <Self as Wire>::TOPIC.is_some() {
+                crate::Shape::TOPIC
+            } else {
+                crate::Shape::LATEST_VALUE
+            };
             fn header(&self) -> &Header {
                 &self.header
             }

@@ -18,6 +18,7 @@ use rtflight_laws::stages::Tuning;
 const PLAN_READERS: Shape = Shape {
     max_subscribers: 8,
     buffer: 1,
+    max_buffer: 1,
     history: 1,
 };
 

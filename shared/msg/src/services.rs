@@ -51,6 +51,10 @@ pub fn progress_suffix(role: Role) -> String {
     format!("progress/{}", role.name())
 }
 
+/// Service suffix of the flight logger's lockstep progress: the last step it has received
+/// (everything published before it is out of its receive queues).
+pub const LOGGER_PROGRESS: &str = "progress/logger";
+
 /// Service suffix of the per-role status topic.
 pub fn status_suffix(role: Role) -> String {
     format!("status/{}", role.name())
@@ -73,8 +77,11 @@ pub const MAX_PUBLISHERS: usize = 3;
 pub struct Shape {
     /// Most subscribers.
     pub max_subscribers: usize,
-    /// Receive queue per subscriber.
+    /// Receive queue of an ordinary subscriber.
     pub buffer: usize,
+    /// The longest receive queue a subscriber may ask for (the flight logger's). It sizes every
+    /// publisher's data segment: max subscribers × (this + 2) samples.
+    pub max_buffer: usize,
     /// Samples a late joiner receives.
     pub history: usize,
 }
@@ -84,13 +91,21 @@ impl Shape {
     pub const LATEST_VALUE: Shape = Shape {
         max_subscribers: MAX_SUBSCRIBERS,
         buffer: 1,
+        max_buffer: 1,
         history: 1,
+    };
+    /// The data topics: latest-value for the stages, and a queue of [`LOG_QUEUE`] samples for
+    /// the flight logger, which records every sample.
+    pub const TOPIC: Shape = Shape {
+        max_buffer: LOG_QUEUE,
+        ..Shape::LATEST_VALUE
     };
     /// Event streams (failsafe transitions): a queue, so no transition is lost between two
     /// reads of the supervisor; no history.
     pub const QUEUE: Shape = Shape {
         max_subscribers: 4,
         buffer: 64,
+        max_buffer: 64,
         history: 0,
     };
     /// Large latest-value messages read by the supervisor and one peer (checkpoints, the
@@ -98,9 +113,17 @@ impl Shape {
     pub const FEW_READERS: Shape = Shape {
         max_subscribers: 4,
         buffer: 1,
+        max_buffer: 1,
         history: 1,
     };
 }
+
+/// The flight logger's receive queue per data topic [samples]: in real time it drains every
+/// 10 ms (8 steps at 800 Hz), in lockstep the plant holds the flight while the logger is more
+/// than [`LOG_LAG_STEPS`] behind, so no sample is lost to the queue.
+pub const LOG_QUEUE: usize = 128;
+/// Lockstep: how many steps the logger may trail the plant before the plant waits for it.
+pub const LOG_LAG_STEPS: u64 = 64;
 
 /// Opens (or creates) the publish-subscribe service `suffix` of `vehicle` for payload `T`.
 pub fn open_pubsub<T: Wire>(
@@ -120,7 +143,7 @@ pub fn open_pubsub<T: Wire>(
         .max_subscribers(T::SHAPE.max_subscribers)
         .max_nodes(T::SHAPE.max_subscribers + 16)
         .history_size(T::SHAPE.history)
-        .subscriber_max_buffer_size(T::SHAPE.buffer)
+        .subscriber_max_buffer_size(T::SHAPE.max_buffer)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| ipc_err(&name, "open or create publish-subscribe service", e))
@@ -145,10 +168,21 @@ pub fn subscriber<T: Wire>(
     vehicle: &str,
     suffix: &str,
 ) -> Result<Sub<T>, IpcError> {
+    queue_subscriber(node, vehicle, suffix, T::SHAPE.buffer)
+}
+
+/// A subscriber of `T` on `suffix` with a receive queue of `buffer` samples (at most the
+/// shape's `max_buffer`): the flight logger's, which must see every sample.
+pub fn queue_subscriber<T: Wire>(
+    node: &Node<ipc::Service>,
+    vehicle: &str,
+    suffix: &str,
+    buffer: usize,
+) -> Result<Sub<T>, IpcError> {
     let service = open_pubsub::<T>(node, vehicle, suffix)?;
     service
         .subscriber_builder()
-        .buffer_size(T::SHAPE.buffer)
+        .buffer_size(buffer)
         .create()
         .map_err(|e| ipc_err(&service_name(vehicle, suffix), "create subscriber", e))
 }

@@ -157,3 +157,34 @@ impl ProcessStatus {
 }
 
 self_valued_wire!(ProcessStatus, "status", crate::Shape::LATEST_VALUE);
+
+/// The flight logger's figures (`logger/status`, history 1), every 100 ms and when it ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.LoggerStatus")]
+pub struct LoggerStatus {
+    /// Header; `step` is the last step received.
+    pub header: Header,
+    /// Bytes in the file so far.
+    pub file_bytes: u64,
+    /// Data messages logged (handed to the writer).
+    pub messages: u64,
+    /// Bytes dropped because the write buffer was full (real time).
+    pub dropped_bytes: u64,
+    /// Dropouts written (each a run of dropped data).
+    pub dropouts: u64,
+    /// Samples lost before the logger read them (a receive queue overflowed): per-publisher
+    /// sequence gaps.
+    pub samples_lost: u64,
+    /// Most bytes the write buffer held.
+    pub buffer_high_water: u64,
+    /// [`ProcessState`] as a byte: Ready once its subscriptions are up, Running, Finished
+    /// when the file is complete and closed.
+    pub state: u8,
+    /// The file could not be written (the error is on the logger's stderr).
+    pub write_failed: bool,
+    /// Reserved, zero.
+    pub reserved: [u8; 6],
+}
+
+self_valued_wire!(LoggerStatus, "logger/status", crate::Shape::FEW_READERS);

@@ -112,7 +112,10 @@ pub struct SupervisorState {
     /// disarm the vehicle: the actuator must output disarmed values.
     pub disarm: bool,
     /// Reserved, zero.
-    pub reserved: [u8; 7],
+    pub reserved: [u8; 3],
+    /// The flight logger's pid while it runs (0: no logger, or it died). In lockstep the
+    /// plant holds the flight while a live logger trails ([`crate::LOG_LAG_STEPS`]).
+    pub logger_pid: u32,
 }
 
 impl SupervisorState {

@@ -495,8 +495,11 @@ impl Process {
                 supervision.input_transitions(inputs, &mut reported_stale, k, now_wall);
                 let mut ctx = StepContext {
                     step: k,
+                    // No sensor sample originates an idle step's outputs: they carry the
+                    // time they are made (a log shows them where they happened).
                     origin: Origin {
                         step: k,
+                        timestamp_ns: now_wall,
                         ..Origin::default()
                     },
                     now_ns: now_wall,

@@ -6,6 +6,7 @@
 pub mod clock;
 pub mod harness;
 pub mod lockstep_faults;
+pub mod logger_gate;
 pub mod process;
 pub mod realtime;
 pub mod signals;

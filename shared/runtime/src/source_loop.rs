@@ -13,6 +13,7 @@
 
 use crate::clock::{max_rss_kib, monotonic_ns, process_cpu_time_ns, sleep_until_ns};
 use crate::lockstep_faults::LockstepFaults;
+use crate::logger_gate::LoggerGate;
 use crate::process::{Input, InputPort, Mode, Origin, Output, Process, StartError};
 use crate::signals;
 use crate::supervision::SupervisionPorts;
@@ -174,6 +175,14 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
     } else {
         Some(LockstepFaults::new(p)?)
     };
+    let mut logger_gate = if realtime {
+        None
+    } else {
+        Some(LoggerGate::new(
+            p,
+            u64::from(p.config.runtime.lockstep_timeout_ms) * 1_000_000,
+        )?)
+    };
     let publish_status = |status: &mut ProcessStatus, recorder: &FlightRecorder, step: u64| {
         status.cpu_time_ns = process_cpu_time_ns();
         status.max_rss_kib = max_rss_kib();
@@ -255,6 +264,12 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
             if !f.before_step(p, k, &mut supervision) {
                 break;
             }
+        }
+        if let Some(gate) = logger_gate.as_mut() {
+            let steps_run = status.steps_run;
+            gate.hold(p, k, &mut supervision, |s| {
+                s.heartbeat(monotonic_ns(), k, steps_run);
+            });
         }
         // Sample and publish step k.
         let step_start = monotonic_ns();
@@ -437,6 +452,9 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
         k += 1;
     }
     source.finish();
+    if let Some(line) = logger_gate.as_ref().and_then(LoggerGate::summary) {
+        eprintln!("{}: {line}", p.name());
+    }
     if let Some(w) = writer.take() {
         metrics.dropped_rows = w.dropped();
         w.finish().map_err(StartError::Other)?;

@@ -96,3 +96,64 @@ impl StatusEvents {
         Ok(())
     }
 }
+
+/// Turns a flight's samples into log data, step by step: `rtflight sim` and the logger
+/// process both run it, so their logs of the same flight are the same bytes. A topic with an
+/// interval (`[logger.interval_ms]`) is logged when its sample time is at least that long
+/// after the last logged one (PX4's logger does the same with wall time; the sample time
+/// keeps a lockstep log deterministic). The logged messages come from every status sample.
+#[derive(Debug)]
+pub struct StepLogger {
+    payload: Payload,
+    events: StatusEvents,
+    intervals_us: [u64; Topic::ALL.len()],
+    last_logged_us: [Option<u64>; Topic::ALL.len()],
+    /// Data messages written.
+    pub messages: u64,
+}
+
+impl StepLogger {
+    /// Logs topic `t` at most every `intervals_us[t as usize]` µs (0: every sample).
+    pub fn new(intervals_us: [u64; Topic::ALL.len()]) -> Self {
+        Self {
+            payload: Payload::with_capacity(256),
+            events: StatusEvents::default(),
+            intervals_us,
+            last_logged_us: [None; Topic::ALL.len()],
+            messages: 0,
+        }
+    }
+
+    /// Appends to `out` every topic `store` holds from `step`, and the logged messages its
+    /// status sample gives rise to.
+    pub fn step(
+        &mut self,
+        out: &mut Vec<u8>,
+        step: u64,
+        store: &rtflight_laws::sim::TopicStore,
+    ) -> Result<(), TooLong> {
+        for topic in Topic::ALL {
+            if !topics::encode_from_store(topic, store, step, &mut self.payload) {
+                continue;
+            }
+            let i = topic as usize;
+            // Every payload starts with its `timestamp` [µs].
+            let t = self
+                .payload
+                .bytes()
+                .first_chunk::<8>()
+                .map_or(0, |b| u64::from_le_bytes(*b));
+            let interval = self.intervals_us[i];
+            if interval > 0 && self.last_logged_us[i].is_some_and(|last| t < last + interval) {
+                continue;
+            }
+            self.last_logged_us[i] = Some(t);
+            write_data(out, topic, &self.payload)?;
+            self.messages += 1;
+        }
+        if let Some(s) = store.status.as_ref().filter(|s| s.step == step) {
+            self.events.observe(out, s.timestamp_ns / 1000, &s.value)?;
+        }
+        Ok(())
+    }
+}

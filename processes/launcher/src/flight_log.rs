@@ -1,0 +1,243 @@
+//! The flight logger beside the stack (`rtflight-logger`): started once per flight, never
+//! restarted (a new instance could not continue the dead one's file), waited for before the
+//! go so that it sees the flight from its first step, stopped first at the end so that it
+//! reads the last samples while their publishers are still up. Its death costs the rest of
+//! the log and nothing else: the supervisor stops reporting it alive, and the lockstep plant
+//! stops waiting for it.
+
+use crate::children::{self, Exit};
+use crate::supervisor::Supervisor;
+use iceoryx2::prelude::*;
+use rtflight_msg as msg;
+use rtflight_msg::{ProcessState, Wire};
+use rtflight_runtime::{Input, InputPort, StackArgs};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// The logger writes out its buffer (up to `[logger] buffer_kib`) before it exits.
+const STOP_GRACE: Duration = Duration::from_secs(20);
+
+/// What became of a flight's log.
+#[derive(Debug, Clone)]
+pub struct LogReport {
+    /// The file.
+    pub path: PathBuf,
+    /// The logger's last figures.
+    pub status: Option<msg::LoggerStatus>,
+    /// How the logger ended.
+    pub exit: Option<Exit>,
+    /// It died before the flight ended: the log stops there.
+    pub died_in_flight: bool,
+}
+
+impl LogReport {
+    /// The JSON object of `fly --json`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let s = self.status.unwrap_or_default();
+        serde_json::json!({
+            "path": self.path.display().to_string(),
+            "file_bytes": s.file_bytes,
+            "messages": s.messages,
+            "dropped_bytes": s.dropped_bytes,
+            "dropouts": s.dropouts,
+            "samples_lost": s.samples_lost,
+            "buffer_high_water_bytes": s.buffer_high_water,
+            "write_failed": s.write_failed,
+            "complete": self.complete(),
+            "died_in_flight": self.died_in_flight,
+            "cpu_time_s": self.exit.map(|e| e.cpu_time_s),
+            "max_rss_kib": self.exit.map(|e| e.max_rss_kib),
+            "exit": self.exit.map(|e| e.describe()),
+        })
+    }
+
+    /// The logger closed the file after the flight with nothing dropped or lost.
+    pub fn complete(&self) -> bool {
+        !self.died_in_flight
+            && self.status.is_some_and(|s| {
+                s.state == ProcessState::Finished as u8
+                    && s.dropped_bytes == 0
+                    && s.samples_lost == 0
+                    && !s.write_failed
+            })
+    }
+
+    /// One line for the summary.
+    pub fn line(&self) -> String {
+        let s = self.status.unwrap_or_default();
+        let mut line = format!(
+            "log: {} ({:.1} MB, {} messages",
+            self.path.display(),
+            s.file_bytes as f64 * 1e-6,
+            s.messages
+        );
+        if s.dropped_bytes > 0 || s.samples_lost > 0 {
+            line += &format!(
+                "; dropped {} bytes in {} dropouts, {} samples lost before reading",
+                s.dropped_bytes, s.dropouts, s.samples_lost
+            );
+        }
+        if let Some(e) = self.exit {
+            line += &format!("; logger CPU {:.2} s", e.cpu_time_s);
+        }
+        line += ")";
+        if self.died_in_flight {
+            line += &format!(
+                "; the logger {} during the flight: the log ends there",
+                self.exit
+                    .map_or_else(|| "ended".to_owned(), |e| e.describe())
+            );
+        }
+        line
+    }
+}
+
+/// The running logger.
+pub struct FlightLogger {
+    path: PathBuf,
+    child: children::Auxiliary,
+    status: Input<msg::LoggerStatus>,
+    died_in_flight: bool,
+}
+
+impl FlightLogger {
+    /// Starts `binary` writing `path` for the stack `stack` describes.
+    pub fn spawn(
+        binary: &Path,
+        stack: &StackArgs,
+        path: &Path,
+        node: &Node<ipc::Service>,
+        vehicle: &str,
+    ) -> Result<Self, String> {
+        let status = rtflight_runtime::process::subscribe_standalone::<msg::LoggerStatus>(
+            node,
+            vehicle,
+            msg::LoggerStatus::NAME,
+        )
+        .map_err(|e| e.to_string())?;
+        let mut args = StackArgs {
+            trajectory: None,
+            ..stack.clone()
+        }
+        .to_args();
+        args.extend(["--log".to_owned(), path.display().to_string()]);
+        Ok(Self {
+            path: path.to_path_buf(),
+            child: children::Auxiliary::spawn_once(binary, &args)?,
+            status,
+            died_in_flight: false,
+        })
+    }
+
+    /// The live instance's pid.
+    pub fn pid(&self) -> Option<i32> {
+        self.child.pid()
+    }
+
+    /// Its subscriptions are up (it has said so).
+    pub fn ready(&self) -> bool {
+        self.status.drain();
+        self.status
+            .latest_received()
+            .is_some_and(|s| s.value.state >= ProcessState::Ready as u8)
+    }
+
+    /// It has ended (before being stopped: it died, or could not start).
+    pub fn ended(&self) -> Option<Exit> {
+        self.child.last_exit
+    }
+
+    /// Reaps a dead logger and tells the supervisor (which tells the plant); returns a line
+    /// for the log when it died.
+    pub fn poll(
+        &mut self,
+        supervisor: &mut Supervisor,
+        node: &Node<ipc::Service>,
+    ) -> Option<String> {
+        let line = self.child.poll(|| {
+            node.try_cleanup_dead_nodes();
+        });
+        if line.is_some() {
+            self.died_in_flight = true;
+        }
+        supervisor.set_logger(self.child.pid());
+        line.map(|l| {
+            format!(
+                "{l}; the flight goes on, its log ends there: {}",
+                self.path.display()
+            )
+        })
+    }
+
+    /// Stops it (it writes out what it holds) and reports.
+    pub fn stop(mut self, supervisor: &mut Supervisor) -> LogReport {
+        supervisor.set_logger(None);
+        self.child.stop(STOP_GRACE);
+        self.status.drain();
+        LogReport {
+            path: self.path,
+            status: self.status.latest_received().map(|s| s.value),
+            exit: self.child.last_exit,
+            died_in_flight: self.died_in_flight,
+        }
+    }
+}
+
+/// `<dir>/<UTC date>_<time>_<mission>.ulg`: where `fly` puts a log it names itself.
+pub fn default_path(dir: &Path, mission: &str) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (y, mo, d) = civil_from_days((secs / 86_400) as i64);
+    let t = secs % 86_400;
+    let name: String = mission
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    dir.join(format!(
+        "{y:04}-{mo:02}-{d:02}_{:02}-{:02}-{:02}_{name}.ulg",
+        t / 3600,
+        t / 60 % 60,
+        t % 60
+    ))
+}
+
+/// The proleptic Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (yoe + era * 400 + i64::from(m <= 2), m, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn civil_dates() {
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
+        assert_eq!(civil_from_days(20_803), (2026, 12, 16));
+    }
+
+    #[test]
+    fn a_default_path_is_dated_and_names_the_mission_safely() {
+        let p = default_path(Path::new("logs"), "survey 2/b");
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(p.starts_with("logs"));
+        assert!(name.ends_with("_survey_2_b.ulg"), "{name}");
+        assert_eq!(name.len(), "2026-12-16_15-51-29_survey_2_b.ulg".len());
+    }
+}

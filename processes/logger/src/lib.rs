@@ -1,0 +1,273 @@
+//! The flight logger's parts that need no IPC: the log's definitions, the merge of every
+//! topic's received samples into step order, sequence-gap counting, and the bounded write
+//! buffer between the receiving thread and the one that writes the file (PX4's logger has the
+//! same split: `logger.cpp` fills a ring buffer, `log_writer_file.cpp` empties it).
+
+use rtflight_config::{Config, ParamNumber};
+use rtflight_laws::sim::TopicStore;
+use rtflight_laws::stages::Sample;
+use rtflight_ulog::flight_log::{Definitions, Param, StepLogger};
+use rtflight_ulog::writer::TooLong;
+use std::collections::VecDeque;
+use std::sync::{Condvar, Mutex};
+
+/// The definitions every rtflight log starts with: identity and the PX4-named parameters of
+/// `config` (the values in force).
+pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
+    Definitions {
+        start_us,
+        info: vec![
+            ("sys_name", "rtflight".to_owned()),
+            ("ver_sw", env!("CARGO_PKG_VERSION").to_owned()),
+            ("ver_hw", "SITL".to_owned()),
+        ],
+        params: config
+            .px4_params()
+            .into_iter()
+            .map(|p| {
+                let v = match p.value {
+                    ParamNumber::Real(x) => Param::F32(x),
+                    ParamNumber::Int(i) => Param::I32(i),
+                };
+                (p.name, v)
+            })
+            .collect(),
+    }
+}
+
+/// Declares [`Pending`] over the [`TopicStore`] fields the log is made of.
+macro_rules! pending {
+    ($($field:ident: $ty:ty),* $(,)?) => {
+        /// Samples received and not yet logged, per topic in arrival order (which is step
+        /// order for each publisher), and the latest logged value of each.
+        #[derive(Debug, Default)]
+        pub struct Pending {
+            $(
+                #[doc = concat!("`", stringify!($field), "` samples waiting.")]
+                pub $field: VecDeque<Sample<$ty>>,
+            )*
+            store: TopicStore,
+        }
+
+        impl Pending {
+            /// The lowest step waiting, if any.
+            pub fn first_step(&self) -> Option<u64> {
+                [$(self.$field.front().map(|s| s.step)),*].into_iter().flatten().min()
+            }
+
+            /// Samples waiting, all topics.
+            pub fn len(&self) -> usize {
+                0 $(+ self.$field.len())*
+            }
+
+            /// Nothing waiting.
+            pub fn is_empty(&self) -> bool {
+                self.len() == 0
+            }
+
+            /// Moves the samples of step `k` at the queue fronts into the store.
+            fn take_step(&mut self, k: u64) {
+                $(
+                    while self.$field.front().is_some_and(|s| s.step <= k) {
+                        self.store.$field = self.$field.pop_front();
+                    }
+                )*
+            }
+        }
+    };
+}
+
+use rtflight_laws::control::allocation::AllocatorStatus;
+use rtflight_laws::control::control_math::AttitudeSetpoint;
+use rtflight_laws::estimation::estimator::{
+    AngularVelocity, AttitudeEstimate, GlobalPosition, LocalPosition,
+};
+use rtflight_laws::mission::setpoint::PositionSetpointTriplet;
+use rtflight_laws::model::sensors::{BaroSample, GpsSample, ImuSample, MagSample};
+use rtflight_laws::stages::{
+    ActuatorOutputs, GroundTruth, MotorCommands, TorqueThrustSetpoint, VehicleStatus,
+};
+
+pending! {
+    imu: ImuSample,
+    baro: BaroSample,
+    mag: MagSample,
+    gps: GpsSample,
+    truth: GroundTruth,
+    angular_velocity: AngularVelocity,
+    attitude: AttitudeEstimate,
+    local_position: LocalPosition,
+    global_position: GlobalPosition,
+    status: VehicleStatus,
+    setpoint: PositionSetpointTriplet,
+    attitude_setpoint: AttitudeSetpoint,
+    torque_thrust: TorqueThrustSetpoint,
+    allocator_status: AllocatorStatus,
+    motors: MotorCommands,
+    outputs: ActuatorOutputs,
+}
+
+impl Pending {
+    /// Logs, in step order, every waiting sample of a step up to `last` into `out`; returns
+    /// the number of steps logged. A sample that arrives after its step was logged (real
+    /// time: a slow producer) is logged with the next batch at its own timestamp.
+    pub fn log_until(
+        &mut self,
+        last: u64,
+        logger: &mut StepLogger,
+        out: &mut Vec<u8>,
+    ) -> Result<u64, TooLong> {
+        let mut steps = 0;
+        while let Some(k) = self.first_step().filter(|k| *k <= last) {
+            self.take_step(k);
+            logger.step(out, k, &self.store)?;
+            steps += 1;
+        }
+        Ok(steps)
+    }
+}
+
+/// Counts samples lost before they were read: a publisher numbers its samples, so a jump in
+/// the sequence of the same publisher is that many samples the receive queue dropped. A new
+/// publisher (a restarted process) starts its own count.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SequenceGaps {
+    last: Option<(u32, u64)>,
+    /// Samples lost so far.
+    pub lost: u64,
+}
+
+impl SequenceGaps {
+    /// Notes a sample `sequence` of publisher `pid`.
+    pub fn observe(&mut self, pid: u32, sequence: u64) {
+        if let Some((last_pid, last_seq)) = self.last
+            && last_pid == pid
+            && sequence > last_seq + 1
+        {
+            self.lost += sequence - last_seq - 1;
+        }
+        self.last = Some((pid, sequence));
+    }
+}
+
+/// What became of a chunk handed to the [`WriteBuffer`].
+#[derive(Debug, PartialEq, Eq)]
+pub enum Push {
+    /// Queued for the writer.
+    Queued,
+    /// Dropped: the buffer was full (its bytes are counted).
+    Dropped,
+}
+
+#[derive(Debug, Default)]
+struct BufferState {
+    chunks: VecDeque<Vec<u8>>,
+    bytes: usize,
+    high_water: usize,
+    dropped_bytes: u64,
+    closed: bool,
+    spare: Vec<Vec<u8>>,
+}
+
+/// The bounded buffer between receiving and writing: chunks of whole ULog messages, at most
+/// `capacity` bytes queued. In real time a chunk that does not fit is dropped, so a slow disk
+/// never holds up the receiving side (and so never a control loop); in lockstep the pusher
+/// waits for room, and the plant waits for the logger.
+#[derive(Debug)]
+pub struct WriteBuffer {
+    state: Mutex<BufferState>,
+    changed: Condvar,
+    capacity: usize,
+}
+
+impl WriteBuffer {
+    /// A buffer of `capacity` bytes.
+    pub fn new(capacity: usize) -> Self {
+        Self {
+            state: Mutex::new(BufferState::default()),
+            changed: Condvar::new(),
+            capacity,
+        }
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, BufferState> {
+        // A panicking writer thread leaves the queue as it was: keep using it.
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// An empty chunk to fill (a recycled one when there is one).
+    pub fn chunk(&self) -> Vec<u8> {
+        let mut chunk = self.lock().spare.pop().unwrap_or_default();
+        chunk.clear();
+        chunk
+    }
+
+    /// Queues `chunk`, waiting for room if `wait`, dropping it otherwise when it does not fit.
+    /// A chunk larger than the whole buffer is queued once the buffer is empty.
+    pub fn push(&self, chunk: Vec<u8>, wait: bool) -> Push {
+        if chunk.is_empty() {
+            self.recycle(chunk);
+            return Push::Queued;
+        }
+        let mut s = self.lock();
+        let fits = |s: &BufferState| s.bytes == 0 || s.bytes + chunk.len() <= self.capacity;
+        while wait && !fits(&s) && !s.closed {
+            s = self.changed.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+        if !fits(&s) || s.closed {
+            s.dropped_bytes += chunk.len() as u64;
+            s.spare.push(chunk);
+            return Push::Dropped;
+        }
+        s.bytes += chunk.len();
+        s.high_water = s.high_water.max(s.bytes);
+        s.chunks.push_back(chunk);
+        drop(s);
+        self.changed.notify_all();
+        Push::Queued
+    }
+
+    /// The next chunk to write, waiting for one; `None` once closed and empty.
+    pub fn pop(&self) -> Option<Vec<u8>> {
+        let mut s = self.lock();
+        loop {
+            if let Some(chunk) = s.chunks.pop_front() {
+                s.bytes -= chunk.len();
+                drop(s);
+                self.changed.notify_all();
+                return Some(chunk);
+            }
+            if s.closed {
+                return None;
+            }
+            s = self.changed.wait(s).unwrap_or_else(|e| e.into_inner());
+        }
+    }
+
+    /// Gives a written chunk back for reuse.
+    pub fn recycle(&self, chunk: Vec<u8>) {
+        let mut s = self.lock();
+        if s.spare.len() < 8 {
+            s.spare.push(chunk);
+        }
+    }
+
+    /// No more chunks: the writer finishes what is queued, then `pop` returns `None`.
+    pub fn close(&self) {
+        self.lock().closed = true;
+        self.changed.notify_all();
+    }
+
+    /// Most bytes queued at once so far.
+    pub fn high_water(&self) -> usize {
+        self.lock().high_water
+    }
+
+    /// Bytes dropped so far.
+    pub fn dropped_bytes(&self) -> u64 {
+        self.lock().dropped_bytes
+    }
+}
+
+#[cfg(test)]
+mod tests;

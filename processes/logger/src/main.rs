@@ -1,0 +1,413 @@
+//! rtflight-logger: the flight logger (PX4's `logger` module). It reads every topic of the
+//! stack through its own receive queues, puts the samples in step order, and writes one ULog
+//! file per flight under PX4's topic and field names: the definitions and parameters first,
+//! then data and logged messages (mode changes, failsafes, restarts). Writing goes through a
+//! bounded buffer and its own thread; in real time a full buffer drops data (counted, and
+//! marked in the log as a dropout), so a slow disk never holds up a control loop. It is a
+//! process like the others: killing it costs the rest of the log and nothing else.
+
+use clap::Parser;
+use iceoryx2::prelude::*;
+use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::Sample;
+use rtflight_logger::{Pending, Push, SequenceGaps, WriteBuffer, definitions};
+use rtflight_msg as msg;
+use rtflight_msg::{ProcessState, Supervised, Wire};
+use rtflight_runtime::InputPort;
+use rtflight_runtime::clock::monotonic_ns;
+use rtflight_runtime::process::StackArgs;
+use rtflight_runtime::signals;
+use rtflight_ulog::flight_log::{self, StepLogger};
+use rtflight_ulog::writer::{Level, Writer};
+use std::collections::VecDeque;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::Duration;
+
+/// Between two drains in real time: 8 steps at 800 Hz, far inside the receive queue.
+const REALTIME_PERIOD: Duration = Duration::from_millis(10);
+/// Between two drains in lockstep, where the stack runs 20–30× real time.
+const LOCKSTEP_PERIOD: Duration = Duration::from_millis(1);
+/// Real time: a step is logged once the IMU is this far past it, so the slowest producer's
+/// sample of the step (the 100 Hz position loop, a few ms after the IMU) is there.
+const REALTIME_SETTLE_NS: u64 = 20_000_000;
+/// Status to the launcher.
+const STATUS_PERIOD_NS: u64 = 100_000_000;
+
+#[derive(Parser, Debug)]
+#[command(name = "rtflight-logger", about = "rtflight's flight logger (ULog)")]
+struct Args {
+    /// What is flown (the configuration gives the parameters and decimation).
+    #[command(flatten)]
+    stack: StackArgs,
+    /// The ULog file to write.
+    #[arg(long)]
+    log: PathBuf,
+}
+
+/// Declares the logger's subscriptions, one queue per topic.
+macro_rules! bus {
+    ($($field:ident: $wire:ty),* $(,)?) => {
+        struct Bus {
+            $($field: (msg::Sub<$wire>, SequenceGaps),)*
+        }
+
+        impl Bus {
+            fn open(node: &Node<ipc::Service>, vehicle: &str) -> Result<Self, msg::IpcError> {
+                Ok(Self {
+                    $($field: (
+                        msg::queue_subscriber::<$wire>(node, vehicle, <$wire>::NAME, msg::LOG_QUEUE)?,
+                        SequenceGaps::default(),
+                    ),)*
+                })
+            }
+
+            /// Moves every received sample into `pending`; the latest IMU step, if any came.
+            fn drain(&mut self, pending: &mut Pending) -> Option<u64> {
+                let mut imu = None;
+                $(
+                    let latest = receive(&self.$field.0, &mut pending.$field, &mut self.$field.1);
+                    if stringify!($field) == "imu" {
+                        imu = latest;
+                    }
+                )*
+                imu
+            }
+
+            fn samples_lost(&self) -> u64 {
+                0 $(+ self.$field.1.lost)*
+            }
+        }
+    };
+}
+
+bus! {
+    imu: msg::Imu,
+    baro: msg::Baro,
+    mag: msg::Mag,
+    gps: msg::Gps,
+    truth: msg::GroundTruth,
+    angular_velocity: msg::AngularVelocity,
+    attitude: msg::Attitude,
+    local_position: msg::LocalPosition,
+    global_position: msg::GlobalPosition,
+    status: msg::VehicleStatus,
+    setpoint: msg::PositionSetpoint,
+    attitude_setpoint: msg::AttitudeSetpoint,
+    torque_thrust: msg::TorqueThrustSetpoint,
+    allocator_status: msg::AllocatorStatus,
+    motors: msg::MotorCommands,
+    outputs: msg::ActuatorOutputs,
+}
+
+/// Takes every queued sample of `sub`; the step of the newest.
+fn receive<T: Wire>(
+    sub: &msg::Sub<T>,
+    queue: &mut VecDeque<Sample<T::Value>>,
+    gaps: &mut SequenceGaps,
+) -> Option<u64> {
+    let mut latest = None;
+    while let Ok(Some(sample)) = sub.receive() {
+        let payload: &T = &sample;
+        let h = *payload.header();
+        gaps.observe(h.publisher_pid, h.sequence);
+        queue.push_back(Sample::new(h.step, h.origin_timestamp_ns, payload.decode()));
+        latest = Some(h.step);
+    }
+    latest
+}
+
+/// Turns the supervisor's view into logged messages: restarts and given-up roles.
+#[derive(Default)]
+struct SupervisorEvents {
+    last: Option<msg::SupervisorState>,
+}
+
+impl SupervisorEvents {
+    fn observe(&mut self, out: &mut Vec<u8>, t_us: u64, s: &msg::SupervisorState) {
+        if let Some(last) = self.last.replace(*s) {
+            for role in Role::ALL {
+                let (was, now) = (last.role(role), s.role(role));
+                let text = if now.restarts > was.restarts {
+                    format!(
+                        "rtflight-{} restarted (restart {})",
+                        role.name(),
+                        now.restarts
+                    )
+                } else if now.supervised() == Supervised::GivenUp
+                    && was.supervised() != Supervised::GivenUp
+                {
+                    format!("gave up on rtflight-{}", role.name())
+                } else {
+                    continue;
+                };
+                let level = if now.supervised() == Supervised::GivenUp {
+                    Level::Error
+                } else {
+                    Level::Warning
+                };
+                let _ = flight_log::write_text(out, level, t_us, &text);
+            }
+        }
+    }
+}
+
+/// What the writer thread shares with the receiving one.
+struct Shared {
+    buffer: WriteBuffer,
+    file_bytes: AtomicU64,
+    write_failed: AtomicBool,
+}
+
+/// Empties the buffer into `file` until it is closed; on a write error it goes on emptying
+/// (so the receiving side never waits on a dead disk) and counts what it could not write.
+fn write_loop(shared: &Shared, mut file: std::fs::File, path: &std::path::Path) -> u64 {
+    let mut lost = 0u64;
+    while let Some(chunk) = shared.buffer.pop() {
+        if shared.write_failed.load(Ordering::Relaxed) {
+            lost += chunk.len() as u64;
+        } else if let Err(e) = file.write_all(&chunk) {
+            eprintln!("rtflight-logger: cannot write {}: {e}", path.display());
+            shared.write_failed.store(true, Ordering::Relaxed);
+            lost += chunk.len() as u64;
+        } else {
+            shared
+                .file_bytes
+                .fetch_add(chunk.len() as u64, Ordering::Relaxed);
+        }
+        shared.buffer.recycle(chunk);
+    }
+    if !shared.write_failed.load(Ordering::Relaxed)
+        && let Err(e) = file.sync_all()
+    {
+        eprintln!("rtflight-logger: cannot write {}: {e}", path.display());
+        shared.write_failed.store(true, Ordering::Relaxed);
+    }
+    lost
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rtflight-logger: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<(), String> {
+    let args = Args::parse();
+    signals::install();
+    signals::check_parent();
+    iceoryx2::prelude::set_log_level(LogLevel::Error);
+    let (config, _mission) =
+        rtflight_runtime::load(args.stack.config.as_deref(), args.stack.mission.as_deref())
+            .map_err(|e| e.to_string())?;
+    let lockstep = !args.stack.realtime;
+    let step_ns = config
+        .schedule()
+        .map_err(|e| e.to_string())?
+        .step_period_ns();
+    let vehicle = config.vehicle.name.clone();
+    let node = msg::create_node(&vehicle, "rtflight-logger").map_err(|e| e.to_string())?;
+    let mut bus = Bus::open(&node, &vehicle).map_err(|e| e.to_string())?;
+    let supervisor = rtflight_runtime::process::subscribe_standalone::<msg::SupervisorState>(
+        &node,
+        &vehicle,
+        msg::SupervisorState::NAME,
+    )
+    .map_err(|e| e.to_string())?;
+    let progress = msg::publisher::<msg::Progress>(&node, &vehicle, msg::LOGGER_PROGRESS)
+        .map_err(|e| e.to_string())?;
+    let status_out = msg::publisher::<msg::LoggerStatus>(&node, &vehicle, msg::LoggerStatus::NAME)
+        .map_err(|e| e.to_string())?;
+
+    let file = std::fs::File::create(&args.log)
+        .map_err(|e| format!("cannot create the log {}: {e}", args.log.display()))?;
+    let shared = Arc::new(Shared {
+        buffer: WriteBuffer::new(config.logger.buffer_kib as usize * 1024),
+        file_bytes: AtomicU64::new(0),
+        write_failed: AtomicBool::new(false),
+    });
+    // The header's timestamp is the clock the samples carry: simulated time from 0 in
+    // lockstep, CLOCK_MONOTONIC in real time.
+    let start_us = if lockstep { 0 } else { monotonic_ns() / 1000 };
+    let mut chunk = shared.buffer.chunk();
+    flight_log::write_definitions(&mut chunk, &definitions(&config, start_us))
+        .map_err(|e| e.to_string())?;
+    shared.buffer.push(chunk, true);
+    let writer = {
+        let shared = Arc::clone(&shared);
+        let path = args.log.clone();
+        std::thread::Builder::new()
+            .name("log-writer".into())
+            .spawn(move || write_loop(&shared, file, &path))
+            .map_err(|e| format!("cannot start the writer thread: {e}"))?
+    };
+
+    let mut pending = Pending::default();
+    let mut logger = StepLogger::new(config.log_intervals_us);
+    let mut events = SupervisorEvents::default();
+    let settle_steps = if lockstep {
+        1
+    } else {
+        REALTIME_SETTLE_NS.div_ceil(step_ns)
+    };
+    let mut latest_imu: Option<u64> = None;
+    let mut last_time_us = start_us;
+    // The sample time data was first dropped at, until a chunk goes through again.
+    let mut dropping_since_us: Option<u64> = None;
+    let mut dropouts = 0u64;
+    let mut last_status_ns = 0u64;
+    let publish_status =
+        |state: ProcessState, step: u64, messages: u64, lost: u64, dropouts: u64| {
+            let s = msg::LoggerStatus {
+                file_bytes: shared.file_bytes.load(Ordering::Relaxed),
+                messages,
+                dropped_bytes: shared.buffer.dropped_bytes(),
+                dropouts,
+                samples_lost: lost,
+                buffer_high_water: shared.buffer.high_water() as u64,
+                state: state as u8,
+                write_failed: shared.write_failed.load(Ordering::Relaxed),
+                ..msg::LoggerStatus::default()
+            };
+            let header = msg::Header {
+                step,
+                publish_wall_ns: monotonic_ns(),
+                publisher_pid: std::process::id(),
+                ..msg::Header::default()
+            };
+            let _ = msg::send(&status_out, header, &s);
+        };
+    publish_status(ProcessState::Ready, 0, 0, 0, 0);
+    eprintln!("rtflight-logger: writing {}", args.log.display());
+
+    loop {
+        let stopping = signals::stop_requested() || signals::orphaned();
+        let mut chunk = shared.buffer.chunk();
+        if let Some(k) = bus.drain(&mut pending) {
+            latest_imu = Some(k);
+            if let Some(s) = pending.imu.back() {
+                last_time_us = s.timestamp_ns / 1000;
+            }
+            if !lockstep {
+                let _ = msg::send(
+                    &progress,
+                    msg::Header {
+                        step: k,
+                        ..msg::Header::default()
+                    },
+                    &(),
+                );
+            }
+        }
+        if supervisor.drain().is_some()
+            && let Some(s) = supervisor.latest_received()
+        {
+            events.observe(&mut chunk, last_time_us, &s.value);
+        }
+        // Lockstep: the IMU of step k goes out once every role has finished k − 1.
+        // (A step-0 sample can come twice: before the go, and at the step.)
+        let last = if stopping {
+            Some(u64::MAX)
+        } else {
+            latest_imu.and_then(|k| k.checked_sub(settle_steps))
+        };
+        if let Some(last) = last {
+            pending
+                .log_until(last, &mut logger, &mut chunk)
+                .map_err(|e| e.to_string())?;
+        }
+        if let Some(since) = dropping_since_us
+            && !chunk.is_empty()
+        {
+            // Say how long the gap is before the data after it (ULog 'O').
+            let mut marked = shared.buffer.chunk();
+            let ms = last_time_us
+                .saturating_sub(since)
+                .div_ceil(1000)
+                .min(u64::from(u16::MAX));
+            let _ = Writer::new(&mut marked).dropout(ms as u16);
+            marked.extend_from_slice(&chunk);
+            shared.buffer.recycle(std::mem::replace(&mut chunk, marked));
+        }
+        let had_data = !chunk.is_empty();
+        match shared.buffer.push(chunk, lockstep || stopping) {
+            Push::Queued => {
+                if had_data && dropping_since_us.take().is_some() {
+                    dropouts += 1;
+                }
+            }
+            Push::Dropped => {
+                dropping_since_us.get_or_insert(last_time_us);
+            }
+        }
+        if lockstep && let Some(k) = latest_imu {
+            // Everything published before this drain is out of the receive queues.
+            let _ = msg::send(
+                &progress,
+                msg::Header {
+                    step: k,
+                    ..msg::Header::default()
+                },
+                &(),
+            );
+        }
+        let now = monotonic_ns();
+        if stopping {
+            break;
+        }
+        if now - last_status_ns >= STATUS_PERIOD_NS {
+            last_status_ns = now;
+            publish_status(
+                ProcessState::Running,
+                latest_imu.unwrap_or(0),
+                logger.messages,
+                bus.samples_lost(),
+                dropouts,
+            );
+        }
+        std::thread::sleep(if lockstep {
+            LOCKSTEP_PERIOD
+        } else {
+            REALTIME_PERIOD
+        });
+    }
+    shared.buffer.close();
+    let unwritten = writer.join().unwrap_or(0);
+    let lost = bus.samples_lost();
+    publish_status(
+        ProcessState::Finished,
+        latest_imu.unwrap_or(0),
+        logger.messages,
+        lost,
+        dropouts,
+    );
+    let bytes = shared.file_bytes.load(Ordering::Relaxed);
+    eprintln!(
+        "rtflight-logger: {}: {:.1} MB, {} messages; dropped {} bytes in {} dropouts, {} samples lost before reading{}",
+        args.log.display(),
+        bytes as f64 * 1e-6,
+        logger.messages,
+        shared.buffer.dropped_bytes(),
+        dropouts,
+        lost,
+        if unwritten > 0 {
+            format!("; {unwritten} bytes could not be written")
+        } else {
+            String::new()
+        }
+    );
+    // Let the launcher read the final status before the node goes.
+    signals::linger_for_supervisor(Duration::from_millis(200));
+    drop(node);
+    if shared.write_failed.load(Ordering::Relaxed) {
+        return Err(format!("the log {} is incomplete", args.log.display()));
+    }
+    Ok(())
+}

@@ -1,0 +1,140 @@
+use super::*;
+use rtflight_laws::math::Vec3;
+use rtflight_ulog::Ulog;
+use rtflight_ulog::flight_log::write_definitions;
+use rtflight_ulog::topics::Topic;
+
+fn imu(step: u64) -> Sample<ImuSample> {
+    Sample::new(
+        step,
+        step * 1_250_000,
+        ImuSample {
+            gyro: Vec3::new(step as f32, 0.0, 0.0),
+            accel: Vec3::new(0.0, 0.0, -9.81),
+        },
+    )
+}
+
+fn baro(step: u64) -> Sample<BaroSample> {
+    Sample::new(
+        step,
+        step * 1_250_000,
+        BaroSample {
+            altitude: step as f32,
+        },
+    )
+}
+
+fn log_of(pending: &mut Pending, last: u64, logger: &mut StepLogger) -> Ulog {
+    let mut out = Vec::new();
+    write_definitions(
+        &mut out,
+        &definitions(&Config::embedded_default().unwrap(), 0),
+    )
+    .unwrap();
+    pending.log_until(last, logger, &mut out).unwrap();
+    Ulog::parse(&out).unwrap()
+}
+
+#[test]
+fn steps_are_logged_in_step_order_whatever_order_the_topics_arrived_in() {
+    let mut pending = Pending::default();
+    // The barometer's queue is drained before the IMU's, and runs ahead of it.
+    pending.baro.extend([baro(0), baro(2), baro(4)]);
+    pending.imu.extend((0..5).map(imu));
+    let mut logger = StepLogger::new([0; Topic::ALL.len()]);
+    let log = log_of(&mut pending, 3, &mut logger);
+    let imu_t = log.topic("sensor_combined").unwrap().timestamps();
+    let baro_t = log.topic("vehicle_air_data").unwrap().timestamps();
+    assert_eq!(imu_t, vec![0, 1250, 2500, 3750]);
+    assert_eq!(baro_t, vec![0, 2500]);
+    // Step 4 waits for the next batch.
+    assert_eq!(pending.first_step(), Some(4));
+    assert_eq!(pending.len(), 2);
+    assert_eq!(logger.messages, 6);
+}
+
+#[test]
+fn a_late_sample_is_logged_with_the_next_batch_at_its_own_time() {
+    let mut pending = Pending::default();
+    pending.imu.extend((0..3).map(imu));
+    let mut logger = StepLogger::new([0; Topic::ALL.len()]);
+    let mut out = Vec::new();
+    pending.log_until(2, &mut logger, &mut out).unwrap();
+    assert!(pending.is_empty());
+    pending.baro.push_back(baro(1));
+    assert_eq!(pending.log_until(2, &mut logger, &mut out).unwrap(), 1);
+    assert!(pending.is_empty());
+}
+
+#[test]
+fn an_interval_decimates_a_topic_by_its_sample_time() {
+    let mut pending = Pending::default();
+    pending.imu.extend((0..9).map(imu));
+    let mut intervals = [0; Topic::ALL.len()];
+    // 1250 µs steps, at most one sample per 5 ms: every fourth.
+    intervals[Topic::SensorCombined as usize] = 5_000;
+    let mut logger = StepLogger::new(intervals);
+    let log = log_of(&mut pending, 8, &mut logger);
+    assert_eq!(
+        log.topic("sensor_combined").unwrap().timestamps(),
+        vec![0, 5000, 10000]
+    );
+}
+
+#[test]
+fn sequence_gaps_count_lost_samples_per_publisher() {
+    let mut gaps = SequenceGaps::default();
+    for seq in [0, 1, 2, 5, 6] {
+        gaps.observe(10, seq);
+    }
+    assert_eq!(gaps.lost, 2);
+    // A restarted publisher numbers from 0 again: no loss.
+    gaps.observe(11, 0);
+    gaps.observe(11, 1);
+    assert_eq!(gaps.lost, 2);
+}
+
+#[test]
+fn a_full_buffer_drops_without_waiting_and_counts() {
+    let buffer = WriteBuffer::new(10);
+    assert_eq!(buffer.push(vec![1; 6], false), Push::Queued);
+    assert_eq!(buffer.push(vec![2; 6], false), Push::Dropped);
+    assert_eq!(buffer.dropped_bytes(), 6);
+    assert_eq!(buffer.push(vec![3; 4], false), Push::Queued);
+    assert_eq!(buffer.high_water(), 10);
+    assert_eq!(buffer.pop(), Some(vec![1; 6]));
+    assert_eq!(buffer.pop(), Some(vec![3; 4]));
+    buffer.close();
+    assert_eq!(buffer.pop(), None);
+}
+
+#[test]
+fn a_chunk_larger_than_the_buffer_goes_through_once_it_is_empty() {
+    let buffer = WriteBuffer::new(4);
+    assert_eq!(buffer.push(vec![1; 9], false), Push::Queued);
+    assert_eq!(buffer.push(vec![2; 1], false), Push::Dropped);
+}
+
+#[test]
+fn a_waiting_push_waits_for_the_writer_and_loses_nothing() {
+    let buffer = std::sync::Arc::new(WriteBuffer::new(8));
+    let writer = {
+        let buffer = std::sync::Arc::clone(&buffer);
+        std::thread::spawn(move || {
+            let mut total = 0;
+            while let Some(c) = buffer.pop() {
+                total += c.len();
+                std::thread::sleep(std::time::Duration::from_micros(200));
+                buffer.recycle(c);
+            }
+            total
+        })
+    };
+    for _ in 0..50 {
+        assert_eq!(buffer.push(vec![0; 6], true), Push::Queued);
+    }
+    buffer.close();
+    assert_eq!(writer.join().unwrap(), 300);
+    assert_eq!(buffer.dropped_bytes(), 0);
+}
