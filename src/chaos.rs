@@ -39,6 +39,10 @@ pub struct ChaosArgs {
     /// Write chaos.json and deviation.svg (deviation over time, faults marked) here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Write the faulted flight's log (ULog) to this file: its logged messages name every
+    /// restart and given-up role.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
 }
 
 fn parse_role(s: &str) -> Result<Role, String> {
@@ -57,6 +61,7 @@ pub fn run(args: &ChaosArgs) -> Result<ExitCode, String> {
         fly: FlyOptions {
             stack: args.stack.clone(),
             report: args.report.clone(),
+            log: args.log.clone(),
             ..FlyOptions::default()
         },
         kills: args.kills,

@@ -81,7 +81,8 @@ pub enum LogCommand {
     Replay {
         /// The ULog file.
         file: PathBuf,
-        /// The law: `attitude` (PX4's attitude and rate controllers).
+        /// The law: `attitude` (PX4's attitude and rate controllers) or `position` (PX4's
+        /// position controller and mission task).
         #[arg(long, value_enum)]
         law: ReplayLaw,
         /// A parameter change, `NAME=VALUE` (PX4 name); repeatable.
@@ -109,8 +110,13 @@ pub enum LogCommand {
 /// Laws `rtflight log replay` can feed.
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ReplayLaw {
-    /// PX4's attitude and rate controllers (the attitude process).
+    /// PX4's attitude and rate controllers (the attitude process): angular velocity,
+    /// attitude, attitude setpoint, status and the allocator's feedback in; torque and thrust
+    /// setpoints out.
     Attitude,
+    /// PX4's position controller with the mission flight task (the position process): local
+    /// position, setpoint triplet and status in; the attitude setpoint out.
+    Position,
 }
 
 /// The configuration a replay builds its law from: `base`, then every parameter the log
@@ -162,19 +168,30 @@ pub fn run(command: &LogCommand) -> Result<ExitCode, String> {
         }
         LogCommand::Replay {
             file,
-            law: ReplayLaw::Attitude,
+            law,
             params,
             config,
             out,
         } => {
             let log = read(file)?;
             let config = replay_config(config.as_deref(), &log, params)?;
-            let s = crate::replay::replay_attitude(&log, &config, out)?;
+            let (s, what) = match law {
+                ReplayLaw::Attitude => (
+                    crate::replay::replay_attitude(&log, &config, out)?,
+                    ("attitude", "torque"),
+                ),
+                ReplayLaw::Position => (
+                    crate::replay::replay_position(&log, &config, out)?,
+                    ("position", "attitude quaternion"),
+                ),
+            };
             println!(
-                "replayed {} attitude steps: {} differ from the log; max |Δ torque| {:e}, max |Δ thrust| {:e}; {}",
+                "replayed {} {} steps: {} differ from the log; max |Δ {}| {:e}, max |Δ thrust| {:e}; {}",
                 s.steps,
+                what.0,
                 s.steps_differing,
-                s.max_torque_diff,
+                what.1,
+                s.max_diff,
                 s.max_thrust_diff,
                 out.display()
             );

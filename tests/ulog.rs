@@ -282,12 +282,12 @@ fn log_info_and_plot_read_a_log_and_bad_logs_are_clear_errors() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-fn replay(log: &Path, args: &[&str], out: &Path) -> String {
+fn replay(log: &Path, law: &str, args: &[&str], out: &Path) -> String {
     stdout_of(
         rtflight()
             .args(["log", "replay"])
             .arg(log)
-            .args(["--law", "attitude", "--out"])
+            .args(["--law", law, "--out"])
             .arg(out)
             .args(args),
     )
@@ -310,7 +310,7 @@ fn replaying_the_attitude_law_reproduces_the_log_bit_for_bit_and_a_changed_gain_
             .arg(&log),
     );
     let same = dir.join("same.csv");
-    let text = replay(&log, &[], &same);
+    let text = replay(&log, "attitude", &[], &same);
     assert!(text.contains(" 0 differ from the log"), "{text}");
     let rows = common::trajectory_rows(&same);
     assert!(rows.len() > 20_000, "{} steps", rows.len());
@@ -333,7 +333,12 @@ fn replaying_the_attitude_law_reproduces_the_log_bit_for_bit_and_a_changed_gain_
     }
 
     let changed = dir.join("changed.csv");
-    let text = replay(&log, &["--param", "MC_ROLLRATE_P=0.3"], &changed);
+    let text = replay(
+        &log,
+        "attitude",
+        &["--param", "MC_ROLLRATE_P=0.3"],
+        &changed,
+    );
     assert!(!text.contains(" 0 differ"), "{text}");
     let rows = common::trajectory_rows(&changed);
     let roll_moved = rows.iter().any(|r| (r[1] - r[4]).abs() > 1e-3);
@@ -466,6 +471,66 @@ fn a_lockstep_fly_log_is_the_sim_log_byte_for_byte() {
         assert!(p["topics"][t].as_u64().unwrap_or(0) > 0, "no {t}: {p}");
     }
     assert_eq!(p["csv_files"], rtflight_topic_names().len(), "{p}");
+    // Both loops replay the lockstep flight's log exactly.
+    for law in ["attitude", "position"] {
+        let text = replay(&fly_log, law, &[], &dir.join(format!("{law}.csv")));
+        assert!(text.contains(" 0 differ from the log"), "{law}: {text}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn replaying_the_position_law_reproduces_the_log_bit_for_bit_and_a_changed_gain_moves_it() {
+    // Flown with a position gain other than the default: the replay takes the log's.
+    let (_, config) = common::unique_config("ulog-replay-pos", &[("MPC_XY_P", "0.8")]);
+    let dir = config.parent().unwrap().to_path_buf();
+    let log = dir.join("flight.ulg");
+    stdout_of(
+        rtflight()
+            .args(["sim", "--config"])
+            .arg(&config)
+            .arg("--mission")
+            .arg(common::repo("config/missions/paper.toml"))
+            .arg("--log")
+            .arg(&log),
+    );
+    let same = dir.join("same.csv");
+    let text = replay(&log, "position", &[], &same);
+    assert!(text.contains(" 0 differ from the log"), "{text}");
+    let rows = common::trajectory_rows(&same);
+    // 100 Hz over the 29 s flight.
+    assert!(rows.len() > 2_500, "{} steps", rows.len());
+    for r in &rows {
+        for c in 0..4 {
+            assert_eq!(r[1 + c].to_bits(), r[5 + c].to_bits(), "q at {} s", r[0]);
+        }
+        for c in 0..3 {
+            assert_eq!(
+                r[9 + c].to_bits(),
+                r[12 + c].to_bits(),
+                "thrust at {} s",
+                r[0]
+            );
+        }
+    }
+    let changed = dir.join("changed.csv");
+    let text = replay(&log, "position", &["--param", "MPC_XY_P=1.6"], &changed);
+    assert!(!text.contains(" 0 differ"), "{text}");
+    let rows = common::trajectory_rows(&changed);
+    // The body thrust stays on the body z axis; the tilt (the quaternion) is what moves.
+    assert!(
+        rows.iter()
+            .any(|r| (1..5).any(|c| (r[c] - r[c + 4]).abs() > 1e-3)),
+        "a doubled position gain left the attitude setpoint alone"
+    );
+    // An attitude-law gain is not the position law's: bit-equal.
+    let text = replay(
+        &log,
+        "position",
+        &["--param", "MC_ROLLRATE_P=0.3"],
+        &changed,
+    );
+    assert!(text.contains(" 0 differ from the log"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -650,4 +715,110 @@ fn a_log_fly_cannot_write_is_refused_before_anything_starts() {
             .iter()
             .all(|(_, cmd)| !cmd.contains("rtflight-"))
     );
+}
+
+#[test]
+fn in_real_time_a_slow_disk_drops_log_data_counted_and_the_flight_goes_on() {
+    use std::io::Read;
+    let dir = common::temp_dir("ulog-slow");
+    // The smallest write buffer, and a "disk" that takes 4 KiB every 20 ms (200 KB/s, half
+    // of what the stack logs in real time): a FIFO read slowly.
+    let (vehicle, config) = common::unique_config("ulogslow", &[("buffer_kib", "64")]);
+    let fifo = dir.join("slow.ulg");
+    let c_path = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0);
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || {
+            let mut received = Vec::new();
+            // The launcher opens the file once to check it, then the logger writes it.
+            while received.is_empty() {
+                let mut f = std::fs::File::open(&fifo).unwrap();
+                let mut chunk = [0u8; 4096];
+                loop {
+                    match f.read(&mut chunk) {
+                        Ok(0) | Err(_) => break,
+                        Ok(n) => received.extend_from_slice(&chunk[..n]),
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+            }
+            received
+        })
+    };
+    let mut stack = common::Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--realtime",
+            "--duration",
+            "6",
+            "--log",
+            fifo.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    let v = fly_json(&done.stdout);
+    assert_eq!(v["duration_reached"], true, "{v}");
+    let log = &v["log"];
+    assert!(log["dropped_bytes"].as_u64().unwrap() > 0, "{log}");
+    assert!(log["dropouts"].as_u64().unwrap() > 0, "{log}");
+    assert_eq!(log["complete"], false, "{log}");
+    assert!(
+        done.stdout.contains("dropped") && done.stdout.contains("dropouts"),
+        "{}",
+        done.stdout
+    );
+    // What reached the disk is a log with its gaps marked.
+    let received = reader.join().unwrap();
+    let copy = dir.join("received.ulg");
+    std::fs::write(&copy, &received).unwrap();
+    let p = pyulog_summary(&copy, &dir);
+    assert!(p["dropouts"].as_u64().unwrap() > 0, "{p}");
+    assert!(p["topics"]["sensor_combined"].as_u64().unwrap() > 0, "{p}");
+    let info = stdout_of(rtflight().args(["log", "info"]).arg(&copy));
+    assert!(!info.contains("dropouts: 0 "), "{info}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_chaos_runs_log_names_every_restart() {
+    let dir = common::temp_dir("ulog-chaos");
+    let (vehicle, config) = common::unique_config("ulogchaos", &[]);
+    let log = dir.join("chaos.ulg");
+    let mut stack = common::Stack::chaos(
+        &vehicle,
+        &config,
+        &[
+            "--kills",
+            "2",
+            "--roles",
+            "attitude,mixer",
+            "--log",
+            log.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    let done = stack.wait(std::time::Duration::from_secs(300));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    let p = pyulog_summary(&log, &dir);
+    let restarts: Vec<&str> = p["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|m| m.as_str())
+        .filter(|m| m.contains("restarted"))
+        .collect();
+    assert_eq!(restarts.len(), 2, "{p}");
+    assert!(
+        restarts
+            .iter()
+            .all(|m| m.starts_with("rtflight-attitude restarted")
+                || m.starts_with("rtflight-mixer restarted")),
+        "{restarts:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
