@@ -767,6 +767,9 @@ fn in_real_time_a_slow_disk_drops_log_data_counted_and_the_flight_goes_on() {
     assert!(log["dropped_bytes"].as_u64().unwrap() > 0, "{log}");
     assert!(log["dropouts"].as_u64().unwrap() > 0, "{log}");
     assert_eq!(log["complete"], false, "{log}");
+    // Slow is not failed: everything queued was written, and the logger ended cleanly.
+    assert_eq!(log["write_failed"], false, "{log}");
+    assert_eq!(log["exit"], "exited with status 0", "{log}");
     assert!(
         done.stdout.contains("dropped") && done.stdout.contains("dropouts"),
         "{}",
@@ -778,6 +781,16 @@ fn in_real_time_a_slow_disk_drops_log_data_counted_and_the_flight_goes_on() {
     std::fs::write(&copy, &received).unwrap();
     let p = pyulog_summary(&copy, &dir);
     assert!(p["dropouts"].as_u64().unwrap() > 0, "{p}");
+    // Data goes; the logged strings of what was dropped are kept.
+    let messages: Vec<&str> = p["messages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|m| m.as_str())
+        .collect();
+    for m in ["Disarmed", "Armed", "Flight mode: mission"] {
+        assert!(messages.contains(&m), "{m:?} missing: {messages:?}");
+    }
     assert!(p["topics"]["sensor_combined"].as_u64().unwrap() > 0, "{p}");
     let info = stdout_of(rtflight().args(["log", "info"]).arg(&copy));
     assert!(!info.contains("dropouts: 0 "), "{info}");

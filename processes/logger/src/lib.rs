@@ -150,6 +150,24 @@ impl SequenceGaps {
     }
 }
 
+/// Appends the logged strings (ULog 'L' and 'C' messages) of `chunk`, a run of whole
+/// messages, to `into`: when a chunk is dropped its data goes, but the arming, mode and
+/// failsafe messages in it are kept for the next one (a few bytes against kilobytes of data).
+pub fn keep_logged_strings(chunk: &[u8], into: &mut Vec<u8>) {
+    use rtflight_ulog::kind;
+    let mut at = 0;
+    while let Some(head) = chunk.get(at..at + 3) {
+        let end = at + 3 + usize::from(u16::from_le_bytes([head[0], head[1]]));
+        let Some(message) = chunk.get(at..end) else {
+            return;
+        };
+        if matches!(head[2], kind::LOGGING | kind::LOGGING_TAGGED) {
+            into.extend_from_slice(message);
+        }
+        at = end;
+    }
+}
+
 /// What became of a chunk handed to the [`WriteBuffer`].
 #[derive(Debug, PartialEq, Eq)]
 pub enum Push {

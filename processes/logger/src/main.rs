@@ -10,7 +10,7 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::Sample;
-use rtflight_logger::{Pending, Push, SequenceGaps, WriteBuffer, definitions};
+use rtflight_logger::{Pending, Push, SequenceGaps, WriteBuffer, definitions, keep_logged_strings};
 use rtflight_msg as msg;
 use rtflight_msg::{ProcessState, Supervised, Wire};
 use rtflight_runtime::InputPort;
@@ -180,8 +180,10 @@ fn write_loop(shared: &Shared, mut file: std::fs::File, path: &std::path::Path) 
         }
         shared.buffer.recycle(chunk);
     }
+    // A pipe or a character device has nothing to sync (EINVAL).
     if !shared.write_failed.load(Ordering::Relaxed)
         && let Err(e) = file.sync_all()
+        && e.kind() != std::io::ErrorKind::InvalidInput
     {
         eprintln!("rtflight-logger: cannot write {}: {e}", path.display());
         shared.write_failed.store(true, Ordering::Relaxed);
@@ -262,6 +264,8 @@ fn run() -> Result<(), String> {
     // The sample time data was first dropped at, until a chunk goes through again.
     let mut dropping_since_us: Option<u64> = None;
     let mut dropouts = 0u64;
+    // The logged strings of dropped chunks, written with the next chunk that goes through.
+    let mut kept_strings: Vec<u8> = Vec::new();
     let mut last_status_ns = 0u64;
     let publish_status =
         |state: ProcessState, step: u64, messages: u64, lost: u64, dropouts: u64| {
@@ -326,19 +330,27 @@ fn run() -> Result<(), String> {
         if let Some(since) = dropping_since_us
             && !chunk.is_empty()
         {
-            // Say how long the gap is before the data after it (ULog 'O').
+            // Say how long the gap is before the data after it (ULog 'O'), then the logged
+            // strings the dropped chunks held.
             let mut marked = shared.buffer.chunk();
             let ms = last_time_us
                 .saturating_sub(since)
                 .div_ceil(1000)
                 .min(u64::from(u16::MAX));
             let _ = Writer::new(&mut marked).dropout(ms as u16);
+            marked.append(&mut kept_strings);
             marked.extend_from_slice(&chunk);
             shared.buffer.recycle(std::mem::replace(&mut chunk, marked));
         }
         let had_data = !chunk.is_empty();
+        // If the buffer refuses the chunk, its logged strings go with the next one.
+        let strings_before = kept_strings.len();
+        if !lockstep {
+            keep_logged_strings(&chunk, &mut kept_strings);
+        }
         match shared.buffer.push(chunk, lockstep || stopping) {
             Push::Queued => {
+                kept_strings.truncate(strings_before);
                 if had_data && dropping_since_us.take().is_some() {
                     dropouts += 1;
                 }

@@ -138,3 +138,24 @@ fn a_waiting_push_waits_for_the_writer_and_loses_nothing() {
     assert_eq!(writer.join().unwrap(), 300);
     assert_eq!(buffer.dropped_bytes(), 0);
 }
+
+#[test]
+fn a_dropped_chunk_keeps_its_logged_strings() {
+    use rtflight_ulog::flight_log::{write_data, write_text};
+    use rtflight_ulog::writer::{Level, Payload};
+    let mut chunk = Vec::new();
+    let mut payload = Payload::with_capacity(64);
+    payload.u64(1).f32s(&[0.0; 6]);
+    write_data(&mut chunk, Topic::SensorCombined, &payload).unwrap();
+    write_text(&mut chunk, Level::Warning, 5, "Failsafe activated").unwrap();
+    write_data(&mut chunk, Topic::SensorCombined, &payload).unwrap();
+    let mut kept = Vec::new();
+    keep_logged_strings(&chunk, &mut kept);
+    let mut expected = Vec::new();
+    write_text(&mut expected, Level::Warning, 5, "Failsafe activated").unwrap();
+    assert_eq!(kept, expected);
+    // A cut message at the end is not kept (chunks hold whole messages; this is defensive).
+    let mut kept = Vec::new();
+    keep_logged_strings(&expected[..expected.len() - 1], &mut kept);
+    assert!(kept.is_empty());
+}
