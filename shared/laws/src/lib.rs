@@ -19,3 +19,4 @@ pub mod schedule;
 mod serde_array;
 pub mod sim;
 pub mod stages;
+pub mod trajectory;
