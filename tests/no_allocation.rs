@@ -118,3 +118,34 @@ fn recording_latency_and_encoding_snapshots_allocate_nothing_after_warm_up() {
         buffer.len()
     );
 }
+
+#[test]
+fn the_jerk_limited_planner_allocates_nothing() {
+    use rtflight_laws::math::Vec3;
+    use rtflight_laws::trajectory::{PositionSmoothing, PositionSmoothingParams};
+    let mut planner = PositionSmoothing::new(PositionSmoothingParams {
+        max_jerk: 4.0,
+        max_acceleration: Vec3::new(3.0, 3.0, 4.0),
+        max_velocity: Vec3::new(12.0, 12.0, 3.0),
+        max_allowed_horizontal_error: 2.0,
+        vertical_acceptance_radius: 0.8,
+        cruise_speed: 5.0,
+        horizontal_trajectory_gain: 0.5,
+        target_acceptance_radius: 2.0,
+    });
+    let waypoints = [
+        Vec3::zeros(),
+        Vec3::new(20.0, 0.0, -5.0),
+        Vec3::new(20.0, 20.0, -5.0),
+    ];
+    let mut position = Vec3::zeros();
+    let n = allocations_during(|| {
+        for _ in 0..2000 {
+            position = planner
+                .generate_setpoints(position, &waypoints, Vec3::zeros(), 0.01, false)
+                .position;
+        }
+    });
+    assert!((position - waypoints[1]).norm() < 5.0, "{position:?}");
+    assert_eq!(n, 0, "{n} allocations in the planner");
+}

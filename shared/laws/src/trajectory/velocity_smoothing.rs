@@ -55,7 +55,7 @@ fn evaluate_poly(j: f32, a0: f32, v0: f32, x0: f32, t: f32, direction: i8) -> Ax
         j: jt,
         a: a0 + jt * t,
         v: v0 + a0 * t + 0.5 * jt * t2,
-        x: x0 + v0 * t + 0.5 * a0 * t2 + jt * t3 / 6.0,
+        x: x0 + v0 * t + 0.5 * a0 * t2 + (1.0 / 6.0) * jt * t3,
     }
 }
 
