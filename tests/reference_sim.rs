@@ -1,6 +1,8 @@
 //! The in-process reference simulation flying the project's missions with the estimator in
 //! the loop (issue 2's acceptance scenarios).
 
+#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+
 mod common;
 
 use common::*;
@@ -149,5 +151,75 @@ fn iris_and_sih_presets_fly_the_paper_scenario() {
         let run = fly(&c, &mission("paper"), Geometric, 120.0);
         assert!(run.status.mission_completed, "{model}");
         assert!(run.final_error() < 0.2, "{model}: {}", run.final_error());
+    }
+}
+
+/// The survey flown with `[position] trajectory = "px4"`.
+fn px4_trajectory_survey() -> (rtflight_config::Config, Run) {
+    let text =
+        rtflight_config::DEFAULT_CONFIG.replace("trajectory = \"step\"", "trajectory = \"px4\"");
+    let config = rtflight_config::Config::parse(&text, "px4.toml").expect("px4 config");
+    assert_eq!(config.position.trajectory, "px4");
+    let run = fly(&config, &mission("survey"), Geometric, 120.0);
+    (config, run)
+}
+
+#[test]
+fn with_the_px4_trajectory_the_survey_keeps_its_tilt_well_under_the_limit() {
+    let (_, run) = px4_trajectory_survey();
+    assert!(run.status.mission_completed, "not completed");
+    // PX4's default accelerations (MPC_ACC_HOR 3 m/s², jerk 4) ask for about 17° of tilt;
+    // the step setpoint drives the same survey to the 45° limit.
+    let tilt = run.recorder.max_tilt.to_degrees();
+    assert!(tilt < 30.0, "max tilt {tilt:.1}°");
+    let step = fly(&default_config(), &mission("survey"), Geometric, 120.0);
+    assert!(step.recorder.max_tilt.to_degrees() > 40.0);
+    assert!(run.final_error() < 1.0, "{}", run.final_error());
+}
+
+#[test]
+fn with_the_px4_trajectory_every_corner_is_taken_at_its_corner_speed() {
+    use rtflight_laws::trajectory::max_speed_in_waypoint;
+    let (config, run) = px4_trajectory_survey();
+    let home = (config.plant.home_lat, config.plant.home_lon);
+    let local = |lat: f64, lon: f64| rtflight_laws::geo::vector_to(home.0, home.1, lat, lon);
+    // The survey's waypoints (north, east, altitude): the corner at (30 N, 30 E) joins two legs
+    // at 12 m, a 90° turn; the others change altitude into the next leg (more than
+    // NAV_MC_ALT_RAD), where PX4 stops.
+    let corner = local(47.3980118, 8.5459927);
+    let r = config.commander.NAV_ACC_RAD;
+    let p = &config.position;
+    let v_turn = max_speed_in_waypoint(90f32.to_radians(), p.MPC_XY_TRAJ_P * p.MPC_ACC_HOR, r);
+    assert!((v_turn - 1.732).abs() < 1e-3);
+    let horizontal = |t: &rtflight_laws::stages::GroundTruth| {
+        (t.velocity.x * t.velocity.x + t.velocity.y * t.velocity.y).sqrt() as f32
+    };
+    let near = |t: &&rtflight_laws::stages::GroundTruth, wp: (f64, f64)| {
+        ((t.position.x - wp.0).powi(2) + (t.position.y - wp.1).powi(2)).sqrt() < f64::from(r)
+    };
+    let at_corner = run
+        .truth
+        .iter()
+        .find(|t| near(t, corner))
+        .expect("the vehicle reached the corner");
+    let v = horizontal(at_corner);
+    // Entering the acceptance radius, the vehicle flies the corner speed; it lags its
+    // trajectory by up to a few tenths of a m/s.
+    assert!(
+        (v - v_turn).abs() < 0.35,
+        "{v:.2} m/s at the corner, corner speed {v_turn:.2}"
+    );
+    eprintln!("corner: {v:.3} m/s, corner speed {v_turn:.3}");
+    // Where it stops, it enters the radius at the speed from which it can stop within it.
+    let v_stop =
+        rtflight_laws::trajectory::max_speed_from_distance(p.MPC_JERK_AUTO, p.MPC_ACC_HOR, r, 0.0);
+    for wp in [local(47.3980118, 8.5455940), local(47.3977420, 8.5459927)] {
+        let at = run.truth.iter().find(|t| near(t, wp)).expect("reached");
+        let v = horizontal(at);
+        eprintln!("stop: {v:.3} m/s, planned {v_stop:.3}");
+        assert!(
+            (v - v_stop).abs() < 0.35,
+            "{v:.2} m/s at a stop, planned {v_stop:.2}"
+        );
     }
 }

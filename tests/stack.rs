@@ -97,6 +97,40 @@ fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
 }
 
 #[test]
+fn lockstep_with_the_px4_trajectory_is_byte_identical_to_the_in_process_reference() {
+    let _heavy = heavy();
+    let (vehicle, config) = unique_config("bitexactpx4", &[("trajectory", "\"px4\"")]);
+    let dir = config.parent().unwrap().to_path_buf();
+    let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
+    let mission = repo("config/missions/paper.toml");
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--mission",
+            mission.to_str().unwrap(),
+            "--trajectory",
+            fly_csv.to_str().unwrap(),
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(180));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    sim_trajectory(Some(&config), &mission, &sim_csv);
+    let (a, b) = (
+        std::fs::read_to_string(&fly_csv).unwrap(),
+        std::fs::read_to_string(&sim_csv).unwrap(),
+    );
+    assert!(a.lines().count() > 20_000, "short trajectory");
+    assert!(a == b, "the px4 trajectory differs between fly and sim");
+    // And it is not the step setpoint's flight.
+    let step_csv = dir.join("step.csv");
+    let (_, step_config) = unique_config("bitexactstep", &[]);
+    sim_trajectory(Some(&step_config), &mission, &step_csv);
+    assert!(std::fs::read_to_string(&step_csv).unwrap() != a);
+    assert_nothing_left(&stack);
+}
+
+#[test]
 fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
     let _heavy = heavy();
     // Ideal sensors: this measures the control loop under real-time scheduling, not the

@@ -471,6 +471,7 @@ impl Config {
         }
         self.vehicle_model()?;
         self.attitude_setpoint_conversion()?;
+        self.mission_trajectory()?;
         self.schedule()?;
         let a = &self.actuator;
         if a.PWM_MAIN_MIN >= a.PWM_MAIN_MAX {
@@ -558,6 +559,21 @@ impl Config {
             other => Err(self.err(
                 "[position] attitude_setpoint",
                 format!("= {other:?} is not \"geometric\" or \"linearized\""),
+            )),
+        }
+    }
+
+    /// The mission-mode setpoint generation (`[position] trajectory`).
+    pub fn mission_trajectory(
+        &self,
+    ) -> Result<rtflight_laws::stages::position::MissionTrajectory, ConfigError> {
+        use rtflight_laws::stages::position::MissionTrajectory;
+        match self.position.trajectory.as_str() {
+            "step" => Ok(MissionTrajectory::Step),
+            "px4" => Ok(MissionTrajectory::Px4),
+            other => Err(self.err(
+                "[position] trajectory",
+                format!("= {other:?} is not \"step\" or \"px4\""),
             )),
         }
     }
@@ -1062,6 +1078,19 @@ impl Config {
             target_threshold: p.MPC_TARGET_THRE,
             yaw_rate_auto_max: p.MPC_YAWRAUTO_MAX.to_radians(),
             vel_deriv_cutoff_hz: p.MPC_VELD_LP,
+            trajectory: self.mission_trajectory()?,
+            smoothing: rtflight_laws::trajectory::PositionSmoothingParams {
+                max_jerk: p.MPC_JERK_AUTO,
+                max_acceleration: Vec3::new(p.MPC_ACC_HOR, p.MPC_ACC_HOR, p.MPC_ACC_UP_MAX),
+                max_velocity: Vec3::new(p.MPC_XY_VEL_MAX, p.MPC_XY_VEL_MAX, p.MPC_Z_V_AUTO_UP),
+                max_allowed_horizontal_error: p.MPC_XY_ERR_MAX,
+                vertical_acceptance_radius: self.commander.NAV_MC_ALT_RAD,
+                cruise_speed: p.MPC_XY_CRUISE,
+                horizontal_trajectory_gain: p.MPC_XY_TRAJ_P,
+                target_acceptance_radius: self.commander.NAV_ACC_RAD,
+            },
+            acc_up_max: p.MPC_ACC_UP_MAX,
+            acc_down_max: p.MPC_ACC_DOWN_MAX,
         };
         let a = &self.attitude;
         let r = &self.rate;

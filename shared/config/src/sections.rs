@@ -243,6 +243,22 @@ param_section! {
         HTE_VZ_THR: f32 = 2.0, [0, 10], "m/s";
         /// Thrust vector → attitude setpoint: "geometric" (PX4) or "linearized" (the seed paper's Eq. 14 baseline).
         attitude_setpoint: String = "geometric".to_owned(), [0, 0], "";
+        /// Mission-mode setpoint generation: "step" (the waypoint itself at the step-limited
+        /// speed of the seed paper's steps I–III) or "px4" (today's PX4: jerk-limited
+        /// trajectories with corner speeds, FlightTaskAuto with PositionSmoothing).
+        trajectory: String = "step".to_owned(), [0, 0], "";
+        /// Horizontal acceleration of auto trajectories (the "px4" trajectory).
+        MPC_ACC_HOR: f32 = 3.0, [2, 15], "m/s^2";
+        /// Jerk of auto trajectories.
+        MPC_JERK_AUTO: f32 = 4.0, [1, 80], "m/s^3";
+        /// Share of MPC_ACC_HOR a corner may use sideways (corner speed).
+        MPC_XY_TRAJ_P: f32 = 0.5, [0.1, 1], "";
+        /// Horizontal lag at which the trajectory waits for the vehicle.
+        MPC_XY_ERR_MAX: f32 = 2.0, [0.1, 10], "m";
+        /// Upward acceleration of auto trajectories.
+        MPC_ACC_UP_MAX: f32 = 4.0, [1, 15], "m/s^2";
+        /// Downward acceleration of auto trajectories.
+        MPC_ACC_DOWN_MAX: f32 = 3.0, [1, 15], "m/s^2";
     }
 }
 

@@ -654,3 +654,28 @@ fn bad_logger_settings_name_the_key_and_reason() {
     let e = err("[logger]\nlog_flight = true\n");
     assert!(e.contains("log_flight"), "{e}");
 }
+
+#[test]
+fn the_mission_trajectory_is_step_or_px4() {
+    use rtflight_laws::stages::position::MissionTrajectory;
+    let c = Config::embedded_default().unwrap();
+    assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Step);
+    let c = parse("[position]\ntrajectory = \"px4\"\nMPC_ACC_HOR = 4.0\n").unwrap();
+    assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Px4);
+    let params = c
+        .stack_params(&crate::default_mission().unwrap().mission)
+        .unwrap();
+    assert_eq!(params.position.trajectory, MissionTrajectory::Px4);
+    assert_eq!(params.position.smoothing.max_acceleration.x, 4.0);
+    let e = parse("[position]\ntrajectory = \"v2\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("[position] trajectory") && e.contains("\"step\" or \"px4\""),
+        "{e}"
+    );
+    let e = parse("[position]\nMPC_JERK_AUTO = 0.1\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("MPC_JERK_AUTO"), "{e}");
+}

@@ -140,6 +140,20 @@ fn survey_params() -> StackParams {
             target_threshold: 15.0,
             yaw_rate_auto_max: 60f32.to_radians(),
             vel_deriv_cutoff_hz: 5.0,
+            // The jerk-limited planner: its state travels in the position checkpoint too.
+            trajectory: crate::stages::position::MissionTrajectory::Px4,
+            smoothing: crate::trajectory::PositionSmoothingParams {
+                max_jerk: 4.0,
+                max_acceleration: Vec3::new(3.0, 3.0, 4.0),
+                max_velocity: Vec3::new(12.0, 12.0, 3.0),
+                max_allowed_horizontal_error: 2.0,
+                vertical_acceptance_radius: 0.8,
+                cruise_speed: 5.0,
+                horizontal_trajectory_gain: 0.5,
+                target_acceptance_radius: 2.0,
+            },
+            acc_up_max: 4.0,
+            acc_down_max: 3.0,
         },
         attitude: AttitudeStageParams {
             attitude: AttitudeControlParams {

@@ -18,6 +18,7 @@ use crate::control::takeoff::{Takeoff, TakeoffParams, TakeoffState};
 use crate::estimation::LocalPosition;
 use crate::math::{Vec3, all_finite, wrap_pi};
 use crate::mission::{PositionSetpointTriplet, SetpointKind};
+use crate::trajectory::{PositionSmoothing, PositionSmoothingParams, emergency_braking};
 use serde::{Deserialize, Serialize};
 
 /// Position stage configuration (SI; PX4 names in the config).
@@ -63,6 +64,26 @@ pub struct PositionStageParams {
     pub yaw_rate_auto_max: f32,
     /// Velocity-derivative low-pass cutoff [Hz] (MPC_VELD_LP).
     pub vel_deriv_cutoff_hz: f32,
+    /// How mission position setpoints are generated (`[position] trajectory`).
+    pub trajectory: MissionTrajectory,
+    /// The jerk-limited planner's limits (the "px4" trajectory; its vertical limits are the
+    /// upward ones, swapped for the downward ones while the target is below).
+    pub smoothing: PositionSmoothingParams,
+    /// Upward acceleration of the planner [m/s²] (MPC_ACC_UP_MAX).
+    pub acc_up_max: f32,
+    /// Downward acceleration of the planner [m/s²] (MPC_ACC_DOWN_MAX).
+    pub acc_down_max: f32,
+}
+
+/// How the mission flight task turns the setpoint triplet into a trajectory setpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MissionTrajectory {
+    /// The waypoint itself as the position setpoint, at the speed the seed paper's steps
+    /// I–III allow (cruise, then v1.6.5's linear ramp near a final waypoint).
+    Step,
+    /// Today's PX4 (FlightTaskAuto + PositionSmoothing): a jerk-limited trajectory through the
+    /// waypoints with corner speeds; position, velocity and acceleration feed the controller.
+    Px4,
 }
 
 /// Inputs of one position step.
@@ -112,6 +133,11 @@ pub struct PositionStage {
     last_thrust: Vec3,
     /// A cold restart: on the first step, an armed and airborne vehicle is in flight.
     resume_in_flight: bool,
+    /// The jerk-limited planner ("px4" trajectory), and whether it is tracking (it restarts
+    /// from the vehicle's state whenever a position item follows anything else).
+    planner: PositionSmoothing,
+    planner_active: bool,
+    emergency_braking: bool,
 }
 
 impl PositionStage {
@@ -156,6 +182,9 @@ impl PositionStage {
             last_valid: None,
             last_thrust: Vec3::zeros(),
             resume_in_flight: false,
+            planner: PositionSmoothing::new(params.smoothing),
+            planner_active: false,
+            emergency_braking: false,
         }
     }
 
@@ -293,6 +322,13 @@ impl PositionStage {
             tilt: p.tilt_max_air,
         };
         let current = triplet.current;
+        let planning = p.trajectory == MissionTrajectory::Px4
+            && current.valid
+            && matches!(current.kind, SetpointKind::Position | SetpointKind::Loiter);
+        if !planning {
+            // The planner restarts from the vehicle's state at the next position item.
+            self.planner_active = false;
+        }
         if !current.valid || current.kind == SetpointKind::Idle {
             let hold = *self.hold_position.get_or_insert(lp.position);
             self.yaw_sp = f32::NAN;
@@ -330,6 +366,12 @@ impl PositionStage {
                     yaw.0,
                 )
             }
+            SetpointKind::Position | SetpointKind::Loiter
+                if p.trajectory == MissionTrajectory::Px4 =>
+            {
+                limits.vel_horizontal = p.vel_xy_max;
+                self.planned_setpoint(triplet, lp, cruise, yaw.0, dt)
+            }
             SetpointKind::Position | SetpointKind::Loiter | SetpointKind::Idle => {
                 // Paper steps I–III (PX4 v1.6.5 limit_vel_xy_gradually): cruise speed far away;
                 // near a waypoint where the vehicle stops, a ramp from cruise at the threshold
@@ -351,6 +393,78 @@ impl PositionStage {
             },
             limits,
         )
+    }
+
+    /// The "px4" trajectory (FlightTaskAuto `_generateTrajectory`): the planner from the
+    /// previous waypoint (or the vehicle) through the target to the next one, the vehicle's
+    /// position as feedback; braking at 1 g while the trajectory is far over a speed limit.
+    fn planned_setpoint(
+        &mut self,
+        triplet: &PositionSetpointTriplet,
+        lp: &LocalPosition,
+        cruise: f32,
+        yaw: f32,
+        dt: f32,
+    ) -> TrajectorySetpoint {
+        let p = self.params;
+        if !self.planner_active {
+            let a = if all_finite(&lp.acceleration) {
+                lp.acceleration
+            } else {
+                Vec3::zeros()
+            };
+            self.planner.reset(a, lp.velocity, lp.position);
+            self.planner_active = true;
+            self.emergency_braking = false;
+        }
+        let current = triplet.current;
+        let previous = if triplet.previous.valid {
+            triplet.previous.position
+        } else {
+            lp.position
+        };
+        let stop_here = !triplet.next.valid || current.kind == SetpointKind::Loiter;
+        let next = if stop_here {
+            current.position
+        } else {
+            triplet.next.position
+        };
+        self.planner.set_cruise_speed(cruise.min(p.vel_xy_max));
+        self.emergency_braking = emergency_braking(
+            self.emergency_braking,
+            self.planner.velocity(),
+            p.vel_xy_max,
+            p.vel_up_max,
+            p.vel_down_max,
+        );
+        if self.emergency_braking {
+            const ONE_G: f32 = 9.81;
+            self.planner.set_dynamic_limits(ONE_G, Vec3::repeat(ONE_G));
+        } else {
+            self.planner
+                .set_dynamic_limits(p.smoothing.max_jerk, p.smoothing.max_acceleration);
+            // Up or down, as the target lies (NED: down is +z).
+            let (v_z, a_z) = if current.position.z > self.planner.position().z {
+                (p.auto_down_speed, p.acc_down_max)
+            } else {
+                (p.auto_up_speed, p.acc_up_max)
+            };
+            self.planner.set_vertical_limits(v_z, a_z);
+        }
+        let out = self.planner.generate_setpoints(
+            lp.position,
+            &[previous, current.position, next],
+            Vec3::repeat(f32::NAN),
+            dt,
+            self.emergency_braking,
+        );
+        TrajectorySetpoint {
+            position: out.position,
+            velocity: out.velocity,
+            acceleration: out.acceleration,
+            yaw,
+            yawspeed: f32::NAN,
+        }
     }
 
     /// Slews the heading setpoint towards `target` at MPC_YAWRAUTO_MAX; returns (yaw, rate).

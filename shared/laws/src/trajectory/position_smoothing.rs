@@ -8,6 +8,7 @@
 use super::traj_math::{VehicleDynamicLimits, max_speed_from_distance, xy_speed_from_waypoints};
 use super::velocity_smoothing::{VelocitySmoothing, time_synchronization};
 use crate::math::Vec3;
+use serde::{Deserialize, Serialize};
 
 /// One cycle's output (PX4 `PositionSmoothingSetpoints`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -25,7 +26,7 @@ pub struct PositionSmoothingSetpoints {
 }
 
 /// The planner's limits (PX4's setters; FlightTaskAuto feeds them from MPC_* parameters).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionSmoothingParams {
     /// Jerk, every axis [m/s³] (MPC_JERK_AUTO).
     pub max_jerk: f32,
@@ -46,7 +47,7 @@ pub struct PositionSmoothingParams {
 }
 
 /// PX4's planner state: three axes and the speed held through a turn.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PositionSmoothing {
     params: PositionSmoothingParams,
     trajectory: [VelocitySmoothing; 3],
@@ -133,6 +134,27 @@ impl PositionSmoothing {
             t.set_max_jerk(max_jerk);
             t.set_max_accel(max_acceleration[i]);
         }
+    }
+
+    /// Sets the cruise speed (the current setpoint's, or MPC_XY_CRUISE).
+    pub fn set_cruise_speed(&mut self, cruise_speed: f32) {
+        self.params.cruise_speed = cruise_speed;
+    }
+
+    /// Sets the vertical velocity and acceleration limits (up or down, as the target lies;
+    /// FlightTaskAuto `_updateTrajConstraints`).
+    pub fn set_vertical_limits(&mut self, max_velocity: f32, max_acceleration: f32) {
+        self.trajectory[2].set_max_vel(max_velocity);
+        self.trajectory[2].set_max_accel(max_acceleration);
+    }
+
+    /// The trajectory's acceleration.
+    pub fn acceleration(&self) -> Vec3 {
+        Vec3::new(
+            self.trajectory[0].state().a,
+            self.trajectory[1].state().a,
+            self.trajectory[2].state().a,
+        )
     }
 
     /// The trajectory's position.

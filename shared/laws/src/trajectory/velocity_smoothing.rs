@@ -7,8 +7,10 @@
 //! The acceleration never exceeds `max_accel`. Synchronised axes share one total time
 //! T1 + T2 + T3 (the slowest axis's), so a 3D velocity change keeps its direction.
 
+use serde::{Deserialize, Serialize};
+
 /// The state of one axis.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct AxisState {
     /// Jerk [m/s³] of the phase the last update ended in.
     pub j: f32,
@@ -21,7 +23,7 @@ pub struct AxisState {
 }
 
 /// One axis of PX4's `VelocitySmoothing`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct VelocitySmoothing {
     max_jerk: f32,
     max_accel: f32,
