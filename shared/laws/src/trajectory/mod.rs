@@ -1,7 +1,9 @@
-//! Mission-mode trajectory generation: the pieces of PX4's jerk-limited planner
-//! (`FlightTaskAuto` with `PositionSmoothing`/`VelocitySmoothing`, px4-reference.md §2.5) as
-//! pure laws. Not yet wired into the position stage (issue 12).
+//! Mission-mode trajectory generation as pure laws: today's PX4 jerk-limited planner
+//! (`FlightTaskAuto` with `PositionSmoothing`/`VelocitySmoothing`, px4-reference.md §2.5),
+//! which the position stage flies with `[position] trajectory = "px4"`, and the legacy
+//! v1.6.5/v1.7 pieces the seed paper's version used ([`legacy`]; not yet flown).
 
+pub mod legacy;
 pub mod position_smoothing;
 pub mod traj_math;
 pub mod velocity_smoothing;
