@@ -154,14 +154,36 @@ fn iris_and_sih_presets_fly_the_paper_scenario() {
     }
 }
 
+/// `mission` flown with `[position] trajectory = <trajectory>`.
+fn with_trajectory(trajectory: &str, mission_name: &str) -> (rtflight_config::Config, Run) {
+    let text = rtflight_config::DEFAULT_CONFIG.replace(
+        "trajectory = \"step\"",
+        &format!("trajectory = \"{trajectory}\""),
+    );
+    let config = rtflight_config::Config::parse(&text, "trajectory.toml").expect("config");
+    assert_eq!(config.position.trajectory, trajectory);
+    let run = fly(&config, &mission(mission_name), Geometric, 120.0);
+    (config, run)
+}
+
 /// The survey flown with `[position] trajectory = "px4"`.
 fn px4_trajectory_survey() -> (rtflight_config::Config, Run) {
-    let text =
-        rtflight_config::DEFAULT_CONFIG.replace("trajectory = \"step\"", "trajectory = \"px4\"");
-    let config = rtflight_config::Config::parse(&text, "px4.toml").expect("px4 config");
-    assert_eq!(config.position.trajectory, "px4");
-    let run = fly(&config, &mission("survey"), Geometric, 120.0);
-    (config, run)
+    with_trajectory("px4", "survey")
+}
+
+#[test]
+fn with_the_v1_6_5_trajectory_the_slew_keeps_the_survey_tilt_under_35_degrees() {
+    let (_, run) = with_trajectory("v1.6.5", "survey");
+    assert!(run.status.mission_completed, "not completed");
+    // The velocity setpoint slews at MPC_ACC_HOR_MAX = 5 m/s² (27° of steady tilt); the step
+    // setpoint reaches the 45° limit on the same survey.
+    let tilt = run.recorder.max_tilt.to_degrees();
+    assert!(tilt < 35.0, "max tilt {tilt:.1}°");
+    assert!(run.final_error() < 1.0, "{}", run.final_error());
+    // The seed paper's scenario still settles on its last waypoint.
+    let (_, paper) = with_trajectory("v1.6.5", "paper");
+    assert!(paper.status.mission_completed);
+    assert!(paper.final_error() < 0.3, "{}", paper.final_error());
 }
 
 #[test]

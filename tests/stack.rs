@@ -97,9 +97,17 @@ fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
 }
 
 #[test]
-fn lockstep_with_the_px4_trajectory_is_byte_identical_to_the_in_process_reference() {
+fn lockstep_with_the_px4_and_v1_6_5_trajectories_is_byte_identical_to_the_in_process_reference() {
+    for trajectory in ["px4", "v1.6.5"] {
+        lockstep_with_trajectory_is_byte_identical(trajectory);
+    }
+}
+
+fn lockstep_with_trajectory_is_byte_identical(trajectory: &str) {
     let _heavy = heavy();
-    let (vehicle, config) = unique_config("bitexactpx4", &[("trajectory", "\"px4\"")]);
+    let tag = format!("bitexact{}", trajectory.replace('.', ""));
+    let value = format!("{trajectory:?}");
+    let (vehicle, config) = unique_config(&tag, &[("trajectory", &value)]);
     let dir = config.parent().unwrap().to_path_buf();
     let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
     let mission = repo("config/missions/paper.toml");
@@ -121,7 +129,10 @@ fn lockstep_with_the_px4_trajectory_is_byte_identical_to_the_in_process_referenc
         std::fs::read_to_string(&sim_csv).unwrap(),
     );
     assert!(a.lines().count() > 20_000, "short trajectory");
-    assert!(a == b, "the px4 trajectory differs between fly and sim");
+    assert!(
+        a == b,
+        "the {trajectory} trajectory differs between fly and sim"
+    );
     // And it is not the step setpoint's flight.
     let step_csv = dir.join("step.csv");
     let (_, step_config) = unique_config("bitexactstep", &[]);

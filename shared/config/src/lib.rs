@@ -570,10 +570,11 @@ impl Config {
         use rtflight_laws::stages::position::MissionTrajectory;
         match self.position.trajectory.as_str() {
             "step" => Ok(MissionTrajectory::Step),
+            "v1.6.5" => Ok(MissionTrajectory::V165),
             "px4" => Ok(MissionTrajectory::Px4),
             other => Err(self.err(
                 "[position] trajectory",
-                format!("= {other:?} is not \"step\" or \"px4\""),
+                format!("= {other:?} is not \"step\", \"v1.6.5\" or \"px4\""),
             )),
         }
     }
@@ -1091,6 +1092,12 @@ impl Config {
             },
             acc_up_max: p.MPC_ACC_UP_MAX,
             acc_down_max: p.MPC_ACC_DOWN_MAX,
+            slew: rtflight_laws::trajectory::legacy::SlewLimits {
+                acc_hor_max: p.MPC_ACC_HOR_MAX,
+                dec_hor_max: p.MPC_DEC_HOR_MAX,
+                acc_up_max: p.MPC_ACC_UP_MAX,
+                acc_down_max: p.MPC_ACC_DOWN_MAX,
+            },
         };
         let a = &self.attitude;
         let r = &self.rate;

@@ -244,7 +244,8 @@ param_section! {
         /// Thrust vector → attitude setpoint: "geometric" (PX4) or "linearized" (the seed paper's Eq. 14 baseline).
         attitude_setpoint: String = "geometric".to_owned(), [0, 0], "";
         /// Mission-mode setpoint generation: "step" (the waypoint itself at the step-limited
-        /// speed of the seed paper's steps I–III) or "px4" (today's PX4: jerk-limited
+        /// speed of the seed paper's steps I–III), "v1.6.5" (the seed paper's PX4: the carrot on
+        /// the unit sphere, steps I–III, the velocity slew) or "px4" (today's PX4: jerk-limited
         /// trajectories with corner speeds, FlightTaskAuto with PositionSmoothing).
         trajectory: String = "step".to_owned(), [0, 0], "";
         /// Horizontal acceleration of auto trajectories (the "px4" trajectory).
@@ -259,6 +260,10 @@ param_section! {
         MPC_ACC_UP_MAX: f32 = 4.0, [1, 15], "m/s^2";
         /// Downward acceleration of auto trajectories.
         MPC_ACC_DOWN_MAX: f32 = 3.0, [1, 15], "m/s^2";
+        /// Horizontal acceleration of the velocity setpoint (the "v1.6.5" trajectory's slew).
+        MPC_ACC_HOR_MAX: f32 = 5.0, [2, 15], "m/s^2";
+        /// Horizontal deceleration of the velocity setpoint while braking (PX4 v1.6.5).
+        MPC_DEC_HOR_MAX: f32 = 10.0, [2, 15], "m/s^2";
     }
 }
 

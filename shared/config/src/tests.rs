@@ -656,7 +656,7 @@ fn bad_logger_settings_name_the_key_and_reason() {
 }
 
 #[test]
-fn the_mission_trajectory_is_step_or_px4() {
+fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
     use rtflight_laws::stages::position::MissionTrajectory;
     let c = Config::embedded_default().unwrap();
     assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Step);
@@ -671,9 +671,15 @@ fn the_mission_trajectory_is_step_or_px4() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("[position] trajectory") && e.contains("\"step\" or \"px4\""),
+        e.contains("[position] trajectory") && e.contains("\"step\", \"v1.6.5\" or \"px4\""),
         "{e}"
     );
+    let c = parse("[position]\ntrajectory = \"v1.6.5\"\nMPC_DEC_HOR_MAX = 8.0\n").unwrap();
+    assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::V165);
+    let params = c
+        .stack_params(&crate::default_mission().unwrap().mission)
+        .unwrap();
+    assert_eq!(params.position.slew.dec_hor_max, 8.0);
     let e = parse("[position]\nMPC_JERK_AUTO = 0.1\n")
         .unwrap_err()
         .to_string();

@@ -154,6 +154,12 @@ fn survey_params() -> StackParams {
             },
             acc_up_max: 4.0,
             acc_down_max: 3.0,
+            slew: crate::trajectory::legacy::SlewLimits {
+                acc_hor_max: 5.0,
+                dec_hor_max: 10.0,
+                acc_up_max: 4.0,
+                acc_down_max: 3.0,
+            },
         },
         attitude: AttitudeStageParams {
             attitude: AttitudeControlParams {

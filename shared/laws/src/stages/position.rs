@@ -2,8 +2,10 @@
 //! I/O): dt from sample times, the velocity-derivative filter, the hover thrust estimate, the
 //! takeoff state machine and ramps, the tilt-limit slew, the mission-mode setpoint with the
 //! seed paper's velocity limits (steps I–III: cruise speed, then PX4 v1.6.5's linear ramp to
-//! 0.01 m/s within MPC_TARGET_THRE of a final or loiter waypoint, px4-reference.md §2.4),
-//! the heading slew, then [`PositionControl`] with PX4's last-valid → failsafe ladder.
+//! 0.01 m/s within MPC_TARGET_THRE of a final or loiter waypoint, px4-reference.md §2.4) —
+//! or, as `[position] trajectory` selects, v1.6.5's carrot and velocity slew or today's
+//! jerk-limited planner ([`crate::trajectory`]) — the heading slew, then [`PositionControl`]
+//! with PX4's last-valid → failsafe ladder.
 
 use super::Stage;
 use super::types::{Sample, VehicleStatus};
@@ -18,6 +20,7 @@ use crate::control::takeoff::{Takeoff, TakeoffParams, TakeoffState};
 use crate::estimation::LocalPosition;
 use crate::math::{Vec3, all_finite, wrap_pi};
 use crate::mission::{PositionSetpointTriplet, SetpointKind};
+use crate::trajectory::legacy::{SlewLimits, carrot_setpoint, slew_velocity};
 use crate::trajectory::{PositionSmoothing, PositionSmoothingParams, emergency_braking};
 use serde::{Deserialize, Serialize};
 
@@ -73,6 +76,9 @@ pub struct PositionStageParams {
     pub acc_up_max: f32,
     /// Downward acceleration of the planner [m/s²] (MPC_ACC_DOWN_MAX).
     pub acc_down_max: f32,
+    /// The "v1.6.5" trajectory's velocity slew (MPC_ACC_HOR_MAX, MPC_DEC_HOR_MAX, and the
+    /// vertical limits).
+    pub slew: SlewLimits,
 }
 
 /// How the mission flight task turns the setpoint triplet into a trajectory setpoint.
@@ -81,6 +87,10 @@ pub enum MissionTrajectory {
     /// The waypoint itself as the position setpoint, at the speed the seed paper's steps
     /// I–III allow (cruise, then v1.6.5's linear ramp near a final waypoint).
     Step,
+    /// PX4 v1.6.5, the seed paper's version: the carrot on the unit sphere along the leg
+    /// (with the feed-forward towards the next leg), steps I–III on the velocity setpoint,
+    /// then its slew; the velocity setpoint feeds the controller.
+    V165,
     /// Today's PX4 (FlightTaskAuto + PositionSmoothing): a jerk-limited trajectory through the
     /// waypoints with corner speeds; position, velocity and acceleration feed the controller.
     Px4,
@@ -138,6 +148,10 @@ pub struct PositionStage {
     planner: PositionSmoothing,
     planner_active: bool,
     emergency_braking: bool,
+    /// The "v1.6.5" trajectory's last position and velocity setpoints (restart from the
+    /// vehicle's state whenever a position item follows anything else).
+    legacy_setpoint: Option<Vec3>,
+    legacy_velocity: Option<Vec3>,
 }
 
 impl PositionStage {
@@ -185,6 +199,8 @@ impl PositionStage {
             planner: PositionSmoothing::new(params.smoothing),
             planner_active: false,
             emergency_braking: false,
+            legacy_setpoint: None,
+            legacy_velocity: None,
         }
     }
 
@@ -329,6 +345,13 @@ impl PositionStage {
             // The planner restarts from the vehicle's state at the next position item.
             self.planner_active = false;
         }
+        if !(p.trajectory == MissionTrajectory::V165
+            && current.valid
+            && matches!(current.kind, SetpointKind::Position | SetpointKind::Loiter))
+        {
+            self.legacy_setpoint = None;
+            self.legacy_velocity = None;
+        }
         if !current.valid || current.kind == SetpointKind::Idle {
             let hold = *self.hold_position.get_or_insert(lp.position);
             self.yaw_sp = f32::NAN;
@@ -372,6 +395,12 @@ impl PositionStage {
                 limits.vel_horizontal = p.vel_xy_max;
                 self.planned_setpoint(triplet, lp, cruise, yaw.0, dt)
             }
+            SetpointKind::Position | SetpointKind::Loiter
+                if p.trajectory == MissionTrajectory::V165 =>
+            {
+                limits.vel_horizontal = p.vel_xy_max;
+                self.legacy_setpoint(triplet, lp, cruise, d_xy, yaw.0, dt)
+            }
             SetpointKind::Position | SetpointKind::Loiter | SetpointKind::Idle => {
                 // Paper steps I–III (PX4 v1.6.5 limit_vel_xy_gradually): cruise speed far away;
                 // near a waypoint where the vehicle stops, a ramp from cruise at the threshold
@@ -393,6 +422,68 @@ impl PositionStage {
             },
             limits,
         )
+    }
+
+    /// The "v1.6.5" trajectory (v1.6.5 `control_auto` + `control_position`): the carrot, the
+    /// velocity setpoint P·(carrot − position) limited by steps I–III near a stop, slewed
+    /// (MPC_ACC_HOR_MAX / MPC_DEC_HOR_MAX, vertical limits), and clamped to the speed limits.
+    fn legacy_setpoint(
+        &mut self,
+        triplet: &PositionSetpointTriplet,
+        lp: &LocalPosition,
+        cruise: f32,
+        d_xy: f32,
+        yaw: f32,
+        dt: f32,
+    ) -> TrajectorySetpoint {
+        let p = self.params;
+        let current = triplet.current;
+        let previous = triplet.previous.valid.then_some(triplet.previous.position);
+        let stopping = !triplet.next.valid || current.kind == SetpointKind::Loiter;
+        let next = (!stopping).then_some(triplet.next.position);
+        let old = *self.legacy_setpoint.get_or_insert(lp.position);
+        // Scaled space: the vertical speed limit of the direction the target lies in.
+        let z_speed = if current.position.z < lp.position.z {
+            p.vel_up_max
+        } else {
+            p.vel_down_max
+        };
+        let gain = p.control.gain_pos_p;
+        let carrot = carrot_setpoint(
+            lp.position,
+            previous,
+            current.position,
+            next,
+            old,
+            gain,
+            Vec3::new(cruise, cruise, z_speed),
+            dt,
+        );
+        self.legacy_setpoint = Some(carrot);
+        let mut v = (carrot - lp.position).component_mul(&gain);
+        // Steps I–III: near a waypoint where the vehicle stops, the ramp to 0.01 m/s.
+        let v_xy = v.xy().norm();
+        if stopping && d_xy <= p.target_threshold {
+            let v_lim = (cruise - 0.01) / p.target_threshold * d_xy + 0.01;
+            if v_xy > v_lim {
+                v.x *= v_lim / v_xy;
+                v.y *= v_lim / v_xy;
+            }
+        }
+        let previous_v = self.legacy_velocity.unwrap_or(if all_finite(&lp.velocity) {
+            lp.velocity
+        } else {
+            Vec3::zeros()
+        });
+        v = slew_velocity(v, previous_v, dt, &p.slew);
+        let v_xy = v.xy().norm();
+        if v_xy > p.vel_xy_max {
+            v.x *= p.vel_xy_max / v_xy;
+            v.y *= p.vel_xy_max / v_xy;
+        }
+        v.z = v.z.clamp(-p.vel_up_max, p.vel_down_max);
+        self.legacy_velocity = Some(v);
+        TrajectorySetpoint::velocity(v, yaw)
     }
 
     /// The "px4" trajectory (FlightTaskAuto `_generateTrajectory`): the planner from the

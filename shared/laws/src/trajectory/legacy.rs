@@ -93,7 +93,7 @@ pub fn carrot_setpoint(
 }
 
 /// v1.6.5's acceleration limits on the velocity setpoint.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SlewLimits {
     /// Horizontal acceleration [m/s²] (MPC_ACC_HOR_MAX, 5).
     pub acc_hor_max: f32,

@@ -1,7 +1,7 @@
 //! Mission-mode trajectory generation as pure laws: today's PX4 jerk-limited planner
 //! (`FlightTaskAuto` with `PositionSmoothing`/`VelocitySmoothing`, px4-reference.md §2.5),
 //! which the position stage flies with `[position] trajectory = "px4"`, and the legacy
-//! v1.6.5/v1.7 pieces the seed paper's version used ([`legacy`]; not yet flown).
+//! v1.6.5/v1.7 pieces ([`legacy`]), the carrot and slew of which it flies with `"v1.6.5"`.
 
 pub mod legacy;
 pub mod position_smoothing;
