@@ -58,10 +58,11 @@ fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
     }
 }
 
-#[test]
-fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
+/// Flies the paper mission in lockstep with the default configuration changed by `replace`,
+/// and asserts its trajectory is byte-identical to `rtflight sim`'s; returns it.
+fn assert_lockstep_is_the_reference(tag: &str, replace: &[(&str, &str)]) -> String {
     let _heavy = heavy();
-    let (vehicle, config) = unique_config("bitexact", &[]);
+    let (vehicle, config) = unique_config(tag, replace);
     let dir = config.parent().unwrap().to_path_buf();
     let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
     let mission = repo("config/missions/paper.toml");
@@ -89,56 +90,31 @@ fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
         .enumerate()
         .find(|(_, (x, y))| x != y)
     {
-        panic!("trajectories differ first at line {i}:\nfly: {x}\nsim: {y}");
+        panic!("{replace:?}: trajectories differ first at line {i}:\nfly: {x}\nsim: {y}");
     }
     assert_eq!(a.len(), b.len(), "same prefix, different length");
-    assert_eq!(a, b);
     assert_nothing_left(&stack);
+    a
+}
+
+#[test]
+fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
+    assert_lockstep_is_the_reference("bitexact", &[]);
 }
 
 #[test]
 fn lockstep_with_the_px4_and_v1_6_5_trajectories_is_byte_identical_to_the_in_process_reference() {
+    let step = assert_lockstep_is_the_reference("bitexactstep", &[]);
     for trajectory in ["px4", "v1.6.5"] {
-        lockstep_with_trajectory_is_byte_identical(trajectory);
+        let tag = format!("bitexact{}", trajectory.replace('.', ""));
+        let value = format!("{trajectory:?}");
+        let flown = assert_lockstep_is_the_reference(&tag, &[("trajectory", &value)]);
+        // And it is not the step setpoint's flight.
+        assert!(
+            flown != step,
+            "{trajectory} flew the step setpoint's trajectory"
+        );
     }
-}
-
-fn lockstep_with_trajectory_is_byte_identical(trajectory: &str) {
-    let _heavy = heavy();
-    let tag = format!("bitexact{}", trajectory.replace('.', ""));
-    let value = format!("{trajectory:?}");
-    let (vehicle, config) = unique_config(&tag, &[("trajectory", &value)]);
-    let dir = config.parent().unwrap().to_path_buf();
-    let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
-    let mission = repo("config/missions/paper.toml");
-    let mut stack = Stack::fly(
-        &vehicle,
-        &config,
-        &[
-            "--mission",
-            mission.to_str().unwrap(),
-            "--trajectory",
-            fly_csv.to_str().unwrap(),
-        ],
-    );
-    let out = stack.wait(Duration::from_secs(180));
-    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
-    sim_trajectory(Some(&config), &mission, &sim_csv);
-    let (a, b) = (
-        std::fs::read_to_string(&fly_csv).unwrap(),
-        std::fs::read_to_string(&sim_csv).unwrap(),
-    );
-    assert!(a.lines().count() > 20_000, "short trajectory");
-    assert!(
-        a == b,
-        "the {trajectory} trajectory differs between fly and sim"
-    );
-    // And it is not the step setpoint's flight.
-    let step_csv = dir.join("step.csv");
-    let (_, step_config) = unique_config("bitexactstep", &[]);
-    sim_trajectory(Some(&step_config), &mission, &step_csv);
-    assert!(std::fs::read_to_string(&step_csv).unwrap() != a);
-    assert_nothing_left(&stack);
 }
 
 #[test]

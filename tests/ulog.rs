@@ -282,6 +282,24 @@ fn log_info_and_plot_read_a_log_and_bad_logs_are_clear_errors() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A `sim` log of the paper mission flown with the default configuration changed by
+/// `replace`; its directory and path.
+fn paper_sim_log(tag: &str, replace: &[(&str, &str)]) -> (PathBuf, PathBuf) {
+    let (_, config) = common::unique_config(tag, replace);
+    let dir = config.parent().unwrap().to_path_buf();
+    let log = dir.join("flight.ulg");
+    stdout_of(
+        rtflight()
+            .args(["sim", "--config"])
+            .arg(&config)
+            .arg("--mission")
+            .arg(common::repo("config/missions/paper.toml"))
+            .arg("--log")
+            .arg(&log),
+    );
+    (dir, log)
+}
+
 fn replay(log: &Path, law: &str, args: &[&str], out: &Path) -> String {
     stdout_of(
         rtflight()
@@ -297,18 +315,7 @@ fn replay(log: &Path, law: &str, args: &[&str], out: &Path) -> String {
 fn replaying_the_attitude_law_reproduces_the_log_bit_for_bit_and_a_changed_gain_moves_it() {
     // The flight ran with a roll-rate gain other than the default: replay must take the
     // log's parameters, not the embedded configuration's.
-    let (_, config) = common::unique_config("ulog-replay", &[("MC_ROLLRATE_P", "0.17")]);
-    let dir = config.parent().unwrap().to_path_buf();
-    let log = dir.join("flight.ulg");
-    stdout_of(
-        rtflight()
-            .args(["sim", "--config"])
-            .arg(&config)
-            .arg("--mission")
-            .arg(common::repo("config/missions/paper.toml"))
-            .arg("--log")
-            .arg(&log),
-    );
+    let (dir, log) = paper_sim_log("ulog-replay", &[("MC_ROLLRATE_P", "0.17")]);
     let same = dir.join("same.csv");
     let text = replay(&log, "attitude", &[], &same);
     assert!(text.contains(" 0 differ from the log"), "{text}");
@@ -482,18 +489,7 @@ fn a_lockstep_fly_log_is_the_sim_log_byte_for_byte() {
 #[test]
 fn replaying_the_position_law_reproduces_the_log_bit_for_bit_and_a_changed_gain_moves_it() {
     // Flown with a position gain other than the default: the replay takes the log's.
-    let (_, config) = common::unique_config("ulog-replay-pos", &[("MPC_XY_P", "0.8")]);
-    let dir = config.parent().unwrap().to_path_buf();
-    let log = dir.join("flight.ulg");
-    stdout_of(
-        rtflight()
-            .args(["sim", "--config"])
-            .arg(&config)
-            .arg("--mission")
-            .arg(common::repo("config/missions/paper.toml"))
-            .arg("--log")
-            .arg(&log),
-    );
+    let (dir, log) = paper_sim_log("ulog-replay-pos", &[("MPC_XY_P", "0.8")]);
     let same = dir.join("same.csv");
     let text = replay(&log, "position", &[], &same);
     assert!(text.contains(" 0 differ from the log"), "{text}");
