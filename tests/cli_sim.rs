@@ -122,3 +122,54 @@ fn embedded_config_matches_the_shipped_file() {
     let shipped = std::fs::read_to_string(common::repo("config/default.toml")).unwrap();
     assert_eq!(shipped, rtflight_config::DEFAULT_CONFIG);
 }
+
+#[test]
+fn a_mission_that_names_its_trajectory_flies_with_it() {
+    let dir = common::temp_dir("mission-trajectory");
+    let survey = std::fs::read_to_string(common::repo("config/missions/survey.toml")).unwrap();
+    let sim = |mission: &std::path::Path, config: Option<&std::path::Path>| {
+        let mut cmd = rtflight();
+        cmd.args(["sim", "--json", "--mission"]).arg(mission);
+        if let Some(c) = config {
+            cmd.arg("--config").arg(c);
+        }
+        cmd.output().unwrap()
+    };
+    let json = |out: &std::process::Output| -> serde_json::Value {
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    // The survey naming "px4" flies as the survey under a "px4" configuration, and not as
+    // the default one.
+    let px4_mission = dir.join("survey-px4.toml");
+    std::fs::write(&px4_mission, format!("trajectory = \"px4\"\n{survey}")).unwrap();
+    let px4_config = dir.join("px4.toml");
+    std::fs::write(
+        &px4_config,
+        rtflight_config::DEFAULT_CONFIG.replace("trajectory = \"step\"", "trajectory = \"px4\""),
+    )
+    .unwrap();
+    let plain = dir.join("survey.toml");
+    std::fs::write(&plain, &survey).unwrap();
+    let by_mission = json(&sim(&px4_mission, None));
+    let by_config = json(&sim(&plain, Some(&px4_config)));
+    let default = json(&sim(&plain, None));
+    assert_eq!(by_mission["max_tilt_deg"], by_config["max_tilt_deg"]);
+    assert_eq!(by_mission["sim_time_s"], by_config["sim_time_s"]);
+    assert_ne!(by_mission["max_tilt_deg"], default["max_tilt_deg"]);
+    // An unknown generator is refused with the field and the choices.
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, format!("trajectory = \"v9\"\n{survey}")).unwrap();
+    let out = sim(&bad, None);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("field `trajectory`") && stderr.contains("\"v1.6.5\""),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -41,7 +41,13 @@ pub struct MissionFile {
     /// The MAVLink items the mission was read from, exactly (a QGroundControl `.plan`), so a
     /// ground station downloads what was planned; `None` for a TOML mission.
     pub raw: Option<Vec<RawItem>>,
+    /// The mission's own setpoint generation (`trajectory = "step" | "v1.6.5" | "px4"`), over
+    /// `[position] trajectory`; `None`: the configuration's.
+    pub trajectory: Option<String>,
 }
+
+/// The setpoint generators a mission or `[position] trajectory` may name.
+pub const TRAJECTORIES: [&str; 3] = ["step", "v1.6.5", "px4"];
 
 /// Reads and validates a mission file: a QGroundControl plan if the name ends in `.plan`
 /// ([`crate::plan`]; the name is the file stem), else a TOML mission.
@@ -73,6 +79,7 @@ pub fn parse_mission(text: &str, file: &str) -> Result<MissionFile, ConfigError>
     })?;
     let mut name = file.to_owned();
     let mut items_value = None;
+    let mut trajectory = None;
     for (key, value) in &root {
         match key.as_str() {
             "name" => match value {
@@ -86,12 +93,22 @@ pub fn parse_mission(text: &str, file: &str) -> Result<MissionFile, ConfigError>
                 }
             },
             "description" => {}
+            "trajectory" => match value.as_str() {
+                Some(t) if TRAJECTORIES.contains(&t) => trajectory = Some(t.to_owned()),
+                _ => {
+                    return Err(ConfigError::new(
+                        file,
+                        "field `trajectory`",
+                        format!("= {value} is not \"step\", \"v1.6.5\" or \"px4\""),
+                    ));
+                }
+            },
             "item" => items_value = Some(value),
             other => {
                 return Err(ConfigError::new(
                     file,
                     format!("field `{other}`"),
-                    "is not a known field (expected name, description, [[item]])",
+                    "is not a known field (expected name, description, trajectory, [[item]])",
                 ));
             }
         }
@@ -115,6 +132,7 @@ pub fn parse_mission(text: &str, file: &str) -> Result<MissionFile, ConfigError>
         name,
         mission,
         raw: None,
+        trajectory,
     })
 }
 

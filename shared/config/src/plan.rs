@@ -90,6 +90,7 @@ pub fn parse_plan_mission(text: &str, file: &str, name: &str) -> Result<MissionF
         name: name.to_owned(),
         mission,
         raw: Some(plan.items),
+        trajectory: None,
     })
 }
 

@@ -202,7 +202,8 @@ pub fn fnv1a(bytes: &[u8], seed: u64) -> u64 {
     h
 }
 
-/// Loads configuration and mission as every command does (embedded defaults when absent).
+/// Loads configuration and mission as every command does (embedded defaults when absent);
+/// the mission's `trajectory`, if it names one, replaces `[position] trajectory`.
 pub fn load(
     config: Option<&std::path::Path>,
     mission: Option<&std::path::Path>,
@@ -215,6 +216,11 @@ pub fn load(
         Some(p) => rtflight_config::load_mission(p)?,
         None => rtflight_config::default_mission()?,
     };
+    let mut config = config;
+    // A mission that names its setpoint generation flies with it.
+    if let Some(t) = &mission.trajectory {
+        config.position.trajectory = t.clone();
+    }
     Ok((config, mission))
 }
 
