@@ -292,10 +292,15 @@ pub fn plot(log: &Ulog, dir: &Path) -> Result<Vec<PathBuf>, String> {
                 id,
             )?,
         ));
+        // What the position loop flew towards (the trajectory generator's output).
+        position.push((
+            format!("{axis} trajectory"),
+            series(log, "vehicle_local_position_setpoint", axis, id)?,
+        ));
     }
     chart(
         "position.svg",
-        "Local position (NED) against the navigator's setpoint",
+        "Local position (NED) against the navigator's setpoint and the trajectory",
         "[m]",
         position,
     )?;

@@ -59,6 +59,7 @@ const PX4_TOPICS: &[&str] = &[
     "actuator_outputs",
     "vehicle_status",
     "position_setpoint_triplet",
+    "vehicle_local_position_setpoint",
     "vehicle_local_position_groundtruth",
 ];
 
@@ -193,7 +194,10 @@ fn log_info_and_plot_read_a_log_and_bad_logs_are_clear_errors() {
             .arg(&plots),
     );
     for (file, labels) in [
-        ("position.svg", &["x setpoint", "z setpoint"][..]),
+        (
+            "position.svg",
+            &["x setpoint", "z setpoint", "x trajectory"][..],
+        ),
         ("attitude.svg", &["roll setpoint", "yaw"][..]),
         ("rates.svg", &["x rate", "z rate"][..]),
         ("motors.svg", &["motor 0", "motor 3"][..]),

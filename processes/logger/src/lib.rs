@@ -105,6 +105,7 @@ pending! {
     allocator_status: AllocatorStatus,
     motors: MotorCommands,
     outputs: ActuatorOutputs,
+    local_setpoint: rtflight_laws::control::position_control::LocalPositionSetpoint,
 }
 
 impl Pending {

@@ -101,6 +101,7 @@ bus! {
     allocator_status: msg::AllocatorStatus,
     motors: msg::MotorCommands,
     outputs: msg::ActuatorOutputs,
+    local_setpoint: msg::LocalPositionSetpoint,
 }
 
 /// Takes every queued sample of `sub`; the step of the newest.

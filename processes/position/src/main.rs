@@ -18,6 +18,7 @@ fn main() -> ExitCode {
         let status = p.input::<msg::VehicleStatus>()?;
         let tuning = p.input::<msg::TuningMsg>()?;
         let attitude_setpoint = p.output::<msg::AttitudeSetpoint>()?;
+        let local_setpoint = p.output::<msg::LocalPositionSetpoint>()?;
         let mut stage = PositionStage::new(p.params.position);
         if let Restored::Cold { .. } = p.restore(&mut stage)? {
             stage.resume_cold();
@@ -39,6 +40,7 @@ fn main() -> ExitCode {
                 status: status.sample_any_age().or(registers),
             });
             s.publish(&attitude_setpoint, &out.attitude_setpoint);
+            s.publish(&local_setpoint, &out.local_setpoint);
             s.failsafe(msg::FailsafeKind::PositionFallback, out.failsafe);
             s.checkpoint(&stage);
         })

@@ -86,6 +86,8 @@ pub struct TopicStore {
     pub setpoint: Option<Sample<PositionSetpointTriplet>>,
     /// Attitude setpoint.
     pub attitude_setpoint: Option<Sample<AttitudeSetpoint>>,
+    /// The position loop's executed setpoint (p, v, a, thrust, yaw), for logs.
+    pub local_setpoint: Option<Sample<crate::control::position_control::LocalPositionSetpoint>>,
     /// Torque and thrust setpoint.
     pub torque_thrust: Option<Sample<TorqueThrustSetpoint>>,
     /// Allocator status.
@@ -259,6 +261,11 @@ impl ReferenceSim {
                 k,
                 local_position.timestamp_ns,
                 out.attitude_setpoint,
+            ));
+            st.local_setpoint = Some(Sample::new(
+                k,
+                local_position.timestamp_ns,
+                out.local_setpoint,
             ));
         }
 

@@ -449,6 +449,60 @@ wire! {
     }
 }
 
+/// The position loop's executed setpoint (PX4 `vehicle_local_position_setpoint`): for logs
+/// and tools, no stage reads it, so it is outside the schedule; its service allows the
+/// logger's queue as the data topics' do.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.LocalPositionSetpoint")]
+pub struct LocalPositionSetpoint {
+    /// Common header.
+    pub header: Header,
+    /// Position setpoint, NED [m] (NaN where uncommitted).
+    pub position: [f32; 3],
+    /// Velocity setpoint, NED [m/s].
+    pub velocity: [f32; 3],
+    /// Acceleration setpoint, NED [m/s²].
+    pub acceleration: [f32; 3],
+    /// Thrust vector, NED.
+    pub thrust: [f32; 3],
+    /// Yaw setpoint [rad].
+    pub yaw: f32,
+    /// Yaw-rate setpoint [rad/s].
+    pub yawspeed: f32,
+}
+
+impl Wire for LocalPositionSetpoint {
+    type Value = rtflight_laws::control::position_control::LocalPositionSetpoint;
+    const TOPIC: Option<Topic> = None;
+    const NAME: &'static str = "local_position_setpoint";
+    const SHAPE: crate::Shape = crate::Shape::TOPIC;
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn encode(header: Header, v: &Self::Value) -> Self {
+        Self {
+            header,
+            position: v3(&v.position),
+            velocity: v3(&v.velocity),
+            acceleration: v3(&v.acceleration),
+            thrust: v3(&v.thrust),
+            yaw: v.yaw,
+            yawspeed: v.yawspeed,
+        }
+    }
+    fn decode(&self) -> Self::Value {
+        Self::Value {
+            position: to_v3(&self.position),
+            velocity: to_v3(&self.velocity),
+            acceleration: to_v3(&self.acceleration),
+            thrust: to_v3(&self.thrust),
+            yaw: self.yaw,
+            yawspeed: self.yawspeed,
+        }
+    }
+}
+
 wire! {
     /// Torque and thrust setpoints.
     TorqueThrustSetpoint("rtflight.v1.TorqueThrustSetpoint", Some(Topic::TorqueThrustSetpoint), "torque_thrust_setpoint") carries LawTorqueThrust {

@@ -168,6 +168,19 @@ const ACTUATOR_MOTORS_FIELDS: &[Field] = &[
     s(U16, "reversible_flags"),
     a(F32, 12, "control"),
 ];
+const VEHICLE_LOCAL_POSITION_SETPOINT_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(F32, "x"),
+    s(F32, "y"),
+    s(F32, "z"),
+    s(F32, "vx"),
+    s(F32, "vy"),
+    s(F32, "vz"),
+    a(F32, 3, "acceleration"),
+    a(F32, 3, "thrust"),
+    s(F32, "yaw"),
+    s(F32, "yawspeed"),
+];
 const ACTUATOR_OUTPUTS_FIELDS: &[Field] = &[
     s(U64, "timestamp"),
     s(U32, "noutputs"),
@@ -217,11 +230,13 @@ pub enum Topic {
     AttitudeGroundtruth,
     /// Simulator ground truth, body rates (`vehicle_angular_velocity_groundtruth`).
     AngularVelocityGroundtruth,
+    /// The position loop's executed setpoint (`vehicle_local_position_setpoint`).
+    VehicleLocalPositionSetpoint,
 }
 
 impl Topic {
     /// Every topic, in the order their subscriptions are written (message id = index).
-    pub const ALL: [Topic; 20] = [
+    pub const ALL: [Topic; 21] = [
         Topic::SensorCombined,
         Topic::VehicleAirData,
         Topic::VehicleMagnetometer,
@@ -242,6 +257,7 @@ impl Topic {
         Topic::LocalPositionGroundtruth,
         Topic::AttitudeGroundtruth,
         Topic::AngularVelocityGroundtruth,
+        Topic::VehicleLocalPositionSetpoint,
     ];
 
     /// The ULog message id of this topic (its index in [`ALL`](Self::ALL), which lists the
@@ -273,6 +289,7 @@ impl Topic {
             Topic::LocalPositionGroundtruth => "vehicle_local_position_groundtruth",
             Topic::AttitudeGroundtruth => "vehicle_attitude_groundtruth",
             Topic::AngularVelocityGroundtruth => "vehicle_angular_velocity_groundtruth",
+            Topic::VehicleLocalPositionSetpoint => "vehicle_local_position_setpoint",
         }
     }
 
@@ -296,6 +313,7 @@ impl Topic {
             Topic::ControlAllocatorStatus => CONTROL_ALLOCATOR_STATUS_FIELDS,
             Topic::ActuatorMotors => ACTUATOR_MOTORS_FIELDS,
             Topic::ActuatorOutputs => ACTUATOR_OUTPUTS_FIELDS,
+            Topic::VehicleLocalPositionSetpoint => VEHICLE_LOCAL_POSITION_SETPOINT_FIELDS,
         }
     }
 }
@@ -378,6 +396,21 @@ pub fn vehicle_local_position(p: &mut Payload, s: &Sample<LocalPosition>) {
         .bool(l.z_valid)
         .bool(l.v_xy_valid)
         .bool(l.v_z_valid);
+}
+
+/// `vehicle_local_position_setpoint`.
+pub fn vehicle_local_position_setpoint(
+    p: &mut Payload,
+    s: &Sample<rtflight_laws::control::position_control::LocalPositionSetpoint>,
+) {
+    let l = &s.value;
+    p.u64(us(s.timestamp_ns))
+        .f32s(l.position.as_slice())
+        .f32s(l.velocity.as_slice())
+        .f32s(l.acceleration.as_slice())
+        .f32s(l.thrust.as_slice())
+        .f32(l.yaw)
+        .f32(l.yawspeed);
 }
 
 /// `vehicle_global_position`.
@@ -578,6 +611,9 @@ pub fn encode_from_store(topic: Topic, store: &TopicStore, step: u64, p: &mut Pa
         Topic::AttitudeGroundtruth => at(&store.truth, step).map(|s| attitude_groundtruth(p, s)),
         Topic::AngularVelocityGroundtruth => {
             at(&store.truth, step).map(|s| angular_velocity_groundtruth(p, s))
+        }
+        Topic::VehicleLocalPositionSetpoint => {
+            at(&store.local_setpoint, step).map(|s| vehicle_local_position_setpoint(p, s))
         }
     };
     written.is_some()

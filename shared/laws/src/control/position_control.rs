@@ -170,7 +170,7 @@ pub struct PositionControlInput {
 }
 
 /// Executed setpoints (PX4 `vehicle_local_position_setpoint`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LocalPositionSetpoint {
     /// Position setpoint as received, NED [m] (NaN where uncommitted).
     pub position: Vec3,
