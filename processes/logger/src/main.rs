@@ -300,16 +300,6 @@ fn run() -> Result<(), String> {
             if let Some(s) = pending.imu.back() {
                 last_time_us = s.timestamp_ns / 1000;
             }
-            if !lockstep {
-                let _ = msg::send(
-                    &progress,
-                    msg::Header {
-                        step: k,
-                        ..msg::Header::default()
-                    },
-                    &(),
-                );
-            }
         }
         if supervisor.drain().is_some()
             && let Some(s) = supervisor.latest_received()
@@ -360,6 +350,7 @@ fn run() -> Result<(), String> {
                 dropping_since_us.get_or_insert(last_time_us);
             }
         }
+        // Only the lockstep plant reads the progress (LoggerGate).
         if lockstep && let Some(k) = latest_imu {
             // Everything published before this drain is out of the receive queues.
             let _ = msg::send(
