@@ -13,6 +13,7 @@ mod bench;
 mod bench_mavlink;
 mod bench_nodes;
 mod chaos;
+mod compare;
 mod fly;
 mod latency;
 mod log_cmd;
@@ -42,6 +43,9 @@ enum Command {
     Fly(fly::FlyArgs),
     /// Fly a mission with every stage in this one process (the bit-exact reference).
     Sim(sim::SimArgs),
+    /// Compare the mission setpoint generations (v1.6.5, px4, step) on the paper's scenario and
+    /// the survey: tilt, speed, time, cross-track, overshoot; the paper's Fig. 14–16 as SVG.
+    Compare(compare::CompareArgs),
     /// Kill, hang or crash control processes mid-flight; measure detection, failsafe and recovery.
     Chaos(chaos::ChaosArgs),
     /// Live view of a running stack: rate, jitter, compute, CPU, deadlines per process.
@@ -71,6 +75,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Fly(args) => fly::run(&args),
         Command::Sim(args) => sim::run(&args),
+        Command::Compare(args) => compare::run(&args),
         Command::Chaos(args) => chaos::run(&args),
         Command::Bench(command) => bench::run(&command),
         Command::Top(args) => top::run(&args),

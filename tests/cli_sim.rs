@@ -143,20 +143,22 @@ fn a_mission_that_names_its_trajectory_flies_with_it() {
         );
         serde_json::from_slice(&out.stdout).unwrap()
     };
-    // The survey naming "px4" flies as the survey under a "px4" configuration, and not as
-    // the default one.
-    let px4_mission = dir.join("survey-px4.toml");
-    std::fs::write(&px4_mission, format!("trajectory = \"px4\"\n{survey}")).unwrap();
-    let px4_config = dir.join("px4.toml");
+    // The survey naming "step" flies as the survey under a "step" configuration, and not as
+    // the default ("px4") one.
+    let step_mission = dir.join("survey-step.toml");
+    std::fs::write(&step_mission, format!("trajectory = \"step\"\n{survey}")).unwrap();
+    let step_config = dir.join("step.toml");
+    let default_config = rtflight_config::DEFAULT_CONFIG;
+    assert!(default_config.contains("trajectory = \"px4\""));
     std::fs::write(
-        &px4_config,
-        rtflight_config::DEFAULT_CONFIG.replace("trajectory = \"step\"", "trajectory = \"px4\""),
+        &step_config,
+        default_config.replace("trajectory = \"px4\"", "trajectory = \"step\""),
     )
     .unwrap();
     let plain = dir.join("survey.toml");
     std::fs::write(&plain, &survey).unwrap();
-    let by_mission = json(&sim(&px4_mission, None));
-    let by_config = json(&sim(&plain, Some(&px4_config)));
+    let by_mission = json(&sim(&step_mission, None));
+    let by_config = json(&sim(&plain, Some(&step_config)));
     let default = json(&sim(&plain, None));
     assert_eq!(by_mission["max_tilt_deg"], by_config["max_tilt_deg"]);
     assert_eq!(by_mission["sim_time_s"], by_config["sim_time_s"]);

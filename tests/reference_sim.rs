@@ -10,8 +10,9 @@ use rtflight_laws::control::control_math::AttitudeSetpointConversion::{
     self, Geometric, Linearized,
 };
 
+/// The paper's scenario as `rtflight sim` flies it ("v1.6.5"), without sensor noise.
 fn noiseless() -> rtflight_config::Config {
-    let mut c = default_config();
+    let mut c = config_for("paper");
     c.plant.noise = false;
     c
 }
@@ -35,7 +36,7 @@ fn paper_scenario_without_noise_settles_within_10_cm_facing_the_direction_of_tra
 #[test]
 fn paper_scenario_with_realistic_noise_settles_within_half_a_metre() {
     for conversion in [Geometric, Linearized] {
-        let run = fly(&default_config(), &mission("paper"), conversion, 120.0);
+        let run = fly(&config_for("paper"), &mission("paper"), conversion, 120.0);
         assert!(
             run.status.mission_completed,
             "{conversion:?}: mission not completed"
@@ -81,8 +82,11 @@ fn large_manoeuvre_linearized_conversion_loses_altitude_and_tracking() {
     let m = rtflight_config::parse_mission(text, "dash")
         .unwrap()
         .mission;
+    // The waypoint as the setpoint: the largest accelerations, which is the point here.
+    let mut config = noiseless();
+    config.position.trajectory = "step".to_owned();
     let metrics = |c: AttitudeSetpointConversion| {
-        let run = fly(&noiseless(), &m, c, 120.0);
+        let run = fly(&config, &m, c, 120.0);
         assert!(run.status.mission_completed, "{c:?}");
         // The leg starts when the vehicle first moves 0.5 m along it.
         let along =
@@ -157,7 +161,7 @@ fn iris_and_sih_presets_fly_the_paper_scenario() {
 /// `mission` flown with `[position] trajectory = <trajectory>`.
 fn with_trajectory(trajectory: &str, mission_name: &str) -> (rtflight_config::Config, Run) {
     let text = rtflight_config::DEFAULT_CONFIG.replace(
-        "trajectory = \"step\"",
+        "trajectory = \"px4\"",
         &format!("trajectory = \"{trajectory}\""),
     );
     let config = rtflight_config::Config::parse(&text, "trajectory.toml").expect("config");
@@ -187,6 +191,80 @@ fn with_the_v1_6_5_trajectory_the_slew_keeps_the_survey_tilt_under_35_degrees() 
 }
 
 #[test]
+fn with_the_v1_6_5_trajectory_every_corner_is_passed_at_its_close_in_speed() {
+    use rtflight_laws::trajectory::legacy::vel_close;
+    let text =
+        rtflight_config::DEFAULT_CONFIG.replace("trajectory = \"px4\"", "trajectory = \"v1.6.5\"");
+    let config = rtflight_config::Config::parse(&text, "v165.toml").expect("config");
+    let home = (config.plant.home_lat, config.plant.home_lon);
+    let local = |lat: f64, lon: f64| rtflight_laws::geo::vector_to(home.0, home.1, lat, lon);
+    // The survey's horizontal path: home, three corners passed on to the next leg, the last
+    // waypoint (where it lands).
+    let path = [
+        (0.0, 0.0),
+        local(47.3980118, 8.5455940),
+        local(47.3980118, 8.5459927),
+        local(47.3977420, 8.5459927),
+        local(47.3978769, 8.5457933),
+    ];
+    let unit = |a: (f64, f64), b: (f64, f64)| {
+        let (x, y) = (b.0 - a.0, b.1 - a.1);
+        let l = x.hypot(y);
+        [(x / l) as f32, (y / l) as f32]
+    };
+    let r = f64::from(config.commander.NAV_ACC_RAD);
+    let p = &config.position;
+    // Fly it, keeping the vehicle's and the velocity setpoint's horizontal speed where the
+    // vehicle first enters each corner's acceptance radius.
+    let params = config.stack_params(&mission("survey")).expect("params");
+    let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).expect("sim");
+    let mut entered = [None; 4];
+    for _ in 0..120 * 800 {
+        let t = sim.step();
+        let setpoint = sim
+            .store()
+            .local_setpoint
+            .expect("a setpoint")
+            .value
+            .velocity;
+        for i in 1..4 {
+            let wp = path[i];
+            if entered[i].is_none() && (t.position.x - wp.0).hypot(t.position.y - wp.1) < r {
+                let v = t.velocity.x.hypot(t.velocity.y) as f32;
+                entered[i] = Some((v, setpoint.xy().norm()));
+            }
+        }
+        if sim.status().is_some_and(|s| s.mission_completed) {
+            break;
+        }
+    }
+    for i in 1..4 {
+        let v_close = vel_close(
+            p.MPC_XY_CRUISE,
+            p.MPC_CRUISE_90,
+            unit(path[i - 1], path[i]),
+            unit(path[i], path[i + 1]),
+        );
+        let (v, v_sp) = entered[i].expect("reached the corner");
+        eprintln!(
+            "corner {i}: vehicle {v:.3} m/s, setpoint {v_sp:.3}, close-in speed {v_close:.3}"
+        );
+        // The setpoint has ramped down to the close-in speed.
+        assert!(
+            (v_sp - v_close).abs() < 0.05,
+            "corner {i}: setpoint {v_sp:.2} m/s, close-in speed {v_close:.2}"
+        );
+        // The velocity loop (MPC_XY_VEL_P_ACC = 1.8/s, and v1.6.5 has no acceleration
+        // feed-forward) lags the ramp by about 1 m/s, more at a sharper corner; the vehicle
+        // has still slowed from the cruise speed.
+        assert!(
+            v >= v_close - 0.2 && v < v_close + 1.6 && v < p.MPC_XY_CRUISE - 0.75,
+            "corner {i}: {v:.2} m/s, close-in speed {v_close:.2}"
+        );
+    }
+}
+
+#[test]
 fn with_the_px4_trajectory_the_survey_keeps_its_tilt_well_under_the_limit() {
     let (_, run) = px4_trajectory_survey();
     assert!(run.status.mission_completed, "not completed");
@@ -194,7 +272,7 @@ fn with_the_px4_trajectory_the_survey_keeps_its_tilt_well_under_the_limit() {
     // the step setpoint drives the same survey to the 45° limit.
     let tilt = run.recorder.max_tilt.to_degrees();
     assert!(tilt < 30.0, "max tilt {tilt:.1}°");
-    let step = fly(&default_config(), &mission("survey"), Geometric, 120.0);
+    let (_, step) = with_trajectory("step", "survey");
     assert!(step.recorder.max_tilt.to_degrees() > 40.0);
     assert!(run.final_error() < 1.0, "{}", run.final_error());
 }

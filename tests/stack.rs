@@ -58,14 +58,26 @@ fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
     }
 }
 
-/// Flies the paper mission in lockstep with the default configuration changed by `replace`,
-/// and asserts its trajectory is byte-identical to `rtflight sim`'s; returns it.
-fn assert_lockstep_is_the_reference(tag: &str, replace: &[(&str, &str)]) -> String {
+/// Flies the paper mission in lockstep on the default configuration — with its own setpoint
+/// generation ("v1.6.5"), or with `trajectory` in its place — and asserts its trajectory is
+/// byte-identical to `rtflight sim`'s; returns it.
+fn assert_lockstep_is_the_reference(tag: &str, trajectory: Option<&str>) -> String {
     let _heavy = heavy();
-    let (vehicle, config) = unique_config(tag, replace);
+    let (vehicle, config) = unique_config(tag, &[]);
     let dir = config.parent().unwrap().to_path_buf();
     let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
-    let mission = repo("config/missions/paper.toml");
+    let paper = repo("config/missions/paper.toml");
+    let mission = match trajectory {
+        None => paper,
+        Some(t) => {
+            let text = std::fs::read_to_string(&paper).unwrap();
+            assert!(text.contains("trajectory = \"v1.6.5\""));
+            let copy = dir.join("paper.toml");
+            let text = text.replace("trajectory = \"v1.6.5\"", &format!("trajectory = {t:?}"));
+            std::fs::write(&copy, text).unwrap();
+            copy
+        }
+    };
     let mut stack = Stack::fly(
         &vehicle,
         &config,
@@ -90,31 +102,25 @@ fn assert_lockstep_is_the_reference(tag: &str, replace: &[(&str, &str)]) -> Stri
         .enumerate()
         .find(|(_, (x, y))| x != y)
     {
-        panic!("{replace:?}: trajectories differ first at line {i}:\nfly: {x}\nsim: {y}");
+        panic!("{trajectory:?}: trajectories differ first at line {i}:\nfly: {x}\nsim: {y}");
     }
     assert_eq!(a.len(), b.len(), "same prefix, different length");
     assert_nothing_left(&stack);
     a
 }
 
+/// The paper mission flies "v1.6.5", the seed paper's PX4.
 #[test]
 fn lockstep_trajectory_is_byte_identical_to_the_in_process_reference() {
-    assert_lockstep_is_the_reference("bitexact", &[]);
+    assert_lockstep_is_the_reference("bitexact", None);
 }
 
 #[test]
-fn lockstep_with_the_px4_and_v1_6_5_trajectories_is_byte_identical_to_the_in_process_reference() {
-    let step = assert_lockstep_is_the_reference("bitexactstep", &[]);
-    for trajectory in ["px4", "v1.6.5"] {
-        let tag = format!("bitexact{}", trajectory.replace('.', ""));
-        let value = format!("{trajectory:?}");
-        let flown = assert_lockstep_is_the_reference(&tag, &[("trajectory", &value)]);
-        // And it is not the step setpoint's flight.
-        assert!(
-            flown != step,
-            "{trajectory} flew the step setpoint's trajectory"
-        );
-    }
+fn lockstep_with_the_px4_and_step_trajectories_is_byte_identical_to_the_in_process_reference() {
+    let step = assert_lockstep_is_the_reference("bitexactstep", Some("step"));
+    let px4 = assert_lockstep_is_the_reference("bitexactpx4", Some("px4"));
+    // The mission's choice is what flies.
+    assert!(px4 != step, "px4 flew the step setpoint's trajectory");
 }
 
 #[test]

@@ -21,6 +21,13 @@ pub fn default_config() -> Config {
     Config::embedded_default().expect("embedded default config")
 }
 
+/// The embedded configuration as `rtflight sim --mission config/missions/<name>.toml` flies
+/// it: with the mission's own setpoint generation, if it names one (the paper: "v1.6.5").
+pub fn config_for(name: &str) -> Config {
+    let path = repo(&format!("config/missions/{name}.toml"));
+    rtflight_runtime::load(None, Some(&path)).expect("config").0
+}
+
 /// A mission file from `config/missions/`.
 pub fn mission(name: &str) -> Mission {
     rtflight_config::load_mission(&repo(&format!("config/missions/{name}.toml")))

@@ -539,3 +539,76 @@ pub fn line_chart(
     draw_lines(&mut chart, series).map_err(|e| format!("{}: {e}", path.display()))?;
     root.present().map_err(|e| err(&e))
 }
+
+/// A labelled set of short strokes, each from one point to another.
+pub type Ticks = (String, Vec<[(f64, f64); 2]>);
+
+/// A map-like chart written to `path` as SVG: `paths` (label, points) as lines and `ticks`
+/// (label, segments) as short strokes — headings or lines of sight along a path — on equal
+/// x and y scales, so that directions look as they are. What `rtflight compare` draws for
+/// the seed paper's Fig. 15.
+pub fn xy_chart(
+    path: &Path,
+    caption: &str,
+    x_desc: &str,
+    y_desc: &str,
+    paths: Vec<(String, Vec<(f64, f64)>)>,
+    ticks: Vec<Ticks>,
+) -> Result<(), String> {
+    use plotters::prelude::*;
+    let points = paths
+        .iter()
+        .flat_map(|(_, p)| p.iter().copied())
+        .chain(ticks.iter().flat_map(|(_, t)| t.iter().flatten().copied()))
+        .filter(|(x, y)| x.is_finite() && y.is_finite());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for (x, y) in points {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 > x1 {
+        return Err(format!("{}: nothing to plot", path.display()));
+    }
+    // One span for both axes, centred on the data, with a margin.
+    let span = (x1 - x0).max(y1 - y0).max(1e-3) * 1.1;
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let (xr, yr) = (
+        cx - span / 2.0..cx + span / 2.0,
+        cy - span / 2.0..cy + span / 2.0,
+    );
+    let root = SVGBackend::new(path, (760, 720)).into_drawing_area();
+    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(xr, yr)
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .draw()
+        .map_err(|e| err(&e))?;
+    // The ticks first, in the colours after the paths'; `draw_lines` then draws the paths
+    // and one legend of everything.
+    let n = paths.len();
+    for (i, (label, segments)) in ticks.into_iter().enumerate() {
+        let color = COLORS[(n + i) % COLORS.len()];
+        chart
+            .draw_series(
+                segments
+                    .into_iter()
+                    .map(move |s| PathElement::new(s.to_vec(), color.stroke_width(1))),
+            )
+            .map_err(|e| err(&e))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+    }
+    draw_lines(&mut chart, paths).map_err(|e| format!("{}: {e}", path.display()))?;
+    root.present().map_err(|e| err(&e))
+}

@@ -13,7 +13,9 @@ pub mod runtime;
 pub mod sections;
 
 pub use error::ConfigError;
-pub use mission_file::{MissionFile, default_mission, load_mission, parse_mission};
+pub use mission_file::{
+    MissionFile, PAPER_MISSION, default_mission, load_mission, paper_mission, parse_mission,
+};
 pub use params::ParamNumber;
 pub use plan::{PlanFile, parse_plan, parse_plan_mission};
 pub use qgc_params::{import_params, read_params, write_params};
@@ -1098,6 +1100,8 @@ impl Config {
                 acc_up_max: p.MPC_ACC_UP_MAX,
                 acc_down_max: p.MPC_ACC_DOWN_MAX,
             },
+            cruise_90: p.MPC_CRUISE_90,
+            yaw_error_max: self.commander.MIS_YAW_ERR.to_radians(),
         };
         let a = &self.attitude;
         let r = &self.rate;

@@ -72,6 +72,16 @@ pub fn default_mission() -> Result<MissionFile, ConfigError> {
     parse_mission(DEFAULT_MISSION, DEFAULT_MISSION_NAME)
 }
 
+/// The seed paper's scenario (`config/missions/paper.toml`), embedded.
+pub const PAPER_MISSION: &str = include_str!("../../../config/missions/paper.toml");
+/// How errors name the embedded paper mission.
+pub const PAPER_MISSION_NAME: &str = "<embedded config/missions/paper.toml>";
+
+/// The embedded seed-paper mission.
+pub fn paper_mission() -> Result<MissionFile, ConfigError> {
+    parse_mission(PAPER_MISSION, PAPER_MISSION_NAME)
+}
+
 /// Parses and validates mission `text`; `file` names it in errors.
 pub fn parse_mission(text: &str, file: &str) -> Result<MissionFile, ConfigError> {
     let root: toml::Table = text.parse().map_err(|e: toml::de::Error| {

@@ -247,7 +247,7 @@ param_section! {
         /// speed of the seed paper's steps I–III), "v1.6.5" (the seed paper's PX4: the carrot on
         /// the unit sphere, steps I–III, the velocity slew) or "px4" (today's PX4: jerk-limited
         /// trajectories with corner speeds, FlightTaskAuto with PositionSmoothing).
-        trajectory: String = "step".to_owned(), [0, 0], "";
+        trajectory: String = "px4".to_owned(), [0, 0], "";
         /// Horizontal acceleration of auto trajectories (the "px4" trajectory).
         MPC_ACC_HOR: f32 = 3.0, [2, 15], "m/s^2";
         /// Jerk of auto trajectories.
@@ -264,6 +264,8 @@ param_section! {
         MPC_ACC_HOR_MAX: f32 = 5.0, [2, 15], "m/s^2";
         /// Horizontal deceleration of the velocity setpoint while braking (PX4 v1.6.5).
         MPC_DEC_HOR_MAX: f32 = 10.0, [2, 15], "m/s^2";
+        /// Speed at a 90° corner of the "v1.6.5" trajectory (PX4 v1.7 `get_vel_close`).
+        MPC_CRUISE_90: f32 = 3.0, [1, 20], "m/s";
     }
 }
 

@@ -658,7 +658,14 @@ fn bad_logger_settings_name_the_key_and_reason() {
 #[test]
 fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
     use rtflight_laws::stages::position::MissionTrajectory;
+    // Today's PX4 is the default, in the embedded file and without the key.
     let c = Config::embedded_default().unwrap();
+    assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Px4);
+    assert_eq!(
+        parse("[position]\n").unwrap().mission_trajectory().unwrap(),
+        MissionTrajectory::Px4
+    );
+    let c = parse("[position]\ntrajectory = \"step\"\n").unwrap();
     assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Step);
     let c = parse("[position]\ntrajectory = \"px4\"\nMPC_ACC_HOR = 4.0\n").unwrap();
     assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Px4);
@@ -674,12 +681,22 @@ fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
         e.contains("[position] trajectory") && e.contains("\"step\", \"v1.6.5\" or \"px4\""),
         "{e}"
     );
-    let c = parse("[position]\ntrajectory = \"v1.6.5\"\nMPC_DEC_HOR_MAX = 8.0\n").unwrap();
+    let c = parse(
+        "[position]\ntrajectory = \"v1.6.5\"\nMPC_DEC_HOR_MAX = 8.0\nMPC_CRUISE_90 = 2.5\n\
+         [commander]\nMIS_YAW_ERR = 20.0\n",
+    )
+    .unwrap();
     assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::V165);
     let params = c
         .stack_params(&crate::default_mission().unwrap().mission)
         .unwrap();
     assert_eq!(params.position.slew.dec_hor_max, 8.0);
+    assert_eq!(params.position.cruise_90, 2.5);
+    assert!((params.position.yaw_error_max - 20f32.to_radians()).abs() < 1e-7);
+    let e = parse("[position]\nMPC_CRUISE_90 = 0.5\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("MPC_CRUISE_90"), "{e}");
     let e = parse("[position]\nMPC_JERK_AUTO = 0.1\n")
         .unwrap_err()
         .to_string();

@@ -45,7 +45,7 @@ const HOME_LON: f64 = 8.545594;
 /// The embedded default configuration (gz x500, PX4 defaults, sensor noise on) flying the
 /// default survey mission: what `Config::stack_params` builds from `config/default.toml` and
 /// `config/missions/survey.toml` (the config crate cannot be used from here).
-fn survey_params() -> StackParams {
+pub(super) fn survey_params() -> StackParams {
     let schedule = Schedule::new(Rates::default()).unwrap();
     let global = |lat, lon| Horizontal::Global { lat, lon };
     let mut hold = MissionItem::new(ItemKind::Waypoint, global(47.397_876_9, 8.545_793_3), 8.0);
@@ -160,6 +160,8 @@ fn survey_params() -> StackParams {
                 acc_up_max: 4.0,
                 acc_down_max: 3.0,
             },
+            cruise_90: 3.0,
+            yaw_error_max: 12f32.to_radians(),
         },
         attitude: AttitudeStageParams {
             attitude: AttitudeControlParams {

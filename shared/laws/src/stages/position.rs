@@ -20,7 +20,9 @@ use crate::control::takeoff::{Takeoff, TakeoffParams, TakeoffState};
 use crate::estimation::LocalPosition;
 use crate::math::{Vec3, all_finite, wrap_pi};
 use crate::mission::{PositionSetpointTriplet, SetpointKind};
-use crate::trajectory::legacy::{SlewLimits, carrot_setpoint, slew_velocity};
+use crate::trajectory::legacy::{
+    SlewLimits, carrot_setpoint, slew_velocity, vel_close, yaw_error_acceleration_limit,
+};
 use crate::trajectory::{PositionSmoothing, PositionSmoothingParams, emergency_braking};
 use serde::{Deserialize, Serialize};
 
@@ -79,6 +81,11 @@ pub struct PositionStageParams {
     /// The "v1.6.5" trajectory's velocity slew (MPC_ACC_HOR_MAX, MPC_DEC_HOR_MAX, and the
     /// vertical limits).
     pub slew: SlewLimits,
+    /// The "v1.6.5" trajectory's speed at a 90° corner [m/s] (MPC_CRUISE_90, v1.7).
+    pub cruise_90: f32,
+    /// Heading error above which the "v1.6.5" trajectory speeds up at only 0.5 m/s² [rad]
+    /// (MIS_YAW_ERR).
+    pub yaw_error_max: f32,
 }
 
 /// How the mission flight task turns the setpoint triplet into a trajectory setpoint.
@@ -88,8 +95,9 @@ pub enum MissionTrajectory {
     /// I–III allow (cruise, then v1.6.5's linear ramp near a final waypoint).
     Step,
     /// PX4 v1.6.5, the seed paper's version: the carrot on the unit sphere along the leg
-    /// (with the feed-forward towards the next leg), steps I–III on the velocity setpoint,
-    /// then its slew; the velocity setpoint feeds the controller.
+    /// (with the feed-forward towards the next leg), steps I–III on the velocity setpoint
+    /// near a stop and v1.7's corner speed near a waypoint passed, then the slew (held to
+    /// 0.5 m/s² while the heading is off); the velocity setpoint feeds the controller.
     V165,
     /// Today's PX4 (FlightTaskAuto + PositionSmoothing): a jerk-limited trajectory through the
     /// waypoints with corner speeds; position, velocity and acceleration feed the controller.
@@ -124,6 +132,9 @@ pub struct PositionOutputs {
 
 /// How long a last valid setpoint may stand in for an invalid one [ns] (PX4: 200 ms).
 const LAST_VALID_TIMEOUT_NS: u64 = 200_000_000;
+/// A next waypoint closer than this to the current one is a hold there, not a leg [m]
+/// ("v1.6.5" trajectory).
+const LEG_MIN_LENGTH: f32 = 0.1;
 /// Tilt-limit slew rate [rad/s] (PX4 `MulticopterPositionControl`).
 const TILT_SLEW_RATE: f32 = 0.2;
 
@@ -425,8 +436,11 @@ impl PositionStage {
     }
 
     /// The "v1.6.5" trajectory (v1.6.5 `control_auto` + `control_position`): the carrot, the
-    /// velocity setpoint P·(carrot − position) limited by steps I–III near a stop, slewed
-    /// (MPC_ACC_HOR_MAX / MPC_DEC_HOR_MAX, vertical limits), and clamped to the speed limits.
+    /// velocity setpoint P·(carrot − position) limited near the waypoint — steps I–III where
+    /// the vehicle stops; where it passes on, v1.7's ramp to the corner speed, flown at that
+    /// speed towards the carrot (P·distance alone would be slower) — slewed
+    /// (MPC_ACC_HOR_MAX, or 0.5 m/s² while the heading is more than MIS_YAW_ERR off;
+    /// MPC_DEC_HOR_MAX braking; the vertical limits), and clamped to the speed limits.
     fn legacy_setpoint(
         &mut self,
         triplet: &PositionSetpointTriplet,
@@ -439,7 +453,11 @@ impl PositionStage {
         let p = self.params;
         let current = triplet.current;
         let previous = triplet.previous.valid.then_some(triplet.previous.position);
-        let stopping = !triplet.next.valid || current.kind == SetpointKind::Loiter;
+        // The vehicle stops at a loiter, a last waypoint, or one followed by an item at the
+        // same place (a hold there): no leg to pass on to.
+        let stopping = !triplet.next.valid
+            || current.kind == SetpointKind::Loiter
+            || (triplet.next.position.xy() - current.position.xy()).norm() < LEG_MIN_LENGTH;
         let next = (!stopping).then_some(triplet.next.position);
         let old = *self.legacy_setpoint.get_or_insert(lp.position);
         // Scaled space: the vertical speed limit of the direction the target lies in.
@@ -461,21 +479,46 @@ impl PositionStage {
         );
         self.legacy_setpoint = Some(carrot);
         let mut v = (carrot - lp.position).component_mul(&gain);
-        // Steps I–III: near a waypoint where the vehicle stops, the ramp to 0.01 m/s.
+        let v_lim = legacy_speed_limit(
+            &p,
+            cruise,
+            d_xy,
+            current.acceptance_radius,
+            next.map(|n| {
+                let from = previous.unwrap_or(lp.position);
+                (
+                    unit_xy(current.position - from),
+                    unit_xy(n - current.position),
+                )
+            }),
+        );
+        // Near a waypoint passed on, v1.7 flies the ramp's speed along the track (its position
+        // setpoint is placed for it); elsewhere the speed is only capped.
+        let passing = next.is_some() && d_xy < 1.5 * cruise;
         let v_xy = v.xy().norm();
-        if stopping && d_xy <= p.target_threshold {
-            let v_lim = (cruise - 0.01) / p.target_threshold * d_xy + 0.01;
-            if v_xy > v_lim {
-                v.x *= v_lim / v_xy;
-                v.y *= v_lim / v_xy;
-            }
+        if v_xy > v_lim || (passing && v_xy > 1e-3) {
+            v.x *= v_lim / v_xy;
+            v.y *= v_lim / v_xy;
         }
         let previous_v = self.legacy_velocity.unwrap_or(if all_finite(&lp.velocity) {
             lp.velocity
         } else {
             Vec3::zeros()
         });
-        v = slew_velocity(v, previous_v, dt, &p.slew);
+        let yaw_error = if current.yaw.is_finite() && lp.heading.is_finite() {
+            wrap_pi(current.yaw - lp.heading)
+        } else {
+            0.0
+        };
+        let slew = SlewLimits {
+            acc_hor_max: yaw_error_acceleration_limit(
+                yaw_error,
+                p.yaw_error_max,
+                p.slew.acc_hor_max,
+            ),
+            ..p.slew
+        };
+        v = slew_velocity(v, previous_v, dt, &slew);
         let v_xy = v.xy().norm();
         if v_xy > p.vel_xy_max {
             v.x *= p.vel_xy_max / v_xy;
@@ -571,6 +614,47 @@ impl PositionStage {
         let step = error.clamp(-max_step, max_step);
         self.yaw_sp = wrap_pi(self.yaw_sp + step);
         (self.yaw_sp, if dt > 0.0 { step / dt } else { 0.0 })
+    }
+}
+
+/// The "v1.6.5" trajectory's horizontal speed limit at `d_xy` from the waypoint.
+///
+/// - Stopping there (`legs` is `None`): steps I–III, cruise, then v1.6.5's linear ramp from
+///   cruise at MPC_TARGET_THRE to 0.01 m/s at the waypoint (`limit_vel_xy_gradually`).
+/// - Passing on to the next leg (`legs` = the unit directions of this leg and the next, xy):
+///   v1.7's ramp (`control_auto`) from cruise at 1.5·cruise to the corner speed
+///   `get_vel_close` at the acceptance radius, and that speed inside it.
+fn legacy_speed_limit(
+    p: &PositionStageParams,
+    cruise: f32,
+    d_xy: f32,
+    acceptance_radius: f32,
+    legs: Option<([f32; 2], [f32; 2])>,
+) -> f32 {
+    match legs {
+        None if d_xy <= p.target_threshold => (cruise - 0.01) / p.target_threshold * d_xy + 0.01,
+        None => cruise,
+        Some((this_leg, next_leg)) => {
+            let corner = vel_close(cruise, p.cruise_90, this_leg, next_leg);
+            let threshold = 1.5 * cruise;
+            let radius = if acceptance_radius.is_finite() {
+                acceptance_radius.clamp(0.0, threshold * 0.5)
+            } else {
+                0.0
+            };
+            let share = ((d_xy - radius) / (threshold - radius)).clamp(0.0, 1.0);
+            corner + (cruise - corner) * share
+        }
+    }
+}
+
+/// The horizontal unit vector of `v` (zero if it has no horizontal length).
+fn unit_xy(v: Vec3) -> [f32; 2] {
+    let len = v.xy().norm();
+    if len > 1e-3 {
+        [v.x / len, v.y / len]
+    } else {
+        [0.0, 0.0]
     }
 }
 
@@ -697,5 +781,94 @@ mod tests {
         assert_eq!(land_speed(3.0, 0.7, 1.5, 10.0, 5.0), 0.7);
         assert!((land_speed(7.5, 0.7, 1.5, 10.0, 5.0) - 1.1).abs() < 1e-6);
         assert_eq!(land_speed(f32::NAN, 0.7, 1.5, 10.0, 5.0), 0.7);
+    }
+
+    fn v165_params() -> PositionStageParams {
+        PositionStageParams {
+            trajectory: MissionTrajectory::V165,
+            ..crate::stages::checkpoint_tests::survey_params().position
+        }
+    }
+
+    #[test]
+    fn the_v1_6_5_speed_limit_ramps_to_the_stop_or_to_the_corner_speed() {
+        let p = v165_params();
+        let (cruise, radius) = (5.0, 2.0);
+        // Stopping: steps I–III, cruise beyond MPC_TARGET_THRE, 0.01 m/s at the waypoint.
+        assert_eq!(legacy_speed_limit(&p, cruise, 20.0, radius, None), cruise);
+        assert!((legacy_speed_limit(&p, cruise, 0.0, radius, None) - 0.01).abs() < 1e-6);
+        let half = legacy_speed_limit(&p, cruise, 7.5, radius, None);
+        assert!((half - (0.01 + 4.99 / 2.0)).abs() < 1e-5, "{half}");
+        // Passing a 90° corner: cruise from 1.5·cruise = 7.5 m in, MPC_CRUISE_90 = 3 m/s at
+        // the acceptance radius and inside it; linear in between.
+        let corner = Some(([1.0, 0.0], [0.0, 1.0]));
+        assert_eq!(legacy_speed_limit(&p, cruise, 7.5, radius, corner), cruise);
+        assert!((legacy_speed_limit(&p, cruise, 2.0, radius, corner) - 3.0).abs() < 1e-5);
+        assert!((legacy_speed_limit(&p, cruise, 0.5, radius, corner) - 3.0).abs() < 1e-5);
+        let mid = legacy_speed_limit(&p, cruise, 4.75, radius, corner);
+        assert!((mid - 4.0).abs() < 1e-5, "{mid}");
+        // Straight on: no slow-down; a reversal: down to 1 m/s.
+        let straight = Some(([1.0, 0.0], [1.0, 0.0]));
+        assert_eq!(
+            legacy_speed_limit(&p, cruise, 1.0, radius, straight),
+            cruise
+        );
+        let back = Some(([1.0, 0.0], [-1.0, 0.0]));
+        assert!((legacy_speed_limit(&p, cruise, 1.0, radius, back) - 1.0).abs() < 1e-5);
+    }
+
+    /// 20 "v1.6.5" mission steps of 10 ms with the vehicle at rest at the origin, heading
+    /// north, towards a waypoint 30 m north with the heading setpoint `yaw`; the horizontal
+    /// velocity setpoint after them.
+    fn v165_velocity_after_200_ms(yaw: f32) -> f32 {
+        let mut stage = PositionStage::new(v165_params());
+        let lp = LocalPosition {
+            position: Vec3::new(0.0, 0.0, -10.0),
+            velocity: Vec3::zeros(),
+            acceleration: Vec3::zeros(),
+            heading: 0.0,
+            xy_valid: true,
+            z_valid: true,
+            v_xy_valid: true,
+            v_z_valid: true,
+            ..LocalPosition::default()
+        };
+        let at = |x: f32| crate::mission::PositionSetpoint {
+            valid: true,
+            kind: SetpointKind::Position,
+            position: Vec3::new(x, 0.0, -10.0),
+            yaw,
+            acceptance_radius: 2.0,
+            ..crate::mission::PositionSetpoint::INVALID
+        };
+        let triplet = PositionSetpointTriplet {
+            previous: at(0.0),
+            current: at(30.0),
+            next: crate::mission::PositionSetpoint::INVALID,
+        };
+        let mut v = 0.0;
+        for _ in 0..20 {
+            v = stage
+                .mission_setpoint(&triplet, &lp, 0.01)
+                .0
+                .velocity
+                .xy()
+                .norm();
+        }
+        v
+    }
+
+    #[test]
+    fn the_v1_6_5_trajectory_speeds_up_at_half_a_metre_per_second_squared_while_the_heading_is_off()
+    {
+        // Heading on the leg: the carrot (cruise · dt a step, times MPC_XY_P) sets the pace,
+        // under the slew's MPC_ACC_HOR_MAX = 5 m/s²: 0.95 m/s after 200 ms.
+        let aligned = v165_velocity_after_200_ms(0.0);
+        assert!((aligned - 0.95).abs() < 1e-4, "{aligned}");
+        // 5° off (under MIS_YAW_ERR = 12°): the same.
+        assert_eq!(v165_velocity_after_200_ms(5f32.to_radians()), aligned);
+        // 90° off: 0.5 m/s² until the vehicle has turned, 0.1 m/s after 200 ms.
+        let off = v165_velocity_after_200_ms(90f32.to_radians());
+        assert!((off - 0.1).abs() < 1e-5, "{off}");
     }
 }

@@ -1,0 +1,178 @@
+//! `rtflight compare`: the mission setpoint generations flown side by side, as a user runs it.
+
+#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::process::Command;
+
+fn rtflight() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rtflight"))
+}
+
+/// The run of `mission` with `trajectory` and `attitude` in a report.
+fn run<'a>(
+    report: &'a serde_json::Value,
+    mission: &str,
+    trajectory: &str,
+    attitude: &str,
+) -> &'a serde_json::Value {
+    report["runs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| {
+            r["mission"] == mission
+                && r["trajectory"] == trajectory
+                && r["attitude_setpoint"] == attitude
+        })
+        .unwrap_or_else(|| panic!("no {mission} {trajectory} {attitude} run in {report}"))
+}
+
+fn f(v: &serde_json::Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{key} is not a number in {v}"))
+}
+
+#[test]
+fn compare_flies_both_missions_with_every_generation_and_draws_the_papers_figures() {
+    let dir = common::temp_dir("compare");
+    let out = rtflight()
+        .args(["compare", "--json", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // report.json holds what was printed.
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(written, report);
+    // The paper's scenario with each generation and both conversions, the survey with each.
+    let runs = report["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 9, "{report}");
+    for r in runs {
+        assert_eq!(r["completed"], true, "{r}");
+        for key in [
+            "time_s",
+            "max_tilt_deg",
+            "max_speed_m_s",
+            "cross_track_max_m",
+            "cross_track_rms_m",
+            "overshoot_max_m",
+        ] {
+            assert!(f(r, key) >= 0.0, "{key} in {r}");
+        }
+        let legs = r["legs"].as_array().unwrap().len();
+        let expected = if r["mission"] == "paper" { 1 } else { 4 };
+        assert_eq!(legs, expected, "{r}");
+    }
+    // The table's numbers are the reference's: the paper as `rtflight sim` flies it
+    // ("v1.6.5", its own generation).
+    let sim = rtflight()
+        .args(["sim", "--json", "--mission"])
+        .arg(common::repo("config/missions/paper.toml"))
+        .output()
+        .unwrap();
+    let sim: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    let paper = run(&report, "paper", "v1.6.5", "geometric");
+    assert!(
+        (f(paper, "time_s") - f(&sim, "sim_time_s")).abs() < 1e-3,
+        "{paper}\n{sim}"
+    );
+    assert!((f(paper, "max_tilt_deg") - f(&sim, "max_tilt_deg")).abs() < 1e-3);
+    // v1.6.5 approaches the paper's target, 1.4 m away inside MPC_TARGET_THRE, on steps
+    // II–III's ramp: under (5 − 0.01)/15 · 1.42 + 0.01 = 0.48 m/s.
+    assert!(f(paper, "max_speed_m_s") < 0.5, "{paper}");
+    assert!(f(run(&report, "paper", "step", "geometric"), "max_speed_m_s") > 1.0);
+    // The survey: the step setpoint reaches the 45° tilt limit; both PX4 generations stay
+    // well under it, and the planner stops without overshooting.
+    let step = run(&report, "survey", "step", "geometric");
+    let px4 = run(&report, "survey", "px4", "geometric");
+    let v165 = run(&report, "survey", "v1.6.5", "geometric");
+    assert!(f(step, "max_tilt_deg") > 40.0, "{step}");
+    assert!(f(px4, "max_tilt_deg") < 30.0, "{px4}");
+    assert!(f(v165, "max_tilt_deg") < 30.0, "{v165}");
+    assert!(f(px4, "overshoot_max_m") < 0.1, "{px4}");
+    assert!(f(px4, "overshoot_max_m") < f(step, "overshoot_max_m"));
+    // Every plot was written, as SVG.
+    let files: Vec<String> = report["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p.as_str().unwrap().to_owned())
+        .collect();
+    let mut names: Vec<String> = files
+        .iter()
+        .map(|p| {
+            std::path::Path::new(p)
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    names.sort();
+    let mut expected: Vec<String> = [
+        "fig14_attitude.svg",
+        "fig14_position.svg",
+        "fig15_line_of_sight.svg",
+        "fig16_attitude.svg",
+        "fig16_position.svg",
+        "speed_vs_distance_paper_leg1.svg",
+        "speed_vs_distance_survey_leg1.svg",
+        "speed_vs_distance_survey_leg2.svg",
+        "speed_vs_distance_survey_leg3.svg",
+        "speed_vs_distance_survey_leg4.svg",
+        "tilt_paper.svg",
+        "tilt_survey.svg",
+    ]
+    .map(str::to_owned)
+    .to_vec();
+    expected.sort();
+    assert_eq!(names, expected);
+    for p in &files {
+        let svg = std::fs::read_to_string(p).unwrap();
+        assert!(
+            svg.contains("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{p}"
+        );
+        // Each plot draws lines (polyline elements from the runs), not just axes.
+        assert!(svg.matches("<polyline").count() >= 2, "{p}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn compare_refuses_a_bad_output_directory_and_a_missing_mission() {
+    let dir = common::temp_dir("compare-bad");
+    let file = dir.join("a-file");
+    std::fs::write(&file, "not a directory").unwrap();
+    let out = rtflight()
+        .args(["compare", "--out"])
+        .arg(file.join("plots"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("cannot create"), "{stderr}");
+    let out = rtflight()
+        .args(["compare", "--out"])
+        .arg(dir.join("plots"))
+        .arg("--mission")
+        .arg(dir.join("no-such-mission.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("no-such-mission.toml"), "{stderr}");
+    // Nothing was written for the refused run.
+    assert!(!dir.join("plots").exists());
+    assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a directory");
+    let _ = std::fs::remove_dir_all(&dir);
+}
