@@ -119,14 +119,38 @@ pub enum ReplayLaw {
     Position,
 }
 
-/// The configuration a replay builds its law from: `base`, then every parameter the log
-/// recorded, then the user's changes.
+/// The configuration a replay builds its law from: `base`, then the position law's choices
+/// and every parameter the log recorded, then the user's changes.
 fn replay_config(base: Option<&Path>, log: &Ulog, changes: &[String]) -> Result<Config, String> {
     let mut config = match base {
         Some(p) => Config::load(p),
         None => Config::embedded_default(),
     }
     .map_err(|e| e.to_string())?;
+    // The setpoint generation and attitude conversion flown (logs before they were recorded
+    // keep the base configuration's).
+    for (key, field) in [
+        (
+            rtflight_logger::INFO_TRAJECTORY,
+            &mut config.position.trajectory,
+        ),
+        (
+            rtflight_logger::INFO_ATTITUDE_SETPOINT,
+            &mut config.position.attitude_setpoint,
+        ),
+    ] {
+        match log.info(key) {
+            Some(rtflight_ulog::reader::Value::Text(v)) => *field = v.clone(),
+            Some(other) => return Err(format!("the log's {key} is not text: {other:?}")),
+            None => {}
+        }
+    }
+    config
+        .mission_trajectory()
+        .map_err(|e| format!("the log's {}: {e}", rtflight_logger::INFO_TRAJECTORY))?;
+    config
+        .attitude_setpoint_conversion()
+        .map_err(|e| format!("the log's {}: {e}", rtflight_logger::INFO_ATTITUDE_SETPOINT))?;
     for (name, value) in &log.params {
         let v = match value {
             rtflight_ulog::reader::Value::Float(v) => *v,
@@ -433,5 +457,32 @@ fn level_name(level: u8) -> &'static str {
         b'6' => "INFO",
         b'7' => "DEBUG",
         _ => "?",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A log of only its definitions, written from `config`.
+    fn log_of(config: &Config) -> Ulog {
+        let mut bytes = Vec::new();
+        flight_log::write_definitions(&mut bytes, &rtflight_logger::definitions(config, 0))
+            .unwrap();
+        Ulog::parse(&bytes).unwrap()
+    }
+
+    #[test]
+    fn a_replay_flies_the_logged_setpoint_generation_and_attitude_conversion() {
+        let mut flown = Config::embedded_default().unwrap();
+        flown.position.trajectory = "v1.6.5".to_owned();
+        flown.position.attitude_setpoint = "linearized".to_owned();
+        let config = replay_config(None, &log_of(&flown), &[]).unwrap();
+        assert_eq!(config.position.trajectory, "v1.6.5");
+        assert_eq!(config.position.attitude_setpoint, "linearized");
+        // A value no build knows is refused, naming the key.
+        flown.position.trajectory = "v9".to_owned();
+        let e = replay_config(None, &log_of(&flown), &[]).unwrap_err();
+        assert!(e.contains("rtflight_trajectory") && e.contains("v9"), "{e}");
     }
 }

@@ -48,21 +48,25 @@ fn allocations_during(f: impl FnOnce()) -> u64 {
 
 #[test]
 fn a_whole_flight_of_stage_steps_allocates_nothing() {
-    let config = common::default_config();
-    let mission = common::mission("survey");
-    let params = config.stack_params(&mission).unwrap();
-    let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).unwrap();
-    // The whole mission: takeoff, saturated manoeuvres, landing, disarm.
-    let n = allocations_during(|| {
-        for _ in 0..800 * 80 {
-            sim.step();
-        }
-    });
-    assert!(
-        sim.status().is_some_and(|s| s.mission_completed),
-        "the flight did not exercise every phase"
-    );
-    assert_eq!(n, 0, "{n} allocations in step functions");
+    // With each mission setpoint generation: "px4" (the default), "v1.6.5" and "step".
+    for trajectory in rtflight_config::TRAJECTORIES {
+        let mut config = common::default_config();
+        config.position.trajectory = trajectory.to_owned();
+        let mission = common::mission("survey");
+        let params = config.stack_params(&mission).unwrap();
+        let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).unwrap();
+        // The whole mission: takeoff, saturated manoeuvres, landing, disarm.
+        let n = allocations_during(|| {
+            for _ in 0..800 * 80 {
+                sim.step();
+            }
+        });
+        assert!(
+            sim.status().is_some_and(|s| s.mission_completed),
+            "{trajectory}: the flight did not exercise every phase"
+        );
+        assert_eq!(n, 0, "{trajectory}: {n} allocations in step functions");
+    }
 }
 
 #[test]

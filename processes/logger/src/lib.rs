@@ -11,8 +11,14 @@ use rtflight_ulog::writer::TooLong;
 use std::collections::VecDeque;
 use std::sync::{Condvar, Mutex};
 
-/// The definitions every rtflight log starts with: identity and the PX4-named parameters of
-/// `config` (the values in force).
+/// The info key of the mission setpoint generation flown (`[position] trajectory`, or the
+/// mission's own): a replay of the position law needs it, and it is no PX4 parameter.
+pub const INFO_TRAJECTORY: &str = "rtflight_trajectory";
+/// The info key of the thrust-vector → attitude conversion (`[position] attitude_setpoint`).
+pub const INFO_ATTITUDE_SETPOINT: &str = "rtflight_attitude_setpoint";
+
+/// The definitions every rtflight log starts with: identity, the two position-law choices
+/// that are not numbers, and the PX4-named parameters of `config` (the values in force).
 pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
     Definitions {
         start_us,
@@ -20,6 +26,11 @@ pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
             ("sys_name", "rtflight".to_owned()),
             ("ver_sw", env!("CARGO_PKG_VERSION").to_owned()),
             ("ver_hw", "SITL".to_owned()),
+            (INFO_TRAJECTORY, config.position.trajectory.clone()),
+            (
+                INFO_ATTITUDE_SETPOINT,
+                config.position.attitude_setpoint.clone(),
+            ),
         ],
         params: config
             .px4_params()

@@ -14,7 +14,8 @@ pub mod sections;
 
 pub use error::ConfigError;
 pub use mission_file::{
-    MissionFile, PAPER_MISSION, default_mission, load_mission, paper_mission, parse_mission,
+    MissionFile, PAPER_MISSION, TRAJECTORIES, default_mission, load_mission, paper_mission,
+    parse_mission,
 };
 pub use params::ParamNumber;
 pub use plan::{PlanFile, parse_plan, parse_plan_mission};
