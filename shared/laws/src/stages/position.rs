@@ -21,7 +21,8 @@ use crate::estimation::LocalPosition;
 use crate::math::{Vec3, all_finite, wrap_pi};
 use crate::mission::{PositionSetpointTriplet, SetpointKind};
 use crate::trajectory::legacy::{
-    SlewLimits, carrot_setpoint, slew_velocity, vel_close, yaw_error_acceleration_limit,
+    SlewLimits, carrot_setpoint, limit_vel_xy_gradually, slew_velocity, vel_along_track_passing,
+    vel_close, yaw_error_acceleration_limit,
 };
 use crate::trajectory::{PositionSmoothing, PositionSmoothingParams, emergency_braking};
 use serde::{Deserialize, Serialize};
@@ -417,8 +418,8 @@ impl PositionStage {
                 // near a waypoint where the vehicle stops, a ramp from cruise at the threshold
                 // to 0.01 m/s at the target.
                 let stopping = !triplet.next.valid || current.kind == SetpointKind::Loiter;
-                let v_lim = if stopping && d_xy <= p.target_threshold {
-                    (cruise - 0.01) / p.target_threshold * d_xy + 0.01
+                let v_lim = if stopping {
+                    limit_vel_xy_gradually(cruise, p.target_threshold, d_xy)
                 } else {
                     cruise
                 };
@@ -479,19 +480,21 @@ impl PositionStage {
         );
         self.legacy_setpoint = Some(carrot);
         let mut v = (carrot - lp.position).component_mul(&gain);
-        let v_lim = legacy_speed_limit(
-            &p,
-            cruise,
-            d_xy,
-            current.acceptance_radius,
-            next.map(|n| {
+        // Near the waypoint: steps I–III where the vehicle stops; v1.7's ramp to the corner
+        // speed where it passes on to the next leg.
+        let v_lim = match next {
+            None => limit_vel_xy_gradually(cruise, p.target_threshold, d_xy),
+            Some(n) => {
                 let from = previous.unwrap_or(lp.position);
-                (
+                let corner = vel_close(
+                    cruise,
+                    p.cruise_90,
                     unit_xy(current.position - from),
                     unit_xy(n - current.position),
-                )
-            }),
-        );
+                );
+                vel_along_track_passing(cruise, corner, d_xy, current.acceptance_radius)
+            }
+        };
         // Near a waypoint passed on, v1.7 flies the ramp's speed along the track (its position
         // setpoint is placed for it); elsewhere the speed is only capped.
         let passing = next.is_some() && d_xy < 1.5 * cruise;
@@ -614,37 +617,6 @@ impl PositionStage {
         let step = error.clamp(-max_step, max_step);
         self.yaw_sp = wrap_pi(self.yaw_sp + step);
         (self.yaw_sp, if dt > 0.0 { step / dt } else { 0.0 })
-    }
-}
-
-/// The "v1.6.5" trajectory's horizontal speed limit at `d_xy` from the waypoint.
-///
-/// - Stopping there (`legs` is `None`): steps I–III, cruise, then v1.6.5's linear ramp from
-///   cruise at MPC_TARGET_THRE to 0.01 m/s at the waypoint (`limit_vel_xy_gradually`).
-/// - Passing on to the next leg (`legs` = the unit directions of this leg and the next, xy):
-///   v1.7's ramp (`control_auto`) from cruise at 1.5·cruise to the corner speed
-///   `get_vel_close` at the acceptance radius, and that speed inside it.
-fn legacy_speed_limit(
-    p: &PositionStageParams,
-    cruise: f32,
-    d_xy: f32,
-    acceptance_radius: f32,
-    legs: Option<([f32; 2], [f32; 2])>,
-) -> f32 {
-    match legs {
-        None if d_xy <= p.target_threshold => (cruise - 0.01) / p.target_threshold * d_xy + 0.01,
-        None => cruise,
-        Some((this_leg, next_leg)) => {
-            let corner = vel_close(cruise, p.cruise_90, this_leg, next_leg);
-            let threshold = 1.5 * cruise;
-            let radius = if acceptance_radius.is_finite() {
-                acceptance_radius.clamp(0.0, threshold * 0.5)
-            } else {
-                0.0
-            };
-            let share = ((d_xy - radius) / (threshold - radius)).clamp(0.0, 1.0);
-            corner + (cruise - corner) * share
-        }
     }
 }
 
@@ -788,33 +760,6 @@ mod tests {
             trajectory: MissionTrajectory::V165,
             ..crate::stages::checkpoint_tests::survey_params().position
         }
-    }
-
-    #[test]
-    fn the_v1_6_5_speed_limit_ramps_to_the_stop_or_to_the_corner_speed() {
-        let p = v165_params();
-        let (cruise, radius) = (5.0, 2.0);
-        // Stopping: steps I–III, cruise beyond MPC_TARGET_THRE, 0.01 m/s at the waypoint.
-        assert_eq!(legacy_speed_limit(&p, cruise, 20.0, radius, None), cruise);
-        assert!((legacy_speed_limit(&p, cruise, 0.0, radius, None) - 0.01).abs() < 1e-6);
-        let half = legacy_speed_limit(&p, cruise, 7.5, radius, None);
-        assert!((half - (0.01 + 4.99 / 2.0)).abs() < 1e-5, "{half}");
-        // Passing a 90° corner: cruise from 1.5·cruise = 7.5 m in, MPC_CRUISE_90 = 3 m/s at
-        // the acceptance radius and inside it; linear in between.
-        let corner = Some(([1.0, 0.0], [0.0, 1.0]));
-        assert_eq!(legacy_speed_limit(&p, cruise, 7.5, radius, corner), cruise);
-        assert!((legacy_speed_limit(&p, cruise, 2.0, radius, corner) - 3.0).abs() < 1e-5);
-        assert!((legacy_speed_limit(&p, cruise, 0.5, radius, corner) - 3.0).abs() < 1e-5);
-        let mid = legacy_speed_limit(&p, cruise, 4.75, radius, corner);
-        assert!((mid - 4.0).abs() < 1e-5, "{mid}");
-        // Straight on: no slow-down; a reversal: down to 1 m/s.
-        let straight = Some(([1.0, 0.0], [1.0, 0.0]));
-        assert_eq!(
-            legacy_speed_limit(&p, cruise, 1.0, radius, straight),
-            cruise
-        );
-        let back = Some(([1.0, 0.0], [-1.0, 0.0]));
-        assert!((legacy_speed_limit(&p, cruise, 1.0, radius, back) - 1.0).abs() < 1e-5);
     }
 
     /// 20 "v1.6.5" mission steps of 10 ms with the vehicle at rest at the origin, heading

@@ -182,6 +182,36 @@ pub fn vel_close(
     v.clamp(min, cruise)
 }
 
+/// v1.6.5's slow-down towards a waypoint where the vehicle stops (`limit_vel_xy_gradually`,
+/// the seed paper's steps II–III): the horizontal speed limit at `d_xy` from it — `cruise`
+/// beyond `target_threshold` (MPC_TARGET_THRE), then linear down to 0.01 m/s at the waypoint.
+pub fn limit_vel_xy_gradually(cruise: f32, target_threshold: f32, d_xy: f32) -> f32 {
+    if d_xy <= target_threshold {
+        (cruise - 0.01) / target_threshold * d_xy + 0.01
+    } else {
+        cruise
+    }
+}
+
+/// v1.7's along-track speed towards a waypoint passed on to the next leg (`control_auto`):
+/// `cruise` from 1.5·cruise out (`target_threshold_xy`), linear down to `vel_close` (from
+/// [`vel_close`]) at the acceptance radius, and `vel_close` inside it.
+pub fn vel_along_track_passing(
+    cruise: f32,
+    vel_close: f32,
+    d_xy: f32,
+    acceptance_radius: f32,
+) -> f32 {
+    let threshold = 1.5 * cruise;
+    let radius = if acceptance_radius.is_finite() {
+        acceptance_radius.clamp(0.0, threshold * 0.5)
+    } else {
+        0.0
+    };
+    let share = ((d_xy - radius) / (threshold - radius)).clamp(0.0, 1.0);
+    vel_close + (cruise - vel_close) * share
+}
+
 /// v1.7's acceleration from the previous waypoint: MPC_ACC_HOR, or 0.5 m/s² while the
 /// heading is more than MIS_YAW_ERR off (the vehicle turns towards the leg before it speeds
 /// up).
@@ -357,6 +387,32 @@ mod tests {
         assert!(v45 > 3.0 && v45 < 8.0, "{v45}");
         // A cruise speed at the minimum has nothing to slow down to.
         assert_eq!(vel_close(1.0, 3.0, e, back), 1.0);
+    }
+
+    #[test]
+    fn stopping_the_speed_ramps_from_cruise_at_the_threshold_to_a_centimetre_per_second() {
+        assert_eq!(limit_vel_xy_gradually(5.0, 15.0, 20.0), 5.0);
+        assert_eq!(limit_vel_xy_gradually(5.0, 15.0, 15.0), 5.0);
+        assert!((limit_vel_xy_gradually(5.0, 15.0, 0.0) - 0.01).abs() < 1e-7);
+        let half = limit_vel_xy_gradually(5.0, 15.0, 7.5);
+        assert!((half - (0.01 + 4.99 / 2.0)).abs() < 1e-5, "{half}");
+    }
+
+    #[test]
+    fn passing_on_the_speed_ramps_from_cruise_to_the_close_in_speed_at_the_radius() {
+        // Cruise 5 m/s: the ramp starts 7.5 m out; close-in speed 3 m/s at 2 m.
+        assert_eq!(vel_along_track_passing(5.0, 3.0, 7.5, 2.0), 5.0);
+        assert_eq!(vel_along_track_passing(5.0, 3.0, 30.0, 2.0), 5.0);
+        assert!((vel_along_track_passing(5.0, 3.0, 2.0, 2.0) - 3.0).abs() < 1e-6);
+        assert!((vel_along_track_passing(5.0, 3.0, 0.5, 2.0) - 3.0).abs() < 1e-6);
+        let mid = vel_along_track_passing(5.0, 3.0, 4.75, 2.0);
+        assert!((mid - 4.0).abs() < 1e-5, "{mid}");
+        // With the corner speed of a reversal, down to 1 m/s; an unknown radius is zero.
+        let back = vel_close(5.0, 3.0, [1.0, 0.0], [-1.0, 0.0]);
+        assert!((vel_along_track_passing(5.0, back, 0.0, f32::NAN) - 1.0).abs() < 1e-5);
+        // Straight on: no slow-down at all.
+        let straight = vel_close(5.0, 3.0, [1.0, 0.0], [1.0, 0.0]);
+        assert_eq!(vel_along_track_passing(5.0, straight, 1.0, 2.0), 5.0);
     }
 
     #[test]
