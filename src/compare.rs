@@ -233,7 +233,7 @@ fn euler(w: f64, x: f64, y: f64, z: f64) -> [f64; 3] {
 }
 
 /// Flies `mission` with `trajectory` and `conversion` on `config` in the reference.
-fn fly(
+fn fly_reference(
     config: &Config,
     mission: &MissionFile,
     trajectory: &str,
@@ -525,10 +525,11 @@ fn position_and_attitude(
 fn line_of_sight(dir: &Path, flight: &Flight) -> Result<Vec<PathBuf>, String> {
     let legs = legs(&flight.points);
     let Some(first) = legs.first() else {
-        return Err(format!(
-            "{}: no leg to draw the line of sight of",
+        eprintln!(
+            "rtflight compare: {} has no leg between waypoints: no Fig. 15",
             flight.mission
-        ));
+        );
+        return Ok(Vec::new());
     };
     let last = legs.last().map_or(first.end, |l| l.end);
     let span = legs
@@ -584,6 +585,12 @@ fn line_of_sight(dir: &Path, flight: &Flight) -> Result<Vec<PathBuf>, String> {
 
 /// Runs the comparison.
 pub fn run(args: &CompareArgs) -> Result<ExitCode, String> {
+    if !(args.duration.is_finite() && args.duration > 0.0) {
+        return Err(format!(
+            "--duration {}: must be a positive number of seconds",
+            args.duration
+        ));
+    }
     let (config, _) = crate::sim::load(args.config.as_deref(), None)?;
     let missions = if args.mission.is_empty() {
         vec![
@@ -612,7 +619,7 @@ pub fn run(args: &CompareArgs) -> Result<ExitCode, String> {
         };
         for &c in conversions {
             for t in TRAJECTORIES {
-                flights.push(fly(&config, mission, t, c, args.duration)?);
+                flights.push(fly_reference(&config, mission, t, c, args.duration)?);
             }
         }
     }

@@ -149,7 +149,7 @@ fn compare_flies_both_missions_with_every_generation_and_draws_the_papers_figure
 }
 
 #[test]
-fn compare_refuses_a_bad_output_directory_and_a_missing_mission() {
+fn compare_refuses_a_bad_output_directory_a_missing_mission_and_no_duration() {
     let dir = common::temp_dir("compare-bad");
     let file = dir.join("a-file");
     std::fs::write(&file, "not a directory").unwrap();
@@ -171,8 +171,48 @@ fn compare_refuses_a_bad_output_directory_and_a_missing_mission() {
     assert_eq!(out.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("no-such-mission.toml"), "{stderr}");
-    // Nothing was written for the refused run.
+    let out = rtflight()
+        .args(["compare", "--duration", "0", "--out"])
+        .arg(dir.join("plots"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("--duration 0"), "{stderr}");
+    // Nothing was written for the refused runs.
     assert!(!dir.join("plots").exists());
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "not a directory");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_mission_without_a_leg_is_compared_without_the_line_of_sight_figure() {
+    let dir = common::temp_dir("compare-hover");
+    let mission = dir.join("hover.toml");
+    std::fs::write(
+        &mission,
+        "name = \"hover\"\n[[item]]\ntype = \"takeoff\"\naltitude = 3\n\
+         [[item]]\ntype = \"loiter\"\ntime = 2\n[[item]]\ntype = \"land\"\n",
+    )
+    .unwrap();
+    let out = rtflight()
+        .args(["compare", "--json", "--mission"])
+        .arg(&mission)
+        .arg("--out")
+        .arg(dir.join("plots"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("no Fig. 15"), "{stderr}");
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Three generations, both conversions; no legs to measure.
+    assert_eq!(report["runs"].as_array().unwrap().len(), 6);
+    for r in report["runs"].as_array().unwrap() {
+        assert_eq!(r["legs"].as_array().unwrap().len(), 0, "{r}");
+        assert_eq!(f(r, "overshoot_max_m"), 0.0);
+    }
+    assert!(dir.join("plots/fig14_position.svg").exists());
+    assert!(!dir.join("plots/fig15_line_of_sight.svg").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
