@@ -13,7 +13,7 @@
 //! and reports failsafe transitions ([`crate::supervision`]).
 
 use crate::clock::{max_rss_kib, monotonic_ns, process_cpu_time_ns};
-use crate::process::{InputPort, Mode, Origin, Output, Process, StartError};
+use crate::process::{InputPort, Mode, Origin, Output, Process, StartError, WakeTarget};
 use crate::signals;
 use crate::supervision::{CheckpointWriter, SupervisionPorts, SupervisionView, is_stateful};
 use crate::telemetry::{LoopMetrics, TelemetryOutput};
@@ -47,7 +47,7 @@ pub struct StepContext<'a> {
     /// What the stage may know of supervision.
     pub supervision: SupervisionView,
     /// Consumers to wake once the step has published everything.
-    wake: &'a mut Vec<Rc<Notifier<ipc::Service>>>,
+    wake: &'a mut Vec<WakeTarget>,
     lockstep: bool,
     last_sent: &'a mut Option<Header>,
     checkpoint: Option<&'a mut CheckpointWriter>,
@@ -70,9 +70,9 @@ impl StepContext<'_> {
             Some(h) => *self.last_sent = Some(h),
             None => self.extra.failed_sends += 1,
         }
-        for n in output.wake_targets() {
-            if !self.wake.iter().any(|w| Rc::ptr_eq(w, n)) {
-                self.wake.push(n.clone());
+        for (role, n) in output.wake_targets() {
+            if !self.wake.iter().any(|(_, w)| Rc::ptr_eq(w, n)) {
+                self.wake.push((*role, n.clone()));
             }
         }
     }
@@ -83,7 +83,7 @@ impl StepContext<'_> {
     pub fn checkpoint<S: serde::Serialize>(&mut self, stage: &S) {
         if !self.lockstep {
             *self.outputs_done_ns = Some(monotonic_ns());
-            for n in self.wake.drain(..) {
+            for (_, n) in self.wake.drain(..) {
                 let _ = n.notify();
             }
         }
@@ -338,7 +338,7 @@ impl Process {
         let mut last_run_wall = monotonic_ns();
         let mut waiting_since: Option<u64> = None;
         let mut stall_reported = false;
-        let mut wake: Vec<Rc<Notifier<ipc::Service>>> = Vec::with_capacity(8);
+        let mut wake: Vec<WakeTarget> = Vec::with_capacity(8);
         let mut last_sent: Option<Header> = None;
         let mut outputs_done_ns: Option<u64> = None;
         status.state = ProcessState::Running as u8;
@@ -437,8 +437,10 @@ impl Process {
                     if lockstep {
                         progress.send(origin, &());
                     }
-                    for n in wake.drain(..) {
-                        let _ = n.notify();
+                    for (consumer, n) in wake.drain(..) {
+                        if wakes_consumer(&self.schedule, lockstep, consumer, k, &health) {
+                            let _ = n.notify();
+                        }
                     }
                     if lockstep && (health.any_down() || self.last_role_of_step(k, &health)) {
                         let _ = plant_wake.notify();
@@ -517,7 +519,7 @@ impl Process {
                 step(&mut ctx);
                 // An idle step's compute is not measured.
                 outputs_done_ns = None;
-                for n in wake.drain(..) {
+                for (_, n) in wake.drain(..) {
                     let _ = n.notify();
                 }
                 if let Some(h) = last_sent.take() {
@@ -598,10 +600,45 @@ impl Process {
     }
 }
 
+/// Whether `consumer` is woken by what a stage published at step `k`. Lockstep: only at the
+/// steps its schedule runs it, each woken by the publication it waits for there — a wake-up
+/// at any other step only costs it a futile pass (the 400 Hz actuator behind the 800 Hz
+/// mixer, the 20 Hz commander behind the 100 Hz position estimate); with a role down, every
+/// consumer, as the restart and idle-clocking paths expect. Real time: every consumer (it
+/// decides itself which sample it runs on).
+fn wakes_consumer(
+    schedule: &rtflight_laws::schedule::Schedule,
+    lockstep: bool,
+    consumer: Role,
+    k: u64,
+    health: &StackHealth,
+) -> bool {
+    !lockstep || health.any_down() || schedule.runs_with(consumer, k, health)
+}
+
 #[cfg(test)]
 mod tests {
-    use super::undeclared_input;
-    use rtflight_laws::schedule::{Role, Topic};
+    use super::{undeclared_input, wakes_consumer};
+    use rtflight_laws::faults::StackHealth;
+    use rtflight_laws::schedule::{Rates, Role, Schedule, Topic};
+
+    #[test]
+    fn in_lockstep_a_consumer_is_woken_only_at_the_steps_it_runs() {
+        let s = Schedule::new(Rates::default()).unwrap();
+        let up = StackHealth::all_up();
+        // The 400 Hz actuator behind the 800 Hz mixer: every other step.
+        assert!(wakes_consumer(&s, true, Role::Actuator, 2, &up));
+        assert!(!wakes_consumer(&s, true, Role::Actuator, 3, &up));
+        // The 800 Hz attitude loop: every step; the 20 Hz commander: every 40th.
+        assert!(wakes_consumer(&s, true, Role::Attitude, 3, &up));
+        assert!(!wakes_consumer(&s, true, Role::Commander, 8, &up));
+        assert!(wakes_consumer(&s, true, Role::Commander, 40, &up));
+        // With a role down, and in real time: always.
+        let mut down = up;
+        down.mark_down(Role::Position, 1);
+        assert!(wakes_consumer(&s, true, Role::Actuator, 3, &down));
+        assert!(wakes_consumer(&s, false, Role::Actuator, 3, &up));
+    }
 
     #[test]
     fn a_stage_must_declare_every_input_the_schedule_gives_it() {

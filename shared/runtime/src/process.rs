@@ -510,7 +510,7 @@ impl Process {
         if let Some(topic) = T::TOPIC {
             for role in Role::ALL {
                 if topic.wakes(role) && role != self.role {
-                    wake.push(self.notifier(role)?);
+                    wake.push((role, self.notifier(role)?));
                 }
             }
         }
@@ -698,11 +698,15 @@ impl<T: Wire> InputPort for Input<T> {
     }
 }
 
+/// A consumer an output wakes: its role (lockstep skips a role that does not run at the
+/// step) and the shared notifier of its wake-up.
+pub type WakeTarget = (Role, Rc<Notifier<ipc::Service>>);
+
 /// A typed publisher that stamps the header and wakes the topic's consumers.
 pub struct Output<T: Wire> {
     publisher: Rc<Pub<T>>,
     sequence: Cell<u64>,
-    wake: Vec<Rc<Notifier<ipc::Service>>>,
+    wake: Vec<WakeTarget>,
     role: Role,
     pid: u32,
 }
@@ -765,14 +769,14 @@ impl<T: Wire> Output<T> {
 
     /// Wakes every consumer of this topic.
     pub fn notify(&self) {
-        for n in &self.wake {
+        for (_, n) in &self.wake {
             // A consumer that is gone is not an error of ours.
             let _ = n.notify();
         }
     }
 
-    /// The notifiers this output wakes.
-    pub fn wake_targets(&self) -> &[Rc<Notifier<ipc::Service>>] {
+    /// The consumers this output wakes, and their notifiers.
+    pub fn wake_targets(&self) -> &[WakeTarget] {
         &self.wake
     }
 
