@@ -192,7 +192,7 @@ fn with_the_v1_6_5_trajectory_the_slew_keeps_the_survey_tilt_under_35_degrees() 
 
 #[test]
 fn with_the_v1_6_5_trajectory_every_corner_is_passed_at_its_close_in_speed() {
-    use rtflight_laws::trajectory::legacy::vel_close;
+    use rtflight_laws::trajectory::legacy::get_vel_close;
     let text =
         rtflight_config::DEFAULT_CONFIG.replace("trajectory = \"px4\"", "trajectory = \"v1.6.5\"");
     let config = rtflight_config::Config::parse(&text, "v165.toml").expect("config");
@@ -239,7 +239,7 @@ fn with_the_v1_6_5_trajectory_every_corner_is_passed_at_its_close_in_speed() {
         }
     }
     for i in 1..4 {
-        let v_close = vel_close(
+        let v_close = get_vel_close(
             p.MPC_XY_CRUISE,
             p.MPC_CRUISE_90,
             unit(path[i - 1], path[i]),

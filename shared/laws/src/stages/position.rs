@@ -21,8 +21,8 @@ use crate::estimation::LocalPosition;
 use crate::math::{Vec3, all_finite, wrap_pi};
 use crate::mission::{PositionSetpointTriplet, SetpointKind};
 use crate::trajectory::legacy::{
-    SlewLimits, carrot_setpoint, limit_vel_xy_gradually, slew_velocity, vel_along_track_passing,
-    vel_close, yaw_error_acceleration_limit,
+    SlewLimits, carrot_setpoint, get_vel_close, limit_vel_xy_gradually, slew_velocity,
+    vel_along_track_passing, yaw_error_acceleration_limit,
 };
 use crate::trajectory::{PositionSmoothing, PositionSmoothingParams, emergency_braking};
 use serde::{Deserialize, Serialize};
@@ -486,7 +486,7 @@ impl PositionStage {
             None => limit_vel_xy_gradually(cruise, p.target_threshold, d_xy),
             Some(n) => {
                 let from = previous.unwrap_or(lp.position);
-                let corner = vel_close(
+                let corner = get_vel_close(
                     cruise,
                     p.cruise_90,
                     unit_xy(current.position - from),

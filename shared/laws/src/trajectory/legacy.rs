@@ -146,7 +146,7 @@ pub fn slew_velocity(velocity: Vec3, previous: Vec3, dt: f32, limits: &SlewLimit
 /// and `current_to_next` are horizontal unit vectors of the two legs (a zero next leg counts
 /// as a reversal). Linear in the corner measure 1 + cos(turn) when `middle` is the midpoint
 /// of cruise and 1 m/s, else the exponential a·bˣ + c through the three points.
-pub fn vel_close(
+pub fn get_vel_close(
     cruise: f32,
     middle: f32,
     prev_to_current: [f32; 2],
@@ -195,7 +195,7 @@ pub fn limit_vel_xy_gradually(cruise: f32, target_threshold: f32, d_xy: f32) -> 
 
 /// v1.7's along-track speed towards a waypoint passed on to the next leg (`control_auto`):
 /// `cruise` from 1.5·cruise out (`target_threshold_xy`), linear down to `vel_close` (from
-/// [`vel_close`]) at the acceptance radius, and `vel_close` inside it.
+/// [`get_vel_close`]) at the acceptance radius, and `vel_close` inside it.
 pub fn vel_along_track_passing(
     cruise: f32,
     vel_close: f32,
@@ -373,20 +373,20 @@ mod tests {
         let e = [1.0, 0.0];
         let (n, back) = ([0.0, 1.0], [-1.0, 0.0]);
         // MPC_CRUISE_90 = 3 is the midpoint of 5 and 1: linear.
-        assert!((vel_close(5.0, 3.0, e, e) - 5.0).abs() < 1e-6);
-        assert!((vel_close(5.0, 3.0, e, n) - 3.0).abs() < 1e-6);
-        assert!((vel_close(5.0, 3.0, e, back) - 1.0).abs() < 1e-6);
-        assert!((vel_close(5.0, 3.0, e, [0.0, 0.0]) - 1.0).abs() < 1e-6);
+        assert!((get_vel_close(5.0, 3.0, e, e) - 5.0).abs() < 1e-6);
+        assert!((get_vel_close(5.0, 3.0, e, n) - 3.0).abs() < 1e-6);
+        assert!((get_vel_close(5.0, 3.0, e, back) - 1.0).abs() < 1e-6);
+        assert!((get_vel_close(5.0, 3.0, e, [0.0, 0.0]) - 1.0).abs() < 1e-6);
         // Off the midpoint: the exponential through (0, 8), (1, 3), (2, 1).
-        assert!((vel_close(8.0, 3.0, e, e) - 8.0).abs() < 1e-4);
-        assert!((vel_close(8.0, 3.0, e, n) - 3.0).abs() < 1e-4);
-        assert!((vel_close(8.0, 3.0, e, back) - 1.0).abs() < 1e-3);
+        assert!((get_vel_close(8.0, 3.0, e, e) - 8.0).abs() < 1e-4);
+        assert!((get_vel_close(8.0, 3.0, e, n) - 3.0).abs() < 1e-4);
+        assert!((get_vel_close(8.0, 3.0, e, back) - 1.0).abs() < 1e-3);
         // A 45° turn lies between straight on and 90°.
         let d = core::f32::consts::FRAC_1_SQRT_2;
-        let v45 = vel_close(8.0, 3.0, e, [d, d]);
+        let v45 = get_vel_close(8.0, 3.0, e, [d, d]);
         assert!(v45 > 3.0 && v45 < 8.0, "{v45}");
         // A cruise speed at the minimum has nothing to slow down to.
-        assert_eq!(vel_close(1.0, 3.0, e, back), 1.0);
+        assert_eq!(get_vel_close(1.0, 3.0, e, back), 1.0);
     }
 
     #[test]
@@ -408,10 +408,10 @@ mod tests {
         let mid = vel_along_track_passing(5.0, 3.0, 4.75, 2.0);
         assert!((mid - 4.0).abs() < 1e-5, "{mid}");
         // With the corner speed of a reversal, down to 1 m/s; an unknown radius is zero.
-        let back = vel_close(5.0, 3.0, [1.0, 0.0], [-1.0, 0.0]);
+        let back = get_vel_close(5.0, 3.0, [1.0, 0.0], [-1.0, 0.0]);
         assert!((vel_along_track_passing(5.0, back, 0.0, f32::NAN) - 1.0).abs() < 1e-5);
         // Straight on: no slow-down at all.
-        let straight = vel_close(5.0, 3.0, [1.0, 0.0], [1.0, 0.0]);
+        let straight = get_vel_close(5.0, 3.0, [1.0, 0.0], [1.0, 0.0]);
         assert_eq!(vel_along_track_passing(5.0, straight, 1.0, 2.0), 5.0);
     }
 
