@@ -187,6 +187,10 @@ fn bench_json(tag: &str, args: &[&str]) -> serde_json::Value {
         .output()
         .unwrap();
     remove_management_file(&vehicle);
+    // The test's config directory goes too, whatever the outcome.
+    if let Some(dir) = config.parent() {
+        let _ = std::fs::remove_dir_all(dir);
+    }
     assert!(
         out.status.success(),
         "{}",
