@@ -15,12 +15,7 @@ fn sim_json_reports_every_field_and_exits_zero_on_completion() {
         .arg(common::repo("config/missions/paper.toml"))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = common::succeeded_json(&out);
     for key in [
         "waypoints_total",
         "waypoints_reached",

@@ -43,12 +43,7 @@ fn compare_flies_both_missions_with_every_generation_and_draws_the_papers_figure
         .arg(&dir)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = common::succeeded_json(&out);
     // report.json holds what was printed.
     let written: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();

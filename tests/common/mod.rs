@@ -461,6 +461,18 @@ pub fn assert_nothing_left(stack: &Stack) {
     );
 }
 
+/// The JSON object a finished `rtflight … --json` command printed, after asserting it
+/// succeeded (its stderr in the failure).
+pub fn succeeded_json(out: &std::process::Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}):\n{}", String::from_utf8_lossy(&out.stdout)))
+}
+
 /// The JSON object a `--json` run printed.
 pub fn json(out: &Finished) -> serde_json::Value {
     serde_json::from_str(out.stdout.trim())
