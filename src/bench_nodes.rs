@@ -1,7 +1,7 @@
 //! Raw baselines for `rtflight bench latency`: token rings of separate processes over plain
 //! iceoryx2 (publish + event notify + wake-up, the stack's mechanism without the stack: the
-//! same service settings and the same `Wake`, so both pay for its guard against iceoryx2
-//! 0.10's lost wake-ups), a UDP loopback ping-pong, and the physical floor of a
+//! same service settings and the same `Wake`, so both wait the same way, looking for unread
+//! samples before they block), a UDP loopback ping-pong, and the physical floor of a
 //! wake-up: two processes ping-ponging on a futex in shared memory. Helper processes are this
 //! binary's hidden `__bench-node` subcommand.
 
@@ -269,7 +269,9 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String
         let _ = ports.next.notify();
         // Wait for the token to come round.
         let back = loop {
-            ports.wake.wait(Duration::from_secs(1));
+            ports
+                .wake
+                .wait(Duration::from_secs(1), || ports.input.has_unread());
             if let Some((h, received)) = ports.input.drain()
                 && h.sequence == sequence
             {
@@ -529,7 +531,9 @@ pub fn node_main(args: &NodeArgs) -> Result<ExitCode, String> {
             let ports = ring_ports(&node, &args.vehicle, args.index, args.nodes)?;
             println!("ready");
             while !signals::stop_requested() {
-                ports.wake.wait(Duration::from_millis(100));
+                ports
+                    .wake
+                    .wait(Duration::from_millis(100), || ports.input.has_unread());
                 if let Some((h, _)) = ports.input.drain() {
                     let _ = msg::send(
                         &ports.output,

@@ -226,17 +226,23 @@ pub fn wake_listener(
 /// A wake-up listener and the epoll instance it is waited on with: every wait on a wake-up
 /// goes through [`Wake::wait`].
 ///
-/// Not iceoryx2's WaitSet, for two reasons (both measured here):
-/// - A plain WaitSet wait can lose wake-ups for good in iceoryx2 0.10 (iceoryx2-cal
-///   `event/common.rs`; seen as lockstep running at 100 steps/s on a loaded machine). A
-///   notifier sends its datagram only if the listener's shared notification state is not
-///   NOTIFIED. A listener that drains after a stray datagram reads two (`try_wait` receives
-///   one, then empties the buffer once more). When a notifier completed its notification in
-///   between, its datagram is read while its NOTIFIED stays: the socket is empty, every later
-///   notifier skips its datagram, and epoll never fires again. A `try_wait` before blocking
-///   resets that state and reports what it hid.
-/// - Each WaitSet wait allocates twice and checks its descriptor with an extra `fcntl`; this
-///   is the same `epoll_wait` on the listener's descriptor without either.
+/// A wake-up is a hint that samples are there: [`Wake::wait`] decides from the samples, not
+/// from the notification, whether to block. That costs one `recvfrom` per wake-up and is
+/// safe against iceoryx2 0.10's lost wake-up (iceoryx2-cal `event/common.rs`):
+/// - A notifier sends its datagram only if the listener's shared notification state is not
+///   NOTIFIED. A drain resets the state to IDLE and then reads one datagram. A notifier that
+///   notifies in between has its datagram read while its NOTIFIED stays: the socket is empty,
+///   every later notifier skips its datagram, and epoll never fires again.
+/// - So each wait first drains (the datagram of the last wake-up, and any stuck NOTIFIED),
+///   then looks for samples, and only then blocks. A notifier caught in the drain published
+///   its sample before it notified, so the look finds it, and the next wait's drain resets
+///   the state it left behind.
+/// - The previous guard drained before blocking and again after every wake-up: three
+///   `recvfrom` per wake-up, the most frequent syscall of a lockstep step (perf stat).
+///
+/// Not iceoryx2's WaitSet: each WaitSet wait allocates twice and checks its descriptor with
+/// an extra `fcntl`; this is the same `epoll_wait` on the listener's descriptor without
+/// either, and a plain WaitSet wait has no defence against the lost wake-up.
 pub struct Wake {
     listener: Listener<ipc::Service>,
     epoll: std::os::fd::OwnedFd,
@@ -277,23 +283,26 @@ impl Wake {
         &self.listener
     }
 
-    /// Waits until the listener is notified or `timeout` passes (or a signal arrives); returns
-    /// whether it was notified, its notifications consumed.
-    pub fn wait(&self, timeout: std::time::Duration) -> bool {
+    /// Waits until `pending` holds, the listener is notified, or `timeout` passes (or a
+    /// signal arrives); returns whether there is something to look at: `pending` held or a
+    /// notification came.
+    ///
+    /// `pending` must say whether any sample the caller takes after the wait is unread, and
+    /// must cover every publisher that notifies this listener: a notification whose sample it
+    /// does not see can be lost (see [`Wake`]). A notification without a sample wakes a
+    /// blocked wait, but is not looked for before blocking.
+    pub fn wait(&self, timeout: std::time::Duration, pending: impl FnOnce() -> bool) -> bool {
         use std::os::fd::AsRawFd;
-        if self.listener.try_wait(|_| {}).unwrap_or(0) > 0 {
+        // The datagram of the last wake-up, and the notification state back to IDLE.
+        let _ = self.listener.try_wait(|_| {});
+        if pending() {
             return true;
         }
         let ms = timeout.as_nanos().div_ceil(1_000_000).min(i32::MAX as u128) as i32;
         let mut event = libc::epoll_event { events: 0, u64: 0 };
         // SAFETY: one event into a local; the epoll descriptor is open.
         let ready = unsafe { libc::epoll_wait(self.epoll.as_raw_fd(), &mut event, 1, ms) };
-        if ready > 0 {
-            let _ = self.listener.try_wait(|_| {});
-            true
-        } else {
-            false
-        }
+        ready > 0
     }
 }
 

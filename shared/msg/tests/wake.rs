@@ -1,5 +1,6 @@
-//! A wake-up never sleeps through a notification, even in the state iceoryx2 0.10's race
-//! leaves behind (notification state NOTIFIED, the socket's datagram already read).
+//! A wake-up never sleeps through a published sample, even in the state iceoryx2 0.10's race
+//! leaves behind (notification state NOTIFIED, the socket's datagram already read), and it
+//! does not wake twice for one notification.
 // Test helpers: a failed expect is a failed test, with the reason in the message.
 #![allow(clippy::expect_used)]
 
@@ -12,6 +13,8 @@ struct Fixture {
     _node: Node<ipc::Service>,
     wake: rtflight_msg::Wake,
     notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    publisher: rtflight_msg::Pub<rtflight_msg::Progress>,
+    subscriber: rtflight_msg::Sub<rtflight_msg::Progress>,
     // Last: dropped after the node.
     _files: Files,
 }
@@ -44,10 +47,18 @@ impl Fixture {
         let node = rtflight_msg::create_node(&vehicle, "wake-test").expect("node");
         let wake = rtflight_msg::wake(&node, &vehicle, Role::Plant).expect("wake");
         let notifier = rtflight_msg::wake_notifier(&node, &vehicle, Role::Plant).expect("notifier");
+        let suffix = rtflight_msg::progress_suffix(Role::Plant);
+        let publisher = rtflight_msg::publisher::<rtflight_msg::Progress>(&node, &vehicle, &suffix)
+            .expect("publisher");
+        let subscriber =
+            rtflight_msg::subscriber::<rtflight_msg::Progress>(&node, &vehicle, &suffix)
+                .expect("subscriber");
         Self {
             _node: node,
             wake,
             notifier,
+            publisher,
+            subscriber,
             _files: Files(vehicle),
         }
     }
@@ -66,10 +77,27 @@ impl Fixture {
         assert_eq!(n, 1, "the notification's datagram");
     }
 
-    /// Waits; returns whether it woke, and how long it took.
+    /// Publishes a sample, as a producer does before it notifies.
+    fn publish(&self) {
+        rtflight_msg::send(&self.publisher, rtflight_msg::Header::default(), &()).expect("send");
+    }
+
+    /// Takes every published sample; how many there were.
+    fn take(&self) -> usize {
+        let mut n = 0;
+        while let Ok(Some(_)) = self.subscriber.receive() {
+            n += 1;
+        }
+        n
+    }
+
+    /// Waits, looking for a published sample first; returns whether it woke, and how long
+    /// it took.
     fn wait(&self, timeout: Duration) -> (bool, Duration) {
         let start = Instant::now();
-        let woke = self.wake.wait(timeout);
+        let woke = self
+            .wake
+            .wait(timeout, || self.subscriber.has_samples().unwrap_or(false));
         (woke, start.elapsed())
     }
 }
@@ -101,13 +129,45 @@ fn a_plain_waitset_sleeps_through_the_lost_wake_up_and_wake_does_not() {
             "iceoryx2 now wakes here: its lost wake-up is fixed, and Wake's guard can go"
         );
     }
-    // The guard finds the pending notification without blocking.
+    // The wait finds the sample the skipped notification was for, without blocking.
+    f.publish();
     let (woke, took) = f.wait(Duration::from_secs(5));
     assert!(woke && took < Duration::from_secs(1), "{woke} {took:?}");
-    // And the listener is healthy again: a new notification wakes the epoll wait itself.
+    assert_eq!(f.take(), 1);
+    // And the listener is healthy again: the next notification wakes the epoll wait itself.
+    // (That wait's drain put the state back to IDLE.)
+    let (woke, took) = f.wait(Duration::from_millis(20));
+    assert!(
+        !woke && took >= Duration::from_millis(20),
+        "{woke} {took:?}"
+    );
+    f.publish();
     f.notifier.notify().expect("notify");
     let (woke, took) = f.wait(Duration::from_secs(5));
     assert!(woke && took < Duration::from_secs(1), "{woke} {took:?}");
+}
+
+#[test]
+fn one_notification_wakes_one_wait() {
+    let f = Fixture::new("once");
+    // Blocked first, so the notification's datagram is what wakes it.
+    let name = vehicle("once");
+    let notifier = std::thread::spawn(move || {
+        let node = rtflight_msg::create_node(&name, "wake-test-notifier").expect("node");
+        let n = rtflight_msg::wake_notifier(&node, &name, Role::Plant).expect("notifier");
+        std::thread::sleep(Duration::from_millis(30));
+        n.notify().expect("notify");
+    });
+    let (woke, took) = f.wait(Duration::from_secs(5));
+    notifier.join().expect("notifier thread");
+    assert!(woke && took < Duration::from_secs(4), "{woke} {took:?}");
+    // Its datagram is still in the socket: the next wait takes it and blocks, rather than
+    // waking at once for the same notification (a futile pass of the loop).
+    let (woke, took) = f.wait(Duration::from_millis(20));
+    assert!(
+        !woke && took >= Duration::from_millis(20),
+        "{woke} {took:?}"
+    );
     // Nothing pending: a wait runs out its timeout.
     let (woke, took) = f.wait(Duration::from_millis(20));
     assert!(

@@ -343,6 +343,9 @@ impl Process {
         let mut outputs_done_ns: Option<u64> = None;
         status.state = ProcessState::Running as u8;
         let wait_ns = POLL_NS.min(supervision.tick_ns());
+        let waking_inputs: Vec<usize> = (0..inputs.len())
+            .filter(|&i| inputs[i].topic().is_some_and(|t| t.wakes(role)))
+            .collect();
 
         while !signals::stop_requested() {
             if busy_poll {
@@ -352,7 +355,12 @@ impl Process {
                     .idle_after
                     .filter(|_| !lockstep)
                     .map_or(wait_ns, |d| (d.as_nanos() as u64).min(wait_ns));
-                wake_up.wait(Duration::from_nanos(timeout));
+                // Every pass drains the inputs and the supervision ports. It looks for those
+                // whose publishers wake it: a fed-back input waits for the next wake-up.
+                wake_up.wait(Duration::from_nanos(timeout), || {
+                    waking_inputs.iter().any(|&i| inputs[i].has_unread())
+                        || supervision.has_unread()
+                });
             }
             // The trigger first (the hop it ends is the chain's), then the rest.
             drained[trigger_index] = inputs[trigger_index]

@@ -596,6 +596,10 @@ pub struct Input<T: Wire> {
 pub trait InputPort {
     /// Takes every pending sample; the header and receive time of the newest one, if any.
     fn drain(&self) -> Option<(Header, u64)>;
+    /// `true` if a sample is waiting to be drained (what a [`rtflight_msg::Wake`] wait looks
+    /// for before it blocks). A subscription that cannot connect says `false`: its samples
+    /// are not delivered either, and the wait's timeout bounds the sleep.
+    fn has_unread(&self) -> bool;
     /// Step of the latest sample.
     fn latest_step(&self) -> Option<u64>;
     /// Header of the latest sample.
@@ -666,6 +670,9 @@ impl<T: Wire> InputPort for Input<T> {
             self.stale.set(false);
         }
         newest
+    }
+    fn has_unread(&self) -> bool {
+        self.sub.has_samples().unwrap_or(false)
     }
     fn latest_step(&self) -> Option<u64> {
         self.latest.get().map(|r| r.header.step)

@@ -140,8 +140,9 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
             / 5)
         .max(1_000_000),
     ));
-    let wait = || {
-        wake_up.wait(wait_timeout);
+    // Each wait looks first for what its loop takes (see `Wake::wait`).
+    let wait = |timeout: Duration, pending: &dyn Fn() -> bool| {
+        wake_up.wait(timeout.min(wait_timeout), pending);
     };
     let mut writer = match &p.args.stack.trajectory {
         Some(path) => Some(
@@ -359,7 +360,10 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
                         status.lockstep_stalls += 1;
                         waited_since = Some(now);
                     }
-                    wait();
+                    wait(wait_timeout, &|| {
+                        progress.iter().any(|(_, input)| input.has_unread())
+                            || supervision.has_unread()
+                    });
                 }
             }
             Mode::Realtime => {
@@ -379,7 +383,8 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
                         && monotonic_ns() < until
                         && !signals::stop_requested()
                     {
-                        wait();
+                        let left = until.saturating_sub(monotonic_ns());
+                        wait(Duration::from_nanos(left), &|| actuator.has_unread());
                         actuator.drain();
                     }
                     status.missed_deadlines = metrics.missed_deadlines;

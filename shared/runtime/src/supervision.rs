@@ -106,6 +106,13 @@ impl SupervisionPorts {
         }
     }
 
+    /// `true` if [`Self::drain`] has a sample to take (a wait looks before it blocks).
+    pub fn has_unread(&self) -> bool {
+        self.supervisor.has_unread()
+            || self.health.as_ref().is_some_and(|h| h.has_unread())
+            || self.vehicle_status.as_ref().is_some_and(|v| v.has_unread())
+    }
+
     /// The lockstep stack health (every role up when the plant published none).
     pub fn health(&self) -> StackHealth {
         self.health
