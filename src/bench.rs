@@ -4,7 +4,7 @@
 //! the lap of a ring with as many hops as a lockstep step takes.
 
 use clap::{Args, Subcommand};
-use rtflight_launcher::{FlyOptions, fly};
+use rtflight_launcher::{FlyOptions, FlyReport, fly};
 use rtflight_laws::sim::ReferenceSim;
 use rtflight_runtime::StackArgs;
 use std::path::PathBuf;
@@ -58,12 +58,43 @@ fn median(mut v: Vec<f64>) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
+/// Simulated time of the short flight whose CPU is taken out of the whole one's: start-up
+/// (node, services, `mlockall`) and shut-down cost some 30 ms of CPU per process, about
+/// 4 µs per step of the survey, which a per-step figure should not carry (the in-process
+/// reference is timed without its construction either).
+const STARTUP_FLIGHT_S: f64 = 0.25;
+
+/// One lockstep flight of the bench's mission, cut at `duration` [s] if given.
+fn fly_lockstep(args: &BenchStackArgs, duration: Option<f64>) -> Result<FlyReport, String> {
+    fly(&FlyOptions {
+        stack: StackArgs {
+            config: args.config.clone(),
+            mission: args.mission.clone(),
+            ..StackArgs::default()
+        },
+        quiet: true,
+        duration,
+        ..FlyOptions::default()
+    })
+    .map_err(|e| e.to_string())
+}
+
+/// CPU time of every process of a flight [s].
+fn total_cpu_s(report: &FlyReport) -> f64 {
+    report
+        .processes
+        .iter()
+        .filter_map(|p| p.exit.map(|e| e.cpu_time_s))
+        .sum()
+}
+
 fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
     let (config, mission) = crate::sim::load(args.config.as_deref(), args.mission.as_deref())?;
     let params = config
         .stack_params(&mission.mission)
         .map_err(|e| e.to_string())?;
     let runs = args.runs.max(1);
+    let physics_hz = params.schedule.rates().physics_hz;
     let mut in_process = Vec::new();
     let mut sim_time = 0.0;
     for _ in 0..runs {
@@ -79,17 +110,9 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
     }
     let mut multi = Vec::new();
     let mut per_process: Vec<(String, Vec<f64>)> = Vec::new();
+    let mut steady_per_step = Vec::new();
     for _ in 0..runs {
-        let report = fly(&FlyOptions {
-            stack: StackArgs {
-                config: args.config.clone(),
-                mission: args.mission.clone(),
-                ..StackArgs::default()
-            },
-            quiet: true,
-            ..FlyOptions::default()
-        })
-        .map_err(|e| e.to_string())?;
+        let report = fly_lockstep(args, None)?;
         if !report.summary.completed {
             return Err(format!(
                 "the multi-process run did not complete: {:?}",
@@ -106,6 +129,13 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
                 None => per_process.push((p.role.name().to_owned(), vec![cpu])),
             }
         }
+        // The same flight cut short: what start-up and shut-down cost, to take out.
+        let short = fly_lockstep(args, Some(STARTUP_FLIGHT_S))?;
+        let steps = |r: &FlyReport| r.summary.sim_time_s * f64::from(physics_hz);
+        let extra_steps = steps(&report) - steps(&short);
+        if extra_steps > 0.0 {
+            steady_per_step.push((total_cpu_s(&report) - total_cpu_s(&short)) / extra_steps * 1e6);
+        }
     }
     let (rtf_in, rtf_multi) = (median(in_process.clone()), median(multi.clone()));
     let cpu: Vec<(String, f64)> = per_process
@@ -113,17 +143,25 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         .map(|(r, v)| (r, median(v)))
         .collect();
     let total_cpu: f64 = cpu.iter().map(|(_, c)| c).sum();
-    // The raw ring, placed as the stack's chain is.
+    // The raw ring, placed as the lockstep chain is: on the chain's core, at SCHED_OTHER
+    // (lockstep takes no priority, see `Process`); and once more at the chain's real-time
+    // priority, for reference.
     let chain = config.placement(rtflight_laws::schedule::Role::Attitude);
-    let ring = crate::bench_nodes::iceoryx_ring(&crate::bench_nodes::RingConfig {
-        nodes: LOCKSTEP_HOPS,
-        core: chain.core,
-        priority: chain.priority,
-        duration: Duration::from_secs(3),
-    })?;
+    let ring_at = |priority: u8| {
+        crate::bench_nodes::iceoryx_ring(&crate::bench_nodes::RingConfig {
+            nodes: LOCKSTEP_HOPS,
+            core: chain.core,
+            priority,
+            duration: Duration::from_secs(3),
+        })
+    };
+    let ring = ring_at(0)?;
+    let ring_fifo = ring_at(chain.priority)?;
+    let lap_fifo_p50_us = rtflight_launcher::report::Percentiles::of(&ring_fifo.lap).p50;
     let lap_p50_us = rtflight_launcher::report::Percentiles::of(&ring.lap).p50;
-    let steps_per_sim_s = f64::from(params.schedule.rates().physics_hz);
-    let cpu_per_step_us = total_cpu / steps_per_sim_s * 1e6;
+    let steps_per_sim_s = f64::from(physics_hz);
+    let cpu_per_step_with_startup_us = total_cpu / steps_per_sim_s * 1e6;
+    let cpu_per_step_us = median(steady_per_step);
     let step_over_lap = cpu_per_step_us / lap_p50_us;
     if args.json {
         let mut m = serde_json::Map::new();
@@ -141,8 +179,14 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         m.insert("cpu_s_per_sim_s".into(), per.into());
         m.insert("total_cpu_s_per_sim_s".into(), total_cpu.into());
         m.insert("lockstep_cpu_per_step_us".into(), cpu_per_step_us.into());
+        m.insert(
+            "lockstep_cpu_per_step_with_startup_us".into(),
+            cpu_per_step_with_startup_us.into(),
+        );
         m.insert("ring_hops".into(), LOCKSTEP_HOPS.into());
         m.insert("ring_lap_p50_us".into(), lap_p50_us.into());
+        m.insert("ring_fifo_priority".into(), chain.priority.into());
+        m.insert("ring_fifo_lap_p50_us".into(), lap_fifo_p50_us.into());
         m.insert("lockstep_step_over_ring_lap".into(), step_over_lap.into());
         println!("{}", serde_json::Value::Object(m));
     } else {
@@ -161,7 +205,8 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         }
         println!("    {:<10} {:>8.1} ms/s", "total", total_cpu * 1e3);
         println!(
-            "  CPU per lockstep step {cpu_per_step_us:.1} µs; raw iceoryx2 {LOCKSTEP_HOPS}-hop ring lap p50 {lap_p50_us:.1} µs (step / lap = {step_over_lap:.2})"
+            "  CPU per lockstep step {cpu_per_step_us:.1} µs once flying ({cpu_per_step_with_startup_us:.1} µs with start-up and shut-down); raw iceoryx2 {LOCKSTEP_HOPS}-hop ring lap p50 {lap_p50_us:.1} µs at SCHED_OTHER, as lockstep runs (step / lap = {step_over_lap:.2}); {lap_fifo_p50_us:.1} µs at SCHED_FIFO {}",
+            chain.priority
         );
     }
     Ok(ExitCode::SUCCESS)

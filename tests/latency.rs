@@ -307,7 +307,9 @@ fn bench_stack_reports_the_lockstep_step_against_a_raw_ring() {
     for key in [
         "lockstep_step_over_ring_lap",
         "lockstep_cpu_per_step_us",
+        "lockstep_cpu_per_step_with_startup_us",
         "ring_lap_p50_us",
+        "ring_fifo_lap_p50_us",
         "ratio_in_process_to_multi_process",
     ] {
         assert!(
@@ -319,4 +321,11 @@ fn bench_stack_reports_the_lockstep_step_against_a_raw_ring() {
     let ratio =
         v["lockstep_cpu_per_step_us"].as_f64().unwrap() / v["ring_lap_p50_us"].as_f64().unwrap();
     assert!((ratio - v["lockstep_step_over_ring_lap"].as_f64().unwrap()).abs() < 1e-9);
+    // Start-up and shut-down are taken out of the per-step figure (a short flight's CPU
+    // is some 1000 µs per step): once flying, a step costs less than the whole run's average.
+    assert!(
+        v["lockstep_cpu_per_step_us"].as_f64().unwrap()
+            < v["lockstep_cpu_per_step_with_startup_us"].as_f64().unwrap(),
+        "{v}"
+    );
 }
