@@ -77,6 +77,21 @@ impl Fixture {
         assert_eq!(n, 1, "the notification's datagram");
     }
 
+    /// Waits (up to 5 s) while a thread with its own node notifies after `delay`; returns
+    /// whether it woke, and how long it took. `tag` is the fixture's.
+    fn wait_for_another_thread(&self, tag: &str, delay: Duration) -> (bool, Duration) {
+        let name = vehicle(tag);
+        let notifier = std::thread::spawn(move || {
+            let node = rtflight_msg::create_node(&name, "wake-test-notifier").expect("node");
+            let n = rtflight_msg::wake_notifier(&node, &name, Role::Plant).expect("notifier");
+            std::thread::sleep(delay);
+            n.notify().expect("notify");
+        });
+        let woke = self.wait(Duration::from_secs(5));
+        notifier.join().expect("notifier thread");
+        woke
+    }
+
     /// Publishes a sample, as a producer does before it notifies.
     fn publish(&self) {
         rtflight_msg::send(&self.publisher, rtflight_msg::Header::default(), &()).expect("send");
@@ -151,15 +166,7 @@ fn a_plain_waitset_sleeps_through_the_lost_wake_up_and_wake_does_not() {
 fn one_notification_wakes_one_wait() {
     let f = Fixture::new("once");
     // Blocked first, so the notification's datagram is what wakes it.
-    let name = vehicle("once");
-    let notifier = std::thread::spawn(move || {
-        let node = rtflight_msg::create_node(&name, "wake-test-notifier").expect("node");
-        let n = rtflight_msg::wake_notifier(&node, &name, Role::Plant).expect("notifier");
-        std::thread::sleep(Duration::from_millis(30));
-        n.notify().expect("notify");
-    });
-    let (woke, took) = f.wait(Duration::from_secs(5));
-    notifier.join().expect("notifier thread");
+    let (woke, took) = f.wait_for_another_thread("once", Duration::from_millis(30));
     assert!(woke && took < Duration::from_secs(4), "{woke} {took:?}");
     // Its datagram is still in the socket: the next wait takes it and blocks, rather than
     // waking at once for the same notification (a futile pass of the loop).
@@ -179,15 +186,7 @@ fn one_notification_wakes_one_wait() {
 #[test]
 fn wake_wakes_on_a_notification_from_another_thread_and_not_before() {
     let f = Fixture::new("thread");
-    let name = vehicle("thread");
-    let notifier = std::thread::spawn(move || {
-        let node = rtflight_msg::create_node(&name, "wake-test-notifier").expect("node");
-        let n = rtflight_msg::wake_notifier(&node, &name, Role::Plant).expect("notifier");
-        std::thread::sleep(Duration::from_millis(50));
-        n.notify().expect("notify");
-    });
-    let (woke, took) = f.wait(Duration::from_secs(5));
-    notifier.join().expect("notifier thread");
+    let (woke, took) = f.wait_for_another_thread("thread", Duration::from_millis(50));
     assert!(woke, "{took:?}");
     assert!(
         took >= Duration::from_millis(40) && took < Duration::from_secs(4),
