@@ -144,9 +144,10 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         .collect();
     let total_cpu: f64 = cpu.iter().map(|(_, c)| c).sum();
     // The raw ring, placed as the lockstep chain is: on the chain's core, at SCHED_OTHER
-    // (lockstep takes no priority, see `Process`); and once more at the chain's real-time
-    // priority, for reference.
+    // (lockstep takes no priority, see `Process`) or at `[runtime] lockstep_priority`; and
+    // once more at the chain's real-time priority, for reference.
     let chain = config.placement(rtflight_laws::schedule::Role::Attitude);
+    let lockstep_priority = u8::try_from(config.runtime.lockstep_priority).unwrap_or(0);
     let ring_at = |priority: u8| {
         crate::bench_nodes::iceoryx_ring(&crate::bench_nodes::RingConfig {
             nodes: LOCKSTEP_HOPS,
@@ -155,7 +156,7 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
             duration: Duration::from_secs(3),
         })
     };
-    let ring = ring_at(0)?;
+    let ring = ring_at(lockstep_priority)?;
     let ring_fifo = ring_at(chain.priority)?;
     let lap_fifo_p50_us = rtflight_launcher::report::Percentiles::of(&ring_fifo.lap).p50;
     let lap_p50_us = rtflight_launcher::report::Percentiles::of(&ring.lap).p50;
@@ -185,6 +186,7 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         );
         m.insert("ring_hops".into(), LOCKSTEP_HOPS.into());
         m.insert("ring_lap_p50_us".into(), lap_p50_us.into());
+        m.insert("ring_priority".into(), lockstep_priority.into());
         m.insert("ring_fifo_priority".into(), chain.priority.into());
         m.insert("ring_fifo_lap_p50_us".into(), lap_fifo_p50_us.into());
         m.insert("lockstep_step_over_ring_lap".into(), step_over_lap.into());
@@ -205,7 +207,12 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         }
         println!("    {:<10} {:>8.1} ms/s", "total", total_cpu * 1e3);
         println!(
-            "  CPU per lockstep step {cpu_per_step_us:.1} µs once flying ({cpu_per_step_with_startup_us:.1} µs with start-up and shut-down); raw iceoryx2 {LOCKSTEP_HOPS}-hop ring lap p50 {lap_p50_us:.1} µs at SCHED_OTHER, as lockstep runs (step / lap = {step_over_lap:.2}); {lap_fifo_p50_us:.1} µs at SCHED_FIFO {}",
+            "  CPU per lockstep step {cpu_per_step_us:.1} µs once flying ({cpu_per_step_with_startup_us:.1} µs with start-up and shut-down); raw iceoryx2 {LOCKSTEP_HOPS}-hop ring lap p50 {lap_p50_us:.1} µs at {}, as lockstep runs (step / lap = {step_over_lap:.2}); {lap_fifo_p50_us:.1} µs at SCHED_FIFO {}",
+            if lockstep_priority == 0 {
+                "SCHED_OTHER".to_owned()
+            } else {
+                format!("SCHED_FIFO {lockstep_priority}")
+            },
             chain.priority
         );
     }

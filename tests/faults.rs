@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::{Finished, Stack, assert_nothing_left, json, leftover_shm, unique_config};
+use common::{Finished, Stack, assert_nothing_left, json, leftover_shm, repo, unique_config};
 use std::time::Duration;
 
 /// One stack at a time: these tests measure recoveries, and on two cores parallel stacks
@@ -331,6 +331,40 @@ fn a_restarted_process_keeps_its_core_and_priority() {
     // SCHED_FIFO (policy 1) at the configured priority 80, on core 0.
     assert_eq!(placed, ("0".to_owned(), 1, 80));
     let out = stack.wait(Duration::from_secs(60));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_nothing_left(&stack);
+}
+
+/// `[runtime] lockstep_priority` runs every process of a lockstep stack at that one SCHED_FIFO
+/// priority (by default lockstep takes none), and the flight runs to its end as usual.
+#[test]
+fn lockstep_priority_puts_the_whole_lockstep_stack_at_one_fifo_priority() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("lockfifo", &[("lockstep_priority", "1")]);
+    let long = repo("config/missions/long.toml");
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--mission", long.to_str().unwrap(), "--duration", "150"],
+    );
+    stack.wait_until_flying(Duration::from_secs(30));
+    for role in [
+        "plant",
+        "estimator",
+        "commander",
+        "position",
+        "attitude",
+        "mixer",
+        "actuator",
+    ] {
+        let pid = stack
+            .primary(role)
+            .unwrap_or_else(|| panic!("no {role} process"));
+        // SCHED_FIFO (policy 1) at 1 on the configured core 0, whatever the role's own
+        // real-time priority.
+        assert_eq!(placement(pid), ("0".to_owned(), 1, 1), "{role}");
+    }
+    let out = stack.wait(Duration::from_secs(120));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     assert_nothing_left(&stack);
 }

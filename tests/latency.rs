@@ -304,6 +304,8 @@ fn top_against_a_running_stack_prints_every_process() {
 fn bench_stack_reports_the_lockstep_step_against_a_raw_ring() {
     let v = bench_json("benchstack", &["stack", "--runs", "1"]);
     assert_eq!(v["ring_hops"], 5, "{v}");
+    // Placed as lockstep runs: the default takes no priority.
+    assert_eq!(v["ring_priority"], 0, "{v}");
     for key in [
         "lockstep_step_over_ring_lap",
         "lockstep_cpu_per_step_us",

@@ -16,6 +16,13 @@ param_section! {
         /// Lockstep: how long a process waits for an input of the current step before it
         /// reports the producer as stalled.
         lockstep_timeout_ms: u32 = 2000, [10, 600000], "ms";
+        /// Lockstep: 0 runs every process SCHED_OTHER; 1–99 runs them all at SCHED_FIFO at
+        /// this one priority. At one priority a woken consumer waits for its producer to
+        /// block instead of preempting it: about 4.8 context switches per step instead of
+        /// 7–9, and some 10 % less CPU per step (`bench stack`). Its always-runnable chain
+        /// then holds the chain's core against everything else, bounded only by the
+        /// kernel's RT throttling: for a machine given to the benchmark.
+        lockstep_priority: u32 = 0, [0, 99], "";
         /// An input older than this many of its periods is stale (real time: by the time it
         /// was received; lockstep, while its producer is down: by simulated time).
         stale_periods: u32 = 10, [2, 10000], "";

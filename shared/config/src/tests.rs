@@ -51,6 +51,12 @@ fn out_of_range_and_wrong_type_name_the_key_and_reason() {
         e.to_string(),
         "test.toml: [position] MPC_XY_P = 3.5 is outside [0, 2]"
     );
+    // A SCHED_FIFO priority beyond Linux's 1-99.
+    let e = parse("[runtime]\nlockstep_priority = 100\n").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "test.toml: [runtime] lockstep_priority = 100 is outside [0, 99]"
+    );
     let e = parse("[position]\nMPC_XY_P = \"fast\"\n").unwrap_err();
     assert_eq!(
         e.to_string(),

@@ -272,11 +272,13 @@ impl Process {
         let restore = if spare { None } else { read_restore(role)? };
         // Lockstep is a simulation run as fast as the machine allows: at SCHED_FIFO its
         // always-runnable chain would starve everything else on the core (another stack
-        // included) for no gain (measured: 21.9x real time at FIFO, 21.2x at SCHED_OTHER), so
-        // priorities apply in real-time mode only; placement applies in both.
+        // included), so the roles' priorities apply in real-time mode only; placement applies
+        // in both. `[runtime] lockstep_priority` puts the whole lockstep stack at one FIFO
+        // priority, on a machine given to it (measured: 21.9x real time at the ascending
+        // real-time priorities, 21.2x at SCHED_OTHER; at one priority ~10 % less CPU per step).
         let mut placement = config.placement(role);
         if !args.stack.realtime {
-            placement.priority = 0;
+            placement.priority = u8::try_from(config.runtime.lockstep_priority).unwrap_or(0);
         }
         // Memory is locked now; the core and the priority are taken at the end of start-up
         // ([`Process::become_ready`]), so a restart does not take the CPU from the live stages
