@@ -348,15 +348,7 @@ fn lockstep_priority_puts_the_whole_lockstep_stack_at_one_fifo_priority() {
         &["--mission", long.to_str().unwrap(), "--duration", "150"],
     );
     stack.wait_until_flying(Duration::from_secs(30));
-    for role in [
-        "plant",
-        "estimator",
-        "commander",
-        "position",
-        "attitude",
-        "mixer",
-        "actuator",
-    ] {
+    for role in rtflight_laws::schedule::Role::ALL.map(|r| r.name()) {
         let pid = stack
             .primary(role)
             .unwrap_or_else(|| panic!("no {role} process"));
