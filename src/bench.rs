@@ -154,6 +154,7 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
             core: chain.core,
             priority,
             duration: Duration::from_secs(3),
+            pace: None,
         })
     };
     let ring = ring_at(lockstep_priority)?;

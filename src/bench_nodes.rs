@@ -29,6 +29,10 @@ pub struct RingConfig {
     pub priority: u8,
     /// How long to measure.
     pub duration: Duration,
+    /// `Some(period)`: inject each lap on an absolute deadline every `period`, as the plant
+    /// starts each chain, so that every lap starts from an idle core as the stack's do;
+    /// `None`: back to back, the next lap as soon as the last one is in.
+    pub pace: Option<Duration>,
 }
 
 /// Round-trip measurements.
@@ -256,8 +260,19 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String
     let end = Instant::now() + config.duration;
     let mut sequence = 0u64;
     let warmup = 100;
+    let pace_ns = config.pace.map(|p| p.as_nanos() as u64);
+    let mut deadline = monotonic_ns();
     while Instant::now() < end || sequence < warmup + 10 {
         sequence += 1;
+        if let Some(period) = pace_ns {
+            // The next deadline not yet past (a late wake-up skips cycles, as cyclictest).
+            let now = monotonic_ns();
+            deadline += period;
+            while deadline < now {
+                deadline += period;
+            }
+            rtflight_runtime::clock::sleep_until_ns(deadline);
+        }
         let start = monotonic_ns();
         let header = Header {
             sequence,

@@ -2,7 +2,9 @@
 //! at the stack's fastest loop (1250 µs, the plant's priority, its core) — or a built-in
 //! equivalent when cyclictest is absent, labelled so; (2) raw iceoryx2 baselines with the
 //! stack's placement: a one-hop event ping-pong and a ring with as many hops as the stack's
-//! IMU → actuator chain, plus a UDP loopback hop and the floor (a futex ping-pong); (3) the stack itself in real-time mode;
+//! IMU → actuator chain (back to back, and paced at the physics rate so each lap starts from
+//! an idle core as the stack's chain does), plus a UDP loopback hop and the floor (a futex
+//! ping-pong); (3) the stack itself in real-time mode;
 //! (4) with `--load`, all of it again under stress-ng CPU and memory load. Prints each figure
 //! and the ratios that matter.
 
@@ -88,11 +90,20 @@ fn round(
         core: chain.core,
         priority: chain.priority,
         duration: Duration::from_secs_f64(args.duration),
+        pace: None,
     };
+    let period = Duration::from_micros(interval_us);
     progress.phase(&format!("{label}iceoryx2 ping-pong"));
     let ping = bench_nodes::iceoryx_ring(&ring(2))?;
     progress.phase(&format!("{label}iceoryx2 {CHAIN_HOPS}-hop ring"));
     let lap = bench_nodes::iceoryx_ring(&ring(CHAIN_HOPS))?;
+    progress.phase(&format!(
+        "{label}iceoryx2 {CHAIN_HOPS}-hop ring, paced at the physics rate"
+    ));
+    let paced = bench_nodes::iceoryx_ring(&RingConfig {
+        pace: Some(period),
+        ..ring(CHAIN_HOPS)
+    })?;
     progress.phase(&format!("{label}UDP loopback"));
     let udp = bench_nodes::udp_ping_pong(&ring(2))?;
     progress.phase(&format!("{label}futex floor"));
@@ -118,10 +129,13 @@ fn round(
     let ping_one_way = Percentiles::of(&ping.one_way);
     let cyclic_p = Percentiles::of(&cyclic);
     let lap_p = Percentiles::of(&lap.lap);
+    let paced_p = Percentiles::of(&paced.lap);
     let floor_p50 = Percentiles::of(&futex.one_way).p50;
     let ratios = serde_json::json!({
         "stack_plant_jitter_p99_over_cyclictest_p99": num(&plant_jitter, "p99_us") / cyclic_p.p99,
         "stack_e2e_p99_over_iceoryx2_ring_p99": num(&e2e, "p99_us") / lap_p.p99,
+        "stack_e2e_p99_over_paced_ring_p99": num(&e2e, "p99_us") / paced_p.p99,
+        "stack_e2e_p50_over_paced_ring_p50": num(&e2e, "p50_us") / paced_p.p50,
         "framework_overhead_per_hop_p50_us": num(&stack_hop, "p50_us") - ping_one_way.p50,
         "udp_over_iceoryx2_one_way_p50": Percentiles::of(&udp.one_way).p50 / ping_one_way.p50,
         "iceoryx2_hop_over_futex_floor_p50": ping_one_way.p50 / floor_p50,
@@ -131,6 +145,7 @@ fn round(
         "cyclictest": { "tool": tool, "interval_us": interval_us, "priority": plant.priority, "latency": p_json(&cyclic) },
         "iceoryx2_ping_pong": { "one_way": p_json(&ping.one_way), "round_trips": ping.one_way.len() },
         "iceoryx2_ring": { "hops": CHAIN_HOPS, "lap": p_json(&lap.lap), "per_hop_p50_us": lap_p.p50 / CHAIN_HOPS as f64 },
+        "iceoryx2_ring_paced": { "hops": CHAIN_HOPS, "period_us": interval_us, "lap": p_json(&paced.lap), "laps": paced.lap.len() },
         "udp_loopback": { "one_way": p_json(&udp.one_way), "round_trips": udp.one_way.len() },
         "futex_floor": { "one_way": p_json(&futex.one_way), "round_trips": futex.one_way.len() },
         "stack": {
@@ -147,7 +162,7 @@ fn round(
 /// Runs the benchmark.
 pub fn run(args: &LatencyArgs) -> Result<ExitCode, String> {
     let (config, _) = crate::sim::load(args.config.as_deref(), None)?;
-    let phases = if args.load { 12 } else { 6 };
+    let phases = if args.load { 14 } else { 7 };
     let progress = Progress::new(phases, args.json);
     let idle = round(args, &config, &progress, "")?;
     let loaded = if args.load {
@@ -224,6 +239,10 @@ fn print_round(title: &str, r: &serde_json::Value) {
         &format!("iceoryx2 {CHAIN_HOPS}-hop ring, lap"),
         &r["iceoryx2_ring"]["lap"],
     );
+    row(
+        &format!("iceoryx2 {CHAIN_HOPS}-hop ring, lap, paced"),
+        &r["iceoryx2_ring_paced"]["lap"],
+    );
     row("UDP loopback hop, one way", &r["udp_loopback"]["one_way"]);
     row(
         "futex wake-up, one way (the floor)",
@@ -258,6 +277,15 @@ fn print_round(title: &str, r: &serde_json::Value) {
             .as_f64()
             .unwrap_or(f64::NAN),
         q["udp_over_iceoryx2_one_way_p50"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    );
+    println!(
+        "against the ring paced at the physics rate (each lap from an idle core, as the stack's chain): stack e2e p99 / paced ring p99 = {:.2}, p50 / p50 = {:.2}",
+        q["stack_e2e_p99_over_paced_ring_p99"]
+            .as_f64()
+            .unwrap_or(f64::NAN),
+        q["stack_e2e_p50_over_paced_ring_p50"]
             .as_f64()
             .unwrap_or(f64::NAN)
     );

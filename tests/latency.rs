@@ -207,6 +207,7 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
         ("cyclictest", "latency"),
         ("iceoryx2_ping_pong", "one_way"),
         ("iceoryx2_ring", "lap"),
+        ("iceoryx2_ring_paced", "lap"),
         ("udp_loopback", "one_way"),
         ("futex_floor", "one_way"),
         ("stack", "plant_timer_jitter"),
@@ -222,9 +223,18 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
         assert!(r["iceoryx2_ring"]["lap"][p].as_f64().is_some(), "{p}");
     }
     assert_eq!(r["iceoryx2_ring"]["hops"], 4);
+    // The paced ring starts one lap per physics period (800 Hz: 1250 µs), not back to back:
+    // at most 2 s of periods and the warm-up, where a free-running ring laps tens of thousands.
+    let paced = &r["iceoryx2_ring_paced"];
+    assert_eq!(paced["hops"], 4);
+    assert_eq!(paced["period_us"], 1250);
+    let laps = paced["laps"].as_u64().unwrap();
+    assert!(laps > 500 && laps <= 1600 + 10, "{laps} paced laps in 2 s");
     for ratio in [
         "stack_plant_jitter_p99_over_cyclictest_p99",
         "stack_e2e_p99_over_iceoryx2_ring_p99",
+        "stack_e2e_p99_over_paced_ring_p99",
+        "stack_e2e_p50_over_paced_ring_p50",
         "framework_overhead_per_hop_p50_us",
         "iceoryx2_hop_over_futex_floor_p50",
         "stack_hop_over_futex_floor_p50",
