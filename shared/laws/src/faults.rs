@@ -140,6 +140,35 @@ impl Schedule {
             .then_some(required)
     }
 
+    /// The last role, in causal order, that runs at `step` under `health` (the plant when no
+    /// other does). With every role up, every other role running at `step` feeds it within the
+    /// step, directly or through others (tested below), so only it wakes the plant. The
+    /// plant's barrier still reads every role's progress: around a rejoin, the actuator
+    /// clocked by its own timer under the health before it can report a step the chain has
+    /// not reached yet (a barrier on the last role alone deadlocked there).
+    pub fn last_role_with(&self, step: u64, health: &StackHealth) -> Role {
+        Role::CAUSAL_ORDER
+            .iter()
+            .rev()
+            .copied()
+            .find(|r| self.runs_with(*r, step, health))
+            .unwrap_or(Role::Plant)
+    }
+
+    /// The producer whose publication at `step` wakes `consumer` in lockstep: the last, in
+    /// causal order, of the producers of its lag-0 inputs that publish at `step` under
+    /// `health`. The consumer waits for all of them, so a wake-up from an earlier one only
+    /// costs it a futile pass (the attitude loop woken by the angular velocity at a step where
+    /// the position loop's setpoint is still to come). `None` if none publishes.
+    pub fn waking_producer(&self, consumer: Role, step: u64, health: &StackHealth) -> Option<Role> {
+        consumer
+            .inputs()
+            .iter()
+            .filter(|i| i.lag == 0 && self.published_with(i.topic, step, health))
+            .map(|i| i.topic.producer())
+            .max_by_key(|r| r.causal_rank())
+    }
+
     /// `true` if a sample of `topic` from `sample_step`, seen at `step`, is older than
     /// `stale_periods` periods of the topic (simulated time).
     pub fn stale_at(&self, topic: Topic, sample_step: u64, step: u64, stale_periods: u32) -> bool {
@@ -171,6 +200,112 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The roles whose step-`step` outputs `role` waits for at `step`, directly or through
+    /// others (lag-0 inputs published at that step), the plant left out.
+    fn feeders(s: &Schedule, role: Role, step: u64, h: &StackHealth, out: &mut Vec<Role>) {
+        for input in role.inputs().iter().filter(|i| i.lag == 0) {
+            let producer = input.topic.producer();
+            if producer != Role::Plant
+                && s.published_with(input.topic, step, h)
+                && !out.contains(&producer)
+            {
+                out.push(producer);
+                feeders(s, producer, step, h, out);
+            }
+        }
+    }
+
+    #[test]
+    fn with_every_role_up_the_last_role_of_a_step_is_fed_by_every_other_role_running_then() {
+        let h = StackHealth::all_up();
+        // The default rates, and every schedule a configuration may give at 1000 Hz physics
+        // with the other rates from a grid of its divisors.
+        let mut schedules = vec![schedule()];
+        let hz = [1000, 500, 250, 200, 100, 50, 20, 10];
+        for angular_velocity_hz in hz {
+            for attitude_hz in hz {
+                for local_position_hz in hz {
+                    for commander_hz in hz {
+                        for actuator_hz in hz {
+                            let rates = Rates {
+                                physics_hz: 1000,
+                                angular_velocity_hz,
+                                attitude_hz,
+                                local_position_hz,
+                                commander_hz,
+                                actuator_hz,
+                                ..Rates::default()
+                            };
+                            if let Ok(s) = Schedule::new(rates) {
+                                schedules.push(s);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(schedules.len() > 100, "{} schedules", schedules.len());
+        for s in &schedules {
+            // Two of the longest period (100 steps at 10 Hz) cover every combination.
+            for k in 0..200 {
+                let last = s.last_role_with(k, &h);
+                let mut fed_by = Vec::new();
+                feeders(s, last, k, &h, &mut fed_by);
+                for role in Role::CAUSAL_ORDER {
+                    if role != last && s.runs_with(role, k, &h) {
+                        assert!(
+                            fed_by.contains(&role),
+                            "{role} at {k} does not feed {last} ({:?})",
+                            s.rates()
+                        );
+                    }
+                }
+            }
+        }
+        let s = schedule();
+        // The actuator's steps end with it, the others with the mixer.
+        assert_eq!(s.last_role_with(2, &h), Role::Actuator);
+        assert_eq!(s.last_role_with(3, &h), Role::Mixer);
+    }
+
+    #[test]
+    fn a_consumer_is_woken_by_the_last_producer_it_waits_for_at_that_step() {
+        let s = schedule();
+        let h = StackHealth::all_up();
+        let waker = |consumer, k| s.waking_producer(consumer, k, &h);
+        // The attitude loop: the estimator, but the position loop at its 100 Hz steps (the
+        // setpoint comes after the angular velocity), also at the commander's 20 Hz steps.
+        assert_eq!(waker(Role::Attitude, 1), Some(Role::Estimator));
+        assert_eq!(waker(Role::Attitude, 4), Some(Role::Estimator));
+        assert_eq!(waker(Role::Attitude, 8), Some(Role::Position));
+        assert_eq!(waker(Role::Attitude, 40), Some(Role::Position));
+        // The position loop: the estimator, the commander at its steps.
+        assert_eq!(waker(Role::Position, 8), Some(Role::Estimator));
+        assert_eq!(waker(Role::Position, 40), Some(Role::Commander));
+        // The actuator: the mixer, also when the commander's status is new.
+        assert_eq!(waker(Role::Actuator, 40), Some(Role::Mixer));
+        // Every lag-0 input published at a step comes from the waker or before it.
+        for k in 0..160 {
+            for consumer in Role::CAUSAL_ORDER {
+                let Some(w) = waker(consumer, k) else {
+                    continue;
+                };
+                for input in consumer.inputs().iter().filter(|i| i.lag == 0) {
+                    if s.published_with(input.topic, k, &h) {
+                        assert!(input.topic.producer().causal_rank() <= w.causal_rank());
+                    }
+                }
+            }
+        }
+        // A down position loop publishes nothing: the estimator wakes the attitude loop.
+        let mut down = h;
+        down.mark_down(Role::Position, 0);
+        assert_eq!(
+            s.waking_producer(Role::Attitude, 8, &down),
+            Some(Role::Estimator)
+        );
     }
 
     #[test]

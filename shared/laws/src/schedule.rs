@@ -57,6 +57,14 @@ impl Role {
         Role::Actuator,
     ];
 
+    /// Place in a step: the plant 0, then [`Role::CAUSAL_ORDER`] from 1.
+    pub fn causal_rank(self) -> usize {
+        Role::CAUSAL_ORDER
+            .iter()
+            .position(|r| *r == self)
+            .map_or(0, |i| i + 1)
+    }
+
     /// Lower-case name, as used in process names (`rtflight-<name>`) and topic paths.
     pub const fn name(self) -> &'static str {
         match self {

@@ -362,17 +362,10 @@ impl Process {
                         || supervision.has_unread()
                 });
             }
-            // The trigger first (the hop it ends is the chain's), then the rest.
+            // The trigger first (the hop it ends is the chain's): it decides the step.
             drained[trigger_index] = inputs[trigger_index]
                 .drain()
                 .map(|(h, received)| (h.publish_wall_ns, received));
-            for (index, input) in inputs.iter().enumerate() {
-                if index != trigger_index {
-                    drained[index] = input
-                        .drain()
-                        .map(|(h, received)| (h.publish_wall_ns, received));
-                }
-            }
             // Lockstep decides the step from the stack health; real time reads supervision
             // after the step, off the chain's path (one wake-up later is soon enough there).
             if lockstep {
@@ -381,12 +374,13 @@ impl Process {
                     break;
                 }
             }
-            let now_wall = monotonic_ns();
-            if !lockstep {
-                metrics.stale_inputs += mark_stale(inputs, &stale_limits, now_wall);
-            }
             let health = supervision.health();
-
+            let needs = |step| StepNeeds {
+                role,
+                schedule: &self.schedule,
+                health: &health,
+                step,
+            };
             let trigger = inputs[trigger_index];
             let mut ran = false;
             let candidate = if lockstep {
@@ -404,8 +398,31 @@ impl Process {
                     _ => None,
                 }
             };
+            // Then the other inputs. In lockstep with every role up, an input that holds the
+            // sample the candidate step needs has nothing newer waiting: its producer's next
+            // sample comes after this role has run the step (the barrier and the causal
+            // order), so it is left undrained, an empty receive saved.
+            let holds_for = candidate
+                .filter(|_| lockstep && !health.any_down())
+                .map(|(k, _, _)| k);
+            for (index, input) in inputs.iter().enumerate() {
+                if index == trigger_index {
+                    continue;
+                }
+                drained[index] = if holds_for.is_some_and(|step| needs(step).holds(*input)) {
+                    None
+                } else {
+                    input
+                        .drain()
+                        .map(|(h, received)| (h.publish_wall_ns, received))
+                };
+            }
+            let now_wall = monotonic_ns();
+            if !lockstep {
+                metrics.stale_inputs += mark_stale(inputs, &stale_limits, now_wall);
+            }
             if let Some((k, idle, origin)) = candidate {
-                if !lockstep || self.inputs_ready(inputs, k, &health) {
+                if !lockstep || needs(k).ready(inputs) {
                     waiting_since = None;
                     stall_reported = false;
                     let now_ns = if lockstep {
@@ -446,11 +463,13 @@ impl Process {
                         progress.send(origin, &());
                     }
                     for (consumer, n) in wake.drain(..) {
-                        if wakes_consumer(&self.schedule, lockstep, consumer, k, &health) {
+                        if wakes_consumer(&self.schedule, lockstep, role, consumer, k, &health) {
                             let _ = n.notify();
                         }
                     }
-                    if lockstep && (health.any_down() || self.last_role_of_step(k, &health)) {
+                    if lockstep
+                        && (health.any_down() || self.schedule.last_role_with(k, &health) == role)
+                    {
                         let _ = plant_wake.notify();
                     }
                     // Measurement after the wake-ups: it is not on the chain's path.
@@ -489,9 +508,10 @@ impl Process {
                         stall_reported = true;
                         status.lockstep_stalls += 1;
                         eprintln!(
-                            "{}: lockstep: step {k} has waited {} ms for its inputs",
+                            "{}: lockstep: step {k} has waited {} ms for its inputs: {}",
                             self.name(),
-                            (now_wall - since) / 1_000_000
+                            (now_wall - since) / 1_000_000,
+                            needs(k).missing(inputs)
                         );
                     }
                 }
@@ -573,79 +593,311 @@ impl Process {
         signals::linger_for_supervisor(crate::source_loop::FINAL_LINGER);
         Ok(())
     }
+}
 
-    /// `true` if this role is the last, in causal order, that runs at step `k` under
-    /// `health`. Every other role running at `k` feeds it (directly or through others), so its
-    /// progress implies theirs.
-    fn last_role_of_step(&self, k: u64, health: &StackHealth) -> bool {
-        Role::CAUSAL_ORDER
-            .iter()
-            .rev()
-            .find(|r| self.schedule.runs_with(**r, k, health))
-            == Some(&self.role)
+/// What lockstep step `step` of `role` needs of its inputs under `health`.
+struct StepNeeds<'a> {
+    role: Role,
+    schedule: &'a rtflight_laws::schedule::Schedule,
+    health: &'a StackHealth,
+    step: u64,
+}
+
+impl StepNeeds<'_> {
+    /// The step whose sample `input` must carry: `None` if it need not wait for one (an
+    /// unscheduled input, or a sample its producer did not publish: down, or silenced by a
+    /// down trigger chain).
+    fn required(&self, input: &dyn InputPort) -> Option<u64> {
+        let topic = input.topic()?;
+        let lag = match self.role.inputs().iter().find(|i| i.topic == topic) {
+            Some(i) => i.lag,
+            // Unscheduled topic of the same step (debug ground truth): the step itself.
+            None if topic == rtflight_laws::schedule::Topic::GroundTruth => 0,
+            None => return None,
+        };
+        self.schedule
+            .required_step_with(topic, self.step, lag, self.health)
     }
 
-    /// Lockstep readiness: every scheduled input carries (at least) the sample the schedule
-    /// assigns to step `k`, unless its producer did not publish it (down, or silenced by a down
-    /// trigger chain).
-    fn inputs_ready(&self, inputs: &[&dyn InputPort], k: u64, health: &StackHealth) -> bool {
-        let role_inputs = self.role.inputs();
-        inputs.iter().all(|input| {
-            let Some(topic) = input.topic() else {
-                return true;
-            };
-            let lag = match role_inputs.iter().find(|i| i.topic == topic) {
-                Some(i) => i.lag,
-                // Unscheduled topic of the same step (debug ground truth): the step itself.
-                None if topic == rtflight_laws::schedule::Topic::GroundTruth => 0,
-                None => return true,
-            };
-            match self.schedule.required_step_with(topic, k, lag, health) {
-                None => true,
-                Some(required) => input.latest_step().is_some_and(|s| s >= required),
-            }
-        })
+    /// `true` if `input` carries the sample the step requires, and one is required.
+    fn holds(&self, input: &dyn InputPort) -> bool {
+        self.required(input)
+            .is_some_and(|required| input.latest_step().is_some_and(|s| s >= required))
+    }
+
+    /// Readiness: every input carries (at least) the sample the schedule assigns to the
+    /// step, unless it needs none.
+    fn ready(&self, inputs: &[&dyn InputPort]) -> bool {
+        inputs
+            .iter()
+            .all(|input| self.required(*input).is_none() || self.holds(*input))
+    }
+
+    /// The inputs that keep the step waiting, each with the step it has and the one it needs.
+    fn missing(&self, inputs: &[&dyn InputPort]) -> String {
+        let missing: Vec<String> = inputs
+            .iter()
+            .filter(|input| !self.holds(**input))
+            .filter_map(|input| {
+                let required = self.required(*input)?;
+                let has = input
+                    .latest_step()
+                    .map_or("none".to_owned(), |s| s.to_string());
+                Some(format!(
+                    "{} (has step {has}, needs {required})",
+                    input.name()
+                ))
+            })
+            .collect();
+        missing.join(", ")
     }
 }
 
-/// Whether `consumer` is woken by what a stage published at step `k`. Lockstep: only at the
-/// steps its schedule runs it, each woken by the publication it waits for there — a wake-up
-/// at any other step only costs it a futile pass (the 400 Hz actuator behind the 800 Hz
-/// mixer, the 20 Hz commander behind the 100 Hz position estimate); with a role down, every
-/// consumer, as the restart and idle-clocking paths expect. Real time: every consumer (it
-/// decides itself which sample it runs on).
+/// Whether `consumer` is woken by what `producer` published at step `k`. Lockstep: only at
+/// the steps its schedule runs it, and only by the last of the producers it waits for there
+/// ([`Schedule::waking_producer`](rtflight_laws::schedule::Schedule::waking_producer)) — any
+/// other wake-up only costs it a futile pass (the 400 Hz actuator behind the 800 Hz mixer, the
+/// 20 Hz commander behind the 100 Hz position estimate, the attitude loop woken by the angular
+/// velocity before the position loop's setpoint); with a role down, every consumer, as the
+/// restart and idle-clocking paths expect. Real time: every consumer (it decides itself which
+/// sample it runs on).
 fn wakes_consumer(
     schedule: &rtflight_laws::schedule::Schedule,
     lockstep: bool,
+    producer: Role,
     consumer: Role,
     k: u64,
     health: &StackHealth,
 ) -> bool {
-    !lockstep || health.any_down() || schedule.runs_with(consumer, k, health)
+    !lockstep
+        || health.any_down()
+        || (schedule.runs_with(consumer, k, health)
+            && schedule.waking_producer(consumer, k, health) == Some(producer))
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{undeclared_input, wakes_consumer};
+    use super::{StepNeeds, undeclared_input, wakes_consumer};
+    use crate::process::InputPort;
     use rtflight_laws::faults::StackHealth;
     use rtflight_laws::schedule::{Rates, Role, Schedule, Topic};
+    use rtflight_msg::Header;
+
+    /// An input that holds the sample of `latest` (a step), if any.
+    struct Held {
+        topic: Option<Topic>,
+        latest: Option<u64>,
+    }
+
+    impl InputPort for Held {
+        fn drain(&self) -> Option<(Header, u64)> {
+            None
+        }
+        fn has_unread(&self) -> bool {
+            false
+        }
+        fn latest_step(&self) -> Option<u64> {
+            self.latest
+        }
+        fn latest_header(&self) -> Option<Header> {
+            None
+        }
+        fn latest_received_wall_ns(&self) -> Option<u64> {
+            None
+        }
+        fn set_stale(&self, _: bool) -> bool {
+            false
+        }
+        fn topic(&self) -> Option<Topic> {
+            self.topic
+        }
+        fn name(&self) -> &'static str {
+            self.topic.map_or("operator_command", Topic::name)
+        }
+        fn stale_events(&self) -> u64 {
+            0
+        }
+        fn is_stale(&self) -> bool {
+            false
+        }
+    }
+
+    fn held(topic: Topic, latest: Option<u64>) -> Held {
+        Held {
+            topic: Some(topic),
+            latest,
+        }
+    }
+
+    #[test]
+    fn a_lockstep_step_knows_which_inputs_hold_what_it_needs_and_names_the_missing() {
+        let s = Schedule::new(Rates::default()).unwrap();
+        let up = StackHealth::all_up();
+        let needs = |step| StepNeeds {
+            role: Role::Attitude,
+            schedule: &s,
+            health: &up,
+            step,
+        };
+        // At step 9 the commander's status of step 0 is current (20 Hz), the position
+        // loop's setpoint of step 8 is needed (100 Hz), and the mixer's status of step 8
+        // (lag 1).
+        let status = held(Topic::VehicleStatus, Some(0));
+        let old_setpoint = held(Topic::AttitudeSetpoint, Some(0));
+        let setpoint = held(Topic::AttitudeSetpoint, Some(8));
+        let allocator = held(Topic::AllocatorStatus, Some(8));
+        let old_allocator = held(Topic::AllocatorStatus, Some(7));
+        assert!(needs(9).holds(&status));
+        assert!(!needs(9).holds(&old_setpoint));
+        assert!(needs(9).holds(&setpoint));
+        assert!(needs(9).holds(&allocator));
+        assert!(!needs(9).holds(&old_allocator));
+        // An input without a schedule is never held: it is always drained.
+        let operator = Held {
+            topic: None,
+            latest: Some(9),
+        };
+        assert!(!needs(9).holds(&operator));
+        assert!(needs(9).ready(&[&status, &setpoint, &allocator, &operator]));
+        let waiting: [&dyn InputPort; 4] = [&status, &old_setpoint, &old_allocator, &operator];
+        assert!(!needs(9).ready(&waiting));
+        assert_eq!(
+            needs(9).missing(&waiting),
+            "attitude_setpoint (has step 0, needs 8), allocator_status (has step 7, needs 8)"
+        );
+        // Nothing received yet: named too.
+        let none = held(Topic::AngularVelocity, None);
+        assert_eq!(
+            needs(9).missing(&[&none]),
+            "angular_velocity (has step none, needs 9)"
+        );
+        // A sample its down producer never published is not waited for.
+        let mut down = up;
+        down.mark_down(Role::Position, 8);
+        let degraded = StepNeeds {
+            health: &down,
+            ..needs(9)
+        };
+        assert!(degraded.ready(&[&old_setpoint]));
+        assert_eq!(degraded.missing(&[&old_setpoint]), "");
+    }
 
     #[test]
     fn in_lockstep_a_consumer_is_woken_only_at_the_steps_it_runs() {
         let s = Schedule::new(Rates::default()).unwrap();
         let up = StackHealth::all_up();
         // The 400 Hz actuator behind the 800 Hz mixer: every other step.
-        assert!(wakes_consumer(&s, true, Role::Actuator, 2, &up));
-        assert!(!wakes_consumer(&s, true, Role::Actuator, 3, &up));
+        assert!(wakes_consumer(
+            &s,
+            true,
+            Role::Mixer,
+            Role::Actuator,
+            2,
+            &up
+        ));
+        assert!(!wakes_consumer(
+            &s,
+            true,
+            Role::Mixer,
+            Role::Actuator,
+            3,
+            &up
+        ));
         // The 800 Hz attitude loop: every step; the 20 Hz commander: every 40th.
-        assert!(wakes_consumer(&s, true, Role::Attitude, 3, &up));
-        assert!(!wakes_consumer(&s, true, Role::Commander, 8, &up));
-        assert!(wakes_consumer(&s, true, Role::Commander, 40, &up));
+        assert!(wakes_consumer(
+            &s,
+            true,
+            Role::Estimator,
+            Role::Attitude,
+            3,
+            &up
+        ));
+        assert!(!wakes_consumer(
+            &s,
+            true,
+            Role::Estimator,
+            Role::Commander,
+            8,
+            &up
+        ));
+        assert!(wakes_consumer(
+            &s,
+            true,
+            Role::Estimator,
+            Role::Commander,
+            40,
+            &up
+        ));
+        // At the position loop's steps the attitude loop waits for its setpoint: the
+        // estimator's angular velocity does not wake it, the position loop does. The
+        // commander's status never wakes the actuator: the mixer comes after it.
+        assert!(!wakes_consumer(
+            &s,
+            true,
+            Role::Estimator,
+            Role::Attitude,
+            8,
+            &up
+        ));
+        assert!(wakes_consumer(
+            &s,
+            true,
+            Role::Position,
+            Role::Attitude,
+            8,
+            &up
+        ));
+        assert!(!wakes_consumer(
+            &s,
+            true,
+            Role::Commander,
+            Role::Actuator,
+            40,
+            &up
+        ));
+        assert!(wakes_consumer(
+            &s,
+            true,
+            Role::Mixer,
+            Role::Actuator,
+            40,
+            &up
+        ));
         // With a role down, and in real time: always.
         let mut down = up;
         down.mark_down(Role::Position, 1);
-        assert!(wakes_consumer(&s, true, Role::Actuator, 3, &down));
-        assert!(wakes_consumer(&s, false, Role::Actuator, 3, &up));
+        assert!(wakes_consumer(
+            &s,
+            true,
+            Role::Mixer,
+            Role::Actuator,
+            3,
+            &down
+        ));
+        assert!(wakes_consumer(
+            &s,
+            true,
+            Role::Estimator,
+            Role::Attitude,
+            8,
+            &down
+        ));
+        assert!(wakes_consumer(
+            &s,
+            false,
+            Role::Mixer,
+            Role::Actuator,
+            3,
+            &up
+        ));
+        assert!(wakes_consumer(
+            &s,
+            false,
+            Role::Estimator,
+            Role::Attitude,
+            8,
+            &up
+        ));
     }
 
     #[test]
