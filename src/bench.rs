@@ -88,6 +88,15 @@ fn total_cpu_s(report: &FlyReport) -> f64 {
         .sum()
 }
 
+/// Context switches of every process of a flight.
+fn total_context_switches(report: &FlyReport) -> f64 {
+    report
+        .processes
+        .iter()
+        .filter_map(|p| p.exit.map(|e| e.context_switches as f64))
+        .sum()
+}
+
 fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
     let (config, mission) = crate::sim::load(args.config.as_deref(), args.mission.as_deref())?;
     let params = config
@@ -111,6 +120,7 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
     let mut multi = Vec::new();
     let mut per_process: Vec<(String, Vec<f64>)> = Vec::new();
     let mut steady_per_step = Vec::new();
+    let mut switches_per_step = Vec::new();
     for _ in 0..runs {
         let report = fly_lockstep(args, None)?;
         if !report.summary.completed {
@@ -135,6 +145,9 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         let extra_steps = steps(&report) - steps(&short);
         if extra_steps > 0.0 {
             steady_per_step.push((total_cpu_s(&report) - total_cpu_s(&short)) / extra_steps * 1e6);
+            switches_per_step.push(
+                (total_context_switches(&report) - total_context_switches(&short)) / extra_steps,
+            );
         }
     }
     let (rtf_in, rtf_multi) = (median(in_process.clone()), median(multi.clone()));
@@ -165,6 +178,8 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
     let cpu_per_step_with_startup_us = total_cpu / steps_per_sim_s * 1e6;
     let cpu_per_step_us = median(steady_per_step);
     let step_over_lap = cpu_per_step_us / lap_p50_us;
+    let switches_per_step = median(switches_per_step);
+    let ring_switches_per_lap = ring.context_switches_per_lap.unwrap_or(f64::NAN);
     if args.json {
         let mut m = serde_json::Map::new();
         m.insert("mission".into(), mission.name.clone().into());
@@ -191,6 +206,14 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
         m.insert("ring_fifo_priority".into(), chain.priority.into());
         m.insert("ring_fifo_lap_p50_us".into(), lap_fifo_p50_us.into());
         m.insert("lockstep_step_over_ring_lap".into(), step_over_lap.into());
+        m.insert(
+            "lockstep_context_switches_per_step".into(),
+            switches_per_step.into(),
+        );
+        m.insert(
+            "ring_context_switches_per_lap".into(),
+            ring_switches_per_lap.into(),
+        );
         println!("{}", serde_json::Value::Object(m));
     } else {
         println!(
@@ -215,6 +238,9 @@ fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
                 format!("SCHED_FIFO {lockstep_priority}")
             },
             chain.priority
+        );
+        println!(
+            "  context switches per lockstep step {switches_per_step:.2} once flying; ring {ring_switches_per_lap:.2} per lap (counts: what a noisy machine does not blur)"
         );
     }
     Ok(ExitCode::SUCCESS)

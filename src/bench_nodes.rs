@@ -41,6 +41,37 @@ pub struct RingResult {
     pub lap: Histogram<u64>,
     /// Lap / hops [ns].
     pub one_way: Histogram<u64>,
+    /// Context switches of every process of the ring per lap (iceoryx2 ring only): the
+    /// kernel work of a lap, counted rather than timed, so a noisy machine does not blur it.
+    pub context_switches_per_lap: Option<f64>,
+}
+
+/// Context switches (voluntary and involuntary) of process `pid` so far, from /proc.
+fn context_switches_of(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let field = |name: &str| {
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix(name))
+            .and_then(|v| v.trim().parse::<u64>().ok())
+    };
+    Some(field("voluntary_ctxt_switches:")? + field("nonvoluntary_ctxt_switches:")?)
+}
+
+/// Context switches of the calling thread so far.
+fn thread_context_switches() -> u64 {
+    // SAFETY: `usage` is written by the kernel.
+    let mut usage: libc::rusage = unsafe { core::mem::zeroed() };
+    // SAFETY: valid pointer.
+    if unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut usage) } != 0 {
+        return 0;
+    }
+    (usage.ru_nvcsw.max(0) + usage.ru_nivcsw.max(0)) as u64
+}
+
+/// Context switches of `children` so far; `None` if one cannot be read.
+fn children_context_switches(children: &[Child]) -> Option<u64> {
+    children.iter().map(|c| context_switches_of(c.id())).sum()
 }
 
 /// Which baseline a helper runs.
@@ -216,14 +247,21 @@ pub fn iceoryx_ring(config: &RingConfig) -> Result<RingResult, String> {
     }
     let result = (|| {
         wait_ready(&mut children)?;
+        let helpers_before = children_context_switches(&children);
         let handle = std::thread::spawn({
             let config = *config;
             let vehicle = vehicle.clone();
             move || run_injector(&vehicle, &config)
         });
-        handle
+        let (mut result, laps, injector_switches) = handle
             .join()
-            .map_err(|_| "the injector panicked".to_owned())?
+            .map_err(|_| "the injector panicked".to_owned())??;
+        let helpers = children_context_switches(&children)
+            .zip(helpers_before)
+            .map(|(after, before)| after.saturating_sub(before));
+        result.context_switches_per_lap =
+            helpers.map(|h| (h + injector_switches) as f64 / laps.max(1) as f64);
+        Ok(result)
     })();
     stop(&mut children);
     if let Ok(node) = msg::create_node(&vehicle, "rtflight-bench-cleanup") {
@@ -247,7 +285,9 @@ fn remove_domain_file(vehicle: &str) {
     }
 }
 
-fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String> {
+/// The ring's node 0: injects the token and times its laps; returns the laps' figures, the
+/// laps run (warm-up included) and this thread's context switches over them.
+fn run_injector(vehicle: &str, config: &RingConfig) -> Result<(RingResult, u64, u64), String> {
     rtflight_runtime::realtime::apply(
         "rtflight bench latency",
         &placement(config.core, config.priority),
@@ -262,6 +302,7 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String
     let warmup = 100;
     let pace_ns = config.pace.map(|p| p.as_nanos() as u64);
     let mut deadline = monotonic_ns();
+    let switches_before = thread_context_switches();
     while Instant::now() < end || sequence < warmup + 10 {
         sequence += 1;
         if let Some(period) = pace_ns {
@@ -302,7 +343,16 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<RingResult, String
             one_way.saturating_record((t / config.nodes as u64).max(1));
         }
     }
-    Ok(RingResult { lap, one_way })
+    let switches = thread_context_switches().saturating_sub(switches_before);
+    Ok((
+        RingResult {
+            lap,
+            one_way,
+            context_switches_per_lap: None,
+        },
+        sequence,
+        switches,
+    ))
 }
 
 /// Records a ping-pong round trip that started at `start` (CLOCK_MONOTONIC): the lap, and
@@ -361,7 +411,11 @@ pub fn udp_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
                     record_round_trip(&mut lap, &mut one_way, start);
                 }
             }
-            Ok(RingResult { lap, one_way })
+            Ok(RingResult {
+                lap,
+                one_way,
+                context_switches_per_lap: None,
+            })
         })
         .join()
         .map_err(|_| "the UDP client panicked".to_owned())?
@@ -515,7 +569,11 @@ pub fn futex_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
                             record_round_trip(&mut lap, &mut one_way, start);
                         }
                     }
-                    Ok(RingResult { lap, one_way })
+                    Ok(RingResult {
+                        lap,
+                        one_way,
+                        context_switches_per_lap: None,
+                    })
                 })
                 .join()
                 .map_err(|_| "the futex client panicked".to_owned())?

@@ -340,4 +340,16 @@ fn bench_stack_reports_the_lockstep_step_against_a_raw_ring() {
             < v["lockstep_cpu_per_step_with_startup_us"].as_f64().unwrap(),
         "{v}"
     );
+    // The context switches are counted, per step and per lap: each of the ring's five
+    // processes sleeps once a lap, and the plant, estimator, attitude loop and mixer once
+    // a step, so neither count is below four (a count that read nothing would be 0 or NaN).
+    for key in [
+        "lockstep_context_switches_per_step",
+        "ring_context_switches_per_lap",
+    ] {
+        assert!(
+            v[key].as_f64().is_some_and(|x| x.is_finite() && x >= 4.0),
+            "{key}: {v}"
+        );
+    }
 }

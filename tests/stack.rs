@@ -47,6 +47,11 @@ fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
                 "{role} missing in {v}"
             );
             assert!(v["processes"][role]["max_rss_kib"].as_u64().unwrap() > 0);
+            // Every process sleeps between its steps: thousands of context switches.
+            assert!(
+                v["processes"][role]["context_switches"].as_u64().unwrap() > 100,
+                "{role}: {v}"
+            );
         }
         if mission == "survey" {
             assert_eq!(v["landed"], true, "{v}");

@@ -22,6 +22,9 @@ pub struct Exit {
     pub cpu_time_s: f64,
     /// Peak resident set size [KiB].
     pub max_rss_kib: u64,
+    /// Context switches, voluntary and involuntary (the work a wake-up costs the kernel;
+    /// unlike CPU time, a count a noisy machine does not blur).
+    pub context_switches: u64,
 }
 
 impl Exit {
@@ -252,6 +255,7 @@ impl ChildProcess {
             signal: Some(libc::SIGKILL),
             cpu_time_s: 0.0,
             max_rss_kib: 0,
+            context_switches: 0,
         });
         self.exit = Some(exit);
         let _ = self.child.try_wait();
@@ -476,5 +480,6 @@ fn wait4(pid: i32, flags: i32) -> Option<Exit> {
         signal,
         cpu_time_s: tv(usage.ru_utime) + tv(usage.ru_stime),
         max_rss_kib: usage.ru_maxrss.max(0) as u64,
+        context_switches: (usage.ru_nvcsw.max(0) + usage.ru_nivcsw.max(0)) as u64,
     })
 }

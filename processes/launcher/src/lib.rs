@@ -184,6 +184,7 @@ impl FlyReport {
                     (x.cpu_time_s / self.summary.sim_time_s.max(1e-9)).into(),
                 );
                 e.insert("max_rss_kib".into(), x.max_rss_kib.into());
+                e.insert("context_switches".into(), x.context_switches.into());
                 e.insert("exit".into(), x.describe().into());
             }
             procs.insert(p.role.name().into(), e.into());
