@@ -265,38 +265,23 @@ fn print_round(title: &str, r: &serde_json::Value) {
         &r["stack"]["end_to_end"]["e2e.imu_to_actuator"],
     );
     let q = &r["ratios"];
+    let ratio = |key: &str| q[key].as_f64().unwrap_or(f64::NAN);
     println!(
         "ratios: stack jitter p99 / cyclictest p99 = {:.2}; stack e2e p99 / raw {CHAIN_HOPS}-hop ring p99 = {:.2}; framework overhead per hop (p50) = {:.1} µs; UDP / iceoryx2 hop p50 = {:.2}",
-        q["stack_plant_jitter_p99_over_cyclictest_p99"]
-            .as_f64()
-            .unwrap_or(f64::NAN),
-        q["stack_e2e_p99_over_iceoryx2_ring_p99"]
-            .as_f64()
-            .unwrap_or(f64::NAN),
-        q["framework_overhead_per_hop_p50_us"]
-            .as_f64()
-            .unwrap_or(f64::NAN),
-        q["udp_over_iceoryx2_one_way_p50"]
-            .as_f64()
-            .unwrap_or(f64::NAN)
+        ratio("stack_plant_jitter_p99_over_cyclictest_p99"),
+        ratio("stack_e2e_p99_over_iceoryx2_ring_p99"),
+        ratio("framework_overhead_per_hop_p50_us"),
+        ratio("udp_over_iceoryx2_one_way_p50"),
     );
     println!(
         "against the ring paced at the physics rate (each lap from an idle core, as the stack's chain): stack e2e p99 / paced ring p99 = {:.2}, p50 / p50 = {:.2}",
-        q["stack_e2e_p99_over_paced_ring_p99"]
-            .as_f64()
-            .unwrap_or(f64::NAN),
-        q["stack_e2e_p50_over_paced_ring_p50"]
-            .as_f64()
-            .unwrap_or(f64::NAN)
+        ratio("stack_e2e_p99_over_paced_ring_p99"),
+        ratio("stack_e2e_p50_over_paced_ring_p50"),
     );
     println!(
         "over the futex floor (p50): iceoryx2 event hop {:.2}×, stack hop estimator → attitude {:.2}×",
-        q["iceoryx2_hop_over_futex_floor_p50"]
-            .as_f64()
-            .unwrap_or(f64::NAN),
-        q["stack_hop_over_futex_floor_p50"]
-            .as_f64()
-            .unwrap_or(f64::NAN)
+        ratio("iceoryx2_hop_over_futex_floor_p50"),
+        ratio("stack_hop_over_futex_floor_p50"),
     );
 }
 
