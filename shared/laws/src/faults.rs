@@ -70,6 +70,12 @@ impl StackHealth {
         self.roles[role as usize].up
     }
 
+    /// `true` if no role has ever been down: the schedule then holds as it is (tested
+    /// below), which is what the fast paths of [`Schedule::runs_with`] rely on.
+    pub fn never_faulted(&self) -> bool {
+        *self == Self::all_up()
+    }
+
     /// `true` if any role is down now.
     pub fn any_down(&self) -> bool {
         self.roles.iter().any(|r| !r.up)
@@ -109,6 +115,11 @@ impl Schedule {
     pub fn runs_with(&self, role: Role, step: u64, health: &StackHealth) -> bool {
         if role == Role::Plant {
             return true;
+        }
+        // Without a fault the schedule is the answer: skips the walk up the trigger chain,
+        // which every input's readiness and every wake-up asks for.
+        if health.never_faulted() {
+            return self.runs(role, step);
         }
         if !health.role(role).up_at(step) || !self.runs(role, step) {
             return false;
@@ -183,6 +194,60 @@ mod tests {
 
     fn schedule() -> Schedule {
         Schedule::new(Rates::default()).unwrap()
+    }
+
+    /// [`Schedule::runs_with`] without its fast path: the walk up the trigger chain.
+    fn runs_by_the_chain(s: &Schedule, role: Role, step: u64, h: &StackHealth) -> bool {
+        role == Role::Plant
+            || (h.role(role).up_at(step)
+                && s.runs(role, step)
+                && (role.has_own_timer()
+                    || role.trigger().is_none_or(|t| {
+                        s.publishes(t, step) && runs_by_the_chain(s, t.producer(), step, h)
+                    })))
+    }
+
+    #[test]
+    fn without_a_fault_the_fast_path_answers_as_the_trigger_chain_does() {
+        let h = StackHealth::all_up();
+        assert!(h.never_faulted());
+        let mut faulted = h;
+        faulted.mark_down(Role::Mixer, 10);
+        faulted.mark_up(Role::Mixer, 20);
+        assert!(!faulted.never_faulted() && !faulted.any_down());
+        // Every role up again, yet the mixer did not run in its down steps: the fast path
+        // (the schedule alone) would say it did.
+        assert!(!schedule().runs_with(Role::Mixer, 15, &faulted));
+        assert!(schedule().runs(Role::Mixer, 15));
+        for s in [
+            schedule(),
+            Schedule::new(Rates {
+                physics_hz: 1000,
+                angular_velocity_hz: 500,
+                attitude_hz: 250,
+                local_position_hz: 50,
+                commander_hz: 10,
+                actuator_hz: 250,
+                ..Rates::default()
+            })
+            .unwrap(),
+        ] {
+            for k in 0..400 {
+                for role in Role::ALL {
+                    assert_eq!(
+                        s.runs_with(role, k, &h),
+                        runs_by_the_chain(&s, role, k, &h),
+                        "{role} at {k}"
+                    );
+                    // A past fault takes the chain's walk: the mixer's down steps say so.
+                    assert_eq!(
+                        s.runs_with(role, k, &faulted),
+                        runs_by_the_chain(&s, role, k, &faulted),
+                        "{role} at {k} after a fault"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
