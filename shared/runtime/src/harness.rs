@@ -628,9 +628,10 @@ impl StepNeeds<'_> {
     /// Readiness: every input carries (at least) the sample the schedule assigns to the
     /// step, unless it needs none.
     fn ready(&self, inputs: &[&dyn InputPort]) -> bool {
-        inputs
-            .iter()
-            .all(|input| self.required(*input).is_none() || self.holds(*input))
+        inputs.iter().all(|input| {
+            self.required(*input)
+                .is_none_or(|required| input.latest_step().is_some_and(|s| s >= required))
+        })
     }
 
     /// The inputs that keep the step waiting, each with the step it has and the one it needs.
