@@ -71,6 +71,14 @@ pub fn wake_suffix(role: Role) -> String {
 pub const MAX_SUBSCRIBERS: usize = 32;
 /// Most publishers of one topic: the live one, its spare, and a dead one not yet cleaned up.
 pub const MAX_PUBLISHERS: usize = 3;
+/// How many departed publishers a subscriber keeps (iceoryx2's expired connections), each
+/// until its undelivered samples are read: every publisher the service admits may leave
+/// between two drains, and no fewer than a subscriber may borrow (iceoryx2's default of 2,
+/// a copy-out [`Input`](crate::Wire) holds none for long). iceoryx2's default of 128 makes
+/// every receive and every `has_samples` of an empty subscriber scan 131 connection slots:
+/// the largest user-space cost of a lockstep pass (callgrind: `Receiver::receive` and
+/// `has_chunks`, 40 % of the plant's instructions).
+pub const EXPIRED_CONNECTIONS: usize = MAX_PUBLISHERS;
 
 /// How a publish-subscribe service is built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -372,6 +380,10 @@ pub fn iceoryx_config(vehicle: &str) -> Result<iceoryx2::config::Config, IpcErro
     // still sweeps on its way out, so an orphaned stack leaves nothing behind.
     config.global.node.cleanup_dead_nodes_on_creation = false;
     config.global.service.cleanup_dead_nodes_on_open = false;
+    config
+        .defaults
+        .publish_subscribe
+        .subscriber_expired_connection_buffer = EXPIRED_CONNECTIONS;
     Ok(config)
 }
 
