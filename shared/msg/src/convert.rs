@@ -68,10 +68,11 @@ macro_rules! wire {
             type Value = $value;
             const TOPIC: Option<Topic> = $topic;
             const NAME: &'static str = $service;
-            const SHAPE: crate::Shape = if <Self as Wire>::TOPIC.is_some() {
-                crate::Shape::TOPIC
-            } else {
-                crate::Shape::LATEST_VALUE
+            const SHAPE: crate::Shape = match <Self as Wire>::TOPIC {
+                // Every supervised process reads the vehicle status (its supervision view).
+                Some(Topic::VehicleStatus) => crate::Shape::TOPIC_READ_BY_ALL,
+                Some(_) => crate::Shape::TOPIC,
+                None => crate::Shape::LATEST_VALUE,
             };
             fn header(&self) -> &Header {
                 &self.header

@@ -112,6 +112,7 @@ impl Wire for Progress {
     type Value = ();
     const TOPIC: Option<Topic> = None;
     const NAME: &'static str = "progress";
+    const SHAPE: Shape = Shape::PROGRESS;
     fn header(&self) -> &Header {
         &self.header
     }

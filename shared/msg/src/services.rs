@@ -66,9 +66,18 @@ pub fn wake_suffix(role: Role) -> String {
     format!("wake/{}", role.name())
 }
 
-/// Most subscribers of one topic (consumers and their spares, the supervisor, `rtflight top`
-/// instances).
+/// Most subscribers of a service every process reads (supervisor state, status, heartbeats:
+/// every supervised process and its spare, the logger, the launcher, ground-station
+/// endpoints, `rtflight top` instances).
 pub const MAX_SUBSCRIBERS: usize = 32;
+/// Most subscribers of a data topic: its consumer stages (two at most, but for the vehicle
+/// status every process reads), each with its spare and a dead one not yet cleaned up, the
+/// flight logger and a restarted one, two ground-station endpoints, and room for tools and
+/// tests. Every send and every
+/// reclaim of returned samples walks all the slots, so a data topic does not get
+/// [`MAX_SUBSCRIBERS`]: with 32, iceoryx2's send and reclaim were a quarter of the mixer's
+/// instructions (callgrind).
+pub const DATA_SUBSCRIBERS: usize = 16;
 /// Most publishers of one topic: the live one, its spare, and a dead one not yet cleaned up.
 pub const MAX_PUBLISHERS: usize = 3;
 /// How many departed publishers a subscriber keeps (iceoryx2's expired connections), each
@@ -105,7 +114,19 @@ impl Shape {
     /// The data topics: latest-value for the stages, and a queue of [`LOG_QUEUE`] samples for
     /// the flight logger, which records every sample.
     pub const TOPIC: Shape = Shape {
+        max_subscribers: DATA_SUBSCRIBERS,
         max_buffer: LOG_QUEUE,
+        ..Shape::LATEST_VALUE
+    };
+    /// The data topic every process reads (vehicle status): [`MAX_SUBSCRIBERS`].
+    pub const TOPIC_READ_BY_ALL: Shape = Shape {
+        max_buffer: LOG_QUEUE,
+        ..Shape::LATEST_VALUE
+    };
+    /// Lockstep progress, sent by every role at every step: read by the plant's barrier
+    /// (and the logger's by its gate) alone, so it has few slots to walk.
+    pub const PROGRESS: Shape = Shape {
+        max_subscribers: 4,
         ..Shape::LATEST_VALUE
     };
     /// Event streams (failsafe transitions): a queue, so no transition is lost between two
@@ -473,4 +494,50 @@ pub fn send_bytes(publisher: &BytesPub, bytes: &[u8]) -> Result<usize, iceoryx2:
         .loan_slice_uninit(bytes.len())
         .map_err(iceoryx2::port::SendError::LoanError)?;
     sample.write_from_slice(bytes).send()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{DATA_SUBSCRIBERS, MAX_SUBSCRIBERS, Shape};
+    use crate::{Imu, MotorCommands, Progress, VehicleStatus, Wire};
+    use rtflight_laws::schedule::{Role, Topic};
+
+    /// A consumer process at its worst: the live one, its spare, and a dead one the
+    /// supervisor has not cleaned up yet.
+    const PER_CONSUMER: usize = 3;
+    /// The flight logger and a restarted one, and two ground-station endpoints.
+    const OBSERVERS: usize = 2 + 2;
+
+    #[test]
+    fn every_topic_has_a_slot_for_each_subscriber_it_can_have() {
+        for topic in Topic::ALL {
+            let stages = Role::ALL
+                .iter()
+                .filter(|r| r.inputs().iter().any(|i| i.topic == topic))
+                .count();
+            let worst = PER_CONSUMER * stages + OBSERVERS;
+            let slots = if topic == Topic::VehicleStatus {
+                // Every supervised process reads it, and the launcher.
+                PER_CONSUMER * Role::ALL.len() + OBSERVERS + 1
+            } else {
+                worst
+            };
+            let room = if topic == Topic::VehicleStatus {
+                MAX_SUBSCRIBERS
+            } else {
+                DATA_SUBSCRIBERS
+            };
+            assert!(
+                slots <= room,
+                "{topic:?}: {slots} subscribers, {room} slots"
+            );
+        }
+        assert_eq!(VehicleStatus::SHAPE, Shape::TOPIC_READ_BY_ALL);
+        assert_eq!(VehicleStatus::SHAPE.max_subscribers, MAX_SUBSCRIBERS);
+        assert_eq!(Imu::SHAPE, Shape::TOPIC);
+        assert_eq!(MotorCommands::SHAPE.max_subscribers, DATA_SUBSCRIBERS);
+        // The plant's barrier and the logger's gate read progress; nobody else.
+        assert_eq!(Progress::SHAPE, Shape::PROGRESS);
+        assert!(Progress::SHAPE.max_subscribers >= 2);
+    }
 }
