@@ -1,18 +1,21 @@
 //! Raw baselines for `rtflight bench latency`: token rings of separate processes over plain
-//! iceoryx2 (publish + event notify + wake-up, the stack's mechanism without the stack: the
-//! same service settings and the same `Wake`, so both wait the same way, looking for unread
-//! samples before they block), a UDP loopback ping-pong, and the physical floor of a
+//! iceoryx2 — its default `ipc::Service`, whose event wakes a listener with a datagram on a
+//! Unix-domain socket, waited on with `epoll` (iceoryx2's WaitSet without its allocations);
+//! publish + notify + wake-up with the stack's service settings, looking for unread samples
+//! before blocking as the stack does — a UDP loopback ping-pong, and the physical floor of a
 //! wake-up: two processes ping-ponging on a futex in shared memory. Helper processes are this
 //! binary's hidden `__bench-node` subcommand.
 
 use clap::{Args, ValueEnum};
 use hdrhistogram::Histogram;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use rtflight_msg as msg;
 use rtflight_msg::{Header, Progress};
 use rtflight_runtime::clock::monotonic_ns;
+use rtflight_runtime::signals;
 use rtflight_runtime::telemetry::new_histogram;
-use rtflight_runtime::{InputPort, signals};
 use std::io::{BufRead, BufReader};
 use std::net::UdpSocket;
 use std::process::{Child, Command, ExitCode, Stdio};
@@ -120,10 +123,75 @@ fn placement(core: Option<usize>, priority: u8) -> rtflight_config::Placement {
 }
 
 struct RingPorts {
-    input: rtflight_runtime::Input<Progress>,
-    output: msg::Pub<Progress>,
-    wake: msg::Wake,
+    input: Subscriber<ipc::Service, Progress, ()>,
+    output: Publisher<ipc::Service, Progress, ()>,
+    wake: RawWake,
     next: iceoryx2::port::notifier::Notifier<ipc::Service>,
+}
+
+impl RingPorts {
+    /// The newest token waiting, with when it was taken.
+    fn take(&self) -> Option<(Header, u64)> {
+        let mut newest = None;
+        while let Ok(Some(sample)) = self.input.receive() {
+            newest = Some(sample.header);
+        }
+        newest.map(|h| (h, monotonic_ns()))
+    }
+
+    fn has_unread(&self) -> bool {
+        self.input.has_samples().unwrap_or(false)
+    }
+}
+
+/// A wake-up of iceoryx2's `ipc::Service`: its listener's socket waited on with `epoll`.
+///
+/// Each wait first drains the listener (the datagram of the last wake-up, and a NOTIFIED state
+/// left behind by iceoryx2 0.10's race between a drain and a notifier), then looks for
+/// samples, and only then blocks: a notifier caught in the drain published its sample before
+/// it notified, so the look finds it.
+struct RawWake {
+    listener: iceoryx2::port::listener::Listener<ipc::Service>,
+    epoll: std::os::fd::OwnedFd,
+}
+
+impl RawWake {
+    fn new(listener: iceoryx2::port::listener::Listener<ipc::Service>) -> Result<Self, String> {
+        use std::os::fd::FromRawFd;
+        let err = |what: &str| format!("{what}: {}", std::io::Error::last_os_error());
+        // SAFETY: epoll_create1 returns a new descriptor (or -1), owned from here on.
+        let raw = unsafe { libc::epoll_create1(libc::EPOLL_CLOEXEC) };
+        if raw < 0 {
+            return Err(err("epoll_create1"));
+        }
+        // SAFETY: `raw` is a fresh descriptor nobody else owns.
+        let epoll = unsafe { std::os::fd::OwnedFd::from_raw_fd(raw) };
+        let mut event = libc::epoll_event {
+            events: libc::EPOLLIN as u32,
+            u64: 0,
+        };
+        // SAFETY: both descriptors are open (the listener's lives as long as `self`).
+        let added = unsafe {
+            let fd = listener.file_descriptor().native_handle();
+            libc::epoll_ctl(raw, libc::EPOLL_CTL_ADD, fd, &mut event)
+        };
+        if added < 0 {
+            return Err(err("epoll_ctl"));
+        }
+        Ok(Self { listener, epoll })
+    }
+
+    fn wait(&self, timeout: Duration, pending: impl FnOnce() -> bool) {
+        use std::os::fd::AsRawFd;
+        let _ = self.listener.try_wait(|_| {});
+        if pending() {
+            return;
+        }
+        let ms = timeout.as_nanos().div_ceil(1_000_000).min(i32::MAX as u128) as i32;
+        let mut event = libc::epoll_event { events: 0, u64: 0 };
+        // SAFETY: one event into a local; the epoll descriptor is open.
+        unsafe { libc::epoll_wait(self.epoll.as_raw_fd(), &mut event, 1, ms) };
+    }
 }
 
 fn ring_ports(
@@ -136,11 +204,18 @@ fn ring_ports(
     let next = (index + 1) % nodes;
     let role = |i: usize| format!("ring/{i}");
     let wake = |i: usize| format!("ringwake/{i}");
-    let input =
-        rtflight_runtime::process::subscribe_standalone::<Progress>(node, vehicle, &role(index))
-            .map_err(e)?;
-    let output = msg::publisher::<Progress>(node, vehicle, &role(next)).map_err(e)?;
-    let listener = msg::Wake::new(event_listener(node, vehicle, &wake(index))?).map_err(e)?;
+    let input = msg::open_pubsub::<Progress, _>(node, vehicle, &role(index))
+        .map_err(e)?
+        .subscriber_builder()
+        .buffer_size(1)
+        .create()
+        .map_err(|e| format!("{}: {e:?}", role(index)))?;
+    let output = msg::open_pubsub::<Progress, _>(node, vehicle, &role(next))
+        .map_err(e)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| format!("{}: {e:?}", role(next)))?;
+    let listener = RawWake::new(event_listener(node, vehicle, &wake(index))?)?;
     let next = event_notifier(node, vehicle, &wake(next))?;
     Ok(RingPorts {
         input,
@@ -155,13 +230,7 @@ fn event_service(
     vehicle: &str,
     suffix: &str,
 ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, String> {
-    let name = msg::service_name(vehicle, suffix);
-    let service = ServiceName::new(&name).map_err(|e| format!("{name}: {e:?}"))?;
-    node.service_builder(&service)
-        .event()
-        .event_id_max_value(msg::WAKE_EVENT_ID_MAX)
-        .open_or_create()
-        .map_err(|e| format!("{name}: {e:?}"))
+    msg::open_event(node, vehicle, suffix).map_err(|e| e.to_string())
 }
 
 fn event_listener(
@@ -264,7 +333,7 @@ pub fn iceoryx_ring(config: &RingConfig) -> Result<RingResult, String> {
         Ok(result)
     })();
     stop(&mut children);
-    if let Ok(node) = msg::create_node(&vehicle, "rtflight-bench-cleanup") {
+    if let Ok(node) = msg::create_node_of::<ipc::Service>(&vehicle, "rtflight-bench-cleanup") {
         node.try_cleanup_dead_nodes();
     }
     remove_domain_file(&vehicle);
@@ -293,7 +362,8 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<(RingResult, u64, 
         &placement(config.core, config.priority),
         false,
     );
-    let node = msg::create_node(vehicle, "rtflight-bench-ring0").map_err(|e| e.to_string())?;
+    let node = msg::create_node_of::<ipc::Service>(vehicle, "rtflight-bench-ring0")
+        .map_err(|e| e.to_string())?;
     let ports = ring_ports(&node, vehicle, 0, config.nodes)?;
     let mut lap = new_histogram();
     let mut one_way = new_histogram();
@@ -327,8 +397,8 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<(RingResult, u64, 
         let back = loop {
             ports
                 .wake
-                .wait(Duration::from_secs(1), || ports.input.has_unread());
-            if let Some((h, received)) = ports.input.drain()
+                .wait(Duration::from_secs(1), || ports.has_unread());
+            if let Some((h, received)) = ports.take()
                 && h.sequence == sequence
             {
                 break received;
@@ -598,16 +668,18 @@ pub fn node_main(args: &NodeArgs) -> Result<ExitCode, String> {
     );
     match args.kind {
         NodeKind::Iceoryx => {
-            let node =
-                msg::create_node(&args.vehicle, &format!("rtflight-bench-ring{}", args.index))
-                    .map_err(|e| e.to_string())?;
+            let node = msg::create_node_of::<ipc::Service>(
+                &args.vehicle,
+                &format!("rtflight-bench-ring{}", args.index),
+            )
+            .map_err(|e| e.to_string())?;
             let ports = ring_ports(&node, &args.vehicle, args.index, args.nodes)?;
             println!("ready");
             while !signals::stop_requested() {
                 ports
                     .wake
-                    .wait(Duration::from_millis(100), || ports.input.has_unread());
-                if let Some((h, _)) = ports.input.drain() {
+                    .wait(Duration::from_millis(100), || ports.has_unread());
+                if let Some((h, _)) = ports.take() {
                     let _ = msg::send(
                         &ports.output,
                         Header {

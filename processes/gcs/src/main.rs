@@ -58,7 +58,7 @@ struct Bus {
 }
 
 impl Bus {
-    fn open(node: &Node<ipc::Service>, vehicle: &str) -> Result<Self, msg::IpcError> {
+    fn open(node: &Node<rtflight_msg::Ipc>, vehicle: &str) -> Result<Self, msg::IpcError> {
         Ok(Self {
             status: subscribe_standalone(node, vehicle, msg::VehicleStatus::NAME)?,
             local: subscribe_standalone(node, vehicle, msg::LocalPosition::NAME)?,

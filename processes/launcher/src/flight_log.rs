@@ -106,7 +106,7 @@ impl FlightLogger {
         binary: &Path,
         stack: &StackArgs,
         path: &Path,
-        node: &Node<ipc::Service>,
+        node: &Node<rtflight_msg::Ipc>,
         vehicle: &str,
     ) -> Result<Self, String> {
         let status = rtflight_runtime::process::subscribe_standalone::<msg::LoggerStatus>(
@@ -152,7 +152,7 @@ impl FlightLogger {
     pub fn poll(
         &mut self,
         supervisor: &mut Supervisor,
-        node: &Node<ipc::Service>,
+        node: &Node<rtflight_msg::Ipc>,
     ) -> Option<String> {
         let line = self.child.poll(|| {
             node.try_cleanup_dead_nodes();

@@ -581,7 +581,7 @@ fn wait_ready(
 
 /// The launcher's own ports a flight is driven through.
 struct FlightPorts<'a> {
-    node: &'a Node<ipc::Service>,
+    node: &'a Node<rtflight_msg::Ipc>,
     command: &'a msg::Pub<msg::OperatorCommand>,
     go: &'a msg::Pub<msg::Go>,
 }
@@ -1038,7 +1038,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
 }
 
 fn subscribe<T: msg::Wire>(
-    node: &Node<ipc::Service>,
+    node: &Node<rtflight_msg::Ipc>,
     vehicle: &str,
     suffix: &str,
 ) -> Result<Input<T>, msg::IpcError> {
@@ -1046,10 +1046,10 @@ fn subscribe<T: msg::Wire>(
 }
 
 /// The pid of a live process of this vehicle's stack, if any.
-fn running_stack(node: &Node<ipc::Service>) -> Option<u32> {
+fn running_stack(node: &Node<rtflight_msg::Ipc>) -> Option<u32> {
     let mut found = None;
     let own = std::process::id();
-    let _ = Node::<ipc::Service>::list(node.config(), |state| {
+    let _ = Node::<rtflight_msg::Ipc>::list(node.config(), |state| {
         if let NodeState::Alive(view) = &state
             && let Some(details) = view.details().as_ref()
         {

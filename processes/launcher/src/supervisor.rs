@@ -396,7 +396,7 @@ pub struct SupervisorOptions {
 pub struct Supervisor {
     /// Slots, in spawn order.
     pub slots: Vec<Slot>,
-    node: Node<ipc::Service>,
+    node: Node<rtflight_msg::Ipc>,
     cleaner: Cleaner,
     options: SupervisorOptions,
     generation: u64,
@@ -411,7 +411,7 @@ pub struct Supervisor {
     events: Vec<msg::Sub<msg::FailsafeEvent>>,
     health: Input<msg::StackHealthMsg>,
     vehicle: Input<msg::VehicleStatus>,
-    wakes: Vec<Notifier<ipc::Service>>,
+    wakes: Vec<Notifier<rtflight_msg::Ipc>>,
     executed_kills: Vec<(u64, Role)>,
     /// Every recovery, in order.
     pub faults: Vec<FaultRecord>,
@@ -426,12 +426,12 @@ pub struct Supervisor {
 impl Supervisor {
     /// Opens the supervisor's ports on `node` for `vehicle`.
     pub fn new(
-        node: &Node<ipc::Service>,
+        node: &Node<rtflight_msg::Ipc>,
         vehicle: &str,
         options: SupervisorOptions,
     ) -> Result<Self, IpcError> {
         fn sub<T: Wire>(
-            node: &Node<ipc::Service>,
+            node: &Node<rtflight_msg::Ipc>,
             vehicle: &str,
             suffix: &str,
         ) -> Result<Input<T>, IpcError> {

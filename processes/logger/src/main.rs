@@ -56,7 +56,7 @@ macro_rules! bus {
         }
 
         impl Bus {
-            fn open(node: &Node<ipc::Service>, vehicle: &str) -> Result<Self, msg::IpcError> {
+            fn open(node: &Node<rtflight_msg::Ipc>, vehicle: &str) -> Result<Self, msg::IpcError> {
                 Ok(Self {
                     $($field: (
                         msg::queue_subscriber::<$wire>(node, vehicle, <$wire>::NAME, msg::LOG_QUEUE)?,

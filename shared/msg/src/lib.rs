@@ -15,6 +15,8 @@ mod restore;
 mod services;
 mod status;
 mod supervision;
+mod variant;
+mod wake;
 
 pub use convert::*;
 pub use gcs::*;
@@ -22,6 +24,8 @@ pub use restore::*;
 pub use services::*;
 pub use status::*;
 pub use supervision::*;
+pub use variant::Ipc;
+pub use wake::Wake;
 
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::schedule::{Role, Topic};

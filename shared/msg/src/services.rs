@@ -4,6 +4,7 @@
 //! processes read the last value.
 
 use super::{Header, WIRE_VERSION, Wire};
+use crate::Wake;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
@@ -13,9 +14,9 @@ use rtflight_laws::schedule::Role;
 use std::fmt;
 
 /// Publisher port of a payload.
-pub type Pub<T> = Publisher<ipc::Service, T, ()>;
+pub type Pub<T> = Publisher<crate::Ipc, T, ()>;
 /// Subscriber port of a payload.
-pub type Sub<T> = Subscriber<ipc::Service, T, ()>;
+pub type Sub<T> = Subscriber<crate::Ipc, T, ()>;
 
 /// An IPC set-up failure, with the service it concerns.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -154,15 +155,14 @@ pub const LOG_QUEUE: usize = 128;
 /// Lockstep: how many steps the logger may trail the plant before the plant waits for it.
 pub const LOG_LAG_STEPS: u64 = 64;
 
-/// Opens (or creates) the publish-subscribe service `suffix` of `vehicle` for payload `T`.
-pub fn open_pubsub<T: Wire>(
-    node: &Node<ipc::Service>,
+/// Opens (or creates) the publish-subscribe service `suffix` of `vehicle` for payload `T`, in
+/// service variant `S` (the stack's [`crate::Ipc`]; the raw baselines of `bench latency` open
+/// the same services in iceoryx2's own `ipc::Service`).
+pub fn open_pubsub<T: Wire, S: iceoryx2::service::Service>(
+    node: &Node<S>,
     vehicle: &str,
     suffix: &str,
-) -> Result<
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
-    IpcError,
-> {
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<S, T, ()>, IpcError> {
     let name = service_name(vehicle, suffix);
     let service_name =
         ServiceName::new(&name).map_err(|e| ipc_err(&name, "invalid service name", e))?;
@@ -180,11 +180,11 @@ pub fn open_pubsub<T: Wire>(
 
 /// A publisher of `T` on `suffix`.
 pub fn publisher<T: Wire>(
-    node: &Node<ipc::Service>,
+    node: &Node<crate::Ipc>,
     vehicle: &str,
     suffix: &str,
 ) -> Result<Pub<T>, IpcError> {
-    let service = open_pubsub::<T>(node, vehicle, suffix)?;
+    let service = open_pubsub::<T, _>(node, vehicle, suffix)?;
     service
         .publisher_builder()
         .create()
@@ -193,7 +193,7 @@ pub fn publisher<T: Wire>(
 
 /// A subscriber of `T` on `suffix`.
 pub fn subscriber<T: Wire>(
-    node: &Node<ipc::Service>,
+    node: &Node<crate::Ipc>,
     vehicle: &str,
     suffix: &str,
 ) -> Result<Sub<T>, IpcError> {
@@ -203,12 +203,12 @@ pub fn subscriber<T: Wire>(
 /// A subscriber of `T` on `suffix` with a receive queue of `buffer` samples (at most the
 /// shape's `max_buffer`): the flight logger's, which must see every sample.
 pub fn queue_subscriber<T: Wire>(
-    node: &Node<ipc::Service>,
+    node: &Node<crate::Ipc>,
     vehicle: &str,
     suffix: &str,
     buffer: usize,
 ) -> Result<Sub<T>, IpcError> {
-    let service = open_pubsub::<T>(node, vehicle, suffix)?;
+    let service = open_pubsub::<T, _>(node, vehicle, suffix)?;
     service
         .subscriber_builder()
         .buffer_size(buffer)
@@ -221,11 +221,13 @@ pub fn queue_subscriber<T: Wire>(
 /// was 256 atomic swaps per wake-up, the largest user-space cost of a lockstep step (perf).
 pub const WAKE_EVENT_ID_MAX: usize = 0;
 
-fn open_event(
-    node: &Node<ipc::Service>,
+/// Opens (or creates) the wake-up event service `suffix` of `vehicle` in variant `S` (see
+/// [`open_pubsub`]).
+pub fn open_event<S: iceoryx2::service::Service>(
+    node: &Node<S>,
     vehicle: &str,
     suffix: &str,
-) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, IpcError> {
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<S>, IpcError> {
     let name = service_name(vehicle, suffix);
     let service_name =
         ServiceName::new(&name).map_err(|e| ipc_err(&name, "invalid service name", e))?;
@@ -241,10 +243,10 @@ fn open_event(
 
 /// The wake-up listener of `role`.
 pub fn wake_listener(
-    node: &Node<ipc::Service>,
+    node: &Node<crate::Ipc>,
     vehicle: &str,
     role: Role,
-) -> Result<Listener<ipc::Service>, IpcError> {
+) -> Result<Listener<crate::Ipc>, IpcError> {
     let suffix = wake_suffix(role);
     open_event(node, vehicle, &suffix)?
         .listener_builder()
@@ -252,91 +254,8 @@ pub fn wake_listener(
         .map_err(|e| ipc_err(&service_name(vehicle, &suffix), "create listener", e))
 }
 
-/// A wake-up listener and the epoll instance it is waited on with: every wait on a wake-up
-/// goes through [`Wake::wait`].
-///
-/// A wake-up is a hint that samples are there: [`Wake::wait`] decides from the samples, not
-/// from the notification, whether to block. That costs one `recvfrom` per wake-up and is
-/// safe against iceoryx2 0.10's lost wake-up (iceoryx2-cal `event/common.rs`):
-/// - A notifier sends its datagram only if the listener's shared notification state is not
-///   NOTIFIED. A drain resets the state to IDLE and then reads one datagram. A notifier that
-///   notifies in between has its datagram read while its NOTIFIED stays: the socket is empty,
-///   every later notifier skips its datagram, and epoll never fires again.
-/// - So each wait first drains (the datagram of the last wake-up, and any stuck NOTIFIED),
-///   then looks for samples, and only then blocks. A notifier caught in the drain published
-///   its sample before it notified, so the look finds it, and the next wait's drain resets
-///   the state it left behind.
-/// - The previous guard drained before blocking and again after every wake-up: three
-///   `recvfrom` per wake-up, the most frequent syscall of a lockstep step (perf stat).
-///
-/// Not iceoryx2's WaitSet: each WaitSet wait allocates twice and checks its descriptor with
-/// an extra `fcntl`; this is the same `epoll_wait` on the listener's descriptor without
-/// either, and a plain WaitSet wait has no defence against the lost wake-up.
-pub struct Wake {
-    listener: Listener<ipc::Service>,
-    epoll: std::os::fd::OwnedFd,
-}
-
-impl Wake {
-    /// Waits on `listener`.
-    pub fn new(listener: Listener<ipc::Service>) -> Result<Self, IpcError> {
-        use std::os::fd::FromRawFd;
-        let err = |what: &str| IpcError {
-            service: String::new(),
-            reason: format!("{what}: {}", std::io::Error::last_os_error()),
-        };
-        // SAFETY: epoll_create1 returns a new descriptor (or -1), owned from here on.
-        let raw = unsafe { libc::epoll_create1(libc::EPOLL_CLOEXEC) };
-        if raw < 0 {
-            return Err(err("epoll_create1"));
-        }
-        // SAFETY: `raw` is a fresh descriptor nobody else owns.
-        let epoll = unsafe { std::os::fd::OwnedFd::from_raw_fd(raw) };
-        let mut event = libc::epoll_event {
-            events: libc::EPOLLIN as u32,
-            u64: 0,
-        };
-        // SAFETY: both descriptors are open (the listener's lives as long as `self`).
-        let added = unsafe {
-            let fd = listener.file_descriptor().native_handle();
-            libc::epoll_ctl(raw, libc::EPOLL_CTL_ADD, fd, &mut event)
-        };
-        if added < 0 {
-            return Err(err("epoll_ctl"));
-        }
-        Ok(Self { listener, epoll })
-    }
-
-    /// The listener.
-    pub fn listener(&self) -> &Listener<ipc::Service> {
-        &self.listener
-    }
-
-    /// Waits until `pending` holds, the listener is notified, or `timeout` passes (or a
-    /// signal arrives); returns whether there is something to look at: `pending` held or a
-    /// notification came.
-    ///
-    /// `pending` must say whether any sample the caller takes after the wait is unread, and
-    /// must cover every publisher that notifies this listener: a notification whose sample it
-    /// does not see can be lost (see [`Wake`]). A notification without a sample wakes a
-    /// blocked wait, but is not looked for before blocking.
-    pub fn wait(&self, timeout: std::time::Duration, pending: impl FnOnce() -> bool) -> bool {
-        use std::os::fd::AsRawFd;
-        // The datagram of the last wake-up, and the notification state back to IDLE.
-        let _ = self.listener.try_wait(|_| {});
-        if pending() {
-            return true;
-        }
-        let ms = timeout.as_nanos().div_ceil(1_000_000).min(i32::MAX as u128) as i32;
-        let mut event = libc::epoll_event { events: 0, u64: 0 };
-        // SAFETY: one event into a local; the epoll descriptor is open.
-        let ready = unsafe { libc::epoll_wait(self.epoll.as_raw_fd(), &mut event, 1, ms) };
-        ready > 0
-    }
-}
-
 /// The wake-up of `role`, to wait on.
-pub fn wake(node: &Node<ipc::Service>, vehicle: &str, role: Role) -> Result<Wake, IpcError> {
+pub fn wake(node: &Node<crate::Ipc>, vehicle: &str, role: Role) -> Result<Wake, IpcError> {
     let listener = wake_listener(node, vehicle, role)?;
     Wake::new(listener).map_err(|e| IpcError {
         service: service_name(vehicle, &wake_suffix(role)),
@@ -346,10 +265,10 @@ pub fn wake(node: &Node<ipc::Service>, vehicle: &str, role: Role) -> Result<Wake
 
 /// A notifier that wakes `role`.
 pub fn wake_notifier(
-    node: &Node<ipc::Service>,
+    node: &Node<crate::Ipc>,
     vehicle: &str,
     role: Role,
-) -> Result<Notifier<ipc::Service>, IpcError> {
+) -> Result<Notifier<crate::Ipc>, IpcError> {
     let suffix = wake_suffix(role);
     open_event(node, vehicle, &suffix)?
         .notifier_builder()
@@ -358,8 +277,8 @@ pub fn wake_notifier(
 }
 
 /// Sends `value` (zero-copy: loaned, written in place, sent); returns the subscribers reached.
-pub fn send<T: Wire>(
-    publisher: &Pub<T>,
+pub fn send<T: Wire, S: iceoryx2::service::Service>(
+    publisher: &Publisher<S, T, ()>,
     header: Header,
     value: &T::Value,
 ) -> Result<usize, iceoryx2::port::SendError> {
@@ -410,14 +329,22 @@ pub fn iceoryx_config(vehicle: &str) -> Result<iceoryx2::config::Config, IpcErro
 
 /// A node of `vehicle`'s stack named `name`. Signals are left to the caller (the processes
 /// handle SIGTERM/SIGINT themselves, so a stop request is never swallowed).
-pub fn create_node(vehicle: &str, name: &str) -> Result<Node<ipc::Service>, IpcError> {
+pub fn create_node(vehicle: &str, name: &str) -> Result<Node<crate::Ipc>, IpcError> {
+    create_node_of::<crate::Ipc>(vehicle, name)
+}
+
+/// A node of `vehicle`'s domain in service variant `S` (see [`open_pubsub`]).
+pub fn create_node_of<S: iceoryx2::service::Service>(
+    vehicle: &str,
+    name: &str,
+) -> Result<Node<S>, IpcError> {
     let config = iceoryx_config(vehicle)?;
     let node_name = NodeName::new(name).map_err(|e| ipc_err(name, "invalid node name", e))?;
     NodeBuilder::new()
         .name(&node_name)
         .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<S>()
         .map_err(|e| ipc_err(name, "create node", e))
 }
 
@@ -428,16 +355,16 @@ pub const MAX_TELEMETRY_BYTES: usize = 256 * 1024;
 pub const MAX_TELEMETRY_SUBSCRIBERS: usize = 4;
 
 /// Publisher of a byte slice (telemetry snapshots).
-pub type BytesPub = Publisher<ipc::Service, [u8], ()>;
+pub type BytesPub = Publisher<crate::Ipc, [u8], ()>;
 /// Subscriber of a byte slice.
-pub type BytesSub = Subscriber<ipc::Service, [u8], ()>;
+pub type BytesSub = Subscriber<crate::Ipc, [u8], ()>;
 
 fn open_bytes(
-    node: &Node<ipc::Service>,
+    node: &Node<crate::Ipc>,
     vehicle: &str,
     suffix: &str,
 ) -> Result<
-    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<crate::Ipc, [u8], ()>,
     IpcError,
 > {
     let name = service_name(vehicle, suffix);
@@ -462,7 +389,7 @@ pub fn telemetry_suffix(role: Role) -> String {
 
 /// The telemetry publisher of `role`.
 pub fn telemetry_publisher(
-    node: &Node<ipc::Service>,
+    node: &Node<crate::Ipc>,
     vehicle: &str,
     role: Role,
 ) -> Result<BytesPub, IpcError> {
@@ -476,7 +403,7 @@ pub fn telemetry_publisher(
 
 /// A telemetry subscriber of `role`.
 pub fn telemetry_subscriber(
-    node: &Node<ipc::Service>,
+    node: &Node<crate::Ipc>,
     vehicle: &str,
     role: Role,
 ) -> Result<BytesSub, IpcError> {
@@ -538,6 +465,6 @@ mod tests {
         assert_eq!(MotorCommands::SHAPE.max_subscribers, DATA_SUBSCRIBERS);
         // The plant's barrier and the logger's gate read progress; nobody else.
         assert_eq!(Progress::SHAPE, Shape::PROGRESS);
-        assert!(Progress::SHAPE.max_subscribers >= 2);
+        const { assert!(Progress::SHAPE.max_subscribers >= 2) };
     }
 }

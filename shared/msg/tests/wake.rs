@@ -1,6 +1,5 @@
-//! A wake-up never sleeps through a published sample, even in the state iceoryx2 0.10's race
-//! leaves behind (notification state NOTIFIED, the socket's datagram already read), and it
-//! does not wake twice for one notification.
+//! A wake-up never sleeps through a published sample, does not wake twice for one
+//! notification, and runs out its timeout (the alarm thread's signal), short or long.
 // Test helpers: a failed expect is a failed test, with the reason in the message.
 #![allow(clippy::expect_used)]
 
@@ -10,9 +9,9 @@ use std::time::{Duration, Instant};
 
 /// A wake-up and a notifier on the plant's wake-up service of a vehicle of this test.
 struct Fixture {
-    _node: Node<ipc::Service>,
+    _node: Node<rtflight_msg::Ipc>,
     wake: rtflight_msg::Wake,
-    notifier: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    notifier: iceoryx2::port::notifier::Notifier<rtflight_msg::Ipc>,
     publisher: rtflight_msg::Pub<rtflight_msg::Progress>,
     subscriber: rtflight_msg::Sub<rtflight_msg::Progress>,
     // Last: dropped after the node.
@@ -63,20 +62,6 @@ impl Fixture {
         }
     }
 
-    /// Puts the listener in the state the race leaves: a notification sent (state NOTIFIED),
-    /// its datagram read behind iceoryx2's back.
-    fn lose_a_datagram(&self) {
-        self.notifier.notify().expect("notify");
-        let mut byte = [0u8; 32];
-        // SAFETY: the descriptor stays open (the listener lives on); a non-blocking read
-        // into a local buffer.
-        let n = unsafe {
-            let fd = self.wake.listener().file_descriptor().native_handle();
-            libc::recv(fd, byte.as_mut_ptr().cast(), byte.len(), libc::MSG_DONTWAIT)
-        };
-        assert_eq!(n, 1, "the notification's datagram");
-    }
-
     /// Waits (up to 5 s) while a thread with its own node notifies after `delay`; returns
     /// whether it woke, and how long it took. `tag` is the fixture's.
     fn wait_for_another_thread(&self, tag: &str, delay: Duration) -> (bool, Duration) {
@@ -118,48 +103,35 @@ impl Fixture {
 }
 
 #[test]
-fn a_plain_waitset_sleeps_through_the_lost_wake_up_and_wake_does_not() {
-    let f = Fixture::new("stuck");
-    f.lose_a_datagram();
-    // The next producer's wake-up: no datagram is sent, since the state says NOTIFIED.
-    f.notifier.notify().expect("notify");
-    {
-        let waitset = WaitSetBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .expect("waitset");
-        let _guard = waitset
-            .attach_notification(f.wake.listener())
-            .expect("attach");
-        let mut fired = false;
-        let _ = waitset.wait_and_process_once_with_timeout(
-            |_| {
-                fired = true;
-                CallbackProgression::Continue
-            },
-            Duration::from_millis(50),
-        );
+fn a_wait_runs_out_its_timeout_short_or_long() {
+    let f = Fixture::new("timeout");
+    for ms in [30, 5, 60, 2] {
+        let timeout = Duration::from_millis(ms);
+        let (woke, took) = f.wait(timeout);
         assert!(
-            !fired,
-            "iceoryx2 now wakes here: its lost wake-up is fixed, and Wake's guard can go"
+            !woke && took >= timeout && took < timeout + Duration::from_millis(500),
+            "{ms} ms: {woke} {took:?}"
         );
     }
-    // The wait finds the sample the skipped notification was for, without blocking.
-    f.publish();
-    let (woke, took) = f.wait(Duration::from_secs(5));
-    assert!(woke && took < Duration::from_secs(1), "{woke} {took:?}");
-    assert_eq!(f.take(), 1);
-    // And the listener is healthy again: the next notification wakes the epoll wait itself.
-    // (That wait's drain put the state back to IDLE.)
+}
+
+#[test]
+fn a_notification_sent_before_the_wait_wakes_it_at_once() {
+    let f = Fixture::new("early");
+    f.notifier.notify().expect("notify");
+    // The wait takes the notification first, finds no sample, and blocks: a notification
+    // without a sample is not looked for before blocking, but its state says NOTIFIED...
     let (woke, took) = f.wait(Duration::from_millis(20));
     assert!(
         !woke && took >= Duration::from_millis(20),
         "{woke} {took:?}"
     );
+    // ...and a sample published with it is found without blocking.
     f.publish();
     f.notifier.notify().expect("notify");
     let (woke, took) = f.wait(Duration::from_secs(5));
     assert!(woke && took < Duration::from_secs(1), "{woke} {took:?}");
+    assert_eq!(f.take(), 1);
 }
 
 #[test]
@@ -168,8 +140,8 @@ fn one_notification_wakes_one_wait() {
     // Blocked first, so the notification's datagram is what wakes it.
     let (woke, took) = f.wait_for_another_thread("once", Duration::from_millis(30));
     assert!(woke && took < Duration::from_secs(4), "{woke} {took:?}");
-    // Its datagram is still in the socket: the next wait takes it and blocks, rather than
-    // waking at once for the same notification (a futile pass of the loop).
+    // Its count is taken: the next wait blocks, rather than waking at once for the same
+    // notification (a futile pass of the loop).
     let (woke, took) = f.wait(Duration::from_millis(20));
     assert!(
         !woke && took >= Duration::from_millis(20),

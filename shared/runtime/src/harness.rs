@@ -18,7 +18,6 @@ use crate::signals;
 use crate::supervision::{CheckpointWriter, SupervisionPorts, SupervisionView, is_stateful};
 use crate::telemetry::{LoopMetrics, TelemetryOutput};
 use iceoryx2::port::notifier::Notifier;
-use iceoryx2::prelude::*;
 use rtflight_laws::faults::StackHealth;
 use rtflight_laws::schedule::Role;
 use rtflight_msg::{FailsafeKind, Header, ProcessState, ProcessStatus, Progress, Wire};
@@ -222,7 +221,7 @@ fn lockstep_candidate(
 /// a waiting spare costs the stack's notifications nothing).
 pub(crate) struct HarnessPorts {
     progress: Output<Progress>,
-    plant_wake: Rc<Notifier<ipc::Service>>,
+    plant_wake: Rc<Notifier<rtflight_msg::Ipc>>,
     status_out: Output<ProcessStatus>,
     telemetry: TelemetryOutput,
     supervision: SupervisionPorts,

@@ -34,7 +34,7 @@ pub struct LockstepFaults {
     heartbeats: Vec<(Role, Input<msg::Heartbeat>)>,
     wakes: Vec<(
         Role,
-        Rc<iceoryx2::port::notifier::Notifier<iceoryx2::prelude::ipc::Service>>,
+        Rc<iceoryx2::port::notifier::Notifier<rtflight_msg::Ipc>>,
     )>,
 }
 

@@ -147,8 +147,8 @@ pub struct Process {
     /// hand it a restore envelope (its activation).
     pub(crate) spare: bool,
     pub(crate) name: String,
-    pub(crate) node: Node<ipc::Service>,
-    pub(crate) notifiers: RefCell<BTreeMap<Role, Rc<Notifier<ipc::Service>>>>,
+    pub(crate) node: Node<rtflight_msg::Ipc>,
+    pub(crate) notifiers: RefCell<BTreeMap<Role, Rc<Notifier<rtflight_msg::Ipc>>>>,
     pub(crate) pid: u32,
     /// Every publisher, to connect new subscribers (a restarted peer) and hand them the
     /// history when the supervisor says a peer is ready.
@@ -467,7 +467,7 @@ impl Process {
     }
 
     /// The iceoryx2 node.
-    pub fn node(&self) -> &Node<ipc::Service> {
+    pub fn node(&self) -> &Node<rtflight_msg::Ipc> {
         &self.node
     }
 
@@ -526,7 +526,7 @@ impl Process {
     }
 
     /// The (shared) notifier that wakes `role`.
-    pub fn notifier(&self, role: Role) -> Result<Rc<Notifier<ipc::Service>>, IpcError> {
+    pub fn notifier(&self, role: Role) -> Result<Rc<Notifier<rtflight_msg::Ipc>>, IpcError> {
         if let Some(n) = self.notifiers.borrow().get(&role) {
             return Ok(n.clone());
         }
@@ -557,7 +557,7 @@ pub fn new_tuning(
 
 /// A subscription outside a stage process (launcher, `rtflight top`).
 pub fn subscribe_standalone<T: Wire>(
-    node: &Node<ipc::Service>,
+    node: &Node<rtflight_msg::Ipc>,
     vehicle: &str,
     suffix: &str,
 ) -> Result<Input<T>, IpcError> {
@@ -709,7 +709,7 @@ impl<T: Wire> InputPort for Input<T> {
 
 /// A consumer an output wakes: its role (lockstep skips a role that does not run at the
 /// step) and the shared notifier of its wake-up.
-pub type WakeTarget = (Role, Rc<Notifier<ipc::Service>>);
+pub type WakeTarget = (Role, Rc<Notifier<rtflight_msg::Ipc>>);
 
 /// A typed publisher that stamps the header and wakes the topic's consumers.
 pub struct Output<T: Wire> {

@@ -480,7 +480,7 @@ pub struct TelemetryOutput {
 impl TelemetryOutput {
     /// The telemetry publisher of `role` of `vehicle`.
     pub fn new(
-        node: &iceoryx2::prelude::Node<iceoryx2::prelude::ipc::Service>,
+        node: &iceoryx2::prelude::Node<rtflight_msg::Ipc>,
         vehicle: &str,
         role: Role,
     ) -> Result<Self, rtflight_msg::IpcError> {
