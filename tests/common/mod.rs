@@ -342,9 +342,19 @@ impl Stack {
 
 impl Stack {
     /// Waits until the simulated vehicle is 2 m above the ground (its ground truth says so).
+    /// It watches as soon as every role's process is up (the watcher's node must not be there
+    /// before the launcher looks for a live stack of the vehicle): a lockstep flight runs at
+    /// some 40× real time, so a survey is airborne for little more than a second of wall time.
     pub fn wait_until_airborne(&self, timeout: std::time::Duration) {
         use rtflight_runtime::InputPort;
-        self.wait_until_flying(timeout);
+        let started = std::time::Instant::now() + timeout;
+        while self.primaries().len() != 7 {
+            assert!(
+                std::time::Instant::now() < started,
+                "the stack did not start within {timeout:?}"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
         let node = rtflight_msg::create_node(&self.vehicle, "rtflight-test-watch").expect("node");
         let truth: rtflight_runtime::Input<rtflight_msg::GroundTruth> =
             rtflight_runtime::process::subscribe_standalone(
