@@ -74,17 +74,16 @@ pub const MAX_SUBSCRIBERS: usize = 32;
 /// Most subscribers of a data topic: its consumer stages (two at most, but for the vehicle
 /// status every process reads), each with its spare and a dead one not yet cleaned up, the
 /// flight logger and a restarted one, two ground-station endpoints, and room for tools and
-/// tests. Every send and every
-/// reclaim of returned samples walks all the slots, so a data topic does not get
-/// [`MAX_SUBSCRIBERS`]: with 32, iceoryx2's send and reclaim were a quarter of the mixer's
-/// instructions (callgrind).
+/// tests. Every send and every reclaim of returned samples walks all the slots, so a data
+/// topic does not get [`MAX_SUBSCRIBERS`]: with 32, iceoryx2's send and reclaim were a
+/// quarter of the mixer's instructions (callgrind).
 pub const DATA_SUBSCRIBERS: usize = 16;
 /// Most publishers of one topic: the live one, its spare, and a dead one not yet cleaned up.
 pub const MAX_PUBLISHERS: usize = 3;
 /// How many departed publishers a subscriber keeps (iceoryx2's expired connections), each
 /// until its undelivered samples are read: every publisher the service admits may leave
 /// between two drains, and no fewer than a subscriber may borrow (iceoryx2's default of 2,
-/// a copy-out [`Input`](crate::Wire) holds none for long). iceoryx2's default of 128 makes
+/// the runtime's copy-out `Input` holds none for long). iceoryx2's default of 128 makes
 /// every receive and every `has_samples` of an empty subscriber scan 131 connection slots:
 /// the largest user-space cost of a lockstep pass (callgrind: `Receiver::receive` and
 /// `has_chunks`, 40 % of the plant's instructions).

@@ -1,4 +1,13 @@
-//! The stack's iceoryx2 service variant: `crate::Ipc` with semaphore wake-ups.
+//! The stack's iceoryx2 service variant: `ipc::Service` with semaphore wake-ups.
+//!
+//! iceoryx2 0.10's `ipc::Service` wakes a listener with a datagram on a Unix-domain socket:
+//! a notify is a `sendto`, a wake-up an `epoll_wait` and a `recvfrom`. iceoryx2 builds a
+//! service from concepts, and ships a semaphore event in shared memory among them
+//! (`iceoryx2-cal` `event::SemaphoreShmCountingBitSet`): a notify is a `futex` wake, a wake-up
+//! a `futex` wait (latency-anchors.md §3 measured its hop at 1.5× a bare futex's, against
+//! 2.5× for the socket). Every other concept is `ipc::Service`'s, so storage, dead-node
+//! cleanup and crash semantics are iceoryx2's own. What the semaphore lacks — a descriptor
+//! and a real timed wait — [`crate::Wake`] supplies.
 
 use core::fmt::Debug;
 use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
@@ -10,7 +19,8 @@ use iceoryx2_cal::{
     resizable_shared_memory, serialize, shared_memory, static_storage, zero_copy_connection,
 };
 
-/// iceoryx2's `crate::Ipc` in every concept but the event.
+/// iceoryx2's `ipc::Service` in every concept but the event (its definition in
+/// `iceoryx2/src/service/ipc.rs`, 0.10.0, with `Event` replaced).
 #[derive(Debug, Clone)]
 pub struct Ipc {}
 
