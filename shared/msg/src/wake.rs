@@ -26,8 +26,8 @@ fn alarm_signal() -> libc::c_int {
 /// How often the alarm repeats its signal while the wait it fired for has not noticed: the
 /// signal can land between the wait's last look and its `sem_wait`, and is then lost.
 const RESIGNAL_NS: u64 = 1_000_000;
-/// How long the alarm thread sleeps while no wait is armed [ns]: a wait armed meanwhile with
-/// an earlier deadline wakes it (see [`Alarm::arm`]).
+/// How long the alarm thread sleeps while no wait is armed and none was yet [ns]: a wait
+/// armed meanwhile with an earlier deadline wakes it (see [`Alarm::arm`]).
 const IDLE_NS: u64 = 1_000_000_000;
 
 fn now_ns() -> u64 {
@@ -76,6 +76,10 @@ struct AlarmState {
     deadline_ns: AtomicU64,
     /// Where the alarm thread sleeps to [ns].
     sleeping_until_ns: AtomicU64,
+    /// The last wait's timeout [ns]: how long the alarm thread sleeps when it finds no wait
+    /// armed (the loop is between two waits), so that the next wait's deadline, a timeout
+    /// from a later now, lies past its sleep and need not wake it.
+    last_timeout_ns: AtomicU64,
     stop: AtomicBool,
     /// The waiting thread.
     pid: libc::pid_t,
@@ -97,6 +101,7 @@ impl Alarm {
         let state = Arc::new(AlarmState {
             deadline_ns: AtomicU64::new(0),
             sleeping_until_ns: AtomicU64::new(0),
+            last_timeout_ns: AtomicU64::new(IDLE_NS),
             stop: AtomicBool::new(false),
             pid,
             tid,
@@ -127,8 +132,13 @@ impl Alarm {
         })
     }
 
-    /// Arms the alarm for `deadline_ns`; wakes the alarm thread only if it sleeps past it.
-    fn arm(&self, deadline_ns: u64) {
+    /// Arms the alarm for `timeout_ns` from `now_ns`; wakes the alarm thread only if it sleeps
+    /// past that deadline.
+    fn arm(&self, now_ns: u64, timeout_ns: u64) {
+        let deadline_ns = now_ns.saturating_add(timeout_ns);
+        self.state
+            .last_timeout_ns
+            .store(timeout_ns, Ordering::Relaxed);
         self.state.deadline_ns.store(deadline_ns, Ordering::SeqCst);
         if self.state.sleeping_until_ns.load(Ordering::SeqCst) > deadline_ns
             && let Some(t) = &self.thread
@@ -159,7 +169,7 @@ fn run_alarm(state: &AlarmState) {
         let deadline = state.deadline_ns.load(Ordering::SeqCst);
         let now = now_ns();
         let until = if deadline == 0 {
-            now + IDLE_NS
+            now.saturating_add(state.last_timeout_ns.load(Ordering::Relaxed))
         } else if now >= deadline {
             // SAFETY: signals a thread of this process (it outlives the alarm, which it owns).
             unsafe { libc::syscall(libc::SYS_tgkill, state.pid, state.tid, alarm_signal()) };
@@ -218,7 +228,7 @@ impl Wake {
             return true;
         }
         let timeout_ns = u64::try_from(timeout.as_nanos()).unwrap_or(u64::MAX / 2);
-        self.alarm.arm(now_ns().saturating_add(timeout_ns.max(1)));
+        self.alarm.arm(now_ns(), timeout_ns.max(1));
         // Err: interrupted by the alarm (the timeout) or by a stop request.
         let woke = self.listener.blocking_wait(|_| {}).is_ok();
         self.alarm.disarm();
