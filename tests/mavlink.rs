@@ -902,5 +902,10 @@ fn in_real_time_the_bridge_follows_the_simulators_clock() {
         "{}",
         out.stderr
     );
+    // The bridge times the hop of each actuator answer it hands on (400 Hz for 8 s), as it
+    // takes it: a wake-up, not a period.
+    let hop = &v["latency"]["processes"]["plant"]["metrics"]["hop.actuator_outputs"];
+    assert!(hop["count"].as_u64().unwrap() > 2000, "{hop}");
+    assert!(hop["p50_us"].as_f64().unwrap() < 1000.0, "{hop}");
     assert_nothing_left(&stack);
 }

@@ -367,13 +367,13 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
                 }
             }
             Mode::Realtime => {
-                supervision.drain(p);
-                supervision.heartbeat(monotonic_ns(), k, status.steps_run);
-                if supervision.flight_over() {
-                    status.state = ProcessState::Finished as u8;
-                    break;
-                }
                 if source.external_clock() {
+                    supervision.drain(p);
+                    supervision.heartbeat(monotonic_ns(), k, status.steps_run);
+                    if supervision.flight_over() {
+                        status.state = ProcessState::Finished as u8;
+                        break;
+                    }
                     // The simulator paces the run: hand on the actuator's answer to step k as
                     // soon as it is there (at most a period later; at once on a step the
                     // actuator does not run at), then wait for its next step in `sample`.
@@ -385,7 +385,9 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
                     {
                         let left = until.saturating_sub(monotonic_ns());
                         wait(Duration::from_nanos(left), &|| actuator.has_unread());
-                        actuator.drain();
+                        if let Some((header, received)) = actuator.drain() {
+                            metrics.record_hop(0, header.publish_wall_ns, received);
+                        }
                     }
                     status.missed_deadlines = metrics.missed_deadlines;
                 } else {
@@ -416,6 +418,15 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
                         }
                     }
                     status.missed_deadlines = metrics.missed_deadlines;
+                    // Supervision after the deadline: between the IMU sample and the sleep it
+                    // would delay the chain, which runs below the plant's priority and so
+                    // starts only once the plant sleeps.
+                    supervision.drain(p);
+                    supervision.heartbeat(monotonic_ns(), k, status.steps_run);
+                    if supervision.flight_over() {
+                        status.state = ProcessState::Finished as u8;
+                        break;
+                    }
                 }
             }
         }
