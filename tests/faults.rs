@@ -284,14 +284,31 @@ fn a_live_stack_of_the_same_vehicle_still_refuses_a_second_one() {
 
 /// (allowed cores, scheduling policy, real-time priority) of `pid`, from `/proc`.
 fn placement(pid: i32) -> (String, u64, u64) {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    placement_of(&format!("/proc/{pid}"))
+}
+
+/// The placement of `pid`'s wake-up alarm thread, once it has one.
+fn alarm_placement(pid: i32) -> Option<(String, u64, u64)> {
+    std::fs::read_dir(format!("/proc/{pid}/task"))
+        .ok()?
+        .flatten()
+        .find(|t| {
+            std::fs::read_to_string(t.path().join("comm"))
+                .is_ok_and(|c| c.trim() == "rtflight-alarm")
+        })
+        .map(|t| placement_of(&t.path().to_string_lossy()))
+}
+
+/// Cores, policy and real-time priority of the process or thread at `/proc` path `dir`.
+fn placement_of(dir: &str) -> (String, u64, u64) {
+    let status = std::fs::read_to_string(format!("{dir}/status")).unwrap();
     let cores = status
         .lines()
         .find_map(|l| l.strip_prefix("Cpus_allowed_list:"))
         .unwrap()
         .trim()
         .to_owned();
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap();
+    let stat = std::fs::read_to_string(format!("{dir}/stat")).unwrap();
     let fields: Vec<&str> = stat
         .rsplit_once(')')
         .unwrap()
@@ -312,16 +329,29 @@ fn a_restarted_process_keeps_its_core_and_priority() {
     stack.wait_until_flying(Duration::from_secs(30));
     let before = stack.primary("attitude").expect("attitude process");
     let placed = placement(before);
+    // Its wake-up alarm at the lowest real-time priority, on every core the stack may use:
+    // it never preempts a loop, ordinary work never delays a timeout, and a busy core 0
+    // does not hold it back.
+    let alarm = (placement_of("/proc/self").0, 1, 1);
+    assert_eq!(alarm_placement(before), Some(alarm.clone()));
     // SAFETY: kill(2) on a process of this test's stack.
     unsafe { libc::kill(before, libc::SIGKILL) };
     let deadline = std::time::Instant::now() + Duration::from_secs(10);
     let after = loop {
         match stack.primary("attitude") {
-            Some(pid) if pid != before && placement(pid) == placed => break pid,
+            Some(pid)
+                if pid != before
+                    && placement(pid) == placed
+                    && alarm_placement(pid) == Some(alarm.clone()) =>
+            {
+                break pid;
+            }
             _ if std::time::Instant::now() > deadline => {
                 panic!(
-                    "no restarted attitude process with {placed:?}: {:?}",
-                    stack.primary("attitude").map(|p| (p, placement(p)))
+                    "no restarted attitude process with {placed:?} and its alarm at {alarm:?}: {:?}",
+                    stack
+                        .primary("attitude")
+                        .map(|p| (p, placement(p), alarm_placement(p)))
                 )
             }
             _ => std::thread::sleep(Duration::from_millis(20)),

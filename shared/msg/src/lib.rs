@@ -25,7 +25,7 @@ pub use services::*;
 pub use status::*;
 pub use supervision::*;
 pub use variant::Ipc;
-pub use wake::Wake;
+pub use wake::{ALARM_PRIORITY, AlarmScheduling, Wake};
 
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::schedule::{Role, Topic};

@@ -150,6 +150,26 @@ impl Alarm {
     fn disarm(&self) {
         self.state.deadline_ns.store(0, Ordering::SeqCst);
     }
+
+    /// The alarm thread's pthread.
+    fn pthread(&self) -> Option<libc::pthread_t> {
+        use std::os::unix::thread::JoinHandleExt;
+        self.thread.as_ref().map(|t| t.as_pthread_t())
+    }
+}
+
+/// The real-time priority of a real-time loop's alarm thread: the lowest.
+pub const ALARM_PRIORITY: libc::c_int = 1;
+
+/// How an alarm thread is scheduled: policy, priority and the cores it may run on.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AlarmScheduling {
+    /// `SCHED_OTHER`, `SCHED_FIFO`, …
+    pub policy: libc::c_int,
+    /// Its real-time priority (0 at `SCHED_OTHER`).
+    pub priority: libc::c_int,
+    /// The cores it may run on.
+    pub cores: Vec<usize>,
 }
 
 impl Drop for Alarm {
@@ -212,6 +232,73 @@ impl Wake {
     /// The listener.
     pub fn listener(&self) -> &Listener<crate::Ipc> {
         &self.listener
+    }
+
+    /// Gives the alarm thread `SCHED_FIFO` at [`ALARM_PRIORITY`] when the calling thread runs
+    /// at a real-time policy. A loop calls it once it has taken its own placement (a process
+    /// takes its core and priority at the end of its start-up, after its `Wake` exists).
+    /// Spawned before that, the alarm thread would stay at `SCHED_OTHER`, and a loaded machine
+    /// would delay the timeouts it ends (the heartbeat, the actuator's stale-command failsafe)
+    /// behind ordinary work. At the lowest real-time priority it never preempts a loop — its
+    /// wake-ups about once per timeout nearly always find the wait moved on.
+    ///
+    /// It keeps every core the process may use, not only its loop's: with the loop's core
+    /// taken by higher-priority work the alarm would be held back too, and the starved loop,
+    /// blocked in its wait without a heartbeat, would look hung to the supervisor.
+    pub fn follow_caller_scheduling(&self) -> Result<(), String> {
+        let Some(alarm) = self.alarm.pthread() else {
+            return Ok(());
+        };
+        // SAFETY: reads the calling thread's scheduling into locals, and sets the alarm
+        // thread's, which lives as long as `self`.
+        unsafe {
+            let mut policy = 0;
+            let mut param: libc::sched_param = core::mem::zeroed();
+            let rc = libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param);
+            if rc != 0 {
+                return Err(format!(
+                    "pthread_getschedparam: {}",
+                    std::io::Error::from_raw_os_error(rc)
+                ));
+            }
+            if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
+                param.sched_priority = ALARM_PRIORITY;
+                let rc = libc::pthread_setschedparam(alarm, libc::SCHED_FIFO, &param);
+                if rc != 0 {
+                    return Err(format!(
+                        "pthread_setschedparam: {}",
+                        std::io::Error::from_raw_os_error(rc)
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// How the alarm thread is scheduled now.
+    pub fn alarm_scheduling(&self) -> Option<AlarmScheduling> {
+        let alarm = self.alarm.pthread()?;
+        // SAFETY: reads the alarm thread's scheduling and affinity into locals.
+        unsafe {
+            let mut policy = 0;
+            let mut param: libc::sched_param = core::mem::zeroed();
+            if libc::pthread_getschedparam(alarm, &mut policy, &mut param) != 0 {
+                return None;
+            }
+            let mut set: libc::cpu_set_t = core::mem::zeroed();
+            let size = core::mem::size_of::<libc::cpu_set_t>();
+            if libc::pthread_getaffinity_np(alarm, size, &mut set) != 0 {
+                return None;
+            }
+            let cores = (0..libc::CPU_SETSIZE as usize)
+                .filter(|&c| libc::CPU_ISSET(c, &set))
+                .collect();
+            Some(AlarmScheduling {
+                policy,
+                priority: param.sched_priority,
+                cores,
+            })
+        }
     }
 
     /// Waits until `pending` holds, the listener is notified, or `timeout` passes (or a

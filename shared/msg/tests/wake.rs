@@ -165,3 +165,94 @@ fn wake_wakes_on_a_notification_from_another_thread_and_not_before() {
         "{took:?}"
     );
 }
+
+/// Sets the calling thread's policy and priority.
+fn set_scheduling(policy: libc::c_int, priority: libc::c_int) -> libc::c_int {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: sets the calling thread's own scheduling.
+    unsafe { libc::pthread_setschedparam(libc::pthread_self(), policy, &param) }
+}
+
+/// Pins the calling thread to `core`.
+fn pin(core: usize) {
+    // SAFETY: a cpu set on the stack, applied to the calling thread.
+    unsafe {
+        let mut set: libc::cpu_set_t = core::mem::zeroed();
+        libc::CPU_SET(core, &mut set);
+        assert_eq!(
+            libc::sched_setaffinity(0, core::mem::size_of::<libc::cpu_set_t>(), &set),
+            0,
+            "sched_setaffinity: {}",
+            std::io::Error::last_os_error()
+        );
+    }
+}
+
+/// The cores the calling thread may run on.
+fn cores() -> Vec<usize> {
+    // SAFETY: a cpu set on the stack, filled for the calling thread.
+    unsafe {
+        let mut set: libc::cpu_set_t = core::mem::zeroed();
+        assert_eq!(
+            libc::sched_getaffinity(0, core::mem::size_of::<libc::cpu_set_t>(), &mut set),
+            0
+        );
+        (0..libc::CPU_SETSIZE as usize)
+            .filter(|&c| libc::CPU_ISSET(c, &set))
+            .collect()
+    }
+}
+
+#[test]
+fn a_real_time_loops_alarm_runs_at_the_lowest_real_time_priority_on_every_core_and_ends_a_wait() {
+    let all = cores();
+    let f = Fixture::new("sched");
+    // The loop takes its placement after its wake-up exists, as a process does at the end of
+    // its start-up: the alarm thread was spawned at SCHED_OTHER.
+    pin(all[all.len() - 1]);
+    assert_eq!(
+        set_scheduling(libc::SCHED_FIFO, 10),
+        0,
+        "SCHED_FIFO needs root or CAP_SYS_NICE"
+    );
+    let before = f.wake.alarm_scheduling().expect("alarm scheduling");
+    assert_eq!(before.policy, libc::SCHED_OTHER, "{before:?}");
+    f.wake.follow_caller_scheduling().expect("follow");
+    let after = f.wake.alarm_scheduling().expect("alarm scheduling");
+    // Back to SCHED_OTHER before any assertion can fail, for the rest of the test binary.
+    let (woke, took) = f.wait(Duration::from_millis(20));
+    set_scheduling(libc::SCHED_OTHER, 0);
+    // Real time, below every loop; not held to the loop's core (a core busy with
+    // higher-priority work would hold back the alarm too).
+    assert_eq!(
+        after,
+        rtflight_msg::AlarmScheduling {
+            policy: libc::SCHED_FIFO,
+            priority: rtflight_msg::ALARM_PRIORITY,
+            cores: all,
+        }
+    );
+    assert!(
+        !woke && took >= Duration::from_millis(20) && took < Duration::from_millis(520),
+        "{woke} {took:?}"
+    );
+}
+
+#[test]
+fn a_loop_at_sched_other_leaves_its_alarm_at_sched_other() {
+    let all = cores();
+    let f = Fixture::new("other");
+    pin(0);
+    f.wake.follow_caller_scheduling().expect("follow");
+    let after = f.wake.alarm_scheduling().expect("alarm scheduling");
+    assert_eq!(
+        after,
+        rtflight_msg::AlarmScheduling {
+            policy: libc::SCHED_OTHER,
+            priority: 0,
+            cores: all,
+        }
+    );
+}

@@ -313,6 +313,12 @@ impl Process {
         let busy_poll = self.config.placement(role).busy_poll;
 
         self.become_ready();
+        if let Err(e) = wake_up.follow_caller_scheduling() {
+            eprintln!(
+                "{}: warning: the wake-up alarm keeps its scheduling: {e}",
+                self.name()
+            );
+        }
         let mut status = ProcessStatus::new(ProcessState::Ready);
         status.rt_applied = self.rt().bits();
         status.lockstep = lockstep;

@@ -167,6 +167,12 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
     let mut telemetry = TelemetryOutput::new(p.node(), p.vehicle(), p.role)?;
     let mut status = ProcessStatus::new(ProcessState::Ready);
     p.become_ready();
+    if let Err(e) = wake_up.follow_caller_scheduling() {
+        eprintln!(
+            "{}: warning: the wake-up alarm keeps its scheduling: {e}",
+            p.name()
+        );
+    }
     status.rt_applied = p.rt().bits();
     status.lockstep = p.mode == Mode::Lockstep;
     let mut recorder = FlightRecorder::default();
