@@ -69,10 +69,9 @@ impl StepContext<'_> {
             Some(h) => *self.last_sent = Some(h),
             None => self.extra.failed_sends += 1,
         }
+        let placement = |r: Role| self.process.config.placement(r).priority;
         for (role, n) in output.wake_targets() {
-            if !self.wake.iter().any(|(_, w)| Rc::ptr_eq(w, n)) {
-                self.wake.push((*role, n.clone()));
-            }
+            add_wake_target(self.wake, *role, n, Rc::ptr_eq, placement);
         }
     }
 
@@ -110,6 +109,28 @@ impl StepContext<'_> {
             *slot = Some(active);
         }
     }
+}
+
+/// Adds `target` (the notifier of `role`) to the step's wake-ups unless it is there: highest
+/// `priority` first. A consumer above this loop preempts it at its notification, so the
+/// chain's next stage (the attitude loop, behind the estimator) is not held behind the
+/// wake-ups of loops it outranks (the position loop and the commander, which run after the
+/// chain whatever the order).
+fn add_wake_target<T: Clone>(
+    wake: &mut Vec<(Role, T)>,
+    role: Role,
+    target: &T,
+    same: impl Fn(&T, &T) -> bool,
+    priority: impl Fn(Role) -> u8,
+) {
+    if wake.iter().any(|(_, w)| same(w, target)) {
+        return;
+    }
+    let at = wake
+        .iter()
+        .position(|(r, _)| priority(*r) < priority(role))
+        .unwrap_or(wake.len());
+    wake.insert(at, (role, target.clone()));
 }
 
 /// Options of the stage loop.
@@ -683,7 +704,7 @@ fn wakes_consumer(
 
 #[cfg(test)]
 mod tests {
-    use super::{StepNeeds, undeclared_input, wakes_consumer};
+    use super::{StepNeeds, add_wake_target, undeclared_input, wakes_consumer};
     use crate::process::InputPort;
     use rtflight_laws::faults::StackHealth;
     use rtflight_laws::schedule::{Rates, Role, Schedule, Topic};
@@ -922,5 +943,27 @@ mod tests {
         let mut extra = all(Role::Attitude);
         extra.push(None);
         assert_eq!(undeclared_input(Role::Attitude, &extra), None);
+    }
+
+    #[test]
+    fn a_step_wakes_its_highest_priority_consumer_first_and_each_once() {
+        let config = rtflight_config::Config::embedded_default().expect("embedded config");
+        let priority = |r: Role| config.placement(r).priority;
+        let same = |a: &&str, b: &&str| a == b;
+        let mut wake = Vec::new();
+        // The estimator's step: local position (position loop, commander), then the angular
+        // velocity and the attitude (both the attitude loop's, one notifier).
+        add_wake_target(&mut wake, Role::Commander, &"commander", same, priority);
+        add_wake_target(&mut wake, Role::Position, &"position", same, priority);
+        add_wake_target(&mut wake, Role::Attitude, &"attitude", same, priority);
+        add_wake_target(&mut wake, Role::Attitude, &"attitude", same, priority);
+        let order: Vec<&str> = wake.iter().map(|(_, n)| *n).collect();
+        assert_eq!(order, ["attitude", "position", "commander"]);
+        // Equal priorities keep the order of publication.
+        let mut wake = Vec::new();
+        add_wake_target(&mut wake, Role::Mixer, &"first", same, |_| 5);
+        add_wake_target(&mut wake, Role::Actuator, &"second", same, |_| 5);
+        let order: Vec<&str> = wake.iter().map(|(_, n)| *n).collect();
+        assert_eq!(order, ["first", "second"]);
     }
 }
