@@ -2,8 +2,8 @@
 //! at the stack's fastest loop (1250 µs, the plant's priority, its core) — or a built-in
 //! equivalent when cyclictest is absent, labelled so; (2) raw iceoryx2 baselines with the
 //! stack's placement: a one-hop event ping-pong and a ring with as many hops as the stack's
-//! IMU → actuator chain (back to back, and paced at the physics rate so each lap starts from
-//! an idle core as the stack's chain does), plus a UDP loopback hop and the floor (a futex
+//! IMU → actuator chain (each back to back, and paced at the physics rate so each lap starts
+//! from an idle core as the stack's chain does), plus a UDP loopback hop and the floor (a futex
 //! ping-pong); (3) the stack itself in real-time mode;
 //! (4) with `--load`, all of it again under stress-ng CPU and memory load. Prints each figure
 //! and the ratios that matter.
@@ -95,6 +95,13 @@ fn round(
     let period = Duration::from_micros(interval_us);
     progress.phase(&format!("{label}iceoryx2 ping-pong"));
     let ping = bench_nodes::iceoryx_ring(&ring(2))?;
+    progress.phase(&format!(
+        "{label}iceoryx2 ping-pong, paced at the physics rate"
+    ));
+    let ping_paced = bench_nodes::iceoryx_ring(&RingConfig {
+        pace: Some(period),
+        ..ring(2)
+    })?;
     progress.phase(&format!("{label}iceoryx2 {CHAIN_HOPS}-hop ring"));
     let lap = bench_nodes::iceoryx_ring(&ring(CHAIN_HOPS))?;
     progress.phase(&format!(
@@ -127,6 +134,7 @@ fn round(
     let e2e = latency["end_to_end"]["e2e.imu_to_actuator"].clone();
     let stack_hop = metric("attitude", "hop.angular_velocity");
     let ping_one_way = Percentiles::of(&ping.one_way);
+    let paced_one_way = Percentiles::of(&ping_paced.one_way);
     let cyclic_p = Percentiles::of(&cyclic);
     let lap_p = Percentiles::of(&lap.lap);
     let paced_p = Percentiles::of(&paced.lap);
@@ -137,6 +145,7 @@ fn round(
         "stack_e2e_p99_over_paced_ring_p99": num(&e2e, "p99_us") / paced_p.p99,
         "stack_e2e_p50_over_paced_ring_p50": num(&e2e, "p50_us") / paced_p.p50,
         "framework_overhead_per_hop_p50_us": num(&stack_hop, "p50_us") - ping_one_way.p50,
+        "framework_overhead_per_hop_over_paced_hop_p50_us": num(&stack_hop, "p50_us") - paced_one_way.p50,
         "udp_over_iceoryx2_one_way_p50": Percentiles::of(&udp.one_way).p50 / ping_one_way.p50,
         "iceoryx2_hop_over_futex_floor_p50": ping_one_way.p50 / floor_p50,
         "stack_hop_over_futex_floor_p50": num(&stack_hop, "p50_us") / floor_p50,
@@ -144,6 +153,7 @@ fn round(
     Ok(serde_json::json!({
         "cyclictest": { "tool": tool, "interval_us": interval_us, "priority": plant.priority, "latency": p_json(&cyclic) },
         "iceoryx2_ping_pong": { "one_way": p_json(&ping.one_way), "round_trips": ping.one_way.len() },
+        "iceoryx2_ping_pong_paced": { "period_us": interval_us, "one_way": p_json(&ping_paced.one_way), "round_trips": ping_paced.one_way.len() },
         "iceoryx2_ring": { "hops": CHAIN_HOPS, "lap": p_json(&lap.lap), "per_hop_p50_us": lap_p.p50 / CHAIN_HOPS as f64 },
         "iceoryx2_ring_paced": { "hops": CHAIN_HOPS, "period_us": interval_us, "lap": p_json(&paced.lap), "laps": paced.lap.len() },
         "udp_loopback": { "one_way": p_json(&udp.one_way), "round_trips": udp.one_way.len() },
@@ -162,7 +172,7 @@ fn round(
 /// Runs the benchmark.
 pub fn run(args: &LatencyArgs) -> Result<ExitCode, String> {
     let (config, _) = crate::sim::load(args.config.as_deref(), None)?;
-    let phases = if args.load { 14 } else { 7 };
+    let phases = if args.load { 16 } else { 8 };
     let progress = Progress::new(phases, args.json);
     let idle = round(args, &config, &progress, "")?;
     let loaded = if args.load {
@@ -236,6 +246,10 @@ fn print_round(title: &str, r: &serde_json::Value) {
         &r["iceoryx2_ping_pong"]["one_way"],
     );
     row(
+        "iceoryx2 event hop, one way, paced",
+        &r["iceoryx2_ping_pong_paced"]["one_way"],
+    );
+    row(
         &format!("iceoryx2 {CHAIN_HOPS}-hop ring, lap"),
         &r["iceoryx2_ring"]["lap"],
     );
@@ -272,6 +286,10 @@ fn print_round(title: &str, r: &serde_json::Value) {
         ratio("stack_e2e_p99_over_iceoryx2_ring_p99"),
         ratio("framework_overhead_per_hop_p50_us"),
         ratio("udp_over_iceoryx2_one_way_p50"),
+    );
+    println!(
+        "against the event hop paced at the physics rate (from an idle core, as the stack's hops): framework overhead per hop (p50) = {:.1} µs",
+        ratio("framework_overhead_per_hop_over_paced_hop_p50_us"),
     );
     println!(
         "against the ring paced at the physics rate (each lap from an idle core, as the stack's chain): stack e2e p99 / paced ring p99 = {:.2}, p50 / p50 = {:.2}",

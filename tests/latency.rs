@@ -206,6 +206,7 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
     for (section, key) in [
         ("cyclictest", "latency"),
         ("iceoryx2_ping_pong", "one_way"),
+        ("iceoryx2_ping_pong_paced", "one_way"),
         ("iceoryx2_ring", "lap"),
         ("iceoryx2_ring_paced", "lap"),
         ("udp_loopback", "one_way"),
@@ -230,12 +231,21 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
     assert_eq!(paced["period_us"], 1250);
     let laps = paced["laps"].as_u64().unwrap();
     assert!(laps > 500 && laps <= 1600 + 10, "{laps} paced laps in 2 s");
+    // So does the paced ping-pong.
+    let ping = &r["iceoryx2_ping_pong_paced"];
+    assert_eq!(ping["period_us"], 1250);
+    let trips = ping["round_trips"].as_u64().unwrap();
+    assert!(
+        trips > 500 && trips <= 1600 + 10,
+        "{trips} paced round trips in 2 s"
+    );
     for ratio in [
         "stack_plant_jitter_p99_over_cyclictest_p99",
         "stack_e2e_p99_over_iceoryx2_ring_p99",
         "stack_e2e_p99_over_paced_ring_p99",
         "stack_e2e_p50_over_paced_ring_p50",
         "framework_overhead_per_hop_p50_us",
+        "framework_overhead_per_hop_over_paced_hop_p50_us",
         "iceoryx2_hop_over_futex_floor_p50",
         "stack_hop_over_futex_floor_p50",
     ] {
