@@ -411,9 +411,20 @@ impl Drop for Stack {
             let _ = c.kill();
             let _ = c.wait();
         }
-        for (pid, _) in self.children() {
-            // SAFETY: kill(2) on a process of this test's own stack.
-            unsafe { libc::kill(pid, libc::SIGKILL) };
+        // Killed until none is left (a zombie's command line is empty): a process that takes
+        // long to die (a large mlocked address space) would otherwise still look alive to the
+        // dead-node cleanup below, and leave its files behind.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
+        loop {
+            let left = self.children();
+            if left.is_empty() || std::time::Instant::now() > deadline {
+                break;
+            }
+            for (pid, _) in left {
+                // SAFETY: kill(2) on a process of this test's own stack.
+                unsafe { libc::kill(pid, libc::SIGKILL) };
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
         }
         // Reaping by the (dead) launcher is gone; give the kernel a moment, then let
         // iceoryx2's dead-node cleanup remove what the killed processes held.
