@@ -45,7 +45,7 @@ pub struct StepContext<'a> {
     pub idle: bool,
     /// What the stage may know of supervision.
     pub supervision: SupervisionView,
-    /// Consumers to wake once the step has published everything.
+    /// Consumers to wake once the step has published everything, highest priority first.
     wake: &'a mut Vec<WakeTarget>,
     lockstep: bool,
     last_sent: &'a mut Option<Header>,
