@@ -52,18 +52,30 @@ fn samples<T>(
     step_ns: u64,
     make: impl Fn(&[f32]) -> T,
 ) -> Result<Vec<Sample<T>>, String> {
+    try_samples(log, topic, fields, step_ns, |r| Ok(make(r)))
+}
+
+/// As [`samples`], where a row may not make a value (the error names the topic and row).
+fn try_samples<T>(
+    log: &Ulog,
+    topic: &str,
+    fields: &[String],
+    step_ns: u64,
+    make: impl Fn(&[f32]) -> Result<T, String>,
+) -> Result<Vec<Sample<T>>, String> {
     let (t, cols) = columns(log, topic, fields)?;
     let mut row = vec![0f32; fields.len()];
-    Ok(t.iter()
+    t.iter()
         .enumerate()
         .map(|(i, t_us)| {
             for (r, c) in row.iter_mut().zip(&cols) {
                 *r = c[i] as f32;
             }
             let ns = t_us * 1000;
-            Sample::new(ns / step_ns, ns, make(&row))
+            let value = make(&row).map_err(|e| format!("{topic} sample {}: {e}", i + 1))?;
+            Ok(Sample::new(ns / step_ns, ns, value))
         })
-        .collect())
+        .collect()
 }
 
 fn v3(r: &[f32]) -> Vec3 {
@@ -331,21 +343,23 @@ pub fn replay_position(log: &Ulog, config: &Config, out: &Path) -> Result<Replay
         .iter()
         .flat_map(|which| SP.iter().map(move |f| format!("{which}.{f}")))
         .collect();
-    let setpoint = |r: &[f32]| PositionSetpoint {
-        valid: r[0] != 0.0,
-        kind: SetpointKind::from_u8(r[1] as u8),
-        position: v3(&r[2..]),
-        yaw: r[5],
-        acceptance_radius: r[6],
-        cruise_speed: r[7],
-        ..PositionSetpoint::INVALID
+    let setpoint = |r: &[f32]| -> Result<PositionSetpoint, String> {
+        Ok(PositionSetpoint {
+            valid: r[0] != 0.0,
+            kind: SetpointKind::try_from(r[1] as u8).map_err(|e| e.to_string())?,
+            position: v3(&r[2..]),
+            yaw: r[5],
+            acceptance_radius: r[6],
+            cruise_speed: r[7],
+            ..PositionSetpoint::INVALID
+        })
     };
-    let triplets = samples(log, "position_setpoint_triplet", &sp_fields, step_ns, |r| {
-        PositionSetpointTriplet {
-            previous: setpoint(r),
-            current: setpoint(&r[SP.len()..]),
-            next: setpoint(&r[2 * SP.len()..]),
-        }
+    let triplets = try_samples(log, "position_setpoint_triplet", &sp_fields, step_ns, |r| {
+        Ok(PositionSetpointTriplet {
+            previous: setpoint(r)?,
+            current: setpoint(&r[SP.len()..])?,
+            next: setpoint(&r[2 * SP.len()..])?,
+        })
     })?;
     let status = vehicle_status(log, step_ns)?;
     let logged = attitude_setpoints(log, step_ns)?;

@@ -396,7 +396,7 @@ impl Stack {
             state.drain();
             if let Some(s) = state.latest_received() {
                 let r = s.value.role(role);
-                return (r.pid != 0 && r.supervised() == rtflight_msg::Supervised::Up)
+                return (r.pid != 0 && r.supervised() == Ok(rtflight_msg::Supervised::Up))
                     .then_some(r.pid as i32);
             }
             std::thread::sleep(std::time::Duration::from_millis(5));

@@ -135,8 +135,8 @@ pub struct Core {
     pending_param: Option<PendingParam>,
     revision: u32,
     last_status: Option<VehicleStatus>,
-    restarts: [u32; 7],
-    given_up: [bool; 7],
+    restarts: [u32; Role::COUNT],
+    given_up: [bool; Role::COUNT],
     statustext_id: u16,
     /// Counters.
     pub counters: Counters,
@@ -271,8 +271,8 @@ impl Core {
             pending_param: None,
             revision: 0,
             last_status: None,
-            restarts: [0; 7],
-            given_up: [false; 7],
+            restarts: [0; Role::COUNT],
+            given_up: [false; Role::COUNT],
             statustext_id: 0,
             counters: Counters::default(),
         }
@@ -818,7 +818,7 @@ impl Core {
         time_boot_ms: u32,
         view: &VehicleView,
         applied: (u32, u32),
-        supervision: Option<([u32; 7], [bool; 7])>,
+        supervision: Option<([u32; Role::COUNT], [bool; Role::COUNT])>,
         drop_rate: u16,
         fx: &mut Effects,
     ) {
@@ -863,7 +863,7 @@ impl Core {
     fn events(
         &mut self,
         view: &VehicleView,
-        supervision: Option<([u32; 7], [bool; 7])>,
+        supervision: Option<([u32; Role::COUNT], [bool; Role::COUNT])>,
         fx: &mut Effects,
     ) {
         if let Some(s) = view.status {
@@ -1221,7 +1221,7 @@ mod tests {
             let view = if rng.next().is_multiple_of(3) {
                 status_with(CommandOutcome {
                     sequence: (rng.next() % 64) as u32,
-                    result: CommandResult::from_u8((rng.next() % 12) as u8),
+                    result: CommandResult::ALL[(rng.next() % CommandResult::COUNT as u64) as usize],
                 })
             } else {
                 VehicleView::default()

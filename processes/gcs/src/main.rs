@@ -250,11 +250,11 @@ fn run() -> Result<(), String> {
                 .map_or(0, |s| s.value.tuning_revision),
         );
         let supervision = supervisor.map(|s| {
-            let mut restarts = [0u32; 7];
-            let mut given_up = [false; 7];
+            let mut restarts = [0u32; Role::COUNT];
+            let mut given_up = [false; Role::COUNT];
             for r in Role::ALL {
                 restarts[r as usize] = s.role(r).restarts;
-                given_up[r as usize] = s.role(r).supervised() == msg::Supervised::GivenUp;
+                given_up[r as usize] = s.role(r).supervised() == Ok(msg::Supervised::GivenUp);
             }
             (restarts, given_up)
         });

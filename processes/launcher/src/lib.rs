@@ -467,7 +467,7 @@ fn final_figures(
             .latest_received()
             .is_some_and(|s| s.value.land.landed && !s.value.armed);
         report.duration_reached = max_steps > 0
-            && p.process_state() == ProcessState::Finished
+            && p.process_state() == Ok(ProcessState::Finished)
             && p.header.step + 1 >= max_steps;
     }
     if let Some(s) = monitor.vehicle.latest_received() {
@@ -483,7 +483,7 @@ fn final_figures(
     }
     // The source stopped on its own (its simulator went away) before the mission ended.
     if let Some(p) = supervisor.status(Role::Plant)
-        && p.process_state() == ProcessState::Finished
+        && p.process_state() == Ok(ProcessState::Finished)
         && !report.summary.completed
         && !report.duration_reached
         && report.failure.is_none()
@@ -727,7 +727,7 @@ fn arm_start_and_supervise(
             sim_s,
             go_time.elapsed().as_secs_f64(),
         );
-        if plant.is_some_and(|p| p.process_state() == ProcessState::Finished) {
+        if plant.is_some_and(|p| p.process_state() == Ok(ProcessState::Finished)) {
             // The flight ends here (the wait below is bookkeeping, not flying).
             flight_wall = Some(go_time.elapsed());
             // Every loop has stopped stepping: wait for one more snapshot from each

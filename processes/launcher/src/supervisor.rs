@@ -419,6 +419,8 @@ pub struct Supervisor {
     pub events_seen: Vec<EventRecord>,
     /// Why the run must end, once decided.
     pub verdict: Option<Verdict>,
+    /// Failsafe events that did not decode (dropped).
+    pub rejected_events: u64,
     last_poll_ns: u64,
     ready_buf: Vec<usize>,
 }
@@ -478,6 +480,7 @@ impl Supervisor {
             faults: Vec::new(),
             events_seen: Vec::new(),
             verdict: None,
+            rejected_events: 0,
             last_poll_ns: monotonic_ns(),
             ready_buf: Vec::new(),
         })
@@ -815,21 +818,21 @@ impl Supervisor {
     }
 
     fn drain_events(&mut self) {
-        for (index, sub) in self.events.iter().enumerate() {
-            let Some(role) = msg::role_from_u8(index as u8) else {
-                continue;
-            };
+        for (role, sub) in Role::ALL.into_iter().zip(&self.events) {
             while let Ok(Some(sample)) = sub.receive() {
-                let e: &msg::FailsafeEvent = &sample;
-                let Some(kind) = FailsafeKind::from_u8(e.kind) else {
+                let payload: &msg::FailsafeEvent = &sample;
+                let (Ok(e), Ok(kind), Ok(topic)) = (
+                    payload.decode(),
+                    payload.failsafe_kind(),
+                    payload.stale_topic(),
+                ) else {
+                    self.rejected_events += 1;
                     continue;
                 };
                 let record = EventRecord {
                     role,
                     kind,
-                    topic: rtflight_laws::schedule::Topic::ALL
-                        .into_iter()
-                        .find(|t| *t as u8 == e.topic),
+                    topic,
                     engaged: e.engaged,
                     time_ns: e.time_ns,
                     wall_ns: e.header.publish_wall_ns,

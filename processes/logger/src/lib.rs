@@ -147,6 +147,8 @@ pub struct SequenceGaps {
     last: Option<(u32, u64)>,
     /// Samples lost so far.
     pub lost: u64,
+    /// Samples received that did not decode (a byte naming no value), dropped.
+    pub rejected: u64,
 }
 
 impl SequenceGaps {

@@ -80,6 +80,10 @@ macro_rules! bus {
             fn samples_lost(&self) -> u64 {
                 0 $(+ self.$field.1.lost)*
             }
+
+            fn samples_rejected(&self) -> u64 {
+                0 $(+ self.$field.1.rejected)*
+            }
         }
     };
 }
@@ -115,8 +119,13 @@ fn receive<T: Wire>(
         let payload: &T = &sample;
         let h = *payload.header();
         gaps.observe(h.publisher_pid, h.sequence);
-        queue.push_back(Sample::new(h.step, h.origin_timestamp_ns, payload.decode()));
-        latest = Some(h.step);
+        match payload.decode() {
+            Ok(value) => {
+                queue.push_back(Sample::new(h.step, h.origin_timestamp_ns, value));
+                latest = Some(h.step);
+            }
+            Err(_) => gaps.rejected += 1,
+        }
     }
     latest
 }
@@ -138,14 +147,14 @@ impl SupervisorEvents {
                         role.name(),
                         now.restarts
                     )
-                } else if now.supervised() == Supervised::GivenUp
-                    && was.supervised() != Supervised::GivenUp
+                } else if now.supervised() == Ok(Supervised::GivenUp)
+                    && was.supervised() != Ok(Supervised::GivenUp)
                 {
                     format!("gave up on rtflight-{}", role.name())
                 } else {
                     continue;
                 };
-                let level = if now.supervised() == Supervised::GivenUp {
+                let level = if now.supervised() == Ok(Supervised::GivenUp) {
                     Level::Error
                 } else {
                     Level::Warning
@@ -394,13 +403,14 @@ fn run() -> Result<(), String> {
     );
     let bytes = shared.file_bytes.load(Ordering::Relaxed);
     eprintln!(
-        "rtflight-logger: {}: {:.1} MB, {} messages; dropped {} bytes in {} dropouts, {} samples lost before reading{}",
+        "rtflight-logger: {}: {:.1} MB, {} messages; dropped {} bytes in {} dropouts, {} samples lost before reading, {} rejected{}",
         args.log.display(),
         bytes as f64 * 1e-6,
         logger.messages,
         shared.buffer.dropped_bytes(),
         dropouts,
         lost,
+        bus.samples_rejected(),
         if unwritten > 0 {
             format!("; {unwritten} bytes could not be written")
         } else {

@@ -287,9 +287,9 @@ pub struct Config {
     /// `[runtime]`.
     pub runtime: RuntimeSection,
     /// `[runtime.<role>]` placement, indexed by `Role as usize`.
-    pub placements: [Placement; 7],
+    pub placements: [Placement; Role::COUNT],
     /// `[runtime.<role>]` supervision, indexed by `Role as usize`.
-    pub supervision: [Supervision; 7],
+    pub supervision: [Supervision; Role::COUNT],
 }
 
 const SECTIONS: [&str; 15] = [

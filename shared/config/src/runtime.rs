@@ -148,7 +148,7 @@ pub fn default_placement(role: Role) -> Placement {
 }
 
 /// What `[runtime.<role>]` tables say of every role.
-pub type RoleSettings = ([Placement; 7], [Supervision; 7]);
+pub type RoleSettings = ([Placement; Role::COUNT], [Supervision; Role::COUNT]);
 
 /// Reads `[runtime.<role>]` tables: placement (`core` = −1 for none, `priority`,
 /// `busy_poll`) and supervision (`restart`, `restart_backoff_ms`, `max_restarts`,

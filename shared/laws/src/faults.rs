@@ -51,7 +51,7 @@ impl RoleHealth {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct StackHealth {
     /// Per role.
-    pub roles: [RoleHealth; 7],
+    pub roles: [RoleHealth; Role::COUNT],
 }
 
 impl StackHealth {

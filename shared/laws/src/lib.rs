@@ -15,6 +15,7 @@ pub mod geo;
 pub mod math;
 pub mod mission;
 pub mod model;
+pub mod named;
 pub mod schedule;
 mod serde_array;
 pub mod sim;

@@ -15,37 +15,28 @@ use core::fmt;
 
 use serde::{Deserialize, Serialize};
 
-/// One process of the stack.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u8)]
-pub enum Role {
-    /// Simulator: rigid body, motors, sensors.
-    Plant = 0,
-    /// Sensor fusion: angular velocity, attitude, local and global position.
-    Estimator = 1,
-    /// Arming, flight mode, mission progress, land detection.
-    Commander = 2,
-    /// Position controller (mc_pos_control).
-    Position = 3,
-    /// Attitude law and rate law (mc_att_control + mc_rate_control).
-    Attitude = 4,
-    /// Control allocation (control_allocator).
-    Mixer = 5,
-    /// Output stage: disarmed-output enforcement, PWM mapping.
-    Actuator = 6,
+crate::named_enum! {
+    /// One process of the stack.
+    #[derive(Debug, Hash, PartialOrd, Ord)]
+    pub enum Role: "role" as u8 {
+        /// Simulator: rigid body, motors, sensors.
+        Plant = 0 => "plant",
+        /// Sensor fusion: angular velocity, attitude, local and global position.
+        Estimator = 1 => "estimator",
+        /// Arming, flight mode, mission progress, land detection.
+        Commander = 2 => "commander",
+        /// Position controller (mc_pos_control).
+        Position = 3 => "position",
+        /// Attitude law and rate law (mc_att_control + mc_rate_control).
+        Attitude = 4 => "attitude",
+        /// Control allocation (control_allocator).
+        Mixer = 5 => "mixer",
+        /// Output stage: disarmed-output enforcement, PWM mapping.
+        Actuator = 6 => "actuator",
+    }
 }
 
 impl Role {
-    /// Every role.
-    pub const ALL: [Role; 7] = [
-        Role::Plant,
-        Role::Estimator,
-        Role::Commander,
-        Role::Position,
-        Role::Attitude,
-        Role::Mixer,
-        Role::Actuator,
-    ];
     /// The order in which roles run within one physics step, after the plant has published
     /// the step's sensor samples.
     pub const CAUSAL_ORDER: [Role; 6] = [
@@ -63,24 +54,6 @@ impl Role {
             .iter()
             .position(|r| *r == self)
             .map_or(0, |i| i + 1)
-    }
-
-    /// Lower-case name, as used in process names (`rtflight-<name>`) and topic paths.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Role::Plant => "plant",
-            Role::Estimator => "estimator",
-            Role::Commander => "commander",
-            Role::Position => "position",
-            Role::Attitude => "attitude",
-            Role::Mixer => "mixer",
-            Role::Actuator => "actuator",
-        }
-    }
-
-    /// The role with this name.
-    pub fn from_name(name: &str) -> Option<Role> {
-        Role::ALL.into_iter().find(|r| r.name() == name)
     }
 
     /// The topic whose arrival starts this role's step (`None` for the plant, which is paced
@@ -155,12 +128,6 @@ const ACTUATOR_INPUTS: &[Input] = &[
     input(Topic::VehicleStatus, 0),
 ];
 
-impl fmt::Display for Role {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
 /// A scheduled input of a role.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Input {
@@ -170,65 +137,46 @@ pub struct Input {
     pub lag: u8,
 }
 
-/// The data flowing between roles.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u8)]
-pub enum Topic {
-    /// Gyro + accelerometer (plant, every step).
-    Imu = 0,
-    /// Barometer.
-    Baro = 1,
-    /// Magnetometer.
-    Mag = 2,
-    /// GPS fix.
-    Gps = 3,
-    /// Simulator ground truth (plant, every step).
-    GroundTruth = 4,
-    /// Filtered angular velocity and its derivative (PX4 `vehicle_angular_velocity`).
-    AngularVelocity = 5,
-    /// Attitude estimate (PX4 `vehicle_attitude`).
-    Attitude = 6,
-    /// Local position/velocity estimate (PX4 `vehicle_local_position`).
-    LocalPosition = 7,
-    /// Global position estimate (PX4 `vehicle_global_position`).
-    GlobalPosition = 8,
-    /// Arming, flight mode, land detection, mission progress (PX4 `vehicle_status` + friends).
-    VehicleStatus = 9,
-    /// Mission setpoint triplet (PX4 `position_setpoint_triplet`).
-    PositionSetpoint = 10,
-    /// Attitude setpoint (PX4 `vehicle_attitude_setpoint`).
-    AttitudeSetpoint = 11,
-    /// Torque and thrust setpoints (PX4 `vehicle_torque_setpoint` + `vehicle_thrust_setpoint`).
-    TorqueThrustSetpoint = 12,
-    /// Allocator status with unallocated torque (PX4 `control_allocator_status`).
-    AllocatorStatus = 13,
-    /// Normalised motor commands (PX4 `actuator_motors`).
-    MotorCommands = 14,
-    /// Output values sent to the ESCs (PX4 `actuator_outputs`).
-    ActuatorOutputs = 15,
+crate::named_enum! {
+    /// The data flowing between roles.
+    #[derive(Debug, Hash, PartialOrd, Ord)]
+    pub enum Topic: "topic" as u8 {
+        /// Gyro + accelerometer (plant, every step).
+        Imu = 0 => "imu",
+        /// Barometer.
+        Baro = 1 => "baro",
+        /// Magnetometer.
+        Mag = 2 => "mag",
+        /// GPS fix.
+        Gps = 3 => "gps",
+        /// Simulator ground truth (plant, every step).
+        GroundTruth = 4 => "ground_truth",
+        /// Filtered angular velocity and its derivative (PX4 `vehicle_angular_velocity`).
+        AngularVelocity = 5 => "angular_velocity",
+        /// Attitude estimate (PX4 `vehicle_attitude`).
+        Attitude = 6 => "attitude",
+        /// Local position/velocity estimate (PX4 `vehicle_local_position`).
+        LocalPosition = 7 => "local_position",
+        /// Global position estimate (PX4 `vehicle_global_position`).
+        GlobalPosition = 8 => "global_position",
+        /// Arming, flight mode, land detection, mission progress (PX4 `vehicle_status` + friends).
+        VehicleStatus = 9 => "vehicle_status",
+        /// Mission setpoint triplet (PX4 `position_setpoint_triplet`).
+        PositionSetpoint = 10 => "position_setpoint",
+        /// Attitude setpoint (PX4 `vehicle_attitude_setpoint`).
+        AttitudeSetpoint = 11 => "attitude_setpoint",
+        /// Torque and thrust setpoints (PX4 `vehicle_torque_setpoint` + `vehicle_thrust_setpoint`).
+        TorqueThrustSetpoint = 12 => "torque_thrust_setpoint",
+        /// Allocator status with unallocated torque (PX4 `control_allocator_status`).
+        AllocatorStatus = 13 => "allocator_status",
+        /// Normalised motor commands (PX4 `actuator_motors`).
+        MotorCommands = 14 => "motor_commands",
+        /// Output values sent to the ESCs (PX4 `actuator_outputs`).
+        ActuatorOutputs = 15 => "actuator_outputs",
+    }
 }
 
 impl Topic {
-    /// Every topic.
-    pub const ALL: [Topic; 16] = [
-        Topic::Imu,
-        Topic::Baro,
-        Topic::Mag,
-        Topic::Gps,
-        Topic::GroundTruth,
-        Topic::AngularVelocity,
-        Topic::Attitude,
-        Topic::LocalPosition,
-        Topic::GlobalPosition,
-        Topic::VehicleStatus,
-        Topic::PositionSetpoint,
-        Topic::AttitudeSetpoint,
-        Topic::TorqueThrustSetpoint,
-        Topic::AllocatorStatus,
-        Topic::MotorCommands,
-        Topic::ActuatorOutputs,
-    ];
-
     /// The role that publishes this topic.
     pub const fn producer(self) -> Role {
         match self {
@@ -245,28 +193,6 @@ impl Topic {
         }
     }
 
-    /// Lower-case name, used in service names.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Topic::Imu => "imu",
-            Topic::Baro => "baro",
-            Topic::Mag => "mag",
-            Topic::Gps => "gps",
-            Topic::GroundTruth => "ground_truth",
-            Topic::AngularVelocity => "angular_velocity",
-            Topic::Attitude => "attitude",
-            Topic::LocalPosition => "local_position",
-            Topic::GlobalPosition => "global_position",
-            Topic::VehicleStatus => "vehicle_status",
-            Topic::PositionSetpoint => "position_setpoint",
-            Topic::AttitudeSetpoint => "attitude_setpoint",
-            Topic::TorqueThrustSetpoint => "torque_thrust_setpoint",
-            Topic::AllocatorStatus => "allocator_status",
-            Topic::MotorCommands => "motor_commands",
-            Topic::ActuatorOutputs => "actuator_outputs",
-        }
-    }
-
     /// `true` if `role` consumes this topic on its schedule.
     pub fn is_consumed_by(self, role: Role) -> bool {
         role.inputs().iter().any(|i| i.topic == self)
@@ -278,12 +204,6 @@ impl Topic {
     /// woke the attitude process on every step for nothing).
     pub fn wakes(self, role: Role) -> bool {
         role.inputs().iter().any(|i| i.topic == self && i.lag == 0)
-    }
-}
-
-impl fmt::Display for Topic {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
     }
 }
 

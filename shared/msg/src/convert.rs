@@ -80,9 +80,9 @@ macro_rules! wire {
             fn encode(header: Header, $v: &$value) -> Self {
                 Self { header, $($efield: $eexpr,)* }
             }
-            fn decode(&self) -> $value {
+            fn decode(&self) -> Result<$value, crate::UnknownByte> {
                 let $s = self;
-                $decode
+                Ok($decode)
             }
         }
     };
@@ -338,7 +338,7 @@ wire! {
     decode(s) {
         LawVehicleStatus {
             armed: s.armed,
-            mode: FlightMode::from_u8(s.mode),
+            mode: FlightMode::try_from(s.mode)?,
             failsafe: s.failsafe,
             land: LandDetected { ground_contact: s.land[0], maybe_landed: s.land[1], landed: s.land[2] },
             mission: MissionProgress {
@@ -358,7 +358,7 @@ wire! {
             },
             command: CommandOutcome {
                 sequence: s.command_sequence,
-                result: CommandResult::from_u8(s.command_result),
+                result: CommandResult::try_from(s.command_result)?,
             },
             armable: s.armable,
         }
@@ -404,10 +404,10 @@ fn entry(p: &LawPositionSetpoint) -> PositionSetpointEntry {
     }
 }
 
-fn from_entry(e: &PositionSetpointEntry) -> LawPositionSetpoint {
-    LawPositionSetpoint {
+fn from_entry(e: &PositionSetpointEntry) -> Result<LawPositionSetpoint, crate::UnknownByte> {
+    Ok(LawPositionSetpoint {
         valid: e.valid,
-        kind: SetpointKind::from_u8(e.kind),
+        kind: SetpointKind::try_from(e.kind)?,
         position: to_v3(&e.position),
         lat: e.lat,
         lon: e.lon,
@@ -415,7 +415,7 @@ fn from_entry(e: &PositionSetpointEntry) -> LawPositionSetpoint {
         yaw: e.yaw,
         acceptance_radius: e.acceptance_radius,
         cruise_speed: e.cruise_speed,
-    }
+    })
 }
 
 wire! {
@@ -427,9 +427,9 @@ wire! {
     encode(v) { entries: [entry(&v.previous), entry(&v.current), entry(&v.next)] }
     decode(s) {
         PositionSetpointTriplet {
-            previous: from_entry(&s.entries[0]),
-            current: from_entry(&s.entries[1]),
-            next: from_entry(&s.entries[2]),
+            previous: from_entry(&s.entries[0])?,
+            current: from_entry(&s.entries[1])?,
+            next: from_entry(&s.entries[2])?,
         }
     }
 }
@@ -492,15 +492,15 @@ impl Wire for LocalPositionSetpoint {
             yawspeed: v.yawspeed,
         }
     }
-    fn decode(&self) -> Self::Value {
-        Self::Value {
+    fn decode(&self) -> Result<Self::Value, crate::UnknownByte> {
+        Ok(Self::Value {
             position: to_v3(&self.position),
             velocity: to_v3(&self.velocity),
             acceleration: to_v3(&self.acceleration),
             thrust: to_v3(&self.thrust),
             yaw: self.yaw,
             yawspeed: self.yawspeed,
-        }
+        })
     }
 }
 

@@ -2,14 +2,14 @@
 //! the operator (`mission`, history 1, so a restarted commander or endpoint finds it), and
 //! in-flight gain changes (`tuning`, history 1). Both are their own values, fixed size.
 
-use super::{Header, Shape, self_valued_wire};
+use super::{Header, Shape, UnknownByte, self_valued_wire};
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::control::attitude_control::AttitudeControlParams;
 use rtflight_laws::control::rate_control::RateControlParams;
 use rtflight_laws::math::Vec3;
 use rtflight_laws::mission::mavlink_items::RawItem;
 use rtflight_laws::mission::{
-    Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionError, MissionItem,
+    Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionError, MissionItem, MissionProblem,
 };
 use rtflight_laws::stages::Tuning;
 
@@ -123,7 +123,7 @@ pub struct MissionPlan {
     pub raw: [WireRawItem; MAX_MISSION_ITEMS],
 }
 
-self_valued_wire!(MissionPlan, "mission", PLAN_READERS);
+self_valued_wire!(MissionPlan, "mission", PLAN_READERS, checked);
 
 impl MissionPlan {
     /// The plan of mission `mission`, uploaded as `raw`, with identity `id`.
@@ -167,10 +167,22 @@ impl MissionPlan {
         let n = usize::from(self.count).min(MAX_MISSION_ITEMS);
         let mut items =
             [MissionItem::new(ItemKind::Waypoint, Horizontal::Here, f32::NAN); MAX_MISSION_ITEMS];
-        for (out, w) in items.iter_mut().zip(&self.items[..n]) {
-            *out = law_item(w);
+        for (index, (out, w)) in items.iter_mut().zip(&self.items[..n]).enumerate() {
+            *out = law_item(w).map_err(|(field, e)| MissionError {
+                item: Some(index),
+                field,
+                problem: MissionProblem::UnknownByte(e),
+            })?;
         }
         Mission::new(&items[..n])
+    }
+
+    /// Every enumeration byte of the items in use names a value.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        let n = usize::from(self.count).min(MAX_MISSION_ITEMS);
+        self.items[..n]
+            .iter()
+            .try_for_each(|w| law_item(w).map(|_| ()).map_err(|(_, e)| e))
     }
 
     /// The items as uploaded.
@@ -197,27 +209,17 @@ fn wire_item(item: &MissionItem) -> WireMissionItem {
         hold_time: item.hold_time,
         yaw: item.yaw,
         cruise_speed: item.cruise_speed,
-        kind: match item.kind {
-            ItemKind::Takeoff => 0,
-            ItemKind::Waypoint => 1,
-            ItemKind::Loiter => 2,
-            ItemKind::Land => 3,
-            ItemKind::ReturnToLaunch => 4,
-        },
+        kind: item.kind as u8,
         horizontal,
         reserved: [0; 2],
     }
 }
 
-fn law_item(w: &WireMissionItem) -> MissionItem {
-    let kind = match w.kind {
-        0 => ItemKind::Takeoff,
-        2 => ItemKind::Loiter,
-        3 => ItemKind::Land,
-        4 => ItemKind::ReturnToLaunch,
-        _ => ItemKind::Waypoint,
-    };
+/// The law's item of a wire item; a byte that names nothing is an error with its field.
+fn law_item(w: &WireMissionItem) -> Result<MissionItem, (&'static str, UnknownByte)> {
+    let kind = ItemKind::try_from(w.kind).map_err(|e| ("kind", e))?;
     let horizontal = match w.horizontal {
+        0 => Horizontal::Here,
         1 => Horizontal::Global {
             lat: w.lat,
             lon: w.lon,
@@ -226,9 +228,17 @@ fn law_item(w: &WireMissionItem) -> MissionItem {
             north: w.north,
             east: w.east,
         },
-        _ => Horizontal::Here,
+        byte => {
+            return Err((
+                "horizontal",
+                UnknownByte {
+                    what: "horizontal position kind",
+                    byte,
+                },
+            ));
+        }
     };
-    MissionItem {
+    Ok(MissionItem {
         kind,
         horizontal,
         altitude: w.altitude,
@@ -236,7 +246,7 @@ fn law_item(w: &WireMissionItem) -> MissionItem {
         hold_time: w.hold_time,
         yaw: w.yaw,
         cruise_speed: w.cruise_speed,
-    }
+    })
 }
 
 /// In-flight gain changes ([`Tuning`]).

@@ -28,7 +28,8 @@ pub use variant::Ipc;
 pub use wake::{ALARM_PRIORITY, AlarmScheduling, Wake};
 
 use iceoryx2::prelude::ZeroCopySend;
-use rtflight_laws::schedule::{Role, Topic};
+pub use rtflight_laws::named::{Named, UnknownByte};
+use rtflight_laws::schedule::Topic;
 
 /// Version of every payload layout; part of each service and type name.
 pub const WIRE_VERSION: u32 = 1;
@@ -76,14 +77,22 @@ pub trait Wire: Copy + core::fmt::Debug + ZeroCopySend + 'static {
     fn header(&self) -> &Header;
     /// Builds a payload.
     fn encode(header: Header, value: &Self::Value) -> Self;
-    /// Extracts the value.
-    fn decode(&self) -> Self::Value;
+    /// Extracts the value; a byte that names no value of its enumeration is an error (the
+    /// receiver counts and reports the sample, never reads a default into it).
+    fn decode(&self) -> Result<Self::Value, UnknownByte>;
 }
 
 /// Implements [`Wire`] for an infrastructure payload that is its own value (status,
-/// supervision, checkpoints): no topic, service `$service`, built with `$shape`.
+/// supervision, checkpoints): no topic, service `$service`, built with `$shape`. With
+/// `checked`, decoding calls the payload's `check` (its enumeration bytes must name values).
 macro_rules! self_valued_wire {
+    ($name:ident, $service:literal, $shape:expr, checked) => {
+        $crate::self_valued_wire!(@impl $name, $service, $shape, |s: &$name| s.check());
+    };
     ($name:ident, $service:literal, $shape:expr) => {
+        $crate::self_valued_wire!(@impl $name, $service, $shape, |_: &$name| Ok(()));
+    };
+    (@impl $name:ident, $service:literal, $shape:expr, $check:expr) => {
         impl $crate::Wire for $name {
             type Value = $name;
             const TOPIC: Option<rtflight_laws::schedule::Topic> = None;
@@ -95,8 +104,10 @@ macro_rules! self_valued_wire {
             fn encode(header: $crate::Header, value: &Self) -> Self {
                 Self { header, ..*value }
             }
-            fn decode(&self) -> Self {
-                *self
+            fn decode(&self) -> Result<Self, $crate::UnknownByte> {
+                let check: fn(&Self) -> Result<(), $crate::UnknownByte> = $check;
+                check(self)?;
+                Ok(*self)
             }
         }
     };
@@ -123,10 +134,10 @@ impl Wire for Progress {
     fn encode(header: Header, _: &()) -> Self {
         Self { header }
     }
-    fn decode(&self) {}
+    fn decode(&self) -> Result<(), UnknownByte> {
+        Ok(())
+    }
 }
 
-/// The role a wire role byte names.
-pub fn role_from_u8(v: u8) -> Option<Role> {
-    Role::ALL.into_iter().find(|r| *r as u8 == v)
-}
+#[cfg(test)]
+mod strict_decoding_tests;

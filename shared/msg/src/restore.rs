@@ -66,7 +66,7 @@ impl RestoreEnvelope {
             return Err("not a restore envelope (bad magic)".to_owned());
         }
         let role = r.u8()?;
-        let role = super::role_from_u8(role).ok_or_else(|| format!("unknown role {role}"))?;
+        let role = Role::try_from(role).map_err(|e| e.to_string())?;
         let flags = r.u8()?;
         let checkpoint = if flags & 1 != 0 {
             let params_hash = r.u64()?;
@@ -97,7 +97,7 @@ impl RestoreEnvelope {
         let registers = if flags & 2 != 0 {
             Some(SafetyRegisters {
                 armed: r.u8()? != 0,
-                mode: FlightMode::from_u8(r.u8()?),
+                mode: FlightMode::try_from(r.u8()?).map_err(|e| e.to_string())?,
                 failsafe: r.u8()? != 0,
                 mission_current: r.u16()?,
                 mission_reached: r.u16()?,
@@ -202,5 +202,36 @@ mod tests {
             registers: None,
         };
         assert_eq!(RestoreEnvelope::decode(&empty.encode()).unwrap(), empty);
+    }
+
+    #[test]
+    fn an_envelope_with_an_unknown_role_or_mode_byte_is_refused_with_the_byte_named() {
+        let e = RestoreEnvelope {
+            role: Role::Commander,
+            checkpoint: None,
+            registers: Some(SafetyRegisters {
+                armed: true,
+                mode: FlightMode::Hold,
+                failsafe: false,
+                mission_current: 0,
+                mission_reached: 0,
+            }),
+        };
+        let bytes = e.encode();
+        // magic (8), role, flags, armed, mode.
+        assert_eq!(bytes[8], Role::Commander as u8);
+        assert_eq!(bytes[11], FlightMode::Hold as u8);
+        let mut bad = bytes.clone();
+        bad[8] = 42;
+        assert_eq!(
+            RestoreEnvelope::decode(&bad).unwrap_err(),
+            "42 is not a role on the wire"
+        );
+        let mut bad = bytes;
+        bad[11] = 42;
+        assert_eq!(
+            RestoreEnvelope::decode(&bad).unwrap_err(),
+            "42 is not a flight mode on the wire"
+        );
     }
 }

@@ -1,81 +1,46 @@
 //! Process status: each process publishes its own on `status/<role>` (history 1), the
 //! launcher and `rtflight top` read them.
 
-use super::{Header, self_valued_wire};
+use super::{Header, UnknownByte, self_valued_wire};
 use iceoryx2::prelude::ZeroCopySend;
 
-/// Lifecycle of a process.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum ProcessState {
-    /// Setting up.
-    Starting = 0,
-    /// Every port is up; waiting for the first input (or, for the plant, for "go").
-    Ready = 1,
-    /// Running its loop.
-    Running = 2,
-    /// The plant finished the flight (mission completed or duration reached).
-    Finished = 3,
-    /// Shutting down.
-    Stopping = 4,
-}
-
-impl ProcessState {
-    /// From the wire byte.
-    pub fn from_u8(v: u8) -> Self {
-        match v {
-            1 => Self::Ready,
-            2 => Self::Running,
-            3 => Self::Finished,
-            4 => Self::Stopping,
-            _ => Self::Starting,
-        }
+rtflight_laws::named_enum! {
+    /// Lifecycle of a process.
+    #[derive(Debug)]
+    pub enum ProcessState: "process state" as u8 {
+        /// Setting up.
+        Starting = 0 => "starting",
+        /// Every port is up; waiting for the first input (or, for the plant, for "go").
+        Ready = 1 => "ready",
+        /// Running its loop.
+        Running = 2 => "running",
+        /// The plant finished the flight (mission completed or duration reached).
+        Finished = 3 => "finished",
+        /// Shutting down.
+        Stopping = 4 => "stopping",
     }
 }
 
 /// Number of [`StartupPhase`]s.
-pub const STARTUP_PHASES: usize = 6;
+pub const STARTUP_PHASES: usize = StartupPhase::COUNT;
 
-/// The phases of a process start (faults.md §3), each stamped with CLOCK_MONOTONIC so the
-/// supervisor can tell where a restart spends its time.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum StartupPhase {
-    /// `main` entered (the end of fork/exec and the dynamic loader).
-    Main = 0,
-    /// Configuration and mission parsed.
-    Config = 1,
-    /// Pinning, priority and mlockall applied.
-    Realtime = 2,
-    /// iceoryx2 node created (dead nodes cleaned up).
-    Node = 3,
-    /// Checkpoint restored (or the cold start decided).
-    Restored = 4,
-    /// Every port open: ready for the first trigger.
-    Ready = 5,
-}
-
-impl StartupPhase {
-    /// Every phase, in order.
-    pub const ALL: [StartupPhase; STARTUP_PHASES] = [
-        Self::Main,
-        Self::Config,
-        Self::Realtime,
-        Self::Node,
-        Self::Restored,
-        Self::Ready,
-    ];
-
-    /// Short name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::Main => "exec",
-            Self::Config => "config",
-            Self::Realtime => "realtime",
-            Self::Node => "node",
-            Self::Restored => "restore",
-            Self::Ready => "ready",
-        }
+rtflight_laws::named_enum! {
+    /// The phases of a process start (faults.md §3), each stamped with CLOCK_MONOTONIC so the
+    /// supervisor can tell where a restart spends its time.
+    #[derive(Debug)]
+    pub enum StartupPhase: "start-up phase" as u8 {
+        /// `main` entered (the end of fork/exec and the dynamic loader).
+        Main = 0 => "exec",
+        /// Configuration and mission parsed.
+        Config = 1 => "config",
+        /// Pinning, priority and mlockall applied.
+        Realtime = 2 => "realtime",
+        /// iceoryx2 node created (dead nodes cleaned up).
+        Node = 3 => "node",
+        /// Checkpoint restored (or the cold start decided).
+        Restored = 4 => "restore",
+        /// Every port open: ready for the first trigger.
+        Ready = 5 => "ready",
     }
 }
 
@@ -112,6 +77,9 @@ pub struct ProcessStatus {
     pub position: [f64; 3],
     /// When each start-up phase ended, CLOCK_MONOTONIC [ns] (0: not reached).
     pub phases_ns: [u64; STARTUP_PHASES],
+    /// Samples its inputs received that did not decode (a byte naming no value of its
+    /// enumeration): counted and dropped, never read as a default.
+    pub rejected_samples: u64,
     /// Revision of the ground station's gain changes the stage applied (0: none).
     pub tuning_revision: u32,
     /// `ProcessState as u8`.
@@ -142,6 +110,7 @@ impl ProcessStatus {
             max_altitude_m: 0.0,
             position: [0.0; 3],
             phases_ns: [0; STARTUP_PHASES],
+            rejected_samples: 0,
             tuning_revision: 0,
             state: state as u8,
             rt_applied: 0,
@@ -150,13 +119,18 @@ impl ProcessStatus {
         }
     }
 
-    /// The lifecycle state.
-    pub fn process_state(&self) -> ProcessState {
-        ProcessState::from_u8(self.state)
+    /// The lifecycle state (a received status has been [checked](Self::check)).
+    pub fn process_state(&self) -> Result<ProcessState, UnknownByte> {
+        ProcessState::try_from(self.state)
+    }
+
+    /// Every enumeration byte names a value.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        self.process_state().map(|_| ())
     }
 }
 
-self_valued_wire!(ProcessStatus, "status", crate::Shape::LATEST_VALUE);
+self_valued_wire!(ProcessStatus, "status", crate::Shape::LATEST_VALUE, checked);
 
 /// The flight logger's figures (`logger/status`, history 1), every 100 ms and when it ends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
@@ -187,4 +161,21 @@ pub struct LoggerStatus {
     pub reserved: [u8; 6],
 }
 
-self_valued_wire!(LoggerStatus, "logger/status", crate::Shape::FEW_READERS);
+impl LoggerStatus {
+    /// The logger's lifecycle state (a received status has been [checked](Self::check)).
+    pub fn process_state(&self) -> Result<ProcessState, UnknownByte> {
+        ProcessState::try_from(self.state)
+    }
+
+    /// Every enumeration byte names a value.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        self.process_state().map(|_| ())
+    }
+}
+
+self_valued_wire!(
+    LoggerStatus,
+    "logger/status",
+    crate::Shape::FEW_READERS,
+    checked
+);

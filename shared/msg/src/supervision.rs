@@ -3,7 +3,7 @@
 //! down at which step, and its kill/respawn requests in deterministic fault injection),
 //! failsafe transition events, and stage checkpoints for warm restarts.
 
-use super::{Header, Shape, Wire, self_valued_wire};
+use super::{Header, Shape, UnknownByte, Wire, self_valued_wire};
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::faults::{RoleHealth, StackHealth as LawStackHealth};
 use rtflight_laws::schedule::{Role, Topic};
@@ -32,44 +32,21 @@ pub fn heartbeat_suffix(role: Role) -> String {
     format!("heartbeat/{}", role.name())
 }
 
-/// Where a role stands, as the supervisor sees it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[repr(u8)]
-pub enum Supervised {
-    /// Spawned, not ready yet.
-    #[default]
-    Starting = 0,
-    /// Ready or running.
-    Up = 1,
-    /// A fault was injected (the signal is sent; a stopped process is still alive).
-    Faulted = 2,
-    /// Dead, reaped and cleaned up; waiting to be respawned.
-    Down = 3,
-    /// Past its restart limit (or policy `never`): it stays down.
-    GivenUp = 4,
-}
-
-impl Supervised {
-    /// From the wire byte.
-    pub fn from_u8(v: u8) -> Self {
-        match v {
-            1 => Self::Up,
-            2 => Self::Faulted,
-            3 => Self::Down,
-            4 => Self::GivenUp,
-            _ => Self::Starting,
-        }
-    }
-
-    /// Lower-case name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::Starting => "starting",
-            Self::Up => "up",
-            Self::Faulted => "faulted",
-            Self::Down => "down",
-            Self::GivenUp => "given up",
-        }
+rtflight_laws::named_enum! {
+    /// Where a role stands, as the supervisor sees it.
+    #[derive(Debug, Default)]
+    pub enum Supervised: "supervision state" as u8 {
+        /// Spawned, not ready yet.
+        #[default]
+        Starting = 0 => "starting",
+        /// Ready or running.
+        Up = 1 => "up",
+        /// A fault was injected (the signal is sent; a stopped process is still alive).
+        Faulted = 2 => "faulted",
+        /// Dead, reaped and cleaned up; waiting to be respawned.
+        Down = 3 => "down",
+        /// Past its restart limit (or policy `never`): it stays down.
+        GivenUp = 4 => "given up",
     }
 }
 
@@ -90,9 +67,9 @@ pub struct RoleSupervision {
 }
 
 impl RoleSupervision {
-    /// The state.
-    pub fn supervised(&self) -> Supervised {
-        Supervised::from_u8(self.state)
+    /// The state (a received [`SupervisorState`] has been [checked](SupervisorState::check)).
+    pub fn supervised(&self) -> Result<Supervised, UnknownByte> {
+        Supervised::try_from(self.state)
     }
 }
 
@@ -107,7 +84,7 @@ pub struct SupervisorState {
     /// Increments with every change of any role's state.
     pub generation: u64,
     /// Per role, indexed by `Role as usize`.
-    pub roles: [RoleSupervision; 7],
+    pub roles: [RoleSupervision; Role::COUNT],
     /// SAFETY-CRITICAL: the supervisor has given up on the commander, so nobody can land and
     /// disarm the vehicle: the actuator must output disarmed values.
     pub disarm: bool,
@@ -124,15 +101,27 @@ impl SupervisorState {
         &self.roles[role as usize]
     }
 
+    /// The state of `role` (a received state has been [checked](Self::check)).
+    pub fn supervised(&self, role: Role) -> Result<Supervised, UnknownByte> {
+        self.role(role).supervised()
+    }
+
     /// `true` if the supervisor has given up on any role.
     pub fn any_given_up(&self) -> bool {
         self.roles
             .iter()
-            .any(|r| r.supervised() == Supervised::GivenUp)
+            .any(|r| r.supervised() == Ok(Supervised::GivenUp))
+    }
+
+    /// Every enumeration byte names a value.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        self.roles
+            .iter()
+            .try_for_each(|r| r.supervised().map(|_| ()))
     }
 }
 
-self_valued_wire!(SupervisorState, "supervisor", Shape::LATEST_VALUE);
+self_valued_wire!(SupervisorState, "supervisor", Shape::LATEST_VALUE, checked);
 
 /// A fault injected at a step: what the plant asks the supervisor to do before it publishes
 /// the step (lockstep fault injection, faults.md §5).
@@ -149,46 +138,33 @@ pub struct PlannedFault {
     pub reserved: [u8; 6],
 }
 
-/// How a fault is injected.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[repr(u8)]
-pub enum FaultSignal {
-    /// SIGKILL: a crash.
-    #[default]
-    Kill = 0,
-    /// SIGSTOP: a hang, found by the liveness deadline.
-    Stop = 1,
-    /// SIGSEGV: a crash by a fault.
-    Segv = 2,
+impl PlannedFault {
+    /// The role to fault.
+    pub fn target(&self) -> Result<Role, UnknownByte> {
+        Role::try_from(self.role)
+    }
+
+    /// How.
+    pub fn fault_signal(&self) -> Result<FaultSignal, UnknownByte> {
+        FaultSignal::try_from(self.signal)
+    }
+}
+
+rtflight_laws::named_enum! {
+    /// How a fault is injected (`rtflight chaos --signal`).
+    #[derive(Debug, Default)]
+    pub enum FaultSignal: "fault signal" as u8 {
+        /// SIGKILL: a crash.
+        #[default]
+        Kill = 0 => "kill",
+        /// SIGSTOP: a hang, found by the liveness deadline.
+        Stop = 1 => "stop",
+        /// SIGSEGV: a crash by a fault.
+        Segv = 2 => "segv",
+    }
 }
 
 impl FaultSignal {
-    /// Every signal.
-    pub const ALL: [FaultSignal; 3] = [Self::Kill, Self::Stop, Self::Segv];
-
-    /// From the wire byte.
-    pub fn from_u8(v: u8) -> Self {
-        match v {
-            1 => Self::Stop,
-            2 => Self::Segv,
-            _ => Self::Kill,
-        }
-    }
-
-    /// The command-line spelling.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::Kill => "kill",
-            Self::Stop => "stop",
-            Self::Segv => "segv",
-        }
-    }
-
-    /// From the command-line spelling.
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|s| s.name() == name)
-    }
-
     /// The POSIX signal number.
     pub fn number(self) -> i32 {
         match self {
@@ -271,13 +247,18 @@ impl Wire for Go {
             faults: value.faults,
         }
     }
-    fn decode(&self) -> GoCommand {
-        GoCommand {
+    fn decode(&self) -> Result<GoCommand, UnknownByte> {
+        let go = GoCommand {
             max_steps: self.max_steps,
             downtime_steps: self.downtime_steps,
             fault_count: (self.fault_count as usize).min(MAX_PLANNED_FAULTS),
             faults: self.faults,
+        };
+        for f in go.faults() {
+            f.target()?;
+            f.fault_signal()?;
         }
+        Ok(go)
     }
 }
 
@@ -312,7 +293,7 @@ pub struct StackHealthMsg {
     /// Header (`step`: the step this health holds for).
     pub header: Header,
     /// Per role, indexed by `Role as usize`.
-    pub roles: [RoleHealthWire; 7],
+    pub roles: [RoleHealthWire; Role::COUNT],
 }
 
 /// What [`StackHealthMsg`] carries.
@@ -321,9 +302,9 @@ pub struct StackHealthValue {
     /// Which roles are up.
     pub health: LawStackHealth,
     /// Roles the plant asks to fault now, with the signal.
-    pub kill_requests: [Option<FaultSignal>; 7],
+    pub kill_requests: [Option<FaultSignal>; Role::COUNT],
     /// Roles the plant asks to respawn now.
-    pub respawn_requests: [bool; 7],
+    pub respawn_requests: [bool; Role::COUNT],
 }
 
 const NEVER: u64 = u64::MAX;
@@ -336,7 +317,7 @@ impl Wire for StackHealthMsg {
         &self.header
     }
     fn encode(header: Header, v: &StackHealthValue) -> Self {
-        let mut roles = [RoleHealthWire::default(); 7];
+        let mut roles = [RoleHealthWire::default(); Role::COUNT];
         for (i, r) in roles.iter_mut().enumerate() {
             let h = v.health.roles[i];
             *r = RoleHealthWire {
@@ -351,7 +332,7 @@ impl Wire for StackHealthMsg {
         }
         Self { header, roles }
     }
-    fn decode(&self) -> StackHealthValue {
+    fn decode(&self) -> Result<StackHealthValue, UnknownByte> {
         let step = |s: u64| (s != NEVER).then_some(s);
         let mut v = StackHealthValue::default();
         for (i, r) in self.roles.iter().enumerate() {
@@ -360,52 +341,32 @@ impl Wire for StackHealthMsg {
                 down_step: step(r.down_step),
                 up_step: step(r.up_step),
             };
-            v.kill_requests[i] = r.kill_request.then(|| FaultSignal::from_u8(r.signal));
+            v.kill_requests[i] = if r.kill_request {
+                Some(FaultSignal::try_from(r.signal)?)
+            } else {
+                None
+            };
             v.respawn_requests[i] = r.respawn_request;
         }
-        v
+        Ok(v)
     }
 }
 
-/// What went into or out of a failsafe.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum FailsafeKind {
-    /// An input went stale (its samples are withheld, the stage's failsafe for it applies);
-    /// `FailsafeEvent::topic` names it.
-    InputStale = 0,
-    /// Actuator: outputs the disarmed values because the motor commands stopped.
-    OutputsDisarmed = 1,
-    /// Attitude: level at the current heading, slow descent (no attitude setpoint).
-    LevelDescent = 2,
-    /// Position: the law rejected its input; last valid or failsafe setpoint.
-    PositionFallback = 3,
-    /// Commander: a failsafe forced the flight mode (land).
-    FailsafeMode = 4,
-}
-
-impl FailsafeKind {
-    /// From the wire byte.
-    pub fn from_u8(v: u8) -> Option<Self> {
-        Some(match v {
-            0 => Self::InputStale,
-            1 => Self::OutputsDisarmed,
-            2 => Self::LevelDescent,
-            3 => Self::PositionFallback,
-            4 => Self::FailsafeMode,
-            _ => return None,
-        })
-    }
-
-    /// Short name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::InputStale => "input stale",
-            Self::OutputsDisarmed => "outputs disarmed",
-            Self::LevelDescent => "level descent",
-            Self::PositionFallback => "position fallback",
-            Self::FailsafeMode => "failsafe mode",
-        }
+rtflight_laws::named_enum! {
+    /// What went into or out of a failsafe.
+    #[derive(Debug)]
+    pub enum FailsafeKind: "failsafe kind" as u8 {
+        /// An input went stale (its samples are withheld, the stage's failsafe for it applies);
+        /// `FailsafeEvent::topic` names it.
+        InputStale = 0 => "input stale",
+        /// Actuator: outputs the disarmed values because the motor commands stopped.
+        OutputsDisarmed = 1 => "outputs disarmed",
+        /// Attitude: level at the current heading, slow descent (no attitude setpoint).
+        LevelDescent = 2 => "level descent",
+        /// Position: the law rejected its input; last valid or failsafe setpoint.
+        PositionFallback = 3 => "position fallback",
+        /// Commander: a failsafe forced the flight mode (land).
+        FailsafeMode = 4 => "failsafe mode",
     }
 }
 
@@ -428,7 +389,28 @@ pub struct FailsafeEvent {
     pub reserved: [u8; 5],
 }
 
-self_valued_wire!(FailsafeEvent, "events", Shape::QUEUE);
+impl FailsafeEvent {
+    /// What went into or out of a failsafe (a received event has been [checked](Self::check)).
+    pub fn failsafe_kind(&self) -> Result<FailsafeKind, UnknownByte> {
+        FailsafeKind::try_from(self.kind)
+    }
+
+    /// The stale input, for [`FailsafeKind::InputStale`] (255: none).
+    pub fn stale_topic(&self) -> Result<Option<Topic>, UnknownByte> {
+        match self.topic {
+            u8::MAX => Ok(None),
+            byte => Topic::try_from(byte).map(Some),
+        }
+    }
+
+    /// Every enumeration byte names a value.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        self.failsafe_kind()?;
+        self.stale_topic().map(|_| ())
+    }
+}
+
+self_valued_wire!(FailsafeEvent, "events", Shape::QUEUE, checked);
 
 /// Service suffix of the per-role failsafe events.
 pub fn events_suffix(role: Role) -> String {
@@ -459,9 +441,19 @@ pub struct Checkpoint {
     pub state: [u8; MAX_CHECKPOINT_BYTES],
 }
 
-self_valued_wire!(Checkpoint, "checkpoint", Shape::FEW_READERS);
+self_valued_wire!(Checkpoint, "checkpoint", Shape::FEW_READERS, checked);
 
 impl Checkpoint {
+    /// The role whose stage state this is.
+    pub fn stage_role(&self) -> Result<Role, UnknownByte> {
+        Role::try_from(self.role)
+    }
+
+    /// Every enumeration byte names a value.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        self.stage_role().map(|_| ())
+    }
+
     /// The encoded state.
     pub fn bytes(&self) -> &[u8] {
         &self.state[..(self.len as usize).min(MAX_CHECKPOINT_BYTES)]

@@ -29,7 +29,7 @@ const POLL_NS: u64 = 50_000_000;
 /// Status publication period (wall) [ns].
 pub const STATUS_PERIOD_NS: u64 = 100_000_000;
 /// Stage failsafe kinds a step may report.
-const STAGE_FAILSAFES: usize = 5;
+const STAGE_FAILSAFES: usize = FailsafeKind::COUNT;
 
 /// What the stage sees of the step it runs.
 pub struct StepContext<'a> {
@@ -517,10 +517,8 @@ impl Process {
                     } else {
                         last_sent = None;
                     }
-                    for (kind, slot) in failsafes.iter_mut().enumerate() {
-                        if let Some(active) = slot.take()
-                            && let Some(kind) = FailsafeKind::from_u8(kind as u8)
-                        {
+                    for (kind, slot) in FailsafeKind::ALL.into_iter().zip(failsafes.iter_mut()) {
+                        if let Some(active) = slot.take() {
                             supervision.stage_failsafe(kind, active, k, now_ns);
                         }
                     }
@@ -579,10 +577,8 @@ impl Process {
                 if let Some(h) = last_sent.take() {
                     supervision.output_published(h.publish_wall_ns);
                 }
-                for (kind, slot) in failsafes.iter_mut().enumerate() {
-                    if let Some(active) = slot.take()
-                        && let Some(kind) = FailsafeKind::from_u8(kind as u8)
-                    {
+                for (kind, slot) in FailsafeKind::ALL.into_iter().zip(failsafes.iter_mut()) {
+                    if let Some(active) = slot.take() {
                         supervision.stage_failsafe(kind, active, k, now_wall);
                     }
                 }
@@ -746,6 +742,9 @@ mod tests {
         }
         fn is_stale(&self) -> bool {
             false
+        }
+        fn rejected(&self) -> (u64, Option<rtflight_msg::UnknownByte>) {
+            (0, None)
         }
     }
 

@@ -15,7 +15,7 @@ use crate::supervision::SupervisionPorts;
 use rtflight_laws::faults::StackHealth;
 use rtflight_laws::schedule::Role;
 use rtflight_msg as msg;
-use rtflight_msg::{FaultSignal, GoCommand, IpcError, StackHealthValue, Supervised};
+use rtflight_msg::{GoCommand, IpcError, StackHealthValue, Supervised};
 use std::rc::Rc;
 use std::time::Duration;
 
@@ -27,7 +27,7 @@ pub struct LockstepFaults {
     value: StackHealthValue,
     plan: Box<GoCommand>,
     next_fault: usize,
-    rejoin_at: [Option<u64>; 7],
+    rejoin_at: [Option<u64>; Role::COUNT],
     published: Option<(u64, StackHealthValue)>,
     output: Output<msg::StackHealthMsg>,
     supervisor: Input<msg::SupervisorState>,
@@ -46,7 +46,7 @@ impl LockstepFaults {
             value: StackHealthValue::default(),
             plan: Box::new(GoCommand::new(0)),
             next_fault: 0,
-            rejoin_at: [None; 7],
+            rejoin_at: [None; Role::COUNT],
             published: None,
             output: p.output()?,
             supervisor: p.subscribe()?,
@@ -75,7 +75,7 @@ impl LockstepFaults {
     fn supervised(&self, role: Role) -> Option<Supervised> {
         self.supervisor
             .latest_received()
-            .map(|s| s.value.role(role).supervised())
+            .and_then(|s| s.value.supervised(role).ok())
     }
 
     fn publish(&mut self, step: u64) {
@@ -136,13 +136,14 @@ impl LockstepFaults {
                 break;
             }
             self.next_fault += 1;
-            let Some(role) = msg::role_from_u8(f.role) else {
+            // The plan was checked when it was decoded.
+            let (Ok(role), Ok(signal)) = (f.target(), f.fault_signal()) else {
                 continue;
             };
             if f.step < step || role == Role::Plant || !self.value.health.up(role) {
                 continue;
             }
-            self.value.kill_requests[role as usize] = Some(FaultSignal::from_u8(f.signal));
+            self.value.kill_requests[role as usize] = Some(signal);
             self.publish(step);
             let done =
                 self.wait_until(p, sup, step, |s| s.supervised(role) != Some(Supervised::Up));

@@ -568,6 +568,8 @@ pub fn subscribe_standalone<T: Wire>(
         stale: Cell::new(false),
         received: Cell::new(0),
         stale_events: Cell::new(0),
+        rejected: Cell::new(0),
+        last_rejection: Cell::new(None),
     };
     // Establish the connection now (a subscriber that never received is skipped).
     input.drain();
@@ -592,6 +594,8 @@ pub struct Input<T: Wire> {
     stale: Cell<bool>,
     received: Cell<u64>,
     stale_events: Cell<u64>,
+    rejected: Cell<u64>,
+    last_rejection: Cell<Option<rtflight_msg::UnknownByte>>,
 }
 
 /// What the harness needs of any input, whatever its type.
@@ -619,6 +623,9 @@ pub trait InputPort {
     fn stale_events(&self) -> u64;
     /// `true` while the input is stale (its samples withheld).
     fn is_stale(&self) -> bool;
+    /// Samples that did not decode (dropped, the latest value kept), and why the last one
+    /// did not.
+    fn rejected(&self) -> (u64, Option<rtflight_msg::UnknownByte>);
 }
 
 impl<T: Wire> Input<T> {
@@ -660,13 +667,21 @@ impl<T: Wire> InputPort for Input<T> {
             let payload: &T = &sample;
             let received_wall_ns = crate::clock::monotonic_ns();
             let header = *payload.header();
-            self.latest.set(Some(Received {
-                header,
-                value: payload.decode(),
-                received_wall_ns,
-            }));
-            self.received.set(self.received.get() + 1);
-            newest = Some((header, received_wall_ns));
+            match payload.decode() {
+                Ok(value) => {
+                    self.latest.set(Some(Received {
+                        header,
+                        value,
+                        received_wall_ns,
+                    }));
+                    self.received.set(self.received.get() + 1);
+                    newest = Some((header, received_wall_ns));
+                }
+                Err(e) => {
+                    self.rejected.set(self.rejected.get() + 1);
+                    self.last_rejection.set(Some(e));
+                }
+            }
         }
         if newest.is_some() {
             self.stale.set(false);
@@ -704,6 +719,9 @@ impl<T: Wire> InputPort for Input<T> {
     }
     fn is_stale(&self) -> bool {
         self.stale.get()
+    }
+    fn rejected(&self) -> (u64, Option<rtflight_msg::UnknownByte>) {
+        (self.rejected.get(), self.last_rejection.get())
     }
 }
 

@@ -362,8 +362,7 @@ pub fn decode(bytes: &[u8]) -> Result<Telemetry, String> {
         return Err("not a telemetry snapshot".to_owned());
     }
     let role_byte = take(1)?[0];
-    let role =
-        rtflight_msg::role_from_u8(role_byte).ok_or_else(|| format!("unknown role {role_byte}"))?;
+    let role = Role::try_from(role_byte).map_err(|e| e.to_string())?;
     let mut u64s = [0u64; 6];
     for v in &mut u64s {
         *v = u64::from_le_bytes(take(8)?.try_into().map_err(|_| "bad counter".to_owned())?);

@@ -34,14 +34,17 @@ pub struct AttitudeSetpoint {
     pub yaw_sp_move_rate: f32,
 }
 
-/// How a thrust vector and a yaw become an attitude setpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub enum AttitudeSetpointConversion {
-    /// PX4's geometric construction (`thrustToAttitude`): body z along −thrust, collective `|thr|`.
-    #[default]
-    Geometric,
-    /// The seed paper's small-angle baseline (paper Eq. 14), see `thrust_to_attitude_linearized`.
-    Linearized,
+crate::named_enum! {
+    /// How a thrust vector and a yaw become an attitude setpoint (`[position]
+    /// attitude_setpoint`, `--attitude-setpoint`).
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    pub enum AttitudeSetpointConversion: "attitude setpoint conversion" {
+        /// PX4's geometric construction (`thrustToAttitude`): body z along −thrust, collective `|thr|`.
+        #[default]
+        Geometric => "geometric",
+        /// The seed paper's small-angle baseline (paper Eq. 14), see `thrust_to_attitude_linearized`.
+        Linearized => "linearized",
+    }
 }
 
 /// Converts a thrust vector [-] (NED) and a yaw setpoint [rad] with the chosen conversion.

@@ -10,32 +10,21 @@ use serde::{Deserialize, Deserializer, Serialize};
 /// Largest number of items a mission may hold.
 pub const MAX_MISSION_ITEMS: usize = 128;
 
-/// What a mission item asks the vehicle to do.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum ItemKind {
-    /// Climb vertically to the item altitude (MAV_CMD_NAV_TAKEOFF).
-    Takeoff,
-    /// Fly to a position, optionally holding there (MAV_CMD_NAV_WAYPOINT, param1 = hold).
-    Waypoint,
-    /// Fly to a position (or stay) and hold for a time (MAV_CMD_NAV_LOITER_TIME).
-    Loiter,
-    /// Descend and land (MAV_CMD_NAV_LAND); the mission ends landed and disarmed.
-    Land,
-    /// Return to launch (MAV_CMD_NAV_RETURN_TO_LAUNCH): the mission ends in the return mode,
-    /// landed at home and disarmed.
-    ReturnToLaunch,
-}
-
-impl ItemKind {
-    /// Lower-case name, as in mission files.
-    pub const fn name(self) -> &'static str {
-        match self {
-            ItemKind::Takeoff => "takeoff",
-            ItemKind::Waypoint => "waypoint",
-            ItemKind::Loiter => "loiter",
-            ItemKind::Land => "land",
-            ItemKind::ReturnToLaunch => "return",
-        }
+crate::named_enum! {
+    /// What a mission item asks the vehicle to do (its name is a mission file's `type`).
+    #[derive(Debug, Serialize, Deserialize)]
+    pub enum ItemKind: "mission item kind" as u8 {
+        /// Climb vertically to the item altitude (MAV_CMD_NAV_TAKEOFF).
+        Takeoff = 0 => "takeoff",
+        /// Fly to a position, optionally holding there (MAV_CMD_NAV_WAYPOINT, param1 = hold).
+        Waypoint = 1 => "waypoint",
+        /// Fly to a position (or stay) and hold for a time (MAV_CMD_NAV_LOITER_TIME).
+        Loiter = 2 => "loiter",
+        /// Descend and land (MAV_CMD_NAV_LAND); the mission ends landed and disarmed.
+        Land = 3 => "land",
+        /// Return to launch (MAV_CMD_NAV_RETURN_TO_LAUNCH): the mission ends in the return mode,
+        /// landed at home and disarmed.
+        ReturnToLaunch = 4 => "return",
     }
 }
 
@@ -136,6 +125,8 @@ pub enum MissionProblem {
     MissingPosition,
     /// A takeoff without an altitude.
     MissingAltitude,
+    /// A wire byte that names no value (a mission from the bus is decoded strictly).
+    UnknownByte(crate::named::UnknownByte),
 }
 
 impl fmt::Display for MissionError {
@@ -167,6 +158,7 @@ impl fmt::Display for MissionProblem {
                 write!(f, "a waypoint needs a position (lat/lon or north/east)")
             }
             MissionProblem::MissingAltitude => write!(f, "a takeoff needs an altitude"),
+            MissionProblem::UnknownByte(e) => write!(f, "{e}"),
         }
     }
 }

@@ -4,33 +4,21 @@
 use crate::math::Vec3;
 use serde::{Deserialize, Serialize};
 
-/// What the current setpoint asks for (PX4 `position_setpoint.type`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[repr(u8)]
-pub enum SetpointKind {
-    /// No mission setpoint: stay on the ground (or hold, if airborne).
-    #[default]
-    Idle = 0,
-    /// Fly to the position.
-    Position = 1,
-    /// Fly to the position and stop there (the paper's steps II–III slow-down applies).
-    Loiter = 2,
-    /// Climb vertically to the altitude.
-    Takeoff = 3,
-    /// Descend vertically at the landing speed.
-    Land = 4,
-}
-
-impl SetpointKind {
-    /// The kind for a wire value; unknown values map to `Idle`.
-    pub fn from_u8(v: u8) -> Self {
-        match v {
-            1 => Self::Position,
-            2 => Self::Loiter,
-            3 => Self::Takeoff,
-            4 => Self::Land,
-            _ => Self::Idle,
-        }
+crate::named_enum! {
+    /// What the current setpoint asks for (PX4 `position_setpoint.type`).
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    pub enum SetpointKind: "setpoint kind" as u8 {
+        /// No mission setpoint: stay on the ground (or hold, if airborne).
+        #[default]
+        Idle = 0 => "idle",
+        /// Fly to the position.
+        Position = 1 => "position",
+        /// Fly to the position and stop there (the paper's steps II–III slow-down applies).
+        Loiter = 2 => "loiter",
+        /// Climb vertically to the altitude.
+        Takeoff = 3 => "takeoff",
+        /// Descend vertically at the landing speed.
+        Land = 4 => "land",
     }
 }
 

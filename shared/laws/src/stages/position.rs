@@ -89,20 +89,24 @@ pub struct PositionStageParams {
     pub yaw_error_max: f32,
 }
 
-/// How the mission flight task turns the setpoint triplet into a trajectory setpoint.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum MissionTrajectory {
-    /// The waypoint itself as the position setpoint, at the speed the seed paper's steps
-    /// I–III allow (cruise, then v1.6.5's linear ramp near a final waypoint).
-    Step,
-    /// PX4 v1.6.5, the seed paper's version: the carrot on the unit sphere along the leg
-    /// (with the feed-forward towards the next leg), steps I–III on the velocity setpoint
-    /// near a stop and v1.7's corner speed near a waypoint passed, then the slew (held to
-    /// 0.5 m/s² while the heading is off); the velocity setpoint feeds the controller.
-    V165,
-    /// Today's PX4 (FlightTaskAuto + PositionSmoothing): a jerk-limited trajectory through the
-    /// waypoints with corner speeds; position, velocity and acceleration feed the controller.
-    Px4,
+crate::named_enum! {
+    /// How the mission flight task turns the setpoint triplet into a trajectory setpoint
+    /// (`[position] trajectory`, a mission file's `trajectory`).
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    pub enum MissionTrajectory: "mission setpoint generation" {
+        /// The waypoint itself as the position setpoint, at the speed the seed paper's steps
+        /// I–III allow (cruise, then v1.6.5's linear ramp near a final waypoint).
+        Step => "step",
+        /// PX4 v1.6.5, the seed paper's version: the carrot on the unit sphere along the leg
+        /// (with the feed-forward towards the next leg), steps I–III on the velocity setpoint
+        /// near a stop and v1.7's corner speed near a waypoint passed, then the slew (held to
+        /// 0.5 m/s² while the heading is off); the velocity setpoint feeds the controller.
+        V165 => "v1.6.5",
+        /// Today's PX4 (FlightTaskAuto + PositionSmoothing): a jerk-limited trajectory through the
+        /// waypoints with corner speeds; position, velocity and acceleration feed the controller.
+        #[default]
+        Px4 => "px4",
+    }
 }
 
 /// Inputs of one position step.

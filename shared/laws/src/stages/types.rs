@@ -29,53 +29,26 @@ impl<T> Sample<T> {
     }
 }
 
-/// The commander's flight mode (a small, table-driven state machine).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[repr(u8)]
-pub enum FlightMode {
-    /// Disarmed.
-    #[default]
-    Standby = 0,
-    /// Armed on the ground, waiting for the mission start.
-    Ready = 1,
-    /// Flying the mission.
-    Mission = 2,
-    /// Mission finished (without a landing): holding the last position.
-    Hold = 3,
-    /// Landing where the vehicle is (commanded or failsafe).
-    Land = 4,
-    /// Climbing over home to the takeoff altitude (MAV_CMD_NAV_TAKEOFF), then holding.
-    Takeoff = 5,
-    /// Returning to launch: climb to RTL_RETURN_ALT, fly home, descend and land
-    /// (MAV_CMD_NAV_RETURN_TO_LAUNCH).
-    Return = 6,
-}
-
-impl FlightMode {
-    /// The mode for a wire value; unknown values map to `Standby`.
-    pub fn from_u8(v: u8) -> Self {
-        match v {
-            1 => Self::Ready,
-            2 => Self::Mission,
-            3 => Self::Hold,
-            4 => Self::Land,
-            5 => Self::Takeoff,
-            6 => Self::Return,
-            _ => Self::Standby,
-        }
-    }
-
-    /// Lower-case name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::Standby => "standby",
-            Self::Ready => "ready",
-            Self::Mission => "mission",
-            Self::Hold => "hold",
-            Self::Land => "land",
-            Self::Takeoff => "takeoff",
-            Self::Return => "return",
-        }
+crate::named_enum! {
+    /// The commander's flight mode (a small, table-driven state machine).
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    pub enum FlightMode: "flight mode" as u8 {
+        /// Disarmed.
+        #[default]
+        Standby = 0 => "standby",
+        /// Armed on the ground, waiting for the mission start.
+        Ready = 1 => "ready",
+        /// Flying the mission.
+        Mission = 2 => "mission",
+        /// Mission finished (without a landing): holding the last position.
+        Hold = 3 => "hold",
+        /// Landing where the vehicle is (commanded or failsafe).
+        Land = 4 => "land",
+        /// Climbing over home to the takeoff altitude (MAV_CMD_NAV_TAKEOFF), then holding.
+        Takeoff = 5 => "takeoff",
+        /// Returning to launch: climb to RTL_RETURN_ALT, fly home, descend and land
+        /// (MAV_CMD_NAV_RETURN_TO_LAUNCH).
+        Return = 6 => "return",
     }
 }
 
@@ -122,56 +95,37 @@ pub struct HomePosition {
     pub alt: f32,
 }
 
-/// What the commander made of an operator command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[repr(u8)]
-pub enum CommandResult {
-    /// Not decided yet (a launcher arm waits for the preflight checks).
-    #[default]
-    Pending = 0,
-    /// Done.
-    Accepted = 1,
-    /// The estimate has not been valid for the settle time yet (try again shortly).
-    NotSettled = 2,
-    /// No valid position estimate.
-    NoPosition = 3,
-    /// No valid global position (GPS fix).
-    NoGlobalPosition = 4,
-    /// The stack is not whole (supervision lost): arming is refused.
-    SupervisionLost = 5,
-    /// Refused in flight (disarm without force).
-    NotLanded = 6,
-    /// Needs an armed vehicle.
-    NotArmed = 7,
-    /// Needs a flying vehicle.
-    OnGround = 8,
-    /// No such mission item.
-    NoSuchItem = 9,
-    /// Not possible in the current mode.
-    WrongMode = 10,
+crate::named_enum! {
+    /// What the commander made of an operator command.
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    pub enum CommandResult: "command result" as u8 {
+        /// Not decided yet (a launcher arm waits for the preflight checks).
+        #[default]
+        Pending = 0 => "pending",
+        /// Done.
+        Accepted = 1 => "accepted",
+        /// The estimate has not been valid for the settle time yet (try again shortly).
+        NotSettled = 2 => "not-settled",
+        /// No valid position estimate.
+        NoPosition = 3 => "no-position",
+        /// No valid global position (GPS fix).
+        NoGlobalPosition = 4 => "no-global-position",
+        /// The stack is not whole (supervision lost): arming is refused.
+        SupervisionLost = 5 => "supervision-lost",
+        /// Refused in flight (disarm without force).
+        NotLanded = 6 => "not-landed",
+        /// Needs an armed vehicle.
+        NotArmed = 7 => "not-armed",
+        /// Needs a flying vehicle.
+        OnGround = 8 => "on-ground",
+        /// No such mission item.
+        NoSuchItem = 9 => "no-such-item",
+        /// Not possible in the current mode.
+        WrongMode = 10 => "wrong-mode",
+    }
 }
 
 impl CommandResult {
-    /// The result for a wire value; unknown values map to `Pending`.
-    pub fn from_u8(v: u8) -> Self {
-        [
-            Self::Pending,
-            Self::Accepted,
-            Self::NotSettled,
-            Self::NoPosition,
-            Self::NoGlobalPosition,
-            Self::SupervisionLost,
-            Self::NotLanded,
-            Self::NotArmed,
-            Self::OnGround,
-            Self::NoSuchItem,
-            Self::WrongMode,
-        ]
-        .get(usize::from(v))
-        .copied()
-        .unwrap_or(Self::Pending)
-    }
-
     /// Why a command was refused, for the operator.
     pub const fn reason(self) -> &'static str {
         match self {

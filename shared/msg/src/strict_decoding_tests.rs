@@ -1,0 +1,161 @@
+//! Every payload that carries an enumeration as a byte decodes strictly: a byte that names no
+//! value is an [`UnknownByte`] error naming what it should have been, never a default.
+
+#![allow(clippy::unwrap_used)]
+
+use super::*;
+use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem};
+use rtflight_laws::schedule::{Role, Topic};
+use rtflight_laws::stages::{CommandResult, FlightMode, VehicleStatus as LawStatus};
+
+fn unknown(what: &'static str, byte: u8) -> UnknownByte {
+    UnknownByte { what, byte }
+}
+
+#[test]
+fn a_vehicle_status_with_an_unknown_mode_or_command_result_is_refused() {
+    let good = VehicleStatus::encode(
+        Header::default(),
+        &LawStatus {
+            mode: FlightMode::Mission,
+            ..LawStatus::default()
+        },
+    );
+    assert_eq!(good.decode().unwrap().mode, FlightMode::Mission);
+    let mut bad = good;
+    bad.mode = 7;
+    assert_eq!(bad.decode().unwrap_err(), unknown("flight mode", 7));
+    let mut bad = good;
+    bad.command_result = CommandResult::COUNT as u8;
+    assert_eq!(
+        bad.decode().unwrap_err(),
+        unknown("command result", CommandResult::COUNT as u8)
+    );
+}
+
+#[test]
+fn a_setpoint_triplet_with_an_unknown_kind_is_refused() {
+    let good = PositionSetpoint::encode(Header::default(), &Default::default());
+    assert!(good.decode().is_ok());
+    let mut bad = good;
+    bad.entries[2].kind = 5;
+    assert_eq!(bad.decode().unwrap_err(), unknown("setpoint kind", 5));
+}
+
+#[test]
+fn supervision_payloads_with_unknown_bytes_are_refused() {
+    let mut state = SupervisorState::default();
+    assert!(state.decode().is_ok());
+    state.roles[Role::Mixer as usize].state = 5;
+    assert_eq!(state.decode().unwrap_err(), unknown("supervision state", 5));
+    assert_eq!(
+        state.supervised(Role::Mixer),
+        Err(unknown("supervision state", 5))
+    );
+    assert!(
+        !state.any_given_up(),
+        "an unknown state is not read as given up"
+    );
+
+    let mut event = FailsafeEvent {
+        header: Header::default(),
+        time_ns: 0,
+        kind: FailsafeKind::InputStale as u8,
+        topic: Topic::Imu as u8,
+        engaged: true,
+        reserved: [0; 5],
+    };
+    assert_eq!(event.stale_topic(), Ok(Some(Topic::Imu)));
+    event.topic = u8::MAX;
+    assert_eq!(event.stale_topic(), Ok(None));
+    event.topic = Topic::COUNT as u8;
+    assert_eq!(
+        event.decode().unwrap_err(),
+        unknown("topic", Topic::COUNT as u8)
+    );
+    event.topic = u8::MAX;
+    event.kind = 9;
+    assert_eq!(event.decode().unwrap_err(), unknown("failsafe kind", 9));
+
+    let mut status = ProcessStatus::new(ProcessState::Running);
+    assert_eq!(
+        status.decode().unwrap().process_state(),
+        Ok(ProcessState::Running)
+    );
+    status.state = 5;
+    assert_eq!(status.decode().unwrap_err(), unknown("process state", 5));
+}
+
+#[test]
+fn a_fault_request_with_an_unknown_signal_or_role_is_refused_not_read_as_sigkill() {
+    let mut value = StackHealthValue::default();
+    value.kill_requests[Role::Attitude as usize] = Some(FaultSignal::Stop);
+    let good = StackHealthMsg::encode(Header::default(), &value);
+    assert_eq!(good.decode().unwrap(), value);
+    let mut bad = good;
+    bad.roles[Role::Attitude as usize].signal = 3;
+    assert_eq!(bad.decode().unwrap_err(), unknown("fault signal", 3));
+
+    let mut plan = GoCommand::new(10);
+    plan.fault_count = 1;
+    plan.faults[0] = PlannedFault {
+        step: 5,
+        role: Role::Mixer as u8,
+        signal: FaultSignal::Segv as u8,
+        reserved: [0; 6],
+    };
+    let good = Go::encode(Header::default(), &plan);
+    assert_eq!(good.decode().unwrap().faults()[0].target(), Ok(Role::Mixer));
+    let mut bad = good;
+    bad.faults[0].role = Role::COUNT as u8;
+    assert_eq!(
+        bad.decode().unwrap_err(),
+        unknown("role", Role::COUNT as u8)
+    );
+    let mut bad = good;
+    bad.faults[0].signal = 200;
+    assert_eq!(bad.decode().unwrap_err(), unknown("fault signal", 200));
+}
+
+#[test]
+fn a_mission_plan_with_an_unknown_item_kind_is_refused_not_flown_as_a_waypoint() {
+    let mission = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 10.0),
+        MissionItem::new(ItemKind::Land, Horizontal::Here, f32::NAN),
+    ])
+    .unwrap();
+    let good = MissionPlan::new(1, &mission, &[]);
+    assert!(good.decode().is_ok());
+    let mut bad = good;
+    bad.items[1].kind = 9;
+    assert_eq!(bad.decode().unwrap_err(), unknown("mission item kind", 9));
+    let e = bad.mission().unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "item 2 field `kind`: 9 is not a mission item kind on the wire"
+    );
+    let mut bad = good;
+    bad.items[0].horizontal = 3;
+    assert!(bad.decode().is_err());
+    assert!(
+        bad.mission()
+            .unwrap_err()
+            .to_string()
+            .contains("`horizontal`")
+    );
+}
+
+#[test]
+fn a_checkpoint_of_an_unknown_role_is_refused() {
+    let mut c = Box::new(Checkpoint {
+        header: Header::default(),
+        params_hash: 0,
+        role: Role::Estimator as u8,
+        reserved: [0; 3],
+        len: 0,
+        state: [0; MAX_CHECKPOINT_BYTES],
+    });
+    assert_eq!(c.stage_role(), Ok(Role::Estimator));
+    c.role = 77;
+    assert_eq!(c.decode().unwrap_err(), unknown("role", 77));
+}
