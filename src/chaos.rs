@@ -6,7 +6,7 @@ use clap::Args;
 use rtflight_launcher::FlyOptions;
 use rtflight_launcher::chaos::{ChaosOptions, chaos};
 use rtflight_laws::schedule::Role;
-use rtflight_msg::FaultSignal;
+use rtflight_msg::{FaultSignal, Named};
 use rtflight_runtime::StackArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -28,7 +28,7 @@ pub struct ChaosArgs {
     #[arg(long, value_delimiter = ',', value_parser = parse_role)]
     pub roles: Option<Vec<Role>>,
     /// How: kill (SIGKILL), stop (SIGSTOP: a hang) or segv (SIGSEGV).
-    #[arg(long, default_value = "kill", value_parser = parse_signal)]
+    #[arg(long, default_value = "kill", value_parser = FaultSignal::parse_name)]
     pub signal: FaultSignal,
     /// Lockstep: simulated time a faulted role stays down before it is respawned [ms].
     #[arg(long, default_value_t = 20.0)]
@@ -45,21 +45,18 @@ pub struct ChaosArgs {
     pub log: Option<PathBuf>,
 }
 
+/// A role by name (the chaos plan refuses the ones that are never restarted, saying why).
 fn parse_role(s: &str) -> Result<Role, String> {
-    Role::from_name(s.trim()).ok_or_else(|| {
-        format!("{s:?} is not a role (estimator, commander, position, attitude, mixer, actuator)")
-    })
-}
-
-fn parse_signal(s: &str) -> Result<FaultSignal, String> {
-    FaultSignal::from_name(s).ok_or_else(|| format!("{s:?} is not kill, stop or segv"))
+    Role::parse_name(s.trim())
 }
 
 /// Runs `rtflight chaos`.
 pub fn run(args: &ChaosArgs) -> Result<ExitCode, String> {
+    let mut stack = args.stack.clone();
+    stack.settle_deprecated("rtflight chaos");
     let options = ChaosOptions {
         fly: FlyOptions {
-            stack: args.stack.clone(),
+            stack,
             report: args.report.clone(),
             log: args.log.clone(),
             ..FlyOptions::default()

@@ -16,6 +16,7 @@ use rtflight_launcher::report::{line_chart, xy_chart};
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;
 use rtflight_laws::mission::SetpointKind;
 use rtflight_laws::sim::ReferenceSim;
+use rtflight_laws::stages::position::MissionTrajectory;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -41,7 +42,11 @@ pub struct CompareArgs {
 }
 
 /// The setpoint generations compared, in table order.
-const TRAJECTORIES: [&str; 3] = ["v1.6.5", "px4", "step"];
+const TRAJECTORIES: [MissionTrajectory; 3] = [
+    MissionTrajectory::V165,
+    MissionTrajectory::Px4,
+    MissionTrajectory::Step,
+];
 /// A leg shorter than this is a hold, not a leg [m].
 const MIN_LEG_M: f64 = 0.5;
 /// Plot one point in this many physics steps (100 Hz at 800 Hz).
@@ -236,16 +241,19 @@ fn euler(w: f64, x: f64, y: f64, z: f64) -> [f64; 3] {
 fn fly_reference(
     config: &Config,
     mission: &MissionFile,
-    trajectory: &str,
+    trajectory: MissionTrajectory,
     conversion: AttitudeSetpointConversion,
     duration_s: f64,
 ) -> Result<Flight, String> {
-    let mut config = config.clone();
-    config.position.trajectory = trajectory.to_owned();
-    let mut params = config
-        .stack_params(&mission.mission)
+    let overrides = rtflight_config::Overrides {
+        trajectory: Some(trajectory),
+        attitude_setpoint: Some(conversion),
+        ..Default::default()
+    };
+    let flight = rtflight_config::Flight::new(config.clone(), mission.clone(), &overrides)
         .map_err(|e| e.to_string())?;
-    params.position.control.attitude_setpoint_conversion = conversion;
+    let config = &flight.config;
+    let params = flight.stack_params().map_err(|e| e.to_string())?;
     let mut sim =
         ReferenceSim::new(&params).map_err(|e| format!("{}: [mixer] {e}", config.file))?;
     let step_s = params.schedule.step_period_ns() as f64 * 1e-9;
@@ -301,7 +309,7 @@ fn fly_reference(
     }
     Ok(Flight {
         mission: mission.name.clone(),
-        trajectory: trajectory.to_owned(),
+        trajectory: trajectory.name().to_owned(),
         conversion,
         points,
         completed,
@@ -309,10 +317,7 @@ fn fly_reference(
 }
 
 fn conversion_name(c: AttitudeSetpointConversion) -> &'static str {
-    match c {
-        AttitudeSetpointConversion::Geometric => "geometric",
-        AttitudeSetpointConversion::Linearized => "linearized",
-    }
+    c.name()
 }
 
 fn round(v: f64, digits: i32) -> f64 {
@@ -626,8 +631,8 @@ pub fn run(args: &CompareArgs) -> Result<ExitCode, String> {
     let first = &missions[0];
     let own = first
         .trajectory
-        .clone()
-        .unwrap_or_else(|| config.position.trajectory.clone());
+        .unwrap_or(config.position.trajectory)
+        .name();
     let rows: Vec<(&Flight, Metrics)> = flights.iter().map(|f| (f, metrics(f))).collect();
     let mut files = Vec::new();
     if let Some(dir) = &args.out {

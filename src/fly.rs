@@ -3,6 +3,7 @@
 use clap::Args;
 use rtflight_config::RestartPolicy;
 use rtflight_launcher::{FlyOptions, Operator, Simulator, fly};
+use rtflight_laws::named::Named;
 use rtflight_runtime::StackArgs;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -31,13 +32,13 @@ pub struct FlyArgs {
     /// serving PX4's simulator MAVLink API at `[simulator.mavlink] serve`, the bridge in the
     /// plant's place; the whole loop closed over that one TCP connection). Default: `[stack]
     /// profile`.
-    #[arg(long, value_parser = parse_simulator)]
+    #[arg(long, value_parser = Simulator::parse_name)]
     pub simulator: Option<Simulator>,
     /// Who flies the vehicle: `launcher` (arm and start the mission now) or `gcs` (start with
     /// no command and wait for a ground station on the `[gcs]` links to upload, arm and
     /// start; the flight ends once the vehicle has landed and disarmed). `gcs` needs
     /// `--realtime`.
-    #[arg(long, value_parser = parse_operator, default_value = "launcher")]
+    #[arg(long, value_parser = Operator::parse_name, default_value = "launcher")]
     pub operator: Operator,
     /// Write the flight log (ULog) to this file. Default: `<[logger] dir>/<date>_<time>_<mission>.ulg`
     /// when `[logger] log_flights` is on.
@@ -48,41 +49,28 @@ pub struct FlyArgs {
     pub no_log: bool,
 }
 
-/// `launcher` or `gcs`.
-pub fn parse_operator(s: &str) -> Result<Operator, String> {
-    match s {
-        "launcher" => Ok(Operator::Launcher),
-        "gcs" => Ok(Operator::Gcs),
-        _ => Err(format!("{s:?} is not launcher or gcs")),
-    }
-}
-
-/// `plant` or `mavlink`.
-pub fn parse_simulator(s: &str) -> Result<Simulator, String> {
-    match s {
-        "plant" => Ok(Simulator::Plant),
-        "mavlink" => Ok(Simulator::Mavlink),
-        _ => Err(format!("{s:?} is not plant or mavlink")),
-    }
-}
-
-/// `never` or `on-failure`.
+/// `never` or `on-failure` (`always` is for a role's own `[runtime.<role>] restart`).
 pub fn parse_restart(s: &str) -> Result<RestartPolicy, String> {
     match RestartPolicy::from_name(s) {
         Some(p @ (RestartPolicy::Never | RestartPolicy::OnFailure)) => Ok(p),
-        _ => Err(format!("{s:?} is not never or on-failure")),
+        _ => Err(format!(
+            "{s:?} is not {:?} or {:?}",
+            RestartPolicy::Never.name(),
+            RestartPolicy::OnFailure.name()
+        )),
     }
 }
 
 /// Runs `rtflight fly`.
 pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
+    let mut stack = args.stack.clone();
+    stack.settle_deprecated("rtflight fly");
     let log = match (&args.log, args.no_log) {
         (Some(path), _) => Some(path.clone()),
         (None, true) => None,
         (None, false) => {
-            let (config, mission) =
-                rtflight_runtime::load(args.stack.config.as_deref(), args.stack.mission.as_deref())
-                    .map_err(|e| e.to_string())?;
+            let rtflight_config::Flight { config, mission } =
+                stack.load().map_err(|e| e.to_string())?;
             config.logger.log_flights.then(|| {
                 rtflight_launcher::flight_log::default_path(
                     std::path::Path::new(&config.logger.dir),
@@ -91,8 +79,13 @@ pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
             })
         }
     };
+    if log.is_some() {
+        // The logger's decimation names logged topics: checked before anything starts.
+        let config = stack.load().map_err(|e| e.to_string())?.config;
+        rtflight_ulog::topics::log_intervals_us(&config).map_err(|e| e.to_string())?;
+    }
     let options = FlyOptions {
-        stack: args.stack.clone(),
+        stack,
         duration: args.duration,
         quiet: false,
         report: args.report.clone(),

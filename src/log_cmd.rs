@@ -3,8 +3,11 @@
 //! tuner looks at first).
 
 use clap::Subcommand;
-use rtflight_config::Config;
+use rtflight_config::{Config, Overrides};
+use rtflight_laws::control::control_math::AttitudeSetpointConversion;
+use rtflight_laws::named::Named;
 use rtflight_laws::sim::TopicStore;
+use rtflight_laws::stages::position::MissionTrajectory;
 use rtflight_ulog::Ulog;
 use rtflight_ulog::flight_log::{self, StepLogger};
 use std::io::Write as _;
@@ -35,7 +38,9 @@ impl SimLog {
             path: path.to_owned(),
             file,
             buffer,
-            logger: StepLogger::new(config.log_intervals_us),
+            logger: StepLogger::new(
+                rtflight_ulog::topics::log_intervals_us(config).map_err(|e| e.to_string())?,
+            ),
         })
     }
 
@@ -119,8 +124,9 @@ pub enum ReplayLaw {
     Position,
 }
 
-/// The configuration a replay builds its law from: `base`, then the position law's choices
-/// and every parameter the log recorded, then the user's changes.
+/// The configuration a replay builds its law from: `base`, with the flight's overrides in
+/// their one order — the position law's choices and every parameter the log recorded, then
+/// the user's changes — validated as a file is.
 fn replay_config(base: Option<&Path>, log: &Ulog, changes: &[String]) -> Result<Config, String> {
     let mut config = match base {
         Some(p) => Config::load(p),
@@ -129,38 +135,38 @@ fn replay_config(base: Option<&Path>, log: &Ulog, changes: &[String]) -> Result<
     .map_err(|e| e.to_string())?;
     // The setpoint generation and attitude conversion flown (logs before they were recorded
     // keep the base configuration's).
-    for (key, field) in [
-        (
-            rtflight_logger::INFO_TRAJECTORY,
-            &mut config.position.trajectory,
-        ),
-        (
-            rtflight_logger::INFO_ATTITUDE_SETPOINT,
-            &mut config.position.attitude_setpoint,
-        ),
-    ] {
-        match log.info(key) {
-            Some(rtflight_ulog::reader::Value::Text(v)) => *field = v.clone(),
-            Some(other) => return Err(format!("the log's {key} is not text: {other:?}")),
-            None => {}
+    let text = |key: &str| match log.info(key) {
+        Some(rtflight_ulog::reader::Value::Text(v)) => Ok(Some(v.as_str())),
+        Some(other) => Err(format!("the log's {key} is not text: {other:?}")),
+        None => Ok(None),
+    };
+    let trajectory = text(rtflight_logger::INFO_TRAJECTORY)?
+        .map(|v| {
+            MissionTrajectory::parse_name(v)
+                .map_err(|e| format!("the log's {}: {e}", rtflight_logger::INFO_TRAJECTORY))
+        })
+        .transpose()?;
+    let attitude_setpoint = text(rtflight_logger::INFO_ATTITUDE_SETPOINT)?
+        .map(|v| {
+            AttitudeSetpointConversion::parse_name(v)
+                .map_err(|e| format!("the log's {}: {e}", rtflight_logger::INFO_ATTITUDE_SETPOINT))
+        })
+        .transpose()?;
+    let mut flown = Overrides {
+        trajectory,
+        attitude_setpoint,
+        params: Vec::new(),
+    };
+    for (name, value) in &log.params {
+        match value {
+            rtflight_ulog::reader::Value::Float(v) => flown.params.push((name.clone(), *v)),
+            rtflight_ulog::reader::Value::Int(v) => flown.params.push((name.clone(), *v as f64)),
+            _ => {}
         }
     }
     config
-        .mission_trajectory()
-        .map_err(|e| format!("the log's {}: {e}", rtflight_logger::INFO_TRAJECTORY))?;
-    config
-        .attitude_setpoint_conversion()
-        .map_err(|e| format!("the log's {}: {e}", rtflight_logger::INFO_ATTITUDE_SETPOINT))?;
-    for (name, value) in &log.params {
-        let v = match value {
-            rtflight_ulog::reader::Value::Float(v) => *v,
-            rtflight_ulog::reader::Value::Int(v) => *v as f64,
-            _ => continue,
-        };
-        config
-            .set_px4_param(name, v)
-            .map_err(|e| format!("the log's parameter {name} = {v}: {e}"))?;
-    }
+        .apply(&flown)
+        .map_err(|e| format!("the log's parameters: {e}"))?;
     for change in changes {
         let (name, value) = change
             .split_once('=')
@@ -169,8 +175,12 @@ fn replay_config(base: Option<&Path>, log: &Ulog, changes: &[String]) -> Result<
             .trim()
             .parse()
             .map_err(|_| format!("--param {change:?}: {value:?} is not a number"))?;
+        let user = Overrides {
+            params: vec![(name.trim().to_owned(), v)],
+            ..Overrides::default()
+        };
         config
-            .set_px4_param(name.trim(), v)
+            .apply(&user)
             .map_err(|e| format!("--param {change:?}: {e}"))?;
     }
     Ok(config)
@@ -475,14 +485,27 @@ mod tests {
     #[test]
     fn a_replay_flies_the_logged_setpoint_generation_and_attitude_conversion() {
         let mut flown = Config::embedded_default().unwrap();
-        flown.position.trajectory = "v1.6.5".to_owned();
-        flown.position.attitude_setpoint = "linearized".to_owned();
+        flown.position.trajectory = MissionTrajectory::V165;
+        flown.position.attitude_setpoint = AttitudeSetpointConversion::Linearized;
         let config = replay_config(None, &log_of(&flown), &[]).unwrap();
-        assert_eq!(config.position.trajectory, "v1.6.5");
-        assert_eq!(config.position.attitude_setpoint, "linearized");
+        assert_eq!(config.position.trajectory, MissionTrajectory::V165);
+        assert_eq!(
+            config.position.attitude_setpoint,
+            AttitudeSetpointConversion::Linearized
+        );
         // A value no build knows is refused, naming the key.
-        flown.position.trajectory = "v9".to_owned();
-        let e = replay_config(None, &log_of(&flown), &[]).unwrap_err();
-        assert!(e.contains("rtflight_trajectory") && e.contains("v9"), "{e}");
+        let mut bytes = Vec::new();
+        let mut definitions = rtflight_logger::definitions(&flown, 0);
+        for (key, value) in &mut definitions.info {
+            if *key == rtflight_logger::INFO_TRAJECTORY {
+                *value = "v9".to_owned();
+            }
+        }
+        flight_log::write_definitions(&mut bytes, &definitions).unwrap();
+        let e = replay_config(None, &Ulog::parse(&bytes).unwrap(), &[]).unwrap_err();
+        assert!(
+            e.contains("rtflight_trajectory") && e.contains("\"v9\" is not"),
+            "{e}"
+        );
     }
 }

@@ -63,10 +63,15 @@ enum Command {
     /// Read a flight log (ULog) back.
     #[command(subcommand)]
     Log(log_cmd::LogCommand),
-    /// Validate a configuration file: unknown keys, wrong types and out-of-range values.
+    /// Validate a configuration file: unknown keys, wrong types and out-of-range values;
+    /// with --print, print the effective configuration (every key, defaults included).
     CheckConfig {
-        /// The configuration file.
-        file: PathBuf,
+        /// The configuration file (with --print: default the embedded configuration).
+        #[arg(required_unless_present = "print")]
+        file: Option<PathBuf>,
+        /// Print the effective configuration as TOML: every key of every section.
+        #[arg(long)]
+        print: bool,
     },
 }
 
@@ -82,7 +87,7 @@ fn main() -> ExitCode {
         Command::BenchNode(args) => bench_nodes::node_main(&args),
         Command::Params(command) => params_cmd::run(&command),
         Command::Log(command) => log_cmd::run(&command),
-        Command::CheckConfig { file } => check_config(&file),
+        Command::CheckConfig { file, print } => check_config(file.as_deref(), print),
     };
     match result {
         Ok(code) => code,
@@ -93,13 +98,24 @@ fn main() -> ExitCode {
     }
 }
 
-fn check_config(file: &std::path::Path) -> Result<ExitCode, String> {
-    let config = rtflight_config::Config::load(file).map_err(|e| e.to_string())?;
-    println!(
-        "{}: ok (vehicle {:?}, {} rotors)",
-        file.display(),
-        config.vehicle.name,
-        config.mixer.rotors.len()
-    );
+/// `rtflight check-config`: the file is read as every process reads it, the logger's
+/// topic names included; `--print` shows what a flight on it runs with.
+fn check_config(file: Option<&std::path::Path>, print: bool) -> Result<ExitCode, String> {
+    let config = match file {
+        Some(f) => rtflight_config::Config::load(f),
+        None => rtflight_config::Config::embedded_default(),
+    }
+    .map_err(|e| e.to_string())?;
+    rtflight_ulog::topics::log_intervals_us(&config).map_err(|e| e.to_string())?;
+    if print {
+        print!("{}", config.to_toml());
+    } else {
+        println!(
+            "{}: ok (vehicle {:?}, {} rotors)",
+            config.file,
+            config.vehicle.name,
+            config.mixer.rotors.len()
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }

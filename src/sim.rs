@@ -1,10 +1,10 @@
 //! `rtflight sim`: the in-process reference run.
 
-use clap::{Args, ValueEnum};
+use clap::Args;
 use rtflight_config::{Config, MissionFile};
 use rtflight_launcher::FlightSummary;
-use rtflight_laws::control::control_math::AttitudeSetpointConversion;
 use rtflight_laws::sim::{FlightRecorder, ReferenceSim, mission_final_target};
+use rtflight_runtime::StackArgs;
 use rtflight_runtime::trajectory::TrajectoryWriter;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -13,67 +13,52 @@ use std::time::Instant;
 /// Options of `rtflight sim`.
 #[derive(Args, Debug, Clone)]
 pub struct SimArgs {
-    /// Configuration file (default: the embedded x500 configuration).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Mission file (default: the embedded survey mission).
-    #[arg(long)]
-    pub mission: Option<PathBuf>,
-    /// Thrust-vector → attitude conversion (overrides `[position] attitude_setpoint`).
-    #[arg(long, value_enum)]
-    pub attitude_setpoint: Option<Conversion>,
+    /// What to fly (as `rtflight fly` takes it; there is no real-time mode in-process).
+    #[command(flatten)]
+    pub stack: StackArgs,
     /// Stop after this much simulated time [s] even if the mission is not complete.
     #[arg(long, default_value_t = 600.0)]
     pub duration: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
-    /// Write the ground truth of every physics step to this CSV file.
-    #[arg(long)]
-    pub trajectory: Option<PathBuf>,
     /// Write a flight log (ULog, PX4's topic names) of every topic to this file.
     #[arg(long)]
     pub log: Option<PathBuf>,
 }
 
-/// `--attitude-setpoint` values.
-#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Conversion {
-    /// PX4's bodyzToAttitude.
-    Geometric,
-    /// The seed paper's small-angle Eq. 14.
-    Linearized,
-}
-
-/// Loads the configuration and mission the way every command does.
+/// Loads the configuration and mission the way every command does (no override).
 pub fn load(
     config: Option<&Path>,
     mission: Option<&Path>,
 ) -> Result<(Config, MissionFile), String> {
-    rtflight_runtime::load(config, mission).map_err(|e| e.to_string())
+    rtflight_config::Flight::load(config, mission, &rtflight_config::Overrides::default())
+        .map(|f| (f.config, f.mission))
+        .map_err(|e| e.to_string())
 }
 
 /// Runs the reference simulation.
 pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
-    let (config, mission) = load(args.config.as_deref(), args.mission.as_deref())?;
-    let mut params = config
-        .stack_params(&mission.mission)
-        .map_err(|e| e.to_string())?;
-    if let Some(c) = args.attitude_setpoint {
-        params.position.control.attitude_setpoint_conversion = match c {
-            Conversion::Geometric => AttitudeSetpointConversion::Geometric,
-            Conversion::Linearized => AttitudeSetpointConversion::Linearized,
-        };
+    let mut stack = args.stack.clone();
+    stack.settle_deprecated("rtflight sim");
+    if stack.realtime {
+        return Err(
+            "--realtime: `rtflight sim` is the in-process reference, it has no real-time mode (fly the stack with `rtflight fly --realtime`)"
+                .to_owned(),
+        );
     }
+    let flight = stack.load().map_err(|e| e.to_string())?;
+    let (config, mission) = (&flight.config, &flight.mission);
+    let params = flight.stack_params().map_err(|e| e.to_string())?;
     let mut sim =
         ReferenceSim::new(&params).map_err(|e| format!("{}: [mixer] {e}", config.file))?;
     let step_ns = params.schedule.step_period_ns();
-    let mut csv = match &args.trajectory {
+    let mut csv = match stack.truth_csv() {
         Some(path) => Some(TrajectoryWriter::create_with_period(path, true, step_ns)?),
         None => None,
     };
     let mut log = match &args.log {
-        Some(path) => Some(crate::log_cmd::SimLog::create(path, &config)?),
+        Some(path) => Some(crate::log_cmd::SimLog::create(path, config)?),
         None => None,
     };
     let max_steps = (args.duration * 1e9 / step_ns as f64).ceil() as u64;

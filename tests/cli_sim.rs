@@ -34,20 +34,26 @@ fn sim_json_reports_every_field_and_exits_zero_on_completion() {
 }
 
 #[test]
-fn sim_trajectory_is_byte_identical_across_runs_and_round_trips() {
+fn sim_truth_csv_is_byte_identical_across_runs_and_round_trips() {
     let dir = common::temp_dir("traj");
     let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));
-    for path in [&a, &b] {
-        let status = rtflight()
+    // The deprecated spelling still writes the file, and says it is deprecated.
+    for (path, flag) in [(&a, "--truth-csv"), (&b, "--trajectory")] {
+        let out = rtflight()
             .args(["sim", "--duration", "12", "--mission"])
             .arg(common::repo("config/missions/paper.toml"))
-            .arg("--trajectory")
+            .arg(flag)
             .arg(path)
             .output()
-            .unwrap()
-            .status;
+            .unwrap();
         // Twelve seconds do not complete the mission: exit status 1, file still written.
-        assert_eq!(status.code(), Some(1));
+        assert_eq!(out.status.code(), Some(1));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            stderr.contains("--trajectory FILE is deprecated"),
+            flag == "--trajectory",
+            "{flag}: {stderr}"
+        );
     }
     let (ta, tb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
     assert!(ta.len() > 100_000);
@@ -109,6 +115,58 @@ fn bad_config_and_mission_print_the_error_and_exit_2() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("item 1 field `lat`"));
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn check_config_prints_every_key_and_an_empty_file_prints_the_default() {
+    let dir = common::temp_dir("print");
+    let empty = dir.join("empty.toml");
+    std::fs::write(&empty, "").unwrap();
+    let print = |file: Option<&std::path::Path>| {
+        let mut cmd = rtflight();
+        cmd.args(["check-config", "--print"]);
+        if let Some(f) = file {
+            cmd.arg(f);
+        }
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let default = print(Some(&common::repo("config/default.toml")));
+    assert_eq!(print(Some(&empty)), default);
+    assert_eq!(print(None), default, "no file: the embedded configuration");
+    for key in [
+        "MPC_THR_HOVER = 0.6\n",
+        "[runtime.actuator]\ncore = 0\npriority = 82\n",
+    ] {
+        assert!(default.contains(key), "{key:?} in {default}");
+    }
+    // What it prints is a configuration that checks.
+    let printed = dir.join("printed.toml");
+    std::fs::write(&printed, &default).unwrap();
+    assert!(
+        rtflight()
+            .arg("check-config")
+            .arg(&printed)
+            .status()
+            .unwrap()
+            .success()
+    );
+    // The logger's topic names are checked too.
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[logger.interval_ms]\nvehicle_atitude = 20\n").unwrap();
+    let out = rtflight().arg("check-config").arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("[logger.interval_ms] vehicle_atitude is not a logged topic"),
+        "{stderr}"
+    );
     std::fs::remove_dir_all(dir).ok();
 }
 

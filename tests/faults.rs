@@ -65,7 +65,7 @@ fn each_control_role_killed_once_in_lockstep_recovers_and_the_run_repeats_byte_f
                 "--seed",
                 "7",
                 "--json",
-                "--trajectory",
+                "--truth-csv",
                 path.to_str().unwrap(),
             ],
         );
@@ -125,14 +125,14 @@ fn a_chaos_run_without_faults_is_byte_identical_to_the_in_process_reference() {
             "--kills",
             "0",
             "--json",
-            "--trajectory",
+            "--truth-csv",
             a.to_str().unwrap(),
         ],
     );
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     assert_eq!(v["faults"].as_array().unwrap().len(), 0);
     let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args(["sim", "--mission", &paper(), "--trajectory"])
+        .args(["sim", "--mission", &paper(), "--truth-csv"])
         .arg(&b)
         .output()
         .unwrap();
@@ -459,7 +459,7 @@ fn when_the_launcher_dies_in_real_time_the_vehicle_lands_and_the_stack_shuts_its
     let mut stack = Stack::fly(
         &vehicle,
         &config,
-        &["--realtime", "--trajectory", csv.to_str().unwrap()],
+        &["--realtime", "--truth-csv", csv.to_str().unwrap()],
     );
     stack.wait_until_airborne(Duration::from_secs(60));
     // SAFETY: kill(2) on the launcher this test started.
@@ -508,8 +508,14 @@ fn chaos_refuses_what_it_cannot_do_with_a_reason() {
     let mut vehicle = String::new();
     for (args, expected) in [
         (vec!["--roles", "plant"], "the plant is the simulated world"),
-        (vec!["--roles", "pilot"], "is not a role"),
-        (vec!["--signal", "hup"], "is not kill, stop or segv"),
+        (
+            vec!["--roles", "pilot"],
+            "\"pilot\" is not a valid role (expected \"plant\"",
+        ),
+        (
+            vec!["--signal", "hup"],
+            "\"hup\" is not a valid fault signal (expected \"kill\", \"stop\" or \"segv\")",
+        ),
         (
             vec!["--mission", &paper(), "--kills", "500"],
             "faults do not fit",

@@ -69,7 +69,7 @@ fn hil_outputs_go_on_the_wire_with_px4_conventions_while_the_mirrored_plant_flie
             "--json",
             "--mission",
             mission.to_str().unwrap(),
-            "--trajectory",
+            "--truth-csv",
             fly_csv.to_str().unwrap(),
         ],
     );
@@ -185,7 +185,7 @@ fn the_whole_loop_closed_over_the_simulator_protocol_flies_paper_and_survey_the_
                     "mavlink",
                     "--mission",
                     path.to_str().unwrap(),
-                    "--trajectory",
+                    "--truth-csv",
                     csv.to_str().unwrap(),
                 ],
             );
@@ -810,7 +810,7 @@ fn unsafe_board_parameters_refuse_the_outputs_and_name_each_bad_value() {
 #[test]
 fn the_shipped_companion_config_is_valid_and_says_what_its_comments_say() {
     let c = rtflight_config::Config::load(&repo("config/companion.toml")).unwrap();
-    assert_eq!(c.profile().unwrap(), rtflight_config::Profile::Companion);
+    assert_eq!(c.stack.profile, rtflight_config::Profile::Companion);
     let link = c.output_link().unwrap().unwrap();
     assert_eq!(link.endpoint.to_string(), "serial:/dev/serial0:921600");
     assert_eq!(link.system_id, 255, "ArduPilot's default SYSID_MYGCS");

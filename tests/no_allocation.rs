@@ -49,9 +49,9 @@ fn allocations_during(f: impl FnOnce()) -> u64 {
 #[test]
 fn a_whole_flight_of_stage_steps_allocates_nothing() {
     // With each mission setpoint generation: "px4" (the default), "v1.6.5" and "step".
-    for trajectory in rtflight_config::TRAJECTORIES {
+    for trajectory in rtflight_laws::stages::position::MissionTrajectory::ALL {
         let mut config = common::default_config();
-        config.position.trajectory = trajectory.to_owned();
+        config.position.trajectory = trajectory;
         let mission = common::mission("survey");
         let params = config.stack_params(&mission).unwrap();
         let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).unwrap();

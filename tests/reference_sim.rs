@@ -84,7 +84,7 @@ fn large_manoeuvre_linearized_conversion_loses_altitude_and_tracking() {
         .mission;
     // The waypoint as the setpoint: the largest accelerations, which is the point here.
     let mut config = noiseless();
-    config.position.trajectory = "step".to_owned();
+    config.position.trajectory = rtflight_laws::stages::position::MissionTrajectory::Step;
     let metrics = |c: AttitudeSetpointConversion| {
         let run = fly(&config, &m, c, 120.0);
         assert!(run.status.mission_completed, "{c:?}");
@@ -148,9 +148,12 @@ fn the_same_seed_gives_an_identical_trajectory_and_another_seed_does_not() {
 
 #[test]
 fn iris_and_sih_presets_fly_the_paper_scenario() {
-    for model in ["iris", "sih_quadx"] {
+    for model in [
+        rtflight_config::Airframe::Iris,
+        rtflight_config::Airframe::SihQuadx,
+    ] {
         let mut c = noiseless();
-        c.plant.model = model.to_owned();
+        c.plant.model = model;
         // Their hover thrust differs from the x500's; the estimator learns it.
         let run = fly(&c, &mission("paper"), Geometric, 120.0);
         assert!(run.status.mission_completed, "{model}");
@@ -165,7 +168,7 @@ fn with_trajectory(trajectory: &str, mission_name: &str) -> (rtflight_config::Co
         &format!("trajectory = \"{trajectory}\""),
     );
     let config = rtflight_config::Config::parse(&text, "trajectory.toml").expect("config");
-    assert_eq!(config.position.trajectory, trajectory);
+    assert_eq!(config.position.trajectory.name(), trajectory);
     let run = fly(&config, &mission(mission_name), Geometric, 120.0);
     (config, run)
 }

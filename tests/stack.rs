@@ -89,7 +89,7 @@ fn assert_lockstep_is_the_reference(tag: &str, trajectory: Option<&str>) -> Stri
         &[
             "--mission",
             mission.to_str().unwrap(),
-            "--trajectory",
+            "--truth-csv",
             fly_csv.to_str().unwrap(),
         ],
     );
@@ -146,7 +146,7 @@ fn realtime_hover_holds_within_30_cm_of_the_setpoint_for_10_s() {
             "--json",
             "--mission",
             mission.to_str().unwrap(),
-            "--trajectory",
+            "--truth-csv",
             csv.to_str().unwrap(),
         ],
     );
@@ -200,7 +200,7 @@ fn two_vehicles_fly_side_by_side_without_seeing_each_other() {
             "--json",
             "--mission",
             m,
-            "--trajectory",
+            "--truth-csv",
             a_csv.to_str().unwrap(),
         ],
     );
@@ -211,6 +211,7 @@ fn two_vehicles_fly_side_by_side_without_seeing_each_other() {
             "--json",
             "--mission",
             m,
+            // The former spelling, kept one release: it still names the CSV.
             "--trajectory",
             b_csv.to_str().unwrap(),
         ],
@@ -221,6 +222,12 @@ fn two_vehicles_fly_side_by_side_without_seeing_each_other() {
     );
     assert_eq!(oa.code, Some(0), "{}\n{}", oa.stdout, oa.stderr);
     assert_eq!(ob.code, Some(0), "{}\n{}", ob.stdout, ob.stderr);
+    assert!(
+        ob.stderr.contains("--trajectory FILE is deprecated"),
+        "{}",
+        ob.stderr
+    );
+    assert!(!oa.stderr.contains("deprecated"), "{}", oa.stderr);
     // Each stack computed exactly its own reference: nothing crossed over.
     for (config, csv) in [(&a_config, &a_csv), (&b_config, &b_csv)] {
         let reference = csv.with_extension("sim.csv");
@@ -231,7 +238,7 @@ fn two_vehicles_fly_side_by_side_without_seeing_each_other() {
                 config.to_str().unwrap(),
                 "--mission",
                 m,
-                "--trajectory",
+                "--truth-csv",
                 reference.to_str().unwrap(),
             ])
             .output()

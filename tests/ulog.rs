@@ -39,7 +39,7 @@ fn sim_log(dir: &Path) -> (PathBuf, PathBuf) {
             .arg(common::repo("config/missions/paper.toml"))
             .arg("--log")
             .arg(&log)
-            .arg("--trajectory")
+            .arg("--truth-csv")
             .arg(&csv),
     );
     assert!(
@@ -601,7 +601,7 @@ fn killing_the_logger_mid_flight_costs_the_log_and_nothing_else() {
         &[
             "--log",
             log.to_str().unwrap(),
-            "--trajectory",
+            "--truth-csv",
             trajectory.to_str().unwrap(),
             "--json",
         ],
@@ -639,7 +639,7 @@ fn killing_the_logger_mid_flight_costs_the_log_and_nothing_else() {
             .arg("sim")
             .arg("--config")
             .arg(&config)
-            .arg("--trajectory")
+            .arg("--truth-csv")
             .arg(&sim),
     );
     assert!(

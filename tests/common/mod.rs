@@ -25,7 +25,9 @@ pub fn default_config() -> Config {
 /// it: with the mission's own setpoint generation, if it names one (the paper: "v1.6.5").
 pub fn config_for(name: &str) -> Config {
     let path = repo(&format!("config/missions/{name}.toml"));
-    rtflight_runtime::load(None, Some(&path)).expect("config").0
+    rtflight_config::Flight::load(None, Some(&path), &Default::default())
+        .expect("config")
+        .config
 }
 
 /// A mission file from `config/missions/`.
@@ -543,7 +545,7 @@ pub fn sim_trajectory(
     let sim = command
         .arg("--mission")
         .arg(mission)
-        .arg("--trajectory")
+        .arg("--truth-csv")
         .arg(csv)
         .output()
         .expect("run rtflight sim");

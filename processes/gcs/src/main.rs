@@ -147,8 +147,12 @@ fn run() -> Result<(), String> {
     signals::install();
     signals::check_parent();
     iceoryx2::prelude::set_log_level(LogLevel::Error);
-    let (config, mission) = rtflight_runtime::load(args.config.as_deref(), args.mission.as_deref())
-        .map_err(|e| e.to_string())?;
+    let rtflight_config::Flight { config, mission } = rtflight_config::Flight::load(
+        args.config.as_deref(),
+        args.mission.as_deref(),
+        &Default::default(),
+    )
+    .map_err(|e| e.to_string())?;
     let gcs = config.gcs_links().map_err(|e| e.to_string())?;
     let vehicle = config.vehicle.name.clone();
     let node = msg::create_node(&vehicle, "rtflight-gcs").map_err(|e| e.to_string())?;

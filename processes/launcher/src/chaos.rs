@@ -271,32 +271,15 @@ fn reference(
     ),
     LaunchError,
 > {
-    let (config, mission) = rtflight_runtime::load(
-        options.stack.config.as_deref(),
-        options.stack.mission.as_deref(),
-    )
-    .map_err(|e| LaunchError(e.to_string()))?;
-    let mut params = config
-        .stack_params(&mission.mission)
+    // The fault-free run flies what the stack flies: the same flight, overrides included.
+    let flight = options
+        .stack
+        .load()
         .map_err(|e| LaunchError(e.to_string()))?;
-    // The fault-free run flies what the stack flies.
-    use rtflight_laws::control::control_math::AttitudeSetpointConversion;
-    match options.stack.attitude_setpoint.as_deref() {
-        None => {}
-        Some("geometric") => {
-            params.position.control.attitude_setpoint_conversion =
-                AttitudeSetpointConversion::Geometric
-        }
-        Some("linearized") => {
-            params.position.control.attitude_setpoint_conversion =
-                AttitudeSetpointConversion::Linearized
-        }
-        Some(other) => {
-            return Err(LaunchError(format!(
-                "--attitude-setpoint {other:?}: expected geometric or linearized"
-            )));
-        }
-    }
+    let (config, mission) = (&flight.config, &flight.mission);
+    let params = flight
+        .stack_params()
+        .map_err(|e| LaunchError(e.to_string()))?;
     let mut sim = ReferenceSim::new(&params).map_err(|e| LaunchError(e.to_string()))?;
     let hz = f64::from(params.schedule.rates().physics_hz);
     let max_steps = options.duration.map_or(3600.0 * hz, |d| d * hz).ceil() as u64;
@@ -523,11 +506,16 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
     let mut fly_options = options.fly.clone();
     // A chaos run that goes wrong must still end: a minute past the fault-free run.
     fly_options.duration.get_or_insert(reference.end_s + 60.0);
-    let own_trajectory = fly_options.stack.trajectory.is_none();
-    let trajectory = fly_options.stack.trajectory.clone().unwrap_or_else(|| {
-        std::env::temp_dir().join(format!("rtflight-chaos-{}.csv", std::process::id()))
-    });
-    fly_options.stack.trajectory = Some(trajectory.clone());
+    let own_trajectory = fly_options.stack.truth_csv().is_none();
+    let trajectory = fly_options
+        .stack
+        .truth_csv()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| {
+            std::env::temp_dir().join(format!("rtflight-chaos-{}.csv", std::process::id()))
+        });
+    fly_options.stack.truth_csv = Some(trajectory.clone());
+    fly_options.stack.deprecated_trajectory = None;
     fly_options.chaos = Some(if lockstep {
         let mut plan = GoCommand::new(0);
         plan.downtime_steps = (downtime_s / step_s).round() as u64;
@@ -613,8 +601,12 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
         f64::from(params.commander.navigator.acceptance_radius),
         f64::from(params.position.land_speed),
     );
-    let (config, _) = rtflight_runtime::load(options.fly.stack.config.as_deref(), None)
-        .map_err(|e| LaunchError(e.to_string()))?;
+    let config = options
+        .fly
+        .stack
+        .load()
+        .map_err(|e| LaunchError(e.to_string()))?
+        .config;
     let pids: Vec<i32> = flight.instance_pids.clone();
     let leaks = leaks(&config.vehicle.name, &pids);
     let report = ChaosReport {

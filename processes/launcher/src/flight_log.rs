@@ -116,7 +116,8 @@ impl FlightLogger {
         )
         .map_err(|e| e.to_string())?;
         let mut args = StackArgs {
-            trajectory: None,
+            truth_csv: None,
+            deprecated_trajectory: None,
             ..stack.clone()
         }
         .to_args();

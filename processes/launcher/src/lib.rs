@@ -56,25 +56,29 @@ pub struct FlyOptions {
     pub log: Option<PathBuf>,
 }
 
-/// Who flies the vehicle (`rtflight fly --operator`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Operator {
-    /// The launcher arms and starts the mission, and the flight ends when it completes.
-    #[default]
-    Launcher,
-    /// A ground station uploads, arms and starts; the flight ends once the vehicle has
-    /// landed and disarmed.
-    Gcs,
+rtflight_laws::named_enum! {
+    /// Who flies the vehicle (`rtflight fly --operator`).
+    #[derive(Debug, Default)]
+    pub enum Operator: "operator" {
+        /// The launcher arms and starts the mission, and the flight ends when it completes.
+        #[default]
+        Launcher => "launcher",
+        /// A ground station uploads, arms and starts; the flight ends once the vehicle has
+        /// landed and disarmed.
+        Gcs => "gcs",
+    }
 }
 
-/// The world of `rtflight fly --simulator`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Simulator {
-    /// The built-in plant over iceoryx2 (profile `sim`).
-    Plant,
-    /// The built-in plant serving PX4's simulator MAVLink API, the bridge in the plant's
-    /// place: the whole loop closed over one TCP connection (profile `mavlink-sim`).
-    Mavlink,
+rtflight_laws::named_enum! {
+    /// The world of `rtflight fly --simulator`.
+    #[derive(Debug)]
+    pub enum Simulator: "simulator" {
+        /// The built-in plant over iceoryx2 (profile `sim`).
+        Plant => "plant",
+        /// The built-in plant serving PX4's simulator MAVLink API, the bridge in the plant's
+        /// place: the whole loop closed over one TCP connection (profile `mavlink-sim`).
+        Mavlink => "mavlink",
+    }
 }
 
 /// The faults a chaos run injects.
@@ -354,11 +358,10 @@ struct Plan {
 
 /// Phase 1 of [`fly`]: configuration, mission, the options' consistency, and every binary.
 fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
-    let (config, mission) = rtflight_runtime::load(
-        options.stack.config.as_deref(),
-        options.stack.mission.as_deref(),
-    )
-    .map_err(|e| LaunchError(e.to_string()))?;
+    let rtflight_config::Flight { config, mission } = options
+        .stack
+        .load()
+        .map_err(|e| LaunchError(e.to_string()))?;
     let params = config
         .stack_params(&mission.mission)
         .map_err(|e| LaunchError(e.to_string()))?;
@@ -377,7 +380,7 @@ fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
     let profile = match options.simulator {
         Some(Simulator::Plant) => Profile::Sim,
         Some(Simulator::Mavlink) => Profile::MavlinkSim,
-        None => config.profile().map_err(|e| LaunchError(e.to_string()))?,
+        None => config.stack.profile,
     };
     let serve_world = options.simulator == Some(Simulator::Mavlink);
     let dir = children::binary_dir();
@@ -773,8 +776,10 @@ fn spawn_stack(
 ) -> Result<(Option<children::World>, Option<children::Auxiliary>), LaunchError> {
     let step_ns = params.schedule.step_period_ns();
     // The trajectory is the plant's (or the world's) alone.
+    // Only the world writes the ground truth: the plant, or the simulator serving it.
     let args = StackArgs {
-        trajectory: None,
+        truth_csv: None,
+        deprecated_trajectory: None,
         ..options.stack.clone()
     }
     .to_args();
@@ -783,8 +788,8 @@ fn spawn_stack(
         Some(path) => {
             let mut a = args.clone();
             a.extend(["--serve-mavlink".to_owned(), "config".to_owned()]);
-            if let Some(t) = &options.stack.trajectory {
-                a.extend(["--trajectory".to_owned(), t.display().to_string()]);
+            if let Some(t) = options.stack.truth_csv() {
+                a.extend(["--truth-csv".to_owned(), t.display().to_string()]);
             }
             Some(children::World::spawn(path, &a).map_err(LaunchError)?)
         }
@@ -794,9 +799,9 @@ fn spawn_stack(
         let mut a = args.clone();
         if *role == Role::Plant
             && world.is_none()
-            && let Some(t) = &options.stack.trajectory
+            && let Some(t) = options.stack.truth_csv()
         {
-            a.extend(["--trajectory".to_owned(), t.display().to_string()]);
+            a.extend(["--truth-csv".to_owned(), t.display().to_string()]);
         }
         let period_ns = params.schedule.role_period(*role) * step_ns;
         let policy = config.supervision(*role);

@@ -26,10 +26,13 @@ pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
             ("sys_name", "rtflight".to_owned()),
             ("ver_sw", env!("CARGO_PKG_VERSION").to_owned()),
             ("ver_hw", "SITL".to_owned()),
-            (INFO_TRAJECTORY, config.position.trajectory.clone()),
+            (
+                INFO_TRAJECTORY,
+                config.position.trajectory.name().to_owned(),
+            ),
             (
                 INFO_ATTITUDE_SETPOINT,
-                config.position.attitude_setpoint.clone(),
+                config.position.attitude_setpoint.name().to_owned(),
             ),
         ],
         params: config

@@ -14,8 +14,8 @@ use rtflight_logger::{Pending, Push, SequenceGaps, WriteBuffer, definitions, kee
 use rtflight_msg as msg;
 use rtflight_msg::{ProcessState, Supervised, Wire};
 use rtflight_runtime::InputPort;
+use rtflight_runtime::StackArgs;
 use rtflight_runtime::clock::monotonic_ns;
-use rtflight_runtime::process::StackArgs;
 use rtflight_runtime::signals;
 use rtflight_ulog::flight_log::{self, StepLogger};
 use rtflight_ulog::writer::{Level, Writer};
@@ -216,9 +216,7 @@ fn run() -> Result<(), String> {
     signals::install();
     signals::check_parent();
     iceoryx2::prelude::set_log_level(LogLevel::Error);
-    let (config, _mission) =
-        rtflight_runtime::load(args.stack.config.as_deref(), args.stack.mission.as_deref())
-            .map_err(|e| e.to_string())?;
+    let config = args.stack.load().map_err(|e| e.to_string())?.config;
     let lockstep = !args.stack.realtime;
     let step_ns = config
         .schedule()
@@ -262,7 +260,8 @@ fn run() -> Result<(), String> {
     };
 
     let mut pending = Pending::default();
-    let mut logger = StepLogger::new(config.log_intervals_us);
+    let intervals = rtflight_ulog::topics::log_intervals_us(&config).map_err(|e| e.to_string())?;
+    let mut logger = StepLogger::new(intervals);
     let mut events = SupervisorEvents::default();
     let settle_steps = if lockstep {
         1

@@ -18,7 +18,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 /// The serving simulator's command line.
-#[derive(Parser, Debug)]
+#[derive(Parser, Debug, Clone)]
 #[command(about = "rtflight's built-in plant serving PX4's simulator MAVLink API")]
 struct ServeArgs {
     /// Serve here (tcpin:HOST:PORT, or tcpout:HOST:PORT to connect to the flight stack);
@@ -53,14 +53,14 @@ fn in_order(count: usize) -> Vec<usize> {
 }
 
 fn serve(args: &ServeArgs) -> Result<(), String> {
+    let mut args = args.clone();
+    args.stack.settle_deprecated("rtflight-plant");
+    let args = &args;
     signals::install();
     signals::check_parent();
-    let (config, mission) =
-        rtflight_runtime::load(args.stack.config.as_deref(), args.stack.mission.as_deref())
-            .map_err(|e| e.to_string())?;
-    let params = config
-        .stack_params(&mission.mission)
-        .map_err(|e| e.to_string())?;
+    let flight = args.stack.load().map_err(|e| e.to_string())?;
+    let config = &flight.config;
+    let params = flight.stack_params().map_err(|e| e.to_string())?;
     let endpoint = if args.serve_mavlink == "config" {
         config
             .simulator_link(rtflight_config::SimulatorEnd::Server)
@@ -79,7 +79,7 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
     let channels = in_order(params.plant.vehicle.rotor_count);
     let mapping = params.plant.esc;
     let mut stage = PlantStage::new(schedule, params.plant);
-    let mut writer = match &args.stack.trajectory {
+    let mut writer = match args.stack.truth_csv() {
         Some(path) => Some(TrajectoryWriter::create_with_period(
             path, lockstep, period_ns,
         )?),

@@ -25,6 +25,8 @@
 
 use crate::error::ConfigError;
 use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem, RawItem};
+use rtflight_laws::named::Named;
+use rtflight_laws::stages::position::MissionTrajectory;
 
 /// The mission flown when none is given: take-off, four lat/lon waypoints, landing.
 pub const DEFAULT_MISSION: &str = include_str!("../../../config/missions/survey.toml");
@@ -43,11 +45,8 @@ pub struct MissionFile {
     pub raw: Option<Vec<RawItem>>,
     /// The mission's own setpoint generation (`trajectory = "step" | "v1.6.5" | "px4"`), over
     /// `[position] trajectory`; `None`: the configuration's.
-    pub trajectory: Option<String>,
+    pub trajectory: Option<MissionTrajectory>,
 }
-
-/// The setpoint generators a mission or `[position] trajectory` may name.
-pub const TRAJECTORIES: [&str; 3] = ["step", "v1.6.5", "px4"];
 
 /// Reads and validates a mission file: a QGroundControl plan if the name ends in `.plan`
 /// ([`crate::plan`]; the name is the file stem), else a TOML mission.
@@ -103,13 +102,13 @@ pub fn parse_mission(text: &str, file: &str) -> Result<MissionFile, ConfigError>
                 }
             },
             "description" => {}
-            "trajectory" => match value.as_str() {
-                Some(t) if TRAJECTORIES.contains(&t) => trajectory = Some(t.to_owned()),
-                _ => {
+            "trajectory" => match value.as_str().and_then(MissionTrajectory::from_name) {
+                Some(t) => trajectory = Some(t),
+                None => {
                     return Err(ConfigError::new(
                         file,
                         "field `trajectory`",
-                        format!("= {value} is not \"step\", \"v1.6.5\" or \"px4\""),
+                        format!("= {value} is not {}", MissionTrajectory::expected()),
                     ));
                 }
             },

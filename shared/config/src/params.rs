@@ -286,6 +286,120 @@ impl ParamValue for String {
     }
 }
 
+/// Named options ([`Named`](rtflight_laws::named::Named) enumerations) are strings in the
+/// file: their one spelling, or an error that lists every spelling.
+macro_rules! named_params {
+    ($($t:ty),* $(,)?) => {$(
+        impl ParamValue for $t {
+            fn parse(value: &toml::Value, ctx: &Ctx<'_>, key: &str, _: f64, _: f64) -> Result<Self, ConfigError> {
+                use rtflight_laws::named::Named;
+                match value {
+                    toml::Value::String(s) => <$t>::from_name(s).ok_or_else(|| {
+                        ctx.error(key, format!("= {s:?} is not {}", <$t>::expected()))
+                    }),
+                    other => Err(ctx.error(key, format!(
+                        "must be a string ({}), not {}",
+                        <$t>::expected(),
+                        other.type_str()
+                    ))),
+                }
+            }
+
+            fn toml_text(&self) -> String {
+                toml::Value::String(self.name().to_owned()).to_string()
+            }
+        }
+    )*};
+}
+
+named_params!(
+    rtflight_laws::stages::position::MissionTrajectory,
+    rtflight_laws::control::control_math::AttitudeSetpointConversion,
+    crate::options::Airframe,
+    crate::options::EscOnTimeout,
+    crate::options::Profile,
+    crate::options::OutputBackend,
+    crate::options::OutputProtocolKind,
+    crate::runtime::RestartPolicy,
+);
+
+fn string<'a>(value: &'a toml::Value, ctx: &Ctx<'_>, key: &str) -> Result<&'a str, ConfigError> {
+    match value {
+        toml::Value::String(s) => Ok(s),
+        other => Err(ctx.error(key, format!("must be a string, not {}", other.type_str()))),
+    }
+}
+
+impl ParamValue for crate::Endpoint {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        _: f64,
+        _: f64,
+    ) -> Result<Self, ConfigError> {
+        crate::Endpoint::parse(string(value, ctx, key)?).map_err(|e| ctx.error(key, e))
+    }
+
+    fn toml_text(&self) -> String {
+        toml::Value::String(self.to_string()).to_string()
+    }
+}
+
+/// An address that may be absent: `""` is none.
+impl ParamValue for Option<crate::Endpoint> {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Self, ConfigError> {
+        if string(value, ctx, key)?.trim().is_empty() {
+            return Ok(None);
+        }
+        <crate::Endpoint as ParamValue>::parse(value, ctx, key, min, max).map(Some)
+    }
+
+    fn toml_text(&self) -> String {
+        toml::Value::String(self.as_ref().map_or(String::new(), ToString::to_string)).to_string()
+    }
+}
+
+/// A comma-separated list of integers in `[min, max]` (output channels, system ids): `""`
+/// is the empty list.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct NumberList(pub Vec<u32>);
+
+impl ParamValue for NumberList {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        min: f64,
+        max: f64,
+    ) -> Result<Self, ConfigError> {
+        let text = string(value, ctx, key)?;
+        text.split(',')
+            .map(str::trim)
+            .filter(|n| !n.is_empty())
+            .map(|n| match n.parse::<u32>() {
+                Ok(x) if (min..=max).contains(&f64::from(x)) => Ok(x),
+                _ => Err(ctx.error(
+                    key,
+                    format!("= {text:?}: {n:?} is not a whole number from {min} to {max}"),
+                )),
+            })
+            .collect::<Result<_, _>>()
+            .map(NumberList)
+    }
+
+    fn toml_text(&self) -> String {
+        let text: Vec<String> = self.0.iter().map(u32::to_string).collect();
+        toml::Value::String(text.join(",")).to_string()
+    }
+}
+
 fn value_text(v: &toml::Value) -> String {
     match v {
         toml::Value::String(s) => format!("{s:?}"),
@@ -357,8 +471,19 @@ macro_rules! param_section {
             /// Reads the section (absent keys keep their defaults); unknown keys, wrong types and
             /// out-of-range values are errors naming the key.
             pub fn read(table: Option<&toml::Table>, file: &str) -> Result<Self, $crate::error::ConfigError> {
-                let ctx = $crate::params::Ctx { file, section: $section };
-                let mut s = Self::default();
+                Self::read_in(table, file, $section, Self::default())
+            }
+
+            /// Reads the section over `base` (absent keys keep their values in it); `section`
+            /// names it in errors (one declaration serves `[runtime.<role>]` for every role).
+            pub fn read_in(
+                table: Option<&toml::Table>,
+                file: &str,
+                section: &str,
+                base: Self,
+            ) -> Result<Self, $crate::error::ConfigError> {
+                let ctx = $crate::params::Ctx { file, section };
+                let mut s = base;
                 let Some(table) = table else { return Ok(s) };
                 for (key, value) in table {
                     match key.as_str() {
@@ -371,6 +496,17 @@ macro_rules! param_section {
                     }
                 }
                 Ok(s)
+            }
+
+            /// Appends the section as TOML, every key with its value (defaults included),
+            /// under the header `[section]`.
+            pub fn write_toml(&self, section: &str, out: &mut String) {
+                out.push_str(&format!("[{section}]\n"));
+                $(out.push_str(&format!(
+                    "{} = {}\n",
+                    stringify!($key),
+                    <$ty as $crate::params::ParamValue>::toml_text(&self.$key)
+                ));)*
             }
 
             /// Every number parameter (`f32`/`f64` as reals; `u32`, `i32` and `bool` as

@@ -31,37 +31,21 @@ param_section! {
     }
 }
 
-/// When the supervisor restarts a role that ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RestartPolicy {
-    /// Never: the first end of the role ends the flight (the plant's only policy).
-    Never,
-    /// When it was killed by a signal, exited non-zero or was found hung.
-    OnFailure,
-    /// Whenever it ends, even with status 0.
-    Always,
-}
-
-impl RestartPolicy {
-    /// The config spelling.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::Never => "never",
-            Self::OnFailure => "on-failure",
-            Self::Always => "always",
-        }
-    }
-
-    /// From the config spelling.
-    pub fn from_name(name: &str) -> Option<Self> {
-        [Self::Never, Self::OnFailure, Self::Always]
-            .into_iter()
-            .find(|p| p.name() == name)
+rtflight_laws::named_enum! {
+    /// When the supervisor restarts a role that ended (`[runtime.<role>] restart`,
+    /// `--restart`).
+    #[derive(Debug)]
+    pub enum RestartPolicy: "restart policy" {
+        /// Never: the first end of the role ends the flight (the plant's only policy).
+        Never => "never",
+        /// When it was killed by a signal, exited non-zero or was found hung.
+        OnFailure => "on-failure",
+        /// Whenever it ends, even with status 0.
+        Always => "always",
     }
 }
 
-/// How the supervisor watches and restarts one role (systemd's `Restart=` with a start limit,
-/// Erlang/OTP's MaxR in MaxT; faults.md §8).
+/// How the supervisor watches and restarts one role (from [`RoleSection`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Supervision {
     /// Restart policy.
@@ -89,24 +73,6 @@ pub struct Supervision {
 /// a hang decision on a healthy process costs a restart.
 pub const MIN_HANG_TIMEOUT_MS: u32 = 50;
 
-/// The default supervision of `role`: on-failure for every control role, never for the plant
-/// (it is the world).
-pub fn default_supervision(role: Role) -> Supervision {
-    Supervision {
-        restart: if role == Role::Plant {
-            RestartPolicy::Never
-        } else {
-            RestartPolicy::OnFailure
-        },
-        restart_backoff_ms: 0,
-        max_restarts: 5,
-        restart_window_ms: 10_000,
-        hang_timeout_ms: 0,
-        warm_restart: true,
-        spare: role != Role::Plant,
-    }
-}
-
 impl Supervision {
     /// The hang timeout for a role that runs every `period_ns` [ns].
     pub fn hang_timeout_ns(&self, period_ns: u64) -> u64 {
@@ -129,148 +95,120 @@ pub struct Placement {
     pub busy_poll: bool,
 }
 
-/// The default placement of `role` (PX4 work-queue order; the causal loop on core 0).
-pub fn default_placement(role: Role) -> Placement {
-    let (core, priority) = match role {
-        Role::Plant => (0, 90),
-        Role::Estimator => (0, 70),
-        Role::Commander => (0, 50),
-        Role::Position => (0, 60),
-        Role::Attitude => (0, 80),
-        Role::Mixer => (0, 80),
-        Role::Actuator => (0, 80),
-    };
-    Placement {
-        core: Some(core),
-        priority,
-        busy_poll: false,
+param_section! {
+    /// `[runtime.<role>]`: where one role runs (placement, priority) and how the supervisor
+    /// watches and restarts it (systemd's `Restart=` with a start limit, Erlang/OTP's MaxR in
+    /// MaxT; faults.md §8). Each role has its own defaults ([`RoleSection::default_for`]).
+    pub struct RoleSection in "runtime.<role>" {
+        /// CPU core to pin to; −1 leaves placement to the kernel.
+        core: i32 = 0, [-1, 1023], "";
+        /// SCHED_FIFO priority in real-time mode (1–99); 0 keeps SCHED_OTHER.
+        priority: u32 = 0, [0, 99], "";
+        /// Spin instead of blocking on the wake-up event (only for an isolated core).
+        busy_poll: bool = false, [0, 1], "";
+        /// Restart policy: "never", "on-failure" or "always".
+        restart: RestartPolicy = RestartPolicy::OnFailure, [0, 0], "";
+        /// Delay before a restart; it doubles with every further restart inside the window
+        /// (0: restart at once, every time).
+        restart_backoff_ms: u32 = 0, [0, 60000], "ms";
+        /// Most restarts inside the window; one more and the supervisor gives up on the role.
+        max_restarts: u32 = 5, [0, 10000], "";
+        /// The sliding window of `max_restarts`.
+        restart_window_s: f64 = 10.0, [0.1, 3600], "s";
+        /// A role alive but not looping for this long is hung: SIGKILLed and handled as a
+        /// crash; 0 takes 5 periods of the role, at least MIN_HANG_TIMEOUT_MS (50 ms).
+        hang_timeout_ms: u32 = 0, [0, 600000], "ms";
+        /// Hand the restarted process the last checkpoint of its stage (false: a cold start).
+        warm_restart: bool = true, [0, 1], "";
+        /// Real time: keep a spare process of the role started, its ports open, waiting to be
+        /// activated, so a restart skips exec and port set-up.
+        spare: bool = true, [0, 1], "";
     }
 }
 
-/// What `[runtime.<role>]` tables say of every role.
-pub type RoleSettings = ([Placement; Role::COUNT], [Supervision; Role::COUNT]);
-
-/// Reads `[runtime.<role>]` tables: placement (`core` = −1 for none, `priority`,
-/// `busy_poll`) and supervision (`restart`, `restart_backoff_ms`, `max_restarts`,
-/// `restart_window_s`, `hang_timeout_ms`, `warm_restart`, `spare`).
-pub fn read_roles(runtime: Option<&toml::Table>, file: &str) -> Result<RoleSettings, ConfigError> {
-    let mut out = Role::ALL.map(default_placement);
-    let mut supervision = Role::ALL.map(default_supervision);
-    let Some(runtime) = runtime else {
-        return Ok((out, supervision));
-    };
-    for (key, value) in runtime {
-        let Some(role) = Role::from_name(key) else {
-            continue;
+impl RoleSection {
+    /// The defaults of `role`: PX4's work-queue order of priorities with each consumer of
+    /// the chain above its producer (estimator 70 < attitude 80 < mixer 81 < actuator 82: a
+    /// wake-up preempts at once, and the producer's bookkeeping waits until the chain is
+    /// through), the plant above the chain it feeds (90: it samples on its deadline, then the
+    /// chain runs), the whole causal loop on core 0 (a cross-core wake-up costs ~40 µs on a
+    /// VM, iceoryx2-reference.md §2.4). A role that is not restartable (the plant: it is the
+    /// world) has restart "never" and no spare.
+    pub fn default_for(role: Role) -> Self {
+        let priority = match role {
+            Role::Plant => 90,
+            Role::Estimator => 70,
+            Role::Commander => 50,
+            Role::Position => 60,
+            Role::Attitude => 80,
+            Role::Mixer => 81,
+            Role::Actuator => 82,
         };
-        let toml::Value::Table(t) = value else {
-            return Err(ConfigError::new(
-                file,
-                format!("[runtime.{key}]"),
-                "must be a table",
-            ));
-        };
-        let err = |k: &str, reason: String| {
-            ConfigError::new(file, format!("[runtime.{key}] {k}"), reason)
-        };
-        let p = &mut out[role as usize];
-        let sv = &mut supervision[role as usize];
-        let integer = |k: &str, v: &toml::Value, min: i64, max: i64, unit: &str| match v {
-            toml::Value::Integer(x) if (min..=max).contains(x) => Ok(*x as u32),
-            other => Err(err(
-                k,
-                format!("= {other} must be an integer from {min} to {max} {unit}"),
-            )),
-        };
-        for (k, v) in t {
-            match (k.as_str(), v) {
-                ("core", toml::Value::Integer(c)) if *c == -1 => p.core = None,
-                ("core", toml::Value::Integer(c)) if (0..1024).contains(c) => {
-                    p.core = Some(*c as usize)
-                }
-                ("core", other) => {
-                    return Err(err(
-                        k,
-                        format!("= {other} must be a core number (0…1023) or −1"),
-                    ));
-                }
-                ("priority", toml::Value::Integer(x)) if (0..=99).contains(x) => {
-                    p.priority = *x as u8
-                }
-                ("priority", other) => {
-                    return Err(err(
-                        k,
-                        format!("= {other} must be 0 (SCHED_OTHER) or a SCHED_FIFO priority 1…99"),
-                    ));
-                }
-                ("busy_poll", toml::Value::Boolean(b)) => p.busy_poll = *b,
-                ("busy_poll", other) => {
-                    return Err(err(k, format!("= {other} must be true or false")));
-                }
-                ("restart", toml::Value::String(name)) => {
-                    sv.restart = RestartPolicy::from_name(name).ok_or_else(|| {
-                        err(
-                            k,
-                            format!("= {name:?} is not \"never\", \"on-failure\" or \"always\""),
-                        )
-                    })?;
-                    if role == Role::Plant && sv.restart != RestartPolicy::Never {
-                        return Err(err(
-                            k,
-                            format!(
-                                "= {name:?}: the plant is the simulated world and is never restarted"
-                            ),
-                        ));
-                    }
-                }
-                ("restart", other) => {
-                    return Err(err(
-                        k,
-                        format!("= {other} must be \"never\", \"on-failure\" or \"always\""),
-                    ));
-                }
-                ("restart_backoff_ms", v) => {
-                    sv.restart_backoff_ms = integer(k, v, 0, 60_000, "ms")?;
-                }
-                ("max_restarts", v) => sv.max_restarts = integer(k, v, 0, 10_000, "")?,
-                ("restart_window_s", v) => {
-                    let seconds = match v {
-                        toml::Value::Integer(x) => *x as f64,
-                        toml::Value::Float(x) => *x,
-                        _ => f64::NAN,
-                    };
-                    if !(0.1..=3600.0).contains(&seconds) {
-                        return Err(err(k, format!("= {v} must be from 0.1 to 3600 s")));
-                    }
-                    sv.restart_window_ms = (seconds * 1000.0).round() as u32;
-                }
-                ("hang_timeout_ms", v) => {
-                    sv.hang_timeout_ms = integer(k, v, 0, 600_000, "ms (0: automatic)")?;
-                }
-                ("warm_restart", toml::Value::Boolean(b)) => sv.warm_restart = *b,
-                ("warm_restart", other) => {
-                    return Err(err(k, format!("= {other} must be true or false")));
-                }
-                ("spare", toml::Value::Boolean(b)) => {
-                    if role == Role::Plant && *b {
-                        return Err(err(
-                            k,
-                            "= true: the plant is never restarted, so it has no spare".to_owned(),
-                        ));
-                    }
-                    sv.spare = *b;
-                }
-                ("spare", other) => {
-                    return Err(err(k, format!("= {other} must be true or false")));
-                }
-                _ => {
-                    return Err(err(
-                        k,
-                        "is not a known key (expected core, priority, busy_poll, restart, restart_backoff_ms, max_restarts, restart_window_s, hang_timeout_ms, warm_restart, spare)".to_owned(),
-                    ));
-                }
-            }
+        let restartable = role.restartable();
+        Self {
+            priority,
+            restart: if restartable {
+                RestartPolicy::OnFailure
+            } else {
+                RestartPolicy::Never
+            },
+            spare: restartable,
+            ..Self::default()
         }
     }
-    Ok((out, supervision))
+
+    /// Reads `[runtime.<role>]` over the role's defaults; a role that is not restartable
+    /// refuses a restart policy or a spare.
+    pub fn read_role(
+        role: Role,
+        table: Option<&toml::Table>,
+        file: &str,
+    ) -> Result<Self, ConfigError> {
+        let section = format!("runtime.{role}");
+        let s = Self::read_in(table, file, &section, Self::default_for(role))?;
+        let ctx = crate::params::Ctx {
+            file,
+            section: &section,
+        };
+        if !role.restartable() {
+            if s.restart != RestartPolicy::Never {
+                return Err(ctx.error(
+                    "restart",
+                    format!(
+                        "= {:?}: the {role} is the simulated world and is never restarted",
+                        s.restart.name()
+                    ),
+                ));
+            }
+            if s.spare {
+                return Err(ctx.error(
+                    "spare",
+                    format!("= true: the {role} is never restarted, so it has no spare"),
+                ));
+            }
+        }
+        Ok(s)
+    }
+
+    /// Where the role runs.
+    pub fn placement(&self) -> Placement {
+        Placement {
+            core: usize::try_from(self.core).ok(),
+            priority: u8::try_from(self.priority).unwrap_or(u8::MAX),
+            busy_poll: self.busy_poll,
+        }
+    }
+
+    /// How the supervisor treats the role.
+    pub fn supervision(&self) -> Supervision {
+        Supervision {
+            restart: self.restart,
+            restart_backoff_ms: self.restart_backoff_ms,
+            max_restarts: self.max_restarts,
+            restart_window_ms: (self.restart_window_s * 1000.0).round() as u32,
+            hang_timeout_ms: self.hang_timeout_ms,
+            warm_restart: self.warm_restart,
+            spare: self.spare,
+        }
+    }
 }

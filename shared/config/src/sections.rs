@@ -2,7 +2,16 @@
 //! ranges (PX4 `*_params.c` / `module.yaml`, px4-reference.md §6). Settings PX4 does not have
 //! use lower-case names.
 
-use crate::param_section;
+use crate::options::{Airframe, EscOnTimeout, OutputBackend, OutputProtocolKind, Profile};
+use crate::params::NumberList;
+use crate::{Endpoint, param_section};
+use rtflight_laws::control::control_math::AttitudeSetpointConversion;
+use rtflight_laws::stages::position::MissionTrajectory;
+
+/// `127.0.0.1:port`.
+fn localhost(port: u16) -> std::net::SocketAddr {
+    std::net::SocketAddr::from(([127, 0, 0, 1], port))
+}
 
 param_section! {
     /// `[vehicle]`: identity.
@@ -41,7 +50,7 @@ param_section! {
     /// `[plant]`: the simulator.
     pub struct PlantSection in "plant" {
         /// Airframe preset: "x500" (gz), "iris" (Gazebo classic) or "sih_quadx" (PX4 SIH).
-        model: String = "x500".to_owned(), [0, 0], "";
+        model: Airframe = Airframe::X500, [0, 0], "";
         /// Use the [mixer] CA_ROTOR* geometry for the simulated rotors (with the preset's motors),
         /// e.g. to fly a hexacopter layout.
         rotors_from_mixer: bool = false, [0, 1], "";
@@ -91,7 +100,7 @@ param_section! {
         esc_timeout_ms: u32 = 100, [0, 10000], "ms";
         /// What the ESCs do after the signal timeout: "stop" the motor (real ESCs) or
         /// "hold" the last pulse width.
-        esc_on_timeout: String = "stop".to_owned(), [0, 0], "";
+        esc_on_timeout: EscOnTimeout = EscOnTimeout::Stop, [0, 0], "";
     }
 }
 
@@ -199,8 +208,9 @@ param_section! {
         MPC_THR_MIN: f32 = 0.12, [0.05, 1], "";
         /// Maximum thrust.
         MPC_THR_MAX: f32 = 1.0, [0, 1], "";
-        /// Hover thrust (PX4 default 0.5; the x500 airframe sets 0.60).
-        MPC_THR_HOVER: f32 = 0.5, [0.1, 0.8], "";
+        /// Hover thrust: rtflight's airframe, the x500, hovers at 0.60 (PX4 4001_gz_x500; the
+        /// parameter's own PX4 default is 0.5). The hover thrust estimator refines it.
+        MPC_THR_HOVER: f32 = 0.60, [0.1, 0.8], "";
         /// Horizontal thrust margin under vertical saturation.
         MPC_THR_XY_MARG: f32 = 0.3, [0, 0.5], "";
         /// Decouple horizontal and vertical acceleration (tilt from (−a_x, −a_y, g)).
@@ -242,12 +252,13 @@ param_section! {
         /// No hover thrust update above this vertical speed.
         HTE_VZ_THR: f32 = 2.0, [0, 10], "m/s";
         /// Thrust vector → attitude setpoint: "geometric" (PX4) or "linearized" (the seed paper's Eq. 14 baseline).
-        attitude_setpoint: String = "geometric".to_owned(), [0, 0], "";
+        attitude_setpoint: AttitudeSetpointConversion = AttitudeSetpointConversion::Geometric, [0, 0], "";
         /// Mission-mode setpoint generation: "step" (the waypoint itself at the step-limited
         /// speed of the seed paper's steps I–III), "v1.6.5" (the seed paper's PX4: the carrot on
         /// the unit sphere, steps I–III, the velocity slew) or "px4" (today's PX4: jerk-limited
-        /// trajectories with corner speeds, FlightTaskAuto with PositionSmoothing).
-        trajectory: String = "px4".to_owned(), [0, 0], "";
+        /// trajectories with corner speeds, FlightTaskAuto with PositionSmoothing). A mission
+        /// file's `trajectory` overrides it.
+        trajectory: MissionTrajectory = MissionTrajectory::Px4, [0, 0], "";
         /// Horizontal acceleration of auto trajectories (the "px4" trajectory).
         MPC_ACC_HOR: f32 = 3.0, [2, 15], "m/s^2";
         /// Jerk of auto trajectories.
@@ -348,7 +359,7 @@ param_section! {
         /// the disarmed value (failsafe).
         command_timeout_ms: u32 = 100, [1, 10000], "ms";
         /// Where the outputs go: "sim" (the built-in plant) or "mavlink" (`[actuator.mavlink]`).
-        backend: String = "sim".to_owned(), [0, 0], "";
+        backend: OutputBackend = OutputBackend::Sim, [0, 0], "";
     }
 }
 
@@ -358,10 +369,10 @@ param_section! {
         /// "hil": HIL_ACTUATOR_CONTROLS with PX4's conventions, for simulators and HIL rigs;
         /// "rc-override" (experimental): RC_CHANNELS_OVERRIDE to an ArduPilot board whose
         /// motor outputs are RCIN passthrough (README "MAVLink outputs").
-        protocol: String = "hil".to_owned(), [0, 0], "";
+        protocol: OutputProtocolKind = OutputProtocolKind::Hil, [0, 0], "";
         /// The link: serial:PATH:BAUD, udpout:IP:PORT, udpin:IP:PORT, tcpout:IP:PORT or
         /// tcpin:IP:PORT.
-        url: String = "udpout:127.0.0.1:14560".to_owned(), [0, 0], "";
+        url: Endpoint = Endpoint::UdpOut(localhost(14560)), [0, 0], "";
         /// The vehicle's MAVLink system id (our HEARTBEAT's).
         system_id: u32 = 1, [1, 255], "";
         /// The actuator's component id (MAV_COMP_ID_SERVO1: another than the autopilot's 1).
@@ -371,7 +382,7 @@ param_section! {
         mirror: bool = false, [0, 1], "";
         /// The output channel (1-based) of each motor, comma-separated ("1,2,3,4"; empty: in
         /// order).
-        channels: String = String::new(), [0, 0], "";
+        channels: NumberList = NumberList::default(), [1, crate::MAX_OUTPUT_CHANNELS], "";
         /// rc-override: the board's system and component ids.
         target_system: u32 = 1, [1, 255], "";
         target_component: u32 = 1, [0, 255], "";
@@ -388,7 +399,7 @@ param_section! {
     pub struct StackSection in "stack" {
         /// "sim": the built-in plant; "mavlink-sim": the simulator bridge in its place, on
         /// PX4's simulator MAVLink API; "companion": the bridge and a MAVLink output board.
-        profile: String = "sim".to_owned(), [0, 0], "";
+        profile: Profile = Profile::Sim, [0, 0], "";
     }
 }
 
@@ -397,9 +408,9 @@ param_section! {
     pub struct SimulatorMavlinkSection in "simulator.mavlink" {
         /// Where the bridge finds the simulator (PX4 SITL's default: the simulator listens on
         /// TCP 4560).
-        connect: String = "tcpout:127.0.0.1:4560".to_owned(), [0, 0], "";
+        connect: Endpoint = Endpoint::TcpOut(localhost(4560)), [0, 0], "";
         /// Where the built-in plant serves the API (`rtflight-plant --serve-mavlink`).
-        serve: String = "tcpin:127.0.0.1:4560".to_owned(), [0, 0], "";
+        serve: Endpoint = Endpoint::TcpIn(localhost(4560)), [0, 0], "";
         /// How long the bridge tries to reach the simulator, and the simulator waits for the
         /// bridge.
         connect_timeout_s: u32 = 30, [1, 3600], "s";
@@ -430,16 +441,16 @@ param_section! {
         /// Our system id (PX4 MAV_SYS_ID); the endpoint is component 1, the autopilot.
         MAV_SYS_ID: u32 = 1, [1, 254], "";
         /// The ground-station link: QGroundControl listens on UDP 14550 (PX4 SITL's default).
-        link_0: String = "udpout:127.0.0.1:14550".to_owned(), [0, 0], "";
+        link_0: Option<Endpoint> = Some(Endpoint::UdpOut(localhost(14550))), [0, 0], "";
         /// The API link: MAVSDK listens on UDP 14540 (PX4 SITL's onboard link).
-        link_1: String = "udpout:127.0.0.1:14540".to_owned(), [0, 0], "";
+        link_1: Option<Endpoint> = Some(Endpoint::UdpOut(localhost(14540))), [0, 0], "";
         /// A further link (UDP, TCP or serial, as the actuator's); empty: none.
-        link_2: String = String::new(), [0, 0], "";
+        link_2: Option<Endpoint> = None, [0, 0], "";
         /// A further link; empty: none.
-        link_3: String = String::new(), [0, 0], "";
+        link_3: Option<Endpoint> = None, [0, 0], "";
         /// System ids whose arming, mode, mission and parameter changes are accepted,
         /// comma-separated (QGroundControl 255, MAVSDK 245). Telemetry and reads are open to all.
-        accept_system_ids: String = "245,255".to_owned(), [0, 0], "";
+        accept_system_ids: NumberList = NumberList(vec![245, 255]), [1, 255], "";
         /// MAVLink 2 signing key: a file holding 32 bytes, raw or as 64 hex digits; empty:
         /// signing off. When on, unsigned frames are dropped.
         signing_key_file: String = String::new(), [0, 0], "";

@@ -16,13 +16,86 @@ fn embedded_default_is_valid_and_carries_the_x500_values() {
 }
 
 #[test]
-fn an_empty_file_gives_px4_defaults() {
+fn an_empty_file_gives_the_embedded_defaults_px4_s_with_the_x500_airframe() {
     let c = parse("").unwrap();
     assert_eq!(c.position.MPC_XY_P, 0.95);
-    assert_eq!(c.position.MPC_THR_HOVER, 0.5);
+    assert_eq!(c.position.MPC_THR_HOVER, 0.60, "the x500's, not PX4's 0.5");
     assert_eq!(c.attitude.MC_ROLL_P, 4.0);
     assert_eq!(c.rate.MC_YAWRATE_I, 0.1);
     assert_eq!(c.commander.NAV_ACC_RAD, 2.0);
+    // Along the chain each consumer sits above its producer, in a minimal file too.
+    let priority = |r| c.placement(r).priority;
+    assert!(priority(Role::Estimator) < priority(Role::Attitude));
+    assert!(priority(Role::Attitude) < priority(Role::Mixer));
+    assert!(priority(Role::Mixer) < priority(Role::Actuator));
+    assert!(priority(Role::Actuator) < priority(Role::Plant));
+    assert_eq!(
+        Config {
+            file: DEFAULT_CONFIG_NAME.to_owned(),
+            ..c
+        },
+        Config::embedded_default().unwrap()
+    );
+}
+
+#[test]
+fn printing_an_empty_file_prints_the_embedded_default_every_key_included() {
+    let empty = parse("").unwrap().to_toml();
+    let default = Config::embedded_default().unwrap().to_toml();
+    if empty != default {
+        let first = empty
+            .lines()
+            .zip(default.lines())
+            .find(|(a, b)| a != b)
+            .map_or_else(String::new, |(a, b)| {
+                format!("{a:?} (empty file) against {b:?}")
+            });
+        panic!("the code's defaults and config/default.toml disagree: {first}");
+    }
+    // Every key of every declared section is printed.
+    for (section, keys) in [
+        ("position", PositionSection::PARAMS),
+        ("rate", RateSection::PARAMS),
+        ("actuator.mavlink", ActuatorMavlinkSection::PARAMS),
+        ("runtime.mixer", RoleSection::PARAMS),
+    ] {
+        let at = default
+            .find(&format!("[{section}]\n"))
+            .unwrap_or_else(|| panic!("[{section}] missing"));
+        let body = default[at..].split("\n\n").next().unwrap();
+        for k in keys {
+            assert!(
+                body.contains(&format!("\n{} = ", k.name)),
+                "[{section}] {}",
+                k.name
+            );
+        }
+    }
+    assert!(default.contains("CA_ROTOR3_KM = -0.05\n"), "{default}");
+}
+
+#[test]
+fn a_printed_configuration_reads_back_as_the_same_configuration() {
+    let text = "[vehicle]\nname = \"two\"\n[position]\ntrajectory = \"v1.6.5\"\nMPC_XY_P = 0.5\n\
+                [runtime.mixer]\npriority = 75\ncore = -1\n[logger.interval_ms]\nvehicle_attitude = 20\n\
+                [gcs]\nlink_1 = \"\"\naccept_system_ids = \"7, 8\"\n[actuator.mavlink]\nchannels = \"4,3,2,1\"\n";
+    let c = parse(text).unwrap();
+    let printed = c.to_toml();
+    let back = parse(&printed).unwrap();
+    assert_eq!(back, c, "{printed}");
+    assert!(printed.contains("link_1 = \"\"\n"), "{printed}");
+    assert!(
+        printed.contains("accept_system_ids = \"7,8\"\n"),
+        "{printed}"
+    );
+    assert!(
+        printed.contains("[runtime.mixer]\ncore = -1\npriority = 75\n"),
+        "{printed}"
+    );
+    assert!(
+        printed.contains("[logger.interval_ms]\nvehicle_attitude = 20\n"),
+        "{printed}"
+    );
 }
 
 #[test]
@@ -325,24 +398,24 @@ fn bad_supervision_settings_name_the_key_and_reason() {
         ),
         (
             "[runtime.plant]\nrestart = \"on-failure\"\n",
-            "the plant is the simulated world and is never restarted",
+            "[runtime.plant] restart = \"on-failure\": the plant is the simulated world and is never restarted",
         ),
         ("[runtime.plant]\nspare = true\n", "[runtime.plant] spare"),
         (
             "[runtime.mixer]\nrestart_window_s = 0\n",
-            "[runtime.mixer] restart_window_s = 0 must be from 0.1 to 3600 s",
+            "[runtime.mixer] restart_window_s = 0 is outside [0.1, 3600]",
         ),
         (
             "[runtime.mixer]\nhang_timeout_ms = -5\n",
-            "[runtime.mixer] hang_timeout_ms = -5 must be an integer from 0 to 600000",
+            "[runtime.mixer] hang_timeout_ms = -5 is outside [0, 600000]",
         ),
         (
-            "[runtime.mixer]\nwarm_restart = 1\n",
-            "[runtime.mixer] warm_restart = 1 must be true or false",
+            "[runtime.mixer]\nwarm_restart = \"yes\"\n",
+            "[runtime.mixer] warm_restart must be true or false (or 0/1), not \"yes\"",
         ),
         (
             "[runtime.mixer]\nrestarts = 1\n",
-            "[runtime.mixer] restarts is not a known key",
+            "[runtime.mixer] restarts is not a known key (did you mean restart?)",
         ),
         (
             "[plant]\nesc_on_timeout = \"brake\"\n",
@@ -412,7 +485,7 @@ fn the_mavlink_output_backend_is_read_and_validated() {
         ),
         (
             "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nchannels = \"1,2,3,17\"\n",
-            "\"17\" is not a channel from 1 to 16",
+            "[actuator.mavlink] channels = \"1,2,3,17\": \"17\" is not a whole number from 1 to 16",
         ),
         (
             "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nsystem_id = 0\n",
@@ -621,31 +694,28 @@ fn every_section_of_the_file_is_in_the_parameter_view() {
 }
 
 #[test]
-fn logger_intervals_are_read_per_px4_topic() {
-    use rtflight_ulog::topics::Topic;
+fn logger_intervals_are_read_per_topic_name() {
     let c = parse("[logger]\nbuffer_kib = 1024\n[logger.interval_ms]\nvehicle_attitude = 20\n")
         .unwrap();
     assert_eq!(c.logger.buffer_kib, 1024);
     assert!(c.logger.log_flights);
-    assert_eq!(c.log_intervals_us[Topic::VehicleAttitude as usize], 20_000);
     assert_eq!(
-        c.log_intervals_us.iter().filter(|i| **i != 0).count(),
-        1,
+        c.log_intervals_ms.iter().collect::<Vec<_>>(),
+        [(&"vehicle_attitude".to_owned(), &20)],
         "every other topic is logged at its full rate"
     );
-    assert_eq!(
-        Config::embedded_default().unwrap().log_intervals_us,
-        [0; Topic::ALL.len()]
+    assert!(
+        Config::embedded_default()
+            .unwrap()
+            .log_intervals_ms
+            .is_empty()
     );
 }
 
 #[test]
 fn bad_logger_settings_name_the_key_and_reason() {
     let err = |text: &str| parse(text).unwrap_err().to_string();
-    let e = err("[logger.interval_ms]\nvehicle_atitude = 20\n");
-    assert!(e.contains("[logger.interval_ms] vehicle_atitude"), "{e}");
-    assert!(e.contains("is not a logged topic"), "{e}");
-    assert!(e.contains("vehicle_attitude"), "{e}");
+    // The topics' names are the logger's to check (rtflight_ulog::topics::log_intervals_us).
     let e = err("[logger.interval_ms]\nvehicle_attitude = -1\n");
     assert!(e.contains("whole number of milliseconds"), "{e}");
     let e = err("[logger.interval_ms]\nvehicle_attitude = 2.5\n");
@@ -666,15 +736,15 @@ fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
     use rtflight_laws::stages::position::MissionTrajectory;
     // Today's PX4 is the default, in the embedded file and without the key.
     let c = Config::embedded_default().unwrap();
-    assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Px4);
+    assert_eq!(c.position.trajectory, MissionTrajectory::Px4);
     assert_eq!(
-        parse("[position]\n").unwrap().mission_trajectory().unwrap(),
+        parse("[position]\n").unwrap().position.trajectory,
         MissionTrajectory::Px4
     );
     let c = parse("[position]\ntrajectory = \"step\"\n").unwrap();
-    assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Step);
+    assert_eq!(c.position.trajectory, MissionTrajectory::Step);
     let c = parse("[position]\ntrajectory = \"px4\"\nMPC_ACC_HOR = 4.0\n").unwrap();
-    assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::Px4);
+    assert_eq!(c.position.trajectory, MissionTrajectory::Px4);
     let params = c
         .stack_params(&crate::default_mission().unwrap().mission)
         .unwrap();
@@ -692,7 +762,7 @@ fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
          [commander]\nMIS_YAW_ERR = 20.0\n",
     )
     .unwrap();
-    assert_eq!(c.mission_trajectory().unwrap(), MissionTrajectory::V165);
+    assert_eq!(c.position.trajectory, MissionTrajectory::V165);
     let params = c
         .stack_params(&crate::default_mission().unwrap().mission)
         .unwrap();
@@ -707,4 +777,86 @@ fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("MPC_JERK_AUTO"), "{e}");
+}
+mod overrides {
+    use super::*;
+    use rtflight_laws::control::control_math::AttitudeSetpointConversion;
+    use rtflight_laws::stages::position::MissionTrajectory;
+
+    fn mission_with(trajectory: Option<&str>) -> MissionFile {
+        let line = trajectory.map_or(String::new(), |t| format!("trajectory = \"{t}\"\n"));
+        parse_mission(
+            &format!("name = \"m\"\n{line}[[item]]\ntype = \"takeoff\"\naltitude = 5.0\n"),
+            "m.toml",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn the_mission_file_overrides_the_configuration_and_the_command_line_overrides_both() {
+        let config = parse("[position]\ntrajectory = \"step\"\n").unwrap();
+        let none = Overrides::default();
+        // The configuration's own choice when the mission names none.
+        let f = Flight::new(config.clone(), mission_with(None), &none).unwrap();
+        assert_eq!(f.config.position.trajectory, MissionTrajectory::Step);
+        // The mission's over the configuration's.
+        let f = Flight::new(config.clone(), mission_with(Some("v1.6.5")), &none).unwrap();
+        assert_eq!(f.config.position.trajectory, MissionTrajectory::V165);
+        assert_eq!(
+            f.stack_params().unwrap().position.trajectory,
+            MissionTrajectory::V165
+        );
+        // The command line's over both, and the stage parameters are built from the result.
+        let cli = Overrides {
+            trajectory: Some(MissionTrajectory::Px4),
+            attitude_setpoint: Some(AttitudeSetpointConversion::Linearized),
+            params: vec![],
+        };
+        let f = Flight::new(config, mission_with(Some("v1.6.5")), &cli).unwrap();
+        assert_eq!(f.config.position.trajectory, MissionTrajectory::Px4);
+        let p = f.stack_params().unwrap();
+        assert_eq!(p.position.trajectory, MissionTrajectory::Px4);
+        assert_eq!(
+            p.position.control.attitude_setpoint_conversion,
+            AttitudeSetpointConversion::Linearized
+        );
+    }
+
+    #[test]
+    fn named_parameters_apply_last_in_order_and_a_bad_one_changes_nothing() {
+        let mut config = parse("").unwrap();
+        let ok = Overrides {
+            params: vec![("MPC_XY_P".to_owned(), 0.5), ("MPC_XY_P".to_owned(), 0.7)],
+            ..Overrides::default()
+        };
+        config.apply(&ok).unwrap();
+        assert_eq!(config.position.MPC_XY_P, 0.7);
+        let before = config.clone();
+        // The first is fine, the second out of range: neither stays.
+        let bad = Overrides {
+            attitude_setpoint: Some(AttitudeSetpointConversion::Linearized),
+            params: vec![("MPC_Z_P".to_owned(), 1.5), ("MPC_XY_P".to_owned(), 3.0)],
+            ..Overrides::default()
+        };
+        let e = config.apply(&bad).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "test.toml: [position] MPC_XY_P = 3 is outside [0, 2]"
+        );
+        assert_eq!(
+            config, before,
+            "a rejected override changed the configuration"
+        );
+        // A combination the file could not hold either: refused by the same checks.
+        let crossed = Overrides {
+            params: vec![
+                ("MPC_THR_MIN".to_owned(), 0.95),
+                ("MPC_THR_MAX".to_owned(), 0.9),
+            ],
+            ..Overrides::default()
+        };
+        let e = config.apply(&crossed).unwrap_err().to_string();
+        assert!(e.contains("MPC_THR_MIN"), "{e}");
+        assert_eq!(config, before);
+    }
 }

@@ -31,9 +31,16 @@ pub trait Named: Copy + Eq + 'static {
         }
     }
 
-    /// Parses `name`, or says what it should have been: `"magic" is not "a" or "b"`.
+    /// Parses `name`, or says what it should have been: `"magic" is not a valid colour
+    /// (expected "red" or "green")` (a command-line value parser).
     fn parse_name(name: &str) -> Result<Self, String> {
-        Self::from_name(name).ok_or_else(|| format!("{name:?} is not {}", Self::expected()))
+        Self::from_name(name).ok_or_else(|| {
+            format!(
+                "{name:?} is not a valid {} (expected {})",
+                Self::WHAT,
+                Self::expected()
+            )
+        })
     }
 }
 
@@ -226,7 +233,7 @@ mod tests {
         assert_eq!(Choice::expected(), "\"only\"");
         assert_eq!(
             Gappy::parse_name("four").unwrap_err(),
-            "\"four\" is not \"zero\", \"two\" or \"three-ish\""
+            "\"four\" is not a valid gappy thing (expected \"zero\", \"two\" or \"three-ish\")"
         );
         assert_eq!(Gappy::parse_name("two"), Ok(Gappy::Two));
         assert_eq!(Gappy::from_name("Two"), None, "names are exact");

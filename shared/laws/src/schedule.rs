@@ -81,6 +81,32 @@ impl Role {
         }
     }
 
+    /// `false` for the one role the supervisor never restarts: the plant is the simulated
+    /// world (or the sensors' source), and a new world mid-flight is another flight. Every
+    /// rule that treats the plant apart (restart policy, spares, the supervisor's verdicts)
+    /// asks here. Exhaustive, so a new role has to say.
+    pub const fn restartable(self) -> bool {
+        match self {
+            Role::Plant => false,
+            Role::Estimator
+            | Role::Commander
+            | Role::Position
+            | Role::Attitude
+            | Role::Mixer
+            | Role::Actuator => true,
+        }
+    }
+
+    /// `true` if the role's stage keeps state worth a checkpoint for a warm restart
+    /// (faults.md §4); the mixer and the actuator are stateless. Exhaustive, so a new role
+    /// has to say.
+    pub const fn keeps_state(self) -> bool {
+        match self {
+            Role::Estimator | Role::Commander | Role::Position | Role::Attitude => true,
+            Role::Plant | Role::Mixer | Role::Actuator => false,
+        }
+    }
+
     /// The scheduled inputs of this role with their lags.
     pub const fn inputs(self) -> &'static [Input] {
         match self {

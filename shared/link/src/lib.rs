@@ -5,17 +5,16 @@
 //! bridge and the ground-station endpoint share it.
 
 pub mod board;
-mod endpoint;
 pub mod gcs;
 pub mod hil;
 mod link;
 pub mod messages;
 pub mod sim;
 
-pub use endpoint::{BAUD_RATES, Endpoint};
 pub use link::{Link, LinkOptions, LinkStats, Signing};
 pub use mavlink;
 pub use mavlink::dialects::common::MavMessage;
+pub use rtflight_config::endpoint::{BAUD_RATES, Endpoint};
 pub use sim::{Received, SimConnection};
 
 #[cfg(test)]

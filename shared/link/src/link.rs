@@ -8,11 +8,11 @@
 //! thread (UDP, TCP and serial writers are separate from the reader), and fails — counted —
 //! while the link is down.
 
-use crate::endpoint::Endpoint;
 use crate::messages;
 use mavlink::dialects::common::{MavAutopilot, MavMessage, MavState, MavType};
 use mavlink::error::MessageReadError;
 use mavlink::{Connectable, MavConnection, MavHeader, TcpConfig};
+use rtflight_config::endpoint::Endpoint;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex, MutexGuard};

@@ -32,6 +32,9 @@ pub fn heartbeat(
 /// Largest number of actuator channels HIL_ACTUATOR_CONTROLS carries.
 pub const HIL_CHANNELS: usize = 16;
 
+// The configuration checks `[actuator.mavlink] channels` against the same count.
+const _: () = assert!(HIL_CHANNELS == rtflight_config::MAX_OUTPUT_CHANNELS);
+
 /// HIL_ACTUATOR_CONTROLS with PX4 SITL's conventions (`SimulatorMavlink.cpp`): motors in
 /// [0, 1] (a NaN or infinite command is 0), all zero and the ARMED bit clear when disarmed,
 /// `mode` = CUSTOM_MODE_ENABLED (| SAFETY_ARMED), `flags` = LOCKSTEP in lockstep, `time_usec`

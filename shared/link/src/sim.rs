@@ -8,10 +8,10 @@
 //! the lockstep loop waits on the socket itself, with no thread hand-off and no polling
 //! interval in the step's critical path.
 
-use crate::endpoint::Endpoint;
 use mavlink::dialects::common::MavMessage;
 use mavlink::error::MessageReadError;
 use mavlink::{MavHeader, MavlinkReader};
+use rtflight_config::endpoint::Endpoint;
 use std::io::{BufWriter, Write};
 use std::net::{TcpListener, TcpStream};
 use std::time::{Duration, Instant};

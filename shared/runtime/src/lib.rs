@@ -3,6 +3,7 @@
 //! stage loop with lockstep and deadlines, the source harness (plant or simulator bridge), and the trajectory writer.
 //! Process shells in `processes/` are a few lines around one stage of `rtflight_laws::stages`.
 
+pub mod args;
 pub mod clock;
 pub mod harness;
 pub mod lockstep_faults;
@@ -15,8 +16,8 @@ pub mod supervision;
 pub mod telemetry;
 pub mod trajectory;
 
+pub use args::{ProcessArgs, StackArgs};
 pub use harness::{RunOptions, StepContext};
 pub use process::{
-    Input, InputPort, Mode, Origin, Output, Process, ProcessArgs, Restored, StackArgs, StartError,
-    load, main_with,
+    Input, InputPort, Mode, Origin, Output, Process, Restored, StartError, main_with,
 };

@@ -1,6 +1,7 @@
 //! Start-up common to every process: command line, configuration and mission, real-time
 //! set-up, iceoryx2 node, signal handlers — and the typed ports the shells declare.
 
+use crate::args::ProcessArgs;
 use crate::realtime::{self, RtReport};
 use crate::signals;
 use clap::Parser;
@@ -14,69 +15,8 @@ use rtflight_msg::{Header, IpcError, Pub, RestoreEnvelope, SafetyRegisters, Sub,
 use std::cell::{Cell, RefCell};
 use std::collections::BTreeMap;
 use std::fmt;
-use std::path::PathBuf;
 use std::process::ExitCode;
 use std::rc::Rc;
-
-/// The options the launcher and every process share: what to fly and how. Defined once: the
-/// launcher takes them from its own command line and passes them on with
-/// [`to_args`](Self::to_args).
-#[derive(clap::Args, Debug, Clone, Default, PartialEq)]
-pub struct StackArgs {
-    /// Configuration file (default: the embedded x500 configuration).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Mission file (default: the embedded survey mission).
-    #[arg(long)]
-    pub mission: Option<PathBuf>,
-    /// Real-time mode: the plant steps on absolute 800 Hz deadlines (default: lockstep).
-    #[arg(long)]
-    pub realtime: bool,
-    /// Thrust-vector → attitude conversion: geometric (PX4) or linearized (paper Eq. 14).
-    #[arg(long)]
-    pub attitude_setpoint: Option<String>,
-    /// Write the ground truth of every physics step to this CSV file (the plant writes it).
-    #[arg(long)]
-    pub trajectory: Option<PathBuf>,
-}
-
-impl StackArgs {
-    /// The command-line flags that give a process these options.
-    pub fn to_args(&self) -> Vec<String> {
-        let mut args = Vec::new();
-        if let Some(c) = &self.config {
-            args.extend(["--config".to_owned(), c.display().to_string()]);
-        }
-        if let Some(m) = &self.mission {
-            args.extend(["--mission".to_owned(), m.display().to_string()]);
-        }
-        if self.realtime {
-            args.push("--realtime".to_owned());
-        }
-        if let Some(a) = &self.attitude_setpoint {
-            args.extend(["--attitude-setpoint".to_owned(), a.clone()]);
-        }
-        if let Some(t) = &self.trajectory {
-            args.extend(["--trajectory".to_owned(), t.display().to_string()]);
-        }
-        args
-    }
-}
-
-/// The command line every process accepts.
-#[derive(Parser, Debug, Clone, Default)]
-#[command(about = "One process of the rtflight stack (normally started by `rtflight fly`)")]
-pub struct ProcessArgs {
-    /// What to fly and how.
-    #[command(flatten)]
-    pub stack: StackArgs,
-    /// Plant: start without a launcher, as soon as every other role reports ready.
-    #[arg(long)]
-    pub autostart: bool,
-    /// Plant with --autostart: stop after this much simulated time [s].
-    #[arg(long)]
-    pub duration: Option<f64>,
-}
 
 /// Why a process could not start.
 #[derive(Debug)]
@@ -202,28 +142,6 @@ pub fn fnv1a(bytes: &[u8], seed: u64) -> u64 {
     h
 }
 
-/// Loads configuration and mission as every command does (embedded defaults when absent);
-/// the mission's `trajectory`, if it names one, replaces `[position] trajectory`.
-pub fn load(
-    config: Option<&std::path::Path>,
-    mission: Option<&std::path::Path>,
-) -> Result<(Config, MissionFile), rtflight_config::ConfigError> {
-    let config = match config {
-        Some(p) => Config::load(p)?,
-        None => Config::embedded_default()?,
-    };
-    let mission = match mission {
-        Some(p) => rtflight_config::load_mission(p)?,
-        None => rtflight_config::default_mission()?,
-    };
-    let mut config = config;
-    // A mission that names its setpoint generation flies with it.
-    if let Some(t) = &mission.trajectory {
-        config.position.trajectory = t.clone();
-    }
-    Ok((config, mission))
-}
-
 impl Process {
     /// Parses the command line, loads everything, applies the real-time set-up, creates the
     /// node and installs the signal handlers.
@@ -240,23 +158,10 @@ impl Process {
         signals::check_parent();
         iceoryx2::prelude::set_log_level(LogLevel::Error);
         let name = format!("rtflight-{}", role.name());
-        let (config, mission) = load(args.stack.config.as_deref(), args.stack.mission.as_deref())?;
-        let mut params = config.stack_params(&mission.mission)?;
-        if let Some(c) = &args.stack.attitude_setpoint {
-            params.position.control.attitude_setpoint_conversion = match c.as_str() {
-                "geometric" => {
-                    rtflight_laws::control::control_math::AttitudeSetpointConversion::Geometric
-                }
-                "linearized" => {
-                    rtflight_laws::control::control_math::AttitudeSetpointConversion::Linearized
-                }
-                other => {
-                    return Err(StartError::Other(format!(
-                        "--attitude-setpoint {other:?}: expected geometric or linearized"
-                    )));
-                }
-            };
-        }
+        let mut args = args;
+        args.stack.settle_deprecated(&name);
+        let rtflight_config::Flight { config, mission } = args.stack.load()?;
+        let params = config.stack_params(&mission.mission)?;
         let schedule = params.schedule;
         phases[rtflight_msg::StartupPhase::Config as usize] = crate::clock::monotonic_ns();
         let params_hash = fnv1a(
@@ -940,31 +845,6 @@ mod tests {
             role: Role::Attitude,
             checkpoint: Some(c),
             registers: None,
-        }
-    }
-
-    /// What the launcher passes on is what a process parses back: one definition of the
-    /// stack's options, whatever is set.
-    #[test]
-    fn stack_args_survive_the_command_line() {
-        let full = StackArgs {
-            config: Some(PathBuf::from("/tmp/a config.toml")),
-            mission: Some(PathBuf::from("m.plan")),
-            realtime: true,
-            attitude_setpoint: Some("linearized".to_owned()),
-            trajectory: Some(PathBuf::from("t.csv")),
-        };
-        for stack in [
-            full.clone(),
-            StackArgs::default(),
-            StackArgs {
-                realtime: false,
-                ..full
-            },
-        ] {
-            let argv = std::iter::once("rtflight-x".to_owned()).chain(stack.to_args());
-            let parsed = ProcessArgs::try_parse_from(argv).unwrap();
-            assert_eq!(parsed.stack, stack);
         }
     }
 

@@ -144,7 +144,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), Start
     let wait = |timeout: Duration, pending: &dyn Fn() -> bool| {
         wake_up.wait(timeout.min(wait_timeout), pending);
     };
-    let mut writer = match &p.args.stack.trajectory {
+    let mut writer = match p.args.stack.truth_csv() {
         Some(path) => Some(
             TrajectoryWriter::create_with_period(
                 path,

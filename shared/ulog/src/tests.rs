@@ -186,3 +186,29 @@ fn format_strings_are_px4s() {
     assert_eq!(u16::from_le_bytes([out[0], out[1]]) as usize, out.len() - 3);
     assert_eq!(out[2], b'F');
 }
+
+#[test]
+fn logger_intervals_are_read_per_px4_topic_and_an_unknown_name_is_refused() {
+    use crate::topics::{Topic, log_intervals_us};
+    let parse = |text: &str| rtflight_config::Config::parse(text, "test.toml").unwrap();
+    let c = parse("[logger.interval_ms]\nvehicle_attitude = 20\n");
+    let intervals = log_intervals_us(&c).unwrap();
+    assert_eq!(intervals[Topic::VehicleAttitude as usize], 20_000);
+    assert_eq!(
+        intervals.iter().filter(|i| **i != 0).count(),
+        1,
+        "every other topic is logged at its full rate"
+    );
+    assert_eq!(
+        log_intervals_us(&rtflight_config::Config::embedded_default().unwrap()).unwrap(),
+        [0; Topic::ALL.len()]
+    );
+    let e = log_intervals_us(&parse("[logger.interval_ms]\nvehicle_atitude = 20\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("test.toml: [logger.interval_ms] vehicle_atitude is not a logged topic"),
+        "{e}"
+    );
+    assert!(e.contains("vehicle_attitude"), "{e}");
+}

@@ -635,3 +635,30 @@ pub fn write_subscriptions(w: &mut crate::Writer) -> Result<(), crate::writer::T
     }
     Ok(())
 }
+
+/// The least interval between two logged samples of each topic [µs], indexed by `Topic as
+/// usize` (0: every sample), from `[logger.interval_ms]`, whose keys must name logged
+/// topics: an unknown name is an error naming the key, with every name it could have been.
+pub fn log_intervals_us(
+    config: &rtflight_config::Config,
+) -> Result<[u64; Topic::ALL.len()], rtflight_config::ConfigError> {
+    let mut intervals = [0u64; Topic::ALL.len()];
+    for (name, ms) in &config.log_intervals_ms {
+        let topic = Topic::ALL
+            .into_iter()
+            .find(|topic| topic.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Topic::ALL.iter().map(|t| t.name()).collect();
+                rtflight_config::ConfigError::new(
+                    &config.file,
+                    format!("[logger.interval_ms] {name}"),
+                    format!(
+                        "is not a logged topic (expected one of {})",
+                        names.join(", ")
+                    ),
+                )
+            })?;
+        intervals[topic as usize] = u64::from(*ms) * 1000;
+    }
+    Ok(intervals)
+}

@@ -1,4 +1,4 @@
-//! Link addresses, as the configuration writes them: `serial:/dev/ttyUSB0:921600`,
+//! Link addresses (MAVLink links, serial ports, sockets), as the configuration writes them: `serial:/dev/ttyUSB0:921600`,
 //! `udpout:127.0.0.1:14550`, `udpin:0.0.0.0:14540`, `tcpout:127.0.0.1:4560`,
 //! `tcpin:127.0.0.1:4560` (the spelling of the `mavlink` crate and pymavlink).
 

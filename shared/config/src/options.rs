@@ -1,0 +1,93 @@
+//! The configuration's options that are a choice among names (each a
+//! [`named_enum!`](rtflight_laws::named_enum) with one spelling per value, read and printed
+//! through [`ParamValue`](crate::params::ParamValue)), and what each choice means.
+
+use rtflight_laws::model::VehicleModel;
+
+rtflight_laws::named_enum! {
+    /// The simulated airframe (`[plant] model`): PX4's simulator vehicle models
+    /// (px4-reference.md §8).
+    #[derive(Debug, Default)]
+    pub enum Airframe: "airframe" {
+        /// gz x500 (PX4 4001_gz_x500): 2.06 kg, k_f 8.54858e-6, ω = 150 + 850 u.
+        #[default]
+        X500 => "x500",
+        /// Gazebo classic iris.
+        Iris => "iris",
+        /// PX4's SIH quadrotor X.
+        SihQuadx => "sih_quadx",
+    }
+}
+
+impl Airframe {
+    /// The vehicle model of the preset.
+    pub fn model(self) -> VehicleModel {
+        match self {
+            Self::X500 => VehicleModel::x500(),
+            Self::Iris => VehicleModel::iris(),
+            Self::SihQuadx => VehicleModel::sih_quadx(),
+        }
+    }
+}
+
+rtflight_laws::named_enum! {
+    /// What a simulated ESC does once its signal stops (`[plant] esc_on_timeout`).
+    #[derive(Debug, Default)]
+    pub enum EscOnTimeout: "ESC signal-loss action" {
+        /// Stop the motor (what real ESCs do by default).
+        #[default]
+        Stop => "stop",
+        /// Hold the last pulse width.
+        Hold => "hold",
+    }
+}
+
+rtflight_laws::named_enum! {
+    /// Which processes form a stack (`[stack] profile`).
+    #[derive(Debug, Default)]
+    pub enum Profile: "stack profile" {
+        /// The built-in plant over iceoryx2.
+        #[default]
+        Sim => "sim",
+        /// The simulator bridge in the plant's place, on PX4's simulator MAVLink API.
+        MavlinkSim => "mavlink-sim",
+        /// A companion computer: the bridge feeds the sensors, the actuator drives a MAVLink
+        /// output board; no built-in plant.
+        Companion => "companion",
+    }
+}
+
+impl Profile {
+    /// The binary that takes the source's (the plant role's) place.
+    pub fn source_binary(self) -> &'static str {
+        match self {
+            Self::Sim => "rtflight-plant",
+            Self::MavlinkSim | Self::Companion => "rtflight-bridge",
+        }
+    }
+}
+
+rtflight_laws::named_enum! {
+    /// Where the actuator's outputs go (`[actuator] backend`).
+    #[derive(Debug, Default)]
+    pub enum OutputBackend: "output backend" {
+        /// The built-in plant.
+        #[default]
+        Sim => "sim",
+        /// A MAVLink output link (`[actuator.mavlink]`).
+        Mavlink => "mavlink",
+    }
+}
+
+rtflight_laws::named_enum! {
+    /// What the MAVLink output backend speaks (`[actuator.mavlink] protocol`).
+    #[derive(Debug, Default)]
+    pub enum OutputProtocolKind: "output protocol" {
+        /// HIL_ACTUATOR_CONTROLS with PX4's conventions, for simulators and HIL rigs.
+        #[default]
+        Hil => "hil",
+        /// RC_CHANNELS_OVERRIDE to an ArduPilot board whose motor outputs are RCIN
+        /// passthrough (experimental).
+        RcOverride => "rc-override",
+    }
+}

@@ -1,0 +1,72 @@
+//! The effective configuration as TOML (`rtflight check-config --print`): every key of every
+//! section, defaults included, so a user sees what a flight really runs with, and a file that
+//! sets less can be compared with one that sets more.
+
+use crate::Config;
+use crate::params::ParamValue;
+use rtflight_laws::schedule::Role;
+
+impl Config {
+    /// Every key of every section as TOML, in the order of `config/default.toml`; it reads
+    /// back as the same configuration.
+    pub fn to_toml(&self) -> String {
+        let mut out = String::new();
+        let mut section = |write: &dyn Fn(&mut String)| {
+            if !out.is_empty() {
+                out.push('\n');
+            }
+            write(&mut out);
+        };
+        section(&|o| self.vehicle.write_toml("vehicle", o));
+        section(&|o| self.stack.write_toml("stack", o));
+        section(&|o| self.simulator_mavlink.write_toml("simulator.mavlink", o));
+        section(&|o| self.gcs.write_toml("gcs", o));
+        section(&|o| self.logger.write_toml("logger", o));
+        section(&|o| {
+            o.push_str("[logger.interval_ms]\n");
+            for (topic, ms) in &self.log_intervals_ms {
+                o.push_str(&format!("{topic} = {ms}\n"));
+            }
+        });
+        section(&|o| self.schedule.write_toml("schedule", o));
+        section(&|o| self.plant.write_toml("plant", o));
+        section(&|o| self.estimator.write_toml("estimator", o));
+        section(&|o| self.commander.write_toml("commander", o));
+        section(&|o| self.position.write_toml("position", o));
+        section(&|o| self.attitude.write_toml("attitude", o));
+        section(&|o| self.rate.write_toml("rate", o));
+        section(&|o| self.write_mixer(o));
+        section(&|o| self.actuator.write_toml("actuator", o));
+        section(&|o| self.actuator_mavlink.write_toml("actuator.mavlink", o));
+        section(&|o| self.runtime.write_toml("runtime", o));
+        for role in Role::ALL {
+            section(&|o| self.roles[role as usize].write_toml(&format!("runtime.{role}"), o));
+        }
+        out
+    }
+
+    /// `[mixer]`: MC_AIRMODE and every CA_ROTOR parameter of every rotor.
+    fn write_mixer(&self, out: &mut String) {
+        let f = |x: f32| x.toml_text();
+        out.push_str("[mixer]\n");
+        out.push_str(&format!(
+            "MC_AIRMODE = {}\n",
+            crate::mc_airmode(self.mixer.airmode)
+        ));
+        out.push_str(&format!("CA_ROTOR_COUNT = {}\n", self.mixer.rotors.len()));
+        for (i, r) in self.mixer.rotors.iter().enumerate() {
+            for (field, value) in [
+                ("PX", r.position.x),
+                ("PY", r.position.y),
+                ("PZ", r.position.z),
+                ("KM", r.moment_ratio),
+                ("CT", r.thrust_coef),
+                ("AX", r.axis.x),
+                ("AY", r.axis.y),
+                ("AZ", r.axis.z),
+            ] {
+                out.push_str(&format!("CA_ROTOR{i}_{field} = {}\n", f(value)));
+            }
+        }
+    }
+}

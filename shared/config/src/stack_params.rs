@@ -1,0 +1,271 @@
+//! The one place where parameters become law parameters (PX4's `parameters_update()`):
+//! degrees → radians, milliseconds → steps, PX4 names → the laws' fields, one builder per
+//! stage.
+
+use crate::options::EscOnTimeout;
+use crate::{Config, ConfigError};
+use rtflight_laws::control::allocation::AllocatorParams;
+use rtflight_laws::control::attitude_control::AttitudeControlParams;
+use rtflight_laws::control::hover_thrust_estimator::HoverThrustEstimatorParams;
+use rtflight_laws::control::output_mapping::OutputMappingParams;
+use rtflight_laws::control::position_control::PositionControlParams;
+use rtflight_laws::control::rate_control::RateControlParams;
+use rtflight_laws::control::takeoff::TakeoffParams;
+use rtflight_laws::estimation::{AttitudeEstimatorParams, EstimatorParams, PositionFilterParams};
+use rtflight_laws::math::Vec3;
+use rtflight_laws::mission::{LandDetectorParams, Mission, NavigatorParams, ReturnParams};
+use rtflight_laws::model::SensorParams;
+use rtflight_laws::schedule::Schedule;
+use rtflight_laws::sim::StackParams;
+use rtflight_laws::stages::actuator::ActuatorStageParams;
+use rtflight_laws::stages::attitude::AttitudeStageParams;
+use rtflight_laws::stages::commander::CommanderParams;
+use rtflight_laws::stages::estimator::{EstimateSource, EstimatorStageParams};
+use rtflight_laws::stages::plant::{EscTimeout, PlantStageParams};
+use rtflight_laws::stages::position::PositionStageParams;
+
+impl Config {
+    /// Law and stage parameters for the whole stack, flying `mission`.
+    pub fn stack_params(&self, mission: &Mission) -> Result<StackParams, ConfigError> {
+        let schedule = self.schedule()?;
+        Ok(StackParams {
+            schedule,
+            plant: self.plant_params(&schedule)?,
+            estimator: self.estimator_params(&schedule),
+            commander: self.commander_params(),
+            mission: *mission,
+            position: self.position_params(),
+            attitude: self.attitude_params(),
+            geometry: self.geometry()?,
+            allocator: AllocatorParams {
+                airmode: self.mixer.airmode,
+                normalize_rpy: true,
+            },
+            actuator: self.actuator_params(),
+        })
+    }
+
+    /// The simulator: airframe, sensors, ESCs.
+    fn plant_params(&self, schedule: &Schedule) -> Result<PlantStageParams, ConfigError> {
+        let pl = &self.plant;
+        let sensors = SensorParams {
+            gyro_noise: pl.gyro_noise,
+            gyro_bias_random_walk: pl.gyro_bias_random_walk,
+            accel_noise: pl.accel_noise,
+            accel_bias_random_walk: pl.accel_bias_random_walk,
+            baro_noise: pl.baro_noise,
+            baro_drift_random_walk: pl.baro_drift_random_walk,
+            mag_noise: pl.mag_noise,
+            gps_horizontal_noise: pl.gps_horizontal_noise,
+            gps_vertical_noise: pl.gps_vertical_noise,
+            gps_velocity_noise: pl.gps_velocity_noise,
+            mag_field_ned: SensorParams::field_from(
+                pl.mag_declination_deg.to_radians(),
+                pl.mag_inclination_deg.to_radians(),
+                pl.mag_strength,
+            ),
+            home_lat: pl.home_lat,
+            home_lon: pl.home_lon,
+            home_alt: pl.home_alt,
+        };
+        Ok(PlantStageParams {
+            vehicle: self.vehicle_model()?,
+            sensors: if pl.noise {
+                sensors
+            } else {
+                sensors.noiseless()
+            },
+            seed: pl.seed,
+            initial_yaw: pl.initial_yaw_deg.to_radians(),
+            esc: OutputMappingParams {
+                thr_mdl_fac: 0.0,
+                pwm_min: pl.esc_pwm_min as u16,
+                pwm_max: pl.esc_pwm_max as u16,
+                pwm_disarmed: pl.esc_pwm_min as u16,
+            },
+            esc_timeout: EscTimeout {
+                steps: (u64::from(pl.esc_timeout_ms) * u64::from(schedule.rates().physics_hz))
+                    .div_ceil(1000),
+                hold: pl.esc_on_timeout == EscOnTimeout::Hold,
+            },
+        })
+    }
+
+    /// attitude_estimator_q and the position filter (PX4's ATT_* and EKF2_* parameters).
+    fn estimator_params(&self, schedule: &Schedule) -> EstimatorStageParams {
+        let e = &self.estimator;
+        let pl = &self.plant;
+        EstimatorStageParams {
+            estimator: EstimatorParams {
+                imu_rate_hz: schedule.rates().physics_hz as f32,
+                gyro_cutoff_hz: e.IMU_GYRO_CUTOFF,
+                dgyro_cutoff_hz: e.IMU_DGYRO_CUTOFF,
+                attitude: AttitudeEstimatorParams {
+                    w_accel: e.ATT_W_ACC,
+                    w_mag: e.ATT_W_MAG,
+                    w_gyro_bias: e.ATT_W_GYRO_BIAS,
+                    bias_max: e.ATT_BIAS_MAX,
+                    mag_declination: e.ATT_MAG_DECL.to_radians(),
+                },
+                position: PositionFilterParams {
+                    accel_noise: e.EKF2_ACC_NOISE,
+                    accel_bias_noise: e.EKF2_ACC_B_NOISE,
+                    gps_pos_noise: e.EKF2_GPS_P_NOISE,
+                    gps_vel_noise: e.EKF2_GPS_V_NOISE,
+                    baro_noise: e.EKF2_BARO_NOISE,
+                    gps_pos_gate: e.EKF2_GPS_P_GATE,
+                    gps_vel_gate: e.EKF2_GPS_V_GATE,
+                    baro_gate: e.EKF2_BARO_GATE,
+                },
+            },
+            source: if e.debug_ground_truth {
+                EstimateSource::DebugGroundTruth {
+                    home_lat: pl.home_lat,
+                    home_lon: pl.home_lon,
+                    home_alt: pl.home_alt as f32,
+                }
+            } else {
+                EstimateSource::Sensors
+            },
+        }
+    }
+
+    /// Navigator, land detector, return to launch and the arming timers.
+    fn commander_params(&self) -> CommanderParams {
+        let p = &self.position;
+        let c = &self.commander;
+        CommanderParams {
+            navigator: NavigatorParams {
+                acceptance_radius: c.NAV_ACC_RAD,
+                altitude_acceptance_radius: c.NAV_MC_ALT_RAD,
+                yaw_error: c.MIS_YAW_ERR.to_radians(),
+            },
+            land_detector: LandDetectorParams {
+                max_vertical_speed: c.LNDMC_Z_VEL_MAX,
+                max_horizontal_speed: c.LNDMC_XY_VEL_MAX,
+                trigger_time: c.LNDMC_TRIG_TIME,
+                thrust_min: p.MPC_THR_MIN,
+                thrust_hover: p.MPC_THR_HOVER,
+                low_thrust_threshold: c.LNDMC_LOW_T_THR,
+            },
+            rtl: ReturnParams {
+                return_altitude: c.RTL_RETURN_ALT,
+                descend_altitude: c.RTL_DESCEND_ALT,
+                acceptance_radius: c.NAV_ACC_RAD,
+                altitude_acceptance_radius: c.NAV_MC_ALT_RAD,
+            },
+            disarm_land_delay: c.COM_DISARM_LAND,
+            disarm_preflight_delay: c.COM_DISARM_PRFLT,
+            preflight_settle_time: c.preflight_settle_time,
+            takeoff_altitude: c.MIS_TAKEOFF_ALT,
+        }
+    }
+
+    /// mc_pos_control with the takeoff ramp, the hover thrust estimator and the mission
+    /// flight task's three setpoint generations.
+    fn position_params(&self) -> PositionStageParams {
+        let p = &self.position;
+        let c = &self.commander;
+        PositionStageParams {
+            control: PositionControlParams {
+                gain_pos_p: Vec3::new(p.MPC_XY_P, p.MPC_XY_P, p.MPC_Z_P),
+                gain_vel_p: Vec3::new(p.MPC_XY_VEL_P_ACC, p.MPC_XY_VEL_P_ACC, p.MPC_Z_VEL_P_ACC),
+                gain_vel_i: Vec3::new(p.MPC_XY_VEL_I_ACC, p.MPC_XY_VEL_I_ACC, p.MPC_Z_VEL_I_ACC),
+                gain_vel_d: Vec3::new(p.MPC_XY_VEL_D_ACC, p.MPC_XY_VEL_D_ACC, p.MPC_Z_VEL_D_ACC),
+                lim_thr_xy_margin: p.MPC_THR_XY_MARG,
+                decouple_horizontal_and_vertical_acceleration: p.MPC_ACC_DECOUPLE,
+                hover_thrust: p.MPC_THR_HOVER,
+                attitude_setpoint_conversion: p.attitude_setpoint,
+            },
+            takeoff: TakeoffParams {
+                spoolup_time: p.COM_SPOOLUP_TIME,
+                ramp_time: p.MPC_TKO_RAMP_T,
+                z_vel_p_acc: p.MPC_Z_VEL_P_ACC,
+            },
+            hover_thrust_estimator: p.MPC_USE_HTE.then_some(HoverThrustEstimatorParams {
+                hover_thrust_noise: p.HTE_HT_NOISE,
+                accel_gate: p.HTE_ACC_GATE,
+                initial_error: p.HTE_HT_ERR_INIT,
+                max_vertical_speed: p.HTE_VZ_THR,
+                max_horizontal_speed: p.HTE_VXY_THR,
+                ..HoverThrustEstimatorParams::default()
+            }),
+            tilt_max_air: p.MPC_TILTMAX_AIR.min(89.0).to_radians(),
+            tilt_max_land: p.MPC_TILTMAX_LND.to_radians(),
+            thr_min: p.MPC_THR_MIN,
+            thr_max: p.MPC_THR_MAX,
+            vel_xy_max: p.MPC_XY_VEL_MAX,
+            vel_up_max: p.MPC_Z_VEL_MAX_UP,
+            vel_down_max: p.MPC_Z_VEL_MAX_DN,
+            cruise_speed: p.MPC_XY_CRUISE,
+            auto_up_speed: p.MPC_Z_V_AUTO_UP,
+            auto_down_speed: p.MPC_Z_V_AUTO_DN,
+            takeoff_speed: p.MPC_TKO_SPEED,
+            land_speed: p.MPC_LAND_SPEED,
+            land_alt1: p.MPC_LAND_ALT1,
+            land_alt2: p.MPC_LAND_ALT2,
+            target_threshold: p.MPC_TARGET_THRE,
+            yaw_rate_auto_max: p.MPC_YAWRAUTO_MAX.to_radians(),
+            vel_deriv_cutoff_hz: p.MPC_VELD_LP,
+            trajectory: p.trajectory,
+            smoothing: rtflight_laws::trajectory::PositionSmoothingParams {
+                max_jerk: p.MPC_JERK_AUTO,
+                max_acceleration: Vec3::new(p.MPC_ACC_HOR, p.MPC_ACC_HOR, p.MPC_ACC_UP_MAX),
+                max_velocity: Vec3::new(p.MPC_XY_VEL_MAX, p.MPC_XY_VEL_MAX, p.MPC_Z_V_AUTO_UP),
+                max_allowed_horizontal_error: p.MPC_XY_ERR_MAX,
+                vertical_acceptance_radius: c.NAV_MC_ALT_RAD,
+                cruise_speed: p.MPC_XY_CRUISE,
+                horizontal_trajectory_gain: p.MPC_XY_TRAJ_P,
+                target_acceptance_radius: c.NAV_ACC_RAD,
+            },
+            acc_up_max: p.MPC_ACC_UP_MAX,
+            acc_down_max: p.MPC_ACC_DOWN_MAX,
+            slew: rtflight_laws::trajectory::legacy::SlewLimits {
+                acc_hor_max: p.MPC_ACC_HOR_MAX,
+                dec_hor_max: p.MPC_DEC_HOR_MAX,
+                acc_up_max: p.MPC_ACC_UP_MAX,
+                acc_down_max: p.MPC_ACC_DOWN_MAX,
+            },
+            cruise_90: p.MPC_CRUISE_90,
+            yaw_error_max: c.MIS_YAW_ERR.to_radians(),
+        }
+    }
+
+    /// mc_att_control and mc_rate_control.
+    fn attitude_params(&self) -> AttitudeStageParams {
+        let a = &self.attitude;
+        let r = &self.rate;
+        AttitudeStageParams {
+            attitude: AttitudeControlParams {
+                proportional_gain: Vec3::new(a.MC_ROLL_P, a.MC_PITCH_P, a.MC_YAW_P),
+                yaw_weight: a.MC_YAW_WEIGHT,
+                rate_limit: Vec3::new(a.MC_ROLLRATE_MAX, a.MC_PITCHRATE_MAX, a.MC_YAWRATE_MAX)
+                    .map(f32::to_radians),
+            },
+            rate: RateControlParams {
+                gain_p: Vec3::new(r.MC_ROLLRATE_P, r.MC_PITCHRATE_P, r.MC_YAWRATE_P),
+                gain_i: Vec3::new(r.MC_ROLLRATE_I, r.MC_PITCHRATE_I, r.MC_YAWRATE_I),
+                gain_d: Vec3::new(r.MC_ROLLRATE_D, r.MC_PITCHRATE_D, r.MC_YAWRATE_D),
+                gain_ff: Vec3::new(r.MC_ROLLRATE_FF, r.MC_PITCHRATE_FF, r.MC_YAWRATE_FF),
+                gain_k: Vec3::new(r.MC_ROLLRATE_K, r.MC_PITCHRATE_K, r.MC_YAWRATE_K),
+                integrator_limit: Vec3::new(r.MC_RR_INT_LIM, r.MC_PR_INT_LIM, r.MC_YR_INT_LIM),
+            },
+            yaw_torque_cutoff_hz: r.MC_YAW_TQ_CUTOFF,
+            failsafe_thrust: 0.9 * self.position.MPC_THR_HOVER,
+        }
+    }
+
+    /// Output mapping and the stale-command failsafe.
+    fn actuator_params(&self) -> ActuatorStageParams {
+        let act = &self.actuator;
+        ActuatorStageParams {
+            mapping: OutputMappingParams {
+                thr_mdl_fac: act.THR_MDL_FAC,
+                pwm_min: act.PWM_MAIN_MIN as u16,
+                pwm_max: act.PWM_MAIN_MAX as u16,
+                pwm_disarmed: act.PWM_MAIN_DIS as u16,
+            },
+            command_timeout_ns: u64::from(act.command_timeout_ms) * 1_000_000,
+        }
+    }
+}
