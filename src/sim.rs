@@ -54,7 +54,9 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
         ReferenceSim::new(&params).map_err(|e| format!("{}: [mixer] {e}", config.file))?;
     let step_ns = params.schedule.step_period_ns();
     let mut csv = match stack.truth_csv() {
-        Some(path) => Some(TrajectoryWriter::create_with_period(path, true, step_ns)?),
+        Some(path) => Some(
+            TrajectoryWriter::create_with_period(path, true, step_ns).map_err(|e| e.to_string())?,
+        ),
         None => None,
     };
     let mut log = match &args.log {
@@ -80,7 +82,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
     }
     let wall = start.elapsed().as_secs_f64();
     if let Some(w) = csv {
-        w.finish()?;
+        w.finish().map_err(|e| e.to_string())?;
     }
     if let Some(l) = log {
         let path = l.finish()?;

@@ -64,7 +64,7 @@ pub fn run(args: &TopArgs) -> Result<ExitCode, String> {
             Ok((
                 *r,
                 Row {
-                    status: rtflight_runtime::process::subscribe_standalone(
+                    status: rtflight_runtime::ports::subscribe_standalone(
                         &node,
                         &vehicle,
                         &msg::status_suffix(*r),

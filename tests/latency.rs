@@ -16,7 +16,7 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
     let node = rtflight_msg::create_node(&vehicle, "rtflight-test-stale").unwrap();
     let publisher = rtflight_msg::publisher::<rtflight_msg::Imu>(&node, &vehicle, "imu").unwrap();
     let input: rtflight_runtime::Input<rtflight_msg::Imu> =
-        rtflight_runtime::process::subscribe_standalone(&node, &vehicle, "imu").unwrap();
+        rtflight_runtime::ports::subscribe_standalone(&node, &vehicle, "imu").unwrap();
     let header = rtflight_msg::Header {
         step: 7,
         ..rtflight_msg::Header::default()
@@ -32,12 +32,12 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
     let limit = [12_500_000u64];
     // A fake clock: just within the deadline, then past it, then still past it.
     assert_eq!(
-        rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 12_500_000),
+        rtflight_runtime::stage::mark_stale(&inputs, &limit, received + 12_500_000),
         0
     );
     assert!(input.fresh_sample().is_some());
     assert_eq!(
-        rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 12_500_001),
+        rtflight_runtime::stage::mark_stale(&inputs, &limit, received + 12_500_001),
         1
     );
     assert!(
@@ -46,7 +46,7 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
     );
     assert!(input.sample_any_age().is_some_and(|s| s.step == 7));
     assert_eq!(
-        rtflight_runtime::harness::mark_stale(&inputs, &limit, received + 50_000_000),
+        rtflight_runtime::stage::mark_stale(&inputs, &limit, received + 50_000_000),
         0,
         "counted twice"
     );
@@ -60,7 +60,7 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
     .unwrap();
     let (_, again) = input.drain().expect("sample");
     assert_eq!(
-        rtflight_runtime::harness::mark_stale(&inputs, &limit, again + 1),
+        rtflight_runtime::stage::mark_stale(&inputs, &limit, again + 1),
         0
     );
     assert_eq!(input.fresh_sample().map(|s| s.step), Some(8));

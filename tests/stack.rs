@@ -379,7 +379,7 @@ fn stale_motor_commands_make_the_actuator_output_disarmed_values_until_they_resu
     stack.wait_until_flying(Duration::from_secs(30));
     let node = msg::create_node(&vehicle, "rtflight-test-observer").unwrap();
     let outputs: rtflight_runtime::Input<msg::ActuatorOutputs> =
-        rtflight_runtime::process::subscribe_standalone(
+        rtflight_runtime::ports::subscribe_standalone(
             &node,
             &vehicle,
             <msg::ActuatorOutputs as msg::Wire>::NAME,

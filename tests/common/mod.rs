@@ -178,7 +178,7 @@ pub fn processes_with(needle: &str) -> Vec<(i32, String)> {
 
 /// `true` if `pid` is a spare standing by (its environment says so).
 pub fn is_spare(pid: i32) -> bool {
-    let needle = format!("{}=1", rtflight_runtime::process::SPARE_ENV);
+    let needle = format!("{}=1", rtflight_runtime::restore::SPARE_ENV);
     std::fs::read(format!("/proc/{pid}/environ"))
         .map(|env| env.split(|b| *b == 0).any(|kv| kv == needle.as_bytes()))
         .unwrap_or(false)
@@ -359,7 +359,7 @@ impl Stack {
         }
         let node = rtflight_msg::create_node(&self.vehicle, "rtflight-test-watch").expect("node");
         let truth: rtflight_runtime::Input<rtflight_msg::GroundTruth> =
-            rtflight_runtime::process::subscribe_standalone(
+            rtflight_runtime::ports::subscribe_standalone(
                 &node,
                 &self.vehicle,
                 <rtflight_msg::GroundTruth as rtflight_msg::Wire>::NAME,
@@ -386,7 +386,7 @@ impl Stack {
         let role = rtflight_laws::schedule::Role::from_name(role)?;
         let node = rtflight_msg::create_node(&self.vehicle, "rtflight-test-watch").ok()?;
         let state: rtflight_runtime::Input<rtflight_msg::SupervisorState> =
-            rtflight_runtime::process::subscribe_standalone(
+            rtflight_runtime::ports::subscribe_standalone(
                 &node,
                 &self.vehicle,
                 <rtflight_msg::SupervisorState as rtflight_msg::Wire>::NAME,

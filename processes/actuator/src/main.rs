@@ -33,7 +33,10 @@ fn main() -> ExitCode {
                     p.params.actuator.mapping,
                     p.mode == Mode::Lockstep,
                 )
-                .map_err(StartError::Other)?,
+                .map_err(|reason| StartError::Link {
+                    what: "the MAVLink output link",
+                    reason,
+                })?,
             ),
             None => None,
         };

@@ -4,7 +4,7 @@
 //! `fields_updated`), HIL_GPS and HIL_STATE_QUATERNION in, published as the imu, baro, mag,
 //! gps and ground-truth samples; HIL_ACTUATOR_CONTROLS out, built from the actuator's
 //! outputs — in lockstep exactly one per HIL_SENSOR, after every role due at that step ran.
-//! The loop is `rtflight_runtime::source_loop`, as the plant's is.
+//! Its pacer is `rtflight_runtime::source`, as the plant's is.
 
 use rtflight_config::SimulatorEnd;
 use rtflight_laws::control::output_mapping::OutputMappingParams;
@@ -13,8 +13,8 @@ use rtflight_laws::stages::ActuatorOutputs;
 use rtflight_link::mavlink::dialects::common::{MavAutopilot, MavState, MavType};
 use rtflight_link::messages;
 use rtflight_link::{Received, SimConnection, hil};
-use rtflight_runtime::source_loop::{Source, SourceStep, run_source};
-use rtflight_runtime::{Mode, StartError};
+use rtflight_runtime::source::{Source, SourceStep, run_source};
+use rtflight_runtime::{Mode, SourceError, StartError};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -39,7 +39,7 @@ struct Bridge {
 }
 
 impl Bridge {
-    fn heartbeat(&mut self, armed: bool) -> Result<(), String> {
+    fn heartbeat(&mut self, armed: bool) -> Result<(), SourceError> {
         if let Some(link) = self.link.as_mut() {
             link.queue(&messages::heartbeat(
                 MavType::MAV_TYPE_QUADROTOR,
@@ -47,7 +47,8 @@ impl Bridge {
                 armed,
                 0,
                 MavState::MAV_STATE_ACTIVE,
-            ))?;
+            ))
+            .map_err(SourceError::Link)?;
         }
         self.heartbeat_at = Instant::now();
         Ok(())
@@ -87,7 +88,7 @@ impl Source for Bridge {
         &mut self,
         _k: u64,
         alive: &mut dyn FnMut() -> bool,
-    ) -> Result<Option<SourceStep>, String> {
+    ) -> Result<Option<SourceStep>, SourceError> {
         loop {
             let Some(link) = self.link.as_mut() else {
                 return Ok(None);
@@ -147,7 +148,7 @@ impl Source for Bridge {
         _k: u64,
         actuator: Option<&ActuatorOutputs>,
         _age_steps: u64,
-    ) -> Result<(), String> {
+    ) -> Result<(), SourceError> {
         // No actuator output yet: the disarmed frame (all zero, ARMED clear).
         let disarmed = ActuatorOutputs::default();
         let out = actuator.unwrap_or(&disarmed);
@@ -162,7 +163,7 @@ impl Source for Bridge {
             self.lockstep,
         );
         if let Some(link) = self.link.as_mut() {
-            link.queue(&frame)?;
+            link.queue(&frame).map_err(SourceError::Link)?;
             if let Err(e) = link.flush() {
                 eprintln!("rtflight-bridge: {e}");
                 self.link = None;
@@ -197,7 +198,10 @@ fn main() -> ExitCode {
         let link = SimConnection::open(&endpoint, 1, 1, timeout, || {
             !rtflight_runtime::signals::stop_requested()
         })
-        .map_err(StartError::Other)?;
+        .map_err(|reason| StartError::Link {
+            what: "the simulator link",
+            reason,
+        })?;
         let home = hil::Home::new(
             p.config.plant.home_lat,
             p.config.plant.home_lon,
@@ -218,9 +222,9 @@ fn main() -> ExitCode {
             skipped: 0,
         };
         // The simulator starts stepping once we have spoken.
-        bridge.heartbeat(false).map_err(StartError::Other)?;
+        bridge.heartbeat(false)?;
         if let Some(l) = bridge.link.as_mut() {
-            l.flush().map_err(StartError::Other)?;
+            l.flush().map_err(SourceError::Link)?;
         }
         run_source(p, &mut bridge)
     })

@@ -41,8 +41,6 @@ fn main() -> ExitCode {
                 gps: gps.fresh_sample(),
                 truth,
             });
-            // The attitude loop's trigger goes last: its consumers are woken when the step's
-            // outputs are complete, and the hop it measures starts at the last of them.
             if let Some(a) = &out.attitude {
                 s.publish(&attitude, a);
             }

@@ -16,8 +16,10 @@ use rtflight_link::gcs::telemetry::VehicleView;
 use rtflight_link::{Link, LinkOptions, Signing};
 use rtflight_msg as msg;
 use rtflight_msg::Wire;
-use rtflight_runtime::process::subscribe_standalone;
-use rtflight_runtime::{Input, InputPort, signals};
+use rtflight_runtime::ports::subscribe_standalone;
+use rtflight_runtime::{
+    Auxiliary, AuxiliaryArgs, Input, InputPort, ProcessError, StackArgs, StartError, signals,
+};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -30,12 +32,16 @@ const TICK: Duration = Duration::from_millis(5);
     about = "rtflight's ground-station endpoint (MAVLink)"
 )]
 struct Args {
-    /// Configuration file (default: the embedded default).
-    #[arg(long)]
-    config: Option<std::path::PathBuf>,
-    /// Mission file loaded at start-up (TOML or QGroundControl .plan).
-    #[arg(long)]
-    mission: Option<std::path::PathBuf>,
+    /// What is flown (`--mission`: the mission loaded at start-up, TOML or a
+    /// QGroundControl .plan).
+    #[command(flatten)]
+    stack: StackArgs,
+}
+
+impl AuxiliaryArgs for Args {
+    fn stack(&mut self) -> &mut StackArgs {
+        &mut self.stack
+    }
 }
 
 /// The stack's topics the endpoint reads and writes.
@@ -133,30 +139,15 @@ fn header() -> msg::Header {
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rtflight-gcs: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    rtflight_runtime::auxiliary_main::<Args>("rtflight-gcs", run)
 }
 
-fn run() -> Result<(), String> {
-    let args = Args::parse();
-    signals::install();
-    signals::check_parent();
-    iceoryx2::prelude::set_log_level(LogLevel::Error);
-    let rtflight_config::Flight { config, mission } = rtflight_config::Flight::load(
-        args.config.as_deref(),
-        args.mission.as_deref(),
-        &Default::default(),
-    )
-    .map_err(|e| e.to_string())?;
-    let gcs = config.gcs_links().map_err(|e| e.to_string())?;
+fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
+    let rtflight_config::Flight { config, mission } = aux.flight;
+    let gcs = config.gcs_links()?;
     let vehicle = config.vehicle.name.clone();
-    let node = msg::create_node(&vehicle, "rtflight-gcs").map_err(|e| e.to_string())?;
-    let bus = Bus::open(&node, &vehicle).map_err(|e| e.to_string())?;
+    let node = aux.node;
+    let bus = Bus::open(&node, &vehicle)?;
     // Give the history of every topic a moment to arrive (a restarted endpoint resumes).
     let settle = Instant::now();
     while settle.elapsed() < Duration::from_millis(200) {
@@ -217,7 +208,11 @@ fn run() -> Result<(), String> {
             });
             Link::open(endpoint.clone(), options)
         })
-        .collect::<Result<_, _>>()?;
+        .collect::<Result<_, _>>()
+        .map_err(|reason| StartError::Link {
+            what: "a ground-station link",
+            reason,
+        })?;
     eprintln!(
         "rtflight-gcs: system {} component {} on {}",
         gcs.system_id,

@@ -469,11 +469,10 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
     if options.roles.is_empty() {
         return Err(LaunchError("--roles names no role".to_owned()));
     }
-    if options.roles.contains(&Role::Plant) {
-        return Err(LaunchError(
-            "the plant is the simulated world: it is never faulted (--roles takes the control roles)"
-                .to_owned(),
-        ));
+    if let Some(role) = options.roles.iter().find(|r| !r.restartable()) {
+        return Err(LaunchError(format!(
+            "the {role} is the simulated world: it is never faulted (--roles takes the control roles)"
+        )));
     }
     if options.kills > msg::MAX_PLANNED_FAULTS {
         return Err(LaunchError(format!(

@@ -149,13 +149,13 @@ impl ChildProcess {
                 rtflight_runtime::signals::SUPERVISOR_PID_ENV,
                 options.supervisor_pid.to_string(),
             );
-        command.env_remove(rtflight_runtime::process::RESTORE_ENV);
-        command.env_remove(rtflight_runtime::process::SPARE_ENV);
+        command.env_remove(rtflight_runtime::restore::RESTORE_ENV);
+        command.env_remove(rtflight_runtime::restore::SPARE_ENV);
         if options.restore.is_some() {
-            command.env(rtflight_runtime::process::RESTORE_ENV, "1");
+            command.env(rtflight_runtime::restore::RESTORE_ENV, "1");
         }
         if options.spare {
-            command.env(rtflight_runtime::process::SPARE_ENV, "1");
+            command.env(rtflight_runtime::restore::SPARE_ENV, "1");
         }
         if options.parent_death_signal != 0 {
             command.env(

@@ -109,7 +109,7 @@ impl FlightLogger {
         node: &Node<rtflight_msg::Ipc>,
         vehicle: &str,
     ) -> Result<Self, String> {
-        let status = rtflight_runtime::process::subscribe_standalone::<msg::LoggerStatus>(
+        let status = rtflight_runtime::ports::subscribe_standalone::<msg::LoggerStatus>(
             node,
             vehicle,
             msg::LoggerStatus::NAME,

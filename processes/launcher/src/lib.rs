@@ -7,6 +7,7 @@
 pub mod chaos;
 pub mod children;
 pub mod flight_log;
+pub mod policy;
 pub mod report;
 pub mod summary;
 pub mod supervisor;
@@ -702,7 +703,8 @@ fn arm_start_and_supervise(
                 report.given_up = Some((role, reason.clone()));
                 report.failure = Some(format!("gave up on rtflight-{role}: {reason}"));
             }
-            if stop_now || role == Role::Plant {
+            // Given up on the world (the exit table says stop_now for it): the flight is over.
+            if stop_now || !role.restartable() {
                 break;
             }
             // The vehicle failsafe runs (the commander lands; without it the actuator
@@ -1047,7 +1049,7 @@ fn subscribe<T: msg::Wire>(
     vehicle: &str,
     suffix: &str,
 ) -> Result<Input<T>, msg::IpcError> {
-    rtflight_runtime::process::subscribe_standalone(node, vehicle, suffix)
+    rtflight_runtime::ports::subscribe_standalone(node, vehicle, suffix)
 }
 
 /// The pid of a live process of this vehicle's stack, if any.

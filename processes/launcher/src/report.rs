@@ -112,7 +112,7 @@ impl Collector {
         let snapshot = match decode(bytes) {
             Ok(t) => t,
             Err(e) => {
-                self.errors.push(e);
+                self.errors.push(e.to_string());
                 return;
             }
         };
@@ -146,7 +146,7 @@ impl Collector {
                 elapsed.saturating_sub(start),
                 &mut self.serializer,
             ) {
-                self.errors.push(e);
+                self.errors.push(e.to_string());
             }
         }
         self.last_time[i] = elapsed;

@@ -6,6 +6,7 @@
 //! failsafe), injects the faults of a chaos run, and measures every phase of every recovery.
 
 use crate::children::{ChildProcess, Exit, SpawnOptions, wait_any};
+use crate::policy::{self, ExitCase, ExitDecision, GiveUp, MAX_SPARE_FAILURES, RestartWindow};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use rtflight_config::{RestartPolicy, Supervision};
@@ -16,9 +17,7 @@ use rtflight_msg::{
     SafetyRegisters, Supervised, SupervisorState, Wire,
 };
 use rtflight_runtime::clock::monotonic_ns;
-use rtflight_runtime::supervision::is_stateful;
 use rtflight_runtime::{Input, InputPort};
-use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -28,8 +27,6 @@ const RESTART_READY_TIMEOUT_NS: u64 = 10_000_000_000;
 /// A consumer failsafe this long after a fault (simulated time in lockstep, wall in real time)
 /// is not counted as that fault's [ns].
 const FAILSAFE_WINDOW_NS: u64 = 2_000_000_000;
-/// A role whose spares die this many times before they are needed gets no more spares.
-const MAX_SPARE_FAILURES: u32 = 3;
 /// Supervisor state is republished at least this often [ns].
 const STATE_PERIOD_NS: u64 = 100_000_000;
 
@@ -212,34 +209,19 @@ impl EventRecord {
     }
 }
 
-/// A silent process (no heartbeat for its hang timeout) is hung if it is stopped, or if over
-/// a further half timeout it either sleeps (blocked: its loop would wake and beat) or runs on
-/// the CPU most of the time (an endless loop). A process that is runnable but barely gets
-/// the CPU is starved, not hung — an overloaded machine must not cost it a restart. Returns
-/// why it is hung, or `None` (not, or not yet decided).
+/// Whether the silent process of `slot` is hung ([`policy::hang_verdict`] on its `/proc`
+/// figures): why, or `None` (not, or not yet decided).
 fn hang_verdict(slot: &mut Slot, now: u64) -> Option<&'static str> {
     let (state, on_cpu_ns) = proc_sched(slot.child.pid)?;
-    if matches!(state, 'T' | 't') {
-        return Some("is stopped");
-    }
-    let Some((since, cpu0)) = slot.silent_since else {
-        slot.silent_since = Some((now, on_cpu_ns));
-        return None;
-    };
-    let elapsed = now.saturating_sub(since);
-    if elapsed < slot.hang_timeout_ns / 2 {
-        return None;
-    }
-    let cpu = on_cpu_ns.saturating_sub(cpu0);
-    if matches!(state, 'S' | 'D') {
-        return Some("is blocked");
-    }
-    if cpu * 2 >= elapsed {
-        return Some("loops without stepping");
-    }
-    // Starved: look again over the next half timeout.
-    slot.silent_since = Some((now, on_cpu_ns));
-    None
+    let (verdict, silence) = policy::hang_verdict(
+        state,
+        on_cpu_ns,
+        now,
+        slot.silent_since,
+        slot.hang_timeout_ns,
+    );
+    slot.silent_since = silence;
+    verdict.why()
 }
 
 /// The scheduler state letter and on-CPU time [ns] of `pid`, from `/proc`.
@@ -352,7 +334,7 @@ pub struct Slot {
     pub state: Supervised,
     /// Restarts so far.
     pub restarts: u32,
-    recent: VecDeque<u64>,
+    recent: RestartWindow,
     respawn_at: Option<u64>,
     cleanup_after_respawn: bool,
     await_respawn_request: bool,
@@ -437,7 +419,7 @@ impl Supervisor {
             vehicle: &str,
             suffix: &str,
         ) -> Result<Input<T>, IpcError> {
-            rtflight_runtime::process::subscribe_standalone(node, vehicle, suffix)
+            rtflight_runtime::ports::subscribe_standalone(node, vehicle, suffix)
         }
         let mut heartbeats = Vec::new();
         let mut statuses = Vec::new();
@@ -447,7 +429,7 @@ impl Supervisor {
         for role in Role::ALL {
             heartbeats.push(sub(node, vehicle, &msg::heartbeat_suffix(role))?);
             statuses.push(sub(node, vehicle, &msg::status_suffix(role))?);
-            checkpoints.push(if is_stateful(role) {
+            checkpoints.push(if role.keeps_state() {
                 Some(sub(node, vehicle, &msg::checkpoint_suffix(role))?)
             } else {
                 None
@@ -505,14 +487,10 @@ impl Supervisor {
         role: Role,
         path: PathBuf,
         args: Vec<String>,
-        mut policy: Supervision,
+        policy: Supervision,
         hang_timeout_ns: u64,
     ) -> Result<(), String> {
-        if role != Role::Plant
-            && let Some(r) = self.options.restart
-        {
-            policy.restart = r;
-        }
+        let policy = policy::effective_policy(role, policy, self.options.restart);
         let child = ChildProcess::spawn(role, &path, &args, &self.spawn_options(None))?;
         self.slots.push(Slot {
             role,
@@ -526,7 +504,7 @@ impl Supervisor {
             spare_failures: 0,
             state: Supervised::Starting,
             restarts: 0,
-            recent: VecDeque::new(),
+            recent: RestartWindow::default(),
             respawn_at: None,
             cleanup_after_respawn: false,
             await_respawn_request: false,
@@ -646,13 +624,15 @@ impl Supervisor {
             ..self.spawn_options(None)
         };
         for slot in &mut self.slots {
-            if slot.role == Role::Plant
-                || !slot.policy.spare
-                || slot.policy.restart == RestartPolicy::Never
-                || slot.state != Supervised::Up
-                || slot.spare.is_some()
-                || slot.spare_failures >= MAX_SPARE_FAILURES
-            {
+            let wanted = policy::wants_spare(&policy::SpareCase {
+                role: slot.role,
+                policy: slot.policy,
+                state: slot.state,
+                has_spare: slot.spare.is_some(),
+                spare_failures: slot.spare_failures,
+                lockstep: false,
+            });
+            if !wanted {
                 continue;
             }
             match ChildProcess::spawn(slot.role, &slot.path, &slot.args, &options) {
@@ -919,33 +899,83 @@ impl Supervisor {
         self.publish_state(monotonic_ns());
     }
 
+    /// An instance of slot `i` ended: reap it, record the fault, decide per the exit table
+    /// ([`policy::EXIT_TABLE`]) and act.
     fn on_exit(&mut self, i: usize, now: u64) {
         let Some(exit) = self.slots[i].child.poll() else {
             return;
         };
-        let role = self.slots[i].role;
-        let pid = self.slots[i].child.pid;
-        let slot = &mut self.slots[i];
-        let hung = std::mem::take(&mut slot.hung);
-        let failed = hung || !exit.clean();
+        let (role, pid) = (self.slots[i].role, self.slots[i].child.pid);
+        let hung = std::mem::take(&mut self.slots[i].hung);
         let how = if hung {
             format!("was hung and killed ({})", exit.describe())
         } else {
             exit.describe()
         };
+        let fault_index = self.fault_of_exit(i, hung, now);
+        let injected = self.faults[fault_index].injected;
+        self.faults[fault_index].exit = how.clone();
+        let slot = &mut self.slots[i];
+        let window = slot.policy.restart_window_ms;
+        let case = ExitCase {
+            restartable: role.restartable(),
+            policy: slot.policy.restart,
+            failed: hung || !exit.clean(),
+            injected,
+            limit_reached: slot.recent.count(now, window) >= slot.policy.max_restarts,
+            awaits_plant: slot.await_respawn_request && !slot.respawn_requested,
+        };
+        let decision = policy::on_exit(&case);
         // The dead node's shared memory and port slots must go. When a replacement starts at
         // once they go right after its spawn, while it starts on the other core (a publisher
         // slot is free for it meanwhile); otherwise now.
-        let waits_for_the_plant = slot.await_respawn_request && !slot.respawn_requested;
-        let restart_at_once = match slot.policy.restart {
-            RestartPolicy::Never => false,
-            RestartPolicy::OnFailure => failed,
-            RestartPolicy::Always => true,
-        } && slot.policy.restart_backoff_ms == 0
-            && !waits_for_the_plant;
-        let slot = &mut self.slots[i];
-        slot.cleanup_after_respawn = restart_at_once;
-        let fault_index = match slot.fault {
+        let at_once = decision == ExitDecision::Restart && slot.policy.restart_backoff_ms == 0;
+        slot.cleanup_after_respawn = at_once;
+        if !at_once {
+            self.cleaner.request(fault_index);
+        }
+        let prev = std::mem::replace(&mut self.slots[i].state, Supervised::Down);
+        self.state_dirty = true;
+        if prev != Supervised::Faulted && !injected {
+            eprintln!("rtflight: rtflight-{role} (pid {pid}) {how}");
+        }
+        match decision {
+            ExitDecision::GiveUp { why, stop_now } => {
+                let slot = &mut self.slots[i];
+                slot.state = Supervised::GivenUp;
+                let reason = match why {
+                    GiveUp::LimitUsedUp => format!(
+                        "rtflight-{role} (pid {pid}) {how}, its restart limit ({} in {} s) is used up",
+                        slot.policy.max_restarts,
+                        f64::from(window) / 1000.0
+                    ),
+                    GiveUp::NotRestartable | GiveUp::PolicyNever | GiveUp::EndedCleanly => {
+                        format!("rtflight-{role} (pid {pid}) {how}")
+                    }
+                };
+                self.give_up(i, reason, stop_now);
+            }
+            ExitDecision::AwaitPlant => {
+                if !injected {
+                    self.slots[i].recent.push(now);
+                }
+            }
+            ExitDecision::Restart => {
+                let slot = &mut self.slots[i];
+                if !injected {
+                    slot.recent.push(now);
+                }
+                let n = slot.recent.count(now, window);
+                slot.respawn_at = Some(now + policy::backoff_ns(slot.policy.restart_backoff_ms, n));
+            }
+        }
+    }
+
+    /// The fault record an exit of slot `i` belongs to: the injected fault it answers, or a
+    /// new record of an unplanned crash or hang. It is detected and reaped now.
+    fn fault_of_exit(&mut self, i: usize, hung: bool, now: u64) -> usize {
+        let role = self.slots[i].role;
+        let index = match self.slots[i].fault {
             Some(f) if self.faults.get(f).is_some_and(|r| r.reaped_ns.is_none()) => f,
             _ => {
                 let mut f = FaultRecord::new(role, if hung { "hang" } else { "crash" }, false, now);
@@ -956,65 +986,11 @@ impl Supervisor {
                 self.faults.len() - 1
             }
         };
-        slot.fault = Some(fault_index);
-        let injected = self.faults[fault_index].injected;
-        {
-            let f = &mut self.faults[fault_index];
-            f.detected_ns.get_or_insert(now);
-            f.reaped_ns = Some(now);
-        }
-        self.faults[fault_index].exit = how.clone();
-        if !restart_at_once {
-            self.cleaner.request(fault_index);
-        }
-        let prev = std::mem::replace(&mut slot.state, Supervised::Down);
-        self.state_dirty = true;
-        if prev != Supervised::Faulted && !injected {
-            eprintln!("rtflight: rtflight-{role} (pid {pid}) {how}");
-        }
-        let restart = match slot.policy.restart {
-            RestartPolicy::Never => false,
-            RestartPolicy::OnFailure => failed,
-            RestartPolicy::Always => true,
-        };
-        if role == Role::Plant || !restart {
-            slot.state = Supervised::GivenUp;
-            let stop_now = role == Role::Plant || slot.policy.restart == RestartPolicy::Never;
-            self.give_up(i, format!("rtflight-{role} (pid {pid}) {how}"), stop_now);
-            return;
-        }
-        let window = u64::from(slot.policy.restart_window_ms) * 1_000_000;
-        while slot
-            .recent
-            .front()
-            .is_some_and(|t| now.saturating_sub(*t) > window)
-        {
-            slot.recent.pop_front();
-        }
-        if !injected && slot.recent.len() as u32 >= slot.policy.max_restarts {
-            slot.state = Supervised::GivenUp;
-            let reason = format!(
-                "rtflight-{role} (pid {pid}) {how}, its restart limit ({} in {} s) is used up",
-                slot.policy.max_restarts,
-                f64::from(slot.policy.restart_window_ms) / 1000.0
-            );
-            self.give_up(i, reason, false);
-            return;
-        }
-        let slot = &mut self.slots[i];
-        if !injected {
-            slot.recent.push_back(now);
-        }
-        if slot.await_respawn_request && !slot.respawn_requested {
-            // A planned lockstep fault: the plant asks for the respawn after the downtime.
-            return;
-        }
-        let n = slot.recent.len().max(1) as u32;
-        let backoff = u64::from(slot.policy.restart_backoff_ms)
-            .saturating_mul(1u64 << (n - 1).min(16))
-            .min(60_000)
-            * 1_000_000;
-        slot.respawn_at = Some(now + backoff);
+        self.slots[i].fault = Some(index);
+        let f = &mut self.faults[index];
+        f.detected_ns.get_or_insert(now);
+        f.reaped_ns = Some(now);
+        index
     }
 
     fn give_up(&mut self, i: usize, reason: String, stop_now: bool) {

@@ -14,9 +14,9 @@ use rtflight_logger::{Pending, Push, SequenceGaps, WriteBuffer, definitions, kee
 use rtflight_msg as msg;
 use rtflight_msg::{ProcessState, Supervised, Wire};
 use rtflight_runtime::InputPort;
-use rtflight_runtime::StackArgs;
 use rtflight_runtime::clock::monotonic_ns;
 use rtflight_runtime::signals;
+use rtflight_runtime::{Auxiliary, AuxiliaryArgs, ProcessError, RunError, StackArgs, StartError};
 use rtflight_ulog::flight_log::{self, StepLogger};
 use rtflight_ulog::writer::{Level, Writer};
 use std::collections::VecDeque;
@@ -46,6 +46,12 @@ struct Args {
     /// The ULog file to write.
     #[arg(long)]
     log: PathBuf,
+}
+
+impl AuxiliaryArgs for Args {
+    fn stack(&mut self) -> &mut StackArgs {
+        &mut self.stack
+    }
 }
 
 /// Declares the logger's subscriptions, one queue per topic.
@@ -202,42 +208,31 @@ fn write_loop(shared: &Shared, mut file: std::fs::File, path: &std::path::Path) 
 }
 
 fn main() -> ExitCode {
-    match run() {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("rtflight-logger: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    rtflight_runtime::auxiliary_main::<Args>("rtflight-logger", run)
 }
 
-fn run() -> Result<(), String> {
-    let args = Args::parse();
-    signals::install();
-    signals::check_parent();
-    iceoryx2::prelude::set_log_level(LogLevel::Error);
-    let config = args.stack.load().map_err(|e| e.to_string())?.config;
+fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
+    let Auxiliary {
+        args, flight, node, ..
+    } = aux;
+    let config = flight.config;
     let lockstep = !args.stack.realtime;
-    let step_ns = config
-        .schedule()
-        .map_err(|e| e.to_string())?
-        .step_period_ns();
+    let step_ns = config.schedule()?.step_period_ns();
+    let intervals = rtflight_ulog::topics::log_intervals_us(&config)?;
     let vehicle = config.vehicle.name.clone();
-    let node = msg::create_node(&vehicle, "rtflight-logger").map_err(|e| e.to_string())?;
-    let mut bus = Bus::open(&node, &vehicle).map_err(|e| e.to_string())?;
-    let supervisor = rtflight_runtime::process::subscribe_standalone::<msg::SupervisorState>(
+    let mut bus = Bus::open(&node, &vehicle)?;
+    let supervisor = rtflight_runtime::ports::subscribe_standalone::<msg::SupervisorState>(
         &node,
         &vehicle,
         msg::SupervisorState::NAME,
-    )
-    .map_err(|e| e.to_string())?;
-    let progress = msg::publisher::<msg::Progress>(&node, &vehicle, msg::LOGGER_PROGRESS)
-        .map_err(|e| e.to_string())?;
-    let status_out = msg::publisher::<msg::LoggerStatus>(&node, &vehicle, msg::LoggerStatus::NAME)
-        .map_err(|e| e.to_string())?;
+    )?;
+    let progress = msg::publisher::<msg::Progress>(&node, &vehicle, msg::LOGGER_PROGRESS)?;
+    let status_out = msg::publisher::<msg::LoggerStatus>(&node, &vehicle, msg::LoggerStatus::NAME)?;
 
-    let file = std::fs::File::create(&args.log)
-        .map_err(|e| format!("cannot create the log {}: {e}", args.log.display()))?;
+    let file = std::fs::File::create(&args.log).map_err(|error| StartError::File {
+        what: format!("cannot create the log {}", args.log.display()),
+        error,
+    })?;
     let shared = Arc::new(Shared {
         buffer: WriteBuffer::new(config.logger.buffer_kib as usize * 1024),
         file_bytes: AtomicU64::new(0),
@@ -247,8 +242,12 @@ fn run() -> Result<(), String> {
     // lockstep, CLOCK_MONOTONIC in real time.
     let start_us = if lockstep { 0 } else { monotonic_ns() / 1000 };
     let mut chunk = shared.buffer.chunk();
-    flight_log::write_definitions(&mut chunk, &definitions(&config, start_us))
-        .map_err(|e| e.to_string())?;
+    flight_log::write_definitions(&mut chunk, &definitions(&config, start_us)).map_err(|e| {
+        StartError::Format {
+            what: "the log's definitions",
+            reason: e.to_string(),
+        }
+    })?;
     shared.buffer.push(chunk, true);
     let writer = {
         let shared = Arc::clone(&shared);
@@ -256,11 +255,13 @@ fn run() -> Result<(), String> {
         std::thread::Builder::new()
             .name("log-writer".into())
             .spawn(move || write_loop(&shared, file, &path))
-            .map_err(|e| format!("cannot start the writer thread: {e}"))?
+            .map_err(|error| StartError::File {
+                what: "cannot start the writer thread".to_owned(),
+                error,
+            })?
     };
 
     let mut pending = Pending::default();
-    let intervals = rtflight_ulog::topics::log_intervals_us(&config).map_err(|e| e.to_string())?;
     let mut logger = StepLogger::new(intervals);
     let mut events = SupervisorEvents::default();
     let settle_steps = if lockstep {
@@ -324,7 +325,10 @@ fn run() -> Result<(), String> {
         if let Some(last) = last {
             pending
                 .log_until(last, &mut logger, &mut chunk)
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| RunError::Format {
+                    what: "a logged sample",
+                    reason: e.to_string(),
+                })?;
         }
         if let Some(since) = dropping_since_us
             && !chunk.is_empty()
@@ -420,7 +424,7 @@ fn run() -> Result<(), String> {
     signals::linger_for_supervisor(Duration::from_millis(200));
     drop(node);
     if shared.write_failed.load(Ordering::Relaxed) {
-        return Err(format!("the log {} is incomplete", args.log.display()));
+        return Err(RunError::Incomplete(format!("the log {}", args.log.display())).into());
     }
     Ok(())
 }

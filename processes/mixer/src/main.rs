@@ -13,8 +13,12 @@ fn main() -> ExitCode {
         let setpoint = p.input::<msg::TorqueThrustSetpoint>()?;
         let motors = p.output::<msg::MotorCommands>()?;
         let status = p.output::<msg::AllocatorStatus>()?;
-        let mut stage = MixerStage::new(&p.params.geometry, &p.params.allocator)
-            .map_err(|e| StartError::Other(format!("{}: [mixer] {e}", p.config.file)))?;
+        let mut stage = MixerStage::new(&p.params.geometry, &p.params.allocator).map_err(|e| {
+            StartError::Law {
+                what: format!("{}: [mixer]", p.config.file),
+                reason: e.to_string(),
+            }
+        })?;
         // Stateless: a restart (or a spare's activation) only waits here.
         p.restore(&mut stage)?;
         p.run(RunOptions::default(), |s| {

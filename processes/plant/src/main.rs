@@ -1,5 +1,5 @@
 //! rtflight-plant: the simulator — rigid body, motors and sensors — stepping in lockstep with
-//! the stack or on real-time deadlines (the loop is `rtflight_runtime::source_loop`). With
+//! the stack or on real-time deadlines (its pacer is `rtflight_runtime::source`). With
 //! `--serve-mavlink ADDRESS` it is a stand-alone simulator instead, serving PX4's simulator
 //! MAVLink API to the simulator bridge (or to PX4 SITL): see `serve.rs`.
 
@@ -8,7 +8,8 @@ mod serve;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::ActuatorOutputs;
 use rtflight_laws::stages::plant::PlantStage;
-use rtflight_runtime::source_loop::{Source, SourceStep, run_source};
+use rtflight_runtime::SourceError;
+use rtflight_runtime::source::{Source, SourceStep, run_source};
 use std::process::ExitCode;
 
 /// The built-in plant as the stack's source.
@@ -23,7 +24,7 @@ impl Source for Plant {
         &mut self,
         k: u64,
         _: &mut dyn FnMut() -> bool,
-    ) -> Result<Option<SourceStep>, String> {
+    ) -> Result<Option<SourceStep>, SourceError> {
         let out = self.0.sample(k);
         Ok(Some(SourceStep {
             sensors: out.sensors,
@@ -37,7 +38,7 @@ impl Source for Plant {
         _: u64,
         actuator: Option<&ActuatorOutputs>,
         age: u64,
-    ) -> Result<(), String> {
+    ) -> Result<(), SourceError> {
         self.0.advance(actuator, age);
         Ok(())
     }

@@ -54,10 +54,8 @@ fn in_order(count: usize) -> Vec<usize> {
 
 fn serve(args: &ServeArgs) -> Result<(), String> {
     let mut args = args.clone();
-    args.stack.settle_deprecated("rtflight-plant");
+    rtflight_runtime::startup::prepare("rtflight-plant", &mut args.stack);
     let args = &args;
-    signals::install();
-    signals::check_parent();
     let flight = args.stack.load().map_err(|e| e.to_string())?;
     let config = &flight.config;
     let params = flight.stack_params().map_err(|e| e.to_string())?;
@@ -80,9 +78,10 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
     let mapping = params.plant.esc;
     let mut stage = PlantStage::new(schedule, params.plant);
     let mut writer = match args.stack.truth_csv() {
-        Some(path) => Some(TrajectoryWriter::create_with_period(
-            path, lockstep, period_ns,
-        )?),
+        Some(path) => Some(
+            TrajectoryWriter::create_with_period(path, lockstep, period_ns)
+                .map_err(|e| e.to_string())?,
+        ),
         None => None,
     };
     let max_steps = args.duration.map_or(u64::MAX, |d| {
@@ -169,7 +168,7 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
         k += 1;
     }
     if let Some(w) = writer.take() {
-        w.finish()?;
+        w.finish().map_err(|e| e.to_string())?;
     }
     eprintln!(
         "rtflight-plant: served {k} steps to {} ({} messages sent, {} received, {} undecodable){}",

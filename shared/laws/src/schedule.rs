@@ -224,6 +224,28 @@ impl Topic {
         role.inputs().iter().any(|i| i.topic == self)
     }
 
+    /// Where this topic goes among its producer's outputs of one step, lower first (the one
+    /// publish order of the stack, which the harness follows): first the topics that trigger
+    /// no one, then the triggers of roles off the IMU → actuator chain, the chain's trigger
+    /// last. A consumer woken by its trigger then finds every other sample of the step
+    /// already there (the estimator is woken by the IMU once baro, magnetometer and GPS are
+    /// out; the attitude loop by the angular velocity once the attitude is), and the chain's
+    /// hop, timed from the trigger's publication, starts at the last of them.
+    pub fn publish_rank(self) -> u8 {
+        let triggers = |chain: bool| {
+            Role::ALL
+                .into_iter()
+                .any(|r| r.trigger() == Some(self) && (!chain || r.chain_index().is_some()))
+        };
+        if triggers(true) {
+            2
+        } else if triggers(false) {
+            1
+        } else {
+            0
+        }
+    }
+
     /// Whether a sample of this topic wakes `role`: an input the role may wait for within
     /// its step (lag 0), its trigger among them. A fed-back input (lag ≥ 1) was published a
     /// step before the role reads it, so its publication wakes no one (the allocator status

@@ -9,13 +9,13 @@
 //! the supervisor has it back (no simulated downtime beyond that).
 
 use crate::clock::monotonic_ns;
-use crate::process::{Input, InputPort, Origin, Output, Process};
+use crate::ports::{Input, InputPort, Origin, Output, Ports};
 use crate::signals;
 use crate::supervision::SupervisionPorts;
 use rtflight_laws::faults::StackHealth;
 use rtflight_laws::schedule::Role;
 use rtflight_msg as msg;
-use rtflight_msg::{GoCommand, IpcError, StackHealthValue, Supervised};
+use rtflight_msg::{GoCommand, IpcError, StackHealthValue, Supervised, Wire};
 use std::rc::Rc;
 use std::time::Duration;
 
@@ -41,14 +41,14 @@ pub struct LockstepFaults {
 impl LockstepFaults {
     /// The bookkeeping of a run, its ports opened before the flight starts (opening ports
     /// takes milliseconds that the plant's heartbeat must not miss once it is up).
-    pub fn new(p: &Process) -> Result<Self, IpcError> {
+    pub fn new(p: &Ports) -> Result<Self, IpcError> {
         Ok(Self {
             value: StackHealthValue::default(),
             plan: Box::new(GoCommand::new(0)),
             next_fault: 0,
             rejoin_at: [None; Role::COUNT],
             published: None,
-            output: p.output()?,
+            output: p.output_on(msg::StackHealthMsg::NAME, false)?,
             supervisor: p.subscribe()?,
             heartbeats: Role::CAUSAL_ORDER
                 .iter()
@@ -127,7 +127,7 @@ impl LockstepFaults {
     /// rejoins; then the stack health, if it changed or a role is down (it is the clock of
     /// the roles whose trigger is silent). Waits (wall time) as needed; `false` if a stop was
     /// requested meanwhile.
-    pub fn before_step(&mut self, p: &Process, step: u64, sup: &mut SupervisionPorts) -> bool {
+    pub fn before_step(&mut self, p: &Ports, step: u64, sup: &mut SupervisionPorts) -> bool {
         self.supervisor.drain();
         self.notice_deaths(step);
         // Planned faults of this step.
@@ -140,7 +140,7 @@ impl LockstepFaults {
             let (Ok(role), Ok(signal)) = (f.target(), f.fault_signal()) else {
                 continue;
             };
-            if f.step < step || role == Role::Plant || !self.value.health.up(role) {
+            if f.step < step || !role.restartable() || !self.value.health.up(role) {
                 continue;
             }
             self.value.kill_requests[role as usize] = Some(signal);
@@ -223,7 +223,7 @@ impl LockstepFaults {
     /// stop request. The plant's own publishers are connected by the caller's supervision.
     fn wait_until(
         &mut self,
-        p: &Process,
+        p: &Ports,
         sup: &mut SupervisionPorts,
         step: u64,
         done: impl Fn(&Self) -> bool,
@@ -236,9 +236,7 @@ impl LockstepFaults {
             sup.heartbeat(monotonic_ns(), step, step);
             self.supervisor.drain();
             // The plant's own publishers hand a restarted subscriber their last sample too.
-            for publisher in p.publishers.borrow().iter() {
-                let _ = publisher.update_connections();
-            }
+            p.update_connections();
             for (_, b) in &self.heartbeats {
                 b.drain();
             }
@@ -250,10 +248,7 @@ impl LockstepFaults {
             }
             if !warned && monotonic_ns().saturating_sub(since) > 10_000_000_000 {
                 warned = true;
-                eprintln!(
-                    "{}: lockstep: still waiting for the supervisor after 10 s",
-                    p.name()
-                );
+                eprintln!("rtflight-plant: lockstep: still waiting for the supervisor after 10 s");
             }
             std::thread::sleep(WAIT);
         }

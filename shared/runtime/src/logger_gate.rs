@@ -6,7 +6,7 @@
 //! go (said on stderr), so a hung logger cannot hang the flight either.
 
 use crate::clock::monotonic_ns;
-use crate::process::{Input, InputPort, Process};
+use crate::ports::{Input, InputPort, Ports};
 use crate::signals;
 use crate::supervision::SupervisionPorts;
 use rtflight_msg as msg;
@@ -32,7 +32,7 @@ pub struct LoggerGate {
 
 impl LoggerGate {
     /// Opens the logger's progress topic.
-    pub fn new(p: &Process, timeout_ns: u64) -> Result<Self, msg::IpcError> {
+    pub fn new(p: &Ports, timeout_ns: u64) -> Result<Self, msg::IpcError> {
         Ok(Self {
             progress: p.subscribe_on(msg::LOGGER_PROGRESS)?,
             timeout_ns,
@@ -46,7 +46,7 @@ impl LoggerGate {
     /// live logger to wait for (or a stop was asked for). `beat` keeps the plant's heartbeat.
     pub fn hold(
         &mut self,
-        p: &Process,
+        p: &Ports,
         k: u64,
         supervision: &mut SupervisionPorts,
         mut beat: impl FnMut(&mut SupervisionPorts),

@@ -4,15 +4,13 @@
 //! failsafe transition events, stage checkpoints, and the end of a flight whose supervisor
 //! died (lockstep: stop at once; real time: land, and stop once disarmed).
 
-use crate::process::{Input, InputPort, Mode, Origin, Output, Process};
+use crate::ports::{Input, InputPort, Origin, Output, Ports};
+use crate::restore::checkpoint_hash;
 use crate::signals;
 use rtflight_laws::faults::StackHealth;
 use rtflight_laws::schedule::Role;
 use rtflight_msg as msg;
 use rtflight_msg::{Checkpoint, FailsafeEvent, FailsafeKind, Heartbeat, IpcError};
-
-/// Most stage failsafe kinds one process tracks.
-const KINDS: usize = 8;
 
 /// What a stage may know of supervision.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -40,39 +38,40 @@ pub struct SupervisionPorts {
     connections_generation: u64,
     publishers_generation_pending: bool,
     first_output_wall_ns: u64,
-    failsafe_active: [bool; KINDS],
+    failsafe_active: [bool; FailsafeKind::COUNT],
     /// Failsafe transitions published.
     pub failsafe_events: u64,
 }
 
 impl SupervisionPorts {
-    /// Opens the ports; `period_ns` is the role's period (its hang timeout and so the
-    /// heartbeat interval derive from it).
-    pub fn new(p: &Process, period_ns: u64) -> Result<Self, IpcError> {
-        let role = p.role;
-        let lockstep = p.mode == Mode::Lockstep;
+    /// Opens the ports of `ports`' role; `hang_timeout_ns` is the role's hang timeout (the
+    /// heartbeat goes out five times per timeout, so one late wake-up is not a hang).
+    pub fn new(ports: &Ports, lockstep: bool, hang_timeout_ns: u64) -> Result<Self, IpcError> {
+        let role = ports.role();
         let supervised = signals::supervisor_pid().is_some();
-        let hang_ns = p.config.supervision(role).hang_timeout_ns(period_ns);
         Ok(Self {
             role,
             lockstep,
             supervised,
-            supervisor: p.subscribe()?,
-            health: if lockstep { Some(p.subscribe()?) } else { None },
-            vehicle_status: if supervised && !lockstep {
-                Some(p.subscribe()?)
+            supervisor: ports.subscribe()?,
+            health: if lockstep {
+                Some(ports.subscribe()?)
             } else {
                 None
             },
-            heartbeat: p.output_on(&msg::heartbeat_suffix(role))?,
-            events: p.output_on(&msg::events_suffix(role))?,
-            // Five heartbeats per hang timeout, so one late wake-up is not a hang.
-            tick_ns: (hang_ns / 5).max(1_000_000),
+            vehicle_status: if supervised && !lockstep {
+                Some(ports.subscribe()?)
+            } else {
+                None
+            },
+            heartbeat: ports.output_on(&msg::heartbeat_suffix(role), false)?,
+            events: ports.output_on(&msg::events_suffix(role), false)?,
+            tick_ns: (hang_timeout_ns / 5).max(1_000_000),
             last_heartbeat_ns: 0,
             connections_generation: 0,
             publishers_generation_pending: false,
             first_output_wall_ns: 0,
-            failsafe_active: [false; KINDS],
+            failsafe_active: [false; FailsafeKind::COUNT],
             failsafe_events: 0,
         })
     }
@@ -84,10 +83,9 @@ impl SupervisionPorts {
 
     /// Takes the latest supervisor state, stack health and vehicle status. When the
     /// supervisor reports a new generation (a peer restarted and is ready), every publisher
-    /// of `p` connects to the new subscribers, delivering them its last sample (iceoryx2
-    /// hands history to a late subscriber only from the publisher's side), and the next
-    /// heartbeat says so.
-    pub fn drain(&mut self, p: &Process) {
+    /// of `ports` connects to the new subscribers, delivering them its last sample, and the
+    /// next heartbeat says so.
+    pub fn drain(&mut self, ports: &Ports) {
         self.supervisor.drain();
         if let Some(h) = &self.health {
             h.drain();
@@ -98,9 +96,7 @@ impl SupervisionPorts {
         if let Some(s) = self.supervisor.latest_received()
             && s.value.generation > self.connections_generation
         {
-            for publisher in p.publishers.borrow().iter() {
-                let _ = publisher.update_connections();
-            }
+            ports.update_connections();
             self.connections_generation = s.value.generation;
             self.publishers_generation_pending = true;
         }
@@ -212,7 +208,7 @@ impl SupervisionPorts {
 
     /// Publishes a transition of a stage failsafe (`kind` other than `InputStale`).
     pub fn stage_failsafe(&mut self, kind: FailsafeKind, active: bool, step: u64, time_ns: u64) {
-        let i = (kind as usize).min(KINDS - 1);
+        let i = kind as usize;
         if self.failsafe_active[i] != active {
             self.failsafe_active[i] = active;
             self.event(kind, u8::MAX, active, step, time_ns);
@@ -221,9 +217,9 @@ impl SupervisionPorts {
 
     /// Publishes the stale/fresh transitions of `inputs` since the last call (`reported`
     /// holds what was said of each).
-    pub fn input_transitions(
+    pub fn input_transitions<I: std::ops::Deref<Target = dyn InputPort>>(
         &mut self,
-        inputs: &[&dyn InputPort],
+        inputs: &[I],
         reported: &mut [bool],
         step: u64,
         time_ns: u64,
@@ -244,12 +240,25 @@ impl SupervisionPorts {
     }
 }
 
+/// When a stage's checkpoints are taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CheckpointSchedule {
+    /// `[runtime] checkpoint_hz`.
+    pub hz: u32,
+    /// The physics rate [Hz] (lockstep takes checkpoints by step).
+    pub physics_hz: u32,
+    /// Lockstep: by step; real time: by wall time.
+    pub lockstep: bool,
+}
+
 /// Publishes a stage's state as a checkpoint at `checkpoint_hz` (faults.md §4). In lockstep
 /// checkpoints are taken at the first step the stage runs in each checkpoint period, so a
 /// restore is a function of the fault's step and the run stays deterministic.
 pub struct CheckpointWriter {
     output: Output<Checkpoint>,
     buffer: Box<Checkpoint>,
+    role: Role,
+    params_hash: u64,
     period_steps: u64,
     period_ns: u64,
     lockstep: bool,
@@ -260,43 +269,39 @@ pub struct CheckpointWriter {
 }
 
 impl CheckpointWriter {
-    /// The writer of `p`'s role.
-    pub fn new(p: &Process) -> Result<Self, IpcError> {
-        let hz = u64::from(p.config.runtime.checkpoint_hz.max(1));
-        let physics_hz = u64::from(p.schedule.rates().physics_hz);
+    /// The writer of `ports`' role; `params_hash` binds its checkpoints to the configuration,
+    /// mission and build.
+    pub fn new(
+        ports: &Ports,
+        schedule: CheckpointSchedule,
+        params_hash: u64,
+    ) -> Result<Self, IpcError> {
+        let hz = u64::from(schedule.hz.max(1));
+        let role = ports.role();
         Ok(Self {
-            output: p.output_on(&msg::checkpoint_suffix(p.role))?,
+            output: ports.output_on(&msg::checkpoint_suffix(role), false)?,
             buffer: Box::new(Checkpoint {
                 header: msg::Header::default(),
                 params_hash: 0,
-                role: p.role as u8,
+                role: role as u8,
                 reserved: [0; 3],
                 len: 0,
                 state: [0; msg::MAX_CHECKPOINT_BYTES],
             }),
-            period_steps: (physics_hz / hz).max(1),
+            role,
+            params_hash,
+            period_steps: (u64::from(schedule.physics_hz) / hz).max(1),
             period_ns: 1_000_000_000 / hz,
-            lockstep: p.mode == Mode::Lockstep,
+            lockstep: schedule.lockstep,
             last: None,
             hash: None,
             failures: 0,
         })
     }
 
-    /// The checkpoint hash of stage type `S` (computed once: it formats a string).
-    pub fn hash_for<S>(&mut self, p: &Process) -> u64 {
-        *self.hash.get_or_insert_with(|| p.checkpoint_hash::<S>())
-    }
-
-    /// Publishes `stage`'s state after `step` (taken at `now_ns` of the stage's clock, wall
-    /// time `wall_ns`) if a checkpoint is due.
-    pub fn maybe_write<S: serde::Serialize>(
-        &mut self,
-        stage: &S,
-        hash: u64,
-        origin: Origin,
-        wall_ns: u64,
-    ) {
+    /// Publishes `stage`'s state after the step of `origin` (wall time `wall_ns`) if a
+    /// checkpoint is due.
+    pub fn maybe_write<S: serde::Serialize>(&mut self, stage: &S, origin: Origin, wall_ns: u64) {
         let due = match self.last {
             None => true,
             Some((step, _)) if self.lockstep => {
@@ -308,6 +313,11 @@ impl CheckpointWriter {
             return;
         }
         self.last = Some((origin.step, wall_ns));
+        // Computed once: it formats a string.
+        let (role, params_hash) = (self.role, self.params_hash);
+        let hash = *self
+            .hash
+            .get_or_insert_with(|| checkpoint_hash::<S>(role, params_hash));
         match postcard::to_slice(stage, &mut self.buffer.state) {
             Ok(used) => {
                 self.buffer.len = used.len() as u32;
@@ -319,12 +329,4 @@ impl CheckpointWriter {
             Err(_) => self.failures += 1,
         }
     }
-}
-
-/// `true` if `role` keeps state worth a checkpoint.
-pub fn is_stateful(role: Role) -> bool {
-    matches!(
-        role,
-        Role::Estimator | Role::Commander | Role::Position | Role::Attitude
-    )
 }

@@ -284,17 +284,17 @@ impl LoopMetrics {
         index: usize,
         serializer: &mut V2Serializer,
         out: &mut Vec<u8>,
-    ) -> Result<(), String> {
+    ) -> Result<(), TelemetryError> {
         let (name, h) = self
             .histogram_at(index)
-            .ok_or_else(|| format!("no histogram {index}"))?;
+            .ok_or(TelemetryError::NoHistogram(index))?;
         out.extend_from_slice(&(name.len() as u16).to_le_bytes());
         out.extend_from_slice(name.as_bytes());
         let len_at = out.len();
         out.extend_from_slice(&0u32.to_le_bytes());
         let n = serializer
             .serialize(h, out)
-            .map_err(|e| format!("{name}: {e:?}"))?;
+            .map_err(|e| TelemetryError::Histogram(format!("{name}: {e:?}")))?;
         out[len_at..len_at + 4].copy_from_slice(&(n as u32).to_le_bytes());
         Ok(())
     }
@@ -306,7 +306,7 @@ impl LoopMetrics {
         role: Role,
         serializer: &mut V2Serializer,
         out: &mut Vec<u8>,
-    ) -> Result<(), String> {
+    ) -> Result<(), TelemetryError> {
         self.encode_head(role, out);
         for index in 0..self.histogram_count() {
             self.encode_histogram(index, serializer, out)?;
@@ -348,42 +348,75 @@ impl Telemetry {
     }
 }
 
+/// Why a telemetry snapshot could not be encoded or decoded.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum TelemetryError {
+    /// The snapshot ends before byte `at` of what it says it holds.
+    Truncated {
+        /// Where it ends.
+        at: usize,
+    },
+    /// The bytes do not start like a snapshot.
+    NotASnapshot,
+    /// The role byte names no role.
+    Role(rtflight_msg::UnknownByte),
+    /// A histogram's name is not UTF-8.
+    Name,
+    /// There is no histogram of this index.
+    NoHistogram(usize),
+    /// HdrHistogram refused a histogram (its name and reason).
+    Histogram(String),
+}
+
+impl std::fmt::Display for TelemetryError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Truncated { at } => write!(f, "telemetry truncated at byte {at}"),
+            Self::NotASnapshot => f.write_str("not a telemetry snapshot"),
+            Self::Role(e) => write!(f, "{e}"),
+            Self::Name => f.write_str("a histogram name is not UTF-8"),
+            Self::NoHistogram(i) => write!(f, "no histogram {i}"),
+            Self::Histogram(e) => f.write_str(e),
+        }
+    }
+}
+
+impl std::error::Error for TelemetryError {}
+
 /// Decodes what [`LoopMetrics::encode`] wrote.
-pub fn decode(bytes: &[u8]) -> Result<Telemetry, String> {
+pub fn decode(bytes: &[u8]) -> Result<Telemetry, TelemetryError> {
     let mut at = 0usize;
-    let mut take = |n: usize| -> Result<&[u8], String> {
+    let mut take = |n: usize| -> Result<&[u8], TelemetryError> {
         let s = bytes
             .get(at..at + n)
-            .ok_or_else(|| format!("telemetry truncated at byte {at}"))?;
+            .ok_or(TelemetryError::Truncated { at })?;
         at += n;
         Ok(s)
     };
-    if take(4)? != MAGIC {
-        return Err("not a telemetry snapshot".to_owned());
+    fn array<const N: usize>(bytes: &[u8]) -> [u8; N] {
+        let mut a = [0u8; N];
+        a.copy_from_slice(&bytes[..N]);
+        a
     }
-    let role_byte = take(1)?[0];
-    let role = Role::try_from(role_byte).map_err(|e| e.to_string())?;
+    if take(4)? != MAGIC {
+        return Err(TelemetryError::NotASnapshot);
+    }
+    let role = Role::try_from(take(1)?[0]).map_err(TelemetryError::Role)?;
     let mut u64s = [0u64; 6];
     for v in &mut u64s {
-        *v = u64::from_le_bytes(take(8)?.try_into().map_err(|_| "bad counter".to_owned())?);
+        *v = u64::from_le_bytes(array(take(8)?));
     }
-    let count = u32::from_le_bytes(take(4)?.try_into().map_err(|_| "bad count".to_owned())?);
-    let mut histograms = Vec::with_capacity(count as usize);
+    let count = u32::from_le_bytes(array(take(4)?));
+    let mut histograms = Vec::with_capacity(count.min(1024) as usize);
     let mut deserializer = Deserializer::new();
     for _ in 0..count {
-        let name_len = u16::from_le_bytes(
-            take(2)?
-                .try_into()
-                .map_err(|_| "bad name length".to_owned())?,
-        ) as usize;
-        let name =
-            String::from_utf8(take(name_len)?.to_vec()).map_err(|_| "bad name".to_owned())?;
-        let len =
-            u32::from_le_bytes(take(4)?.try_into().map_err(|_| "bad length".to_owned())?) as usize;
+        let name_len = u16::from_le_bytes(array(take(2)?)) as usize;
+        let name = String::from_utf8(take(name_len)?.to_vec()).map_err(|_| TelemetryError::Name)?;
+        let len = u32::from_le_bytes(array(take(4)?)) as usize;
         let mut slice = take(len)?;
         let h: Histogram<u64> = deserializer
             .deserialize(&mut slice)
-            .map_err(|e| format!("{name}: {e:?}"))?;
+            .map_err(|e| TelemetryError::Histogram(format!("{name}: {e:?}")))?;
         histograms.push((name, h));
     }
     Ok(Telemetry {

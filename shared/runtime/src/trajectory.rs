@@ -3,6 +3,7 @@
 //! that computed the same trajectory produce byte-identical files. Rows are formatted and
 //! written on a separate thread so the plant's step path does no I/O.
 
+use crate::error::TrajectoryError;
 use rtflight_laws::stages::GroundTruth;
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -43,28 +44,30 @@ pub fn write_row(out: &mut String, step: u64, step_ns: u64, t: &GroundTruth) {
 /// Writes rows on a background thread.
 pub struct TrajectoryWriter {
     sender: Option<SyncSender<(u64, GroundTruth)>>,
-    thread: Option<JoinHandle<Result<(), String>>>,
+    thread: Option<JoinHandle<Result<(), TrajectoryError>>>,
     blocking: bool,
     dropped: u64,
 }
 
 impl TrajectoryWriter {
-    /// Creates `path` and the writer thread. `blocking`: a full queue blocks the caller (lockstep,
-    /// where every row matters) instead of dropping the row (real time).
-    pub fn create(path: &Path, blocking: bool) -> Result<Self, String> {
-        Self::create_with_period(path, blocking, 1_250_000)
-    }
-
-    /// As [`create`](Self::create) with the physics period `step_ns` [ns].
-    pub fn create_with_period(path: &Path, blocking: bool, step_ns: u64) -> Result<Self, String> {
-        let file = std::fs::File::create(path)
-            .map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+    /// Creates `path` and the writer thread for rows of physics period `step_ns` [ns].
+    /// `blocking`: a full queue blocks the caller (lockstep, where every row matters) instead
+    /// of dropping the row (real time).
+    pub fn create_with_period(
+        path: &Path,
+        blocking: bool,
+        step_ns: u64,
+    ) -> Result<Self, TrajectoryError> {
+        let file = std::fs::File::create(path).map_err(|error| TrajectoryError::Create {
+            path: path.to_owned(),
+            error,
+        })?;
         let (sender, receiver) = sync_channel(8192);
-        let name = path.display().to_string();
+        let owned = path.to_owned();
         let thread = std::thread::Builder::new()
             .name("trajectory".into())
-            .spawn(move || write_all(file, receiver, step_ns, &name))
-            .map_err(|e| format!("cannot start the trajectory writer: {e}"))?;
+            .spawn(move || write_all(file, receiver, step_ns, &owned))
+            .map_err(|e| TrajectoryError::Writer(format!("cannot start: {e}")))?;
         Ok(Self {
             sender: Some(sender),
             thread: Some(thread),
@@ -112,12 +115,12 @@ impl TrajectoryWriter {
     }
 
     /// Flushes and closes the file.
-    pub fn finish(mut self) -> Result<(), String> {
+    pub fn finish(mut self) -> Result<(), TrajectoryError> {
         self.sender.take();
         match self.thread.take() {
             Some(t) => t
                 .join()
-                .map_err(|_| "the trajectory writer panicked".to_owned())?,
+                .map_err(|_| TrajectoryError::Writer("panicked".to_owned()))?,
             None => Ok(()),
         }
     }
@@ -127,10 +130,13 @@ fn write_all(
     file: std::fs::File,
     rows: Receiver<(u64, GroundTruth)>,
     step_ns: u64,
-    name: &str,
-) -> Result<(), String> {
+    path: &Path,
+) -> Result<(), TrajectoryError> {
     let mut w = std::io::BufWriter::with_capacity(1 << 16, file);
-    let err = |e: std::io::Error| format!("{name}: write failed: {e}");
+    let err = |error: std::io::Error| TrajectoryError::Write {
+        path: path.to_owned(),
+        error,
+    };
     writeln!(w, "{HEADER}").map_err(err)?;
     let mut line = String::with_capacity(512);
     for (step, truth) in rows {

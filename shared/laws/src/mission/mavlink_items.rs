@@ -967,8 +967,8 @@ mod tests {
                 ItemKind::Loiter
             };
             let global = Horizontal::Global {
-                lat: degrees(rng.below(1_700_000_000) as i32 - 850_000_000 + 1),
-                lon: degrees(rng.below(3_500_000_000) as i32 - 1_750_000_000 + 1),
+                lat: degrees((rng.below(1_700_000_000) as i64 - 850_000_000 + 1) as i32),
+                lon: degrees((rng.below(3_500_000_000) as i64 - 1_750_000_000 + 1) as i32),
             };
             let horizontal = match kind {
                 ItemKind::Waypoint => global,
