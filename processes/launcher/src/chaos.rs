@@ -598,7 +598,7 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
         &rows,
         &land_target,
         f64::from(params.commander.navigator.acceptance_radius),
-        f64::from(params.position.land_speed),
+        f64::from(params.position.mission.land_speed),
     );
     let config = options
         .fly

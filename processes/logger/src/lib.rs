@@ -49,16 +49,17 @@ pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
     }
 }
 
-/// Declares [`Pending`] over the [`TopicStore`] fields the log is made of.
+/// Declares [`Pending`] over the [`TopicStore`] fields the log is made of (every topic of
+/// [`rtflight_msg::with_logged_topics!`]).
 macro_rules! pending {
-    ($($field:ident: $ty:ty),* $(,)?) => {
+    ($($field:ident: $wire:ty),* $(,)?) => {
         /// Samples received and not yet logged, per topic in arrival order (which is step
         /// order for each publisher), and the latest logged value of each.
         #[derive(Debug, Default)]
         pub struct Pending {
             $(
                 #[doc = concat!("`", stringify!($field), "` samples waiting.")]
-                pub $field: VecDeque<Sample<$ty>>,
+                pub $field: VecDeque<Sample<<$wire as rtflight_msg::Wire>::Value>>,
             )*
             store: TopicStore,
         }
@@ -91,36 +92,7 @@ macro_rules! pending {
     };
 }
 
-use rtflight_laws::control::allocation::AllocatorStatus;
-use rtflight_laws::control::control_math::AttitudeSetpoint;
-use rtflight_laws::estimation::estimator::{
-    AngularVelocity, AttitudeEstimate, GlobalPosition, LocalPosition,
-};
-use rtflight_laws::mission::setpoint::PositionSetpointTriplet;
-use rtflight_laws::model::sensors::{BaroSample, GpsSample, ImuSample, MagSample};
-use rtflight_laws::stages::{
-    ActuatorOutputs, GroundTruth, MotorCommands, TorqueThrustSetpoint, VehicleStatus,
-};
-
-pending! {
-    imu: ImuSample,
-    baro: BaroSample,
-    mag: MagSample,
-    gps: GpsSample,
-    truth: GroundTruth,
-    angular_velocity: AngularVelocity,
-    attitude: AttitudeEstimate,
-    local_position: LocalPosition,
-    global_position: GlobalPosition,
-    status: VehicleStatus,
-    setpoint: PositionSetpointTriplet,
-    attitude_setpoint: AttitudeSetpoint,
-    torque_thrust: TorqueThrustSetpoint,
-    allocator_status: AllocatorStatus,
-    motors: MotorCommands,
-    outputs: ActuatorOutputs,
-    local_setpoint: rtflight_laws::control::position_control::LocalPositionSetpoint,
-}
+rtflight_msg::with_logged_topics!(pending);
 
 impl Pending {
     /// Logs, in step order, every waiting sample of a step up to `last` into `out`; returns

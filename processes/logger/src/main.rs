@@ -94,25 +94,7 @@ macro_rules! bus {
     };
 }
 
-bus! {
-    imu: msg::Imu,
-    baro: msg::Baro,
-    mag: msg::Mag,
-    gps: msg::Gps,
-    truth: msg::GroundTruth,
-    angular_velocity: msg::AngularVelocity,
-    attitude: msg::Attitude,
-    local_position: msg::LocalPosition,
-    global_position: msg::GlobalPosition,
-    status: msg::VehicleStatus,
-    setpoint: msg::PositionSetpoint,
-    attitude_setpoint: msg::AttitudeSetpoint,
-    torque_thrust: msg::TorqueThrustSetpoint,
-    allocator_status: msg::AllocatorStatus,
-    motors: msg::MotorCommands,
-    outputs: msg::ActuatorOutputs,
-    local_setpoint: msg::LocalPositionSetpoint,
-}
+rtflight_msg::with_logged_topics!(bus);
 
 /// Takes every queued sample of `sub`; the step of the newest.
 fn receive<T: Wire>(

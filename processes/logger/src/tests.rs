@@ -1,5 +1,6 @@
 use super::*;
 use rtflight_laws::math::Vec3;
+use rtflight_laws::model::sensors::{BaroSample, ImuSample};
 use rtflight_ulog::Ulog;
 use rtflight_ulog::flight_log::write_definitions;
 use rtflight_ulog::topics::Topic;

@@ -21,6 +21,7 @@ pub mod qgc_params;
 pub mod runtime;
 pub mod sections;
 mod stack_params;
+pub mod tables;
 
 pub use endpoint::Endpoint;
 pub use error::ConfigError;
@@ -81,174 +82,42 @@ fn mc_airmode(airmode: rtflight_laws::control::allocation::Airmode) -> i32 {
     }
 }
 
-/// Calls `$body` with `$s` bound to every `param_section!` section of `$config` and
-/// `$section` to its TOML section name (the mixer, declared by hand, is not among them).
-macro_rules! each_section {
-    ($config:expr, |$s:ident, $section:ident| $body:expr) => {
-        each_section!(@ $config, $s, $section, $body;
-            vehicle: VehicleSection,
-            stack: StackSection,
-            simulator_mavlink: SimulatorMavlinkSection,
-            gcs: GcsSection,
-            logger: LoggerSection,
-            schedule: ScheduleSection,
-            plant: PlantSection,
-            estimator: EstimatorSection,
-            commander: CommanderSection,
-            position: PositionSection,
-            attitude: AttitudeSection,
-            rate: RateSection,
-            actuator: ActuatorSection,
-            actuator_mavlink: ActuatorMavlinkSection,
-            runtime: RuntimeSection)
-    };
-    (@ $config:expr, $s:ident, $section:ident, $body:expr; $($field:ident: $ty:ty),*) => {$(
-        {
-            let $s = &$config.$field;
-            let $section: &'static str = <$ty>::SECTION;
-            $body
-        }
-    )*};
-}
-
-/// `[logger]`: its own keys, and the per-topic intervals of `[logger.interval_ms]` (a
+/// `[logger.interval_ms]`: the least interval between two logged samples, by topic name (a
 /// negative or non-integral interval is an error here; the logged topics' names are the
 /// logger's, which checks them: `rtflight_ulog::topics::log_intervals_us`).
-type LoggerTables = (Option<toml::Table>, BTreeMap<String, u32>);
-
-fn read_logger(table: Option<&toml::Table>, file: &str) -> Result<LoggerTables, ConfigError> {
-    let mut intervals = BTreeMap::new();
-    let Some(table) = table else {
-        return Ok((None, intervals));
-    };
-    match table.get("interval_ms") {
-        None => {}
-        Some(toml::Value::Table(t)) => {
-            for (name, value) in t {
-                let ms = value
-                    .as_integer()
-                    .filter(|ms| (0..=3_600_000).contains(ms))
-                    .ok_or_else(|| {
-                        ConfigError::new(
-                            file,
-                            format!("[logger.interval_ms] {name}"),
-                            format!(
-                                "= {value} must be a whole number of milliseconds in [0, 3600000]"
-                            ),
-                        )
-                    })?;
-                intervals.insert(name.clone(), ms as u32);
-            }
-        }
-        Some(other) => {
-            return Err(ConfigError::new(
-                file,
-                "[logger.interval_ms]",
-                format!("must be a table, not {}", other.type_str()),
-            ));
-        }
-    }
-    let own = table
-        .iter()
-        .filter(|(k, _)| k.as_str() != "interval_ms")
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    Ok((Some(own), intervals))
-}
-
-/// The tables of `[<name>.<sub>]`: `name`'s own keys, and the sub-table `sub` (which must be
-/// a table).
-type SplitTable = (Option<toml::Table>, Option<toml::Table>);
-
-fn split_table(
-    table: Option<&toml::Table>,
-    name: &str,
-    sub: &str,
+fn read_log_intervals(
+    root: &toml::Table,
     file: &str,
-) -> Result<SplitTable, ConfigError> {
-    let Some(table) = table else {
-        return Ok((None, None));
+) -> Result<BTreeMap<String, u32>, ConfigError> {
+    let mut intervals = BTreeMap::new();
+    let Some(t) = tables::table_at(root, "logger.interval_ms", file)? else {
+        return Ok(intervals);
     };
-    let inner = match table.get(sub) {
-        None => None,
-        Some(toml::Value::Table(m)) => Some(m.clone()),
-        Some(other) => {
-            return Err(ConfigError::new(
-                file,
-                format!("[{name}.{sub}]"),
-                format!("must be a table, not {}", other.type_str()),
-            ));
-        }
-    };
-    let own = table
-        .iter()
-        .filter(|(k, _)| k.as_str() != sub)
-        .map(|(k, v)| (k.clone(), v.clone()))
-        .collect();
-    Ok((Some(own), inner))
+    for (name, value) in t {
+        let ms = value
+            .as_integer()
+            .filter(|ms| (0..=3_600_000).contains(ms))
+            .ok_or_else(|| {
+                ConfigError::new(
+                    file,
+                    format!("[logger.interval_ms] {name}"),
+                    format!("= {value} must be a whole number of milliseconds in [0, 3600000]"),
+                )
+            })?;
+        intervals.insert(name.clone(), ms as u32);
+    }
+    Ok(intervals)
 }
 
-/// A validated configuration.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Config {
-    /// Where it was read from.
-    pub file: String,
-    /// `[vehicle]`.
-    pub vehicle: VehicleSection,
-    /// `[schedule]`.
-    pub schedule: ScheduleSection,
-    /// `[plant]`.
-    pub plant: PlantSection,
-    /// `[estimator]`.
-    pub estimator: EstimatorSection,
-    /// `[commander]`.
-    pub commander: CommanderSection,
-    /// `[position]`.
-    pub position: PositionSection,
-    /// `[attitude]`.
-    pub attitude: AttitudeSection,
-    /// `[rate]`.
-    pub rate: RateSection,
-    /// `[mixer]`.
-    pub mixer: MixerSection,
-    /// `[actuator]`.
-    pub actuator: ActuatorSection,
-    /// `[actuator.mavlink]`.
-    pub actuator_mavlink: ActuatorMavlinkSection,
-    /// `[stack]`: which processes form the stack.
-    pub stack: StackSection,
-    /// `[simulator.mavlink]`: PX4's simulator MAVLink API.
-    pub simulator_mavlink: SimulatorMavlinkSection,
-    /// `[gcs]`: the ground-station endpoint.
-    pub gcs: GcsSection,
-    /// `[logger]`: the flight logger.
-    pub logger: LoggerSection,
-    /// `[logger.interval_ms]`: the least interval between two logged samples of a topic,
-    /// by PX4 topic name [ms] (a topic not listed: every sample).
-    pub log_intervals_ms: BTreeMap<String, u32>,
-    /// `[runtime]`.
-    pub runtime: RuntimeSection,
-    /// `[runtime.<role>]`, indexed by `Role as usize`.
-    pub roles: [RoleSection; Role::COUNT],
+/// `[runtime.<role>]` of every role, over each role's defaults.
+fn read_roles(root: &toml::Table, file: &str) -> Result<[RoleSection; Role::COUNT], ConfigError> {
+    let mut roles = Role::ALL.map(RoleSection::default_for);
+    for role in Role::ALL {
+        let table = tables::table_at(root, &format!("runtime.{role}"), file)?;
+        roles[role as usize] = RoleSection::read_role(role, table, file)?;
+    }
+    Ok(roles)
 }
-
-const SECTIONS: [&str; 15] = [
-    "vehicle",
-    "gcs",
-    "logger",
-    "stack",
-    "simulator",
-    "schedule",
-    "plant",
-    "estimator",
-    "commander",
-    "position",
-    "attitude",
-    "rate",
-    "mixer",
-    "actuator",
-    "runtime",
-];
 
 impl Config {
     /// Reads and validates a configuration file.
@@ -269,74 +138,15 @@ impl Config {
         let root: toml::Table = text.parse().map_err(|e: toml::de::Error| {
             ConfigError::new(file, "", format!("is not valid TOML: {e}"))
         })?;
-        for key in root.keys() {
-            if !SECTIONS.contains(&key.as_str()) {
-                return Err(ConfigError::new(
-                    file,
-                    format!("[{key}]"),
-                    format!(
-                        "is not a known section (expected one of {})",
-                        SECTIONS.join(", ")
-                    ),
-                ));
-            }
-        }
-        let t = |name: &str| params::sub_table(&root, name, file);
-        let runtime_table = t("runtime")?;
-        let runtime_globals: Option<toml::Table> = runtime_table.map(|rt| {
-            rt.iter()
-                .filter(|(k, _)| Role::from_name(k).is_none())
-                .map(|(k, v)| (k.clone(), v.clone()))
-                .collect()
-        });
-        let mut roles = Role::ALL.map(RoleSection::default_for);
-        for role in Role::ALL {
-            let table = match runtime_table.and_then(|rt| rt.get(role.name())) {
-                None => None,
-                Some(toml::Value::Table(t)) => Some(t),
-                Some(_) => {
-                    return Err(ConfigError::new(
-                        file,
-                        format!("[runtime.{role}]"),
-                        "must be a table",
-                    ));
-                }
-            };
-            roles[role as usize] = RoleSection::read_role(role, table, file)?;
-        }
-        let (actuator_own, actuator_mavlink) =
-            split_table(t("actuator")?, "actuator", "mavlink", file)?;
-        let (logger_own, log_intervals_ms) = read_logger(t("logger")?, file)?;
-        let (simulator_own, simulator_mavlink) =
-            split_table(t("simulator")?, "simulator", "mavlink", file)?;
-        if let Some(other) = simulator_own.iter().flat_map(|t| t.keys()).next() {
-            return Err(ConfigError::new(
-                file,
-                format!("[simulator] {other}"),
-                "is not a known key (the section holds [simulator.mavlink])",
-            ));
-        }
-        let config = Self {
-            file: file.to_owned(),
-            stack: StackSection::read(t("stack")?, file)?,
-            simulator_mavlink: SimulatorMavlinkSection::read(simulator_mavlink.as_ref(), file)?,
-            gcs: GcsSection::read(t("gcs")?, file)?,
-            logger: LoggerSection::read(logger_own.as_ref(), file)?,
-            log_intervals_ms,
-            vehicle: VehicleSection::read(t("vehicle")?, file)?,
-            schedule: ScheduleSection::read(t("schedule")?, file)?,
-            plant: PlantSection::read(t("plant")?, file)?,
-            estimator: EstimatorSection::read(t("estimator")?, file)?,
-            commander: CommanderSection::read(t("commander")?, file)?,
-            position: PositionSection::read(t("position")?, file)?,
-            attitude: AttitudeSection::read(t("attitude")?, file)?,
-            rate: RateSection::read(t("rate")?, file)?,
-            mixer: MixerSection::read(t("mixer")?, file)?,
-            actuator: ActuatorSection::read(actuator_own.as_ref(), file)?,
-            actuator_mavlink: ActuatorMavlinkSection::read(actuator_mavlink.as_ref(), file)?,
-            runtime: RuntimeSection::read(runtime_globals.as_ref(), file)?,
-            roles,
-        };
+        tables::check_top_level(&root, file)?;
+        let mixer = MixerSection::read(tables::table_at(&root, "mixer", file)?, file)?;
+        let config = Self::read_sections(
+            &root,
+            file,
+            mixer,
+            read_log_intervals(&root, file)?,
+            read_roles(&root, file)?,
+        )?;
         config.validate()?;
         Ok(config)
     }
@@ -480,7 +290,8 @@ impl Config {
     /// as numbers, sorted by name: what a ground station's parameter list shows.
     pub fn px4_params(&self) -> Vec<Px4Param> {
         let mut out = Vec::new();
-        each_section!(self, |s, section| {
+        for s in self.sections() {
+            let section = s.name();
             out.extend(
                 s.param_numbers()
                     .into_iter()
@@ -491,7 +302,7 @@ impl Config {
                         value,
                     }),
             );
-        });
+        }
         out.push(Px4Param {
             name: "MC_AIRMODE",
             section: "mixer",
@@ -545,30 +356,11 @@ impl Config {
                 rtflight_laws::control::allocation::Airmode::from_mc_airmode(value as i32);
             return Ok(true);
         }
-        macro_rules! try_sections {
-            ($($field:ident),*) => {$(
-                if self.$field.set_param_number(name, value)? {
-                    return Ok(true);
-                }
-            )*};
+        for s in self.sections_mut() {
+            if s.set_param_number(name, value)? {
+                return Ok(true);
+            }
         }
-        try_sections!(
-            vehicle,
-            stack,
-            simulator_mavlink,
-            gcs,
-            logger,
-            schedule,
-            plant,
-            estimator,
-            commander,
-            position,
-            attitude,
-            rate,
-            actuator,
-            actuator_mavlink,
-            runtime
-        );
         Ok(false)
     }
 
@@ -578,13 +370,10 @@ impl Config {
         if section == "mixer" {
             return (key == "MC_AIRMODE").then(|| mc_airmode(self.mixer.airmode).to_string());
         }
-        let mut found = None;
-        each_section!(self, |s, name| {
-            if found.is_none() && name == section {
-                found = s.param_text(key);
-            }
-        });
-        found
+        self.sections()
+            .into_iter()
+            .find(|s| s.name() == section)
+            .and_then(|s| s.param_text(key))
     }
 }
 

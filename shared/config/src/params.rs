@@ -544,6 +544,24 @@ macro_rules! param_section {
                 }
             }
         }
+
+        impl $crate::params::Section for $name {
+            fn name(&self) -> &'static str {
+                $section
+            }
+            fn param_numbers(&self) -> Vec<(&'static str, $crate::params::ParamNumber)> {
+                $name::param_numbers(self)
+            }
+            fn set_param_number(&mut self, key: &str, value: f64) -> Result<bool, $crate::error::ConfigError> {
+                $name::set_param_number(self, key, value)
+            }
+            fn param_text(&self, key: &str) -> Option<String> {
+                $name::param_text(self, key)
+            }
+            fn write_toml(&self, section: &str, out: &mut String) {
+                $name::write_toml(self, section, out)
+            }
+        }
     };
 }
 
@@ -577,4 +595,84 @@ fn edit_distance(a: &str, b: &str) -> usize {
         prev = cur;
     }
     prev[b.len()]
+}
+
+/// What is done to every declared section alike: printing it, and its PX4 parameters by
+/// name (what a ground station lists and sets). [`param_section!`] implements it.
+pub trait Section {
+    /// The TOML section (`"position"`, `"actuator.mavlink"`).
+    fn name(&self) -> &'static str;
+    /// Every number parameter, in declaration order.
+    fn param_numbers(&self) -> Vec<(&'static str, ParamNumber)>;
+    /// Sets `key` from a number, checked as the file is; `Ok(false)` if the section has no
+    /// such key.
+    fn set_param_number(&mut self, key: &str, value: f64) -> Result<bool, ConfigError>;
+    /// The value of `key` as TOML text.
+    fn param_text(&self, key: &str) -> Option<String>;
+    /// Appends the section as TOML under `[section]`.
+    fn write_toml(&self, section: &str, out: &mut String);
+}
+
+/// Declares the configuration: every [`param_section!`] section of the file, named once, in
+/// file order, and what the file holds beside them (the mixer's rotors, the logger's
+/// per-topic intervals, the roles' runtime settings). A new section is one line here.
+#[macro_export]
+macro_rules! config_sections {
+    ($($field:ident: $ty:ident),* $(,)?) => {
+        /// A validated configuration: every section of one file, defaults included.
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct Config {
+            /// Where it was read from.
+            pub file: String,
+            $(
+                #[doc = concat!("The [`", stringify!($ty), "`].")]
+                pub $field: $ty,
+            )*
+            /// `[mixer]`: MC_AIRMODE and the rotor geometry (CA_ROTOR*).
+            pub mixer: $crate::mixer::MixerSection,
+            /// `[logger.interval_ms]`: the least interval between two logged samples of a
+            /// topic, by PX4 topic name [ms] (a topic not listed: every sample).
+            pub log_intervals_ms: std::collections::BTreeMap<String, u32>,
+            /// `[runtime.<role>]`, indexed by `Role as usize`.
+            pub roles: [$crate::runtime::RoleSection; rtflight_laws::schedule::Role::COUNT],
+        }
+
+        /// The TOML names of the declared sections, in file order.
+        pub const SECTION_NAMES: &[&str] = &[$($ty::SECTION),*];
+
+        impl Config {
+            /// Every declared section.
+            pub fn sections(&self) -> Vec<&dyn $crate::params::Section> {
+                vec![$(&self.$field),*]
+            }
+
+            /// Every declared section, to change.
+            pub fn sections_mut(&mut self) -> Vec<&mut dyn $crate::params::Section> {
+                vec![$(&mut self.$field),*]
+            }
+
+            /// Reads every declared section from `root` (absent keys keep their defaults),
+            /// with the parts the file holds beside them.
+            pub(crate) fn read_sections(
+                root: &toml::Table,
+                file: &str,
+                mixer: $crate::mixer::MixerSection,
+                log_intervals_ms: std::collections::BTreeMap<String, u32>,
+                roles: [$crate::runtime::RoleSection; rtflight_laws::schedule::Role::COUNT],
+            ) -> Result<Self, $crate::error::ConfigError> {
+                Ok(Self {
+                    file: file.to_owned(),
+                    $(
+                        $field: $ty::read(
+                            $crate::tables::own_table(root, $ty::SECTION, file)?.as_ref(),
+                            file,
+                        )?,
+                    )*
+                    mixer,
+                    log_intervals_ms,
+                    roles,
+                })
+            }
+        }
+    };
 }

@@ -11,36 +11,31 @@ impl Config {
     /// back as the same configuration.
     pub fn to_toml(&self) -> String {
         let mut out = String::new();
-        let mut section = |write: &dyn Fn(&mut String)| {
+        let section = |out: &mut String, write: &dyn Fn(&mut String)| {
             if !out.is_empty() {
                 out.push('\n');
             }
-            write(&mut out);
+            write(out);
         };
-        section(&|o| self.vehicle.write_toml("vehicle", o));
-        section(&|o| self.stack.write_toml("stack", o));
-        section(&|o| self.simulator_mavlink.write_toml("simulator.mavlink", o));
-        section(&|o| self.gcs.write_toml("gcs", o));
-        section(&|o| self.logger.write_toml("logger", o));
-        section(&|o| {
-            o.push_str("[logger.interval_ms]\n");
-            for (topic, ms) in &self.log_intervals_ms {
-                o.push_str(&format!("{topic} = {ms}\n"));
+        for s in self.sections() {
+            let name = s.name();
+            if name == "actuator" {
+                section(&mut out, &|o| self.write_mixer(o));
             }
-        });
-        section(&|o| self.schedule.write_toml("schedule", o));
-        section(&|o| self.plant.write_toml("plant", o));
-        section(&|o| self.estimator.write_toml("estimator", o));
-        section(&|o| self.commander.write_toml("commander", o));
-        section(&|o| self.position.write_toml("position", o));
-        section(&|o| self.attitude.write_toml("attitude", o));
-        section(&|o| self.rate.write_toml("rate", o));
-        section(&|o| self.write_mixer(o));
-        section(&|o| self.actuator.write_toml("actuator", o));
-        section(&|o| self.actuator_mavlink.write_toml("actuator.mavlink", o));
-        section(&|o| self.runtime.write_toml("runtime", o));
+            section(&mut out, &|o| s.write_toml(name, o));
+            if name == "logger" {
+                section(&mut out, &|o| {
+                    o.push_str("[logger.interval_ms]\n");
+                    for (topic, ms) in &self.log_intervals_ms {
+                        o.push_str(&format!("{topic} = {ms}\n"));
+                    }
+                });
+            }
+        }
         for role in Role::ALL {
-            section(&|o| self.roles[role as usize].write_toml(&format!("runtime.{role}"), o));
+            section(&mut out, &|o| {
+                self.roles[role as usize].write_toml(&format!("runtime.{role}"), o)
+            });
         }
         out
     }

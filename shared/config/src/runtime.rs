@@ -127,26 +127,14 @@ param_section! {
 }
 
 impl RoleSection {
-    /// The defaults of `role`: PX4's work-queue order of priorities with each consumer of
-    /// the chain above its producer (estimator 70 < attitude 80 < mixer 81 < actuator 82: a
-    /// wake-up preempts at once, and the producer's bookkeeping waits until the chain is
-    /// through), the plant above the chain it feeds (90: it samples on its deadline, then the
-    /// chain runs), the whole causal loop on core 0 (a cross-core wake-up costs ~40 µs on a
-    /// VM, iceoryx2-reference.md §2.4). A role that is not restartable (the plant: it is the
-    /// world) has restart "never" and no spare.
+    /// The defaults of `role`: its priority in PX4's work-queue order
+    /// ([`Role::default_priority`]), the whole causal loop on core 0 (a cross-core wake-up
+    /// costs ~40 µs on a VM, iceoryx2-reference.md §2.4). A role that is not restartable (the
+    /// plant: it is the world) has restart "never" and no spare.
     pub fn default_for(role: Role) -> Self {
-        let priority = match role {
-            Role::Plant => 90,
-            Role::Estimator => 70,
-            Role::Commander => 50,
-            Role::Position => 60,
-            Role::Attitude => 80,
-            Role::Mixer => 81,
-            Role::Actuator => 82,
-        };
         let restartable = role.restartable();
         Self {
-            priority,
+            priority: u32::from(role.default_priority()),
             restart: if restartable {
                 RestartPolicy::OnFailure
             } else {

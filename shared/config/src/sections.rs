@@ -1,9 +1,11 @@
 //! Every configuration section, declared once with PX4's parameter names, defaults and
-//! ranges (PX4 `*_params.c` / `module.yaml`, px4-reference.md §6). Settings PX4 does not have
-//! use lower-case names.
+//! ranges (PX4 `*_params.c` / `module.yaml`, px4-reference.md §6), and the [`Config`] they
+//! make, at the bottom: a new section is declared here and named once in its list. Settings
+//! PX4 does not have use lower-case names.
 
 use crate::options::{Airframe, EscOnTimeout, OutputBackend, OutputProtocolKind, Profile};
 use crate::params::NumberList;
+use crate::runtime::RuntimeSection;
 use crate::{Endpoint, param_section};
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;
 use rtflight_laws::stages::position::MissionTrajectory;
@@ -455,4 +457,24 @@ param_section! {
         /// signing off. When on, unsigned frames are dropped.
         signing_key_file: String = String::new(), [0, 0], "";
     }
+}
+
+// The configuration: every section above, in file order (its `[mixer]`, `[logger.interval_ms]`
+// and `[runtime.<role>]` tables are read apart).
+crate::config_sections! {
+    vehicle: VehicleSection,
+    stack: StackSection,
+    simulator_mavlink: SimulatorMavlinkSection,
+    gcs: GcsSection,
+    logger: LoggerSection,
+    schedule: ScheduleSection,
+    plant: PlantSection,
+    estimator: EstimatorSection,
+    commander: CommanderSection,
+    position: PositionSection,
+    attitude: AttitudeSection,
+    rate: RateSection,
+    actuator: ActuatorSection,
+    actuator_mavlink: ActuatorMavlinkSection,
+    runtime: RuntimeSection,
 }

@@ -23,6 +23,7 @@ use rtflight_laws::stages::commander::CommanderParams;
 use rtflight_laws::stages::estimator::{EstimateSource, EstimatorStageParams};
 use rtflight_laws::stages::plant::{EscTimeout, PlantStageParams};
 use rtflight_laws::stages::position::PositionStageParams;
+use rtflight_laws::trajectory::mission_task::MissionTaskParams;
 
 impl Config {
     /// Law and stage parameters for the whole stack, flying `mission`.
@@ -161,8 +162,8 @@ impl Config {
         }
     }
 
-    /// mc_pos_control with the takeoff ramp, the hover thrust estimator and the mission
-    /// flight task's three setpoint generations.
+    /// mc_pos_control with the takeoff ramp, the hover thrust estimator, and the mission
+    /// flight task with its three setpoint generations.
     fn position_params(&self) -> PositionStageParams {
         let p = &self.position;
         let c = &self.commander;
@@ -190,44 +191,47 @@ impl Config {
                 max_horizontal_speed: p.HTE_VXY_THR,
                 ..HoverThrustEstimatorParams::default()
             }),
-            tilt_max_air: p.MPC_TILTMAX_AIR.min(89.0).to_radians(),
             tilt_max_land: p.MPC_TILTMAX_LND.to_radians(),
-            thr_min: p.MPC_THR_MIN,
-            thr_max: p.MPC_THR_MAX,
-            vel_xy_max: p.MPC_XY_VEL_MAX,
-            vel_up_max: p.MPC_Z_VEL_MAX_UP,
-            vel_down_max: p.MPC_Z_VEL_MAX_DN,
-            cruise_speed: p.MPC_XY_CRUISE,
-            auto_up_speed: p.MPC_Z_V_AUTO_UP,
-            auto_down_speed: p.MPC_Z_V_AUTO_DN,
-            takeoff_speed: p.MPC_TKO_SPEED,
-            land_speed: p.MPC_LAND_SPEED,
-            land_alt1: p.MPC_LAND_ALT1,
-            land_alt2: p.MPC_LAND_ALT2,
-            target_threshold: p.MPC_TARGET_THRE,
-            yaw_rate_auto_max: p.MPC_YAWRAUTO_MAX.to_radians(),
             vel_deriv_cutoff_hz: p.MPC_VELD_LP,
-            trajectory: p.trajectory,
-            smoothing: rtflight_laws::trajectory::PositionSmoothingParams {
-                max_jerk: p.MPC_JERK_AUTO,
-                max_acceleration: Vec3::new(p.MPC_ACC_HOR, p.MPC_ACC_HOR, p.MPC_ACC_UP_MAX),
-                max_velocity: Vec3::new(p.MPC_XY_VEL_MAX, p.MPC_XY_VEL_MAX, p.MPC_Z_V_AUTO_UP),
-                max_allowed_horizontal_error: p.MPC_XY_ERR_MAX,
-                vertical_acceptance_radius: c.NAV_MC_ALT_RAD,
+            mission: MissionTaskParams {
+                tilt_max_air: p.MPC_TILTMAX_AIR.min(89.0).to_radians(),
+                thr_min: p.MPC_THR_MIN,
+                thr_max: p.MPC_THR_MAX,
+                vel_xy_max: p.MPC_XY_VEL_MAX,
+                vel_up_max: p.MPC_Z_VEL_MAX_UP,
+                vel_down_max: p.MPC_Z_VEL_MAX_DN,
                 cruise_speed: p.MPC_XY_CRUISE,
-                horizontal_trajectory_gain: p.MPC_XY_TRAJ_P,
-                target_acceptance_radius: c.NAV_ACC_RAD,
-            },
-            acc_up_max: p.MPC_ACC_UP_MAX,
-            acc_down_max: p.MPC_ACC_DOWN_MAX,
-            slew: rtflight_laws::trajectory::legacy::SlewLimits {
-                acc_hor_max: p.MPC_ACC_HOR_MAX,
-                dec_hor_max: p.MPC_DEC_HOR_MAX,
+                auto_up_speed: p.MPC_Z_V_AUTO_UP,
+                auto_down_speed: p.MPC_Z_V_AUTO_DN,
+                takeoff_speed: p.MPC_TKO_SPEED,
+                land_speed: p.MPC_LAND_SPEED,
+                land_alt1: p.MPC_LAND_ALT1,
+                land_alt2: p.MPC_LAND_ALT2,
+                target_threshold: p.MPC_TARGET_THRE,
+                yaw_rate_auto_max: p.MPC_YAWRAUTO_MAX.to_radians(),
+                trajectory: p.trajectory,
+                smoothing: rtflight_laws::trajectory::PositionSmoothingParams {
+                    max_jerk: p.MPC_JERK_AUTO,
+                    max_acceleration: Vec3::new(p.MPC_ACC_HOR, p.MPC_ACC_HOR, p.MPC_ACC_UP_MAX),
+                    max_velocity: Vec3::new(p.MPC_XY_VEL_MAX, p.MPC_XY_VEL_MAX, p.MPC_Z_V_AUTO_UP),
+                    max_allowed_horizontal_error: p.MPC_XY_ERR_MAX,
+                    vertical_acceptance_radius: c.NAV_MC_ALT_RAD,
+                    cruise_speed: p.MPC_XY_CRUISE,
+                    horizontal_trajectory_gain: p.MPC_XY_TRAJ_P,
+                    target_acceptance_radius: c.NAV_ACC_RAD,
+                },
                 acc_up_max: p.MPC_ACC_UP_MAX,
                 acc_down_max: p.MPC_ACC_DOWN_MAX,
+                slew: rtflight_laws::trajectory::legacy::SlewLimits {
+                    acc_hor_max: p.MPC_ACC_HOR_MAX,
+                    dec_hor_max: p.MPC_DEC_HOR_MAX,
+                    acc_up_max: p.MPC_ACC_UP_MAX,
+                    acc_down_max: p.MPC_ACC_DOWN_MAX,
+                },
+                cruise_90: p.MPC_CRUISE_90,
+                yaw_error_max: c.MIS_YAW_ERR.to_radians(),
+                position_gain: Vec3::new(p.MPC_XY_P, p.MPC_XY_P, p.MPC_Z_P),
             },
-            cruise_90: p.MPC_CRUISE_90,
-            yaw_error_max: c.MIS_YAW_ERR.to_radians(),
         }
     }
 

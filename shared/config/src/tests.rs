@@ -262,7 +262,7 @@ fn degrees_are_converted_once_at_the_boundary() {
         parse("[position]\nMPC_TILTMAX_AIR = 30.0\n[attitude]\nMC_YAWRATE_MAX = 90.0\n").unwrap();
     let m = default_mission().unwrap();
     let p = c.stack_params(&m.mission).unwrap();
-    assert!((p.position.tilt_max_air - 30f32.to_radians()).abs() < 1e-7);
+    assert!((p.position.mission.tilt_max_air - 30f32.to_radians()).abs() < 1e-7);
     assert!((p.attitude.attitude.rate_limit.z - 90f32.to_radians()).abs() < 1e-7);
 }
 
@@ -679,18 +679,45 @@ mod px4_params {
 }
 
 #[test]
-fn every_section_of_the_file_is_in_the_parameter_view() {
+fn every_declared_section_is_read_from_its_own_table_and_is_in_the_parameter_view() {
     let c = Config::embedded_default().unwrap();
-    let mut names = vec!["mixer"];
-    each_section!(c, |_s, name| names.push(name));
-    for section in SECTIONS {
-        assert!(
-            names
-                .iter()
-                .any(|n| *n == section || n.starts_with(&format!("{section}."))),
-            "[{section}] is missing from each_section!"
+    let viewed: Vec<&str> = c.sections().iter().map(|s| s.name()).collect();
+    assert_eq!(viewed, sections::SECTION_NAMES);
+    for name in sections::SECTION_NAMES {
+        // Its own keys are its: an unknown one is refused under its name.
+        let e = parse(&format!("[{name}]\nbogus_key = 1\n")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!("test.toml: [{name}] bogus_key is not a known key"),
+            "{name}"
         );
     }
+    // Every top-level table is a section, holds sections, or is the mixer.
+    assert_eq!(
+        tables::top_level(),
+        [
+            "vehicle",
+            "stack",
+            "simulator",
+            "gcs",
+            "logger",
+            "schedule",
+            "plant",
+            "estimator",
+            "commander",
+            "position",
+            "attitude",
+            "rate",
+            "actuator",
+            "runtime",
+            "mixer"
+        ]
+    );
+    let e = parse("[simulator]\nconnect = \"tcpout:1.2.3.4:5\"\n").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "test.toml: [simulator] connect is not a known key (the section holds [simulator.mavlink])"
+    );
 }
 
 #[test]
@@ -748,8 +775,8 @@ fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
     let params = c
         .stack_params(&crate::default_mission().unwrap().mission)
         .unwrap();
-    assert_eq!(params.position.trajectory, MissionTrajectory::Px4);
-    assert_eq!(params.position.smoothing.max_acceleration.x, 4.0);
+    assert_eq!(params.position.mission.trajectory, MissionTrajectory::Px4);
+    assert_eq!(params.position.mission.smoothing.max_acceleration.x, 4.0);
     let e = parse("[position]\ntrajectory = \"v2\"\n")
         .unwrap_err()
         .to_string();
@@ -766,9 +793,9 @@ fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
     let params = c
         .stack_params(&crate::default_mission().unwrap().mission)
         .unwrap();
-    assert_eq!(params.position.slew.dec_hor_max, 8.0);
-    assert_eq!(params.position.cruise_90, 2.5);
-    assert!((params.position.yaw_error_max - 20f32.to_radians()).abs() < 1e-7);
+    assert_eq!(params.position.mission.slew.dec_hor_max, 8.0);
+    assert_eq!(params.position.mission.cruise_90, 2.5);
+    assert!((params.position.mission.yaw_error_max - 20f32.to_radians()).abs() < 1e-7);
     let e = parse("[position]\nMPC_CRUISE_90 = 0.5\n")
         .unwrap_err()
         .to_string();
@@ -803,7 +830,7 @@ mod overrides {
         let f = Flight::new(config.clone(), mission_with(Some("v1.6.5")), &none).unwrap();
         assert_eq!(f.config.position.trajectory, MissionTrajectory::V165);
         assert_eq!(
-            f.stack_params().unwrap().position.trajectory,
+            f.stack_params().unwrap().position.mission.trajectory,
             MissionTrajectory::V165
         );
         // The command line's over both, and the stage parameters are built from the result.
@@ -815,7 +842,7 @@ mod overrides {
         let f = Flight::new(config, mission_with(Some("v1.6.5")), &cli).unwrap();
         assert_eq!(f.config.position.trajectory, MissionTrajectory::Px4);
         let p = f.stack_params().unwrap();
-        assert_eq!(p.position.trajectory, MissionTrajectory::Px4);
+        assert_eq!(p.position.mission.trajectory, MissionTrajectory::Px4);
         assert_eq!(
             p.position.control.attitude_setpoint_conversion,
             AttitudeSetpointConversion::Linearized

@@ -97,6 +97,25 @@ impl Role {
         }
     }
 
+    /// The role's SCHED_FIFO priority in real time unless `[runtime.<role>] priority` says
+    /// otherwise: PX4's work-queue order (rate, mixer and actuator highest, then attitude,
+    /// estimator, position, commander), with each consumer of the IMU → actuator chain above
+    /// its producer (estimator 70 < attitude 80 < mixer 81 < actuator 82: a wake-up preempts
+    /// at once, and the producer's bookkeeping waits until the chain is through), and the
+    /// plant above the chain it feeds (90: it samples on its deadline, then the chain runs).
+    /// Exhaustive, so a new role has to say.
+    pub const fn default_priority(self) -> u8 {
+        match self {
+            Role::Plant => 90,
+            Role::Estimator => 70,
+            Role::Commander => 50,
+            Role::Position => 60,
+            Role::Attitude => 80,
+            Role::Mixer => 81,
+            Role::Actuator => 82,
+        }
+    }
+
     /// `true` if the role's stage keeps state worth a checkpoint for a warm restart
     /// (faults.md §4); the mixer and the actuator are stateless. Exhaustive, so a new role
     /// has to say.

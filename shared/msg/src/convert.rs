@@ -645,3 +645,56 @@ wire! {
         }
     }
 }
+
+/// Every topic the flight logger takes, named once: the in-process reference's `TopicStore`
+/// field it fills, and its payload. `$callback!` is called with the list — the logger's
+/// receive queues and its samples waiting to be logged are both made from it — so a topic
+/// added here is received and logged with no other code, and a scheduled topic left out fails
+/// `every_scheduled_topic_is_logged`.
+#[macro_export]
+macro_rules! with_logged_topics {
+    ($callback:ident) => {
+        $callback! {
+            imu: $crate::Imu,
+            baro: $crate::Baro,
+            mag: $crate::Mag,
+            gps: $crate::Gps,
+            truth: $crate::GroundTruth,
+            angular_velocity: $crate::AngularVelocity,
+            attitude: $crate::Attitude,
+            local_position: $crate::LocalPosition,
+            global_position: $crate::GlobalPosition,
+            status: $crate::VehicleStatus,
+            setpoint: $crate::PositionSetpoint,
+            attitude_setpoint: $crate::AttitudeSetpoint,
+            torque_thrust: $crate::TorqueThrustSetpoint,
+            allocator_status: $crate::AllocatorStatus,
+            motors: $crate::MotorCommands,
+            outputs: $crate::ActuatorOutputs,
+            local_setpoint: $crate::LocalPositionSetpoint,
+        }
+    };
+}
+
+#[cfg(test)]
+mod logged_topics_tests {
+    use crate::Wire;
+    use rtflight_laws::schedule::Topic;
+
+    macro_rules! topics_of {
+        ($($field:ident: $wire:ty),* $(,)?) => {
+            [$(<$wire as Wire>::TOPIC),*]
+        };
+    }
+
+    #[test]
+    fn every_scheduled_topic_is_logged() {
+        let logged = with_logged_topics!(topics_of);
+        for topic in Topic::ALL {
+            assert!(
+                logged.contains(&Some(topic)),
+                "{topic} is not in with_logged_topics!: the flight logger would not receive it"
+            );
+        }
+    }
+}

@@ -212,3 +212,25 @@ fn logger_intervals_are_read_per_px4_topic_and_an_unknown_name_is_refused() {
     );
     assert!(e.contains("vehicle_attitude"), "{e}");
 }
+
+#[test]
+fn every_logged_topic_comes_from_one_scheduled_topic_or_is_unscheduled() {
+    use crate::topics::Topic;
+    let mut seen = Vec::new();
+    for scheduled in rtflight_laws::schedule::Topic::ALL {
+        let logged = Topic::logged_as(scheduled);
+        assert!(!logged.is_empty(), "{scheduled} is not logged");
+        seen.extend_from_slice(logged);
+    }
+    seen.extend_from_slice(&Topic::UNSCHEDULED);
+    for t in Topic::ALL {
+        assert_eq!(
+            seen.iter().filter(|s| **s == t).count(),
+            1,
+            "{} is written from {} scheduled topics",
+            t.name(),
+            seen.iter().filter(|s| **s == t).count()
+        );
+    }
+    assert_eq!(seen.len(), Topic::ALL.len());
+}

@@ -260,6 +260,41 @@ impl Topic {
         Topic::VehicleLocalPositionSetpoint,
     ];
 
+    /// The logged topics `topic` of the stack's schedule is written as, under PX4's names: a
+    /// scheduled topic is logged, or this says it is not (`&[]`). Exhaustive, so a new
+    /// scheduled topic does not compile until it is given its PX4 topics.
+    pub const fn logged_as(topic: rtflight_laws::schedule::Topic) -> &'static [Topic] {
+        use rtflight_laws::schedule::Topic as T;
+        match topic {
+            T::Imu => &[Topic::SensorCombined],
+            T::Baro => &[Topic::VehicleAirData],
+            T::Mag => &[Topic::VehicleMagnetometer],
+            T::Gps => &[Topic::SensorGps],
+            T::GroundTruth => &[
+                Topic::LocalPositionGroundtruth,
+                Topic::AttitudeGroundtruth,
+                Topic::AngularVelocityGroundtruth,
+            ],
+            T::AngularVelocity => &[Topic::VehicleAngularVelocity],
+            T::Attitude => &[Topic::VehicleAttitude],
+            T::LocalPosition => &[Topic::VehicleLocalPosition],
+            T::GlobalPosition => &[Topic::VehicleGlobalPosition],
+            T::VehicleStatus => &[Topic::VehicleStatus, Topic::VehicleLandDetected],
+            T::PositionSetpoint => &[Topic::PositionSetpointTriplet],
+            T::AttitudeSetpoint => &[Topic::VehicleAttitudeSetpoint],
+            T::TorqueThrustSetpoint => {
+                &[Topic::VehicleTorqueSetpoint, Topic::VehicleThrustSetpoint]
+            }
+            T::AllocatorStatus => &[Topic::ControlAllocatorStatus],
+            T::MotorCommands => &[Topic::ActuatorMotors],
+            T::ActuatorOutputs => &[Topic::ActuatorOutputs],
+        }
+    }
+
+    /// The logged topics that no scheduled topic carries: the position loop's executed
+    /// setpoint, which only the log reads.
+    pub const UNSCHEDULED: [Topic; 1] = [Topic::VehicleLocalPositionSetpoint];
+
     /// The ULog message id of this topic (its index in [`ALL`](Self::ALL), which lists the
     /// variants in declaration order).
     pub const fn msg_id(self) -> u16 {

@@ -8,6 +8,7 @@
 //! estimate → the last rate setpoint is kept; no allocator status → no saturation freeze.
 
 use super::Stage;
+use super::sample_interval::{DtWindow, SampleInterval};
 use super::types::{Sample, TorqueThrustSetpoint, VehicleStatus};
 use crate::control::allocation::AllocatorStatus;
 use crate::control::attitude_control::{AttitudeControl, AttitudeControlParams};
@@ -56,7 +57,8 @@ pub struct AttitudeStage {
     rates_sp: Vec3,
     thrust_sp: Vec3,
     last_attitude_step: Option<u64>,
-    last_rate_time_ns: Option<u64>,
+    /// `dt` of the rate law, from the angular velocity samples' times.
+    rate_interval: SampleInterval,
     had_setpoint: bool,
     failsafe_thrust: f32,
     failsafe_steps: u64,
@@ -82,7 +84,7 @@ impl AttitudeStage {
             rates_sp: Vec3::zeros(),
             thrust_sp: Vec3::zeros(),
             last_attitude_step: None,
-            last_rate_time_ns: None,
+            rate_interval: SampleInterval::new(DtWindow::RATE),
             had_setpoint: false,
             failsafe_thrust: params.failsafe_thrust,
             failsafe_steps: 0,
@@ -147,11 +149,7 @@ impl Stage for AttitudeStage {
         }
         let av = inputs.angular_velocity;
         let t = av.timestamp_ns;
-        // dt from sample times, clamped to [0.125, 20] ms (MulticopterRateControl).
-        let dt = self.last_rate_time_ns.map_or(0.00125, |t0| {
-            (t.saturating_sub(t0) as f32 * 1e-9).clamp(0.000_125, 0.02)
-        });
-        self.last_rate_time_ns = Some(t);
+        let dt = self.rate_interval.next(t);
         let status = inputs.status.map(|s| s.value).unwrap_or_default();
         if !status.armed {
             self.rate.reset_integral();

@@ -45,7 +45,7 @@ const HOME_LON: f64 = 8.545594;
 /// The embedded default configuration (gz x500, PX4 defaults, sensor noise on) flying the
 /// default survey mission: what `Config::stack_params` builds from `config/default.toml` and
 /// `config/missions/survey.toml` (the config crate cannot be used from here).
-pub(super) fn survey_params() -> StackParams {
+pub(crate) fn survey_params() -> StackParams {
     let schedule = Schedule::new(Rates::default()).unwrap();
     let global = |lat, lon| Horizontal::Global { lat, lon };
     let mut hold = MissionItem::new(ItemKind::Waypoint, global(47.397_876_9, 8.545_793_3), 8.0);
@@ -123,45 +123,48 @@ pub(super) fn survey_params() -> StackParams {
             },
             takeoff: TakeoffParams::default(),
             hover_thrust_estimator: Some(HoverThrustEstimatorParams::default()),
-            tilt_max_air: 45f32.to_radians(),
             tilt_max_land: 12f32.to_radians(),
-            thr_min: 0.12,
-            thr_max: 1.0,
-            vel_xy_max: 12.0,
-            vel_up_max: 3.0,
-            vel_down_max: 1.5,
-            cruise_speed: 5.0,
-            auto_up_speed: 3.0,
-            auto_down_speed: 1.5,
-            takeoff_speed: 1.5,
-            land_speed: 0.7,
-            land_alt1: 10.0,
-            land_alt2: 5.0,
-            target_threshold: 15.0,
-            yaw_rate_auto_max: 60f32.to_radians(),
             vel_deriv_cutoff_hz: 5.0,
-            // The jerk-limited planner: its state travels in the position checkpoint too.
-            trajectory: crate::stages::position::MissionTrajectory::Px4,
-            smoothing: crate::trajectory::PositionSmoothingParams {
-                max_jerk: 4.0,
-                max_acceleration: Vec3::new(3.0, 3.0, 4.0),
-                max_velocity: Vec3::new(12.0, 12.0, 3.0),
-                max_allowed_horizontal_error: 2.0,
-                vertical_acceptance_radius: 0.8,
+            mission: crate::trajectory::mission_task::MissionTaskParams {
+                tilt_max_air: 45f32.to_radians(),
+                thr_min: 0.12,
+                thr_max: 1.0,
+                vel_xy_max: 12.0,
+                vel_up_max: 3.0,
+                vel_down_max: 1.5,
                 cruise_speed: 5.0,
-                horizontal_trajectory_gain: 0.5,
-                target_acceptance_radius: 2.0,
-            },
-            acc_up_max: 4.0,
-            acc_down_max: 3.0,
-            slew: crate::trajectory::legacy::SlewLimits {
-                acc_hor_max: 5.0,
-                dec_hor_max: 10.0,
+                auto_up_speed: 3.0,
+                auto_down_speed: 1.5,
+                takeoff_speed: 1.5,
+                land_speed: 0.7,
+                land_alt1: 10.0,
+                land_alt2: 5.0,
+                target_threshold: 15.0,
+                yaw_rate_auto_max: 60f32.to_radians(),
+                // The jerk-limited planner: its state travels in the position checkpoint too.
+                trajectory: crate::stages::position::MissionTrajectory::Px4,
+                smoothing: crate::trajectory::PositionSmoothingParams {
+                    max_jerk: 4.0,
+                    max_acceleration: Vec3::new(3.0, 3.0, 4.0),
+                    max_velocity: Vec3::new(12.0, 12.0, 3.0),
+                    max_allowed_horizontal_error: 2.0,
+                    vertical_acceptance_radius: 0.8,
+                    cruise_speed: 5.0,
+                    horizontal_trajectory_gain: 0.5,
+                    target_acceptance_radius: 2.0,
+                },
                 acc_up_max: 4.0,
                 acc_down_max: 3.0,
+                slew: crate::trajectory::legacy::SlewLimits {
+                    acc_hor_max: 5.0,
+                    dec_hor_max: 10.0,
+                    acc_up_max: 4.0,
+                    acc_down_max: 3.0,
+                },
+                cruise_90: 3.0,
+                yaw_error_max: 12f32.to_radians(),
+                position_gain: Vec3::new(0.95, 0.95, 1.0),
             },
-            cruise_90: 3.0,
-            yaw_error_max: 12f32.to_radians(),
         },
         attitude: AttitudeStageParams {
             attitude: AttitudeControlParams {

@@ -566,27 +566,29 @@ impl CommanderStage {
     }
 }
 
-impl Stage for CommanderStage {
-    type Inputs = CommanderInputs;
-    type Outputs = CommanderOutputs;
+/// What one step knows of the vehicle before it decides: the estimate's validity and the
+/// land detector's verdict.
+struct StepFacts {
+    /// Local position and velocity estimates are valid.
+    estimate_valid: bool,
+    /// The global position is valid.
+    global_valid: bool,
+    /// The land detector's verdict.
+    land: crate::mission::LandDetected,
+}
 
-    /// One commander step.
-    fn step(&mut self, inputs: &CommanderInputs) -> CommanderOutputs {
-        let lp = inputs.local_position.value;
-        let t = inputs.local_position.timestamp_ns;
-        if self.land_point_pending {
-            self.land_point_pending = false;
-            self.land_point = lp.position;
-            self.hold_point = lp.position;
-            self.hold_yaw = lp.heading;
-        }
-        let armed = self.mode != FlightMode::Standby;
-        let thrust = inputs
-            .attitude_setpoint
-            .map_or(0.0, |s| -s.value.thrust_body.z);
+impl CommanderStage {
+    /// The land detector, and how long the vehicle has been landed.
+    fn detect_land(
+        &mut self,
+        lp: &LocalPosition,
+        t: u64,
+        attitude_setpoint: Option<Sample<AttitudeSetpoint>>,
+    ) -> crate::mission::LandDetected {
+        let thrust = attitude_setpoint.map_or(0.0, |s| -s.value.thrust_body.z);
         let land = self.land_detector.update(&LandDetectorInput {
             time_ns: t,
-            armed,
+            armed: self.mode != FlightMode::Standby,
             vz: lp.velocity.z,
             vxy: lp.velocity.xy().norm(),
             thrust,
@@ -596,105 +598,141 @@ impl Stage for CommanderStage {
         } else {
             self.landed_since_ns = None;
         }
+        land
+    }
+
+    /// A new operator command: the launcher's waits (pending) until it can be served; a
+    /// ground station's is served in this step or refused (the request returned).
+    fn take_command(&mut self, command: Option<OperatorCommand>) -> Option<OperatorCommand> {
+        let c = command.filter(|c| {
+            self.last_command_sequence
+                .is_none_or(|last| c.sequence > last)
+        })?;
+        self.last_command_sequence = Some(c.sequence);
+        if c.immediate {
+            self.outcome = CommandOutcome {
+                sequence: c.sequence,
+                result: CommandResult::Pending,
+            };
+            Some(c)
+        } else {
+            self.pending = c;
+            None
+        }
+    }
+
+    /// The conditions the mode transitions depend on this step (the pending requests').
+    fn conditions(
+        &mut self,
+        lp: &LocalPosition,
+        t: u64,
+        facts: &StepFacts,
+        lost: bool,
+    ) -> ModeConditions {
         let held = |since: Option<u64>, delay: f32| {
             delay >= 0.0
                 && since.is_some_and(|s| t.saturating_sub(s) as f64 * 1e-9 >= f64::from(delay))
         };
-        // A new command: the launcher's waits until it can be served; a ground station's is
-        // served in this step or refused.
-        let mut request = None;
-        if let Some(c) = inputs.command.filter(|c| {
-            self.last_command_sequence
-                .is_none_or(|last| c.sequence > last)
-        }) {
-            self.last_command_sequence = Some(c.sequence);
-            if c.immediate {
-                request = Some(c);
-                self.outcome = CommandOutcome {
-                    sequence: c.sequence,
-                    result: CommandResult::Pending,
-                };
-            } else {
-                self.pending = c;
-            }
-        }
-        let estimate_valid = lp.xy_valid && lp.z_valid && lp.v_xy_valid && lp.v_z_valid;
-        let global_valid = inputs.global_position.is_some_and(|g| g.value.valid);
-        self.estimate_valid_since_ns = if estimate_valid {
+        self.estimate_valid_since_ns = if facts.estimate_valid {
             Some(self.estimate_valid_since_ns.unwrap_or(t))
         } else {
             None
         };
         let c = self.pending;
-        let progress = self.navigator.progress();
-        let mut conditions = ModeConditions {
+        ModeConditions {
             arm_request: c.arm,
             disarm_request: c.disarm,
             mission_start_request: c.start_mission,
             land_request: c.land,
-            estimate_valid,
+            estimate_valid: facts.estimate_valid,
             preflight_ok: held(
                 self.estimate_valid_since_ns,
                 self.params.preflight_settle_time.max(0.0),
             ),
-            mission_finished: progress.finished,
+            mission_finished: self.navigator.progress().finished,
             mission_ends_with_land: self.mission_ends_with(ItemKind::Land),
             mission_ends_with_rtl: self.mission_ends_with(ItemKind::ReturnToLaunch),
             takeoff_reached: self.mode == FlightMode::Takeoff
                 && (lp.position.z - self.takeoff_target.z).abs()
                     <= self.params.navigator.altitude_acceptance_radius,
-            landed: land.landed,
+            landed: facts.land.landed,
             landed_for_disarm_delay: held(self.landed_since_ns, self.params.disarm_land_delay),
             preflight_timeout: held(self.ready_since_ns, self.params.disarm_preflight_delay),
-            supervision_lost: inputs.supervision_lost,
+            supervision_lost: lost,
             ..ModeConditions::default()
-        };
-        let mut refusal = None;
-        if let Some(r) = request {
-            refusal = self.judge(&r, &conditions, global_valid);
-            if refusal.is_none() {
-                conditions.arm_request |= r.arm;
-                conditions.force_arm = r.arm && r.force;
-                conditions.disarm_request |= r.disarm;
-                conditions.force_disarm_request = r.disarm && r.force;
-                conditions.mission_start_request |= r.start_mission;
-                conditions.land_request |= r.land;
-                conditions.takeoff_request = r.takeoff;
-                conditions.rtl_request = r.return_to_launch;
-                conditions.hold_request = r.hold;
-            }
         }
-        // PX4 `Commander::updateHomePositionYaw`/`set_home_position`: home follows a valid
-        // estimate on the ground until arming fixes it.
-        if self.mode == FlightMode::Standby && estimate_valid && global_valid {
-            self.set_home(&lp, inputs.global_position.map(|g| g.value));
+    }
+
+    /// A ground station's request this step: judged from the current mode; when not
+    /// refused, it joins the conditions. The refusal, if any.
+    fn admit(
+        &self,
+        request: Option<OperatorCommand>,
+        conditions: &mut ModeConditions,
+        global_valid: bool,
+    ) -> Option<CommandResult> {
+        let r = request?;
+        let refusal = self.judge(&r, conditions, global_valid);
+        if refusal.is_none() {
+            conditions.arm_request |= r.arm;
+            conditions.force_arm = r.arm && r.force;
+            conditions.disarm_request |= r.disarm;
+            conditions.force_disarm_request = r.disarm && r.force;
+            conditions.mission_start_request |= r.start_mission;
+            conditions.land_request |= r.land;
+            conditions.takeoff_request = r.takeoff;
+            conditions.rtl_request = r.return_to_launch;
+            conditions.hold_request = r.hold;
         }
-        let armable = self.mode == FlightMode::Standby
-            && arm_refusal(&conditions, global_valid, false).is_none();
-        let mut next = next_mode(self.mode, &conditions);
-        // Arm and start in one command: both transitions in the same step.
+        refusal
+    }
+
+    /// The mode transition of the step ([`next_mode`]), home with it: home follows a valid
+    /// estimate on the ground until arming fixes it (PX4 `Commander::set_home_position`);
+    /// arm and start in one command make both transitions in the same step.
+    fn transition(
+        &mut self,
+        inputs: &CommanderInputs,
+        conditions: &ModeConditions,
+        facts: &StepFacts,
+        request: Option<OperatorCommand>,
+    ) {
+        let lp = inputs.local_position.value;
+        let global = inputs.global_position.map(|g| g.value);
+        if self.mode == FlightMode::Standby && facts.estimate_valid && facts.global_valid {
+            self.set_home(&lp, global);
+        }
+        let mut next = next_mode(self.mode, conditions);
         if next == FlightMode::Ready && self.mode == FlightMode::Standby {
-            self.set_home(&lp, inputs.global_position.map(|g| g.value));
-            next = next_mode(next, &conditions);
+            self.set_home(&lp, global);
+            next = next_mode(next, conditions);
         }
         if next != self.mode {
-            let failsafe = !estimate_valid || inputs.supervision_lost;
-            self.enter(next, &lp, failsafe, request, land.landed);
+            let failsafe = !facts.estimate_valid || inputs.supervision_lost;
+            self.enter(next, &lp, failsafe, request, facts.land.landed);
         }
-        if let Some(r) = request {
-            if refusal.is_none()
-                && r.set_current >= 0
-                && !self.navigator.set_current(r.set_current as usize)
-            {
-                refusal = Some(CommandResult::NoSuchItem);
-            }
-            let result = refusal.unwrap_or_else(|| self.served(&r));
-            self.outcome = CommandOutcome {
-                sequence: r.sequence,
-                result,
-            };
+    }
+
+    /// The outcome of this step's request: refused, or accepted once its mode was entered
+    /// (a jump to a mission item is refused when there is no such item).
+    fn answer(&mut self, request: Option<OperatorCommand>, mut refusal: Option<CommandResult>) {
+        let Some(r) = request else { return };
+        if refusal.is_none()
+            && r.set_current >= 0
+            && !self.navigator.set_current(r.set_current as usize)
+        {
+            refusal = Some(CommandResult::NoSuchItem);
         }
-        // A request is served once its transition happened; disarm and land are one-shot.
+        let result = refusal.unwrap_or_else(|| self.served(&r));
+        self.outcome = CommandOutcome {
+            sequence: r.sequence,
+            result,
+        };
+    }
+
+    /// A pending request is served once its transition happened; disarm and land are
+    /// one-shot. The ready timer and the last estimate follow the mode.
+    fn retire_served(&mut self, t: u64, lp: &LocalPosition) {
         match self.mode {
             FlightMode::Standby => {
                 self.pending.disarm = false;
@@ -720,13 +758,18 @@ impl Stage for CommanderStage {
         };
         self.last_position = lp.position;
         self.last_heading = lp.heading;
+    }
 
-        let setpoint = match self.mode {
+    /// The setpoint triplet of the mode: the navigator's in a mission, the hold, takeoff,
+    /// return or landing point otherwise.
+    fn setpoint(&mut self, inputs: &CommanderInputs, facts: &StepFacts) -> PositionSetpointTriplet {
+        let lp = inputs.local_position.value;
+        match self.mode {
             FlightMode::Standby | FlightMode::Ready => PositionSetpointTriplet::default(),
             FlightMode::Hold if self.hold_here => self.hold_triplet(&lp, SetpointKind::Loiter),
             FlightMode::Mission | FlightMode::Hold => match inputs.global_position {
-                Some(g) if estimate_valid => self.navigator.update(&NavigatorInput {
-                    time_ns: t,
+                Some(g) if facts.estimate_valid => self.navigator.update(&NavigatorInput {
+                    time_ns: inputs.local_position.timestamp_ns,
                     position: lp.position,
                     lat: g.value.lat,
                     lon: g.value.lon,
@@ -734,7 +777,7 @@ impl Stage for CommanderStage {
                     heading: lp.heading,
                     ref_lat: lp.ref_lat,
                     ref_lon: lp.ref_lon,
-                    landed: land.landed,
+                    landed: facts.land.landed,
                 }),
                 _ => self.land_triplet(),
             },
@@ -749,16 +792,18 @@ impl Stage for CommanderStage {
                     home_alt: if home.valid { home.alt } else { lp.ref_alt },
                 };
                 let params = self.params.rtl;
-                let position = lp.position;
-                let heading = lp.heading;
                 self.rtl
                     .get_or_insert_with(|| {
-                        ReturnToLaunch::start(&params, home.position, position, heading)
+                        ReturnToLaunch::start(&params, home.position, lp.position, lp.heading)
                     })
                     .update(&params, &input)
             }
             FlightMode::Land => self.land_triplet(),
-        };
+        }
+    }
+
+    /// The vehicle status the step publishes.
+    fn status(&self, land: crate::mission::LandDetected, armable: bool) -> VehicleStatus {
         let mut progress = self.navigator.progress();
         if self.cleared {
             progress = crate::mission::MissionProgress::default();
@@ -766,19 +811,54 @@ impl Stage for CommanderStage {
         let ends_landed = self.mission_ends_with(ItemKind::Land)
             || self.mission_ends_with(ItemKind::ReturnToLaunch);
         let completed = progress.finished && (!ends_landed || self.mode == FlightMode::Standby);
+        VehicleStatus {
+            armed: self.mode != FlightMode::Standby,
+            mode: self.mode,
+            failsafe: self.failsafe,
+            land,
+            mission: progress,
+            mission_completed: completed && self.navigator.started(),
+            mission_id: self.mission_id,
+            home: self.home,
+            command: self.outcome,
+            armable,
+        }
+    }
+}
+
+impl Stage for CommanderStage {
+    type Inputs = CommanderInputs;
+    type Outputs = CommanderOutputs;
+
+    /// One commander step: the land detector, the operator's command, the conditions, the
+    /// mode transition (SAFETY-CRITICAL: arming and disarming happen here, by
+    /// [`TRANSITIONS`]), the command's answer, then the setpoint and the status.
+    fn step(&mut self, inputs: &CommanderInputs) -> CommanderOutputs {
+        let lp = inputs.local_position.value;
+        let t = inputs.local_position.timestamp_ns;
+        if self.land_point_pending {
+            self.land_point_pending = false;
+            self.land_point = lp.position;
+            self.hold_point = lp.position;
+            self.hold_yaw = lp.heading;
+        }
+        let land = self.detect_land(&lp, t, inputs.attitude_setpoint);
+        let request = self.take_command(inputs.command);
+        let facts = StepFacts {
+            estimate_valid: lp.xy_valid && lp.z_valid && lp.v_xy_valid && lp.v_z_valid,
+            global_valid: inputs.global_position.is_some_and(|g| g.value.valid),
+            land,
+        };
+        let mut conditions = self.conditions(&lp, t, &facts, inputs.supervision_lost);
+        let refusal = self.admit(request, &mut conditions, facts.global_valid);
+        let armable = self.mode == FlightMode::Standby
+            && arm_refusal(&conditions, facts.global_valid, false).is_none();
+        self.transition(inputs, &conditions, &facts, request);
+        self.answer(request, refusal);
+        self.retire_served(t, &lp);
+        let setpoint = self.setpoint(inputs, &facts);
         CommanderOutputs {
-            status: VehicleStatus {
-                armed: self.mode != FlightMode::Standby,
-                mode: self.mode,
-                failsafe: self.failsafe,
-                land,
-                mission: progress,
-                mission_completed: completed && self.navigator.started(),
-                mission_id: self.mission_id,
-                home: self.home,
-                command: self.outcome,
-                armable,
-            },
+            status: self.status(land, armable),
             setpoint,
         }
     }

@@ -3,6 +3,7 @@
 //! labelled debug mode — it republishes the simulator's ground truth instead.
 
 use super::Stage;
+use super::sample_interval::{DtWindow, SampleInterval};
 use super::types::{GroundTruth, Sample};
 use crate::estimation::{
     AngularVelocity, AttitudeEstimate, Estimator, EstimatorCounters, EstimatorInput,
@@ -76,7 +77,8 @@ pub struct EstimatorStage {
     schedule: Schedule,
     params: EstimatorStageParams,
     estimator: Estimator,
-    last_imu_time_ns: Option<u64>,
+    /// `dt` of the filters, from the IMU samples' times.
+    imu_interval: SampleInterval,
     /// Step of the last fused baro, mag and GPS sample.
     last_fused: [Option<u64>; 3],
     /// Step of the last published attitude, local and global position.
@@ -99,7 +101,7 @@ impl EstimatorStage {
             schedule,
             params,
             estimator: Estimator::new(params.estimator),
-            last_imu_time_ns: None,
+            imu_interval: SampleInterval::new(DtWindow::imu(schedule.step_period_ns())),
             last_fused: [None; 3],
             last_published: [None; 3],
         }
@@ -162,14 +164,8 @@ impl Stage for EstimatorStage {
     /// One IMU step.
     fn step(&mut self, inputs: &EstimatorInputs) -> EstimatorOutputs {
         let step = inputs.step;
-        let nominal = self.schedule.step_period_ns();
         let t = inputs.imu.timestamp_ns;
-        let dt_ns = self
-            .last_imu_time_ns
-            .map_or(nominal, |last| t.saturating_sub(last));
-        self.last_imu_time_ns = Some(t);
-        // PX4 bounds the IMU interval; a gap longer than 20 periods is not integrated as one.
-        let dt = (dt_ns.clamp(nominal / 4, nominal * 20)) as f32 * 1e-9;
+        let dt = self.imu_interval.next(t);
         // A sample is fused once: only those newer than the last fused one are passed on.
         let input = EstimatorInput {
             imu: inputs.imu.value,

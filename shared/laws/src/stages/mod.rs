@@ -24,10 +24,11 @@ pub mod estimator;
 pub mod mixer;
 pub mod plant;
 pub mod position;
+pub mod sample_interval;
 pub mod types;
 
 #[cfg(test)]
-mod checkpoint_tests;
+pub(crate) mod checkpoint_tests;
 
 pub use types::{
     ActuatorOutputs, CommandOutcome, CommandResult, FlightMode, GroundTruth, HomePosition,
