@@ -435,7 +435,8 @@ fn mission_plots(dir: &Path, flights: &[&Flight]) -> Result<Vec<PathBuf>, String
             "distance to the waypoint [m]",
             "horizontal speed [m/s]",
             lines,
-        )?;
+        )
+        .map_err(|e| e.to_string())?;
         files.push(path);
     }
     let path = dir.join(format!("tilt_{stem}.svg"));
@@ -453,7 +454,8 @@ fn mission_plots(dir: &Path, flights: &[&Flight]) -> Result<Vec<PathBuf>, String
                 )
             })
             .collect(),
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     files.push(path);
     Ok(files)
 }
@@ -513,7 +515,8 @@ fn position_and_attitude(
         "time [s]",
         "[m]",
         position,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     let att_path = dir.join(format!("{figure}_attitude.svg"));
     line_chart(
         &att_path,
@@ -521,7 +524,8 @@ fn position_and_attitude(
         "time [s]",
         "[°]",
         attitude,
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok(vec![pos_path, att_path])
 }
 
@@ -584,7 +588,8 @@ fn line_of_sight(dir: &Path, flight: &Flight) -> Result<Vec<PathBuf>, String> {
             ("heading".to_owned(), heading),
             ("line of sight to the target".to_owned(), sight),
         ],
-    )?;
+    )
+    .map_err(|e| e.to_string())?;
     Ok(vec![path])
 }
 

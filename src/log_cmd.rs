@@ -307,7 +307,7 @@ pub fn plot(log: &Ulog, dir: &Path) -> Result<Vec<PathBuf>, String> {
     let mut written = Vec::new();
     let mut chart = |name: &str, caption: &str, y: &str, lines: Vec<(String, Vec<(f64, f64)>)>| {
         let path = dir.join(name);
-        line_chart(&path, caption, "time [s]", y, lines)?;
+        line_chart(&path, caption, "time [s]", y, lines).map_err(|e| e.to_string())?;
         written.push(path);
         Ok::<(), String>(())
     };

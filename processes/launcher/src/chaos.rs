@@ -5,9 +5,10 @@
 //! times and the deviation is measured from the mission's path. Each fault is measured phase
 //! by phase; the run reports per-role percentiles, crashes and leaks.
 
+use crate::error::{ChaosError, LaunchError, OutputError, TruthCsvError};
 use crate::report::draw_lines;
 use crate::supervisor::FaultRecord;
-use crate::{FlyOptions, FlyReport, Injection, LaunchError, fly};
+use crate::{FlyOptions, FlyReport, Injection, fly};
 use rtflight_laws::geo::MapProjection;
 use rtflight_laws::math::Vec3d;
 use rtflight_laws::mission::{Horizontal, ItemKind, Mission};
@@ -272,15 +273,10 @@ fn reference(
     LaunchError,
 > {
     // The fault-free run flies what the stack flies: the same flight, overrides included.
-    let flight = options
-        .stack
-        .load()
-        .map_err(|e| LaunchError(e.to_string()))?;
+    let flight = options.stack.load()?;
     let (config, mission) = (&flight.config, &flight.mission);
-    let params = flight
-        .stack_params()
-        .map_err(|e| LaunchError(e.to_string()))?;
-    let mut sim = ReferenceSim::new(&params).map_err(|e| LaunchError(e.to_string()))?;
+    let params = flight.stack_params()?;
+    let mut sim = ReferenceSim::new(&params).map_err(LaunchError::Geometry)?;
     let hz = f64::from(params.schedule.rates().physics_hz);
     let max_steps = options.duration.map_or(3600.0 * hz, |d| d * hz).ceil() as u64;
     let mut positions = Vec::new();
@@ -316,17 +312,17 @@ fn fault_times(
     end: f64,
     needs: f64,
     rng: &mut Rng,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, ChaosError> {
     if kills == 0 {
         return Ok(Vec::new());
     }
     let slot = (end - start) / kills as f64;
     if slot < needs {
-        return Err(format!(
-            "{kills} faults do not fit the {:.1} s of flight between take-off and landing (each needs {:.0} ms of downtime and settling); fly a longer mission (config/missions/long.toml) or fewer kills",
-            end - start,
-            needs * 1e3
-        ));
+        return Err(ChaosError::DoNotFit {
+            kills,
+            flight_s: end - start,
+            needs_s: needs,
+        });
     }
     Ok((0..kills)
         .map(|i| start + i as f64 * slot + rng.uniform() * (slot - needs))
@@ -344,8 +340,16 @@ fn fault_roles(kills: usize, roles: &[Role], rng: &mut Rng) -> Vec<Role> {
 }
 
 /// Reads a trajectory file (`rtflight fly --trajectory`).
-fn read_trajectory(path: &Path) -> Result<Vec<Row>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+fn read_trajectory(path: &Path) -> Result<Vec<Row>, TruthCsvError> {
+    let text = std::fs::read_to_string(path).map_err(|source| TruthCsvError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let bad_row = |line: usize, what: String| TruthCsvError::Row {
+        path: path.to_path_buf(),
+        line,
+        what,
+    };
     let mut rows = Vec::new();
     for (n, line) in text.lines().enumerate().skip(1) {
         let v: Vec<f64> = line
@@ -353,13 +357,9 @@ fn read_trajectory(path: &Path) -> Result<Vec<Row>, String> {
             .take(11)
             .map(|x| x.parse::<f64>())
             .collect::<Result<_, _>>()
-            .map_err(|e| format!("{} line {}: {e}", path.display(), n + 1))?;
+            .map_err(|e| bad_row(n + 1, e.to_string()))?;
         if v.len() < 11 {
-            return Err(format!(
-                "{} line {}: too few columns",
-                path.display(),
-                n + 1
-            ));
+            return Err(bad_row(n + 1, "too few columns".to_owned()));
         }
         let (w, x, y, z) = (v[7], v[8], v[9], v[10]);
         let r22 = w * w - x * x - y * y + z * z;
@@ -464,27 +464,21 @@ fn leaks(vehicle: &str, instances: &[i32]) -> Vec<String> {
 }
 
 /// Runs `rtflight chaos`.
-pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
+pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
     let lockstep = !options.fly.stack.realtime;
     if options.roles.is_empty() {
-        return Err(LaunchError("--roles names no role".to_owned()));
+        return Err(ChaosError::NoRoles);
     }
     if let Some(role) = options.roles.iter().find(|r| !r.restartable()) {
-        return Err(LaunchError(format!(
-            "the {role} is the simulated world: it is never faulted (--roles takes the control roles)"
-        )));
+        return Err(ChaosError::WorldRole(*role));
     }
     if options.kills > msg::MAX_PLANNED_FAULTS {
-        return Err(LaunchError(format!(
-            "at most {} faults per run",
-            msg::MAX_PLANNED_FAULTS
-        )));
+        return Err(ChaosError::TooManyFaults {
+            max: msg::MAX_PLANNED_FAULTS,
+        });
     }
     if !(options.downtime_ms.is_finite() && options.downtime_ms >= 0.0) {
-        return Err(LaunchError(format!(
-            "--downtime-ms {} must be a duration of 0 ms or more",
-            options.downtime_ms
-        )));
+        return Err(ChaosError::BadDowntime(options.downtime_ms));
     }
     let (reference, params, mission, home) = reference(&options.fly)?;
     let step_s = params.schedule.step_period_ns() as f64 * 1e-9;
@@ -499,8 +493,7 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
         end,
         downtime_s + MIN_SETTLE_S,
         &mut rng,
-    )
-    .map_err(LaunchError)?;
+    )?;
     let roles = fault_roles(options.kills, &options.roles, &mut rng);
     let mut fly_options = options.fly.clone();
     // A chaos run that goes wrong must still end: a minute past the fault-free run.
@@ -542,7 +535,7 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
         let _ = std::fs::remove_file(&trajectory);
     }
     let flight = flight?;
-    let rows = read_trajectory(&trajectory).map_err(LaunchError);
+    let rows = read_trajectory(&trajectory).map_err(ChaosError::Truth);
     if own_trajectory {
         let _ = std::fs::remove_file(&trajectory);
     }
@@ -600,12 +593,7 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
         f64::from(params.commander.navigator.acceptance_radius),
         f64::from(params.position.mission.land_speed),
     );
-    let config = options
-        .fly
-        .stack
-        .load()
-        .map_err(|e| LaunchError(e.to_string()))?
-        .config;
+    let config = options.fly.stack.load().map_err(LaunchError::from)?.config;
     let pids: Vec<i32> = flight.instance_pids.clone();
     let leaks = leaks(&config.vehicle.name, &pids);
     let report = ChaosReport {
@@ -617,26 +605,28 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, LaunchError> {
         deviation,
     };
     if let Some(dir) = &options.fly.report {
-        write_report(dir, &report).map_err(LaunchError)?;
+        write_report(dir, &report).map_err(ChaosError::Output)?;
     }
     Ok(report)
 }
 
 /// `chaos.json` and `deviation.svg` (deviation over time, faults marked) in `dir`.
-pub fn write_report(dir: &Path, report: &ChaosReport) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub fn write_report(dir: &Path, report: &ChaosReport) -> Result<(), OutputError> {
+    std::fs::create_dir_all(dir).map_err(OutputError::create(dir))?;
     let json = dir.join("chaos.json");
-    std::fs::write(&json, format!("{:#}\n", report.to_json()))
-        .map_err(|e| format!("{}: {e}", json.display()))?;
+    std::fs::write(&json, format!("{:#}\n", report.to_json())).map_err(OutputError::io(&json))?;
     plot_deviation(&dir.join("deviation.svg"), report)
 }
 
-fn plot_deviation(path: &PathBuf, report: &ChaosReport) -> Result<(), String> {
+fn plot_deviation(path: &PathBuf, report: &ChaosReport) -> Result<(), OutputError> {
     use plotters::prelude::*;
     let x_max = report.deviation.last().map_or(1.0, |(t, _)| *t).max(1.0);
     let y_max = report.deviation.iter().map(|(_, d)| *d).fold(0.1, f64::max) * 1.2;
     let root = SVGBackend::new(path, (1100, 600)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    let err = |e: &dyn std::fmt::Debug| OutputError::Plot {
+        path: path.clone(),
+        detail: format!("{e:?}"),
+    };
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let caption = if report.lockstep {
         "Position deviation from the fault-free run (lockstep), faults marked"
@@ -675,8 +665,8 @@ fn plot_deviation(path: &PathBuf, report: &ChaosReport) -> Result<(), String> {
     draw_lines(
         &mut chart,
         vec![("deviation".to_owned(), report.deviation.clone())],
-    )
-    .map_err(|e| format!("{}: {e}", path.display()))?;
+        path,
+    )?;
     root.present().map_err(|e| err(&e))
 }
 
@@ -695,7 +685,8 @@ mod tests {
         }
         assert!(t.iter().all(|x| (10.0..=20.0).contains(x)));
         let e = fault_times(30, 10.0, 20.0, 0.5, &mut Rng::new(7)).unwrap_err();
-        assert!(e.contains("30 faults do not fit"), "{e}");
+        assert!(matches!(e, ChaosError::DoNotFit { kills: 30, .. }), "{e:?}");
+        assert!(e.to_string().contains("30 faults do not fit"), "{e}");
     }
 
     #[test]
@@ -737,5 +728,66 @@ mod tests {
         let mut tilted = landing;
         tilted[0].tilt_deg = 75.0;
         assert_eq!(crashes(&tilted, &target, 2.0, 0.7).len(), 1);
+    }
+
+    fn options() -> ChaosOptions {
+        ChaosOptions {
+            fly: FlyOptions::default(),
+            kills: 2,
+            seed: 1,
+            roles: vec![Role::Attitude],
+            signal: FaultSignal::Kill,
+            downtime_ms: 50.0,
+        }
+    }
+
+    #[test]
+    fn a_plan_that_cannot_be_flown_is_refused_before_anything_runs() {
+        let refused = |o: ChaosOptions| chaos(&o).err().unwrap();
+        let e = refused(ChaosOptions {
+            roles: Vec::new(),
+            ..options()
+        });
+        assert!(matches!(e, ChaosError::NoRoles), "{e:?}");
+        let e = refused(ChaosOptions {
+            roles: vec![Role::Attitude, Role::Plant],
+            ..options()
+        });
+        assert!(matches!(e, ChaosError::WorldRole(Role::Plant)), "{e:?}");
+        assert!(e.to_string().contains("simulated world"), "{e}");
+        let e = refused(ChaosOptions {
+            kills: msg::MAX_PLANNED_FAULTS + 1,
+            ..options()
+        });
+        assert!(matches!(e, ChaosError::TooManyFaults { .. }), "{e:?}");
+        for bad in [-1.0, f64::NAN, f64::INFINITY] {
+            let e = refused(ChaosOptions {
+                downtime_ms: bad,
+                ..options()
+            });
+            assert!(matches!(e, ChaosError::BadDowntime(_)), "{e:?}");
+        }
+    }
+
+    #[test]
+    fn a_truth_csv_that_is_not_one_is_an_error_naming_the_line() {
+        let dir = std::env::temp_dir().join(format!("rtflight-truth-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("truth.csv");
+        let header = "t,x,y,z,vx,vy,vz,qw,qx,qy,qz\n";
+        std::fs::write(&path, format!("{header}0,1,2,3,0,0,0,1,0,0,0\n0.004,1,2\n")).unwrap();
+        let e = read_trajectory(&path).unwrap_err();
+        assert!(matches!(e, TruthCsvError::Row { line: 3, .. }), "{e:?}");
+        assert!(e.to_string().ends_with("line 3: too few columns"), "{e}");
+        std::fs::write(&path, format!("{header}0,1,x,3,0,0,0,1,0,0,0\n")).unwrap();
+        let e = read_trajectory(&path).unwrap_err();
+        assert!(matches!(e, TruthCsvError::Row { line: 2, .. }), "{e:?}");
+        std::fs::write(&path, format!("{header}0,1,2,3,0,0,-0.5,1,0,0,0\n")).unwrap();
+        let rows = read_trajectory(&path).unwrap();
+        assert_eq!(rows.len(), 1);
+        assert!((rows[0].vz + 0.5).abs() < 1e-12 && rows[0].tilt_deg.abs() < 1e-9);
+        std::fs::remove_dir_all(&dir).unwrap();
+        let e = read_trajectory(&path).unwrap_err();
+        assert!(matches!(e, TruthCsvError::Read { .. }), "{e:?}");
     }
 }

@@ -3,6 +3,7 @@
 //! on its standard input), watch each through a pidfd (readable the moment it ends), reap
 //! them with `wait4` (exit status and resource usage), stop them with SIGTERM then SIGKILL.
 
+use crate::error::{ActivateError, SpawnError};
 use rtflight_laws::schedule::Role;
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::os::unix::fs::PermissionsExt;
@@ -103,24 +104,18 @@ pub fn binary_dir() -> PathBuf {
 }
 
 /// The path of `role`'s binary, checked to exist and be executable.
-pub fn binary(dir: &Path, role: Role) -> Result<PathBuf, String> {
+pub fn binary(dir: &Path, role: Role) -> Result<PathBuf, SpawnError> {
     binary_named(dir, &format!("rtflight-{}", role.name()), role)
 }
 
 /// The path of binary `name`, which runs `role`, checked to exist and be executable.
-pub fn binary_named(dir: &Path, name: &str, role: Role) -> Result<PathBuf, String> {
+pub fn binary_named(dir: &Path, name: &str, role: Role) -> Result<PathBuf, SpawnError> {
     let path = dir.join(name);
-    let meta = std::fs::metadata(&path).map_err(|_| {
-        format!(
-            "cannot start the {role} process: {} does not exist (build every binary with `cargo build --release --workspace`, or set RTFLIGHT_BIN_DIR)",
-            path.display()
-        )
-    })?;
+    let Ok(meta) = std::fs::metadata(&path) else {
+        return Err(SpawnError::Missing { role, path });
+    };
     if !meta.is_file() || meta.permissions().mode() & 0o111 == 0 {
-        return Err(format!(
-            "cannot start the {role} process: {} is not an executable file",
-            path.display()
-        ));
+        return Err(SpawnError::NotExecutable { role, path });
     }
     Ok(path)
 }
@@ -133,7 +128,7 @@ impl ChildProcess {
         path: &Path,
         args: &[String],
         options: &SpawnOptions,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SpawnError> {
         let mut command = Command::new(path);
         command
             .args(args)
@@ -164,9 +159,10 @@ impl ChildProcess {
             );
         }
         let spawned_ns = rtflight_runtime::clock::monotonic_ns();
-        let mut child = command
-            .spawn()
-            .map_err(|e| format!("cannot start {}: {e}", path.display()))?;
+        let mut child = command.spawn().map_err(|source| SpawnError::Start {
+            path: path.to_path_buf(),
+            source,
+        })?;
         if let Some(bytes) = &options.restore
             && let Some(mut stdin) = child.stdin.take()
         {
@@ -194,15 +190,15 @@ impl ChildProcess {
     }
 
     /// Activates a spare: writes the restore envelope and closes its standard input.
-    pub fn activate(&mut self, envelope: &[u8]) -> Result<(), String> {
+    pub fn activate(&mut self, envelope: &[u8]) -> Result<(), ActivateError> {
         use std::io::Write;
-        let mut stdin = self
-            .stdin
-            .take()
-            .ok_or_else(|| "not a spare (no standard input to write)".to_owned())?;
+        let mut stdin = self.stdin.take().ok_or(ActivateError::NotSpare)?;
         stdin
             .write_all(envelope)
-            .map_err(|e| format!("cannot activate the spare (pid {}): {e}", self.pid))
+            .map_err(|source| ActivateError::Write {
+                pid: self.pid,
+                source,
+            })
     }
 
     /// Lets a spare go: closes its standard input, which ends it.
@@ -270,7 +266,7 @@ pub struct World(ChildProcess);
 
 impl World {
     /// Starts `path` with `args`.
-    pub fn spawn(path: &Path, args: &[String]) -> Result<Self, String> {
+    pub fn spawn(path: &Path, args: &[String]) -> Result<Self, SpawnError> {
         ChildProcess::spawn(
             Role::Plant,
             path,
@@ -316,17 +312,17 @@ pub struct Auxiliary {
 
 impl Auxiliary {
     /// Starts `path` with `args`; it is started again whenever it dies.
-    pub fn spawn(path: &Path, args: &[String]) -> Result<Self, String> {
+    pub fn spawn(path: &Path, args: &[String]) -> Result<Self, SpawnError> {
         Self::start_new(path, args, true)
     }
 
     /// Starts `path` with `args` once: a death is reaped and not followed by a restart (the
     /// flight logger: a new instance could not continue the file the dead one was writing).
-    pub fn spawn_once(path: &Path, args: &[String]) -> Result<Self, String> {
+    pub fn spawn_once(path: &Path, args: &[String]) -> Result<Self, SpawnError> {
         Self::start_new(path, args, false)
     }
 
-    fn start_new(path: &Path, args: &[String], restart: bool) -> Result<Self, String> {
+    fn start_new(path: &Path, args: &[String], restart: bool) -> Result<Self, SpawnError> {
         let mut a = Self {
             path: path.to_path_buf(),
             args: args.to_vec(),
@@ -342,7 +338,7 @@ impl Auxiliary {
         Ok(a)
     }
 
-    fn start(&mut self) -> Result<(), String> {
+    fn start(&mut self) -> Result<(), SpawnError> {
         let child = ChildProcess::spawn(
             Role::Commander,
             &self.path,
@@ -400,7 +396,7 @@ impl Auxiliary {
             self.restarts += 1;
             if let Err(e) = self.start() {
                 self.restart_at = Some(std::time::Instant::now() + self.backoff);
-                return Some(e);
+                return Some(e.to_string());
             }
         }
         None
@@ -482,4 +478,35 @@ fn wait4(pid: i32, flags: i32) -> Option<Exit> {
         max_rss_kib: usage.ru_maxrss.max(0) as u64,
         context_switches: (usage.ru_nvcsw.max(0) + usage.ru_nivcsw.max(0)) as u64,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    #[test]
+    fn a_missing_or_non_executable_binary_is_refused_with_what_to_do() {
+        let dir = std::env::temp_dir().join(format!("rtflight-bins-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let e = binary(&dir, Role::Mixer).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SpawnError::Missing {
+                    role: Role::Mixer,
+                    ..
+                }
+            ),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("RTFLIGHT_BIN_DIR"), "{e}");
+        let path = dir.join("rtflight-mixer");
+        std::fs::write(&path, "#!/bin/sh\n").unwrap();
+        let e = binary(&dir, Role::Mixer).unwrap_err();
+        assert!(matches!(e, SpawnError::NotExecutable { .. }), "{e:?}");
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+        assert_eq!(binary(&dir, Role::Mixer).unwrap(), path);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

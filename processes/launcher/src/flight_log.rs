@@ -6,6 +6,7 @@
 //! stops waiting for it.
 
 use crate::children::{self, Exit};
+use crate::error::SpawnError;
 use crate::supervisor::Supervisor;
 use iceoryx2::prelude::*;
 use rtflight_msg as msg;
@@ -108,13 +109,13 @@ impl FlightLogger {
         path: &Path,
         node: &Node<rtflight_msg::Ipc>,
         vehicle: &str,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, SpawnError> {
         let status = rtflight_runtime::ports::subscribe_standalone::<msg::LoggerStatus>(
             node,
             vehicle,
             msg::LoggerStatus::NAME,
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(SpawnError::Subscribe)?;
         let mut args = StackArgs {
             truth_csv: None,
             deprecated_trajectory: None,

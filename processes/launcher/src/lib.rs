@@ -6,12 +6,14 @@
 
 pub mod chaos;
 pub mod children;
+pub mod error;
 pub mod flight_log;
 pub mod policy;
 pub mod report;
 pub mod summary;
 pub mod supervisor;
 
+pub use error::{ActivateError, ChaosError, LaunchError, OutputError, SpawnError};
 pub use summary::FlightSummary;
 pub use supervisor::{EventRecord, FaultRecord};
 
@@ -26,7 +28,7 @@ use rtflight_msg::{ProcessState, Wire};
 use rtflight_runtime::clock::monotonic_ns;
 use rtflight_runtime::{Input, InputPort, StackArgs, signals};
 use std::io::IsTerminal;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use supervisor::{Supervisor, SupervisorOptions, Verdict};
 
@@ -301,18 +303,6 @@ impl FlyReport {
     }
 }
 
-/// Why a flight could not start.
-#[derive(Debug)]
-pub struct LaunchError(pub String);
-
-impl std::fmt::Display for LaunchError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for LaunchError {}
-
 /// Startup must finish within this long (processes report ready).
 const READY_TIMEOUT: Duration = Duration::from_secs(30);
 /// Grace between SIGTERM and SIGKILL when stopping a child.
@@ -357,26 +347,18 @@ struct Plan {
     logger_binary: Option<PathBuf>,
 }
 
-/// Phase 1 of [`fly`]: configuration, mission, the options' consistency, and every binary.
-fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
-    let rtflight_config::Flight { config, mission } = options
-        .stack
-        .load()
-        .map_err(|e| LaunchError(e.to_string()))?;
-    let params = config
-        .stack_params(&mission.mission)
-        .map_err(|e| LaunchError(e.to_string()))?;
+/// Phase 1 of [`fly`]: configuration, mission, the options' consistency, and every binary
+/// (in `dir`).
+fn validate(options: &FlyOptions, dir: &Path) -> Result<Plan, LaunchError> {
+    let rtflight_config::Flight { config, mission } = options.stack.load()?;
+    let params = config.stack_params(&mission.mission)?;
     if options.operator == Operator::Gcs && !options.stack.realtime {
-        return Err(LaunchError(
-            "a ground station flies the vehicle in real time: add --realtime".to_owned(),
-        ));
+        return Err(LaunchError::GcsNeedsRealtime);
     }
     let run_gcs = options.stack.realtime
         && (options.operator == Operator::Gcs || (options.allow_gcs && config.gcs.enabled));
     if options.stack.realtime && matches!(options.chaos, Some(Injection::Lockstep(_))) {
-        return Err(LaunchError(
-            "a lockstep fault plan cannot be flown in real time".to_owned(),
-        ));
+        return Err(LaunchError::LockstepPlanInRealtime);
     }
     let profile = match options.simulator {
         Some(Simulator::Plant) => Profile::Sim,
@@ -384,7 +366,6 @@ fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
         None => config.stack.profile,
     };
     let serve_world = options.simulator == Some(Simulator::Mavlink);
-    let dir = children::binary_dir();
     let binaries: Vec<(Role, PathBuf)> = Role::ALL
         .iter()
         .map(|r| {
@@ -393,17 +374,20 @@ fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
             } else {
                 format!("rtflight-{}", r.name())
             };
-            children::binary_named(&dir, &name, *r).map(|p| (*r, p))
+            children::binary_named(dir, &name, *r).map(|p| (*r, p))
         })
-        .collect::<Result<_, _>>()
-        .map_err(LaunchError)?;
+        .collect::<Result<_, _>>()?;
     let gcs_binary = if run_gcs {
-        Some(children::binary_named(&dir, "rtflight-gcs", Role::Commander).map_err(LaunchError)?)
+        Some(children::binary_named(
+            dir,
+            "rtflight-gcs",
+            Role::Commander,
+        )?)
     } else {
         None
     };
     let world_binary = if serve_world {
-        Some(children::binary(&dir, Role::Plant).map_err(LaunchError)?)
+        Some(children::binary(dir, Role::Plant)?)
     } else {
         None
     };
@@ -411,24 +395,26 @@ fn validate(options: &FlyOptions) -> Result<Plan, LaunchError> {
         Some(path) => {
             // The file must be writable before anything starts (the logger truncates it).
             if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-                std::fs::create_dir_all(parent).map_err(|e| {
-                    LaunchError(format!(
-                        "cannot create {} for the log: {e}",
-                        parent.display()
-                    ))
+                std::fs::create_dir_all(parent).map_err(|source| LaunchError::LogFile {
+                    path: parent.to_path_buf(),
+                    directory: true,
+                    source,
                 })?;
             }
             std::fs::OpenOptions::new()
                 .create(true)
                 .append(true)
                 .open(path)
-                .map_err(|e| {
-                    LaunchError(format!("cannot write the log {}: {e}", path.display()))
+                .map_err(|source| LaunchError::LogFile {
+                    path: path.clone(),
+                    directory: false,
+                    source,
                 })?;
-            Some(
-                children::binary_named(&dir, "rtflight-logger", Role::Commander)
-                    .map_err(LaunchError)?,
-            )
+            Some(children::binary_named(
+                dir,
+                "rtflight-logger",
+                Role::Commander,
+            )?)
         }
         None => None,
     };
@@ -793,7 +779,7 @@ fn spawn_stack(
             if let Some(t) = options.stack.truth_csv() {
                 a.extend(["--truth-csv".to_owned(), t.display().to_string()]);
             }
-            Some(children::World::spawn(path, &a).map_err(LaunchError)?)
+            Some(children::World::spawn(path, &a)?)
         }
         None => None,
     };
@@ -818,7 +804,7 @@ fn spawn_stack(
             if let Some(w) = world.as_mut() {
                 w.stop(STOP_GRACE);
             }
-            return Err(LaunchError(e));
+            return Err(e.into());
         }
     }
     // The ground-station endpoint, beside the loop: its death never stops the flight.
@@ -837,7 +823,7 @@ fn spawn_stack(
                     if let Some(w) = world.as_mut() {
                         w.stop(STOP_GRACE);
                     }
-                    return Err(LaunchError(e));
+                    return Err(e.into());
                 }
             }
         }
@@ -860,34 +846,26 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         gcs_binary,
         world_binary,
         logger_binary,
-    } = validate(options)?;
+    } = validate(options, &children::binary_dir())?;
     let vehicle = config.vehicle.name.clone();
-    let node =
-        msg::create_node(&vehicle, "rtflight-launcher").map_err(|e| LaunchError(e.to_string()))?;
+    let node = msg::create_node(&vehicle, "rtflight-launcher")?;
     // Whatever a crashed earlier stack of this vehicle left behind goes now.
     node.try_cleanup_dead_nodes();
     if let Some(pid) = running_stack(&node) {
-        return Err(LaunchError(format!(
-            "a stack for vehicle {vehicle:?} is already running (pid {pid}); give this one another [vehicle] name"
-        )));
+        return Err(LaunchError::AlreadyRunning { vehicle, pid });
     }
-    let ipc = |e: msg::IpcError| LaunchError(e.to_string());
     let monitor = Monitor {
-        vehicle: subscribe(&node, &vehicle, msg::VehicleStatus::NAME).map_err(ipc)?,
+        vehicle: subscribe(&node, &vehicle, msg::VehicleStatus::NAME)?,
         telemetry: Role::ALL
             .iter()
             .map(|r| msg::telemetry_subscriber(&node, &vehicle, *r))
-            .collect::<Result<_, _>>()
-            .map_err(ipc)?,
-        collector: std::cell::RefCell::new(
-            report::Collector::new(options.report.as_deref()).map_err(LaunchError)?,
-        ),
+            .collect::<Result<_, _>>()?,
+        collector: std::cell::RefCell::new(report::Collector::new(options.report.as_deref())?),
         start: Instant::now(),
     };
     let command =
-        msg::publisher::<msg::OperatorCommand>(&node, &vehicle, msg::OperatorCommand::NAME)
-            .map_err(ipc)?;
-    let go = msg::publisher::<msg::Go>(&node, &vehicle, msg::Go::NAME).map_err(ipc)?;
+        msg::publisher::<msg::OperatorCommand>(&node, &vehicle, msg::OperatorCommand::NAME)?;
+    let go = msg::publisher::<msg::Go>(&node, &vehicle, msg::Go::NAME)?;
     let step_ns = params.schedule.step_period_ns();
     let mut supervisor = Supervisor::new(
         &node,
@@ -897,8 +875,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             restart: options.restart,
             step_ns,
         },
-    )
-    .map_err(ipc)?;
+    )?;
 
     // 2. Spawn.
     let (mut world, mut gcs) = spawn_stack(
@@ -924,7 +901,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
                     if let Some(w) = world.as_mut() {
                         w.stop(STOP_GRACE);
                     }
-                    return Err(LaunchError(e));
+                    return Err(e.into());
                 }
             }
         }
@@ -1029,7 +1006,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         report.latency = report::to_json(&collector);
         report.latency_table = report::table(&collector);
         if let Some(dir) = &options.report {
-            report::write_files(dir, &collector, &report.to_json()).map_err(LaunchError)?;
+            report::write_files(dir, &collector, &report.to_json())?;
         }
         for e in collector.errors() {
             eprintln!("rtflight: telemetry: {e}");
@@ -1125,5 +1102,78 @@ impl Display {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    /// A directory holding an executable stand-in for every binary a flight needs.
+    fn binaries(test: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("rtflight-{test}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let names = Role::ALL
+            .iter()
+            .map(|r| format!("rtflight-{}", r.name()))
+            .chain(["rtflight-logger".to_owned(), "rtflight-gcs".to_owned()]);
+        for name in names {
+            let path = dir.join(name);
+            std::fs::write(&path, "#!/bin/sh\n").unwrap();
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+        }
+        dir
+    }
+
+    #[test]
+    fn options_that_contradict_each_other_are_refused_before_anything_starts() {
+        let dir = binaries("contradictions");
+        let e = validate(
+            &FlyOptions {
+                operator: Operator::Gcs,
+                ..FlyOptions::default()
+            },
+            &dir,
+        )
+        .err()
+        .unwrap();
+        assert!(matches!(e, LaunchError::GcsNeedsRealtime), "{e:?}");
+        assert!(e.to_string().contains("--realtime"), "{e}");
+        let stack = StackArgs {
+            realtime: true,
+            ..StackArgs::default()
+        };
+        let e = validate(
+            &FlyOptions {
+                stack,
+                chaos: Some(Injection::Lockstep(Box::new(msg::GoCommand::new(0)))),
+                ..FlyOptions::default()
+            },
+            &dir,
+        )
+        .err()
+        .unwrap();
+        assert!(matches!(e, LaunchError::LockstepPlanInRealtime), "{e:?}");
+        assert!(validate(&FlyOptions::default(), &dir).is_ok());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_log_that_cannot_be_written_is_refused_naming_the_file() {
+        let dir = binaries("unwritable-log");
+        let e = validate(
+            &FlyOptions {
+                log: Some(PathBuf::from("/proc/rtflight-no-such-dir/flight.ulg")),
+                ..FlyOptions::default()
+            },
+            &dir,
+        )
+        .err()
+        .unwrap();
+        assert!(matches!(e, LaunchError::LogFile { .. }), "{e:?}");
+        assert!(e.to_string().contains("/proc/rtflight-no-such-dir"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -3,6 +3,7 @@
 //! HdrHistogram's standard log readers) and SVG plots of the latency percentile distributions
 //! and of the jitter over time.
 
+use crate::error::OutputError;
 use hdrhistogram::Histogram;
 use hdrhistogram::serialization::V2Serializer;
 use hdrhistogram::serialization::interval_log::{IntervalLogWriterBuilder, Tag};
@@ -84,17 +85,15 @@ pub struct Collector {
 
 impl Collector {
     /// A collector writing into `dir` (created) when given.
-    pub fn new(dir: Option<&Path>) -> Result<Self, String> {
+    pub fn new(dir: Option<&Path>) -> Result<Self, OutputError> {
         if let Some(d) = dir {
-            std::fs::create_dir_all(d)
-                .map_err(|e| format!("{}: cannot create: {e}", d.display()))?;
+            std::fs::create_dir_all(d).map_err(OutputError::create(d))?;
             for role in Role::ALL {
                 let path = d.join(format!("{}.hlog", role.name()));
-                let mut f = std::fs::File::create(&path)
-                    .map_err(|e| format!("{}: cannot create: {e}", path.display()))?;
+                let mut f = std::fs::File::create(&path).map_err(OutputError::create(&path))?;
                 writeln!(f, "#[rtflight {} histograms, values in ns, tags = metric names]", role.name())
                     .and_then(|_| writeln!(f, "\"StartTimestamp\",\"Interval_Length\",\"Interval_Max\",\"Interval_Compressed_Histogram\""))
-                    .map_err(|e| format!("{}: {e}", path.display()))?;
+                    .map_err(OutputError::io(&path))?;
             }
         }
         Ok(Self {
@@ -182,18 +181,18 @@ fn append_intervals(
     start: Duration,
     duration: Duration,
     serializer: &mut V2Serializer,
-) -> Result<(), String> {
+) -> Result<(), OutputError> {
     let mut f = std::fs::OpenOptions::new()
         .append(true)
         .open(path)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(OutputError::io(path))?;
     let mut w = IntervalLogWriterBuilder::new()
         .begin_log_with(&mut f, serializer)
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(OutputError::io(path))?;
     for (name, h) in interval {
         let tag = Tag::new(name);
         w.write_histogram(h, start, duration, tag)
-            .map_err(|e| format!("{}: {e:?}", path.display()))?;
+            .map_err(OutputError::plot(path))?;
     }
     Ok(())
 }
@@ -331,11 +330,10 @@ pub fn write_files(
     dir: &Path,
     collector: &Collector,
     flight: &serde_json::Value,
-) -> Result<(), String> {
+) -> Result<(), OutputError> {
     let summary = serde_json::json!({ "flight": flight, "latency": to_json(collector) });
     let path = dir.join("summary.json");
-    std::fs::write(&path, format!("{summary:#}\n"))
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::write(&path, format!("{summary:#}\n")).map_err(OutputError::io(&path))?;
     plot_percentiles(&dir.join("latency_percentiles.svg"), collector)?;
     plot_jitter(&dir.join("jitter_over_time.svg"), collector)?;
     Ok(())
@@ -352,7 +350,7 @@ const COLORS: [plotters::style::RGBColor; 8] = [
     plotters::style::RGBColor(127, 127, 127),
 ];
 
-fn plot_percentiles(path: &Path, collector: &Collector) -> Result<(), String> {
+fn plot_percentiles(path: &Path, collector: &Collector) -> Result<(), OutputError> {
     use plotters::prelude::*;
     let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     let mut add = |label: String, h: &Histogram<u64>| {
@@ -388,7 +386,10 @@ fn plot_percentiles(path: &Path, collector: &Collector) -> Result<(), String> {
         .fold(1.0, f64::max)
         * 2.0;
     let root = SVGBackend::new(path, (1000, 640)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    let err = |e: &dyn std::fmt::Debug| OutputError::Plot {
+        path: path.to_path_buf(),
+        detail: format!("{e:?}"),
+    };
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -406,11 +407,11 @@ fn plot_percentiles(path: &Path, collector: &Collector) -> Result<(), String> {
         .y_desc("latency [µs]")
         .draw()
         .map_err(|e| err(&e))?;
-    draw_lines(&mut chart, series).map_err(|e| format!("{}: {e}", path.display()))?;
+    draw_lines(&mut chart, series, path)?;
     root.present().map_err(|e| err(&e))
 }
 
-fn plot_jitter(path: &Path, collector: &Collector) -> Result<(), String> {
+fn plot_jitter(path: &Path, collector: &Collector) -> Result<(), OutputError> {
     use plotters::prelude::*;
     let series: Vec<(Role, &Vec<(f64, f64)>)> = Role::ALL
         .iter()
@@ -427,7 +428,10 @@ fn plot_jitter(path: &Path, collector: &Collector) -> Result<(), String> {
         .fold(1.0, f64::max)
         * 1.2;
     let root = SVGBackend::new(path, (1000, 640)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    let err = |e: &dyn std::fmt::Debug| OutputError::Plot {
+        path: path.to_path_buf(),
+        detail: format!("{e:?}"),
+    };
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -449,7 +453,7 @@ fn plot_jitter(path: &Path, collector: &Collector) -> Result<(), String> {
         .into_iter()
         .map(|(r, s)| (r.name().to_owned(), s.clone()))
         .collect();
-    draw_lines(&mut chart, named).map_err(|e| format!("{}: {e}", path.display()))?;
+    draw_lines(&mut chart, named, path)?;
     root.present().map_err(|e| err(&e))
 }
 
@@ -461,7 +465,8 @@ pub(crate) fn draw_lines<'a, 'b, X, Y>(
         plotters::coord::cartesian::Cartesian2d<X, Y>,
     >,
     series: Vec<(String, Vec<(f64, f64)>)>,
-) -> Result<(), String>
+    path: &Path,
+) -> Result<(), OutputError>
 where
     X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
     Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
@@ -472,7 +477,7 @@ where
         let color = COLORS[i % COLORS.len()];
         chart
             .draw_series(LineSeries::new(points, color.stroke_width(2)))
-            .map_err(|e| format!("{e:?}"))?
+            .map_err(OutputError::plot(path))?
             .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
     }
@@ -481,7 +486,7 @@ where
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
-        .map_err(|e| format!("{e:?}"))
+        .map_err(OutputError::plot(path))
 }
 
 /// A line chart of `series` (label, points) written to `path` as SVG, with axes fitted to
@@ -492,7 +497,7 @@ pub fn line_chart(
     x_desc: &str,
     y_desc: &str,
     series: Vec<(String, Vec<(f64, f64)>)>,
-) -> Result<(), String> {
+) -> Result<(), OutputError> {
     use plotters::prelude::*;
     let finite = |v: f64| v.is_finite();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
@@ -505,12 +510,17 @@ pub fn line_chart(
         }
     }
     if x0 > x1 {
-        return Err(format!("{}: nothing to plot", path.display()));
+        return Err(OutputError::NothingToPlot {
+            path: path.to_path_buf(),
+        });
     }
     let pad = ((y1 - y0) * 0.05).max(1e-3);
     let (x1, y0, y1) = (x1.max(x0 + 1e-3), y0 - pad, y1 + pad);
     let root = SVGBackend::new(path, (1100, 600)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    let err = |e: &dyn std::fmt::Debug| OutputError::Plot {
+        path: path.to_path_buf(),
+        detail: format!("{e:?}"),
+    };
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 18))
@@ -536,7 +546,7 @@ pub fn line_chart(
             )
         })
         .collect();
-    draw_lines(&mut chart, series).map_err(|e| format!("{}: {e}", path.display()))?;
+    draw_lines(&mut chart, series, path)?;
     root.present().map_err(|e| err(&e))
 }
 
@@ -554,7 +564,7 @@ pub fn xy_chart(
     y_desc: &str,
     paths: Vec<(String, Vec<(f64, f64)>)>,
     ticks: Vec<Ticks>,
-) -> Result<(), String> {
+) -> Result<(), OutputError> {
     use plotters::prelude::*;
     let points = paths
         .iter()
@@ -569,7 +579,9 @@ pub fn xy_chart(
         y1 = y1.max(y);
     }
     if x0 > x1 {
-        return Err(format!("{}: nothing to plot", path.display()));
+        return Err(OutputError::NothingToPlot {
+            path: path.to_path_buf(),
+        });
     }
     // One span for both axes, centred on the data, with a margin.
     let span = (x1 - x0).max(y1 - y0).max(1e-3) * 1.1;
@@ -579,7 +591,10 @@ pub fn xy_chart(
         cy - span / 2.0..cy + span / 2.0,
     );
     let root = SVGBackend::new(path, (760, 720)).into_drawing_area();
-    let err = |e: &dyn std::fmt::Debug| format!("{}: {e:?}", path.display());
+    let err = |e: &dyn std::fmt::Debug| OutputError::Plot {
+        path: path.to_path_buf(),
+        detail: format!("{e:?}"),
+    };
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = ChartBuilder::on(&root)
         .caption(caption, ("sans-serif", 18))
@@ -609,6 +624,6 @@ pub fn xy_chart(
             .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
     }
-    draw_lines(&mut chart, paths).map_err(|e| format!("{}: {e}", path.display()))?;
+    draw_lines(&mut chart, paths, path)?;
     root.present().map_err(|e| err(&e))
 }

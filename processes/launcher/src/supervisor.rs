@@ -6,6 +6,7 @@
 //! failsafe), injects the faults of a chaos run, and measures every phase of every recovery.
 
 use crate::children::{ChildProcess, Exit, SpawnOptions, wait_any};
+use crate::error::SpawnError;
 use crate::policy::{self, ExitCase, ExitDecision, GiveUp, MAX_SPARE_FAILURES, RestartWindow};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
@@ -489,7 +490,7 @@ impl Supervisor {
         args: Vec<String>,
         policy: Supervision,
         hang_timeout_ns: u64,
-    ) -> Result<(), String> {
+    ) -> Result<(), SpawnError> {
         let policy = policy::effective_policy(role, policy, self.options.restart);
         let child = ChildProcess::spawn(role, &path, &args, &self.spawn_options(None))?;
         self.slots.push(Slot {
