@@ -1,5 +1,7 @@
-// Benchmarks: a failed expect aborts the benchmark with the reason.
-#![allow(clippy::expect_used)]
+#![allow(
+    clippy::expect_used,
+    reason = "benchmarks: a failed expect aborts the benchmark with the reason"
+)]
 
 //! Time per update of each law and per plant step, and the in-process simulation's
 //! real-time factor (criterion; compare figures within one run on one machine).

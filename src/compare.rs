@@ -701,6 +701,10 @@ pub fn run(args: &CompareArgs) -> Result<ExitCode, String> {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "the values compared are exact by construction (a zero, a copy, a parsed or decoded literal); a tolerance would hide a changed result"
+    )]
     use super::*;
 
     fn at(t: f64, n: f64, e: f64, target: Option<Target>) -> Point {

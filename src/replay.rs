@@ -230,6 +230,10 @@ pub fn replay_attitude(log: &Ulog, config: &Config, out: &Path) -> Result<Replay
 
 /// What the loops read of the vehicle status, from `vehicle_status` (arming) and
 /// `vehicle_land_detected` (the land detector), which are logged together.
+#[allow(
+    clippy::float_cmp,
+    reason = "the log's integer fields read back as exact small integers"
+)]
 fn vehicle_status(log: &Ulog, step_ns: u64) -> Result<Vec<Sample<VehicleStatus>>, String> {
     let armed = samples(
         log,

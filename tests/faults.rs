@@ -5,8 +5,12 @@
 //! stack leaves nothing the next flight cannot clean; a restart keeps its core and priority;
 //! warm restarts beat cold ones. Every test leaves no process and no shared memory behind.
 
-// Test helpers: a failed expect is a failed test, with the reason in the message.
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    clippy::panic,
+    reason = "test helpers: a failed expect is a failed test, with the reason in the message"
+)]
 
 mod common;
 

@@ -3,7 +3,12 @@
 //! installed into the test command's virtualenv. Each test flies its own vehicle on its own
 //! UDP ports; the peers' verdicts are JSON lines (tests/peers/).
 
-#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
 
 mod common;
 

@@ -1,8 +1,12 @@
 //! Latency and jitter measurement (issue 4): stale inputs are counted, the report files are
 //! valid, the latency benchmark prints every field, `rtflight top` shows a running stack.
 
-// Test helpers in this file fail the test by panicking, with the reason.
-#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test helpers in this file fail the test by panicking, with the reason"
+)]
 
 mod common;
 

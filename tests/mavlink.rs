@@ -1,8 +1,16 @@
 //! The MAVLink hardware path, with the real processes: the actuator's MAVLink backend on the
 //! wire, read here with the `mavlink` crate's own decoder (tests/peers/ has the pymavlink
 //! peers). Each test flies its own vehicle on its own ports.
-
-#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+#![allow(
+    clippy::float_cmp,
+    reason = "the values compared are exact by construction (a zero, a copy, a parsed or decoded literal); a tolerance would hide a changed result"
+)]
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
 
 mod common;
 

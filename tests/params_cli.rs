@@ -1,5 +1,9 @@
 //! `rtflight params export|import` as a user runs them: export, edit a value as one would in
 //! QGroundControl, import onto the default configuration, fly-ready TOML out.
+#![allow(
+    clippy::float_cmp,
+    reason = "the values compared are exact by construction (a zero, a copy, a parsed or decoded literal); a tolerance would hide a changed result"
+)]
 
 mod common;
 

@@ -1,8 +1,12 @@
 //! The processes on their own, as an operator runs them by hand or under systemd: each starts
 //! alone, blocks without burning CPU while it has nothing to do, and stops cleanly on SIGTERM.
 
-// Test helpers in this file fail the test by panicking, with the reason.
-#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test helpers in this file fail the test by panicking, with the reason"
+)]
 
 mod common;
 

@@ -1,7 +1,12 @@
 //! The in-process reference simulation flying the project's missions with the estimator in
 //! the loop (issue 2's acceptance scenarios).
 
-#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
 
 mod common;
 

@@ -2,8 +2,12 @@
 //! processes. Each test flies its own vehicle name, so tests run in parallel, and every test
 //! checks that no process and no shared memory of its stack is left behind.
 
-// Test helpers in this file fail the test by panicking, with the reason.
-#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test helpers in this file fail the test by panicking, with the reason"
+)]
 
 mod common;
 

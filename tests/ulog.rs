@@ -3,7 +3,12 @@
 //! tools list and convert it, and the values read back are the trajectory file's. Bad logs
 //! give `rtflight log` a clear error.
 
-#![allow(clippy::panic, clippy::unwrap_used, clippy::expect_used)]
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
 
 mod common;
 

@@ -1,8 +1,14 @@
 //! Shared helpers of the integration tests.
-#![allow(dead_code)]
-// each test binary uses a different subset
-// Test helpers: a failed expect is a failed test, with the reason in the message.
-#![allow(clippy::expect_used, clippy::unwrap_used, clippy::panic)]
+#![allow(
+    dead_code,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    clippy::panic,
+    reason = "each test binary uses a different subset Test helpers: a failed expect is a failed test, with the reason in the message"
+)]
 
 use rtflight_config::Config;
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;

@@ -3,9 +3,10 @@
 //! hand the stack (an operator command, a mission, a tuning). The shell in `main.rs` does
 //! the sending; unit tests and the receive-path property test drive this directly.
 
-// Deployed ground stations still send the legacy messages (MISSION_REQUEST,
-// MISSION_SET_CURRENT) and expect PROTOCOL_VERSION: they are answered.
-#![allow(deprecated)]
+#![allow(
+    deprecated,
+    reason = "deployed ground stations still send the legacy messages (MISSION_REQUEST, MISSION_SET_CURRENT) and expect PROTOCOL_VERSION: they are answered"
+)]
 
 use crate::params::{self, Params, SetOutcome};
 use mavlink::MavHeader;
@@ -433,7 +434,10 @@ impl Core {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "a command's sender, link, parameters and confirmation arrive together and are all needed to answer it"
+    )]
     fn command(
         &mut self,
         now_ns: u64,
@@ -811,7 +815,10 @@ impl Core {
 
     /// The passing of time: telemetry due on each link, mission retries, command outcomes,
     /// parameter confirmations and events (STATUSTEXT, MISSION_ITEM_REACHED).
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the clock, the vehicle view and the stack's state are what every stream reads; grouping them would only rename them"
+    )]
     pub fn tick(
         &mut self,
         now_ns: u64,

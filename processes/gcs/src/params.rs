@@ -137,6 +137,10 @@ impl Params {
             return SetOutcome::Refused(format!("{name}: no such parameter"));
         };
         let current = self.config.px4_params()[index].value;
+        #[allow(
+            clippy::float_cmp,
+            reason = "unchanged means the very number the parameter holds: any other is a change"
+        )]
         let same = match current {
             ParamNumber::Real(x) => f64::from(x) == value || (value as f32) == x,
             ParamNumber::Int(i) => f64::from(i) == value,
@@ -223,6 +227,10 @@ pub fn tuning_of(config: &Config, revision: u32) -> Result<Tuning, String> {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "the values compared are exact by construction (a zero, a copy, a parsed or decoded literal); a tolerance would hide a changed result"
+    )]
     use super::*;
 
     fn params() -> Params {

@@ -672,7 +672,10 @@ fn plot_deviation(path: &PathBuf, report: &ChaosReport) -> Result<(), OutputErro
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
+    #![allow(
+        clippy::unwrap_used,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::*;
 
     #[test]

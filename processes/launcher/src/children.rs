@@ -482,7 +482,10 @@ fn wait4(pid: i32, flags: i32) -> Option<Exit> {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
+    #![allow(
+        clippy::unwrap_used,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::*;
 
     #[test]

@@ -579,7 +579,10 @@ struct FlightPorts<'a> {
 /// Phase 4 of [`fly`]: arms and starts the mission (unless a ground station does), sends the
 /// go, then supervises the flight (faults to inject, failsafe endings, a given-up role, the
 /// ground station's landing, progress) until it ends; records its wall time.
-#[allow(clippy::too_many_arguments)] // reason: the flight's live parts, each used here
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the flight's live parts, each used here"
+)]
 fn arm_start_and_supervise(
     options: &FlyOptions,
     supervisor: &mut Supervisor,
@@ -751,7 +754,10 @@ fn arm_start_and_supervise(
 /// Phase 2 of [`fly`]: the world first (the bridge connects to it as it starts), every role
 /// under the supervisor, then the ground-station endpoint beside the loop. When one cannot
 /// start, everything started is stopped.
-#[allow(clippy::too_many_arguments)] // reason: the plan's parts, each used here
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the plan's parts, each used here"
+)]
 fn spawn_stack(
     options: &FlyOptions,
     config: &rtflight_config::Config,
@@ -1107,7 +1113,10 @@ impl Display {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
+    #![allow(
+        clippy::unwrap_used,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::*;
     use std::os::unix::fs::PermissionsExt;
 

@@ -440,7 +440,7 @@ macro_rules! param_section {
     ) => {
         $(#[$meta])*
         #[derive(Debug, Clone, PartialEq)]
-        #[allow(non_snake_case)] // the keys are PX4 parameter names
+        #[allow(non_snake_case, reason = "the keys are PX4 parameter names")]
         pub struct $name {
             $(
                 $(#[doc = $doc])*

@@ -403,6 +403,10 @@ fn json_type(v: &Value) -> &'static str {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "a value parsed from a literal equals that literal exactly (parsing rounds correctly); a tolerance would hide a changed default or a lost digit"
+    )]
     use super::*;
     use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem};
     use serde_json::json;

@@ -329,6 +329,10 @@ fn edit_config_text(base: &str, edits: &[(&str, &str, String)]) -> String {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "a value parsed from a literal equals that literal exactly (parsing rounds correctly); a tolerance would hide a changed default or a lost digit"
+    )]
     use super::*;
     use crate::{DEFAULT_CONFIG, DEFAULT_CONFIG_NAME};
 

@@ -385,8 +385,9 @@ param_section! {
         /// The output channel (1-based) of each motor, comma-separated ("1,2,3,4"; empty: in
         /// order).
         channels: NumberList = NumberList::default(), [1, crate::MAX_OUTPUT_CHANNELS], "";
-        /// rc-override: the board's system and component ids.
+        /// rc-override: the board's system id.
         target_system: u32 = 1, [1, 255], "";
+        /// rc-override: the board's component id (0: every component).
         target_component: u32 = 1, [0, 255], "";
         /// rc-override: RC_CHANNELS_OVERRIDE rate (ArduPilot reads RC at 50 Hz).
         rc_override_hz: u32 = 50, [1, 100], "Hz";

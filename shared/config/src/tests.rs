@@ -1,3 +1,7 @@
+#![allow(
+    clippy::float_cmp,
+    reason = "a value parsed from a literal equals that literal exactly (parsing rounds correctly); a tolerance would hide a changed default or a lost digit"
+)]
 use super::*;
 
 fn parse(text: &str) -> Result<Config, ConfigError> {

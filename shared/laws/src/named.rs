@@ -171,7 +171,10 @@ macro_rules! named_enum {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
+    #![allow(
+        clippy::unwrap_used,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::{Named, UnknownByte};
 
     crate::named_enum! {

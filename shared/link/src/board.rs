@@ -143,6 +143,10 @@ impl BoardCheck {
             .and_then(|(_, v)| *v)
     }
 
+    #[allow(
+        clippy::float_cmp,
+        reason = "PARAM_VALUE carries ArduPilot's integer parameters as floats, exactly: 0 and the function numbers compare exactly"
+    )]
     fn judge(&mut self) {
         if self.verdict != Verdict::Pending {
             return;
@@ -241,7 +245,11 @@ pub fn servo_raw(s: &SERVO_OUTPUT_RAW_DATA, channel: usize) -> u16 {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used, clippy::panic)]
+    #![allow(
+        clippy::unwrap_used,
+        clippy::panic,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::*;
     use mavlink::dialects::common::{MavParamType, PARAM_VALUE_DATA};
 

@@ -403,7 +403,15 @@ pub fn is_lockstep(flags: HilActuatorControlsFlags) -> bool {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used, clippy::panic)]
+    #![allow(
+        clippy::float_cmp,
+        reason = "the values compared are exact by construction (a zero, a copy, a decoded literal); a tolerance would hide a changed result"
+    )]
+    #![allow(
+        clippy::unwrap_used,
+        clippy::panic,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::*;
 
     fn readings(with_slow: bool) -> SensorReadings {

@@ -117,7 +117,14 @@ pub fn says_armed(message: &MavMessage) -> bool {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::panic)]
+    #![allow(
+        clippy::float_cmp,
+        reason = "the values compared are exact by construction (a zero, a copy, a decoded literal); a tolerance would hide a changed result"
+    )]
+    #![allow(
+        clippy::panic,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::*;
 
     fn hil(m: MavMessage) -> HIL_ACTUATOR_CONTROLS_DATA {

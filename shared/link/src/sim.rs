@@ -33,8 +33,10 @@ pub struct SimConnection {
 
 /// What a read brought.
 #[derive(Debug)]
-// The message is the common case; boxing it would allocate on every step.
-#[allow(clippy::large_enum_variant)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "the message is the common case; boxing it would allocate on every step"
+)]
 pub enum Received {
     /// A message.
     Message(MavHeader, MavMessage),

@@ -2,7 +2,11 @@
 //! heartbeats, reconnection after the peer goes away, failures counted while it is gone, and
 //! garbage on the wire survived.
 
-#![allow(clippy::unwrap_used, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::panic,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
 
 use super::*;
 use mavlink::dialects::common::MavMessage;

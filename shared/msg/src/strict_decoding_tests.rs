@@ -1,7 +1,10 @@
 //! Every payload that carries an enumeration as a byte decodes strictly: a byte that names no
 //! value is an [`UnknownByte`] error naming what it should have been, never a default.
 
-#![allow(clippy::unwrap_used)]
+#![allow(
+    clippy::unwrap_used,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
 
 use super::*;
 use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem};

@@ -1,7 +1,9 @@
 //! A wake-up never sleeps through a published sample, does not wake twice for one
 //! notification, and runs out its timeout (the alarm thread's signal), short or long.
-// Test helpers: a failed expect is a failed test, with the reason in the message.
-#![allow(clippy::expect_used)]
+#![allow(
+    clippy::expect_used,
+    reason = "test helpers: a failed expect is a failed test, with the reason in the message"
+)]
 
 use iceoryx2::prelude::*;
 use rtflight_laws::schedule::Role;

@@ -112,7 +112,10 @@ pub struct ProcessArgs {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
+    #![allow(
+        clippy::unwrap_used,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::*;
 
     /// What the launcher passes on is what a process parses back: one definition of the

@@ -217,7 +217,11 @@ pub fn registers_status(r: &SafetyRegisters) -> Sample<VehicleStatus> {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used, clippy::panic)]
+    #![allow(
+        clippy::unwrap_used,
+        clippy::panic,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
     use super::*;
     use rtflight_msg::{Checkpoint, Header, MAX_CHECKPOINT_BYTES};
 

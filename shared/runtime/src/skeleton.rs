@@ -447,7 +447,7 @@ mod tests {
         assert_eq!(order, ["first", "second"]);
     }
 
-    #[allow(clippy::panic)] // reason: a test's set-up failed
+    #[allow(clippy::panic, reason = "a test's set-up failed")]
     fn unreachable(why: &str) -> ! {
         panic!("{why}")
     }

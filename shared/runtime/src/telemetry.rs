@@ -26,7 +26,10 @@ pub fn new_histogram() -> Histogram<u64> {
     }
 }
 
-#[allow(clippy::panic)] // reason: only reachable if hdrhistogram rejects constant, valid bounds
+#[allow(
+    clippy::panic,
+    reason = "only reachable if hdrhistogram rejects constant, valid bounds"
+)]
 fn unreachable_histogram() -> Histogram<u64> {
     panic!("hdrhistogram rejected constant bounds")
 }

@@ -1,8 +1,10 @@
 //! The harness's ports on a real node: a step's outputs go out in the one publish order of
 //! the stack whatever order the stage published them in, and an input drops and counts a
 //! sample whose enumeration byte names nothing, keeping its last good value.
-// Test helpers: a failed expect is a failed test, with the reason in the message.
-#![allow(clippy::expect_used)]
+#![allow(
+    clippy::expect_used,
+    reason = "test helpers: a failed expect is a failed test, with the reason in the message"
+)]
 
 use rtflight_laws::estimation::{AngularVelocity, AttitudeEstimate, LocalPosition};
 use rtflight_laws::schedule::{Role, Topic};

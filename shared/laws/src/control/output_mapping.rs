@@ -113,10 +113,10 @@ pub fn motor_to_pwm(u: f32, armed: bool, params: &OutputMappingParams) -> u16 {
 /// The inverse a simulator applies: pulse [µs] → motor command x ∈ [0, 1] (the ESC input,
 /// before any thrust curve), clamped; `pwm_max == pwm_min` gives 0.
 pub fn pwm_to_command(pwm: u16, params: &OutputMappingParams) -> f32 {
-    let (lo, hi) = (f32::from(params.pwm_min), f32::from(params.pwm_max));
-    if hi == lo {
+    if params.pwm_max == params.pwm_min {
         return 0.0;
     }
+    let (lo, hi) = (f32::from(params.pwm_min), f32::from(params.pwm_max));
     let x = (f32::from(pwm) - lo) / (hi - lo);
     x.clamp(0.0, 1.0)
 }

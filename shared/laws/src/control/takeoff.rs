@@ -131,6 +131,10 @@ impl Takeoff {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+    )]
     use super::*;
 
     const S: u64 = 1_000_000_000;

@@ -1,3 +1,8 @@
+#![allow(
+    clippy::float_cmp,
+    reason = "the values compared are exact by construction (a clamp's bound, a zero, a copy, a bit-identical replay); a tolerance would hide a changed result"
+)]
+
 use super::*;
 
 fn assert_quat_near(a: &Quat, b: &Quat, tol: f32) {

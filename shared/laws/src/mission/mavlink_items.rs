@@ -543,6 +543,10 @@ fn raw_from_item(item: &MissionItem, projection: &MapProjection) -> RawItem {
 
 /// Degrees of a yaw [rad] that convert back to exactly the same radians when there are such
 /// degrees (always for a yaw that came from degrees), so download → upload is the identity.
+#[allow(
+    clippy::float_cmp,
+    reason = "the search is for bit-exact round trips: near is not good enough"
+)]
 fn yaw_degrees(yaw: f32) -> f32 {
     if !yaw.is_finite() {
         return yaw;
@@ -565,6 +569,10 @@ fn yaw_degrees(yaw: f32) -> f32 {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "the values compared are exact by construction (a clamp's bound, a zero, a copy, a bit-identical replay); a tolerance would hide a changed result"
+    )]
     use super::*;
 
     const HOME_LAT: f64 = 47.397742;

@@ -4,7 +4,10 @@
 
 pub mod land_detector;
 pub mod mavlink_items;
-#[allow(clippy::module_inception)] // `mission::mission` mirrors PX4's navigator/mission.cpp
+#[allow(
+    clippy::module_inception,
+    reason = "`mission::mission` mirrors PX4's navigator/mission.cpp"
+)]
 pub mod mission;
 pub mod navigator;
 pub mod rtl;

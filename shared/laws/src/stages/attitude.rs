@@ -187,6 +187,10 @@ impl Stage for AttitudeStage {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+    )]
     use super::*;
     use crate::control::attitude_control::AttitudeControlParams;
     use crate::control::rate_control::RateControlParams;

@@ -2,6 +2,10 @@
 //! complete state — the restored copy prints like the original and continues the flight bit
 //! for bit. A field left out of the serialisation would come back at its default and show up
 //! in the printed state or, if it matters, in the trajectory.
+#![allow(
+    clippy::float_cmp,
+    reason = "the values compared are exact by construction (a clamp's bound, a zero, a copy, a bit-identical replay); a tolerance would hide a changed result"
+)]
 
 use std::sync::OnceLock;
 

@@ -27,7 +27,10 @@ const SIGMA_NORM: f32 = 0.001;
 /// Far from the line, the carrot is one scaled unit towards it; within one unit of the target
 /// and with a next waypoint ahead, a feed-forward towards the next leg keeps the speed up
 /// through the waypoint. The result moves at most `dt` (scaled) from `old_setpoint`.
-#[allow(clippy::too_many_arguments)] // reason: the legacy function's own inputs
+#[allow(
+    clippy::too_many_arguments,
+    reason = "v1.6.5's control_auto reads these eight values from its members; a pure law takes them as arguments"
+)]
 pub fn carrot_setpoint(
     position: Vec3,
     previous: Option<Vec3>,
@@ -225,6 +228,10 @@ pub fn yaw_error_acceleration_limit(yaw_error: f32, mis_yaw_err: f32, acc_hor: f
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+    )]
     use super::*;
 
     const P: Vec3 = Vec3::new(0.95, 0.95, 1.0);

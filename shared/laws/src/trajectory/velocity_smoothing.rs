@@ -337,6 +337,10 @@ pub fn time_synchronization(axes: &mut [VelocitySmoothing]) {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+    )]
     use super::*;
 
     /// PX4's `VelocitySmoothing` defaults (jerk 22, acceleration 8, velocity 6).

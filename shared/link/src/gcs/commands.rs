@@ -264,6 +264,10 @@ impl<R: Copy> Dedup<R> {
 
 #[cfg(test)]
 mod tests {
+    #![allow(
+        clippy::float_cmp,
+        reason = "the values compared are exact by construction (a zero, a copy, a decoded literal); a tolerance would hide a changed result"
+    )]
     use super::*;
 
     fn long(command: MavCmd, p: [f32; 7]) -> CommandParams {

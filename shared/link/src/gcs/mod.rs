@@ -2,9 +2,10 @@
 //! telemetry and its rates, the command protocol with retries recognised, and the mission
 //! protocol. `rtflight-gcs` wires it to the links and to the stack's topics.
 
-// The protocol must still answer the legacy messages and frames (MISSION_REQUEST, the
-// non-INT frames, REQUEST_AUTOPILOT_CAPABILITIES) that deployed ground stations send.
-#![allow(deprecated)]
+#![allow(
+    deprecated,
+    reason = "the protocol must still answer the legacy messages and frames (MISSION_REQUEST, the non-INT frames, REQUEST_AUTOPILOT_CAPABILITIES) that deployed ground stations send"
+)]
 
 pub mod commands;
 pub mod mission;

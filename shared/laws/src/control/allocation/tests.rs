@@ -1,6 +1,10 @@
 //! Allocator-level tests: construction errors, status and saturation flags
 //! (`ControlAllocator.cpp`, `MulticopterRateControl.cpp`), and property tests over many
 //! pseudo-random demands. The PX4 unit-test ports live beside each sub-law.
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 use crate::control::allocation::sequential_desaturation as seq;

@@ -1,6 +1,10 @@
 //! Ports of PX4 `src/modules/mc_pos_control/PositionControl/ControlMathTest.cpp`
 //! (`ControlMathTest.*`, every TEST), then rtflight's own checks: NaN/∞ handling, property
 //! tests, and the paper's linearised baseline (Eq. 14) against the geometric conversion.
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 use crate::math::{Euler321, Mat3, dcm_from_quat, dcm_z};

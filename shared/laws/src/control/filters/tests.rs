@@ -1,6 +1,10 @@
 //! Ports of PX4's `AlphaFilterTest.cpp` and the `LowPassFilter2p*Test.cpp` files (one nested
 //! module per gtest suite), then rtflight's own checks: DC gain, −3 dB at the cutoff, steady-state
 //! reset, NaN behaviour and the rate-loop yaw-torque α values of px4-reference.md §4.
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 

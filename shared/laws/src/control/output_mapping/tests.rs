@@ -1,5 +1,9 @@
 //! Output mapping (`FunctionMotors.hpp`, `mixer_module.cpp`): PX4 has no unit test for these,
 //! so the cases below follow px4-reference.md §5.2 and the PX4 sources.
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 

@@ -3,6 +3,10 @@
 //! every TEST/TEST_F, from the revision that takes a `trajectory_setpoint` and reads Euler
 //! angles from `q_d`), then rtflight's own checks: ordering details of §1.4, NaN/∞ in every
 //! input field, saturation invariants over random inputs, and closed-loop convergence.
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 use crate::control::control_math::{thrust_to_attitude, thrust_to_attitude_linearized};

@@ -1,6 +1,10 @@
 //! Port of PX4's `src/lib/rate_control/rate_control_test.cpp` (one case) plus rtflight's own
 //! tests of §4: arithmetic against hand-computed values, anti-windup, NaN and dt edge cases,
 //! and randomised invariants.
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 

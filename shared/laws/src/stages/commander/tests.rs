@@ -1,4 +1,8 @@
 //! One test per row of the flight-mode table, plus the stage's command handling.
+#![allow(
+    clippy::float_cmp,
+    reason = "the values compared are exact by construction (a clamp's bound, a zero, a copy, a bit-identical replay); a tolerance would hide a changed result"
+)]
 
 use super::*;
 use crate::estimation::{GlobalPosition, LocalPosition};

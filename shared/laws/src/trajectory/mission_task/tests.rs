@@ -1,5 +1,9 @@
 //! The mission flight task's own tests (the stage's closed-loop ones are in
 //! `crate::stages::checkpoint_tests` and the integration tests).
+#![allow(
+    clippy::float_cmp,
+    reason = "the values compared are exact by construction (a clamp's bound, a zero, a copy, a bit-identical replay); a tolerance would hide a changed result"
+)]
 
 use super::*;
 

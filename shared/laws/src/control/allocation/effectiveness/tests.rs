@@ -1,6 +1,10 @@
 //! Ports of PX4's `ActuatorEffectivenessRotorsTest.cpp`
 //! (`src/modules/control_allocator/VehicleActuatorEffectiveness/`), then own tests.
 //! `EXPECT_EQ` on matrices/vectors is `matrix::isEqual`: |a − b| ≤ 1e-4 per element (§0.3).
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 use core::f32::consts::{FRAC_PI_2, FRAC_PI_4};

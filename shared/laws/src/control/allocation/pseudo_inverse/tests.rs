@@ -1,6 +1,10 @@
 //! Ports of PX4's `ControlAllocationPseudoInverseTest.cpp`
 //! (`src/lib/control_allocation/control_allocation/`), then own tests: the normalized mix for
 //! quad X, quad + and hexa X against the legacy mixer tables of px4-reference.md §5.3.
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 use crate::control::allocation::effectiveness::{Geometry, RotorGeometry};

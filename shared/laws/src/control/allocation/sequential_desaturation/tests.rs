@@ -2,6 +2,10 @@
 //! (`src/lib/control_allocation/control_allocation/`, the `MC_AIRMODE` 0/1/2 version matching
 //! `02e73e3b`; its 2024 predecessor's cases are in `px4_2024`), then own tests.
 //! `EXPECT_EQ` on vectors is `matrix::isEqual`, |a − b| ≤ 1e-4 per element (§0.3).
+#![allow(
+    clippy::float_cmp,
+    reason = "ports of PX4's EXPECT_EQ, which compares floats exactly, and own cases where the law returns the value exactly (a clamp's bound, a zero, a copy); a tolerance would hide a changed result"
+)]
 
 use super::*;
 use crate::control::allocation::{
