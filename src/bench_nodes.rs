@@ -370,20 +370,11 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<(RingResult, u64, 
     let end = Instant::now() + config.duration;
     let mut sequence = 0u64;
     let warmup = 100;
-    let pace_ns = config.pace.map(|p| p.as_nanos() as u64);
-    let mut deadline = monotonic_ns();
+    let mut cadence = Cadence::new(config.pace);
     let switches_before = thread_context_switches();
     while Instant::now() < end || sequence < warmup + 10 {
         sequence += 1;
-        if let Some(period) = pace_ns {
-            // The next deadline not yet past (a late wake-up skips cycles, as cyclictest).
-            let now = monotonic_ns();
-            deadline += period;
-            while deadline < now {
-                deadline += period;
-            }
-            rtflight_runtime::clock::sleep_until_ns(deadline);
-        }
+        cadence.wait();
         let start = monotonic_ns();
         let header = Header {
             sequence,
@@ -423,6 +414,36 @@ fn run_injector(vehicle: &str, config: &RingConfig) -> Result<(RingResult, u64, 
         sequence,
         switches,
     ))
+}
+
+/// When each lap starts: back to back (at once), or on an absolute deadline every period, as
+/// the plant starts each chain, so that every lap starts from an idle core as the stack's do.
+struct Cadence {
+    period_ns: Option<u64>,
+    deadline_ns: u64,
+}
+
+impl Cadence {
+    fn new(pace: Option<Duration>) -> Self {
+        Self {
+            period_ns: pace.map(|p| p.as_nanos() as u64),
+            deadline_ns: monotonic_ns(),
+        }
+    }
+
+    /// Sleeps until the next deadline not yet past (a late wake-up skips cycles, as
+    /// cyclictest does); returns at once when back to back.
+    fn wait(&mut self) {
+        let Some(period) = self.period_ns else {
+            return;
+        };
+        let now = monotonic_ns();
+        self.deadline_ns += period;
+        while self.deadline_ns < now {
+            self.deadline_ns += period;
+        }
+        rtflight_runtime::clock::sleep_until_ns(self.deadline_ns);
+    }
 }
 
 /// Records a ping-pong round trip that started at `start` (CLOCK_MONOTONIC): the lap, and
@@ -588,6 +609,8 @@ impl Drop for SharedWord {
 
 /// The floor of a wake-up between processes: a futex ping-pong in shared memory with a helper
 /// process (the same wait and wake the kernel does for any blocking IPC, without the IPC).
+/// Back to back, or paced (`config.pace`) so that each ping wakes a helper that sat idle for
+/// a period, as each of the stack's hops does.
 pub fn futex_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
     let path = std::path::PathBuf::from(format!(
         "/dev/shm/rtflight-bench-futex-{}",
@@ -619,8 +642,10 @@ pub fn futex_ping_pong(config: &RingConfig) -> Result<RingResult, String> {
                     let mut one_way = new_histogram();
                     let end = Instant::now() + config.duration;
                     let mut n = 0u32;
+                    let mut cadence = Cadence::new(config.pace);
                     while Instant::now() < end || n < 110 {
                         n += 1;
+                        cadence.wait();
                         let ping = 2 * n - 1;
                         let start = monotonic_ns();
                         shared.set_and_wake(ping);

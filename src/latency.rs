@@ -2,11 +2,12 @@
 //! at the stack's fastest loop (1250 µs, the plant's priority, its core) — or a built-in
 //! equivalent when cyclictest is absent, labelled so; (2) raw iceoryx2 baselines with the
 //! stack's placement: a one-hop event ping-pong and a ring with as many hops as the stack's
-//! IMU → actuator chain (each back to back, and paced at the physics rate so each lap starts
-//! from an idle core as the stack's chain does), plus a UDP loopback hop and the floor (a futex
-//! ping-pong); (3) the stack itself in real-time mode;
-//! (4) with `--load`, all of it again under stress-ng CPU and memory load. Prints each figure
-//! and the ratios that matter.
+//! IMU → actuator chain, plus the floor (a futex ping-pong), each back to back and paced at
+//! the physics rate so each lap starts from an idle core as the stack's chain does, and a UDP
+//! loopback hop; (3) the stack itself in real-time mode; (4) with `--load`, all of it again
+//! under stress-ng CPU and memory load. Prints each figure and the ratios that matter, each
+//! against a baseline under the same pacing: the stack's hops and chain (paced by the plant)
+//! against the paced baselines, back-to-back figures against back-to-back ones.
 
 use crate::bench_nodes::{self, RingConfig};
 use clap::Args;
@@ -115,6 +116,11 @@ fn round(
     let udp = bench_nodes::udp_ping_pong(&ring(2))?;
     progress.phase(&format!("{label}futex floor"));
     let futex = bench_nodes::futex_ping_pong(&ring(2))?;
+    progress.phase(&format!("{label}futex floor, paced at the physics rate"));
+    let futex_paced = bench_nodes::futex_ping_pong(&RingConfig {
+        pace: Some(period),
+        ..ring(2)
+    })?;
     progress.phase(&format!("{label}the stack, real time"));
     let stack = fly(&FlyOptions {
         stack: StackArgs {
@@ -139,16 +145,20 @@ fn round(
     let lap_p = Percentiles::of(&lap.lap);
     let paced_p = Percentiles::of(&paced.lap);
     let floor_p50 = Percentiles::of(&futex.one_way).p50;
+    let paced_floor_p50 = Percentiles::of(&futex_paced.one_way).p50;
+    // Every ratio compares like with like: the stack (paced by the plant's deadline) with the
+    // paced baselines and cyclictest (paced at the same interval), back-to-back figures with
+    // back-to-back ones.
     let ratios = serde_json::json!({
         "stack_plant_jitter_p99_over_cyclictest_p99": num(&plant_jitter, "p99_us") / cyclic_p.p99,
-        "stack_e2e_p99_over_iceoryx2_ring_p99": num(&e2e, "p99_us") / lap_p.p99,
         "stack_e2e_p99_over_paced_ring_p99": num(&e2e, "p99_us") / paced_p.p99,
         "stack_e2e_p50_over_paced_ring_p50": num(&e2e, "p50_us") / paced_p.p50,
-        "framework_overhead_per_hop_p50_us": num(&stack_hop, "p50_us") - ping_one_way.p50,
         "framework_overhead_per_hop_over_paced_hop_p50_us": num(&stack_hop, "p50_us") - paced_one_way.p50,
-        "udp_over_iceoryx2_one_way_p50": Percentiles::of(&udp.one_way).p50 / ping_one_way.p50,
+        "stack_hop_over_paced_futex_floor_p50": num(&stack_hop, "p50_us") / paced_floor_p50,
+        "iceoryx2_paced_hop_over_paced_futex_floor_p50": paced_one_way.p50 / paced_floor_p50,
         "iceoryx2_hop_over_futex_floor_p50": ping_one_way.p50 / floor_p50,
-        "stack_hop_over_futex_floor_p50": num(&stack_hop, "p50_us") / floor_p50,
+        "udp_over_iceoryx2_one_way_p50": Percentiles::of(&udp.one_way).p50 / ping_one_way.p50,
+        "paced_futex_floor_over_back_to_back_p50": paced_floor_p50 / floor_p50,
     });
     Ok(serde_json::json!({
         "cyclictest": { "tool": tool, "interval_us": interval_us, "priority": plant.priority, "latency": p_json(&cyclic) },
@@ -158,6 +168,7 @@ fn round(
         "iceoryx2_ring_paced": { "hops": CHAIN_HOPS, "period_us": interval_us, "lap": p_json(&paced.lap), "laps": paced.lap.len() },
         "udp_loopback": { "one_way": p_json(&udp.one_way), "round_trips": udp.one_way.len() },
         "futex_floor": { "one_way": p_json(&futex.one_way), "round_trips": futex.one_way.len() },
+        "futex_floor_paced": { "period_us": interval_us, "one_way": p_json(&futex_paced.one_way), "round_trips": futex_paced.one_way.len() },
         "stack": {
             "completed_flight": stack.summary.completed, "sim_time_s": stack.summary.sim_time_s,
             "plant_timer_jitter": plant_jitter, "attitude_period_jitter": metric("attitude", "jitter.late"),
@@ -172,7 +183,7 @@ fn round(
 /// Runs the benchmark.
 pub fn run(args: &LatencyArgs) -> Result<ExitCode, String> {
     let (config, _) = crate::sim::load(args.config.as_deref(), None)?;
-    let phases = if args.load { 16 } else { 8 };
+    let phases = if args.load { 18 } else { 9 };
     let progress = Progress::new(phases, args.json);
     let idle = round(args, &config, &progress, "")?;
     let loaded = if args.load {
@@ -263,6 +274,10 @@ fn print_round(title: &str, r: &serde_json::Value) {
         &r["futex_floor"]["one_way"],
     );
     row(
+        "futex wake-up, one way, paced (the floor)",
+        &r["futex_floor_paced"]["one_way"],
+    );
+    row(
         "stack: plant timer lateness (800 Hz)",
         &r["stack"]["plant_timer_jitter"],
     );
@@ -280,26 +295,31 @@ fn print_round(title: &str, r: &serde_json::Value) {
     );
     let q = &r["ratios"];
     let ratio = |key: &str| q[key].as_f64().unwrap_or(f64::NAN);
+    println!("ratios, each against a baseline under the same pacing:");
     println!(
-        "ratios: stack jitter p99 / cyclictest p99 = {:.2}; stack e2e p99 / raw {CHAIN_HOPS}-hop ring p99 = {:.2}; framework overhead per hop (p50) = {:.1} µs; UDP / iceoryx2 hop p50 = {:.2}",
+        "  stack timer jitter p99 / cyclictest p99 (both every {} µs) = {:.2}",
+        r["cyclictest"]["interval_us"],
         ratio("stack_plant_jitter_p99_over_cyclictest_p99"),
-        ratio("stack_e2e_p99_over_iceoryx2_ring_p99"),
-        ratio("framework_overhead_per_hop_p50_us"),
-        ratio("udp_over_iceoryx2_one_way_p50"),
     );
     println!(
-        "against the event hop paced at the physics rate (from an idle core, as the stack's hops): framework overhead per hop (p50) = {:.1} µs",
+        "  paced at the physics rate (each lap from an idle core, as the stack's chain): stack e2e / {CHAIN_HOPS}-hop ring p99 = {:.2}, p50 = {:.2}; stack hop − event hop (p50) = {:.1} µs",
+        ratio("stack_e2e_p99_over_paced_ring_p99"),
+        ratio("stack_e2e_p50_over_paced_ring_p50"),
         ratio("framework_overhead_per_hop_over_paced_hop_p50_us"),
     );
     println!(
-        "against the ring paced at the physics rate (each lap from an idle core, as the stack's chain): stack e2e p99 / paced ring p99 = {:.2}, p50 / p50 = {:.2}",
-        ratio("stack_e2e_p99_over_paced_ring_p99"),
-        ratio("stack_e2e_p50_over_paced_ring_p50"),
+        "  over the paced futex floor (p50): stack hop estimator → attitude {:.2}×, iceoryx2 event hop {:.2}×",
+        ratio("stack_hop_over_paced_futex_floor_p50"),
+        ratio("iceoryx2_paced_hop_over_paced_futex_floor_p50"),
     );
     println!(
-        "over the futex floor (p50): iceoryx2 event hop {:.2}×, stack hop estimator → attitude {:.2}×",
+        "  back to back: iceoryx2 event hop / futex floor (p50) = {:.2}×; UDP / iceoryx2 hop (p50) = {:.2}×",
         ratio("iceoryx2_hop_over_futex_floor_p50"),
-        ratio("stack_hop_over_futex_floor_p50"),
+        ratio("udp_over_iceoryx2_one_way_p50"),
+    );
+    println!(
+        "  what an idle period costs a wake-up on this machine: paced / back-to-back futex floor (p50) = {:.2}×",
+        ratio("paced_futex_floor_over_back_to_back_p50"),
     );
 }
 

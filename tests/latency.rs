@@ -215,6 +215,7 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
         ("iceoryx2_ring_paced", "lap"),
         ("udp_loopback", "one_way"),
         ("futex_floor", "one_way"),
+        ("futex_floor_paced", "one_way"),
         ("stack", "plant_timer_jitter"),
         ("stack", "end_to_end"),
     ] {
@@ -243,16 +244,38 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
         trips > 500 && trips <= 1600 + 10,
         "{trips} paced round trips in 2 s"
     );
-    for ratio in [
+    // And so does the paced futex floor, the baseline of the stack's (paced) hop.
+    let floor = &r["futex_floor_paced"];
+    assert_eq!(floor["period_us"], 1250);
+    let trips = floor["round_trips"].as_u64().unwrap();
+    assert!(
+        trips > 500 && trips <= 1600 + 10,
+        "{trips} paced futex round trips in 2 s"
+    );
+    // Every ratio is like for like: the stack against paced baselines, back to back against
+    // back to back; none of the stack against a back-to-back baseline is left.
+    let expected = [
         "stack_plant_jitter_p99_over_cyclictest_p99",
-        "stack_e2e_p99_over_iceoryx2_ring_p99",
         "stack_e2e_p99_over_paced_ring_p99",
         "stack_e2e_p50_over_paced_ring_p50",
-        "framework_overhead_per_hop_p50_us",
         "framework_overhead_per_hop_over_paced_hop_p50_us",
+        "stack_hop_over_paced_futex_floor_p50",
+        "iceoryx2_paced_hop_over_paced_futex_floor_p50",
         "iceoryx2_hop_over_futex_floor_p50",
-        "stack_hop_over_futex_floor_p50",
-    ] {
+        "udp_over_iceoryx2_one_way_p50",
+        "paced_futex_floor_over_back_to_back_p50",
+    ];
+    let mut names: Vec<&str> = r["ratios"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    names.sort_unstable();
+    let mut want = expected.to_vec();
+    want.sort_unstable();
+    assert_eq!(names, want);
+    for ratio in expected {
         assert!(
             r["ratios"][ratio].as_f64().is_some_and(f64::is_finite),
             "{ratio}: {}",
