@@ -25,7 +25,7 @@ pub use services::*;
 pub use status::*;
 pub use supervision::*;
 pub use variant::Ipc;
-pub use wake::{ALARM_PRIORITY, AlarmScheduling, Wake};
+pub use wake::{ALARM_PRIORITY, AlarmScheduling, SchedulingError, Wake};
 
 use iceoryx2::prelude::ZeroCopySend;
 pub use rtflight_laws::named::{Named, UnknownByte};

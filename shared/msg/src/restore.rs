@@ -4,8 +4,10 @@
 //! (faults.md §2; ArduPilot keeps the same in backup registers). Read once at start-up.
 
 use super::{Checkpoint, MAX_CHECKPOINT_BYTES};
+use crate::UnknownByte;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::FlightMode;
+use std::fmt;
 
 const MAGIC: &[u8; 8] = b"RTFLRST1";
 
@@ -22,6 +24,50 @@ pub struct SafetyRegisters {
     pub mission_current: u16,
     /// Mission items completed.
     pub mission_reached: u16,
+}
+
+/// Why bytes are not a restore envelope.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum EnvelopeError {
+    /// The first eight bytes are not the envelope's magic.
+    BadMagic,
+    /// The bytes end before the envelope does.
+    Truncated {
+        /// Bytes received.
+        len: usize,
+        /// Bytes the next field needs.
+        needed: usize,
+        /// Where it starts.
+        at: usize,
+    },
+    /// A role or flight-mode byte that names no value.
+    Unknown(UnknownByte),
+    /// A checkpoint longer than any stage's.
+    CheckpointTooLarge(u32),
+    /// Bytes after the envelope.
+    Trailing(usize),
+}
+
+impl fmt::Display for EnvelopeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::BadMagic => f.write_str("not a restore envelope (bad magic)"),
+            Self::Truncated { len, needed, at } => {
+                write!(f, "truncated: {len} bytes, needed {needed} at offset {at}")
+            }
+            Self::Unknown(e) => e.fmt(f),
+            Self::CheckpointTooLarge(len) => write!(f, "checkpoint of {len} bytes is too large"),
+            Self::Trailing(n) => write!(f, "{n} trailing bytes after the envelope"),
+        }
+    }
+}
+
+impl std::error::Error for EnvelopeError {}
+
+impl From<UnknownByte> for EnvelopeError {
+    fn from(e: UnknownByte) -> Self {
+        Self::Unknown(e)
+    }
 }
 
 /// The restore envelope.
@@ -60,13 +106,12 @@ impl RestoreEnvelope {
     }
 
     /// Parses what [`encode`](Self::encode) wrote.
-    pub fn decode(bytes: &[u8]) -> Result<Self, String> {
+    pub fn decode(bytes: &[u8]) -> Result<Self, EnvelopeError> {
         let mut r = Reader { bytes, at: 0 };
         if r.take(8)? != MAGIC {
-            return Err("not a restore envelope (bad magic)".to_owned());
+            return Err(EnvelopeError::BadMagic);
         }
-        let role = r.u8()?;
-        let role = Role::try_from(role).map_err(|e| e.to_string())?;
+        let role = Role::try_from(r.u8()?)?;
         let flags = r.u8()?;
         let checkpoint = if flags & 1 != 0 {
             let params_hash = r.u64()?;
@@ -74,7 +119,7 @@ impl RestoreEnvelope {
             let time_ns = r.u64()?;
             let len = r.u32()?;
             if len as usize > MAX_CHECKPOINT_BYTES {
-                return Err(format!("checkpoint of {len} bytes is too large"));
+                return Err(EnvelopeError::CheckpointTooLarge(len));
             }
             let data = r.take(len as usize)?;
             let mut c = Box::new(Checkpoint {
@@ -97,7 +142,7 @@ impl RestoreEnvelope {
         let registers = if flags & 2 != 0 {
             Some(SafetyRegisters {
                 armed: r.u8()? != 0,
-                mode: FlightMode::try_from(r.u8()?).map_err(|e| e.to_string())?,
+                mode: FlightMode::try_from(r.u8()?)?,
                 failsafe: r.u8()? != 0,
                 mission_current: r.u16()?,
                 mission_reached: r.u16()?,
@@ -106,10 +151,7 @@ impl RestoreEnvelope {
             None
         };
         if r.at != bytes.len() {
-            return Err(format!(
-                "{} trailing bytes after the envelope",
-                bytes.len() - r.at
-            ));
+            return Err(EnvelopeError::Trailing(bytes.len() - r.at));
         }
         Ok(Self {
             role,
@@ -125,32 +167,31 @@ struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], EnvelopeError> {
         let end = self.at.checked_add(n).filter(|e| *e <= self.bytes.len());
         let Some(end) = end else {
-            return Err(format!(
-                "truncated: {} bytes, needed {} at offset {}",
-                self.bytes.len(),
-                n,
-                self.at
-            ));
+            return Err(EnvelopeError::Truncated {
+                len: self.bytes.len(),
+                needed: n,
+                at: self.at,
+            });
         };
         let s = &self.bytes[self.at..end];
         self.at = end;
         Ok(s)
     }
-    fn u8(&mut self) -> Result<u8, String> {
+    fn u8(&mut self) -> Result<u8, EnvelopeError> {
         Ok(self.take(1)?[0])
     }
-    fn u16(&mut self) -> Result<u16, String> {
+    fn u16(&mut self) -> Result<u16, EnvelopeError> {
         let b = self.take(2)?;
         Ok(u16::from_le_bytes([b[0], b[1]]))
     }
-    fn u32(&mut self) -> Result<u32, String> {
+    fn u32(&mut self) -> Result<u32, EnvelopeError> {
         let b = self.take(4)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
-    fn u64(&mut self) -> Result<u64, String> {
+    fn u64(&mut self) -> Result<u64, EnvelopeError> {
         let b = self.take(8)?;
         let mut a = [0u8; 8];
         a.copy_from_slice(b);
@@ -195,10 +236,17 @@ mod tests {
         let bytes = e.encode();
         assert_eq!(RestoreEnvelope::decode(&bytes).unwrap(), e);
         let err = RestoreEnvelope::decode(&bytes[..bytes.len() - 1]).unwrap_err();
-        assert!(err.contains("truncated"), "{err}");
+        assert!(matches!(err, EnvelopeError::Truncated { .. }), "{err:?}");
+        assert!(err.to_string().contains("truncated"), "{err}");
         let mut bad = bytes.clone();
         bad[0] = b'X';
-        assert!(RestoreEnvelope::decode(&bad).unwrap_err().contains("magic"));
+        assert_eq!(RestoreEnvelope::decode(&bad), Err(EnvelopeError::BadMagic));
+        let mut long = bytes.clone();
+        long.push(0);
+        assert_eq!(
+            RestoreEnvelope::decode(&long),
+            Err(EnvelopeError::Trailing(1))
+        );
         let empty = RestoreEnvelope {
             role: Role::Attitude,
             checkpoint: None,
@@ -227,13 +275,13 @@ mod tests {
         let mut bad = bytes.clone();
         bad[8] = 42;
         assert_eq!(
-            RestoreEnvelope::decode(&bad).unwrap_err(),
+            RestoreEnvelope::decode(&bad).unwrap_err().to_string(),
             "42 is not a role on the wire"
         );
         let mut bad = bytes;
         bad[11] = 42;
         assert_eq!(
-            RestoreEnvelope::decode(&bad).unwrap_err(),
+            RestoreEnvelope::decode(&bad).unwrap_err().to_string(),
             "42 is not a flight mode on the wire"
         );
     }

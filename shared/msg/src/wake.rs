@@ -70,6 +70,27 @@ fn install_alarm_handler() -> Result<(), IpcError> {
         })
 }
 
+/// Why the alarm thread could not take the loop's scheduling.
+#[derive(Debug)]
+pub struct SchedulingError {
+    /// The call that failed.
+    pub call: &'static str,
+    /// What the kernel said.
+    pub source: std::io::Error,
+}
+
+impl core::fmt::Display for SchedulingError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{}: {}", self.call, self.source)
+    }
+}
+
+impl std::error::Error for SchedulingError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.source)
+    }
+}
+
 /// What the waiting thread and its alarm thread share.
 struct AlarmState {
     /// CLOCK_MONOTONIC deadline of the armed wait [ns]; 0: none armed.
@@ -245,7 +266,7 @@ impl Wake {
     /// It keeps every core the process may use, not only its loop's: with the loop's core
     /// taken by higher-priority work the alarm would be held back too, and the starved loop,
     /// blocked in its wait without a heartbeat, would look hung to the supervisor.
-    pub fn follow_caller_scheduling(&self) -> Result<(), String> {
+    pub fn follow_caller_scheduling(&self) -> Result<(), SchedulingError> {
         let Some(alarm) = self.alarm.pthread() else {
             return Ok(());
         };
@@ -256,19 +277,19 @@ impl Wake {
             let mut param: libc::sched_param = core::mem::zeroed();
             let rc = libc::pthread_getschedparam(libc::pthread_self(), &mut policy, &mut param);
             if rc != 0 {
-                return Err(format!(
-                    "pthread_getschedparam: {}",
-                    std::io::Error::from_raw_os_error(rc)
-                ));
+                return Err(SchedulingError {
+                    call: "pthread_getschedparam",
+                    source: std::io::Error::from_raw_os_error(rc),
+                });
             }
             if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
                 param.sched_priority = ALARM_PRIORITY;
                 let rc = libc::pthread_setschedparam(alarm, libc::SCHED_FIFO, &param);
                 if rc != 0 {
-                    return Err(format!(
-                        "pthread_setschedparam: {}",
-                        std::io::Error::from_raw_os_error(rc)
-                    ));
+                    return Err(SchedulingError {
+                        call: "pthread_setschedparam",
+                        source: std::io::Error::from_raw_os_error(rc),
+                    });
                 }
             }
         }

@@ -49,7 +49,7 @@ pub enum RestoreError {
     /// Standard input could not be read.
     Read(std::io::Error),
     /// The bytes are not a restore envelope (the decoder's reason).
-    Malformed(String),
+    Malformed(rtflight_msg::EnvelopeError),
     /// The envelope is another role's.
     WrongRole {
         /// The role the envelope is for.
