@@ -343,15 +343,7 @@ pub fn iceoryx_ring(config: &RingConfig) -> Result<RingResult, String> {
 /// Removes iceoryx2's one persistent file of this benchmark's private (per-pid) domain, once
 /// every node of it is gone, so repeated benchmarks leave nothing in /dev/shm.
 fn remove_domain_file(vehicle: &str) {
-    let prefix = msg::shm_prefix(vehicle);
-    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-        for e in dir.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with(&prefix) && name.ends_with("global_mgmt") {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
+    msg::remove_shm_files(vehicle, msg::ShmFiles::Management);
 }
 
 /// The ring's node 0: injects the token and times its laps; returns the laps' figures, the

@@ -149,15 +149,7 @@ pub fn unique_config(tag: &str, replace: &[(&str, &str)]) -> (String, std::path:
 
 /// Files of `vehicle`'s stack in /dev/shm other than iceoryx2's one persistent management file.
 pub fn leftover_shm(vehicle: &str) -> Vec<String> {
-    let prefix = rtflight_msg::shm_prefix(vehicle);
-    std::fs::read_dir("/dev/shm")
-        .map(|d| {
-            d.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| n.starts_with(&prefix) && !n.ends_with("global_mgmt"))
-                .collect()
-        })
-        .unwrap_or_default()
+    rtflight_msg::shm_files(vehicle, rtflight_msg::ShmFiles::Resources)
 }
 
 /// Pids of live processes whose command line contains `needle`.
@@ -440,16 +432,7 @@ impl Drop for Stack {
         if let Ok(node) = rtflight_msg::create_node(&self.vehicle, "rtflight-test-cleanup") {
             node.try_cleanup_dead_nodes();
         }
-        let prefix = rtflight_msg::shm_prefix(&self.vehicle);
-        if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-            for e in dir.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix)
-                    && e.file_name().to_string_lossy().ends_with("global_mgmt")
-                {
-                    let _ = std::fs::remove_file(e.path());
-                }
-            }
-        }
+        remove_management_file(&self.vehicle);
         if let Some(dir) = self.config.parent() {
             let _ = std::fs::remove_dir_all(dir);
         }
@@ -458,15 +441,7 @@ impl Drop for Stack {
 
 /// Removes iceoryx2's persistent management file of a test's (unique, finished) vehicle.
 pub fn remove_management_file(vehicle: &str) {
-    let prefix = rtflight_msg::shm_prefix(vehicle);
-    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-        for e in dir.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with(&prefix) && name.ends_with("global_mgmt") {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
-    }
+    rtflight_msg::remove_shm_files(vehicle, rtflight_msg::ShmFiles::Management);
 }
 
 /// Waits (up to 5 s, for the kernel to finish tearing exited processes down) until `stack`

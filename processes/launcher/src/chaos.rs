@@ -451,15 +451,11 @@ fn leaks(vehicle: &str, instances: &[i32]) -> Vec<String> {
             out.push(format!("process {pid} is still running"));
         }
     }
-    let prefix = msg::shm_prefix(vehicle);
-    if let Ok(dir) = std::fs::read_dir("/dev/shm") {
-        for e in dir.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.starts_with(&prefix) && !name.ends_with("global_mgmt") {
-                out.push(format!("/dev/shm/{name}"));
-            }
-        }
-    }
+    out.extend(
+        msg::shm_files(vehicle, msg::ShmFiles::Resources)
+            .into_iter()
+            .map(|name| format!("/dev/shm/{name}")),
+    );
     out
 }
 

@@ -294,6 +294,46 @@ pub fn shm_prefix(vehicle: &str) -> String {
     format!("iox2_rtf_{vehicle}_")
 }
 
+/// A vehicle's files in `/dev/shm`, by kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShmFiles {
+    /// Every file of the vehicle's domain.
+    All,
+    /// Only iceoryx2's one persistent management file (it outlives every node by design).
+    Management,
+    /// Every file but the management one: what a finished stack must not leave behind.
+    Resources,
+}
+
+/// The names of `vehicle`'s files in `/dev/shm` of kind `which` (none when `/dev/shm` cannot
+/// be read).
+pub fn shm_files(vehicle: &str, which: ShmFiles) -> Vec<String> {
+    let prefix = shm_prefix(vehicle);
+    let Ok(dir) = std::fs::read_dir("/dev/shm") else {
+        return Vec::new();
+    };
+    dir.flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|name| name.starts_with(&prefix))
+        .filter(|name| {
+            let management = name.ends_with("global_mgmt");
+            match which {
+                ShmFiles::All => true,
+                ShmFiles::Management => management,
+                ShmFiles::Resources => !management,
+            }
+        })
+        .collect()
+}
+
+/// Removes `vehicle`'s files in `/dev/shm` of kind `which` (a test's or a benchmark's unique
+/// vehicle, once every node of it is gone).
+pub fn remove_shm_files(vehicle: &str, which: ShmFiles) {
+    for name in shm_files(vehicle, which) {
+        let _ = std::fs::remove_file(std::path::Path::new("/dev/shm").join(name));
+    }
+}
+
 /// Where iceoryx2 keeps its metadata (service and node descriptions) when `/dev/shm` is there:
 /// on tmpfs. iceoryx2's default, the system temp directory, is a disk here, and it fsyncs
 /// every file it writes there — about 40 fsyncs per process start, some 40 ms of a restart
@@ -424,7 +464,7 @@ pub fn send_bytes(publisher: &BytesPub, bytes: &[u8]) -> Result<usize, iceoryx2:
 
 #[cfg(test)]
 mod tests {
-    use super::{DATA_SUBSCRIBERS, MAX_SUBSCRIBERS, Shape};
+    use super::{DATA_SUBSCRIBERS, MAX_SUBSCRIBERS, Shape, ShmFiles, remove_shm_files, shm_files};
     use crate::{Imu, MotorCommands, Progress, VehicleStatus, Wire};
     use rtflight_laws::schedule::{Role, Topic};
 
@@ -465,5 +505,36 @@ mod tests {
         // The plant's barrier and the logger's gate read progress; nobody else.
         assert_eq!(Progress::SHAPE, Shape::PROGRESS);
         const { assert!(Progress::SHAPE.max_subscribers >= 2) };
+    }
+
+    #[test]
+    fn a_vehicles_shm_files_are_told_apart_by_kind_and_removed_by_kind() {
+        let vehicle = format!("tshmfiles{}", std::process::id());
+        let other = format!("{vehicle}x");
+        let dir = std::path::Path::new("/dev/shm");
+        let names = [
+            format!("iox2_rtf_{vehicle}_global_mgmt"),
+            format!("iox2_rtf_{vehicle}_abc.service"),
+            format!("iox2_rtf_{other}_abc.service"),
+        ];
+        for n in &names {
+            std::fs::write(dir.join(n), b"").unwrap_or_else(|e| panic!("{n}: {e}"));
+        }
+        assert_eq!(
+            shm_files(&vehicle, ShmFiles::Management),
+            [names[0].clone()]
+        );
+        assert_eq!(shm_files(&vehicle, ShmFiles::Resources), [names[1].clone()]);
+        assert_eq!(
+            shm_files(&vehicle, ShmFiles::All).len(),
+            2,
+            "not the other vehicle's"
+        );
+        remove_shm_files(&vehicle, ShmFiles::Resources);
+        assert_eq!(shm_files(&vehicle, ShmFiles::All), [names[0].clone()]);
+        remove_shm_files(&vehicle, ShmFiles::All);
+        assert!(shm_files(&vehicle, ShmFiles::All).is_empty());
+        assert_eq!(shm_files(&other, ShmFiles::All), [names[2].clone()]);
+        remove_shm_files(&other, ShmFiles::All);
     }
 }

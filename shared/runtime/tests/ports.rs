@@ -19,16 +19,7 @@ struct Files(String);
 
 impl Drop for Files {
     fn drop(&mut self) {
-        let prefix = msg::shm_prefix(&self.0);
-        for e in std::fs::read_dir("/dev/shm")
-            .into_iter()
-            .flatten()
-            .flatten()
-        {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
-                let _ = std::fs::remove_file(e.path());
-            }
-        }
+        msg::remove_shm_files(&self.0, msg::ShmFiles::All);
     }
 }
 
