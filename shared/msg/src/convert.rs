@@ -649,8 +649,8 @@ wire! {
 /// Every topic the flight logger takes, named once: the in-process reference's `TopicStore`
 /// field it fills, and its payload. `$callback!` is called with the list — the logger's
 /// receive queues and its samples waiting to be logged are both made from it — so a topic
-/// added here is received and logged with no other code, and a scheduled topic left out fails
-/// `every_scheduled_topic_is_logged`.
+/// added here is received and logged with no other code, and a scheduled topic left out does
+/// not compile (the assertion below it).
 #[macro_export]
 macro_rules! with_logged_topics {
     ($callback:ident) => {
@@ -675,6 +675,41 @@ macro_rules! with_logged_topics {
         }
     };
 }
+
+/// The payloads' topics, in the order of [`with_logged_topics!`].
+macro_rules! logged_topic_list {
+    ($($field:ident: $wire:ty),* $(,)?) => {
+        [$(<$wire as $crate::Wire>::TOPIC),*]
+    };
+}
+
+/// Whether `logged` holds `topic`.
+const fn holds(logged: &[Option<Topic>], topic: Topic) -> bool {
+    let mut i = 0;
+    while i < logged.len() {
+        if let Some(t) = logged[i]
+            && t as u8 == topic as u8
+        {
+            return true;
+        }
+        i += 1;
+    }
+    false
+}
+
+// Forgetting the logger for a new topic fails to compile, here, instead of silently not
+// logging it.
+const _: () = {
+    let logged = with_logged_topics!(logged_topic_list);
+    let mut i = 0;
+    while i < Topic::COUNT {
+        assert!(
+            holds(&logged, Topic::ALL[i]),
+            "a scheduled topic is missing from with_logged_topics!: the flight logger would not receive it"
+        );
+        i += 1;
+    }
+};
 
 #[cfg(test)]
 mod logged_topics_tests {
