@@ -12,7 +12,21 @@ mod common;
 
 use common::*;
 use rtflight_runtime::InputPort;
+use std::sync::{Mutex, MutexGuard};
 use std::time::Duration;
+
+/// The benchmarks run SCHED_FIFO loops that take both cores (a back-to-back ring at the
+/// chain's priority, cyclictest at the plant's); a real-time flight beside them is starved
+/// for hundreds of milliseconds and measures the benchmark, not itself. Tests that run
+/// either hold this lock, so they take turns.
+static CORES: Mutex<()> = Mutex::new(());
+
+fn exclusive_cores() -> MutexGuard<'static, ()> {
+    // A test that failed while holding the lock leaves it poisoned; the cores are free again.
+    CORES
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 
 #[test]
 fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
@@ -78,6 +92,7 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
 fn the_report_files_are_valid_and_the_interval_logs_add_up_to_the_summary() {
     use hdrhistogram::serialization::Deserializer;
     use hdrhistogram::serialization::interval_log::{IntervalLogIterator, LogEntry};
+    let _cores = exclusive_cores();
     let (vehicle, config) = unique_config("report", &[]);
     let dir = config.parent().unwrap().join("report");
     let mut stack = Stack::fly(
@@ -182,6 +197,7 @@ fn base64_decode(s: &str) -> Vec<u8> {
 /// the default one is left behind) and returns its JSON; fails the test if it fails.
 fn bench_json(tag: &str, args: &[&str]) -> serde_json::Value {
     require_stack_binaries();
+    let _cores = exclusive_cores();
     let (vehicle, config) = unique_config(tag, &[]);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
         .arg("bench")
@@ -298,6 +314,7 @@ fn bench_latency_runs_end_to_end_and_prints_every_field() {
 
 #[test]
 fn top_against_a_running_stack_prints_every_process() {
+    let _cores = exclusive_cores();
     let (vehicle, config) = unique_config("top", &[]);
     let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--duration", "15"]);
     stack.wait_until_flying(Duration::from_secs(30));
