@@ -777,7 +777,7 @@ fn an_ardupilot_like_board_is_checked_then_driven_by_rc_override_and_read_back()
 }
 
 #[test]
-fn unsafe_board_parameters_refuse_the_outputs_and_name_each_bad_value() {
+fn unsafe_board_parameters_refuse_the_outputs_name_each_bad_value_and_refuse_to_arm() {
     let _heavy = heavy();
     let port = free_udp_port();
     let (vehicle, config) = board_config("rcunsafe", port);
@@ -790,28 +790,75 @@ fn unsafe_board_parameters_refuse_the_outputs_and_name_each_bad_value() {
             "--param",
             "RC_OVERRIDE_TIME=3",
             "--param",
-            "SYSID_MYGCS=255",
+            "SYSID_MYGCS=1",
         ],
     );
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--json", "--realtime", "--duration", "20"],
+    );
+    let out = stack.wait(Duration::from_secs(60));
+    // The board will never be driven: the stack refuses to arm, ends the run at once (not
+    // at --duration) and exits non-zero, naming why.
+    assert_eq!(out.code, Some(1), "{}\n{}", out.stdout, out.stderr);
+    for why in [
+        "refusing to drive the board's outputs",
+        "SERVO3_FUNCTION = 33: not RCIN3 passthrough",
+        "RC_OVERRIDE_TIME = 3 s",
+        "SYSID_MYGCS = 1: not our system id 255",
+        "rtflight-actuator arming check: outputs-refused",
+    ] {
+        assert!(out.stderr.contains(why), "{why:?} missing:\n{}", out.stderr);
+    }
+    let v = json(&out);
+    assert_eq!(
+        v["arming_refused"],
+        serde_json::json!({
+            "role": "actuator",
+            "check": "outputs-refused",
+            "reason": "the output board refused to be driven",
+        }),
+        "{v}"
+    );
+    assert!(
+        v["failure"].as_str().is_some_and(
+            |f| f.starts_with("arming refused: rtflight-actuator reports outputs-refused")
+        ),
+        "{v}"
+    );
+    assert_eq!(v["duration_reached"], false, "{v}");
+    assert_eq!(v["waypoints_reached"], 0, "the mirror flew: {v}");
+    let v = peer.verdict(Duration::from_secs(30));
+    // Not one override went to the board, armed or not.
+    assert_eq!(v["overrides"], 0, "{v}");
+    assert_eq!(v["overrides_ignored"], 0, "{v}");
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn with_no_board_on_the_output_link_the_vehicle_never_arms_and_the_run_fails_naming_it() {
+    let _heavy = heavy();
+    // Nobody listens on this port: the board check is never answered.
+    let (vehicle, config) = board_config("rcnoboard", free_udp_port());
     let mut stack = Stack::fly(
         &vehicle,
         &config,
         &["--json", "--realtime", "--duration", "8"],
     );
     let out = stack.wait(Duration::from_secs(60));
-    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
-    for why in [
-        "refusing to drive the board's outputs",
-        "SERVO3_FUNCTION = 33: not RCIN3 passthrough",
-        "RC_OVERRIDE_TIME = 3 s",
-        "SYSID_MYGCS = 255: not our system id 1",
-    ] {
-        assert!(out.stderr.contains(why), "{why:?} missing:\n{}", out.stderr);
-    }
-    let v = peer.verdict(Duration::from_secs(30));
-    // Not one override went to the board, armed or not.
-    assert_eq!(v["overrides"], 0, "{v}");
-    assert_eq!(v["overrides_ignored"], 0, "{v}");
+    assert_eq!(out.code, Some(1), "{}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_eq!(v["arming_refused"]["check"], "outputs-not-connected", "{v}");
+    assert_eq!(v["arming_refused"]["role"], "actuator", "{v}");
+    assert_eq!(v["duration_reached"], true, "{v}");
+    assert_eq!(v["waypoints_reached"], 0, "{v}");
+    assert!(
+        out.stderr
+            .contains("rtflight-actuator arming check: outputs-not-connected"),
+        "{}",
+        out.stderr
+    );
     assert_nothing_left(&stack);
 }
 

@@ -12,7 +12,7 @@
 
 use rtflight_config::{OutputLink, OutputProtocol};
 use rtflight_laws::control::output_mapping::OutputMappingParams;
-use rtflight_laws::stages::ActuatorOutputs;
+use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck};
 use rtflight_link::board::{BoardCheck, Verdict, servo_raw};
 use rtflight_link::mavlink::dialects::common::MavType;
 use rtflight_link::{Link, LinkOptions, LinkStats, MavMessage, hil, messages};
@@ -159,6 +159,25 @@ impl MavlinkOutputs {
             rc.last_sent = None;
         }
         self.send(&disarmed, wall_ns, wall_ns);
+    }
+
+    /// The backend's arming check: nothing may arm while the link is down, while the board
+    /// has not answered the rc-override checks, or once it failed them (the reason was
+    /// printed when it did).
+    pub fn arming_check(&self) -> ArmingCheck {
+        let board = match &self.protocol {
+            Protocol::Hil => ArmingCheck::Pass,
+            Protocol::RcOverride(rc) => match rc.check.verdict() {
+                Verdict::Safe => ArmingCheck::Pass,
+                Verdict::Pending => ArmingCheck::OutputsNotConnected,
+                Verdict::Refused(_) if !rc.check.answered() => ArmingCheck::OutputsNotConnected,
+                Verdict::Refused(_) => ArmingCheck::OutputsRefused,
+            },
+        };
+        match board {
+            ArmingCheck::Pass if !self.link.is_open() => ArmingCheck::OutputsNotConnected,
+            other => other,
+        }
     }
 
     /// The link's counters.

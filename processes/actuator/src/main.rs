@@ -1,7 +1,8 @@
 //! rtflight-actuator: the output stage. Enforces disarmed outputs (SAFETY-CRITICAL), maps
 //! motor commands to pulse widths and fails safe on stale commands. The outputs go to the
 //! built-in plant (`actuator_outputs`) or over MAVLink (`[actuator] backend = "mavlink"`,
-//! HIL_ACTUATOR_CONTROLS; with `mirror`, to both).
+//! HIL_ACTUATOR_CONTROLS; with `mirror`, to both). A MAVLink backend that is not connected,
+//! or whose board refuses to be driven, is an arming check that fails.
 
 mod backend;
 
@@ -74,6 +75,8 @@ fn main() -> ExitCode {
             });
             if let Some(l) = link.as_mut() {
                 let sent = l.send(&out, s.now_ns, monotonic_ns());
+                // SAFETY-CRITICAL: a board that is absent or refuses our frames blocks arming.
+                s.arming_check(l.arming_check());
                 if sent.wrote
                     && !s.idle
                     && let Some(h) = motors.latest_header()

@@ -6,8 +6,8 @@
 //! flown between two steps, atomically.
 
 use rtflight_laws::schedule::Role;
-use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::commander::{CommanderInputs, CommanderStage};
+use rtflight_laws::stages::{ArmingCheck, Stage};
 use rtflight_msg as msg;
 use rtflight_runtime::{Restored, RunOptions};
 use std::process::ExitCode;
@@ -51,6 +51,12 @@ fn main() -> ExitCode {
                 attitude_setpoint: attitude_setpoint.fresh_sample(),
                 command: command.latest_received().map(|c| c.value),
                 supervision_lost: s.supervision.supervisor_lost || s.supervision.role_given_up,
+                // What the other processes judge (the output board, the sensors), carried
+                // by the supervisor from their heartbeats.
+                arming_check: s
+                    .supervision
+                    .failing_arming_check
+                    .map_or(ArmingCheck::Pass, |(_, check)| check),
             });
             s.publish(&status, &out.status);
             s.publish(&setpoint, &out.setpoint);

@@ -189,7 +189,10 @@ fn ack(command: MavCmd, result: MavResult, peer: Peer) -> MavMessage {
 fn result_of(r: CommandResult) -> MavResult {
     match r {
         CommandResult::Accepted => MavResult::MAV_RESULT_ACCEPTED,
-        CommandResult::NotSettled => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        // Checks that pass by waiting (the estimate settles, the output board answers).
+        CommandResult::NotSettled | CommandResult::OutputsNotConnected => {
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+        }
         CommandResult::Pending => MavResult::MAV_RESULT_IN_PROGRESS,
         _ => MavResult::MAV_RESULT_DENIED,
     }

@@ -23,6 +23,7 @@ use iceoryx2::prelude::*;
 use rtflight_config::{Profile, RestartPolicy};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::{ARM_AND_START, mission_final_target};
+use rtflight_laws::stages::ArmingCheck;
 use rtflight_msg as msg;
 use rtflight_msg::{ProcessState, Wire};
 use rtflight_runtime::clock::monotonic_ns;
@@ -130,6 +131,9 @@ pub struct FlyReport {
     pub duration_reached: bool,
     /// Why the flight ended early, if it did.
     pub failure: Option<String>,
+    /// The arming check that kept the launcher's arm from being served (the vehicle never
+    /// armed), and the role that reported it.
+    pub arming_refused: Option<(Role, ArmingCheck)>,
     /// Signal that interrupted the launcher (SIGINT/SIGTERM), if any.
     pub interrupted: Option<i32>,
     /// Latency figures of every process (JSON).
@@ -219,6 +223,17 @@ impl FlyReport {
                 serde_json::Value::Null,
                 |(r, why)| serde_json::json!({ "role": r.name(), "reason": why }),
             ),
+        );
+        m.insert(
+            "arming_refused".into(),
+            self.arming_refused
+                .map_or(serde_json::Value::Null, |(role, check)| {
+                    serde_json::json!({
+                        "role": role.name(),
+                        "check": check.name(),
+                        "reason": check.reason(),
+                    })
+                }),
         );
         m.insert("duration_reached".into(), self.duration_reached.into());
         m.insert(
@@ -682,6 +697,15 @@ fn arm_start_and_supervise(
                 break;
             }
         }
+        // An arming check that waiting cannot pass (the output board refused to be driven):
+        // the launcher's arm will never be served, so the run ends here, naming it.
+        if options.operator == Operator::Launcher
+            && !was_armed
+            && let Some(slot) = supervisor.slots.iter().find(|s| s.arming_check.is_final())
+        {
+            refuse_arming(report, slot.role, slot.arming_check);
+            break;
+        }
         if let Some(Verdict::GaveUp {
             role,
             reason,
@@ -746,9 +770,33 @@ fn arm_start_and_supervise(
         }
     }
     display.finish();
+    // The run ended (its duration, a signal) with the launcher's arm never served because a
+    // check failed: the flight did not happen, and the run says why.
+    if options.operator == Operator::Launcher
+        && !was_armed
+        && let Some(slot) = supervisor
+            .slots
+            .iter()
+            .find(|s| s.arming_check != ArmingCheck::Pass)
+    {
+        refuse_arming(report, slot.role, slot.arming_check);
+    }
     report.summary.wall_time_s = flight_wall
         .unwrap_or_else(|| go_time.elapsed())
         .as_secs_f64();
+}
+
+/// Records that the vehicle never armed because `role`'s arming `check` failed: the run's
+/// failure (it exits non-zero), unless an earlier one came first.
+fn refuse_arming(report: &mut FlyReport, role: Role, check: ArmingCheck) {
+    report.arming_refused.get_or_insert((role, check));
+    report.failure.get_or_insert_with(|| {
+        format!(
+            "arming refused: rtflight-{role} reports {} ({})",
+            check.name(),
+            check.reason()
+        )
+    });
 }
 
 /// Phase 2 of [`fly`]: the world first (the bridge connects to it as it starts), every role
@@ -928,6 +976,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         given_up: None,
         duration_reached: false,
         failure: None,
+        arming_refused: None,
         interrupted: None,
         latency: serde_json::Value::Null,
         latency_table: String::new(),

@@ -12,6 +12,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::prelude::*;
 use rtflight_config::{RestartPolicy, Supervision};
 use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::ArmingCheck;
 use rtflight_msg as msg;
 use rtflight_msg::{
     Checkpoint, FailsafeKind, FaultSignal, Heartbeat, IpcError, ProcessStatus, RestoreEnvelope,
@@ -347,6 +348,9 @@ pub struct Slot {
     silent_since: Option<(u64, u64)>,
     fault: Option<usize>,
     checkpoint: Option<Box<Checkpoint>>,
+    /// The role's failing arming check, from its latest heartbeat (kept across a restart
+    /// until the new instance reports).
+    pub arming_check: ArmingCheck,
 }
 
 /// Why the run must end because of supervision.
@@ -388,6 +392,9 @@ pub struct Supervisor {
     state_out: msg::Pub<SupervisorState>,
     last_state_ns: u64,
     state_dirty: bool,
+    /// Republish now without a new generation (an arming check changed: nothing to
+    /// reconnect).
+    state_changed: bool,
     heartbeats: Vec<Input<Heartbeat>>,
     statuses: Vec<Input<ProcessStatus>>,
     checkpoints: Vec<Option<Input<Checkpoint>>>,
@@ -452,6 +459,7 @@ impl Supervisor {
             state_out: msg::publisher(node, vehicle, SupervisorState::NAME)?,
             last_state_ns: 0,
             state_dirty: true,
+            state_changed: false,
             heartbeats,
             statuses,
             checkpoints,
@@ -516,6 +524,7 @@ impl Supervisor {
             silent_since: None,
             fault: None,
             checkpoint: None,
+            arming_check: ArmingCheck::Pass,
         });
         self.state_dirty = true;
         Ok(())
@@ -731,6 +740,21 @@ impl Supervisor {
             {
                 slot.last_beat_ns =
                     Some(b.header.publish_wall_ns.max(slot.last_beat_ns.unwrap_or(0)));
+                // A received heartbeat was checked: its arming check names a value.
+                let check = b.value.arming_check().unwrap_or(ArmingCheck::Pass);
+                if check != slot.arming_check {
+                    eprintln!(
+                        "rtflight: rtflight-{role} arming check: {}{}",
+                        check.name(),
+                        if check == ArmingCheck::Pass {
+                            String::new()
+                        } else {
+                            format!(" ({})", check.reason())
+                        }
+                    );
+                    slot.arming_check = check;
+                    self.state_changed = true;
+                }
                 if b.value.first_output_wall_ns > 0
                     && let Some(f) = slot.fault.and_then(|f| self.faults.get_mut(f))
                     && f.first_output_ns.is_none()
@@ -1091,13 +1115,17 @@ impl Supervisor {
     }
 
     fn publish_state(&mut self, now: u64) {
-        if !self.state_dirty && now.saturating_sub(self.last_state_ns) < STATE_PERIOD_NS {
+        if !self.state_dirty
+            && !self.state_changed
+            && now.saturating_sub(self.last_state_ns) < STATE_PERIOD_NS
+        {
             return;
         }
         if self.state_dirty {
             self.generation += 1;
         }
         self.state_dirty = false;
+        self.state_changed = false;
         self.last_state_ns = now;
         let mut state = SupervisorState {
             generation: self.generation,
@@ -1115,7 +1143,8 @@ impl Supervisor {
                 },
                 restarts: slot.restarts,
                 state: slot.state as u8,
-                reserved: [0; 7],
+                arming_check: slot.arming_check as u8,
+                reserved: [0; 6],
             };
         }
         let header = msg::Header {

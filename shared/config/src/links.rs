@@ -31,6 +31,10 @@ pub enum OutputProtocol {
     },
 }
 
+/// ArduPilot's default SYSID_MYGCS (MAV_GCS_SYSID): the only ground station whose
+/// RC_CHANNELS_OVERRIDE an unconfigured board obeys.
+pub const ARDUPILOT_DEFAULT_GCS_SYSID: u8 = 255;
+
 /// The MAVLink output backend's settings, validated.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputLink {
@@ -177,10 +181,15 @@ impl Config {
                 ),
             ));
         }
+        let system_id = match (m.system_id, m.protocol) {
+            (0, OutputProtocolKind::Hil) => self.gcs.MAV_SYS_ID as u8,
+            (0, OutputProtocolKind::RcOverride) => ARDUPILOT_DEFAULT_GCS_SYSID,
+            (id, _) => id as u8,
+        };
         Ok(Some(OutputLink {
             protocol,
             endpoint: m.url.clone(),
-            system_id: m.system_id as u8,
+            system_id,
             component_id: m.component_id as u8,
             channels,
             mirror: m.mirror,

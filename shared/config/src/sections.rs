@@ -375,8 +375,10 @@ param_section! {
         /// The link: serial:PATH:BAUD, udpout:IP:PORT, udpin:IP:PORT, tcpout:IP:PORT or
         /// tcpin:IP:PORT.
         url: Endpoint = Endpoint::UdpOut(localhost(14560)), [0, 0], "";
-        /// The vehicle's MAVLink system id (our HEARTBEAT's).
-        system_id: u32 = 1, [1, 255], "";
+        /// Our MAVLink system id (our HEARTBEAT's). 0: by protocol — hil the vehicle's own
+        /// (`[gcs] MAV_SYS_ID`), rc-override 255, the ground-station id an ArduPilot board
+        /// obeys out of the box (its SYSID_MYGCS default).
+        system_id: u32 = 0, [0, 255], "";
         /// The actuator's component id (MAV_COMP_ID_SERVO1: another than the autopilot's 1).
         component_id: u32 = 140, [1, 255], "";
         /// Also publish the outputs to the built-in plant, so the simulated vehicle flies

@@ -456,6 +456,23 @@ fn the_mavlink_output_backend_is_read_and_validated() {
     assert!(link.mirror);
     assert_eq!((link.system_id, link.component_id), (1, 140));
     assert_eq!(link.protocol, OutputProtocol::Hil);
+    // 0 (the default) is by protocol: hil the vehicle's own id, rc-override the ground
+    // station id an ArduPilot board obeys out of the box; a given id is kept.
+    let id = |text: &str| {
+        parse(&format!("[actuator]\nbackend = \"mavlink\"\n{text}"))
+            .unwrap()
+            .output_link()
+            .unwrap()
+            .unwrap()
+            .system_id
+    };
+    assert_eq!(id("[gcs]\nMAV_SYS_ID = 7\n"), 7);
+    assert_eq!(id("[actuator.mavlink]\nprotocol = \"rc-override\"\n"), 255);
+    assert_eq!(
+        id("[actuator.mavlink]\nprotocol = \"rc-override\"\nsystem_id = 200\n"),
+        200
+    );
+    assert_eq!(id("[actuator.mavlink]\nsystem_id = 3\n"), 3);
     let c = parse(
         "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nprotocol = \"rc-override\"\nsystem_id = 255\ntarget_system = 7\n",
     )
@@ -492,7 +509,7 @@ fn the_mavlink_output_backend_is_read_and_validated() {
             "[actuator.mavlink] channels = \"1,2,3,17\": \"17\" is not a whole number from 1 to 16",
         ),
         (
-            "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nsystem_id = 0\n",
+            "[actuator]\nbackend = \"mavlink\"\n[actuator.mavlink]\nsystem_id = 256\n",
             "[actuator.mavlink] system_id",
         ),
         (
@@ -677,7 +694,7 @@ mod px4_params {
         );
         assert_eq!(c.param_text("position", "MPC_XY_P").unwrap(), "1.25");
         assert_eq!(c.param_text("mixer", "MC_AIRMODE").unwrap(), "2");
-        assert_eq!(c.param_text("actuator.mavlink", "system_id").unwrap(), "1");
+        assert_eq!(c.param_text("actuator.mavlink", "system_id").unwrap(), "0");
         assert_eq!(c.param_text("nope", "MPC_XY_P"), None);
     }
 }

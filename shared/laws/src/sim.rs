@@ -21,8 +21,8 @@ use crate::stages::mixer::{MixerInputs, MixerStage};
 use crate::stages::plant::{PlantStage, PlantStageParams};
 use crate::stages::position::{PositionInputs, PositionStage, PositionStageParams};
 use crate::stages::types::{
-    ActuatorOutputs, GroundTruth, MotorCommands, OperatorCommand, Sample, TorqueThrustSetpoint,
-    VehicleStatus,
+    ActuatorOutputs, ArmingCheck, GroundTruth, MotorCommands, OperatorCommand, Sample,
+    TorqueThrustSetpoint, VehicleStatus,
 };
 use serde::{Deserialize, Serialize};
 
@@ -244,6 +244,8 @@ impl ReferenceSim {
                 attitude_setpoint: st.attitude_setpoint,
                 command: st.command,
                 supervision_lost: false,
+                // The in-process reference has no output board and no real sensors.
+                arming_check: ArmingCheck::Pass,
             });
             st.status = Some(Sample::new(k, local_position.timestamp_ns, out.status));
             st.setpoint = Some(Sample::new(k, local_position.timestamp_ns, out.setpoint));

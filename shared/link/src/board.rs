@@ -77,6 +77,12 @@ impl BoardCheck {
         &self.verdict
     }
 
+    /// `true` once the board answered any parameter: a board refused without having said
+    /// anything is absent (or not talking to us), not misconfigured.
+    pub fn answered(&self) -> bool {
+        self.params.iter().any(|(_, v)| v.is_some())
+    }
+
     /// The requests due now (PARAM_REQUEST_READ of every value not yet read, again every
     /// 500 ms; at the first call also the SERVO_OUTPUT_RAW stream at 50 Hz).
     pub fn requests(&mut self, target_system: u8, target_component: u8) -> Vec<MavMessage> {
@@ -345,6 +351,13 @@ mod tests {
                 "SYSID_MYGCS (or MAV_GCS_SYSID): the board did not answer",
             ]
         );
+        // It said something: misconfigured, not absent.
+        assert!(c.answered());
+        let mut silent = BoardCheck::new(&[0], 1, 0.5);
+        silent.started -= ANSWER_TIMEOUT + Duration::from_millis(1);
+        silent.tick();
+        assert!(matches!(silent.verdict(), Verdict::Refused(_)));
+        assert!(!silent.answered(), "a board that said nothing is absent");
         // Random names and values never panic the check.
         let mut seed = 0x2545_f491u32;
         let mut next = || {

@@ -9,7 +9,7 @@
 use super::*;
 use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem};
 use rtflight_laws::schedule::{Role, Topic};
-use rtflight_laws::stages::{CommandResult, FlightMode, VehicleStatus as LawStatus};
+use rtflight_laws::stages::{ArmingCheck, CommandResult, FlightMode, VehicleStatus as LawStatus};
 
 fn unknown(what: &'static str, byte: u8) -> UnknownByte {
     UnknownByte { what, byte }
@@ -87,6 +87,32 @@ fn supervision_payloads_with_unknown_bytes_are_refused() {
     );
     status.state = 5;
     assert_eq!(status.decode().unwrap_err(), unknown("process state", 5));
+}
+
+#[test]
+fn an_unknown_arming_check_is_refused_never_read_as_pass() {
+    let bad = ArmingCheck::COUNT as u8;
+    let mut beat = Heartbeat {
+        header: Header::default(),
+        steps_run: 0,
+        first_output_wall_ns: 0,
+        connections_generation: 0,
+        arming_check: ArmingCheck::OutputsRefused as u8,
+        reserved: [0; 7],
+    };
+    assert_eq!(beat.arming_check(), Ok(ArmingCheck::OutputsRefused));
+    beat.arming_check = bad;
+    assert_eq!(beat.decode().unwrap_err(), unknown("arming check", bad));
+
+    let mut state = SupervisorState::default();
+    assert_eq!(state.failing_arming_check(), None);
+    state.roles[Role::Actuator as usize].arming_check = ArmingCheck::OutputsNotConnected as u8;
+    assert_eq!(
+        state.failing_arming_check(),
+        Some((Role::Actuator, ArmingCheck::OutputsNotConnected))
+    );
+    state.roles[Role::Plant as usize].arming_check = bad;
+    assert_eq!(state.decode().unwrap_err(), unknown("arming check", bad));
 }
 
 #[test]

@@ -7,6 +7,7 @@ use super::{Header, Shape, UnknownByte, Wire, self_valued_wire};
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::faults::{RoleHealth, StackHealth as LawStackHealth};
 use rtflight_laws::schedule::{Role, Topic};
+use rtflight_laws::stages::ArmingCheck;
 
 /// Liveness of one process, published from its own loop (never from a side thread: a hung
 /// step must stop it) at least every fifth of its hang timeout, on `heartbeat/<role>`.
@@ -23,9 +24,25 @@ pub struct Heartbeat {
     /// The supervisor generation whose new subscribers this process's publishers have been
     /// connected to (their history delivered), see [`SupervisorState::generation`].
     pub connections_generation: u64,
+    /// `ArmingCheck as u8`: the process's failing arming check, or pass.
+    pub arming_check: u8,
+    /// Reserved, zero.
+    pub reserved: [u8; 7],
 }
 
-self_valued_wire!(Heartbeat, "heartbeat", Shape::LATEST_VALUE);
+impl Heartbeat {
+    /// The process's arming check.
+    pub fn arming_check(&self) -> Result<ArmingCheck, UnknownByte> {
+        ArmingCheck::try_from(self.arming_check)
+    }
+
+    /// Every enumeration byte names a value.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        self.arming_check().map(|_| ())
+    }
+}
+
+self_valued_wire!(Heartbeat, "heartbeat", Shape::LATEST_VALUE, checked);
 
 /// Service suffix of the per-role heartbeat.
 pub fn heartbeat_suffix(role: Role) -> String {
@@ -62,14 +79,21 @@ pub struct RoleSupervision {
     pub restarts: u32,
     /// `Supervised as u8`.
     pub state: u8,
+    /// `ArmingCheck as u8`: the role's failing arming check (from its heartbeat), or pass.
+    pub arming_check: u8,
     /// Reserved, zero.
-    pub reserved: [u8; 7],
+    pub reserved: [u8; 6],
 }
 
 impl RoleSupervision {
     /// The state (a received [`SupervisorState`] has been [checked](SupervisorState::check)).
     pub fn supervised(&self) -> Result<Supervised, UnknownByte> {
         Supervised::try_from(self.state)
+    }
+
+    /// The role's arming check.
+    pub fn arming_check(&self) -> Result<ArmingCheck, UnknownByte> {
+        ArmingCheck::try_from(self.arming_check)
     }
 }
 
@@ -113,11 +137,19 @@ impl SupervisorState {
             .any(|r| r.supervised() == Ok(Supervised::GivenUp))
     }
 
+    /// The first role (in [`Role::ALL`] order) whose arming check fails, and the check.
+    pub fn failing_arming_check(&self) -> Option<(Role, ArmingCheck)> {
+        Role::ALL.into_iter().find_map(|role| {
+            let check = self.role(role).arming_check().ok()?;
+            (check != ArmingCheck::Pass).then_some((role, check))
+        })
+    }
+
     /// Every enumeration byte names a value.
     pub fn check(&self) -> Result<(), UnknownByte> {
         self.roles
             .iter()
-            .try_for_each(|r| r.supervised().map(|_| ()))
+            .try_for_each(|r| r.supervised().and(r.arming_check()).map(|_| ()))
     }
 }
 

@@ -17,6 +17,7 @@ use crate::supervision::SupervisionView;
 use crate::telemetry::LoopMetrics;
 use rtflight_laws::faults::StackHealth;
 use rtflight_laws::schedule::{Role, Schedule, Topic};
+use rtflight_laws::stages::ArmingCheck;
 use rtflight_msg::{FailsafeKind, ProcessState, Wake, Wire};
 use std::ops::Deref;
 use std::rc::Rc;
@@ -79,6 +80,13 @@ impl StepContext<'_> {
     /// publishes each transition as an event.
     pub fn failsafe(&mut self, kind: FailsafeKind, active: bool) {
         self.failsafes[kind as usize] = Some(active);
+    }
+
+    /// Reports the process's failing arming check (or `Pass`): the heartbeat carries it to
+    /// the supervisor, which hands it to the commander; a change goes out at once. It holds
+    /// until reported otherwise.
+    pub fn arming_check(&mut self, check: ArmingCheck) {
+        self.core.supervision.set_arming_check(check);
     }
 }
 

@@ -9,6 +9,7 @@ use crate::restore::checkpoint_hash;
 use crate::signals;
 use rtflight_laws::faults::StackHealth;
 use rtflight_laws::schedule::Role;
+use rtflight_laws::stages::ArmingCheck;
 use rtflight_msg as msg;
 use rtflight_msg::{Checkpoint, FailsafeEvent, FailsafeKind, Heartbeat, IpcError};
 
@@ -21,6 +22,9 @@ pub struct SupervisionView {
     pub role_given_up: bool,
     /// SAFETY-CRITICAL: output disarmed values (nobody is left to land and disarm).
     pub disarm: bool,
+    /// The first role whose arming check fails, as the supervisor last said (the commander
+    /// refuses to arm on it).
+    pub failing_arming_check: Option<(Role, ArmingCheck)>,
 }
 
 /// The supervision ports of one process.
@@ -41,6 +45,8 @@ pub struct SupervisionPorts {
     failsafe_active: [bool; FailsafeKind::COUNT],
     /// Failsafe transitions published.
     pub failsafe_events: u64,
+    arming_check: ArmingCheck,
+    arming_check_pending: bool,
 }
 
 impl SupervisionPorts {
@@ -73,6 +79,8 @@ impl SupervisionPorts {
             first_output_wall_ns: 0,
             failsafe_active: [false; FailsafeKind::COUNT],
             failsafe_events: 0,
+            arming_check: ArmingCheck::Pass,
+            arming_check_pending: false,
         })
     }
 
@@ -134,6 +142,16 @@ impl SupervisionPorts {
             supervisor_lost: signals::orphaned(),
             role_given_up: state.is_some_and(|s| s.any_given_up()),
             disarm: state.is_some_and(|s| s.disarm),
+            failing_arming_check: state.and_then(|s| s.failing_arming_check()),
+        }
+    }
+
+    /// Sets the arming check the heartbeat reports; a change is sent with the next one, at
+    /// once.
+    pub fn set_arming_check(&mut self, check: ArmingCheck) {
+        if check != self.arming_check {
+            self.arming_check = check;
+            self.arming_check_pending = true;
         }
     }
 
@@ -154,20 +172,25 @@ impl SupervisionPorts {
             .is_some_and(|s| s.value.armed)
     }
 
-    /// Publishes the heartbeat if it is due (or the connections generation changed).
+    /// Publishes the heartbeat if it is due (or the connections generation or the arming
+    /// check changed).
     pub fn heartbeat(&mut self, now_ns: u64, last_step: u64, steps_run: u64) {
         if now_ns.saturating_sub(self.last_heartbeat_ns) < self.tick_ns
             && !self.publishers_generation_pending
+            && !self.arming_check_pending
         {
             return;
         }
         self.last_heartbeat_ns = now_ns;
         self.publishers_generation_pending = false;
+        self.arming_check_pending = false;
         let beat = Heartbeat {
             header: msg::Header::default(),
             steps_run,
             first_output_wall_ns: self.first_output_wall_ns,
             connections_generation: self.connections_generation,
+            arming_check: self.arming_check as u8,
+            reserved: [0; 7],
         };
         self.heartbeat.send(
             Origin {

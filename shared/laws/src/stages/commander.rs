@@ -6,7 +6,8 @@
 
 use super::Stage;
 use super::types::{
-    CommandOutcome, CommandResult, FlightMode, HomePosition, OperatorCommand, Sample, VehicleStatus,
+    ArmingCheck, CommandOutcome, CommandResult, FlightMode, HomePosition, OperatorCommand, Sample,
+    VehicleStatus,
 };
 use crate::control::control_math::AttitudeSetpoint;
 use crate::estimation::{GlobalPosition, LocalPosition};
@@ -96,6 +97,9 @@ pub struct ModeConditions {
     /// The stack is no longer whole: the supervisor died, or gave up on a role. The flight
     /// must end (faults.md §2).
     pub supervision_lost: bool,
+    /// The failing arming check another process reports (the output board, the sensors),
+    /// or `Pass`. SAFETY-CRITICAL: no arm, forced or not, while one fails.
+    pub arming_check: ArmingCheck,
 }
 
 /// One row of the table: from-mode, guard, to-mode.
@@ -120,7 +124,12 @@ const TRANSITIONS: &[Transition] = {
         (Return, |c| c.force_disarm_request, Standby),
         (
             Standby,
-            |c| c.arm_request && (c.preflight_ok || c.force_arm) && !c.supervision_lost,
+            |c| {
+                c.arm_request
+                    && (c.preflight_ok || c.force_arm)
+                    && !c.supervision_lost
+                    && c.arming_check == ArmingCheck::Pass
+            },
             Ready,
         ),
         // Failsafe: the stack is no longer whole → disarm on the ground, land in flight.
@@ -186,9 +195,11 @@ pub fn next_mode(mode: FlightMode, conditions: &ModeConditions) -> FlightMode {
         .map_or(mode, |(_, _, to)| *to)
 }
 
-/// PX4's arming checks that the commander can judge (`PreFlightCheck`): why arming is
-/// refused, or `None` when it may arm. A forced arm skips the estimate checks, never the
-/// supervision check.
+/// PX4's arming checks that the commander can judge (`PreFlightCheck`), and the ones other
+/// processes report ([`ArmingCheck`]): why arming is refused, or `None` when it may arm. A
+/// forced arm skips the estimate checks, never the supervision check nor a reported one
+/// (unlike PX4's force arm): an output board that is absent or refuses our frames, or
+/// sensors that fail, cannot be flown on by insisting.
 pub fn arm_refusal(
     conditions: &ModeConditions,
     global_valid: bool,
@@ -196,6 +207,8 @@ pub fn arm_refusal(
 ) -> Option<CommandResult> {
     if conditions.supervision_lost {
         Some(CommandResult::SupervisionLost)
+    } else if let Some(refusal) = conditions.arming_check.refusal() {
+        Some(refusal)
     } else if force {
         None
     } else if !conditions.estimate_valid {
@@ -222,6 +235,9 @@ pub struct CommanderInputs {
     pub command: Option<OperatorCommand>,
     /// The supervisor died or gave up on a role (see [`ModeConditions::supervision_lost`]).
     pub supervision_lost: bool,
+    /// The failing arming check another process reports, or `Pass` (see
+    /// [`ModeConditions::arming_check`]).
+    pub arming_check: ArmingCheck,
 }
 
 /// What the commander publishes.
@@ -850,6 +866,7 @@ impl Stage for CommanderStage {
             land,
         };
         let mut conditions = self.conditions(&lp, t, &facts, inputs.supervision_lost);
+        conditions.arming_check = inputs.arming_check;
         let refusal = self.admit(request, &mut conditions, facts.global_valid);
         let armable = self.mode == FlightMode::Standby
             && arm_refusal(&conditions, facts.global_valid, false).is_none();

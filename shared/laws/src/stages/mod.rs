@@ -31,6 +31,7 @@ pub mod types;
 pub(crate) mod checkpoint_tests;
 
 pub use types::{
-    ActuatorOutputs, CommandOutcome, CommandResult, FlightMode, GroundTruth, HomePosition,
-    MotorCommands, OperatorCommand, Sample, TorqueThrustSetpoint, Tuning, VehicleStatus,
+    ActuatorOutputs, ArmingCheck, CommandOutcome, CommandResult, FlightMode, GroundTruth,
+    HomePosition, MotorCommands, OperatorCommand, Sample, TorqueThrustSetpoint, Tuning,
+    VehicleStatus,
 };

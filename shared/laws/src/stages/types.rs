@@ -122,6 +122,10 @@ crate::named_enum! {
         NoSuchItem = 9 => "no-such-item",
         /// Not possible in the current mode.
         WrongMode = 10 => "wrong-mode",
+        /// An arming check failed: the output link is not up, or the board has not answered.
+        OutputsNotConnected = 11 => "outputs-not-connected",
+        /// An arming check failed: the output board refused to be driven (its parameters).
+        OutputsRefused = 12 => "outputs-refused",
     }
 }
 
@@ -140,7 +144,54 @@ impl CommandResult {
             Self::OnGround => "the vehicle is on the ground",
             Self::NoSuchItem => "no such mission item",
             Self::WrongMode => "not possible in the current mode",
+            Self::OutputsNotConnected => ArmingCheck::OutputsNotConnected.reason(),
+            Self::OutputsRefused => ArmingCheck::OutputsRefused.reason(),
         }
+    }
+}
+
+crate::named_enum! {
+    /// An arming check a process other than the commander judges (PX4
+    /// `HealthAndArmingChecks`: each check reports, the commander refuses to arm on any
+    /// failure). A process reports its most important failing check, or `Pass`; the
+    /// supervisor carries it to the commander.
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    pub enum ArmingCheck: "arming check" as u8 {
+        /// Every check of the process passes.
+        #[default]
+        Pass = 0 => "pass",
+        /// The MAVLink output link is not up, or the board behind it has not answered the
+        /// checks yet: nothing would reach the motors.
+        OutputsNotConnected = 1 => "outputs-not-connected",
+        /// The output board refused to be driven (its parameters make overrides unsafe, or it
+        /// ignores our system id): nothing we send would be obeyed.
+        OutputsRefused = 2 => "outputs-refused",
+    }
+}
+
+impl ArmingCheck {
+    /// Why arming is refused, for the operator.
+    pub const fn reason(self) -> &'static str {
+        match self {
+            Self::Pass => "every arming check passes",
+            Self::OutputsNotConnected => "the output board is not connected (or has not answered)",
+            Self::OutputsRefused => "the output board refused to be driven",
+        }
+    }
+
+    /// The command result an arm request gets while this check fails.
+    pub const fn refusal(self) -> Option<CommandResult> {
+        match self {
+            Self::Pass => None,
+            Self::OutputsNotConnected => Some(CommandResult::OutputsNotConnected),
+            Self::OutputsRefused => Some(CommandResult::OutputsRefused),
+        }
+    }
+
+    /// `true` when waiting will not make the check pass (the configuration or the hardware
+    /// has to change): a launcher that waits to arm gives up at once.
+    pub const fn is_final(self) -> bool {
+        matches!(self, Self::OutputsRefused)
     }
 }
 

@@ -192,6 +192,7 @@ fn inputs(t_s: f64, valid: bool, command: Option<OperatorCommand>) -> CommanderI
         attitude_setpoint: None,
         command,
         supervision_lost: false,
+        arming_check: ArmingCheck::Pass,
     }
 }
 
@@ -274,6 +275,89 @@ fn a_lost_supervision_disarms_on_the_ground_and_refuses_to_arm() {
     };
     assert_eq!(next_mode(FlightMode::Ready, &lost), FlightMode::Standby);
     assert_eq!(next_mode(FlightMode::Standby, &lost), FlightMode::Standby);
+}
+
+#[test]
+fn a_failing_arming_check_blocks_the_arm_transition_forced_or_not() {
+    for check in [
+        ArmingCheck::OutputsNotConnected,
+        ArmingCheck::OutputsRefused,
+    ] {
+        for force_arm in [false, true] {
+            let blocked = ModeConditions {
+                arm_request: true,
+                force_arm,
+                arming_check: check,
+                ..c()
+            };
+            assert_eq!(
+                next_mode(FlightMode::Standby, &blocked),
+                FlightMode::Standby,
+                "{check:?} force {force_arm}"
+            );
+            assert_eq!(arm_refusal(&blocked, true, force_arm), check.refusal());
+        }
+    }
+    let passing = ModeConditions {
+        arm_request: true,
+        ..c()
+    };
+    assert_eq!(next_mode(FlightMode::Standby, &passing), FlightMode::Ready);
+    assert_eq!(arm_refusal(&passing, true, false), None);
+}
+
+#[test]
+fn every_failing_arming_check_has_its_own_named_refusal() {
+    for check in ArmingCheck::ALL {
+        match check.refusal() {
+            None => assert_eq!(check, ArmingCheck::Pass),
+            Some(r) => {
+                assert_ne!(r, CommandResult::Pending);
+                assert_eq!(r.reason(), check.reason(), "{check:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_launcher_arm_waits_for_the_outputs_and_a_ground_station_arm_is_refused_naming_them() {
+    let mut cmd = commander();
+    let blocked = |t: f64, command| CommanderInputs {
+        arming_check: ArmingCheck::OutputsNotConnected,
+        ..inputs(t, true, command)
+    };
+    cmd.step(&blocked(0.0, None));
+    // The launcher's arm (not immediate) stays pending while the board is not connected.
+    let out = cmd.step(&blocked(6.0, Some(ARM_START)));
+    assert!(!out.status.armed && !out.status.armable);
+    let out = cmd.step(&blocked(7.0, None));
+    assert!(!out.status.armed);
+    // A ground station's arm is answered at once, naming the check.
+    let out = cmd.step(&blocked(7.1, Some(gcs(5, |c| c.arm = true))));
+    assert!(!out.status.armed);
+    assert_eq!(
+        out.status.command.result,
+        CommandResult::OutputsNotConnected
+    );
+    // A forced one too: insisting does not reach a board that is not there.
+    let out = cmd.step(&blocked(
+        7.2,
+        Some(gcs(6, |c| {
+            c.arm = true;
+            c.force = true;
+        })),
+    ));
+    assert!(!out.status.armed);
+    assert_eq!(
+        out.status.command.result,
+        CommandResult::OutputsNotConnected
+    );
+    // The board answers: the pending launcher arm is served.
+    let out = cmd.step(&inputs(7.3, true, None));
+    assert!(
+        out.status.armed,
+        "the pending arm was not served once the check passed"
+    );
 }
 
 #[test]
