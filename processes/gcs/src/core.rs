@@ -190,9 +190,10 @@ fn result_of(r: CommandResult) -> MavResult {
     match r {
         CommandResult::Accepted => MavResult::MAV_RESULT_ACCEPTED,
         // Checks that pass by waiting (the estimate settles, the output board answers).
-        CommandResult::NotSettled | CommandResult::OutputsNotConnected => {
-            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
-        }
+        CommandResult::NotSettled
+        | CommandResult::OutputsNotConnected
+        | CommandResult::SensorsNotSynced
+        | CommandResult::SensorMissing => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
         CommandResult::Pending => MavResult::MAV_RESULT_IN_PROGRESS,
         _ => MavResult::MAV_RESULT_DENIED,
     }

@@ -126,6 +126,14 @@ crate::named_enum! {
         OutputsNotConnected = 11 => "outputs-not-connected",
         /// An arming check failed: the output board refused to be driven (its parameters).
         OutputsRefused = 12 => "outputs-refused",
+        /// An arming check failed: the sensor board's clock is not synchronised yet.
+        SensorsNotSynced = 13 => "sensors-not-synced",
+        /// An arming check failed: a sensor stream is missing or went quiet.
+        SensorMissing = 14 => "sensor-missing",
+        /// An arming check failed: a sensor streams below the rate the stack needs.
+        SensorRateLow = 15 => "sensor-rate-low",
+        /// An arming check failed: the GPS is short of what flying needs (EKF2_REQ_*).
+        GpsNotGood = 16 => "gps-not-good",
     }
 }
 
@@ -146,6 +154,10 @@ impl CommandResult {
             Self::WrongMode => "not possible in the current mode",
             Self::OutputsNotConnected => ArmingCheck::OutputsNotConnected.reason(),
             Self::OutputsRefused => ArmingCheck::OutputsRefused.reason(),
+            Self::SensorsNotSynced => ArmingCheck::SensorsNotSynced.reason(),
+            Self::SensorMissing => ArmingCheck::SensorMissing.reason(),
+            Self::SensorRateLow => ArmingCheck::SensorRateLow.reason(),
+            Self::GpsNotGood => ArmingCheck::GpsNotGood.reason(),
         }
     }
 }
@@ -166,6 +178,15 @@ crate::named_enum! {
         /// The output board refused to be driven (its parameters make overrides unsafe, or it
         /// ignores our system id): nothing we send would be obeyed.
         OutputsRefused = 2 => "outputs-refused",
+        /// The sensor board's clock is not mapped onto ours yet (TIMESYNC): its samples'
+        /// times would be wrong.
+        SensorsNotSynced = 3 => "sensors-not-synced",
+        /// A sensor stream (IMU, barometer, magnetometer, GPS) never arrived or went quiet.
+        SensorMissing = 4 => "sensor-missing",
+        /// A sensor stream arrives below the rate the stack needs.
+        SensorRateLow = 5 => "sensor-rate-low",
+        /// The GPS is short of PX4's requirements (fix, satellites, EKF2_REQ_EPH/EPV/SACC).
+        GpsNotGood = 6 => "gps-not-good",
     }
 }
 
@@ -176,6 +197,10 @@ impl ArmingCheck {
             Self::Pass => "every arming check passes",
             Self::OutputsNotConnected => "the output board is not connected (or has not answered)",
             Self::OutputsRefused => "the output board refused to be driven",
+            Self::SensorsNotSynced => "the sensor board's clock is not synchronised",
+            Self::SensorMissing => "a sensor stream is missing",
+            Self::SensorRateLow => "a sensor streams too slowly",
+            Self::GpsNotGood => "the GPS is not good enough to fly on",
         }
     }
 
@@ -185,6 +210,10 @@ impl ArmingCheck {
             Self::Pass => None,
             Self::OutputsNotConnected => Some(CommandResult::OutputsNotConnected),
             Self::OutputsRefused => Some(CommandResult::OutputsRefused),
+            Self::SensorsNotSynced => Some(CommandResult::SensorsNotSynced),
+            Self::SensorMissing => Some(CommandResult::SensorMissing),
+            Self::SensorRateLow => Some(CommandResult::SensorRateLow),
+            Self::GpsNotGood => Some(CommandResult::GpsNotGood),
         }
     }
 
