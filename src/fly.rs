@@ -28,10 +28,12 @@ pub struct FlyArgs {
     /// restarts a role that crashed or hung.
     #[arg(long, value_parser = parse_restart)]
     pub restart: Option<RestartPolicy>,
-    /// The world: `plant` (the built-in plant over iceoryx2) or `mavlink` (the built-in plant
+    /// The world: `plant` (the built-in plant over iceoryx2), `mavlink` (the built-in plant
     /// serving PX4's simulator MAVLink API at `[simulator.mavlink] serve`, the bridge in the
-    /// plant's place; the whole loop closed over that one TCP connection). Default: `[stack]
-    /// profile`.
+    /// plant's place; the whole loop closed over that one TCP connection) or `board` (the
+    /// built-in plant playing an autopilot board at `[sensors.board] serve`, the board source
+    /// reading it; needs `[sensors] source = "board"` and `--realtime`). Default: `[sensors]
+    /// source`.
     #[arg(long, value_parser = Simulator::parse_name)]
     pub simulator: Option<Simulator>,
     /// Who flies the vehicle: `launcher` (arm and start the mission now) or `gcs` (start with

@@ -106,7 +106,8 @@ pub fn temp_dir(name: &str) -> std::path::PathBuf {
 }
 
 /// A config file that is the default one with a unique vehicle name (and optional extra
-/// `(key, value)` replacements of whole lines `key = ...`), so tests run in parallel. The
+/// `(key, value)` replacements of whole lines `key = ...`; a key written `[section] key`
+/// replaces only that section's), so tests run in parallel. The
 /// ground-station endpoint is off (`[gcs] enabled = false`) unless a replacement turns it on,
 /// and so is the flight log by default (`[logger] log_flights = false`; `--log FILE` still
 /// writes one): the tests of the control loop measure the loop alone, and `tests/gcs.rs` and
@@ -128,15 +129,21 @@ pub fn unique_config(tag: &str, replace: &[(&str, &str)]) -> (String, std::path:
         std::process::id()
     );
     let mut text = String::new();
+    let mut section = String::new();
     for line in rtflight_config::DEFAULT_CONFIG.lines() {
+        if let Some(rest) = line.trim_start().strip_prefix('[') {
+            section = rest.split(']').next().unwrap_or("").to_owned();
+        }
         let key = line.split('=').next().unwrap_or("").trim();
+        let qualified = format!("[{section}] {key}");
         let replaced = if key == "name" {
             Some(format!("name = \"{vehicle}\""))
         } else {
             replace
                 .iter()
-                .find(|(k, _)| *k == key)
-                .map(|(k, v)| format!("{k} = {v}"))
+                .find(|(k, _)| *k == qualified)
+                .or_else(|| replace.iter().find(|(k, _)| *k == key))
+                .map(|(_, v)| format!("{key} = {v}"))
         };
         text.push_str(replaced.as_deref().unwrap_or(line));
         text.push('\n');

@@ -4,11 +4,10 @@
 //! HIL_ACTUATOR_CONTROLS; with `mirror`, to both). A MAVLink backend that is not connected,
 //! or whose board refuses to be driven, is an arming check that fails.
 
-mod backend;
-
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::actuator::{ActuatorInputs, ActuatorStage};
+use rtflight_link::outputs::{self, MavlinkOutputs};
 use rtflight_msg as msg;
 use rtflight_runtime::clock::monotonic_ns;
 use rtflight_runtime::{InputPort, Mode, RunOptions, StartError};
@@ -22,17 +21,23 @@ fn main() -> ExitCode {
         let outputs = p.output::<msg::ActuatorOutputs>()?;
         let channels = p.params.geometry.rotors().len();
         let mut stage = ActuatorStage::new(p.params.actuator, channels);
-        let settings = p.config.output_link()?;
+        // With the board as the sensor source, its link is the one to the board: the source
+        // owns the port and carries the frames; the actuator feeds it over iceoryx2.
+        let settings = p
+            .config
+            .output_link()?
+            .filter(|_| !p.config.outputs_on_board_link());
         // Stateless: a restart (or a spare's activation) only waits here.
         p.restore(&mut stage)?;
         // The link opens only now: a spare standing by must not hold the serial port or the
         // peer's one TCP connection (the peer would talk to a process that sends nothing).
         let mut link = match settings {
             Some(settings) => Some(
-                backend::MavlinkOutputs::open(
+                MavlinkOutputs::open(
                     &settings,
                     p.params.actuator.mapping,
                     p.mode == Mode::Lockstep,
+                    "rtflight-actuator",
                 )
                 .map_err(|reason| StartError::Link {
                     what: "the MAVLink output link",
@@ -52,10 +57,10 @@ fn main() -> ExitCode {
         let options = RunOptions {
             idle_after: Some(Duration::from_millis(10)),
             histograms: &[
-                backend::COMMAND_TO_WIRE,
-                backend::READBACK_RTT,
-                backend::FRAMES_SENT_PER_S,
-                backend::FRAMES_FAILED_PER_S,
+                outputs::COMMAND_TO_WIRE,
+                outputs::READBACK_RTT,
+                outputs::FRAMES_SENT_PER_S,
+                outputs::FRAMES_FAILED_PER_S,
             ],
         };
         // Frames per wall second, sent and failed: (second started, counters then).
@@ -74,17 +79,18 @@ fn main() -> ExitCode {
                 status,
             });
             if let Some(l) = link.as_mut() {
-                let sent = l.send(&out, s.now_ns, monotonic_ns());
+                let readback_rtt = l.poll(monotonic_ns());
+                let wrote = l.send(&out, s.now_ns, monotonic_ns());
                 // SAFETY-CRITICAL: a board that is absent or refuses our frames blocks arming.
                 s.arming_check(l.arming_check());
-                if sent.wrote
+                if wrote
                     && !s.idle
                     && let Some(h) = motors.latest_header()
                 {
                     // From the motor_commands sample's publication to the completed write.
                     s.record(0, monotonic_ns().saturating_sub(h.publish_wall_ns));
                 }
-                if let Some(rtt) = sent.readback_rtt_ns {
+                if let Some(rtt) = readback_rtt {
                     s.record(1, rtt);
                 }
                 let (now, st) = (monotonic_ns(), l.stats());

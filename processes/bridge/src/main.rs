@@ -1,4 +1,6 @@
-//! rtflight-bridge: the stack's source when the world is a MAVLink simulator (or a HIL rig).
+//! rtflight-bridge: the stack's source when the sensors come over MAVLink: an autopilot
+//! board's sensor stream (`[sensors] source = "board"`, see `board.rs`), or a MAVLink
+//! simulator (or a HIL rig), below.
 //! It takes the plant's place — the same topics, the same lockstep barrier — and speaks PX4's
 //! simulator MAVLink API over one TCP connection, as PX4 SITL does: HIL_SENSOR (honouring
 //! `fields_updated`), HIL_GPS and HIL_STATE_QUATERNION in, published as the imu, baro, mag,
@@ -6,10 +8,12 @@
 //! outputs — in lockstep exactly one per HIL_SENSOR, after every role due at that step ran.
 //! Its pacer is `rtflight_runtime::source`, as the plant's is.
 
-use rtflight_config::SimulatorEnd;
+mod board;
+
+use rtflight_config::{SensorSource, SimulatorEnd};
 use rtflight_laws::control::output_mapping::OutputMappingParams;
 use rtflight_laws::schedule::Role;
-use rtflight_laws::stages::ActuatorOutputs;
+use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck};
 use rtflight_link::mavlink::dialects::common::{MavAutopilot, MavState, MavType};
 use rtflight_link::messages;
 use rtflight_link::{Received, SimConnection, hil};
@@ -87,7 +91,7 @@ impl Source for Bridge {
     fn sample(
         &mut self,
         _k: u64,
-        alive: &mut dyn FnMut() -> bool,
+        alive: &mut dyn FnMut(ArmingCheck) -> bool,
     ) -> Result<Option<SourceStep>, SourceError> {
         loop {
             let Some(link) = self.link.as_mut() else {
@@ -126,11 +130,13 @@ impl Source for Bridge {
                             sensors: step.sensors,
                             truth: step.truth,
                             skipped_steps: self.skipped - skipped_before,
+                            // A simulator's time is its own: the step is when it arrived.
+                            sampled_wall_ns: None,
                         }));
                     }
                 }
                 Received::Timeout => {
-                    if !alive() {
+                    if !alive(ArmingCheck::Pass) {
                         return Ok(None);
                     }
                 }
@@ -193,6 +199,21 @@ impl Source for Bridge {
 
 fn main() -> ExitCode {
     rtflight_runtime::main_with(Role::Plant, |p| {
+        if p.config.sensor_source()? == SensorSource::Board {
+            let board = p.config.board_link()?;
+            let mut source = board::BoardSource::open(
+                &p.config,
+                &board,
+                p.params.actuator.mapping,
+                p.schedule.rates().physics_hz,
+                p.params.geometry.rotors().len(),
+            )
+            .map_err(|reason| StartError::Link {
+                what: "the sensor board link",
+                reason,
+            })?;
+            return run_source(p, &mut source);
+        }
         let endpoint = p.config.simulator_link(SimulatorEnd::Bridge)?;
         let timeout = Duration::from_secs(u64::from(p.config.simulator_mavlink.connect_timeout_s));
         let link = SimConnection::open(&endpoint, 1, 1, timeout, || {

@@ -180,6 +180,10 @@ pub enum LaunchError {
     Geometry(GeometryError),
     /// `--operator gcs` without `--realtime`.
     GcsNeedsRealtime,
+    /// `--simulator board` without `[sensors] source = "board"`.
+    BoardNeedsBoardSource,
+    /// `--simulator board` without `--realtime`.
+    BoardNeedsRealtime,
     /// A lockstep fault plan with `--realtime`.
     LockstepPlanInRealtime,
     /// Another stack already runs for this vehicle.
@@ -214,6 +218,12 @@ impl fmt::Display for LaunchError {
             Self::GcsNeedsRealtime => {
                 f.write_str("a ground station flies the vehicle in real time: add --realtime")
             }
+            Self::BoardNeedsBoardSource => f.write_str(
+                "--simulator board plays the board that [sensors] source = \"board\" reads: set it (with [stack] profile = \"companion\")",
+            ),
+            Self::BoardNeedsRealtime => {
+                f.write_str("--simulator board runs in real time (a board has its own clock): add --realtime")
+            }
             Self::LockstepPlanInRealtime => {
                 f.write_str("a lockstep fault plan cannot be flown in real time")
             }
@@ -246,6 +256,8 @@ impl std::error::Error for LaunchError {
             Self::LogFile { source, .. } => Some(source),
             Self::Geometry(_)
             | Self::GcsNeedsRealtime
+            | Self::BoardNeedsBoardSource
+            | Self::BoardNeedsRealtime
             | Self::LockstepPlanInRealtime
             | Self::AlreadyRunning { .. } => None,
         }

@@ -20,7 +20,7 @@ pub use supervisor::{EventRecord, FaultRecord};
 use children::Exit;
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
-use rtflight_config::{Profile, RestartPolicy};
+use rtflight_config::{RestartPolicy, SensorSource};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::{ARM_AND_START, mission_final_target};
 use rtflight_laws::stages::ArmingCheck;
@@ -82,6 +82,29 @@ rtflight_laws::named_enum! {
         /// The built-in plant serving PX4's simulator MAVLink API, the bridge in the plant's
         /// place: the whole loop closed over one TCP connection (profile `mavlink-sim`).
         Mavlink => "mavlink",
+        /// The built-in plant playing an autopilot board (`[sensors.board] serve`), the board
+        /// source in the plant's place reading its sensor stream and sending it the motor
+        /// frames (needs `[sensors] source = "board"`; real time).
+        Board => "board",
+    }
+}
+
+/// What the built-in plant serves as the world of `fly --simulator`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WorldServes {
+    /// PX4's simulator MAVLink API (`--serve-mavlink`).
+    SimulatorApi,
+    /// An autopilot board's sensor stream (`--serve-board`).
+    Board,
+}
+
+impl WorldServes {
+    /// The plant's flag.
+    pub const fn flag(self) -> &'static str {
+        match self {
+            Self::SimulatorApi => "--serve-mavlink",
+            Self::Board => "--serve-board",
+        }
     }
 }
 
@@ -355,10 +378,10 @@ struct Plan {
     config: rtflight_config::Config,
     mission: rtflight_config::MissionFile,
     params: rtflight_laws::sim::StackParams,
-    profile: Profile,
+    source: SensorSource,
     binaries: Vec<(Role, PathBuf)>,
     gcs_binary: Option<PathBuf>,
-    world_binary: Option<PathBuf>,
+    world_binary: Option<(WorldServes, PathBuf)>,
     logger_binary: Option<PathBuf>,
 }
 
@@ -375,17 +398,30 @@ fn validate(options: &FlyOptions, dir: &Path) -> Result<Plan, LaunchError> {
     if options.stack.realtime && matches!(options.chaos, Some(Injection::Lockstep(_))) {
         return Err(LaunchError::LockstepPlanInRealtime);
     }
-    let profile = match options.simulator {
-        Some(Simulator::Plant) => Profile::Sim,
-        Some(Simulator::Mavlink) => Profile::MavlinkSim,
-        None => config.stack.profile,
+    let source = match options.simulator {
+        Some(Simulator::Plant) => SensorSource::Plant,
+        Some(Simulator::Mavlink) => SensorSource::Simulator,
+        Some(Simulator::Board) => {
+            if config.sensor_source()? != SensorSource::Board {
+                return Err(LaunchError::BoardNeedsBoardSource);
+            }
+            if !options.stack.realtime {
+                return Err(LaunchError::BoardNeedsRealtime);
+            }
+            SensorSource::Board
+        }
+        None => config.sensor_source()?,
     };
-    let serve_world = options.simulator == Some(Simulator::Mavlink);
+    let serve_world = match options.simulator {
+        Some(Simulator::Mavlink) => Some(WorldServes::SimulatorApi),
+        Some(Simulator::Board) => Some(WorldServes::Board),
+        _ => None,
+    };
     let binaries: Vec<(Role, PathBuf)> = Role::ALL
         .iter()
         .map(|r| {
             let name = if *r == Role::Plant {
-                profile.source_binary().to_owned()
+                source.binary().to_owned()
             } else {
                 format!("rtflight-{}", r.name())
             };
@@ -401,10 +437,9 @@ fn validate(options: &FlyOptions, dir: &Path) -> Result<Plan, LaunchError> {
     } else {
         None
     };
-    let world_binary = if serve_world {
-        Some(children::binary(dir, Role::Plant)?)
-    } else {
-        None
+    let world_binary = match serve_world {
+        Some(serves) => Some((serves, children::binary(dir, Role::Plant)?)),
+        None => None,
     };
     let logger_binary = match &options.log {
         Some(path) => {
@@ -437,7 +472,7 @@ fn validate(options: &FlyOptions, dir: &Path) -> Result<Plan, LaunchError> {
         config,
         mission,
         params,
-        profile,
+        source,
         binaries,
         gcs_binary,
         world_binary,
@@ -451,7 +486,7 @@ fn final_figures(
     monitor: &Monitor,
     config: &rtflight_config::Config,
     mission: &rtflight_config::MissionFile,
-    profile: Profile,
+    source: SensorSource,
     max_steps: u64,
     report: &mut FlyReport,
 ) {
@@ -496,7 +531,7 @@ fn final_figures(
     {
         report.failure = Some(format!(
             "the source ({}) ended at step {} before the mission completed",
-            profile.source_binary(),
+            source.binary(),
             p.header.step
         ));
     }
@@ -812,7 +847,7 @@ fn spawn_stack(
     params: &rtflight_laws::sim::StackParams,
     binaries: &[(Role, PathBuf)],
     gcs_binary: Option<&PathBuf>,
-    world_binary: Option<&PathBuf>,
+    world_binary: Option<&(WorldServes, PathBuf)>,
     supervisor: &mut Supervisor,
     monitor: &Monitor,
 ) -> Result<(Option<children::World>, Option<children::Auxiliary>), LaunchError> {
@@ -827,9 +862,9 @@ fn spawn_stack(
     .to_args();
     // The world first: the bridge connects to it as it starts.
     let mut world = match world_binary {
-        Some(path) => {
+        Some((serves, path)) => {
             let mut a = args.clone();
-            a.extend(["--serve-mavlink".to_owned(), "config".to_owned()]);
+            a.extend([serves.flag().to_owned(), "config".to_owned()]);
             if let Some(t) = options.stack.truth_csv() {
                 a.extend(["--truth-csv".to_owned(), t.display().to_string()]);
             }
@@ -895,7 +930,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         config,
         mission,
         params,
-        profile,
+        source,
         binaries,
         gcs_binary,
         world_binary,
@@ -1033,7 +1068,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         &monitor,
         &config,
         &mission,
-        profile,
+        source,
         max_steps,
         &mut report,
     );
@@ -1049,7 +1084,10 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         let exit = w.stop(STOP_GRACE);
         if !exit.clean() && report.failure.is_none() {
             report.failure = Some(format!(
-                "the simulator (rtflight-plant --serve-mavlink) {}",
+                "the world (rtflight-plant {}) {}",
+                world_binary
+                    .as_ref()
+                    .map_or("", |(serves, _)| serves.flag()),
                 exit.describe()
             ));
         }

@@ -25,11 +25,17 @@ pub mod tables;
 
 pub use endpoint::Endpoint;
 pub use error::ConfigError;
-pub use links::{GcsLinks, OutputLink, OutputProtocol, SimulatorEnd, read_signing_key};
+pub use links::{
+    ARDUPILOT_DEFAULT_GCS_SYSID, BoardLink, GcsLinks, ONBOARD_COMPUTER_COMPONENT, OutputLink,
+    OutputProtocol, SimulatorEnd, read_signing_key,
+};
 pub use mission_file::{
     MissionFile, PAPER_MISSION, default_mission, load_mission, paper_mission, parse_mission,
 };
-pub use options::{Airframe, EscOnTimeout, OutputBackend, OutputProtocolKind, Profile};
+pub use options::{
+    Airframe, BoardAutopilot, EscOnTimeout, OutputBackend, OutputProtocolKind, Profile,
+    SensorSource,
+};
 pub use overrides::{Flight, Overrides};
 pub use params::ParamNumber;
 pub use plan::{PlanFile, parse_plan, parse_plan_mission};
@@ -193,6 +199,9 @@ impl Config {
         }
         self.simulator_link(SimulatorEnd::Bridge)?;
         self.simulator_link(SimulatorEnd::Server)?;
+        if self.sensor_source()? == SensorSource::Board {
+            self.board_link()?;
+        }
         if self.plant.esc_pwm_min >= self.plant.esc_pwm_max {
             return Err(self.err("[plant] esc_pwm_min", "must be below esc_pwm_max"));
         }

@@ -1,7 +1,7 @@
 //! The configuration's links, validated across keys: the MAVLink output backend, the
 //! ground-station endpoint's links and the simulator link.
 
-use crate::options::{OutputBackend, OutputProtocolKind};
+use crate::options::{BoardAutopilot, OutputBackend, OutputProtocolKind, SensorSource};
 use crate::{Config, ConfigError, Endpoint};
 
 /// One end of the simulator link.
@@ -51,6 +51,24 @@ pub struct OutputLink {
     /// Also feed the built-in plant.
     pub mirror: bool,
 }
+
+/// The sensor board's link, validated ([`Config::board_link`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoardLink {
+    /// Where the board is.
+    pub endpoint: Endpoint,
+    /// Its firmware.
+    pub autopilot: BoardAutopilot,
+    /// Its system id (ours on the link: we are a component of the same vehicle).
+    pub system_id: u8,
+    /// Its component id.
+    pub component_id: u8,
+    /// The output frames of `[actuator.mavlink]`, on the board's link.
+    pub outputs: OutputLink,
+}
+
+/// MAV_COMP_ID_ONBOARD_COMPUTER: the board source speaks as the vehicle's companion.
+pub const ONBOARD_COMPUTER_COMPONENT: u8 = 191;
 
 /// The ground-station endpoint's validated settings ([`Config::gcs_links`]).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -106,6 +124,60 @@ impl Config {
             ));
         }
         Ok(endpoint.clone())
+    }
+
+    /// The sensor source, `auto` resolved by the profile, refused when the profile does not
+    /// take it.
+    pub fn sensor_source(&self) -> Result<SensorSource, ConfigError> {
+        let profile = self.stack.profile;
+        let source = match self.sensors.source {
+            SensorSource::Auto => profile.default_source(),
+            other => other,
+        };
+        if !profile.sources().contains(&source) {
+            let takes: Vec<String> = profile
+                .sources()
+                .iter()
+                .map(|s| format!("\"{}\"", s.name()))
+                .collect();
+            return Err(self.err(
+                "[sensors] source",
+                format!(
+                    "= \"{}\" is not a source of profile \"{}\" (it takes {})",
+                    source.name(),
+                    profile.name(),
+                    takes.join(" or ")
+                ),
+            ));
+        }
+        Ok(source)
+    }
+
+    /// `true` when the MAVLink output frames travel on the sensor board's link, sent by the
+    /// board source (the actuator then feeds it over iceoryx2 and opens no link).
+    pub fn outputs_on_board_link(&self) -> bool {
+        self.sensor_source() == Ok(SensorSource::Board)
+            && self.actuator.backend == OutputBackend::Mavlink
+    }
+
+    /// The sensor board's link and the output frames it carries (`[sensors] source =
+    /// "board"`).
+    pub fn board_link(&self) -> Result<BoardLink, ConfigError> {
+        let b = &self.sensors_board;
+        let Some(mut outputs) = self.output_link()? else {
+            return Err(self.err(
+                "[sensors] source",
+                "= \"board\" carries the motor outputs on the board's link: it needs [actuator] backend = \"mavlink\"",
+            ));
+        };
+        outputs.endpoint = b.url.clone();
+        Ok(BoardLink {
+            endpoint: b.url.clone(),
+            autopilot: b.autopilot,
+            system_id: b.system_id as u8,
+            component_id: b.component_id as u8,
+            outputs,
+        })
     }
 
     /// The ground-station endpoint's settings, validated: links, accepted system ids, and

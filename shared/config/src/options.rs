@@ -58,11 +58,30 @@ rtflight_laws::named_enum! {
 }
 
 impl Profile {
-    /// The binary that takes the source's (the plant role's) place.
-    pub fn source_binary(self) -> &'static str {
+    /// The sensor source `[sensors] source = "auto"` means.
+    pub const fn default_source(self) -> SensorSource {
         match self {
-            Self::Sim => "rtflight-plant",
-            Self::MavlinkSim | Self::Companion => "rtflight-bridge",
+            Self::Sim => SensorSource::Plant,
+            Self::MavlinkSim | Self::Companion => SensorSource::Simulator,
+        }
+    }
+
+    /// The sources the profile takes.
+    pub const fn sources(self) -> &'static [SensorSource] {
+        match self {
+            Self::Sim => &[SensorSource::Plant],
+            Self::MavlinkSim => &[SensorSource::Simulator],
+            Self::Companion => &[SensorSource::Simulator, SensorSource::Board],
+        }
+    }
+}
+
+impl SensorSource {
+    /// The binary that takes the source's (the plant role's) place.
+    pub const fn binary(self) -> &'static str {
+        match self {
+            Self::Auto | Self::Plant => "rtflight-plant",
+            Self::Simulator | Self::Board => "rtflight-bridge",
         }
     }
 }
@@ -89,5 +108,36 @@ rtflight_laws::named_enum! {
         /// RC_CHANNELS_OVERRIDE to an ArduPilot board whose motor outputs are RCIN
         /// passthrough (experimental).
         RcOverride => "rc-override",
+    }
+}
+
+rtflight_laws::named_enum! {
+    /// Where the sensor samples come from (`[sensors] source`): the source process in the
+    /// plant's seat; nothing above it knows which.
+    #[derive(Debug, Default)]
+    pub enum SensorSource: "sensor source" {
+        /// The profile's: the built-in plant for "sim", a simulator on PX4's simulator
+        /// MAVLink API for "mavlink-sim" and "companion".
+        #[default]
+        Auto => "auto",
+        /// The built-in plant (profile "sim").
+        Plant => "plant",
+        /// A simulator or HIL rig on PX4's simulator MAVLink API (`[simulator.mavlink]`).
+        Simulator => "simulator",
+        /// An autopilot board's sensor stream over MAVLink (`[sensors.board]`); the board
+        /// link also carries the MAVLink output frames (profile "companion").
+        Board => "board",
+    }
+}
+
+rtflight_laws::named_enum! {
+    /// Which autopilot firmware streams the board's sensors (`[sensors.board] autopilot`).
+    #[derive(Debug, Default)]
+    pub enum BoardAutopilot: "autopilot" {
+        /// PX4: HIGHRES_IMU (SI units, `fields_updated`) and GPS_RAW_INT.
+        #[default]
+        Px4 => "px4",
+        /// ArduPilot: SCALED_IMU (mG, mrad/s, mgauss), SCALED_PRESSURE and GPS_RAW_INT.
+        ArduPilot => "ardupilot",
     }
 }

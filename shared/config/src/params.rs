@@ -320,6 +320,8 @@ named_params!(
     crate::options::Profile,
     crate::options::OutputBackend,
     crate::options::OutputProtocolKind,
+    crate::options::SensorSource,
+    crate::options::BoardAutopilot,
     crate::runtime::RestartPolicy,
 );
 

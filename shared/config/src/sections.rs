@@ -3,7 +3,10 @@
 //! make, at the bottom: a new section is declared here and named once in its list. Settings
 //! PX4 does not have use lower-case names.
 
-use crate::options::{Airframe, EscOnTimeout, OutputBackend, OutputProtocolKind, Profile};
+use crate::options::{
+    Airframe, BoardAutopilot, EscOnTimeout, OutputBackend, OutputProtocolKind, Profile,
+    SensorSource,
+};
 use crate::params::NumberList;
 use crate::runtime::RuntimeSection;
 use crate::{Endpoint, param_section};
@@ -423,6 +426,55 @@ param_section! {
 }
 
 param_section! {
+    /// `[sensors]`: where the sensor samples come from, and the arming checks a real
+    /// sensor stream must pass (PX4's `EKF2_REQ_*` for the GPS).
+    pub struct SensorsSection in "sensors" {
+        /// "auto" (the profile's: the plant for "sim", the simulator otherwise), "plant",
+        /// "simulator" or "board" (`[sensors.board]`; profile "companion").
+        source: SensorSource = SensorSource::Auto, [0, 0], "";
+        /// Least IMU rate to arm on (the board streams at `[schedule] physics_hz`).
+        min_imu_hz: f32 = 700.0, [1, 10000], "Hz";
+        /// Least barometer and magnetometer rate to arm on.
+        min_baro_mag_hz: f32 = 10.0, [0.1, 1000], "Hz";
+        /// Least GPS rate to arm on.
+        min_gps_hz: f32 = 4.0, [0.1, 100], "Hz";
+        /// A stream silent this long is missing (no arming; in flight, the stale-input
+        /// failsafe of its consumer).
+        max_gap_ms: u32 = 500, [10, 10000], "ms";
+        /// Required horizontal position accuracy to arm.
+        EKF2_REQ_EPH: f32 = 3.0, [2, 100], "m";
+        /// Required vertical position accuracy to arm.
+        EKF2_REQ_EPV: f32 = 5.0, [2, 100], "m";
+        /// Required speed accuracy to arm.
+        EKF2_REQ_SACC: f32 = 0.5, [0.5, 5], "m/s";
+        /// Required satellites to arm.
+        EKF2_REQ_NSATS: u32 = 6, [4, 12], "";
+    }
+}
+
+param_section! {
+    /// `[sensors.board]`: the autopilot board whose sensor stream feeds the stack
+    /// (`[sensors] source = "board"`). Its link also carries the MAVLink output frames of
+    /// `[actuator.mavlink]`: one process owns the port.
+    pub struct SensorsBoardSection in "sensors.board" {
+        /// The board's link (serial:PATH:BAUD, udpin:, udpout:, tcpin:, tcpout:).
+        url: Endpoint = Endpoint::Serial {
+            path: "/dev/serial0".to_owned(),
+            baud: 921_600,
+        }, [0, 0], "";
+        /// The firmware: "px4" (HIGHRES_IMU) or "ardupilot" (SCALED_IMU, SCALED_PRESSURE).
+        autopilot: BoardAutopilot = BoardAutopilot::Px4, [0, 0], "";
+        /// The board's system id (SYSID_THISMAV / MAV_SYS_ID).
+        system_id: u32 = 1, [1, 255], "";
+        /// The board's component id (the autopilot: 1).
+        component_id: u32 = 1, [1, 255], "";
+        /// Where `rtflight-plant --serve-board` plays the board (`rtflight fly --simulator
+        /// board`): the other end of `url`.
+        serve: Endpoint = Endpoint::UdpIn(localhost(14556)), [0, 0], "";
+    }
+}
+
+param_section! {
     /// `[logger]`: the flight logger `rtflight-logger` (PX4's `logger` module). Per-topic
     /// decimation is the table `[logger.interval_ms]`: PX4 topic name = least interval [ms]
     /// between two logged samples (PX4 `logger_topics.txt`); a topic not listed is logged at
@@ -468,6 +520,8 @@ crate::config_sections! {
     vehicle: VehicleSection,
     stack: StackSection,
     simulator_mavlink: SimulatorMavlinkSection,
+    sensors: SensorsSection,
+    sensors_board: SensorsBoardSection,
     gcs: GcsSection,
     logger: LoggerSection,
     schedule: ScheduleSection,

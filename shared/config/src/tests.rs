@@ -720,6 +720,7 @@ fn every_declared_section_is_read_from_its_own_table_and_is_in_the_parameter_vie
             "vehicle",
             "stack",
             "simulator",
+            "sensors",
             "gcs",
             "logger",
             "schedule",
@@ -906,5 +907,55 @@ mod overrides {
         let e = config.apply(&crossed).unwrap_err().to_string();
         assert!(e.contains("MPC_THR_MIN"), "{e}");
         assert_eq!(config, before);
+    }
+}
+
+#[test]
+fn the_sensor_source_follows_the_profile_and_a_source_it_does_not_take_is_refused() {
+    use crate::SensorSource;
+    let source = |text: &str| parse(text).map(|c| c.sensor_source().unwrap());
+    assert_eq!(
+        source("").unwrap(),
+        SensorSource::Plant,
+        "auto, profile sim"
+    );
+    assert_eq!(
+        source("[stack]\nprofile = \"mavlink-sim\"\n").unwrap(),
+        SensorSource::Simulator
+    );
+    let companion = "[stack]\nprofile = \"companion\"\n[actuator]\nbackend = \"mavlink\"\n";
+    assert_eq!(source(companion).unwrap(), SensorSource::Simulator);
+    let board = format!("{companion}[sensors]\nsource = \"board\"\n");
+    assert_eq!(source(&board).unwrap(), SensorSource::Board);
+    let c = parse(&board).unwrap();
+    assert!(
+        c.outputs_on_board_link(),
+        "the board link carries the frames"
+    );
+    let link = c.board_link().unwrap();
+    assert_eq!(link.endpoint.to_string(), "serial:/dev/serial0:921600");
+    assert_eq!(link.outputs.endpoint, link.endpoint, "one owner per port");
+    assert_eq!((link.system_id, link.component_id), (1, 1));
+    for (text, why) in [
+        (
+            "[sensors]\nsource = \"board\"\n",
+            "[sensors] source = \"board\" is not a source of profile \"sim\" (it takes \"plant\")",
+        ),
+        (
+            "[stack]\nprofile = \"mavlink-sim\"\n[sensors]\nsource = \"plant\"\n",
+            "is not a source of profile \"mavlink-sim\" (it takes \"simulator\")",
+        ),
+        ("[sensors]\nsource = \"iio\"\n", "[sensors] source"),
+        (
+            "[sensors.board]\nautopilot = \"betaflight\"\n",
+            "[sensors.board] autopilot",
+        ),
+        (
+            "[sensors]\nEKF2_REQ_NSATS = 2\n",
+            "[sensors] EKF2_REQ_NSATS",
+        ),
+    ] {
+        let e = parse(text).unwrap_err().to_string();
+        assert!(e.contains(why), "{text}: {e}");
     }
 }

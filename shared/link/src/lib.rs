@@ -10,6 +10,7 @@ pub mod gcs;
 pub mod hil;
 mod link;
 pub mod messages;
+pub mod outputs;
 pub mod sensor_checks;
 pub mod sensor_stream;
 pub mod sim;

@@ -3,8 +3,8 @@
 //! HIL_ACTUATOR_CONTROLS says ARMED (mavlink-reference.md §1.5).
 
 use mavlink::dialects::common::{
-    HEARTBEAT_DATA, HIL_ACTUATOR_CONTROLS_DATA, HilActuatorControlsFlags, MavAutopilot, MavMessage,
-    MavModeFlag, MavState, MavType, RC_CHANNELS_OVERRIDE_DATA,
+    COMMAND_LONG_DATA, HEARTBEAT_DATA, HIL_ACTUATOR_CONTROLS_DATA, HilActuatorControlsFlags,
+    MavAutopilot, MavCmd, MavMessage, MavModeFlag, MavState, MavType, RC_CHANNELS_OVERRIDE_DATA,
 };
 
 /// Our HEARTBEAT: `armed` sets the SAFETY_ARMED bit and nothing else does.
@@ -73,6 +73,29 @@ pub fn hil_actuator_controls(
 
 /// Channels RC_CHANNELS_OVERRIDE carries.
 pub const RC_CHANNELS: usize = 18;
+
+/// MAV_CMD_SET_MESSAGE_INTERVAL: ask `target` to stream message `message_id` every
+/// `interval_us` (−1: stop, 0: its default).
+pub fn set_message_interval(
+    target_system: u8,
+    target_component: u8,
+    message_id: u32,
+    interval_us: f32,
+) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: message_id as f32,
+        param2: interval_us,
+        param3: 0.0,
+        param4: 0.0,
+        param5: 0.0,
+        param6: 0.0,
+        param7: 0.0,
+        command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        target_system,
+        target_component,
+        confirmation: 0,
+    })
+}
 
 /// RC_CHANNELS_OVERRIDE of `pwm_us` on channels 1, 2, …; every other channel is left alone
 /// (`u16::MAX` on 1–8, 0 on 9–18, the message's "ignore" values).

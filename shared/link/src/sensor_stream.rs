@@ -365,6 +365,150 @@ impl SensorStreamDecoder {
     }
 }
 
+/// What a board stand-in (`rtflight-plant --serve-board`) streams: the stack's samples as
+/// each autopilot sends them, the inverse of [`SensorStreamDecoder`].
+pub mod encode {
+    use super::G;
+    use crate::hil::pressure_hpa;
+    use mavlink::dialects::common::{
+        GPS_RAW_INT_DATA, GpsFixType, HIGHRES_IMU_DATA, HighresImuUpdatedFlags, MavMessage,
+        SCALED_IMU_DATA, SCALED_PRESSURE_DATA,
+    };
+    use rtflight_laws::model::{GpsSample, SensorReadings};
+
+    /// Satellites a stand-in reports with a 3-D fix.
+    pub const SATELLITES: u8 = 12;
+    /// °C a stand-in reports.
+    const TEMPERATURE_C: f32 = 15.0;
+
+    fn milli(v: f32, per_unit: f32) -> i16 {
+        (v * per_unit)
+            .round()
+            .clamp(f32::from(i16::MIN), f32::from(i16::MAX)) as i16
+    }
+
+    /// PX4's HIGHRES_IMU: the IMU, and the magnetometer and barometer when `readings` has
+    /// them (flagged in `fields_updated`).
+    pub fn highres_imu(time_usec: u64, readings: &SensorReadings) -> MavMessage {
+        type F = HighresImuUpdatedFlags;
+        let mut fields = F::HIGHRES_IMU_UPDATED_XACC
+            | F::HIGHRES_IMU_UPDATED_YACC
+            | F::HIGHRES_IMU_UPDATED_ZACC
+            | F::HIGHRES_IMU_UPDATED_XGYRO
+            | F::HIGHRES_IMU_UPDATED_YGYRO
+            | F::HIGHRES_IMU_UPDATED_ZGYRO
+            | F::HIGHRES_IMU_UPDATED_TEMPERATURE;
+        let mag = readings.mag.map_or([0.0; 3], |m| {
+            fields |= F::HIGHRES_IMU_UPDATED_XMAG
+                | F::HIGHRES_IMU_UPDATED_YMAG
+                | F::HIGHRES_IMU_UPDATED_ZMAG;
+            [m.field.x, m.field.y, m.field.z]
+        });
+        let (abs_pressure, pressure_alt) = readings.baro.map_or((0.0, 0.0), |b| {
+            fields |= F::HIGHRES_IMU_UPDATED_ABS_PRESSURE | F::HIGHRES_IMU_UPDATED_PRESSURE_ALT;
+            (pressure_hpa(f64::from(b.altitude)) as f32, b.altitude)
+        });
+        let imu = &readings.imu;
+        MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
+            time_usec,
+            xacc: imu.accel.x,
+            yacc: imu.accel.y,
+            zacc: imu.accel.z,
+            xgyro: imu.gyro.x,
+            ygyro: imu.gyro.y,
+            zgyro: imu.gyro.z,
+            xmag: mag[0],
+            ymag: mag[1],
+            zmag: mag[2],
+            abs_pressure,
+            diff_pressure: 0.0,
+            pressure_alt,
+            temperature: TEMPERATURE_C,
+            fields_updated: fields,
+            id: 0,
+        })
+    }
+
+    /// ArduPilot's SCALED_IMU (mG, mrad/s, mgauss): the last magnetometer sample with
+    /// every IMU sample, as ArduPilot sends it.
+    pub fn scaled_imu(
+        time_boot_ms: u32,
+        readings: &SensorReadings,
+        mag_gauss: [f32; 3],
+    ) -> MavMessage {
+        let imu = &readings.imu;
+        MavMessage::SCALED_IMU(SCALED_IMU_DATA {
+            time_boot_ms,
+            xacc: milli(imu.accel.x, 1000.0 / G),
+            yacc: milli(imu.accel.y, 1000.0 / G),
+            zacc: milli(imu.accel.z, 1000.0 / G),
+            xgyro: milli(imu.gyro.x, 1000.0),
+            ygyro: milli(imu.gyro.y, 1000.0),
+            zgyro: milli(imu.gyro.z, 1000.0),
+            xmag: milli(mag_gauss[0], 1000.0),
+            ymag: milli(mag_gauss[1], 1000.0),
+            zmag: milli(mag_gauss[2], 1000.0),
+            temperature: (TEMPERATURE_C * 100.0) as i16,
+        })
+    }
+
+    /// ArduPilot's SCALED_PRESSURE (hPa, cdegC) at pressure altitude `altitude_m`.
+    pub fn scaled_pressure(time_boot_ms: u32, altitude_m: f32) -> MavMessage {
+        MavMessage::SCALED_PRESSURE(SCALED_PRESSURE_DATA {
+            time_boot_ms,
+            press_abs: pressure_hpa(f64::from(altitude_m)) as f32,
+            press_diff: 0.0,
+            temperature: (TEMPERATURE_C * 100.0) as i16,
+            temperature_press_diff: 0,
+        })
+    }
+
+    /// GPS_RAW_INT of a fix: ground speed and course from the NED velocity, the accuracies
+    /// as `h_acc`/`v_acc`/`vel_acc` (and `eph`/`epv` as the same ×100, a DOP stand-in).
+    pub fn gps_raw_int(time_usec: u64, gps: &GpsSample) -> MavMessage {
+        let v = gps.vel_ned;
+        let ground = f64::from(v.x.hypot(v.y));
+        let cog = if ground > 0.05 {
+            (f64::from(v.y.atan2(v.x)).to_degrees().rem_euclid(360.0) * 100.0).round() as u16
+                % 36000
+        } else {
+            0
+        };
+        let mm = |m: f32| {
+            (f64::from(m) * 1000.0)
+                .round()
+                .clamp(0.0, f64::from(u32::MAX)) as u32
+        };
+        let dop = |m: f32| {
+            (f64::from(m) * 100.0)
+                .round()
+                .clamp(0.0, f64::from(u16::MAX - 1)) as u16
+        };
+        MavMessage::GPS_RAW_INT(GPS_RAW_INT_DATA {
+            time_usec,
+            lat: (gps.lat * 1e7).round() as i32,
+            lon: (gps.lon * 1e7).round() as i32,
+            alt: (f64::from(gps.alt) * 1000.0).round() as i32,
+            eph: dop(gps.eph),
+            epv: dop(gps.epv),
+            vel: (ground * 100.0).round().min(f64::from(u16::MAX - 1)) as u16,
+            cog,
+            fix_type: if gps.fix_3d {
+                GpsFixType::GPS_FIX_TYPE_3D_FIX
+            } else {
+                GpsFixType::GPS_FIX_TYPE_NO_FIX
+            },
+            satellites_visible: if gps.fix_3d { SATELLITES } else { 0 },
+            alt_ellipsoid: 0,
+            h_acc: mm(gps.eph).max(1),
+            v_acc: mm(gps.epv).max(1),
+            vel_acc: mm(gps.s_variance).max(1),
+            hdg_acc: 0,
+            yaw: 0,
+        })
+    }
+}
+
 #[cfg(test)]
 #[path = "sensor_stream_tests.rs"]
 mod tests;

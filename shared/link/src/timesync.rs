@@ -109,12 +109,7 @@ impl TimeSync {
         if self.converged() && deviation > MAX_DEVIATION_NS {
             self.high_deviations += 1;
             if self.high_deviations > MAX_HIGH_DEVIATIONS {
-                let resets = self.resets + 1;
-                *self = Self {
-                    resets,
-                    slow_answers: self.slow_answers,
-                    ..Self::default()
-                };
+                self.restart();
                 return TimesyncEvent::Reset;
             }
             return TimesyncEvent::Deviation(deviation as u64);
@@ -144,6 +139,15 @@ impl TimeSync {
             self.skew_ns = beta * (self.offset_ns - previous) + (1.0 - beta) * self.skew_ns;
         }
         self.samples = self.samples.saturating_add(1);
+    }
+
+    /// Starts again (the board rebooted), counting it as a reset.
+    pub fn restart(&mut self) {
+        *self = Self {
+            resets: self.resets + 1,
+            slow_answers: self.slow_answers,
+            ..Self::default()
+        };
     }
 
     /// `true` once [`CONVERGENCE_SAMPLES`] answers were used since the last reset.

@@ -24,7 +24,7 @@ use crate::trajectory::TrajectoryWriter;
 use rtflight_laws::model::SensorReadings;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::FlightRecorder;
-use rtflight_laws::stages::{ActuatorOutputs, GroundTruth};
+use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck, GroundTruth};
 use rtflight_msg as msg;
 use rtflight_msg::{GoCommand, ProcessState, ProcessStatus};
 use std::time::Duration;
@@ -42,6 +42,10 @@ pub struct SourceStep {
     /// Steps of the source's clock that passed unread before this one (real time, an outside
     /// clock): the step number moves on by as many, as the plant's does for missed deadlines.
     pub skipped_steps: u64,
+    /// When the sensors sampled, on CLOCK_MONOTONIC, if the source knows (a board's sample
+    /// time mapped onto ours): real-time headers then carry it as the origin, so latencies
+    /// are measured from the moment the sensor sampled. `None`: when the source read it.
+    pub sampled_wall_ns: Option<u64>,
 }
 
 /// What feeds the stack: it samples a step, and advances past it with the actuator's
@@ -52,13 +56,20 @@ pub trait Source {
     fn external_clock(&self) -> bool;
 
     /// The readings of step `k`; `None` when the source has ended (its simulator went away).
-    /// A source that waits calls `alive` at least every 50 ms and gives up waiting when it
-    /// returns `false` (a stop was requested).
+    /// A source that waits calls `alive` at least every 50 ms with its current arming check
+    /// (a board that went quiet fails one), and gives up waiting when it returns `false` (a
+    /// stop was requested).
     fn sample(
         &mut self,
         k: u64,
-        alive: &mut dyn FnMut() -> bool,
+        alive: &mut dyn FnMut(ArmingCheck) -> bool,
     ) -> Result<Option<SourceStep>, SourceError>;
+
+    /// The source's arming check after a step (the sensors' rates, clock and GPS; the
+    /// output board it drives). The plant and a simulator have none to fail.
+    fn arming_check(&mut self) -> ArmingCheck {
+        ArmingCheck::Pass
+    }
 
     /// Advances past step `k` with the latest actuator outputs, `age_steps` old.
     fn advance(
@@ -397,7 +408,7 @@ impl SourcePacer<'_, '_> {
             self.advance(self.k - 1)?;
             let lost = self
                 .source
-                .sample(self.k, &mut || !signals::stop_requested())?;
+                .sample(self.k, &mut |_| !signals::stop_requested())?;
             if let Some(truth) = lost.and_then(|l| l.truth) {
                 self.recorder.observe(&truth);
                 if let Some(w) = self.writer.as_mut() {
@@ -546,10 +557,13 @@ impl Pacer for SourcePacer<'_, '_> {
         let steps_run = core.status.steps_run;
         let before = monotonic_ns();
         let supervision = &mut core.supervision;
-        let sampled = self.source.sample(k, &mut || {
+        let sampled = self.source.sample(k, &mut |check| {
+            supervision.set_arming_check(check);
             supervision.heartbeat(monotonic_ns(), k, steps_run);
             !signals::stop_requested()
         })?;
+        core.supervision
+            .set_arming_check(self.source.arming_check());
         if self.pace == Pace::OutsideClock {
             // Waiting for the simulator is not compute.
             self.waited_ns = monotonic_ns().saturating_sub(before);
@@ -563,7 +577,7 @@ impl Pacer for SourcePacer<'_, '_> {
             return Ok(Flow::Stop);
         };
         self.k = k + out.skipped_steps;
-        let wall = monotonic_ns();
+        let wall = out.sampled_wall_ns.unwrap_or_else(monotonic_ns);
         let origin = Origin {
             step: self.k,
             timestamp_ns: if core.lockstep {

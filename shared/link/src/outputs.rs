@@ -1,6 +1,6 @@
-//! Where the actuator's outputs go (one process, chosen in config; nothing above the actuator
-//! knows which): the built-in plant over iceoryx2, or a MAVLink link (and, with `mirror`, the
-//! plant too) carrying either
+//! The MAVLink output backend: the actuator's outputs as frames on a MAVLink link (the
+//! actuator's own, or the board link the `board` sensor source owns: one owner per serial
+//! port), carrying either
 //! - `hil`: HIL_ACTUATOR_CONTROLS with PX4 SITL's conventions (simulators, HIL rigs), one per
 //!   actuator step; or
 //! - `rc-override` (experimental): RC_CHANNELS_OVERRIDE in µs to an ArduPilot board whose motor
@@ -10,12 +10,13 @@
 //! The disarm decision was taken by the stage (SAFETY-CRITICAL): a disarmed `out` is sent as
 //! the disarmed values whatever the protocol.
 
+use crate::board::{BoardCheck, Verdict, servo_raw};
+use crate::{Link, LinkOptions, LinkStats, MavMessage, hil, messages};
+use mavlink::MavHeader;
+use mavlink::dialects::common::MavType;
 use rtflight_config::{OutputLink, OutputProtocol};
 use rtflight_laws::control::output_mapping::OutputMappingParams;
 use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck};
-use rtflight_link::board::{BoardCheck, Verdict, servo_raw};
-use rtflight_link::mavlink::dialects::common::MavType;
-use rtflight_link::{Link, LinkOptions, LinkStats, MavMessage, hil, messages};
 
 /// The actuator's histogram of the time from a motor_commands sample's publication to the
 /// completed write of its frame [ns].
@@ -45,20 +46,13 @@ struct RcOverride {
     sent: [(u64, [u16; 8]); SENT_RING],
     sent_next: usize,
     reported: bool,
+    /// Who prints the verdict.
+    owner: &'static str,
 }
 
 enum Protocol {
     Hil,
     RcOverride(Box<RcOverride>),
-}
-
-/// What one call to [`MavlinkOutputs::send`] did.
-#[derive(Debug, Default, Clone, Copy)]
-pub struct Sent {
-    /// A frame was written.
-    pub wrote: bool,
-    /// A SERVO_OUTPUT_RAW matched an earlier override: its round trip [ns].
-    pub readback_rtt_ns: Option<u64>,
 }
 
 /// The MAVLink output backend.
@@ -73,11 +67,25 @@ pub struct MavlinkOutputs {
 }
 
 impl MavlinkOutputs {
-    /// Opens the link of `settings` (it connects in the background).
+    /// Opens the link of `settings` (it connects in the background); `owner` names the
+    /// process in what it prints.
     pub fn open(
         settings: &OutputLink,
         mapping: OutputMappingParams,
         lockstep: bool,
+        owner: &'static str,
+    ) -> Result<Self, String> {
+        Self::open_with(settings, mapping, lockstep, owner, |_| {})
+    }
+
+    /// [`Self::open`], with the link's options adjusted first (the board source sends as a
+    /// component of the vehicle and takes a larger inbox).
+    pub fn open_with(
+        settings: &OutputLink,
+        mapping: OutputMappingParams,
+        lockstep: bool,
+        owner: &'static str,
+        adjust: impl FnOnce(&mut LinkOptions),
     ) -> Result<Self, String> {
         let mut options = LinkOptions::new(settings.system_id, settings.component_id);
         options.mav_type = MavType::MAV_TYPE_SERVO;
@@ -109,9 +117,11 @@ impl MavlinkOutputs {
                     sent: [(0, [0; 8]); SENT_RING],
                     sent_next: 0,
                     reported: false,
+                    owner,
                 }))
             }
         };
+        adjust(&mut options);
         Ok(Self {
             link: Link::open(settings.endpoint.clone(), options)?,
             channels: settings.channels.clone(),
@@ -122,25 +132,73 @@ impl MavlinkOutputs {
         })
     }
 
+    /// Takes every message the link received (the actuator's own link): see
+    /// [`Self::accept`]. The readback round trip of the last override the board reported.
+    pub fn poll(&mut self, wall_ns: u64) -> Option<u64> {
+        let mut rtt = None;
+        while let Some((header, message)) = self.link.try_recv() {
+            rtt = self.accept(&header, &message, wall_ns).or(rtt);
+        }
+        rtt
+    }
+
+    /// Takes one message the board sent at `wall_ns` (its parameters for the rc-override
+    /// check; SERVO_OUTPUT_RAW for the readback): the round trip [ns] when it shows an
+    /// override we sent.
+    pub fn accept(
+        &mut self,
+        header: &MavHeader,
+        message: &MavMessage,
+        wall_ns: u64,
+    ) -> Option<u64> {
+        let Protocol::RcOverride(rc) = &mut self.protocol else {
+            return None;
+        };
+        if u32::from(rc.target_system) != header.system_id {
+            return None;
+        }
+        match message {
+            MavMessage::SERVO_OUTPUT_RAW(s) => {
+                let reported: [u16; 8] =
+                    core::array::from_fn(|i| self.channels.get(i).map_or(0, |c| servo_raw(s, *c)));
+                // The oldest override these outputs show.
+                let i = (0..SENT_RING)
+                    .map(|k| (rc.sent_next + k) % SENT_RING)
+                    .find(|i| rc.sent[*i].0 != 0 && rc.sent[*i].1 == reported)?;
+                let rtt = wall_ns.saturating_sub(rc.sent[i].0);
+                rc.sent.iter_mut().for_each(|e| e.0 = 0);
+                Some(rtt)
+            }
+            other => {
+                rc.check.accept(other);
+                None
+            }
+        }
+    }
+
     /// Sends `out`, computed at the stage's `time_ns` (the step's sensor time in lockstep,
-    /// CLOCK_MONOTONIC in real time); `wall_ns` is CLOCK_MONOTONIC now.
-    pub fn send(&mut self, out: &ActuatorOutputs, time_ns: u64, wall_ns: u64) -> Sent {
+    /// CLOCK_MONOTONIC in real time); `wall_ns` is CLOCK_MONOTONIC now. `true` when a frame
+    /// was written (rc-override sends at its own rate, and nothing before the board passed
+    /// its check).
+    pub fn send(&mut self, out: &ActuatorOutputs, time_ns: u64, wall_ns: u64) -> bool {
         self.link.set_heartbeat(out.armed, 0);
         match &mut self.protocol {
-            Protocol::Hil => Sent {
-                wrote: self.link.send(&hil::actuator_controls(
-                    time_ns / 1000,
-                    out,
-                    &self.mapping,
-                    &self.channels,
-                    self.lockstep,
-                )),
-                readback_rtt_ns: None,
-            },
+            Protocol::Hil => self.link.send(&hil::actuator_controls(
+                time_ns / 1000,
+                out,
+                &self.mapping,
+                &self.channels,
+                self.lockstep,
+            )),
             Protocol::RcOverride(rc) => {
                 rc_override(&self.link, rc, out, &self.mapping, &self.channels, wall_ns)
             }
         }
+    }
+
+    /// The link the frames go on (the board source reads the board's stream from it).
+    pub fn link(&self) -> &Link {
+        &self.link
     }
 
     /// Best effort at shutdown: the disarmed values once more (not for a lockstep simulator,
@@ -196,8 +254,8 @@ impl MavlinkOutputs {
     }
 }
 
-/// One actuator step of the rc-override protocol: read what the board said (parameters,
-/// outputs), then send an override when one is due.
+/// One actuator step of the rc-override protocol (what the board said was taken by
+/// [`MavlinkOutputs::accept`]): the check's requests, then an override when one is due.
 fn rc_override(
     link: &Link,
     rc: &mut RcOverride,
@@ -205,50 +263,31 @@ fn rc_override(
     mapping: &OutputMappingParams,
     channels: &[usize],
     wall_ns: u64,
-) -> Sent {
-    let mut sent = Sent::default();
-    while let Some((header, message)) = link.try_recv() {
-        if u32::from(rc.target_system) != header.system_id {
-            continue;
-        }
-        match &message {
-            MavMessage::SERVO_OUTPUT_RAW(s) => {
-                let reported: [u16; 8] =
-                    core::array::from_fn(|i| channels.get(i).map_or(0, |c| servo_raw(s, *c)));
-                // The oldest override these outputs show.
-                if let Some(i) = (0..SENT_RING)
-                    .map(|k| (rc.sent_next + k) % SENT_RING)
-                    .find(|i| rc.sent[*i].0 != 0 && rc.sent[*i].1 == reported)
-                {
-                    sent.readback_rtt_ns = Some(wall_ns.saturating_sub(rc.sent[i].0));
-                    rc.sent.iter_mut().for_each(|e| e.0 = 0);
-                }
-            }
-            other => rc.check.accept(other),
-        }
-    }
+) -> bool {
     rc.check.tick();
     for request in rc.check.requests(rc.target_system, rc.target_component) {
         link.send(&request);
     }
     match rc.check.verdict() {
         Verdict::Safe => {}
-        Verdict::Pending => return sent,
+        Verdict::Pending => return false,
         Verdict::Refused(why) => {
             if !rc.reported {
                 rc.reported = true;
                 eprintln!(
-                    "rtflight-actuator: refusing to drive the board's outputs over RC_CHANNELS_OVERRIDE:\n  {}",
+                    "{}: refusing to drive the board's outputs over RC_CHANNELS_OVERRIDE:\n  {}",
+                    rc.owner,
                     why.join("\n  ")
                 );
             }
-            return sent;
+            return false;
         }
     }
     if !rc.reported {
         rc.reported = true;
         eprintln!(
-            "rtflight-actuator: the board's parameters make its outputs safe to drive (RCIN passthrough, short override time, our GCS id)"
+            "{}: the board's parameters make its outputs safe to drive (RCIN passthrough, short override time, our GCS id)",
+            rc.owner
         );
     }
     // SAFETY-CRITICAL: armed only as the stage decided; otherwise the disarmed value.
@@ -269,7 +308,7 @@ fn rc_override(
         .last_sent
         .is_none_or(|(t, armed)| armed != out.armed || wall_ns.saturating_sub(t) >= rc.period_ns);
     if !due {
-        return sent;
+        return false;
     }
     // Only the motor channels; every other channel is left to the radio.
     let mut values = [u16::MAX; 8];
@@ -278,12 +317,12 @@ fn rc_override(
             *v = *p;
         }
     }
-    sent.wrote = link.send(&messages::rc_channels_override(
+    let wrote = link.send(&messages::rc_channels_override(
         rc.target_system,
         rc.target_component,
         &values,
     ));
-    if sent.wrote {
+    if wrote {
         rc.last_sent = Some((wall_ns, out.armed));
         let motor_pwm: [u16; 8] = core::array::from_fn(|i| {
             channels
@@ -295,5 +334,5 @@ fn rc_override(
         rc.sent[rc.sent_next] = (wall_ns, motor_pwm);
         rc.sent_next = (rc.sent_next + 1) % SENT_RING;
     }
-    sent
+    wrote
 }

@@ -1,0 +1,132 @@
+//! The board sensor source (issue 25), with the real processes: the built-in plant plays an
+//! autopilot board (`rtflight-plant --serve-board`), the board source in the plant's seat
+//! reads its sensor stream over MAVLink, synchronises its clock, judges the arming checks and
+//! sends the motor frames back on the same link; the whole loop closes over that one link.
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
+
+mod common;
+
+use common::*;
+use std::time::Duration;
+
+/// A companion stack whose sensors come from a board on UDP `port`, played by the plant.
+fn board_config(tag: &str, autopilot: &str, protocol: &str) -> (String, std::path::PathBuf) {
+    let port = free_udp_port();
+    let (url, serve) = (
+        format!("\"udpout:127.0.0.1:{port}\""),
+        format!("\"udpin:127.0.0.1:{port}\""),
+    );
+    let (autopilot, protocol) = (format!("\"{autopilot}\""), format!("\"{protocol}\""));
+    unique_config(
+        tag,
+        &[
+            ("profile", "\"companion\""),
+            ("source", "\"board\""),
+            ("[sensors.board] url", &url),
+            ("[sensors.board] serve", &serve),
+            ("autopilot", &autopilot),
+            ("backend", "\"mavlink\""),
+            ("protocol", &protocol),
+        ],
+    )
+}
+
+/// Flies `config` on the board stand-in for `seconds` and checks what every board flight
+/// must show; returns the run's JSON and stderr.
+fn fly_on_board(
+    vehicle: &str,
+    config: &std::path::Path,
+    seconds: &str,
+) -> (serde_json::Value, String) {
+    let mut stack = Stack::fly(
+        vehicle,
+        config,
+        &[
+            "--json",
+            "--realtime",
+            "--simulator",
+            "board",
+            "--duration",
+            seconds,
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    for said in [
+        "rtflight-plant: playing a",
+        "the board's sensors and outputs pass every arming check",
+        "rtflight-bridge: board udpout:127.0.0.1:",
+    ] {
+        assert!(
+            out.stderr.contains(said),
+            "{said:?} missing:\n{}",
+            out.stderr
+        );
+    }
+    let v = json(&out);
+    assert_eq!(v["duration_reached"], true, "{v}");
+    assert_eq!(v["arming_refused"], serde_json::Value::Null, "{v}");
+    // It took off and flew the mission's first items.
+    assert!(v["waypoints_reached"].as_u64().unwrap() >= 1, "{v}");
+    // The latency is measured from the board's sample time, mapped onto our clock.
+    let e2e = &v["latency"]["end_to_end"]["e2e.imu_to_actuator"];
+    assert!(e2e["count"].as_u64().unwrap() > 1000, "{e2e}");
+    assert_nothing_left(&stack);
+    (v, out.stderr)
+}
+
+/// The TIMESYNC answers the source counted, from its closing line.
+fn timesync_answers(stderr: &str) -> u64 {
+    let line = stderr
+        .lines()
+        .find(|l| l.contains("TIMESYNC: "))
+        .unwrap_or_else(|| panic!("no TIMESYNC report:\n{stderr}"));
+    line.split("TIMESYNC: ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"))
+}
+
+#[test]
+fn a_px4_board_streams_highres_imu_and_flies_the_mission_on_hil_frames_over_one_link() {
+    let _heavy = heavy();
+    let (vehicle, config) = board_config("boardpx4", "px4", "hil");
+    let (_, stderr) = fly_on_board(&vehicle, &config, "20");
+    // Ten TIMESYNC requests a second, every one answered (nothing is lost on loopback).
+    assert!(timesync_answers(&stderr) >= 150, "{stderr}");
+}
+
+#[test]
+fn an_ardupilot_board_streams_scaled_imu_and_is_driven_by_rc_override_after_its_check() {
+    let _heavy = heavy();
+    let (vehicle, config) = board_config("boardap", "ardupilot", "rc-override");
+    let (_, stderr) = fly_on_board(&vehicle, &config, "20");
+    assert!(
+        stderr.contains("rtflight-bridge: the board's parameters make its outputs safe"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn the_board_world_needs_the_board_source_and_real_time() {
+    let (vehicle, config) = unique_config("boardbad", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--simulator", "board"]);
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}\n{}", out.stdout, out.stderr);
+    assert!(
+        out.stderr.contains("[sensors] source = \"board\""),
+        "{}",
+        out.stderr
+    );
+    let (vehicle, config) = board_config("boardlock", "px4", "hil");
+    let mut stack = Stack::fly(&vehicle, &config, &["--simulator", "board"]);
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}\n{}", out.stdout, out.stderr);
+    assert!(out.stderr.contains("add --realtime"), "{}", out.stderr);
+}
