@@ -28,6 +28,11 @@ use rtflight_runtime::clock::{monotonic_ns, sleep_until_ns};
 use rtflight_runtime::signals;
 use rtflight_runtime::trajectory::TrajectoryWriter;
 use std::process::ExitCode;
+use std::time::Duration;
+
+/// Waiting for messages stops this long before a step's deadline [ns]; the rest is slept
+/// precisely.
+const WAKE_MARGIN_NS: u64 = 200_000;
 
 /// The stand-in's command line.
 #[derive(Parser, Debug, Clone)]
@@ -212,83 +217,104 @@ fn serve(args: &ServeBoardArgs) -> Result<(), String> {
         if let Some(w) = writer.as_mut() {
             w.push(k, &out.truth);
         }
-        while !sleep_until_ns(t0 + (k + 1) * period_ns) && !signals::stop_requested() {}
-        while let Some((from, message)) = link.try_recv() {
-            match message {
-                MavMessage::COMMAND_LONG(c)
-                    if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL =>
-                {
-                    streams.set(c.param1 as u32, c.param2, board_ns());
-                    link.send(&MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-                        command: c.command,
-                        result: MavResult::MAV_RESULT_ACCEPTED,
-                        progress: 0,
-                        result_param2: 0,
-                        target_system: from.system_id as u8,
-                        target_component: from.component_id,
-                    }));
-                }
-                MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
-                    answered_timesync += 1;
-                    link.send(&MavMessage::TIMESYNC(TIMESYNC_DATA {
-                        tc1: board_ns() as i64,
-                        ts1: t.ts1,
-                        target_system: from.system_id as u8,
-                        target_component: from.component_id,
-                    }));
-                }
-                MavMessage::PARAM_REQUEST_READ(r) if autopilot == BoardAutopilot::ArduPilot => {
-                    if let Ok(name) = r.param_id.to_str()
-                        && let Some(value) = ardupilot_param(name, motors)
+        let deadline = t0 + (k + 1) * period_ns;
+        {
+            // What the board is told, handled as it arrives (TIMESYNC answered at once, as a
+            // board's receiver thread does: an answer held back skews the clock offset).
+            let mut handle = |from: rtflight_link::mavlink::MavHeader, message: MavMessage| {
+                match message {
+                    MavMessage::COMMAND_LONG(c)
+                        if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL =>
                     {
-                        link.send(&MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
-                            param_value: value,
-                            param_count: 1,
-                            param_index: 0,
-                            param_id: r.param_id,
-                            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+                        streams.set(c.param1 as u32, c.param2, board_ns());
+                        link.send(&MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                            command: c.command,
+                            result: MavResult::MAV_RESULT_ACCEPTED,
+                            progress: 0,
+                            result_param2: 0,
+                            target_system: from.system_id as u8,
+                            target_component: from.component_id,
                         }));
                     }
-                }
-                MavMessage::HIL_ACTUATOR_CONTROLS(c) => {
-                    let o = hil::outputs_from_controls(&c.controls, c.mode, &mapping, &channels);
-                    latest = Some((k, o));
-                }
-                MavMessage::RC_CHANNELS_OVERRIDE(r) => {
-                    // RCIN passthrough: the pulse widths go to the ESCs as they are; 0 and
-                    // UINT16_MAX leave a channel as it was.
-                    let values = [
-                        r.chan1_raw,
-                        r.chan2_raw,
-                        r.chan3_raw,
-                        r.chan4_raw,
-                        r.chan5_raw,
-                        r.chan6_raw,
-                        r.chan7_raw,
-                        r.chan8_raw,
-                    ];
-                    let mut o = latest.map_or(
-                        ActuatorOutputs {
-                            armed: false,
-                            failsafe: false,
-                            pwm_us: [mapping.pwm_disarmed; MAX_ROTORS],
-                            count: motors as u8,
-                        },
-                        |(_, o)| o,
-                    );
-                    for (pwm, v) in o.pwm_us.iter_mut().zip(values).take(motors) {
-                        if v != 0 && v != u16::MAX {
-                            *pwm = v;
+                    MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+                        answered_timesync += 1;
+                        link.send(&MavMessage::TIMESYNC(TIMESYNC_DATA {
+                            tc1: board_ns() as i64,
+                            ts1: t.ts1,
+                            target_system: from.system_id as u8,
+                            target_component: from.component_id,
+                        }));
+                    }
+                    MavMessage::PARAM_REQUEST_READ(r) if autopilot == BoardAutopilot::ArduPilot => {
+                        if let Ok(name) = r.param_id.to_str()
+                            && let Some(value) = ardupilot_param(name, motors)
+                        {
+                            link.send(&MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
+                                param_value: value,
+                                param_count: 1,
+                                param_index: 0,
+                                param_id: r.param_id,
+                                param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+                            }));
                         }
                     }
-                    o.armed = o
-                        .pwm_us
-                        .iter()
-                        .take(motors)
-                        .any(|p| *p > mapping.pwm_disarmed);
-                    latest = Some((k, o));
+                    MavMessage::HIL_ACTUATOR_CONTROLS(c) => {
+                        let o =
+                            hil::outputs_from_controls(&c.controls, c.mode, &mapping, &channels);
+                        latest = Some((k, o));
+                    }
+                    MavMessage::RC_CHANNELS_OVERRIDE(r) => {
+                        // RCIN passthrough: the pulse widths go to the ESCs as they are; 0 and
+                        // UINT16_MAX leave a channel as it was.
+                        let values = [
+                            r.chan1_raw,
+                            r.chan2_raw,
+                            r.chan3_raw,
+                            r.chan4_raw,
+                            r.chan5_raw,
+                            r.chan6_raw,
+                            r.chan7_raw,
+                            r.chan8_raw,
+                        ];
+                        let mut o = latest.map_or(
+                            ActuatorOutputs {
+                                armed: false,
+                                failsafe: false,
+                                pwm_us: [mapping.pwm_disarmed; MAX_ROTORS],
+                                count: motors as u8,
+                            },
+                            |(_, o)| o,
+                        );
+                        for (pwm, v) in o.pwm_us.iter_mut().zip(values).take(motors) {
+                            if v != 0 && v != u16::MAX {
+                                *pwm = v;
+                            }
+                        }
+                        o.armed = o
+                            .pwm_us
+                            .iter()
+                            .take(motors)
+                            .any(|p| *p > mapping.pwm_disarmed);
+                        latest = Some((k, o));
+                    }
+                    _ => {}
                 }
-                _ => {}
+            };
+            loop {
+                let remaining = deadline.saturating_sub(monotonic_ns());
+                if remaining <= WAKE_MARGIN_NS || signals::stop_requested() {
+                    break;
+                }
+                if let Some((from, message)) =
+                    link.recv_timeout(Duration::from_nanos(remaining - WAKE_MARGIN_NS))
+                {
+                    handle(from, message);
+                }
+            }
+            // The step's deadline itself by clock_nanosleep (a channel's timeout is coarser).
+            while !sleep_until_ns(deadline) && !signals::stop_requested() {}
+            while let Some((from, message)) = link.try_recv() {
+                handle(from, message);
             }
         }
         let age = latest.map_or(0, |(at, _)| k.saturating_sub(at));

@@ -21,6 +21,12 @@ use std::time::{Duration, Instant};
 
 type Connection = mavlink::Connection<MavMessage>;
 
+/// Longest a blocking socket read waits before the link thread looks at its heartbeat and
+/// the stop request.
+const READ_WAIT: Duration = Duration::from_millis(50);
+/// How long a `tcpout` link tries one connection.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(1);
+
 /// The incompatibility flag of a signed MAVLink 2 frame.
 const SIGNED_FRAME: u8 = 0x01;
 
@@ -356,6 +362,15 @@ fn spawn_signed_reader(
                         shared.counters.parse_errors.fetch_add(1, Ordering::Relaxed);
                         continue;
                     }
+                    // The socket's read timeout: nothing came, look at the stop request.
+                    Err(MessageReadError::Io(e))
+                        if matches!(
+                            e.kind(),
+                            std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                        ) =>
+                    {
+                        continue;
+                    }
                     Err(e) => {
                         if stream {
                             *lock(&shared.last_error) = Some(format!("read failed: {e}"));
@@ -436,7 +451,20 @@ fn connect(
             };
             stream.set_nonblocking(false)?;
             stream.set_nodelay(true)?;
+            stream.set_read_timeout(Some(READ_WAIT))?;
             TcpConfig::from_stream(stream)?.connect::<MavMessage>()?
+        }
+        Endpoint::TcpOut(addr) => {
+            let stream = std::net::TcpStream::connect_timeout(addr, CONNECT_TIMEOUT)?;
+            stream.set_nodelay(true)?;
+            stream.set_read_timeout(Some(READ_WAIT))?;
+            TcpConfig::from_stream(stream)?.connect::<MavMessage>()?
+        }
+        Endpoint::UdpIn(addr) => {
+            let socket = std::net::UdpSocket::bind(addr)?;
+            socket.set_read_timeout(Some(READ_WAIT))?;
+            mavlink::UdpConfig::from_socket(socket, mavlink::UdpMode::Udpin)?
+                .connect::<MavMessage>()?
         }
         // Our own socket, so that a link to this machine binds to the loopback interface only
         // (nothing listens beyond localhost unless configured), connected so that only the
@@ -451,6 +479,7 @@ fn connect(
             };
             let socket = std::net::UdpSocket::bind(local)?;
             socket.connect(addr)?;
+            socket.set_read_timeout(Some(READ_WAIT))?;
             mavlink::UdpConfig::from_socket(socket, mavlink::UdpMode::Udpout)?
                 .connect::<MavMessage>()?
         }
@@ -480,9 +509,13 @@ fn keep_up(
     let mut backoff = options.backoff;
     let mut listener = None;
     let mut generation = 0u64;
-    // Nothing to read: 1 ms while the peer is talking (a board's 50 Hz reports), 10 ms once
-    // it has been quiet for 100 ms (a peer that only sends its 1 Hz heartbeat, or nothing):
-    // a tenth of the wake-ups for an output-only link.
+    // Sockets are read blocking, the kernel waking the thread when a frame arrives (at most
+    // READ_WAIT later for the heartbeat and the stop request): no polling, and no toggling
+    // of O_NONBLOCK per read (the crate's try_recv). A serial port, which the crate opens
+    // itself, is polled: nothing to read, 1 ms while the peer is talking (a board's 50 Hz
+    // reports), 10 ms once it has been quiet for 100 ms (a peer that only sends its 1 Hz
+    // heartbeat, or nothing): a tenth of the wake-ups for an output-only link.
+    let blocking = !matches!(endpoint, Endpoint::Serial { .. });
     let (poll_busy, poll_quiet, quiet_after) = (
         Duration::from_millis(1),
         Duration::from_millis(10),
@@ -559,7 +592,12 @@ fn keep_up(
                 }
                 continue;
             }
-            match connection.try_recv() {
+            let received = if blocking {
+                connection.recv()
+            } else {
+                connection.try_recv()
+            };
+            match received {
                 Ok((header, message)) => {
                     last_frame = Instant::now();
                     peer_spoke = true;
@@ -574,11 +612,13 @@ fn keep_up(
                         std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
                     ) =>
                 {
-                    std::thread::sleep(if last_frame.elapsed() < quiet_after {
-                        poll_busy
-                    } else {
-                        poll_quiet
-                    });
+                    if !blocking {
+                        std::thread::sleep(if last_frame.elapsed() < quiet_after {
+                            poll_busy
+                        } else {
+                            poll_quiet
+                        });
+                    }
                 }
                 // An empty datagram reads as the end of the stream, and a connected datagram
                 // socket hears "port unreachable" while nobody listens: a socket has no end.
