@@ -3,6 +3,8 @@
 //! - command → wire (the actuator's `wire.command_to_write` histogram) over UDP and over a
 //!   `socat` pty at 921600 baud, in real time;
 //! - HIL_ACTUATOR_CONTROLS received per wall second against the 400 Hz the actuator runs at;
+//! - the board source's sample → actuator latency over UDP and a pty at 921600, from the
+//!   board's sample time, beside the plant's over iceoryx2 (both real time, 800 Hz);
 //! - the lockstep real-time factor with the loop closed over PX4's simulator protocol
 //!   (`--simulator mavlink`) against iceoryx2 only;
 //! - the actuator's CPU per simulated second in MAVLink mode against the plain plant backend.
@@ -36,10 +38,12 @@ fn vehicle(name: &str) -> String {
 
 /// Removes iceoryx2's persistent management files of the benchmark's vehicles.
 fn remove_management_files() {
-    let prefixes: Vec<String> = ["sim", "udp", "pty", "lockice", "lockmav"]
-        .iter()
-        .map(|n| rtflight_msg::shm_prefix(&vehicle(n)))
-        .collect();
+    let prefixes: Vec<String> = [
+        "sim", "udp", "pty", "lockice", "lockmav", "boardudp", "boardpty",
+    ]
+    .iter()
+    .map(|n| rtflight_msg::shm_prefix(&vehicle(n)))
+    .collect();
     if let Ok(dir) = std::fs::read_dir("/dev/shm") {
         for e in dir.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
@@ -53,15 +57,22 @@ fn remove_management_files() {
 /// The embedded default with `key = value` lines replaced, written to `dir/name.toml`.
 fn config(dir: &Path, name: &str, replace: &[(&str, String)]) -> Result<PathBuf, String> {
     let mut text = String::new();
+    let mut section = String::new();
     for line in rtflight_config::DEFAULT_CONFIG.lines() {
+        if let Some(rest) = line.trim_start().strip_prefix('[') {
+            section = rest.split(']').next().unwrap_or("").to_owned();
+        }
         let key = line.split('=').next().unwrap_or("").trim();
+        // `[section] key` replaces that section's key only; a bare key, every one.
+        let qualified = format!("[{section}] {key}");
         let replaced = if key == "name" {
             Some(format!("name = \"{}\"", vehicle(name)))
         } else {
             replace
                 .iter()
-                .find(|(k, _)| *k == key)
-                .map(|(k, v)| format!("{k} = {v}"))
+                .find(|(k, _)| *k == qualified)
+                .or_else(|| replace.iter().find(|(k, _)| *k == key))
+                .map(|(_, v)| format!("{key} = {v}"))
         };
         text.push_str(replaced.as_deref().unwrap_or(line));
         text.push('\n');
@@ -185,6 +196,31 @@ pub fn run(args: &BenchMavlinkArgs) -> Result<ExitCode, String> {
                 l["frames_per_s_max"]
             );
         }
+        let b = &v["board"];
+        let e = &b["plant_sample_to_actuator"];
+        println!(
+            "  plant  sample → actuator p50 {:>7.1} µs  p99 {:>7.1} µs (iceoryx2 only, the baseline)",
+            us(e, "p50_us"),
+            us(e, "p99_us")
+        );
+        for link in ["udp", "pty"] {
+            let l = &b[link];
+            if let Some(why) = l["skipped"].as_str() {
+                println!("  board {link}: skipped ({why})");
+                continue;
+            }
+            let (e, h) = (&l["sample_to_actuator"], &l["actuator_to_source"]);
+            println!(
+                "  board {link:<4} sample → actuator p50 {:>7.1} µs  p99 {:>7.1} µs (from the board's sample time), actuator → board source p50 {:>6.1} µs",
+                us(e, "p50_us"),
+                us(e, "p99_us"),
+                us(h, "p50_us")
+            );
+        }
+        println!(
+            "  board udp over plant, p50: {:.2}",
+            us(b, "udp_over_plant_p50")
+        );
         println!(
             "  lockstep paper mission: iceoryx2 only {:.1}× real time, over the simulator protocol {:.1}× (ratio {:.2})",
             us(&v["lockstep"], "iceoryx2_rtf"),
@@ -274,6 +310,79 @@ fn measure(args: &BenchMavlinkArgs, dir: &Path) -> Result<serde_json::Value, Str
             measured?
         }
     };
+    // The board source: the plant playing a PX4 board, over UDP and over a pty at 921600,
+    // in real time like the baseline; sample → actuator output from the board's sample time.
+    let board = |name: &str, url: String, serve: String| -> Result<serde_json::Value, String> {
+        let path = config(
+            dir,
+            name,
+            &[
+                ("profile", "\"companion\"".to_owned()),
+                ("source", "\"board\"".to_owned()),
+                ("[sensors.board] url", format!("\"{url}\"")),
+                ("[sensors.board] serve", format!("\"{serve}\"")),
+                ("backend", "\"mavlink\"".to_owned()),
+            ],
+        )?;
+        let r = fly(&FlyOptions {
+            stack: StackArgs {
+                config: Some(path),
+                realtime: true,
+                ..StackArgs::default()
+            },
+            duration: Some(d),
+            quiet: true,
+            simulator: Some(Simulator::Board),
+            ..FlyOptions::default()
+        })
+        .map_err(|e| e.to_string())?;
+        if let Some(f) = &r.failure {
+            return Err(format!("{name}: {f}"));
+        }
+        Ok(serde_json::json!({
+            "sample_to_actuator": r.latency["end_to_end"]["e2e.imu_to_actuator"].clone(),
+            "actuator_to_source": r.latency["processes"]["plant"]["metrics"]["hop.actuator_outputs"].clone(),
+        }))
+    };
+    let board_port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map_err(|e| e.to_string())?
+        .port();
+    let board_udp = board(
+        "boardudp",
+        format!("udpout:127.0.0.1:{board_port}"),
+        format!("udpin:127.0.0.1:{board_port}"),
+    )?;
+    let (board_a, board_b) = (dir.join("boardA"), dir.join("boardB"));
+    let board_pty = match std::process::Command::new("socat")
+        .arg(format!("pty,raw,echo=0,link={}", board_a.display()))
+        .arg(format!("pty,raw,echo=0,link={}", board_b.display()))
+        .spawn()
+    {
+        Err(e) => serde_json::json!({ "skipped": format!("socat: {e}") }),
+        Ok(mut socat) => {
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while !(board_a.exists() && board_b.exists()) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            let measured = board(
+                "boardpty",
+                format!("serial:{}:921600", board_a.display()),
+                format!("serial:{}:921600", board_b.display()),
+            );
+            let _ = socat.kill();
+            let _ = socat.wait();
+            measured?
+        }
+    };
+    let plant_e2e = base.latency["end_to_end"]["e2e.imu_to_actuator"].clone();
+    let p50 = |v: &serde_json::Value| v["p50_us"].as_f64().unwrap_or(f64::NAN);
+    let board_json = serde_json::json!({
+        "udp": board_udp,
+        "pty": board_pty,
+        "plant_sample_to_actuator": plant_e2e,
+        "udp_over_plant_p50": p50(&board_udp["sample_to_actuator"]) / p50(&plant_e2e),
+    });
     // Lockstep, the paper mission: iceoryx2 only, then over the simulator protocol.
     let mission = dir.join("paper.toml");
     std::fs::write(&mission, include_str!("../config/missions/paper.toml"))
@@ -317,6 +426,7 @@ fn measure(args: &BenchMavlinkArgs, dir: &Path) -> Result<serde_json::Value, Str
         "duration_s": d,
         "udp": udp_json,
         "pty": pty_json,
+        "board": board_json,
         "lockstep": {
             "iceoryx2_rtf": iceoryx2_rtf, "mavlink_rtf": mavlink_rtf,
             "ratio": mavlink_rtf / iceoryx2_rtf,
