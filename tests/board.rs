@@ -130,3 +130,91 @@ fn the_board_world_needs_the_board_source_and_real_time() {
     assert_eq!(out.code, Some(2), "{}\n{}", out.stdout, out.stderr);
     assert!(out.stderr.contains("add --realtime"), "{}", out.stderr);
 }
+
+/// A companion stack reading a board at `url`: a peer no one here wrote (pymavlink's codec),
+/// streaming at 400 Hz.
+fn peer_config(tag: &str, url: &str) -> (String, std::path::PathBuf) {
+    unique_config(
+        tag,
+        &[
+            ("profile", "\"companion\""),
+            ("source", "\"board\""),
+            ("[sensors.board] url", url),
+            ("backend", "\"mavlink\""),
+            ("min_imu_hz", "300"),
+        ],
+    )
+}
+
+/// What the board source said about its stream at exit.
+fn closing_line(stderr: &str) -> &str {
+    stderr
+        .lines()
+        .find(|l| l.starts_with("rtflight-bridge: board "))
+        .unwrap_or_else(|| panic!("no closing line:\n{stderr}"))
+}
+
+#[test]
+fn a_pymavlink_px4_board_on_a_pty_at_921600_passes_the_checks_and_gets_armed_hil_frames() {
+    let _heavy = heavy();
+    let pty = PtyPair::new(&temp_dir("boardpypty"));
+    let url = format!("\"serial:{}:921600\"", pty.ours.display());
+    let (vehicle, config) = peer_config("boardpypty", &url);
+    let peer = Peer::start(
+        "px4_board.py",
+        &[&format!("serial:{}:921600", pty.theirs.display())],
+    );
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--json", "--realtime", "--duration", "12"],
+    );
+    let out = stack.wait(Duration::from_secs(90));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert!(
+        out.stderr
+            .contains("the board's sensors and outputs pass every arming check"),
+        "{}",
+        out.stderr
+    );
+    // Every frame decoded, every sample used.
+    let line = closing_line(&out.stderr);
+    assert!(line.contains(" 0 undecodable, 0 not used"), "{line}");
+    assert_nothing_left(&stack);
+    let v = peer.verdict(Duration::from_secs(30));
+    // It asked for HIGHRES_IMU and GPS_RAW_INT by id, synchronised its clock, and the frames
+    // it sent back said armed once the vehicle armed.
+    assert_eq!(v["requested"], serde_json::json!([24, 105]), "{v}");
+    assert!(v["timesync_answered"].as_u64().unwrap() >= 50, "{v}");
+    assert!(v["armed_controls"].as_u64().unwrap() > 100, "{v}");
+    assert!(v["controls"].as_u64().unwrap() > 2000, "{v}");
+}
+
+#[test]
+fn a_board_that_reboots_before_arming_is_resynchronised_and_the_vehicle_still_arms() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = peer_config("boardreboot", &format!("\"udpout:127.0.0.1:{port}\""));
+    let peer = Peer::start(
+        "px4_board.py",
+        &[&format!("udpin:127.0.0.1:{port}"), "--reboot-at", "3"],
+    );
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--json", "--realtime", "--duration", "16"],
+    );
+    let out = stack.wait(Duration::from_secs(90));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert!(
+        out.stderr.contains("it rebooted; resynchronising"),
+        "{}",
+        out.stderr
+    );
+    let line = closing_line(&out.stderr);
+    assert!(line.contains(" 1 board reboots"), "{line}");
+    assert_nothing_left(&stack);
+    let v = peer.verdict(Duration::from_secs(30));
+    assert_eq!(v["reboots"], 1, "{v}");
+    assert!(v["armed_controls"].as_u64().unwrap() > 100, "{v}");
+}

@@ -609,3 +609,60 @@ impl Drop for PtyPair {
         let _ = self.child.wait();
     }
 }
+
+/// A pymavlink peer from tests/peers/, its JSON verdict read when it ends.
+pub struct Peer {
+    child: std::process::Child,
+}
+
+impl Peer {
+    /// Starts `tests/peers/<script>` with `args`; returns once it says it listens.
+    pub fn start(script: &str, args: &[&str]) -> Self {
+        let child = std::process::Command::new(venv_python("pymavlink, serial"))
+            .arg(repo(&format!("tests/peers/{script}")))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut peer = Self { child };
+        // Ready when it says it listens.
+        use std::io::{BufRead, BufReader};
+        let stderr = peer.child.stderr.take().unwrap();
+        let mut line = String::new();
+        BufReader::new(stderr).read_line(&mut line).unwrap();
+        assert!(line.contains("listening"), "{script}: {line}");
+        peer
+    }
+
+    /// Waits (at most `timeout`) for it to end, and returns its JSON verdict.
+    pub fn verdict(mut self, timeout: std::time::Duration) -> serde_json::Value {
+        let deadline = std::time::Instant::now() + timeout;
+        while self.child.try_wait().unwrap().is_none() {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the peer did not finish"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let mut out = String::new();
+        use std::io::Read;
+        self.child
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_str(out.trim())
+            .unwrap_or_else(|e| panic!("peer printed no verdict ({e}): {out}"));
+        assert_eq!(v["ok"], true, "{v}");
+        v
+    }
+}
+
+impl Drop for Peer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
