@@ -39,6 +39,8 @@ const READ_SLICE: Duration = Duration::from_millis(20);
 const TIMESYNC_PERIOD_NS: u64 = 100_000_000;
 /// Stream requests are repeated this often until every stream arrives [ns].
 const REQUEST_PERIOD_NS: u64 = 1_000_000_000;
+/// The arming checks are judged this often [ns].
+const JUDGE_PERIOD_NS: u64 = 50_000_000;
 /// A board sample time this far before the last one is a board that rebooted [ns].
 const REBOOT_JUMP_NS: u64 = 1_000_000_000;
 
@@ -76,6 +78,7 @@ pub struct BoardSource {
     disarmed_pwm: u16,
     motors: usize,
     failing: ArmingCheck,
+    next_judge_ns: u64,
     reported: Option<(ArmingCheck, String)>,
     counts: Counts,
 }
@@ -137,6 +140,7 @@ impl BoardSource {
             disarmed_pwm: mapping.pwm_disarmed,
             motors,
             failing: ArmingCheck::SensorMissing,
+            next_judge_ns: now,
             reported: None,
             counts: Counts::default(),
         })
@@ -187,8 +191,13 @@ impl BoardSource {
         }
     }
 
-    /// Judges the checks; a change is printed with its detail.
+    /// Judges the checks, at most every [`JUDGE_PERIOD_NS`] (not on every step: a failing
+    /// check formats its detail); a change is printed with its detail.
     fn judge(&mut self, now: u64) -> ArmingCheck {
+        if now < self.next_judge_ns {
+            return self.failing;
+        }
+        self.next_judge_ns = now + JUDGE_PERIOD_NS;
         let sensors = self.checks.failing(now, self.sync.converged());
         let (check, detail) = match sensors {
             Some(f) => (f.check, f.detail),

@@ -7,9 +7,7 @@
 //! which never times out), and the board's GCS system id must be ours (the board ignores
 //! overrides from anyone else).
 
-use mavlink::dialects::common::{
-    COMMAND_LONG_DATA, MavCmd, MavMessage, PARAM_REQUEST_READ_DATA, SERVO_OUTPUT_RAW_DATA,
-};
+use mavlink::dialects::common::{MavMessage, PARAM_REQUEST_READ_DATA, SERVO_OUTPUT_RAW_DATA};
 use std::time::{Duration, Instant};
 
 /// The GCS system id parameter, by its old and new names (ArduPilot renamed it).
@@ -18,7 +16,7 @@ pub const GCS_SYSID_PARAMS: [&str; 2] = ["SYSID_MYGCS", "MAV_GCS_SYSID"];
 pub const ANSWER_TIMEOUT: Duration = Duration::from_secs(5);
 const RETRY: Duration = Duration::from_millis(500);
 /// SERVO_OUTPUT_RAW's message id (for MAV_CMD_SET_MESSAGE_INTERVAL).
-const SERVO_OUTPUT_RAW_ID: f32 = 36.0;
+const SERVO_OUTPUT_RAW_ID: u32 = 36;
 
 /// `SERVOn_FUNCTION` of RC passthrough for input n (RCIN1 = 51 … RCIN16 = 66).
 pub fn rcin_function(channel_1_based: usize) -> f32 {
@@ -106,19 +104,12 @@ impl BoardCheck {
             })
             .collect();
         if first {
-            out.push(MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-                param1: SERVO_OUTPUT_RAW_ID,
-                param2: 20_000.0,
-                param3: 0.0,
-                param4: 0.0,
-                param5: 0.0,
-                param6: 0.0,
-                param7: 0.0,
-                command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            out.push(crate::messages::set_message_interval(
                 target_system,
                 target_component,
-                confirmation: 0,
-            }));
+                SERVO_OUTPUT_RAW_ID,
+                20_000.0,
+            ));
         }
         out
     }
