@@ -193,7 +193,8 @@ fn result_of(r: CommandResult) -> MavResult {
         CommandResult::NotSettled
         | CommandResult::OutputsNotConnected
         | CommandResult::SensorsNotSynced
-        | CommandResult::SensorMissing => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        | CommandResult::SensorMissing
+        | CommandResult::NotStill => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
         CommandResult::Pending => MavResult::MAV_RESULT_IN_PROGRESS,
         _ => MavResult::MAV_RESULT_DENIED,
     }

@@ -26,14 +26,14 @@ pub mod tables;
 pub use endpoint::Endpoint;
 pub use error::ConfigError;
 pub use links::{
-    ARDUPILOT_DEFAULT_GCS_SYSID, BoardLink, GcsLinks, ONBOARD_COMPUTER_COMPONENT, OutputLink,
-    OutputProtocol, SimulatorEnd, read_signing_key,
+    ARDUPILOT_DEFAULT_GCS_SYSID, BoardLink, GcsLinks, IioDevices, ONBOARD_COMPUTER_COMPONENT,
+    OutputLink, OutputProtocol, SimulatorEnd, read_signing_key,
 };
 pub use mission_file::{
     MissionFile, PAPER_MISSION, default_mission, load_mission, paper_mission, parse_mission,
 };
 pub use options::{
-    Airframe, BoardAutopilot, EscOnTimeout, OutputBackend, OutputProtocolKind, Profile,
+    Airframe, BoardAutopilot, EscOnTimeout, GpsSource, OutputBackend, OutputProtocolKind, Profile,
     SensorSource,
 };
 pub use overrides::{Flight, Overrides};
@@ -202,6 +202,14 @@ impl Config {
         if self.sensor_source()? == SensorSource::Board {
             self.board_link()?;
         }
+        if self.gps_source()? == GpsSource::Gpsd {
+            self.gpsd_address()?;
+            self.gps_serve_address()?;
+        }
+        if self.sensor_source()? == SensorSource::Iio {
+            self.iio_devices()?;
+        }
+        self.board_rotation_enum()?;
         if self.plant.esc_pwm_min >= self.plant.esc_pwm_max {
             return Err(self.err("[plant] esc_pwm_min", "must be below esc_pwm_max"));
         }

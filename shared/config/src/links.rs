@@ -1,7 +1,7 @@
 //! The configuration's links, validated across keys: the MAVLink output backend, the
 //! ground-station endpoint's links and the simulator link.
 
-use crate::options::{BoardAutopilot, OutputBackend, OutputProtocolKind, SensorSource};
+use crate::options::{BoardAutopilot, GpsSource, OutputBackend, OutputProtocolKind, SensorSource};
 use crate::{Config, ConfigError, Endpoint};
 
 /// One end of the simulator link.
@@ -180,6 +180,124 @@ impl Config {
         })
     }
 
+    /// Where the GPS fixes come from, resolved against the sensor source: the board's own
+    /// or gpsd for "board", gpsd for "iio"; the plant and a simulator bring their own
+    /// ([`GpsSource::Auto`]).
+    pub fn gps_source(&self) -> Result<GpsSource, ConfigError> {
+        let sensors = self.sensor_source()?;
+        let chosen = self.sensors_gps.source;
+        match (sensors, chosen) {
+            (SensorSource::Board, GpsSource::Auto | GpsSource::Board) => Ok(GpsSource::Board),
+            (SensorSource::Board | SensorSource::Iio, GpsSource::Gpsd)
+            | (SensorSource::Iio, GpsSource::Auto) => Ok(GpsSource::Gpsd),
+            (SensorSource::Iio, GpsSource::Board) => Err(self.err(
+                "[sensors.gps] source",
+                "= \"board\": the iio source reads no board; its GPS comes from gpsd (\"gpsd\" or \"auto\")",
+            )),
+            (_, GpsSource::Auto) => Ok(GpsSource::Auto),
+            (other, _) => Err(self.err(
+                "[sensors.gps] source",
+                format!(
+                    "= \"{}\" is for the \"board\" and \"iio\" sensor sources; source \"{}\" brings its own GPS (leave it \"auto\")",
+                    chosen.name(),
+                    other.name()
+                ),
+            )),
+        }
+    }
+
+    /// gpsd's address (`[sensors.gps] gpsd`), HOST:PORT.
+    pub fn gpsd_address(&self) -> Result<String, ConfigError> {
+        host_port(&self.sensors_gps.gpsd).map_err(|why| {
+            self.err(
+                "[sensors.gps] gpsd",
+                format!("= {:?}: {why}", self.sensors_gps.gpsd),
+            )
+        })
+    }
+
+    /// Where the stand-in receiver serves gpsd (`[sensors.gps] serve`), HOST:PORT.
+    pub fn gps_serve_address(&self) -> Result<String, ConfigError> {
+        host_port(&self.sensors_gps.serve).map_err(|why| {
+            self.err(
+                "[sensors.gps] serve",
+                format!("= {:?}: {why}", self.sensors_gps.serve),
+            )
+        })
+    }
+
+    /// The IIO devices' names, each set (`[sensors.iio]`).
+    pub fn iio_devices(&self) -> Result<IioDevices, ConfigError> {
+        let i = &self.sensors_iio;
+        for (key, value) in [
+            ("imu", &i.imu),
+            ("baro", &i.baro),
+            ("mag", &i.mag),
+            ("sysfs", &i.sysfs),
+            ("dev", &i.dev),
+        ] {
+            if value.trim().is_empty() {
+                return Err(self.err(
+                    &format!("[sensors.iio] {key}"),
+                    "is empty: the iio source needs an IMU, a barometer and a magnetometer, each by its IIO name",
+                ));
+            }
+        }
+        Ok(IioDevices {
+            sysfs: i.sysfs.trim().into(),
+            dev: i.dev.trim().into(),
+            imu: i.imu.trim().to_owned(),
+            baro: i.baro.trim().to_owned(),
+            mag: i.mag.trim().to_owned(),
+            trigger: i.trigger.trim().to_owned(),
+            baro_hz: i.baro_hz,
+            mag_hz: i.mag_hz,
+        })
+    }
+
+    /// `[sensors.calibration] SENS_BOARD_ROT`, refused when PX4 has no such rotation.
+    pub fn board_rotation_enum(&self) -> Result<u8, ConfigError> {
+        let r = self.sensors_calibration.SENS_BOARD_ROT;
+        rtflight_laws::calibration::Rotation::from_px4(r)
+            .map(|_| r as u8)
+            .ok_or_else(|| {
+                self.err(
+                    "[sensors.calibration] SENS_BOARD_ROT",
+                    format!("= {r} is not one of PX4's rotations (0 to 40)"),
+                )
+            })
+    }
+
+    /// The corrections the board and iio sources apply (`[sensors.calibration]`).
+    pub fn sensor_calibration(
+        &self,
+    ) -> Result<rtflight_laws::calibration::SensorCalibration, ConfigError> {
+        use rtflight_laws::calibration::{Rotation, SensorCalibration};
+        use rtflight_laws::math::Vec3;
+        let c = &self.sensors_calibration;
+        self.board_rotation_enum()?;
+        let rotation = Rotation::board(
+            c.SENS_BOARD_ROT,
+            c.SENS_BOARD_X_OFF,
+            c.SENS_BOARD_Y_OFF,
+            c.SENS_BOARD_Z_OFF,
+        )
+        .map_or_else(rtflight_laws::math::Mat3::identity, |r| r.0);
+        Ok(SensorCalibration {
+            rotation,
+            gyro_offset: Vec3::new(c.CAL_GYRO0_XOFF, c.CAL_GYRO0_YOFF, c.CAL_GYRO0_ZOFF),
+            accel_offset: Vec3::new(c.CAL_ACC0_XOFF, c.CAL_ACC0_YOFF, c.CAL_ACC0_ZOFF),
+            accel_scale: Vec3::new(c.CAL_ACC0_XSCALE, c.CAL_ACC0_YSCALE, c.CAL_ACC0_ZSCALE),
+            mag_offset: Vec3::new(c.CAL_MAG0_XOFF, c.CAL_MAG0_YOFF, c.CAL_MAG0_ZOFF),
+            mag_soft_iron: SensorCalibration::soft_iron(
+                Vec3::new(c.CAL_MAG0_XSCALE, c.CAL_MAG0_YSCALE, c.CAL_MAG0_ZSCALE),
+                c.CAL_MAG0_XODIAG,
+                c.CAL_MAG0_YODIAG,
+                c.CAL_MAG0_ZODIAG,
+            ),
+        })
+    }
+
     /// The ground-station endpoint's settings, validated: links, accepted system ids, and
     /// the signing key (read from its file).
     pub fn gcs_links(&self) -> Result<GcsLinks, ConfigError> {
@@ -266,5 +384,41 @@ impl Config {
             channels,
             mirror: m.mirror,
         }))
+    }
+}
+
+/// The IIO devices the iio source reads (`[sensors.iio]`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IioDevices {
+    /// The devices' sysfs directory.
+    pub sysfs: std::path::PathBuf,
+    /// Where their character nodes are.
+    pub dev: std::path::PathBuf,
+    /// The IMU's name.
+    pub imu: String,
+    /// The barometer's name.
+    pub baro: String,
+    /// The magnetometer's name.
+    pub mag: String,
+    /// The IMU's trigger; empty: as it is.
+    pub trigger: String,
+    /// Barometer reads per second.
+    pub baro_hz: u32,
+    /// Magnetometer reads per second.
+    pub mag_hz: u32,
+}
+
+/// `HOST:PORT`, checked (a name or an address, and a port number).
+fn host_port(text: &str) -> Result<String, String> {
+    let t = text.trim();
+    let (host, port) = t
+        .rsplit_once(':')
+        .ok_or_else(|| "is not HOST:PORT".to_owned())?;
+    if host.is_empty() {
+        return Err("has no host".to_owned());
+    }
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => Ok(t.to_owned()),
+        _ => Err(format!("port {port:?} is not a port number")),
     }
 }

@@ -71,7 +71,11 @@ impl Profile {
         match self {
             Self::Sim => &[SensorSource::Plant],
             Self::MavlinkSim => &[SensorSource::Simulator],
-            Self::Companion => &[SensorSource::Simulator, SensorSource::Board],
+            Self::Companion => &[
+                SensorSource::Simulator,
+                SensorSource::Board,
+                SensorSource::Iio,
+            ],
         }
     }
 }
@@ -81,7 +85,7 @@ impl SensorSource {
     pub const fn binary(self) -> &'static str {
         match self {
             Self::Auto | Self::Plant => "rtflight-plant",
-            Self::Simulator | Self::Board => "rtflight-bridge",
+            Self::Simulator | Self::Board | Self::Iio => "rtflight-bridge",
         }
     }
 }
@@ -127,6 +131,25 @@ rtflight_laws::named_enum! {
         /// An autopilot board's sensor stream over MAVLink (`[sensors.board]`); the board
         /// link also carries the MAVLink output frames (profile "companion").
         Board => "board",
+        /// The companion's own Linux IIO sensors (`[sensors.iio]`): an IMU in buffered
+        /// capture, a barometer and a magnetometer read from sysfs; the GPS from gpsd
+        /// (profile "companion").
+        Iio => "iio",
+    }
+}
+
+rtflight_laws::named_enum! {
+    /// Where the GPS fixes come from (`[sensors.gps] source`).
+    #[derive(Debug, Default)]
+    pub enum GpsSource: "GPS source" {
+        /// The sensor source's own: the board's GPS_RAW_INT for "board", gpsd for "iio",
+        /// the plant's or the simulator's otherwise.
+        #[default]
+        Auto => "auto",
+        /// The autopilot board's GPS_RAW_INT (`[sensors] source = "board"`).
+        Board => "board",
+        /// gpsd's JSON protocol (`[sensors.gps] gpsd`), for a receiver on the companion.
+        Gpsd => "gpsd",
     }
 }
 

@@ -322,6 +322,7 @@ named_params!(
     crate::options::OutputProtocolKind,
     crate::options::SensorSource,
     crate::options::BoardAutopilot,
+    crate::options::GpsSource,
     crate::runtime::RestartPolicy,
 );
 

@@ -4,7 +4,7 @@
 //! PX4 does not have use lower-case names.
 
 use crate::options::{
-    Airframe, BoardAutopilot, EscOnTimeout, OutputBackend, OutputProtocolKind, Profile,
+    Airframe, BoardAutopilot, EscOnTimeout, GpsSource, OutputBackend, OutputProtocolKind, Profile,
     SensorSource,
 };
 use crate::params::NumberList;
@@ -430,7 +430,8 @@ param_section! {
     /// sensor stream must pass (PX4's `EKF2_REQ_*` for the GPS).
     pub struct SensorsSection in "sensors" {
         /// "auto" (the profile's: the plant for "sim", the simulator otherwise), "plant",
-        /// "simulator" or "board" (`[sensors.board]`; profile "companion").
+        /// "simulator", "board" (`[sensors.board]`) or "iio" (`[sensors.iio]`); the last
+        /// two in profile "companion".
         source: SensorSource = SensorSource::Auto, [0, 0], "";
         /// Least IMU rate to arm on (the board streams at `[schedule] physics_hz`).
         min_imu_hz: f32 = 700.0, [1, 10000], "Hz";
@@ -471,6 +472,100 @@ param_section! {
         /// Where `rtflight-plant --serve-board` plays the board (`rtflight fly --simulator
         /// board`): the other end of `url`.
         serve: Endpoint = Endpoint::UdpIn(localhost(14556)), [0, 0], "";
+    }
+}
+
+param_section! {
+    /// `[sensors.gps]`: the GPS receiver, when it is not the sensor source's own.
+    pub struct SensorsGpsSection in "sensors.gps" {
+        /// "auto" (the board's GPS_RAW_INT for source "board", gpsd for "iio"), "board"
+        /// or "gpsd".
+        source: GpsSource = GpsSource::Auto, [0, 0], "";
+        /// gpsd's address (HOST:PORT; gpsd listens on 2947).
+        gpsd: String = "127.0.0.1:2947".to_owned(), [0, 0], "";
+        /// Where `rtflight-plant --serve-gps` (the world of `rtflight fly --simulator board`
+        /// or `iio`) plays a u-blox receiver for gpsd to read (HOST:PORT, TCP; the world
+        /// starts gpsd on it, listening on `gpsd`'s port).
+        serve: String = "127.0.0.1:29470".to_owned(), [0, 0], "";
+    }
+}
+
+param_section! {
+    /// `[sensors.iio]`: the companion's own sensors through Linux Industrial I/O
+    /// (`[sensors] source = "iio"`), each device chosen by its `name` in sysfs.
+    pub struct SensorsIioSection in "sensors.iio" {
+        /// The IIO devices' sysfs directory.
+        sysfs: String = "/sys/bus/iio/devices".to_owned(), [0, 0], "";
+        /// Where the devices' character nodes (`iio:deviceN`) are.
+        dev: String = "/dev".to_owned(), [0, 0], "";
+        /// The IMU's name (accelerometer and gyro in one device, as `inv_mpu6050` registers them; read by buffered capture
+        /// with the kernel's timestamp channel).
+        imu: String = "mpu9250".to_owned(), [0, 0], "";
+        /// The barometer's name (`in_pressure_input`, kPa).
+        baro: String = "ms5611".to_owned(), [0, 0], "";
+        /// The magnetometer's name (`in_magn_*_raw` and their scale, gauss).
+        mag: String = "ak8963".to_owned(), [0, 0], "";
+        /// The IMU's trigger (written to `trigger/current_trigger`); empty: leave it as the
+        /// driver set it.
+        trigger: String = String::new(), [0, 0], "";
+        /// How often the barometer is read.
+        baro_hz: u32 = 50, [1, 1000], "Hz";
+        /// How often the magnetometer is read.
+        mag_hz: u32 = 100, [1, 1000], "Hz";
+    }
+}
+
+param_section! {
+    /// `[sensors.calibration]`: how the source corrects the raw samples, in PX4's names
+    /// (PX4 `src/lib/sensor_calibration/`): gyro = R·(raw − offset), accelerometer =
+    /// R·((raw − offset)∘scale), magnetometer = R·(S·(raw − offset)) with S the soft-iron
+    /// matrix; R the board's rotation. Identity by default (a PX4 or ArduPilot board streams
+    /// its own corrected samples).
+    pub struct SensorsCalibrationSection in "sensors.calibration" {
+        /// Board rotation (PX4's rotation enum: 0 none, 2 yaw 90°, 4 yaw 180°, 8 roll 180°, …).
+        SENS_BOARD_ROT: u32 = 0, [0, 40], "";
+        /// Board fine rotation about x (roll).
+        SENS_BOARD_X_OFF: f32 = 0.0, [-45, 45], "deg";
+        /// Board fine rotation about y (pitch).
+        SENS_BOARD_Y_OFF: f32 = 0.0, [-45, 45], "deg";
+        /// Board fine rotation about z (yaw).
+        SENS_BOARD_Z_OFF: f32 = 0.0, [-45, 45], "deg";
+        /// Gyro offset x.
+        CAL_GYRO0_XOFF: f32 = 0.0, [-10, 10], "rad/s";
+        /// Gyro offset y.
+        CAL_GYRO0_YOFF: f32 = 0.0, [-10, 10], "rad/s";
+        /// Gyro offset z.
+        CAL_GYRO0_ZOFF: f32 = 0.0, [-10, 10], "rad/s";
+        /// Accelerometer offset x.
+        CAL_ACC0_XOFF: f32 = 0.0, [-10, 10], "m/s^2";
+        /// Accelerometer offset y.
+        CAL_ACC0_YOFF: f32 = 0.0, [-10, 10], "m/s^2";
+        /// Accelerometer offset z.
+        CAL_ACC0_ZOFF: f32 = 0.0, [-10, 10], "m/s^2";
+        /// Accelerometer scale x.
+        CAL_ACC0_XSCALE: f32 = 1.0, [0.1, 3], "";
+        /// Accelerometer scale y.
+        CAL_ACC0_YSCALE: f32 = 1.0, [0.1, 3], "";
+        /// Accelerometer scale z.
+        CAL_ACC0_ZSCALE: f32 = 1.0, [0.1, 3], "";
+        /// Magnetometer hard-iron offset x.
+        CAL_MAG0_XOFF: f32 = 0.0, [-10, 10], "gauss";
+        /// Magnetometer hard-iron offset y.
+        CAL_MAG0_YOFF: f32 = 0.0, [-10, 10], "gauss";
+        /// Magnetometer hard-iron offset z.
+        CAL_MAG0_ZOFF: f32 = 0.0, [-10, 10], "gauss";
+        /// Magnetometer soft-iron diagonal x.
+        CAL_MAG0_XSCALE: f32 = 1.0, [0.1, 3], "";
+        /// Magnetometer soft-iron diagonal y.
+        CAL_MAG0_YSCALE: f32 = 1.0, [0.1, 3], "";
+        /// Magnetometer soft-iron diagonal z.
+        CAL_MAG0_ZSCALE: f32 = 1.0, [0.1, 3], "";
+        /// Magnetometer soft-iron off-diagonal xy.
+        CAL_MAG0_XODIAG: f32 = 0.0, [-1, 1], "";
+        /// Magnetometer soft-iron off-diagonal xz.
+        CAL_MAG0_YODIAG: f32 = 0.0, [-1, 1], "";
+        /// Magnetometer soft-iron off-diagonal yz.
+        CAL_MAG0_ZODIAG: f32 = 0.0, [-1, 1], "";
     }
 }
 
@@ -522,6 +617,9 @@ crate::config_sections! {
     simulator_mavlink: SimulatorMavlinkSection,
     sensors: SensorsSection,
     sensors_board: SensorsBoardSection,
+    sensors_gps: SensorsGpsSection,
+    sensors_iio: SensorsIioSection,
+    sensors_calibration: SensorsCalibrationSection,
     gcs: GcsSection,
     logger: LoggerSection,
     schedule: ScheduleSection,

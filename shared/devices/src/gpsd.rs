@@ -256,11 +256,9 @@ impl GpsdDecoder {
         // NED velocity (gpsd ≥ 3.20 with a receiver that reports it), else ground speed and
         // course with gpsd's climb.
         let vel = match (l.vel_n, l.vel_e, l.vel_d) {
-            (Some(n), Some(e), Some(d)) => [
-                finite(n, "velN")?,
-                finite(e, "velE")?,
-                finite(d, "velD")?,
-            ],
+            (Some(n), Some(e), Some(d)) => {
+                [finite(n, "velN")?, finite(e, "velE")?, finite(d, "velD")?]
+            }
             _ => {
                 let speed = finite(l.speed.ok_or(GpsdRejected::Missing("speed"))?, "speed")?;
                 let track = finite(l.track.unwrap_or(0.0), "track")?.to_radians();

@@ -28,7 +28,12 @@ fn iso_times_are_seconds_since_1970() {
     assert_eq!(iso_time_s("2000-03-01T00:00:00.000Z"), Some(951_868_800.0));
     let t = iso_time_s("2026-12-23T19:26:40.250Z").unwrap();
     assert!((t - 1_798_054_000.25).abs() < 1e-6, "{t}");
-    for bad in ["", "2026-12-23T19:26:40", "2026-13-01T00:00:00Z", "x-y-zT1:2:3Z"] {
+    for bad in [
+        "",
+        "2026-12-23T19:26:40",
+        "2026-13-01T00:00:00Z",
+        "x-y-zT1:2:3Z",
+    ] {
         assert_eq!(iso_time_s(bad), None, "{bad}");
     }
 }
@@ -54,7 +59,10 @@ fn a_ublox_tpv_is_a_3d_fix_with_the_receivers_accuracies_and_the_sky_satellites(
 #[test]
 fn ned_velocity_is_taken_when_gpsd_reports_it() {
     let mut d = GpsdDecoder::new();
-    let line = UBLOX_TPV.replace("\"eph\"", "\"velN\":1.5,\"velE\":-2.0,\"velD\":0.25,\"eph\"");
+    let line = UBLOX_TPV.replace(
+        "\"eph\"",
+        "\"velN\":1.5,\"velE\":-2.0,\"velD\":0.25,\"eph\"",
+    );
     let v = fix(d.accept(&line)).sample.vel_ned;
     assert_eq!((v.x, v.y, v.z), (1.5, -2.0, 0.25));
 }
@@ -64,7 +72,10 @@ fn a_recent_gst_replaces_the_dop_based_estimate_and_an_nmea_fix_has_unknown_spee
     let mut d = GpsdDecoder::new();
     let without = fix(d.accept(NMEA_TPV)).sample;
     assert!((without.eph - 17.1).abs() < 1e-4);
-    assert_eq!(without.s_variance, UNKNOWN_ACCURACY_M, "NMEA reports no speed accuracy");
+    assert_eq!(
+        without.s_variance, UNKNOWN_ACCURACY_M,
+        "NMEA reports no speed accuracy"
+    );
     let mut d = GpsdDecoder::new();
     d.accept(NMEA_GST).unwrap();
     let with = fix(d.accept(NMEA_TPV)).sample;
@@ -72,7 +83,8 @@ fn a_recent_gst_replaces_the_dop_based_estimate_and_an_nmea_fix_has_unknown_spee
     assert!((with.epv - 1.1).abs() < 1e-6);
     // A GST from long before says nothing about this fix.
     let mut d = GpsdDecoder::new();
-    d.accept(&NMEA_GST.replace("19:26:02.170", "19:25:02.170")).unwrap();
+    d.accept(&NMEA_GST.replace("19:26:02.170", "19:25:02.170"))
+        .unwrap();
     assert!((fix(d.accept(NMEA_TPV)).sample.eph - 17.1).abs() < 1e-4);
 }
 
@@ -100,7 +112,10 @@ fn mode_1_is_no_fix_and_dgps_and_rtk_statuses_are_mavlink_fix_types() {
 #[test]
 fn bad_reports_are_named_and_leave_the_decoder_as_it_was() {
     let cases: [(String, GpsdRejected); 8] = [
-        ("not json".to_owned(), GpsdRejected::Malformed(String::new())),
+        (
+            "not json".to_owned(),
+            GpsdRejected::Malformed(String::new()),
+        ),
         (
             UBLOX_TPV.replace("\"lat\":47.398333300", "\"lat\":91.0"),
             GpsdRejected::OutOfRange("lat"),
@@ -208,21 +223,37 @@ fn random_bytes_and_random_fields_never_panic_and_every_fix_is_finite() {
             }
         });
     }
-    let fields = ["lat", "lon", "altMSL", "speed", "track", "climb", "eph", "epv", "eps"];
+    let fields = [
+        "lat", "lon", "altMSL", "speed", "track", "climb", "eph", "epv", "eps",
+    ];
     for i in 0..5000u32 {
         let mut line = UBLOX_TPV.replace("40.000", &format!("{:06.3}", 40.0 + f64::from(i) * 1e-3));
         for f in fields {
             if random(&mut seed) % 3 == 0 {
                 let v = f64::from_bits(random(&mut seed));
-                let text = if v.is_finite() { format!("{v:e}") } else { "null".to_owned() };
-                line = line.replacen(&format!("\"{f}\":"), &format!("\"{f}\":{text},\"x_{f}\":"), 1);
+                let text = if v.is_finite() {
+                    format!("{v:e}")
+                } else {
+                    "null".to_owned()
+                };
+                line = line.replacen(
+                    &format!("\"{f}\":"),
+                    &format!("\"{f}\":{text},\"x_{f}\":"),
+                    1,
+                );
             }
         }
         if let Ok(Report::Fix(f)) = d.accept(&line) {
             let s = f.sample;
-            assert!(s.lat.is_finite() && s.lon.is_finite() && s.alt.is_finite(), "{line}");
+            assert!(
+                s.lat.is_finite() && s.lon.is_finite() && s.alt.is_finite(),
+                "{line}"
+            );
             assert!(s.vel_ned.iter().all(|v| v.is_finite()), "{line}");
-            assert!(s.eph >= 0.0 && s.epv >= 0.0 && s.s_variance >= 0.0, "{line}");
+            assert!(
+                s.eph >= 0.0 && s.epv >= 0.0 && s.s_variance >= 0.0,
+                "{line}"
+            );
         }
     }
 }

@@ -5,4 +5,6 @@
 //! blocking reads owned by the source process that uses them.
 
 pub mod gpsd;
+pub mod iio;
+pub mod iio_standin;
 pub mod ubx;

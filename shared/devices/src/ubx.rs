@@ -117,8 +117,15 @@ pub fn nav_pvt(unix_s: f64, fix: &GpsSample, satellites: u8) -> [u8; NAV_PVT_FRA
     put(&mut f, p + 56, &mm(v.z));
     let ground = v.x.hypot(v.y);
     put(&mut f, p + 60, &mm(ground));
-    let heading = f64::from(v.y).atan2(f64::from(v.x)).to_degrees().rem_euclid(360.0);
-    put(&mut f, p + 64, &((heading * 1e5).round() as i32).to_le_bytes());
+    let heading = f64::from(v.y)
+        .atan2(f64::from(v.x))
+        .to_degrees()
+        .rem_euclid(360.0);
+    put(
+        &mut f,
+        p + 64,
+        &((heading * 1e5).round() as i32).to_le_bytes(),
+    );
     put(&mut f, p + 68, &umm(fix.s_variance));
     put(&mut f, p + 72, &(1_000_000u32).to_le_bytes()); // headAcc 10° [1e-5 deg]
     put(&mut f, p + 76, &(120u16).to_le_bytes()); // pDOP 1.2
@@ -206,7 +213,14 @@ mod tests {
         assert_eq!(i32_at(64), 4_500_000, "heading 45°");
         assert_eq!(i32_at(16), 250_000_000, "nano");
         assert_eq!((f[6 + 20], f[6 + 21], f[6 + 23]), (3, 1, 12));
-        let no_fix = nav_pvt(0.0, &GpsSample { fix_3d: false, ..fix }, 0);
+        let no_fix = nav_pvt(
+            0.0,
+            &GpsSample {
+                fix_3d: false,
+                ..fix
+            },
+            0,
+        );
         assert_eq!((no_fix[6 + 20], no_fix[6 + 21]), (0, 0));
     }
 

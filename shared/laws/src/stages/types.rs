@@ -134,6 +134,11 @@ crate::named_enum! {
         SensorRateLow = 15 => "sensor-rate-low",
         /// An arming check failed: the GPS is short of what flying needs (EKF2_REQ_*).
         GpsNotGood = 16 => "gps-not-good",
+        /// An arming check failed: the vehicle is moving (gyro or accelerometer not at rest).
+        NotStill = 17 => "not-still",
+        /// An arming check failed: a sensor reads what it cannot on a vehicle at rest
+        /// (accelerometer magnitude, magnetic field strength).
+        SensorImplausible = 18 => "sensor-implausible",
     }
 }
 
@@ -158,6 +163,8 @@ impl CommandResult {
             Self::SensorMissing => ArmingCheck::SensorMissing.reason(),
             Self::SensorRateLow => ArmingCheck::SensorRateLow.reason(),
             Self::GpsNotGood => ArmingCheck::GpsNotGood.reason(),
+            Self::NotStill => ArmingCheck::NotStill.reason(),
+            Self::SensorImplausible => ArmingCheck::SensorImplausible.reason(),
         }
     }
 }
@@ -187,6 +194,13 @@ crate::named_enum! {
         SensorRateLow = 5 => "sensor-rate-low",
         /// The GPS is short of PX4's requirements (fix, satellites, EKF2_REQ_EPH/EPV/SACC).
         GpsNotGood = 6 => "gps-not-good",
+        /// The vehicle is not still (PX4 refuses to arm, and re-estimates the gyro offsets,
+        /// only at rest).
+        NotStill = 7 => "not-still",
+        /// A sensor reads what it cannot at rest: accelerometer magnitude outside 4–15 m/s²
+        /// (PX4's preflight accelerometer check), magnetic field strength outside the
+        /// earth's.
+        SensorImplausible = 8 => "sensor-implausible",
     }
 }
 
@@ -201,6 +215,8 @@ impl ArmingCheck {
             Self::SensorMissing => "a sensor stream is missing",
             Self::SensorRateLow => "a sensor streams too slowly",
             Self::GpsNotGood => "the GPS is not good enough to fly on",
+            Self::NotStill => "the vehicle is moving: hold it still to arm",
+            Self::SensorImplausible => "a sensor reads implausibly (accelerometer or magnetometer)",
         }
     }
 
@@ -214,6 +230,8 @@ impl ArmingCheck {
             Self::SensorMissing => Some(CommandResult::SensorMissing),
             Self::SensorRateLow => Some(CommandResult::SensorRateLow),
             Self::GpsNotGood => Some(CommandResult::GpsNotGood),
+            Self::NotStill => Some(CommandResult::NotStill),
+            Self::SensorImplausible => Some(CommandResult::SensorImplausible),
         }
     }
 
