@@ -46,7 +46,10 @@ fn main() -> ExitCode {
             ),
             None => None,
         };
-        let to_plant = link.as_ref().is_none_or(|l| l.mirror);
+        // The iio source drives nothing, but holds its at-rest checks and the gyro's
+        // re-estimation to a disarmed vehicle: it reads the armed state from the outputs.
+        let to_plant = link.as_ref().is_none_or(|l| l.mirror)
+            || p.config.sensor_source() == Ok(rtflight_config::SensorSource::Iio);
         // Until the commander's status reaches a restarted process, the safety registers:
         // a restart never disarms a flying vehicle.
         let registers = p.registers_status();

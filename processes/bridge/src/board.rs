@@ -13,8 +13,9 @@
 //!   the disarmed values once they are older than `[actuator] command_timeout_ms`
 //!   (SAFETY-CRITICAL: a dead actuator does not leave the motors at their last command).
 
+use crate::feeds::{GpsdFeed, check_params};
 use rtflight_config::{
-    BoardAutopilot, BoardLink, Config, ONBOARD_COMPUTER_COMPONENT, OutputProtocol,
+    BoardAutopilot, BoardLink, Config, GpsSource, ONBOARD_COMPUTER_COMPONENT, OutputProtocol,
 };
 use rtflight_laws::control::output_mapping::OutputMappingParams;
 use rtflight_laws::model::{MAX_ROTORS, SensorReadings};
@@ -25,7 +26,7 @@ use rtflight_link::mavlink::dialects::common::{
     GPS_RAW_INT_DATA, HIGHRES_IMU_DATA, MavType, SCALED_IMU_DATA, SCALED_PRESSURE_DATA,
 };
 use rtflight_link::outputs::MavlinkOutputs;
-use rtflight_link::sensor_checks::{SensorCheckParams, SensorChecks};
+use rtflight_link::sensor_checks::SensorChecks;
 use rtflight_link::sensor_stream::{BoardSample, Rejected, SensorStreamDecoder, Stream};
 use rtflight_link::timesync::{TimeSync, TimesyncEvent};
 use rtflight_runtime::SourceError;
@@ -65,6 +66,8 @@ pub struct BoardSource {
     autopilot: BoardAutopilot,
     physics_hz: u32,
     decoder: SensorStreamDecoder,
+    /// The GPS from gpsd instead of the board's GPS_RAW_INT (`[sensors.gps] source`).
+    gpsd: Option<GpsdFeed>,
     sync: TimeSync,
     checks: SensorChecks,
     /// Samples since the last step's IMU.
@@ -107,7 +110,10 @@ impl BoardSource {
                 // A whole second of the board's stream fits.
                 o.inbox = 4096;
             })?;
-        let s = &config.sensors;
+        let gpsd = match config.gps_source().map_err(|e| e.to_string())? {
+            GpsSource::Gpsd => Some(GpsdFeed::open(config)?),
+            _ => None,
+        };
         let now = monotonic_ns();
         Ok(Self {
             outputs,
@@ -115,21 +121,9 @@ impl BoardSource {
             autopilot: board.autopilot,
             physics_hz,
             decoder: SensorStreamDecoder::new(),
+            gpsd,
             sync: TimeSync::new(),
-            checks: SensorChecks::new(
-                SensorCheckParams {
-                    min_imu_hz: s.min_imu_hz,
-                    min_baro_hz: s.min_baro_mag_hz,
-                    min_mag_hz: s.min_baro_mag_hz,
-                    min_gps_hz: s.min_gps_hz,
-                    max_gap_ns: u64::from(s.max_gap_ms) * 1_000_000,
-                    req_eph: s.EKF2_REQ_EPH,
-                    req_epv: s.EKF2_REQ_EPV,
-                    req_sacc: s.EKF2_REQ_SACC,
-                    req_nsats: s.EKF2_REQ_NSATS as u8,
-                },
-                now,
-            ),
+            checks: SensorChecks::new(check_params(config), now),
             pending: SensorReadings::default(),
             pending_imu: None,
             last_imu_board_ns: None,
@@ -150,6 +144,7 @@ impl BoardSource {
     fn request_streams(&self) {
         let (sys, comp) = self.board;
         let imu_us = 1e6 / self.physics_hz as f32;
+        let gps = self.gpsd.is_none();
         let ids: &[(u32, f32)] = match self.autopilot {
             BoardAutopilot::Px4 => &[
                 (HIGHRES_IMU_DATA::ID, imu_us),
@@ -162,6 +157,10 @@ impl BoardSource {
             ],
         };
         for (id, interval_us) in ids {
+            if *id == GPS_RAW_INT_DATA::ID && !gps {
+                // The GPS is gpsd's: the board's is not asked for.
+                continue;
+            }
             self.outputs
                 .link()
                 .send(&rtflight_link::messages::set_message_interval(
@@ -297,7 +296,9 @@ impl BoardSource {
             self.checks.arrived(Stream::Mag, now);
             self.pending.mag = Some(m);
         }
-        if let Some(g) = s.gps {
+        if let Some(g) = s.gps
+            && self.gpsd.is_none()
+        {
             self.checks.gps_fix(g, now);
             self.pending.gps = Some(g.sample);
         }
@@ -315,6 +316,9 @@ impl BoardSource {
         self.counts.steps += 1;
         let mut sensors = std::mem::take(&mut self.pending);
         sensors.imu = imu.imu.unwrap_or_default();
+        if let Some(gpsd) = &self.gpsd {
+            sensors.gps = gpsd.take(&mut self.checks);
+        }
         // Before the clock is synchronised the sample's time is when it arrived (the arming
         // checks refuse until it is).
         let sampled = if self.sync.converged() {
@@ -446,5 +450,8 @@ impl Source for BoardSource {
             st.sent,
             c.frames_disarmed_for_age,
         );
+        if let Some(g) = &self.gpsd {
+            eprintln!("rtflight-bridge: {}", g.describe());
+        }
     }
 }

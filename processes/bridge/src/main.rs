@@ -1,6 +1,7 @@
-//! rtflight-bridge: the stack's source when the sensors come over MAVLink: an autopilot
-//! board's sensor stream (`[sensors] source = "board"`, see `board.rs`), or a MAVLink
-//! simulator (or a HIL rig), below.
+//! rtflight-bridge: the stack's source when the sensors are outside the stack: an autopilot
+//! board's sensor stream (`[sensors] source = "board"`, see `board.rs`), the companion's
+//! own Linux IIO sensors (`"iio"`, see `iio.rs`; both may take the GPS from gpsd,
+//! `feeds.rs`), or a MAVLink simulator (or a HIL rig), below.
 //! It takes the plant's place — the same topics, the same lockstep barrier — and speaks PX4's
 //! simulator MAVLink API over one TCP connection, as PX4 SITL does: HIL_SENSOR (honouring
 //! `fields_updated`), HIL_GPS and HIL_STATE_QUATERNION in, published as the imu, baro, mag,
@@ -9,6 +10,8 @@
 //! Its pacer is `rtflight_runtime::source`, as the plant's is.
 
 mod board;
+mod feeds;
+mod iio;
 
 use rtflight_config::{SensorSource, SimulatorEnd};
 use rtflight_laws::control::output_mapping::OutputMappingParams;
@@ -212,6 +215,17 @@ fn main() -> ExitCode {
                 what: "the sensor board link",
                 reason,
             })?;
+            return run_source(p, &mut source);
+        }
+        if p.config.sensor_source()? == SensorSource::Iio {
+            let devices = p.config.iio_devices()?;
+            let mut source =
+                iio::IioSource::open(&p.config, &devices, p.schedule.rates().physics_hz).map_err(
+                    |reason| StartError::Link {
+                        what: "the IIO sensors",
+                        reason,
+                    },
+                )?;
             return run_source(p, &mut source);
         }
         let endpoint = p.config.simulator_link(SimulatorEnd::Bridge)?;

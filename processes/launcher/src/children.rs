@@ -262,32 +262,72 @@ impl ChildProcess {
 /// The simulator a `--simulator mavlink` flight runs in: the built-in plant serving PX4's
 /// simulator API. It is the world, not a part of the stack: not supervised, never restarted,
 /// stopped after the stack, and gone with the launcher (SIGTERM on the launcher's death).
-pub struct World(ChildProcess);
+pub struct World {
+    main: ChildProcess,
+    /// Programs the world runs beside itself (gpsd on its GPS receiver), stopped first.
+    helpers: Vec<ChildProcess>,
+}
+
+fn world_options() -> SpawnOptions {
+    SpawnOptions {
+        supervisor_pid: std::process::id(),
+        parent_death_signal: libc::SIGTERM,
+        ..SpawnOptions::default()
+    }
+}
 
 impl World {
     /// Starts `path` with `args`.
     pub fn spawn(path: &Path, args: &[String]) -> Result<Self, SpawnError> {
-        ChildProcess::spawn(
-            Role::Plant,
-            path,
-            args,
-            &SpawnOptions {
-                supervisor_pid: std::process::id(),
-                parent_death_signal: libc::SIGTERM,
-                ..SpawnOptions::default()
-            },
-        )
-        .map(Self)
+        ChildProcess::spawn(Role::Plant, path, args, &world_options()).map(|main| Self {
+            main,
+            helpers: Vec::new(),
+        })
+    }
+
+    /// Starts `path` with `args` beside the world (it dies with the launcher as the world
+    /// does); on failure the world is stopped.
+    pub fn add_helper(&mut self, path: &Path, args: &[String]) -> Result<(), SpawnError> {
+        match ChildProcess::spawn(Role::Plant, path, args, &world_options()) {
+            Ok(c) => {
+                self.helpers.push(c);
+                Ok(())
+            }
+            Err(e) => {
+                self.stop(Duration::from_secs(1));
+                Err(e)
+            }
+        }
     }
 
     /// How it ended, if it has.
     pub fn poll(&mut self) -> Option<Exit> {
-        self.0.poll()
+        self.main.poll()
     }
 
-    /// Stops it (SIGTERM, then SIGKILL after `grace`) and reaps it.
+    /// Stops it (SIGTERM, then SIGKILL after `grace`) and reaps it, its helpers first.
     pub fn stop(&mut self, grace: Duration) -> Exit {
-        self.0.stop(grace)
+        for h in &mut self.helpers {
+            h.stop(grace);
+        }
+        self.main.stop(grace)
+    }
+}
+
+/// Waits until something accepts TCP connections at `address`, up to `limit`.
+pub fn wait_for_tcp(address: &str, limit: Duration) {
+    let start = std::time::Instant::now();
+    while start.elapsed() < limit {
+        let up = std::net::ToSocketAddrs::to_socket_addrs(address)
+            .ok()
+            .and_then(|mut a| a.next())
+            .is_some_and(|a| {
+                std::net::TcpStream::connect_timeout(&a, Duration::from_millis(100)).is_ok()
+            });
+        if up {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
     }
 }
 

@@ -184,6 +184,14 @@ pub enum LaunchError {
     BoardNeedsBoardSource,
     /// `--simulator board` without `--realtime`.
     BoardNeedsRealtime,
+    /// `--simulator iio` without `[sensors] source = "iio"`.
+    IioNeedsIioSource,
+    /// `--simulator iio` without `--realtime`.
+    IioNeedsRealtime,
+    /// `--simulator iio`: the actuator's MAVLink link has no other end the world can take.
+    IioNeedsOutputLink(String),
+    /// The world's GPS is read by gpsd, and there is no gpsd to run.
+    GpsdNotInstalled,
     /// A lockstep fault plan with `--realtime`.
     LockstepPlanInRealtime,
     /// Another stack already runs for this vehicle.
@@ -224,6 +232,19 @@ impl fmt::Display for LaunchError {
             Self::BoardNeedsRealtime => {
                 f.write_str("--simulator board runs in real time (a board has its own clock): add --realtime")
             }
+            Self::IioNeedsIioSource => f.write_str(
+                "--simulator iio plays the devices that [sensors] source = \"iio\" reads: set it (with [stack] profile = \"companion\")",
+            ),
+            Self::IioNeedsRealtime => {
+                f.write_str("--simulator iio runs in real time (the devices have their own clock): add --realtime")
+            }
+            Self::IioNeedsOutputLink(why) => write!(
+                f,
+                "--simulator iio takes the motor frames at the other end of [actuator.mavlink] url: {why}"
+            ),
+            Self::GpsdNotInstalled => f.write_str(
+                "the world's GPS is read through gpsd ([sensors.gps] source = \"gpsd\"), and gpsd is not installed: apt-get install gpsd",
+            ),
             Self::LockstepPlanInRealtime => {
                 f.write_str("a lockstep fault plan cannot be flown in real time")
             }
@@ -258,6 +279,10 @@ impl std::error::Error for LaunchError {
             | Self::GcsNeedsRealtime
             | Self::BoardNeedsBoardSource
             | Self::BoardNeedsRealtime
+            | Self::IioNeedsIioSource
+            | Self::IioNeedsRealtime
+            | Self::IioNeedsOutputLink(_)
+            | Self::GpsdNotInstalled
             | Self::LockstepPlanInRealtime
             | Self::AlreadyRunning { .. } => None,
         }

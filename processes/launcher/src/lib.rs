@@ -86,25 +86,118 @@ rtflight_laws::named_enum! {
         /// source in the plant's place reading its sensor stream and sending it the motor
         /// frames (needs `[sensors] source = "board"`; real time).
         Board => "board",
+        /// The built-in plant playing the companion's IIO devices (an IIO tree at
+        /// `[sensors.iio] sysfs` and `dev`), a u-blox receiver read by a gpsd it starts, and
+        /// the output board at the other end of `[actuator.mavlink] url` (needs
+        /// `[sensors] source = "iio"`; real time).
+        Iio => "iio",
     }
 }
 
 /// What the built-in plant serves as the world of `fly --simulator`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub enum WorldServes {
     /// PX4's simulator MAVLink API (`--serve-mavlink`).
     SimulatorApi,
-    /// An autopilot board's sensor stream (`--serve-board`).
-    Board,
+    /// An autopilot board's sensor stream (`--serve-board`), and a GPS receiver for gpsd
+    /// when the GPS is gpsd's.
+    Board {
+        /// gpsd to start on the world's receiver: (binary, its arguments).
+        gpsd: Option<(PathBuf, Vec<String>)>,
+    },
+    /// IIO devices and a GPS receiver for gpsd (`--serve-iio --serve-gps`), the output
+    /// board taking the actuator's frames at this address (`--serve-board`).
+    Iio {
+        /// The output board's end of the actuator's link.
+        outputs: String,
+        /// gpsd to start on the world's receiver.
+        gpsd: (PathBuf, Vec<String>),
+    },
 }
 
 impl WorldServes {
     /// The plant's flag.
-    pub const fn flag(self) -> &'static str {
+    pub const fn flag(&self) -> &'static str {
         match self {
             Self::SimulatorApi => "--serve-mavlink",
-            Self::Board => "--serve-board",
+            Self::Board { .. } => "--serve-board",
+            Self::Iio { .. } => "--serve-iio",
         }
+    }
+
+    /// The plant's arguments beyond the stack's.
+    pub fn args(&self) -> Vec<String> {
+        let own = |v: &[&str]| v.iter().map(|s| (*s).to_owned()).collect::<Vec<_>>();
+        match self {
+            Self::SimulatorApi => own(&["--serve-mavlink", "config"]),
+            Self::Board { gpsd: None } => own(&["--serve-board", "config"]),
+            Self::Board { gpsd: Some(_) } => own(&["--serve-board", "config", "--serve-gps"]),
+            Self::Iio { outputs, .. } => {
+                own(&["--serve-board", outputs, "--serve-iio", "--serve-gps"])
+            }
+        }
+    }
+
+    /// gpsd to start once the world serves its receiver.
+    pub fn gpsd(&self) -> Option<&(PathBuf, Vec<String>)> {
+        match self {
+            Self::Board { gpsd } => gpsd.as_ref(),
+            Self::Iio { gpsd, .. } => Some(gpsd),
+            Self::SimulatorApi => None,
+        }
+    }
+}
+
+/// gpsd reading the world's u-blox receiver at `[sensors.gps] serve`, serving its JSON at
+/// `[sensors.gps] gpsd`'s port: in the foreground, at once, without configuring the
+/// receiver.
+fn gpsd_for_world(config: &rtflight_config::Config) -> Result<(PathBuf, Vec<String>), LaunchError> {
+    let binary = ["/usr/sbin/gpsd", "/usr/local/sbin/gpsd", "/sbin/gpsd"]
+        .iter()
+        .map(PathBuf::from)
+        .chain(
+            std::env::var_os("PATH")
+                .map(|p| {
+                    std::env::split_paths(&p)
+                        .map(|d| d.join("gpsd"))
+                        .collect::<Vec<_>>()
+                })
+                .unwrap_or_default(),
+        )
+        .find(|p| p.is_file())
+        .ok_or(LaunchError::GpsdNotInstalled)?;
+    let serve = config.gps_serve_address()?;
+    let gpsd = config.gpsd_address()?;
+    let port = gpsd.rsplit_once(':').map_or("2947", |(_, p)| p).to_owned();
+    Ok((
+        binary,
+        vec![
+            "-N".to_owned(),
+            "-n".to_owned(),
+            "-b".to_owned(),
+            "-S".to_owned(),
+            port,
+            format!("tcp://{serve}"),
+        ],
+    ))
+}
+
+/// The other end of the actuator's MAVLink link, for the world to take the frames at.
+fn output_board_end(config: &rtflight_config::Config) -> Result<String, LaunchError> {
+    use rtflight_config::Endpoint;
+    let Some(link) = config.output_link()? else {
+        return Err(LaunchError::IioNeedsOutputLink(
+            "[actuator] backend is not \"mavlink\"".to_owned(),
+        ));
+    };
+    match link.endpoint {
+        Endpoint::UdpOut(a) => Ok(format!("udpin:{a}")),
+        Endpoint::UdpIn(a) => Ok(format!("udpout:{a}")),
+        Endpoint::TcpOut(a) => Ok(format!("tcpin:{a}")),
+        Endpoint::TcpIn(a) => Ok(format!("tcpout:{a}")),
+        Endpoint::Serial { path, .. } => Err(LaunchError::IioNeedsOutputLink(format!(
+            "serial:{path} has no other end to play (use udpout: or tcpout:)"
+        ))),
     }
 }
 
@@ -410,11 +503,29 @@ fn validate(options: &FlyOptions, dir: &Path) -> Result<Plan, LaunchError> {
             }
             SensorSource::Board
         }
+        Some(Simulator::Iio) => {
+            if config.sensor_source()? != SensorSource::Iio {
+                return Err(LaunchError::IioNeedsIioSource);
+            }
+            if !options.stack.realtime {
+                return Err(LaunchError::IioNeedsRealtime);
+            }
+            SensorSource::Iio
+        }
         None => config.sensor_source()?,
     };
     let serve_world = match options.simulator {
         Some(Simulator::Mavlink) => Some(WorldServes::SimulatorApi),
-        Some(Simulator::Board) => Some(WorldServes::Board),
+        Some(Simulator::Board) => Some(WorldServes::Board {
+            gpsd: match config.gps_source()? {
+                rtflight_config::GpsSource::Gpsd => Some(gpsd_for_world(&config)?),
+                _ => None,
+            },
+        }),
+        Some(Simulator::Iio) => Some(WorldServes::Iio {
+            outputs: output_board_end(&config)?,
+            gpsd: gpsd_for_world(&config)?,
+        }),
         _ => None,
     };
     let binaries: Vec<(Role, PathBuf)> = Role::ALL
@@ -864,11 +975,19 @@ fn spawn_stack(
     let mut world = match world_binary {
         Some((serves, path)) => {
             let mut a = args.clone();
-            a.extend([serves.flag().to_owned(), "config".to_owned()]);
+            a.extend(serves.args());
             if let Some(t) = options.stack.truth_csv() {
                 a.extend(["--truth-csv".to_owned(), t.display().to_string()]);
             }
-            Some(children::World::spawn(path, &a)?)
+            let mut w = children::World::spawn(path, &a)?;
+            if let Some((gpsd, gpsd_args)) = serves.gpsd() {
+                // gpsd gives up on a receiver it cannot open: start it once the world
+                // serves one.
+                let serve = config.gps_serve_address()?;
+                children::wait_for_tcp(&serve, Duration::from_secs(10));
+                w.add_helper(gpsd, gpsd_args)?;
+            }
+            Some(w)
         }
         None => None,
     };

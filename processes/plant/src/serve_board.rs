@@ -47,6 +47,59 @@ struct ServeBoardArgs {
     /// Stop after this much simulated time [s].
     #[arg(long)]
     duration: Option<f64>,
+    /// Also play the companion's IIO sensors: the tree at `[sensors.iio] sysfs` and `dev`
+    /// (IMU FIFO, barometer and magnetometer files), removed at exit.
+    #[arg(long)]
+    serve_iio: bool,
+    /// Also play a u-blox GPS receiver for gpsd at `[sensors.gps] serve` (TCP).
+    #[arg(long)]
+    serve_gps: bool,
+    /// IIO: write every Nth IMU scan in two pieces (the reader sees short reads).
+    #[arg(long, default_value_t = 0, hide = true)]
+    iio_split_every: u64,
+}
+
+/// The stand-in u-blox receiver: a TCP listener, gpsd its client.
+struct UbxServer {
+    listener: std::net::TcpListener,
+    clients: Vec<std::net::TcpStream>,
+    fixes: u64,
+}
+
+impl UbxServer {
+    fn open(address: &str) -> Result<Self, String> {
+        let listener = std::net::TcpListener::bind(address)
+            .map_err(|e| format!("cannot serve the GPS at {address}: {e}"))?;
+        listener
+            .set_nonblocking(true)
+            .map_err(|e| format!("{address}: {e}"))?;
+        Ok(Self {
+            listener,
+            clients: Vec::new(),
+            fixes: 0,
+        })
+    }
+
+    /// NAV-VELNED and NAV-PVT of `fix` (and NAV-SAT once a second at 5 Hz) to every client.
+    fn send(&mut self, fix: &rtflight_laws::model::GpsSample) {
+        use std::io::Write;
+        while let Ok((c, _)) = self.listener.accept() {
+            let _ = c.set_nodelay(true);
+            self.clients.push(c);
+        }
+        let unix_s = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
+        let velned = rtflight_devices::ubx::nav_velned(unix_s, fix);
+        let pvt = rtflight_devices::ubx::nav_pvt(unix_s, fix, encode::SATELLITES);
+        let (sat, sat_len) = rtflight_devices::ubx::nav_sat(unix_s, encode::SATELLITES);
+        let with_sky = self.fixes % 5 == 0;
+        self.fixes += 1;
+        self.clients.retain_mut(|c| {
+            let ok = c.write_all(&velned).is_ok() && c.write_all(&pvt).is_ok();
+            ok && (!with_sky || c.write_all(&sat[..sat_len]).is_ok())
+        });
+    }
 }
 
 /// Runs the stand-in if the command line asks for it.
@@ -170,6 +223,42 @@ fn serve(args: &ServeBoardArgs) -> Result<(), String> {
     let mut latest: Option<(u64, ActuatorOutputs)> = None;
     let mut last_mag = [0.0f32; 3];
     let mut last_baro_alt: Option<f32> = None;
+    // The board's sensor axes: the body's turned back by the board rotation the source
+    // applies (`[sensors.calibration]`).
+    let to_sensor = config
+        .sensor_calibration()
+        .map_err(|e| e.to_string())?
+        .rotation
+        .transpose();
+    let mut tree = if args.serve_iio {
+        let d = config.iio_devices().map_err(|e| e.to_string())?;
+        let t = rtflight_devices::iio_standin::StandinTree::create(
+            &d.sysfs,
+            &d.dev,
+            [&d.imu, &d.baro, &d.mag],
+            schedule.rates().physics_hz,
+            args.iio_split_every,
+        )
+        .map_err(|e| e.to_string())?;
+        eprintln!(
+            "rtflight-plant: playing IIO devices {}, {}, {} in {}",
+            d.imu,
+            d.baro,
+            d.mag,
+            d.sysfs.display()
+        );
+        Some(t)
+    } else {
+        None
+    };
+    let mut ubx = if args.serve_gps {
+        let address = config.gps_serve_address().map_err(|e| e.to_string())?;
+        let u = UbxServer::open(&address)?;
+        eprintln!("rtflight-plant: playing a u-blox GPS receiver on tcp {address}");
+        Some(u)
+    } else {
+        None
+    };
     let mut pending = rtflight_laws::model::SensorReadings::default();
     let (mut sent_imu, mut answered_timesync) = (0u64, 0u64);
     let t0 = monotonic_ns();
@@ -213,6 +302,23 @@ fn serve(args: &ServeBoardArgs) -> Result<(), String> {
             && streams.on(GPS_RAW_INT_DATA::ID)
         {
             link.send(&encode::gps_raw_int(time_usec, g));
+        }
+        if let Some(t) = tree.as_mut() {
+            let v = |x: rtflight_laws::math::Vec3| {
+                let s = to_sensor * x;
+                [f64::from(s.x), f64::from(s.y), f64::from(s.z)]
+            };
+            let i = &out.sensors.imu;
+            t.write_imu(v(i.accel), v(i.gyro), monotonic_ns() as i64);
+            if let Some(b) = &out.sensors.baro {
+                t.write_baro(hil::pressure_hpa(f64::from(b.altitude)) / 10.0);
+            }
+            if let Some(m) = &out.sensors.mag {
+                t.write_mag(v(m.field));
+            }
+        }
+        if let (Some(u), Some(g)) = (ubx.as_mut(), &out.sensors.gps) {
+            u.send(g);
         }
         if let Some(w) = writer.as_mut() {
             w.push(k, &out.truth);
@@ -323,6 +429,16 @@ fn serve(args: &ServeBoardArgs) -> Result<(), String> {
     }
     if let Some(w) = writer.take() {
         w.finish().map_err(|e| e.to_string())?;
+    }
+    if let Some(t) = tree.take() {
+        eprintln!(
+            "rtflight-plant: IIO: {} IMU scans written, {} dropped (no reader yet, or the FIFO full), {} split",
+            t.written, t.dropped, t.split_writes
+        );
+        t.remove();
+    }
+    if let Some(u) = &ubx {
+        eprintln!("rtflight-plant: GPS: {} u-blox fixes served", u.fixes);
     }
     let st = link.stats();
     eprintln!(

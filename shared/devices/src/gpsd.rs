@@ -69,6 +69,9 @@ pub enum Report {
     Fix(GpsFix),
     /// A TPV without a fix (mode 0 or 1): the checks see fix type `mode`.
     NoFix(GpsFix),
+    /// A TPV of the same time as the last fix: gpsd reporting the epoch again once more of
+    /// the receiver's messages came (u-blox NAV-VELNED after NAV-PVT); it replaces that fix.
+    Update(GpsFix),
     /// Another class (VERSION, DEVICES, WATCH, SKY, GST, …), taken in.
     Other,
 }
@@ -269,9 +272,10 @@ impl GpsdDecoder {
         if vel.iter().any(|v| v.abs() > 600.0) {
             return Err(GpsdRejected::OutOfRange("velocity"));
         }
-        if self.last_time_s.is_some_and(|last| time_s <= last) {
+        if self.last_time_s.is_some_and(|last| time_s < last) {
             return Err(GpsdRejected::TimeWentBack);
         }
+        let update = self.last_time_s == Some(time_s);
         self.last_time_s = Some(time_s);
         let gst = self
             .gst
@@ -291,7 +295,7 @@ impl GpsdDecoder {
             (3, Some(4)) => 5,
             (m, _) => m,
         };
-        Ok(Report::Fix(GpsFix {
+        let fix = GpsFix {
             sample: GpsSample {
                 lat,
                 lon,
@@ -304,7 +308,12 @@ impl GpsdDecoder {
             },
             fix_type,
             satellites: self.satellites,
-        }))
+        };
+        Ok(if update {
+            Report::Update(fix)
+        } else {
+            Report::Fix(fix)
+        })
     }
 
     /// Forgets the last fix's time (gpsd reconnected: its next fix may repeat one).
@@ -389,6 +398,8 @@ pub struct GpsdCounts {
     pub reports: u64,
     /// Fixes (TPV with a 2-D or 3-D fix) handed on.
     pub fixes: u64,
+    /// Fixes reported again for the same epoch, completed (handed on in its place).
+    pub updates: u64,
     /// Lines that were not used, and why the last one was not.
     pub rejected: u64,
     /// The last rejection.
@@ -531,6 +542,12 @@ fn read_gpsd(address: &str, shared: &Mutex<Shared>, stop: &AtomicBool, clock: fn
                             }
                             s.latest = Some((fix, clock()));
                             s.fresh = true;
+                        }
+                        Ok(Report::Update(fix)) => {
+                            // The same epoch, completed: replaces the fix, taken or not.
+                            s.latest = Some((fix, clock()));
+                            s.fresh = true;
+                            s.counts.updates += 1;
                         }
                         Ok(Report::Other) => {}
                         Err(why) => {

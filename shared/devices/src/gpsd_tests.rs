@@ -168,10 +168,15 @@ fn bad_reports_are_named_and_leave_the_decoder_as_it_was() {
 }
 
 #[test]
-fn a_repeated_or_older_fix_is_refused_until_the_decoder_restarts() {
+fn an_older_fix_is_refused_until_the_decoder_restarts_and_a_repeated_one_updates() {
     let mut d = GpsdDecoder::new();
     fix(d.accept(UBLOX_TPV));
-    assert_eq!(d.accept(UBLOX_TPV), Err(GpsdRejected::TimeWentBack));
+    // The same epoch again, completed by a later message: an update of that fix.
+    let completed = UBLOX_TPV.replace("\"eph\"", "\"velN\":0.1,\"velE\":0.2,\"velD\":0.3,\"eph\"");
+    match d.accept(&completed) {
+        Ok(Report::Update(f)) => assert_eq!(f.sample.vel_ned.z, 0.3),
+        other => panic!("{other:?}"),
+    }
     let older = UBLOX_TPV.replace("19:26:40.000", "19:26:39.800");
     assert_eq!(d.accept(&older), Err(GpsdRejected::TimeWentBack));
     fix(d.accept(&UBLOX_TPV.replace("19:26:40.000", "19:26:40.200")));

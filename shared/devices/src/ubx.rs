@@ -13,6 +13,10 @@ pub const SYNC: [u8; 2] = [0xB5, 0x62];
 pub const CLASS_NAV: u8 = 0x01;
 /// NAV-PVT message id.
 pub const ID_NAV_PVT: u8 = 0x07;
+/// NAV-VELNED message id.
+pub const ID_NAV_VELNED: u8 = 0x12;
+/// NAV-VELNED payload length.
+pub const NAV_VELNED_LEN: usize = 36;
 /// NAV-SAT message id.
 pub const ID_NAV_SAT: u8 = 0x35;
 /// NAV-PVT payload length.
@@ -133,6 +137,34 @@ pub fn nav_pvt(unix_s: f64, fix: &GpsSample, satellites: u8) -> [u8; NAV_PVT_FRA
     f
 }
 
+/// UBX-NAV-VELNED of `fix` (cm/s): the NED velocity gpsd 3.22 reports as `velN/velE/velD`
+/// (from NAV-PVT alone it reports no vertical speed). Sent before the epoch's NAV-PVT.
+pub fn nav_velned(unix_s: f64, fix: &GpsSample) -> [u8; NAV_VELNED_LEN + 8] {
+    let mut f = [0u8; NAV_VELNED_LEN + 8];
+    let p = 6;
+    let cm = |v: f32| ((f64::from(v) * 100.0).round() as i32).to_le_bytes();
+    let v = fix.vel_ned;
+    put(&mut f, p, &itow_ms(unix_s).to_le_bytes());
+    put(&mut f, p + 4, &cm(v.x));
+    put(&mut f, p + 8, &cm(v.y));
+    put(&mut f, p + 12, &cm(v.z));
+    put(&mut f, p + 16, &cm(v.norm()));
+    put(&mut f, p + 20, &cm(v.x.hypot(v.y)));
+    let heading = f64::from(v.y)
+        .atan2(f64::from(v.x))
+        .to_degrees()
+        .rem_euclid(360.0);
+    put(
+        &mut f,
+        p + 24,
+        &((heading * 1e5).round() as i32).to_le_bytes(),
+    );
+    put(&mut f, p + 28, &cm(fix.s_variance.max(0.0)));
+    put(&mut f, p + 32, &(1_000_000u32).to_le_bytes());
+    seal(&mut f, ID_NAV_VELNED, NAV_VELNED_LEN);
+    f
+}
+
 /// UBX-NAV-SAT listing `satellites` GPS satellites, every one used in the fix; the frame and
 /// its length in `out`.
 pub fn nav_sat(unix_s: f64, satellites: u8) -> ([u8; 8 + 8 + 12 * MAX_SATELLITES], usize) {
@@ -222,6 +254,25 @@ mod tests {
             0,
         );
         assert_eq!((no_fix[6 + 20], no_fix[6 + 21]), (0, 0));
+    }
+
+    #[test]
+    fn a_nav_velned_frame_carries_the_velocity_in_cm_per_s() {
+        let fix = GpsSample {
+            lat: 0.0,
+            lon: 0.0,
+            alt: 0.0,
+            vel_ned: Vec3::new(1.5, -0.25, 0.5),
+            eph: 1.0,
+            epv: 1.0,
+            s_variance: 0.3,
+            fix_3d: true,
+        };
+        let f = nav_velned(0.0, &fix);
+        assert_eq!(&f[..6], &[0xB5, 0x62, 0x01, 0x12, 36, 0]);
+        assert_eq!(checksum(&f[2..42]), [f[42], f[43]]);
+        let at = |o: usize| i32::from_le_bytes(f[6 + o..10 + o].try_into().unwrap());
+        assert_eq!((at(4), at(8), at(12), at(28)), (150, -25, 50, 30));
     }
 
     #[test]
