@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs every test of rtflight from a fresh clone: installs what the tests need (Debian
-# packages: socat for the serial-link tests, rt-tests and stress-ng for the latency
+# packages: socat for the serial-link tests, gpsd and gpsd-clients (gpsfake) for the gpsd tests, rt-tests and stress-ng for the latency
 # benchmark's baselines; pymavlink, pyserial and MAVSDK (the `mavsdk` wheel, which bundles
 # MAVSDK's C++ core) from PyPI into the git-ignored .venv for the wire and ground-station
 # tests' far end, and pyulog, the flight-log tests' reader), checks formatting and clippy's lints, builds every process binary, then
@@ -19,10 +19,13 @@ apt_install() {
 # Required: the wire tests run against these peers, and fail without them.
 required=()
 command -v socat >/dev/null 2>&1 || required+=(socat)
+# gpsd and gpsfake: the gpsd sensor tests' peers (Debian's, not ours).
+{ [ -x /usr/sbin/gpsd ] || command -v gpsd >/dev/null 2>&1; } || required+=(gpsd)
+command -v gpsfake >/dev/null 2>&1 || required+=(gpsd-clients)
 python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || required+=(python3-venv)
 if [ ${#required[@]} -gt 0 ]; then
     apt_install "${required[@]}" || {
-        echo "test-all: cannot install ${required[*]} (needed by the MAVLink wire tests)" >&2
+        echo "test-all: cannot install ${required[*]} (needed by the MAVLink wire and gpsd tests)" >&2
         exit 1
     }
 fi

@@ -93,7 +93,7 @@ impl UbxServer {
         let velned = rtflight_devices::ubx::nav_velned(unix_s, fix);
         let pvt = rtflight_devices::ubx::nav_pvt(unix_s, fix, encode::SATELLITES);
         let (sat, sat_len) = rtflight_devices::ubx::nav_sat(unix_s, encode::SATELLITES);
-        let with_sky = self.fixes % 5 == 0;
+        let with_sky = self.fixes.is_multiple_of(5);
         self.fixes += 1;
         self.clients.retain_mut(|c| {
             let ok = c.write_all(&velned).is_ok() && c.write_all(&pvt).is_ok();

@@ -3,7 +3,8 @@
 
 #![allow(
     clippy::unwrap_used,
-    reason = "a test fails by panicking: an unwrap is its assertion"
+    clippy::float_cmp,
+    reason = "a test fails by panicking: an unwrap is its assertion; values copied unchanged compare exactly"
 )]
 
 use super::*;
@@ -234,7 +235,7 @@ fn random_bytes_and_random_fields_never_panic_and_every_fix_is_finite() {
     for i in 0..5000u32 {
         let mut line = UBLOX_TPV.replace("40.000", &format!("{:06.3}", 40.0 + f64::from(i) * 1e-3));
         for f in fields {
-            if random(&mut seed) % 3 == 0 {
+            if random(&mut seed).is_multiple_of(3) {
                 let v = f64::from_bits(random(&mut seed));
                 let text = if v.is_finite() {
                     format!("{v:e}")

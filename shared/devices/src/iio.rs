@@ -483,7 +483,7 @@ impl BufferedImu {
             }
         }
         let size = self.layout.scan_bytes;
-        if self.pending.len() % size != 0 {
+        if !self.pending.len().is_multiple_of(size) {
             self.short_reads += 1;
         }
         let whole = self.pending.len() / size * size;

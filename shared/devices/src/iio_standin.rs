@@ -224,7 +224,7 @@ impl StandinTree {
             }
         }
         let bytes = &scan[..layout.scan_bytes.min(64)];
-        let split = self.split_every > 0 && (self.written + 1) % self.split_every == 0;
+        let split = self.split_every > 0 && (self.written + 1).is_multiple_of(self.split_every);
         let Some(f) = self.fifo.as_mut() else {
             return;
         };

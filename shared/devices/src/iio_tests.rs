@@ -2,7 +2,8 @@
 
 #![allow(
     clippy::unwrap_used,
-    reason = "a test fails by panicking: an unwrap is its assertion"
+    clippy::float_cmp,
+    reason = "a test fails by panicking: an unwrap is its assertion; values copied unchanged compare exactly"
 )]
 
 use super::*;

@@ -193,7 +193,8 @@ pub fn nav_sat(unix_s: f64, satellites: u8) -> ([u8; 8 + 8 + 12 * MAX_SATELLITES
 mod tests {
     #![allow(
         clippy::unwrap_used,
-        reason = "a test fails by panicking: an unwrap is its assertion"
+        clippy::float_cmp,
+        reason = "a test fails by panicking: an unwrap is its assertion; values copied unchanged compare exactly"
     )]
 
     use super::*;

@@ -1,0 +1,233 @@
+//! The iio sensor source and gpsd (issue 25), with the real processes and the real gpsd:
+//! the built-in plant plays the companion's IIO devices (a sysfs tree and the IMU's node as
+//! a FIFO in the kernel's layout) and a u-blox receiver; gpsd (Debian's, started by the
+//! launcher) reads the receiver; the iio source in the plant's seat reads the devices and
+//! gpsd; the actuator's MAVLink frames go back to the plant as the output board.
+#![allow(
+    clippy::panic,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+)]
+
+mod common;
+
+use common::*;
+use std::time::Duration;
+
+/// A companion stack on the IIO devices of a scratch tree, gpsd and the world's receiver on
+/// free ports, the motor frames to the world over UDP.
+fn iio_config(
+    tag: &str,
+    extra: &[(&str, &str)],
+) -> (String, std::path::PathBuf, std::path::PathBuf) {
+    let root = temp_dir(&format!("{tag}-tree"));
+    let (sysfs, dev) = (
+        format!("\"{}\"", root.join("sys").display()),
+        format!("\"{}\"", root.join("dev").display()),
+    );
+    let gpsd = format!("\"127.0.0.1:{}\"", free_tcp_port());
+    let serve = format!("\"127.0.0.1:{}\"", free_tcp_port());
+    let url = format!("\"udpout:127.0.0.1:{}\"", free_udp_port());
+    let mut replace = vec![
+        ("profile", "\"companion\""),
+        ("[sensors] source", "\"iio\""),
+        ("[sensors.iio] sysfs", sysfs.as_str()),
+        ("[sensors.iio] dev", dev.as_str()),
+        ("[sensors.gps] gpsd", gpsd.as_str()),
+        ("[sensors.gps] serve", serve.as_str()),
+        ("backend", "\"mavlink\""),
+        ("[actuator.mavlink] url", url.as_str()),
+    ];
+    replace.extend_from_slice(extra);
+    let (vehicle, config) = unique_config(tag, &replace);
+    (vehicle, config, root)
+}
+
+/// The iio source's closing line.
+fn closing_line(stderr: &str) -> &str {
+    stderr
+        .lines()
+        .find(|l| l.starts_with("rtflight-bridge: iio "))
+        .unwrap_or_else(|| panic!("no closing line:\n{stderr}"))
+}
+
+/// The number before `what` in `line`.
+fn count(line: &str, what: &str) -> u64 {
+    let at = line
+        .find(what)
+        .unwrap_or_else(|| panic!("{what:?} not in {line}"));
+    line[..at]
+        .split_whitespace()
+        .last()
+        .and_then(|n| n.trim_start_matches('(').parse().ok())
+        .unwrap_or_else(|| panic!("no number before {what:?} in {line}"))
+}
+
+#[test]
+fn the_stack_flies_the_survey_on_iio_devices_and_a_u_blox_receiver_read_by_the_real_gpsd() {
+    let _heavy = heavy();
+    let (vehicle, config, root) = iio_config("iiofly", &[]);
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--json",
+            "--realtime",
+            "--simulator",
+            "iio",
+            "--duration",
+            "24",
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    for said in [
+        "rtflight-plant: playing IIO devices mpu9250, ms5611, ak8963",
+        "rtflight-plant: playing a u-blox GPS receiver on tcp 127.0.0.1:",
+        "rtflight-bridge: iio: IMU mpu9250",
+        "the IIO sensors and the GPS pass every arming check",
+    ] {
+        assert!(
+            out.stderr.contains(said),
+            "{said:?} missing:\n{}",
+            out.stderr
+        );
+    }
+    let line = closing_line(&out.stderr);
+    // Every scan whole and on our clock, every sysfs read good, every gpsd report used.
+    for zero in [
+        " non-finite",
+        " timestamps off our clock",
+        " sysfs errors",
+        " not used",
+    ] {
+        assert_eq!(count(line, zero), 0, "{zero}: {line}");
+    }
+    assert!(count(line, " steps") > 15_000, "{line}");
+    assert!(count(line, " barometer and") > 900, "{line}");
+    assert!(count(line, " magnetometer reads") > 1800, "{line}");
+    // gpsd's fixes at the receiver's 5 Hz, over one connection.
+    assert!(count(line, " fixes") > 90, "{line}");
+    assert_eq!(count(line, " connects"), 1, "{line}");
+    let v = json(&out);
+    assert_eq!(v["arming_refused"], serde_json::Value::Null, "{v}");
+    assert!(v["waypoints_reached"].as_u64().unwrap() >= 1, "{v}");
+    // The latency is measured from the kernel's timestamp of each scan.
+    let e2e = &v["latency"]["end_to_end"]["e2e.imu_to_actuator"];
+    assert!(e2e["count"].as_u64().unwrap() > 1000, "{e2e}");
+    // The world removed its tree, and gpsd went with it.
+    assert!(!root.join("sys/iio:device0").exists());
+    assert!(!root.join("dev/iio:device0").exists());
+    assert_nothing_left(&stack);
+    // gpsd, reading this world's receiver, went with the world.
+    let serve = std::fs::read_to_string(&config)
+        .unwrap()
+        .lines()
+        .skip_while(|l| !l.starts_with("[sensors.gps]"))
+        .find_map(|l| {
+            l.strip_prefix("serve = \"")
+                .map(|v| v.trim_end_matches('"').to_owned())
+        })
+        .unwrap();
+    let left = processes_with(&format!("tcp://{serve}"));
+    assert!(left.is_empty(), "gpsd left running: {left:?}");
+}
+
+#[test]
+fn the_board_source_takes_its_gps_from_gpsd_when_told_and_does_not_ask_the_board_for_one() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (url, serve) = (
+        format!("\"udpout:127.0.0.1:{port}\""),
+        format!("\"udpin:127.0.0.1:{port}\""),
+    );
+    let gpsd = format!("\"127.0.0.1:{}\"", free_tcp_port());
+    let gps_serve = format!("\"127.0.0.1:{}\"", free_tcp_port());
+    let (vehicle, config) = unique_config(
+        "boardgpsd",
+        &[
+            ("profile", "\"companion\""),
+            ("[sensors] source", "\"board\""),
+            ("[sensors.board] url", &url),
+            ("[sensors.board] serve", &serve),
+            ("backend", "\"mavlink\""),
+            ("[sensors.gps] source", "\"gpsd\""),
+            ("[sensors.gps] gpsd", &gpsd),
+            ("[sensors.gps] serve", &gps_serve),
+        ],
+    );
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--json",
+            "--realtime",
+            "--simulator",
+            "board",
+            "--duration",
+            "24",
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert!(
+        out.stderr
+            .contains("the board's sensors and outputs pass every arming check"),
+        "{}",
+        out.stderr
+    );
+    let gps = out
+        .stderr
+        .lines()
+        .find(|l| l.starts_with("rtflight-bridge: gpsd at "))
+        .unwrap_or_else(|| panic!("no gpsd line:\n{}", out.stderr));
+    assert!(count(gps, " fixes") > 50, "{gps}");
+    assert_eq!(count(gps, " not used"), 0, "{gps}");
+    // The board was not asked for GPS_RAW_INT, so it sent none.
+    assert!(
+        !out.stderr.contains("GPS_RAW_INT"),
+        "the board's GPS was used:\n{}",
+        out.stderr
+    );
+    let v = json(&out);
+    assert!(v["waypoints_reached"].as_u64().unwrap() >= 1, "{v}");
+    assert_nothing_left(&stack);
+}
+
+#[test]
+fn the_iio_world_and_source_refuse_what_they_cannot_fly_naming_why() {
+    // --simulator iio without the iio source.
+    let (vehicle, config) = unique_config("iionosrc", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--simulator", "iio"]);
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("plays the devices that [sensors] source = \"iio\" reads"),
+        "{}",
+        out.stderr
+    );
+    // In lockstep.
+    let (vehicle, config, _) = iio_config("iiolock", &[]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--simulator", "iio"]);
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(out.stderr.contains("add --realtime"), "{}", out.stderr);
+    // The GPS of the iio source is gpsd's, not a board's.
+    let (vehicle, config, _) = iio_config("iiogpsboard", &[("[sensors.gps] source", "\"board\"")]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--simulator", "iio"]);
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("the iio source reads no board"),
+        "{}",
+        out.stderr
+    );
+    // A board rotation PX4 does not have.
+    let (vehicle, config, _) = iio_config("iiorot", &[("SENS_BOARD_ROT", "41")]);
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--simulator", "iio"]);
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(2), "{}", out.stderr);
+    assert!(out.stderr.contains("SENS_BOARD_ROT"), "{}", out.stderr);
+}
