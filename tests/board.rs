@@ -141,7 +141,7 @@ fn peer_config(tag: &str, url: &str) -> (String, std::path::PathBuf) {
             ("source", "\"board\""),
             ("[sensors.board] url", url),
             ("backend", "\"mavlink\""),
-            ("min_imu_hz", "300"),
+            ("physics_hz", "400"),
         ],
     )
 }

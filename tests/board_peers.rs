@@ -22,7 +22,7 @@ fn peer_config(tag: &str, url: &str, extra: &[(&str, &str)]) -> (String, std::pa
         ("source", "\"board\""),
         ("[sensors.board] url", url),
         ("backend", "\"mavlink\""),
-        ("min_imu_hz", "300"),
+        ("physics_hz", "400"),
     ];
     replace.extend_from_slice(extra);
     unique_config(tag, &replace)

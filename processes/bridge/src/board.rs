@@ -123,7 +123,7 @@ impl BoardSource {
             decoder: SensorStreamDecoder::new(),
             gpsd,
             sync: TimeSync::new(),
-            checks: SensorChecks::new(check_params(config), now),
+            checks: SensorChecks::new(check_params(config, physics_hz), now),
             pending: SensorReadings::default(),
             pending_imu: None,
             last_imu_board_ns: None,

@@ -7,11 +7,17 @@ use rtflight_link::sensor_checks::{SensorCheckParams, SensorChecks};
 use rtflight_link::sensor_stream::GpsFix;
 use rtflight_runtime::clock::monotonic_ns;
 
-/// The sensor checks' limits (`[sensors]`, PX4's `EKF2_REQ_*`).
-pub fn check_params(config: &Config) -> SensorCheckParams {
+/// The sensor checks' limits (`[sensors]`, PX4's `EKF2_REQ_*`) for a schedule stepping at
+/// `physics_hz`.
+pub fn check_params(config: &Config, physics_hz: u32) -> SensorCheckParams {
     let s = &config.sensors;
     SensorCheckParams {
-        min_imu_hz: s.min_imu_hz,
+        min_imu_hz: if s.min_imu_hz > 0.0 {
+            s.min_imu_hz
+        } else {
+            0.9 * physics_hz as f32
+        },
+        step_hz: physics_hz as f32,
         min_baro_hz: s.min_baro_mag_hz,
         min_mag_hz: s.min_baro_mag_hz,
         min_gps_hz: s.min_gps_hz,

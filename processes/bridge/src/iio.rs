@@ -206,7 +206,7 @@ impl IioSource {
             gps: GpsdFeed::open(config)?,
             calibration,
             at_rest: AtRest::new(AtRestLimits::default()),
-            checks: SensorChecks::new(check_params(config), now),
+            checks: SensorChecks::new(check_params(config, physics_hz), now),
             armed: false,
             failing: ArmingCheck::SensorMissing,
             next_judge_ns: now,

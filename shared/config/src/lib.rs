@@ -255,7 +255,9 @@ impl Config {
             baro_hz: s.baro_hz,
             mag_hz: s.mag_hz,
             gps_hz: s.gps_hz,
-            angular_velocity_hz: s.IMU_GYRO_RATEMAX,
+            // PX4's IMU_GYRO_RATEMAX is a cap: the rate loop runs at the gyro's rate, up to it
+            // (an IMU streaming at 400 Hz sets physics_hz = 400 and the rest follows).
+            angular_velocity_hz: s.IMU_GYRO_RATEMAX.min(s.physics_hz),
             attitude_hz: s.IMU_INTEG_RATE,
             local_position_hz: 1_000_000 / s.EKF2_PREDICT_US,
             commander_hz: s.commander_hz,

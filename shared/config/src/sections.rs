@@ -433,8 +433,10 @@ param_section! {
         /// "simulator", "board" (`[sensors.board]`) or "iio" (`[sensors.iio]`); the last
         /// two in profile "companion".
         source: SensorSource = SensorSource::Auto, [0, 0], "";
-        /// Least IMU rate to arm on (the board streams at `[schedule] physics_hz`).
-        min_imu_hz: f32 = 700.0, [1, 10000], "Hz";
+        /// Least IMU rate to arm on; 0: 90 % of `[schedule] physics_hz` (the source asks for
+        /// the IMU at the physics rate, and every IMU sample is a step: an IMU slower than
+        /// the schedule would slow the stack's time).
+        min_imu_hz: f32 = 0.0, [0, 10000], "Hz";
         /// Least barometer and magnetometer rate to arm on.
         min_baro_mag_hz: f32 = 10.0, [0.1, 1000], "Hz";
         /// Least GPS rate to arm on.

@@ -15,6 +15,9 @@ pub const RATE_WINDOW_NS: u64 = 1_000_000_000;
 pub struct SensorCheckParams {
     /// Least IMU rate to arm on [Hz].
     pub min_imu_hz: f32,
+    /// The rate the schedule steps at (`[schedule] physics_hz`): an IMU below it is named
+    /// with the physics rate it would need.
+    pub step_hz: f32,
     /// Least rate of the barometer, magnetometer and GPS streams [Hz].
     pub min_baro_hz: f32,
     /// See `min_baro_hz`.
@@ -40,6 +43,7 @@ impl Default for SensorCheckParams {
     fn default() -> Self {
         Self {
             min_imu_hz: 700.0,
+            step_hz: 800.0,
             min_baro_hz: 10.0,
             min_mag_hz: 10.0,
             min_gps_hz: 4.0,
@@ -181,10 +185,18 @@ impl SensorChecks {
             let min = self.min_hz(stream);
             let rate = self.rate_hz(stream, now_ns);
             if measured && rate < min {
+                let hint = if stream == Stream::Imu && rate < self.params.step_hz {
+                    format!(
+                        " (the schedule steps at {:.0} Hz on every IMU sample: set [schedule] physics_hz to the IMU's rate)",
+                        self.params.step_hz
+                    )
+                } else {
+                    String::new()
+                };
                 return Some(Failing {
                     check: ArmingCheck::SensorRateLow,
                     detail: format!(
-                        "{} at {rate:.0} Hz, below the {min:.0} Hz it needs",
+                        "{} at {rate:.0} Hz, below the {min:.0} Hz it needs{hint}",
                         stream.name()
                     ),
                 });
@@ -303,7 +315,21 @@ mod tests {
         stream(&mut c, 0, 3_000 * MS, 4000, good_fix());
         let f = c.failing(3_000 * MS, true).unwrap();
         assert_eq!(f.check, ArmingCheck::SensorRateLow);
-        assert_eq!(f.detail, "IMU at 250 Hz, below the 700 Hz it needs");
+        assert_eq!(
+            f.detail,
+            "IMU at 250 Hz, below the 700 Hz it needs (the schedule steps at 800 Hz on every IMU sample: set [schedule] physics_hz to the IMU's rate)"
+        );
+        // A schedule at the IMU's rate passes.
+        let mut c = SensorChecks::new(
+            SensorCheckParams {
+                min_imu_hz: 225.0,
+                step_hz: 250.0,
+                ..SensorCheckParams::default()
+            },
+            0,
+        );
+        stream(&mut c, 0, 3_000 * MS, 4000, good_fix());
+        assert_eq!(c.failing(3_000 * MS, true), None);
     }
 
     #[test]
