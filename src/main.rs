@@ -12,6 +12,7 @@
 mod bench;
 mod bench_mavlink;
 mod bench_nodes;
+mod calibrate;
 mod chaos;
 mod compare;
 mod fly;
@@ -60,6 +61,9 @@ enum Command {
     /// .params file.
     #[command(subcommand)]
     Params(params_cmd::ParamsCommand),
+    /// Calibrate the gyro (at rest) or the accelerometer (six sides) against the live sensor
+    /// source, writing PX4's CAL_* values into the configuration.
+    Calibrate(calibrate::CalibrateArgs),
     /// Read a flight log (ULog) back.
     #[command(subcommand)]
     Log(log_cmd::LogCommand),
@@ -87,6 +91,7 @@ fn main() -> ExitCode {
         Command::BenchNode(args) => bench_nodes::node_main(&args),
         Command::Params(command) => params_cmd::run(&command),
         Command::Log(command) => log_cmd::run(&command),
+        Command::Calibrate(args) => calibrate::run(&args),
         Command::CheckConfig { file, print } => check_config(file.as_deref(), print),
     };
     match result {

@@ -231,3 +231,168 @@ fn the_iio_world_and_source_refuse_what_they_cannot_fly_naming_why() {
     assert_eq!(out.code, Some(2), "{}", out.stderr);
     assert!(out.stderr.contains("SENS_BOARD_ROT"), "{}", out.stderr);
 }
+
+/// `rtflight-plant` playing the IIO devices of `config` alone (no stack), with the hidden
+/// sensor-error flags `extra`; killed and reaped on drop.
+struct Devices(std::process::Child);
+
+impl Devices {
+    fn start(config: &std::path::Path, root: &std::path::Path, extra: &[&str]) -> Self {
+        require_stack_binaries();
+        let plant =
+            std::path::Path::new(env!("CARGO_BIN_EXE_rtflight")).with_file_name("rtflight-plant");
+        let child = std::process::Command::new(plant)
+            .args([
+                "--serve-board",
+                &format!("udpin:127.0.0.1:{}", free_udp_port()),
+            ])
+            .args(["--serve-iio", "--realtime", "--duration", "90", "--config"])
+            .arg(config)
+            .args(extra)
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("start rtflight-plant");
+        let devices = Self(child);
+        // The tree exists once the stand-in built it.
+        let name = root.join("sys/iio:device0/name");
+        let start = std::time::Instant::now();
+        while !name.exists() {
+            assert!(
+                start.elapsed() < Duration::from_secs(20),
+                "no IIO tree at {}",
+                name.display()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        devices
+    }
+}
+
+impl Drop for Devices {
+    fn drop(&mut self) {
+        // SIGTERM: the stand-in removes its tree; SIGKILL if it has not gone in 5 s.
+        // SAFETY: signalling our own child, still unreaped.
+        unsafe { libc::kill(self.0.id() as i32, libc::SIGTERM) };
+        let start = std::time::Instant::now();
+        while self.0.try_wait().ok().flatten().is_none() {
+            if start.elapsed() > Duration::from_secs(5) {
+                let _ = self.0.kill();
+                let _ = self.0.wait();
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
+fn calibrate(args: &[&str], config: &std::path::Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .arg("calibrate")
+        .args(args)
+        .arg("--config")
+        .arg(config)
+        .output()
+        .expect("run rtflight calibrate")
+}
+
+/// The value of `key` in a configuration file.
+fn value_in(config: &std::path::Path, key: &str) -> f32 {
+    let text = std::fs::read_to_string(config).unwrap();
+    text.lines()
+        .find_map(|l| l.strip_prefix(&format!("{key} = ")))
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no {key} in\n{text}"))
+}
+
+#[test]
+fn calibrate_gyro_finds_the_offset_of_a_live_iio_gyro_and_writes_it_into_the_configuration() {
+    let _heavy = heavy();
+    let (_, config, root) = iio_config("calgyro", &[]);
+    let _devices = Devices::start(&config, &root, &["--iio-gyro-offset", "0.02,-0.01,0.005"]);
+    let out = calibrate(&["gyro", "--seconds", "3", "--timeout", "30"], &config);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (key, want) in [
+        ("CAL_GYRO0_XOFF", 0.02),
+        ("CAL_GYRO0_YOFF", -0.01),
+        ("CAL_GYRO0_ZOFF", 0.005),
+    ] {
+        let got = value_in(&config, key);
+        // The stand-in's gyro: 1 mrad/s steps, noise and the plant's bias walk.
+        assert!((got - want).abs() < 0.0015, "{key} = {got}, want {want}");
+    }
+    // The written file is a configuration that applies the offsets.
+    let check = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .arg("check-config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert!(
+        check.status.success(),
+        "{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+}
+
+#[test]
+fn calibrate_accel_recovers_offsets_and_scales_from_six_sides_of_a_live_iio_accelerometer() {
+    let _heavy = heavy();
+    let (_, config, root) = iio_config("calaccel", &[]);
+    let _devices = Devices::start(
+        &config,
+        &root,
+        &[
+            "--iio-accel-offset",
+            "0.1,-0.2,0.3",
+            "--iio-accel-scale",
+            "1.02,0.98,1.01",
+            "--iio-tumble-s",
+            "3",
+        ],
+    );
+    let out = calibrate(&["accel", "--timeout", "60"], &config);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert_eq!(stderr.matches(" measured, ").count(), 6, "{stderr}");
+    for (key, want, tolerance) in [
+        ("CAL_ACC0_XOFF", 0.1, 0.01),
+        ("CAL_ACC0_YOFF", -0.2, 0.01),
+        ("CAL_ACC0_ZOFF", 0.3, 0.01),
+        ("CAL_ACC0_XSCALE", 1.02, 0.002),
+        ("CAL_ACC0_YSCALE", 0.98, 0.002),
+        ("CAL_ACC0_ZSCALE", 1.01, 0.002),
+    ] {
+        let got = value_in(&config, key);
+        assert!((got - want).abs() < tolerance, "{key} = {got}, want {want}");
+    }
+}
+
+#[test]
+fn calibrate_refuses_a_vehicle_that_moves_and_a_source_that_is_not_a_sensor_and_writes_nothing() {
+    let _heavy = heavy();
+    let (_, config, root) = iio_config("calmoving", &[]);
+    let before = std::fs::read_to_string(&config).unwrap();
+    let _devices = Devices::start(&config, &root, &["--iio-tumble-s", "0.7"]);
+    let out = calibrate(&["gyro", "--seconds", "5", "--timeout", "30"], &config);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("gyro calibration refused: the vehicle moved"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("nothing written"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&config).unwrap(), before);
+    // The plant is no sensor to calibrate.
+    let (_, plain) = unique_config("calplant", &[]);
+    let out = calibrate(&["gyro"], &plain);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("calibration reads a real sensor source"),
+        "{stderr}"
+    );
+}

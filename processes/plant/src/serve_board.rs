@@ -57,6 +57,36 @@ struct ServeBoardArgs {
     /// IIO: write every Nth IMU scan in two pieces (the reader sees short reads).
     #[arg(long, default_value_t = 0, hide = true)]
     iio_split_every: u64,
+    /// IIO: a gyro that reads this offset, X,Y,Z [rad/s] (for `rtflight calibrate gyro`).
+    #[arg(long, value_parser = parse_vec3, hide = true)]
+    iio_gyro_offset: Option<[f64; 3]>,
+    /// IIO: an accelerometer that reads truth/scale + offset: offset X,Y,Z [m/s²].
+    #[arg(long, value_parser = parse_vec3, hide = true)]
+    iio_accel_offset: Option<[f64; 3]>,
+    /// IIO: the accelerometer's scale error X,Y,Z.
+    #[arg(long, value_parser = parse_vec3, hide = true)]
+    iio_accel_scale: Option<[f64; 3]>,
+    /// IIO: the sensor turned onto each of its six sides in turn, this many seconds each
+    /// (for `rtflight calibrate accel`).
+    #[arg(long, hide = true)]
+    iio_tumble_s: Option<f64>,
+}
+
+/// `X,Y,Z`.
+fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    <[f64; 3]>::try_from(v).map_err(|_| format!("{text:?} is not X,Y,Z"))
+}
+
+/// Sensor axes of side `k` of `rtflight_laws::calibration::ACCEL_SIDES` (level, upside
+/// down, y down, y up, x down, x up): body → sensor.
+fn side_rotation(k: usize) -> rtflight_laws::math::Mat3 {
+    const SIDES: [u32; 6] = [0, 8, 16, 20, 25, 24];
+    rtflight_laws::calibration::Rotation::from_px4(SIDES[k % 6])
+        .map_or_else(rtflight_laws::math::Mat3::identity, |r| r.0.transpose())
 }
 
 /// The stand-in u-blox receiver: a TCP listener, gpsd its client.
@@ -304,12 +334,22 @@ fn serve(args: &ServeBoardArgs) -> Result<(), String> {
             link.send(&encode::gps_raw_int(time_usec, g));
         }
         if let Some(t) = tree.as_mut() {
+            let side = args.iio_tumble_s.map_or(0, |s| {
+                ((monotonic_ns() - t0) as f64 * 1e-9 / s.max(0.1)) as usize
+            });
+            let to_sensor = side_rotation(side) * to_sensor;
             let v = |x: rtflight_laws::math::Vec3| {
                 let s = to_sensor * x;
                 [f64::from(s.x), f64::from(s.y), f64::from(s.z)]
             };
             let i = &out.sensors.imu;
-            t.write_imu(v(i.accel), v(i.gyro), monotonic_ns() as i64);
+            let (mut accel, mut gyro) = (v(i.accel), v(i.gyro));
+            for a in 0..3 {
+                gyro[a] += args.iio_gyro_offset.map_or(0.0, |o| o[a]);
+                accel[a] = accel[a] / args.iio_accel_scale.map_or(1.0, |s| s[a])
+                    + args.iio_accel_offset.map_or(0.0, |o| o[a]);
+            }
+            t.write_imu(accel, gyro, monotonic_ns() as i64);
             if let Some(b) = &out.sensors.baro {
                 t.write_baro(hil::pressure_hpa(f64::from(b.altitude)) / 10.0);
             }

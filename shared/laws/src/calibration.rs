@@ -358,3 +358,162 @@ impl AtRest {
 #[cfg(test)]
 #[path = "calibration_tests.rs"]
 mod tests;
+
+/// Why a calibration could not finish.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CalibrationRefused {
+    /// The vehicle moved while it had to be still (PX4: "Motion, retrying" then refused).
+    Moved(Stillness),
+}
+
+impl std::fmt::Display for CalibrationRefused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Moved(s) => write!(
+                f,
+                "the vehicle moved (gyro σ {:.3} rad/s, accelerometer σ {:.2} m/s² over {} samples): hold it still",
+                s.gyro_std, s.accel_std, s.samples
+            ),
+        }
+    }
+}
+
+/// Gyro calibration at rest (PX4 `gyro_calibration.cpp`): the mean raw rate over
+/// `duration_ns` of stillness is the offset, in sensor axes; any window that is not still
+/// refuses it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GyroCalibrator {
+    at_rest: AtRest,
+    duration_ns: u64,
+    start_ns: Option<u64>,
+    sum: Vec3,
+    n: u32,
+}
+
+impl GyroCalibrator {
+    /// A calibration over `duration_ns` of stillness.
+    pub fn new(limits: AtRestLimits, duration_ns: u64) -> Self {
+        Self {
+            at_rest: AtRest::new(limits),
+            duration_ns,
+            start_ns: None,
+            sum: Vec3::zeros(),
+            n: 0,
+        }
+    }
+
+    /// Takes one raw sample; `Ok(Some(offset))` once done.
+    pub fn accept(
+        &mut self,
+        raw: &ImuSample,
+        now_ns: u64,
+    ) -> Result<Option<Vec3>, CalibrationRefused> {
+        if !raw.gyro.iter().all(|v| v.is_finite()) {
+            return Ok(None);
+        }
+        let start = *self.start_ns.get_or_insert(now_ns);
+        if let Some(w) = self.at_rest.imu(raw, now_ns)
+            && !w.still
+        {
+            return Err(CalibrationRefused::Moved(w));
+        }
+        self.sum += raw.gyro;
+        self.n += 1;
+        if now_ns.saturating_sub(start) >= self.duration_ns && self.at_rest.still_windows() > 0 {
+            return Ok(Some(self.sum / self.n as f32));
+        }
+        Ok(None)
+    }
+}
+
+/// The six sides of PX4's accelerometer calibration, by the axis that points down (reads
+/// −g) or up (+g).
+pub const ACCEL_SIDES: [&str; 6] = [
+    "level (z down)",
+    "upside down (z up)",
+    "left side down (y down)",
+    "right side down (y up)",
+    "nose down (x down)",
+    "nose up (x up)",
+];
+
+/// Accelerometer calibration on six sides (PX4 `accelerometer_calibration.cpp`): on each
+/// side held still for two windows, the mean reading; per axis, with m₋ the reading when it
+/// points down and m₊ up, offset = (m₊ + m₋)/2 and scale = 2g/(m₊ − m₋), so that
+/// (raw − offset)·scale reads ∓g on the two sides.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccelCalibrator {
+    at_rest: AtRest,
+    /// Mean reading per side, once measured.
+    sides: [Option<Vec3>; 6],
+    g: f32,
+}
+
+impl AccelCalibrator {
+    /// A calibration against gravity `g` [m/s²].
+    pub fn new(limits: AtRestLimits, g: f32) -> Self {
+        Self {
+            at_rest: AtRest::new(limits),
+            sides: [None; 6],
+            g,
+        }
+    }
+
+    /// Which side a still mean reading is on, if one axis is within 30 % of g and the
+    /// others within 30 % of 0 (PX4's `detect_orientation` tolerances are of this order).
+    pub fn side_of(&self, mean: Vec3) -> Option<usize> {
+        let g = self.g;
+        (0..3).find_map(|axis| {
+            let others_small = (0..3)
+                .filter(|a| *a != axis)
+                .all(|a| mean[a].abs() < 0.3 * g);
+            if !others_small || (mean[axis].abs() - g).abs() > 0.3 * g {
+                return None;
+            }
+            // Down-pointing axis reads −g: sides 0, 2, 4 are z, y, x down.
+            let down = mean[axis] < 0.0;
+            let base = 2 * (2 - axis);
+            Some(base + usize::from(!down))
+        })
+    }
+
+    /// Takes one raw sample; a side newly measured is returned.
+    pub fn accept(&mut self, raw: &ImuSample, now_ns: u64) -> Option<usize> {
+        let w = self.at_rest.imu(raw, now_ns)?;
+        if !w.still || self.at_rest.still_windows() < 2 {
+            return None;
+        }
+        let side = self.side_of(w.accel_mean)?;
+        if self.sides[side].is_some() {
+            return None;
+        }
+        self.sides[side] = Some(w.accel_mean);
+        Some(side)
+    }
+
+    /// The sides measured.
+    pub fn measured(&self) -> [bool; 6] {
+        self.sides.map(|s| s.is_some())
+    }
+
+    /// Offsets and scales, sensor axes, once all six sides are measured.
+    pub fn result(&self) -> Option<(Vec3, Vec3)> {
+        let s: [Vec3; 6] = [
+            self.sides[0]?,
+            self.sides[1]?,
+            self.sides[2]?,
+            self.sides[3]?,
+            self.sides[4]?,
+            self.sides[5]?,
+        ];
+        let mut offset = Vec3::zeros();
+        let mut scale = Vec3::zeros();
+        for axis in 0..3 {
+            let base = 2 * (2 - axis);
+            let (down, up) = (s[base][axis], s[base + 1][axis]);
+            offset[axis] = (down + up) / 2.0;
+            scale[axis] = 2.0 * self.g / (up - down);
+        }
+        Some((offset, scale))
+    }
+}

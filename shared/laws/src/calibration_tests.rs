@@ -178,3 +178,78 @@ fn an_accelerometer_that_reads_no_gravity_or_a_field_off_the_earths_is_implausib
     a.restart();
     assert!(a.failing().is_none());
 }
+
+#[test]
+fn the_gyro_calibration_finds_the_offset_at_rest_and_refuses_a_vehicle_that_moves() {
+    let bias = Vec3::new(0.02, -0.01, 0.005);
+    let mut c = GyroCalibrator::new(AtRestLimits::default(), 2_000_000_000);
+    let mut result = None;
+    for k in 0..4000u64 {
+        let noise = 0.001 * ((k % 7) as f32 - 3.0);
+        let raw = ImuSample {
+            gyro: bias + Vec3::new(noise, -noise, noise),
+            accel: Vec3::new(0.0, 0.0, -9.81),
+        };
+        if let Some(o) = c.accept(&raw, k * 1_250_000).unwrap() {
+            result = Some(o);
+            break;
+        }
+    }
+    let o = result.unwrap();
+    assert!((o - bias).norm() < 2e-4, "{o:?}");
+    let mut c = GyroCalibrator::new(AtRestLimits::default(), 2_000_000_000);
+    let refused = (0..4000u64).find_map(|k| {
+        let raw = ImuSample {
+            gyro: Vec3::new(0.4 * (k as f32 * 0.02).sin(), 0.0, 0.0),
+            accel: Vec3::new(0.0, 0.0, -9.81),
+        };
+        c.accept(&raw, k * 1_250_000).err()
+    });
+    let e = refused.unwrap();
+    assert!(e.to_string().contains("the vehicle moved"), "{e}");
+}
+
+#[test]
+fn the_accelerometer_calibration_recovers_offsets_and_scales_from_six_sides() {
+    let g = 9.806_65f32;
+    let (offset, scale) = (Vec3::new(0.1, -0.2, 0.3), Vec3::new(1.02, 0.98, 1.01));
+    // What a sensor with that error reads (corrected = (raw − offset)∘scale).
+    let raw_of = |truth: Vec3| truth.component_div(&scale) + offset;
+    let sides = [
+        Vec3::new(0.0, 0.0, -g),
+        Vec3::new(0.0, 0.0, g),
+        Vec3::new(0.0, -g, 0.0),
+        Vec3::new(0.0, g, 0.0),
+        Vec3::new(-g, 0.0, 0.0),
+        Vec3::new(g, 0.0, 0.0),
+    ];
+    let mut c = AccelCalibrator::new(AtRestLimits::default(), g);
+    let mut t = 0u64;
+    let mut order = Vec::new();
+    for (i, truth) in sides.iter().enumerate() {
+        assert_eq!(c.side_of(*truth), Some(i));
+        for _ in 0..3 * 800 {
+            t += 1_250_000;
+            let raw = ImuSample {
+                gyro: Vec3::zeros(),
+                accel: raw_of(*truth),
+            };
+            if let Some(side) = c.accept(&raw, t) {
+                order.push(side);
+            }
+        }
+    }
+    assert_eq!(order, vec![0, 1, 2, 3, 4, 5]);
+    let (o, s) = c.result().unwrap();
+    assert!((o - offset).norm() < 1e-4, "{o:?}");
+    assert!((s - scale).norm() < 1e-4, "{s:?}");
+    // A reading between sides is none of them.
+    assert_eq!(c.side_of(Vec3::new(0.0, -g * 0.7, -g * 0.7)), None);
+    let mut partial = AccelCalibrator::new(AtRestLimits::default(), g);
+    partial.sides[0] = Some(sides[0]);
+    assert!(partial.result().is_none());
+    assert_eq!(
+        partial.measured(),
+        [true, false, false, false, false, false]
+    );
+}
