@@ -99,6 +99,7 @@ fn the_stack_flies_the_survey_on_iio_devices_and_a_u_blox_receiver_read_by_the_r
     for zero in [
         " non-finite",
         " timestamps off our clock",
+        " going back",
         " sysfs errors",
         " not used",
     ] {

@@ -151,6 +151,7 @@ struct Counts {
     skipped: u64,
     non_finite: u64,
     off_clock_timestamps: u64,
+    timestamps_back: u64,
     gyro_recalibrations: u64,
 }
 
@@ -168,6 +169,7 @@ pub struct IioSource {
     reported: Option<(ArmingCheck, String)>,
     last_baro_ns: u64,
     last_mag_ns: u64,
+    last_stamp_ns: u64,
     counts: Counts,
 }
 
@@ -213,6 +215,7 @@ impl IioSource {
             reported: None,
             last_baro_ns: 0,
             last_mag_ns: 0,
+            last_stamp_ns: 0,
             counts: Counts::default(),
         })
     }
@@ -316,7 +319,12 @@ impl IioSource {
         sensors.gps = self.gps.take(&mut self.checks);
         // The kernel's timestamp is the sample's origin, when it is on our clock.
         let stamp = u64::try_from(scan.timestamp_ns).unwrap_or(0);
-        let sampled = if stamp <= now && now - stamp < TIMESTAMP_TOLERANCE_NS {
+        let sampled = if stamp <= self.last_stamp_ns {
+            // A clock that went back (or a repeated scan): the arrival time instead.
+            self.counts.timestamps_back += 1;
+            now
+        } else if stamp <= now && now - stamp < TIMESTAMP_TOLERANCE_NS {
+            self.last_stamp_ns = stamp;
             stamp
         } else {
             self.counts.off_clock_timestamps += 1;
@@ -402,7 +410,7 @@ impl Source for IioSource {
         let c = &self.counts;
         let slow = self.slow.lock();
         eprintln!(
-            "rtflight-bridge: iio {}: {} steps ({} IMU scans read past), {} scans, {} short reads, {} non-finite, {} timestamps off our clock; {} barometer and {} magnetometer reads, {} sysfs errors{}; {}; gyro offsets re-estimated {} times",
+            "rtflight-bridge: iio {}: {} steps ({} IMU scans read past), {} scans, {} short reads, {} non-finite, {} timestamps off our clock, {} going back; {} barometer and {} magnetometer reads, {} sysfs errors{}; {}; gyro offsets re-estimated {} times",
             self.imu.device().display(),
             c.steps,
             c.skipped,
@@ -410,6 +418,7 @@ impl Source for IioSource {
             self.imu.short_reads,
             c.non_finite,
             c.off_clock_timestamps,
+            c.timestamps_back,
             slow.baro_reads,
             slow.mag_reads,
             slow.errors,

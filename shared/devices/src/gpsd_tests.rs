@@ -263,3 +263,69 @@ fn random_bytes_and_random_fields_never_panic_and_every_fix_is_finite() {
         }
     }
 }
+
+#[test]
+fn the_client_reads_fixes_from_a_live_socket_reconnects_when_gpsd_goes_away_and_counts_it() {
+    use std::io::{BufRead, BufReader, Write};
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = listener.local_addr().unwrap().to_string();
+    let server = std::thread::spawn(move || {
+        for (connection, seconds) in [
+            (0, ["40.000", "40.200", "40.400"]),
+            (1, ["41.000", "41.200", "41.400"]),
+        ] {
+            let (mut c, _) = listener.accept().unwrap();
+            // The client asks for a JSON watch first.
+            let mut watch = String::new();
+            BufReader::new(c.try_clone().unwrap())
+                .read_line(&mut watch)
+                .unwrap();
+            assert!(
+                watch.starts_with("?WATCH={\"enable\":true,\"json\":true}"),
+                "{watch}"
+            );
+            c.write_all(b"{\"class\":\"VERSION\",\"release\":\"3.22\"}\n")
+                .unwrap();
+            c.write_all(SKY.as_bytes()).unwrap();
+            c.write_all(b"\n").unwrap();
+            for s in seconds {
+                let line = UBLOX_TPV.replace("40.000", s);
+                // Split mid-line: the reader must join reads.
+                let (a, b) = line.split_at(line.len() / 2);
+                c.write_all(a.as_bytes()).unwrap();
+                c.flush().unwrap();
+                std::thread::sleep(std::time::Duration::from_millis(30));
+                c.write_all(b.as_bytes()).unwrap();
+                c.write_all(b"\n").unwrap();
+                std::thread::sleep(std::time::Duration::from_millis(30));
+            }
+            if connection == 1 {
+                // gpsd sends garbage once, then stays.
+                c.write_all(b"{not json\n").unwrap();
+                std::thread::sleep(std::time::Duration::from_millis(400));
+            }
+            // Dropping the connection: gpsd went away.
+        }
+    });
+    fn clock() -> u64 {
+        1
+    }
+    let client = GpsdClient::spawn(&address, clock).unwrap();
+    let start = std::time::Instant::now();
+    let mut fixes = 0;
+    while fixes < 6 && start.elapsed() < std::time::Duration::from_secs(10) {
+        if client.take().is_some() {
+            fixes += 1;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    server.join().unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    let c = client.counts();
+    assert_eq!(fixes, 6, "{c:?}");
+    assert_eq!(c.fixes, 6, "{c:?}");
+    assert_eq!(c.connects, 2, "{c:?}");
+    assert!(c.disconnects >= 1, "{c:?}");
+    assert_eq!(c.rejected, 1, "{c:?}");
+    assert!(c.last_rejection.unwrap().contains("not a gpsd report"));
+}

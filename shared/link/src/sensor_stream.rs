@@ -52,6 +52,9 @@ pub enum Rejected {
     NothingNew,
     /// GPS_RAW_INT without a ground speed.
     UnknownSpeed,
+    /// A 16-bit IMU field at the end of its range (SCALED_IMU/RAW_IMU): the sensor clipped,
+    /// and the true value is beyond it (PX4 counts such samples as clipping).
+    Saturated(&'static str),
 }
 
 impl std::fmt::Display for Rejected {
@@ -62,6 +65,9 @@ impl std::fmt::Display for Rejected {
             Self::TimeWentBack(what) => write!(f, "{what}: the sample time went back"),
             Self::NothingNew => write!(f, "no field updated"),
             Self::UnknownSpeed => write!(f, "GPS_RAW_INT: ground speed unknown"),
+            Self::Saturated(what) => {
+                write!(f, "{what}: a field is at the end of its range (clipped)")
+            }
         }
     }
 }
@@ -258,6 +264,10 @@ impl SensorStreamDecoder {
                 f32::from(v[2]) * k,
             ]
         };
+        let clipped = |v: [i16; 3]| v.iter().any(|x| *x == i16::MAX || *x == i16::MIN);
+        if clipped(accel_mg) || clipped(gyro_mrad_s) {
+            return Err(Rejected::Saturated(what));
+        }
         let accel = finite3(what, si(accel_mg, G / 1000.0), MAX_ACCEL_M_S2)?;
         let gyro = finite3(what, si(gyro_mrad_s, 1e-3), MAX_GYRO_RAD_S)?;
         let field = finite3(what, si(mag_mgauss, 1e-3), MAX_MAG_GAUSS)?;

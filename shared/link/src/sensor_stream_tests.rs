@@ -112,9 +112,22 @@ fn ardupilot_scaled_and_raw_imu_are_milli_units_and_scaled_pressure_is_hpa() {
         id: 0,
         temperature: 0,
     };
-    let s = accept(&mut d, MavMessage::RAW_IMU(raw)).unwrap();
+    let s = accept(&mut d, MavMessage::RAW_IMU(raw.clone())).unwrap();
     assert_eq!(s.time_ns, 1_600_000_000);
     assert_eq!(s.mag, None);
+    // A clipped field (the 16-bit range's end: beyond 32.767 g or rad/s) is not a reading.
+    for (xacc, xgyro) in [(i16::MAX, 0), (0, i16::MIN)] {
+        let clipped = RAW_IMU_DATA {
+            time_usec: 1_700_000,
+            xacc,
+            xgyro,
+            ..raw.clone()
+        };
+        assert_eq!(
+            d.accept(&MavMessage::RAW_IMU(clipped)),
+            Err(Rejected::Saturated("RAW_IMU"))
+        );
+    }
     let p = SCALED_PRESSURE_DATA {
         time_boot_ms: 1_500,
         press_abs: 1013.25,
