@@ -397,3 +397,97 @@ fn calibrate_refuses_a_vehicle_that_moves_and_a_source_that_is_not_a_sensor_and_
         "{stderr}"
     );
 }
+
+/// A truth CSV's rows (time, x, y, z) from the first one airborne (z above 5 cm).
+fn airborne_rows(path: &std::path::Path) -> Vec<[f64; 4]> {
+    let rows = trajectory_rows(path);
+    let from = rows
+        .iter()
+        .position(|r| r[3] < -0.05)
+        .unwrap_or_else(|| panic!("{} never took off", path.display()));
+    rows[from..]
+        .iter()
+        .map(|r| [r[0], r[1], r[2], r[3]])
+        .collect()
+}
+
+/// Flies the paper mission in real time on `simulator` (or the plant over iceoryx2), to
+/// completion, and returns its airborne truth.
+fn paper_truth(
+    tag: &str,
+    config: &std::path::Path,
+    vehicle: &str,
+    simulator: Option<&str>,
+) -> Vec<[f64; 4]> {
+    let csv = temp_dir(tag).join("truth.csv");
+    let mission = repo("config/missions/paper.toml");
+    let mut args = vec![
+        "--json",
+        "--realtime",
+        "--mission",
+        mission.to_str().unwrap(),
+        "--truth-csv",
+        csv.to_str().unwrap(),
+    ];
+    if let Some(s) = simulator {
+        args.extend(["--simulator", s]);
+    }
+    let mut stack = Stack::fly(vehicle, config, &args);
+    let out = stack.wait(Duration::from_secs(180));
+    assert_eq!(out.code, Some(0), "{tag}: {}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_eq!(v["completed"], true, "{tag}: {v}");
+    assert_nothing_left(&stack);
+    airborne_rows(&csv)
+}
+
+#[test]
+fn the_paper_mission_on_the_board_and_iio_stand_ins_flies_within_centimetres_of_the_plant_over_iceoryx2()
+ {
+    let _heavy = heavy();
+    let (vehicle, config) = unique_config("cmpplant", &[]);
+    let reference = paper_truth("cmpplant", &config, &vehicle, None);
+    let port = free_udp_port();
+    let (url, serve) = (
+        format!("\"udpout:127.0.0.1:{port}\""),
+        format!("\"udpin:127.0.0.1:{port}\""),
+    );
+    let (vehicle, config) = unique_config(
+        "cmpboard",
+        &[
+            ("profile", "\"companion\""),
+            ("[sensors] source", "\"board\""),
+            ("[sensors.board] url", &url),
+            ("[sensors.board] serve", &serve),
+            ("backend", "\"mavlink\""),
+        ],
+    );
+    let board = paper_truth("cmpboard", &config, &vehicle, Some("board"));
+    let (vehicle, config, _) = iio_config("cmpiio", &[]);
+    let iio = paper_truth("cmpiio", &config, &vehicle, Some("iio"));
+    // (source, run, max, rms): the board's GPS_RAW_INT has no vertical speed, so its vertical
+    // channel leans on the barometer alone; the iio source's gpsd reports velD (UBX).
+    for (name, run, max, rms_max) in [("board", &board, 0.6, 0.3), ("iio", &iio, 0.3, 0.15)] {
+        // Step by step from take-off, over the reference's flight.
+        let n = reference.len().min(run.len());
+        assert!(n > 10_000, "{name}: {n} airborne steps");
+        let (mut worst, mut sum) = (0.0f64, 0.0f64);
+        for (a, b) in reference.iter().zip(run.iter()).take(n) {
+            let d = ((a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2) + (a[3] - b[3]).powi(2)).sqrt();
+            worst = worst.max(d);
+            sum += d * d;
+        }
+        let rms = (sum / n as f64).sqrt();
+        eprintln!(
+            "{name} against the plant over iceoryx2: max {worst:.3} m, rms {rms:.3} m over {n} steps"
+        );
+        // Measured here: board 0.34 / 0.16 m (0.089 / 0.060 with gpsd's GPS instead), iio
+        // 0.069 / 0.043 m. Real time: the runs' timing differs by a step or two; the
+        // protocols quantise: HIGHRES_IMU not at all, IIO 4.8 mm/s² and 1 mrad/s, UBX 1 mm
+        // and 1 cm/s.
+        assert!(
+            worst < max && rms < rms_max,
+            "{name}: max {worst} m, rms {rms} m"
+        );
+    }
+}

@@ -34,9 +34,6 @@ const PRESSURE_RANGE_HPA: (f32, f32) = (150.0, 1150.0);
 /// A GPS that gives no accuracy is trusted this little [m, m/s]: the arming checks refuse it
 /// (EKF2_REQ_EPH 3 m), and the estimator barely weighs it.
 pub const UNKNOWN_ACCURACY_M: f32 = 100.0;
-/// Time constant of the vertical speed derived from successive GPS altitudes [s]
-/// (GPS_RAW_INT has none).
-const CLIMB_TIME_CONSTANT_S: f32 = 1.0;
 
 /// Why a message did not become a sample.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -131,8 +128,6 @@ impl Stream {
 #[derive(Debug, Clone, Default)]
 pub struct SensorStreamDecoder {
     last_ns: [Option<u64>; 4],
-    last_gps: Option<(u64, f32)>,
-    climb_m_s: f32,
 }
 
 fn finite3(what: &'static str, v: [f32; 3], limit: f32) -> Result<Vec3, Rejected> {
@@ -317,7 +312,7 @@ impl SensorStreamDecoder {
     }
 
     /// GPS_RAW_INT: its velocity from ground speed and course; the vertical speed, which it
-    /// does not carry, from successive altitudes through a first-order low-pass.
+    /// does not carry, NaN: unknown (`GpsSample::vel_ned`), so the estimator does not fuse it.
     fn gps_raw_int(&mut self, m: &GPS_RAW_INT_DATA) -> Result<BoardSample, Rejected> {
         let time_ns = m.time_usec.saturating_mul(1000);
         if m.vel == u16::MAX {
@@ -337,15 +332,6 @@ impl SensorStreamDecoder {
             let course = (f32::from(m.cog) * 0.01).to_radians();
             (speed * course.cos(), speed * course.sin())
         };
-        if let Some((t0, alt0)) = self.last_gps
-            && time_ns > t0
-        {
-            let dt = (time_ns - t0) as f32 * 1e-9;
-            let climb = (alt - alt0) / dt;
-            let k = dt / (CLIMB_TIME_CONSTANT_S + dt);
-            self.climb_m_s += k * (climb - self.climb_m_s);
-        }
-        self.last_gps = Some((time_ns, alt));
         let accuracy = |mm: u32| {
             if mm == 0 {
                 UNKNOWN_ACCURACY_M
@@ -361,7 +347,10 @@ impl SensorStreamDecoder {
                     lat,
                     lon,
                     alt,
-                    vel_ned: Vec3::new(north, east, -self.climb_m_s),
+                    // GPS_RAW_INT carries no vertical speed: unknown, not fused (a speed
+                    // differenced from altitudes lags and, trusted at `vel_acc`, made the
+                    // vertical loop overshoot by 5 m on the paper mission).
+                    vel_ned: Vec3::new(north, east, f32::NAN),
                     eph: accuracy(m.h_acc),
                     epv: accuracy(m.v_acc),
                     s_variance: accuracy(m.vel_acc),

@@ -161,38 +161,23 @@ fn gps(time_usec: u64, alt_mm: i32) -> GPS_RAW_INT_DATA {
 }
 
 #[test]
-fn gps_raw_int_gives_position_velocity_accuracy_and_a_climb_from_altitudes() {
+fn gps_raw_int_gives_position_horizontal_velocity_accuracy_and_no_vertical_speed() {
     let mut d = SensorStreamDecoder::new();
     let s = accept(&mut d, MavMessage::GPS_RAW_INT(gps(1_000_000, 488_000))).unwrap();
     let f = s.gps.unwrap();
     assert!((f.sample.lat - 47.397_741_8).abs() < 1e-9);
     assert!((f.sample.lon - 8.545_593_9).abs() < 1e-9);
     assert_eq!(f.sample.alt, 488.0);
-    // 5 m/s at a course of 90°: east.
-    assert!((f.sample.vel_ned - Vec3::new(0.0, 5.0, 0.0)).norm() < 1e-5);
+    // 5 m/s at a course of 90°: east; GPS_RAW_INT has no vertical speed: unknown.
+    let v = f.sample.vel_ned;
+    assert!((Vec3::new(v.x, v.y, 0.0) - Vec3::new(0.0, 5.0, 0.0)).norm() < 1e-5);
+    assert!(v.z.is_nan());
     assert_eq!(
         (f.sample.eph, f.sample.epv, f.sample.s_variance),
         (0.7, 1.2, 0.15)
     );
     assert!(f.sample.fix_3d);
     assert_eq!((f.fix_type, f.satellites), (3, 12));
-    // Climbing 1 m/s for 10 s at 10 Hz: the low-passed climb approaches 1 m/s (up: −down).
-    let mut last = f;
-    for k in 1..=100u64 {
-        let alt = 488_000 + (k * 100) as i32;
-        last = accept(
-            &mut d,
-            MavMessage::GPS_RAW_INT(gps(1_000_000 + k * 100_000, alt)),
-        )
-        .unwrap()
-        .gps
-        .unwrap();
-    }
-    assert!(
-        (last.sample.vel_ned.z + 1.0).abs() < 0.01,
-        "{}",
-        last.sample.vel_ned.z
-    );
     // No accuracy from the receiver: trusted too little to arm on.
     let mut none = gps(50_000_000, 0);
     (none.h_acc, none.v_acc, none.vel_acc) = (0, 0, 0);
@@ -330,10 +315,10 @@ fn random_field_values_never_panic_and_every_sample_is_finite() {
             assert!(s.imu.is_none_or(|m| finite(m.accel) && finite(m.gyro)));
             assert!(s.mag.is_none_or(|m| finite(m.field)));
             assert!(s.baro.is_none_or(|b| b.altitude.is_finite()));
-            assert!(
-                s.gps
-                    .is_none_or(|g| finite(g.sample.vel_ned) && g.sample.alt.is_finite())
-            );
+            assert!(s.gps.is_none_or(|g| {
+                let v = g.sample.vel_ned;
+                v.x.is_finite() && v.y.is_finite() && v.z.is_nan() && g.sample.alt.is_finite()
+            }));
         }
     }
 }
@@ -407,7 +392,9 @@ fn what_a_stand_in_board_streams_decodes_back_to_its_samples() {
         .unwrap();
     assert!((g.sample.lat - fix.lat).abs() < 1e-7 && (g.sample.lon - fix.lon).abs() < 1e-7);
     assert_eq!(g.sample.alt, 488.25);
-    assert!((g.sample.vel_ned - Vec3::new(3.0, 4.0, 0.0)).norm() < 0.01);
+    let v = g.sample.vel_ned;
+    assert!((Vec3::new(v.x, v.y, 0.0) - Vec3::new(3.0, 4.0, 0.0)).norm() < 0.01);
+    assert!(v.z.is_nan(), "GPS_RAW_INT has no vertical speed");
     assert_eq!(
         (g.sample.eph, g.sample.epv, g.sample.s_variance),
         (0.3, 0.4, 0.05)

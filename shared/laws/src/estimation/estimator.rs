@@ -288,19 +288,20 @@ impl Estimator {
 
     /// Vehicle acceleration from successive GPS velocities (attitude_estimator_q ATT_ACC_COMP).
     fn gps_acceleration(&mut self, gps: &GpsSample) {
-        if !all_finite(&gps.vel_ned) {
+        let vel = horizontal_if_no_vertical(gps.vel_ned);
+        if !all_finite(&vel) {
             return;
         }
         if let Some((prev, age)) = self.last_gps_vel
             && age > 0.0
         {
-            let a = (gps.vel_ned - prev) / age;
+            let a = (vel - prev) / age;
             if all_finite(&a) {
                 self.gps_accel.set_parameters(age, GPS_ACCEL_TIME_CONSTANT);
                 self.gps_accel.update(a);
             }
         }
-        self.last_gps_vel = Some((gps.vel_ned, 0.0));
+        self.last_gps_vel = Some((vel, 0.0));
     }
 
     fn update_position(&mut self, input: &EstimatorInput, dt: f32) {
@@ -338,8 +339,15 @@ impl Estimator {
                 [f64::from(v.x), f64::from(v.y), f64::from(v.z)],
                 f64::from(gps.s_variance),
             );
+            // A receiver without vertical speed (NaN down) fuses the horizontal only; its
+            // missing axis is no fault.
+            let fused = if v.z.is_nan() && v.x.is_finite() && v.y.is_finite() {
+                &vel[..2]
+            } else {
+                &vel[..]
+            };
             count(
-                &vel,
+                fused,
                 &mut self.counters.gps_vel_non_finite,
                 &mut self.counters.gps_vel_outliers,
             );
@@ -388,15 +396,13 @@ impl Estimator {
     }
 
     fn initialize_position(&mut self, gps: &GpsSample) {
-        let finite = gps.lat.is_finite()
-            && gps.lon.is_finite()
-            && gps.alt.is_finite()
-            && all_finite(&gps.vel_ned);
+        let v = horizontal_if_no_vertical(gps.vel_ned);
+        let finite =
+            gps.lat.is_finite() && gps.lon.is_finite() && gps.alt.is_finite() && all_finite(&v);
         if !gps.fix_3d || !finite {
             return;
         }
         let projection = MapProjection::new(gps.lat, gps.lon);
-        let v = gps.vel_ned;
         let filter = PositionFilter::new(
             self.params.position,
             [0.0, 0.0, 0.0],
@@ -405,6 +411,16 @@ impl Estimator {
             f64::from(gps.s_variance.max(self.params.position.gps_vel_noise)),
         );
         self.position = Some((filter, projection, gps.alt));
+    }
+}
+
+/// A GPS velocity whose unknown vertical speed (NaN) is taken as 0, for what needs all three
+/// axes (the acceleration estimate, the filter's start); any other value as it is.
+fn horizontal_if_no_vertical(v: Vec3) -> Vec3 {
+    if v.z.is_nan() {
+        Vec3::new(v.x, v.y, 0.0)
+    } else {
+        v
     }
 }
 

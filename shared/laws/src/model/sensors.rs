@@ -41,7 +41,8 @@ pub struct GpsSample {
     pub lon: f64,
     /// Altitude above mean sea level [m].
     pub alt: f32,
-    /// Velocity, NED [m/s].
+    /// Velocity, NED [m/s]; down NaN when the receiver reports no vertical speed
+    /// (MAVLink's GPS_RAW_INT): it is then not fused.
     pub vel_ned: Vec3,
     /// Horizontal position accuracy (1σ) [m].
     pub eph: f32,

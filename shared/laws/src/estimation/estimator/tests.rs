@@ -235,6 +235,49 @@ fn gps_outliers_and_non_finite_samples_are_rejected_and_counted() {
 }
 
 #[test]
+fn a_gps_without_vertical_speed_starts_the_filter_and_fuses_the_horizontal_only() {
+    // MAVLink's GPS_RAW_INT: no vertical speed (NaN down), not a fault.
+    let state = RigidBodyState::on_ground(0.0);
+    let plant = Plant::new(VehicleModel::x500(), state);
+    let mut s = Sensors::new(sensor_params().noiseless(), 5);
+    let mut est = Estimator::new(estimator_params());
+    let mut out = EstimatorOutput::default();
+    for k in 0..800 * 5 {
+        let mut r = s.sample(&plant.truth(), due(k), f64::from(DT));
+        if let Some(g) = r.gps.as_mut() {
+            g.vel_ned.z = f32::NAN;
+        }
+        out = est.update(
+            &EstimatorInput {
+                imu: r.imu,
+                baro: r.baro,
+                mag: r.mag,
+                gps: r.gps,
+            },
+            DT,
+        );
+    }
+    let c = est.counters();
+    assert_eq!(
+        (c.gps_vel_non_finite, c.gps_pos_non_finite),
+        (0, 0),
+        "{c:?}"
+    );
+    assert!(out.local_position.xy_valid);
+    assert!(
+        out.local_position.position.norm() < 0.05,
+        "{:?}",
+        out.local_position.position
+    );
+    assert!(
+        out.local_position.velocity.norm() < 0.05,
+        "{:?}",
+        out.local_position.velocity
+    );
+    assert!(all_finite(&out.local_position.velocity));
+}
+
+#[test]
 fn tracks_a_constant_climb() {
     // Vehicle climbing at 2 m/s with level attitude (kinematic truth, accelerometer reads 1 g).
     let mut est = Estimator::new(estimator_params());
