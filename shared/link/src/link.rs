@@ -1,9 +1,9 @@
 //! A MAVLink link that keeps itself up: a thread of its own opens the connection, reopens it
 //! with a backoff when it breaks (the `mavlink` crate has none), sends our HEARTBEAT at 1 Hz,
 //! judges the peer alive from its HEARTBEATs, and hands received messages over through a
-//! bounded inbox. It never blocks on a dead serial port: it polls with `try_recv` (every 1 ms
-//! while the peer talks, every 10 ms once it is quiet; a 1 ms port timeout on serial,
-//! non-blocking on sockets) and reopens a stream whose peer spoke and then fell silent
+//! bounded inbox. It reads event-driven: sockets blocking with a read timeout, a serial port
+//! through the port's poll(2) with a short timeout (the thread wakes when bytes arrive, not
+//! on a polling period), and reopens a stream whose peer spoke and then fell silent
 //! (mavlink-reference.md §1.6). Sending goes straight to the connection from the caller's
 //! thread (UDP, TCP and serial writers are separate from the reader), and fails — counted —
 //! while the link is down.
@@ -24,6 +24,9 @@ type Connection = mavlink::Connection<MavMessage>;
 /// Longest a blocking socket read waits before the link thread looks at its heartbeat and
 /// the stop request.
 const READ_WAIT: Duration = Duration::from_millis(50);
+/// Longest a serial read waits in poll(2) (and a write for room in a full port): short, as a
+/// write from the caller's thread waits this long for a peer that stopped reading.
+const SERIAL_WAIT: Duration = Duration::from_millis(5);
 /// How long a `tcpout` link tries one connection.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(1);
 
@@ -483,7 +486,11 @@ fn connect(
             mavlink::UdpConfig::from_socket(socket, mavlink::UdpMode::Udpout)?
                 .connect::<MavMessage>()?
         }
-        other => mavlink::connect::<MavMessage>(&other.to_string())?,
+        // The crate's default port timeout is 1 ms; with SERIAL_WAIT the read is a poll(2)
+        // that returns as soon as bytes arrive.
+        Endpoint::Serial { path, baud } => mavlink::SerialConfig::new(path.clone(), *baud)
+            .timeout(SERIAL_WAIT)
+            .connect::<MavMessage>()?,
     };
     let mut connection = connection;
     if let Some(signing) = signing {
@@ -511,16 +518,10 @@ fn keep_up(
     let mut generation = 0u64;
     // Sockets are read blocking, the kernel waking the thread when a frame arrives (at most
     // READ_WAIT later for the heartbeat and the stop request): no polling, and no toggling
-    // of O_NONBLOCK per read (the crate's try_recv). A serial port, which the crate opens
-    // itself, is polled: nothing to read, 1 ms while the peer is talking (a board's 50 Hz
-    // reports), 10 ms once it has been quiet for 100 ms (a peer that only sends its 1 Hz
-    // heartbeat, or nothing): a tenth of the wake-ups for an output-only link.
-    let blocking = !matches!(endpoint, Endpoint::Serial { .. });
-    let (poll_busy, poll_quiet, quiet_after) = (
-        Duration::from_millis(1),
-        Duration::from_millis(10),
-        Duration::from_millis(100),
-    );
+    // of O_NONBLOCK per read (the crate's try_recv). A serial port is read through the
+    // crate's try_recv, which on a port is a read waiting in poll(2) up to SERIAL_WAIT (its
+    // blocking recv retries timeouts for ever): woken by the bytes, never by a period.
+    let serial = matches!(endpoint, Endpoint::Serial { .. });
     while !shared.stop.load(Ordering::Acquire) {
         let connection = match connect(endpoint, &mut listener, shared, options.signing) {
             Ok(Some(c)) => Arc::new(c),
@@ -592,10 +593,10 @@ fn keep_up(
                 }
                 continue;
             }
-            let received = if blocking {
-                connection.recv()
-            } else {
+            let received = if serial {
                 connection.try_recv()
+            } else {
+                connection.recv()
             };
             match received {
                 Ok((header, message)) => {
@@ -611,15 +612,7 @@ fn keep_up(
                         e.kind(),
                         std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
                     ) =>
-                {
-                    if !blocking {
-                        std::thread::sleep(if last_frame.elapsed() < quiet_after {
-                            poll_busy
-                        } else {
-                            poll_quiet
-                        });
-                    }
-                }
+                {}
                 // An empty datagram reads as the end of the stream, and a connected datagram
                 // socket hears "port unreachable" while nobody listens: a socket has no end.
                 Err(MessageReadError::Io(e))
