@@ -13,7 +13,7 @@
 //!   the disarmed values once they are older than `[actuator] command_timeout_ms`
 //!   (SAFETY-CRITICAL: a dead actuator does not leave the motors at their last command).
 
-use crate::feeds::{GpsdFeed, check_params};
+use crate::feeds::{GpsdFeed, Judge, check_params};
 use rtflight_config::{
     BoardAutopilot, BoardLink, Config, GpsSource, ONBOARD_COMPUTER_COMPONENT, OutputProtocol,
 };
@@ -80,9 +80,7 @@ pub struct BoardSource {
     command_timeout_ns: u64,
     disarmed_pwm: u16,
     motors: usize,
-    failing: ArmingCheck,
-    next_judge_ns: u64,
-    reported: Option<(ArmingCheck, String)>,
+    judge: Judge,
     counts: Counts,
 }
 
@@ -133,9 +131,11 @@ impl BoardSource {
             command_timeout_ns: u64::from(config.actuator.command_timeout_ms) * 1_000_000,
             disarmed_pwm: mapping.pwm_disarmed,
             motors,
-            failing: ArmingCheck::SensorMissing,
-            next_judge_ns: now,
-            reported: None,
+            judge: Judge::new(
+                JUDGE_PERIOD_NS,
+                now,
+                "the board's sensors and outputs pass every arming check",
+            ),
             counts: Counts::default(),
         })
     }
@@ -181,7 +181,7 @@ impl BoardSource {
         }
         if now >= self.next_request_ns
             && matches!(
-                self.failing,
+                self.judge.failing(),
                 ArmingCheck::SensorMissing | ArmingCheck::SensorRateLow
             )
         {
@@ -193,27 +193,11 @@ impl BoardSource {
     /// Judges the checks, at most every [`JUDGE_PERIOD_NS`] (not on every step: a failing
     /// check formats its detail); a change is printed with its detail.
     fn judge(&mut self, now: u64) -> ArmingCheck {
-        if now < self.next_judge_ns {
-            return self.failing;
-        }
-        self.next_judge_ns = now + JUDGE_PERIOD_NS;
-        let sensors = self.checks.failing(now, self.sync.converged());
-        let (check, detail) = match sensors {
+        let (checks, outputs, synced) = (&mut self.checks, &self.outputs, self.sync.converged());
+        self.judge.check(now, || match checks.failing(now, synced) {
             Some(f) => (f.check, f.detail),
-            None => (self.outputs.arming_check(), String::new()),
-        };
-        if self.reported.as_ref().is_none_or(|(c, _)| *c != check) {
-            if check == ArmingCheck::Pass {
-                eprintln!(
-                    "rtflight-bridge: the board's sensors and outputs pass every arming check"
-                );
-            } else if !detail.is_empty() {
-                eprintln!("rtflight-bridge: arming check {}: {detail}", check.name());
-            }
-            self.reported = Some((check, detail));
-        }
-        self.failing = check;
-        check
+            None => (outputs.arming_check(), String::new()),
+        })
     }
 
     /// Takes one message from the board at `now`.

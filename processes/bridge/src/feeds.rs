@@ -3,6 +3,7 @@
 
 use rtflight_config::{Config, ConfigError};
 use rtflight_devices::gpsd::GpsdClient;
+use rtflight_laws::stages::ArmingCheck;
 use rtflight_link::sensor_checks::{SensorCheckParams, SensorChecks};
 use rtflight_link::sensor_stream::GpsFix;
 use rtflight_runtime::clock::monotonic_ns;
@@ -26,6 +27,58 @@ pub fn check_params(config: &Config, physics_hz: u32) -> SensorCheckParams {
         req_epv: s.EKF2_REQ_EPV,
         req_sacc: s.EKF2_REQ_SACC,
         req_nsats: s.EKF2_REQ_NSATS as u8,
+    }
+}
+
+/// The arming check a source judges at most every `period_ns`, printed when it changes.
+pub struct Judge {
+    period_ns: u64,
+    next_ns: u64,
+    failing: ArmingCheck,
+    reported: Option<ArmingCheck>,
+    /// What a pass is printed as.
+    pass: &'static str,
+}
+
+impl Judge {
+    /// A judge that has judged nothing (a sensor is missing until the first judgement).
+    pub fn new(period_ns: u64, now: u64, pass: &'static str) -> Self {
+        Self {
+            period_ns,
+            next_ns: now,
+            failing: ArmingCheck::SensorMissing,
+            reported: None,
+            pass,
+        }
+    }
+
+    /// The current check; `judge` is asked for a new one once a period (a failing check
+    /// formats its detail: not on every step).
+    pub fn check(
+        &mut self,
+        now: u64,
+        judge: impl FnOnce() -> (ArmingCheck, String),
+    ) -> ArmingCheck {
+        if now < self.next_ns {
+            return self.failing;
+        }
+        self.next_ns = now + self.period_ns;
+        let (check, detail) = judge();
+        if self.reported != Some(check) {
+            if check == ArmingCheck::Pass {
+                eprintln!("rtflight-bridge: {}", self.pass);
+            } else if !detail.is_empty() {
+                eprintln!("rtflight-bridge: arming check {}: {detail}", check.name());
+            }
+            self.reported = Some(check);
+        }
+        self.failing = check;
+        check
+    }
+
+    /// The last judgement.
+    pub fn failing(&self) -> ArmingCheck {
+        self.failing
     }
 }
 

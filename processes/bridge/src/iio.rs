@@ -8,7 +8,7 @@
 //! rest drifts past [`GYRO_RECAL_THRESHOLD`] (PX4's `gyro_calibration` module). The motor
 //! outputs are the actuator's own (its MAVLink backend): this source drives nothing.
 
-use crate::feeds::{GpsdFeed, check_params};
+use crate::feeds::{GpsdFeed, Judge, check_params};
 use rtflight_config::{Config, IioDevices};
 use rtflight_devices::iio::{BufferedImu, ImuScan, SysfsBarometer, SysfsMagnetometer, find_device};
 use rtflight_laws::calibration::{AtRest, AtRestLimits, SensorCalibration};
@@ -164,9 +164,7 @@ pub struct IioSource {
     at_rest: AtRest,
     checks: SensorChecks,
     armed: bool,
-    failing: ArmingCheck,
-    next_judge_ns: u64,
-    reported: Option<(ArmingCheck, String)>,
+    judge: Judge,
     last_baro_ns: u64,
     last_mag_ns: u64,
     last_stamp_ns: u64,
@@ -210,9 +208,11 @@ impl IioSource {
             at_rest: AtRest::new(AtRestLimits::default()),
             checks: SensorChecks::new(check_params(config, physics_hz), now),
             armed: false,
-            failing: ArmingCheck::SensorMissing,
-            next_judge_ns: now,
-            reported: None,
+            judge: Judge::new(
+                JUDGE_PERIOD_NS,
+                now,
+                "the IIO sensors and the GPS pass every arming check",
+            ),
             last_baro_ns: 0,
             last_mag_ns: 0,
             last_stamp_ns: 0,
@@ -222,14 +222,11 @@ impl IioSource {
 
     /// Judges the checks, at most every [`JUDGE_PERIOD_NS`]; a change is printed.
     fn judge(&mut self, now: u64) -> ArmingCheck {
-        if now < self.next_judge_ns {
-            return self.failing;
-        }
-        self.next_judge_ns = now + JUDGE_PERIOD_NS;
-        let (check, detail) = match self.checks.failing(now, true) {
+        let (checks, at_rest, armed) = (&mut self.checks, &self.at_rest, self.armed);
+        self.judge.check(now, || match checks.failing(now, true) {
             Some(f) => (f.check, f.detail),
             // The at-rest checks hold before arming only.
-            None => match self.at_rest.failing().filter(|_| !self.armed) {
+            None => match at_rest.failing().filter(|_| !armed) {
                 Some((check, s, why)) => (
                     check,
                     format!(
@@ -237,24 +234,14 @@ impl IioSource {
                         s.gyro_std,
                         s.accel_std,
                         s.accel_mean.norm(),
-                        self.at_rest
+                        at_rest
                             .mag_strength()
                             .map_or("unknown".to_owned(), |m| format!("{m:.3} gauss"))
                     ),
                 ),
                 None => (ArmingCheck::Pass, String::new()),
             },
-        };
-        if self.reported.as_ref().is_none_or(|(c, _)| *c != check) {
-            if check == ArmingCheck::Pass {
-                eprintln!("rtflight-bridge: the IIO sensors and the GPS pass every arming check");
-            } else if !detail.is_empty() {
-                eprintln!("rtflight-bridge: arming check {}: {detail}", check.name());
-            }
-            self.reported = Some((check, detail));
-        }
-        self.failing = check;
-        check
+        })
     }
 
     /// The step of the newest scan, with what the slow sensors and gpsd brought since.

@@ -612,6 +612,12 @@ fn final_figures(
         );
         let pos = rtflight_laws::math::Vec3d::new(p.position[0], p.position[1], p.position[2]);
         report.summary.final_position_error_m = (pos - target).norm();
+        if matches!(source, SensorSource::Board | SensorSource::Iio) {
+            // Real sensors bring no ground truth: the vehicle's true position and tilt are
+            // not known here (a stand-in world writes them with --truth-csv).
+            report.summary.final_position_error_m = f64::NAN;
+            report.summary.max_tilt_deg = f64::NAN;
+        }
         // Landed and disarmed, as the commander says.
         report.summary.landed = monitor
             .vehicle

@@ -66,8 +66,21 @@ impl FlightSummary {
 
     /// One line for people.
     pub fn text(&self) -> String {
+        // Unknown (NaN) without ground truth (real sensors) or a mission of ours to judge by.
+        let known = |v: f64, unit: &str, digits: usize| {
+            if v.is_finite() {
+                format!("{v:.digits$}{unit}")
+            } else {
+                "unknown".to_owned()
+            }
+        };
+        let truth = format!(
+            "final position error {}, max tilt {}",
+            known(self.final_position_error_m, " m", 3),
+            known(self.max_tilt_deg, "°", 1)
+        );
         format!(
-            "mission {}: {} of {} items reached, {}{}; final position error {:.3} m, max tilt {:.1}°",
+            "mission {}: {} of {} items reached, {}{}; {truth}",
             self.mission,
             self.waypoints_reached,
             self.waypoints_total,
@@ -77,8 +90,6 @@ impl FlightSummary {
                 "NOT completed"
             },
             if self.landed { ", landed" } else { "" },
-            self.final_position_error_m,
-            self.max_tilt_deg
         )
     }
 }

@@ -611,8 +611,7 @@ fn keep_up(
                     if matches!(
                         e.kind(),
                         std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                    ) =>
-                {}
+                    ) => {}
                 // An empty datagram reads as the end of the stream, and a connected datagram
                 // socket hears "port unreachable" while nobody listens: a socket has no end.
                 Err(MessageReadError::Io(e))
