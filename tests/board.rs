@@ -218,3 +218,38 @@ fn a_board_that_reboots_before_arming_is_resynchronised_and_the_vehicle_still_ar
     assert_eq!(v["reboots"], 1, "{v}");
     assert!(v["armed_controls"].as_u64().unwrap() > 100, "{v}");
 }
+
+#[test]
+fn a_board_that_reboots_in_flight_is_resynchronised_and_the_outputs_go_on() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = peer_config("boardflyreboot", &format!("\"udpout:127.0.0.1:{port}\""));
+    let peer = Peer::start(
+        "px4_board.py",
+        &[&format!("udpin:127.0.0.1:{port}"), "--reboot-at", "15"],
+    );
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--json", "--realtime", "--duration", "24"],
+    );
+    let out = stack.wait(Duration::from_secs(90));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert!(
+        out.stderr.contains("it rebooted; resynchronising"),
+        "{}",
+        out.stderr
+    );
+    let line = closing_line(&out.stderr);
+    assert!(line.contains(" 1 board reboots"), "{line}");
+    assert_nothing_left(&stack);
+    let v = peer.verdict(Duration::from_secs(30));
+    // The vehicle was armed when the board's clock started again, and the armed outputs
+    // went on through the resynchronisation (the in-flight rule: no arming check disarms).
+    assert_eq!(v["reboots"], 1, "{v}");
+    assert_eq!(v["armed_at_reboot"], true, "{v}");
+    assert!(
+        v["armed_controls_after_reboot"].as_u64().unwrap() > 1000,
+        "{v}"
+    );
+}

@@ -7,7 +7,8 @@ Like PX4's mavlink module it streams nothing it was not asked for: MAV_CMD_SET_M
 magnetometer every 10 ms and the barometer every 20 ms) and GPS_RAW_INT (5 Hz, a 3-D fix with
 its accuracies). Its clock is the time since it booted; it answers TIMESYNC with it. It counts
 the HIL_ACTUATOR_CONTROLS it gets back, and those that say armed. With --reboot-at S its clock
-starts again at S seconds (a board that rebooted). It prints a JSON summary once the stack has
+starts again at S seconds (a board that rebooted; `armed_at_reboot` and
+`armed_controls_after_reboot` tell whether that was mid-flight and whether the outputs went on). It prints a JSON summary once the stack has
 been quiet for --quiet seconds.
 
 --autopilot ardupilot plays ArduPilot Copter (libraries/GCS_MAVLink/GCS_Common.cpp) wired as
@@ -149,7 +150,8 @@ def main():
     else:
         m = mavutil.mavlink_connection(a.address, source_system=1, source_component=1)
     summary = {"autopilot": a.autopilot, "imu_sent": 0, "gps_sent": 0, "timesync_answered": 0,
-               "controls": 0, "armed_controls": 0, "requested": [], "reboots": 0,
+               "controls": 0, "armed_controls": 0, "armed_controls_after_reboot": 0,
+               "armed_at_reboot": False, "requested": [], "reboots": 0,
                "garbage_sent": 0, "nan_sent": 0, "time_back_sent": 0, "bad_samples_sent": 0}
     if ardupilot:
         summary.update({"baro_sent": 0, "servo_reports": 0, "overrides_ignored": 0,
@@ -187,6 +189,7 @@ def main():
             boot = now
             last_ms.clear()
             summary["reboots"] = 1
+            summary["armed_at_reboot"] = summary["armed_controls"] > 0
         board_us = int((now - boot) * 1e6)
         if spoke and now >= next_heartbeat:
             next_heartbeat = now + 1.0
@@ -277,6 +280,8 @@ def main():
             summary["controls"] += 1
             if r.mode & mav.MAV_MODE_FLAG_SAFETY_ARMED:
                 summary["armed_controls"] += 1
+                if summary["reboots"]:
+                    summary["armed_controls_after_reboot"] += 1
         elif typ == "PARAM_REQUEST_READ" and ardupilot:
             name = r.param_id if isinstance(r.param_id, str) else r.param_id.decode()
             summary["params_requested"].append(name)

@@ -8,7 +8,10 @@
 //!   origin time is the board's sample time mapped onto CLOCK_MONOTONIC
 //!   ([`rtflight_link::timesync`]), with the barometer, magnetometer and GPS samples that
 //!   came since;
-//! - judges the arming checks ([`rtflight_link::sensor_checks`], then the output board's);
+//! - corrects the samples by `[sensors.calibration]` (identity by default: a PX4 or
+//!   ArduPilot board streams its own corrected samples);
+//! - judges the arming checks ([`rtflight_link::sensor_checks`], the at-rest ones while
+//!   disarmed, then the output board's);
 //! - after each step sends the actuator's latest outputs as the output protocol's frame —
 //!   the disarmed values once they are older than `[actuator] command_timeout_ms`
 //!   (SAFETY-CRITICAL: a dead actuator does not leave the motors at their last command).
@@ -17,6 +20,7 @@ use crate::feeds::{GpsdFeed, Judge, check_params};
 use rtflight_config::{
     BoardAutopilot, BoardLink, Config, GpsSource, ONBOARD_COMPUTER_COMPONENT, OutputProtocol,
 };
+use rtflight_laws::calibration::{AtRest, AtRestLimits, SensorCalibration};
 use rtflight_laws::control::output_mapping::OutputMappingParams;
 use rtflight_laws::model::{MAX_ROTORS, SensorReadings};
 use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck};
@@ -81,6 +85,10 @@ pub struct BoardSource {
     disarmed_pwm: u16,
     motors: usize,
     judge: Judge,
+    calibration: SensorCalibration,
+    at_rest: AtRest,
+    /// The actuator's last outputs said armed (the at-rest checks hold before arming).
+    armed: bool,
     counts: Counts,
 }
 
@@ -108,6 +116,7 @@ impl BoardSource {
                 // A whole second of the board's stream fits.
                 o.inbox = 4096;
             })?;
+        let calibration = config.sensor_calibration().map_err(|e| e.to_string())?;
         let gpsd = match config.gps_source().map_err(|e| e.to_string())? {
             GpsSource::Gpsd => Some(GpsdFeed::open(config)?),
             _ => None,
@@ -136,6 +145,9 @@ impl BoardSource {
                 now,
                 "the board's sensors and outputs pass every arming check",
             ),
+            calibration,
+            at_rest: AtRest::new(AtRestLimits::default()),
+            armed: false,
             counts: Counts::default(),
         })
     }
@@ -194,10 +206,21 @@ impl BoardSource {
     /// check formats its detail); a change is printed with its detail.
     fn judge(&mut self, now: u64) -> ArmingCheck {
         let (checks, outputs, synced) = (&mut self.checks, &self.outputs, self.sync.converged());
-        self.judge.check(now, || match checks.failing(now, synced) {
-            Some(f) => (f.check, f.detail),
-            None => (outputs.arming_check(), String::new()),
-        })
+        let at_rest = self.at_rest.failing().filter(|_| !self.armed);
+        self.judge
+            .check(now, || match (checks.failing(now, synced), at_rest) {
+                (Some(f), _) => (f.check, f.detail),
+                (None, Some((check, s, why))) => (
+                    check,
+                    format!(
+                        "{why}: gyro σ {:.3} rad/s, accelerometer σ {:.2} m/s², |a| {:.2} m/s²",
+                        s.gyro_std,
+                        s.accel_std,
+                        s.accel_mean.norm()
+                    ),
+                ),
+                (None, None) => (outputs.arming_check(), String::new()),
+            })
     }
 
     /// Takes one message from the board at `now`.
@@ -252,6 +275,7 @@ impl BoardSource {
                     );
                     self.decoder.restart();
                     self.sync.restart();
+                    self.at_rest.restart();
                     self.last_imu_board_ns = None;
                 } else {
                     self.reject(Rejected::TimeWentBack(what));
@@ -278,6 +302,8 @@ impl BoardSource {
         }
         if let Some(m) = s.mag {
             self.checks.arrived(Stream::Mag, now);
+            let m = self.calibration.mag(&m);
+            self.at_rest.mag(&m);
             self.pending.mag = Some(m);
         }
         if let Some(g) = s.gps
@@ -286,8 +312,10 @@ impl BoardSource {
             self.checks.gps_fix(g, now);
             self.pending.gps = Some(g.sample);
         }
-        if s.imu.is_some() {
+        if let Some(imu) = s.imu {
             self.checks.arrived(Stream::Imu, now);
+            // On the board's clock: the windows are the board's seconds.
+            self.at_rest.imu(&self.calibration.imu(&imu), s.time_ns);
             self.last_imu_board_ns = Some(s.time_ns);
             if self.pending_imu.replace((s, now)).is_some() {
                 self.counts.skipped += 1;
@@ -299,7 +327,7 @@ impl BoardSource {
     fn step_of(&mut self, imu: BoardSample, arrived: u64, skipped: u64) -> SourceStep {
         self.counts.steps += 1;
         let mut sensors = std::mem::take(&mut self.pending);
-        sensors.imu = imu.imu.unwrap_or_default();
+        sensors.imu = self.calibration.imu(&imu.imu.unwrap_or_default());
         if let Some(gpsd) = &self.gpsd {
             sensors.gps = gpsd.take(&mut self.checks);
         }
@@ -396,6 +424,7 @@ impl Source for BoardSource {
         };
         // SAFETY-CRITICAL: outputs older than the actuator's own command timeout (the
         // actuator is gone or stalled) go out as the disarmed values.
+        self.armed = actuator.is_some_and(|a| a.armed);
         let out = match actuator {
             Some(a) if age_steps.saturating_mul(self.step_ns) <= self.command_timeout_ns => a,
             Some(_) => {

@@ -194,3 +194,66 @@ fn missing_devices_channels_and_bad_types_are_named() {
     tree.remove();
     let _ = fs::remove_dir_all(&root);
 }
+
+/// xorshift64: a fixed sequence of random words.
+fn random(seed: &mut u64) -> u64 {
+    *seed ^= *seed << 13;
+    *seed ^= *seed >> 7;
+    *seed ^= *seed << 17;
+    *seed
+}
+
+#[test]
+fn random_scan_types_and_random_scans_never_panic_and_stay_inside_the_scan() {
+    let mut seed = 0x2545_F491_4F6C_DD1Du64;
+    let pieces = [
+        "le", "be", "xe", ":", "s", "u", "q", "/", ">>", "X", "16", "12", "64", "8", "0", "4",
+        "99", "",
+    ];
+    let mut types = Vec::new();
+    for _ in 0..20_000 {
+        let n = (random(&mut seed) % 8) as usize;
+        let text: String = (0..n)
+            .map(|_| pieces[(random(&mut seed) % pieces.len() as u64) as usize])
+            .collect();
+        if let Some(t) = ScanType::parse(&text) {
+            assert!(
+                t.bits as u32 + t.shift as u32 <= t.storage_bits as u32,
+                "{text}"
+            );
+            types.push(t);
+        }
+    }
+    for good in [
+        "le:s16/16>>0",
+        "be:u12/16>>4",
+        "le:s64/64>>0",
+        "be:s32/32>>0",
+        "le:u8/8>>0",
+    ] {
+        types.push(ScanType::parse(good).unwrap());
+    }
+    for _ in 0..2000 {
+        let n = 1 + (random(&mut seed) % 8) as usize;
+        let channels: Vec<(u32, ScanType)> = (0..n)
+            .map(|i| {
+                (
+                    i as u32,
+                    types[(random(&mut seed) % types.len() as u64) as usize],
+                )
+            })
+            .collect();
+        let layout = ScanLayout::new(&channels);
+        let scan: Vec<u8> = (0..layout.scan_bytes)
+            .map(|_| random(&mut seed) as u8)
+            .collect();
+        for (i, (offset, t)) in layout.channels.iter().enumerate() {
+            assert!(offset + t.bytes() * usize::from(t.repeat) <= layout.scan_bytes);
+            assert_eq!(offset % t.bytes(), 0, "aligned to its size");
+            let v = layout.value(&scan, i);
+            if !t.signed && t.bits < 64 {
+                assert!(v >= 0 && v < (1i64 << t.bits), "{v} {t:?}");
+            }
+        }
+    }
+}
