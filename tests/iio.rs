@@ -491,3 +491,53 @@ fn the_paper_mission_on_the_board_and_iio_stand_ins_flies_within_centimetres_of_
         );
     }
 }
+
+#[test]
+fn calibrate_gyro_reads_the_boards_imu_stream_when_the_source_is_a_board() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (url, serve) = (
+        format!("\"udpout:127.0.0.1:{port}\""),
+        format!("udpin:127.0.0.1:{port}"),
+    );
+    let (_, config) = unique_config(
+        "calboard",
+        &[
+            ("profile", "\"companion\""),
+            ("[sensors] source", "\"board\""),
+            ("[sensors.board] url", &url),
+            ("backend", "\"mavlink\""),
+        ],
+    );
+    require_stack_binaries();
+    let plant =
+        std::path::Path::new(env!("CARGO_BIN_EXE_rtflight")).with_file_name("rtflight-plant");
+    let board = std::process::Command::new(plant)
+        .args([
+            "--serve-board",
+            &serve,
+            "--realtime",
+            "--duration",
+            "60",
+            "--config",
+        ])
+        .arg(&config)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start the board stand-in");
+    let _board = Devices(board);
+    let out = calibrate(&["gyro", "--seconds", "2", "--timeout", "30"], &config);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The stand-in's HIGHRES_IMU gyro has no offset: what is found is the noise and the
+    // plant's slow bias walk, and it is written.
+    for key in ["CAL_GYRO0_XOFF", "CAL_GYRO0_YOFF", "CAL_GYRO0_ZOFF"] {
+        let got = value_in(&config, key);
+        assert!(got.abs() < 0.003, "{key} = {got}");
+    }
+    let text = std::fs::read_to_string(&config).unwrap();
+    assert!(text.contains("parameters from calibration"), "{text}");
+}
