@@ -62,6 +62,38 @@ fn epoch(t: f64, lat: f64, lon: f64, alt: f64, vn: f64, ve: f64) -> String {
     .concat()
 }
 
+/// gpsfake on a port.
+struct Fake(std::process::Child, u16);
+
+impl Drop for Fake {
+    fn drop(&mut self) {
+        stop_gpsfake(&mut self.0, self.1);
+    }
+}
+
+/// Stops gpsfake and the gpsd it started (SIGTERM lets gpsfake stop its daemon; a gpsd
+/// left on our port is killed by its command line).
+fn stop_gpsfake(fake: &mut std::process::Child, port: u16) {
+    // SAFETY: signalling our own child, still unreaped.
+    unsafe { libc::kill(fake.id() as i32, libc::SIGTERM) };
+    let start = Instant::now();
+    while fake.try_wait().ok().flatten().is_none() && start.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = fake.kill();
+    let _ = fake.wait();
+    for (pid, _) in processes_with(&format!("-S {port} ")) {
+        // SAFETY: a gpsd of this test's port.
+        unsafe { libc::kill(pid, libc::SIGKILL) };
+    }
+    let start = Instant::now();
+    while !processes_with(&format!("-S {port} ")).is_empty()
+        && start.elapsed() < Duration::from_secs(5)
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 #[test]
 fn gpsfake_replays_nmea_from_a_plant_trajectory_and_every_fix_read_through_gpsd_is_the_trajectorys()
 {
@@ -90,13 +122,15 @@ fn gpsfake_replays_nmea_from_a_plant_trajectory_and_every_fix_read_through_gpsd_
     let file = dir.join("flight.nmea");
     std::fs::write(&file, log).unwrap();
     let port = free_tcp_port();
-    let mut fake = std::process::Command::new("gpsfake")
+    let fake = std::process::Command::new("gpsfake")
         .args(["-1", "-q", "-n", "-c", "0.005", "-P", &port.to_string()])
         .arg(&file)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("gpsfake (Debian gpsd-clients) must be installed: scripts/test-all.sh installs it");
+    // Stopped, with its gpsd, however the test ends.
+    let mut fake = Fake(fake, port);
     fn now_ns() -> u64 {
         std::time::UNIX_EPOCH
             .elapsed()
@@ -112,13 +146,12 @@ fn gpsfake_replays_nmea_from_a_plant_trajectory_and_every_fix_read_through_gpsd_
             last = Instant::now();
         }
         let quiet = !fixes.is_empty() && last.elapsed() > Duration::from_secs(3);
-        if quiet || fake.try_wait().unwrap().is_some() {
+        if quiet || fake.0.try_wait().unwrap().is_some() {
             break;
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    let _ = fake.kill();
-    let _ = fake.wait();
+    drop(fake);
     let counts = client.counts();
     drop(client);
     assert!(counts.connects >= 1, "{counts:?}");
@@ -180,6 +213,10 @@ fn gpsfake_replays_nmea_from_a_plant_trajectory_and_every_fix_read_through_gpsd_
         "{with_gst} of {} with GST's errors: {:?}",
         three_d.len(),
         three_d.first()
+    );
+    assert!(
+        processes_with(&format!("-S {port} ")).is_empty(),
+        "gpsfake's gpsd left running"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
