@@ -190,19 +190,19 @@ fn a_pymavlink_px4_board_on_a_pty_at_921600_passes_the_checks_and_gets_armed_hil
     assert!(v["controls"].as_u64().unwrap() > 2000, "{v}");
 }
 
-#[test]
-fn a_board_that_reboots_before_arming_is_resynchronised_and_the_vehicle_still_arms() {
-    let _heavy = heavy();
+/// Flies `seconds` on a pymavlink board that reboots `reboot_at` seconds in; checks the
+/// source noticed and resynchronised once, and returns the peer's verdict.
+fn fly_on_a_rebooting_board(tag: &str, reboot_at: &str, seconds: &str) -> serde_json::Value {
     let port = free_udp_port();
-    let (vehicle, config) = peer_config("boardreboot", &format!("\"udpout:127.0.0.1:{port}\""));
+    let (vehicle, config) = peer_config(tag, &format!("\"udpout:127.0.0.1:{port}\""));
     let peer = Peer::start(
         "px4_board.py",
-        &[&format!("udpin:127.0.0.1:{port}"), "--reboot-at", "3"],
+        &[&format!("udpin:127.0.0.1:{port}"), "--reboot-at", reboot_at],
     );
     let mut stack = Stack::fly(
         &vehicle,
         &config,
-        &["--json", "--realtime", "--duration", "16"],
+        &["--json", "--realtime", "--duration", seconds],
     );
     let out = stack.wait(Duration::from_secs(90));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
@@ -216,37 +216,23 @@ fn a_board_that_reboots_before_arming_is_resynchronised_and_the_vehicle_still_ar
     assert_nothing_left(&stack);
     let v = peer.verdict(Duration::from_secs(30));
     assert_eq!(v["reboots"], 1, "{v}");
+    v
+}
+
+#[test]
+fn a_board_that_reboots_before_arming_is_resynchronised_and_the_vehicle_still_arms() {
+    let _heavy = heavy();
+    let v = fly_on_a_rebooting_board("boardreboot", "3", "16");
+    assert_eq!(v["armed_at_reboot"], false, "{v}");
     assert!(v["armed_controls"].as_u64().unwrap() > 100, "{v}");
 }
 
 #[test]
 fn a_board_that_reboots_in_flight_is_resynchronised_and_the_outputs_go_on() {
     let _heavy = heavy();
-    let port = free_udp_port();
-    let (vehicle, config) = peer_config("boardflyreboot", &format!("\"udpout:127.0.0.1:{port}\""));
-    let peer = Peer::start(
-        "px4_board.py",
-        &[&format!("udpin:127.0.0.1:{port}"), "--reboot-at", "15"],
-    );
-    let mut stack = Stack::fly(
-        &vehicle,
-        &config,
-        &["--json", "--realtime", "--duration", "24"],
-    );
-    let out = stack.wait(Duration::from_secs(90));
-    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
-    assert!(
-        out.stderr.contains("it rebooted; resynchronising"),
-        "{}",
-        out.stderr
-    );
-    let line = closing_line(&out.stderr);
-    assert!(line.contains(" 1 board reboots"), "{line}");
-    assert_nothing_left(&stack);
-    let v = peer.verdict(Duration::from_secs(30));
+    let v = fly_on_a_rebooting_board("boardflyreboot", "15", "24");
     // The vehicle was armed when the board's clock started again, and the armed outputs
     // went on through the resynchronisation (the in-flight rule: no arming check disarms).
-    assert_eq!(v["reboots"], 1, "{v}");
     assert_eq!(v["armed_at_reboot"], true, "{v}");
     assert!(
         v["armed_controls_after_reboot"].as_u64().unwrap() > 1000,
