@@ -541,3 +541,39 @@ fn calibrate_gyro_reads_the_boards_imu_stream_when_the_source_is_a_board() {
     let text = std::fs::read_to_string(&config).unwrap();
     assert!(text.contains("parameters from calibration"), "{text}");
 }
+
+#[test]
+fn an_iio_device_that_is_not_there_is_named_with_the_devices_that_are_and_the_run_gives_up() {
+    let _heavy = heavy();
+    // The devices as the stand-in plays them (mpu9250, ms5611, ak8963) ...
+    let (_, config, root) = iio_config("iiomissing", &[]);
+    let _devices = Devices::start(&config, &root, &[]);
+    // ... and a stack configured for an IMU the machine does not have.
+    let wrong = config.with_file_name("wrong.toml");
+    let text = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(
+        &wrong,
+        text.replace("imu = \"mpu9250\"", "imu = \"icm42688\""),
+    )
+    .unwrap();
+    let vehicle = text
+        .lines()
+        .find_map(|l| l.strip_prefix("name = \""))
+        .map(|n| n.trim_end_matches('"').to_owned())
+        .unwrap();
+    let mut stack = Stack::fly(&vehicle, &wrong, &["--realtime", "--duration", "8"]);
+    let out = stack.wait(Duration::from_secs(60));
+    assert_eq!(out.code, Some(1), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("no IIO device named \"icm42688\" in")
+            && out.stderr.contains("(there: mpu9250, ms5611, ak8963)"),
+        "{}",
+        out.stderr
+    );
+    assert!(
+        out.stderr.contains("giving up on rtflight-plant"),
+        "{}",
+        out.stderr
+    );
+    assert_nothing_left(&stack);
+}
