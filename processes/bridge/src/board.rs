@@ -314,9 +314,15 @@ impl BoardSource {
         }
         if let Some(imu) = s.imu {
             self.checks.arrived(Stream::Imu, now);
+            // Corrected once, here: the at-rest judge and the step take the same sample.
+            let imu = self.calibration.imu(&imu);
             // On the board's clock: the windows are the board's seconds.
-            self.at_rest.imu(&self.calibration.imu(&imu), s.time_ns);
+            self.at_rest.imu(&imu, s.time_ns);
             self.last_imu_board_ns = Some(s.time_ns);
+            let s = BoardSample {
+                imu: Some(imu),
+                ..s
+            };
             if self.pending_imu.replace((s, now)).is_some() {
                 self.counts.skipped += 1;
             }
@@ -327,7 +333,8 @@ impl BoardSource {
     fn step_of(&mut self, imu: BoardSample, arrived: u64, skipped: u64) -> SourceStep {
         self.counts.steps += 1;
         let mut sensors = std::mem::take(&mut self.pending);
-        sensors.imu = self.calibration.imu(&imu.imu.unwrap_or_default());
+        // Corrected when it arrived (`take`).
+        sensors.imu = imu.imu.unwrap_or_default();
         if let Some(gpsd) = &self.gpsd {
             sensors.gps = gpsd.take(&mut self.checks);
         }

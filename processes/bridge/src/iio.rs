@@ -20,7 +20,7 @@ use rtflight_link::sensor_stream::Stream;
 use rtflight_runtime::SourceError;
 use rtflight_runtime::clock::monotonic_ns;
 use rtflight_runtime::source::{Source, SourceStep};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -52,6 +52,9 @@ struct Slow {
 /// The thread that reads the barometer and the magnetometer from sysfs.
 struct SlowReader {
     shared: Arc<Mutex<Slow>>,
+    /// Bumped after each new sample: the step looks here before it takes the lock
+    /// (150 samples a second, 800 steps).
+    updates: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
@@ -65,7 +68,8 @@ impl SlowReader {
     ) -> Result<Self, String> {
         let shared = Arc::new(Mutex::new(Slow::default()));
         let stop = Arc::new(AtomicBool::new(false));
-        let (s, st) = (shared.clone(), stop.clone());
+        let updates = Arc::new(AtomicU64::new(0));
+        let (s, st, up) = (shared.clone(), stop.clone(), updates.clone());
         let thread = std::thread::Builder::new()
             .name("iio-slow".to_owned())
             .spawn(move || {
@@ -85,6 +89,7 @@ impl SlowReader {
                                 let altitude =
                                     rtflight_link::hil::pressure_altitude_m(kpa * 10.0) as f32;
                                 g.baro = Some((BaroSample { altitude }, now));
+                                up.fetch_add(1, Ordering::Release);
                             }
                             Ok(kpa) => {
                                 g.errors += 1;
@@ -105,6 +110,7 @@ impl SlowReader {
                                 g.mag_reads += 1;
                                 let field = Vec3::new(f[0] as f32, f[1] as f32, f[2] as f32);
                                 g.mag = Some((MagSample { field }, now));
+                                up.fetch_add(1, Ordering::Release);
                             }
                             Ok(f) => {
                                 g.errors += 1;
@@ -125,6 +131,7 @@ impl SlowReader {
             .map_err(|e| format!("cannot start the sysfs reader thread: {e}"))?;
         Ok(Self {
             shared,
+            updates,
             stop,
             thread: Some(thread),
         })
@@ -168,6 +175,7 @@ pub struct IioSource {
     last_baro_ns: u64,
     last_mag_ns: u64,
     last_stamp_ns: u64,
+    slow_updates_seen: u64,
     counts: Counts,
 }
 
@@ -216,6 +224,7 @@ impl IioSource {
             last_baro_ns: 0,
             last_mag_ns: 0,
             last_stamp_ns: 0,
+            slow_updates_seen: 0,
             counts: Counts::default(),
         })
     }
@@ -280,7 +289,9 @@ impl IioSource {
             imu,
             ..SensorReadings::default()
         };
-        {
+        let updates = self.slow.updates.load(Ordering::Acquire);
+        if updates != self.slow_updates_seen {
+            self.slow_updates_seen = updates;
             let slow = self.slow.lock();
             if let Some((b, t)) = slow.baro
                 && t != self.last_baro_ns

@@ -423,6 +423,9 @@ struct Shared {
 pub struct GpsdClient {
     address: String,
     shared: Arc<Mutex<Shared>>,
+    /// Set after each new fix: [`take`](GpsdClient::take), called every step, looks here
+    /// before it takes the lock (a fix comes 5 times a second, a step 800).
+    hint: Arc<AtomicBool>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
@@ -438,16 +441,23 @@ impl GpsdClient {
     pub fn spawn(address: &str, clock: fn() -> u64) -> Result<Self, String> {
         let shared = Arc::new(Mutex::new(Shared::default()));
         let stop = Arc::new(AtomicBool::new(false));
+        let hint = Arc::new(AtomicBool::new(false));
         let thread = {
-            let (address, shared, stop) = (address.to_owned(), shared.clone(), stop.clone());
+            let (address, shared, stop, h) = (
+                address.to_owned(),
+                shared.clone(),
+                stop.clone(),
+                hint.clone(),
+            );
             std::thread::Builder::new()
                 .name("gpsd".to_owned())
-                .spawn(move || read_gpsd(&address, &shared, &stop, clock))
+                .spawn(move || read_gpsd(&address, &shared, &stop, &h, clock))
                 .map_err(|e| format!("cannot start the gpsd reader thread: {e}"))?
         };
         Ok(Self {
             address: address.to_owned(),
             shared,
+            hint,
             stop,
             thread: Some(thread),
         })
@@ -459,7 +469,11 @@ impl GpsdClient {
 
     /// The fix read since the last call, with its arrival time [ns].
     pub fn take(&self) -> Option<(GpsFix, u64)> {
+        if !self.hint.load(Ordering::Acquire) {
+            return None;
+        }
         let mut s = self.lock();
+        self.hint.store(false, Ordering::Release);
         if !s.fresh {
             return None;
         }
@@ -493,7 +507,13 @@ impl Drop for GpsdClient {
 }
 
 /// The reader thread: connect, watch, read lines until stopped; reconnect on loss.
-fn read_gpsd(address: &str, shared: &Mutex<Shared>, stop: &AtomicBool, clock: fn() -> u64) {
+fn read_gpsd(
+    address: &str,
+    shared: &Mutex<Shared>,
+    stop: &AtomicBool,
+    hint: &AtomicBool,
+    clock: fn() -> u64,
+) {
     let lock = || shared.lock().unwrap_or_else(PoisonError::into_inner);
     let mut decoder = GpsdDecoder::new();
     let mut lines = LineSplitter::default();
@@ -542,11 +562,13 @@ fn read_gpsd(address: &str, shared: &Mutex<Shared>, stop: &AtomicBool, clock: fn
                             }
                             s.latest = Some((fix, clock()));
                             s.fresh = true;
+                            hint.store(true, Ordering::Release);
                         }
                         Ok(Report::Update(fix)) => {
                             // The same epoch, completed: replaces the fix, taken or not.
                             s.latest = Some((fix, clock()));
                             s.fresh = true;
+                            hint.store(true, Ordering::Release);
                             s.counts.updates += 1;
                         }
                         Ok(Report::Other) => {}
