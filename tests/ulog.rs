@@ -564,12 +564,16 @@ fn a_realtime_fly_log_opens_in_pyulog_with_every_topic_at_its_rate() {
     assert_eq!(p["csv_files"], rtflight_topic_names().len(), "{p}");
     // The loop's 800 Hz topics over 7 s (the vehicle arms after 5): every sample but those
     // the logger reports lost, and those of periods the real-time plant woke too late for
-    // (it skips them, as an IMU would).
+    // (it skips them, as an IMU would, and counts them as missed deadlines). On a loaded
+    // machine the plant may miss many; each one must be accounted for.
     let lost = v["log"]["samples_lost"].as_u64().unwrap();
+    let missed = v["latency"]["processes"]["plant"]["missed_deadlines"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no plant telemetry: {}", v["latency"]));
     let imu = p["topics"]["sensor_combined"].as_u64().unwrap();
     assert!(
-        imu + lost >= 5500 && imu <= 5602,
-        "{imu} IMU samples, {lost} lost: {p}"
+        imu + lost + missed >= 5500 && imu <= 5602,
+        "{imu} IMU samples, {lost} lost, {missed} periods the plant skipped: {p}"
     );
     let truth = p["topics"]["vehicle_local_position_groundtruth"]
         .as_u64()
