@@ -6,8 +6,10 @@
 //! - the board source's sample → actuator latency over UDP and a pty at 921600, from the
 //!   board's sample time, beside the plant's over iceoryx2 (both real time, 800 Hz);
 //! - the lockstep real-time factor with the loop closed over PX4's simulator protocol
-//!   (`--simulator mavlink`) against iceoryx2 only;
-//! - the actuator's CPU per simulated second in MAVLink mode against the plain plant backend.
+//!   (`--simulator mavlink`) against iceoryx2 only (medians of three interleaved pairs);
+//! - the actuator's CPU per simulated second in MAVLink mode against the plain plant backend,
+//!   and like for like: against the plant backend plus what the kernel charges for the same
+//!   loopback sends alone (the plant backend makes no system call per frame).
 
 use clap::Args;
 use rtflight_launcher::{FlyOptions, FlyReport, Simulator, fly};
@@ -91,12 +93,30 @@ impl Read for UdpRead {
     }
 }
 
+/// The actuator's core in the embedded default, and another one for the bench's readers: the
+/// actuator's frames wake a reader on another core, as the floor's sends do.
+const ACTUATOR_CORE: usize = 0;
+const READER_CORE: usize = 1;
+
+/// Pins the calling bench thread to `core` when the machine has it (quietly: a one-core
+/// machine measures both sides on its one core alike).
+fn pin_quietly(core: usize) {
+    if let Some(id) = core_affinity::get_core_ids()
+        .unwrap_or_default()
+        .into_iter()
+        .find(|c| c.id == core)
+    {
+        core_affinity::set_for_current(id);
+    }
+}
+
 /// Counts HIL_ACTUATOR_CONTROLS per wall second from `source` until stopped.
 fn count_frames(
     source: impl Read + Send + 'static,
     stop: Arc<AtomicBool>,
 ) -> std::thread::JoinHandle<Vec<u64>> {
     std::thread::spawn(move || {
+        pin_quietly(READER_CORE);
         let start = Instant::now();
         let mut per_second: Vec<u64> = Vec::new();
         let mut reader = rtflight_link::mavlink::MavlinkReader::new(source);
@@ -140,6 +160,65 @@ fn actuator_cpu(report: &FlyReport) -> f64 {
         .find(|p| p.role.name() == "actuator")
         .and_then(|p| p.exit)
         .map_or(f64::NAN, |e| e.cpu_time_s / report.summary.sim_time_s)
+}
+
+/// The kernel's part of the actuator's MAVLink CPU, measured apart: a thread on the actuator's
+/// core, paced at `rate_hz` (as the actuator is), sends one `frame`-byte datagram per period
+/// over loopback to a reader blocked on the readers' core (as the frame counter is), for
+/// `seconds`; the same paced loop without the send is subtracted. On loopback the sender's
+/// system call also delivers the datagram and wakes the reader (a cross-core wake-up), so
+/// this is what any user-space stack pays per frame here. Returns [ms of CPU per s].
+fn send_floor(rate_hz: u64, seconds: f64, frame: usize) -> Result<f64, String> {
+    std::thread::spawn(move || {
+        pin_quietly(ACTUATOR_CORE);
+        send_floor_here(rate_hz, seconds, frame)
+    })
+    .join()
+    .map_err(|_| "the send floor's thread panicked".to_owned())?
+}
+
+fn send_floor_here(rate_hz: u64, seconds: f64, frame: usize) -> Result<f64, String> {
+    use rtflight_runtime::clock::{monotonic_ns, sleep_until_ns, thread_cpu_time_ns};
+    let io = |e: std::io::Error| e.to_string();
+    let reader = std::net::UdpSocket::bind("127.0.0.1:0").map_err(io)?;
+    reader
+        .set_read_timeout(Some(Duration::from_millis(20)))
+        .map_err(io)?;
+    let to = reader.local_addr().map_err(io)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let stopper = stop.clone();
+    let drain = std::thread::spawn(move || {
+        pin_quietly(READER_CORE);
+        let mut buf = [0u8; 512];
+        while !stopper.load(Ordering::Acquire) {
+            let _ = reader.recv(&mut buf);
+        }
+    });
+    let sender = std::net::UdpSocket::bind("127.0.0.1:0").map_err(io)?;
+    sender.connect(to).map_err(io)?;
+    let payload = vec![0x5au8; frame];
+    let period = 1_000_000_000 / rate_hz.max(1);
+    // Rounds of a second each, the two loops taking turns, so both see the same machine.
+    let rounds = seconds.ceil().max(1.0) as u64;
+    let steps = rate_hz;
+    let paced = |send: bool| {
+        let (t0, cpu0) = (monotonic_ns(), thread_cpu_time_ns());
+        for k in 1..=steps {
+            sleep_until_ns(t0 + k * period);
+            if send {
+                let _ = sender.send(&payload);
+            }
+        }
+        thread_cpu_time_ns() - cpu0
+    };
+    let (mut idle, mut sending) = (0, 0);
+    for _ in 0..rounds {
+        idle += paced(false);
+        sending += paced(true);
+    }
+    stop.store(true, Ordering::Release);
+    let _ = drain.join();
+    Ok(sending.saturating_sub(idle) as f64 / 1e6 / rounds as f64)
 }
 
 fn command_to_wire(report: &FlyReport) -> serde_json::Value {
@@ -222,16 +301,23 @@ pub fn run(args: &BenchMavlinkArgs) -> Result<ExitCode, String> {
             us(b, "udp_over_plant_p50")
         );
         println!(
-            "  lockstep paper mission: iceoryx2 only {:.1}× real time, over the simulator protocol {:.1}× (ratio {:.2})",
+            "  lockstep paper mission (medians of 3 interleaved runs): iceoryx2 only {:.1}× real time, over the simulator protocol {:.1}× (ratio {:.2})",
             us(&v["lockstep"], "iceoryx2_rtf"),
             us(&v["lockstep"], "mavlink_rtf"),
             us(&v["lockstep"], "ratio")
         );
+        let cpu = &v["actuator_cpu"];
         println!(
             "  actuator CPU: {:.2} ms per simulated s with MAVLink outputs, {:.2} ms with the plant only (ratio {:.2})",
-            us(&v["actuator_cpu"], "mavlink_ms_per_s"),
-            us(&v["actuator_cpu"], "sim_ms_per_s"),
-            us(&v["actuator_cpu"], "ratio")
+            us(cpu, "mavlink_ms_per_s"),
+            us(cpu, "sim_ms_per_s"),
+            us(cpu, "ratio")
+        );
+        println!(
+            "  actuator CPU like for like: the loopback send alone costs {:.2} ms per s at the same rate; plant only + send {:.2} ms (ratio {:.2})",
+            us(cpu, "send_floor_ms_per_s"),
+            us(cpu, "sim_ms_per_s") + us(cpu, "send_floor_ms_per_s"),
+            us(cpu, "ratio_over_plant_and_send")
         );
     }
     Ok(ExitCode::SUCCESS)
@@ -419,9 +505,22 @@ fn measure(args: &BenchMavlinkArgs, dir: &Path) -> Result<serde_json::Value, Str
         }
         Ok(r.summary.sim_time_s / r.summary.wall_time_s)
     };
-    let iceoryx2_rtf = lockstep("lockice", Simulator::Plant)?;
-    let mavlink_rtf = lockstep("lockmav", Simulator::Mavlink)?;
+    // Three pairs, interleaved, and each side's median: a lockstep run lasts a few seconds,
+    // and on a shared machine one run's speed varies by a third.
+    let (mut ice, mut mav) = (Vec::new(), Vec::new());
+    for _ in 0..3 {
+        ice.push(lockstep("lockice", Simulator::Plant)?);
+        mav.push(lockstep("lockmav", Simulator::Mavlink)?);
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (iceoryx2_rtf, mavlink_rtf) = (median(&mut ice), median(&mut mav));
     let (cpu_mav, cpu_sim) = (actuator_cpu(&udp), actuator_cpu(&base));
+    // HIL_ACTUATOR_CONTROLS in MAVLink 2: 81 payload bytes, 10 of header, 2 of checksum.
+    let rate = udp_json["frames_per_s_max"].as_u64().unwrap_or(400);
+    let floor_ms = send_floor(rate, 5.0, 93)?;
     Ok(serde_json::json!({
         "duration_s": d,
         "udp": udp_json,
@@ -430,10 +529,13 @@ fn measure(args: &BenchMavlinkArgs, dir: &Path) -> Result<serde_json::Value, Str
         "lockstep": {
             "iceoryx2_rtf": iceoryx2_rtf, "mavlink_rtf": mavlink_rtf,
             "ratio": mavlink_rtf / iceoryx2_rtf,
+            "iceoryx2_runs": ice, "mavlink_runs": mav,
         },
         "actuator_cpu": {
             "mavlink_ms_per_s": cpu_mav * 1e3, "sim_ms_per_s": cpu_sim * 1e3,
             "ratio": cpu_mav / cpu_sim,
+            "send_floor_ms_per_s": floor_ms,
+            "ratio_over_plant_and_send": cpu_mav * 1e3 / (cpu_sim * 1e3 + floor_ms),
         },
     }))
 }

@@ -67,6 +67,12 @@ fn serve(args: &ServeArgs) -> Result<(), String> {
         rtflight_link::Endpoint::parse(&args.serve_mavlink)?
     };
     let lockstep = !args.stack.realtime;
+    // Lockstep: this world and the bridge in the plant's seat take turns, never run together,
+    // so they share the plant's core: a same-core wake-up costs a tenth of a cross-core one on
+    // a VM (default.toml), and a step has two of them (sensors out, controls back).
+    if lockstep && let Some(core) = config.placement(rtflight_laws::schedule::Role::Plant).core {
+        rtflight_runtime::realtime::pin("rtflight-plant", core);
+    }
     let schedule = params.schedule;
     let period_ns = schedule.step_period_ns();
     let home = hil::Home::new(
