@@ -15,7 +15,8 @@ use mavlink::dialects::common::{
     MavMissionResult, MavProtocolCapability, MavResult, MavSeverity, PROTOCOL_VERSION_DATA,
     STATUSTEXT_DATA,
 };
-use rtflight_laws::mission::mavlink_items::{RawItem, mission_from_raw};
+use rtflight_laws::mission::NONE_REACHED;
+use rtflight_laws::mission::mavlink_items::{RawItem, is_payload, mission_from_raw};
 use rtflight_laws::mission::{MAX_MISSION_ITEMS, Mission};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::{CommandResult, FlightMode, OperatorCommand, Tuning, VehicleStatus};
@@ -673,6 +674,7 @@ impl Core {
 
     fn finish_upload(&mut self, link: usize, upload: Upload, view: &VehicleView, fx: &mut Effects) {
         let mut refusal = None;
+        let mut notice = None;
         let flying_mission = view
             .status
             .is_some_and(|s| s.armed && s.mode == FlightMode::Mission);
@@ -716,6 +718,13 @@ impl Core {
                     .or_else(|| view.local.map(|l| l.ref_alt).filter(|a| a.is_finite()));
                 let result = match mission_from_raw(&items, home_alt) {
                     Ok(mission) => {
+                        let payload = items.iter().filter(|i| is_payload(i.command)).count();
+                        if payload > 0 {
+                            // As PX4 without a camera: said once, the items kept as uploaded.
+                            notice = Some(format!(
+                                "Mission: {payload} camera/gimbal item(s) stored but not acted on: this vehicle has no payload"
+                            ));
+                        }
                         let id = self.store.id + 1;
                         fx.mission = Some((id, mission, items.clone()));
                         self.store = Store {
@@ -752,6 +761,9 @@ impl Core {
                 To::Link(link),
                 (MavSeverity::MAV_SEVERITY_WARNING, &text),
             );
+        }
+        if let Some(text) = notice {
+            self.say(fx, To::Link(link), (MavSeverity::MAV_SEVERITY_INFO, &text));
         }
     }
 
@@ -880,8 +892,15 @@ impl Core {
     ) {
         if let Some(s) = view.status {
             if let Some(last) = self.last_status {
-                if s.mission.reached > last.mission.reached && s.mission_id == last.mission_id {
-                    for seq in last.mission.reached..s.mission.reached {
+                // The completions since the last status are the items up to the last one
+                // completed, in order (the navigator stops an update at a jump).
+                if s.mission.reached > last.mission.reached
+                    && s.mission_id == last.mission_id
+                    && s.mission.last_reached != NONE_REACHED
+                {
+                    let n = s.mission.reached - last.mission.reached;
+                    let first = s.mission.last_reached.saturating_sub(n - 1);
+                    for seq in first..=s.mission.last_reached {
                         fx.send.push((
                             To::All,
                             MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }),
@@ -1146,8 +1165,9 @@ mod tests {
             opaque_id: 0,
         });
         c.handle(0, 0, &header(245), &count, &view, &mut fx);
+        // DO_SET_SERVO: an output this vehicle does not have.
         let bad = RawItem {
-            command: 178,
+            command: 183,
             frame: 2,
             ..RawItem::default()
         };

@@ -4,7 +4,7 @@
 //! ```toml
 //! name = "survey"
 //! [[item]]
-//! type = "takeoff"          # takeoff | waypoint | loiter | land
+//! type = "takeoff"          # takeoff | waypoint | loiter | land | return, and below
 //! altitude = 10.0           # metres above home
 //! [[item]]
 //! type = "waypoint"
@@ -19,8 +19,24 @@
 //! type = "loiter"
 //! time = 5.0                # hold here (or at lat/lon/north/east) for 5 s
 //! [[item]]
+//! type = "speed"
+//! speed = 3.0               # the legs after it at 3 m/s (no speed: back to MPC_XY_CRUISE)
+//! [[item]]
+//! type = "jump"
+//! to = 2                    # back to item 2 ...
+//! repeat = 1                # ... once more (PX4's DO_JUMP: the section flies 1 + repeat times)
+//! [[item]]
+//! type = "yaw"
+//! yaw_deg = 90.0            # turn here to east (relative = true: by 90° clockwise)
+//! [[item]]
+//! type = "delay"
+//! time = 3.0                # hold here for 3 s (also: condition_delay)
+//! [[item]]
 //! type = "land"
 //! ```
+//! Also `loiter_unlimited` (hold at a position until the operator moves on), `loiter_turns`
+//! (`turns`, `radius`: held for the time the turns would take) and `set_home` (home to the
+//! item's position, or to the vehicle's without one).
 //! Every error names the item (1-based) and the field.
 
 use crate::error::ConfigError;
@@ -145,6 +161,23 @@ pub fn parse_mission(text: &str, file: &str) -> Result<MissionFile, ConfigError>
     })
 }
 
+/// The item types a mission file may name (payload items come from ground stations only).
+const TOML_KINDS: &[&str] = &[
+    "takeoff",
+    "waypoint",
+    "loiter",
+    "loiter_unlimited",
+    "loiter_turns",
+    "delay",
+    "condition_delay",
+    "yaw",
+    "speed",
+    "jump",
+    "set_home",
+    "land",
+    "return",
+];
+
 fn parse_item(t: &toml::Table, i: usize, file: &str) -> Result<MissionItem, ConfigError> {
     let at = |field: &str| format!("item {} field `{field}`", i + 1);
     let num = |field: &str| -> Result<Option<f64>, ConfigError> {
@@ -160,16 +193,21 @@ fn parse_item(t: &toml::Table, i: usize, file: &str) -> Result<MissionItem, Conf
         }
     };
     let kind = match t.get("type") {
-        Some(toml::Value::String(s)) => match s.as_str() {
-            "takeoff" => ItemKind::Takeoff,
-            "waypoint" => ItemKind::Waypoint,
-            "loiter" => ItemKind::Loiter,
-            "land" => ItemKind::Land,
-            other => {
+        Some(toml::Value::String(s)) => match ItemKind::from_name(s) {
+            // Payload items come from ground stations only: a hand-written mission has no
+            // camera to name.
+            Some(kind) if kind != ItemKind::Payload => kind,
+            _ => {
+                let closest = TOML_KINDS
+                    .iter()
+                    .map(|k| (crate::params::edit_distance(s, k), k))
+                    .min_by_key(|(d, _)| *d)
+                    .filter(|(d, _)| *d <= 3)
+                    .map_or(String::new(), |(_, k)| format!(" (did you mean {k}?)"));
                 return Err(ConfigError::new(
                     file,
                     at("type"),
-                    format!("= {other:?} is not one of takeoff, waypoint, loiter, land"),
+                    format!("= {s:?} is not one of {}{closest}", TOML_KINDS.join(", ")),
                 ));
             }
         },
@@ -182,7 +220,7 @@ fn parse_item(t: &toml::Table, i: usize, file: &str) -> Result<MissionItem, Conf
         }
         None => return Err(ConfigError::new(file, at("type"), "is missing")),
     };
-    const FIELDS: [&str; 11] = [
+    const FIELDS: [&str; 17] = [
         "type",
         "lat",
         "lon",
@@ -194,7 +232,24 @@ fn parse_item(t: &toml::Table, i: usize, file: &str) -> Result<MissionItem, Conf
         "time",
         "yaw_deg",
         "cruise_speed",
+        "relative",
+        "speed",
+        "to",
+        "repeat",
+        "turns",
+        "radius",
     ];
+    // The fields only some kinds take.
+    let only = |field: &str, kinds: &[ItemKind], what: &str| -> Result<(), ConfigError> {
+        if t.contains_key(field) && !kinds.contains(&kind) {
+            return Err(ConfigError::new(
+                file,
+                at(field),
+                format!("is only for {what} items"),
+            ));
+        }
+        Ok(())
+    };
     for key in t.keys() {
         if !FIELDS.contains(&key.as_str()) {
             return Err(ConfigError::new(
@@ -250,21 +305,44 @@ fn parse_item(t: &toml::Table, i: usize, file: &str) -> Result<MissionItem, Conf
             ));
         }
     };
+    only("relative", &[ItemKind::Yaw], "yaw")?;
+    only("speed", &[ItemKind::ChangeSpeed], "speed")?;
+    only("to", &[ItemKind::Jump], "jump")?;
+    only("repeat", &[ItemKind::Jump], "jump")?;
+    only("turns", &[ItemKind::LoiterTurns], "loiter_turns")?;
+    only("radius", &[ItemKind::LoiterTurns], "loiter_turns")?;
     let f32_or_nan = |v: Option<f64>| v.map_or(f32::NAN, |x| x as f32);
+    let timed = matches!(
+        kind,
+        ItemKind::Loiter | ItemKind::Delay | ItemKind::ConditionDelay
+    );
     let hold = match (kind, num("hold_time")?, num("time")?) {
-        (ItemKind::Loiter, None, Some(t)) | (ItemKind::Loiter, Some(t), None) => t,
-        (ItemKind::Loiter, None, None) => {
+        (_, None, Some(t)) | (_, Some(t), None) if timed => t,
+        (_, None, None) if timed => {
             return Err(ConfigError::new(
                 file,
                 at("time"),
-                "is missing (a loiter item needs a time)",
+                format!("is missing (a {} item needs a time)", kind.name()),
             ));
         }
-        (_, _, Some(_)) if kind != ItemKind::Loiter => {
+        (ItemKind::LoiterTurns, None, None) => {
+            let turns = num("turns")?.ok_or_else(|| {
+                ConfigError::new(
+                    file,
+                    at("turns"),
+                    "is missing (a loiter_turns item needs its turns)",
+                )
+            })?;
+            f64::from(rtflight_laws::mission::mavlink_items::loiter_turns_time(
+                turns as f32,
+                num("radius")?.unwrap_or(0.0) as f32,
+            ))
+        }
+        (_, _, Some(_)) if !timed => {
             return Err(ConfigError::new(
                 file,
                 at("time"),
-                "is only for loiter items (use hold_time on a waypoint)",
+                "is only for loiter, delay and condition_delay items (use hold_time on a waypoint)",
             ));
         }
         (_, Some(_), Some(_)) => {
@@ -281,5 +359,50 @@ fn parse_item(t: &toml::Table, i: usize, file: &str) -> Result<MissionItem, Conf
     item.hold_time = hold as f32;
     item.yaw = num("yaw_deg")?.map_or(f32::NAN, |d| (d as f32).to_radians());
     item.cruise_speed = f32_or_nan(num("cruise_speed")?);
+    match kind {
+        // No speed: back to MPC_XY_CRUISE.
+        ItemKind::ChangeSpeed => item.cruise_speed = f32_or_nan(num("speed")?),
+        ItemKind::Yaw => {
+            if item.yaw.is_nan() {
+                return Err(ConfigError::new(
+                    file,
+                    at("yaw_deg"),
+                    "is missing (a yaw item needs the heading, or the turn with relative = true)",
+                ));
+            }
+            item.relative_yaw = match t.get("relative") {
+                None => false,
+                Some(toml::Value::Boolean(b)) => *b,
+                Some(other) => {
+                    return Err(ConfigError::new(
+                        file,
+                        at("relative"),
+                        format!("must be true or false, not {}", other.type_str()),
+                    ));
+                }
+            };
+        }
+        ItemKind::Jump => {
+            let whole = |field: &str, min: f64| -> Result<u16, ConfigError> {
+                match num(field)? {
+                    Some(v) if v.fract() == 0.0 && (min..=65_535.0).contains(&v) => Ok(v as u16),
+                    Some(v) => Err(ConfigError::new(
+                        file,
+                        at(field),
+                        format!("= {v} must be a whole number from {min}"),
+                    )),
+                    None => Err(ConfigError::new(
+                        file,
+                        at(field),
+                        "is missing (a jump item needs `to`, the item number, and `repeat`)",
+                    )),
+                }
+            };
+            // `to` counts items from 1, as the errors do.
+            item.jump_target = whole("to", 1.0)? - 1;
+            item.repeat = whole("repeat", 0.0)?;
+        }
+        _ => {}
+    }
     Ok(item)
 }

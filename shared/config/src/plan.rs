@@ -544,17 +544,25 @@ mod tests {
     }
 
     #[test]
-    fn an_unsupported_command_is_refused_by_the_mission_with_its_item_number() {
-        // A survey with camera triggering (DO_SET_CAM_TRIGG_DIST, 206) between its waypoints.
-        let survey = json!({
-            "TransectStyleComplexItem": { "Items": [
-                waypoint(47.3978),
-                simple(206, 2, json!([25, 0, 1, 0, 0, 0, 0])),
-                waypoint(47.3979),
-            ], "version": 1 },
-            "complexItemType": "survey", "type": "ComplexItem", "version": 5
-        });
-        let text = plan(json!([takeoff(), survey, rtl()]));
+    fn camera_items_are_kept_and_an_unsupported_command_is_refused_with_its_item_number() {
+        // A survey with camera triggering (DO_SET_CAM_TRIGG_DIST, 206) between its waypoints:
+        // kept as a payload item, not acted on.
+        let survey = |command: u16| {
+            json!({
+                "TransectStyleComplexItem": { "Items": [
+                    waypoint(47.3978),
+                    simple(command, 2, json!([25, 0, 1, 0, 0, 0, 0])),
+                    waypoint(47.3979),
+                ], "version": 1 },
+                "complexItemType": "survey", "type": "ComplexItem", "version": 5
+            })
+        };
+        let text = plan(json!([takeoff(), survey(206), rtl()]));
+        let m = mission(&text).unwrap();
+        assert_eq!(m.mission.items()[2].kind, ItemKind::Payload);
+        assert_eq!(m.mission.items()[2].command, 206);
+        // DO_SET_SERVO (183) drives an output this stack does not have: refused.
+        let text = plan(json!([takeoff(), survey(183), rtl()]));
         assert_eq!(
             parse_plan(&text, "t.plan").unwrap().items.len(),
             5,
@@ -564,19 +572,18 @@ mod tests {
         assert_eq!(e.location, "mission item 3 (plan item 2, survey item 2)");
         assert!(
             e.reason
-                .starts_with("unsupported command 206 (DO_SET_CAM_TRIGG_DIST)"),
+                .starts_with("unsupported command 183 (DO_SET_SERVO)"),
             "{e}"
         );
+        // A plan's speed change is a speed item.
         let text = plan(json!([
             takeoff(),
             simple(178, 2, json!([1, 5, -1, 0, 0, 0, 0])),
             rtl()
         ]));
-        let e = mission(&text).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "t.plan: mission item 2 unsupported command 178 (DO_CHANGE_SPEED): only NAV_TAKEOFF (22), NAV_WAYPOINT (16), NAV_LOITER_TIME (19), NAV_LAND (21) and NAV_RETURN_TO_LAUNCH (20) are supported"
-        );
+        let m = mission(&text).unwrap();
+        assert_eq!(m.mission.items()[1].kind, ItemKind::ChangeSpeed);
+        assert_eq!(m.mission.items()[1].cruise_speed, 5.0);
         // After a survey, plan and mission numbers differ.
         let survey = json!({ "TransectStyleComplexItem": { "Items": [waypoint(47.3978), waypoint(47.3979)] },
                              "complexItemType": "CorridorScan", "type": "ComplexItem" });

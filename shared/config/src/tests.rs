@@ -279,7 +279,7 @@ mod missions {
 
     #[test]
     fn the_shipped_missions_parse() {
-        for file in ["paper.toml", "survey.toml"] {
+        for file in ["paper.toml", "survey.toml", "patrol.toml"] {
             let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
                 .join("../../config/missions")
                 .join(file);
@@ -287,6 +287,37 @@ mod missions {
             assert!(m.mission.len() >= 4, "{file}");
         }
         assert_eq!(default_mission().unwrap().name, "survey");
+    }
+
+    #[test]
+    fn the_patrol_parses_into_its_vocabulary() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../config/missions/patrol.toml");
+        let m = load_mission(&path).unwrap();
+        let kinds: Vec<ItemKind> = m.mission.items().iter().map(|i| i.kind).collect();
+        use ItemKind::*;
+        assert_eq!(
+            kinds,
+            [
+                Takeoff,
+                ChangeSpeed,
+                Waypoint,
+                Waypoint,
+                Jump,
+                Yaw,
+                Delay,
+                ChangeSpeed,
+                Waypoint,
+                Land
+            ]
+        );
+        let items = m.mission.items();
+        assert_eq!(items[1].cruise_speed, 3.0);
+        assert_eq!((items[4].jump_target, items[4].repeat), (2, 1));
+        assert_eq!(items[5].yaw, 90f32.to_radians());
+        assert!(!items[5].relative_yaw);
+        assert_eq!(items[6].hold_time, 2.0);
+        assert!(items[7].cruise_speed.is_nan());
     }
 
     #[test]
@@ -327,7 +358,7 @@ mod missions {
                 .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "m.toml: item 2 field `type` = \"waypont\" is not one of takeoff, waypoint, loiter, land"
+            "m.toml: item 2 field `type` = \"waypont\" is not one of takeoff, waypoint, loiter, loiter_unlimited, loiter_turns, delay, condition_delay, yaw, speed, jump, set_home, land, return (did you mean waypoint?)"
         );
         let e = mission("[[item]]\ntype = \"waypoint\"\nlat = 47.0\naltitude = 5\n").unwrap_err();
         assert_eq!(
@@ -352,8 +383,35 @@ mod missions {
         .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "m.toml: item 1 field `type`: a land or return item must be the last item"
+            "m.toml: item 1 field `type`: a land or return item must be the last navigation item (only speed, jump, home and payload items may follow it)"
         );
+        // The new kinds' own fields, and what they need.
+        let e = mission("[[item]]\ntype = \"jump\"\nto = 1\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 1 field `repeat` is missing (a jump item needs `to`, the item number, and `repeat`)"
+        );
+        let e = mission("[[item]]\ntype = \"takeoff\"\naltitude = 5\n[[item]]\ntype = \"jump\"\nto = 2\nrepeat = 1\n")
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 2 field `jump_target`: jumps to item 2 (0-based 1), which is itself or not in the mission"
+        );
+        let e =
+            mission("[[item]]\ntype = \"waypoint\"\nnorth = 1\neast = 1\nspeed = 3\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 1 field `speed` is only for speed items"
+        );
+        let e = mission("[[item]]\ntype = \"delay\"\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "m.toml: item 1 field `time` is missing (a delay item needs a time)"
+        );
+        let e = mission("[[item]]\ntype = \"yaw\"\n").unwrap_err();
+        assert!(e.to_string().contains("field `yaw_deg` is missing"), "{e}");
+        let e = mission("[[item]]\ntype = \"payload\"\n").unwrap_err();
+        assert!(e.to_string().contains("is not one of"), "{e}");
         let e = mission("name = \"x\"\n").unwrap_err();
         assert_eq!(e.to_string(), "m.toml: has no [[item]] entries");
         let e = mission("[[item]]\ntype = \"waypoint\"\nnorth = \"one\"\neast = 1\n").unwrap_err();

@@ -277,13 +277,15 @@ wire! {
 
 wire! {
     /// Arming, mode, land detection, mission progress.
-    VehicleStatus("rtflight.v1.VehicleStatus", Some(Topic::VehicleStatus), "vehicle_status") carries LawVehicleStatus {
+    VehicleStatus("rtflight.v2.VehicleStatus", Some(Topic::VehicleStatus), "vehicle_status") carries LawVehicleStatus {
         /// Mission item being flown.
         mission_current: u16,
         /// Mission items.
         mission_count: u16,
-        /// Mission items reached.
+        /// Mission item completions (a jump's loop counts its items again).
         mission_reached: u16,
+        /// Index of the item completed last (`u16::MAX`: none yet).
+        mission_last_reached: u16,
         /// `FlightMode as u8`.
         mode: u8,
         /// Armed. SAFETY-CRITICAL.
@@ -319,6 +321,7 @@ wire! {
         mission_current: v.mission.current,
         mission_count: v.mission.count,
         mission_reached: v.mission.reached,
+        mission_last_reached: v.mission.last_reached,
         mode: v.mode as u8,
         armed: v.armed,
         failsafe: v.failsafe,
@@ -345,6 +348,7 @@ wire! {
                 current: s.mission_current,
                 count: s.mission_count,
                 reached: s.mission_reached,
+                last_reached: s.mission_last_reached,
                 finished: s.mission_finished,
             },
             mission_completed: s.mission_completed,

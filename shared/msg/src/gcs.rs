@@ -42,14 +42,24 @@ pub struct WireMissionItem {
     pub hold_time: f32,
     /// Heading [rad]; NaN = face the waypoint.
     pub yaw: f32,
-    /// Cruise speed [m/s]; NaN = MPC_XY_CRUISE.
+    /// Cruise speed [m/s]; NaN = the mission's (a speed change: the new speed, NaN default).
     pub cruise_speed: f32,
-    /// `ItemKind`: 0 takeoff, 1 waypoint, 2 loiter, 3 land, 4 return.
+    /// A jump's target item (0-based).
+    pub jump_target: u16,
+    /// A jump's repeat count.
+    pub repeat: u16,
+    /// A payload item's MAV_CMD.
+    pub command: u16,
+    /// `ItemKind` (its wire byte: 0 takeoff, 1 waypoint, 2 loiter, 3 land, 4 return, 5
+    /// loiter-unlimited, 6 loiter-turns, 7 delay, 8 condition-delay, 9 yaw, 10 speed, 11
+    /// jump, 12 set-home, 13 payload).
     pub kind: u8,
     /// 0 here, 1 global, 2 local.
     pub horizontal: u8,
+    /// 1: a yaw item's heading is relative.
+    pub relative_yaw: u8,
     /// Reserved, zero.
-    pub reserved: [u8; 2],
+    pub reserved: [u8; 3],
 }
 
 /// One item as the operator uploaded it (MISSION_ITEM_INT's fields), echoed on download.
@@ -107,7 +117,7 @@ impl From<&WireRawItem> for RawItem {
 /// items exactly as uploaded (what a download returns).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rtflight.v1.MissionPlan")]
+#[type_name("rtflight.v2.MissionPlan")]
 pub struct MissionPlan {
     /// Header.
     pub header: Header,
@@ -209,9 +219,13 @@ fn wire_item(item: &MissionItem) -> WireMissionItem {
         hold_time: item.hold_time,
         yaw: item.yaw,
         cruise_speed: item.cruise_speed,
+        jump_target: item.jump_target,
+        repeat: item.repeat,
+        command: item.command,
         kind: item.kind as u8,
         horizontal,
-        reserved: [0; 2],
+        relative_yaw: u8::from(item.relative_yaw),
+        reserved: [0; 3],
     }
 }
 
@@ -246,6 +260,22 @@ fn law_item(w: &WireMissionItem) -> Result<MissionItem, (&'static str, UnknownBy
         hold_time: w.hold_time,
         yaw: w.yaw,
         cruise_speed: w.cruise_speed,
+        relative_yaw: match w.relative_yaw {
+            0 => false,
+            1 => true,
+            byte => {
+                return Err((
+                    "relative_yaw",
+                    UnknownByte {
+                        what: "relative yaw flag",
+                        byte,
+                    },
+                ));
+            }
+        },
+        jump_target: w.jump_target,
+        repeat: w.repeat,
+        command: w.command,
     })
 }
 

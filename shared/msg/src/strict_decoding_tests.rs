@@ -156,13 +156,16 @@ fn a_mission_plan_with_an_unknown_item_kind_is_refused_not_flown_as_a_waypoint()
     let good = MissionPlan::new(1, &mission, &[]);
     assert!(good.decode().is_ok());
     let mut bad = good;
-    bad.items[1].kind = 9;
-    assert_eq!(bad.decode().unwrap_err(), unknown("mission item kind", 9));
+    bad.items[1].kind = 14;
+    assert_eq!(bad.decode().unwrap_err(), unknown("mission item kind", 14));
     let e = bad.mission().unwrap_err();
     assert_eq!(
         e.to_string(),
-        "item 2 field `kind`: 9 is not a mission item kind on the wire"
+        "item 2 field `kind`: 14 is not a mission item kind on the wire"
     );
+    let mut bad = good;
+    bad.items[1].relative_yaw = 2;
+    assert!(bad.decode().is_err());
     let mut bad = good;
     bad.items[0].horizontal = 3;
     assert!(bad.decode().is_err());

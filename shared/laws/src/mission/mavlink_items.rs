@@ -2,8 +2,10 @@
 //! [`Mission`]: what a ground station uploads becomes a validated mission, and a mission that
 //! came from a TOML file becomes the items a ground station downloads.
 //!
-//! Supported commands: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND and
-//! NAV_RETURN_TO_LAUNCH. Supported frames: GLOBAL_INT / GLOBAL (altitude above mean sea level,
+//! Supported commands: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS,
+//! NAV_LOITER_TIME, NAV_LAND, NAV_RETURN_TO_LAUNCH, NAV_DELAY, CONDITION_DELAY,
+//! CONDITION_YAW, DO_CHANGE_SPEED, DO_JUMP, DO_SET_HOME, and the payload commands
+//! ([`PAYLOAD_COMMANDS`]: stored, not acted on). Supported frames: GLOBAL_INT / GLOBAL (altitude above mean sea level,
 //! converted with the home altitude), GLOBAL_RELATIVE_ALT_INT / GLOBAL_RELATIVE_ALT (altitude
 //! above home, taken as is) and MISSION for items without a position. The non-INT frames
 //! carry degE7 in `x`/`y` as well (MAVSDK uploads frame 3 with degE7, reference §4.5).
@@ -29,6 +31,22 @@ pub const MAV_CMD_NAV_RETURN_TO_LAUNCH: u16 = 20;
 pub const MAV_CMD_NAV_LAND: u16 = 21;
 /// MAV_CMD_NAV_TAKEOFF: param4 yaw [deg], z altitude.
 pub const MAV_CMD_NAV_TAKEOFF: u16 = 22;
+/// MAV_CMD_NAV_LOITER_UNLIM: param4 yaw [deg], position optional.
+pub const MAV_CMD_NAV_LOITER_UNLIM: u16 = 17;
+/// MAV_CMD_NAV_LOITER_TURNS: param1 turns, param3 radius [m].
+pub const MAV_CMD_NAV_LOITER_TURNS: u16 = 18;
+/// MAV_CMD_NAV_DELAY: param1 delay [s] (negative: none).
+pub const MAV_CMD_NAV_DELAY: u16 = 93;
+/// MAV_CMD_CONDITION_DELAY: param1 delay [s].
+pub const MAV_CMD_CONDITION_DELAY: u16 = 112;
+/// MAV_CMD_CONDITION_YAW: param1 angle [deg], param3 direction, param4 relative.
+pub const MAV_CMD_CONDITION_YAW: u16 = 115;
+/// MAV_CMD_DO_JUMP: param1 target sequence number, param2 repeat count.
+pub const MAV_CMD_DO_JUMP: u16 = 177;
+/// MAV_CMD_DO_CHANGE_SPEED: param1 speed type, param2 speed [m/s] (≤ 0: the default).
+pub const MAV_CMD_DO_CHANGE_SPEED: u16 = 178;
+/// MAV_CMD_DO_SET_HOME: param1 1 = the vehicle's position, 0 = the item's.
+pub const MAV_CMD_DO_SET_HOME: u16 = 179;
 
 /// MAV_FRAME_GLOBAL: altitude above mean sea level (x/y accepted as degE7).
 pub const MAV_FRAME_GLOBAL: u8 = 0;
@@ -137,7 +155,7 @@ impl fmt::Display for RawItemProblem {
                 }
                 write!(
                     f,
-                    ": only NAV_TAKEOFF (22), NAV_WAYPOINT (16), NAV_LOITER_TIME (19), NAV_LAND (21) and NAV_RETURN_TO_LAUNCH (20) are supported"
+                    ": supported are NAV_WAYPOINT (16), NAV_LOITER_UNLIM (17), NAV_LOITER_TURNS (18), NAV_LOITER_TIME (19), NAV_RETURN_TO_LAUNCH (20), NAV_LAND (21), NAV_TAKEOFF (22), NAV_DELAY (93), CONDITION_DELAY (112), CONDITION_YAW (115), DO_JUMP (177), DO_CHANGE_SPEED (178), DO_SET_HOME (179) and the camera and gimbal commands"
                 )
             }
             RawItemProblem::UnsupportedFrame(frame) => {
@@ -349,23 +367,100 @@ pub fn mission_from_raw(
 fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, RawItemProblem> {
     let kind = match raw.command {
         MAV_CMD_NAV_WAYPOINT => ItemKind::Waypoint,
+        MAV_CMD_NAV_LOITER_UNLIM => ItemKind::LoiterUnlimited,
+        MAV_CMD_NAV_LOITER_TURNS => ItemKind::LoiterTurns,
         MAV_CMD_NAV_LOITER_TIME => ItemKind::Loiter,
         MAV_CMD_NAV_RETURN_TO_LAUNCH => ItemKind::ReturnToLaunch,
         MAV_CMD_NAV_LAND => ItemKind::Land,
         MAV_CMD_NAV_TAKEOFF => ItemKind::Takeoff,
+        MAV_CMD_NAV_DELAY => ItemKind::Delay,
+        MAV_CMD_CONDITION_DELAY => ItemKind::ConditionDelay,
+        MAV_CMD_CONDITION_YAW => ItemKind::Yaw,
+        MAV_CMD_DO_CHANGE_SPEED => ItemKind::ChangeSpeed,
+        MAV_CMD_DO_JUMP => ItemKind::Jump,
+        MAV_CMD_DO_SET_HOME => ItemKind::SetHome,
+        payload if is_payload(payload) => ItemKind::Payload,
         other => return Err(RawItemProblem::UnsupportedCommand(other)),
     };
+    let invalid = |param: u8, value: f32| RawItemProblem::InvalidParam {
+        param,
+        value: f64::from(value),
+    };
+    // Items without a position: their x/y/z carry nothing (or, on payload items, fields of
+    // their own, such as a gimbal's flags), and any frame is taken.
+    let here = |kind| MissionItem::new(kind, Horizontal::Here, f32::NAN);
+    match kind {
+        ItemKind::ReturnToLaunch => return Ok(here(kind)),
+        ItemKind::Payload => {
+            let mut item = here(kind);
+            item.command = raw.command;
+            return Ok(item);
+        }
+        ItemKind::Delay | ItemKind::ConditionDelay => {
+            // param1 the delay [s]; PX4 takes a negative one as none.
+            if !raw.param1.is_finite() {
+                return Err(invalid(1, raw.param1));
+            }
+            let mut item = here(kind);
+            item.hold_time = raw.param1.max(0.0);
+            return Ok(item);
+        }
+        ItemKind::Yaw => {
+            // param1 angle [deg], param2 rate (the yaw rate limit applies), param3 direction
+            // (-1 counter-clockwise, 1 clockwise; relative only), param4 1 = relative.
+            if !(raw.param1.is_finite() && (0.0..=360.0).contains(&raw.param1)) {
+                return Err(invalid(1, raw.param1));
+            }
+            let Some(relative) = flag(raw.param4) else {
+                return Err(invalid(4, raw.param4));
+            };
+            let mut item = here(kind);
+            item.relative_yaw = relative;
+            item.yaw = if relative && raw.param3 < 0.0 {
+                -raw.param1.to_radians()
+            } else {
+                raw.param1.to_radians()
+            };
+            return Ok(item);
+        }
+        ItemKind::ChangeSpeed => {
+            // PX4's navigator: param2 > 0 is the new cruise speed whatever the speed type in
+            // param1 (a multicopter has one horizontal speed); -1, -2 and 0 go back to
+            // MPC_XY_CRUISE. param3 (throttle) is for fixed wings.
+            let mut item = here(kind);
+            item.cruise_speed = match raw.param2 {
+                v if v.is_finite() && v > 0.0 => v,
+                v if v.is_finite() && v >= -2.0 => f32::NAN,
+                v => return Err(invalid(2, v)),
+            };
+            return Ok(item);
+        }
+        ItemKind::Jump => {
+            // param1 the target's sequence number, param2 the repeat count (whole numbers).
+            let whole = |v: f32| v.is_finite() && v >= 0.0 && v.fract() == 0.0 && v <= 65_535.0;
+            if !whole(raw.param1) {
+                return Err(invalid(1, raw.param1));
+            }
+            if !whole(raw.param2) {
+                return Err(invalid(2, raw.param2));
+            }
+            let mut item = here(kind);
+            item.jump_target = raw.param1 as u16;
+            item.repeat = raw.param2 as u16;
+            return Ok(item);
+        }
+        ItemKind::SetHome if flag(raw.param1) == Some(true) => return Ok(here(kind)),
+        _ => {}
+    }
     let reference = match raw.frame {
         MAV_FRAME_GLOBAL | MAV_FRAME_GLOBAL_INT => Reference::Amsl,
         MAV_FRAME_GLOBAL_RELATIVE_ALT | MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => Reference::Home,
         MAV_FRAME_MISSION => Reference::NoPosition,
         other => return Err(RawItemProblem::UnsupportedFrame(other)),
     };
-    if kind == ItemKind::ReturnToLaunch {
-        return Ok(MissionItem::new(kind, Horizontal::Here, f32::NAN));
-    }
     let no_position = raw.x == 0 && raw.y == 0;
-    let horizontal = if no_position && kind != ItemKind::Waypoint {
+    let needs_position = matches!(kind, ItemKind::Waypoint | ItemKind::SetHome);
+    let horizontal = if no_position && !needs_position {
         Horizontal::Here
     } else if reference == Reference::NoPosition {
         return Err(RawItemProblem::UnsupportedFrame(raw.frame));
@@ -417,17 +512,84 @@ fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, R
         }
         ItemKind::Loiter => {
             if raw.param1.is_nan() {
-                return Err(RawItemProblem::InvalidParam {
-                    param: 1,
-                    value: f64::NAN,
-                });
+                return Err(invalid(1, f32::NAN));
             }
             item.hold_time = raw.param1;
         }
-        ItemKind::Takeoff | ItemKind::Land => item.yaw = yaw,
-        ItemKind::ReturnToLaunch => {}
+        ItemKind::LoiterTurns => {
+            // param1 turns, param3 radius [m] (its sign the direction): a multicopter holds
+            // at the centre for as long as flying the turns at the cruise speed would take.
+            if !(raw.param1.is_finite() && raw.param1 >= 0.0) {
+                return Err(invalid(1, raw.param1));
+            }
+            if !raw.param3.is_finite() {
+                return Err(invalid(3, raw.param3));
+            }
+            item.hold_time = loiter_turns_time(raw.param1, raw.param3.abs());
+        }
+        ItemKind::Takeoff | ItemKind::Land | ItemKind::LoiterUnlimited => item.yaw = yaw,
+        // Done above: items without a position, and set-home at the vehicle.
+        _ => {}
     }
     Ok(item)
+}
+
+/// A 0/1 flag carried in a float parameter: exactly 0 or 1, else `None`.
+#[allow(
+    clippy::float_cmp,
+    reason = "MAVLink carries integer flags in float parameters: only the exact values are flags"
+)]
+fn flag(v: f32) -> Option<bool> {
+    if v == 0.0 {
+        Some(false)
+    } else if v == 1.0 {
+        Some(true)
+    } else {
+        None
+    }
+}
+
+/// The speed a loiter-turns item's time is computed at [m/s] (MPC_XY_CRUISE's default).
+const LOITER_TURNS_SPEED: f32 = 5.0;
+/// The radius taken when a loiter-turns item names none [m] (NAV_LOITER_RAD's default).
+const LOITER_TURNS_DEFAULT_RADIUS: f32 = 80.0;
+
+/// The hold time of `turns` circles of `radius` [m] (0: the default radius) at
+/// [`LOITER_TURNS_SPEED`] [s].
+pub fn loiter_turns_time(turns: f32, radius: f32) -> f32 {
+    let radius = if radius > 0.0 {
+        radius
+    } else {
+        LOITER_TURNS_DEFAULT_RADIUS
+    };
+    turns * core::f32::consts::TAU * radius / LOITER_TURNS_SPEED
+}
+
+/// The camera, gimbal and other payload commands a mission may carry: stored and downloaded
+/// as uploaded, not acted on (there is no payload).
+pub const PAYLOAD_COMMANDS: &[u16] = &[
+    202,  // DO_DIGICAM_CONFIGURE
+    203,  // DO_DIGICAM_CONTROL
+    204,  // DO_MOUNT_CONFIGURE
+    205,  // DO_MOUNT_CONTROL
+    206,  // DO_SET_CAM_TRIGG_DIST
+    214,  // DO_SET_CAM_TRIGG_INTERVAL
+    220,  // DO_MOUNT_CONTROL_QUAT
+    530,  // SET_CAMERA_MODE
+    531,  // SET_CAMERA_ZOOM
+    532,  // SET_CAMERA_FOCUS
+    1000, // DO_GIMBAL_MANAGER_PITCHYAW
+    1001, // DO_GIMBAL_MANAGER_CONFIGURE
+    2000, // IMAGE_START_CAPTURE
+    2001, // IMAGE_STOP_CAPTURE
+    2003, // DO_TRIGGER_CONTROL
+    2500, // VIDEO_START_CAPTURE
+    2501, // VIDEO_STOP_CAPTURE
+];
+
+/// `true` for a payload command ([`PAYLOAD_COMMANDS`]).
+pub fn is_payload(command: u16) -> bool {
+    PAYLOAD_COMMANDS.contains(&command)
 }
 
 /// [`Mission::new`]'s verdict as the item's error: a field's value problem becomes the
@@ -441,11 +603,15 @@ fn mission_error(e: &MissionError, items: &[RawItem]) -> RawItemError {
         "lat" => Some(5),
         "lon" => Some(6),
         "altitude" => Some(7),
+        "jump_target" => Some(1),
+        "cruise_speed" => Some(2),
         _ => None,
     };
     let value_problem = matches!(
         e.problem,
-        MissionProblem::NotFinite | MissionProblem::OutOfRange { .. }
+        MissionProblem::NotFinite
+            | MissionProblem::OutOfRange { .. }
+            | MissionProblem::BadJumpTarget { .. }
     );
     let problem = match (param, e.item.and_then(|i| items.get(i))) {
         (Some(param), Some(raw)) if value_problem => RawItemProblem::InvalidParam {
@@ -489,19 +655,71 @@ pub fn raw_from_mission(
 }
 
 fn raw_from_item(item: &MissionItem, projection: &MapProjection) -> RawItem {
+    // Items without a position: MISSION frame, lat = lon = 0.
+    let bare = |command: u16, param1: f32, param2: f32, param3: f32, param4: f32| RawItem {
+        command,
+        frame: MAV_FRAME_MISSION,
+        autocontinue: 1,
+        param1,
+        param2,
+        param3,
+        param4,
+        x: 0,
+        y: 0,
+        z: f32::NAN,
+    };
     let command = match item.kind {
         ItemKind::Takeoff => MAV_CMD_NAV_TAKEOFF,
         ItemKind::Waypoint => MAV_CMD_NAV_WAYPOINT,
         ItemKind::Loiter => MAV_CMD_NAV_LOITER_TIME,
+        ItemKind::LoiterUnlimited => MAV_CMD_NAV_LOITER_UNLIM,
+        // A turn count the hold time stands for, at the default radius.
+        ItemKind::LoiterTurns => MAV_CMD_NAV_LOITER_TURNS,
         ItemKind::Land => MAV_CMD_NAV_LAND,
+        ItemKind::SetHome => MAV_CMD_DO_SET_HOME,
         ItemKind::ReturnToLaunch => {
             return RawItem {
-                command: MAV_CMD_NAV_RETURN_TO_LAUNCH,
-                frame: MAV_FRAME_MISSION,
-                autocontinue: 1,
-                ..RawItem::default()
+                z: 0.0,
+                ..bare(MAV_CMD_NAV_RETURN_TO_LAUNCH, 0.0, 0.0, 0.0, 0.0)
             };
         }
+        ItemKind::Delay => return bare(MAV_CMD_NAV_DELAY, item.hold_time, -1.0, -1.0, -1.0),
+        ItemKind::ConditionDelay => {
+            return bare(MAV_CMD_CONDITION_DELAY, item.hold_time, 0.0, 0.0, 0.0);
+        }
+        ItemKind::Yaw => {
+            let degrees = yaw_degrees(item.yaw);
+            let (angle, direction) = if item.relative_yaw && degrees < 0.0 {
+                (-degrees, -1.0)
+            } else {
+                (degrees, 1.0)
+            };
+            return bare(
+                MAV_CMD_CONDITION_YAW,
+                angle,
+                0.0,
+                direction,
+                f32::from(u8::from(item.relative_yaw)),
+            );
+        }
+        ItemKind::ChangeSpeed => {
+            let speed = if item.cruise_speed.is_nan() {
+                -2.0
+            } else {
+                item.cruise_speed
+            };
+            return bare(MAV_CMD_DO_CHANGE_SPEED, 1.0, speed, -1.0, 0.0);
+        }
+        ItemKind::Jump => {
+            return bare(
+                MAV_CMD_DO_JUMP,
+                f32::from(item.jump_target),
+                f32::from(item.repeat),
+                0.0,
+                0.0,
+            );
+        }
+        ItemKind::Payload => return bare(item.command, 0.0, 0.0, 0.0, 0.0),
     };
     let (x, y) = match item.horizontal {
         Horizontal::Global { lat, lon } => (deg_e7(lat), deg_e7(lon)),
@@ -511,8 +729,11 @@ fn raw_from_item(item: &MissionItem, projection: &MapProjection) -> RawItem {
         }
         Horizontal::Here => (0, 0),
     };
+    if item.kind == ItemKind::SetHome && !item.has_position() {
+        return bare(MAV_CMD_DO_SET_HOME, 1.0, 0.0, 0.0, 0.0);
+    }
     let yaw = yaw_degrees(item.yaw);
-    let (param1, param2, param4) = match item.kind {
+    let (param1, param2, param3, param4) = match item.kind {
         ItemKind::Waypoint => (
             item.hold_time,
             if item.acceptance_radius.is_nan() {
@@ -520,12 +741,20 @@ fn raw_from_item(item: &MissionItem, projection: &MapProjection) -> RawItem {
             } else {
                 item.acceptance_radius
             },
+            0.0,
             yaw,
         ),
         // LOITER_TIME: param2 heading required (0: no), param4 xtrack (0: centre).
-        ItemKind::Loiter => (item.hold_time, 0.0, 0.0),
+        ItemKind::Loiter => (item.hold_time, 0.0, 0.0, 0.0),
+        ItemKind::LoiterTurns => (
+            item.hold_time / loiter_turns_time(1.0, 0.0),
+            0.0,
+            LOITER_TURNS_DEFAULT_RADIUS,
+            0.0,
+        ),
+        ItemKind::SetHome => (0.0, 0.0, 0.0, 0.0),
         // TAKEOFF param1 pitch, LAND param1 abort altitude and param2 precision mode: 0.
-        _ => (0.0, 0.0, yaw),
+        _ => (0.0, 0.0, 0.0, yaw),
     };
     RawItem {
         command,
@@ -533,7 +762,7 @@ fn raw_from_item(item: &MissionItem, projection: &MapProjection) -> RawItem {
         autocontinue: 1,
         param1,
         param2,
-        param3: 0.0,
+        param3,
         param4,
         x,
         y,
@@ -625,6 +854,10 @@ mod tests {
             && f(a.hold_time, b.hold_time)
             && f(a.yaw, b.yaw)
             && f(a.cruise_speed, b.cruise_speed)
+            && a.relative_yaw == b.relative_yaw
+            && a.jump_target == b.jump_target
+            && a.repeat == b.repeat
+            && a.command == b.command
     }
 
     fn same(a: &Mission, b: &Mission) -> bool {
@@ -767,22 +1000,22 @@ mod tests {
     }
 
     #[test]
-    fn do_change_speed_is_unsupported_with_its_index() {
-        let mut speed = rtl();
-        speed.command = 178;
+    fn an_unsupported_command_is_refused_with_its_index() {
+        let mut servo = rtl();
+        servo.command = 183;
         let e = err(&[
             takeoff(),
             waypoint(6, 10.0),
             waypoint(6, 10.0),
-            speed,
+            servo,
             rtl(),
         ]);
         assert_eq!(e.index, 3);
-        assert_eq!(e.problem, RawItemProblem::UnsupportedCommand(178));
+        assert_eq!(e.problem, RawItemProblem::UnsupportedCommand(183));
         assert_eq!(e.mav_mission_result(), 3);
         assert!(
             e.to_string()
-                .starts_with("item 3: unsupported command 178 (DO_CHANGE_SPEED)"),
+                .starts_with("item 3: unsupported command 183 (DO_SET_SERVO)"),
             "{e}"
         );
         let mut unknown = rtl();
@@ -792,6 +1025,136 @@ mod tests {
                 .to_string()
                 .starts_with("item 0: unsupported command 31000:")
         );
+    }
+
+    fn bare(command: u16, params: [f32; 4]) -> RawItem {
+        RawItem {
+            command,
+            frame: MAV_FRAME_MISSION,
+            autocontinue: 1,
+            param1: params[0],
+            param2: params[1],
+            param3: params[2],
+            param4: params[3],
+            x: 0,
+            y: 0,
+            z: f32::NAN,
+        }
+    }
+
+    /// MAVSDK's mission of four waypoints at 4 m/s, the last one landing
+    /// (`convert_to_int_items`): every waypoint followed by its DO_CHANGE_SPEED, then NAV_LAND.
+    #[test]
+    fn a_mavsdk_mission_with_speeds_becomes_speed_items_between_its_waypoints() {
+        let speed = bare(MAV_CMD_DO_CHANGE_SPEED, [1.0, 4.0, -1.0, 0.0]);
+        let mut items = vec![takeoff()];
+        for _ in 0..4 {
+            items.push(waypoint(6, 10.0));
+            items.push(speed);
+        }
+        items.push(raw(MAV_CMD_NAV_LAND, 6, 47.398, 8.5459, 0.0));
+        // A gimbal release after the landing (MAVSDK's `release_gimbal_control_v2`).
+        items.push(bare(1001, [-2.0, -2.0, -1.0, -1.0]));
+        let m = mission_from_raw(&items, None).unwrap();
+        let kinds: Vec<ItemKind> = m.items().iter().map(|i| i.kind).collect();
+        assert_eq!(kinds[2], ItemKind::ChangeSpeed);
+        assert_eq!(m.items()[2].cruise_speed, 4.0);
+        assert_eq!(kinds[9], ItemKind::Land);
+        assert_eq!(kinds[10], ItemKind::Payload);
+        assert_eq!(m.items()[10].command, 1001);
+        // -1, -2 and 0 are PX4's default speed; a NaN or one below -2 names the parameter.
+        for reset in [-1.0, -2.0, 0.0] {
+            let m = mission_from_raw(
+                &[bare(MAV_CMD_DO_CHANGE_SPEED, [1.0, reset, -1.0, 0.0])],
+                None,
+            )
+            .unwrap();
+            assert!(m.items()[0].cruise_speed.is_nan(), "{reset}");
+        }
+        let e = err(&[bare(MAV_CMD_DO_CHANGE_SPEED, [1.0, f32::NAN, -1.0, 0.0])]);
+        assert_eq!(e.mav_mission_result(), 7, "INVALID_PARAM2");
+        assert_eq!(e.to_string(), "item 0: invalid param2 = NaN");
+    }
+
+    #[test]
+    fn jumps_delays_yaw_home_and_loiters_become_their_items() {
+        let items = [
+            takeoff(),
+            waypoint(6, 10.0),
+            bare(MAV_CMD_DO_JUMP, [1.0, 2.0, 0.0, 0.0]),
+            bare(MAV_CMD_NAV_DELAY, [4.0, -1.0, -1.0, -1.0]),
+            bare(MAV_CMD_NAV_DELAY, [-1.0, -1.0, -1.0, -1.0]),
+            bare(MAV_CMD_CONDITION_DELAY, [2.5, 0.0, 0.0, 0.0]),
+            bare(MAV_CMD_CONDITION_YAW, [90.0, 10.0, -1.0, 1.0]),
+            bare(MAV_CMD_CONDITION_YAW, [270.0, 10.0, 1.0, 0.0]),
+            bare(MAV_CMD_DO_SET_HOME, [1.0, 0.0, 0.0, 0.0]),
+            raw(MAV_CMD_DO_SET_HOME, 6, 47.3979, 8.5457, 3.0),
+            raw(MAV_CMD_NAV_LOITER_UNLIM, 6, 47.3979, 8.5457, 12.0),
+            RawItem {
+                param1: 2.0,
+                param3: -10.0,
+                ..raw(MAV_CMD_NAV_LOITER_TURNS, 6, 0.0, 0.0, f32::NAN)
+            },
+            bare(2000, [0.0, 0.0, 1.0, 0.0]),
+            rtl(),
+        ];
+        let m = mission_from_raw(&items, None).unwrap();
+        let i = m.items();
+        assert_eq!(i[2].kind, ItemKind::Jump);
+        assert_eq!((i[2].jump_target, i[2].repeat), (1, 2));
+        assert_eq!((i[3].kind, i[3].hold_time), (ItemKind::Delay, 4.0));
+        assert_eq!(i[4].hold_time, 0.0, "PX4: a negative delay is none");
+        assert_eq!((i[5].kind, i[5].hold_time), (ItemKind::ConditionDelay, 2.5));
+        assert_eq!(i[6].kind, ItemKind::Yaw);
+        assert!(i[6].relative_yaw);
+        assert_eq!(
+            i[6].yaw,
+            -(90f32.to_radians()),
+            "relative, counter-clockwise"
+        );
+        assert!(!i[7].relative_yaw);
+        assert_eq!(i[7].yaw, 270f32.to_radians());
+        assert_eq!(i[8].kind, ItemKind::SetHome);
+        assert!(!i[8].has_position(), "param1 = 1: the vehicle's position");
+        assert!(i[9].has_position());
+        assert_eq!(i[9].altitude, 3.0);
+        assert_eq!(i[10].kind, ItemKind::LoiterUnlimited);
+        assert_eq!(i[11].kind, ItemKind::LoiterTurns);
+        assert!((i[11].hold_time - 2.0 * core::f32::consts::TAU * 10.0 / 5.0).abs() < 1e-3);
+        assert_eq!((i[12].kind, i[12].command), (ItemKind::Payload, 2000));
+        // Refusals name the parameter.
+        let cases: [(RawItem, u8); 6] = [
+            (bare(MAV_CMD_DO_JUMP, [1.5, 1.0, 0.0, 0.0]), 6),
+            (bare(MAV_CMD_DO_JUMP, [0.0, -1.0, 0.0, 0.0]), 7),
+            (bare(MAV_CMD_NAV_DELAY, [f32::NAN, 0.0, 0.0, 0.0]), 6),
+            (bare(MAV_CMD_CONDITION_YAW, [400.0, 0.0, 0.0, 0.0]), 6),
+            (bare(MAV_CMD_CONDITION_YAW, [10.0, 0.0, 0.0, 2.0]), 9),
+            (
+                RawItem {
+                    param1: -1.0,
+                    ..raw(MAV_CMD_NAV_LOITER_TURNS, 6, 0.0, 0.0, f32::NAN)
+                },
+                6,
+            ),
+        ];
+        for (item, result) in cases {
+            assert_eq!(err(&[item]).mav_mission_result(), result, "{item:?}");
+        }
+        // A jump to itself, or past the end.
+        let e = err(&[takeoff(), bare(MAV_CMD_DO_JUMP, [1.0, 1.0, 0.0, 0.0])]);
+        assert_eq!(
+            e.problem,
+            RawItemProblem::InvalidParam {
+                param: 1,
+                value: 1.0
+            }
+        );
+        assert_eq!(e.index, 1);
+        let e = err(&[takeoff(), bare(MAV_CMD_DO_JUMP, [5.0, 1.0, 0.0, 0.0])]);
+        assert_eq!(e.index, 1);
+        // A set-home at a position needs one.
+        let e = err(&[bare(MAV_CMD_DO_SET_HOME, [0.0, 0.0, 0.0, 0.0])]);
+        assert_eq!(e.mav_mission_result(), 2, "MISSION frame, no position");
     }
 
     #[test]
@@ -808,7 +1171,7 @@ mod tests {
         assert_eq!(e.mav_mission_result(), 1);
         assert_eq!(
             e.to_string(),
-            "item 1: a land or return item must be the last item"
+            "item 1: a land or return item must be the last navigation item (only speed, jump, home and payload items may follow it)"
         );
         let e = err(&[waypoint(6, 10.0), takeoff()]);
         assert_eq!(e.index, 1);
@@ -969,23 +1332,45 @@ mod tests {
                 } else {
                     ItemKind::ReturnToLaunch
                 }
-            } else if rng.chance(70) {
+            } else if rng.chance(60) {
+                ItemKind::Waypoint
+            } else if rng.chance(30) {
+                ItemKind::Loiter
+            } else {
+                // Every other kind but loiter-turns (its hold time goes through a turn count,
+                // which need not give the same float back).
+                [
+                    ItemKind::LoiterUnlimited,
+                    ItemKind::Delay,
+                    ItemKind::ConditionDelay,
+                    ItemKind::Yaw,
+                    ItemKind::ChangeSpeed,
+                    ItemKind::Jump,
+                    ItemKind::SetHome,
+                    ItemKind::Payload,
+                ][rng.below(8) as usize]
+            };
+            // A jump needs another item to go to.
+            let kind = if kind == ItemKind::Jump && count < 2 {
                 ItemKind::Waypoint
             } else {
-                ItemKind::Loiter
+                kind
             };
             let global = Horizontal::Global {
                 lat: degrees((rng.below(1_700_000_000) as i64 - 850_000_000 + 1) as i32),
                 lon: degrees((rng.below(3_500_000_000) as i64 - 1_750_000_000 + 1) as i32),
             };
+            let bare = !kind.is_navigation() && kind != ItemKind::SetHome || kind.holds_here();
             let horizontal = match kind {
                 ItemKind::Waypoint => global,
                 ItemKind::ReturnToLaunch => Horizontal::Here,
-                _ if rng.chance(50) => Horizontal::Here,
+                _ if bare || rng.chance(50) => Horizontal::Here,
                 _ => global,
             };
             let altitude = match kind {
                 ItemKind::ReturnToLaunch => f32::NAN,
+                _ if bare => f32::NAN,
+                ItemKind::SetHome if horizontal == Horizontal::Here => f32::NAN,
                 ItemKind::Takeoff => rng.grid(0.5, 0.25, 400),
                 _ if rng.chance(20) => f32::NAN,
                 _ => rng.grid(-50.0, 0.1, 2000),
@@ -1008,9 +1393,34 @@ mod tests {
                         item.acceptance_radius = rng.grid(0.1, 0.1, 500);
                     }
                 }
-                ItemKind::Loiter => item.hold_time = rng.grid(0.0, 0.25, 400),
-                ItemKind::Takeoff | ItemKind::Land => item.yaw = yaw,
-                ItemKind::ReturnToLaunch => {}
+                ItemKind::Loiter | ItemKind::Delay | ItemKind::ConditionDelay => {
+                    item.hold_time = rng.grid(0.0, 0.25, 400);
+                }
+                ItemKind::Takeoff | ItemKind::Land | ItemKind::LoiterUnlimited => item.yaw = yaw,
+                ItemKind::Yaw => {
+                    item.relative_yaw = rng.chance(50);
+                    item.yaw = if item.relative_yaw {
+                        rng.grid(-360.0, 0.5, 1440).to_radians()
+                    } else {
+                        rng.grid(0.0, 0.5, 720).to_radians()
+                    };
+                }
+                ItemKind::ChangeSpeed => {
+                    if rng.chance(80) {
+                        item.cruise_speed = rng.grid(0.5, 0.5, 40);
+                    }
+                }
+                ItemKind::Jump => {
+                    let others = (0..count).filter(|j| *j != i).count();
+                    let k = rng.below(others as u64) as usize;
+                    item.jump_target = (0..count).filter(|j| *j != i).nth(k).unwrap() as u16;
+                    item.repeat = rng.below(5) as u16;
+                }
+                ItemKind::Payload => {
+                    item.command =
+                        PAYLOAD_COMMANDS[rng.below(PAYLOAD_COMMANDS.len() as u64) as usize];
+                }
+                ItemKind::ReturnToLaunch | ItemKind::SetHome | ItemKind::LoiterTurns => {}
             }
             items.push(item);
         }

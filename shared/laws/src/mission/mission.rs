@@ -1,7 +1,9 @@
-//! Mission items (the subset of MAVLink mission commands a multicopter mission needs:
-//! takeoff, waypoint, loiter-time, land) and their validation. Positions are either global
-//! (lat/lon in degrees, like `MAV_FRAME_GLOBAL_RELATIVE_ALT`) or local NED offsets from home;
-//! altitudes are metres above home.
+//! Mission items (the MAVLink mission commands a multicopter mission flies, with PX4's
+//! navigator semantics: takeoff, waypoint, the loiters, land, return; the delays and the yaw
+//! condition; and the "do" items that act at once: speed change, jump, set home, and the payload
+//! items stored but not acted on) and their validation. Positions are either global (lat/lon in
+//! degrees, like `MAV_FRAME_GLOBAL_RELATIVE_ALT`) or local NED offsets from home; altitudes are
+//! metres above home.
 
 use core::fmt;
 
@@ -25,6 +27,51 @@ crate::named_enum! {
         /// Return to launch (MAV_CMD_NAV_RETURN_TO_LAUNCH): the mission ends in the return mode,
         /// landed at home and disarmed.
         ReturnToLaunch = 4 => "return",
+        /// Fly to a position (or stay) and hold until the operator moves the mission on
+        /// (MAV_CMD_NAV_LOITER_UNLIM): never reached.
+        LoiterUnlimited = 5 => "loiter_unlimited",
+        /// Fly to a position (or stay) and hold there for the time `turns` circles of the
+        /// radius would take (MAV_CMD_NAV_LOITER_TURNS; a multicopter holds, it does not circle).
+        LoiterTurns = 6 => "loiter_turns",
+        /// Hold where the vehicle is for `hold_time` (MAV_CMD_NAV_DELAY).
+        Delay = 7 => "delay",
+        /// Hold where the vehicle is for `hold_time` before the next item
+        /// (MAV_CMD_CONDITION_DELAY).
+        ConditionDelay = 8 => "condition_delay",
+        /// Turn to a heading where the vehicle is, and go on once it points within MIS_YAW_ERR
+        /// (MAV_CMD_CONDITION_YAW).
+        Yaw = 9 => "yaw",
+        /// Change the cruise speed of the legs that follow (MAV_CMD_DO_CHANGE_SPEED); done at
+        /// once.
+        ChangeSpeed = 10 => "speed",
+        /// Jump to item `jump_target`, `repeat` times (MAV_CMD_DO_JUMP); done at once.
+        Jump = 11 => "jump",
+        /// Move home (MAV_CMD_DO_SET_HOME): to the vehicle's position, or to the item's;
+        /// done at once.
+        SetHome = 12 => "set_home",
+        /// A camera, gimbal or other payload item (its MAV_CMD in `command`): stored and
+        /// downloaded as uploaded, not acted on (there is no payload); done at once.
+        Payload = 13 => "payload",
+    }
+}
+
+impl ItemKind {
+    /// `true` for the items the vehicle flies to or holds at (PX4's navigation items); the
+    /// others are done the moment they become current.
+    pub fn is_navigation(self) -> bool {
+        !matches!(
+            self,
+            ItemKind::ChangeSpeed | ItemKind::Jump | ItemKind::SetHome | ItemKind::Payload
+        )
+    }
+
+    /// `true` for the items that hold where the previous one ended, whatever position they
+    /// carry.
+    pub fn holds_here(self) -> bool {
+        matches!(
+            self,
+            ItemKind::Delay | ItemKind::ConditionDelay | ItemKind::Yaw
+        )
     }
 }
 
@@ -64,8 +111,19 @@ pub struct MissionItem {
     pub hold_time: f32,
     /// Heading to hold [rad], 0 = north; NaN = face the waypoint (bearing, paper Eq. 7).
     pub yaw: f32,
-    /// Horizontal cruise speed towards this item [m/s]; NaN = MPC_XY_CRUISE.
+    /// Horizontal cruise speed towards this item [m/s]; NaN = the mission's speed (the last
+    /// speed change's, else MPC_XY_CRUISE). On a speed change: the new speed; NaN = back to
+    /// MPC_XY_CRUISE.
     pub cruise_speed: f32,
+    /// A yaw item's `yaw` is relative to the heading when the item starts (CONDITION_YAW
+    /// param4 = 1), not a heading.
+    pub relative_yaw: bool,
+    /// A jump's target: the 0-based index of the item to jump to.
+    pub jump_target: u16,
+    /// A jump's repeat count: how many times the jump is taken before the mission goes on.
+    pub repeat: u16,
+    /// A payload item's MAV_CMD (0 for every other item).
+    pub command: u16,
 }
 
 impl MissionItem {
@@ -79,6 +137,10 @@ impl MissionItem {
             hold_time: 0.0,
             yaw: f32::NAN,
             cruise_speed: f32::NAN,
+            relative_yaw: false,
+            jump_target: 0,
+            repeat: 0,
+            command: 0,
         }
     }
 
@@ -117,8 +179,13 @@ pub enum MissionProblem {
         /// Upper bound.
         max: f64,
     },
-    /// A land or return-to-launch item that is not the last item.
+    /// A land or return-to-launch item followed by another navigation item.
     LandNotLast,
+    /// A jump to itself or past the last item.
+    BadJumpTarget {
+        /// The 0-based target.
+        target: u16,
+    },
     /// A takeoff item that is not the first item.
     TakeoffNotFirst,
     /// A waypoint without a position.
@@ -151,7 +218,17 @@ impl fmt::Display for MissionProblem {
                 write!(f, "{value} is outside [{min}, {max}]")
             }
             MissionProblem::LandNotLast => {
-                write!(f, "a land or return item must be the last item")
+                write!(
+                    f,
+                    "a land or return item must be the last navigation item (only speed, jump, home and payload items may follow it)"
+                )
+            }
+            MissionProblem::BadJumpTarget { target } => {
+                write!(
+                    f,
+                    "jumps to item {} (0-based {target}), which is itself or not in the mission",
+                    u32::from(target) + 1
+                )
             }
             MissionProblem::TakeoffNotFirst => write!(f, "a takeoff item must be the first item"),
             MissionProblem::MissingPosition => {
@@ -200,7 +277,7 @@ impl<'de> Deserialize<'de> for Mission {
             }));
         }
         for (i, item) in items[..count].iter().enumerate() {
-            validate_item(i, item, count).map_err(serde::de::Error::custom)?;
+            validate_item(i, item, &items[..count]).map_err(serde::de::Error::custom)?;
         }
         Ok(Self { items, count })
     }
@@ -226,7 +303,7 @@ impl Mission {
             });
         }
         for (i, item) in items.iter().enumerate() {
-            validate_item(i, item, items.len())?;
+            validate_item(i, item, items)?;
         }
         let mut all = [PLACEHOLDER; MAX_MISSION_ITEMS];
         all[..items.len()].copy_from_slice(items);
@@ -290,7 +367,7 @@ fn optional(
     }
 }
 
-fn validate_item(i: usize, item: &MissionItem, count: usize) -> Result<(), MissionError> {
+fn validate_item(i: usize, item: &MissionItem, items: &[MissionItem]) -> Result<(), MissionError> {
     let err = |field, problem| {
         Err(MissionError {
             item: Some(i),
@@ -313,6 +390,16 @@ fn validate_item(i: usize, item: &MissionItem, count: usize) -> Result<(), Missi
             }
         }
     }
+    if item.kind == ItemKind::Jump
+        && (usize::from(item.jump_target) >= items.len() || usize::from(item.jump_target) == i)
+    {
+        return err(
+            "jump_target",
+            MissionProblem::BadJumpTarget {
+                target: item.jump_target,
+            },
+        );
+    }
     if item.kind == ItemKind::Takeoff && item.altitude.is_nan() {
         return err("altitude", MissionProblem::MissingAltitude);
     }
@@ -326,8 +413,17 @@ fn validate_item(i: usize, item: &MissionItem, count: usize) -> Result<(), Missi
         -4.0 * core::f64::consts::PI,
         4.0 * core::f64::consts::PI,
     )?;
-    optional(i, "cruise_speed", item.cruise_speed, 0.1, 30.0)?;
-    if matches!(item.kind, ItemKind::Land | ItemKind::ReturnToLaunch) && i + 1 != count {
+    if item.kind == ItemKind::ChangeSpeed {
+        // The trajectory caps it at MPC_XY_VEL_MAX, as PX4's does.
+        optional(i, "cruise_speed", item.cruise_speed, 0.1, 1000.0)?;
+    } else {
+        optional(i, "cruise_speed", item.cruise_speed, 0.1, 30.0)?;
+    }
+    if matches!(item.kind, ItemKind::Land | ItemKind::ReturnToLaunch)
+        && items[i + 1..]
+            .iter()
+            .any(|later| later.kind.is_navigation())
+    {
         return err("type", MissionProblem::LandNotLast);
     }
     if item.kind == ItemKind::Takeoff && i != 0 {

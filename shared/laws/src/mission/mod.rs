@@ -17,12 +17,14 @@ pub use land_detector::{LandDetected, LandDetector, LandDetectorInput, LandDetec
 pub use mavlink_items::{
     MAV_CMD_NAV_LAND, MAV_CMD_NAV_LOITER_TIME, MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT,
-    MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_MISSION, RawItem, RawItemError, RawItemProblem,
-    mission_from_raw, raw_from_mission,
+    MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_MISSION, PAYLOAD_COMMANDS, RawItem, RawItemError,
+    RawItemProblem, is_payload, mission_from_raw, raw_from_mission,
 };
 pub use mission::{
     Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionError, MissionItem, MissionProblem,
 };
-pub use navigator::{MissionProgress, Navigator, NavigatorInput, NavigatorParams};
+pub use navigator::{
+    HomeRequest, MissionProgress, NONE_REACHED, Navigator, NavigatorInput, NavigatorParams,
+};
 pub use rtl::{ReturnInput, ReturnParams, ReturnPhase, ReturnToLaunch};
 pub use setpoint::{PositionSetpoint, PositionSetpointTriplet, SetpointKind};

@@ -3,8 +3,15 @@
 //! an item is reached (px4-reference.md §2.1), points the nose at the waypoint by great-circle
 //! bearing while outside the acceptance radius and holds it inside (§2.3, paper Eq. 7), and
 //! publishes the previous/current/next setpoint triplet. Runs at the navigator rate (20 Hz).
+//!
+//! The "do" items act the moment they become current, as PX4's `MissionBlock` has them: a
+//! speed change sets the cruise speed of every leg after it (until the next change), a jump
+//! goes back `repeat` times (PX4's `do_jump_current_count`; the jump itself is never the
+//! current item), a set-home moves home (the commander takes it with
+//! [`Navigator::take_home_request`]), a payload item does nothing. The delays and the yaw
+//! condition hold where the previous item ended.
 
-use super::mission::{Horizontal, ItemKind, Mission, MissionItem};
+use super::mission::{Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionItem};
 use super::setpoint::{PositionSetpoint, PositionSetpointTriplet, SetpointKind};
 use crate::geo::{MapProjection, bearing_to, distance_to};
 use crate::math::{Vec3, wrap_pi};
@@ -61,10 +68,31 @@ pub struct MissionProgress {
     pub current: u16,
     /// Number of items.
     pub count: u16,
-    /// Items completed.
+    /// Item completions since the start (a jump's loop completes its items again, so this
+    /// may pass `count`). The completions of one update are the items up to
+    /// `last_reached`, in order: an update stops at a jump.
     pub reached: u16,
+    /// Index of the item completed last ([`NONE_REACHED`] before the first).
+    pub last_reached: u16,
     /// Every item completed.
     pub finished: bool,
+}
+
+/// [`MissionProgress::last_reached`] before any item was completed.
+pub const NONE_REACHED: u16 = u16::MAX;
+
+/// A set-home item asks the commander to move home here (local NED, and its altitude above
+/// mean sea level).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HomeRequest {
+    /// Home, local NED [m].
+    pub position: Vec3,
+    /// Latitude [deg].
+    pub lat: f64,
+    /// Longitude [deg].
+    pub lon: f64,
+    /// Altitude above mean sea level [m].
+    pub alt: f32,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -91,6 +119,18 @@ pub struct Navigator {
     last_triplet: PositionSetpointTriplet,
     /// A cold restart: take home's altitude from the next estimate (home is the local origin).
     rehome: bool,
+    /// The cruise speed the last speed change set [m/s]; NaN = MPC_XY_CRUISE.
+    speed: f32,
+    /// Times each jump item has been taken (PX4's `do_jump_current_count`).
+    #[serde(with = "crate::serde_array")]
+    jumps_taken: [u16; MAX_MISSION_ITEMS],
+    /// The heading a yaw item turns to, fixed when it becomes current [rad]; NaN = none yet.
+    yaw_target: f32,
+    /// Index of the item completed last.
+    last_reached: u16,
+    /// Where a set-home item moved home, for the commander.
+    #[serde(skip)]
+    home_request: Option<HomeRequest>,
 }
 
 impl Navigator {
@@ -108,6 +148,11 @@ impl Navigator {
             yaw_sp: f32::NAN,
             last_triplet: PositionSetpointTriplet::default(),
             rehome: false,
+            speed: f32::NAN,
+            jumps_taken: [0; MAX_MISSION_ITEMS],
+            yaw_target: f32::NAN,
+            last_reached: NONE_REACHED,
+            home_request: None,
         }
     }
 
@@ -121,9 +166,22 @@ impl Navigator {
         MissionProgress {
             current: self.index as u16,
             count: self.mission.len() as u16,
-            reached: self.reached as u16,
+            reached: self.reached.min(usize::from(u16::MAX)) as u16,
+            last_reached: self.last_reached,
             finished: self.index >= self.mission.len(),
         }
+    }
+
+    /// Where the last set-home item moved home, once (the commander makes it its home).
+    pub fn take_home_request(&mut self) -> Option<HomeRequest> {
+        self.home_request.take()
+    }
+
+    /// Moves home (a set-home command, or the commander's own home): later items' altitudes
+    /// are above it, local items offsets from it.
+    pub fn move_home(&mut self, position: Vec3, home_alt: f32) {
+        self.start = position;
+        self.home_alt = home_alt;
     }
 
     /// A cold restart in flight: continue the mission at item `current` with `reached` items
@@ -132,7 +190,7 @@ impl Navigator {
     pub fn resume_at(&mut self, current: u16, reached: u16) {
         let count = self.mission.len();
         self.index = usize::from(current).min(count);
-        self.reached = usize::from(reached).min(count);
+        self.reached = usize::from(reached);
         self.state = ItemState::Approach;
         self.started = true;
         self.start = Vec3::zeros();
@@ -149,6 +207,9 @@ impl Navigator {
         self.yaw_sp = heading;
         self.rehome = false;
         self.state = ItemState::Approach;
+        self.speed = f32::NAN;
+        self.jumps_taken = [0; MAX_MISSION_ITEMS];
+        self.yaw_target = f32::NAN;
         let skip = airborne
             && self
                 .mission
@@ -157,6 +218,7 @@ impl Navigator {
                 .is_some_and(|i| i.kind == ItemKind::Takeoff);
         self.index = usize::from(skip);
         self.reached = self.index;
+        self.last_reached = if skip { 0 } else { NONE_REACHED };
     }
 
     /// Makes item `index` the current one (MAV_CMD_DO_SET_MISSION_CURRENT): it and every
@@ -166,8 +228,8 @@ impl Navigator {
             return false;
         }
         self.index = index;
-        self.reached = self.reached.min(index);
         self.state = ItemState::Approach;
+        self.yaw_target = f32::NAN;
         true
     }
 
@@ -176,12 +238,24 @@ impl Navigator {
         self.started
     }
 
-    /// `true` if the item being flown (or the last one, when finished) is a land item.
+    /// `true` if the item being flown (or the last navigation item, when finished) is a
+    /// land item.
     pub fn landing(&self) -> bool {
         let items = self.mission.items();
-        items
-            .get(self.index.min(items.len().saturating_sub(1)))
-            .is_some_and(|i| i.kind == ItemKind::Land)
+        if self.index < items.len() {
+            items[self.index].kind == ItemKind::Land
+        } else {
+            self.last_navigation()
+                .is_some_and(|i| items[i].kind == ItemKind::Land)
+        }
+    }
+
+    /// Index of the mission's last navigation item.
+    fn last_navigation(&self) -> Option<usize> {
+        self.mission
+            .items()
+            .iter()
+            .rposition(|i| i.kind.is_navigation())
     }
 
     /// Advances the mission with a new state estimate and returns the setpoint triplet.
@@ -200,15 +274,28 @@ impl Navigator {
         }
         let projection = MapProjection::new(input.ref_lat, input.ref_lon);
         let count = self.mission.len();
-        // Advance through every item reached now (an item may complete on arrival).
+        // Advance through every item done now (an item may complete on arrival, a "do" item
+        // the moment it is current). A jump ends the update, so the completions of one update
+        // are consecutive items.
         while self.index < count {
-            let target = self.target(self.index, &projection);
-            if !self.item_reached(self.index, &target, input) {
+            let item = self.mission.items()[self.index];
+            if item.kind == ItemKind::Jump {
+                self.jump(self.index, &item);
                 break;
             }
+            if item.kind.is_navigation() {
+                let target = self.target(self.index, &projection);
+                if !self.item_reached(self.index, &target, input) {
+                    break;
+                }
+            } else {
+                self.act(&item, input);
+            }
             self.reached += 1;
+            self.last_reached = self.index as u16;
             self.index += 1;
             self.state = ItemState::Approach;
+            self.yaw_target = f32::NAN;
         }
         let triplet = if self.index < count {
             let current = self.target(self.index, &projection);
@@ -219,11 +306,9 @@ impl Navigator {
             PositionSetpointTriplet {
                 previous: self.previous(&projection),
                 current,
-                next: if self.index + 1 < count {
-                    self.target(self.index + 1, &projection)
-                } else {
-                    PositionSetpoint::INVALID
-                },
+                next: self
+                    .next_navigation(self.index)
+                    .map_or(PositionSetpoint::INVALID, |i| self.target(i, &projection)),
             }
         } else {
             self.finished_triplet(&projection)
@@ -232,17 +317,104 @@ impl Navigator {
         triplet
     }
 
-    fn previous(&self, projection: &MapProjection) -> PositionSetpoint {
-        if self.index == 0 {
-            PositionSetpoint::INVALID
+    /// A jump item is current: back to its target while it has repeats left, else on.
+    fn jump(&mut self, index: usize, item: &MissionItem) {
+        if self.jumps_taken[index] < item.repeat {
+            self.jumps_taken[index] += 1;
+            self.index = usize::from(item.jump_target);
         } else {
-            self.target(self.index - 1, projection)
+            self.index += 1;
         }
+        self.state = ItemState::Approach;
+        self.yaw_target = f32::NAN;
+    }
+
+    /// A "do" item acts: a speed change, a home move; a payload item does nothing.
+    fn act(&mut self, item: &MissionItem, input: &NavigatorInput) {
+        match item.kind {
+            // NaN: back to MPC_XY_CRUISE.
+            ItemKind::ChangeSpeed => self.speed = item.cruise_speed,
+            ItemKind::SetHome => {
+                let projection = MapProjection::new(input.ref_lat, input.ref_lon);
+                let request = match item.horizontal {
+                    // Param1 = 1 (or no position given): the vehicle's own position.
+                    Horizontal::Here => HomeRequest {
+                        position: input.position,
+                        lat: input.lat,
+                        lon: input.lon,
+                        alt: input.alt,
+                    },
+                    horizontal => {
+                        let (north, east) = match horizontal {
+                            Horizontal::Global { lat, lon } => projection.project(lat, lon),
+                            Horizontal::Local { north, east } => (
+                                f64::from(self.start.x + north),
+                                f64::from(self.start.y + east),
+                            ),
+                            Horizontal::Here => (0.0, 0.0),
+                        };
+                        let above_home = if item.altitude.is_finite() {
+                            item.altitude
+                        } else {
+                            0.0
+                        };
+                        let (lat, lon) = projection.reproject(north, east);
+                        HomeRequest {
+                            position: Vec3::new(
+                                north as f32,
+                                east as f32,
+                                self.start.z - above_home,
+                            ),
+                            lat,
+                            lon,
+                            alt: self.home_alt + above_home,
+                        }
+                    }
+                };
+                self.move_home(request.position, request.alt);
+                self.home_request = Some(request);
+            }
+            _ => {}
+        }
+    }
+
+    /// The first navigation item after `index` in flying order (a jump with repeats left is
+    /// followed to its target).
+    fn next_navigation(&self, index: usize) -> Option<usize> {
+        let items = self.mission.items();
+        let mut i = index + 1;
+        // Each step moves on or follows one jump: bounded by the items and their jumps.
+        for _ in 0..2 * items.len() {
+            let item = items.get(i)?;
+            if item.kind == ItemKind::Jump && self.jumps_taken[i] < item.repeat {
+                i = usize::from(item.jump_target);
+            } else if item.kind.is_navigation() {
+                return Some(i);
+            } else {
+                i += 1;
+            }
+        }
+        None
+    }
+
+    /// The navigation item before the current one (in index order).
+    fn previous_navigation(&self, index: usize) -> Option<usize> {
+        self.mission.items()[..index]
+            .iter()
+            .rposition(|i| i.kind.is_navigation())
+    }
+
+    fn previous(&self, projection: &MapProjection) -> PositionSetpoint {
+        self.previous_navigation(self.index)
+            .map_or(PositionSetpoint::INVALID, |i| self.target(i, projection))
     }
 
     /// After the last item: hold at the last target, or stay idle after a landing.
     fn finished_triplet(&self, projection: &MapProjection) -> PositionSetpointTriplet {
-        let last = self.mission.len() - 1;
+        let Some(last) = self.last_navigation() else {
+            // Only "do" items: hold at home.
+            return self.hold_at_home(projection);
+        };
         let mut hold = self.target(last, projection);
         if self.mission.items()[last].kind == ItemKind::Land {
             hold.kind = SetpointKind::Land;
@@ -250,6 +422,26 @@ impl Navigator {
             hold.kind = SetpointKind::Loiter;
         }
         hold.yaw = self.yaw_sp;
+        PositionSetpointTriplet {
+            previous: hold,
+            current: hold,
+            next: PositionSetpoint::INVALID,
+        }
+    }
+
+    fn hold_at_home(&self, projection: &MapProjection) -> PositionSetpointTriplet {
+        let (lat, lon) = projection.reproject(f64::from(self.start.x), f64::from(self.start.y));
+        let hold = PositionSetpoint {
+            valid: true,
+            kind: SetpointKind::Loiter,
+            position: self.start,
+            lat,
+            lon,
+            alt: self.home_alt,
+            yaw: self.yaw_sp,
+            acceptance_radius: self.params.acceptance_radius,
+            cruise_speed: self.speed,
+        };
         PositionSetpointTriplet {
             previous: hold,
             current: hold,
@@ -267,6 +459,20 @@ impl Navigator {
         input: &NavigatorInput,
     ) {
         if item.kind == ItemKind::Takeoff || item.kind == ItemKind::Land {
+            return;
+        }
+        if item.kind == ItemKind::Yaw {
+            if self.yaw_target.is_nan() {
+                self.yaw_target = if item.relative_yaw {
+                    wrap_pi(input.heading + item.yaw)
+                } else {
+                    wrap_pi(item.yaw)
+                };
+            }
+            self.yaw_sp = self.yaw_target;
+            return;
+        }
+        if item.kind.holds_here() {
             return;
         }
         if item.yaw.is_finite() {
@@ -293,16 +499,36 @@ impl Navigator {
             ItemKind::Land => return input.landed,
             // The commander takes over in its return mode (PX4 switches to RTL).
             ItemKind::ReturnToLaunch => return true,
-            ItemKind::Waypoint | ItemKind::Loiter => {
+            // Held until the operator moves the mission on.
+            ItemKind::LoiterUnlimited => return false,
+            // Turning where the vehicle is: reached once the nose points within MIS_YAW_ERR.
+            ItemKind::Yaw => {
+                return self.yaw_target.is_finite()
+                    && wrap_pi(self.yaw_target - input.heading).abs() < self.params.yaw_error;
+            }
+            // Holding where the vehicle is: the time runs from the item's start.
+            ItemKind::Delay | ItemKind::ConditionDelay => {
+                if let ItemState::Approach = self.state {
+                    self.state = ItemState::Holding {
+                        since_ns: input.time_ns,
+                    };
+                }
+                return self.hold_elapsed(&item, input);
+            }
+            ItemKind::Waypoint | ItemKind::Loiter | ItemKind::LoiterTurns => {
                 let d = distance_to(input.lat, input.lon, target.lat, target.lon) as f32;
                 d <= target.acceptance_radius && alt_error <= self.params.altitude_acceptance_radius
+            }
+            // Done at once, never flown to.
+            ItemKind::ChangeSpeed | ItemKind::Jump | ItemKind::SetHome | ItemKind::Payload => {
+                return true;
             }
         };
         if !position_reached {
             return matches!(self.state, ItemState::Holding { .. })
                 && self.hold_elapsed(&item, input);
         }
-        if item.yaw.is_finite() && item.kind != ItemKind::Takeoff {
+        if item.yaw.is_finite() && item.kind != ItemKind::Takeoff && !item.kind.holds_here() {
             let yaw_error = wrap_pi(item.yaw - input.heading).abs();
             if yaw_error >= self.params.yaw_error {
                 return false;
@@ -342,9 +568,9 @@ impl Navigator {
         let kind = match item.kind {
             ItemKind::Takeoff => SetpointKind::Takeoff,
             ItemKind::Land | ItemKind::ReturnToLaunch => SetpointKind::Land,
-            ItemKind::Loiter => SetpointKind::Loiter,
             ItemKind::Waypoint if item.hold_time > 0.0 => SetpointKind::Loiter,
             ItemKind::Waypoint => SetpointKind::Position,
+            _ => SetpointKind::Loiter,
         };
         let acceptance_radius =
             if item.acceptance_radius.is_finite() && item.acceptance_radius > f32::EPSILON {
@@ -361,14 +587,22 @@ impl Navigator {
             alt: self.home_alt + (self.start.z - z),
             yaw: item.yaw,
             acceptance_radius,
-            cruise_speed: item.cruise_speed,
+            cruise_speed: if item.cruise_speed.is_finite() {
+                item.cruise_speed
+            } else {
+                self.speed
+            },
         }
     }
 
     fn horizontal_of(&self, index: usize, projection: &MapProjection) -> (f64, f64) {
         let items = self.mission.items();
-        // Walk back to the nearest item that names a position; the start point otherwise.
+        // Walk back to the nearest navigation item that names a position (an item holding
+        // where the vehicle is names none); the start point otherwise.
         for i in (0..=index).rev() {
+            if !items[i].kind.is_navigation() || items[i].kind.holds_here() {
+                continue;
+            }
             match items[i].horizontal {
                 Horizontal::Global { lat, lon } => return projection.project(lat, lon),
                 Horizontal::Local { north, east } => {
@@ -386,6 +620,9 @@ impl Navigator {
     fn altitude_of(&self, index: usize) -> f32 {
         let items = self.mission.items();
         for i in (0..=index).rev() {
+            if !items[i].kind.is_navigation() || items[i].kind.holds_here() {
+                continue;
+            }
             if items[i].altitude.is_finite() {
                 return items[i].altitude;
             }

@@ -482,7 +482,8 @@ impl CommanderStage {
         self.navigator
             .mission()
             .items()
-            .last()
+            .iter()
+            .rfind(|i| i.kind.is_navigation())
             .is_some_and(|i| i.kind == kind)
     }
 
@@ -784,17 +785,30 @@ impl CommanderStage {
             FlightMode::Standby | FlightMode::Ready => PositionSetpointTriplet::default(),
             FlightMode::Hold if self.hold_here => self.hold_triplet(&lp, SetpointKind::Loiter),
             FlightMode::Mission | FlightMode::Hold => match inputs.global_position {
-                Some(g) if facts.estimate_valid => self.navigator.update(&NavigatorInput {
-                    time_ns: inputs.local_position.timestamp_ns,
-                    position: lp.position,
-                    lat: g.value.lat,
-                    lon: g.value.lon,
-                    alt: g.value.alt,
-                    heading: lp.heading,
-                    ref_lat: lp.ref_lat,
-                    ref_lon: lp.ref_lon,
-                    landed: facts.land.landed,
-                }),
+                Some(g) if facts.estimate_valid => {
+                    let triplet = self.navigator.update(&NavigatorInput {
+                        time_ns: inputs.local_position.timestamp_ns,
+                        position: lp.position,
+                        lat: g.value.lat,
+                        lon: g.value.lon,
+                        alt: g.value.alt,
+                        heading: lp.heading,
+                        ref_lat: lp.ref_lat,
+                        ref_lon: lp.ref_lon,
+                        landed: facts.land.landed,
+                    });
+                    // A set-home item moved home: the return goes there (PX4's DO_SET_HOME).
+                    if let Some(h) = self.navigator.take_home_request() {
+                        self.home = HomePosition {
+                            valid: true,
+                            position: h.position,
+                            lat: h.lat,
+                            lon: h.lon,
+                            alt: h.alt,
+                        };
+                    }
+                    triplet
+                }
                 _ => self.land_triplet(),
             },
             FlightMode::Takeoff => self.hold_triplet(&lp, SetpointKind::Takeoff),
