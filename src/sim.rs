@@ -99,7 +99,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
     let summary = FlightSummary {
         mission: mission.name.clone(),
         waypoints_total: u32::from(status.mission.count),
-        waypoints_reached: u32::from(status.mission.reached),
+        waypoints_reached: u32::from(status.mission.items_done()),
         completed: status.mission_completed,
         landed: recorder.last.is_some_and(|t| t.on_ground) && !status.armed,
         final_position_error_m: recorder.final_error(&target),

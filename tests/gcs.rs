@@ -200,9 +200,10 @@ fn a_ground_station_flies_its_mission_through_random_frames_and_a_killed_endpoin
     assert!(j["failure"].is_null(), "{j}");
 }
 
-/// MAVSDK, a strict client: it waits for a position, uploads a four-waypoint mission, arms
-/// and starts it, follows the telemetry to the landing, and the mission it downloads equals
-/// the one it uploaded.
+/// MAVSDK, a strict client: it waits for a position, uploads a four-waypoint mission built as
+/// MAVSDK's examples build one (`speed_m_s` on every item: a DO_CHANGE_SPEED after each
+/// waypoint; a NAV_DELAY; a photo), arms and starts it, follows the telemetry to the landing,
+/// and the mission it downloads equals the one it uploaded.
 #[test]
 fn mavsdk_flies_a_four_waypoint_mission_to_the_landing() {
     let _heavy = heavy();
@@ -224,6 +225,21 @@ fn mavsdk_flies_a_four_waypoint_mission_to_the_landing() {
             "a waypoint was not flown to: {v}"
         );
     }
+    // The speed items are flown: MAVSDK puts each after its waypoint, so the first leg flies
+    // at MPC_XY_CRUISE (5 m/s) and the later ones near the 4 m/s asked for.
+    let legs: Vec<f64> = v["max_speed_to_item_m_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(legs[0] > 4.5, "the first leg at cruise speed: {legs:?}");
+    for leg in &legs[1..3] {
+        assert!(*leg > 3.0 && *leg < 4.5, "a leg at 4 m/s: {legs:?}");
+    }
+    // The photo item is kept, and said once not to be acted on.
+    let texts = v["status_texts"].to_string();
+    assert_eq!(texts.matches("not acted on").count(), 1, "{texts}");
     let out = finish(stack, Duration::from_secs(120));
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     assert_eq!(json(&out)["completed"], true);

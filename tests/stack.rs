@@ -71,11 +71,20 @@ fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
 /// generation ("v1.6.5"), or with `trajectory` in its place — and asserts its trajectory is
 /// byte-identical to `rtflight sim`'s; returns it.
 fn assert_lockstep_is_the_reference(tag: &str, trajectory: Option<&str>) -> String {
+    assert_mission_in_lockstep_is_the_reference(tag, "paper", trajectory)
+}
+
+/// [`assert_lockstep_is_the_reference`] for the shipped mission `name`.
+fn assert_mission_in_lockstep_is_the_reference(
+    tag: &str,
+    name: &str,
+    trajectory: Option<&str>,
+) -> String {
     let _heavy = heavy();
     let (vehicle, config) = unique_config(tag, &[]);
     let dir = config.parent().unwrap().to_path_buf();
     let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
-    let paper = repo("config/missions/paper.toml");
+    let paper = repo(&format!("config/missions/{name}.toml"));
     let mission = match trajectory {
         None => paper,
         Some(t) => {
@@ -130,6 +139,48 @@ fn lockstep_with_the_px4_and_step_trajectories_is_byte_identical_to_the_in_proce
     let px4 = assert_lockstep_is_the_reference("bitexactpx4", Some("px4"));
     // The mission's choice is what flies.
     assert!(px4 != step, "px4 flew the step setpoint's trajectory");
+}
+
+/// The patrol's vocabulary (a speed change, a DO_JUMP loop, a turn on the spot, a delay)
+/// flies the same in the stack as in the reference, and does what it says: the loop twice,
+/// at 3 m/s, the way home at MPC_XY_CRUISE.
+#[test]
+fn the_patrol_mission_flies_its_loop_and_speeds_byte_identically_to_the_reference() {
+    let csv = assert_mission_in_lockstep_is_the_reference("patrol", "patrol", None);
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    // time, x, y, z, vx, vy: two arrivals at the loop's far corner (20 N, 10 E).
+    let mut arrivals = Vec::new();
+    let mut near_before = false;
+    for r in &rows {
+        let near = (r[1] - 20.0).hypot(r[2] - 10.0) < 2.0;
+        if near && !near_before {
+            arrivals.push(r[0]);
+        }
+        near_before = near;
+    }
+    assert_eq!(
+        arrivals.len(),
+        2,
+        "the loop is flown 1 + repeat times: {arrivals:?}"
+    );
+    let speed = |r: &Vec<f64>| r[4].hypot(r[5]);
+    let looping = rows
+        .iter()
+        .filter(|r| r[0] < arrivals[1])
+        .map(speed)
+        .fold(0.0, f64::max);
+    let home = rows
+        .iter()
+        .filter(|r| r[0] > arrivals[1] + 3.0)
+        .map(speed)
+        .fold(0.0, f64::max);
+    // Measured 3.43 m/s at 3 m/s (the velocity loop's overshoot), 5.27 at MPC_XY_CRUISE 5.
+    assert!(looping < 3.7, "the loop at 3 m/s: {looping}");
+    assert!(home > 4.5, "home at MPC_XY_CRUISE: {home}");
 }
 
 #[test]

@@ -1,8 +1,11 @@
 #!/usr/bin/env python3
 """MAVSDK 4.1 (the C++ core, through its ctypes binding) as a strict ground station for a mission.
 
-It connects as a ground station, uploads a four-waypoint mission with the Mission plugin (the
-last waypoint lands: vehicle action LAND, which MAVSDK sends as NAV_WAYPOINT + NAV_LAND), reads
+It connects as a ground station, uploads a four-waypoint mission with the Mission plugin built
+as MAVSDK's own examples build one: `speed_m_s` on every item (MAVSDK adds a DO_CHANGE_SPEED
+after each waypoint), a two-second `loiter_time_s` on the second (NAV_DELAY), a photo on the
+third (IMAGE_START_CAPTURE), and the last waypoint landing (vehicle action LAND, sent as
+NAV_WAYPOINT + NAV_LAND). It reads
 it back at once (MissionRaw and Mission downloads, compared item by item with what was
 uploaded), arms (retrying while the vehicle refuses because it has not settled), starts the
 mission, and follows the telemetry to the landing: maximum relative altitude, closest approach
@@ -48,6 +51,12 @@ ALT_REL = 10.0
 ACCEPT_M = 1.0
 # (north, east) offsets from home [m]; all within 40 m of home.
 OFFSETS = [(20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (6.0, 6.0)]
+# The speed every item asks for [m/s] (MAVSDK's examples: 2-10 m/s); the default cruise
+# speed (MPC_XY_CRUISE) is 5.
+SPEED_M_S = 4.0
+# Which item waits, and which takes a photo (0-based).
+DELAY_ITEM, DELAY_S = 1, 2.0
+PHOTO_ITEM = 2
 
 CONNECT_TIMEOUT = 30.0
 POSITION_TIMEOUT = 40.0
@@ -109,12 +118,15 @@ def mission_items():
                 latitude_deg=lat,
                 longitude_deg=lon,
                 relative_altitude_m=ALT_REL,
-                speed_m_s=float("nan"),  # finite would add DO_CHANGE_SPEED (unsupported)
+                speed_m_s=SPEED_M_S,  # adds DO_CHANGE_SPEED after the waypoint
                 is_fly_through=False,
                 gimbal_pitch_deg=float("nan"),  # finite would add gimbal items
                 gimbal_yaw_deg=float("nan"),
-                camera_action=MissionItem.CameraAction.NONE,
-                loiter_time_s=0.0,  # > 0 would add NAV_DELAY (unsupported)
+                camera_action=(
+                    MissionItem.CameraAction.TAKE_PHOTO if i == PHOTO_ITEM
+                    else MissionItem.CameraAction.NONE
+                ),
+                loiter_time_s=DELAY_S if i == DELAY_ITEM else 0.0,  # > 0 adds NAV_DELAY
                 camera_photo_interval_s=1.0,
                 acceptance_radius_m=ACCEPT_M,
                 yaw_deg=float("nan"),
@@ -132,9 +144,13 @@ def raw_of(items):
     convert_to_int_items: waypoint = NAV_WAYPOINT, param1 hold 0.5 s unless fly-through,
     param2 acceptance, param3 0, param4 yaw, degE7 x/y; LAND adds NAV_LAND at the same
     lat/lon, z 0, params NaN). 4.1 sends frame 3 (GLOBAL_RELATIVE_ALT, with degE7 x/y in
-    MISSION_ITEM_INT), not 6 as older sources do: checked on the wire with a sniffer."""
+    MISSION_ITEM_INT), not 6 as older sources do: checked on the wire with a sniffer.
+    A finite speed adds DO_CHANGE_SPEED (frame MISSION, ground speed, no throttle change), a
+    loiter time NAV_DELAY (hour/minute/second -1), a photo IMAGE_START_CAPTURE (all cameras,
+    one picture), in that order after the waypoint."""
     out = []
     nan = float("nan")
+    bare = dict(frame=2, x=0, y=0, autocontinue=1)
     for it in items:
         x = int(round(it.latitude_deg * 1e7))
         y = int(round(it.longitude_deg * 1e7))
@@ -152,6 +168,15 @@ def raw_of(items):
                 autocontinue=1,
             )
         )
+        if math.isfinite(it.speed_m_s):
+            out.append(dict(bare, command=178, param1=1.0, param2=f32(it.speed_m_s),
+                            param3=-1.0, param4=0.0, z=nan))
+        if math.isfinite(it.loiter_time_s) and it.loiter_time_s > 0:
+            out.append(dict(bare, command=93, param1=f32(it.loiter_time_s), param2=-1.0,
+                            param3=-1.0, param4=-1.0, z=0.0))
+        if it.camera_action == MissionItem.CameraAction.TAKE_PHOTO:
+            out.append(dict(bare, command=2000, param1=0.0, param2=0.0, param3=1.0,
+                            param4=0.0, z=nan))
         if it.vehicle_action == MissionItem.VehicleAction.LAND:
             out.append(
                 dict(command=21, frame=FRAME, param1=nan, param2=nan, param3=nan, param4=nan,
@@ -347,6 +372,9 @@ class State:
         self.positions = 0
         self.max_rel_alt = float("-inf")
         self.waypoints = waypoints  # [(lat, lon, rel_alt)]
+        # Fastest ground speed on the way to each MAVSDK item (the progress's current).
+        self.max_speed_to = [0.0] * len(waypoints)
+        self.current = 0
         self.min_dist = [float("inf")] * len(waypoints)
         self.min_hdist = [float("inf")] * len(waypoints)
         self.tracking = False
@@ -376,6 +404,13 @@ class State:
                 d = math.hypot(h, p.relative_altitude_m - alt)
                 self.min_hdist[i] = min(self.min_hdist[i], h)
                 self.min_dist[i] = min(self.min_dist[i], d)
+
+    def on_velocity(self, v, _):
+        with self.lock:
+            if self.tracking and 0 <= self.current < len(self.max_speed_to):
+                i = self.current
+                self.max_speed_to[i] = max(self.max_speed_to[i],
+                                           math.hypot(v.north_m_s, v.east_m_s))
 
     def on_in_air(self, v, _):
         with self.lock:
@@ -411,6 +446,7 @@ class State:
         with self.lock:
             if not self.progress or self.progress[-1] != (p.current, p.total):
                 self.progress.append((p.current, p.total))
+            self.current = p.current
 
     def on_status_text(self, s, _):
         with self.lock:
@@ -463,6 +499,7 @@ def fly(args, log):
     st = State(waypoints)
     telemetry.subscribe_position(st.on_position)
     telemetry.subscribe_in_air(st.on_in_air)
+    telemetry.subscribe_velocity_ned(st.on_velocity)
     telemetry.subscribe_armed(st.on_armed)
     telemetry.subscribe_landed_state(st.on_landed)
     telemetry.subscribe_status_text(st.on_status_text)
@@ -654,6 +691,9 @@ def fly(args, log):
         r["max_rel_alt_m"] = round(st.max_rel_alt, 2) if math.isfinite(st.max_rel_alt) else None
         r["waypoint_min_dist_m"] = [round(d, 2) if math.isfinite(d) else None
                                     for d in st.min_dist]
+        # The leg to item 0 flies at the default: MAVSDK's speed item follows its waypoint.
+        r["max_speed_to_item_m_s"] = [round(x, 2) for x in st.max_speed_to]
+        r["speed_m_s"] = SPEED_M_S
         r["waypoint_min_hdist_m"] = [round(d, 2) if math.isfinite(d) else None
                                      for d in st.min_hdist]
         r["was_in_air"] = st.was_in_air

@@ -628,7 +628,7 @@ fn final_figures(
             && p.header.step + 1 >= max_steps;
     }
     if let Some(s) = monitor.vehicle.latest_received() {
-        report.summary.waypoints_reached = u32::from(s.value.mission.reached);
+        report.summary.waypoints_reached = u32::from(s.value.mission.items_done());
         report.summary.completed = s.value.mission_completed;
         // A mission the ground station uploaded replaced the start-up one.
         if s.value.mission_id > 0 {

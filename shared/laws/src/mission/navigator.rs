@@ -78,6 +78,18 @@ pub struct MissionProgress {
     pub finished: bool,
 }
 
+impl MissionProgress {
+    /// How far through its items the mission is: all of them once finished, else the items
+    /// before the current one (a jump's loop does not count its items twice).
+    pub fn items_done(&self) -> u16 {
+        if self.finished {
+            self.count
+        } else {
+            self.current
+        }
+    }
+}
+
 /// [`MissionProgress::last_reached`] before any item was completed.
 pub const NONE_REACHED: u16 = u16::MAX;
 
