@@ -245,6 +245,46 @@ fn mavsdk_flies_a_four_waypoint_mission_to_the_landing() {
     assert_eq!(json(&out)["completed"], true);
 }
 
+/// pymavlink uploads the mission vocabulary (a speed change, a DO_JUMP loop, a yaw, a delay,
+/// a camera item): stored and downloaded as uploaded, bad items refused by their parameter
+/// with the flying mission unchanged, flown with PX4's progress (the jump never current, the
+/// loop's items reached twice, in order) to the landing.
+#[test]
+fn a_ground_station_flies_the_mission_vocabulary_with_px4s_progress() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config("gcsvocab", port, &[]);
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "200", "--json"]);
+    let (v, ok, err) = peer(
+        "gcs_peer.py",
+        &["vocabulary", &port.to_string()],
+        Duration::from_secs(200),
+    );
+    assert!(ok, "vocabulary: {v}\n{err}");
+    let out = finish(stack, Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert_eq!(json(&out)["completed"], true);
+}
+
+/// pymavlink drives the commands: pause and continue, a reposition with the change-mode flag
+/// (QGC's "Go to location") flown to, a hold's point moved without it, a speed change, bad
+/// parameters refused by name, a stranger's reposition denied, and the landing.
+#[test]
+fn a_ground_station_pauses_repositions_and_changes_speed() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config("gcscmds", port, &[]);
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "200", "--json"]);
+    let (v, ok, err) = peer(
+        "gcs_peer.py",
+        &["commands", &port.to_string()],
+        Duration::from_secs(200),
+    );
+    assert!(ok, "commands: {v}\n{err}");
+    let out = finish(stack, Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+}
+
 /// A QGroundControl `.plan` file: rtflight's importer gives the items MAVSDK's
 /// `import_qgroundcontrol_mission` gives for the same file.
 #[test]

@@ -9,6 +9,12 @@ exit status is 0 only if every check passed (failures are listed under "errors")
   duplicate PORT        a retried arm (confirmation 1) is answered, not executed again
   signing PORT KEYHEX   unsigned frames are ignored, signed ones answered
   numbers PORT          command -> ACK latency, telemetry rates, 100-item upload time
+  vocabulary PORT       a mission with a speed change, a DO_JUMP loop, a yaw, a delay and a
+                        camera item: stored and downloaded as uploaded, bad ones refused by
+                        parameter, flown with PX4's progress (the jump never current, the
+                        loop's items reached twice)
+  commands PORT         pause/continue, a reposition (COMMAND_INT, change-mode flag), a hold's
+                        point moved, a speed change, bad parameters and a stranger refused
   mission PORT [--kill-gcs-at SEQ --gcs-pid-file F]
                         refused uploads leave the old mission; download equals upload; the
                         vehicle flies the mission; random frames on the link; the endpoint
@@ -16,6 +22,7 @@ exit status is 0 only if every check passed (failures are listed under "errors")
 """
 
 import json
+import math
 import os
 import random
 import struct
@@ -377,8 +384,9 @@ def blast(m, n=2000, seed=7):
 
 def refused_uploads(m, good):
     """Broken uploads, each refused with its result, the flying mission unchanged."""
-    # Unsupported item (DO_CHANGE_SPEED at index 1): refused with UNSUPPORTED, item named.
-    bad = [good[0], (mav.MAV_FRAME_MISSION, mav.MAV_CMD_DO_CHANGE_SPEED, 1, 5, -1, 0, 0, 0, 0.0), good[3]]
+    # Unsupported item (DO_SET_SERVO at index 1: no servo here): refused with UNSUPPORTED,
+    # the item named.
+    bad = [good[0], (mav.MAV_FRAME_MISSION, mav.MAV_CMD_DO_SET_SERVO, 9, 1500, 0, 0, 0, 0, 0.0), good[3]]
     del TEXTS[:]
     r = upload(m, bad)
     out["unsupported_upload"] = r
@@ -474,6 +482,218 @@ def cmd_mission(port, kill_at=None, pid_file=None):
     finish()
 
 
+def bare(cmd, p1=0.0, p2=0.0, p3=0.0, p4=0.0, z=0.0):
+    """An item without a position (MISSION frame)."""
+    return (mav.MAV_FRAME_MISSION, cmd, p1, p2, p3, p4, 0, 0, z)
+
+
+def offset(north, east):
+    """HOME moved by north/east metres [deg]."""
+    return HOME[0] + north / 111_320.0, HOME[1] + east / (111_320.0 * 0.6769)
+
+
+def cmd_vocabulary(port):
+    m = connect(port)
+    a, b = offset(15, 0), offset(15, 10)
+    good = [
+        item(0, mav.MAV_CMD_NAV_TAKEOFF, alt=5),
+        bare(mav.MAV_CMD_DO_CHANGE_SPEED, 1, 3, -1, 0),
+        item(2, mav.MAV_CMD_NAV_WAYPOINT, a[0], a[1], 5, p2=1.0),
+        item(3, mav.MAV_CMD_NAV_WAYPOINT, b[0], b[1], 5, p2=1.0),
+        bare(mav.MAV_CMD_DO_JUMP, 2, 1),
+        bare(mav.MAV_CMD_CONDITION_YAW, 90, 20, 1, 0),
+        bare(mav.MAV_CMD_NAV_DELAY, 2, -1, -1, -1),
+        bare(mav.MAV_CMD_DO_DIGICAM_CONTROL, 0, 0, 0, 0),
+        item(8, mav.MAV_CMD_NAV_LAND),
+    ]
+    del TEXTS[:]
+    r = upload(m, good)
+    check(r == mav.MAV_MISSION_ACCEPTED, f"good upload: {r}")
+    # The notice is longer than one STATUSTEXT: its first chunk names the camera item.
+    text = wait(m, "STATUSTEXT", 2, lambda t: "camera/gimbal" in t.text)
+    out["payload_text"] = text.text if text else [t for t in TEXTS]
+    check(text is not None or any("camera/gimbal" in t for t in TEXTS),
+          f"no word that the camera item is not acted on: {TEXTS}")
+    back = download(m)
+    check(same_items(back, good), f"download differs from the upload: {back}")
+    # Bad items, each refused by its parameter; the stored mission stays.
+    refusals = {
+        "jump to itself": ([good[0], bare(mav.MAV_CMD_DO_JUMP, 1, 1)], mav.MAV_MISSION_INVALID_PARAM1),
+        "jump past the end": ([good[0], bare(mav.MAV_CMD_DO_JUMP, 9, 1)], mav.MAV_MISSION_INVALID_PARAM1),
+        "negative repeat": ([good[0], bare(mav.MAV_CMD_DO_JUMP, 0, -1)], mav.MAV_MISSION_INVALID_PARAM2),
+        "NaN delay": ([good[0], bare(mav.MAV_CMD_NAV_DELAY, float("nan"))], mav.MAV_MISSION_INVALID_PARAM1),
+        "yaw flag 2": ([good[0], bare(mav.MAV_CMD_CONDITION_YAW, 10, 0, 0, 2)], mav.MAV_MISSION_INVALID_PARAM4),
+        "NaN speed": ([good[0], bare(mav.MAV_CMD_DO_CHANGE_SPEED, 1, float("nan"))], mav.MAV_MISSION_INVALID_PARAM2),
+        "servo": ([good[0], bare(mav.MAV_CMD_DO_SET_SERVO, 9, 1500)], mav.MAV_MISSION_UNSUPPORTED),
+    }
+    got = {}
+    for name, (items, expected) in refusals.items():
+        r = upload(m, items)
+        got[name] = r
+        check(r == expected, f"{name}: {r}, expected {expected}")
+    out["refusals"] = got
+    back = download(m)
+    check(same_items(back, good), f"the mission changed after refused uploads: {back}")
+    check(arm(m), "could not arm")
+    ack = command(m, mav.MAV_CMD_MISSION_START, [0, 0])
+    check(ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED, f"mission start: {ack}")
+    currents, reached = [], []
+    yaw_at_delay = None
+    t0 = time.time()
+    landed = False
+    while time.time() - t0 < 150:
+        msg = m.recv_match(blocking=True, timeout=0.5)
+        if msg is None or msg.get_srcComponent() != 1:
+            continue
+        t = msg.get_type()
+        if t == "MISSION_CURRENT" and (not currents or currents[-1] != msg.seq):
+            currents.append(msg.seq)
+        elif t == "MISSION_ITEM_REACHED":
+            reached.append(msg.seq)
+        elif (t == "GLOBAL_POSITION_INT" and currents and currents[-1] == 6
+              and yaw_at_delay is None and msg.hdg != 65535):
+            yaw_at_delay = math.radians(msg.hdg / 100.0)
+        elif t == "HEARTBEAT" and 8 in reached and not (msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED):
+            landed = True
+            break
+    out["currents"] = currents
+    out["reached"] = reached
+    out["yaw_at_delay_deg"] = None if yaw_at_delay is None else round(yaw_at_delay * 57.2958, 1)
+    # PX4: the jump (4) is never current, the loop's items (2, 3) are reached twice, in order.
+    check(4 not in currents, f"the jump was current: {currents}")
+    check(reached == [0, 1, 2, 3, 2, 3, 5, 6, 7, 8], f"items reached: {reached}")
+    check(yaw_at_delay is not None and abs(yaw_at_delay * 57.2958 - 90) < 12,
+          f"not facing east at the delay: {out['yaw_at_delay_deg']}")
+    check(landed, "did not land and disarm")
+    finish()
+
+
+def heartbeat_mode(m, timeout=3):
+    """(armed, PX4 sub mode) of the next vehicle HEARTBEAT."""
+    hb = wait(m, "HEARTBEAT", timeout, lambda h: h.get_srcComponent() == 1)
+    if hb is None:
+        return None
+    return bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED), (hb.custom_mode >> 24) & 0xFF
+
+
+def wait_mode(m, sub, timeout=5):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        hm = heartbeat_mode(m, 2)
+        if hm is not None and hm[1] == sub:
+            return True
+    return False
+
+
+def position(m, timeout=3):
+    p = wait(m, "GLOBAL_POSITION_INT", timeout)
+    return None if p is None else (p.lat * 1e-7, p.lon * 1e-7, p.relative_alt / 1000.0)
+
+
+def distance_m(p, lat, lon):
+    dn = (p[0] - lat) * 111_320.0
+    de = (p[1] - lon) * 111_320.0 * 0.6769
+    return (dn * dn + de * de) ** 0.5
+
+
+def cmd_commands(port):
+    loiter, mission_mode = 3, 4  # PX4 AUTO sub modes
+    m = connect(port)
+    far = offset(60, 0)
+    good = [
+        item(0, mav.MAV_CMD_NAV_TAKEOFF, alt=5),
+        item(1, mav.MAV_CMD_NAV_WAYPOINT, far[0], far[1], 5, p2=1.0),
+        item(2, mav.MAV_CMD_NAV_LAND),
+    ]
+    check(upload(m, good) == mav.MAV_MISSION_ACCEPTED, "upload")
+    # On the ground a reposition is refused.
+    m.mav.command_int_send(1, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_DO_REPOSITION,
+                           0, 0, -1, 1, 0, float("nan"), int(far[0] * 1e7), int(far[1] * 1e7), 5)
+    a = wait(m, "COMMAND_ACK", 3, lambda a: a.command == mav.MAV_CMD_DO_REPOSITION)
+    out["ground_reposition"] = None if a is None else a.result
+    check(a is not None and a.result != mav.MAV_RESULT_ACCEPTED, f"reposition on the ground: {a}")
+    check(arm(m), "could not arm")
+    a = command(m, mav.MAV_CMD_MISSION_START, [0, 0])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"mission start: {a}")
+    check(wait(m, "MISSION_ITEM_REACHED", 40, lambda r: r.seq == 0) is not None, "no takeoff")
+    time.sleep(2.0)
+    # Pause: hold where it is; continue: the mission flies on.
+    a = command(m, mav.MAV_CMD_DO_PAUSE_CONTINUE, [0])
+    out["pause"] = None if a is None else a.result
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"pause: {a}")
+    check(wait_mode(m, loiter), "pause did not hold")
+    p0 = position(m)
+    time.sleep(3.0)
+    p1 = position(m)
+    out["drift_while_paused_m"] = round(distance_m(p1, p0[0], p0[1]), 2) if p0 and p1 else None
+    check(out["drift_while_paused_m"] is not None and out["drift_while_paused_m"] < 3.0,
+          f"moved while paused: {out['drift_while_paused_m']}")
+    a = command(m, mav.MAV_CMD_DO_PAUSE_CONTINUE, [1])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"continue: {a}")
+    check(wait_mode(m, mission_mode), "continue did not resume the mission")
+    a = command(m, mav.MAV_CMD_DO_PAUSE_CONTINUE, [5])
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"pause 5: {a}")
+    # A speed change with a NaN speed is refused by parameter; a real one accepted.
+    a = command(m, mav.MAV_CMD_DO_CHANGE_SPEED, [1, float("nan"), -1])
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"NaN speed: {a}")
+    a = command(m, mav.MAV_CMD_DO_CHANGE_SPEED, [1, 2.0, -1])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"speed 2: {a}")
+    # A stranger (system 7, not an accepted ground station) cannot move the vehicle.
+    target = offset(10, 15)
+    m.mav.srcSystem = 7
+    m.mav.command_int_send(1, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_DO_REPOSITION,
+                           0, 0, -1, 1, 0, float("nan"), int(target[0] * 1e7), int(target[1] * 1e7), 8)
+    a = wait(m, "COMMAND_ACK", 3, lambda a: a.command == mav.MAV_CMD_DO_REPOSITION)
+    m.mav.srcSystem = GCS_SYSID
+    out["stranger_reposition"] = None if a is None else a.result
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"a stranger's reposition: {a}")
+    check(wait_mode(m, mission_mode, 2), "a stranger's reposition changed the mode")
+    # Go to location (QGC, MAVSDK's goto_location): COMMAND_INT, change-mode flag, relative
+    # altitude 8 m.
+    m.mav.command_int_send(1, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_DO_REPOSITION,
+                           0, 0, -1, 1, 0, float("nan"), int(target[0] * 1e7), int(target[1] * 1e7), 8)
+    a = wait(m, "COMMAND_ACK", 3, lambda a: a.command == mav.MAV_CMD_DO_REPOSITION)
+    out["reposition"] = None if a is None else a.result
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"reposition: {a}")
+    check(wait_mode(m, loiter), "reposition did not hold")
+    arrived = None
+    deadline = time.time() + 40
+    while time.time() < deadline:
+        p = position(m)
+        if p and distance_m(p, *target) < 1.5 and abs(p[2] - 8.0) < 0.8:
+            arrived = p
+            break
+    out["reposition_arrived"] = arrived is not None
+    out["reposition_target"] = [round(target[0], 7), round(target[1], 7), 8.0]
+    out["position_after_reposition"] = p and [round(p[0], 7), round(p[1], 7), round(p[2], 2)]
+    check(arrived is not None, "did not reach the reposition point")
+    # Without the flag, in Hold: the point moves.
+    nudge = offset(10, 5)
+    m.mav.command_int_send(1, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_CMD_DO_REPOSITION,
+                           0, 0, -1, 0, 0, float("nan"), int(nudge[0] * 1e7), int(nudge[1] * 1e7), 8)
+    a = wait(m, "COMMAND_ACK", 3, lambda a: a.command == mav.MAV_CMD_DO_REPOSITION)
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"nudge: {a}")
+    moved = None
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        p = position(m)
+        if p and distance_m(p, *nudge) < 1.5:
+            moved = p
+            break
+    check(moved is not None, "the hold's point did not move")
+    a = command(m, mav.MAV_CMD_NAV_LAND, [])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"land: {a}")
+    landed = False
+    deadline = time.time() + 40
+    while time.time() < deadline:
+        hm = heartbeat_mode(m, 2)
+        if hm is not None and not hm[0]:
+            landed = True
+            break
+    check(landed, "did not land and disarm")
+    finish()
+
+
 def main():
     if len(sys.argv) < 3:
         print(__doc__)
@@ -489,6 +709,10 @@ def main():
         cmd_signing(port, sys.argv[3])
     elif what == "numbers":
         cmd_numbers(port)
+    elif what == "vocabulary":
+        cmd_vocabulary(port)
+    elif what == "commands":
+        cmd_commands(port)
     elif what == "mission":
         kill_at = None
         pid_file = None

@@ -538,6 +538,23 @@ impl Core {
                 };
                 self.answer(link, from, p.command, key, result, fx);
             }
+            Request::InvalidParam(n) => {
+                self.answer(link, from, p.command, key, MavResult::MAV_RESULT_DENIED, fx);
+                let value = match n {
+                    1..=4 => f64::from(p.p[usize::from(n) - 1]),
+                    5 => p.x,
+                    6 => p.y,
+                    _ => f64::from(p.z),
+                };
+                self.say(
+                    fx,
+                    To::Link(link),
+                    (
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        &format!("Command refused: param{n} = {value} is not valid"),
+                    ),
+                );
+            }
             Request::UnknownMode => {
                 self.answer(link, from, p.command, key, MavResult::MAV_RESULT_DENIED, fx);
                 self.say(
@@ -620,6 +637,11 @@ impl Core {
                     MavCmd::MAV_CMD_NAV_LAND => "Landing",
                     MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => "Return",
                     MavCmd::MAV_CMD_DO_SET_MODE => "Mode change",
+                    MavCmd::MAV_CMD_DO_REPOSITION | MavCmd::MAV_CMD_NAV_LOITER_UNLIM => {
+                        "Reposition"
+                    }
+                    MavCmd::MAV_CMD_DO_CHANGE_SPEED => "Speed change",
+                    MavCmd::MAV_CMD_DO_PAUSE_CONTINUE => "Pause/continue",
                     _ => "Command",
                 };
                 self.say(

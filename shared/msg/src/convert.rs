@@ -610,7 +610,7 @@ wire! {
 
 wire! {
     /// A command from the operator.
-    OperatorCommand("rtflight.v1.OperatorCommand", None, "operator_command") carries LawOperatorCommand {
+    OperatorCommand("rtflight.v2.OperatorCommand", None, "operator_command") carries LawOperatorCommand {
         /// Sequence number.
         sequence: u32,
         /// Arm.
@@ -635,17 +635,33 @@ wire! {
         takeoff_altitude: f32,
         /// Mission item to make current; −1: none.
         set_current: i32,
+        /// Go to a point and hold.
+        reposition: bool,
+        /// New cruise speed [m/s] (0: the default; NaN: no change).
+        cruise_speed: f32,
+        /// Reposition altitude AMSL [m] (NaN: current).
+        reposition_alt: f32,
+        /// Reposition heading [rad] (NaN: current).
+        reposition_yaw: f32,
+        /// Reposition latitude [deg] (NaN: current).
+        reposition_lat: f64,
+        /// Reposition longitude [deg] (NaN: current).
+        reposition_lon: f64,
     }
     encode(v) {
         sequence: v.sequence, arm: v.arm, start_mission: v.start_mission, land: v.land, disarm: v.disarm,
         immediate: v.immediate, force: v.force, takeoff: v.takeoff, return_to_launch: v.return_to_launch,
         hold: v.hold, takeoff_altitude: v.takeoff_altitude, set_current: v.set_current,
+        reposition: v.reposition, cruise_speed: v.cruise_speed, reposition_alt: v.reposition_alt,
+        reposition_yaw: v.reposition_yaw, reposition_lat: v.reposition_lat, reposition_lon: v.reposition_lon,
     }
     decode(s) {
         LawOperatorCommand {
             sequence: s.sequence, arm: s.arm, start_mission: s.start_mission, land: s.land, disarm: s.disarm,
             immediate: s.immediate, force: s.force, takeoff: s.takeoff, return_to_launch: s.return_to_launch,
             hold: s.hold, takeoff_altitude: s.takeoff_altitude, set_current: s.set_current,
+            reposition: s.reposition, cruise_speed: s.cruise_speed, reposition_alt: s.reposition_alt,
+            reposition_yaw: s.reposition_yaw, reposition_lat: s.reposition_lat, reposition_lon: s.reposition_lon,
         }
     }
 }

@@ -184,6 +184,12 @@ impl Navigator {
         }
     }
 
+    /// Sets the cruise speed of the mission's legs from now on, as a speed item would
+    /// (MAV_CMD_DO_CHANGE_SPEED as a command) [m/s]; NaN = MPC_XY_CRUISE.
+    pub fn set_cruise_speed(&mut self, speed: f32) {
+        self.speed = speed;
+    }
+
     /// Where the last set-home item moved home, once (the commander makes it its home).
     pub fn take_home_request(&mut self) -> Option<HomeRequest> {
         self.home_request.take()

@@ -284,6 +284,9 @@ pub struct CommanderStage {
     takeoff_target: Vec3,
     /// The return in progress.
     rtl: Option<ReturnToLaunch>,
+    /// The cruise speed of an operator hold's flight to its point [m/s] (a reposition's, or
+    /// the last speed change); NaN = MPC_XY_CRUISE.
+    hold_speed: f32,
     /// The last estimate, for a mission loaded between steps.
     last_position: Vec3,
     last_heading: f32,
@@ -315,6 +318,7 @@ impl CommanderStage {
             hold_point: Vec3::zeros(),
             takeoff_target: Vec3::zeros(),
             rtl: None,
+            hold_speed: f32::NAN,
             last_position: Vec3::zeros(),
             last_heading: 0.0,
         }
@@ -439,7 +443,51 @@ impl CommanderStage {
         if (r.takeoff || r.start_mission || r.return_to_launch || r.hold) && !c.estimate_valid {
             return Some(CommandResult::NoPosition);
         }
+        if r.reposition {
+            if on_ground {
+                return Some(CommandResult::OnGround);
+            }
+            if !c.estimate_valid || !global_valid {
+                return Some(CommandResult::NoPosition);
+            }
+            // Without the change-mode flag a reposition only moves a hold's point (PX4).
+            if !r.hold && self.mode != FlightMode::Hold {
+                return Some(CommandResult::WrongMode);
+            }
+        }
+        if r.cruise_speed.is_finite() && r.cruise_speed < 0.0 {
+            return Some(CommandResult::WrongMode);
+        }
         None
+    }
+
+    /// A reposition accepted in Hold: the hold point moves to the target (NaN coordinates
+    /// keep the vehicle's own), facing the target heading (NaN: the current one).
+    fn reposition(&mut self, r: &OperatorCommand, lp: &LocalPosition) {
+        self.hold_here = true;
+        let (mut north, mut east) = (lp.position.x, lp.position.y);
+        if r.reposition_lat.is_finite() && r.reposition_lon.is_finite() {
+            let (n, e) = crate::geo::MapProjection::new(lp.ref_lat, lp.ref_lon)
+                .project(r.reposition_lat, r.reposition_lon);
+            (north, east) = (n as f32, e as f32);
+        }
+        let home = self.home_or_origin();
+        let (home_alt, home_z) = if home.valid {
+            (home.alt, home.position.z)
+        } else {
+            (lp.ref_alt, 0.0)
+        };
+        let z = if r.reposition_alt.is_finite() {
+            home_z - (r.reposition_alt - home_alt)
+        } else {
+            lp.position.z
+        };
+        self.hold_point = Vec3::new(north, east, z);
+        self.hold_yaw = if r.reposition_yaw.is_finite() {
+            crate::math::wrap_pi(r.reposition_yaw)
+        } else {
+            lp.heading
+        };
     }
 
     /// The result of a request that was not refused: accepted if the mode it asked for was
@@ -452,7 +500,8 @@ impl CommanderStage {
             && mode_ok(r.start_mission, FlightMode::Mission)
             && mode_ok(r.land, FlightMode::Land)
             && mode_ok(r.return_to_launch, FlightMode::Return)
-            && mode_ok(r.hold, FlightMode::Hold);
+            && mode_ok(r.hold, FlightMode::Hold)
+            && mode_ok(r.reposition, FlightMode::Hold);
         if ok {
             CommandResult::Accepted
         } else {
@@ -533,6 +582,10 @@ impl CommanderStage {
             }
             _ => {}
         }
+        if mode != self.mode {
+            // PX4: a speed change lasts until the mode changes.
+            self.hold_speed = f32::NAN;
+        }
         self.mode = mode;
     }
 
@@ -552,16 +605,18 @@ impl CommanderStage {
             ref_lon: lp.ref_lon,
             home_alt: alt,
         };
+        let mut current = crate::mission::rtl::setpoint(
+            kind,
+            self.hold_point,
+            alt,
+            self.hold_yaw,
+            &params,
+            &input,
+        );
+        current.cruise_speed = self.hold_speed;
         PositionSetpointTriplet {
             previous: PositionSetpoint::INVALID,
-            current: crate::mission::rtl::setpoint(
-                kind,
-                self.hold_point,
-                alt,
-                self.hold_yaw,
-                &params,
-                &input,
-            ),
+            current,
             next: PositionSetpoint::INVALID,
         }
     }
@@ -732,7 +787,12 @@ impl CommanderStage {
 
     /// The outcome of this step's request: refused, or accepted once its mode was entered
     /// (a jump to a mission item is refused when there is no such item).
-    fn answer(&mut self, request: Option<OperatorCommand>, mut refusal: Option<CommandResult>) {
+    fn answer(
+        &mut self,
+        request: Option<OperatorCommand>,
+        mut refusal: Option<CommandResult>,
+        lp: &LocalPosition,
+    ) {
         let Some(r) = request else { return };
         if refusal.is_none()
             && r.set_current >= 0
@@ -741,6 +801,25 @@ impl CommanderStage {
             refusal = Some(CommandResult::NoSuchItem);
         }
         let result = refusal.unwrap_or_else(|| self.served(&r));
+        if result == CommandResult::Accepted {
+            if r.cruise_speed.is_finite() {
+                // 0: back to MPC_XY_CRUISE (NaN in the setpoints).
+                let speed = if r.cruise_speed > 0.0 {
+                    r.cruise_speed
+                } else {
+                    f32::NAN
+                };
+                // A reposition's speed is for its flight to the point; a speed change is
+                // for the mission too.
+                if !r.reposition {
+                    self.navigator.set_cruise_speed(speed);
+                }
+                self.hold_speed = speed;
+            }
+            if r.reposition {
+                self.reposition(&r, lp);
+            }
+        }
         self.outcome = CommandOutcome {
             sequence: r.sequence,
             result,
@@ -885,7 +964,7 @@ impl Stage for CommanderStage {
         let armable = self.mode == FlightMode::Standby
             && arm_refusal(&conditions, facts.global_valid, false).is_none();
         self.transition(inputs, &conditions, &facts, request);
-        self.answer(request, refusal);
+        self.answer(request, refusal, &lp);
         self.retire_served(t, &lp);
         let setpoint = self.setpoint(inputs, &facts);
         CommanderOutputs {

@@ -332,6 +332,20 @@ pub struct OperatorCommand {
     pub hold: bool,
     /// Make this mission item the current one (MAV_CMD_DO_SET_MISSION_CURRENT); −1: no change.
     pub set_current: i32,
+    /// Change the cruise speed (MAV_CMD_DO_CHANGE_SPEED) [m/s]: > 0 the new speed, 0 back to
+    /// MPC_XY_CRUISE; NaN: no change.
+    pub cruise_speed: f32,
+    /// Go to a point and hold there (MAV_CMD_DO_REPOSITION, QGC's "Go to location", MAVSDK's
+    /// `goto_location`): with `hold` it enters Hold; without, it moves the point of a Hold.
+    pub reposition: bool,
+    /// The reposition's latitude [deg]; NaN: where the vehicle is.
+    pub reposition_lat: f64,
+    /// The reposition's longitude [deg]; NaN: where the vehicle is.
+    pub reposition_lon: f64,
+    /// The reposition's altitude above mean sea level [m]; NaN: the current altitude.
+    pub reposition_alt: f32,
+    /// The reposition's heading [rad]; NaN: the current heading.
+    pub reposition_yaw: f32,
 }
 
 impl Default for OperatorCommand {
@@ -355,6 +369,12 @@ impl OperatorCommand {
         return_to_launch: false,
         hold: false,
         set_current: -1,
+        cruise_speed: f32::NAN,
+        reposition: false,
+        reposition_lat: f64::NAN,
+        reposition_lon: f64::NAN,
+        reposition_alt: f32::NAN,
+        reposition_yaw: f32::NAN,
     };
 }
 

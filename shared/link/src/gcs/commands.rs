@@ -54,6 +54,8 @@ pub enum Request {
     SetInterval(u32, i32),
     /// A mode this vehicle does not have.
     UnknownMode,
+    /// A parameter (1–7) with a value the command cannot take: MAV_RESULT_DENIED, named.
+    InvalidParam(u8),
     /// A command this vehicle does not implement: MAV_RESULT_UNSUPPORTED.
     Unsupported,
 }
@@ -65,7 +67,7 @@ pub struct CommandParams {
     pub command: MavCmd,
     /// param1–param4.
     pub p: [f32; 4],
-    /// param5/x (lat, degrees for COMMAND_LONG, degE7 for COMMAND_INT).
+    /// param5/x (lat [deg]: COMMAND_INT's degE7 converted by the endpoint).
     pub x: f64,
     /// param6/y.
     pub y: f64,
@@ -154,6 +156,48 @@ pub fn decode(c: &CommandParams, home_alt: Option<f32>) -> Request {
                 _ => Request::UnknownMode,
             }
         }
+        MavCmd::MAV_CMD_DO_CHANGE_SPEED => {
+            // PX4's navigator: param2 > 0 the new cruise speed whatever the speed type;
+            // -1, -2 and 0 back to MPC_XY_CRUISE.
+            let speed = c.p[1];
+            if !(speed.is_finite() && speed >= -2.0) {
+                return Request::InvalidParam(2);
+            }
+            op(&|o| o.cruise_speed = speed.max(0.0))
+        }
+        MavCmd::MAV_CMD_DO_REPOSITION | MavCmd::MAV_CMD_NAV_LOITER_UNLIM => {
+            let Some(target) = reposition_target(c, home_alt) else {
+                return Request::InvalidParam(7);
+            };
+            let loiter = c.command == MavCmd::MAV_CMD_NAV_LOITER_UNLIM;
+            // DO_REPOSITION: param1 ground speed (≤ 0 or NaN: the default), param2 bit 0
+            // MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, param4 yaw [rad]. NAV_LOITER_UNLIM:
+            // param4 yaw [deg], always a change to Hold.
+            let change_mode = loiter || (c.p[1].is_finite() && (c.p[1] as u32) & 1 != 0);
+            let speed = if !loiter && c.p[0].is_finite() && c.p[0] > 0.0 {
+                c.p[0]
+            } else {
+                f32::NAN
+            };
+            let yaw = if loiter { c.p[3].to_radians() } else { c.p[3] };
+            op(&|o| {
+                o.reposition = true;
+                o.hold = change_mode;
+                o.cruise_speed = speed;
+                (o.reposition_lat, o.reposition_lon, o.reposition_alt) = target;
+                o.reposition_yaw = yaw;
+            })
+        }
+        MavCmd::MAV_CMD_DO_PAUSE_CONTINUE => {
+            // param1 0: pause (hold where the vehicle is), 1: continue the mission.
+            if c.p[0] == 0.0 {
+                op(&|o| o.hold = true)
+            } else if (c.p[0] - 1.0).abs() < f32::EPSILON {
+                op(&|o| o.start_mission = true)
+            } else {
+                Request::InvalidParam(1)
+            }
+        }
         MavCmd::MAV_CMD_REQUEST_MESSAGE => {
             if c.p[0].is_finite() && c.p[0] >= 0.0 {
                 Request::SendMessage(c.p[0] as u32)
@@ -173,6 +217,36 @@ pub fn decode(c: &CommandParams, home_alt: Option<f32>) -> Request {
         }
         _ => Request::Unsupported,
     }
+}
+
+/// Where a reposition goes: latitude and longitude [deg] and altitude above mean sea level
+/// [m], NaN for "where the vehicle is" (a NaN, or a coordinate out of range: COMMAND_INT's
+/// INT32_MAX "unset" is 214.7° once in degrees). COMMAND_LONG's altitude is AMSL (PX4);
+/// COMMAND_INT's is its frame's (relative frames above home, which `home_alt` converts).
+/// `None` when a relative altitude has no home.
+fn reposition_target(c: &CommandParams, home_alt: Option<f32>) -> Option<(f64, f64, f32)> {
+    let (lat, lon) = (c.x, c.y);
+    let (lat, lon) = if lat.is_finite()
+        && lon.is_finite()
+        && (-90.0..=90.0).contains(&lat)
+        && (-180.0..=180.0).contains(&lon)
+    {
+        (lat, lon)
+    } else {
+        (f64::NAN, f64::NAN)
+    };
+    let relative = matches!(
+        c.frame,
+        Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+    );
+    let alt = if !c.z.is_finite() {
+        f32::NAN
+    } else if relative {
+        c.z + home_alt?
+    } else {
+        c.z
+    };
+    Some((lat, lon, alt))
 }
 
 /// `true` for commands that change what the vehicle does (arming, modes, mission control):
@@ -408,5 +482,88 @@ mod tests {
         // Forgotten after the window.
         d.answered(other, 0);
         assert_eq!(d.check(other, 1, 4 + DEDUP_WINDOW_NS + 1), Seen::New);
+    }
+
+    #[test]
+    fn a_speed_change_takes_param2_and_its_resets() {
+        let speed = |p2: f32| {
+            decode(
+                &long(
+                    MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+                    [1.0, p2, -1.0, 0.0, 0.0, 0.0, 0.0],
+                ),
+                None,
+            )
+        };
+        assert_eq!(operator(speed(4.0)).cruise_speed, 4.0);
+        for reset in [0.0, -1.0, -2.0] {
+            assert_eq!(operator(speed(reset)).cruise_speed, 0.0, "{reset}");
+        }
+        assert_eq!(speed(f32::NAN), Request::InvalidParam(2));
+        assert_eq!(speed(-3.0), Request::InvalidParam(2));
+    }
+
+    #[test]
+    fn a_reposition_goes_to_its_point_in_either_command_and_frame() {
+        // COMMAND_LONG: degrees, AMSL; param2 bit 0 changes the mode to Hold.
+        let o = operator(decode(
+            &long(
+                MavCmd::MAV_CMD_DO_REPOSITION,
+                [3.0, 1.0, 0.0, 1.5, 47.5, 8.25, 520.0],
+            ),
+            Some(488.0),
+        ));
+        assert!(o.reposition && o.hold);
+        assert_eq!((o.reposition_lat, o.reposition_lon), (47.5, 8.25));
+        assert_eq!(
+            (o.reposition_alt, o.reposition_yaw, o.cruise_speed),
+            (520.0, 1.5, 3.0)
+        );
+        // COMMAND_INT: degE7, a relative frame's altitude above home; no flag, no speed.
+        let mut c = long(
+            MavCmd::MAV_CMD_DO_REPOSITION,
+            [-1.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, 12.0],
+        );
+        c.x = 47.5;
+        c.y = 8.25;
+        c.frame = Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT);
+        let o = operator(decode(&c, Some(488.0)));
+        assert!(o.reposition && !o.hold);
+        assert!((o.reposition_lat - 47.5).abs() < 1e-9 && (o.reposition_lon - 8.25).abs() < 1e-9);
+        assert_eq!(o.reposition_alt, 500.0);
+        assert!(o.cruise_speed.is_nan() && o.reposition_yaw.is_nan());
+        // A relative altitude without a home cannot be placed; INT32_MAX is "unset".
+        assert_eq!(decode(&c, None), Request::InvalidParam(7));
+        c.x = f64::from(i32::MAX) * 1e-7;
+        c.z = f32::NAN;
+        let o = operator(decode(&c, Some(488.0)));
+        assert!(o.reposition_lat.is_nan() && o.reposition_alt.is_nan());
+        // NAV_LOITER_UNLIM: always a hold, its yaw in degrees.
+        let o = operator(decode(
+            &long(
+                MavCmd::MAV_CMD_NAV_LOITER_UNLIM,
+                [0.0, 0.0, 0.0, 90.0, 47.5, 8.25, 500.0],
+            ),
+            None,
+        ));
+        assert!(o.reposition && o.hold);
+        assert_eq!(o.reposition_yaw, 90f32.to_radians());
+    }
+
+    #[test]
+    fn pause_holds_continue_resumes_and_anything_else_is_refused() {
+        let pause = |p1: f32| {
+            decode(
+                &long(
+                    MavCmd::MAV_CMD_DO_PAUSE_CONTINUE,
+                    [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                ),
+                None,
+            )
+        };
+        assert!(operator(pause(0.0)).hold);
+        assert!(operator(pause(1.0)).start_mission);
+        assert_eq!(pause(2.0), Request::InvalidParam(1));
+        assert!(commands_the_vehicle(&pause(0.0)));
     }
 }

@@ -800,3 +800,116 @@ fn a_mission_refused_by_validation_leaves_the_old_one_and_is_not_offered_again()
     assert_eq!(out.status.mission.count, 1, "the loaded mission stays");
     assert_eq!(out.status.mission_id, 0);
 }
+
+/// A commander flying a mission to 50 m north, at item 1 (the waypoint), 5 m up.
+fn flying_to_the_waypoint() -> CommanderStage {
+    let mission = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 5.0),
+        MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Local {
+                north: 50.0,
+                east: 0.0,
+            },
+            5.0,
+        ),
+    ])
+    .unwrap();
+    let mut cmd = CommanderStage::new(CommanderParams::default(), mission);
+    cmd.step(&inputs(0.0, true, None));
+    cmd.step(&inputs(6.0, true, Some(ARM_START)));
+    let out = cmd.step(&at(7.0, Vec3::new(0.0, 0.0, -5.0), None));
+    assert_eq!(out.status.mission.current, 1);
+    cmd
+}
+
+#[test]
+fn a_reposition_with_the_change_mode_flag_holds_at_its_point_at_its_speed() {
+    let mut cmd = flying_to_the_waypoint();
+    let here = Vec3::new(20.0, 0.0, -5.0);
+    // 30 m east of the local origin, 12 m above home (400 m AMSL), facing south.
+    let (lat, lon) = crate::geo::MapProjection::new(47.0, 8.0).reproject(0.0, 30.0);
+    let go = gcs(2, |c| {
+        c.reposition = true;
+        c.hold = true;
+        c.cruise_speed = 2.5;
+        c.reposition_lat = lat;
+        c.reposition_lon = lon;
+        c.reposition_alt = 412.0;
+        c.reposition_yaw = core::f32::consts::PI;
+    });
+    let out = cmd.step(&at(10.0, here, Some(go)));
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+    assert_eq!(out.status.mode, FlightMode::Hold);
+    let p = out.setpoint.current.position;
+    assert!(p.x.abs() < 1e-3 && (p.y - 30.0).abs() < 1e-3, "{p}");
+    assert!((p.z + 12.0).abs() < 1e-4, "{p}");
+    assert_eq!(out.setpoint.current.yaw.abs(), core::f32::consts::PI);
+    assert_eq!(out.setpoint.current.cruise_speed, 2.5);
+    // It stays there in the steps after.
+    let later = cmd.step(&at(10.5, here, None));
+    assert_eq!(later.setpoint.current.position, p);
+    assert_eq!(later.status.mode, FlightMode::Hold);
+    // The mission's own speed is not the reposition's: continuing flies at the default.
+    let out = cmd.step(&at(11.0, here, Some(gcs(3, |c| c.start_mission = true))));
+    assert_eq!(out.status.mode, FlightMode::Mission);
+    assert!(out.setpoint.current.cruise_speed.is_nan());
+    // NaN coordinates: where the vehicle is, at its altitude.
+    let out = cmd.step(&at(
+        12.0,
+        here,
+        Some(gcs(4, |c| {
+            c.reposition = true;
+            c.hold = true;
+        })),
+    ));
+    assert_eq!(out.status.mode, FlightMode::Hold);
+    assert_eq!(out.setpoint.current.position, here);
+}
+
+#[test]
+fn a_reposition_without_the_flag_moves_a_hold_only_and_none_is_taken_on_the_ground() {
+    let mut cmd = flying_to_the_waypoint();
+    let here = Vec3::new(20.0, 0.0, -5.0);
+    let (lat, lon) = crate::geo::MapProjection::new(47.0, 8.0).reproject(10.0, 0.0);
+    let nudge = |sequence| {
+        gcs(sequence, |c| {
+            c.reposition = true;
+            c.reposition_lat = lat;
+            c.reposition_lon = lon;
+        })
+    };
+    let out = cmd.step(&at(10.0, here, Some(nudge(2))));
+    assert_eq!(out.status.command.result, CommandResult::WrongMode);
+    assert_eq!(out.status.mode, FlightMode::Mission, "nothing changed");
+    cmd.step(&at(11.0, here, Some(gcs(3, |c| c.hold = true))));
+    let out = cmd.step(&at(12.0, here, Some(nudge(4))));
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+    assert!((out.setpoint.current.position.x - 10.0).abs() < 1e-3);
+    // On the ground: refused.
+    let mut cmd = armed_commander();
+    let out = cmd.step(&inputs(
+        6.5,
+        true,
+        Some(gcs(2, |c| {
+            c.reposition = true;
+            c.hold = true;
+        })),
+    ));
+    assert_eq!(out.status.command.result, CommandResult::OnGround);
+    assert_eq!(out.status.mode, FlightMode::Ready);
+}
+
+#[test]
+fn a_speed_change_command_sets_the_missions_cruise_speed_and_zero_resets_it() {
+    let mut cmd = flying_to_the_waypoint();
+    let here = Vec3::new(5.0, 0.0, -5.0);
+    let out = cmd.step(&at(8.0, here, Some(gcs(2, |c| c.cruise_speed = 3.0))));
+    assert_eq!(out.status.command.result, CommandResult::Accepted);
+    assert_eq!(out.status.mode, FlightMode::Mission);
+    assert_eq!(out.setpoint.current.cruise_speed, 3.0);
+    let out = cmd.step(&at(9.0, here, Some(gcs(3, |c| c.cruise_speed = 0.0))));
+    assert!(out.setpoint.current.cruise_speed.is_nan(), "MPC_XY_CRUISE");
+    let out = cmd.step(&at(10.0, here, Some(gcs(4, |c| c.cruise_speed = -1.0))));
+    assert_ne!(out.status.command.result, CommandResult::Accepted);
+}
