@@ -285,6 +285,31 @@ fn a_ground_station_pauses_repositions_and_changes_speed() {
     assert_eq!(out.code, Some(0), "{}", out.stderr);
 }
 
+/// MAVSDK's Action plugin as a companion program drives it: takeoff, `goto_location`
+/// (DO_REPOSITION) flown to, `set_current_speed` (DO_CHANGE_SPEED) then a second goto flown
+/// at that speed, `hold`, `land` to the disarm.
+#[test]
+fn mavsdk_actions_take_off_go_to_locations_at_a_set_speed_hold_and_land() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config("gcsactions", port, &[]);
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "200", "--json"]);
+    let (v, ok, err) = peer(
+        "mavsdk_mission.py",
+        &[&port.to_string(), "--actions"],
+        Duration::from_secs(200),
+    );
+    assert!(ok, "mavsdk actions: {v}\n{err}");
+    eprintln!("mavsdk actions: {v}");
+    assert_eq!(v["goto_flown"], true, "{v}");
+    assert_eq!(v["goto_2_flown"], true, "{v}");
+    let fastest = v["goto_2_max_speed_m_s"].as_f64().unwrap();
+    assert!(fastest < 2.6, "the second goto at 2 m/s: {v}");
+    assert_eq!(v["landed_disarmed"], true, "{v}");
+    let out = finish(stack, Duration::from_secs(120));
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+}
+
 /// A QGroundControl `.plan` file: rtflight's importer gives the items MAVSDK's
 /// `import_qgroundcontrol_mission` gives for the same file.
 #[test]

@@ -24,7 +24,12 @@ ArduPilot autopilot type would change MAVSDK's import). If a vehicle is heard, i
 downloaded too and compared item by item with MAVSDK's import ("equal_to_vehicle"; a difference
 is an error): start the stack with `--mission FILE` to compare rtflight's importer with MAVSDK's.
 
-usage: mavsdk_mission.py PORT [--upload mission|raw] [--verbose]
+With `--actions` it flies no mission but MAVSDK's Action plugin as a companion program
+drives it: arm, `takeoff`, `goto_location` (DO_REPOSITION) to a point 20 m away,
+`set_current_speed` (DO_CHANGE_SPEED) and a second `goto_location` flown at that speed,
+`hold`, and `land` to the disarm; each call must succeed and each move be flown.
+
+usage: mavsdk_mission.py PORT [--upload mission|raw] [--actions] [--verbose]
        mavsdk_mission.py [PORT] --plan FILE [--plan-wait S]
 
 PORT is the UDP port MAVSDK listens on (udpin://127.0.0.1:PORT): the vehicle's `[gcs] link_N =
@@ -755,6 +760,104 @@ def fly(args, log):
     return r
 
 
+def actions(args, log):
+    r = {"errors": []}
+    err = r["errors"]
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    drone.add_any_connection(f"udpin://127.0.0.1:{args.port}")
+    system = drone.first_autopilot(CONNECT_TIMEOUT)
+    if system is None:
+        err.append("no autopilot")
+        return r
+    telemetry, action = Telemetry(system), Action(system)
+    st = State([])
+    telemetry.subscribe_position(st.on_position)
+    telemetry.subscribe_armed(st.on_armed)
+    telemetry.subscribe_in_air(st.on_in_air)
+    speeds = []
+    telemetry.subscribe_velocity_ned(lambda v, _: speeds.append(math.hypot(v.north_m_s, v.east_m_s)))
+
+    def position():
+        with st.lock:
+            return st.position
+
+    def call(name, fn, *a):
+        try:
+            fn(*a)
+            r[name] = "SUCCESS"
+            return True
+        except ActionError as e:
+            r[name] = e.result.name
+            err.append(f"{name}: {e.result.name}")
+            return False
+
+    def fly_to(lat, lon, rel_alt, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            p = position()
+            if p is not None and horizontal_m(p.latitude_deg, p.longitude_deg, lat, lon) < 1.5 \
+                    and abs(p.relative_altitude_m - rel_alt) < 1.0:
+                return True
+            time.sleep(0.1)
+        return False
+
+    deadline = time.monotonic() + POSITION_TIMEOUT
+    while position() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    deadline = time.monotonic() + ARM_TIMEOUT
+    while True:
+        try:
+            action.arm()
+            break
+        except ActionError as e:
+            if time.monotonic() >= deadline:
+                err.append(f"arm: {e.result.name}")
+                return r
+            time.sleep(1.0)
+    # MIS_TAKEOFF_ALT is not a live parameter yet: the answer is recorded, not judged.
+    try:
+        action.set_takeoff_altitude(6.0)
+        r["set_takeoff_altitude"] = "SUCCESS"
+    except ActionError as e:
+        r["set_takeoff_altitude"] = e.result.name
+    if not call("takeoff", action.takeoff):
+        return r
+    time.sleep(8.0)
+    home_abs = position().absolute_altitude_m - position().relative_altitude_m
+    a = offset_to_latlon(20.0, 0.0)
+    if call("goto_location", action.goto_location, a[0], a[1], home_abs + 8.0, 0.0):
+        r["goto_flown"] = fly_to(a[0], a[1], 8.0, 40.0)
+        if not r["goto_flown"]:
+            err.append("goto_location was not flown")
+    if call("set_current_speed", action.set_current_speed, 2.0):
+        b = offset_to_latlon(20.0, 20.0)
+        del speeds[:]
+        # The reposition's own speed (param1) is not given: the speed change holds.
+        if call("goto_location_2", action.goto_location, b[0], b[1], home_abs + 8.0, 90.0):
+            r["goto_2_flown"] = fly_to(b[0], b[1], 8.0, 60.0)
+            r["goto_2_max_speed_m_s"] = round(max(speeds, default=0.0), 2)
+    if call("hold", action.hold):
+        p0 = position()
+        time.sleep(3.0)
+        p1 = position()
+        r["hold_drift_m"] = round(horizontal_m(p0.latitude_deg, p0.longitude_deg,
+                                                p1.latitude_deg, p1.longitude_deg), 2)
+        if r["hold_drift_m"] > 2.0:
+            err.append(f"drifted {r['hold_drift_m']} m in hold")
+    if call("land", action.land):
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline:
+            with st.lock:
+                if st.disarmed_after_arm:
+                    break
+            time.sleep(0.2)
+        with st.lock:
+            r["landed_disarmed"] = st.disarmed_after_arm
+        if not r["landed_disarmed"]:
+            err.append("did not land and disarm")
+    return r
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("port", type=int, nargs="?", default=None,
@@ -765,6 +868,8 @@ def main():
                          "synthetic one (default 2)")
     ap.add_argument("--upload", choices=("mission", "raw"), default="mission",
                     help="upload with the Mission plugin (default) or MissionRaw")
+    ap.add_argument("--actions", action="store_true",
+                    help="fly MAVSDK's Action plugin (takeoff, goto, speed, hold, land)")
     ap.add_argument("--verbose", action="store_true", help="MAVSDK's log on stderr")
     args = ap.parse_args()
     if args.plan is None and args.port is None:
@@ -774,7 +879,12 @@ def main():
     log_subscribe(log)
     t0 = time.monotonic()
     try:
-        out = plan_mode(args, log) if args.plan else fly(args, log)
+        if args.plan:
+            out = plan_mode(args, log)
+        elif args.actions:
+            out = actions(args, log)
+        else:
+            out = fly(args, log)
     except Exception as e:  # noqa: BLE001 -- report, never a traceback instead of JSON
         out = {"errors": [f"{type(e).__name__}: {e}"]}
     out["elapsed_s"] = round(time.monotonic() - t0, 2)

@@ -590,23 +590,7 @@ fn return_to_launch_climbs_over_the_vehicle_then_flies_home() {
 
 #[test]
 fn hold_in_a_mission_holds_where_the_vehicle_is_and_mission_start_resumes() {
-    let mission = Mission::new(&[
-        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 5.0),
-        MissionItem::new(
-            ItemKind::Waypoint,
-            Horizontal::Local {
-                north: 50.0,
-                east: 0.0,
-            },
-            5.0,
-        ),
-    ])
-    .unwrap();
-    let mut cmd = CommanderStage::new(CommanderParams::default(), mission);
-    cmd.step(&inputs(0.0, true, None));
-    cmd.step(&inputs(6.0, true, Some(ARM_START)));
-    let out = cmd.step(&at(7.0, Vec3::new(0.0, 0.0, -5.0), None));
-    assert_eq!(out.status.mission.current, 1);
+    let mut cmd = flying_to_the_waypoint();
     let here = Vec3::new(20.0, 0.0, -5.0);
     let out = cmd.step(&at(10.0, here, Some(gcs(2, |c| c.hold = true))));
     assert_eq!(out.status.mode, FlightMode::Hold);
