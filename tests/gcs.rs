@@ -285,6 +285,26 @@ fn a_ground_station_pauses_repositions_and_changes_speed() {
     assert_eq!(out.code, Some(0), "{}", out.stderr);
 }
 
+/// SAFETY-CRITICAL, one path each: in flight an unforced disarm is refused, a stranger's
+/// kill (forced disarm, MAVSDK's `kill`) is refused, the accepted sender's stops the motors.
+#[test]
+fn in_flight_only_the_accepted_senders_forced_disarm_stops_the_motors() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config("gcskill", port, &[]);
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "120", "--json"]);
+    let (v, ok, err) = peer(
+        "gcs_peer.py",
+        &["kill", &port.to_string()],
+        Duration::from_secs(120),
+    );
+    assert!(ok, "kill: {v}\n{err}");
+    eprintln!("kill: {v}");
+    let out = finish(stack, Duration::from_secs(150));
+    // The vehicle fell from where it was killed: the run ends, not completed.
+    assert!(out.code.is_some(), "{}", out.stderr);
+}
+
 /// MAVSDK's Action plugin as a companion program drives it: takeoff, `goto_location`
 /// (DO_REPOSITION) flown to, `set_current_speed` (DO_CHANGE_SPEED) then a second goto flown
 /// at that speed, `hold`, `land` to the disarm.

@@ -15,6 +15,8 @@ exit status is 0 only if every check passed (failures are listed under "errors")
                         loop's items reached twice)
   commands PORT         pause/continue, a reposition (COMMAND_INT, change-mode flag), a hold's
                         point moved, a speed change, bad parameters and a stranger refused
+  kill PORT             in flight: an unforced disarm is DENIED, a stranger's forced one
+                        (MAVSDK's `kill`) DENIED, the accepted sender's stops the motors
   mission PORT [--kill-gcs-at SEQ --gcs-pid-file F]
                         refused uploads leave the old mission; download equals upload; the
                         vehicle flies the mission; random frames on the link; the endpoint
@@ -694,6 +696,55 @@ def cmd_commands(port):
     finish()
 
 
+def cmd_kill(port):
+    """SAFETY-CRITICAL: MAV_CMD_COMPONENT_ARM_DISARM with the force code in flight, each path."""
+    m = connect(port)
+    check(arm(m), "could not arm")
+    a = command(m, mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, float("nan"), float("nan"), float("nan"),
+                                             float("nan")])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"takeoff: {a}")
+    up = None
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        p = position(m)
+        if p and p[2] > 2.0:
+            up = p
+            break
+    check(up is not None, "did not climb")
+    if up is None:
+        finish()
+    # Unforced: refused in the air.
+    a = command(m, mav.MAV_CMD_COMPONENT_ARM_DISARM, [0, 0])
+    out["unforced"] = None if a is None else a.result
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"unforced disarm in flight: {a}")
+    check(armed(m), "an unforced disarm disarmed in flight")
+    # A stranger's kill: denied, nothing changes.
+    m.mav.srcSystem = 7
+    a = command(m, mav.MAV_CMD_COMPONENT_ARM_DISARM, [0, 21196])
+    m.mav.srcSystem = GCS_SYSID
+    out["stranger_kill"] = None if a is None else a.result
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"a stranger's kill: {a}")
+    check(armed(m), "a stranger's kill disarmed the vehicle")
+    # The accepted sender's kill: the motors stop in the air.
+    before = position(m)
+    out["rel_alt_before_kill_m"] = None if before is None else round(before[2], 2)
+    check(before is not None and before[2] > 1.0, f"not in the air before the kill: {before}")
+    t_kill = time.time()
+    a = command(m, mav.MAV_CMD_COMPONENT_ARM_DISARM, [0, 21196])
+    out["kill"] = None if a is None else a.result
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"kill: {a}")
+    disarmed_after = None
+    deadline = time.time() + 3
+    while time.time() < deadline:
+        hb = wait(m, "HEARTBEAT", 1, lambda h: h.get_srcComponent() == 1)
+        if hb is not None and not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED:
+            disarmed_after = time.time() - t_kill
+            break
+    out["disarmed_after_s"] = None if disarmed_after is None else round(disarmed_after, 2)
+    check(disarmed_after is not None, "the kill did not disarm")
+    finish()
+
+
 def main():
     if len(sys.argv) < 3:
         print(__doc__)
@@ -713,6 +764,8 @@ def main():
         cmd_vocabulary(port)
     elif what == "commands":
         cmd_commands(port)
+    elif what == "kill":
+        cmd_kill(port)
     elif what == "mission":
         kill_at = None
         pid_file = None
