@@ -364,8 +364,9 @@ pub fn mission_from_raw(
     Mission::new(&converted[..items.len()]).map_err(|e| mission_error(&e, items))
 }
 
-fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, RawItemProblem> {
-    let kind = match raw.command {
+/// The item kind of a MAV_CMD, if this stack flies it.
+fn kind_of(command: u16) -> Result<ItemKind, RawItemProblem> {
+    Ok(match command {
         MAV_CMD_NAV_WAYPOINT => ItemKind::Waypoint,
         MAV_CMD_NAV_LOITER_UNLIM => ItemKind::LoiterUnlimited,
         MAV_CMD_NAV_LOITER_TURNS => ItemKind::LoiterTurns,
@@ -381,20 +382,31 @@ fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, R
         MAV_CMD_DO_SET_HOME => ItemKind::SetHome,
         payload if is_payload(payload) => ItemKind::Payload,
         other => return Err(RawItemProblem::UnsupportedCommand(other)),
-    };
-    let invalid = |param: u8, value: f32| RawItemProblem::InvalidParam {
+    })
+}
+
+/// Parameter `param` (1-7) of an item carries a value its command cannot take.
+fn invalid(param: u8, value: f32) -> RawItemProblem {
+    RawItemProblem::InvalidParam {
         param,
         value: f64::from(value),
-    };
-    // Items without a position: their x/y/z carry nothing (or, on payload items, fields of
-    // their own, such as a gimbal's flags), and any frame is taken.
+    }
+}
+
+/// An item without a position, from its parameters alone: its x/y/z carry nothing (or, on
+/// payload items, fields of their own, such as a gimbal's flags), and any frame is
+/// taken. `None` for the kinds that have a position.
+fn item_without_position(
+    kind: ItemKind,
+    raw: &RawItem,
+) -> Result<Option<MissionItem>, RawItemProblem> {
     let here = |kind| MissionItem::new(kind, Horizontal::Here, f32::NAN);
     match kind {
-        ItemKind::ReturnToLaunch => return Ok(here(kind)),
+        ItemKind::ReturnToLaunch => Ok(Some(here(kind))),
         ItemKind::Payload => {
             let mut item = here(kind);
             item.command = raw.command;
-            return Ok(item);
+            Ok(Some(item))
         }
         ItemKind::Delay | ItemKind::ConditionDelay => {
             // param1 the delay [s]; PX4 takes a negative one as none.
@@ -403,7 +415,7 @@ fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, R
             }
             let mut item = here(kind);
             item.hold_time = raw.param1.max(0.0);
-            return Ok(item);
+            Ok(Some(item))
         }
         ItemKind::Yaw => {
             // param1 angle [deg], param2 rate (the yaw rate limit applies), param3 direction
@@ -421,7 +433,7 @@ fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, R
             } else {
                 raw.param1.to_radians()
             };
-            return Ok(item);
+            Ok(Some(item))
         }
         ItemKind::ChangeSpeed => {
             // PX4's navigator: param2 > 0 is the new cruise speed whatever the speed type in
@@ -433,7 +445,7 @@ fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, R
                 v if v.is_finite() && v >= -2.0 => f32::NAN,
                 v => return Err(invalid(2, v)),
             };
-            return Ok(item);
+            Ok(Some(item))
         }
         ItemKind::Jump => {
             // param1 the target's sequence number, param2 the repeat count (whole numbers).
@@ -447,10 +459,17 @@ fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, R
             let mut item = here(kind);
             item.jump_target = raw.param1 as u16;
             item.repeat = raw.param2 as u16;
-            return Ok(item);
+            Ok(Some(item))
         }
-        ItemKind::SetHome if flag(raw.param1) == Some(true) => return Ok(here(kind)),
-        _ => {}
+        ItemKind::SetHome if flag(raw.param1) == Some(true) => Ok(Some(here(kind))),
+        _ => Ok(None),
+    }
+}
+
+fn item_from_raw(raw: &RawItem, home_amsl: Option<f32>) -> Result<MissionItem, RawItemProblem> {
+    let kind = kind_of(raw.command)?;
+    if let Some(item) = item_without_position(kind, raw)? {
+        return Ok(item);
     }
     let reference = match raw.frame {
         MAV_FRAME_GLOBAL | MAV_FRAME_GLOBAL_INT => Reference::Amsl,
