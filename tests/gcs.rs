@@ -67,6 +67,33 @@ fn finish(mut stack: Stack, timeout: Duration) -> Finished {
     out
 }
 
+/// A `--operator gcs` flight of `seconds` with the peer `script` as the ground station (its
+/// arguments: `before`, the gcs link's port, `after`); the peer's JSON (it must pass) and the
+/// finished stack.
+fn flight_with_peer(
+    tag: &str,
+    script: &str,
+    (before, after): (&[&str], &[&str]),
+    seconds: u64,
+) -> (serde_json::Value, Finished) {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config(tag, port, &[]);
+    let duration = seconds.to_string();
+    let stack = gcs_flight(&vehicle, &config, &["--duration", &duration, "--json"]);
+    let port = port.to_string();
+    let all: Vec<&str> = before
+        .iter()
+        .copied()
+        .chain([port.as_str()])
+        .chain(after.iter().copied())
+        .collect();
+    let (v, ok, err) = peer(script, &all, Duration::from_secs(seconds));
+    assert!(ok, "{script} {all:?}: {v}\n{err}");
+    eprintln!("{script} {all:?}: {v}");
+    (v, finish(stack, Duration::from_secs(150)))
+}
+
 #[test]
 fn operator_gcs_needs_real_time() {
     let (vehicle, config) = unique_config("gcsnort", &[]);
@@ -251,17 +278,8 @@ fn mavsdk_flies_a_four_waypoint_mission_to_the_landing() {
 /// loop's items reached twice, in order) to the landing.
 #[test]
 fn a_ground_station_flies_the_mission_vocabulary_with_px4s_progress() {
-    let _heavy = heavy();
-    let port = free_udp_port();
-    let (vehicle, config) = gcs_config("gcsvocab", port, &[]);
-    let stack = gcs_flight(&vehicle, &config, &["--duration", "200", "--json"]);
-    let (v, ok, err) = peer(
-        "gcs_peer.py",
-        &["vocabulary", &port.to_string()],
-        Duration::from_secs(200),
-    );
-    assert!(ok, "vocabulary: {v}\n{err}");
-    let out = finish(stack, Duration::from_secs(120));
+    // The peer checks the progress and the refusals itself.
+    let (_, out) = flight_with_peer("gcsvocab", "gcs_peer.py", (&["vocabulary"], &[]), 200);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
     assert_eq!(json(&out)["completed"], true);
 }
@@ -271,17 +289,7 @@ fn a_ground_station_flies_the_mission_vocabulary_with_px4s_progress() {
 /// parameters refused by name, a stranger's reposition denied, and the landing.
 #[test]
 fn a_ground_station_pauses_repositions_and_changes_speed() {
-    let _heavy = heavy();
-    let port = free_udp_port();
-    let (vehicle, config) = gcs_config("gcscmds", port, &[]);
-    let stack = gcs_flight(&vehicle, &config, &["--duration", "200", "--json"]);
-    let (v, ok, err) = peer(
-        "gcs_peer.py",
-        &["commands", &port.to_string()],
-        Duration::from_secs(200),
-    );
-    assert!(ok, "commands: {v}\n{err}");
-    let out = finish(stack, Duration::from_secs(120));
+    let (_, out) = flight_with_peer("gcscmds", "gcs_peer.py", (&["commands"], &[]), 200);
     assert_eq!(out.code, Some(0), "{}", out.stderr);
 }
 
@@ -289,18 +297,7 @@ fn a_ground_station_pauses_repositions_and_changes_speed() {
 /// kill (forced disarm, MAVSDK's `kill`) is refused, the accepted sender's stops the motors.
 #[test]
 fn in_flight_only_the_accepted_senders_forced_disarm_stops_the_motors() {
-    let _heavy = heavy();
-    let port = free_udp_port();
-    let (vehicle, config) = gcs_config("gcskill", port, &[]);
-    let stack = gcs_flight(&vehicle, &config, &["--duration", "120", "--json"]);
-    let (v, ok, err) = peer(
-        "gcs_peer.py",
-        &["kill", &port.to_string()],
-        Duration::from_secs(120),
-    );
-    assert!(ok, "kill: {v}\n{err}");
-    eprintln!("kill: {v}");
-    let out = finish(stack, Duration::from_secs(150));
+    let (_, out) = flight_with_peer("gcskill", "gcs_peer.py", (&["kill"], &[]), 120);
     // The vehicle fell from where it was killed: the run ends, not completed.
     assert!(out.code.is_some(), "{}", out.stderr);
 }
@@ -310,23 +307,17 @@ fn in_flight_only_the_accepted_senders_forced_disarm_stops_the_motors() {
 /// at that speed, `hold`, `land` to the disarm.
 #[test]
 fn mavsdk_actions_take_off_go_to_locations_at_a_set_speed_hold_and_land() {
-    let _heavy = heavy();
-    let port = free_udp_port();
-    let (vehicle, config) = gcs_config("gcsactions", port, &[]);
-    let stack = gcs_flight(&vehicle, &config, &["--duration", "200", "--json"]);
-    let (v, ok, err) = peer(
+    let (v, out) = flight_with_peer(
+        "gcsactions",
         "mavsdk_mission.py",
-        &[&port.to_string(), "--actions"],
-        Duration::from_secs(200),
+        (&[], &["--actions"]),
+        200,
     );
-    assert!(ok, "mavsdk actions: {v}\n{err}");
-    eprintln!("mavsdk actions: {v}");
     assert_eq!(v["goto_flown"], true, "{v}");
     assert_eq!(v["goto_2_flown"], true, "{v}");
     let fastest = v["goto_2_max_speed_m_s"].as_f64().unwrap();
     assert!(fastest < 2.6, "the second goto at 2 m/s: {v}");
     assert_eq!(v["landed_disarmed"], true, "{v}");
-    let out = finish(stack, Duration::from_secs(120));
     assert_eq!(out.code, Some(0), "{}", out.stderr);
 }
 
