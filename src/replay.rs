@@ -195,6 +195,7 @@ pub fn replay_attitude(log: &Ulog, config: &Config, out: &Path) -> Result<Replay
             status: latest(&status, &mut cursors[2], Some(k)),
             // The allocator's feedback is of the step before (lag 1).
             allocator_status: latest(&allocator, &mut cursors[3], k.checked_sub(1)),
+            offboard: None,
         };
         let TorqueThrustSetpoint { torque, thrust } = stage.step(&inputs);
         let (lt, lf) = (logged_torque[i].value, logged_thrust[i].value);
@@ -391,6 +392,7 @@ pub fn replay_position(log: &Ulog, config: &Config, out: &Path) -> Result<Replay
             local_position: *lp,
             setpoint: latest(&triplets, &mut cursors[0], Some(k)),
             status: latest(&status, &mut cursors[1], Some(k)),
+            offboard: None,
         });
         let (a, b) = (out.attitude_setpoint, l.value);
         let q = |q: Quat| [q.w, q.i, q.j, q.k];

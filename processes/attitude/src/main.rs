@@ -18,6 +18,8 @@ fn main() -> ExitCode {
         let status = p.input::<msg::VehicleStatus>()?;
         let allocator_status = p.input::<msg::AllocatorStatus>()?;
         let tuning = p.input::<msg::TuningMsg>()?;
+        // A companion program's setpoints (the ground-station endpoint's); flown in Offboard.
+        let offboard = p.input::<msg::OffboardSetpoint>()?;
         let torque_thrust = p.output::<msg::TorqueThrustSetpoint>()?;
         let mut stage = AttitudeStage::new(p.params.attitude);
         p.restore(&mut stage)?;
@@ -38,6 +40,7 @@ fn main() -> ExitCode {
                 attitude_setpoint: attitude_setpoint.fresh_sample(),
                 status: status.sample_any_age().or(registers),
                 allocator_status: allocator_status.fresh_sample(),
+                offboard: offboard.sample_any_age(),
             });
             s.publish(&torque_thrust, &out);
             s.failsafe(msg::FailsafeKind::LevelDescent, stage.on_failsafe());

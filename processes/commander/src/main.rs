@@ -19,6 +19,8 @@ fn main() -> ExitCode {
         let attitude_setpoint = p.input::<msg::AttitudeSetpoint>()?;
         let command = p.input::<msg::OperatorCommand>()?;
         let plan = p.input::<msg::MissionPlan>()?;
+        // A companion program's setpoints (the ground-station endpoint's); flown in Offboard.
+        let offboard = p.input::<msg::OffboardSetpoint>()?;
         let status = p.output::<msg::VehicleStatus>()?;
         let setpoint = p.output::<msg::PositionSetpoint>()?;
         let mut stage = CommanderStage::new(p.params.commander, p.params.mission);
@@ -57,6 +59,7 @@ fn main() -> ExitCode {
                     .supervision
                     .failing_arming_check
                     .map_or(ArmingCheck::Pass, |(_, check)| check),
+                offboard: offboard.sample_any_age(),
             });
             s.publish(&status, &out.status);
             s.publish(&setpoint, &out.setpoint);

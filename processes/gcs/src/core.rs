@@ -15,13 +15,14 @@ use mavlink::dialects::common::{
     MavMissionResult, MavProtocolCapability, MavResult, MavSeverity, PROTOCOL_VERSION_DATA,
     STATUSTEXT_DATA,
 };
-use rtflight_laws::mission::NONE_REACHED;
 use rtflight_laws::mission::mavlink_items::{RawItem, is_payload, mission_from_raw};
 use rtflight_laws::mission::{MAX_MISSION_ITEMS, Mission};
+use rtflight_laws::mission::{NONE_REACHED, OffboardLimits, OffboardRefusal, OffboardSetpoint};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::{CommandResult, FlightMode, OperatorCommand, Tuning, VehicleStatus};
 use rtflight_link::gcs::commands::{self, CommandKey, CommandParams, Dedup, Request, Seen};
 use rtflight_link::gcs::mission::{MissionProtocol, MissionStore, Peer, Upload};
+use rtflight_link::gcs::offboard::{self, VehicleFrame};
 use rtflight_link::gcs::telemetry::{self, Streams, VehicleView};
 use std::collections::VecDeque;
 
@@ -54,6 +55,8 @@ pub struct Effects {
     pub cleared: Option<u32>,
     /// A tuning to publish.
     pub tuning: Option<Tuning>,
+    /// An offboard setpoint to publish (accepted: local NED, within the limits).
+    pub offboard: Option<OffboardSetpoint>,
 }
 
 /// The mission a download returns.
@@ -118,7 +121,15 @@ pub struct Counters {
     pub refused_senders: u64,
     /// Messages for another system, ignored.
     pub not_for_us: u64,
+    /// Offboard setpoints accepted.
+    pub offboard_accepted: u64,
+    /// Offboard setpoints refused (their frame, fields or limits; or their sender).
+    pub offboard_refused: u64,
 }
+
+/// At most one STATUSTEXT per link about refused offboard setpoints this often [ns]: a
+/// program streaming at 50 Hz is told, not flooded.
+pub const OFFBOARD_WARNING_INTERVAL_NS: u64 = 1_000_000_000;
 
 /// The protocol core.
 pub struct Core {
@@ -142,6 +153,12 @@ pub struct Core {
     statustext_id: u16,
     /// Counters.
     pub counters: Counters,
+    /// What an offboard setpoint may ask.
+    offboard_limits: OffboardLimits,
+    /// Sequence of the last accepted offboard setpoint.
+    offboard_sequence: u32,
+    /// When each link was last told of a refused setpoint.
+    offboard_warned_ns: Vec<Option<u64>>,
 }
 
 /// STATUSTEXT `text`, in 50-byte chunks sharing an id when longer (MAVLink 2's `id` and
@@ -264,6 +281,7 @@ impl Core {
     /// A core for system `system_id` with `links` links; commands that change the vehicle
     /// are accepted from `accept` only (empty: from anyone).
     pub fn new(system_id: u8, links: usize, accept: Vec<u8>, params: Params, store: Store) -> Self {
+        let offboard_limits = params.offboard_limits();
         Self {
             system_id,
             accept,
@@ -282,6 +300,9 @@ impl Core {
             given_up: [false; Role::COUNT],
             statustext_id: 0,
             counters: Counters::default(),
+            offboard_limits,
+            offboard_sequence: 0,
+            offboard_warned_ns: vec![None; links],
         }
     }
 
@@ -366,6 +387,11 @@ impl Core {
                 }
             }
             MavMessage::PARAM_SET(s) => self.param_set(now_ns, link, from, s, fx),
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)
+            | MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_)
+            | MavMessage::SET_ATTITUDE_TARGET(_) => {
+                self.offboard(now_ns, link, from, message, view, fx);
+            }
             MavMessage::MISSION_COUNT(_)
             | MavMessage::MISSION_CLEAR_ALL(_)
             | MavMessage::MISSION_ITEM_INT(_)
@@ -437,6 +463,80 @@ impl Core {
                 );
             }
             _ => {}
+        }
+    }
+
+    /// An offboard setpoint (PX4 `mavlink_receiver`): from an accepted sender, in a frame the
+    /// vehicle takes and within the loops' limits, it is published with the next sequence
+    /// (its proof of life, in any mode; the commander decides whether it is flown). A
+    /// refusal is counted and said, at most once a second per link.
+    fn offboard(
+        &mut self,
+        now_ns: u64,
+        link: usize,
+        from: Peer,
+        message: &MavMessage,
+        view: &VehicleView,
+        fx: &mut Effects,
+    ) {
+        let frame = VehicleFrame::new(
+            view.local.as_ref(),
+            view.attitude,
+            view.status.as_ref().map(|s| &s.home),
+        );
+        let decoded = match message {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => offboard::from_local_ned(m, &frame),
+            MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m) => offboard::from_global_int(m, &frame),
+            MavMessage::SET_ATTITUDE_TARGET(m) => Ok(offboard::from_attitude_target(m)),
+            _ => return,
+        };
+        let verdict = if self.allowed(from.system) {
+            decoded.and_then(|sp| sp.check(&self.offboard_limits).map(|()| sp))
+        } else {
+            Err(OffboardRefusal::Unsupported(
+                "setpoints from a system not accepted",
+            ))
+        };
+        match verdict {
+            Ok(sp) => {
+                self.counters.offboard_accepted += 1;
+                self.offboard_sequence = self.offboard_sequence.wrapping_add(1);
+                fx.offboard = Some(OffboardSetpoint {
+                    sequence: self.offboard_sequence,
+                    ..sp
+                });
+            }
+            Err(why) => {
+                self.counters.offboard_refused += 1;
+                let due = self
+                    .offboard_warned_ns
+                    .get(link)
+                    .copied()
+                    .flatten()
+                    .is_none_or(|t| now_ns.saturating_sub(t) >= OFFBOARD_WARNING_INTERVAL_NS);
+                if due {
+                    if let Some(w) = self.offboard_warned_ns.get_mut(link) {
+                        *w = Some(now_ns);
+                    }
+                    let name = match message {
+                        MavMessage::SET_POSITION_TARGET_LOCAL_NED(_) => {
+                            "SET_POSITION_TARGET_LOCAL_NED"
+                        }
+                        MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_) => {
+                            "SET_POSITION_TARGET_GLOBAL_INT"
+                        }
+                        _ => "SET_ATTITUDE_TARGET",
+                    };
+                    self.say(
+                        fx,
+                        To::Link(link),
+                        (
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Offboard: {name} refused: {why}"),
+                        ),
+                    );
+                }
+            }
         }
     }
 

@@ -61,6 +61,7 @@ struct Bus {
     command: msg::Pub<msg::OperatorCommand>,
     plan: msg::Pub<msg::MissionPlan>,
     tuning: msg::Pub<msg::TuningMsg>,
+    offboard: msg::Pub<msg::OffboardSetpoint>,
 }
 
 impl Bus {
@@ -84,6 +85,7 @@ impl Bus {
             command: msg::publisher(node, vehicle, msg::OperatorCommand::NAME)?,
             plan: msg::publisher(node, vehicle, msg::MissionPlan::NAME)?,
             tuning: msg::publisher(node, vehicle, msg::TuningMsg::NAME)?,
+            offboard: msg::publisher(node, vehicle, msg::OffboardSetpoint::NAME)?,
         })
     }
 
@@ -283,8 +285,8 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
     let c = core.counters;
     let unsigned: u64 = links.iter().map(|l| l.stats().unsigned_dropped).sum();
     eprintln!(
-        "rtflight-gcs: {} commands ({} retries, {} refused senders), {} unsigned frames dropped",
-        c.commands, c.retries, c.refused_senders, unsigned
+        "rtflight-gcs: {} commands ({} retries, {} refused senders), {} offboard setpoints ({} refused), {} unsigned frames dropped",
+        c.commands, c.retries, c.refused_senders, c.offboard_accepted, c.offboard_refused, unsigned
     );
     Ok(())
 }
@@ -315,6 +317,9 @@ fn apply(bus: &Bus, links: &[Link], fx: &mut Effects) {
     }
     if let Some(t) = fx.tuning.take() {
         let _ = msg::send(&bus.tuning, header(), &msg::TuningMsg::new(&t));
+    }
+    if let Some(sp) = fx.offboard.take() {
+        let _ = msg::send(&bus.offboard, header(), &sp);
     }
     if let Some(c) = fx.command.take() {
         let _ = msg::send(&bus.command, header(), &c);

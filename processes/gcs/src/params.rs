@@ -100,6 +100,11 @@ impl Params {
         Self { config, names }
     }
 
+    /// What an offboard setpoint may ask under this configuration.
+    pub fn offboard_limits(&self) -> rtflight_laws::mission::OffboardLimits {
+        self.config.offboard_limits()
+    }
+
     /// Number of parameters.
     pub fn count(&self) -> usize {
         self.names.len()

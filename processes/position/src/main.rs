@@ -17,6 +17,8 @@ fn main() -> ExitCode {
         let setpoint = p.input::<msg::PositionSetpoint>()?;
         let status = p.input::<msg::VehicleStatus>()?;
         let tuning = p.input::<msg::TuningMsg>()?;
+        // A companion program's setpoints (the ground-station endpoint's); flown in Offboard.
+        let offboard = p.input::<msg::OffboardSetpoint>()?;
         let attitude_setpoint = p.output::<msg::AttitudeSetpoint>()?;
         let local_setpoint = p.output::<msg::LocalPositionSetpoint>()?;
         let mut stage = PositionStage::new(p.params.position);
@@ -38,6 +40,7 @@ fn main() -> ExitCode {
                 local_position,
                 setpoint: setpoint.fresh_sample(),
                 status: status.sample_any_age().or(registers),
+                offboard: offboard.sample_any_age(),
             });
             s.publish(&attitude_setpoint, &out.attitude_setpoint);
             s.publish(&local_setpoint, &out.local_setpoint);

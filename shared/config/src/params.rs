@@ -326,6 +326,55 @@ named_params!(
     crate::runtime::RestartPolicy,
 );
 
+/// COM_OBL_RC_ACT: PX4's names, and for the ones this stack cannot honour, why.
+impl ParamValue for rtflight_laws::mission::OffboardLossAction {
+    fn parse(
+        value: &toml::Value,
+        ctx: &Ctx<'_>,
+        key: &str,
+        _: f64,
+        _: f64,
+    ) -> Result<Self, ConfigError> {
+        use rtflight_laws::named::Named;
+        let s = string(value, ctx, key)?;
+        Self::from_name(s).ok_or_else(|| {
+            let why = match s {
+                "position" | "altitude" | "stabilized" | "manual" => {
+                    " (PX4's RC fallback modes: rtflight has no RC link to fly them)"
+                }
+                "terminate" => " (flight termination needs a termination output, e.g. a parachute)",
+                _ => "",
+            };
+            ctx.error(key, format!("= {s:?} is not {}{why}", Self::expected()))
+        })
+    }
+
+    /// A ground station sees PX4's number (INT32).
+    fn to_number(&self) -> Option<ParamNumber> {
+        Some(ParamNumber::Int(i32::from(*self as u8)))
+    }
+
+    /// PX4's numbers, the ones not offered included (so their refusal says why).
+    fn number_value(x: f64) -> Option<toml::Value> {
+        use rtflight_laws::named::Named;
+        let name = match x {
+            0.0 => "position",
+            1.0 => "altitude",
+            2.0 => "stabilized",
+            6.0 => "terminate",
+            _ if x.fract() == 0.0 && (0.0..=255.0).contains(&x) => {
+                Self::try_from(x as u8).map_or("unknown", |a| a.name())
+            }
+            _ => "unknown",
+        };
+        Some(toml::Value::String(name.to_owned()))
+    }
+
+    fn toml_text(&self) -> String {
+        toml::Value::String(self.name().to_owned()).to_string()
+    }
+}
+
 fn string<'a>(value: &'a toml::Value, ctx: &Ctx<'_>, key: &str) -> Result<&'a str, ConfigError> {
     match value {
         toml::Value::String(s) => Ok(s),

@@ -11,6 +11,7 @@ use crate::params::NumberList;
 use crate::runtime::RuntimeSection;
 use crate::{Endpoint, param_section};
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;
+use rtflight_laws::mission::OffboardLossAction;
 use rtflight_laws::stages::position::MissionTrajectory;
 
 /// `127.0.0.1:port`.
@@ -177,6 +178,15 @@ param_section! {
         RTL_RETURN_ALT: f32 = 60.0, [0, 1000], "m";
         /// Return to launch: altitude above home to descend to before landing.
         RTL_DESCEND_ALT: f32 = 30.0, [0, 500], "m";
+        /// Offboard: the setpoint stream is lost when its newest setpoint is this old.
+        COM_OF_LOSS_T: f32 = 1.0, [0, 60], "s";
+        /// Offboard: what the stream's loss does after the COM_FAIL_ACT_T hold ("land",
+        /// "return", "hold" or "disarm"; PX4's RC modes and Terminate need an RC link and a
+        /// termination output this stack does not have).
+        COM_OBL_RC_ACT: OffboardLossAction = OffboardLossAction::Land, [0, 0], "";
+        /// Failsafe: how long the vehicle holds before the action (the operator may take
+        /// over meanwhile).
+        COM_FAIL_ACT_T: f32 = 5.0, [0, 25], "s";
     }
 }
 

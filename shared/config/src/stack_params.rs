@@ -13,7 +13,9 @@ use rtflight_laws::control::rate_control::RateControlParams;
 use rtflight_laws::control::takeoff::TakeoffParams;
 use rtflight_laws::estimation::{AttitudeEstimatorParams, EstimatorParams, PositionFilterParams};
 use rtflight_laws::math::Vec3;
-use rtflight_laws::mission::{LandDetectorParams, Mission, NavigatorParams, ReturnParams};
+use rtflight_laws::mission::{
+    LandDetectorParams, Mission, NavigatorParams, OffboardLimits, OffboardParams, ReturnParams,
+};
 use rtflight_laws::model::SensorParams;
 use rtflight_laws::schedule::Schedule;
 use rtflight_laws::sim::StackParams;
@@ -159,6 +161,28 @@ impl Config {
             disarm_preflight_delay: c.COM_DISARM_PRFLT,
             preflight_settle_time: c.preflight_settle_time,
             takeoff_altitude: c.MIS_TAKEOFF_ALT,
+            offboard: OffboardParams {
+                loss_timeout: c.COM_OF_LOSS_T,
+                loss_action: c.COM_OBL_RC_ACT,
+                action_delay: c.COM_FAIL_ACT_T,
+            },
+        }
+    }
+
+    /// What an offboard setpoint may ask: the position loop's speed limits, the
+    /// acceleration its tilt limit allows, the attitude loop's rate limits, and 10 km from
+    /// the local origin.
+    pub fn offboard_limits(&self) -> OffboardLimits {
+        let p = &self.position;
+        let a = &self.attitude;
+        OffboardLimits {
+            max_distance: 10_000.0,
+            vel_xy_max: p.MPC_XY_VEL_MAX,
+            vel_up_max: p.MPC_Z_VEL_MAX_UP,
+            vel_down_max: p.MPC_Z_VEL_MAX_DN,
+            acc_max: rtflight_laws::math::ONE_G * p.MPC_TILTMAX_AIR.min(89.0).to_radians().tan(),
+            rate_max: Vec3::new(a.MC_ROLLRATE_MAX, a.MC_PITCHRATE_MAX, a.MC_YAWRATE_MAX)
+                .map(f32::to_radians),
         }
     }
 

@@ -1017,3 +1017,54 @@ fn the_sensor_source_follows_the_profile_and_a_source_it_does_not_take_is_refuse
         assert!(e.contains(why), "{text}: {e}");
     }
 }
+
+#[test]
+fn the_offboard_loss_action_takes_px4_s_names_and_says_why_the_rc_modes_are_not_offered() {
+    let c = parse("[commander]\nCOM_OBL_RC_ACT = \"return\"\nCOM_OF_LOSS_T = 0.5\n").unwrap();
+    assert_eq!(
+        c.commander.COM_OBL_RC_ACT,
+        rtflight_laws::mission::OffboardLossAction::Return
+    );
+    assert_eq!(c.commander.COM_OF_LOSS_T, 0.5);
+    let d = Config::embedded_default().unwrap();
+    assert_eq!(
+        d.commander.COM_OBL_RC_ACT,
+        rtflight_laws::mission::OffboardLossAction::Land
+    );
+    assert_eq!(d.commander.COM_FAIL_ACT_T, 5.0);
+    let e = parse("[commander]\nCOM_OBL_RC_ACT = \"position\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("COM_OBL_RC_ACT") && e.contains("no RC link"),
+        "{e}"
+    );
+    let e = parse("[commander]\nCOM_OBL_RC_ACT = \"terminate\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("termination output"), "{e}");
+    let e = parse("[commander]\nCOM_OF_LOSS_T = 100.0\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("COM_OF_LOSS_T"), "{e}");
+    // Over the parameter protocol: PX4's numbers.
+    let mut p = d.clone();
+    p.set_px4_param("COM_OBL_RC_ACT", 3.0).unwrap();
+    assert_eq!(
+        p.commander.COM_OBL_RC_ACT,
+        rtflight_laws::mission::OffboardLossAction::Return
+    );
+    let e = p
+        .set_px4_param("COM_OBL_RC_ACT", 0.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no RC link"), "{e}");
+    assert_eq!(
+        p.commander.COM_OBL_RC_ACT,
+        rtflight_laws::mission::OffboardLossAction::Return,
+        "unchanged"
+    );
+    let limits = d.offboard_limits();
+    assert_eq!(limits.vel_xy_max, d.position.MPC_XY_VEL_MAX);
+    assert!((limits.rate_max.x - 220f32.to_radians()).abs() < 1e-6);
+}

@@ -9,7 +9,7 @@ use crate::control::control_math::AttitudeSetpoint;
 use crate::estimation::{AngularVelocity, AttitudeEstimate, GlobalPosition, LocalPosition};
 use crate::geo::MapProjection;
 use crate::math::Vec3d;
-use crate::mission::{Horizontal, ItemKind, Mission, PositionSetpointTriplet};
+use crate::mission::{Horizontal, ItemKind, Mission, OffboardSetpoint, PositionSetpointTriplet};
 use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use crate::schedule::{Role, Schedule};
 use crate::stages::Stage;
@@ -98,6 +98,8 @@ pub struct TopicStore {
     pub outputs: Option<Sample<ActuatorOutputs>>,
     /// Operator command.
     pub command: Option<OperatorCommand>,
+    /// A companion program's offboard setpoint.
+    pub offboard: Option<Sample<OffboardSetpoint>>,
 }
 
 /// Every stage of a [`ReferenceSim`], mutably: to checkpoint one stage, or to restore one
@@ -170,6 +172,19 @@ impl ReferenceSim {
         self.step
     }
 
+    /// An operator command for the next steps (what the launcher or a ground station
+    /// publishes).
+    pub fn command(&mut self, command: OperatorCommand) {
+        self.store.command = Some(command);
+    }
+
+    /// A companion program's offboard setpoint for the next steps (what the ground-station
+    /// endpoint publishes).
+    pub fn offboard(&mut self, setpoint: OffboardSetpoint) {
+        let t = self.schedule.time_ns(self.step);
+        self.store.offboard = Some(Sample::new(self.step, t, setpoint));
+    }
+
     /// Latest samples.
     pub fn store(&self) -> &TopicStore {
         &self.store
@@ -239,6 +254,7 @@ impl ReferenceSim {
             && let Some(local_position) = st.local_position
         {
             let out = self.commander.step(&CommanderInputs {
+                offboard: st.offboard,
                 local_position,
                 global_position: st.global_position,
                 attitude_setpoint: st.attitude_setpoint,
@@ -258,6 +274,7 @@ impl ReferenceSim {
                 local_position,
                 setpoint: st.setpoint,
                 status: st.status,
+                offboard: st.offboard,
             });
             st.attitude_setpoint = Some(Sample::new(
                 k,
@@ -280,6 +297,7 @@ impl ReferenceSim {
                 attitude_setpoint: st.attitude_setpoint,
                 status: st.status,
                 allocator_status: st.allocator_status,
+                offboard: st.offboard,
             });
             st.torque_thrust = Some(Sample::new(k, angular_velocity.timestamp_ns, out));
         }
@@ -349,6 +367,10 @@ pub fn mission_final_target(mission: &Mission, home_lat: f64, home_lon: f64) -> 
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+#[path = "sim/offboard_tests.rs"]
+mod offboard_tests;
 
 /// Flight statistics gathered from the ground truth of every step (what `rtflight sim` and
 /// `rtflight fly` both report).

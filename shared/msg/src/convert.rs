@@ -13,8 +13,8 @@ use rtflight_laws::estimation::{
 };
 use rtflight_laws::math::{Quat, Quatd, Vec3, Vec3d};
 use rtflight_laws::mission::{
-    LandDetected, MissionProgress, PositionSetpoint as LawPositionSetpoint,
-    PositionSetpointTriplet, SetpointKind,
+    LandDetected, MissionProgress, OffboardControl, OffboardSetpoint as LawOffboardSetpoint,
+    PositionSetpoint as LawPositionSetpoint, PositionSetpointTriplet, SetpointKind,
 };
 use rtflight_laws::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use rtflight_laws::schedule::Topic;
@@ -610,7 +610,7 @@ wire! {
 
 wire! {
     /// A command from the operator.
-    OperatorCommand("rtflight.v2.OperatorCommand", None, "operator_command") carries LawOperatorCommand {
+    OperatorCommand("rtflight.v3.OperatorCommand", None, "operator_command") carries LawOperatorCommand {
         /// Sequence number.
         sequence: u32,
         /// Arm.
@@ -647,6 +647,8 @@ wire! {
         reposition_lat: f64,
         /// Reposition longitude [deg] (NaN: current).
         reposition_lon: f64,
+        /// Fly the offboard setpoint stream.
+        offboard: bool,
     }
     encode(v) {
         sequence: v.sequence, arm: v.arm, start_mission: v.start_mission, land: v.land, disarm: v.disarm,
@@ -654,6 +656,7 @@ wire! {
         hold: v.hold, takeoff_altitude: v.takeoff_altitude, set_current: v.set_current,
         reposition: v.reposition, cruise_speed: v.cruise_speed, reposition_alt: v.reposition_alt,
         reposition_yaw: v.reposition_yaw, reposition_lat: v.reposition_lat, reposition_lon: v.reposition_lon,
+        offboard: v.offboard,
     }
     decode(s) {
         LawOperatorCommand {
@@ -662,6 +665,50 @@ wire! {
             hold: s.hold, takeoff_altitude: s.takeoff_altitude, set_current: s.set_current,
             reposition: s.reposition, cruise_speed: s.cruise_speed, reposition_alt: s.reposition_alt,
             reposition_yaw: s.reposition_yaw, reposition_lat: s.reposition_lat, reposition_lon: s.reposition_lon,
+            offboard: s.offboard,
+        }
+    }
+}
+
+wire! {
+    /// A companion program's offboard setpoint, local NED (from the ground-station endpoint;
+    /// the commander judges the stream's life, the position and attitude stages fly it).
+    OffboardSetpoint("rtflight.v1.OffboardSetpoint", None, "offboard_setpoint") carries LawOffboardSetpoint {
+        /// Position [m] (NaN: unset).
+        position: [f32; 3],
+        /// Velocity [m/s].
+        velocity: [f32; 3],
+        /// Acceleration [m/s²].
+        acceleration: [f32; 3],
+        /// Attitude quaternion (w, x, y, z).
+        attitude: [f32; 4],
+        /// Body rates [rad/s].
+        body_rates: [f32; 3],
+        /// Normalised body thrust.
+        thrust_body: [f32; 3],
+        /// Heading [rad].
+        yaw: f32,
+        /// Yaw rate [rad/s].
+        yawspeed: f32,
+        /// Sequence of the endpoint's accepted setpoints.
+        sequence: u32,
+        /// `OffboardControl` byte.
+        control: u8,
+        /// Reserved, zero.
+        reserved: [u8; 3],
+    }
+    encode(v) {
+        position: v3(&v.position), velocity: v3(&v.velocity), acceleration: v3(&v.acceleration),
+        attitude: q4(&v.attitude), body_rates: v3(&v.body_rates), thrust_body: v3(&v.thrust_body),
+        yaw: v.yaw, yawspeed: v.yawspeed, sequence: v.sequence, control: v.control as u8, reserved: [0; 3],
+    }
+    decode(s) {
+        LawOffboardSetpoint {
+            sequence: s.sequence,
+            control: OffboardControl::try_from(s.control)?,
+            position: to_v3(&s.position), velocity: to_v3(&s.velocity), acceleration: to_v3(&s.acceleration),
+            yaw: s.yaw, yawspeed: s.yawspeed, attitude: to_q4(&s.attitude), body_rates: to_v3(&s.body_rates),
+            thrust_body: to_v3(&s.thrust_body),
         }
     }
 }

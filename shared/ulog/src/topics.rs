@@ -368,6 +368,7 @@ pub const fn nav_state(mode: FlightMode) -> u8 {
         FlightMode::Standby | FlightMode::Ready | FlightMode::Hold => 4,
         FlightMode::Return => 5,
         FlightMode::Takeoff => 17,
+        FlightMode::Offboard => 14,
         FlightMode::Land => 18,
     }
 }

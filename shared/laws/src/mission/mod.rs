@@ -10,6 +10,7 @@ pub mod mavlink_items;
 )]
 pub mod mission;
 pub mod navigator;
+pub mod offboard;
 pub mod rtl;
 pub mod setpoint;
 
@@ -25,6 +26,10 @@ pub use mission::{
 };
 pub use navigator::{
     HomeRequest, MissionProgress, NONE_REACHED, Navigator, NavigatorInput, NavigatorParams,
+};
+pub use offboard::{
+    OffboardControl, OffboardLimits, OffboardLossAction, OffboardParams, OffboardRefusal,
+    OffboardSetpoint, OffboardSignal,
 };
 pub use rtl::{ReturnInput, ReturnParams, ReturnPhase, ReturnToLaunch};
 pub use setpoint::{PositionSetpoint, PositionSetpointTriplet, SetpointKind};

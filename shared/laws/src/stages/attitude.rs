@@ -17,6 +17,8 @@ use crate::control::filters::AlphaFilter;
 use crate::control::rate_control::{RateControl, RateControlInput, RateControlParams};
 use crate::estimation::{AngularVelocity, AttitudeEstimate};
 use crate::math::{Euler321, Vec3, quat_from_euler321};
+use crate::mission::{OffboardControl, OffboardSetpoint};
+use crate::stages::types::FlightMode;
 use serde::{Deserialize, Serialize};
 
 /// Attitude stage configuration.
@@ -46,6 +48,9 @@ pub struct AttitudeInputs {
     pub status: Option<Sample<VehicleStatus>>,
     /// Allocator feedback of an earlier step.
     pub allocator_status: Option<Sample<AllocatorStatus>>,
+    /// Latest offboard setpoint: its body rates are flown in Offboard (PX4
+    /// `vehicle_rates_setpoint` from the MAVLink receiver), the attitude loop standing aside.
+    pub offboard: Option<Sample<OffboardSetpoint>>,
 }
 
 /// Attitude stage state.
@@ -147,10 +152,20 @@ impl Stage for AttitudeStage {
                 .update(&att.value.q, &sp.q_d, sp.yaw_sp_move_rate);
             self.thrust_sp = sp.thrust_body;
         }
+        let status = inputs.status.map(|s| s.value).unwrap_or_default();
+        if let Some(o) = inputs.offboard.map(|s| s.value).filter(|o| {
+            status.mode == FlightMode::Offboard && o.control == OffboardControl::BodyRate
+        }) {
+            self.rates_sp = o.body_rates;
+            self.thrust_sp = if status.armed {
+                o.thrust_body
+            } else {
+                Vec3::zeros()
+            };
+        }
         let av = inputs.angular_velocity;
         let t = av.timestamp_ns;
         let dt = self.rate_interval.next(t);
-        let status = inputs.status.map(|s| s.value).unwrap_or_default();
         if !status.armed {
             self.rate.reset_integral();
         }
@@ -238,6 +253,7 @@ mod tests {
             attitude_setpoint: setpoint.map(|sp| Sample::new(step, t, sp)),
             status: Some(Sample::new(step, t, status)),
             allocator_status: None,
+            offboard: None,
         }
     }
 

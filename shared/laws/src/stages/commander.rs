@@ -14,8 +14,9 @@ use crate::estimation::{GlobalPosition, LocalPosition};
 use crate::math::Vec3;
 use crate::mission::{
     ItemKind, LandDetector, LandDetectorInput, LandDetectorParams, Navigator, NavigatorInput,
-    NavigatorParams, PositionSetpoint, PositionSetpointTriplet, ReturnInput, ReturnParams,
-    ReturnToLaunch, SetpointKind,
+    NavigatorParams, OffboardLossAction, OffboardParams, OffboardSetpoint, OffboardSignal,
+    PositionSetpoint, PositionSetpointTriplet, ReturnInput, ReturnParams, ReturnToLaunch,
+    SetpointKind,
 };
 use serde::{Deserialize, Serialize};
 
@@ -39,6 +40,8 @@ pub struct CommanderParams {
     /// Takeoff altitude above home of the takeoff command when it names none [m]
     /// (MIS_TAKEOFF_ALT).
     pub takeoff_altitude: f32,
+    /// Offboard mode: the stream's loss timeout and what its loss does.
+    pub offboard: OffboardParams,
 }
 
 impl Default for CommanderParams {
@@ -51,6 +54,7 @@ impl Default for CommanderParams {
             disarm_preflight_delay: 10.0,
             preflight_settle_time: 5.0,
             takeoff_altitude: 2.5,
+            offboard: OffboardParams::default(),
         }
     }
 }
@@ -76,6 +80,15 @@ pub struct ModeConditions {
     pub rtl_request: bool,
     /// The operator asks to hold the current position.
     pub hold_request: bool,
+    /// The operator asks for offboard control.
+    pub offboard_request: bool,
+    /// A companion program's setpoint stream is alive and proves it (≥ 2 Hz, newest no
+    /// older than COM_OF_LOSS_T): what the switch to Offboard needs.
+    pub offboard_signal: bool,
+    /// In Offboard, the stream is lost (its newest setpoint older than COM_OF_LOSS_T).
+    pub offboard_lost: bool,
+    /// Holding after an offboard loss for COM_FAIL_ACT_T: the action now due.
+    pub offboard_loss_due: Option<OffboardLossAction>,
     /// Local position and velocity estimates are valid.
     pub estimate_valid: bool,
     /// Preflight checks pass: the estimate has been valid for the settle time.
@@ -94,6 +107,8 @@ pub struct ModeConditions {
     pub landed_for_disarm_delay: bool,
     /// Armed on the ground without taking off for at least COM_DISARM_PRFLT.
     pub preflight_timeout: bool,
+    /// Landed for at least COM_DISARM_LAND after having flown since arming.
+    pub landed_after_flight: bool,
     /// The stack is no longer whole: the supervisor died, or gave up on a role. The flight
     /// must end (faults.md §2).
     pub supervision_lost: bool,
@@ -108,7 +123,8 @@ type Transition = (FlightMode, fn(&ModeConditions) -> bool, FlightMode);
 /// The flight-mode transition table. Rows are checked top to bottom; the first that matches
 /// gives the next mode (the table is data; [`next_mode`] only walks it).
 const TRANSITIONS: &[Transition] = {
-    use FlightMode::{Hold, Land, Mission, Ready, Return, Standby, Takeoff};
+    use FlightMode::{Hold, Land, Mission, Offboard, Ready, Return, Standby, Takeoff};
+    use OffboardLossAction as Loss;
     &[
         // SAFETY-CRITICAL: disarm on request only when landed, or when forced (emergency stop).
         (Ready, |c| c.disarm_request, Standby),
@@ -117,11 +133,13 @@ const TRANSITIONS: &[Transition] = {
         (Land, |c| c.disarm_request && c.landed, Standby),
         (Takeoff, |c| c.disarm_request && c.landed, Standby),
         (Return, |c| c.disarm_request && c.landed, Standby),
+        (Offboard, |c| c.disarm_request && c.landed, Standby),
         (Mission, |c| c.force_disarm_request, Standby),
         (Hold, |c| c.force_disarm_request, Standby),
         (Land, |c| c.force_disarm_request, Standby),
         (Takeoff, |c| c.force_disarm_request, Standby),
         (Return, |c| c.force_disarm_request, Standby),
+        (Offboard, |c| c.force_disarm_request, Standby),
         (
             Standby,
             |c| {
@@ -138,6 +156,7 @@ const TRANSITIONS: &[Transition] = {
         (Hold, |c| c.supervision_lost, Land),
         (Takeoff, |c| c.supervision_lost, Land),
         (Return, |c| c.supervision_lost, Land),
+        (Offboard, |c| c.supervision_lost, Land),
         (Ready, |c| c.preflight_timeout, Standby),
         (
             Ready,
@@ -145,27 +164,62 @@ const TRANSITIONS: &[Transition] = {
             Mission,
         ),
         (Ready, |c| c.takeoff_request && c.estimate_valid, Takeoff),
+        (
+            Ready,
+            |c| c.offboard_request && c.offboard_signal && c.estimate_valid,
+            Offboard,
+        ),
         // Failsafe: no position estimate in flight → land in place.
         (Mission, |c| !c.estimate_valid, Land),
         (Hold, |c| !c.estimate_valid, Land),
         (Takeoff, |c| !c.estimate_valid, Land),
         (Return, |c| !c.estimate_valid, Land),
+        (Offboard, |c| !c.estimate_valid, Land),
+        // Failsafe: the companion program's stream stopped → hold for COM_FAIL_ACT_T, then
+        // COM_OBL_RC_ACT (rows below), unless the operator takes over first.
+        (Offboard, |c| c.offboard_lost, Hold),
         (Mission, |c| c.land_request, Land),
         (Hold, |c| c.land_request, Land),
         (Takeoff, |c| c.land_request, Land),
         (Return, |c| c.land_request, Land),
+        (Offboard, |c| c.land_request, Land),
         (Mission, |c| c.rtl_request, Return),
         (Hold, |c| c.rtl_request, Return),
         (Takeoff, |c| c.rtl_request, Return),
         (Land, |c| c.rtl_request, Return),
+        (Offboard, |c| c.rtl_request, Return),
         (Mission, |c| c.hold_request, Hold),
         (Takeoff, |c| c.hold_request, Hold),
         (Return, |c| c.hold_request, Hold),
         (Land, |c| c.hold_request, Hold),
+        (Offboard, |c| c.hold_request, Hold),
         (Hold, |c| c.mission_start_request, Mission),
         (Takeoff, |c| c.mission_start_request, Mission),
         (Return, |c| c.mission_start_request, Mission),
         (Land, |c| c.mission_start_request, Mission),
+        (Offboard, |c| c.mission_start_request, Mission),
+        (
+            Mission,
+            |c| c.offboard_request && c.offboard_signal,
+            Offboard,
+        ),
+        (Hold, |c| c.offboard_request && c.offboard_signal, Offboard),
+        (
+            Takeoff,
+            |c| c.offboard_request && c.offboard_signal,
+            Offboard,
+        ),
+        (
+            Return,
+            |c| c.offboard_request && c.offboard_signal,
+            Offboard,
+        ),
+        (Land, |c| c.offboard_request && c.offboard_signal, Offboard),
+        // The offboard loss's action, after the hold (SAFETY-CRITICAL: disarm only when
+        // COM_OBL_RC_ACT asks for it).
+        (Hold, |c| c.offboard_loss_due == Some(Loss::Land), Land),
+        (Hold, |c| c.offboard_loss_due == Some(Loss::Return), Return),
+        (Hold, |c| c.offboard_loss_due == Some(Loss::Disarm), Standby),
         (
             Mission,
             |c| c.mission_finished && c.mission_ends_with_land && c.landed_for_disarm_delay,
@@ -184,6 +238,7 @@ const TRANSITIONS: &[Transition] = {
         (Takeoff, |c| c.takeoff_reached, Hold),
         (Land, |c| c.landed_for_disarm_delay, Standby),
         (Return, |c| c.landed_for_disarm_delay, Standby),
+        (Offboard, |c| c.landed_after_flight, Standby),
     ]
 };
 
@@ -238,6 +293,8 @@ pub struct CommanderInputs {
     /// The failing arming check another process reports, or `Pass` (see
     /// [`ModeConditions::arming_check`]).
     pub arming_check: ArmingCheck,
+    /// The latest offboard setpoint, whatever its age (the stream's life is judged here).
+    pub offboard: Option<Sample<OffboardSetpoint>>,
 }
 
 /// What the commander publishes.
@@ -290,6 +347,12 @@ pub struct CommanderStage {
     /// The last estimate, for a mission loaded between steps.
     last_position: Vec3,
     last_heading: f32,
+    /// Whether the offboard stream is alive.
+    offboard_signal: OffboardSignal,
+    /// Holding since this time after an offboard loss: COM_OBL_RC_ACT follows the hold.
+    offboard_loss_since_ns: Option<u64>,
+    /// The vehicle has left the ground since it armed.
+    flew: bool,
 }
 
 impl CommanderStage {
@@ -321,6 +384,9 @@ impl CommanderStage {
             hold_speed: f32::NAN,
             last_position: Vec3::zeros(),
             last_heading: 0.0,
+            offboard_signal: OffboardSignal::default(),
+            offboard_loss_since_ns: None,
+            flew: false,
         }
     }
 
@@ -458,6 +524,17 @@ impl CommanderStage {
         if r.cruise_speed.is_finite() && r.cruise_speed < 0.0 {
             return Some(CommandResult::WrongMode);
         }
+        if r.offboard {
+            if !armed_after {
+                return Some(CommandResult::NotArmed);
+            }
+            if !c.offboard_signal {
+                return Some(CommandResult::NoOffboardSignal);
+            }
+            if !c.estimate_valid {
+                return Some(CommandResult::NoPosition);
+            }
+        }
         None
     }
 
@@ -501,7 +578,8 @@ impl CommanderStage {
             && mode_ok(r.land, FlightMode::Land)
             && mode_ok(r.return_to_launch, FlightMode::Return)
             && mode_ok(r.hold, FlightMode::Hold)
-            && mode_ok(r.reposition, FlightMode::Hold);
+            && mode_ok(r.reposition, FlightMode::Hold)
+            && mode_ok(r.offboard, FlightMode::Offboard);
         if ok {
             CommandResult::Accepted
         } else {
@@ -574,6 +652,12 @@ impl CommanderStage {
                 self.hold_yaw = lp.heading;
             }
             FlightMode::Return => self.rtl = None,
+            FlightMode::Offboard => {
+                // What the position loop holds should a setpoint be missing.
+                self.hold_here = true;
+                self.hold_point = lp.position;
+                self.hold_yaw = lp.heading;
+            }
             FlightMode::Mission if self.mode != FlightMode::Ready && !self.navigator.started() => {
                 // A mission started in the air (or loaded since the last start) keeps home.
                 let home = self.home_or_origin();
@@ -635,6 +719,36 @@ impl CommanderStage {
             current,
             next: PositionSetpoint::INVALID,
         }
+    }
+}
+
+impl CommanderStage {
+    /// The offboard stream's life, and the action an offboard loss's hold has made due;
+    /// whether the vehicle has flown since arming.
+    fn offboard_conditions(
+        &mut self,
+        inputs: &CommanderInputs,
+        facts: &StepFacts,
+        c: &mut ModeConditions,
+    ) {
+        let t = inputs.local_position.timestamp_ns;
+        let p = self.params.offboard;
+        self.offboard_signal
+            .observe(inputs.offboard.as_ref().map(|s| &s.value), t);
+        c.offboard_signal = self.offboard_signal.proven(t, p.loss_timeout);
+        c.offboard_lost =
+            self.mode == FlightMode::Offboard && !self.offboard_signal.present(t, p.loss_timeout);
+        let delay_ns = (f64::from(p.action_delay.max(0.0)) * 1e9) as u64;
+        c.offboard_loss_due = self
+            .offboard_loss_since_ns
+            .filter(|since| self.mode == FlightMode::Hold && t.saturating_sub(*since) >= delay_ns)
+            .map(|_| p.loss_action)
+            .filter(|a| *a != OffboardLossAction::Hold);
+        self.flew = match self.mode {
+            FlightMode::Standby => false,
+            _ => self.flew || !facts.land.landed,
+        };
+        c.landed_after_flight = c.landed_for_disarm_delay && self.flew;
     }
 }
 
@@ -755,6 +869,7 @@ impl CommanderStage {
             conditions.takeoff_request = r.takeoff;
             conditions.rtl_request = r.return_to_launch;
             conditions.hold_request = r.hold;
+            conditions.offboard_request = r.offboard;
         }
         refusal
     }
@@ -780,8 +895,22 @@ impl CommanderStage {
             next = next_mode(next, conditions);
         }
         if next != self.mode {
+            let from = self.mode;
+            let offboard_failsafe =
+                conditions.offboard_lost || conditions.offboard_loss_due.is_some();
             let failsafe = !facts.estimate_valid || inputs.supervision_lost;
             self.enter(next, &lp, failsafe, request, facts.land.landed);
+            // The hold after an offboard loss is timed; any other mode change ends it.
+            self.offboard_loss_since_ns = (from == FlightMode::Offboard
+                && next == FlightMode::Hold
+                && conditions.offboard_lost)
+                .then_some(inputs.local_position.timestamp_ns);
+            if offboard_failsafe {
+                self.failsafe = true;
+            } else if request.is_some() && !failsafe {
+                // The operator took over.
+                self.failsafe = false;
+            }
         }
     }
 
@@ -802,6 +931,11 @@ impl CommanderStage {
         }
         let result = refusal.unwrap_or_else(|| self.served(&r));
         if result == CommandResult::Accepted {
+            // An operator's accepted command ends the hold before an offboard loss action:
+            // the operator took over.
+            if self.offboard_loss_since_ns.take().is_some() {
+                self.failsafe = false;
+            }
             if r.cruise_speed.is_finite() {
                 // 0: back to MPC_XY_CRUISE (NaN in the setpoints).
                 let speed = if r.cruise_speed > 0.0 {
@@ -842,7 +976,11 @@ impl CommanderStage {
                 self.pending.arm = false;
                 self.pending.start_mission = false;
             }
-            FlightMode::Hold | FlightMode::Land | FlightMode::Takeoff | FlightMode::Return => {
+            FlightMode::Hold
+            | FlightMode::Land
+            | FlightMode::Takeoff
+            | FlightMode::Return
+            | FlightMode::Offboard => {
                 self.pending.arm = false;
                 self.pending.start_mission = false;
                 self.pending.land = false;
@@ -862,34 +1000,38 @@ impl CommanderStage {
         let lp = inputs.local_position.value;
         match self.mode {
             FlightMode::Standby | FlightMode::Ready => PositionSetpointTriplet::default(),
-            FlightMode::Hold if self.hold_here => self.hold_triplet(&lp, SetpointKind::Loiter),
-            FlightMode::Mission | FlightMode::Hold => match inputs.global_position {
-                Some(g) if facts.estimate_valid => {
-                    let triplet = self.navigator.update(&NavigatorInput {
-                        time_ns: inputs.local_position.timestamp_ns,
-                        position: lp.position,
-                        lat: g.value.lat,
-                        lon: g.value.lon,
-                        alt: g.value.alt,
-                        heading: lp.heading,
-                        ref_lat: lp.ref_lat,
-                        ref_lon: lp.ref_lon,
-                        landed: facts.land.landed,
-                    });
-                    // A set-home item moved home: the return goes there (PX4's DO_SET_HOME).
-                    if let Some(h) = self.navigator.take_home_request() {
-                        self.home = HomePosition {
-                            valid: true,
-                            position: h.position,
-                            lat: h.lat,
-                            lon: h.lon,
-                            alt: h.alt,
-                        };
+            FlightMode::Hold | FlightMode::Offboard if self.hold_here => {
+                self.hold_triplet(&lp, SetpointKind::Loiter)
+            }
+            FlightMode::Mission | FlightMode::Hold | FlightMode::Offboard => {
+                match inputs.global_position {
+                    Some(g) if facts.estimate_valid => {
+                        let triplet = self.navigator.update(&NavigatorInput {
+                            time_ns: inputs.local_position.timestamp_ns,
+                            position: lp.position,
+                            lat: g.value.lat,
+                            lon: g.value.lon,
+                            alt: g.value.alt,
+                            heading: lp.heading,
+                            ref_lat: lp.ref_lat,
+                            ref_lon: lp.ref_lon,
+                            landed: facts.land.landed,
+                        });
+                        // A set-home item moved home: the return goes there (PX4's DO_SET_HOME).
+                        if let Some(h) = self.navigator.take_home_request() {
+                            self.home = HomePosition {
+                                valid: true,
+                                position: h.position,
+                                lat: h.lat,
+                                lon: h.lon,
+                                alt: h.alt,
+                            };
+                        }
+                        triplet
                     }
-                    triplet
+                    _ => self.land_triplet(),
                 }
-                _ => self.land_triplet(),
-            },
+            }
             FlightMode::Takeoff => self.hold_triplet(&lp, SetpointKind::Takeoff),
             FlightMode::Return => {
                 let home = self.home_or_origin();
@@ -960,6 +1102,7 @@ impl Stage for CommanderStage {
         };
         let mut conditions = self.conditions(&lp, t, &facts, inputs.supervision_lost);
         conditions.arming_check = inputs.arming_check;
+        self.offboard_conditions(inputs, &facts, &mut conditions);
         let refusal = self.admit(request, &mut conditions, facts.global_valid);
         let armable = self.mode == FlightMode::Standby
             && arm_refusal(&conditions, facts.global_valid, false).is_none();
@@ -976,3 +1119,7 @@ impl Stage for CommanderStage {
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+#[path = "commander/offboard_tests.rs"]
+mod offboard_tests;

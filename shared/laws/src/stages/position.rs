@@ -17,7 +17,8 @@ use crate::control::position_control::{
 use crate::control::takeoff::{Takeoff, TakeoffParams, TakeoffState};
 use crate::estimation::LocalPosition;
 use crate::math::{Vec3, all_finite};
-use crate::mission::{PositionSetpointTriplet, SetpointKind};
+use crate::mission::{OffboardControl, OffboardSetpoint, PositionSetpointTriplet, SetpointKind};
+use crate::stages::types::FlightMode;
 use crate::trajectory::mission_task::{MissionTask, MissionTaskParams};
 use serde::{Deserialize, Serialize};
 
@@ -49,6 +50,8 @@ pub struct PositionInputs {
     pub setpoint: Option<Sample<PositionSetpointTriplet>>,
     /// Latest vehicle status.
     pub status: Option<Sample<VehicleStatus>>,
+    /// Latest offboard setpoint (flown while the commander is in Offboard).
+    pub offboard: Option<Sample<OffboardSetpoint>>,
 }
 
 /// What the position stage publishes.
@@ -222,6 +225,42 @@ impl PositionStage {
         }
     }
 
+    /// An offboard attitude or body-rate setpoint: the position loop stands aside (its
+    /// integrator reset) and hands the attitude and thrust on; a rate setpoint's attitude is
+    /// the vehicle's own, the attitude stage flies its rates.
+    fn attitude_offboard(
+        &mut self,
+        o: &OffboardSetpoint,
+        armed: bool,
+        lp: &LocalPosition,
+    ) -> PositionOutputs {
+        self.control.reset_integral();
+        self.mission.stand_aside();
+        self.last_valid = None;
+        let q_d = if o.control == OffboardControl::Attitude {
+            o.attitude
+        } else {
+            crate::math::quat_from_euler321(0.0, 0.0, lp.heading)
+        };
+        let thrust = if armed { o.thrust_body } else { Vec3::zeros() };
+        self.last_thrust = thrust;
+        PositionOutputs {
+            attitude_setpoint: AttitudeSetpoint {
+                q_d,
+                thrust_body: thrust,
+                yaw_sp_move_rate: if o.yawspeed.is_finite() {
+                    o.yawspeed
+                } else {
+                    0.0
+                },
+            },
+            local_setpoint: self.control.local_position_setpoint(),
+            takeoff_state: self.takeoff.state(),
+            hover_thrust: self.control.hover_thrust(),
+            failsafe: false,
+        }
+    }
+
     fn velocity_derivative(&mut self, vel: &Vec3, dt: f32) -> Vec3 {
         match self.last_velocity {
             Some(v0) if all_finite(vel) && all_finite(&v0) => {
@@ -291,7 +330,16 @@ impl Stage for PositionStage {
             self.takeoff.assume_flight(t);
             self.tilt_limit = p.mission.tilt_max_air;
         }
-        let want_takeoff = want_takeoff(&triplet, &lp);
+        // Offboard (PX4: the trajectory setpoint goes to the position controller as sent,
+        // under its default limits; an attitude or rate setpoint bypasses it).
+        let offboard = inputs
+            .offboard
+            .map(|s| s.value)
+            .filter(|o| status.mode == FlightMode::Offboard && o.control != OffboardControl::None);
+        let want_takeoff = match offboard {
+            Some(o) => o.wants_takeoff(lp.position.z),
+            None => want_takeoff(&triplet, &lp),
+        };
         self.takeoff
             .update_state(status.armed, status.land.landed, want_takeoff, t);
         let flying = self.takeoff.state() >= TakeoffState::Flight;
@@ -299,7 +347,16 @@ impl Stage for PositionStage {
 
         self.update_hover_thrust(flying && !status.land.landed, &lp, dt);
 
-        let (mut setpoint, mut limits) = self.mission.update(&triplet, &lp, dt);
+        if let Some(o) = offboard.filter(|o| !o.control.is_trajectory()) {
+            return self.attitude_offboard(&o, status.armed, &lp);
+        }
+        let (mut setpoint, mut limits) = match offboard {
+            Some(o) => {
+                self.mission.stand_aside();
+                (o.trajectory_setpoint(), self.mission.offboard_limits())
+            }
+            None => self.mission.update(&triplet, &lp, dt),
+        };
         limits.vel_up = self
             .takeoff
             .update_ramp(dt, limits.vel_up)

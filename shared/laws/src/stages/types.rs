@@ -49,6 +49,9 @@ crate::named_enum! {
         /// Returning to launch: climb to RTL_RETURN_ALT, fly home, descend and land
         /// (MAV_CMD_NAV_RETURN_TO_LAUNCH).
         Return = 6 => "return",
+        /// Flying a companion program's setpoint stream (PX4 OFFBOARD): entered only while
+        /// the stream is alive, left on its loss for Hold and then COM_OBL_RC_ACT.
+        Offboard = 7 => "offboard",
     }
 }
 
@@ -139,6 +142,8 @@ crate::named_enum! {
         /// An arming check failed: a sensor reads what it cannot on a vehicle at rest
         /// (accelerometer magnitude, magnetic field strength).
         SensorImplausible = 18 => "sensor-implausible",
+        /// Offboard needs a setpoint stream (≥ 2 Hz) flowing before the switch.
+        NoOffboardSignal = 19 => "no-offboard-signal",
     }
 }
 
@@ -165,6 +170,9 @@ impl CommandResult {
             Self::GpsNotGood => ArmingCheck::GpsNotGood.reason(),
             Self::NotStill => ArmingCheck::NotStill.reason(),
             Self::SensorImplausible => ArmingCheck::SensorImplausible.reason(),
+            Self::NoOffboardSignal => {
+                "no offboard setpoint stream: send setpoints at 2 Hz or more before switching"
+            }
         }
     }
 }
@@ -346,6 +354,8 @@ pub struct OperatorCommand {
     pub reposition_alt: f32,
     /// The reposition's heading [rad]; NaN: the current heading.
     pub reposition_yaw: f32,
+    /// Fly the offboard setpoint stream (PX4 OFFBOARD mode); refused while it is not alive.
+    pub offboard: bool,
 }
 
 impl Default for OperatorCommand {
@@ -375,6 +385,7 @@ impl OperatorCommand {
         reposition_lon: f64::NAN,
         reposition_alt: f32::NAN,
         reposition_yaw: f32::NAN,
+        offboard: false,
     };
 }
 

@@ -139,6 +139,30 @@ impl MissionTask {
         self.params.position_gain = gain;
     }
 
+    /// Another flight task flies (offboard): the planner, the carrot and the hold restart
+    /// from the vehicle's state when this task flies again.
+    pub fn stand_aside(&mut self) {
+        self.planner_active = false;
+        self.legacy_setpoint = None;
+        self.legacy_velocity = None;
+        self.hold_position = None;
+        self.yaw_sp = f32::NAN;
+    }
+
+    /// The limits of a setpoint from outside the mission (offboard: PX4's position
+    /// controller with its default constraints, MPC_XY_VEL_MAX and MPC_Z_VEL_MAX_UP/DN).
+    pub fn offboard_limits(&self) -> PositionControlLimits {
+        let p = self.params;
+        PositionControlLimits {
+            vel_horizontal: p.vel_xy_max,
+            vel_up: p.vel_up_max,
+            vel_down: p.vel_down_max,
+            thr_min: p.thr_min,
+            thr_max: p.thr_max,
+            tilt: p.tilt_max_air,
+        }
+    }
+
     /// The trajectory setpoint and speed limits for the current item of `triplet`.
     pub fn update(
         &mut self,

@@ -27,11 +27,17 @@ pub const PX4_AUTO_RTL: u8 = 5;
 /// AUTO.LAND.
 pub const PX4_AUTO_LAND: u8 = 6;
 
+/// PX4 main mode OFFBOARD (no sub mode).
+pub const PX4_MAIN_MODE_OFFBOARD: u8 = 6;
+
 /// MAV_CMD_COMPONENT_ARM_DISARM param2 that forces arming or disarming.
 pub const FORCE_MAGIC: f32 = 21196.0;
 
 /// The PX4 custom mode of a flight mode.
 pub fn custom_mode(mode: FlightMode) -> u32 {
+    if mode == FlightMode::Offboard {
+        return u32::from(PX4_MAIN_MODE_OFFBOARD) << 16;
+    }
     let sub = match mode {
         FlightMode::Standby | FlightMode::Ready => PX4_AUTO_READY,
         FlightMode::Mission => PX4_AUTO_MISSION,
@@ -39,6 +45,7 @@ pub fn custom_mode(mode: FlightMode) -> u32 {
         FlightMode::Land => PX4_AUTO_LAND,
         FlightMode::Takeoff => PX4_AUTO_TAKEOFF,
         FlightMode::Return => PX4_AUTO_RTL,
+        FlightMode::Offboard => 0,
     };
     (u32::from(PX4_MAIN_MODE_AUTO) << 16) | (u32::from(sub) << 24)
 }
@@ -144,6 +151,9 @@ pub fn decode(c: &CommandParams, home_alt: Option<f32>) -> Request {
         MavCmd::MAV_CMD_DO_SET_MODE => {
             let custom = (c.p[0] as u32) & 1 != 0;
             let (main, sub) = (c.p[1] as u32, c.p[2] as u32);
+            if custom && main == u32::from(PX4_MAIN_MODE_OFFBOARD) {
+                return op(&|o| o.offboard = true);
+            }
             if !custom || main != u32::from(PX4_MAIN_MODE_AUTO) {
                 return Request::UnknownMode;
             }
@@ -424,17 +434,28 @@ mod tests {
             None,
         ));
         assert!(h.hold);
+        // MAVSDK's Offboard::start: main mode OFFBOARD.
+        let o = operator(decode(
+            &long(
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ),
+            None,
+        ));
+        assert!(o.offboard && !o.hold && !o.start_mission);
+        // STABILIZED (7) is an RC mode this vehicle does not have.
         assert_eq!(
             decode(
                 &long(
                     MavCmd::MAV_CMD_DO_SET_MODE,
-                    [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+                    [1.0, 7.0, 0.0, 0.0, 0.0, 0.0, 0.0]
                 ),
                 None
             ),
             Request::UnknownMode
         );
         assert_eq!(custom_mode(FlightMode::Mission), (4 << 16) | (4 << 24));
+        assert_eq!(custom_mode(FlightMode::Offboard), 6 << 16);
     }
 
     #[test]

@@ -9,4 +9,5 @@
 
 pub mod commands;
 pub mod mission;
+pub mod offboard;
 pub mod telemetry;

@@ -193,6 +193,7 @@ fn inputs(t_s: f64, valid: bool, command: Option<OperatorCommand>) -> CommanderI
         command,
         supervision_lost: false,
         arming_check: ArmingCheck::Pass,
+        offboard: None,
     }
 }
 
