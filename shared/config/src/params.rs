@@ -356,7 +356,6 @@ impl ParamValue for rtflight_laws::mission::OffboardLossAction {
 
     /// PX4's numbers, the ones not offered included (so their refusal says why).
     fn number_value(x: f64) -> Option<toml::Value> {
-        use rtflight_laws::named::Named;
         let name = match x {
             0.0 => "position",
             1.0 => "altitude",
