@@ -52,11 +52,12 @@ fn gcs_flight(vehicle: &str, config: &std::path::Path, extra: &[&str]) -> Stack 
 }
 
 /// A config for a vehicle flown by a ground station on `port` (and nothing else), plus
-/// `extra` lines in `[gcs]`.
+/// `extra` lines in `[gcs]` (they take precedence).
 fn gcs_config(tag: &str, port: u16, extra: &[(&str, &str)]) -> (String, std::path::PathBuf) {
     let link = format!("\"udpout:127.0.0.1:{port}\"");
-    let mut replace = vec![("link_0", link.as_str()), ("link_1", "\"\"")];
-    replace.extend_from_slice(extra);
+    // The first of a key wins: `extra` may name a second link.
+    let mut replace = extra.to_vec();
+    replace.extend_from_slice(&[("link_0", link.as_str()), ("link_1", "\"\"")]);
     unique_config(tag, &replace)
 }
 
@@ -401,4 +402,36 @@ fn a_ground_station_on_a_serial_link_reads_and_sets_parameters() {
     assert!(ok, "params over serial: {v}\n{err}");
     let out = finish(stack, Duration::from_secs(60));
     assert_eq!(out.code, Some(0), "{}", out.stderr);
+}
+
+/// MAVSDK's Offboard plugin, as its examples fly it: up and a square in position setpoints,
+/// legs in NED and body velocity setpoints; then the companion program is killed mid-flight
+/// and the vehicle, watched on a second link, holds after COM_OF_LOSS_T, lands after
+/// COM_FAIL_ACT_T and disarms on the ground.
+#[test]
+fn mavsdk_offboard_flies_a_square_and_velocity_legs_and_a_dead_companion_lands_the_vehicle() {
+    let _heavy = heavy();
+    let (port, watch) = (free_udp_port(), free_udp_port());
+    let watch_link = format!("\"udpout:127.0.0.1:{watch}\"");
+    let (vehicle, config) = gcs_config("gcsoffboard", port, &[("link_1", &watch_link)]);
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "150", "--json"]);
+    let (v, ok, err) = peer(
+        "mavsdk_offboard.py",
+        &[&port.to_string(), &watch.to_string()],
+        Duration::from_secs(200),
+    );
+    eprintln!("mavsdk_offboard.py: {v}");
+    let out = finish(stack, Duration::from_secs(180));
+    assert!(ok, "mavsdk_offboard: {v}\n{err}\n{}", out.stderr);
+    let c = &v["companion"];
+    assert_eq!(c["start_without_setpoint"], "NO_SETPOINT_SET", "{v}");
+    assert_eq!(c["mode_after_start"], "OFFBOARD", "{v}");
+    assert_eq!(c["corners_s"].as_array().unwrap().len(), 5, "{v}");
+    assert!(out.stderr.contains("offboard setpoints"), "{}", out.stderr);
+    // The flight ended in a failsafe: reported as such, and the run exits non-zero.
+    let summary = json(&out);
+    assert_eq!(summary["failsafe_events"]["commander: failsafe mode"], 1, "{summary}");
+    assert!(summary["failure"].as_str().unwrap().contains("a failsafe landed and disarmed"));
+    assert_eq!(summary["landed"], true);
+    assert_eq!(out.code, Some(1), "{}", out.stderr);
 }

@@ -388,8 +388,11 @@ impl Default for OffboardParams {
     }
 }
 
-/// The longest gap between two setpoints of a live stream [ns]: PX4 asks for at least 2 Hz.
-pub const PROOF_OF_LIFE_GAP_NS: u64 = 500_000_000;
+/// The switch to Offboard needs a setpoint at most this old [ns]: the period of the 2 Hz
+/// stream PX4 asks for. One is enough, as in PX4 (`offboardCheck.cpp` judges only the newest
+/// setpoint's age), so that MAVSDK's `set_position_ned(...)` then `start()` -- its examples --
+/// is accepted; the stream then lives while its newest setpoint is within COM_OF_LOSS_T.
+pub const PROOF_OF_LIFE_NS: u64 = 500_000_000;
 
 /// Whether a companion program's stream is alive, judged in the stack's clock: each new
 /// setpoint (a new sequence) is seen at the step it first arrives.
@@ -397,7 +400,6 @@ pub const PROOF_OF_LIFE_GAP_NS: u64 = 500_000_000;
 pub struct OffboardSignal {
     last_sequence: Option<u32>,
     last_seen_ns: Option<u64>,
-    previous_seen_ns: Option<u64>,
 }
 
 impl OffboardSignal {
@@ -409,28 +411,26 @@ impl OffboardSignal {
         };
         if self.last_sequence != Some(sp.sequence) {
             self.last_sequence = Some(sp.sequence);
-            self.previous_seen_ns = self.last_seen_ns;
             self.last_seen_ns = Some(t);
         }
+    }
+
+    /// The newest setpoint is no older than `max_age_ns` at `t`.
+    fn within(&self, t: u64, max_age_ns: u64) -> bool {
+        self.last_seen_ns
+            .is_some_and(|last| t.saturating_sub(last) <= max_age_ns)
     }
 
     /// The stream is alive at `t`: its newest setpoint is no older than `loss_timeout` [s]
     /// (PX4 `offboardCheck.cpp`; what keeps the vehicle in Offboard).
     pub fn present(&self, t: u64, loss_timeout: f32) -> bool {
-        let timeout_ns = (f64::from(loss_timeout.max(0.0)) * 1e9) as u64;
-        self.last_seen_ns
-            .is_some_and(|last| t.saturating_sub(last) <= timeout_ns)
+        self.within(t, (f64::from(loss_timeout.max(0.0)) * 1e9) as u64)
     }
 
-    /// The stream is alive and proves it (what the switch to Offboard needs): its newest
-    /// setpoint came within 0.5 s of the one before (≥ 2 Hz), so a single stray setpoint
-    /// (or the one a restarted endpoint finds on its topic) is not a stream.
+    /// The stream is flowing as the switch to Offboard needs: its newest setpoint is no
+    /// older than one period of 2 Hz (and within COM_OF_LOSS_T).
     pub fn proven(&self, t: u64, loss_timeout: f32) -> bool {
-        self.present(t, loss_timeout)
-            && matches!(
-                (self.last_seen_ns, self.previous_seen_ns),
-                (Some(last), Some(previous)) if last - previous <= PROOF_OF_LIFE_GAP_NS
-            )
+        self.present(t, loss_timeout) && self.within(t, PROOF_OF_LIFE_NS)
     }
 }
 
@@ -604,43 +604,25 @@ mod tests {
     }
 
     #[test]
-    fn the_switch_needs_2_hz_and_the_stream_lives_until_com_of_loss_t() {
+    fn the_switch_needs_a_setpoint_within_half_a_second_and_the_stream_lives_until_com_of_loss_t() {
         let mut s = OffboardSignal::default();
-        let sp = |n| OffboardSetpoint {
-            sequence: n,
-            ..position(0.0, 0.0, -2.0)
-        };
+        let sp = |n| OffboardSetpoint { sequence: n, ..position(0.0, 0.0, -2.0) };
         let ms = 1_000_000u64;
+        assert!(!s.present(0, 1.0) && !s.proven(0, 1.0), "nothing yet");
         s.observe(Some(&sp(1)), 0);
-        assert!(s.present(0, 1.0));
-        assert!(!s.proven(0, 1.0), "one setpoint is not a stream");
-        s.observe(Some(&sp(1)), 400 * ms);
-        assert!(
-            !s.proven(400 * ms, 1.0),
-            "the same setpoint seen again is no proof of life"
-        );
-        s.observe(Some(&sp(2)), 600 * ms);
-        assert!(!s.proven(600 * ms, 1.0), "0.6 s apart is below 2 Hz");
-        assert!(
-            s.present(600 * ms, 1.0),
-            "but a flying stream with a 0.6 s gap lives on"
-        );
-        s.observe(Some(&sp(3)), 800 * ms);
+        assert!(s.proven(0, 1.0), "MAVSDK's set-then-start: one fresh setpoint");
+        assert!(s.proven(500 * ms, 1.0));
+        s.observe(Some(&sp(1)), 600 * ms);
+        assert!(!s.proven(600 * ms, 1.0), "the same setpoint seen again is no proof of life");
+        assert!(s.present(600 * ms, 1.0), "but a flying stream lives on to COM_OF_LOSS_T");
+        s.observe(Some(&sp(2)), 800 * ms);
         assert!(s.proven(800 * ms, 1.0));
-        assert!(
-            s.present(1800 * ms, 1.0),
-            "the last setpoint is exactly COM_OF_LOSS_T old"
-        );
+        assert!(s.present(1800 * ms, 1.0), "the last setpoint is exactly COM_OF_LOSS_T old");
         assert!(!s.present(1801 * ms, 1.0), "lost after COM_OF_LOSS_T");
         assert!(!s.proven(1801 * ms, 1.0));
-        let empty = OffboardSetpoint {
-            sequence: 4,
-            ..OffboardSetpoint::NONE
-        };
+        assert!(!s.proven(1100 * ms, 0.2), "never beyond a shorter COM_OF_LOSS_T");
+        let empty = OffboardSetpoint { sequence: 4, ..OffboardSetpoint::NONE };
         s.observe(Some(&empty), 1900 * ms);
-        assert!(
-            !s.present(1900 * ms, 1.0),
-            "a setpoint that sets nothing is no proof of life"
-        );
+        assert!(!s.present(1900 * ms, 1.0), "a setpoint that sets nothing is no proof of life");
     }
 }

@@ -82,8 +82,8 @@ pub struct ModeConditions {
     pub hold_request: bool,
     /// The operator asks for offboard control.
     pub offboard_request: bool,
-    /// A companion program's setpoint stream is alive and proves it (≥ 2 Hz, newest no
-    /// older than COM_OF_LOSS_T): what the switch to Offboard needs.
+    /// A companion program's setpoint stream is flowing: its newest setpoint is no older
+    /// than one 2 Hz period (and COM_OF_LOSS_T). What the switch to Offboard needs.
     pub offboard_signal: bool,
     /// In Offboard, the stream is lost (its newest setpoint older than COM_OF_LOSS_T).
     pub offboard_lost: bool,

@@ -271,7 +271,7 @@ fn flying_offboard(action: OffboardLossAction) -> (CommanderStage, u32) {
 }
 
 #[test]
-fn the_switch_is_refused_without_a_stream_or_an_armed_vehicle_and_says_why() {
+fn the_switch_is_refused_without_a_fresh_setpoint_or_an_armed_vehicle_and_says_why() {
     let mut cmd = commander(OffboardLossAction::Land);
     step(&mut cmd, 0.0, GROUND, None, None);
     let out = step(
@@ -292,33 +292,12 @@ fn the_switch_is_refused_without_a_stream_or_an_armed_vehicle_and_says_why() {
     );
     assert_eq!(out.status.command.result, CommandResult::NoOffboardSignal);
     assert_eq!(out.status.mode, FlightMode::Ready);
-    // One setpoint is not a stream; nor are two a second apart (below 2 Hz).
+    // A setpoint 0.6 s old is not a stream flowing at 2 Hz; a fresh one is.
     step(&mut cmd, 6.3, GROUND, Some(1), None);
-    let out = step(
-        &mut cmd,
-        6.4,
-        GROUND,
-        Some(1),
-        Some(gcs(4, |c| c.offboard = true)),
-    );
+    let out = step(&mut cmd, 6.9, GROUND, Some(1), Some(gcs(4, |c| c.offboard = true)));
     assert_eq!(out.status.command.result, CommandResult::NoOffboardSignal);
     step(&mut cmd, 7.3, GROUND, Some(2), None);
-    let out = step(
-        &mut cmd,
-        7.4,
-        GROUND,
-        Some(2),
-        Some(gcs(5, |c| c.offboard = true)),
-    );
-    assert_eq!(out.status.command.result, CommandResult::NoOffboardSignal);
-    step(&mut cmd, 7.6, GROUND, Some(3), None);
-    let out = step(
-        &mut cmd,
-        7.7,
-        GROUND,
-        Some(3),
-        Some(gcs(6, |c| c.offboard = true)),
-    );
+    let out = step(&mut cmd, 7.4, GROUND, Some(2), Some(gcs(5, |c| c.offboard = true)));
     assert_eq!(out.status.command.result, CommandResult::Accepted);
     assert_eq!(out.status.mode, FlightMode::Offboard);
 }
