@@ -430,8 +430,33 @@ fn mavsdk_offboard_flies_a_square_and_velocity_legs_and_a_dead_companion_lands_t
     assert!(out.stderr.contains("offboard setpoints"), "{}", out.stderr);
     // The flight ended in a failsafe: reported as such, and the run exits non-zero.
     let summary = json(&out);
-    assert_eq!(summary["failsafe_events"]["commander: failsafe mode"], 1, "{summary}");
-    assert!(summary["failure"].as_str().unwrap().contains("a failsafe landed and disarmed"));
+    assert_eq!(
+        summary["failsafe_events"]["commander: failsafe mode"], 1,
+        "{summary}"
+    );
+    assert!(
+        summary["failure"]
+            .as_str()
+            .unwrap()
+            .contains("a failsafe landed and disarmed")
+    );
     assert_eq!(summary["landed"], true);
     assert_eq!(out.code, Some(1), "{}", out.stderr);
+}
+
+/// pymavlink: fuzzed setpoint fields (random masks, frames, NaN, infinities, huge values) are
+/// never flown outside Offboard; the switch is refused without a stream and bad setpoints by
+/// name; with a 10 Hz stream the switch is accepted and the vehicle climbs, NaN setpoints
+/// among the good ones ignored; a land command leaves Offboard.
+#[test]
+fn a_ground_station_fuzzes_switches_and_leaves_offboard() {
+    let (_, out) = flight_with_peer("gcsoffpy", "gcs_peer.py", (&["offboard"], &[]), 150);
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    let refused = out
+        .stderr
+        .lines()
+        .find(|l| l.contains("offboard setpoints ("))
+        .unwrap_or_default()
+        .to_owned();
+    assert!(!refused.contains("(0 refused)"), "{refused}");
 }

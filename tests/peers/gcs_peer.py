@@ -17,6 +17,9 @@ exit status is 0 only if every check passed (failures are listed under "errors")
                         point moved, a speed change, bad parameters and a stranger refused
   kill PORT             in flight: an unforced disarm is DENIED, a stranger's forced one
                         (MAVSDK's `kill`) DENIED, the accepted sender's stops the motors
+  offboard PORT         600 fuzzed setpoints not flown (disarmed); the switch refused
+                        without a stream, bad frames and limits refused by name; a 10 Hz
+                        stream, the switch, a climb with NaN setpoints among good ones; land
   mission PORT [--kill-gcs-at SEQ --gcs-pid-file F]
                         refused uploads leave the old mission; download equals upload; the
                         vehicle flies the mission; random frames on the link; the endpoint
@@ -29,6 +32,7 @@ import os
 import random
 import struct
 import sys
+import threading
 import time
 
 os.environ["MAVLINK20"] = "1"
@@ -745,6 +749,143 @@ def cmd_kill(port):
     finish()
 
 
+def main_mode(m, timeout=3):
+    """(armed, PX4 main mode, sub mode) of the next vehicle HEARTBEAT."""
+    hb = wait(m, "HEARTBEAT", timeout, lambda h: h.get_srcComponent() == 1)
+    if hb is None:
+        return None
+    armed_now = bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    return armed_now, (hb.custom_mode >> 16) & 0xFF, (hb.custom_mode >> 24) & 0xFF
+
+
+def statustexts(m, seconds):
+    """The STATUSTEXT lines (chunks joined by id) heard within SECONDS."""
+    chunks, deadline = {}, time.time() + seconds
+    while time.time() < deadline:
+        t = m.recv_match(type="STATUSTEXT", blocking=True, timeout=0.1)
+        if t is not None:
+            chunks.setdefault(getattr(t, "id", 0) or id(t), []).append(t.text)
+    return ["".join(c) for c in chunks.values()]
+
+
+POSITION_YAW_MASK = 8 | 16 | 32 | 64 | 128 | 256 | 2048
+VELOCITY_YAW_MASK = 1 | 2 | 4 | 64 | 128 | 256 | 2048
+
+
+def local_target(m, x, y, z, vx=0.0, vy=0.0, vz=0.0, mask=POSITION_YAW_MASK, frame=None):
+    frame = mav.MAV_FRAME_LOCAL_NED if frame is None else frame
+    m.mav.set_position_target_local_ned_send(0, 1, 1, frame, mask, x, y, z, vx, vy, vz,
+                                             0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def fuzz_setpoints(m, n, seed):
+    """N random SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT / SET_ATTITUDE_TARGET: random
+    masks, frames and fields (NaN, infinities, huge values, random bits among plausible ones)."""
+    import random
+    rnd = random.Random(seed)
+    specials = [float("nan"), float("inf"), float("-inf"), 1e30, -1e30, 0.0, 12.01, -3.0]
+
+    def value():
+        r = rnd.random()
+        if r < 0.1:
+            return rnd.choice(specials)
+        if r < 0.2:
+            return struct.unpack("<f", struct.pack("<I", rnd.getrandbits(32)))[0]
+        return rnd.uniform(-5.0, 5.0)
+
+    frames = [mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_NED, mav.MAV_FRAME_LOCAL_OFFSET_NED,
+              mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 21]
+    for _ in range(n):
+        kind = rnd.randrange(3)
+        mask = rnd.getrandbits(12)
+        if kind == 0:
+            m.mav.set_position_target_local_ned_send(
+                0, 1, 1, rnd.choice(frames), mask, *[value() for _ in range(11)])
+        elif kind == 1:
+            m.mav.set_position_target_global_int_send(
+                0, 1, 1, rnd.choice(frames), mask, 473977420 + rnd.randrange(-900, 900),
+                85455940 + rnd.randrange(-900, 900), *[value() for _ in range(9)])
+        else:
+            m.mav.set_attitude_target_send(
+                0, 1, 1, rnd.getrandbits(8), [value() for _ in range(4)], value(), value(),
+                value(), value(), [value() for _ in range(3)])
+        time.sleep(0.004)
+
+
+def cmd_offboard(port):
+    """Offboard with pymavlink: fuzzed setpoints flown by nobody outside Offboard, the switch
+    refused without a stream (named), bad setpoints refused by name, the switch with a 10 Hz
+    stream, a climb, bad setpoints among good ones ignored, and leaving by a land command."""
+    offboard_main = 6
+    m = connect(port)
+    fuzz_setpoints(m, 600, 11)
+    hm = main_mode(m)
+    out["after_fuzz"] = hm
+    check(hm is not None and not hm[0] and hm[1] == 4 and hm[2] == 1,
+          f"fuzzed setpoints outside Offboard changed the vehicle: {hm}")
+    # Armed, the vehicle waits in Ready (it disarms itself after COM_DISARM_PRFLT, 10 s).
+    check(arm(m), "could not arm")
+    time.sleep(0.6)
+    a = command(m, mav.MAV_CMD_DO_SET_MODE, [1, offboard_main, 0])
+    out["switch_without_stream"] = None if a is None else a.result
+    check(a is not None and a.result == mav.MAV_RESULT_TEMPORARILY_REJECTED,
+          f"switch without a stream: {a}")
+    said = statustexts(m, 0.5)
+    check(any("no offboard setpoint stream" in t for t in said), f"not said why: {said}")
+    time.sleep(0.5)
+    local_target(m, 0, 0, -3, frame=mav.MAV_FRAME_LOCAL_OFFSET_NED)
+    said = statustexts(m, 0.6)
+    check(any("refused: frame 7" in t for t in said), f"LOCAL_OFFSET_NED not refused: {said}")
+    time.sleep(0.6)
+    local_target(m, 0, 0, 0, vx=20.0, mask=VELOCITY_YAW_MASK)
+    said = statustexts(m, 0.6)
+    check(any("above the limit" in t for t in said), f"20 m/s not refused: {said}")
+    # A stream at 10 Hz, then the switch.
+    stop = threading.Event()
+    bad_sent = [0]
+
+    def stream():
+        while not stop.is_set():
+            local_target(m, 0, 0, -3)
+            time.sleep(0.1)
+
+    t = threading.Thread(target=stream, daemon=True)
+    t.start()
+    time.sleep(0.5)
+    a = command(m, mav.MAV_CMD_DO_SET_MODE, [1, offboard_main, 0])
+    out["switch"] = None if a is None else a.result
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"switch with a stream: {a}")
+    hm = main_mode(m)
+    check(hm is not None and hm[1] == offboard_main, f"not in Offboard: {hm}")
+    up = None
+    deadline = time.time() + 25
+    while time.time() < deadline:
+        p = position(m)
+        if p and p[2] > 2.5:
+            up = p
+            break
+        # Bad setpoints among the good ones: refused, the climb goes on.
+        local_target(m, float("nan"), 0, -30)
+        bad_sent[0] += 1
+    out["climbed_to_m"] = None if up is None else round(up[2], 2)
+    check(up is not None, "did not climb to the offboard setpoint")
+    p = position(m, 3)
+    check(p is not None and p[2] < 4.0, f"a refused setpoint was flown: {p}")
+    # Leaving by command.
+    a = command(m, mav.MAV_CMD_NAV_LAND, [])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"land: {a}")
+    check(wait_mode(m, 6, 5), "not in Land after the land command")
+    stop.set()
+    deadline = time.time() + 40
+    landed = False
+    while time.time() < deadline:
+        if not armed(m, 2):
+            landed = True
+            break
+    check(landed, "did not land and disarm")
+    finish()
+
+
 def main():
     if len(sys.argv) < 3:
         print(__doc__)
@@ -766,6 +907,8 @@ def main():
         cmd_commands(port)
     elif what == "kill":
         cmd_kill(port)
+    elif what == "offboard":
+        cmd_offboard(port)
     elif what == "mission":
         kill_at = None
         pid_file = None

@@ -212,7 +212,8 @@ fn result_of(r: CommandResult) -> MavResult {
         | CommandResult::OutputsNotConnected
         | CommandResult::SensorsNotSynced
         | CommandResult::SensorMissing
-        | CommandResult::NotStill => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        | CommandResult::NotStill
+        | CommandResult::NoOffboardSignal => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
         CommandResult::Pending => MavResult::MAV_RESULT_IN_PROGRESS,
         _ => MavResult::MAV_RESULT_DENIED,
     }
@@ -231,7 +232,10 @@ pub fn autopilot_version(system_id: u8) -> MavMessage {
         capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT,
         uid: 0x7274_666c_0000_0000 | u64::from(system_id),
         // major.minor.patch, release type FF (PX4's encoding).
         flight_sw_version: (major << 24) | (minor << 16) | (patch << 8) | 0xFF,
@@ -1416,6 +1420,238 @@ mod tests {
             fx.send
                 .iter()
                 .any(|(_, m)| matches!(m, MavMessage::AUTOPILOT_VERSION(_)))
+        );
+    }
+
+    fn local_target(
+        mask: u16,
+        frame: mavlink::dialects::common::MavFrame,
+        v: [f32; 3],
+    ) -> MavMessage {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+            mavlink::dialects::common::SET_POSITION_TARGET_LOCAL_NED_DATA {
+                time_boot_ms: 0,
+                x: 0.0,
+                y: 0.0,
+                z: -5.0,
+                vx: v[0],
+                vy: v[1],
+                vz: v[2],
+                afx: 0.0,
+                afy: 0.0,
+                afz: 0.0,
+                yaw: 0.0,
+                yaw_rate: 0.0,
+                type_mask: mavlink::dialects::common::PositionTargetTypemask::from_bits_truncate(
+                    mask,
+                ),
+                target_system: 1,
+                target_component: 1,
+                coordinate_frame: frame,
+            },
+        )
+    }
+
+    fn texts(fx: &Effects) -> Vec<String> {
+        fx.send
+            .iter()
+            .filter_map(|(_, m)| match m {
+                MavMessage::STATUSTEXT(t) => t.text.to_str().ok().map(str::to_owned),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// MAVSDK's set_position_ned: position and yaw.
+    const POSITION_YAW: u16 = 8 | 16 | 32 | 64 | 128 | 256 | 2048;
+
+    #[test]
+    fn an_offboard_setpoint_is_published_with_the_next_sequence_and_refusals_are_said_once_a_second()
+     {
+        use mavlink::dialects::common::MavFrame;
+        let mut c = core();
+        let view = VehicleView::default();
+        let mut fx = Effects::default();
+        let good = local_target(POSITION_YAW, MavFrame::MAV_FRAME_LOCAL_NED, [0.0; 3]);
+        c.handle(0, 0, &header(245), &good, &view, &mut fx);
+        let sp = fx.offboard.take().expect("published");
+        assert_eq!(sp.sequence, 1);
+        assert!((sp.position.z + 5.0).abs() < f32::EPSILON);
+        c.handle(1, 0, &header(245), &good, &view, &mut fx);
+        assert_eq!(fx.offboard.take().map(|s| s.sequence), Some(2));
+        // A frame PX4 does not take, named; the next refusal within a second is only counted.
+        fx = Effects::default();
+        let offset = local_target(POSITION_YAW, MavFrame::MAV_FRAME_LOCAL_OFFSET_NED, [0.0; 3]);
+        c.handle(2, 0, &header(245), &offset, &view, &mut fx);
+        assert!(fx.offboard.is_none());
+        let said = texts(&fx).concat();
+        assert!(
+            said.starts_with("Offboard: SET_POSITION_TARGET_LOCAL_NED refused: frame 7"),
+            "{said}"
+        );
+        fx = Effects::default();
+        let fast = local_target(
+            1 | 2 | 4 | 64 | 128 | 256 | 2048,
+            MavFrame::MAV_FRAME_LOCAL_NED,
+            [15.0, 0.0, 0.0],
+        );
+        c.handle(500_000_000, 0, &header(245), &fast, &view, &mut fx);
+        assert!(fx.offboard.is_none() && texts(&fx).is_empty());
+        c.handle(2_100_000_000, 0, &header(245), &fast, &view, &mut fx);
+        let said = texts(&fx).concat();
+        assert!(
+            said.contains("horizontal velocity 15.00 is above the limit 12.00"),
+            "{said}"
+        );
+        // A stranger's setpoints are never published.
+        fx = Effects::default();
+        c.handle(3_000_000_000, 1, &header(77), &good, &view, &mut fx);
+        assert!(fx.offboard.is_none());
+        assert!(texts(&fx).concat().contains("not accepted"));
+        assert_eq!(
+            (c.counters.offboard_accepted, c.counters.offboard_refused),
+            (2, 4)
+        );
+    }
+
+    #[test]
+    fn random_offboard_fields_are_published_only_when_they_can_be_flown() {
+        use mavlink::dialects::common::{
+            AttitudeTargetTypemask, MavFrame, PositionTargetTypemask, SET_ATTITUDE_TARGET_DATA,
+            SET_POSITION_TARGET_GLOBAL_INT_DATA,
+        };
+        let mut rng = Rng(0x0ff_b0a2d);
+        let specials = [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.0,
+            1e30,
+            -1e30,
+            1.0,
+            -5.0,
+            12.0,
+            12.01,
+        ];
+        let value = |rng: &mut Rng| -> f32 {
+            match rng.next() % 10 {
+                0 => specials[(rng.next() % specials.len() as u64) as usize],
+                1 => f32::from_bits(rng.next() as u32),
+                _ => (rng.next() % 1000) as f32 / 100.0 - 5.0,
+            }
+        };
+        let frames = [
+            MavFrame::MAV_FRAME_LOCAL_NED,
+            MavFrame::MAV_FRAME_BODY_NED,
+            MavFrame::MAV_FRAME_LOCAL_OFFSET_NED,
+            MavFrame::MAV_FRAME_GLOBAL_INT,
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            MavFrame::MAV_FRAME_BODY_FRD,
+        ];
+        let limits = rtflight_config::Config::embedded_default()
+            .unwrap()
+            .offboard_limits();
+        let mut c = core();
+        let mut view = status_with(CommandOutcome::default());
+        view.local = Some(rtflight_laws::estimation::LocalPosition {
+            position: rtflight_laws::math::Vec3::zeros(),
+            velocity: rtflight_laws::math::Vec3::zeros(),
+            acceleration: rtflight_laws::math::Vec3::zeros(),
+            heading: 0.3,
+            xy_valid: true,
+            z_valid: true,
+            v_xy_valid: true,
+            v_z_valid: true,
+            ref_lat: 47.397742,
+            ref_lon: 8.545594,
+            ref_alt: 488.0,
+        });
+        let (mut published, total) = (0u64, 20_000u64);
+        for step in 0..total {
+            let mask = (rng.next() % 4096) as u16;
+            let frame = frames[(rng.next() % frames.len() as u64) as usize];
+            let m = match rng.next() % 3 {
+                0 => MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+                    mavlink::dialects::common::SET_POSITION_TARGET_LOCAL_NED_DATA {
+                        time_boot_ms: 0,
+                        x: value(&mut rng),
+                        y: value(&mut rng),
+                        z: value(&mut rng),
+                        vx: value(&mut rng),
+                        vy: value(&mut rng),
+                        vz: value(&mut rng),
+                        afx: value(&mut rng),
+                        afy: value(&mut rng),
+                        afz: value(&mut rng),
+                        yaw: value(&mut rng),
+                        yaw_rate: value(&mut rng),
+                        type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+                        target_system: 1,
+                        target_component: 1,
+                        coordinate_frame: frame,
+                    },
+                ),
+                1 => MavMessage::SET_POSITION_TARGET_GLOBAL_INT(
+                    SET_POSITION_TARGET_GLOBAL_INT_DATA {
+                        time_boot_ms: 0,
+                        lat_int: 473_977_420 + (rng.next() % 2000) as i32 - 1000,
+                        lon_int: rng.next() as i32,
+                        alt: value(&mut rng),
+                        vx: value(&mut rng),
+                        vy: value(&mut rng),
+                        vz: value(&mut rng),
+                        afx: value(&mut rng),
+                        afy: value(&mut rng),
+                        afz: value(&mut rng),
+                        yaw: value(&mut rng),
+                        yaw_rate: value(&mut rng),
+                        type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+                        target_system: 1,
+                        target_component: 1,
+                        coordinate_frame: frame,
+                    },
+                ),
+                _ => MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+                    time_boot_ms: 0,
+                    q: [
+                        value(&mut rng),
+                        value(&mut rng),
+                        value(&mut rng),
+                        value(&mut rng),
+                    ],
+                    body_roll_rate: value(&mut rng),
+                    body_pitch_rate: value(&mut rng),
+                    body_yaw_rate: value(&mut rng),
+                    thrust: value(&mut rng),
+                    target_system: 1,
+                    target_component: 1,
+                    type_mask: AttitudeTargetTypemask::from_bits_truncate(mask as u8),
+                    thrust_body: [value(&mut rng), value(&mut rng), value(&mut rng)],
+                }),
+            };
+            let mut fx = Effects::default();
+            c.handle(step * 10_000_000, 0, &header(245), &m, &view, &mut fx);
+            if let Some(sp) = fx.offboard {
+                published += 1;
+                assert_eq!(sp.check(&limits), Ok(()), "{m:?} → {sp:?}");
+                assert_ne!(sp.control, rtflight_laws::mission::OffboardControl::None);
+                let finite_or_unset =
+                    |v: &rtflight_laws::math::Vec3| v.iter().all(|c| c.is_finite() || c.is_nan());
+                assert!(
+                    finite_or_unset(&sp.position) && finite_or_unset(&sp.velocity),
+                    "{sp:?}"
+                );
+            }
+        }
+        assert_eq!(c.counters.offboard_accepted, published);
+        assert_eq!(
+            c.counters.offboard_accepted + c.counters.offboard_refused,
+            total
+        );
+        assert!(
+            published > 100,
+            "only {published} of {total} random setpoints could be flown"
         );
     }
 }

@@ -606,23 +606,47 @@ mod tests {
     #[test]
     fn the_switch_needs_a_setpoint_within_half_a_second_and_the_stream_lives_until_com_of_loss_t() {
         let mut s = OffboardSignal::default();
-        let sp = |n| OffboardSetpoint { sequence: n, ..position(0.0, 0.0, -2.0) };
+        let sp = |n| OffboardSetpoint {
+            sequence: n,
+            ..position(0.0, 0.0, -2.0)
+        };
         let ms = 1_000_000u64;
         assert!(!s.present(0, 1.0) && !s.proven(0, 1.0), "nothing yet");
         s.observe(Some(&sp(1)), 0);
-        assert!(s.proven(0, 1.0), "MAVSDK's set-then-start: one fresh setpoint");
+        assert!(
+            s.proven(0, 1.0),
+            "MAVSDK's set-then-start: one fresh setpoint"
+        );
         assert!(s.proven(500 * ms, 1.0));
         s.observe(Some(&sp(1)), 600 * ms);
-        assert!(!s.proven(600 * ms, 1.0), "the same setpoint seen again is no proof of life");
-        assert!(s.present(600 * ms, 1.0), "but a flying stream lives on to COM_OF_LOSS_T");
+        assert!(
+            !s.proven(600 * ms, 1.0),
+            "the same setpoint seen again is no proof of life"
+        );
+        assert!(
+            s.present(600 * ms, 1.0),
+            "but a flying stream lives on to COM_OF_LOSS_T"
+        );
         s.observe(Some(&sp(2)), 800 * ms);
         assert!(s.proven(800 * ms, 1.0));
-        assert!(s.present(1800 * ms, 1.0), "the last setpoint is exactly COM_OF_LOSS_T old");
+        assert!(
+            s.present(1800 * ms, 1.0),
+            "the last setpoint is exactly COM_OF_LOSS_T old"
+        );
         assert!(!s.present(1801 * ms, 1.0), "lost after COM_OF_LOSS_T");
         assert!(!s.proven(1801 * ms, 1.0));
-        assert!(!s.proven(1100 * ms, 0.2), "never beyond a shorter COM_OF_LOSS_T");
-        let empty = OffboardSetpoint { sequence: 4, ..OffboardSetpoint::NONE };
+        assert!(
+            !s.proven(1100 * ms, 0.2),
+            "never beyond a shorter COM_OF_LOSS_T"
+        );
+        let empty = OffboardSetpoint {
+            sequence: 4,
+            ..OffboardSetpoint::NONE
+        };
         s.observe(Some(&empty), 1900 * ms);
-        assert!(!s.present(1900 * ms, 1.0), "a setpoint that sets nothing is no proof of life");
+        assert!(
+            !s.present(1900 * ms, 1.0),
+            "a setpoint that sets nothing is no proof of life"
+        );
     }
 }

@@ -196,3 +196,20 @@ fn attitude_and_body_rate_setpoints_hover_at_the_thrust_they_ask_for() {
     let thrust = f.sim.store().torque_thrust.map(|t| t.value.thrust);
     assert_eq!(thrust, Some(Vec3::new(0.0, 0.0, -hover)));
 }
+
+#[test]
+fn a_switch_late_on_the_ground_takes_off_rather_than_disarming() {
+    // The land detector lets go of the ground for a moment after arming; that is no flight,
+    // so Offboard's disarm-after-landing does not take a vehicle that never left.
+    let mut f = Flight::new();
+    f.command(|c| c.arm = false);
+    f.fly(6.0, None);
+    f.command(|c| c.arm = true);
+    f.fly(7.0, None);
+    assert_eq!(f.mode(), FlightMode::Ready);
+    f.fly(0.5, Some(position(0.0, 0.0, -3.0)));
+    f.command(|c| c.offboard = true);
+    f.fly(10.0, Some(position(0.0, 0.0, -3.0)));
+    assert_eq!(f.mode(), FlightMode::Offboard);
+    assert!((f.position().z + 3.0).abs() < 0.5, "{:?}", f.position());
+}

@@ -351,7 +351,7 @@ pub struct CommanderStage {
     offboard_signal: OffboardSignal,
     /// Holding since this time after an offboard loss: COM_OBL_RC_ACT follows the hold.
     offboard_loss_since_ns: Option<u64>,
-    /// The vehicle has left the ground since it armed.
+    /// The vehicle has left the ground (a metre above home) since it armed.
     flew: bool,
 }
 
@@ -744,9 +744,13 @@ impl CommanderStage {
             .filter(|since| self.mode == FlightMode::Hold && t.saturating_sub(*since) >= delay_ns)
             .map(|_| p.loss_action)
             .filter(|a| *a != OffboardLossAction::Hold);
+        // Flown: the land detector let go of the ground and the vehicle climbed a metre
+        // above home (the detector alone lets go briefly while the motors spool up).
+        let climbed =
+            inputs.local_position.value.position.z < self.home_or_origin().position.z - 1.0;
         self.flew = match self.mode {
-            FlightMode::Standby => false,
-            _ => self.flew || !facts.land.landed,
+            FlightMode::Standby | FlightMode::Ready => false,
+            _ => self.flew || (!facts.land.landed && climbed),
         };
         c.landed_after_flight = c.landed_for_disarm_delay && self.flew;
     }

@@ -294,10 +294,22 @@ fn the_switch_is_refused_without_a_fresh_setpoint_or_an_armed_vehicle_and_says_w
     assert_eq!(out.status.mode, FlightMode::Ready);
     // A setpoint 0.6 s old is not a stream flowing at 2 Hz; a fresh one is.
     step(&mut cmd, 6.3, GROUND, Some(1), None);
-    let out = step(&mut cmd, 6.9, GROUND, Some(1), Some(gcs(4, |c| c.offboard = true)));
+    let out = step(
+        &mut cmd,
+        6.9,
+        GROUND,
+        Some(1),
+        Some(gcs(4, |c| c.offboard = true)),
+    );
     assert_eq!(out.status.command.result, CommandResult::NoOffboardSignal);
     step(&mut cmd, 7.3, GROUND, Some(2), None);
-    let out = step(&mut cmd, 7.4, GROUND, Some(2), Some(gcs(5, |c| c.offboard = true)));
+    let out = step(
+        &mut cmd,
+        7.4,
+        GROUND,
+        Some(2),
+        Some(gcs(5, |c| c.offboard = true)),
+    );
     assert_eq!(out.status.command.result, CommandResult::Accepted);
     assert_eq!(out.status.mode, FlightMode::Offboard);
 }
