@@ -303,7 +303,9 @@ fn in_flight_only_the_accepted_senders_forced_disarm_stops_the_motors() {
     assert!(out.code.is_some(), "{}", out.stderr);
 }
 
-/// MAVSDK's Action plugin as a companion program drives it: takeoff, `goto_location`
+/// MAVSDK's Action plugin as a companion program drives it: MIS_TAKEOFF_ALT and
+/// MPC_XY_VEL_MAX set through the Param plugin (PARAM_SETs), takeoff to that
+/// altitude, `goto_location`
 /// (DO_REPOSITION) flown to, `set_current_speed` (DO_CHANGE_SPEED) then a second goto flown
 /// at that speed, `hold`, `land` to the disarm.
 #[test]
@@ -314,7 +316,14 @@ fn mavsdk_actions_take_off_go_to_locations_at_a_set_speed_hold_and_land() {
         (&[], &["--actions"]),
         200,
     );
+    assert_eq!(v["set_MIS_TAKEOFF_ALT"], "SUCCESS", "{v}");
+    assert_eq!(v["set_MPC_XY_VEL_MAX"], "SUCCESS", "{v}");
+    let up = v["takeoff_rel_alt_m"].as_f64().unwrap();
+    assert!((up - 6.0).abs() < 0.8, "MIS_TAKEOFF_ALT 6: {v}");
     assert_eq!(v["goto_flown"], true, "{v}");
+    // Cruise 5 m/s flown at the new maximum (with the controller's overshoot).
+    let limited = v["goto_max_speed_m_s"].as_f64().unwrap();
+    assert!(limited > 2.0 && limited < 3.6, "MPC_XY_VEL_MAX 3: {v}");
     assert_eq!(v["goto_2_flown"], true, "{v}");
     let fastest = v["goto_2_max_speed_m_s"].as_f64().unwrap();
     assert!(fastest < 2.6, "the second goto at 2 m/s: {v}");

@@ -48,6 +48,7 @@ from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe, LogLevel
 from mavsdk.plugins.action import Action, ActionError
 from mavsdk.plugins.mission import Mission, MissionError, MissionItem, MissionPlan
 from mavsdk.plugins.mission_raw import MissionRaw, MissionRawError
+from mavsdk.plugins.param import Param, ParamError
 from mavsdk.plugins.mission_raw import mission_raw as mission_raw_mod
 from mavsdk.plugins.telemetry import Telemetry
 
@@ -814,21 +815,33 @@ def actions(args, log):
                 err.append(f"arm: {e.result.name}")
                 return r
             time.sleep(1.0)
-    # MIS_TAKEOFF_ALT is not a live parameter yet: the answer is recorded, not judged.
-    try:
-        action.set_takeoff_altitude(6.0)
-        r["set_takeoff_altitude"] = "SUCCESS"
-    except ActionError as e:
-        r["set_takeoff_altitude"] = e.result.name
+    # MIS_TAKEOFF_ALT and MPC_XY_VEL_MAX over the parameter protocol, as MAVSDK sets them.
+    # MAVSDK 4 has no Action.set_maximum_speed, and its set_takeoff_altitude only fills
+    # NAV_TAKEOFF's param7, which PX4 reads as AMSL (below home: MIS_TAKEOFF_ALT). Its users
+    # set PX4's parameters.
+    for name, value in (("MIS_TAKEOFF_ALT", 6.0), ("MPC_XY_VEL_MAX", 3.0)):
+        try:
+            Param(system).set_param_float(name, value)
+            r[f"set_{name}"] = "SUCCESS"
+        except ParamError as e:
+            r[f"set_{name}"] = e.result.name
+            err.append(f"set_param_float({name}): {e.result.name}")
     if not call("takeoff", action.takeoff):
         return r
-    time.sleep(8.0)
+    time.sleep(10.0)
+    r["takeoff_rel_alt_m"] = round(position().relative_altitude_m, 2)
+    if abs(r["takeoff_rel_alt_m"] - 6.0) > 0.8:
+        err.append(f"took off to {r['takeoff_rel_alt_m']} m, not MIS_TAKEOFF_ALT's 6")
     home_abs = position().absolute_altitude_m - position().relative_altitude_m
     a = offset_to_latlon(20.0, 0.0)
+    del speeds[:]
     if call("goto_location", action.goto_location, a[0], a[1], home_abs + 8.0, 0.0):
         r["goto_flown"] = fly_to(a[0], a[1], 8.0, 40.0)
+        r["goto_max_speed_m_s"] = round(max(speeds, default=0.0), 2)
         if not r["goto_flown"]:
             err.append("goto_location was not flown")
+        if r["goto_max_speed_m_s"] > 3.6:
+            err.append(f"flew {r['goto_max_speed_m_s']} m/s with MPC_XY_VEL_MAX 3")
     if call("set_current_speed", action.set_current_speed, 2.0):
         b = offset_to_latlon(20.0, 20.0)
         del speeds[:]

@@ -595,7 +595,15 @@ impl Core {
             return;
         }
         match request {
-            Request::Operator(operator) => {
+            Request::Operator(mut operator) => {
+                // A takeoff without an altitude above home (none, or an AMSL one below home,
+                // as PX4's Takeoff judges it) climbs to MIS_TAKEOFF_ALT as the operator last
+                // set it.
+                if operator.takeoff
+                    && !(operator.takeoff_altitude.is_finite() && operator.takeoff_altitude > 0.0)
+                {
+                    operator.takeoff_altitude = self.params.config().commander.MIS_TAKEOFF_ALT;
+                }
                 self.enqueue(link, from, p.command, key, operator, true);
                 self.pump(now_ns, view, fx);
             }
@@ -935,6 +943,8 @@ impl Core {
         match self.params.set(&name, value, self.revision + 1) {
             SetOutcome::Live(tuning) => {
                 self.revision = tuning.revision;
+                // MPC_XY_VEL_MAX bounds offboard setpoints too.
+                self.offboard_limits = self.params.offboard_limits();
                 fx.tuning = Some(tuning);
                 if let Some(i) = index {
                     self.pending_param = Some(PendingParam {
@@ -944,7 +954,7 @@ impl Core {
                     });
                 }
             }
-            SetOutcome::Unchanged => echo(&self.params, fx),
+            SetOutcome::Unchanged | SetOutcome::Applied => echo(&self.params, fx),
             SetOutcome::Refused(why) => {
                 self.say(
                     fx,

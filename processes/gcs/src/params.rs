@@ -18,6 +18,8 @@ pub const LIVE_PARAMS: &[&str] = &[
     "MPC_Z_VEL_P_ACC",
     "MPC_Z_VEL_I_ACC",
     "MPC_Z_VEL_D_ACC",
+    "MPC_XY_VEL_MAX",
+    "MPC_XY_CRUISE",
     "MC_ROLL_P",
     "MC_PITCH_P",
     "MC_YAW_P",
@@ -37,6 +39,10 @@ pub const LIVE_PARAMS: &[&str] = &[
     "MC_YAWRATE_FF",
     "MC_YAWRATE_K",
 ];
+
+/// Parameters the endpoint applies itself, at once: MIS_TAKEOFF_ALT is the altitude it puts
+/// in a takeoff command that names none.
+pub const ENDPOINT_PARAMS: &[&str] = &["MIS_TAKEOFF_ALT"];
 
 /// `true` if `name` applies in flight.
 pub fn is_live(name: &str) -> bool {
@@ -89,6 +95,8 @@ pub enum SetOutcome {
     Live(Tuning),
     /// Refused (why); the value is unchanged.
     Refused(String),
+    /// The endpoint applied it itself (echo now).
+    Applied,
     /// The value was already that.
     Unchanged,
 }
@@ -130,7 +138,6 @@ impl Params {
     }
 
     /// The configuration as it stands.
-    #[cfg(test)]
     pub fn config(&self) -> &Config {
         &self.config
     }
@@ -153,6 +160,16 @@ impl Params {
         if same {
             return SetOutcome::Unchanged;
         }
+        if ENDPOINT_PARAMS.contains(&name) {
+            let mut changed = self.config.clone();
+            return match changed.set_px4_param(name, value) {
+                Ok(()) => {
+                    self.config = changed;
+                    SetOutcome::Applied
+                }
+                Err(e) => SetOutcome::Refused(e.to_string()),
+            };
+        }
         if !is_live(name) {
             return SetOutcome::Refused(format!(
                 "{name} cannot change in flight: set it in the configuration and restart"
@@ -174,7 +191,9 @@ impl Params {
     /// Takes over the gains a running stack already flies with (a restarted endpoint).
     pub fn adopt(&mut self, tuning: &Tuning) {
         let t = tuning;
-        let pairs: [(&str, f32); 26] = [
+        let pairs: [(&str, f32); 28] = [
+            ("MPC_XY_VEL_MAX", t.vel_xy_max),
+            ("MPC_XY_CRUISE", t.cruise_speed),
             ("MPC_XY_P", t.position_p.x),
             ("MPC_Z_P", t.position_p.z),
             ("MPC_XY_VEL_P_ACC", t.velocity_p.x),
@@ -227,6 +246,8 @@ pub fn tuning_of(config: &Config, revision: u32) -> Result<Tuning, String> {
         velocity_d: c.gain_vel_d,
         attitude: p.attitude.attitude,
         rate: p.attitude.rate,
+        vel_xy_max: p.position.mission.vel_xy_max,
+        cruise_speed: p.position.mission.cruise_speed,
     })
 }
 
@@ -265,9 +286,9 @@ mod tests {
     #[test]
     fn a_parameter_that_cannot_change_in_flight_is_refused_and_nothing_changes() {
         let mut p = params();
-        let i = p.index_of("MPC_XY_VEL_MAX").unwrap();
+        let i = p.index_of("MPC_TILTMAX_AIR").unwrap();
         let before = p.value_message(i);
-        let SetOutcome::Refused(why) = p.set("MPC_XY_VEL_MAX", 3.0, 1) else {
+        let SetOutcome::Refused(why) = p.set("MPC_TILTMAX_AIR", 30.0, 1) else {
             panic!("accepted")
         };
         assert!(why.contains("restart"), "{why}");
@@ -279,6 +300,43 @@ mod tests {
         let SetOutcome::Refused(_) = p.set("NO_SUCH_PARAM", 1.0, 1) else {
             panic!("unknown accepted")
         };
+    }
+
+    #[test]
+    fn mis_takeoff_alt_is_applied_by_the_endpoint_and_the_speeds_go_to_the_stages() {
+        let mut p = params();
+        assert_eq!(p.set("MIS_TAKEOFF_ALT", 6.0, 1), SetOutcome::Applied);
+        assert_eq!(p.config().commander.MIS_TAKEOFF_ALT, 6.0);
+        let SetOutcome::Refused(why) = p.set("MIS_TAKEOFF_ALT", 0.1, 1) else {
+            panic!("out of range accepted")
+        };
+        assert!(why.contains("MIS_TAKEOFF_ALT"), "{why}");
+        assert_eq!(p.config().commander.MIS_TAKEOFF_ALT, 6.0, "unchanged");
+        let outcome = p.set("MPC_XY_VEL_MAX", 3.0, 2);
+        let SetOutcome::Live(t) = outcome else {
+            panic!("not live: {outcome:?}")
+        };
+        assert_eq!(t.vel_xy_max, 3.0);
+        assert_eq!(
+            t.cruise_speed, 3.0,
+            "the cruise speed is flown at most at the maximum"
+        );
+        assert_eq!(
+            p.config().position.MPC_XY_CRUISE,
+            5.0,
+            "the parameter stays (PX4)"
+        );
+        let outcome = p.set("MPC_XY_CRUISE", 2.5, 3);
+        assert!(
+            matches!(outcome, SetOutcome::Refused(_)),
+            "below MPC_XY_CRUISE's range 3-20"
+        );
+        let outcome = p.set("MPC_XY_CRUISE", 4.0, 3);
+        let SetOutcome::Live(t) = outcome else {
+            panic!("not live: {outcome:?}")
+        };
+        assert_eq!((t.vel_xy_max, t.cruise_speed), (3.0, 3.0));
+        assert_eq!(p.offboard_limits().vel_xy_max, 3.0);
     }
 
     #[test]

@@ -226,15 +226,9 @@ impl Config {
         if p.MPC_LAND_ALT2 > p.MPC_LAND_ALT1 {
             return Err(self.err("[position] MPC_LAND_ALT2", "must not exceed MPC_LAND_ALT1"));
         }
-        if p.MPC_XY_CRUISE > p.MPC_XY_VEL_MAX {
-            return Err(self.err(
-                "[position] MPC_XY_CRUISE",
-                format!(
-                    "= {} must not exceed MPC_XY_VEL_MAX = {}",
-                    p.MPC_XY_CRUISE, p.MPC_XY_VEL_MAX
-                ),
-            ));
-        }
+        // A cruise speed above MPC_XY_VEL_MAX is flown at MPC_XY_VEL_MAX, as PX4 flies it
+        // (FlightTaskAuto), so that lowering the maximum in flight (MAVSDK's
+        // `set_maximum_speed`) is a valid configuration.
         Ok(())
     }
 

@@ -1068,3 +1068,16 @@ fn the_offboard_loss_action_takes_px4_s_names_and_says_why_the_rc_modes_are_not_
     assert_eq!(limits.vel_xy_max, d.position.MPC_XY_VEL_MAX);
     assert!((limits.rate_max.x - 220f32.to_radians()).abs() < 1e-6);
 }
+
+#[test]
+fn a_cruise_speed_above_the_maximum_is_flown_at_the_maximum_as_px4_flies_it() {
+    let c = parse("[position]\nMPC_XY_VEL_MAX = 4.0\nMPC_XY_CRUISE = 8.0\n").unwrap();
+    let m = default_mission().unwrap();
+    let p = c.stack_params(&m.mission).unwrap();
+    assert_eq!(p.position.mission.cruise_speed, 4.0);
+    assert_eq!(p.position.mission.smoothing.cruise_speed, 4.0);
+    assert_eq!(
+        c.position.MPC_XY_CRUISE, 8.0,
+        "the parameter keeps its value"
+    );
+}

@@ -282,7 +282,7 @@ fn law_item(w: &WireMissionItem) -> Result<MissionItem, (&'static str, UnknownBy
 /// In-flight gain changes ([`Tuning`]).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rtflight.v1.Tuning")]
+#[type_name("rtflight.v2.Tuning")]
 pub struct TuningMsg {
     /// Header.
     pub header: Header,
@@ -296,6 +296,8 @@ pub struct TuningMsg {
     pub attitude: [[f32; 3]; 2],
     /// Rate P, I, D, FF, K, integrator limit.
     pub rate: [[f32; 3]; 6],
+    /// MPC_XY_VEL_MAX, MPC_XY_CRUISE [m/s].
+    pub speeds: [f32; 2],
 }
 
 self_valued_wire!(TuningMsg, "tuning", Shape::LATEST_VALUE);
@@ -332,6 +334,7 @@ impl TuningMsg {
                 a3(&t.rate.gain_k),
                 a3(&t.rate.integrator_limit),
             ],
+            speeds: [t.vel_xy_max, t.cruise_speed],
         }
     }
 
@@ -344,6 +347,7 @@ impl TuningMsg {
                 .chain(&self.attitude)
                 .chain(&self.rate)
                 .flatten()
+                .chain(&self.speeds)
                 .all(|x| x.is_finite());
         finite.then(|| Tuning {
             revision: self.revision,
@@ -364,6 +368,8 @@ impl TuningMsg {
                 gain_k: v3(&self.rate[4]),
                 integrator_limit: v3(&self.rate[5]),
             },
+            vel_xy_max: self.speeds[0],
+            cruise_speed: self.speeds[1],
         })
     }
 }
@@ -447,10 +453,15 @@ mod tests {
                 gain_k: Vec3::repeat(1.0),
                 integrator_limit: Vec3::repeat(0.3),
             },
+            vel_xy_max: 12.0,
+            cruise_speed: 5.0,
         };
         let mut m = TuningMsg::new(&t);
         assert_eq!(m.tuning(), Some(t));
         m.rate[2][1] = f32::INFINITY;
+        assert_eq!(m.tuning(), None);
+        let mut m = TuningMsg::new(&t);
+        m.speeds[1] = f32::NAN;
         assert_eq!(m.tuning(), None);
     }
 }

@@ -26,8 +26,11 @@ fn a_vehicle_status_with_an_unknown_mode_or_command_result_is_refused() {
     );
     assert_eq!(good.decode().unwrap().mode, FlightMode::Mission);
     let mut bad = good;
-    bad.mode = 7;
-    assert_eq!(bad.decode().unwrap_err(), unknown("flight mode", 7));
+    bad.mode = FlightMode::COUNT as u8;
+    assert_eq!(
+        bad.decode().unwrap_err(),
+        unknown("flight mode", FlightMode::COUNT as u8)
+    );
     let mut bad = good;
     bad.command_result = CommandResult::COUNT as u8;
     assert_eq!(
@@ -190,4 +193,34 @@ fn a_checkpoint_of_an_unknown_role_is_refused() {
     assert_eq!(c.stage_role(), Ok(Role::Estimator));
     c.role = 77;
     assert_eq!(c.decode().unwrap_err(), unknown("role", 77));
+}
+
+#[test]
+fn an_offboard_setpoint_with_an_unknown_control_is_refused() {
+    use rtflight_laws::mission::{OffboardControl, OffboardSetpoint as LawOffboard};
+    let good = crate::OffboardSetpoint::encode(
+        Header::default(),
+        &LawOffboard {
+            sequence: 9,
+            ..LawOffboard::trajectory(
+                rtflight_laws::math::Vec3::new(1.0, 2.0, -3.0),
+                rtflight_laws::math::Vec3::new(f32::NAN, f32::NAN, f32::NAN),
+                rtflight_laws::math::Vec3::new(f32::NAN, f32::NAN, f32::NAN),
+                0.5,
+                f32::NAN,
+            )
+        },
+    );
+    let back = good.decode().unwrap();
+    assert_eq!(
+        (back.sequence, back.control),
+        (9, OffboardControl::Position)
+    );
+    assert!(back.velocity.x.is_nan() && back.yawspeed.is_nan());
+    let mut bad = good;
+    bad.control = OffboardControl::COUNT as u8;
+    assert_eq!(
+        bad.decode().unwrap_err(),
+        unknown("offboard control", OffboardControl::COUNT as u8)
+    );
 }

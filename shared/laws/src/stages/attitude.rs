@@ -302,6 +302,8 @@ mod tests {
             velocity_d: Vec3::zeros(),
             attitude: params().attitude,
             rate: params().rate,
+            vel_xy_max: 12.0,
+            cruise_speed: 5.0,
         };
         // The same gains again: nothing is reset (the integrator carries on).
         b.retune(&same);

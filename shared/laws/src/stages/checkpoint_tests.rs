@@ -446,6 +446,8 @@ fn a_position_retune_replaces_the_gains_only() {
         velocity_d: before.gain_vel_d,
         attitude: params.attitude.attitude,
         rate: params.attitude.rate,
+        vel_xy_max: params.position.mission.vel_xy_max,
+        cruise_speed: params.position.mission.cruise_speed,
     };
     stage.retune(&tuning);
     let after = *stage.control_params();

@@ -97,7 +97,8 @@ pub struct PositionStage {
 
 impl PositionStage {
     /// Applies a ground station's gain change between two steps (PX4 `parameter_update`):
-    /// the gains only; integrators, setpoints and the hover thrust estimate stay.
+    /// the gains and the horizontal speeds (MPC_XY_VEL_MAX, MPC_XY_CRUISE) only;
+    /// integrators, setpoints and the hover thrust estimate stay.
     pub fn retune(&mut self, tuning: &crate::stages::types::Tuning) {
         self.params.control.gain_pos_p = tuning.position_p;
         self.mission.set_position_gain(tuning.position_p);
@@ -110,6 +111,10 @@ impl PositionStage {
             tuning.velocity_i,
             tuning.velocity_d,
         );
+        self.params.mission.vel_xy_max = tuning.vel_xy_max;
+        self.params.mission.cruise_speed = tuning.cruise_speed;
+        self.mission
+            .set_speeds(tuning.vel_xy_max, tuning.cruise_speed);
     }
 
     /// The position law's tuning in use.

@@ -430,4 +430,8 @@ pub struct Tuning {
     pub attitude: crate::control::attitude_control::AttitudeControlParams,
     /// Rate law tuning (MC_*RATE_P/I/D/FF/K, integrator limits).
     pub rate: crate::control::rate_control::RateControlParams,
+    /// Horizontal speed limit (MPC_XY_VEL_MAX; MAVSDK's `set_maximum_speed`) [m/s].
+    pub vel_xy_max: f32,
+    /// Default mission cruise speed (MPC_XY_CRUISE) [m/s].
+    pub cruise_speed: f32,
 }

@@ -139,6 +139,18 @@ impl MissionTask {
         self.params.position_gain = gain;
     }
 
+    /// A ground station's change of MPC_XY_VEL_MAX and MPC_XY_CRUISE (PX4 applies both
+    /// without a reboot): the next legs fly at the new speeds.
+    pub fn set_speeds(&mut self, vel_xy_max: f32, cruise_speed: f32) {
+        self.params.vel_xy_max = vel_xy_max;
+        self.params.cruise_speed = cruise_speed;
+        self.params.smoothing.cruise_speed = cruise_speed;
+        self.params.smoothing.max_velocity.x = vel_xy_max;
+        self.params.smoothing.max_velocity.y = vel_xy_max;
+        self.planner.set_cruise_speed(cruise_speed);
+        self.planner.set_max_velocity_xy(vel_xy_max);
+    }
+
     /// Another flight task flies (offboard): the planner, the carrot and the hold restart
     /// from the vehicle's state when this task flies again.
     pub fn stand_aside(&mut self) {

@@ -141,6 +141,14 @@ impl PositionSmoothing {
         self.params.cruise_speed = cruise_speed;
     }
 
+    /// Sets the horizontal velocity limit (MPC_XY_VEL_MAX changed in flight).
+    pub fn set_max_velocity_xy(&mut self, max_velocity: f32) {
+        self.params.max_velocity.x = max_velocity;
+        self.params.max_velocity.y = max_velocity;
+        self.trajectory[0].set_max_vel(max_velocity);
+        self.trajectory[1].set_max_vel(max_velocity);
+    }
+
     /// Sets the vertical velocity and acceleration limits (up or down, as the target lies;
     /// FlightTaskAuto `_updateTrajConstraints`).
     pub fn set_vertical_limits(&mut self, max_velocity: f32, max_acceleration: f32) {
