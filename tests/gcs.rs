@@ -456,7 +456,8 @@ fn mavsdk_offboard_flies_a_square_and_velocity_legs_and_a_dead_companion_lands_t
 /// pymavlink: fuzzed setpoint fields (random masks, frames, NaN, infinities, huge values) are
 /// never flown outside Offboard; the switch is refused without a stream and bad setpoints by
 /// name; with a 10 Hz stream the switch is accepted and the vehicle climbs, NaN setpoints
-/// among the good ones ignored; a land command leaves Offboard.
+/// among the good ones ignored, a SET_POSITION_TARGET_GLOBAL_INT stream flown to; a land
+/// command leaves Offboard.
 #[test]
 fn a_ground_station_fuzzes_switches_and_leaves_offboard() {
     let (_, out) = flight_with_peer("gcsoffpy", "gcs_peer.py", (&["offboard"], &[]), 150);

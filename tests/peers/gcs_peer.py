@@ -19,7 +19,8 @@ exit status is 0 only if every check passed (failures are listed under "errors")
                         (MAVSDK's `kill`) DENIED, the accepted sender's stops the motors
   offboard PORT         600 fuzzed setpoints not flown (disarmed); the switch refused
                         without a stream, bad frames and limits refused by name; a 10 Hz
-                        stream, the switch, a climb with NaN setpoints among good ones; land
+                        stream, the switch, a climb with NaN setpoints among good ones, a
+                        GLOBAL_INT setpoint flown to; land
   mission PORT [--kill-gcs-at SEQ --gcs-pid-file F]
                         refused uploads leave the old mission; download equals upload; the
                         vehicle flies the mission; random frames on the link; the endpoint
@@ -871,6 +872,31 @@ def cmd_offboard(port):
     check(up is not None, "did not climb to the offboard setpoint")
     p = position(m, 3)
     check(p is not None and p[2] < 4.0, f"a refused setpoint was flown: {p}")
+    # The stream goes global (SET_POSITION_TARGET_GLOBAL_INT, altitude above home): 10 m
+    # north at 4 m.
+    target = offset(10, 0)
+    stop.set()
+    t.join()
+    stop.clear()
+
+    def stream_global():
+        while not stop.is_set():
+            m.mav.set_position_target_global_int_send(
+                0, 1, 1, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_YAW_MASK,
+                int(target[0] * 1e7), int(target[1] * 1e7), 4.0, 0, 0, 0, 0, 0, 0, 0, 0)
+            time.sleep(0.1)
+
+    t = threading.Thread(target=stream_global, daemon=True)
+    t.start()
+    reached = None
+    deadline = time.time() + 25
+    while time.time() < deadline:
+        p = position(m)
+        if p and distance_m(p, target[0], target[1]) < 1.0 and abs(p[2] - 4.0) < 0.7:
+            reached = p
+            break
+    out["global_reached"] = reached is not None
+    check(reached is not None, f"the global setpoint was not flown to: at {position(m)}")
     # Leaving by command.
     a = command(m, mav.MAV_CMD_NAV_LAND, [])
     check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"land: {a}")
