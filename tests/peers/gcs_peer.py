@@ -216,11 +216,11 @@ def cmd_params(port):
     check(again is not None and abs(again.param_value - new) < 1e-6, "read-back differs")
     out["MPC_XY_P"] = [old, new]
     # A parameter that cannot change in flight: refused with a STATUSTEXT, unchanged.
-    m.mav.param_request_read_send(1, 1, b"MPC_XY_VEL_MAX", -1)
-    vmax = param_value(m, "MPC_XY_VEL_MAX")
-    m.mav.param_set_send(1, 1, b"MPC_XY_VEL_MAX", 3.0, mav.MAV_PARAM_TYPE_REAL32)
-    text = wait(m, "STATUSTEXT", 3, lambda t: "MPC_XY_VEL_MAX" in t.text)
-    echo = param_value(m, "MPC_XY_VEL_MAX")
+    m.mav.param_request_read_send(1, 1, b"MPC_TILTMAX_AIR", -1)
+    vmax = param_value(m, "MPC_TILTMAX_AIR")
+    m.mav.param_set_send(1, 1, b"MPC_TILTMAX_AIR", 30.0, mav.MAV_PARAM_TYPE_REAL32)
+    text = wait(m, "STATUSTEXT", 3, lambda t: "MPC_TILTMAX_AIR" in t.text)
+    echo = param_value(m, "MPC_TILTMAX_AIR")
     check(text is not None, "no STATUSTEXT for a refused set")
     check(
         echo is not None and vmax is not None and echo.param_value == vmax.param_value,

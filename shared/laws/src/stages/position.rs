@@ -266,6 +266,19 @@ impl PositionStage {
         }
     }
 
+    /// The tilt limit, slewed towards MPC_TILTMAX_AIR in flight and MPC_TILTMAX_LND before.
+    fn slew_tilt_limit(&mut self, flying: bool, dt: f32) -> f32 {
+        let p = self.params;
+        let target = if flying {
+            p.mission.tilt_max_air
+        } else {
+            p.tilt_max_land
+        };
+        let step = TILT_SLEW_RATE * dt;
+        self.tilt_limit = target.clamp(self.tilt_limit - step, self.tilt_limit + step);
+        self.tilt_limit
+    }
+
     fn velocity_derivative(&mut self, vel: &Vec3, dt: f32) -> Vec3 {
         match self.last_velocity {
             Some(v0) if all_finite(vel) && all_finite(&v0) => {
@@ -298,6 +311,16 @@ impl PositionStage {
             self.control.update_hover_thrust(hte.hover_thrust());
         }
     }
+}
+
+/// The offboard setpoint the step flies: the latest one while the commander is in Offboard
+/// (PX4: the trajectory setpoint goes to the position controller as sent, under its default
+/// limits; an attitude or rate setpoint bypasses it).
+fn offboard_flown(inputs: &PositionInputs, status: &VehicleStatus) -> Option<OffboardSetpoint> {
+    inputs
+        .offboard
+        .map(|s| s.value)
+        .filter(|o| status.mode == FlightMode::Offboard && o.control != OffboardControl::None)
 }
 
 /// Takeoff is wanted when the setpoint is more than 0.2 m above the vehicle (PX4
@@ -335,12 +358,7 @@ impl Stage for PositionStage {
             self.takeoff.assume_flight(t);
             self.tilt_limit = p.mission.tilt_max_air;
         }
-        // Offboard (PX4: the trajectory setpoint goes to the position controller as sent,
-        // under its default limits; an attitude or rate setpoint bypasses it).
-        let offboard = inputs
-            .offboard
-            .map(|s| s.value)
-            .filter(|o| status.mode == FlightMode::Offboard && o.control != OffboardControl::None);
+        let offboard = offboard_flown(inputs, &status);
         let want_takeoff = match offboard {
             Some(o) => o.wants_takeoff(lp.position.z),
             None => want_takeoff(&triplet, &lp),
@@ -366,14 +384,7 @@ impl Stage for PositionStage {
             .takeoff
             .update_ramp(dt, limits.vel_up)
             .min(p.mission.vel_up_max);
-        let tilt_target = if flying {
-            p.mission.tilt_max_air
-        } else {
-            p.tilt_max_land
-        };
-        let step = TILT_SLEW_RATE * dt;
-        self.tilt_limit = tilt_target.clamp(self.tilt_limit - step, self.tilt_limit + step);
-        limits.tilt = self.tilt_limit;
+        limits.tilt = self.slew_tilt_limit(flying, dt);
         limits.thr_min = if flying { p.mission.thr_min } else { 0.0 };
 
         if not_taken_off || (flying && status.land.ground_contact) {
