@@ -761,6 +761,20 @@ def fly(args, log):
     return r
 
 
+def arm_retrying(action, timeout=ARM_TIMEOUT):
+    """Arms, retrying once a second while the vehicle refuses (its estimate settling): None
+    once armed, else the name of the last refusal."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            action.arm()
+            return None
+        except ActionError as e:
+            if time.monotonic() >= deadline:
+                return e.result.name
+            time.sleep(1.0)
+
+
 def actions(args, log):
     r = {"errors": []}
     err = r["errors"]
@@ -805,16 +819,10 @@ def actions(args, log):
     deadline = time.monotonic() + POSITION_TIMEOUT
     while position() is None and time.monotonic() < deadline:
         time.sleep(0.2)
-    deadline = time.monotonic() + ARM_TIMEOUT
-    while True:
-        try:
-            action.arm()
-            break
-        except ActionError as e:
-            if time.monotonic() >= deadline:
-                err.append(f"arm: {e.result.name}")
-                return r
-            time.sleep(1.0)
+    refused = arm_retrying(action)
+    if refused is not None:
+        err.append(f"arm: {refused}")
+        return r
     # MIS_TAKEOFF_ALT and MPC_XY_VEL_MAX over the parameter protocol, as MAVSDK sets them.
     # MAVSDK 4 has no Action.set_maximum_speed, and its set_takeoff_altitude only fills
     # NAV_TAKEOFF's param7, which PX4 reads as AMSL (below home: MIS_TAKEOFF_ALT). Its users

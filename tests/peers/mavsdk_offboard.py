@@ -62,7 +62,8 @@ def clean(x):
 
 def companion(port):
     from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
-    from mavsdk.plugins.action import Action, ActionError
+    from mavsdk.plugins.action import Action
+    from mavsdk_mission import arm_retrying  # the sibling peer's retry loop
     from mavsdk.plugins.offboard import (Offboard, OffboardError, PositionNedYaw,
                                          VelocityBodyYawspeed, VelocityNedYaw)
     from mavsdk.plugins.telemetry import Telemetry
@@ -96,16 +97,10 @@ def companion(port):
         with lock:
             return state[k]
 
-    deadline = time.monotonic() + ARM_TIMEOUT
-    while True:
-        try:
-            action.arm()
-            break
-        except ActionError as e:
-            if time.monotonic() >= deadline:
-                err.append(f"arm: {e.result.name}")
-                return r
-            time.sleep(1.0)
+    refused = arm_retrying(action, ARM_TIMEOUT)
+    if refused is not None:
+        err.append(f"arm: {refused}")
+        return r
     r["armed"] = True
     # MAVSDK's examples: a setpoint first, then start.
     try:
