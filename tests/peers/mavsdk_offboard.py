@@ -34,6 +34,8 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
+from mavsdk_mission import arm_retrying, clean  # noqa: E402 -- the sibling peer's helpers
+
 ALT_M = 5.0
 SIDE_M = 10.0
 REACH_M = 1.0
@@ -47,23 +49,12 @@ HOLD = (4 << 16) | (3 << 24)
 LAND = (4 << 16) | (6 << 24)
 
 
-def clean(x):
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [clean(v) for v in x]
-    return x
-
-
 # --------------------------------------------------------------------- the companion
 
 
 def companion(port):
     from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
     from mavsdk.plugins.action import Action
-    from mavsdk_mission import arm_retrying  # the sibling peer's retry loop
     from mavsdk.plugins.offboard import (Offboard, OffboardError, PositionNedYaw,
                                          VelocityBodyYawspeed, VelocityNedYaw)
     from mavsdk.plugins.telemetry import Telemetry
@@ -143,24 +134,24 @@ def companion(port):
         if took is None:
             err.append(f"corner ({n}, {e}) at {ALT_M} m not reached: at {get('ned')}")
             return r
-    # North at 2 m/s for 4 s, facing north.
-    start = get("ned")
-    offboard.set_velocity_ned(VelocityNedYaw(2.0, 0.0, 0.0, 0.0))
-    time.sleep(4.0)
-    v = get("vel")
-    p = get("ned")
-    r["velocity_ned"] = {"v": v, "moved_north_m": round(p[0] - start[0], 2)}
-    if not (abs(v[0] - 2.0) < 0.4 and abs(v[1]) < 0.4 and p[0] - start[0] > 5.0):
-        err.append(f"NED velocity leg: velocity {v}, moved {p[0] - start[0]:.1f} m north")
-    # Right at 1 m/s in the body frame, facing north: east.
-    start = get("ned")
-    offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 1.0, 0.0, 0.0))
-    time.sleep(4.0)
-    v = get("vel")
-    p = get("ned")
-    r["velocity_body"] = {"v": v, "moved_east_m": round(p[1] - start[1], 2)}
-    if not (abs(v[1] - 1.0) < 0.3 and abs(v[0]) < 0.3 and p[1] - start[1] > 2.0):
-        err.append(f"body velocity leg: velocity {v}, moved {p[1] - start[1]:.1f} m east")
+    def leg(key, send, axis, speed, tol, moved_at_least):
+        """Flies 4 s at `speed` along NED `axis` (0 north, 1 east) as `send` asks, and checks
+        the velocity and the distance moved."""
+        start = get("ned")
+        send()
+        time.sleep(4.0)
+        v, p = get("vel"), get("ned")
+        moved = p[axis] - start[axis]
+        r[key] = {"v": v, f"moved_{('north', 'east')[axis]}_m": round(moved, 2)}
+        if not (abs(v[axis] - speed) < tol and abs(v[1 - axis]) < tol and moved > moved_at_least):
+            err.append(f"{key} leg: velocity {v}, moved {moved:.1f} m")
+
+    # North at 2 m/s, facing north; then right at 1 m/s in the body frame: east.
+    leg("velocity_ned", lambda: offboard.set_velocity_ned(VelocityNedYaw(2.0, 0.0, 0.0, 0.0)),
+        0, 2.0, 0.4, 5.0)
+    leg("velocity_body",
+        lambda: offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 1.0, 0.0, 0.0)),
+        1, 1.0, 0.3, 2.0)
     offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
     time.sleep(1.0)
     r["mode_before_death"] = get("mode")

@@ -1152,6 +1152,17 @@ mod tests {
         })
     }
 
+    /// The STATUSTEXT chunks sent.
+    fn texts(fx: &Effects) -> Vec<String> {
+        fx.send
+            .iter()
+            .filter_map(|(_, m)| match m {
+                MavMessage::STATUSTEXT(t) => t.text.to_str().ok().map(str::to_owned),
+                _ => None,
+            })
+            .collect()
+    }
+
     fn acks(fx: &Effects) -> Vec<(MavCmd, MavResult, u8, u8)> {
         fx.send
             .iter()
@@ -1219,14 +1230,7 @@ mod tests {
                 190
             )]
         );
-        let texts: Vec<String> = fx
-            .send
-            .iter()
-            .filter_map(|(_, m)| match m {
-                MavMessage::STATUSTEXT(t) => t.text.to_str().ok().map(str::to_owned),
-                _ => None,
-            })
-            .collect();
+        let texts = texts(&fx);
         assert!(
             texts.iter().any(|t| t.starts_with("Arming refused")),
             "{texts:?}"
@@ -1460,16 +1464,6 @@ mod tests {
                 coordinate_frame: frame,
             },
         )
-    }
-
-    fn texts(fx: &Effects) -> Vec<String> {
-        fx.send
-            .iter()
-            .filter_map(|(_, m)| match m {
-                MavMessage::STATUSTEXT(t) => t.text.to_str().ok().map(str::to_owned),
-                _ => None,
-            })
-            .collect()
     }
 
     /// MAVSDK's set_position_ned: position and yaw.
