@@ -321,12 +321,12 @@ enum Reference {
 const EMPTY_SLOT: MissionItem = MissionItem::new(ItemKind::Waypoint, Horizontal::Here, f32::NAN);
 
 /// Degrees of a degE7 coordinate.
-fn degrees(e7: i32) -> f64 {
+pub(crate) fn degrees(e7: i32) -> f64 {
     f64::from(e7) / 1e7
 }
 
 /// degE7 of a coordinate in degrees (saturating; a validated mission is in range).
-fn deg_e7(degrees: f64) -> i32 {
+pub(crate) fn deg_e7(degrees: f64) -> i32 {
     (degrees * 1e7).round() as i32
 }
 

@@ -2,6 +2,8 @@
 //! setpoint triplet it publishes, land detection, and the conversion from and to MAVLink
 //! mission items.
 
+pub mod fence_items;
+pub mod geofence;
 pub mod land_detector;
 pub mod mavlink_items;
 #[allow(
