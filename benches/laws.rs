@@ -24,7 +24,7 @@ use std::time::Instant;
 fn params() -> StackParams {
     let config = rtflight_config::Config::embedded_default().expect("config");
     let mission = rtflight_config::default_mission().expect("mission");
-    config.stack_params(&mission.mission).expect("params")
+    config.stack_params(&mission).expect("params")
 }
 
 fn laws(c: &mut Criterion) {

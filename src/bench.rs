@@ -99,9 +99,7 @@ fn total_context_switches(report: &FlyReport) -> f64 {
 
 fn stack(args: &BenchStackArgs) -> Result<ExitCode, String> {
     let (config, mission) = crate::sim::load(args.config.as_deref(), args.mission.as_deref())?;
-    let params = config
-        .stack_params(&mission.mission)
-        .map_err(|e| e.to_string())?;
+    let params = config.stack_params(&mission).map_err(|e| e.to_string())?;
     let runs = args.runs.max(1);
     let physics_hz = params.schedule.rates().physics_hz;
     let mut in_process = Vec::new();

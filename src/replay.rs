@@ -290,9 +290,7 @@ fn attitude_setpoints(log: &Ulog, step_ns: u64) -> Result<Vec<Sample<AttitudeSet
 /// The stack parameters of `config` (the laws' parameters do not depend on the mission).
 fn stack_params(config: &Config) -> Result<rtflight_laws::sim::StackParams, String> {
     let mission = rtflight_config::default_mission().map_err(|e| e.to_string())?;
-    config
-        .stack_params(&mission.mission)
-        .map_err(|e| e.to_string())
+    config.stack_params(&mission).map_err(|e| e.to_string())
 }
 
 /// Replays the position loop of `log` under `config` (PX4's mc_pos_control with the mission

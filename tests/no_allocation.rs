@@ -53,7 +53,7 @@ fn a_whole_flight_of_stage_steps_allocates_nothing() {
         let mut config = common::default_config();
         config.position.trajectory = trajectory;
         let mission = common::mission("survey");
-        let params = config.stack_params(&mission).unwrap();
+        let params = config.stack_params(&mission.into()).unwrap();
         let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).unwrap();
         // The whole mission: takeoff, saturated manoeuvres, landing, disarm.
         let n = allocations_during(|| {

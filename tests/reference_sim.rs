@@ -224,7 +224,9 @@ fn with_the_v1_6_5_trajectory_every_corner_is_passed_at_its_close_in_speed() {
     let p = &config.position;
     // Fly it, keeping the vehicle's and the velocity setpoint's horizontal speed where the
     // vehicle first enters each corner's acceptance radius.
-    let params = config.stack_params(&mission("survey")).expect("params");
+    let params = config
+        .stack_params(&mission("survey").into())
+        .expect("params");
     let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).expect("sim");
     let mut entered = [None; 4];
     for _ in 0..120 * 800 {

@@ -76,7 +76,9 @@ pub fn fly(
     conversion: AttitudeSetpointConversion,
     max_s: f64,
 ) -> Run {
-    let mut params = config.stack_params(mission).expect("stack params");
+    let mut params = config
+        .stack_params(&(*mission).into())
+        .expect("stack params");
     params.position.control.attitude_setpoint_conversion = conversion;
     let mut sim = ReferenceSim::new(&params).expect("sim");
     let steps = (max_s * f64::from(params.schedule.rates().physics_hz)) as u64;

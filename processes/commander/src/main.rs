@@ -24,6 +24,7 @@ fn main() -> ExitCode {
         let status = p.output::<msg::VehicleStatus>()?;
         let setpoint = p.output::<msg::PositionSetpoint>()?;
         let mut stage = CommanderStage::new(p.params.commander, p.params.mission);
+        stage.load_fence(p.params.fence, p.params.rally, 0);
         if let Restored::Cold { .. } = p.restore(&mut stage)?
             && let Some(r) = p.safety_registers()
         {

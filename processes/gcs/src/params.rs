@@ -234,9 +234,7 @@ impl Params {
 /// The live gains of `config`, as the stages take them.
 pub fn tuning_of(config: &Config, revision: u32) -> Result<Tuning, String> {
     let mission = rtflight_config::default_mission().map_err(|e| e.to_string())?;
-    let p = config
-        .stack_params(&mission.mission)
-        .map_err(|e| e.to_string())?;
+    let p = config.stack_params(&mission).map_err(|e| e.to_string())?;
     let c = &p.position.control;
     Ok(Tuning {
         revision,

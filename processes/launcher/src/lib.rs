@@ -482,7 +482,7 @@ struct Plan {
 /// (in `dir`).
 fn validate(options: &FlyOptions, dir: &Path) -> Result<Plan, LaunchError> {
     let rtflight_config::Flight { config, mission } = options.stack.load()?;
-    let params = config.stack_params(&mission.mission)?;
+    let params = config.stack_params(&mission)?;
     if options.operator == Operator::Gcs && !options.stack.realtime {
         return Err(LaunchError::GcsNeedsRealtime);
     }

@@ -40,6 +40,7 @@
 //! Every error names the item (1-based) and the field.
 
 use crate::error::ConfigError;
+use rtflight_laws::mission::geofence::{Geofence, RallyPoints};
 use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem, RawItem};
 use rtflight_laws::named::Named;
 use rtflight_laws::stages::position::MissionTrajectory;
@@ -62,6 +63,24 @@ pub struct MissionFile {
     /// The mission's own setpoint generation (`trajectory = "step" | "v1.6.5" | "px4"`), over
     /// `[position] trajectory`; `None`: the configuration's.
     pub trajectory: Option<MissionTrajectory>,
+    /// The geofence (a `.plan`'s `geoFence`; none for a TOML mission).
+    pub fence: Geofence,
+    /// The rally points (a `.plan`'s `rallyPoints`; none for a TOML mission).
+    pub rally: RallyPoints,
+}
+
+/// A mission without a file: no name, items, fence or rally points of its own.
+impl From<Mission> for MissionFile {
+    fn from(mission: Mission) -> Self {
+        Self {
+            name: String::new(),
+            mission,
+            raw: None,
+            trajectory: None,
+            fence: Geofence::EMPTY,
+            rally: RallyPoints::EMPTY,
+        }
+    }
 }
 
 /// Reads and validates a mission file: a QGroundControl plan if the name ends in `.plan`
@@ -158,6 +177,8 @@ pub fn parse_mission(text: &str, file: &str) -> Result<MissionFile, ConfigError>
         mission,
         raw: None,
         trajectory,
+        fence: Geofence::EMPTY,
+        rally: RallyPoints::EMPTY,
     })
 }
 

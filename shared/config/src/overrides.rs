@@ -68,7 +68,7 @@ impl Flight {
 
     /// The law and stage parameters of the flight.
     pub fn stack_params(&self) -> Result<StackParams, ConfigError> {
-        self.config.stack_params(&self.mission.mission)
+        self.config.stack_params(&self.mission)
     }
 }
 

@@ -326,53 +326,98 @@ named_params!(
     crate::runtime::RestartPolicy,
 );
 
-/// COM_OBL_RC_ACT: PX4's names, and for the ones this stack cannot honour, why.
-impl ParamValue for rtflight_laws::mission::OffboardLossAction {
-    fn parse(
-        value: &toml::Value,
-        ctx: &Ctx<'_>,
-        key: &str,
-        _: f64,
-        _: f64,
-    ) -> Result<Self, ConfigError> {
-        use rtflight_laws::named::Named;
-        let s = string(value, ctx, key)?;
-        Self::from_name(s).ok_or_else(|| {
-            let why = match s {
-                "position" | "altitude" | "stabilized" | "manual" => {
-                    " (PX4's RC fallback modes: rtflight has no RC link to fly them)"
-                }
-                "terminate" => " (flight termination needs a termination output, e.g. a parachute)",
-                _ => "",
-            };
-            ctx.error(key, format!("= {s:?} is not {}{why}", Self::expected()))
-        })
-    }
-
-    /// A ground station sees PX4's number (INT32).
-    fn to_number(&self) -> Option<ParamNumber> {
-        Some(ParamNumber::Int(i32::from(*self as u8)))
-    }
-
-    /// PX4's numbers, the ones not offered included (so their refusal says why).
-    fn number_value(x: f64) -> Option<toml::Value> {
-        let name = match x {
-            0.0 => "position",
-            1.0 => "altitude",
-            2.0 => "stabilized",
-            6.0 => "terminate",
-            _ if x.fract() == 0.0 && (0.0..=255.0).contains(&x) => {
-                Self::try_from(x as u8).map_or("unknown", |a| a.name())
-            }
-            _ => "unknown",
-        };
-        Some(toml::Value::String(name.to_owned()))
-    }
-
-    fn toml_text(&self) -> String {
-        toml::Value::String(self.name().to_owned()).to_string()
-    }
+/// A PX4 enumeration parameter this stack offers only in part: its values by name (a
+/// ground station sets PX4's numbers), and for the PX4 values not offered, their name and
+/// why, so the refusal says it.
+trait Px4Choice: rtflight_laws::named::Named + TryFrom<u8> + Into<u8> {
+    /// PX4's values this stack does not offer: (number, name, why).
+    const NOT_OFFERED: &'static [(u8, &'static str, &'static str)];
 }
+
+fn parse_choice<T: Px4Choice>(
+    value: &toml::Value,
+    ctx: &Ctx<'_>,
+    key: &str,
+) -> Result<T, ConfigError> {
+    let s = string(value, ctx, key)?;
+    T::from_name(s).ok_or_else(|| {
+        let why = T::NOT_OFFERED
+            .iter()
+            .find(|(_, name, _)| *name == s)
+            .map_or(String::new(), |(_, _, why)| format!(" ({why})"));
+        ctx.error(key, format!("= {s:?} is not {}{why}", T::expected()))
+    })
+}
+
+/// PX4's numbers, the ones not offered included (so their refusal says why).
+fn choice_of_number<T: Px4Choice>(x: f64) -> Option<toml::Value> {
+    let name = if x.fract() == 0.0 && (0.0..=255.0).contains(&x) {
+        let n = x as u8;
+        match T::NOT_OFFERED.iter().find(|(number, _, _)| *number == n) {
+            Some((_, name, _)) => name,
+            None => T::try_from(n).map_or("unknown", |a| a.name()),
+        }
+    } else {
+        "unknown"
+    };
+    Some(toml::Value::String(name.to_owned()))
+}
+
+macro_rules! px4_choice_param {
+    ($($t:ty),*) => {$(
+        impl ParamValue for $t {
+            fn parse(value: &toml::Value, ctx: &Ctx<'_>, key: &str, _: f64, _: f64) -> Result<Self, ConfigError> {
+                parse_choice(value, ctx, key)
+            }
+
+            /// A ground station sees PX4's number (INT32).
+            fn to_number(&self) -> Option<ParamNumber> {
+                Some(ParamNumber::Int(i32::from(u8::from(*self))))
+            }
+
+            fn number_value(x: f64) -> Option<toml::Value> {
+                choice_of_number::<Self>(x)
+            }
+
+            fn toml_text(&self) -> String {
+                toml::Value::String(rtflight_laws::named::Named::name(*self).to_owned()).to_string()
+            }
+        }
+    )*};
+}
+
+/// COM_OBL_RC_ACT: PX4's RC fallback modes need an RC link, Terminate a termination output.
+impl Px4Choice for rtflight_laws::mission::OffboardLossAction {
+    const NOT_OFFERED: &'static [(u8, &'static str, &'static str)] = &[
+        (0, "position", RC_MODES),
+        (1, "altitude", RC_MODES),
+        (2, "stabilized", RC_MODES),
+        (6, "terminate", TERMINATE),
+    ];
+}
+
+/// GF_ACTION: Terminate needs a termination output.
+impl Px4Choice for rtflight_laws::mission::geofence::GeofenceAction {
+    const NOT_OFFERED: &'static [(u8, &'static str, &'static str)] = &[(4, "terminate", TERMINATE)];
+}
+
+/// RTL_TYPE: a mission landing pattern (DO_LAND_START) is not supported.
+impl Px4Choice for rtflight_laws::mission::geofence::ReturnType {
+    const NOT_OFFERED: &'static [(u8, &'static str, &'static str)] = &[(
+        2,
+        "mission_landing",
+        "the mission path to a mission landing pattern: DO_LAND_START is not supported",
+    )];
+}
+
+const RC_MODES: &str = "PX4's RC fallback modes: rtflight has no RC link to fly them";
+const TERMINATE: &str = "flight termination needs a termination output, e.g. a parachute";
+
+px4_choice_param!(
+    rtflight_laws::mission::OffboardLossAction,
+    rtflight_laws::mission::geofence::GeofenceAction,
+    rtflight_laws::mission::geofence::ReturnType
+);
 
 fn string<'a>(value: &'a toml::Value, ctx: &Ctx<'_>, key: &str) -> Result<&'a str, ConfigError> {
     match value {

@@ -17,9 +17,17 @@
 //! items (structure scans) are refused. The parser does not judge commands: which ones the
 //! stack flies is [`rtflight_laws::mission::mission_from_raw`]'s call, and
 //! [`load_mission`](crate::load_mission) reports its verdict with the item number.
+//!
+//! `geoFence` becomes the [`Geofence`] (its polygons, then its circles: QGroundControl's
+//! upload order) and `rallyPoints` the [`RallyPoints`] (altitudes above home); a mission
+//! item outside the fence's regions is refused, named.
 
 use crate::error::ConfigError;
 use crate::mission_file::MissionFile;
+use rtflight_laws::mission::geofence::{
+    FenceBounds, GeoPoint, Geofence, GeofenceParams, MAX_RALLY_POINTS, RallyPoint, RallyPoints,
+    mission_violation,
+};
 use rtflight_laws::mission::{MissionProblem, RawItem, RawItemProblem, mission_from_raw};
 use serde_json::{Map, Value};
 
@@ -30,6 +38,10 @@ pub struct PlanFile {
     pub items: Vec<RawItem>,
     /// `mission.plannedHomePosition`: latitude [deg], longitude [deg], altitude AMSL [m].
     pub planned_home: Option<[f64; 3]>,
+    /// `geoFence`.
+    pub fence: Geofence,
+    /// `rallyPoints`.
+    pub rally: RallyPoints,
 }
 
 /// Where a mission item came from in the file.
@@ -86,11 +98,33 @@ pub fn parse_plan_mission(text: &str, file: &str, name: &str) -> Result<MissionF
         };
         ConfigError::new(file, location, reason)
     })?;
+    // The fence's regions against the items, about the planned home (GF_MAX_* are the
+    // configuration's: the commander checks them when the mission starts).
+    if let Some([lat, lon, _]) = plan.planned_home {
+        let bounds = FenceBounds {
+            fence: &plan.fence,
+            params: &GeofenceParams::default(),
+            home: GeoPoint::new(lat, lon),
+        };
+        if let Some(v) = mission_violation(&bounds, &mission) {
+            let location = origins
+                .get(v.item)
+                .map(|o| o.describe(v.item))
+                .unwrap_or_else(|| "mission".to_owned());
+            return Err(ConfigError::new(
+                file,
+                location,
+                format!("is {} (geoFence)", v.breach),
+            ));
+        }
+    }
     Ok(MissionFile {
         name: name.to_owned(),
         mission,
         raw: Some(plan.items),
         trajectory: None,
+        fence: plan.fence,
+        rally: plan.rally,
     })
 }
 
@@ -127,8 +161,8 @@ fn parse(text: &str, file: &str) -> Result<(PlanFile, Vec<Origin>), ConfigError>
             format!("= {v} is not supported (plan files are version 1)"),
         ));
     }
-    check_empty(&root, "geoFence", &["polygons", "circles", "polygon"], file)?;
-    check_empty(&root, "rallyPoints", &["points"], file)?;
+    let fence = parse_fence(&root, file)?;
+    let rally = parse_rally(&root, file)?;
     let mission = match root.get("mission") {
         Some(Value::Object(m)) => m,
         Some(other) => {
@@ -253,58 +287,172 @@ fn parse(text: &str, file: &str) -> Result<(PlanFile, Vec<Origin>), ConfigError>
         PlanFile {
             items: raw,
             planned_home,
+            fence,
+            rally,
         },
         origins,
     ))
 }
 
-/// `geoFence` / `rallyPoints` must hold nothing: the stack has neither.
-fn check_empty(
-    root: &Map<String, Value>,
-    section: &str,
-    lists: &[&str],
+/// The object `section` of the plan, if there is one.
+fn section<'a>(
+    root: &'a Map<String, Value>,
+    name: &str,
     file: &str,
-) -> Result<(), ConfigError> {
-    let Some(value) = root.get(section) else {
-        return Ok(());
+) -> Result<Option<&'a Map<String, Value>>, ConfigError> {
+    match root.get(name) {
+        None | Some(Value::Null) => Ok(None),
+        Some(Value::Object(t)) => Ok(Some(t)),
+        Some(other) => Err(ConfigError::new(
+            file,
+            name,
+            format!("must be an object, not {}", json_type(other)),
+        )),
+    }
+}
+
+/// The array `key` of `t` (none: empty).
+fn list<'a>(
+    t: &'a Map<String, Value>,
+    key: &str,
+    location: &str,
+    file: &str,
+) -> Result<&'a [Value], ConfigError> {
+    match t.get(key) {
+        None | Some(Value::Null) => Ok(&[]),
+        Some(Value::Array(a)) => Ok(a),
+        Some(other) => Err(ConfigError::new(
+            file,
+            location,
+            format!("must be an array, not {}", json_type(other)),
+        )),
+    }
+}
+
+/// `[lat, lon, …]` in degrees, in range.
+fn lat_lon(v: &Value, location: &str, file: &str) -> Result<GeoPoint, ConfigError> {
+    let numbers = v
+        .as_array()
+        .and_then(|a| Some((a.first()?.as_f64()?, a.get(1)?.as_f64()?)));
+    match numbers {
+        Some((lat, lon)) if (-90.0..=90.0).contains(&lat) && (-180.0..=180.0).contains(&lon) => {
+            Ok(GeoPoint::new(lat, lon))
+        }
+        _ => Err(ConfigError::new(
+            file,
+            location,
+            format!("= {v} is not [latitude, longitude] in degrees"),
+        )),
+    }
+}
+
+/// `geoFence`: `polygons` [{inclusion, polygon [[lat, lon], …]}], `circles` [{inclusion,
+/// circle {center [lat, lon], radius}}].
+fn parse_fence(root: &Map<String, Value>, file: &str) -> Result<Geofence, ConfigError> {
+    let mut fence = Geofence::EMPTY;
+    let Some(t) = section(root, "geoFence", file)? else {
+        return Ok(fence);
     };
-    let what = if section == "geoFence" {
-        "geofences"
-    } else {
-        "rally points"
+    let err = |location: String, reason: String| ConfigError::new(file, location, reason);
+    let inclusion = |p: &Value, location: &str| match p.get("inclusion") {
+        None => Ok(true),
+        Some(Value::Bool(b)) => Ok(*b),
+        Some(other) => Err(err(
+            format!("{location}.inclusion"),
+            format!("must be true or false, not {other}"),
+        )),
     };
-    let Value::Object(t) = value else {
+    for (i, p) in list(t, "polygons", "geoFence.polygons", file)?
+        .iter()
+        .enumerate()
+    {
+        let location = format!("geoFence.polygons[{i}]");
+        let include = inclusion(p, &location)?;
+        let vertices_at = format!("{location}.polygon");
+        let vertices = p
+            .get("polygon")
+            .and_then(Value::as_array)
+            .ok_or_else(|| err(vertices_at.clone(), "is missing or not an array".to_owned()))?;
+        let mut points = Vec::with_capacity(vertices.len());
+        for (k, v) in vertices.iter().enumerate() {
+            points.push(lat_lon(v, &format!("{vertices_at}[{k}]"), file)?);
+        }
+        fence
+            .push_polygon(include, &points)
+            .map_err(|e| err(location, e.to_string()))?;
+    }
+    for (i, c) in list(t, "circles", "geoFence.circles", file)?
+        .iter()
+        .enumerate()
+    {
+        let location = format!("geoFence.circles[{i}]");
+        let include = inclusion(c, &location)?;
+        let circle = c.get("circle");
+        let center = lat_lon(
+            circle.and_then(|c| c.get("center")).unwrap_or(&Value::Null),
+            &format!("{location}.circle.center"),
+            file,
+        )?;
+        let radius = circle
+            .and_then(|c| c.get("radius"))
+            .and_then(Value::as_f64)
+            .ok_or_else(|| {
+                err(
+                    format!("{location}.circle.radius"),
+                    "is missing or not a number".to_owned(),
+                )
+            })?;
+        fence
+            .push_circle(include, center, radius as f32)
+            .map_err(|e| err(location, e.to_string()))?;
+    }
+    Ok(fence)
+}
+
+/// `rallyPoints`: `points` [[lat, lon, altitude above home], …].
+fn parse_rally(root: &Map<String, Value>, file: &str) -> Result<RallyPoints, ConfigError> {
+    let Some(t) = section(root, "rallyPoints", file)? else {
+        return Ok(RallyPoints::EMPTY);
+    };
+    let entries = list(t, "points", "rallyPoints.points", file)?;
+    if entries.len() > MAX_RALLY_POINTS {
         return Err(ConfigError::new(
             file,
-            section,
-            format!("must be an object, not {}", json_type(value)),
+            "rallyPoints.points",
+            format!(
+                "holds {} points: at most {MAX_RALLY_POINTS} are supported",
+                entries.len()
+            ),
         ));
-    };
-    for list in lists {
-        match t.get(*list) {
-            None | Some(Value::Null) => {}
-            Some(Value::Array(a)) if a.is_empty() => {}
-            Some(Value::Array(a)) => {
-                return Err(ConfigError::new(
-                    file,
-                    format!("{section}.{list}"),
-                    format!(
-                        "holds {} {}: {what} are not supported (remove them from the plan)",
-                        a.len(),
-                        if a.len() == 1 { "entry" } else { "entries" }
-                    ),
-                ));
-            }
-            Some(other) => {
-                return Err(ConfigError::new(
-                    file,
-                    format!("{section}.{list}"),
-                    format!("must be an array, not {}", json_type(other)),
-                ));
-            }
-        }
     }
-    Ok(())
+    let mut points = Vec::with_capacity(entries.len());
+    for (i, v) in entries.iter().enumerate() {
+        let location = format!("rallyPoints.points[{i}]");
+        let position = lat_lon(v, &location, file)?;
+        let altitude = v
+            .get(2)
+            .and_then(Value::as_f64)
+            .filter(|a| a.is_finite())
+            .ok_or_else(|| {
+                ConfigError::new(
+                    file,
+                    &location,
+                    format!("= {v} has no altitude (the third number)"),
+                )
+            })?;
+        points.push(RallyPoint {
+            position,
+            altitude: altitude as f32,
+            relative: true,
+        });
+    }
+    RallyPoints::new(&points).map_err(|i| {
+        ConfigError::new(
+            file,
+            format!("rallyPoints.points[{i}]"),
+            "is out of range".to_owned(),
+        )
+    })
 }
 
 /// Frames whose x/y are latitude/longitude (degE7 in MISSION_ITEM_INT).
@@ -517,14 +665,14 @@ mod tests {
         ])
         .unwrap();
         assert!(same(&m.mission, &expected), "{:#?}", m.mission.items());
-        let raw = m.raw.unwrap();
+        let raw = m.raw.clone().unwrap();
         assert_eq!(raw.len(), 6);
         assert_eq!(raw[1].x, 473_981_017);
         // A TOML mission keeps no raw items.
         assert_eq!(crate::default_mission().unwrap().raw, None);
         // The configuration flies it.
         let c = crate::Config::embedded_default().unwrap();
-        c.stack_params(&m.mission).unwrap();
+        c.stack_params(&m).unwrap();
     }
 
     #[test]
@@ -616,23 +764,75 @@ mod tests {
     }
 
     #[test]
-    fn a_geofence_or_rally_points_are_refused() {
-        let mut doc: Value = serde_json::from_str(&plan(json!([takeoff()]))).unwrap();
-        doc["geoFence"]["polygons"] = json!([{ "inclusion": true, "polygon": [[47.39, 8.54], [47.40, 8.54], [47.40, 8.55]], "version": 1 }]);
-        let e = parse_plan(&doc.to_string(), "t.plan").unwrap_err();
-        assert_eq!(e.location, "geoFence.polygons");
-        assert!(e.reason.contains("geofences are not supported"), "{e}");
-        let mut doc: Value = serde_json::from_str(&plan(json!([takeoff()]))).unwrap();
-        doc["geoFence"]["circles"] = json!([{ "circle": { "center": [47.39, 8.54], "radius": 50 }, "inclusion": true, "version": 1 }]);
-        assert_eq!(
-            parse_plan(&doc.to_string(), "t.plan").unwrap_err().location,
-            "geoFence.circles"
+    fn the_geofence_and_rally_points_are_read_and_a_mission_item_outside_is_named() {
+        let square = json!([[47.39, 8.54], [47.40, 8.54], [47.40, 8.55], [47.39, 8.55]]);
+        let mut doc: Value =
+            serde_json::from_str(&plan(json!([takeoff(), waypoint(47.3978)]))).unwrap();
+        doc["mission"]["plannedHomePosition"] = json!([47.395, 8.545, 488]);
+        doc["geoFence"]["polygons"] =
+            json!([{ "inclusion": true, "polygon": square, "version": 1 }]);
+        doc["geoFence"]["circles"] = json!([{ "circle": { "center": [47.395, 8.548], "radius": 20 }, "inclusion": false, "version": 1 }]);
+        doc["rallyPoints"]["points"] = json!([[47.399, 8.549, 15], [47.391, 8.541, 20.5]]);
+        let m = mission(&doc.to_string()).unwrap();
+        assert_eq!(m.fence.regions().count(), 2);
+        assert!(m.fence.contains(&GeoPoint::new(47.395, 8.545)));
+        assert!(
+            !m.fence.contains(&GeoPoint::new(47.395, 8.548)),
+            "the exclusion circle"
         );
-        let mut doc: Value = serde_json::from_str(&plan(json!([takeoff()]))).unwrap();
-        doc["rallyPoints"]["points"] = json!([[47.39, 8.54, 20]]);
-        let e = parse_plan(&doc.to_string(), "t.plan").unwrap_err();
-        assert_eq!(e.location, "rallyPoints.points");
-        assert!(e.reason.contains("rally points are not supported"), "{e}");
+        assert_eq!(m.rally.points().len(), 2);
+        assert_eq!(
+            (m.rally.points()[1].altitude, m.rally.points()[1].relative),
+            (20.5, true)
+        );
+        // A waypoint outside the inclusion polygon: refused, named.
+        let mut out = doc.clone();
+        out["mission"]["items"][1]["params"][4] = json!(47.41);
+        let e = mission(&out.to_string()).unwrap_err();
+        assert_eq!(
+            (e.location.as_str(), e.reason.as_str()),
+            ("mission item 2", "is outside the fence (geoFence)")
+        );
+        for (path, value, location) in [
+            (
+                "polygons",
+                json!([{ "polygon": [[47.39, 8.54], [47.40, 8.54]] }]),
+                "geoFence.polygons[0]",
+            ),
+            (
+                "polygons",
+                json!([{ "polygon": [[47.39, 8.54], [95.0, 8.54], [47.4, 8.55]] }]),
+                "geoFence.polygons[0].polygon[1]",
+            ),
+            (
+                "polygons",
+                json!([{ "inclusion": 1, "polygon": square }]),
+                "geoFence.polygons[0].inclusion",
+            ),
+            (
+                "circles",
+                json!([{ "circle": { "center": [47.39, 8.54] } }]),
+                "geoFence.circles[0].circle.radius",
+            ),
+            (
+                "circles",
+                json!([{ "circle": { "center": [47.39, 8.54], "radius": -3 } }]),
+                "geoFence.circles[0]",
+            ),
+        ] {
+            let mut bad = doc.clone();
+            bad["geoFence"][path] = value;
+            let e = parse_plan(&bad.to_string(), "t.plan").unwrap_err();
+            assert_eq!(e.location, location, "{e}");
+        }
+        let mut bad = doc.clone();
+        bad["rallyPoints"]["points"] = json!([[47.39, 8.54]]);
+        let e = parse_plan(&bad.to_string(), "t.plan").unwrap_err();
+        assert_eq!(e.location, "rallyPoints.points[0]");
+        assert!(e.reason.contains("no altitude"), "{e}");
+        bad["rallyPoints"]["points"] = json!(vec![[47.39, 8.54, 10.0]; 9]);
+        let e = parse_plan(&bad.to_string(), "t.plan").unwrap_err();
+        assert!(e.reason.contains("at most 8"), "{e}");
     }
 
     #[test]

@@ -12,6 +12,7 @@ use crate::runtime::RuntimeSection;
 use crate::{Endpoint, param_section};
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;
 use rtflight_laws::mission::OffboardLossAction;
+use rtflight_laws::mission::geofence::{GeofenceAction, ReturnType};
 use rtflight_laws::stages::position::MissionTrajectory;
 
 /// `127.0.0.1:port`.
@@ -187,6 +188,20 @@ param_section! {
         /// Failsafe: how long the vehicle holds before the action (the operator may take
         /// over meanwhile).
         COM_FAIL_ACT_T: f32 = 5.0, [0, 25], "s";
+        /// Geofence: what a breach does ("none", "warning", "hold", "return" or "land";
+        /// PX4's Terminate needs a termination output this stack does not have).
+        GF_ACTION: GeofenceAction = GeofenceAction::Hold, [0, 0], "";
+        /// Geofence: largest horizontal distance from home; 0 = no bound.
+        GF_MAX_HOR_DIST: f32 = 0.0, [0, 10000], "m";
+        /// Geofence: largest altitude above home; 0 = no bound.
+        GF_MAX_VER_DIST: f32 = 0.0, [0, 10000], "m";
+        /// Geofence: act on where the vehicle would stop (its braking distance), not
+        /// where it is.
+        GF_PREDICT: bool = true, [0, 1], "";
+        /// Return: where to ("closest": the nearest of home and the rally points; "rally":
+        /// the nearest rally point, home without one; "closest_destination": as closest,
+        /// there being no mission landing patterns).
+        RTL_TYPE: ReturnType = ReturnType::Closest, [0, 0], "";
     }
 }
 

@@ -2,6 +2,7 @@
 //! degrees → radians, milliseconds → steps, PX4 names → the laws' fields, one builder per
 //! stage.
 
+use crate::MissionFile;
 use crate::options::EscOnTimeout;
 use crate::{Config, ConfigError};
 use rtflight_laws::control::allocation::AllocatorParams;
@@ -13,8 +14,9 @@ use rtflight_laws::control::rate_control::RateControlParams;
 use rtflight_laws::control::takeoff::TakeoffParams;
 use rtflight_laws::estimation::{AttitudeEstimatorParams, EstimatorParams, PositionFilterParams};
 use rtflight_laws::math::Vec3;
+use rtflight_laws::mission::geofence::{BrakingParams, GeofenceParams};
 use rtflight_laws::mission::{
-    LandDetectorParams, Mission, NavigatorParams, OffboardLimits, OffboardParams, ReturnParams,
+    LandDetectorParams, NavigatorParams, OffboardLimits, OffboardParams, ReturnParams,
 };
 use rtflight_laws::model::SensorParams;
 use rtflight_laws::schedule::Schedule;
@@ -28,15 +30,18 @@ use rtflight_laws::stages::position::PositionStageParams;
 use rtflight_laws::trajectory::mission_task::MissionTaskParams;
 
 impl Config {
-    /// Law and stage parameters for the whole stack, flying `mission`.
-    pub fn stack_params(&self, mission: &Mission) -> Result<StackParams, ConfigError> {
+    /// Law and stage parameters for the whole stack, flying `mission` (with its geofence and
+    /// rally points).
+    pub fn stack_params(&self, mission: &MissionFile) -> Result<StackParams, ConfigError> {
         let schedule = self.schedule()?;
         Ok(StackParams {
             schedule,
             plant: self.plant_params(&schedule)?,
             estimator: self.estimator_params(&schedule),
             commander: self.commander_params(),
-            mission: *mission,
+            mission: mission.mission,
+            fence: mission.fence,
+            rally: mission.rally,
             position: self.position_params(),
             attitude: self.attitude_params(),
             geometry: self.geometry()?,
@@ -166,6 +171,25 @@ impl Config {
                 loss_action: c.COM_OBL_RC_ACT,
                 action_delay: c.COM_FAIL_ACT_T,
             },
+            geofence: self.geofence_params(),
+            braking: BrakingParams {
+                acc_hor: p.MPC_ACC_HOR,
+                jerk: p.MPC_JERK_AUTO,
+                acc_up: p.MPC_ACC_UP_MAX,
+                acc_down: p.MPC_ACC_DOWN_MAX,
+            },
+            return_type: c.RTL_TYPE,
+        }
+    }
+
+    /// The geofence's bounds and breach action (GF_*).
+    pub fn geofence_params(&self) -> GeofenceParams {
+        let c = &self.commander;
+        GeofenceParams {
+            action: c.GF_ACTION,
+            max_horizontal_distance: c.GF_MAX_HOR_DIST,
+            max_vertical_distance: c.GF_MAX_VER_DIST,
+            predict: c.GF_PREDICT,
         }
     }
 

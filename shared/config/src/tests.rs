@@ -16,7 +16,7 @@ fn embedded_default_is_valid_and_carries_the_x500_values() {
     assert_eq!(c.mixer.rotors.len(), 4);
     assert_eq!(c.schedule().unwrap().rates().local_position_hz, 100);
     let m = default_mission().unwrap();
-    c.stack_params(&m.mission).unwrap();
+    c.stack_params(&m).unwrap();
 }
 
 #[test]
@@ -265,7 +265,7 @@ fn degrees_are_converted_once_at_the_boundary() {
     let c =
         parse("[position]\nMPC_TILTMAX_AIR = 30.0\n[attitude]\nMC_YAWRATE_MAX = 90.0\n").unwrap();
     let m = default_mission().unwrap();
-    let p = c.stack_params(&m.mission).unwrap();
+    let p = c.stack_params(&m).unwrap();
     assert!((p.position.mission.tilt_max_air - 30f32.to_radians()).abs() < 1e-7);
     assert!((p.attitude.attitude.rate_limit.z - 90f32.to_radians()).abs() < 1e-7);
 }
@@ -493,10 +493,10 @@ fn bad_supervision_settings_name_the_key_and_reason() {
 fn the_esc_signal_timeout_becomes_physics_steps() {
     let c = parse("[plant]\nesc_timeout_ms = 50\nesc_on_timeout = \"hold\"\n").unwrap();
     let mission = crate::default_mission().unwrap().mission;
-    let p = c.stack_params(&mission).unwrap();
+    let p = c.stack_params(&mission.into()).unwrap();
     assert_eq!(p.plant.esc_timeout.steps, 40);
     assert!(p.plant.esc_timeout.hold);
-    let d = parse("").unwrap().stack_params(&mission).unwrap();
+    let d = parse("").unwrap().stack_params(&mission.into()).unwrap();
     assert_eq!(d.plant.esc_timeout.steps, 80, "100 ms at 800 Hz by default");
     assert!(!d.plant.esc_timeout.hold, "real ESCs stop by default");
 }
@@ -852,9 +852,7 @@ fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
     assert_eq!(c.position.trajectory, MissionTrajectory::Step);
     let c = parse("[position]\ntrajectory = \"px4\"\nMPC_ACC_HOR = 4.0\n").unwrap();
     assert_eq!(c.position.trajectory, MissionTrajectory::Px4);
-    let params = c
-        .stack_params(&crate::default_mission().unwrap().mission)
-        .unwrap();
+    let params = c.stack_params(&crate::default_mission().unwrap()).unwrap();
     assert_eq!(params.position.mission.trajectory, MissionTrajectory::Px4);
     assert_eq!(params.position.mission.smoothing.max_acceleration.x, 4.0);
     let e = parse("[position]\ntrajectory = \"v2\"\n")
@@ -870,9 +868,7 @@ fn the_mission_trajectory_is_step_v1_6_5_or_px4() {
     )
     .unwrap();
     assert_eq!(c.position.trajectory, MissionTrajectory::V165);
-    let params = c
-        .stack_params(&crate::default_mission().unwrap().mission)
-        .unwrap();
+    let params = c.stack_params(&crate::default_mission().unwrap()).unwrap();
     assert_eq!(params.position.mission.slew.dec_hor_max, 8.0);
     assert_eq!(params.position.mission.cruise_90, 2.5);
     assert!((params.position.mission.yaw_error_max - 20f32.to_radians()).abs() < 1e-7);
@@ -1073,7 +1069,7 @@ fn the_offboard_loss_action_takes_px4_s_names_and_says_why_the_rc_modes_are_not_
 fn a_cruise_speed_above_the_maximum_is_flown_at_the_maximum_as_px4_flies_it() {
     let c = parse("[position]\nMPC_XY_VEL_MAX = 4.0\nMPC_XY_CRUISE = 8.0\n").unwrap();
     let m = default_mission().unwrap();
-    let p = c.stack_params(&m.mission).unwrap();
+    let p = c.stack_params(&m).unwrap();
     assert_eq!(p.position.mission.cruise_speed, 4.0);
     assert_eq!(p.position.mission.smoothing.cruise_speed, 4.0);
     assert_eq!(

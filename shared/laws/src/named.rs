@@ -109,6 +109,12 @@ macro_rules! named_enum {
 
         $crate::named_enum!(@impl $name, $what, $($variant => $text),+);
 
+        impl ::core::convert::From<$name> for u8 {
+            fn from(value: $name) -> u8 {
+                value as u8
+            }
+        }
+
         impl ::core::convert::TryFrom<u8> for $name {
             type Error = $crate::named::UnknownByte;
             fn try_from(byte: u8) -> ::core::result::Result<Self, Self::Error> {

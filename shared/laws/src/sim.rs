@@ -39,6 +39,10 @@ pub struct StackParams {
     pub commander: CommanderParams,
     /// The mission to fly.
     pub mission: Mission,
+    /// The geofence.
+    pub fence: crate::mission::geofence::Geofence,
+    /// The rally points Return may go to.
+    pub rally: crate::mission::geofence::RallyPoints,
     /// Position loop.
     pub position: PositionStageParams,
     /// Attitude and rate loops.
@@ -153,7 +157,11 @@ impl ReferenceSim {
             schedule,
             plant: PlantStage::new(schedule, params.plant),
             estimator: EstimatorStage::new(schedule, params.estimator),
-            commander: CommanderStage::new(params.commander, params.mission),
+            commander: {
+                let mut commander = CommanderStage::new(params.commander, params.mission);
+                commander.load_fence(params.fence, params.rally, 0);
+                commander
+            },
             position: PositionStage::new(params.position),
             attitude: AttitudeStage::new(params.attitude),
             mixer,

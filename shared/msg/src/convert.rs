@@ -277,7 +277,7 @@ wire! {
 
 wire! {
     /// Arming, mode, land detection, mission progress.
-    VehicleStatus("rtflight.v2.VehicleStatus", Some(Topic::VehicleStatus), "vehicle_status") carries LawVehicleStatus {
+    VehicleStatus("rtflight.v3.VehicleStatus", Some(Topic::VehicleStatus), "vehicle_status") carries LawVehicleStatus {
         /// Mission item being flown.
         mission_current: u16,
         /// Mission items.
@@ -316,6 +316,10 @@ wire! {
         home_lat: f64,
         /// Home longitude [deg].
         home_lon: f64,
+        /// Identity of the geofence and rally points loaded.
+        fence_id: u32,
+        /// Geofence bounds broken: distance to home, altitude, the fence's regions.
+        geofence: [bool; 3],
     }
     encode(v) {
         mission_current: v.mission.current,
@@ -337,6 +341,8 @@ wire! {
         home_position: v3(&v.home.position),
         home_lat: v.home.lat,
         home_lon: v.home.lon,
+        fence_id: v.fence_id,
+        geofence: [v.geofence.distance_to_home, v.geofence.altitude, v.geofence.fence],
     }
     decode(s) {
         LawVehicleStatus {
@@ -365,6 +371,12 @@ wire! {
                 result: CommandResult::try_from(s.command_result)?,
             },
             armable: s.armable,
+            geofence: rtflight_laws::mission::geofence::Breach {
+                distance_to_home: s.geofence[0],
+                altitude: s.geofence[1],
+                fence: s.geofence[2],
+            },
+            fence_id: s.fence_id,
         }
     }
 }

@@ -86,7 +86,7 @@ impl Process {
         let name = format!("rtflight-{role}");
         crate::startup::prepare(&name, &mut args.stack);
         let Flight { config, mission } = args.stack.load()?;
-        let params = config.stack_params(&mission.mission)?;
+        let params = config.stack_params(&mission)?;
         phases[StartupPhase::Config as usize] = monotonic_ns();
         let params_hash = restore::fnv1a(
             format!(

@@ -19,7 +19,7 @@ use rtflight_laws::sim::ReferenceSim;
 fn reference_log(steps: u64) -> (Vec<u8>, ReferenceSim) {
     let config = rtflight_config::Config::embedded_default().unwrap();
     let mission = rtflight_config::default_mission().unwrap();
-    let params = config.stack_params(&mission.mission).unwrap();
+    let params = config.stack_params(&mission).unwrap();
     let mut sim = ReferenceSim::new(&params).unwrap();
     let mut out = Vec::new();
     let mut w = Writer::new(&mut out);
@@ -58,7 +58,7 @@ fn message_ids_are_the_topics_places_in_all() {
 fn every_topic_encodes_exactly_its_format_size() {
     let config = rtflight_config::Config::embedded_default().unwrap();
     let mission = rtflight_config::default_mission().unwrap();
-    let mut sim = ReferenceSim::new(&config.stack_params(&mission.mission).unwrap()).unwrap();
+    let mut sim = ReferenceSim::new(&config.stack_params(&mission).unwrap()).unwrap();
     let mut seen = [false; Topic::ALL.len()];
     let mut p = Payload::default();
     // 2 s: every topic, even the 10 Hz GPS and the 20 Hz commander, has published.

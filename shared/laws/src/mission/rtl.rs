@@ -101,6 +101,11 @@ impl ReturnToLaunch {
         self.phase
     }
 
+    /// Where the return lands, local NED [m] (home, or the rally point chosen).
+    pub fn destination(&self) -> Vec3 {
+        self.home
+    }
+
     /// Advances the phase and returns the setpoint triplet.
     pub fn update(
         &mut self,

@@ -114,6 +114,8 @@ pub(crate) fn survey_params() -> StackParams {
             ..CommanderParams::default()
         },
         mission,
+        fence: crate::mission::geofence::Geofence::EMPTY,
+        rally: crate::mission::geofence::RallyPoints::EMPTY,
         position: PositionStageParams {
             control: PositionControlParams {
                 gain_pos_p: Vec3::new(0.95, 0.95, 1.0),

@@ -1,6 +1,7 @@
 //! The commander stage (PX4 `commander` + `navigator` + `land_detector`): arming and flight
 //! mode as a transition table with a pure [`next_mode`], the land detector, and the mission
-//! navigator that produces the position setpoint triplet.
+//! navigator that produces the position setpoint triplet; the geofence's breach check and
+//! Return's choice between home and the rally points.
 //!
 //! SAFETY-CRITICAL: this stage decides `armed`; the actuator stage enforces it.
 
@@ -12,6 +13,10 @@ use super::types::{
 use crate::control::control_math::AttitudeSetpoint;
 use crate::estimation::{GlobalPosition, LocalPosition};
 use crate::math::Vec3;
+use crate::mission::geofence::{
+    self, BrakingParams, Breach, FenceBounds, FenceInput, GeoPoint, Geofence, GeofenceAction,
+    GeofenceParams, RallyPoints, ReturnType,
+};
 use crate::mission::{
     ItemKind, LandDetector, LandDetectorInput, LandDetectorParams, Navigator, NavigatorInput,
     NavigatorParams, OffboardLossAction, OffboardParams, OffboardSetpoint, OffboardSignal,
@@ -42,6 +47,12 @@ pub struct CommanderParams {
     pub takeoff_altitude: f32,
     /// Offboard mode: the stream's loss timeout and what its loss does.
     pub offboard: OffboardParams,
+    /// Geofence bounds and the breach action (GF_*).
+    pub geofence: GeofenceParams,
+    /// The position loop's limits, for the braking distance of the breach prediction.
+    pub braking: BrakingParams,
+    /// Where Return goes: home or a rally point (RTL_TYPE).
+    pub return_type: ReturnType,
 }
 
 impl Default for CommanderParams {
@@ -55,6 +66,9 @@ impl Default for CommanderParams {
             preflight_settle_time: 5.0,
             takeoff_altitude: 2.5,
             offboard: OffboardParams::default(),
+            geofence: GeofenceParams::default(),
+            braking: BrakingParams::default(),
+            return_type: ReturnType::Closest,
         }
     }
 }
@@ -89,6 +103,11 @@ pub struct ModeConditions {
     pub offboard_lost: bool,
     /// Holding after an offboard loss for COM_FAIL_ACT_T: the action now due.
     pub offboard_loss_due: Option<OffboardLossAction>,
+    /// In flight, the vehicle breaks the geofence's bounds (where it would stop, with
+    /// GF_PREDICT): GF_ACTION when it is hold, return or land.
+    pub fence_breach: Option<GeofenceAction>,
+    /// The vehicle is outside the geofence's bounds now (what arming checks).
+    pub outside_fence: bool,
     /// Local position and velocity estimates are valid.
     pub estimate_valid: bool,
     /// Preflight checks pass: the estimate has been valid for the settle time.
@@ -124,6 +143,7 @@ type Transition = (FlightMode, fn(&ModeConditions) -> bool, FlightMode);
 /// gives the next mode (the table is data; [`next_mode`] only walks it).
 const TRANSITIONS: &[Transition] = {
     use FlightMode::{Hold, Land, Mission, Offboard, Ready, Return, Standby, Takeoff};
+    use GeofenceAction as Fence;
     use OffboardLossAction as Loss;
     &[
         // SAFETY-CRITICAL: disarm on request only when landed, or when forced (emergency stop).
@@ -188,6 +208,19 @@ const TRANSITIONS: &[Transition] = {
         (Takeoff, |c| c.rtl_request, Return),
         (Land, |c| c.rtl_request, Return),
         (Offboard, |c| c.rtl_request, Return),
+        // Failsafe: a geofence breach → GF_ACTION. The operator's land and return come
+        // first; a hold, mission or offboard request does not override it.
+        (Mission, |c| c.fence_breach == Some(Fence::Hold), Hold),
+        (Takeoff, |c| c.fence_breach == Some(Fence::Hold), Hold),
+        (Offboard, |c| c.fence_breach == Some(Fence::Hold), Hold),
+        (Mission, |c| c.fence_breach == Some(Fence::Return), Return),
+        (Takeoff, |c| c.fence_breach == Some(Fence::Return), Return),
+        (Offboard, |c| c.fence_breach == Some(Fence::Return), Return),
+        (Hold, |c| c.fence_breach == Some(Fence::Return), Return),
+        (Mission, |c| c.fence_breach == Some(Fence::Land), Land),
+        (Takeoff, |c| c.fence_breach == Some(Fence::Land), Land),
+        (Offboard, |c| c.fence_breach == Some(Fence::Land), Land),
+        (Hold, |c| c.fence_breach == Some(Fence::Land), Land),
         (Mission, |c| c.hold_request, Hold),
         (Takeoff, |c| c.hold_request, Hold),
         (Return, |c| c.hold_request, Hold),
@@ -272,6 +305,8 @@ pub fn arm_refusal(
         Some(CommandResult::NoGlobalPosition)
     } else if !conditions.preflight_ok {
         Some(CommandResult::NotSettled)
+    } else if conditions.outside_fence {
+        Some(CommandResult::OutsideFence)
     } else {
         None
     }
@@ -341,6 +376,8 @@ pub struct CommanderStage {
     takeoff_target: Vec3,
     /// The return in progress.
     rtl: Option<ReturnToLaunch>,
+    /// Its destination's altitude AMSL [m].
+    rtl_destination_alt: f32,
     /// The cruise speed of an operator hold's flight to its point [m/s] (a reposition's, or
     /// the last speed change); NaN = MPC_XY_CRUISE.
     hold_speed: f32,
@@ -353,6 +390,16 @@ pub struct CommanderStage {
     offboard_loss_since_ns: Option<u64>,
     /// The vehicle has left the ground (a metre above home) since it armed.
     flew: bool,
+    /// The geofence (the ground station's, or the plan file's).
+    fence: Geofence,
+    /// The rally points Return may go to.
+    rally: RallyPoints,
+    /// Identity of the fence and rally points loaded.
+    fence_id: u32,
+    /// The bounds broken at the last step (what the status reports).
+    breach: Breach,
+    /// Where a breach's hold holds, local NED [m].
+    fence_hold: Vec3,
 }
 
 impl CommanderStage {
@@ -381,13 +428,32 @@ impl CommanderStage {
             hold_point: Vec3::zeros(),
             takeoff_target: Vec3::zeros(),
             rtl: None,
+            rtl_destination_alt: 0.0,
             hold_speed: f32::NAN,
             last_position: Vec3::zeros(),
             last_heading: 0.0,
             offboard_signal: OffboardSignal::default(),
             offboard_loss_since_ns: None,
             flew: false,
+            fence: Geofence::EMPTY,
+            rally: RallyPoints::EMPTY,
+            fence_id: 0,
+            breach: Breach::default(),
+            fence_hold: Vec3::zeros(),
         }
+    }
+
+    /// Replaces the geofence and the rally points (identity `id`) between two steps: the
+    /// next step checks the new fence; a return in progress keeps its destination.
+    pub fn load_fence(&mut self, fence: Geofence, rally: RallyPoints, id: u32) {
+        self.fence = fence;
+        self.rally = rally;
+        self.fence_id = id;
+    }
+
+    /// Identity of the fence and rally points loaded.
+    pub fn fence_id(&self) -> u32 {
+        self.fence_id
     }
 
     /// A cold restart: only the safety registers survived (armed follows the mode; the
@@ -520,6 +586,10 @@ impl CommanderStage {
             if !r.hold && self.mode != FlightMode::Hold {
                 return Some(CommandResult::WrongMode);
             }
+            // PX4 `geofence_allows_position`: a point outside the fence is refused.
+            if !self.fence_allows(r) {
+                return Some(CommandResult::OutsideFence);
+            }
         }
         if r.cruise_speed.is_finite() && r.cruise_speed < 0.0 {
             return Some(CommandResult::WrongMode);
@@ -535,7 +605,50 @@ impl CommanderStage {
                 return Some(CommandResult::NoPosition);
             }
         }
+        // While a breach is handled, nothing flies the vehicle back out.
+        if (r.start_mission || r.offboard) && c.fence_breach.is_some() {
+            return Some(CommandResult::OutsideFence);
+        }
+        // PX4's feasibility check: a mission that leaves the fence does not start.
+        if r.start_mission
+            && let Some(bounds) = self.fence_bounds()
+            && geofence::mission_violation(&bounds, self.navigator.mission()).is_some()
+        {
+            return Some(CommandResult::MissionOutsideFence);
+        }
         None
+    }
+
+    /// The geofence's bounds about home, if home is set and there are any.
+    fn fence_bounds(&self) -> Option<FenceBounds<'_>> {
+        let bounds = FenceBounds {
+            fence: &self.fence,
+            params: &self.params.geofence,
+            home: GeoPoint::new(self.home.lat, self.home.lon),
+        };
+        (self.home.valid && !bounds.is_unbounded()).then_some(bounds)
+    }
+
+    /// `true` unless a reposition's target is outside the fence's bounds (its altitude
+    /// above home from the AMSL one; NaN coordinates are the vehicle's, judged by the
+    /// breach check instead).
+    fn fence_allows(&self, r: &OperatorCommand) -> bool {
+        let Some(bounds) = self.fence_bounds() else {
+            return true;
+        };
+        if self.params.geofence.action == GeofenceAction::None
+            || !(r.reposition_lat.is_finite() && r.reposition_lon.is_finite())
+        {
+            return true;
+        }
+        let altitude = if r.reposition_alt.is_finite() {
+            r.reposition_alt - self.home.alt
+        } else {
+            self.home.position.z - self.last_position.z
+        };
+        !bounds
+            .breach(&GeoPoint::new(r.reposition_lat, r.reposition_lon), altitude)
+            .any()
     }
 
     /// A reposition accepted in Hold: the hold point moves to the target (NaN coordinates
@@ -756,6 +869,100 @@ impl CommanderStage {
     }
 }
 
+impl CommanderStage {
+    /// The geofence check of the step (PX4 `Navigator::geofence_breach_check`): whether the
+    /// vehicle is outside the bounds now (what arming checks) and, in flight, the bounds it
+    /// breaks where it would stop (GF_PREDICT), with GF_ACTION's hold point. GF_ACTION none
+    /// checks nothing.
+    fn fence_conditions(
+        &mut self,
+        inputs: &CommanderInputs,
+        facts: &StepFacts,
+        c: &mut ModeConditions,
+    ) {
+        self.breach = Breach::default();
+        let action = self.params.geofence.action;
+        let global = inputs.global_position.filter(|g| g.value.valid);
+        let (Some(g), Some(bounds)) = (global, self.fence_bounds()) else {
+            return;
+        };
+        if action == GeofenceAction::None || !facts.estimate_valid {
+            return;
+        }
+        let lp = inputs.local_position.value;
+        let here = GeoPoint::new(g.value.lat, g.value.lon);
+        let altitude = self.home.position.z - lp.position.z;
+        c.outside_fence = bounds.breach(&here, altitude).any();
+        if matches!(self.mode, FlightMode::Standby | FlightMode::Ready) || facts.land.landed {
+            return;
+        }
+        let input = FenceInput {
+            position: here,
+            altitude,
+            velocity: lp.velocity,
+        };
+        let check = geofence::check(&bounds, &self.params.braking, &input);
+        self.breach = check.breach;
+        if check.breach.any() {
+            c.fence_breach = matches!(
+                action,
+                GeofenceAction::Hold | GeofenceAction::Return | GeofenceAction::Land
+            )
+            .then_some(action);
+            let (north, east) = crate::geo::MapProjection::new(lp.ref_lat, lp.ref_lon)
+                .project(check.hold.lat, check.hold.lon);
+            self.fence_hold = Vec3::new(
+                north as f32,
+                east as f32,
+                self.home.position.z - check.hold_altitude,
+            );
+        }
+    }
+
+    /// Where a return goes, local NED, and that point's altitude AMSL: home, or the rally
+    /// point RTL_TYPE picks (PX4 `RTL::findRtlDestination`); the rally point's altitude is
+    /// the destination's, as in PX4.
+    fn return_destination(&self, lp: &LocalPosition) -> (Vec3, f32) {
+        let home = self.home_or_origin();
+        let home_alt = if home.valid { home.alt } else { lp.ref_alt };
+        if !home.valid || self.rally.is_empty() {
+            return (home.position, home_alt);
+        }
+        let projection = crate::geo::MapProjection::new(lp.ref_lat, lp.ref_lon);
+        let (lat, lon) = projection.reproject(f64::from(lp.position.x), f64::from(lp.position.y));
+        match geofence::return_destination(
+            self.params.return_type,
+            &self.rally,
+            GeoPoint::new(home.lat, home.lon),
+            GeoPoint::new(lat, lon),
+        ) {
+            None => (home.position, home_alt),
+            Some(rally) => {
+                let (north, east) = projection.project(rally.position.lat, rally.position.lon);
+                let above_home = rally.altitude_above_home(home.alt);
+                (
+                    Vec3::new(north as f32, east as f32, home.position.z - above_home),
+                    home.alt + above_home,
+                )
+            }
+        }
+    }
+
+    /// RTL_RETURN_ALT above the destination, kept below GF_MAX_VER_DIST (less the fence's
+    /// vertical margin) when that bounds the flight: a return must not breach it.
+    fn return_params(&self, destination: Vec3) -> ReturnParams {
+        let mut params = self.params.rtl;
+        let max = self.params.geofence.max_vertical_distance;
+        if max > 0.0 && self.params.geofence.action != GeofenceAction::None {
+            let above_home = self.home_or_origin().position.z - destination.z;
+            let ceiling = max - self.params.braking.min_vertical_distance() - above_home;
+            params.return_altitude = params.return_altitude.min(ceiling.max(0.0));
+            params.descend_altitude = params.descend_altitude.min(params.return_altitude);
+        }
+        params
+    }
+}
+
 /// What one step knows of the vehicle before it decides: the estimate's validity and the
 /// land detector's verdict.
 struct StepFacts {
@@ -900,10 +1107,25 @@ impl CommanderStage {
         }
         if next != self.mode {
             let from = self.mode;
-            let offboard_failsafe =
-                conditions.offboard_lost || conditions.offboard_loss_due.is_some();
+            // The breach made this transition: without it the table gives another mode.
+            let fence_failsafe = conditions.fence_breach.is_some()
+                && next_mode(
+                    self.mode,
+                    &ModeConditions {
+                        fence_breach: None,
+                        ..*conditions
+                    },
+                ) != next;
+            let offboard_failsafe = conditions.offboard_lost
+                || conditions.offboard_loss_due.is_some()
+                || fence_failsafe;
             let failsafe = !facts.estimate_valid || inputs.supervision_lost;
             self.enter(next, &lp, failsafe, request, facts.land.landed);
+            if fence_failsafe && next == FlightMode::Hold {
+                // Hold inside the fence, on the track (GeofenceBreachAvoidance).
+                self.hold_here = true;
+                self.hold_point = self.fence_hold;
+            }
             // The hold after an offboard loss is timed; any other mode change ends it.
             self.offboard_loss_since_ns = (from == FlightMode::Offboard
                 && next == FlightMode::Hold
@@ -1038,20 +1260,25 @@ impl CommanderStage {
             }
             FlightMode::Takeoff => self.hold_triplet(&lp, SetpointKind::Takeoff),
             FlightMode::Return => {
-                let home = self.home_or_origin();
+                // The destination is chosen once, when the return starts.
+                let rtl = match self.rtl {
+                    Some(rtl) => rtl,
+                    None => {
+                        let (destination, altitude) = self.return_destination(&lp);
+                        self.rtl_destination_alt = altitude;
+                        let params = self.return_params(destination);
+                        ReturnToLaunch::start(&params, destination, lp.position, lp.heading)
+                    }
+                };
+                let params = self.return_params(rtl.destination());
                 let input = ReturnInput {
                     position: lp.position,
                     heading: lp.heading,
                     ref_lat: lp.ref_lat,
                     ref_lon: lp.ref_lon,
-                    home_alt: if home.valid { home.alt } else { lp.ref_alt },
+                    home_alt: self.rtl_destination_alt,
                 };
-                let params = self.params.rtl;
-                self.rtl
-                    .get_or_insert_with(|| {
-                        ReturnToLaunch::start(&params, home.position, lp.position, lp.heading)
-                    })
-                    .update(&params, &input)
+                self.rtl.insert(rtl).update(&params, &input)
             }
             FlightMode::Land => self.land_triplet(),
         }
@@ -1077,6 +1304,8 @@ impl CommanderStage {
             home: self.home,
             command: self.outcome,
             armable,
+            geofence: self.breach,
+            fence_id: self.fence_id,
         }
     }
 }
@@ -1107,6 +1336,7 @@ impl Stage for CommanderStage {
         let mut conditions = self.conditions(&lp, t, &facts, inputs.supervision_lost);
         conditions.arming_check = inputs.arming_check;
         self.offboard_conditions(inputs, &facts, &mut conditions);
+        self.fence_conditions(inputs, &facts, &mut conditions);
         let refusal = self.admit(request, &mut conditions, facts.global_valid);
         let armable = self.mode == FlightMode::Standby
             && arm_refusal(&conditions, facts.global_valid, false).is_none();
@@ -1127,3 +1357,7 @@ mod tests;
 #[cfg(test)]
 #[path = "commander/offboard_tests.rs"]
 mod offboard_tests;
+
+#[cfg(test)]
+#[path = "commander/geofence_tests.rs"]
+mod geofence_tests;

@@ -80,6 +80,10 @@ pub struct VehicleStatus {
     pub command: CommandOutcome,
     /// A ground station's arm request would be accepted now (PX4's pre-arm checks pass).
     pub armable: bool,
+    /// The geofence bounds the vehicle breaks (predicted with GF_PREDICT), in flight.
+    pub geofence: crate::mission::geofence::Breach,
+    /// Identity of the geofence and rally points loaded (0: the plan file's, or none).
+    pub fence_id: u32,
 }
 
 /// Home (PX4 `home_position`): follows the position estimate while the vehicle is disarmed
@@ -144,6 +148,11 @@ crate::named_enum! {
         SensorImplausible = 18 => "sensor-implausible",
         /// Offboard needs a setpoint stream (≥ 2 Hz) flowing before the switch.
         NoOffboardSignal = 19 => "no-offboard-signal",
+        /// The vehicle, or the point it was sent to, is outside the geofence (GF_*), or a
+        /// breach is being handled.
+        OutsideFence = 20 => "outside-fence",
+        /// The mission leaves the geofence.
+        MissionOutsideFence = 21 => "mission-outside-fence",
     }
 }
 
@@ -173,6 +182,8 @@ impl CommandResult {
             Self::NoOffboardSignal => {
                 "no offboard setpoint stream: send setpoints at 2 Hz or more before switching"
             }
+            Self::OutsideFence => "outside the geofence, or a breach is being handled",
+            Self::MissionOutsideFence => "the mission leaves the geofence",
         }
     }
 }
