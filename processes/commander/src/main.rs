@@ -3,7 +3,7 @@
 //! resumes from the last checkpoint (warm) or from the safety registers (cold): it never
 //! disarms a flying vehicle. When the stack is no longer whole (supervisor dead, or a role
 //! given up) it lands. A mission uploaded by a ground station (`mission`) replaces the one
-//! flown between two steps, atomically.
+//! flown between two steps, atomically; so do the geofence and rally points (`fence`).
 
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::commander::{CommanderInputs, CommanderStage};
@@ -19,6 +19,7 @@ fn main() -> ExitCode {
         let attitude_setpoint = p.input::<msg::AttitudeSetpoint>()?;
         let command = p.input::<msg::OperatorCommand>()?;
         let plan = p.input::<msg::MissionPlan>()?;
+        let fence = p.input::<msg::FencePlan>()?;
         // A companion program's setpoints (the ground-station endpoint's); flown in Offboard.
         let offboard = p.input::<msg::OffboardSetpoint>()?;
         let status = p.output::<msg::VehicleStatus>()?;
@@ -30,6 +31,8 @@ fn main() -> ExitCode {
         {
             stage.resume_cold(r.mode, r.failsafe, r.mission_current, r.mission_reached);
         }
+        // The newest fence plan looked at (a refused one is not looked at again).
+        let mut fence_seen = 0;
         p.run(RunOptions::default(), |s| {
             if let Some(plan) = plan
                 .latest_received()
@@ -43,6 +46,24 @@ fn main() -> ExitCode {
                         eprintln!("rtflight-commander: mission {} refused: {e}", plan.value.id);
                         stage.refuse_mission(plan.value.id);
                     }
+                }
+            }
+            if let Some(f) = fence
+                .latest_received()
+                .filter(|f| f.value.id > stage.fence_id().max(fence_seen))
+            {
+                fence_seen = f.value.id;
+                match (f.value.fence(), f.value.rally()) {
+                    (Ok(fence), Ok(rally)) => stage.load_fence(fence, rally, f.value.id),
+                    // Validated by the endpoint already; the fence in use stays.
+                    (Err(e), _) => {
+                        eprintln!("rtflight-commander: fence {} refused: {e}", f.value.id)
+                    }
+                    (_, Err(i)) => eprintln!(
+                        "rtflight-commander: fence {} refused: rally point {} out of range",
+                        f.value.id,
+                        i + 1
+                    ),
                 }
             }
             let Some(local_position) = local_position.fresh_sample() else {

@@ -15,13 +15,17 @@ use mavlink::dialects::common::{
     MavMissionResult, MavProtocolCapability, MavResult, MavSeverity, PROTOCOL_VERSION_DATA,
     STATUSTEXT_DATA,
 };
+use rtflight_laws::mission::fence_items::{fence_from_raw, rally_from_raw};
+use rtflight_laws::mission::geofence::{
+    FenceBounds, GeoPoint, Geofence, RallyPoints, mission_violation,
+};
 use rtflight_laws::mission::mavlink_items::{RawItem, is_payload, mission_from_raw};
 use rtflight_laws::mission::{MAX_MISSION_ITEMS, Mission};
 use rtflight_laws::mission::{NONE_REACHED, OffboardLimits, OffboardRefusal, OffboardSetpoint};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::{CommandResult, FlightMode, OperatorCommand, Tuning, VehicleStatus};
 use rtflight_link::gcs::commands::{self, CommandKey, CommandParams, Dedup, Request, Seen};
-use rtflight_link::gcs::mission::{MissionProtocol, MissionStore, Peer, Upload};
+use rtflight_link::gcs::mission::{MissionProtocol, MissionStore, Peer, Plan, Upload};
 use rtflight_link::gcs::offboard::{self, VehicleFrame};
 use rtflight_link::gcs::telemetry::{self, Streams, VehicleView};
 use std::collections::VecDeque;
@@ -53,29 +57,77 @@ pub struct Effects {
     pub mission: Option<(u32, Mission, Vec<RawItem>)>,
     /// A cleared mission to publish, with its id.
     pub cleared: Option<u32>,
+    /// New fence and rally points to publish (validated).
+    pub fence: Option<FenceUpdate>,
     /// A tuning to publish.
     pub tuning: Option<Tuning>,
     /// An offboard setpoint to publish (accepted: local NED, within the limits).
     pub offboard: Option<OffboardSetpoint>,
 }
 
-/// The mission a download returns.
+/// The fence and rally points to publish, with the items as uploaded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FenceUpdate {
+    /// Identity.
+    pub id: u32,
+    /// The fence.
+    pub fence: Geofence,
+    /// The rally points.
+    pub rally: RallyPoints,
+    /// The fence items.
+    pub fence_items: Vec<RawItem>,
+    /// The rally items.
+    pub rally_items: Vec<RawItem>,
+}
+
+/// The plans a download returns, and what the endpoint checks uploads against.
 #[derive(Debug, Clone, Default)]
 pub struct Store {
-    /// Items as uploaded (or derived from the start-up mission).
+    /// Mission items as uploaded (or derived from the start-up mission).
     pub items: Vec<RawItem>,
-    /// Opaque id.
+    /// The mission's opaque id.
     pub id: u32,
     /// Current item.
     pub current: u16,
+    /// The mission, validated (what a fence upload is checked against).
+    pub mission: Option<Mission>,
+    /// Fence items as uploaded (or derived from the plan file's fence).
+    pub fence_items: Vec<RawItem>,
+    /// Rally items as uploaded (or derived from the plan file's).
+    pub rally_items: Vec<RawItem>,
+    /// The fence.
+    pub fence: Geofence,
+    /// The rally points.
+    pub rally: RallyPoints,
+    /// The fence and rally points' opaque id.
+    pub fence_id: u32,
+}
+
+impl Store {
+    fn fence_update(&self) -> FenceUpdate {
+        FenceUpdate {
+            id: self.fence_id,
+            fence: self.fence,
+            rally: self.rally,
+            fence_items: self.fence_items.clone(),
+            rally_items: self.rally_items.clone(),
+        }
+    }
 }
 
 impl MissionStore for Store {
-    fn items(&self) -> &[RawItem] {
-        &self.items
+    fn items(&self, plan: Plan) -> &[RawItem] {
+        match plan {
+            Plan::Mission => &self.items,
+            Plan::Fence => &self.fence_items,
+            Plan::Rally => &self.rally_items,
+        }
     }
-    fn id(&self) -> u32 {
-        self.id
+    fn id(&self, plan: Plan) -> u32 {
+        match plan {
+            Plan::Mission => self.id,
+            Plan::Fence | Plan::Rally => self.fence_id,
+        }
     }
     fn current(&self) -> u16 {
         self.current
@@ -231,6 +283,8 @@ pub fn autopilot_version(system_id: u8) -> MavMessage {
     MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
         capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
@@ -402,12 +456,18 @@ impl Core {
                 if !self.allowed(from.system) =>
             {
                 self.counters.refused_senders += 1;
+                let mission_type = match message {
+                    MavMessage::MISSION_COUNT(m) => m.mission_type,
+                    MavMessage::MISSION_CLEAR_ALL(m) => m.mission_type,
+                    MavMessage::MISSION_ITEM_INT(m) => m.mission_type,
+                    _ => mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION,
+                };
                 fx.send.push((
                     To::Link(link),
                     rtflight_link::gcs::mission::ack(
                         from,
                         MavMissionResult::MAV_MISSION_DENIED,
-                        mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION,
+                        mission_type,
                         0,
                     ),
                 ));
@@ -807,98 +867,212 @@ impl Core {
     }
 
     fn finish_upload(&mut self, link: usize, upload: Upload, view: &VehicleView, fx: &mut Effects) {
-        let mut refusal = None;
-        let mut notice = None;
-        let flying_mission = view
-            .status
-            .is_some_and(|s| s.armed && s.mode == FlightMode::Mission);
-        let mut out = Vec::new();
-        match upload {
-            Upload::Clear => {
-                if flying_mission {
-                    self.say(
-                        fx,
-                        To::Link(link),
-                        (
-                            MavSeverity::MAV_SEVERITY_WARNING,
-                            "Mission not cleared: it is being flown (hold or land first)",
-                        ),
-                    );
-                    if let Some(p) = self.missions.get_mut(link) {
-                        p.finish_upload(
-                            MavMissionResult::MAV_MISSION_DENIED,
-                            self.store.id,
-                            &mut out,
-                        );
-                    }
-                } else {
-                    let id = self.store.id + 1;
-                    self.store = Store {
-                        items: Vec::new(),
-                        id,
-                        current: 0,
-                    };
-                    fx.cleared = Some(id);
-                    if let Some(p) = self.missions.get_mut(link) {
-                        p.finish_upload(MavMissionResult::MAV_MISSION_ACCEPTED, id, &mut out);
-                    }
-                }
+        let mut texts: Vec<(MavSeverity, String)> = Vec::new();
+        let result = match upload {
+            Upload::Clear(plans) => self.clear_plans(plans, view, fx, &mut texts),
+            Upload::Replace(Plan::Mission, items) => {
+                self.replace_mission(items, view, fx, &mut texts)
             }
-            Upload::Replace(items) => {
-                let home_alt = view
-                    .status
-                    .filter(|s| s.home.valid)
-                    .map(|s| s.home.alt)
-                    .or_else(|| view.local.map(|l| l.ref_alt).filter(|a| a.is_finite()));
-                let result = match mission_from_raw(&items, home_alt) {
-                    Ok(mission) => {
-                        let payload = items.iter().filter(|i| is_payload(i.command)).count();
-                        if payload > 0 {
-                            // As PX4 without a camera: said once, the items kept as uploaded.
-                            notice = Some(format!(
-                                "Mission: {payload} camera/gimbal item(s) stored but not acted on: this vehicle has no payload"
-                            ));
-                        }
-                        let id = self.store.id + 1;
-                        fx.mission = Some((id, mission, items.clone()));
-                        self.store = Store {
-                            items,
-                            id,
-                            current: 0,
-                        };
-                        Ok(id)
-                    }
-                    Err(e) => {
-                        // Said after the ACK: a GCS waiting for the ACK drops what comes first.
-                        refusal = Some(format!("Mission refused: {e}"));
-                        Err(e.mav_mission_result())
-                    }
-                };
-                if let Some(p) = self.missions.get_mut(link) {
-                    match result {
-                        Ok(id) => {
-                            p.finish_upload(MavMissionResult::MAV_MISSION_ACCEPTED, id, &mut out)
-                        }
-                        Err(code) => {
-                            let code = num_traits::FromPrimitive::from_u8(code)
-                                .unwrap_or(MavMissionResult::MAV_MISSION_ERROR);
-                            p.finish_upload(code, self.store.id, &mut out);
-                        }
-                    }
-                }
+            Upload::Replace(plan, items) => self.replace_fence(plan, items, view, fx, &mut texts),
+        };
+        let mut out = Vec::new();
+        if let Some(p) = self.missions.get_mut(link) {
+            match result {
+                Ok(id) => p.finish_upload(MavMissionResult::MAV_MISSION_ACCEPTED, id, &mut out),
+                Err((code, id)) => p.finish_upload(code, id, &mut out),
             }
         }
         fx.send.extend(out.into_iter().map(|m| (To::Link(link), m)));
-        if let Some(text) = refusal {
-            self.say(
-                fx,
-                To::Link(link),
-                (MavSeverity::MAV_SEVERITY_WARNING, &text),
-            );
+        // Said after the ACK: a GCS waiting for the ACK drops what comes first.
+        for (severity, text) in texts {
+            self.say(fx, To::Link(link), (severity, &text));
         }
-        if let Some(text) = notice {
-            self.say(fx, To::Link(link), (MavSeverity::MAV_SEVERITY_INFO, &text));
+    }
+
+    /// The bounds an upload is checked against: the fence and GF_* about home (or, before
+    /// home is set, the local origin).
+    fn bounds<'a>(
+        &self,
+        fence: &'a Geofence,
+        params: &'a rtflight_laws::mission::geofence::GeofenceParams,
+        view: &VehicleView,
+    ) -> Option<FenceBounds<'a>> {
+        let home = match view.status.filter(|s| s.home.valid) {
+            Some(s) => GeoPoint::new(s.home.lat, s.home.lon),
+            None => {
+                let l = view.local?;
+                GeoPoint::new(l.ref_lat, l.ref_lon)
+            }
+        };
+        (home.lat.is_finite() && home.lon.is_finite()).then_some(FenceBounds {
+            fence,
+            params,
+            home,
+        })
+    }
+
+    /// MISSION_CLEAR_ALL (or a count of 0): the plans named, except a mission being flown.
+    fn clear_plans(
+        &mut self,
+        plans: &[Plan],
+        view: &VehicleView,
+        fx: &mut Effects,
+        texts: &mut Vec<(MavSeverity, String)>,
+    ) -> Result<u32, (MavMissionResult, u32)> {
+        let flying_mission = view
+            .status
+            .is_some_and(|s| s.armed && s.mode == FlightMode::Mission);
+        if plans.contains(&Plan::Mission) {
+            if flying_mission {
+                texts.push((
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "Mission not cleared: it is being flown (hold or land first)".to_owned(),
+                ));
+                return Err((MavMissionResult::MAV_MISSION_DENIED, self.store.id));
+            }
+            self.store.id += 1;
+            self.store.items.clear();
+            self.store.mission = None;
+            self.store.current = 0;
+            fx.cleared = Some(self.store.id);
         }
+        let fence = plans.contains(&Plan::Fence);
+        let rally = plans.contains(&Plan::Rally);
+        if fence || rally {
+            if fence {
+                self.store.fence = Geofence::EMPTY;
+                self.store.fence_items.clear();
+            }
+            if rally {
+                self.store.rally = RallyPoints::EMPTY;
+                self.store.rally_items.clear();
+            }
+            self.store.fence_id += 1;
+            fx.fence = Some(self.store.fence_update());
+        }
+        Ok(match plans {
+            [Plan::Fence] | [Plan::Rally] => self.store.fence_id,
+            _ => self.store.id,
+        })
+    }
+
+    /// A mission upload: validated as the stack flies it, then against the fence (PX4's
+    /// feasibility check: every item with a position inside it, named if not).
+    fn replace_mission(
+        &mut self,
+        items: Vec<RawItem>,
+        view: &VehicleView,
+        fx: &mut Effects,
+        texts: &mut Vec<(MavSeverity, String)>,
+    ) -> Result<u32, (MavMissionResult, u32)> {
+        let home_alt = view
+            .status
+            .filter(|s| s.home.valid)
+            .map(|s| s.home.alt)
+            .or_else(|| view.local.map(|l| l.ref_alt).filter(|a| a.is_finite()));
+        let refused = |text: String, code: u8, texts: &mut Vec<(MavSeverity, String)>, id| {
+            texts.push((MavSeverity::MAV_SEVERITY_WARNING, text));
+            let code = num_traits::FromPrimitive::from_u8(code)
+                .unwrap_or(MavMissionResult::MAV_MISSION_ERROR);
+            Err((code, id))
+        };
+        let mission = match mission_from_raw(&items, home_alt) {
+            Ok(mission) => mission,
+            Err(e) => {
+                return refused(
+                    format!("Mission refused: {e}"),
+                    e.mav_mission_result(),
+                    texts,
+                    self.store.id,
+                );
+            }
+        };
+        let params = self.params.geofence();
+        let fence = self.store.fence;
+        if let Some(v) = self
+            .bounds(&fence, &params, view)
+            .and_then(|b| mission_violation(&b, &mission))
+        {
+            // The position's field: x/y (param 5) for the fence and the distance, z (7) for
+            // the altitude.
+            let code = if v.breach.fence || v.breach.distance_to_home {
+                10
+            } else {
+                12
+            };
+            return refused(format!("Mission refused: {v}"), code, texts, self.store.id);
+        }
+        let payload = items.iter().filter(|i| is_payload(i.command)).count();
+        if payload > 0 {
+            // As PX4 without a camera: said once, the items kept as uploaded.
+            texts.push((
+                MavSeverity::MAV_SEVERITY_INFO,
+                format!(
+                    "Mission: {payload} camera/gimbal item(s) stored but not acted on: this vehicle has no payload"
+                ),
+            ));
+        }
+        let id = self.store.id + 1;
+        fx.mission = Some((id, mission, items.clone()));
+        self.store.items = items;
+        self.store.id = id;
+        self.store.current = 0;
+        self.store.mission = Some(mission);
+        Ok(id)
+    }
+
+    /// A fence or rally upload: converted and checked item by item; a fence the stored
+    /// mission leaves is accepted and said (the mission will not start: the commander checks
+    /// again at the start).
+    fn replace_fence(
+        &mut self,
+        plan: Plan,
+        items: Vec<RawItem>,
+        view: &VehicleView,
+        fx: &mut Effects,
+        texts: &mut Vec<(MavSeverity, String)>,
+    ) -> Result<u32, (MavMissionResult, u32)> {
+        let what = if plan == Plan::Fence {
+            "Geofence"
+        } else {
+            "Rally points"
+        };
+        let converted = match plan {
+            Plan::Fence => fence_from_raw(&items).map(|f| (f, self.store.rally)),
+            _ => rally_from_raw(&items).map(|r| (self.store.fence, r)),
+        };
+        let (fence, rally) = match converted {
+            Ok(c) => c,
+            Err(e) => {
+                texts.push((
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    format!("{what} refused: {e}"),
+                ));
+                let code = num_traits::FromPrimitive::from_u8(e.mav_mission_result())
+                    .unwrap_or(MavMissionResult::MAV_MISSION_ERROR);
+                return Err((code, self.store.fence_id));
+            }
+        };
+        if plan == Plan::Fence {
+            let params = self.params.geofence();
+            if let Some(v) = self.store.mission.as_ref().and_then(|m| {
+                self.bounds(&fence, &params, view)
+                    .and_then(|b| mission_violation(&b, m))
+            }) {
+                texts.push((
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    format!("Geofence: mission {v}"),
+                ));
+            }
+            self.store.fence = fence;
+            self.store.fence_items = items;
+        } else {
+            self.store.rally = rally;
+            self.store.rally_items = items;
+        }
+        self.store.fence_id += 1;
+        fx.fence = Some(self.store.fence_update());
+        Ok(self.store.fence_id)
     }
 
     fn param_set(
@@ -1054,7 +1228,22 @@ impl Core {
                 {
                     fx.send.push((To::All, m));
                 }
-                if s.mode != last.mode && s.failsafe && !last.failsafe {
+                if s.geofence.any() && !last.geofence.any() {
+                    // PX4: "Geofence violated" and the action (mavlink_log_critical).
+                    let action = self.params.geofence().action;
+                    self.say(
+                        fx,
+                        To::All,
+                        (
+                            MavSeverity::MAV_SEVERITY_CRITICAL,
+                            &format!(
+                                "Geofence breach: {} (GF_ACTION {})",
+                                s.geofence,
+                                action.name()
+                            ),
+                        ),
+                    );
+                } else if s.mode != last.mode && s.failsafe && !last.failsafe {
                     self.say(
                         fx,
                         To::All,
@@ -1105,6 +1294,20 @@ impl Core {
             self.given_up = given_up;
         }
     }
+}
+
+/// The items a download returns for a fence that came from a file.
+pub fn fence_items_of(fence: &Geofence) -> Vec<RawItem> {
+    let mut out = [RawItem::default(); rtflight_laws::mission::geofence::MAX_FENCE_ITEMS];
+    let n = rtflight_laws::mission::fence_items::raw_from_fence(fence, &mut out);
+    out[..n].to_vec()
+}
+
+/// The items a download returns for rally points that came from a file.
+pub fn rally_items_of(rally: &RallyPoints) -> Vec<RawItem> {
+    let mut out = [RawItem::default(); rtflight_laws::mission::geofence::MAX_RALLY_POINTS];
+    let n = rtflight_laws::mission::fence_items::raw_from_rally(rally, &mut out);
+    out[..n].to_vec()
 }
 
 /// The items a download returns for a mission that came from a file (no items uploaded).
@@ -1333,6 +1536,269 @@ mod tests {
             fx.send.get(1),
             Some((_, MavMessage::STATUSTEXT(_)))
         ));
+    }
+
+    /// A view with home at 47.397742, 8.545594, 488 m.
+    fn homed() -> VehicleView {
+        let mut view = status_with(CommandOutcome::default());
+        if let Some(s) = view.status.as_mut() {
+            s.home.lat = 47.397742;
+            s.home.lon = 8.545594;
+        }
+        view
+    }
+
+    /// Uploads `items` as `t` from system 245; the effects of the last item.
+    fn upload(c: &mut Core, t: MavMissionType, items: &[RawItem], view: &VehicleView) -> Effects {
+        let mut fx = Effects::default();
+        let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: t,
+            opaque_id: 0,
+        });
+        c.handle(0, 0, &header(245), &count, view, &mut fx);
+        let vehicle = Peer {
+            system: 1,
+            component: 1,
+        };
+        let plan = rtflight_link::gcs::mission::Plan::of(t).expect("a plan type");
+        for (seq, item) in items.iter().enumerate() {
+            fx = Effects::default();
+            let m = rtflight_link::gcs::mission::plan_item_message(
+                vehicle, plan, seq as u16, item, false,
+            );
+            c.handle(1, 0, &header(245), &m, view, &mut fx);
+        }
+        fx
+    }
+
+    fn first_ack(fx: &Effects) -> (MavMissionResult, MavMissionType) {
+        match fx.send.first() {
+            Some((_, MavMessage::MISSION_ACK(a))) => (a.mavtype, a.mission_type),
+            other => panic!("the ACK is not first: {other:?}"),
+        }
+    }
+
+    fn global(command: u16, lat: f64, lon: f64, param1: f32, z: f32) -> RawItem {
+        RawItem {
+            command,
+            frame: 6,
+            autocontinue: 1,
+            param1,
+            x: (lat * 1e7) as i32,
+            y: (lon * 1e7) as i32,
+            z,
+            ..RawItem::default()
+        }
+    }
+
+    /// An inclusion square of ±0.001° about home (about ±111 m north, ±75 m east).
+    fn square() -> Vec<RawItem> {
+        [
+            (0.001, -0.001),
+            (0.001, 0.001),
+            (-0.001, 0.001),
+            (-0.001, -0.001),
+        ]
+        .iter()
+        .map(|(dn, de)| global(5001, 47.397742 + dn, 8.545594 + de, 4.0, 0.0))
+        .collect()
+    }
+
+    #[test]
+    fn a_fence_and_rally_points_are_published_and_downloaded_with_their_type_and_id() {
+        let mut c = core();
+        let view = homed();
+        let fx = upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_FENCE,
+            &square(),
+            &view,
+        );
+        assert_eq!(
+            first_ack(&fx),
+            (
+                MavMissionResult::MAV_MISSION_ACCEPTED,
+                MavMissionType::MAV_MISSION_TYPE_FENCE
+            )
+        );
+        let update = fx.fence.expect("fence published");
+        assert_eq!((update.id, update.fence.regions().count()), (1, 1));
+        let rally = [global(5100, 47.3982, 8.5459, 0.0, 20.0)];
+        let fx = upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_RALLY,
+            &rally,
+            &view,
+        );
+        let update = fx.fence.expect("rally published");
+        assert_eq!(update.id, 2);
+        assert_eq!(update.fence.regions().count(), 1, "the fence stays");
+        assert_eq!(update.rally.points().len(), 1);
+        // Download the fence: its count carries the id, its items the fence type.
+        let mut fx = Effects::default();
+        let list = MavMessage::MISSION_REQUEST_LIST(
+            mavlink::dialects::common::MISSION_REQUEST_LIST_DATA {
+                target_system: 1,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+            },
+        );
+        c.handle(2, 0, &header(245), &list, &view, &mut fx);
+        let Some((_, MavMessage::MISSION_COUNT(n))) = fx.send.first() else {
+            panic!("no count: {:?}", fx.send)
+        };
+        assert_eq!(
+            (n.count, n.opaque_id, n.mission_type),
+            (4, 2, MavMissionType::MAV_MISSION_TYPE_FENCE)
+        );
+        let mut fx = Effects::default();
+        let request =
+            MavMessage::MISSION_REQUEST_INT(mavlink::dialects::common::MISSION_REQUEST_INT_DATA {
+                seq: 3,
+                target_system: 1,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+            });
+        c.handle(3, 0, &header(245), &request, &view, &mut fx);
+        let Some((_, MavMessage::MISSION_ITEM_INT(i))) = fx.send.first() else {
+            panic!("no item: {:?}", fx.send)
+        };
+        assert_eq!(
+            (i.x, i.mission_type),
+            (square()[3].x, MavMissionType::MAV_MISSION_TYPE_FENCE)
+        );
+        // The capabilities say so (QGroundControl downloads the fence and rally only then).
+        let MavMessage::AUTOPILOT_VERSION(v) = autopilot_version(1) else {
+            panic!()
+        };
+        assert!(v.capabilities.contains(
+            MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+        ));
+    }
+
+    #[test]
+    fn a_mission_leaving_the_fence_is_refused_naming_the_item_and_the_flying_one_stays() {
+        let mut c = core();
+        let view = homed();
+        upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_FENCE,
+            &square(),
+            &view,
+        );
+        let inside = [
+            global(22, 47.397742, 8.545594, 0.0, 10.0),
+            global(16, 47.3982, 8.5459, 0.0, 10.0),
+        ];
+        let fx = upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_MISSION,
+            &inside,
+            &view,
+        );
+        assert_eq!(first_ack(&fx).0, MavMissionResult::MAV_MISSION_ACCEPTED);
+        let outside = [
+            global(22, 47.397742, 8.545594, 0.0, 10.0),
+            global(16, 47.3982, 8.5459, 0.0, 10.0),
+            global(16, 47.3992, 8.5459, 0.0, 10.0),
+        ];
+        let fx = upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_MISSION,
+            &outside,
+            &view,
+        );
+        assert_eq!(
+            first_ack(&fx).0,
+            MavMissionResult::MAV_MISSION_INVALID_PARAM5_X
+        );
+        assert!(fx.mission.is_none());
+        assert_eq!(texts(&fx), ["Mission refused: item 3 is outside the fence"]);
+        assert_eq!(c.store.items, inside, "the mission flown stays");
+        // A fence the stored mission leaves is taken, and said.
+        let small: Vec<RawItem> = [
+            (0.0002, -0.0002),
+            (0.0002, 0.0002),
+            (-0.0002, 0.0002),
+            (-0.0002, -0.0002),
+        ]
+        .iter()
+        .map(|(dn, de)| global(5001, 47.397742 + dn, 8.545594 + de, 4.0, 0.0))
+        .collect();
+        let fx = upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_FENCE,
+            &small,
+            &view,
+        );
+        assert_eq!(first_ack(&fx).0, MavMissionResult::MAV_MISSION_ACCEPTED);
+        assert_eq!(
+            texts(&fx),
+            ["Geofence: mission item 2 is outside the fence"]
+        );
+    }
+
+    #[test]
+    fn a_bad_fence_item_is_refused_by_number_and_the_fence_stays() {
+        let mut c = core();
+        let view = homed();
+        upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_FENCE,
+            &square(),
+            &view,
+        );
+        let mut bad = square();
+        bad[2].param1 = 3.0;
+        let fx = upload(&mut c, MavMissionType::MAV_MISSION_TYPE_FENCE, &bad, &view);
+        assert_eq!(
+            first_ack(&fx),
+            (
+                MavMissionResult::MAV_MISSION_INVALID_PARAM1,
+                MavMissionType::MAV_MISSION_TYPE_FENCE
+            )
+        );
+        assert!(fx.fence.is_none());
+        assert!(
+            texts(&fx)[0].starts_with("Geofence refused: item 1: polygon vertex count"),
+            "{:?}",
+            texts(&fx)
+        );
+        assert_eq!(c.store.fence_items, square());
+        let fx = upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_RALLY,
+            &[global(16, 47.0, 8.0, 0.0, 5.0)],
+            &view,
+        );
+        assert_eq!(first_ack(&fx).0, MavMissionResult::MAV_MISSION_UNSUPPORTED);
+        assert!(
+            texts(&fx)[0].starts_with("Rally points refused: item 1: command 16"),
+            "{:?}",
+            texts(&fx)
+        );
+        // Clearing the fence publishes an empty one.
+        let mut fx = Effects::default();
+        let clear =
+            MavMessage::MISSION_CLEAR_ALL(mavlink::dialects::common::MISSION_CLEAR_ALL_DATA {
+                target_system: 1,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+            });
+        c.handle(4, 0, &header(245), &clear, &view, &mut fx);
+        assert_eq!(
+            first_ack(&fx),
+            (
+                MavMissionResult::MAV_MISSION_ACCEPTED,
+                MavMissionType::MAV_MISSION_TYPE_FENCE
+            )
+        );
+        assert!(fx.fence.expect("cleared").fence.is_empty());
+        assert!(fx.cleared.is_none(), "the mission is not cleared");
     }
 
     #[test]

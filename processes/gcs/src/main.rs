@@ -57,9 +57,11 @@ struct Bus {
     statuses: Vec<Input<msg::ProcessStatus>>,
     commands_in: Input<msg::OperatorCommand>,
     plan_in: Input<msg::MissionPlan>,
+    fence_in: Input<msg::FencePlan>,
     tuning_in: Input<msg::TuningMsg>,
     command: msg::Pub<msg::OperatorCommand>,
     plan: msg::Pub<msg::MissionPlan>,
+    fence: msg::Pub<msg::FencePlan>,
     tuning: msg::Pub<msg::TuningMsg>,
     offboard: msg::Pub<msg::OffboardSetpoint>,
 }
@@ -81,16 +83,18 @@ impl Bus {
                 .collect::<Result<_, _>>()?,
             commands_in: subscribe_standalone(node, vehicle, msg::OperatorCommand::NAME)?,
             plan_in: subscribe_standalone(node, vehicle, msg::MissionPlan::NAME)?,
+            fence_in: subscribe_standalone(node, vehicle, msg::FencePlan::NAME)?,
             tuning_in: subscribe_standalone(node, vehicle, msg::TuningMsg::NAME)?,
             command: msg::publisher(node, vehicle, msg::OperatorCommand::NAME)?,
             plan: msg::publisher(node, vehicle, msg::MissionPlan::NAME)?,
+            fence: msg::publisher(node, vehicle, msg::FencePlan::NAME)?,
             tuning: msg::publisher(node, vehicle, msg::TuningMsg::NAME)?,
             offboard: msg::publisher(node, vehicle, msg::OffboardSetpoint::NAME)?,
         })
     }
 
     fn drain(&self) {
-        let inputs: [&dyn InputPort; 12] = [
+        let inputs: [&dyn InputPort; 13] = [
             &self.status,
             &self.local,
             &self.global,
@@ -101,6 +105,7 @@ impl Bus {
             &self.supervisor,
             &self.commands_in,
             &self.plan_in,
+            &self.fence_in,
             &self.tuning_in,
             &self.statuses[0],
         ];
@@ -157,26 +162,41 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
         std::thread::sleep(Duration::from_millis(10));
     }
 
-    // The mission a download returns: the last one uploaded, or the start-up one.
-    let store = match bus.plan_in.latest_received() {
-        Some(p) => Store {
-            items: p.value.raw_items().collect(),
-            id: p.value.id,
-            current: 0,
-        },
-        None => Store {
-            items: match &mission.raw {
+    // The plans a download returns: the last ones uploaded, or the start-up ones.
+    let mut store = Store::default();
+    match bus.plan_in.latest_received() {
+        Some(p) => {
+            store.items = p.value.raw_items().collect();
+            store.id = p.value.id;
+            store.mission = p.value.mission().ok();
+        }
+        None => {
+            store.items = match &mission.raw {
                 Some(raw) => raw.clone(),
                 None => core::items_of(
                     &mission.mission,
                     config.plant.home_lat,
                     config.plant.home_lon,
                 ),
-            },
-            id: 0,
-            current: 0,
-        },
-    };
+            };
+            store.mission = Some(mission.mission);
+        }
+    }
+    match bus.fence_in.latest_received() {
+        Some(f) => {
+            store.fence_items = f.value.fence_raw_items().collect();
+            store.rally_items = f.value.rally_raw_items().collect();
+            store.fence = f.value.fence().unwrap_or_default();
+            store.rally = f.value.rally().unwrap_or_default();
+            store.fence_id = f.value.id;
+        }
+        None => {
+            store.fence = mission.fence;
+            store.rally = mission.rally;
+            store.fence_items = core::fence_items_of(&mission.fence);
+            store.rally_items = core::rally_items_of(&mission.rally);
+        }
+    }
     let params = params::Params::new(config.clone());
     let mut core = Core::new(
         gcs.system_id,
@@ -314,6 +334,10 @@ fn apply(bus: &Bus, links: &[Link], fx: &mut Effects) {
     if let Some(id) = fx.cleared.take() {
         let plan = msg::MissionPlan::cleared(id);
         let _ = msg::send(&bus.plan, header(), &plan);
+    }
+    if let Some(f) = fx.fence.take() {
+        let plan = msg::FencePlan::new(f.id, &f.fence, &f.rally, &f.fence_items, &f.rally_items);
+        let _ = msg::send(&bus.fence, header(), &plan);
     }
     if let Some(t) = fx.tuning.take() {
         let _ = msg::send(&bus.tuning, header(), &msg::TuningMsg::new(&t));

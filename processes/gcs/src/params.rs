@@ -108,6 +108,11 @@ impl Params {
         Self { config, names }
     }
 
+    /// The geofence's bounds and breach action under this configuration (GF_*).
+    pub fn geofence(&self) -> rtflight_laws::mission::geofence::GeofenceParams {
+        self.config.geofence_params()
+    }
+
     /// What an offboard setpoint may ask under this configuration.
     pub fn offboard_limits(&self) -> rtflight_laws::mission::OffboardLimits {
         self.config.offboard_limits()

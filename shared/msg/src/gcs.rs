@@ -1,12 +1,17 @@
 //! What the ground-station endpoint (`rtflight-gcs`) hands the stack: a mission uploaded by
-//! the operator (`mission`, history 1, so a restarted commander or endpoint finds it), and
-//! in-flight gain changes (`tuning`, history 1). Both are their own values, fixed size.
+//! the operator (`mission`, history 1, so a restarted commander or endpoint finds it), the
+//! geofence and rally points (`fence`, history 1 likewise), and in-flight gain changes
+//! (`tuning`, history 1). All are their own values, fixed size.
 
 use super::{Header, Shape, UnknownByte, self_valued_wire};
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::control::attitude_control::AttitudeControlParams;
 use rtflight_laws::control::rate_control::RateControlParams;
 use rtflight_laws::math::Vec3;
+use rtflight_laws::mission::geofence::{
+    FenceProblem, FenceRegion, GeoPoint, Geofence, MAX_FENCE_ITEMS, MAX_RALLY_POINTS, RallyPoint,
+    RallyPoints, RegionKind,
+};
 use rtflight_laws::mission::mavlink_items::RawItem;
 use rtflight_laws::mission::{
     Horizontal, ItemKind, MAX_MISSION_ITEMS, Mission, MissionError, MissionItem, MissionProblem,
@@ -279,6 +284,215 @@ fn law_item(w: &WireMissionItem) -> Result<MissionItem, (&'static str, UnknownBy
     })
 }
 
+/// One fence region on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct WireFenceRegion {
+    /// A circle's radius [m].
+    pub radius: f32,
+    /// Index of its first point.
+    pub first: u16,
+    /// Its number of points.
+    pub count: u16,
+    /// `RegionKind` byte (0 inclusion polygon, 1 exclusion polygon, 2 inclusion circle, 3
+    /// exclusion circle).
+    pub kind: u8,
+    /// Reserved, zero.
+    pub reserved: [u8; 3],
+}
+
+/// One rally point on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct WireRallyPoint {
+    /// Latitude [deg].
+    pub lat: f64,
+    /// Longitude [deg].
+    pub lon: f64,
+    /// Altitude [m] (above home if `relative`, else AMSL).
+    pub altitude: f32,
+    /// 1: above home.
+    pub relative: u8,
+    /// Reserved, zero.
+    pub reserved: [u8; 3],
+}
+
+/// The geofence and rally points the operator uploaded (or the plan file's): what the
+/// commander checks and returns to, and the items as uploaded (what a download returns).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.FencePlan")]
+pub struct FencePlan {
+    /// Header.
+    pub header: Header,
+    /// Identity (MAVLink's `opaque_id` of the fence and rally downloads): increments with
+    /// every upload of either.
+    pub id: u32,
+    /// Regions in use.
+    pub region_count: u16,
+    /// Points in use.
+    pub point_count: u16,
+    /// Rally points in use.
+    pub rally_count: u16,
+    /// Uploaded fence items in use.
+    pub fence_raw_count: u16,
+    /// Uploaded rally items in use.
+    pub rally_raw_count: u16,
+    /// Reserved, zero.
+    pub reserved: u16,
+    /// The fence's regions.
+    pub regions: [WireFenceRegion; MAX_FENCE_ITEMS],
+    /// Their points: latitude, longitude [deg].
+    pub points: [[f64; 2]; MAX_FENCE_ITEMS],
+    /// The rally points.
+    pub rally: [WireRallyPoint; MAX_RALLY_POINTS],
+    /// The fence items as uploaded.
+    pub fence_raw: [WireRawItem; MAX_FENCE_ITEMS],
+    /// The rally items as uploaded.
+    pub rally_raw: [WireRawItem; MAX_RALLY_POINTS],
+}
+
+self_valued_wire!(FencePlan, "fence", PLAN_READERS, checked);
+
+/// Why a [`FencePlan`]'s fence cannot be flown.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FencePlanError {
+    /// A region kind byte names nothing.
+    Kind(UnknownByte),
+    /// A region is not a fence region.
+    Region(FenceProblem),
+}
+
+impl core::fmt::Display for FencePlanError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Kind(e) => write!(f, "{e}"),
+            Self::Region(p) => write!(f, "{p}"),
+        }
+    }
+}
+
+fn fill<W: Copy, T>(out: &mut [W], items: &[T], f: impl Fn(&T) -> W) -> u16 {
+    let n = out.len().min(items.len());
+    for (w, t) in out.iter_mut().zip(items) {
+        *w = f(t);
+    }
+    n as u16
+}
+
+impl FencePlan {
+    /// The plan of `fence` and `rally` (uploaded as `fence_raw` and `rally_raw`), identity `id`.
+    pub fn new(
+        id: u32,
+        fence: &Geofence,
+        rally: &RallyPoints,
+        fence_raw: &[RawItem],
+        rally_raw: &[RawItem],
+    ) -> Self {
+        let mut plan = Self {
+            header: Header::default(),
+            id,
+            region_count: 0,
+            point_count: 0,
+            rally_count: 0,
+            fence_raw_count: 0,
+            rally_raw_count: 0,
+            reserved: 0,
+            regions: [WireFenceRegion::default(); MAX_FENCE_ITEMS],
+            points: [[0.0; 2]; MAX_FENCE_ITEMS],
+            rally: [WireRallyPoint::default(); MAX_RALLY_POINTS],
+            fence_raw: [WireRawItem::default(); MAX_FENCE_ITEMS],
+            rally_raw: [WireRawItem::default(); MAX_RALLY_POINTS],
+        };
+        let (regions, points) = fence.raw_parts();
+        plan.region_count = fill(&mut plan.regions, regions, |r| WireFenceRegion {
+            radius: r.radius,
+            first: r.first,
+            count: r.count,
+            kind: r.kind as u8,
+            reserved: [0; 3],
+        });
+        plan.point_count = fill(&mut plan.points, points, |p| [p.lat, p.lon]);
+        plan.rally_count = fill(&mut plan.rally, rally.points(), |r| WireRallyPoint {
+            lat: r.position.lat,
+            lon: r.position.lon,
+            altitude: r.altitude,
+            relative: u8::from(r.relative),
+            reserved: [0; 3],
+        });
+        plan.fence_raw_count = fill(&mut plan.fence_raw, fence_raw, |r| WireRawItem::from(r));
+        plan.rally_raw_count = fill(&mut plan.rally_raw, rally_raw, |r| WireRawItem::from(r));
+        plan
+    }
+
+    fn region_kinds(&self) -> impl Iterator<Item = Result<RegionKind, UnknownByte>> + '_ {
+        self.regions[..usize::from(self.region_count).min(MAX_FENCE_ITEMS)]
+            .iter()
+            .map(|r| RegionKind::try_from(r.kind))
+    }
+
+    /// Every region kind byte names a kind.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        self.region_kinds().try_for_each(|k| k.map(|_| ()))
+    }
+
+    /// The fence, checked again (a plan from a stranger on the bus is not trusted).
+    pub fn fence(&self) -> Result<Geofence, FencePlanError> {
+        let mut regions = [FenceRegion::default(); MAX_FENCE_ITEMS];
+        let n = usize::from(self.region_count).min(MAX_FENCE_ITEMS);
+        for ((out, w), kind) in regions
+            .iter_mut()
+            .zip(&self.regions[..n])
+            .zip(self.region_kinds())
+        {
+            *out = FenceRegion {
+                kind: kind.map_err(FencePlanError::Kind)?,
+                first: w.first,
+                count: w.count,
+                radius: w.radius,
+            };
+        }
+        let mut points = [GeoPoint::default(); MAX_FENCE_ITEMS];
+        let m = usize::from(self.point_count).min(MAX_FENCE_ITEMS);
+        for (out, p) in points.iter_mut().zip(&self.points[..m]) {
+            *out = GeoPoint::new(p[0], p[1]);
+        }
+        Geofence::from_raw_parts(&regions[..n], &points[..m]).map_err(FencePlanError::Region)
+    }
+
+    /// The rally points, checked again; the index of the first bad one.
+    pub fn rally(&self) -> Result<RallyPoints, usize> {
+        let mut points = [RallyPoint::default(); MAX_RALLY_POINTS];
+        let n = usize::from(self.rally_count).min(MAX_RALLY_POINTS);
+        for (i, (out, w)) in points.iter_mut().zip(&self.rally[..n]).enumerate() {
+            *out = RallyPoint {
+                position: GeoPoint::new(w.lat, w.lon),
+                altitude: w.altitude,
+                relative: match w.relative {
+                    0 => false,
+                    1 => true,
+                    _ => return Err(i),
+                },
+            };
+        }
+        RallyPoints::new(&points[..n])
+    }
+
+    /// The fence items as uploaded.
+    pub fn fence_raw_items(&self) -> impl Iterator<Item = RawItem> + '_ {
+        self.fence_raw[..usize::from(self.fence_raw_count).min(MAX_FENCE_ITEMS)]
+            .iter()
+            .map(RawItem::from)
+    }
+
+    /// The rally items as uploaded.
+    pub fn rally_raw_items(&self) -> impl Iterator<Item = RawItem> + '_ {
+        self.rally_raw[..usize::from(self.rally_raw_count).min(MAX_RALLY_POINTS)]
+            .iter()
+            .map(RawItem::from)
+    }
+}
+
 /// In-flight gain changes ([`Tuning`]).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
@@ -430,6 +644,60 @@ mod tests {
         assert!(plan.mission().is_err());
         plan.count = 0;
         assert!(plan.mission().is_err());
+    }
+
+    #[test]
+    fn a_fence_plan_carries_the_fence_the_rally_points_and_the_items_and_is_checked_again() {
+        let mut fence = Geofence::EMPTY;
+        fence
+            .push_polygon(
+                true,
+                &[
+                    GeoPoint::new(47.0, 8.0),
+                    GeoPoint::new(47.01, 8.0),
+                    GeoPoint::new(47.01, 8.01),
+                ],
+            )
+            .unwrap();
+        fence
+            .push_circle(false, GeoPoint::new(47.005, 8.004), 20.0)
+            .unwrap();
+        let rally = RallyPoints::new(&[RallyPoint {
+            position: GeoPoint::new(47.002, 8.001),
+            altitude: 15.0,
+            relative: true,
+        }])
+        .unwrap();
+        let raw = [RawItem {
+            command: 5100,
+            frame: 6,
+            z: 15.0,
+            ..RawItem::default()
+        }];
+        let plan = FencePlan::new(4, &fence, &rally, &[], &raw);
+        assert_eq!(plan.check(), Ok(()));
+        assert_eq!(plan.fence(), Ok(fence));
+        assert_eq!(plan.rally(), Ok(rally));
+        assert_eq!(plan.rally_raw_items().collect::<Vec<_>>(), raw);
+        assert_eq!(plan.fence_raw_items().count(), 0);
+        let mut bad = plan;
+        bad.regions[1].kind = 9;
+        assert!(bad.check().is_err());
+        let mut bad = plan;
+        bad.regions[1].radius = f32::NAN;
+        assert!(matches!(
+            bad.fence(),
+            Err(FencePlanError::Region(FenceProblem::BadRadius(r))) if r.is_nan()
+        ));
+        let mut bad = plan;
+        bad.regions[0].count = 70;
+        assert_eq!(
+            bad.fence(),
+            Err(FencePlanError::Region(FenceProblem::TooManyItems))
+        );
+        let mut bad = plan;
+        bad.rally[0].relative = 2;
+        assert_eq!(bad.rally(), Err(0));
     }
 
     #[test]

@@ -150,7 +150,7 @@ pub fn fence_from_raw(items: &[RawItem]) -> Result<Geofence, FenceItemError> {
                 // The consecutive vertices of the same polygon: same command, same count.
                 let found = items[index..]
                     .iter()
-                    .take_while(|v| v.command == item.command && v.param1 == declared)
+                    .take_while(|v| v.command == item.command && v.param1.to_bits() == declared.to_bits())
                     .count();
                 let n = declared as usize;
                 if declared.fract() != 0.0
@@ -378,7 +378,7 @@ mod tests {
         let rally = rally_from_raw(&items).expect("rally");
         assert_eq!(rally.points().len(), 2);
         assert!(rally.points()[0].relative && !rally.points()[1].relative);
-        assert_eq!(rally.points()[1].altitude_above_home(500.0), 20.0);
+        assert!((rally.points()[1].altitude_above_home(500.0) - 20.0).abs() < 1e-6);
         let mut out = [RawItem::default(); MAX_RALLY_POINTS];
         let n = raw_from_rally(&rally, &mut out);
         assert_eq!(out[0], items[0]);

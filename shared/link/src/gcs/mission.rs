@@ -8,8 +8,10 @@
 //!   flying on). `count = 0` clears.
 //! - Download: MISSION_REQUEST_LIST → MISSION_COUNT (with the mission's opaque id) → each
 //!   requested item as MISSION_ITEM_INT (legacy MISSION_REQUEST answered the same way).
-//! - Only the MISSION type is stored: fence and rally lists download empty, and a non-empty
-//!   fence or rally upload is refused with MAV_MISSION_UNSUPPORTED.
+//! - The three plan types (MISSION, FENCE, RALLY: MAVLink 2's `mission_type`) are stored
+//!   separately and move through the same state machine; the type of a transfer is the one
+//!   its MISSION_COUNT or MISSION_REQUEST_LIST named, and an item of another type is not
+//!   part of it. MISSION_CLEAR_ALL with MAV_MISSION_TYPE_ALL clears all three.
 
 use mavlink::dialects::common::{
     MISSION_ACK_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MISSION_REQUEST_INT_DATA, MavCmd,
@@ -17,6 +19,7 @@ use mavlink::dialects::common::{
 };
 use num_traits::{FromPrimitive, ToPrimitive};
 use rtflight_laws::mission::MAX_MISSION_ITEMS;
+use rtflight_laws::mission::geofence::{MAX_FENCE_ITEMS, MAX_RALLY_POINTS};
 use rtflight_laws::mission::mavlink_items::RawItem;
 
 /// Timeout for one item request before it is sent again [ns] (devguide: 250 ms).
@@ -35,32 +38,79 @@ pub struct Peer {
     pub component: u8,
 }
 
+/// Which of the vehicle's plans a transfer is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Plan {
+    /// The mission.
+    Mission,
+    /// The geofence.
+    Fence,
+    /// The rally points.
+    Rally,
+}
+
+impl Plan {
+    /// The plan of a MAVLink `mission_type` (`None` for MAV_MISSION_TYPE_ALL).
+    pub fn of(t: MavMissionType) -> Option<Plan> {
+        match t {
+            MavMissionType::MAV_MISSION_TYPE_MISSION => Some(Plan::Mission),
+            MavMissionType::MAV_MISSION_TYPE_FENCE => Some(Plan::Fence),
+            MavMissionType::MAV_MISSION_TYPE_RALLY => Some(Plan::Rally),
+            _ => None,
+        }
+    }
+
+    /// Its MAVLink `mission_type`.
+    pub fn mission_type(self) -> MavMissionType {
+        match self {
+            Plan::Mission => MavMissionType::MAV_MISSION_TYPE_MISSION,
+            Plan::Fence => MavMissionType::MAV_MISSION_TYPE_FENCE,
+            Plan::Rally => MavMissionType::MAV_MISSION_TYPE_RALLY,
+        }
+    }
+
+    /// The most items the vehicle stores of it.
+    pub fn capacity(self) -> usize {
+        match self {
+            Plan::Mission => MAX_MISSION_ITEMS,
+            Plan::Fence => MAX_FENCE_ITEMS,
+            Plan::Rally => MAX_RALLY_POINTS,
+        }
+    }
+}
+
 /// What a finished upload asks the stack to do.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Upload {
-    /// Replace the mission with these items (to be validated by the caller, which then
+    /// Replace the plan with these items (to be validated by the caller, which then
     /// accepts or refuses with [`MissionProtocol::finish_upload`]).
-    Replace(Vec<RawItem>),
-    /// Clear the mission.
-    Clear,
+    Replace(Plan, Vec<RawItem>),
+    /// Clear these plans.
+    Clear(&'static [Plan]),
 }
+
+/// Every plan (MISSION_CLEAR_ALL with MAV_MISSION_TYPE_ALL).
+pub const ALL_PLANS: &[Plan] = &[Plan::Mission, Plan::Fence, Plan::Rally];
 
 #[derive(Debug, Clone, PartialEq)]
 enum State {
     Idle,
     Receiving {
         peer: Peer,
+        plan: Plan,
         count: u16,
         items: Vec<RawItem>,
         last_request_ns: u64,
         retries: u32,
     },
-    /// The items are with the caller for validation.
+    /// The items are with the caller for validation; the ACK carries `mission_type`.
     Validating {
         peer: Peer,
+        mission_type: MavMissionType,
     },
     Sending {
         peer: Peer,
+        plan: Plan,
         last_activity_ns: u64,
     },
 }
@@ -79,10 +129,6 @@ impl Default for MissionProtocol {
     }
 }
 
-fn mission_type(t: MavMissionType) -> bool {
-    t == MavMissionType::MAV_MISSION_TYPE_MISSION
-}
-
 /// MISSION_ACK to `peer`.
 pub fn ack(
     peer: Peer,
@@ -99,17 +145,28 @@ pub fn ack(
     })
 }
 
-fn request(peer: Peer, seq: u16) -> MavMessage {
+fn request(peer: Peer, plan: Plan, seq: u16) -> MavMessage {
     MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
         seq,
         target_system: peer.system,
         target_component: peer.component,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        mission_type: plan.mission_type(),
     })
 }
 
 /// MISSION_ITEM_INT `seq` of `item` to `peer` (`current` marks the item being flown).
 pub fn item_message(peer: Peer, seq: u16, item: &RawItem, current: bool) -> MavMessage {
+    plan_item_message(peer, Plan::Mission, seq, item, current)
+}
+
+/// MISSION_ITEM_INT `seq` of `item` of `plan` to `peer`.
+pub fn plan_item_message(
+    peer: Peer,
+    plan: Plan,
+    seq: u16,
+    item: &RawItem,
+    current: bool,
+) -> MavMessage {
     MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
         param1: item.param1,
         param2: item.param2,
@@ -125,7 +182,7 @@ pub fn item_message(peer: Peer, seq: u16, item: &RawItem, current: bool) -> MavM
         frame: MavFrame::from_u8(item.frame).unwrap_or(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT),
         current: u8::from(current),
         autocontinue: item.autocontinue,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        mission_type: plan.mission_type(),
     })
 }
 
@@ -144,13 +201,13 @@ fn raw_of(m: &MISSION_ITEM_INT_DATA) -> RawItem {
     }
 }
 
-/// The stored mission a download reads.
+/// The stored plans a download reads.
 pub trait MissionStore {
-    /// The items.
-    fn items(&self) -> &[RawItem];
-    /// Its opaque id.
-    fn id(&self) -> u32;
-    /// The item being flown.
+    /// The items of `plan`.
+    fn items(&self, plan: Plan) -> &[RawItem];
+    /// The opaque id of `plan`.
+    fn id(&self, plan: Plan) -> u32;
+    /// The mission item being flown.
     fn current(&self) -> u16;
 }
 
@@ -188,124 +245,10 @@ impl MissionProtocol {
         out: &mut Vec<MavMessage>,
     ) -> Option<Upload> {
         match message {
-            MavMessage::MISSION_COUNT(m) => {
-                if !mission_type(m.mission_type) {
-                    out.push(ack(
-                        from,
-                        if m.count == 0 {
-                            MavMissionResult::MAV_MISSION_ACCEPTED
-                        } else {
-                            MavMissionResult::MAV_MISSION_UNSUPPORTED
-                        },
-                        m.mission_type,
-                        0,
-                    ));
-                    return None;
-                }
-                if let State::Receiving { peer, .. } | State::Validating { peer } = &self.state
-                    && *peer != from
-                {
-                    out.push(ack(
-                        from,
-                        MavMissionResult::MAV_MISSION_DENIED,
-                        m.mission_type,
-                        0,
-                    ));
-                    return None;
-                }
-                if m.count == 0 {
-                    self.state = State::Validating { peer: from };
-                    return Some(Upload::Clear);
-                }
-                if usize::from(m.count) > MAX_MISSION_ITEMS {
-                    self.state = State::Idle;
-                    out.push(ack(
-                        from,
-                        MavMissionResult::MAV_MISSION_NO_SPACE,
-                        m.mission_type,
-                        0,
-                    ));
-                    return None;
-                }
-                self.state = State::Receiving {
-                    peer: from,
-                    count: m.count,
-                    items: Vec::with_capacity(usize::from(m.count)),
-                    last_request_ns: now_ns,
-                    retries: 0,
-                };
-                out.push(request(from, 0));
-                None
-            }
-            MavMessage::MISSION_ITEM_INT(m) => {
-                let State::Receiving {
-                    peer,
-                    count,
-                    items,
-                    last_request_ns,
-                    retries,
-                } = &mut self.state
-                else {
-                    return None;
-                };
-                if *peer != from || !mission_type(m.mission_type) {
-                    return None;
-                }
-                let expected = items.len() as u16;
-                if m.seq != expected {
-                    // Out of order: ask for the one we need (a duplicate of an earlier one is
-                    // a late retry and is ignored).
-                    if m.seq > expected {
-                        out.push(request(*peer, expected));
-                        *last_request_ns = now_ns;
-                    }
-                    return None;
-                }
-                items.push(raw_of(m));
-                *retries = 0;
-                *last_request_ns = now_ns;
-                if items.len() == usize::from(*count) {
-                    let items = core::mem::take(items);
-                    self.state = State::Validating { peer: *peer };
-                    return Some(Upload::Replace(items));
-                }
-                out.push(request(*peer, items.len() as u16));
-                None
-            }
+            MavMessage::MISSION_COUNT(m) => self.on_count(now_ns, from, m, out),
+            MavMessage::MISSION_ITEM_INT(m) => self.on_item(now_ns, from, m, out),
             MavMessage::MISSION_REQUEST_LIST(m) => {
-                if !mission_type(m.mission_type) {
-                    out.push(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                        count: 0,
-                        target_system: from.system,
-                        target_component: from.component,
-                        mission_type: m.mission_type,
-                        opaque_id: 0,
-                    }));
-                    return None;
-                }
-                if self.uploading() {
-                    out.push(ack(
-                        from,
-                        MavMissionResult::MAV_MISSION_DENIED,
-                        m.mission_type,
-                        0,
-                    ));
-                    return None;
-                }
-                self.state = State::Sending {
-                    peer: from,
-                    last_activity_ns: now_ns,
-                };
-                out.push(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                    count: store.items().len() as u16,
-                    target_system: from.system,
-                    target_component: from.component,
-                    mission_type: m.mission_type,
-                    opaque_id: store.id(),
-                }));
-                if store.items().is_empty() {
-                    self.state = State::Idle;
-                }
+                self.on_request_list(now_ns, from, m.mission_type, store, out);
                 None
             }
             MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
@@ -318,10 +261,8 @@ impl MissionProtocol {
                 mission_type: t,
                 ..
             }) => {
-                if !mission_type(*t) {
-                    return None;
-                }
-                match store.items().get(usize::from(*seq)) {
+                let plan = Plan::of(*t)?;
+                match store.items(plan).get(usize::from(*seq)) {
                     Some(item) => {
                         if let State::Sending {
                             last_activity_ns, ..
@@ -329,7 +270,8 @@ impl MissionProtocol {
                         {
                             *last_activity_ns = now_ns;
                         }
-                        out.push(item_message(from, *seq, item, *seq == store.current()));
+                        let current = plan == Plan::Mission && *seq == store.current();
+                        out.push(plan_item_message(from, plan, *seq, item, current));
                     }
                     None => out.push(ack(
                         from,
@@ -340,26 +282,22 @@ impl MissionProtocol {
                 }
                 None
             }
-            MavMessage::MISSION_ACK(m) => {
+            MavMessage::MISSION_ACK(_) => {
                 match &self.state {
                     State::Sending { peer, .. } if *peer == from => self.state = State::Idle,
                     // The GCS cancels its upload.
                     State::Receiving { peer, .. } if *peer == from => self.state = State::Idle,
                     _ => {}
                 }
-                let _ = m;
                 None
             }
             MavMessage::MISSION_CLEAR_ALL(m) => {
-                if !mission_type(m.mission_type) {
-                    out.push(ack(
-                        from,
-                        MavMissionResult::MAV_MISSION_ACCEPTED,
-                        m.mission_type,
-                        0,
-                    ));
-                    return None;
-                }
+                let plans: &'static [Plan] = match Plan::of(m.mission_type) {
+                    Some(Plan::Mission) => &[Plan::Mission],
+                    Some(Plan::Fence) => &[Plan::Fence],
+                    Some(Plan::Rally) => &[Plan::Rally],
+                    None => ALL_PLANS,
+                };
                 if self.uploading() {
                     out.push(ack(
                         from,
@@ -369,33 +307,174 @@ impl MissionProtocol {
                     ));
                     return None;
                 }
-                self.state = State::Validating { peer: from };
-                Some(Upload::Clear)
+                self.state = State::Validating {
+                    peer: from,
+                    mission_type: m.mission_type,
+                };
+                Some(Upload::Clear(plans))
             }
             _ => None,
         }
     }
 
-    /// Ends the upload the caller validated: MISSION_ACK with `result` (and, when accepted,
-    /// the new mission's `id`) to the uploader.
-    pub fn finish_upload(&mut self, result: MavMissionResult, id: u32, out: &mut Vec<MavMessage>) {
-        if let State::Validating { peer } = self.state {
+    fn on_count(
+        &mut self,
+        now_ns: u64,
+        from: Peer,
+        m: &MISSION_COUNT_DATA,
+        out: &mut Vec<MavMessage>,
+    ) -> Option<Upload> {
+        let Some(plan) = Plan::of(m.mission_type) else {
             out.push(ack(
-                peer,
-                result,
-                MavMissionType::MAV_MISSION_TYPE_MISSION,
-                id,
+                from,
+                MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                m.mission_type,
+                0,
             ));
+            return None;
+        };
+        if let State::Receiving { peer, .. } | State::Validating { peer, .. } = &self.state
+            && *peer != from
+        {
+            out.push(ack(
+                from,
+                MavMissionResult::MAV_MISSION_DENIED,
+                m.mission_type,
+                0,
+            ));
+            return None;
+        }
+        if m.count == 0 {
+            self.state = State::Validating {
+                peer: from,
+                mission_type: m.mission_type,
+            };
+            return Some(Upload::Clear(match plan {
+                Plan::Mission => &[Plan::Mission],
+                Plan::Fence => &[Plan::Fence],
+                Plan::Rally => &[Plan::Rally],
+            }));
+        }
+        if usize::from(m.count) > plan.capacity() {
+            self.state = State::Idle;
+            out.push(ack(
+                from,
+                MavMissionResult::MAV_MISSION_NO_SPACE,
+                m.mission_type,
+                0,
+            ));
+            return None;
+        }
+        self.state = State::Receiving {
+            peer: from,
+            plan,
+            count: m.count,
+            items: Vec::with_capacity(usize::from(m.count)),
+            last_request_ns: now_ns,
+            retries: 0,
+        };
+        out.push(request(from, plan, 0));
+        None
+    }
+
+    fn on_item(
+        &mut self,
+        now_ns: u64,
+        from: Peer,
+        m: &MISSION_ITEM_INT_DATA,
+        out: &mut Vec<MavMessage>,
+    ) -> Option<Upload> {
+        let State::Receiving {
+            peer,
+            plan,
+            count,
+            items,
+            last_request_ns,
+            retries,
+        } = &mut self.state
+        else {
+            return None;
+        };
+        if *peer != from || Plan::of(m.mission_type) != Some(*plan) {
+            return None;
+        }
+        let expected = items.len() as u16;
+        if m.seq != expected {
+            // Out of order: ask for the one we need (a duplicate of an earlier one is a late
+            // retry and is ignored).
+            if m.seq > expected {
+                out.push(request(*peer, *plan, expected));
+                *last_request_ns = now_ns;
+            }
+            return None;
+        }
+        items.push(raw_of(m));
+        *retries = 0;
+        *last_request_ns = now_ns;
+        if items.len() == usize::from(*count) {
+            let items = core::mem::take(items);
+            let plan = *plan;
+            self.state = State::Validating {
+                peer: *peer,
+                mission_type: plan.mission_type(),
+            };
+            return Some(Upload::Replace(plan, items));
+        }
+        out.push(request(*peer, *plan, items.len() as u16));
+        None
+    }
+
+    fn on_request_list(
+        &mut self,
+        now_ns: u64,
+        from: Peer,
+        t: MavMissionType,
+        store: &dyn MissionStore,
+        out: &mut Vec<MavMessage>,
+    ) {
+        let Some(plan) = Plan::of(t) else {
+            out.push(ack(from, MavMissionResult::MAV_MISSION_UNSUPPORTED, t, 0));
+            return;
+        };
+        if self.uploading() {
+            out.push(ack(from, MavMissionResult::MAV_MISSION_DENIED, t, 0));
+            return;
+        }
+        let items = store.items(plan);
+        out.push(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: from.system,
+            target_component: from.component,
+            mission_type: t,
+            opaque_id: store.id(plan),
+        }));
+        self.state = if items.is_empty() {
+            State::Idle
+        } else {
+            State::Sending {
+                peer: from,
+                plan,
+                last_activity_ns: now_ns,
+            }
+        };
+    }
+
+    /// Ends the upload the caller validated: MISSION_ACK with `result` (and, when accepted,
+    /// the new plan's `id`) to the uploader, for the type it uploaded.
+    pub fn finish_upload(&mut self, result: MavMissionResult, id: u32, out: &mut Vec<MavMessage>) {
+        if let State::Validating { peer, mission_type } = self.state {
+            out.push(ack(peer, result, mission_type, id));
         }
         self.state = State::Idle;
     }
 
     /// Re-requests a missing item after its timeout; cancels after the retries (the old
-    /// mission stays). Idle downloads end.
+    /// plan stays). Idle downloads end.
     pub fn tick(&mut self, now_ns: u64, out: &mut Vec<MavMessage>) {
         match &mut self.state {
             State::Receiving {
                 peer,
+                plan,
                 items,
                 last_request_ns,
                 retries,
@@ -408,7 +487,7 @@ impl MissionProtocol {
                     out.push(ack(
                         *peer,
                         MavMissionResult::MAV_MISSION_OPERATION_CANCELLED,
-                        MavMissionType::MAV_MISSION_TYPE_MISSION,
+                        plan.mission_type(),
                         0,
                     ));
                     self.timeouts += 1;
@@ -417,7 +496,7 @@ impl MissionProtocol {
                 }
                 *retries += 1;
                 *last_request_ns = now_ns;
-                out.push(request(*peer, items.len() as u16));
+                out.push(request(*peer, *plan, items.len() as u16));
             }
             State::Sending {
                 last_activity_ns, ..
@@ -435,10 +514,13 @@ mod tests {
 
     struct Store(Vec<RawItem>);
     impl MissionStore for Store {
-        fn items(&self) -> &[RawItem] {
-            &self.0
+        fn items(&self, plan: Plan) -> &[RawItem] {
+            match plan {
+                Plan::Mission => &self.0,
+                Plan::Fence | Plan::Rally => &[],
+            }
         }
-        fn id(&self) -> u32 {
+        fn id(&self, _: Plan) -> u32 {
             7
         }
         fn current(&self) -> u16 {
@@ -498,7 +580,7 @@ mod tests {
         out.clear();
         p.on_message(3, GCS, &item(1), &store, &mut out);
         let done = p.on_message(4, GCS, &item(2), &store, &mut out);
-        let Some(Upload::Replace(items)) = done else {
+        let Some(Upload::Replace(Plan::Mission, items)) = done else {
             panic!("upload not handed over: {done:?}");
         };
         assert_eq!(items.len(), 3);
@@ -624,5 +706,115 @@ mod tests {
             panic!("no ack")
         };
         assert_eq!(a.mavtype, MavMissionResult::MAV_MISSION_NO_SPACE);
+    }
+
+    fn typed_count(n: u16, t: MavMissionType) -> MavMessage {
+        MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: n,
+            target_system: 1,
+            target_component: 1,
+            mission_type: t,
+            opaque_id: 0,
+        })
+    }
+
+    fn typed_item(seq: u16, plan: Plan) -> MavMessage {
+        let raw = RawItem {
+            command: 5100,
+            frame: 6,
+            x: 473_977_420,
+            y: 85_455_940,
+            z: 10.0,
+            ..RawItem::default()
+        };
+        plan_item_message(GCS, plan, seq, &raw, false)
+    }
+
+    #[test]
+    fn a_fence_or_rally_upload_keeps_its_type_from_count_to_ack_and_ignores_other_types() {
+        let store = Store(vec![]);
+        for (plan, t) in [
+            (Plan::Fence, MavMissionType::MAV_MISSION_TYPE_FENCE),
+            (Plan::Rally, MavMissionType::MAV_MISSION_TYPE_RALLY),
+        ] {
+            let mut p = MissionProtocol::new();
+            let mut out = vec![];
+            p.on_message(0, GCS, &typed_count(2, t), &store, &mut out);
+            let MavMessage::MISSION_REQUEST_INT(r) = &out[0] else {
+                panic!("no request")
+            };
+            assert_eq!((r.seq, r.mission_type), (0, t));
+            // A mission item is not part of a fence transfer.
+            assert_eq!(p.on_message(1, GCS, &item(0), &store, &mut out), None);
+            p.on_message(2, GCS, &typed_item(0, plan), &store, &mut out);
+            let done = p.on_message(3, GCS, &typed_item(1, plan), &store, &mut out);
+            assert!(
+                matches!(&done, Some(Upload::Replace(q, items)) if *q == plan && items.len() == 2),
+                "{done:?}"
+            );
+            out.clear();
+            p.finish_upload(MavMissionResult::MAV_MISSION_ACCEPTED, 3, &mut out);
+            let MavMessage::MISSION_ACK(a) = &out[0] else {
+                panic!("no ack")
+            };
+            assert_eq!((a.mission_type, a.opaque_id), (t, 3));
+        }
+        // Room: 64 fence items, 8 rally points.
+        let mut p = MissionProtocol::new();
+        let mut out = vec![];
+        p.on_message(
+            0,
+            GCS,
+            &typed_count(9, MavMissionType::MAV_MISSION_TYPE_RALLY),
+            &store,
+            &mut out,
+        );
+        let MavMessage::MISSION_ACK(a) = &out[0] else {
+            panic!("no ack")
+        };
+        assert_eq!(a.mavtype, MavMissionResult::MAV_MISSION_NO_SPACE);
+    }
+
+    #[test]
+    fn clear_all_clears_every_plan_and_a_typed_clear_only_its_own() {
+        let store = Store(vec![]);
+        let clear = |t| {
+            MavMessage::MISSION_CLEAR_ALL(mavlink::dialects::common::MISSION_CLEAR_ALL_DATA {
+                target_system: 1,
+                target_component: 1,
+                mission_type: t,
+            })
+        };
+        let mut p = MissionProtocol::new();
+        let mut out = vec![];
+        let all = p.on_message(
+            0,
+            GCS,
+            &clear(MavMissionType::MAV_MISSION_TYPE_ALL),
+            &store,
+            &mut out,
+        );
+        assert_eq!(all, Some(Upload::Clear(ALL_PLANS)));
+        p.finish_upload(MavMissionResult::MAV_MISSION_ACCEPTED, 1, &mut out);
+        let fence = p.on_message(
+            0,
+            GCS,
+            &clear(MavMissionType::MAV_MISSION_TYPE_FENCE),
+            &store,
+            &mut out,
+        );
+        assert_eq!(fence, Some(Upload::Clear(&[Plan::Fence])));
+        let empty = p.on_message(
+            0,
+            GCS,
+            &typed_count(0, MavMissionType::MAV_MISSION_TYPE_RALLY),
+            &store,
+            &mut out,
+        );
+        assert_eq!(
+            empty,
+            Some(Upload::Clear(&[Plan::Rally])),
+            "a count of 0 clears too"
+        );
     }
 }

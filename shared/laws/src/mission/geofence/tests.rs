@@ -1,3 +1,8 @@
+#![allow(
+    clippy::float_cmp,
+    reason = "the values compared are exact by construction (a difference of stored altitudes, a copy, a clamp's bound); a tolerance would hide a changed result"
+)]
+
 use super::*;
 use crate::mission::{ItemKind, MissionItem};
 

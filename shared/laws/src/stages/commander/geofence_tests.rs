@@ -3,6 +3,10 @@
 //! fence, a mission that leaves it, a reposition out of it, the hold point of a breach,
 //! Return's rally points and its altitude under GF_MAX_VER_DIST, and the checkpoint.
 
+#![allow(
+    clippy::float_cmp,
+    reason = "the values compared are exact by construction (a difference of stored altitudes, a copy, a clamp's bound); a tolerance would hide a changed result"
+)]
 use super::*;
 use crate::estimation::{GlobalPosition, LocalPosition};
 use crate::geo::MapProjection;
