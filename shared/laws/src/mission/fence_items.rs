@@ -150,7 +150,9 @@ pub fn fence_from_raw(items: &[RawItem]) -> Result<Geofence, FenceItemError> {
                 // The consecutive vertices of the same polygon: same command, same count.
                 let found = items[index..]
                     .iter()
-                    .take_while(|v| v.command == item.command && v.param1.to_bits() == declared.to_bits())
+                    .take_while(|v| {
+                        v.command == item.command && v.param1.to_bits() == declared.to_bits()
+                    })
                     .count();
                 let n = declared as usize;
                 if declared.fract() != 0.0
