@@ -453,6 +453,36 @@ fn mavsdk_offboard_flies_a_square_and_velocity_legs_and_a_dead_companion_lands_t
     assert_eq!(out.code, Some(1), "{}", out.stderr);
 }
 
+/// MAVSDK's Geofence plugin and MissionRaw's rally points, as a ground station sets them up: the
+/// fence and rally point uploaded and downloaded, a mission leaving the fence refused with
+/// its item named, a smaller fence uploaded mid-mission stopping the vehicle inside it in
+/// Hold (GF_ACTION's default), a goto outside refused, and Return landing at the rally
+/// point nearer than home.
+#[test]
+fn mavsdk_geofence_stops_the_vehicle_inside_the_fence_and_return_lands_at_the_rally_point() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    // A low return (the default climbs to 60 m): the test is where it lands.
+    let (vehicle, config) = gcs_config(
+        "gcsfence",
+        port,
+        &[("RTL_RETURN_ALT", "15.0"), ("RTL_DESCEND_ALT", "12.0")],
+    );
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "170", "--json"]);
+    let (v, ok, err) = peer(
+        "mavsdk_geofence.py",
+        &[&port.to_string()],
+        Duration::from_secs(200),
+    );
+    eprintln!("mavsdk_geofence.py: {v}");
+    let out = finish(stack, Duration::from_secs(180));
+    assert!(ok, "mavsdk_geofence: {v}\n{err}\n{}", out.stderr);
+    assert_eq!(v["mode_after_breach"], "HOLD", "{v}");
+    assert_eq!(v["goto_outside"], "COMMAND_DENIED", "{v}");
+    let summary = json(&out);
+    assert_eq!(summary["landed"], true, "{summary}");
+}
+
 /// pymavlink: fuzzed setpoint fields (random masks, frames, NaN, infinities, huge values) are
 /// never flown outside Offboard; the switch is refused without a stream and bad setpoints by
 /// name; with a 10 Hz stream the switch is accepted and the vehicle climbs, NaN setpoints
