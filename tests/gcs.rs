@@ -483,6 +483,32 @@ fn mavsdk_geofence_stops_the_vehicle_inside_the_fence_and_return_lands_at_the_ra
     assert_eq!(summary["landed"], true, "{summary}");
 }
 
+/// pymavlink: fence and rally uploads and downloads, each bad item refused by number with its
+/// MAV_MISSION_RESULT and the fence kept, a mission leaving the fence refused, a stranger's
+/// fence denied, MISSION_CLEAR_ALL of every type; then, with GF_MAX_VER_DIST 20 and GF_ACTION
+/// land, a takeoff to 30 m stopped below 20 m and landed.
+#[test]
+fn a_ground_station_uploads_fences_and_rally_points_and_an_altitude_breach_lands() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config(
+        "gcsfencepy",
+        port,
+        &[("GF_ACTION", "\"land\""), ("GF_MAX_VER_DIST", "20.0")],
+    );
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "120", "--json"]);
+    let (v, ok, err) = peer(
+        "gcs_peer.py",
+        &["fence", &port.to_string()],
+        Duration::from_secs(150),
+    );
+    eprintln!("gcs_peer.py fence: {v}");
+    let out = finish(stack, Duration::from_secs(150));
+    assert!(ok, "gcs_peer fence: {v}\n{err}\n{}", out.stderr);
+    let summary = json(&out);
+    assert_eq!(summary["landed"], true, "{summary}");
+}
+
 /// pymavlink: fuzzed setpoint fields (random masks, frames, NaN, infinities, huge values) are
 /// never flown outside Offboard; the switch is refused without a stream and bad setpoints by
 /// name; with a 10 Hz stream the switch is accepted and the vehicle climbs, NaN setpoints

@@ -21,6 +21,11 @@ exit status is 0 only if every check passed (failures are listed under "errors")
                         without a stream, bad frames and limits refused by name; a 10 Hz
                         stream, the switch, a climb with NaN setpoints among good ones, a
                         GLOBAL_INT setpoint flown to; land
+  fence PORT            fence and rally uploads and downloads; bad items refused by number and
+                        result, the fence kept; a mission leaving the fence refused; a
+                        stranger's fence denied; MISSION_CLEAR_ALL of every type; then with
+                        GF_MAX_VER_DIST 20 and GF_ACTION land (the test's config) a takeoff
+                        to 30 m stopped short of 20 m and landed
   mission PORT [--kill-gcs-at SEQ --gcs-pid-file F]
                         refused uploads leave the old mission; download equals upload; the
                         vehicle flies the mission; random frames on the link; the endpoint
@@ -134,9 +139,9 @@ def note(msg):
         TEXTS.append(msg.text)
 
 
-def upload(m, items, timeout=5):
-    """Uploads `items`; returns the MISSION_ACK type (None on timeout)."""
-    m.mav.mission_count_send(1, 1, len(items), mav.MAV_MISSION_TYPE_MISSION)
+def upload(m, items, timeout=5, mission_type=mav.MAV_MISSION_TYPE_MISSION):
+    """Uploads `items` as `mission_type`; returns the MISSION_ACK type (None on timeout)."""
+    m.mav.mission_count_send(1, 1, len(items), mission_type)
     deadline = time.time() + timeout
     while time.time() < deadline:
         r = m.recv_match(blocking=True, timeout=1)
@@ -147,26 +152,28 @@ def upload(m, items, timeout=5):
             continue
         if r.get_type() == "MISSION_ACK":
             return r.type
+        if r.mission_type != mission_type:
+            errors.append(f"a {r.get_type()} of type {r.mission_type} in a type {mission_type} upload")
+            return None
         f, c, p1, p2, p3, p4, x, y, z = items[r.seq]
-        m.mav.mission_item_int_send(
-            1, 1, r.seq, f, c, 0, 1, p1, p2, p3, p4, x, y, z, mav.MAV_MISSION_TYPE_MISSION
-        )
+        m.mav.mission_item_int_send(1, 1, r.seq, f, c, 0, 1, p1, p2, p3, p4, x, y, z, mission_type)
     return None
 
 
-def download(m, timeout=5):
-    m.mav.mission_request_list_send(1, 1, mav.MAV_MISSION_TYPE_MISSION)
-    c = wait(m, "MISSION_COUNT", timeout)
+def download(m, timeout=5, mission_type=mav.MAV_MISSION_TYPE_MISSION):
+    m.mav.mission_request_list_send(1, 1, mission_type)
+    c = wait(m, "MISSION_COUNT", timeout, lambda c: c.mission_type == mission_type)
     if c is None:
         return None
     items = []
     for seq in range(c.count):
-        m.mav.mission_request_int_send(1, 1, seq, mav.MAV_MISSION_TYPE_MISSION)
-        it = wait(m, "MISSION_ITEM_INT", 2, lambda i, s=seq: i.seq == s)
+        m.mav.mission_request_int_send(1, 1, seq, mission_type)
+        it = wait(m, "MISSION_ITEM_INT", 2, lambda i, s=seq: i.seq == s and i.mission_type == mission_type)
         if it is None:
             return None
         items.append((it.frame, it.command, it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z))
-    m.mav.mission_ack_send(1, 1, mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_MISSION)
+    if c.count:
+        m.mav.mission_ack_send(1, 1, mav.MAV_MISSION_ACCEPTED, mission_type)
     return items
 
 
@@ -912,6 +919,111 @@ def cmd_offboard(port):
     finish()
 
 
+FENCE, RALLY = mav.MAV_MISSION_TYPE_FENCE, mav.MAV_MISSION_TYPE_RALLY
+
+
+def fence_square(half, cmd=5001, count=4):
+    """An inclusion (5001) or exclusion (5002) square of +-half metres about home."""
+    return [item(i, cmd, *offset(n, e), p1=float(count), p4=0.0)
+            for i, (n, e) in enumerate(((half, -half), (half, half), (-half, half), (-half, -half)))]
+
+
+def cmd_fence(port):
+    m = connect(port)
+    fence = fence_square(60.0) + [item(4, 5004, *offset(-30, -30), p1=8.0, p4=0.0)]
+    out["fence_upload"] = upload(m, fence, mission_type=FENCE)
+    check(out["fence_upload"] == mav.MAV_MISSION_ACCEPTED, f"fence upload: {out['fence_upload']}")
+    check(same_items(download(m, mission_type=FENCE), fence), "the fence downloaded differs")
+    rally = [item(0, 5100, *offset(20, 5), alt=0.0, p4=0.0), item(1, 5100, *offset(-15, 10), alt=3.0, p4=0.0)]
+    out["rally_upload"] = upload(m, rally, mission_type=RALLY)
+    check(out["rally_upload"] == mav.MAV_MISSION_ACCEPTED, f"rally upload: {out['rally_upload']}")
+    check(same_items(download(m, mission_type=RALLY), rally), "the rally points downloaded differ")
+    # Bad fence and rally items: each refused with its result, the item named, nothing kept.
+    short = fence_square(60.0)[:3]
+    local = [tuple([1] + list(fence[0][1:]))] + fence[1:4]
+    bad_radius = [item(0, 5003, *offset(0, 0), p1=-5.0, p4=0.0)]
+    cases = [
+        ("vertex count", FENCE, short, mav.MAV_MISSION_INVALID_PARAM1, "item 1: polygon vertex count"),
+        ("return point", FENCE, fence[:4] + [item(4, 5000, *offset(0, 0), p4=0.0)],
+         mav.MAV_MISSION_UNSUPPORTED, "item 5: NAV_FENCE_RETURN_POINT"),
+        ("local frame", FENCE, local, mav.MAV_MISSION_UNSUPPORTED_FRAME, "item 1: frame 1"),
+        ("radius", FENCE, bad_radius, mav.MAV_MISSION_INVALID_PARAM1, "item 1: circle radius"),
+        ("not a rally point", RALLY, [item(0, 16, *offset(1, 1), p4=0.0)],
+         mav.MAV_MISSION_UNSUPPORTED, "item 1: command 16"),
+    ]
+    out["refused"] = {}
+    for name, kind, items, result, said in cases:
+        del TEXTS[:]
+        got = upload(m, items, mission_type=kind)
+        texts = TEXTS + statustexts(m, 0.5)
+        out["refused"][name] = got
+        check(got == result, f"{name}: result {got}, not {result}")
+        check(any(said in t for t in texts), f"{name}: no STATUSTEXT with {said!r}: {texts}")
+    for kind, n in ((FENCE, 65), (RALLY, 9)):
+        m.mav.mission_count_send(1, 1, n, kind)
+        a = wait(m, "MISSION_ACK", 3, lambda a, k=kind: a.mission_type == k)
+        check(a is not None and a.type == mav.MAV_MISSION_NO_SPACE, f"{n} items of type {kind}: {a}")
+    check(same_items(download(m, mission_type=FENCE), fence), "a refused upload changed the fence")
+    check(same_items(download(m, mission_type=RALLY), rally), "a refused upload changed the rally points")
+    # A mission leaving the fence: refused, the item named; one inside: accepted.
+    del TEXTS[:]
+    outside = [item(0, 22, *offset(0, 0), alt=5.0), item(1, 16, *offset(80, 0), alt=5.0)]
+    out["outside_mission"] = upload(m, outside)
+    texts = TEXTS + statustexts(m, 0.5)
+    check(out["outside_mission"] == mav.MAV_MISSION_INVALID_PARAM5_X,
+          f"a mission leaving the fence: {out['outside_mission']}")
+    check(any("item 2 is outside the fence" in t for t in texts), f"outside mission: {texts}")
+    # A stranger's fence is denied.
+    m.mav.srcSystem = 77
+    m.mav.mission_count_send(1, 1, 4, FENCE)
+    m.mav.srcSystem = GCS_SYSID
+    a = wait(m, "MISSION_ACK", 3)
+    check(a is not None and a.type == mav.MAV_MISSION_DENIED and a.mission_type == FENCE,
+          f"a stranger's fence: {a}")
+    # MISSION_CLEAR_ALL of type ALL clears the fence and the rally points too.
+    m.mav.mission_clear_all_send(1, 1, mav.MAV_MISSION_TYPE_ALL)
+    a = wait(m, "MISSION_ACK", 3)
+    check(a is not None and a.type == mav.MAV_MISSION_ACCEPTED, f"clear all: {a}")
+    check(download(m, mission_type=FENCE) == [] and download(m, mission_type=RALLY) == [],
+          "clear all left a fence or rally points")
+    # GF_MAX_VER_DIST 20 with GF_ACTION land: a takeoff to 30 m stops short and lands (the
+    # prediction is PX4's: a jerk-limited stop from a climb still accelerating).
+    m.mav.param_request_read_send(1, 1, b"GF_ACTION", -1)
+    p = param_value(m, "GF_ACTION")
+    # INT32, bytewise (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE).
+    gf_action = None if p is None else struct.unpack("<i", struct.pack("<f", p.param_value))[0]
+    out["GF_ACTION"] = gf_action
+    check(gf_action == 5 and p.param_type == mav.MAV_PARAM_TYPE_INT32, f"GF_ACTION is {p}, not land (5)")
+    if not check(arm(m), "arm"):
+        finish()
+    a = command(m, mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, float("nan"), float("nan"), float("nan"), 518.0])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"takeoff: {a}")
+    max_alt, landed_mode, chunks = 0.0, False, {}
+    deadline = time.time() + 90
+    while time.time() < deadline:
+        r = m.recv_match(type=["GLOBAL_POSITION_INT", "HEARTBEAT", "STATUSTEXT"], blocking=True, timeout=1)
+        if r is None:
+            continue
+        if r.get_type() == "GLOBAL_POSITION_INT":
+            max_alt = max(max_alt, r.relative_alt / 1000.0)
+        elif r.get_type() == "STATUSTEXT":
+            chunks.setdefault(getattr(r, "id", 0) or id(r), []).append(r.text)
+        elif r.get_srcComponent() == 1:
+            sub = (r.custom_mode >> 24) & 0xFF
+            landed_mode |= sub == 6
+            if landed_mode and not r.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED:
+                break
+    texts = ["".join(c) for c in chunks.values()]
+    out["max_alt_m"] = round(max_alt, 2)
+    out["breach_texts"] = [t for t in texts if "Geofence" in t]
+    check(landed_mode, "the breach did not land")
+    check(not armed(m), "not disarmed after the landing")
+    check(5.0 < max_alt < 20.0, f"climbed to {max_alt:.2f} m with GF_MAX_VER_DIST 20")
+    check(any("Geofence breach: above GF_MAX_VER_DIST (GF_ACTION land)" in t for t in texts),
+          f"no breach STATUSTEXT: {texts}")
+    finish()
+
+
 def main():
     if len(sys.argv) < 3:
         print(__doc__)
@@ -935,6 +1047,8 @@ def main():
         cmd_kill(port)
     elif what == "offboard":
         cmd_offboard(port)
+    elif what == "fence":
+        cmd_fence(port)
     elif what == "mission":
         kill_at = None
         pid_file = None
