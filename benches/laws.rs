@@ -14,7 +14,7 @@ use rtflight_laws::control::position_control::{
     TrajectorySetpoint,
 };
 use rtflight_laws::control::rate_control::{RateControl, RateControlInput};
-use rtflight_laws::estimation::{Estimator, EstimatorInput};
+use rtflight_laws::estimation::{Estimator, EstimatorFilter, EstimatorInput, EstimatorParams};
 use rtflight_laws::math::{Vec3, quat_from_euler321};
 use rtflight_laws::model::{MotorInput, Plant, RigidBodyState, Sensors, SensorsDue};
 use rtflight_laws::sim::{ReferenceSim, StackParams};
@@ -92,30 +92,40 @@ fn laws(c: &mut Criterion) {
         b.iter(|| plant.step(black_box(&cmd), 1.0 / 800.0))
     });
 
-    let mut sensors = Sensors::new(p.plant.sensors, 1);
-    let truth = plant.truth();
-    let mut estimator = Estimator::new(p.estimator.estimator);
-    let mut k = 0u64;
-    c.bench_function("sensors+estimator/step", |b| {
-        b.iter(|| {
-            k += 1;
-            let due = SensorsDue {
-                baro: k.is_multiple_of(16),
-                mag: k.is_multiple_of(8),
-                gps: k.is_multiple_of(80),
-            };
-            let r = sensors.sample(&truth, due, 1.0 / 800.0);
-            black_box(estimator.update(
-                &EstimatorInput {
-                    imu: r.imu,
-                    baro: r.baro,
-                    mag: r.mag,
-                    gps: r.gps,
-                },
-                1.0 / 800.0,
-            ))
-        })
-    });
+    // Each filter on the same sensor stream (the plant hovering at 100 m): the complementary
+    // pair and the EKF, per 800 Hz IMU sample (the EKF predicts every 8th, fuses what its
+    // delayed horizon reached).
+    for filter in [EstimatorFilter::Complementary, EstimatorFilter::Ekf] {
+        let mut sensors = Sensors::new(p.plant.sensors, 1);
+        let truth = plant.truth();
+        let mut estimator = Estimator::new(EstimatorParams {
+            filter,
+            ..p.estimator.estimator
+        });
+        let mut k = 0u64;
+        let name = format!("sensors+estimator/step ({})", filter.name());
+        c.bench_function(&name, |b| {
+            b.iter(|| {
+                k += 1;
+                let due = SensorsDue {
+                    baro: k.is_multiple_of(16),
+                    mag: k.is_multiple_of(8),
+                    gps: k.is_multiple_of(80),
+                };
+                let r = sensors.sample(&truth, due, 1.0 / 800.0);
+                black_box(estimator.update(
+                    &EstimatorInput {
+                        time_ns: k * 1_250_000,
+                        imu: r.imu,
+                        baro: r.baro,
+                        mag: r.mag,
+                        gps: r.gps,
+                    },
+                    1.0 / 800.0,
+                ))
+            })
+        });
+    }
 
     let mut sim = ReferenceSim::new(&p).expect("sim");
     c.bench_function("reference_sim/step (all stages, 800 Hz)", |b| {

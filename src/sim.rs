@@ -3,6 +3,7 @@
 use clap::Args;
 use rtflight_config::{Config, MissionFile};
 use rtflight_launcher::FlightSummary;
+use rtflight_laws::estimation::accuracy::EstimationAccuracy;
 use rtflight_laws::sim::{FlightRecorder, ReferenceSim, mission_final_target};
 use rtflight_runtime::StackArgs;
 use rtflight_runtime::trajectory::TrajectoryWriter;
@@ -65,11 +66,25 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
     };
     let max_steps = (args.duration * 1e9 / step_ns as f64).ceil() as u64;
     let mut recorder = FlightRecorder::default();
+    let mut accuracy = EstimationAccuracy::default();
+    let home = (
+        config.plant.home_lat,
+        config.plant.home_lon,
+        config.plant.home_alt,
+    );
     let start = Instant::now();
     while sim.next_step() < max_steps {
         let step = sim.next_step();
         let truth = sim.step();
         recorder.observe(&truth);
+        // Each estimate once, at the step it was published, against that step's truth.
+        let store = sim.store();
+        if let Some(l) = store.local_position.filter(|l| l.step == step) {
+            accuracy.observe_position(&truth, &l.value, home);
+        }
+        if let Some(a) = store.attitude.filter(|a| a.step == step) {
+            accuracy.observe_attitude(&truth, &a.value);
+        }
         if let Some(w) = csv.as_mut() {
             w.push(step, &truth);
         }
@@ -107,8 +122,24 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
         sim_time_s: recorder.steps as f64 * step_ns as f64 * 1e-9,
         wall_time_s: wall,
     };
+    let a = accuracy.report();
     if args.json {
-        println!("{}", serde_json::Value::Object(summary.json_map()));
+        let mut map = summary.json_map();
+        let finite = |x: f64| serde_json::json!(if x.is_finite() { Some(x) } else { None });
+        map.insert(
+            "estimation".to_owned(),
+            serde_json::json!({
+                "filter": config.estimator.filter.name(),
+                "position_rmse_m": finite(a.position_rmse_m),
+                "vertical_rmse_m": finite(a.vertical_rmse_m),
+                "velocity_rmse_mps": finite(a.velocity_rmse_mps),
+                "attitude_rmse_deg": finite(a.attitude_rmse_deg),
+                "yaw_rmse_deg": finite(a.yaw_rmse_deg),
+                "max_position_error_m": finite(a.max_position_error_m),
+                "position_samples": a.position_samples,
+            }),
+        );
+        println!("{}", serde_json::Value::Object(map));
     } else {
         println!(
             "{} ({:.1} s simulated in {:.2} s, {:.0}× real time)",
@@ -116,6 +147,16 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
             summary.sim_time_s,
             summary.wall_time_s,
             summary.real_time_factor()
+        );
+        println!(
+            "estimation ({}): position {:.3} m ({:.3} m vertical), velocity {:.3} m/s, attitude {:.2}°, yaw {:.2}° RMS; worst position {:.3} m",
+            config.estimator.filter.name(),
+            a.position_rmse_m,
+            a.vertical_rmse_m,
+            a.velocity_rmse_mps,
+            a.attitude_rmse_deg,
+            a.yaw_rmse_deg,
+            a.max_position_error_m
         );
     }
     Ok(if summary.completed {

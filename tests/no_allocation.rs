@@ -49,23 +49,34 @@ fn allocations_during(f: impl FnOnce()) -> u64 {
 #[test]
 fn a_whole_flight_of_stage_steps_allocates_nothing() {
     // With each mission setpoint generation: "px4" (the default), "v1.6.5" and "step".
-    for trajectory in rtflight_laws::stages::position::MissionTrajectory::ALL {
+    // And the EKF as the estimator (with the default trajectory).
+    use rtflight_laws::estimation::EstimatorFilter;
+    let runs = rtflight_laws::stages::position::MissionTrajectory::ALL
+        .map(|t| (t, EstimatorFilter::Complementary))
+        .into_iter()
+        .chain([(Default::default(), EstimatorFilter::Ekf)]);
+    for (trajectory, filter) in runs {
         let mut config = common::default_config();
         config.position.trajectory = trajectory;
+        config.estimator.filter = filter;
         let mission = common::mission("survey");
         let params = config.stack_params(&mission.into()).unwrap();
         let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).unwrap();
         // The whole mission: takeoff, saturated manoeuvres, landing, disarm.
         let n = allocations_during(|| {
-            for _ in 0..800 * 80 {
+            // 95 s: the EKF's GPS health time (10 s) delays its takeoff.
+            for _ in 0..800 * 95 {
                 sim.step();
             }
         });
         assert!(
             sim.status().is_some_and(|s| s.mission_completed),
-            "{trajectory}: the flight did not exercise every phase"
+            "{trajectory} {filter}: the flight did not exercise every phase"
         );
-        assert_eq!(n, 0, "{trajectory}: {n} allocations in step functions");
+        assert_eq!(
+            n, 0,
+            "{trajectory} {filter}: {n} allocations in step functions"
+        );
     }
 }
 

@@ -333,3 +333,59 @@ fn with_the_px4_trajectory_every_corner_is_taken_at_its_corner_speed() {
         );
     }
 }
+
+/// Flies the survey with `filter`; its accuracy against the truth.
+fn survey_accuracy(
+    filter: rtflight_laws::estimation::EstimatorFilter,
+) -> (bool, rtflight_laws::estimation::accuracy::AccuracyReport) {
+    let mut config = default_config();
+    config.estimator.filter = filter;
+    let params = config
+        .stack_params(&mission("survey").into())
+        .expect("params");
+    let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).expect("sim");
+    let home = (
+        config.plant.home_lat,
+        config.plant.home_lon,
+        config.plant.home_alt,
+    );
+    let mut accuracy = rtflight_laws::estimation::accuracy::EstimationAccuracy::default();
+    for _ in 0..150 * 800 {
+        let step = sim.next_step();
+        let truth = sim.step();
+        let store = sim.store();
+        if let Some(l) = store.local_position.filter(|l| l.step == step) {
+            accuracy.observe_position(&truth, &l.value, home);
+        }
+        if let Some(a) = store.attitude.filter(|a| a.step == step) {
+            accuracy.observe_attitude(&truth, &a.value);
+        }
+        if sim.status().is_some_and(|s| s.mission_completed) {
+            return (true, accuracy.report());
+        }
+    }
+    (false, accuracy.report())
+}
+
+/// The EKF (`[estimator] filter = "ekf"`) flies the survey to the landing in the closed loop,
+/// its attitude and heading estimates closer to the truth than the complementary pair's, its
+/// position within 0.3 m RMS (the numbers go to the note: the complementary pair
+/// stays the default until the EKF is at least as good on every figure).
+#[test]
+fn the_ekf_flies_the_survey_with_the_better_attitude_estimate() {
+    use rtflight_laws::estimation::EstimatorFilter::{Complementary, Ekf};
+    let (done, ekf) = survey_accuracy(Ekf);
+    let (_, complementary) = survey_accuracy(Complementary);
+    eprintln!("ekf: {ekf:?}\ncomplementary: {complementary:?}");
+    assert!(done, "the EKF did not complete the survey");
+    assert!(
+        ekf.attitude_rmse_deg < complementary.attitude_rmse_deg,
+        "{ekf:?}"
+    );
+    assert!(ekf.yaw_rmse_deg < complementary.yaw_rmse_deg, "{ekf:?}");
+    assert!(
+        ekf.position_rmse_m < 0.3 && ekf.velocity_rmse_mps < 0.2,
+        "{ekf:?}"
+    );
+    assert!(ekf.position_samples > 1000, "{ekf:?}");
+}

@@ -80,8 +80,18 @@ fn assert_mission_in_lockstep_is_the_reference(
     name: &str,
     trajectory: Option<&str>,
 ) -> String {
+    assert_configured_lockstep_is_the_reference(tag, name, trajectory, &[])
+}
+
+/// [`assert_mission_in_lockstep_is_the_reference`] with `replace` in the configuration.
+fn assert_configured_lockstep_is_the_reference(
+    tag: &str,
+    name: &str,
+    trajectory: Option<&str>,
+    replace: &[(&str, &str)],
+) -> String {
     let _heavy = heavy();
-    let (vehicle, config) = unique_config(tag, &[]);
+    let (vehicle, config) = unique_config(tag, replace);
     let dir = config.parent().unwrap().to_path_buf();
     let (fly_csv, sim_csv) = (dir.join("fly.csv"), dir.join("sim.csv"));
     let paper = repo(&format!("config/missions/{name}.toml"));
@@ -139,6 +149,22 @@ fn lockstep_with_the_px4_and_step_trajectories_is_byte_identical_to_the_in_proce
     let px4 = assert_lockstep_is_the_reference("bitexactpx4", Some("px4"));
     // The mission's choice is what flies.
     assert!(px4 != step, "px4 flew the step setpoint's trajectory");
+}
+
+/// The EKF in its own process flies the survey as the reference does, to the bit: its
+/// delayed horizon, output predictor and checkpoint are as deterministic as the rest.
+#[test]
+fn lockstep_with_the_ekf_is_byte_identical_to_the_in_process_reference() {
+    let csv = assert_configured_lockstep_is_the_reference(
+        "bitexactekf",
+        "survey",
+        None,
+        &[("[estimator] filter", "\"ekf\"")],
+    );
+    // The EKF waits EKF2_REQ_GPS_H (10 s) for the GPS before the position is valid: the
+    // flight is longer than the complementary pair's 66.7 s (53 360 rows at 800 Hz).
+    let rows = csv.lines().count();
+    assert!(rows > 60_000, "{rows} rows: not the EKF's flight");
 }
 
 /// The patrol's vocabulary (a speed change, a DO_JUMP loop, a turn on the spot, a delay)

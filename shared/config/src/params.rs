@@ -324,6 +324,7 @@ named_params!(
     crate::options::BoardAutopilot,
     crate::options::GpsSource,
     crate::runtime::RestartPolicy,
+    rtflight_laws::estimation::EstimatorFilter,
 );
 
 /// A PX4 enumeration parameter this stack offers only in part: its values by name (a

@@ -11,6 +11,7 @@ use crate::params::NumberList;
 use crate::runtime::RuntimeSection;
 use crate::{Endpoint, param_section};
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;
+use rtflight_laws::estimation::EstimatorFilter;
 use rtflight_laws::mission::OffboardLossAction;
 use rtflight_laws::mission::geofence::{GeofenceAction, ReturnType};
 use rtflight_laws::stages::position::MissionTrajectory;
@@ -144,6 +145,56 @@ param_section! {
         EKF2_GPS_V_GATE: f32 = 5.0, [1, 10], "SD";
         /// Barometer innovation gate.
         EKF2_BARO_GATE: f32 = 5.0, [1, 10], "SD";
+        /// Which filter estimates the state: "complementary" (attitude_estimator_q and a
+        /// position Kalman filter) or "ekf" (the error-state EKF, PX4's EKF2).
+        filter: EstimatorFilter = EstimatorFilter::Complementary, [0, 0], "";
+        /// EKF: prediction period.
+        EKF2_PREDICT_US: u32 = 10000, [1000, 20000], "us";
+        /// EKF: how far behind the filter runs (the largest sensor delay it can fuse).
+        EKF2_DELAY_MAX: f32 = 200.0, [0, 300], "ms";
+        /// EKF: GPS measurement delay (PX4's default is 110 ms, a real receiver's; the
+        /// built-in plant's GPS has no lag, so the embedded configuration says 0).
+        EKF2_GPS_DELAY: f32 = 0.0, [0, 300], "ms";
+        /// EKF: barometer measurement delay.
+        EKF2_BARO_DELAY: f32 = 0.0, [0, 300], "ms";
+        /// EKF: magnetometer measurement delay.
+        EKF2_MAG_DELAY: f32 = 0.0, [0, 300], "ms";
+        /// EKF: output predictor velocity time constant.
+        EKF2_TAU_VEL: f32 = 0.25, [0.01, 1], "s";
+        /// EKF: output predictor position time constant.
+        EKF2_TAU_POS: f32 = 0.25, [0.1, 1], "s";
+        /// EKF: gyro noise.
+        EKF2_GYR_NOISE: f32 = 0.015, [0.0001, 0.1], "rad/s";
+        /// EKF: gyro bias random walk.
+        EKF2_GYR_B_NOISE: f32 = 0.001, [0, 0.01], "rad/s^2";
+        /// EKF: earth magnetic field random walk.
+        EKF2_MAG_E_NOISE: f32 = 0.001, [0, 0.1], "gauss/s";
+        /// EKF: body magnetic field random walk.
+        EKF2_MAG_B_NOISE: f32 = 0.0001, [0, 0.1], "gauss/s";
+        /// EKF: magnetometer noise.
+        EKF2_MAG_NOISE: f32 = 0.05, [0.001, 1], "gauss";
+        /// EKF: magnetometer innovation gate.
+        EKF2_MAG_GATE: f32 = 3.0, [1, 10], "SD";
+        /// EKF: magnetic declination (positive east).
+        EKF2_MAG_DECL: f32 = 3.0, [-180, 180], "deg";
+        /// EKF: position noise held without aiding.
+        EKF2_NOAID_NOISE: f32 = 10.0, [0.5, 50], "m";
+        /// EKF: largest GPS eph to start fusion.
+        EKF2_REQ_EPH: f32 = 3.0, [2, 100], "m";
+        /// EKF: largest GPS epv to start fusion.
+        EKF2_REQ_EPV: f32 = 5.0, [2, 100], "m";
+        /// EKF: largest GPS speed accuracy to start fusion.
+        EKF2_REQ_SACC: f32 = 0.5, [0.5, 5], "m/s";
+        /// EKF: how long the GPS checks must pass before fusion starts.
+        EKF2_REQ_GPS_H: f32 = 10.0, [0.1, 30], "s";
+        /// EKF: without horizontal aiding this long the position is invalid.
+        EKF2_NOAID_TOUT: u32 = 5000000, [500000, 10000000], "us";
+        /// EKF: initial gyro bias uncertainty.
+        EKF2_GBIAS_INIT: f32 = 0.1, [0, 0.2], "rad/s";
+        /// EKF: initial accelerometer bias uncertainty.
+        EKF2_ABIAS_INIT: f32 = 0.2, [0, 0.5], "m/s^2";
+        /// EKF: accelerometer bias limit.
+        EKF2_ABL_LIM: f32 = 0.4, [0, 0.8], "m/s^2";
         /// DEBUG ONLY: publish the simulator's ground truth instead of estimates.
         debug_ground_truth: bool = false, [0, 1], "";
     }

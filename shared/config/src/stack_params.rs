@@ -12,6 +12,7 @@ use rtflight_laws::control::output_mapping::OutputMappingParams;
 use rtflight_laws::control::position_control::PositionControlParams;
 use rtflight_laws::control::rate_control::RateControlParams;
 use rtflight_laws::control::takeoff::TakeoffParams;
+use rtflight_laws::estimation::ekf::EkfParams;
 use rtflight_laws::estimation::{AttitudeEstimatorParams, EstimatorParams, PositionFilterParams};
 use rtflight_laws::math::Vec3;
 use rtflight_laws::mission::geofence::{BrakingParams, GeofenceParams};
@@ -105,6 +106,8 @@ impl Config {
         let pl = &self.plant;
         EstimatorStageParams {
             estimator: EstimatorParams {
+                filter: e.filter,
+                ekf: self.ekf_params(),
                 imu_rate_hz: schedule.rates().physics_hz as f32,
                 gyro_cutoff_hz: e.IMU_GYRO_CUTOFF,
                 dgyro_cutoff_hz: e.IMU_DGYRO_CUTOFF,
@@ -135,6 +138,46 @@ impl Config {
             } else {
                 EstimateSource::Sensors
             },
+        }
+    }
+
+    /// The EKF's tuning (EKF2_*; the noise and gate parameters it shares with the
+    /// complementary pair's position filter are the same entries).
+    fn ekf_params(&self) -> EkfParams {
+        let e = &self.estimator;
+        let ms = |x: f32| x * 1e-3;
+        EkfParams {
+            predict_period: e.EKF2_PREDICT_US as f32 * 1e-6,
+            delay_max: ms(e.EKF2_DELAY_MAX),
+            gps_delay: ms(e.EKF2_GPS_DELAY),
+            baro_delay: ms(e.EKF2_BARO_DELAY),
+            mag_delay: ms(e.EKF2_MAG_DELAY),
+            tau_vel: e.EKF2_TAU_VEL,
+            tau_pos: e.EKF2_TAU_POS,
+            gyro_noise: e.EKF2_GYR_NOISE,
+            accel_noise: e.EKF2_ACC_NOISE,
+            gyro_bias_noise: e.EKF2_GYR_B_NOISE,
+            accel_bias_noise: e.EKF2_ACC_B_NOISE,
+            mag_earth_noise: e.EKF2_MAG_E_NOISE,
+            mag_body_noise: e.EKF2_MAG_B_NOISE,
+            gps_pos_noise: e.EKF2_GPS_P_NOISE,
+            gps_vel_noise: e.EKF2_GPS_V_NOISE,
+            baro_noise: e.EKF2_BARO_NOISE,
+            mag_noise: e.EKF2_MAG_NOISE,
+            noaid_noise: e.EKF2_NOAID_NOISE,
+            gps_pos_gate: e.EKF2_GPS_P_GATE,
+            gps_vel_gate: e.EKF2_GPS_V_GATE,
+            baro_gate: e.EKF2_BARO_GATE,
+            mag_gate: e.EKF2_MAG_GATE,
+            req_eph: e.EKF2_REQ_EPH,
+            req_epv: e.EKF2_REQ_EPV,
+            req_sacc: e.EKF2_REQ_SACC,
+            req_gps_time: e.EKF2_REQ_GPS_H,
+            noaid_timeout: e.EKF2_NOAID_TOUT as f32 * 1e-6,
+            mag_declination: e.EKF2_MAG_DECL.to_radians(),
+            gyro_bias_init: e.EKF2_GBIAS_INIT,
+            accel_bias_init: e.EKF2_ABIAS_INIT,
+            accel_bias_limit: e.EKF2_ABL_LIM,
         }
     }
 

@@ -3,8 +3,13 @@
 //! (PX4 `VehicleAngularVelocity`), attitude (`vehicle_attitude`), local and global position
 //! (`vehicle_local_position`, `vehicle_global_position`). Bad samples (NaN, ∞, gated
 //! outliers) are rejected and counted, never fused.
+//!
+//! Two filters: PX4's legacy pair (`attitude_estimator_q` and a per-axis position Kalman
+//! filter) and the error-state EKF ([`super::ekf`], PX4's EKF2), chosen by
+//! [`EstimatorFilter`].
 
 use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
+use super::ekf::{Ekf, EkfParams};
 use super::position_kf::{Fusion, PositionFilter, PositionFilterParams};
 use crate::control::filters::{AlphaFilter, LowPassFilter2p};
 use crate::geo::MapProjection;
@@ -15,9 +20,25 @@ use serde::{Deserialize, Serialize};
 /// Time constant of the GPS-derived acceleration used to compensate the accelerometer [s].
 const GPS_ACCEL_TIME_CONSTANT: f32 = 0.5;
 
+crate::named_enum! {
+    /// Which filter estimates the state (`[estimator] filter`).
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    pub enum EstimatorFilter: "estimator filter" {
+        /// PX4's legacy `attitude_estimator_q` and a per-axis position Kalman filter.
+        #[default]
+        Complementary => "complementary",
+        /// The error-state EKF (PX4's EKF2): biases, delayed fusion, an output predictor.
+        Ekf => "ekf",
+    }
+}
+
 /// Estimator tuning.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EstimatorParams {
+    /// Which filter runs.
+    pub filter: EstimatorFilter,
+    /// The EKF's tuning.
+    pub ekf: EkfParams,
     /// IMU sample rate [Hz].
     pub imu_rate_hz: f32,
     /// Gyro low-pass cutoff [Hz] (IMU_GYRO_CUTOFF).
@@ -33,6 +54,8 @@ pub struct EstimatorParams {
 impl Default for EstimatorParams {
     fn default() -> Self {
         Self {
+            filter: EstimatorFilter::Complementary,
+            ekf: EkfParams::default(),
             imu_rate_hz: 800.0,
             gyro_cutoff_hz: 40.0,
             dgyro_cutoff_hz: 20.0,
@@ -159,6 +182,8 @@ pub struct EstimatorCounters {
 /// The sensor samples of one IMU step; `None` where the sensor produced nothing new.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimatorInput {
+    /// The IMU sample's time [ns] (the others arrived with it).
+    pub time_ns: u64,
     /// IMU sample.
     pub imu: ImuSample,
     /// New barometer sample.
@@ -199,6 +224,8 @@ pub struct Estimator {
     accel_ned: Vec3,
     counters: EstimatorCounters,
     output: EstimatorOutput,
+    /// The EKF, when it is the filter.
+    ekf: Option<Ekf>,
 }
 
 impl Estimator {
@@ -221,7 +248,13 @@ impl Estimator {
             accel_ned: Vec3::zeros(),
             counters: EstimatorCounters::default(),
             output: EstimatorOutput::default(),
+            ekf: (params.filter == EstimatorFilter::Ekf).then(|| Ekf::new(params.ekf)),
         }
+    }
+
+    /// The EKF, when it is the filter.
+    pub fn ekf(&self) -> Option<&Ekf> {
+        self.ekf.as_ref()
     }
 
     /// Rejection counters.
@@ -234,6 +267,9 @@ impl Estimator {
         let imu_ok = all_finite(&input.imu.gyro) && all_finite(&input.imu.accel);
         if !imu_ok {
             self.counters.imu_rejected += 1;
+        }
+        if self.ekf.is_some() {
+            return self.update_ekf(input, dt, imu_ok);
         }
         if let Some(mag) = input.mag {
             if all_finite(&mag.field) && mag.field.norm() > 0.0 {
@@ -271,8 +307,79 @@ impl Estimator {
         self.output
     }
 
+    /// The EKF's step: the samples in, the output predictor's state out (PX4 `EKF2::Run` and
+    /// `PublishLocalPosition`).
+    fn update_ekf(&mut self, input: &EstimatorInput, dt: f32, imu_ok: bool) -> EstimatorOutput {
+        let Some(ekf) = self.ekf.as_mut() else {
+            return self.output;
+        };
+        let t = input.time_ns;
+        if let Some(mag) = input.mag {
+            if all_finite(&mag.field) && mag.field.norm() > 0.0 {
+                ekf.push_mag(t, &mag);
+            } else {
+                self.counters.mag_rejected += 1;
+            }
+        }
+        if let Some(baro) = input.baro {
+            if baro.altitude.is_finite() {
+                ekf.push_baro(t, &baro);
+            } else {
+                self.counters.baro_non_finite += 1;
+            }
+        }
+        if let Some(gps) = input.gps {
+            ekf.push_gps(t, &gps);
+        }
+        if !imu_ok {
+            return self.output;
+        }
+        ekf.push_imu(t, dt, &input.imu);
+        let bias = ekf.gyro_bias();
+        let out = ekf.output();
+        let counts = ekf.counts;
+        self.counters.gps_pos_outliers = counts.gps_rejected;
+        self.counters.baro_outliers = counts.baro_rejected;
+        self.filter_rates_with_bias(&input.imu.gyro, &bias, dt);
+        self.output.attitude = AttitudeEstimate { q: out.q };
+        let (ref_lat, ref_lon, ref_alt) = out.origin.unwrap_or((f64::NAN, f64::NAN, f32::NAN));
+        self.output.local_position = LocalPosition {
+            position: out.position,
+            velocity: out.velocity,
+            acceleration: out.acceleration,
+            heading: Euler321::from_quat(&out.q).yaw,
+            xy_valid: out.xy_valid,
+            z_valid: out.z_valid,
+            v_xy_valid: out.xy_valid,
+            v_z_valid: out.z_valid,
+            ref_lat,
+            ref_lon,
+            ref_alt,
+        };
+        self.output.global_position = match out.origin {
+            Some((lat0, lon0, alt0)) => {
+                let (lat, lon) = MapProjection::new(lat0, lon0)
+                    .reproject(f64::from(out.position.x), f64::from(out.position.y));
+                GlobalPosition {
+                    lat,
+                    lon,
+                    alt: alt0 - out.position.z,
+                    valid: out.xy_valid && out.z_valid,
+                }
+            }
+            None => GlobalPosition::default(),
+        };
+        self.output
+    }
+
     fn filter_rates(&mut self, gyro: &Vec3, dt: f32) {
-        let raw = gyro + self.attitude.gyro_bias_correction();
+        let correction = self.attitude.gyro_bias_correction();
+        self.filter_rates_with_bias(gyro, &(-correction), dt);
+    }
+
+    /// Low-passed rates and their derivative of `gyro` less `bias`.
+    fn filter_rates_with_bias(&mut self, gyro: &Vec3, bias: &Vec3, dt: f32) {
+        let raw = gyro - bias;
         let rates = self.gyro_lpf.apply(raw);
         let accel_raw = match self.last_gyro {
             Some(prev) if dt > 0.0 => (raw - prev) / dt,

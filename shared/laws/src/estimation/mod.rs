@@ -1,14 +1,16 @@
-//! State estimation from the simulated (or real) sensors: attitude by a complementary filter,
-//! position and velocity by a Kalman filter with innovation gating, and the filtered angular
-//! velocity the rate loop needs.
+//! State estimation from the simulated (or real) sensors: attitude by a complementary filter
+//! and position and velocity by a Kalman filter with innovation gating, or everything by an
+//! error-state EKF; and the filtered angular velocity the rate loop needs.
 
+pub mod accuracy;
 pub mod attitude_estimator;
+pub mod ekf;
 pub mod estimator;
 pub mod position_kf;
 
 pub use attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
 pub use estimator::{
-    AngularVelocity, AttitudeEstimate, Estimator, EstimatorCounters, EstimatorInput,
-    EstimatorOutput, EstimatorParams, GlobalPosition, LocalPosition,
+    AngularVelocity, AttitudeEstimate, Estimator, EstimatorCounters, EstimatorFilter,
+    EstimatorInput, EstimatorOutput, EstimatorParams, GlobalPosition, LocalPosition,
 };
 pub use position_kf::{Fusion, PositionFilter, PositionFilterParams};

@@ -464,3 +464,35 @@ fn a_position_retune_replaces_the_gains_only() {
         before.attitude_setpoint_conversion
     );
 }
+
+#[test]
+fn an_ekf_estimator_fits_a_checkpoint_and_flies_on_bit_for_bit() {
+    let mut params = survey_params();
+    params.estimator.estimator.filter = crate::estimation::EstimatorFilter::Ekf;
+    let mut original = ReferenceSim::new(&params).unwrap();
+    // GPS fusion starts after EKF2_REQ_GPS_H (10 s); then arming, takeoff and the mission.
+    for _ in 0..25 * HZ {
+        original.step();
+    }
+    let status = original.status().unwrap();
+    assert!(
+        status.armed && status.mode == FlightMode::Mission,
+        "{status:?}"
+    );
+    let bytes = encode(original.stages_mut().estimator).len();
+    eprintln!("ekf estimator checkpoint: {bytes} bytes");
+    assert!(bytes <= MAX_STAGE_BYTES, "{bytes} bytes");
+    let mut restored = original.clone();
+    for step in 0..CONTINUE_S * HZ {
+        if step < RESTORES {
+            let s = restored.stages_mut();
+            *s.estimator = round_trip(s.estimator);
+        }
+        let (expected, actual) = (original.step(), restored.step());
+        assert_eq!(
+            truth_bits(&actual),
+            truth_bits(&expected),
+            "{step} steps on"
+        );
+    }
+}

@@ -168,6 +168,7 @@ impl Stage for EstimatorStage {
         let dt = self.imu_interval.next(t);
         // A sample is fused once: only those newer than the last fused one are passed on.
         let input = EstimatorInput {
+            time_ns: t,
             imu: inputs.imu.value,
             baro: newer(inputs.baro, &mut self.last_fused[0]),
             mag: newer(inputs.mag, &mut self.last_fused[1]),

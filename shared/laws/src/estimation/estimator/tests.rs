@@ -51,6 +51,7 @@ fn run_static(
         let r = s.sample(&plant.truth(), due(k), f64::from(DT));
         out = est.update(
             &EstimatorInput {
+                time_ns: 0,
                 imu: r.imu,
                 baro: r.baro,
                 mag: r.mag,
@@ -91,6 +92,7 @@ fn attitude_converges_from_a_wrong_initial_guess() {
         let r = s.sample(&plant.truth(), due(k), f64::from(DT));
         out = est.update(
             &EstimatorInput {
+                time_ns: 0,
                 imu: r.imu,
                 baro: r.baro,
                 mag: r.mag,
@@ -155,6 +157,7 @@ fn gyro_bias_is_estimated() {
         r.imu.gyro += bias;
         out = est.update(
             &EstimatorInput {
+                time_ns: 0,
                 imu: r.imu,
                 baro: r.baro,
                 mag: r.mag,
@@ -197,6 +200,7 @@ fn gps_outliers_and_non_finite_samples_are_rejected_and_counted() {
     jump.lat += 100.0 / 111_000.0;
     let out = est.update(
         &EstimatorInput {
+            time_ns: 0,
             imu: r.imu,
             baro: None,
             mag: None,
@@ -211,6 +215,7 @@ fn gps_outliers_and_non_finite_samples_are_rejected_and_counted() {
     nan_gps.lat = f64::NAN;
     nan_gps.vel_ned.x = f32::NAN;
     let bad = EstimatorInput {
+        time_ns: 0,
         imu: ImuSample {
             gyro: Vec3::new(f32::NAN, 0.0, 0.0),
             accel: r.imu.accel,
@@ -249,6 +254,7 @@ fn a_gps_without_vertical_speed_starts_the_filter_and_fuses_the_horizontal_only(
         }
         out = est.update(
             &EstimatorInput {
+                time_ns: 0,
                 imu: r.imu,
                 baro: r.baro,
                 mag: r.mag,
@@ -295,6 +301,7 @@ fn tracks_a_constant_climb() {
         let r = s.sample(&plant_truth, due(k), f64::from(DT));
         out = est.update(
             &EstimatorInput {
+                time_ns: 0,
                 imu: r.imu,
                 baro: r.baro,
                 mag: r.mag,
