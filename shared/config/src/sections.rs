@@ -148,8 +148,6 @@ param_section! {
         /// Which filter estimates the state: "complementary" (attitude_estimator_q and a
         /// position Kalman filter) or "ekf" (the error-state EKF, PX4's EKF2).
         filter: EstimatorFilter = EstimatorFilter::Complementary, [0, 0], "";
-        /// EKF: prediction period.
-        EKF2_PREDICT_US: u32 = 10000, [1000, 20000], "us";
         /// EKF: how far behind the filter runs (the largest sensor delay it can fuse).
         EKF2_DELAY_MAX: f32 = 200.0, [0, 300], "ms";
         /// EKF: GPS measurement delay (PX4's default is 110 ms, a real receiver's; the
@@ -179,12 +177,6 @@ param_section! {
         EKF2_MAG_DECL: f32 = 3.0, [-180, 180], "deg";
         /// EKF: position noise held without aiding.
         EKF2_NOAID_NOISE: f32 = 10.0, [0.5, 50], "m";
-        /// EKF: largest GPS eph to start fusion.
-        EKF2_REQ_EPH: f32 = 3.0, [2, 100], "m";
-        /// EKF: largest GPS epv to start fusion.
-        EKF2_REQ_EPV: f32 = 5.0, [2, 100], "m";
-        /// EKF: largest GPS speed accuracy to start fusion.
-        EKF2_REQ_SACC: f32 = 0.5, [0.5, 5], "m/s";
         /// EKF: how long the GPS checks must pass before fusion starts.
         EKF2_REQ_GPS_H: f32 = 10.0, [0.1, 30], "s";
         /// EKF: without horizontal aiding this long the position is invalid.
@@ -520,11 +512,12 @@ param_section! {
         /// A stream silent this long is missing (no arming; in flight, the stale-input
         /// failsafe of its consumer).
         max_gap_ms: u32 = 500, [10, 10000], "ms";
-        /// Required horizontal position accuracy to arm.
+        /// Required horizontal position accuracy to arm (and, with the EKF, to start GPS
+        /// fusion).
         EKF2_REQ_EPH: f32 = 3.0, [2, 100], "m";
-        /// Required vertical position accuracy to arm.
+        /// Required vertical position accuracy to arm (and to start GPS fusion).
         EKF2_REQ_EPV: f32 = 5.0, [2, 100], "m";
-        /// Required speed accuracy to arm.
+        /// Required speed accuracy to arm (and to start GPS fusion).
         EKF2_REQ_SACC: f32 = 0.5, [0.5, 5], "m/s";
         /// Required satellites to arm.
         EKF2_REQ_NSATS: u32 = 6, [4, 12], "";

@@ -142,12 +142,14 @@ impl Config {
     }
 
     /// The EKF's tuning (EKF2_*; the noise and gate parameters it shares with the
-    /// complementary pair's position filter are the same entries).
+    /// complementary pair's position filter, the prediction period with `[schedule]` and the
+    /// GPS requirements with `[sensors]`' arming checks are the same entries).
     fn ekf_params(&self) -> EkfParams {
         let e = &self.estimator;
+        let gps = &self.sensors;
         let ms = |x: f32| x * 1e-3;
         EkfParams {
-            predict_period: e.EKF2_PREDICT_US as f32 * 1e-6,
+            predict_period: self.schedule.EKF2_PREDICT_US as f32 * 1e-6,
             delay_max: ms(e.EKF2_DELAY_MAX),
             gps_delay: ms(e.EKF2_GPS_DELAY),
             baro_delay: ms(e.EKF2_BARO_DELAY),
@@ -169,9 +171,9 @@ impl Config {
             gps_vel_gate: e.EKF2_GPS_V_GATE,
             baro_gate: e.EKF2_BARO_GATE,
             mag_gate: e.EKF2_MAG_GATE,
-            req_eph: e.EKF2_REQ_EPH,
-            req_epv: e.EKF2_REQ_EPV,
-            req_sacc: e.EKF2_REQ_SACC,
+            req_eph: gps.EKF2_REQ_EPH,
+            req_epv: gps.EKF2_REQ_EPV,
+            req_sacc: gps.EKF2_REQ_SACC,
             req_gps_time: e.EKF2_REQ_GPS_H,
             noaid_timeout: e.EKF2_NOAID_TOUT as f32 * 1e-6,
             mag_declination: e.EKF2_MAG_DECL.to_radians(),

@@ -1077,3 +1077,14 @@ fn a_cruise_speed_above_the_maximum_is_flown_at_the_maximum_as_px4_flies_it() {
         "the parameter keeps its value"
     );
 }
+
+#[test]
+fn every_px4_parameter_name_is_in_one_section_only() {
+    // A ground station's list and `params export` name each parameter once; two sections
+    // with one name would make an export that its own import refuses.
+    let c = parse("").unwrap();
+    let names: Vec<&str> = c.px4_params().iter().map(|p| p.name).collect();
+    let mut unique = names.clone();
+    unique.dedup();
+    assert_eq!(names, unique, "a PX4 name is given twice");
+}
