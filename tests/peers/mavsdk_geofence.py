@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 
-from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
+from mavsdk import log_subscribe
 from mavsdk.plugins.action import Action, ActionError
 from mavsdk.plugins.geofence import (Circle, FenceType, Geofence, GeofenceData, GeofenceError,
                                      Point, Polygon)
@@ -32,9 +32,9 @@ from mavsdk.plugins.mission_raw import MissionRaw, MissionRawError
 from mavsdk.plugins.mission_raw import MissionItem as RawItem
 from mavsdk.plugins.telemetry import Telemetry
 
-from mavsdk_mission import State, arm_retrying, clean, horizontal_m, offset_to_latlon
+from mavsdk_mission import (State, arm_retrying, clean, connect_autopilot, horizontal_m,
+                            offset_to_latlon)
 
-CONNECT_TIMEOUT = 30.0
 POSITION_TIMEOUT = 40.0
 ALT_M = 10.0
 RALLY = (18.0, 4.0)
@@ -70,9 +70,7 @@ def north_east(p):
 def run(port):
     r = {"errors": []}
     err = r["errors"]
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-    system = drone.first_autopilot(CONNECT_TIMEOUT)
+    drone, system = connect_autopilot(port)
     if system is None:
         err.append("no autopilot")
         return r

@@ -761,6 +761,14 @@ def fly(args, log):
     return r
 
 
+def connect_autopilot(port, timeout=CONNECT_TIMEOUT):
+    """MAVSDK as a ground station on udpin://127.0.0.1:PORT, as its examples connect:
+    (the Mavsdk instance, which must outlive the system, and the first autopilot or None)."""
+    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    drone.add_any_connection(f"udpin://127.0.0.1:{port}")
+    return drone, drone.first_autopilot(timeout)
+
+
 def arm_retrying(action, timeout=ARM_TIMEOUT):
     """Arms, retrying once a second while the vehicle refuses (its estimate settling): None
     once armed, else the name of the last refusal."""
@@ -778,9 +786,7 @@ def arm_retrying(action, timeout=ARM_TIMEOUT):
 def actions(args, log):
     r = {"errors": []}
     err = r["errors"]
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    drone.add_any_connection(f"udpin://127.0.0.1:{args.port}")
-    system = drone.first_autopilot(CONNECT_TIMEOUT)
+    drone, system = connect_autopilot(args.port)
     if system is None:
         err.append("no autopilot")
         return r

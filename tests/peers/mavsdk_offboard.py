@@ -34,7 +34,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-from mavsdk_mission import arm_retrying, clean  # noqa: E402 -- the sibling peer's helpers
+from mavsdk_mission import arm_retrying, clean, connect_autopilot  # noqa: E402 -- the sibling peer's helpers
 
 ALT_M = 5.0
 SIDE_M = 10.0
@@ -53,7 +53,7 @@ LAND = (4 << 16) | (6 << 24)
 
 
 def companion(port):
-    from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
+    from mavsdk import log_subscribe
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.offboard import (Offboard, OffboardError, PositionNedYaw,
                                          VelocityBodyYawspeed, VelocityNedYaw)
@@ -62,9 +62,7 @@ def companion(port):
     log_subscribe(lambda *a: True)  # MAVSDK's log stays off stdout
     r = {"errors": []}
     err = r["errors"]
-    drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    drone.add_any_connection(f"udpin://127.0.0.1:{port}")
-    system = drone.first_autopilot(CONNECT_TIMEOUT)
+    drone, system = connect_autopilot(port, CONNECT_TIMEOUT)
     if system is None:
         err.append("no autopilot")
         return r

@@ -1574,6 +1574,13 @@ mod tests {
         fx
     }
 
+    /// The first message the core answers `m` from system 245 with.
+    fn first_reply(c: &mut Core, m: &MavMessage, view: &VehicleView) -> Option<MavMessage> {
+        let mut fx = Effects::default();
+        c.handle(2, 0, &header(245), m, view, &mut fx);
+        fx.send.first().map(|(_, m)| m.clone())
+    }
+
     fn first_ack(fx: &Effects) -> (MavMissionResult, MavMissionType) {
         match fx.send.first() {
             Some((_, MavMessage::MISSION_ACK(a))) => (a.mavtype, a.mission_type),
@@ -1638,7 +1645,6 @@ mod tests {
         assert_eq!(update.fence.regions().count(), 1, "the fence stays");
         assert_eq!(update.rally.points().len(), 1);
         // Download the fence: its count carries the id, its items the fence type.
-        let mut fx = Effects::default();
         let list = MavMessage::MISSION_REQUEST_LIST(
             mavlink::dialects::common::MISSION_REQUEST_LIST_DATA {
                 target_system: 1,
@@ -1646,15 +1652,13 @@ mod tests {
                 mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
             },
         );
-        c.handle(2, 0, &header(245), &list, &view, &mut fx);
-        let Some((_, MavMessage::MISSION_COUNT(n))) = fx.send.first() else {
-            panic!("no count: {:?}", fx.send)
+        let Some(MavMessage::MISSION_COUNT(n)) = first_reply(&mut c, &list, &view) else {
+            panic!("no count")
         };
         assert_eq!(
             (n.count, n.opaque_id, n.mission_type),
             (4, 2, MavMissionType::MAV_MISSION_TYPE_FENCE)
         );
-        let mut fx = Effects::default();
         let request =
             MavMessage::MISSION_REQUEST_INT(mavlink::dialects::common::MISSION_REQUEST_INT_DATA {
                 seq: 3,
@@ -1662,9 +1666,8 @@ mod tests {
                 target_component: 1,
                 mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
             });
-        c.handle(3, 0, &header(245), &request, &view, &mut fx);
-        let Some((_, MavMessage::MISSION_ITEM_INT(i))) = fx.send.first() else {
-            panic!("no item: {:?}", fx.send)
+        let Some(MavMessage::MISSION_ITEM_INT(i)) = first_reply(&mut c, &request, &view) else {
+            panic!("no item")
         };
         assert_eq!(
             (i.x, i.mission_type),

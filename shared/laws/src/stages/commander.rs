@@ -1352,6 +1352,10 @@ impl Stage for CommanderStage {
 }
 
 #[cfg(test)]
+#[path = "commander/test_support.rs"]
+mod test_support;
+
+#[cfg(test)]
 mod tests;
 
 #[cfg(test)]

@@ -7,8 +7,8 @@
     clippy::float_cmp,
     reason = "the values compared are exact by construction (a difference of stored altitudes, a copy, a clamp's bound); a tolerance would hide a changed result"
 )]
+use super::test_support::{gcs, inputs_at};
 use super::*;
-use crate::estimation::{GlobalPosition, LocalPosition};
 use crate::geo::MapProjection;
 use crate::mission::geofence::{RallyPoint, RegionKind};
 use crate::mission::{Horizontal, ItemKind, Mission, MissionItem};
@@ -123,57 +123,7 @@ fn step(
     velocity: Vec3,
     command: Option<OperatorCommand>,
 ) -> CommanderOutputs {
-    let t = (t_s * 1e9) as u64;
-    let p = geo(f64::from(position.x), f64::from(position.y));
-    let lp = LocalPosition {
-        position,
-        velocity,
-        acceleration: Vec3::zeros(),
-        heading: 0.0,
-        xy_valid: true,
-        z_valid: true,
-        v_xy_valid: true,
-        v_z_valid: true,
-        ref_lat: REF.0,
-        ref_lon: REF.1,
-        ref_alt: 400.0,
-    };
-    cmd.step(&CommanderInputs {
-        local_position: Sample::new(0, t, lp),
-        global_position: Some(Sample::new(
-            0,
-            t,
-            GlobalPosition {
-                lat: p.lat,
-                lon: p.lon,
-                alt: 400.0 - position.z,
-                valid: true,
-            },
-        )),
-        attitude_setpoint: Some(Sample::new(
-            0,
-            t,
-            AttitudeSetpoint {
-                q_d: crate::math::Quat::identity(),
-                thrust_body: Vec3::new(0.0, 0.0, if position.z < -0.5 { -0.5 } else { 0.0 }),
-                yaw_sp_move_rate: 0.0,
-            },
-        )),
-        command,
-        supervision_lost: false,
-        arming_check: ArmingCheck::Pass,
-        offboard: None,
-    })
-}
-
-fn gcs(sequence: u32, f: impl FnOnce(&mut OperatorCommand)) -> OperatorCommand {
-    let mut c = OperatorCommand {
-        sequence,
-        immediate: true,
-        ..OperatorCommand::NONE
-    };
-    f(&mut c);
-    c
+    cmd.step(&inputs_at(t_s, position, velocity, command, None))
 }
 
 const STILL: Vec3 = Vec3::new(0.0, 0.0, 0.0);

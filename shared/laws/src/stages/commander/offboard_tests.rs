@@ -2,8 +2,8 @@
 //! the stage's judgement of the stream (COM_OF_LOSS_T, the ≥ 2 Hz proof of life) and of its
 //! loss (a COM_FAIL_ACT_T hold, then COM_OBL_RC_ACT).
 
+use super::test_support::{gcs, inputs_at};
 use super::*;
-use crate::estimation::{GlobalPosition, LocalPosition};
 use crate::mission::{Horizontal, ItemKind, Mission, MissionItem, OffboardLossAction};
 
 fn c() -> ModeConditions {
@@ -143,22 +143,6 @@ fn offboard_disarms_after_landing_only_once_it_has_flown() {
 
 // --- The stage: the stream, the switch, the loss. ---
 
-fn lp(position: Vec3) -> LocalPosition {
-    LocalPosition {
-        position,
-        velocity: Vec3::zeros(),
-        acceleration: Vec3::zeros(),
-        heading: 0.0,
-        xy_valid: true,
-        z_valid: true,
-        v_xy_valid: true,
-        v_z_valid: true,
-        ref_lat: 47.0,
-        ref_lon: 8.0,
-        ref_alt: 400.0,
-    }
-}
-
 /// One step at `t_s`, at `position`, with the newest offboard setpoint `stream` (its
 /// sequence) and `command`.
 fn step(
@@ -179,43 +163,7 @@ fn step(
         );
         Sample::new(0, t, OffboardSetpoint { sequence: n, ..sp })
     });
-    cmd.step(&CommanderInputs {
-        local_position: Sample::new(0, t, lp(position)),
-        global_position: Some(Sample::new(
-            0,
-            t,
-            GlobalPosition {
-                lat: 47.0,
-                lon: 8.0,
-                alt: 400.0 - position.z,
-                valid: true,
-            },
-        )),
-        // Hover thrust in the air, none on the ground (what the land detector reads).
-        attitude_setpoint: Some(Sample::new(
-            0,
-            t,
-            AttitudeSetpoint {
-                q_d: crate::math::Quat::identity(),
-                thrust_body: Vec3::new(0.0, 0.0, if position.z < -0.5 { -0.5 } else { 0.0 }),
-                yaw_sp_move_rate: 0.0,
-            },
-        )),
-        command,
-        supervision_lost: false,
-        arming_check: ArmingCheck::Pass,
-        offboard: setpoint,
-    })
-}
-
-fn gcs(sequence: u32, f: impl FnOnce(&mut OperatorCommand)) -> OperatorCommand {
-    let mut c = OperatorCommand {
-        sequence,
-        immediate: true,
-        ..OperatorCommand::NONE
-    };
-    f(&mut c);
-    c
+    cmd.step(&inputs_at(t_s, position, Vec3::zeros(), command, setpoint))
 }
 
 fn commander(action: OffboardLossAction) -> CommanderStage {

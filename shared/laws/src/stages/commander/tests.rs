@@ -4,6 +4,7 @@
     reason = "the values compared are exact by construction (a clamp's bound, a zero, a copy, a bit-identical replay); a tolerance would hide a changed result"
 )]
 
+use super::test_support::gcs;
 use super::*;
 use crate::estimation::{GlobalPosition, LocalPosition};
 use crate::mission::{Horizontal, ItemKind, Mission, MissionItem};
@@ -441,16 +442,6 @@ fn a_cold_restart_takes_home_altitude_from_the_estimate_so_global_items_are_reac
 }
 
 // --- Ground-station commands: served in the step they arrive, or refused with a reason. ---
-
-fn gcs(sequence: u32, f: impl FnOnce(&mut OperatorCommand)) -> OperatorCommand {
-    let mut c = OperatorCommand {
-        sequence,
-        immediate: true,
-        ..OperatorCommand::NONE
-    };
-    f(&mut c);
-    c
-}
 
 fn at(t_s: f64, position: Vec3, command: Option<OperatorCommand>) -> CommanderInputs {
     let mut i = inputs(t_s, true, command);
