@@ -111,6 +111,7 @@ fn laws(c: &mut Criterion) {
                     baro: k.is_multiple_of(16),
                     mag: k.is_multiple_of(8),
                     gps: k.is_multiple_of(80),
+                    gps_epoch: k.is_multiple_of(80),
                 };
                 let r = sensors.sample(&truth, due, 1.0 / 800.0);
                 black_box(estimator.update(

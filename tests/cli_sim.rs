@@ -30,7 +30,7 @@ fn sim_json_reports_every_field_and_exits_zero_on_completion() {
     }
     assert_eq!(v["completed"], true);
     assert_eq!(v["waypoints_total"], 4);
-    assert!(v["final_position_error_m"].as_f64().unwrap() < 0.5);
+    assert!(v["final_position_error_m"].as_f64().unwrap() < common::LANDING_TOLERANCE_M);
 }
 
 #[test]

@@ -45,9 +45,14 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 
 #[test]
 fn compare_flies_both_missions_with_every_generation_and_draws_the_papers_figures() {
+    // The figures compare setpoint generations: flown on ideal sensors, so that what they
+    // measure against the truth is the control, not the estimator's GPS error.
+    let (_, config) = common::unique_config("compare", &[("[plant] noise", "false")]);
     let dir = common::temp_dir("compare");
     let out = rtflight()
-        .args(["compare", "--json", "--out"])
+        .args(["compare", "--json", "--config"])
+        .arg(&config)
+        .arg("--out")
         .arg(&dir)
         .output()
         .unwrap();
@@ -78,7 +83,9 @@ fn compare_flies_both_missions_with_every_generation_and_draws_the_papers_figure
     // The table's numbers are the reference's: the paper as `rtflight sim` flies it
     // ("v1.6.5", its own generation).
     let sim = rtflight()
-        .args(["sim", "--json", "--mission"])
+        .args(["sim", "--json", "--config"])
+        .arg(&config)
+        .arg("--mission")
         .arg(common::repo("config/missions/paper.toml"))
         .output()
         .unwrap();

@@ -216,9 +216,15 @@ fn the_whole_loop_closed_over_the_simulator_protocol_flies_paper_and_survey_the_
             );
             if mission == "survey" {
                 assert_eq!(v["landed"], true, "{v}");
-                assert!(v["final_position_error_m"].as_f64().unwrap() < 1.0, "{v}");
+                assert!(
+                    v["final_position_error_m"].as_f64().unwrap() < common::LANDING_TOLERANCE_M,
+                    "{v}"
+                );
             } else {
-                assert!(v["final_position_error_m"].as_f64().unwrap() < 0.5, "{v}");
+                assert!(
+                    v["final_position_error_m"].as_f64().unwrap() < common::LANDING_TOLERANCE_M,
+                    "{v}"
+                );
                 paper_runs.push(std::fs::read_to_string(&csv).unwrap());
             }
             assert_nothing_left(&stack);

@@ -367,25 +367,31 @@ fn survey_accuracy(
     (false, accuracy.report())
 }
 
-/// The EKF (`[estimator] filter = "ekf"`) flies the survey to the landing in the closed loop,
-/// its attitude and heading estimates closer to the truth than the complementary pair's, its
-/// position within 0.3 m RMS (the numbers go to the note: the complementary pair
-/// stays the default until the EKF is at least as good on every figure).
+/// With the plant's honest sensors (constant biases, scale errors, hard iron, a GPS that lags
+/// 110 ms and wanders), the EKF (`[estimator] filter = "ekf"`) flies the survey to the landing
+/// in the closed loop with every estimate closer to the truth than the complementary pair's,
+/// which knows nothing of the lag or of the accelerometer's bias in the body frame.
 #[test]
-fn the_ekf_flies_the_survey_with_the_better_attitude_estimate() {
+fn the_ekf_flies_the_survey_with_every_estimate_closer_to_the_truth() {
     use rtflight_laws::estimation::EstimatorFilter::{Complementary, Ekf};
     let (done, ekf) = survey_accuracy(Ekf);
     let (_, complementary) = survey_accuracy(Complementary);
     eprintln!("ekf: {ekf:?}\ncomplementary: {complementary:?}");
     assert!(done, "the EKF did not complete the survey");
-    assert!(
-        ekf.attitude_rmse_deg < complementary.attitude_rmse_deg,
-        "{ekf:?}"
-    );
-    assert!(ekf.yaw_rmse_deg < complementary.yaw_rmse_deg, "{ekf:?}");
-    assert!(
-        ekf.position_rmse_m < 0.3 && ekf.velocity_rmse_mps < 0.2,
-        "{ekf:?}"
-    );
+    let figures = |r: &rtflight_laws::estimation::accuracy::AccuracyReport| {
+        [
+            ("position", r.position_rmse_m),
+            ("vertical", r.vertical_rmse_m),
+            ("velocity", r.velocity_rmse_mps),
+            ("attitude", r.attitude_rmse_deg),
+            ("yaw", r.yaw_rmse_deg),
+            ("worst position", r.max_position_error_m),
+        ]
+    };
+    for ((name, e), (_, c)) in figures(&ekf).into_iter().zip(figures(&complementary)) {
+        assert!(e < c, "{name}: EKF {e} against {c}");
+    }
+    // The GPS's own wandering error (0.4 m horizontal, 0.6 m vertical) bounds both.
+    assert!(ekf.position_rmse_m < 1.0, "{ekf:?}");
     assert!(ekf.position_samples > 1000, "{ekf:?}");
 }

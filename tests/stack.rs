@@ -59,9 +59,15 @@ fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
         }
         if mission == "survey" {
             assert_eq!(v["landed"], true, "{v}");
-            assert!(v["final_position_error_m"].as_f64().unwrap() < 1.0, "{v}");
+            assert!(
+                v["final_position_error_m"].as_f64().unwrap() < common::LANDING_TOLERANCE_M,
+                "{v}"
+            );
         } else {
-            assert!(v["final_position_error_m"].as_f64().unwrap() < 0.5, "{v}");
+            assert!(
+                v["final_position_error_m"].as_f64().unwrap() < common::LANDING_TOLERANCE_M,
+                "{v}"
+            );
         }
         assert_nothing_left(&stack);
     }

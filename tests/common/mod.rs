@@ -17,6 +17,12 @@ use rtflight_laws::mission::Mission;
 use rtflight_laws::sim::{FlightRecorder, ReferenceSim, mission_final_target};
 use rtflight_laws::stages::{GroundTruth, VehicleStatus};
 
+/// How far from its last waypoint a landed vehicle may truly be [m]: it lands where its
+/// estimate says, and the plant's GPS error wanders 0.4 m 1σ per horizontal axis
+/// (`[plant] gps_wander_horizontal`), so about 3σ of the radial error.
+#[allow(dead_code, reason = "not every test binary checks a landing")]
+pub const LANDING_TOLERANCE_M: f64 = 1.5;
+
 /// Path of a file in the repository.
 pub fn repo(path: &str) -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path)

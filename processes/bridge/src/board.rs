@@ -350,6 +350,7 @@ impl BoardSource {
             truth: None,
             skipped_steps: skipped,
             sampled_wall_ns: sampled.or(Some(arrived)),
+            faults: Default::default(),
         }
     }
 }

@@ -334,6 +334,7 @@ impl IioSource {
             truth: None,
             skipped_steps: skipped,
             sampled_wall_ns: Some(sampled),
+            faults: Default::default(),
         })
     }
 }

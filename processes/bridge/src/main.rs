@@ -135,6 +135,7 @@ impl Source for Bridge {
                             skipped_steps: self.skipped - skipped_before,
                             // A simulator's time is its own: the step is when it arrived.
                             sampled_wall_ns: None,
+                            faults: Default::default(),
                         }));
                     }
                 }

@@ -1,7 +1,9 @@
 //! rtflight-estimator: sensor fusion on every IMU sample; publishes angular velocity every
-//! step and attitude, local and global position at their scheduled rates. A restart resumes
-//! its state and covariance from the last checkpoint.
+//! step and attitude, local and global position at their scheduled rates, and says when a
+//! sensor turns unhealthy or recovers (events). A restart resumes its state and covariance
+//! from the last checkpoint.
 
+use rtflight_laws::model::sensor_faults::FaultySensor;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::estimator::{EstimateSource, EstimatorInputs, EstimatorStage};
@@ -51,6 +53,12 @@ fn main() -> ExitCode {
                 s.publish(&global_position, g);
             }
             s.publish(&angular_velocity, &out.angular_velocity);
+            for (sensor, health) in FaultySensor::ALL.into_iter().zip(out.health) {
+                s.failsafe(
+                    msg::FailsafeKind::sensor_unhealthy(sensor),
+                    health.is_some(),
+                );
+            }
             s.checkpoint(&stage);
         })
     })

@@ -34,6 +34,7 @@ impl Source for Plant {
             skipped_steps: 0,
             // Simulated: sampled the moment it is read.
             sampled_wall_ns: None,
+            faults: out.faults,
         }))
     }
 

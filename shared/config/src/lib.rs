@@ -9,6 +9,7 @@
 
 pub mod endpoint;
 pub mod error;
+pub mod faults;
 pub mod links;
 pub mod mission_file;
 pub mod mixer;
@@ -152,6 +153,7 @@ impl Config {
             mixer,
             read_log_intervals(&root, file)?,
             read_roles(&root, file)?,
+            faults::read_sensor_faults(&root, file)?,
         )?;
         config.validate()?;
         Ok(config)

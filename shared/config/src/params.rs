@@ -733,6 +733,8 @@ macro_rules! config_sections {
             pub log_intervals_ms: std::collections::BTreeMap<String, u32>,
             /// `[runtime.<role>]`, indexed by `Role as usize`.
             pub roles: [$crate::runtime::RoleSection; rtflight_laws::schedule::Role::COUNT],
+            /// `[[faults.sensor]]`: the sensor faults the plant injects, in file order.
+            pub sensor_faults: Vec<$crate::faults::SensorFaultSpec>,
         }
 
         /// The TOML names of the declared sections, in file order.
@@ -757,6 +759,7 @@ macro_rules! config_sections {
                 mixer: $crate::mixer::MixerSection,
                 log_intervals_ms: std::collections::BTreeMap<String, u32>,
                 roles: [$crate::runtime::RoleSection; rtflight_laws::schedule::Role::COUNT],
+                sensor_faults: Vec<$crate::faults::SensorFaultSpec>,
             ) -> Result<Self, $crate::error::ConfigError> {
                 Ok(Self {
                     file: file.to_owned(),
@@ -769,6 +772,7 @@ macro_rules! config_sections {
                     mixer,
                     log_intervals_ms,
                     roles,
+                    sensor_faults,
                 })
             }
         }

@@ -37,6 +37,11 @@ impl Config {
                 self.roles[role as usize].write_toml(&format!("runtime.{role}"), o)
             });
         }
+        if !self.sensor_faults.is_empty() {
+            section(&mut out, &|o| {
+                crate::faults::write_sensor_faults(&self.sensor_faults, o)
+            });
+        }
         out
     }
 

@@ -94,6 +94,44 @@ param_section! {
         gps_vertical_noise: f64 = 0.4, [0, 50], "m";
         /// GPS velocity noise (1σ).
         gps_velocity_noise: f64 = 0.05, [0, 5], "m/s";
+        /// Constant gyro bias, body x (ArduPilot SITL's name; the residual after calibration).
+        SIM_GYR1_BIAS_X: f64 = 0.003, [-0.5, 0.5], "rad/s";
+        /// Constant gyro bias, body y.
+        SIM_GYR1_BIAS_Y: f64 = -0.002, [-0.5, 0.5], "rad/s";
+        /// Constant gyro bias, body z.
+        SIM_GYR1_BIAS_Z: f64 = 0.004, [-0.5, 0.5], "rad/s";
+        /// Constant accelerometer bias, body x.
+        SIM_ACC1_BIAS_X: f64 = 0.12, [-2, 2], "m/s^2";
+        /// Constant accelerometer bias, body y.
+        SIM_ACC1_BIAS_Y: f64 = -0.08, [-2, 2], "m/s^2";
+        /// Constant accelerometer bias, body z.
+        SIM_ACC1_BIAS_Z: f64 = 0.15, [-2, 2], "m/s^2";
+        /// Gyro scale-factor error, x (0.01 reads 1 % high).
+        SIM_GYR1_SCALE_X: f64 = 0.005, [-0.2, 0.2], "";
+        /// Gyro scale-factor error, y.
+        SIM_GYR1_SCALE_Y: f64 = -0.003, [-0.2, 0.2], "";
+        /// Gyro scale-factor error, z.
+        SIM_GYR1_SCALE_Z: f64 = 0.004, [-0.2, 0.2], "";
+        /// Accelerometer scale-factor error, x.
+        SIM_ACC1_SCAL_X: f64 = 0.004, [-0.2, 0.2], "";
+        /// Accelerometer scale-factor error, y.
+        SIM_ACC1_SCAL_Y: f64 = -0.005, [-0.2, 0.2], "";
+        /// Accelerometer scale-factor error, z.
+        SIM_ACC1_SCAL_Z: f64 = 0.003, [-0.2, 0.2], "";
+        /// Magnetometer hard-iron offset left after calibration, body x (ArduPilot's unit).
+        SIM_MAG1_OFS_X: f64 = 8.0, [-1000, 1000], "mGauss";
+        /// Magnetometer hard-iron offset, body y.
+        SIM_MAG1_OFS_Y: f64 = -5.0, [-1000, 1000], "mGauss";
+        /// Magnetometer hard-iron offset, body z.
+        SIM_MAG1_OFS_Z: f64 = 6.0, [-1000, 1000], "mGauss";
+        /// GPS receiver lag: a fix is this old when published (PX4's EKF2_GPS_DELAY assumes 110).
+        SIM_GPS1_LAG_MS: f64 = 110.0, [0, 1000], "ms";
+        /// GPS error that wanders (Gauss–Markov), horizontal 1σ (no SITL name has it).
+        gps_wander_horizontal: f64 = 0.4, [0, 50], "m";
+        /// Its vertical 1σ.
+        gps_wander_vertical: f64 = 0.6, [0, 50], "m";
+        /// Its correlation time.
+        gps_wander_tau_s: f64 = 30.0, [0.1, 3600], "s";
         /// Magnetic declination at home (positive east).
         mag_declination_deg: f64 = 3.0, [-180, 180], "deg";
         /// Magnetic inclination at home (positive down).
@@ -152,7 +190,7 @@ param_section! {
         EKF2_DELAY_MAX: f32 = 200.0, [0, 300], "ms";
         /// EKF: GPS measurement delay (PX4's default is 110 ms, a real receiver's; the
         /// built-in plant's GPS has no lag, so the embedded configuration says 0).
-        EKF2_GPS_DELAY: f32 = 0.0, [0, 300], "ms";
+        EKF2_GPS_DELAY: f32 = 110.0, [0, 300], "ms";
         /// EKF: barometer measurement delay.
         EKF2_BARO_DELAY: f32 = 0.0, [0, 300], "ms";
         /// EKF: magnetometer measurement delay.
@@ -208,6 +246,9 @@ param_section! {
         /// Arming waits until the position estimate has been valid this long, so that home is
         /// an averaged estimate, not the first GPS fix.
         preflight_settle_time: f32 = 5.0, [0, 120], "s";
+        /// In flight, the position estimate invalid this long before the position-loss
+        /// failsafe acts (PX4's COM_POS_FS_DELAY).
+        COM_POS_FS_DELAY: f32 = 1.0, [0, 100], "s";
         /// Land detector: maximum vertical speed.
         LNDMC_Z_VEL_MAX: f32 = 0.5, [0.1, 10], "m/s";
         /// Land detector: maximum horizontal speed.

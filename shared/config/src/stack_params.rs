@@ -13,20 +13,22 @@ use rtflight_laws::control::position_control::PositionControlParams;
 use rtflight_laws::control::rate_control::RateControlParams;
 use rtflight_laws::control::takeoff::TakeoffParams;
 use rtflight_laws::estimation::ekf::EkfParams;
+use rtflight_laws::estimation::sensor_health::SensorRates;
 use rtflight_laws::estimation::{AttitudeEstimatorParams, EstimatorParams, PositionFilterParams};
-use rtflight_laws::math::Vec3;
+use rtflight_laws::math::{Vec3, Vec3d};
 use rtflight_laws::mission::geofence::{BrakingParams, GeofenceParams};
 use rtflight_laws::mission::{
     LandDetectorParams, NavigatorParams, OffboardLimits, OffboardParams, ReturnParams,
 };
 use rtflight_laws::model::SensorParams;
+use rtflight_laws::model::sensor_faults::{FaultPlan, MAX_PLANNED_FAULTS, PlannedFault};
 use rtflight_laws::schedule::Schedule;
 use rtflight_laws::sim::StackParams;
 use rtflight_laws::stages::actuator::ActuatorStageParams;
 use rtflight_laws::stages::attitude::AttitudeStageParams;
 use rtflight_laws::stages::commander::CommanderParams;
 use rtflight_laws::stages::estimator::{EstimateSource, EstimatorStageParams};
-use rtflight_laws::stages::plant::{EscTimeout, PlantStageParams};
+use rtflight_laws::stages::plant::{EscTimeout, PlantStageParams, gps_lag_fits};
 use rtflight_laws::stages::position::PositionStageParams;
 use rtflight_laws::trajectory::mission_task::MissionTaskParams;
 
@@ -68,6 +70,23 @@ impl Config {
             gps_horizontal_noise: pl.gps_horizontal_noise,
             gps_vertical_noise: pl.gps_vertical_noise,
             gps_velocity_noise: pl.gps_velocity_noise,
+            gyro_bias: Vec3d::new(pl.SIM_GYR1_BIAS_X, pl.SIM_GYR1_BIAS_Y, pl.SIM_GYR1_BIAS_Z),
+            accel_bias: Vec3d::new(pl.SIM_ACC1_BIAS_X, pl.SIM_ACC1_BIAS_Y, pl.SIM_ACC1_BIAS_Z),
+            gyro_scale_error: Vec3d::new(
+                pl.SIM_GYR1_SCALE_X,
+                pl.SIM_GYR1_SCALE_Y,
+                pl.SIM_GYR1_SCALE_Z,
+            ),
+            accel_scale_error: Vec3d::new(
+                pl.SIM_ACC1_SCAL_X,
+                pl.SIM_ACC1_SCAL_Y,
+                pl.SIM_ACC1_SCAL_Z,
+            ),
+            mag_offset: Vec3d::new(pl.SIM_MAG1_OFS_X, pl.SIM_MAG1_OFS_Y, pl.SIM_MAG1_OFS_Z) * 1e-3,
+            gps_lag: pl.SIM_GPS1_LAG_MS * 1e-3,
+            gps_wander_horizontal: pl.gps_wander_horizontal,
+            gps_wander_vertical: pl.gps_wander_vertical,
+            gps_wander_tau: pl.gps_wander_tau_s,
             mag_field_ned: SensorParams::field_from(
                 pl.mag_declination_deg.to_radians(),
                 pl.mag_inclination_deg.to_radians(),
@@ -77,6 +96,17 @@ impl Config {
             home_lon: pl.home_lon,
             home_alt: pl.home_alt,
         };
+        if !gps_lag_fits(&sensors, schedule) {
+            return Err(self.err(
+                "[plant] SIM_GPS1_LAG_MS",
+                format!(
+                    "{} ms at gps_hz {} spans {} or more fixes, more than a receiver holds",
+                    pl.SIM_GPS1_LAG_MS,
+                    schedule.rates().gps_hz,
+                    rtflight_laws::model::GPS_LAG_QUEUE - 1
+                ),
+            ));
+        }
         Ok(PlantStageParams {
             vehicle: self.vehicle_model()?,
             sensors: if pl.noise {
@@ -97,6 +127,31 @@ impl Config {
                     .div_ceil(1000),
                 hold: pl.esc_on_timeout == EscOnTimeout::Hold,
             },
+            faults: self.fault_plan(schedule)?,
+        })
+    }
+
+    /// `[[faults.sensor]]` in physics steps.
+    fn fault_plan(&self, schedule: &Schedule) -> Result<FaultPlan, ConfigError> {
+        let hz = f64::from(schedule.rates().physics_hz);
+        let planned: Vec<PlannedFault> = self
+            .sensor_faults
+            .iter()
+            .map(|f| PlannedFault {
+                sensor: f.sensor,
+                failure: f.failure,
+                start_step: (f.start_s * hz).round() as u64,
+                duration_steps: (f.duration_s * hz).round() as u64,
+            })
+            .collect();
+        FaultPlan::new(&planned).map_err(|_| {
+            self.err(
+                "[[faults.sensor]]",
+                format!(
+                    "holds {} faults, more than the {MAX_PLANNED_FAULTS} a flight plans",
+                    planned.len()
+                ),
+            )
         })
     }
 
@@ -128,6 +183,14 @@ impl Config {
                     gps_vel_gate: e.EKF2_GPS_V_GATE,
                     baro_gate: e.EKF2_BARO_GATE,
                 },
+                sensor_rates: SensorRates {
+                    imu_hz: schedule.rates().physics_hz as f32,
+                    mag_hz: schedule.rates().mag_hz as f32,
+                    baro_hz: schedule.rates().baro_hz as f32,
+                    gps_hz: schedule.rates().gps_hz as f32,
+                },
+                // Ideal sensors repeat their values; real ones never do to the bit.
+                stale_check: pl.noise,
             },
             source: if e.debug_ground_truth {
                 EstimateSource::DebugGroundTruth {
@@ -210,6 +273,7 @@ impl Config {
             disarm_land_delay: c.COM_DISARM_LAND,
             disarm_preflight_delay: c.COM_DISARM_PRFLT,
             preflight_settle_time: c.preflight_settle_time,
+            position_loss_delay: c.COM_POS_FS_DELAY,
             takeoff_altitude: c.MIS_TAKEOFF_ALT,
             offboard: OffboardParams {
                 loss_timeout: c.COM_OF_LOSS_T,

@@ -9,6 +9,8 @@ use rtflight_laws::schedule::Role;
 
 /// The tables read apart from the declared sections.
 const MIXER: &str = "mixer";
+/// `[[faults.sensor]]` lives in `[faults]`.
+const FAULTS: &str = "faults";
 
 /// `true` if `key` of section `parent` is a table of its own: a declared section
 /// (`actuator` → `mavlink`), the logger's intervals, or a role's runtime settings.
@@ -17,6 +19,7 @@ fn is_child(parent: &str, key: &str) -> bool {
     SECTION_NAMES.contains(&dotted.as_str())
         || (parent == "logger" && key == "interval_ms")
         || (parent == "runtime" && Role::from_name(key).is_some())
+        || (parent == FAULTS && key == "sensor")
 }
 
 /// The top-level tables a file may hold: the first part of every declared section's name,
@@ -27,6 +30,7 @@ pub fn top_level() -> Vec<&'static str> {
         .map(|n| n.split('.').next().unwrap_or(n))
         .collect();
     names.push(MIXER);
+    names.push(FAULTS);
     names.dedup();
     names
 }

@@ -384,6 +384,8 @@ impl Wire for StackHealthMsg {
     }
 }
 
+use rtflight_laws::model::sensor_faults::FaultySensor;
+
 rtflight_laws::named_enum! {
     /// What went into or out of a failsafe.
     #[derive(Debug)]
@@ -399,6 +401,60 @@ rtflight_laws::named_enum! {
         PositionFallback = 3 => "position fallback",
         /// Commander: a failsafe forced the flight mode (land).
         FailsafeMode = 4 => "failsafe mode",
+        /// Estimator: the gyro is unhealthy (`sensor_health`: no data, stale, out of range…).
+        GyroUnhealthy = 5 => "gyro unhealthy",
+        /// Estimator: the accelerometer is unhealthy.
+        AccelUnhealthy = 6 => "accel unhealthy",
+        /// Estimator: the magnetometer is unhealthy.
+        MagUnhealthy = 7 => "mag unhealthy",
+        /// Estimator: the barometer is unhealthy.
+        BaroUnhealthy = 8 => "baro unhealthy",
+        /// Estimator: the GPS is unhealthy.
+        GpsUnhealthy = 9 => "gps unhealthy",
+        /// Plant: a gyro fault is injected.
+        GyroFault = 10 => "gyro fault",
+        /// Plant: an accelerometer fault is injected.
+        AccelFault = 11 => "accel fault",
+        /// Plant: a magnetometer fault is injected.
+        MagFault = 12 => "mag fault",
+        /// Plant: a barometer fault is injected.
+        BaroFault = 13 => "baro fault",
+        /// Plant: a GPS fault is injected.
+        GpsFault = 14 => "gps fault",
+    }
+}
+
+impl FailsafeKind {
+    /// The estimator's "`sensor` unhealthy".
+    pub fn sensor_unhealthy(sensor: FaultySensor) -> Self {
+        [
+            Self::GyroUnhealthy,
+            Self::AccelUnhealthy,
+            Self::MagUnhealthy,
+            Self::BaroUnhealthy,
+            Self::GpsUnhealthy,
+        ][sensor as usize]
+    }
+
+    /// The plant's "`sensor` fault injected".
+    pub fn sensor_fault(sensor: FaultySensor) -> Self {
+        [
+            Self::GyroFault,
+            Self::AccelFault,
+            Self::MagFault,
+            Self::BaroFault,
+            Self::GpsFault,
+        ][sensor as usize]
+    }
+
+    /// The sensor an unhealthy or fault event is about.
+    pub fn sensor(self) -> Option<FaultySensor> {
+        let byte = self as u8;
+        match byte {
+            5..=9 => FaultySensor::try_from(byte - 5).ok(),
+            10..=14 => FaultySensor::try_from(byte - 10).ok(),
+            _ => None,
+        }
     }
 }
 

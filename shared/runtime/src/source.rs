@@ -22,11 +22,12 @@ use crate::skeleton::{Choice, Chosen, Flow, LoopCore, Pacer, linger, run_loop};
 use crate::telemetry::LoopMetrics;
 use crate::trajectory::TrajectoryWriter;
 use rtflight_laws::model::SensorReadings;
+use rtflight_laws::model::sensor_faults::{ActiveFaults, Failure, FaultySensor};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::sim::FlightRecorder;
 use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck, GroundTruth};
 use rtflight_msg as msg;
-use rtflight_msg::{GoCommand, ProcessState, ProcessStatus};
+use rtflight_msg::{FailsafeKind, GoCommand, ProcessState, ProcessStatus};
 use std::time::Duration;
 
 /// Longest one wait blocks before the loop looks at its supervision [ns].
@@ -46,6 +47,9 @@ pub struct SourceStep {
     /// time mapped onto ours): real-time headers then carry it as the origin, so latencies
     /// are measured from the moment the sensor sampled. `None`: when the source read it.
     pub sampled_wall_ns: Option<u64>,
+    /// The sensor faults the source injects at this step (the built-in plant's; none for
+    /// the others).
+    pub faults: ActiveFaults,
 }
 
 /// What feeds the stack: it samples a step, and advances past it with the actuator's
@@ -577,6 +581,14 @@ impl Pacer for SourcePacer<'_, '_> {
             return Ok(Flow::Stop);
         };
         self.k = k + out.skipped_steps;
+        for (sensor, failure) in FaultySensor::ALL.into_iter().zip(out.faults) {
+            core.supervision.stage_failsafe(
+                FailsafeKind::sensor_fault(sensor),
+                failure != Failure::Ok,
+                self.k,
+                self.p.schedule.time_ns(self.k),
+            );
+        }
         let wall = out.sampled_wall_ns.unwrap_or_else(monotonic_ns);
         let origin = Origin {
             step: self.k,

@@ -4,16 +4,22 @@
 //! (`vehicle_local_position`, `vehicle_global_position`). Bad samples (NaN, ∞, gated
 //! outliers) are rejected and counted, never fused.
 //!
+//! Every sample is judged first ([`super::sensor_health`]): an implausible one, or one from a
+//! stale or out-of-range sensor, is never fused, and each sensor's health is reported.
+//!
 //! Two filters: PX4's legacy pair (`attitude_estimator_q` and a per-axis position Kalman
 //! filter) and the error-state EKF ([`super::ekf`], PX4's EKF2), chosen by
 //! [`EstimatorFilter`].
 
 use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
+use super::ekf::FusionCounts;
 use super::ekf::{Ekf, EkfParams};
 use super::position_kf::{Fusion, PositionFilter, PositionFilterParams};
+use super::sensor_health::{HealthReport, SensorHealth, SensorRates};
 use crate::control::filters::{AlphaFilter, LowPassFilter2p};
 use crate::geo::MapProjection;
 use crate::math::{Euler321, ONE_G, Quat, Vec3, all_finite, rotate_vector};
+use crate::model::sensor_faults::FaultySensor;
 use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use serde::{Deserialize, Serialize};
 
@@ -49,6 +55,10 @@ pub struct EstimatorParams {
     pub attitude: AttitudeEstimatorParams,
     /// Position filter tuning.
     pub position: PositionFilterParams,
+    /// The sensors' rates, for their health monitors.
+    pub sensor_rates: SensorRates,
+    /// Declare a sensor that repeats its value stale (off for ideal, noise-free sensors).
+    pub stale_check: bool,
 }
 
 impl Default for EstimatorParams {
@@ -61,6 +71,8 @@ impl Default for EstimatorParams {
             dgyro_cutoff_hz: 20.0,
             attitude: AttitudeEstimatorParams::default(),
             position: PositionFilterParams::default(),
+            sensor_rates: SensorRates::default(),
+            stale_check: true,
         }
     }
 }
@@ -205,6 +217,8 @@ pub struct EstimatorOutput {
     pub local_position: LocalPosition,
     /// Current global position.
     pub global_position: GlobalPosition,
+    /// Each sensor's health (`None`: healthy), in [`FaultySensor::ALL`] order.
+    pub health: HealthReport,
 }
 
 /// Attitude filter + position filter + gyro filtering.
@@ -226,6 +240,11 @@ pub struct Estimator {
     output: EstimatorOutput,
     /// The EKF, when it is the filter.
     ekf: Option<Ekf>,
+    health: SensorHealth,
+    /// The EKF's fusion counts at the last step (their change is the gates' verdict).
+    last_counts: FusionCounts,
+    /// When the complementary pair last fused a GPS position [ns].
+    last_gps_fused_ns: Option<u64>,
 }
 
 impl Estimator {
@@ -249,6 +268,9 @@ impl Estimator {
             counters: EstimatorCounters::default(),
             output: EstimatorOutput::default(),
             ekf: (params.filter == EstimatorFilter::Ekf).then(|| Ekf::new(params.ekf)),
+            health: SensorHealth::new(params.sensor_rates, params.stale_check),
+            last_counts: FusionCounts::default(),
+            last_gps_fused_ns: None,
         }
     }
 
@@ -262,14 +284,82 @@ impl Estimator {
         self.counters
     }
 
-    /// One IMU step of `dt` [s].
+    /// One IMU step of `dt` [s]: the samples judged, the filter run on those that may be
+    /// fused, the sensors' health updated.
     pub fn update(&mut self, input: &EstimatorInput, dt: f32) -> EstimatorOutput {
+        let screened = self.screen(input);
+        self.update_filter(&screened, dt);
+        self.gate_verdicts(&screened);
+        self.output.health = self.health.update(input.time_ns);
+        self.output
+    }
+
+    /// The samples that may be fused: a GPS sample without a fix is none; a finite sample the
+    /// health monitor refuses is dropped (the IMU's half set to NaN); a non-finite one goes
+    /// on, to be counted and rejected as before, without feeding the monitor (it is no data).
+    fn screen(&mut self, input: &EstimatorInput) -> EstimatorInput {
+        let t = input.time_ns;
+        let h = &mut self.health;
+        let mut out = *input;
+        let mut judge =
+            |sensor: FaultySensor, v: &Vec3| !all_finite(v) || h.monitor(sensor).sample(t, v);
+        if !judge(FaultySensor::Gyro, &input.imu.gyro) {
+            out.imu.gyro = Vec3::repeat(f32::NAN);
+        }
+        if !judge(FaultySensor::Accel, &input.imu.accel) {
+            out.imu.accel = Vec3::repeat(f32::NAN);
+        }
+        out.mag = input.mag.filter(|m| judge(FaultySensor::Mag, &m.field));
+        out.baro = input
+            .baro
+            .filter(|b| judge(FaultySensor::Baro, &Vec3::new(b.altitude, 0.0, 0.0)));
+        out.gps = input.gps.filter(|g| {
+            let position_finite = g.lat.is_finite() && g.lon.is_finite() && g.alt.is_finite();
+            let v = horizontal_if_no_vertical(g.vel_ned);
+            g.fix_3d && (!position_finite || judge(FaultySensor::Gps, &v))
+        });
+        out
+    }
+
+    /// The filter's gates' verdicts on the samples of this step, for the monitors.
+    fn gate_verdicts(&mut self, input: &EstimatorInput) {
+        let t = input.time_ns;
+        let Some(ekf) = self.ekf.as_ref() else {
+            return;
+        };
+        let (now, before) = (ekf.counts, self.last_counts);
+        for (sensor, fused, rejected) in [
+            (
+                FaultySensor::Gps,
+                now.gps_fused > before.gps_fused,
+                now.gps_rejected > before.gps_rejected,
+            ),
+            (
+                FaultySensor::Baro,
+                now.baro_fused > before.baro_fused,
+                now.baro_rejected > before.baro_rejected,
+            ),
+            (
+                FaultySensor::Mag,
+                now.mag_fused > before.mag_fused,
+                now.mag_rejected > before.mag_rejected,
+            ),
+        ] {
+            if fused || rejected {
+                self.health.monitor(sensor).gate(t, fused);
+            }
+        }
+        self.last_counts = now;
+    }
+
+    fn update_filter(&mut self, input: &EstimatorInput, dt: f32) {
         let imu_ok = all_finite(&input.imu.gyro) && all_finite(&input.imu.accel);
         if !imu_ok {
             self.counters.imu_rejected += 1;
         }
         if self.ekf.is_some() {
-            return self.update_ekf(input, dt, imu_ok);
+            self.update_ekf(input, dt, imu_ok);
+            return;
         }
         if let Some(mag) = input.mag {
             if all_finite(&mag.field) && mag.field.norm() > 0.0 {
@@ -304,14 +394,13 @@ impl Estimator {
         self.accel_ned = rotate_vector(&q, &self.last_accel) + Vec3::new(0.0, 0.0, ONE_G);
         self.update_position(input, dt);
         self.output.attitude = AttitudeEstimate { q };
-        self.output
     }
 
     /// The EKF's step: the samples in, the output predictor's state out (PX4 `EKF2::Run` and
     /// `PublishLocalPosition`).
-    fn update_ekf(&mut self, input: &EstimatorInput, dt: f32, imu_ok: bool) -> EstimatorOutput {
+    fn update_ekf(&mut self, input: &EstimatorInput, dt: f32, imu_ok: bool) {
         let Some(ekf) = self.ekf.as_mut() else {
-            return self.output;
+            return;
         };
         let t = input.time_ns;
         if let Some(mag) = input.mag {
@@ -332,7 +421,7 @@ impl Estimator {
             ekf.push_gps(t, &gps);
         }
         if !imu_ok {
-            return self.output;
+            return;
         }
         ekf.push_imu(t, dt, &input.imu);
         let bias = ekf.gyro_bias();
@@ -369,7 +458,6 @@ impl Estimator {
             }
             None => GlobalPosition::default(),
         };
-        self.output
     }
 
     fn filter_rates(&mut self, gyro: &Vec3, dt: f32) {
@@ -424,6 +512,7 @@ impl Estimator {
             return;
         };
         let a = self.accel_ned;
+        let (mut gps_verdict, mut baro_verdict) = (None, None);
         filter.predict(
             [f64::from(a.x), f64::from(a.y), f64::from(a.z)],
             f64::from(dt),
@@ -441,6 +530,7 @@ impl Estimator {
                 &mut self.counters.gps_pos_non_finite,
                 &mut self.counters.gps_pos_outliers,
             );
+            gps_verdict = verdict(&pos);
             let v = gps.vel_ned;
             let vel = filter.fuse_gps_velocity(
                 [f64::from(v.x), f64::from(v.y), f64::from(v.z)],
@@ -473,8 +563,18 @@ impl Estimator {
                     &mut self.counters.baro_non_finite,
                     &mut self.counters.baro_outliers,
                 );
+                baro_verdict = verdict(&[r]);
             }
         }
+        let t = input.time_ns;
+        if gps_verdict == Some(true) {
+            self.last_gps_fused_ns = Some(t);
+        }
+        // Dead reckoning ends after EKF2_NOAID_TOUT without a fused GPS position, as the EKF's.
+        let timeout = (f64::from(self.params.ekf.noaid_timeout) * 1e9) as u64;
+        let xy_valid = self
+            .last_gps_fused_ns
+            .is_none_or(|last| t.saturating_sub(last) <= timeout);
         let p = filter.position();
         let v = filter.velocity();
         let bias = filter.accel_bias_down() as f32;
@@ -486,9 +586,9 @@ impl Estimator {
             velocity: Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32),
             acceleration: a - Vec3::new(0.0, 0.0, bias),
             heading: Euler321::from_quat(&q).yaw,
-            xy_valid: true,
+            xy_valid,
             z_valid: true,
-            v_xy_valid: true,
+            v_xy_valid: xy_valid,
             v_z_valid: true,
             ref_lat: projection.ref_lat(),
             ref_lon: projection.ref_lon(),
@@ -498,8 +598,16 @@ impl Estimator {
             lat,
             lon,
             alt: *ref_alt - position.z,
-            valid: true,
+            valid: xy_valid,
         };
+        for (sensor, accepted) in [
+            (FaultySensor::Gps, gps_verdict),
+            (FaultySensor::Baro, baro_verdict),
+        ] {
+            if let Some(accepted) = accepted {
+                self.health.monitor(sensor).gate(t, accepted);
+            }
+        }
     }
 
     fn initialize_position(&mut self, gps: &GpsSample) {
@@ -529,6 +637,13 @@ fn horizontal_if_no_vertical(v: Vec3) -> Vec3 {
     } else {
         v
     }
+}
+
+/// A gate's verdict on one sample's axes: accepted unless an axis was an outlier; `None` when
+/// nothing finite was tested.
+fn verdict(results: &[Fusion]) -> Option<bool> {
+    let tested = results.iter().any(|r| *r != Fusion::RejectedNonFinite);
+    tested.then(|| !results.contains(&Fusion::RejectedOutlier))
 }
 
 fn count(results: &[Fusion], non_finite: &mut u32, outliers: &mut u32) {

@@ -7,6 +7,7 @@ pub mod attitude_estimator;
 pub mod ekf;
 pub mod estimator;
 pub mod position_kf;
+pub mod sensor_health;
 
 pub use attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
 pub use estimator::{

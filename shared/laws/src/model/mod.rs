@@ -2,12 +2,14 @@
 
 pub mod plant;
 pub mod rng;
+pub mod sensor_faults;
 pub mod sensors;
 pub mod vehicle;
 
 pub use plant::{MotorInput, Plant, PlantTruth, RigidBodyState};
 pub use rng::Rng;
 pub use sensors::{
-    BaroSample, GpsSample, ImuSample, MagSample, SensorParams, SensorReadings, Sensors, SensorsDue,
+    BaroSample, GPS_LAG_QUEUE, GpsSample, ImuSample, MagSample, SensorParams, SensorReadings,
+    Sensors, SensorsDue,
 };
 pub use vehicle::{MAX_ROTORS, MotorModel, RotorModel, VehicleModel};

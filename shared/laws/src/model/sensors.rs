@@ -1,7 +1,12 @@
-//! Simulated sensors: IMU (gyro + accelerometer with white noise and bias random walk),
-//! barometer, magnetometer and GPS (latitude/longitude/altitude around a configurable home),
-//! each sampled when the schedule says so, all drawing from the plant's one seeded [`Rng`] in
-//! a fixed order so that a seed reproduces a run exactly.
+//! Simulated sensors, with the errors a real vehicle's have: IMU (gyro and accelerometer with
+//! a constant bias, a bias random walk, a scale-factor error and white noise), barometer (drift
+//! and noise), magnetometer (hard-iron offset and noise; the field from the configured
+//! declination) and GPS (white noise plus an error that wanders, a receiver's lag, and the
+//! accuracy a receiver would report), each sampled when the schedule says so, all drawing from
+//! the plant's one seeded [`Rng`] in a fixed order so that a seed reproduces a run exactly.
+//!
+//! Parameter names follow ArduPilot's SITL (`SIM_GYR1_BIAS_*`, `SIM_ACC1_SCAL_*`,
+//! `SIM_MAG1_OFS_*`, `SIM_GPS1_LAG_MS`; `libraries/SITL/SITL.cpp`) where PX4's SIH has none.
 
 use super::plant::PlantTruth;
 use super::rng::Rng;
@@ -54,6 +59,24 @@ pub struct GpsSample {
     pub fix_3d: bool,
 }
 
+impl GpsSample {
+    /// What a receiver reports without a fix (GPS_RAW_INT fix_type 0): no position, no
+    /// velocity, no accuracy. The schedule publishes a sample at every GPS instant; this is
+    /// the one published when there is no fix to give.
+    pub fn no_fix() -> Self {
+        Self {
+            lat: f64::NAN,
+            lon: f64::NAN,
+            alt: f32::NAN,
+            vel_ned: Vec3::repeat(f32::NAN),
+            eph: f32::INFINITY,
+            epv: f32::INFINITY,
+            s_variance: f32::INFINITY,
+            fix_3d: false,
+        }
+    }
+}
+
 /// Noise and environment parameters of the simulated sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SensorParams {
@@ -77,6 +100,25 @@ pub struct SensorParams {
     pub gps_vertical_noise: f64,
     /// GPS velocity noise (1σ) [m/s].
     pub gps_velocity_noise: f64,
+    /// Constant gyro bias, body FRD [rad/s] (`SIM_GYR1_BIAS_*`).
+    pub gyro_bias: Vec3d,
+    /// Constant accelerometer bias, body FRD [m/s²] (`SIM_ACC1_BIAS_*`).
+    pub accel_bias: Vec3d,
+    /// Gyro scale-factor error per axis (0.01 reads 1 % high; `SIM_GYR1_SCALE_*`).
+    pub gyro_scale_error: Vec3d,
+    /// Accelerometer scale-factor error per axis (`SIM_ACC1_SCAL_*`).
+    pub accel_scale_error: Vec3d,
+    /// Magnetometer hard-iron offset, body FRD [gauss] (`SIM_MAG1_OFS_*`).
+    pub mag_offset: Vec3d,
+    /// GPS receiver lag: a fix reports the vehicle as it was this long before it is
+    /// published [s] (`SIM_GPS1_LAG_MS`).
+    pub gps_lag: f64,
+    /// GPS error that wanders (first-order Gauss–Markov), horizontal stationary 1σ [m].
+    pub gps_wander_horizontal: f64,
+    /// Its vertical stationary 1σ [m].
+    pub gps_wander_vertical: f64,
+    /// Its correlation time [s].
+    pub gps_wander_tau: f64,
     /// Earth magnetic field at home, NED [gauss].
     pub mag_field_ned: Vec3d,
     /// Home (where NED z = 0 and the origin are): latitude [deg].
@@ -101,8 +143,30 @@ impl SensorParams {
             gps_horizontal_noise: 0.0,
             gps_vertical_noise: 0.0,
             gps_velocity_noise: 0.0,
+            gyro_bias: Vec3d::zeros(),
+            accel_bias: Vec3d::zeros(),
+            gyro_scale_error: Vec3d::zeros(),
+            accel_scale_error: Vec3d::zeros(),
+            mag_offset: Vec3d::zeros(),
+            gps_lag: 0.0,
+            gps_wander_horizontal: 0.0,
+            gps_wander_vertical: 0.0,
             ..*self
         }
+    }
+
+    /// The horizontal accuracy (1σ) a receiver reports for this error model [m].
+    fn reported_eph(&self) -> f64 {
+        self.gps_horizontal_noise
+            .hypot(self.gps_wander_horizontal)
+            .max(0.01)
+    }
+
+    /// The vertical accuracy (1σ) a receiver reports [m].
+    fn reported_epv(&self) -> f64 {
+        self.gps_vertical_noise
+            .hypot(self.gps_wander_vertical)
+            .max(0.01)
     }
 
     /// Magnetic field vector from declination and inclination [rad] and strength [gauss].
@@ -123,9 +187,16 @@ pub struct SensorsDue {
     pub baro: bool,
     /// Magnetometer sample due.
     pub mag: bool,
-    /// GPS fix due.
+    /// GPS fix due (published).
     pub gps: bool,
+    /// The receiver measures now the fix it publishes [`SensorParams::gps_lag`] later: the
+    /// schedule's GPS instant one lag ahead. Equal to `gps` when there is no lag.
+    pub gps_epoch: bool,
 }
+
+/// Fixes a receiver holds between measuring and publishing them (its lag over the fix
+/// period, rounded up, is at most this).
+pub const GPS_LAG_QUEUE: usize = 16;
 
 /// The sensor readings of one physics step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -146,9 +217,17 @@ pub struct Sensors {
     params: SensorParams,
     projection: MapProjection,
     rng: Rng,
+    /// Bias random walks (on top of the constant biases).
     gyro_bias: Vec3d,
     accel_bias: Vec3d,
     baro_drift: f64,
+    /// The GPS error that wanders, NED [m]; `None` until the first fix is measured.
+    gps_wander: Option<Vec3d>,
+    /// Time since the last fix was measured [s].
+    since_gps_epoch: f64,
+    /// Fixes measured and not yet published, oldest first, with their age [s].
+    gps_pending: [(GpsSample, f64); GPS_LAG_QUEUE],
+    gps_pending_len: usize,
 }
 
 impl Sensors {
@@ -161,6 +240,10 @@ impl Sensors {
             gyro_bias: Vec3d::zeros(),
             accel_bias: Vec3d::zeros(),
             baro_drift: 0.0,
+            gps_wander: None,
+            since_gps_epoch: 0.0,
+            gps_pending: [(GpsSample::default(), 0.0); GPS_LAG_QUEUE],
+            gps_pending_len: 0,
         }
     }
 
@@ -170,12 +253,23 @@ impl Sensors {
     }
 
     /// Samples the sensors at the instant of `truth`, then advances the bias random walks by
-    /// `dt` [s]. Draw order is fixed: gyro, accel, baro, mag, GPS, then the walks.
+    /// `dt` [s]. Draw order is fixed: gyro, accel, baro, mag, GPS (when measured), then the
+    /// walks.
     pub fn sample(&mut self, truth: &PlantTruth, due: SensorsDue, dt: f64) -> SensorReadings {
         let p = self.params;
         let s = &truth.state;
-        let gyro = s.angular_velocity + self.gyro_bias + self.noise3(p.gyro_noise);
-        let accel = truth.specific_force_body + self.accel_bias + self.noise3(p.accel_noise);
+        let gyro = s
+            .angular_velocity
+            .component_mul(&(Vec3d::repeat(1.0) + p.gyro_scale_error))
+            + p.gyro_bias
+            + self.gyro_bias
+            + self.noise3(p.gyro_noise);
+        let accel = truth
+            .specific_force_body
+            .component_mul(&(Vec3d::repeat(1.0) + p.accel_scale_error))
+            + p.accel_bias
+            + self.accel_bias
+            + self.noise3(p.accel_noise);
         let imu = ImuSample {
             gyro: to_f32(&gyro),
             accel: to_f32(&accel),
@@ -191,6 +285,7 @@ impl Sensors {
         };
         let mag = if due.mag {
             let field = super::plant::rotate_inverse(&s.attitude, &p.mag_field_ned)
+                + p.mag_offset
                 + self.noise3(p.mag_noise);
             Some(MagSample {
                 field: to_f32(&field),
@@ -198,24 +293,32 @@ impl Sensors {
         } else {
             None
         };
-        let gps = if due.gps {
-            let north = s.position.x + self.rng.gaussian(p.gps_horizontal_noise);
-            let east = s.position.y + self.rng.gaussian(p.gps_horizontal_noise);
-            let alt = p.home_alt - s.position.z + self.rng.gaussian(p.gps_vertical_noise);
-            let vel = s.velocity + self.noise3(p.gps_velocity_noise);
-            let (lat, lon) = self.projection.reproject(north, east);
-            Some(GpsSample {
-                lat,
-                lon,
-                alt: alt as f32,
-                vel_ned: to_f32(&vel),
-                eph: p.gps_horizontal_noise.max(0.01) as f32,
-                epv: p.gps_vertical_noise.max(0.01) as f32,
-                s_variance: p.gps_velocity_noise.max(0.01) as f32,
-                fix_3d: true,
-            })
-        } else {
-            None
+        self.since_gps_epoch += dt;
+        for (_, age) in self.gps_pending.iter_mut().take(self.gps_pending_len) {
+            *age += dt;
+        }
+        if due.gps_epoch {
+            let fix = self.measure_gps(truth);
+            self.since_gps_epoch = 0.0;
+            if self.gps_pending_len == GPS_LAG_QUEUE {
+                self.gps_pending.copy_within(1.., 0);
+                self.gps_pending_len -= 1;
+            }
+            self.gps_pending[self.gps_pending_len] = (fix, 0.0);
+            self.gps_pending_len += 1;
+        }
+        // Published once it is one lag old (to within half a step); before the first, the
+        // receiver has no fix to give.
+        let ripe = self.gps_pending_len > 0 && self.gps_pending[0].1 >= p.gps_lag - 0.5 * dt;
+        let gps = match (due.gps, ripe) {
+            (false, _) => None,
+            (true, false) => Some(GpsSample::no_fix()),
+            (true, true) => {
+                let (fix, _) = self.gps_pending[0];
+                self.gps_pending.copy_within(1..self.gps_pending_len, 0);
+                self.gps_pending_len -= 1;
+                Some(fix)
+            }
         };
 
         let walk = dt.max(0.0).sqrt();
@@ -232,6 +335,47 @@ impl Sensors {
         }
     }
 
+    /// The fix a receiver computes now: truth plus white noise plus the wandering error
+    /// (Gauss–Markov, advanced over the time since the last fix; drawn from its stationary
+    /// distribution at the first), with the accuracy the error model has.
+    fn measure_gps(&mut self, truth: &PlantTruth) -> GpsSample {
+        let p = self.params;
+        let s = &truth.state;
+        let sigma = Vec3d::new(
+            p.gps_wander_horizontal,
+            p.gps_wander_horizontal,
+            p.gps_wander_vertical,
+        );
+        let draw = self.noise3(1.0).component_mul(&sigma);
+        let wander = match self.gps_wander {
+            None => draw,
+            Some(previous) => {
+                let a = if p.gps_wander_tau > 0.0 {
+                    (-self.since_gps_epoch / p.gps_wander_tau).exp()
+                } else {
+                    0.0
+                };
+                previous * a + draw * (1.0 - a * a).sqrt()
+            }
+        };
+        self.gps_wander = Some(wander);
+        let north = s.position.x + wander.x + self.rng.gaussian(p.gps_horizontal_noise);
+        let east = s.position.y + wander.y + self.rng.gaussian(p.gps_horizontal_noise);
+        let alt = p.home_alt - s.position.z - wander.z + self.rng.gaussian(p.gps_vertical_noise);
+        let vel = s.velocity + self.noise3(p.gps_velocity_noise);
+        let (lat, lon) = self.projection.reproject(north, east);
+        GpsSample {
+            lat,
+            lon,
+            alt: alt as f32,
+            vel_ned: to_f32(&vel),
+            eph: p.reported_eph() as f32,
+            epv: p.reported_epv() as f32,
+            s_variance: p.gps_velocity_noise.max(0.01) as f32,
+            fix_3d: true,
+        }
+    }
+
     fn noise3(&mut self, sigma: f64) -> Vec3d {
         let x = self.rng.gaussian(sigma);
         let y = self.rng.gaussian(sigma);
@@ -245,11 +389,11 @@ fn to_f32(v: &Vec3d) -> Vec3 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::model::{Plant, RigidBodyState, VehicleModel};
 
-    fn params() -> SensorParams {
+    pub(crate) fn params() -> SensorParams {
         SensorParams {
             gyro_noise: 0.005,
             gyro_bias_random_walk: 1e-4,
@@ -261,6 +405,15 @@ mod tests {
             gps_horizontal_noise: 0.3,
             gps_vertical_noise: 0.5,
             gps_velocity_noise: 0.05,
+            gyro_bias: Vec3d::new(0.003, -0.002, 0.004),
+            accel_bias: Vec3d::new(0.12, -0.08, 0.15),
+            gyro_scale_error: Vec3d::new(0.005, -0.003, 0.004),
+            accel_scale_error: Vec3d::new(0.004, -0.005, 0.003),
+            mag_offset: Vec3d::new(0.008, -0.005, 0.006),
+            gps_lag: 0.0,
+            gps_wander_horizontal: 0.4,
+            gps_wander_vertical: 0.6,
+            gps_wander_tau: 30.0,
             mag_field_ned: SensorParams::field_from(0.05, 1.1, 0.5),
             home_lat: 47.397_742,
             home_lon: 8.545_594,
@@ -272,7 +425,126 @@ mod tests {
         baro: true,
         mag: true,
         gps: true,
+        gps_epoch: true,
     };
+
+    fn truth_at(position: Vec3d, velocity: Vec3d, rate: Vec3d) -> PlantTruth {
+        let mut s = RigidBodyState::on_ground(0.4);
+        s.position = position;
+        s.velocity = velocity;
+        s.angular_velocity = rate;
+        Plant::new(VehicleModel::x500(), s).truth()
+    }
+
+    /// Only the constant errors (biases, scale factors, hard iron), no random ones.
+    fn constant_errors_only() -> SensorParams {
+        let p = params();
+        SensorParams {
+            gyro_bias: p.gyro_bias,
+            accel_bias: p.accel_bias,
+            gyro_scale_error: p.gyro_scale_error,
+            accel_scale_error: p.accel_scale_error,
+            mag_offset: p.mag_offset,
+            ..p.noiseless()
+        }
+    }
+
+    #[test]
+    fn the_imu_reads_scale_times_truth_plus_bias() {
+        let truth = truth_at(Vec3d::zeros(), Vec3d::zeros(), Vec3d::new(1.0, -2.0, 0.5));
+        let p = constant_errors_only();
+        let r = Sensors::new(p, 1).sample(&truth, SensorsDue::default(), 0.00125);
+        let gyro = Vec3d::new(
+            1.0 * 1.005 + 0.003,
+            -2.0 * 0.997 - 0.002,
+            0.5 * 1.004 + 0.004,
+        );
+        assert!(
+            (r.imu.gyro - to_f32(&gyro)).norm() < 1e-6,
+            "{:?}",
+            r.imu.gyro
+        );
+        let f = truth.specific_force_body;
+        let accel = Vec3d::new(f.x * 1.004 + 0.12, f.y * 0.995 - 0.08, f.z * 1.003 + 0.15);
+        assert!(
+            (r.imu.accel - to_f32(&accel)).norm() < 1e-5,
+            "{:?}",
+            r.imu.accel
+        );
+    }
+
+    #[test]
+    fn the_magnetometer_reads_the_rotated_field_plus_the_hard_iron_offset() {
+        let truth = truth_at(Vec3d::zeros(), Vec3d::zeros(), Vec3d::zeros());
+        let p = constant_errors_only();
+        let r = Sensors::new(p, 1).sample(&truth, ALL, 0.00125);
+        let expected = crate::model::plant::rotate_inverse(&truth.state.attitude, &p.mag_field_ned)
+            + p.mag_offset;
+        assert!((r.mag.unwrap().field - to_f32(&expected)).norm() < 1e-6);
+    }
+
+    #[test]
+    fn a_lagged_receiver_publishes_the_fix_it_measured_one_lag_earlier() {
+        let mut p = params().noiseless();
+        p.gps_lag = 0.002;
+        let mut sensors = Sensors::new(p, 1);
+        let (epoch, publish) = (
+            SensorsDue {
+                gps_epoch: true,
+                ..Default::default()
+            },
+            SensorsDue {
+                gps: true,
+                ..Default::default()
+            },
+        );
+        let at =
+            |north: f64| truth_at(Vec3d::new(north, 0.0, -5.0), Vec3d::zeros(), Vec3d::zeros());
+        let dt = 0.001;
+        // Nothing measured yet: a publish instant gives no fix.
+        let mut no_fix =
+            |north: f64, due: SensorsDue| sensors.sample(&at(north), due, dt).gps.map(|f| f.fix_3d);
+        assert_eq!(no_fix(9.0, publish), Some(false));
+        assert_eq!(no_fix(10.0, epoch), None, "not a publish instant");
+        // One step later the fix is not one lag old: the instant passes without it.
+        assert_eq!(no_fix(10.1, publish), Some(false));
+        let fix = sensors.sample(&at(10.2), publish, dt).gps.unwrap();
+        let (n, _) = MapProjection::new(p.home_lat, p.home_lon).project(fix.lat, fix.lon);
+        assert!(
+            fix.fix_3d && (n - 10.0).abs() < 1e-6,
+            "{n}: the vehicle where it was"
+        );
+        assert!(!sensors.sample(&at(10.3), publish, dt).gps.unwrap().fix_3d);
+    }
+
+    #[test]
+    fn the_gps_error_wanders_slowly_with_its_stationary_deviation_and_is_reported() {
+        let truth = truth_at(Vec3d::zeros(), Vec3d::zeros(), Vec3d::zeros());
+        let mut p = params().noiseless();
+        p.gps_wander_horizontal = 0.4;
+        p.gps_wander_vertical = 0.6;
+        p.gps_wander_tau = 30.0;
+        let projection = MapProjection::new(p.home_lat, p.home_lon);
+        let mut sensors = Sensors::new(p, 5);
+        // 10 Hz fixes for 2 hours: many correlation times.
+        let (mut sum2, mut lag1, mut previous, mut n) = (0.0, 0.0, 0.0, 0.0);
+        for k in 0..72_000 {
+            let fix = sensors.sample(&truth, ALL, 0.1).gps.unwrap();
+            let (north, _) = projection.project(fix.lat, fix.lon);
+            if k > 0 {
+                lag1 += north * previous;
+            }
+            sum2 += north * north;
+            previous = north;
+            n += 1.0;
+            assert!((fix.eph - 0.4).abs() < 1e-6 && (fix.epv - 0.6).abs() < 1e-6);
+        }
+        let sigma = (sum2 / n).sqrt();
+        assert!((sigma - 0.4).abs() < 0.1, "{sigma}");
+        // Correlation over one 0.1 s fix period: exp(-0.1/30) ≈ 0.997, white noise would be 0.
+        let rho = lag1 / sum2;
+        assert!(rho > 0.99, "{rho}");
+    }
 
     #[test]
     fn noiseless_sensors_read_the_truth() {
@@ -318,6 +590,7 @@ mod tests {
         let truth = plant.truth();
         let mut p = params();
         p.gyro_bias_random_walk = 0.0;
+        p.gyro_bias = Vec3d::zeros();
         let mut sensors = Sensors::new(p, 3);
         let n = 20_000;
         let mut sum2 = 0.0;

@@ -21,8 +21,9 @@ use crate::control::position_control::PositionControlParams;
 use crate::control::rate_control::RateControlParams;
 use crate::control::takeoff::TakeoffParams;
 use crate::estimation::{AttitudeEstimatorParams, EstimatorParams};
-use crate::math::Vec3;
+use crate::math::{Vec3, Vec3d};
 use crate::mission::{Horizontal, ItemKind, LandDetectorParams, Mission, MissionItem};
+use crate::model::sensor_faults::{Failure, FaultPlan, FaultySensor, PlannedFault};
 use crate::model::{SensorParams, VehicleModel};
 use crate::schedule::{Rates, Schedule};
 use crate::sim::{ReferenceSim, StackParams};
@@ -83,6 +84,15 @@ pub(crate) fn survey_params() -> StackParams {
                 gps_horizontal_noise: 0.3,
                 gps_vertical_noise: 0.4,
                 gps_velocity_noise: 0.05,
+                gyro_bias: Vec3d::new(0.003, -0.002, 0.004),
+                accel_bias: Vec3d::new(0.12, -0.08, 0.15),
+                gyro_scale_error: Vec3d::new(0.005, -0.003, 0.004),
+                accel_scale_error: Vec3d::new(0.004, -0.005, 0.003),
+                mag_offset: Vec3d::new(0.008, -0.005, 0.006),
+                gps_lag: 0.11,
+                gps_wander_horizontal: 0.4,
+                gps_wander_vertical: 0.6,
+                gps_wander_tau: 30.0,
                 mag_field_ned: SensorParams::field_from(
                     3f64.to_radians(),
                     63f64.to_radians(),
@@ -95,6 +105,22 @@ pub(crate) fn survey_params() -> StackParams {
             seed: 1,
             initial_yaw: 0.0,
             esc: OutputMappingParams::default(),
+            // Faults in force across the checkpoints: their state resumes too.
+            faults: FaultPlan::new(&[
+                PlannedFault {
+                    sensor: FaultySensor::Mag,
+                    failure: Failure::Delayed,
+                    start_step: 8_000,
+                    duration_steps: 16_000,
+                },
+                PlannedFault {
+                    sensor: FaultySensor::Baro,
+                    failure: Failure::Intermittent,
+                    start_step: 12_000,
+                    duration_steps: 8_000,
+                },
+            ])
+            .expect("two faults"),
         },
         estimator: EstimatorStageParams {
             estimator: EstimatorParams {

@@ -42,6 +42,10 @@ pub struct CommanderParams {
     /// home (set at arming) is an averaged estimate rather than the first GPS fix (PX4's
     /// EKF2 GPS checks play this role).
     pub preflight_settle_time: f32,
+    /// In flight, the position estimate must be invalid this long before the position-loss
+    /// failsafe lands (COM_POS_FS_DELAY) [s]: a GPS fix that comes back within it (a
+    /// dead-reckoning timeout just missed) is no loss.
+    pub position_loss_delay: f32,
     /// Takeoff altitude above home of the takeoff command when it names none [m]
     /// (MIS_TAKEOFF_ALT).
     pub takeoff_altitude: f32,
@@ -64,6 +68,7 @@ impl Default for CommanderParams {
             disarm_land_delay: 2.0,
             disarm_preflight_delay: 10.0,
             preflight_settle_time: 5.0,
+            position_loss_delay: 1.0,
             takeoff_altitude: 2.5,
             offboard: OffboardParams::default(),
             geofence: GeofenceParams::default(),
@@ -110,6 +115,8 @@ pub struct ModeConditions {
     pub outside_fence: bool,
     /// Local position and velocity estimates are valid.
     pub estimate_valid: bool,
+    /// The estimate has been invalid for COM_POS_FS_DELAY: position lost.
+    pub estimate_lost: bool,
     /// Preflight checks pass: the estimate has been valid for the settle time.
     pub preflight_ok: bool,
     /// Every mission item is done.
@@ -189,12 +196,12 @@ const TRANSITIONS: &[Transition] = {
             |c| c.offboard_request && c.offboard_signal && c.estimate_valid,
             Offboard,
         ),
-        // Failsafe: no position estimate in flight → land in place.
-        (Mission, |c| !c.estimate_valid, Land),
-        (Hold, |c| !c.estimate_valid, Land),
-        (Takeoff, |c| !c.estimate_valid, Land),
-        (Return, |c| !c.estimate_valid, Land),
-        (Offboard, |c| !c.estimate_valid, Land),
+        // Failsafe: no position estimate in flight for COM_POS_FS_DELAY → land in place.
+        (Mission, |c| c.estimate_lost, Land),
+        (Hold, |c| c.estimate_lost, Land),
+        (Takeoff, |c| c.estimate_lost, Land),
+        (Return, |c| c.estimate_lost, Land),
+        (Offboard, |c| c.estimate_lost, Land),
         // Failsafe: the companion program's stream stopped → hold for COM_FAIL_ACT_T, then
         // COM_OBL_RC_ACT (rows below), unless the operator takes over first.
         (Offboard, |c| c.offboard_lost, Hold),
@@ -355,6 +362,7 @@ pub struct CommanderStage {
     /// The outcome of the last command.
     outcome: CommandOutcome,
     estimate_valid_since_ns: Option<u64>,
+    estimate_invalid_since_ns: Option<u64>,
     landed_since_ns: Option<u64>,
     ready_since_ns: Option<u64>,
     land_point: Vec3,
@@ -415,6 +423,7 @@ impl CommanderStage {
             pending: OperatorCommand::default(),
             outcome: CommandOutcome::default(),
             estimate_valid_since_ns: None,
+            estimate_invalid_since_ns: None,
             landed_since_ns: None,
             ready_since_ns: None,
             land_point: Vec3::zeros(),
@@ -1035,6 +1044,11 @@ impl CommanderStage {
         } else {
             None
         };
+        self.estimate_invalid_since_ns = if facts.estimate_valid {
+            None
+        } else {
+            Some(self.estimate_invalid_since_ns.unwrap_or(t))
+        };
         let c = self.pending;
         ModeConditions {
             arm_request: c.arm,
@@ -1042,6 +1056,11 @@ impl CommanderStage {
             mission_start_request: c.start_mission,
             land_request: c.land,
             estimate_valid: facts.estimate_valid,
+            estimate_lost: !facts.estimate_valid
+                && held(
+                    self.estimate_invalid_since_ns,
+                    self.params.position_loss_delay.max(0.0),
+                ),
             preflight_ok: held(
                 self.estimate_valid_since_ns,
                 self.params.preflight_settle_time.max(0.0),

@@ -69,6 +69,8 @@ pub struct EstimatorOutputs {
     pub local_position: Option<LocalPosition>,
     /// When the global position topic is due.
     pub global_position: Option<GlobalPosition>,
+    /// Each sensor's health (`None`: healthy), in `FaultySensor::ALL` order.
+    pub health: crate::estimation::sensor_health::HealthReport,
 }
 
 /// Estimator stage state.
@@ -154,6 +156,7 @@ fn ground_truth_estimate(
             alt: home_alt - position.z,
             valid: true,
         },
+        health: Default::default(),
     }
 }
 
@@ -201,6 +204,7 @@ impl Stage for EstimatorStage {
             attitude: due(Topic::Attitude, 0).then_some(out.attitude),
             local_position: due(Topic::LocalPosition, 1).then_some(out.local_position),
             global_position: due(Topic::GlobalPosition, 2).then_some(out.global_position),
+            health: out.health,
         }
     }
 }

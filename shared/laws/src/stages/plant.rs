@@ -4,6 +4,7 @@
 
 use super::types::{ActuatorOutputs, GroundTruth};
 use crate::control::output_mapping::{OutputMappingParams, pwm_to_command};
+use crate::model::sensor_faults::{ActiveFaults, Failure, FaultPlan, FaultySensor, SensorFaults};
 use crate::model::{
     MAX_ROTORS, MotorInput, Plant, RigidBodyState, SensorParams, SensorReadings, Sensors,
     SensorsDue, VehicleModel,
@@ -26,6 +27,8 @@ pub struct PlantStageParams {
     pub esc: OutputMappingParams,
     /// What the ESCs do when the pulse train stops.
     pub esc_timeout: EscTimeout,
+    /// Sensor faults to inject, by physics step.
+    pub faults: FaultPlan,
 }
 
 /// The ESCs' reaction to a lost signal (no new actuator output for a while): real ESCs stop
@@ -45,6 +48,8 @@ pub struct PlantOutputs {
     pub sensors: SensorReadings,
     /// Ground truth.
     pub truth: GroundTruth,
+    /// The sensor faults in force at this step.
+    pub faults: ActiveFaults,
 }
 
 /// The simulator: vehicle dynamics plus sensors.
@@ -54,6 +59,7 @@ pub struct PlantStage {
     params: PlantStageParams,
     plant: Plant,
     sensors: Sensors,
+    faults: SensorFaults,
     applied: MotorInput,
 }
 
@@ -68,6 +74,11 @@ impl PlantStage {
                 RigidBodyState::on_ground(params.initial_yaw),
             ),
             sensors: Sensors::new(params.sensors, params.seed),
+            faults: SensorFaults::new(
+                params.faults,
+                params.seed,
+                (params.sensors.home_lat, params.sensors.home_lon),
+            ),
             applied: MotorInput::STOPPED,
         }
     }
@@ -87,13 +98,17 @@ impl PlantStage {
     /// [`advance`](Self::advance); the sensor noise generator moves on with every call.
     pub fn sample(&mut self, step: u64) -> PlantOutputs {
         let truth = self.plant.truth();
+        let dt = self.schedule.step_period_ns() as f64 * 1e-9;
         let due = SensorsDue {
             baro: self.schedule.publishes(Topic::Baro, step),
             mag: self.schedule.publishes(Topic::Mag, step),
             gps: self.schedule.publishes(Topic::Gps, step),
+            gps_epoch: self
+                .schedule
+                .publishes(Topic::Gps, step + gps_lag_steps(&self.params.sensors, dt)),
         };
-        let dt = self.schedule.step_period_ns() as f64 * 1e-9;
-        let sensors = self.sensors.sample(&truth, due, dt);
+        let mut sensors = self.sensors.sample(&truth, due, dt);
+        self.faults.apply(step, &mut sensors);
         let count = self.params.vehicle.rotor_count.min(MAX_ROTORS);
         let mut motor_command = [0.0f32; MAX_ROTORS];
         for (dst, src) in motor_command
@@ -115,7 +130,20 @@ impl PlantStage {
                 motor_command,
                 motor_count: count as u8,
             },
+            faults: self.faults.active(),
         }
+    }
+
+    /// Starts `failure` on `sensor` at `step` for `duration_steps` (0: until another
+    /// injection ends it): `rtflight inject`, MAV_CMD_INJECT_FAILURE.
+    pub fn inject(
+        &mut self,
+        sensor: FaultySensor,
+        failure: Failure,
+        step: u64,
+        duration_steps: u64,
+    ) {
+        self.faults.inject(sensor, failure, step, duration_steps);
     }
 
     /// Advances one physics step with `outputs` (the ESC inputs; `None` = nothing received
@@ -140,5 +168,75 @@ impl PlantStage {
         };
         let dt = self.schedule.step_period_ns() as f64 * 1e-9;
         self.plant.step(&self.applied, dt);
+    }
+}
+
+/// The receiver's lag in whole physics steps (`dt` [s] each).
+fn gps_lag_steps(sensors: &SensorParams, dt: f64) -> u64 {
+    if dt > 0.0 {
+        (sensors.gps_lag / dt).round().max(0.0) as u64
+    } else {
+        0
+    }
+}
+
+/// Whether a receiver with `sensors`' lag can hold every fix it has measured and not yet
+/// published at the schedule's GPS rate (the lag spans fewer than
+/// [`GPS_LAG_QUEUE`](crate::model::GPS_LAG_QUEUE) fix periods).
+pub fn gps_lag_fits(sensors: &SensorParams, schedule: &Schedule) -> bool {
+    let gps_hz = f64::from(schedule.rates().gps_hz.max(1));
+    sensors.gps_lag * gps_hz < (crate::model::GPS_LAG_QUEUE - 1) as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schedule::Rates;
+
+    #[test]
+    fn the_plant_publishes_each_fix_one_configured_lag_after_it_measured_it() {
+        let schedule = Schedule::new(Rates::default()).unwrap();
+        let mut sensors = crate::model::sensors::tests::params().noiseless();
+        sensors.gps_lag = 0.11;
+        let mut plant = PlantStage::new(
+            schedule,
+            PlantStageParams {
+                vehicle: VehicleModel::x500(),
+                sensors,
+                seed: 1,
+                initial_yaw: 0.0,
+                esc: OutputMappingParams::default(),
+                esc_timeout: EscTimeout::default(),
+                faults: FaultPlan::default(),
+            },
+        );
+        let dt = schedule.step_period_ns() as f64 * 1e-9;
+        let lag_steps = (0.11 / dt).round() as u64;
+        let mut published = 0;
+        for step in 0..2000u64 {
+            let fix = plant.sample(step).sensors.gps;
+            // Every publish instant carries a sample (lockstep waits for it); the first ones,
+            // with nothing measured one lag before them, carry no fix.
+            assert_eq!(
+                fix.is_some(),
+                schedule.publishes(Topic::Gps, step),
+                "step {step}"
+            );
+            let has_fix = fix.is_some_and(|f| f.fix_3d);
+            assert_eq!(has_fix, fix.is_some() && step >= lag_steps, "step {step}");
+            published += u32::from(has_fix);
+            plant.advance(None, 0);
+        }
+        assert_eq!(published, 23);
+    }
+
+    #[test]
+    fn a_lag_longer_than_the_receiver_holds_is_refused() {
+        let schedule = Schedule::new(Rates::default()).unwrap();
+        let mut sensors = crate::model::sensors::tests::params();
+        sensors.gps_lag = 1.0;
+        assert!(gps_lag_fits(&sensors, &schedule), "10 fixes at 10 Hz");
+        sensors.gps_lag = 1.6;
+        assert!(!gps_lag_fits(&sensors, &schedule));
     }
 }

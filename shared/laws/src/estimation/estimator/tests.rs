@@ -1,5 +1,5 @@
 use super::*;
-use crate::math::{quat_from_euler321, rotate_vector_inverse};
+use crate::math::{Vec3d, quat_from_euler321, rotate_vector_inverse};
 use crate::model::{Plant, RigidBodyState, SensorParams, Sensors, SensorsDue, VehicleModel};
 
 const DT: f32 = 1.0 / 800.0;
@@ -16,6 +16,15 @@ fn sensor_params() -> SensorParams {
         gps_horizontal_noise: 0.3,
         gps_vertical_noise: 0.5,
         gps_velocity_noise: 0.05,
+        gyro_bias: Vec3d::zeros(),
+        accel_bias: Vec3d::zeros(),
+        gyro_scale_error: Vec3d::zeros(),
+        accel_scale_error: Vec3d::zeros(),
+        mag_offset: Vec3d::zeros(),
+        gps_lag: 0.0,
+        gps_wander_horizontal: 0.0,
+        gps_wander_vertical: 0.0,
+        gps_wander_tau: 30.0,
         mag_field_ned: SensorParams::field_from(0.05, 1.1, 0.5),
         home_lat: 47.397_742,
         home_lon: 8.545_594,
@@ -26,6 +35,8 @@ fn sensor_params() -> SensorParams {
 fn estimator_params() -> EstimatorParams {
     let mut p = EstimatorParams::default();
     p.attitude.mag_declination = 0.05;
+    // Most tests here feed ideal sensors, which repeat themselves.
+    p.stale_check = false;
     p
 }
 
@@ -34,6 +45,7 @@ fn due(k: u64) -> SensorsDue {
         baro: k.is_multiple_of(16),
         mag: k.is_multiple_of(8),
         gps: k.is_multiple_of(80),
+        gps_epoch: k.is_multiple_of(80),
     }
 }
 
@@ -192,6 +204,7 @@ fn gps_outliers_and_non_finite_samples_are_rejected_and_counted() {
             baro: true,
             mag: true,
             gps: true,
+            gps_epoch: true,
         },
         f64::from(DT),
     );

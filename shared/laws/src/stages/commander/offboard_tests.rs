@@ -85,6 +85,7 @@ fn offboard_lands_when_supervision_or_the_estimate_is_lost() {
     assert_eq!(next_mode(Offboard, &lost), Land);
     let no_estimate = with(|c| {
         c.estimate_valid = false;
+        c.estimate_lost = true;
         c.offboard_signal = true;
     });
     assert_eq!(next_mode(Offboard, &no_estimate), Land);

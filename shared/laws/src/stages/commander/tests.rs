@@ -107,13 +107,23 @@ fn disarm_in_the_air_is_refused() {
 }
 
 #[test]
-fn losing_the_estimate_in_flight_lands() {
+fn losing_the_estimate_in_flight_for_com_pos_fs_delay_lands() {
     let lost = ModeConditions {
         estimate_valid: false,
+        estimate_lost: true,
         ..c()
     };
     assert_eq!(next_mode(FlightMode::Mission, &lost), FlightMode::Land);
     assert_eq!(next_mode(FlightMode::Hold, &lost), FlightMode::Land);
+    // Invalid, but not yet for the delay: the mission flies on.
+    let invalid = ModeConditions {
+        estimate_valid: false,
+        ..c()
+    };
+    assert_eq!(
+        next_mode(FlightMode::Mission, &invalid),
+        FlightMode::Mission
+    );
 }
 
 #[test]
@@ -687,8 +697,8 @@ fn new_rows_of_the_table() {
     assert_eq!(m(Takeoff, |x| x.takeoff_reached = true), Hold);
     assert_eq!(m(Takeoff, |x| x.supervision_lost = true), Land);
     assert_eq!(m(Return, |x| x.supervision_lost = true), Land);
-    assert_eq!(m(Takeoff, |x| x.estimate_valid = false), Land);
-    assert_eq!(m(Return, |x| x.estimate_valid = false), Land);
+    assert_eq!(m(Takeoff, |x| x.estimate_lost = true), Land);
+    assert_eq!(m(Return, |x| x.estimate_lost = true), Land);
     for from in [Mission, Hold, Takeoff, Land] {
         assert_eq!(m(from, |x| x.rtl_request = true), Return);
     }

@@ -1,0 +1,157 @@
+//! `[[faults.sensor]]`: sensor faults the plant injects on a schedule (PX4's `failure`
+//! taxonomy; `shared/laws/src/model/sensor_faults.rs` says what each does).
+//!
+//! ```toml
+//! [[faults.sensor]]
+//! sensor = "gps"          # gyro | accel | mag | baro | gps
+//! failure = "off"         # ok | off | stuck | garbage | wrong | slow | delayed | intermittent
+//! start = 30.0            # seconds of simulated time after the start
+//! duration = 5.0          # seconds; 0 (or absent) lasts to the end
+//! ```
+
+use crate::error::ConfigError;
+use crate::params::edit_distance;
+use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
+
+/// One planned sensor fault as the file gives it (times in seconds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorFaultSpec {
+    /// The sensor.
+    pub sensor: FaultySensor,
+    /// How it fails.
+    pub failure: Failure,
+    /// When it starts [s of simulated time].
+    pub start_s: f64,
+    /// How long it lasts [s]; 0 to the end.
+    pub duration_s: f64,
+}
+
+const KEYS: [&str; 4] = ["sensor", "failure", "start", "duration"];
+
+/// `name` among `names`, or an error that lists them and suggests the closest.
+fn one_of<T: Copy>(
+    value: &str,
+    names: impl Iterator<Item = (&'static str, T)> + Clone,
+) -> Result<T, String> {
+    if let Some((_, t)) = names.clone().find(|(n, _)| *n == value) {
+        return Ok(t);
+    }
+    let all: Vec<&str> = names.clone().map(|(n, _)| n).collect();
+    let closest = all
+        .iter()
+        .map(|n| (edit_distance(value, n), *n))
+        .min_by_key(|(d, _)| *d)
+        .filter(|(d, _)| *d <= 3)
+        .map_or(String::new(), |(_, n)| format!(" (did you mean {n}?)"));
+    Err(format!(
+        "= \"{value}\" is not one of {}{closest}",
+        all.join(", ")
+    ))
+}
+
+/// Reads `[[faults.sensor]]` (absent: none). Every error names the fault (1-based) and key.
+pub fn read_sensor_faults(
+    root: &toml::Table,
+    file: &str,
+) -> Result<Vec<SensorFaultSpec>, ConfigError> {
+    let Some(faults) = root.get("faults") else {
+        return Ok(Vec::new());
+    };
+    let table = faults
+        .as_table()
+        .ok_or_else(|| ConfigError::new(file, "[faults]", "must be a table"))?;
+    if let Some(key) = table.keys().find(|k| *k != "sensor") {
+        return Err(ConfigError::new(
+            file,
+            format!("[faults] {key}"),
+            "is not a known key (expected [[faults.sensor]])",
+        ));
+    }
+    let Some(list) = table.get("sensor") else {
+        return Ok(Vec::new());
+    };
+    let list = list.as_array().ok_or_else(|| {
+        ConfigError::new(
+            file,
+            "[faults] sensor",
+            "must be a list of [[faults.sensor]] tables",
+        )
+    })?;
+    list.iter()
+        .enumerate()
+        .map(|(i, entry)| read_one(i + 1, entry, file))
+        .collect()
+}
+
+fn read_one(n: usize, entry: &toml::Value, file: &str) -> Result<SensorFaultSpec, ConfigError> {
+    let at = |key: &str| format!("[[faults.sensor]] {n} {key}");
+    let t = entry.as_table().ok_or_else(|| {
+        ConfigError::new(file, format!("[[faults.sensor]] {n}"), "must be a table")
+    })?;
+    if let Some(key) = t.keys().find(|k| !KEYS.contains(&k.as_str())) {
+        return Err(ConfigError::new(
+            file,
+            at(key),
+            format!("is not a known key (expected {})", KEYS.join(", ")),
+        ));
+    }
+    let text = |key: &str| -> Result<&str, ConfigError> {
+        t.get(key)
+            .ok_or_else(|| ConfigError::new(file, at(key), "is missing"))?
+            .as_str()
+            .ok_or_else(|| ConfigError::new(file, at(key), "must be a string"))
+    };
+    let seconds = |key: &str, required: bool| -> Result<f64, ConfigError> {
+        let Some(v) = t.get(key) else {
+            return if required {
+                Err(ConfigError::new(file, at(key), "is missing"))
+            } else {
+                Ok(0.0)
+            };
+        };
+        let s = v
+            .as_float()
+            .or_else(|| v.as_integer().map(|i| i as f64))
+            .ok_or_else(|| ConfigError::new(file, at(key), "must be a number of seconds"))?;
+        if !(s.is_finite() && (0.0..=86_400.0).contains(&s)) {
+            return Err(ConfigError::new(
+                file,
+                at(key),
+                format!("= {s} must be in [0, 86400] s"),
+            ));
+        }
+        Ok(s)
+    };
+    let sensor = one_of(
+        text("sensor")?,
+        FaultySensor::ALL.into_iter().map(|s| (s.name(), s)),
+    )
+    .map_err(|e| ConfigError::new(file, at("sensor"), e))?;
+    let failure = one_of(
+        text("failure")?,
+        Failure::ALL.into_iter().map(|f| (f.name(), f)),
+    )
+    .map_err(|e| ConfigError::new(file, at("failure"), e))?;
+    Ok(SensorFaultSpec {
+        sensor,
+        failure,
+        start_s: seconds("start", true)?,
+        duration_s: seconds("duration", false)?,
+    })
+}
+
+/// The faults as `[[faults.sensor]]` tables (what [`read_sensor_faults`] reads back).
+pub fn write_sensor_faults(faults: &[SensorFaultSpec], out: &mut String) {
+    for (i, f) in faults.iter().enumerate() {
+        if i > 0 {
+            out.push('\n');
+        }
+        out.push_str(&format!(
+            "[[faults.sensor]]\nsensor = \"{}\"\nfailure = \"{}\"\nstart = {:?}\nduration = {:?}\n",
+            f.sensor.name(),
+            f.failure.name(),
+            f.start_s,
+            f.duration_s
+        ));
+    }
+}

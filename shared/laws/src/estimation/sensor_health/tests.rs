@@ -1,0 +1,125 @@
+use super::*;
+
+const MS: u64 = 1_000_000;
+
+fn varying(k: u64) -> Vec3 {
+    Vec3::new(0.2 + (k % 7) as f32 * 1e-3, 0.01, 0.4)
+}
+
+/// Feeds `monitor` a sample every `period_ms` for `seconds`, each from `value(k)` (`None`:
+/// no sample that step), judging it every millisecond; the first time it is unhealthy.
+fn first_unhealthy(
+    monitor: &mut SensorMonitor,
+    period_ms: u64,
+    seconds: f64,
+    mut value: impl FnMut(u64) -> Option<Vec3>,
+) -> Option<(u64, Unhealthy)> {
+    let end = (seconds * 1000.0) as u64;
+    for ms in 0..end {
+        if ms % period_ms == 0
+            && let Some(v) = value(ms / period_ms)
+        {
+            monitor.sample(ms * MS, &v);
+        }
+        if let Some(why) = monitor.update(ms * MS) {
+            return Some((ms, why));
+        }
+    }
+    None
+}
+
+#[test]
+fn a_sensor_that_keeps_its_rate_with_changing_plausible_values_stays_healthy() {
+    let mut m = SensorMonitor::new(FaultySensor::Mag, 100.0, true);
+    assert_eq!(first_unhealthy(&mut m, 10, 5.0, |k| Some(varying(k))), None);
+}
+
+#[test]
+fn a_silent_sensor_has_no_data_after_five_periods() {
+    let mut m = SensorMonitor::new(FaultySensor::Baro, 50.0, true);
+    let found = first_unhealthy(&mut m, 20, 5.0, |k| {
+        (k < 50).then(|| Vec3::new(488.0 + k as f32 * 0.01, 0.0, 0.0))
+    });
+    let (ms, why) = found.unwrap();
+    assert_eq!(why, Unhealthy::NoData);
+    // The last sample at 980 ms, five periods of 20 ms later.
+    assert!((1080..=1100).contains(&ms), "{ms}");
+}
+
+#[test]
+fn a_sensor_that_loses_half_its_samples_has_a_low_rate_within_a_second() {
+    let mut m = SensorMonitor::new(FaultySensor::Mag, 100.0, true);
+    let found = first_unhealthy(&mut m, 10, 5.0, |k| k.is_multiple_of(2).then(|| varying(k)));
+    assert_eq!(found.map(|f| f.1), Some(Unhealthy::LowRate));
+    assert!(found.unwrap().0 <= 1000);
+}
+
+#[test]
+fn a_stuck_value_is_stale_after_a_quarter_second_unless_the_check_is_off() {
+    let stuck = |k: u64| Some(if k < 100 { varying(k) } else { varying(99) });
+    let mut m = SensorMonitor::new(FaultySensor::Mag, 100.0, true);
+    let (ms, why) = first_unhealthy(&mut m, 10, 5.0, stuck).unwrap();
+    assert_eq!(why, Unhealthy::Stale);
+    assert!((1240..=1270).contains(&ms), "{ms}");
+    // Ideal sensors repeat themselves: no stale check for them.
+    let mut ideal = SensorMonitor::new(FaultySensor::Mag, 100.0, false);
+    assert_eq!(first_unhealthy(&mut ideal, 10, 5.0, stuck), None);
+}
+
+#[test]
+fn implausible_samples_are_never_fused_and_a_density_of_them_is_out_of_range() {
+    let mut m = SensorMonitor::new(FaultySensor::Gyro, 800.0, true);
+    assert!(!m.sample(0, &Vec3::new(30.0, 0.0, 0.0)), "beyond 20 rad/s");
+    assert!(!m.sample(0, &Vec3::new(f32::NAN, 0.0, 0.0)));
+    assert!(m.sample(MS, &Vec3::new(0.1, 0.0, 0.0)));
+    let mut m = SensorMonitor::new(FaultySensor::Mag, 100.0, true);
+    let garbage = |k: u64| {
+        Some(if k.is_multiple_of(4) {
+            varying(k)
+        } else {
+            Vec3::new(3.0, -2.0, 1.0)
+        })
+    };
+    let (ms, why) = first_unhealthy(&mut m, 10, 5.0, garbage).unwrap();
+    assert_eq!(why, Unhealthy::OutOfRange);
+    assert!(ms < 300, "{ms}");
+    // Plausible samples bring it back once the density has drained.
+    for k in 0..100 {
+        m.sample((1000 + k * 10) * MS, &varying(k));
+    }
+    assert_eq!(m.update(2000 * MS), None);
+}
+
+#[test]
+fn a_sensor_the_gate_refuses_for_a_second_is_rejected_and_one_acceptance_clears_it() {
+    let mut m = SensorMonitor::new(FaultySensor::Gps, 10.0, true);
+    for k in 0..=10u64 {
+        m.sample(k * 100 * MS, &Vec3::new(k as f32 * 0.01, 0.0, 0.0));
+        m.gate(k * 100 * MS, false);
+        let status = m.update(k * 100 * MS);
+        assert_eq!(status == Some(Unhealthy::Rejected), k == 10, "at {k}");
+    }
+    m.gate(1100 * MS, true);
+    assert_eq!(m.update(1100 * MS), None);
+}
+
+#[test]
+fn every_sensor_is_monitored_at_its_own_rate() {
+    let mut health = SensorHealth::new(SensorRates::default(), true);
+    // Only the IMU speaks: after 0.2 s the others (100, 50, 10 Hz) are silent too long.
+    for ms in 0..200u64 {
+        for s in [FaultySensor::Gyro, FaultySensor::Accel] {
+            health.monitor(s).sample(ms * MS, &varying(ms));
+        }
+        health.update(ms * MS);
+    }
+    let report = health.report();
+    assert_eq!(report[FaultySensor::Gyro as usize], None);
+    assert_eq!(report[FaultySensor::Mag as usize], Some(Unhealthy::NoData));
+    assert_eq!(report[FaultySensor::Baro as usize], Some(Unhealthy::NoData));
+    assert_eq!(
+        report[FaultySensor::Gps as usize],
+        None,
+        "five 100 ms periods not yet over"
+    );
+}
