@@ -1,10 +1,12 @@
-//! `rtflight chaos`: kill, hang or crash control processes mid-flight and measure how the
-//! stack notices, fails safe and recovers (the fault plan and its measurement are
+//! `rtflight chaos`: kill, hang or crash control processes mid-flight, fail sensors, and
+//! measure how the stack notices, fails safe and recovers (the fault plan and its measurement are
 //! `rtflight_launcher::chaos`).
 
 use clap::Args;
 use rtflight_launcher::FlyOptions;
 use rtflight_launcher::chaos::{ChaosOptions, chaos};
+use rtflight_launcher::sensor_chaos::SensorChaos;
+use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
 use rtflight_laws::schedule::Role;
 use rtflight_msg::{FaultSignal, Named};
 use rtflight_runtime::StackArgs;
@@ -33,6 +35,19 @@ pub struct ChaosArgs {
     /// Lockstep: simulated time a faulted role stays down before it is respawned [ms].
     #[arg(long, default_value_t = 20.0)]
     pub downtime_ms: f64,
+    /// Sensor faults to inject beside the kills: the plant fails a sensor (PX4's failure
+    /// types) for --sensor-fault-duration, and each is measured.
+    #[arg(long, default_value_t = 0)]
+    pub sensor_faults: usize,
+    /// Sensors to fail, comma-separated (default: gyro,accel,mag,baro,gps).
+    #[arg(long, value_delimiter = ',', value_parser = FaultySensor::parse_name)]
+    pub sensors: Option<Vec<FaultySensor>>,
+    /// Failure types to use, comma-separated (default: off,stuck,garbage,wrong,slow,delayed,intermittent).
+    #[arg(long, value_delimiter = ',', value_parser = Failure::parse_name)]
+    pub failures: Option<Vec<Failure>>,
+    /// How long each sensor fault lasts [s].
+    #[arg(long, default_value_t = 5.0)]
+    pub sensor_fault_duration: f64,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -69,6 +84,15 @@ pub fn run(args: &ChaosArgs) -> Result<ExitCode, String> {
             .unwrap_or_else(|| Role::CAUSAL_ORDER.to_vec()),
         signal: args.signal,
         downtime_ms: args.downtime_ms,
+        sensors: {
+            let all = SensorChaos::default();
+            SensorChaos {
+                count: args.sensor_faults,
+                sensors: args.sensors.clone().unwrap_or(all.sensors),
+                failures: args.failures.clone().unwrap_or(all.failures),
+                duration_s: args.sensor_fault_duration,
+            }
+        },
     };
     let report = chaos(&options).map_err(|e| e.to_string())?;
     if args.json {

@@ -16,6 +16,7 @@ mod calibrate;
 mod chaos;
 mod compare;
 mod fly;
+mod inject;
 mod latency;
 mod log_cmd;
 mod params_cmd;
@@ -51,6 +52,8 @@ enum Command {
     Chaos(chaos::ChaosArgs),
     /// Live view of a running stack: rate, jitter, compute, CPU, deadlines per process.
     Top(top::TopArgs),
+    /// Fail a sensor of a running stack now (PX4's failure types), for a time or until `ok`.
+    Inject(inject::InjectArgs),
     /// Benchmarks of the whole stack.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -88,6 +91,7 @@ fn main() -> ExitCode {
         Command::Chaos(args) => chaos::run(&args),
         Command::Bench(command) => bench::run(&command),
         Command::Top(args) => top::run(&args),
+        Command::Inject(args) => inject::run(&args),
         Command::BenchNode(args) => bench_nodes::node_main(&args),
         Command::Params(command) => params_cmd::run(&command),
         Command::Log(command) => log_cmd::run(&command),

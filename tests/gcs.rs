@@ -262,8 +262,10 @@ fn mavsdk_flies_a_four_waypoint_mission_to_the_landing() {
         .map(|x| x.as_f64().unwrap())
         .collect();
     assert!(legs[0] > 4.5, "the first leg at cruise speed: {legs:?}");
+    // The speeds are MAVSDK's telemetry, the vehicle's estimate: the plant's GPS lags and
+    // wanders, and a leg begins at the last one's 5 m/s; 4 m/s flown reads below 4.8.
     for leg in &legs[1..3] {
-        assert!(*leg > 3.0 && *leg < 4.5, "a leg at 4 m/s: {legs:?}");
+        assert!(*leg > 3.0 && *leg < 4.8, "a leg at 4 m/s: {legs:?}");
     }
     // The photo item is kept, and said once not to be acted on.
     let texts = v["status_texts"].to_string();
@@ -507,6 +509,30 @@ fn a_ground_station_uploads_fences_and_rally_points_and_an_altitude_breach_lands
     assert!(ok, "gcs_peer fence: {v}\n{err}\n{}", out.stderr);
     let summary = json(&out);
     assert_eq!(summary["landed"], true, "{summary}");
+}
+
+/// pymavlink: MAV_CMD_INJECT_FAILURE denied while SYS_FAILURE_EN is 0 and to a stranger,
+/// unsupported for a motor, denied for an unknown type; once the ground station sets
+/// SYS_FAILURE_EN to 1, in flight, GPS off takes the fix away (the plant injects it, the
+/// estimator says the GPS is unhealthy), GPS ok brings it back, and the vehicle lands.
+#[test]
+fn a_ground_station_injects_a_gps_failure_only_once_sys_failure_en_allows_it() {
+    let _heavy = heavy();
+    let port = free_udp_port();
+    let (vehicle, config) = gcs_config("gcsfailpy", port, &[]);
+    let stack = gcs_flight(&vehicle, &config, &["--duration", "120", "--json"]);
+    let (v, ok, err) = peer(
+        "gcs_peer.py",
+        &["failure", &port.to_string()],
+        Duration::from_secs(150),
+    );
+    eprintln!("gcs_peer.py failure: {v}");
+    let out = finish(stack, Duration::from_secs(150));
+    assert!(ok, "gcs_peer failure: {v}\n{err}\n{}", out.stderr);
+    let summary = json(&out);
+    let events = &summary["failsafe_events"];
+    assert_eq!(events["plant: gps fault"], 1, "{summary}");
+    assert_eq!(events["estimator: gps unhealthy"], 1, "{summary}");
 }
 
 /// pymavlink: fuzzed setpoint fields (random masks, frames, NaN, infinities, huge values) are

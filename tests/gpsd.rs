@@ -168,11 +168,13 @@ fn gpsfake_replays_nmea_from_a_plant_trajectory_and_every_fix_read_through_gpsd_
     let m_per_deg = EARTH_RADIUS_M.to_radians();
     for f in good {
         let s = f.sample;
-        // The fix is one of the written epochs: its position and velocity within NMEA's
+        // The fix is one of the written epochs: its position (altitude included: a slow climb
+        // above one spot shares the horizontal position) and velocity within NMEA's
         // resolution (several epochs on the ground share a position: both are matched).
         let off = |w: &(f64, f64, f64, f64, f64)| {
             let d = ((s.lat - w.0) * m_per_deg)
-                .hypot((s.lon - w.1) * m_per_deg * HOME.0.to_radians().cos());
+                .hypot((s.lon - w.1) * m_per_deg * HOME.0.to_radians().cos())
+                .hypot(f64::from(s.alt) - w.2);
             let v = (f64::from(s.vel_ned.x) - w.3).hypot(f64::from(s.vel_ned.y) - w.4);
             (d, v)
         };

@@ -296,6 +296,12 @@ fn calibrate(args: &[&str], config: &std::path::Path) -> std::process::Output {
         .expect("run rtflight calibrate")
 }
 
+/// The plant's constant gyro bias (SIM_GYR1_BIAS_*) in the default configuration [rad/s].
+fn plant_gyro_bias() -> [f32; 3] {
+    let p = common::default_config().plant;
+    [p.SIM_GYR1_BIAS_X, p.SIM_GYR1_BIAS_Y, p.SIM_GYR1_BIAS_Z].map(|b| b as f32)
+}
+
 /// The value of `key` in a configuration file.
 fn value_in(config: &std::path::Path, key: &str) -> f32 {
     let text = std::fs::read_to_string(config).unwrap();
@@ -317,12 +323,15 @@ fn calibrate_gyro_finds_the_offset_of_a_live_iio_gyro_and_writes_it_into_the_con
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for (key, want) in [
-        ("CAL_GYRO0_XOFF", 0.02),
-        ("CAL_GYRO0_YOFF", -0.01),
-        ("CAL_GYRO0_ZOFF", 0.005),
+    // What is found is the stand-in's offset on top of the plant's own constant bias
+    // (SIM_GYR1_BIAS_*, the IMU's that calibration exists for).
+    let bias = plant_gyro_bias();
+    for (key, offset, bias) in [
+        ("CAL_GYRO0_XOFF", 0.02, bias[0]),
+        ("CAL_GYRO0_YOFF", -0.01, bias[1]),
+        ("CAL_GYRO0_ZOFF", 0.005, bias[2]),
     ] {
-        let got = value_in(&config, key);
+        let (got, want) = (value_in(&config, key), offset + bias);
         // The stand-in's gyro: 1 mrad/s steps, noise and the plant's bias walk.
         assert!((got - want).abs() < 0.0015, "{key} = {got}, want {want}");
     }
@@ -342,7 +351,19 @@ fn calibrate_gyro_finds_the_offset_of_a_live_iio_gyro_and_writes_it_into_the_con
 #[test]
 fn calibrate_accel_recovers_offsets_and_scales_from_six_sides_of_a_live_iio_accelerometer() {
     let _heavy = heavy();
-    let (_, config, root) = iio_config("calaccel", &[]);
+    // The stand-in's errors alone: the plant's accelerometer ideal (its bias and scale errors
+    // would add to the stand-in's in ways the six sides do not separate).
+    let (_, config, root) = iio_config(
+        "calaccel",
+        &[
+            ("SIM_ACC1_BIAS_X", "0.0"),
+            ("SIM_ACC1_BIAS_Y", "0.0"),
+            ("SIM_ACC1_BIAS_Z", "0.0"),
+            ("SIM_ACC1_SCAL_X", "0.0"),
+            ("SIM_ACC1_SCAL_Y", "0.0"),
+            ("SIM_ACC1_SCAL_Z", "0.0"),
+        ],
+    );
     let _devices = Devices::start(
         &config,
         &root,
@@ -532,11 +553,14 @@ fn calibrate_gyro_reads_the_boards_imu_stream_when_the_source_is_a_board() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    // The stand-in's HIGHRES_IMU gyro has no offset: what is found is the noise and the
-    // plant's slow bias walk, and it is written.
-    for key in ["CAL_GYRO0_XOFF", "CAL_GYRO0_YOFF", "CAL_GYRO0_ZOFF"] {
+    // The stand-in's HIGHRES_IMU gyro is the plant's: what is found is its constant bias
+    // (SIM_GYR1_BIAS_*), the noise and the slow bias walk, and it is written.
+    for (key, want) in ["CAL_GYRO0_XOFF", "CAL_GYRO0_YOFF", "CAL_GYRO0_ZOFF"]
+        .into_iter()
+        .zip(plant_gyro_bias())
+    {
         let got = value_in(&config, key);
-        assert!(got.abs() < 0.003, "{key} = {got}");
+        assert!((got - want).abs() < 0.003, "{key} = {got}, want {want}");
     }
     let text = std::fs::read_to_string(&config).unwrap();
     assert!(text.contains("parameters from calibration"), "{text}");

@@ -38,8 +38,12 @@ fn paper_scenario_without_noise_settles_within_10_cm_facing_the_direction_of_tra
     }
 }
 
+/// With the plant's honest sensors the vehicle lands where its estimate says: within the
+/// GPS's wandering error of the last waypoint. (Its heading is not checked here: the last
+/// waypoint is 1.4 m from the first, and a bearing over 1.4 m measured by a GPS that wanders
+/// 0.4 m is anything within some 30°; the noise-free test checks the bearing yaw.)
 #[test]
-fn paper_scenario_with_realistic_noise_settles_within_half_a_metre() {
+fn paper_scenario_with_realistic_sensors_settles_within_the_gps_error() {
     for conversion in [Geometric, Linearized] {
         let run = fly(&config_for("paper"), &mission("paper"), conversion, 120.0);
         assert!(
@@ -47,9 +51,10 @@ fn paper_scenario_with_realistic_noise_settles_within_half_a_metre() {
             "{conversion:?}: mission not completed"
         );
         let err = run.final_error();
-        assert!(err < 0.5, "{conversion:?}: final error {err} m");
-        let yaw = run.final_yaw_deg();
-        assert!((yaw - 45.0).abs() < 15.0, "{conversion:?}: yaw {yaw}°");
+        assert!(
+            err < common::LANDING_TOLERANCE_M,
+            "{conversion:?}: final error {err} m"
+        );
     }
 }
 
@@ -191,11 +196,19 @@ fn with_the_v1_6_5_trajectory_the_slew_keeps_the_survey_tilt_under_35_degrees() 
     // setpoint reaches the 45° limit on the same survey.
     let tilt = run.recorder.max_tilt.to_degrees();
     assert!(tilt < 35.0, "max tilt {tilt:.1}°");
-    assert!(run.final_error() < 1.0, "{}", run.final_error());
-    // The seed paper's scenario still settles on its last waypoint.
+    assert!(
+        run.final_error() < common::LANDING_TOLERANCE_M,
+        "{}",
+        run.final_error()
+    );
+    // The seed paper's scenario still settles on its last waypoint (within the GPS error).
     let (_, paper) = with_trajectory("v1.6.5", "paper");
     assert!(paper.status.mission_completed);
-    assert!(paper.final_error() < 0.3, "{}", paper.final_error());
+    assert!(
+        paper.final_error() < common::LANDING_TOLERANCE_M,
+        "{}",
+        paper.final_error()
+    );
 }
 
 #[test]
@@ -223,7 +236,8 @@ fn with_the_v1_6_5_trajectory_every_corner_is_passed_at_its_close_in_speed() {
     let r = f64::from(config.commander.NAV_ACC_RAD);
     let p = &config.position;
     // Fly it, keeping the vehicle's and the velocity setpoint's horizontal speed where the
-    // vehicle first enters each corner's acceptance radius.
+    // vehicle first enters each corner's acceptance radius, as the planner sees it: by the
+    // estimate (the truth is a GPS error away).
     let params = config
         .stack_params(&mission("survey").into())
         .expect("params");
@@ -237,9 +251,19 @@ fn with_the_v1_6_5_trajectory_every_corner_is_passed_at_its_close_in_speed() {
             .expect("a setpoint")
             .value
             .velocity;
+        let Some(estimate) = sim.store().local_position.map(|l| l.value) else {
+            continue;
+        };
+        // The estimate in home's frame (its origin is the averaged first fixes).
+        let (lat, lon) = rtflight_laws::geo::MapProjection::new(estimate.ref_lat, estimate.ref_lon)
+            .reproject(
+                f64::from(estimate.position.x),
+                f64::from(estimate.position.y),
+            );
+        let (north, east) = rtflight_laws::geo::vector_to(home.0, home.1, lat, lon);
         for i in 1..4 {
             let wp = path[i];
-            if entered[i].is_none() && (t.position.x - wp.0).hypot(t.position.y - wp.1) < r {
+            if entered[i].is_none() && (north - wp.0).hypot(east - wp.1) < r {
                 let v = t.velocity.x.hypot(t.velocity.y) as f32;
                 entered[i] = Some((v, setpoint.xy().norm()));
             }
@@ -394,4 +418,58 @@ fn the_ekf_flies_the_survey_with_every_estimate_closer_to_the_truth() {
     // The GPS's own wandering error (0.4 m horizontal, 0.6 m vertical) bounds both.
     assert!(ekf.position_rmse_m < 1.0, "{ekf:?}");
     assert!(ekf.position_samples > 1000, "{ekf:?}");
+}
+
+/// The goal, on the in-process reference: GPS off for 5 s mid-survey (30 s to 35 s),
+/// and the EKF dead-reckons on its estimated accelerometer bias: the vehicle flies the survey
+/// to its end with no failsafe, its valid estimate never more than 2 m from the truth. The
+/// complementary pair, which knows no accelerometer bias in the body, strays further.
+#[test]
+fn the_ekf_flies_on_through_five_seconds_without_gps_within_two_metres_of_the_truth() {
+    use rtflight_config::faults::SensorFaultSpec;
+    use rtflight_laws::estimation::EstimatorFilter::{Complementary, Ekf};
+    use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
+    let fly = |filter| {
+        let mut config = default_config();
+        config.estimator.filter = filter;
+        config.sensor_faults.push(SensorFaultSpec {
+            sensor: FaultySensor::Gps,
+            failure: Failure::Off,
+            start_s: 30.0,
+            duration_s: 5.0,
+        });
+        let params = config
+            .stack_params(&mission("survey").into())
+            .expect("params");
+        let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).expect("sim");
+        let home = (
+            config.plant.home_lat,
+            config.plant.home_lon,
+            config.plant.home_alt,
+        );
+        let (mut worst, mut failsafe) = (0.0f64, false);
+        for k in 0..150 * 800u64 {
+            let step = sim.next_step();
+            let truth = sim.step();
+            let t = k as f64 / 800.0;
+            if let Some(l) = sim.store().local_position.filter(|l| l.step == step)
+                && (30.0..=37.0).contains(&t)
+                && let Some(e) =
+                    rtflight_laws::estimation::accuracy::position_error(&truth, &l.value, home)
+            {
+                worst = worst.max(e.iter().map(|x| x * x).sum::<f64>().sqrt());
+            }
+            failsafe |= sim.status().is_some_and(|s| s.failsafe);
+            if sim.status().is_some_and(|s| s.mission_completed) {
+                return (true, worst, failsafe);
+            }
+        }
+        (false, worst, failsafe)
+    };
+    let (done, worst, failsafe) = fly(Ekf);
+    let (_, complementary_worst, _) = fly(Complementary);
+    eprintln!("worst estimate error: EKF {worst:.2} m, complementary {complementary_worst:.2} m");
+    assert!(done && !failsafe, "the EKF's flight did not fly on");
+    assert!(worst < 2.0, "{worst}");
+    assert!(worst < complementary_worst, "{worst} {complementary_worst}");
 }

@@ -210,8 +210,9 @@ fn the_patrol_mission_flies_its_loop_and_speeds_byte_identically_to_the_referenc
         .filter(|r| r[0] > arrivals[1] + 3.0)
         .map(speed)
         .fold(0.0, f64::max);
-    // Measured 3.43 m/s at 3 m/s (the velocity loop's overshoot), 5.27 at MPC_XY_CRUISE 5.
-    assert!(looping < 3.7, "the loop at 3 m/s: {looping}");
+    // Measured 3.77 m/s at 3 m/s (the velocity loop's overshoot, and the truth is the GPS's
+    // lag and wander away from the estimate the loop flies), 5.27 at MPC_XY_CRUISE 5.
+    assert!(looping < 4.0, "the loop at 3 m/s: {looping}");
     assert!(home > 4.5, "home at MPC_XY_CRUISE: {home}");
 }
 

@@ -26,6 +26,10 @@ exit status is 0 only if every check passed (failures are listed under "errors")
                         stranger's fence denied; MISSION_CLEAR_ALL of every type; then with
                         GF_MAX_VER_DIST 20 and GF_ACTION land (the test's config) a takeoff
                         to 30 m stopped short of 20 m and landed
+  failure PORT          MAV_CMD_INJECT_FAILURE (PX4's units and types): denied while
+                        SYS_FAILURE_EN is 0, and to a stranger; with it set to 1, in flight,
+                        GPS off takes the fix away and GPS ok gives it back; a motor unit is
+                        unsupported, a type 9 denied; land
   mission PORT [--kill-gcs-at SEQ --gcs-pid-file F]
                         refused uploads leave the old mission; download equals upload; the
                         vehicle flies the mission; random frames on the link; the endpoint
@@ -1024,6 +1028,67 @@ def cmd_fence(port):
     finish()
 
 
+def inject(m, unit, kind):
+    return command(m, mav.MAV_CMD_INJECT_FAILURE, [float(unit), float(kind), 0.0])
+
+
+def fix_type(m, timeout=5, cond=lambda f: True):
+    g = wait(m, "GPS_RAW_INT", timeout, lambda g: cond(g.fix_type))
+    return None if g is None else g.fix_type
+
+
+def cmd_failure(port):
+    m = connect(port)
+    GPS, OFF, OK = 4, 1, 0
+    del TEXTS[:]
+    a = inject(m, GPS, OFF)
+    texts = statustexts(m, 0.5)
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"inject with SYS_FAILURE_EN 0: {a}")
+    check(any("SYS_FAILURE_EN is 0" in t for t in texts), f"no refusal text: {texts}")
+    # INT32, bytewise.
+    one = struct.unpack("<f", struct.pack("<i", 1))[0]
+    m.mav.param_set_send(1, 1, b"SYS_FAILURE_EN", one, mav.MAV_PARAM_TYPE_INT32)
+    p = param_value(m, "SYS_FAILURE_EN")
+    value = None if p is None else struct.unpack("<i", struct.pack("<f", p.param_value))[0]
+    out["SYS_FAILURE_EN"] = value
+    check(value == 1, f"SYS_FAILURE_EN echoed as {p}")
+    # A stranger may not inject even so.
+    m.mav.srcSystem = 77
+    a = inject(m, GPS, OFF)
+    m.mav.srcSystem = GCS_SYSID
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"a stranger's injection: {a}")
+    a = inject(m, 101, OFF)
+    check(a is not None and a.result == mav.MAV_RESULT_UNSUPPORTED, f"a motor unit: {a}")
+    a = inject(m, GPS, 9)
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"failure type 9: {a}")
+    if not check(arm(m), "arm"):
+        finish()
+    a = command(m, mav.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, float("nan"), float("nan"), float("nan"), 498.0])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"takeoff: {a}")
+    climbed = wait(m, "GLOBAL_POSITION_INT", 30, lambda g: g.relative_alt > 5000)
+    check(climbed is not None, "never climbed past 5 m")
+    check(fix_type(m) == mav.GPS_FIX_TYPE_3D_FIX, "no 3-D fix before the failure")
+    del TEXTS[:]
+    a = inject(m, GPS, OFF)
+    texts = statustexts(m, 0.3)
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"GPS off: {a}")
+    check(any("Failure injected: gps off" in t for t in texts), f"no injection text: {texts}")
+    out["fix_after_off"] = fix_type(m, 5, lambda f: f < mav.GPS_FIX_TYPE_3D_FIX)
+    check(out["fix_after_off"] is not None, "GPS off: the fix stayed")
+    time.sleep(2.0)
+    a = inject(m, GPS, OK)
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"GPS ok: {a}")
+    out["fix_after_ok"] = fix_type(m, 5, lambda f: f == mav.GPS_FIX_TYPE_3D_FIX)
+    check(out["fix_after_ok"] is not None, "GPS ok: no fix came back")
+    a = command(m, mav.MAV_CMD_NAV_LAND, [0, 0, 0, float("nan"), float("nan"), float("nan"), float("nan")])
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"land: {a}")
+    deadline = time.time() + 60
+    while time.time() < deadline and armed(m):
+        time.sleep(0.5)
+    check(not armed(m), "not disarmed after the landing")
+    finish()
+
+
 def main():
     if len(sys.argv) < 3:
         print(__doc__)
@@ -1049,6 +1114,8 @@ def main():
         cmd_offboard(port)
     elif what == "fence":
         cmd_fence(port)
+    elif what == "failure":
+        cmd_failure(port)
     elif what == "mission":
         kill_at = None
         pid_file = None

@@ -22,6 +22,7 @@ use rtflight_laws::mission::geofence::{
 use rtflight_laws::mission::mavlink_items::{RawItem, is_payload, mission_from_raw};
 use rtflight_laws::mission::{MAX_MISSION_ITEMS, Mission};
 use rtflight_laws::mission::{NONE_REACHED, OffboardLimits, OffboardRefusal, OffboardSetpoint};
+use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::{CommandResult, FlightMode, OperatorCommand, Tuning, VehicleStatus};
 use rtflight_link::gcs::commands::{self, CommandKey, CommandParams, Dedup, Request, Seen};
@@ -63,6 +64,8 @@ pub struct Effects {
     pub tuning: Option<Tuning>,
     /// An offboard setpoint to publish (accepted: local NED, within the limits).
     pub offboard: Option<OffboardSetpoint>,
+    /// A sensor fault for the plant to inject (MAV_CMD_INJECT_FAILURE, SYS_FAILURE_EN on).
+    pub sensor_fault: Option<(FaultySensor, Failure)>,
 }
 
 /// The fence and rally points to publish, with the items as uploaded.
@@ -697,6 +700,29 @@ impl Core {
                         self.answer(link, from, p.command, key, result, fx);
                     }
                 }
+            }
+            Request::InjectFailure(sensor, failure) => {
+                // PX4's gate: failure injection only once a ground station has enabled it.
+                let (result, text) = if self.params.config().gcs.SYS_FAILURE_EN {
+                    fx.sensor_fault = Some((sensor, failure));
+                    (
+                        MavResult::MAV_RESULT_ACCEPTED,
+                        (
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            format!("Failure injected: {sensor} {failure}"),
+                        ),
+                    )
+                } else {
+                    (
+                        MavResult::MAV_RESULT_DENIED,
+                        (
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            "Failure injection refused: SYS_FAILURE_EN is 0".to_owned(),
+                        ),
+                    )
+                };
+                self.answer(link, from, p.command, key, result, fx);
+                self.say(fx, To::Link(link), (text.0, &text.1));
             }
             Request::SetInterval(id, us) => {
                 let ok = self

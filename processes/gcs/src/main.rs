@@ -64,6 +64,7 @@ struct Bus {
     fence: msg::Pub<msg::FencePlan>,
     tuning: msg::Pub<msg::TuningMsg>,
     offboard: msg::Pub<msg::OffboardSetpoint>,
+    sensor_fault: msg::Pub<msg::SensorFaultRequest>,
 }
 
 impl Bus {
@@ -90,6 +91,11 @@ impl Bus {
             fence: msg::publisher(node, vehicle, msg::FencePlan::NAME)?,
             tuning: msg::publisher(node, vehicle, msg::TuningMsg::NAME)?,
             offboard: msg::publisher(node, vehicle, msg::OffboardSetpoint::NAME)?,
+            sensor_fault: msg::publisher(
+                node,
+                vehicle,
+                <msg::SensorFaultRequest as msg::Wire>::NAME,
+            )?,
         })
     }
 
@@ -347,5 +353,10 @@ fn apply(bus: &Bus, links: &[Link], fx: &mut Effects) {
     }
     if let Some(c) = fx.command.take() {
         let _ = msg::send(&bus.command, header(), &c);
+    }
+    if let Some((sensor, failure)) = fx.sensor_fault.take() {
+        // As PX4's: until the ground station ends it (`ok`).
+        let request = msg::SensorFaultRequest::new(sensor, failure, 0);
+        let _ = msg::send(&bus.sensor_fault, header(), &request);
     }
 }

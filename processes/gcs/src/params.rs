@@ -41,8 +41,8 @@ pub const LIVE_PARAMS: &[&str] = &[
 ];
 
 /// Parameters the endpoint applies itself, at once: MIS_TAKEOFF_ALT is the altitude it puts
-/// in a takeoff command that names none.
-pub const ENDPOINT_PARAMS: &[&str] = &["MIS_TAKEOFF_ALT"];
+/// in a takeoff command that names none; SYS_FAILURE_EN gates MAV_CMD_INJECT_FAILURE.
+pub const ENDPOINT_PARAMS: &[&str] = &["MIS_TAKEOFF_ALT", "SYS_FAILURE_EN"];
 
 /// `true` if `name` applies in flight.
 pub fn is_live(name: &str) -> bool {

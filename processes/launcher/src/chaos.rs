@@ -7,6 +7,7 @@
 
 use crate::error::{ChaosError, LaunchError, OutputError, TruthCsvError};
 use crate::report::draw_lines;
+use crate::sensor_chaos::{self, SensorChaos, SensorFaultRecord};
 use crate::supervisor::FaultRecord;
 use crate::{FlyOptions, FlyReport, Injection, fly};
 use rtflight_laws::geo::MapProjection;
@@ -35,6 +36,8 @@ pub struct ChaosOptions {
     pub signal: FaultSignal,
     /// Lockstep: simulated time a faulted role stays down before its respawn [ms].
     pub downtime_ms: f64,
+    /// Sensor faults to inject beside the process faults.
+    pub sensors: SensorChaos,
 }
 
 /// A fault-free reference flight, step by step.
@@ -77,6 +80,8 @@ pub struct ChaosReport {
     pub leaks: Vec<String>,
     /// Deviation over time (s, m) for the plot.
     pub deviation: Vec<(f64, f64)>,
+    /// The sensor faults, measured.
+    pub sensor_faults: Vec<SensorFaultRecord>,
 }
 
 impl ChaosReport {
@@ -152,6 +157,9 @@ impl ChaosReport {
             "failsafe_events": self.flight.failsafe_counts,
             "faults": faults,
             "summary": summary,
+            "planned_sensor_faults": self.sensor_faults.len(),
+            "sensor_faults": self.sensor_faults.iter().map(SensorFaultRecord::to_json).collect::<Vec<_>>(),
+            "sensor_fault_summary": sensor_chaos::summary(&self.sensor_faults),
             "restart_phases_ms": phases,
             "failure": self.flight.failure,
             "flight": self.flight.summary.json_map(),
@@ -230,6 +238,7 @@ impl ChaosReport {
                 max(of_role.iter().filter_map(|f| f.max_tilt_deg).collect()),
             );
         }
+        sensor_chaos::print(&self.sensor_faults);
         for c in &self.crashes {
             println!("crash: {c}");
         }
@@ -491,7 +500,31 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
         &mut rng,
     )?;
     let roles = fault_roles(options.kills, &options.roles, &mut rng);
+    sensor_chaos::check(&options.sensors)?;
+    let sensor_times = fault_times(
+        options.sensors.count,
+        start,
+        end,
+        options.sensors.duration_s + sensor_chaos::AFTER_FAULT_S,
+        &mut rng,
+    )?;
+    let sensor_plan = sensor_chaos::plan(&options.sensors, &sensor_times, &mut rng);
     let mut fly_options = options.fly.clone();
+    // The plant reads the sensor faults from the configuration: the flight's, with the plan.
+    let sensor_flight = if sensor_plan.is_empty() {
+        None
+    } else {
+        let mut flight = options.fly.stack.load().map_err(LaunchError::from)?;
+        flight
+            .config
+            .sensor_faults
+            .extend(sensor_plan.iter().copied());
+        let faulted = flight.stack_params().map_err(LaunchError::from)?;
+        let path = sensor_chaos::write_config(&flight.config.to_toml())?;
+        fly_options.stack.config = Some(path.clone());
+        let home = &flight.config.plant;
+        Some((path, faulted, (home.home_lat, home.home_lon, home.home_alt)))
+    };
     // A chaos run that goes wrong must still end: a minute past the fault-free run.
     fly_options.duration.get_or_insert(reference.end_s + 60.0);
     let own_trajectory = fly_options.stack.truth_csv().is_none();
@@ -527,6 +560,9 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
         )
     });
     let flight = fly(&fly_options);
+    if let Some((path, _, _)) = &sensor_flight {
+        sensor_chaos::remove_config(path);
+    }
     if flight.is_err() && own_trajectory {
         let _ = std::fs::remove_file(&trajectory);
     }
@@ -589,6 +625,29 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
         f64::from(params.commander.navigator.acceptance_radius),
         f64::from(params.position.mission.land_speed),
     );
+    let sensor_faults = match &sensor_flight {
+        None => Vec::new(),
+        Some((_, faulted, home)) => {
+            let hz = f64::from(params.schedule.rates().physics_hz);
+            let errors = sensor_chaos::estimate_errors(faulted, *home, rows.len() as u64)?;
+            let truth: Vec<(f64, Vec3d, f64, f64)> = rows
+                .iter()
+                .map(|r| (r.time_s, r.position, r.vz, r.tilt_deg))
+                .collect();
+            let fault_free: &[Vec3d] = if lockstep { &reference.positions } else { &[] };
+            sensor_chaos::measure(
+                &sensor_plan,
+                &sensor_chaos::Evidence {
+                    events: &flight.events,
+                    rows: &truth,
+                    fault_free,
+                    estimate_errors: &errors,
+                    hz,
+                    land_speed: f64::from(params.position.mission.land_speed),
+                },
+            )
+        }
+    };
     let config = options.fly.stack.load().map_err(LaunchError::from)?.config;
     let pids: Vec<i32> = flight.instance_pids.clone();
     let leaks = leaks(&config.vehicle.name, &pids);
@@ -599,6 +658,7 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
         crashes,
         leaks,
         deviation,
+        sensor_faults,
     };
     if let Some(dir) = &options.fly.report {
         write_report(dir, &report).map_err(ChaosError::Output)?;
@@ -737,6 +797,7 @@ mod tests {
             roles: vec![Role::Attitude],
             signal: FaultSignal::Kill,
             downtime_ms: 50.0,
+            sensors: SensorChaos::default(),
         }
     }
 

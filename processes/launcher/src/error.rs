@@ -336,6 +336,10 @@ pub enum ChaosError {
         /// What each needs (downtime plus settling) [s].
         needs_s: f64,
     },
+    /// `--sensor-faults` with no sensor or no failure type to use.
+    NoSensorFaults,
+    /// `--sensor-fault-duration` is not a positive number of seconds.
+    BadSensorFaultDuration(f64),
     /// The flight (or its fault-free reference) could not be run.
     Launch(LaunchError),
     /// The ground-truth CSV the flight wrote cannot be read.
@@ -365,6 +369,12 @@ impl fmt::Display for ChaosError {
                 "{kills} faults do not fit the {flight_s:.1} s of flight between take-off and landing (each needs {:.0} ms of downtime and settling); fly a longer mission (config/missions/long.toml) or fewer kills",
                 needs_s * 1e3
             ),
+            Self::NoSensorFaults => f.write_str(
+                "--sensor-faults needs a sensor (--sensors) and a failure type other than ok (--failures)",
+            ),
+            Self::BadSensorFaultDuration(s) => {
+                write!(f, "--sensor-fault-duration {s} must be more than 0 s")
+            }
             Self::Launch(e) => e.fmt(f),
             Self::Truth(e) => e.fmt(f),
             Self::Output(e) => e.fmt(f),

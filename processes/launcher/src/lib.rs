@@ -10,6 +10,7 @@ pub mod error;
 pub mod flight_log;
 pub mod policy;
 pub mod report;
+pub mod sensor_chaos;
 pub mod summary;
 pub mod supervisor;
 

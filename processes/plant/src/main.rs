@@ -7,6 +7,7 @@
 mod serve;
 mod serve_board;
 
+use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::plant::PlantStage;
 use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck};
@@ -36,6 +37,17 @@ impl Source for Plant {
             sampled_wall_ns: None,
             faults: out.faults,
         }))
+    }
+
+    fn inject(
+        &mut self,
+        k: u64,
+        sensor: FaultySensor,
+        failure: Failure,
+        duration_steps: u64,
+    ) -> bool {
+        self.0.inject(sensor, failure, k, duration_steps);
+        true
     }
 
     fn advance(

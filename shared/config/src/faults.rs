@@ -155,3 +155,91 @@ pub fn write_sensor_faults(faults: &[SensorFaultSpec], out: &mut String) {
         ));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests")]
+    use super::*;
+    use crate::Config;
+
+    fn with_faults(faults: &str) -> Result<Config, ConfigError> {
+        Config::parse(&format!("{}\n{faults}", crate::DEFAULT_CONFIG), "t.toml")
+    }
+
+    #[test]
+    fn planned_faults_are_read_in_order_and_print_back_as_they_were() {
+        let c = with_faults(
+            "[[faults.sensor]]\nsensor = \"gps\"\nfailure = \"off\"\nstart = 30\nduration = 5.0\n\
+             [[faults.sensor]]\nsensor = \"mag\"\nfailure = \"stuck\"\nstart = 12.5\n",
+        )
+        .unwrap();
+        assert_eq!(
+            c.sensor_faults,
+            [
+                SensorFaultSpec {
+                    sensor: FaultySensor::Gps,
+                    failure: Failure::Off,
+                    start_s: 30.0,
+                    duration_s: 5.0,
+                },
+                SensorFaultSpec {
+                    sensor: FaultySensor::Mag,
+                    failure: Failure::Stuck,
+                    start_s: 12.5,
+                    duration_s: 0.0,
+                },
+            ]
+        );
+        let again = Config::parse(&c.to_toml(), "t.toml").unwrap();
+        assert_eq!(again.sensor_faults, c.sensor_faults);
+        assert!(Config::embedded_default().unwrap().sensor_faults.is_empty());
+    }
+
+    #[test]
+    fn a_bad_fault_names_the_fault_and_the_key_and_suggests_the_spelling() {
+        let err = |faults: &str| with_faults(faults).unwrap_err().to_string();
+        assert_eq!(
+            err("[[faults.sensor]]\nsensor = \"gpss\"\nfailure = \"off\"\nstart = 1\n"),
+            "t.toml: [[faults.sensor]] 1 sensor = \"gpss\" is not one of gyro, accel, mag, baro, gps (did you mean gps?)"
+        );
+        assert!(
+            err("[[faults.sensor]]\nsensor = \"gps\"\nfailure = \"stuckk\"\nstart = 1\n")
+                .contains("[[faults.sensor]] 1 failure = \"stuckk\" is not one of ok, off, stuck")
+        );
+        assert_eq!(
+            err("[[faults.sensor]]\nsensor = \"gps\"\nfailure = \"off\"\n"),
+            "t.toml: [[faults.sensor]] 1 start is missing"
+        );
+        assert_eq!(
+            err("[[faults.sensor]]\nsensor = \"gps\"\nfailure = \"off\"\nstart = -1\n"),
+            "t.toml: [[faults.sensor]] 1 start = -1 must be in [0, 86400] s"
+        );
+        assert!(
+            err("[[faults.sensor]]\nsensor = \"gps\"\nfailure = \"off\"\nstart = 1\nwhen = 2\n")
+                .contains("[[faults.sensor]] 1 when is not a known key")
+        );
+        assert!(err("[faults]\nkill = 1\n").contains("[faults] kill is not a known key"));
+    }
+
+    #[test]
+    fn the_plan_is_built_in_physics_steps_and_a_plan_too_long_is_refused() {
+        let c = with_faults("[[faults.sensor]]\nsensor = \"baro\"\nfailure = \"wrong\"\nstart = 2.5\nduration = 1\n")
+            .unwrap();
+        let params = c.stack_params(&crate::default_mission().unwrap()).unwrap();
+        let f = params.plant.faults.faults()[0];
+        assert_eq!((f.start_step, f.duration_steps), (2000, 800));
+        let many: String = (0..=rtflight_laws::model::sensor_faults::MAX_PLANNED_FAULTS)
+            .map(|i| {
+                format!("[[faults.sensor]]\nsensor = \"gps\"\nfailure = \"off\"\nstart = {i}\n")
+            })
+            .collect();
+        let c = with_faults(&many).unwrap();
+        let e = c
+            .stack_params(&crate::default_mission().unwrap())
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("more than the 128 a flight plans"),
+            "{e}"
+        );
+    }
+}

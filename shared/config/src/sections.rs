@@ -718,6 +718,9 @@ param_section! {
         /// MAVLink 2 signing key: a file holding 32 bytes, raw or as 64 hex digits; empty:
         /// signing off. When on, unsigned frames are dropped.
         signing_key_file: String = String::new(), [0, 0], "";
+        /// Accept MAV_CMD_INJECT_FAILURE from an accepted ground station (PX4's gate; a
+        /// ground station sets it to 1 before a failure test).
+        SYS_FAILURE_EN: bool = false, [0, 1], "";
     }
 }
 

@@ -189,8 +189,15 @@ impl Config {
                     baro_hz: schedule.rates().baro_hz as f32,
                     gps_hz: schedule.rates().gps_hz as f32,
                 },
-                // Ideal sensors repeat their values; real ones never do to the bit.
-                stale_check: pl.noise,
+                // The built-in plant's noisy sensors never repeat a value to the bit, so one
+                // that does is stuck. Ideal sensors do repeat, and so may other sources: a
+                // receiver's static hold, a barometer's resolution, a board stand-in, a
+                // bridge that holds a sample between arrivals.
+                stale_check: pl.noise
+                    && matches!(
+                        self.sensor_source(),
+                        Ok(crate::options::SensorSource::Plant)
+                    ),
             },
             source: if e.debug_ground_truth {
                 EstimateSource::DebugGroundTruth {

@@ -771,7 +771,7 @@ fn every_declared_section_is_read_from_its_own_table_and_is_in_the_parameter_vie
             "{name}"
         );
     }
-    // Every top-level table is a section, holds sections, or is the mixer.
+    // Every top-level table is a section, holds sections, is the mixer or the planned faults.
     assert_eq!(
         tables::top_level(),
         [
@@ -790,7 +790,8 @@ fn every_declared_section_is_read_from_its_own_table_and_is_in_the_parameter_vie
             "rate",
             "actuator",
             "runtime",
-            "mixer"
+            "mixer",
+            "faults"
         ]
     );
     let e = parse("[simulator]\nconnect = \"tcpout:1.2.3.4:5\"\n").unwrap_err();

@@ -8,6 +8,7 @@
 
 use super::*;
 use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem};
+use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
 use rtflight_laws::schedule::{Role, Topic};
 use rtflight_laws::stages::{ArmingCheck, CommandResult, FlightMode, VehicleStatus as LawStatus};
 
@@ -80,8 +81,18 @@ fn supervision_payloads_with_unknown_bytes_are_refused() {
         unknown("topic", Topic::COUNT as u8)
     );
     event.topic = u8::MAX;
-    event.kind = 9;
-    assert_eq!(event.decode().unwrap_err(), unknown("failsafe kind", 9));
+    event.kind = FailsafeKind::COUNT as u8;
+    assert_eq!(
+        event.decode().unwrap_err(),
+        unknown("failsafe kind", FailsafeKind::COUNT as u8)
+    );
+    let mut request = SensorFaultRequest::new(FaultySensor::Gps, Failure::Off, 0);
+    assert!(request.decode().is_ok());
+    request.sensor = 5;
+    assert_eq!(request.decode().unwrap_err(), unknown("sensor", 5));
+    request.sensor = 4;
+    request.failure = 8;
+    assert_eq!(request.decode().unwrap_err(), unknown("failure type", 8));
 
     let mut status = ProcessStatus::new(ProcessState::Running);
     assert_eq!(

@@ -6,6 +6,7 @@
 use super::{Header, Shape, UnknownByte, Wire, self_valued_wire};
 use iceoryx2::prelude::ZeroCopySend;
 use rtflight_laws::faults::{RoleHealth, StackHealth as LawStackHealth};
+use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
 use rtflight_laws::schedule::{Role, Topic};
 use rtflight_laws::stages::ArmingCheck;
 
@@ -384,8 +385,6 @@ impl Wire for StackHealthMsg {
     }
 }
 
-use rtflight_laws::model::sensor_faults::FaultySensor;
-
 rtflight_laws::named_enum! {
     /// What went into or out of a failsafe.
     #[derive(Debug)]
@@ -499,6 +498,56 @@ impl FailsafeEvent {
 }
 
 self_valued_wire!(FailsafeEvent, "events", Shape::QUEUE, checked);
+
+/// A live sensor fault for the plant to inject (`rtflight inject`, a ground station's
+/// MAV_CMD_INJECT_FAILURE): `sensor` fails as `failure` for `duration_ms` (0: until another
+/// request, `ok` among them, ends it). A queue: no request is lost between two steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.SensorFaultRequest")]
+pub struct SensorFaultRequest {
+    /// Header.
+    pub header: Header,
+    /// How long [ms]; 0 until ended.
+    pub duration_ms: u32,
+    /// `FaultySensor as u8`.
+    pub sensor: u8,
+    /// `Failure as u8`.
+    pub failure: u8,
+    /// Reserved, zero.
+    pub reserved: [u8; 2],
+}
+
+impl SensorFaultRequest {
+    /// `sensor` failing as `failure` for `duration_ms`.
+    pub fn new(sensor: FaultySensor, failure: Failure, duration_ms: u32) -> Self {
+        Self {
+            header: Header::default(),
+            duration_ms,
+            sensor: sensor as u8,
+            failure: failure as u8,
+            reserved: [0; 2],
+        }
+    }
+
+    /// The sensor (a received request has been [checked](Self::check)).
+    pub fn faulty_sensor(&self) -> Result<FaultySensor, UnknownByte> {
+        FaultySensor::try_from(self.sensor)
+    }
+
+    /// The failure type.
+    pub fn failure_type(&self) -> Result<Failure, UnknownByte> {
+        Failure::try_from(self.failure)
+    }
+
+    /// Every enumeration byte names a value.
+    pub fn check(&self) -> Result<(), UnknownByte> {
+        self.faulty_sensor()?;
+        self.failure_type().map(|_| ())
+    }
+}
+
+self_valued_wire!(SensorFaultRequest, "sensor_fault", Shape::QUEUE, checked);
 
 /// Service suffix of the per-role failsafe events.
 pub fn events_suffix(role: Role) -> String {

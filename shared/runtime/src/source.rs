@@ -83,6 +83,19 @@ pub trait Source {
         age_steps: u64,
     ) -> Result<(), SourceError>;
 
+    /// Starts `failure` on `sensor` at step `k` for `duration_steps` (0: until ended): a
+    /// live injection (`rtflight inject`, MAV_CMD_INJECT_FAILURE). `false` when the source
+    /// cannot fail its sensors (only the built-in plant can).
+    fn inject(
+        &mut self,
+        _k: u64,
+        _sensor: FaultySensor,
+        _failure: Failure,
+        _duration_steps: u64,
+    ) -> bool {
+        false
+    }
+
     /// Called once the run is over (to report).
     fn finish(&mut self) {}
 }
@@ -145,6 +158,11 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), crate
     let actuator: Input<msg::ActuatorOutputs> = p.ports.subscribe()?;
     let vehicle_status: Input<msg::VehicleStatus> = p.ports.subscribe()?;
     let go: Input<msg::Go> = p.ports.subscribe()?;
+    let fault_requests = msg::subscriber::<msg::SensorFaultRequest>(
+        p.node(),
+        p.vehicle(),
+        <msg::SensorFaultRequest as msg::Wire>::NAME,
+    )?;
     let progress = Role::CAUSAL_ORDER
         .iter()
         .map(|r| Ok((*r, p.ports.subscribe_on(&msg::progress_suffix(*r))?)))
@@ -202,6 +220,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), crate
         sensors,
         actuator,
         vehicle_status,
+        fault_requests,
         progress,
         wake_up,
         writer,
@@ -247,6 +266,8 @@ struct SourcePacer<'p, 's> {
     sensors: SensorOutputs,
     actuator: Input<msg::ActuatorOutputs>,
     vehicle_status: Input<msg::VehicleStatus>,
+    /// Live sensor-fault requests (a queue).
+    fault_requests: msg::Sub<msg::SensorFaultRequest>,
     progress: Vec<(Role, Input<msg::Progress>)>,
     wake_up: msg::Wake,
     writer: Option<TrajectoryWriter>,
@@ -272,6 +293,30 @@ struct SourcePacer<'p, 's> {
 }
 
 impl SourcePacer<'_, '_> {
+    /// Hands the live sensor-fault requests that arrived to the source, from step `k` on; a
+    /// request with an unknown byte, or one the source cannot serve, is said and dropped.
+    fn take_fault_requests(&mut self, k: u64) {
+        while let Ok(Some(sample)) = self.fault_requests.receive() {
+            let request: &msg::SensorFaultRequest = &sample;
+            let (Ok(sensor), Ok(failure)) = (request.faulty_sensor(), request.failure_type())
+            else {
+                eprintln!(
+                    "{}: a sensor-fault request names no sensor or failure: dropped",
+                    self.p.name()
+                );
+                continue;
+            };
+            let steps = (u64::from(request.duration_ms) * 1_000_000)
+                .div_ceil(self.p.schedule.step_period_ns().max(1));
+            if !self.source.inject(k, sensor, failure, steps) {
+                eprintln!(
+                    "{}: this source cannot fail its {sensor}: only the built-in plant injects sensor faults",
+                    self.p.name()
+                );
+            }
+        }
+    }
+
     /// Before the flight: the status goes out every 100 ms (so late subscribers, `rtflight
     /// top`, see the plant) until the launcher's go, or (by hand, `--autostart`) until every
     /// other role is ready. `None`: stopped meanwhile.
@@ -558,6 +603,7 @@ impl Pacer for SourcePacer<'_, '_> {
         if k > 0 {
             self.advance(k - 1)?;
         }
+        self.take_fault_requests(k);
         let steps_run = core.status.steps_run;
         let before = monotonic_ns();
         let supervision = &mut core.supervision;

@@ -39,28 +39,40 @@ pub struct AccuracyReport {
     pub position_samples: u64,
 }
 
+/// The error of `local`'s position against `truth`, NED [m] (`None` while the estimate is
+/// not valid). The truth's origin is home at (`home_lat`, `home_lon`, `home_alt`): the
+/// estimate is taken to the truth's frame through its own origin, so an origin set at a noisy
+/// first fix counts as the error it is.
+pub fn position_error(
+    truth: &GroundTruth,
+    local: &LocalPosition,
+    (home_lat, home_lon, home_alt): (f64, f64, f64),
+) -> Option<[f64; 3]> {
+    if !(local.xy_valid && local.z_valid && local.ref_lat.is_finite()) {
+        return None;
+    }
+    let (lat, lon) = MapProjection::new(local.ref_lat, local.ref_lon)
+        .reproject(f64::from(local.position.x), f64::from(local.position.y));
+    let (north, east) = MapProjection::new(home_lat, home_lon).project(lat, lon);
+    let down = home_alt - (f64::from(local.ref_alt) - f64::from(local.position.z));
+    Some([
+        north - truth.position.x,
+        east - truth.position.y,
+        down - truth.position.z,
+    ])
+}
+
 impl EstimationAccuracy {
-    /// Compares `local` (when its position is valid) with `truth`, whose origin is home at
-    /// (`home_lat`, `home_lon`, `home_alt`): the estimate is taken to the truth's frame through
-    /// its own origin, so an origin set at a noisy first fix counts as the error it is.
+    /// Compares `local` (when its position is valid) with `truth` (see [`position_error`]).
     pub fn observe_position(
         &mut self,
         truth: &GroundTruth,
         local: &LocalPosition,
-        (home_lat, home_lon, home_alt): (f64, f64, f64),
+        home: (f64, f64, f64),
     ) {
-        if !(local.xy_valid && local.z_valid && local.ref_lat.is_finite()) {
+        let Some(e) = position_error(truth, local, home) else {
             return;
-        }
-        let (lat, lon) = MapProjection::new(local.ref_lat, local.ref_lon)
-            .reproject(f64::from(local.position.x), f64::from(local.position.y));
-        let (north, east) = MapProjection::new(home_lat, home_lon).project(lat, lon);
-        let down = home_alt - (f64::from(local.ref_alt) - f64::from(local.position.z));
-        let e = [
-            north - truth.position.x,
-            east - truth.position.y,
-            down - truth.position.z,
-        ];
+        };
         let e2 = e.iter().map(|x| x * x).sum::<f64>();
         self.position += e2;
         self.vertical += e[2] * e[2];

@@ -72,7 +72,7 @@ pub const DELAY_SAMPLES: usize = 8;
 /// `intermittent`: the probability that a sample is lost.
 pub const INTERMITTENT_LOSS: f64 = 0.5;
 /// Planned faults one plan holds.
-pub const MAX_PLANNED_FAULTS: usize = 32;
+pub const MAX_PLANNED_FAULTS: usize = 128;
 
 /// `garbage`'s range per sensor: gyro ±35 rad/s (2000 °/s), accel ±157 m/s² (16 g), mag
 /// ±4 gauss, baro −500 … 9000 m, GPS ±1° about home, −500 … 9000 m, ±50 m/s.
@@ -118,11 +118,54 @@ impl Default for PlannedFault {
 }
 
 /// The faults planned for a flight (configuration, mission or `rtflight chaos`), at most
-/// [`MAX_PLANNED_FAULTS`], started in the order of their start steps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+/// [`MAX_PLANNED_FAULTS`], started in the order of their start steps. Serialised as the
+/// faults it holds, no more (a checkpoint carries what is planned, not the room).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FaultPlan {
     faults: [PlannedFault; MAX_PLANNED_FAULTS],
     len: usize,
+}
+
+impl Default for FaultPlan {
+    fn default() -> Self {
+        Self {
+            faults: [PlannedFault::default(); MAX_PLANNED_FAULTS],
+            len: 0,
+        }
+    }
+}
+
+impl Serialize for FaultPlan {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        self.faults().serialize(serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for FaultPlan {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct Faults;
+        impl<'de> serde::de::Visitor<'de> for Faults {
+            type Value = FaultPlan;
+            fn expecting(&self, f: &mut core::fmt::Formatter) -> core::fmt::Result {
+                write!(f, "at most {MAX_PLANNED_FAULTS} planned faults")
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<FaultPlan, A::Error> {
+                let mut plan = FaultPlan::default();
+                while let Some(fault) = seq.next_element::<PlannedFault>()? {
+                    if plan.len == MAX_PLANNED_FAULTS {
+                        return Err(serde::de::Error::invalid_length(plan.len + 1, &self));
+                    }
+                    plan.faults[plan.len] = fault;
+                    plan.len += 1;
+                }
+                Ok(plan)
+            }
+        }
+        deserializer.deserialize_seq(Faults)
+    }
 }
 
 /// A plan longer than [`MAX_PLANNED_FAULTS`].

@@ -10,6 +10,7 @@
 
 use mavlink::dialects::common::{MavCmd, MavFrame};
 use num_traits::ToPrimitive;
+use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
 use rtflight_laws::stages::{FlightMode, OperatorCommand};
 
 /// PX4 main mode AUTO.
@@ -63,6 +64,9 @@ pub enum Request {
     UnknownMode,
     /// A parameter (1–7) with a value the command cannot take: MAV_RESULT_DENIED, named.
     InvalidParam(u8),
+    /// MAV_CMD_INJECT_FAILURE of a sensor this vehicle has (param1 FAILURE_UNIT 0–4) with a
+    /// failure type (param2 FAILURE_TYPE 0–7).
+    InjectFailure(FaultySensor, Failure),
     /// A command this vehicle does not implement: MAV_RESULT_UNSUPPORTED.
     Unsupported,
 }
@@ -225,7 +229,22 @@ pub fn decode(c: &CommandParams, home_alt: Option<f32>) -> Request {
                 Request::Unsupported
             }
         }
+        MavCmd::MAV_CMD_INJECT_FAILURE => inject_failure(c),
         _ => Request::Unsupported,
+    }
+}
+
+/// MAV_CMD_INJECT_FAILURE: a sensor unit (0–4) we have, and a failure type (0–7). Other units
+/// (optical flow, airspeed, battery, motors, …) are not ours to fail: unsupported.
+fn inject_failure(c: &CommandParams) -> Request {
+    let byte =
+        |v: f32| (v.is_finite() && v >= 0.0 && v.fract() == 0.0 && v <= 255.0).then_some(v as u8);
+    let Some(sensor) = byte(c.p[0]).and_then(|u| FaultySensor::try_from(u).ok()) else {
+        return Request::Unsupported;
+    };
+    match byte(c.p[1]).and_then(|t| Failure::try_from(t).ok()) {
+        Some(failure) => Request::InjectFailure(sensor, failure),
+        None => Request::InvalidParam(2),
     }
 }
 
@@ -262,7 +281,7 @@ fn reposition_target(c: &CommandParams, home_alt: Option<f32>) -> Option<(f64, f
 /// `true` for commands that change what the vehicle does (arming, modes, mission control):
 /// accepted only from the configured ground stations.
 pub fn commands_the_vehicle(request: &Request) -> bool {
-    matches!(request, Request::Operator(_))
+    matches!(request, Request::Operator(_) | Request::InjectFailure(..))
 }
 
 /// Identity of a command for de-duplication: who sent it, the command and its parameters.
@@ -456,6 +475,37 @@ mod tests {
         );
         assert_eq!(custom_mode(FlightMode::Mission), (4 << 16) | (4 << 24));
         assert_eq!(custom_mode(FlightMode::Offboard), 6 << 16);
+    }
+
+    #[test]
+    fn inject_failure_takes_px4s_sensor_units_and_failure_types() {
+        let inject = |unit: f32, kind: f32| {
+            decode(
+                &long(
+                    MavCmd::MAV_CMD_INJECT_FAILURE,
+                    [unit, kind, 0.0, 0.0, 0.0, 0.0, 0.0],
+                ),
+                None,
+            )
+        };
+        assert_eq!(
+            inject(4.0, 1.0),
+            Request::InjectFailure(FaultySensor::Gps, Failure::Off)
+        );
+        assert_eq!(
+            inject(0.0, 2.0),
+            Request::InjectFailure(FaultySensor::Gyro, Failure::Stuck)
+        );
+        assert_eq!(
+            inject(3.0, 0.0),
+            Request::InjectFailure(FaultySensor::Baro, Failure::Ok)
+        );
+        // Optical flow (5), a motor (101): not sensors of this vehicle.
+        assert_eq!(inject(5.0, 1.0), Request::Unsupported);
+        assert_eq!(inject(101.0, 1.0), Request::Unsupported);
+        assert_eq!(inject(1.5, 1.0), Request::Unsupported);
+        // No failure type 8.
+        assert_eq!(inject(2.0, 8.0), Request::InvalidParam(2));
     }
 
     #[test]

@@ -1,0 +1,108 @@
+//! `rtflight inject`: fail a sensor of a running stack now (PX4's `failure <sensor> <type>`),
+//! for a duration or until `--failure ok`. The plant injects it at its next step and says so
+//! on its events; this command waits for that word and reports it.
+
+use clap::Args;
+use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
+use rtflight_laws::named::Named;
+use rtflight_laws::schedule::Role;
+use rtflight_msg as msg;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+/// Options of `rtflight inject`.
+#[derive(Args, Debug, Clone)]
+pub struct InjectArgs {
+    /// The sensor: gyro, accel, mag, baro or gps.
+    #[arg(long, value_parser = FaultySensor::parse_name)]
+    pub sensor: FaultySensor,
+    /// How it fails: off, stuck, garbage, wrong, slow, delayed, intermittent, or ok (ends a
+    /// fault).
+    #[arg(long, value_parser = Failure::parse_name)]
+    pub failure: Failure,
+    /// For how long [s]; 0 until `--failure ok`.
+    #[arg(long, default_value_t = 0.0)]
+    pub duration: f64,
+    /// Configuration of the stack (its [vehicle] name selects it).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Vehicle name of the stack (overrides the configuration's).
+    #[arg(long)]
+    pub vehicle: Option<String>,
+}
+
+/// How long the plant has to say it injected the fault.
+const ANSWER_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// Runs `rtflight inject`.
+pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
+    iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
+    if !(args.duration.is_finite() && (0.0..=86_400.0).contains(&args.duration)) {
+        return Err(format!(
+            "--duration {} must be in [0, 86400] s",
+            args.duration
+        ));
+    }
+    let vehicle = match &args.vehicle {
+        Some(v) => v.clone(),
+        None => {
+            crate::sim::load(args.config.as_deref(), None)?
+                .0
+                .vehicle
+                .name
+        }
+    };
+    let node = msg::create_node(&vehicle, "rtflight-inject").map_err(|e| e.to_string())?;
+    // Listen before asking: the events are a queue without history.
+    let events =
+        msg::subscriber::<msg::FailsafeEvent>(&node, &vehicle, &msg::events_suffix(Role::Plant))
+            .map_err(|e| e.to_string())?;
+    let requests = msg::publisher::<msg::SensorFaultRequest>(
+        &node,
+        &vehicle,
+        <msg::SensorFaultRequest as msg::Wire>::NAME,
+    )
+    .map_err(|e| e.to_string())?;
+    let request = msg::SensorFaultRequest::new(
+        args.sensor,
+        args.failure,
+        (args.duration * 1e3).round() as u32,
+    );
+    let reached = msg::send(&requests, msg::Header::default(), &request)
+        .map_err(|e| format!("cannot send the request: {e:?}"))?;
+    if reached == 0 {
+        return Err(format!(
+            "no stack of vehicle {vehicle:?} is running (no plant reads sensor faults)"
+        ));
+    }
+    let kind = msg::FailsafeKind::sensor_fault(args.sensor);
+    let engaged = args.failure != Failure::Ok;
+    let start = Instant::now();
+    while start.elapsed() < ANSWER_TIMEOUT {
+        while let Ok(Some(sample)) = events.receive() {
+            let e: &msg::FailsafeEvent = &sample;
+            if e.failsafe_kind() == Ok(kind) && e.engaged == engaged {
+                println!(
+                    "{vehicle}: {} {} at {:.3} s{}",
+                    args.sensor,
+                    args.failure,
+                    e.time_ns as f64 * 1e-9,
+                    if engaged && args.duration > 0.0 {
+                        format!(" for {} s", args.duration)
+                    } else {
+                        String::new()
+                    }
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Err(format!(
+        "the plant of vehicle {vehicle:?} did not say it injected {} {} within {} s (is its source the built-in plant, and was the sensor already in that state?)",
+        args.sensor,
+        args.failure,
+        ANSWER_TIMEOUT.as_secs()
+    ))
+}

@@ -1,0 +1,211 @@
+//! Sensor faults, launching the real binaries: a plan in the configuration flies the same bytes
+//! in the multi-process stack as in `rtflight sim`, and the plant and the estimator say what
+//! happened; `rtflight chaos --sensor-faults` plans, injects and measures them, the same seed
+//! giving the same bytes; bad requests are refused with the reason. Every test leaves no
+//! process and no shared memory behind.
+
+#![allow(
+    clippy::expect_used,
+    clippy::unwrap_used,
+    clippy::panic,
+    reason = "test helpers: a failed expect is a failed test, with the reason in the message"
+)]
+
+mod common;
+
+use common::{Finished, Stack, assert_nothing_left, json, unique_config};
+use std::time::Duration;
+
+/// One stack at a time (two cores).
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn paper() -> String {
+    common::repo("config/missions/paper.toml")
+        .display()
+        .to_string()
+}
+
+/// A unique configuration with `faults` (TOML) appended.
+fn config_with(tag: &str, faults: &str) -> (String, std::path::PathBuf) {
+    let (vehicle, path) = unique_config(tag, &[]);
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    text.push_str(faults);
+    std::fs::write(&path, text).unwrap();
+    (vehicle, path)
+}
+
+fn chaos(tag: &str, args: &[&str]) -> (Finished, serde_json::Value) {
+    let (vehicle, config) = unique_config(tag, &[]);
+    let mut stack = Stack::chaos(&vehicle, &config, args);
+    let out = stack.wait(Duration::from_secs(300));
+    let v = json(&out);
+    assert_nothing_left(&stack);
+    (out, v)
+}
+
+const BARO_GARBAGE: &str = "
+[[faults.sensor]]
+sensor = \"baro\"
+failure = \"garbage\"
+start = 12.0
+duration = 3.0
+";
+
+#[test]
+fn a_planned_fault_flies_the_same_bytes_in_the_stack_as_in_sim_and_every_transition_is_said() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = config_with("sfplan", BARO_GARBAGE);
+    let dir = common::temp_dir("sensor-plan");
+    let (a, b) = (dir.join("fly.csv"), dir.join("sim.csv"));
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--mission",
+            &paper(),
+            "--json",
+            "--truth-csv",
+            a.to_str().unwrap(),
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(300));
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_nothing_left(&stack);
+    assert_eq!(v["completed"], true, "{v:#}");
+    let events = &v["failsafe_events"];
+    assert_eq!(events["plant: baro fault"], 1, "{events}");
+    assert_eq!(events["estimator: baro unhealthy"], 1, "{events}");
+    assert!(events.get("commander: failsafe mode").is_none(), "{events}");
+    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args(["sim", "--mission", &paper(), "--config"])
+        .arg(&config)
+        .arg("--truth-csv")
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    assert!(
+        std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+        "the faulted stack and the faulted reference differ"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn chaos_sensor_faults_are_detected_and_measured_and_the_same_seed_gives_the_same_bytes() {
+    let _one = one_at_a_time();
+    let dir = common::temp_dir("sensor-chaos");
+    let mut runs = Vec::new();
+    for name in ["a.csv", "b.csv"] {
+        let path = dir.join(name);
+        let (out, v) = chaos(
+            "sfchaos",
+            &[
+                "--mission",
+                &paper(),
+                "--kills",
+                "0",
+                "--sensor-faults",
+                "2",
+                "--sensors",
+                "gps,mag",
+                "--failures",
+                "off,stuck",
+                "--sensor-fault-duration",
+                "2",
+                "--seed",
+                "3",
+                "--json",
+                "--truth-csv",
+                path.to_str().unwrap(),
+            ],
+        );
+        assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+        runs.push((v, std::fs::read(&path).unwrap()));
+    }
+    let v = &runs[0].0;
+    assert_eq!(v["planned_sensor_faults"], 2, "{v:#}");
+    assert_eq!(v["crashes"], 0, "{v:#}");
+    for f in v["sensor_faults"].as_array().unwrap() {
+        assert!(
+            ["gps", "mag"].contains(&f["sensor"].as_str().unwrap()),
+            "{f}"
+        );
+        assert!(
+            ["off", "stuck"].contains(&f["failure"].as_str().unwrap()),
+            "{f}"
+        );
+        assert_eq!(f["duration_s"], 2.0, "{f}");
+        // Detected within the issue's second, the vehicle on its way.
+        let detected = f["detected_after_ms"].as_f64().unwrap_or(f64::INFINITY);
+        assert!(detected < 1000.0, "{f}");
+        assert_eq!(f["outcome"], "flew_on", "{f}");
+        assert!(f["max_estimate_error_m"].as_f64().unwrap() < 2.0, "{f}");
+        assert!(f["max_deviation_m"].as_f64().is_some(), "{f}");
+    }
+    assert_eq!(v["sensor_fault_summary"]["detected"], 2, "{v:#}");
+    assert_eq!(runs[0].0["sensor_faults"], runs[1].0["sensor_faults"]);
+    assert!(runs[0].1 == runs[1].1, "two runs with the same seed differ");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_sensor_fault_request_with_nothing_to_fail_is_refused_and_nothing_runs() {
+    let _one = one_at_a_time();
+    let (out, _) = {
+        let (vehicle, config) = unique_config("sfnone", &[]);
+        let mut stack = Stack::chaos(
+            &vehicle,
+            &config,
+            &[
+                "--mission",
+                &paper(),
+                "--kills",
+                "0",
+                "--sensor-faults",
+                "2",
+                "--failures",
+                "ok",
+            ],
+        );
+        let out = stack.wait(Duration::from_secs(60));
+        assert_nothing_left(&stack);
+        (out, ())
+    };
+    assert_ne!(out.code, Some(0));
+    assert!(
+        out.stderr.contains(
+            "--sensor-faults needs a sensor (--sensors) and a failure type other than ok"
+        ),
+        "{}",
+        out.stderr
+    );
+    // A configuration that names no sensor is refused by check-config, naming the fault.
+    let (_, config) = config_with(
+        "sfbad",
+        "\n[[faults.sensor]]\nsensor = \"gpss\"\nfailure = \"off\"\nstart = 1\n",
+    );
+    let check = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .arg("check-config")
+        .arg(&config)
+        .output()
+        .unwrap();
+    assert!(!check.status.success());
+    let stderr = String::from_utf8_lossy(&check.stderr);
+    assert!(
+        stderr.contains("[[faults.sensor]] 1 sensor = \"gpss\" is not one of")
+            && stderr.contains("did you mean gps?"),
+        "{stderr}"
+    );
+}
