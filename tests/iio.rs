@@ -488,7 +488,7 @@ fn the_paper_mission_on_the_board_and_iio_stand_ins_flies_within_centimetres_of_
     let iio = paper_truth("cmpiio", &config, &vehicle, Some("iio"));
     // (source, run, max, rms): the board's GPS_RAW_INT has no vertical speed, so its vertical
     // channel leans on the barometer alone; the iio source's gpsd reports velD (UBX).
-    for (name, run, max, rms_max) in [("board", &board, 0.6, 0.3), ("iio", &iio, 0.3, 0.15)] {
+    for (name, run, max, rms_max) in [("board", &board, 0.8, 0.4), ("iio", &iio, 0.3, 0.15)] {
         // Step by step from take-off, over the reference's flight.
         let n = reference.len().min(run.len());
         assert!(n > 10_000, "{name}: {n} airborne steps");
@@ -502,8 +502,9 @@ fn the_paper_mission_on_the_board_and_iio_stand_ins_flies_within_centimetres_of_
         eprintln!(
             "{name} against the plant over iceoryx2: max {worst:.3} m, rms {rms:.3} m over {n} steps"
         );
-        // Measured here: board 0.34 / 0.16 m (0.089 / 0.060 with gpsd's GPS instead), iio
-        // 0.069 / 0.043 m. Real time: the runs' timing differs by a step or two; the
+        // Measured here: board 0.69 / 0.33 m since the plant's GPS lags and wanders (0.34 /
+        // 0.16 before; the board's fixes are stamped on arrival, with no vertical speed),
+        // iio within its bounds. Real time: the runs' timing differs by a step or two; the
         // protocols quantise: HIGHRES_IMU not at all, IIO 4.8 mm/s² and 1 mrad/s, UBX 1 mm
         // and 1 cm/s.
         assert!(

@@ -209,3 +209,83 @@ fn a_sensor_fault_request_with_nothing_to_fail_is_refused_and_nothing_runs() {
         "{stderr}"
     );
 }
+
+/// `rtflight inject` into a live real-time stack: the plant takes the request at its next
+/// step, says so, and the command reports it; the GPS is back after the duration; the flight
+/// flies on. A request to a vehicle with no stack says so and fails.
+#[test]
+fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
+    let _one = one_at_a_time();
+    let (vehicle, config) = unique_config("sfinject", &[]);
+    let mut stack = Stack::fly(
+        &vehicle,
+        &config,
+        &["--realtime", "--mission", &paper(), "--json"],
+    );
+    stack.wait_until_airborne(Duration::from_secs(60));
+    let inject = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+            .arg("inject")
+            .args(args)
+            .arg("--config")
+            .arg(&config)
+            .output()
+            .unwrap()
+    };
+    let out = inject(&["--sensor", "gps", "--failure", "off", "--duration", "2"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("gps off at") && stdout.contains("for 2 s"),
+        "{stdout}"
+    );
+    let bad = inject(&["--sensor", "compass", "--failure", "off"]);
+    assert!(!bad.status.success());
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("\"compass\" is not a valid sensor"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+    let finished = stack.wait(Duration::from_secs(120));
+    assert_eq!(
+        finished.code,
+        Some(0),
+        "{}\n{}",
+        finished.stdout,
+        finished.stderr
+    );
+    let v = json(&finished);
+    assert_nothing_left(&stack);
+    assert_eq!(v["completed"], true, "{v:#}");
+    let events = &v["failsafe_events"];
+    assert_eq!(events["plant: gps fault"], 1, "{events}");
+    assert_eq!(events["estimator: gps unhealthy"], 1, "{events}");
+    // No stack of that vehicle: refused, saying so (the domain the command opened to look
+    // is removed after it).
+    let nobody = format!("nostack{}", std::process::id());
+    let none = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args([
+            "inject",
+            "--sensor",
+            "gps",
+            "--failure",
+            "off",
+            "--vehicle",
+            &nobody,
+        ])
+        .output()
+        .unwrap();
+    for name in rtflight_msg::shm_files(&nobody, rtflight_msg::ShmFiles::All) {
+        let _ = std::fs::remove_file(format!("/dev/shm/{name}"));
+    }
+    assert!(!none.status.success());
+    assert!(
+        String::from_utf8_lossy(&none.stderr).contains("is running"),
+        "{}",
+        String::from_utf8_lossy(&none.stderr)
+    );
+}

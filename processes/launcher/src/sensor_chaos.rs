@@ -60,6 +60,9 @@ rtflight_laws::named_enum! {
         FailsafeLanded => "failsafe_landed",
         /// Tilt past 60°, or a touchdown too fast.
         Crash => "crash",
+        /// The vehicle was on the ground when the fault began (after a landing or a crash):
+        /// nothing to judge.
+        NotFlying => "not_flying",
     }
 }
 
@@ -252,6 +255,10 @@ fn detected(spec: &SensorFaultSpec, events: &[EventRecord]) -> Option<f64> {
 /// A crash (tilt past 60°, a touchdown faster than 2.5 landing speeds) between `from` and
 /// `until`, else a failsafe landing begun in that time, else the flight went on.
 fn outcome(from: f64, until: f64, evidence: &Evidence) -> Outcome {
+    let at_start = evidence.rows.iter().find(|r| r.0 >= from);
+    if at_start.is_none_or(|r| -r.1.z < 0.5) {
+        return Outcome::NotFlying;
+    }
     let window = || {
         evidence
             .rows
@@ -305,6 +312,7 @@ pub fn summary(records: &[SensorFaultRecord]) -> serde_json::Value {
         "flew_on": count(Outcome::FlewOn),
         "failsafe_landed": count(Outcome::FailsafeLanded),
         "crash": count(Outcome::Crash),
+        "not_flying": count(Outcome::NotFlying),
     })
 }
 
@@ -447,5 +455,15 @@ mod tests {
         let r = &measure(&[mag], &evidence)[0];
         assert_eq!(r.detected_after_ms, None);
         assert_eq!(r.outcome, Outcome::Crash);
+        // A fault that begins on the ground is not judged.
+        let grounded: Vec<(f64, Vec3d, f64, f64)> = rows
+            .iter()
+            .map(|r| (r.0, Vec3d::zeros(), 0.0, 0.0))
+            .collect();
+        let evidence = Evidence {
+            rows: &grounded,
+            ..evidence
+        };
+        assert_eq!(measure(&[mag], &evidence)[0].outcome, Outcome::NotFlying);
     }
 }

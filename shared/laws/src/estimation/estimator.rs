@@ -23,6 +23,13 @@ use crate::model::sensor_faults::FaultySensor;
 use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use serde::{Deserialize, Serialize};
 
+/// The legacy filter's magnetometer heading gate [rad]: 30°, beyond a residual hard iron's
+/// few degrees, within a compass mounted wrong or a magnet nearby.
+pub const MAG_HEADING_GATE: f32 = 30.0 * core::f32::consts::PI / 180.0;
+
+/// After the heading gate has refused the magnetometer this long, it is taken again [s].
+pub const MAG_REJECT_TIMEOUT_S: f64 = 10.0;
+
 /// Time constant of the GPS-derived acceleration used to compensate the accelerometer [s].
 const GPS_ACCEL_TIME_CONSTANT: f32 = 0.5;
 
@@ -245,6 +252,10 @@ pub struct Estimator {
     last_counts: FusionCounts,
     /// When the complementary pair last fused a GPS position [ns].
     last_gps_fused_ns: Option<u64>,
+    /// Since when the legacy heading gate has refused the magnetometer [ns].
+    mag_refused_since_ns: Option<u64>,
+    /// The magnetometer is taken again after a long refusal, until the heading agrees.
+    mag_retaken: bool,
 }
 
 impl Estimator {
@@ -271,6 +282,8 @@ impl Estimator {
             health: SensorHealth::new(params.sensor_rates, params.stale_check),
             last_counts: FusionCounts::default(),
             last_gps_fused_ns: None,
+            mag_refused_since_ns: None,
+            mag_retaken: false,
         }
     }
 
@@ -362,10 +375,35 @@ impl Estimator {
             return;
         }
         if let Some(mag) = input.mag {
-            if all_finite(&mag.field) && mag.field.norm() > 0.0 {
-                self.last_mag = Some(mag.field);
-            } else {
+            if !(all_finite(&mag.field) && mag.field.norm() > 0.0) {
                 self.counters.mag_rejected += 1;
+            } else if self.attitude.initialized() {
+                // A field refused for MAG_REJECT_TIMEOUT_S on end is taken again: a heading
+                // that drifted on the gyro alone must come back to the compass.
+                // It is taken until the heading agrees with it again.
+                let refused_long = self.mag_refused_since_ns.is_some_and(|since| {
+                    input.time_ns.saturating_sub(since) as f64 >= MAG_REJECT_TIMEOUT_S * 1e9
+                });
+                let plausible = self.mag_heading_plausible(&mag.field);
+                self.mag_retaken = (self.mag_retaken || refused_long) && !plausible;
+                let accepted = plausible || self.mag_retaken;
+                self.mag_refused_since_ns = if accepted {
+                    None
+                } else {
+                    Some(self.mag_refused_since_ns.unwrap_or(input.time_ns))
+                };
+                self.health
+                    .monitor(FaultySensor::Mag)
+                    .gate(input.time_ns, accepted);
+                if accepted {
+                    self.last_mag = Some(mag.field);
+                } else {
+                    // Not fused: the heading goes on from the gyro.
+                    self.counters.mag_rejected += 1;
+                    self.last_mag = None;
+                }
+            } else {
+                self.last_mag = Some(mag.field);
             }
         }
         // As attitude_estimator_q: every update corrects with the latest magnetometer sample.
@@ -458,6 +496,16 @@ impl Estimator {
             }
             None => GlobalPosition::default(),
         };
+    }
+
+    /// The legacy filter's heading gate (attitude_estimator_q has none; EKF2_HDG_GATE plays
+    /// this role in the EKF): the field, levelled by the current attitude, must point within
+    /// [`MAG_HEADING_GATE`] of the declination.
+    fn mag_heading_plausible(&self, field: &Vec3) -> bool {
+        let ned = rotate_vector(&self.attitude.attitude(), field);
+        let heading = ned.y.atan2(ned.x);
+        let innovation = crate::math::wrap_pi(heading - self.params.attitude.mag_declination);
+        innovation.abs() <= MAG_HEADING_GATE
     }
 
     fn filter_rates(&mut self, gyro: &Vec3, dt: f32) {

@@ -11,8 +11,9 @@
 //!   two real samples differ, so ideal sensors turn the check off);
 //! - **out of range**: an error density of implausible samples (`garbage`), PX4's
 //!   error-density rule: +1 per bad sample, −1 per good, unhealthy at [`ERROR_DENSITY`];
-//! - **rejected**: the filter's innovation gate refused every sample for [`REJECTED_S`]
-//!   (`wrong`, and garbage that is in range).
+//! - **rejected**: the filter's innovation gate refused every sample for [`REJECTED_S`], and at
+//!   least [`REJECTED_SAMPLES`] of them (`wrong`, and garbage that is in range; a lone outlier
+//!   is no fault).
 //!
 //! A stale or out-of-range sensor is dropped from fusion until it is healthy again; a
 //! rejected one stays with the filter, whose gate keeps it out (and whose reset logic may take
@@ -49,8 +50,10 @@ pub const LOW_RATE_FRACTION: f64 = 0.7;
 pub const STALE_S: f64 = 0.25;
 /// Out of range at this error density (at most a fifth of a second of samples).
 pub const ERROR_DENSITY: u32 = 10;
-/// Rejected after the gate refused every sample for this long [s].
-pub const REJECTED_S: f64 = 1.0;
+/// Rejected after the gate refused every sample for this long [s] ...
+pub const REJECTED_S: f64 = 0.2;
+/// ... and at least this many.
+pub const REJECTED_SAMPLES: u32 = 3;
 
 /// What is physically plausible for each sensor: gyro |ω| ≤ 20 rad/s, accel |f| ≤ 80 m/s²,
 /// mag |B| in 0.05 … 1.5 gauss (the earth's is 0.25 … 0.65), baro −500 … 9000 m, GPS
@@ -83,6 +86,7 @@ pub struct SensorMonitor {
     error_density: u32,
     out_of_range: bool,
     first_rejected_ns: Option<u64>,
+    rejected_count: u32,
     rejected: bool,
     status: Option<Unhealthy>,
 }
@@ -103,6 +107,7 @@ impl SensorMonitor {
             error_density: 0,
             out_of_range: false,
             first_rejected_ns: None,
+            rejected_count: 0,
             rejected: false,
             status: None,
         }
@@ -147,11 +152,15 @@ impl SensorMonitor {
     pub fn gate(&mut self, time_ns: u64, accepted: bool) {
         if accepted {
             self.first_rejected_ns = None;
+            self.rejected_count = 0;
             self.rejected = false;
             return;
         }
         let first = *self.first_rejected_ns.get_or_insert(time_ns);
-        if time_ns.saturating_sub(first) as f64 >= REJECTED_S * 1e9 {
+        self.rejected_count += 1;
+        if time_ns.saturating_sub(first) as f64 >= REJECTED_S * 1e9
+            && self.rejected_count >= REJECTED_SAMPLES
+        {
             self.rejected = true;
         }
     }

@@ -104,7 +104,7 @@ fn attitude_converges_from_a_wrong_initial_guess() {
         let r = s.sample(&plant.truth(), due(k), f64::from(DT));
         out = est.update(
             &EstimatorInput {
-                time_ns: 0,
+                time_ns: k * 1_250_000,
                 imu: r.imu,
                 baro: r.baro,
                 mag: r.mag,
@@ -332,4 +332,58 @@ fn tracks_a_constant_climb() {
     );
     assert!((out.local_position.velocity.z + 2.0).abs() < 0.2);
     let _ = rotate_vector_inverse(&quat_from_euler321(0.0, 0.0, 0.0), &Vec3::zeros());
+}
+
+/// The legacy filter's heading gate: a field rotated 90° (a compass mounted wrong) is refused
+/// and counted, the heading holds on the gyro, and the health monitor calls the sensor
+/// rejected; after MAG_REJECT_TIMEOUT_S the field is taken again.
+#[test]
+fn the_complementary_pair_refuses_a_compass_pointing_elsewhere() {
+    let state = RigidBodyState::on_ground(0.7);
+    let mut est = Estimator::new(estimator_params());
+    let plant = Plant::new(VehicleModel::x500(), state);
+    let mut s = Sensors::new(sensor_params().noiseless(), 5);
+    let mut run = |est: &mut Estimator, from: u64, to: u64, wrong: bool| {
+        let mut out = EstimatorOutput::default();
+        for k in from..to {
+            let mut r = s.sample(&plant.truth(), due(k), f64::from(DT));
+            if wrong && let Some(m) = r.mag.as_mut() {
+                m.field = Vec3::new(m.field.y, -m.field.x, m.field.z);
+            }
+            out = est.update(
+                &EstimatorInput {
+                    time_ns: k * 1_250_000,
+                    imu: r.imu,
+                    baro: r.baro,
+                    mag: r.mag,
+                    gps: r.gps,
+                },
+                DT,
+            );
+        }
+        out
+    };
+    run(&mut est, 0, 800, false);
+    let before = est.counters().mag_rejected;
+    let out = run(&mut est, 800, 800 * 6, true);
+    assert!(
+        est.counters().mag_rejected > before + 400,
+        "{:?}",
+        est.counters()
+    );
+    let yaw = Euler321::from_quat(&out.attitude.q).yaw;
+    assert!((yaw - 0.7).abs() < 0.01, "the heading held: {yaw}");
+    assert_eq!(
+        out.health[FaultySensor::Mag as usize],
+        Some(crate::estimation::sensor_health::Unhealthy::Rejected)
+    );
+    // Ten seconds of refusals: the field is taken again (no longer counted as refused).
+    run(&mut est, 800 * 6, 800 * 12, true);
+    let refused = est.counters().mag_rejected;
+    run(&mut est, 800 * 12, 800 * 14, true);
+    assert_eq!(
+        est.counters().mag_rejected,
+        refused,
+        "taken again after 10 s"
+    );
 }

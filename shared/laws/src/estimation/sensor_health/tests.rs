@@ -91,16 +91,30 @@ fn implausible_samples_are_never_fused_and_a_density_of_them_is_out_of_range() {
 }
 
 #[test]
-fn a_sensor_the_gate_refuses_for_a_second_is_rejected_and_one_acceptance_clears_it() {
+fn a_sensor_the_gate_refuses_for_a_fifth_of_a_second_is_rejected_and_one_acceptance_clears_it() {
     let mut m = SensorMonitor::new(FaultySensor::Gps, 10.0, true);
-    for k in 0..=10u64 {
-        m.sample(k * 100 * MS, &Vec3::new(k as f32 * 0.01, 0.0, 0.0));
-        m.gate(k * 100 * MS, false);
-        let status = m.update(k * 100 * MS);
-        assert_eq!(status == Some(Unhealthy::Rejected), k == 10, "at {k}");
+    // A lone outlier is no fault.
+    m.sample(0, &Vec3::zeros());
+    m.gate(0, false);
+    m.gate(100 * MS, true);
+    assert_eq!(m.update(100 * MS), None);
+    for k in 0..=2u64 {
+        let t = (200 + k * 100) * MS;
+        m.sample(t, &Vec3::new(k as f32 * 0.01, 0.0, 0.0));
+        m.gate(t, false);
+        let status = m.update(t);
+        // The third refusal in a row, 0.2 s after the first.
+        assert_eq!(status == Some(Unhealthy::Rejected), k == 2, "at {k}");
     }
-    m.gate(1100 * MS, true);
-    assert_eq!(m.update(1100 * MS), None);
+    m.gate(500 * MS, true);
+    assert_eq!(m.update(500 * MS), None);
+    // A fast sensor needs the time as well as the count.
+    let mut mag = SensorMonitor::new(FaultySensor::Mag, 100.0, true);
+    for k in 0..10u64 {
+        mag.sample(k * 10 * MS, &Vec3::new(0.2, 0.01 * k as f32, 0.4));
+        mag.gate(k * 10 * MS, false);
+    }
+    assert_eq!(mag.update(90 * MS), None, "ten refusals in 90 ms");
 }
 
 #[test]
