@@ -14,33 +14,10 @@
 
 mod common;
 
-use common::{Finished, Stack, assert_nothing_left, json, leftover_shm, repo, unique_config};
+use common::{
+    Stack, assert_nothing_left, chaos, heavy, json, leftover_shm, paper, repo, unique_config,
+};
 use std::time::Duration;
-
-/// One stack at a time: these tests measure recoveries, and on two cores parallel stacks
-/// would mostly measure each other.
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
-fn paper() -> String {
-    common::repo("config/missions/paper.toml")
-        .display()
-        .to_string()
-}
-
-fn chaos(tag: &str, replace: &[(&str, &str)], args: &[&str]) -> (Finished, serde_json::Value) {
-    let (vehicle, config) = unique_config(tag, replace);
-    let mut stack = Stack::chaos(&vehicle, &config, args);
-    let out = stack.wait(Duration::from_secs(300));
-    let v = json(&out);
-    assert_nothing_left(&stack);
-    (out, v)
-}
 
 fn roles_of(v: &serde_json::Value) -> Vec<String> {
     v["faults"]
@@ -53,7 +30,7 @@ fn roles_of(v: &serde_json::Value) -> Vec<String> {
 
 #[test]
 fn each_control_role_killed_once_in_lockstep_recovers_and_the_run_repeats_byte_for_byte() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let dir = common::temp_dir("chaos-repeat");
     let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));
     let mut runs = Vec::new();
@@ -117,7 +94,7 @@ fn each_control_role_killed_once_in_lockstep_recovers_and_the_run_repeats_byte_f
 
 #[test]
 fn a_chaos_run_without_faults_is_byte_identical_to_the_in_process_reference() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let dir = common::temp_dir("chaos-none");
     let (a, b) = (dir.join("chaos.csv"), dir.join("sim.csv"));
     let (out, v) = chaos(
@@ -147,7 +124,7 @@ fn a_chaos_run_without_faults_is_byte_identical_to_the_in_process_reference() {
 
 #[test]
 fn a_stopped_role_is_found_hung_killed_and_restarted() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (out, v) = chaos(
         "chaosstop",
         &[],
@@ -181,7 +158,7 @@ fn a_stopped_role_is_found_hung_killed_and_restarted() {
 
 #[test]
 fn in_real_time_a_stopped_process_is_restarted_from_a_spare_and_the_flight_goes_on() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("rtstop", &[]);
     let mut stack = Stack::fly(
         &vehicle,
@@ -211,7 +188,7 @@ fn in_real_time_a_stopped_process_is_restarted_from_a_spare_and_the_flight_goes_
 
 #[test]
 fn past_its_restart_limit_a_role_is_given_up_the_vehicle_lands_and_the_run_names_it() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("giveup", &[("max_restarts", "0")]);
     let mut stack = Stack::fly(&vehicle, &config, &["--json"]);
     stack.wait_until_airborne(Duration::from_secs(60));
@@ -240,7 +217,7 @@ fn past_its_restart_limit_a_role_is_given_up_the_vehicle_lands_and_the_run_names
 
 #[test]
 fn after_kill_9_of_the_whole_stack_the_next_flight_cleans_up_and_completes() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("crashall", &[]);
     let mut crashed = Stack::fly(&vehicle, &config, &["--mission", &paper()]);
     crashed.wait_until_flying(Duration::from_secs(30));
@@ -272,7 +249,7 @@ fn after_kill_9_of_the_whole_stack_the_next_flight_cleans_up_and_completes() {
 
 #[test]
 fn a_live_stack_of_the_same_vehicle_still_refuses_a_second_one() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("twice", &[]);
     let mut first = Stack::fly(&vehicle, &config, &["--realtime", "--duration", "8"]);
     first.wait_until_flying(Duration::from_secs(30));
@@ -327,7 +304,7 @@ fn placement_of(dir: &str) -> (String, u64, u64) {
 
 #[test]
 fn a_restarted_process_keeps_its_core_and_priority() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("placement", &[]);
     let mut stack = Stack::fly(&vehicle, &config, &["--realtime", "--duration", "12"]);
     stack.wait_until_flying(Duration::from_secs(30));
@@ -373,7 +350,7 @@ fn a_restarted_process_keeps_its_core_and_priority() {
 /// priority (by default lockstep takes none), and the flight runs to its end as usual.
 #[test]
 fn lockstep_priority_puts_the_whole_lockstep_stack_at_one_fifo_priority() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("lockfifo", &[("lockstep_priority", "1")]);
     let long = repo("config/missions/long.toml");
     let mut stack = Stack::fly(
@@ -397,7 +374,7 @@ fn lockstep_priority_puts_the_whole_lockstep_stack_at_one_fifo_priority() {
 
 #[test]
 fn warm_restarts_deviate_less_than_cold_ones() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let args = [
         "--mission",
         &paper(),
@@ -456,7 +433,7 @@ fn warm_restarts_deviate_less_than_cold_ones() {
 
 #[test]
 fn when_the_launcher_dies_in_real_time_the_vehicle_lands_and_the_stack_shuts_itself_down() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("orphanrt", &[]);
     let dir = config.parent().unwrap().to_path_buf();
     let csv = dir.join("orphan.csv");
@@ -488,7 +465,7 @@ fn when_the_launcher_dies_in_real_time_the_vehicle_lands_and_the_stack_shuts_its
 
 #[test]
 fn when_the_launcher_dies_in_lockstep_every_process_exits_at_once() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("orphanls", &[]);
     let mut stack = Stack::fly(&vehicle, &config, &[]);
     stack.wait_until_flying(Duration::from_secs(30));

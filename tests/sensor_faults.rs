@@ -13,23 +13,8 @@
 
 mod common;
 
-use common::{Finished, Stack, assert_nothing_left, json, unique_config};
+use common::{Stack, assert_nothing_left, chaos, heavy, json, paper, unique_config};
 use std::time::Duration;
-
-/// One stack at a time (two cores).
-static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-}
-
-fn paper() -> String {
-    common::repo("config/missions/paper.toml")
-        .display()
-        .to_string()
-}
 
 /// A unique configuration with `faults` (TOML) appended.
 fn config_with(tag: &str, faults: &str) -> (String, std::path::PathBuf) {
@@ -38,15 +23,6 @@ fn config_with(tag: &str, faults: &str) -> (String, std::path::PathBuf) {
     text.push_str(faults);
     std::fs::write(&path, text).unwrap();
     (vehicle, path)
-}
-
-fn chaos(tag: &str, args: &[&str]) -> (Finished, serde_json::Value) {
-    let (vehicle, config) = unique_config(tag, &[]);
-    let mut stack = Stack::chaos(&vehicle, &config, args);
-    let out = stack.wait(Duration::from_secs(300));
-    let v = json(&out);
-    assert_nothing_left(&stack);
-    (out, v)
 }
 
 const BARO_GARBAGE: &str = "
@@ -59,7 +35,7 @@ duration = 3.0
 
 #[test]
 fn a_planned_fault_flies_the_same_bytes_in_the_stack_as_in_sim_and_every_transition_is_said() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = config_with("sfplan", BARO_GARBAGE);
     let dir = common::temp_dir("sensor-plan");
     let (a, b) = (dir.join("fly.csv"), dir.join("sim.csv"));
@@ -104,13 +80,14 @@ fn a_planned_fault_flies_the_same_bytes_in_the_stack_as_in_sim_and_every_transit
 
 #[test]
 fn chaos_sensor_faults_are_detected_and_measured_and_the_same_seed_gives_the_same_bytes() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let dir = common::temp_dir("sensor-chaos");
     let mut runs = Vec::new();
     for name in ["a.csv", "b.csv"] {
         let path = dir.join(name);
         let (out, v) = chaos(
             "sfchaos",
+            &[],
             &[
                 "--mission",
                 &paper(),
@@ -162,7 +139,7 @@ fn chaos_sensor_faults_are_detected_and_measured_and_the_same_seed_gives_the_sam
 
 #[test]
 fn a_sensor_fault_request_with_nothing_to_fail_is_refused_and_nothing_runs() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (out, _) = {
         let (vehicle, config) = unique_config("sfnone", &[]);
         let mut stack = Stack::chaos(
@@ -215,7 +192,7 @@ fn a_sensor_fault_request_with_nothing_to_fail_is_refused_and_nothing_runs() {
 /// flies on. A request to a vehicle with no stack says so and fails.
 #[test]
 fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
-    let _one = one_at_a_time();
+    let _one = heavy();
     let (vehicle, config) = unique_config("sfinject", &[]);
     let mut stack = Stack::fly(
         &vehicle,

@@ -20,7 +20,6 @@ use rtflight_laws::stages::{GroundTruth, VehicleStatus};
 /// How far from its last waypoint a landed vehicle may truly be [m]: it lands where its
 /// estimate says, and the plant's GPS error wanders 0.4 m 1σ per horizontal axis
 /// (`[plant] gps_wander_horizontal`), so about 3σ of the radial error.
-#[allow(dead_code, reason = "not every test binary checks a landing")]
 pub const LANDING_TOLERANCE_M: f64 = 1.5;
 
 /// Path of a file in the repository.
@@ -508,6 +507,22 @@ pub fn heavy() -> std::sync::MutexGuard<'static, ()> {
     HEAVY
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The seed paper's mission file, as a command-line argument.
+pub fn paper() -> String {
+    repo("config/missions/paper.toml").display().to_string()
+}
+
+/// Runs `rtflight chaos` on a unique configuration (with `replace`, as [`unique_config`])
+/// and `args`: what it printed, its JSON, and nothing left behind.
+pub fn chaos(tag: &str, replace: &[(&str, &str)], args: &[&str]) -> (Finished, serde_json::Value) {
+    let (vehicle, config) = unique_config(tag, replace);
+    let mut stack = Stack::chaos(&vehicle, &config, args);
+    let out = stack.wait(std::time::Duration::from_secs(300));
+    let v = json(&out);
+    assert_nothing_left(&stack);
+    (out, v)
 }
 
 /// A UDP port free on loopback now.
