@@ -10,7 +10,9 @@
 use rtflight_config::Config;
 use rtflight_laws::control::allocation::AllocatorStatus;
 use rtflight_laws::control::control_math::AttitudeSetpoint;
-use rtflight_laws::estimation::estimator::{AngularVelocity, AttitudeEstimate, LocalPosition};
+use rtflight_laws::estimation::estimator::{
+    AngularVelocity, AttitudeEstimate, LocalPosition, Resets,
+};
 use rtflight_laws::math::{Quat, Vec3};
 use rtflight_laws::mission::setpoint::{PositionSetpoint, PositionSetpointTriplet, SetpointKind};
 use rtflight_laws::stages::attitude::{AttitudeInputs, AttitudeStage};
@@ -315,6 +317,19 @@ pub fn replay_position(log: &Ulog, config: &Config, out: &Path) -> Result<Replay
         "z_valid",
         "v_xy_valid",
         "v_z_valid",
+        // The estimator's resets, which the position loop follows.
+        "xy_reset_counter",
+        "delta_xy[0]",
+        "delta_xy[1]",
+        "vxy_reset_counter",
+        "delta_vxy[0]",
+        "delta_vxy[1]",
+        "z_reset_counter",
+        "delta_z",
+        "vz_reset_counter",
+        "delta_vz",
+        "heading_reset_counter",
+        "delta_heading",
     ]
     .iter()
     .map(|f| (*f).to_owned())
@@ -329,6 +344,18 @@ pub fn replay_position(log: &Ulog, config: &Config, out: &Path) -> Result<Replay
             z_valid: r[11] != 0.0,
             v_xy_valid: r[12] != 0.0,
             v_z_valid: r[13] != 0.0,
+            resets: Resets {
+                xy_counter: r[14] as u8,
+                delta_xy: [r[15], r[16]],
+                vxy_counter: r[17] as u8,
+                delta_vxy: [r[18], r[19]],
+                z_counter: r[20] as u8,
+                delta_z: r[21],
+                vz_counter: r[22] as u8,
+                delta_vz: r[23],
+                heading_counter: r[24] as u8,
+                delta_heading: r[25],
+            },
             ..LocalPosition::default()
         }
     })?;

@@ -2065,6 +2065,7 @@ mod tests {
             ref_lat: 47.397742,
             ref_lon: 8.545594,
             ref_alt: 488.0,
+            resets: Default::default(),
         });
         let (mut published, total) = (0u64, 20_000u64);
         for step in 0..total {

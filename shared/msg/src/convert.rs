@@ -9,7 +9,7 @@ use rtflight_laws::control::allocation::{
 use rtflight_laws::control::control_math::AttitudeSetpoint as LawAttitudeSetpoint;
 use rtflight_laws::estimation::{
     AngularVelocity as LawAngularVelocity, AttitudeEstimate, GlobalPosition as LawGlobal,
-    LocalPosition as LawLocal,
+    LocalPosition as LawLocal, estimator::Resets as LawResets,
 };
 use rtflight_laws::math::{Quat, Quatd, Vec3, Vec3d};
 use rtflight_laws::mission::{
@@ -214,7 +214,7 @@ wire! {
 
 wire! {
     /// Local position estimate (PX4 `vehicle_local_position`).
-    LocalPosition("rtflight.v1.LocalPosition", Some(Topic::LocalPosition), "local_position") carries LawLocal {
+    LocalPosition("rtflight.v2.LocalPosition", Some(Topic::LocalPosition), "local_position") carries LawLocal {
         /// Origin latitude [deg].
         ref_lat: f64,
         /// Origin longitude [deg].
@@ -231,6 +231,10 @@ wire! {
         ref_alt: f32,
         /// Validity flags: xy, z, v_xy, v_z.
         valid: [bool; 4],
+        /// Reset counters: xy, v_xy, z, v_z, heading (PX4 `*_reset_counter`).
+        reset_counters: [u8; 5],
+        /// The last resets' changes: xy [m], v_xy [m/s], z [m], v_z [m/s], heading [rad].
+        reset_deltas: [f32; 7],
     }
     encode(v) {
         ref_lat: v.ref_lat,
@@ -241,6 +245,22 @@ wire! {
         heading: v.heading,
         ref_alt: v.ref_alt,
         valid: [v.xy_valid, v.z_valid, v.v_xy_valid, v.v_z_valid],
+        reset_counters: {
+            let r = &v.resets;
+            [r.xy_counter, r.vxy_counter, r.z_counter, r.vz_counter, r.heading_counter]
+        },
+        reset_deltas: {
+            let r = &v.resets;
+            [
+                r.delta_xy[0],
+                r.delta_xy[1],
+                r.delta_vxy[0],
+                r.delta_vxy[1],
+                r.delta_z,
+                r.delta_vz,
+                r.delta_heading,
+            ]
+        },
     }
     decode(s) {
         LawLocal {
@@ -255,6 +275,18 @@ wire! {
             ref_lat: s.ref_lat,
             ref_lon: s.ref_lon,
             ref_alt: s.ref_alt,
+            resets: LawResets {
+                xy_counter: s.reset_counters[0],
+                delta_xy: [s.reset_deltas[0], s.reset_deltas[1]],
+                vxy_counter: s.reset_counters[1],
+                delta_vxy: [s.reset_deltas[2], s.reset_deltas[3]],
+                z_counter: s.reset_counters[2],
+                delta_z: s.reset_deltas[4],
+                vz_counter: s.reset_counters[3],
+                delta_vz: s.reset_deltas[5],
+                heading_counter: s.reset_counters[4],
+                delta_heading: s.reset_deltas[6],
+            },
         }
     }
 }

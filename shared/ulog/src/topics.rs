@@ -62,6 +62,35 @@ const LOCAL_POSITION: &[Field] = &[
     s(Bool, "v_xy_valid"),
     s(Bool, "v_z_valid"),
 ];
+/// `vehicle_local_position`: [`LOCAL_POSITION`] and the reset counters with their deltas.
+const VEHICLE_LOCAL_POSITION_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    s(F32, "x"),
+    s(F32, "y"),
+    s(F32, "z"),
+    s(F32, "vx"),
+    s(F32, "vy"),
+    s(F32, "vz"),
+    s(F32, "ax"),
+    s(F32, "ay"),
+    s(F32, "az"),
+    s(F32, "heading"),
+    s(Bool, "xy_valid"),
+    s(Bool, "z_valid"),
+    s(Bool, "v_xy_valid"),
+    s(Bool, "v_z_valid"),
+    a(F32, 2, "delta_xy"),
+    s(U8, "xy_reset_counter"),
+    s(F32, "delta_z"),
+    s(U8, "z_reset_counter"),
+    a(F32, 2, "delta_vxy"),
+    s(U8, "vxy_reset_counter"),
+    s(F32, "delta_vz"),
+    s(U8, "vz_reset_counter"),
+    s(F32, "delta_heading"),
+    s(U8, "heading_reset_counter"),
+];
 const ATTITUDE: &[Field] = &[
     s(U64, "timestamp"),
     s(U64, "timestamp_sample"),
@@ -338,7 +367,8 @@ impl Topic {
             Topic::SensorGps => SENSOR_GPS_FIELDS,
             Topic::VehicleAngularVelocity | Topic::AngularVelocityGroundtruth => ANGULAR_VELOCITY,
             Topic::VehicleAttitude | Topic::AttitudeGroundtruth => ATTITUDE,
-            Topic::VehicleLocalPosition | Topic::LocalPositionGroundtruth => LOCAL_POSITION,
+            Topic::VehicleLocalPosition => VEHICLE_LOCAL_POSITION_FIELDS,
+            Topic::LocalPositionGroundtruth => LOCAL_POSITION,
             Topic::VehicleGlobalPosition => VEHICLE_GLOBAL_POSITION_FIELDS,
             Topic::VehicleStatus => VEHICLE_STATUS_FIELDS,
             Topic::VehicleLandDetected => VEHICLE_LAND_DETECTED_FIELDS,
@@ -432,6 +462,17 @@ pub fn vehicle_local_position(p: &mut Payload, s: &Sample<LocalPosition>) {
         .bool(l.z_valid)
         .bool(l.v_xy_valid)
         .bool(l.v_z_valid);
+    let r = &l.resets;
+    p.f32s(&r.delta_xy)
+        .u8(r.xy_counter)
+        .f32(r.delta_z)
+        .u8(r.z_counter)
+        .f32s(&r.delta_vxy)
+        .u8(r.vxy_counter)
+        .f32(r.delta_vz)
+        .u8(r.vz_counter)
+        .f32(r.delta_heading)
+        .u8(r.heading_counter);
 }
 
 /// `vehicle_local_position_setpoint`.

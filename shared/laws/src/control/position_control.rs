@@ -143,6 +143,19 @@ impl TrajectorySetpoint {
     pub const fn idle() -> Self {
         Self::acceleration(Vec3::new(0.0, 0.0, 100.0), f32::NAN)
     }
+
+    /// The same setpoint in an estimate's frame after a reset by `position`, `velocity` and
+    /// `heading` (PX4 `MulticopterPositionControl`'s estimator-reset handling: the held
+    /// setpoint moves with the estimate, so the reset is not flown as an error). Uncommitted
+    /// (NaN) components stay uncommitted.
+    pub fn moved_by(&self, position: Vec3, velocity: Vec3, heading: f32) -> Self {
+        Self {
+            position: self.position + position,
+            velocity: self.velocity + velocity,
+            yaw: crate::math::wrap_pi(self.yaw + heading),
+            ..*self
+        }
+    }
 }
 
 /// Vehicle state estimate (PX4 `PositionControlStates`).

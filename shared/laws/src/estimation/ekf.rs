@@ -30,6 +30,7 @@
 pub mod output_predictor;
 pub mod ring;
 
+use super::estimator::Resets;
 use crate::geo::MapProjection;
 use crate::math::{
     Mat3, ONE_G, Quat, Vec3, dcm_from_quat, quat_from_euler321, quat_normalized, wrap_pi,
@@ -192,19 +193,6 @@ struct Observation<T> {
     /// When the measured quantity was true (sample time less the delay) [ns].
     time_ns: u64,
     value: T,
-}
-
-/// Position and velocity reset counters and their last deltas (PX4 `vehicle_local_position`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Resets {
-    /// Horizontal position resets.
-    pub xy_counter: u8,
-    /// The last one's change, north/east [m].
-    pub delta_xy: [f32; 2],
-    /// Horizontal velocity resets.
-    pub vxy_counter: u8,
-    /// The last one's change [m/s].
-    pub delta_vxy: [f32; 2],
 }
 
 /// Innovation test ratios of the last fusion of each sensor (1 = at the gate).
@@ -522,7 +510,10 @@ impl Ekf {
         let level = quat_from_euler321(roll, pitch, 0.0);
         let m_level = dcm_from_quat(&level) * m;
         let yaw = wrap_pi(-m_level.y.atan2(m_level.x) + self.params.mag_declination);
+        let yaw_before = crate::math::Euler321::from_quat(&self.q).yaw;
         self.q = quat_from_euler321(roll, pitch, yaw);
+        // PX4 counts the heading alignment as a yaw reset (`resetQuatStateYaw`).
+        self.resets.reset_heading(wrap_pi(yaw - yaw_before));
         self.mag_earth = dcm_from_quat(&self.q) * m;
         self.time_ns = time_ns;
         let p = &self.params;
@@ -832,10 +823,8 @@ impl Ekf {
             self.covariance.column_mut(k).fill(0.0);
             self.covariance[(k, k)] = sigma * sigma;
         }
-        self.resets.xy_counter = self.resets.xy_counter.wrapping_add(1);
-        self.resets.delta_xy = [dp.x, dp.y];
-        self.resets.vxy_counter = self.resets.vxy_counter.wrapping_add(1);
-        self.resets.delta_vxy = [dv.x, dv.y];
+        self.resets.reset_xy([dp.x, dp.y]);
+        self.resets.reset_vxy([dv.x, dv.y]);
         self.output.shift(&dv, &dp);
         self.fake_position = [self.p.x, self.p.y];
     }

@@ -133,6 +133,119 @@ pub struct LocalPosition {
     pub ref_lon: f64,
     /// Origin altitude above mean sea level [m].
     pub ref_alt: f32,
+    /// The filter's state resets: what jumped, and by how much.
+    pub resets: Resets,
+}
+
+/// State reset counters and the last reset's change (PX4 `vehicle_local_position`'s
+/// `*_reset_counter` and `delta_*`): a consumer that holds a setpoint in the estimate's frame
+/// moves it by the delta when a counter changes, so a reset is not flown as an error.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Resets {
+    /// Horizontal position resets.
+    pub xy_counter: u8,
+    /// The last one's change, north/east [m].
+    pub delta_xy: [f32; 2],
+    /// Horizontal velocity resets.
+    pub vxy_counter: u8,
+    /// The last one's change, north/east [m/s].
+    pub delta_vxy: [f32; 2],
+    /// Vertical position resets.
+    pub z_counter: u8,
+    /// The last one's change, down [m].
+    pub delta_z: f32,
+    /// Vertical velocity resets.
+    pub vz_counter: u8,
+    /// The last one's change, down [m/s].
+    pub delta_vz: f32,
+    /// Heading resets.
+    pub heading_counter: u8,
+    /// The last one's change [rad].
+    pub delta_heading: f32,
+}
+
+impl Resets {
+    /// Counts a horizontal position reset by `delta` [m].
+    pub fn reset_xy(&mut self, delta: [f32; 2]) {
+        self.xy_counter = self.xy_counter.wrapping_add(1);
+        self.delta_xy = delta;
+    }
+
+    /// Counts a horizontal velocity reset by `delta` [m/s].
+    pub fn reset_vxy(&mut self, delta: [f32; 2]) {
+        self.vxy_counter = self.vxy_counter.wrapping_add(1);
+        self.delta_vxy = delta;
+    }
+
+    /// Counts a heading reset by `delta` [rad].
+    pub fn reset_heading(&mut self, delta: f32) {
+        self.heading_counter = self.heading_counter.wrapping_add(1);
+        self.delta_heading = delta;
+    }
+
+    /// What changed from `before` to `self`: each delta where its counter moved, else 0.
+    pub fn since(&self, before: &Resets) -> ResetDeltas {
+        let moved = |now: u8, then: u8| now != then;
+        ResetDeltas {
+            xy: if moved(self.xy_counter, before.xy_counter) {
+                self.delta_xy
+            } else {
+                [0.0; 2]
+            },
+            vxy: if moved(self.vxy_counter, before.vxy_counter) {
+                self.delta_vxy
+            } else {
+                [0.0; 2]
+            },
+            z: if moved(self.z_counter, before.z_counter) {
+                self.delta_z
+            } else {
+                0.0
+            },
+            vz: if moved(self.vz_counter, before.vz_counter) {
+                self.delta_vz
+            } else {
+                0.0
+            },
+            heading: if moved(self.heading_counter, before.heading_counter) {
+                self.delta_heading
+            } else {
+                0.0
+            },
+        }
+    }
+}
+
+/// The jumps of one estimate against the previous (zero where nothing was reset).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ResetDeltas {
+    /// Horizontal position [m].
+    pub xy: [f32; 2],
+    /// Horizontal velocity [m/s].
+    pub vxy: [f32; 2],
+    /// Vertical position [m].
+    pub z: f32,
+    /// Vertical velocity [m/s].
+    pub vz: f32,
+    /// Heading [rad].
+    pub heading: f32,
+}
+
+impl ResetDeltas {
+    /// The position jump, NED [m].
+    pub fn position(&self) -> Vec3 {
+        Vec3::new(self.xy[0], self.xy[1], self.z)
+    }
+
+    /// The velocity jump, NED [m/s].
+    pub fn velocity(&self) -> Vec3 {
+        Vec3::new(self.vxy[0], self.vxy[1], self.vz)
+    }
+
+    /// Nothing was reset.
+    pub fn is_none(&self) -> bool {
+        *self == ResetDeltas::default()
+    }
 }
 
 impl Default for LocalPosition {
@@ -149,6 +262,7 @@ impl Default for LocalPosition {
             ref_lat: f64::NAN,
             ref_lon: f64::NAN,
             ref_alt: f32::NAN,
+            resets: Resets::default(),
         }
     }
 }
@@ -482,6 +596,7 @@ impl Estimator {
             ref_lat,
             ref_lon,
             ref_alt,
+            resets: out.resets,
         };
         self.output.global_position = match out.origin {
             Some((lat0, lon0, alt0)) => {
@@ -641,6 +756,7 @@ impl Estimator {
             ref_lat: projection.ref_lat(),
             ref_lon: projection.ref_lon(),
             ref_alt: *ref_alt,
+            resets: Resets::default(),
         };
         self.output.global_position = GlobalPosition {
             lat,

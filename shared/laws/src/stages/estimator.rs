@@ -149,6 +149,7 @@ fn ground_truth_estimate(
             ref_lat: home_lat,
             ref_lon: home_lon,
             ref_alt: home_alt,
+            resets: Default::default(),
         },
         global_position: GlobalPosition {
             lat,

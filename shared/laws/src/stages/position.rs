@@ -16,6 +16,7 @@ use crate::control::position_control::{
 };
 use crate::control::takeoff::{Takeoff, TakeoffParams, TakeoffState};
 use crate::estimation::LocalPosition;
+use crate::estimation::estimator::{ResetDeltas, Resets};
 use crate::math::{Vec3, all_finite};
 use crate::mission::{OffboardControl, OffboardSetpoint, PositionSetpointTriplet, SetpointKind};
 use crate::stages::types::FlightMode;
@@ -93,6 +94,8 @@ pub struct PositionStage {
     last_thrust: Vec3,
     /// A cold restart: on the first step, an armed and airborne vehicle is in flight.
     resume_in_flight: bool,
+    /// The estimate's reset counters at the last step.
+    last_resets: Option<Resets>,
 }
 
 impl PositionStage {
@@ -143,6 +146,7 @@ impl PositionStage {
             last_valid: None,
             last_thrust: Vec3::zeros(),
             resume_in_flight: false,
+            last_resets: None,
         }
     }
 
@@ -267,6 +271,20 @@ impl PositionStage {
     }
 
     /// The tilt limit, slewed towards MPC_TILTMAX_AIR in flight and MPC_TILTMAX_LND before.
+    /// The estimate was reset (PX4 `MulticopterPositionControl` and FlightTaskAuto's
+    /// estimator-reset handlers): everything held in the estimate's frame moves with it — the
+    /// last velocity (so the D term sees no step), the last valid setpoint and the mission
+    /// task's trajectory.
+    fn follow_reset(&mut self, d: &ResetDeltas) {
+        if let Some(v) = self.last_velocity.as_mut() {
+            *v += d.velocity();
+        }
+        if let Some((_, sp)) = self.last_valid.as_mut() {
+            *sp = sp.moved_by(d.position(), d.velocity(), d.heading);
+        }
+        self.mission.follow_reset(d);
+    }
+
     fn slew_tilt_limit(&mut self, flying: bool, dt: f32) -> f32 {
         let p = self.params;
         let target = if flying {
@@ -345,6 +363,12 @@ impl Stage for PositionStage {
         let lp = inputs.local_position.value;
         let t = inputs.local_position.timestamp_ns;
         let dt = self.interval.next(t);
+        if let Some(before) = self.last_resets.replace(lp.resets) {
+            let d = lp.resets.since(&before);
+            if !d.is_none() {
+                self.follow_reset(&d);
+            }
+        }
         let vel_dot = self.velocity_derivative(&lp.velocity, dt);
         self.last_velocity = Some(lp.velocity);
         let status = inputs.status.map(|s| s.value).unwrap_or_default();
@@ -426,3 +450,7 @@ impl Stage for PositionStage {
         }
     }
 }
+
+#[cfg(test)]
+#[path = "position/tests.rs"]
+mod tests;

@@ -15,6 +15,7 @@ use super::legacy::{
 use super::{PositionSmoothing, PositionSmoothingParams, emergency_braking};
 use crate::control::position_control::{PositionControlLimits, TrajectorySetpoint};
 use crate::estimation::LocalPosition;
+use crate::estimation::estimator::ResetDeltas;
 use crate::math::{Vec3, all_finite, wrap_pi};
 use crate::mission::{PositionSetpointTriplet, SetpointKind};
 use serde::{Deserialize, Serialize};
@@ -159,6 +160,26 @@ impl MissionTask {
         self.legacy_velocity = None;
         self.hold_position = None;
         self.yaw_sp = f32::NAN;
+    }
+
+    /// The estimate was reset by `d` (PX4 FlightTaskAuto's `_ekfResetHandler*`): the hold
+    /// point, the planner, the carrot and the heading setpoint move with it, so nothing the
+    /// task holds in the estimate's frame turns into a step of the setpoint.
+    pub fn follow_reset(&mut self, d: &ResetDeltas) {
+        let (dp, dv) = (d.position(), d.velocity());
+        if let Some(h) = self.hold_position.as_mut() {
+            *h += dp;
+        }
+        if self.planner_active {
+            self.planner.shift(dp, dv);
+        }
+        if let Some(s) = self.legacy_setpoint.as_mut() {
+            *s += dp;
+        }
+        if let Some(v) = self.legacy_velocity.as_mut() {
+            *v += dv;
+        }
+        self.yaw_sp = crate::math::wrap_pi(self.yaw_sp + d.heading);
     }
 
     /// The limits of a setpoint from outside the mission (offboard: PX4's position

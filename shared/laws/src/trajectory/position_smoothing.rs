@@ -128,6 +128,14 @@ impl PositionSmoothing {
         }
     }
 
+    /// Moves the trajectory with an estimator reset (the estimate jumped by `position` and
+    /// `velocity`): the same profile relative to the vehicle.
+    pub fn shift(&mut self, position: Vec3, velocity: Vec3) {
+        for (i, t) in self.trajectory.iter_mut().enumerate() {
+            t.shift(position[i], velocity[i]);
+        }
+    }
+
     /// Changes the acceleration and jerk limits (emergency braking raises them to 1 g).
     pub fn set_dynamic_limits(&mut self, max_jerk: f32, max_acceleration: Vec3) {
         for (i, t) in self.trajectory.iter_mut().enumerate() {

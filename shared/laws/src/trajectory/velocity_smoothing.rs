@@ -176,6 +176,15 @@ impl VelocitySmoothing {
         self.direction = 0;
     }
 
+    /// Moves the profile by `dx` and `dv` (an estimator reset): the same profile, jerk and
+    /// acceleration kept, in the estimate's new frame.
+    pub fn shift(&mut self, dx: f32, dv: f32) {
+        for s in [&mut self.state, &mut self.state_init] {
+            s.x += dx;
+            s.v += dv;
+        }
+    }
+
     /// The current state.
     pub fn state(&self) -> AxisState {
         self.state

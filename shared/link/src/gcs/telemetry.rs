@@ -480,6 +480,7 @@ mod tests {
                 ref_lat: 47.397742,
                 ref_lon: 8.545594,
                 ref_alt: 488.0,
+                resets: Default::default(),
             }),
             ..VehicleView::default()
         }

@@ -156,8 +156,13 @@ fn tilt_and_heading_align_from_the_first_tenth_of_a_second() {
     let mut sim = Sim::new(0.2, -0.1, 1.0);
     sim.run(&mut ekf, 0.05, Vec3d::zeros());
     assert!(!ekf.aligned(), "needs 0.1 s of samples");
+    assert_eq!(ekf.output().resets.heading_counter, 0);
     sim.run(&mut ekf, 0.1, Vec3d::zeros());
     assert!(ekf.aligned());
+    // The alignment is a heading reset (PX4 counts it): from 0 to the magnetometer's heading.
+    let r = ekf.output().resets;
+    assert_eq!(r.heading_counter, 1);
+    assert!((r.delta_heading - (1.0 - 0.05)).abs() < 1e-2, "{r:?}");
     let e = attitude_error_deg(&ekf.output().q, &sim.q);
     // The magnetometer's declination is 0.05 rad here and EKF2_MAG_DECL 0: the heading is off
     // by it, the tilt exact.

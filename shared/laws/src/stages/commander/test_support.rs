@@ -42,6 +42,7 @@ pub(super) fn inputs_at(
         ref_lat: ORIGIN.0,
         ref_lon: ORIGIN.1,
         ref_alt: ORIGIN.2,
+        resets: Default::default(),
     };
     CommanderInputs {
         local_position: Sample::new(0, t, local),

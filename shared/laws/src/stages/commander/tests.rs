@@ -183,6 +183,7 @@ fn local_position(valid: bool) -> LocalPosition {
         ref_lat: 47.0,
         ref_lon: 8.0,
         ref_alt: 400.0,
+        resets: Default::default(),
     }
 }
 
