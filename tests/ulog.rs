@@ -309,6 +309,87 @@ fn paper_sim_log(tag: &str, replace: &[(&str, &str)]) -> (PathBuf, PathBuf) {
     (dir, log)
 }
 
+#[test]
+fn an_ekf_log_carries_the_estimators_report_under_px4_names() {
+    let (dir, log) = paper_sim_log("ulog-ekf", &[("[estimator] filter", "\"ekf\"")]);
+    let script = r#"
+import json, sys
+import numpy as np
+from pyulog import ULog
+u = ULog(sys.argv[1])
+def last(topic, field):
+    return float(u.get_dataset(topic).data[field][-1])
+status = u.get_dataset('estimator_status').data
+ratios = u.get_dataset('estimator_innovation_test_ratios').data
+lp = u.get_dataset('vehicle_local_position').data
+print(json.dumps({
+    'n': {t: len(u.get_dataset(t).data['timestamp']) for t in
+          ['estimator_status', 'estimator_innovations', 'estimator_innovation_test_ratios',
+           'estimator_states', 'vehicle_local_position']},
+    'pos_test_ratio_p95': float(np.nanpercentile(status['pos_test_ratio'], 95)),
+    'mag_test_ratio_p95': float(np.nanpercentile(status['mag_test_ratio'], 95)),
+    'gps_hpos_ratio_p95': float(np.nanpercentile(ratios['gps_hpos[0]'], 95)),
+    'flags': int(status['control_mode_flags'][-1]),
+    'gyro_bias': [last('estimator_states', 'states[%d]' % i) for i in (10, 11, 12)],
+    'n_states': int(u.get_dataset('estimator_states').data['n_states'][-1]),
+    'innovation_n': last('estimator_innovations', 'gps_hpos[0]'),
+    'heading_resets': int(lp['heading_reset_counter'][-1]),
+    'xy_resets': int(lp['xy_reset_counter'][-1]),
+}))
+"#;
+    let out = stdout_of(
+        Command::new(common::venv_python("pyulog"))
+            .args(["-c", script])
+            .arg(&log),
+    );
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    // One report per local position (100 Hz), in every topic.
+    let n = &v["n"];
+    let local = n["vehicle_local_position"].as_u64().unwrap();
+    assert!(local > 1000, "{n}");
+    for t in [
+        "estimator_status",
+        "estimator_innovations",
+        "estimator_innovation_test_ratios",
+        "estimator_states",
+    ] {
+        assert_eq!(n[t].as_u64(), Some(local), "{t}: {n}");
+    }
+    // A healthy flight: the gates are far from refusing.
+    for k in [
+        "pos_test_ratio_p95",
+        "mag_test_ratio_p95",
+        "gps_hpos_ratio_p95",
+    ] {
+        let r = v[k].as_f64().unwrap();
+        assert!(r > 0.0 && r < 1.0, "{k} = {r}");
+    }
+    // tilt and yaw aligned, GPS, 3-D magnetometer, baro and GPS height.
+    let flags = v["flags"].as_u64().unwrap();
+    for bit in [0, 1, 2, 5, 9, 11] {
+        assert!(
+            flags & (1 << bit) != 0,
+            "flag bit {bit} not set: {flags:#x}"
+        );
+    }
+    // The plant's gyro bias (SIM_GYR1_BIAS_*: 0.003, -0.002, 0.004 rad/s, plus its walk).
+    let bias: Vec<f64> = v["gyro_bias"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_f64().unwrap())
+        .collect();
+    for (b, truth) in bias.iter().zip([0.003, -0.002, 0.004]) {
+        assert!((b - truth).abs() < 0.0015, "gyro bias {bias:?}");
+    }
+    assert_eq!(v["n_states"], 22);
+    assert!(v["innovation_n"].as_f64().is_some_and(f64::is_finite));
+    // The heading alignment and the first GPS fix (position and velocity set to it).
+    assert_eq!(v["heading_resets"], 1);
+    assert_eq!(v["xy_resets"], 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 fn replay(log: &Path, law: &str, args: &[&str], out: &Path) -> String {
     stdout_of(
         rtflight()

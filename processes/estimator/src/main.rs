@@ -28,6 +28,8 @@ fn main() -> ExitCode {
         let attitude = p.output::<msg::Attitude>()?;
         let local_position = p.output::<msg::LocalPosition>()?;
         let global_position = p.output::<msg::GlobalPosition>()?;
+        // The filter's report of itself, for the log and tools.
+        let status = p.output::<msg::EstimatorStatus>()?;
         let mut stage = EstimatorStage::new(p.schedule, p.params.estimator);
         p.restore(&mut stage)?;
         p.run(RunOptions::default(), |s| {
@@ -51,6 +53,9 @@ fn main() -> ExitCode {
             }
             if let Some(g) = &out.global_position {
                 s.publish(&global_position, g);
+            }
+            if let Some(e) = &out.status {
+                s.publish(&status, e);
             }
             s.publish(&angular_velocity, &out.angular_velocity);
             for (sensor, health) in FaultySensor::ALL.into_iter().zip(out.health) {

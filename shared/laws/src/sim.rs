@@ -104,6 +104,8 @@ pub struct TopicStore {
     pub command: Option<OperatorCommand>,
     /// A companion program's offboard setpoint.
     pub offboard: Option<Sample<OffboardSetpoint>>,
+    /// The estimator's report of itself, for logs.
+    pub estimator_status: Option<Sample<crate::estimation::status::EstimatorStatus>>,
 }
 
 /// Every stage of a [`ReferenceSim`], mutably: to checkpoint one stage, or to restore one
@@ -255,6 +257,9 @@ impl ReferenceSim {
             }
             if let Some(g) = out.global_position {
                 st.global_position = Some(Sample::new(k, t, g));
+            }
+            if let Some(e) = out.status {
+                st.estimator_status = Some(Sample::new(k, t, e));
             }
         }
 

@@ -8,8 +8,8 @@ use rtflight_laws::control::allocation::{
 };
 use rtflight_laws::control::control_math::AttitudeSetpoint as LawAttitudeSetpoint;
 use rtflight_laws::estimation::{
-    AngularVelocity as LawAngularVelocity, AttitudeEstimate, GlobalPosition as LawGlobal,
-    LocalPosition as LawLocal, estimator::Resets as LawResets,
+    AngularVelocity as LawAngularVelocity, AttitudeEstimate, EstimatorFilter,
+    GlobalPosition as LawGlobal, LocalPosition as LawLocal, estimator::Resets as LawResets,
 };
 use rtflight_laws::math::{Quat, Quatd, Vec3, Vec3d};
 use rtflight_laws::mission::{
@@ -552,6 +552,113 @@ impl Wire for LocalPositionSetpoint {
     }
 }
 
+/// The estimator's report of itself (PX4 `estimator_status`, `estimator_innovations`,
+/// `estimator_states`): for logs and tools, no stage reads it, so it is outside the schedule
+/// like [`LocalPositionSetpoint`].
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[repr(C)]
+#[type_name("rtflight.v1.EstimatorStatus")]
+pub struct EstimatorStatus {
+    /// Common header.
+    pub header: Header,
+    /// States (quaternion, velocity, position, gyro bias, accelerometer bias, earth and body
+    /// field); NaN where the filter has none.
+    pub states: [f32; rtflight_laws::estimation::status::STATE_COUNT],
+    /// Error-state variances; NaN where the filter has none.
+    pub variances: [f32; rtflight_laws::estimation::status::VARIANCE_COUNT],
+    /// Covariance of [position; velocity], upper triangle row by row.
+    pub pos_vel_covariance: [f32; 21],
+    /// Test ratios: GPS position, GPS velocity, GPS height, baro, mag.
+    pub test_ratios: [f32; 5],
+    /// Innovations: GPS north, east, down position; GPS north, east, down velocity; baro;
+    /// mag x, y, z; heading.
+    pub innovations: [f32; 11],
+    /// 0 complementary, 1 EKF.
+    pub filter: u8,
+    /// GPS is being fused.
+    pub gps_fusing: bool,
+    /// Reserved, zero.
+    pub reserved: [u8; 2],
+}
+
+impl Wire for EstimatorStatus {
+    type Value = rtflight_laws::estimation::status::EstimatorStatus;
+    const TOPIC: Option<Topic> = None;
+    const NAME: &'static str = "estimator_status";
+    const SHAPE: crate::Shape = crate::Shape::TOPIC;
+    fn header(&self) -> &Header {
+        &self.header
+    }
+    fn encode(header: Header, v: &Self::Value) -> Self {
+        let r = &v.test_ratios;
+        let i = &v.innovations;
+        Self {
+            header,
+            states: v.states,
+            variances: v.variances,
+            pos_vel_covariance: v.pos_vel_covariance,
+            test_ratios: [r.gps_pos, r.gps_vel, r.gps_hgt, r.baro, r.mag],
+            innovations: [
+                i.gps_hpos[0],
+                i.gps_hpos[1],
+                i.gps_vpos,
+                i.gps_hvel[0],
+                i.gps_hvel[1],
+                i.gps_vvel,
+                i.baro_vpos,
+                i.mag_field[0],
+                i.mag_field[1],
+                i.mag_field[2],
+                i.heading,
+            ],
+            filter: match v.filter {
+                EstimatorFilter::Complementary => 0,
+                EstimatorFilter::Ekf => 1,
+            },
+            gps_fusing: v.gps_fusing,
+            reserved: [0; 2],
+        }
+    }
+    fn decode(&self) -> Result<Self::Value, crate::UnknownByte> {
+        use rtflight_laws::estimation::status::{Innovations, TestRatios};
+        let filter = match self.filter {
+            0 => EstimatorFilter::Complementary,
+            1 => EstimatorFilter::Ekf,
+            byte => {
+                return Err(crate::UnknownByte {
+                    what: "estimator filter",
+                    byte,
+                });
+            }
+        };
+        let [gps_pos, gps_vel, gps_hgt, baro, mag] = self.test_ratios;
+        let i = &self.innovations;
+        Ok(Self::Value {
+            filter,
+            test_ratios: TestRatios {
+                gps_pos,
+                gps_vel,
+                gps_hgt,
+                baro,
+                mag,
+            },
+            innovations: Innovations {
+                gps_hpos: [i[0], i[1]],
+                gps_vpos: i[2],
+                gps_hvel: [i[3], i[4]],
+                gps_vvel: i[5],
+                baro_vpos: i[6],
+                mag_field: [i[7], i[8], i[9]],
+                heading: i[10],
+            },
+            states: self.states,
+            variances: self.variances,
+            pos_vel_covariance: self.pos_vel_covariance,
+            gps_fusing: self.gps_fusing,
+        })
+    }
+}
+
 wire! {
     /// Torque and thrust setpoints.
     TorqueThrustSetpoint("rtflight.v1.TorqueThrustSetpoint", Some(Topic::TorqueThrustSetpoint), "torque_thrust_setpoint") carries LawTorqueThrust {
@@ -783,6 +890,7 @@ macro_rules! with_logged_topics {
             motors: $crate::MotorCommands,
             outputs: $crate::ActuatorOutputs,
             local_setpoint: $crate::LocalPositionSetpoint,
+            estimator_status: $crate::EstimatorStatus,
         }
     };
 }

@@ -8,9 +8,11 @@ use crate::writer::Payload;
 use crate::{Field, Type, format_size};
 use rtflight_laws::control::allocation::{ActuatorSaturation, AllocatorStatus};
 use rtflight_laws::control::control_math::AttitudeSetpoint;
+use rtflight_laws::estimation::EstimatorFilter;
 use rtflight_laws::estimation::estimator::{
     AngularVelocity, AttitudeEstimate, GlobalPosition, LocalPosition,
 };
+use rtflight_laws::estimation::status::{EstimatorStatus, STATE_COUNT, VARIANCE_COUNT};
 use rtflight_laws::mission::setpoint::{PositionSetpoint, PositionSetpointTriplet};
 use rtflight_laws::model::sensors::{BaroSample, GpsSample, ImuSample, MagSample};
 use rtflight_laws::sim::TopicStore;
@@ -197,6 +199,40 @@ const ACTUATOR_MOTORS_FIELDS: &[Field] = &[
     s(U16, "reversible_flags"),
     a(F32, 12, "control"),
 ];
+/// `estimator_status`: PX4's test ratios and accuracies, and the `control_mode_flags` bits
+/// rtflight knows (0 tilt_align, 1 yaw_align, 2 gps, 4 mag_hdg, 5 mag_3D, 9 baro_hgt,
+/// 11 gps_hgt).
+const ESTIMATOR_STATUS_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    s(F32, "vel_test_ratio"),
+    s(F32, "pos_test_ratio"),
+    s(F32, "hgt_test_ratio"),
+    s(F32, "mag_test_ratio"),
+    s(F32, "pos_horiz_accuracy"),
+    s(F32, "pos_vert_accuracy"),
+    s(U64, "control_mode_flags"),
+];
+/// `estimator_innovations` and `estimator_innovation_test_ratios` (the same fields).
+const ESTIMATOR_INNOVATION_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    a(F32, 2, "gps_hvel"),
+    s(F32, "gps_vvel"),
+    a(F32, 2, "gps_hpos"),
+    s(F32, "gps_vpos"),
+    s(F32, "baro_vpos"),
+    s(F32, "heading"),
+    a(F32, 3, "mag_field"),
+];
+/// `estimator_states`: PX4's 24 states (the last two, wind, NaN) and 23 variances.
+const ESTIMATOR_STATES_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U64, "timestamp_sample"),
+    a(F32, 24, "states"),
+    s(U8, "n_states"),
+    a(F32, 23, "covariances"),
+];
 const VEHICLE_LOCAL_POSITION_SETPOINT_FIELDS: &[Field] = &[
     s(U64, "timestamp"),
     s(F32, "x"),
@@ -261,11 +297,19 @@ pub enum Topic {
     AngularVelocityGroundtruth,
     /// The position loop's executed setpoint (`vehicle_local_position_setpoint`).
     VehicleLocalPositionSetpoint,
+    /// The estimator's test ratios and flags (`estimator_status`).
+    EstimatorStatus,
+    /// The estimator's innovations (`estimator_innovations`).
+    EstimatorInnovations,
+    /// Their test ratios (`estimator_innovation_test_ratios`).
+    EstimatorInnovationTestRatios,
+    /// The estimator's states and variances (`estimator_states`).
+    EstimatorStates,
 }
 
 impl Topic {
     /// Every topic, in the order their subscriptions are written (message id = index).
-    pub const ALL: [Topic; 21] = [
+    pub const ALL: [Topic; 25] = [
         Topic::SensorCombined,
         Topic::VehicleAirData,
         Topic::VehicleMagnetometer,
@@ -287,6 +331,10 @@ impl Topic {
         Topic::AttitudeGroundtruth,
         Topic::AngularVelocityGroundtruth,
         Topic::VehicleLocalPositionSetpoint,
+        Topic::EstimatorStatus,
+        Topic::EstimatorInnovations,
+        Topic::EstimatorInnovationTestRatios,
+        Topic::EstimatorStates,
     ];
 
     /// The logged topics `topic` of the stack's schedule is written as, under PX4's names: a
@@ -321,8 +369,14 @@ impl Topic {
     }
 
     /// The logged topics that no scheduled topic carries: the position loop's executed
-    /// setpoint, which only the log reads.
-    pub const UNSCHEDULED: [Topic; 1] = [Topic::VehicleLocalPositionSetpoint];
+    /// setpoint and the estimator's report, which only logs and tools read.
+    pub const UNSCHEDULED: [Topic; 5] = [
+        Topic::VehicleLocalPositionSetpoint,
+        Topic::EstimatorStatus,
+        Topic::EstimatorInnovations,
+        Topic::EstimatorInnovationTestRatios,
+        Topic::EstimatorStates,
+    ];
 
     /// The ULog message id of this topic (its index in [`ALL`](Self::ALL), which lists the
     /// variants in declaration order).
@@ -354,6 +408,10 @@ impl Topic {
             Topic::AttitudeGroundtruth => "vehicle_attitude_groundtruth",
             Topic::AngularVelocityGroundtruth => "vehicle_angular_velocity_groundtruth",
             Topic::VehicleLocalPositionSetpoint => "vehicle_local_position_setpoint",
+            Topic::EstimatorStatus => "estimator_status",
+            Topic::EstimatorInnovations => "estimator_innovations",
+            Topic::EstimatorInnovationTestRatios => "estimator_innovation_test_ratios",
+            Topic::EstimatorStates => "estimator_states",
         }
     }
 
@@ -379,6 +437,11 @@ impl Topic {
             Topic::ActuatorMotors => ACTUATOR_MOTORS_FIELDS,
             Topic::ActuatorOutputs => ACTUATOR_OUTPUTS_FIELDS,
             Topic::VehicleLocalPositionSetpoint => VEHICLE_LOCAL_POSITION_SETPOINT_FIELDS,
+            Topic::EstimatorStatus => ESTIMATOR_STATUS_FIELDS,
+            Topic::EstimatorInnovations | Topic::EstimatorInnovationTestRatios => {
+                ESTIMATOR_INNOVATION_FIELDS
+            }
+            Topic::EstimatorStates => ESTIMATOR_STATES_FIELDS,
         }
     }
 }
@@ -488,6 +551,97 @@ pub fn vehicle_local_position_setpoint(
         .f32s(l.thrust.as_slice())
         .f32(l.yaw)
         .f32(l.yawspeed);
+}
+
+/// `estimator_status`.
+pub fn estimator_status(p: &mut Payload, s: &Sample<EstimatorStatus>) {
+    let e = &s.value;
+    let r = &e.test_ratios;
+    let variance = |i: usize| e.variances[i];
+    let horizontal = (variance(6) + variance(7)).sqrt();
+    let vertical = variance(8).sqrt();
+    let bit = |on: bool, n: u32| if on { 1u64 << n } else { 0 };
+    let aligned = e.states[0].is_finite();
+    let ekf = e.filter == EstimatorFilter::Ekf;
+    let flags = bit(aligned, 0)
+        | bit(aligned, 1)
+        | bit(e.gps_fusing, 2)
+        | bit(!ekf && r.mag.is_finite(), 4)
+        | bit(ekf && r.mag.is_finite(), 5)
+        | bit(r.baro.is_finite(), 9)
+        | bit(e.gps_fusing && r.gps_hgt.is_finite(), 11);
+    stamps(p, s);
+    p.f32(r.gps_vel)
+        .f32(r.gps_pos)
+        .f32(r.baro)
+        .f32(r.mag)
+        .f32(horizontal)
+        .f32(vertical)
+        .u64(flags);
+}
+
+/// The innovation fields of [`ESTIMATOR_INNOVATION_FIELDS`] from GPS velocity, GPS position,
+/// baro, heading and magnetometer values.
+fn innovation_fields(
+    p: &mut Payload,
+    gps_vel: ([f32; 2], f32),
+    gps_pos: ([f32; 2], f32),
+    baro: f32,
+    heading: f32,
+    mag: [f32; 3],
+) {
+    p.f32s(&gps_vel.0)
+        .f32(gps_vel.1)
+        .f32s(&gps_pos.0)
+        .f32(gps_pos.1)
+        .f32(baro)
+        .f32(heading)
+        .f32s(&mag);
+}
+
+/// `estimator_innovations`.
+pub fn estimator_innovations(p: &mut Payload, s: &Sample<EstimatorStatus>) {
+    let i = &s.value.innovations;
+    stamps(p, s);
+    innovation_fields(
+        p,
+        (i.gps_hvel, i.gps_vvel),
+        (i.gps_hpos, i.gps_vpos),
+        i.baro_vpos,
+        i.heading,
+        i.mag_field,
+    );
+}
+
+/// `estimator_innovation_test_ratios`: each sensor's test ratio on each of its axes (the
+/// filters gate a sensor's axes together).
+pub fn estimator_innovation_test_ratios(p: &mut Payload, s: &Sample<EstimatorStatus>) {
+    let e = &s.value;
+    let r = &e.test_ratios;
+    let (heading, mag) = match e.filter {
+        EstimatorFilter::Ekf => (f32::NAN, [r.mag; 3]),
+        EstimatorFilter::Complementary => (r.mag, [f32::NAN; 3]),
+    };
+    stamps(p, s);
+    innovation_fields(
+        p,
+        ([r.gps_vel; 2], r.gps_vel),
+        ([r.gps_pos; 2], r.gps_hgt),
+        r.baro,
+        heading,
+        mag,
+    );
+}
+
+/// `estimator_states`.
+pub fn estimator_states(p: &mut Payload, s: &Sample<EstimatorStatus>) {
+    let e = &s.value;
+    let mut states = [f32::NAN; 24];
+    states[..STATE_COUNT].copy_from_slice(&e.states);
+    let mut covariances = [f32::NAN; 23];
+    covariances[..VARIANCE_COUNT].copy_from_slice(&e.variances);
+    stamps(p, s);
+    p.f32s(&states).u8(STATE_COUNT as u8).f32s(&covariances);
 }
 
 /// `vehicle_global_position`.
@@ -692,6 +846,14 @@ pub fn encode_from_store(topic: Topic, store: &TopicStore, step: u64, p: &mut Pa
         Topic::VehicleLocalPositionSetpoint => {
             at(&store.local_setpoint, step).map(|s| vehicle_local_position_setpoint(p, s))
         }
+        Topic::EstimatorStatus => at(&store.estimator_status, step).map(|s| estimator_status(p, s)),
+        Topic::EstimatorInnovations => {
+            at(&store.estimator_status, step).map(|s| estimator_innovations(p, s))
+        }
+        Topic::EstimatorInnovationTestRatios => {
+            at(&store.estimator_status, step).map(|s| estimator_innovation_test_ratios(p, s))
+        }
+        Topic::EstimatorStates => at(&store.estimator_status, step).map(|s| estimator_states(p, s)),
     };
     written.is_some()
 }

@@ -31,6 +31,7 @@ pub mod output_predictor;
 pub mod ring;
 
 use super::estimator::Resets;
+use super::status::{EstimatorStatus, Innovations, STATE_COUNT, TestRatios, upper_triangle};
 use crate::geo::MapProjection;
 use crate::math::{
     Mat3, ONE_G, Quat, Vec3, dcm_from_quat, quat_from_euler321, quat_normalized, wrap_pi,
@@ -195,21 +196,6 @@ struct Observation<T> {
     value: T,
 }
 
-/// Innovation test ratios of the last fusion of each sensor (1 = at the gate).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct TestRatios {
-    /// GPS position (the larger axis).
-    pub gps_pos: f32,
-    /// GPS velocity.
-    pub gps_vel: f32,
-    /// GPS height.
-    pub gps_hgt: f32,
-    /// Barometric height.
-    pub baro: f32,
-    /// Magnetometer.
-    pub mag: f32,
-}
-
 /// Observations fused and rejected by each sensor's gate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct FusionCounts {
@@ -297,6 +283,8 @@ pub struct Ekf {
     resets: Resets,
     /// Test ratios of the last fusions.
     pub test_ratios: TestRatios,
+    /// Innovations of the last fusions.
+    innovations: Innovations,
     /// Fusion counts.
     pub counts: FusionCounts,
 }
@@ -347,6 +335,7 @@ impl Ekf {
             fake_position: [0.0; 2],
             resets: Resets::default(),
             test_ratios: TestRatios::default(),
+            innovations: Innovations::default(),
             counts: FusionCounts::default(),
         }
     }
@@ -670,6 +659,7 @@ impl Ekf {
 
     fn fuse_baro(&mut self, height_down: f32) {
         let innov = height_down - self.p.z;
+        self.innovations.baro_vpos = innov;
         let var = self.params.baro_noise.powi(2);
         let (ratio, ok) = self.fuse(&[(Self::unit(POS + 2), innov, var)], self.params.baro_gate);
         self.test_ratios.baro = ratio;
@@ -695,6 +685,7 @@ impl Ekf {
             }
             h[MAG_BODY + i] = 1.0;
             *innov = field[i] - predicted[i];
+            self.innovations.mag_field[i] = *innov;
         }
         let (ratio, ok) = self.fuse(&rows, self.params.mag_gate);
         self.test_ratios.mag = ratio;
@@ -753,6 +744,7 @@ impl Ekf {
             (Self::unit(POS), measured[0] - self.p.x, pos_var),
             (Self::unit(POS + 1), measured[1] - self.p.y, pos_var),
         ];
+        self.innovations.gps_hpos = [pos_rows[0].1, pos_rows[1].1];
         let (pos_gate, vel_gate) = (p.gps_pos_gate, p.gps_vel_gate);
         let (pos_ratio, pos_ok) = self.fuse(&pos_rows, pos_gate);
         let mut vel_rows = [(Row::zeros(), 0.0, vel_var); 3];
@@ -763,11 +755,15 @@ impl Ekf {
                 n_vel += 1;
             }
         }
+        let innov_v = |i: usize| gps.vel_ned[i] - self.v[i];
+        self.innovations.gps_hvel = [innov_v(0), innov_v(1)];
+        self.innovations.gps_vvel = innov_v(2);
         let (vel_ratio, _) = self.fuse(&vel_rows[..n_vel], vel_gate);
         // GPS height beside the barometer's (PX4 EKF2_GPS_CTRL's altitude bit, on by
         // default): its noise at least 1.5 × EKF2_GPS_P_NOISE, as PX4's.
         let hgt_var = gps.epv.max(1.5 * p.gps_pos_noise).powi(2);
         let hgt_row = [(Self::unit(POS + 2), (alt0 - gps.alt) - self.p.z, hgt_var)];
+        self.innovations.gps_vpos = hgt_row[0].1;
         let (hgt_ratio, hgt_ok) = self.fuse(&hgt_row, pos_gate);
         self.test_ratios.gps_hgt = hgt_ratio;
         if hgt_ok {
@@ -827,6 +823,43 @@ impl Ekf {
         self.resets.reset_vxy([dv.x, dv.y]);
         self.output.shift(&dv, &dp);
         self.fake_position = [self.p.x, self.p.y];
+    }
+
+    /// The filter's report (PX4 `estimator_status`, `_innovations`, `_states`): the states
+    /// and covariance at the delayed horizon, as PX4 logs them.
+    pub fn status(&self) -> EstimatorStatus {
+        let q = self.q;
+        let mut states = [0.0f32; STATE_COUNT];
+        let parts: [&[f32]; 7] = [
+            &[q.w, q.i, q.j, q.k],
+            self.v.as_slice(),
+            self.p.as_slice(),
+            self.gyro_bias.as_slice(),
+            self.accel_bias.as_slice(),
+            self.mag_earth.as_slice(),
+            self.mag_body.as_slice(),
+        ];
+        let mut k = 0;
+        for part in parts {
+            states[k..k + part.len()].copy_from_slice(part);
+            k += part.len();
+        }
+        let mut variances = [0.0f32; STATES];
+        for (i, v) in variances.iter_mut().enumerate() {
+            *v = self.covariance[(i, i)];
+        }
+        // [position; velocity] from the error-state order [θ, v, p, …].
+        let index = [POS, POS + 1, POS + 2, VEL, VEL + 1, VEL + 2];
+        let block = SMatrix::<f32, 6, 6>::from_fn(|i, j| self.covariance[(index[i], index[j])]);
+        EstimatorStatus {
+            filter: super::EstimatorFilter::Ekf,
+            test_ratios: self.test_ratios,
+            innovations: self.innovations,
+            states,
+            variances,
+            pos_vel_covariance: upper_triangle(&block),
+            gps_fusing: self.gps_fusing,
+        }
     }
 
     /// The current state and its validity.

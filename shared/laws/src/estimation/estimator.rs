@@ -16,6 +16,7 @@ use super::ekf::FusionCounts;
 use super::ekf::{Ekf, EkfParams};
 use super::position_kf::{Fusion, PositionFilter, PositionFilterParams};
 use super::sensor_health::{HealthReport, SensorHealth, SensorRates};
+use super::status::{EstimatorStatus, TestRatios, upper_triangle};
 use crate::control::filters::{AlphaFilter, LowPassFilter2p};
 use crate::geo::MapProjection;
 use crate::math::{Euler321, ONE_G, Quat, Vec3, all_finite, rotate_vector};
@@ -370,6 +371,8 @@ pub struct Estimator {
     mag_refused_since_ns: Option<u64>,
     /// The magnetometer is taken again after a long refusal, until the heading agrees.
     mag_retaken: bool,
+    /// The legacy filter's last magnetometer heading innovation [rad].
+    mag_heading_innovation: f32,
 }
 
 impl Estimator {
@@ -398,6 +401,7 @@ impl Estimator {
             last_gps_fused_ns: None,
             mag_refused_since_ns: None,
             mag_retaken: false,
+            mag_heading_innovation: f32::NAN,
         }
     }
 
@@ -498,7 +502,8 @@ impl Estimator {
                 let refused_long = self.mag_refused_since_ns.is_some_and(|since| {
                     input.time_ns.saturating_sub(since) as f64 >= MAG_REJECT_TIMEOUT_S * 1e9
                 });
-                let plausible = self.mag_heading_plausible(&mag.field);
+                self.mag_heading_innovation = self.mag_heading_innovation(&mag.field);
+                let plausible = self.mag_heading_innovation.abs() <= MAG_HEADING_GATE;
                 self.mag_retaken = (self.mag_retaken || refused_long) && !plausible;
                 let accepted = plausible || self.mag_retaken;
                 self.mag_refused_since_ns = if accepted {
@@ -615,12 +620,59 @@ impl Estimator {
 
     /// The legacy filter's heading gate (attitude_estimator_q has none; EKF2_HDG_GATE plays
     /// this role in the EKF): the field, levelled by the current attitude, must point within
-    /// [`MAG_HEADING_GATE`] of the declination.
-    fn mag_heading_plausible(&self, field: &Vec3) -> bool {
+    /// [`MAG_HEADING_GATE`] of the declination. Its innovation [rad].
+    fn mag_heading_innovation(&self, field: &Vec3) -> f32 {
         let ned = rotate_vector(&self.attitude.attitude(), field);
         let heading = ned.y.atan2(ned.x);
-        let innovation = crate::math::wrap_pi(heading - self.params.attitude.mag_declination);
-        innovation.abs() <= MAG_HEADING_GATE
+        crate::math::wrap_pi(heading - self.params.attitude.mag_declination)
+    }
+
+    /// The filter's report of itself (see [`EstimatorStatus`]).
+    pub fn status(&self) -> EstimatorStatus {
+        if let Some(ekf) = &self.ekf {
+            return ekf.status();
+        }
+        let mut status = EstimatorStatus {
+            filter: EstimatorFilter::Complementary,
+            gps_fusing: self.last_gps_fused_ns.is_some(),
+            ..EstimatorStatus::default()
+        };
+        let q = self.attitude.attitude();
+        status.states[..4].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+        let bias = -self.attitude.gyro_bias_correction();
+        status.states[10..13].copy_from_slice(bias.as_slice());
+        status.test_ratios.mag = (self.mag_heading_innovation / MAG_HEADING_GATE).powi(2);
+        status.innovations.heading = self.mag_heading_innovation;
+        if let Some((filter, ..)) = &self.position {
+            let (p, v) = (filter.position(), filter.velocity());
+            for i in 0..3 {
+                status.states[4 + i] = v[i] as f32;
+                status.states[7 + i] = p[i] as f32;
+            }
+            status.states[15] = filter.accel_bias_down() as f32;
+            let m = filter.pos_vel_covariance();
+            for i in 0..3 {
+                status.variances[3 + i] = m[(3 + i, 3 + i)];
+                status.variances[6 + i] = m[(i, i)];
+            }
+            status.pos_vel_covariance = upper_triangle(&m);
+            let [pos, vel, baro, hgt] = filter.test_ratios().map(|r| r as f32);
+            status.test_ratios = TestRatios {
+                gps_pos: pos,
+                gps_vel: vel,
+                gps_hgt: hgt,
+                baro,
+                ..status.test_ratios
+            };
+            let ([gps_pos, gps_vel], baro_innovation) = filter.innovations();
+            let f = |x: f64| x as f32;
+            status.innovations.gps_hpos = [f(gps_pos[0]), f(gps_pos[1])];
+            status.innovations.gps_vpos = f(gps_pos[2]);
+            status.innovations.gps_hvel = [f(gps_vel[0]), f(gps_vel[1])];
+            status.innovations.gps_vvel = f(gps_vel[2]);
+            status.innovations.baro_vpos = f(baro_innovation);
+        }
+        status
     }
 
     fn filter_rates(&mut self, gyro: &Vec3, dt: f32) {

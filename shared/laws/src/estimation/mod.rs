@@ -8,6 +8,7 @@ pub mod ekf;
 pub mod estimator;
 pub mod position_kf;
 pub mod sensor_health;
+pub mod status;
 
 pub use attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
 pub use estimator::{

@@ -55,6 +55,15 @@ pub enum Fusion {
     RejectedNonFinite,
 }
 
+/// A measurement update's outcome with its innovation and test ratio innovation² /
+/// (gate² · S) (NaN for a non-finite measurement).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Update {
+    fusion: Fusion,
+    innovation: f64,
+    ratio: f64,
+}
+
 /// One scalar measurement of state component `index` with variance `r`, gated at `gate` σ
 /// (innovation² > gate² · S rejects it), fused into state `x` with covariance `p`.
 fn fuse<const N: usize>(
@@ -64,14 +73,24 @@ fn fuse<const N: usize>(
     z: f64,
     r: f64,
     gate: f64,
-) -> Fusion {
+) -> Update {
     if !z.is_finite() {
-        return Fusion::RejectedNonFinite;
+        return Update {
+            fusion: Fusion::RejectedNonFinite,
+            innovation: f64::NAN,
+            ratio: f64::NAN,
+        };
     }
     let innov = z - x[index];
     let s = p[index][index] + r;
+    let ratio = innov * innov / (gate * gate * s);
+    let outcome = |fusion| Update {
+        fusion,
+        innovation: innov,
+        ratio,
+    };
     if innov * innov > gate * gate * s {
-        return Fusion::RejectedOutlier;
+        return outcome(Fusion::RejectedOutlier);
     }
     let k: [f64; N] = core::array::from_fn(|i| p[i][index] / s);
     for (xi, ki) in x.iter_mut().zip(&k) {
@@ -83,7 +102,7 @@ fn fuse<const N: usize>(
             *pij -= ki * rj;
         }
     }
-    Fusion::Accepted
+    outcome(Fusion::Accepted)
 }
 
 /// Two-state [p, v] axis.
@@ -118,7 +137,7 @@ impl Axis2 {
         ];
     }
 
-    fn update(&mut self, index: usize, z: f64, r: f64, gate: f64) -> Fusion {
+    fn update(&mut self, index: usize, z: f64, r: f64, gate: f64) -> Update {
         fuse(&mut self.x, &mut self.p, index, z, r, gate)
     }
 }
@@ -164,7 +183,7 @@ impl Axis3 {
         self.p = next;
     }
 
-    fn update(&mut self, index: usize, z: f64, r: f64, gate: f64) -> Fusion {
+    fn update(&mut self, index: usize, z: f64, r: f64, gate: f64) -> Update {
         fuse(&mut self.x, &mut self.p, index, z, r, gate)
     }
 }
@@ -176,6 +195,21 @@ pub struct PositionFilter {
     north: Axis2,
     east: Axis2,
     down: Axis3,
+    /// Test ratios of the last GPS horizontal position, GPS velocity, baro and GPS height
+    /// updates (the largest axis).
+    ratios: [f64; 4],
+    /// Innovations of the last GPS position (NED), GPS velocity (NED) and baro updates.
+    innovations: [[f64; 3]; 2],
+    baro_innovation: f64,
+}
+
+/// The outcomes of a 3-axis update, and the largest test ratio.
+fn outcomes(updates: [Update; 3], ratio: &mut f64, innovations: &mut [f64; 3]) -> [Fusion; 3] {
+    *ratio = updates.iter().map(|u| u.ratio).fold(f64::NAN, f64::max);
+    for (i, u) in innovations.iter_mut().zip(&updates) {
+        *i = u.innovation;
+    }
+    updates.map(|u| u.fusion)
 }
 
 impl PositionFilter {
@@ -194,6 +228,9 @@ impl PositionFilter {
             north: Axis2::new(position[0], velocity[0], pv, vv),
             east: Axis2::new(position[1], velocity[1], pv, vv),
             down: Axis3::new(position[2], velocity[2], pv, vv, 0.1 * 0.1),
+            ratios: [f64::NAN; 4],
+            innovations: [[f64::NAN; 3]; 2],
+            baro_innovation: f64::NAN,
         }
     }
 
@@ -217,29 +254,66 @@ impl PositionFilter {
         let gate = f64::from(self.params.gps_pos_gate);
         let rh = eph.max(floor).powi(2);
         let rv = epv.max(floor).powi(2);
-        [
+        let updates = [
             self.north.update(0, pos[0], rh, gate),
             self.east.update(0, pos[1], rh, gate),
             self.down.update(0, pos[2], rv, gate),
-        ]
+        ];
+        let fusions = outcomes(updates, &mut self.ratios[0], &mut self.innovations[0]);
+        self.ratios[0] = updates[0].ratio.max(updates[1].ratio);
+        self.ratios[3] = updates[2].ratio;
+        fusions
     }
 
     /// Fuses a GPS velocity [m/s, NED] with speed accuracy `s_acc` [m/s].
     pub fn fuse_gps_velocity(&mut self, vel: [f64; 3], s_acc: f64) -> [Fusion; 3] {
         let r = s_acc.max(f64::from(self.params.gps_vel_noise)).powi(2);
         let gate = f64::from(self.params.gps_vel_gate);
-        [
+        let updates = [
             self.north.update(1, vel[0], r, gate),
             self.east.update(1, vel[1], r, gate),
             self.down.update(1, vel[2], r, gate),
-        ]
+        ];
+        outcomes(updates, &mut self.ratios[1], &mut self.innovations[1])
     }
 
     /// Fuses a barometric height as NED down position [m].
     pub fn fuse_baro(&mut self, down: f64) -> Fusion {
         let r = f64::from(self.params.baro_noise).powi(2);
-        self.down
-            .update(0, down, r, f64::from(self.params.baro_gate))
+        let u = self
+            .down
+            .update(0, down, r, f64::from(self.params.baro_gate));
+        self.ratios[2] = u.ratio;
+        self.baro_innovation = u.innovation;
+        u.fusion
+    }
+
+    /// Test ratios of the last GPS horizontal position, GPS velocity, baro and GPS height
+    /// updates (the largest axis; NaN before the first).
+    pub fn test_ratios(&self) -> [f64; 4] {
+        self.ratios
+    }
+
+    /// Innovations of the last GPS position and velocity updates (NED) and baro update.
+    pub fn innovations(&self) -> ([[f64; 3]; 2], f64) {
+        (self.innovations, self.baro_innovation)
+    }
+
+    /// Covariance of [position; velocity] (NED): the axes are independent.
+    pub fn pos_vel_covariance(&self) -> nalgebra::SMatrix<f32, 6, 6> {
+        let mut m = nalgebra::SMatrix::<f32, 6, 6>::zeros();
+        let blocks = [
+            (self.north.p[0][0], self.north.p[0][1], self.north.p[1][1]),
+            (self.east.p[0][0], self.east.p[0][1], self.east.p[1][1]),
+            (self.down.p[0][0], self.down.p[0][1], self.down.p[1][1]),
+        ];
+        for (axis, (pp, pv, vv)) in blocks.into_iter().enumerate() {
+            m[(axis, axis)] = pp as f32;
+            m[(axis, axis + 3)] = pv as f32;
+            m[(axis + 3, axis)] = pv as f32;
+            m[(axis + 3, axis + 3)] = vv as f32;
+        }
+        m
     }
 
     /// Position estimate, NED [m].

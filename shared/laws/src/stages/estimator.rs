@@ -5,6 +5,7 @@
 use super::Stage;
 use super::sample_interval::{DtWindow, SampleInterval};
 use super::types::{GroundTruth, Sample};
+use crate::estimation::status::EstimatorStatus;
 use crate::estimation::{
     AngularVelocity, AttitudeEstimate, Estimator, EstimatorCounters, EstimatorInput,
     EstimatorParams, GlobalPosition, LocalPosition,
@@ -71,6 +72,8 @@ pub struct EstimatorOutputs {
     pub global_position: Option<GlobalPosition>,
     /// Each sensor's health (`None`: healthy), in `FaultySensor::ALL` order.
     pub health: crate::estimation::sensor_health::HealthReport,
+    /// The filter's report, beside each local position (none from the debug truth).
+    pub status: Option<EstimatorStatus>,
 }
 
 /// Estimator stage state.
@@ -178,6 +181,10 @@ impl Stage for EstimatorStage {
             mag: newer(inputs.mag, &mut self.last_fused[1]),
             gps: newer(inputs.gps, &mut self.last_fused[2]),
         };
+        let debug_truth = matches!(
+            (self.params.source, inputs.truth),
+            (EstimateSource::DebugGroundTruth { .. }, Some(_))
+        );
         let out = match (self.params.source, inputs.truth) {
             (
                 EstimateSource::DebugGroundTruth {
@@ -200,12 +207,16 @@ impl Stage for EstimatorStage {
             }
             due
         };
+        let attitude = due(Topic::Attitude, 0).then_some(out.attitude);
+        let local_position = due(Topic::LocalPosition, 1).then_some(out.local_position);
+        let global_position = due(Topic::GlobalPosition, 2).then_some(out.global_position);
         EstimatorOutputs {
             angular_velocity: out.angular_velocity,
-            attitude: due(Topic::Attitude, 0).then_some(out.attitude),
-            local_position: due(Topic::LocalPosition, 1).then_some(out.local_position),
-            global_position: due(Topic::GlobalPosition, 2).then_some(out.global_position),
+            attitude,
+            local_position,
+            global_position,
             health: out.health,
+            status: (local_position.is_some() && !debug_truth).then(|| self.estimator.status()),
         }
     }
 }
