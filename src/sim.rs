@@ -85,6 +85,14 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
         if let Some(a) = store.attitude.filter(|a| a.step == step) {
             accuracy.observe_attitude(&truth, &a.value);
         }
+        if let (Some(e), Some(l)) = (
+            store.estimator_status.filter(|e| e.step == step),
+            store.local_position.filter(|l| l.step == step),
+        ) {
+            accuracy.observe_status(&truth, &l.value, &e.value, home);
+            let (gyro, accel) = sim.stages_mut().plant.sensors().biases();
+            accuracy.observe_biases(&e.value, &gyro, &accel);
+        }
         if let Some(w) = csv.as_mut() {
             w.push(step, &truth);
         }
@@ -125,19 +133,9 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
     let a = accuracy.report();
     if args.json {
         let mut map = summary.json_map();
-        let finite = |x: f64| serde_json::json!(if x.is_finite() { Some(x) } else { None });
         map.insert(
             "estimation".to_owned(),
-            serde_json::json!({
-                "filter": config.estimator.filter.name(),
-                "position_rmse_m": finite(a.position_rmse_m),
-                "vertical_rmse_m": finite(a.vertical_rmse_m),
-                "velocity_rmse_mps": finite(a.velocity_rmse_mps),
-                "attitude_rmse_deg": finite(a.attitude_rmse_deg),
-                "yaw_rmse_deg": finite(a.yaw_rmse_deg),
-                "max_position_error_m": finite(a.max_position_error_m),
-                "position_samples": a.position_samples,
-            }),
+            rtflight_launcher::summary::estimation_json(config.estimator.filter.name(), &a),
         );
         println!("{}", serde_json::Value::Object(map));
     } else {
@@ -149,14 +147,8 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
             summary.real_time_factor()
         );
         println!(
-            "estimation ({}): position {:.3} m ({:.3} m vertical), velocity {:.3} m/s, attitude {:.2}°, yaw {:.2}° RMS; worst position {:.3} m",
-            config.estimator.filter.name(),
-            a.position_rmse_m,
-            a.vertical_rmse_m,
-            a.velocity_rmse_mps,
-            a.attitude_rmse_deg,
-            a.yaw_rmse_deg,
-            a.max_position_error_m
+            "{}",
+            rtflight_launcher::summary::estimation_text(config.estimator.filter.name(), &a)
         );
     }
     Ok(if summary.completed {

@@ -96,6 +96,17 @@ fn assert_configured_lockstep_is_the_reference(
     trajectory: Option<&str>,
     replace: &[(&str, &str)],
 ) -> String {
+    lockstep_against_the_reference(tag, name, trajectory, replace).0
+}
+
+/// [`assert_configured_lockstep_is_the_reference`], returning the trajectory, `fly --json`'s
+/// and `sim --json`'s objects.
+fn lockstep_against_the_reference(
+    tag: &str,
+    name: &str,
+    trajectory: Option<&str>,
+    replace: &[(&str, &str)],
+) -> (String, serde_json::Value, serde_json::Value) {
     let _heavy = heavy();
     let (vehicle, config) = unique_config(tag, replace);
     let dir = config.parent().unwrap().to_path_buf();
@@ -120,11 +131,23 @@ fn assert_configured_lockstep_is_the_reference(
             mission.to_str().unwrap(),
             "--truth-csv",
             fly_csv.to_str().unwrap(),
+            "--json",
         ],
     );
     let out = stack.wait(Duration::from_secs(180));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let fly_json: serde_json::Value = serde_json::from_str(out.stdout.trim())
+        .unwrap_or_else(|e| panic!("fly --json: {e}: {}", out.stdout));
     sim_trajectory(Some(&config), &mission, &sim_csv);
+    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args(["sim", "--json", "--config"])
+        .arg(&config)
+        .arg("--mission")
+        .arg(&mission)
+        .output()
+        .expect("run rtflight sim --json");
+    let sim_json: serde_json::Value =
+        serde_json::from_slice(&sim.stdout).expect("sim --json prints one object");
     let (a, b) = (
         std::fs::read_to_string(&fly_csv).unwrap(),
         std::fs::read_to_string(&sim_csv).unwrap(),
@@ -140,7 +163,7 @@ fn assert_configured_lockstep_is_the_reference(
     }
     assert_eq!(a.len(), b.len(), "same prefix, different length");
     assert_nothing_left(&stack);
-    a
+    (a, fly_json, sim_json)
 }
 
 /// The paper mission flies "v1.6.5", the seed paper's PX4.
@@ -161,12 +184,44 @@ fn lockstep_with_the_px4_and_step_trajectories_is_byte_identical_to_the_in_proce
 /// delayed horizon, output predictor and checkpoint are as deterministic as the rest.
 #[test]
 fn lockstep_with_the_ekf_is_byte_identical_to_the_in_process_reference() {
-    let csv = assert_configured_lockstep_is_the_reference(
+    let (csv, fly, sim) = lockstep_against_the_reference(
         "bitexactekf",
         "survey",
         None,
         &[("[estimator] filter", "\"ekf\"")],
     );
+    // `fly --json` judges the estimate against the truth as `sim --json` does: the same
+    // figures, from (nearly) every sample — the launcher reads the topics without holding
+    // the flight, so a sample that overflowed its queue is not compared.
+    let (f, r) = (&fly["estimation"], &sim["estimation"]);
+    assert_eq!(f["filter"], "ekf", "{f}");
+    let n = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    for k in ["position_samples", "nees_samples"] {
+        assert!(
+            n(f, k) >= 0.95 * n(r, k) && n(f, k) <= n(r, k),
+            "{k}: fly {} of sim {}",
+            f[k],
+            r[k]
+        );
+    }
+    for k in [
+        "position_rmse_m",
+        "velocity_rmse_mps",
+        "attitude_rmse_deg",
+        "yaw_rmse_deg",
+        "nees_mean",
+    ] {
+        assert!(
+            (n(f, k) - n(r, k)).abs() <= 0.05 * n(r, k),
+            "{k}: fly {} sim {}",
+            f[k],
+            r[k]
+        );
+    }
+    assert!(n(&f["test_ratios"]["gps_pos"], "mean") > 0.0, "{f}");
+    // The plant's sensor biases are not on any topic: only the in-process run has them.
+    assert!(f["gyro_bias_rmse_radps"].is_null());
+    assert!(n(r, "gyro_bias_rmse_radps") < 0.002, "{r}");
     // The EKF waits EKF2_REQ_GPS_H (10 s) for the GPS before the position is valid: the
     // flight is longer than the complementary pair's 66.7 s (53 360 rows at 800 Hz).
     let rows = csv.lines().count();

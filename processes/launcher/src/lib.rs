@@ -7,6 +7,7 @@
 pub mod chaos;
 pub mod children;
 pub mod error;
+pub mod estimation_monitor;
 pub mod flight_log;
 pub mod policy;
 pub mod report;
@@ -265,6 +266,9 @@ pub struct FlyReport {
     pub operator_landed: bool,
     /// The flight log, if one was written.
     pub log: Option<flight_log::LogReport>,
+    /// The estimate against the simulator's truth (`None` with real sensors): the filter's
+    /// name and its figures.
+    pub estimation: Option<(String, rtflight_laws::estimation::accuracy::AccuracyReport)>,
 }
 
 impl FlyReport {
@@ -319,6 +323,9 @@ impl FlyReport {
         }
         m.insert("processes".into(), procs.into());
         m.insert("restarts".into(), self.restarts_json());
+        if let Some((filter, a)) = &self.estimation {
+            m.insert("estimation".into(), summary::estimation_json(filter, a));
+        }
         if let Some(r) = self.gcs_restarts {
             m.insert(
                 "gcs".into(),
@@ -384,6 +391,9 @@ impl FlyReport {
             },
             sum.real_time_factor()
         );
+        if let Some((filter, a)) = &self.estimation {
+            println!("{}", summary::estimation_text(filter, a));
+        }
         println!(
             "{:<10} {:>8} {:>10} {:>14} {:>12} {:>9}  exit",
             "process", "pid", "cpu [s]", "cpu/sim [%]", "peak RSS", "restarts"
@@ -453,11 +463,16 @@ struct Monitor {
     telemetry: Vec<msg::BytesSub>,
     collector: std::cell::RefCell<report::Collector>,
     start: Instant,
+    /// The estimate against the simulator's truth (none without truth: real sensors).
+    estimation: Option<std::cell::RefCell<estimation_monitor::EstimationMonitor>>,
 }
 
 impl Monitor {
     fn drain(&self) {
         self.vehicle.drain();
+        if let Some(e) = &self.estimation {
+            e.borrow_mut().drain();
+        }
         let elapsed = self.start.elapsed();
         for sub in &self.telemetry {
             while let Ok(Some(sample)) = sub.receive() {
@@ -603,6 +618,12 @@ fn final_figures(
     report: &mut FlyReport,
 ) {
     monitor.drain();
+    report.estimation = monitor.estimation.as_ref().map(|e| {
+        (
+            config.estimator.filter.name().to_owned(),
+            e.borrow().report(),
+        )
+    });
     if let Some(p) = supervisor.status(Role::Plant) {
         report.summary.sim_time_s = p.sim_time_ns as f64 * 1e-9;
         report.summary.max_tilt_deg = p.max_tilt_rad.to_degrees();
@@ -1077,6 +1098,20 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             .collect::<Result<_, _>>()?,
         collector: std::cell::RefCell::new(report::Collector::new(options.report.as_deref())?),
         start: Instant::now(),
+        estimation: match source {
+            SensorSource::Board | SensorSource::Iio => None,
+            _ => Some(std::cell::RefCell::new(
+                estimation_monitor::EstimationMonitor::new(
+                    &node,
+                    &vehicle,
+                    (
+                        config.plant.home_lat,
+                        config.plant.home_lon,
+                        config.plant.home_alt,
+                    ),
+                )?,
+            )),
+        },
     };
     let command =
         msg::publisher::<msg::OperatorCommand>(&node, &vehicle, msg::OperatorCommand::NAME)?;
@@ -1145,6 +1180,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         gcs_pids: Vec::new(),
         operator_landed: false,
         log: None,
+        estimation: None,
     };
 
     // 3. Wait until every process is ready.

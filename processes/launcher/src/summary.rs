@@ -93,3 +93,63 @@ impl FlightSummary {
         )
     }
 }
+
+/// The `estimation` object of `sim --json` and `fly --json`: `filter`'s accuracy against the
+/// simulator's truth, its consistency and its test ratios (null where unmeasured).
+pub fn estimation_json(
+    filter: &str,
+    a: &rtflight_laws::estimation::accuracy::AccuracyReport,
+) -> serde_json::Value {
+    let finite = |x: f64| serde_json::json!(if x.is_finite() { Some(x) } else { None });
+    let ratios: serde_json::Map<String, serde_json::Value> = a
+        .test_ratios
+        .iter()
+        .map(|r| {
+            (
+                r.name.to_owned(),
+                serde_json::json!({
+                    "mean": finite(r.mean),
+                    "max": finite(r.max),
+                    "over_gate_fraction": finite(r.over_gate_fraction),
+                }),
+            )
+        })
+        .collect();
+    let (low, high) = rtflight_laws::estimation::status::NEES_BAND_95;
+    serde_json::json!({
+        "filter": filter,
+        "position_rmse_m": finite(a.position_rmse_m),
+        "vertical_rmse_m": finite(a.vertical_rmse_m),
+        "velocity_rmse_mps": finite(a.velocity_rmse_mps),
+        "attitude_rmse_deg": finite(a.attitude_rmse_deg),
+        "yaw_rmse_deg": finite(a.yaw_rmse_deg),
+        "max_position_error_m": finite(a.max_position_error_m),
+        "position_samples": a.position_samples,
+        "gyro_bias_rmse_radps": finite(a.gyro_bias_rmse_radps),
+        "accel_bias_rmse_mps2": finite(a.accel_bias_rmse_mps2),
+        "nees_mean": finite(a.nees_mean),
+        "nees_dimension": rtflight_laws::estimation::status::NEES_DIMENSION,
+        "nees_band_95": [low, high],
+        "nees_in_band_fraction": finite(a.nees_in_band_fraction),
+        "nees_samples": a.nees_samples,
+        "test_ratios": ratios,
+    })
+}
+
+/// The estimation figures in one line for people (`sim` and `fly`).
+pub fn estimation_text(
+    filter: &str,
+    a: &rtflight_laws::estimation::accuracy::AccuracyReport,
+) -> String {
+    format!(
+        "estimation ({filter}): position {:.3} m ({:.3} m vertical), velocity {:.3} m/s, attitude {:.2}°, yaw {:.2}° RMS; worst position {:.3} m; NEES {:.1} (6 if consistent), {:.0} % in its 95 % band",
+        a.position_rmse_m,
+        a.vertical_rmse_m,
+        a.velocity_rmse_mps,
+        a.attitude_rmse_deg,
+        a.yaw_rmse_deg,
+        a.max_position_error_m,
+        a.nees_mean,
+        a.nees_in_band_fraction * 100.0
+    )
+}

@@ -1,10 +1,13 @@
 //! How well an estimator did against the simulator's ground truth: RMS errors of position,
-//! velocity, attitude and heading over every estimate that claimed to be valid (what
-//! `rtflight sim --json` reports as `estimation`).
+//! velocity, attitude and heading over every estimate that claimed to be valid, the bias
+//! estimates' errors, the filter's consistency (NEES over position and velocity, against its
+//! χ² band) and its innovation test ratios (what `rtflight sim --json` and `fly --json`
+//! report as `estimation`).
 
+use super::status::{EstimatorStatus, NEES_BAND_95};
 use super::{AttitudeEstimate, LocalPosition};
 use crate::geo::MapProjection;
-use crate::math::{Euler321, Quat, Vec3, wrap_pi};
+use crate::math::{Euler321, Quat, Vec3, Vec3d, wrap_pi};
 use crate::stages::types::GroundTruth;
 
 /// Sums of squared errors; [`EstimationAccuracy::report`] gives the RMS.
@@ -18,6 +21,36 @@ pub struct EstimationAccuracy {
     position_samples: u64,
     attitude_samples: u64,
     max_position: f64,
+    nees: f64,
+    nees_samples: u64,
+    nees_in_band: u64,
+    ratios: [RatioSums; 5],
+    gyro_bias: f64,
+    accel_bias: f64,
+    gyro_bias_axes: u64,
+    accel_bias_axes: u64,
+}
+
+/// One sensor's test ratios over a flight.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct RatioSums {
+    sum: f64,
+    max: f64,
+    samples: u64,
+    over_gate: u64,
+}
+
+/// One sensor's innovation test ratios over a flight (1 = at the gate).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RatioReport {
+    /// The observation's name (`gps_pos`, `gps_vel`, `gps_hgt`, `baro`, `mag`).
+    pub name: &'static str,
+    /// Mean over the reports [-].
+    pub mean: f64,
+    /// The largest [-].
+    pub max: f64,
+    /// Share of the reports above the gate (rejected) [-].
+    pub over_gate_fraction: f64,
 }
 
 /// RMS errors of an estimator's flight.
@@ -37,6 +70,18 @@ pub struct AccuracyReport {
     pub max_position_error_m: f64,
     /// Valid position estimates compared.
     pub position_samples: u64,
+    /// Mean NEES over position and velocity (6 for a consistent filter).
+    pub nees_mean: f64,
+    /// Share of the NEES samples inside the χ² 95 % band (0.95 for a consistent filter).
+    pub nees_in_band_fraction: f64,
+    /// NEES samples.
+    pub nees_samples: u64,
+    /// Gyro bias estimate against the sensor's, RMS per axis [rad/s].
+    pub gyro_bias_rmse_radps: f64,
+    /// Accelerometer bias estimate against the sensor's, RMS per axis estimated [m/s²].
+    pub accel_bias_rmse_mps2: f64,
+    /// Each sensor's test ratios (NaN where never tested).
+    pub test_ratios: [RatioReport; 5],
 }
 
 /// The error of `local`'s position against `truth`, NED [m] (`None` while the estimate is
@@ -99,9 +144,74 @@ impl EstimationAccuracy {
         self.attitude_samples += 1;
     }
 
+    /// Judges `status` (published with `local`) against `truth`: the NEES of its position
+    /// and velocity error (see [`position_error`]) and its test ratios.
+    pub fn observe_status(
+        &mut self,
+        truth: &GroundTruth,
+        local: &LocalPosition,
+        status: &EstimatorStatus,
+        home: (f64, f64, f64),
+    ) {
+        for (sums, (_, ratio)) in self.ratios.iter_mut().zip(status.test_ratios.named()) {
+            if ratio.is_finite() {
+                let r = f64::from(ratio);
+                sums.sum += r;
+                sums.max = sums.max.max(r);
+                sums.samples += 1;
+                sums.over_gate += u64::from(r > 1.0);
+            }
+        }
+        let Some(p) = position_error(truth, local, home) else {
+            return;
+        };
+        let v = &local.velocity;
+        let error = [
+            p[0],
+            p[1],
+            p[2],
+            f64::from(v.x) - truth.velocity.x,
+            f64::from(v.y) - truth.velocity.y,
+            f64::from(v.z) - truth.velocity.z,
+        ];
+        if let Some(n) = status.nees(&error) {
+            self.nees += n;
+            self.nees_samples += 1;
+            self.nees_in_band += u64::from((NEES_BAND_95.0..=NEES_BAND_95.1).contains(&n));
+        }
+    }
+
+    /// Compares `status`'s gyro and accelerometer bias estimates with the sensors' `gyro`
+    /// and `accel` biases (the axes the filter estimates).
+    pub fn observe_biases(&mut self, status: &EstimatorStatus, gyro: &Vec3d, accel: &Vec3d) {
+        for i in 0..3 {
+            let g = f64::from(status.states[10 + i]);
+            if g.is_finite() {
+                self.gyro_bias += (g - gyro[i]).powi(2);
+                self.gyro_bias_axes += 1;
+            }
+            let a = f64::from(status.states[13 + i]);
+            if a.is_finite() {
+                self.accel_bias += (a - accel[i]).powi(2);
+                self.accel_bias_axes += 1;
+            }
+        }
+    }
+
     /// The RMS errors (NaN without samples).
     pub fn report(&self) -> AccuracyReport {
         let rms = |sum: f64, n: u64| (sum / n as f64).sqrt();
+        let names = EstimatorStatus::default().test_ratios.named();
+        let test_ratios = core::array::from_fn(|i| {
+            let s = &self.ratios[i];
+            let n = s.samples as f64;
+            RatioReport {
+                name: names[i].0,
+                mean: s.sum / n,
+                max: if s.samples > 0 { s.max } else { f64::NAN },
+                over_gate_fraction: s.over_gate as f64 / n,
+            }
+        });
         AccuracyReport {
             position_rmse_m: rms(self.position, self.position_samples),
             vertical_rmse_m: rms(self.vertical, self.position_samples),
@@ -110,6 +220,12 @@ impl EstimationAccuracy {
             yaw_rmse_deg: rms(self.yaw, self.attitude_samples).to_degrees(),
             max_position_error_m: self.max_position,
             position_samples: self.position_samples,
+            nees_mean: self.nees / self.nees_samples as f64,
+            nees_in_band_fraction: self.nees_in_band as f64 / self.nees_samples as f64,
+            nees_samples: self.nees_samples,
+            gyro_bias_rmse_radps: rms(self.gyro_bias, self.gyro_bias_axes),
+            accel_bias_rmse_mps2: rms(self.accel_bias, self.accel_bias_axes),
+            test_ratios,
         }
     }
 }
@@ -117,7 +233,7 @@ impl EstimationAccuracy {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::{Vec3d, quat_from_euler321};
+    use crate::math::quat_from_euler321;
 
     #[test]
     fn errors_are_measured_in_the_truths_frame_through_the_estimates_origin() {
@@ -164,5 +280,58 @@ mod tests {
                 .position_rmse_m
                 .is_nan()
         );
+    }
+
+    #[test]
+    fn nees_test_ratios_and_bias_errors_are_gathered_over_the_flight() {
+        use crate::estimation::status::upper_triangle;
+        let home = (47.0, 8.0, 500.0);
+        let truth = GroundTruth {
+            position: Vec3d::zeros(),
+            velocity: Vec3d::zeros(),
+            attitude: crate::math::Quatd::identity(),
+            angular_velocity: Vec3d::zeros(),
+            acceleration: Vec3d::zeros(),
+            on_ground: false,
+            motor_command: [0.0; crate::model::MAX_ROTORS],
+            motor_count: 4,
+        };
+        // 1 m north of the truth with σ = 1 m everywhere: NEES 1 (outside the 6-degree
+        // band's lower end); then 3 m: NEES 9 (inside).
+        let local = |north: f32| LocalPosition {
+            position: Vec3::new(north, 0.0, 0.0),
+            velocity: Vec3::zeros(),
+            xy_valid: true,
+            z_valid: true,
+            ref_lat: home.0,
+            ref_lon: home.1,
+            ref_alt: home.2 as f32,
+            ..LocalPosition::default()
+        };
+        let mut status = EstimatorStatus {
+            pos_vel_covariance: upper_triangle(&nalgebra::SMatrix::<f32, 6, 6>::identity()),
+            ..EstimatorStatus::default()
+        };
+        status.test_ratios.gps_pos = 0.5;
+        status.test_ratios.baro = 2.0;
+        status.states[10..16].copy_from_slice(&[0.01, 0.0, 0.0, f32::NAN, f32::NAN, 0.1]);
+        let mut a = EstimationAccuracy::default();
+        a.observe_status(&truth, &local(1.0), &status, home);
+        status.test_ratios.gps_pos = 1.5;
+        a.observe_status(&truth, &local(3.0), &status, home);
+        a.observe_biases(&status, &Vec3d::zeros(), &Vec3d::new(0.0, 0.0, 0.1));
+        let r = a.report();
+        assert_eq!(r.nees_samples, 2);
+        assert!((r.nees_mean - 5.0).abs() < 1e-3, "{r:?}");
+        assert!((r.nees_in_band_fraction - 0.5).abs() < 1e-9);
+        let gps = r.test_ratios[0];
+        assert_eq!(gps.name, "gps_pos");
+        assert!((gps.mean - 1.0).abs() < 1e-6 && (gps.max - 1.5).abs() < 1e-6);
+        assert!((gps.over_gate_fraction - 0.5).abs() < 1e-9);
+        assert_eq!(r.test_ratios[3].over_gate_fraction, 1.0);
+        assert!(r.test_ratios[4].mean.is_nan(), "mag never tested");
+        // Gyro: one axis off by 0.01 of three; accelerometer: only the estimated axis, exact.
+        assert!((r.gyro_bias_rmse_radps - (0.0001f64 / 3.0).sqrt()).abs() < 1e-6);
+        assert!(r.accel_bias_rmse_mps2 < 1e-6, "{r:?}");
     }
 }

@@ -252,6 +252,15 @@ impl Sensors {
         &self.params
     }
 
+    /// The gyro's and the accelerometer's biases now (constant and walk): the truth an
+    /// estimator's bias estimates are judged by (scale-factor errors aside).
+    pub fn biases(&self) -> (Vec3d, Vec3d) {
+        (
+            self.params.gyro_bias + self.gyro_bias,
+            self.params.accel_bias + self.accel_bias,
+        )
+    }
+
     /// Samples the sensors at the instant of `truth`, then advances the bias random walks by
     /// `dt` [s]. Draw order is fixed: gyro, accel, baro, mag, GPS (when measured), then the
     /// walks.

@@ -89,7 +89,12 @@ impl PlantStage {
         t.steps > 0 && age_steps > t.steps
     }
 
-    /// The underlying rigid-body model.
+    /// The sensor models (their biases are the truth of an estimator's).
+    pub fn sensors(&self) -> &Sensors {
+        &self.sensors
+    }
+
+    /// The rigid body.
     pub fn plant(&self) -> &Plant {
         &self.plant
     }
