@@ -328,7 +328,7 @@ mod tests {
         assert_eq!(gps.name, "gps_pos");
         assert!((gps.mean - 1.0).abs() < 1e-6 && (gps.max - 1.5).abs() < 1e-6);
         assert!((gps.over_gate_fraction - 0.5).abs() < 1e-9);
-        assert_eq!(r.test_ratios[3].over_gate_fraction, 1.0);
+        assert!((r.test_ratios[3].over_gate_fraction - 1.0).abs() < 1e-12);
         assert!(r.test_ratios[4].mean.is_nan(), "mag never tested");
         // Gyro: one axis off by 0.01 of three; accelerometer: only the estimated axis, exact.
         assert!((r.gyro_bias_rmse_radps - (0.0001f64 / 3.0).sqrt()).abs() < 1e-6);
