@@ -39,6 +39,10 @@ pub struct CompareArgs {
     /// Longest flight [s simulated]; a flight not done by then counts as incomplete.
     #[arg(long, default_value_t = 600.0)]
     pub duration: f64,
+    /// Compare the estimators instead: the complementary pair and the EKF fly each mission
+    /// on the same seed and every `estimation` figure is set side by side (no plots).
+    #[arg(long, conflicts_with = "out")]
+    pub estimators: bool,
 }
 
 /// The setpoint generations compared, in table order.
@@ -602,7 +606,7 @@ pub fn run(args: &CompareArgs) -> Result<ExitCode, String> {
         ));
     }
     let (config, _) = crate::sim::load(args.config.as_deref(), None)?;
-    let missions = if args.mission.is_empty() {
+    let missions: Vec<MissionFile> = if args.mission.is_empty() {
         vec![
             rtflight_config::paper_mission().map_err(|e| e.to_string())?,
             rtflight_config::default_mission().map_err(|e| e.to_string())?,
@@ -613,6 +617,9 @@ pub fn run(args: &CompareArgs) -> Result<ExitCode, String> {
             .map(|p| rtflight_config::load_mission(p).map_err(|e| e.to_string()))
             .collect::<Result<_, _>>()?
     };
+    if args.estimators {
+        return crate::compare_estimators::run(&config, &missions, args.duration, args.json);
+    }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;

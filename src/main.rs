@@ -15,6 +15,7 @@ mod bench_nodes;
 mod calibrate;
 mod chaos;
 mod compare;
+mod compare_estimators;
 mod fly;
 mod inject;
 mod latency;

@@ -5,6 +5,7 @@ use rtflight_config::{Config, MissionFile};
 use rtflight_launcher::FlightSummary;
 use rtflight_laws::estimation::accuracy::EstimationAccuracy;
 use rtflight_laws::sim::{FlightRecorder, ReferenceSim, mission_final_target};
+use rtflight_laws::stages::GroundTruth;
 use rtflight_runtime::StackArgs;
 use rtflight_runtime::trajectory::TrajectoryWriter;
 use std::path::{Path, PathBuf};
@@ -36,6 +37,31 @@ pub fn load(
     rtflight_config::Flight::load(config, mission, &rtflight_config::Overrides::default())
         .map(|f| (f.config, f.mission))
         .map_err(|e| e.to_string())
+}
+
+/// Judges the estimates `sim` published at `step` against that step's `truth` (origin
+/// `home`): each estimate once, at the step it was published; the filter's report with its
+/// local position; its bias estimates against the plant's sensors.
+pub fn observe_estimation(
+    accuracy: &mut EstimationAccuracy,
+    sim: &mut ReferenceSim,
+    step: u64,
+    truth: &GroundTruth,
+    home: (f64, f64, f64),
+) {
+    let store = sim.store();
+    let local = store.local_position.filter(|l| l.step == step);
+    if let Some(l) = local {
+        accuracy.observe_position(truth, &l.value, home);
+    }
+    if let Some(a) = store.attitude.filter(|a| a.step == step) {
+        accuracy.observe_attitude(truth, &a.value);
+    }
+    if let (Some(e), Some(l)) = (store.estimator_status.filter(|e| e.step == step), local) {
+        accuracy.observe_status(truth, &l.value, &e.value, home);
+        let (gyro, accel) = sim.stages_mut().plant.sensors().biases();
+        accuracy.observe_biases(&e.value, &gyro, &accel);
+    }
 }
 
 /// Runs the reference simulation.
@@ -77,22 +103,7 @@ pub fn run(args: &SimArgs) -> Result<ExitCode, String> {
         let step = sim.next_step();
         let truth = sim.step();
         recorder.observe(&truth);
-        // Each estimate once, at the step it was published, against that step's truth.
-        let store = sim.store();
-        if let Some(l) = store.local_position.filter(|l| l.step == step) {
-            accuracy.observe_position(&truth, &l.value, home);
-        }
-        if let Some(a) = store.attitude.filter(|a| a.step == step) {
-            accuracy.observe_attitude(&truth, &a.value);
-        }
-        if let (Some(e), Some(l)) = (
-            store.estimator_status.filter(|e| e.step == step),
-            store.local_position.filter(|l| l.step == step),
-        ) {
-            accuracy.observe_status(&truth, &l.value, &e.value, home);
-            let (gyro, accel) = sim.stages_mut().plant.sensors().biases();
-            accuracy.observe_biases(&e.value, &gyro, &accel);
-        }
+        observe_estimation(&mut accuracy, &mut sim, step, &truth, home);
         if let Some(w) = csv.as_mut() {
             w.push(step, &truth);
         }

@@ -226,3 +226,63 @@ fn a_mission_without_a_leg_is_compared_without_the_line_of_sight_figure() {
     assert!(!dir.join("plots/fig15_line_of_sight.svg").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn compare_estimators_flies_both_filters_on_the_same_seed_and_judges_every_figure() {
+    let out = rtflight()
+        .args(["compare", "--estimators", "--json", "--mission"])
+        .arg(common::repo("config/missions/survey.toml"))
+        .output()
+        .unwrap();
+    let report = common::succeeded_json(&out);
+    let missions = report["missions"].as_array().unwrap();
+    assert_eq!(missions.len(), 1);
+    let survey = &missions[0];
+    assert_eq!(survey["mission"], "survey");
+    // Each filter's figures are what `sim --json` prints for that filter.
+    for filter in ["complementary", "ekf"] {
+        let (_, config) = common::unique_config(
+            &format!("compare-{filter}"),
+            &[("[estimator] filter", &format!("{filter:?}"))],
+        );
+        let sim = rtflight()
+            .args(["sim", "--json", "--config"])
+            .arg(&config)
+            .output()
+            .unwrap();
+        let sim = common::succeeded_json(&sim);
+        for k in [
+            "position_rmse_m",
+            "yaw_rmse_deg",
+            "nees_mean",
+            "accel_bias_rmse_mps2",
+        ] {
+            assert_eq!(survey[filter][k], sim["estimation"][k], "{filter} {k}");
+        }
+        let _ = std::fs::remove_dir_all(config.parent().unwrap());
+    }
+    // The verdicts follow the figures; on the survey the EKF wins every one, and with its
+    // position floor (gps_correlated_error_*) it is consistent: NEES near 6.
+    let better = &survey["ekf_better"];
+    for k in [
+        "position_rmse_m",
+        "attitude_rmse_deg",
+        "yaw_rmse_deg",
+        "velocity_rmse_mps",
+    ] {
+        let (c, e) = (f(&survey["complementary"], k), f(&survey["ekf"], k));
+        assert_eq!(better[k], e <= c, "{k}: {c} {e}");
+        assert!((f(&survey["ekf_over_complementary"], k) - e / c).abs() < 1e-9);
+    }
+    assert_eq!(better["nees_mean"], true);
+    let nees = f(&survey["ekf"], "nees_mean");
+    assert!((3.0..12.0).contains(&nees), "EKF NEES {nees}");
+    assert!(
+        f(&survey["complementary"], "nees_mean") > 20.0,
+        "the legacy pair is overconfident"
+    );
+    assert_eq!(
+        report["ekf_better_on_every_figure"],
+        better.as_object().unwrap().values().all(|v| v != false)
+    );
+}

@@ -237,6 +237,10 @@ impl Config {
             baro_noise: e.EKF2_BARO_NOISE,
             mag_noise: e.EKF2_MAG_NOISE,
             noaid_noise: e.EKF2_NOAID_NOISE,
+            gps_correlated_error: [
+                e.gps_correlated_error_horizontal,
+                e.gps_correlated_error_vertical,
+            ],
             gps_pos_gate: e.EKF2_GPS_P_GATE,
             gps_vel_gate: e.EKF2_GPS_V_GATE,
             baro_gate: e.EKF2_BARO_GATE,

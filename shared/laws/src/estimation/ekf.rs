@@ -107,6 +107,10 @@ pub struct EkfParams {
     pub mag_noise: f32,
     /// Fixed-position noise without aiding [m] (EKF2_NOAID_NOISE).
     pub noaid_noise: f32,
+    /// The GPS's correlated error, horizontal and vertical [m]: the floor of the position's
+    /// standard deviation (no PX4 name; 0 as PX4). Fixes whose errors wander together do
+    /// not average out, so the filter must not grow more certain than they are.
+    pub gps_correlated_error: [f32; 2],
     /// GPS position gate [σ] (EKF2_GPS_P_GATE).
     pub gps_pos_gate: f32,
     /// GPS velocity gate [σ] (EKF2_GPS_V_GATE).
@@ -156,6 +160,7 @@ impl Default for EkfParams {
             baro_noise: 3.5,
             mag_noise: 0.05,
             noaid_noise: 10.0,
+            gps_correlated_error: [0.0; 2],
             gps_pos_gate: 5.0,
             gps_vel_gate: 5.0,
             baro_gate: 5.0,
@@ -574,6 +579,11 @@ impl Ekf {
         *c = (*c + t) * 0.5;
         for i in 0..STATES {
             c[(i, i)] = c[(i, i)].clamp(1e-12, 1e6);
+        }
+        // A larger variance keeps the matrix positive definite.
+        let [h, v] = self.params.gps_correlated_error;
+        for (i, floor) in [(POS, h), (POS + 1, h), (POS + 2, v)] {
+            c[(i, i)] = c[(i, i)].max(floor * floor);
         }
     }
 
