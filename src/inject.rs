@@ -1,11 +1,11 @@
 //! `rtflight inject`: fail a sensor of a running stack now (PX4's `failure <sensor> <type>`),
-//! for a duration or until `--failure ok`. The plant injects it at its next step and says so
-//! on its events; this command waits for that word and reports it.
+//! for a duration or until `--failure ok`. The plant injects it at its next step and gives
+//! the request back on `sensor_fault_applied` (a change of the sensor's state is also on its
+//! events); this command waits for that answer and reports it.
 
 use clap::Args;
 use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
 use rtflight_laws::named::Named;
-use rtflight_laws::schedule::Role;
 use rtflight_msg as msg;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -54,9 +54,9 @@ pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
         }
     };
     let node = msg::create_node(&vehicle, "rtflight-inject").map_err(|e| e.to_string())?;
-    // Listen before asking: the events are a queue without history.
-    let events =
-        msg::subscriber::<msg::FailsafeEvent>(&node, &vehicle, &msg::events_suffix(Role::Plant))
+    // Listen before asking: the answers are a queue without history.
+    let applied =
+        msg::subscriber::<msg::SensorFaultRequest>(&node, &vehicle, msg::SENSOR_FAULT_APPLIED)
             .map_err(|e| e.to_string())?;
     let requests = msg::publisher::<msg::SensorFaultRequest>(
         &node,
@@ -76,19 +76,21 @@ pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
             "no stack of vehicle {vehicle:?} is running (no plant reads sensor faults)"
         ));
     }
-    let kind = msg::FailsafeKind::sensor_fault(args.sensor);
-    let engaged = args.failure != Failure::Ok;
+    // The plant gives back every request it applied, whether it changed the sensor's state
+    // (a new fault, one replacing another, `ok` on a healthy sensor) or not.
     let start = Instant::now();
     while start.elapsed() < ANSWER_TIMEOUT {
-        while let Ok(Some(sample)) = events.receive() {
-            let e: &msg::FailsafeEvent = &sample;
-            if e.failsafe_kind() == Ok(kind) && e.engaged == engaged {
+        while let Ok(Some(sample)) = applied.receive() {
+            let answer: &msg::SensorFaultRequest = &sample;
+            if (answer.sensor, answer.failure, answer.duration_ms)
+                == (request.sensor, request.failure, request.duration_ms)
+            {
                 println!(
                     "{vehicle}: {} {} at {:.3} s{}",
                     args.sensor,
                     args.failure,
-                    e.time_ns as f64 * 1e-9,
-                    if engaged && args.duration > 0.0 {
+                    answer.header.origin_timestamp_ns as f64 * 1e-9,
+                    if args.failure != Failure::Ok && args.duration > 0.0 {
                         format!(" for {} s", args.duration)
                     } else {
                         String::new()
@@ -100,7 +102,7 @@ pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
         std::thread::sleep(Duration::from_millis(5));
     }
     Err(format!(
-        "the plant of vehicle {vehicle:?} did not say it injected {} {} within {} s (is its source the built-in plant, and was the sensor already in that state?)",
+        "the plant of vehicle {vehicle:?} did not say it injected {} {} within {} s (is its source the built-in plant?)",
         args.sensor,
         args.failure,
         ANSWER_TIMEOUT.as_secs()

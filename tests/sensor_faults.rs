@@ -220,6 +220,24 @@ fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
         stdout.contains("gps off at") && stdout.contains("for 2 s"),
         "{stdout}"
     );
+    // A fault that replaces the active one, and `ok` for a healthy sensor, change no
+    // sensor's fault state: the plant still answers each request it applied.
+    for args in [
+        ["--sensor", "gps", "--failure", "stuck", "--duration", "1"],
+        ["--sensor", "mag", "--failure", "ok", "--duration", "0"],
+    ] {
+        let out = inject(&args);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{args:?}: {stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(
+            stdout.contains(&format!("{} {} at", args[1], args[3])),
+            "{stdout}"
+        );
+    }
     let bad = inject(&["--sensor", "compass", "--failure", "off"]);
     assert!(!bad.status.success());
     assert!(

@@ -549,6 +549,11 @@ impl SensorFaultRequest {
 
 self_valued_wire!(SensorFaultRequest, "sensor_fault", Shape::QUEUE, checked);
 
+/// Service suffix on which the plant gives back each [`SensorFaultRequest`] it applied
+/// (its header: the step and the time it took effect), whether or not it changed the
+/// sensor's state — the requester's answer (`rtflight inject`).
+pub const SENSOR_FAULT_APPLIED: &str = "sensor_fault_applied";
+
 /// Service suffix of the per-role failsafe events.
 pub fn events_suffix(role: Role) -> String {
     format!("events/{}", role.name())

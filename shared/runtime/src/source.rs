@@ -163,6 +163,11 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), crate
         p.vehicle(),
         <msg::SensorFaultRequest as msg::Wire>::NAME,
     )?;
+    let faults_applied = msg::publisher::<msg::SensorFaultRequest>(
+        p.node(),
+        p.vehicle(),
+        msg::SENSOR_FAULT_APPLIED,
+    )?;
     let progress = Role::CAUSAL_ORDER
         .iter()
         .map(|r| Ok((*r, p.ports.subscribe_on(&msg::progress_suffix(*r))?)))
@@ -221,6 +226,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), crate
         actuator,
         vehicle_status,
         fault_requests,
+        faults_applied,
         progress,
         wake_up,
         writer,
@@ -268,6 +274,8 @@ struct SourcePacer<'p, 's> {
     vehicle_status: Input<msg::VehicleStatus>,
     /// Live sensor-fault requests (a queue).
     fault_requests: msg::Sub<msg::SensorFaultRequest>,
+    /// Each request applied, given back to whoever asked.
+    faults_applied: msg::Pub<msg::SensorFaultRequest>,
     progress: Vec<(Role, Input<msg::Progress>)>,
     wake_up: msg::Wake,
     writer: Option<TrajectoryWriter>,
@@ -308,7 +316,20 @@ impl SourcePacer<'_, '_> {
             };
             let steps = (u64::from(request.duration_ms) * 1_000_000)
                 .div_ceil(self.p.schedule.step_period_ns().max(1));
-            if !self.source.inject(k, sensor, failure, steps) {
+            if self.source.inject(k, sensor, failure, steps) {
+                let header = msg::Header {
+                    step: k,
+                    origin_timestamp_ns: self.p.schedule.time_ns(k),
+                    ..msg::Header::default()
+                };
+                let applied = *request;
+                if let Err(e) = msg::send(&self.faults_applied, header, &applied) {
+                    eprintln!(
+                        "{}: cannot acknowledge a sensor fault: {e:?}",
+                        self.p.name()
+                    );
+                }
+            } else {
                 eprintln!(
                     "{}: this source cannot fail its {sensor}: only the built-in plant injects sensor faults",
                     self.p.name()
