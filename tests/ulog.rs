@@ -54,6 +54,16 @@ fn sim_log(dir: &Path) -> (PathBuf, PathBuf) {
     (log, csv)
 }
 
+/// What the Python `script` (pyulog in the venv) prints as JSON for `log`.
+fn pyulog_script(script: &str, log: &Path) -> serde_json::Value {
+    let out = stdout_of(
+        Command::new(common::venv_python("pyulog"))
+            .args(["-c", script])
+            .arg(log),
+    );
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"))
+}
+
 const PX4_TOPICS: &[&str] = &[
     "sensor_combined",
     "vehicle_attitude",
@@ -90,12 +100,7 @@ print(json.dumps({
     'gt_x': [int(b) for b in gt.data['x'][::800].view('uint32')],
 }))
 "#;
-    let out = stdout_of(
-        Command::new(common::venv_python("pyulog"))
-            .args(["-c", script])
-            .arg(&log),
-    );
-    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let v = pyulog_script(script, &log);
     for t in PX4_TOPICS {
         let n = v["topics"][t].as_u64().unwrap_or(0);
         assert!(n > 0, "pyulog found no {t}: {}", v["topics"]);
@@ -337,12 +342,7 @@ print(json.dumps({
     'xy_resets': int(lp['xy_reset_counter'][-1]),
 }))
 "#;
-    let out = stdout_of(
-        Command::new(common::venv_python("pyulog"))
-            .args(["-c", script])
-            .arg(&log),
-    );
-    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let v = pyulog_script(script, &log);
     // One report per local position (100 Hz), in every topic.
     let n = &v["n"];
     let local = n["vehicle_local_position"].as_u64().unwrap();

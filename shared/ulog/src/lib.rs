@@ -222,5 +222,26 @@ pub const fn format_size(fields: &[Field]) -> usize {
     total
 }
 
+/// `a` then `b` as one format (`N` = both lengths; a wrong `N` fails to compile where the
+/// constant is evaluated).
+pub const fn concat_fields<const N: usize>(a: &[Field], b: &[Field]) -> [Field; N] {
+    assert!(
+        a.len() + b.len() == N,
+        "concat_fields: N is not the sum of the lengths"
+    );
+    let mut out = [a[0]; N];
+    let mut i = 0;
+    while i < b.len() {
+        out[a.len() + i] = b[i];
+        i += 1;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        out[i] = a[i];
+        i += 1;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests;

@@ -64,24 +64,8 @@ const LOCAL_POSITION: &[Field] = &[
     s(Bool, "v_xy_valid"),
     s(Bool, "v_z_valid"),
 ];
-/// `vehicle_local_position`: [`LOCAL_POSITION`] and the reset counters with their deltas.
-const VEHICLE_LOCAL_POSITION_FIELDS: &[Field] = &[
-    s(U64, "timestamp"),
-    s(U64, "timestamp_sample"),
-    s(F32, "x"),
-    s(F32, "y"),
-    s(F32, "z"),
-    s(F32, "vx"),
-    s(F32, "vy"),
-    s(F32, "vz"),
-    s(F32, "ax"),
-    s(F32, "ay"),
-    s(F32, "az"),
-    s(F32, "heading"),
-    s(Bool, "xy_valid"),
-    s(Bool, "z_valid"),
-    s(Bool, "v_xy_valid"),
-    s(Bool, "v_z_valid"),
+/// The reset counters with their deltas (PX4 `vehicle_local_position`).
+const RESET_FIELDS: &[Field] = &[
     a(F32, 2, "delta_xy"),
     s(U8, "xy_reset_counter"),
     s(F32, "delta_z"),
@@ -93,6 +77,10 @@ const VEHICLE_LOCAL_POSITION_FIELDS: &[Field] = &[
     s(F32, "delta_heading"),
     s(U8, "heading_reset_counter"),
 ];
+/// `vehicle_local_position`: [`LOCAL_POSITION`] and the resets.
+const VEHICLE_LOCAL_POSITION_FIELDS: &[Field] = &crate::concat_fields::<
+    { LOCAL_POSITION.len() + RESET_FIELDS.len() },
+>(LOCAL_POSITION, RESET_FIELDS);
 const ATTITUDE: &[Field] = &[
     s(U64, "timestamp"),
     s(U64, "timestamp_sample"),

@@ -235,11 +235,10 @@ mod tests {
     use super::*;
     use crate::math::quat_from_euler321;
 
-    #[test]
-    fn errors_are_measured_in_the_truths_frame_through_the_estimates_origin() {
-        let home = (47.0, 8.0, 500.0);
-        let truth = GroundTruth {
-            position: Vec3d::new(10.0, 0.0, -5.0),
+    /// The truth at rest, level, at `position`.
+    fn truth_at(position: Vec3d) -> GroundTruth {
+        GroundTruth {
+            position,
             velocity: Vec3d::zeros(),
             attitude: crate::math::Quatd::identity(),
             angular_velocity: Vec3d::zeros(),
@@ -247,7 +246,13 @@ mod tests {
             on_ground: false,
             motor_command: [0.0; crate::model::MAX_ROTORS],
             motor_count: 4,
-        };
+        }
+    }
+
+    #[test]
+    fn errors_are_measured_in_the_truths_frame_through_the_estimates_origin() {
+        let home = (47.0, 8.0, 500.0);
+        let truth = truth_at(Vec3d::new(10.0, 0.0, -5.0));
         // An origin 1 m north of home, an estimate 9 m north of it and 0.5 m high: exact.
         let (lat, lon) = MapProjection::new(47.0, 8.0).reproject(1.0, 0.0);
         let mut local = LocalPosition {
@@ -286,16 +291,7 @@ mod tests {
     fn nees_test_ratios_and_bias_errors_are_gathered_over_the_flight() {
         use crate::estimation::status::upper_triangle;
         let home = (47.0, 8.0, 500.0);
-        let truth = GroundTruth {
-            position: Vec3d::zeros(),
-            velocity: Vec3d::zeros(),
-            attitude: crate::math::Quatd::identity(),
-            angular_velocity: Vec3d::zeros(),
-            acceleration: Vec3d::zeros(),
-            on_ground: false,
-            motor_command: [0.0; crate::model::MAX_ROTORS],
-            motor_count: 4,
-        };
+        let truth = truth_at(Vec3d::zeros());
         // 1 m north of the truth with σ = 1 m everywhere: NEES 1 (outside the 6-degree
         // band's lower end); then 3 m: NEES 9 (inside).
         let local = |north: f32| LocalPosition {
