@@ -219,6 +219,9 @@ fn lockstep_with_the_ekf_is_byte_identical_to_the_in_process_reference() {
         );
     }
     assert!(n(&f["test_ratios"]["gps_pos"], "mean") > 0.0, "{f}");
+    // A clean flight raises no failsafe: waiting on the ground for the first valid
+    // estimate (EKF2_REQ_GPS_H) is not a position-loop fallback.
+    assert_eq!(fly["failsafe_events"], serde_json::json!({}), "{fly:#}");
     // The plant's sensor biases are not on any topic: only the in-process run has them.
     assert!(f["gyro_bias_rmse_radps"].is_null());
     assert!(n(r, "gyro_bias_rmse_radps") < 0.002, "{r}");

@@ -66,7 +66,8 @@ pub struct PositionOutputs {
     pub takeoff_state: TakeoffState,
     /// Hover thrust in use.
     pub hover_thrust: f32,
-    /// The law rejected its input and a fallback setpoint was used.
+    /// The law rejected its input and a fallback setpoint was flown (armed: on the ground
+    /// before the first valid estimate nothing flies, and that is no failsafe).
     pub failsafe: bool,
 }
 
@@ -446,7 +447,7 @@ impl Stage for PositionStage {
             local_setpoint: out.local_position_setpoint,
             takeoff_state: self.takeoff.state(),
             hover_thrust: self.control.hover_thrust(),
-            failsafe,
+            failsafe: failsafe && status.armed,
         }
     }
 }

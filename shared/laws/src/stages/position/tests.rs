@@ -123,3 +123,21 @@ fn reset_followed(trajectory: MissionTrajectory) {
         angle.to_degrees()
     );
 }
+
+#[test]
+fn a_rejected_estimate_is_a_failsafe_only_while_armed() {
+    let (stage, inputs) = flying(MissionTrajectory::Px4);
+    let mut lost = inputs;
+    lost.local_position.timestamp_ns += PERIOD_NS;
+    lost.local_position.value.position = Vec3::repeat(f32::NAN);
+    lost.local_position.value.velocity = Vec3::repeat(f32::NAN);
+    assert!(
+        stage.clone().step(&lost).failsafe,
+        "flying on a rejected estimate is the fallback ladder"
+    );
+    // On the ground, disarmed, before the first valid estimate: nothing flies.
+    let mut status = lost.status.unwrap();
+    status.value.armed = false;
+    lost.status = Some(status);
+    assert!(!stage.clone().step(&lost).failsafe);
+}
