@@ -115,13 +115,7 @@ fn laws(c: &mut Criterion) {
                 };
                 let r = sensors.sample(&truth, due, 1.0 / 800.0);
                 black_box(estimator.update(
-                    &EstimatorInput {
-                        time_ns: k * 1_250_000,
-                        imu: r.imu,
-                        baro: r.baro,
-                        mag: r.mag,
-                        gps: r.gps,
-                    },
+                    &EstimatorInput::from_readings(k * 1_250_000, &r),
                     1.0 / 800.0,
                 ))
             })

@@ -44,15 +44,7 @@ pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
             args.duration
         ));
     }
-    let vehicle = match &args.vehicle {
-        Some(v) => v.clone(),
-        None => {
-            crate::sim::load(args.config.as_deref(), None)?
-                .0
-                .vehicle
-                .name
-        }
-    };
+    let vehicle = crate::sim::vehicle_name(args.vehicle.as_deref(), args.config.as_deref())?;
     let node = msg::create_node(&vehicle, "rtflight-inject").map_err(|e| e.to_string())?;
     // Listen before asking: the answers are a queue without history.
     let applied =

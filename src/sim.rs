@@ -39,6 +39,15 @@ pub fn load(
         .map_err(|e| e.to_string())
 }
 
+/// The vehicle a tool talks to: `vehicle` if given, else the configuration's
+/// (`config`, or the embedded one).
+pub fn vehicle_name(vehicle: Option<&str>, config: Option<&Path>) -> Result<String, String> {
+    match vehicle {
+        Some(v) => Ok(v.to_owned()),
+        None => Ok(load(config, None)?.0.vehicle.name),
+    }
+}
+
 /// Judges the estimates `sim` published at `step` against that step's `truth` (origin
 /// `home`): each estimate once, at the step it was published; the filter's report with its
 /// local position; its bias estimates against the plant's sensors.

@@ -48,15 +48,7 @@ fn interval_p99(now: &Telemetry, before: Option<&Telemetry>, name: &str) -> Opti
 pub fn run(args: &TopArgs) -> Result<ExitCode, String> {
     rtflight_runtime::signals::install();
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
-    let vehicle = match &args.vehicle {
-        Some(v) => v.clone(),
-        None => {
-            crate::sim::load(args.config.as_deref(), None)?
-                .0
-                .vehicle
-                .name
-        }
-    };
+    let vehicle = crate::sim::vehicle_name(args.vehicle.as_deref(), args.config.as_deref())?;
     let node = msg::create_node(&vehicle, "rtflight-top").map_err(|e| e.to_string())?;
     let mut rows: Vec<(Role, Row)> = Role::ALL
         .iter()

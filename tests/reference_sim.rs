@@ -358,21 +358,25 @@ fn with_the_px4_trajectory_every_corner_is_taken_at_its_corner_speed() {
     }
 }
 
+/// The reference ready to fly the survey under `config`, and the truth's origin (home).
+fn survey_sim(
+    config: &rtflight_config::Config,
+) -> (rtflight_laws::sim::ReferenceSim, (f64, f64, f64)) {
+    let params = config
+        .stack_params(&mission("survey").into())
+        .expect("params");
+    let sim = rtflight_laws::sim::ReferenceSim::new(&params).expect("sim");
+    let p = &config.plant;
+    (sim, (p.home_lat, p.home_lon, p.home_alt))
+}
+
 /// Flies the survey with `filter`; its accuracy against the truth.
 fn survey_accuracy(
     filter: rtflight_laws::estimation::EstimatorFilter,
 ) -> (bool, rtflight_laws::estimation::accuracy::AccuracyReport) {
     let mut config = default_config();
     config.estimator.filter = filter;
-    let params = config
-        .stack_params(&mission("survey").into())
-        .expect("params");
-    let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).expect("sim");
-    let home = (
-        config.plant.home_lat,
-        config.plant.home_lon,
-        config.plant.home_alt,
-    );
+    let (mut sim, home) = survey_sim(&config);
     let mut accuracy = rtflight_laws::estimation::accuracy::EstimationAccuracy::default();
     for _ in 0..150 * 800 {
         let step = sim.next_step();
@@ -438,15 +442,7 @@ fn the_ekf_flies_on_through_five_seconds_without_gps_within_two_metres_of_the_tr
             start_s: 30.0,
             duration_s: 5.0,
         });
-        let params = config
-            .stack_params(&mission("survey").into())
-            .expect("params");
-        let mut sim = rtflight_laws::sim::ReferenceSim::new(&params).expect("sim");
-        let home = (
-            config.plant.home_lat,
-            config.plant.home_lon,
-            config.plant.home_alt,
-        );
+        let (mut sim, home) = survey_sim(&config);
         let (mut worst, mut failsafe) = (0.0f64, false);
         for k in 0..150 * 800u64 {
             let step = sim.next_step();

@@ -209,13 +209,18 @@ fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
             .output()
             .unwrap()
     };
-    let out = inject(&["--sensor", "gps", "--failure", "off", "--duration", "2"]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    // What a request that succeeded printed.
+    let injected = |args: &[&str]| {
+        let out = inject(args);
+        let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(
+            out.status.success(),
+            "{args:?}: {stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        stdout
+    };
+    let stdout = injected(&["--sensor", "gps", "--failure", "off", "--duration", "2"]);
     assert!(
         stdout.contains("gps off at") && stdout.contains("for 2 s"),
         "{stdout}"
@@ -226,13 +231,7 @@ fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
         ["--sensor", "gps", "--failure", "stuck", "--duration", "1"],
         ["--sensor", "mag", "--failure", "ok", "--duration", "0"],
     ] {
-        let out = inject(&args);
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "{args:?}: {stdout}\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        let stdout = injected(&args);
         assert!(
             stdout.contains(&format!("{} {} at", args[1], args[3])),
             "{stdout}"

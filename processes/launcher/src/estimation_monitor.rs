@@ -8,8 +8,8 @@
 //! the JSON say how many were).
 
 use iceoryx2::node::Node;
+use rtflight_laws::estimation::LocalPosition;
 use rtflight_laws::estimation::accuracy::{AccuracyReport, EstimationAccuracy};
-use rtflight_laws::estimation::{LocalPosition, status::EstimatorStatus};
 use rtflight_laws::stages::GroundTruth;
 use rtflight_msg::{self as msg, IpcError, Sub, Wire};
 
@@ -35,6 +35,14 @@ pub struct EstimationMonitor {
 
 fn queue<T: Wire>(node: &Node<msg::Ipc>, vehicle: &str) -> Result<Sub<T>, IpcError> {
     msg::queue_subscriber::<T>(node, vehicle, T::NAME, msg::LOG_QUEUE)
+}
+
+/// The truth of `step`, if it is still in the ring.
+fn truth_at(ring: &[Option<(u64, GroundTruth)>], step: u64) -> Option<&GroundTruth> {
+    match &ring[step as usize % TRUTH_RING] {
+        Some((s, t)) if *s == step => Some(t),
+        _ => None,
+    }
 }
 
 /// Every decodable sample waiting on `sub`, with its step.
@@ -67,47 +75,41 @@ impl EstimationMonitor {
         })
     }
 
-    fn truth_at(&self, step: u64) -> Option<&GroundTruth> {
-        match &self.recent_truth[step as usize % TRUTH_RING] {
-            Some((s, t)) if *s == step => Some(t),
-            _ => None,
-        }
-    }
-
     /// Takes every waiting sample: truth first (an estimate of step k follows the truth of k).
     pub fn drain(&mut self) {
-        let ring = &mut self.recent_truth;
-        take(&self.truth, |step, t| {
-            ring[step as usize % TRUTH_RING] = Some((step, t));
+        let Self {
+            truth,
+            local,
+            attitude,
+            status,
+            recent_truth,
+            recent_local,
+            next_local,
+            accuracy,
+            home,
+        } = self;
+        let home = *home;
+        take(truth, |step, t| {
+            recent_truth[step as usize % TRUTH_RING] = Some((step, t));
         });
-        let mut locals = Vec::new();
-        take(&self.local, |step, l| locals.push((step, l)));
-        for (step, l) in locals {
-            if let Some(truth) = self.truth_at(step).copied() {
-                self.accuracy.observe_position(&truth, &l, self.home);
+        take(local, |step, l| {
+            if let Some(truth) = truth_at(recent_truth, step) {
+                accuracy.observe_position(truth, &l, home);
             }
-            self.recent_local[self.next_local % LOCAL_RING] = Some((step, l));
-            self.next_local += 1;
-        }
-        let mut attitudes = Vec::new();
-        take(&self.attitude, |step, a| attitudes.push((step, a)));
-        for (step, a) in attitudes {
-            if let Some(truth) = self.truth_at(step).copied() {
-                self.accuracy.observe_attitude(&truth, &a);
+            recent_local[*next_local % LOCAL_RING] = Some((step, l));
+            *next_local += 1;
+        });
+        take(attitude, |step, a| {
+            if let Some(truth) = truth_at(recent_truth, step) {
+                accuracy.observe_attitude(truth, &a);
             }
-        }
-        let mut reports: Vec<(u64, EstimatorStatus)> = Vec::new();
-        take(&self.status, |step, s| reports.push((step, s)));
-        for (step, s) in reports {
-            let Some((_, local)) = self.recent_local.iter().flatten().find(|(k, _)| *k == step)
-            else {
-                continue;
-            };
-            let local = *local;
-            if let Some(truth) = self.truth_at(step).copied() {
-                self.accuracy.observe_status(&truth, &local, &s, self.home);
+        });
+        take(status, |step, s| {
+            let local = recent_local.iter().flatten().find(|(k, _)| *k == step);
+            if let (Some((_, local)), Some(truth)) = (local, truth_at(recent_truth, step)) {
+                accuracy.observe_status(truth, local, &s, home);
             }
-        }
+        });
     }
 
     /// The figures so far.

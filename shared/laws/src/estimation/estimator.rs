@@ -186,33 +186,19 @@ impl Resets {
 
     /// What changed from `before` to `self`: each delta where its counter moved, else 0.
     pub fn since(&self, before: &Resets) -> ResetDeltas {
-        let moved = |now: u8, then: u8| now != then;
+        fn moved<T: Default>(now: u8, then: u8, delta: T) -> T {
+            if now != then { delta } else { T::default() }
+        }
         ResetDeltas {
-            xy: if moved(self.xy_counter, before.xy_counter) {
-                self.delta_xy
-            } else {
-                [0.0; 2]
-            },
-            vxy: if moved(self.vxy_counter, before.vxy_counter) {
-                self.delta_vxy
-            } else {
-                [0.0; 2]
-            },
-            z: if moved(self.z_counter, before.z_counter) {
-                self.delta_z
-            } else {
-                0.0
-            },
-            vz: if moved(self.vz_counter, before.vz_counter) {
-                self.delta_vz
-            } else {
-                0.0
-            },
-            heading: if moved(self.heading_counter, before.heading_counter) {
-                self.delta_heading
-            } else {
-                0.0
-            },
+            xy: moved(self.xy_counter, before.xy_counter, self.delta_xy),
+            vxy: moved(self.vxy_counter, before.vxy_counter, self.delta_vxy),
+            z: moved(self.z_counter, before.z_counter, self.delta_z),
+            vz: moved(self.vz_counter, before.vz_counter, self.delta_vz),
+            heading: moved(
+                self.heading_counter,
+                before.heading_counter,
+                self.delta_heading,
+            ),
         }
     }
 }
@@ -326,6 +312,19 @@ pub struct EstimatorInput {
     pub mag: Option<MagSample>,
     /// New GPS fix.
     pub gps: Option<GpsSample>,
+}
+
+impl EstimatorInput {
+    /// The samples a sensor model produced at `time_ns`.
+    pub fn from_readings(time_ns: u64, r: &crate::model::SensorReadings) -> Self {
+        Self {
+            time_ns,
+            imu: r.imu,
+            baro: r.baro,
+            mag: r.mag,
+            gps: r.gps,
+        }
+    }
 }
 
 /// What the estimator produced at one step.

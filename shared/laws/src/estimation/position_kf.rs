@@ -203,12 +203,9 @@ pub struct PositionFilter {
     baro_innovation: f64,
 }
 
-/// The outcomes of a 3-axis update, and the largest test ratio.
-fn outcomes(updates: [Update; 3], ratio: &mut f64, innovations: &mut [f64; 3]) -> [Fusion; 3] {
-    *ratio = updates.iter().map(|u| u.ratio).fold(f64::NAN, f64::max);
-    for (i, u) in innovations.iter_mut().zip(&updates) {
-        *i = u.innovation;
-    }
+/// The outcomes of a 3-axis update; its innovations go to `innovations`.
+fn outcomes(updates: [Update; 3], innovations: &mut [f64; 3]) -> [Fusion; 3] {
+    *innovations = updates.map(|u| u.innovation);
     updates.map(|u| u.fusion)
 }
 
@@ -259,10 +256,10 @@ impl PositionFilter {
             self.east.update(0, pos[1], rh, gate),
             self.down.update(0, pos[2], rv, gate),
         ];
-        let fusions = outcomes(updates, &mut self.ratios[0], &mut self.innovations[0]);
+        // Horizontal (the larger axis) and height apart, as EKF2 reports them.
         self.ratios[0] = updates[0].ratio.max(updates[1].ratio);
         self.ratios[3] = updates[2].ratio;
-        fusions
+        outcomes(updates, &mut self.innovations[0])
     }
 
     /// Fuses a GPS velocity [m/s, NED] with speed accuracy `s_acc` [m/s].
@@ -274,7 +271,8 @@ impl PositionFilter {
             self.east.update(1, vel[1], r, gate),
             self.down.update(1, vel[2], r, gate),
         ];
-        outcomes(updates, &mut self.ratios[1], &mut self.innovations[1])
+        self.ratios[1] = updates.iter().map(|u| u.ratio).fold(f64::NAN, f64::max);
+        outcomes(updates, &mut self.innovations[1])
     }
 
     /// Fuses a barometric height as NED down position [m].

@@ -61,16 +61,7 @@ fn run_static(
     let mut out = EstimatorOutput::default();
     for k in 0..steps {
         let r = s.sample(&plant.truth(), due(k), f64::from(DT));
-        out = est.update(
-            &EstimatorInput {
-                time_ns: 0,
-                imu: r.imu,
-                baro: r.baro,
-                mag: r.mag,
-                gps: r.gps,
-            },
-            DT,
-        );
+        out = est.update(&EstimatorInput::from_readings(0, &r), DT);
     }
     out
 }
@@ -102,16 +93,7 @@ fn attitude_converges_from_a_wrong_initial_guess() {
     let mut out = EstimatorOutput::default();
     for k in 0..800 * 150 {
         let r = s.sample(&plant.truth(), due(k), f64::from(DT));
-        out = est.update(
-            &EstimatorInput {
-                time_ns: k * 1_250_000,
-                imu: r.imu,
-                baro: r.baro,
-                mag: r.mag,
-                gps: r.gps,
-            },
-            DT,
-        );
+        out = est.update(&EstimatorInput::from_readings(k * 1_250_000, &r), DT);
     }
     let e = Euler321::from_quat(&out.attitude.q);
     assert!((e.yaw + 2.0).abs() < 0.02, "{e:?}");
@@ -167,16 +149,7 @@ fn gyro_bias_is_estimated() {
     for k in 0..800 * 120 {
         let mut r = s.sample(&plant.truth(), due(k), f64::from(DT));
         r.imu.gyro += bias;
-        out = est.update(
-            &EstimatorInput {
-                time_ns: 0,
-                imu: r.imu,
-                baro: r.baro,
-                mag: r.mag,
-                gps: r.gps,
-            },
-            DT,
-        );
+        out = est.update(&EstimatorInput::from_readings(0, &r), DT);
     }
     assert!(
         out.angular_velocity.xyz.norm() < 2e-3,
@@ -265,16 +238,7 @@ fn a_gps_without_vertical_speed_starts_the_filter_and_fuses_the_horizontal_only(
         if let Some(g) = r.gps.as_mut() {
             g.vel_ned.z = f32::NAN;
         }
-        out = est.update(
-            &EstimatorInput {
-                time_ns: 0,
-                imu: r.imu,
-                baro: r.baro,
-                mag: r.mag,
-                gps: r.gps,
-            },
-            DT,
-        );
+        out = est.update(&EstimatorInput::from_readings(0, &r), DT);
     }
     let c = est.counters();
     assert_eq!(
@@ -312,16 +276,7 @@ fn tracks_a_constant_climb() {
         plant_truth.state = state;
         plant_truth.on_ground = false;
         let r = s.sample(&plant_truth, due(k), f64::from(DT));
-        out = est.update(
-            &EstimatorInput {
-                time_ns: 0,
-                imu: r.imu,
-                baro: r.baro,
-                mag: r.mag,
-                gps: r.gps,
-            },
-            DT,
-        );
+        out = est.update(&EstimatorInput::from_readings(0, &r), DT);
     }
     let true_z = -2.0 * (800.0 * 10.0 - 1.0) * DT - 1.0;
     // The origin is the first (noisy, σ = 0.5 m) fix at z = −1.
@@ -350,16 +305,7 @@ fn the_complementary_pair_refuses_a_compass_pointing_elsewhere() {
             if wrong && let Some(m) = r.mag.as_mut() {
                 m.field = Vec3::new(m.field.y, -m.field.x, m.field.z);
             }
-            out = est.update(
-                &EstimatorInput {
-                    time_ns: k * 1_250_000,
-                    imu: r.imu,
-                    baro: r.baro,
-                    mag: r.mag,
-                    gps: r.gps,
-                },
-                DT,
-            );
+            out = est.update(&EstimatorInput::from_readings(k * 1_250_000, &r), DT);
         }
         out
     };
