@@ -21,6 +21,10 @@ pub struct InjectArgs {
     /// fault).
     #[arg(long, value_parser = Failure::parse_name)]
     pub failure: Failure,
+    /// Which of the sensor's instances, from 1 (the IMU has up to three: `[plant]
+    /// SIM_IMU_COUNT`); 0, the default, every one (PX4's `failure -i`).
+    #[arg(long, default_value_t = 0)]
+    pub instance: u8,
     /// For how long [s]; 0 until `--failure ok`.
     #[arg(long, default_value_t = 0.0)]
     pub duration: f64,
@@ -56,8 +60,19 @@ pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
         <msg::SensorFaultRequest as msg::Wire>::NAME,
     )
     .map_err(|e| e.to_string())?;
+    let instances = match args.sensor {
+        FaultySensor::Gyro | FaultySensor::Accel => rtflight_laws::model::sensors::MAX_IMUS,
+        FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => 1,
+    };
+    if usize::from(args.instance) > instances {
+        return Err(format!(
+            "--instance {}: a vehicle has at most {instances} {} (0 = every one)",
+            args.instance, args.sensor
+        ));
+    }
     let request = msg::SensorFaultRequest::new(
         args.sensor,
+        args.instance,
         args.failure,
         (args.duration * 1e3).round() as u32,
     );
@@ -74,12 +89,24 @@ pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
     while start.elapsed() < ANSWER_TIMEOUT {
         while let Ok(Some(sample)) = applied.receive() {
             let answer: &msg::SensorFaultRequest = &sample;
-            if (answer.sensor, answer.failure, answer.duration_ms)
-                == (request.sensor, request.failure, request.duration_ms)
-            {
+            if (
+                answer.sensor,
+                answer.instance,
+                answer.failure,
+                answer.duration_ms,
+            ) == (
+                request.sensor,
+                request.instance,
+                request.failure,
+                request.duration_ms,
+            ) {
                 println!(
-                    "{vehicle}: {} {} at {:.3} s{}",
+                    "{vehicle}: {}{} {} at {:.3} s{}",
                     args.sensor,
+                    match args.instance {
+                        0 => String::new(),
+                        n => format!(" {n}"),
+                    },
                     args.failure,
                     answer.header.origin_timestamp_ns as f64 * 1e-9,
                     if args.failure != Failure::Ok && args.duration > 0.0 {

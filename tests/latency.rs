@@ -39,12 +39,7 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
         step: 7,
         ..rtflight_msg::Header::default()
     };
-    rtflight_msg::send(
-        &publisher,
-        header,
-        &rtflight_laws::model::ImuSample::default(),
-    )
-    .unwrap();
+    rtflight_msg::send(&publisher, header, &rtflight_laws::model::ImuSet::default()).unwrap();
     let (_, received) = input.drain().expect("sample");
     let inputs: [&dyn InputPort; 1] = [&input];
     let limit = [12_500_000u64];
@@ -73,7 +68,7 @@ fn a_stale_input_is_withheld_from_the_stage_and_counted_once() {
     rtflight_msg::send(
         &publisher,
         rtflight_msg::Header { step: 8, ..header },
-        &rtflight_laws::model::ImuSample::default(),
+        &rtflight_laws::model::ImuSet::default(),
     )
     .unwrap();
     let (_, again) = input.drain().expect("sample");

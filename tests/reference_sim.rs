@@ -438,6 +438,7 @@ fn the_ekf_flies_on_through_five_seconds_without_gps_within_two_metres_of_the_tr
         config.estimator.filter = filter;
         config.sensor_faults.push(SensorFaultSpec {
             sensor: FaultySensor::Gps,
+            instance: 0,
             failure: Failure::Off,
             start_s: 30.0,
             duration_s: 5.0,

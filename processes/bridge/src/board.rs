@@ -22,7 +22,7 @@ use rtflight_config::{
 };
 use rtflight_laws::calibration::{AtRest, AtRestLimits, SensorCalibration};
 use rtflight_laws::control::output_mapping::OutputMappingParams;
-use rtflight_laws::model::{MAX_ROTORS, SensorReadings};
+use rtflight_laws::model::{ImuSet, MAX_ROTORS, SensorReadings};
 use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck};
 use rtflight_link::MavMessage;
 use rtflight_link::mavlink::MessageData;
@@ -334,7 +334,7 @@ impl BoardSource {
         self.counts.steps += 1;
         let mut sensors = std::mem::take(&mut self.pending);
         // Corrected when it arrived (`take`).
-        sensors.imu = imu.imu.unwrap_or_default();
+        sensors.imu = ImuSet::single(imu.imu.unwrap_or_default());
         if let Some(gpsd) = &self.gpsd {
             sensors.gps = gpsd.take(&mut self.checks);
         }

@@ -13,7 +13,7 @@ use rtflight_config::{Config, IioDevices};
 use rtflight_devices::iio::{BufferedImu, ImuScan, SysfsBarometer, SysfsMagnetometer, find_device};
 use rtflight_laws::calibration::{AtRest, AtRestLimits, SensorCalibration};
 use rtflight_laws::math::Vec3;
-use rtflight_laws::model::{BaroSample, ImuSample, MagSample, SensorReadings};
+use rtflight_laws::model::{BaroSample, ImuSample, ImuSet, MagSample, SensorReadings};
 use rtflight_laws::stages::{ActuatorOutputs, ArmingCheck};
 use rtflight_link::sensor_checks::SensorChecks;
 use rtflight_link::sensor_stream::Stream;
@@ -286,7 +286,7 @@ impl IioSource {
             );
         }
         let mut sensors = SensorReadings {
-            imu,
+            imu: ImuSet::single(imu),
             ..SensorReadings::default()
         };
         let updates = self.slow.updates.load(Ordering::Acquire);

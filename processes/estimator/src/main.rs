@@ -63,6 +63,9 @@ fn main() -> ExitCode {
                     msg::FailsafeKind::sensor_unhealthy(sensor),
                     health.is_some(),
                 );
+                if let Some(kind) = msg::FailsafeKind::sensor_failover(sensor) {
+                    s.failsafe(kind, out.imu_vote.failover(sensor));
+                }
             }
             s.checkpoint(&stage);
         })

@@ -65,7 +65,7 @@ pub struct Effects {
     /// An offboard setpoint to publish (accepted: local NED, within the limits).
     pub offboard: Option<OffboardSetpoint>,
     /// A sensor fault for the plant to inject (MAV_CMD_INJECT_FAILURE, SYS_FAILURE_EN on).
-    pub sensor_fault: Option<(FaultySensor, Failure)>,
+    pub sensor_fault: Option<(FaultySensor, u8, Failure)>,
 }
 
 /// The fence and rally points to publish, with the items as uploaded.
@@ -701,15 +701,19 @@ impl Core {
                     }
                 }
             }
-            Request::InjectFailure(sensor, failure) => {
+            Request::InjectFailure(sensor, failure, instance) => {
                 // PX4's gate: failure injection only once a ground station has enabled it.
                 let (result, text) = if self.params.config().gcs.SYS_FAILURE_EN {
-                    fx.sensor_fault = Some((sensor, failure));
+                    fx.sensor_fault = Some((sensor, instance, failure));
+                    let which = match instance {
+                        0 => String::new(),
+                        n => format!(" {n}"),
+                    };
                     (
                         MavResult::MAV_RESULT_ACCEPTED,
                         (
                             MavSeverity::MAV_SEVERITY_WARNING,
-                            format!("Failure injected: {sensor} {failure}"),
+                            format!("Failure injected: {sensor}{which} {failure}"),
                         ),
                     )
                 } else {

@@ -354,9 +354,9 @@ fn apply(bus: &Bus, links: &[Link], fx: &mut Effects) {
     if let Some(c) = fx.command.take() {
         let _ = msg::send(&bus.command, header(), &c);
     }
-    if let Some((sensor, failure)) = fx.sensor_fault.take() {
+    if let Some((sensor, instance, failure)) = fx.sensor_fault.take() {
         // As PX4's: until the ground station ends it (`ok`).
-        let request = msg::SensorFaultRequest::new(sensor, failure, 0);
+        let request = msg::SensorFaultRequest::new(sensor, instance, failure, 0);
         let _ = msg::send(&bus.sensor_fault, header(), &request);
     }
 }

@@ -508,13 +508,21 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
         options.sensors.duration_s + sensor_chaos::AFTER_FAULT_S,
         &mut rng,
     )?;
-    let sensor_plan = sensor_chaos::plan(&options.sensors, &sensor_times, &mut rng);
-    let mut fly_options = options.fly.clone();
     // The plant reads the sensor faults from the configuration: the flight's, with the plan.
-    let sensor_flight = if sensor_plan.is_empty() {
-        None
+    let flight = if options.sensors.count > 0 {
+        Some(options.fly.stack.load().map_err(LaunchError::from)?)
     } else {
-        let mut flight = options.fly.stack.load().map_err(LaunchError::from)?;
+        None
+    };
+    let imus = flight.as_ref().map_or(1, |f| {
+        f.config
+            .plant
+            .SIM_IMU_COUNT
+            .min(rtflight_laws::model::MAX_IMUS as u32) as u8
+    });
+    let sensor_plan = sensor_chaos::plan(&options.sensors, &sensor_times, imus, &mut rng);
+    let mut fly_options = options.fly.clone();
+    let sensor_flight = if let (false, Some(mut flight)) = (sensor_plan.is_empty(), flight) {
         flight
             .config
             .sensor_faults
@@ -524,6 +532,8 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
         fly_options.stack.config = Some(path.clone());
         let home = &flight.config.plant;
         Some((path, faulted, (home.home_lat, home.home_lon, home.home_alt)))
+    } else {
+        None
     };
     // A chaos run that goes wrong must still end: a minute past the fault-free run.
     fly_options.duration.get_or_insert(reference.end_s + 60.0);

@@ -87,6 +87,7 @@ impl SensorFaultRecord {
     pub fn to_json(&self) -> serde_json::Value {
         serde_json::json!({
             "sensor": self.spec.sensor.name(),
+            "instance": self.spec.instance,
             "failure": self.spec.failure.name(),
             "sim_time_s": self.spec.start_s,
             "duration_s": self.spec.duration_s,
@@ -99,8 +100,10 @@ impl SensorFaultRecord {
 }
 
 /// The plan: `spec.count` faults at `times`, each (sensor, failure) pair in turn, in a
-/// seeded order.
-pub fn plan(spec: &SensorChaos, times: &[f64], rng: &mut Rng) -> Vec<SensorFaultSpec> {
+/// seeded order; on a vehicle with `imus` IMUs (more than one) each gyro or accelerometer
+/// fault takes one instance, the instances in turn (a single-sensor fault: the goal is that
+/// none crashes).
+pub fn plan(spec: &SensorChaos, times: &[f64], imus: u8, rng: &mut Rng) -> Vec<SensorFaultSpec> {
     let mut pairs: Vec<(FaultySensor, Failure)> = spec
         .sensors
         .iter()
@@ -118,13 +121,23 @@ pub fn plan(spec: &SensorChaos, times: &[f64], rng: &mut Rng) -> Vec<SensorFault
     if pairs.is_empty() {
         return Vec::new();
     }
+    let mut imu_faults = [0u8; 2];
     times
         .iter()
         .enumerate()
         .map(|(i, t)| {
             let (sensor, failure) = pairs[i % pairs.len()];
+            let instance = match sensor {
+                FaultySensor::Gyro | FaultySensor::Accel if imus > 1 => {
+                    let n = &mut imu_faults[sensor as usize];
+                    *n = n.wrapping_add(1);
+                    1 + (*n - 1) % imus
+                }
+                _ => 0,
+            };
             SensorFaultSpec {
                 sensor,
+                instance,
                 failure,
                 start_s: (t * 1000.0).round() / 1000.0,
                 duration_s: spec.duration_s,
@@ -203,13 +216,14 @@ pub fn measure(plan: &[SensorFaultSpec], evidence: &Evidence) -> Vec<SensorFault
     plan.iter()
         .enumerate()
         .map(|(n, spec)| {
-            let from = spec.start_s;
+            // The plant starts a fault at the physics step nearest its time.
+            let from = (spec.start_s * evidence.hz).round() / evidence.hz;
             let mut to = from + spec.duration_s + AFTER_FAULT_S;
             let next = plan.get(n + 1).map(|f| f.start_s);
             if let Some(next) = next {
                 to = to.min(next);
             }
-            let detected_after_ms = detected(spec, evidence.events).map(|t| (t - from) * 1e3);
+            let detected_after_ms = detected(spec, from, evidence.events).map(|t| (t - from) * 1e3);
             let steps = |a: f64, b: f64| {
                 ((a * evidence.hz).round() as usize)..((b * evidence.hz).round() as usize)
             };
@@ -237,17 +251,19 @@ pub fn measure(plan: &[SensorFaultSpec], evidence: &Evidence) -> Vec<SensorFault
         .collect()
 }
 
-/// When the estimator first flagged the fault's sensor unhealthy, from its start to a second
-/// after its end [s].
-fn detected(spec: &SensorFaultSpec, events: &[EventRecord]) -> Option<f64> {
-    let kind = FailsafeKind::sensor_unhealthy(spec.sensor);
-    let (from, to) = (
-        spec.start_s,
-        spec.start_s + spec.duration_s + DETECTION_GRACE_S,
-    );
+/// When the estimator first flagged the fault's sensor unhealthy (or, of several IMUs, failed
+/// one over), from its start (`from`, on the physics step) to a second after its end [s].
+fn detected(spec: &SensorFaultSpec, from: f64, events: &[EventRecord]) -> Option<f64> {
+    let unhealthy = FailsafeKind::sensor_unhealthy(spec.sensor);
+    let failover = FailsafeKind::sensor_failover(spec.sensor);
+    let to = from + spec.duration_s + DETECTION_GRACE_S;
     events
         .iter()
-        .filter(|e| e.role == Role::Estimator && e.kind == kind && e.engaged)
+        .filter(|e| {
+            e.role == Role::Estimator
+                && (e.kind == unhealthy || Some(e.kind) == failover)
+                && e.engaged
+        })
         .map(|e| e.time_ns as f64 * 1e-9)
         .find(|t| *t >= from - 1e-9 && *t <= to)
 }
@@ -356,9 +372,30 @@ mod tests {
             ..SensorChaos::default()
         };
         let times: Vec<f64> = (0..35).map(|i| 10.0 + f64::from(i) * 8.0).collect();
-        let a = plan(&spec, &times, &mut Rng::new(3));
-        assert_eq!(a, plan(&spec, &times, &mut Rng::new(3)));
-        assert_ne!(a, plan(&spec, &times, &mut Rng::new(4)));
+        let a = plan(&spec, &times, 1, &mut Rng::new(3));
+        assert_eq!(a, plan(&spec, &times, 1, &mut Rng::new(3)));
+        assert_ne!(a, plan(&spec, &times, 1, &mut Rng::new(4)));
+        assert!(
+            a.iter().all(|f| f.instance == 0),
+            "one IMU: the instance is all"
+        );
+        // Three IMUs: the same pairs, each IMU fault on one instance, the instances in turn.
+        let three = plan(&spec, &times, 3, &mut Rng::new(3));
+        for (one, each) in a.iter().zip(&three) {
+            assert_eq!((one.sensor, one.failure), (each.sensor, each.failure));
+        }
+        let gyro: Vec<u8> = three
+            .iter()
+            .filter(|f| f.sensor == FaultySensor::Gyro)
+            .map(|f| f.instance)
+            .collect();
+        assert_eq!(gyro, [1, 2, 3, 1, 2, 3, 1]);
+        assert!(
+            three
+                .iter()
+                .filter(|f| !matches!(f.sensor, FaultySensor::Gyro | FaultySensor::Accel))
+                .all(|f| f.instance == 0)
+        );
         let mut pairs: Vec<(FaultySensor, u8)> =
             a.iter().map(|f| (f.sensor, f.failure as u8)).collect();
         pairs.sort();
@@ -407,6 +444,7 @@ mod tests {
     fn a_fault_is_measured_from_the_events_and_the_truth() {
         let spec = SensorFaultSpec {
             sensor: FaultySensor::Gps,
+            instance: 0,
             failure: Failure::Off,
             start_s: 1.0,
             duration_s: 1.0,

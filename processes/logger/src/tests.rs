@@ -1,18 +1,18 @@
 use super::*;
 use rtflight_laws::math::Vec3;
-use rtflight_laws::model::sensors::{BaroSample, ImuSample};
+use rtflight_laws::model::sensors::{BaroSample, ImuSample, ImuSet};
 use rtflight_ulog::Ulog;
 use rtflight_ulog::flight_log::write_definitions;
 use rtflight_ulog::topics::Topic;
 
-fn imu(step: u64) -> Sample<ImuSample> {
+fn imu(step: u64) -> Sample<ImuSet> {
     Sample::new(
         step,
         step * 1_250_000,
-        ImuSample {
+        ImuSet::single(ImuSample {
             gyro: Vec3::new(step as f32, 0.0, 0.0),
             accel: Vec3::new(0.0, 0.0, -9.81),
-        },
+        }),
     )
 }
 

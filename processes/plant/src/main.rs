@@ -43,10 +43,11 @@ impl Source for Plant {
         &mut self,
         k: u64,
         sensor: FaultySensor,
+        instance: u8,
         failure: Failure,
         duration_steps: u64,
     ) -> bool {
-        self.0.inject(sensor, failure, k, duration_steps);
+        self.0.inject(sensor, instance, failure, k, duration_steps);
         true
     }
 

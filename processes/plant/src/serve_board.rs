@@ -342,7 +342,7 @@ fn serve(args: &ServeBoardArgs) -> Result<(), String> {
                 let s = to_sensor * x;
                 [f64::from(s.x), f64::from(s.y), f64::from(s.z)]
             };
-            let i = &out.sensors.imu;
+            let i = &out.sensors.imu.primary();
             let (mut accel, mut gyro) = (v(i.accel), v(i.gyro));
             for a in 0..3 {
                 gyro[a] += args.iio_gyro_offset.map_or(0.0, |o| o[a]);

@@ -7,17 +7,21 @@
 //! failure = "off"         # ok | off | stuck | garbage | wrong | slow | delayed | intermittent
 //! start = 30.0            # seconds of simulated time after the start
 //! duration = 5.0          # seconds; 0 (or absent) lasts to the end
+//! instance = 2            # which IMU (1 ..= [plant] SIM_IMU_COUNT); 0 (or absent) every one
 //! ```
 
 use crate::error::ConfigError;
 use crate::params::edit_distance;
 use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
+use rtflight_laws::model::sensors::MAX_IMUS;
 
 /// One planned sensor fault as the file gives it (times in seconds).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorFaultSpec {
     /// The sensor.
     pub sensor: FaultySensor,
+    /// Its instance, from 1; 0 every one (only the IMU has more than one).
+    pub instance: u8,
     /// How it fails.
     pub failure: Failure,
     /// When it starts [s of simulated time].
@@ -26,7 +30,7 @@ pub struct SensorFaultSpec {
     pub duration_s: f64,
 }
 
-const KEYS: [&str; 4] = ["sensor", "failure", "start", "duration"];
+const KEYS: [&str; 5] = ["sensor", "failure", "start", "duration", "instance"];
 
 /// `name` among `names`, or an error that lists them and suggests the closest.
 fn one_of<T: Copy>(
@@ -132,8 +136,28 @@ fn read_one(n: usize, entry: &toml::Value, file: &str) -> Result<SensorFaultSpec
         Failure::ALL.into_iter().map(|f| (f.name(), f)),
     )
     .map_err(|e| ConfigError::new(file, at("failure"), e))?;
+    let instances = match sensor {
+        FaultySensor::Gyro | FaultySensor::Accel => MAX_IMUS as i64,
+        FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => 1,
+    };
+    let instance = match t.get("instance") {
+        None => 0,
+        Some(v) => v
+            .as_integer()
+            .filter(|i| (0..=instances).contains(i))
+            .ok_or_else(|| {
+                ConfigError::new(
+                    file,
+                    at("instance"),
+                    format!(
+                        "= {v} must be an integer in 0 ..= {instances} (a vehicle has at most {instances} {sensor}; 0 = every one)"
+                    ),
+                )
+            })? as u8,
+    };
     Ok(SensorFaultSpec {
         sensor,
+        instance,
         failure,
         start_s: seconds("start", true)?,
         duration_s: seconds("duration", false)?,
@@ -153,6 +177,9 @@ pub fn write_sensor_faults(faults: &[SensorFaultSpec], out: &mut String) {
             f.start_s,
             f.duration_s
         ));
+        if f.instance != 0 {
+            out.push_str(&format!("instance = {}\n", f.instance));
+        }
     }
 }
 
@@ -170,7 +197,8 @@ mod tests {
     fn planned_faults_are_read_in_order_and_print_back_as_they_were() {
         let c = with_faults(
             "[[faults.sensor]]\nsensor = \"gps\"\nfailure = \"off\"\nstart = 30\nduration = 5.0\n\
-             [[faults.sensor]]\nsensor = \"mag\"\nfailure = \"stuck\"\nstart = 12.5\n",
+             [[faults.sensor]]\nsensor = \"mag\"\nfailure = \"stuck\"\nstart = 12.5\n\
+             [[faults.sensor]]\nsensor = \"gyro\"\nfailure = \"garbage\"\nstart = 14\ninstance = 2\n",
         )
         .unwrap();
         assert_eq!(
@@ -178,14 +206,23 @@ mod tests {
             [
                 SensorFaultSpec {
                     sensor: FaultySensor::Gps,
+                    instance: 0,
                     failure: Failure::Off,
                     start_s: 30.0,
                     duration_s: 5.0,
                 },
                 SensorFaultSpec {
                     sensor: FaultySensor::Mag,
+                    instance: 0,
                     failure: Failure::Stuck,
                     start_s: 12.5,
+                    duration_s: 0.0,
+                },
+                SensorFaultSpec {
+                    sensor: FaultySensor::Gyro,
+                    instance: 2,
+                    failure: Failure::Garbage,
+                    start_s: 14.0,
                     duration_s: 0.0,
                 },
             ]

@@ -20,8 +20,10 @@ use rtflight_laws::mission::geofence::{BrakingParams, GeofenceParams};
 use rtflight_laws::mission::{
     LandDetectorParams, NavigatorParams, OffboardLimits, OffboardParams, ReturnParams,
 };
-use rtflight_laws::model::SensorParams;
-use rtflight_laws::model::sensor_faults::{FaultPlan, MAX_PLANNED_FAULTS, PlannedFault};
+use rtflight_laws::model::sensor_faults::{
+    FaultPlan, FaultySensor, MAX_PLANNED_FAULTS, PlannedFault,
+};
+use rtflight_laws::model::{MAX_IMUS, SensorParams};
 use rtflight_laws::schedule::Schedule;
 use rtflight_laws::sim::StackParams;
 use rtflight_laws::stages::actuator::ActuatorStageParams;
@@ -60,6 +62,7 @@ impl Config {
     fn plant_params(&self, schedule: &Schedule) -> Result<PlantStageParams, ConfigError> {
         let pl = &self.plant;
         let sensors = SensorParams {
+            imu_count: pl.SIM_IMU_COUNT.min(MAX_IMUS as u32) as u8,
             gyro_noise: pl.gyro_noise,
             gyro_bias_random_walk: pl.gyro_bias_random_walk,
             accel_noise: pl.accel_noise,
@@ -134,11 +137,25 @@ impl Config {
     /// `[[faults.sensor]]` in physics steps.
     fn fault_plan(&self, schedule: &Schedule) -> Result<FaultPlan, ConfigError> {
         let hz = f64::from(schedule.rates().physics_hz);
+        let imus = self.plant.SIM_IMU_COUNT;
+        if let Some((n, f)) = self.sensor_faults.iter().enumerate().find(|(_, f)| {
+            matches!(f.sensor, FaultySensor::Gyro | FaultySensor::Accel)
+                && u32::from(f.instance) > imus
+        }) {
+            return Err(self.err(
+                &format!("[[faults.sensor]] {} instance", n + 1),
+                format!(
+                    "= {}: the vehicle has {imus} IMU(s) ([plant] SIM_IMU_COUNT)",
+                    f.instance
+                ),
+            ));
+        }
         let planned: Vec<PlannedFault> = self
             .sensor_faults
             .iter()
             .map(|f| PlannedFault {
                 sensor: f.sensor,
+                instance: f.instance,
                 failure: f.failure,
                 start_step: (f.start_s * hz).round() as u64,
                 duration_steps: (f.duration_s * hz).round() as u64,

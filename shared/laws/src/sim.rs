@@ -10,7 +10,7 @@ use crate::estimation::{AngularVelocity, AttitudeEstimate, GlobalPosition, Local
 use crate::geo::MapProjection;
 use crate::math::Vec3d;
 use crate::mission::{Horizontal, ItemKind, Mission, OffboardSetpoint, PositionSetpointTriplet};
-use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
+use crate::model::{BaroSample, GpsSample, ImuSet, MagSample};
 use crate::schedule::{Role, Schedule};
 use crate::stages::Stage;
 use crate::stages::actuator::{ActuatorInputs, ActuatorStage, ActuatorStageParams};
@@ -67,7 +67,7 @@ pub const ARM_AND_START: OperatorCommand = OperatorCommand {
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct TopicStore {
     /// IMU.
-    pub imu: Option<Sample<ImuSample>>,
+    pub imu: Option<Sample<ImuSet>>,
     /// Barometer.
     pub baro: Option<Sample<BaroSample>>,
     /// Magnetometer.

@@ -16,7 +16,7 @@ use rtflight_laws::control::output_mapping::OutputMappingParams;
 use rtflight_laws::geo::MapProjection;
 use rtflight_laws::math::{Quatd, Vec3, Vec3d};
 use rtflight_laws::model::{
-    BaroSample, GpsSample, ImuSample, MAX_ROTORS, MagSample, SensorReadings,
+    BaroSample, GpsSample, ImuSample, ImuSet, MAX_ROTORS, MagSample, SensorReadings,
 };
 use rtflight_laws::stages::{ActuatorOutputs, GroundTruth};
 
@@ -99,7 +99,7 @@ pub fn hil_sensor(time_usec: u64, readings: &SensorReadings) -> MavMessage {
         abs_pressure = pressure_hpa(f64::from(b.altitude)) as f32;
         temperature = TEMPERATURE_C;
     }
-    let imu = &readings.imu;
+    let imu = &readings.imu.primary();
     MavMessage::HIL_SENSOR(HIL_SENSOR_DATA {
         time_usec,
         xacc: imu.accel.x,
@@ -265,7 +265,7 @@ impl SensorAssembler {
                 Some(SimulatorStep {
                     time_usec: s.time_usec,
                     sensors: SensorReadings {
-                        imu: self.imu,
+                        imu: ImuSet::single(self.imu),
                         baro: baro.filter(|b| b.altitude.is_finite()),
                         mag: mag.filter(|m| m.field.iter().all(|c| c.is_finite())),
                         gps: self.gps.take(),
@@ -416,10 +416,10 @@ mod tests {
 
     fn readings(with_slow: bool) -> SensorReadings {
         SensorReadings {
-            imu: ImuSample {
+            imu: ImuSet::single(ImuSample {
                 gyro: Vec3::new(0.011, -0.02, 0.3),
                 accel: Vec3::new(0.1, -0.2, -9.81),
-            },
+            }),
             baro: with_slow.then_some(BaroSample { altitude: 493.125 }),
             mag: with_slow.then(|| MagSample {
                 field: Vec3::new(0.21, 0.01, 0.42),

@@ -407,7 +407,7 @@ pub mod encode {
             fields |= F::HIGHRES_IMU_UPDATED_ABS_PRESSURE | F::HIGHRES_IMU_UPDATED_PRESSURE_ALT;
             (pressure_hpa(f64::from(b.altitude)) as f32, b.altitude)
         });
-        let imu = &readings.imu;
+        let imu = &readings.imu.primary();
         MavMessage::HIGHRES_IMU(HIGHRES_IMU_DATA {
             time_usec,
             xacc: imu.accel.x,
@@ -435,7 +435,7 @@ pub mod encode {
         readings: &SensorReadings,
         mag_gauss: [f32; 3],
     ) -> MavMessage {
-        let imu = &readings.imu;
+        let imu = &readings.imu.primary();
         MavMessage::SCALED_IMU(SCALED_IMU_DATA {
             time_boot_ms,
             xacc: milli(imu.accel.x, 1000.0 / G),

@@ -11,7 +11,7 @@
 use super::*;
 use crate::hil::pressure_hpa;
 use mavlink::dialects::common::TIMESYNC_DATA;
-use rtflight_laws::model::GpsSample;
+use rtflight_laws::model::{GpsSample, ImuSet};
 
 fn highres(time_usec: u64, fields: HighresImuUpdatedFlags) -> HIGHRES_IMU_DATA {
     HIGHRES_IMU_DATA {
@@ -351,10 +351,10 @@ fn random_bytes_through_the_mavlink_parser_never_panic_the_decoder() {
 fn what_a_stand_in_board_streams_decodes_back_to_its_samples() {
     use rtflight_laws::model::{BaroSample, MagSample, SensorReadings};
     let readings = SensorReadings {
-        imu: ImuSample {
+        imu: ImuSet::single(ImuSample {
             gyro: Vec3::new(0.1, -0.2, 0.3),
             accel: Vec3::new(0.5, -0.4, -9.7),
-        },
+        }),
         baro: Some(BaroSample { altitude: 488.2 }),
         mag: Some(MagSample {
             field: Vec3::new(0.21, 0.01, 0.42),
@@ -364,14 +364,14 @@ fn what_a_stand_in_board_streams_decodes_back_to_its_samples() {
     // PX4: f32 in SI crosses unchanged; the barometer through hPa and back.
     let mut d = SensorStreamDecoder::new();
     let s = accept(&mut d, encode::highres_imu(1_000, &readings)).unwrap();
-    assert_eq!(s.imu, Some(readings.imu));
+    assert_eq!(s.imu, Some(readings.imu.primary()));
     assert_eq!(s.mag, readings.mag);
     assert!((s.baro.unwrap().altitude - 488.2).abs() < 0.05);
     // ArduPilot: milli-units, so within half a unit of the last digit.
     let s = accept(&mut d, encode::scaled_imu(2, &readings, [0.21, 0.01, 0.42])).unwrap();
     let imu = s.imu.unwrap();
-    assert!((imu.accel - readings.imu.accel).norm() < 0.01);
-    assert!((imu.gyro - readings.imu.gyro).norm() < 0.001);
+    assert!((imu.accel - readings.imu.primary().accel).norm() < 0.01);
+    assert!((imu.gyro - readings.imu.primary().gyro).norm() < 0.001);
     assert!((s.mag.unwrap().field - Vec3::new(0.21, 0.01, 0.42)).norm() < 0.001);
     let s = accept(&mut d, encode::scaled_pressure(2, 488.2)).unwrap();
     assert!((s.baro.unwrap().altitude - 488.2).abs() < 0.05);

@@ -413,11 +413,11 @@ fn random_simulator_messages_never_panic_the_assembler_or_yield_non_finite_sampl
         if let Some(step) = a.accept(&message) {
             steps += 1;
             let s = step.sensors;
+            let imu = s.imu.primary();
             assert!(
-                s.imu
-                    .accel
+                imu.accel
                     .iter()
-                    .chain(s.imu.gyro.iter())
+                    .chain(imu.gyro.iter())
                     .all(|v| v.is_finite())
             );
             assert!(s.baro.is_none_or(|b| b.altitude.is_finite()));

@@ -16,7 +16,7 @@ use rtflight_laws::mission::{
     LandDetected, MissionProgress, OffboardControl, OffboardSetpoint as LawOffboardSetpoint,
     PositionSetpoint as LawPositionSetpoint, PositionSetpointTriplet, SetpointKind,
 };
-use rtflight_laws::model::{BaroSample, GpsSample, ImuSample, MagSample};
+use rtflight_laws::model::{BaroSample, GpsSample, ImuSample, ImuSet, MAX_IMUS, MagSample};
 use rtflight_laws::schedule::Topic;
 use rtflight_laws::stages::types::{
     ActuatorOutputs as LawActuatorOutputs, CommandOutcome, CommandResult, FlightMode,
@@ -89,15 +89,31 @@ macro_rules! wire {
 }
 
 wire! {
-    /// Gyro and accelerometer sample, body FRD.
-    Imu("rtflight.v1.Imu", Some(Topic::Imu), "imu") carries ImuSample {
-        /// Angular rate [rad/s].
-        gyro: [f32; 3],
-        /// Specific force [m/s²].
-        accel: [f32; 3],
+    /// Every IMU's gyro and accelerometer sample, body FRD, the primary first (v2: up to
+    /// three IMUs).
+    Imu("rtflight.v2.Imu", Some(Topic::Imu), "imu") carries ImuSet {
+        /// Angular rate per IMU [rad/s].
+        gyro: [[f32; 3]; MAX_IMUS],
+        /// Specific force per IMU [m/s²].
+        accel: [[f32; 3]; MAX_IMUS],
+        /// IMUs in use (1 ..= 3); the slots past them are zero.
+        count: u8,
+        /// Reserved, zero.
+        reserved: [u8; 3],
     }
-    encode(v) { gyro: v3(&v.gyro), accel: v3(&v.accel) }
-    decode(s) { ImuSample { gyro: to_v3(&s.gyro), accel: to_v3(&s.accel) } }
+    encode(v) {
+        gyro: v.slots().map(|s| v3(&s.gyro)),
+        accel: v.slots().map(|s| v3(&s.accel)),
+        count: v.count() as u8,
+        reserved: [0; 3],
+    }
+    decode(s) {
+        ImuSet::new(
+            core::array::from_fn(|i| ImuSample { gyro: to_v3(&s.gyro[i]), accel: to_v3(&s.accel[i]) }),
+            s.count,
+        )
+        .ok_or(crate::UnknownByte { what: "IMU count", byte: s.count })?
+    }
 }
 
 wire! {

@@ -86,7 +86,7 @@ fn supervision_payloads_with_unknown_bytes_are_refused() {
         event.decode().unwrap_err(),
         unknown("failsafe kind", FailsafeKind::COUNT as u8)
     );
-    let mut request = SensorFaultRequest::new(FaultySensor::Gps, Failure::Off, 0);
+    let mut request = SensorFaultRequest::new(FaultySensor::Gps, 0, Failure::Off, 0);
     assert!(request.decode().is_ok());
     request.sensor = 5;
     assert_eq!(request.decode().unwrap_err(), unknown("sensor", 5));

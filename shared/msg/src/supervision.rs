@@ -420,6 +420,11 @@ rtflight_laws::named_enum! {
         BaroFault = 13 => "baro fault",
         /// Plant: a GPS fault is injected.
         GpsFault = 14 => "gps fault",
+        /// Estimator: a gyro of several is unhealthy or inconsistent; the vote flies on another
+        /// (`imu_voting`).
+        GyroFailover = 15 => "gyro failover",
+        /// Estimator: an accelerometer of several is unhealthy; the vote flies on another.
+        AccelFailover = 16 => "accel failover",
     }
 }
 
@@ -446,12 +451,22 @@ impl FailsafeKind {
         ][sensor as usize]
     }
 
-    /// The sensor an unhealthy or fault event is about.
+    /// The estimator's "an instance of `sensor` failed, flying on another" (the IMU's only).
+    pub fn sensor_failover(sensor: FaultySensor) -> Option<Self> {
+        match sensor {
+            FaultySensor::Gyro => Some(Self::GyroFailover),
+            FaultySensor::Accel => Some(Self::AccelFailover),
+            FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => None,
+        }
+    }
+
+    /// The sensor an unhealthy, fault or failover event is about.
     pub fn sensor(self) -> Option<FaultySensor> {
         let byte = self as u8;
         match byte {
             5..=9 => FaultySensor::try_from(byte - 5).ok(),
             10..=14 => FaultySensor::try_from(byte - 10).ok(),
+            15..=16 => FaultySensor::try_from(byte - 15).ok(),
             _ => None,
         }
     }
@@ -514,19 +529,22 @@ pub struct SensorFaultRequest {
     pub sensor: u8,
     /// `Failure as u8`.
     pub failure: u8,
+    /// The sensor's instance, from 1; 0 every one (MAV_CMD_INJECT_FAILURE param3).
+    pub instance: u8,
     /// Reserved, zero.
-    pub reserved: [u8; 2],
+    pub reserved: u8,
 }
 
 impl SensorFaultRequest {
-    /// `sensor` failing as `failure` for `duration_ms`.
-    pub fn new(sensor: FaultySensor, failure: Failure, duration_ms: u32) -> Self {
+    /// `sensor`'s `instance` (0: every one) failing as `failure` for `duration_ms`.
+    pub fn new(sensor: FaultySensor, instance: u8, failure: Failure, duration_ms: u32) -> Self {
         Self {
             header: Header::default(),
             duration_ms,
             sensor: sensor as u8,
             failure: failure as u8,
-            reserved: [0; 2],
+            instance,
+            reserved: 0,
         }
     }
 

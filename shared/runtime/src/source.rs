@@ -83,13 +83,15 @@ pub trait Source {
         age_steps: u64,
     ) -> Result<(), SourceError>;
 
-    /// Starts `failure` on `sensor` at step `k` for `duration_steps` (0: until ended): a
-    /// live injection (`rtflight inject`, MAV_CMD_INJECT_FAILURE). `false` when the source
-    /// cannot fail its sensors (only the built-in plant can).
+    /// Starts `failure` on `sensor`'s `instance` (from 1; 0 every one) at step `k` for
+    /// `duration_steps` (0: until ended): a live injection (`rtflight inject`,
+    /// MAV_CMD_INJECT_FAILURE). `false` when the source cannot fail its sensors (only the
+    /// built-in plant can).
     fn inject(
         &mut self,
         _k: u64,
         _sensor: FaultySensor,
+        _instance: u8,
         _failure: Failure,
         _duration_steps: u64,
     ) -> bool {
@@ -316,7 +318,10 @@ impl SourcePacer<'_, '_> {
             };
             let steps = (u64::from(request.duration_ms) * 1_000_000)
                 .div_ceil(self.p.schedule.step_period_ns().max(1));
-            if self.source.inject(k, sensor, failure, steps) {
+            if self
+                .source
+                .inject(k, sensor, request.instance, failure, steps)
+            {
                 let header = msg::Header {
                     step: k,
                     origin_timestamp_ns: self.p.schedule.time_ns(k),

@@ -14,7 +14,7 @@ use rtflight_laws::estimation::estimator::{
 };
 use rtflight_laws::estimation::status::{EstimatorStatus, STATE_COUNT, VARIANCE_COUNT};
 use rtflight_laws::mission::setpoint::{PositionSetpoint, PositionSetpointTriplet};
-use rtflight_laws::model::sensors::{BaroSample, GpsSample, ImuSample, MagSample};
+use rtflight_laws::model::sensors::{BaroSample, GpsSample, ImuSet, MagSample};
 use rtflight_laws::sim::TopicStore;
 use rtflight_laws::stages::{
     ActuatorOutputs, FlightMode, GroundTruth, MotorCommands, Sample, TorqueThrustSetpoint,
@@ -454,11 +454,13 @@ pub const fn nav_state(mode: FlightMode) -> u8 {
     }
 }
 
-/// `sensor_combined`.
-pub fn sensor_combined(p: &mut Payload, s: &Sample<ImuSample>) {
+/// `sensor_combined`: the primary IMU's sample (PX4's is the voted one; which instance the
+/// estimator flew on is in `sensors_status_imu`).
+pub fn sensor_combined(p: &mut Payload, s: &Sample<ImuSet>) {
+    let imu = s.value.primary();
     p.u64(us(s.timestamp_ns))
-        .f32s(s.value.gyro.as_slice())
-        .f32s(s.value.accel.as_slice());
+        .f32s(imu.gyro.as_slice())
+        .f32s(imu.accel.as_slice());
 }
 
 /// `vehicle_air_data`.

@@ -835,6 +835,29 @@ impl Ekf {
         self.fake_position = [self.p.x, self.p.y];
     }
 
+    /// The gyro changed (the IMU vote failed over): its bias estimate to zero with its
+    /// initial uncertainty (PX4 `EKF2::Run` on a new `gyro_device_id`: `resetGyroBias`).
+    pub fn reset_gyro_bias(&mut self) {
+        self.gyro_bias = Vec3::zeros();
+        self.reset_block(GYRO_BIAS, self.params.gyro_bias_init);
+    }
+
+    /// The accelerometer changed: its bias estimate to zero with its initial uncertainty
+    /// (PX4 `resetAccelBias`).
+    pub fn reset_accel_bias(&mut self) {
+        self.accel_bias = Vec3::zeros();
+        self.reset_block(ACCEL_BIAS, self.params.accel_bias_init);
+    }
+
+    /// The three states from `first` uncorrelated from the rest, with variance `sigma`².
+    fn reset_block(&mut self, first: usize, sigma: f32) {
+        for k in first..first + 3 {
+            self.covariance.row_mut(k).fill(0.0);
+            self.covariance.column_mut(k).fill(0.0);
+            self.covariance[(k, k)] = sigma * sigma;
+        }
+    }
+
     /// The filter's report (PX4 `estimator_status`, `_innovations`, `_states`): the states
     /// and covariance at the delayed horizon, as PX4 logs them.
     pub fn status(&self) -> EstimatorStatus {

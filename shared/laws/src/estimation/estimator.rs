@@ -14,13 +14,15 @@
 use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
 use super::ekf::FusionCounts;
 use super::ekf::{Ekf, EkfParams};
+use super::imu_voting::ImuVote;
 use super::position_kf::{Fusion, PositionFilter, PositionFilterParams};
-use super::sensor_health::{HealthReport, SensorHealth, SensorRates};
+use super::sensor_health::{HealthReport, SensorHealth, SensorRates, Unhealthy};
 use super::status::{EstimatorStatus, TestRatios, upper_triangle};
 use crate::control::filters::{AlphaFilter, LowPassFilter2p};
 use crate::geo::MapProjection;
 use crate::math::{Euler321, ONE_G, Quat, Vec3, all_finite, rotate_vector};
 use crate::model::sensor_faults::FaultySensor;
+use crate::model::sensors::{ImuSet, MAX_IMUS};
 use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use serde::{Deserialize, Serialize};
 
@@ -304,8 +306,8 @@ pub struct EstimatorCounters {
 pub struct EstimatorInput {
     /// The IMU sample's time [ns] (the others arrived with it).
     pub time_ns: u64,
-    /// IMU sample.
-    pub imu: ImuSample,
+    /// Every IMU's sample (voted on when there is more than one: [`super::imu_voting`]).
+    pub imu: ImuSet,
     /// New barometer sample.
     pub baro: Option<BaroSample>,
     /// New magnetometer sample.
@@ -327,6 +329,69 @@ impl EstimatorInput {
     }
 }
 
+impl EstimatorInput {
+    /// The samples of a vehicle with one IMU.
+    pub fn single_imu(
+        time_ns: u64,
+        imu: ImuSample,
+        baro: Option<BaroSample>,
+        mag: Option<MagSample>,
+        gps: Option<GpsSample>,
+    ) -> Self {
+        Self {
+            time_ns,
+            imu: ImuSet::single(imu),
+            baro,
+            mag,
+            gps,
+        }
+    }
+}
+
+/// The samples of one step once judged: the voted IMU sample, and only what may be fused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Screened {
+    time_ns: u64,
+    imu: ImuSample,
+    baro: Option<BaroSample>,
+    mag: Option<MagSample>,
+    gps: Option<GpsSample>,
+}
+
+/// The IMU vote's state at one step (PX4 `sensors_status_imu`), instances from 0.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ImuVoteReport {
+    /// IMUs on the vehicle.
+    pub count: u8,
+    /// The gyro in use.
+    pub gyro_selected: u8,
+    /// The accelerometer in use.
+    pub accel_selected: u8,
+    /// Each gyro's state (`None`: healthy).
+    pub gyro_health: [Option<Unhealthy>; MAX_IMUS],
+    /// Each accelerometer's state.
+    pub accel_health: [Option<Unhealthy>; MAX_IMUS],
+    /// Each gyro's filtered distance from the others [rad/s].
+    pub gyro_inconsistency: [f32; MAX_IMUS],
+    /// Each accelerometer's [m/s²].
+    pub accel_inconsistency: [f32; MAX_IMUS],
+    /// Failovers of the gyro and of the accelerometer so far.
+    pub switches: [u32; 2],
+}
+
+impl ImuVoteReport {
+    /// An instance of `sensor` (gyro or accel) is unhealthy on a vehicle with more than one:
+    /// the estimator flies on another (the "failover" events).
+    pub fn failover(&self, sensor: FaultySensor) -> bool {
+        let health = match sensor {
+            FaultySensor::Gyro => &self.gyro_health,
+            FaultySensor::Accel => &self.accel_health,
+            FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => return false,
+        };
+        self.count > 1 && health.iter().any(Option::is_some)
+    }
+}
+
 /// What the estimator produced at one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct EstimatorOutput {
@@ -338,8 +403,11 @@ pub struct EstimatorOutput {
     pub local_position: LocalPosition,
     /// Current global position.
     pub global_position: GlobalPosition,
-    /// Each sensor's health (`None`: healthy), in [`FaultySensor::ALL`] order.
+    /// Each sensor's health (`None`: healthy), in [`FaultySensor::ALL`] order; the gyro's
+    /// and the accelerometer's are those of the instance voted for.
     pub health: HealthReport,
+    /// The IMU vote.
+    pub imu_vote: ImuVoteReport,
 }
 
 /// Attitude filter + position filter + gyro filtering.
@@ -362,6 +430,7 @@ pub struct Estimator {
     /// The EKF, when it is the filter.
     ekf: Option<Ekf>,
     health: SensorHealth,
+    vote: ImuVote,
     /// The EKF's fusion counts at the last step (their change is the gates' verdict).
     last_counts: FusionCounts,
     /// When the complementary pair last fused a GPS position [ns].
@@ -396,6 +465,7 @@ impl Estimator {
             output: EstimatorOutput::default(),
             ekf: (params.filter == EstimatorFilter::Ekf).then(|| Ekf::new(params.ekf)),
             health: SensorHealth::new(params.sensor_rates, params.stale_check),
+            vote: ImuVote::new(params.sensor_rates, params.stale_check),
             last_counts: FusionCounts::default(),
             last_gps_fused_ns: None,
             mag_refused_since_ns: None,
@@ -424,19 +494,53 @@ impl Estimator {
         self.output
     }
 
+    /// The vote over the IMUs: the sample to use, and a failover told to the EKF, whose bias
+    /// estimate was of the old instance (PX4 `EKF2::Run` on a new device id).
+    fn vote(&mut self, time_ns: u64, imus: &ImuSet) -> ImuSample {
+        let before = [self.vote.gyro.selected(), self.vote.accel.selected()];
+        let sample = self.vote.select(time_ns, imus);
+        let (gyro, accel) = (&self.vote.gyro, &self.vote.accel);
+        if let Some(ekf) = self.ekf.as_mut() {
+            if gyro.selected() != before[0] {
+                ekf.reset_gyro_bias();
+            }
+            if accel.selected() != before[1] {
+                ekf.reset_accel_bias();
+            }
+        }
+        self.output.imu_vote = ImuVoteReport {
+            count: imus.count() as u8,
+            gyro_selected: gyro.selected() as u8,
+            accel_selected: accel.selected() as u8,
+            gyro_health: gyro.health(),
+            accel_health: accel.health(),
+            gyro_inconsistency: gyro.inconsistency(),
+            accel_inconsistency: accel.inconsistency(),
+            switches: [gyro.switches(), accel.switches()],
+        };
+        sample
+    }
+
     /// The samples that may be fused: a GPS sample without a fix is none; a finite sample the
     /// health monitor refuses is dropped (the IMU's half set to NaN); a non-finite one goes
     /// on, to be counted and rejected as before, without feeding the monitor (it is no data).
-    fn screen(&mut self, input: &EstimatorInput) -> EstimatorInput {
+    fn screen(&mut self, input: &EstimatorInput) -> Screened {
         let t = input.time_ns;
+        let imu = self.vote(t, &input.imu);
         let h = &mut self.health;
-        let mut out = *input;
+        let mut out = Screened {
+            time_ns: t,
+            imu,
+            baro: input.baro,
+            mag: input.mag,
+            gps: input.gps,
+        };
         let mut judge =
             |sensor: FaultySensor, v: &Vec3| !all_finite(v) || h.monitor(sensor).sample(t, v);
-        if !judge(FaultySensor::Gyro, &input.imu.gyro) {
+        if !judge(FaultySensor::Gyro, &imu.gyro) {
             out.imu.gyro = Vec3::repeat(f32::NAN);
         }
-        if !judge(FaultySensor::Accel, &input.imu.accel) {
+        if !judge(FaultySensor::Accel, &imu.accel) {
             out.imu.accel = Vec3::repeat(f32::NAN);
         }
         out.mag = input.mag.filter(|m| judge(FaultySensor::Mag, &m.field));
@@ -452,7 +556,7 @@ impl Estimator {
     }
 
     /// The filter's gates' verdicts on the samples of this step, for the monitors.
-    fn gate_verdicts(&mut self, input: &EstimatorInput) {
+    fn gate_verdicts(&mut self, input: &Screened) {
         let t = input.time_ns;
         let Some(ekf) = self.ekf.as_ref() else {
             return;
@@ -482,7 +586,7 @@ impl Estimator {
         self.last_counts = now;
     }
 
-    fn update_filter(&mut self, input: &EstimatorInput, dt: f32) {
+    fn update_filter(&mut self, input: &Screened, dt: f32) {
         let imu_ok = all_finite(&input.imu.gyro) && all_finite(&input.imu.accel);
         if !imu_ok {
             self.counters.imu_rejected += 1;
@@ -554,7 +658,7 @@ impl Estimator {
 
     /// The EKF's step: the samples in, the output predictor's state out (PX4 `EKF2::Run` and
     /// `PublishLocalPosition`).
-    fn update_ekf(&mut self, input: &EstimatorInput, dt: f32, imu_ok: bool) {
+    fn update_ekf(&mut self, input: &Screened, dt: f32, imu_ok: bool) {
         let Some(ekf) = self.ekf.as_mut() else {
             return;
         };
@@ -713,7 +817,7 @@ impl Estimator {
         self.last_gps_vel = Some((vel, 0.0));
     }
 
-    fn update_position(&mut self, input: &EstimatorInput, dt: f32) {
+    fn update_position(&mut self, input: &Screened, dt: f32) {
         if let Some((_, age)) = self.last_gps_vel.as_mut() {
             *age += dt;
         }

@@ -6,6 +6,7 @@ pub mod accuracy;
 pub mod attitude_estimator;
 pub mod ekf;
 pub mod estimator;
+pub mod imu_voting;
 pub mod position_kf;
 pub mod sensor_health;
 pub mod status;

@@ -37,6 +37,8 @@ crate::named_enum! {
         OutOfRange = 4 => "out of range",
         /// Every sample refused by the filter's gate.
         Rejected = 5 => "rejected",
+        /// Far from the other instances of the sensor ([`super::imu_voting`]).
+        Inconsistent = 6 => "inconsistent",
     }
 }
 

@@ -9,7 +9,7 @@ pub mod vehicle;
 pub use plant::{MotorInput, Plant, PlantTruth, RigidBodyState};
 pub use rng::Rng;
 pub use sensors::{
-    BaroSample, GPS_LAG_QUEUE, GpsSample, ImuSample, MagSample, SensorParams, SensorReadings,
-    Sensors, SensorsDue,
+    BaroSample, GPS_LAG_QUEUE, GpsSample, ImuSample, ImuSet, MAX_IMUS, MagSample, SensorParams,
+    SensorReadings, Sensors, SensorsDue,
 };
 pub use vehicle::{MAX_ROTORS, MotorModel, RotorModel, VehicleModel};

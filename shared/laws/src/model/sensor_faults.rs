@@ -20,7 +20,7 @@
 //! faulted run's sensor noise is the fault-free run's and a seed gives the same bytes.
 
 use super::rng::Rng;
-use super::sensors::{GpsSample, SensorReadings};
+use super::sensors::{GpsSample, MAX_IMUS, SensorReadings};
 use crate::math::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -92,12 +92,16 @@ pub mod wrong {
     pub const GPS_NE: [f64; 2] = [50.0, 30.0];
 }
 
-/// One fault of a plan: `sensor` fails as `failure` from `start_step` for `duration_steps`
-/// physics steps (0: to the end of the flight).
+/// One fault of a plan: `sensor` (its `instance`) fails as `failure` from `start_step` for
+/// `duration_steps` physics steps (0: to the end of the flight).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PlannedFault {
     /// The sensor.
     pub sensor: FaultySensor,
+    /// Which of the sensor's instances, from 1; 0 every one (PX4's `failure -i`,
+    /// MAV_CMD_INJECT_FAILURE param3). Only the IMU has more than one ([`MAX_IMUS`]).
+    #[serde(default)]
+    pub instance: u8,
     /// How it fails.
     pub failure: Failure,
     /// First physics step of the fault.
@@ -110,6 +114,7 @@ impl Default for PlannedFault {
     fn default() -> Self {
         Self {
             sensor: FaultySensor::Gyro,
+            instance: 0,
             failure: Failure::Ok,
             start_step: 0,
             duration_steps: 0,
@@ -272,8 +277,9 @@ pub struct SensorFaults {
     /// Index of the next planned fault to start.
     next: usize,
     rng: Rng,
-    gyro: Channel<Vec3>,
-    accel: Channel<Vec3>,
+    /// One channel per IMU.
+    gyro: [Channel<Vec3>; MAX_IMUS],
+    accel: [Channel<Vec3>; MAX_IMUS],
     mag: Channel<Vec3>,
     baro: Channel<f32>,
     gps: Channel<GpsSample>,
@@ -291,8 +297,8 @@ impl SensorFaults {
             plan,
             next: 0,
             rng: Rng::new(seed ^ FAULT_SEED_SALT),
-            gyro: Channel::new(),
-            accel: Channel::new(),
+            gyro: [Channel::new(); MAX_IMUS],
+            accel: [Channel::new(); MAX_IMUS],
             mag: Channel::new(),
             baro: Channel::new(),
             gps: Channel::new(),
@@ -300,30 +306,49 @@ impl SensorFaults {
         }
     }
 
-    /// Starts `failure` on `sensor` now (`step`) for `duration_steps` (0: until ended by
-    /// another injection, `ok` among them).
+    /// Starts `failure` on `sensor`'s `instance` (from 1; 0 every one) now (`step`) for
+    /// `duration_steps` (0: until ended by another injection, `ok` among them). An instance
+    /// the vehicle does not have changes nothing.
     pub fn inject(
         &mut self,
         sensor: FaultySensor,
+        instance: u8,
         failure: Failure,
         step: u64,
         duration_steps: u64,
     ) {
         let until = (duration_steps > 0).then(|| step.saturating_add(duration_steps));
+        let pick = |n: usize| instance == 0 || usize::from(instance) == n + 1;
+        let imu = |channels: &mut [Channel<Vec3>; MAX_IMUS]| {
+            for (n, c) in channels.iter_mut().enumerate() {
+                if pick(n) {
+                    c.start(failure, until);
+                }
+            }
+        };
         match sensor {
-            FaultySensor::Gyro => self.gyro.start(failure, until),
-            FaultySensor::Accel => self.accel.start(failure, until),
-            FaultySensor::Mag => self.mag.start(failure, until),
-            FaultySensor::Baro => self.baro.start(failure, until),
-            FaultySensor::Gps => self.gps.start(failure, until),
+            FaultySensor::Gyro => imu(&mut self.gyro),
+            FaultySensor::Accel => imu(&mut self.accel),
+            FaultySensor::Mag if pick(0) => self.mag.start(failure, until),
+            FaultySensor::Baro if pick(0) => self.baro.start(failure, until),
+            FaultySensor::Gps if pick(0) => self.gps.start(failure, until),
+            FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => {}
         }
     }
 
-    /// The fault in force on each sensor, in [`FaultySensor::ALL`] order.
+    /// The fault in force on each sensor, in [`FaultySensor::ALL`] order (an IMU's: that of
+    /// its first failing instance).
     pub fn active(&self) -> ActiveFaults {
+        let first = |channels: &[Channel<Vec3>; MAX_IMUS]| {
+            channels
+                .iter()
+                .map(|c| c.failure)
+                .find(|f| *f != Failure::Ok)
+                .unwrap_or_default()
+        };
         [
-            self.gyro.failure,
-            self.accel.failure,
+            first(&self.gyro),
+            first(&self.accel),
             self.mag.failure,
             self.baro.failure,
             self.gps.failure,
@@ -337,42 +362,60 @@ impl SensorFaults {
             if f.start_step > step {
                 break;
             }
-            self.inject(f.sensor, f.failure, f.start_step, f.duration_steps);
+            self.inject(
+                f.sensor,
+                f.instance,
+                f.failure,
+                f.start_step,
+                f.duration_steps,
+            );
             self.next += 1;
         }
-        for failure in FaultySensor::ALL {
-            let ended = match failure {
-                FaultySensor::Gyro => self.gyro.until_step,
-                FaultySensor::Accel => self.accel.until_step,
-                FaultySensor::Mag => self.mag.until_step,
-                FaultySensor::Baro => self.baro.until_step,
-                FaultySensor::Gps => self.gps.until_step,
+        let ended = |until: Option<u64>| until.is_some_and(|until| step >= until);
+        for n in 0..MAX_IMUS {
+            let instance = n as u8 + 1;
+            if ended(self.gyro[n].until_step) {
+                self.inject(FaultySensor::Gyro, instance, Failure::Ok, step, 0);
             }
-            .is_some_and(|until| step >= until);
-            if ended {
-                self.inject(failure, Failure::Ok, step, 0);
+            if ended(self.accel[n].until_step) {
+                self.inject(FaultySensor::Accel, instance, Failure::Ok, step, 0);
+            }
+        }
+        for (sensor, done) in [
+            (FaultySensor::Mag, ended(self.mag.until_step)),
+            (FaultySensor::Baro, ended(self.baro.until_step)),
+            (FaultySensor::Gps, ended(self.gps.until_step)),
+        ] {
+            if done {
+                self.inject(sensor, 1, Failure::Ok, step, 0);
             }
         }
         let rng = &mut self.rng;
         let nan = Vec3::repeat(f32::NAN);
-        readings.imu.gyro = self
-            .gyro
-            .apply(
-                Some(readings.imu.gyro),
-                rng,
-                |r| uniform3(r, GARBAGE_RANGE[0]),
-                |g| g + Vec3::from(wrong::GYRO),
-            )
-            .unwrap_or(nan);
-        readings.imu.accel = self
-            .accel
-            .apply(
-                Some(readings.imu.accel),
-                rng,
-                |r| uniform3(r, GARBAGE_RANGE[1]),
-                |a| a + Vec3::from(wrong::ACCEL),
-            )
-            .unwrap_or(nan);
+        for ((imu, gyro), accel) in readings
+            .imu
+            .samples_mut()
+            .iter_mut()
+            .zip(&mut self.gyro)
+            .zip(&mut self.accel)
+        {
+            imu.gyro = gyro
+                .apply(
+                    Some(imu.gyro),
+                    rng,
+                    |r| uniform3(r, GARBAGE_RANGE[0]),
+                    |g| g + Vec3::from(wrong::GYRO),
+                )
+                .unwrap_or(nan);
+            imu.accel = accel
+                .apply(
+                    Some(imu.accel),
+                    rng,
+                    |r| uniform3(r, GARBAGE_RANGE[1]),
+                    |a| a + Vec3::from(wrong::ACCEL),
+                )
+                .unwrap_or(nan);
+        }
         let mag = readings.mag.map(|m| m.field);
         readings.mag = self
             .mag

@@ -23,6 +23,65 @@ pub struct ImuSample {
     pub accel: Vec3,
 }
 
+/// Most IMUs one vehicle carries (a Pixhawk 6X or a Cube Orange has three; ArduPilot's
+/// `INS_MAX_INSTANCES` is three).
+pub const MAX_IMUS: usize = 3;
+
+/// The samples of every IMU at one instant, the first the primary (PX4's `sensor_gyro` and
+/// `sensor_accel` instances, before the vote of `sensors/voted_sensors_update.cpp`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ImuSet {
+    samples: [ImuSample; MAX_IMUS],
+    count: u8,
+}
+
+impl Default for ImuSet {
+    fn default() -> Self {
+        Self::single(ImuSample::default())
+    }
+}
+
+impl ImuSet {
+    /// A vehicle with one IMU.
+    pub fn single(sample: ImuSample) -> Self {
+        let mut samples = [ImuSample::default(); MAX_IMUS];
+        samples[0] = sample;
+        Self { samples, count: 1 }
+    }
+
+    /// The first `count` of `samples` (1 ..= [`MAX_IMUS`]); `None` for any other count.
+    pub fn new(samples: [ImuSample; MAX_IMUS], count: u8) -> Option<Self> {
+        (1..=MAX_IMUS as u8)
+            .contains(&count)
+            .then_some(Self { samples, count })
+    }
+
+    /// Every IMU's sample, the primary first.
+    pub fn samples(&self) -> &[ImuSample] {
+        &self.samples[..usize::from(self.count)]
+    }
+
+    /// Every IMU's sample, to change.
+    pub fn samples_mut(&mut self) -> &mut [ImuSample] {
+        &mut self.samples[..usize::from(self.count)]
+    }
+
+    /// The primary IMU's sample.
+    pub fn primary(&self) -> ImuSample {
+        self.samples[0]
+    }
+
+    /// How many IMUs.
+    pub fn count(&self) -> usize {
+        usize::from(self.count)
+    }
+
+    /// All [`MAX_IMUS`] slots (those past [`Self::count`] zero), for the wire.
+    pub fn slots(&self) -> &[ImuSample; MAX_IMUS] {
+        &self.samples
+    }
+}
+
 /// One barometer sample.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct BaroSample {
@@ -80,6 +139,10 @@ impl GpsSample {
 /// Noise and environment parameters of the simulated sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SensorParams {
+    /// IMUs on the vehicle (`SIM_IMU_COUNT`, 1 ..= [`MAX_IMUS`]): the first has the biases
+    /// and scale errors below; each other one its own noise, random walk and constant errors of
+    /// the same size with seeded random factors in [−1, 1] per axis.
+    pub imu_count: u8,
     /// Gyro white noise per sample (1σ) [rad/s].
     pub gyro_noise: f64,
     /// Gyro bias random walk [rad/s/√s].
@@ -201,8 +264,8 @@ pub const GPS_LAG_QUEUE: usize = 16;
 /// The sensor readings of one physics step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SensorReadings {
-    /// IMU, every step.
-    pub imu: ImuSample,
+    /// Every IMU, every step.
+    pub imu: ImuSet,
     /// Barometer, when due.
     pub baro: Option<BaroSample>,
     /// Magnetometer, when due.
@@ -228,6 +291,80 @@ pub struct Sensors {
     /// Fixes measured and not yet published, oldest first, with their age [s].
     gps_pending: [(GpsSample, f64); GPS_LAG_QUEUE],
     gps_pending_len: usize,
+    /// The IMUs past the first ([`SensorParams::imu_count`] − 1 of them in use).
+    other_imus: [OtherImu; MAX_IMUS - 1],
+}
+
+/// An IMU past the first: its own generator (so that the first's noise is the same with one
+/// IMU or three), its constant errors and its bias random walks.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct OtherImu {
+    rng: Rng,
+    gyro_bias: Vec3d,
+    accel_bias: Vec3d,
+    gyro_scale_error: Vec3d,
+    accel_scale_error: Vec3d,
+    gyro_walk: Vec3d,
+    accel_walk: Vec3d,
+}
+
+/// Salts the seeds of the IMUs past the first.
+const OTHER_IMU_SEED_SALT: u64 = 0x1a0b_5e7d_0000_0100;
+
+impl OtherImu {
+    /// The `n`th IMU past the first: constant errors of the first's size, each axis scaled by
+    /// a factor drawn uniformly in [−1, 1].
+    fn new(p: &SensorParams, seed: u64, n: usize) -> Self {
+        let mut rng = Rng::new(seed ^ OTHER_IMU_SEED_SALT.wrapping_mul(n as u64 + 1));
+        let mut like = |v: &Vec3d| {
+            let mut f = || rng.uniform() * 2.0 - 1.0;
+            Vec3d::new(v.x * f(), v.y * f(), v.z * f())
+        };
+        let gyro_bias = like(&p.gyro_bias);
+        let accel_bias = like(&p.accel_bias);
+        let gyro_scale_error = like(&p.gyro_scale_error);
+        let accel_scale_error = like(&p.accel_scale_error);
+        Self {
+            rng,
+            gyro_bias,
+            accel_bias,
+            gyro_scale_error,
+            accel_scale_error,
+            gyro_walk: Vec3d::zeros(),
+            accel_walk: Vec3d::zeros(),
+        }
+    }
+
+    /// Its sample of `truth`, then its walks advanced by `dt` [s].
+    fn sample(&mut self, p: &SensorParams, truth: &PlantTruth, dt: f64) -> ImuSample {
+        let rng = &mut self.rng;
+        let mut noise3 = |sigma: f64| {
+            let x = rng.gaussian(sigma);
+            let y = rng.gaussian(sigma);
+            let z = rng.gaussian(sigma);
+            Vec3d::new(x, y, z)
+        };
+        let gyro = truth
+            .state
+            .angular_velocity
+            .component_mul(&(Vec3d::repeat(1.0) + self.gyro_scale_error))
+            + self.gyro_bias
+            + self.gyro_walk
+            + noise3(p.gyro_noise);
+        let accel = truth
+            .specific_force_body
+            .component_mul(&(Vec3d::repeat(1.0) + self.accel_scale_error))
+            + self.accel_bias
+            + self.accel_walk
+            + noise3(p.accel_noise);
+        let walk = dt.max(0.0).sqrt();
+        self.gyro_walk += noise3(p.gyro_bias_random_walk * walk);
+        self.accel_walk += noise3(p.accel_bias_random_walk * walk);
+        ImuSample {
+            gyro: to_f32(&gyro),
+            accel: to_f32(&accel),
+        }
+    }
 }
 
 impl Sensors {
@@ -244,6 +381,7 @@ impl Sensors {
             since_gps_epoch: 0.0,
             gps_pending: [(GpsSample::default(), 0.0); GPS_LAG_QUEUE],
             gps_pending_len: 0,
+            other_imus: core::array::from_fn(|n| OtherImu::new(&params, seed, n)),
         }
     }
 
@@ -279,10 +417,15 @@ impl Sensors {
             + p.accel_bias
             + self.accel_bias
             + self.noise3(p.accel_noise);
-        let imu = ImuSample {
+        let mut imu = ImuSet::single(ImuSample {
             gyro: to_f32(&gyro),
             accel: to_f32(&accel),
-        };
+        });
+        let count = usize::from(p.imu_count).clamp(1, MAX_IMUS);
+        imu.count = count as u8;
+        for (slot, other) in imu.samples[1..count].iter_mut().zip(&mut self.other_imus) {
+            *slot = other.sample(&p, truth, dt);
+        }
 
         let baro = if due.baro {
             let alt = p.home_alt - s.position.z + self.baro_drift + self.rng.gaussian(p.baro_noise);
@@ -404,6 +547,7 @@ pub(crate) mod tests {
 
     pub(crate) fn params() -> SensorParams {
         SensorParams {
+            imu_count: 1,
             gyro_noise: 0.005,
             gyro_bias_random_walk: 1e-4,
             accel_noise: 0.03,
@@ -459,6 +603,45 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn more_imus_leave_the_first_as_it_was_and_read_the_truth_with_their_own_errors() {
+        let truth = truth_at(Vec3d::zeros(), Vec3d::zeros(), Vec3d::new(0.5, -0.3, 0.2));
+        let one = params();
+        let three = SensorParams {
+            imu_count: 3,
+            ..one
+        };
+        let (mut a, mut b) = (Sensors::new(one, 4), Sensors::new(three, 4));
+        let mut sum = [Vec3d::zeros(); MAX_IMUS];
+        let n = 8000;
+        for _ in 0..n {
+            let ra = a.sample(&truth, ALL, 0.00125);
+            let rb = b.sample(&truth, ALL, 0.00125);
+            assert_eq!((ra.imu.count(), rb.imu.count()), (1, 3));
+            // The first IMU's noise, and every other sensor's, is the same with three.
+            assert_eq!(ra.imu.primary(), rb.imu.primary());
+            assert_eq!((ra.baro, ra.mag, ra.gps), (rb.baro, rb.mag, rb.gps));
+            for (s, imu) in sum.iter_mut().zip(rb.imu.samples()) {
+                *s += imu.gyro.map(f64::from);
+            }
+        }
+        let rate = Vec3d::new(0.5, -0.3, 0.2);
+        let means = sum.map(|s| s / f64::from(n));
+        assert_ne!(b.other_imus[0].gyro_bias, b.other_imus[1].gyro_bias);
+        for (i, m) in means.iter().enumerate() {
+            // Each within its constant errors (at most the first's) of the truth.
+            let bound = one.gyro_bias.abs() + rate.component_mul(&one.gyro_scale_error).abs();
+            let e = (m - rate).abs();
+            assert!(
+                (0..3).all(|k| e[k] <= bound[k] + 1e-3),
+                "IMU {i}: {m:?} against {rate:?}"
+            );
+        }
+        assert!((means[1] - means[2]).norm() > 1e-4, "independent errors");
+        let set = ImuSet::new([ImuSample::default(); MAX_IMUS], 0);
+        assert!(set.is_none(), "no IMU is no set");
+    }
+
+    #[test]
     fn the_imu_reads_scale_times_truth_plus_bias() {
         let truth = truth_at(Vec3d::zeros(), Vec3d::zeros(), Vec3d::new(1.0, -2.0, 0.5));
         let p = constant_errors_only();
@@ -469,16 +652,16 @@ pub(crate) mod tests {
             0.5 * 1.004 + 0.004,
         );
         assert!(
-            (r.imu.gyro - to_f32(&gyro)).norm() < 1e-6,
+            (r.imu.primary().gyro - to_f32(&gyro)).norm() < 1e-6,
             "{:?}",
-            r.imu.gyro
+            r.imu.primary().gyro
         );
         let f = truth.specific_force_body;
         let accel = Vec3d::new(f.x * 1.004 + 0.12, f.y * 0.995 - 0.08, f.z * 1.003 + 0.15);
         assert!(
-            (r.imu.accel - to_f32(&accel)).norm() < 1e-5,
+            (r.imu.primary().accel - to_f32(&accel)).norm() < 1e-5,
             "{:?}",
-            r.imu.accel
+            r.imu.primary().accel
         );
     }
 
@@ -565,7 +748,7 @@ pub(crate) mod tests {
         let truth = plant.truth();
         let mut sensors = Sensors::new(params().noiseless(), 1);
         let r = sensors.sample(&truth, ALL, 0.00125);
-        assert!((r.imu.gyro - Vec3::new(0.1, -0.2, 0.3)).norm() < 1e-6);
+        assert!((r.imu.primary().gyro - Vec3::new(0.1, -0.2, 0.3)).norm() < 1e-6);
         let baro = r.baro.unwrap();
         assert!((baro.altitude - 508.0).abs() < 1e-3);
         let gps = r.gps.unwrap();
@@ -607,6 +790,7 @@ pub(crate) mod tests {
             let g = sensors
                 .sample(&truth, SensorsDue::default(), 0.00125)
                 .imu
+                .primary()
                 .gyro;
             sum2 += f64::from(g.x) * f64::from(g.x);
         }

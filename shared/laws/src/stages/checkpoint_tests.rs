@@ -74,6 +74,7 @@ pub(crate) fn survey_params() -> StackParams {
             },
             vehicle: VehicleModel::x500(),
             sensors: SensorParams {
+                imu_count: 1,
                 gyro_noise: 0.003,
                 gyro_bias_random_walk: 0.0001,
                 accel_noise: 0.03,
@@ -108,12 +109,14 @@ pub(crate) fn survey_params() -> StackParams {
             // Faults in force across the checkpoints: their state resumes too.
             faults: FaultPlan::new(&[
                 PlannedFault {
+                    instance: 0,
                     sensor: FaultySensor::Mag,
                     failure: Failure::Delayed,
                     start_step: 8_000,
                     duration_steps: 16_000,
                 },
                 PlannedFault {
+                    instance: 0,
                     sensor: FaultySensor::Baro,
                     failure: Failure::Intermittent,
                     start_step: 12_000,

@@ -12,7 +12,7 @@ use crate::estimation::{
 };
 use crate::geo::MapProjection;
 use crate::math::{Euler321, Quat, Vec3};
-use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
+use crate::model::{BaroSample, GpsSample, ImuSet, MagSample};
 use crate::schedule::{Schedule, Topic};
 use serde::{Deserialize, Serialize};
 
@@ -48,7 +48,7 @@ pub struct EstimatorInputs {
     /// The physics step.
     pub step: u64,
     /// IMU sample of this step.
-    pub imu: Sample<ImuSample>,
+    pub imu: Sample<ImuSet>,
     /// Barometer sample, if one is new.
     pub baro: Option<Sample<BaroSample>>,
     /// Magnetometer sample, if one is new.
@@ -72,6 +72,8 @@ pub struct EstimatorOutputs {
     pub global_position: Option<GlobalPosition>,
     /// Each sensor's health (`None`: healthy), in `FaultySensor::ALL` order.
     pub health: crate::estimation::sensor_health::HealthReport,
+    /// The IMU vote, every step.
+    pub imu_vote: crate::estimation::estimator::ImuVoteReport,
     /// The filter's report, beside each local position (none from the debug truth).
     pub status: Option<EstimatorStatus>,
 }
@@ -161,6 +163,7 @@ fn ground_truth_estimate(
             valid: true,
         },
         health: Default::default(),
+        imu_vote: Default::default(),
     }
 }
 
@@ -216,6 +219,7 @@ impl Stage for EstimatorStage {
             local_position,
             global_position,
             health: out.health,
+            imu_vote: out.imu_vote,
             status: (local_position.is_some() && !debug_truth).then(|| self.estimator.status()),
         }
     }
@@ -233,10 +237,10 @@ mod tests {
             imu: Sample::new(
                 step,
                 step * 1_250_000,
-                ImuSample {
+                ImuSet::single(crate::model::ImuSample {
                     gyro: Vec3::zeros(),
                     accel,
-                },
+                }),
             ),
             baro: None,
             mag: None,

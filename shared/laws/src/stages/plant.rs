@@ -139,16 +139,19 @@ impl PlantStage {
         }
     }
 
-    /// Starts `failure` on `sensor` at `step` for `duration_steps` (0: until another
-    /// injection ends it): `rtflight inject`, MAV_CMD_INJECT_FAILURE.
+    /// Starts `failure` on `sensor`'s `instance` (from 1; 0 every one) at `step` for
+    /// `duration_steps` (0: until another injection ends it): `rtflight inject`,
+    /// MAV_CMD_INJECT_FAILURE.
     pub fn inject(
         &mut self,
         sensor: FaultySensor,
+        instance: u8,
         failure: Failure,
         step: u64,
         duration_steps: u64,
     ) {
-        self.faults.inject(sensor, failure, step, duration_steps);
+        self.faults
+            .inject(sensor, instance, failure, step, duration_steps);
     }
 
     /// Advances one physics step with `outputs` (the ESC inputs; `None` = nothing received

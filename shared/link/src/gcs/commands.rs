@@ -11,6 +11,7 @@
 use mavlink::dialects::common::{MavCmd, MavFrame};
 use num_traits::ToPrimitive;
 use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
+use rtflight_laws::model::sensors::MAX_IMUS;
 use rtflight_laws::stages::{FlightMode, OperatorCommand};
 
 /// PX4 main mode AUTO.
@@ -65,8 +66,8 @@ pub enum Request {
     /// A parameter (1–7) with a value the command cannot take: MAV_RESULT_DENIED, named.
     InvalidParam(u8),
     /// MAV_CMD_INJECT_FAILURE of a sensor this vehicle has (param1 FAILURE_UNIT 0–4) with a
-    /// failure type (param2 FAILURE_TYPE 0–7).
-    InjectFailure(FaultySensor, Failure),
+    /// failure type (param2 FAILURE_TYPE 0–7), on an instance (param3, from 1; 0 every one).
+    InjectFailure(FaultySensor, Failure, u8),
     /// A command this vehicle does not implement: MAV_RESULT_UNSUPPORTED.
     Unsupported,
 }
@@ -234,17 +235,25 @@ pub fn decode(c: &CommandParams, home_alt: Option<f32>) -> Request {
     }
 }
 
-/// MAV_CMD_INJECT_FAILURE: a sensor unit (0–4) we have, and a failure type (0–7). Other units
-/// (optical flow, airspeed, battery, motors, …) are not ours to fail: unsupported.
+/// MAV_CMD_INJECT_FAILURE: a sensor unit (0–4) we have, a failure type (0–7) and an instance
+/// (0 every one; an IMU has up to [`MAX_IMUS`], the other sensors one). Other units (optical
+/// flow, airspeed, battery, motors, …) are not ours to fail: unsupported.
 fn inject_failure(c: &CommandParams) -> Request {
     let byte =
         |v: f32| (v.is_finite() && v >= 0.0 && v.fract() == 0.0 && v <= 255.0).then_some(v as u8);
     let Some(sensor) = byte(c.p[0]).and_then(|u| FaultySensor::try_from(u).ok()) else {
         return Request::Unsupported;
     };
-    match byte(c.p[1]).and_then(|t| Failure::try_from(t).ok()) {
-        Some(failure) => Request::InjectFailure(sensor, failure),
-        None => Request::InvalidParam(2),
+    let Some(failure) = byte(c.p[1]).and_then(|t| Failure::try_from(t).ok()) else {
+        return Request::InvalidParam(2);
+    };
+    let instances = match sensor {
+        FaultySensor::Gyro | FaultySensor::Accel => MAX_IMUS as u8,
+        FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => 1,
+    };
+    match byte(c.p[2]).filter(|i| *i <= instances) {
+        Some(instance) => Request::InjectFailure(sensor, failure, instance),
+        None => Request::InvalidParam(3),
     }
 }
 
@@ -479,27 +488,40 @@ mod tests {
 
     #[test]
     fn inject_failure_takes_px4s_sensor_units_and_failure_types() {
-        let inject = |unit: f32, kind: f32| {
+        let on = |unit: f32, kind: f32, instance: f32| {
             decode(
                 &long(
                     MavCmd::MAV_CMD_INJECT_FAILURE,
-                    [unit, kind, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    [unit, kind, instance, 0.0, 0.0, 0.0, 0.0],
                 ),
                 None,
             )
         };
+        let inject = |unit: f32, kind: f32| on(unit, kind, 0.0);
         assert_eq!(
             inject(4.0, 1.0),
-            Request::InjectFailure(FaultySensor::Gps, Failure::Off)
+            Request::InjectFailure(FaultySensor::Gps, Failure::Off, 0)
         );
         assert_eq!(
             inject(0.0, 2.0),
-            Request::InjectFailure(FaultySensor::Gyro, Failure::Stuck)
+            Request::InjectFailure(FaultySensor::Gyro, Failure::Stuck, 0)
         );
         assert_eq!(
             inject(3.0, 0.0),
-            Request::InjectFailure(FaultySensor::Baro, Failure::Ok)
+            Request::InjectFailure(FaultySensor::Baro, Failure::Ok, 0)
         );
+        // param3: the instance; the IMU has three, the GPS one.
+        assert_eq!(
+            on(0.0, 3.0, 2.0),
+            Request::InjectFailure(FaultySensor::Gyro, Failure::Garbage, 2)
+        );
+        assert_eq!(on(1.0, 3.0, 4.0), Request::InvalidParam(3));
+        assert_eq!(on(4.0, 1.0, 2.0), Request::InvalidParam(3));
+        assert_eq!(
+            on(4.0, 1.0, 1.0),
+            Request::InjectFailure(FaultySensor::Gps, Failure::Off, 1)
+        );
+        assert_eq!(on(0.0, 1.0, 0.5), Request::InvalidParam(3));
         // Optical flow (5), a motor (101): not sensors of this vehicle.
         assert_eq!(inject(5.0, 1.0), Request::Unsupported);
         assert_eq!(inject(101.0, 1.0), Request::Unsupported);

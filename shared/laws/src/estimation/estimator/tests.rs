@@ -1,11 +1,14 @@
 use super::*;
 use crate::math::{Vec3d, quat_from_euler321, rotate_vector_inverse};
-use crate::model::{Plant, RigidBodyState, SensorParams, Sensors, SensorsDue, VehicleModel};
+use crate::model::{
+    ImuSet, Plant, RigidBodyState, SensorParams, Sensors, SensorsDue, VehicleModel,
+};
 
 const DT: f32 = 1.0 / 800.0;
 
 fn sensor_params() -> SensorParams {
     SensorParams {
+        imu_count: 1,
         gyro_noise: 0.005,
         gyro_bias_random_walk: 1e-4,
         accel_noise: 0.03,
@@ -148,7 +151,7 @@ fn gyro_bias_is_estimated() {
     let mut out = EstimatorOutput::default();
     for k in 0..800 * 120 {
         let mut r = s.sample(&plant.truth(), due(k), f64::from(DT));
-        r.imu.gyro += bias;
+        r.imu.samples_mut()[0].gyro += bias;
         out = est.update(&EstimatorInput::from_readings(0, &r), DT);
     }
     assert!(
@@ -202,10 +205,10 @@ fn gps_outliers_and_non_finite_samples_are_rejected_and_counted() {
     nan_gps.vel_ned.x = f32::NAN;
     let bad = EstimatorInput {
         time_ns: 0,
-        imu: ImuSample {
+        imu: ImuSet::single(ImuSample {
             gyro: Vec3::new(f32::NAN, 0.0, 0.0),
-            accel: r.imu.accel,
-        },
+            accel: r.imu.primary().accel,
+        }),
         baro: Some(BaroSample { altitude: f32::NAN }),
         mag: Some(MagSample {
             field: Vec3::new(f32::INFINITY, 0.0, 0.0),

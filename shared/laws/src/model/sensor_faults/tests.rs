@@ -1,5 +1,5 @@
 use super::*;
-use crate::model::sensors::{BaroSample, ImuSample, MagSample};
+use crate::model::sensors::{BaroSample, ImuSample, ImuSet, MagSample};
 
 const HOME: (f64, f64) = (47.397_742, 8.545_594);
 
@@ -8,10 +8,10 @@ const HOME: (f64, f64) = (47.397_742, 8.545_594);
 fn readings(k: u64) -> SensorReadings {
     let x = k as f32;
     SensorReadings {
-        imu: ImuSample {
+        imu: ImuSet::single(ImuSample {
             gyro: Vec3::new(x, 0.0, 0.0),
             accel: Vec3::new(0.0, 0.0, -9.8 + x * 1e-3),
-        },
+        }),
         baro: Some(BaroSample {
             altitude: 488.0 + x,
         }),
@@ -34,6 +34,7 @@ fn readings(k: u64) -> SensorReadings {
 fn injector(sensor: FaultySensor, failure: Failure, start: u64, duration: u64) -> SensorFaults {
     let plan = FaultPlan::new(&[PlannedFault {
         sensor,
+        instance: 0,
         failure,
         start_step: start,
         duration_steps: duration,
@@ -97,9 +98,56 @@ fn off_publishes_nothing_for_its_duration_then_the_truth_again() {
 fn an_imu_half_that_is_off_reads_nan_and_the_other_half_is_untouched() {
     let mut faults = injector(FaultySensor::Gyro, Failure::Off, 0, 0);
     let r = run(&mut faults, 3).pop().unwrap();
-    assert!(r.imu.gyro.iter().all(|v| v.is_nan()));
-    assert_eq!(r.imu.accel, readings(2).imu.accel);
+    assert!(r.imu.primary().gyro.iter().all(|v| v.is_nan()));
+    assert_eq!(r.imu.primary().accel, readings(2).imu.primary().accel);
     assert_eq!(faults.active()[FaultySensor::Gyro as usize], Failure::Off);
+}
+
+#[test]
+fn a_fault_on_one_imu_instance_leaves_the_others_and_instance_zero_takes_every_one() {
+    let three = |k: u64| {
+        let mut r = readings(k);
+        let p = r.imu.primary();
+        let other = |d: f32| ImuSample {
+            gyro: p.gyro + Vec3::repeat(d),
+            accel: p.accel,
+        };
+        r.imu = ImuSet::new([p, other(0.01), other(0.02)], 3).unwrap();
+        r
+    };
+    let plan = FaultPlan::new(&[PlannedFault {
+        sensor: FaultySensor::Gyro,
+        instance: 2,
+        failure: Failure::Off,
+        start_step: 5,
+        duration_steps: 5,
+    }])
+    .unwrap();
+    let mut faults = SensorFaults::new(plan, 7, HOME);
+    for k in 0..20 {
+        let mut r = three(k);
+        faults.apply(k, &mut r);
+        let clean = three(k);
+        let off = (5..10).contains(&k);
+        assert_eq!(r.imu.samples()[1].gyro.x.is_nan(), off, "step {k}");
+        assert_eq!(r.imu.samples()[0], clean.imu.samples()[0]);
+        assert_eq!(r.imu.samples()[2], clean.imu.samples()[2]);
+        assert_eq!(r.imu.samples()[1].accel, clean.imu.samples()[1].accel);
+        let active = faults.active()[FaultySensor::Gyro as usize];
+        assert_eq!(active == Failure::Off, off, "step {k}");
+    }
+    // Instance 0: every IMU; an instance the vehicle lacks (4), none; the GPS has one.
+    faults.inject(FaultySensor::Accel, 0, Failure::Off, 20, 0);
+    faults.inject(FaultySensor::Gps, 2, Failure::Off, 20, 0);
+    let mut r = three(20);
+    faults.apply(20, &mut r);
+    assert!(r.imu.samples().iter().all(|s| s.accel.x.is_nan()));
+    assert_eq!(r.gps, three(20).gps, "the GPS has no second instance");
+    faults.inject(FaultySensor::Accel, 0, Failure::Ok, 21, 0);
+    faults.inject(FaultySensor::Gyro, 4, Failure::Off, 21, 0);
+    let mut r = three(21);
+    faults.apply(21, &mut r);
+    assert_eq!(r, three(21));
 }
 
 #[test]
@@ -117,7 +165,7 @@ fn garbage_is_random_within_the_range_and_seeded() {
     let mut b = injector(FaultySensor::Accel, Failure::Garbage, 0, 0);
     let (out_a, out_b) = (run(&mut a, 200), run(&mut b, 200));
     assert_eq!(out_a, out_b, "the same seed gives the same garbage");
-    let values: Vec<f32> = out_a.iter().map(|r| r.imu.accel.x).collect();
+    let values: Vec<f32> = out_a.iter().map(|r| r.imu.primary().accel.x).collect();
     assert!(values.iter().all(|v| v.abs() <= 157.0));
     let spread = values.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     assert!(spread > 100.0, "{spread}: not random over the range");
@@ -187,12 +235,14 @@ fn intermittent_loses_about_half_the_samples() {
 fn an_ok_injection_ends_a_fault_and_plans_start_in_order() {
     let plan = FaultPlan::new(&[
         PlannedFault {
+            instance: 0,
             sensor: FaultySensor::Gps,
             failure: Failure::Ok,
             start_step: 20,
             duration_steps: 0,
         },
         PlannedFault {
+            instance: 0,
             sensor: FaultySensor::Gps,
             failure: Failure::Off,
             start_step: 5,
@@ -210,7 +260,7 @@ fn an_ok_injection_ends_a_fault_and_plans_start_in_order() {
 #[test]
 fn a_live_injection_lasts_its_duration() {
     let mut faults = SensorFaults::new(FaultPlan::default(), 7, HOME);
-    faults.inject(FaultySensor::Gyro, Failure::Stuck, 3, 4);
+    faults.inject(FaultySensor::Gyro, 0, Failure::Stuck, 3, 4);
     let mut r = readings(3);
     faults.apply(3, &mut r);
     assert_eq!(faults.active()[0], Failure::Stuck);
