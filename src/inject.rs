@@ -48,6 +48,16 @@ pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
             args.duration
         ));
     }
+    let instances = match args.sensor {
+        FaultySensor::Gyro | FaultySensor::Accel => rtflight_laws::model::sensors::MAX_IMUS,
+        FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => 1,
+    };
+    if usize::from(args.instance) > instances {
+        return Err(format!(
+            "--instance {}: a vehicle has at most {instances} {} (0 = every one)",
+            args.instance, args.sensor
+        ));
+    }
     let vehicle = crate::sim::vehicle_name(args.vehicle.as_deref(), args.config.as_deref())?;
     let node = msg::create_node(&vehicle, "rtflight-inject").map_err(|e| e.to_string())?;
     // Listen before asking: the answers are a queue without history.
@@ -60,16 +70,6 @@ pub fn run(args: &InjectArgs) -> Result<ExitCode, String> {
         <msg::SensorFaultRequest as msg::Wire>::NAME,
     )
     .map_err(|e| e.to_string())?;
-    let instances = match args.sensor {
-        FaultySensor::Gyro | FaultySensor::Accel => rtflight_laws::model::sensors::MAX_IMUS,
-        FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => 1,
-    };
-    if usize::from(args.instance) > instances {
-        return Err(format!(
-            "--instance {}: a vehicle has at most {instances} {} (0 = every one)",
-            args.instance, args.sensor
-        ));
-    }
     let request = msg::SensorFaultRequest::new(
         args.sensor,
         args.instance,

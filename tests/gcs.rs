@@ -514,7 +514,8 @@ fn a_ground_station_uploads_fences_and_rally_points_and_an_altitude_breach_lands
 /// pymavlink: MAV_CMD_INJECT_FAILURE denied while SYS_FAILURE_EN is 0 and to a stranger,
 /// unsupported for a motor, denied for an unknown type; once the ground station sets
 /// SYS_FAILURE_EN to 1, in flight, GPS off takes the fix away (the plant injects it, the
-/// estimator says the GPS is unhealthy), GPS ok brings it back, and the vehicle lands.
+/// estimator says the GPS is unhealthy), GPS ok brings it back; garbage on the first of three
+/// gyros (param3 = 1) fails the vote over and the vehicle flies on level; and it lands.
 #[test]
 fn a_ground_station_injects_a_gps_failure_only_once_sys_failure_en_allows_it() {
     let _heavy = heavy();
@@ -533,6 +534,12 @@ fn a_ground_station_injects_a_gps_failure_only_once_sys_failure_en_allows_it() {
     let events = &summary["failsafe_events"];
     assert_eq!(events["plant: gps fault"], 1, "{summary}");
     assert_eq!(events["estimator: gps unhealthy"], 1, "{summary}");
+    assert_eq!(events["plant: gyro fault"], 1, "{summary}");
+    assert_eq!(events["estimator: gyro failover"], 1, "{summary}");
+    assert!(
+        events.get("estimator: gyro unhealthy").is_none(),
+        "{summary}"
+    );
 }
 
 /// pymavlink: fuzzed setpoint fields (random masks, frames, NaN, infinities, huge values) are

@@ -137,6 +137,66 @@ fn chaos_sensor_faults_are_detected_and_measured_and_the_same_seed_gives_the_sam
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The goal for the inertial sensors: every failure type on one gyro or one
+/// accelerometer of the embedded vehicle's three IMUs, over the long mission in lockstep.
+/// The vote fails each over (one failover event per fault, within a second), none reaches
+/// the filter as unhealthy, and the vehicle flies every one through.
+#[test]
+fn every_failure_of_one_gyro_or_accelerometer_of_three_is_failed_over_and_flown_through() {
+    let _one = heavy();
+    let long = common::repo("config/missions/long.toml");
+    let (out, v) = chaos(
+        "sfimu",
+        &[],
+        &[
+            "--mission",
+            long.to_str().unwrap(),
+            "--kills",
+            "0",
+            "--sensor-faults",
+            "14",
+            "--sensors",
+            "gyro,accel",
+            "--sensor-fault-duration",
+            "2",
+            "--seed",
+            "5",
+            "--json",
+        ],
+    );
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_eq!(v["completed"], true, "{v:#}");
+    assert_eq!(v["crashes"], 0, "{v:#}");
+    let faults = v["sensor_faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 14, "{v:#}");
+    let mut pairs = std::collections::BTreeSet::new();
+    for f in faults {
+        let instance = f["instance"].as_u64().unwrap();
+        assert!((1..=3).contains(&instance), "{f}");
+        pairs.insert((
+            f["sensor"].as_str().unwrap().to_owned(),
+            f["failure"].as_str().unwrap().to_owned(),
+        ));
+        let detected = f["detected_after_ms"].as_f64().unwrap_or(f64::INFINITY);
+        assert!(detected < 1000.0, "{f}");
+        assert_eq!(f["outcome"], "flew_on", "{f}");
+        assert!(f["max_estimate_error_m"].as_f64().unwrap() < 2.0, "{f}");
+    }
+    assert_eq!(pairs.len(), 14, "2 sensors × 7 failures, each once");
+    let events = &v["failsafe_events"];
+    assert_eq!(events["estimator: gyro failover"], 7, "{events}");
+    assert_eq!(events["estimator: accel failover"], 7, "{events}");
+    assert!(
+        events.get("estimator: gyro unhealthy").is_none(),
+        "{events}"
+    );
+    assert!(
+        events.get("estimator: accel unhealthy").is_none(),
+        "{events}"
+    );
+    assert!(events.get("commander: failsafe mode").is_none(), "{events}");
+}
+
 #[test]
 fn a_sensor_fault_request_with_nothing_to_fail_is_refused_and_nothing_runs() {
     let _one = heavy();
@@ -185,11 +245,31 @@ fn a_sensor_fault_request_with_nothing_to_fail_is_refused_and_nothing_runs() {
             && stderr.contains("did you mean gps?"),
         "{stderr}"
     );
+    // `rtflight inject` on an instance no vehicle has: refused before anything is sent.
+    let inject = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args([
+            "inject",
+            "--sensor",
+            "gps",
+            "--failure",
+            "off",
+            "--instance",
+            "2",
+        ])
+        .args(["--vehicle", "sfbad-none"])
+        .output()
+        .unwrap();
+    assert!(!inject.status.success());
+    let stderr = String::from_utf8_lossy(&inject.stderr);
+    assert!(
+        stderr.contains("--instance 2: a vehicle has at most 1 gps (0 = every one)"),
+        "{stderr}"
+    );
 }
 
 /// `rtflight inject` into a live real-time stack: the plant takes the request at its next
-/// step, says so, and the command reports it; the GPS is back after the duration; the flight
-/// flies on. A request to a vehicle with no stack says so and fails.
+/// step, says so, and the command reports it; the GPS is back after the duration; garbage on
+/// the second of three gyros is failed over; the flight flies on. A request to a vehicle with no stack says so and fails.
 #[test]
 fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
     let _one = heavy();
@@ -237,6 +317,21 @@ fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
             "{stdout}"
         );
     }
+    // One gyro of three, for a second: the plant fails that one, the vote flies on another.
+    let stdout = injected(&[
+        "--sensor",
+        "gyro",
+        "--instance",
+        "2",
+        "--failure",
+        "garbage",
+        "--duration",
+        "1",
+    ]);
+    assert!(
+        stdout.contains("gyro 2 garbage at") && stdout.contains("for 1 s"),
+        "{stdout}"
+    );
     let bad = inject(&["--sensor", "compass", "--failure", "off"]);
     assert!(!bad.status.success());
     assert!(
@@ -258,6 +353,12 @@ fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
     let events = &v["failsafe_events"];
     assert_eq!(events["plant: gps fault"], 1, "{events}");
     assert_eq!(events["estimator: gps unhealthy"], 1, "{events}");
+    assert_eq!(events["plant: gyro fault"], 1, "{events}");
+    assert_eq!(events["estimator: gyro failover"], 1, "{events}");
+    assert!(
+        events.get("estimator: gyro unhealthy").is_none(),
+        "{events}"
+    );
     // No stack of that vehicle: refused, saying so (the domain the command opened to look
     // is removed after it).
     let nobody = format!("nostack{}", std::process::id());

@@ -390,6 +390,67 @@ print(json.dumps({
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The IMU vote in the log under PX4's `sensors_status_imu`: three gyros and three
+/// accelerometers, the first flown on; the first gyro stuck from 20 s for 3 s is marked
+/// unhealthy and the second becomes the primary, and stays so once the first is healthy again.
+#[test]
+fn a_log_carries_the_imu_vote_as_sensors_status_imu() {
+    let (_, config) = common::unique_config("ulog-imu", &[]);
+    let mut text = std::fs::read_to_string(&config).unwrap();
+    text.push_str(
+        "\n[[faults.sensor]]\nsensor = \"gyro\"\ninstance = 1\nfailure = \"stuck\"\nstart = 20.0\nduration = 3.0\n",
+    );
+    std::fs::write(&config, text).unwrap();
+    let dir = config.parent().unwrap().to_path_buf();
+    let log = dir.join("flight.ulg");
+    stdout_of(
+        rtflight()
+            .args(["sim", "--config"])
+            .arg(&config)
+            .arg("--mission")
+            .arg(common::repo("config/missions/paper.toml"))
+            .arg("--log")
+            .arg(&log),
+    );
+    let script = r#"
+import json, sys
+from pyulog import ULog
+u = ULog(sys.argv[1])
+d = u.get_dataset('sensors_status_imu').data
+t = d['timestamp'] * 1e-6
+def at(field, when):
+    i = next(k for k in range(len(t)) if t[k] >= when)
+    return int(d[field][i])
+print(json.dumps({
+    'n': len(t),
+    'n_local': len(u.get_dataset('vehicle_local_position').data['timestamp']),
+    'ids': [int(d['gyro_device_ids[%d]' % i][0]) for i in range(4)],
+    'priority': [int(d['gyro_priority[%d]' % i][0]) for i in range(4)],
+    'primary_before': at('gyro_device_id_primary', 19.0),
+    'primary_after': at('gyro_device_id_primary', 30.0),
+    'primary_end': int(d['gyro_device_id_primary'][-1]),
+    'healthy_before': [at('gyro_healthy[%d]' % i, 19.0) for i in range(3)],
+    'gyro0_unhealthy_in_fault': any(not d['gyro_healthy[0]'][k] for k in range(len(t)) if 20.0 <= t[k] <= 23.0),
+    'healthy_end': [int(d['gyro_healthy[%d]' % i][-1]) for i in range(3)],
+    'accel_primary': sorted(set(int(x) for x in d['accel_device_id_primary'])),
+    'inconsistency_before': max(float(d['gyro_inconsistency_rad_s[%d]' % i][k]) for i in range(3) for k in range(len(t)) if 10.0 <= t[k] <= 19.0),
+}))
+"#;
+    let v = pyulog_script(script, &log);
+    assert_eq!(v["n"], v["n_local"], "one per local position: {v}");
+    assert_eq!(v["ids"], serde_json::json!([1, 2, 3, 0]), "{v}");
+    assert_eq!(v["priority"], serde_json::json!([50, 50, 50, 0]), "{v}");
+    assert_eq!(v["primary_before"], 1, "{v}");
+    assert_eq!(v["healthy_before"], serde_json::json!([1, 1, 1]), "{v}");
+    assert_eq!(v["gyro0_unhealthy_in_fault"], true, "{v}");
+    assert_eq!(v["primary_after"], 2, "{v}");
+    assert_eq!(v["primary_end"], 2, "no switch back: {v}");
+    assert_eq!(v["healthy_end"], serde_json::json!([1, 1, 1]), "{v}");
+    assert_eq!(v["accel_primary"], serde_json::json!([1]), "{v}");
+    assert!(v["inconsistency_before"].as_f64().unwrap() < 0.05, "{v}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 fn replay(log: &Path, law: &str, args: &[&str], out: &Path) -> String {
     stdout_of(
         rtflight()

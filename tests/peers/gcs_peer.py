@@ -28,8 +28,9 @@ exit status is 0 only if every check passed (failures are listed under "errors")
                         to 30 m stopped short of 20 m and landed
   failure PORT          MAV_CMD_INJECT_FAILURE (PX4's units and types): denied while
                         SYS_FAILURE_EN is 0, and to a stranger; with it set to 1, in flight,
-                        GPS off takes the fix away and GPS ok gives it back; a motor unit is
-                        unsupported, a type 9 denied; land
+                        GPS off takes the fix away and GPS ok gives it back; garbage on gyro 1
+                        (param3) of three keeps the vehicle level and aloft, a gyro 4 is
+                        denied; a motor unit is unsupported, a type 9 denied; land
   mission PORT [--kill-gcs-at SEQ --gcs-pid-file F]
                         refused uploads leave the old mission; download equals upload; the
                         vehicle flies the mission; random frames on the link; the endpoint
@@ -1028,8 +1029,8 @@ def cmd_fence(port):
     finish()
 
 
-def inject(m, unit, kind):
-    return command(m, mav.MAV_CMD_INJECT_FAILURE, [float(unit), float(kind), 0.0])
+def inject(m, unit, kind, instance=0):
+    return command(m, mav.MAV_CMD_INJECT_FAILURE, [float(unit), float(kind), float(instance)])
 
 
 def fix_type(m, timeout=5, cond=lambda f: True):
@@ -1080,6 +1081,31 @@ def cmd_failure(port):
     check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"GPS ok: {a}")
     out["fix_after_ok"] = fix_type(m, 5, lambda f: f == mav.GPS_FIX_TYPE_3D_FIX)
     check(out["fix_after_ok"] is not None, "GPS ok: no fix came back")
+    # param3, the instance: the first of three gyros reads garbage; the vote flies on the
+    # second, level and aloft. A fourth gyro does not exist.
+    GYRO, GARBAGE = 0, 3
+    a = inject(m, GYRO, GARBAGE, 4)
+    check(a is not None and a.result == mav.MAV_RESULT_DENIED, f"gyro 4: {a}")
+    del TEXTS[:]
+    a = inject(m, GYRO, GARBAGE, 1)
+    texts = statustexts(m, 0.3)
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"gyro 1 garbage: {a}")
+    check(any("Failure injected: gyro 1 garbage" in t for t in texts), f"no injection text: {texts}")
+    worst_tilt, samples, until = 0.0, 0, time.time() + 3.0
+    while time.time() < until:
+        q = wait(m, "ATTITUDE_QUATERNION", 1)
+        if q is not None:
+            samples += 1
+            # The body z axis from the vertical: acos(1 - 2 (x² + y²)).
+            cos_tilt = max(-1.0, min(1.0, 1.0 - 2.0 * (q.q2 * q.q2 + q.q3 * q.q3)))
+            worst_tilt = max(worst_tilt, math.degrees(math.acos(cos_tilt)))
+    out["tilt_with_gyro_1_garbage_deg"] = round(worst_tilt, 2)
+    check(samples >= 5, f"{samples} ATTITUDE_QUATERNION in 3 s")
+    check(worst_tilt < 20.0, f"tilted {worst_tilt:.1f} deg on a garbage gyro of three")
+    g = wait(m, "GLOBAL_POSITION_INT", 2)
+    check(g is not None and g.relative_alt > 5000 and armed(m), f"not flying on: {g}")
+    a = inject(m, GYRO, 0, 1)
+    check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"gyro 1 ok: {a}")
     a = command(m, mav.MAV_CMD_NAV_LAND, [0, 0, 0, float("nan"), float("nan"), float("nan"), float("nan")])
     check(a is not None and a.result == mav.MAV_RESULT_ACCEPTED, f"land: {a}")
     deadline = time.time() + 60

@@ -256,6 +256,42 @@ mod tests {
                 .contains("[[faults.sensor]] 1 when is not a known key")
         );
         assert!(err("[faults]\nkill = 1\n").contains("[faults] kill is not a known key"));
+        assert_eq!(
+            err(
+                "[[faults.sensor]]\nsensor = \"gyro\"\nfailure = \"off\"\nstart = 1\ninstance = 4\n"
+            ),
+            "t.toml: [[faults.sensor]] 1 instance = 4 must be an integer in 0 ..= 3 (a vehicle has at most 3 gyro; 0 = every one)"
+        );
+        assert!(
+            err(
+                "[[faults.sensor]]\nsensor = \"gps\"\nfailure = \"off\"\nstart = 1\ninstance = 2\n"
+            )
+            .contains("instance = 2 must be an integer in 0 ..= 1")
+        );
+        assert!(
+            err("[[faults.sensor]]\nsensor = \"accel\"\nfailure = \"off\"\nstart = 1\ninstance = \"2\"\n")
+                .contains("instance = \"2\" must be an integer")
+        );
+    }
+
+    #[test]
+    fn a_fault_on_an_imu_the_vehicle_lacks_is_refused_against_sim_imu_count() {
+        let fault =
+            "[[faults.sensor]]\nsensor = \"accel\"\nfailure = \"stuck\"\nstart = 1\ninstance = 3\n";
+        let mission = crate::default_mission().unwrap();
+        // The embedded vehicle has three: instance 3 is planned as written.
+        let c = with_faults(fault).unwrap();
+        assert_eq!(c.plant.SIM_IMU_COUNT, 3);
+        let plan = c.stack_params(&mission).unwrap().plant.faults;
+        assert_eq!(plan.faults()[0].instance, 3);
+        // One IMU: refused, by name.
+        let one = crate::DEFAULT_CONFIG.replace("SIM_IMU_COUNT = 3 ", "SIM_IMU_COUNT = 1 ");
+        let c = Config::parse(&format!("{one}\n{fault}"), "t.toml").unwrap();
+        let e = c.stack_params(&mission).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "t.toml: [[faults.sensor]] 1 instance = 3: the vehicle has 1 IMU(s) ([plant] SIM_IMU_COUNT)"
+        );
     }
 
     #[test]

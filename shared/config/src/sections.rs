@@ -96,7 +96,7 @@ param_section! {
         gps_velocity_noise: f64 = 0.05, [0, 5], "m/s";
         /// IMUs on the vehicle, voted on by the estimator (ArduPilot SITL's name; a Pixhawk 6X
         /// or a Cube carries three).
-        SIM_IMU_COUNT: u32 = 1, [1, 3], "";
+        SIM_IMU_COUNT: u32 = 3, [1, 3], "";
         /// Constant gyro bias, body x (ArduPilot SITL's name; the residual after calibration).
         SIM_GYR1_BIAS_X: f64 = 0.003, [-0.5, 0.5], "rad/s";
         /// Constant gyro bias, body y.

@@ -7,6 +7,8 @@ use rtflight_laws::control::allocation::{
     ActuatorSaturation, AllocatorStatus as LawAllocatorStatus, MAX_ROTORS,
 };
 use rtflight_laws::control::control_math::AttitudeSetpoint as LawAttitudeSetpoint;
+use rtflight_laws::estimation::imu_voting::ImuVoteReport;
+use rtflight_laws::estimation::sensor_health::Unhealthy;
 use rtflight_laws::estimation::{
     AngularVelocity as LawAngularVelocity, AttitudeEstimate, EstimatorFilter,
     GlobalPosition as LawGlobal, LocalPosition as LawLocal, estimator::Resets as LawResets,
@@ -573,7 +575,7 @@ impl Wire for LocalPositionSetpoint {
 /// like [`LocalPositionSetpoint`].
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[repr(C)]
-#[type_name("rtflight.v1.EstimatorStatus")]
+#[type_name("rtflight.v2.EstimatorStatus")]
 pub struct EstimatorStatus {
     /// Common header.
     pub header: Header,
@@ -589,12 +591,22 @@ pub struct EstimatorStatus {
     /// Innovations: GPS north, east, down position; GPS north, east, down velocity; baro;
     /// mag x, y, z; heading.
     pub innovations: [f32; 11],
+    /// The IMU vote's filtered inconsistencies: gyros [rad/s], then accelerometers [m/s²].
+    pub imu_inconsistency: [f32; 6],
+    /// The IMU vote's failovers so far: gyro, accelerometer.
+    pub imu_switches: [u32; 2],
     /// 0 complementary, 1 EKF.
     pub filter: u8,
     /// GPS is being fused.
     pub gps_fusing: bool,
-    /// Reserved, zero.
-    pub reserved: [u8; 2],
+    /// IMUs on the vehicle.
+    pub imu_count: u8,
+    /// The gyro and the accelerometer in use (from 0).
+    pub imu_selected: [u8; 2],
+    /// Each gyro's, then each accelerometer's state: 0 healthy, else `Unhealthy as u8`.
+    pub imu_health: [u8; 6],
+    /// Reserved, zero (the struct ends on its alignment: no padding).
+    pub reserved: [u8; 5],
 }
 
 impl Wire for EstimatorStatus {
@@ -632,7 +644,21 @@ impl Wire for EstimatorStatus {
                 EstimatorFilter::Ekf => 1,
             },
             gps_fusing: v.gps_fusing,
-            reserved: [0; 2],
+            imu_inconsistency: {
+                let u = &v.imu_vote;
+                let [g0, g1, g2] = u.gyro_inconsistency;
+                let [a0, a1, a2] = u.accel_inconsistency;
+                [g0, g1, g2, a0, a1, a2]
+            },
+            imu_switches: v.imu_vote.switches,
+            imu_count: v.imu_vote.count,
+            imu_selected: [v.imu_vote.gyro_selected, v.imu_vote.accel_selected],
+            imu_health: {
+                let byte = |h: Option<Unhealthy>| h.map_or(0, |h| h as u8);
+                let (g, a) = (v.imu_vote.gyro_health, v.imu_vote.accel_health);
+                [g[0], g[1], g[2], a[0], a[1], a[2]].map(byte)
+            },
+            reserved: [0; 5],
         }
     }
     fn decode(&self) -> Result<Self::Value, crate::UnknownByte> {
@@ -649,6 +675,30 @@ impl Wire for EstimatorStatus {
         };
         let [gps_pos, gps_vel, gps_hgt, baro, mag] = self.test_ratios;
         let i = &self.innovations;
+        if usize::from(self.imu_count) > MAX_IMUS {
+            return Err(crate::UnknownByte {
+                what: "IMU count",
+                byte: self.imu_count,
+            });
+        }
+        let mut health = [None; 6];
+        for (h, byte) in health.iter_mut().zip(self.imu_health) {
+            *h = match byte {
+                0 => None,
+                b => Some(Unhealthy::try_from(b)?),
+            };
+        }
+        let c = &self.imu_inconsistency;
+        let imu_vote = ImuVoteReport {
+            count: self.imu_count,
+            gyro_selected: self.imu_selected[0],
+            accel_selected: self.imu_selected[1],
+            gyro_health: [health[0], health[1], health[2]],
+            accel_health: [health[3], health[4], health[5]],
+            gyro_inconsistency: [c[0], c[1], c[2]],
+            accel_inconsistency: [c[3], c[4], c[5]],
+            switches: self.imu_switches,
+        };
         Ok(Self::Value {
             filter,
             test_ratios: TestRatios {
@@ -671,6 +721,7 @@ impl Wire for EstimatorStatus {
             variances: self.variances,
             pos_vel_covariance: self.pos_vel_covariance,
             gps_fusing: self.gps_fusing,
+            imu_vote,
         })
     }
 }

@@ -7,8 +7,10 @@
 )]
 
 use super::*;
+use rtflight_laws::math::Vec3;
 use rtflight_laws::mission::{Horizontal, ItemKind, Mission, MissionItem};
 use rtflight_laws::model::sensor_faults::{Failure, FaultySensor};
+use rtflight_laws::model::{ImuSample, ImuSet};
 use rtflight_laws::schedule::{Role, Topic};
 use rtflight_laws::stages::{ArmingCheck, CommandResult, FlightMode, VehicleStatus as LawStatus};
 
@@ -86,6 +88,39 @@ fn supervision_payloads_with_unknown_bytes_are_refused() {
         event.decode().unwrap_err(),
         unknown("failsafe kind", FailsafeKind::COUNT as u8)
     );
+    // Every IMU of the set goes over, and a count no set has is refused.
+    let three = ImuSet::new(
+        [0.1f32, 0.2, 0.3].map(|g| ImuSample {
+            gyro: Vec3::new(g, -g, 0.0),
+            accel: Vec3::new(0.0, g, -9.8),
+        }),
+        3,
+    )
+    .unwrap();
+    let mut imu = Imu::encode(Header::default(), &three);
+    assert_eq!(imu.decode(), Ok(three));
+    let one = ImuSet::single(three.primary());
+    assert_eq!(Imu::encode(Header::default(), &one).decode(), Ok(one));
+    for count in [0, 4] {
+        imu.count = count;
+        assert_eq!(imu.decode().unwrap_err(), unknown("IMU count", count));
+    }
+    // The estimator's report carries the IMU vote; a health byte or a count it cannot have
+    // is refused.
+    let mut status_value = rtflight_laws::estimation::status::EstimatorStatus::default();
+    status_value.imu_vote.count = 3;
+    status_value.imu_vote.gyro_selected = 1;
+    status_value.imu_vote.gyro_health[0] =
+        Some(rtflight_laws::estimation::sensor_health::Unhealthy::Stale);
+    status_value.imu_vote.gyro_inconsistency = [0.3, 0.01, 0.02];
+    status_value.imu_vote.switches = [1, 0];
+    let mut status = EstimatorStatus::encode(Header::default(), &status_value);
+    assert_eq!(status.decode().unwrap().imu_vote, status_value.imu_vote);
+    status.imu_health[2] = 7;
+    assert_eq!(status.decode().unwrap_err(), unknown("sensor health", 7));
+    status.imu_health[2] = 0;
+    status.imu_count = 4;
+    assert_eq!(status.decode().unwrap_err(), unknown("IMU count", 4));
     let mut request = SensorFaultRequest::new(FaultySensor::Gps, 0, Failure::Off, 0);
     assert!(request.decode().is_ok());
     request.sensor = 5;

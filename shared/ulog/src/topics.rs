@@ -12,6 +12,7 @@ use rtflight_laws::estimation::EstimatorFilter;
 use rtflight_laws::estimation::estimator::{
     AngularVelocity, AttitudeEstimate, GlobalPosition, LocalPosition,
 };
+use rtflight_laws::estimation::sensor_health::Unhealthy;
 use rtflight_laws::estimation::status::{EstimatorStatus, STATE_COUNT, VARIANCE_COUNT};
 use rtflight_laws::mission::setpoint::{PositionSetpoint, PositionSetpointTriplet};
 use rtflight_laws::model::sensors::{BaroSample, GpsSample, ImuSet, MagSample};
@@ -221,6 +222,21 @@ const ESTIMATOR_STATES_FIELDS: &[Field] = &[
     s(U8, "n_states"),
     a(F32, 23, "covariances"),
 ];
+/// `sensors_status_imu`: the IMU vote. Device ids are the instances from 1 (PX4's encode the
+/// bus; 0: no such IMU), every instance at PX4's default priority 50.
+const SENSORS_STATUS_IMU_FIELDS: &[Field] = &[
+    s(U64, "timestamp"),
+    s(U32, "accel_device_id_primary"),
+    a(U32, 4, "accel_device_ids"),
+    a(F32, 4, "accel_inconsistency_m_s_s"),
+    a(Bool, 4, "accel_healthy"),
+    a(U8, 4, "accel_priority"),
+    s(U32, "gyro_device_id_primary"),
+    a(U32, 4, "gyro_device_ids"),
+    a(F32, 4, "gyro_inconsistency_rad_s"),
+    a(Bool, 4, "gyro_healthy"),
+    a(U8, 4, "gyro_priority"),
+];
 const VEHICLE_LOCAL_POSITION_SETPOINT_FIELDS: &[Field] = &[
     s(U64, "timestamp"),
     s(F32, "x"),
@@ -293,11 +309,13 @@ pub enum Topic {
     EstimatorInnovationTestRatios,
     /// The estimator's states and variances (`estimator_states`).
     EstimatorStates,
+    /// The IMU vote (`sensors_status_imu`).
+    SensorsStatusImu,
 }
 
 impl Topic {
     /// Every topic, in the order their subscriptions are written (message id = index).
-    pub const ALL: [Topic; 25] = [
+    pub const ALL: [Topic; 26] = [
         Topic::SensorCombined,
         Topic::VehicleAirData,
         Topic::VehicleMagnetometer,
@@ -323,6 +341,7 @@ impl Topic {
         Topic::EstimatorInnovations,
         Topic::EstimatorInnovationTestRatios,
         Topic::EstimatorStates,
+        Topic::SensorsStatusImu,
     ];
 
     /// The logged topics `topic` of the stack's schedule is written as, under PX4's names: a
@@ -358,12 +377,13 @@ impl Topic {
 
     /// The logged topics that no scheduled topic carries: the position loop's executed
     /// setpoint and the estimator's report, which only logs and tools read.
-    pub const UNSCHEDULED: [Topic; 5] = [
+    pub const UNSCHEDULED: [Topic; 6] = [
         Topic::VehicleLocalPositionSetpoint,
         Topic::EstimatorStatus,
         Topic::EstimatorInnovations,
         Topic::EstimatorInnovationTestRatios,
         Topic::EstimatorStates,
+        Topic::SensorsStatusImu,
     ];
 
     /// The ULog message id of this topic (its index in [`ALL`](Self::ALL), which lists the
@@ -400,6 +420,7 @@ impl Topic {
             Topic::EstimatorInnovations => "estimator_innovations",
             Topic::EstimatorInnovationTestRatios => "estimator_innovation_test_ratios",
             Topic::EstimatorStates => "estimator_states",
+            Topic::SensorsStatusImu => "sensors_status_imu",
         }
     }
 
@@ -430,6 +451,7 @@ impl Topic {
                 ESTIMATOR_INNOVATION_FIELDS
             }
             Topic::EstimatorStates => ESTIMATOR_STATES_FIELDS,
+            Topic::SensorsStatusImu => SENSORS_STATUS_IMU_FIELDS,
         }
     }
 }
@@ -568,6 +590,37 @@ pub fn estimator_status(p: &mut Payload, s: &Sample<EstimatorStatus>) {
         .f32(horizontal)
         .f32(vertical)
         .u64(flags);
+}
+
+/// `sensors_status_imu`, from the vote the estimator reports beside its status.
+pub fn sensors_status_imu(p: &mut Payload, s: &Sample<EstimatorStatus>) {
+    let v = &s.value.imu_vote;
+    let count = usize::from(v.count).min(rtflight_laws::model::MAX_IMUS);
+    let id = |i: usize| if i < count { i as u32 + 1 } else { 0 };
+    p.u64(us(s.timestamp_ns));
+    let mut half = |selected: u8, inconsistency: &[f32], health: &[Option<Unhealthy>]| {
+        p.u32(id(usize::from(selected)));
+        for i in 0..4 {
+            p.u32(id(i));
+        }
+        for i in 0..4 {
+            p.f32(
+                inconsistency
+                    .get(i)
+                    .filter(|_| i < count)
+                    .copied()
+                    .unwrap_or(0.0),
+            );
+        }
+        for i in 0..4 {
+            p.bool(i < count && health.get(i).is_some_and(Option::is_none));
+        }
+        for i in 0..4 {
+            p.u8(if i < count { 50 } else { 0 });
+        }
+    };
+    half(v.accel_selected, &v.accel_inconsistency, &v.accel_health);
+    half(v.gyro_selected, &v.gyro_inconsistency, &v.gyro_health);
 }
 
 /// The innovation fields of [`ESTIMATOR_INNOVATION_FIELDS`] from GPS velocity, GPS position,
@@ -844,6 +897,9 @@ pub fn encode_from_store(topic: Topic, store: &TopicStore, step: u64, p: &mut Pa
             at(&store.estimator_status, step).map(|s| estimator_innovation_test_ratios(p, s))
         }
         Topic::EstimatorStates => at(&store.estimator_status, step).map(|s| estimator_states(p, s)),
+        Topic::SensorsStatusImu => {
+            at(&store.estimator_status, step).map(|s| sensors_status_imu(p, s))
+        }
     };
     written.is_some()
 }

@@ -892,6 +892,7 @@ impl Ekf {
             variances,
             pos_vel_covariance: upper_triangle(&block),
             gps_fusing: self.gps_fusing,
+            imu_vote: Default::default(),
         }
     }
 

@@ -14,15 +14,15 @@
 use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
 use super::ekf::FusionCounts;
 use super::ekf::{Ekf, EkfParams};
-use super::imu_voting::ImuVote;
+use super::imu_voting::{ImuVote, ImuVoteReport};
 use super::position_kf::{Fusion, PositionFilter, PositionFilterParams};
-use super::sensor_health::{HealthReport, SensorHealth, SensorRates, Unhealthy};
+use super::sensor_health::{HealthReport, SensorHealth, SensorRates};
 use super::status::{EstimatorStatus, TestRatios, upper_triangle};
 use crate::control::filters::{AlphaFilter, LowPassFilter2p};
 use crate::geo::MapProjection;
 use crate::math::{Euler321, ONE_G, Quat, Vec3, all_finite, rotate_vector};
 use crate::model::sensor_faults::FaultySensor;
-use crate::model::sensors::{ImuSet, MAX_IMUS};
+use crate::model::sensors::ImuSet;
 use crate::model::{BaroSample, GpsSample, ImuSample, MagSample};
 use serde::{Deserialize, Serialize};
 
@@ -356,40 +356,6 @@ struct Screened {
     baro: Option<BaroSample>,
     mag: Option<MagSample>,
     gps: Option<GpsSample>,
-}
-
-/// The IMU vote's state at one step (PX4 `sensors_status_imu`), instances from 0.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct ImuVoteReport {
-    /// IMUs on the vehicle.
-    pub count: u8,
-    /// The gyro in use.
-    pub gyro_selected: u8,
-    /// The accelerometer in use.
-    pub accel_selected: u8,
-    /// Each gyro's state (`None`: healthy).
-    pub gyro_health: [Option<Unhealthy>; MAX_IMUS],
-    /// Each accelerometer's state.
-    pub accel_health: [Option<Unhealthy>; MAX_IMUS],
-    /// Each gyro's filtered distance from the others [rad/s].
-    pub gyro_inconsistency: [f32; MAX_IMUS],
-    /// Each accelerometer's [m/s²].
-    pub accel_inconsistency: [f32; MAX_IMUS],
-    /// Failovers of the gyro and of the accelerometer so far.
-    pub switches: [u32; 2],
-}
-
-impl ImuVoteReport {
-    /// An instance of `sensor` (gyro or accel) is unhealthy on a vehicle with more than one:
-    /// the estimator flies on another (the "failover" events).
-    pub fn failover(&self, sensor: FaultySensor) -> bool {
-        let health = match sensor {
-            FaultySensor::Gyro => &self.gyro_health,
-            FaultySensor::Accel => &self.accel_health,
-            FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => return false,
-        };
-        self.count > 1 && health.iter().any(Option::is_some)
-    }
 }
 
 /// What the estimator produced at one step.
@@ -733,11 +699,15 @@ impl Estimator {
     /// The filter's report of itself (see [`EstimatorStatus`]).
     pub fn status(&self) -> EstimatorStatus {
         if let Some(ekf) = &self.ekf {
-            return ekf.status();
+            return EstimatorStatus {
+                imu_vote: self.output.imu_vote,
+                ..ekf.status()
+            };
         }
         let mut status = EstimatorStatus {
             filter: EstimatorFilter::Complementary,
             gps_fusing: self.last_gps_fused_ns.is_some(),
+            imu_vote: self.output.imu_vote,
             ..EstimatorStatus::default()
         };
         let q = self.attitude.attitude();

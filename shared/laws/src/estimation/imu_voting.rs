@@ -226,6 +226,40 @@ fn median(values: &[Vec3], usable: &[bool]) -> Vec3 {
     m
 }
 
+/// The IMU vote's state at one step (PX4 `sensors_status_imu`), instances from 0.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ImuVoteReport {
+    /// IMUs on the vehicle.
+    pub count: u8,
+    /// The gyro in use.
+    pub gyro_selected: u8,
+    /// The accelerometer in use.
+    pub accel_selected: u8,
+    /// Each gyro's state (`None`: healthy).
+    pub gyro_health: [Option<Unhealthy>; MAX_IMUS],
+    /// Each accelerometer's state.
+    pub accel_health: [Option<Unhealthy>; MAX_IMUS],
+    /// Each gyro's filtered distance from the others [rad/s].
+    pub gyro_inconsistency: [f32; MAX_IMUS],
+    /// Each accelerometer's [m/s²].
+    pub accel_inconsistency: [f32; MAX_IMUS],
+    /// Failovers of the gyro and of the accelerometer so far.
+    pub switches: [u32; 2],
+}
+
+impl ImuVoteReport {
+    /// An instance of `sensor` (gyro or accel) is unhealthy on a vehicle with more than one:
+    /// the estimator flies on another (the "failover" events).
+    pub fn failover(&self, sensor: FaultySensor) -> bool {
+        let health = match sensor {
+            FaultySensor::Gyro => &self.gyro_health,
+            FaultySensor::Accel => &self.accel_health,
+            FaultySensor::Mag | FaultySensor::Baro | FaultySensor::Gps => return false,
+        };
+        self.count > 1 && health.iter().any(Option::is_some)
+    }
+}
+
 /// The vote over every gyro and every accelerometer.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ImuVote {

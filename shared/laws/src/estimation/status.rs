@@ -8,6 +8,7 @@
 //! No control stage reads it: it goes out beside the local position, at its rate.
 
 use super::EstimatorFilter;
+use super::imu_voting::ImuVoteReport;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
@@ -118,6 +119,8 @@ pub struct EstimatorStatus {
     pub pos_vel_covariance: [f32; 21],
     /// GPS is being fused.
     pub gps_fusing: bool,
+    /// The IMU vote (PX4 `sensors_status_imu`).
+    pub imu_vote: ImuVoteReport,
 }
 
 impl Default for EstimatorStatus {
@@ -130,6 +133,7 @@ impl Default for EstimatorStatus {
             variances: [f32::NAN; VARIANCE_COUNT],
             pos_vel_covariance: [f32::NAN; 21],
             gps_fusing: false,
+            imu_vote: ImuVoteReport::default(),
         }
     }
 }

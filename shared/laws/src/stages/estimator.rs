@@ -73,7 +73,7 @@ pub struct EstimatorOutputs {
     /// Each sensor's health (`None`: healthy), in `FaultySensor::ALL` order.
     pub health: crate::estimation::sensor_health::HealthReport,
     /// The IMU vote, every step.
-    pub imu_vote: crate::estimation::estimator::ImuVoteReport,
+    pub imu_vote: crate::estimation::imu_voting::ImuVoteReport,
     /// The filter's report, beside each local position (none from the debug truth).
     pub status: Option<EstimatorStatus>,
 }
