@@ -501,8 +501,15 @@ impl Estimator {
             mag: input.mag,
             gps: input.gps,
         };
-        let mut judge =
-            |sensor: FaultySensor, v: &Vec3| !all_finite(v) || h.monitor(sensor).sample(t, v);
+        let mut judge = |sensor: FaultySensor, v: &Vec3| {
+            let monitor = h.monitor(sensor);
+            if all_finite(v) {
+                monitor.sample(t, v)
+            } else {
+                monitor.missed();
+                true
+            }
+        };
         if !judge(FaultySensor::Gyro, &imu.gyro) {
             out.imu.gyro = Vec3::repeat(f32::NAN);
         }
@@ -516,7 +523,13 @@ impl Estimator {
         out.gps = input.gps.filter(|g| {
             let position_finite = g.lat.is_finite() && g.lon.is_finite() && g.alt.is_finite();
             let v = horizontal_if_no_vertical(g.vel_ned);
-            g.fix_3d && (!position_finite || judge(FaultySensor::Gps, &v))
+            if g.fix_3d && position_finite {
+                judge(FaultySensor::Gps, &v)
+            } else {
+                // No fix, or none to give: one sample fewer.
+                judge(FaultySensor::Gps, &Vec3::repeat(f32::NAN));
+                g.fix_3d
+            }
         });
         out
     }

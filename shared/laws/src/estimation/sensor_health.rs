@@ -6,7 +6,11 @@
 //! unhealthy, and the event says why, when
 //! - **no data**: nothing for [`NO_DATA_PERIODS`] of its periods (`off`);
 //! - **low rate**: fewer than [`LOW_RATE_FRACTION`] of its expected samples in a
-//!   [`RATE_WINDOW_S`] window (`slow`, `intermittent`);
+//!   [`RATE_WINDOW_S`] window, or, where the source publishes an invalid sample at an instant
+//!   it has nothing for (the built-in plant, a receiver without a fix), the share of valid
+//!   ones low-passed over [`ARRIVAL_TAU_S`] under that fraction (`slow`, `intermittent`:
+//!   found within half a second wherever the window starts; healthy again over
+//!   [`ARRIVAL_RECOVERED`]);
 //! - **stale**: the same value, to the bit, for [`STALE_S`] of samples (`stuck`; noise makes
 //!   two real samples differ, so ideal sensors turn the check off);
 //! - **out of range**: an error density of implausible samples (`garbage`), PX4's
@@ -48,6 +52,10 @@ pub const NO_DATA_PERIODS: u64 = 5;
 pub const RATE_WINDOW_S: f64 = 1.0;
 /// Low rate below this fraction of the expected samples in a window.
 pub const LOW_RATE_FRACTION: f64 = 0.7;
+/// The share of valid samples among those published is low-passed over this long [s].
+pub const ARRIVAL_TAU_S: f64 = 0.5;
+/// ... and a low one is over once it is back above this.
+pub const ARRIVAL_RECOVERED: f64 = 0.9;
 /// Stale after identical samples over this long [s] (at least 3 samples).
 pub const STALE_S: f64 = 0.25;
 /// Out of range at this error density (at most a fifth of a second of samples).
@@ -83,6 +91,9 @@ pub struct SensorMonitor {
     window_start_ns: Option<u64>,
     window_count: u32,
     low_rate: bool,
+    /// The low-passed share of valid samples, from the first valid one.
+    arrival: Option<f64>,
+    arrival_low: bool,
     last_value: [u32; 3],
     equal_count: u32,
     error_density: u32,
@@ -104,6 +115,8 @@ impl SensorMonitor {
             window_start_ns: None,
             window_count: 0,
             low_rate: false,
+            arrival: None,
+            arrival_low: false,
             last_value: [0; 3],
             equal_count: 0,
             error_density: 0,
@@ -124,6 +137,7 @@ impl SensorMonitor {
     pub fn sample(&mut self, time_ns: u64, value: &Vec3) -> bool {
         self.last_sample_ns = Some(time_ns);
         self.window_count += 1;
+        self.arrived(true);
         let ok = plausible(self.sensor, value);
         self.error_density = if ok {
             self.error_density.saturating_sub(1)
@@ -144,6 +158,28 @@ impl SensorMonitor {
             self.last_value = bits;
         }
         ok && !self.out_of_range && !self.stale()
+    }
+
+    /// The source published an invalid sample (NaN, a fix-less GPS report) at one of its
+    /// instants: nothing to fuse, and one sample fewer in the share of valid ones.
+    pub fn missed(&mut self) {
+        self.arrived(false);
+    }
+
+    fn arrived(&mut self, valid: bool) {
+        let alpha = (1.0 / self.samples_per(ARRIVAL_TAU_S).max(1.0)).min(1.0);
+        let Some(share) = self.arrival.as_mut() else {
+            // Counted from the first valid sample: a receiver before its first fix is no
+            // data, not a low rate.
+            self.arrival = valid.then_some(1.0);
+            return;
+        };
+        *share += alpha * (f64::from(u8::from(valid)) - *share);
+        if *share < LOW_RATE_FRACTION {
+            self.arrival_low = true;
+        } else if *share > ARRIVAL_RECOVERED {
+            self.arrival_low = false;
+        }
     }
 
     fn stale(&self) -> bool {
@@ -183,7 +219,7 @@ impl SensorMonitor {
             .map_or(time_ns.saturating_sub(start), |t| time_ns.saturating_sub(t));
         self.status = if silent > NO_DATA_PERIODS * self.period_ns {
             Some(Unhealthy::NoData)
-        } else if self.low_rate {
+        } else if self.low_rate || self.arrival_low {
             Some(Unhealthy::LowRate)
         } else if self.stale() {
             Some(Unhealthy::Stale)

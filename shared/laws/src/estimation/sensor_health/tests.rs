@@ -137,3 +137,44 @@ fn every_sensor_is_monitored_at_its_own_rate() {
         "five 100 ms periods not yet over"
     );
 }
+
+/// A source that publishes an invalid sample where it has none (the built-in plant, a
+/// receiver without a fix): half of them lost is a low rate within about half a second of
+/// the loss's start, wherever the one-second window stands, and the rate is healthy again
+/// soon after the loss ends; a receiver that has never had a fix is no data, not low rate.
+#[test]
+fn published_invalid_samples_are_a_low_rate_within_half_a_second_of_the_loss() {
+    for start_ms in [1000u64, 1300, 1700] {
+        let mut m = SensorMonitor::new(FaultySensor::Gps, 10.0, true);
+        let mut rng = crate::model::rng::Rng::new(start_ms);
+        let mut found = None;
+        let mut cleared = None;
+        for ms in (0..6000).step_by(100) {
+            let lost = (start_ms..start_ms + 2000).contains(&ms) && rng.uniform() < 0.5;
+            if lost {
+                m.missed();
+            } else {
+                m.sample(ms * MS, &varying(ms / 100));
+            }
+            let status = m.update(ms * MS);
+            if found.is_none() && status.is_some() {
+                found = Some((ms - start_ms, status));
+            }
+            if found.is_some() && cleared.is_none() && status.is_none() {
+                cleared = Some(ms);
+            }
+        }
+        let (after, why) = found.unwrap();
+        assert_eq!(why, Some(Unhealthy::LowRate), "from {start_ms}");
+        assert!(after <= 800, "from {start_ms}: after {after} ms");
+        assert!(
+            cleared.is_some_and(|c| c <= start_ms + 2000 + 2100),
+            "{cleared:?}"
+        );
+    }
+    let mut never = SensorMonitor::new(FaultySensor::Gps, 10.0, true);
+    for ms in (0..400).step_by(100) {
+        never.missed();
+        assert_ne!(never.update(ms * MS), Some(Unhealthy::LowRate));
+    }
+}
