@@ -948,6 +948,75 @@ fn in_real_time_a_slow_disk_drops_log_data_counted_and_the_flight_goes_on() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Every failsafe transition of the stack's processes is a logged message at the stack time
+/// it happened: a fault the plant injects, the estimator's failover from a stuck gyro of three
+/// and its barometer unhealthy, each engaged and cleared.
+#[test]
+fn a_fly_log_says_every_sensor_fault_and_failover_when_it_happened() {
+    let dir = common::temp_dir("ulog-events");
+    let (vehicle, config) = common::unique_config("ulogevents", &[]);
+    let mut text = std::fs::read_to_string(&config).unwrap();
+    text.push_str(
+        "\n[[faults.sensor]]\nsensor = \"gyro\"\ninstance = 1\nfailure = \"stuck\"\nstart = 12.0\nduration = 2.0\n\
+         \n[[faults.sensor]]\nsensor = \"baro\"\nfailure = \"garbage\"\nstart = 20.0\nduration = 2.0\n",
+    );
+    std::fs::write(&config, text).unwrap();
+    let log = dir.join("fly.ulg");
+    let mission = common::repo("config/missions/paper.toml");
+    let mut stack = common::Stack::fly(
+        &vehicle,
+        &config,
+        &[
+            "--mission",
+            mission.to_str().unwrap(),
+            "--log",
+            log.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    common::assert_nothing_left(&stack);
+    let script = r#"
+import json, sys
+from pyulog import ULog
+u = ULog(sys.argv[1])
+print(json.dumps([[m.timestamp * 1e-6, m.message] for m in u.logged_messages]))
+"#;
+    let v = pyulog_script(script, &log);
+    let messages: Vec<(f64, String)> = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| (m[0].as_f64().unwrap(), m[1].as_str().unwrap().to_owned()))
+        .collect();
+    let at = |text: &str| {
+        messages
+            .iter()
+            .find(|(_, m)| m == text)
+            .map(|(t, _)| *t)
+            .unwrap_or_else(|| panic!("no {text:?} in {messages:?}"))
+    };
+    assert!((at("plant: gyro fault") - 12.0).abs() < 0.01);
+    let failover = at("estimator: gyro failover");
+    assert!((12.0..12.5).contains(&failover), "{failover}");
+    assert!(at("estimator: gyro failover cleared") > 14.0);
+    assert!((at("plant: gyro fault cleared") - 14.0).abs() < 0.01);
+    assert!((at("plant: baro fault") - 20.0).abs() < 0.01);
+    let unhealthy = at("estimator: baro unhealthy");
+    assert!((20.0..21.0).contains(&unhealthy), "{unhealthy}");
+    // Garbage in the barometer's range is refused by the gate, and the first sample it
+    // takes after the fault clears it.
+    assert!(at("estimator: baro unhealthy cleared") >= 22.0);
+    assert!(
+        !messages
+            .iter()
+            .any(|(_, m)| m == "estimator: gyro unhealthy"),
+        "the vote kept the filter's gyro healthy: {messages:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_chaos_runs_log_names_every_restart() {
     let dir = common::temp_dir("ulog-chaos");

@@ -153,6 +153,46 @@ impl SupervisorEvents {
     }
 }
 
+/// Every process's failsafe transitions (`events/<role>`: a sensor unhealthy or failed over,
+/// an input stale, a failsafe mode), as logged messages at the stack time they happened, as
+/// PX4 logs its sensor failovers and failsafes.
+struct FailsafeEvents {
+    queues: Vec<(Role, msg::Sub<msg::FailsafeEvent>)>,
+}
+
+impl FailsafeEvents {
+    fn open(node: &Node<rtflight_msg::Ipc>, vehicle: &str) -> Result<Self, msg::IpcError> {
+        let mut queues = Vec::with_capacity(Role::ALL.len());
+        for role in Role::ALL {
+            let queue =
+                msg::subscriber::<msg::FailsafeEvent>(node, vehicle, &msg::events_suffix(role))?;
+            queues.push((role, queue));
+        }
+        Ok(Self { queues })
+    }
+
+    /// Writes every event received since the last call; one with an unknown byte is said
+    /// as such, not dropped.
+    fn drain(&self, out: &mut Vec<u8>) {
+        for (role, queue) in &self.queues {
+            while let Ok(Some(sample)) = queue.receive() {
+                let event: &msg::FailsafeEvent = &sample;
+                let what = match (event.failsafe_kind(), event.stale_topic()) {
+                    (Ok(kind), Ok(Some(topic))) => format!("{} ({})", kind.name(), topic.name()),
+                    (Ok(kind), _) => kind.name().to_owned(),
+                    (Err(e), _) => e.to_string(),
+                };
+                let (level, text) = if event.engaged {
+                    (Level::Warning, format!("{}: {what}", role.name()))
+                } else {
+                    (Level::Info, format!("{}: {what} cleared", role.name()))
+                };
+                let _ = flight_log::write_text(out, level, event.time_ns / 1000, &text);
+            }
+        }
+    }
+}
+
 /// What the writer thread shares with the receiving one.
 struct Shared {
     buffer: WriteBuffer,
@@ -203,6 +243,7 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
     let intervals = rtflight_ulog::topics::log_intervals_us(&config)?;
     let vehicle = config.vehicle.name.clone();
     let mut bus = Bus::open(&node, &vehicle)?;
+    let failsafe_events = FailsafeEvents::open(&node, &vehicle)?;
     let supervisor = rtflight_runtime::ports::subscribe_standalone::<msg::SupervisorState>(
         &node,
         &vehicle,
@@ -297,6 +338,7 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
         {
             events.observe(&mut chunk, last_time_us, &s.value);
         }
+        failsafe_events.drain(&mut chunk);
         // Lockstep: the IMU of step k goes out once every role has finished k − 1.
         // (A step-0 sample can come twice: before the go, and at the step.)
         let last = if stopping {
