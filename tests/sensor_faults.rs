@@ -13,16 +13,16 @@
 
 mod common;
 
-use common::{Stack, assert_nothing_left, chaos, heavy, json, paper, unique_config};
+use common::{Stack, assert_nothing_left, chaos, config_with, heavy, json, paper, unique_config};
 use std::time::Duration;
 
-/// A unique configuration with `faults` (TOML) appended.
-fn config_with(tag: &str, faults: &str) -> (String, std::path::PathBuf) {
-    let (vehicle, path) = unique_config(tag, &[]);
-    let mut text = std::fs::read_to_string(&path).unwrap();
-    text.push_str(faults);
-    std::fs::write(&path, text).unwrap();
-    (vehicle, path)
+/// `rtflight inject <args…>`, run to its end.
+fn rtflight_inject(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .arg("inject")
+        .args(args)
+        .output()
+        .expect("run rtflight inject")
 }
 
 const BARO_GARBAGE: &str = "
@@ -246,19 +246,16 @@ fn a_sensor_fault_request_with_nothing_to_fail_is_refused_and_nothing_runs() {
         "{stderr}"
     );
     // `rtflight inject` on an instance no vehicle has: refused before anything is sent.
-    let inject = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args([
-            "inject",
-            "--sensor",
-            "gps",
-            "--failure",
-            "off",
-            "--instance",
-            "2",
-        ])
-        .args(["--vehicle", "sfbad-none"])
-        .output()
-        .unwrap();
+    let inject = rtflight_inject(&[
+        "--sensor",
+        "gps",
+        "--failure",
+        "off",
+        "--instance",
+        "2",
+        "--vehicle",
+        "sfbad-none",
+    ]);
     assert!(!inject.status.success());
     let stderr = String::from_utf8_lossy(&inject.stderr);
     assert!(
@@ -362,18 +359,7 @@ fn rtflight_inject_fails_a_sensor_of_a_live_stack_for_its_duration() {
     // No stack of that vehicle: refused, saying so (the domain the command opened to look
     // is removed after it).
     let nobody = format!("nostack{}", std::process::id());
-    let none = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-        .args([
-            "inject",
-            "--sensor",
-            "gps",
-            "--failure",
-            "off",
-            "--vehicle",
-            &nobody,
-        ])
-        .output()
-        .unwrap();
+    let none = rtflight_inject(&["--sensor", "gps", "--failure", "off", "--vehicle", &nobody]);
     for name in rtflight_msg::shm_files(&nobody, rtflight_msg::ShmFiles::All) {
         let _ = std::fs::remove_file(format!("/dev/shm/{name}"));
     }

@@ -299,13 +299,17 @@ fn log_info_and_plot_read_a_log_and_bad_logs_are_clear_errors() {
 /// A `sim` log of the paper mission flown with the default configuration changed by
 /// `replace`; its directory and path.
 fn paper_sim_log(tag: &str, replace: &[(&str, &str)]) -> (PathBuf, PathBuf) {
-    let (_, config) = common::unique_config(tag, replace);
+    paper_sim_log_of(&common::unique_config(tag, replace).1)
+}
+
+/// A `sim` log of the paper mission flown with `config`, beside it; its directory and path.
+fn paper_sim_log_of(config: &Path) -> (PathBuf, PathBuf) {
     let dir = config.parent().unwrap().to_path_buf();
     let log = dir.join("flight.ulg");
     stdout_of(
         rtflight()
             .args(["sim", "--config"])
-            .arg(&config)
+            .arg(config)
             .arg("--mission")
             .arg(common::repo("config/missions/paper.toml"))
             .arg("--log")
@@ -395,23 +399,11 @@ print(json.dumps({
 /// unhealthy and the second becomes the primary, and stays so once the first is healthy again.
 #[test]
 fn a_log_carries_the_imu_vote_as_sensors_status_imu() {
-    let (_, config) = common::unique_config("ulog-imu", &[]);
-    let mut text = std::fs::read_to_string(&config).unwrap();
-    text.push_str(
+    let (_, config) = common::config_with(
+        "ulog-imu",
         "\n[[faults.sensor]]\nsensor = \"gyro\"\ninstance = 1\nfailure = \"stuck\"\nstart = 20.0\nduration = 3.0\n",
     );
-    std::fs::write(&config, text).unwrap();
-    let dir = config.parent().unwrap().to_path_buf();
-    let log = dir.join("flight.ulg");
-    stdout_of(
-        rtflight()
-            .args(["sim", "--config"])
-            .arg(&config)
-            .arg("--mission")
-            .arg(common::repo("config/missions/paper.toml"))
-            .arg("--log")
-            .arg(&log),
-    );
+    let (dir, log) = paper_sim_log_of(&config);
     let script = r#"
 import json, sys
 from pyulog import ULog
@@ -573,25 +565,33 @@ fn fly_json(stdout: &str) -> serde_json::Value {
     serde_json::from_str(line).unwrap()
 }
 
+/// `rtflight fly` of the paper mission in lockstep writing `log`; it must succeed. The stack
+/// (whose files go when it is dropped) and its end.
+fn fly_paper_logged(vehicle: &str, config: &Path, log: &Path) -> (common::Stack, common::Finished) {
+    let mission = common::repo("config/missions/paper.toml");
+    let mut stack = common::Stack::fly(
+        vehicle,
+        config,
+        &[
+            "--mission",
+            mission.to_str().unwrap(),
+            "--log",
+            log.to_str().unwrap(),
+            "--json",
+        ],
+    );
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    (stack, done)
+}
+
 #[test]
 fn a_lockstep_fly_log_is_the_sim_log_byte_for_byte() {
     let dir = common::temp_dir("ulog-fly");
     let (vehicle, config) = common::unique_config("ulogfly", &[]);
     let mission = common::repo("config/missions/paper.toml");
     let fly_log = dir.join("fly.ulg");
-    let mut stack = common::Stack::fly(
-        &vehicle,
-        &config,
-        &[
-            "--mission",
-            mission.to_str().unwrap(),
-            "--log",
-            fly_log.to_str().unwrap(),
-            "--json",
-        ],
-    );
-    let done = stack.wait(std::time::Duration::from_secs(180));
-    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    let (_stack, done) = fly_paper_logged(&vehicle, &config, &fly_log);
     let sim_log = dir.join("sim.ulg");
     stdout_of(
         rtflight()
@@ -954,28 +954,13 @@ fn in_real_time_a_slow_disk_drops_log_data_counted_and_the_flight_goes_on() {
 #[test]
 fn a_fly_log_says_every_sensor_fault_and_failover_when_it_happened() {
     let dir = common::temp_dir("ulog-events");
-    let (vehicle, config) = common::unique_config("ulogevents", &[]);
-    let mut text = std::fs::read_to_string(&config).unwrap();
-    text.push_str(
+    let (vehicle, config) = common::config_with(
+        "ulogevents",
         "\n[[faults.sensor]]\nsensor = \"gyro\"\ninstance = 1\nfailure = \"stuck\"\nstart = 12.0\nduration = 2.0\n\
          \n[[faults.sensor]]\nsensor = \"baro\"\nfailure = \"garbage\"\nstart = 20.0\nduration = 2.0\n",
     );
-    std::fs::write(&config, text).unwrap();
     let log = dir.join("fly.ulg");
-    let mission = common::repo("config/missions/paper.toml");
-    let mut stack = common::Stack::fly(
-        &vehicle,
-        &config,
-        &[
-            "--mission",
-            mission.to_str().unwrap(),
-            "--log",
-            log.to_str().unwrap(),
-            "--json",
-        ],
-    );
-    let done = stack.wait(std::time::Duration::from_secs(180));
-    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    let (stack, _) = fly_paper_logged(&vehicle, &config, &log);
     common::assert_nothing_left(&stack);
     let script = r#"
 import json, sys

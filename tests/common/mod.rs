@@ -112,6 +112,15 @@ pub fn temp_dir(name: &str) -> std::path::PathBuf {
     dir
 }
 
+/// A [`unique_config`] with `toml` (tables such as `[[faults.sensor]]`) appended.
+pub fn config_with(tag: &str, toml: &str) -> (String, std::path::PathBuf) {
+    let (vehicle, path) = unique_config(tag, &[]);
+    let mut text = std::fs::read_to_string(&path).expect("the config just written");
+    text.push_str(toml);
+    std::fs::write(&path, text).expect("the config rewritten");
+    (vehicle, path)
+}
+
 /// A config file that is the default one with a unique vehicle name (and optional extra
 /// `(key, value)` replacements of whole lines `key = ...`; a key written `[section] key`
 /// replaces only that section's), so tests run in parallel. The
