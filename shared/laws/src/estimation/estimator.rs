@@ -329,25 +329,6 @@ impl EstimatorInput {
     }
 }
 
-impl EstimatorInput {
-    /// The samples of a vehicle with one IMU.
-    pub fn single_imu(
-        time_ns: u64,
-        imu: ImuSample,
-        baro: Option<BaroSample>,
-        mag: Option<MagSample>,
-        gps: Option<GpsSample>,
-    ) -> Self {
-        Self {
-            time_ns,
-            imu: ImuSet::single(imu),
-            baro,
-            mag,
-            gps,
-        }
-    }
-}
-
 /// The samples of one step once judged: the voted IMU sample, and only what may be fused.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Screened {
@@ -487,9 +468,10 @@ impl Estimator {
         sample
     }
 
-    /// The samples that may be fused: a GPS sample without a fix is none; a finite sample the
-    /// health monitor refuses is dropped (the IMU's half set to NaN); a non-finite one goes
-    /// on, to be counted and rejected as before, without feeding the monitor (it is no data).
+    /// The samples that may be fused: the IMU's the vote chose; a GPS sample without a fix
+    /// is none; a finite sample the health monitor refuses is dropped (the IMU's half set to
+    /// NaN); a non-finite one goes on, to be counted and rejected as before, and is a missed
+    /// sample to the monitor (one fewer in its rate, no value to judge).
     fn screen(&mut self, input: &EstimatorInput) -> Screened {
         let t = input.time_ns;
         let imu = self.vote(t, &input.imu);

@@ -50,10 +50,13 @@ impl ImuSet {
     }
 
     /// The first `count` of `samples` (1 ..= [`MAX_IMUS`]); `None` for any other count.
-    pub fn new(samples: [ImuSample; MAX_IMUS], count: u8) -> Option<Self> {
-        (1..=MAX_IMUS as u8)
-            .contains(&count)
-            .then_some(Self { samples, count })
+    pub fn new(mut samples: [ImuSample; MAX_IMUS], count: u8) -> Option<Self> {
+        let used = usize::from(count);
+        if !(1..=MAX_IMUS).contains(&used) {
+            return None;
+        }
+        samples[used..].fill(ImuSample::default());
+        Some(Self { samples, count })
     }
 
     /// Every IMU's sample, the primary first.
@@ -300,10 +303,7 @@ pub struct Sensors {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct OtherImu {
     rng: Rng,
-    gyro_bias: Vec3d,
-    accel_bias: Vec3d,
-    gyro_scale_error: Vec3d,
-    accel_scale_error: Vec3d,
+    errors: ImuErrors,
     gyro_walk: Vec3d,
     accel_walk: Vec3d,
 }
@@ -322,14 +322,16 @@ impl OtherImu {
         };
         let gyro_bias = like(&p.gyro_bias);
         let accel_bias = like(&p.accel_bias);
-        let gyro_scale_error = like(&p.gyro_scale_error);
-        let accel_scale_error = like(&p.accel_scale_error);
+        let gyro_scale = like(&p.gyro_scale_error);
+        let accel_scale = like(&p.accel_scale_error);
         Self {
             rng,
-            gyro_bias,
-            accel_bias,
-            gyro_scale_error,
-            accel_scale_error,
+            errors: ImuErrors {
+                gyro_scale,
+                gyro_bias,
+                accel_scale,
+                accel_bias,
+            },
             gyro_walk: Vec3d::zeros(),
             accel_walk: Vec3d::zeros(),
         }
@@ -338,32 +340,17 @@ impl OtherImu {
     /// Its sample of `truth`, then its walks advanced by `dt` [s].
     fn sample(&mut self, p: &SensorParams, truth: &PlantTruth, dt: f64) -> ImuSample {
         let rng = &mut self.rng;
-        let mut noise3 = |sigma: f64| {
-            let x = rng.gaussian(sigma);
-            let y = rng.gaussian(sigma);
-            let z = rng.gaussian(sigma);
-            Vec3d::new(x, y, z)
-        };
-        let gyro = truth
-            .state
-            .angular_velocity
-            .component_mul(&(Vec3d::repeat(1.0) + self.gyro_scale_error))
-            + self.gyro_bias
-            + self.gyro_walk
-            + noise3(p.gyro_noise);
-        let accel = truth
-            .specific_force_body
-            .component_mul(&(Vec3d::repeat(1.0) + self.accel_scale_error))
-            + self.accel_bias
-            + self.accel_walk
-            + noise3(p.accel_noise);
+        let noise = (noise3(rng, p.gyro_noise), noise3(rng, p.accel_noise));
+        let reading = imu_reading(
+            truth,
+            &self.errors,
+            (&self.gyro_walk, &self.accel_walk),
+            noise,
+        );
         let walk = dt.max(0.0).sqrt();
-        self.gyro_walk += noise3(p.gyro_bias_random_walk * walk);
-        self.accel_walk += noise3(p.accel_bias_random_walk * walk);
-        ImuSample {
-            gyro: to_f32(&gyro),
-            accel: to_f32(&accel),
-        }
+        self.gyro_walk += noise3(rng, p.gyro_bias_random_walk * walk);
+        self.accel_walk += noise3(rng, p.accel_bias_random_walk * walk);
+        reading
     }
 }
 
@@ -405,22 +392,19 @@ impl Sensors {
     pub fn sample(&mut self, truth: &PlantTruth, due: SensorsDue, dt: f64) -> SensorReadings {
         let p = self.params;
         let s = &truth.state;
-        let gyro = s
-            .angular_velocity
-            .component_mul(&(Vec3d::repeat(1.0) + p.gyro_scale_error))
-            + p.gyro_bias
-            + self.gyro_bias
-            + self.noise3(p.gyro_noise);
-        let accel = truth
-            .specific_force_body
-            .component_mul(&(Vec3d::repeat(1.0) + p.accel_scale_error))
-            + p.accel_bias
-            + self.accel_bias
-            + self.noise3(p.accel_noise);
-        let mut imu = ImuSet::single(ImuSample {
-            gyro: to_f32(&gyro),
-            accel: to_f32(&accel),
-        });
+        let noise = (self.noise3(p.gyro_noise), self.noise3(p.accel_noise));
+        let errors = ImuErrors {
+            gyro_scale: p.gyro_scale_error,
+            gyro_bias: p.gyro_bias,
+            accel_scale: p.accel_scale_error,
+            accel_bias: p.accel_bias,
+        };
+        let mut imu = ImuSet::single(imu_reading(
+            truth,
+            &errors,
+            (&self.gyro_bias, &self.accel_bias),
+            noise,
+        ));
         let count = usize::from(p.imu_count).clamp(1, MAX_IMUS);
         imu.count = count as u8;
         for (slot, other) in imu.samples[1..count].iter_mut().zip(&mut self.other_imus) {
@@ -529,10 +513,51 @@ impl Sensors {
     }
 
     fn noise3(&mut self, sigma: f64) -> Vec3d {
-        let x = self.rng.gaussian(sigma);
-        let y = self.rng.gaussian(sigma);
-        let z = self.rng.gaussian(sigma);
-        Vec3d::new(x, y, z)
+        noise3(&mut self.rng, sigma)
+    }
+}
+
+/// Three independent draws of N(0, σ²), x then y then z.
+fn noise3(rng: &mut Rng, sigma: f64) -> Vec3d {
+    let x = rng.gaussian(sigma);
+    let y = rng.gaussian(sigma);
+    let z = rng.gaussian(sigma);
+    Vec3d::new(x, y, z)
+}
+
+/// One IMU's constant errors: scale factors and biases.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+struct ImuErrors {
+    gyro_scale: Vec3d,
+    gyro_bias: Vec3d,
+    accel_scale: Vec3d,
+    accel_bias: Vec3d,
+}
+
+/// What an IMU with `errors`, bias walks `walks` (gyro, accel) and this sample's white noise
+/// `noise` (gyro, accel) reads of `truth`: scale × truth + bias + walk + noise.
+fn imu_reading(
+    truth: &PlantTruth,
+    errors: &ImuErrors,
+    walks: (&Vec3d, &Vec3d),
+    noise: (Vec3d, Vec3d),
+) -> ImuSample {
+    let gyro = truth
+        .state
+        .angular_velocity
+        .component_mul(&(Vec3d::repeat(1.0) + errors.gyro_scale))
+        + errors.gyro_bias
+        + walks.0
+        + noise.0;
+    let accel = truth
+        .specific_force_body
+        .component_mul(&(Vec3d::repeat(1.0) + errors.accel_scale))
+        + errors.accel_bias
+        + walks.1
+        + noise.1;
+    ImuSample {
+        gyro: to_f32(&gyro),
+        accel: to_f32(&accel),
     }
 }
 
@@ -626,7 +651,10 @@ pub(crate) mod tests {
         }
         let rate = Vec3d::new(0.5, -0.3, 0.2);
         let means = sum.map(|s| s / f64::from(n));
-        assert_ne!(b.other_imus[0].gyro_bias, b.other_imus[1].gyro_bias);
+        assert_ne!(
+            b.other_imus[0].errors.gyro_bias,
+            b.other_imus[1].errors.gyro_bias
+        );
         for (i, m) in means.iter().enumerate() {
             // Each within its constant errors (at most the first's) of the truth.
             let bound = one.gyro_bias.abs() + rate.component_mul(&one.gyro_scale_error).abs();
