@@ -43,6 +43,11 @@ pub struct CompareArgs {
     /// on the same seed and every `estimation` figure is set side by side (no plots).
     #[arg(long, conflicts_with = "out")]
     pub estimators: bool,
+    /// With --estimators: fly each mission on this many seeds (the configuration's `[plant]
+    /// seed` and the next ones) and pool every figure over them. One seed draws one GPS
+    /// wander, and the wander dominates the position figures.
+    #[arg(long, default_value_t = 1, requires = "estimators", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub seeds: u32,
 }
 
 /// The setpoint generations compared, in table order.
@@ -618,7 +623,13 @@ pub fn run(args: &CompareArgs) -> Result<ExitCode, String> {
             .collect::<Result<_, _>>()?
     };
     if args.estimators {
-        return crate::compare_estimators::run(&config, &missions, args.duration, args.json);
+        return crate::compare_estimators::run(
+            &config,
+            &missions,
+            args.duration,
+            args.seeds,
+            args.json,
+        );
     }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir)

@@ -261,8 +261,8 @@ fn compare_estimators_flies_both_filters_on_the_same_seed_and_judges_every_figur
         }
         let _ = std::fs::remove_dir_all(config.parent().unwrap());
     }
-    // The verdicts follow the figures; on the survey the EKF wins every one, and with its
-    // position floor (gps_correlated_error_*) it is consistent: NEES near 6.
+    // The verdicts follow the figures; with its model of the GPS's wander
+    // (gps_correlated_error_*) the EKF is about consistent: NEES near 6.
     let better = &survey["ekf_better"];
     for k in [
         "position_rmse_m",
@@ -282,7 +282,79 @@ fn compare_estimators_flies_both_filters_on_the_same_seed_and_judges_every_figur
         "the legacy pair is overconfident"
     );
     assert_eq!(
-        report["ekf_better_on_every_figure"],
+        report["ekf_better_in_own_flights"],
         better.as_object().unwrap().values().all(|v| v != false)
     );
+    // Like for like: each flight judges both filters on the very same samples, and the
+    // verdict is theirs.
+    let mut everywhere = true;
+    for flight in ["flown_by_complementary", "flown_by_ekf"] {
+        let pair = &survey["same_samples"][flight];
+        assert_eq!(
+            pair["complementary"]["position_samples"], pair["ekf"]["position_samples"],
+            "{flight}: the same samples"
+        );
+        assert!(pair["ekf"]["position_samples"].as_u64().unwrap() > 1000);
+        for (k, wins) in pair["ekf_better"].as_object().unwrap() {
+            if k == "position_rmse_m" {
+                let (c, e) = (f(&pair["complementary"], k), f(&pair["ekf"], k));
+                assert_eq!(wins.as_bool().unwrap(), e <= c, "{flight} {k}");
+            }
+            everywhere &= wins != false;
+        }
+    }
+    // The flight the EKF flew is its own flight: the same figures where both are valid
+    // from the start (attitude).
+    assert_eq!(
+        survey["same_samples"]["flown_by_ekf"]["ekf"]["attitude_rmse_deg"],
+        survey["ekf"]["attitude_rmse_deg"]
+    );
+    assert_eq!(report["ekf_better_on_every_figure"], everywhere);
+    assert_eq!(survey["seeds"]["count"], 1);
+}
+
+#[test]
+fn compare_estimators_pools_several_seeds_and_refuses_a_bad_count() {
+    let run = |seeds: &str| {
+        rtflight()
+            .args([
+                "compare",
+                "--estimators",
+                "--json",
+                "--seeds",
+                seeds,
+                "--mission",
+            ])
+            .arg(common::repo("config/missions/paper.toml"))
+            .output()
+            .unwrap()
+    };
+    let one = common::succeeded_json(&run("1"));
+    let three = common::succeeded_json(&run("3"));
+    let samples = |r: &serde_json::Value| {
+        r["missions"][0]["same_samples"]["flown_by_ekf"]["ekf"]["position_samples"]
+            .as_u64()
+            .unwrap()
+    };
+    // Three flights pooled: about three times the samples, and other figures.
+    assert!(
+        samples(&three) > 2 * samples(&one),
+        "{} {}",
+        samples(&three),
+        samples(&one)
+    );
+    assert_eq!(three["missions"][0]["seeds"]["count"], 3);
+    assert_ne!(
+        three["missions"][0]["ekf"]["position_rmse_m"],
+        one["missions"][0]["ekf"]["position_rmse_m"]
+    );
+    for (args, expect) in [
+        (&["compare", "--estimators", "--seeds", "0"][..], "0"),
+        (&["compare", "--seeds", "2"][..], "--estimators"),
+    ] {
+        let out = rtflight().args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
 }

@@ -219,13 +219,16 @@ param_section! {
         /// EKF: position noise held without aiding.
         EKF2_NOAID_NOISE: f32 = 10.0, [0.5, 50], "m";
         /// EKF: the GPS error that averaging fixes cannot remove (a receiver's error wanders
-        /// over tens of seconds), horizontal: the horizontal position's standard deviation
-        /// is kept at least this (the built-in plant's wander). 0: none, as PX4's EKF2 (which
-        /// is then overconfident: NEES ~ 10× its dimension against the plant's wandering
-        /// GPS). No PX4 name.
+        /// over tens of seconds), horizontal: 1σ of the three Gauss–Markov states the EKF
+        /// estimates it with (the built-in plant's wander). 0: none, as PX4's EKF2 (which is
+        /// then overconfident: NEES ~ 10× its dimension against the plant's wandering GPS).
+        /// No PX4 name.
         gps_correlated_error_horizontal: f32 = 0.4, [0, 10], "m";
         /// EKF: the same, vertical.
         gps_correlated_error_vertical: f32 = 0.6, [0, 10], "m";
+        /// EKF: how long the GPS's correlated error takes to change (its time constant; the
+        /// built-in plant's `gps_wander_tau_s`).
+        gps_correlated_error_tau: f32 = 30.0, [1, 3600], "s";
         /// EKF: how long the GPS checks must pass before fusion starts.
         EKF2_REQ_GPS_H: f32 = 10.0, [0.1, 30], "s";
         /// EKF: without horizontal aiding this long the position is invalid.

@@ -258,6 +258,7 @@ impl Config {
                 e.gps_correlated_error_horizontal,
                 e.gps_correlated_error_vertical,
             ],
+            gps_correlated_error_tau: e.gps_correlated_error_tau,
             gps_pos_gate: e.EKF2_GPS_P_GATE,
             gps_vel_gate: e.EKF2_GPS_V_GATE,
             baro_gate: e.EKF2_BARO_GATE,

@@ -198,6 +198,32 @@ impl EstimationAccuracy {
         }
     }
 
+    /// Pools `other`'s samples into these (several flights judged as one: the RMS over all
+    /// their samples, the worst of their worst errors).
+    pub fn merge(&mut self, other: &Self) {
+        self.position += other.position;
+        self.vertical += other.vertical;
+        self.velocity += other.velocity;
+        self.attitude += other.attitude;
+        self.yaw += other.yaw;
+        self.position_samples += other.position_samples;
+        self.attitude_samples += other.attitude_samples;
+        self.max_position = self.max_position.max(other.max_position);
+        self.nees += other.nees;
+        self.nees_samples += other.nees_samples;
+        self.nees_in_band += other.nees_in_band;
+        for (mine, theirs) in self.ratios.iter_mut().zip(&other.ratios) {
+            mine.sum += theirs.sum;
+            mine.max = mine.max.max(theirs.max);
+            mine.samples += theirs.samples;
+            mine.over_gate += theirs.over_gate;
+        }
+        self.gyro_bias += other.gyro_bias;
+        self.accel_bias += other.accel_bias;
+        self.gyro_bias_axes += other.gyro_bias_axes;
+        self.accel_bias_axes += other.accel_bias_axes;
+    }
+
     /// The RMS errors (NaN without samples).
     pub fn report(&self) -> AccuracyReport {
         let rms = |sum: f64, n: u64| (sum / n as f64).sqrt();

@@ -23,9 +23,17 @@
 //! - Without horizontal aiding a fixed-position observation of EKF2_NOAID_NOISE bounds the
 //!   velocity and tilt (`fuseFakePosition`).
 //!
-//! Error-state order (21): δθ (body), δv, δp (NED), δb_g, δb_a (body), δm_I (NED), δm_B
-//! (body). Pure, fixed size, f32 as PX4 runs it; the covariance is kept symmetric with its
-//! variances positive.
+//! - **The GPS's correlated error** (no PX4 counterpart): a receiver's fixes wander together
+//!   (multipath, atmosphere), so averaging them does not remove it. Three states model it as
+//!   a first-order Gauss–Markov process (σ `gps_correlated_error`, time constant
+//!   `gps_correlated_error_tau`; Brown & Hwang, "Introduction to Random Signals and Applied
+//!   Kalman Filtering", §8.4): a fix measures position plus that error. The position's
+//!   uncertainty then never drops below what the wander leaves, and a wandering fix moves
+//!   the position without dragging velocity and attitude with it. σ = 0 is PX4's model.
+//!
+//! Error-state order (24): δθ (body), δv, δp (NED), δb_g, δb_a (body), δm_I (NED), δm_B
+//! (body), δe_gps (NED). Pure, fixed size, f32 as PX4 runs it; the covariance is kept
+//! symmetric with its variances positive.
 
 pub mod output_predictor;
 pub mod ring;
@@ -43,7 +51,7 @@ use ring::Ring;
 use serde::{Deserialize, Serialize};
 
 /// Error-state dimension.
-pub const STATES: usize = 21;
+pub const STATES: usize = 24;
 type Cov = SMatrix<f32, STATES, STATES>;
 type Row = SVector<f32, STATES>;
 
@@ -54,6 +62,7 @@ const GYRO_BIAS: usize = 9;
 const ACCEL_BIAS: usize = 12;
 const MAG_EARTH: usize = 15;
 const MAG_BODY: usize = 18;
+const GPS_ERROR: usize = 21;
 
 /// IMU deltas queued: EKF2_DELAY_MAX / EKF2_PREDICT_US (20) with room.
 pub const IMU_QUEUE: usize = 24;
@@ -107,10 +116,12 @@ pub struct EkfParams {
     pub mag_noise: f32,
     /// Fixed-position noise without aiding [m] (EKF2_NOAID_NOISE).
     pub noaid_noise: f32,
-    /// The GPS's correlated error, horizontal and vertical [m]: the floor of the position's
-    /// standard deviation (no PX4 name; 0 as PX4). Fixes whose errors wander together do
-    /// not average out, so the filter must not grow more certain than they are.
+    /// The GPS's correlated error, horizontal and vertical [m] (1σ of the Gauss–Markov
+    /// states; no PX4 name; 0 as PX4). Fixes whose errors wander together do not average
+    /// out, so the filter must not grow more certain than they are.
     pub gps_correlated_error: [f32; 2],
+    /// Its time constant [s].
+    pub gps_correlated_error_tau: f32,
     /// GPS position gate [σ] (EKF2_GPS_P_GATE).
     pub gps_pos_gate: f32,
     /// GPS velocity gate [σ] (EKF2_GPS_V_GATE).
@@ -161,6 +172,7 @@ impl Default for EkfParams {
             mag_noise: 0.05,
             noaid_noise: 10.0,
             gps_correlated_error: [0.0; 2],
+            gps_correlated_error_tau: 30.0,
             gps_pos_gate: 5.0,
             gps_vel_gate: 5.0,
             baro_gate: 5.0,
@@ -254,6 +266,8 @@ pub struct Ekf {
     accel_bias: Vec3,
     mag_earth: Vec3,
     mag_body: Vec3,
+    /// The GPS's correlated error, NED [m].
+    gps_error: Vec3,
     covariance: Cov,
     /// Time of the delayed horizon [ns].
     time_ns: u64,
@@ -314,6 +328,7 @@ impl Ekf {
             accel_bias: Vec3::zeros(),
             mag_earth: Vec3::zeros(),
             mag_body: Vec3::zeros(),
+            gps_error: Vec3::zeros(),
             covariance: Cov::zeros(),
             time_ns: 0,
             accumulating: ImuDelta::default(),
@@ -528,6 +543,10 @@ impl Ekf {
         }
         // Yaw is less certain than tilt.
         cov[(THETA + 2, THETA + 2)] = 0.3f32.powi(2);
+        for (i, sigma) in self.gps_error_sigma().iter().enumerate() {
+            cov[(GPS_ERROR + i, GPS_ERROR + i)] = sigma * sigma;
+        }
+        self.gps_error = Vec3::zeros();
         self.covariance = cov;
         self.output.reset(self.q, self.v, self.p);
         self.aligned = true;
@@ -553,8 +572,17 @@ impl Ekf {
         set_block(&mut f, VEL, THETA, &(-r * skew(&dvel)));
         set_block(&mut f, VEL, ACCEL_BIAS, &(-r * d.dt));
         set_block(&mut f, POS, VEL, &(Mat3::identity() * d.dt));
+        // The GPS error decays towards zero and is driven to keep its σ (Gauss–Markov).
+        let decay = (-d.dt / self.params.gps_correlated_error_tau.max(1e-3)).exp();
+        self.gps_error *= decay;
+        for i in GPS_ERROR..GPS_ERROR + 3 {
+            f[(i, i)] = decay;
+        }
         let p = &self.params;
         let mut cov = f * self.covariance * f.transpose();
+        for (i, sigma) in self.gps_error_sigma().iter().enumerate() {
+            cov[(GPS_ERROR + i, GPS_ERROR + i)] += sigma * sigma * (1.0 - decay * decay);
+        }
         let noise = [
             (THETA, (p.gyro_noise * d.dt).powi(2)),
             (VEL, (p.accel_noise * d.dt).powi(2)),
@@ -579,11 +607,6 @@ impl Ekf {
         *c = (*c + t) * 0.5;
         for i in 0..STATES {
             c[(i, i)] = c[(i, i)].clamp(1e-12, 1e6);
-        }
-        // A larger variance keeps the matrix positive definite.
-        let [h, v] = self.params.gps_correlated_error;
-        for (i, floor) in [(POS, h), (POS + 1, h), (POS + 2, v)] {
-            c[(i, i)] = c[(i, i)].max(floor * floor);
         }
     }
 
@@ -659,6 +682,20 @@ impl Ekf {
         self.accel_bias = (self.accel_bias + part(ACCEL_BIAS)).map(|b| b.clamp(-limit, limit));
         self.mag_earth += part(MAG_EARTH);
         self.mag_body += part(MAG_BODY);
+        self.gps_error += part(GPS_ERROR);
+    }
+
+    /// σ of the GPS's correlated error per NED axis [m].
+    fn gps_error_sigma(&self) -> [f32; 3] {
+        let [h, v] = self.params.gps_correlated_error;
+        [h, h, v]
+    }
+
+    /// A GPS observation of position axis `i`: the position plus the GPS's own error.
+    fn gps_row(i: usize) -> Row {
+        let mut h = Self::unit(POS + i);
+        h[GPS_ERROR + i] = 1.0;
+        h
     }
 
     fn unit(i: usize) -> Row {
@@ -750,9 +787,10 @@ impl Ekf {
         let p = self.params;
         let pos_var = gps.eph.max(p.gps_pos_noise).powi(2);
         let vel_var = gps.s_variance.max(p.gps_vel_noise).powi(2);
+        let e = self.gps_error;
         let pos_rows = [
-            (Self::unit(POS), measured[0] - self.p.x, pos_var),
-            (Self::unit(POS + 1), measured[1] - self.p.y, pos_var),
+            (Self::gps_row(0), measured[0] - self.p.x - e.x, pos_var),
+            (Self::gps_row(1), measured[1] - self.p.y - e.y, pos_var),
         ];
         self.innovations.gps_hpos = [pos_rows[0].1, pos_rows[1].1];
         let (pos_gate, vel_gate) = (p.gps_pos_gate, p.gps_vel_gate);
@@ -772,7 +810,7 @@ impl Ekf {
         // GPS height beside the barometer's (PX4 EKF2_GPS_CTRL's altitude bit, on by
         // default): its noise at least 1.5 × EKF2_GPS_P_NOISE, as PX4's.
         let hgt_var = gps.epv.max(1.5 * p.gps_pos_noise).powi(2);
-        let hgt_row = [(Self::unit(POS + 2), (alt0 - gps.alt) - self.p.z, hgt_var)];
+        let hgt_row = [(Self::gps_row(2), (alt0 - gps.alt) - self.p.z - e.z, hgt_var)];
         self.innovations.gps_vpos = hgt_row[0].1;
         let (hgt_ratio, hgt_ok) = self.fuse(&hgt_row, pos_gate);
         self.test_ratios.gps_hgt = hgt_ratio;
@@ -829,6 +867,20 @@ impl Ekf {
             self.covariance.column_mut(k).fill(0.0);
             self.covariance[(k, k)] = sigma * sigma;
         }
+        // The position is now the fix, whose own error is unknown again: position and
+        // GPS error each σ_gps off, in opposite directions (their sum is the fix's noise).
+        let [sigma, _] = p.gps_correlated_error;
+        for i in 0..2 {
+            let e = GPS_ERROR + i;
+            self.gps_error[i] = 0.0;
+            self.covariance.row_mut(e).fill(0.0);
+            self.covariance.column_mut(e).fill(0.0);
+            let var = sigma * sigma;
+            self.covariance[(e, e)] = var;
+            self.covariance[(POS + i, POS + i)] += var;
+            self.covariance[(POS + i, e)] = -var;
+            self.covariance[(e, POS + i)] = -var;
+        }
         self.resets.reset_xy([dp.x, dp.y]);
         self.resets.reset_vxy([dv.x, dv.y]);
         self.output.shift(&dv, &dp);
@@ -877,7 +929,7 @@ impl Ekf {
             states[k..k + part.len()].copy_from_slice(part);
             k += part.len();
         }
-        let mut variances = [0.0f32; STATES];
+        let mut variances = [0.0f32; super::status::VARIANCE_COUNT];
         for (i, v) in variances.iter_mut().enumerate() {
             *v = self.covariance[(i, i)];
         }

@@ -351,3 +351,85 @@ fn bad_samples_are_ignored_and_a_restored_filter_flies_on_bit_for_bit() {
     assert_eq!(a.position.map(f32::to_bits), b.position.map(f32::to_bits));
     assert_eq!(a.q.coords.map(f32::to_bits), b.q.coords.map(f32::to_bits));
 }
+
+/// The embedded configuration's model of the GPS's correlated error: σ 0.4 m horizontally,
+/// 0.6 m vertically, τ 30 s (the built-in plant's wander).
+fn with_gps_error_states() -> EkfParams {
+    EkfParams {
+        gps_correlated_error: [0.4, 0.6],
+        gps_correlated_error_tau: 30.0,
+        ..EkfParams::default()
+    }
+}
+
+fn aligned_and_fusing_with(params: EkfParams) -> (Ekf, Sim) {
+    let mut ekf = Ekf::new(params);
+    let mut sim = Sim::new(0.0, 0.0, 0.3);
+    sim.run(&mut ekf, 12.0, Vec3d::zeros());
+    assert!(ekf.gps_fusing(), "GPS fusion never started");
+    (ekf, sim)
+}
+
+#[test]
+fn the_position_is_never_surer_than_the_gps_wander_allows() {
+    let (pxx, _) = aligned_and_fusing_with(EkfParams::default());
+    let (gm, _) = aligned_and_fusing_with(with_gps_error_states());
+    let sd = |ekf: &Ekf, i: usize| ekf.variances()[i].sqrt();
+    // PX4's model: the fixes average out, the position grows sure to a few centimetres.
+    assert!(sd(&pxx, POS) < 0.2, "{}", sd(&pxx, POS));
+    // With the wander modelled the horizontal position stays about as uncertain as the
+    // wander (its 30-s time constant leaves little to average in 2 s of fusion).
+    for i in 0..2 {
+        let s = sd(&gm, POS + i);
+        assert!(s > 0.8 * 0.4 && s < 1.5 * 0.4, "axis {i}: {s} m");
+    }
+    // Vertically the barometer, which does not wander, tells height and GPS error apart.
+    let (z_pxx, z_gm) = (sd(&pxx, POS + 2), sd(&gm, POS + 2));
+    assert!(z_gm > 1.1 * z_pxx && z_gm < 0.6, "{z_gm} against {z_pxx} m");
+    // The reported covariance says the same (what the NEES is judged by).
+    let status = gm.status();
+    assert!((status.pos_vel_covariance[0].sqrt() - sd(&gm, POS)).abs() < 1e-6);
+    assert_eq!(status.variances.len(), super::super::status::VARIANCE_COUNT);
+}
+
+/// The largest horizontal velocity error and the final position error while the fixes drift
+/// 1 m north over 10 s at rest (a wander: the receiver's velocity still says 0).
+fn drift_response(params: EkfParams) -> (f32, f32) {
+    let (mut ekf, mut sim) = aligned_and_fusing_with(params);
+    let mut worst_velocity = 0.0f32;
+    for k in 1..=100 {
+        sim.errors.gps_offset = [f64::from(k) * 0.01, 0.0];
+        sim.run(&mut ekf, 0.1, Vec3d::zeros());
+        worst_velocity = worst_velocity.max(ekf.output().velocity.xy().norm());
+    }
+    (worst_velocity, ekf.output().position.x)
+}
+
+#[test]
+fn a_wandering_fix_moves_the_position_without_dragging_the_velocity() {
+    let (v_pxx, x_pxx) = drift_response(EkfParams::default());
+    let (v_gm, x_gm) = drift_response(with_gps_error_states());
+    // PX4's model must explain the drift as motion; the error states take it as the GPS's.
+    assert!(v_gm < 0.75 * v_pxx, "velocity {v_gm} against {v_pxx} m/s");
+    // Both still follow the fixes (the wander is unobservable from them alone), the
+    // Gauss–Markov model somewhat less far: the prior says the wander is 0.4 m.
+    assert!(x_pxx > 0.6, "{x_pxx}");
+    assert!(x_gm > 0.3 && x_gm <= x_pxx + 0.05, "{x_gm} against {x_pxx}");
+}
+
+#[test]
+fn a_reset_to_gps_leaves_the_fix_as_certain_as_its_noise() {
+    let (mut ekf, mut sim) = aligned_and_fusing_with(with_gps_error_states());
+    sim.errors.gps_on = false;
+    sim.run(&mut ekf, 5.5, Vec3d::zeros());
+    assert!(!ekf.output().xy_valid);
+    sim.errors.gps_on = true;
+    sim.errors.gps_offset = [20.0, 0.0];
+    sim.run(&mut ekf, 0.5, Vec3d::zeros());
+    assert!((ekf.output().position.x - 20.0).abs() < 0.5);
+    // Position and GPS error are each the wander uncertain, their sum only the fix's noise.
+    let c = &ekf.covariance;
+    let sum = c[(POS, POS)] + c[(GPS_ERROR, GPS_ERROR)] + 2.0 * c[(POS, GPS_ERROR)];
+    assert!(c[(POS, POS)].sqrt() > 0.4, "{}", c[(POS, POS)].sqrt());
+    assert!(sum.sqrt() < 0.6, "{}", sum.sqrt());
+}
