@@ -339,6 +339,7 @@ print(json.dumps({
     'mag_test_ratio_p95': float(np.nanpercentile(status['mag_test_ratio'], 95)),
     'gps_hpos_ratio_p95': float(np.nanpercentile(ratios['gps_hpos[0]'], 95)),
     'flags': int(status['control_mode_flags'][-1]),
+    'flags_any': int(np.bitwise_or.reduce(status['control_mode_flags'].astype(np.uint64))),
     'gyro_bias': [last('estimator_states', 'states[%d]' % i) for i in (10, 11, 12)],
     'n_states': int(u.get_dataset('estimator_states').data['n_states'][-1]),
     'innovation_n': last('estimator_innovations', 'gps_hpos[0]'),
@@ -368,7 +369,8 @@ print(json.dumps({
         let r = v[k].as_f64().unwrap();
         assert!(r > 0.0 && r < 1.0, "{k} = {r}");
     }
-    // tilt and yaw aligned, GPS, 3-D magnetometer, baro and GPS height.
+    // tilt and yaw aligned, GPS, 3-axis magnetometer (the paper's mission ends in the
+    // air), baro and GPS height.
     let flags = v["flags"].as_u64().unwrap();
     for bit in [0, 1, 2, 5, 9, 11] {
         assert!(
@@ -376,6 +378,11 @@ print(json.dumps({
             "flag bit {bit} not set: {flags:#x}"
         );
     }
+    assert_eq!(flags & (1 << 4), 0, "no heading fusion in the air: {flags:#x}");
+    // On the ground before take-off the magnetometer gave a heading (EKF2_MAG_TYPE
+    // automatic).
+    let any = v["flags_any"].as_u64().unwrap();
+    assert!(any & (1 << 4) != 0, "heading on the ground: {any:#x}");
     // The plant's gyro bias (SIM_GYR1_BIAS_*: 0.003, -0.002, 0.004 rad/s, plus its walk).
     let bias: Vec<f64> = v["gyro_bias"]
         .as_array()

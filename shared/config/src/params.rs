@@ -411,10 +411,18 @@ impl Px4Choice for rtflight_laws::mission::geofence::ReturnType {
     )];
 }
 
+/// EKF2_MAG_TYPE: without a magnetometer the heading needs a yaw source rtflight lacks.
+impl Px4Choice for rtflight_laws::estimation::ekf::MagFusion {
+    const NOT_OFFERED: &'static [(u8, &'static str, &'static str)] =
+        &[(5, "none", NO_MAG_YAW), (6, "init", NO_MAG_YAW)];
+}
+
+const NO_MAG_YAW: &str = "a heading without the magnetometer needs GPS yaw or PX4's yaw estimator from GPS velocity, which rtflight does not have";
 const RC_MODES: &str = "PX4's RC fallback modes: rtflight has no RC link to fly them";
 const TERMINATE: &str = "flight termination needs a termination output, e.g. a parachute";
 
 px4_choice_param!(
+    rtflight_laws::estimation::ekf::MagFusion,
     rtflight_laws::mission::OffboardLossAction,
     rtflight_laws::mission::geofence::GeofenceAction,
     rtflight_laws::mission::geofence::ReturnType

@@ -12,6 +12,7 @@ use crate::runtime::RuntimeSection;
 use crate::{Endpoint, param_section};
 use rtflight_laws::control::control_math::AttitudeSetpointConversion;
 use rtflight_laws::estimation::EstimatorFilter;
+use rtflight_laws::estimation::ekf::MagFusion;
 use rtflight_laws::mission::OffboardLossAction;
 use rtflight_laws::mission::geofence::{GeofenceAction, ReturnType};
 use rtflight_laws::stages::position::MissionTrajectory;
@@ -214,6 +215,13 @@ param_section! {
         EKF2_MAG_NOISE: f32 = 0.05, [0.001, 1], "gauss";
         /// EKF: magnetometer innovation gate.
         EKF2_MAG_GATE: f32 = 3.0, [1, 10], "SD";
+        /// EKF: how the magnetometer is fused: "automatic" (heading on the ground, 3-axis
+        /// in the air), "heading" or "3d".
+        EKF2_MAG_TYPE: MagFusion = MagFusion::Automatic, [0, 0], "";
+        /// EKF: heading observation noise.
+        EKF2_HEAD_NOISE: f32 = 0.3, [0.01, 1], "rad";
+        /// EKF: heading innovation gate.
+        EKF2_HDG_GATE: f32 = 2.6, [1, 10], "SD";
         /// EKF: magnetic declination (positive east).
         EKF2_MAG_DECL: f32 = 3.0, [-180, 180], "deg";
         /// EKF: position noise held without aiding.

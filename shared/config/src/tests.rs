@@ -1089,3 +1089,39 @@ fn every_px4_parameter_name_is_in_one_section_only() {
     unique.dedup();
     assert_eq!(names, unique, "a PX4 name is given twice");
 }
+
+#[test]
+fn the_magnetometer_fusion_takes_px4_s_names_and_numbers_and_says_why_none_is_not_offered() {
+    use rtflight_laws::estimation::ekf::MagFusion;
+    let d = Config::embedded_default().unwrap();
+    assert_eq!(d.estimator.EKF2_MAG_TYPE, MagFusion::Automatic);
+    assert_eq!(d.estimator.EKF2_HDG_GATE, 2.6);
+    let c = parse("[estimator]\nEKF2_MAG_TYPE = \"heading\"\nEKF2_HDG_GATE = 3.5\n").unwrap();
+    assert_eq!(c.estimator.EKF2_MAG_TYPE, MagFusion::Heading);
+    let ekf = c
+        .stack_params(&default_mission().unwrap())
+        .unwrap()
+        .estimator
+        .estimator
+        .ekf;
+    assert_eq!(ekf.mag_fusion, MagFusion::Heading);
+    assert_eq!(ekf.heading_gate, 3.5);
+    let e = parse("[estimator]\nEKF2_MAG_TYPE = \"none\"\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("EKF2_MAG_TYPE") && e.contains("GPS yaw"), "{e}");
+    let e = parse("[estimator]\nEKF2_HDG_GATE = 0.5\n")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("EKF2_HDG_GATE"), "{e}");
+    // A ground station sets PX4's numbers.
+    let mut p = d.clone();
+    p.set_px4_param("EKF2_MAG_TYPE", 2.0).unwrap();
+    assert_eq!(p.estimator.EKF2_MAG_TYPE, MagFusion::ThreeAxis);
+    let e = p
+        .set_px4_param("EKF2_MAG_TYPE", 5.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("GPS yaw"), "{e}");
+    assert_eq!(p.estimator.EKF2_MAG_TYPE, MagFusion::ThreeAxis, "unchanged");
+}

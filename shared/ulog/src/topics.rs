@@ -8,7 +8,6 @@ use crate::writer::Payload;
 use crate::{Field, Type, format_size};
 use rtflight_laws::control::allocation::{ActuatorSaturation, AllocatorStatus};
 use rtflight_laws::control::control_math::AttitudeSetpoint;
-use rtflight_laws::estimation::EstimatorFilter;
 use rtflight_laws::estimation::estimator::{
     AngularVelocity, AttitudeEstimate, GlobalPosition, LocalPosition,
 };
@@ -574,12 +573,14 @@ pub fn estimator_status(p: &mut Payload, s: &Sample<EstimatorStatus>) {
     let vertical = variance(8).sqrt();
     let bit = |on: bool, n: u32| if on { 1u64 << n } else { 0 };
     let aligned = e.states[0].is_finite();
-    let ekf = e.filter == EstimatorFilter::Ekf;
     let flags = bit(aligned, 0)
         | bit(aligned, 1)
         | bit(e.gps_fusing, 2)
-        | bit(!ekf && r.mag.is_finite(), 4)
-        | bit(ekf && r.mag.is_finite(), 5)
+        | bit(r.mag.is_finite() && e.innovations.heading.is_finite(), 4)
+        | bit(
+            r.mag.is_finite() && e.innovations.mag_field[0].is_finite(),
+            5,
+        )
         | bit(r.baro.is_finite(), 9)
         | bit(e.gps_fusing && r.gps_hgt.is_finite(), 11);
     stamps(p, s);
@@ -661,9 +662,12 @@ pub fn estimator_innovations(p: &mut Payload, s: &Sample<EstimatorStatus>) {
 pub fn estimator_innovation_test_ratios(p: &mut Payload, s: &Sample<EstimatorStatus>) {
     let e = &s.value;
     let r = &e.test_ratios;
-    let (heading, mag) = match e.filter {
-        EstimatorFilter::Ekf => (f32::NAN, [r.mag; 3]),
-        EstimatorFilter::Complementary => (r.mag, [f32::NAN; 3]),
+    // The magnetometer's ratio is the heading's or the 3-axis field's, whichever the filter
+    // fused last (the legacy pair always a heading; the EKF a heading on the ground).
+    let (heading, mag) = if e.innovations.heading.is_finite() {
+        (r.mag, [f32::NAN; 3])
+    } else {
+        (f32::NAN, [r.mag; 3])
     };
     stamps(p, s);
     innovation_fields(

@@ -12,6 +12,11 @@
 //!   height and GPS height, the 3-axis magnetometer. Each sensor's observations pass its **innovation gate**
 //!   together: a test ratio innov² / (gate² · S) above 1 on any axis rejects them all
 //!   (EKF2_GPS_P_GATE, _V_GATE, _BARO_GATE, _MAG_GATE).
+//! - **The magnetometer** (EKF2_MAG_TYPE, PX4 `mag_control.cpp`): `automatic` fuses its
+//!   heading on the ground (the field rotated by the attitude, against EKF2_MAG_DECL, with
+//!   EKF2_HEAD_NOISE through EKF2_HDG_GATE) and the 3-axis field once the vehicle is
+//!   [`IN_AIR_HEIGHT`] above where it stood, where the body field (hard iron) becomes
+//!   observable; `heading` and `3d` fuse one way always.
 //! - **Alignment:** tilt from the averaged accelerometer, heading from the magnetometer and
 //!   EKF2_MAG_DECL; the earth field from that attitude.
 //! - **GPS** fusion starts once the receiver has met EKF2_REQ_EPH, _EPV and _SACC for
@@ -76,6 +81,23 @@ pub const MAG_QUEUE: usize = 24;
 const ALIGN_IMU_SAMPLES: u32 = 80;
 /// Magnetometer samples averaged for the heading alignment.
 const ALIGN_MAG_SAMPLES: u32 = 5;
+/// How far above the lowest height it has estimated the vehicle must be for the automatic
+/// magnetometer fusion to use all three axes [m] (PX4 `Ekf::checkHaglYawResetReq`'s 1.5 m).
+pub const IN_AIR_HEIGHT: f32 = 1.5;
+
+crate::named_enum! {
+    /// How the magnetometer is fused (EKF2_MAG_TYPE).
+    #[derive(Debug, Default, Serialize, Deserialize)]
+    pub enum MagFusion: "magnetometer fusion" as u8 {
+        /// Heading on the ground, the 3-axis field in the air (PX4's 0, its default).
+        #[default]
+        Automatic = 0 => "automatic",
+        /// Heading only (PX4's 1): the field's direction in the horizontal plane.
+        Heading = 1 => "heading",
+        /// The 3-axis field always (PX4's 2).
+        ThreeAxis = 2 => "3d",
+    }
+}
 
 /// Filter parameters (PX4 EKF2 names; PX4's defaults).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -130,6 +152,12 @@ pub struct EkfParams {
     pub baro_gate: f32,
     /// Magnetometer gate [σ] (EKF2_MAG_GATE).
     pub mag_gate: f32,
+    /// How the magnetometer is fused (EKF2_MAG_TYPE).
+    pub mag_fusion: MagFusion,
+    /// Heading observation noise [rad] (EKF2_HEAD_NOISE).
+    pub heading_noise: f32,
+    /// Heading gate [σ] (EKF2_HDG_GATE).
+    pub heading_gate: f32,
     /// Largest eph to start GPS fusion [m] (EKF2_REQ_EPH).
     pub req_eph: f32,
     /// Largest epv to start GPS fusion [m] (EKF2_REQ_EPV).
@@ -177,6 +205,9 @@ impl Default for EkfParams {
             gps_vel_gate: 5.0,
             baro_gate: 5.0,
             mag_gate: 3.0,
+            mag_fusion: MagFusion::Automatic,
+            heading_noise: 0.3,
+            heading_gate: 2.6,
             req_eph: 3.0,
             req_epv: 5.0,
             req_sacc: 0.5,
@@ -299,6 +330,9 @@ pub struct Ekf {
     last_height_fused_ns: Option<u64>,
     /// Where the fixed-position observation holds the vehicle without aiding.
     fake_position: [f32; 2],
+    /// The lowest height (largest down) the filter has estimated since alignment: the
+    /// ground the automatic magnetometer fusion measures its height above [m].
+    ground_down: f32,
     resets: Resets,
     /// Test ratios of the last fusions.
     pub test_ratios: TestRatios,
@@ -353,6 +387,7 @@ impl Ekf {
             last_gps_rejected_since_ns: None,
             last_height_fused_ns: None,
             fake_position: [0.0; 2],
+            ground_down: 0.0,
             resets: Resets::default(),
             test_ratios: TestRatios::default(),
             innovations: Innovations::default(),
@@ -614,8 +649,13 @@ impl Ekf {
     /// prediction period (each is fused at the horizon nearest its time, not the next one).
     fn fuse_reached(&mut self) {
         let t = self.time_ns + (f64::from(self.params.predict_period) * 0.5e9) as u64;
+        self.ground_down = self.ground_down.max(self.p.z);
         while let Some(o) = self.mag_queue.pop_if(|o| o.time_ns <= t) {
-            self.fuse_mag(&o.value);
+            if self.fuses_three_axes() {
+                self.fuse_mag(&o.value);
+            } else {
+                self.fuse_heading(&o.value);
+            }
         }
         while let Some(o) = self.baro_queue.pop_if(|o| o.time_ns <= t) {
             self.fuse_baro(o.value);
@@ -718,6 +758,39 @@ impl Ekf {
         }
     }
 
+    /// Whether the magnetometer is fused on three axes now (EKF2_MAG_TYPE).
+    pub fn fuses_three_axes(&self) -> bool {
+        match self.params.mag_fusion {
+            MagFusion::ThreeAxis => true,
+            MagFusion::Heading => false,
+            MagFusion::Automatic => self.p.z < self.ground_down - IN_AIR_HEIGHT,
+        }
+    }
+
+    /// The field's heading: measured with the body field removed and rotated by the
+    /// attitude, it should point EKF2_MAG_DECL east of north; what it points more is yaw the
+    /// estimate has too much (PX4 `fuseYaw` on a magnetic heading). The Jacobian of the
+    /// heading to the body-frame attitude error is the NED z row of the rotation.
+    fn fuse_heading(&mut self, field: &Vec3) {
+        let r = dcm_from_quat(&self.q);
+        let in_ned = r * (field - self.mag_body);
+        let innov = wrap_pi(self.params.mag_declination - in_ned.y.atan2(in_ned.x));
+        let mut h = Row::zeros();
+        for j in 0..3 {
+            h[THETA + j] = r[(2, j)];
+        }
+        self.innovations.heading = innov;
+        self.innovations.mag_field = [f32::NAN; 3];
+        let var = self.params.heading_noise.powi(2);
+        let (ratio, ok) = self.fuse(&[(h, innov, var)], self.params.heading_gate);
+        self.test_ratios.mag = ratio;
+        if ok {
+            self.counts.mag_fused += 1;
+        } else {
+            self.counts.mag_rejected += 1;
+        }
+    }
+
     fn fuse_mag(&mut self, field: &Vec3) {
         let rt = dcm_from_quat(&self.q).transpose();
         let from_earth = rt * self.mag_earth;
@@ -734,6 +807,7 @@ impl Ekf {
             *innov = field[i] - predicted[i];
             self.innovations.mag_field[i] = *innov;
         }
+        self.innovations.heading = f32::NAN;
         let (ratio, ok) = self.fuse(&rows, self.params.mag_gate);
         self.test_ratios.mag = ratio;
         if ok {

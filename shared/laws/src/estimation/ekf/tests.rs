@@ -433,3 +433,62 @@ fn a_reset_to_gps_leaves_the_fix_as_certain_as_its_noise() {
     assert!(c[(POS, POS)].sqrt() > 0.4, "{}", c[(POS, POS)].sqrt());
     assert!(sum.sqrt() < 0.6, "{}", sum.sqrt());
 }
+
+#[test]
+fn the_magnetometer_gives_a_heading_on_the_ground_and_its_three_axes_in_the_air() {
+    let (mut ekf, mut sim) = aligned_and_fusing(Errors::default());
+    assert!(
+        !ekf.fuses_three_axes(),
+        "EKF2_MAG_TYPE automatic: heading on the ground"
+    );
+    let on_ground = ekf.status().innovations;
+    assert!(on_ground.heading.is_finite() && on_ground.mag_field[0].is_nan());
+    // Climb 8 m: up 2 s at 2 m/s², then brake.
+    sim.run(&mut ekf, 2.0, Vec3d::new(0.0, 0.0, -2.0));
+    sim.run(&mut ekf, 2.0, Vec3d::new(0.0, 0.0, 2.0));
+    assert!(ekf.fuses_three_axes(), "more than IN_AIR_HEIGHT up");
+    let in_air = ekf.status().innovations;
+    assert!(in_air.heading.is_nan() && in_air.mag_field.iter().all(|x| x.is_finite()));
+    // Fixed choices.
+    for (fusion, three) in [(MagFusion::ThreeAxis, true), (MagFusion::Heading, false)] {
+        let mut ekf = Ekf::new(EkfParams {
+            mag_fusion: fusion,
+            ..EkfParams::default()
+        });
+        Sim::new(0.0, 0.0, 0.3).run(&mut ekf, 1.0, Vec3d::zeros());
+        assert_eq!(ekf.fuses_three_axes(), three, "{fusion:?}");
+    }
+}
+
+/// How far the heading moved [deg] in 2 s on the ground with the earth field turned 90° (a
+/// compass mounted the wrong way round, or steel nearby), and the magnetometer samples
+/// refused.
+fn rotated_compass_on_the_ground(heading_gate: f32) -> (f32, u32) {
+    let mut ekf = Ekf::new(EkfParams {
+        heading_gate,
+        ..EkfParams::default()
+    });
+    let mut sim = Sim::new(0.0, 0.0, 0.3);
+    sim.run(&mut ekf, 12.0, Vec3d::zeros());
+    let rejected = ekf.counts.mag_rejected;
+    let before = Euler321::from_quat(&ekf.output().q).yaw;
+    let f = sim.field;
+    sim.field = Vec3::new(-f.y, f.x, f.z);
+    sim.run(&mut ekf, 2.0, Vec3d::zeros());
+    let yaw = Euler321::from_quat(&ekf.output().q).yaw;
+    (
+        wrap_pi(yaw - before).to_degrees().abs(),
+        ekf.counts.mag_rejected - rejected,
+    )
+}
+
+#[test]
+fn a_heading_past_ekf2_hdg_gate_is_refused_and_the_heading_holds() {
+    let (error, rejected) = rotated_compass_on_the_ground(2.6);
+    assert!(error < 1.0, "{error}°");
+    assert!(rejected > 150, "{rejected} of 200 refused");
+    // A gate wide enough lets the wrong heading in.
+    let (error, rejected) = rotated_compass_on_the_ground(10.0);
+    assert!(error > 10.0, "{error}°");
+    assert!(rejected < 10, "{rejected}");
+}
