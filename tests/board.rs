@@ -37,7 +37,9 @@ fn board_config(tag: &str, autopilot: &str, protocol: &str) -> (String, std::pat
 }
 
 /// Flies `config` on the board stand-in for `seconds` and checks what every board flight
-/// must show; returns the run's JSON and stderr.
+/// must show; returns the run's JSON and stderr. (Long enough for the EKF too, which fuses
+/// the board's GPS EKF2_REQ_GPS_H, 10 s, after its fix passed the checks: only then may the
+/// vehicle arm.)
 fn fly_on_board(
     vehicle: &str,
     config: &std::path::Path,
@@ -97,7 +99,7 @@ fn timesync_answers(stderr: &str) -> u64 {
 fn a_px4_board_streams_highres_imu_and_flies_the_mission_on_hil_frames_over_one_link() {
     let _heavy = heavy();
     let (vehicle, config) = board_config("boardpx4", "px4", "hil");
-    let (_, stderr) = fly_on_board(&vehicle, &config, "20");
+    let (_, stderr) = fly_on_board(&vehicle, &config, "30");
     // Ten TIMESYNC requests a second, every one answered (nothing is lost on loopback).
     assert!(timesync_answers(&stderr) >= 150, "{stderr}");
 }
@@ -106,7 +108,7 @@ fn a_px4_board_streams_highres_imu_and_flies_the_mission_on_hil_frames_over_one_
 fn an_ardupilot_board_streams_scaled_imu_and_is_driven_by_rc_override_after_its_check() {
     let _heavy = heavy();
     let (vehicle, config) = board_config("boardap", "ardupilot", "rc-override");
-    let (_, stderr) = fly_on_board(&vehicle, &config, "20");
+    let (_, stderr) = fly_on_board(&vehicle, &config, "30");
     assert!(
         stderr.contains("rtflight-bridge: the board's parameters make its outputs safe"),
         "{stderr}"
@@ -167,7 +169,7 @@ fn a_pymavlink_px4_board_on_a_pty_at_921600_passes_the_checks_and_gets_armed_hil
     let mut stack = Stack::fly(
         &vehicle,
         &config,
-        &["--json", "--realtime", "--duration", "12"],
+        &["--json", "--realtime", "--duration", "22"],
     );
     let out = stack.wait(Duration::from_secs(90));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
@@ -222,7 +224,7 @@ fn fly_on_a_rebooting_board(tag: &str, reboot_at: &str, seconds: &str) -> serde_
 #[test]
 fn a_board_that_reboots_before_arming_is_resynchronised_and_the_vehicle_still_arms() {
     let _heavy = heavy();
-    let v = fly_on_a_rebooting_board("boardreboot", "3", "16");
+    let v = fly_on_a_rebooting_board("boardreboot", "3", "26");
     assert_eq!(v["armed_at_reboot"], false, "{v}");
     assert!(v["armed_controls"].as_u64().unwrap() > 100, "{v}");
 }
@@ -230,7 +232,7 @@ fn a_board_that_reboots_before_arming_is_resynchronised_and_the_vehicle_still_ar
 #[test]
 fn a_board_that_reboots_in_flight_is_resynchronised_and_the_outputs_go_on() {
     let _heavy = heavy();
-    let v = fly_on_a_rebooting_board("boardflyreboot", "15", "24");
+    let v = fly_on_a_rebooting_board("boardflyreboot", "25", "34");
     // The vehicle was armed when the board's clock started again, and the armed outputs
     // went on through the resynchronisation (the in-flight rule: no arming check disarms).
     assert_eq!(v["armed_at_reboot"], true, "{v}");

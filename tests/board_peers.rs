@@ -67,7 +67,7 @@ fn a_pymavlink_ardupilot_board_over_udp_streams_scaled_imu_and_is_driven_by_rc_o
     let mut stack = Stack::fly(
         &vehicle,
         &config,
-        &["--json", "--realtime", "--duration", "12"],
+        &["--json", "--realtime", "--duration", "22"],
     );
     let out = stack.wait(Duration::from_secs(90));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
@@ -136,7 +136,7 @@ fn a_pymavlink_px4_board_sending_garbage_on_a_pty_still_passes_the_checks_and_ar
     let mut stack = Stack::fly(
         &vehicle,
         &config,
-        &["--json", "--realtime", "--duration", "12"],
+        &["--json", "--realtime", "--duration", "22"],
     );
     let out = stack.wait(Duration::from_secs(90));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);

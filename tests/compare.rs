@@ -46,8 +46,17 @@ fn f(v: &serde_json::Value, key: &str) -> f64 {
 #[test]
 fn compare_flies_both_missions_with_every_generation_and_draws_the_papers_figures() {
     // The figures compare setpoint generations: flown on ideal sensors, so that what they
-    // measure against the truth is the control, not the estimator's GPS error.
-    let (_, config) = common::unique_config("compare", &[("[plant] noise", "false")]);
+    // measure against the truth is the control, not the estimator's GPS error. The EKF is
+    // told so: an ideal receiver has no lag and no wander.
+    let (_, config) = common::unique_config(
+        "compare",
+        &[
+            ("[plant] noise", "false"),
+            ("EKF2_GPS_DELAY", "0.0"),
+            ("gps_correlated_error_horizontal", "0.0"),
+            ("gps_correlated_error_vertical", "0.0"),
+        ],
+    );
     let dir = common::temp_dir("compare");
     let out = rtflight()
         .args(["compare", "--json", "--config"])
@@ -99,7 +108,9 @@ fn compare_flies_both_missions_with_every_generation_and_draws_the_papers_figure
     // v1.6.5 approaches the paper's target, 1.4 m away inside MPC_TARGET_THRE, on steps
     // II–III's ramp: under (5 − 0.01)/15 · 1.42 + 0.01 = 0.48 m/s.
     assert!(f(paper, "max_speed_m_s") < 0.5, "{paper}");
-    assert!(f(run(&report, "paper", "step", "geometric"), "max_speed_m_s") > 1.0);
+    // The step setpoint has no ramp: at least twice as fast.
+    let step_speed = f(run(&report, "paper", "step", "geometric"), "max_speed_m_s");
+    assert!(step_speed > 2.0 * f(paper, "max_speed_m_s"), "{step_speed}");
     // The survey: the step setpoint reaches the 45° tilt limit; both PX4 generations stay
     // well under it, and the planner stops without overshooting.
     let step = run(&report, "survey", "step", "geometric");

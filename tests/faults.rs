@@ -163,7 +163,7 @@ fn in_real_time_a_stopped_process_is_restarted_from_a_spare_and_the_flight_goes_
     let mut stack = Stack::fly(
         &vehicle,
         &config,
-        &["--realtime", "--duration", "14", "--json"],
+        &["--realtime", "--duration", "24", "--json"],
     );
     stack.wait_until_airborne(Duration::from_secs(60));
     let pid = stack.primary("position").expect("position process");

@@ -77,7 +77,7 @@ fn the_stack_flies_the_survey_on_iio_devices_and_a_u_blox_receiver_read_by_the_r
             "--simulator",
             "iio",
             "--duration",
-            "24",
+            "34",
         ],
     );
     let out = stack.wait(Duration::from_secs(120));
@@ -167,7 +167,7 @@ fn the_board_source_takes_its_gps_from_gpsd_when_told_and_does_not_ask_the_board
             "--simulator",
             "board",
             "--duration",
-            "24",
+            "34",
         ],
     );
     let out = stack.wait(Duration::from_secs(120));

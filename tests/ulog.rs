@@ -378,7 +378,11 @@ print(json.dumps({
             "flag bit {bit} not set: {flags:#x}"
         );
     }
-    assert_eq!(flags & (1 << 4), 0, "no heading fusion in the air: {flags:#x}");
+    assert_eq!(
+        flags & (1 << 4),
+        0,
+        "no heading fusion in the air: {flags:#x}"
+    );
     // On the ground before take-off the magnetometer gave a heading (EKF2_MAG_TYPE
     // automatic).
     let any = v["flags_any"].as_u64().unwrap();

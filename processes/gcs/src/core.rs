@@ -920,25 +920,29 @@ impl Core {
     }
 
     /// The bounds an upload is checked against: the fence and GF_* about home (or, before
-    /// home is set, the local origin).
+    /// home is set, the local origin). Before either (the EKF has not yet fused GPS) the
+    /// fence's regions and GF_MAX_VER_DIST are still checked, as PX4's MissionFeasibility
+    /// checks a polygon without home; the distance from home is not, and the commander
+    /// checks every bound again when the mission starts.
     fn bounds<'a>(
         &self,
         fence: &'a Geofence,
         params: &'a rtflight_laws::mission::geofence::GeofenceParams,
         view: &VehicleView,
-    ) -> Option<FenceBounds<'a>> {
+    ) -> FenceBounds<'a> {
         let home = match view.status.filter(|s| s.home.valid) {
             Some(s) => GeoPoint::new(s.home.lat, s.home.lon),
-            None => {
-                let l = view.local?;
-                GeoPoint::new(l.ref_lat, l.ref_lon)
-            }
+            None => view
+                .local
+                .map(|l| GeoPoint::new(l.ref_lat, l.ref_lon))
+                .filter(|h| h.lat.is_finite() && h.lon.is_finite())
+                .unwrap_or(GeoPoint::new(f64::NAN, f64::NAN)),
         };
-        (home.lat.is_finite() && home.lon.is_finite()).then_some(FenceBounds {
+        FenceBounds {
             fence,
             params,
             home,
-        })
+        }
     }
 
     /// MISSION_CLEAR_ALL (or a count of 0): the plans named, except a mission being flown.
@@ -1019,10 +1023,7 @@ impl Core {
         };
         let params = self.params.geofence();
         let fence = self.store.fence;
-        if let Some(v) = self
-            .bounds(&fence, &params, view)
-            .and_then(|b| mission_violation(&b, &mission))
-        {
+        if let Some(v) = mission_violation(&self.bounds(&fence, &params, view), &mission) {
             // The position's field: x/y (param 5) for the fence and the distance, z (7) for
             // the altitude.
             let code = if v.breach.fence || v.breach.distance_to_home {
@@ -1085,10 +1086,12 @@ impl Core {
         };
         if plan == Plan::Fence {
             let params = self.params.geofence();
-            if let Some(v) = self.store.mission.as_ref().and_then(|m| {
-                self.bounds(&fence, &params, view)
-                    .and_then(|b| mission_violation(&b, m))
-            }) {
+            if let Some(v) = self
+                .store
+                .mission
+                .as_ref()
+                .and_then(|m| mission_violation(&self.bounds(&fence, &params, view), m))
+            {
                 texts.push((
                     MavSeverity::MAV_SEVERITY_WARNING,
                     format!("Geofence: mission {v}"),
@@ -1773,6 +1776,49 @@ mod tests {
             texts(&fx),
             ["Geofence: mission item 2 is outside the fence"]
         );
+    }
+
+    #[test]
+    fn before_home_a_mission_leaving_the_fence_s_regions_is_still_refused() {
+        // The EKF fuses GPS only EKF2_REQ_GPS_H after the fix: no home, no local origin yet.
+        let mut c = core();
+        let mut view = status_with(CommandOutcome::default());
+        if let Some(s) = view.status.as_mut() {
+            s.home.valid = false;
+        }
+        view.local = None;
+        upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_FENCE,
+            &square(),
+            &view,
+        );
+        let outside = [
+            global(22, 47.397742, 8.545594, 0.0, 10.0),
+            global(16, 47.3992, 8.5459, 0.0, 10.0),
+        ];
+        let fx = upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_MISSION,
+            &outside,
+            &view,
+        );
+        assert_eq!(
+            first_ack(&fx).0,
+            MavMissionResult::MAV_MISSION_INVALID_PARAM5_X
+        );
+        assert_eq!(texts(&fx), ["Mission refused: item 2 is outside the fence"]);
+        let inside = [
+            global(22, 47.397742, 8.545594, 0.0, 10.0),
+            global(16, 47.3982, 8.5459, 0.0, 10.0),
+        ];
+        let fx = upload(
+            &mut c,
+            MavMissionType::MAV_MISSION_TYPE_MISSION,
+            &inside,
+            &view,
+        );
+        assert_eq!(first_ack(&fx).0, MavMissionResult::MAV_MISSION_ACCEPTED);
     }
 
     #[test]

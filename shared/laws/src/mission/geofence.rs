@@ -650,6 +650,8 @@ impl fmt::Display for FenceViolation {
 /// `FeasibilityChecker::checkGeofence`: every item with a position, tested with
 /// `checkPointAgainstAllGeofences`). Local items are offsets from home; an item without a
 /// position is where the previous one ended; NaN altitudes keep the previous altitude.
+/// Without a home (NaN) an item whose position is not known (local, or none yet) is checked
+/// for its altitude only: the commander checks it again when the mission starts.
 pub fn mission_violation(bounds: &FenceBounds<'_>, mission: &Mission) -> Option<FenceViolation> {
     if bounds.is_unbounded() {
         return None;
@@ -672,7 +674,11 @@ pub fn mission_violation(bounds: &FenceBounds<'_>, mission: &Mission) -> Option<
         if item.altitude.is_finite() {
             altitude = item.altitude;
         }
-        let breach = bounds.breach(&here, altitude);
+        let mut breach = bounds.breach(&here, altitude);
+        if !(here.lat.is_finite() && here.lon.is_finite()) {
+            breach.fence = false;
+            breach.distance_to_home = false;
+        }
         if breach.any() {
             return Some(FenceViolation {
                 item: index,

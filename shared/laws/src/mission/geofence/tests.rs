@@ -363,3 +363,52 @@ fn return_goes_to_the_nearest_of_home_and_the_rally_points_as_rtl_type_says() {
         Err(MAX_RALLY_POINTS)
     );
 }
+
+#[test]
+fn without_a_home_a_mission_is_checked_against_the_regions_and_the_altitude_only() {
+    let fence = fence_of(|f| f.push_polygon(true, &square(0.0, 0.0, 50.0)));
+    let params = GeofenceParams {
+        max_horizontal_distance: 20.0,
+        max_vertical_distance: 30.0,
+        ..GeofenceParams::default()
+    };
+    let no_home = FenceBounds {
+        fence: &fence,
+        params: &params,
+        home: GeoPoint::new(f64::NAN, f64::NAN),
+    };
+    let global = |n: f64, e: f64, alt| {
+        let p = at(n, e);
+        MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Global {
+                lat: p.lat,
+                lon: p.lon,
+            },
+            alt,
+        )
+    };
+    // A takeoff where the vehicle stands and a local item cannot be placed yet: not refused
+    // for where they are (the commander checks them at the start), nor is 40 m from a home
+    // not known; a global item outside the polygon is.
+    let placed_later = Mission::new(&[
+        MissionItem::new(ItemKind::Takeoff, Horizontal::Here, 10.0),
+        MissionItem::new(
+            ItemKind::Waypoint,
+            Horizontal::Local {
+                north: 40.0,
+                east: 0.0,
+            },
+            10.0,
+        ),
+        global(40.0, 0.0, 10.0),
+    ])
+    .expect("mission");
+    assert_eq!(mission_violation(&no_home, &placed_later), None);
+    let outside = Mission::new(&[global(0.0, 0.0, 5.0), global(80.0, 0.0, 5.0)]).expect("mission");
+    let v = mission_violation(&no_home, &outside).expect("violation");
+    assert_eq!(v.to_string(), "item 2 is outside the fence");
+    let high = Mission::new(&[global(0.0, 0.0, 35.0)]).expect("mission");
+    let v = mission_violation(&no_home, &high).expect("violation");
+    assert!(v.breach.altitude && !v.breach.fence, "{v}");
+}
