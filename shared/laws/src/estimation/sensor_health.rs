@@ -8,9 +8,10 @@
 //! - **low rate**: fewer than [`LOW_RATE_FRACTION`] of its expected samples in a
 //!   [`RATE_WINDOW_S`] window, or, where the source publishes an invalid sample at an instant
 //!   it has nothing for (the built-in plant, a receiver without a fix), the share of valid
-//!   ones low-passed over [`ARRIVAL_TAU_S`] under that fraction (`slow`, `intermittent`:
-//!   found within half a second wherever the window starts; healthy again over
-//!   [`ARRIVAL_RECOVERED`]);
+//!   ones low-passed over [`ARRIVAL_TAU_S`] under that fraction, or [`LOSS_WINDOW_FRACTION`]
+//!   of the instants in the last [`LOSS_WINDOW_S`] invalid (`slow`, `intermittent`: found
+//!   within half a second wherever the window starts, a 10 Hz GPS at its second lost fix in
+//!   five; healthy again over [`ARRIVAL_RECOVERED`]);
 //! - **stale**: the same value, to the bit, for [`STALE_S`] of samples (`stuck`; noise makes
 //!   two real samples differ, so ideal sensors turn the check off);
 //! - **out of range**: an error density of implausible samples (`garbage`), PX4's
@@ -56,6 +57,12 @@ pub const LOW_RATE_FRACTION: f64 = 0.7;
 pub const ARRIVAL_TAU_S: f64 = 0.5;
 /// ... and a low one is over once it is back above this.
 pub const ARRIVAL_RECOVERED: f64 = 0.9;
+/// The last instants a source published at are also counted over this long [s] (at least
+/// 5 instants, at most 32): the low-passed share needs some 5 lost samples to fall, which a
+/// 10 Hz GPS losing half its fixes for half a second never loses.
+pub const LOSS_WINDOW_S: f64 = 0.5;
+/// ... a low rate once this share of them were invalid (at least 2 instants).
+pub const LOSS_WINDOW_FRACTION: f64 = 0.3;
 /// Stale after identical samples over this long [s] (at least 3 samples).
 pub const STALE_S: f64 = 0.25;
 /// Out of range at this error density (at most a fifth of a second of samples).
@@ -94,6 +101,8 @@ pub struct SensorMonitor {
     /// The low-passed share of valid samples, from the first valid one.
     arrival: Option<f64>,
     arrival_low: bool,
+    /// The last instants since the first valid sample, newest in bit 0: 1 = invalid.
+    recent_invalid: u32,
     last_value: [u32; 3],
     equal_count: u32,
     error_density: u32,
@@ -117,6 +126,7 @@ impl SensorMonitor {
             low_rate: false,
             arrival: None,
             arrival_low: false,
+            recent_invalid: 0,
             last_value: [0; 3],
             equal_count: 0,
             error_density: 0,
@@ -175,9 +185,16 @@ impl SensorMonitor {
             return;
         };
         *share += alpha * (f64::from(u8::from(valid)) - *share);
-        if *share < LOW_RATE_FRACTION {
+        let share = *share;
+        self.recent_invalid = (self.recent_invalid << 1) | u32::from(!valid);
+        let instants = self.samples_per(LOSS_WINDOW_S).round().clamp(5.0, 32.0) as u32;
+        let window = u32::MAX >> (32 - instants);
+        let invalid = (self.recent_invalid & window).count_ones();
+        let too_many =
+            f64::from(invalid) >= (LOSS_WINDOW_FRACTION * f64::from(instants)).ceil().max(2.0);
+        if share < LOW_RATE_FRACTION || too_many {
             self.arrival_low = true;
-        } else if *share > ARRIVAL_RECOVERED {
+        } else if share > ARRIVAL_RECOVERED {
             self.arrival_low = false;
         }
     }

@@ -178,3 +178,45 @@ fn published_invalid_samples_are_a_low_rate_within_half_a_second_of_the_loss() {
         assert_ne!(never.update(ms * MS), Some(Unhealthy::LowRate));
     }
 }
+
+/// A half-second loss of half the samples (a half-second `intermittent` fault): a 10 Hz
+/// GPS is flagged exactly when two or more of its five fixes were lost (one lost fix is no
+/// fault), within the half second; a 50 Hz barometer nearly always.
+#[test]
+fn a_half_second_loss_is_a_low_rate_from_the_second_lost_fix_and_one_lost_fix_is_not() {
+    let run = |rate_hz: u64, seed: u64| {
+        let period_ms = 1000 / rate_hz;
+        let mut m = SensorMonitor::new(FaultySensor::Gps, rate_hz as f32, true);
+        let mut rng = crate::model::rng::Rng::new(seed);
+        let (mut lost, mut found) = (0, None);
+        for ms in (0..4000).step_by(period_ms as usize) {
+            if (2000..2500).contains(&ms) && rng.uniform() < 0.5 {
+                lost += 1;
+                m.missed();
+            } else {
+                m.sample(ms * MS, &varying(ms / period_ms));
+            }
+            if found.is_none() && m.update(ms * MS) == Some(Unhealthy::LowRate) {
+                found = Some(ms);
+            }
+        }
+        (lost, found)
+    };
+    let mut gps_flagged = 0;
+    for seed in 1..=200 {
+        let (lost, found) = run(10, seed);
+        assert_eq!(
+            found.is_some(),
+            lost >= 2,
+            "seed {seed}: {lost} lost, {found:?}"
+        );
+        if let Some(ms) = found {
+            gps_flagged += 1;
+            assert!((2000..2500).contains(&ms), "seed {seed}: at {ms} ms");
+        }
+    }
+    // 26 of the 32 equally likely patterns of five fixes lose two or more: 81 %.
+    assert!((140..=185).contains(&gps_flagged), "{gps_flagged} of 200");
+    let baro_flagged = (1..=200).filter(|&seed| run(50, seed).1.is_some()).count();
+    assert!(baro_flagged >= 190, "{baro_flagged} of 200");
+}
