@@ -117,6 +117,9 @@ fn check_config(file: Option<&std::path::Path>, print: bool) -> Result<ExitCode,
     }
     .map_err(|e| e.to_string())?;
     rtflight_ulog::topics::log_intervals_us(&config).map_err(|e| e.to_string())?;
+    for advice in config.advisories() {
+        eprintln!("{}: warning: {advice}", config.file);
+    }
     if print {
         print!("{}", config.to_toml());
     } else {

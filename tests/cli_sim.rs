@@ -101,6 +101,18 @@ fn bad_config_and_mission_print_the_error_and_exit_2() {
         .output()
         .unwrap();
     assert!(out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("warning"));
+    // Valid but suspect: an ideal plant with the EKF expecting a lagging, wandering fix.
+    let ideal = dir.join("ideal.toml");
+    std::fs::write(&ideal, "[plant]\nnoise = false\n").unwrap();
+    let out = rtflight().arg("check-config").arg(&ideal).output().unwrap();
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("ideal.toml: warning: [estimator] EKF2_GPS_DELAY = 110 ms")
+            && err.contains("gps_correlated_error_horizontal"),
+        "{err}"
+    );
     let mission = dir.join("m.toml");
     std::fs::write(
         &mission,

@@ -275,16 +275,17 @@ fn a_pymavlink_simulator_gets_exactly_one_answer_per_hil_sensor_from_the_bridge(
         &[("profile", "\"mavlink-sim\""), ("connect", &connect)],
     );
     let peer = Peer::start("sim_peer.py", &[&port.to_string(), "1000000"]);
-    // Armed after the preflight settle (~5 s), then the takeoff: 12 s see it climb.
-    let mut stack = Stack::fly(&vehicle, &config, &["--json", "--duration", "12"]);
+    // Armed once the EKF fuses GPS (EKF2_REQ_GPS_H, 10 s after the fix), then the
+    // takeoff: 25 s see it climb.
+    let mut stack = Stack::fly(&vehicle, &config, &["--json", "--duration", "25"]);
     let out = stack.wait(Duration::from_secs(120));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     assert_eq!(json(&out)["duration_reached"], true);
     let v = peer.verdict(Duration::from_secs(30));
     assert_eq!(v["ended_by_stack"], true, "{v}");
-    // 12 s at 800 Hz: every HIL_SENSOR answered but the one the stack stopped at.
-    assert_eq!(v["sent"], 9600, "{v}");
-    assert_eq!(v["answers"], 9599, "{v}");
+    // 25 s at 800 Hz: every HIL_SENSOR answered but the one the stack stopped at.
+    assert_eq!(v["sent"], 20000, "{v}");
+    assert_eq!(v["answers"], 19999, "{v}");
     assert!(v["armed_frames"].as_u64().unwrap() > 1000, "{v}");
     assert!(
         v["max_altitude_m"].as_f64().unwrap() > 0.5,
@@ -385,18 +386,18 @@ fn pymavlink_reads_px4_conventions_off_the_actuator_over_udp_and_a_serial_pty() 
             "--realtime",
         ],
     );
-    // Armed after the preflight settle (~5 s).
+    // Armed once the EKF fuses GPS (EKF2_REQ_GPS_H, 10 s after the fix).
     let mut stack = Stack::fly(
         &vehicle,
         &config,
-        &["--json", "--realtime", "--duration", "8"],
+        &["--json", "--realtime", "--duration", "20"],
     );
     let out = stack.wait(Duration::from_secs(60));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     let v = peer.verdict(Duration::from_secs(30));
-    // 8 s at up to 400 Hz (the rate itself is a benchmark's figure, not this test's).
+    // 20 s at up to 400 Hz (the rate itself is a benchmark's figure, not this test's).
     let frames = v["frames"].as_f64().unwrap();
-    assert!(frames > 1500.0, "{v}");
+    assert!(frames > 3750.0, "{v}");
     assert!(v["armed_frames"].as_f64().unwrap() > 0.0, "{v}");
     assert_eq!(v["heartbeat"]["component"], 140, "{v}");
     assert_nothing_left(&stack);
@@ -678,9 +679,9 @@ fn an_ardupilot_like_board_is_checked_then_driven_by_rc_override_and_read_back()
     let mut stack = Stack::fly(
         &vehicle,
         &config,
-        &["--json", "--realtime", "--duration", "9"],
+        &["--json", "--realtime", "--duration", "22"],
     );
-    let out = stack.wait(Duration::from_secs(60));
+    let out = stack.wait(Duration::from_secs(90));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     assert!(
         out.stderr
@@ -861,11 +862,12 @@ fn a_companion_stack_reads_sensors_from_a_simulator_and_drives_a_board() {
         &[&format!("udpin:127.0.0.1:{board_port}")],
     );
     let simulator = Peer::start("sim_peer.py", &[&sim_port.to_string(), "1000000"]);
-    let mut stack = Stack::fly(&vehicle, &config, &["--json", "--duration", "12"]);
+    // Armed once the EKF fuses GPS (10 s after the fix), then the takeoff.
+    let mut stack = Stack::fly(&vehicle, &config, &["--json", "--duration", "25"]);
     let out = stack.wait(Duration::from_secs(120));
     assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
     let s = simulator.verdict(Duration::from_secs(30));
-    assert_eq!(s["answers"], 9599, "{s}");
+    assert_eq!(s["answers"], 19999, "{s}");
     assert!(s["max_altitude_m"].as_f64().unwrap() > 0.5, "{s}");
     let b = board.verdict(Duration::from_secs(30));
     assert!(b["max_motor_pwm"].as_u64().unwrap() > 1100, "{b}");

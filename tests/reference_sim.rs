@@ -15,10 +15,15 @@ use rtflight_laws::control::control_math::AttitudeSetpointConversion::{
     self, Geometric, Linearized,
 };
 
-/// The paper's scenario as `rtflight sim` flies it ("v1.6.5"), without sensor noise.
+/// The paper's scenario as `rtflight sim` flies it ("v1.6.5"), without sensor noise, and
+/// the EKF told so: an ideal receiver has no lag and no wander (what `check-config` asks).
 fn noiseless() -> rtflight_config::Config {
     let mut c = config_for("paper");
     c.plant.noise = false;
+    c.estimator.EKF2_GPS_DELAY = 0.0;
+    c.estimator.gps_correlated_error_horizontal = 0.0;
+    c.estimator.gps_correlated_error_vertical = 0.0;
+    assert!(c.advisories().is_empty(), "{:?}", c.advisories());
     c
 }
 
@@ -103,17 +108,16 @@ fn large_manoeuvre_linearized_conversion_loses_altitude_and_tracking() {
             |t: &rtflight_laws::stages::GroundTruth| (t.position.x + t.position.y) / 2f64.sqrt();
         let start = run.truth.iter().position(|t| along(t) > 0.5).unwrap();
         let leg = &run.truth[start..];
-        let altitude_error = leg
-            .iter()
-            .map(|t| (-t.position.z - 10.0).abs())
-            .fold(0.0, f64::max);
+        // Altitude lost: how far the vehicle sinks below the leg's 10 m (the geometric
+        // conversion's thrust compensation may instead lift it a little as it tilts).
+        let altitude_loss = leg.iter().map(|t| 10.0 + t.position.z).fold(0.0, f64::max);
         let cross_track = leg
             .iter()
             .map(|t| ((t.position.x - t.position.y) / 2f64.sqrt()).abs())
             .fold(0.0, f64::max);
         let overshoot = leg.iter().map(|t| along(t) - 30.0).fold(0.0, f64::max);
         (
-            altitude_error,
+            altitude_loss,
             cross_track,
             overshoot,
             run.recorder.max_tilt.to_degrees(),
@@ -122,12 +126,12 @@ fn large_manoeuvre_linearized_conversion_loses_altitude_and_tracking() {
     let (g_alt, g_xt, g_over, g_tilt) = metrics(Geometric);
     let (l_alt, l_xt, l_over, l_tilt) = metrics(Linearized);
     println!(
-        "30 m diagonal leg at 12 m/s, heading north: geometric: max altitude error {g_alt:.3} m, max cross-track {g_xt:.3} m, \
+        "30 m diagonal leg at 12 m/s, heading north: geometric: max altitude loss {g_alt:.3} m, max cross-track {g_xt:.3} m, \
          overshoot {g_over:.3} m, max tilt {g_tilt:.1}°; linearized: {l_alt:.3} m, {l_xt:.3} m, {l_over:.3} m, {l_tilt:.1}°"
     );
     assert!(
         l_alt > 1.2 * g_alt,
-        "altitude error: linearized {l_alt} vs geometric {g_alt}"
+        "altitude loss: linearized {l_alt} vs geometric {g_alt}"
     );
     assert!(
         l_xt > 1.2 * g_xt,
@@ -138,8 +142,9 @@ fn large_manoeuvre_linearized_conversion_loses_altitude_and_tracking() {
 #[test]
 fn the_same_seed_gives_an_identical_trajectory_and_another_seed_does_not() {
     let m = mission("paper");
-    let a = fly(&default_config(), &m, Geometric, 10.0);
-    let b = fly(&default_config(), &m, Geometric, 10.0);
+    // Long enough to be in the air: the EKF takes off EKF2_REQ_GPS_H (10 s) after the fix.
+    let a = fly(&default_config(), &m, Geometric, 25.0);
+    let b = fly(&default_config(), &m, Geometric, 25.0);
     assert_eq!(a.truth.len(), b.truth.len());
     if let Some(i) = a.truth.iter().zip(&b.truth).position(|(x, y)| x != y) {
         panic!(
@@ -149,7 +154,7 @@ fn the_same_seed_gives_an_identical_trajectory_and_another_seed_does_not() {
     }
     let mut other = default_config();
     other.plant.seed = 2;
-    let c = fly(&other, &m, Geometric, 10.0);
+    let c = fly(&other, &m, Geometric, 25.0);
     assert!(
         a.truth.iter().zip(&c.truth).any(|(x, y)| x != y),
         "seed has no effect"
@@ -284,15 +289,18 @@ fn with_the_v1_6_5_trajectory_every_corner_is_passed_at_its_close_in_speed() {
             "corner {i}: vehicle {v:.3} m/s, setpoint {v_sp:.3}, close-in speed {v_close:.3}"
         );
         // The setpoint has ramped down to the close-in speed.
+        // (Within 0.1 m/s: the corner is entered by the estimate, which the EKF's output
+        // predictor updates at IMU rate, between two setpoints of the 100 Hz ramp.)
         assert!(
-            (v_sp - v_close).abs() < 0.05,
+            (v_sp - v_close).abs() < 0.1,
             "corner {i}: setpoint {v_sp:.2} m/s, close-in speed {v_close:.2}"
         );
         // The velocity loop (MPC_XY_VEL_P_ACC = 1.8/s, and v1.6.5 has no acceleration
-        // feed-forward) lags the ramp by about 1 m/s, more at a sharper corner; the vehicle
-        // has still slowed from the cruise speed.
+        // feed-forward) lags the ramp by about 1 m/s, more at a sharper corner (1.6 m/s at
+        // the last, entered by an estimate a GPS error from the truth); the vehicle has still
+        // slowed from the cruise speed.
         assert!(
-            v >= v_close - 0.2 && v < v_close + 1.6 && v < p.MPC_XY_CRUISE - 0.75,
+            v >= v_close - 0.2 && v < v_close + 1.8 && v < p.MPC_XY_CRUISE - 0.75,
             "corner {i}: {v:.2} m/s, close-in speed {v_close:.2}"
         );
     }

@@ -531,8 +531,9 @@ fn stale_motor_commands_make_the_actuator_output_disarmed_values_until_they_resu
             <msg::ActuatorOutputs as msg::Wire>::NAME,
         )
         .unwrap();
-    let latest = |want: &dyn Fn(&rtflight_laws::stages::ActuatorOutputs) -> bool| {
-        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    let within = |wait: Duration,
+                  want: &dyn Fn(&rtflight_laws::stages::ActuatorOutputs) -> bool| {
+        let deadline = std::time::Instant::now() + wait;
         while std::time::Instant::now() < deadline {
             outputs.drain();
             if outputs.latest_received().is_some_and(|o| want(&o.value)) {
@@ -542,8 +543,12 @@ fn stale_motor_commands_make_the_actuator_output_disarmed_values_until_they_resu
         }
         false
     };
-    // Wait for armed outputs (after the preflight settle time).
-    assert!(latest(&|o| o.armed), "never armed");
+    let latest = |want: &dyn Fn(&rtflight_laws::stages::ActuatorOutputs) -> bool| {
+        within(Duration::from_secs(10), want)
+    };
+    // Wait for armed outputs: after the preflight settle time and, with the EKF, once it
+    // fuses GPS (EKF2_REQ_GPS_H, 10 s after the fix).
+    assert!(within(Duration::from_secs(40), &|o| o.armed), "never armed");
     let mixer = stack.primary("mixer").unwrap();
     // SAFETY: kill(2) on a process of this test's stack.
     unsafe { libc::kill(mixer, libc::SIGSTOP) };

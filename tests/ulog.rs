@@ -703,7 +703,7 @@ fn a_realtime_fly_log_opens_in_pyulog_with_every_topic_at_its_rate() {
         &[
             "--realtime",
             "--duration",
-            "7",
+            "18",
             "--log",
             log.to_str().unwrap(),
             "--json",
@@ -715,7 +715,8 @@ fn a_realtime_fly_log_opens_in_pyulog_with_every_topic_at_its_rate() {
     assert_eq!(v["log"]["path"], log.display().to_string(), "{}", v["log"]);
     let p = pyulog_summary(&log, &dir);
     assert_eq!(p["csv_files"], rtflight_topic_names().len(), "{p}");
-    // The loop's 800 Hz topics over 7 s (the vehicle arms after 5): every sample but those
+    // The loop's 800 Hz topics over 18 s (the vehicle arms after 15, once the EKF fuses GPS,
+    // EKF2_REQ_GPS_H after the fix): every sample but those
     // the logger reports lost, and those of periods the real-time plant woke too late for
     // (it skips them, as an IMU would, and counts them as missed deadlines). On a loaded
     // machine the plant may miss many; each one must be accounted for.
@@ -725,7 +726,7 @@ fn a_realtime_fly_log_opens_in_pyulog_with_every_topic_at_its_rate() {
         .unwrap_or_else(|| panic!("no plant telemetry: {}", v["latency"]));
     let imu = p["topics"]["sensor_combined"].as_u64().unwrap();
     assert!(
-        imu + lost + missed >= 5500 && imu <= 5602,
+        imu + lost + missed >= 14300 && imu <= 14402,
         "{imu} IMU samples, {lost} lost, {missed} periods the plant skipped: {p}"
     );
     let truth = p["topics"]["vehicle_local_position_groundtruth"]
@@ -915,7 +916,7 @@ fn in_real_time_a_slow_disk_drops_log_data_counted_and_the_flight_goes_on() {
         &[
             "--realtime",
             "--duration",
-            "6",
+            "17",
             "--log",
             fifo.to_str().unwrap(),
             "--json",

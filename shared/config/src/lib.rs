@@ -234,6 +234,41 @@ impl Config {
         Ok(())
     }
 
+    /// Valid but suspect combinations, for `rtflight check-config` to warn about: the EKF
+    /// told of a receiver lag or wander that the built-in plant's GPS does not have.
+    pub fn advisories(&self) -> Vec<String> {
+        let mut advice = Vec::new();
+        let plant_gps = self.sensor_source().ok() == Some(SensorSource::Plant)
+            && self.gps_source().ok() == Some(GpsSource::Auto);
+        let e = &self.estimator;
+        if !plant_gps || e.filter != rtflight_laws::estimation::EstimatorFilter::Ekf {
+            return advice;
+        }
+        let plant_lag_ms = if self.plant.noise {
+            self.plant.SIM_GPS1_LAG_MS
+        } else {
+            0.0
+        };
+        if (f64::from(e.EKF2_GPS_DELAY) - plant_lag_ms).abs() > 20.0 {
+            advice.push(format!(
+                "[estimator] EKF2_GPS_DELAY = {} ms, but the built-in plant's GPS lags {plant_lag_ms} ms{}: \
+                 the EKF fuses each fix at the wrong time (set EKF2_GPS_DELAY = {plant_lag_ms})",
+                e.EKF2_GPS_DELAY,
+                if self.plant.noise { " (SIM_GPS1_LAG_MS)" } else { " ([plant] noise = false)" },
+            ));
+        }
+        if !self.plant.noise
+            && (e.gps_correlated_error_horizontal > 0.0 || e.gps_correlated_error_vertical > 0.0)
+        {
+            advice.push(
+                "[estimator] gps_correlated_error_horizontal/_vertical model a wandering fix, \
+                 but [plant] noise = false gives an ideal one: set both to 0"
+                    .to_owned(),
+            );
+        }
+        advice
+    }
+
     /// The step schedule.
     pub fn schedule(&self) -> Result<Schedule, ConfigError> {
         let s = &self.schedule;

@@ -187,13 +187,13 @@ param_section! {
         EKF2_GPS_V_GATE: f32 = 5.0, [1, 10], "SD";
         /// Barometer innovation gate.
         EKF2_BARO_GATE: f32 = 5.0, [1, 10], "SD";
-        /// Which filter estimates the state: "complementary" (attitude_estimator_q and a
-        /// position Kalman filter) or "ekf" (the error-state EKF, PX4's EKF2).
-        filter: EstimatorFilter = EstimatorFilter::Complementary, [0, 0], "";
+        /// Which filter estimates the state: "ekf" (the error-state EKF, PX4's EKF2 and its
+        /// default) or "complementary" (attitude_estimator_q and a position Kalman filter).
+        filter: EstimatorFilter = EstimatorFilter::Ekf, [0, 0], "";
         /// EKF: how far behind the filter runs (the largest sensor delay it can fuse).
         EKF2_DELAY_MAX: f32 = 200.0, [0, 300], "ms";
-        /// EKF: GPS measurement delay (PX4's default is 110 ms, a real receiver's; the
-        /// built-in plant's GPS has no lag, so the embedded configuration says 0).
+        /// EKF: GPS measurement delay (PX4's default, 110 ms, a real receiver's and the
+        /// built-in plant's SIM_GPS1_LAG_MS; 0 for a noise-free plant).
         EKF2_GPS_DELAY: f32 = 110.0, [0, 300], "ms";
         /// EKF: barometer measurement delay.
         EKF2_BARO_DELAY: f32 = 0.0, [0, 300], "ms";

@@ -1125,3 +1125,32 @@ fn the_magnetometer_fusion_takes_px4_s_names_and_numbers_and_says_why_none_is_no
     assert!(e.contains("GPS yaw"), "{e}");
     assert_eq!(p.estimator.EKF2_MAG_TYPE, MagFusion::ThreeAxis, "unchanged");
 }
+
+#[test]
+fn the_ekf_is_the_default_and_check_config_warns_when_it_expects_a_lag_the_plant_lacks() {
+    let c = Config::embedded_default().unwrap();
+    assert_eq!(
+        c.estimator.filter,
+        rtflight_laws::estimation::EstimatorFilter::Ekf
+    );
+    assert_eq!(parse("").unwrap().estimator.filter, c.estimator.filter);
+    assert!(c.advisories().is_empty(), "{:?}", c.advisories());
+    // An ideal plant: no lag, no wander; the EKF still expects both.
+    let ideal = parse("[plant]\nnoise = false\n").unwrap();
+    let advice = ideal.advisories();
+    assert_eq!(advice.len(), 2, "{advice:?}");
+    assert!(
+        advice[0].contains("EKF2_GPS_DELAY = 110 ms")
+            && advice[0].contains("set EKF2_GPS_DELAY = 0")
+    );
+    assert!(advice[1].contains("gps_correlated_error_horizontal"));
+    // Told so, nothing to say; nor for the complementary pair, which assumes no lag.
+    let told = "[plant]\nnoise = false\n[estimator]\nEKF2_GPS_DELAY = 0\n\
+                gps_correlated_error_horizontal = 0\ngps_correlated_error_vertical = 0\n";
+    assert!(parse(told).unwrap().advisories().is_empty());
+    let comp = parse("[plant]\nnoise = false\n[estimator]\nfilter = \"complementary\"\n").unwrap();
+    assert!(comp.advisories().is_empty());
+    // A plant lag the EKF does not know of.
+    let lagging = parse("[plant]\nSIM_GPS1_LAG_MS = 300\n").unwrap();
+    assert!(lagging.advisories()[0].contains("(SIM_GPS1_LAG_MS)"));
+}
