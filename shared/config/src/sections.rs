@@ -237,6 +237,11 @@ param_section! {
         /// EKF: how long the GPS's correlated error takes to change (its time constant; the
         /// built-in plant's `gps_wander_tau_s`).
         gps_correlated_error_tau: f32 = 30.0, [1, 3600], "s";
+        /// EKF: how fast the barometer's offset from the GPS's altitude may drift (its
+        /// random walk; PX4's `baro_bias_nsd` in `EKF/common.h`, a constant there, no
+        /// parameter). The GPS altitude is the height reference; the barometer gives the
+        /// changes of height.
+        baro_bias_nsd: f32 = 0.13, [0, 2], "m/s/sqrt(Hz)";
         /// EKF: how long the GPS checks must pass before fusion starts.
         EKF2_REQ_GPS_H: f32 = 10.0, [0.1, 30], "s";
         /// EKF: without horizontal aiding this long the position is invalid.

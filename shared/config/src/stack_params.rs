@@ -252,6 +252,7 @@ impl Config {
             gps_pos_noise: e.EKF2_GPS_P_NOISE,
             gps_vel_noise: e.EKF2_GPS_V_NOISE,
             baro_noise: e.EKF2_BARO_NOISE,
+            baro_bias_noise: e.baro_bias_nsd,
             mag_noise: e.EKF2_MAG_NOISE,
             noaid_noise: e.EKF2_NOAID_NOISE,
             gps_correlated_error: [

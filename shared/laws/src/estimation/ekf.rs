@@ -35,10 +35,19 @@
 //!   Kalman Filtering", §8.4): a fix measures position plus that error. The position's
 //!   uncertainty then never drops below what the wander leaves, and a wandering fix moves
 //!   the position without dragging velocity and attitude with it. σ = 0 is PX4's model.
+//! - **Height** (PX4 `EKF2_HGT_REF` = GNSS, `HeightBiasEstimator`): the GPS altitude is the
+//!   reference and the barometer measures height plus an offset, a random-walk state
+//!   (PX4's `baro_bias_nsd`). Until the origin the barometer's first sample is the height's
+//!   zero; at the origin the height takes the GPS's frame, whose offset from the
+//!   barometer's is as uncertain as the GPS's vertical error, and the covariance says so
+//!   ([`Ekf::take_gps_height_frame`]) — the barometer then gives the changes of height, the
+//!   GPS its absolute value. A barometer the gate has refused for EKF2_NOAID_TOUT has its
+//!   offset reset to it; a GPS height refused as long resets the height (counted,
+//!   `z_reset_counter`, `delta_z`), as a GPS position does.
 //!
-//! Error-state order (24): δθ (body), δv, δp (NED), δb_g, δb_a (body), δm_I (NED), δm_B
-//! (body), δe_gps (NED). Pure, fixed size, f32 as PX4 runs it; the covariance is kept
-//! symmetric with its variances positive.
+//! Error-state order (25): δθ (body), δv, δp (NED), δb_g, δb_a (body), δm_I (NED), δm_B
+//! (body), δe_gps (NED), δb_baro. Pure, fixed size, f32 as PX4 runs it; the covariance is
+//! kept symmetric with its variances positive.
 
 pub mod output_predictor;
 pub mod ring;
@@ -56,7 +65,7 @@ use ring::Ring;
 use serde::{Deserialize, Serialize};
 
 /// Error-state dimension.
-pub const STATES: usize = 24;
+pub const STATES: usize = 25;
 type Cov = SMatrix<f32, STATES, STATES>;
 type Row = SVector<f32, STATES>;
 
@@ -68,6 +77,7 @@ const ACCEL_BIAS: usize = 12;
 const MAG_EARTH: usize = 15;
 const MAG_BODY: usize = 18;
 const GPS_ERROR: usize = 21;
+const BARO_BIAS: usize = 24;
 
 /// IMU deltas queued: EKF2_DELAY_MAX / EKF2_PREDICT_US (20) with room.
 pub const IMU_QUEUE: usize = 24;
@@ -134,6 +144,9 @@ pub struct EkfParams {
     pub gps_vel_noise: f32,
     /// Barometer noise [m] (EKF2_BARO_NOISE).
     pub baro_noise: f32,
+    /// Barometer offset random walk [m/s/√Hz] (PX4's `baro_bias_nsd`, `EKF/common.h`, a
+    /// constant there): how fast the barometer's reference may drift from the GPS's.
+    pub baro_bias_noise: f32,
     /// Magnetometer noise [gauss] (EKF2_MAG_NOISE).
     pub mag_noise: f32,
     /// Fixed-position noise without aiding [m] (EKF2_NOAID_NOISE).
@@ -197,6 +210,7 @@ impl Default for EkfParams {
             gps_pos_noise: 0.5,
             gps_vel_noise: 0.3,
             baro_noise: 3.5,
+            baro_bias_noise: 0.13,
             mag_noise: 0.05,
             noaid_noise: 10.0,
             gps_correlated_error: [0.0; 2],
@@ -299,6 +313,8 @@ pub struct Ekf {
     mag_body: Vec3,
     /// The GPS's correlated error, NED [m].
     gps_error: Vec3,
+    /// The barometer's offset: its height reading less the height, down [m].
+    baro_bias: f32,
     covariance: Cov,
     /// Time of the delayed horizon [ns].
     time_ns: u64,
@@ -328,6 +344,9 @@ pub struct Ekf {
     last_gps_fused_ns: Option<u64>,
     last_gps_rejected_since_ns: Option<u64>,
     last_height_fused_ns: Option<u64>,
+    /// Since when the gate has refused the barometer, and the GPS height [ns].
+    baro_rejected_since_ns: Option<u64>,
+    gps_hgt_rejected_since_ns: Option<u64>,
     /// Where the fixed-position observation holds the vehicle without aiding.
     fake_position: [f32; 2],
     /// The lowest height (largest down) the filter has estimated since alignment: the
@@ -363,6 +382,7 @@ impl Ekf {
             mag_earth: Vec3::zeros(),
             mag_body: Vec3::zeros(),
             gps_error: Vec3::zeros(),
+            baro_bias: 0.0,
             covariance: Cov::zeros(),
             time_ns: 0,
             accumulating: ImuDelta::default(),
@@ -386,6 +406,8 @@ impl Ekf {
             last_gps_fused_ns: None,
             last_gps_rejected_since_ns: None,
             last_height_fused_ns: None,
+            baro_rejected_since_ns: None,
+            gps_hgt_rejected_since_ns: None,
             fake_position: [0.0; 2],
             ground_down: 0.0,
             resets: Resets::default(),
@@ -418,6 +440,11 @@ impl Ekf {
     /// The delayed state's position, NED [m] (the output predictor's is [`EkfOutput`]'s).
     pub fn delayed_position(&self) -> Vec3 {
         self.p
+    }
+
+    /// The barometer's offset estimate: its height reading less the height, down [m].
+    pub fn baro_bias(&self) -> f32 {
+        self.baro_bias
     }
 
     /// The error state's variances.
@@ -582,6 +609,8 @@ impl Ekf {
             cov[(GPS_ERROR + i, GPS_ERROR + i)] = sigma * sigma;
         }
         self.gps_error = Vec3::zeros();
+        // The barometer's first sample is the height's zero: no offset, known exactly.
+        self.baro_bias = 0.0;
         self.covariance = cov;
         self.output.reset(self.q, self.v, self.p);
         self.aligned = true;
@@ -631,6 +660,7 @@ impl Ekf {
                 cov[(i, i)] += var;
             }
         }
+        cov[(BARO_BIAS, BARO_BIAS)] += p.baro_bias_noise.powi(2) * d.dt;
         self.covariance = cov;
         self.condition_covariance();
     }
@@ -723,6 +753,7 @@ impl Ekf {
         self.mag_earth += part(MAG_EARTH);
         self.mag_body += part(MAG_BODY);
         self.gps_error += part(GPS_ERROR);
+        self.baro_bias += dx[BARO_BIAS];
     }
 
     /// σ of the GPS's correlated error per NED axis [m].
@@ -744,18 +775,34 @@ impl Ekf {
         h
     }
 
+    /// The barometer measures the height plus its offset (PX4 `controlBaroHeightFusion`
+    /// with the GPS as the height reference); refused for EKF2_NOAID_TOUT, its offset is
+    /// reset to what it reads (PX4 resets a non-reference source's bias).
     fn fuse_baro(&mut self, height_down: f32) {
-        let innov = height_down - self.p.z;
+        let innov = height_down - self.p.z - self.baro_bias;
         self.innovations.baro_vpos = innov;
         let var = self.params.baro_noise.powi(2);
-        let (ratio, ok) = self.fuse(&[(Self::unit(POS + 2), innov, var)], self.params.baro_gate);
+        let mut h = Self::unit(POS + 2);
+        h[BARO_BIAS] = 1.0;
+        let (ratio, ok) = self.fuse(&[(h, innov, var)], self.params.baro_gate);
         self.test_ratios.baro = ratio;
         if ok {
             self.counts.baro_fused += 1;
             self.last_height_fused_ns = Some(self.time_ns);
-        } else {
-            self.counts.baro_rejected += 1;
+            self.baro_rejected_since_ns = None;
+            return;
         }
+        self.counts.baro_rejected += 1;
+        let since = *self.baro_rejected_since_ns.get_or_insert(self.time_ns);
+        if self.time_ns.saturating_sub(since) >= self.noaid_timeout_ns() {
+            self.baro_bias = height_down - self.p.z;
+            self.reset_block_scalar(BARO_BIAS, self.params.baro_noise);
+            self.baro_rejected_since_ns = None;
+        }
+    }
+
+    fn noaid_timeout_ns(&self) -> u64 {
+        (f64::from(self.params.noaid_timeout) * 1e9) as u64
     }
 
     /// Whether the magnetometer is fused on three axes now (EKF2_MAG_TYPE).
@@ -843,6 +890,7 @@ impl Ekf {
                 gps.alt + self.p.z
             };
             self.origin = Some((gps.lat, gps.lon, alt));
+            self.take_gps_height_frame();
         }
         let Some((lat0, lon0, alt0)) = self.origin else {
             return;
@@ -890,6 +938,15 @@ impl Ekf {
         self.test_ratios.gps_hgt = hgt_ratio;
         if hgt_ok {
             self.last_height_fused_ns = Some(self.time_ns);
+            self.gps_hgt_rejected_since_ns = None;
+        } else {
+            let since = *self.gps_hgt_rejected_since_ns.get_or_insert(self.time_ns);
+            if self.time_ns.saturating_sub(since) >= self.noaid_timeout_ns() {
+                // The reference has disagreed for as long as dead reckoning may last.
+                self.reset_height_to_gps(alt0 - gps.alt, hgt_var);
+                self.last_height_fused_ns = Some(self.time_ns);
+                self.gps_hgt_rejected_since_ns = None;
+            }
         }
         self.test_ratios.gps_pos = pos_ratio;
         self.test_ratios.gps_vel = vel_ratio;
@@ -957,8 +1014,56 @@ impl Ekf {
         }
         self.resets.reset_xy([dp.x, dp.y]);
         self.resets.reset_vxy([dv.x, dv.y]);
+        if vel.z.is_finite() {
+            self.resets.reset_vz(dv.z);
+        }
         self.output.shift(&dv, &dp);
         self.fake_position = [self.p.x, self.p.y];
+    }
+
+    /// The height moves from the barometer's frame (its first sample is zero) to the GPS's
+    /// (the origin's altitude is the GPS's averaged, chosen so that the fix reads the
+    /// estimate): the height's error is now the GPS's vertical error e, not yet observed,
+    /// and the noise n̄ left in that average, δz' = −δe − n̄; the barometer's offset takes
+    /// what the height's error was and is, δb' = δb + δz − δz'. The covariance is carried
+    /// through that map. Without it the height would be as sure in the GPS's frame as it was
+    /// in the barometer's, which the origin's altitude does not allow (PX4
+    /// `HeightBiasEstimator`, initialised with the reference's uncertainty).
+    fn take_gps_height_frame(&mut self) {
+        let (z, e, b) = (POS + 2, GPS_ERROR + 2, BARO_BIAS);
+        let fixes = self.gps_alt_count.max(1) as f32;
+        let average_noise = (1.5 * self.params.gps_pos_noise).powi(2) / fixes;
+        self.gps_error.z = 0.0;
+        let mut t = Cov::identity();
+        t[(z, z)] = 0.0;
+        t[(z, e)] = -1.0;
+        t[(b, z)] = 1.0;
+        t[(b, e)] = 1.0;
+        let mut g = Row::zeros();
+        g[z] = -1.0;
+        g[b] = 1.0;
+        self.covariance = t * self.covariance * t.transpose() + g * g.transpose() * average_noise;
+        self.condition_covariance();
+    }
+
+    /// The height set to the GPS's `measured` (down, noise variance `var`), its error
+    /// unknown again as at a horizontal reset; the barometer's offset moves with it
+    /// (PX4 `resetHeightToGps`). Counted with the delta; the output predictor moved by it.
+    fn reset_height_to_gps(&mut self, measured: f32, var: f32) {
+        let dz = measured - self.p.z;
+        self.p.z = measured;
+        self.baro_bias -= dz;
+        let (z, e) = (POS + 2, GPS_ERROR + 2);
+        let sigma = self.gps_error_sigma()[2];
+        self.reset_block_scalar(z, var.sqrt());
+        self.reset_block_scalar(e, sigma);
+        self.gps_error.z = 0.0;
+        self.covariance[(z, z)] += sigma * sigma;
+        self.covariance[(z, e)] = -sigma * sigma;
+        self.covariance[(e, z)] = -sigma * sigma;
+        self.reset_block_scalar(BARO_BIAS, self.params.baro_noise);
+        self.resets.reset_z(dz);
+        self.output.shift(&Vec3::zeros(), &Vec3::new(0.0, 0.0, dz));
     }
 
     /// The gyro changed (the IMU vote failed over): its bias estimate to zero with its
@@ -978,10 +1083,15 @@ impl Ekf {
     /// The three states from `first` uncorrelated from the rest, with variance `sigma`².
     fn reset_block(&mut self, first: usize, sigma: f32) {
         for k in first..first + 3 {
-            self.covariance.row_mut(k).fill(0.0);
-            self.covariance.column_mut(k).fill(0.0);
-            self.covariance[(k, k)] = sigma * sigma;
+            self.reset_block_scalar(k, sigma);
         }
+    }
+
+    /// State `k` uncorrelated from the rest, with variance `sigma`².
+    fn reset_block_scalar(&mut self, k: usize, sigma: f32) {
+        self.covariance.row_mut(k).fill(0.0);
+        self.covariance.column_mut(k).fill(0.0);
+        self.covariance[(k, k)] = sigma * sigma;
     }
 
     /// The filter's report (PX4 `estimator_status`, `_innovations`, `_states`): the states

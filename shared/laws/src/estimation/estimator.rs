@@ -180,6 +180,18 @@ impl Resets {
         self.delta_vxy = delta;
     }
 
+    /// Counts a vertical position reset by `delta` [m].
+    pub fn reset_z(&mut self, delta: f32) {
+        self.z_counter = self.z_counter.wrapping_add(1);
+        self.delta_z = delta;
+    }
+
+    /// Counts a vertical velocity reset by `delta` [m/s].
+    pub fn reset_vz(&mut self, delta: f32) {
+        self.vz_counter = self.vz_counter.wrapping_add(1);
+        self.delta_vz = delta;
+    }
+
     /// Counts a heading reset by `delta` [rad].
     pub fn reset_heading(&mut self, delta: f32) {
         self.heading_counter = self.heading_counter.wrapping_add(1);

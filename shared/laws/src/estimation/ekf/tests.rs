@@ -20,6 +20,9 @@ struct Errors {
     gps_offset: [f64; 2],
     gps_on: bool,
     eph: f32,
+    /// Added to the barometer's altitude, and to the GPS's [m].
+    baro_offset: f64,
+    gps_alt_offset: f64,
 }
 
 impl Default for Errors {
@@ -31,6 +34,8 @@ impl Default for Errors {
             gps_offset: [0.0; 2],
             gps_on: true,
             eph: 0.8,
+            baro_offset: 0.0,
+            gps_alt_offset: 0.0,
         }
     }
 }
@@ -91,7 +96,7 @@ impl Sim {
             ekf.push_baro(
                 ns,
                 &BaroSample {
-                    altitude: HOME.2 - self.p.z as f32,
+                    altitude: (f64::from(HOME.2) - self.p.z + self.errors.baro_offset) as f32,
                 },
             );
         }
@@ -112,7 +117,7 @@ impl Sim {
                 &GpsSample {
                     lat,
                     lon,
-                    alt: HOME.2 - p.z as f32,
+                    alt: (f64::from(HOME.2) - p.z + self.errors.gps_alt_offset) as f32,
                     vel_ned: v.map(|x| x as f32),
                     eph: self.errors.eph,
                     epv: 1.2,
@@ -287,6 +292,8 @@ fn without_gps_it_dead_reckons_for_ekf2_noaid_tout_then_a_returning_gps_resets_w
     let out = ekf.output();
     assert!(out.xy_valid);
     assert_eq!(out.resets.xy_counter, resets.wrapping_add(1));
+    // Velocity is reset on all three axes (PX4 `resetVelocityToGps`), each counted.
+    assert_eq!(out.resets.vxy_counter, out.resets.vz_counter);
     let [dn, de] = out.resets.delta_xy;
     assert!(
         (dn - 20.0).abs() < 0.5 && (de + 5.0).abs() < 0.5,
@@ -383,9 +390,14 @@ fn the_position_is_never_surer_than_the_gps_wander_allows() {
         let s = sd(&gm, POS + i);
         assert!(s > 0.8 * 0.4 && s < 1.5 * 0.4, "axis {i}: {s} m");
     }
-    // Vertically the barometer, which does not wander, tells height and GPS error apart.
+    // Vertically too: the GPS is the height's reference, so its wander at the origin is the
+    // height's uncertainty (the barometer, offset by an unknown amount, cannot remove it).
     let (z_pxx, z_gm) = (sd(&pxx, POS + 2), sd(&gm, POS + 2));
-    assert!(z_gm > 1.1 * z_pxx && z_gm < 0.6, "{z_gm} against {z_pxx} m");
+    assert!(z_pxx < 0.5, "{z_pxx} m");
+    assert!(
+        z_gm > 0.8 * 0.6 && z_gm < 1.5 * 0.6,
+        "{z_gm} against {z_pxx} m"
+    );
     // The reported covariance says the same (what the NEES is judged by).
     let status = gm.status();
     assert!((status.pos_vel_covariance[0].sqrt() - sd(&gm, POS)).abs() < 1e-6);
@@ -491,4 +503,91 @@ fn a_heading_past_ekf2_hdg_gate_is_refused_and_the_heading_holds() {
     let (error, rejected) = rotated_compass_on_the_ground(10.0);
     assert!(error > 10.0, "{error}°");
     assert!(rejected < 10, "{rejected}");
+}
+
+#[test]
+fn at_the_origin_the_height_takes_the_gps_frame_with_its_uncertainty() {
+    let mut ekf = Ekf::new(with_gps_error_states());
+    let mut sim = Sim::new(0.0, 0.0, 0.3);
+    let (z, e, b) = (POS + 2, GPS_ERROR + 2, BARO_BIAS);
+    let correlation = |c: &Cov, i: usize, j: usize| c[(i, j)] / (c[(i, i)] * c[(j, j)]).sqrt();
+    // Until then the barometer's first sample is the height's zero: the height is not tied
+    // to the GPS's error, nor to the barometer's offset.
+    sim.run(&mut ekf, 5.0, Vec3d::zeros());
+    assert!(!ekf.gps_fusing());
+    let before = ekf.covariance;
+    assert!(correlation(&before, z, e).abs() < 0.1 && correlation(&before, z, b) > -0.5);
+    sim.run(&mut ekf, 7.0, Vec3d::zeros());
+    assert!(ekf.gps_fusing());
+    // After: the height is as uncertain as the GPS's vertical wander (0.6 m), the opposite of
+    // the GPS's error; the barometer's offset is the opposite of the height's, so the
+    // barometer still knows the changes of height.
+    let c = ekf.covariance;
+    assert!(c[(z, z)].sqrt() > 0.5 && c[(b, b)].sqrt() > 0.5, "{c:?}");
+    assert!(correlation(&c, z, e) < -0.5, "{}", correlation(&c, z, e));
+    assert!(correlation(&c, z, b) < -0.8, "{}", correlation(&c, z, b));
+}
+
+#[test]
+fn a_drifting_barometer_moves_its_offset_not_the_height() {
+    let (mut ekf, mut sim) = aligned_and_fusing_with(with_gps_error_states());
+    // The weather moves the barometer's altitude 3 m up over a minute; the GPS does not.
+    for k in 1..=600 {
+        sim.errors.baro_offset = 3.0 * f64::from(k) / 600.0;
+        sim.run(&mut ekf, 0.1, Vec3d::zeros());
+    }
+    sim.run(&mut ekf, 20.0, Vec3d::zeros());
+    let height_error = ekf.output().position.z - sim.position().z;
+    assert!(height_error.abs() < 0.3, "{height_error} m");
+    assert!((ekf.baro_bias() + 3.0).abs() < 0.3, "{}", ekf.baro_bias());
+    assert_eq!(ekf.output().resets.z_counter, 0);
+}
+
+#[test]
+fn a_barometer_refused_for_ekf2_noaid_tout_has_its_offset_reset_and_the_height_holds() {
+    let (mut ekf, mut sim) = aligned_and_fusing(Errors::default());
+    // 30 m at once (past EKF2_BARO_GATE's 5 × 3.5 m): refused, then believed as an offset.
+    sim.errors.baro_offset = 30.0;
+    sim.run(&mut ekf, 3.0, Vec3d::zeros());
+    assert!(ekf.counts.baro_rejected > 100, "{:?}", ekf.counts);
+    assert!(ekf.baro_bias().abs() < 1.0, "{}", ekf.baro_bias());
+    sim.run(&mut ekf, 3.0, Vec3d::zeros());
+    assert!((ekf.baro_bias() + 30.0).abs() < 0.5, "{}", ekf.baro_bias());
+    let fused = ekf.counts.baro_fused;
+    sim.run(&mut ekf, 1.0, Vec3d::zeros());
+    assert!(ekf.counts.baro_fused > fused + 40, "fused again");
+    assert!((ekf.output().position.z - sim.position().z).abs() < 0.3);
+    assert_eq!(ekf.output().resets.z_counter, 0);
+}
+
+#[test]
+fn a_gps_height_that_disagrees_for_ekf2_noaid_tout_resets_the_height_with_the_delta() {
+    let (mut ekf, mut sim) = aligned_and_fusing(Errors::default());
+    // The receiver's altitude jumps 20 m up: refused at first (the barometer agrees with
+    // the height), then the reference is believed, the height reset and counted.
+    sim.errors.gps_alt_offset = 20.0;
+    sim.run(&mut ekf, 3.0, Vec3d::zeros());
+    assert!(
+        ekf.output().position.z.abs() < 1.0,
+        "{:?}",
+        ekf.output().position
+    );
+    assert_eq!(ekf.output().resets.z_counter, 0);
+    sim.run(&mut ekf, 3.0, Vec3d::zeros());
+    let out = ekf.output();
+    assert_eq!(out.resets.z_counter, 1);
+    assert!(
+        (out.resets.delta_z + 20.0).abs() < 1.0,
+        "{}",
+        out.resets.delta_z
+    );
+    assert!(
+        (out.position.z + 20.0).abs() < 1.0,
+        "the output moved: {:?}",
+        out.position
+    );
+    // The barometer's offset moved with it: it goes on being fused.
+    let fused = ekf.counts.baro_fused;
+    sim.run(&mut ekf, 1.0, Vec3d::zeros());
+    assert!(ekf.counts.baro_fused > fused + 40);
 }
