@@ -36,7 +36,7 @@ enum Better {
 type Figure = fn(&AccuracyReport) -> f64;
 
 /// The figures compared: name in `estimation`, how judged, its value.
-const FIGURES: [(&str, Better, Figure); 10] = [
+const FIGURES: [(&str, Better, Figure); 11] = [
     ("position_rmse_m", Better::Lower, |a| a.position_rmse_m),
     ("vertical_rmse_m", Better::Lower, |a| a.vertical_rmse_m),
     ("velocity_rmse_mps", Better::Lower, |a| a.velocity_rmse_mps),
@@ -54,6 +54,9 @@ const FIGURES: [(&str, Better, Figure); 10] = [
     ("nees_mean", Better::NearDimension, |a| a.nees_mean),
     ("nees_in_band_fraction", Better::Higher, |a| {
         a.nees_in_band_fraction
+    }),
+    ("nees_above_band_fraction", Better::Lower, |a| {
+        a.nees_above_band_fraction
     }),
 ];
 

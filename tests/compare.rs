@@ -288,6 +288,10 @@ fn compare_estimators_flies_both_filters_on_the_same_seed_and_judges_every_figur
     assert_eq!(better["nees_mean"], true);
     let nees = f(&survey["ekf"], "nees_mean");
     assert!((3.0..12.0).contains(&nees), "EKF NEES {nees}");
+    // Not surer than its errors: few samples above the band (2.5 % for a consistent filter).
+    let above = f(&survey["ekf"], "nees_above_band_fraction");
+    assert!(above < 0.1, "EKF NEES above its band {above}");
+    assert_eq!(better["nees_above_band_fraction"], true);
     assert!(
         f(&survey["complementary"], "nees_mean") > 20.0,
         "the legacy pair is overconfident"

@@ -131,6 +131,7 @@ pub fn estimation_json(
         "nees_dimension": rtflight_laws::estimation::status::NEES_DIMENSION,
         "nees_band_95": [low, high],
         "nees_in_band_fraction": finite(a.nees_in_band_fraction),
+        "nees_above_band_fraction": finite(a.nees_above_band_fraction),
         "nees_samples": a.nees_samples,
         "test_ratios": ratios,
     })

@@ -24,6 +24,7 @@ pub struct EstimationAccuracy {
     nees: f64,
     nees_samples: u64,
     nees_in_band: u64,
+    nees_above_band: u64,
     ratios: [RatioSums; 5],
     gyro_bias: f64,
     accel_bias: f64,
@@ -74,6 +75,9 @@ pub struct AccuracyReport {
     pub nees_mean: f64,
     /// Share of the NEES samples inside the χ² 95 % band (0.95 for a consistent filter).
     pub nees_in_band_fraction: f64,
+    /// Share above it: the filter surer than its errors allow (0.025 for a consistent
+    /// filter; below the band it is only the more cautious).
+    pub nees_above_band_fraction: f64,
     /// NEES samples.
     pub nees_samples: u64,
     /// Gyro bias estimate against the sensor's, RMS per axis [rad/s].
@@ -178,6 +182,7 @@ impl EstimationAccuracy {
             self.nees += n;
             self.nees_samples += 1;
             self.nees_in_band += u64::from((NEES_BAND_95.0..=NEES_BAND_95.1).contains(&n));
+            self.nees_above_band += u64::from(n > NEES_BAND_95.1);
         }
     }
 
@@ -212,6 +217,7 @@ impl EstimationAccuracy {
         self.nees += other.nees;
         self.nees_samples += other.nees_samples;
         self.nees_in_band += other.nees_in_band;
+        self.nees_above_band += other.nees_above_band;
         for (mine, theirs) in self.ratios.iter_mut().zip(&other.ratios) {
             mine.sum += theirs.sum;
             mine.max = mine.max.max(theirs.max);
@@ -248,6 +254,7 @@ impl EstimationAccuracy {
             position_samples: self.position_samples,
             nees_mean: self.nees / self.nees_samples as f64,
             nees_in_band_fraction: self.nees_in_band as f64 / self.nees_samples as f64,
+            nees_above_band_fraction: self.nees_above_band as f64 / self.nees_samples as f64,
             nees_samples: self.nees_samples,
             gyro_bias_rmse_radps: rms(self.gyro_bias, self.gyro_bias_axes),
             accel_bias_rmse_mps2: rms(self.accel_bias, self.accel_bias_axes),
@@ -319,7 +326,7 @@ mod tests {
         let home = (47.0, 8.0, 500.0);
         let truth = truth_at(Vec3d::zeros());
         // 1 m north of the truth with σ = 1 m everywhere: NEES 1 (outside the 6-degree
-        // band's lower end); then 3 m: NEES 9 (inside).
+        // band's lower end); then 3 m: NEES 9 (inside); then 4 m: NEES 16 (above).
         let local = |north: f32| LocalPosition {
             position: Vec3::new(north, 0.0, 0.0),
             velocity: Vec3::zeros(),
@@ -341,15 +348,18 @@ mod tests {
         a.observe_status(&truth, &local(1.0), &status, home);
         status.test_ratios.gps_pos = 1.5;
         a.observe_status(&truth, &local(3.0), &status, home);
+        status.test_ratios.gps_pos = 1.0;
+        a.observe_status(&truth, &local(4.0), &status, home);
         a.observe_biases(&status, &Vec3d::zeros(), &Vec3d::new(0.0, 0.0, 0.1));
         let r = a.report();
-        assert_eq!(r.nees_samples, 2);
-        assert!((r.nees_mean - 5.0).abs() < 1e-3, "{r:?}");
-        assert!((r.nees_in_band_fraction - 0.5).abs() < 1e-9);
+        assert_eq!(r.nees_samples, 3);
+        assert!((r.nees_mean - 26.0 / 3.0).abs() < 1e-3, "{r:?}");
+        assert!((r.nees_in_band_fraction - 1.0 / 3.0).abs() < 1e-9);
+        assert!((r.nees_above_band_fraction - 1.0 / 3.0).abs() < 1e-9);
         let gps = r.test_ratios[0];
         assert_eq!(gps.name, "gps_pos");
         assert!((gps.mean - 1.0).abs() < 1e-6 && (gps.max - 1.5).abs() < 1e-6);
-        assert!((gps.over_gate_fraction - 0.5).abs() < 1e-9);
+        assert!((gps.over_gate_fraction - 1.0 / 3.0).abs() < 1e-9);
         assert!((r.test_ratios[3].over_gate_fraction - 1.0).abs() < 1e-12);
         assert!(r.test_ratios[4].mean.is_nan(), "mag never tested");
         // Gyro: one axis off by 0.01 of three; accelerometer: only the estimated axis, exact.
