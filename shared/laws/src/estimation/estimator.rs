@@ -12,6 +12,7 @@
 //! [`EstimatorFilter`].
 
 use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams};
+use super::compass_check::CompassGyroCheck;
 use super::ekf::FusionCounts;
 use super::ekf::{Ekf, EkfParams};
 use super::imu_voting::{ImuVote, ImuVoteReport};
@@ -390,6 +391,8 @@ pub struct Estimator {
     ekf: Option<Ekf>,
     health: SensorHealth,
     vote: ImuVote,
+    /// The compass against the voted gyro.
+    compass: CompassGyroCheck,
     /// The EKF's fusion counts at the last step (their change is the gates' verdict).
     last_counts: FusionCounts,
     /// When the complementary pair last fused a GPS position [ns].
@@ -425,6 +428,7 @@ impl Estimator {
             ekf: (params.filter == EstimatorFilter::Ekf).then(|| Ekf::new(params.ekf)),
             health: SensorHealth::new(params.sensor_rates, params.stale_check),
             vote: ImuVote::new(params.sensor_rates, params.stale_check),
+            compass: CompassGyroCheck::default(),
             last_counts: FusionCounts::default(),
             last_gps_fused_ns: None,
             mag_refused_since_ns: None,
@@ -446,7 +450,7 @@ impl Estimator {
     /// One IMU step of `dt` [s]: the samples judged, the filter run on those that may be
     /// fused, the sensors' health updated.
     pub fn update(&mut self, input: &EstimatorInput, dt: f32) -> EstimatorOutput {
-        let screened = self.screen(input);
+        let screened = self.screen(input, dt);
         self.update_filter(&screened, dt);
         self.gate_verdicts(&screened);
         self.output.health = self.health.update(input.time_ns);
@@ -454,16 +458,22 @@ impl Estimator {
     }
 
     /// The vote over the IMUs: the sample to use, and a failover told to the EKF, whose bias
-    /// estimate was of the old instance (PX4 `EKF2::Run` on a new device id).
+    /// estimate was of the old instance (PX4 `EKF2::Run` on a new device id), and to the
+    /// compass check, whose rotation was the old gyro's.
     fn vote(&mut self, time_ns: u64, imus: &ImuSet) -> ImuSample {
         let before = [self.vote.gyro.selected(), self.vote.accel.selected()];
         let sample = self.vote.select(time_ns, imus);
         let (gyro, accel) = (&self.vote.gyro, &self.vote.accel);
+        let (gyro_changed, accel_changed) =
+            (gyro.selected() != before[0], accel.selected() != before[1]);
+        if gyro_changed {
+            self.compass.reset();
+        }
         if let Some(ekf) = self.ekf.as_mut() {
-            if gyro.selected() != before[0] {
+            if gyro_changed {
                 ekf.reset_gyro_bias();
             }
-            if accel.selected() != before[1] {
+            if accel_changed {
                 ekf.reset_accel_bias();
             }
         }
@@ -484,7 +494,7 @@ impl Estimator {
     /// is none; a finite sample the health monitor refuses is dropped (the IMU's half set to
     /// NaN); a non-finite one goes on, to be counted and rejected as before, and is a missed
     /// sample to the monitor (one fewer in its rate, no value to judge).
-    fn screen(&mut self, input: &EstimatorInput) -> Screened {
+    fn screen(&mut self, input: &EstimatorInput, dt: f32) -> Screened {
         let t = input.time_ns;
         let imu = self.vote(t, &input.imu);
         let h = &mut self.health;
@@ -510,7 +520,13 @@ impl Estimator {
         if !judge(FaultySensor::Accel, &imu.accel) {
             out.imu.accel = Vec3::repeat(f32::NAN);
         }
-        out.mag = input.mag.filter(|m| judge(FaultySensor::Mag, &m.field));
+        self.compass.rotate(&out.imu.gyro, dt);
+        let compass = &mut self.compass;
+        out.mag = input.mag.filter(|m| {
+            let fusable = judge(FaultySensor::Mag, &m.field);
+            // Judged only on samples the monitor lets through (a stale compass turns nowhere).
+            fusable && compass.sample(t, &m.field)
+        });
         out.baro = input
             .baro
             .filter(|b| judge(FaultySensor::Baro, &Vec3::new(b.altitude, 0.0, 0.0)));
@@ -525,6 +541,9 @@ impl Estimator {
                 g.fix_3d
             }
         });
+        self.health
+            .monitor(FaultySensor::Mag)
+            .set_inconsistent(self.compass.inconsistent());
         out
     }
 

@@ -4,6 +4,7 @@
 
 pub mod accuracy;
 pub mod attitude_estimator;
+pub mod compass_check;
 pub mod ekf;
 pub mod estimator;
 pub mod imu_voting;

@@ -18,9 +18,12 @@
 //!   error-density rule: +1 per bad sample, −1 per good, unhealthy at [`ERROR_DENSITY`];
 //! - **rejected**: the filter's innovation gate refused every sample for [`REJECTED_S`], and at
 //!   least [`REJECTED_SAMPLES`] of them (`wrong`, and garbage that is in range; a lone outlier
-//!   is no fault).
+//!   is no fault);
+//! - **inconsistent**: an IMU far from the others ([`super::imu_voting`]), a compass whose
+//!   field turned where the gyro says the body did not ([`super::compass_check`]).
 //!
-//! A stale or out-of-range sensor is dropped from fusion until it is healthy again; a
+//! A stale, out-of-range or inconsistent sensor is dropped from fusion until it is healthy
+//! again; a
 //! rejected one stays with the filter, whose gate keeps it out (and whose reset logic may take
 //! it back), and an intermittent or slow one still gives good samples.
 
@@ -110,6 +113,7 @@ pub struct SensorMonitor {
     first_rejected_ns: Option<u64>,
     rejected_count: u32,
     rejected: bool,
+    inconsistent: bool,
     status: Option<Unhealthy>,
 }
 
@@ -134,6 +138,7 @@ impl SensorMonitor {
             first_rejected_ns: None,
             rejected_count: 0,
             rejected: false,
+            inconsistent: false,
             status: None,
         }
     }
@@ -220,6 +225,12 @@ impl SensorMonitor {
         }
     }
 
+    /// Whether the sensor disagrees with another that measures the same motion (the compass
+    /// with the gyro).
+    pub fn set_inconsistent(&mut self, inconsistent: bool) {
+        self.inconsistent = inconsistent;
+    }
+
     /// Judges the sensor at `time_ns`: its state, the first reason in the order of
     /// [`Unhealthy`] (`None`: healthy).
     pub fn update(&mut self, time_ns: u64) -> Option<Unhealthy> {
@@ -244,6 +255,8 @@ impl SensorMonitor {
             Some(Unhealthy::OutOfRange)
         } else if self.rejected {
             Some(Unhealthy::Rejected)
+        } else if self.inconsistent {
+            Some(Unhealthy::Inconsistent)
         } else {
             None
         };

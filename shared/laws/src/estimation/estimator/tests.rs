@@ -314,9 +314,18 @@ fn the_complementary_pair_refuses_a_compass_pointing_elsewhere() {
     };
     run(&mut est, 0, 800, false);
     let before = est.counters().mag_rejected;
-    let out = run(&mut est, 800, 800 * 6, true);
+    // The turn the gyro did not see: out at once, for the compass check's hold (2 s) ...
+    let out = run(&mut est, 800, 800 * 2, true);
+    assert_eq!(
+        out.health[FaultySensor::Mag as usize],
+        Some(crate::estimation::sensor_health::Unhealthy::Inconsistent)
+    );
+    // Only its first sample reached the filter (a lone outlier is no fault to the check).
+    assert_eq!(est.counters().mag_rejected, before + 1);
+    // ... then the heading gate refuses it.
+    let out = run(&mut est, 800 * 2, 800 * 6, true);
     assert!(
-        est.counters().mag_rejected > before + 400,
+        est.counters().mag_rejected > before + 250,
         "{:?}",
         est.counters()
     );
@@ -335,4 +344,54 @@ fn the_complementary_pair_refuses_a_compass_pointing_elsewhere() {
         refused,
         "taken again after 10 s"
     );
+}
+
+#[test]
+fn a_compass_turned_where_the_gyro_saw_no_turn_is_kept_from_the_ekf_until_it_is_back() {
+    let state = RigidBodyState::on_ground(0.7);
+    let mut est = Estimator::new(EstimatorParams {
+        filter: EstimatorFilter::Ekf,
+        ..estimator_params()
+    });
+    let plant = Plant::new(VehicleModel::x500(), state);
+    let mut s = Sensors::new(sensor_params(), 5);
+    let mut run = |est: &mut Estimator, from: u64, to: u64, wrong: bool| {
+        let mut out = EstimatorOutput::default();
+        for k in from..to {
+            let mut r = s.sample(&plant.truth(), due(k), f64::from(DT));
+            if wrong && let Some(m) = r.mag.as_mut() {
+                m.field = Vec3::new(m.field.y, -m.field.x, m.field.z);
+            }
+            out = est.update(&EstimatorInput::from_readings(k * 1_250_000, &r), DT);
+        }
+        out
+    };
+    let mag = FaultySensor::Mag as usize;
+    let fused = |est: &Estimator| est.ekf.as_ref().map_or(0, |e| e.counts.mag_fused);
+    let out = run(&mut est, 0, 800 * 3, false);
+    assert_eq!(out.health[mag], None);
+    let before = fused(&est);
+    assert!(before > 100, "the compass is fused");
+    // Turned 90° about the body z axis: out from the second sample (two 100 Hz periods).
+    let out = run(&mut est, 800 * 3, 800 * 3 + 17, true);
+    assert_eq!(
+        out.health[mag],
+        Some(crate::estimation::sensor_health::Unhealthy::Inconsistent)
+    );
+    // The EKF runs EKF2_DELAY_MAX (0.2 s) behind: what it fuses after that is the fault's.
+    run(&mut est, 800 * 3 + 17, 800 * 3 + 200, true);
+    let queued = fused(&est);
+    let out = run(&mut est, 800 * 3 + 200, 800 * 4, true);
+    assert_eq!(
+        out.health[mag],
+        Some(crate::estimation::sensor_health::Unhealthy::Inconsistent)
+    );
+    // Its first sample went in before the check had a second opinion; no other.
+    let during = fused(&est);
+    assert!(during <= queued + 1, "{before} {queued} {during}");
+    // Back: consistent with the reference it held, healthy and fused again at once.
+    let out = run(&mut est, 800 * 4, 800 * 4 + 16, false);
+    assert_eq!(out.health[mag], None);
+    run(&mut est, 800 * 4 + 16, 800 * 5, false);
+    assert!(fused(&est) > during + 50);
 }
