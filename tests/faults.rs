@@ -156,6 +156,49 @@ fn a_stopped_role_is_found_hung_killed_and_restarted() {
     assert_eq!(v["completed"], true);
 }
 
+/// Each fault of a `--signal segv` chaos run killed its target by SIGSEGV, and the JSON counts
+/// them planned, injected and effective (the Rust runtime's own handler once let the first
+/// SIGSEGV pass: one fault injected of eight, and nothing died).
+fn assert_every_segv_killed(out: &common::Finished, v: &serde_json::Value, planned: u64) {
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_eq!(v["planned_faults"], planned, "{v:#}");
+    assert_eq!(v["injected_faults"], planned, "{v:#}");
+    assert_eq!(v["effective_faults"], planned, "{v:#}");
+    assert_eq!(v["ineffective_faults"].as_array().map(Vec::len), Some(0));
+    for f in v["faults"].as_array().unwrap() {
+        assert_eq!(f["signal"], "segv");
+        assert!(f["exit"].as_str().unwrap().contains("SIGSEGV"), "{f}");
+    }
+    assert_eq!(v["completed"], true);
+}
+
+#[test]
+fn segv_kills_its_target_as_a_memory_fault_would_in_lockstep_and_in_real_time() {
+    let _one = heavy();
+    let args = [
+        "--mission",
+        &paper(),
+        "--kills",
+        "3",
+        "--roles",
+        "mixer,attitude,position",
+        "--signal",
+        "segv",
+        "--seed",
+        "31",
+    ];
+    let (out, v) = chaos("chaossegv", &[], &[&args[..], &["--json"]].concat());
+    assert_every_segv_killed(&out, &v, 3);
+    assert_eq!(v["mode"], "lockstep");
+    let (out, v) = chaos(
+        "chaossegvrt",
+        &[],
+        &[&args[..], &["--realtime", "--json"]].concat(),
+    );
+    assert_every_segv_killed(&out, &v, 3);
+    assert_eq!(v["mode"], "realtime");
+}
+
 #[test]
 fn in_real_time_a_stopped_process_is_restarted_from_a_spare_and_the_flight_goes_on() {
     let _one = heavy();

@@ -84,15 +84,57 @@ pub struct ChaosReport {
     pub sensor_faults: Vec<SensorFaultRecord>,
 }
 
+/// What became of the planned process faults: a fault run that did not fault is a failed
+/// run, not a clean one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FaultCounts {
+    /// Planned.
+    pub planned: usize,
+    /// Sent to a running target.
+    pub injected: usize,
+    /// Ended the target (it died, or was found hung and killed).
+    pub effective: usize,
+}
+
+impl FaultCounts {
+    /// Counts `faults` against `planned`.
+    pub fn of<'a>(planned: usize, faults: impl Iterator<Item = &'a FaultRecord>) -> Self {
+        let (mut injected, mut effective) = (0, 0);
+        for f in faults.filter(|f| f.injected) {
+            injected += 1;
+            effective += usize::from(!f.exit.is_empty());
+        }
+        Self {
+            planned,
+            injected,
+            effective,
+        }
+    }
+
+    /// Every planned fault was injected and took effect.
+    pub fn all_effective(&self) -> bool {
+        self.injected == self.planned && self.effective == self.injected
+    }
+}
+
 impl ChaosReport {
-    /// Exit status: 0 only when the mission completed with no crash and no leak.
+    /// Exit status: 0 only when the mission completed with no crash and no leak, and every
+    /// planned fault was injected and took effect.
     pub fn exit_code(&self) -> u8 {
         if let Some(s) = self.flight.interrupted {
             return (128 + s) as u8;
         }
         u8::from(
-            !(self.flight.summary.completed && self.crashes.is_empty() && self.leaks.is_empty()),
+            !(self.flight.summary.completed
+                && self.crashes.is_empty()
+                && self.leaks.is_empty()
+                && self.fault_counts().all_effective()),
         )
+    }
+
+    /// Planned, injected and effective process faults.
+    pub fn fault_counts(&self) -> FaultCounts {
+        FaultCounts::of(self.planned, self.faults())
     }
 
     /// The injected faults.
@@ -145,6 +187,7 @@ impl ChaosReport {
                 (k, percentiles(&values))
             })
             .collect();
+        let counts = self.fault_counts();
         serde_json::json!({
             "mode": if self.lockstep { "lockstep" } else { "realtime" },
             "completed": self.flight.summary.completed,
@@ -153,6 +196,13 @@ impl ChaosReport {
             "leaks": self.leaks.len(),
             "leak_details": self.leaks,
             "planned_faults": self.planned,
+            "injected_faults": counts.injected,
+            "effective_faults": counts.effective,
+            "ineffective_faults": self
+                .faults()
+                .filter(|f| f.injected && f.exit.is_empty())
+                .map(|f| format!("{} at {:.3} s: {} had no effect", f.role.name(), f.sim_time_s, f.signal))
+                .collect::<Vec<_>>(),
             "restarts": self.flight.restarts_json(),
             "failsafe_events": self.flight.failsafe_counts,
             "faults": faults,
@@ -169,10 +219,12 @@ impl ChaosReport {
     /// The human report.
     pub fn print(&self) {
         println!("{}", self.flight.summary.text());
+        let counts = self.fault_counts();
         println!(
-            "{} faults injected ({} planned), {} restarts, {} crashes, {} leaks",
-            self.faults().filter(|f| f.injected).count(),
-            self.planned,
+            "{} faults injected ({} planned, {} effective), {} restarts, {} crashes, {} leaks",
+            counts.injected,
+            counts.planned,
+            counts.effective,
             self.flight.restarts.iter().map(|(_, n)| n).sum::<u32>(),
             self.crashes.len(),
             self.leaks.len()
@@ -743,6 +795,30 @@ mod tests {
         reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
     )]
     use super::*;
+
+    #[test]
+    fn a_fault_not_injected_or_without_effect_fails_the_run() {
+        let fault = |injected: bool, exit: &str| {
+            let mut f = FaultRecord::new(Role::Mixer, "segv", injected, 0);
+            f.exit = exit.to_owned();
+            f
+        };
+        let died = "was killed by signal 11 (SIGSEGV)";
+        let all = [fault(true, died), fault(true, died)];
+        let c = FaultCounts::of(2, all.iter());
+        assert_eq!((c.injected, c.effective), (2, 2));
+        assert!(c.all_effective());
+        // One of two planned never sent (its target was not up).
+        assert!(!FaultCounts::of(2, all[..1].iter()).all_effective());
+        // Sent, and the target ran on.
+        let survived = [fault(true, died), fault(true, "")];
+        let c = FaultCounts::of(2, survived.iter());
+        assert_eq!((c.injected, c.effective), (2, 1));
+        assert!(!c.all_effective());
+        // An unplanned death is no injected fault.
+        let unplanned = [fault(true, died), fault(false, "crash")];
+        assert!(FaultCounts::of(1, unplanned.iter()).all_effective());
+    }
 
     #[test]
     fn fault_times_keep_their_spacing_and_refuse_what_does_not_fit() {

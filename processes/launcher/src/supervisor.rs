@@ -82,7 +82,7 @@ pub struct FaultRecord {
 }
 
 impl FaultRecord {
-    fn new(role: Role, signal: &str, injected: bool, signal_ns: u64) -> Self {
+    pub(crate) fn new(role: Role, signal: &str, injected: bool, signal_ns: u64) -> Self {
         Self {
             role,
             signal: signal.to_owned(),

@@ -3,12 +3,21 @@
 //! learns of its supervisor's death: the launcher sets it a parent-death signal (SIGTERM in
 //! lockstep, which simply stops it; SIGUSR1 in real time, which marks it orphaned so the
 //! flight can end safely, faults.md §2).
+//!
+//! A SIGSEGV sent by another process (a chaos run's `--signal segv`, `kill -SEGV`) kills the
+//! process as a memory fault would. Without this, the Rust runtime's own SIGSEGV handler (its
+//! stack-overflow guard) takes it, finds no fault address in a guard page, resets the action
+//! to the default and returns — and the process runs on until a second one. A real fault still
+//! goes to that handler, which reports a stack overflow and lets the fault repeat and kill.
 
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 static STOP: AtomicBool = AtomicBool::new(false);
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
 static ORPHANED: AtomicBool = AtomicBool::new(false);
+/// The SIGSEGV action before ours (the Rust runtime's stack-overflow guard).
+static PREVIOUS_SEGV: OnceLock<libc::sigaction> = OnceLock::new();
 
 /// The signal the launcher asks the kernel to send a real-time child when the launcher dies.
 pub const ORPHAN_SIGNAL: i32 = libc::SIGUSR1;
@@ -29,8 +38,56 @@ extern "C" fn on_signal(signal: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
 }
 
+/// SIGSEGV: sent by a process (`si_code` ≤ 0: SI_USER, SI_TKILL, SI_QUEUE), it kills as a
+/// fault would — the default action restored and the signal raised again, delivered once the
+/// handler returns; raised by a fault (`si_code` > 0), the previous handler takes it.
+extern "C" fn on_segv(signal: libc::c_int, info: *mut libc::siginfo_t, context: *mut libc::c_void) {
+    // SAFETY: the kernel passes a valid siginfo_t with SA_SIGINFO; only async-signal-safe
+    // calls follow (sigaction, raise) besides a lock-free read of an initialised OnceLock.
+    unsafe {
+        let sent = info.is_null() || (*info).si_code <= 0;
+        let previous = PREVIOUS_SEGV.get().copied();
+        let chained = previous.filter(|p| {
+            p.sa_flags & libc::SA_SIGINFO != 0
+                && p.sa_sigaction != libc::SIG_DFL
+                && p.sa_sigaction != libc::SIG_IGN
+        });
+        match (sent, chained) {
+            (false, Some(p)) => {
+                let handler: extern "C" fn(libc::c_int, *mut libc::siginfo_t, *mut libc::c_void) =
+                    core::mem::transmute(p.sa_sigaction);
+                handler(signal, info, context);
+            }
+            _ => {
+                let mut default: libc::sigaction = core::mem::zeroed();
+                default.sa_sigaction = libc::SIG_DFL;
+                libc::sigemptyset(&mut default.sa_mask);
+                libc::sigaction(libc::SIGSEGV, &default, core::ptr::null_mut());
+                if sent {
+                    // Blocked until this handler returns, then delivered: the default kills.
+                    libc::raise(libc::SIGSEGV);
+                }
+                // A fault with no handler to chain to repeats and kills.
+            }
+        }
+    }
+}
+
 /// Installs the handlers (idempotent).
 pub fn install() {
+    if PREVIOUS_SEGV.get().is_none() {
+        // SAFETY: `sa` is fully initialised; `old` receives the previous action.
+        unsafe {
+            let mut sa: libc::sigaction = core::mem::zeroed();
+            sa.sa_sigaction = on_segv as *const () as usize;
+            libc::sigemptyset(&mut sa.sa_mask);
+            sa.sa_flags = libc::SA_SIGINFO | libc::SA_ONSTACK;
+            let mut old: libc::sigaction = core::mem::zeroed();
+            if libc::sigaction(libc::SIGSEGV, &sa, &mut old) == 0 {
+                let _ = PREVIOUS_SEGV.set(old);
+            }
+        }
+    }
     for signal in [libc::SIGTERM, libc::SIGINT, ORPHAN_SIGNAL] {
         // SAFETY: `sa` is fully initialised; the handler only stores to atomics, which is
         // async-signal-safe. No SA_RESTART: blocking calls return EINTR so loops notice.

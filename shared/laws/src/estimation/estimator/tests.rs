@@ -295,23 +295,31 @@ fn tracks_a_constant_climb() {
 /// The legacy filter's heading gate: a field rotated 90° (a compass mounted wrong) is refused
 /// and counted, the heading holds on the gyro, and the health monitor calls the sensor
 /// rejected; after MAG_REJECT_TIMEOUT_S the field is taken again.
-#[test]
-fn the_complementary_pair_refuses_a_compass_pointing_elsewhere() {
-    let state = RigidBodyState::on_ground(0.7);
-    let mut est = Estimator::new(estimator_params());
-    let plant = Plant::new(VehicleModel::x500(), state);
-    let mut s = Sensors::new(sensor_params().noiseless(), 5);
-    let mut run = |est: &mut Estimator, from: u64, to: u64, wrong: bool| {
+/// A vehicle at rest heading 0.7 rad, its sensors `sensors`: a function that runs an
+/// estimator over IMU steps `from..to`, the compass turned 90° about the body z axis (a
+/// compass mounted wrong) when `turned`, and gives the last output.
+fn compass_flight(
+    sensors: SensorParams,
+) -> impl FnMut(&mut Estimator, u64, u64, bool) -> EstimatorOutput {
+    let plant = Plant::new(VehicleModel::x500(), RigidBodyState::on_ground(0.7));
+    let mut s = Sensors::new(sensors, 5);
+    move |est: &mut Estimator, from: u64, to: u64, turned: bool| {
         let mut out = EstimatorOutput::default();
         for k in from..to {
             let mut r = s.sample(&plant.truth(), due(k), f64::from(DT));
-            if wrong && let Some(m) = r.mag.as_mut() {
+            if turned && let Some(m) = r.mag.as_mut() {
                 m.field = Vec3::new(m.field.y, -m.field.x, m.field.z);
             }
             out = est.update(&EstimatorInput::from_readings(k * 1_250_000, &r), DT);
         }
         out
-    };
+    }
+}
+
+#[test]
+fn the_complementary_pair_refuses_a_compass_pointing_elsewhere() {
+    let mut est = Estimator::new(estimator_params());
+    let mut run = compass_flight(sensor_params().noiseless());
     run(&mut est, 0, 800, false);
     let before = est.counters().mag_rejected;
     // The turn the gyro did not see: out at once, for the compass check's hold (2 s) ...
@@ -348,24 +356,11 @@ fn the_complementary_pair_refuses_a_compass_pointing_elsewhere() {
 
 #[test]
 fn a_compass_turned_where_the_gyro_saw_no_turn_is_kept_from_the_ekf_until_it_is_back() {
-    let state = RigidBodyState::on_ground(0.7);
     let mut est = Estimator::new(EstimatorParams {
         filter: EstimatorFilter::Ekf,
         ..estimator_params()
     });
-    let plant = Plant::new(VehicleModel::x500(), state);
-    let mut s = Sensors::new(sensor_params(), 5);
-    let mut run = |est: &mut Estimator, from: u64, to: u64, wrong: bool| {
-        let mut out = EstimatorOutput::default();
-        for k in from..to {
-            let mut r = s.sample(&plant.truth(), due(k), f64::from(DT));
-            if wrong && let Some(m) = r.mag.as_mut() {
-                m.field = Vec3::new(m.field.y, -m.field.x, m.field.z);
-            }
-            out = est.update(&EstimatorInput::from_readings(k * 1_250_000, &r), DT);
-        }
-        out
-    };
+    let mut run = compass_flight(sensor_params());
     let mag = FaultySensor::Mag as usize;
     let fused = |est: &Estimator| est.ekf.as_ref().map_or(0, |e| e.counts.mag_fused);
     let out = run(&mut est, 0, 800 * 3, false);
