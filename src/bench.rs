@@ -25,6 +25,10 @@ pub enum BenchCommand {
     /// The MAVLink hardware path: command → wire over UDP and a pty, HIL frame rate, lockstep
     /// over the simulator protocol, the actuator's CPU.
     Mavlink(crate::bench_mavlink::BenchMavlinkArgs),
+    /// The long run: a real-time flight repeating its mission for --duration, sampling every
+    /// process (memory, descriptors, CPU, /dev/shm, overruns, e2e p99 per minute), with
+    /// kills if asked.
+    Soak(crate::bench_soak::BenchSoakArgs),
 }
 
 /// Options of `rtflight bench stack`.
@@ -50,6 +54,7 @@ pub fn run(command: &BenchCommand) -> Result<ExitCode, String> {
         BenchCommand::Stack(args) => stack(args),
         BenchCommand::Latency(args) => crate::latency::run(args),
         BenchCommand::Mavlink(args) => crate::bench_mavlink::run(args),
+        BenchCommand::Soak(args) => crate::bench_soak::run(args),
     }
 }
 

@@ -6,12 +6,14 @@
 //! - `rtflight top` — live view of a running stack.
 //! - `rtflight bench stack` — multi-process lockstep vs in-process reference.
 //! - `rtflight bench latency` — loop jitter and latency beside cyclictest and raw iceoryx2.
+//! - `rtflight bench soak` — the long run: does anything grow over an hour of flights.
 //! - `rtflight check-config FILE` — validate a configuration file.
 //! - `rtflight params export|import` — the PX4 parameters as QGroundControl `.params` files.
 
 mod bench;
 mod bench_mavlink;
 mod bench_nodes;
+mod bench_soak;
 mod calibrate;
 mod chaos;
 mod compare;

@@ -249,12 +249,13 @@ impl Stack {
         Self::run("chaos", vehicle, config, args)
     }
 
-    /// Starts `rtflight <command> --config <config> <args…>`.
+    /// Starts `rtflight <command> --config <config> <args…>` (`command` may be a
+    /// subcommand's words, `bench soak`).
     pub fn run(command: &str, vehicle: &str, config: &std::path::Path, args: &[&str]) -> Self {
         require_stack_binaries();
         use std::io::Read;
         let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
-            .arg(command)
+            .args(command.split_whitespace())
             .arg("--config")
             .arg(config)
             .args(args)

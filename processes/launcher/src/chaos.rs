@@ -49,7 +49,7 @@ struct Reference {
 
 /// One row of a trajectory file.
 #[derive(Debug, Clone, Copy)]
-struct Row {
+pub(crate) struct Row {
     time_s: f64,
     position: Vec3d,
     vz: f64,
@@ -401,7 +401,7 @@ fn fault_roles(kills: usize, roles: &[Role], rng: &mut Rng) -> Vec<Role> {
 }
 
 /// Reads a trajectory file (`rtflight fly --trajectory`).
-fn read_trajectory(path: &Path) -> Result<Vec<Row>, TruthCsvError> {
+pub(crate) fn read_trajectory(path: &Path) -> Result<Vec<Row>, TruthCsvError> {
     let text = std::fs::read_to_string(path).map_err(|source| TruthCsvError::Read {
         path: path.to_path_buf(),
         source,
@@ -476,7 +476,12 @@ fn distance_to_path(path: &[Vec3d], p: &Vec3d) -> f64 {
 }
 
 /// Crashes in `rows`: a tilt past 60°, or a touchdown away from the landing point or too fast.
-fn crashes(rows: &[Row], land_target: &Vec3d, acceptance_m: f64, land_speed: f64) -> Vec<String> {
+pub(crate) fn crashes(
+    rows: &[Row],
+    land_target: &Vec3d,
+    acceptance_m: f64,
+    land_speed: f64,
+) -> Vec<String> {
     let mut out = Vec::new();
     if let Some(r) = rows.iter().find(|r| r.tilt_deg > CRASH_TILT_DEG) {
         out.push(format!(
@@ -504,7 +509,7 @@ fn crashes(rows: &[Row], land_target: &Vec3d, acceptance_m: f64, land_speed: f64
 }
 
 /// Processes and shared-memory files of `vehicle` left after the run.
-fn leaks(vehicle: &str, instances: &[i32]) -> Vec<String> {
+pub(crate) fn leaks(vehicle: &str, instances: &[i32]) -> Vec<String> {
     let mut out = Vec::new();
     for pid in instances {
         // SAFETY: signal 0 only checks that the process exists.

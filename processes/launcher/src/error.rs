@@ -432,3 +432,63 @@ impl fmt::Display for TruthCsvError {
 }
 
 impl std::error::Error for TruthCsvError {}
+
+/// Why `rtflight bench soak` cannot run or finish.
+#[derive(Debug)]
+pub enum SoakError {
+    /// `--duration` is not a positive number of seconds.
+    BadDuration(f64),
+    /// `--kills-per-minute` is negative, not a number, or more than the stack can recover from.
+    BadKillRate(f64),
+    /// `--sample-every` is not a positive number of seconds.
+    BadSampleInterval(f64),
+    /// The mission does not end on the ground (a land or return item), so it cannot be
+    /// flown again.
+    MissionDoesNotLand(String),
+    /// The flight could not be run.
+    Launch(LaunchError),
+    /// The ground-truth CSV the flight wrote cannot be read.
+    Truth(TruthCsvError),
+    /// The report could not be written.
+    Output(OutputError),
+}
+
+impl fmt::Display for SoakError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::BadDuration(s) => write!(f, "--duration {s} must be more than 0 s"),
+            Self::BadKillRate(n) => write!(
+                f,
+                "--kills-per-minute {n} must be between 0 and {} (a kill needs its recovery and settling before the next)",
+                crate::soak::MAX_KILLS_PER_MINUTE
+            ),
+            Self::BadSampleInterval(s) => {
+                write!(f, "--sample-every {s} must be more than 0 s")
+            }
+            Self::MissionDoesNotLand(name) => write!(
+                f,
+                "mission {name:?} does not end on the ground (a land or return-to-launch item): a soak lands, re-arms and flies it again"
+            ),
+            Self::Launch(e) => e.fmt(f),
+            Self::Truth(e) => e.fmt(f),
+            Self::Output(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for SoakError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Launch(e) => Some(e),
+            Self::Truth(e) => Some(e),
+            Self::Output(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<LaunchError> for SoakError {
+    fn from(e: LaunchError) -> Self {
+        Self::Launch(e)
+    }
+}

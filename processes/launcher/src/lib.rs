@@ -12,6 +12,7 @@ pub mod flight_log;
 pub mod policy;
 pub mod report;
 pub mod sensor_chaos;
+pub mod soak;
 pub mod summary;
 pub mod supervisor;
 
@@ -264,6 +265,8 @@ pub struct FlyReport {
     pub gcs_pids: Vec<i32>,
     /// A ground station's flight ended landed and disarmed.
     pub operator_landed: bool,
+    /// Missions started: 1, plus one per re-arm of a repeated mission (`--repeat-mission`).
+    pub missions_started: u32,
     /// The flight log, if one was written.
     pub log: Option<flight_log::LogReport>,
     /// The estimate against the simulator's truth (`None` with real sensors): the filter's
@@ -322,6 +325,7 @@ impl FlyReport {
             procs.insert(p.role.name().into(), e.into());
         }
         m.insert("processes".into(), procs.into());
+        m.insert("missions_started".into(), self.missions_started.into());
         m.insert("restarts".into(), self.restarts_json());
         if let Some((filter, a)) = &self.estimation {
             m.insert("estimation".into(), summary::estimation_json(filter, a));
@@ -765,6 +769,38 @@ struct FlightPorts<'a> {
     go: &'a msg::Pub<msg::Go>,
 }
 
+/// What a flight shows its observer at every supervision tick (`rtflight bench soak`
+/// samples the processes through it).
+pub struct FlightView<'a> {
+    /// The supervised roles: each slot's current instance, its spare, its restarts.
+    pub supervisor: &'a Supervisor,
+    /// The latest telemetry snapshot of every process.
+    pub telemetry: &'a report::Collector,
+    /// The flight logger's pid, while it runs.
+    pub logger_pid: Option<i32>,
+    /// The ground-station endpoint's pid, while it runs.
+    pub gcs_pid: Option<i32>,
+    /// Since the go.
+    pub since_go: Duration,
+    /// Missions started so far (1 + each re-arm of a repeated mission).
+    pub missions_started: u32,
+}
+
+/// Watches a flight from the supervision loop (never from a side thread: what it reads is
+/// the loop's own state). `()` watches nothing.
+pub trait FlightObserver {
+    /// Called once per supervision tick after the go.
+    fn tick(&mut self, view: &FlightView);
+}
+
+impl FlightObserver for () {
+    fn tick(&mut self, _: &FlightView) {}
+}
+
+/// How long the launcher waits for a re-armed vehicle to leave standby before it sends the
+/// arm-and-start of a repeated mission again.
+const REARM_RETRY: Duration = Duration::from_secs(5);
+
 /// Phase 4 of [`fly`]: arms and starts the mission (unless a ground station does), sends the
 /// go, then supervises the flight (faults to inject, failsafe endings, a given-up role, the
 /// ground station's landing, progress) until it ends; records its wall time.
@@ -781,6 +817,7 @@ fn arm_start_and_supervise(
     ports: &FlightPorts,
     max_steps: u64,
     waypoints: usize,
+    observer: &mut dyn FlightObserver,
     report: &mut FlyReport,
 ) {
     let header = || msg::Header {
@@ -810,6 +847,9 @@ fn arm_start_and_supervise(
     let mut landing_deadline: Option<Instant> = None;
     let mut was_armed = false;
     let mut was_airborne = false;
+    // A repeated mission: the arm-and-start sent after each landing, and when.
+    let mut start_command = ARM_AND_START;
+    let mut rearmed_at: Option<Instant> = None;
     loop {
         supervisor.poll(SUPERVISION_TICK);
         monitor.drain();
@@ -848,6 +888,10 @@ fn arm_start_and_supervise(
         if let Some(v) = supervisor.vehicle_status() {
             if v.armed {
                 was_armed = true;
+                // A repeated mission's re-arm was served: another flight begins.
+                if rearmed_at.take().is_some() {
+                    report.missions_started += 1;
+                }
                 // Took off: the commander left the armed-on-the-ground mode.
                 was_airborne |= !matches!(
                     v.mode,
@@ -863,6 +907,17 @@ fn arm_start_and_supervise(
                     )
                 });
                 break;
+            } else if options.stack.repeat_mission
+                && options.operator == Operator::Launcher
+                && v.mission_completed
+                && v.land.landed
+                && v.armable
+                && rearmed_at.is_none_or(|t| t.elapsed() > REARM_RETRY)
+            {
+                // Landed and disarmed at the end of a repeated mission: fly it again.
+                start_command.sequence += 1;
+                let _ = msg::send(ports.command, header(), &start_command);
+                rearmed_at = Some(Instant::now());
             } else if options.operator == Operator::Gcs && was_airborne && v.land.landed {
                 // The ground station's flight is over: it flew, landed and disarmed (an
                 // arming on the ground and a disarm are not a flight).
@@ -911,6 +966,14 @@ fn arm_start_and_supervise(
                 break;
             }
         }
+        observer.tick(&FlightView {
+            supervisor,
+            telemetry: &monitor.collector.borrow(),
+            logger_pid: logger.as_ref().and_then(flight_log::FlightLogger::pid),
+            gcs_pid: gcs.as_ref().and_then(children::Auxiliary::pid),
+            since_go: go_time.elapsed(),
+            missions_started: report.missions_started,
+        });
         let status = monitor.vehicle.latest_received().map(|s| s.value);
         let sim_s = plant.map_or(0.0, |p| p.sim_time_ns as f64 * 1e-9);
         display.update(
@@ -1070,6 +1133,14 @@ fn spawn_stack(
 
 /// Flies a mission with the full multi-process stack.
 pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
+    fly_observed(options, &mut ())
+}
+
+/// [`fly`], with `observer` called at every supervision tick of the flight.
+pub fn fly_observed(
+    options: &FlyOptions,
+    observer: &mut dyn FlightObserver,
+) -> Result<FlyReport, LaunchError> {
     signals::install();
     iceoryx2::prelude::set_log_level(LogLevel::Error);
     // 1. Validate everything before starting anything.
@@ -1179,6 +1250,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
         gcs_restarts: None,
         gcs_pids: Vec::new(),
         operator_landed: false,
+        missions_started: 1,
         log: None,
         estimation: None,
     };
@@ -1205,6 +1277,7 @@ pub fn fly(options: &FlyOptions) -> Result<FlyReport, LaunchError> {
             &ports,
             max_steps,
             mission.mission.len(),
+            observer,
             &mut report,
         );
     }

@@ -28,6 +28,10 @@ pub struct StackArgs {
     /// Write the ground truth of every physics step to this CSV file (the plant writes it).
     #[arg(long, value_name = "FILE")]
     pub truth_csv: Option<PathBuf>,
+    /// Fly the mission again after each landing (the operator re-arms and restarts it): the
+    /// plant runs on past a completed mission until its step limit (`rtflight bench soak`).
+    #[arg(long)]
+    pub repeat_mission: bool,
     /// The former spelling of `--truth-csv`, kept for one release: it read like `[position]
     /// trajectory`, the mission's setpoint generation.
     #[arg(long = "trajectory", value_name = "FILE", hide = true)]
@@ -91,6 +95,9 @@ impl StackArgs {
         if let Some(t) = self.truth_csv() {
             args.extend(["--truth-csv".to_owned(), t.display().to_string()]);
         }
+        if self.repeat_mission {
+            args.push("--repeat-mission".to_owned());
+        }
         args
     }
 }
@@ -128,6 +135,7 @@ mod tests {
             realtime: true,
             attitude_setpoint: Some(AttitudeSetpointConversion::Linearized),
             truth_csv: Some(PathBuf::from("t.csv")),
+            repeat_mission: true,
             deprecated_trajectory: None,
         };
         for stack in [

@@ -594,10 +594,12 @@ impl Pacer for SourcePacer<'_, '_> {
     }
 
     fn choose(&mut self, core: &mut LoopCore) -> Result<Choice, RunError> {
-        let completed = self
-            .vehicle_status
-            .latest_received()
-            .is_some_and(|s| s.value.mission_completed);
+        // A repeated mission is flown again after each landing: only the step limit ends it.
+        let completed = !self.p.args.stack.repeat_mission
+            && self
+                .vehicle_status
+                .latest_received()
+                .is_some_and(|s| s.value.mission_completed);
         if completed || self.k >= self.max_steps {
             self.finished = true;
             return Ok(Choice::Stop);

@@ -62,6 +62,10 @@ pub struct LoopMetrics {
     pub extra: Vec<(String, Histogram<u64>)>,
     /// Steps whose compute exceeded the nominal period.
     pub overruns: u64,
+    /// The longest run of overruns in a row: one overrun is a late output, several in a row
+    /// are a stage that cannot keep its rate (`rtflight bench soak` holds it to 3).
+    pub max_consecutive_overruns: u64,
+    consecutive_overruns: u64,
     /// Timer deadlines missed by more than a period (plant).
     pub missed_deadlines: u64,
     /// Inputs that went stale.
@@ -109,6 +113,8 @@ impl LoopMetrics {
             },
             extra: Vec::new(),
             overruns: 0,
+            max_consecutive_overruns: 0,
+            consecutive_overruns: 0,
             missed_deadlines: 0,
             stale_inputs: 0,
             failed_sends: 0,
@@ -159,6 +165,11 @@ impl LoopMetrics {
         let overrun = compute > self.nominal_period_ns;
         if overrun {
             self.overruns += 1;
+            self.consecutive_overruns += 1;
+            self.max_consecutive_overruns =
+                self.max_consecutive_overruns.max(self.consecutive_overruns);
+        } else {
+            self.consecutive_overruns = 0;
         }
         overrun
     }
@@ -275,6 +286,7 @@ impl LoopMetrics {
             self.steps,
             self.failed_sends,
             self.dropped_rows,
+            self.max_consecutive_overruns,
         ] {
             out.extend_from_slice(&c.to_le_bytes());
         }
@@ -335,6 +347,8 @@ pub struct Telemetry {
     pub failed_sends: u64,
     /// Trajectory rows dropped.
     pub dropped_rows: u64,
+    /// The longest run of overruns in a row.
+    pub max_consecutive_overruns: u64,
     /// Steps measured.
     pub steps: u64,
     /// Named histograms.
@@ -405,7 +419,7 @@ pub fn decode(bytes: &[u8]) -> Result<Telemetry, TelemetryError> {
         return Err(TelemetryError::NotASnapshot);
     }
     let role = Role::try_from(take(1)?[0]).map_err(TelemetryError::Role)?;
-    let mut u64s = [0u64; 6];
+    let mut u64s = [0u64; 7];
     for v in &mut u64s {
         *v = u64::from_le_bytes(array(take(8)?));
     }
@@ -430,6 +444,7 @@ pub fn decode(bytes: &[u8]) -> Result<Telemetry, TelemetryError> {
         steps: u64s[3],
         failed_sends: u64s[4],
         dropped_rows: u64s[5],
+        max_consecutive_overruns: u64s[6],
         histograms,
     })
 }

@@ -83,3 +83,40 @@ fn a_mission_ending_with_a_return_ends_at_home() {
     .unwrap();
     assert_eq!(mission_final_target(&m, 47.0, 8.0), Vec3d::zeros());
 }
+
+/// `rtflight bench soak` flies its mission over and over: a vehicle that completed its
+/// mission, landed and disarmed arms and flies it again on the launcher's next
+/// arm-and-start (a new sequence), and completes it again.
+#[test]
+fn a_landed_vehicle_flies_its_mission_again_on_a_new_arm_and_start() {
+    let mut sim = ReferenceSim::new(&crate::stages::checkpoint_tests::survey_params()).unwrap();
+    let completed = |sim: &ReferenceSim| sim.status().is_some_and(|s| s.mission_completed);
+    let mut steps = 0u64;
+    while !completed(&sim) {
+        sim.step();
+        steps += 1;
+        assert!(steps < 800 * 300, "the first flight never completed");
+    }
+    let first = steps;
+    sim.command(OperatorCommand {
+        sequence: ARM_AND_START.sequence + 1,
+        ..ARM_AND_START
+    });
+    let mut rearmed = false;
+    for _ in 0..800 * 10 {
+        sim.step();
+        rearmed |= sim
+            .status()
+            .is_some_and(|s| s.armed && !s.mission_completed);
+    }
+    assert!(rearmed, "not re-armed: {:?}", sim.status());
+    let mut again = 0u64;
+    while !completed(&sim) {
+        sim.step();
+        again += 1;
+        assert!(again < 800 * 300, "the second flight never completed");
+    }
+    // The same mission from the same place: about as long.
+    let ratio = (again + 800 * 10) as f64 / first as f64;
+    assert!((0.8..1.2).contains(&ratio), "{first} steps, then {again}");
+}

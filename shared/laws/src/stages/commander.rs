@@ -780,6 +780,15 @@ impl CommanderStage {
                 self.hold_point = lp.position;
                 self.hold_yaw = lp.heading;
             }
+            // PX4 `Mission::need_to_reset_mission`: a mission flown to its end, landed and
+            // disarmed, starts again from its first item when the vehicle is armed and the
+            // mission started again (as the first time: from where the vehicle stands).
+            FlightMode::Mission
+                if matches!(self.mode, FlightMode::Standby | FlightMode::Ready)
+                    && self.navigator.progress().finished =>
+            {
+                self.navigator = Navigator::new(self.params.navigator, *self.navigator.mission());
+            }
             FlightMode::Mission if self.mode != FlightMode::Ready && !self.navigator.started() => {
                 // A mission started in the air (or loaded since the last start) keeps home.
                 let home = self.home_or_origin();

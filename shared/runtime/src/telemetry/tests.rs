@@ -37,6 +37,25 @@ fn a_deliberately_slow_step_counts_as_an_overrun() {
 }
 
 #[test]
+fn the_longest_run_of_overruns_in_a_row_is_kept_after_it_ends() {
+    let mut m = LoopMetrics::new(MS, &[], false, true);
+    // slow, fast, slow ×3, fast, slow ×2: three in a row at most.
+    for (i, slow) in [true, false, true, true, true, false, true, true]
+        .into_iter()
+        .enumerate()
+    {
+        let start = i as u64 * 2 * MS;
+        m.record_step(start, start + if slow { 1500 * US } else { 500 * US });
+    }
+    assert_eq!(m.overruns, 6);
+    assert_eq!(m.max_consecutive_overruns, 3);
+    let mut out = Vec::new();
+    m.encode(Role::Mixer, &mut V2Serializer::new(), &mut out)
+        .unwrap();
+    assert_eq!(decode(&out).unwrap().max_consecutive_overruns, 3);
+}
+
+#[test]
 fn lockstep_records_no_period_jitter() {
     let mut m = LoopMetrics::new(MS, &[], false, false);
     m.record_step(0, 10);
