@@ -213,6 +213,7 @@ fn ring_ports(
     let output = msg::open_pubsub::<Progress, _>(node, vehicle, &role(next))
         .map_err(e)?
         .publisher_builder()
+        .max_loaned_samples(msg::MAX_LOANED)
         .create()
         .map_err(|e| format!("{}: {e:?}", role(next)))?;
     let listener = RawWake::new(event_listener(node, vehicle, &wake(index))?)?;

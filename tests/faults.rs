@@ -83,6 +83,11 @@ fn each_control_role_killed_once_in_lockstep_recovers_and_the_run_repeats_byte_f
         assert!(f["detected_after_us"].as_f64().unwrap() > 0.0, "{f}");
         assert!(f["first_output_after_ms"].as_f64().is_some(), "{f}");
         assert!(f["step"].as_u64().is_some(), "{f}");
+        // Down for the 20 ms (16 steps) of downtime: no output from it for at least that.
+        let steps = f["output_gap_steps"]
+            .as_u64()
+            .unwrap_or_else(|| panic!("no gap: {f}"));
+        assert!(steps >= 16, "{f}");
     }
     // Same configuration, mission and seed: the same faults at the same steps, the same bytes.
     assert_eq!(roles_of(&runs[0]), roles_of(&runs[1]));
@@ -168,6 +173,12 @@ fn assert_every_segv_killed(out: &common::Finished, v: &serde_json::Value, plann
     for f in v["faults"].as_array().unwrap() {
         assert_eq!(f["signal"], "segv");
         assert!(f["exit"].as_str().unwrap().contains("SIGSEGV"), "{f}");
+        // The role's output stopped, and came back: a consumer missed some.
+        let gap = f["output_gap_ms"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("no output gap: {f}"));
+        assert!(gap > 0.0 && gap < 1000.0, "{f}");
+        assert!(f["missed_outputs"].as_u64().unwrap() >= 1, "{f}");
     }
     assert_eq!(v["completed"], true);
 }

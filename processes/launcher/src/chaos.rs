@@ -160,6 +160,8 @@ impl ChaosReport {
                     "detected_after_us": stat(of_role.iter().filter_map(|f| f.detected_after_us()).collect()),
                     "failsafe_after_us": stat(of_role.iter().filter_map(|f| f.failsafe_after_us(self.lockstep)).collect()),
                     "first_output_after_ms": stat(of_role.iter().filter_map(|f| f.first_output_after_ms()).collect()),
+                    "output_gap_ms": stat(of_role.iter().filter_map(|f| f.output_gap_ms()).collect()),
+                    "missed_outputs": stat(of_role.iter().filter_map(|f| f.output_gap.map(|(_, m)| m as f64)).collect()),
                     "max_deviation_m": stat(of_role.iter().filter_map(|f| f.max_deviation_m).collect()),
                     "deviation_added_m": stat(of_role.iter().filter_map(|f| f.deviation_added_m).collect()),
                     "max_tilt_deg": stat(of_role.iter().filter_map(|f| f.max_tilt_deg).collect()),
@@ -230,7 +232,7 @@ impl ChaosReport {
             self.leaks.len()
         );
         println!(
-            "{:<10} {:>5} {:>22} {:>22} {:>22} {:>20} {:>16}",
+            "{:<10} {:>5} {:>22} {:>22} {:>22} {:>18} {:>20} {:>16}",
             "role",
             "n",
             "detected [µs] p50/p99",
@@ -240,6 +242,7 @@ impl ChaosReport {
                 "failsafe [µs]"
             },
             "first output [ms]",
+            "output gap [ms]",
             "deviation [m] max/+",
             "tilt [°] max"
         );
@@ -265,7 +268,7 @@ impl ChaosReport {
                 max(of_role.iter().filter_map(|f| f.deviation_added_m).collect())
             );
             println!(
-                "{:<10} {:>5} {:>22} {:>22} {:>22} {:>20} {:>16}",
+                "{:<10} {:>5} {:>22} {:>22} {:>22} {:>18} {:>20} {:>16}",
                 role.name(),
                 of_role.len(),
                 pair(
@@ -286,6 +289,7 @@ impl ChaosReport {
                         .filter_map(|f| f.first_output_after_ms())
                         .collect()
                 ),
+                pair_ms(of_role.iter().filter_map(|f| f.output_gap_ms()).collect()),
                 deviation,
                 max(of_role.iter().filter_map(|f| f.max_tilt_deg).collect()),
             );

@@ -9,6 +9,7 @@ pub mod children;
 pub mod error;
 pub mod estimation_monitor;
 pub mod flight_log;
+pub mod output_gap;
 pub mod policy;
 pub mod report;
 pub mod sensor_chaos;
@@ -464,6 +465,8 @@ const GIVE_UP_LANDING_TIMEOUT: Duration = Duration::from_secs(120);
 
 struct Monitor {
     vehicle: Input<msg::VehicleStatus>,
+    /// Every restartable role's output, for the output gap of each fault.
+    outputs: std::cell::RefCell<output_gap::OutputWatch>,
     telemetry: Vec<msg::BytesSub>,
     collector: std::cell::RefCell<report::Collector>,
     start: Instant,
@@ -474,6 +477,7 @@ struct Monitor {
 impl Monitor {
     fn drain(&self) {
         self.vehicle.drain();
+        self.outputs.borrow_mut().drain();
         if let Some(e) = &self.estimation {
             e.borrow_mut().drain();
         }
@@ -853,6 +857,10 @@ fn arm_start_and_supervise(
     loop {
         supervisor.poll(SUPERVISION_TICK);
         monitor.drain();
+        monitor
+            .outputs
+            .borrow_mut()
+            .measure(&mut supervisor.faults, monotonic_ns());
         if let Some(g) = gcs.as_mut()
             && let Some(line) = g.poll(|| {
                 ports.node.try_cleanup_dead_nodes();
@@ -992,6 +1000,10 @@ fn arm_start_and_supervise(
             while Instant::now() < until {
                 supervisor.poll(Duration::from_millis(10));
                 monitor.drain();
+                monitor
+                    .outputs
+                    .borrow_mut()
+                    .measure(&mut supervisor.faults, monotonic_ns());
                 let collector = monitor.collector.borrow();
                 let complete = supervisor.slots.iter().all(|s| {
                     s.state != msg::Supervised::Up
@@ -1163,6 +1175,11 @@ pub fn fly_observed(
     }
     let monitor = Monitor {
         vehicle: subscribe(&node, &vehicle, msg::VehicleStatus::NAME)?,
+        outputs: std::cell::RefCell::new(output_gap::OutputWatch::new(
+            &node,
+            &vehicle,
+            &params.schedule,
+        )?),
         telemetry: Role::ALL
             .iter()
             .map(|r| msg::telemetry_subscriber(&node, &vehicle, *r))

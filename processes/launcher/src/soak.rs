@@ -293,6 +293,7 @@ impl SoakReport {
             "planned_kills": kills.planned,
             "injected_kills": kills.injected,
             "effective_kills": kills.effective,
+            "kill_output_gap_ms": self.flight.faults.iter().filter_map(|f| f.output_gap_ms()).collect::<Vec<_>>(),
             "e2e_p99_us_per_minute": self.minutes.iter().map(|m| m.p99_us).collect::<Vec<_>>(),
             "e2e_p50_us_per_minute": self.minutes.iter().map(|m| m.p50_us).collect::<Vec<_>>(),
             "e2e_samples_per_minute": self.minutes.iter().map(|m| m.samples).collect::<Vec<_>>(),

@@ -79,6 +79,9 @@ pub struct FaultRecord {
     pub deviation_added_m: Option<f64>,
     /// Largest tilt during the recovery [deg] (filled in by `rtflight chaos`).
     pub max_tilt_deg: Option<f64>,
+    /// The longest interval without the role's output around the fault, and the outputs a
+    /// consumer missed in it (filled in by the launcher's [`crate::output_gap`]).
+    pub output_gap: Option<(crate::output_gap::Gap, u64)>,
 }
 
 impl FaultRecord {
@@ -105,7 +108,13 @@ impl FaultRecord {
             max_deviation_m: None,
             deviation_added_m: None,
             max_tilt_deg: None,
+            output_gap: None,
         }
+    }
+
+    /// The output gap [ms].
+    pub fn output_gap_ms(&self) -> Option<f64> {
+        self.output_gap.map(|(g, _)| g.ms)
     }
 
     /// Signal → noticed [µs].
@@ -170,6 +179,9 @@ impl FaultRecord {
             "failsafe_clock": if lockstep { "simulated" } else { "wall" },
             "failsafe": self.failsafe_what,
             "first_output_after_ms": self.first_output_after_ms(),
+            "output_gap_ms": self.output_gap_ms(),
+            "output_gap_steps": self.output_gap.map(|(g, _)| g.steps),
+            "missed_outputs": self.output_gap.map(|(_, missed)| missed),
             "max_deviation_m": self.max_deviation_m,
             "deviation_added_m": self.deviation_added_m,
             "max_tilt_deg": self.max_tilt_deg,

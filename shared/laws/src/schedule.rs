@@ -126,6 +126,21 @@ impl Role {
         }
     }
 
+    /// The output by which a fault of this role is measured (its highest-rate one, the next
+    /// stage's trigger on the chain): the longest interval without it around a fault is the
+    /// fault's output gap. Exhaustive, so a new role has to say.
+    pub const fn primary_output(self) -> Topic {
+        match self {
+            Role::Plant => Topic::Imu,
+            Role::Estimator => Topic::AngularVelocity,
+            Role::Commander => Topic::VehicleStatus,
+            Role::Position => Topic::AttitudeSetpoint,
+            Role::Attitude => Topic::TorqueThrustSetpoint,
+            Role::Mixer => Topic::MotorCommands,
+            Role::Actuator => Topic::ActuatorOutputs,
+        }
+    }
+
     /// The scheduled inputs of this role with their lags.
     pub const fn inputs(self) -> &'static [Input] {
         match self {
@@ -539,6 +554,18 @@ mod tests {
 
     fn default() -> Schedule {
         Schedule::new(Rates::default()).unwrap()
+    }
+
+    #[test]
+    fn each_role_is_measured_by_its_own_fastest_output() {
+        let s = default();
+        for role in Role::ALL {
+            let out = role.primary_output();
+            assert_eq!(out.producer(), role, "{role:?}");
+            for t in Topic::ALL.into_iter().filter(|t| t.producer() == role) {
+                assert!(s.topic_period(out) <= s.topic_period(t), "{role:?}: {t:?}");
+            }
+        }
     }
 
     #[test]

@@ -88,6 +88,13 @@ pub const MAX_PUBLISHERS: usize = 3;
 /// the largest user-space cost of a lockstep pass (callgrind: `Receiver::receive` and
 /// `has_chunks`, 40 % of the plant's instructions).
 pub const EXPIRED_CONNECTIONS: usize = MAX_PUBLISHERS;
+/// Samples a subscriber holds at once: one. Every receive of the stack copies the sample out
+/// and drops it before the next (the runtime's `Input`, the logger, the launcher), and each
+/// borrow a subscriber may hold costs every publisher of the service a slot per subscriber
+/// (iceoryx2 sizes a data segment as subscribers × (buffer + borrowed) + history + loaned).
+pub const MAX_BORROWED: usize = 1;
+/// Samples a publisher loans at once: one (loaned, written, sent).
+pub const MAX_LOANED: usize = 1;
 
 /// How a publish-subscribe service is built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -148,11 +155,13 @@ impl Shape {
 }
 
 /// The flight logger's receive queue per data topic [samples]: in real time it drains every
-/// 10 ms (8 steps at 800 Hz), in lockstep the plant holds the flight while the logger is more
-/// than [`LOG_LAG_STEPS`] behind, so no sample is lost to the queue.
-pub const LOG_QUEUE: usize = 128;
+/// 10 ms (8 steps at 800 Hz: 80 ms of slack), in lockstep the plant holds the flight while the
+/// logger is more than [`LOG_LAG_STEPS`] behind (checked every 16 steps: 48 at most), so no
+/// sample is lost to the queue. It sizes every data topic's segments (iceoryx2 reserves it
+/// for every subscriber slot): 128 cost each control process 3 MB of locked memory more.
+pub const LOG_QUEUE: usize = 64;
 /// Lockstep: how many steps the logger may trail the plant before the plant waits for it.
-pub const LOG_LAG_STEPS: u64 = 64;
+pub const LOG_LAG_STEPS: u64 = 32;
 
 /// Opens (or creates) the publish-subscribe service `suffix` of `vehicle` for payload `T`, in
 /// service variant `S` (the stack's [`crate::Ipc`]; the raw baselines of `bench latency` open
@@ -172,6 +181,7 @@ pub fn open_pubsub<T: Wire, S: iceoryx2::service::Service>(
         .max_nodes(T::SHAPE.max_subscribers + 16)
         .history_size(T::SHAPE.history)
         .subscriber_max_buffer_size(T::SHAPE.max_buffer)
+        .subscriber_max_borrowed_samples(MAX_BORROWED)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| ipc_err(&name, "open or create publish-subscribe service", e))
@@ -186,6 +196,7 @@ pub fn publisher<T: Wire>(
     let service = open_pubsub::<T, _>(node, vehicle, suffix)?;
     service
         .publisher_builder()
+        .max_loaned_samples(MAX_LOANED)
         .create()
         .map_err(|e| ipc_err(&service_name(vehicle, suffix), "create publisher", e))
 }
@@ -387,11 +398,14 @@ pub fn create_node_of<S: iceoryx2::service::Service>(
         .map_err(|e| ipc_err(name, "create node", e))
 }
 
-/// Largest telemetry snapshot (serialised histograms of one process) [bytes].
-pub const MAX_TELEMETRY_BYTES: usize = 256 * 1024;
-/// Most subscribers of a telemetry service (launcher and a few `rtflight top`s): each one
-/// costs the publisher a slot of [`MAX_TELEMETRY_BYTES`] of locked shared memory.
-pub const MAX_TELEMETRY_SUBSCRIBERS: usize = 4;
+/// Largest telemetry snapshot (serialised histograms of one process) [bytes]: a process with
+/// more inputs than any stage has, after an hour with every bucket of wide latency ranges
+/// filled, needs 94 KB (the runtime's `telemetry` tests; an hour's real snapshots are a
+/// fraction of that); a larger one is not sent, and said once.
+pub const MAX_TELEMETRY_BYTES: usize = 128 * 1024;
+/// Most subscribers of a telemetry service (the launcher and two `rtflight top`s): each one
+/// costs the publisher two slots of [`MAX_TELEMETRY_BYTES`] of locked shared memory.
+pub const MAX_TELEMETRY_SUBSCRIBERS: usize = 3;
 
 /// Publisher of a byte slice (telemetry snapshots).
 pub type BytesPub = Publisher<crate::Ipc, [u8], ()>;
@@ -416,6 +430,7 @@ fn open_bytes(
         .max_nodes(MAX_TELEMETRY_SUBSCRIBERS + 8)
         .history_size(1)
         .subscriber_max_buffer_size(1)
+        .subscriber_max_borrowed_samples(MAX_BORROWED)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| ipc_err(&name, "open or create publish-subscribe service", e))
@@ -436,6 +451,7 @@ pub fn telemetry_publisher(
     open_bytes(node, vehicle, &suffix)?
         .publisher_builder()
         .initial_max_slice_len(MAX_TELEMETRY_BYTES)
+        .max_loaned_samples(MAX_LOANED)
         .create()
         .map_err(|e| ipc_err(&service_name(vehicle, &suffix), "create publisher", e))
 }

@@ -15,6 +15,8 @@ use std::time::Duration;
 /// The plant looks at the logger's progress every this many steps (a drain costs about a
 /// microsecond; this keeps it off most steps).
 const CHECK_EVERY: u64 = 16;
+// The most the logger can trail between two looks fits its queues.
+const _: () = assert!(msg::LOG_LAG_STEPS + CHECK_EVERY < msg::LOG_QUEUE as u64);
 /// How long the plant sleeps between looks while it waits (wall).
 const WAIT: Duration = Duration::from_micros(100);
 

@@ -1,5 +1,6 @@
 //! Latency and jitter measurement in every loop (architecture.md §8): preallocated
-//! HdrHistograms (1 ns resolution, 3 significant digits, nothing allocated when recording) of
+//! HdrHistograms (1 ns resolution, 2 significant digits: every value within 1 %, nothing
+//! allocated when recording) of
 //! loop period jitter (late and early separately, so both are visible), compute time per step,
 //! hop latency of each input (receive − publish), age of each input when used, and — at the
 //! actuator — the end-to-end latency from the IMU sample to the actuator output with its
@@ -14,8 +15,11 @@ use rtflight_laws::schedule::Role;
 
 /// Highest value a histogram holds [ns] (60 s); larger values saturate.
 pub const HIGHEST_NS: u64 = 60_000_000_000;
-/// Significant digits.
-pub const SIGNIFICANT_DIGITS: u8 = 3;
+/// Significant digits: 2, every value recorded within 1 % (a 4.1 µs hop to 32 ns). With 3, a
+/// histogram to [`HIGHEST_NS`] is 27 648 counters (221 KiB, locked by `mlockall`; a
+/// control process keeps 10 to 20 of them) and a snapshot after an hour outgrows its
+/// shared-memory slot; with 2 it is 3 840 (30 KiB).
+pub const SIGNIFICANT_DIGITS: u8 = 2;
 
 /// A fresh histogram with the project's bounds.
 pub fn new_histogram() -> Histogram<u64> {
@@ -525,6 +529,8 @@ impl SnapshotEncoder {
 pub struct TelemetryOutput {
     publisher: rtflight_msg::BytesPub,
     encoder: SnapshotEncoder,
+    /// An oversized snapshot was said (once).
+    said_oversized: bool,
 }
 
 impl TelemetryOutput {
@@ -537,26 +543,35 @@ impl TelemetryOutput {
         Ok(Self {
             publisher: rtflight_msg::telemetry_publisher(node, vehicle, role)?,
             encoder: SnapshotEncoder::new(role),
+            said_oversized: false,
         })
     }
 
     /// Call between steps (see [`SnapshotEncoder::advance`]); sends a completed snapshot.
     pub fn advance(&mut self, metrics: &LoopMetrics, now_ns: u64) {
         if let Some(bytes) = self.encoder.advance(metrics, now_ns) {
-            send(&self.publisher, bytes);
+            send(&self.publisher, bytes, &mut self.said_oversized);
         }
     }
 
     /// Publishes a whole snapshot now.
     pub fn publish(&mut self, metrics: &LoopMetrics) {
         if let Some(bytes) = self.encoder.encode_now(metrics) {
-            send(&self.publisher, bytes);
+            send(&self.publisher, bytes, &mut self.said_oversized);
         }
     }
 }
 
-fn send(publisher: &rtflight_msg::BytesPub, bytes: &[u8]) {
+/// Sends a snapshot that fits its slot; one that does not is said once (between steps) and
+/// not sent: the launcher's figures then stop at the last one that fitted.
+fn send(publisher: &rtflight_msg::BytesPub, bytes: &[u8], said_oversized: &mut bool) {
     if bytes.len() <= rtflight_msg::MAX_TELEMETRY_BYTES {
         let _ = rtflight_msg::send_bytes(publisher, bytes);
+    } else if !std::mem::replace(said_oversized, true) {
+        eprintln!(
+            "telemetry: a snapshot of {} bytes exceeds its {} bytes of shared memory and is not sent",
+            bytes.len(),
+            rtflight_msg::MAX_TELEMETRY_BYTES
+        );
     }
 }

@@ -186,3 +186,46 @@ fn a_snapshot_encoded_piece_by_piece_is_the_whole_snapshot() {
     // At shutdown, whole at once.
     assert_eq!(encoder.encode_now(&m).unwrap(), whole.as_slice());
 }
+
+/// Fills every bucket of `h` between `from_ns` and `to_ns` with `count` (denser than any
+/// real distribution: each bucket holds what a flight's busiest one would).
+fn fill(h: &mut Histogram<u64>, from_ns: u64, to_ns: u64, count: u64) {
+    let mut v = from_ns;
+    while v <= to_ns {
+        h.record_n(v, count).unwrap();
+        v = h.next_non_equivalent(v);
+    }
+}
+
+/// A snapshot of a process with more inputs than any stage has, after an hour at 800 Hz
+/// with every bucket of a wide latency range filled, fits its shared-memory slot with room
+/// to spare: what `TelemetryOutput` publishes does not outgrow it.
+#[test]
+fn an_hour_of_the_busiest_process_fits_the_telemetry_slot() {
+    let inputs = ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j"];
+    let mut m = LoopMetrics::new(1250 * US, &inputs, true, true).with_extra(&["x", "y", "z"]);
+    let hour = 800 * 3600;
+    fill(&mut m.jitter_late, 100, MS, hour / 1000);
+    fill(&mut m.jitter_early, 100, MS, hour / 1000);
+    fill(&mut m.compute, US, 200 * US, hour / 500);
+    for (_, h) in m.hops.iter_mut().chain(m.extra.iter_mut()) {
+        fill(h, US, 500 * US, hour / 700);
+    }
+    for (_, h) in &mut m.ages {
+        // A 10 Hz topic's age spreads over its period.
+        fill(h, US, 100 * MS, hour / 1500);
+    }
+    for h in &mut m.chain {
+        fill(h, 5 * US, 2 * MS, hour / 900);
+    }
+    let mut out = Vec::new();
+    m.encode(Role::Estimator, &mut V2Serializer::new(), &mut out)
+        .unwrap();
+    assert!(
+        out.len() < rtflight_msg::MAX_TELEMETRY_BYTES * 3 / 4,
+        "{} bytes for {} histograms",
+        out.len(),
+        m.histogram_count()
+    );
+    assert_eq!(decode(&out).unwrap().histograms.len(), m.histogram_count());
+}

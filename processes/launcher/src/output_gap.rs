@@ -1,0 +1,235 @@
+//! The output gap of a fault: the longest interval without the faulted role's output
+//! ([`Role::primary_output`]) around it, from the last sample before the fault to the first
+//! after its recovery, as a consumer saw it — whatever recovered it (a cold or warm restart, a
+//! spare's hand-over). The launcher reads every restartable role's output headers at each
+//! supervision tick and keeps a few seconds of them; a fault's gap is measured once its first
+//! output plus a margin has passed.
+
+use crate::supervisor::FaultRecord;
+use rtflight_laws::schedule::{Role, Schedule, Topic};
+use rtflight_msg as msg;
+use std::collections::VecDeque;
+
+/// Around a fault, the window looks this far before the signal and after the first output
+/// (wall) [ns]: well past a slow output's period (the vehicle status, 50 ms).
+const MARGIN_NS: u64 = 120_000_000;
+/// Output headers kept per role (at 800 Hz, five seconds).
+const KEPT: usize = 4000;
+
+/// When a sample of the role's output was published.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stamp {
+    /// Publish time (CLOCK_MONOTONIC) [ns].
+    pub wall_ns: u64,
+    /// The step it was published for.
+    pub step: u64,
+}
+
+/// The longest interval without output in a window: in wall time (what real time
+/// measures) and in physics steps (what lockstep measures: its wall time includes the
+/// plant's waits, its steps do not).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gap {
+    /// The longest wall time between two consecutive samples [ms].
+    pub ms: f64,
+    /// The most physics steps between two consecutive samples.
+    pub steps: u64,
+}
+
+/// The largest intervals between consecutive `stamps` (in publish order) that overlap
+/// `[from_ns, to_ns]`; `None` unless the stamps reach from before `from_ns` to after `to_ns`
+/// (otherwise the window was not seen whole).
+pub fn largest_gap(stamps: &[Stamp], from_ns: u64, to_ns: u64) -> Option<Gap> {
+    let before = stamps.iter().rposition(|s| s.wall_ns <= from_ns)?;
+    let after = stamps.iter().position(|s| s.wall_ns >= to_ns)?;
+    stamps[before..=after].windows(2).fold(None, |gap, w| {
+        let ms = w[1].wall_ns.saturating_sub(w[0].wall_ns) as f64 * 1e-6;
+        let steps = w[1].step.saturating_sub(w[0].step);
+        Some(gap.map_or(Gap { ms, steps }, |g: Gap| Gap {
+            ms: g.ms.max(ms),
+            steps: g.steps.max(steps),
+        }))
+    })
+}
+
+/// Output samples a consumer missed in a gap of `gap_steps`, at one sample every
+/// `period_steps`.
+pub fn missed_outputs(gap_steps: u64, period_steps: u64) -> u64 {
+    (gap_steps / period_steps.max(1)).saturating_sub(1)
+}
+
+/// Drains the headers of one output topic.
+trait HeaderQueue {
+    fn drain(&self, each: &mut dyn FnMut(&msg::Header));
+}
+
+impl<T: msg::Wire> HeaderQueue for msg::Sub<T> {
+    fn drain(&self, each: &mut dyn FnMut(&msg::Header)) {
+        while let Ok(Some(sample)) = self.receive() {
+            let payload: &T = &sample;
+            each(payload.header());
+        }
+    }
+}
+
+/// One watched role.
+struct Watched {
+    role: Role,
+    queue: Box<dyn HeaderQueue>,
+    stamps: VecDeque<Stamp>,
+    period_steps: u64,
+}
+
+/// Every restartable role's output, as the launcher sees it.
+pub struct OutputWatch {
+    roles: Vec<Watched>,
+    scratch: Vec<Stamp>,
+}
+
+fn queue<T: msg::Wire + 'static>(
+    node: &iceoryx2::prelude::Node<msg::Ipc>,
+    vehicle: &str,
+) -> Result<Box<dyn HeaderQueue>, msg::IpcError> {
+    Ok(Box::new(msg::queue_subscriber::<T>(
+        node,
+        vehicle,
+        T::NAME,
+        msg::LOG_QUEUE,
+    )?))
+}
+
+impl OutputWatch {
+    /// Subscribes to the primary output of every restartable role of `vehicle`.
+    pub fn new(
+        node: &iceoryx2::prelude::Node<msg::Ipc>,
+        vehicle: &str,
+        schedule: &Schedule,
+    ) -> Result<Self, msg::IpcError> {
+        let mut roles = Vec::new();
+        for role in Role::ALL.into_iter().filter(|r| r.restartable()) {
+            let topic = role.primary_output();
+            let queue = match topic {
+                Topic::AngularVelocity => queue::<msg::AngularVelocity>(node, vehicle)?,
+                Topic::VehicleStatus => queue::<msg::VehicleStatus>(node, vehicle)?,
+                Topic::AttitudeSetpoint => queue::<msg::AttitudeSetpoint>(node, vehicle)?,
+                Topic::TorqueThrustSetpoint => queue::<msg::TorqueThrustSetpoint>(node, vehicle)?,
+                Topic::MotorCommands => queue::<msg::MotorCommands>(node, vehicle)?,
+                Topic::ActuatorOutputs => queue::<msg::ActuatorOutputs>(node, vehicle)?,
+                _ => continue,
+            };
+            roles.push(Watched {
+                role,
+                queue,
+                stamps: VecDeque::with_capacity(KEPT),
+                period_steps: schedule.topic_period(topic),
+            });
+        }
+        Ok(Self {
+            roles,
+            scratch: Vec::with_capacity(KEPT),
+        })
+    }
+
+    /// Takes what was published since the last call.
+    pub fn drain(&mut self) {
+        for w in &mut self.roles {
+            let stamps = &mut w.stamps;
+            w.queue.drain(&mut |h| {
+                if stamps.len() == KEPT {
+                    stamps.pop_front();
+                }
+                stamps.push_back(Stamp {
+                    wall_ns: h.publish_wall_ns,
+                    step: h.step,
+                });
+            });
+        }
+    }
+
+    /// Measures every fault whose window has passed by `now_ns` and has no gap yet.
+    pub fn measure(&mut self, faults: &mut [FaultRecord], now_ns: u64) {
+        for f in faults.iter_mut().filter(|f| f.output_gap.is_none()) {
+            let (Some(first), Some(w)) = (
+                f.first_output_ns,
+                self.roles.iter().find(|w| w.role == f.role),
+            ) else {
+                continue;
+            };
+            let to = first + MARGIN_NS;
+            if now_ns < to {
+                continue;
+            }
+            self.scratch.clear();
+            self.scratch.extend(w.stamps.iter().copied());
+            f.output_gap = largest_gap(&self.scratch, f.signal_ns.saturating_sub(MARGIN_NS), to)
+                .map(|g| (g, missed_outputs(g.steps, w.period_steps)));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(
+        clippy::unwrap_used,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    /// An 800 Hz output that stops at 100 ms and comes back at 112.5 ms.
+    fn with_hole() -> Vec<Stamp> {
+        (0..400u64)
+            .map(|k| Stamp {
+                wall_ns: k * 1_250_000,
+                step: k,
+            })
+            .filter(|s| !(81..90).contains(&s.step))
+            .collect()
+    }
+
+    #[test]
+    fn the_gap_is_the_longest_interval_without_output_around_the_fault() {
+        let g = largest_gap(&with_hole(), 95 * MS, 130 * MS).unwrap();
+        assert_eq!(g.steps, 10);
+        assert!((g.ms - 12.5).abs() < 1e-9, "{g:?}");
+        assert_eq!(missed_outputs(g.steps, 1), 9);
+        // An output every other step (the actuator's 400 Hz) missing none: period 2, gap 2.
+        assert_eq!(missed_outputs(2, 2), 0);
+    }
+
+    #[test]
+    fn wall_time_and_steps_are_each_the_largest_of_the_window() {
+        // Lockstep: the plant waited 30 ms (wall) for a respawn between two steps, and the
+        // role was down for 16 steps that went by quickly.
+        let s = [(0, 0), (1, 1), (31, 2), (32, 18), (33, 19)].map(|(ms, step)| Stamp {
+            wall_ns: ms * MS,
+            step,
+        });
+        let g = largest_gap(&s, 0, 33 * MS).unwrap();
+        assert_eq!(g.steps, 16);
+        assert!((g.ms - 30.0).abs() < 1e-9, "{g:?}");
+    }
+
+    #[test]
+    fn a_window_not_seen_whole_has_no_gap() {
+        let s = with_hole();
+        // Nothing before the window: the launcher's memory does not reach back.
+        assert!(largest_gap(&s[10..], 5 * MS, 130 * MS).is_none());
+        // Nothing after it yet.
+        assert!(largest_gap(&s, 95 * MS, 600 * MS).is_none());
+    }
+
+    #[test]
+    fn no_fault_no_hole() {
+        let all: Vec<Stamp> = (0..100u64)
+            .map(|k| Stamp {
+                wall_ns: k * 1_250_000,
+                step: k,
+            })
+            .collect();
+        let g = largest_gap(&all, 10 * MS, 50 * MS).unwrap();
+        assert_eq!(g.steps, 1);
+        assert_eq!(missed_outputs(g.steps, 1), 0);
+    }
+}
