@@ -70,6 +70,12 @@ fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
             );
         }
         assert_nothing_left(&stack);
+        // The last one out removed iceoryx2's management file as well: nothing of the
+        // vehicle is left in /dev/shm (the test's own clean-up has not run yet).
+        assert_eq!(
+            rtflight_msg::shm_files(&vehicle, rtflight_msg::ShmFiles::All),
+            Vec::<String>::new()
+        );
     }
 }
 

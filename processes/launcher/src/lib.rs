@@ -1363,6 +1363,8 @@ pub fn fly_observed(
     drop(supervisor);
     node.try_cleanup_dead_nodes();
     drop(node);
+    // The last one out: iceoryx2's management file of the vehicle goes too.
+    msg::remove_management_file_if_unused(&vehicle);
     Ok(report)
 }
 

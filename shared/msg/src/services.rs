@@ -345,6 +345,24 @@ pub fn remove_shm_files(vehicle: &str, which: ShmFiles) {
     }
 }
 
+/// Removes `vehicle`'s iceoryx2 management file once no node of the vehicle is left (alive or
+/// dead): what a finished `rtflight fly` leaves behind otherwise. `true` if it was removed.
+pub fn remove_management_file_if_unused(vehicle: &str) -> bool {
+    let Ok(config) = iceoryx_config(vehicle) else {
+        return false;
+    };
+    let mut nodes = 0usize;
+    let listed = Node::<crate::Ipc>::list(&config, |_| {
+        nodes += 1;
+        CallbackProgression::Continue
+    });
+    if listed.is_err() || nodes > 0 {
+        return false;
+    }
+    remove_shm_files(vehicle, ShmFiles::Management);
+    true
+}
+
 /// Where iceoryx2 keeps its metadata (service and node descriptions) when `/dev/shm` is there:
 /// on tmpfs. iceoryx2's default, the system temp directory, is a disk here, and it fsyncs
 /// every file it writes there — about 40 fsyncs per process start, some 40 ms of a restart
