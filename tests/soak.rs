@@ -13,6 +13,7 @@
 mod common;
 
 use common::{Stack, assert_nothing_left, heavy, json, paper, unique_config};
+use rtflight_laws::schedule::Role;
 use std::time::Duration;
 
 #[test]
@@ -72,18 +73,8 @@ fn a_short_soak_repeats_its_mission_kills_as_planned_and_samples_every_process()
     let minutes = v["e2e_p99_us_per_minute"].as_array().unwrap();
     assert!(!minutes.is_empty() && minutes.iter().all(|p| p.as_f64().unwrap() > 0.0));
     let processes = v["processes"].as_object().unwrap();
-    for name in [
-        "plant",
-        "estimator",
-        "commander",
-        "position",
-        "attitude",
-        "mixer",
-        "actuator",
-        "logger",
-        "launcher",
-        "mixer spare",
-    ] {
+    let roles = Role::ALL.map(|r| r.name());
+    for name in roles.into_iter().chain(["logger", "launcher", "mixer spare"]) {
         let p = &processes[name];
         let rss = p["rss_kib"].as_array().unwrap();
         assert!(rss.len() >= 80, "{name}: {} samples", rss.len());
