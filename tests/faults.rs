@@ -173,12 +173,16 @@ fn assert_every_segv_killed(out: &common::Finished, v: &serde_json::Value, plann
     for f in v["faults"].as_array().unwrap() {
         assert_eq!(f["signal"], "segv");
         assert!(f["exit"].as_str().unwrap().contains("SIGSEGV"), "{f}");
-        // The role's output stopped, and came back: a consumer missed some.
+        // The role's output stopped, and came back: an 800 Hz consumer missed some (a
+        // 100 Hz one may not: a spare takes over within about one of its periods).
         let gap = f["output_gap_ms"]
             .as_f64()
             .unwrap_or_else(|| panic!("no output gap: {f}"));
         assert!(gap > 0.0 && gap < 1000.0, "{f}");
-        assert!(f["missed_outputs"].as_u64().unwrap() >= 1, "{f}");
+        let missed = f["missed_outputs"].as_u64().unwrap();
+        if f["role"] != "position" {
+            assert!(missed >= 1, "{f}");
+        }
     }
     assert_eq!(v["completed"], true);
 }

@@ -74,7 +74,10 @@ fn a_short_soak_repeats_its_mission_kills_as_planned_and_samples_every_process()
     assert!(!minutes.is_empty() && minutes.iter().all(|p| p.as_f64().unwrap() > 0.0));
     let processes = v["processes"].as_object().unwrap();
     let roles = Role::ALL.map(|r| r.name());
-    for name in roles.into_iter().chain(["logger", "launcher", "mixer spare"]) {
+    for name in roles
+        .into_iter()
+        .chain(["logger", "launcher", "mixer spare"])
+    {
         let p = &processes[name];
         let rss = p["rss_kib"].as_array().unwrap();
         assert!(rss.len() >= 80, "{name}: {} samples", rss.len());

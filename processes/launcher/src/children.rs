@@ -220,8 +220,17 @@ impl ChildProcess {
             return None;
         }
         let exit = wait4(self.pid, libc::WNOHANG)?;
-        self.exit = Some(exit);
+        self.ended(exit);
         Some(exit)
+    }
+
+    /// Records the reaped child's `exit` and closes what the launcher held of it (its pidfd):
+    /// the record of an ended instance is kept for the report, its descriptor is not (a
+    /// one-hour soak with a kill a minute leaked one per kill).
+    fn ended(&mut self, exit: Exit) {
+        self.exit = Some(exit);
+        self.pidfd = None;
+        self.stdin = None;
     }
 
     /// Sends `signal` if still running.
@@ -253,7 +262,7 @@ impl ChildProcess {
             max_rss_kib: 0,
             context_switches: 0,
         });
-        self.exit = Some(exit);
+        self.ended(exit);
         let _ = self.child.try_wait();
         exit
     }
@@ -551,5 +560,43 @@ mod tests {
         std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
         assert_eq!(binary(&dir, Role::Mixer).unwrap(), path);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn open_descriptors() -> usize {
+        std::fs::read_dir("/proc/self/fd").unwrap().count()
+    }
+
+    /// An ended instance's record stays (the report names it); its descriptors go, however
+    /// it ended: the launcher of a long run restarts hundreds of processes.
+    #[test]
+    fn a_reaped_child_leaves_no_descriptor_behind() {
+        let options = SpawnOptions {
+            spare: true,
+            ..SpawnOptions::default()
+        };
+        let before = open_descriptors();
+        let mut ended = Vec::new();
+        for _ in 0..5 {
+            let mut quick =
+                ChildProcess::spawn(Role::Mixer, Path::new("/bin/true"), &[], &options).unwrap();
+            while quick.poll().is_none() {
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            let mut slow = ChildProcess::spawn(
+                Role::Mixer,
+                Path::new("/bin/sleep"),
+                &["5".into()],
+                &options,
+            )
+            .unwrap();
+            assert!(slow.stop(Duration::from_millis(50)).signal.is_some());
+            ended.extend([quick, slow]);
+        }
+        assert!(
+            ended
+                .iter()
+                .all(|c| c.exit.is_some() && c.pidfd().is_none())
+        );
+        assert_eq!(open_descriptors(), before);
     }
 }

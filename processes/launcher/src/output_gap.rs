@@ -13,8 +13,9 @@ use std::collections::VecDeque;
 /// Around a fault, the window looks this far before the signal and after the first output
 /// (wall) [ns]: well past a slow output's period (the vehicle status, 50 ms).
 const MARGIN_NS: u64 = 120_000_000;
-/// Output headers kept per role (at 800 Hz, five seconds).
-const KEPT: usize = 4000;
+/// Output headers kept per role: at 800 Hz twenty seconds, which covers a fault's window
+/// (twice the margin and the gap, wall) in lockstep flights up to 60× real time.
+const KEPT: usize = 16_000;
 
 /// When a sample of the role's output was published.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
