@@ -512,6 +512,22 @@ pub(crate) fn crashes(
     out
 }
 
+/// Where the flight writes its ground truth: the caller's `--truth-csv`, or a temporary file
+/// of the run's own (`true`: remove it after), set on `fly` under its one spelling.
+pub(crate) fn take_truth_csv(fly: &mut FlyOptions, tag: &str) -> (PathBuf, bool) {
+    let own = fly.stack.truth_csv().is_none();
+    let path = fly
+        .stack
+        .truth_csv()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| {
+            std::env::temp_dir().join(format!("rtflight-{tag}-{}.csv", std::process::id()))
+        });
+    fly.stack.truth_csv = Some(path.clone());
+    fly.stack.deprecated_trajectory = None;
+    (path, own)
+}
+
 /// Processes and shared-memory files of `vehicle` left after the run.
 pub(crate) fn leaks(vehicle: &str, instances: &[i32]) -> Vec<String> {
     let mut out = Vec::new();
@@ -598,16 +614,7 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
     };
     // A chaos run that goes wrong must still end: a minute past the fault-free run.
     fly_options.duration.get_or_insert(reference.end_s + 60.0);
-    let own_trajectory = fly_options.stack.truth_csv().is_none();
-    let trajectory = fly_options
-        .stack
-        .truth_csv()
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| {
-            std::env::temp_dir().join(format!("rtflight-chaos-{}.csv", std::process::id()))
-        });
-    fly_options.stack.truth_csv = Some(trajectory.clone());
-    fly_options.stack.deprecated_trajectory = None;
+    let (trajectory, own_trajectory) = take_truth_csv(&mut fly_options, "chaos");
     fly_options.chaos = Some(if lockstep {
         let mut plan = GoCommand::new(0);
         plan.downtime_steps = (downtime_s / step_s).round() as u64;

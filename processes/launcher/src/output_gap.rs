@@ -84,7 +84,8 @@ struct Watched {
 /// Every restartable role's output, as the launcher sees it.
 pub struct OutputWatch {
     roles: Vec<Watched>,
-    scratch: Vec<Stamp>,
+    /// Faults (by index) whose window has passed: measured once, gap or not.
+    measured: Vec<bool>,
 }
 
 fn queue<T: msg::Wire + 'static>(
@@ -127,7 +128,7 @@ impl OutputWatch {
         }
         Ok(Self {
             roles,
-            scratch: Vec::with_capacity(KEPT),
+            measured: Vec::new(),
         })
     }
 
@@ -147,23 +148,29 @@ impl OutputWatch {
         }
     }
 
-    /// Measures every fault whose window has passed by `now_ns` and has no gap yet.
+    /// Measures, once, every fault whose window has passed by `now_ns` (a window the kept
+    /// headers do not cover whole leaves the fault without a gap).
     pub fn measure(&mut self, faults: &mut [FaultRecord], now_ns: u64) {
-        for f in faults.iter_mut().filter(|f| f.output_gap.is_none()) {
-            let (Some(first), Some(w)) = (
-                f.first_output_ns,
-                self.roles.iter().find(|w| w.role == f.role),
-            ) else {
+        self.measured.resize(faults.len(), false);
+        for (f, measured) in faults.iter_mut().zip(&mut self.measured) {
+            let (false, Some(first)) = (*measured, f.first_output_ns) else {
                 continue;
             };
-            let to = first + MARGIN_NS;
-            if now_ns < to {
+            let Some(w) = self.roles.iter_mut().find(|w| w.role == f.role) else {
+                *measured = true;
+                continue;
+            };
+            let (from, to) = (f.signal_ns.saturating_sub(MARGIN_NS), first + MARGIN_NS);
+            let reached = w.stamps.back().is_some_and(|s| s.wall_ns >= to);
+            let lost = w.stamps.front().is_some_and(|s| s.wall_ns > from);
+            // Until a sample after the window has come in, unless its start is gone already.
+            if now_ns < to || !(reached || lost) {
                 continue;
             }
-            self.scratch.clear();
-            self.scratch.extend(w.stamps.iter().copied());
-            f.output_gap = largest_gap(&self.scratch, f.signal_ns.saturating_sub(MARGIN_NS), to)
-                .map(|g| (g, missed_outputs(g.steps, w.period_steps)));
+            *measured = true;
+            let stamps = w.stamps.make_contiguous();
+            f.output_gap =
+                largest_gap(stamps, from, to).map(|g| (g, missed_outputs(g.steps, w.period_steps)));
         }
     }
 }

@@ -7,7 +7,7 @@
 //! drift over an hour, and does the stack survive its kills (crashes from the ground truth,
 //! leaks as `rtflight chaos` counts them).
 
-use crate::chaos::{FaultCounts, crashes, leaks, read_trajectory};
+use crate::chaos::{FaultCounts, crashes, leaks, read_trajectory, take_truth_csv};
 use crate::error::{LaunchError, OutputError, SoakError};
 use crate::report::line_chart;
 use crate::{FlightObserver, FlightView, FlyOptions, FlyReport, Injection, fly_observed};
@@ -664,16 +664,7 @@ pub fn soak(options: &SoakOptions) -> Result<SoakReport, SoakError> {
     let kills_planned = kills.len();
     fly.chaos = (!kills.is_empty()).then_some(Injection::Realtime(kills));
     // The ground truth, for crashes: the caller's file, or one of our own removed after.
-    let own_truth = fly.stack.truth_csv().is_none();
-    let truth = fly
-        .stack
-        .truth_csv()
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| {
-            std::env::temp_dir().join(format!("rtflight-soak-{}.csv", std::process::id()))
-        });
-    fly.stack.truth_csv = Some(truth.clone());
-    fly.stack.deprecated_trajectory = None;
+    let (truth, own_truth) = take_truth_csv(&mut fly, "soak");
     let warmup_s = WARMUP_S.min(options.duration_s / 2.0);
     // SAFETY: sysconf has no preconditions.
     let clock_ticks = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
