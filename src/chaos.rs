@@ -29,7 +29,8 @@ pub struct ChaosArgs {
     /// Roles to fault, comma-separated (default: every control role).
     #[arg(long, value_delimiter = ',', value_parser = parse_role)]
     pub roles: Option<Vec<Role>>,
-    /// How: kill (SIGKILL), stop (SIGSTOP: a hang) or segv (SIGSEGV).
+    /// How: kill (SIGKILL), stop (SIGSTOP: a hang), segv (SIGSEGV), or corrupt (a silent
+    /// fault: one bit of the state flipped; lockstep, roles with an active standby).
     #[arg(long, default_value = "kill", value_parser = FaultSignal::parse_name)]
     pub signal: FaultSignal,
     /// Lockstep: simulated time a faulted role stays down before it is respawned [ms].

@@ -44,7 +44,7 @@ fn main() -> ExitCode {
             });
             s.publish(&torque_thrust, &out);
             s.failsafe(msg::FailsafeKind::LevelDescent, stage.on_failsafe());
-            s.checkpoint(&stage);
+            s.checkpoint(&mut stage);
         })
     })
 }

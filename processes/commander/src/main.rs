@@ -86,7 +86,7 @@ fn main() -> ExitCode {
             s.publish(&status, &out.status);
             s.publish(&setpoint, &out.setpoint);
             s.failsafe(msg::FailsafeKind::FailsafeMode, out.status.failsafe);
-            s.checkpoint(&stage);
+            s.checkpoint(&mut stage);
         })
     })
 }

@@ -67,7 +67,7 @@ fn main() -> ExitCode {
                     s.failsafe(kind, out.imu_vote.failover(sensor));
                 }
             }
-            s.checkpoint(&stage);
+            s.checkpoint(&mut stage);
         })
     })
 }

@@ -92,7 +92,8 @@ pub struct FaultCounts {
     pub planned: usize,
     /// Sent to a running target.
     pub injected: usize,
-    /// Ended the target (it died, or was found hung and killed).
+    /// Took effect: ended the target (it died, or was found hung and killed), or — a silent
+    /// fault — was seen by the replica divergence check.
     pub effective: usize,
 }
 
@@ -102,7 +103,7 @@ impl FaultCounts {
         let (mut injected, mut effective) = (0, 0);
         for f in faults.filter(|f| f.injected) {
             injected += 1;
-            effective += usize::from(!f.exit.is_empty());
+            effective += usize::from(f.took_effect());
         }
         Self {
             planned,
@@ -202,10 +203,12 @@ impl ChaosReport {
             "effective_faults": counts.effective,
             "ineffective_faults": self
                 .faults()
-                .filter(|f| f.injected && f.exit.is_empty())
+                .filter(|f| f.injected && !f.took_effect())
                 .map(|f| format!("{} at {:.3} s: {} had no effect", f.role.name(), f.sim_time_s, f.signal))
                 .collect::<Vec<_>>(),
             "restarts": self.flight.restarts_json(),
+            "standby_takeovers": self.faults().filter(|f| f.standby_took_over).count(),
+            "replica_divergences": self.flight.replica_divergences,
             "failsafe_events": self.flight.failsafe_counts,
             "faults": faults,
             "summary": summary,
@@ -561,6 +564,19 @@ pub fn chaos(options: &ChaosOptions) -> Result<ChaosReport, ChaosError> {
     }
     if !(options.downtime_ms.is_finite() && options.downtime_ms >= 0.0) {
         return Err(ChaosError::BadDowntime(options.downtime_ms));
+    }
+    if options.signal == FaultSignal::Corrupt {
+        if !lockstep {
+            return Err(ChaosError::CorruptUnseen { role: None });
+        }
+        let flight = options.fly.stack.load().map_err(LaunchError::from)?;
+        if let Some(role) = options
+            .roles
+            .iter()
+            .find(|r| flight.config.supervision(**r).standby != rtflight_config::Standby::Active)
+        {
+            return Err(ChaosError::CorruptUnseen { role: Some(*role) });
+        }
     }
     let (reference, params, mission, home) = reference(&options.fly)?;
     let step_s = params.schedule.step_period_ns() as f64 * 1e-9;

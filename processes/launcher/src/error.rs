@@ -327,6 +327,12 @@ pub enum ChaosError {
     },
     /// `--downtime-ms` is negative or not a number.
     BadDowntime(f64),
+    /// `--signal corrupt` where no divergence check can see it: in real time, or on a role
+    /// without an active standby.
+    CorruptUnseen {
+        /// The role without an active standby (`None`: real time).
+        role: Option<Role>,
+    },
     /// The faults do not fit between take-off and landing.
     DoNotFit {
         /// Kills asked for.
@@ -360,6 +366,13 @@ impl fmt::Display for ChaosError {
             Self::BadDowntime(ms) => {
                 write!(f, "--downtime-ms {ms} must be a duration of 0 ms or more")
             }
+            Self::CorruptUnseen { role: None } => f.write_str(
+                "--signal corrupt is a silent fault that only the replica divergence check sees, and that check runs in lockstep (in real time two replicas may read different samples): drop --realtime",
+            ),
+            Self::CorruptUnseen { role: Some(role) } => write!(
+                f,
+                "--signal corrupt is a silent fault that only the replica divergence check sees: the {role} has no active standby to compare with (set [runtime.{role}] standby = \"active\", or leave it out of --roles)"
+            ),
             Self::DoNotFit {
                 kills,
                 flight_s,

@@ -245,6 +245,9 @@ pub struct FlyReport {
     pub events: Vec<EventRecord>,
     /// Failsafe transitions per role and kind (engaged).
     pub failsafe_counts: serde_json::Value,
+    /// Replica divergences consumers reported (active standby, lockstep): each the first
+    /// step of a run of steps on which the two replicas' copies of a topic differed.
+    pub replica_divergences: u64,
     /// The role the supervisor gave up on, and why.
     pub given_up: Option<(Role, String)>,
     /// The run reached `--duration`.
@@ -346,6 +349,7 @@ impl FlyReport {
                 .into(),
         );
         m.insert("failsafe_events".into(), self.failsafe_counts.clone());
+        m.insert("replica_divergences".into(), self.replica_divergences.into());
         m.insert(
             "given_up".into(),
             self.given_up.as_ref().map_or(
@@ -439,6 +443,12 @@ impl FlyReport {
         {
             let list: Vec<String> = counts.iter().map(|(k, n)| format!("{k} ×{n}")).collect();
             println!("failsafes engaged: {}", list.join(", "));
+        }
+        if self.replica_divergences > 0 {
+            println!(
+                "replica divergences: {} (an active standby's two instances published different samples of one step)",
+                self.replica_divergences
+            );
         }
         print!("{}", self.latency_table);
         if let Some(l) = &self.log {
@@ -705,6 +715,11 @@ fn collect_exits(supervisor: &Supervisor, report: &mut FlyReport) {
     report.faults = supervisor.faults.clone();
     report.events = supervisor.events_seen.clone();
     report.failsafe_counts = supervisor.failsafe_counts();
+    report.replica_divergences = supervisor
+        .events_seen
+        .iter()
+        .filter(|e| e.engaged && e.kind == msg::FailsafeKind::ReplicaDivergence)
+        .count() as u64;
     if report.failure.is_none()
         && let Some(bad) = supervisor
             .slots
@@ -757,7 +772,7 @@ fn wait_ready(
                 supervisor
                     .not_ready()
                     .into_iter()
-                    .chain(logger.filter(|l| !l.ready()).map(|_| "logger"))
+                    .chain(logger.filter(|l| !l.ready()).map(|_| "logger".to_owned()))
                     .collect::<Vec<_>>()
                     .join(", ")
             ));
@@ -1257,6 +1272,7 @@ pub fn fly_observed(
         faults: Vec::new(),
         events: Vec::new(),
         failsafe_counts: serde_json::Value::Null,
+        replica_divergences: 0,
         given_up: None,
         duration_reached: false,
         failure: None,

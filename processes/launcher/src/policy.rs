@@ -227,11 +227,13 @@ pub struct SpareCase {
 }
 
 /// `true` when the supervisor should start a spare for the role now: real time, a role it
-/// restarts, that wants one, is up, has none, and whose spares have not kept dying.
+/// restarts, that wants one (and has no active standby, which makes a spare pointless), is
+/// up, has none, and whose spares have not kept dying.
 pub fn wants_spare(c: &SpareCase) -> bool {
     !c.lockstep
         && c.role.restartable()
         && c.policy.spare
+        && c.policy.standby == rtflight_config::Standby::Off
         && c.policy.restart != RestartPolicy::Never
         && c.state == Supervised::Up
         && !c.has_spare

@@ -82,6 +82,11 @@ pub struct FaultRecord {
     /// The longest interval without the role's output around the fault, and the outputs a
     /// consumer missed in it (filled in by the launcher's [`crate::output_gap`]).
     pub output_gap: Option<(crate::output_gap::Gap, u64)>,
+    /// The role's active standby flew on when the instance died (no restart was waited for).
+    pub standby_took_over: bool,
+    /// A silent fault: the first replica divergence a consumer reported after it — (step,
+    /// topic, wall time).
+    pub divergence: Option<(u64, String, u64)>,
 }
 
 impl FaultRecord {
@@ -109,7 +114,15 @@ impl FaultRecord {
             deviation_added_m: None,
             max_tilt_deg: None,
             output_gap: None,
+            standby_took_over: false,
+            divergence: None,
         }
+    }
+
+    /// `true` if the fault did what it was meant to: the process ended, or (a silent fault)
+    /// a replica divergence was reported after it.
+    pub fn took_effect(&self) -> bool {
+        !self.exit.is_empty() || self.divergence.is_some()
     }
 
     /// The output gap [ms].
@@ -186,6 +199,12 @@ impl FaultRecord {
             "deviation_added_m": self.deviation_added_m,
             "max_tilt_deg": self.max_tilt_deg,
             "warm": self.warm,
+            "standby_took_over": self.standby_took_over,
+            "divergence": self.divergence.as_ref().map(|(step, topic, wall)| serde_json::json!({
+                "step": step,
+                "topic": topic,
+                "after_us": wall.saturating_sub(self.signal_ns) as f64 / 1e3,
+            })),
             "exit": self.exit,
             "phases_ms": phases,
             "cleanup_ms": match (self.reaped_ns, self.cleaned_ns) {
@@ -363,6 +382,35 @@ pub struct Slot {
     /// The role's failing arming check, from its latest heartbeat (kept across a restart
     /// until the new instance reports).
     pub arming_check: ArmingCheck,
+    /// The active standby (`standby = "active"`): a second instance running every step.
+    pub standby: Option<ChildProcess>,
+    /// What the supervisor makes of the standby (`Down`: none at the moment).
+    pub standby_state: Supervised,
+    standby_beat_ns: Option<u64>,
+    standby_hung: bool,
+    /// Real time: when to start the next standby.
+    standby_spawn_at: Option<u64>,
+    /// Lockstep: the next standby waits for the plant's request (it joins at a step boundary).
+    await_standby_request: bool,
+    /// Silent faults injected so far (wrapping).
+    faults_injected: u8,
+    /// Lockstep: the first step the standby runs.
+    standby_join_step: u64,
+    /// The current instance's latest status.
+    child_status: Option<ProcessStatus>,
+}
+
+impl Slot {
+    fn has_active_standby(&self) -> bool {
+        self.policy.standby == rtflight_config::Standby::Active
+    }
+
+    fn standby_pid(&self) -> Option<u32> {
+        self.standby
+            .as_ref()
+            .filter(|c| c.exit.is_none())
+            .map(|c| c.pid as u32)
+    }
 }
 
 /// Why the run must end because of supervision.
@@ -537,7 +585,28 @@ impl Supervisor {
             fault: None,
             checkpoint: None,
             arming_check: ArmingCheck::Pass,
+            standby: None,
+            standby_state: Supervised::Down,
+            standby_beat_ns: None,
+            standby_hung: false,
+            standby_spawn_at: None,
+            await_standby_request: false,
+            faults_injected: 0,
+            standby_join_step: 0,
+            child_status: None,
         });
+        let i = self.slots.len() - 1;
+        if self.slots[i].has_active_standby() {
+            let options = self.spawn_options(None);
+            let slot = &mut self.slots[i];
+            slot.standby = Some(ChildProcess::spawn(
+                role,
+                &slot.path,
+                &slot.args,
+                &options,
+            )?);
+            slot.standby_state = Supervised::Starting;
+        }
         self.state_dirty = true;
         Ok(())
     }
@@ -549,16 +618,23 @@ impl Supervisor {
 
     /// `true` once every role has reported ready at least once.
     pub fn all_ready(&self) -> bool {
-        self.slots.iter().all(|s| s.state != Supervised::Starting)
-    }
-
-    /// Roles not ready yet.
-    pub fn not_ready(&self) -> Vec<&'static str> {
         self.slots
             .iter()
-            .filter(|s| s.state == Supervised::Starting)
-            .map(|s| s.role.name())
-            .collect()
+            .all(|s| s.state != Supervised::Starting && s.standby_state != Supervised::Starting)
+    }
+
+    /// Roles not ready yet (a standby that is not: "<role> standby").
+    pub fn not_ready(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for s in &self.slots {
+            if s.state == Supervised::Starting {
+                out.push(s.role.name().to_owned());
+            }
+            if s.standby_state == Supervised::Starting {
+                out.push(format!("{} standby", s.role.name()));
+            }
+        }
+        out
     }
 
     /// Restarts per role.
@@ -573,9 +649,13 @@ impl Supervisor {
 
     /// The latest status of `role`'s current instance.
     pub fn status(&self, role: Role) -> Option<ProcessStatus> {
-        self.statuses[role as usize]
-            .latest_received()
-            .map(|s| s.value)
+        self.slot(role)
+            .and_then(|s| s.child_status)
+            .or_else(|| {
+                self.statuses[role as usize]
+                    .latest_received()
+                    .map(|s| s.value)
+            })
     }
 
     /// Simulated time now, from the plant's status [s].
@@ -594,23 +674,40 @@ impl Supervisor {
 
     /// Waits up to `timeout` for a child to end, then does every supervision duty once.
     pub fn poll(&mut self, timeout: Duration) {
-        let mut fds: Vec<(usize, bool, i32)> = Vec::with_capacity(2 * self.slots.len());
+        #[derive(Clone, Copy)]
+        enum Which {
+            Current,
+            Spare,
+            Standby,
+        }
+        let mut fds: Vec<(usize, Which, i32)> = Vec::with_capacity(3 * self.slots.len());
         for (i, s) in self.slots.iter().enumerate() {
             if let Some(fd) = s.child.pidfd() {
-                fds.push((i, false, fd));
+                fds.push((i, Which::Current, fd));
             }
             if let Some(fd) = s.spare.as_ref().and_then(ChildProcess::pidfd) {
-                fds.push((i, true, fd));
+                fds.push((i, Which::Spare, fd));
+            }
+            if let Some(fd) = s.standby.as_ref().and_then(ChildProcess::pidfd) {
+                fds.push((i, Which::Standby, fd));
             }
         }
         let raw: Vec<i32> = fds.iter().map(|(_, _, fd)| *fd).collect();
         let mut ready = std::mem::take(&mut self.ready_buf);
         wait_any(&raw, timeout, &mut ready);
         let now = monotonic_ns();
+        // The standby's death first: a current instance that died at the same moment must
+        // not hand over to it.
+        for r in &ready {
+            if let (i, Which::Standby, _) = fds[*r] {
+                self.on_standby_exit(i, now);
+            }
+        }
         for r in &ready {
             match fds[*r] {
-                (i, false, _) => self.on_exit(i, now),
-                (i, true, _) => self.on_spare_exit(i),
+                (i, Which::Current, _) => self.on_exit(i, now),
+                (i, Which::Spare, _) => self.on_spare_exit(i),
+                (_, Which::Standby, _) => {}
             }
         }
         self.ready_buf = ready;
@@ -628,6 +725,7 @@ impl Supervisor {
         self.drain_checkpoints();
         self.drain_statuses(now);
         self.keep_spares();
+        self.standbys_due(now);
         self.drain_heartbeats(now);
         self.drain_events();
         self.plant_requests();
@@ -690,43 +788,67 @@ impl Supervisor {
         self.cleaner.request(usize::MAX);
     }
 
+    /// Keeps each role's newest checkpoint from a live instance (its current one, or its
+    /// active standby: both run the same steps).
     fn drain_checkpoints(&mut self) {
         for slot in &mut self.slots {
-            if let Some(input) = &self.checkpoints[slot.role as usize]
-                && input.drain().is_some()
-                && let Some(c) = input.latest_received()
-                && c.header.publisher_pid == slot.child.pid as u32
-            {
-                slot.checkpoint = Some(Box::new(c.value));
-            }
+            let Some(input) = &self.checkpoints[slot.role as usize] else {
+                continue;
+            };
+            let (current, standby) = (slot.child.pid as u32, slot.standby_pid());
+            input.drain_each(|c| {
+                let pid = c.header.publisher_pid;
+                let newer = slot
+                    .checkpoint
+                    .as_ref()
+                    .is_none_or(|k| c.header.step >= k.header.step);
+                if (pid == current || Some(pid) == standby) && newer {
+                    slot.checkpoint = Some(Box::new(c.value));
+                }
+            });
         }
     }
 
     fn drain_statuses(&mut self, now: u64) {
         self.vehicle.drain();
-        for i in 0..self.slots.len() {
-            let role = self.slots[i].role;
-            let input = &self.statuses[role as usize];
-            input.drain();
-            let Some(status) = input.latest_received() else {
-                continue;
-            };
+        let mut ready: Vec<(usize, bool, [u64; msg::STARTUP_PHASES])> = Vec::new();
+        for (i, slot) in self.slots.iter_mut().enumerate() {
+            let (current, standby) = (slot.child.pid as u32, slot.standby_pid());
+            self.statuses[slot.role as usize].drain_each(|status| {
+                let pid = status.header.publisher_pid;
+                if pid == current {
+                    slot.child_status = Some(status.value);
+                    if slot.state == Supervised::Starting && slot.child.exit.is_none() {
+                        ready.push((i, false, status.value.phases_ns));
+                    }
+                } else if Some(pid) == standby && slot.standby_state == Supervised::Starting {
+                    ready.push((i, true, status.value.phases_ns));
+                }
+            });
+        }
+        for (i, standby, phases) in ready {
             let slot = &mut self.slots[i];
-            if slot.state != Supervised::Starting
-                || slot.child.exit.is_some()
-                || status.header.publisher_pid != slot.child.pid as u32
-            {
-                continue;
+            if standby {
+                if slot.standby_state != Supervised::Starting {
+                    continue;
+                }
+                slot.standby_state = Supervised::Up;
+                slot.standby_beat_ns = Some(now + slot.hang_timeout_ns);
+            } else {
+                if slot.state != Supervised::Starting {
+                    continue;
+                }
+                slot.state = Supervised::Up;
+                // The first heartbeat follows the ready status at once; one hang timeout of
+                // grace.
+                slot.last_beat_ns = Some(now + slot.hang_timeout_ns);
+                if let Some(f) = slot.fault.and_then(|f| self.faults.get_mut(f)) {
+                    f.ready_ns = Some(now);
+                    f.phases_ns = phases;
+                }
             }
-            slot.state = Supervised::Up;
             self.generation += 1;
             slot.ready_generation = self.generation;
-            // The first heartbeat follows the ready status at once; one hang timeout of grace.
-            slot.last_beat_ns = Some(now + slot.hang_timeout_ns);
-            if let Some(f) = slot.fault.and_then(|f| self.faults.get_mut(f)) {
-                f.ready_ns = Some(now);
-                f.phases_ns = status.value.phases_ns;
-            }
             self.state_dirty = true;
             // Every live process connects the newcomer's subscriptions now (its heartbeat
             // then carries the new generation).
@@ -745,11 +867,38 @@ impl Supervisor {
         for i in 0..self.slots.len() {
             let role = self.slots[i].role;
             let beat = &self.heartbeats[role as usize];
-            beat.drain();
             let slot = &mut self.slots[i];
-            if let Some(b) = beat.latest_received()
-                && b.header.publisher_pid == slot.child.pid as u32
+            // Each instance's newest beat: the current one's, and an active standby's.
+            let (current, standby) = (slot.child.pid as u32, slot.standby_pid());
+            let mut newest: Option<rtflight_runtime::Received<Heartbeat>> = None;
+            beat.drain_each(|b| {
+                if b.header.publisher_pid == current {
+                    newest = Some(*b);
+                } else if Some(b.header.publisher_pid) == standby {
+                    slot.standby_beat_ns = Some(
+                        b.header
+                            .publish_wall_ns
+                            .max(slot.standby_beat_ns.unwrap_or(0)),
+                    );
+                }
+            });
+            if own_gap <= slot.hang_timeout_ns
+                && slot.standby_state == Supervised::Up
+                && !slot.standby_hung
+                && slot
+                    .standby_beat_ns
+                    .is_some_and(|t| now.saturating_sub(t) > slot.hang_timeout_ns)
+                && let Some(standby) = slot.standby.as_ref()
             {
+                slot.standby_hung = true;
+                eprintln!(
+                    "rtflight: the active standby of rtflight-{role} (pid {}) sent no heartbeat for {} ms: hung; killing it",
+                    standby.pid,
+                    slot.hang_timeout_ns / 1_000_000
+                );
+                standby.signal(libc::SIGKILL);
+            }
+            if let Some(b) = newest {
                 slot.last_beat_ns =
                     Some(b.header.publish_wall_ns.max(slot.last_beat_ns.unwrap_or(0)));
                 // A received heartbeat was checked: its arming check names a value.
@@ -854,6 +1003,22 @@ impl Supervisor {
                     time_ns: e.time_ns,
                     wall_ns: e.header.publish_wall_ns,
                 };
+                // A replica divergence shows the latest silent fault not yet seen.
+                if record.engaged
+                    && kind == FailsafeKind::ReplicaDivergence
+                    && let Some(f) = self
+                        .faults
+                        .iter_mut()
+                        .rev()
+                        .find(|f| f.signal == FaultSignal::Corrupt.name())
+                    && f.divergence.is_none()
+                {
+                    f.divergence = Some((
+                        e.header.step,
+                        topic.map_or_else(|| "?".to_owned(), |t| t.name().to_owned()),
+                        record.wall_ns,
+                    ));
+                }
                 // The first consumer failsafe after the latest fault is that fault's (the
                 // faulted role's own transitions are not a consumer's).
                 if record.engaged
@@ -897,6 +1062,14 @@ impl Supervisor {
                 self.inject(role, signal, Some(step));
             }
             if h.value.respawn_requests[role as usize]
+                && let Some(i) = self.slots.iter().position(|s| s.role == role)
+                && self.slots[i].await_standby_request
+            {
+                self.slots[i].standby_join_step = step;
+                self.start_standby(i);
+                continue;
+            }
+            if h.value.respawn_requests[role as usize]
                 && let Some(slot) = self.slots.iter_mut().find(|s| s.role == role)
                 && slot.await_respawn_request
             {
@@ -927,7 +1100,20 @@ impl Supervisor {
         f.step = step;
         f.sim_time_s = sim_time_s;
         self.faults.push(f);
+        if !signal.ends_process() {
+            // A silent fault: the process flies on; only a divergence shows it.
+            slot.faults_injected = slot.faults_injected.wrapping_add(1);
+            slot.child.signal(signal.number());
+            self.state_dirty = true;
+            self.publish_state(monotonic_ns());
+            return;
+        }
         slot.fault = Some(self.faults.len() - 1);
+        if slot.standby_state == Supervised::Up && slot.standby_pid().is_some() {
+            // Its standby flies on: the role stays up, the exit hands over.
+            slot.child.signal(signal.number());
+            return;
+        }
         slot.await_respawn_request = self.options.lockstep;
         slot.respawn_requested = false;
         slot.state = Supervised::Faulted;
@@ -950,6 +1136,10 @@ impl Supervisor {
             exit.describe()
         };
         let fault_index = self.fault_of_exit(i, hung, now);
+        if self.slots[i].standby_state == Supervised::Up && self.slots[i].standby_pid().is_some() {
+            self.standby_takes_over(i, fault_index, how, now);
+            return;
+        }
         let injected = self.faults[fault_index].injected;
         self.faults[fault_index].exit = how.clone();
         let slot = &mut self.slots[i];
@@ -1005,6 +1195,164 @@ impl Supervisor {
                 let n = slot.recent.count(now, window);
                 slot.respawn_at = Some(now + policy::backoff_ns(slot.policy.restart_backoff_ms, n));
             }
+        }
+    }
+
+    /// The current instance of slot `i` died beside a live active standby: the standby,
+    /// which ran every step too, becomes the current instance — its outputs never stopped —
+    /// and a new standby is started (real time: now, warm from the latest checkpoint;
+    /// lockstep: when the plant asks, at a step boundary where it joins exactly).
+    fn standby_takes_over(&mut self, i: usize, fault_index: usize, how: String, now: u64) {
+        let injected = self.faults[fault_index].injected;
+        let slot = &mut self.slots[i];
+        let Some(survivor) = slot.standby.take() else {
+            return;
+        };
+        let dead = std::mem::replace(&mut slot.child, survivor);
+        let role = slot.role;
+        if !injected {
+            eprintln!(
+                "rtflight: rtflight-{role} (pid {}) {how}; its active standby (pid {}) flies on",
+                dead.pid, slot.child.pid
+            );
+            slot.recent.push(now);
+        }
+        slot.ended.push(dead);
+        slot.restarts += 1;
+        slot.standby_state = Supervised::Down;
+        slot.last_beat_ns = slot.standby_beat_ns.take().or(Some(now));
+        slot.silent_since = None;
+        slot.child_status = None;
+        slot.state = Supervised::Up;
+        slot.fault = None;
+        let f = &mut self.faults[fault_index];
+        f.exit = how;
+        f.standby_took_over = true;
+        f.spawned_ns = Some(now);
+        f.ready_ns = Some(now);
+        f.first_output_ns = Some(now);
+        self.cleaner.request(fault_index);
+        self.plan_standby(i, now);
+        self.state_dirty = true;
+        self.publish_state(now);
+    }
+
+    /// Plans slot `i`'s next active standby: real time at once, lockstep on the plant's
+    /// request; none once the role's restart limit is used up (the role flies on alone).
+    fn plan_standby(&mut self, i: usize, now: u64) {
+        let slot = &mut self.slots[i];
+        let window = slot.policy.restart_window_ms;
+        if slot.recent.count(now, window) >= slot.policy.max_restarts {
+            eprintln!(
+                "rtflight: rtflight-{}: its restart limit ({} in {} s) is used up: no new standby; it flies on alone",
+                slot.role,
+                slot.policy.max_restarts,
+                f64::from(window) / 1000.0
+            );
+            slot.standby_state = Supervised::GivenUp;
+            return;
+        }
+        if self.options.lockstep {
+            slot.await_standby_request = true;
+        } else {
+            slot.standby_spawn_at = Some(now);
+        }
+    }
+
+    /// The active standby of slot `i` ended (crashed, or was found hung): recorded as a
+    /// fault of the role, which flies on; a new standby is planned.
+    fn on_standby_exit(&mut self, i: usize, now: u64) {
+        let slot = &mut self.slots[i];
+        let Some(mut standby) = slot.standby.take() else {
+            return;
+        };
+        let Some(exit) = standby.poll() else {
+            slot.standby = Some(standby);
+            return;
+        };
+        let hung = std::mem::take(&mut slot.standby_hung);
+        let how = if hung {
+            format!("was hung and killed ({})", exit.describe())
+        } else {
+            exit.describe()
+        };
+        eprintln!(
+            "rtflight: the active standby of rtflight-{} (pid {}) {how}",
+            slot.role, standby.pid
+        );
+        let role = slot.role;
+        slot.ended.push(standby);
+        slot.standby_state = Supervised::Down;
+        slot.standby_beat_ns = None;
+        slot.recent.push(now);
+        let mut f = FaultRecord::new(role, if hung { "hang" } else { "crash" }, false, now);
+        f.detected_ns = Some(now);
+        f.reaped_ns = Some(now);
+        f.exit = format!("standby {how}");
+        f.standby_took_over = true;
+        f.sim_time_s = self.sim_time_s();
+        self.faults.push(f);
+        self.cleaner.request(self.faults.len() - 1);
+        self.plan_standby(i, now);
+        self.state_dirty = true;
+    }
+
+    /// Real time: starts the standbys that are due.
+    fn standbys_due(&mut self, now: u64) {
+        for i in 0..self.slots.len() {
+            let slot = &self.slots[i];
+            if slot.state == Supervised::Up
+                && slot.standby.is_none()
+                && slot.standby_spawn_at.is_some_and(|t| t <= now)
+            {
+                self.start_standby(i);
+            }
+        }
+    }
+
+    /// Starts slot `i`'s new active standby, warm from the role's latest checkpoint.
+    fn start_standby(&mut self, i: usize) {
+        let bytes = self.restore_envelope(i).encode();
+        let options = self.spawn_options(Some(bytes));
+        let slot = &mut self.slots[i];
+        slot.standby_spawn_at = None;
+        slot.await_standby_request = false;
+        match ChildProcess::spawn(slot.role, &slot.path, &slot.args, &options) {
+            Ok(child) => {
+                slot.standby = Some(child);
+                slot.standby_state = Supervised::Starting;
+                slot.standby_beat_ns = None;
+            }
+            Err(e) => {
+                eprintln!(
+                    "rtflight: cannot start a standby of rtflight-{}: {e}; it flies on alone",
+                    slot.role
+                );
+                slot.standby_state = Supervised::GivenUp;
+            }
+        }
+        self.state_dirty = true;
+    }
+
+    /// What a new instance of slot `i` is handed: the latest checkpoint (a warm restart, if
+    /// the policy says so) and the vehicle's safety registers.
+    fn restore_envelope(&self, i: usize) -> RestoreEnvelope {
+        let registers = self.vehicle.latest_received().map(|v| SafetyRegisters {
+            armed: v.value.armed,
+            mode: v.value.mode,
+            failsafe: v.value.failsafe,
+            mission_current: v.value.mission.current,
+            mission_reached: v.value.mission.reached,
+        });
+        let slot = &self.slots[i];
+        RestoreEnvelope {
+            role: slot.role,
+            checkpoint: if slot.policy.warm_restart {
+                slot.checkpoint.clone()
+            } else {
+                None
+            },
+            registers,
         }
     }
 
@@ -1066,25 +1414,8 @@ impl Supervisor {
     }
 
     fn respawn(&mut self, i: usize) {
-        let registers = self.vehicle.latest_received().map(|v| SafetyRegisters {
-            armed: v.value.armed,
-            mode: v.value.mode,
-            failsafe: v.value.failsafe,
-            mission_current: v.value.mission.current,
-            mission_reached: v.value.mission.reached,
-        });
-        let slot = &self.slots[i];
-        let checkpoint = if slot.policy.warm_restart {
-            slot.checkpoint.clone()
-        } else {
-            None
-        };
-        let warm = checkpoint.is_some();
-        let envelope = RestoreEnvelope {
-            role: slot.role,
-            checkpoint,
-            registers,
-        };
+        let envelope = self.restore_envelope(i);
+        let warm = envelope.checkpoint.is_some();
         let bytes = envelope.encode();
         let options = self.spawn_options(Some(bytes.clone()));
         let slot = &mut self.slots[i];
@@ -1156,7 +1487,10 @@ impl Supervisor {
                 restarts: slot.restarts,
                 state: slot.state as u8,
                 arming_check: slot.arming_check as u8,
-                reserved: [0; 6],
+                standby_state: slot.standby_state as u8,
+                faults_injected: slot.faults_injected,
+                standby_pid: slot.standby_pid().unwrap_or(0),
+                standby_join_step: slot.standby_join_step,
             };
         }
         let header = msg::Header {
@@ -1190,16 +1524,26 @@ impl Supervisor {
                 spare.release();
                 spare.signal(libc::SIGTERM);
             }
+            if let Some(standby) = s.standby.as_mut() {
+                standby.signal(libc::SIGTERM);
+                standby.signal(libc::SIGCONT);
+            }
         }
         let deadline = monotonic_ns() + grace.as_nanos() as u64;
-        let running =
-            |s: &Slot| s.child.exit.is_none() || s.spare.as_ref().is_some_and(|c| c.exit.is_none());
+        let running = |s: &Slot| {
+            s.child.exit.is_none()
+                || s.spare.as_ref().is_some_and(|c| c.exit.is_none())
+                || s.standby.as_ref().is_some_and(|c| c.exit.is_none())
+        };
         while monotonic_ns() < deadline && self.slots.iter().any(running) {
             meanwhile();
             for s in &mut self.slots {
                 s.child.poll();
                 if let Some(spare) = s.spare.as_mut() {
                     spare.poll();
+                }
+                if let Some(standby) = s.standby.as_mut() {
+                    standby.poll();
                 }
             }
             std::thread::sleep(Duration::from_millis(2));
@@ -1209,6 +1553,10 @@ impl Supervisor {
             if let Some(mut spare) = s.spare.take() {
                 spare.stop(Duration::ZERO);
                 s.ended.push(spare);
+            }
+            if let Some(mut standby) = s.standby.take() {
+                standby.stop(Duration::ZERO);
+                s.ended.push(standby);
             }
         }
         self.cleaner.finish();
@@ -1223,6 +1571,7 @@ impl Supervisor {
                 .ended
                 .iter()
                 .chain(std::iter::once(&s.child))
+                .chain(s.standby.iter())
                 .chain(s.spare.iter())
             {
                 out.push((s.role, c.pid, c.exit));

@@ -45,7 +45,7 @@ fn main() -> ExitCode {
             s.publish(&attitude_setpoint, &out.attitude_setpoint);
             s.publish(&local_setpoint, &out.local_setpoint);
             s.failsafe(msg::FailsafeKind::PositionFallback, out.failsafe);
-            s.checkpoint(&stage);
+            s.checkpoint(&mut stage);
         })
     })
 }

@@ -41,7 +41,7 @@ pub use overrides::{Flight, Overrides};
 pub use params::ParamNumber;
 pub use plan::{PlanFile, parse_plan, parse_plan_mission};
 pub use qgc_params::{import_params, read_params, write_params};
-pub use runtime::{Placement, RestartPolicy, RoleSection, RuntimeSection, Supervision};
+pub use runtime::{Placement, RestartPolicy, RoleSection, RuntimeSection, Standby, Supervision};
 pub use sections::*;
 
 use mixer::MixerSection;
@@ -334,6 +334,14 @@ impl Config {
     /// Supervision of `role` (`[runtime.<role>]`).
     pub fn supervision(&self, role: Role) -> Supervision {
         self.roles[role as usize].supervision()
+    }
+
+    /// `true` if any role runs with an active standby (`[runtime.<role>] standby =
+    /// "active"`): consumers then compare the replicas' copies in lockstep.
+    pub fn any_active_standby(&self) -> bool {
+        Role::ALL
+            .into_iter()
+            .any(|r| self.supervision(r).standby == Standby::Active)
     }
 
     /// Every PX4-named parameter (a name without lower-case letters) of every section,

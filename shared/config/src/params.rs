@@ -324,6 +324,7 @@ named_params!(
     crate::options::BoardAutopilot,
     crate::options::GpsSource,
     crate::runtime::RestartPolicy,
+    crate::runtime::Standby,
     rtflight_laws::estimation::EstimatorFilter,
 );
 

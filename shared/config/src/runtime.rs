@@ -45,6 +45,21 @@ rtflight_laws::named_enum! {
     }
 }
 
+rtflight_laws::named_enum! {
+    /// What runs beside a role so that its death costs no output (`[runtime.<role>]
+    /// standby`).
+    #[derive(Debug)]
+    pub enum Standby: "standby" {
+        /// Nothing: a dead instance is restarted (from a spare, if one is kept).
+        Off => "off",
+        /// A second instance runs every step on the same inputs and publishes too; each
+        /// consumer takes the first sample of a step. When one dies the other's samples go
+        /// on arriving, and a new standby joins warm from the survivor's checkpoint. In
+        /// lockstep both replicas' outputs must be byte-identical (the divergence check).
+        Active => "active",
+    }
+}
+
 /// How the supervisor watches and restarts one role (from [`RoleSection`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Supervision {
@@ -66,6 +81,8 @@ pub struct Supervision {
     /// Real time: keep a spare process of the role started, its ports open, waiting to be
     /// activated, so a restart skips exec and port set-up.
     pub spare: bool,
+    /// An active standby beside the role.
+    pub standby: Standby,
 }
 
 /// The floor of the default hang timeout [ms]: a virtual machine's scheduler alone stalls a
@@ -123,6 +140,9 @@ param_section! {
         /// Real time: keep a spare process of the role started, its ports open, waiting to be
         /// activated, so a restart skips exec and port set-up.
         spare: bool = true, [0, 1], "";
+        /// "active": a second instance runs every step beside the role and publishes too,
+        /// so its death costs no output period; "off": none.
+        standby: Standby = Standby::Off, [0, 0], "";
     }
 }
 
@@ -174,6 +194,15 @@ impl RoleSection {
                     format!("= true: the {role} is never restarted, so it has no spare"),
                 ));
             }
+            if s.standby != Standby::Off {
+                return Err(ctx.error(
+                    "standby",
+                    format!(
+                        "= {:?}: the {role} is the simulated world; it has no standby",
+                        s.standby.name()
+                    ),
+                ));
+            }
         }
         Ok(s)
     }
@@ -197,6 +226,7 @@ impl RoleSection {
             hang_timeout_ms: self.hang_timeout_ms,
             warm_restart: self.warm_restart,
             spare: self.spare,
+            standby: self.standby,
         }
     }
 }

@@ -292,11 +292,18 @@ pub fn send<T: Wire, S: iceoryx2::service::Service>(
     header: Header,
     value: &T::Value,
 ) -> Result<usize, iceoryx2::port::SendError> {
+    send_payload(publisher, T::encode(header, value))
+}
+
+/// Sends an encoded payload.
+pub fn send_payload<T: Wire, S: iceoryx2::service::Service>(
+    publisher: &Publisher<S, T, ()>,
+    payload: T,
+) -> Result<usize, iceoryx2::port::SendError> {
     let sample = publisher
         .loan_uninit()
         .map_err(iceoryx2::port::SendError::LoanError)?;
-    let sample = sample.write_payload(T::encode(header, value));
-    sample.send()
+    sample.write_payload(payload).send()
 }
 
 /// File-name prefix of every shared-memory resource of `vehicle`'s stack: each vehicle is its

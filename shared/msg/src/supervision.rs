@@ -82,14 +82,44 @@ pub struct RoleSupervision {
     pub state: u8,
     /// `ArmingCheck as u8`: the role's failing arming check (from its heartbeat), or pass.
     pub arming_check: u8,
-    /// Reserved, zero.
-    pub reserved: [u8; 6],
+    /// `Supervised as u8` of the active standby (`[runtime.<role>] standby = "active"`):
+    /// `Down` when the role has none.
+    pub standby_state: u8,
+    /// Silent faults injected into the role so far (wrapping): what the lockstep plant
+    /// waits for after it asked for one.
+    pub faults_injected: u8,
+    /// Pid of the active standby, the second instance that runs every step beside the
+    /// current one (0: none).
+    pub standby_pid: u32,
+    /// Lockstep: the first step the active standby runs (it joined before it): it has sent
+    /// no sample of an earlier step, and nobody waits for one.
+    pub standby_join_step: u64,
 }
 
 impl RoleSupervision {
     /// The state (a received [`SupervisorState`] has been [checked](SupervisorState::check)).
     pub fn supervised(&self) -> Result<Supervised, UnknownByte> {
         Supervised::try_from(self.state)
+    }
+
+    /// The state of the active standby (`Down` when there is none).
+    pub fn standby(&self) -> Result<Supervised, UnknownByte> {
+        Supervised::try_from(self.standby_state)
+    }
+
+    /// `true` if instance `pid` of the role owes a sample of step `step`: the current one
+    /// always, the active standby from the step it joined at.
+    pub fn owes(&self, pid: u32, step: u64) -> bool {
+        pid != self.standby_pid || step >= self.standby_join_step
+    }
+
+    /// The pids of the instances that run every step and must each report it: the current
+    /// one, and the active standby once it is up.
+    pub fn running_pids(&self) -> [Option<u32>; 2] {
+        let current = (self.pid != 0 && self.supervised() == Ok(Supervised::Up)).then_some(self.pid);
+        let standby = (self.standby_pid != 0 && self.standby() == Ok(Supervised::Up))
+            .then_some(self.standby_pid);
+        [current, standby]
     }
 
     /// The role's arming check.
@@ -150,7 +180,12 @@ impl SupervisorState {
     pub fn check(&self) -> Result<(), UnknownByte> {
         self.roles
             .iter()
-            .try_for_each(|r| r.supervised().and(r.arming_check()).map(|_| ()))
+            .try_for_each(|r| {
+                r.supervised()
+                    .and(r.standby())
+                    .and(r.arming_check())
+                    .map(|_| ())
+            })
     }
 }
 
@@ -194,6 +229,10 @@ rtflight_laws::named_enum! {
         Stop = 1 => "stop",
         /// SIGSEGV: a crash by a fault.
         Segv = 2 => "segv",
+        /// A silent fault: the process flips one bit of its stage's state (a stateless
+        /// stage: of its next output) and flies on; only an active standby's replica
+        /// divergence check can see it (SIGUSR2 asks for it).
+        Corrupt = 3 => "corrupt",
     }
 }
 
@@ -204,7 +243,19 @@ impl FaultSignal {
             Self::Kill => libc::SIGKILL,
             Self::Stop => libc::SIGSTOP,
             Self::Segv => libc::SIGSEGV,
+            Self::Corrupt => CORRUPT_SIGNAL,
         }
+    }
+}
+
+/// The signal that asks a process to corrupt its stage's state ([`FaultSignal::Corrupt`]).
+pub const CORRUPT_SIGNAL: i32 = libc::SIGUSR2;
+
+impl FaultSignal {
+    /// `true` if the fault ends the process (a kill, a fault, a hang found by the liveness
+    /// deadline); `false` for a silent fault that leaves it running.
+    pub fn ends_process(self) -> bool {
+        self != Self::Corrupt
     }
 }
 
@@ -425,6 +476,10 @@ rtflight_laws::named_enum! {
         GyroFailover = 15 => "gyro failover",
         /// Estimator: an accelerometer of several is unhealthy; the vote flies on another.
         AccelFailover = 16 => "accel failover",
+        /// A consumer received the two instances' samples of one step of `topic` (an active
+        /// standby's replicas, lockstep) and they differ: a silent fault in one of them
+        /// (engaged at the first differing step, cleared when they agree again).
+        ReplicaDivergence = 17 => "replica divergence",
     }
 }
 

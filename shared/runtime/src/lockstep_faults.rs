@@ -7,13 +7,20 @@
 //! handed it the last sample of its topic; the role then rejoins at that step boundary. A role
 //! that dies unplanned is marked down at the step the plant notices it and rejoins as soon as
 //! the supervisor has it back (no simulated downtime beyond that).
+//!
+//! A role with an active standby is never down: a kill takes one of its two replicas and
+//! the other flies on. After the downtime the plant has a new standby join, exactly in step:
+//! before a step that follows one of the survivor's checkpoints (its state after the last
+//! step it ran), so the joiner, restored from it, runs every following step on the same
+//! inputs and the divergence check holds it to byte-identical outputs. A silent fault
+//! (`corrupt`) leaves every process running.
 
 use crate::clock::monotonic_ns;
 use crate::ports::{Input, InputPort, Origin, Output, Ports};
 use crate::signals;
 use crate::supervision::SupervisionPorts;
 use rtflight_laws::faults::StackHealth;
-use rtflight_laws::schedule::Role;
+use rtflight_laws::schedule::{Role, Schedule};
 use rtflight_msg as msg;
 use rtflight_msg::{GoCommand, IpcError, StackHealthValue, Supervised, Wire};
 use std::rc::Rc;
@@ -22,9 +29,41 @@ use std::time::Duration;
 /// How long the plant sleeps between looks while it waits for the supervisor (wall).
 const WAIT: Duration = Duration::from_micros(200);
 
+/// What the plant knows of the roles with an active standby.
+#[derive(Debug, Clone, Copy)]
+pub struct StandbyPlan {
+    /// Per role: `[runtime.<role>] standby = "active"`.
+    pub active: [bool; Role::COUNT],
+    /// Per role: its lockstep checkpoint period [steps] (`None`: a stateless role).
+    pub checkpoint_period: [Option<u64>; Role::COUNT],
+    /// The schedule.
+    pub schedule: Schedule,
+}
+
+/// `true` if an active standby of `role`, restored from the survivor's latest checkpoint,
+/// is in step with the survivor when it joins before step `s`: the survivor's last run
+/// before `s` was a checkpoint step — the first run of the role in its checkpoint period
+/// (`CheckpointWriter`'s rule) — so the checkpoint holds its state after that run. A
+/// stateless role joins before any step.
+pub fn exact_join(schedule: &Schedule, role: Role, s: u64, checkpoint_period: Option<u64>) -> bool {
+    let Some(period) = checkpoint_period else {
+        return true;
+    };
+    let Some(before) = s.checked_sub(1) else {
+        return false;
+    };
+    let r = schedule.role_period(role);
+    let last_run = before / r * r;
+    let first_run_in_period = (last_run / period * period).div_ceil(r) * r;
+    last_run == first_run_in_period
+}
+
 /// The plant's fault bookkeeping.
 pub struct LockstepFaults {
     value: StackHealthValue,
+    standby: StandbyPlan,
+    /// Per role with an active standby: the step from which a new standby joins.
+    join_at: [Option<u64>; Role::COUNT],
     plan: Box<GoCommand>,
     next_fault: usize,
     rejoin_at: [Option<u64>; Role::COUNT],
@@ -41,9 +80,11 @@ pub struct LockstepFaults {
 impl LockstepFaults {
     /// The bookkeeping of a run, its ports opened before the flight starts (opening ports
     /// takes milliseconds that the plant's heartbeat must not miss once it is up).
-    pub fn new(p: &Ports) -> Result<Self, IpcError> {
+    pub fn new(p: &Ports, standby: StandbyPlan) -> Result<Self, IpcError> {
         Ok(Self {
             value: StackHealthValue::default(),
+            standby,
+            join_at: [None; Role::COUNT],
             plan: Box::new(GoCommand::new(0)),
             next_fault: 0,
             rejoin_at: [None; Role::COUNT],
@@ -76,6 +117,20 @@ impl LockstepFaults {
         self.supervisor
             .latest_received()
             .and_then(|s| s.value.supervised(role).ok())
+    }
+
+    fn entry(&self, role: Role) -> msg::RoleSupervision {
+        self.supervisor
+            .latest_received()
+            .map(|s| *s.value.role(role))
+            .unwrap_or_default()
+    }
+
+    /// `true` if `role` has an active standby up beside its current instance.
+    fn standby_up(&self, role: Role) -> bool {
+        self.standby.active[role as usize]
+            && self.entry(role).standby() == Ok(Supervised::Up)
+            && self.supervised(role) == Some(Supervised::Up)
     }
 
     fn publish(&mut self, step: u64) {
@@ -143,6 +198,12 @@ impl LockstepFaults {
             if f.step < step || !role.restartable() || !self.value.health.up(role) {
                 continue;
             }
+            if !signal.ends_process() || self.standby_up(role) {
+                if !self.replica_fault(p, sup, step, role, signal) {
+                    return false;
+                }
+                continue;
+            }
             self.value.kill_requests[role as usize] = Some(signal);
             self.publish(step);
             let done =
@@ -153,6 +214,9 @@ impl LockstepFaults {
             }
             self.value.health.mark_down(role, step);
             self.rejoin_at[role as usize] = Some(step + self.plan.downtime_steps.max(1));
+        }
+        if !self.standby_joins(p, sup, step) {
+            return false;
         }
         // Rejoins.
         for role in Role::CAUSAL_ORDER {
@@ -203,6 +267,96 @@ impl LockstepFaults {
             if self.value.health.any_down() {
                 self.wake_all();
             }
+        }
+        true
+    }
+
+    /// A planned fault that leaves `role` flying: a silent one (its process runs on with a
+    /// bit of its state flipped), or the death of one of its two replicas (the other goes
+    /// on, and a new standby joins after the downtime). Waits (wall time) until the
+    /// supervisor has done it; `false` on a stop request.
+    fn replica_fault(
+        &mut self,
+        p: &Ports,
+        sup: &mut SupervisionPorts,
+        step: u64,
+        role: Role,
+        signal: msg::FaultSignal,
+    ) -> bool {
+        let before = self.entry(role);
+        self.value.kill_requests[role as usize] = Some(signal);
+        self.publish(step);
+        let done = self.wait_until(p, sup, step, |s| {
+            let now = s.entry(role);
+            if signal.ends_process() {
+                now.pid != before.pid || s.supervised(role) != Some(Supervised::Up)
+            } else {
+                now.faults_injected != before.faults_injected || now.pid != before.pid
+            }
+        });
+        self.value.kill_requests[role as usize] = None;
+        if !done {
+            return false;
+        }
+        if signal.ends_process() {
+            self.join_at[role as usize] = Some(step + self.plan.downtime_steps.max(1));
+        }
+        // The kill request is withdrawn in the health published next.
+        self.publish(step);
+        true
+    }
+
+    /// New active standbys join (each role whose standby is down once its downtime is over,
+    /// at the first step it can join exactly, [`exact_join`]): the supervisor starts it from
+    /// the survivor's latest checkpoint when asked, and the plant waits until it is ready
+    /// and every live publisher has handed it its last sample. `false` on a stop request.
+    fn standby_joins(&mut self, p: &Ports, sup: &mut SupervisionPorts, step: u64) -> bool {
+        for role in Role::CAUSAL_ORDER {
+            let i = role as usize;
+            if !self.standby.active[i]
+                || !self.value.health.up(role)
+                || self.supervised(role) != Some(Supervised::Up)
+                || self.entry(role).standby() != Ok(Supervised::Down)
+            {
+                continue;
+            }
+            // A standby that died unplanned joins again as soon as it can.
+            let at = *self.join_at[i].get_or_insert(step);
+            if step < at
+                || !exact_join(
+                    &self.standby.schedule,
+                    role,
+                    step,
+                    self.standby.checkpoint_period[i],
+                )
+            {
+                continue;
+            }
+            self.value.respawn_requests[i] = true;
+            self.publish(step);
+            let up = self.wait_until(p, sup, step, |s| {
+                matches!(
+                    s.entry(role).standby(),
+                    Ok(Supervised::Up | Supervised::GivenUp)
+                ) || s.supervised(role) != Some(Supervised::Up)
+            });
+            self.value.respawn_requests[i] = false;
+            if !up {
+                return false;
+            }
+            self.join_at[i] = None;
+            if self.entry(role).standby() != Ok(Supervised::Up) {
+                continue;
+            }
+            let generation = self
+                .supervisor
+                .latest_received()
+                .map_or(0, |s| s.value.role(role).ready_generation);
+            self.wake_all();
+            if !self.wait_until(p, sup, step, |s| s.connected(role, generation)) {
+                return false;
+            }
+            self.publish(step);
         }
         true
     }

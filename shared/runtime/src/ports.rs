@@ -26,6 +26,13 @@ pub struct Received<V> {
 }
 
 /// A typed subscription holding the latest value (latest-value semantics).
+///
+/// A topic may have two publishers of one role, an active standby's replicas
+/// (`[runtime.<role>] standby = "active"`): both run every step and publish it. The input
+/// keeps the first sample of each step and the newest step, and drops the other replica's
+/// copy of a step it has (and anything older): a consumer runs once per step whichever
+/// replica was first, and goes on when one of them dies. With the divergence check on
+/// (lockstep), each dropped copy is compared with the kept one.
 pub struct Input<T: Wire> {
     sub: Sub<T>,
     latest: Cell<Option<Received<T::Value>>>,
@@ -34,6 +41,93 @@ pub struct Input<T: Wire> {
     stale_events: Cell<u64>,
     rejected: Cell<u64>,
     last_rejection: Cell<Option<UnknownByte>>,
+    replicas: ReplicaBook,
+}
+
+/// Steps whose kept sample's digest is remembered for the divergence check: the other
+/// replica's copy of a step arrives within a step or two of the first in lockstep.
+const REMEMBERED_STEPS: usize = 4;
+
+/// Publishers whose newest step is tracked (two replicas, and a third while one is being
+/// replaced).
+const TRACKED_PUBLISHERS: usize = 4;
+
+/// What an input knows of its topic's replicated publishers.
+#[derive(Default)]
+struct ReplicaBook {
+    /// Compare each replica's copy of a step with the kept one (lockstep stage inputs).
+    check: Cell<bool>,
+    /// The other replica's copies dropped (or older samples).
+    duplicates: Cell<u64>,
+    /// (step, publisher pid, payload digest) of the samples kept, newest last.
+    kept: Cell<[(u64, u32, u64); REMEMBERED_STEPS]>,
+    /// (publisher pid, newest step) per publisher seen, most recent last.
+    newest: Cell<[(u32, u64); TRACKED_PUBLISHERS]>,
+    /// The replicas disagree (since the step of the last transition).
+    diverged: Cell<bool>,
+    /// Steps on which the replicas' copies differed.
+    divergent_steps: Cell<u64>,
+    /// A transition not reported yet: (step, diverged).
+    transition: Cell<Option<(u64, bool)>>,
+}
+
+impl ReplicaBook {
+    fn note_publisher(&self, pid: u32, step: u64) {
+        let mut newest = self.newest.get();
+        match newest.iter().position(|(p, _)| *p == pid) {
+            Some(i) => newest[i].1 = newest[i].1.max(step),
+            None => {
+                newest.rotate_left(1);
+                newest[TRACKED_PUBLISHERS - 1] = (pid, step);
+            }
+        }
+        self.newest.set(newest);
+    }
+
+    fn remember(&self, step: u64, pid: u32, digest: u64) {
+        let mut kept = self.kept.get();
+        kept.rotate_left(1);
+        kept[REMEMBERED_STEPS - 1] = (step, pid, digest);
+        self.kept.set(kept);
+    }
+
+    /// Compares the other replica's copy of `step` with the kept one, if it is remembered.
+    fn compare(&self, step: u64, pid: u32, digest: u64) {
+        let Some(&(_, _, kept)) = self
+            .kept
+            .get()
+            .iter()
+            .find(|(s, p, _)| *s == step && *p != pid && *p != 0)
+        else {
+            return;
+        };
+        let diverged = kept != digest;
+        if diverged {
+            self.divergent_steps.set(self.divergent_steps.get() + 1);
+        }
+        if diverged != self.diverged.get() {
+            self.diverged.set(diverged);
+            self.transition.set(Some((step, diverged)));
+        }
+    }
+}
+
+/// A digest of a sample's value, whatever its header (sequence, publisher, wall times): two
+/// replicas that ran the same law on the same inputs have the same digest. It hashes the
+/// payload's field-by-field `Debug` text with a zero header — every float printed
+/// exactly (shortest round-trip form), never a padding byte, no allocation.
+fn value_digest<T: Wire>(value: &T::Value) -> u64 {
+    use std::fmt::Write;
+    struct Fnv(u64);
+    impl Write for Fnv {
+        fn write_str(&mut self, s: &str) -> std::fmt::Result {
+            self.0 = crate::restore::fnv1a(s.as_bytes(), self.0);
+            Ok(())
+        }
+    }
+    let mut hash = Fnv(0);
+    let _ = write!(hash, "{:?}", T::encode(Header::default(), value));
+    hash.0
 }
 
 /// What the harness needs of any input, whatever its type.
@@ -65,6 +159,16 @@ pub trait InputPort {
     fn is_stale(&self) -> bool;
     /// Samples that did not decode, and why the last one did not.
     fn rejected(&self) -> (u64, Option<UnknownByte>);
+    /// The newest step published by `pid`, if it published since it was tracked.
+    fn newest_step_of(&self, pid: u32) -> Option<u64>;
+    /// The other replica's copies of steps already kept (and older samples), dropped.
+    fn duplicates(&self) -> u64;
+    /// Turns the replica divergence check on (lockstep stage inputs).
+    fn check_replicas(&self);
+    /// A change of the replicas' agreement not reported yet: (step, diverged).
+    fn take_divergence(&self) -> Option<(u64, bool)>;
+    /// Steps on which the replicas' copies differed.
+    fn divergent_steps(&self) -> u64;
 }
 
 impl<T: Wire> Input<T> {
@@ -97,6 +201,45 @@ impl<T: Wire> Input<T> {
     pub fn samples_received(&self) -> u64 {
         self.received.get()
     }
+
+    /// Takes every pending sample like [`InputPort::drain`], handing each one that decodes
+    /// to `each` (for a service with several publishers whose samples all matter: the
+    /// supervisor reads both replicas' heartbeats and statuses).
+    pub fn drain_each(&self, mut each: impl FnMut(&Received<T::Value>)) {
+        while let Ok(Some(sample)) = self.sub.receive() {
+            let payload: &T = &sample;
+            let header = *payload.header();
+            match payload.decode() {
+                Ok(value) => {
+                    let received = Received {
+                        header,
+                        value,
+                        received_wall_ns: monotonic_ns(),
+                    };
+                    self.latest.set(Some(received));
+                    self.received.set(self.received.get() + 1);
+                    each(&received);
+                }
+                Err(e) => {
+                    self.rejected.set(self.rejected.get() + 1);
+                    self.last_rejection.set(Some(e));
+                }
+            }
+        }
+    }
+}
+
+impl<T: Wire> Input<T> {
+    /// `true` if `header` is the other replica's copy of a step this input has (or older):
+    /// a sample of a scheduled topic from another process of the same role, not newer.
+    fn is_replica_copy(&self, header: &Header) -> bool {
+        T::TOPIC.is_some()
+            && self.latest.get().is_some_and(|kept| {
+                kept.header.publisher_role == header.publisher_role
+                    && kept.header.publisher_pid != header.publisher_pid
+                    && header.step <= kept.header.step
+            })
+    }
 }
 
 impl<T: Wire> InputPort for Input<T> {
@@ -108,6 +251,25 @@ impl<T: Wire> InputPort for Input<T> {
             let header = *payload.header();
             match payload.decode() {
                 Ok(value) => {
+                    self.replicas
+                        .note_publisher(header.publisher_pid, header.step);
+                    let check = self.replicas.check.get();
+                    if self.is_replica_copy(&header) {
+                        self.replicas
+                            .duplicates
+                            .set(self.replicas.duplicates.get() + 1);
+                        if check {
+                            let digest = value_digest::<T>(&value);
+                            self.replicas
+                                .compare(header.step, header.publisher_pid, digest);
+                        }
+                        continue;
+                    }
+                    if check {
+                        let digest = value_digest::<T>(&value);
+                        self.replicas
+                            .remember(header.step, header.publisher_pid, digest);
+                    }
                     self.latest.set(Some(Received {
                         header,
                         value,
@@ -162,6 +324,26 @@ impl<T: Wire> InputPort for Input<T> {
     fn rejected(&self) -> (u64, Option<UnknownByte>) {
         (self.rejected.get(), self.last_rejection.get())
     }
+    fn newest_step_of(&self, pid: u32) -> Option<u64> {
+        self.replicas
+            .newest
+            .get()
+            .iter()
+            .find(|(p, _)| *p == pid && pid != 0)
+            .map(|(_, s)| *s)
+    }
+    fn duplicates(&self) -> u64 {
+        self.replicas.duplicates.get()
+    }
+    fn check_replicas(&self) {
+        self.replicas.check.set(true);
+    }
+    fn take_divergence(&self) -> Option<(u64, bool)> {
+        self.replicas.transition.take()
+    }
+    fn divergent_steps(&self) -> u64 {
+        self.replicas.divergent_steps.get()
+    }
 }
 
 /// A subscription outside a stage process (launcher, `rtflight top`, the ground-station
@@ -180,6 +362,7 @@ pub fn subscribe_standalone<T: Wire>(
         stale_events: Cell::new(0),
         rejected: Cell::new(0),
         last_rejection: Cell::new(None),
+        replicas: ReplicaBook::default(),
     };
     // Establish the connection now (a subscriber that never received is skipped).
     input.drain();
@@ -229,8 +412,11 @@ pub enum Flushed {
 /// What the harness needs of any stage output, whatever its type: the step's sample, held
 /// until the harness sends it in the step's publish order ([`Topic::publish_rank`]).
 pub trait OutputPort {
-    /// Sends the held sample, if any.
-    fn flush(&self) -> Flushed;
+    /// Sends the held sample, if any; `corrupt`: with the lowest bit of its first byte after
+    /// the header flipped (a chaos run's silent fault in a stateless stage).
+    fn flush(&self, corrupt: bool) -> Flushed;
+    /// `true` if a sample is held.
+    fn holds(&self) -> bool;
     /// The consumers its topic wakes.
     fn wake_targets(&self) -> &[WakeTarget];
     /// Where it goes among its step's outputs (lower first).
@@ -287,6 +473,10 @@ impl<T: Wire> Output<T> {
 
 impl<T: Wire> OutputCore<T> {
     fn send(&self, origin: Origin, value: &T::Value) -> Option<Header> {
+        self.send_with(origin, value, false)
+    }
+
+    fn send_with(&self, origin: Origin, value: &T::Value, corrupt: bool) -> Option<Header> {
         let seq = self.sequence.get();
         self.sequence.set(seq + 1);
         let publish_wall_ns = monotonic_ns();
@@ -309,20 +499,35 @@ impl<T: Wire> OutputCore<T> {
             publisher_role: self.role as u8,
             reserved: [0; 3],
         };
-        rtflight_msg::send(&self.publisher, header, value)
+        let mut payload = T::encode(header, value);
+        if corrupt && std::mem::size_of::<T>() > std::mem::size_of::<Header>() {
+            let byte = (&mut payload as *mut T)
+                .cast::<u8>()
+                .wrapping_add(std::mem::size_of::<Header>());
+            // SAFETY: the byte lies inside `payload`, right after its header: the first byte
+            // of its first field (every wire struct starts its value with a number there).
+            unsafe { *byte ^= 1 };
+        }
+        rtflight_msg::send_payload(&self.publisher, payload)
             .ok()
             .map(|_| header)
     }
 }
 
 impl<T: Wire> OutputPort for OutputCore<T> {
-    fn flush(&self) -> Flushed {
+    fn flush(&self, corrupt: bool) -> Flushed {
         match self.held.take() {
             None => Flushed::Nothing,
             Some((origin, value)) => self
-                .send(origin, &value)
+                .send_with(origin, &value, corrupt)
                 .map_or(Flushed::Failed, Flushed::Sent),
         }
+    }
+    fn holds(&self) -> bool {
+        let held = self.held.take();
+        let holds = held.is_some();
+        self.held.set(held);
+        holds
     }
     fn wake_targets(&self) -> &[WakeTarget] {
         &self.wake

@@ -67,6 +67,9 @@ pub struct Process {
     pub(crate) phases: Cell<[u64; StartupPhase::COUNT]>,
     /// Hash of everything a checkpoint depends on but the stage layout.
     pub(crate) params_hash: u64,
+    /// The step of the checkpoint a warm restart restored (an active standby joining in
+    /// lockstep runs from the step after it).
+    pub(crate) restored_step: Cell<Option<u64>>,
 }
 
 impl Process {
@@ -137,6 +140,7 @@ impl Process {
             prepared: RefCell::new(None),
             phases: Cell::new(phases),
             params_hash,
+            restored_step: Cell::new(None),
         })
     }
 
@@ -158,10 +162,13 @@ impl Process {
         );
         match &restored {
             Restored::Fresh => {}
-            Restored::Warm { step } => eprintln!(
-                "{}: warm restart from the checkpoint of step {step}",
-                self.name
-            ),
+            Restored::Warm { step } => {
+                self.restored_step.set(Some(*step));
+                eprintln!(
+                    "{}: warm restart from the checkpoint of step {step}",
+                    self.name
+                )
+            }
             Restored::Cold { reason } if self.role.keeps_state() => {
                 eprintln!("{}: cold restart: {reason}", self.name)
             }

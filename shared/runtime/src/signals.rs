@@ -4,6 +4,10 @@
 //! lockstep, which simply stops it; SIGUSR1 in real time, which marks it orphaned so the
 //! flight can end safely, faults.md §2).
 //!
+//! SIGUSR2 asks for a silent fault: the stage's next step flips one bit of its state
+//! ([`rtflight_msg::FaultSignal::Corrupt`]), which only an active standby's divergence
+//! check can see.
+//!
 //! A SIGSEGV sent by another process (a chaos run's `--signal segv`, `kill -SEGV`) kills the
 //! process as a memory fault would. Without this, the Rust runtime's own SIGSEGV handler (its
 //! stack-overflow guard) takes it, finds no fault address in a guard page, resets the action
@@ -16,6 +20,7 @@ use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 static STOP: AtomicBool = AtomicBool::new(false);
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
 static ORPHANED: AtomicBool = AtomicBool::new(false);
+static CORRUPT: AtomicBool = AtomicBool::new(false);
 /// The SIGSEGV action before ours (the Rust runtime's stack-overflow guard).
 static PREVIOUS_SEGV: OnceLock<libc::sigaction> = OnceLock::new();
 
@@ -32,6 +37,10 @@ pub const PARENT_DEATH_SIGNAL_ENV: &str = "RTFLIGHT_PARENT_DEATH_SIGNAL";
 extern "C" fn on_signal(signal: libc::c_int) {
     if signal == ORPHAN_SIGNAL {
         ORPHANED.store(true, Ordering::SeqCst);
+        return;
+    }
+    if signal == rtflight_msg::CORRUPT_SIGNAL {
+        CORRUPT.store(true, Ordering::SeqCst);
         return;
     }
     SIGNAL.store(signal, Ordering::SeqCst);
@@ -88,7 +97,12 @@ pub fn install() {
             }
         }
     }
-    for signal in [libc::SIGTERM, libc::SIGINT, ORPHAN_SIGNAL] {
+    for signal in [
+        libc::SIGTERM,
+        libc::SIGINT,
+        ORPHAN_SIGNAL,
+        rtflight_msg::CORRUPT_SIGNAL,
+    ] {
         // SAFETY: `sa` is fully initialised; the handler only stores to atomics, which is
         // async-signal-safe. No SA_RESTART: blocking calls return EINTR so loops notice.
         unsafe {
@@ -104,6 +118,12 @@ pub fn install() {
 /// `true` once SIGTERM or SIGINT arrived.
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::SeqCst)
+}
+
+/// `true` once, after a chaos run asked this process to corrupt its stage's state
+/// ([`rtflight_msg::FaultSignal::Corrupt`]): the request is taken.
+pub fn take_corrupt_request() -> bool {
+    CORRUPT.swap(false, Ordering::SeqCst)
 }
 
 /// The signal that requested the stop (0 if none).

@@ -58,6 +58,16 @@ pub(crate) struct Chosen {
     pub idle: bool,
 }
 
+/// A chaos run's silent fault ([`rtflight_msg::FaultSignal::Corrupt`]), taken at the next
+/// step: where the bit is flipped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Corruption {
+    /// A stateful stage: its state, at its checkpoint call (it persists).
+    State,
+    /// A stateless stage: its next output (once).
+    Output,
+}
+
 /// What a pacer makes of a pass.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Choice {
@@ -148,6 +158,8 @@ pub(crate) struct LoopCore {
     pub outputs_done_ns: Option<u64>,
     /// The last output the step sent.
     pub last_sent: Option<Header>,
+    /// A silent fault to inflict on this step.
+    pub corrupt: Option<Corruption>,
     status_out: Output<ProcessStatus>,
     telemetry: TelemetryOutput,
     lockstep_ports: Option<LockstepPorts>,
@@ -180,6 +192,7 @@ impl LoopCore {
             chosen: None,
             outputs_done_ns: None,
             last_sent: None,
+            corrupt: None,
             status_out: ports.status,
             telemetry: ports.telemetry,
             lockstep_ports: ports.lockstep,
@@ -197,7 +210,15 @@ impl LoopCore {
     /// Sends the step's held outputs in their publish order and gathers their consumers.
     pub fn flush_outputs(&mut self) {
         for output in &self.outputs {
-            match output.flush() {
+            let corrupt = self.corrupt == Some(Corruption::Output) && output.holds();
+            if corrupt {
+                self.corrupt = None;
+                eprintln!(
+                    "rtflight-{}: chaos: flipped a bit of an output",
+                    self.role
+                );
+            }
+            match output.flush(corrupt) {
                 Flushed::Nothing => continue,
                 Flushed::Sent(h) => self.last_sent = Some(h),
                 Flushed::Failed => self.metrics.failed_sends += 1,
@@ -321,7 +342,9 @@ impl LoopCore {
 
     /// A bounded piece of a telemetry snapshot (after the step and its wake-ups).
     pub fn advance_telemetry(&mut self, now_ns: u64) {
-        self.telemetry.advance(&self.metrics, now_ns);
+        if !self.supervision.is_standby() {
+            self.telemetry.advance(&self.metrics, now_ns);
+        }
     }
 
     /// The end of the loop: the final status in `state` and a whole snapshot.

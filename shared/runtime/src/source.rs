@@ -13,7 +13,7 @@
 
 use crate::clock::{monotonic_ns, sleep_until_ns};
 use crate::error::{RunError, SourceError};
-use crate::lockstep_faults::LockstepFaults;
+use crate::lockstep_faults::{LockstepFaults, StandbyPlan};
 use crate::logger_gate::LoggerGate;
 use crate::ports::{Input, InputPort, Origin, Output};
 use crate::process::{Mode, Process};
@@ -205,7 +205,7 @@ pub fn run_source(process: Process, source: &mut dyn Source) -> Result<(), crate
     let faults = if realtime {
         None
     } else {
-        Some(LockstepFaults::new(&p.ports)?)
+        Some(LockstepFaults::new(&p.ports, standby_plan(p))?)
     };
     let logger_gate = if realtime {
         None
@@ -407,10 +407,11 @@ impl SourcePacer<'_, '_> {
                 .map(|f| *f.health())
                 .unwrap_or_default();
             let schedule = &self.p.schedule;
+            let supervisor = core.supervision.supervisor_state();
             let done = self.progress.iter().all(|(role, input)| {
                 input.drain();
                 !schedule.runs_with(*role, k, &health)
-                    || input.latest_step().is_some_and(|s| s >= k)
+                    || replicas_done(supervisor.as_ref(), *role, input, k)
             });
             if done {
                 return;
@@ -712,5 +713,39 @@ impl Pacer for SourcePacer<'_, '_> {
         core.status_if_due(now, self.last_step, false);
         core.advance_telemetry(now);
         Flow::Continue
+    }
+}
+
+/// Lockstep: `true` when `role` has finished step `k`: each of its instances that runs every
+/// step — the current one, and an active standby once it is up — has reported it, so the
+/// two replicas stay on the same step (one that fell behind would skip a step its state
+/// needs). Without a standby, or before the supervisor's state is known, the role's latest
+/// progress.
+fn replicas_done(
+    supervisor: Option<&msg::SupervisorState>,
+    role: Role,
+    progress: &Input<msg::Progress>,
+    k: u64,
+) -> bool {
+    let entry = supervisor.map(|s| *s.role(role));
+    match entry.map(|e| e.running_pids()) {
+        Some([Some(current), Some(standby)]) => [current, standby].iter().all(|pid| {
+            entry.is_some_and(|e| !e.owes(*pid, k))
+                || progress.newest_step_of(*pid).is_some_and(|s| s >= k)
+        }),
+        _ => progress.latest_step().is_some_and(|s| s >= k),
+    }
+}
+
+/// The roles with an active standby, for the lockstep plant's joins.
+fn standby_plan(p: &Process) -> StandbyPlan {
+    let physics_hz = u64::from(p.schedule.rates().physics_hz);
+    let checkpoint_hz = u64::from(p.config.runtime.checkpoint_hz).max(1);
+    StandbyPlan {
+        active: Role::ALL
+            .map(|r| p.config.supervision(r).standby == rtflight_config::Standby::Active),
+        checkpoint_period: Role::ALL
+            .map(|r| r.keeps_state().then_some((physics_hz / checkpoint_hz).max(1))),
+        schedule: p.schedule,
     }
 }

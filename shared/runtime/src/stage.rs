@@ -12,7 +12,7 @@ use crate::clock::monotonic_ns;
 use crate::error::{ProcessError, RunError, StartError};
 use crate::ports::{InputPort, Origin, Output};
 use crate::process::{Mode, Process};
-use crate::skeleton::{Choice, Chosen, Flow, LoopCore, Pacer, linger, run_loop};
+use crate::skeleton::{Choice, Chosen, Corruption, Flow, LoopCore, Pacer, linger, run_loop};
 use crate::supervision::SupervisionView;
 use crate::telemetry::LoopMetrics;
 use rtflight_laws::faults::StackHealth;
@@ -57,10 +57,26 @@ impl StepContext<'_> {
     /// Publishes `stage`'s state as a checkpoint if one is due (stateful stages call it after
     /// every step, after their outputs). In real time the step's outputs go out and their
     /// consumers are woken first: a checkpoint's serialisation never delays the chain.
-    pub fn checkpoint<S: serde::Serialize>(&mut self, stage: &S) {
+    ///
+    /// A chaos run's silent fault ([`rtflight_msg::FaultSignal::Corrupt`]) lands here: one
+    /// bit of the state is flipped (through its checkpoint encoding) and the stage flies on.
+    pub fn checkpoint<S: serde::Serialize + serde::de::DeserializeOwned>(&mut self, stage: &mut S) {
         self.core.deliver_now();
         let origin = self.origin;
         if let Some(writer) = self.core.checkpoint.as_mut() {
+            if self.core.corrupt == Some(Corruption::State) {
+                self.core.corrupt = None;
+                match writer.corrupt(stage) {
+                    Some(byte) => eprintln!(
+                        "rtflight-{}: chaos: flipped a bit of byte {byte} of the state at step {}",
+                        self.core.role, origin.step
+                    ),
+                    None => eprintln!(
+                        "rtflight-{}: chaos: no bit of the state could be flipped",
+                        self.core.role
+                    ),
+                }
+            }
             writer.maybe_write(stage, origin, monotonic_ns());
         }
     }
@@ -187,6 +203,8 @@ struct TriggerPacer<'p, F> {
     /// step's wake-ups.
     drained: Vec<Option<(u64, u64)>>,
     failsafes: [Option<bool>; FailsafeKind::COUNT],
+    /// Lockstep with an active standby in the stack: readiness counts replicas.
+    replicas_in_stack: bool,
     candidate: Option<(u64, bool, Origin)>,
     last_run: Option<u64>,
     last_run_wall: u64,
@@ -217,6 +235,13 @@ impl<'p, F: FnMut(&mut StepContext)> TriggerPacer<'p, F> {
         let waking = (0..inputs.len())
             .filter(|&i| inputs[i].topic().is_some_and(|t| t.wakes(p.role)))
             .collect();
+        let lockstep = p.mode == Mode::Lockstep;
+        let replicas_in_stack = lockstep && p.config.any_active_standby();
+        if replicas_in_stack {
+            for input in &inputs {
+                input.check_replicas();
+            }
+        }
         Self {
             p,
             step,
@@ -233,8 +258,16 @@ impl<'p, F: FnMut(&mut StepContext)> TriggerPacer<'p, F> {
             drained: vec![None; inputs.len()],
             inputs,
             failsafes: [None; FailsafeKind::COUNT],
+            replicas_in_stack,
             candidate: None,
-            last_run: None,
+            // Lockstep: a warm restart (an active standby joining) runs from the step after
+            // its checkpoint's; the trigger's last sample, handed over on connection, is
+            // that step's or older.
+            last_run: if lockstep {
+                p.restored_step.get()
+            } else {
+                None
+            },
             last_run_wall: monotonic_ns(),
             waiting_since: None,
             stall_reported: false,
@@ -256,11 +289,13 @@ impl<'p, F: FnMut(&mut StepContext)> TriggerPacer<'p, F> {
     /// Lockstep: `true` when every input holds what step `k` needs; after the lockstep
     /// timeout of waiting, says once which inputs keep it waiting.
     fn lockstep_ready(&mut self, core: &mut LoopCore, k: u64) -> bool {
+        let supervisor = self.replicated_producers(core);
         let needs = StepNeeds {
             role: self.p.role,
             schedule: &self.p.schedule,
             health: &core.health,
             step: k,
+            supervisor: supervisor.as_ref(),
         };
         if needs.ready(&self.inputs) {
             return true;
@@ -277,6 +312,14 @@ impl<'p, F: FnMut(&mut StepContext)> TriggerPacer<'p, F> {
             );
         }
         false
+    }
+
+    /// Lockstep, with an active standby in the stack: the supervisor's state, which says
+    /// which producers run two replicas.
+    fn replicated_producers(&self, core: &LoopCore) -> Option<rtflight_msg::SupervisorState> {
+        self.replicas_in_stack
+            .then(|| core.supervision.supervisor_state())
+            .flatten()
     }
 
     /// Real time: the idle step of a role with a timer of its own whose trigger went quiet.
@@ -355,6 +398,7 @@ impl<F: FnMut(&mut StepContext)> Pacer for TriggerPacer<'_, F> {
             .candidate
             .filter(|_| core.lockstep && !core.health.any_down())
             .map(|(k, _, _)| k);
+        let supervisor = self.replicated_producers(core);
         for (index, input) in self.inputs.iter().enumerate() {
             if index == self.trigger {
                 continue;
@@ -365,6 +409,7 @@ impl<F: FnMut(&mut StepContext)> Pacer for TriggerPacer<'_, F> {
                     schedule: &self.p.schedule,
                     health: &core.health,
                     step,
+                    supervisor: supervisor.as_ref(),
                 }
                 .holds(input.as_ref())
             });
@@ -421,6 +466,15 @@ impl<F: FnMut(&mut StepContext)> Pacer for TriggerPacer<'_, F> {
             chosen.step,
             chosen.now_ns,
         );
+        core.supervision
+            .replica_transitions(&self.inputs, chosen.now_ns);
+        if crate::signals::take_corrupt_request() {
+            core.corrupt = Some(if self.p.role.keeps_state() {
+                Corruption::State
+            } else {
+                Corruption::Output
+            });
+        }
         let mut ctx = StepContext {
             step: chosen.step,
             origin: chosen.origin,
@@ -582,6 +636,9 @@ struct StepNeeds<'a> {
     schedule: &'a Schedule,
     health: &'a StackHealth,
     step: u64,
+    /// The supervisor's state: a producer with an active standby up must have sent the
+    /// step's sample from both replicas.
+    supervisor: Option<&'a rtflight_msg::SupervisorState>,
 }
 
 impl StepNeeds<'_> {
@@ -600,10 +657,32 @@ impl StepNeeds<'_> {
             .required_step_with(topic, self.step, lag, self.health)
     }
 
+    /// `true` if `input` has the sample of step `required`: from each replica of its producer
+    /// when that has an active standby up. Lockstep then runs a consumer only once both
+    /// replicas have run the step, so neither can meet a sample of a step it has not run
+    /// (a fed-back input read one step late: the consumer's output of the step, woken by the
+    /// faster replica, would be there for the slower one).
+    fn carries(&self, input: &dyn InputPort, required: u64) -> bool {
+        if !input.latest_step().is_some_and(|s| s >= required) {
+            return false;
+        }
+        let entry = match (self.supervisor, input.topic()) {
+            (Some(state), Some(topic)) => *state.role(topic.producer()),
+            _ => return true,
+        };
+        match entry.running_pids() {
+            [Some(current), Some(standby)] => [current, standby].iter().all(|pid| {
+                !entry.owes(*pid, required)
+                    || input.newest_step_of(*pid).is_some_and(|s| s >= required)
+            }),
+            _ => true,
+        }
+    }
+
     /// `true` if `input` carries the sample the step requires, and one is required.
     fn holds(&self, input: &dyn InputPort) -> bool {
         self.required(input)
-            .is_some_and(|required| input.latest_step().is_some_and(|s| s >= required))
+            .is_some_and(|required| self.carries(input, required))
     }
 
     /// Readiness: every input carries (at least) the sample the schedule assigns to the
@@ -611,7 +690,7 @@ impl StepNeeds<'_> {
     fn ready<I: Deref<Target = dyn InputPort>>(&self, inputs: &[I]) -> bool {
         inputs.iter().all(|input| {
             self.required(&**input)
-                .is_none_or(|required| input.latest_step().is_some_and(|s| s >= required))
+                .is_none_or(|required| self.carries(&**input, required))
         })
     }
 

@@ -135,6 +135,14 @@ impl SupervisionPorts {
         self.supervisor.latest_received().map(|s| s.value)
     }
 
+    /// `true` while this process is its role's active standby (not the current instance):
+    /// it runs every step and publishes, but its telemetry stays home, so the launcher
+    /// reads one stream of histograms per role. Promoted, it reports.
+    pub fn is_standby(&self) -> bool {
+        self.supervisor_state()
+            .is_some_and(|s| s.role(self.role).standby_pid == std::process::id())
+    }
+
     /// What the stage may know.
     pub fn view(&self) -> SupervisionView {
         let state = self.supervisor_state();
@@ -257,6 +265,35 @@ impl SupervisionPorts {
         }
     }
 
+    /// Publishes the changes of the replicas' agreement `inputs` saw since the last call
+    /// (an active standby's divergence check, lockstep): a `replica divergence` event at the
+    /// step whose copies differed, with the input's topic.
+    pub fn replica_transitions<I: std::ops::Deref<Target = dyn InputPort>>(
+        &mut self,
+        inputs: &[I],
+        time_ns: u64,
+    ) {
+        for input in inputs {
+            if let Some((step, diverged)) = input.take_divergence() {
+                let topic = input.topic().map_or(u8::MAX, |t| t as u8);
+                if diverged {
+                    eprintln!(
+                        "rtflight-{}: replica divergence: the two instances' {} of step {step} differ",
+                        self.role,
+                        input.name()
+                    );
+                }
+                self.event(
+                    FailsafeKind::ReplicaDivergence,
+                    topic,
+                    diverged,
+                    step,
+                    time_ns,
+                );
+            }
+        }
+    }
+
     /// The role.
     pub fn role(&self) -> Role {
         self.role
@@ -320,6 +357,26 @@ impl CheckpointWriter {
             hash: None,
             failures: 0,
         })
+    }
+
+    /// A silent fault (chaos): flips one bit of `stage`'s state through its encoding — the
+    /// lowest bit of the last byte, walking towards the first, whose flip still decodes to a
+    /// different state — and returns that byte's offset (`None`: no byte would do).
+    pub fn corrupt<S: serde::Serialize + serde::de::DeserializeOwned>(
+        &mut self,
+        stage: &mut S,
+    ) -> Option<usize> {
+        let len = postcard::to_slice(stage, &mut self.buffer.state).ok()?.len();
+        let bytes = &mut self.buffer.state[..len];
+        for i in (0..len).rev() {
+            bytes[i] ^= 1;
+            if let Ok(changed) = postcard::from_bytes::<S>(bytes) {
+                *stage = changed;
+                return Some(i);
+            }
+            bytes[i] ^= 1;
+        }
+        None
     }
 
     /// Publishes `stage`'s state after the step of `origin` (wall time `wall_ns`) if a
