@@ -349,7 +349,10 @@ impl FlyReport {
                 .into(),
         );
         m.insert("failsafe_events".into(), self.failsafe_counts.clone());
-        m.insert("replica_divergences".into(), self.replica_divergences.into());
+        m.insert(
+            "replica_divergences".into(),
+            self.replica_divergences.into(),
+        );
         m.insert(
             "given_up".into(),
             self.given_up.as_ref().map_or(

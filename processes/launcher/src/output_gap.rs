@@ -24,6 +24,32 @@ pub struct Stamp {
     pub wall_ns: u64,
     /// The step it was published for.
     pub step: u64,
+    /// Who published it.
+    pub pid: u32,
+}
+
+/// How far back a replica's copy of a step is looked for: more than the launcher's queue
+/// per publisher holds between two drains.
+const REPLICA_LOOKBACK: usize = 4 * msg::LOG_QUEUE;
+
+/// Adds `stamp` to `stamps` as a consumer sees the output: an active standby's copy of a
+/// step another instance already published (it arrives in its own publisher's queue, after
+/// the other's) counts once, at the earlier publish time; anything else in arrival order.
+pub fn add_stamp(stamps: &mut VecDeque<Stamp>, stamp: Stamp) {
+    let copy = stamps
+        .iter_mut()
+        .rev()
+        .take(REPLICA_LOOKBACK)
+        .find(|s| s.step == stamp.step && s.pid != stamp.pid);
+    match copy {
+        Some(s) => s.wall_ns = s.wall_ns.min(stamp.wall_ns),
+        None => {
+            if stamps.len() == KEPT {
+                stamps.pop_front();
+            }
+            stamps.push_back(stamp);
+        }
+    }
 }
 
 /// The longest interval without output in a window: in wall time (what real time
@@ -137,13 +163,14 @@ impl OutputWatch {
         for w in &mut self.roles {
             let stamps = &mut w.stamps;
             w.queue.drain(&mut |h| {
-                if stamps.len() == KEPT {
-                    stamps.pop_front();
-                }
-                stamps.push_back(Stamp {
-                    wall_ns: h.publish_wall_ns,
-                    step: h.step,
-                });
+                add_stamp(
+                    stamps,
+                    Stamp {
+                        wall_ns: h.publish_wall_ns,
+                        step: h.step,
+                        pid: h.publisher_pid,
+                    },
+                );
             });
         }
     }
@@ -191,6 +218,7 @@ mod tests {
             .map(|k| Stamp {
                 wall_ns: k * 1_250_000,
                 step: k,
+                pid: 1,
             })
             .filter(|s| !(81..90).contains(&s.step))
             .collect()
@@ -213,6 +241,7 @@ mod tests {
         let s = [(0, 0), (1, 1), (31, 2), (32, 18), (33, 19)].map(|(ms, step)| Stamp {
             wall_ns: ms * MS,
             step,
+            pid: 1,
         });
         let g = largest_gap(&s, 0, 33 * MS).unwrap();
         assert_eq!(g.steps, 16);
@@ -234,10 +263,45 @@ mod tests {
             .map(|k| Stamp {
                 wall_ns: k * 1_250_000,
                 step: k,
+                pid: 1,
             })
             .collect();
         let g = largest_gap(&all, 10 * MS, 50 * MS).unwrap();
         assert_eq!(g.steps, 1);
         assert_eq!(missed_outputs(g.steps, 1), 0);
+    }
+
+    #[test]
+    fn an_active_standby_fills_the_current_instances_hole() {
+        // Two replicas publish every step (pid 2 a little later); pid 1 dies after step 80.
+        // Drained one publisher's queue after the other, as iceoryx2 hands them out.
+        let mut stamps = VecDeque::new();
+        for batch in 0..4u64 {
+            for pid in [1u32, 2] {
+                for k in batch * 50..(batch + 1) * 50 {
+                    if pid == 1 && k > 80 {
+                        continue;
+                    }
+                    let late = if pid == 2 { 200_000 } else { 0 };
+                    add_stamp(
+                        &mut stamps,
+                        Stamp {
+                            wall_ns: k * 1_250_000 + late,
+                            step: k,
+                            pid,
+                        },
+                    );
+                }
+            }
+        }
+        // One stamp per step, the earlier copy's time.
+        assert_eq!(stamps.len(), 200);
+        assert_eq!(stamps[10].wall_ns, 10 * 1_250_000);
+        let g = largest_gap(stamps.make_contiguous(), 90 * MS, 120 * MS).unwrap();
+        assert_eq!(g.steps, 1, "{g:?}");
+        assert!(g.ms < 1.5, "{g:?}");
+        // Without the standby, the hole.
+        let alone: Vec<Stamp> = stamps.iter().copied().filter(|s| s.step <= 80).collect();
+        assert!(largest_gap(&alone, 90 * MS, 120 * MS).is_none());
     }
 }

@@ -599,12 +599,7 @@ impl Supervisor {
         if self.slots[i].has_active_standby() {
             let options = self.spawn_options(None);
             let slot = &mut self.slots[i];
-            slot.standby = Some(ChildProcess::spawn(
-                role,
-                &slot.path,
-                &slot.args,
-                &options,
-            )?);
+            slot.standby = Some(ChildProcess::spawn(role, &slot.path, &slot.args, &options)?);
             slot.standby_state = Supervised::Starting;
         }
         self.state_dirty = true;
@@ -649,13 +644,11 @@ impl Supervisor {
 
     /// The latest status of `role`'s current instance.
     pub fn status(&self, role: Role) -> Option<ProcessStatus> {
-        self.slot(role)
-            .and_then(|s| s.child_status)
-            .or_else(|| {
-                self.statuses[role as usize]
-                    .latest_received()
-                    .map(|s| s.value)
-            })
+        self.slot(role).and_then(|s| s.child_status).or_else(|| {
+            self.statuses[role as usize]
+                .latest_received()
+                .map(|s| s.value)
+        })
     }
 
     /// Simulated time now, from the plant's status [s].

@@ -443,6 +443,20 @@ fn runtime_supervision_is_read_with_defaults_per_role() {
     assert!(a.warm_restart && a.spare);
     assert_eq!(c.supervision(Role::Plant).restart, RestartPolicy::Never);
     assert!(!c.supervision(Role::Plant).spare);
+    // No active standby unless asked for.
+    assert!(
+        Role::ALL
+            .iter()
+            .all(|r| c.supervision(*r).standby == crate::Standby::Off)
+    );
+    assert!(!c.any_active_standby());
+    let s = parse("[runtime.actuator]\nstandby = \"active\"\n").unwrap();
+    assert_eq!(
+        s.supervision(Role::Actuator).standby,
+        crate::Standby::Active
+    );
+    assert_eq!(s.supervision(Role::Mixer).standby, crate::Standby::Off);
+    assert!(s.any_active_standby());
     // The automatic hang timeout: five periods, at least the floor.
     assert_eq!(
         a.hang_timeout_ns(1_250_000),
@@ -482,6 +496,18 @@ fn bad_supervision_settings_name_the_key_and_reason() {
         (
             "[plant]\nesc_on_timeout = \"brake\"\n",
             "[plant] esc_on_timeout = \"brake\" is not \"stop\" or \"hold\"",
+        ),
+        (
+            "[runtime.mixer]\nstandby = \"hot\"\n",
+            "[runtime.mixer] standby = \"hot\" is not \"off\" or \"active\"",
+        ),
+        (
+            "[runtime.plant]\nspare = false\nstandby = \"active\"\n",
+            "[runtime.plant] standby = \"active\": the plant is the simulated world; it has no standby",
+        ),
+        (
+            "[runtime.mixer]\nstandbys = \"active\"\n",
+            "[runtime.mixer] standbys is not a known key (did you mean standby?)",
         ),
     ] {
         let e = parse(text).unwrap_err().to_string();

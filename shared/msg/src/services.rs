@@ -131,9 +131,11 @@ impl Shape {
         ..Shape::LATEST_VALUE
     };
     /// Lockstep progress, sent by every role at every step: read by the plant's barrier
-    /// (and the logger's by its gate) alone, so it has few slots to walk.
+    /// (and the logger's by its gate), and with an active standby in the stack by each
+    /// consumer of a replicated producer (two consumer roles, each with its two replicas, a
+    /// joiner and a dead one): still few slots to walk.
     pub const PROGRESS: Shape = Shape {
-        max_subscribers: 4,
+        max_subscribers: 12,
         ..Shape::LATEST_VALUE
     };
     /// Event streams (failsafe transitions): a queue, so no transition is lost between two

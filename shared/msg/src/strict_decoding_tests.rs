@@ -162,6 +162,35 @@ fn an_unknown_arming_check_is_refused_never_read_as_pass() {
     );
     state.roles[Role::Plant as usize].arming_check = bad;
     assert_eq!(state.decode().unwrap_err(), unknown("arming check", bad));
+    let mut state = SupervisorState::default();
+    state.roles[Role::Mixer as usize].standby_state = bad;
+    assert_eq!(
+        state.decode().unwrap_err(),
+        unknown("supervision state", bad)
+    );
+}
+
+#[test]
+fn a_role_owes_each_step_from_both_replicas_once_its_standby_is_up() {
+    let mut r = crate::RoleSupervision {
+        pid: 10,
+        state: Supervised::Up as u8,
+        standby_state: Supervised::Down as u8,
+        ..crate::RoleSupervision::default()
+    };
+    assert_eq!(r.running_pids(), [Some(10), None]);
+    // A standby starting is not waited for; up, it is, from the step it joined at.
+    r.standby_pid = 20;
+    r.standby_state = Supervised::Starting as u8;
+    assert_eq!(r.running_pids(), [Some(10), None]);
+    r.standby_state = Supervised::Up as u8;
+    r.standby_join_step = 400;
+    assert_eq!(r.running_pids(), [Some(10), Some(20)]);
+    assert!(!r.owes(20, 399) && r.owes(20, 400));
+    assert!(r.owes(10, 0), "the current instance owes every step");
+    // The current instance down: only the standby runs.
+    r.state = Supervised::Down as u8;
+    assert_eq!(r.running_pids(), [None, Some(20)]);
 }
 
 #[test]
@@ -171,8 +200,8 @@ fn a_fault_request_with_an_unknown_signal_or_role_is_refused_not_read_as_sigkill
     let good = StackHealthMsg::encode(Header::default(), &value);
     assert_eq!(good.decode().unwrap(), value);
     let mut bad = good;
-    bad.roles[Role::Attitude as usize].signal = 3;
-    assert_eq!(bad.decode().unwrap_err(), unknown("fault signal", 3));
+    bad.roles[Role::Attitude as usize].signal = 4;
+    assert_eq!(bad.decode().unwrap_err(), unknown("fault signal", 4));
 
     let mut plan = GoCommand::new(10);
     plan.fault_count = 1;

@@ -116,7 +116,8 @@ impl RoleSupervision {
     /// The pids of the instances that run every step and must each report it: the current
     /// one, and the active standby once it is up.
     pub fn running_pids(&self) -> [Option<u32>; 2] {
-        let current = (self.pid != 0 && self.supervised() == Ok(Supervised::Up)).then_some(self.pid);
+        let current =
+            (self.pid != 0 && self.supervised() == Ok(Supervised::Up)).then_some(self.pid);
         let standby = (self.standby_pid != 0 && self.standby() == Ok(Supervised::Up))
             .then_some(self.standby_pid);
         [current, standby]
@@ -178,14 +179,12 @@ impl SupervisorState {
 
     /// Every enumeration byte names a value.
     pub fn check(&self) -> Result<(), UnknownByte> {
-        self.roles
-            .iter()
-            .try_for_each(|r| {
-                r.supervised()
-                    .and(r.standby())
-                    .and(r.arming_check())
-                    .map(|_| ())
-            })
+        self.roles.iter().try_for_each(|r| {
+            r.supervised()
+                .and(r.standby())
+                .and(r.arming_check())
+                .map(|_| ())
+        })
     }
 }
 

@@ -408,3 +408,42 @@ impl LockstepFaults {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::exact_join;
+    use rtflight_laws::schedule::{Rates, Role, Schedule};
+
+    #[allow(clippy::panic, reason = "a test's set-up failed")]
+    fn schedule() -> Schedule {
+        Schedule::new(Rates::default()).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn a_stateful_standby_joins_right_after_a_checkpoint_of_its_survivor() {
+        let s = schedule();
+        // 800 Hz estimator, checkpoints every 40 steps (20 Hz) at the first step of each
+        // period: it joins before step 41, 81, … and at no step between.
+        let p = Some(40);
+        assert!(exact_join(&s, Role::Estimator, 41, p));
+        assert!(exact_join(&s, Role::Estimator, 81, p));
+        assert!(!exact_join(&s, Role::Estimator, 42, p));
+        assert!(!exact_join(&s, Role::Estimator, 80, p));
+        // The 100 Hz position loop runs every 8 steps: after its run at 40 it does not run
+        // again before 48, so it joins before 41 … 48.
+        for k in 41..=48 {
+            assert!(exact_join(&s, Role::Position, k, p), "{k}");
+        }
+        assert!(!exact_join(&s, Role::Position, 49, p));
+        // Before the first step there is no checkpoint to join from.
+        assert!(!exact_join(&s, Role::Estimator, 0, p));
+    }
+
+    #[test]
+    fn a_stateless_standby_joins_before_any_step() {
+        let s = schedule();
+        for k in [1, 2, 17, 1000] {
+            assert!(exact_join(&s, Role::Mixer, k, None));
+        }
+    }
+}

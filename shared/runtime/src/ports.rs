@@ -69,6 +69,8 @@ struct ReplicaBook {
     divergent_steps: Cell<u64>,
     /// A transition not reported yet: (step, diverged).
     transition: Cell<Option<(u64, bool)>>,
+    /// The last step whose copy was found missing.
+    last_missing: Cell<Option<u64>>,
 }
 
 impl ReplicaBook {
@@ -89,6 +91,20 @@ impl ReplicaBook {
         kept.rotate_left(1);
         kept[REMEMBERED_STEPS - 1] = (step, pid, digest);
         self.kept.set(kept);
+    }
+
+    /// A replica finished `step` without its copy: the replicas disagree (counted once per
+    /// step).
+    fn missing(&self, step: u64) {
+        if self.last_missing.get() == Some(step) {
+            return;
+        }
+        self.last_missing.set(Some(step));
+        self.divergent_steps.set(self.divergent_steps.get() + 1);
+        if !self.diverged.get() {
+            self.diverged.set(true);
+            self.transition.set(Some((step, true)));
+        }
     }
 
     /// Compares the other replica's copy of `step` with the kept one, if it is remembered.
@@ -169,6 +185,9 @@ pub trait InputPort {
     fn take_divergence(&self) -> Option<(u64, bool)>;
     /// Steps on which the replicas' copies differed.
     fn divergent_steps(&self) -> u64;
+    /// Lockstep: one replica of the producer finished step `step` without publishing its
+    /// sample while the other did: a divergence (the copy is missing).
+    fn note_missing_copy(&self, step: u64);
 }
 
 impl<T: Wire> Input<T> {
@@ -343,6 +362,9 @@ impl<T: Wire> InputPort for Input<T> {
     }
     fn divergent_steps(&self) -> u64 {
         self.replicas.divergent_steps.get()
+    }
+    fn note_missing_copy(&self, step: u64) {
+        self.replicas.missing(step);
     }
 }
 

@@ -213,10 +213,7 @@ impl LoopCore {
             let corrupt = self.corrupt == Some(Corruption::Output) && output.holds();
             if corrupt {
                 self.corrupt = None;
-                eprintln!(
-                    "rtflight-{}: chaos: flipped a bit of an output",
-                    self.role
-                );
+                eprintln!("rtflight-{}: chaos: flipped a bit of an output", self.role);
             }
             match output.flush(corrupt) {
                 Flushed::Nothing => continue,

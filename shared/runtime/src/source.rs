@@ -744,8 +744,10 @@ fn standby_plan(p: &Process) -> StandbyPlan {
     StandbyPlan {
         active: Role::ALL
             .map(|r| p.config.supervision(r).standby == rtflight_config::Standby::Active),
-        checkpoint_period: Role::ALL
-            .map(|r| r.keeps_state().then_some((physics_hz / checkpoint_hz).max(1))),
+        checkpoint_period: Role::ALL.map(|r| {
+            r.keeps_state()
+                .then_some((physics_hz / checkpoint_hz).max(1))
+        }),
         schedule: p.schedule,
     }
 }

@@ -10,7 +10,7 @@
 
 use crate::clock::monotonic_ns;
 use crate::error::{ProcessError, RunError, StartError};
-use crate::ports::{InputPort, Origin, Output};
+use crate::ports::{Input, InputPort, Origin, Output};
 use crate::process::{Mode, Process};
 use crate::skeleton::{Choice, Chosen, Corruption, Flow, LoopCore, Pacer, linger, run_loop};
 use crate::supervision::SupervisionView;
@@ -205,6 +205,9 @@ struct TriggerPacer<'p, F> {
     failsafes: [Option<bool>; FailsafeKind::COUNT],
     /// Lockstep with an active standby in the stack: readiness counts replicas.
     replicas_in_stack: bool,
+    /// Then, the progress of each role it takes an input from: a replica that finished a
+    /// step without a sample will not send it.
+    producer_progress: Vec<(Role, Input<rtflight_msg::Progress>)>,
     candidate: Option<(u64, bool, Origin)>,
     last_run: Option<u64>,
     last_run_wall: u64,
@@ -237,9 +240,27 @@ impl<'p, F: FnMut(&mut StepContext)> TriggerPacer<'p, F> {
             .collect();
         let lockstep = p.mode == Mode::Lockstep;
         let replicas_in_stack = lockstep && p.config.any_active_standby();
+        let mut producer_progress: Vec<(Role, Input<rtflight_msg::Progress>)> = Vec::new();
         if replicas_in_stack {
             for input in &inputs {
                 input.check_replicas();
+                let Some(producer) = input.topic().map(Topic::producer) else {
+                    continue;
+                };
+                if producer == Role::Plant || producer_progress.iter().any(|(r, _)| *r == producer)
+                {
+                    continue;
+                }
+                match p
+                    .ports
+                    .subscribe_on(&rtflight_msg::progress_suffix(producer))
+                {
+                    Ok(sub) => producer_progress.push((producer, sub)),
+                    Err(e) => eprintln!(
+                        "{}: warning: no progress of rtflight-{producer}: a replica's skipped sample would stall the step: {e}",
+                        p.name()
+                    ),
+                }
             }
         }
         Self {
@@ -259,6 +280,7 @@ impl<'p, F: FnMut(&mut StepContext)> TriggerPacer<'p, F> {
             inputs,
             failsafes: [None; FailsafeKind::COUNT],
             replicas_in_stack,
+            producer_progress,
             candidate: None,
             // Lockstep: a warm restart (an active standby joining) runs from the step after
             // its checkpoint's; the trigger's last sample, handed over on connection, is
@@ -296,7 +318,11 @@ impl<'p, F: FnMut(&mut StepContext)> TriggerPacer<'p, F> {
             health: &core.health,
             step: k,
             supervisor: supervisor.as_ref(),
+            progress: &self.producer_progress,
         };
+        for (_, p) in &self.producer_progress {
+            p.drain();
+        }
         if needs.ready(&self.inputs) {
             return true;
         }
@@ -410,6 +436,7 @@ impl<F: FnMut(&mut StepContext)> Pacer for TriggerPacer<'_, F> {
                     health: &core.health,
                     step,
                     supervisor: supervisor.as_ref(),
+                    progress: &self.producer_progress,
                 }
                 .holds(input.as_ref())
             });
@@ -639,6 +666,8 @@ struct StepNeeds<'a> {
     /// The supervisor's state: a producer with an active standby up must have sent the
     /// step's sample from both replicas.
     supervisor: Option<&'a rtflight_msg::SupervisorState>,
+    /// The lockstep progress of each producer (with an active standby in the stack).
+    progress: &'a [(Role, Input<rtflight_msg::Progress>)],
 }
 
 impl StepNeeds<'_> {
@@ -663,17 +692,34 @@ impl StepNeeds<'_> {
     /// (a fed-back input read one step late: the consumer's output of the step, woken by the
     /// faster replica, would be there for the slower one).
     fn carries(&self, input: &dyn InputPort, required: u64) -> bool {
-        if !input.latest_step().is_some_and(|s| s >= required) {
+        if input.latest_step().is_none_or(|s| s < required) {
             return false;
         }
         let entry = match (self.supervisor, input.topic()) {
             (Some(state), Some(topic)) => *state.role(topic.producer()),
             _ => return true,
         };
+        let progress = self
+            .progress
+            .iter()
+            .find(|(r, _)| Some(*r) == input.topic().map(Topic::producer))
+            .map(|(_, p)| p);
         match entry.running_pids() {
             [Some(current), Some(standby)] => [current, standby].iter().all(|pid| {
-                !entry.owes(*pid, required)
+                if !entry.owes(*pid, required)
                     || input.newest_step_of(*pid).is_some_and(|s| s >= required)
+                {
+                    return true;
+                }
+                // Done with the step and no copy: it will not come (a silent fault made the
+                // replica skip it). A divergence; the step goes on with the other's.
+                let done = progress
+                    .and_then(|p| p.newest_step_of(*pid))
+                    .is_some_and(|s| s >= required);
+                if done {
+                    input.note_missing_copy(required);
+                }
+                done
             }),
             _ => true,
         }

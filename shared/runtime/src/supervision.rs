@@ -47,6 +47,7 @@ pub struct SupervisionPorts {
     pub failsafe_events: u64,
     arming_check: ArmingCheck,
     arming_check_pending: bool,
+    divergences_said: u64,
 }
 
 impl SupervisionPorts {
@@ -81,6 +82,7 @@ impl SupervisionPorts {
             failsafe_events: 0,
             arming_check: ArmingCheck::Pass,
             arming_check_pending: false,
+            divergences_said: 0,
         })
     }
 
@@ -277,11 +279,19 @@ impl SupervisionPorts {
             if let Some((step, diverged)) = input.take_divergence() {
                 let topic = input.topic().map_or(u8::MAX, |t| t as u8);
                 if diverged {
-                    eprintln!(
-                        "rtflight-{}: replica divergence: the two instances' {} of step {step} differ",
-                        self.role,
-                        input.name()
-                    );
+                    self.divergences_said += 1;
+                    match self.divergences_said {
+                        1..=3 => eprintln!(
+                            "rtflight-{}: replica divergence: the two instances' {} of step {step} differ",
+                            self.role,
+                            input.name()
+                        ),
+                        4 => eprintln!(
+                            "rtflight-{}: replica divergence: more follow (counted, not printed)",
+                            self.role
+                        ),
+                        _ => {}
+                    }
                 }
                 self.event(
                     FailsafeKind::ReplicaDivergence,
@@ -309,6 +319,21 @@ pub struct CheckpointSchedule {
     pub physics_hz: u32,
     /// Lockstep: by step; real time: by wall time.
     pub lockstep: bool,
+}
+
+/// Flips the lowest bit of one byte of a postcard `encoding` of `S` — the middle one, or the
+/// next after it (then from the start) whose flip still decodes — and returns the byte's
+/// offset and the state it decodes to.
+pub fn flip_a_bit<S: serde::de::DeserializeOwned>(encoding: &mut [u8]) -> Option<(usize, S)> {
+    let len = encoding.len();
+    for i in (len / 2..len).chain(0..len / 2) {
+        encoding[i] ^= 1;
+        if let Ok(changed) = postcard::from_bytes::<S>(encoding) {
+            return Some((i, changed));
+        }
+        encoding[i] ^= 1;
+    }
+    None
 }
 
 /// Publishes a stage's state as a checkpoint at `checkpoint_hz` (faults.md §4). In lockstep
@@ -360,23 +385,20 @@ impl CheckpointWriter {
     }
 
     /// A silent fault (chaos): flips one bit of `stage`'s state through its encoding — the
-    /// lowest bit of the last byte, walking towards the first, whose flip still decodes to a
-    /// different state — and returns that byte's offset (`None`: no byte would do).
+    /// lowest bit of the byte in the middle of the encoding (where a stage's numeric state
+    /// lies, past its leading parameters), walking on towards the end and then from the start,
+    /// whose flip still decodes — and returns that byte's offset (`None`: no byte would
+    /// do).
     pub fn corrupt<S: serde::Serialize + serde::de::DeserializeOwned>(
         &mut self,
         stage: &mut S,
     ) -> Option<usize> {
-        let len = postcard::to_slice(stage, &mut self.buffer.state).ok()?.len();
-        let bytes = &mut self.buffer.state[..len];
-        for i in (0..len).rev() {
-            bytes[i] ^= 1;
-            if let Ok(changed) = postcard::from_bytes::<S>(bytes) {
-                *stage = changed;
-                return Some(i);
-            }
-            bytes[i] ^= 1;
-        }
-        None
+        let len = postcard::to_slice(stage, &mut self.buffer.state)
+            .ok()?
+            .len();
+        let (byte, changed) = flip_a_bit::<S>(&mut self.buffer.state[..len])?;
+        *stage = changed;
+        Some(byte)
     }
 
     /// Publishes `stage`'s state after the step of `origin` (wall time `wall_ns`) if a
@@ -408,5 +430,53 @@ impl CheckpointWriter {
             }
             Err(_) => self.failures += 1,
         }
+    }
+}
+
+#[cfg(test)]
+mod corruption_tests {
+    #![allow(
+        clippy::unwrap_used,
+        reason = "a test fails by panicking: an unwrap is its assertion"
+    )]
+    use super::flip_a_bit;
+
+    #[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+    struct State {
+        armed: bool,
+        count: u32,
+        integrator: [f32; 3],
+    }
+
+    #[test]
+    fn one_bit_of_the_state_is_flipped_and_it_still_decodes() {
+        let state = State {
+            armed: true,
+            count: 7,
+            integrator: [0.5, -0.25, 1.0],
+        };
+        let mut bytes = [0u8; 64];
+        let encoding = postcard::to_slice(&state, &mut bytes).unwrap();
+        let before = encoding.to_vec();
+        let (byte, changed) = flip_a_bit::<State>(encoding).unwrap();
+        assert_ne!(changed, state);
+        // Exactly one bit differs, at the byte said: in the middle, among the floats.
+        let differing: Vec<usize> = (0..before.len())
+            .filter(|&i| before[i] != encoding[i])
+            .collect();
+        assert_eq!(differing, [byte]);
+        assert_eq!((before[byte] ^ encoding[byte]).count_ones(), 1);
+        assert!(byte >= before.len() / 2);
+        let bits = |v: &[f32; 3]| v.map(f32::to_bits);
+        assert_ne!(bits(&changed.integrator), bits(&state.integrator));
+        assert_eq!((changed.armed, changed.count), (true, 7));
+    }
+
+    #[test]
+    fn a_state_no_flip_would_decode_is_left_alone() {
+        // A lone bool: flipping its lowest bit gives 0 (false) or 1 — still a bool; a
+        // byte no flip can decode: the encoding of an empty unit is empty.
+        let mut empty: [u8; 0] = [];
+        assert!(flip_a_bit::<()>(&mut empty).is_none());
     }
 }

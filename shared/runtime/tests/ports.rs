@@ -63,7 +63,7 @@ fn the_chains_trigger_goes_out_last_whatever_order_the_stage_published_in() {
     attitude.hold(origin, &AttitudeEstimate::default());
     let sent: Vec<Header> = outputs
         .iter()
-        .map(|o| match o.flush() {
+        .map(|o| match o.flush(false) {
             Flushed::Sent(h) => h,
             other => panic!("not sent: {other:?}"),
         })
@@ -77,7 +77,7 @@ fn the_chains_trigger_goes_out_last_whatever_order_the_stage_published_in() {
             .all(|h| h.step == 8 && h.publisher_role == Role::Estimator as u8)
     );
     // Nothing held: nothing sent.
-    assert!(outputs.iter().all(|o| o.flush() == Flushed::Nothing));
+    assert!(outputs.iter().all(|o| o.flush(false) == Flushed::Nothing));
     assert_eq!(angular_velocity.sent(), 1);
 }
 
@@ -129,4 +129,152 @@ fn an_input_drops_and_counts_a_sample_that_does_not_decode_and_keeps_its_last_va
         (latest.header.step, latest.value.mode),
         (1, FlightMode::Mission)
     );
+}
+
+/// A sample of the angular velocity for `step` from replica `pid` of the estimator.
+fn rate_sample(step: u64, pid: u32, x: f32) -> (Header, AngularVelocity) {
+    let header = Header {
+        step,
+        publisher_pid: pid,
+        publisher_role: Role::Estimator as u8,
+        ..Header::default()
+    };
+    let mut value = AngularVelocity::default();
+    value.xyz.x = x;
+    (header, value)
+}
+
+#[test]
+fn an_input_keeps_the_first_copy_of_each_step_of_two_replicas_and_goes_on_with_either() {
+    let name = vehicle("replicas");
+    let _files = Files(name.clone());
+    let node = msg::create_node(&name, "ports-test").expect("node");
+    let a = msg::publisher::<msg::AngularVelocity>(&node, &name, msg::AngularVelocity::NAME)
+        .expect("pub");
+    let b = msg::publisher::<msg::AngularVelocity>(&node, &name, msg::AngularVelocity::NAME)
+        .expect("pub");
+    let input: Input<msg::AngularVelocity> =
+        rtflight_runtime::subscribe_standalone(&node, &name, msg::AngularVelocity::NAME)
+            .expect("sub");
+    input.check_replicas();
+    let send = |p: &msg::Pub<msg::AngularVelocity>, step, pid, x| {
+        let (h, v) = rate_sample(step, pid, x);
+        msg::send(p, h, &v).expect("send");
+    };
+    // Step 1 from A, then B's copy of it: B's is dropped (the step is the same).
+    send(&a, 1, 100, 0.5);
+    send(&b, 1, 200, 0.5);
+    input.drain();
+    let kept = input.latest_received().expect("a sample");
+    assert_eq!((kept.header.step, kept.header.publisher_pid), (1, 100));
+    assert_eq!(input.duplicates(), 1);
+    assert_eq!(input.take_divergence(), None, "identical copies agree");
+    // B is first with step 2: its copy is kept, A's later one dropped.
+    send(&b, 2, 200, 0.25);
+    input.drain();
+    send(&a, 2, 100, 0.25);
+    input.drain();
+    let kept = input.latest_received().expect("a sample");
+    assert_eq!((kept.header.step, kept.header.publisher_pid), (2, 200));
+    assert_eq!(input.duplicates(), 2);
+    assert_eq!(input.newest_step_of(100), Some(2));
+    assert_eq!(input.newest_step_of(200), Some(2));
+    // A dies: B's samples go on arriving, nothing waits for A.
+    send(&b, 3, 200, 0.125);
+    input.drain();
+    assert_eq!(input.latest_step(), Some(3));
+    // An older sample of a replica never replaces a newer one.
+    send(&a, 1, 100, 9.0);
+    input.drain();
+    assert_eq!(input.latest_step(), Some(3));
+    assert_eq!(
+        input.latest_received().expect("a sample").value.xyz.x,
+        0.125
+    );
+}
+
+#[test]
+fn two_replicas_copies_of_a_step_that_differ_are_a_divergence_until_they_agree_again() {
+    let name = vehicle("diverge");
+    let _files = Files(name.clone());
+    let node = msg::create_node(&name, "ports-test").expect("node");
+    let a = msg::publisher::<msg::AngularVelocity>(&node, &name, msg::AngularVelocity::NAME)
+        .expect("pub");
+    let b = msg::publisher::<msg::AngularVelocity>(&node, &name, msg::AngularVelocity::NAME)
+        .expect("pub");
+    let input: Input<msg::AngularVelocity> =
+        rtflight_runtime::subscribe_standalone(&node, &name, msg::AngularVelocity::NAME)
+            .expect("sub");
+    input.check_replicas();
+    let send = |p: &msg::Pub<msg::AngularVelocity>, step, pid, x| {
+        let (h, v) = rate_sample(step, pid, x);
+        msg::send(p, h, &v).expect("send");
+    };
+    send(&a, 1, 100, 0.5);
+    send(&b, 1, 200, 0.5);
+    input.drain();
+    assert_eq!(input.take_divergence(), None);
+    // One bit of B's value differs (the least significant of the mantissa).
+    send(&a, 2, 100, 0.5);
+    input.drain();
+    send(&b, 2, 200, f32::from_bits(0.5f32.to_bits() ^ 1));
+    input.drain();
+    assert_eq!(input.take_divergence(), Some((2, true)));
+    assert_eq!(input.divergent_steps(), 1);
+    // Still apart: no new transition, one more step counted.
+    send(&a, 3, 100, 0.5);
+    send(&b, 3, 200, 0.75);
+    input.drain();
+    assert_eq!(input.take_divergence(), None);
+    assert_eq!(input.divergent_steps(), 2);
+    // Together again.
+    send(&a, 4, 100, 0.5);
+    send(&b, 4, 200, 0.5);
+    input.drain();
+    assert_eq!(input.take_divergence(), Some((4, false)));
+    // A copy that never came (the replica finished the step without it).
+    input.note_missing_copy(5);
+    input.note_missing_copy(5);
+    assert_eq!(input.take_divergence(), Some((5, true)));
+    assert_eq!(input.divergent_steps(), 3, "counted once per step");
+    // Without the check (real time), copies are dropped but never compared.
+    let unchecked: Input<msg::AngularVelocity> =
+        rtflight_runtime::subscribe_standalone(&node, &name, msg::AngularVelocity::NAME)
+            .expect("sub");
+    send(&a, 6, 100, 0.5);
+    send(&b, 6, 200, 0.75);
+    unchecked.drain();
+    assert_eq!(unchecked.take_divergence(), None);
+    assert_eq!(unchecked.duplicates(), 1);
+}
+
+#[test]
+fn a_corrupted_flush_flips_one_bit_of_the_first_value_and_nothing_else() {
+    let name = vehicle("corrupt");
+    let _files = Files(name.clone());
+    let node = msg::create_node(&name, "ports-test").expect("node");
+    let ports = Ports::new(Role::Mixer, &name, node);
+    let motors = ports
+        .output_on::<msg::MotorCommands>(msg::MotorCommands::NAME, true)
+        .expect("output");
+    let input: Input<msg::MotorCommands> =
+        rtflight_runtime::subscribe_standalone(ports.node(), &name, msg::MotorCommands::NAME)
+            .expect("sub");
+    let mut value = rtflight_laws::stages::MotorCommands::default();
+    value.control[0] = 0.5;
+    value.control[1] = 0.25;
+    value.count = 4;
+    let outputs = ports.stage_outputs_in_publish_order();
+    let origin = Origin {
+        step: 3,
+        ..Origin::default()
+    };
+    motors.hold(origin, &value);
+    assert!(outputs[0].holds());
+    assert!(matches!(outputs[0].flush(true), Flushed::Sent(_)));
+    assert!(!outputs[0].holds());
+    input.drain();
+    let got = input.latest_received().expect("sent").value;
+    assert_eq!(got.control[0].to_bits(), 0.5f32.to_bits() ^ 1);
+    assert_eq!((got.control[1], got.count), (0.25, 4));
 }
