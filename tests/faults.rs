@@ -553,11 +553,19 @@ fn chaos_refuses_what_it_cannot_do_with_a_reason() {
         ),
         (
             vec!["--signal", "hup"],
-            "\"hup\" is not a valid fault signal (expected \"kill\", \"stop\" or \"segv\")",
+            "\"hup\" is not a valid fault signal (expected \"kill\", \"stop\", \"segv\" or \"corrupt\")",
         ),
         (
             vec!["--mission", &paper(), "--kills", "500"],
             "faults do not fit",
+        ),
+        (
+            vec!["--signal", "corrupt", "--roles", "mixer"],
+            "the mixer has no active standby to compare with",
+        ),
+        (
+            vec!["--signal", "corrupt", "--realtime"],
+            "that check runs in lockstep",
         ),
     ] {
         let (v, config) = unique_config("chaosbad", &[]);
@@ -569,4 +577,180 @@ fn chaos_refuses_what_it_cannot_do_with_a_reason() {
         assert!(stack.children().is_empty());
     }
     assert!(leftover_shm(&vehicle).is_empty());
+}
+
+/// Every restartable role with an active standby (`[runtime.<role>] standby = "active"`).
+const ALL_STANDBY: [(&str, &str); 6] = [
+    ("[runtime.estimator] standby", "\"active\""),
+    ("[runtime.position] standby", "\"active\""),
+    ("[runtime.attitude] standby", "\"active\""),
+    ("[runtime.mixer] standby", "\"active\""),
+    ("[runtime.actuator] standby", "\"active\""),
+    ("[runtime.commander] standby", "\"active\""),
+];
+
+#[test]
+fn with_active_standbys_each_kill_in_lockstep_costs_no_step_and_the_flight_equals_the_reference() {
+    let _one = heavy();
+    let dir = common::temp_dir("standby-lockstep");
+    let (a, b) = (dir.join("chaos.csv"), dir.join("sim.csv"));
+    let (vehicle, config) = unique_config("standbyls", &ALL_STANDBY);
+    let mut stack = Stack::chaos(
+        &vehicle,
+        &config,
+        &[
+            "--mission",
+            &paper(),
+            "--kills",
+            "6",
+            "--seed",
+            "3",
+            "--json",
+            "--truth-csv",
+            a.to_str().unwrap(),
+        ],
+    );
+    let out = stack.wait(Duration::from_secs(300));
+    assert_nothing_left(&stack);
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    let v = json(&out);
+    assert_eq!(v["completed"], true, "{v:#}");
+    assert_eq!(
+        (v["crashes"].as_u64(), v["leaks"].as_u64()),
+        (Some(0), Some(0))
+    );
+    assert_eq!(v["effective_faults"], 6, "{v:#}");
+    assert_eq!(v["standby_takeovers"], 6, "{v:#}");
+    // The standbys that joined after each kill ran in step with their survivors.
+    assert_eq!(v["replica_divergences"], 0, "{v:#}");
+    let mut roles = roles_of(&v);
+    roles.sort();
+    assert_eq!(
+        roles,
+        [
+            "actuator",
+            "attitude",
+            "commander",
+            "estimator",
+            "mixer",
+            "position"
+        ]
+    );
+    for f in v["faults"].as_array().unwrap() {
+        assert_eq!(f["standby_took_over"], true, "{f}");
+        assert!(f["exit"].as_str().unwrap().contains("SIGKILL"), "{f}");
+        // Not one output of the role was missed, and no consumer failed safe.
+        assert_eq!(f["missed_outputs"], 0, "{f}");
+        assert!(f["failsafe"].is_null(), "{f}");
+        assert_eq!(f["max_deviation_m"].as_f64(), Some(0.0), "{f}");
+    }
+    assert!(
+        v["failsafe_events"]
+            .as_object()
+            .is_none_or(|m| m.is_empty()),
+        "{v:#}"
+    );
+    // Six processes killed, and the flight is the fault-free one, byte for byte.
+    let sim = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+        .args(["sim", "--mission", &paper(), "--config"])
+        .arg(&config)
+        .arg("--truth-csv")
+        .arg(&b)
+        .output()
+        .unwrap();
+    assert!(sim.status.success());
+    let (ta, tb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert!(ta.len() > 100_000);
+    assert!(
+        ta == tb,
+        "a chaos run with active standbys differs from the reference"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_silent_fault_in_one_replica_is_seen_by_the_divergence_check() {
+    let _one = heavy();
+    // A state bit of the estimator (stateful) and an output bit of the mixer (stateless).
+    let (out, v) = chaos(
+        "standbycorrupt",
+        &ALL_STANDBY,
+        &[
+            "--mission",
+            &paper(),
+            "--kills",
+            "2",
+            "--roles",
+            "estimator,mixer",
+            "--signal",
+            "corrupt",
+            "--seed",
+            "5",
+            "--json",
+        ],
+    );
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_eq!(v["completed"], true, "{v:#}");
+    assert_eq!(v["effective_faults"], 2, "{v:#}");
+    assert!(v["replica_divergences"].as_u64().unwrap() >= 2, "{v:#}");
+    for f in v["faults"].as_array().unwrap() {
+        assert_eq!(f["signal"], "corrupt");
+        // Nothing died: the fault is silent.
+        assert_eq!(f["exit"], "", "{f}");
+        let d = &f["divergence"];
+        assert!(
+            d["step"].as_u64().unwrap() >= f["step"].as_u64().unwrap(),
+            "{f}"
+        );
+        assert!(d["topic"].is_string(), "{f}");
+    }
+    assert!(
+        out.stderr
+            .contains("replica divergence: the two instances'"),
+        "{}",
+        out.stderr
+    );
+    // Every role ran on: no restart.
+    for role in ["estimator", "mixer"] {
+        assert_eq!(v["restarts"][role], 0, "{v:#}");
+    }
+}
+
+#[test]
+fn in_real_time_an_active_standby_flies_on_when_its_twin_dies() {
+    let _one = heavy();
+    let (out, v) = chaos(
+        "standbyrt",
+        &ALL_STANDBY,
+        &[
+            "--mission",
+            &paper(),
+            "--kills",
+            "3",
+            "--roles",
+            "estimator,attitude,mixer",
+            "--signal",
+            "segv",
+            "--seed",
+            "31",
+            "--realtime",
+            "--json",
+        ],
+    );
+    assert_eq!(out.code, Some(0), "{}\n{}", out.stdout, out.stderr);
+    assert_eq!(v["mode"], "realtime");
+    assert_eq!(v["completed"], true, "{v:#}");
+    assert_eq!(v["effective_faults"], 3, "{v:#}");
+    assert_eq!(v["standby_takeovers"], 3, "{v:#}");
+    for f in v["faults"].as_array().unwrap() {
+        assert_eq!(f["standby_took_over"], true, "{f}");
+        assert!(f["exit"].as_str().unwrap().contains("SIGSEGV"), "{f}");
+        // The output went on: its gap is measured (the figures are the benchmark's).
+        assert!(f["output_gap_ms"].as_f64().is_some(), "{f}");
+        assert!(
+            out.stderr.contains("warm restart") || f["role"] == "mixer",
+            "{}",
+            out.stderr
+        );
+    }
 }

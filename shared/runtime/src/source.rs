@@ -400,7 +400,13 @@ impl SourcePacer<'_, '_> {
     fn barrier(&mut self, core: &mut LoopCore, k: u64) {
         let lockstep_timeout_ns = u64::from(self.p.config.runtime.lockstep_timeout_ms) * 1_000_000;
         let mut waited_since = None;
+        // Which roles run two replicas is the supervisor's latest word: taken before every
+        // look, or the barrier could let a step go on behind a replica it does not know of.
+        let replicas = self.p.config.any_active_standby();
         while !signals::stop_requested() {
+            if replicas {
+                core.drain_supervision(&self.p.ports);
+            }
             let health = self
                 .faults
                 .as_ref()

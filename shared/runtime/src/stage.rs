@@ -712,14 +712,21 @@ impl StepNeeds<'_> {
                     return true;
                 }
                 // Done with the step and no copy: it will not come (a silent fault made the
-                // replica skip it). A divergence; the step goes on with the other's.
+                // replica skip it). A divergence; the step goes on with the other's. The
+                // progress went out after the step's samples: one sent meanwhile is in the
+                // input's queue now.
                 let done = progress
                     .and_then(|p| p.newest_step_of(*pid))
                     .is_some_and(|s| s >= required);
-                if done {
-                    input.note_missing_copy(required);
+                if !done {
+                    return false;
                 }
-                done
+                input.drain();
+                if input.newest_step_of(*pid).is_some_and(|s| s >= required) {
+                    return true;
+                }
+                input.note_missing_copy(required);
+                true
             }),
             _ => true,
         }

@@ -187,10 +187,8 @@ fn an_input_keeps_the_first_copy_of_each_step_of_two_replicas_and_goes_on_with_e
     send(&a, 1, 100, 9.0);
     input.drain();
     assert_eq!(input.latest_step(), Some(3));
-    assert_eq!(
-        input.latest_received().expect("a sample").value.xyz.x,
-        0.125
-    );
+    let x = input.latest_received().expect("a sample").value.xyz.x;
+    assert_eq!(x.to_bits(), 0.125f32.to_bits());
 }
 
 #[test]
