@@ -29,6 +29,9 @@ pub enum BenchCommand {
     /// process (memory, descriptors, CPU, /dev/shm, overruns, e2e p99 per minute), with
     /// kills if asked.
     Soak(crate::bench_soak::BenchSoakArgs),
+    /// What an active standby costs: the same real-time flight without and with a standby
+    /// for each control role, in one run — CPU per role and end-to-end latency.
+    Standby(crate::bench_standby::BenchStandbyArgs),
 }
 
 /// Options of `rtflight bench stack`.
@@ -55,6 +58,7 @@ pub fn run(command: &BenchCommand) -> Result<ExitCode, String> {
         BenchCommand::Latency(args) => crate::latency::run(args),
         BenchCommand::Mavlink(args) => crate::bench_mavlink::run(args),
         BenchCommand::Soak(args) => crate::bench_soak::run(args),
+        BenchCommand::Standby(args) => crate::bench_standby::run(args),
     }
 }
 

@@ -14,6 +14,7 @@ mod bench;
 mod bench_mavlink;
 mod bench_nodes;
 mod bench_soak;
+mod bench_standby;
 mod calibrate;
 mod chaos;
 mod compare;

@@ -656,6 +656,86 @@ fn a_killed_actuator_is_replaced_and_its_frames_resume_on_the_wire() {
     assert_nothing_left(&stack);
 }
 
+#[test]
+fn with_an_active_standby_exactly_one_actuator_drives_the_link_and_the_standby_takes_it_over() {
+    let _heavy = heavy();
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = socket.local_addr().unwrap().port();
+    let url = format!("\"udpout:127.0.0.1:{port}\"");
+    let (vehicle, config) = unique_config(
+        "hilstandby",
+        &[
+            ("backend", "\"mavlink\""),
+            ("url", &url),
+            ("mirror", "true"),
+            ("[runtime.actuator] standby", "\"active\""),
+        ],
+    );
+    socket
+        .set_read_timeout(Some(Duration::from_millis(20)))
+        .unwrap();
+    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    stack.wait_until_airborne(Duration::from_secs(60));
+    let mut buf = [0u8; 2048];
+    // (when, sender, armed) of the next HIL frame.
+    let mut next_frame = |timeout: Duration| {
+        let deadline = std::time::Instant::now() + timeout;
+        while std::time::Instant::now() < deadline {
+            if let Ok((n, from)) = socket.recv_from(&mut buf)
+                && let Some(armed) = decode(&buf[..n])
+                    .iter()
+                    .find_map(|(_, m)| hil_frames(m).map(|(armed, _)| armed))
+            {
+                return Some((std::time::Instant::now(), from, armed));
+            }
+        }
+        None
+    };
+    let start = std::time::Instant::now();
+    while !next_frame(Duration::from_secs(1)).is_some_and(|(_, _, armed)| armed) {
+        assert!(start.elapsed() < Duration::from_secs(10), "no armed frame");
+    }
+    // Two actuators run every step, one link: a second of frames, all from one sender.
+    let mut senders = std::collections::BTreeSet::new();
+    let mut frames = 0;
+    let second = std::time::Instant::now();
+    while second.elapsed() < Duration::from_secs(1) {
+        if let Some((_, from, _)) = next_frame(Duration::from_millis(100)) {
+            senders.insert(from);
+            frames += 1;
+        }
+    }
+    assert!(frames > 100, "{frames} frames in a second");
+    assert_eq!(senders.len(), 1, "{senders:?}");
+    let actuator = stack.primary("actuator").unwrap();
+    // SAFETY: kill(2) on a process of this test's stack.
+    unsafe { libc::kill(actuator, libc::SIGKILL) };
+    let killed = std::time::Instant::now();
+    // The standby, now the current instance, opens the link: armed frames from a new sender.
+    let mut handed_over = None;
+    while killed.elapsed() < Duration::from_secs(10) {
+        if let Some((at, from, true)) = next_frame(Duration::from_millis(100))
+            && !senders.contains(&from)
+        {
+            handed_over = Some(at.duration_since(killed));
+            break;
+        }
+    }
+    let handed_over = handed_over.expect("no armed frame from the standby that took over");
+    println!("the standby's armed HIL frames came {handed_over:?} after the actuator was killed");
+    // SAFETY: kill(2) on the launcher of this test's stack.
+    unsafe { libc::kill(stack.pid(), libc::SIGTERM) };
+    let out = stack.wait(Duration::from_secs(30));
+    assert_eq!(out.code, Some(143), "{}\n{}", out.stdout, out.stderr);
+    assert!(
+        out.stderr
+            .contains("the standby took over the MAVLink outputs"),
+        "{}",
+        out.stderr
+    );
+    assert_nothing_left(&stack);
+}
+
 /// An rc-override stack config talking to a board peer on `port`.
 fn board_config(tag: &str, port: u16) -> (String, std::path::PathBuf) {
     let url = format!("\"udpout:127.0.0.1:{port}\"");

@@ -372,7 +372,8 @@ impl Stack {
     pub fn wait_until_airborne(&self, timeout: std::time::Duration) {
         use rtflight_runtime::InputPort;
         let started = std::time::Instant::now() + timeout;
-        while self.primaries().len() != 7 {
+        // Seven roles (an active standby adds its second instance).
+        while self.primaries().len() < 7 {
             assert!(
                 std::time::Instant::now() < started,
                 "the stack did not start within {timeout:?}"

@@ -4,15 +4,93 @@
 //! HIL_ACTUATOR_CONTROLS; with `mirror`, to both). A MAVLink backend that is not connected,
 //! or whose board refuses to be driven, is an arming check that fails.
 
+use rtflight_config::OutputLink;
+use rtflight_config::Standby;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::Stage;
 use rtflight_laws::stages::actuator::{ActuatorInputs, ActuatorStage};
 use rtflight_link::outputs::{self, MavlinkOutputs};
 use rtflight_msg as msg;
 use rtflight_runtime::clock::monotonic_ns;
+use rtflight_runtime::supervision::Instance;
 use rtflight_runtime::{InputPort, Mode, RunOptions, StartError};
 use std::process::ExitCode;
 use std::time::Duration;
+
+/// The actuator's histogram of a standby's link hand-over: from its first step as the
+/// current instance to its link open [ns].
+const LINK_TAKEOVER: &str = "link.takeover";
+
+/// How long a failed open waits before the next try [ns].
+const REOPEN_NS: u64 = 1_000_000_000;
+
+/// An opened link, and how long the open took [ns].
+struct Opened {
+    link: MavlinkOutputs,
+    took_ns: u64,
+}
+
+/// The link of an actuator with an active standby, not open yet: it opens on the first step
+/// this process is the current instance.
+struct LinkTakeover {
+    settings: OutputLink,
+    was_standby: bool,
+    failed_at: Option<u64>,
+}
+
+impl LinkTakeover {
+    fn new(settings: OutputLink) -> Self {
+        Self {
+            settings,
+            was_standby: false,
+            failed_at: None,
+        }
+    }
+
+    /// Opens the link once `instance` is the current one (a failed open is tried again a
+    /// second later); `None` until then.
+    fn step(
+        &mut self,
+        instance: Instance,
+        open: &impl Fn(&OutputLink) -> Result<MavlinkOutputs, String>,
+    ) -> Option<Opened> {
+        match instance {
+            Instance::Standby => self.was_standby = true,
+            Instance::Unknown => {}
+            Instance::Current => {
+                let now = monotonic_ns();
+                if self
+                    .failed_at
+                    .is_some_and(|t| now.saturating_sub(t) < REOPEN_NS)
+                {
+                    return None;
+                }
+                match open(&self.settings) {
+                    Ok(link) => {
+                        let took_ns = monotonic_ns().saturating_sub(now);
+                        if self.was_standby {
+                            eprintln!(
+                                "rtflight-actuator: the standby took over the MAVLink outputs on {} (opened in {:.2} ms)",
+                                link.describe(),
+                                took_ns as f64 * 1e-6
+                            );
+                        }
+                        return Some(Opened { link, took_ns });
+                    }
+                    Err(reason) => {
+                        if self.failed_at.is_none() {
+                            eprintln!(
+                                "rtflight-actuator: the MAVLink output link does not open: {reason}; trying again every second"
+                            );
+                        }
+                        self.failed_at = Some(now);
+                    }
+                }
+            }
+        }
+        None
+    }
+}
 
 fn main() -> ExitCode {
     rtflight_runtime::main_with(Role::Actuator, |p| {
@@ -29,21 +107,21 @@ fn main() -> ExitCode {
             .filter(|_| !p.config.outputs_on_board_link());
         // Stateless: a restart (or a spare's activation) only waits here.
         p.restore(&mut stage)?;
-        // The link opens only now: a spare standing by must not hold the serial port or the
-        // peer's one TCP connection (the peer would talk to a process that sends nothing).
-        let mut link = match settings {
-            Some(settings) => Some(
-                MavlinkOutputs::open(
-                    &settings,
-                    p.params.actuator.mapping,
-                    p.mode == Mode::Lockstep,
-                    "rtflight-actuator",
-                )
-                .map_err(|reason| StartError::Link {
-                    what: "the MAVLink output link",
-                    reason,
-                })?,
-            ),
+        let (mapping, lockstep) = (p.params.actuator.mapping, p.mode == Mode::Lockstep);
+        let open =
+            |settings: &_| MavlinkOutputs::open(settings, mapping, lockstep, "rtflight-actuator");
+        // With an active standby, exactly one instance drives the link — the current one —
+        // and the standby opens it when it takes over (its first step as the current one).
+        let standby = p.config.supervision(Role::Actuator).standby == Standby::Active;
+        let mut takeover = settings.clone().filter(|_| standby).map(LinkTakeover::new);
+        // Otherwise the link opens only now: a spare standing by must not hold the serial
+        // port or the peer's one TCP connection (the peer would talk to a process that sends
+        // nothing).
+        let mut link = match settings.filter(|_| !standby) {
+            Some(settings) => Some(open(&settings).map_err(|reason| StartError::Link {
+                what: "the MAVLink output link",
+                reason,
+            })?),
             None => None,
         };
         // The iio source drives nothing, but holds its at-rest checks and the gyro's
@@ -64,6 +142,7 @@ fn main() -> ExitCode {
                 outputs::READBACK_RTT,
                 outputs::FRAMES_SENT_PER_S,
                 outputs::FRAMES_FAILED_PER_S,
+                LINK_TAKEOVER,
             ],
         };
         // Frames per wall second, sent and failed: (second started, counters then).
@@ -81,6 +160,17 @@ fn main() -> ExitCode {
                 motors: motors.sample_any_age(),
                 status,
             });
+            if let Some(t) = takeover.as_mut() {
+                if let Some(opened) = t.step(s.supervision.instance, &open) {
+                    s.record(4, opened.took_ns);
+                    link = Some(opened.link);
+                    takeover = None;
+                } else {
+                    // SAFETY-CRITICAL: no link of its own yet (the standby, or an open that
+                    // failed): this instance cannot have the vehicle armed on its account.
+                    s.arming_check(rtflight_laws::stages::ArmingCheck::OutputsNotConnected);
+                }
+            }
             if let Some(l) = link.as_mut() {
                 let readback_rtt = l.poll(monotonic_ns());
                 let wrote = l.send(&out, s.now_ns, monotonic_ns());

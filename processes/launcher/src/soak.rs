@@ -113,7 +113,7 @@ pub struct SoakReport {
     pub warmup_s: f64,
     /// Kills planned.
     pub kills_planned: usize,
-    /// Per process (role name, `<role> spare`, `logger`, `gcs`, `launcher`): its samples, the
+    /// Per process (role name, `<role> spare`, `<role> standby`, `logger`, `gcs`, `launcher`): its samples, the
     /// instance then running (a killed role's series goes on with its successor).
     pub processes: Vec<(String, Vec<ProcessSample>)>,
     /// The stack's samples.
@@ -529,6 +529,9 @@ impl Sampler {
             pids.push((slot.role.name().to_owned(), slot.child.pid));
             if let Some(spare) = &slot.spare {
                 pids.push((format!("{} spare", slot.role.name()), spare.pid));
+            }
+            if let Some(standby) = &slot.standby {
+                pids.push((format!("{} standby", slot.role.name()), standby.pid));
             }
         }
         pids.extend(view.logger_pid.map(|p| ("logger".to_owned(), p)));

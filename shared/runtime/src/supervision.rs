@@ -25,6 +25,21 @@ pub struct SupervisionView {
     /// The first role whose arming check fails, as the supervisor last said (the commander
     /// refuses to arm on it).
     pub failing_arming_check: Option<(Role, ArmingCheck)>,
+    /// Which instance of its role this process is, as the supervisor last said.
+    pub instance: Instance,
+}
+
+/// Which instance of its role a process is (`[runtime.<role>] standby = "active"` runs two).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Instance {
+    /// The current one (also: a process started by hand, without a supervisor).
+    Current,
+    /// The active standby: it runs every step, but what must stay single (the actuator's
+    /// link to a board or peer) it leaves to the current one until it takes over.
+    Standby,
+    /// Not known yet (the supervisor's state does not name this process yet).
+    #[default]
+    Unknown,
 }
 
 /// The supervision ports of one process.
@@ -148,7 +163,15 @@ impl SupervisionPorts {
     /// What the stage may know.
     pub fn view(&self) -> SupervisionView {
         let state = self.supervisor_state();
+        let pid = std::process::id();
+        let instance = match state.map(|s| *s.role(self.role)) {
+            _ if !self.supervised => Instance::Current,
+            Some(r) if r.pid == pid => Instance::Current,
+            Some(r) if r.standby_pid == pid => Instance::Standby,
+            _ => Instance::Unknown,
+        };
         SupervisionView {
+            instance,
             supervisor_lost: signals::orphaned(),
             role_given_up: state.is_some_and(|s| s.any_given_up()),
             disarm: state.is_some_and(|s| s.disarm),
