@@ -594,6 +594,34 @@ fn the_actuator_reconnects_when_its_tcp_peer_goes_away_and_counts_what_it_could_
     assert_nothing_left(&stack);
 }
 
+/// A HIL_ACTUATOR_CONTROLS frame as received.
+struct HilFrame {
+    at: std::time::Instant,
+    from: std::net::SocketAddr,
+    sequence: u8,
+    armed: bool,
+}
+
+/// The next HIL frame on `socket` within `timeout`.
+fn next_hil_frame(socket: &UdpSocket, buf: &mut [u8], timeout: Duration) -> Option<HilFrame> {
+    let deadline = std::time::Instant::now() + timeout;
+    while std::time::Instant::now() < deadline {
+        if let Ok((n, from)) = socket.recv_from(buf)
+            && let Some((sequence, armed)) = decode(&buf[..n])
+                .iter()
+                .find_map(|(h, m)| hil_frames(m).map(|(armed, _)| (h.sequence, armed)))
+        {
+            return Some(HilFrame {
+                at: std::time::Instant::now(),
+                from,
+                sequence,
+                armed,
+            });
+        }
+    }
+    None
+}
+
 #[test]
 fn a_killed_actuator_is_replaced_and_its_frames_resume_on_the_wire() {
     let _heavy = heavy();
@@ -615,17 +643,7 @@ fn a_killed_actuator_is_replaced_and_its_frames_resume_on_the_wire() {
     stack.wait_until_airborne(Duration::from_secs(60));
     let mut buf = [0u8; 2048];
     let mut next_frame = |timeout: Duration| {
-        let deadline = std::time::Instant::now() + timeout;
-        while std::time::Instant::now() < deadline {
-            if let Ok(n) = socket.recv(&mut buf)
-                && let Some((h, armed)) = decode(&buf[..n])
-                    .iter()
-                    .find_map(|(h, m)| hil_frames(m).map(|(armed, _)| (h.sequence, armed)))
-            {
-                return Some((std::time::Instant::now(), h, armed));
-            }
-        }
-        None
+        next_hil_frame(&socket, &mut buf, timeout).map(|f| (f.at, f.sequence, f.armed))
     };
     // What queued up while the vehicle took off, up to an armed frame.
     let start = std::time::Instant::now();
@@ -677,19 +695,8 @@ fn with_an_active_standby_exactly_one_actuator_drives_the_link_and_the_standby_t
     let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
     stack.wait_until_airborne(Duration::from_secs(60));
     let mut buf = [0u8; 2048];
-    // (when, sender, armed) of the next HIL frame.
     let mut next_frame = |timeout: Duration| {
-        let deadline = std::time::Instant::now() + timeout;
-        while std::time::Instant::now() < deadline {
-            if let Ok((n, from)) = socket.recv_from(&mut buf)
-                && let Some(armed) = decode(&buf[..n])
-                    .iter()
-                    .find_map(|(_, m)| hil_frames(m).map(|(armed, _)| armed))
-            {
-                return Some((std::time::Instant::now(), from, armed));
-            }
-        }
-        None
+        next_hil_frame(&socket, &mut buf, timeout).map(|f| (f.at, f.from, f.armed))
     };
     let start = std::time::Instant::now();
     while !next_frame(Duration::from_secs(1)).is_some_and(|(_, _, armed)| armed) {

@@ -248,14 +248,7 @@ impl LockstepFaults {
             if self.supervised(role) == Some(Supervised::GivenUp) {
                 continue;
             }
-            // Every live publisher must have connected the new subscribers (and handed them
-            // its last sample) before the restarted role sees its first step.
-            let generation = self
-                .supervisor
-                .latest_received()
-                .map_or(0, |s| s.value.role(role).ready_generation);
-            self.wake_all();
-            if !self.wait_until(p, sup, step, |s| s.connected(role, generation)) {
+            if !self.await_connected(p, sup, step, role) {
                 return false;
             }
             self.value.health.mark_up(role, step);
@@ -348,17 +341,30 @@ impl LockstepFaults {
             if self.entry(role).standby() != Ok(Supervised::Up) {
                 continue;
             }
-            let generation = self
-                .supervisor
-                .latest_received()
-                .map_or(0, |s| s.value.role(role).ready_generation);
-            self.wake_all();
-            if !self.wait_until(p, sup, step, |s| s.connected(role, generation)) {
+            if !self.await_connected(p, sup, step, role) {
                 return false;
             }
             self.publish(step);
         }
         true
+    }
+
+    /// Every live publisher must have connected a new instance of `role`'s subscribers (and
+    /// handed them its last sample) before it sees its first step: waits for that (wall
+    /// time); `false` on a stop request.
+    fn await_connected(
+        &mut self,
+        p: &Ports,
+        sup: &mut SupervisionPorts,
+        step: u64,
+        role: Role,
+    ) -> bool {
+        let generation = self
+            .supervisor
+            .latest_received()
+            .map_or(0, |s| s.value.role(role).ready_generation);
+        self.wake_all();
+        self.wait_until(p, sup, step, |s| s.connected(role, generation))
     }
 
     /// `true` if every live role other than `rejoining` reports connections of at least

@@ -144,35 +144,60 @@ fn rate_sample(step: u64, pid: u32, x: f32) -> (Header, AngularVelocity) {
     (header, value)
 }
 
+/// Two publishers of the angular velocity (an active standby's replicas) and a subscription
+/// with the divergence check on, on `name`'s node.
+struct Replicas {
+    a: msg::Pub<msg::AngularVelocity>,
+    b: msg::Pub<msg::AngularVelocity>,
+    input: Input<msg::AngularVelocity>,
+    node: iceoryx2::prelude::Node<msg::Ipc>,
+}
+
+impl Replicas {
+    fn new(name: &str) -> Self {
+        let node = msg::create_node(name, "ports-test").expect("node");
+        let publisher = || {
+            msg::publisher::<msg::AngularVelocity>(&node, name, msg::AngularVelocity::NAME)
+                .expect("pub")
+        };
+        let (a, b) = (publisher(), publisher());
+        let input: Input<msg::AngularVelocity> =
+            rtflight_runtime::subscribe_standalone(&node, name, msg::AngularVelocity::NAME)
+                .expect("sub");
+        input.check_replicas();
+        Self { a, b, input, node }
+    }
+
+    /// Replica `a` (pid 100) or `b` (pid 200) sends `x` for `step`.
+    fn send(&self, from_a: bool, step: u64, x: f32) {
+        let (publisher, pid) = if from_a {
+            (&self.a, 100)
+        } else {
+            (&self.b, 200)
+        };
+        let (h, v) = rate_sample(step, pid, x);
+        msg::send(publisher, h, &v).expect("send");
+    }
+}
+
 #[test]
 fn an_input_keeps_the_first_copy_of_each_step_of_two_replicas_and_goes_on_with_either() {
     let name = vehicle("replicas");
     let _files = Files(name.clone());
-    let node = msg::create_node(&name, "ports-test").expect("node");
-    let a = msg::publisher::<msg::AngularVelocity>(&node, &name, msg::AngularVelocity::NAME)
-        .expect("pub");
-    let b = msg::publisher::<msg::AngularVelocity>(&node, &name, msg::AngularVelocity::NAME)
-        .expect("pub");
-    let input: Input<msg::AngularVelocity> =
-        rtflight_runtime::subscribe_standalone(&node, &name, msg::AngularVelocity::NAME)
-            .expect("sub");
-    input.check_replicas();
-    let send = |p: &msg::Pub<msg::AngularVelocity>, step, pid, x| {
-        let (h, v) = rate_sample(step, pid, x);
-        msg::send(p, h, &v).expect("send");
-    };
+    let r = Replicas::new(&name);
+    let input = &r.input;
     // Step 1 from A, then B's copy of it: B's is dropped (the step is the same).
-    send(&a, 1, 100, 0.5);
-    send(&b, 1, 200, 0.5);
+    r.send(true, 1, 0.5);
+    r.send(false, 1, 0.5);
     input.drain();
     let kept = input.latest_received().expect("a sample");
     assert_eq!((kept.header.step, kept.header.publisher_pid), (1, 100));
     assert_eq!(input.duplicates(), 1);
     assert_eq!(input.take_divergence(), None, "identical copies agree");
     // B is first with step 2: its copy is kept, A's later one dropped.
-    send(&b, 2, 200, 0.25);
+    r.send(false, 2, 0.25);
     input.drain();
-    send(&a, 2, 100, 0.25);
+    r.send(true, 2, 0.25);
     input.drain();
     let kept = input.latest_received().expect("a sample");
     assert_eq!((kept.header.step, kept.header.publisher_pid), (2, 200));
@@ -180,11 +205,11 @@ fn an_input_keeps_the_first_copy_of_each_step_of_two_replicas_and_goes_on_with_e
     assert_eq!(input.newest_step_of(100), Some(2));
     assert_eq!(input.newest_step_of(200), Some(2));
     // A dies: B's samples go on arriving, nothing waits for A.
-    send(&b, 3, 200, 0.125);
+    r.send(false, 3, 0.125);
     input.drain();
     assert_eq!(input.latest_step(), Some(3));
     // An older sample of a replica never replaces a newer one.
-    send(&a, 1, 100, 9.0);
+    r.send(true, 1, 9.0);
     input.drain();
     assert_eq!(input.latest_step(), Some(3));
     let x = input.latest_received().expect("a sample").value.xyz.x;
@@ -195,39 +220,28 @@ fn an_input_keeps_the_first_copy_of_each_step_of_two_replicas_and_goes_on_with_e
 fn two_replicas_copies_of_a_step_that_differ_are_a_divergence_until_they_agree_again() {
     let name = vehicle("diverge");
     let _files = Files(name.clone());
-    let node = msg::create_node(&name, "ports-test").expect("node");
-    let a = msg::publisher::<msg::AngularVelocity>(&node, &name, msg::AngularVelocity::NAME)
-        .expect("pub");
-    let b = msg::publisher::<msg::AngularVelocity>(&node, &name, msg::AngularVelocity::NAME)
-        .expect("pub");
-    let input: Input<msg::AngularVelocity> =
-        rtflight_runtime::subscribe_standalone(&node, &name, msg::AngularVelocity::NAME)
-            .expect("sub");
-    input.check_replicas();
-    let send = |p: &msg::Pub<msg::AngularVelocity>, step, pid, x| {
-        let (h, v) = rate_sample(step, pid, x);
-        msg::send(p, h, &v).expect("send");
-    };
-    send(&a, 1, 100, 0.5);
-    send(&b, 1, 200, 0.5);
+    let r = Replicas::new(&name);
+    let input = &r.input;
+    r.send(true, 1, 0.5);
+    r.send(false, 1, 0.5);
     input.drain();
     assert_eq!(input.take_divergence(), None);
     // One bit of B's value differs (the least significant of the mantissa).
-    send(&a, 2, 100, 0.5);
+    r.send(true, 2, 0.5);
     input.drain();
-    send(&b, 2, 200, f32::from_bits(0.5f32.to_bits() ^ 1));
+    r.send(false, 2, f32::from_bits(0.5f32.to_bits() ^ 1));
     input.drain();
     assert_eq!(input.take_divergence(), Some((2, true)));
     assert_eq!(input.divergent_steps(), 1);
     // Still apart: no new transition, one more step counted.
-    send(&a, 3, 100, 0.5);
-    send(&b, 3, 200, 0.75);
+    r.send(true, 3, 0.5);
+    r.send(false, 3, 0.75);
     input.drain();
     assert_eq!(input.take_divergence(), None);
     assert_eq!(input.divergent_steps(), 2);
     // Together again.
-    send(&a, 4, 100, 0.5);
-    send(&b, 4, 200, 0.5);
+    r.send(true, 4, 0.5);
+    r.send(false, 4, 0.5);
     input.drain();
     assert_eq!(input.take_divergence(), Some((4, false)));
     // A copy that never came (the replica finished the step without it).
@@ -237,10 +251,10 @@ fn two_replicas_copies_of_a_step_that_differ_are_a_divergence_until_they_agree_a
     assert_eq!(input.divergent_steps(), 3, "counted once per step");
     // Without the check (real time), copies are dropped but never compared.
     let unchecked: Input<msg::AngularVelocity> =
-        rtflight_runtime::subscribe_standalone(&node, &name, msg::AngularVelocity::NAME)
+        rtflight_runtime::subscribe_standalone(&r.node, &name, msg::AngularVelocity::NAME)
             .expect("sub");
-    send(&a, 6, 100, 0.5);
-    send(&b, 6, 200, 0.75);
+    r.send(true, 6, 0.5);
+    r.send(false, 6, 0.75);
     unchecked.drain();
     assert_eq!(unchecked.take_divergence(), None);
     assert_eq!(unchecked.duplicates(), 1);
