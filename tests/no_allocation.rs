@@ -96,7 +96,8 @@ fn recording_latency_and_encoding_snapshots_allocate_nothing_after_warm_up() {
     let mut metrics = LoopMetrics::new(1_250_000, &["imu", "baro"], true, true);
     // As TelemetryOutput does at start-up: grow the serializer's scratch buffer to its widest.
     let mut serializer = hdrhistogram::serialization::V2Serializer::new();
-    let mut widest = rtflight_runtime::telemetry::new_histogram();
+    let mut widest: rtflight_runtime::telemetry::LoopHistogram =
+        rtflight_runtime::telemetry::new_histogram();
     widest.saturating_record(rtflight_runtime::telemetry::HIGHEST_NS);
     hdrhistogram::serialization::Serializer::serialize(
         &mut serializer,

@@ -162,6 +162,7 @@ impl ChaosReport {
                     "failsafe_after_us": stat(of_role.iter().filter_map(|f| f.failsafe_after_us(self.lockstep)).collect()),
                     "first_output_after_ms": stat(of_role.iter().filter_map(|f| f.first_output_after_ms()).collect()),
                     "output_gap_ms": stat(of_role.iter().filter_map(|f| f.output_gap_ms()).collect()),
+                    "output_gap_baseline_ms": stat(of_role.iter().filter_map(|f| f.output_gap_baseline.map(|g| g.ms)).collect()),
                     "missed_outputs": stat(of_role.iter().filter_map(|f| f.output_gap.map(|(_, m)| m as f64)).collect()),
                     "max_deviation_m": stat(of_role.iter().filter_map(|f| f.max_deviation_m).collect()),
                     "deviation_added_m": stat(of_role.iter().filter_map(|f| f.deviation_added_m).collect()),
@@ -235,7 +236,7 @@ impl ChaosReport {
             self.leaks.len()
         );
         println!(
-            "{:<10} {:>5} {:>22} {:>22} {:>22} {:>18} {:>20} {:>16}",
+            "{:<10} {:>5} {:>22} {:>22} {:>22} {:>18} {:>16} {:>20} {:>16}",
             "role",
             "n",
             "detected [µs] p50/p99",
@@ -246,6 +247,7 @@ impl ChaosReport {
             },
             "first output [ms]",
             "output gap [ms]",
+            "its baseline [ms]",
             "deviation [m] max/+",
             "tilt [°] max"
         );
@@ -271,7 +273,7 @@ impl ChaosReport {
                 max(of_role.iter().filter_map(|f| f.deviation_added_m).collect())
             );
             println!(
-                "{:<10} {:>5} {:>22} {:>22} {:>22} {:>18} {:>20} {:>16}",
+                "{:<10} {:>5} {:>22} {:>22} {:>22} {:>18} {:>16} {:>20} {:>16}",
                 role.name(),
                 of_role.len(),
                 pair(
@@ -293,6 +295,12 @@ impl ChaosReport {
                         .collect()
                 ),
                 pair_ms(of_role.iter().filter_map(|f| f.output_gap_ms()).collect()),
+                pair_ms(
+                    of_role
+                        .iter()
+                        .filter_map(|f| f.output_gap_baseline.map(|g| g.ms))
+                        .collect()
+                ),
                 deviation,
                 max(of_role.iter().filter_map(|f| f.max_tilt_deg).collect()),
             );

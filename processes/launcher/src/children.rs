@@ -597,6 +597,9 @@ mod tests {
                 .iter()
                 .all(|c| c.exit.is_some() && c.pidfd().is_none())
         );
-        assert_eq!(open_descriptors(), before);
+        // Ten ended instances, each with a pidfd and pipes: a leak is ten or more. Other
+        // tests of this binary open files concurrently: a couple are theirs.
+        let after = open_descriptors();
+        assert!(after <= before + 2, "{before} descriptors before, {after} after");
     }
 }

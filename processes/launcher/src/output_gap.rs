@@ -4,6 +4,11 @@
 //! spare's hand-over). The launcher reads every restartable role's output headers at each
 //! supervision tick and keeps a few seconds of them; a fault's gap is measured once its first
 //! output plus a margin has passed.
+//!
+//! Beside it, like for like, the baseline: the longest interval of the same output in a window
+//! of the same length just before, with no fault in it. In real time the output's ordinary
+//! jitter alone makes intervals longer than a period; a gap equal to its baseline is a fault
+//! that cost nothing.
 
 use crate::supervisor::FaultRecord;
 use rtflight_laws::schedule::{Role, Schedule, Topic};
@@ -179,6 +184,7 @@ impl OutputWatch {
     /// headers do not cover whole leaves the fault without a gap).
     pub fn measure(&mut self, faults: &mut [FaultRecord], now_ns: u64) {
         self.measured.resize(faults.len(), false);
+        let signals: Vec<u64> = faults.iter().map(|f| f.signal_ns).collect();
         for (f, measured) in faults.iter_mut().zip(&mut self.measured) {
             let (false, Some(first)) = (*measured, f.first_output_ns) else {
                 continue;
@@ -198,8 +204,26 @@ impl OutputWatch {
             let stamps = w.stamps.make_contiguous();
             f.output_gap =
                 largest_gap(stamps, from, to).map(|g| (g, missed_outputs(g.steps, w.period_steps)));
+            f.output_gap_baseline = baseline_window(from, to, &signals)
+                .and_then(|(base_from, base_to)| largest_gap(stamps, base_from, base_to));
         }
     }
+}
+
+/// How long after its signal an earlier fault may still disturb an output (a restart with
+/// no spare is tens of milliseconds; this is generous) [ns].
+const DISTURBED_NS: u64 = 1_000_000_000;
+
+/// The baseline of the fault window `[from, to]`: the window of the same length that ends
+/// where it begins, unless an earlier fault (in `signals`, every fault's signal time) may
+/// still have disturbed it — then there is no fault-free baseline.
+pub fn baseline_window(from: u64, to: u64, signals: &[u64]) -> Option<(u64, u64)> {
+    let base_from = from.checked_sub(to.saturating_sub(from))?;
+    // This fault's own signal is a margin after `from`; later ones are not before it.
+    let disturbed = signals
+        .iter()
+        .any(|&s| s < from + MARGIN_NS && s + DISTURBED_NS + MARGIN_NS > base_from);
+    (!disturbed).then_some((base_from, from))
 }
 
 #[cfg(test)]
@@ -255,6 +279,25 @@ mod tests {
         assert!(largest_gap(&s[10..], 5 * MS, 130 * MS).is_none());
         // Nothing after it yet.
         assert!(largest_gap(&s, 95 * MS, 600 * MS).is_none());
+    }
+
+    #[test]
+    fn the_baseline_is_the_window_before_and_only_when_no_fault_is_in_it() {
+        let (from, to) = (3_000 * MS, 3_300 * MS);
+        let own = from + MARGIN_NS;
+        // The fault's own signal (and a later fault's) is not in the baseline.
+        assert_eq!(
+            baseline_window(from, to, &[own, 5_000 * MS]),
+            Some((2_700 * MS, 3_000 * MS))
+        );
+        // Another fault half a second earlier may still disturb it; one 2 s earlier not.
+        assert_eq!(baseline_window(from, to, &[2_500 * MS, own]), None);
+        assert!(baseline_window(from, to, &[1_000 * MS, own]).is_some());
+        // A window too early in the flight has none.
+        assert_eq!(baseline_window(100 * MS, 400 * MS, &[]), None);
+        // The baseline of an 800 Hz output with a hole later on is one period.
+        let g = largest_gap(&with_hole(), 20 * MS, 90 * MS).unwrap();
+        assert_eq!(g.steps, 1);
     }
 
     #[test]

@@ -82,6 +82,9 @@ pub struct FaultRecord {
     /// The longest interval without the role's output around the fault, and the outputs a
     /// consumer missed in it (filled in by the launcher's [`crate::output_gap`]).
     pub output_gap: Option<(crate::output_gap::Gap, u64)>,
+    /// The longest interval of the same output in a fault-free window of the same length
+    /// just before: the output's ordinary jitter, like for like.
+    pub output_gap_baseline: Option<crate::output_gap::Gap>,
     /// The role's active standby flew on when the instance died (no restart was waited for).
     pub standby_took_over: bool,
     /// A silent fault: the first replica divergence a consumer reported after it — (step,
@@ -114,6 +117,7 @@ impl FaultRecord {
             deviation_added_m: None,
             max_tilt_deg: None,
             output_gap: None,
+            output_gap_baseline: None,
             standby_took_over: false,
             divergence: None,
         }
@@ -194,6 +198,7 @@ impl FaultRecord {
             "first_output_after_ms": self.first_output_after_ms(),
             "output_gap_ms": self.output_gap_ms(),
             "output_gap_steps": self.output_gap.map(|(g, _)| g.steps),
+            "output_gap_baseline_ms": self.output_gap_baseline.map(|g| g.ms),
             "missed_outputs": self.output_gap.map(|(_, missed)| missed),
             "max_deviation_m": self.max_deviation_m,
             "deviation_added_m": self.deviation_added_m,

@@ -238,6 +238,7 @@ impl Process {
     /// The end of start-up: takes the configured core and SCHED_FIFO priority.
     pub(crate) fn become_ready(&self) {
         let mut rt = self.rt.get();
+        realtime::lock_own_memory(&self.name, rt.mlocked);
         if let Some(core) = self.placement.core {
             rt.pinned = realtime::pin(&self.name, core);
         }

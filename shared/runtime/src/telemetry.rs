@@ -21,8 +21,16 @@ pub const HIGHEST_NS: u64 = 60_000_000_000;
 /// shared-memory slot; with 2 it is 3 840 (30 KiB).
 pub const SIGNIFICANT_DIGITS: u8 = 2;
 
+/// The counter of a process's own histograms: 4 bytes (a 15 KiB histogram, locked in RAM;
+/// u64 would double it), enough for 62 days of an 800 Hz loop in one bucket, after which
+/// a bucket saturates (every record is saturating) while the total count stays exact.
+/// Decoded snapshots are u64 (the V2 encoding does not carry the counter's width).
+pub type LoopCount = u32;
+/// A histogram of a process's own loop.
+pub type LoopHistogram = Histogram<LoopCount>;
+
 /// A fresh histogram with the project's bounds.
-pub fn new_histogram() -> Histogram<u64> {
+pub fn new_histogram<C: hdrhistogram::Counter>() -> Histogram<C> {
     // The bounds are constants that hdrhistogram accepts (1 ≤ low, high ≥ 2·low, sigfig ≤ 5).
     match Histogram::new_with_bounds(1, HIGHEST_NS, SIGNIFICANT_DIGITS) {
         Ok(h) => h,
@@ -34,7 +42,7 @@ pub fn new_histogram() -> Histogram<u64> {
     clippy::panic,
     reason = "only reachable if hdrhistogram rejects constant, valid bounds"
 )]
-fn unreachable_histogram() -> Histogram<u64> {
+fn unreachable_histogram<C: hdrhistogram::Counter>() -> Histogram<C> {
     panic!("hdrhistogram rejected constant bounds")
 }
 
@@ -50,20 +58,20 @@ pub const CHAIN_METRICS: [&str; 5] = [
 /// The histograms and counters of one process.
 pub struct LoopMetrics {
     /// Loop period longer than nominal, by how much [ns].
-    pub jitter_late: Histogram<u64>,
+    pub jitter_late: LoopHistogram,
     /// Loop period shorter than nominal, by how much [ns].
-    pub jitter_early: Histogram<u64>,
+    pub jitter_early: LoopHistogram,
     /// Compute time of each step [ns].
-    pub compute: Histogram<u64>,
+    pub compute: LoopHistogram,
     /// Per input: hop latency (receive − publish) [ns].
-    pub hops: Vec<(String, Histogram<u64>)>,
+    pub hops: Vec<(String, LoopHistogram)>,
     /// Per input: age when used (step start − publish) [ns].
-    pub ages: Vec<(String, Histogram<u64>)>,
+    pub ages: Vec<(String, LoopHistogram)>,
     /// End to end (actuator only): total and per hop, in [`CHAIN_METRICS`] order [ns].
-    pub chain: Vec<Histogram<u64>>,
+    pub chain: Vec<LoopHistogram>,
     /// A stage's own latencies ([`RunOptions::histograms`](crate::RunOptions)), e.g. the
     /// actuator's command → wire [ns].
-    pub extra: Vec<(String, Histogram<u64>)>,
+    pub extra: Vec<(String, LoopHistogram)>,
     /// Steps whose compute exceeded the nominal period.
     pub overruns: u64,
     /// The longest run of overruns in a row: one overrun is a late output, several in a row
@@ -240,8 +248,8 @@ impl LoopMetrics {
     }
 
     /// Every histogram with its name.
-    pub fn named(&self) -> Vec<(&str, &Histogram<u64>)> {
-        let mut v: Vec<(&str, &Histogram<u64>)> = vec![
+    pub fn named(&self) -> Vec<(&str, &LoopHistogram)> {
+        let mut v: Vec<(&str, &LoopHistogram)> = vec![
             ("jitter.late", &self.jitter_late),
             ("jitter.early", &self.jitter_early),
             ("compute", &self.compute),
@@ -255,7 +263,7 @@ impl LoopMetrics {
 
     /// The histogram at `index` of a snapshot (the order of [`named`](Self::named)), with its
     /// name; allocation-free.
-    pub fn histogram_at(&self, index: usize) -> Option<(&str, &Histogram<u64>)> {
+    pub fn histogram_at(&self, index: usize) -> Option<(&str, &LoopHistogram)> {
         let fixed = [
             ("jitter.late", &self.jitter_late),
             ("jitter.early", &self.jitter_early),
@@ -476,7 +484,7 @@ impl SnapshotEncoder {
     pub fn new(role: Role) -> Self {
         Self {
             role,
-            buffer: Vec::with_capacity(256 * 1024),
+            buffer: Vec::with_capacity(rtflight_msg::MAX_TELEMETRY_BYTES),
             serializer: V2Serializer::new(),
             last_ns: 0,
             next: None,

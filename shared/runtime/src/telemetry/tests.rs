@@ -120,7 +120,15 @@ fn encode_decode_round_trip_keeps_every_count() {
     assert_eq!(t.steps, 1000);
     for (name, h) in m.named() {
         let d = t.get(name).unwrap();
-        assert_eq!(d, h, "{name}");
+        // The decoded u64 histogram holds what the process's u32 one counted, bucket by bucket.
+        assert_eq!(d.len(), h.len(), "{name}");
+        for v in h.iter_recorded() {
+            assert_eq!(
+                d.count_at(v.value_iterated_to()),
+                u64::from(v.count_at_value()),
+                "{name}"
+            );
+        }
     }
     assert!(decode(&out[..out.len() - 3]).is_err());
     assert!(decode(b"nope").is_err());
@@ -189,8 +197,9 @@ fn a_snapshot_encoded_piece_by_piece_is_the_whole_snapshot() {
 
 /// Fills every bucket of `h` between `from_ns` and `to_ns` with `count` (denser than any
 /// real distribution: each bucket holds what a flight's busiest one would).
-fn fill(h: &mut Histogram<u64>, from_ns: u64, to_ns: u64, count: u64) {
+fn fill(h: &mut LoopHistogram, from_ns: u64, to_ns: u64, count: u64) {
     let mut v = from_ns;
+    let count = u32::try_from(count).unwrap();
     while v <= to_ns {
         h.record_n(v, count).unwrap();
         v = h.next_non_equivalent(v);
