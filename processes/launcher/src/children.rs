@@ -600,6 +600,9 @@ mod tests {
         // Ten ended instances, each with a pidfd and pipes: a leak is ten or more. Other
         // tests of this binary open files concurrently: a couple are theirs.
         let after = open_descriptors();
-        assert!(after <= before + 2, "{before} descriptors before, {after} after");
+        assert!(
+            after <= before + 2,
+            "{before} descriptors before, {after} after"
+        );
     }
 }
