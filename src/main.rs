@@ -19,6 +19,7 @@ mod calibrate;
 mod chaos;
 mod compare;
 mod compare_estimators;
+mod doctor;
 mod fly;
 mod inject;
 mod latency;
@@ -74,6 +75,9 @@ enum Command {
     /// Read a flight log (ULog) back.
     #[command(subcommand)]
     Log(log_cmd::LogCommand),
+    /// Check this machine's real-time readiness against a configuration: one line per check
+    /// (pass, warn, fail) with what was measured and the fix; exit 1 when a check fails.
+    Doctor(doctor::DoctorArgs),
     /// Validate a configuration file: unknown keys, wrong types and out-of-range values;
     /// with --print, print the effective configuration (every key, defaults included).
     CheckConfig {
@@ -100,6 +104,7 @@ fn main() -> ExitCode {
         Command::Params(command) => params_cmd::run(&command),
         Command::Log(command) => log_cmd::run(&command),
         Command::Calibrate(args) => calibrate::run(&args),
+        Command::Doctor(args) => doctor::run(&args),
         Command::CheckConfig { file, print } => check_config(file.as_deref(), print),
     };
     match result {
