@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs every test of rtflight from a fresh clone: installs what the tests need (Debian
-# packages: socat for the serial-link tests, gpsd and gpsd-clients (gpsfake) for the gpsd tests, rt-tests and stress-ng for the latency
+# packages: socat for the serial-link tests, gpsd and gpsd-clients (gpsfake) for the gpsd tests, systemd (systemd-analyze) for the service unit's test, rt-tests and stress-ng for the latency
 # benchmark's baselines; pymavlink, pyserial and MAVSDK (the `mavsdk` wheel, which bundles
 # MAVSDK's C++ core) from PyPI into the git-ignored .venv for the wire and ground-station
 # tests' far end, and pyulog, the flight-log tests' reader), checks formatting and clippy's lints, builds every process binary, then
@@ -22,10 +22,12 @@ command -v socat >/dev/null 2>&1 || required+=(socat)
 # gpsd and gpsfake: the gpsd sensor tests' peers (Debian's, not ours).
 { [ -x /usr/sbin/gpsd ] || command -v gpsd >/dev/null 2>&1; } || required+=(gpsd)
 command -v gpsfake >/dev/null 2>&1 || required+=(gpsd-clients)
+# systemd-analyze: checks the unit `rtflight service` writes.
+command -v systemd-analyze >/dev/null 2>&1 || required+=(systemd)
 python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || required+=(python3-venv)
 if [ ${#required[@]} -gt 0 ]; then
     apt_install "${required[@]}" || {
-        echo "test-all: cannot install ${required[*]} (needed by the MAVLink wire and gpsd tests)" >&2
+        echo "test-all: cannot install ${required[*]} (needed by the MAVLink wire, gpsd and service tests)" >&2
         exit 1
     }
 fi

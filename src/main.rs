@@ -26,6 +26,7 @@ mod latency;
 mod log_cmd;
 mod params_cmd;
 mod replay;
+mod service;
 mod sim;
 mod top;
 
@@ -75,6 +76,9 @@ enum Command {
     /// Read a flight log (ULog) back.
     #[command(subcommand)]
     Log(log_cmd::LogCommand),
+    /// A systemd unit for the stack: print it, or install it under /etc/systemd/system.
+    #[command(subcommand)]
+    Service(service::ServiceCommand),
     /// Check this machine's real-time readiness against a configuration: one line per check
     /// (pass, warn, fail) with what was measured and the fix; exit 1 when a check fails.
     Doctor(doctor::DoctorArgs),
@@ -105,6 +109,7 @@ fn main() -> ExitCode {
         Command::Log(command) => log_cmd::run(&command),
         Command::Calibrate(args) => calibrate::run(&args),
         Command::Doctor(args) => doctor::run(&args),
+        Command::Service(command) => service::run(&command),
         Command::CheckConfig { file, print } => check_config(file.as_deref(), print),
     };
     match result {

@@ -252,9 +252,21 @@ impl Stack {
     /// Starts `rtflight <command> --config <config> <args…>` (`command` may be a
     /// subcommand's words, `bench soak`).
     pub fn run(command: &str, vehicle: &str, config: &std::path::Path, args: &[&str]) -> Self {
+        Self::run_with_env(command, vehicle, config, args, &[])
+    }
+
+    /// [`Stack::run`] with these environment variables set for the launcher.
+    pub fn run_with_env(
+        command: &str,
+        vehicle: &str,
+        config: &std::path::Path,
+        args: &[&str],
+        env: &[(&str, &str)],
+    ) -> Self {
         require_stack_binaries();
         use std::io::Read;
         let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rtflight"))
+            .envs(env.iter().copied())
             .args(command.split_whitespace())
             .arg("--config")
             .arg(config)

@@ -130,6 +130,9 @@ impl ChildProcess {
         options: &SpawnOptions,
     ) -> Result<Self, SpawnError> {
         let mut command = Command::new(path);
+        for v in crate::systemd::ENV {
+            command.env_remove(v);
+        }
         command
             .args(args)
             .stdin(if options.restore.is_some() || options.spare {

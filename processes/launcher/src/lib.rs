@@ -16,6 +16,7 @@ pub mod sensor_chaos;
 pub mod soak;
 pub mod summary;
 pub mod supervisor;
+pub mod systemd;
 
 pub use error::{ActivateError, ChaosError, LaunchError, OutputError, SpawnError};
 pub use summary::FlightSummary;
@@ -841,6 +842,7 @@ fn arm_start_and_supervise(
     waypoints: usize,
     observer: &mut dyn FlightObserver,
     report: &mut FlyReport,
+    notifier: &mut systemd::Notifier,
 ) {
     let header = || msg::Header {
         publish_wall_ns: monotonic_ns(),
@@ -874,6 +876,7 @@ fn arm_start_and_supervise(
     let mut rearmed_at: Option<Instant> = None;
     loop {
         supervisor.poll(SUPERVISION_TICK);
+        notifier.tick(&service_status(supervisor));
         monitor.drain();
         monitor
             .outputs
@@ -944,9 +947,14 @@ fn arm_start_and_supervise(
                 start_command.sequence += 1;
                 let _ = msg::send(ports.command, header(), &start_command);
                 rearmed_at = Some(Instant::now());
-            } else if options.operator == Operator::Gcs && was_airborne && v.land.landed {
+            } else if options.operator == Operator::Gcs
+                && was_airborne
+                && v.land.landed
+                && !options.stack.repeat_mission
+            {
                 // The ground station's flight is over: it flew, landed and disarmed (an
-                // arming on the ground and a disarm are not a flight).
+                // arming on the ground and a disarm are not a flight). With
+                // `--repeat-mission` (a service) the stack stays up for the next one.
                 flight_wall = Some(go_time.elapsed());
                 report.operator_landed = true;
                 break;
@@ -1051,6 +1059,34 @@ fn arm_start_and_supervise(
     report.summary.wall_time_s = flight_wall
         .unwrap_or_else(|| go_time.elapsed())
         .as_secs_f64();
+}
+
+/// The flight's state in a line, for systemd's `STATUS=` (`systemctl status` shows it).
+fn service_status(supervisor: &Supervisor) -> String {
+    let down: Vec<&str> = supervisor
+        .slots
+        .iter()
+        .filter(|s| s.state != msg::Supervised::Up)
+        .map(|s| s.role.name())
+        .collect();
+    let vehicle = supervisor.vehicle_status().map_or_else(
+        || "ready, no vehicle status yet".to_owned(),
+        |v| {
+            format!(
+                "{}, {}, mission item {} of {}{}",
+                if v.armed { "armed" } else { "disarmed" },
+                v.mode.name(),
+                (v.mission.current + 1).min(v.mission.count.max(1)),
+                v.mission.count,
+                if v.failsafe { ", failsafe" } else { "" }
+            )
+        },
+    );
+    if down.is_empty() {
+        vehicle
+    } else {
+        format!("{vehicle}; restarting {}", down.join(", "))
+    }
 }
 
 /// Records that the vehicle never armed because `role`'s arming `check` failed: the run's
@@ -1293,6 +1329,10 @@ pub fn fly_observed(
 
     // 3. Wait until every process is ready.
     wait_ready(&mut supervisor, &monitor, logger.as_ref(), &mut report);
+    let mut notifier = systemd::Notifier::from_env();
+    if report.failure.is_none() && report.interrupted.is_none() {
+        notifier.ready(&service_status(&supervisor));
+    }
 
     // 4. Arm and start, then supervise.
     let max_steps = options.duration.map_or(0, |d| {
@@ -1315,8 +1355,13 @@ pub fn fly_observed(
             mission.mission.len(),
             observer,
             &mut report,
+            &mut notifier,
         );
     }
+    notifier.stopping(&match report.interrupted {
+        Some(signal) => format!("stopping: signal {signal}"),
+        None => "stopping: the flight ended".to_owned(),
+    });
 
     // A ground station sees the end of the flight (the disarmed heartbeat, the mission
     // complete) before its endpoint stops.

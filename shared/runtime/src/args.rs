@@ -30,6 +30,8 @@ pub struct StackArgs {
     pub truth_csv: Option<PathBuf>,
     /// Fly the mission again after each landing (the operator re-arms and restarts it): the
     /// plant runs on past a completed mission until its step limit (`rtflight bench soak`).
+    /// With `--operator gcs` the stack stays up after a landing for the ground station's
+    /// next flight (a service: `rtflight service print`).
     #[arg(long)]
     pub repeat_mission: bool,
     /// The former spelling of `--truth-csv`, kept for one release: it read like `[position]
