@@ -37,6 +37,10 @@ fn paper_and_survey_missions_fly_to_completion_in_lockstep() {
         assert_eq!(v["completed"], true, "{v}");
         assert_eq!(v["mode"], "lockstep");
         assert_eq!(v["waypoints_reached"], v["waypoints_total"]);
+        // Launch → every process ready → the first armable status, in that order.
+        let ready = v["startup_ms"]["ready"].as_f64().unwrap();
+        let armable = v["startup_ms"]["ready_to_arm"].as_f64().unwrap();
+        assert!(ready > 0.0 && armable >= ready && armable < 60_000.0, "{v}");
         for role in [
             "plant",
             "estimator",

@@ -274,6 +274,11 @@ pub struct FlyReport {
     pub missions_started: u32,
     /// The flight log, if one was written.
     pub log: Option<flight_log::LogReport>,
+    /// From the launch to every process ready [ms].
+    pub ready_ms: Option<f64>,
+    /// From the launch to the first vehicle status that could be armed (armable, or armed
+    /// already) [ms]: what a vehicle waits at boot before a ground station may arm it.
+    pub ready_to_arm_ms: Option<f64>,
     /// The estimate against the simulator's truth (`None` with real sensors): the filter's
     /// name and its figures.
     pub estimation: Option<(String, rtflight_laws::estimation::accuracy::AccuracyReport)>,
@@ -331,6 +336,10 @@ impl FlyReport {
         }
         m.insert("processes".into(), procs.into());
         m.insert("missions_started".into(), self.missions_started.into());
+        m.insert(
+            "startup_ms".into(),
+            serde_json::json!({ "ready": self.ready_ms, "ready_to_arm": self.ready_to_arm_ms }),
+        );
         m.insert("restarts".into(), self.restarts_json());
         if let Some((filter, a)) = &self.estimation {
             m.insert("estimation".into(), summary::estimation_json(filter, a));
@@ -843,6 +852,7 @@ fn arm_start_and_supervise(
     observer: &mut dyn FlightObserver,
     report: &mut FlyReport,
     notifier: &mut systemd::Notifier,
+    launched: Instant,
 ) {
     let header = || msg::Header {
         publish_wall_ns: monotonic_ns(),
@@ -915,6 +925,9 @@ fn arm_start_and_supervise(
         // A failsafe that landed and disarmed the vehicle ends the flight: nothing else
         // will happen (nobody arms it again), and the mission did not complete.
         if let Some(v) = supervisor.vehicle_status() {
+            if report.ready_to_arm_ms.is_none() && (v.armable || v.armed) {
+                report.ready_to_arm_ms = Some(launched.elapsed().as_secs_f64() * 1e3);
+            }
             if v.armed {
                 was_armed = true;
                 // A repeated mission's re-arm was served: another flight begins.
@@ -1207,6 +1220,7 @@ pub fn fly_observed(
     options: &FlyOptions,
     observer: &mut dyn FlightObserver,
 ) -> Result<FlyReport, LaunchError> {
+    let launched = Instant::now();
     signals::install();
     iceoryx2::prelude::set_log_level(LogLevel::Error);
     // 1. Validate everything before starting anything.
@@ -1325,12 +1339,15 @@ pub fn fly_observed(
         missions_started: 1,
         log: None,
         estimation: None,
+        ready_ms: None,
+        ready_to_arm_ms: None,
     };
 
     // 3. Wait until every process is ready.
     wait_ready(&mut supervisor, &monitor, logger.as_ref(), &mut report);
     let mut notifier = systemd::Notifier::from_env();
     if report.failure.is_none() && report.interrupted.is_none() {
+        report.ready_ms = Some(launched.elapsed().as_secs_f64() * 1e3);
         notifier.ready(&service_status(&supervisor));
     }
 
@@ -1356,6 +1373,7 @@ pub fn fly_observed(
             observer,
             &mut report,
             &mut notifier,
+            launched,
         );
     }
     notifier.stopping(&match report.interrupted {
