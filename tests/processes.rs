@@ -21,6 +21,22 @@ fn cpu_ticks(pid: u32) -> u64 {
     fields[11].parse::<u64>().unwrap() + fields[12].parse::<u64>().unwrap()
 }
 
+/// Starts `rtflight-<role> --config <config>` with no launcher, its stderr to `stderr`.
+fn start_alone(
+    dir: &std::path::Path,
+    role: &str,
+    config: &std::path::Path,
+    stderr: std::process::Stdio,
+) -> std::process::Child {
+    std::process::Command::new(dir.join(format!("rtflight-{role}")))
+        .arg("--config")
+        .arg(config)
+        .stdout(std::process::Stdio::null())
+        .stderr(stderr)
+        .spawn()
+        .unwrap()
+}
+
 /// Kills whatever is left of the children if the test fails half-way.
 struct Children(Vec<(String, std::process::Child)>, String);
 
@@ -56,12 +72,7 @@ fn idle_processes_block_instead_of_spinning_and_stop_cleanly_on_sigterm() {
         "mixer",
         "actuator",
     ] {
-        let child = std::process::Command::new(dir.join(format!("rtflight-{role}")))
-            .arg("--config")
-            .arg(&config)
-            .stdout(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
+        let child = start_alone(&dir, role, &config, std::process::Stdio::inherit());
         children.push((role.to_owned(), child));
     }
     // Without a launcher nobody says "go": every process has set up and is waiting.
@@ -172,13 +183,7 @@ fn a_control_process_locks_its_own_code_whole_and_what_it_shares_only_as_far_as_
     let mut guard = Children(Vec::new(), vehicle.clone());
     for role in ["estimator", "mixer"] {
         let stderr = std::fs::File::create(config.with_file_name(format!("{role}.err"))).unwrap();
-        let child = std::process::Command::new(dir.join(format!("rtflight-{role}")))
-            .arg("--config")
-            .arg(&config)
-            .stdout(std::process::Stdio::null())
-            .stderr(stderr)
-            .spawn()
-            .unwrap();
+        let child = start_alone(&dir, role, &config, stderr.into());
         guard.0.push((role.to_owned(), child));
     }
     // Set up and waiting for the launcher's "go": the end of start-up has passed.

@@ -71,6 +71,12 @@ impl Percentiles {
     }
 }
 
+/// Points of a process's jitter-over-time series kept: two hours at a snapshot a second. A
+/// launcher that runs for days (a service) keeps the latest hour or two, not all of them.
+pub const JITTER_KEPT: usize = 7200;
+/// Decoding errors kept (a snapshot a second from a broken process would grow without end).
+const ERRORS_KEPT: usize = 100;
+
 /// Collects snapshots while the stack runs: keeps the latest per process and, with a report
 /// directory, appends each interval (snapshot − previous snapshot) to the process's `.hlog`.
 pub struct Collector {
@@ -111,7 +117,9 @@ impl Collector {
         let snapshot = match decode(bytes) {
             Ok(t) => t,
             Err(e) => {
-                self.errors.push(e.to_string());
+                if self.errors.len() < ERRORS_KEPT {
+                    self.errors.push(e.to_string());
+                }
                 return;
             }
         };
@@ -131,7 +139,11 @@ impl Collector {
         if let Some((_, late)) = interval.iter().find(|(n, _)| n == "jitter.late")
             && !late.is_empty()
         {
-            self.jitter_series[i].push((
+            let series = &mut self.jitter_series[i];
+            if series.len() >= JITTER_KEPT {
+                series.drain(..JITTER_KEPT / 2);
+            }
+            series.push((
                 elapsed.as_secs_f64(),
                 late.value_at_quantile(0.99) as f64 / 1e3,
             ));
@@ -144,7 +156,8 @@ impl Collector {
                 start,
                 elapsed.saturating_sub(start),
                 &mut self.serializer,
-            ) {
+            ) && self.errors.len() < ERRORS_KEPT
+            {
                 self.errors.push(e.to_string());
             }
         }
@@ -626,4 +639,35 @@ pub fn xy_chart(
     }
     draw_lines(&mut chart, paths, path)?;
     root.present().map_err(|e| err(&e))
+}
+
+#[cfg(test)]
+mod bounded_tests {
+    #![allow(
+        clippy::unwrap_used,
+        reason = "a test fails by panicking: an unwrap, expect or panic is its assertion, with the reason in the message"
+    )]
+    use super::*;
+
+    #[test]
+    fn a_long_run_keeps_the_latest_jitter_points_and_a_bounded_error_list() {
+        let mut c = Collector::new(None).unwrap();
+        let mut m = rtflight_runtime::telemetry::LoopMetrics::new(1_250_000, &[], false, false);
+        let mut serializer = V2Serializer::new();
+        let mut bytes = Vec::new();
+        let n = JITTER_KEPT + JITTER_KEPT / 2 + 10;
+        for k in 0..n as u64 {
+            // A late wake-up each second: every snapshot's interval has one.
+            m.record_wake(k * 1_000_000_000, k * 1_000_000_000 + 10_000 + k);
+            m.encode(Role::Mixer, &mut serializer, &mut bytes).unwrap();
+            c.add(&bytes, Duration::from_secs(k));
+            c.add(b"not a snapshot", Duration::from_secs(k));
+        }
+        let series = &c.jitter_series[Role::Mixer as usize];
+        assert!(series.len() <= JITTER_KEPT, "{}", series.len());
+        assert!(series.len() >= JITTER_KEPT / 2);
+        // The newest point is the last second's.
+        assert!((series.last().unwrap().0 - (n - 1) as f64).abs() < 1e-9);
+        assert_eq!(c.errors.len(), ERRORS_KEPT);
+    }
 }
