@@ -622,34 +622,40 @@ fn next_hil_frame(socket: &UdpSocket, buf: &mut [u8], timeout: Duration) -> Opti
     None
 }
 
-#[test]
-fn a_killed_actuator_is_replaced_and_its_frames_resume_on_the_wire() {
-    let _heavy = heavy();
+/// A real-time stack whose actuator sends HIL frames to a socket of this test (with `extra`
+/// configuration), airborne, its queued frames read up to the first armed one.
+fn airborne_hil_stack(tag: &str, extra: &[(&str, &str)]) -> (UdpSocket, Stack) {
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = socket.local_addr().unwrap().port();
     let url = format!("\"udpout:127.0.0.1:{port}\"");
-    let (vehicle, config) = unique_config(
-        "hilkill",
-        &[
-            ("backend", "\"mavlink\""),
-            ("url", &url),
-            ("mirror", "true"),
-        ],
-    );
+    let mut replace = vec![
+        ("backend", "\"mavlink\""),
+        ("url", url.as_str()),
+        ("mirror", "true"),
+    ];
+    replace.extend_from_slice(extra);
+    let (vehicle, config) = unique_config(tag, &replace);
     socket
         .set_read_timeout(Some(Duration::from_millis(20)))
         .unwrap();
-    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
+    let stack = Stack::fly(&vehicle, &config, &["--realtime"]);
     stack.wait_until_airborne(Duration::from_secs(60));
+    let mut buf = [0u8; 2048];
+    let start = std::time::Instant::now();
+    while !next_hil_frame(&socket, &mut buf, Duration::from_secs(1)).is_some_and(|f| f.armed) {
+        assert!(start.elapsed() < Duration::from_secs(10), "no armed frame");
+    }
+    (socket, stack)
+}
+
+#[test]
+fn a_killed_actuator_is_replaced_and_its_frames_resume_on_the_wire() {
+    let _heavy = heavy();
+    let (socket, mut stack) = airborne_hil_stack("hilkill", &[]);
     let mut buf = [0u8; 2048];
     let mut next_frame = |timeout: Duration| {
         next_hil_frame(&socket, &mut buf, timeout).map(|f| (f.at, f.sequence, f.armed))
     };
-    // What queued up while the vehicle took off, up to an armed frame.
-    let start = std::time::Instant::now();
-    while !next_frame(Duration::from_secs(1)).is_some_and(|(_, _, armed)| armed) {
-        assert!(start.elapsed() < Duration::from_secs(10), "no armed frame");
-    }
     let actuator = stack.primary("actuator").unwrap();
     // SAFETY: kill(2) on a process of this test's stack.
     unsafe { libc::kill(actuator, libc::SIGKILL) };
@@ -677,31 +683,14 @@ fn a_killed_actuator_is_replaced_and_its_frames_resume_on_the_wire() {
 #[test]
 fn with_an_active_standby_exactly_one_actuator_drives_the_link_and_the_standby_takes_it_over() {
     let _heavy = heavy();
-    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let port = socket.local_addr().unwrap().port();
-    let url = format!("\"udpout:127.0.0.1:{port}\"");
-    let (vehicle, config) = unique_config(
+    let (socket, mut stack) = airborne_hil_stack(
         "hilstandby",
-        &[
-            ("backend", "\"mavlink\""),
-            ("url", &url),
-            ("mirror", "true"),
-            ("[runtime.actuator] standby", "\"active\""),
-        ],
+        &[("[runtime.actuator] standby", "\"active\"")],
     );
-    socket
-        .set_read_timeout(Some(Duration::from_millis(20)))
-        .unwrap();
-    let mut stack = Stack::fly(&vehicle, &config, &["--realtime"]);
-    stack.wait_until_airborne(Duration::from_secs(60));
     let mut buf = [0u8; 2048];
     let mut next_frame = |timeout: Duration| {
         next_hil_frame(&socket, &mut buf, timeout).map(|f| (f.at, f.from, f.armed))
     };
-    let start = std::time::Instant::now();
-    while !next_frame(Duration::from_secs(1)).is_some_and(|(_, _, armed)| armed) {
-        assert!(start.elapsed() < Duration::from_secs(10), "no armed frame");
-    }
     // Two actuators run every step, one link: a second of frames, all from one sender.
     let mut senders = std::collections::BTreeSet::new();
     let mut frames = 0;
