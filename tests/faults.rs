@@ -19,6 +19,16 @@ use common::{
 };
 use std::time::Duration;
 
+/// The restartable roles, in name order (a kill of each).
+const RESTARTABLE_ROLES: [&str; 6] = [
+    "actuator",
+    "attitude",
+    "commander",
+    "estimator",
+    "mixer",
+    "position",
+];
+
 fn roles_of(v: &serde_json::Value) -> Vec<String> {
     v["faults"]
         .as_array()
@@ -59,17 +69,7 @@ fn each_control_role_killed_once_in_lockstep_recovers_and_the_run_repeats_byte_f
     assert_eq!(v["leaks"], 0, "{v:#}");
     let mut roles = roles_of(v);
     roles.sort();
-    assert_eq!(
-        roles,
-        [
-            "actuator",
-            "attitude",
-            "commander",
-            "estimator",
-            "mixer",
-            "position"
-        ]
-    );
+    assert_eq!(roles, RESTARTABLE_ROLES);
     for role in &roles {
         assert_eq!(v["restarts"][role], 1, "{role}: {v:#}");
     }
@@ -625,17 +625,7 @@ fn with_active_standbys_each_kill_in_lockstep_costs_no_step_and_the_flight_equal
     assert_eq!(v["replica_divergences"], 0, "{v:#}");
     let mut roles = roles_of(&v);
     roles.sort();
-    assert_eq!(
-        roles,
-        [
-            "actuator",
-            "attitude",
-            "commander",
-            "estimator",
-            "mixer",
-            "position"
-        ]
-    );
+    assert_eq!(roles, RESTARTABLE_ROLES);
     for f in v["faults"].as_array().unwrap() {
         assert_eq!(f["standby_took_over"], true, "{f}");
         assert!(f["exit"].as_str().unwrap().contains("SIGKILL"), "{f}");
