@@ -51,8 +51,8 @@ fi
 
 # The declared lints are enforced: formatting, and clippy with warnings as errors.
 cargo fmt --all --check
-cargo clippy --release --workspace --all-targets -- -D warnings
+cargo clippy --profile ci --workspace --all-targets -- -D warnings
 
 # The stack's process binaries must exist before the integration tests launch them.
-cargo build --release --workspace --bins
-cargo test --release --workspace
+cargo build --profile ci --workspace --bins
+cargo test --profile ci --workspace

@@ -495,16 +495,8 @@ pub fn dev_shm(host: &Host) -> Check {
 }
 
 fn statvfs_mb(path: &Path) -> Option<(u64, u64)> {
-    use std::os::unix::ffi::OsStrExt;
-    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
-    // SAFETY: zeroed is a valid statvfs; the pointer is to a NUL-terminated path.
-    let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
-    // SAFETY: as above.
-    if unsafe { libc::statvfs(c.as_ptr(), &mut s) } != 0 {
-        return None;
-    }
-    let mb = |blocks: u64| blocks * s.f_frsize / (1024 * 1024);
-    Some((mb(s.f_blocks), mb(s.f_bavail)))
+    let (size, free) = rtflight_runtime::disk::space_bytes(path).ok()?;
+    Some((size >> 20, free >> 20))
 }
 
 /// Effective capabilities of this process (`CapEff` of `/proc/self/status`).

@@ -73,12 +73,30 @@ pub fn run(args: &FlyArgs) -> Result<ExitCode, String> {
         (None, false) => {
             let rtflight_config::Flight { config, mission } =
                 stack.load().map_err(|e| e.to_string())?;
-            config.logger.log_flights.then(|| {
-                rtflight_launcher::flight_log::default_path(
-                    std::path::Path::new(&config.logger.dir),
-                    &mission.name,
+            if config.logger.log_flights {
+                let dir = std::path::Path::new(&config.logger.dir);
+                let logger = &config.logger;
+                let deleted = rtflight_launcher::flight_log::enforce_retention(
+                    dir,
+                    logger.max_logs,
+                    logger.max_total_mb,
                 )
-            })
+                .map_err(|e| format!("[logger] retention in {}: {e}", dir.display()))?;
+                for path in deleted {
+                    eprintln!(
+                        "rtflight fly: deleted the old log {} ([logger] max_logs = {}, max_total_mb = {})",
+                        path.display(),
+                        logger.max_logs,
+                        logger.max_total_mb
+                    );
+                }
+                Some(rtflight_launcher::flight_log::default_path(
+                    dir,
+                    &mission.name,
+                ))
+            } else {
+                None
+            }
         }
     };
     if log.is_some() {

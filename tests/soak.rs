@@ -59,12 +59,21 @@ fn a_short_soak_repeats_its_mission_kills_as_planned_and_samples_every_process()
     );
     for figure in [
         "rss_growth_percent",
+        "rss_growth_series_percent",
         "fd_growth",
         "shm_files_growth",
         "max_consecutive_overruns",
     ] {
         assert!(v[figure].is_number(), "{figure}: {}", v[figure]);
     }
+    // Growth is each instance against itself, named by its pid.
+    assert!(
+        v["rss_growth_process"]
+            .as_str()
+            .is_some_and(|p| p.contains("(pid ")),
+        "{}",
+        v["rss_growth_process"]
+    );
     assert!(
         v["log_bytes"].as_u64().unwrap() > 1_000_000,
         "{}",

@@ -44,6 +44,7 @@ impl LogReport {
             "samples_lost": s.samples_lost,
             "buffer_high_water_bytes": s.buffer_high_water,
             "write_failed": s.write_failed,
+            "storage_full": s.storage_full,
             "complete": self.complete(),
             "died_in_flight": self.died_in_flight,
             "cpu_time_s": self.exit.map(|e| e.cpu_time_s),
@@ -60,6 +61,7 @@ impl LogReport {
                     && s.dropped_bytes == 0
                     && s.samples_lost == 0
                     && !s.write_failed
+                    && !s.storage_full
             })
     }
 
@@ -77,6 +79,9 @@ impl LogReport {
                 "; dropped {} bytes in {} dropouts, {} samples lost before reading",
                 s.dropped_bytes, s.dropouts, s.samples_lost
             );
+        }
+        if s.storage_full {
+            line += "; stopped at the disk's free-space floor, [logger] min_free_mb";
         }
         if let Some(e) = self.exit {
             line += &format!("; logger CPU {:.2} s", e.cpu_time_s);
@@ -210,6 +215,86 @@ pub fn default_path(dir: &Path, mission: &str) -> PathBuf {
     ))
 }
 
+/// Whether `name` is one `fly` gives the logs it names itself ([`default_path`]):
+/// `YYYY-MM-DD_HH-MM-SS_<mission>.ulg`. Retention touches nothing else.
+pub fn is_flight_log_name(name: &str) -> bool {
+    let b = name.as_bytes();
+    let digits = |r: std::ops::Range<usize>| b[r].iter().all(u8::is_ascii_digit);
+    name.ends_with(".ulg")
+        && b.len() > 24
+        && digits(0..4)
+        && b[4] == b'-'
+        && digits(5..7)
+        && b[7] == b'-'
+        && digits(8..10)
+        && b[10] == b'_'
+        && digits(11..13)
+        && b[13] == b'-'
+        && digits(14..16)
+        && b[16] == b'-'
+        && digits(17..19)
+        && b[19] == b'_'
+}
+
+/// Which logs retention deletes before a new one is opened: `logs` are (name, bytes), the
+/// oldest first is the smallest name (the names begin with their UTC time); deleted oldest
+/// first until at most `max_logs − 1` remain (room for the new one) and they hold at most
+/// `max_total_bytes`. A limit of 0 is none.
+pub fn retention_plan(logs: &[(String, u64)], max_logs: usize, max_total_bytes: u64) -> Vec<String> {
+    let mut sorted: Vec<&(String, u64)> = logs.iter().collect();
+    sorted.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut count = sorted.len();
+    let mut total: u64 = sorted.iter().map(|(_, bytes)| bytes).sum();
+    let mut deleted = Vec::new();
+    for (name, bytes) in sorted {
+        let too_many = max_logs > 0 && count >= max_logs;
+        let too_big = max_total_bytes > 0 && total > max_total_bytes;
+        if !(too_many || too_big) {
+            break;
+        }
+        deleted.push(name.clone());
+        count -= 1;
+        total -= bytes;
+    }
+    deleted
+}
+
+/// Applies `[logger] max_logs` and `max_total_mb` to `dir` before a flight opens a log
+/// there: deletes the oldest of the logs `fly` named itself, returns their paths. A missing
+/// directory has nothing to delete.
+pub fn enforce_retention(
+    dir: &Path,
+    max_logs: u32,
+    max_total_mb: u32,
+) -> std::io::Result<Vec<PathBuf>> {
+    if max_logs == 0 && max_total_mb == 0 {
+        return Ok(Vec::new());
+    }
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(e),
+    };
+    let mut logs = Vec::new();
+    for entry in entries {
+        let entry = entry?;
+        let meta = entry.metadata()?;
+        if let Some(name) = entry.file_name().to_str()
+            && meta.is_file()
+            && is_flight_log_name(name)
+        {
+            logs.push((name.to_owned(), meta.len()));
+        }
+    }
+    let mut deleted = Vec::new();
+    for name in retention_plan(&logs, max_logs as usize, u64::from(max_total_mb) << 20) {
+        let path = dir.join(name);
+        std::fs::remove_file(&path)?;
+        deleted.push(path);
+    }
+    Ok(deleted)
+}
+
 /// The proleptic Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm).
 fn civil_from_days(z: i64) -> (i64, u32, u32) {
     let z = z + 719_468;
@@ -241,5 +326,90 @@ mod tests {
         assert!(p.starts_with("logs"));
         assert!(name.ends_with("_survey_2_b.ulg"), "{name}");
         assert_eq!(name.len(), "2026-12-16_15-51-29_survey_2_b.ulg".len());
+        assert!(is_flight_log_name(&name), "{name}");
+    }
+
+    #[test]
+    fn only_the_names_fly_gives_are_flight_logs() {
+        assert!(is_flight_log_name("2026-12-16_15-51-29_paper.ulg"));
+        for other in [
+            "paper.ulg",
+            "2026-12-16_15-51-29_paper.csv",
+            "2026-12-16_15-51-29.ulg",
+            "2026-12-16T15-51-29_paper.ulg",
+            "x026-12-16_15-51-29_paper.ulg",
+            "mine_2026-12-16_15-51-29_paper.ulg",
+        ] {
+            assert!(!is_flight_log_name(other), "{other}");
+        }
+    }
+
+    fn logs(list: &[(&str, u64)]) -> Vec<(String, u64)> {
+        list.iter().map(|(n, b)| ((*n).to_owned(), *b)).collect()
+    }
+
+    #[test]
+    fn retention_deletes_the_oldest_until_the_new_log_fits_both_limits() {
+        let three = logs(&[
+            ("2026-12-03_00-00-00_c.ulg", 30),
+            ("2026-12-01_00-00-00_a.ulg", 10),
+            ("2026-12-02_00-00-00_b.ulg", 20),
+        ]);
+        // No limit, or limits already met: nothing.
+        assert!(retention_plan(&three, 0, 0).is_empty());
+        assert!(retention_plan(&three, 4, 60).is_empty());
+        // At most 3 logs with the new one: the oldest of three goes (by name, not by order).
+        assert_eq!(retention_plan(&three, 3, 0), ["2026-12-01_00-00-00_a.ulg"]);
+        assert_eq!(retention_plan(&three, 1, 0).len(), 3);
+        // At most 45 bytes: a (10) then b (20) go, leaving 30.
+        assert_eq!(
+            retention_plan(&three, 0, 45),
+            ["2026-12-01_00-00-00_a.ulg", "2026-12-02_00-00-00_b.ulg"]
+        );
+        // Both: the stricter decides.
+        assert_eq!(retention_plan(&three, 3, 55).len(), 1);
+        assert_eq!(retention_plan(&three, 3, 29).len(), 3);
+    }
+
+    #[test]
+    fn retention_in_a_directory_deletes_only_old_flight_logs() {
+        let dir = std::env::temp_dir().join(format!("rtflight-retention-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let mib = vec![0u8; 1 << 20];
+        for name in [
+            "2026-12-01_10-00-00_paper.ulg",
+            "2026-12-02_10-00-00_paper.ulg",
+            "2026-12-03_10-00-00_paper.ulg",
+            "mine.ulg",
+            "2026-12-01_09-00-00_notes.txt",
+        ] {
+            std::fs::write(dir.join(name), &mib).unwrap();
+        }
+        std::fs::create_dir(dir.join("2025-01-01_00-00-00_dir.ulg")).unwrap();
+        // 2 MiB at most: the oldest flight log goes; what fly did not name stays.
+        let deleted = enforce_retention(&dir, 0, 2).unwrap();
+        assert_eq!(deleted, [dir.join("2026-12-01_10-00-00_paper.ulg")]);
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(
+            left,
+            [
+                "2025-01-01_00-00-00_dir.ulg",
+                "2026-12-01_09-00-00_notes.txt",
+                "2026-12-02_10-00-00_paper.ulg",
+                "2026-12-03_10-00-00_paper.ulg",
+                "mine.ulg"
+            ]
+        );
+        // At most 2 logs with the new one: one more goes.
+        assert_eq!(enforce_retention(&dir, 2, 0).unwrap().len(), 1);
+        // No limits, and a directory that does not exist: nothing, no error.
+        assert!(enforce_retention(&dir, 0, 0).unwrap().is_empty());
+        assert!(enforce_retention(&dir.join("none"), 5, 5).unwrap().is_empty());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -184,9 +184,56 @@ fn largest_growth(
         .max_by(|a, b| rank(a).total_cmp(&rank(b)))
 }
 
+/// How long an instance started after the warm-up runs before its growth is measured [s]:
+/// a warm-restarted instance touches its first-run paths (and locks them) in its first
+/// seconds, which is start-up, not growth.
+pub const INSTANCE_SETTLE_S: f64 = 60.0;
+
+/// Each series cut into its instances (runs of one pid), named `<process> (pid N)`.
+fn instances(processes: &[(String, Vec<ProcessSample>)]) -> Vec<(String, Vec<ProcessSample>)> {
+    processes
+        .iter()
+        .flat_map(|(name, series)| {
+            series
+                .chunk_by(|a, b| a.pid == b.pid)
+                .map(move |run| (format!("{name} (pid {})", run[0].pid), run.to_vec()))
+        })
+        .collect()
+}
+
+/// The instance whose RSS grew most, relative, from the later of the warm-up and
+/// [`INSTANCE_SETTLE_S`] after its first sample, to its last sample. An instance that did
+/// not live past that point has no growth to give.
+fn largest_instance_rss_growth(
+    processes: &[(String, Vec<ProcessSample>)],
+    warmup_s: f64,
+) -> Option<Growth> {
+    instances(processes)
+        .into_iter()
+        .filter_map(|(name, run)| {
+            let settled = run.first()?.t_s + INSTANCE_SETTLE_S;
+            let from = run.iter().find(|s| s.t_s >= warmup_s.max(settled))?;
+            let to = run.last()?;
+            (to.t_s > from.t_s).then(|| Growth {
+                process: name,
+                from: from.rss_kib as f64,
+                to: to.rss_kib as f64,
+            })
+        })
+        .max_by(|a, b| a.percent().total_cmp(&b.percent()))
+}
+
 impl SoakReport {
-    /// RSS growth of the process that grew most, relative.
+    /// RSS growth of the instance that grew most, relative: each process against itself, since
+    /// a process holds what it touched (`MCL_ONFAULT`) and a warm-restarted successor touches a
+    /// little more or less than its predecessor — a step between instances, not growth.
     pub fn rss_growth(&self) -> Option<Growth> {
+        largest_instance_rss_growth(&self.processes, self.warmup_s)
+    }
+
+    /// RSS growth of the role series that grew most (a killed role's series goes on with its
+    /// successor), relative: includes the steps between instances.
+    pub fn rss_growth_of_series(&self) -> Option<Growth> {
         largest_growth(
             &self.processes,
             self.warmup_s,
@@ -239,6 +286,7 @@ impl SoakReport {
     /// The JSON object of `--json`.
     pub fn to_json(&self) -> serde_json::Value {
         let rss = self.rss_growth();
+        let series_rss = self.rss_growth_of_series();
         let fds = self.fd_growth();
         let shm = self.shm_growth();
         let last = self.last();
@@ -276,6 +324,8 @@ impl SoakReport {
             "samples": self.stack.len(),
             "rss_growth_percent": rss.as_ref().map(Growth::percent),
             "rss_growth_process": rss.as_ref().map(|g| g.process.clone()),
+            "rss_growth_series_percent": series_rss.as_ref().map(Growth::percent),
+            "rss_growth_series_process": series_rss.as_ref().map(|g| g.process.clone()),
             "fd_growth": fds.as_ref().map(Growth::delta),
             "fd_growth_process": fds.as_ref().map(|g| g.process.clone()),
             "shm_files_growth": shm.map(|(a, b, _, _)| b as i64 - a as i64),
@@ -316,6 +366,15 @@ impl SoakReport {
         if let Some(g) = self.rss_growth() {
             println!(
                 "  RSS growth      {:+.2} % at most ({}: {:.0} → {:.0} KiB)",
+                g.percent(),
+                g.process,
+                g.from,
+                g.to
+            );
+        }
+        if let Some(g) = self.rss_growth_of_series() {
+            println!(
+                "    of a series   {:+.2} % at most ({}, its instances in turn: {:.0} → {:.0} KiB)",
                 g.percent(),
                 g.process,
                 g.from,
@@ -940,6 +999,37 @@ mod tests {
         assert_eq!((f.process.as_str(), f.delta()), ("logger", 3.0));
         // A series that ends before the warm-up has no growth to give.
         assert!(largest_growth(&processes, 4000.0, |s| s.fds as f64, Growth::delta).is_none());
+    }
+
+    #[test]
+    fn rss_growth_is_each_instance_against_itself_after_it_settled() {
+        let processes = vec![(
+            "mixer".to_owned(),
+            vec![
+                sample(0.0, 1, 5000, 10, 0.0),
+                sample(300.0, 1, 9000, 10, 1.0),
+                sample(400.0, 1, 9000, 10, 1.0),
+                // Killed; its successor touches more in its first seconds (start-up), then
+                // is flat, then grows 1 %.
+                sample(405.0, 7, 6000, 10, 0.0),
+                sample(465.0, 7, 9900, 10, 0.5),
+                sample(600.0, 7, 9900, 10, 0.5),
+                sample(3600.0, 7, 9999, 10, 0.5),
+                // A successor that did not live past its settling has no growth to give.
+                sample(3605.0, 9, 4000, 10, 0.0),
+                sample(3610.0, 9, 9000, 10, 0.0),
+            ],
+        )];
+        let g = largest_instance_rss_growth(&processes, 300.0).unwrap();
+        assert_eq!(g.process, "mixer (pid 7)");
+        assert!((g.percent() - 1.0).abs() < 1e-9, "{g:?}");
+        // The role's series counts the steps between instances: 9000 → 9000 end-to-end here,
+        // though pid 9 started at 4000.
+        let series = largest_growth(&processes, 300.0, |s| s.rss_kib as f64, Growth::percent)
+            .unwrap();
+        assert_eq!((series.from, series.to), (9000.0, 9000.0));
+        // Nothing lived long enough.
+        assert!(largest_instance_rss_growth(&processes, 4000.0).is_none());
     }
 
     #[test]

@@ -9,6 +9,8 @@ use rtflight_laws::stages::Sample;
 use rtflight_ulog::flight_log::{Definitions, Param, StepLogger};
 use rtflight_ulog::writer::TooLong;
 use std::collections::VecDeque;
+use std::io::Write;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex};
 
 /// The info key of the mission setpoint generation flown (`[position] trajectory`, or the
@@ -274,6 +276,80 @@ impl WriteBuffer {
     pub fn dropped_bytes(&self) -> u64 {
         self.lock().dropped_bytes
     }
+}
+
+/// Free space is read again after this many bytes written: at the default profile's rate a
+/// few times a minute, and never more than a chunk's worth past the floor.
+pub const FREE_SPACE_CHECK_BYTES: u64 = 1 << 20;
+
+/// What the writer thread reports to the receiving one.
+#[derive(Debug, Default)]
+pub struct WriterState {
+    /// Bytes in the file so far.
+    pub file_bytes: AtomicU64,
+    /// A write failed (the error is on stderr): nothing more is written.
+    pub write_failed: AtomicBool,
+    /// The disk's free space fell below `[logger] min_free_mb`: nothing more is written.
+    pub storage_full: AtomicBool,
+}
+
+impl WriterState {
+    /// Nothing more goes to the file.
+    pub fn stopped(&self) -> bool {
+        self.write_failed.load(Ordering::Relaxed) || self.storage_full.load(Ordering::Relaxed)
+    }
+}
+
+/// Empties `buffer` into `file` until the buffer is closed; returns the bytes it did not
+/// write. Before the first chunk and after each [`FREE_SPACE_CHECK_BYTES`] written it asks
+/// `free_bytes` how much room the disk has left, and stops writing — for good, with a
+/// warning — once a chunk would take it below `floor_bytes` (PX4's logger refuses to log on
+/// a full card, `logger/util.cpp`): a log never fills the disk that the rest of the system
+/// lives on. On a write error or a full disk it goes on emptying the buffer, so the receiving
+/// side never waits on a dead disk, and counts what it could not write.
+pub fn write_out(
+    buffer: &WriteBuffer,
+    file: &mut impl Write,
+    mut free_bytes: impl FnMut() -> std::io::Result<u64>,
+    floor_bytes: u64,
+    state: &WriterState,
+    mut warn: impl FnMut(&str),
+) -> u64 {
+    let mut lost = 0u64;
+    // Bytes the disk may still take before free space is read again.
+    let mut room = 0u64;
+    let mut since_check = u64::MAX;
+    while let Some(chunk) = buffer.pop() {
+        let len = chunk.len() as u64;
+        if !state.stopped() && (since_check >= FREE_SPACE_CHECK_BYTES || len > room) {
+            // Free space that cannot be read is not a reason to stop a flight's log.
+            let free = free_bytes().unwrap_or(u64::MAX);
+            room = free.saturating_sub(floor_bytes);
+            since_check = 0;
+            if len > room {
+                state.storage_full.store(true, Ordering::Relaxed);
+                warn(&format!(
+                    "the disk has {} MiB free, the floor is {} MiB ([logger] min_free_mb): \
+                     logging stopped",
+                    free >> 20,
+                    floor_bytes >> 20
+                ));
+            }
+        }
+        if state.stopped() {
+            lost += len;
+        } else if let Err(e) = file.write_all(&chunk) {
+            warn(&format!("cannot write: {e}"));
+            state.write_failed.store(true, Ordering::Relaxed);
+            lost += len;
+        } else {
+            state.file_bytes.fetch_add(len, Ordering::Relaxed);
+            room -= len;
+            since_check = since_check.saturating_add(len);
+        }
+        buffer.recycle(chunk);
+    }
+    lost
 }
 
 #[cfg(test)]

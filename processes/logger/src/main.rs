@@ -10,7 +10,10 @@ use clap::Parser;
 use iceoryx2::prelude::*;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::Sample;
-use rtflight_logger::{Pending, Push, SequenceGaps, WriteBuffer, definitions, keep_logged_strings};
+use rtflight_logger::{
+    Pending, Push, SequenceGaps, WriteBuffer, WriterState, definitions, keep_logged_strings,
+    write_out,
+};
 use rtflight_msg as msg;
 use rtflight_msg::{ProcessState, Supervised, Wire};
 use rtflight_runtime::InputPort;
@@ -20,11 +23,10 @@ use rtflight_runtime::{Auxiliary, AuxiliaryArgs, ProcessError, RunError, StackAr
 use rtflight_ulog::flight_log::{self, StepLogger};
 use rtflight_ulog::writer::{Level, Writer};
 use std::collections::VecDeque;
-use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 /// Between two drains in real time: 8 steps at 800 Hz, far inside the receive queue.
@@ -196,35 +198,32 @@ impl FailsafeEvents {
 /// What the writer thread shares with the receiving one.
 struct Shared {
     buffer: WriteBuffer,
-    file_bytes: AtomicU64,
-    write_failed: AtomicBool,
+    writer: WriterState,
 }
 
-/// Empties the buffer into `file` until it is closed; on a write error it goes on emptying
-/// (so the receiving side never waits on a dead disk) and counts what it could not write.
-fn write_loop(shared: &Shared, mut file: std::fs::File, path: &std::path::Path) -> u64 {
-    let mut lost = 0u64;
-    while let Some(chunk) = shared.buffer.pop() {
-        if shared.write_failed.load(Ordering::Relaxed) {
-            lost += chunk.len() as u64;
-        } else if let Err(e) = file.write_all(&chunk) {
-            eprintln!("rtflight-logger: cannot write {}: {e}", path.display());
-            shared.write_failed.store(true, Ordering::Relaxed);
-            lost += chunk.len() as u64;
-        } else {
-            shared
-                .file_bytes
-                .fetch_add(chunk.len() as u64, Ordering::Relaxed);
-        }
-        shared.buffer.recycle(chunk);
-    }
+/// The writer thread: the buffer into `file`, above the free-space floor, then to the disk.
+fn write_loop(shared: &Shared, mut file: std::fs::File, path: &std::path::Path, floor: u64) -> u64 {
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."))
+        .to_path_buf();
+    let warn = |m: &str| eprintln!("rtflight-logger: {}: {m}", path.display());
+    let lost = write_out(
+        &shared.buffer,
+        &mut file,
+        || rtflight_runtime::free_space_bytes(&dir),
+        floor,
+        &shared.writer,
+        warn,
+    );
     // A pipe or a character device has nothing to sync (EINVAL).
-    if !shared.write_failed.load(Ordering::Relaxed)
+    if !shared.writer.stopped()
         && let Err(e) = file.sync_all()
         && e.kind() != std::io::ErrorKind::InvalidInput
     {
-        eprintln!("rtflight-logger: cannot write {}: {e}", path.display());
-        shared.write_failed.store(true, Ordering::Relaxed);
+        warn(&format!("cannot write: {e}"));
+        shared.writer.write_failed.store(true, Ordering::Relaxed);
     }
     lost
 }
@@ -258,9 +257,9 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
     })?;
     let shared = Arc::new(Shared {
         buffer: WriteBuffer::new(config.logger.buffer_kib as usize * 1024),
-        file_bytes: AtomicU64::new(0),
-        write_failed: AtomicBool::new(false),
+        writer: WriterState::default(),
     });
+    let floor = u64::from(config.logger.min_free_mb) << 20;
     // The header's timestamp is the clock the samples carry: simulated time from 0 in
     // lockstep, CLOCK_MONOTONIC in real time.
     let start_us = if lockstep { 0 } else { monotonic_ns() / 1000 };
@@ -277,7 +276,7 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
         let path = args.log.clone();
         std::thread::Builder::new()
             .name("log-writer".into())
-            .spawn(move || write_loop(&shared, file, &path))
+            .spawn(move || write_loop(&shared, file, &path, floor))
             .map_err(|error| StartError::File {
                 what: "cannot start the writer thread".to_owned(),
                 error,
@@ -303,14 +302,15 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
     let publish_status =
         |state: ProcessState, step: u64, messages: u64, lost: u64, dropouts: u64| {
             let s = msg::LoggerStatus {
-                file_bytes: shared.file_bytes.load(Ordering::Relaxed),
+                file_bytes: shared.writer.file_bytes.load(Ordering::Relaxed),
                 messages,
                 dropped_bytes: shared.buffer.dropped_bytes(),
                 dropouts,
                 samples_lost: lost,
                 buffer_high_water: shared.buffer.high_water() as u64,
                 state: state as u8,
-                write_failed: shared.write_failed.load(Ordering::Relaxed),
+                write_failed: shared.writer.write_failed.load(Ordering::Relaxed),
+                storage_full: shared.writer.storage_full.load(Ordering::Relaxed),
                 ..msg::LoggerStatus::default()
             };
             let header = msg::Header {
@@ -428,7 +428,11 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
         lost,
         dropouts,
     );
-    let bytes = shared.file_bytes.load(Ordering::Relaxed);
+    let bytes = shared.writer.file_bytes.load(Ordering::Relaxed);
+    // A log the floor refused from its start holds nothing: no empty file is left behind.
+    if bytes == 0 && shared.writer.storage_full.load(Ordering::Relaxed) {
+        let _ = std::fs::remove_file(&args.log);
+    }
     eprintln!(
         "rtflight-logger: {}: {:.1} MB, {} messages; dropped {} bytes in {} dropouts, {} samples lost before reading, {} rejected{}",
         args.log.display(),
@@ -439,7 +443,14 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
         lost,
         bus.samples_rejected(),
         if unwritten > 0 {
-            format!("; {unwritten} bytes could not be written")
+            format!(
+                "; {unwritten} bytes could not be written{}",
+                if shared.writer.storage_full.load(Ordering::Relaxed) {
+                    " (the disk's free-space floor)"
+                } else {
+                    ""
+                }
+            )
         } else {
             String::new()
         }
@@ -447,7 +458,7 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
     // Let the launcher read the final status before the node goes.
     signals::linger_for_supervisor(Duration::from_millis(200));
     drop(node);
-    if shared.write_failed.load(Ordering::Relaxed) {
+    if shared.writer.write_failed.load(Ordering::Relaxed) {
         return Err(RunError::Incomplete(format!("the log {}", args.log.display())).into());
     }
     Ok(())

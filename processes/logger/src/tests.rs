@@ -160,3 +160,125 @@ fn a_dropped_chunk_keeps_its_logged_strings() {
     keep_logged_strings(&expected[..expected.len() - 1], &mut kept);
     assert!(kept.is_empty());
 }
+
+/// A file on a disk of `size` bytes: what is written to it is gone from the free space.
+struct OnDisk {
+    written: std::rc::Rc<std::cell::Cell<u64>>,
+}
+
+impl Write for OnDisk {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.written.set(self.written.get() + buf.len() as u64);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+struct Written {
+    bytes: u64,
+    lost: u64,
+    free_reads: usize,
+    state: WriterState,
+    warnings: Vec<String>,
+}
+
+/// `chunks` (their lengths) through `write_out` onto a disk of `size` bytes.
+fn write_chunks(size: u64, chunks: &[usize], floor: u64) -> Written {
+    let buffer = WriteBuffer::new(1 << 30);
+    for (i, &n) in chunks.iter().enumerate() {
+        assert_eq!(buffer.push(vec![i as u8; n], false), Push::Queued);
+    }
+    buffer.close();
+    let written = std::rc::Rc::new(std::cell::Cell::new(0u64));
+    let mut file = OnDisk {
+        written: std::rc::Rc::clone(&written),
+    };
+    let (state, mut warnings, mut free_reads) = (WriterState::default(), Vec::new(), 0);
+    let lost = write_out(
+        &buffer,
+        &mut file,
+        || {
+            free_reads += 1;
+            Ok(size - written.get())
+        },
+        floor,
+        &state,
+        |m| warnings.push(m.to_owned()),
+    );
+    Written {
+        bytes: written.get(),
+        lost,
+        free_reads,
+        state,
+        warnings,
+    }
+}
+
+#[test]
+fn the_writer_stops_before_the_disk_falls_below_the_floor_and_counts_the_rest() {
+    let mib = 1 << 20;
+    // 10 MiB disk, 4 MiB floor: 6 MiB may be written. Chunks of 1.5 MiB: four fit (6 MiB),
+    // the fifth would cross the floor.
+    let chunk = (3 * mib / 2) as usize;
+    let w = write_chunks(10 * mib, &[chunk; 7], 4 * mib);
+    assert_eq!(w.bytes, 6 * mib);
+    assert_eq!(w.state.file_bytes.load(Ordering::Relaxed), 6 * mib);
+    assert_eq!(w.lost, 3 * chunk as u64);
+    assert!(w.state.storage_full.load(Ordering::Relaxed));
+    assert!(!w.state.write_failed.load(Ordering::Relaxed));
+    assert!(w.state.stopped());
+    assert_eq!(w.warnings.len(), 1, "{:?}", w.warnings);
+    assert!(
+        w.warnings[0].contains("4 MiB free, the floor is 4 MiB")
+            && w.warnings[0].contains("min_free_mb"),
+        "{}",
+        w.warnings[0]
+    );
+}
+
+#[test]
+fn free_space_is_read_once_per_mib_not_per_chunk() {
+    // 4 MiB in 4 KiB chunks: a read at the start and one after each MiB.
+    let w = write_chunks(1 << 40, &[4096; 1024], 64 << 20);
+    assert_eq!((w.lost, w.warnings.len()), (0, 0));
+    assert!(!w.state.stopped());
+    assert_eq!(w.bytes, 4 << 20);
+    assert!((4..=5).contains(&w.free_reads), "{} reads", w.free_reads);
+}
+
+#[test]
+fn a_disk_below_the_floor_from_the_start_gets_nothing() {
+    let w = write_chunks(32 << 20, &[100, 100], 64 << 20);
+    assert_eq!((w.lost, w.bytes), (200, 0));
+    assert!(w.state.storage_full.load(Ordering::Relaxed));
+    assert_eq!(w.warnings.len(), 1);
+}
+
+#[test]
+fn a_failed_write_stops_the_writer_without_calling_the_disk_full() {
+    struct Broken;
+    impl Write for Broken {
+        fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+            Err(std::io::Error::other("EIO"))
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    let buffer = WriteBuffer::new(1 << 20);
+    for _ in 0..3 {
+        buffer.push(vec![0; 10], false);
+    }
+    buffer.close();
+    let state = WriterState::default();
+    let mut warnings = Vec::new();
+    let lost = write_out(&buffer, &mut Broken, || Ok(1 << 40), 0, &state, |m| {
+        warnings.push(m.to_owned());
+    });
+    assert_eq!(lost, 30);
+    assert!(state.write_failed.load(Ordering::Relaxed));
+    assert!(!state.storage_full.load(Ordering::Relaxed));
+    assert_eq!(warnings, ["cannot write: EIO"]);
+}

@@ -721,6 +721,18 @@ param_section! {
         /// The logger's write buffer [KiB] between receiving and the disk: in real time, data
         /// that finds it full is dropped and counted (a ULog dropout), never waited for.
         buffer_kib: u32 = 8192, [64, 1048576], "";
+        /// Logs `fly` names itself kept in `dir` at most, the new one included: the oldest
+        /// are deleted when a flight opens its log (PX4's `SDLOG_DIRS_MAX`, per log). 0: no
+        /// limit.
+        max_logs: u32 = 0, [0, 100000], "";
+        /// The logs `fly` names itself in `dir` together at most [MiB] when a flight opens
+        /// its log, the oldest deleted first (the new log's growth is bounded by
+        /// `min_free_mb`). 0: no limit.
+        max_total_mb: u32 = 0, [0, 16777216], "MiB";
+        /// Free-space floor [MiB]: a log is not written below it and stops, with a warning,
+        /// when the disk falls to it, so a log never fills the disk the system runs from
+        /// (PX4's logger refuses to log under 10 MiB free).
+        min_free_mb: u32 = 64, [0, 16777216], "MiB";
     }
 }
 

@@ -157,8 +157,10 @@ pub struct LoggerStatus {
     pub state: u8,
     /// The file could not be written (the error is on the logger's stderr).
     pub write_failed: bool,
+    /// The disk fell below `[logger] min_free_mb`: logging stopped there.
+    pub storage_full: bool,
     /// Reserved, zero.
-    pub reserved: [u8; 6],
+    pub reserved: [u8; 5],
 }
 
 impl LoggerStatus {

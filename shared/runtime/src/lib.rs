@@ -28,6 +28,7 @@
 
 pub mod args;
 pub mod clock;
+pub mod disk;
 pub mod entry;
 pub mod error;
 pub mod lockstep_faults;
@@ -48,6 +49,7 @@ pub mod trajectory;
 pub mod tuning;
 
 pub use args::{ProcessArgs, StackArgs};
+pub use disk::free_space_bytes;
 pub use entry::{Auxiliary, AuxiliaryArgs, auxiliary_main, main_with};
 pub use error::{ProcessError, RunError, SourceError, StartError, TrajectoryError};
 pub use ports::{Input, InputPort, Origin, Output, Received, subscribe_standalone};
