@@ -73,6 +73,13 @@ pub struct Host {
 }
 
 impl Host {
+    /// This machine: the files under `/`.
+    pub fn this_machine() -> Self {
+        Self {
+            root: PathBuf::from("/"),
+        }
+    }
+
     fn read(&self, path: &str) -> Option<String> {
         std::fs::read_to_string(self.root.join(path.trim_start_matches('/'))).ok()
     }
@@ -794,6 +801,23 @@ fn user_name(uid: u32) -> String {
         .into_owned()
 }
 
+/// The configuration, or every error it has (as `rtflight check-config` lists them).
+fn load_listing_every_error(file: Option<&Path>) -> Result<Config, String> {
+    let Some(f) = file else {
+        return Config::embedded_default().map_err(|e| e.to_string());
+    };
+    let name = f.display().to_string();
+    let text = std::fs::read_to_string(f).map_err(|e| format!("{name}: cannot read: {e}"))?;
+    match Config::read_past_errors(&text, &name) {
+        (Some(config), errors) if errors.is_empty() => Ok(config),
+        (_, errors) => Err(errors
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+            .join("; ")),
+    }
+}
+
 /// Every check, in report order.
 pub fn checks(host: &Host, loaded: &Result<Config, String>, probe_seconds: f64) -> Vec<Check> {
     let mut out = vec![
@@ -843,14 +867,8 @@ pub fn run(args: &DoctorArgs) -> Result<ExitCode, String> {
             args.probe_seconds
         ));
     }
-    let loaded = match &args.config {
-        Some(f) => Config::load(f),
-        None => Config::embedded_default(),
-    }
-    .map_err(|e| e.to_string());
-    let host = Host {
-        root: PathBuf::from("/"),
-    };
+    let loaded = load_listing_every_error(args.config.as_deref());
+    let host = Host::this_machine();
     let report = checks(&host, &loaded, args.probe_seconds);
     if args.json {
         let checks: Vec<serde_json::Value> = report

@@ -140,6 +140,18 @@ fn replay_config(base: Option<&Path>, log: &Ulog, changes: &[String]) -> Result<
         Some(other) => Err(format!("the log's {key} is not text: {other:?}")),
         None => Ok(None),
     };
+    // A decimated log holds a loop's inputs at PX4's logging intervals, not each step's:
+    // replaying it would hold stale inputs between samples. (Logs before the profile was
+    // recorded are full.)
+    if let Some(profile) = text(rtflight_logger::INFO_LOG_PROFILE)?
+        && profile != rtflight_config::LogProfile::Full.name()
+    {
+        return Err(format!(
+            "the log was written with [logger] profile = {profile:?}, which logs a loop's inputs \
+             at PX4's intervals, not at every step: a replay needs a log written with \
+             [logger] profile = \"full\""
+        ));
+    }
     let trajectory = text(rtflight_logger::INFO_TRAJECTORY)?
         .map(|v| {
             MissionTrajectory::parse_name(v)
@@ -158,6 +170,9 @@ fn replay_config(base: Option<&Path>, log: &Ulog, changes: &[String]) -> Result<
         params: Vec::new(),
     };
     for (name, value) in &log.params {
+        if rtflight_logger::LOG_ONLY_PARAMS.contains(&name.as_str()) {
+            continue;
+        }
         match value {
             rtflight_ulog::reader::Value::Float(v) => flown.params.push((name.clone(), *v)),
             rtflight_ulog::reader::Value::Int(v) => flown.params.push((name.clone(), *v as f64)),

@@ -122,14 +122,55 @@ fn main() -> ExitCode {
 }
 
 /// `rtflight check-config`: the file is read as every process reads it, the logger's
-/// topic names included; `--print` shows what a flight on it runs with.
+/// topic names included, and against this machine (every configured core online). Every
+/// error is listed, not only the first; `--print` shows what a flight on it runs with.
 fn check_config(file: Option<&std::path::Path>, print: bool) -> Result<ExitCode, String> {
-    let config = match file {
-        Some(f) => rtflight_config::Config::load(f),
-        None => rtflight_config::Config::embedded_default(),
+    let (name, text) = match file {
+        Some(f) => (
+            f.display().to_string(),
+            std::fs::read_to_string(f).map_err(|e| format!("{}: cannot read: {e}", f.display()))?,
+        ),
+        None => (
+            rtflight_config::DEFAULT_CONFIG_NAME.to_owned(),
+            rtflight_config::DEFAULT_CONFIG.to_owned(),
+        ),
+    };
+    let (config, errors) = rtflight_config::Config::read_past_errors(&text, &name);
+    let mut errors: Vec<String> = errors.iter().map(ToString::to_string).collect();
+    if let Some(config) = &config {
+        // The logger's topic names, each one.
+        let mut intervals = config.clone();
+        while let Err(e) = rtflight_ulog::topics::log_intervals_us(&intervals) {
+            let topic = e
+                .location
+                .trim_start_matches("[logger.interval_ms] ")
+                .to_owned();
+            errors.push(e.to_string());
+            if intervals.log_intervals_ms.remove(&topic).is_none() {
+                break;
+            }
+        }
+        let cores = doctor::cores(&doctor::Host::this_machine(), config);
+        if cores.status == doctor::Status::Fail {
+            errors.push(format!(
+                "{name}: {} on this machine: {}",
+                cores.measured, cores.fix
+            ));
+        }
     }
-    .map_err(|e| e.to_string())?;
-    rtflight_ulog::topics::log_intervals_us(&config).map_err(|e| e.to_string())?;
+    if !errors.is_empty() {
+        for e in &errors {
+            eprintln!("rtflight: {e}");
+        }
+        return Err(format!(
+            "{name}: {} error{}",
+            errors.len(),
+            if errors.len() == 1 { "" } else { "s" }
+        ));
+    }
+    let Some(config) = config else {
+        return Err(format!("{name}: cannot be read"));
+    };
     for advice in config.advisories() {
         eprintln!("{}: warning: {advice}", config.file);
     }

@@ -240,3 +240,47 @@ fn a_mission_that_names_its_trajectory_flies_with_it() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn check_config_lists_every_error_and_refuses_a_core_this_machine_does_not_have() {
+    let dir = common::temp_dir("every-error");
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[position]\nMPC_XY_P = 3.5\n[attitude]\nMC_ROLL_PP = 6.5\n\
+         [logger.interval_ms]\nvehicle_atitude = 20\nsensor_combined = 10\nvehicle_atitud = 5\n",
+    )
+    .unwrap();
+    let before = std::fs::read(&bad).unwrap();
+    let out = rtflight().arg("check-config").arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    for expected in [
+        "bad.toml: [position] MPC_XY_P = 3.5 is outside [0, 2]",
+        "bad.toml: [attitude] MC_ROLL_PP is not a known key",
+        "bad.toml: [logger.interval_ms] vehicle_atitude is not a logged topic",
+        "bad.toml: [logger.interval_ms] vehicle_atitud is not a logged topic",
+        "bad.toml: 4 errors",
+    ] {
+        assert!(err.contains(expected), "{expected:?} in {err}");
+    }
+    assert!(!String::from_utf8_lossy(&out.stdout).contains("ok"));
+    assert_eq!(
+        std::fs::read(&bad).unwrap(),
+        before,
+        "the file is only read"
+    );
+    // A core the configuration names but this machine does not have.
+    let cores = dir.join("cores.toml");
+    std::fs::write(&cores, "[runtime.mixer]\ncore = 1000\n").unwrap();
+    let out = rtflight().arg("check-config").arg(&cores).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("[runtime.mixer] core = 1000 not online here")
+            && err.contains("on this machine")
+            && err.contains("cores.toml: 1 error"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -38,9 +38,14 @@ fn venv_tool(name: &str) -> PathBuf {
 /// A `sim` flight of the paper mission with its log and trajectory.
 fn sim_log(dir: &Path) -> (PathBuf, PathBuf) {
     let (log, csv) = (dir.join("sim.ulg"), dir.join("sim.csv"));
+    let config = dir.join("full.toml");
+    std::fs::write(&config, "[logger]\nprofile = \"full\"\n").unwrap();
     let stdout = stdout_of(
         rtflight()
-            .args(["sim", "--mission"])
+            .arg("sim")
+            .arg("--config")
+            .arg(&config)
+            .arg("--mission")
             .arg(common::repo("config/missions/paper.toml"))
             .arg("--log")
             .arg(&log)
@@ -77,6 +82,73 @@ const PX4_TOPICS: &[&str] = &[
     "vehicle_local_position_setpoint",
     "vehicle_local_position_groundtruth",
 ];
+
+#[test]
+fn the_default_profile_logs_every_topic_at_px4s_intervals_in_under_5_mb_a_minute_and_replay_refuses_it()
+ {
+    let dir = common::temp_dir("ulog-profile");
+    let (log, csv) = (dir.join("default.ulg"), dir.join("default.csv"));
+    // The embedded configuration: its profile is "default".
+    let stdout = stdout_of(
+        rtflight()
+            .args(["sim", "--mission"])
+            .arg(common::repo("config/missions/paper.toml"))
+            .arg("--log")
+            .arg(&log)
+            .arg("--truth-csv")
+            .arg(&csv),
+    );
+    assert!(stdout.contains("log: "), "{stdout}");
+    let v = pyulog_summary(&log, &dir);
+    let flown_s = std::fs::read_to_string(&csv).unwrap().lines().count() as f64 / 800.0;
+    let count = |t: &str| v["topics"][t].as_u64().unwrap_or(0) as f64;
+    // Every topic is there, at PX4's default rate (±3 %: the first and last samples).
+    for (topic, hz) in [
+        ("sensor_combined", 200.0),
+        ("vehicle_angular_velocity", 50.0),
+        ("vehicle_attitude", 20.0),
+        ("vehicle_attitude_setpoint", 20.0),
+        ("vehicle_torque_setpoint", 50.0),
+        ("vehicle_local_position", 10.0),
+        ("actuator_motors", 10.0),
+        ("actuator_outputs", 10.0),
+        ("vehicle_local_position_groundtruth", 50.0),
+        ("sensor_gps", 1.0),
+    ] {
+        let rate = count(topic) / flown_s;
+        assert!(
+            (rate - hz).abs() <= hz * 0.03 + 1.0 / flown_s,
+            "{topic}: {rate:.2} Hz, PX4's default {hz} Hz ({v})"
+        );
+    }
+    for t in PX4_TOPICS {
+        assert!(count(t) > 0.0, "{t} missing: {v}");
+    }
+    let bytes = std::fs::metadata(&log).unwrap().len() as f64;
+    let per_minute = bytes / flown_s * 60.0;
+    assert!(
+        per_minute < 5e6,
+        "{:.2} MB per flight minute ({bytes} bytes in {flown_s:.1} s)",
+        per_minute * 1e-6
+    );
+    // A decimated log cannot be replayed step for step: said so, and nothing written.
+    let out_csv = dir.join("replay.csv");
+    let out = rtflight()
+        .args(["log", "replay"])
+        .arg(&log)
+        .args(["--law", "attitude", "--out"])
+        .arg(&out_csv)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("profile = \"default\"") && err.contains("profile = \"full\""),
+        "{err}"
+    );
+    assert!(!out_csv.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
 
 #[test]
 fn pyulog_reads_a_sim_log_and_its_values_are_the_trajectory() {
@@ -855,6 +927,92 @@ fn fly_names_its_log_in_the_configured_directory_and_no_log_writes_none() {
     assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
     assert_eq!(std::fs::read_dir(&logs).unwrap().count(), 0);
     assert!(!done.stdout.contains("log: "), "{}", done.stdout);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn fly_keeps_at_most_max_logs_and_logs_nothing_below_the_free_space_floor() {
+    let dir = common::temp_dir("ulog-retention");
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).unwrap();
+    let dir_value = format!("{:?}", logs.display().to_string());
+    let old = [
+        "2020-01-01_10-00-00_paper.ulg",
+        "2020-01-02_10-00-00_paper.ulg",
+    ];
+    for name in old.iter().chain(&["mine.ulg"]) {
+        std::fs::write(logs.join(name), b"ULog").unwrap();
+    }
+    let names = || {
+        let mut n: Vec<String> = std::fs::read_dir(&logs)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        n.sort();
+        n
+    };
+    let mission = common::repo("config/missions/paper.toml");
+    let mission = mission.to_str().unwrap();
+    // Two logs at most, the new one included: the oldest goes, what fly did not name stays.
+    let (vehicle, config) = common::unique_config(
+        "ulogretain",
+        &[
+            ("log_flights", "true"),
+            ("dir", &dir_value),
+            ("max_logs", "2"),
+        ],
+    );
+    let mut stack = common::Stack::fly(&vehicle, &config, &["--mission", mission, "--json"]);
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    assert!(
+        done.stderr.contains(&format!(
+            "deleted the old log {}",
+            logs.join(old[0]).display()
+        )),
+        "{}",
+        done.stderr
+    );
+    let after = names();
+    assert_eq!(after.len(), 3, "{after:?}");
+    assert_eq!(&after[0], old[1]);
+    assert!(
+        after[1].ends_with("_paper.ulg") && after[1] != old[1],
+        "{after:?}"
+    );
+    assert_eq!(after[2], "mine.ulg");
+    let written = logs.join(&after[1]);
+    assert!(std::fs::metadata(&written).unwrap().len() > 1_000_000);
+    assert_eq!(fly_json(&done.stdout)["log"]["storage_full"], false);
+    drop(stack);
+
+    // A floor above the disk's free space: the flight flies, the log is refused with a
+    // warning and leaves no file, and nothing else in the directory is touched.
+    let (vehicle, config) = common::unique_config(
+        "ulogfloor",
+        &[
+            ("log_flights", "true"),
+            ("dir", &dir_value),
+            ("min_free_mb", "16777216"),
+        ],
+    );
+    let mut stack = common::Stack::fly(&vehicle, &config, &["--mission", mission, "--json"]);
+    let done = stack.wait(std::time::Duration::from_secs(180));
+    assert_eq!(done.code, Some(0), "{}\n{}", done.stdout, done.stderr);
+    let v = fly_json(&done.stdout);
+    assert_eq!(v["completed"], true, "{v}");
+    let log = &v["log"];
+    assert_eq!(log["storage_full"], true, "{log}");
+    assert_eq!(log["file_bytes"], 0, "{log}");
+    assert_eq!(log["complete"], false, "{log}");
+    assert_eq!(log["write_failed"], false, "{log}");
+    assert!(
+        done.stderr
+            .contains("the floor is 16777216 MiB ([logger] min_free_mb): logging stopped"),
+        "{}",
+        done.stderr
+    );
+    assert_eq!(names(), after);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -136,6 +136,11 @@ pub fn unique_config(tag: &str, replace: &[(&str, &str)]) -> (String, std::path:
     if !replace.iter().any(|(k, _)| *k == "log_flights") {
         replace.push(("log_flights", "false"));
     }
+    // The tests read logs at every sample (replay, rates); the default profile is tested
+    // on its own.
+    if !replace.iter().any(|(k, _)| *k == "[logger] profile") {
+        replace.push(("[logger] profile", "\"full\""));
+    }
     let replace = replace.as_slice();
     let vehicle = format!(
         "t{}{}",

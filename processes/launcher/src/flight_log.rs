@@ -240,7 +240,11 @@ pub fn is_flight_log_name(name: &str) -> bool {
 /// oldest first is the smallest name (the names begin with their UTC time); deleted oldest
 /// first until at most `max_logs − 1` remain (room for the new one) and they hold at most
 /// `max_total_bytes`. A limit of 0 is none.
-pub fn retention_plan(logs: &[(String, u64)], max_logs: usize, max_total_bytes: u64) -> Vec<String> {
+pub fn retention_plan(
+    logs: &[(String, u64)],
+    max_logs: usize,
+    max_total_bytes: u64,
+) -> Vec<String> {
     let mut sorted: Vec<&(String, u64)> = logs.iter().collect();
     sorted.sort_by(|a, b| a.0.cmp(&b.0));
     let mut count = sorted.len();
@@ -330,6 +334,36 @@ mod tests {
     }
 
     #[test]
+    fn a_log_stopped_at_the_floor_is_incomplete_and_its_line_says_why() {
+        let status = msg::LoggerStatus {
+            state: ProcessState::Finished as u8,
+            storage_full: true,
+            ..msg::LoggerStatus::default()
+        };
+        let report = LogReport {
+            path: PathBuf::from("logs/x.ulg"),
+            status: Some(status),
+            exit: None,
+            died_in_flight: false,
+        };
+        assert!(!report.complete());
+        assert!(
+            report
+                .line()
+                .contains("free-space floor, [logger] min_free_mb")
+        );
+        assert_eq!(report.to_json()["storage_full"], true);
+        let full = LogReport {
+            status: Some(msg::LoggerStatus {
+                storage_full: false,
+                ..status
+            }),
+            ..report
+        };
+        assert!(full.complete() && !full.line().contains("floor"));
+    }
+
+    #[test]
     fn only_the_names_fly_gives_are_flight_logs() {
         assert!(is_flight_log_name("2026-12-16_15-51-29_paper.ulg"));
         for other in [
@@ -409,7 +443,11 @@ mod tests {
         assert_eq!(enforce_retention(&dir, 2, 0).unwrap().len(), 1);
         // No limits, and a directory that does not exist: nothing, no error.
         assert!(enforce_retention(&dir, 0, 0).unwrap().is_empty());
-        assert!(enforce_retention(&dir.join("none"), 5, 5).unwrap().is_empty());
+        assert!(
+            enforce_retention(&dir.join("none"), 5, 5)
+                .unwrap()
+                .is_empty()
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

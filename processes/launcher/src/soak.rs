@@ -1025,8 +1025,8 @@ mod tests {
         assert!((g.percent() - 1.0).abs() < 1e-9, "{g:?}");
         // The role's series counts the steps between instances: 9000 → 9000 end-to-end here,
         // though pid 9 started at 4000.
-        let series = largest_growth(&processes, 300.0, |s| s.rss_kib as f64, Growth::percent)
-            .unwrap();
+        let series =
+            largest_growth(&processes, 300.0, |s| s.rss_kib as f64, Growth::percent).unwrap();
         assert_eq!((series.from, series.to), (9000.0, 9000.0));
         // Nothing lived long enough.
         assert!(largest_instance_rss_growth(&processes, 4000.0).is_none());

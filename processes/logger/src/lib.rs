@@ -18,14 +18,63 @@ use std::sync::{Condvar, Mutex};
 pub const INFO_TRAJECTORY: &str = "rtflight_trajectory";
 /// The info key of the thrust-vector → attitude conversion (`[position] attitude_setpoint`).
 pub const INFO_ATTITUDE_SETPOINT: &str = "rtflight_attitude_setpoint";
+/// The info key of the logging profile (`[logger] profile`): a replay needs every sample.
+pub const INFO_LOG_PROFILE: &str = "rtflight_log_profile";
+
+/// Parameters a log carries for its readers that are no setting of the stack: a replay
+/// leaves them out.
+pub const LOG_ONLY_PARAMS: &[&str] = &["MAV_TYPE"];
+
+/// PX4's `MAV_TYPE` for a multicopter of `rotors` rotors (MAVLink's `MAV_TYPE`: quadrotor 2,
+/// hexarotor 13, octorotor 14, tricopter 15, dodecarotor 29), which Flight Review names the
+/// vehicle by.
+pub const fn mav_type(rotors: usize) -> i32 {
+    match rotors {
+        3 => 15,
+        6 => 13,
+        8 => 14,
+        12 => 29,
+        _ => 2,
+    }
+}
+
+/// PX4's `ver_sw_release` of this crate's version: `0xAABBCCTT`, major, minor, patch and the
+/// type (255 a release).
+pub fn ver_sw_release() -> u32 {
+    let part = |s: &str| s.parse::<u32>().unwrap_or(0) & 0xFF;
+    let mut v = env!("CARGO_PKG_VERSION").split('.');
+    let (major, minor, patch) = (
+        part(v.next().unwrap_or("0")),
+        part(v.next().unwrap_or("0")),
+        part(v.next().unwrap_or("0")),
+    );
+    (major << 24) | (minor << 16) | (patch << 8) | 0xFF
+}
 
 /// The definitions every rtflight log starts with: identity, the two position-law choices
 /// that are not numbers, and the PX4-named parameters of `config` (the values in force).
+/// `ver_data_format` 1 says the GPS fields are in degrees and metres (`latitude_deg`), which
+/// is when Flight Review reads them; `sys_uuid` names the vehicle, which Flight Review groups
+/// a vehicle's logs by.
 pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
+    let mut params: Vec<(&'static str, Param)> = config
+        .px4_params()
+        .into_iter()
+        .map(|p| {
+            let v = match p.value {
+                ParamNumber::Real(x) => Param::F32(x),
+                ParamNumber::Int(i) => Param::I32(i),
+            };
+            (p.name, v)
+        })
+        .collect();
+    params.push(("MAV_TYPE", Param::I32(mav_type(config.mixer.rotors.len()))));
     Definitions {
         start_us,
+        info_u32: vec![("ver_data_format", 1), ("ver_sw_release", ver_sw_release())],
         info: vec![
             ("sys_name", "rtflight".to_owned()),
+            ("sys_uuid", format!("rtflight-{}", config.vehicle.name)),
             ("ver_sw", env!("CARGO_PKG_VERSION").to_owned()),
             ("ver_hw", "SITL".to_owned()),
             (
@@ -36,18 +85,9 @@ pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
                 INFO_ATTITUDE_SETPOINT,
                 config.position.attitude_setpoint.name().to_owned(),
             ),
+            (INFO_LOG_PROFILE, config.logger.profile.name().to_owned()),
         ],
-        params: config
-            .px4_params()
-            .into_iter()
-            .map(|p| {
-                let v = match p.value {
-                    ParamNumber::Real(x) => Param::F32(x),
-                    ParamNumber::Int(i) => Param::I32(i),
-                };
-                (p.name, v)
-            })
-            .collect(),
+        params,
     }
 }
 

@@ -274,9 +274,16 @@ fn a_failed_write_stops_the_writer_without_calling_the_disk_full() {
     buffer.close();
     let state = WriterState::default();
     let mut warnings = Vec::new();
-    let lost = write_out(&buffer, &mut Broken, || Ok(1 << 40), 0, &state, |m| {
-        warnings.push(m.to_owned());
-    });
+    let lost = write_out(
+        &buffer,
+        &mut Broken,
+        || Ok(1 << 40),
+        0,
+        &state,
+        |m| {
+            warnings.push(m.to_owned());
+        },
+    );
     assert_eq!(lost, 30);
     assert!(state.write_failed.load(Ordering::Relaxed));
     assert!(!state.storage_full.load(Ordering::Relaxed));

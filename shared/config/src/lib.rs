@@ -34,8 +34,8 @@ pub use mission_file::{
     MissionFile, PAPER_MISSION, default_mission, load_mission, paper_mission, parse_mission,
 };
 pub use options::{
-    Airframe, BoardAutopilot, EscOnTimeout, GpsSource, OutputBackend, OutputProtocolKind, Profile,
-    SensorSource,
+    Airframe, BoardAutopilot, EscOnTimeout, GpsSource, LogProfile, OutputBackend,
+    OutputProtocolKind, Profile, SensorSource,
 };
 pub use overrides::{Flight, Overrides};
 pub use params::ParamNumber;
@@ -126,6 +126,9 @@ fn read_roles(root: &toml::Table, file: &str) -> Result<[RoleSection; Role::COUN
     Ok(roles)
 }
 
+/// [`Config::errors_in`] lists at most this many.
+pub const MAX_ERRORS_LISTED: usize = 100;
+
 impl Config {
     /// Reads and validates a configuration file.
     pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
@@ -142,10 +145,49 @@ impl Config {
 
     /// Parses and validates `text`; `file` names it in errors.
     pub fn parse(text: &str, file: &str) -> Result<Self, ConfigError> {
-        let root: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        Self::from_table(&Self::toml_table(text, file)?, file)
+    }
+
+    fn toml_table(text: &str, file: &str) -> Result<toml::Table, ConfigError> {
+        text.parse().map_err(|e: toml::de::Error| {
             ConfigError::new(file, "", format!("is not valid TOML: {e}"))
-        })?;
-        tables::check_top_level(&root, file)?;
+        })
+    }
+
+    /// Every error of `text`, not only the first one [`parse`](Self::parse) stops at: after
+    /// an error at a key, the key is set aside — read as if the file did not set it — and the
+    /// file is read again, until it reads or an error names no key the file holds (a syntax
+    /// error, a whole-file error). Empty when the file is a valid configuration.
+    pub fn errors_in(text: &str, file: &str) -> Vec<ConfigError> {
+        Self::read_past_errors(text, file).1
+    }
+
+    /// [`errors_in`](Self::errors_in), with the configuration read once every erroneous key
+    /// was set aside (`None` when the errors could not be read past), for the checks that
+    /// need a whole configuration.
+    pub fn read_past_errors(text: &str, file: &str) -> (Option<Self>, Vec<ConfigError>) {
+        let mut root = match Self::toml_table(text, file) {
+            Ok(root) => root,
+            Err(e) => return (None, vec![e]),
+        };
+        let mut errors = Vec::new();
+        loop {
+            match Self::from_table(&root, file) {
+                Ok(config) => return (Some(config), errors),
+                Err(e) => {
+                    let set_aside = tables::remove_location(&mut root, &e.location);
+                    errors.push(e);
+                    if !set_aside || errors.len() >= MAX_ERRORS_LISTED {
+                        return (None, errors);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The configuration in `root`, checked.
+    fn from_table(root: &toml::Table, file: &str) -> Result<Self, ConfigError> {
+        tables::check_top_level(root, file)?;
         let mixer = MixerSection::read(tables::table_at(&root, "mixer", file)?, file)?;
         let config = Self::read_sections(
             &root,

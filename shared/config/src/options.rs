@@ -43,6 +43,22 @@ rtflight_laws::named_enum! {
 }
 
 rtflight_laws::named_enum! {
+    /// Which topics the flight logger writes, and how often (`[logger] profile`; PX4's
+    /// `SDLOG_PROFILE`, `logger/logged_topics.cpp`). `[logger.interval_ms]` changes single
+    /// topics on top of either.
+    #[derive(Debug, Default)]
+    pub enum LogProfile: "logging profile" {
+        /// PX4's default topics at PX4's default intervals (`add_default_topics`): what
+        /// Flight Review plots, at a few MB per flight minute.
+        #[default]
+        Default => "default",
+        /// Every topic at its full rate: what `rtflight log replay` needs to replay a loop bit
+        /// for bit (PX4's estimator-replay and high-rate profiles together).
+        Full => "full",
+    }
+}
+
+rtflight_laws::named_enum! {
     /// Which processes form a stack (`[stack] profile`).
     #[derive(Debug, Default)]
     pub enum Profile: "stack profile" {

@@ -318,6 +318,7 @@ named_params!(
     crate::options::Airframe,
     crate::options::EscOnTimeout,
     crate::options::Profile,
+    crate::options::LogProfile,
     crate::options::OutputBackend,
     crate::options::OutputProtocolKind,
     crate::options::SensorSource,

@@ -4,8 +4,8 @@
 //! PX4 does not have use lower-case names.
 
 use crate::options::{
-    Airframe, BoardAutopilot, EscOnTimeout, GpsSource, OutputBackend, OutputProtocolKind, Profile,
-    SensorSource,
+    Airframe, BoardAutopilot, EscOnTimeout, GpsSource, LogProfile, OutputBackend,
+    OutputProtocolKind, Profile, SensorSource,
 };
 use crate::params::NumberList;
 use crate::runtime::RuntimeSection;
@@ -718,6 +718,9 @@ param_section! {
         log_flights: bool = true, [0, 1], "";
         /// Where `fly` puts the logs it names itself (relative to the working directory).
         dir: String = "logs".to_owned(), [0, 0], "";
+        /// Which topics are logged and how often: "default" (PX4's default topics and
+        /// intervals, what Flight Review plots) or "full" (every sample, for replay).
+        profile: LogProfile = LogProfile::Default, [0, 0], "";
         /// The logger's write buffer [KiB] between receiving and the disk: in real time, data
         /// that finds it full is dropped and counted (a ULog dropout), never waited for.
         buffer_kib: u32 = 8192, [64, 1048576], "";

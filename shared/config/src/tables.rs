@@ -35,6 +35,41 @@ pub fn top_level() -> Vec<&'static str> {
     names
 }
 
+/// Takes out of `root` what an error's `location` names — `[section] KEY` (a key),
+/// `[section]` (a whole table), `[[faults.sensor]] N …` (the whole list: taking one entry
+/// out would renumber the others in later errors), with dotted sections — so that the rest
+/// of the file can be read past it. `false` when the location
+/// names nothing the file holds.
+pub fn remove_location(root: &mut toml::Table, location: &str) -> bool {
+    let Some(rest) = location.strip_prefix('[') else {
+        return false;
+    };
+    let array = rest.starts_with('[');
+    let rest = rest.trim_start_matches('[');
+    let Some((path, key)) = rest.split_once(']') else {
+        return false;
+    };
+    let key = key.trim_start_matches(']').trim();
+    let key = key.split_whitespace().next().unwrap_or("");
+    let mut parts: Vec<&str> = path.split('.').collect();
+    let last = if key.is_empty() || array {
+        parts.pop()
+    } else {
+        Some(key)
+    };
+    let Some(last) = last else {
+        return false;
+    };
+    let mut table = root;
+    for part in parts {
+        match table.get_mut(part).and_then(toml::Value::as_table_mut) {
+            Some(t) => table = t,
+            None => return false,
+        }
+    }
+    table.remove(last).is_some()
+}
+
 /// Refuses a top-level key that is no section, naming every one there is.
 pub fn check_top_level(root: &toml::Table, file: &str) -> Result<(), ConfigError> {
     let known = top_level();

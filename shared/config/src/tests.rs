@@ -1180,3 +1180,68 @@ fn the_ekf_is_the_default_and_check_config_warns_when_it_expects_a_lag_the_plant
     let lagging = parse("[plant]\nSIM_GPS1_LAG_MS = 300\n").unwrap();
     assert!(lagging.advisories()[0].contains("(SIM_GPS1_LAG_MS)"));
 }
+
+#[test]
+fn every_error_of_a_file_is_listed_not_only_the_first() {
+    let text = "[positon]\nMPC_XY_P = 1.0\n\
+                [position]\nMPC_XY_P = 3.5\nMPC_Z_P = 1.0\n\
+                [attitude]\nMC_ROLL_PP = 6.5\n\
+                [runtime.mixer]\npriority = 120\n\
+                [logger]\nbuffer_kib = 1\n\
+                [[faults.sensor]]\nsensor = \"gyro\"\nat_s = \"soon\"\n";
+    let errors = Config::errors_in(text, "f.toml");
+    let shown: Vec<String> = errors.iter().map(ToString::to_string).collect();
+    for expected in [
+        "f.toml: [positon] is not a known section",
+        "f.toml: [position] MPC_XY_P = 3.5 is outside [0, 2]",
+        "f.toml: [attitude] MC_ROLL_PP is not a known key",
+        "f.toml: [runtime.mixer] priority",
+        "f.toml: [logger] buffer_kib",
+        "f.toml: [[faults.sensor]] 1",
+    ] {
+        assert!(
+            shown.iter().any(|e| e.starts_with(expected)),
+            "{expected:?} not in {shown:#?}"
+        );
+    }
+    assert_eq!(shown.len(), 6, "{shown:#?}");
+    // The first one listed is the one a process stops at.
+    assert_eq!(Config::parse(text, "f.toml").unwrap_err(), errors[0]);
+    // A valid file has none; a syntax error is the one error there is.
+    assert!(Config::errors_in("[position]\nMPC_XY_P = 1.0\n", "f.toml").is_empty());
+    assert!(Config::errors_in(DEFAULT_CONFIG, "d.toml").is_empty());
+    let syntax = Config::errors_in("[position\nMPC_XY_P = 1", "f.toml");
+    assert_eq!(syntax.len(), 1);
+    assert!(syntax[0].reason.contains("is not valid TOML"), "{syntax:?}");
+}
+
+#[test]
+fn a_location_is_taken_out_of_the_file_as_it_names_it() {
+    let mut root: toml::Table = "[position]\nMPC_XY_P = 1.0\nMPC_Z_P = 1.0\n\
+                                 [runtime.mixer]\ncore = 7\n\
+                                 [[faults.sensor]]\nsensor = \"gyro\"\n"
+        .parse()
+        .unwrap();
+    assert!(tables::remove_location(&mut root, "[position] MPC_XY_P"));
+    assert!(!tables::remove_location(&mut root, "[position] MPC_XY_P"));
+    assert!(root["position"].as_table().unwrap().contains_key("MPC_Z_P"));
+    assert!(tables::remove_location(
+        &mut root,
+        "[runtime.mixer] core = 7"
+    ));
+    assert!(tables::remove_location(
+        &mut root,
+        "[[faults.sensor]] 1 sensor"
+    ));
+    assert!(!root["faults"].as_table().unwrap().contains_key("sensor"));
+    assert!(tables::remove_location(&mut root, "[position]"));
+    assert!(!root.contains_key("position"));
+    for nothing in [
+        "",
+        "item 3 field `lat`",
+        "[nosuch] key",
+        "[runtime.plant] core",
+    ] {
+        assert!(!tables::remove_location(&mut root, nothing), "{nothing}");
+    }
+}

@@ -21,6 +21,8 @@ pub struct Definitions<'a> {
     pub start_us: u64,
     /// Information strings (`sys_name`, `ver_sw`, …).
     pub info: Vec<(&'a str, String)>,
+    /// Information numbers (`ver_data_format`, `ver_sw_release`), as `uint32_t`.
+    pub info_u32: Vec<(&'a str, u32)>,
     /// Parameters by PX4 name.
     pub params: Vec<(&'a str, Param)>,
 }
@@ -32,6 +34,9 @@ pub fn write_definitions(out: &mut Vec<u8>, d: &Definitions) -> Result<(), TooLo
     w.flag_bits()?;
     for (key, value) in &d.info {
         w.info_str(key, value)?;
+    }
+    for (key, value) in &d.info_u32 {
+        w.info_u32(key, *value)?;
     }
     for (name, value) in &d.params {
         match value {

@@ -200,7 +200,8 @@ fn format_strings_are_px4s() {
 fn logger_intervals_are_read_per_px4_topic_and_an_unknown_name_is_refused() {
     use crate::topics::{Topic, log_intervals_us};
     let parse = |text: &str| rtflight_config::Config::parse(text, "test.toml").unwrap();
-    let c = parse("[logger.interval_ms]\nvehicle_attitude = 20\n");
+    // The full profile: every topic at every sample but the one given an interval.
+    let c = parse("[logger]\nprofile = \"full\"\n[logger.interval_ms]\nvehicle_attitude = 20\n");
     let intervals = log_intervals_us(&c).unwrap();
     assert_eq!(intervals[Topic::VehicleAttitude as usize], 20_000);
     assert_eq!(
@@ -208,10 +209,29 @@ fn logger_intervals_are_read_per_px4_topic_and_an_unknown_name_is_refused() {
         1,
         "every other topic is logged at its full rate"
     );
-    assert_eq!(
-        log_intervals_us(&rtflight_config::Config::embedded_default().unwrap()).unwrap(),
-        [0; Topic::ALL.len()]
-    );
+    // The default profile: PX4's default intervals, which the table changes per topic.
+    let default = log_intervals_us(&rtflight_config::Config::embedded_default().unwrap()).unwrap();
+    for topic in Topic::ALL {
+        assert_eq!(
+            default[topic as usize],
+            u64::from(topic.default_profile_interval_ms()) * 1000,
+            "{topic:?}"
+        );
+    }
+    for (topic, ms) in [
+        (Topic::VehicleAttitude, 50),
+        (Topic::VehicleAngularVelocity, 20),
+        (Topic::VehicleLocalPosition, 100),
+        (Topic::ActuatorMotors, 100),
+        (Topic::VehicleGpsPosition, 100),
+        (Topic::VehicleStatus, 0),
+        (Topic::SensorCombined, 5),
+    ] {
+        assert_eq!(default[topic as usize], ms * 1000, "{topic:?}");
+    }
+    let changed = log_intervals_us(&parse("[logger.interval_ms]\nvehicle_attitude = 0\n")).unwrap();
+    assert_eq!(changed[Topic::VehicleAttitude as usize], 0);
+    assert_eq!(changed[Topic::ActuatorMotors as usize], 100_000);
     let e = log_intervals_us(&parse("[logger.interval_ms]\nvehicle_atitude = 20\n"))
         .unwrap_err()
         .to_string();

@@ -266,6 +266,9 @@ pub enum Topic {
     VehicleMagnetometer,
     /// GPS (`sensor_gps`).
     SensorGps,
+    /// The GPS fix the estimator uses (`vehicle_gps_position`, PX4's blended receiver; with
+    /// one receiver the same as `sensor_gps`): what Flight Review draws the track from.
+    VehicleGpsPosition,
     /// Estimated body rates (`vehicle_angular_velocity`).
     VehicleAngularVelocity,
     /// Estimated attitude (`vehicle_attitude`).
@@ -314,11 +317,12 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic, in the order their subscriptions are written (message id = index).
-    pub const ALL: [Topic; 26] = [
+    pub const ALL: [Topic; 27] = [
         Topic::SensorCombined,
         Topic::VehicleAirData,
         Topic::VehicleMagnetometer,
         Topic::SensorGps,
+        Topic::VehicleGpsPosition,
         Topic::VehicleAngularVelocity,
         Topic::VehicleAttitude,
         Topic::VehicleLocalPosition,
@@ -352,7 +356,7 @@ impl Topic {
             T::Imu => &[Topic::SensorCombined],
             T::Baro => &[Topic::VehicleAirData],
             T::Mag => &[Topic::VehicleMagnetometer],
-            T::Gps => &[Topic::SensorGps],
+            T::Gps => &[Topic::SensorGps, Topic::VehicleGpsPosition],
             T::GroundTruth => &[
                 Topic::LocalPositionGroundtruth,
                 Topic::AttitudeGroundtruth,
@@ -398,6 +402,7 @@ impl Topic {
             Topic::VehicleAirData => "vehicle_air_data",
             Topic::VehicleMagnetometer => "vehicle_magnetometer",
             Topic::SensorGps => "sensor_gps",
+            Topic::VehicleGpsPosition => "vehicle_gps_position",
             Topic::VehicleAngularVelocity => "vehicle_angular_velocity",
             Topic::VehicleAttitude => "vehicle_attitude",
             Topic::VehicleLocalPosition => "vehicle_local_position",
@@ -423,6 +428,35 @@ impl Topic {
         }
     }
 
+    /// The least interval between two logged samples in the default logging profile [ms],
+    /// 0 for every sample: PX4's `LoggedTopics::add_default_topics`
+    /// (`logger/logged_topics.cpp`) for the topics PX4 logs by default, its SITL ground-truth
+    /// intervals for ours, its raw-sensor minimum (1 Hz) for the GPS fix, and its 2 Hz for
+    /// the verbose `estimator_*` topics. `sensor_combined` is every sample in PX4 at its
+    /// integration rate (`IMU_INTEG_RATE`, 200 Hz); here it is published at the 800 Hz IMU
+    /// rate, so it is logged at 5 ms, PX4's rate.
+    pub const fn default_profile_interval_ms(self) -> u32 {
+        match self {
+            Topic::SensorCombined => 5,
+            Topic::VehicleAirData | Topic::VehicleMagnetometer => 200,
+            Topic::SensorGps => 1000,
+            Topic::VehicleGpsPosition => 100,
+            Topic::VehicleAngularVelocity => 20,
+            Topic::VehicleAttitude | Topic::VehicleAttitudeSetpoint => 50,
+            Topic::VehicleLocalPosition | Topic::VehicleLocalPositionSetpoint => 100,
+            Topic::VehicleGlobalPosition | Topic::PositionSetpointTriplet => 200,
+            Topic::VehicleStatus | Topic::VehicleLandDetected => 0,
+            Topic::VehicleTorqueSetpoint | Topic::VehicleThrustSetpoint => 20,
+            Topic::ControlAllocatorStatus | Topic::EstimatorStatus | Topic::SensorsStatusImu => 200,
+            Topic::ActuatorMotors | Topic::ActuatorOutputs => 100,
+            Topic::LocalPositionGroundtruth => 20,
+            Topic::AttitudeGroundtruth | Topic::AngularVelocityGroundtruth => 10,
+            Topic::EstimatorInnovations
+            | Topic::EstimatorInnovationTestRatios
+            | Topic::EstimatorStates => 500,
+        }
+    }
+
     /// The fields, in layout order (PX4's names; a subset of PX4's fields where rtflight has
     /// no value for the rest).
     pub const fn fields(self) -> &'static [Field] {
@@ -430,7 +464,7 @@ impl Topic {
             Topic::SensorCombined => SENSOR_COMBINED_FIELDS,
             Topic::VehicleAirData => VEHICLE_AIR_DATA_FIELDS,
             Topic::VehicleMagnetometer => VEHICLE_MAGNETOMETER_FIELDS,
-            Topic::SensorGps => SENSOR_GPS_FIELDS,
+            Topic::SensorGps | Topic::VehicleGpsPosition => SENSOR_GPS_FIELDS,
             Topic::VehicleAngularVelocity | Topic::AngularVelocityGroundtruth => ANGULAR_VELOCITY,
             Topic::VehicleAttitude | Topic::AttitudeGroundtruth => ATTITUDE,
             Topic::VehicleLocalPosition => VEHICLE_LOCAL_POSITION_FIELDS,
@@ -853,7 +887,9 @@ pub fn encode_from_store(topic: Topic, store: &TopicStore, step: u64, p: &mut Pa
         Topic::SensorCombined => at(&store.imu, step).map(|s| sensor_combined(p, s)),
         Topic::VehicleAirData => at(&store.baro, step).map(|s| vehicle_air_data(p, s)),
         Topic::VehicleMagnetometer => at(&store.mag, step).map(|s| vehicle_magnetometer(p, s)),
-        Topic::SensorGps => at(&store.gps, step).map(|s| sensor_gps(p, s)),
+        Topic::SensorGps | Topic::VehicleGpsPosition => {
+            at(&store.gps, step).map(|s| sensor_gps(p, s))
+        }
         Topic::VehicleAngularVelocity => {
             at(&store.angular_velocity, step).map(|s| vehicle_angular_velocity(p, s))
         }
@@ -932,6 +968,11 @@ pub fn log_intervals_us(
     config: &rtflight_config::Config,
 ) -> Result<[u64; Topic::ALL.len()], rtflight_config::ConfigError> {
     let mut intervals = [0u64; Topic::ALL.len()];
+    if config.logger.profile == rtflight_config::LogProfile::Default {
+        for topic in Topic::ALL {
+            intervals[topic as usize] = u64::from(topic.default_profile_interval_ms()) * 1000;
+        }
+    }
     for (name, ms) in &config.log_intervals_ms {
         let topic = Topic::ALL
             .into_iter()
