@@ -71,6 +71,7 @@ fn pyulog_script(script: &str, log: &Path) -> serde_json::Value {
 
 const PX4_TOPICS: &[&str] = &[
     "sensor_combined",
+    "vehicle_gps_position",
     "vehicle_attitude",
     "vehicle_local_position",
     "vehicle_attitude_setpoint",
@@ -131,6 +132,33 @@ fn the_default_profile_logs_every_topic_at_px4s_intervals_in_under_5_mb_a_minute
         "{:.2} MB per flight minute ({bytes} bytes in {flown_s:.1} s)",
         per_minute * 1e-6
     );
+    // What Flight Review reads to name the vehicle, draw the GPS track and group logs.
+    let info = pyulog_script(
+        r#"
+import json, sys
+from pyulog import ULog
+u = ULog(sys.argv[1])
+g = u.get_dataset('vehicle_gps_position')
+print(json.dumps({
+    'info': {k: u.msg_info_dict[k] for k in ('ver_data_format', 'sys_uuid', 'ver_sw_release', 'rtflight_log_profile')},
+    'mav_type': u.initial_parameters['MAV_TYPE'],
+    'lat': float(g.data['latitude_deg'][-1]),
+    'alt': float(g.data['altitude_msl_m'][-1]),
+}))
+"#,
+        &log,
+    );
+    assert_eq!(info["info"]["ver_data_format"], 2, "{info}");
+    assert_eq!(info["info"]["rtflight_log_profile"], "default", "{info}");
+    assert!(
+        info["info"]["sys_uuid"]
+            .as_str()
+            .is_some_and(|u| u.starts_with("rtflight-")),
+        "{info}"
+    );
+    assert_eq!(info["info"]["ver_sw_release"], 0x0001_00FF, "{info}");
+    assert_eq!(info["mav_type"], 2, "a quadrotor: {info}");
+    assert!(info["lat"].as_f64().unwrap().abs() > 1.0, "{info}");
     // A decimated log cannot be replayed step for step: said so, and nothing written.
     let out_csv = dir.join("replay.csv");
     let out = rtflight()

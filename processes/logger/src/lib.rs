@@ -53,7 +53,7 @@ pub fn ver_sw_release() -> u32 {
 
 /// The definitions every rtflight log starts with: identity, the two position-law choices
 /// that are not numbers, and the PX4-named parameters of `config` (the values in force).
-/// `ver_data_format` 1 says the GPS fields are in degrees and metres (`latitude_deg`), which
+/// `ver_data_format` 2 says the GPS fields are in degrees and metres (`latitude_deg`), which
 /// is when Flight Review reads them; `sys_uuid` names the vehicle, which Flight Review groups
 /// a vehicle's logs by.
 pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
@@ -71,7 +71,7 @@ pub fn definitions(config: &Config, start_us: u64) -> Definitions<'static> {
     params.push(("MAV_TYPE", Param::I32(mav_type(config.mixer.rotors.len()))));
     Definitions {
         start_us,
-        info_u32: vec![("ver_data_format", 1), ("ver_sw_release", ver_sw_release())],
+        info_u32: vec![("ver_data_format", 2), ("ver_sw_release", ver_sw_release())],
         info: vec![
             ("sys_name", "rtflight".to_owned()),
             ("sys_uuid", format!("rtflight-{}", config.vehicle.name)),

@@ -141,6 +141,7 @@ const VEHICLE_STATUS_FIELDS: &[Field] = &[
     s(U8, "arming_state"),
     s(U8, "nav_state"),
     s(Bool, "failsafe"),
+    s(Bool, "failsafe_and_user_took_over"),
     s(Bool, "pre_flight_checks_pass"),
     s(U16, "mission_current"),
     s(U16, "mission_count"),
@@ -743,6 +744,9 @@ pub fn vehicle_status(p: &mut Payload, s: &Sample<VehicleStatus>) {
         .u8(if v.armed { 2 } else { 1 })
         .u8(nav_state(v.mode))
         .bool(v.failsafe)
+        // A pilot taking over from a failsafe needs an RC link or a manual mode, which
+        // rtflight has neither of: never.
+        .bool(false)
         .bool(v.armable)
         .u16(v.mission.current)
         .u16(v.mission.count)
