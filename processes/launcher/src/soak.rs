@@ -214,7 +214,7 @@ fn largest_instance_rss_growth(
             let settled = run.first()?.t_s + INSTANCE_SETTLE_S;
             let from = run.iter().find(|s| s.t_s >= warmup_s.max(settled))?;
             let to = run.last()?;
-            (to.t_s > from.t_s).then(|| Growth {
+            (to.t_s > from.t_s).then_some(Growth {
                 process: name,
                 from: from.rss_kib as f64,
                 to: to.rss_kib as f64,

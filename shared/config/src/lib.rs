@@ -188,14 +188,14 @@ impl Config {
     /// The configuration in `root`, checked.
     fn from_table(root: &toml::Table, file: &str) -> Result<Self, ConfigError> {
         tables::check_top_level(root, file)?;
-        let mixer = MixerSection::read(tables::table_at(&root, "mixer", file)?, file)?;
+        let mixer = MixerSection::read(tables::table_at(root, "mixer", file)?, file)?;
         let config = Self::read_sections(
-            &root,
+            root,
             file,
             mixer,
-            read_log_intervals(&root, file)?,
-            read_roles(&root, file)?,
-            faults::read_sensor_faults(&root, file)?,
+            read_log_intervals(root, file)?,
+            read_roles(root, file)?,
+            faults::read_sensor_faults(root, file)?,
         )?;
         config.validate()?;
         Ok(config)
