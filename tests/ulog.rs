@@ -272,9 +272,12 @@ print(json.dumps({
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The topics a lockstep or `sim` log holds data of: every one but the host's load
+/// (`cpuload`), which is measured in real time only.
 fn rtflight_topic_names() -> Vec<&'static str> {
     rtflight_ulog::topics::Topic::ALL
         .iter()
+        .filter(|t| **t != rtflight_ulog::topics::Topic::Cpuload)
         .map(|t| t.name())
         .collect()
 }
@@ -814,7 +817,13 @@ fn a_realtime_fly_log_opens_in_pyulog_with_every_topic_at_its_rate() {
     let v = fly_json(&done.stdout);
     assert_eq!(v["log"]["path"], log.display().to_string(), "{}", v["log"]);
     let p = pyulog_summary(&log, &dir);
-    assert_eq!(p["csv_files"], rtflight_topic_names().len(), "{p}");
+    // Every topic, the host's load included: 2 Hz, PX4's load_mon's rate.
+    assert_eq!(p["csv_files"], rtflight_topic_names().len() + 1, "{p}");
+    let cpuload = p["topics"]["cpuload"].as_u64().unwrap_or(0);
+    assert!(
+        (30..=50).contains(&cpuload),
+        "{cpuload} cpuload samples in 18 s and the start-up: {p}"
+    );
     // The loop's 800 Hz topics over 18 s (the vehicle arms after 15, once the EKF fuses GPS,
     // EKF2_REQ_GPS_H after the fix): every sample but those
     // the logger reports lost, and those of periods the real-time plant woke too late for

@@ -318,6 +318,55 @@ impl WriteBuffer {
     }
 }
 
+/// Every CPU's time from `/proc/stat`'s first line [clock ticks]: all of it, and the idle
+/// part (idle and iowait).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct CpuTimes {
+    /// Every state summed.
+    pub total: u64,
+    /// Idle and waiting for I/O.
+    pub idle: u64,
+}
+
+impl CpuTimes {
+    /// The `cpu` line of `/proc/stat` (user nice system idle iowait irq softirq steal …);
+    /// `None` if it is not there.
+    pub fn parse(proc_stat: &str) -> Option<Self> {
+        let line = proc_stat.lines().find(|l| l.starts_with("cpu "))?;
+        let ticks: Vec<u64> = line
+            .split_whitespace()
+            .skip(1)
+            .map(str::parse)
+            .collect::<Result<_, _>>()
+            .ok()?;
+        // guest and guest_nice (9th, 10th) are already counted in user and nice.
+        let total = ticks.iter().take(8).sum();
+        let idle = ticks.get(3)? + ticks.get(4).unwrap_or(&0);
+        Some(Self { total, idle })
+    }
+
+    /// The busy fraction between `before` and `self` (PX4's `cpuload.load`), in [0, 1].
+    pub fn load_since(self, before: Self) -> f32 {
+        let total = self.total.saturating_sub(before.total);
+        let idle = self.idle.saturating_sub(before.idle);
+        if total == 0 {
+            return 0.0;
+        }
+        (1.0 - idle as f64 / total as f64).clamp(0.0, 1.0) as f32
+    }
+}
+
+/// The fraction of memory in use from `/proc/meminfo`: 1 − MemAvailable / MemTotal (PX4's
+/// `cpuload.ram_usage`); `None` if either is missing.
+pub fn ram_usage(meminfo: &str) -> Option<f32> {
+    let kib = |key: &str| -> Option<f64> {
+        let line = meminfo.lines().find(|l| l.starts_with(key))?;
+        line[key.len()..].split_whitespace().next()?.parse().ok()
+    };
+    let (total, available) = (kib("MemTotal:")?, kib("MemAvailable:")?);
+    (total > 0.0).then(|| (1.0 - available / total).clamp(0.0, 1.0) as f32)
+}
+
 /// Free space is read again after this many bytes written: at the default profile's rate a
 /// few times a minute, and never more than a chunk's worth past the floor.
 pub const FREE_SPACE_CHECK_BYTES: u64 = 1 << 20;

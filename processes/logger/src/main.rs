@@ -11,8 +11,8 @@ use iceoryx2::prelude::*;
 use rtflight_laws::schedule::Role;
 use rtflight_laws::stages::Sample;
 use rtflight_logger::{
-    Pending, Push, SequenceGaps, WriteBuffer, WriterState, definitions, keep_logged_strings,
-    write_out,
+    CpuTimes, Pending, Push, SequenceGaps, WriteBuffer, WriterState, definitions,
+    keep_logged_strings, ram_usage, write_out,
 };
 use rtflight_msg as msg;
 use rtflight_msg::{ProcessState, Supervised, Wire};
@@ -21,6 +21,7 @@ use rtflight_runtime::clock::monotonic_ns;
 use rtflight_runtime::signals;
 use rtflight_runtime::{Auxiliary, AuxiliaryArgs, ProcessError, RunError, StackArgs, StartError};
 use rtflight_ulog::flight_log::{self, StepLogger};
+use rtflight_ulog::topics::Topic;
 use rtflight_ulog::writer::{Level, Writer};
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -38,6 +39,8 @@ const LOCKSTEP_PERIOD: Duration = Duration::from_millis(1);
 const REALTIME_SETTLE_NS: u64 = 20_000_000;
 /// Status to the launcher.
 const STATUS_PERIOD_NS: u64 = 100_000_000;
+/// Between two `cpuload` samples in real time: PX4's `load_mon` publishes at 2 Hz.
+const CPULOAD_PERIOD_NS: u64 = 500_000_000;
 
 #[derive(Parser, Debug)]
 #[command(name = "rtflight-logger", about = "rtflight's flight logger (ULog)")]
@@ -195,6 +198,54 @@ impl FailsafeEvents {
     }
 }
 
+/// `cpuload` from `/proc/stat` and `/proc/meminfo`, every `period_ns`.
+struct HostLoad {
+    period_ns: u64,
+    last_ns: u64,
+    before: Option<CpuTimes>,
+    payload: rtflight_ulog::writer::Payload,
+}
+
+impl HostLoad {
+    fn new(period_ns: u64) -> Self {
+        Self {
+            period_ns,
+            last_ns: 0,
+            before: None,
+            payload: rtflight_ulog::writer::Payload::with_capacity(16),
+        }
+    }
+
+    /// Appends a `cpuload` message stamped `timestamp_us` once a period has passed since the
+    /// last read (the first read only starts the count). A file that cannot be read skips
+    /// the sample: the host's load is no reason to stop a log.
+    fn sample(&mut self, now_ns: u64, timestamp_us: u64, out: &mut Vec<u8>) {
+        if now_ns.saturating_sub(self.last_ns) < self.period_ns {
+            return;
+        }
+        self.last_ns = now_ns;
+        let Some(times) = std::fs::read_to_string("/proc/stat")
+            .ok()
+            .and_then(|s| CpuTimes::parse(&s))
+        else {
+            return;
+        };
+        let ram = std::fs::read_to_string("/proc/meminfo")
+            .ok()
+            .and_then(|m| ram_usage(&m))
+            .unwrap_or(0.0);
+        if let Some(before) = self.before.replace(times) {
+            rtflight_ulog::topics::cpuload(
+                &mut self.payload,
+                timestamp_us,
+                times.load_since(before),
+                ram,
+            );
+            let _ = Writer::new(out).data(Topic::Cpuload.msg_id(), self.payload.bytes());
+        }
+    }
+}
+
 /// What the writer thread shares with the receiving one.
 struct Shared {
     buffer: WriteBuffer,
@@ -285,6 +336,10 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
 
     let mut pending = Pending::default();
     let mut logger = StepLogger::new(intervals);
+    // The host's load, real time only: in lockstep it would measure nothing of the flight,
+    // and the log would no longer be `sim`'s to the byte.
+    let mut load = (!lockstep)
+        .then(|| HostLoad::new(CPULOAD_PERIOD_NS.max(intervals[Topic::Cpuload as usize] * 1000)));
     let mut events = SupervisorEvents::default();
     let settle_steps = if lockstep {
         1
@@ -339,6 +394,9 @@ fn run(aux: Auxiliary<Args>) -> Result<(), ProcessError> {
             events.observe(&mut chunk, last_time_us, &s.value);
         }
         failsafe_events.drain(&mut chunk);
+        if let Some(load) = &mut load {
+            load.sample(monotonic_ns(), last_time_us, &mut chunk);
+        }
         // Lockstep: the IMU of step k goes out once every role has finished k − 1.
         // (A step-0 sample can come twice: before the go, and at the step.)
         let last = if stopping {

@@ -289,3 +289,40 @@ fn a_failed_write_stops_the_writer_without_calling_the_disk_full() {
     assert!(!state.storage_full.load(Ordering::Relaxed));
     assert_eq!(warnings, ["cannot write: EIO"]);
 }
+
+#[test]
+fn cpu_load_is_the_busy_share_of_every_cpus_ticks_between_two_reads() {
+    let before = CpuTimes::parse("cpu  100 0 50 800 50 0 0 0 0 0\ncpu0 1 2 3 4\n").unwrap();
+    assert_eq!(
+        before,
+        CpuTimes {
+            total: 1000,
+            idle: 850
+        }
+    );
+    // 200 more ticks, 50 of them idle or waiting: 75 % busy.
+    let after = CpuTimes::parse("cpu  200 0 100 840 60 0 0 0 5 0\n").unwrap();
+    assert!((after.load_since(before) - 0.75).abs() < 1e-6);
+    assert!(
+        after.load_since(after).abs() < f32::EPSILON,
+        "no ticks, no load"
+    );
+    assert!(
+        before.load_since(after).abs() < f32::EPSILON,
+        "a counter that went back is clamped"
+    );
+    assert!(CpuTimes::parse("intr 1 2 3\n").is_none());
+    assert!(CpuTimes::parse("cpu  1 x 3 4\n").is_none());
+    // This machine's.
+    let here = CpuTimes::parse(&std::fs::read_to_string("/proc/stat").unwrap()).unwrap();
+    assert!(here.total > here.idle);
+}
+
+#[test]
+fn ram_usage_is_what_is_not_available() {
+    let m = "MemTotal:       1000 kB\nMemFree:  100 kB\nMemAvailable:    250 kB\n";
+    assert!((ram_usage(m).unwrap() - 0.75).abs() < 1e-6);
+    assert!(ram_usage("MemTotal: 1000 kB\n").is_none());
+    let here = ram_usage(&std::fs::read_to_string("/proc/meminfo").unwrap()).unwrap();
+    assert!(here > 0.0 && here < 1.0, "{here}");
+}

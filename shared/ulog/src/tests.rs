@@ -73,6 +73,11 @@ fn every_topic_encodes_exactly_its_format_size() {
             }
         }
     }
+    // The host's load is the logger's own measurement, not the store's.
+    let mut load = Payload::default();
+    topics::cpuload(&mut load, 1_000_000, 0.25, 0.5);
+    assert_eq!(load.bytes().len(), format_size(Topic::Cpuload.fields()));
+    seen[Topic::Cpuload as usize] = true;
     for (i, t) in Topic::ALL.iter().enumerate() {
         assert!(seen[i], "{} never published in 2 s", t.name());
     }

@@ -147,6 +147,7 @@ const VEHICLE_STATUS_FIELDS: &[Field] = &[
     s(U16, "mission_count"),
     s(Bool, "mission_finished"),
 ];
+const CPULOAD_FIELDS: &[Field] = &[s(U64, "timestamp"), s(F32, "load"), s(F32, "ram_usage")];
 const VEHICLE_LAND_DETECTED_FIELDS: &[Field] = &[
     s(U64, "timestamp"),
     s(Bool, "ground_contact"),
@@ -314,11 +315,14 @@ pub enum Topic {
     EstimatorStates,
     /// The IMU vote (`sensors_status_imu`).
     SensorsStatusImu,
+    /// The host's CPU and memory load (`cpuload`, PX4's `load_mon`), measured by the logger
+    /// in real time.
+    Cpuload,
 }
 
 impl Topic {
     /// Every topic, in the order their subscriptions are written (message id = index).
-    pub const ALL: [Topic; 27] = [
+    pub const ALL: [Topic; 28] = [
         Topic::SensorCombined,
         Topic::VehicleAirData,
         Topic::VehicleMagnetometer,
@@ -346,6 +350,7 @@ impl Topic {
         Topic::EstimatorInnovationTestRatios,
         Topic::EstimatorStates,
         Topic::SensorsStatusImu,
+        Topic::Cpuload,
     ];
 
     /// The logged topics `topic` of the stack's schedule is written as, under PX4's names: a
@@ -380,14 +385,16 @@ impl Topic {
     }
 
     /// The logged topics that no scheduled topic carries: the position loop's executed
-    /// setpoint and the estimator's report, which only logs and tools read.
-    pub const UNSCHEDULED: [Topic; 6] = [
+    /// setpoint and the estimator's report, which only logs and tools read, and the host's
+    /// load, which the logger measures itself.
+    pub const UNSCHEDULED: [Topic; 7] = [
         Topic::VehicleLocalPositionSetpoint,
         Topic::EstimatorStatus,
         Topic::EstimatorInnovations,
         Topic::EstimatorInnovationTestRatios,
         Topic::EstimatorStates,
         Topic::SensorsStatusImu,
+        Topic::Cpuload,
     ];
 
     /// The ULog message id of this topic (its index in [`ALL`](Self::ALL), which lists the
@@ -426,6 +433,7 @@ impl Topic {
             Topic::EstimatorInnovationTestRatios => "estimator_innovation_test_ratios",
             Topic::EstimatorStates => "estimator_states",
             Topic::SensorsStatusImu => "sensors_status_imu",
+            Topic::Cpuload => "cpuload",
         }
     }
 
@@ -446,7 +454,7 @@ impl Topic {
             Topic::VehicleAttitude | Topic::VehicleAttitudeSetpoint => 50,
             Topic::VehicleLocalPosition | Topic::VehicleLocalPositionSetpoint => 100,
             Topic::VehicleGlobalPosition | Topic::PositionSetpointTriplet => 200,
-            Topic::VehicleStatus | Topic::VehicleLandDetected => 0,
+            Topic::VehicleStatus | Topic::VehicleLandDetected | Topic::Cpuload => 0,
             Topic::VehicleTorqueSetpoint | Topic::VehicleThrustSetpoint => 20,
             Topic::ControlAllocatorStatus | Topic::EstimatorStatus | Topic::SensorsStatusImu => 200,
             Topic::ActuatorMotors | Topic::ActuatorOutputs => 100,
@@ -486,6 +494,7 @@ impl Topic {
             }
             Topic::EstimatorStates => ESTIMATOR_STATES_FIELDS,
             Topic::SensorsStatusImu => SENSORS_STATUS_IMU_FIELDS,
+            Topic::Cpuload => CPULOAD_FIELDS,
         }
     }
 }
@@ -944,8 +953,17 @@ pub fn encode_from_store(topic: Topic, store: &TopicStore, step: u64, p: &mut Pa
         Topic::SensorsStatusImu => {
             at(&store.estimator_status, step).map(|s| sensors_status_imu(p, s))
         }
+        // Not a topic of the stack: the logger writes it from its own measurement.
+        Topic::Cpuload => None,
     };
     written.is_some()
+}
+
+/// `cpuload` at `timestamp_us`: `load` the busy fraction of every CPU since the last one,
+/// `ram_usage` the fraction of memory in use (PX4's `cpuload.msg`).
+pub fn cpuload(p: &mut Payload, timestamp_us: u64, load: f32, ram_usage: f32) {
+    p.clear();
+    p.u64(timestamp_us).f32s(&[load, ram_usage]);
 }
 
 /// Writes the definitions of every topic: the nested format, then one format per topic.
