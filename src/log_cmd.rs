@@ -500,6 +500,10 @@ mod tests {
     #[test]
     fn a_replay_flies_the_logged_setpoint_generation_and_attitude_conversion() {
         let mut flown = Config::embedded_default().unwrap();
+        // A decimated log is refused, naming the profile to log with.
+        let e = replay_config(None, &log_of(&flown), &[]).unwrap_err();
+        assert!(e.contains("[logger] profile = \"full\""), "{e}");
+        flown.logger.profile = rtflight_config::LogProfile::Full;
         flown.position.trajectory = MissionTrajectory::V165;
         flown.position.attitude_setpoint = AttitudeSetpointConversion::Linearized;
         let config = replay_config(None, &log_of(&flown), &[]).unwrap();
